@@ -1,0 +1,252 @@
+#include "cli/commands.h"
+
+#include "core/error.h"
+#include "core/image_io.h"
+#include "core/shading/model.h"
+#include "renderer/render.h"
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <sstream>
+#include <thread>
+
+namespace fs = std::filesystem;
+
+namespace prism::cli {
+
+namespace {
+
+std::map<CLI::App*, std::function<int()>>& actions() {
+  static std::map<CLI::App*, std::function<int()>> a;
+  return a;
+}
+
+std::vector<std::string> splitList(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  std::string item;
+  while (std::getline(in, item, ','))
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+// Outputs must never replace an input.
+void refuseToOverwrite(const std::string& output, const std::string& input) {
+  std::error_code ec;
+  if (fs::exists(output) && fs::equivalent(output, input, ec))
+    throw Error(output + ": refusing to overwrite the input file");
+}
+
+std::string humanCount(double n) {
+  char buf[32];
+  if (n >= 1e9) std::snprintf(buf, sizeof buf, "%.2fG", n / 1e9);
+  else if (n >= 1e6) std::snprintf(buf, sizeof buf, "%.2fM", n / 1e6);
+  else if (n >= 1e3) std::snprintf(buf, sizeof buf, "%.1fk", n / 1e3);
+  else std::snprintf(buf, sizeof buf, "%.0f", n);
+  return buf;
+}
+
+// NaN or Inf in a pass is reported, never silently written.
+size_t reportNonFinite(const Image& image, const std::string& what) {
+  size_t total = 0;
+  for (const auto& c : image.channels()) {
+    const ChannelStats s = channelStats(*c.data);
+    if (s.nonFinite) std::fprintf(stderr, "prism: warning: %s: channel %s has %zu NaN/Inf values\n",
+                                  what.c_str(), c.name.c_str(), s.nonFinite);
+    total += s.nonFinite;
+  }
+  return total;
+}
+
+struct RenderArgs {
+  std::string scene, output, passes, size, preview, compression = "zip";
+  int spp = 0, threads = 0;
+  bool half = false, quiet = false;
+};
+
+int runRender(const RenderArgs& a) {
+  if (!isExrPath(a.output)) throw Error(a.output + ": --output must be an .exr file");
+  refuseToOverwrite(a.output, a.scene);
+  if (!a.preview.empty()) refuseToOverwrite(a.preview, a.scene);
+  Scene scene = loadScene(a.scene);
+  RenderOptions opt;
+  opt.spp = a.spp;
+  opt.threads = a.threads;
+  opt.passes = splitList(a.passes);
+  opt.progress = !a.quiet;
+  if (!a.size.empty()) {
+    int w = 0, h = 0;
+    char x = 0;
+    std::stringstream in(a.size);
+    if (!(in >> w >> x >> h) || (x != 'x' && x != 'X') || w <= 0 || h <= 0)
+      throw Error("--size: expected WIDTHxHEIGHT with positive integers, got \"" + a.size + "\"");
+    opt.width = w;
+    opt.height = h;
+  }
+  if (!a.preview.empty() && !opt.passes.empty()) {
+    bool hasBeauty = false;
+    for (const auto& p : opt.passes) hasBeauty = hasBeauty || p == "beauty";
+    if (!hasBeauty) throw Error("--preview shows the beauty, so --passes must include 'beauty'");
+  }
+  RenderResult r = render(scene, opt);
+  reportNonFinite(r.image, a.scene);
+  ExrWriteOptions wo;
+  wo.pixelType = a.half ? PixelType::Half : PixelType::Float;
+  wo.compression = a.compression;
+  auto tw = std::chrono::steady_clock::now();
+  writeExr(r.image, a.output, wo);
+  double writeSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tw).count();
+  if (!a.preview.empty()) writeDisplayImage(r.image, a.preview);
+  const RenderStats& s = r.stats;
+  const int threads = a.threads > 0 ? a.threads : int(std::thread::hardware_concurrency());
+  std::fprintf(stderr,
+               "prism: %dx%d, %d spp: %s primary + %s shadow rays, %s shader calls; build %.3f s, "
+               "render %.3f s (%s rays/s, %s per thread on %d), write %.3f s -> %s\n",
+               s.width, s.height, s.spp, humanCount(double(s.primaryRays)).c_str(),
+               humanCount(double(s.shadowRays)).c_str(), humanCount(double(s.shaderCalls)).c_str(),
+               s.buildSeconds, s.renderSeconds, humanCount(double(s.rays()) / s.renderSeconds).c_str(),
+               humanCount(double(s.rays()) / s.renderSeconds / threads).c_str(), threads, writeSeconds,
+               a.output.c_str());
+  return 0;
+}
+
+int runInfo(const std::string& file) {
+  Image image = readImage(file);
+  std::printf("%s: %dx%d, %zu channels\n", file.c_str(), image.width(), image.height(), image.channels().size());
+  if (image.camera) {
+    const Camera& c = *image.camera;
+    std::printf("camera: from (%g %g %g) to (%g %g %g) up (%g %g %g), fov %g deg, near %g, far %g, "
+                "focal length %g mm, aperture radius %g, focus distance %g\n",
+                c.position.x, c.position.y, c.position.z, c.target.x, c.target.y, c.target.z, c.up.x, c.up.y,
+                c.up.z, c.fovY, c.near, c.far, c.focalLengthMm(), c.apertureRadius, c.effectiveFocusDistance());
+  } else {
+    std::printf("camera: none in the header\n");
+  }
+  size_t bad = 0;
+  for (const auto& layer : image.layerNames()) {
+    Image l = image.layer(layer);
+    std::string chans;
+    for (const auto& c : l.channels()) chans += (chans.empty() ? "" : " ") + c.name;
+    std::printf("%-24s %-8s", layer.empty() ? "(beauty)" : layer.c_str(), chans.c_str());
+    for (const auto& c : l.channels()) {
+      ChannelStats s = channelStats(*c.data);
+      bad += s.nonFinite;
+      std::printf("  %s[%.6g, %.6g]%s", c.name.c_str(), s.min, s.max,
+                  s.nonFinite ? (" nonfinite=" + std::to_string(s.nonFinite)).c_str() : "");
+    }
+    std::printf("\n");
+  }
+  if (bad) std::printf("warning: %zu NaN/Inf values\n", bad);
+  return 0;
+}
+
+struct DiffArgs {
+  std::string a, b, layer;
+  double maxAbs = -1;
+};
+
+int runDiff(const DiffArgs& d) {
+  Image a = readImage(d.a), b = readImage(d.b);
+  if (a.width() != b.width() || a.height() != b.height())
+    throw Error(d.b + ": size " + std::to_string(b.width()) + "x" + std::to_string(b.height()) + " differs from " +
+                d.a + "'s " + std::to_string(a.width()) + "x" + std::to_string(a.height()));
+  std::vector<std::string> layers = d.layer.empty() ? a.layerNames() : std::vector<std::string>{d.layer == "beauty" ? "" : d.layer};
+  bool over = false, missing = false;
+  std::printf("%-24s %12s %12s %10s\n", "layer", "max abs", "RMSE", "PSNR dB");
+  for (const auto& layer : layers) {
+    if (!a.hasLayer(layer)) throw Error(d.a + ": no layer '" + layer + "'");
+    const std::string shown = layer.empty() ? "(beauty)" : layer;
+    if (!b.hasLayer(layer)) {
+      std::printf("%-24s missing in %s\n", shown.c_str(), d.b.c_str());
+      missing = true;
+      continue;
+    }
+    Image la = a.layer(layer), lb = b.layer(layer);
+    double maxAbs = 0, sq = 0, peak = 0;
+    size_t n = 0;
+    for (const auto& ca : la.channels()) {
+      const Channel* cb = lb.find(ca.name);
+      if (!cb) {
+        std::printf("%-24s channel %s missing in %s\n", shown.c_str(), ca.name.c_str(), d.b.c_str());
+        missing = true;
+        continue;
+      }
+      for (size_t i = 0; i < ca.data->size(); ++i) {
+        const double x = (*ca.data)[i], y = (*cb->data)[i];
+        const double e = std::fabs(x - y);
+        maxAbs = std::max(maxAbs, std::isnan(e) ? HUGE_VAL : e);
+        sq += e * e;
+        peak = std::max(peak, std::fabs(x));
+        ++n;
+      }
+    }
+    const double rmse = n ? std::sqrt(sq / double(n)) : 0;
+    const double psnr = rmse > 0 && peak > 0 ? 20 * std::log10(peak / rmse) : INFINITY;
+    std::printf("%-24s %12.6g %12.6g %10.2f\n", shown.c_str(), maxAbs, rmse, psnr);
+    if (d.maxAbs >= 0 && !(maxAbs <= d.maxAbs)) over = true;
+  }
+  if (d.maxAbs >= 0 && (over || missing)) {
+    std::printf("over tolerance %g\n", d.maxAbs);
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace
+
+void addRenderCommand(CLI::App& app) {
+  auto args = std::make_shared<RenderArgs>();
+  CLI::App* c = app.add_subcommand("render", "Render a scene's passes into one multi-layer EXR");
+  c->add_option("scene", args->scene, "scene JSON file")->required();
+  c->add_option("-o,--output", args->output, "output .exr")->required();
+  c->add_option("--spp", args->spp, "samples per pixel (default: the scene's settings.spp)")->check(CLI::Range(1, 65536));
+  c->add_option("--passes", args->passes, "comma-separated passes to compute (default: all)");
+  c->add_option("--size", args->size, "override the resolution, WIDTHxHEIGHT");
+  c->add_option("--preview", args->preview, "also write the beauty as an sRGB PNG/JPEG");
+  c->add_option("--threads", args->threads, "worker threads (default: all cores)")->check(CLI::Range(1, 1024));
+  c->add_option("--compression", args->compression, "EXR compression (none, zip, piz, ...)");
+  c->add_flag("--half", args->half, "write half floats");
+  c->add_flag("-q,--quiet", args->quiet, "no progress line");
+  actions()[c] = [args] { return runRender(*args); };
+}
+
+void addInfoCommand(CLI::App& app) {
+  auto file = std::make_shared<std::string>();
+  CLI::App* c = app.add_subcommand("info", "Layers, channels, camera and value ranges of an image");
+  c->add_option("file", *file, "image file")->required();
+  actions()[c] = [file] { return runInfo(*file); };
+}
+
+void addDiffCommand(CLI::App& app) {
+  auto args = std::make_shared<DiffArgs>();
+  CLI::App* c = app.add_subcommand("diff", "Per-layer max abs error, RMSE and PSNR of B against A");
+  c->add_option("a", args->a, "reference image")->required();
+  c->add_option("b", args->b, "image to compare")->required();
+  c->add_option("--layer", args->layer, "compare only this layer ('beauty' for R G B A)");
+  c->add_option("--max-abs", args->maxAbs, "exit 1 if any layer's max abs error exceeds this");
+  actions()[c] = [args] { return runDiff(*args); };
+}
+
+void addModelsCommand(CLI::App& app) {
+  CLI::App* c = app.add_subcommand("models", "List the illumination models and their parameters");
+  actions()[c] = [] {
+    for (const auto& m : shading::models()) {
+      std::printf("%s: %s\n", m.name.c_str(), m.summary.c_str());
+      for (const auto& p : m.params)
+        std::printf("    %-16s %-7s default %-8s %s\n", p.name.c_str(), p.type.c_str(), p.fallback.dump().c_str(),
+                    p.doc.c_str());
+    }
+    return 0;
+  };
+}
+
+int runSelected(CLI::App& app) {
+  for (CLI::App* sub : app.get_subcommands())
+    if (auto it = actions().find(sub); it != actions().end()) return it->second();
+  return 2;
+}
+
+}  // namespace prism::cli

@@ -1,0 +1,62 @@
+#include "core/camera.h"
+
+#include <glm/geometric.hpp>
+#include <glm/trigonometric.hpp>
+
+#include <cmath>
+
+namespace prism {
+
+glm::vec3 Camera::forward() const { return glm::normalize(target - position); }
+glm::vec3 Camera::right() const { return glm::normalize(glm::cross(forward(), up)); }
+glm::vec3 Camera::trueUp() const { return glm::cross(right(), forward()); }
+float Camera::tanHalfFov() const { return std::tan(glm::radians(fovY) * 0.5f); }
+
+float Camera::focalLengthMm() const { return 0.5f * kFilmHeightMm / tanHalfFov(); }
+
+float Camera::effectiveFocusDistance() const {
+  return focusDistance > 0 ? focusDistance : depthOf(target);
+}
+
+Ray Camera::generateRay(float px, float py) const {
+  const float t = tanHalfFov();
+  const float sx = (2.0f * px / float(width) - 1.0f) * t * aspect();
+  const float sy = (1.0f - 2.0f * py / float(height)) * t;
+  return {position, glm::normalize(forward() + sx * right() + sy * trueUp())};
+}
+
+float Camera::depthOf(const glm::vec3& p) const { return glm::dot(p - position, forward()); }
+
+glm::vec3 Camera::project(const glm::vec3& p) const {
+  const glm::vec3 d = p - position;
+  const float z = glm::dot(d, forward());
+  const float t = tanHalfFov();
+  const float sx = glm::dot(d, right()) / (z * t * aspect());
+  const float sy = glm::dot(d, trueUp()) / (z * t);
+  return {(sx + 1.0f) * 0.5f * float(width), (1.0f - sy) * 0.5f * float(height), z};
+}
+
+glm::mat4 Camera::worldToCamera() const {
+  const glm::vec3 u = right(), v = trueUp(), w = forward();
+  glm::mat4 m(1.0f);  // glm is column-major: m[col][row]
+  m[0][0] = u.x; m[1][0] = u.y; m[2][0] = u.z; m[3][0] = -glm::dot(u, position);
+  m[0][1] = v.x; m[1][1] = v.y; m[2][1] = v.z; m[3][1] = -glm::dot(v, position);
+  m[0][2] = w.x; m[1][2] = w.y; m[2][2] = w.z; m[3][2] = -glm::dot(w, position);
+  return m;
+}
+
+glm::mat4 Camera::worldToNDC() const {
+  const float t = tanHalfFov(), a = aspect();
+  glm::mat4 p(0.0f);
+  // x_ndc = 0.5 + 0.5 x/(z t a), y_ndc = 0.5 - 0.5 y/(z t), z_ndc = far (z - near) / ((far - near) z)
+  p[0][0] = 0.5f / (t * a);
+  p[2][0] = 0.5f;
+  p[1][1] = -0.5f / t;
+  p[2][1] = 0.5f;
+  p[2][2] = far / (far - near);
+  p[3][2] = -far * near / (far - near);
+  p[2][3] = 1.0f;
+  return p * worldToCamera();
+}
+
+}  // namespace prism

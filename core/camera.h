@@ -1,0 +1,50 @@
+#pragma once
+// The camera of a render, kept in every pass file so that relight, Fresnel and depth-of-field
+// nodes need nothing but the file. Conventions are OpenEXR's: camera space is left-handed with
+// +x right, +y up and +z the viewing direction; NDC has (0,0) at the top-left corner of the frame
+// and (1,1) at the bottom-right. Pixel coordinates run over [0,width]x[0,height], y down.
+#include <glm/mat4x4.hpp>
+#include <glm/vec3.hpp>
+
+namespace prism {
+
+struct Ray {
+  glm::vec3 origin;
+  glm::vec3 direction;  // unit
+};
+
+struct Camera {
+  glm::vec3 position{0, 0, 5};
+  glm::vec3 target{0, 0, 0};
+  glm::vec3 up{0, 1, 0};
+  float fovY = 40;  // vertical field of view, degrees
+  float near = 0.1f, far = 100;
+  int width = 320, height = 240;
+  // Thin-lens depth of field; apertureRadius 0 is a pinhole. focusDistance 0 means "at the target".
+  float apertureRadius = 0;
+  float focusDistance = 0;
+
+  // Film height used to express the field of view as a focal length (a full-frame 35 mm back).
+  static constexpr float kFilmHeightMm = 24.0f;
+
+  glm::vec3 forward() const;
+  glm::vec3 right() const;
+  glm::vec3 trueUp() const;
+  float aspect() const { return float(width) / float(height); }
+  float tanHalfFov() const;
+  float focalLengthMm() const;
+  float effectiveFocusDistance() const;
+
+  // Pinhole ray through the film position (px, py) in pixels.
+  Ray generateRay(float px, float py) const;
+  // Distance along the viewing axis (the depth pass).
+  float depthOf(const glm::vec3& p) const;
+  // Film position in pixels of a world point; z holds the depth. Undefined behind the camera.
+  glm::vec3 project(const glm::vec3& p) const;
+
+  glm::mat4 worldToCamera() const;
+  // Projective: divide x and y by w to get NDC in [0,1]; z/w maps near..far to 0..1.
+  glm::mat4 worldToNDC() const;
+};
+
+}  // namespace prism

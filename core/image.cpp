@@ -1,0 +1,116 @@
+#include "core/image.h"
+
+#include "core/error.h"
+
+#include <cmath>
+#include <limits>
+
+namespace prism {
+
+std::pair<std::string, std::string> splitChannelName(const std::string& name) {
+  auto dot = name.rfind('.');
+  if (dot == std::string::npos) return {"", name};
+  return {name.substr(0, dot), name.substr(dot + 1)};
+}
+
+std::string joinChannelName(const std::string& layer, const std::string& channel) {
+  return layer.empty() ? channel : layer + "." + channel;
+}
+
+Image::Image(int width, int height) : width_(width), height_(height) {
+  if (width <= 0 || height <= 0)
+    throw Error("image size must be positive, got " + std::to_string(width) + "x" +
+                std::to_string(height));
+}
+
+std::vector<std::string> Image::channelNames() const {
+  std::vector<std::string> names;
+  names.reserve(channels_.size());
+  for (const auto& c : channels_) names.push_back(c.name);
+  return names;
+}
+
+void Image::addChannel(const std::string& name, ChannelData data) {
+  if (!data || data->size() != pixelCount())
+    throw Error("channel '" + name + "' has " + std::to_string(data ? data->size() : 0) +
+                " values, expected " + std::to_string(pixelCount()));
+  if (find(name)) throw Error("channel '" + name + "' exists already");
+  channels_.push_back({name, std::move(data)});
+}
+
+void Image::addChannel(const std::string& name, std::vector<float> data) {
+  addChannel(name, std::make_shared<const std::vector<float>>(std::move(data)));
+}
+
+const Channel* Image::find(const std::string& name) const {
+  for (const auto& c : channels_)
+    if (c.name == name) return &c;
+  return nullptr;
+}
+
+const Channel& Image::channel(const std::string& name) const {
+  if (const Channel* c = find(name)) return *c;
+  throw Error("no channel '" + name + "'");
+}
+
+std::vector<std::string> Image::layerNames() const {
+  std::vector<std::string> layers;
+  for (const auto& c : channels_) {
+    std::string l = splitChannelName(c.name).first;
+    bool seen = false;
+    for (const auto& x : layers) seen = seen || x == l;
+    if (!seen) layers.push_back(l);
+  }
+  return layers;
+}
+
+bool Image::hasLayer(const std::string& layer) const {
+  for (const auto& c : channels_)
+    if (splitChannelName(c.name).first == layer) return true;
+  return false;
+}
+
+Image Image::layer(const std::string& layer) const {
+  Image out(width_, height_);
+  out.camera = camera;
+  for (const auto& c : channels_) {
+    auto [l, ch] = splitChannelName(c.name);
+    if (l == layer) out.addChannel(ch, c.data);
+  }
+  if (out.empty()) throw Error("no layer '" + layer + "'");
+  return out;
+}
+
+void Image::addLayer(const std::string& layer, const Image& other) {
+  if (other.width() != width_ || other.height() != height_)
+    throw Error("layer '" + layer + "' is " + std::to_string(other.width()) + "x" +
+                std::to_string(other.height()) + ", expected " + std::to_string(width_) + "x" +
+                std::to_string(height_));
+  for (const auto& c : other.channels()) addChannel(joinChannelName(layer, c.name), c.data);
+  if (!camera) camera = other.camera;
+}
+
+ChannelStats channelStats(const std::vector<float>& data) {
+  ChannelStats s;
+  float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+  double sum = 0;
+  size_t finite = 0;
+  for (float v : data) {
+    if (!std::isfinite(v)) {
+      ++s.nonFinite;
+      continue;
+    }
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+    sum += v;
+    ++finite;
+  }
+  if (finite) {
+    s.min = lo;
+    s.max = hi;
+    s.mean = sum / double(finite);
+  }
+  return s;
+}
+
+}  // namespace prism

@@ -1,0 +1,260 @@
+#include "core/image_io.h"
+
+#include "core/color.h"
+#include "core/error.h"
+
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFloatAttribute.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfInputFile.h>
+#include <OpenEXR/ImfMatrixAttribute.h>
+#include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfStandardAttributes.h>
+#include <OpenEXR/ImfThreading.h>
+#include <OpenEXR/ImfVecAttribute.h>
+#include <OpenImageIO/imageio.h>
+#include <Imath/half.h>
+#include <tbb/info.h>
+
+#include <algorithm>
+#include <cstring>
+#include <filesystem>
+#include <mutex>
+#include <random>
+
+namespace fs = std::filesystem;
+
+namespace prism {
+
+namespace {
+
+void initExrThreads() {
+  static std::once_flag once;
+  std::call_once(once, [] { Imf::setGlobalThreadCount(std::max(1, tbb::info::default_concurrency())); });
+}
+
+Imf::Compression parseCompression(const std::string& name, const std::string& file) {
+  static const std::pair<const char*, Imf::Compression> table[] = {
+      {"none", Imf::NO_COMPRESSION},   {"rle", Imf::RLE_COMPRESSION},
+      {"zips", Imf::ZIPS_COMPRESSION}, {"zip", Imf::ZIP_COMPRESSION},
+      {"piz", Imf::PIZ_COMPRESSION},   {"pxr24", Imf::PXR24_COMPRESSION},
+      {"b44", Imf::B44_COMPRESSION},   {"b44a", Imf::B44A_COMPRESSION},
+      {"dwaa", Imf::DWAA_COMPRESSION}, {"dwab", Imf::DWAB_COMPRESSION}};
+  for (const auto& [n, c] : table)
+    if (name == n) return c;
+  throw Error(file + ": unknown EXR compression '" + name +
+              "', expected none, rle, zips, zip, piz, pxr24, b44, b44a, dwaa or dwab");
+}
+
+Imath::M44f toImath(const glm::mat4& m) {
+  // glm's column-major storage of a column-vector matrix is the same sequence of floats as
+  // Imath's row-major storage of the row-vector matrix OpenEXR's attributes use.
+  Imath::M44f r;
+  std::memcpy(&r.x[0][0], &m[0][0], sizeof(float) * 16);
+  return r;
+}
+
+Imath::V3f toImath(const glm::vec3& v) { return {v.x, v.y, v.z}; }
+glm::vec3 toGlm(const Imath::V3f& v) { return {v.x, v.y, v.z}; }
+
+void addCameraAttributes(Imf::Header& h, const Camera& c) {
+  Imf::addWorldToCamera(h, toImath(c.worldToCamera()));
+  Imf::addWorldToNDC(h, toImath(c.worldToNDC()));
+  Imf::addFocus(h, c.effectiveFocusDistance());
+  h.insert("prism:cameraPosition", Imf::V3fAttribute(toImath(c.position)));
+  h.insert("prism:cameraTarget", Imf::V3fAttribute(toImath(c.target)));
+  h.insert("prism:cameraUp", Imf::V3fAttribute(toImath(c.up)));
+  h.insert("prism:fovY", Imf::FloatAttribute(c.fovY));
+  h.insert("prism:near", Imf::FloatAttribute(c.near));
+  h.insert("prism:far", Imf::FloatAttribute(c.far));
+  h.insert("prism:focalLength", Imf::FloatAttribute(c.focalLengthMm()));
+  h.insert("prism:apertureRadius", Imf::FloatAttribute(c.apertureRadius));
+  h.insert("prism:focusDistance", Imf::FloatAttribute(c.focusDistance));
+}
+
+template <class A>
+const A* attr(const Imf::Header& h, const char* name) {
+  return h.findTypedAttribute<A>(name);
+}
+
+std::optional<Camera> readCameraAttributes(const Imf::Header& h, int width, int height) {
+  auto pos = attr<Imf::V3fAttribute>(h, "prism:cameraPosition");
+  auto tgt = attr<Imf::V3fAttribute>(h, "prism:cameraTarget");
+  auto up = attr<Imf::V3fAttribute>(h, "prism:cameraUp");
+  auto fov = attr<Imf::FloatAttribute>(h, "prism:fovY");
+  auto nr = attr<Imf::FloatAttribute>(h, "prism:near");
+  auto fr = attr<Imf::FloatAttribute>(h, "prism:far");
+  if (!pos || !tgt || !up || !fov || !nr || !fr) return std::nullopt;
+  Camera c;
+  c.position = toGlm(pos->value());
+  c.target = toGlm(tgt->value());
+  c.up = toGlm(up->value());
+  c.fovY = fov->value();
+  c.near = nr->value();
+  c.far = fr->value();
+  c.width = width;
+  c.height = height;
+  if (auto a = attr<Imf::FloatAttribute>(h, "prism:apertureRadius")) c.apertureRadius = a->value();
+  if (auto f = attr<Imf::FloatAttribute>(h, "prism:focusDistance")) c.focusDistance = f->value();
+  return c;
+}
+
+// Writes through `writer` to a temporary sibling of `file`, then renames it over `file`.
+template <class Writer>
+void writeAtomically(const std::string& file, Writer&& writer) {
+  ensureParentDirectory(file);
+  fs::path target(file);
+  std::random_device rd;
+  fs::path tmp = target;
+  tmp += ".tmp" + std::to_string(rd() % 1000000) + target.extension().string();
+  try {
+    writer(tmp.string());
+    fs::rename(tmp, target);
+  } catch (...) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw;
+  }
+}
+
+// Canonical order of channels within a layer; unknown names keep their (alphabetical) order after.
+int channelRank(const std::string& c) {
+  static const char* const order[] = {"R", "G", "B", "A", "X", "Y", "Z"};
+  for (int i = 0; i < 7; ++i)
+    if (c == order[i]) return i;
+  return 7;
+}
+
+}  // namespace
+
+bool isExrPath(const std::string& file) {
+  std::string ext = fs::path(file).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+  return ext == ".exr";
+}
+
+void ensureParentDirectory(const std::string& file) {
+  fs::path parent = fs::path(file).parent_path();
+  if (parent.empty()) return;
+  std::error_code ec;
+  fs::create_directories(parent, ec);
+  if (ec) throw Error(file + ": cannot create folder " + parent.string() + ": " + ec.message());
+}
+
+Image readExr(const std::string& file) {
+  initExrThreads();
+  if (!fs::exists(file)) throw Error(file + ": no such file");
+  try {
+    Imf::InputFile in(file.c_str());
+    const Imf::Header& h = in.header();
+    const Imath::Box2i dw = h.dataWindow();
+    const int w = dw.max.x - dw.min.x + 1, hgt = dw.max.y - dw.min.y + 1;
+    Image image(w, hgt);
+    std::vector<std::pair<std::string, std::shared_ptr<std::vector<float>>>> buffers;
+    Imf::FrameBuffer fb;
+    for (auto it = h.channels().begin(); it != h.channels().end(); ++it) {
+      if (it.channel().xSampling != 1 || it.channel().ySampling != 1)
+        throw Error(file + ": channel '" + it.name() + "' is subsampled, which prism does not read");
+      auto buf = std::make_shared<std::vector<float>>(image.pixelCount());
+      char* base = reinterpret_cast<char*>(buf->data()) -
+                   (ptrdiff_t(dw.min.x) + ptrdiff_t(dw.min.y) * w) * ptrdiff_t(sizeof(float));
+      fb.insert(it.name(), Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
+      buffers.emplace_back(it.name(), buf);
+    }
+    in.setFrameBuffer(fb);
+    in.readPixels(dw.min.y, dw.max.y);
+    // OpenEXR stores channels sorted by name (A B G R); put each layer back in R G B A order.
+    std::stable_sort(buffers.begin(), buffers.end(), [](const auto& x, const auto& y) {
+      auto [lx, cx] = splitChannelName(x.first);
+      auto [ly, cy] = splitChannelName(y.first);
+      if (lx != ly) return lx < ly;
+      return channelRank(cx) < channelRank(cy);
+    });
+    for (auto& [name, buf] : buffers) image.addChannel(name, ChannelData(std::move(buf)));
+    image.camera = readCameraAttributes(h, w, hgt);
+    return image;
+  } catch (const Error&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw Error(file + ": cannot read EXR: " + e.what());
+  }
+}
+
+void writeExr(const Image& image, const std::string& file, const ExrWriteOptions& options) {
+  initExrThreads();
+  if (image.empty()) throw Error(file + ": nothing to write: the image has no channels");
+  const Imf::Compression compression = parseCompression(options.compression, file);
+  const int w = image.width(), h = image.height();
+  writeAtomically(file, [&](const std::string& tmp) {
+    try {
+      Imf::Header header(w, h);
+      header.compression() = compression;
+      if (image.camera) addCameraAttributes(header, *image.camera);
+      const Imf::PixelType type = options.pixelType == PixelType::Half ? Imf::HALF : Imf::FLOAT;
+      std::vector<std::vector<half>> halves;
+      Imf::FrameBuffer fb;
+      for (const auto& c : image.channels()) {
+        header.channels().insert(c.name, Imf::Channel(type));
+        if (type == Imf::HALF) {
+          halves.emplace_back(c.data->begin(), c.data->end());
+          fb.insert(c.name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(halves.back().data()),
+                                       sizeof(half), sizeof(half) * size_t(w)));
+        } else {
+          // OpenEXR's Slice takes a non-const pointer but only reads through it when writing.
+          char* base = reinterpret_cast<char*>(const_cast<float*>(c.data->data()));
+          fb.insert(c.name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
+        }
+      }
+      Imf::OutputFile out(tmp.c_str(), header);
+      out.setFrameBuffer(fb);
+      out.writePixels(h);
+    } catch (const std::exception& e) {
+      throw Error(file + ": cannot write EXR: " + e.what());
+    }
+  });
+}
+
+Image readImage(const std::string& file) {
+  if (isExrPath(file)) return readExr(file);
+  if (!fs::exists(file)) throw Error(file + ": no such file");
+  auto in = OIIO::ImageInput::open(file);
+  if (!in) throw Error(file + ": cannot read image: " + OIIO::geterror());
+  const OIIO::ImageSpec& spec = in->spec();
+  const int w = spec.width, h = spec.height, n = spec.nchannels;
+  std::vector<float> pixels(size_t(w) * h * n);
+  if (!in->read_image(0, 0, 0, n, OIIO::TypeDesc::FLOAT, pixels.data()))
+    throw Error(file + ": cannot read image: " + in->geterror());
+  Image image(w, h);
+  for (int c = 0; c < n; ++c) {
+    std::vector<float> plane(size_t(w) * h);
+    for (size_t i = 0; i < plane.size(); ++i) plane[i] = pixels[i * n + c];
+    std::string name = c < int(spec.channelnames.size()) ? spec.channelnames[c] : "C" + std::to_string(c);
+    image.addChannel(name, std::move(plane));
+  }
+  return image;
+}
+
+void writeDisplayImage(const Image& image, const std::string& file) {
+  const Channel* r = image.find("R");
+  const Channel* g = image.find("G");
+  const Channel* b = image.find("B");
+  if (!r || !g || !b) throw Error(file + ": a display image needs R, G and B channels");
+  const size_t n = image.pixelCount();
+  std::vector<float> rgb(n * 3);
+  for (size_t i = 0; i < n; ++i) {
+    rgb[i * 3 + 0] = (*r->data)[i];
+    rgb[i * 3 + 1] = (*g->data)[i];
+    rgb[i * 3 + 2] = (*b->data)[i];
+  }
+  applyDisplayTransform(rgb.data(), image.width(), image.height());
+  writeAtomically(file, [&](const std::string& tmp) {
+    auto out = OIIO::ImageOutput::create(file);
+    if (!out) throw Error(file + ": no image writer for this file type: " + OIIO::geterror());
+    OIIO::ImageSpec spec(image.width(), image.height(), 3, OIIO::TypeDesc::UINT8);
+    if (!out->open(tmp, spec) || !out->write_image(OIIO::TypeDesc::FLOAT, rgb.data()) || !out->close())
+      throw Error(file + ": cannot write image: " + out->geterror());
+  });
+}
+
+}  // namespace prism

@@ -1,0 +1,34 @@
+#pragma once
+// Reading and writing images. EXR goes through OpenEXR directly: its frame buffers take planar
+// channels with strides, so a pass file is decoded straight into prism's channel buffers with no
+// interleaved copy. Other formats go through OpenImageIO. Every write goes to a temporary file in
+// the destination folder and is renamed into place, so a failed run never leaves a half-written
+// file nor damages an earlier output.
+#include "core/image.h"
+
+#include <string>
+
+namespace prism {
+
+enum class PixelType { Float, Half };
+
+struct ExrWriteOptions {
+  PixelType pixelType = PixelType::Float;
+  // OpenEXR compression name: none, rle, zips, zip, piz, pxr24, b44, b44a, dwaa, dwab.
+  std::string compression = "zip";
+};
+
+Image readImage(const std::string& file);  // EXR: every channel; other formats: R G B (A)
+Image readExr(const std::string& file);
+void writeExr(const Image& image, const std::string& file, const ExrWriteOptions& options = {});
+
+// Writes R G B (A) of `image` as an 8-bit display image (PNG, JPEG, ...): linear values go through
+// the OpenColorIO display transform of core/color.h first.
+void writeDisplayImage(const Image& rgb, const std::string& file);
+
+// Creates the parent folders of `file` if needed; throws naming the folder.
+void ensureParentDirectory(const std::string& file);
+
+bool isExrPath(const std::string& file);
+
+}  // namespace prism

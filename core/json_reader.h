@@ -1,0 +1,64 @@
+#pragma once
+// Typed, validating access to one JSON object of a scene or graph file. Every getter knows the file
+// and the JSON path it reads, so a bad value is reported as
+//   scenes/lecture.json: $.objects[2].radius: expected a positive number, got -1
+// and finish() rejects keys nobody read (typos must not be ignored silently).
+#include <glm/vec3.hpp>
+#include <nlohmann/json.hpp>
+
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace prism {
+
+class JsonReader {
+ public:
+  // `where` is the prefix of every message: usually the file name, or "graph.json: node 'x'".
+  JsonReader(const nlohmann::json& object, std::string where, std::string path);
+
+  bool has(const std::string& key) const;
+  const nlohmann::json& raw(const std::string& key) const;  // marks the key read
+  const std::string& path() const { return path_; }
+  const std::string& where() const { return where_; }
+  std::string pathOf(const std::string& key) const { return path_ + "." + key; }
+
+  double number(const std::string& key, std::optional<double> fallback = std::nullopt);
+  double number(const std::string& key, std::optional<double> fallback, double min, double max,
+                const char* expected);
+  double positive(const std::string& key, std::optional<double> fallback = std::nullopt);
+  double nonNegative(const std::string& key, std::optional<double> fallback = std::nullopt);
+  int integer(const std::string& key, std::optional<int> fallback, int min, int max);
+  bool boolean(const std::string& key, std::optional<bool> fallback = std::nullopt);
+  std::string string(const std::string& key, std::optional<std::string> fallback = std::nullopt);
+  std::string choice(const std::string& key, const std::vector<std::string>& allowed,
+                     std::optional<std::string> fallback = std::nullopt);
+  glm::vec3 vec3(const std::string& key, std::optional<glm::vec3> fallback = std::nullopt);
+  // A colour is [r, g, b] or one number for grey.
+  glm::vec3 colour(const std::string& key, std::optional<glm::vec3> fallback = std::nullopt);
+
+  JsonReader object(const std::string& key);
+  // Each element of an array of objects, as a reader with path key[i].
+  std::vector<JsonReader> objects(const std::string& key);
+  // Each member of an object of objects ({"name": {...}, ...}), in file order.
+  std::vector<std::pair<std::string, JsonReader>> members(const std::string& key);
+
+  // Throws naming the first key that no getter asked for.
+  void finish() const;
+  [[noreturn]] void fail(const std::string& key, const std::string& message) const;
+
+ private:
+  const nlohmann::json& require(const std::string& key);
+  const nlohmann::json* json_;
+  std::string where_;
+  std::string path_;
+  mutable std::set<std::string> read_;
+};
+
+// Reads and parses a JSON file; the error names the file and the line of a syntax error.
+nlohmann::json readJsonFile(const std::string& file);
+
+std::string describeJson(const nlohmann::json& value);
+
+}  // namespace prism

@@ -1,0 +1,122 @@
+#include "core/lights.h"
+
+#include <glm/geometric.hpp>
+#include <glm/trigonometric.hpp>
+
+#include <cctype>
+#include <cmath>
+#include <limits>
+
+namespace prism {
+
+float smoothstepRi(float e0, float e1, float x) {
+  if (x <= e0) return 0.0f;
+  if (x >= e1) return 1.0f;
+  const float t = (x - e0) / (e1 - e0);
+  return t * t * (3.0f - 2.0f * t);
+}
+
+namespace {
+float falloffFactor(Falloff f, float distance2) {
+  switch (f) {
+    case Falloff::None: return 1.0f;
+    case Falloff::Linear: return 1.0f / std::sqrt(distance2);
+    case Falloff::InverseSquare: return 1.0f / distance2;
+  }
+  return 0.0f;
+}
+}  // namespace
+
+bool Light::illuminate(const glm::vec3& P, shading::LightSample& sample, float& distance) const {
+  switch (type) {
+    case LightType::Ambient:
+      return false;
+    case LightType::Distant: {
+      const glm::vec3 d = to - from;
+      const float len = glm::length(d);
+      if (!(len > 0.0f)) return false;
+      sample.L = -d / len;
+      sample.Cl = intensity * colour;
+      distance = std::numeric_limits<float>::infinity();
+      return true;
+    }
+    case LightType::Point:
+    case LightType::Spot: {
+      const glm::vec3 toLight = from - P;
+      const float d2 = glm::dot(toLight, toLight);
+      // A point at the light itself has no direction; the inverse-square law diverges there.
+      if (!(d2 > 1e-12f)) return false;
+      distance = std::sqrt(d2);
+      sample.L = toLight / distance;
+      float atten = falloffFactor(falloff, d2);
+      if (type == LightType::Spot) {
+        const glm::vec3 axis = to - from;
+        const float axisLen = glm::length(axis);
+        if (!(axisLen > 0.0f)) return false;
+        // RenderMan's spotlight: cosangle between the axis and the ray leaving the light.
+        const float cosAngle = glm::dot(-sample.L, axis / axisLen);
+        const float cosOutside = std::cos(coneAngle);
+        if (cosAngle < cosOutside) return false;
+        const float cosInside = std::cos(coneAngle - coneDeltaAngle);
+        atten *= std::pow(std::max(cosAngle, 0.0f), beamDistribution) *
+                 smoothstepRi(cosOutside, cosInside, cosAngle);
+        if (!(atten > 0.0f)) return false;
+      }
+      sample.Cl = intensity * atten * colour;
+      return true;
+    }
+  }
+  return false;
+}
+
+const char* lightTypeName(LightType type) {
+  switch (type) {
+    case LightType::Ambient: return "ambient";
+    case LightType::Point: return "point";
+    case LightType::Distant: return "distant";
+    case LightType::Spot: return "spot";
+  }
+  return "?";
+}
+
+Light parseLight(JsonReader& r, int index) {
+  Light l;
+  const std::string type = r.choice("type", {"ambient", "point", "distant", "spot"});
+  l.type = type == "ambient" ? LightType::Ambient
+           : type == "point" ? LightType::Point
+           : type == "distant" ? LightType::Distant
+                               : LightType::Spot;
+  l.name = r.string("name", "light" + std::to_string(index));
+  for (char c : l.name)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_'))
+      r.fail("name", "expected letters, digits and '_' only (it names passes), got \"" + l.name + "\"");
+  l.intensity = float(r.nonNegative("intensity", 1.0));
+  l.colour = r.colour("color", glm::vec3(1.0f));
+  if (l.type == LightType::Ambient) {
+    r.finish();
+    return l;
+  }
+  if (l.type == LightType::Distant) {
+    l.from = r.vec3("from", glm::vec3(0.0f));
+    l.to = r.vec3("to", glm::vec3(0.0f, 0.0f, 1.0f));
+    if (glm::length(l.to - l.from) <= 0.0f) r.fail("to", "expected a point different from 'from'");
+  } else {
+    l.from = r.vec3("from");
+    const std::string f = r.choice("falloff", {"none", "linear", "inverse_square"}, "inverse_square");
+    l.falloff = f == "none" ? Falloff::None : f == "linear" ? Falloff::Linear : Falloff::InverseSquare;
+  }
+  if (l.type == LightType::Spot) {
+    l.to = r.vec3("to");
+    if (glm::length(l.to - l.from) <= 0.0f) r.fail("to", "expected a point different from 'from'");
+    l.coneAngle = glm::radians(float(r.number("coneangle", 30.0, 0.0, 90.0, "an angle in (0, 90] degrees")));
+    if (!(l.coneAngle > 0)) r.fail("coneangle", "expected an angle in (0, 90] degrees");
+    const float delta = float(r.number("conedeltaangle", 5.0, 0.0, 90.0, "an angle in [0, 90] degrees"));
+    l.coneDeltaAngle = std::min(glm::radians(delta), l.coneAngle);
+    l.beamDistribution = float(r.nonNegative("beamdistribution", 2.0));
+  }
+  l.castShadows = r.boolean("shadows", true);
+  r.finish();
+  return l;
+}
+
+}  // namespace prism

@@ -1,0 +1,45 @@
+#pragma once
+// The light shaders of the lecture (RenderMan's ambientlight, pointlight, distantlight and
+// spotlight), shared by the renderer and the relight node so both light a point identically.
+#include "core/json_reader.h"
+#include "core/shading/model.h"
+
+#include <glm/vec3.hpp>
+
+#include <string>
+
+namespace prism {
+
+enum class LightType { Ambient, Point, Distant, Spot };
+enum class Falloff { None, Linear, InverseSquare };
+
+struct Light {
+  LightType type = LightType::Point;
+  std::string name;
+  glm::vec3 colour{1.0f};
+  float intensity = 1.0f;
+  glm::vec3 from{0.0f};
+  glm::vec3 to{0.0f, 0.0f, -1.0f};  // distant and spot: the light points from -> to
+  Falloff falloff = Falloff::InverseSquare;
+  float coneAngle = 0.5235988f;       // radians; spot only
+  float coneDeltaAngle = 0.0872665f;  // radians; the soft edge inside the cone
+  float beamDistribution = 2.0f;      // cos^beam falloff toward the cone's edge
+  bool castShadows = true;
+
+  // What this light delivers to point P: the unit direction toward it, the colour arriving, and
+  // the distance for a shadow ray (infinite for distant lights). False when nothing arrives:
+  // ambient lights, points outside a spot's cone, a point at the light's own position.
+  bool illuminate(const glm::vec3& P, shading::LightSample& sample, float& distance) const;
+  // Ia: what an ambient light adds to every point.
+  glm::vec3 ambient() const { return type == LightType::Ambient ? intensity * colour : glm::vec3(0.0f); }
+};
+
+// Reads one light. `index` names lights that have no "name" ("light3").
+Light parseLight(JsonReader& reader, int index);
+
+const char* lightTypeName(LightType type);
+
+// smoothstep as RenderMan defines it (0 below e0, 1 above e1, Hermite between); e0 == e1 is a step.
+float smoothstepRi(float e0, float e1, float x);
+
+}  // namespace prism

@@ -1,0 +1,28 @@
+#pragma once
+// A progress line on stderr for long work. On a terminal it redraws one line; in a log it prints
+// a line every 10%, so CI logs stay readable.
+#include <atomic>
+#include <chrono>
+#include <mutex>
+#include <string>
+
+namespace prism {
+
+class Progress {
+ public:
+  Progress(std::string label, size_t total, bool enabled = true);
+  void advance(size_t n = 1);  // thread-safe
+  void finish();
+
+ private:
+  void print(size_t done, bool final);
+  std::string label_;
+  size_t total_;
+  bool enabled_, tty_;
+  std::atomic<size_t> done_{0};
+  int lastDecile_ = -1;
+  std::mutex mutex_;
+  std::chrono::steady_clock::time_point start_;
+};
+
+}  // namespace prism

@@ -1,0 +1,90 @@
+#pragma once
+// The illumination models of the lecture, in one place. The renderer shades with them and the
+// relight and Fresnel nodes call the very same functions, so a relight from N/P equals a direct
+// render wherever the method holds.
+//
+// A model answers three questions about a surface point: what it emits (the constant model),
+// what it reflects of the ambient light, and what it reflects toward the viewer from one light,
+// split into a diffuse and a specular part (the two passes). Lights are summed by the caller, as
+// RenderMan's illuminance loop does; the caller also applies the illuminance cone (lights below
+// the horizon, N.L <= 0, never reach a model).
+#include "core/json_reader.h"
+
+#include <glm/vec3.hpp>
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace prism::shading {
+
+// All vectors unit length, world space.
+struct SurfacePoint {
+  glm::vec3 N;              // shading normal, faced toward the viewer
+  glm::vec3 V;              // toward the viewer
+  glm::vec3 T{1, 0, 0};     // tangent from the surface parameterisation (anisotropic models)
+  glm::vec3 Cs{1, 1, 1};    // surface colour after textures
+};
+
+struct LightSample {
+  glm::vec3 L;   // unit, from the surface toward the light
+  glm::vec3 Cl;  // colour arriving: intensity x colour x falloff
+};
+
+struct Response {
+  glm::vec3 diffuse{0.0f};
+  glm::vec3 specular{0.0f};
+};
+
+class Model {
+ public:
+  virtual ~Model() = default;
+  virtual glm::vec3 emission(const SurfacePoint&) const { return glm::vec3(0.0f); }
+  virtual glm::vec3 ambient(const SurfacePoint&, const glm::vec3& /*Ia*/) const {
+    return glm::vec3(0.0f);
+  }
+  virtual Response illuminate(const SurfacePoint&, const LightSample&) const { return {}; }
+  // False for models that never look at lights (constant, ambient): the renderer then casts no
+  // shadow ray and calls illuminate() for no light.
+  virtual bool usesLights() const { return true; }
+};
+
+// One parameter of a model, for validation, defaults and `prism models`.
+struct ParamInfo {
+  std::string name;
+  std::string type;  // "number" or "colour"
+  nlohmann::json fallback;
+  std::string doc;
+};
+
+struct ModelInfo {
+  std::string name;
+  std::string summary;
+  std::vector<ParamInfo> params;
+  std::function<std::unique_ptr<Model>(class ModelParams&)> create;
+};
+
+// Reads a model's parameters with the defaults its ModelInfo declares, so a default is written in
+// exactly one place.
+class ModelParams {
+ public:
+  ModelParams(const ModelInfo& info, JsonReader& reader) : info_(info), reader_(reader) {}
+  float number(const std::string& name);
+  float nonNegative(const std::string& name);
+  glm::vec3 colour(const std::string& name);
+  JsonReader& reader() { return reader_; }
+
+ private:
+  const ParamInfo& param(const std::string& name) const;
+  const ModelInfo& info_;
+  JsonReader& reader_;
+};
+
+// Every registered model, in the order `prism models` lists them.
+const std::vector<ModelInfo>& models();
+const ModelInfo* findModel(const std::string& name);
+// Reads "model" and that model's parameters from `reader`; other keys are left for the caller.
+std::unique_ptr<Model> createModel(JsonReader& reader);
+
+}  // namespace prism::shading

@@ -1,0 +1,58 @@
+#include "core/error.h"
+#include "core/shading/model.h"
+
+namespace prism::shading {
+
+// Each model lives in its own file and exposes its ModelInfo; adding a model is that file plus
+// one line here. (An explicit list rather than static registrars: a static library drops objects
+// nothing refers to, and the registrars with them.)
+const ModelInfo& constantModel();
+const ModelInfo& ambientModel();
+const ModelInfo& lambertModel();
+const ModelInfo& phongModel();
+const ModelInfo& blinnModel();
+const ModelInfo& plasticModel();
+
+const std::vector<ModelInfo>& models() {
+  static const std::vector<ModelInfo> all = {constantModel(), ambientModel(), lambertModel(),
+                                             phongModel(),    blinnModel(),   plasticModel()};
+  return all;
+}
+
+const ModelInfo* findModel(const std::string& name) {
+  for (const auto& m : models())
+    if (m.name == name) return &m;
+  return nullptr;
+}
+
+const ParamInfo& ModelParams::param(const std::string& name) const {
+  for (const auto& p : info_.params)
+    if (p.name == name) return p;
+  throw Error("internal: model '" + info_.name + "' reads undeclared parameter '" + name + "'");
+}
+
+float ModelParams::number(const std::string& name) {
+  return float(reader_.number(name, param(name).fallback.get<double>()));
+}
+
+float ModelParams::nonNegative(const std::string& name) {
+  return float(reader_.nonNegative(name, param(name).fallback.get<double>()));
+}
+
+glm::vec3 ModelParams::colour(const std::string& name) {
+  const auto& f = param(name).fallback;
+  glm::vec3 fallback = f.is_number() ? glm::vec3(f.get<float>())
+                                     : glm::vec3(f[0].get<float>(), f[1].get<float>(), f[2].get<float>());
+  return reader_.colour(name, fallback);
+}
+
+std::unique_ptr<Model> createModel(JsonReader& reader) {
+  std::vector<std::string> names;
+  for (const auto& m : models()) names.push_back(m.name);
+  const std::string name = reader.choice("model", names);
+  const ModelInfo& info = *findModel(name);
+  ModelParams params(info, reader);
+  return info.create(params);
+}
+
+}  // namespace prism::shading

@@ -1,0 +1,2 @@
+add_library(prism_nodes INTERFACE)
+target_link_libraries(prism_nodes INTERFACE prism_core prism_renderer)

@@ -1,0 +1,7 @@
+add_library(prism_renderer STATIC
+  embree_scene.cpp
+  render.cpp
+  scene.cpp
+  textures.cpp
+)
+target_link_libraries(prism_renderer PUBLIC prism_core embree tinyobjloader::tinyobjloader)

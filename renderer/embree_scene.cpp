@@ -1,0 +1,101 @@
+#include "renderer/embree_scene.h"
+
+#include "core/error.h"
+
+#include <cstring>
+#include <limits>
+
+namespace prism {
+
+namespace {
+void embreeError(void* /*user*/, RTCError code, const char* message) {
+  // Embree reports through a callback; the build functions check rtcGetDeviceError afterwards.
+  (void)code;
+  (void)message;
+}
+}  // namespace
+
+EmbreeScene::EmbreeScene(const Scene& scene) {
+  device_ = rtcNewDevice(nullptr);
+  if (!device_) throw Error("Embree: cannot create a device (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
+  rtcSetDeviceErrorFunction(device_, embreeError, nullptr);
+  scene_ = rtcNewScene(device_);
+  rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
+  for (size_t i = 0; i < scene.objects.size(); ++i) {
+    const Object& o = scene.objects[i];
+    RTCGeometry g;
+    if (o.type == ShapeType::Sphere) {
+      g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_SPHERE_POINT);
+      auto* v = static_cast<float*>(
+          rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, 4 * sizeof(float), 1));
+      v[0] = o.center.x;
+      v[1] = o.center.y;
+      v[2] = o.center.z;
+      v[3] = o.radius;
+    } else {
+      g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
+      auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                            3 * sizeof(float), o.mesh.positions.size()));
+      std::memcpy(v, o.mesh.positions.data(), o.mesh.positions.size() * sizeof(glm::vec3));
+      auto* idx = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                                 3 * sizeof(uint32_t), o.mesh.indices.size() / 3));
+      std::memcpy(idx, o.mesh.indices.data(), o.mesh.indices.size() * sizeof(uint32_t));
+    }
+    rtcCommitGeometry(g);
+    const unsigned id = rtcAttachGeometry(scene_, g);
+    rtcReleaseGeometry(g);
+    if (objectOfGeometry_.size() <= id) objectOfGeometry_.resize(id + 1, -1);
+    objectOfGeometry_[id] = int(i);
+  }
+  rtcCommitScene(scene_);
+  if (RTCError e = rtcGetDeviceError(device_); e != RTC_ERROR_NONE)
+    throw Error("Embree: scene build failed (error " + std::to_string(int(e)) + ")");
+}
+
+EmbreeScene::~EmbreeScene() {
+  if (scene_) rtcReleaseScene(scene_);
+  if (device_) rtcReleaseDevice(device_);
+}
+
+bool EmbreeScene::intersect(const glm::vec3& o, const glm::vec3& d, float tnear, float tfar, Hit& hit) const {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  RTCRayHit rh;
+  rh.ray.org_x = o.x; rh.ray.org_y = o.y; rh.ray.org_z = o.z;
+  rh.ray.dir_x = d.x; rh.ray.dir_y = d.y; rh.ray.dir_z = d.z;
+  rh.ray.tnear = tnear;
+  rh.ray.tfar = tfar;
+  rh.ray.time = 0;
+  rh.ray.mask = ~0u;
+  rh.ray.id = 0;
+  rh.ray.flags = 0;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(scene_, &ctx, &rh);
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
+  hit.t = rh.ray.tfar;
+  hit.object = objectOfGeometry_[rh.hit.geomID];
+  hit.primitive = rh.hit.primID;
+  hit.u = rh.hit.u;
+  hit.v = rh.hit.v;
+  hit.Ng = {rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z};
+  return true;
+}
+
+bool EmbreeScene::occluded(const glm::vec3& o, const glm::vec3& d, float tnear, float tfar) const {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  RTCRay ray;
+  ray.org_x = o.x; ray.org_y = o.y; ray.org_z = o.z;
+  ray.dir_x = d.x; ray.dir_y = d.y; ray.dir_z = d.z;
+  ray.tnear = tnear;
+  ray.tfar = tfar;
+  ray.time = 0;
+  ray.mask = ~0u;
+  ray.id = 0;
+  ray.flags = 0;
+  rtcOccluded1(scene_, &ctx, &ray);
+  return ray.tfar == -std::numeric_limits<float>::infinity();
+}
+
+}  // namespace prism

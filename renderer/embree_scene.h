@@ -1,0 +1,34 @@
+#pragma once
+// The scene's geometry in Embree: analytic spheres as Embree's sphere primitive, everything else
+// as triangles. Built and committed once per render.
+#include "renderer/scene.h"
+
+#include <embree3/rtcore.h>
+
+namespace prism {
+
+struct Hit {
+  float t;
+  int object;
+  unsigned primitive;
+  float u, v;        // Embree's barycentrics (triangles)
+  glm::vec3 Ng;      // geometric normal, unnormalised, as Embree reports it
+};
+
+class EmbreeScene {
+ public:
+  explicit EmbreeScene(const Scene& scene);
+  ~EmbreeScene();
+  EmbreeScene(const EmbreeScene&) = delete;
+  EmbreeScene& operator=(const EmbreeScene&) = delete;
+
+  bool intersect(const glm::vec3& origin, const glm::vec3& dir, float tnear, float tfar, Hit& hit) const;
+  bool occluded(const glm::vec3& origin, const glm::vec3& dir, float tnear, float tfar) const;
+
+ private:
+  RTCDevice device_ = nullptr;
+  RTCScene scene_ = nullptr;
+  std::vector<int> objectOfGeometry_;
+};
+
+}  // namespace prism

@@ -1,0 +1,400 @@
+#include "renderer/render.h"
+
+#include "core/error.h"
+#include "core/progress.h"
+#include "renderer/embree_scene.h"
+#include "renderer/textures.h"
+
+#include <glm/geometric.hpp>
+#include <glm/gtc/constants.hpp>
+#include <tbb/blocked_range.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+#include <xmmintrin.h>
+#include <pmmintrin.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+
+namespace prism {
+
+namespace {
+
+constexpr int kTileSize = 32;
+
+// The colour passes whose values are summed into the beauty, then the other layers.
+enum Layer {
+  kBeauty, kAmbient, kDiffuse, kSpecular, kEmission, kBackground,
+  kDiffuseUnshadowed, kSpecularUnshadowed, kAlbedo, kN, kP, kDepth, kZdepth, kFixedLayers
+};
+const char* const kLayerNames[kFixedLayers] = {
+    "beauty", "ambient", "diffuse", "specular", "emission", "background",
+    "diffuse_unshadowed", "specular_unshadowed", "albedo", "N", "P", "depth", "zdepth"};
+
+std::vector<std::string> layerChannels(int layer) {
+  switch (layer) {
+    case kBeauty: return {"R", "G", "B", "A"};
+    case kN: case kP: return {"X", "Y", "Z"};
+    case kDepth: return {"Z"};
+    case kZdepth: return {"Y"};
+    default: return {"R", "G", "B"};
+  }
+}
+
+std::vector<const Light*> directLights(const Scene& scene) {
+  std::vector<const Light*> out;
+  for (const auto& l : scene.lights)
+    if (l.type != LightType::Ambient) out.push_back(&l);
+  return out;
+}
+
+// A small, fast hash-based generator; every pixel seeds its own, so the image does not depend on
+// which thread renders which tile.
+struct Rng {
+  uint64_t state;
+  explicit Rng(uint64_t seed) : state(seed * 0x9E3779B97F4A7C15ull + 0xD1B54A32D192ED03ull) { next(); }
+  uint32_t next() {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    uint32_t x = uint32_t(((state >> 18u) ^ state) >> 27u);
+    uint32_t rot = uint32_t(state >> 59u);
+    return (x >> rot) | (x << ((32 - rot) & 31));
+  }
+  float uniform() { return float(next() >> 8) * (1.0f / 16777216.0f); }
+};
+
+// What the demand analysis decided to compute.
+struct Plan {
+  bool want[kFixedLayers] = {};
+  bool perLight = false;   // any diffuse_<light> / specular_<light>
+  std::vector<bool> wantLightDiffuse, wantLightSpecular;
+  bool shade = false;      // call the models at all
+  bool ambientAndEmission = false;
+  bool lights = false;     // evaluate direct lights
+  bool shadows = false;    // cast shadow rays (some shadowed pass is wanted)
+  bool unshadowed = false;
+  bool background = false;
+  bool albedo = false;
+};
+
+Plan makePlan(const Scene& scene, const std::vector<std::string>& requested) {
+  const auto lights = directLights(scene);
+  Plan p;
+  p.wantLightDiffuse.assign(lights.size(), false);
+  p.wantLightSpecular.assign(lights.size(), false);
+  auto all = availablePasses(scene);
+  const std::vector<std::string>& names = requested.empty() ? all : requested;
+  for (const auto& name : names) {
+    bool found = false;
+    for (int l = 0; l < kFixedLayers; ++l)
+      if (name == kLayerNames[l]) p.want[l] = found = true;
+    for (size_t i = 0; i < lights.size() && !found; ++i) {
+      if (name == "diffuse_" + lights[i]->name) p.wantLightDiffuse[i] = found = true;
+      if (name == "specular_" + lights[i]->name) p.wantLightSpecular[i] = found = true;
+    }
+    if (!found) {
+      std::string list;
+      for (const auto& a : all) list += (list.empty() ? "" : ", ") + a;
+      throw Error("unknown pass '" + name + "'; this scene has: " + list);
+    }
+  }
+  for (size_t i = 0; i < lights.size(); ++i) p.perLight = p.perLight || p.wantLightDiffuse[i] || p.wantLightSpecular[i];
+  const bool* w = p.want;
+  p.ambientAndEmission = w[kBeauty] || w[kAmbient] || w[kEmission];
+  p.shadows = w[kBeauty] || w[kDiffuse] || w[kSpecular] || p.perLight;
+  p.unshadowed = w[kDiffuseUnshadowed] || w[kSpecularUnshadowed];
+  p.lights = p.shadows || p.unshadowed;
+  p.shade = p.ambientAndEmission || p.lights;
+  p.background = w[kBeauty] || w[kBackground];
+  p.albedo = w[kAlbedo] || p.shade;
+  return p;
+}
+
+struct PixelSum {
+  glm::vec3 beauty{0}, ambient{0}, emission{0}, background{0}, diffuse{0}, specular{0};
+  glm::vec3 diffuseU{0}, specularU{0}, albedo{0};
+  glm::vec3 N{0}, P{0};
+  float alpha = 0, depth = 0;
+  int hits = 0;
+  void clear(size_t nLights, std::vector<glm::vec3>& ld, std::vector<glm::vec3>& ls) {
+    *this = PixelSum();
+    ld.assign(nLights, glm::vec3(0));
+    ls.assign(nLights, glm::vec3(0));
+  }
+};
+
+struct Surface {
+  glm::vec3 P, N, Ng;  // N and Ng faced toward the viewer
+  glm::vec2 uv;
+  glm::vec3 T;
+};
+
+Surface surfaceAt(const Scene& scene, const Object& o, const Hit& hit, const glm::vec3& org, const glm::vec3& dir) {
+  Surface s;
+  s.P = org + hit.t * dir;
+  if (o.type == ShapeType::Sphere) {
+    s.Ng = glm::normalize(s.P - o.center);
+    s.N = s.Ng;
+    // uv from the sphere's own frame: u around its y axis, v from pole to pole.
+    const glm::vec3 local = glm::transpose(o.frame) * s.Ng;
+    const float phi = std::atan2(local.z, local.x);
+    s.uv = {0.5f + phi / (2.0f * glm::pi<float>()), 0.5f + std::asin(std::clamp(local.y, -1.0f, 1.0f)) / glm::pi<float>()};
+    s.T = glm::normalize(o.frame * glm::vec3(-std::sin(phi), 0.0f, std::cos(phi)));
+  } else {
+    const TriangleMesh& m = o.mesh;
+    const uint32_t i0 = m.indices[3 * hit.primitive], i1 = m.indices[3 * hit.primitive + 1],
+                   i2 = m.indices[3 * hit.primitive + 2];
+    const float w = 1.0f - hit.u - hit.v;
+    s.Ng = glm::normalize(hit.Ng);
+    s.N = m.normals.empty() ? s.Ng : glm::normalize(w * m.normals[i0] + hit.u * m.normals[i1] + hit.v * m.normals[i2]);
+    s.uv = w * m.uvs[i0] + hit.u * m.uvs[i1] + hit.v * m.uvs[i2];
+    const glm::vec3 e = m.positions[i1] - m.positions[i0];
+    s.T = glm::normalize(e);
+  }
+  if (glm::dot(s.Ng, dir) > 0) s.Ng = -s.Ng;
+  if (glm::dot(s.N, dir) > 0) s.N = -s.N;
+  // Keep the tangent in the shading plane.
+  s.T = s.T - glm::dot(s.T, s.N) * s.N;
+  const float tl = glm::length(s.T);
+  s.T = tl > 1e-6f ? s.T / tl : glm::normalize(glm::cross(std::fabs(s.N.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0), s.N));
+  (void)scene;
+  return s;
+}
+
+struct Counters {
+  uint64_t primary = 0, shadow = 0, shader = 0;
+};
+
+}  // namespace
+
+std::vector<std::string> availablePasses(const Scene& scene) {
+  std::vector<std::string> out;
+  for (int l = 0; l <= kSpecularUnshadowed; ++l) out.push_back(kLayerNames[l]);
+  for (const Light* l : directLights(scene)) {
+    out.push_back("diffuse_" + l->name);
+    out.push_back("specular_" + l->name);
+  }
+  for (int l = kAlbedo; l < kFixedLayers; ++l) out.push_back(kLayerNames[l]);
+  return out;
+}
+
+RenderResult render(const Scene& scene, const RenderOptions& options) {
+  Camera cam = scene.camera;
+  if (options.width > 0 || options.height > 0) {
+    if (options.width <= 0 || options.height <= 0)
+      throw Error("render size must be WxH with both positive, got " + std::to_string(options.width) + "x" +
+                  std::to_string(options.height));
+    cam.width = options.width;
+    cam.height = options.height;
+  }
+  const int spp = options.spp > 0 ? options.spp : scene.settings.spp;
+  const Plan plan = makePlan(scene, options.passes);
+  const auto lights = directLights(scene);
+  const size_t nLights = lights.size();
+  glm::vec3 Ia(0.0f);
+  for (const auto& l : scene.lights) Ia += l.ambient();
+
+  RenderResult result;
+  RenderStats& stats = result.stats;
+  stats.width = cam.width;
+  stats.height = cam.height;
+  stats.spp = spp;
+
+  auto t0 = std::chrono::steady_clock::now();
+  EmbreeScene geometry(scene);
+  std::vector<std::string> textureFiles;
+  for (const auto& m : scene.materials) textureFiles.push_back(m.texture);
+  Textures textures(textureFiles);
+  auto t1 = std::chrono::steady_clock::now();
+  stats.buildSeconds = std::chrono::duration<double>(t1 - t0).count();
+
+  const size_t npix = size_t(cam.width) * size_t(cam.height);
+  // Output planes, allocated only for the layers asked for.
+  std::vector<std::vector<float>> planes;
+  std::vector<std::pair<std::string, size_t>> planeNames;
+  auto allocate = [&](const std::string& layer, const std::vector<std::string>& chans) {
+    size_t first = planes.size();
+    for (const auto& c : chans) {
+      planes.emplace_back(npix, 0.0f);
+      planeNames.emplace_back(layer == "beauty" ? c : layer + "." + c, planes.size() - 1);
+    }
+    return first;
+  };
+  size_t base[kFixedLayers];
+  std::fill(base, base + kFixedLayers, SIZE_MAX);
+  std::vector<size_t> baseLD(nLights, SIZE_MAX), baseLS(nLights, SIZE_MAX);
+  // File order: availablePasses' order.
+  for (int l = 0; l <= kSpecularUnshadowed; ++l)
+    if (plan.want[l]) base[l] = allocate(kLayerNames[l], layerChannels(l));
+  for (size_t i = 0; i < nLights; ++i) {
+    if (plan.wantLightDiffuse[i]) baseLD[i] = allocate("diffuse_" + lights[i]->name, {"R", "G", "B"});
+    if (plan.wantLightSpecular[i]) baseLS[i] = allocate("specular_" + lights[i]->name, {"R", "G", "B"});
+  }
+  for (int l = kAlbedo; l < kFixedLayers; ++l)
+    if (plan.want[l]) base[l] = allocate(kLayerNames[l], layerChannels(l));
+
+  const int tilesX = (cam.width + kTileSize - 1) / kTileSize, tilesY = (cam.height + kTileSize - 1) / kTileSize;
+  const int nTiles = tilesX * tilesY;
+  Progress progress("render", size_t(nTiles), options.progress);
+  std::atomic<uint64_t> primaryRays{0}, shadowRays{0}, shaderCalls{0};
+
+  const glm::vec3 forward = cam.forward();
+  const float invSpp = 1.0f / float(spp);
+
+  auto renderTile = [&](int tile) {
+    _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
+    _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
+    Counters count;
+    const int tx = tile % tilesX, ty = tile / tilesX;
+    const int x0 = tx * kTileSize, y0 = ty * kTileSize;
+    const int x1 = std::min(cam.width, x0 + kTileSize), y1 = std::min(cam.height, y0 + kTileSize);
+    PixelSum sum;
+    std::vector<glm::vec3> lightD, lightS;
+    std::vector<uint32_t> strata(static_cast<size_t>(spp));
+    for (int y = y0; y < y1; ++y) {
+      for (int x = x0; x < x1; ++x) {
+        const size_t pixel = size_t(y) * size_t(cam.width) + size_t(x);
+        sum.clear(nLights, lightD, lightS);
+        Rng rng(uint64_t(pixel) ^ (uint64_t(options.seed) << 40));
+        // Latin-hypercube stratification: one sample per column stratum and per row stratum.
+        std::iota(strata.begin(), strata.end(), 0u);
+        for (int i = spp - 1; i > 0; --i) std::swap(strata[i], strata[rng.next() % uint32_t(i + 1)]);
+        for (int s = 0; s < spp; ++s) {
+          float fx = 0.5f, fy = 0.5f;
+          if (spp > 1) {
+            fx = (float(s) + rng.uniform()) * invSpp;
+            fy = (float(strata[s]) + rng.uniform()) * invSpp;
+          }
+          const Ray ray = cam.generateRay(float(x) + fx, float(y) + fy);
+          const float cosAxis = glm::dot(ray.direction, forward);
+          Hit hit;
+          ++count.primary;
+          if (!geometry.intersect(ray.origin, ray.direction, cam.near / cosAxis, cam.far / cosAxis, hit)) {
+            if (plan.background) {
+              sum.background += scene.background;
+              sum.beauty += scene.background;
+            }
+            continue;
+          }
+          const Object& obj = scene.objects[hit.object];
+          const Material& mat = scene.materials[obj.material];
+          const Surface surf = surfaceAt(scene, obj, hit, ray.origin, ray.direction);
+          sum.alpha += 1.0f;
+          sum.hits += 1;
+          sum.N += surf.N;
+          sum.P += surf.P;
+          sum.depth += glm::dot(surf.P - cam.position, forward);
+          if (!plan.albedo) continue;
+          shading::SurfacePoint sp;
+          sp.N = surf.N;
+          sp.V = -ray.direction;
+          sp.T = surf.T;
+          sp.Cs = mat.Cs * textures.lookup(mat.texture.empty() ? -1 : obj.material, surf.uv);
+          sum.albedo += sp.Cs;
+          if (!plan.shade) continue;
+
+          glm::vec3 beauty(0.0f);
+          if (plan.ambientAndEmission) {
+            const glm::vec3 e = mat.model->emission(sp);
+            const glm::vec3 a = mat.model->ambient(sp, Ia);
+            count.shader += 2;
+            sum.emission += e;
+            sum.ambient += a;
+            beauty += e + a;
+          }
+          if (plan.lights && mat.model->usesLights()) {
+            const float eps = 1e-4f * (1.0f + std::max({std::fabs(surf.P.x), std::fabs(surf.P.y), std::fabs(surf.P.z)}));
+            const glm::vec3 shadowOrigin = surf.P + eps * surf.Ng;
+            for (size_t li = 0; li < nLights; ++li) {
+              shading::LightSample ls;
+              float dist;
+              if (!lights[li]->illuminate(surf.P, ls, dist)) continue;
+              if (!(glm::dot(surf.N, ls.L) > 0.0f)) continue;  // RenderMan's illuminance cone
+              const shading::Response r = mat.model->illuminate(sp, ls);
+              ++count.shader;
+              if (r.diffuse == glm::vec3(0.0f) && r.specular == glm::vec3(0.0f)) continue;
+              sum.diffuseU += r.diffuse;
+              sum.specularU += r.specular;
+              if (!plan.shadows) continue;
+              float visible = 1.0f;
+              if (lights[li]->castShadows) {
+                ++count.shadow;
+                if (geometry.occluded(shadowOrigin, ls.L, 0.0f, std::isinf(dist) ? dist : dist * (1.0f - 1e-4f) - eps))
+                  visible = 0.0f;
+              }
+              if (visible == 0.0f) continue;
+              sum.diffuse += r.diffuse;
+              sum.specular += r.specular;
+              lightD[li] += r.diffuse;
+              lightS[li] += r.specular;
+              beauty += r.diffuse + r.specular;
+            }
+          }
+          sum.beauty += beauty;
+        }
+
+        auto put3 = [&](size_t b, const glm::vec3& v) {
+          if (b == SIZE_MAX) return;
+          planes[b][pixel] = v.x;
+          planes[b + 1][pixel] = v.y;
+          planes[b + 2][pixel] = v.z;
+        };
+        if (base[kBeauty] != SIZE_MAX) {
+          put3(base[kBeauty], sum.beauty * invSpp);
+          planes[base[kBeauty] + 3][pixel] = sum.alpha * invSpp;
+        }
+        put3(base[kAmbient], sum.ambient * invSpp);
+        put3(base[kDiffuse], sum.diffuse * invSpp);
+        put3(base[kSpecular], sum.specular * invSpp);
+        put3(base[kEmission], sum.emission * invSpp);
+        put3(base[kBackground], sum.background * invSpp);
+        put3(base[kDiffuseUnshadowed], sum.diffuseU * invSpp);
+        put3(base[kSpecularUnshadowed], sum.specularU * invSpp);
+        put3(base[kAlbedo], sum.albedo * invSpp);
+        for (size_t li = 0; li < nLights; ++li) {
+          put3(baseLD[li], lightD[li] * invSpp);
+          put3(baseLS[li], lightS[li] * invSpp);
+        }
+        // Data passes average the samples that hit something: a mean with the background would
+        // be a point in mid-air and a normal of no surface.
+        const float invHits = sum.hits ? 1.0f / float(sum.hits) : 0.0f;
+        const float nl = glm::length(sum.N);
+        put3(base[kN], nl > 0 ? sum.N / nl : glm::vec3(0.0f));
+        put3(base[kP], sum.P * invHits);
+        const float depth = sum.hits ? sum.depth * invHits : cam.far;
+        if (base[kDepth] != SIZE_MAX) planes[base[kDepth]][pixel] = depth;
+        if (base[kZdepth] != SIZE_MAX)
+          planes[base[kZdepth]][pixel] = std::clamp(1.0f - (depth - cam.near) / (cam.far - cam.near), 0.0f, 1.0f);
+      }
+    }
+    primaryRays += count.primary;
+    shadowRays += count.shadow;
+    shaderCalls += count.shader;
+    progress.advance();
+  };
+
+  const int threads = options.threads > 0 ? options.threads : tbb::this_task_arena::max_concurrency();
+  tbb::task_arena arena(threads);
+  arena.execute([&] {
+    tbb::parallel_for(tbb::blocked_range<int>(0, nTiles, 1), [&](const tbb::blocked_range<int>& r) {
+      for (int t = r.begin(); t < r.end(); ++t) renderTile(t);
+    });
+  });
+  progress.finish();
+  auto t2 = std::chrono::steady_clock::now();
+  stats.renderSeconds = std::chrono::duration<double>(t2 - t1).count();
+  stats.primaryRays = primaryRays;
+  stats.shadowRays = shadowRays;
+  stats.shaderCalls = shaderCalls;
+
+  Image image(cam.width, cam.height);
+  for (auto& [name, index] : planeNames) image.addChannel(name, std::move(planes[index]));
+  image.camera = cam;
+  result.image = std::move(image);
+  return result;
+}
+
+}  // namespace prism

@@ -1,0 +1,44 @@
+#pragma once
+// The integrator: fills the passes of DESIGN.md for a scene. Only the passes asked for are
+// computed: a render asked for N and P alone casts primary rays and nothing else.
+#include "core/image.h"
+#include "renderer/scene.h"
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace prism {
+
+struct RenderOptions {
+  int spp = 0;                      // 0: the scene's settings.spp
+  std::vector<std::string> passes;  // layer names ("beauty" for R G B A); empty: every pass
+  int width = 0, height = 0;        // 0: the camera's resolution
+  int threads = 0;                  // 0: all cores
+  bool progress = false;            // a progress line on stderr
+  uint32_t seed = 0;
+};
+
+struct RenderStats {
+  uint64_t primaryRays = 0;
+  uint64_t shadowRays = 0;
+  uint64_t shaderCalls = 0;  // emission, ambient and illuminate calls into the models
+  double buildSeconds = 0;   // Embree scene build
+  double renderSeconds = 0;  // tracing and shading
+  int width = 0, height = 0, spp = 0;
+  uint64_t rays() const { return primaryRays + shadowRays; }
+};
+
+struct RenderResult {
+  Image image;
+  RenderStats stats;
+};
+
+// Every pass this scene can produce, in file order ("beauty", "ambient", ..., "zdepth").
+std::vector<std::string> availablePasses(const Scene& scene);
+
+// Throws prism::Error for an unknown pass name, listing the valid ones.
+RenderResult render(const Scene& scene, const RenderOptions& options);
+
+}  // namespace prism

@@ -1,0 +1,63 @@
+#pragma once
+// A scene as read from its JSON file (docs/scene-format.md): camera, materials, lights, objects.
+#include "core/camera.h"
+#include "core/lights.h"
+#include "core/shading/model.h"
+
+#include <glm/mat4x4.hpp>
+#include <glm/vec2.hpp>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace prism {
+
+struct Material {
+  std::string name;
+  std::unique_ptr<shading::Model> model;
+  glm::vec3 Cs{1.0f};
+  std::string texture;  // absolute path, empty for none; multiplies Cs
+};
+
+enum class ShapeType { Sphere, Plane, Box, Mesh };
+
+// Triangles in world space. Normals per vertex (smooth) or empty (flat, the geometric normal).
+struct TriangleMesh {
+  std::vector<glm::vec3> positions;
+  std::vector<glm::vec3> normals;
+  std::vector<glm::vec2> uvs;
+  std::vector<uint32_t> indices;  // 3 per triangle
+};
+
+struct Object {
+  ShapeType type;
+  std::string name;
+  int material = 0;
+  // Sphere: world-space centre and radius (a sphere's transform must be a similarity).
+  glm::vec3 center{0.0f};
+  float radius = 1.0f;
+  // Sphere orientation for its uv parameterisation (and the tangent anisotropic models use).
+  glm::mat3 frame{1.0f};
+  TriangleMesh mesh;  // plane, box, mesh
+};
+
+struct RenderSettings {
+  int spp = 1;
+};
+
+struct Scene {
+  std::string file;
+  Camera camera;
+  glm::vec3 background{0.0f};
+  std::vector<Material> materials;
+  std::vector<Light> lights;
+  std::vector<Object> objects;
+  RenderSettings settings;
+};
+
+// Throws prism::Error naming the file and the JSON path of the first problem.
+Scene loadScene(const std::string& file);
+Scene parseScene(const nlohmann::json& json, const std::string& file);
+
+}  // namespace prism

@@ -1,0 +1,19 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Every tests/test_*.cpp is one test program; gtest_discover_tests makes each TEST a ctest test.
+file(GLOB PRISM_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+add_library(prism_test_support STATIC support.cpp)
+target_include_directories(prism_test_support PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(prism_test_support PUBLIC prism_renderer prism_nodes GTest::gtest)
+target_compile_definitions(prism_test_support PUBLIC
+  PRISM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  PRISM_BINARY="$<TARGET_FILE:prism>")
+
+foreach(src ${PRISM_TEST_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE prism_test_support GTest::gtest_main)
+  add_dependencies(${name} prism)
+  gtest_discover_tests(${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60)
+endforeach()

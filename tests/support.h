@@ -1,0 +1,36 @@
+#pragma once
+// Helpers shared by the tests: scratch folders, running the prism binary, comparing layers.
+#include "core/image.h"
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+
+namespace prism::test {
+
+// A fresh, empty folder under the test binary's folder, named after the running test.
+std::string scratchDir();
+std::string sourcePath(const std::string& relative);
+
+struct CommandResult {
+  int status;          // the exit status
+  std::string output;  // stdout and stderr together
+};
+// Runs the prism binary with `args` (shell-quoted by the caller where needed).
+CommandResult runPrism(const std::string& args);
+
+void writeText(const std::string& file, const std::string& text);
+std::string readText(const std::string& file);
+
+// Largest |a - b| over the channels of one layer, and the largest |a| (the frame's peak).
+struct LayerError {
+  double maxAbs = 0;
+  double peak = 0;
+  double relative() const { return peak > 0 ? maxAbs / peak : maxAbs; }
+};
+LayerError compareLayers(const Image& a, const std::string& layerA, const Image& b, const std::string& layerB);
+
+// The value of channel `name` at pixel (x, y).
+float at(const Image& image, const std::string& name, int x, int y);
+
+}  // namespace prism::test
