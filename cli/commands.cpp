@@ -243,6 +243,10 @@ void addModelsCommand(CLI::App& app) {
   };
 }
 
+void registerAction(CLI::App* subcommand, std::function<int()> action) {
+  actions()[subcommand] = std::move(action);
+}
+
 int runSelected(CLI::App& app) {
   for (CLI::App* sub : app.get_subcommands())
     if (auto it = actions().find(sub); it != actions().end()) return it->second();

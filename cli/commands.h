@@ -1,12 +1,16 @@
 #pragma once
 #include <CLI/CLI.hpp>
 
+#include <functional>
+
 namespace prism::cli {
 
 void addRenderCommand(CLI::App& app);
 void addInfoCommand(CLI::App& app);
 void addDiffCommand(CLI::App& app);
 void addModelsCommand(CLI::App& app);
+// Other command files register the function that runs their subcommand.
+void registerAction(CLI::App* subcommand, std::function<int()> action);
 // Runs the subcommand CLI11 parsed; returns the exit status.
 int runSelected(CLI::App& app);
 
