@@ -18,11 +18,15 @@ float Camera::effectiveFocusDistance() const {
   return focusDistance > 0 ? focusDistance : depthOf(target);
 }
 
-Ray Camera::generateRay(float px, float py) const {
+CameraFrame Camera::frame() const {
   const float t = tanHalfFov();
-  const float sx = (2.0f * px / float(width) - 1.0f) * t * aspect();
-  const float sy = (1.0f - 2.0f * py / float(height)) * t;
-  return {position, glm::normalize(forward() + sx * right() + sy * trueUp())};
+  return {position, right(), trueUp(), forward(), t * aspect(), t, float(width), float(height)};
+}
+
+Ray CameraFrame::ray(float px, float py) const {
+  const float sx = (2.0f * px / width - 1.0f) * halfWidth;
+  const float sy = (1.0f - 2.0f * py / height) * halfHeight;
+  return {position, glm::normalize(forward + sx * right + sy * up)};
 }
 
 float Camera::depthOf(const glm::vec3& p) const { return glm::dot(p - position, forward()); }

@@ -13,6 +13,15 @@ struct Ray {
   glm::vec3 direction;  // unit
 };
 
+// The camera's orthonormal frame, computed once per render rather than once per ray.
+struct CameraFrame {
+  glm::vec3 position, right, up, forward;
+  float halfWidth, halfHeight;  // of the film plane at distance 1
+  float width, height;          // in pixels
+  // Pinhole ray through the film position (px, py) in pixels.
+  Ray ray(float px, float py) const;
+};
+
 struct Camera {
   glm::vec3 position{0, 0, 5};
   glm::vec3 target{0, 0, 0};
@@ -35,8 +44,9 @@ struct Camera {
   float focalLengthMm() const;
   float effectiveFocusDistance() const;
 
+  CameraFrame frame() const;
   // Pinhole ray through the film position (px, py) in pixels.
-  Ray generateRay(float px, float py) const;
+  Ray generateRay(float px, float py) const { return frame().ray(px, py); }
   // Distance along the viewing axis (the depth pass).
   float depthOf(const glm::vec3& p) const;
   // Film position in pixels of a world point; z holds the depth. Undefined behind the camera.

@@ -27,6 +27,13 @@ float falloffFactor(Falloff f, float distance2) {
 }
 }  // namespace
 
+void Light::setCone(float angleRadians, float deltaRadians) {
+  coneAngle = angleRadians;
+  coneDeltaAngle = std::min(deltaRadians, angleRadians);
+  cosOutside = std::cos(coneAngle);
+  cosInside = std::cos(coneAngle - coneDeltaAngle);
+}
+
 bool Light::illuminate(const glm::vec3& P, shading::LightSample& sample, float& distance) const {
   switch (type) {
     case LightType::Ambient:
@@ -55,9 +62,7 @@ bool Light::illuminate(const glm::vec3& P, shading::LightSample& sample, float& 
         if (!(axisLen > 0.0f)) return false;
         // RenderMan's spotlight: cosangle between the axis and the ray leaving the light.
         const float cosAngle = glm::dot(-sample.L, axis / axisLen);
-        const float cosOutside = std::cos(coneAngle);
         if (cosAngle < cosOutside) return false;
-        const float cosInside = std::cos(coneAngle - coneDeltaAngle);
         atten *= std::pow(std::max(cosAngle, 0.0f), beamDistribution) *
                  smoothstepRi(cosOutside, cosInside, cosAngle);
         if (!(atten > 0.0f)) return false;
@@ -108,10 +113,10 @@ Light parseLight(JsonReader& r, int index) {
   if (l.type == LightType::Spot) {
     l.to = r.vec3("to");
     if (glm::length(l.to - l.from) <= 0.0f) r.fail("to", "expected a point different from 'from'");
-    l.coneAngle = glm::radians(float(r.number("coneangle", 30.0, 0.0, 90.0, "an angle in (0, 90] degrees")));
-    if (!(l.coneAngle > 0)) r.fail("coneangle", "expected an angle in (0, 90] degrees");
+    const float cone = glm::radians(float(r.number("coneangle", 30.0, 0.0, 90.0, "an angle in (0, 90] degrees")));
+    if (!(cone > 0)) r.fail("coneangle", "expected an angle in (0, 90] degrees");
     const float delta = float(r.number("conedeltaangle", 5.0, 0.0, 90.0, "an angle in [0, 90] degrees"));
-    l.coneDeltaAngle = std::min(glm::radians(delta), l.coneAngle);
+    l.setCone(cone, glm::radians(delta));
     l.beamDistribution = float(r.nonNegative("beamdistribution", 2.0));
   }
   l.castShadows = r.boolean("shadows", true);

@@ -21,10 +21,14 @@ struct Light {
   glm::vec3 from{0.0f};
   glm::vec3 to{0.0f, 0.0f, -1.0f};  // distant and spot: the light points from -> to
   Falloff falloff = Falloff::InverseSquare;
-  float coneAngle = 0.5235988f;       // radians; spot only
+  // Spot only. Set through setCone(), which also caches the cosines the shading loop needs.
+  float coneAngle = 0.5235988f;       // radians
   float coneDeltaAngle = 0.0872665f;  // radians; the soft edge inside the cone
+  float cosOutside = 0.8660254f, cosInside = 0.9063078f;
   float beamDistribution = 2.0f;      // cos^beam falloff toward the cone's edge
   bool castShadows = true;
+
+  void setCone(float angleRadians, float deltaRadians);
 
   // What this light delivers to point P: the unit direction toward it, the colour arriving, and
   // the distance for a shadow ray (infinite for distant lights). False when nothing arrives:

@@ -1,9 +1,9 @@
 #include "renderer/embree_scene.h"
 
-#include "core/error.h"
-
 #include <cstring>
 #include <limits>
+
+#include "core/error.h"
 
 namespace prism {
 
@@ -17,7 +17,8 @@ void embreeError(void* /*user*/, RTCError code, const char* message) {
 
 EmbreeScene::EmbreeScene(const Scene& scene) {
   device_ = rtcNewDevice(nullptr);
-  if (!device_) throw Error("Embree: cannot create a device (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
+  if (!device_)
+    throw Error("Embree: cannot create a device (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
   rtcSetDeviceErrorFunction(device_, embreeError, nullptr);
   scene_ = rtcNewScene(device_);
   rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
@@ -61,8 +62,12 @@ bool EmbreeScene::intersect(const glm::vec3& o, const glm::vec3& d, float tnear,
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   RTCRayHit rh;
-  rh.ray.org_x = o.x; rh.ray.org_y = o.y; rh.ray.org_z = o.z;
-  rh.ray.dir_x = d.x; rh.ray.dir_y = d.y; rh.ray.dir_z = d.z;
+  rh.ray.org_x = o.x;
+  rh.ray.org_y = o.y;
+  rh.ray.org_z = o.z;
+  rh.ray.dir_x = d.x;
+  rh.ray.dir_y = d.y;
+  rh.ray.dir_z = d.z;
   rh.ray.tnear = tnear;
   rh.ray.tfar = tfar;
   rh.ray.time = 0;
@@ -82,12 +87,54 @@ bool EmbreeScene::intersect(const glm::vec3& o, const glm::vec3& d, float tnear,
   return true;
 }
 
+void EmbreeScene::intersect8(const glm::vec3* o, const glm::vec3* d, const float* tnear, const float* tfar, int count,
+                             Hit* hits, bool* found) const {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  alignas(32) int valid[8];
+  alignas(32) RTCRayHit8 rh;
+  for (int i = 0; i < 8; ++i) {
+    const int k = i < count ? i : 0;
+    valid[i] = i < count ? -1 : 0;
+    rh.ray.org_x[i] = o[k].x;
+    rh.ray.org_y[i] = o[k].y;
+    rh.ray.org_z[i] = o[k].z;
+    rh.ray.dir_x[i] = d[k].x;
+    rh.ray.dir_y[i] = d[k].y;
+    rh.ray.dir_z[i] = d[k].z;
+    rh.ray.tnear[i] = tnear[k];
+    rh.ray.tfar[i] = tfar[k];
+    rh.ray.time[i] = 0;
+    rh.ray.mask[i] = ~0u;
+    rh.ray.id[i] = unsigned(i);
+    rh.ray.flags[i] = 0;
+    rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
+  }
+  rtcIntersect8(valid, scene_, &ctx, &rh);
+  for (int i = 0; i < count; ++i) {
+    found[i] = rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
+    if (!found[i]) continue;
+    hits[i].t = rh.ray.tfar[i];
+    hits[i].object = objectOfGeometry_[rh.hit.geomID[i]];
+    hits[i].primitive = rh.hit.primID[i];
+    hits[i].u = rh.hit.u[i];
+    hits[i].v = rh.hit.v[i];
+    hits[i].Ng = {rh.hit.Ng_x[i], rh.hit.Ng_y[i], rh.hit.Ng_z[i]};
+  }
+}
+
 bool EmbreeScene::occluded(const glm::vec3& o, const glm::vec3& d, float tnear, float tfar) const {
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   RTCRay ray;
-  ray.org_x = o.x; ray.org_y = o.y; ray.org_z = o.z;
-  ray.dir_x = d.x; ray.dir_y = d.y; ray.dir_z = d.z;
+  ray.org_x = o.x;
+  ray.org_y = o.y;
+  ray.org_z = o.z;
+  ray.dir_x = d.x;
+  ray.dir_y = d.y;
+  ray.dir_z = d.z;
   ray.tnear = tnear;
   ray.tfar = tfar;
   ray.time = 0;

@@ -23,6 +23,10 @@ class EmbreeScene {
   EmbreeScene& operator=(const EmbreeScene&) = delete;
 
   bool intersect(const glm::vec3& origin, const glm::vec3& dir, float tnear, float tfar, Hit& hit) const;
+  // Up to 8 rays at once as one Embree packet: a pixel's samples are coherent enough for the
+  // packet traversal to beat eight single rays. found[i] says whether ray i hit.
+  void intersect8(const glm::vec3* origins, const glm::vec3* dirs, const float* tnear, const float* tfar, int count,
+                  Hit* hits, bool* found) const;
   bool occluded(const glm::vec3& origin, const glm::vec3& dir, float tnear, float tfar) const;
 
  private:

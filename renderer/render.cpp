@@ -1,24 +1,24 @@
 #include "renderer/render.h"
 
-#include "core/error.h"
-#include "core/progress.h"
-#include "renderer/embree_scene.h"
-#include "renderer/textures.h"
-
-#include <glm/geometric.hpp>
-#include <glm/gtc/constants.hpp>
+#include <pmmintrin.h>
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 #include <xmmintrin.h>
-#include <pmmintrin.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <glm/geometric.hpp>
+#include <glm/gtc/constants.hpp>
 #include <numeric>
+
+#include "core/error.h"
+#include "core/progress.h"
+#include "renderer/embree_scene.h"
+#include "renderer/textures.h"
 
 namespace prism {
 
@@ -28,17 +28,30 @@ constexpr int kTileSize = 32;
 
 // The colour passes whose values are summed into the beauty, then the other layers.
 enum Layer {
-  kBeauty, kAmbient, kDiffuse, kSpecular, kEmission, kBackground,
-  kDiffuseUnshadowed, kSpecularUnshadowed, kAlbedo, kN, kP, kDepth, kZdepth, kFixedLayers
+  kBeauty,
+  kAmbient,
+  kDiffuse,
+  kSpecular,
+  kEmission,
+  kBackground,
+  kDiffuseUnshadowed,
+  kSpecularUnshadowed,
+  kAlbedo,
+  kN,
+  kP,
+  kDepth,
+  kZdepth,
+  kFixedLayers
 };
 const char* const kLayerNames[kFixedLayers] = {
-    "beauty", "ambient", "diffuse", "specular", "emission", "background",
-    "diffuse_unshadowed", "specular_unshadowed", "albedo", "N", "P", "depth", "zdepth"};
+    "beauty", "ambient", "diffuse", "specular", "emission", "background", "diffuse_unshadowed", "specular_unshadowed",
+    "albedo", "N",       "P",       "depth",    "zdepth"};
 
 std::vector<std::string> layerChannels(int layer) {
   switch (layer) {
     case kBeauty: return {"R", "G", "B", "A"};
-    case kN: case kP: return {"X", "Y", "Z"};
+    case kN:
+    case kP: return {"X", "Y", "Z"};
     case kDepth: return {"Z"};
     case kZdepth: return {"Y"};
     default: return {"R", "G", "B"};
@@ -69,12 +82,12 @@ struct Rng {
 // What the demand analysis decided to compute.
 struct Plan {
   bool want[kFixedLayers] = {};
-  bool perLight = false;   // any diffuse_<light> / specular_<light>
+  bool perLight = false;  // any diffuse_<light> / specular_<light>
   std::vector<bool> wantLightDiffuse, wantLightSpecular;
-  bool shade = false;      // call the models at all
+  bool shade = false;  // call the models at all
   bool ambientAndEmission = false;
-  bool lights = false;     // evaluate direct lights
-  bool shadows = false;    // cast shadow rays (some shadowed pass is wanted)
+  bool lights = false;   // evaluate direct lights
+  bool shadows = false;  // cast shadow rays (some shadowed pass is wanted)
   bool unshadowed = false;
   bool background = false;
   bool albedo = false;
@@ -132,17 +145,24 @@ struct Surface {
   glm::vec3 T;
 };
 
-Surface surfaceAt(const Scene& scene, const Object& o, const Hit& hit, const glm::vec3& org, const glm::vec3& dir) {
+// The shading geometry at a hit. uv is computed only for textured materials (it costs an atan2
+// and an asin on spheres).
+Surface surfaceAt(const Object& o, const Hit& hit, const glm::vec3& org, const glm::vec3& dir, bool wantUV) {
   Surface s;
+  s.uv = glm::vec2(0.0f);
   s.P = org + hit.t * dir;
   if (o.type == ShapeType::Sphere) {
     s.Ng = glm::normalize(s.P - o.center);
     s.N = s.Ng;
-    // uv from the sphere's own frame: u around its y axis, v from pole to pole.
-    const glm::vec3 local = glm::transpose(o.frame) * s.Ng;
-    const float phi = std::atan2(local.z, local.x);
-    s.uv = {0.5f + phi / (2.0f * glm::pi<float>()), 0.5f + std::asin(std::clamp(local.y, -1.0f, 1.0f)) / glm::pi<float>()};
-    s.T = glm::normalize(o.frame * glm::vec3(-std::sin(phi), 0.0f, std::cos(phi)));
+    if (wantUV) {
+      // uv from the sphere's own frame: u around its y axis, v from pole to pole.
+      const glm::vec3 local = glm::transpose(o.frame) * s.Ng;
+      const float phi = std::atan2(local.z, local.x);
+      s.uv = {0.5f + phi / (2.0f * glm::pi<float>()),
+              0.5f + std::asin(std::clamp(local.y, -1.0f, 1.0f)) / glm::pi<float>()};
+    }
+    // The direction of increasing u: around the sphere's own y axis.
+    s.T = glm::cross(s.Ng, o.frame[1]);
   } else {
     const TriangleMesh& m = o.mesh;
     const uint32_t i0 = m.indices[3 * hit.primitive], i1 = m.indices[3 * hit.primitive + 1],
@@ -150,7 +170,7 @@ Surface surfaceAt(const Scene& scene, const Object& o, const Hit& hit, const glm
     const float w = 1.0f - hit.u - hit.v;
     s.Ng = glm::normalize(hit.Ng);
     s.N = m.normals.empty() ? s.Ng : glm::normalize(w * m.normals[i0] + hit.u * m.normals[i1] + hit.v * m.normals[i2]);
-    s.uv = w * m.uvs[i0] + hit.u * m.uvs[i1] + hit.v * m.uvs[i2];
+    if (wantUV) s.uv = w * m.uvs[i0] + hit.u * m.uvs[i1] + hit.v * m.uvs[i2];
     const glm::vec3 e = m.positions[i1] - m.positions[i0];
     s.T = glm::normalize(e);
   }
@@ -159,8 +179,8 @@ Surface surfaceAt(const Scene& scene, const Object& o, const Hit& hit, const glm
   // Keep the tangent in the shading plane.
   s.T = s.T - glm::dot(s.T, s.N) * s.N;
   const float tl = glm::length(s.T);
-  s.T = tl > 1e-6f ? s.T / tl : glm::normalize(glm::cross(std::fabs(s.N.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0), s.N));
-  (void)scene;
+  s.T = tl > 1e-6f ? s.T / tl
+                   : glm::normalize(glm::cross(std::fabs(s.N.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0), s.N));
   return s;
 }
 
@@ -241,7 +261,8 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
   Progress progress("render", size_t(nTiles), options.progress);
   std::atomic<uint64_t> primaryRays{0}, shadowRays{0}, shaderCalls{0};
 
-  const glm::vec3 forward = cam.forward();
+  const CameraFrame camFrame = cam.frame();
+  const glm::vec3 forward = camFrame.forward;
   const float invSpp = 1.0f / float(spp);
 
   auto renderTile = [&](int tile) {
@@ -262,78 +283,99 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
         // Latin-hypercube stratification: one sample per column stratum and per row stratum.
         std::iota(strata.begin(), strata.end(), 0u);
         for (int i = spp - 1; i > 0; --i) std::swap(strata[i], strata[rng.next() % uint32_t(i + 1)]);
-        for (int s = 0; s < spp; ++s) {
-          float fx = 0.5f, fy = 0.5f;
-          if (spp > 1) {
-            fx = (float(s) + rng.uniform()) * invSpp;
-            fy = (float(strata[s]) + rng.uniform()) * invSpp;
-          }
-          const Ray ray = cam.generateRay(float(x) + fx, float(y) + fy);
-          const float cosAxis = glm::dot(ray.direction, forward);
-          Hit hit;
-          ++count.primary;
-          if (!geometry.intersect(ray.origin, ray.direction, cam.near / cosAxis, cam.far / cosAxis, hit)) {
-            if (plan.background) {
-              sum.background += scene.background;
-              sum.beauty += scene.background;
+        for (int s0 = 0; s0 < spp; s0 += 8) {
+          // A pixel's samples are traced together, eight to an Embree packet.
+          const int n = std::min(8, spp - s0);
+          glm::vec3 origins[8], dirs[8];
+          float tnear[8], tfar[8];
+          Hit hits[8];
+          bool found[8];
+          for (int k = 0; k < n; ++k) {
+            float fx = 0.5f, fy = 0.5f;
+            if (spp > 1) {
+              fx = (float(s0 + k) + rng.uniform()) * invSpp;
+              fy = (float(strata[s0 + k]) + rng.uniform()) * invSpp;
             }
-            continue;
+            const Ray ray = camFrame.ray(float(x) + fx, float(y) + fy);
+            const float cosAxis = glm::dot(ray.direction, forward);
+            origins[k] = ray.origin;
+            dirs[k] = ray.direction;
+            tnear[k] = cam.near / cosAxis;
+            tfar[k] = cam.far / cosAxis;
           }
-          const Object& obj = scene.objects[hit.object];
-          const Material& mat = scene.materials[obj.material];
-          const Surface surf = surfaceAt(scene, obj, hit, ray.origin, ray.direction);
-          sum.alpha += 1.0f;
-          sum.hits += 1;
-          sum.N += surf.N;
-          sum.P += surf.P;
-          sum.depth += glm::dot(surf.P - cam.position, forward);
-          if (!plan.albedo) continue;
-          shading::SurfacePoint sp;
-          sp.N = surf.N;
-          sp.V = -ray.direction;
-          sp.T = surf.T;
-          sp.Cs = mat.Cs * textures.lookup(mat.texture.empty() ? -1 : obj.material, surf.uv);
-          sum.albedo += sp.Cs;
-          if (!plan.shade) continue;
-
-          glm::vec3 beauty(0.0f);
-          if (plan.ambientAndEmission) {
-            const glm::vec3 e = mat.model->emission(sp);
-            const glm::vec3 a = mat.model->ambient(sp, Ia);
-            count.shader += 2;
-            sum.emission += e;
-            sum.ambient += a;
-            beauty += e + a;
-          }
-          if (plan.lights && mat.model->usesLights()) {
-            const float eps = 1e-4f * (1.0f + std::max({std::fabs(surf.P.x), std::fabs(surf.P.y), std::fabs(surf.P.z)}));
-            const glm::vec3 shadowOrigin = surf.P + eps * surf.Ng;
-            for (size_t li = 0; li < nLights; ++li) {
-              shading::LightSample ls;
-              float dist;
-              if (!lights[li]->illuminate(surf.P, ls, dist)) continue;
-              if (!(glm::dot(surf.N, ls.L) > 0.0f)) continue;  // RenderMan's illuminance cone
-              const shading::Response r = mat.model->illuminate(sp, ls);
-              ++count.shader;
-              if (r.diffuse == glm::vec3(0.0f) && r.specular == glm::vec3(0.0f)) continue;
-              sum.diffuseU += r.diffuse;
-              sum.specularU += r.specular;
-              if (!plan.shadows) continue;
-              float visible = 1.0f;
-              if (lights[li]->castShadows) {
-                ++count.shadow;
-                if (geometry.occluded(shadowOrigin, ls.L, 0.0f, std::isinf(dist) ? dist : dist * (1.0f - 1e-4f) - eps))
-                  visible = 0.0f;
+          count.primary += uint64_t(n);
+          if (n == 1)
+            found[0] = geometry.intersect(origins[0], dirs[0], tnear[0], tfar[0], hits[0]);
+          else
+            geometry.intersect8(origins, dirs, tnear, tfar, n, hits, found);
+          for (int k = 0; k < n; ++k) {
+            const Ray ray{origins[k], dirs[k]};
+            const Hit& hit = hits[k];
+            if (!found[k]) {
+              if (plan.background) {
+                sum.background += scene.background;
+                sum.beauty += scene.background;
               }
-              if (visible == 0.0f) continue;
-              sum.diffuse += r.diffuse;
-              sum.specular += r.specular;
-              lightD[li] += r.diffuse;
-              lightS[li] += r.specular;
-              beauty += r.diffuse + r.specular;
+              continue;
             }
+            const Object& obj = scene.objects[hit.object];
+            const Material& mat = scene.materials[obj.material];
+            const Surface surf = surfaceAt(obj, hit, ray.origin, ray.direction, !mat.texture.empty());
+            sum.alpha += 1.0f;
+            sum.hits += 1;
+            sum.N += surf.N;
+            sum.P += surf.P;
+            sum.depth += glm::dot(surf.P - cam.position, forward);
+            if (!plan.albedo) continue;
+            shading::SurfacePoint sp;
+            sp.N = surf.N;
+            sp.V = -ray.direction;
+            sp.T = surf.T;
+            sp.Cs = mat.Cs * textures.lookup(mat.texture.empty() ? -1 : obj.material, surf.uv);
+            sum.albedo += sp.Cs;
+            if (!plan.shade) continue;
+
+            glm::vec3 beauty(0.0f);
+            if (plan.ambientAndEmission) {
+              const glm::vec3 e = mat.model->emission(sp);
+              const glm::vec3 a = mat.model->ambient(sp, Ia);
+              count.shader += 2;
+              sum.emission += e;
+              sum.ambient += a;
+              beauty += e + a;
+            }
+            if (plan.lights && mat.model->usesLights()) {
+              const float eps =
+                  1e-4f * (1.0f + std::max({std::fabs(surf.P.x), std::fabs(surf.P.y), std::fabs(surf.P.z)}));
+              const glm::vec3 shadowOrigin = surf.P + eps * surf.Ng;
+              for (size_t li = 0; li < nLights; ++li) {
+                shading::LightSample ls;
+                float dist;
+                if (!lights[li]->illuminate(surf.P, ls, dist)) continue;
+                if (!(glm::dot(surf.N, ls.L) > 0.0f)) continue;  // RenderMan's illuminance cone
+                const shading::Response r = mat.model->illuminate(sp, ls);
+                ++count.shader;
+                if (r.diffuse == glm::vec3(0.0f) && r.specular == glm::vec3(0.0f)) continue;
+                sum.diffuseU += r.diffuse;
+                sum.specularU += r.specular;
+                if (!plan.shadows) continue;
+                float visible = 1.0f;
+                if (lights[li]->castShadows) {
+                  ++count.shadow;
+                  if (geometry.occluded(shadowOrigin, ls.L, 0.0f,
+                                        std::isinf(dist) ? dist : dist * (1.0f - 1e-4f) - eps))
+                    visible = 0.0f;
+                }
+                if (visible == 0.0f) continue;
+                sum.diffuse += r.diffuse;
+                sum.specular += r.specular;
+                lightD[li] += r.diffuse;
+                lightS[li] += r.specular;
+                beauty += r.diffuse + r.specular;
+              }
+            }
+            sum.beauty += beauty;
           }
-          sum.beauty += beauty;
         }
 
         auto put3 = [&](size_t b, const glm::vec3& v) {
