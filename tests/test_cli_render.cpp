@@ -189,3 +189,31 @@ TEST(CliRender, RefusesToOverwriteItsInput) {
   EXPECT_EQ(r.status, 2);
   EXPECT_EQ(test::readText(dir + "/scene.json"), before);
 }
+
+TEST(CliRender, PreviewGoesThroughTheOcioDisplayAndOcioEnvOverridesIt) {
+  std::string dir = test::scratchDir();
+  // A frame of background only, linear 0.2 everywhere.
+  json scene = goodScene();
+  scene["background"] = 0.2;
+  scene["objects"] = {{{"type", "sphere"}, {"center", {0, 0, 50}}, {"radius", 0.1}, {"material", "m"}}};
+  test::writeText(dir + "/scene.json", scene.dump());
+  auto readFirstPixel = [](const std::string& file) {
+    auto in = OIIO::ImageInput::open(file);
+    std::vector<unsigned char> px(size_t(in->spec().width) * in->spec().height * 3);
+    in->read_image(0, 0, 0, 3, OIIO::TypeDesc::UINT8, px.data());
+    return int(px[0]);
+  };
+  auto r = test::runPrism("render " + dir + "/scene.json -o " + dir + "/a.exr --preview " + dir + "/srgb.png -q");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NEAR(readFirstPixel(dir + "/srgb.png"), 124, 1);  // sRGB encoding of 0.2
+  // A config whose default view is the raw one: the preview then holds the linear value.
+  std::string config = test::readText(test::sourcePath("data/ocio/config.ocio"));
+  const std::string views = "active_views: [Standard, Raw]";
+  config.replace(config.find(views), views.size(), "active_views: [Raw, Standard]");
+  test::writeText(dir + "/raw.ocio", config);
+  setenv("OCIO", (dir + "/raw.ocio").c_str(), 1);
+  r = test::runPrism("render " + dir + "/scene.json -o " + dir + "/b.exr --preview " + dir + "/raw.png -q");
+  unsetenv("OCIO");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NEAR(readFirstPixel(dir + "/raw.png"), 51, 1);  // 0.2 * 255
+}
