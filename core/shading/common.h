@@ -49,3 +49,26 @@ inline float blinnLobe(const SurfacePoint& s, const glm::vec3& L, float exponent
 }
 
 }  // namespace prism::shading
+
+namespace prism::shading {
+
+// The shape Phong, Blinn and plastic share: Ka Ia Cs + Σ Cl [Kd Cs (N.L) + Ks specularcolor lobe].
+// Only the lobe differs between them.
+using Lobe = float (*)(const SurfacePoint&, const glm::vec3& L, float exponent);
+
+template <Lobe lobe>
+class AmbientDiffuseSpecular final : public Model {
+ public:
+  AmbientDiffuseSpecular(float Ka, float Kd, float Ks, float exponent, glm::vec3 specularColour)
+      : Ka_(Ka), Kd_(Kd), Ks_(Ks), exponent_(exponent), specularColour_(specularColour) {}
+  glm::vec3 ambient(const SurfacePoint& s, const glm::vec3& Ia) const override { return ambientTerm(Ka_, Ia, s.Cs); }
+  Response illuminate(const SurfacePoint& s, const LightSample& l) const override {
+    return {lambertTerm(Kd_, s, l), Ks_ * specularColour_ * l.Cl * lobe(s, l.L, exponent_)};
+  }
+
+ private:
+  float Ka_, Kd_, Ks_, exponent_;
+  glm::vec3 specularColour_;
+};
+
+}  // namespace prism::shading

@@ -4,24 +4,6 @@
 
 namespace prism::shading {
 
-namespace {
-class Phong final : public Model {
- public:
-  Phong(float Ka, float Kd, float Ks, float size, glm::vec3 spec)
-      : Ka_(Ka), Kd_(Kd), Ks_(Ks), size_(size), spec_(spec) {}
-  glm::vec3 ambient(const SurfacePoint& s, const glm::vec3& Ia) const override {
-    return ambientTerm(Ka_, Ia, s.Cs);
-  }
-  Response illuminate(const SurfacePoint& s, const LightSample& l) const override {
-    return {lambertTerm(Kd_, s, l), Ks_ * spec_ * l.Cl * phongLobe(s, l.L, size_)};
-  }
-
- private:
-  float Ka_, Kd_, Ks_, size_;
-  glm::vec3 spec_;
-};
-}  // namespace
-
 const ModelInfo& phongModel() {
   static const ModelInfo info{
       "phong",
@@ -32,8 +14,9 @@ const ModelInfo& phongModel() {
        {"size", "number", 32.0, "Phong exponent n; larger is a tighter highlight"},
        {"specularcolor", "colour", 1.0, "highlight colour (the light's colour for plastics)"}},
       [](ModelParams& p) {
-        return std::make_unique<Phong>(p.nonNegative("Ka"), p.nonNegative("Kd"), p.nonNegative("Ks"),
-                                       p.nonNegative("size"), p.colour("specularcolor"));
+        return std::make_unique<AmbientDiffuseSpecular<phongLobe>>(p.nonNegative("Ka"), p.nonNegative("Kd"),
+                                                                   p.nonNegative("Ks"), p.nonNegative("size"),
+                                                                   p.colour("specularcolor"));
       }};
   return info;
 }

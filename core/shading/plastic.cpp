@@ -7,24 +7,6 @@
 
 namespace prism::shading {
 
-namespace {
-class Plastic final : public Model {
- public:
-  Plastic(float Ka, float Kd, float Ks, float roughness, glm::vec3 spec)
-      : Ka_(Ka), Kd_(Kd), Ks_(Ks), exponent_(1.0f / std::max(roughness, 1e-6f)), spec_(spec) {}
-  glm::vec3 ambient(const SurfacePoint& s, const glm::vec3& Ia) const override {
-    return ambientTerm(Ka_, Ia, s.Cs);
-  }
-  Response illuminate(const SurfacePoint& s, const LightSample& l) const override {
-    return {lambertTerm(Kd_, s, l), Ks_ * spec_ * l.Cl * blinnLobe(s, l.L, exponent_)};
-  }
-
- private:
-  float Ka_, Kd_, Ks_, exponent_;
-  glm::vec3 spec_;
-};
-}  // namespace
-
 const ModelInfo& plasticModel() {
   static const ModelInfo info{
       "plastic",
@@ -35,8 +17,11 @@ const ModelInfo& plasticModel() {
        {"roughness", "number", 0.1, "highlight width; the exponent is 1/roughness"},
        {"specularcolor", "colour", 1.0, "highlight colour"}},
       [](ModelParams& p) {
-        return std::make_unique<Plastic>(p.nonNegative("Ka"), p.nonNegative("Kd"), p.nonNegative("Ks"),
-                                         p.nonNegative("roughness"), p.colour("specularcolor"));
+        // Roughness 0 would be an infinite exponent: a mirror's highlight, invisible from a point light.
+        const float exponent = 1.0f / std::max(p.nonNegative("roughness"), 1e-6f);
+        return std::make_unique<AmbientDiffuseSpecular<blinnLobe>>(p.nonNegative("Ka"), p.nonNegative("Kd"),
+                                                                   p.nonNegative("Ks"), exponent,
+                                                                   p.colour("specularcolor"));
       }};
   return info;
 }
