@@ -9,6 +9,10 @@ void addRenderCommand(CLI::App& app);
 void addInfoCommand(CLI::App& app);
 void addDiffCommand(CLI::App& app);
 void addModelsCommand(CLI::App& app);
+// The graph engine's commands (cli/graph_commands.cpp).
+void addRunCommand(CLI::App& app);
+void addGraphCommand(CLI::App& app);
+void addNodesCommand(CLI::App& app);
 // Other command files register the function that runs their subcommand.
 void registerAction(CLI::App* subcommand, std::function<int()> action);
 // Runs the subcommand CLI11 parsed; returns the exit status.

@@ -14,6 +14,9 @@ int main(int argc, char** argv) {
   prism::cli::addInfoCommand(app);
   prism::cli::addDiffCommand(app);
   prism::cli::addModelsCommand(app);
+  prism::cli::addRunCommand(app);
+  prism::cli::addGraphCommand(app);
+  prism::cli::addNodesCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

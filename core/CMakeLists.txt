@@ -1,6 +1,9 @@
 add_library(prism_core STATIC
   camera.cpp
   color.cpp
+  graph/engine.cpp
+  graph/graph.cpp
+  graph/op.cpp
   image.cpp
   image_io.cpp
   json_reader.cpp

@@ -1,2 +1,21 @@
-add_library(prism_nodes INTERFACE)
-target_link_libraries(prism_nodes INTERFACE prism_core prism_renderer)
+# One file per op; registry.cpp lists them explicitly (see nodes.h for why).
+add_library(prism_nodes STATIC
+  add.cpp
+  clamp.cpp
+  colorspace.cpp
+  constant.cpp
+  divide.cpp
+  grade.cpp
+  mix.cpp
+  multiply.cpp
+  over.cpp
+  pixel_op.cpp
+  read.cpp
+  registry.cpp
+  render.cpp
+  shuffle.cpp
+  subtract.cpp
+  write.cpp
+)
+target_include_directories(prism_nodes PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(prism_nodes PUBLIC prism_core prism_renderer)

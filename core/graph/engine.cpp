@@ -1,0 +1,347 @@
+#include "core/graph/engine.h"
+
+#include "core/error.h"
+#include "core/progress.h"
+
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <map>
+#include <set>
+#include <sstream>
+
+namespace prism::graph {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// The layout's channels that are demanded, in layout order (the order kernels and files use).
+std::vector<std::string> demandedInOrder(const Layout& layout, const ChannelSet& demand) {
+  std::vector<std::string> out;
+  for (const auto& c : layout.channels)
+    if (demand.count(c)) out.push_back(c);
+  return out;
+}
+
+// What a consumer sees of a materialised result through one reference. Channels the run did not
+// compute are simply absent; the consumer's demand never asks for them.
+Image narrow(const Image& image, const Ref& ref) {
+  if (ref.whole || image.empty()) return image;
+  Image out(image.width(), image.height());
+  out.camera = image.camera;
+  for (const auto& c : image.channels()) {
+    auto [l, ch] = splitChannelName(c.name);
+    if (l == ref.layer) out.addChannel(ch, c.data);
+  }
+  return out;
+}
+
+class Runner {
+ public:
+  Runner(Graph& g, const RunOptions& o) : g_(g), o_(o), n_(g.nodes.size()) {}
+
+  RunResult run() {
+    const auto t0 = Clock::now();
+    stats_.resize(n_);
+    for (size_t i = 0; i < n_; ++i) {
+      stats_[i].name = g_.nodes[i].name;
+      stats_[i].op = g_.nodes[i].spec->name;
+    }
+    propagateDemand();
+    planUnits();
+    execute();
+    RunResult r;
+    r.nodes = std::move(stats_);
+    r.seconds = since(t0);
+    return r;
+  }
+
+ private:
+  std::vector<Layout> inputLayouts(int v) const {
+    std::vector<Layout> in;
+    for (const auto& r : g_.nodes[v].inputs) in.push_back(g_.refLayout(r));
+    return in;
+  }
+
+  // Outputs ask their inputs for channels; each node, once all its consumers have asked, asks its
+  // own inputs. Reverse topological order guarantees the "once all have asked".
+  void propagateDemand() {
+    demand_.assign(n_, {});
+    reached_.assign(n_, false);
+    demandEdges_.assign(n_, {});
+    for (auto it = g_.order.rbegin(); it != g_.order.rend(); ++it) {
+      const int v = *it;
+      Node& node = g_.nodes[v];
+      if (node.op->isSink()) reached_[v] = true;
+      if (!reached_[v]) continue;
+      const auto needs = node.op->needs(demand_[v], inputLayouts(v));
+      for (size_t k = 0; k < node.inputs.size(); ++k) {
+        const Ref& r = node.inputs[k];
+        if (k >= needs.size() || needs[k].empty()) continue;
+        for (const auto& c : needs[k]) demand_[r.node].insert(r.producerChannel(c));
+        reached_[r.node] = true;
+        demandEdges_[r.node].push_back(v);
+      }
+    }
+    for (size_t i = 0; i < n_; ++i) {
+      stats_[i].reached = reached_[i];
+      stats_[i].demanded = demandedInOrder(g_.nodes[i].layout, demand_[i]);
+    }
+  }
+
+  // A per-pixel node read by exactly one per-pixel node runs inside that node's tiles; every other
+  // reached node is a unit whose result is materialised.
+  void planUnits() {
+    fusedInto_.assign(n_, -1);
+    for (int v : g_.order) {
+      if (!reached_[v] || !g_.nodes[v].op->perPixel()) continue;
+      const auto& edges = demandEdges_[v];
+      if (edges.size() == 1 && g_.nodes[edges[0]].op->perPixel()) fusedInto_[v] = edges[0];
+    }
+    for (int v : g_.order)
+      if (reached_[v] && fusedInto_[v] < 0) units_.push_back(v);
+    leaves_.assign(n_, {});
+    uses_.assign(n_, 0);
+    for (int u : units_) {
+      std::set<int> leaves;
+      std::vector<int> stack{u};
+      while (!stack.empty()) {
+        const int v = stack.back();
+        stack.pop_back();
+        for (const auto& r : g_.nodes[v].inputs) {
+          if (fusedInto_[r.node] == v) stack.push_back(r.node);
+          else if (reached_[r.node] && demand_[r.node].size()) leaves.insert(r.node);
+        }
+      }
+      leaves_[u].assign(leaves.begin(), leaves.end());
+      for (int l : leaves) ++uses_[l];
+    }
+  }
+
+  void execute() {
+    Progress progress("prism run", units_.size(), o_.progress && units_.size() > 1);
+    std::map<std::string, int> byKey;  // hash + demand -> the unit that computed it
+    for (int u : units_) {
+      Node& node = g_.nodes[u];
+      const auto t = Clock::now();
+      std::string key = std::to_string(node.hash);
+      for (const auto& c : demand_[u]) key += "|" + c;
+      auto same = byKey.find(key);
+      if (!node.op->isSink() && same != byKey.end() && results_.count(same->second)) {
+        results_[u] = results_[same->second];
+        stats_[u].sharedWith = g_.nodes[same->second].name;
+      } else {
+        Image result = node.op->perPixel() ? evaluateFused(u) : computeOne(u);
+        if (!node.op->isSink()) {
+          reportNonFinite(u, result);
+          results_[u] = std::move(result);
+          byKey[key] = u;
+        }
+        ++stats_[u].computes;
+      }
+      stats_[u].seconds = since(t);
+      for (int l : leaves_[u])
+        if (--uses_[l] == 0 && !keepForSharing(l)) results_.erase(l);
+      progress.advance();
+    }
+    progress.finish();
+  }
+
+  // A result another unit may take by hash stays; anything else goes once its last reader ran.
+  bool keepForSharing(int v) const {
+    for (int u : units_)
+      if (u != v && g_.nodes[u].hash == g_.nodes[v].hash && stats_[u].computes == 0 && stats_[u].sharedWith.empty())
+        return true;
+    return false;
+  }
+
+  Image computeOne(int v) {
+    Node& node = g_.nodes[v];
+    std::vector<Image> inputs;
+    for (const auto& r : node.inputs) {
+      auto it = results_.find(r.node);
+      inputs.push_back(it == results_.end() ? Image() : narrow(it->second, r));
+    }
+    ComputeContext ctx;
+    ctx.node = node.name;
+    ctx.threads = o_.threads;
+    ctx.progress = o_.progress;
+    Image out = node.op->compute(ctx, inputs, demand_[v]);
+    stats_[v].counters = std::move(ctx.counters);
+    return out;
+  }
+
+  struct Source {
+    int member = -1;           // a fused member's output ...
+    size_t index = 0;          // ... channel index, or
+    const float* leaf = nullptr;  // a materialised input's channel
+  };
+  struct Member {
+    int node;
+    std::vector<std::string> out;
+    PixelPlan plan;
+    std::vector<Source> sources;
+    size_t scratch = 0;  // offset in the span scratch, in spans of kSpanPixels floats
+  };
+
+  Image evaluateFused(int root) {
+    std::vector<Member> members;
+    std::map<int, int> memberOf;
+    std::function<void(int)> collect = [&](int v) {
+      for (const auto& r : g_.nodes[v].inputs)
+        if (fusedInto_[r.node] == v && !memberOf.count(r.node)) collect(r.node);
+      memberOf[v] = int(members.size());
+      members.push_back({v, demandedInOrder(g_.nodes[v].layout, demand_[v]), {}, {}, 0});
+    };
+    collect(root);
+
+    const Node& rootNode = g_.nodes[root];
+    const int w = rootNode.layout.width, h = rootNode.layout.height;
+    const size_t npix = size_t(w) * size_t(h);
+    std::optional<Camera> camera;
+    size_t scratchChannels = 0;
+    for (auto& m : members) {
+      const Node& node = g_.nodes[m.node];
+      m.plan = node.op->plan(inputLayouts(m.node), m.out);
+      for (size_t k = 0; k < node.inputs.size() && k < m.plan.reads.size(); ++k) {
+        const Ref& r = node.inputs[k];
+        for (const auto& c : m.plan.reads[k]) {
+          const std::string pc = r.producerChannel(c);
+          Source s;
+          if (auto mi = memberOf.find(r.node); mi != memberOf.end() && mi->second != int(members.size()) - 1 &&
+                                               fusedInto_[r.node] >= 0) {
+            const auto& po = members[mi->second].out;
+            s.member = mi->second;
+            s.index = size_t(std::find(po.begin(), po.end(), pc) - po.begin());
+            if (s.index >= po.size()) throw Error("internal: fused input channel " + pc + " not computed");
+          } else {
+            auto res = results_.find(r.node);
+            const Channel* ch = res == results_.end() ? nullptr : res->second.find(pc);
+            if (!ch) throw Error("internal: node '" + g_.nodes[r.node].name + "' did not compute " + pc);
+            s.leaf = ch->data->data();
+            if (!camera) camera = res->second.camera;
+          }
+          m.sources.push_back(s);
+        }
+      }
+      if (m.node != root) {
+        m.scratch = scratchChannels;
+        scratchChannels += m.out.size();
+      }
+    }
+
+    Member& last = members.back();
+    std::vector<std::shared_ptr<std::vector<float>>> outputs;
+    for (size_t c = 0; c < last.out.size(); ++c) outputs.push_back(std::make_shared<std::vector<float>>(npix));
+
+    const size_t spans = (npix + kSpanPixels - 1) / kSpanPixels;
+    tbb::enumerable_thread_specific<std::vector<float>> scratchPerThread(
+        [&] { return std::vector<float>(scratchChannels * kSpanPixels); });
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, spans, 1), [&](const tbb::blocked_range<size_t>& range) {
+      std::vector<float>& scratch = scratchPerThread.local();
+      std::vector<const float*> in;
+      std::vector<float*> out;
+      for (size_t s = range.begin(); s != range.end(); ++s) {
+        const size_t begin = s * kSpanPixels, count = std::min(kSpanPixels, npix - begin);
+        for (const auto& m : members) {
+          in.clear();
+          out.clear();
+          for (const auto& src : m.sources)
+            in.push_back(src.leaf ? src.leaf + begin
+                                  : scratch.data() + (members[src.member].scratch + src.index) * kSpanPixels);
+          for (size_t c = 0; c < m.out.size(); ++c)
+            out.push_back(m.node == root ? outputs[c]->data() + begin : scratch.data() + (m.scratch + c) * kSpanPixels);
+          m.plan.kernel(in.data(), out.data(), count);
+        }
+      }
+    });
+
+    for (const auto& m : members) {
+      if (m.node != root) {
+        stats_[m.node].fusedInto = rootNode.name;
+        ++stats_[m.node].computes;
+      }
+    }
+    Image image(w, h);
+    image.camera = camera;
+    for (size_t c = 0; c < last.out.size(); ++c) image.addChannel(last.out[c], ChannelData(std::move(outputs[c])));
+    return image;
+  }
+
+  void reportNonFinite(int v, const Image& image) {
+    size_t total = 0;
+    for (const auto& c : image.channels()) {
+      const ChannelStats s = channelStats(*c.data);
+      if (s.nonFinite)
+        std::fprintf(stderr, "prism: warning: node '%s': channel %s has %zu NaN/Inf values\n",
+                     g_.nodes[v].name.c_str(), c.name.c_str(), s.nonFinite);
+      total += s.nonFinite;
+    }
+    stats_[v].nonFinite = total;
+  }
+
+  Graph& g_;
+  const RunOptions& o_;
+  size_t n_;
+  std::vector<NodeStats> stats_;
+  std::vector<ChannelSet> demand_;
+  std::vector<bool> reached_;
+  std::vector<std::vector<int>> demandEdges_;
+  std::vector<int> fusedInto_;
+  std::vector<int> units_;
+  std::vector<std::vector<int>> leaves_;
+  std::vector<int> uses_;
+  std::map<int, Image> results_;
+};
+
+}  // namespace
+
+const NodeStats& RunResult::node(const std::string& name) const {
+  for (const auto& n : nodes)
+    if (n.name == name) return n;
+  throw Error("no node '" + name + "' in the run");
+}
+
+std::string RunResult::table() const {
+  std::ostringstream o;
+  char line[512];
+  std::snprintf(line, sizeof line, "%-20s %-10s %8s %9s  %s\n", "node", "op", "computes", "seconds", "notes");
+  o << line;
+  for (const auto& n : nodes) {
+    std::string notes;
+    if (!n.reached) notes = "not reached";
+    if (!n.fusedInto.empty()) notes += "fused into " + n.fusedInto;
+    if (!n.sharedWith.empty()) notes += "same hash as " + n.sharedWith;
+    if (n.reached) notes += (notes.empty() ? "" : "; ") + std::to_string(n.demanded.size()) + " channels";
+    for (const auto& [k, v] : n.counters) {
+      char buf[96];
+      std::snprintf(buf, sizeof buf, "; %s=%.0f", k.c_str(), v);
+      notes += buf;
+    }
+    if (n.nonFinite) notes += "; " + std::to_string(n.nonFinite) + " NaN/Inf";
+    std::snprintf(line, sizeof line, "%-20s %-10s %8d %9.4f  %s\n", n.name.c_str(), n.op.c_str(), n.computes,
+                  n.seconds, notes.c_str());
+    o << line;
+  }
+  std::snprintf(line, sizeof line, "total %.4f s\n", seconds);
+  o << line;
+  return o.str();
+}
+
+RunResult run(Graph& graph, const RunOptions& options) {
+  Runner runner(graph, options);
+  if (options.threads > 0) {
+    tbb::task_arena arena(options.threads);
+    return arena.execute([&] { return runner.run(); });
+  }
+  return runner.run();
+}
+
+}  // namespace prism::graph

@@ -1,0 +1,55 @@
+#pragma once
+// A graph file (docs/graph-format.md) parsed and validated in full: ops and parameters exist and
+// have the right types, references point at existing nodes and layers, there is no cycle, files
+// to read exist, inputs agree in size and channels, and no output would overwrite an input.
+// Nothing runs and nothing is written until all of that holds.
+#include "core/graph/op.h"
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace prism::graph {
+
+// One input reference: `node` (the whole image) or `node.layer`.
+struct Ref {
+  int node = -1;
+  std::string text;       // as written
+  std::string slot;       // the input parameter ("inputs", "a", ...)
+  bool whole = true;      // no layer given
+  std::string layer;      // the producer's layer it resolved to ("" is the beauty)
+  // The consumer sees the layer's channels without the layer prefix.
+  std::string producerChannel(const std::string& consumerChannel) const;
+};
+
+struct Node {
+  std::string name;
+  const OpSpec* spec = nullptr;
+  nlohmann::json params;  // validated, defaults filled in
+  std::vector<Ref> inputs;
+  std::unique_ptr<Op> op;
+  Layout layout;
+  uint64_t hash = 0;
+  std::vector<int> consumers;  // one entry per referencing edge
+};
+
+struct LoadOptions {
+  std::vector<std::string> sets;  // "node.param=value", the value JSON or else a plain string
+  std::string outDir = "out";
+};
+
+class Graph {
+ public:
+  std::string file, dir, outDir;
+  std::vector<Node> nodes;
+  std::vector<int> order;  // topological: inputs first
+  int find(const std::string& name) const;
+  Layout refLayout(const Ref& ref) const;  // the producer's layout narrowed to the referenced layer
+  std::string dot() const;                 // Graphviz
+};
+
+Graph loadGraph(const std::string& file, const OpRegistry& ops, const LoadOptions& options = {});
+Graph parseGraph(const nlohmann::json& json, const std::string& file, const OpRegistry& ops,
+                 const LoadOptions& options = {});
+
+}  // namespace prism::graph

@@ -1,0 +1,158 @@
+#include "core/graph/op.h"
+
+#include "core/error.h"
+#include "core/json_reader.h"
+
+#include <cstdio>
+#include <filesystem>
+
+namespace fs = std::filesystem;
+
+namespace prism::graph {
+
+const char* paramTypeName(ParamType type) {
+  switch (type) {
+    case ParamType::Number: return "number";
+    case ParamType::Integer: return "integer";
+    case ParamType::Boolean: return "boolean";
+    case ParamType::String: return "string";
+    case ParamType::Choice: return "choice";
+    case ParamType::Colour: return "colour";
+    case ParamType::Numbers: return "numbers";
+    case ParamType::Strings: return "strings";
+    case ParamType::StringMap: return "string map";
+    case ParamType::InputFile: return "input file";
+    case ParamType::OutputFile: return "output file";
+  }
+  return "?";
+}
+
+bool Layout::has(const std::string& channel) const {
+  for (const auto& c : channels)
+    if (c == channel) return true;
+  return false;
+}
+
+std::vector<std::string> Layout::layers() const {
+  std::vector<std::string> out;
+  for (const auto& c : channels) {
+    std::string l = splitChannelName(c).first;
+    bool seen = false;
+    for (const auto& x : out) seen = seen || x == l;
+    if (!seen) out.push_back(l);
+  }
+  return out;
+}
+
+std::optional<std::string> Op::resolveLayer(const Layout& out, const std::string& name) const {
+  const auto layers = out.layers();
+  for (const auto& l : layers)
+    if (l == name) return l;
+  if (name == "beauty")
+    for (const auto& l : layers)
+      if (l.empty()) return l;
+  return std::nullopt;
+}
+
+std::vector<ChannelSet> Op::needs(const ChannelSet& demanded, const std::vector<Layout>& inputs) const {
+  if (perPixel()) {
+    std::vector<std::string> out(demanded.begin(), demanded.end());
+    PixelPlan p = plan(inputs, out);
+    std::vector<ChannelSet> result;
+    for (const auto& r : p.reads) result.emplace_back(r.begin(), r.end());
+    return result;
+  }
+  // Default for non-pixel ops: everything of every input.
+  std::vector<ChannelSet> result;
+  for (const auto& l : inputs) result.emplace_back(l.channels.begin(), l.channels.end());
+  return result;
+}
+
+Image Op::compute(ComputeContext&, const std::vector<Image>&, const ChannelSet&) {
+  throw Error("internal: op has no compute()");
+}
+
+PixelPlan Op::plan(const std::vector<Layout>&, const std::vector<std::string>&) const {
+  throw Error("internal: op is not per-pixel");
+}
+
+const ParamSpec* OpSpec::param(const std::string& n) const {
+  for (const auto& p : params)
+    if (p.name == n) return &p;
+  return nullptr;
+}
+
+const InputSpec* OpSpec::input(const std::string& n) const {
+  for (const auto& i : inputs)
+    if (i.name == n) return &i;
+  return nullptr;
+}
+
+void OpRegistry::add(OpSpec spec) {
+  if (find(spec.name)) throw Error("internal: op '" + spec.name + "' registered twice");
+  specs_.push_back(std::move(spec));
+}
+
+const OpSpec* OpRegistry::find(const std::string& name) const {
+  for (const auto& s : specs_)
+    if (s.name == name) return &s;
+  return nullptr;
+}
+
+std::string OpRegistry::names() const {
+  std::string list;
+  for (const auto& s : specs_) list += (list.empty() ? "" : ", ") + s.name;
+  return list;
+}
+
+std::string NodeContext::where() const { return graphFile_ + ": node '" + node_ + "'"; }
+
+void NodeContext::fail(const std::string& param, const std::string& message) const {
+  throw Error(where() + ": parameter '" + param + "': " + message);
+}
+
+void NodeContext::failInput(size_t index, const std::string& message) const {
+  throw Error(where() + ": " + inputLabels_.at(index) + ": " + message);
+}
+
+double NodeContext::number(const std::string& p) const { return params_.at(p).get<double>(); }
+int NodeContext::integer(const std::string& p) const { return params_.at(p).get<int>(); }
+bool NodeContext::boolean(const std::string& p) const { return params_.at(p).get<bool>(); }
+std::string NodeContext::string(const std::string& p) const { return params_.at(p).get<std::string>(); }
+
+glm::vec3 NodeContext::colour(const std::string& p) const {
+  const auto& v = params_.at(p);
+  return {v[0].get<float>(), v[1].get<float>(), v[2].get<float>()};
+}
+
+std::vector<double> NodeContext::numbers(const std::string& p) const {
+  return params_.at(p).get<std::vector<double>>();
+}
+
+std::vector<std::string> NodeContext::strings(const std::string& p) const {
+  return params_.at(p).get<std::vector<std::string>>();
+}
+
+std::map<std::string, std::string> NodeContext::stringMap(const std::string& p) const {
+  return params_.at(p).get<std::map<std::string, std::string>>();
+}
+
+std::string NodeContext::inputFile(const std::string& p) const {
+  fs::path path(string(p));
+  if (path.is_relative()) path = fs::path(graphDir_) / path;
+  return path.lexically_normal().string();
+}
+
+std::string NodeContext::outputPath(const std::string& name) const {
+  fs::path path(name);
+  if (path.is_relative()) path = fs::path(outDir_) / path;
+  return path.lexically_normal().string();
+}
+
+std::string NodeContext::outputFile(const std::string& p) const { return outputPath(string(p)); }
+
+void ComputeContext::warn(const std::string& message) const {
+  std::fprintf(stderr, "prism: warning: node '%s': %s\n", node.c_str(), message.c_str());
+}
+
+}  // namespace prism::graph

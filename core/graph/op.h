@@ -1,0 +1,171 @@
+#pragma once
+// What a node type is to the graph engine. An op declares its inputs and typed parameters (so the
+// validator can check a graph and `prism nodes` can list them), says what it will produce before
+// anything runs (Layout, so size and channel mismatches are caught up front), what it needs of
+// its inputs for the channels asked of it (demand), and finally computes. Per-pixel ops give the
+// engine a kernel instead of an image, so the engine can fuse a chain of them and run it in tiles.
+#include "core/image.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include <glm/vec3.hpp>
+
+namespace prism::graph {
+
+enum class ParamType {
+  Number, Integer, Boolean, String, Choice,
+  Colour,      // [r, g, b] or one number
+  Numbers,     // [x, ...] or one number
+  Strings,     // ["a", ...]
+  StringMap,   // {"a": "b", ...}
+  InputFile,   // a path resolved against the graph file's folder; must exist
+  OutputFile,  // a path resolved against --out-dir
+};
+const char* paramTypeName(ParamType type);
+
+struct ParamSpec {
+  ParamSpec(std::string name_, ParamType type_, nlohmann::json fallback_, std::string doc_,
+            std::vector<std::string> choices_ = {}, double min_ = -HUGE_VAL, double max_ = HUGE_VAL)
+      : name(std::move(name_)), type(type_), fallback(std::move(fallback_)), doc(std::move(doc_)),
+        choices(std::move(choices_)), min(min_), max(max_) {}
+  std::string name;
+  ParamType type;
+  nlohmann::json fallback;  // null: required
+  std::string doc;
+  std::vector<std::string> choices;  // Choice only
+  double min = -HUGE_VAL, max = HUGE_VAL;  // Number, Integer, Numbers, Colour
+};
+
+enum class InputArity { One, Optional, Many };
+
+struct InputSpec {
+  std::string name;
+  InputArity arity;
+  std::string doc;
+};
+
+// What a node will produce: its size and full channel names ("diffuse.R"), known before it runs.
+struct Layout {
+  int width = 0, height = 0;
+  std::vector<std::string> channels;
+  bool has(const std::string& channel) const;
+  std::vector<std::string> layers() const;  // in channel order; "" is the beauty
+};
+
+using ChannelSet = std::set<std::string>;
+
+// A kernel over a span of pixels of planar buffers: `in` holds one pointer per channel of
+// `reads` (all references flattened, in order), `out` one per output channel asked for.
+using PixelKernel = std::function<void(const float* const* in, float* const* out, size_t n)>;
+
+struct PixelPlan {
+  std::vector<std::vector<std::string>> reads;  // per input reference, channels in its naming
+  PixelKernel kernel;
+};
+
+class NodeContext;
+class ComputeContext;
+
+class Op {
+ public:
+  virtual ~Op() = default;
+  // Reads and checks the parameters beyond their JSON type (files exist, names are valid).
+  virtual void configure(NodeContext& ctx) {}
+  // What the node produces, from its inputs' layouts (one per reference, in declaration order,
+  // already narrowed to the referenced layer). Throws through ctx for mismatched inputs.
+  virtual Layout layout(NodeContext& ctx, const std::vector<Layout>& inputs) = 0;
+  // The layer a reference `node.name` means; nullopt if none. Default: the exact layer, and
+  // "beauty" for the unprefixed R G B A.
+  virtual std::optional<std::string> resolveLayer(const Layout& out, const std::string& name) const;
+  // For each input reference, the channels (in its naming) needed to produce `demanded`.
+  // Per-pixel ops need not override this: the engine reads it from plan().
+  virtual std::vector<ChannelSet> needs(const ChannelSet& demanded, const std::vector<Layout>& inputs) const;
+  // Computes at least the demanded channels of the layout.
+  virtual Image compute(ComputeContext& ctx, const std::vector<Image>& inputs, const ChannelSet& demanded);
+
+  virtual bool perPixel() const { return false; }
+  // `out`: the output channels asked for, in layout order.
+  virtual PixelPlan plan(const std::vector<Layout>& inputs, const std::vector<std::string>& out) const;
+
+  // Sinks (write) are what a run pulls from.
+  virtual bool isSink() const { return false; }
+  virtual std::vector<std::string> inputFiles() const { return {}; }
+  virtual std::vector<std::string> outputFiles() const { return {}; }
+  // Identity beyond op and parameters for the hash (a file's size and modification time).
+  virtual std::string hashExtra() const { return {}; }
+};
+
+struct OpSpec {
+  std::string name;
+  std::string summary;
+  std::vector<InputSpec> inputs;
+  std::vector<ParamSpec> params;
+  std::function<std::unique_ptr<Op>()> make;
+  const ParamSpec* param(const std::string& name) const;
+  const InputSpec* input(const std::string& name) const;
+};
+
+class OpRegistry {
+ public:
+  void add(OpSpec spec);  // throws on a duplicate name
+  const OpSpec* find(const std::string& name) const;
+  const std::vector<OpSpec>& all() const { return specs_; }
+  std::string names() const;  // "add, clamp, ..." for messages
+
+ private:
+  std::vector<OpSpec> specs_;
+};
+
+// A node's view of its validated parameters and of where messages and paths point.
+class NodeContext {
+ public:
+  NodeContext(std::string graphFile, std::string graphDir, std::string outDir, std::string node,
+              const nlohmann::json& params, std::vector<std::string> inputLabels)
+      : graphFile_(std::move(graphFile)), graphDir_(std::move(graphDir)), outDir_(std::move(outDir)),
+        node_(std::move(node)), params_(params), inputLabels_(std::move(inputLabels)) {}
+
+  const std::string& node() const { return node_; }
+  // "<graph file>: node 'name'", the prefix of every message about this node.
+  std::string where() const;
+  [[noreturn]] void fail(const std::string& param, const std::string& message) const;
+  // `index` counts references in declaration order; the message names the parameter and reference.
+  [[noreturn]] void failInput(size_t index, const std::string& message) const;
+  const std::string& inputLabel(size_t index) const { return inputLabels_.at(index); }
+
+  double number(const std::string& p) const;
+  int integer(const std::string& p) const;
+  bool boolean(const std::string& p) const;
+  std::string string(const std::string& p) const;
+  glm::vec3 colour(const std::string& p) const;
+  std::vector<double> numbers(const std::string& p) const;
+  std::vector<std::string> strings(const std::string& p) const;
+  std::map<std::string, std::string> stringMap(const std::string& p) const;
+  std::string inputFile(const std::string& p) const;   // absolute, exists (checked by the validator)
+  std::string outputFile(const std::string& p) const;  // resolved against the output folder
+  std::string outputPath(const std::string& relativeOrAbsolute) const;
+
+ private:
+  std::string graphFile_, graphDir_, outDir_, node_;
+  const nlohmann::json& params_;
+  std::vector<std::string> inputLabels_;
+};
+
+class ComputeContext {
+ public:
+  std::string node;
+  int threads = 0;       // 0: all cores
+  bool progress = false;
+  std::map<std::string, double> counters;  // per-node statistics (rays, files written)
+  void warn(const std::string& message) const;
+};
+
+}  // namespace prism::graph

@@ -1,0 +1,37 @@
+#pragma once
+// Shared pieces of the per-pixel ops: input checks and the element-wise kernel shape.
+#include "core/graph/op.h"
+
+#include <string>
+#include <vector>
+
+namespace prism::nodes {
+
+class PixelOp : public graph::Op {
+ public:
+  bool perPixel() const override { return true; }
+};
+
+std::string describeChannels(const std::vector<std::string>& channels);
+
+// Inputs [first, first + count) must all have the size and the channels of input `first`; the
+// error names the input that differs and what each has. Returns that common layout.
+graph::Layout sameLayout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in, size_t first = 0,
+                         size_t count = size_t(-1));
+
+// Inputs must have the same size as input 0 (channels may differ).
+void sameSize(graph::NodeContext& ctx, const std::vector<graph::Layout>& in);
+
+// A per-pixel op that reads the same channels of `inputs` inputs and combines them value by value.
+template <class F>
+graph::PixelPlan elementwise(size_t inputs, const std::vector<std::string>& out, F f) {
+  graph::PixelPlan p;
+  p.reads.assign(inputs, out);
+  const size_t channels = out.size();
+  p.kernel = [channels, f](const float* const* in, float* const* o, size_t n) {
+    for (size_t c = 0; c < channels; ++c) f(in, channels, c, o[c], n);
+  };
+  return p;
+}
+
+}  // namespace prism::nodes

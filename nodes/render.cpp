@@ -1,0 +1,89 @@
+// render: runs a scene inside the graph. It renders only the layers read downstream (the engine's
+// demand), so a graph that reads N and P from it casts primary rays and nothing else.
+#include "nodes/nodes.h"
+#include "nodes/pixel_op.h"
+
+#include "core/error.h"
+#include "renderer/render.h"
+#include "renderer/scene.h"
+
+#include <algorithm>
+#include <filesystem>
+
+namespace fs = std::filesystem;
+
+namespace prism::nodes {
+
+namespace {
+
+class Render : public graph::Op {
+ public:
+  void configure(graph::NodeContext& ctx) override {
+    file_ = ctx.inputFile("scene");
+    options_.spp = ctx.integer("spp");
+    options_.width = ctx.integer("width");
+    options_.height = ctx.integer("height");
+    options_.seed = uint32_t(ctx.integer("seed"));
+    if ((options_.width > 0) != (options_.height > 0))
+      ctx.fail(options_.width > 0 ? "height" : "width", "give both width and height, or neither");
+    try {
+      scene_ = std::make_shared<Scene>(loadScene(file_));
+      // The channel names come from the renderer itself (a 1x1 render of every pass) rather than
+      // from a copy of its naming rules here, so the two cannot drift apart.
+      RenderOptions probe;
+      probe.width = probe.height = 1;
+      probe.spp = 1;
+      const RenderResult r = render(*scene_, probe);
+      channels_ = r.image.channelNames();
+    } catch (const Error& e) {
+      ctx.fail("scene", e.what());
+    }
+    std::error_code ec;
+    stamp_ = std::to_string(fs::file_size(file_, ec)) + "@" +
+             std::to_string(fs::last_write_time(file_, ec).time_since_epoch().count());
+  }
+  graph::Layout layout(graph::NodeContext&, const std::vector<graph::Layout>&) override {
+    const int w = options_.width > 0 ? options_.width : scene_->camera.width;
+    const int h = options_.height > 0 ? options_.height : scene_->camera.height;
+    return {w, h, channels_};
+  }
+  Image compute(graph::ComputeContext& ctx, const std::vector<Image>&, const graph::ChannelSet& demanded) override {
+    RenderOptions o = options_;
+    o.threads = ctx.threads;
+    o.progress = ctx.progress;
+    for (const auto& c : channels_) {
+      if (!demanded.count(c)) continue;
+      const std::string layer = splitChannelName(c).first;
+      const std::string pass = layer.empty() ? "beauty" : layer;
+      if (std::find(o.passes.begin(), o.passes.end(), pass) == o.passes.end()) o.passes.push_back(pass);
+    }
+    RenderResult r = render(*scene_, o);
+    ctx.counters["primary_rays"] = double(r.stats.primaryRays);
+    ctx.counters["shadow_rays"] = double(r.stats.shadowRays);
+    ctx.counters["shader_calls"] = double(r.stats.shaderCalls);
+    return std::move(r.image);
+  }
+  std::vector<std::string> inputFiles() const override { return {file_}; }
+  std::string hashExtra() const override { return file_ + "#" + stamp_; }
+
+ private:
+  std::string file_, stamp_;
+  std::shared_ptr<Scene> scene_;
+  RenderOptions options_;
+  std::vector<std::string> channels_;
+};
+
+}  // namespace
+
+graph::OpSpec renderOp() {
+  return {"render", "renders a scene's passes (only the layers read downstream)",
+          {},
+          {{"scene", graph::ParamType::InputFile, nullptr, "scene JSON, relative to the graph file's folder"},
+           {"spp", graph::ParamType::Integer, 0, "samples per pixel; 0: the scene's settings.spp", {}, 0, 65536},
+           {"width", graph::ParamType::Integer, 0, "override the camera's width (with height)", {}, 0, 65536},
+           {"height", graph::ParamType::Integer, 0, "override the camera's height (with width)", {}, 0, 65536},
+           {"seed", graph::ParamType::Integer, 0, "sampling seed", {}, 0, 2147483647}},
+          [] { return std::make_unique<Render>(); }};
+}
+
+}  // namespace prism::nodes

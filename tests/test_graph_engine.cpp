@@ -1,0 +1,215 @@
+// The engine's promises, checked through its statistics and results: demand (unreached nodes
+// never run, a render computes only what is read), compute-once for shared nodes and equal
+// hashes, fused per-pixel chains equal to the arithmetic, and the per-op maths.
+#include "core/graph/engine.h"
+#include "core/image_io.h"
+#include "nodes/nodes.h"
+#include "tests/support.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+namespace fs = std::filesystem;
+using namespace prism;
+using namespace prism::test;
+
+namespace {
+
+struct Run {
+  graph::Graph graph;
+  graph::RunResult result;
+};
+
+// Writes `nodes` as a graph in a scratch folder beside copies of nothing: scenes are referenced
+// by absolute path, outputs land in dir/out.
+Run runGraph(const std::string& dir, const nlohmann::json& nodes, int threads = 0) {
+  const std::string file = dir + "/graph.json";
+  writeText(file, nlohmann::json{{"prism_graph", 1}, {"nodes", nodes}}.dump(2));
+  graph::LoadOptions lo;
+  lo.outDir = dir + "/out";
+  Run r{graph::loadGraph(file, nodes::builtinOps(), lo), {}};
+  graph::RunOptions ro;
+  ro.threads = threads;
+  r.result = graph::run(r.graph, ro);
+  return r;
+}
+
+std::string lightScene(const std::string& type) { return sourcePath("tests/data/light_" + type + ".json"); }
+
+double counter(const graph::NodeStats& s, const std::string& name) {
+  auto it = s.counters.find(name);
+  return it == s.counters.end() ? -1 : it->second;
+}
+
+}  // namespace
+
+TEST(GraphDemand, ReadingOnlyNAndPCastsNoShadowRaysAndCallsNoShaders) {
+  const std::string dir = scratchDir();
+  const auto r = runGraph(dir, {
+      {"passes", {{"op", "render"}, {"scene", lightScene("point")}}},
+      {"geometry", {{"op", "shuffle"}, {"inputs", {"passes.N", "passes.P"}}, {"names", {"N", "P"}}}},
+      {"out", {{"op", "write"}, {"input", "geometry"}, {"file", "np.exr"}}}});
+  const auto& s = r.result.node("passes");
+  EXPECT_EQ(s.computes, 1);
+  EXPECT_GT(counter(s, "primary_rays"), 0);
+  EXPECT_EQ(counter(s, "shadow_rays"), 0);
+  EXPECT_EQ(counter(s, "shader_calls"), 0);
+  EXPECT_EQ(s.demanded, (std::vector<std::string>{"N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z"}));
+  const Image written = readExr(dir + "/out/np.exr");
+  EXPECT_EQ(written.layerNames(), (std::vector<std::string>{"N", "P"}));
+}
+
+TEST(GraphDemand, ReadingDiffuseDoesCastShadowRays) {
+  // The contrast to the test above: the counters do move when shading is asked for.
+  const std::string dir = scratchDir();
+  const auto r = runGraph(dir, {{"passes", {{"op", "render"}, {"scene", lightScene("point")}}},
+                                {"out", {{"op", "write"}, {"input", "passes.diffuse"}, {"file", "d.exr"}}}});
+  const auto& s = r.result.node("passes");
+  EXPECT_GT(counter(s, "shadow_rays"), 0);
+  EXPECT_GT(counter(s, "shader_calls"), 0);
+  EXPECT_EQ(s.demanded, (std::vector<std::string>{"diffuse.R", "diffuse.G", "diffuse.B"}));
+}
+
+TEST(GraphDemand, NodesNoOutputReachesNeverRun) {
+  const std::string dir = scratchDir();
+  const auto r = runGraph(dir, {
+      {"passes", {{"op", "render"}, {"scene", lightScene("point")}}},
+      {"unused_render", {{"op", "render"}, {"scene", lightScene("spot")}}},
+      {"unused_sum", {{"op", "add"}, {"inputs", {"passes.diffuse", "unused_render.diffuse"}}}},
+      {"out", {{"op", "write"}, {"input", "passes.ambient"}, {"file", "a.exr"}}}});
+  EXPECT_FALSE(r.result.node("unused_render").reached);
+  EXPECT_EQ(r.result.node("unused_render").computes, 0);
+  EXPECT_EQ(r.result.node("unused_sum").computes, 0);
+  // The reached render was asked for the ambient layer only, not the diffuse the unused sum reads.
+  EXPECT_EQ(r.result.node("passes").demanded, (std::vector<std::string>{"ambient.R", "ambient.G", "ambient.B"}));
+}
+
+TEST(GraphCache, ANodeReachedByTwoOutputsComputesOnce) {
+  const std::string dir = scratchDir();
+  const auto r = runGraph(dir, {
+      {"passes", {{"op", "render"}, {"scene", lightScene("distant")}}},
+      {"sum", {{"op", "add"}, {"inputs", {"passes.ambient", "passes.diffuse"}}}},
+      {"graded", {{"op", "grade"}, {"input", "sum"}, {"gain", 2.0}}},
+      {"exr", {{"op", "write"}, {"input", "sum"}, {"file", "sum.exr"}}},
+      {"png", {{"op", "write"}, {"input", "sum"}, {"file", "sum.png"}}},
+      {"graded_exr", {{"op", "write"}, {"input", "graded"}, {"file", "graded.exr"}}}});
+  EXPECT_EQ(r.result.node("passes").computes, 1);
+  EXPECT_EQ(r.result.node("sum").computes, 1);
+  EXPECT_EQ(r.result.node("sum").fusedInto, "") << "a node with several readers is materialised once";
+  EXPECT_EQ(r.result.node("graded").computes, 1);
+  const Image sum = readExr(dir + "/out/sum.exr"), graded = readExr(dir + "/out/graded.exr");
+  const LayerError e = compareLayers(sum, "", sum, "");
+  EXPECT_EQ(e.maxAbs, 0);
+  for (size_t i = 0; i < sum.pixelCount(); i += 97)
+    EXPECT_FLOAT_EQ((*graded.channel("G").data)[i], 2 * (*sum.channel("G").data)[i]);
+}
+
+TEST(GraphCache, NodesWithEqualHashesShareOneResult) {
+  const std::string dir = scratchDir();
+  const std::string file = sourcePath("tests/data/cycles-3.4-passes.exr");
+  const auto r = runGraph(dir, {
+      {"first", {{"op", "read"}, {"file", file}}},
+      {"second", {{"op", "read"}, {"file", file}}},
+      {"a", {{"op", "write"}, {"input", "first.DiffCol"}, {"file", "a.exr"}}},
+      {"b", {{"op", "write"}, {"input", "second.DiffCol"}, {"file", "b.exr"}}}});
+  const auto& first = r.result.node("first");
+  const auto& second = r.result.node("second");
+  EXPECT_EQ(first.computes + second.computes, 1);
+  EXPECT_EQ(first.computes ? second.sharedWith : first.sharedWith, first.computes ? "first" : "second");
+  // Only the three channels read downstream were decoded, of the file's 44.
+  EXPECT_EQ(counter(first.computes ? first : second, "channels_read"), 3);
+}
+
+TEST(GraphPixelOps, FusedChainEqualsTheArithmetic) {
+  // 300x70 spans several 4096-pixel spans, the last one partial.
+  const std::string dir = scratchDir();
+  const auto r = runGraph(dir, {
+      {"a", {{"op", "constant"}, {"width", 300}, {"height", 70}, {"value", {1.5, 2.0, -3.0}}}},
+      {"b", {{"op", "constant"}, {"width", 300}, {"height", 70}, {"value", {0.5, 0.0, 2.0}}}},
+      {"sum", {{"op", "add"}, {"inputs", {"a", "b", "b"}}}},
+      {"diff", {{"op", "subtract"}, {"a", "sum"}, {"b", "a"}}},
+      {"prod", {{"op", "multiply"}, {"a", "diff"}, {"b", "a"}}},
+      {"quot", {{"op", "divide"}, {"a", "prod"}, {"b", "b"}}},
+      {"clamped", {{"op", "clamp"}, {"input", "quot"}, {"min", -5}, {"max", 5}}},
+      {"out", {{"op", "write"}, {"input", "clamped"}, {"file", "chain.exr"}}}});
+  for (const char* n : {"sum", "diff", "prod", "quot"}) EXPECT_EQ(r.result.node(n).fusedInto, "clamped") << n;
+  const Image out = readExr(dir + "/out/chain.exr");
+  // (a + 2b - a) * a / b, safe where b = 0, then clamped: R 1.5*2*0.5... computed per channel:
+  const float expect[3] = {std::fmin(5.f, (1.5f + 1.0f - 1.5f) * 1.5f / 0.5f), 0.0f,
+                           std::fmax(-5.f, (-3.f + 4.f + 3.f) * -3.f / 2.f)};
+  const char* names[3] = {"R", "G", "B"};
+  for (int c = 0; c < 3; ++c)
+    for (int y : {0, 35, 69})
+      for (int x : {0, 150, 299}) EXPECT_FLOAT_EQ(at(out, names[c], x, y), expect[c]) << names[c];
+}
+
+TEST(GraphPixelOps, MixOverGradeAndShuffle) {
+  const std::string dir = scratchDir();
+  const auto r = runGraph(dir, {
+      {"fg", {{"op", "constant"}, {"width", 8}, {"height", 4}, {"channels", {"R", "G", "B", "A"}},
+              {"value", {0.2, 0.1, 0.0, 0.25}}}},
+      {"bg", {{"op", "constant"}, {"like", "fg"}, {"channels", {"R", "G", "B", "A"}}, {"value", {1.0, 0.5, 0.2, 1.0}}}},
+      {"mask", {{"op", "constant"}, {"like", "fg"}, {"channels", {"Y"}}, {"value", 0.5}}},
+      {"over", {{"op", "over"}, {"a", "fg"}, {"b", "bg"}}},
+      {"mix", {{"op", "mix"}, {"a", "fg"}, {"b", "bg"}, {"mask", "mask"}, {"factor", 0.5}}},
+      {"grade", {{"op", "grade"}, {"input", "bg"}, {"lift", 0.1}, {"gain", {2.0, 1.0, 1.0}}, {"gamma", 2.0}}},
+      {"merged", {{"op", "shuffle"}, {"inputs", {"over", "mix", "grade"}}, {"names", {"over", "mix", "grade"}},
+                  {"channels", {"over.R", "over.A", "mix.R", "grade.R", "grade.G", "alpha=grade.A"}}}},
+      {"out", {{"op", "write"}, {"input", "merged"}, {"file", "m.exr"}}}});
+  const Image m = readExr(dir + "/out/m.exr");
+  EXPECT_FLOAT_EQ(at(m, "over.R", 3, 2), 0.2f + 1.0f * 0.75f);
+  EXPECT_FLOAT_EQ(at(m, "over.A", 3, 2), 0.25f + 1.0f * 0.75f);
+  EXPECT_FLOAT_EQ(at(m, "mix.R", 3, 2), 0.2f * 0.75f + 1.0f * 0.25f);
+  EXPECT_FLOAT_EQ(at(m, "grade.R", 3, 2), std::pow(1.0f * (2.0f - 0.1f) + 0.1f, 0.5f));
+  EXPECT_FLOAT_EQ(at(m, "grade.G", 3, 2), std::pow(0.5f * 0.9f + 0.1f, 0.5f));
+  EXPECT_FLOAT_EQ(at(m, "alpha", 3, 2), 1.0f) << "grade leaves alpha alone";
+  EXPECT_EQ(m.channels().size(), 6u);
+  EXPECT_EQ(r.result.node("bg").computes, 1);
+}
+
+TEST(GraphPixelOps, ColorspaceMatchesOpenColorIO) {
+  const std::string dir = scratchDir();
+  runGraph(dir, {{"c", {{"op", "constant"}, {"width", 4}, {"height", 4}, {"value", {0.18, 0.5, 1.0}}}},
+                 {"srgb", {{"op", "colorspace"}, {"input", "c"}, {"from", "linear"}, {"to", "sRGB"}}},
+                 {"out", {{"op", "write"}, {"input", "srgb"}, {"file", "s.exr"}}}});
+  const Image s = readExr(dir + "/out/s.exr");
+  // The sRGB encoding of 0.18 is about 0.4614; 1.0 stays 1.0.
+  EXPECT_NEAR(at(s, "R", 1, 1), 0.4614f, 2e-3);
+  EXPECT_NEAR(at(s, "B", 1, 1), 1.0f, 1e-4);
+}
+
+TEST(GraphPixelOps, DivideIsZeroWhereTheDenominatorIsZero) {
+  const std::string dir = scratchDir();
+  runGraph(dir, {{"a", {{"op", "constant"}, {"width", 4}, {"height", 4}, {"value", {1.0, -2.0, 0.0}}}},
+                 {"zero", {{"op", "constant"}, {"like", "a"}, {"value", 0.0}}},
+                 {"q", {{"op", "divide"}, {"a", "a"}, {"b", "zero"}}},
+                 {"out", {{"op", "write"}, {"input", "q"}, {"file", "q.exr"}}}});
+  const Image q = readExr(dir + "/out/q.exr");
+  for (const char* c : {"R", "G", "B"}) EXPECT_EQ(at(q, c, 2, 2), 0.0f) << c;
+}
+
+TEST(GraphWrite, SeparateFilesPerLayerAndHalfFloat) {
+  const std::string dir = scratchDir();
+  const auto r = runGraph(dir, {
+      {"passes", {{"op", "render"}, {"scene", lightScene("spot")}}},
+      {"layers", {{"op", "write"}, {"input", "passes"}, {"file", "passes/{layer}.exr"}, {"separate", true},
+                  {"layers", {"beauty", "diffuse", "N"}}, {"pixel_type", "half"}, {"compression", "piz"}}}});
+  EXPECT_EQ(counter(r.result.node("layers"), "files_written"), 3);
+  for (const char* l : {"beauty", "diffuse", "N"}) EXPECT_TRUE(fs::is_regular_file(dir + "/out/passes/" + std::string(l) + ".exr")) << l;
+  const Image n = readExr(dir + "/out/passes/N.exr");
+  EXPECT_EQ(n.channelNames(), (std::vector<std::string>{"X", "Y", "Z"}));
+  EXPECT_EQ(r.result.node("passes").demanded.size(), 4u + 3u + 3u);
+}
+
+TEST(GraphRead, CyclesLayersAreFoundByTheirShortNamesAndByAliases) {
+  const std::string dir = scratchDir();
+  runGraph(dir, {{"c", {{"op", "read"}, {"file", sourcePath("tests/data/cycles-3.4-passes.exr")},
+                        {"aliases", {{"beauty", "ViewLayer.Combined"}}}}},
+                 {"out", {{"op", "write"}, {"input", "c.beauty"}, {"file", "combined.exr"}}},
+                 {"col", {{"op", "write"}, {"input", "c.ViewLayer.DiffCol"}, {"file", "col.exr"}}}});
+  const Image cycles = readExr(sourcePath("tests/data/cycles-3.4-passes.exr"));
+  EXPECT_EQ(compareLayers(readExr(dir + "/out/combined.exr"), "", cycles, "ViewLayer.Combined").maxAbs, 0);
+  EXPECT_EQ(compareLayers(readExr(dir + "/out/col.exr"), "", cycles, "ViewLayer.DiffCol").maxAbs, 0);
+}
