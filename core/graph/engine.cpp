@@ -126,7 +126,8 @@ class Runner {
   }
 
   void execute() {
-    Progress progress("prism run", units_.size(), o_.progress && units_.size() > 1);
+    // Short graphs finish before a progress line would tell anyone anything.
+    Progress progress("prism run", units_.size(), o_.progress && units_.size() >= 8);
     std::map<std::string, int> byKey;  // hash + demand -> the unit that computed it
     for (int u : units_) {
       Node& node = g_.nodes[u];
