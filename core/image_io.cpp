@@ -142,7 +142,46 @@ void ensureParentDirectory(const std::string& file) {
   if (ec) throw Error(file + ": cannot create folder " + parent.string() + ": " + ec.message());
 }
 
-Image readExr(const std::string& file) {
+namespace {
+void sortChannelsCanonically(std::vector<std::string>& names) {
+  // OpenEXR stores channels sorted by name (A B G R); put each layer back in R G B A order.
+  std::stable_sort(names.begin(), names.end(), [](const std::string& x, const std::string& y) {
+    auto [lx, cx] = splitChannelName(x);
+    auto [ly, cy] = splitChannelName(y);
+    if (lx != ly) return lx < ly;
+    return channelRank(cx) < channelRank(cy);
+  });
+}
+}  // namespace
+
+ImageHeader readImageHeader(const std::string& file) {
+  if (!fs::exists(file)) throw Error(file + ": no such file");
+  ImageHeader header;
+  if (isExrPath(file)) {
+    try {
+      Imf::InputFile in(file.c_str());
+      const Imath::Box2i dw = in.header().dataWindow();
+      header.width = dw.max.x - dw.min.x + 1;
+      header.height = dw.max.y - dw.min.y + 1;
+      for (auto it = in.header().channels().begin(); it != in.header().channels().end(); ++it)
+        header.channels.push_back(it.name());
+    } catch (const std::exception& e) {
+      throw Error(file + ": cannot read EXR: " + e.what());
+    }
+    sortChannelsCanonically(header.channels);
+    return header;
+  }
+  auto in = OIIO::ImageInput::open(file);
+  if (!in) throw Error(file + ": cannot read image: " + OIIO::geterror());
+  const OIIO::ImageSpec& spec = in->spec();
+  header.width = spec.width;
+  header.height = spec.height;
+  for (int c = 0; c < spec.nchannels; ++c)
+    header.channels.push_back(c < int(spec.channelnames.size()) ? spec.channelnames[c] : "C" + std::to_string(c));
+  return header;
+}
+
+Image readExr(const std::string& file, const std::function<bool(const std::string&)>& wanted) {
   initExrThreads();
   if (!fs::exists(file)) throw Error(file + ": no such file");
   try {
@@ -151,27 +190,26 @@ Image readExr(const std::string& file) {
     const Imath::Box2i dw = h.dataWindow();
     const int w = dw.max.x - dw.min.x + 1, hgt = dw.max.y - dw.min.y + 1;
     Image image(w, hgt);
-    std::vector<std::pair<std::string, std::shared_ptr<std::vector<float>>>> buffers;
-    Imf::FrameBuffer fb;
+    std::vector<std::string> names;
     for (auto it = h.channels().begin(); it != h.channels().end(); ++it) {
+      if (wanted && !wanted(it.name())) continue;
       if (it.channel().xSampling != 1 || it.channel().ySampling != 1)
         throw Error(file + ": channel '" + it.name() + "' is subsampled, which prism does not read");
+      names.push_back(it.name());
+    }
+    sortChannelsCanonically(names);
+    std::vector<std::shared_ptr<std::vector<float>>> buffers;
+    Imf::FrameBuffer fb;
+    for (const auto& name : names) {
       auto buf = std::make_shared<std::vector<float>>(image.pixelCount());
       char* base = reinterpret_cast<char*>(buf->data()) -
                    (ptrdiff_t(dw.min.x) + ptrdiff_t(dw.min.y) * w) * ptrdiff_t(sizeof(float));
-      fb.insert(it.name(), Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
-      buffers.emplace_back(it.name(), buf);
+      fb.insert(name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
+      buffers.push_back(buf);
     }
     in.setFrameBuffer(fb);
     in.readPixels(dw.min.y, dw.max.y);
-    // OpenEXR stores channels sorted by name (A B G R); put each layer back in R G B A order.
-    std::stable_sort(buffers.begin(), buffers.end(), [](const auto& x, const auto& y) {
-      auto [lx, cx] = splitChannelName(x.first);
-      auto [ly, cy] = splitChannelName(y.first);
-      if (lx != ly) return lx < ly;
-      return channelRank(cx) < channelRank(cy);
-    });
-    for (auto& [name, buf] : buffers) image.addChannel(name, ChannelData(std::move(buf)));
+    for (size_t i = 0; i < names.size(); ++i) image.addChannel(names[i], ChannelData(std::move(buffers[i])));
     image.camera = readCameraAttributes(h, w, hgt);
     return image;
   } catch (const Error&) {

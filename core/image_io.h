@@ -6,7 +6,9 @@
 // file nor damages an earlier output.
 #include "core/image.h"
 
+#include <functional>
 #include <string>
+#include <vector>
 
 namespace prism {
 
@@ -19,7 +21,16 @@ struct ExrWriteOptions {
 };
 
 Image readImage(const std::string& file);  // EXR: every channel; other formats: R G B (A)
-Image readExr(const std::string& file);
+// Decodes only the channels `wanted` accepts (all when empty): a graph reading two layers of a
+// fifty-channel file decodes two layers.
+Image readExr(const std::string& file, const std::function<bool(const std::string&)>& wanted = {});
+
+// Size and channel names (EXR: each layer in R G B A / X Y Z order) without decoding pixels.
+struct ImageHeader {
+  int width = 0, height = 0;
+  std::vector<std::string> channels;
+};
+ImageHeader readImageHeader(const std::string& file);
 void writeExr(const Image& image, const std::string& file, const ExrWriteOptions& options = {});
 
 // Writes R G B (A) of `image` as an 8-bit display image (PNG, JPEG, ...): linear values go through

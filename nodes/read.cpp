@@ -9,15 +9,6 @@
 #include "core/error.h"
 #include "core/image_io.h"
 
-#include <OpenEXR/ImfChannelList.h>
-#include <OpenEXR/ImfFloatAttribute.h>
-#include <OpenEXR/ImfFrameBuffer.h>
-#include <OpenEXR/ImfHeader.h>
-#include <OpenEXR/ImfInputFile.h>
-#include <OpenEXR/ImfThreading.h>
-#include <OpenEXR/ImfVecAttribute.h>
-#include <OpenImageIO/imageio.h>
-#include <tbb/info.h>
 
 #include <algorithm>
 #include <filesystem>
@@ -28,47 +19,6 @@ namespace prism::nodes {
 
 namespace {
 
-// The R G B A X Y Z order core/image_io.cpp gives a layer's channels.
-int channelRank(const std::string& c) {
-  static const char* const order[] = {"R", "G", "B", "A", "X", "Y", "Z"};
-  for (int i = 0; i < 7; ++i)
-    if (c == order[i]) return i;
-  return 7;
-}
-
-void sortChannels(std::vector<std::string>& names) {
-  std::stable_sort(names.begin(), names.end(), [](const std::string& x, const std::string& y) {
-    auto [lx, cx] = splitChannelName(x);
-    auto [ly, cy] = splitChannelName(y);
-    if (lx != ly) return lx < ly;
-    return channelRank(cx) < channelRank(cy);
-  });
-}
-
-// The camera prism's renderer stores in the header. This mirrors the private reader in
-// core/image_io.cpp, which reads whole files only; keep the two in step.
-std::optional<Camera> readCamera(const Imf::Header& h, int width, int height) {
-  auto pos = h.findTypedAttribute<Imf::V3fAttribute>("prism:cameraPosition");
-  auto tgt = h.findTypedAttribute<Imf::V3fAttribute>("prism:cameraTarget");
-  auto up = h.findTypedAttribute<Imf::V3fAttribute>("prism:cameraUp");
-  auto fov = h.findTypedAttribute<Imf::FloatAttribute>("prism:fovY");
-  auto nr = h.findTypedAttribute<Imf::FloatAttribute>("prism:near");
-  auto fr = h.findTypedAttribute<Imf::FloatAttribute>("prism:far");
-  if (!pos || !tgt || !up || !fov || !nr || !fr) return std::nullopt;
-  Camera c;
-  c.position = {pos->value().x, pos->value().y, pos->value().z};
-  c.target = {tgt->value().x, tgt->value().y, tgt->value().z};
-  c.up = {up->value().x, up->value().y, up->value().z};
-  c.fovY = fov->value();
-  c.near = nr->value();
-  c.far = fr->value();
-  c.width = width;
-  c.height = height;
-  if (auto a = h.findTypedAttribute<Imf::FloatAttribute>("prism:apertureRadius")) c.apertureRadius = a->value();
-  if (auto f = h.findTypedAttribute<Imf::FloatAttribute>("prism:focusDistance")) c.focusDistance = f->value();
-  return c;
-}
-
 class Read : public graph::Op {
  public:
   void configure(graph::NodeContext& ctx) override {
@@ -76,24 +26,12 @@ class Read : public graph::Op {
     aliases_ = ctx.stringMap("aliases");
     exr_ = isExrPath(file_);
     try {
-      if (exr_) {
-        Imf::InputFile in(file_.c_str());
-        const Imath::Box2i dw = in.header().dataWindow();
-        width_ = dw.max.x - dw.min.x + 1;
-        height_ = dw.max.y - dw.min.y + 1;
-        for (auto it = in.header().channels().begin(); it != in.header().channels().end(); ++it)
-          channels_.push_back(it.name());
-        sortChannels(channels_);
-      } else {
-        auto in = OIIO::ImageInput::open(file_);
-        if (!in) ctx.fail("file", "cannot read " + file_ + ": " + OIIO::geterror());
-        width_ = in->spec().width;
-        height_ = in->spec().height;
-        for (int c = 0; c < in->spec().nchannels; ++c)
-          channels_.push_back(c < int(in->spec().channelnames.size()) ? in->spec().channelnames[c] : "C" + std::to_string(c));
-      }
+      const ImageHeader header = readImageHeader(file_);
+      width_ = header.width;
+      height_ = header.height;
+      channels_ = header.channels;
     } catch (const std::exception& e) {
-      ctx.fail("file", "cannot read " + file_ + ": " + e.what());
+      ctx.fail("file", e.what());
     }
     std::error_code ec;
     stamp_ = std::to_string(fs::file_size(file_, ec)) + "@" +
@@ -141,30 +79,7 @@ class Read : public graph::Op {
       ctx.counters["channels_read"] = double(image.channels().size());
       return image;
     }
-    // Decode with OpenEXR's thread pool, as core/image_io.cpp does for whole files.
-    if (Imf::globalThreadCount() == 0) Imf::setGlobalThreadCount(std::max(1, tbb::info::default_concurrency()));
-    try {
-      Imf::InputFile in(file_.c_str());
-      const Imath::Box2i dw = in.header().dataWindow();
-      Imf::FrameBuffer fb;
-      std::vector<std::pair<std::string, std::shared_ptr<std::vector<float>>>> buffers;
-      for (const auto& name : channels_) {
-        if (!demanded.count(name)) continue;
-        auto buf = std::make_shared<std::vector<float>>(image.pixelCount());
-        char* base = reinterpret_cast<char*>(buf->data()) -
-                     (ptrdiff_t(dw.min.x) + ptrdiff_t(dw.min.y) * width_) * ptrdiff_t(sizeof(float));
-        fb.insert(name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(width_)));
-        buffers.emplace_back(name, buf);
-      }
-      in.setFrameBuffer(fb);
-      in.readPixels(dw.min.y, dw.max.y);
-      for (auto& [name, buf] : buffers) image.addChannel(name, ChannelData(std::move(buf)));
-      image.camera = readCamera(in.header(), width_, height_);
-    } catch (const Error&) {
-      throw;
-    } catch (const std::exception& e) {
-      throw Error(file_ + ": cannot read EXR: " + e.what());
-    }
+    image = readExr(file_, [&](const std::string& name) { return demanded.count(name) > 0; });
     ctx.counters["channels_read"] = double(image.channels().size());
     return image;
   }

@@ -28,13 +28,7 @@ class Render : public graph::Op {
       ctx.fail(options_.width > 0 ? "height" : "width", "give both width and height, or neither");
     try {
       scene_ = std::make_shared<Scene>(loadScene(file_));
-      // The channel names come from the renderer itself (a 1x1 render of every pass) rather than
-      // from a copy of its naming rules here, so the two cannot drift apart.
-      RenderOptions probe;
-      probe.width = probe.height = 1;
-      probe.spp = 1;
-      const RenderResult r = render(*scene_, probe);
-      channels_ = r.image.channelNames();
+      channels_ = passChannels(*scene_);
     } catch (const Error& e) {
       ctx.fail("scene", e.what());
     }

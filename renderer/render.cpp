@@ -201,6 +201,17 @@ std::vector<std::string> availablePasses(const Scene& scene) {
   return out;
 }
 
+std::vector<std::string> passChannels(const Scene& scene) {
+  std::vector<std::string> out;
+  for (const auto& pass : availablePasses(scene)) {
+    int fixed = -1;
+    for (int l = 0; l < kFixedLayers; ++l)
+      if (pass == kLayerNames[l]) fixed = l;
+    for (const auto& c : layerChannels(fixed)) out.push_back(pass == "beauty" ? c : pass + "." + c);
+  }
+  return out;
+}
+
 RenderResult render(const Scene& scene, const RenderOptions& options) {
   Camera cam = scene.camera;
   if (options.width > 0 || options.height > 0) {

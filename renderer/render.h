@@ -37,6 +37,8 @@ struct RenderResult {
 
 // Every pass this scene can produce, in file order ("beauty", "ambient", ..., "zdepth").
 std::vector<std::string> availablePasses(const Scene& scene);
+// The channel names a full render of this scene writes, in file order ("R", ..., "zdepth.Y").
+std::vector<std::string> passChannels(const Scene& scene);
 
 // Throws prism::Error for an unknown pass name, listing the valid ones.
 RenderResult render(const Scene& scene, const RenderOptions& options);

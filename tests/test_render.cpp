@@ -311,3 +311,8 @@ TEST(Header, CameraRoundTripsAndWorldToNDCProjectsPToItsPixel) {
     }
   EXPECT_GT(checked, 20);
 }
+
+TEST(Passes, PassChannelsNamesExactlyWhatAFullRenderWrites) {
+  Scene scene = parseScene(baseScene(json::array({kAmbient, kPoint, kSpot}), 8, 6), "t.json");
+  EXPECT_EQ(passChannels(scene), render(scene, {}).image.channelNames());
+}
