@@ -4,10 +4,16 @@
 // references and their registrars with them.
 #include "core/graph/op.h"
 
+#include <string>
+
 namespace prism::nodes {
 
 // Every built-in op, in the order `prism nodes` lists them.
 const graph::OpRegistry& builtinOps();
+
+// Size and modification time of a file, for the hash of nodes that read it: an edited input
+// must not be served from an earlier result.
+std::string fileStamp(const std::string& file);
 
 // Each node file defines one of these.
 graph::OpSpec readOp();

@@ -33,9 +33,7 @@ class Read : public graph::Op {
     } catch (const std::exception& e) {
       ctx.fail("file", e.what());
     }
-    std::error_code ec;
-    stamp_ = std::to_string(fs::file_size(file_, ec)) + "@" +
-             std::to_string(fs::last_write_time(file_, ec).time_since_epoch().count());
+    stamp_ = fileStamp(file_);
     graph::Layout all{width_, height_, channels_};
     for (const auto& [alias, layer] : aliases_) {
       const auto layers = all.layers();

@@ -32,9 +32,7 @@ class Render : public graph::Op {
     } catch (const Error& e) {
       ctx.fail("scene", e.what());
     }
-    std::error_code ec;
-    stamp_ = std::to_string(fs::file_size(file_, ec)) + "@" +
-             std::to_string(fs::last_write_time(file_, ec).time_since_epoch().count());
+    stamp_ = fileStamp(file_);
   }
   graph::Layout layout(graph::NodeContext&, const std::vector<graph::Layout>&) override {
     const int w = options_.width > 0 ? options_.width : scene_->camera.width;
