@@ -9,17 +9,8 @@ namespace prism::nodes {
 
 namespace {
 
-class Divide : public PixelOp {
- public:
-  graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
-    return sameLayout(ctx, in);
-  }
-  graph::PixelPlan plan(const std::vector<graph::Layout>&, const std::vector<std::string>& out) const override {
-    return elementwise(2, out, [](const float* const* src, size_t C, size_t c, float* o, size_t n) {
-      const float *a = src[c], *b = src[C + c];
-      for (size_t i = 0; i < n; ++i) o[i] = b[i] == 0.0f ? 0.0f : a[i] / b[i];
-    });
-  }
+struct DivideValues {
+  float operator()(float a, float b) const { return b == 0.0f ? 0.0f : a / b; }
 };
 
 }  // namespace
@@ -29,7 +20,7 @@ graph::OpSpec divideOp() {
           {{"a", graph::InputArity::One, "numerator"},
            {"b", graph::InputArity::One, "denominator; same size and channels as a"}},
           {},
-          [] { return std::make_unique<Divide>(); }};
+          [] { return std::make_unique<BinaryPixelOp<DivideValues>>(); }};
 }
 
 }  // namespace prism::nodes

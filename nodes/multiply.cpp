@@ -6,17 +6,8 @@ namespace prism::nodes {
 
 namespace {
 
-class Multiply : public PixelOp {
- public:
-  graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
-    return sameLayout(ctx, in);
-  }
-  graph::PixelPlan plan(const std::vector<graph::Layout>&, const std::vector<std::string>& out) const override {
-    return elementwise(2, out, [](const float* const* src, size_t C, size_t c, float* o, size_t n) {
-      const float *a = src[c], *b = src[C + c];
-      for (size_t i = 0; i < n; ++i) o[i] = a[i] * b[i];
-    });
-  }
+struct MultiplyValues {
+  float operator()(float a, float b) const { return a * b; }
 };
 
 }  // namespace
@@ -26,7 +17,7 @@ graph::OpSpec multiplyOp() {
           {{"a", graph::InputArity::One, "first factor"},
            {"b", graph::InputArity::One, "second factor; same size and channels as a"}},
           {},
-          [] { return std::make_unique<Multiply>(); }};
+          [] { return std::make_unique<BinaryPixelOp<MultiplyValues>>(); }};
 }
 
 }  // namespace prism::nodes

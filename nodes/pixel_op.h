@@ -34,4 +34,21 @@ graph::PixelPlan elementwise(size_t inputs, const std::vector<std::string>& out,
   return p;
 }
 
+// A two-input op of one size and channel set that combines A and B value by value with
+// `Combine` (a - b, a * b, ...): subtract, multiply and divide differ only in that function.
+template <class Combine>
+class BinaryPixelOp : public PixelOp {
+ public:
+  graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
+    return sameLayout(ctx, in);
+  }
+  graph::PixelPlan plan(const std::vector<graph::Layout>&, const std::vector<std::string>& out) const override {
+    return elementwise(2, out, [](const float* const* src, size_t C, size_t c, float* o, size_t n) {
+      const float *a = src[c], *b = src[C + c];
+      const Combine combine;
+      for (size_t i = 0; i < n; ++i) o[i] = combine(a[i], b[i]);
+    });
+  }
+};
+
 }  // namespace prism::nodes
