@@ -18,9 +18,39 @@ float Camera::effectiveFocusDistance() const {
   return focusDistance > 0 ? focusDistance : depthOf(target);
 }
 
+float Camera::fStopToApertureRadius(float fStop) const { return focalLengthMm() * 1e-3f / (2.0f * fStop); }
+
+float Camera::circleOfConfusionPixels(float depth) const {
+  if (!(apertureRadius > 0.0f) || !(depth > 0.0f)) return 0.0f;
+  const float film = apertureRadius * std::fabs(1.0f / effectiveFocusDistance() - 1.0f / depth);
+  return film * 0.5f * float(height) / tanHalfFov();
+}
+
 CameraFrame Camera::frame() const {
   const float t = tanHalfFov();
-  return {position, right(), trueUp(), forward(), t * aspect(), t, float(width), float(height)};
+  return {position, right(), trueUp(), forward(), t * aspect(), t, float(width), float(height), apertureRadius,
+          effectiveFocusDistance()};
+}
+
+Ray CameraFrame::lensRay(float px, float py, float lensU, float lensV) const {
+  const Ray pinhole = ray(px, py);
+  if (!(apertureRadius > 0.0f)) return pinhole;
+  // Shirley and Chiu's concentric map keeps the lens strata evenly shaped on the disc.
+  const float a = 2.0f * lensU - 1.0f, b = 2.0f * lensV - 1.0f;
+  float r = 0.0f, phi = 0.0f;
+  if (a != 0.0f || b != 0.0f) {
+    constexpr float kQuarterPi = 0.78539816f;
+    if (std::fabs(a) > std::fabs(b)) {
+      r = a;
+      phi = kQuarterPi * (b / a);
+    } else {
+      r = b;
+      phi = 2.0f * kQuarterPi - kQuarterPi * (a / b);
+    }
+  }
+  const glm::vec3 lens = position + apertureRadius * r * (std::cos(phi) * right + std::sin(phi) * up);
+  const glm::vec3 focus = position + pinhole.direction * (focusDistance / glm::dot(pinhole.direction, forward));
+  return {lens, glm::normalize(focus - lens)};
 }
 
 Ray CameraFrame::ray(float px, float py) const {

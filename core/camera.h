@@ -18,8 +18,15 @@ struct CameraFrame {
   glm::vec3 position, right, up, forward;
   float halfWidth, halfHeight;  // of the film plane at distance 1
   float width, height;          // in pixels
+  float apertureRadius = 0;     // thin lens; 0 is a pinhole
+  float focusDistance = 1;      // along the viewing axis
   // Pinhole ray through the film position (px, py) in pixels.
   Ray ray(float px, float py) const;
+  // Thin-lens ray: from the lens point given by (lensU, lensV) in [0,1)^2, toward the point of
+  // the focus plane that the pinhole ray through (px, py) meets. Points on the focus plane are
+  // therefore sharp; a point at depth d blurs to a disc of radius
+  // apertureRadius * |1/focusDistance - 1/d| in film units (tan of the half angle).
+  Ray lensRay(float px, float py, float lensU, float lensV) const;
 };
 
 struct Camera {
@@ -30,6 +37,7 @@ struct Camera {
   float near = 0.1f, far = 100;
   int width = 320, height = 240;
   // Thin-lens depth of field; apertureRadius 0 is a pinhole. focusDistance 0 means "at the target".
+  // Scene units are taken as metres where an f-stop is converted (fStopToApertureRadius).
   float apertureRadius = 0;
   float focusDistance = 0;
 
@@ -43,6 +51,11 @@ struct Camera {
   float tanHalfFov() const;
   float focalLengthMm() const;
   float effectiveFocusDistance() const;
+  // Aperture radius for an f-number N: focal length / (2N), the focal length in scene units
+  // (metres) of this camera on a 24 mm film back.
+  float fStopToApertureRadius(float fStop) const;
+  // The circle of confusion's radius in pixels of a point at depth d (along the viewing axis).
+  float circleOfConfusionPixels(float depth) const;
 
   CameraFrame frame() const;
   // Pinhole ray through the film position (px, py) in pixels.

@@ -285,7 +285,12 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
     const int x1 = std::min(cam.width, x0 + kTileSize), y1 = std::min(cam.height, y0 + kTileSize);
     PixelSum sum;
     std::vector<glm::vec3> lightD, lightS;
-    std::vector<uint32_t> strata(static_cast<size_t>(spp));
+    std::vector<uint32_t> strata(static_cast<size_t>(spp)), lensStrataU, lensStrataV;
+    const bool thinLens = camFrame.apertureRadius > 0.0f;
+    if (thinLens) {
+      lensStrataU.resize(static_cast<size_t>(spp));
+      lensStrataV.resize(static_cast<size_t>(spp));
+    }
     for (int y = y0; y < y1; ++y) {
       for (int x = x0; x < x1; ++x) {
         const size_t pixel = size_t(y) * size_t(cam.width) + size_t(x);
@@ -294,6 +299,13 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
         // Latin-hypercube stratification: one sample per column stratum and per row stratum.
         std::iota(strata.begin(), strata.end(), 0u);
         for (int i = spp - 1; i > 0; --i) std::swap(strata[i], strata[rng.next() % uint32_t(i + 1)]);
+        if (thinLens) {
+          // The lens gets its own Latin hypercube, decorrelated from the film position's.
+          for (auto* lensStrata : {&lensStrataU, &lensStrataV}) {
+            std::iota(lensStrata->begin(), lensStrata->end(), 0u);
+            for (int i = spp - 1; i > 0; --i) std::swap((*lensStrata)[i], (*lensStrata)[rng.next() % uint32_t(i + 1)]);
+          }
+        }
         for (int s0 = 0; s0 < spp; s0 += 8) {
           // A pixel's samples are traced together, eight to an Embree packet.
           const int n = std::min(8, spp - s0);
@@ -307,7 +319,17 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
               fx = (float(s0 + k) + rng.uniform()) * invSpp;
               fy = (float(strata[s0 + k]) + rng.uniform()) * invSpp;
             }
-            const Ray ray = camFrame.ray(float(x) + fx, float(y) + fy);
+            Ray ray;
+            if (thinLens) {
+              float lu = 0.5f, lv = 0.5f;
+              if (spp > 1) {
+                lu = (float(lensStrataU[s0 + k]) + rng.uniform()) * invSpp;
+                lv = (float(lensStrataV[s0 + k]) + rng.uniform()) * invSpp;
+              }
+              ray = camFrame.lensRay(float(x) + fx, float(y) + fy, lu, lv);
+            } else {
+              ray = camFrame.ray(float(x) + fx, float(y) + fy);
+            }
             const float cosAxis = glm::dot(ray.direction, forward);
             origins[k] = ray.origin;
             dirs[k] = ray.direction;

@@ -138,8 +138,12 @@ Camera parseCamera(JsonReader r) {
     r.fail("resolution", "expected [width, height], two positive integers, got " + describeJson(res));
   c.width = res[0].get<int>();
   c.height = res[1].get<int>();
+  // Absent focus distance: focus on the target.
+  if (r.has("focus_distance")) c.focusDistance = float(r.positive("focus_distance", 1.0));
+  if (r.has("aperture") && r.has("fstop"))
+    r.fail("fstop", "expected either 'aperture' (the lens radius) or 'fstop', not both");
   c.apertureRadius = float(r.nonNegative("aperture", 0.0));
-  c.focusDistance = float(r.nonNegative("focus_distance", 0.0));
+  if (r.has("fstop")) c.apertureRadius = c.fStopToApertureRadius(float(r.positive("fstop", 2.8)));
   r.finish();
   return c;
 }
