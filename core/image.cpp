@@ -73,6 +73,7 @@ bool Image::hasLayer(const std::string& layer) const {
 Image Image::layer(const std::string& layer) const {
   Image out(width_, height_);
   out.camera = camera;
+  out.attributes = attributes;
   for (const auto& c : channels_) {
     auto [l, ch] = splitChannelName(c.name);
     if (l == layer) out.addChannel(ch, c.data);
@@ -88,6 +89,7 @@ void Image::addLayer(const std::string& layer, const Image& other) {
                 std::to_string(height_));
   for (const auto& c : other.channels()) addChannel(joinChannelName(layer, c.name), c.data);
   if (!camera) camera = other.camera;
+  if (attributes.empty()) attributes = other.attributes;
 }
 
 ChannelStats channelStats(const std::vector<float>& data) {

@@ -5,6 +5,7 @@
 // layers shares pixels instead of copying them.
 #include "core/camera.h"
 
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -52,6 +53,9 @@ class Image {
   void addLayer(const std::string& layer, const Image& other);
 
   std::optional<Camera> camera;
+  // String attributes of the file header that travel with the pixels ("prism:materials",
+  // "prism:lights": the scene's materials and lights as JSON, for relight nodes).
+  std::map<std::string, std::string> attributes;
 
  private:
   int width_ = 0, height_ = 0;

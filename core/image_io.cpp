@@ -211,6 +211,9 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
     in.readPixels(dw.min.y, dw.max.y);
     for (size_t i = 0; i < names.size(); ++i) image.addChannel(names[i], ChannelData(std::move(buffers[i])));
     image.camera = readCameraAttributes(h, w, hgt);
+    for (auto it = h.begin(); it != h.end(); ++it)
+      if (auto s = dynamic_cast<const Imf::StringAttribute*>(&it.attribute()))
+        if (std::string(it.name()).rfind("prism:", 0) == 0) image.attributes[it.name()] = s->value();
     return image;
   } catch (const Error&) {
     throw;
@@ -229,6 +232,7 @@ void writeExr(const Image& image, const std::string& file, const ExrWriteOptions
       Imf::Header header(w, h);
       header.compression() = compression;
       if (image.camera) addCameraAttributes(header, *image.camera);
+      for (const auto& [name, value] : image.attributes) header.insert(name, Imf::StringAttribute(value));
       const Imf::PixelType type = options.pixelType == PixelType::Half ? Imf::HALF : Imf::FLOAT;
       std::vector<std::vector<half>> halves;
       Imf::FrameBuffer fb;

@@ -73,6 +73,7 @@ class Shuffle : public graph::Op {
         const auto& [k, ch] = sources_.at(name);
         out.addChannel(name, in[k].channel(ch).data);
         if (!out.camera) out.camera = in[k].camera;
+        if (out.attributes.empty()) out.attributes = in[k].attributes;
       }
     return out;
   }

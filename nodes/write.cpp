@@ -93,6 +93,7 @@ class Write : public graph::Op {
     for (const auto& f : files_) {
       Image out(in[0].width(), in[0].height());
       out.camera = in[0].camera;
+      out.attributes = in[0].attributes;
       for (const auto& c : in[0].channels())
         if (std::find(f.layers.begin(), f.layers.end(), splitChannelName(c.name).first) != f.layers.end()) {
           // A single layer in its own file is written as the file's beauty, as per-pass files are.

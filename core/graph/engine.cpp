@@ -36,6 +36,7 @@ Image narrow(const Image& image, const Ref& ref) {
   if (ref.whole || image.empty()) return image;
   Image out(image.width(), image.height());
   out.camera = image.camera;
+  out.attributes = image.attributes;
   for (const auto& c : image.channels()) {
     auto [l, ch] = splitChannelName(c.name);
     if (l == ref.layer) out.addChannel(ch, c.data);
@@ -207,6 +208,7 @@ class Runner {
     const int w = rootNode.layout.width, h = rootNode.layout.height;
     const size_t npix = size_t(w) * size_t(h);
     std::optional<Camera> camera;
+    std::map<std::string, std::string> attributes;
     size_t scratchChannels = 0;
     for (auto& m : members) {
       const Node& node = g_.nodes[m.node];
@@ -228,6 +230,7 @@ class Runner {
             if (!ch) throw Error("internal: node '" + g_.nodes[r.node].name + "' did not compute " + pc);
             s.leaf = ch->data->data();
             if (!camera) camera = res->second.camera;
+            if (attributes.empty()) attributes = res->second.attributes;
           }
           m.sources.push_back(s);
         }
@@ -272,6 +275,7 @@ class Runner {
     }
     Image image(w, h);
     image.camera = camera;
+    image.attributes = std::move(attributes);
     for (size_t c = 0; c < last.out.size(); ++c) image.addChannel(last.out[c], ChannelData(std::move(outputs[c])));
     return image;
   }
