@@ -103,10 +103,11 @@ int runRender(const RenderArgs& a) {
   const RenderStats& s = r.stats;
   const int threads = a.threads > 0 ? a.threads : int(std::thread::hardware_concurrency());
   std::fprintf(stderr,
-               "prism: %dx%d, %d spp: %s primary + %s shadow rays, %s shader calls; build %.3f s, "
-               "render %.3f s (%s rays/s, %s per thread on %d), write %.3f s -> %s\n",
+               "prism: %dx%d, %d spp: %s primary + %s shadow + %s reflection + %s indirect rays, %s shader calls; "
+               "build %.3f s, render %.3f s (%s rays/s, %s per thread on %d), write %.3f s -> %s\n",
                s.width, s.height, s.spp, humanCount(double(s.primaryRays)).c_str(),
-               humanCount(double(s.shadowRays)).c_str(), humanCount(double(s.shaderCalls)).c_str(),
+               humanCount(double(s.shadowRays)).c_str(), humanCount(double(s.reflectionRays)).c_str(),
+               humanCount(double(s.indirectRays)).c_str(), humanCount(double(s.shaderCalls)).c_str(),
                s.buildSeconds, s.renderSeconds, humanCount(double(s.rays()) / s.renderSeconds).c_str(),
                humanCount(double(s.rays()) / s.renderSeconds / threads).c_str(), threads, writeSeconds,
                a.output.c_str());

@@ -74,6 +74,41 @@ bool Light::illuminate(const glm::vec3& P, shading::LightSample& sample, float& 
   return false;
 }
 
+namespace {
+// An orthonormal pair perpendicular to unit w (Duff et al.'s branchless basis).
+void perpendicularBasis(const glm::vec3& w, glm::vec3& a, glm::vec3& b) {
+  const float sign = std::copysign(1.0f, w.z);
+  const float k = -1.0f / (sign + w.z);
+  const float m = w.x * w.y * k;
+  a = glm::vec3(1.0f + sign * w.x * w.x * k, sign * m, -sign * w.x);
+  b = glm::vec3(m, sign + w.y * w.y * k, -w.y);
+}
+}  // namespace
+
+void Light::shadowRay(const glm::vec3& P, const shading::LightSample& sample, float distance, float u1, float u2,
+                      glm::vec3& direction, float& length) const {
+  direction = sample.L;
+  length = distance;
+  if (!isArea()) return;
+  glm::vec3 a, b;
+  perpendicularBasis(sample.L, a, b);
+  const float phi = 6.2831853f * u2;
+  if (type == LightType::Distant) {
+    // Uniform over the cone's solid angle.
+    const float cosMax = std::cos(angularRadius);
+    const float cosT = 1.0f - u1 * (1.0f - cosMax);
+    const float sinT = std::sqrt(std::max(0.0f, 1.0f - cosT * cosT));
+    direction = glm::normalize(cosT * sample.L + sinT * (std::cos(phi) * a + std::sin(phi) * b));
+    return;
+  }
+  // Uniform over the disc through the light's centre, facing P.
+  const float r = radius * std::sqrt(u1);
+  const glm::vec3 target = P + distance * sample.L + r * (std::cos(phi) * a + std::sin(phi) * b);
+  const glm::vec3 d = target - P;
+  length = glm::length(d);
+  direction = length > 0.0f ? d / length : sample.L;
+}
+
 const char* lightTypeName(LightType type) {
   switch (type) {
     case LightType::Ambient: return "ambient";
@@ -120,6 +155,12 @@ Light parseLight(JsonReader& r, int index) {
     l.beamDistribution = float(r.nonNegative("beamdistribution", 2.0));
   }
   l.castShadows = r.boolean("shadows", true);
+  if (l.type == LightType::Distant) {
+    l.angularRadius = glm::radians(float(r.number("angle", 0.0, 0.0, 90.0, "an angular radius in [0, 90] degrees")));
+  } else {
+    l.radius = float(r.nonNegative("radius", 0.0));
+  }
+  l.shadowSamples = r.integer("samples", l.isArea() ? 16 : 1, 1, 4096);
   r.finish();
   return l;
 }

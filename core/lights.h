@@ -27,6 +27,14 @@ struct Light {
   float cosOutside = 0.8660254f, cosInside = 0.9063078f;
   float beamDistribution = 2.0f;      // cos^beam falloff toward the cone's edge
   bool castShadows = true;
+  // Soft shadows: point and spot lights are discs of this radius facing the shaded point; a
+  // distant light subtends a cone of this half angle (radians). Shading still uses the light's
+  // centre (so unshadowed passes and relighting stay exact); only the visibility is an average
+  // over shadowSamples rays toward points of the light.
+  float radius = 0.0f;
+  float angularRadius = 0.0f;
+  int shadowSamples = 1;
+  bool isArea() const { return radius > 0.0f || angularRadius > 0.0f; }
 
   void setCone(float angleRadians, float deltaRadians);
 
@@ -34,6 +42,10 @@ struct Light {
   // the distance for a shadow ray (infinite for distant lights). False when nothing arrives:
   // ambient lights, points outside a spot's cone, a point at the light's own position.
   bool illuminate(const glm::vec3& P, shading::LightSample& sample, float& distance) const;
+  // The shadow ray toward the light's point (u1, u2) in [0,1)^2, for a point P that illuminate()
+  // gave `sample` and `distance`: its direction and length (infinite for distant lights).
+  void shadowRay(const glm::vec3& P, const shading::LightSample& sample, float distance, float u1, float u2,
+                 glm::vec3& direction, float& length) const;
   // Ia: what an ambient light adds to every point.
   glm::vec3 ambient() const { return type == LightType::Ambient ? intensity * colour : glm::vec3(0.0f); }
 };

@@ -53,6 +53,8 @@ class Render : public graph::Op {
     ctx.counters["primary_rays"] = double(r.stats.primaryRays);
     ctx.counters["shadow_rays"] = double(r.stats.shadowRays);
     ctx.counters["shader_calls"] = double(r.stats.shaderCalls);
+    ctx.counters["reflection_rays"] = double(r.stats.reflectionRays);
+    ctx.counters["indirect_rays"] = double(r.stats.indirectRays);
     return std::move(r.image);
   }
   std::vector<std::string> inputFiles() const override { return {file_}; }

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <glm/geometric.hpp>
 #include <glm/gtc/constants.hpp>
+#include <limits>
 #include <numeric>
 
 #include "core/error.h"
@@ -32,20 +33,27 @@ enum Layer {
   kAmbient,
   kDiffuse,
   kSpecular,
+  kReflection,
+  kIndirect,
   kEmission,
   kBackground,
   kDiffuseUnshadowed,
   kSpecularUnshadowed,
+  kLocal,
+  kReflected,
+  kLastColourPass = kReflected,
   kAlbedo,
   kN,
   kP,
   kDepth,
   kZdepth,
+  kMaterial,
   kFixedLayers
 };
 const char* const kLayerNames[kFixedLayers] = {
-    "beauty", "ambient", "diffuse", "specular", "emission", "background", "diffuse_unshadowed", "specular_unshadowed",
-    "albedo", "N",       "P",       "depth",    "zdepth"};
+    "beauty", "ambient", "diffuse",   "specular", "reflection", "indirect", "emission", "background",
+    "diffuse_unshadowed", "specular_unshadowed", "local", "reflected", "albedo", "N", "P", "depth", "zdepth",
+    "material"};
 
 std::vector<std::string> layerChannels(int layer) {
   switch (layer) {
@@ -54,6 +62,7 @@ std::vector<std::string> layerChannels(int layer) {
     case kP: return {"X", "Y", "Z"};
     case kDepth: return {"Z"};
     case kZdepth: return {"Y"};
+    case kMaterial: return {"id"};
     default: return {"R", "G", "B"};
   }
 }
@@ -86,9 +95,11 @@ struct Plan {
   std::vector<bool> wantLightDiffuse, wantLightSpecular;
   bool shade = false;  // call the models at all
   bool ambientAndEmission = false;
-  bool lights = false;   // evaluate direct lights
-  bool shadows = false;  // cast shadow rays (some shadowed pass is wanted)
+  bool lights = false;      // evaluate direct lights
+  bool shadows = false;     // cast shadow rays (some shadowed pass is wanted)
   bool unshadowed = false;
+  bool reflection = false;  // trace reflection rays from materials that reflect
+  bool indirect = false;    // gather indirect diffuse
   bool background = false;
   bool albedo = false;
 };
@@ -116,28 +127,21 @@ Plan makePlan(const Scene& scene, const std::vector<std::string>& requested) {
   }
   for (size_t i = 0; i < lights.size(); ++i) p.perLight = p.perLight || p.wantLightDiffuse[i] || p.wantLightSpecular[i];
   const bool* w = p.want;
-  p.ambientAndEmission = w[kBeauty] || w[kAmbient] || w[kEmission];
-  p.shadows = w[kBeauty] || w[kDiffuse] || w[kSpecular] || p.perLight;
+  bool anyReflects = false;
+  for (const auto& m : scene.materials) anyReflects = anyReflects || m.reflection.reflects();
+  const bool local = w[kLocal];
+  p.ambientAndEmission = w[kBeauty] || w[kAmbient] || w[kEmission] || local;
+  p.shadows = w[kBeauty] || w[kDiffuse] || w[kSpecular] || p.perLight || local;
   p.unshadowed = w[kDiffuseUnshadowed] || w[kSpecularUnshadowed];
   p.lights = p.shadows || p.unshadowed;
-  p.shade = p.ambientAndEmission || p.lights;
+  p.reflection = anyReflects && scene.settings.reflectionDepth > 0 && (w[kBeauty] || w[kReflection] || w[kReflected]);
+  p.indirect = scene.settings.indirectSamples > 0 && scene.settings.indirectDepth > 0 &&
+               (w[kBeauty] || w[kIndirect] || local);
+  p.shade = p.ambientAndEmission || p.lights || p.reflection || p.indirect;
   p.background = w[kBeauty] || w[kBackground];
   p.albedo = w[kAlbedo] || p.shade;
   return p;
 }
-
-struct PixelSum {
-  glm::vec3 beauty{0}, ambient{0}, emission{0}, background{0}, diffuse{0}, specular{0};
-  glm::vec3 diffuseU{0}, specularU{0}, albedo{0};
-  glm::vec3 N{0}, P{0};
-  float alpha = 0, depth = 0;
-  int hits = 0;
-  void clear(size_t nLights, std::vector<glm::vec3>& ld, std::vector<glm::vec3>& ls) {
-    *this = PixelSum();
-    ld.assign(nLights, glm::vec3(0));
-    ls.assign(nLights, glm::vec3(0));
-  }
-};
 
 struct Surface {
   glm::vec3 P, N, Ng;  // N and Ng faced toward the viewer
@@ -185,14 +189,218 @@ Surface surfaceAt(const Object& o, const Hit& hit, const glm::vec3& org, const g
 }
 
 struct Counters {
-  uint64_t primary = 0, shadow = 0, shader = 0;
+  uint64_t primary = 0, shadow = 0, shader = 0, reflection = 0, indirect = 0;
+};
+
+// How many more bounces of each kind a path may take.
+struct Budget {
+  int reflection;
+  int indirect;
+};
+
+// The shading of one hit, split the way the passes are. The local parts (emission ... indirect)
+// are unweighted; `keep` is what a blended material leaves of them (1 − Kr·F), and `reflection`
+// is already weighted as it enters the beauty.
+struct Shading {
+  glm::vec3 emission{0.0f}, ambient{0.0f}, diffuse{0.0f}, specular{0.0f}, indirect{0.0f};
+  glm::vec3 diffuseU{0.0f}, specularU{0.0f};
+  glm::vec3 reflected{0.0f}, reflection{0.0f};
+  float keep = 1.0f;
+  glm::vec3 local() const { return emission + ambient + diffuse + specular + indirect; }
+};
+
+// What the first hit needs beyond the beauty of deeper hits.
+struct FirstHitDemand {
+  bool ambientAndEmission, lights, shadows, unshadowed, reflection, indirect;
+  int indirectSamples;
+  // The first hit takes every shadow sample of an area light; deeper hits, averaged over many
+  // paths anyway, take one.
+  bool allShadowSamples;
+  // Per light, shadowed and weighted by keep; null when no light group is wanted.
+  std::vector<glm::vec3>* lightDiffuse;
+  std::vector<glm::vec3>* lightSpecular;
+};
+
+glm::vec3 sampleCosineHemisphere(const glm::vec3& N, float u1, float u2) {
+  const glm::vec3 a = std::fabs(N.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0);
+  const glm::vec3 t = glm::normalize(glm::cross(a, N));
+  const glm::vec3 b = glm::cross(N, t);
+  const float r = std::sqrt(u1), phi = 2.0f * glm::pi<float>() * u2;
+  return r * std::cos(phi) * t + r * std::sin(phi) * b + std::sqrt(std::max(0.0f, 1.0f - u1)) * N;
+}
+
+// Everything a ray needs to find and shade what it sees, shared by the camera rays' first hits
+// and by the reflection and indirect rays below them.
+class Integrator {
+ public:
+  Integrator(const Scene& scene, const EmbreeScene& geometry, const Textures& textures,
+             const std::vector<const Light*>& lights, const glm::vec3& Ia)
+      : scene_(scene), geometry_(geometry), textures_(textures), lights_(lights), Ia_(Ia) {}
+
+  shading::SurfacePoint surfacePoint(const Surface& surf, const Object& obj, const Material& mat,
+                                     const glm::vec3& dir) const {
+    shading::SurfacePoint sp;
+    sp.N = surf.N;
+    sp.V = -dir;
+    sp.T = surf.T;
+    sp.Cs = mat.Cs * textures_.lookup(mat.texture.empty() ? -1 : obj.material, surf.uv);
+    return sp;
+  }
+
+  // Shades a hit. `demand` says what to evaluate; deeper hits ask for everything the beauty uses.
+  Shading shade(const Surface& surf, const shading::SurfacePoint& sp, const Material& mat, const Budget& budget,
+                const FirstHitDemand& demand, Rng& rng, Counters& count) const {
+    Shading sh;
+    const shading::Model& model = *mat.model;
+    const float cosView = glm::dot(surf.N, sp.V);
+    const float reflectWeight = mat.reflection.reflects() ? mat.reflection.weight(cosView) : 0.0f;
+    if (mat.reflection.blend) sh.keep = 1.0f - reflectWeight;
+    if (demand.ambientAndEmission) {
+      sh.emission = model.emission(sp);
+      sh.ambient = model.ambient(sp, Ia_);
+      count.shader += 2;
+    }
+    const float eps = 1e-4f * (1.0f + std::max({std::fabs(surf.P.x), std::fabs(surf.P.y), std::fabs(surf.P.z)}));
+    const glm::vec3 offsetOrigin = surf.P + eps * surf.Ng;
+    if (demand.lights && model.usesLights()) {
+      for (size_t li = 0; li < lights_.size(); ++li) {
+        const Light& light = *lights_[li];
+        shading::LightSample ls;
+        float dist;
+        if (!light.illuminate(surf.P, ls, dist)) continue;
+        if (!(glm::dot(surf.N, ls.L) > 0.0f)) continue;  // RenderMan's illuminance cone
+        const shading::Response r = model.illuminate(sp, ls);
+        ++count.shader;
+        if (r.diffuse == glm::vec3(0.0f) && r.specular == glm::vec3(0.0f)) continue;
+        if (demand.unshadowed) {
+          sh.diffuseU += r.diffuse;
+          sh.specularU += r.specular;
+        }
+        if (!demand.shadows) continue;
+        const float visible =
+            light.castShadows
+                ? visibility(light, demand.allShadowSamples ? light.shadowSamples : 1, surf, offsetOrigin, eps, ls, dist,
+                             rng, count)
+                : 1.0f;
+        if (visible == 0.0f) continue;
+        sh.diffuse += visible * r.diffuse;
+        sh.specular += visible * r.specular;
+        if (demand.lightDiffuse) {
+          (*demand.lightDiffuse)[li] += sh.keep * visible * r.diffuse;
+          (*demand.lightSpecular)[li] += sh.keep * visible * r.specular;
+        }
+      }
+    }
+    if (demand.indirect && budget.indirect > 0 && model.usesLights()) {
+      const int n = demand.indirectSamples;
+      glm::vec3 gathered(0.0f);
+      for (int k = 0; k < n; ++k) {
+        // Stratified in the cosine-weighted radius, jittered around the normal.
+        const glm::vec3 dir = sampleCosineHemisphere(surf.N, (float(k) + rng.uniform()) / float(n), rng.uniform());
+        const float cosN = glm::dot(dir, surf.N);
+        ++count.indirect;
+        // A direction below the true surface (smooth normals) sees the surface's own inside.
+        if (!(glm::dot(dir, surf.Ng) > 0.0f) || !(cosN > 1e-6f)) continue;
+        const glm::vec3 Li = radiance(offsetOrigin, dir, {budget.reflection, budget.indirect - 1}, rng, count);
+        // With directions drawn ∝ cos θ / π the estimator of (1/π)∫ response(ω, Li) dω is
+        // response(ω, Li) / cos θ: for Lambert, Kd·Cs·Li.
+        gathered += model.illuminate(sp, {dir, Li}).diffuse / cosN;
+        ++count.shader;
+      }
+      sh.indirect = gathered / float(n);
+    }
+    if (demand.reflection && reflectWeight > 0.0f && budget.reflection > 0) {
+      const glm::vec3 R = glm::reflect(-sp.V, surf.N);
+      if (glm::dot(R, surf.Ng) > 0.0f) {
+        ++count.reflection;
+        sh.reflected = radiance(offsetOrigin, R, {budget.reflection - 1, budget.indirect}, rng, count);
+      }
+      sh.reflection = reflectWeight * mat.reflection.colour * sh.reflected;
+    }
+    return sh;
+  }
+
+  // The beauty seen along a secondary ray.
+  glm::vec3 radiance(const glm::vec3& origin, const glm::vec3& dir, const Budget& budget, Rng& rng,
+                     Counters& count) const {
+    Hit hit;
+    if (!geometry_.intersect(origin, dir, 0.0f, std::numeric_limits<float>::infinity(), hit))
+      return scene_.background;
+    const Object& obj = scene_.objects[hit.object];
+    const Material& mat = scene_.materials[obj.material];
+    const Surface surf = surfaceAt(obj, hit, origin, dir, !mat.texture.empty());
+    const shading::SurfacePoint sp = surfacePoint(surf, obj, mat, dir);
+    const FirstHitDemand everything{true, true, true, false, true, true, 1, false, nullptr, nullptr};
+    const Shading sh = shade(surf, sp, mat, budget, everything, rng, count);
+    return sh.keep * sh.local() + sh.reflection;
+  }
+
+ private:
+  // The fraction of the light's shadow rays that reach it.
+  float visibility(const Light& light, int samples, const Surface& surf, const glm::vec3& origin, float eps,
+                   const shading::LightSample& ls, float dist, Rng& rng, Counters& count) const {
+    const int n = light.isArea() ? samples : 1;
+    int reached = 0;
+    for (int k = 0; k < n; ++k) {
+      glm::vec3 dir = ls.L;
+      float length = dist;
+      if (light.isArea()) light.shadowRay(surf.P, ls, dist, (float(k) + rng.uniform()) / float(n), rng.uniform(), dir, length);
+      ++count.shadow;
+      const float tfar = std::isinf(length) ? length : length * (1.0f - 1e-4f) - eps;
+      if (!geometry_.occluded(origin, dir, 0.0f, tfar)) ++reached;
+    }
+    return float(reached) / float(n);
+  }
+
+  const Scene& scene_;
+  const EmbreeScene& geometry_;
+  const Textures& textures_;
+  const std::vector<const Light*>& lights_;
+  glm::vec3 Ia_;
+};
+
+// A pixel's sums over its samples.
+struct PixelSum {
+  glm::vec3 beauty{0}, ambient{0}, emission{0}, background{0}, diffuse{0}, specular{0}, reflection{0}, indirect{0};
+  glm::vec3 diffuseU{0}, specularU{0}, local{0}, reflected{0}, albedo{0};
+  glm::vec3 N{0}, P{0};
+  float alpha = 0, depth = 0;
+  int hits = 0;
+  // The materials the samples hit, with counts, for the majority that labels the pixel.
+  int materialIds[8];
+  int materialCounts[8];
+  int materialsSeen = 0;
+  void clear(size_t nLights, std::vector<glm::vec3>& ld, std::vector<glm::vec3>& ls) {
+    *this = PixelSum();
+    ld.assign(nLights, glm::vec3(0));
+    ls.assign(nLights, glm::vec3(0));
+  }
+  void countMaterial(int id) {
+    for (int i = 0; i < materialsSeen; ++i)
+      if (materialIds[i] == id) {
+        ++materialCounts[i];
+        return;
+      }
+    if (materialsSeen == 8) return;  // a pixel of more than 8 materials keeps the first 8
+    materialIds[materialsSeen] = id;
+    materialCounts[materialsSeen++] = 1;
+  }
+  float majorityMaterial() const {
+    int best = -1, bestCount = 0;
+    for (int i = 0; i < materialsSeen; ++i)
+      if (materialCounts[i] > bestCount || (materialCounts[i] == bestCount && materialIds[i] < best)) {
+        best = materialIds[i];
+        bestCount = materialCounts[i];
+      }
+    return float(best);
+  }
 };
 
 }  // namespace
 
 std::vector<std::string> availablePasses(const Scene& scene) {
   std::vector<std::string> out;
-  for (int l = 0; l <= kSpecularUnshadowed; ++l) out.push_back(kLayerNames[l]);
+  for (int l = 0; l <= kLastColourPass; ++l) out.push_back(kLayerNames[l]);
   for (const Light* l : directLights(scene)) {
     out.push_back("diffuse_" + l->name);
     out.push_back("specular_" + l->name);
@@ -241,6 +449,7 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
   Textures textures(textureFiles);
   auto t1 = std::chrono::steady_clock::now();
   stats.buildSeconds = std::chrono::duration<double>(t1 - t0).count();
+  const Integrator integrator(scene, geometry, textures, lights, Ia);
 
   const size_t npix = size_t(cam.width) * size_t(cam.height);
   // Output planes, allocated only for the layers asked for.
@@ -258,7 +467,7 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
   std::fill(base, base + kFixedLayers, SIZE_MAX);
   std::vector<size_t> baseLD(nLights, SIZE_MAX), baseLS(nLights, SIZE_MAX);
   // File order: availablePasses' order.
-  for (int l = 0; l <= kSpecularUnshadowed; ++l)
+  for (int l = 0; l <= kLastColourPass; ++l)
     if (plan.want[l]) base[l] = allocate(kLayerNames[l], layerChannels(l));
   for (size_t i = 0; i < nLights; ++i) {
     if (plan.wantLightDiffuse[i]) baseLD[i] = allocate("diffuse_" + lights[i]->name, {"R", "G", "B"});
@@ -270,11 +479,17 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
   const int tilesX = (cam.width + kTileSize - 1) / kTileSize, tilesY = (cam.height + kTileSize - 1) / kTileSize;
   const int nTiles = tilesX * tilesY;
   Progress progress("render", size_t(nTiles), options.progress);
-  std::atomic<uint64_t> primaryRays{0}, shadowRays{0}, shaderCalls{0};
+  std::atomic<uint64_t> primaryRays{0}, shadowRays{0}, shaderCalls{0}, reflectionRays{0}, indirectRays{0};
 
   const CameraFrame camFrame = cam.frame();
   const glm::vec3 forward = camFrame.forward;
   const float invSpp = 1.0f / float(spp);
+  // Bounces below the first hit follow the scene's settings whatever passes are asked for, so a
+  // pass does not depend on which other passes a render computes.
+  bool anyReflects = false;
+  for (const auto& m : scene.materials) anyReflects = anyReflects || m.reflection.reflects();
+  const Budget firstBudget{anyReflects ? scene.settings.reflectionDepth : 0,
+                           scene.settings.indirectSamples > 0 ? scene.settings.indirectDepth : 0};
 
   auto renderTile = [&](int tile) {
     _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
@@ -285,6 +500,16 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
     const int x1 = std::min(cam.width, x0 + kTileSize), y1 = std::min(cam.height, y0 + kTileSize);
     PixelSum sum;
     std::vector<glm::vec3> lightD, lightS;
+    const FirstHitDemand demand{plan.ambientAndEmission,
+                                plan.lights,
+                                plan.shadows,
+                                plan.unshadowed,
+                                plan.reflection,
+                                plan.indirect,
+                                scene.settings.indirectSamples,
+                                true,
+                                plan.perLight ? &lightD : nullptr,
+                                plan.perLight ? &lightS : nullptr};
     std::vector<uint32_t> strata(static_cast<size_t>(spp)), lensStrataU, lensStrataV;
     const bool thinLens = camFrame.apertureRadius > 0.0f;
     if (thinLens) {
@@ -342,7 +567,6 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
           else
             geometry.intersect8(origins, dirs, tnear, tfar, n, hits, found);
           for (int k = 0; k < n; ++k) {
-            const Ray ray{origins[k], dirs[k]};
             const Hit& hit = hits[k];
             if (!found[k]) {
               if (plan.background) {
@@ -353,61 +577,32 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
             }
             const Object& obj = scene.objects[hit.object];
             const Material& mat = scene.materials[obj.material];
-            const Surface surf = surfaceAt(obj, hit, ray.origin, ray.direction, !mat.texture.empty());
+            const Surface surf = surfaceAt(obj, hit, origins[k], dirs[k], !mat.texture.empty());
             sum.alpha += 1.0f;
             sum.hits += 1;
             sum.N += surf.N;
             sum.P += surf.P;
             sum.depth += glm::dot(surf.P - cam.position, forward);
+            sum.countMaterial(obj.material);
             if (!plan.albedo) continue;
-            shading::SurfacePoint sp;
-            sp.N = surf.N;
-            sp.V = -ray.direction;
-            sp.T = surf.T;
-            sp.Cs = mat.Cs * textures.lookup(mat.texture.empty() ? -1 : obj.material, surf.uv);
+            const shading::SurfacePoint sp = integrator.surfacePoint(surf, obj, mat, dirs[k]);
             sum.albedo += sp.Cs;
             if (!plan.shade) continue;
 
-            glm::vec3 beauty(0.0f);
-            if (plan.ambientAndEmission) {
-              const glm::vec3 e = mat.model->emission(sp);
-              const glm::vec3 a = mat.model->ambient(sp, Ia);
-              count.shader += 2;
-              sum.emission += e;
-              sum.ambient += a;
-              beauty += e + a;
-            }
-            if (plan.lights && mat.model->usesLights()) {
-              const float eps =
-                  1e-4f * (1.0f + std::max({std::fabs(surf.P.x), std::fabs(surf.P.y), std::fabs(surf.P.z)}));
-              const glm::vec3 shadowOrigin = surf.P + eps * surf.Ng;
-              for (size_t li = 0; li < nLights; ++li) {
-                shading::LightSample ls;
-                float dist;
-                if (!lights[li]->illuminate(surf.P, ls, dist)) continue;
-                if (!(glm::dot(surf.N, ls.L) > 0.0f)) continue;  // RenderMan's illuminance cone
-                const shading::Response r = mat.model->illuminate(sp, ls);
-                ++count.shader;
-                if (r.diffuse == glm::vec3(0.0f) && r.specular == glm::vec3(0.0f)) continue;
-                sum.diffuseU += r.diffuse;
-                sum.specularU += r.specular;
-                if (!plan.shadows) continue;
-                float visible = 1.0f;
-                if (lights[li]->castShadows) {
-                  ++count.shadow;
-                  if (geometry.occluded(shadowOrigin, ls.L, 0.0f,
-                                        std::isinf(dist) ? dist : dist * (1.0f - 1e-4f) - eps))
-                    visible = 0.0f;
-                }
-                if (visible == 0.0f) continue;
-                sum.diffuse += r.diffuse;
-                sum.specular += r.specular;
-                lightD[li] += r.diffuse;
-                lightS[li] += r.specular;
-                beauty += r.diffuse + r.specular;
-              }
-            }
-            sum.beauty += beauty;
+            const Shading sh = integrator.shade(surf, sp, mat, firstBudget, demand, rng, count);
+            // Passes as they enter the beauty: a blended material's local parts carry its keep.
+            const float keep = sh.keep;
+            sum.emission += keep * sh.emission;
+            sum.ambient += keep * sh.ambient;
+            sum.diffuse += keep * sh.diffuse;
+            sum.specular += keep * sh.specular;
+            sum.indirect += keep * sh.indirect;
+            sum.diffuseU += keep * sh.diffuseU;
+            sum.specularU += keep * sh.specularU;
+            sum.reflection += sh.reflection;
+            sum.reflected += sh.reflected;
+            sum.local += sh.local();
+            sum.beauty += keep * (sh.emission + sh.ambient + sh.diffuse + sh.specular + sh.indirect) + sh.reflection;
           }
         }
 
@@ -424,10 +619,14 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
         put3(base[kAmbient], sum.ambient * invSpp);
         put3(base[kDiffuse], sum.diffuse * invSpp);
         put3(base[kSpecular], sum.specular * invSpp);
+        put3(base[kReflection], sum.reflection * invSpp);
+        put3(base[kIndirect], sum.indirect * invSpp);
         put3(base[kEmission], sum.emission * invSpp);
         put3(base[kBackground], sum.background * invSpp);
         put3(base[kDiffuseUnshadowed], sum.diffuseU * invSpp);
         put3(base[kSpecularUnshadowed], sum.specularU * invSpp);
+        put3(base[kLocal], sum.local * invSpp);
+        put3(base[kReflected], sum.reflected * invSpp);
         put3(base[kAlbedo], sum.albedo * invSpp);
         for (size_t li = 0; li < nLights; ++li) {
           put3(baseLD[li], lightD[li] * invSpp);
@@ -443,11 +642,14 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
         if (base[kDepth] != SIZE_MAX) planes[base[kDepth]][pixel] = depth;
         if (base[kZdepth] != SIZE_MAX)
           planes[base[kZdepth]][pixel] = std::clamp(1.0f - (depth - cam.near) / (cam.far - cam.near), 0.0f, 1.0f);
+        if (base[kMaterial] != SIZE_MAX) planes[base[kMaterial]][pixel] = sum.majorityMaterial();
       }
     }
     primaryRays += count.primary;
     shadowRays += count.shadow;
     shaderCalls += count.shader;
+    reflectionRays += count.reflection;
+    indirectRays += count.indirect;
     progress.advance();
   };
 
@@ -464,10 +666,16 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
   stats.primaryRays = primaryRays;
   stats.shadowRays = shadowRays;
   stats.shaderCalls = shaderCalls;
+  stats.reflectionRays = reflectionRays;
+  stats.indirectRays = indirectRays;
 
   Image image(cam.width, cam.height);
   for (auto& [name, index] : planeNames) image.addChannel(name, std::move(planes[index]));
   image.camera = cam;
+  nlohmann::json materials = nlohmann::json::array();
+  for (const auto& m : scene.materials) materials.push_back(m.json);
+  image.attributes["prism:materials"] = materials.dump();
+  image.attributes["prism:lights"] = scene.lightsJson.is_null() ? "[]" : scene.lightsJson.dump();
   result.image = std::move(image);
   return result;
 }

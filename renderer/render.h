@@ -24,10 +24,12 @@ struct RenderStats {
   uint64_t primaryRays = 0;
   uint64_t shadowRays = 0;
   uint64_t shaderCalls = 0;  // emission, ambient and illuminate calls into the models
+  uint64_t reflectionRays = 0;
+  uint64_t indirectRays = 0;  // hemisphere samples gathered
   double buildSeconds = 0;   // Embree scene build
   double renderSeconds = 0;  // tracing and shading
   int width = 0, height = 0, spp = 0;
-  uint64_t rays() const { return primaryRays + shadowRays; }
+  uint64_t rays() const { return primaryRays + shadowRays + reflectionRays + indirectRays; }
 };
 
 struct RenderResult {

@@ -158,6 +158,19 @@ Material parseMaterial(JsonReader r, const std::string& name, const std::string&
     auto in = OIIO::ImageInput::open(m.texture);
     if (!in) r.fail("texture", "cannot read texture " + m.texture + ": " + OIIO::geterror());
   }
+  if (r.has("reflection")) {
+    JsonReader rr = r.object("reflection");
+    Reflection& refl = m.reflection;
+    refl.Kr = float(rr.number("Kr", 1.0, 0.0, 1.0, "a weight in [0, 1]"));
+    refl.colour = rr.colour("colour", glm::vec3(1.0f));
+    const std::string f = rr.choice("fresnel", {"none", "schlick", "exact"}, "none");
+    refl.fresnel = f == "schlick" ? shading::FresnelMethod::Schlick
+                   : f == "exact" ? shading::FresnelMethod::Exact
+                                  : shading::FresnelMethod::None;
+    refl.ior = float(rr.number("ior", 1.5, 1.0, 10.0, "an index of refraction in [1, 10]"));
+    refl.blend = rr.boolean("blend", false);
+    rr.finish();
+  }
   m.model = shading::createModel(r);
   r.finish();
   return m;
@@ -231,9 +244,13 @@ Scene parseScene(const nlohmann::json& json, const std::string& file) {
   scene.file = file;
   scene.camera = parseCamera(root.object("camera"));
   scene.background = root.colour("background", glm::vec3(0.0f));
+  if (root.has("comment")) root.string("comment");  // for the reader of the file
   if (root.has("settings")) {
     JsonReader s = root.object("settings");
     scene.settings.spp = s.integer("spp", 1, 1, 1 << 16);
+    scene.settings.reflectionDepth = s.integer("reflection_depth", 2, 0, 64);
+    scene.settings.indirectSamples = s.integer("indirect_samples", 0, 0, 1 << 16);
+    scene.settings.indirectDepth = s.integer("indirect_depth", 1, 0, 64);
     s.finish();
   }
 
@@ -241,10 +258,17 @@ Scene parseScene(const nlohmann::json& json, const std::string& file) {
   for (auto& [name, reader] : root.members("materials")) {
     materialIndex[name] = int(scene.materials.size());
     scene.materials.push_back(parseMaterial(reader, name, file));
+    nlohmann::json& authored = scene.materials.back().json;
+    authored = root.raw("materials")[name];
+    authored["name"] = name;
+    if (!scene.materials.back().texture.empty()) authored["texture"] = scene.materials.back().texture;
   }
   int lightIndex = 0;
   for (auto& reader : root.objects("lights")) {
     scene.lights.push_back(parseLight(reader, lightIndex++));
+    nlohmann::json authored = json["lights"][lightIndex - 1];
+    authored["name"] = scene.lights.back().name;
+    scene.lightsJson.push_back(authored);
     for (size_t i = 0; i + 1 < scene.lights.size(); ++i)
       if (scene.lights[i].name == scene.lights.back().name)
         reader.fail("name", "two lights are named \"" + scene.lights.back().name + "\"; names label passes");

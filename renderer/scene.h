@@ -2,6 +2,7 @@
 // A scene as read from its JSON file (docs/scene-format.md): camera, materials, lights, objects.
 #include "core/camera.h"
 #include "core/lights.h"
+#include "core/shading/fresnel.h"
 #include "core/shading/model.h"
 
 #include <glm/mat4x4.hpp>
@@ -13,11 +14,26 @@
 
 namespace prism {
 
+// Ray-traced mirror reflection, weighted Kr·F·colour with F from the view angle. A blended
+// material also scales its local shading by (1 − Kr·F), as a Fresnel mix of the two would.
+struct Reflection {
+  float Kr = 0.0f;
+  glm::vec3 colour{1.0f};
+  shading::FresnelMethod fresnel = shading::FresnelMethod::None;
+  float ior = 1.5f;
+  bool blend = false;
+  bool reflects() const { return Kr > 0.0f; }
+  // Kr·F at this cosine between the normal and the view direction.
+  float weight(float cosView) const { return Kr * shading::fresnelWeight(fresnel, cosView, ior); }
+};
+
 struct Material {
   std::string name;
   std::unique_ptr<shading::Model> model;
   glm::vec3 Cs{1.0f};
   std::string texture;  // absolute path, empty for none; multiplies Cs
+  Reflection reflection;
+  nlohmann::json json;  // as authored (texture made absolute), for the file header
 };
 
 enum class ShapeType { Sphere, Plane, Box, Mesh };
@@ -44,6 +60,9 @@ struct Object {
 
 struct RenderSettings {
   int spp = 1;
+  int reflectionDepth = 2;  // mirror bounces along a path
+  int indirectSamples = 0;  // hemisphere samples at the first hit per camera sample; 0: none
+  int indirectDepth = 1;    // diffuse bounces along a path
 };
 
 struct Scene {
@@ -52,6 +71,7 @@ struct Scene {
   glm::vec3 background{0.0f};
   std::vector<Material> materials;
   std::vector<Light> lights;
+  nlohmann::json lightsJson;  // as authored, each with its name, for the file header
   std::vector<Object> objects;
   RenderSettings settings;
 };

@@ -65,7 +65,8 @@ TEST(CliRender, PassesOptionLimitsTheLayersWritten) {
   test::writeText(dir + "/scene.json", goodScene().dump());
   auto r = test::runPrism("render " + dir + "/scene.json -o " + dir + "/np.exr --passes N,P -q");
   ASSERT_EQ(r.status, 0) << r.output;
-  EXPECT_NE(r.output.find("0 shadow rays, 0 shader calls"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find(" 0 shadow + 0 reflection + 0 indirect rays, 0 shader calls"), std::string::npos)
+      << r.output;
   Image img = readExr(dir + "/np.exr");
   EXPECT_EQ(img.layerNames(), (std::vector<std::string>{"N", "P"}));
 }

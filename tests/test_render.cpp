@@ -47,10 +47,11 @@ RenderResult renderJson(const json& scene, RenderOptions opt = {}) {
   return render(parseScene(scene, "test-scene.json"), opt);
 }
 
-// beauty.RGB = ambient + diffuse + specular + emission + background, per pixel and channel.
+// beauty.RGB = ambient + diffuse + specular + reflection + indirect + emission + background, per
+// pixel and channel.
 double identityError(const Image& img) {
   double maxErr = 0, peak = 0;
-  const char* layers[] = {"ambient", "diffuse", "specular", "emission", "background"};
+  const char* layers[] = {"ambient", "diffuse", "specular", "reflection", "indirect", "emission", "background"};
   for (const char* c : {"R", "G", "B"}) {
     const auto& beauty = *img.channel(c).data;
     for (size_t i = 0; i < beauty.size(); ++i) {
