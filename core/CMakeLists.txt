@@ -11,10 +11,14 @@ add_library(prism_core STATIC
   progress.cpp
   shading/ambient.cpp
   shading/blinn.cpp
+  shading/blinn_phong.cpp
   shading/constant.cpp
+  shading/cook_torrance.cpp
   shading/lambert.cpp
+  shading/oren_nayar.cpp
   shading/phong.cpp
   shading/plastic.cpp
+  shading/ward.cpp
   shading/registry.cpp
 )
 target_include_directories(prism_core PUBLIC ${PROJECT_SOURCE_DIR})

@@ -27,13 +27,13 @@ json baseScene(const json& lights, int w = 96, int h = 72) {
             {"shiny", {{"model", "plastic"}, {"Cs", {0.9, 0.3, 0.2}}, {"roughness", 0.08}}},
             {"glow", {{"model", "constant"}, {"Cs", {0.2, 0.9, 0.4}}}},
             {"phong", {{"model", "phong"}, {"Cs", {0.3, 0.4, 0.9}}, {"size", 20}}},
-            {"blinn", {{"model", "blinn"}, {"Cs", {0.5, 0.5, 0.2}}}}}},
+            {"blinn_phong", {{"model", "blinn_phong"}, {"Cs", {0.5, 0.5, 0.2}}}}}},
           {"lights", lights},
           {"objects",
            {{{"type", "plane"}, {"size", 20}, {"material", "ground"}},
             {{"type", "sphere"}, {"center", {-1.2, 0.7, 0}}, {"radius", 0.7}, {"material", "shiny"}},
             {{"type", "sphere"}, {"center", {1.2, 0.7, 0}}, {"radius", 0.7}, {"material", "phong"}},
-            {{"type", "box"}, {"size", 0.6}, {"center", {0, 0.3, 1.2}}, {"material", "blinn"}},
+            {{"type", "box"}, {"size", 0.6}, {"center", {0, 0.3, 1.2}}, {"material", "blinn_phong"}},
             {{"type", "sphere"}, {"center", {0, 0.35, -1.5}}, {"radius", 0.35}, {"material", "glow"}}}}};
 }
 

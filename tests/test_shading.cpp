@@ -31,7 +31,8 @@ bool finiteNonNegative(const glm::vec3& v) {
 TEST(Models, RegistryListsTheLectureModels) {
   std::vector<std::string> names;
   for (const auto& m : models()) names.push_back(m.name);
-  EXPECT_EQ(names, (std::vector<std::string>{"constant", "ambient", "lambert", "phong", "blinn", "plastic"}));
+  EXPECT_EQ(names, (std::vector<std::string>{"constant", "ambient", "lambert", "oren_nayar", "phong", "blinn_phong",
+                                             "blinn", "plastic", "cook_torrance", "ward"}));
 }
 
 TEST(Models, UnknownParameterIsRejectedWithItsPath) {
@@ -63,7 +64,7 @@ TEST(Models, PhongPeaksAtTheMirrorDirectionAndBlinnAtTheHalfVector) {
   const glm::vec3 N(0, 0, 1), V = glm::normalize(glm::vec3(1, 0, 1));
   const glm::vec3 mirror = glm::reflect(-V, N);
   SurfacePoint s{N, V, glm::vec3(1, 0, 0), glm::vec3(1.0f)};
-  for (const char* model : {"phong", "blinn", "plastic"}) {
+  for (const char* model : {"phong", "blinn_phong", "plastic"}) {
     auto m = make({{"model", model}, {"Kd", 0}, {"Ks", 1}});
     const float peak = m->illuminate(s, {mirror, glm::vec3(1.0f)}).specular.x;
     EXPECT_NEAR(peak, 1.0f, 1e-5f) << model;

@@ -1,12 +1,13 @@
 // Blinn's half-vector model: the Phong equation with (R.L)^n replaced by (N.H)^n, H = norm(L + V),
-// the orientation of the microfacet that mirrors L into V.
+// the orientation of the microfacet that mirrors L into V. (The lecture's full RenderMan Blinn
+// shader, with geometric attenuation and Fresnel, is `blinn`.)
 #include "core/shading/common.h"
 
 namespace prism::shading {
 
-const ModelInfo& blinnModel() {
+const ModelInfo& blinnPhongModel() {
   static const ModelInfo info{
-      "blinn",
+      "blinn_phong",
       "Blinn-Phong: ambient + Lambert + Ks specularcolor (N.H)^size",
       {{"Ka", "number", 1.0, "ambient reflection coefficient"},
        {"Kd", "number", 0.5, "diffuse reflection coefficient"},

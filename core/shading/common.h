@@ -48,6 +48,69 @@ inline float blinnLobe(const SurfacePoint& s, const glm::vec3& L, float exponent
   return safePow(glm::dot(s.N, halfVector(s.V, L, s.N)), exponent);
 }
 
+// Guards for the microfacet models (blinn, cook_torrance, ward), where the formulas divide by
+// cosines and roughnesses.
+//
+// A cosine in a denominator (1/N.V, 1/sqrt(N.L N.V)) is floored here: the lecture's Ward shader
+// clamps N.V to 0.0001, which caps the grazing gain at 1e4 and touches only the last 0.006 degrees
+// above the horizon. Reciprocity holds wherever neither cosine is below the floor.
+inline constexpr float kMinCosine = 1e-4f;
+inline float flooredCosine(float c) { return std::max(c, kMinCosine); }
+
+// Below this a roughness (Beckmann m, Ward alpha, Blinn's eccentricity) describes a lobe narrower
+// than float resolves: N.H = 1 - 6e-8 is already tan(beta) = 3.5e-4. Roughness 0 is clamped to it
+// rather than dividing by zero; a mirror's highlight would be invisible from a point light anyway.
+inline constexpr float kMinRoughness = 1e-3f;
+inline float clampedRoughness(float r) { return std::max(r, kMinRoughness); }
+
+// The lecture's Beckmann distribution, D = exp(-(tan(beta)/m)^2) / (4 m^2 cos^4(beta)), cos(beta) = N.H.
+// Normalised so that its integral weighted by cos(beta) over the hemisphere is pi/4 (the physical
+// Beckmann has 1/(pi m^2 cos^4) and integrates to 1), which with Cook-Torrance's F/pi makes
+// R = F D_physical G / (4 N.L N.V).
+inline float beckmannLecture(float cosBeta, float m) {
+  if (!(cosBeta > 0.0f)) return 0.0f;
+  const float cos2 = std::min(cosBeta * cosBeta, 1.0f);
+  const float m2 = m * m;
+  const float exponent = (1.0f - cos2) / (cos2 * m2);
+  // exp(-80) is 2e-35: below it the lobe contributes nothing, and 1/cos^4 may already overflow.
+  if (!(exponent < 80.0f)) return 0.0f;
+  const float d = std::exp(-exponent) / (4.0f * m2 * cos2 * cos2);
+  return std::isfinite(d) ? d : 0.0f;
+}
+
+// Blinn's (1977) Trowbridge-Reitz distribution D3 = (c^2 / (cos^2(beta) (c^2 - 1) + 1))^2 with c the
+// eccentricity: 1 at N.H = 1, and 1 everywhere for c = 1 (a dull surface). The RenderMan Companion
+// writes it as ((E + 1) / (N.H^2 + E))^2 with E = 1/(c^2 - 1), the E the lecture's listing computes
+// before its Dd line went missing; the form here needs no special case at c = 1.
+inline float trowbridgeReitzBlinn(float cosBeta, float eccentricity) {
+  if (!(cosBeta > 0.0f)) return 0.0f;
+  const float c2 = eccentricity * eccentricity;
+  const float denominator = std::min(cosBeta * cosBeta, 1.0f) * (c2 - 1.0f) + 1.0f;
+  if (!(denominator > 0.0f)) return 0.0f;
+  const float d = c2 / denominator;
+  return std::isfinite(d) ? d * d : 0.0f;
+}
+
+// Torrance-Sparrow's V-groove shadowing and masking, G = min(1, 2 N.H N.V / V.H, 2 N.H N.L / V.H),
+// written without a division that V.H = 0 could turn into Inf or NaN (both masking terms are then
+// unbounded, so G = 1).
+inline float vGrooveAttenuation(float NH, float NV, float NL, float VH) {
+  const float g = 2.0f * NH * std::min(NV, NL);
+  return g < VH ? g / VH : 1.0f;
+}
+
+// An orthonormal tangent X (and Y = N x X) in the plane of N from a guess: the guess projected, or
+// any perpendicular where the guess is zero or parallel to N.
+inline glm::vec3 tangentInPlane(const glm::vec3& N, const glm::vec3& guess) {
+  const glm::vec3 t = guess - glm::dot(guess, N) * N;
+  const float len2 = glm::dot(t, t);
+  if (len2 > 1e-12f) return t / std::sqrt(len2);
+  const glm::vec3 other = std::fabs(N.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0);
+  const glm::vec3 p = glm::cross(other, N);
+  const float plen2 = glm::dot(p, p);
+  return plen2 > 1e-12f ? p / std::sqrt(plen2) : glm::vec3(1, 0, 0);
+}
+
 }  // namespace prism::shading
 
 namespace prism::shading {

@@ -53,9 +53,10 @@ class Model {
 // One parameter of a model, for validation, defaults and `prism models`.
 struct ParamInfo {
   std::string name;
-  std::string type;  // "number" or "colour"
+  std::string type;  // "number", "colour", "vector" (a world direction) or "choice"
   nlohmann::json fallback;
   std::string doc;
+  std::vector<std::string> choices = {};  // the allowed values of a "choice"
 };
 
 struct ModelInfo {
@@ -72,7 +73,10 @@ class ModelParams {
   ModelParams(const ModelInfo& info, JsonReader& reader) : info_(info), reader_(reader) {}
   float number(const std::string& name);
   float nonNegative(const std::string& name);
+  float positive(const std::string& name);
   glm::vec3 colour(const std::string& name);
+  glm::vec3 vec3(const std::string& name);
+  std::string choice(const std::string& name);
   JsonReader& reader() { return reader_; }
 
  private:

@@ -10,12 +10,17 @@ const ModelInfo& constantModel();
 const ModelInfo& ambientModel();
 const ModelInfo& lambertModel();
 const ModelInfo& phongModel();
+const ModelInfo& blinnPhongModel();
 const ModelInfo& blinnModel();
 const ModelInfo& plasticModel();
+const ModelInfo& orenNayarModel();
+const ModelInfo& cookTorranceModel();
+const ModelInfo& wardModel();
 
 const std::vector<ModelInfo>& models() {
-  static const std::vector<ModelInfo> all = {constantModel(), ambientModel(), lambertModel(),
-                                             phongModel(),    blinnModel(),   plasticModel()};
+  static const std::vector<ModelInfo> all = {
+      constantModel(), ambientModel(),   lambertModel(),      orenNayarModel(), phongModel(),
+      blinnPhongModel(), blinnModel(),   plasticModel(),      cookTorranceModel(), wardModel()};
   return all;
 }
 
@@ -37,6 +42,20 @@ float ModelParams::number(const std::string& name) {
 
 float ModelParams::nonNegative(const std::string& name) {
   return float(reader_.nonNegative(name, param(name).fallback.get<double>()));
+}
+
+float ModelParams::positive(const std::string& name) {
+  return float(reader_.positive(name, param(name).fallback.get<double>()));
+}
+
+glm::vec3 ModelParams::vec3(const std::string& name) {
+  const auto& f = param(name).fallback;
+  return reader_.vec3(name, glm::vec3(f[0].get<float>(), f[1].get<float>(), f[2].get<float>()));
+}
+
+std::string ModelParams::choice(const std::string& name) {
+  const ParamInfo& p = param(name);
+  return reader_.choice(name, p.choices, p.fallback.get<std::string>());
 }
 
 glm::vec3 ModelParams::colour(const std::string& name) {
