@@ -7,3 +7,7 @@ foreach(src ${PRISM_BENCH_SOURCES})
   target_link_libraries(${name} PRIVATE prism_renderer prism_nodes)
   target_compile_definitions(${name} PRIVATE PRISM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endforeach()
+
+# Not a timed harness: Schlick against exact Fresnel, a CSV for bench/fresnel_error.gp.
+add_executable(fresnel_error fresnel_error.cpp)
+target_include_directories(fresnel_error PRIVATE ${PROJECT_SOURCE_DIR})
