@@ -5,13 +5,17 @@ add_library(prism_nodes STATIC
   colorspace.cpp
   constant.cpp
   divide.cpp
+  fresnel_mix.cpp
   grade.cpp
+  light_mix.cpp
   mix.cpp
   multiply.cpp
   over.cpp
   pixel_op.cpp
   read.cpp
   registry.cpp
+  relight.cpp
+  relight_core.cpp
   render.cpp
   shuffle.cpp
   subtract.cpp

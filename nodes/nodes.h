@@ -30,5 +30,8 @@ graph::OpSpec overOp();
 graph::OpSpec gradeOp();
 graph::OpSpec clampOp();
 graph::OpSpec colorspaceOp();
+graph::OpSpec relightOp();
+graph::OpSpec fresnelMixOp();
+graph::OpSpec lightMixOp();
 
 }  // namespace prism::nodes

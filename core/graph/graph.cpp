@@ -93,6 +93,8 @@ nlohmann::json checkParam(const ParamSpec& s, const nlohmann::json& v,
       for (const auto& x : v)
         if (!x.is_string()) fail("expected an object of strings" + got);
       return v;
+    case ParamType::Json:
+      return v;  // the op's configure reads it with a JsonReader that names each bad key
   }
   return v;
 }

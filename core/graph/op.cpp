@@ -23,6 +23,7 @@ const char* paramTypeName(ParamType type) {
     case ParamType::StringMap: return "string map";
     case ParamType::InputFile: return "input file";
     case ParamType::OutputFile: return "output file";
+    case ParamType::Json: return "JSON";
   }
   return "?";
 }

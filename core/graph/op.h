@@ -29,6 +29,7 @@ enum class ParamType {
   StringMap,   // {"a": "b", ...}
   InputFile,   // a path resolved against the graph file's folder; must exist
   OutputFile,  // a path resolved against --out-dir
+  Json,        // any JSON value, checked by the op's configure (lights, materials, a camera)
 };
 const char* paramTypeName(ParamType type);
 
@@ -152,6 +153,7 @@ class NodeContext {
   std::string inputFile(const std::string& p) const;   // absolute, exists (checked by the validator)
   std::string outputFile(const std::string& p) const;  // resolved against the output folder
   std::string outputPath(const std::string& relativeOrAbsolute) const;
+  const nlohmann::json& json(const std::string& p) const { return params_.at(p); }
 
  private:
   std::string graphFile_, graphDir_, outDir_, node_;

@@ -1,0 +1,207 @@
+// fresnel_mix: (1 − Kr·F)·A + Kr·F·colour·B with F the Fresnel reflectance at each pixel's angle
+// between N and the view direction (from P and the camera). Over the renderer's local and
+// reflected passes it is the renderer's Fresnel blend; the weights come from the same
+// core/shading/fresnel.h. With an id input every material takes its own reflection from the
+// header (prism:materials), as the renderer does.
+#include "core/error.h"
+#include "nodes/nodes.h"
+#include "nodes/pixel_op.h"
+#include "nodes/relight.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <atomic>
+#include <cmath>
+#include <glm/geometric.hpp>
+
+namespace prism::nodes {
+
+namespace {
+
+enum Slot { kA, kB, kN, kP, kId, kMask, kSlotCount };
+const char* const kSlots[] = {"a", "b", "N", "P", "id", "mask"};
+
+shading::FresnelMethod methodOf(const std::string& m) {
+  return m == "schlick" ? shading::FresnelMethod::Schlick
+         : m == "exact" ? shading::FresnelMethod::Exact
+                        : shading::FresnelMethod::None;
+}
+
+class FresnelMix : public graph::Op {
+ public:
+  void configure(graph::NodeContext& ctx) override {
+    where_ = ctx.where();
+    uniform_.fresnel = methodOf(ctx.string("method"));
+    uniform_.ior = float(ctx.number("ior"));
+    uniform_.Kr = float(ctx.number("Kr"));
+    uniform_.colour = ctx.colour("colour");
+    uniform_.blend = true;
+    camera_ = ctx.json("camera");
+    if (!camera_.is_object()) ctx.fail("camera", "expected an object {from, to, up, fov}, got " + describeJson(camera_));
+  }
+
+  graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
+    sameSize(ctx, in);
+    slot_.assign(kSlotCount, -1);
+    for (size_t k = 0; k < in.size(); ++k) {
+      const std::string s = inputSlot(ctx, k);
+      for (int j = 0; j < kSlotCount; ++j)
+        if (s == kSlots[j]) slot_[j] = int(k);
+    }
+    graph::Layout out = sameLayout(ctx, in, 0, 2);
+    channels_.assign(kSlotCount, {});
+    auto expect = [&](int s, size_t n, const char* what) {
+      if (slot_[s] < 0) return;
+      const auto& c = in[size_t(slot_[s])].channels;
+      if (c.size() != n) ctx.failInput(size_t(slot_[s]), "has channels " + describeChannels(c) + ": expected " + what);
+      channels_[s] = c;
+    };
+    expect(kN, 3, "3 channels (a world-space normal)");
+    expect(kP, 3, "3 channels (a world-space position)");
+    expect(kId, 1, "1 channel (the material id, as material.id)");
+    expect(kMask, 1, "1 channel (a matte scaling Kr)");
+    channels_[kA] = out.channels;
+    width_ = out.width;
+    height_ = out.height;
+    return out;
+  }
+
+  std::vector<graph::ChannelSet> needs(const graph::ChannelSet& demanded, const std::vector<graph::Layout>& in) const override {
+    std::vector<graph::ChannelSet> r(in.size());
+    if (demanded.empty()) return r;
+    r[size_t(slot_[kA])] = demanded;
+    r[size_t(slot_[kB])] = demanded;
+    for (int s : {kN, kP, kId, kMask})
+      if (slot_[s] >= 0) r[size_t(slot_[s])].insert(channels_[s].begin(), channels_[s].end());
+    return r;
+  }
+
+  Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
+    auto input = [&](int s) -> const Image& { return in[size_t(slot_[s])]; };
+    std::optional<Camera> cam;
+    if (!camera_.empty()) cam = relight::parseCamera(camera_, where_, "parameter 'camera'", width_, height_);
+    for (int s : {kP, kN, kA})
+      if (!cam && input(s).camera) cam = input(s).camera;
+    if (!cam)
+      throw Error(where_ + ": parameter 'camera': the inputs carry no camera in their header; give one as "
+                           "{\"from\": [x, y, z], \"to\": [x, y, z], \"up\": [0, 1, 0], \"fov\": degrees}");
+    std::vector<relight::Reflection> byId;
+    if (slot_[kId] >= 0) {
+      std::string header;
+      for (int s : {kId, kN, kP, kA})
+        if (header.empty()) {
+          auto it = input(s).attributes.find("prism:materials");
+          if (it != input(s).attributes.end()) header = it->second;
+        }
+      if (header.empty())
+        throw Error(where_ + ": parameter 'id': the inputs' header has no prism:materials to take each material's "
+                             "reflection from; leave 'id' out to use method, ior, Kr and colour everywhere");
+      for (const auto& m : relight::parseHeaderMaterials(header, where_)) byId.push_back(m.reflection);
+    }
+    const size_t npix = size_t(width_) * size_t(height_);
+    const float* N[3];
+    const float* P[3];
+    for (int c = 0; c < 3; ++c) {
+      N[c] = input(kN).channel(channels_[kN][size_t(c)]).data->data();
+      P[c] = input(kP).channel(channels_[kP][size_t(c)]).data->data();
+    }
+    const float* id = slot_[kId] >= 0 ? input(kId).channel(channels_[kId][0]).data->data() : nullptr;
+    const float* mask = slot_[kMask] >= 0 ? input(kMask).channel(channels_[kMask][0]).data->data() : nullptr;
+    std::vector<std::string> chans;
+    for (const auto& c : channels_[kA])
+      if (demanded.count(c)) chans.push_back(c);
+    std::vector<const float*> A, B;
+    std::vector<std::vector<float>> outs(chans.size(), std::vector<float>(npix));
+    std::vector<int> colourIndex;
+    for (const auto& c : chans) {
+      A.push_back(input(kA).channel(c).data->data());
+      B.push_back(input(kB).channel(c).data->data());
+      const std::string ch = splitChannelName(c).second;
+      colourIndex.push_back(ch == "R" ? 0 : ch == "G" ? 1 : ch == "B" ? 2 : -1);
+    }
+    const relight::ViewDirections view(*cam);
+    const size_t w = size_t(width_);
+    std::atomic<size_t> unlit{0}, nonFinite{0};
+    auto body = [&](const tbb::blocked_range<size_t>& r) {
+      size_t u = 0, nf = 0;
+      for (size_t i = r.begin(); i < r.end(); ++i) {
+        const glm::vec3 n(N[0][i], N[1][i], N[2][i]), p(P[0][i], P[1][i], P[2][i]);
+        const relight::Reflection* refl = &uniform_;
+        bool ok = std::isfinite(n.x + n.y + n.z + p.x + p.y + p.z) && glm::dot(n, n) > 0.0f;
+        if (!ok && std::isfinite(n.x + n.y + n.z + p.x + p.y + p.z)) ++u;  // background: N = 0
+        else if (!ok) ++nf;
+        if (ok && id) {
+          const float v = id[i];
+          if (!(v >= 0.0f) || size_t(v + 0.5f) >= byId.size()) {
+            ok = false;
+            ++(std::isfinite(v) ? u : nf);
+          } else {
+            refl = &byId[size_t(v + 0.5f)];
+          }
+        }
+        float t = 0.0f;
+        bool blend = true;
+        if (ok && refl->Kr > 0.0f) {
+          const glm::vec3 nn = glm::normalize(n);
+          const float cosI = glm::dot(nn, view(i % w, i / w, p));
+          t = refl->Kr * shading::fresnelWeight(refl->fresnel, cosI, refl->ior);
+          if (mask) t *= std::isfinite(mask[i]) ? mask[i] : 0.0f;
+          blend = refl->blend;
+        }
+        for (size_t c = 0; c < chans.size(); ++c) {
+          const float a = A[c][i], b = B[c][i];
+          const float tint = colourIndex[c] >= 0 ? refl->colour[colourIndex[c]] : 1.0f;
+          // The renderer's order: (1 − Kr·F)·local + Kr·F·colour·reflected.
+          if (t == 0.0f) outs[c][i] = a;
+          else outs[c][i] = (blend ? (1.0f - t) * a : a) + t * tint * b;
+        }
+      }
+      unlit += u;
+      nonFinite += nf;
+    };
+    const int threads = ctx.threads > 0 ? ctx.threads : tbb::this_task_arena::max_concurrency();
+    tbb::task_arena arena(threads);
+    arena.execute([&] { tbb::parallel_for(tbb::blocked_range<size_t>(0, npix, 16384), body); });
+    ctx.counters["unlit_pixels"] = double(unlit + nonFinite);
+    ctx.counters["non_finite_pixels"] = double(nonFinite);
+    if (nonFinite) ctx.warn(std::to_string(size_t(nonFinite)) + " pixels have NaN or Inf in N, P or id; A passes through there");
+    Image out(width_, height_);
+    out.camera = cam;
+    out.attributes = input(kA).attributes;
+    for (size_t c = 0; c < chans.size(); ++c) out.addChannel(chans[c], std::move(outs[c]));
+    return out;
+  }
+
+ private:
+  std::string where_;
+  relight::Reflection uniform_;
+  nlohmann::json camera_;
+  std::vector<int> slot_;
+  std::vector<std::vector<std::string>> channels_;
+  int width_ = 0, height_ = 0;
+};
+
+}  // namespace
+
+graph::OpSpec fresnelMixOp() {
+  return {"fresnel_mix", "(1 - Kr*F)*A + Kr*F*colour*B, F the Fresnel reflectance from N and the view direction",
+          {{"a", graph::InputArity::One, "what the surface shows head-on (the renderer's local pass)"},
+           {"b", graph::InputArity::One, "what it reflects (the reflected pass); same size and channels as a"},
+           {"N", graph::InputArity::One, "world-space normal, 3 channels (passes.N)"},
+           {"P", graph::InputArity::One, "world-space position, 3 channels (passes.P), for the view direction"},
+           {"id", graph::InputArity::Optional,
+            "material id (passes.material): each material's reflection from the header instead of the parameters"},
+           {"mask", graph::InputArity::Optional, "one channel multiplying Kr·F (where to apply)"}},
+          {{"method", graph::ParamType::Choice, "exact", "Fresnel: exact dielectric or Schlick's approximation",
+            {"exact", "schlick"}},
+           {"ior", graph::ParamType::Number, 1.5, "index of refraction (outside is 1)", {}, 1e-3, 100.0},
+           {"Kr", graph::ParamType::Number, 1.0, "reflection strength", {}, 0.0, 1e6},
+           {"colour", graph::ParamType::Colour, 1.0, "tint of B (the reflection colour)", {}, 0.0, 1e6},
+           {"camera", graph::ParamType::Json, nlohmann::json::object(),
+            "{from, to, up, fov} when the header has no camera; {}: the header's"}},
+          [] { return std::make_unique<FresnelMix>(); }};
+}
+
+}  // namespace prism::nodes

@@ -1,0 +1,325 @@
+// relight: new lights on old passes. N, P and albedo (and the material id) describe each pixel's
+// surface; the renderer's own light shaders and illumination models light it again. With a beauty
+// and the old lights' passes it also rebuilds the beauty (beauty − old + new). See docs/relight.md.
+#include "core/error.h"
+#include "nodes/nodes.h"
+#include "nodes/pixel_op.h"
+#include "nodes/relight.h"
+
+#include <algorithm>
+
+namespace prism::nodes {
+
+// The input slot of reference k: optional inputs that are absent leave no entry, so an op with
+// several optional inputs tells them apart by the label ("parameter 'depth' ('passes.depth')").
+std::string inputSlot(const graph::NodeContext& ctx, size_t k) {
+  const std::string& label = ctx.inputLabel(k);
+  const auto a = label.find('\''), b = label.find('\'', a + 1);
+  std::string slot = label.substr(a + 1, b - a - 1);
+  const auto bracket = slot.find('[');
+  return bracket == std::string::npos ? slot : slot.substr(0, bracket);
+}
+
+namespace {
+
+const char* const kSlots[] = {"N",    "P",      "albedo",      "id",          "depth",
+                              "coverage", "beauty", "old_ambient", "old_diffuse", "old_specular"};
+enum Slot { kN, kP, kAlbedo, kId, kDepth, kCoverage, kBeauty, kOldAmbient, kOldDiffuse, kOldSpecular, kSlotCount };
+
+class Relight : public graph::Op {
+ public:
+  void configure(graph::NodeContext& ctx) override {
+    where_ = ctx.where();
+    lights_ = relight::parseLights(ctx.json("lights"), where_, "parameter 'lights'");
+    if (lights_.empty()) ctx.fail("lights", "expected at least one light");
+    const auto& material = ctx.json("material");
+    if (!(material.is_object() && material.empty()))
+      uniform_ = relight::parseMaterial(material, where_, "parameter 'material'", true);
+    const auto& materials = ctx.json("materials");
+    if (materials.is_array()) {
+      for (size_t i = 0; i < materials.size(); ++i)
+        byId_.push_back(relight::parseMaterial(materials[i], where_, "parameter 'materials'[" + std::to_string(i) + "]",
+                                               true));
+      if (byId_.empty()) ctx.fail("materials", "expected one material per id, got an empty array");
+    } else if (materials.is_object()) {
+      for (auto it = materials.begin(); it != materials.end(); ++it)
+        byName_[it.key()] =
+            relight::parseMaterial(it.value(), where_, "parameter 'materials'." + it.key(), true);
+    } else {
+      ctx.fail("materials", "expected an array of materials by id or an object {\"name\": material}, got " +
+                                describeJson(materials));
+    }
+    if (uniform_.model && (!byId_.empty() || !byName_.empty()))
+      ctx.fail("materials", "give either 'material' (one for every pixel) or 'materials' (per id), not both");
+    cameraParam_ = ctx.json("camera");
+    if (!cameraParam_.is_object()) ctx.fail("camera", "expected an object {from, to, up, fov}, got " + describeJson(cameraParam_));
+  }
+
+  graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
+    sameSize(ctx, in);
+    slot_.assign(kSlotCount, -1);
+    for (size_t k = 0; k < in.size(); ++k) {
+      const std::string s = inputSlot(ctx, k);
+      for (int j = 0; j < kSlotCount; ++j)
+        if (s == kSlots[j]) slot_[j] = int(k);
+    }
+    auto expect = [&](int s, size_t n, const char* what) {
+      if (slot_[s] < 0) return;
+      const auto& c = in[size_t(slot_[s])].channels;
+      if (c.size() != n)
+        ctx.failInput(size_t(slot_[s]), "has channels " + describeChannels(c) + ": expected " + what);
+      channels_[s] = c;
+    };
+    channels_.assign(kSlotCount, {});
+    expect(kN, 3, "3 channels (a world-space normal, X Y Z)");
+    expect(kP, 3, "3 channels (a world-space position, X Y Z)");
+    expect(kAlbedo, 3, "3 channels (the surface colour, R G B)");
+    expect(kId, 1, "1 channel (the material id, as material.id)");
+    expect(kDepth, 1, "1 channel (distance along the camera axis, as depth.Z)");
+    if (slot_[kCoverage] >= 0) {
+      const auto& c = in[size_t(slot_[kCoverage])].channels;
+      if (c.size() == 1) channels_[kCoverage] = c;
+      else if (std::find(c.begin(), c.end(), "A") != c.end()) channels_[kCoverage] = {"A"};
+      else ctx.failInput(size_t(slot_[kCoverage]), "has channels " + describeChannels(c) + ": expected 1 channel or an A");
+    }
+    expect(kOldAmbient, 3, "3 channels (R G B)");
+    expect(kOldDiffuse, 3, "3 channels (R G B)");
+    expect(kOldSpecular, 3, "3 channels (R G B)");
+    if (slot_[kBeauty] >= 0) {
+      const auto& c = in[size_t(slot_[kBeauty])].channels;
+      const bool rgb = c.size() >= 3 && c[0] == "R" && c[1] == "G" && c[2] == "B";
+      if (!rgb || c.size() > 4 || (c.size() == 4 && c[3] != "A"))
+        ctx.failInput(size_t(slot_[kBeauty]), "has channels " + describeChannels(c) + ": expected R G B or R G B A");
+      channels_[kBeauty] = c;
+    } else {
+      for (int s : {kOldAmbient, kOldDiffuse, kOldSpecular})
+        if (slot_[s] >= 0) ctx.failInput(size_t(slot_[s]), "the old lights' passes need a 'beauty' input to subtract from");
+    }
+    if (!uniform_.model && slot_[kId] < 0)
+      ctx.fail("material", "give a 'material' for every pixel, or an 'id' input (the material.id pass) to shade per material");
+    width_ = in[0].width;
+    height_ = in[0].height;
+    graph::Layout out{width_, height_, {}};
+    hasAmbient_ = false;
+    for (const auto& l : lights_) hasAmbient_ = hasAmbient_ || l.light.type == LightType::Ambient;
+    auto add = [&](const std::string& layer, std::vector<std::string> chans) {
+      for (const auto& c : chans) out.channels.push_back(joinChannelName(layer, c));
+    };
+    if (slot_[kBeauty] >= 0) add("", channels_[kBeauty]);
+    if (hasAmbient_) add("ambient", {"R", "G", "B"});
+    add("diffuse", {"R", "G", "B"});
+    add("specular", {"R", "G", "B"});
+    add("lighting", {"R", "G", "B"});
+    for (const Light* l : relight::directLights(lights_)) {
+      add("diffuse_" + l->name, {"R", "G", "B"});
+      add("specular_" + l->name, {"R", "G", "B"});
+    }
+    channels_out_ = out.channels;
+    return out;
+  }
+
+  std::vector<graph::ChannelSet> needs(const graph::ChannelSet& demanded, const std::vector<graph::Layout>& in) const override {
+    std::vector<graph::ChannelSet> r(in.size());
+    if (demanded.empty()) return r;
+    bool beauty = false;
+    for (const auto& c : demanded) beauty = beauty || splitChannelName(c).first.empty();
+    bool shadows = false;
+    for (const auto& l : lights_) shadows = shadows || l.shadows.enabled;
+    for (int s = 0; s < kSlotCount; ++s) {
+      if (slot_[s] < 0) continue;
+      const bool wanted = s <= kId || s == kCoverage || (s == kDepth && shadows) || (s >= kBeauty && beauty);
+      if (wanted) r[size_t(slot_[s])].insert(channels_[s].begin(), channels_[s].end());
+    }
+    return r;
+  }
+
+  Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
+    auto input = [&](int s) -> const Image* { return slot_[s] < 0 ? nullptr : &in[size_t(slot_[s])]; };
+    auto planes = [&](int s) {
+      relight::Planes3 p{};
+      if (const Image* im = input(s))
+        for (size_t c = 0; c < 3; ++c) p[c] = im->channel(channels_[s][c]).data->data();
+      return p;
+    };
+    relight::Setup setup;
+    setup.lights = lights_;
+    // The camera: parameters first (files without one, such as Blender's), else the header.
+    std::optional<Camera> cam = cameraFrom(cameraParam_, width_, height_);
+    if (!cam)
+      for (int s : {kP, kN, kAlbedo, kId, kDepth})
+        if (const Image* im = input(s); im && im->camera && !cam) cam = im->camera;
+    if (!cam)
+      throw Error(where_ + ": parameter 'camera': the inputs carry no camera in their header; give one as "
+                           "{\"from\": [x, y, z], \"to\": [x, y, z], \"up\": [0, 1, 0], \"fov\": degrees}");
+    if (cam->width != width_ || cam->height != height_) {
+      // A camera rendered at another resolution sees the same frame; only the pixel grid differs.
+      cam->width = width_;
+      cam->height = height_;
+    }
+    setup.camera = *cam;
+    auto use = [&](const relight::MaterialInfo& m) {
+      setup.materials.push_back(m.model);
+      setup.reflections.push_back(m.reflection);
+    };
+    if (uniform_.model) {
+      use(uniform_);
+    } else {
+      setup.perId = true;
+      if (!byId_.empty()) {
+        for (const auto& m : byId_) use(m);
+      } else {
+        std::string header;
+        for (int s : {kId, kN, kP, kAlbedo})
+          if (const Image* im = input(s); im && header.empty()) {
+            auto it = im->attributes.find("prism:materials");
+            if (it != im->attributes.end()) header = it->second;
+          }
+        if (header.empty())
+          throw Error(where_ + ": parameter 'materials': the inputs' header has no prism:materials; give "
+                               "'material' (one for every pixel) or 'materials' (an array by id)");
+        const auto parsed = relight::parseHeaderMaterials(header, where_);
+        for (const auto& [name, material] : byName_) {
+          bool found = false;
+          for (const auto& m : parsed) found = found || m.name == name;
+          if (!found) {
+            std::string names;
+            for (const auto& m : parsed) names += (names.empty() ? "" : ", ") + m.name;
+            throw Error(where_ + ": parameter 'materials'." + name + ": no material of that name in the header (it has: " +
+                        names + ")");
+          }
+        }
+        for (const auto& m : parsed) {
+          auto it = byName_.find(m.name);
+          use(it != byName_.end() ? it->second : m);
+        }
+      }
+    }
+
+    relight::Inputs ri;
+    ri.width = width_;
+    ri.height = height_;
+    ri.N = planes(kN);
+    ri.P = planes(kP);
+    ri.albedo = planes(kAlbedo);
+    if (const Image* im = input(kId)) ri.id = im->channel(channels_[kId][0]).data->data();
+    if (const Image* im = input(kCoverage)) ri.coverage = im->channel(channels_[kCoverage][0]).data->data();
+    if (const Image* im = input(kDepth); im && im->find(channels_[kDepth][0]))
+      ri.depth = im->channel(channels_[kDepth][0]).data->data();
+
+    const size_t npix = size_t(width_) * size_t(height_);
+    Image out(width_, height_);
+    out.camera = setup.camera;
+    if (const Image* im = input(kN)) out.attributes = im->attributes;
+    std::vector<std::pair<std::string, std::vector<float>>> buffers;
+    buffers.reserve(channels_out_.size());
+    std::map<std::string, float*> planeOf;
+    for (const auto& c : channels_out_)
+      if (demanded.count(c)) {
+        buffers.emplace_back(c, std::vector<float>(npix));
+        planeOf[c] = buffers.back().second.data();
+      }
+    auto outPlanes = [&](const std::string& layer) {
+      relight::OutPlanes3 p{};
+      const char* rgb[] = {"R", "G", "B"};
+      for (int c = 0; c < 3; ++c) {
+        auto it = planeOf.find(joinChannelName(layer, rgb[c]));
+        p[size_t(c)] = it == planeOf.end() ? nullptr : it->second;
+      }
+      // All or nothing per layer: the kernel tests the first pointer only.
+      if (!p[0] || !p[1] || !p[2]) p = {};
+      return p;
+    };
+    relight::Outputs ro;
+    ro.ambient = outPlanes("ambient");
+    ro.diffuse = outPlanes("diffuse");
+    ro.specular = outPlanes("specular");
+    ro.lighting = outPlanes("lighting");
+    for (const Light* l : relight::directLights(lights_)) {
+      ro.lightDiffuse.push_back(outPlanes("diffuse_" + l->name));
+      ro.lightSpecular.push_back(outPlanes("specular_" + l->name));
+    }
+    bool anyBeauty = false;
+    for (const auto& c : channels_[kBeauty]) anyBeauty = anyBeauty || planeOf.count(c);
+    if (anyBeauty) {
+      // The kernel writes the beauty's R G B together; a demand for one of them computes all.
+      for (const auto& c : channels_[kBeauty])
+        if (!planeOf.count(c)) {
+          buffers.emplace_back(c, std::vector<float>(npix));
+          planeOf[c] = buffers.back().second.data();
+        }
+      const Image& b = *input(kBeauty);
+      for (size_t c = 0; c < channels_[kBeauty].size(); ++c) {
+        ri.beauty[c] = b.channel(channels_[kBeauty][c]).data->data();
+        ro.beauty[c] = planeOf[channels_[kBeauty][c]];
+      }
+      for (int s : {kOldAmbient, kOldDiffuse, kOldSpecular})
+        if (slot_[s] >= 0) ri.remove.push_back(planes(s));
+    }
+
+    const relight::Counts counts = relight::run(setup, ri, ro, ctx.threads);
+    ctx.counters["unlit_pixels"] = double(counts.unlit());
+    ctx.counters["background_pixels"] = double(counts.background);
+    ctx.counters["non_finite_pixels"] = double(counts.nonFinite);
+    ctx.counters["unknown_material_pixels"] = double(counts.unknownId);
+    ctx.counters["screen_space_shadowed"] = double(counts.shadowed);
+    if (counts.nonFinite)
+      ctx.warn(std::to_string(counts.nonFinite) + " pixels have NaN or Inf in N, P, albedo, id or the beauty (or a zero "
+               "normal on a surface); they are left unlit (0, the beauty 0)");
+    if (counts.unknownId)
+      ctx.warn(std::to_string(counts.unknownId) + " pixels have a material id beyond the " +
+               std::to_string(setup.materials.size()) + " materials; they are left unlit");
+    for (const auto& c : channels_out_) {
+      for (auto& [name, data] : buffers)
+        if (name == c) out.addChannel(name, std::move(data));
+    }
+    return out;
+  }
+
+ private:
+  std::optional<Camera> cameraFrom(const nlohmann::json& param, int w, int h) const {
+    if (param.empty()) return std::nullopt;
+    return relight::parseCamera(param, where_, "parameter 'camera'", w, h);
+  }
+
+  std::string where_;
+  std::vector<relight::RelightLight> lights_;
+  relight::MaterialInfo uniform_;
+  std::vector<relight::MaterialInfo> byId_;
+  std::map<std::string, relight::MaterialInfo> byName_;
+  nlohmann::json cameraParam_;
+  std::vector<int> slot_;
+  std::vector<std::vector<std::string>> channels_;
+  std::vector<std::string> channels_out_;
+  int width_ = 0, height_ = 0;
+  bool hasAmbient_ = false;
+};
+
+}  // namespace
+
+graph::OpSpec relightOp() {
+  return {"relight", "new lights on N, P and albedo passes with the renderer's lights and models (docs/relight.md)",
+          {{"N", graph::InputArity::One, "world-space unit normal, 3 channels (passes.N; 0 on background)"},
+           {"P", graph::InputArity::One, "world-space position, 3 channels (passes.P; 0 on background)"},
+           {"albedo", graph::InputArity::One, "surface colour Cs after textures (passes.albedo)"},
+           {"id", graph::InputArity::Optional, "material id, 1 channel (passes.material): shade per material"},
+           {"depth", graph::InputArity::Optional, "depth along the camera axis for screen-space shadows (else from P)"},
+           {"coverage", graph::InputArity::Optional,
+            "scales the new lighting: one channel, or a layer's A (passes.beauty), for antialiased edges"},
+           {"beauty", graph::InputArity::Optional, "delta mode: output beauty = beauty - old passes + new lighting"},
+           {"old_ambient", graph::InputArity::Optional, "delta mode: an old ambient pass to subtract"},
+           {"old_diffuse", graph::InputArity::Optional, "delta mode: the old light's diffuse pass (diffuse_<light>)"},
+           {"old_specular", graph::InputArity::Optional, "delta mode: the old light's specular pass (specular_<light>)"}},
+          {{"lights", graph::ParamType::Json, nullptr,
+            "array of lights as in a scene (point, distant, spot, ambient); per light also screen_space_shadows "
+            "(false), steps (32), thickness (0.5, scene units), max_distance (0: to the light)"},
+           {"material", graph::ParamType::Json, nlohmann::json::object(),
+            "one material for every pixel: {\"model\": ..., parameters}; {}: per material id"},
+           {"materials", graph::ParamType::Json, nlohmann::json::object(),
+            "per id: an array of materials in id order, or {\"name\": material} overriding the header's "
+            "prism:materials by name"},
+           {"camera", graph::ParamType::Json, nlohmann::json::object(),
+            "{from, to, up, fov} when the header has no camera; {}: the header's"}},
+          [] { return std::make_unique<Relight>(); }};
+}
+
+}  // namespace prism::nodes

@@ -1,0 +1,144 @@
+#pragma once
+// Relighting from N, P and albedo passes: the renderer's own lights (core/lights.h) and
+// illumination models (core/shading/) applied per pixel to the surface the passes describe, so a
+// relight equals a direct render of the new lights wherever the passes hold the whole truth (one
+// sample per pixel, no shadows). The relight, fresnel_mix and light_mix nodes, the tests and the
+// benchmark share this code; the nodes only wire it to the graph (see docs/relight.md).
+#include "core/camera.h"
+#include "core/lights.h"
+#include "core/shading/fresnel.h"
+#include "core/shading/model.h"
+
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace prism::relight {
+
+// Screen-space shadows for one light: march from P toward the light in world space and test
+// each step against the depth of the visible surface at the pixel it projects to. An
+// approximation: only what the camera sees can occlude (see docs/relight.md).
+struct ScreenShadows {
+  bool enabled = false;
+  int steps = 32;
+  float thickness = 0.5f;    // scene units an occluder is assumed to extend behind its visible surface
+  float maxDistance = 0.0f;  // 0: up to the light (distant lights: the extent of the P pass)
+};
+
+struct RelightLight {
+  Light light;
+  ScreenShadows shadows;
+};
+
+// The lights of a node's "lights" array, each read by the renderer's parseLight (the same JSON as a
+// scene's lights) after the screen-space keys are taken out. `where` and `path` name the source in
+// messages ("graph.json: node 'relit'", "$.lights").
+std::vector<RelightLight> parseLights(const nlohmann::json& lights, const std::string& where, const std::string& path);
+
+// A camera in the scene format's keys (from, to, up, fov, near, far; resolution optional: the
+// image's size is used). For files without a camera in the header (Blender Cycles).
+Camera parseCamera(const nlohmann::json& camera, const std::string& where, const std::string& path, int width,
+                   int height);
+
+// A material's reflection as the scene authored it (docs/scene-format.md).
+struct Reflection {
+  float Kr = 0.0f;
+  glm::vec3 colour{1.0f};
+  shading::FresnelMethod fresnel = shading::FresnelMethod::None;
+  float ior = 1.5f;
+  bool blend = false;
+};
+
+struct MaterialInfo {
+  std::string name;
+  std::shared_ptr<const shading::Model> model;
+  Reflection reflection;  // Kr = 0 where the material has none
+};
+
+// One material: "model" and its parameters, read with shading::createModel. Scene keys the relight
+// does not use (Cs: the albedo pass has it; texture) are accepted; `strict` rejects anything else.
+MaterialInfo parseMaterial(const nlohmann::json& material, const std::string& where, const std::string& path,
+                           bool strict);
+// The header's "prism:materials" (a JSON array in material-id order). Throws naming `where`.
+std::vector<MaterialInfo> parseHeaderMaterials(const std::string& text, const std::string& where);
+
+struct Setup {
+  std::vector<RelightLight> lights;
+  // Indexed by material id; with perId false, materials[0] shades every pixel.
+  std::vector<std::shared_ptr<const shading::Model>> materials;
+  // Parallel to materials (or empty): a Fresnel-blended material's local shading enters the
+  // beauty, and so its passes, weighted by 1 − Kr·F, as the renderer weights it.
+  std::vector<Reflection> reflections;
+  bool perId = false;
+  Camera camera;  // width and height are the passes'
+};
+
+using Planes3 = std::array<const float*, 3>;
+using OutPlanes3 = std::array<float*, 3>;
+
+// Planar input buffers of width x height pixels. N, P and albedo are required.
+struct Inputs {
+  int width = 0, height = 0;
+  Planes3 N{}, P{}, albedo{};
+  const float* id = nullptr;     // material ids (required with perId); < 0: background
+  const float* depth = nullptr;  // distance along the camera axis, for screen-space shadows; else from P
+  // Scales the new lighting (the beauty's A): N and P describe only the covered part of an
+  // antialiased edge pixel, while the renderer's colour passes are coverage-weighted.
+  const float* coverage = nullptr;
+  std::array<const float*, 4> beauty{};  // delta mode: R G B (A)
+  std::vector<Planes3> remove;   // delta mode: the old lights' passes, subtracted from the beauty
+};
+
+// Planar outputs; a null pointer is a channel nobody asked for. Every pixel of a non-null plane is
+// written (0 where nothing could be lit), so the buffers need no clearing.
+struct Outputs {
+  OutPlanes3 ambient{}, diffuse{}, specular{}, lighting{};  // lighting = ambient + diffuse + specular
+  std::array<float*, 4> beauty{};
+  // Per direct light, in the order of Setup::lights without the ambient ones.
+  std::vector<OutPlanes3> lightDiffuse, lightSpecular;
+};
+
+struct Counts {
+  size_t background = 0;  // N = P = 0, or material id < 0: nothing to light
+  size_t nonFinite = 0;   // NaN or Inf in N, P, albedo, id or the beauty
+  size_t unknownId = 0;   // a material id with no material
+  size_t shadowed = 0;    // light samples a screen-space shadow removed
+  size_t unlit() const { return background + nonFinite + unknownId; }
+};
+
+// Lights every pixel. threads 0: all cores. Thread-count independent (each pixel on its own).
+Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads = 0);
+
+// The view direction of pixel i as the relight and fresnel_mix see it. The renderer's V is minus
+// its camera ray; at one sample per pixel that ray is the pinhole ray through the pixel centre,
+// and a lobe of exponent 100 turns the float rounding of normalize(camera − P) into 1e-4 relative
+// error. So the pixel-centre ray is used wherever it passes within a pixel of P, and
+// normalize(camera − P) elsewhere (another camera than the passes', a thin lens, an offset frame).
+class ViewDirections {
+ public:
+  explicit ViewDirections(const Camera& camera);
+  glm::vec3 operator()(size_t x, size_t y, const glm::vec3& P) const;
+
+ private:
+  CameraFrame frame_;
+  float cosPixel_;
+};
+
+// The direct lights of a list (what has diffuse_<light> / specular_<light> passes).
+std::vector<const Light*> directLights(const std::vector<RelightLight>& lights);
+
+}  // namespace prism::relight
+
+namespace prism::graph {
+class NodeContext;
+}
+
+namespace prism::nodes {
+// The input slot of a node's reference k ("depth"). Absent optional inputs leave no entry in the
+// inputs, so an op with several optional inputs tells them apart by their slots.
+std::string inputSlot(const graph::NodeContext& ctx, size_t k);
+}  // namespace prism::nodes

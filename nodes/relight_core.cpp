@@ -1,0 +1,421 @@
+#include "nodes/relight.h"
+
+#include "core/error.h"
+#include "core/json_reader.h"
+
+#include <pmmintrin.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+#include <xmmintrin.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <glm/geometric.hpp>
+#include <limits>
+
+namespace prism::relight {
+
+std::vector<RelightLight> parseLights(const nlohmann::json& lights, const std::string& where,
+                                      const std::string& path) {
+  if (!lights.is_array())
+    throw Error(where + ": " + path + ": expected an array of lights (as a scene's \"lights\"), got " +
+                describeJson(lights));
+  std::vector<RelightLight> out;
+  for (size_t i = 0; i < lights.size(); ++i) {
+    const std::string at = path + "[" + std::to_string(i) + "]";
+    // parseLight rejects keys it does not know, so the screen-space keys are read here first and
+    // taken out of a copy.
+    nlohmann::json copy = lights[i];
+    RelightLight rl;
+    {
+      JsonReader r(copy, where, at);
+      rl.shadows.enabled = r.boolean("screen_space_shadows", false);
+      rl.shadows.steps = r.integer("steps", 32, 1, 4096);
+      rl.shadows.thickness = float(r.positive("thickness", 0.5));
+      rl.shadows.maxDistance = float(r.nonNegative("max_distance", 0.0));
+    }
+    for (const char* k : {"screen_space_shadows", "steps", "thickness", "max_distance"}) copy.erase(k);
+    JsonReader r(copy, where, at);
+    rl.light = parseLight(r, int(i));
+    for (const auto& other : out)
+      if (other.light.name == rl.light.name)
+        throw Error(where + ": " + at + ".name: two lights are named \"" + rl.light.name + "\"; names label passes");
+    if (rl.shadows.enabled && rl.light.type == LightType::Ambient)
+      throw Error(where + ": " + at + ".screen_space_shadows: an ambient light casts no shadow");
+    out.push_back(std::move(rl));
+  }
+  return out;
+}
+
+Camera parseCamera(const nlohmann::json& json, const std::string& where, const std::string& path, int width,
+                   int height) {
+  JsonReader r(json, where, path);
+  Camera c;
+  c.position = r.vec3("from");
+  c.target = r.vec3("to");
+  c.up = r.vec3("up", glm::vec3(0, 1, 0));
+  if (glm::length(c.target - c.position) <= 0) r.fail("to", "expected a point different from 'from'");
+  if (glm::length(glm::cross(c.target - c.position, c.up)) <= 1e-6f * glm::length(c.target - c.position))
+    r.fail("up", "expected a direction not parallel to the viewing direction");
+  c.fovY = float(r.number("fov", 40.0, 1e-3, 179.0, "a vertical field of view in (0, 179] degrees"));
+  c.near = float(r.positive("near", 0.1));
+  c.far = float(r.positive("far", 1000.0));
+  if (!(c.far > c.near)) r.fail("far", "expected far > near");
+  c.width = width;
+  c.height = height;
+  if (r.has("resolution")) {
+    const auto& res = r.raw("resolution");
+    if (!res.is_array() || res.size() != 2 || !res[0].is_number_integer() || !res[1].is_number_integer() ||
+        res[0].get<int>() != width || res[1].get<int>() != height)
+      r.fail("resolution", "expected [" + std::to_string(width) + ", " + std::to_string(height) +
+                               "], the passes' size (or leave it out), got " + describeJson(res));
+  }
+  r.finish();
+  return c;
+}
+
+namespace {
+
+Reflection parseReflection(JsonReader r) {
+  Reflection f;
+  f.Kr = float(r.nonNegative("Kr", 1.0));
+  f.colour = r.colour("colour", glm::vec3(1.0f));
+  const std::string m = r.choice("fresnel", {"none", "schlick", "exact"}, "none");
+  f.fresnel = m == "schlick" ? shading::FresnelMethod::Schlick
+              : m == "exact" ? shading::FresnelMethod::Exact
+                             : shading::FresnelMethod::None;
+  f.ior = float(r.positive("ior", 1.5));
+  f.blend = r.boolean("blend", false);
+  return f;
+}
+
+}  // namespace
+
+MaterialInfo parseMaterial(const nlohmann::json& json, const std::string& where, const std::string& path,
+                           bool strict) {
+  JsonReader r(json, where, path);
+  MaterialInfo m;
+  if (r.has("name")) m.name = r.string("name");
+  // Scene keys that do not change how a point is lit from N, P and albedo.
+  for (const char* k : {"Cs", "texture"})
+    if (r.has(k)) r.raw(k);
+  if (r.has("reflection")) m.reflection = parseReflection(r.object("reflection"));
+  m.model = shading::createModel(r);
+  if (strict) r.finish();
+  return m;
+}
+
+std::vector<MaterialInfo> parseHeaderMaterials(const std::string& text, const std::string& where) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(where + ": header attribute prism:materials: not JSON: " + e.what());
+  }
+  if (!j.is_array()) throw Error(where + ": header attribute prism:materials: expected a JSON array");
+  std::vector<MaterialInfo> out;
+  for (size_t i = 0; i < j.size(); ++i)
+    out.push_back(parseMaterial(j[i], where + ": header attribute prism:materials", "$[" + std::to_string(i) + "]",
+                                false));
+  return out;
+}
+
+ViewDirections::ViewDirections(const Camera& camera) : frame_(camera.frame()) {
+  const float pixel = 2.0f * camera.tanHalfFov() / float(camera.height);
+  cosPixel_ = std::cos(pixel);
+}
+
+glm::vec3 ViewDirections::operator()(size_t x, size_t y, const glm::vec3& P) const {
+  const glm::vec3 toEye = frame_.position - P;
+  const float len = glm::length(toEye);
+  if (!(len > 0.0f)) return -frame_.forward;
+  const glm::vec3 fromP = toEye / len;
+  const glm::vec3 ray = -frame_.ray(float(x) + 0.5f, float(y) + 0.5f).direction;
+  return glm::dot(ray, fromP) > cosPixel_ ? ray : fromP;
+}
+
+std::vector<const Light*> directLights(const std::vector<RelightLight>& lights) {
+  std::vector<const Light*> out;
+  for (const auto& l : lights)
+    if (l.light.type != LightType::Ambient) out.push_back(&l.light);
+  return out;
+}
+
+namespace {
+
+// Camera::project with the frame computed once: the march projects every step of every pixel.
+struct Projector {
+  glm::vec3 position, right, up, forward;
+  float sx, sy, w, h, near;
+  explicit Projector(const Camera& c) {
+    const CameraFrame f = c.frame();
+    position = f.position;
+    right = f.right;
+    up = f.up;
+    forward = f.forward;
+    sx = f.halfWidth;
+    sy = f.halfHeight;
+    w = f.width;
+    h = f.height;
+    near = c.near;
+  }
+  glm::vec3 operator()(const glm::vec3& p) const {
+    const glm::vec3 d = p - position;
+    const float z = glm::dot(d, forward);
+    return {(glm::dot(d, right) / (z * sx) + 1.0f) * 0.5f * w, (1.0f - glm::dot(d, up) / (z * sy)) * 0.5f * h, z};
+  }
+};
+
+struct LightPlan {
+  const Light* light;
+  ScreenShadows shadows;
+  size_t direct;  // index among the direct lights (per-light outputs)
+};
+
+bool finite3(const glm::vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+
+glm::vec3 load(const Planes3& p, size_t i) { return {p[0][i], p[1][i], p[2][i]}; }
+
+void store(const OutPlanes3& p, size_t i, const glm::vec3& v) {
+  if (!p[0]) return;
+  p[0][i] = v.x;
+  p[1][i] = v.y;
+  p[2][i] = v.z;
+}
+
+class Relighter {
+ public:
+  Relighter(const Setup& s, const Inputs& in, const Outputs& out)
+      : s_(s), in_(in), out_(out), proj_(s.camera), view_(s.camera) {
+    size_t direct = 0;
+    for (const auto& l : s.lights) {
+      if (l.light.type == LightType::Ambient) {
+        Ia_ += l.light.ambient();
+        continue;
+      }
+      plans_.push_back({&l.light, l.shadows, direct++});
+      anyShadows_ = anyShadows_ || l.shadows.enabled;
+    }
+    wantAmbient_ = out.ambient[0] || out.lighting[0] || out.beauty[0];
+    wantLights_ = out.diffuse[0] || out.specular[0] || out.lighting[0] || out.beauty[0];
+    for (const auto& p : out.lightDiffuse) wantLights_ = wantLights_ || p[0];
+    for (const auto& p : out.lightSpecular) wantLights_ = wantLights_ || p[0];
+    if (anyShadows_ && wantLights_) prepareDepth();
+    pixelAngle_ = 2.0f * s.camera.tanHalfFov() / float(in.height);
+  }
+
+  void rows(int y0, int y1, Counts& c) const {
+    const size_t w = size_t(in_.width);
+    const size_t nd = plans_.size();
+    // Per-light sums live on the stack for the common case; the vector is per row block, not per pixel.
+    std::vector<glm::vec3> ld(nd), ls(nd);
+    for (int y = y0; y < y1; ++y)
+      for (size_t x = 0; x < w; ++x) pixel(x, size_t(y), ld.data(), ls.data(), c);
+  }
+
+ private:
+  void unlit(size_t i, bool finiteBeauty) const {
+    const glm::vec3 zero(0.0f);
+    store(out_.ambient, i, zero);
+    store(out_.diffuse, i, zero);
+    store(out_.specular, i, zero);
+    store(out_.lighting, i, zero);
+    for (const auto& p : out_.lightDiffuse) store(p, i, zero);
+    for (const auto& p : out_.lightSpecular) store(p, i, zero);
+    if (out_.beauty[0]) {
+      // Nothing was lit here, so nothing of the old light is taken away either: the beauty as it was.
+      for (int c = 0; c < 4; ++c)
+        if (out_.beauty[c]) {
+          const float v = in_.beauty[c] ? in_.beauty[c][i] : (c == 3 ? 1.0f : 0.0f);
+          out_.beauty[c][i] = finiteBeauty && std::isfinite(v) ? v : 0.0f;
+        }
+    }
+  }
+
+  void pixel(size_t x, size_t y, glm::vec3* ld, glm::vec3* ls, Counts& c) const {
+    const size_t i = y * size_t(in_.width) + x;
+    const glm::vec3 N = load(in_.N, i), P = load(in_.P, i), Cs = load(in_.albedo, i);
+    bool finiteBeauty = true;
+    if (out_.beauty[0]) {
+      for (int k = 0; k < 4; ++k)
+        if (in_.beauty[k] && !std::isfinite(in_.beauty[k][i])) finiteBeauty = false;
+      for (const auto& r : in_.remove)
+        if (!finite3(load(r, i))) finiteBeauty = false;
+    }
+    if (!finite3(N) || !finite3(P) || !finite3(Cs) || !finiteBeauty || (in_.id && !std::isfinite(in_.id[i]))) {
+      ++c.nonFinite;
+      return unlit(i, false);
+    }
+    const float nl2 = glm::dot(N, N);
+    if ((nl2 == 0.0f && P == glm::vec3(0.0f)) || (in_.id && in_.id[i] < 0.0f)) {
+      ++c.background;
+      return unlit(i, true);
+    }
+    const shading::Model* model = nullptr;
+    const Reflection* reflection = nullptr;
+    if (s_.perId) {
+      const float id = in_.id[i];
+      const size_t k = size_t(id + 0.5f);
+      if (k >= s_.materials.size()) {
+        ++c.unknownId;
+        return unlit(i, true);
+      }
+      model = s_.materials[k].get();
+      if (k < s_.reflections.size()) reflection = &s_.reflections[k];
+    } else {
+      model = s_.materials[0].get();
+      if (!s_.reflections.empty()) reflection = &s_.reflections[0];
+    }
+    if (!(nl2 > 0.0f)) {
+      ++c.nonFinite;  // a hit without a normal: nothing can be lit
+      return unlit(i, true);
+    }
+    shading::SurfacePoint sp;
+    // The passes store unit normals; renormalising costs little and makes averaged or
+    // half-float normals safe.
+    sp.N = std::fabs(nl2 - 1.0f) < 1e-6f ? N : N / std::sqrt(nl2);
+    sp.V = view_(x, y, P);
+    // The passes hold no tangent: the renderer's own fallback frame (anisotropic models differ).
+    sp.T = glm::normalize(glm::cross(std::fabs(sp.N.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0), sp.N));
+    sp.Cs = Cs;
+
+    float keep = 1.0f;
+    if (reflection && reflection->blend && reflection->Kr > 0.0f)
+      keep = 1.0f - reflection->Kr * shading::fresnelWeight(reflection->fresnel, glm::dot(sp.N, sp.V), reflection->ior);
+    if (in_.coverage) keep *= std::isfinite(in_.coverage[i]) ? in_.coverage[i] : 0.0f;
+    glm::vec3 ambient(0.0f), diffuse(0.0f), specular(0.0f);
+    if (wantAmbient_ && Ia_ != glm::vec3(0.0f)) ambient = model->ambient(sp, Ia_);
+    const size_t nd = plans_.size();
+    for (size_t l = 0; l < nd; ++l) ld[l] = ls[l] = glm::vec3(0.0f);
+    if (wantLights_ && model->usesLights()) {
+      for (size_t l = 0; l < nd; ++l) {
+        const LightPlan& lp = plans_[l];
+        shading::LightSample sample;
+        float dist;
+        if (!lp.light->illuminate(P, sample, dist)) continue;
+        if (!(glm::dot(sp.N, sample.L) > 0.0f)) continue;  // the renderer's illuminance cone
+        const shading::Response r = model->illuminate(sp, sample);
+        if (r.diffuse == glm::vec3(0.0f) && r.specular == glm::vec3(0.0f)) continue;
+        if (lp.shadows.enabled && occluded(P, sp.N, sample.L, dist, lp.shadows)) {
+          ++c.shadowed;
+          continue;
+        }
+        diffuse += r.diffuse;
+        specular += r.specular;
+        ld[l] = keep * r.diffuse;
+        ls[l] = keep * r.specular;
+      }
+    }
+    ambient *= keep;
+    diffuse *= keep;
+    specular *= keep;
+    store(out_.ambient, i, ambient);
+    store(out_.diffuse, i, diffuse);
+    store(out_.specular, i, specular);
+    const glm::vec3 lighting = ambient + diffuse + specular;
+    store(out_.lighting, i, lighting);
+    for (size_t l = 0; l < out_.lightDiffuse.size(); ++l) store(out_.lightDiffuse[l], i, ld[l]);
+    for (size_t l = 0; l < out_.lightSpecular.size(); ++l) store(out_.lightSpecular[l], i, ls[l]);
+    if (out_.beauty[0]) {
+      glm::vec3 b(in_.beauty[0][i], in_.beauty[1][i], in_.beauty[2][i]);
+      for (const auto& r : in_.remove) b -= load(r, i);
+      b += lighting;
+      out_.beauty[0][i] = b.x;
+      out_.beauty[1][i] = b.y;
+      out_.beauty[2][i] = b.z;
+      if (out_.beauty[3]) out_.beauty[3][i] = in_.beauty[3] ? in_.beauty[3][i] : 1.0f;
+    }
+  }
+
+  // The visible surface's depth at each pixel: the depth pass, or P's distance along the axis.
+  void prepareDepth() {
+    const size_t n = size_t(in_.width) * size_t(in_.height);
+    const float inf = std::numeric_limits<float>::infinity();
+    depth_.resize(n);
+    glm::vec3 lo(inf), hi(-inf);
+    for (size_t i = 0; i < n; ++i) {
+      const glm::vec3 P = load(in_.P, i), N = load(in_.N, i);
+      const bool hit = finite3(P) && finite3(N) && !(P == glm::vec3(0.0f) && N == glm::vec3(0.0f)) &&
+                       !(in_.id && !(in_.id[i] >= 0.0f));
+      float d = inf;
+      if (hit) {
+        d = in_.depth ? in_.depth[i] : glm::dot(P - proj_.position, proj_.forward);
+        if (!(d < s_.camera.far)) d = inf;
+        lo = glm::min(lo, P);
+        hi = glm::max(hi, P);
+      }
+      depth_[i] = d;
+    }
+    extent_ = lo.x <= hi.x ? glm::length(hi - lo) : 0.0f;
+  }
+
+  // March P -> light against the depth buffer. A step is behind an occluder when the visible
+  // surface at its pixel is nearer than the step by more than the pixel's own depth tolerance and
+  // by less than the assumed thickness.
+  bool occluded(const glm::vec3& P, const glm::vec3& N, const glm::vec3& L, float dist, const ScreenShadows& s) const {
+    float maxT = std::isinf(dist) ? extent_ : dist;
+    if (s.maxDistance > 0.0f) maxT = std::min(maxT, s.maxDistance);
+    const float zP = glm::dot(P - proj_.position, proj_.forward);
+    if (!(maxT > 0.0f) || !(zP > 0.0f)) return false;
+    // One pixel's footprint at P: steps closer than that see P's own pixel.
+    const float footprint = zP * pixelAngle_;
+    const glm::vec3 origin = P + footprint * N;
+    const int w = in_.width, h = in_.height;
+    const float dt = maxT / float(s.steps);
+    for (int k = 1; k <= s.steps; ++k) {
+      const float t = dt * float(k);
+      if (t < 2.0f * footprint) continue;
+      const glm::vec3 q = proj_(origin + t * L);
+      if (!(q.z > proj_.near)) return false;  // behind the camera: the screen knows nothing there
+      if (!(q.x >= 0.0f && q.y >= 0.0f && q.x < float(w) && q.y < float(h))) continue;
+      const float d = depth_[size_t(int(q.y)) * size_t(w) + size_t(int(q.x))];
+      const float tolerance = 2.0f * q.z * pixelAngle_;
+      const float behind = q.z - d;
+      if (behind > tolerance && behind < s.thickness) return true;
+    }
+    return false;
+  }
+
+  const Setup& s_;
+  const Inputs& in_;
+  const Outputs& out_;
+  Projector proj_;
+  ViewDirections view_;
+  std::vector<LightPlan> plans_;
+  glm::vec3 Ia_{0.0f};
+  bool anyShadows_ = false, wantAmbient_ = false, wantLights_ = false;
+  std::vector<float> depth_;
+  float extent_ = 0.0f, pixelAngle_ = 0.0f;
+};
+
+}  // namespace
+
+Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads) {
+  if (setup.materials.empty()) throw Error("internal: relight without a material");
+  if (setup.perId && !in.id) throw Error("internal: per-id relight without a material id pass");
+  const Relighter relighter(setup, in, out);
+  std::atomic<size_t> background{0}, nonFinite{0}, unknownId{0}, shadowed{0};
+  auto body = [&](const tbb::blocked_range<int>& r) {
+    _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
+    _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
+    Counts c;
+    relighter.rows(r.begin(), r.end(), c);
+    background += c.background;
+    nonFinite += c.nonFinite;
+    unknownId += c.unknownId;
+    shadowed += c.shadowed;
+  };
+  const int n = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
+  tbb::task_arena arena(n);
+  arena.execute([&] { tbb::parallel_for(tbb::blocked_range<int>(0, in.height, 4), body); });
+  Counts c;
+  c.background = background;
+  c.nonFinite = nonFinite;
+  c.unknownId = unknownId;
+  c.shadowed = shadowed;
+  return c;
+}
+
+}  // namespace prism::relight

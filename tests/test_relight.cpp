@@ -1,0 +1,600 @@
+// Relighting, Fresnel mixing and light mixing from passes, against the renderer itself: a relight
+// of the demo scene's N/P/albedo/material passes must equal a direct render of the new lights
+// (shadows off) at 1 spp; where it cannot (antialiased edges, shadows, Fresnel at grazing angles)
+// the error is measured, printed as a [ figure ] line and bounded.
+#include "core/error.h"
+#include "core/graph/engine.h"
+#include "core/image_io.h"
+#include "core/json_reader.h"
+#include "core/shading/fresnel.h"
+#include "nodes/nodes.h"
+#include "renderer/render.h"
+#include "tests/support.h"
+
+#include <glm/geometric.hpp>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+namespace fs = std::filesystem;
+using namespace prism;
+using namespace prism::test;
+using nlohmann::json;
+
+namespace {
+
+constexpr int kW = 160, kH = 120;
+
+json lecture() { return readJsonFile(sourcePath("graphs/scenes/lecture.json")); }
+
+// The lecture scene with `lights` instead of its own.
+json withLights(json scene, const json& lights) {
+  scene["lights"] = lights;
+  return scene;
+}
+
+Image renderJson(const json& scene, int spp, const std::vector<std::string>& passes) {
+  RenderOptions o;
+  o.spp = spp;
+  o.width = kW;
+  o.height = kH;
+  o.passes = passes;
+  return render(parseScene(scene, "relight-test-scene.json"), o).image;
+}
+
+struct GraphRun {
+  Image image;
+  graph::RunResult result;
+};
+
+// Runs `nodes` (plus a write of node `output`) in process; files are in `dir`.
+GraphRun runGraph(const std::string& dir, json nodes, const std::string& output) {
+  nodes["out"] = {{"op", "write"}, {"input", output}, {"file", "result.exr"}};
+  graph::LoadOptions lo;
+  lo.outDir = dir + "/out";
+  graph::Graph g = graph::parseGraph(json{{"prism_graph", 1}, {"nodes", nodes}}, dir + "/graph.json",
+                                     nodes::builtinOps(), lo);
+  GraphRun r;
+  r.result = graph::run(g);
+  r.image = readExr(dir + "/out/result.exr");
+  return r;
+}
+
+// The passes of `scene` as an EXR file in `dir`, header included (camera, prism:materials).
+std::string writePasses(const std::string& dir, const json& scene, int spp, const std::vector<std::string>& passes,
+                        const std::string& name = "passes.exr") {
+  const std::string file = dir + "/" + name;
+  writeExr(renderJson(scene, spp, passes), file);
+  return file;
+}
+
+json relightNode(const json& lights) {
+  return {{"op", "relight"}, {"N", "passes.N"},   {"P", "passes.P"},
+          {"albedo", "passes.albedo"}, {"id", "passes.material"}, {"lights", lights}};
+}
+
+double counter(const graph::NodeStats& s, const std::string& name) {
+  auto it = s.counters.find(name);
+  return it == s.counters.end() ? -1 : it->second;
+}
+
+// Root-mean-square difference of one layer over the frame, relative to the reference's peak.
+double rmsRelative(const Image& a, const std::string& la, const Image& b, const std::string& lb) {
+  double sum = 0, peak = 0;
+  size_t n = 0;
+  for (const char* c : {"R", "G", "B"}) {
+    const auto& x = *a.channel(joinChannelName(la, c)).data;
+    const auto& y = *b.channel(joinChannelName(lb, c)).data;
+    for (size_t i = 0; i < x.size(); ++i) {
+      sum += (double(x[i]) - y[i]) * (double(x[i]) - y[i]);
+      peak = std::max(peak, double(std::fabs(y[i])));
+      ++n;
+    }
+  }
+  return std::sqrt(sum / double(n)) / peak;
+}
+
+const json kPoint = {{"type", "point"}, {"name", "moved"}, {"from", {3, 5, 6}}, {"intensity", 40},
+                     {"color", {1.0, 0.6, 0.4}}};
+const json kSpot = {{"type", "spot"}, {"name", "cone"}, {"from", {-3, 6, 3}}, {"to", {-0.5, 0, 0}}, {"intensity", 45},
+                    {"coneangle", 30}, {"conedeltaangle", 8}, {"beamdistribution", 2}, {"color", {0.7, 0.9, 1.0}}};
+const json kDistant = {{"type", "distant"}, {"name", "sky"}, {"from", {-2, 5, 4}}, {"to", {0, 0, 0}},
+                       {"intensity", 0.6}, {"color", {0.9, 0.95, 1.0}}};
+const json kAmbientLight = {{"type", "ambient"}, {"name", "fill"}, {"intensity", 0.1}};
+
+json unshadowed(json light) {
+  light["shadows"] = false;
+  return light;
+}
+
+const std::vector<std::string> kGeometryPasses = {"N", "P", "albedo", "material", "depth"};
+
+}  // namespace
+
+class RelightEqualsRender : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RelightEqualsRender, At1Spp) {
+  const std::string dir = scratchDir();
+  json lights;
+  if (GetParam() == "point") lights = {kPoint};
+  if (GetParam() == "spot") lights = {kSpot};
+  if (GetParam() == "distant") lights = {kDistant};
+  if (GetParam() == "all") lights = {kPoint, kSpot, kDistant, kAmbientLight};
+  // The passes come from the scene as it is; the reference renders the new lights, shadows off.
+  const std::string passes = writePasses(dir, lecture(), 1, kGeometryPasses);
+  json refLights = json::array();
+  for (const auto& l : lights) refLights.push_back(l["type"] == "ambient" ? l : unshadowed(l));
+  const Image ref = renderJson(withLights(lecture(), refLights), 1, {"ambient", "diffuse", "specular"});
+  const GraphRun r = runGraph(dir, {{"passes", {{"op", "read"}, {"file", passes}}}, {"relit", relightNode(lights)}},
+                              "relit");
+  std::vector<std::string> layers = {"diffuse", "specular"};
+  if (GetParam() == "all") layers.push_back("ambient");
+  for (const auto& layer : layers) {
+    const LayerError e = compareLayers(r.image, layer, ref, layer);
+    std::printf("[ figure ] relight %s vs render, %s, 1 spp: max abs %.3g, peak %.3g, relative %.3g\n",
+                GetParam().c_str(), layer.c_str(), e.maxAbs, e.peak, e.relative());
+    EXPECT_GT(e.peak, layer == "ambient" ? 0.01 : 0.05) << layer << ": an unlit frame would match trivially";
+    // Diffuse is exact to 1e-5. Specular lobes of exponent ~100 amplify the last bit of the N pass
+    // (the renderer renormalises even a one-sample normal: N/|N| is not bit-identical to the N it
+    // shaded with) to ~2e-5; with the renderer's own N the difference is 0 (docs/relight.md).
+    EXPECT_LE(e.relative(), layer == "specular" ? 3e-5 : 1e-5) << layer;
+  }
+  // The background: every pixel the camera sees no surface in, and nothing else.
+  const auto& id = *readExr(passes).channel("material.id").data;
+  size_t background = 0;
+  for (float v : id) background += v < 0;
+  EXPECT_GT(background, 0u);
+  EXPECT_EQ(counter(r.result.node("relit"), "unlit_pixels"), double(background));
+  EXPECT_EQ(counter(r.result.node("relit"), "non_finite_pixels"), 0.0);
+}
+
+INSTANTIATE_TEST_SUITE_P(Lights, RelightEqualsRender, ::testing::Values("point", "spot", "distant", "all"));
+
+TEST(Relight, AntialiasedEdgesAt16Spp) {
+  const std::string dir = scratchDir();
+  const json lights = {kPoint, kSpot};
+  const std::string passes = writePasses(dir, lecture(), 16, {"beauty", "N", "P", "albedo", "material"});
+  const Image ref = renderJson(withLights(lecture(), {unshadowed(kPoint), unshadowed(kSpot)}), 16, {"diffuse", "specular"});
+  json node = relightNode(lights);
+  node["coverage"] = "passes.beauty";
+  const GraphRun r = runGraph(dir, {{"passes", {{"op", "read"}, {"file", passes}}}, {"relit", node}}, "relit");
+  // Edge pixels: partly covered, or a material boundary inside the 3x3 neighbourhood.
+  const Image p = readExr(passes);
+  const auto& A = *p.channel("A").data;
+  const auto& id = *p.channel("material.id").data;
+  auto normal = [&](size_t i) {
+    return glm::vec3((*p.channel("N.X").data)[i], (*p.channel("N.Y").data)[i], (*p.channel("N.Z").data)[i]);
+  };
+  std::vector<bool> edge(A.size(), false);
+  size_t edges = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      const size_t i = size_t(y) * kW + size_t(x);
+      bool e = A[i] > 0.0f && A[i] < 1.0f;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int xx = std::clamp(x + dx, 0, kW - 1), yy = std::clamp(y + dy, 0, kH - 1);
+          const size_t j = size_t(yy) * kW + size_t(xx);
+          // A material boundary, or a crease (the box's edges) where one pixel mixes two normals.
+          e = e || id[j] != id[i] || (id[j] >= 0 && glm::dot(normal(i), normal(j)) < 0.7f);
+        }
+      edge[i] = e && id[i] >= 0;  // the background is 0 in both
+      edges += edge[i];
+    }
+  // Per layer: the largest error at edges and elsewhere, relative to the layer's peak.
+  for (const char* layer : {"diffuse", "specular"}) {
+    double peak = 0, edgeMax = 0, innerMax = 0, innerSum = 0;
+    for (const char* c : {"R", "G", "B"}) {
+      const auto& d = *r.image.channel(std::string(layer) + "." + c).data;
+      const auto& want = *ref.channel(std::string(layer) + "." + c).data;
+      for (size_t i = 0; i < d.size(); ++i) {
+        const double err = std::fabs(double(d[i]) - want[i]);
+        peak = std::max(peak, double(want[i]));
+        if (edge[i]) edgeMax = std::max(edgeMax, err);
+        else innerMax = std::max(innerMax, err), innerSum += err;
+      }
+    }
+    const double innerMean = innerSum / (3.0 * double(A.size() - edges));
+    std::printf("[ figure ] relight vs render at 16 spp, %s (coverage-weighted): %zu edge pixels of %d; max error "
+                "at edges %.3g of peak, elsewhere max %.3g, mean %.3g of peak\n",
+                layer, edges, kW * kH, edgeMax / peak, innerMax / peak, innerMean / peak);
+    EXPECT_GT(edges, 100u);
+    // Shading the mean N and P is not the mean of the shading: inside a surface the two differ by
+    // the lobe's curvature across a pixel (large for a sharp highlight on a 15-pixel sphere), at
+    // edges by mixing two surfaces into one N and P.
+    const bool diffuse = std::string(layer) == "diffuse";
+    EXPECT_LE(innerMax / peak, diffuse ? 0.2 : 0.25) << layer;
+    EXPECT_LE(innerMean / peak, 1e-3) << layer;
+    EXPECT_LE(edgeMax / peak, 0.6) << layer;
+  }
+}
+
+TEST(Relight, ShadowsAreMissedAndScreenSpaceShadowsRecoverPart) {
+  const std::string dir = scratchDir();
+  const std::string passes = writePasses(dir, lecture(), 1, kGeometryPasses);
+  const Image shadowed = renderJson(withLights(lecture(), {kPoint, kSpot}), 1, {"diffuse", "specular"});
+  const Image unshadowedRef =
+      renderJson(withLights(lecture(), {unshadowed(kPoint), unshadowed(kSpot)}), 1, {"diffuse", "specular"});
+  json sss = {kPoint, kSpot};
+  for (auto& l : sss) {
+    l["screen_space_shadows"] = true;
+    l["steps"] = 48;
+    l["thickness"] = 1.5;
+  }
+  const GraphRun plain = runGraph(dir + "/plain", {{"passes", {{"op", "read"}, {"file", passes}}},
+                                                  {"relit", relightNode({kPoint, kSpot})}}, "relit");
+  json node = relightNode(sss);
+  node["depth"] = "passes.depth";
+  const GraphRun ss = runGraph(dir + "/sss", {{"passes", {{"op", "read"}, {"file", passes}}}, {"relit", node}}, "relit");
+  // How many pixels the real shadows darken, and how many of them the screen-space march finds.
+  const auto& dS = *shadowed.channel("diffuse.G").data;
+  const auto& dU = *unshadowedRef.channel("diffuse.G").data;
+  const auto& dR = *ss.image.channel("diffuse.G").data;
+  size_t inShadow = 0, found = 0, wrong = 0;
+  for (size_t i = 0; i < dS.size(); ++i) {
+    const bool s = dS[i] < dU[i] - 1e-6f;
+    const bool f = dR[i] < dU[i] - 1e-6f;
+    inShadow += s;
+    found += s && f;
+    wrong += f && !s;
+  }
+  double errPlain = 0, errSss = 0;
+  for (const char* layer : {"diffuse", "specular"}) {
+    errPlain += rmsRelative(plain.image, layer, shadowed, layer);
+    errSss += rmsRelative(ss.image, layer, shadowed, layer);
+  }
+  std::printf("[ figure ] relight vs shadowed render, 1 spp, RMS/peak (diffuse + specular): without SSS %.4g, "
+              "with SSS %.4g; shadowed pixels %zu, found by SSS %zu, falsely shadowed %zu\n",
+              errPlain, errSss, inShadow, found, wrong);
+  EXPECT_GT(inShadow, 200u) << "the new lights must cast visible shadows for this test to mean anything";
+  EXPECT_GT(errPlain, 1e-3);
+  EXPECT_LT(errSss, 0.75 * errPlain) << "screen-space shadows should recover a good part of the shadows";
+  EXPECT_GT(counter(ss.result.node("relit"), "screen_space_shadowed"), 0.0);
+}
+
+TEST(LightMix, EqualsARenderWithTheChangedLights) {
+  const std::string dir = scratchDir();
+  const json scene = lecture();
+  const std::string passes = writePasses(dir, scene, 1, {});
+  const json mix = {{"key", {{"intensity", 2.0}, {"colour", {1.0, 0.8, 0.6}}}},
+                    {"spot", {{"intensity", 0.5}}},
+                    {"sun", {{"intensity", 0.0}}}};
+  // The same change made in the scene: intensities scaled, colours multiplied.
+  json changed = scene;
+  for (auto& l : changed["lights"]) {
+    const std::string name = l.value("name", "");
+    if (!mix.contains(name)) continue;
+    l["intensity"] = l["intensity"].get<double>() * mix[name]["intensity"].get<double>();
+    if (mix[name].contains("colour")) {
+      json c = l.value("color", json{1.0, 1.0, 1.0});
+      for (int k = 0; k < 3; ++k) c[k] = c[k].get<double>() * mix[name]["colour"][k].get<double>();
+      l["color"] = c;
+    }
+  }
+  const Image ref = renderJson(changed, 1, {});
+  const GraphRun r = runGraph(dir, {{"passes", {{"op", "read"}, {"file", passes}}},
+                                    {"mixed", {{"op", "light_mix"}, {"passes", "passes"}, {"lights", mix}}}},
+                              "mixed");
+  for (const char* layer : {"", "diffuse", "specular", "diffuse_key", "specular_key", "diffuse_spot", "diffuse_sun"}) {
+    const LayerError e = compareLayers(r.image, layer, ref, layer);
+    std::printf("[ figure ] light_mix vs render, %s: max abs %.3g, peak %.3g, relative %.3g\n",
+                *layer ? layer : "beauty", e.maxAbs, e.peak, e.relative());
+    if (std::string(layer) != "diffuse_sun") {
+      EXPECT_GT(e.peak, 0.01) << layer;
+    }
+    EXPECT_LE(e.relative(), 1e-5) << layer;
+  }
+}
+
+TEST(LightMix, UnknownLightIsAnErrorNamingTheLights) {
+  const std::string dir = scratchDir();
+  const std::string passes = writePasses(dir, lecture(), 1, {"diffuse_key", "specular_key", "diffuse_spot"});
+  try {
+    runGraph(dir, {{"passes", {{"op", "read"}, {"file", passes}}},
+                   {"mixed", {{"op", "light_mix"}, {"passes", "passes"}, {"lights", {{"kee", {{"intensity", 2}}}}}}}},
+             "mixed");
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("node 'mixed'"), std::string::npos) << m;
+    EXPECT_NE(m.find("parameter 'lights'"), std::string::npos) << m;
+    EXPECT_NE(m.find("no light 'kee'"), std::string::npos) << m;
+    EXPECT_NE(m.find("key, spot"), std::string::npos) << m;
+  }
+}
+
+TEST(Relight, BackgroundAndNaNGiveFiniteOutputAndAreCounted) {
+  const std::string dir = scratchDir();
+  Image passes = renderJson(lecture(), 1, {"beauty", "N", "P", "albedo", "material", "diffuse_key", "specular_key"});
+  // Poison some surface pixels: NaN in N, Inf in P, NaN in the albedo, NaN in the beauty.
+  const auto& id = *passes.channel("material.id").data;
+  std::vector<size_t> surface;
+  size_t background = 0;
+  for (size_t i = 0; i < id.size(); ++i) (id[i] >= 0 ? surface.push_back(i) : void(++background));
+  ASSERT_GT(surface.size(), 4000u);
+  ASSERT_GT(background, 100u);
+  Image poisoned(passes.width(), passes.height());
+  poisoned.camera = passes.camera;
+  poisoned.attributes = passes.attributes;
+  const char* targets[] = {"N.X", "P.Y", "albedo.G", "G"};
+  for (const auto& c : passes.channels()) {
+    std::vector<float> data = *c.data;
+    for (int k = 0; k < 4; ++k)
+      if (c.name == targets[k])
+        for (size_t j = size_t(k); j < 40; j += 4) data[surface[j * 97]] = k == 1 ? INFINITY : NAN;
+    poisoned.addChannel(c.name, std::move(data));
+  }
+  const std::string file = dir + "/poisoned.exr";
+  writeExr(poisoned, file);
+  json node = relightNode({kPoint, kDistant});
+  node["beauty"] = "passes.beauty";
+  node["old_diffuse"] = "passes.diffuse_key";
+  node["old_specular"] = "passes.specular_key";
+  const GraphRun r = runGraph(dir, {{"passes", {{"op", "read"}, {"file", file}}}, {"relit", node}}, "relit");
+  for (const auto& c : r.image.channels())
+    for (float v : *c.data) ASSERT_TRUE(std::isfinite(v)) << c.name;
+  const auto& s = r.result.node("relit");
+  EXPECT_EQ(counter(s, "non_finite_pixels"), 40.0);
+  EXPECT_EQ(counter(s, "background_pixels"), double(background));
+  EXPECT_EQ(counter(s, "unlit_pixels"), double(background + 40));
+  // Background pixels keep the beauty (the background colour); poisoned ones are 0.
+  const auto& outR = *r.image.channel("R").data;
+  for (size_t i = 0; i < id.size(); ++i)
+    if (id[i] < 0) {
+      ASSERT_EQ(outR[i], (*passes.channel("R").data)[i]);
+    }
+  EXPECT_EQ((*r.image.channel("diffuse.R").data)[surface[0]], 0.0f);
+
+  // N = P = 0 is background even without a material id (a uniform material, as for Cycles files).
+  json uniform = {{"op", "relight"}, {"N", "passes.N"}, {"P", "passes.P"}, {"albedo", "passes.albedo"},
+                  {"lights", {kPoint}}, {"material", {{"model", "lambert"}}}};
+  const GraphRun u = runGraph(dir + "/uniform", {{"passes", {{"op", "read"}, {"file", file}}}, {"relit", uniform}},
+                              "relit");
+  EXPECT_EQ(counter(u.result.node("relit"), "unlit_pixels"), double(background + 30));  // the beauty's NaN is not read
+}
+
+TEST(Relight, DeltaModeRebuildsTheBeautyOfAMovedLight) {
+  const std::string dir = scratchDir();
+  const std::string passes = writePasses(dir, lecture(), 1, {});
+  // The key light moved and recoloured; the reference renders it without shadows, the others as they were.
+  json moved = lecture()["lights"];
+  json key;
+  for (auto& l : moved)
+    if (l.value("name", "") == "key") {
+      l["from"] = {2, 5, 6};
+      l["color"] = {1.0, 0.7, 0.5};
+      key = l;
+      l["shadows"] = false;
+    }
+  const Image ref = renderJson(withLights(lecture(), moved), 1, {"beauty"});
+  json node = relightNode(json::array({key}));
+  node["beauty"] = "passes.beauty";
+  node["old_diffuse"] = "passes.diffuse_key";
+  node["old_specular"] = "passes.specular_key";
+  const GraphRun r = runGraph(dir, {{"passes", {{"op", "read"}, {"file", passes}}}, {"relit", node}}, "relit");
+  const LayerError e = compareLayers(r.image, "", ref, "");
+  std::printf("[ figure ] delta-mode beauty vs render with the moved key light: max abs %.3g, peak %.3g, relative %.3g\n",
+              e.maxAbs, e.peak, e.relative());
+  EXPECT_GT(e.peak, 0.1);
+  EXPECT_LE(e.relative(), 1e-5);
+}
+
+TEST(Relight, CyclesPassesWithACameraFromParameters) {
+  // Blender writes no camera; any camera position works for a Lambert material (no V), so the
+  // result is the closed form Kd·Cs·Cl·max(N·L, 0) computed here from the passes.
+  const std::string dir = scratchDir();
+  const json sun = {{"type", "distant"}, {"from", {1, -2, 3}}, {"to", {0, 0, 0}}, {"intensity", 1.0}};
+  json node = {{"op", "relight"},
+               {"N", "cycles.Normal"},
+               {"P", "cycles.Position"},
+               {"albedo", "cycles.DiffCol"},
+               {"lights", {sun}},
+               {"material", {{"model", "lambert"}, {"Kd", 1.0}}},
+               {"camera", {{"from", {0, -8, 3}}, {"to", {0, 0, 1}}, {"up", {0, 0, 1}}, {"fov", 40}}}};
+  const GraphRun r = runGraph(
+      dir, {{"cycles", {{"op", "read"}, {"file", sourcePath("tests/data/cycles-3.4-passes.exr")}}}, {"relit", node}},
+      "relit");
+  const Image c = readExr(sourcePath("tests/data/cycles-3.4-passes.exr"));
+  const glm::vec3 L = glm::normalize(glm::vec3(1, -2, 3));
+  double maxErr = 0, peak = 0;
+  for (size_t i = 0; i < c.pixelCount(); ++i) {
+    glm::vec3 N((*c.channel("ViewLayer.Normal.X").data)[i], (*c.channel("ViewLayer.Normal.Y").data)[i],
+                (*c.channel("ViewLayer.Normal.Z").data)[i]);
+    if (glm::dot(N, N) == 0.0f) continue;
+    N = glm::normalize(N);
+    const double want = (*c.channel("ViewLayer.DiffCol.R").data)[i] * std::max(0.0f, glm::dot(N, L));
+    maxErr = std::max(maxErr, std::fabs((*r.image.channel("diffuse.R").data)[i] - want));
+    peak = std::max(peak, want);
+  }
+  EXPECT_GT(peak, 0.1);
+  EXPECT_LE(maxErr / peak, 1e-5);
+}
+
+TEST(Relight, ErrorsNameTheNodeAndParameter) {
+  const std::string dir = scratchDir();
+  const std::string passes = writePasses(dir, lecture(), 1, {"N", "P", "albedo"});
+  auto expectError = [&](const json& relit, const std::string& part) {
+    try {
+      runGraph(dir, {{"passes", {{"op", "read"}, {"file", passes}}}, {"relit", relit}}, "relit");
+      ADD_FAILURE() << "expected an error with " << part;
+    } catch (const Error& e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find("node 'relit'"), std::string::npos) << m;
+      EXPECT_NE(m.find(part), std::string::npos) << m;
+    }
+  };
+  json bad = {{"op", "relight"}, {"N", "passes.N"}, {"P", "passes.P"}, {"albedo", "passes.albedo"},
+              {"material", {{"model", "lambert"}}}};
+  bad["lights"] = {{{"type", "point"}, {"from", {0, 1, 0}}, {"intensty", 3}}};
+  expectError(bad, "parameter 'lights'[0].intensty: unknown field");
+  bad["lights"] = {{{"type", "point"}, {"from", {0, 1, 0}}}};
+  bad["material"] = {{"model", "lambrt"}};
+  expectError(bad, "parameter 'material'.model");
+  bad.erase("material");
+  expectError(bad, "parameter 'material'");  // no material and no id input
+}
+
+namespace {
+
+// fresnel_mix over the local and reflected passes, plus the background the local pass lacks.
+GraphRun fresnelRebuild(const std::string& dir, const std::string& passes) {
+  return runGraph(dir,
+                  {{"passes", {{"op", "read"}, {"file", passes}}},
+                   {"mixed", {{"op", "fresnel_mix"}, {"a", "passes.local"}, {"b", "passes.reflected"}, {"N", "passes.N"},
+                              {"P", "passes.P"}, {"id", "passes.material"}}},
+                   {"rebuilt", {{"op", "add"}, {"inputs", {"mixed", "passes.background"}}}}},
+                  "rebuilt");
+}
+
+json fresnelScene() { return readJsonFile(sourcePath("graphs/scenes/fresnel.json")); }
+
+// Largest |rebuilt − beauty| over pixels split by grazing (|N·V| < 0.25) or not, relative to the peak.
+struct SplitError {
+  double grazing = 0, other = 0, peak = 0;
+  size_t grazingPixels = 0;
+};
+SplitError splitError(const Image& rebuilt, const Image& passes) {
+  SplitError e;
+  const Camera cam = *passes.camera;
+  const auto& id = *passes.channel("material.id").data;
+  for (size_t i = 0; i < id.size(); ++i) {
+    const glm::vec3 N((*passes.channel("N.X").data)[i], (*passes.channel("N.Y").data)[i],
+                      (*passes.channel("N.Z").data)[i]);
+    const glm::vec3 P((*passes.channel("P.X").data)[i], (*passes.channel("P.Y").data)[i],
+                      (*passes.channel("P.Z").data)[i]);
+    const bool grazing = id[i] >= 0 && std::fabs(glm::dot(N, glm::normalize(cam.position - P))) < 0.25f;
+    e.grazingPixels += grazing;
+    for (const char* c : {"R", "G", "B"}) {
+      const double want = (*passes.channel(c).data)[i];
+      const double err = std::fabs((*rebuilt.channel(c).data)[i] - want);
+      e.peak = std::max(e.peak, want);
+      (grazing ? e.grazing : e.other) = std::max(grazing ? e.grazing : e.other, err);
+    }
+  }
+  return e;
+}
+
+const std::vector<std::string> kFresnelPasses = {"beauty", "local", "reflected", "background", "N", "P", "material"};
+
+}  // namespace
+
+TEST(FresnelMix, RebuildsTheRenderersFresnelBlendAt1Spp) {
+  const std::string dir = scratchDir();
+  const std::string passes = writePasses(dir, fresnelScene(), 1, kFresnelPasses);
+  const GraphRun r = fresnelRebuild(dir, passes);
+  const Image p = readExr(passes);
+  const LayerError e = compareLayers(r.image, "", p, "");
+  const SplitError s = splitError(r.image, p);
+  std::printf("[ figure ] fresnel_mix(local, reflected) + background vs beauty, 1 spp: max abs %.3g, peak %.3g, "
+              "relative %.3g; at grazing angles (|N.V| < 0.25, %zu pixels) %.3g, elsewhere %.3g of peak\n",
+              e.maxAbs, e.peak, e.relative(), s.grazingPixels, s.grazing / s.peak, s.other / s.peak);
+  EXPECT_GT(e.peak, 0.5);
+  EXPECT_GT(s.grazingPixels, 50u);
+  EXPECT_LE(e.relative(), 1e-5);
+  // The test is not vacuous: the reflection changes the beauty by much more than the tolerance.
+  const LayerError local = compareLayers(p, "local", p, "");
+  EXPECT_GT(local.maxAbs, 0.05);
+}
+
+TEST(FresnelMix, ErrorAtAntialiasedEdgesAt16Spp) {
+  const std::string dir = scratchDir();
+  const std::string passes = writePasses(dir, fresnelScene(), 16, kFresnelPasses);
+  const GraphRun r = fresnelRebuild(dir, passes);
+  const Image p = readExr(passes);
+  const SplitError s = splitError(r.image, p);
+  const LayerError e = compareLayers(r.image, "", p, "");
+  std::printf("[ figure ] fresnel_mix rebuild vs beauty, 16 spp: max %.3g of peak; at grazing angles %.3g, "
+              "elsewhere %.3g\n", e.relative(), s.grazing / s.peak, s.other / s.peak);
+  // One F for the pixel's mean N and P instead of the mean of each sample's F, and one material
+  // for a pixel that straddles two: small inside, largest at silhouettes, where F changes fastest.
+  EXPECT_LE(s.other / s.peak, 0.12);
+  EXPECT_LE(s.grazing / s.peak, 0.15);
+  EXPECT_GT(e.maxAbs, 1e-4) << "at 16 spp the edges cannot be exact; a zero error means nothing was compared";
+}
+
+TEST(FresnelMix, UniformParametersMatchTheClosedForm) {
+  // Without an id: one method, ior, Kr and colour everywhere; checked against fresnel.h directly.
+  const std::string dir = scratchDir();
+  const std::string passes = writePasses(dir, fresnelScene(), 1, kFresnelPasses);
+  const GraphRun r = runGraph(dir,
+                              {{"passes", {{"op", "read"}, {"file", passes}}},
+                               {"mixed", {{"op", "fresnel_mix"}, {"a", "passes.local"}, {"b", "passes.reflected"},
+                                          {"N", "passes.N"}, {"P", "passes.P"}, {"method", "schlick"},
+                                          {"ior", 2.0}, {"Kr", 0.5}, {"colour", {1.0, 0.5, 0.25}}}}},
+                              "mixed");
+  const Image p = readExr(passes);
+  const Camera cam = *p.camera;
+  double maxErr = 0;
+  size_t checked = 0;
+  for (size_t i = 0; i < p.pixelCount(); ++i) {
+    const glm::vec3 N((*p.channel("N.X").data)[i], (*p.channel("N.Y").data)[i], (*p.channel("N.Z").data)[i]);
+    const glm::vec3 P((*p.channel("P.X").data)[i], (*p.channel("P.Y").data)[i], (*p.channel("P.Z").data)[i]);
+    if (glm::dot(N, N) == 0.0f) continue;
+    const float t = 0.5f * shading::fresnelSchlick(glm::dot(N, glm::normalize(cam.position - P)), 1.0f, 2.0f);
+    const float a = (*p.channel("local.B").data)[i], b = (*p.channel("reflected.B").data)[i];
+    maxErr = std::max(maxErr, double(std::fabs((*r.image.channel("B").data)[i] - ((1 - t) * a + t * 0.25f * b))));
+    ++checked;
+  }
+  EXPECT_GT(checked, 10000u);
+  EXPECT_LE(maxErr, 1e-5);
+}
+
+// The example graphs, run as a user runs them, cut down to 160x120 at 1 spp.
+namespace {
+std::string runExample(const std::string& graph, const std::string& out) {
+  const auto r = runPrism("run " + sourcePath("graphs/" + graph) + " --out-dir " + out +
+                          " -q --set passes.width=160 --set passes.height=120 --set passes.spp=1");
+  EXPECT_EQ(r.status, 0) << r.output;
+  return r.output;
+}
+}  // namespace
+
+TEST(RelightExamples, RelightGraphEqualsARenderWithTheMovedKey) {
+  const std::string out = scratchDir();
+  runExample("relight.json", out);
+  const json graph = readJsonFile(sourcePath("graphs/relight.json"));
+  const json key = graph["nodes"]["relit"]["lights"][0];
+  json lights = lecture()["lights"];
+  for (auto& l : lights)
+    if (l.value("name", "") == "key") {
+      l = key;
+      l["shadows"] = false;
+    }
+  const Image ref = renderJson(withLights(lecture(), lights), 1, {"beauty"});
+  const LayerError e = compareLayers(readExr(out + "/relit.exr"), "", ref, "");
+  std::printf("[ figure ] graphs/relight.json vs render with the moved key (shadows off): relative %.3g\n", e.relative());
+  EXPECT_GT(e.peak, 0.1);
+  EXPECT_LE(e.relative(), 1e-5);
+  EXPECT_TRUE(fs::is_regular_file(out + "/relit.png"));
+  EXPECT_TRUE(fs::is_regular_file(out + "/relit_sss.png"));
+}
+
+TEST(RelightExamples, FresnelGraphEqualsTheDirectBeauty) {
+  const std::string out = scratchDir();
+  runExample("fresnel.json", out);
+  const LayerError e = compareLayers(readExr(out + "/fresnel_rebuilt.exr"), "", readExr(out + "/fresnel_direct.exr"), "");
+  std::printf("[ figure ] graphs/fresnel.json rebuilt vs direct: relative %.3g\n", e.relative());
+  EXPECT_GT(e.peak, 0.5);
+  EXPECT_LE(e.relative(), 1e-5);
+}
+
+TEST(RelightExamples, LightMixGraphEqualsARenderWithTheMixedLights) {
+  const std::string out = scratchDir();
+  runExample("lightmix.json", out);
+  const json mix = readJsonFile(sourcePath("graphs/lightmix.json"))["nodes"]["mixed"]["lights"];
+  json scene = lecture();
+  for (auto& l : scene["lights"]) {
+    const std::string name = l.value("name", "");
+    if (!mix.contains(name)) continue;
+    l["intensity"] = l["intensity"].get<double>() * mix[name]["intensity"].get<double>();
+    if (mix[name].contains("colour"))
+      for (int k = 0; k < 3; ++k)
+        l["color"][k] = l.value("color", json{1.0, 1.0, 1.0})[k].get<double>() * mix[name]["colour"][k].get<double>();
+  }
+  const LayerError e = compareLayers(readExr(out + "/lightmix.exr"), "", renderJson(scene, 1, {"beauty"}), "");
+  std::printf("[ figure ] graphs/lightmix.json vs render with the mixed lights: relative %.3g\n", e.relative());
+  EXPECT_GT(e.peak, 0.1);
+  EXPECT_LE(e.relative(), 1e-5);
+}
