@@ -2,6 +2,7 @@
 
 #include "core/color.h"
 #include "core/error.h"
+#include "core/plane.h"
 
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfFloatAttribute.h>
@@ -198,18 +199,19 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
       names.push_back(it.name());
     }
     sortChannelsCanonically(names);
-    std::vector<std::shared_ptr<std::vector<float>>> buffers;
+    // Mapped in parallel, before decoding: see core/plane.h for why this is worth a step.
+    const auto buffers = newPlanes(names.size(), image.pixelCount());
     Imf::FrameBuffer fb;
-    for (const auto& name : names) {
-      auto buf = std::make_shared<std::vector<float>>(image.pixelCount());
+    for (size_t i = 0; i < names.size(); ++i) {
+      const std::string& name = names[i];
+      const auto& buf = buffers[i];
       char* base = reinterpret_cast<char*>(buf->data()) -
                    (ptrdiff_t(dw.min.x) + ptrdiff_t(dw.min.y) * w) * ptrdiff_t(sizeof(float));
       fb.insert(name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
-      buffers.push_back(buf);
     }
     in.setFrameBuffer(fb);
     in.readPixels(dw.min.y, dw.max.y);
-    for (size_t i = 0; i < names.size(); ++i) image.addChannel(names[i], ChannelData(std::move(buffers[i])));
+    for (size_t i = 0; i < names.size(); ++i) image.addChannel(names[i], ChannelData(buffers[i]));
     image.camera = readCameraAttributes(h, w, hgt);
     for (auto it = h.begin(); it != h.end(); ++it)
       if (auto s = dynamic_cast<const Imf::StringAttribute*>(&it.attribute()))

@@ -1,15 +1,19 @@
 #include "core/graph/engine.h"
 
 #include "core/error.h"
+#include "core/plane.h"
 #include "core/progress.h"
 
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <map>
 #include <set>
 #include <sstream>
@@ -42,6 +46,27 @@ Image narrow(const Image& image, const Ref& ref) {
     if (l == ref.layer) out.addChannel(ch, c.data);
   }
   return out;
+}
+
+// NaN and Inf are the floats whose exponent bits are all set; an integer test the compiler
+// vectorises, cheap enough to run on each span while it is still in cache.
+size_t countNonFinite(const float* v, size_t n) {
+  size_t count = 0;
+  for (size_t i = 0; i < n; ++i) {
+    uint32_t bits;
+    std::memcpy(&bits, v + i, sizeof bits);
+    count += (bits & 0x7f800000u) == 0x7f800000u;
+  }
+  return count;
+}
+
+// A materialised result (a decoded file, a render) is scanned in parallel: serially, the 18
+// channels of a six-layer 1080p read took longer than the add that follows.
+size_t countNonFiniteParallel(const std::vector<float>& v) {
+  return tbb::parallel_reduce(
+      tbb::blocked_range<size_t>(0, v.size(), size_t(1) << 16), size_t(0),
+      [&](const tbb::blocked_range<size_t>& r, size_t n) { return n + countNonFinite(v.data() + r.begin(), r.size()); },
+      [](size_t x, size_t y) { return x + y; });
 }
 
 class Runner {
@@ -140,9 +165,10 @@ class Runner {
         results_[u] = results_[same->second];
         stats_[u].sharedWith = g_.nodes[same->second].name;
       } else {
-        Image result = node.op->perPixel() ? evaluateFused(u) : computeOne(u);
+        std::vector<size_t> nonFinite;
+        Image result = node.op->perPixel() ? evaluateFused(u, nonFinite) : computeOne(u);
         if (!node.op->isSink()) {
-          reportNonFinite(u, result);
+          reportNonFinite(u, result, nonFinite);
           results_[u] = std::move(result);
           byKey[key] = u;
         }
@@ -193,7 +219,8 @@ class Runner {
     size_t scratch = 0;  // offset in the span scratch, in spans of kSpanPixels floats
   };
 
-  Image evaluateFused(int root) {
+  // `nonFinite` receives the NaN/Inf count of each output channel, counted span by span.
+  Image evaluateFused(int root, std::vector<size_t>& nonFinite) {
     std::vector<Member> members;
     std::map<int, int> memberOf;
     std::function<void(int)> collect = [&](int v) {
@@ -242,30 +269,41 @@ class Runner {
     }
 
     Member& last = members.back();
-    std::vector<std::shared_ptr<std::vector<float>>> outputs;
-    for (size_t c = 0; c < last.out.size(); ++c) outputs.push_back(std::make_shared<std::vector<float>>(npix));
+    const size_t outChannels = last.out.size();
+    // Resident before the parallel pass: first-touch faults on fresh planes cost more than the pass.
+    std::vector<std::shared_ptr<std::vector<float>>> outputs = newPlanes(outChannels, npix);
 
     const size_t spans = (npix + kSpanPixels - 1) / kSpanPixels;
-    tbb::enumerable_thread_specific<std::vector<float>> scratchPerThread(
-        [&] { return std::vector<float>(scratchChannels * kSpanPixels); });
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, spans, 1), [&](const tbb::blocked_range<size_t>& range) {
-      std::vector<float>& scratch = scratchPerThread.local();
+    struct PerThread {
+      std::vector<float> scratch;
       std::vector<const float*> in;
       std::vector<float*> out;
+      std::vector<size_t> nonFinite;
+    };
+    tbb::enumerable_thread_specific<PerThread> perThread([&] {
+      return PerThread{std::vector<float>(scratchChannels * kSpanPixels), {}, {}, std::vector<size_t>(outChannels)};
+    });
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, spans, 1), [&](const tbb::blocked_range<size_t>& range) {
+      PerThread& t = perThread.local();
       for (size_t s = range.begin(); s != range.end(); ++s) {
         const size_t begin = s * kSpanPixels, count = std::min(kSpanPixels, npix - begin);
         for (const auto& m : members) {
-          in.clear();
-          out.clear();
+          t.in.clear();
+          t.out.clear();
           for (const auto& src : m.sources)
-            in.push_back(src.leaf ? src.leaf + begin
-                                  : scratch.data() + (members[src.member].scratch + src.index) * kSpanPixels);
+            t.in.push_back(src.leaf ? src.leaf + begin
+                                    : t.scratch.data() + (members[src.member].scratch + src.index) * kSpanPixels);
           for (size_t c = 0; c < m.out.size(); ++c)
-            out.push_back(m.node == root ? outputs[c]->data() + begin : scratch.data() + (m.scratch + c) * kSpanPixels);
-          m.plan.kernel(in.data(), out.data(), count);
+            t.out.push_back(m.node == root ? outputs[c]->data() + begin
+                                           : t.scratch.data() + (m.scratch + c) * kSpanPixels);
+          m.plan.kernel(t.in.data(), t.out.data(), count);
         }
+        for (size_t c = 0; c < outChannels; ++c) t.nonFinite[c] += countNonFinite(outputs[c]->data() + begin, count);
       }
     });
+    nonFinite.assign(outChannels, 0);
+    for (const PerThread& t : perThread)
+      for (size_t c = 0; c < outChannels; ++c) nonFinite[c] += t.nonFinite[c];
 
     for (const auto& m : members) {
       if (m.node != root) {
@@ -280,14 +318,16 @@ class Runner {
     return image;
   }
 
-  void reportNonFinite(int v, const Image& image) {
+  // `counted`: per channel, when the fused pass counted already; otherwise the channels are scanned.
+  void reportNonFinite(int v, const Image& image, const std::vector<size_t>& counted) {
     size_t total = 0;
-    for (const auto& c : image.channels()) {
-      const ChannelStats s = channelStats(*c.data);
-      if (s.nonFinite)
-        std::fprintf(stderr, "prism: warning: node '%s': channel %s has %zu NaN/Inf values\n",
-                     g_.nodes[v].name.c_str(), c.name.c_str(), s.nonFinite);
-      total += s.nonFinite;
+    for (size_t i = 0; i < image.channels().size(); ++i) {
+      const Channel& c = image.channels()[i];
+      const size_t bad = i < counted.size() ? counted[i] : countNonFiniteParallel(*c.data);
+      if (bad)
+        std::fprintf(stderr, "prism: warning: node '%s': channel %s has %zu NaN/Inf values\n", g_.nodes[v].name.c_str(),
+                     c.name.c_str(), bad);
+      total += bad;
     }
     stats_[v].nonFinite = total;
   }
