@@ -119,7 +119,8 @@ TEST(Fresnel, ExactDielectricClosedForms) {
   EXPECT_EQ(fresnelDielectric(0.0f, 1.0f, 1.5f), 1.0f);  // grazing
   // The same boundary from inside: F(0) is the same, past asin(1/1.5) = 41.81 degrees all is reflected.
   EXPECT_NEAR(fresnelDielectric(1.0f, 1.5f, 1.0f), 0.04f, 1e-6f);
-  for (double deg : {41.9, 45.0, 60.0, 89.0}) EXPECT_EQ(fresnelDielectric(std::cos(radians(deg)), 1.5f, 1.0f), 1.0f) << deg;
+  for (double deg : {41.9, 45.0, 60.0, 89.0})
+    EXPECT_EQ(fresnelDielectric(std::cos(radians(deg)), 1.5f, 1.0f), 1.0f) << deg;
   EXPECT_LT(fresnelDielectric(std::cos(radians(41.7)), 1.5f, 1.0f), 1.0f);
   // Schlick is exact at the two ends.
   EXPECT_NEAR(fresnelSchlick(1.0f, 1.0f, 1.5f), 0.04f, 1e-6f);
@@ -201,9 +202,12 @@ TEST(Ward, DirectionParameterTurnsTheAnisotropy) {
       ASSERT_NEAR(response(*fromSurface, kUp, V, L, glm::normalize(glm::vec3(1, 0, 3))),
                   response(*fromSurface, kUp, V, L, glm::vec3(1, 0, 0)), 1e-4f);
     }
-  // And the two are really different: the highlight stretches along the rougher direction.
-  const glm::vec3 V = fromAngles(radians(30), 0), offX = fromAngles(radians(45), float(kPi));
-  EXPECT_NE(response(*alongX, kUp, V, offX), response(*alongY, kUp, V, offX));
+  // And the highlight really stretches along the rougher direction: seen head-on, a light tilted 0.3
+  // rad toward the smooth tangent (alpha 0.1) lands far lower on the lobe than one tilted toward the
+  // rough one (alpha 0.4), about e^2.1 apart.
+  const glm::vec3 towardX = fromAngles(0.3f, 0.0f), towardY = fromAngles(0.3f, float(kPi / 2));
+  EXPECT_GT(response(*alongX, kUp, kUp, towardY), 3 * response(*alongX, kUp, kUp, towardX));
+  EXPECT_GT(response(*alongY, kUp, kUp, towardX), 3 * response(*alongY, kUp, kUp, towardY));
 }
 
 // --- Reciprocity -----------------------------------------------------------------------------------

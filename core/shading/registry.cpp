@@ -18,9 +18,9 @@ const ModelInfo& cookTorranceModel();
 const ModelInfo& wardModel();
 
 const std::vector<ModelInfo>& models() {
-  static const std::vector<ModelInfo> all = {
-      constantModel(), ambientModel(),   lambertModel(),      orenNayarModel(), phongModel(),
-      blinnPhongModel(), blinnModel(),   plasticModel(),      cookTorranceModel(), wardModel()};
+  static const std::vector<ModelInfo> all = {constantModel(),     ambientModel(),    lambertModel(), orenNayarModel(),
+                                             phongModel(),        blinnPhongModel(), blinnModel(),   plasticModel(),
+                                             cookTorranceModel(), wardModel()};
   return all;
 }
 
