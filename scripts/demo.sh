@@ -9,6 +9,8 @@ prism=build/cli/prism
 mkdir -p out
 "$prism" render graphs/scenes/lecture.json -o out/lecture.exr --spp 16 --preview out/lecture.png
 "$prism" info out/lecture.exr
+# Indirect diffuse (colour bleeding), a mirror ball and a soft shadow.
+"$prism" render graphs/scenes/cornell.json -o out/cornell.exr --preview out/cornell.png
 for graph in graphs/*.json; do
   [ -e "$graph" ] || continue
   echo "== prism run $graph" >&2
