@@ -32,7 +32,9 @@ class Render : public graph::Op {
     } catch (const Error& e) {
       ctx.fail("scene", e.what());
     }
+    // The scene's meshes and textures are part of what it renders, so part of its identity.
     stamp_ = fileStamp(file_);
+    for (const auto& f : scene_->files) stamp_ += ";" + f + "#" + fileStamp(f);
   }
   graph::Layout layout(graph::NodeContext&, const std::vector<graph::Layout>&) override {
     const int w = options_.width > 0 ? options_.width : scene_->camera.width;

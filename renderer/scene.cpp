@@ -227,6 +227,7 @@ Object parseObject(JsonReader r, const std::map<std::string, int>& materialIndex
   } else {
     o.type = ShapeType::Mesh;
     o.mesh = loadObj(r, resolvePath(sceneFile, r.string("file")));
+    o.file = resolvePath(sceneFile, r.string("file"));
     transformMesh(o.mesh, xf);
   }
   r.finish();
@@ -275,6 +276,10 @@ Scene parseScene(const nlohmann::json& json, const std::string& file) {
   }
   for (auto& reader : root.objects("objects")) scene.objects.push_back(parseObject(reader, materialIndex, file));
   if (scene.objects.empty()) root.fail("objects", "expected at least one object");
+  for (const auto& m : scene.materials)
+    if (!m.texture.empty()) scene.files.push_back(m.texture);
+  for (const auto& o : scene.objects)
+    if (!o.file.empty()) scene.files.push_back(o.file);
   root.finish();
   return scene;
 }

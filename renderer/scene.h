@@ -56,6 +56,7 @@ struct Object {
   // Sphere orientation for its uv parameterisation (and the tangent anisotropic models use).
   glm::mat3 frame{1.0f};
   TriangleMesh mesh;  // plane, box, mesh
+  std::string file;   // mesh: the OBJ it came from
 };
 
 struct RenderSettings {
@@ -74,6 +75,7 @@ struct Scene {
   nlohmann::json lightsJson;  // as authored, each with its name, for the file header
   std::vector<Object> objects;
   RenderSettings settings;
+  std::vector<std::string> files;  // the OBJ and texture files it reads, absolute
 };
 
 // Throws prism::Error naming the file and the JSON path of the first problem.
