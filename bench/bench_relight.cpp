@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -29,6 +30,13 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+// CPU seconds of the whole process: on a machine shared with other jobs, wall time measures the
+// neighbours too; CPU time divided by the thread count is what dedicated cores would take.
+double cpuNow() {
+  timespec t;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
@@ -101,23 +109,27 @@ Passes geometry(const json& scene, int w, int h, int spp, int threads) {
 
 struct Relit {
   std::vector<std::vector<float>> planes;  // diffuse RGB, specular RGB
-  double seconds;
+  double seconds, cpu;
 };
 
-// One relight as the node runs it: fresh output buffers, then the kernel.
-Relit relightOnce(Passes& p, const json& lights, int threads) {
+// One relight as the node runs it: fresh output buffers, then the kernel. With `reuse`, the same
+// buffers every frame (an interactive loop): the kernel alone.
+Relit relightOnce(Passes& p, const json& lights, int threads, std::vector<std::vector<float>>* reuse = nullptr) {
   const auto t0 = Clock::now();
+  const double c0 = cpuNow();
   p.setup.lights = relight::parseLights(lights, "bench", "$.lights");
   const size_t n = size_t(p.inputs.width) * size_t(p.inputs.height);
   Relit r;
-  r.planes.assign(6, std::vector<float>(n));
+  if (!reuse) r.planes.assign(6, std::vector<float>(n));
+  std::vector<std::vector<float>>& planes = reuse ? *reuse : r.planes;
   relight::Outputs out;
   for (int c = 0; c < 3; ++c) {
-    out.diffuse[size_t(c)] = r.planes[size_t(c)].data();
-    out.specular[size_t(c)] = r.planes[size_t(3 + c)].data();
+    out.diffuse[size_t(c)] = planes[size_t(c)].data();
+    out.specular[size_t(c)] = planes[size_t(3 + c)].data();
   }
   relight::run(p.setup, p.inputs, out, threads);
   r.seconds = since(t0);
+  r.cpu = cpuNow() - c0;
   return r;
 }
 
@@ -157,12 +169,24 @@ int main(int argc, char** argv) {
   auto t0 = Clock::now();
   Passes hd = geometry(scene, 1920, 1080, 1, threads);
   std::printf("geometry passes at 1920x1080, 1 spp: %.3f s (once)\n", since(t0));
-  std::printf("%-8s %12s %12s %12s %10s %12s\n", "lights", "relight_ms", "relight_fps", "render_ms", "ratio", "relight_sss_ms");
+  std::printf("%-7s %11s %11s %11s %11s %11s %11s %11s %14s\n", "lights", "relight_ms", "rel_cpu_ms", "kernel_ms",
+              "kern_cpu_ms", "render_ms", "ren_cpu_ms", "ratio_cpu", "relight_sss_ms");
   FILE* speed = csvDir.empty() ? nullptr : std::fopen((csvDir + "/relight_speed.csv").c_str(), "w");
-  if (speed) std::fprintf(speed, "lights,relight_s,relight_sss_s,render_s\n");
+  if (speed) std::fprintf(speed, "lights,relight_s,relight_cpu_s,kernel_s,kernel_cpu_s,relight_sss_s,render_s,render_cpu_s\n");
+  std::vector<std::vector<float>> reused(6, std::vector<float>(size_t(1920) * 1080));
+  // One untimed relight first: the allocator's first 8 MB planes come from fresh pages (page
+  // faults); later frames reuse freed memory, as an interactive relight loop would.
+  relightOnce(hd, ringLights(1, false), threads);
   for (int n : {1, 4, 16}) {
-    std::vector<double> rt, st, rr;
-    for (int k = 0; k < runs; ++k) rt.push_back(relightOnce(hd, ringLights(n, false), threads).seconds);
+    std::vector<double> rt, rc, kt, kc, st, rr, rrc;
+    for (int k = 0; k < runs; ++k) {
+      const Relit r = relightOnce(hd, ringLights(n, false), threads);
+      rt.push_back(r.seconds);
+      rc.push_back(r.cpu);
+      const Relit q = relightOnce(hd, ringLights(n, false), threads, &reused);
+      kt.push_back(q.seconds);
+      kc.push_back(q.cpu);
+    }
     for (int k = 0; k < std::max(1, runs / 2); ++k) st.push_back(relightOnce(hd, ringLights(n, true), threads).seconds);
     json changed = scene;
     changed["lights"] = ringLights(n, false);
@@ -175,15 +199,21 @@ int main(int argc, char** argv) {
     o.passes = {"diffuse", "specular"};
     for (int k = 0; k < std::max(1, runs / 2); ++k) {
       const auto r0 = Clock::now();
+      const double c0 = cpuNow();
       render(s, o);
       rr.push_back(since(r0));
+      rrc.push_back(cpuNow() - c0);
     }
-    const double a = median(rt), b = median(rr), c = median(st);
-    std::printf("%-8d %12.1f %12.1f %12.1f %10.4f %12.1f\n", n, a * 1e3, 1.0 / a, b * 1e3, a / b, c * 1e3);
-    if (speed) std::fprintf(speed, "%d,%.6f,%.6f,%.6f\n", n, a, c, b);
+    const double a = median(rt), ac = median(rc), b = median(rr), bc = median(rrc), c = median(st);
+    const double ka = median(kt), kca = median(kc);
+    std::printf("%-7d %11.1f %11.1f %11.1f %11.1f %11.1f %11.1f %11.4f %14.1f\n", n, a * 1e3, ac * 1e3, ka * 1e3,
+                kca * 1e3, b * 1e3, bc * 1e3, ac / bc, c * 1e3);
+    if (speed) std::fprintf(speed, "%d,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f\n", n, a, ac, ka, kca, c, b, bc);
   }
   if (speed) std::fclose(speed);
 
+  for (int i = 1; i < argc; ++i)
+    if (!std::strcmp(argv[i], "--speed-only")) return 0;
   // Error against time at a small size: the change is two new lights with shadows.
   const int w = argInt(argc, argv, "--error-width", 320), h = argInt(argc, argv, "--error-height", 180);
   json change = scene;

@@ -11,7 +11,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include <glm/geometric.hpp>
+
 #include <array>
+#include <cmath>
 #include <map>
 #include <memory>
 #include <string>
@@ -121,11 +124,22 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
 class ViewDirections {
  public:
   explicit ViewDirections(const Camera& camera);
-  glm::vec3 operator()(size_t x, size_t y, const glm::vec3& P) const;
+  glm::vec3 operator()(size_t x, size_t y, const glm::vec3& P) const {
+    const glm::vec3 toEye = f_.position - P;
+    // CameraFrame::ray's arithmetic, inlined: this is half the relight's work per pixel otherwise.
+    const float sx = (2.0f * (float(x) + 0.5f) / f_.width - 1.0f) * f_.halfWidth;
+    const float sy = (1.0f - 2.0f * (float(y) + 0.5f) / f_.height) * f_.halfHeight;
+    const glm::vec3 ray = -glm::normalize(f_.forward + sx * f_.right + sy * f_.up);
+    const float len2 = glm::dot(toEye, toEye);
+    const float d = glm::dot(ray, toEye);
+    // Within a pixel of P: cos(angle) > cosPixel, compared without dividing by |toEye|.
+    if (d > 0.0f && d * d > cosPixel2_ * len2) return ray;
+    return len2 > 0.0f ? toEye / std::sqrt(len2) : -f_.forward;
+  }
 
  private:
-  CameraFrame frame_;
-  float cosPixel_;
+  CameraFrame f_;
+  float cosPixel2_;
 };
 
 // The direct lights of a list (what has diffuse_<light> / specular_<light> passes).

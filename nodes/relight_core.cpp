@@ -122,18 +122,9 @@ std::vector<MaterialInfo> parseHeaderMaterials(const std::string& text, const st
   return out;
 }
 
-ViewDirections::ViewDirections(const Camera& camera) : frame_(camera.frame()) {
-  const float pixel = 2.0f * camera.tanHalfFov() / float(camera.height);
-  cosPixel_ = std::cos(pixel);
-}
-
-glm::vec3 ViewDirections::operator()(size_t x, size_t y, const glm::vec3& P) const {
-  const glm::vec3 toEye = frame_.position - P;
-  const float len = glm::length(toEye);
-  if (!(len > 0.0f)) return -frame_.forward;
-  const glm::vec3 fromP = toEye / len;
-  const glm::vec3 ray = -frame_.ray(float(x) + 0.5f, float(y) + 0.5f).direction;
-  return glm::dot(ray, fromP) > cosPixel_ ? ray : fromP;
+ViewDirections::ViewDirections(const Camera& camera) : f_(camera.frame()) {
+  const float c = std::cos(2.0f * camera.tanHalfFov() / float(camera.height));
+  cosPixel2_ = c * c;
 }
 
 std::vector<const Light*> directLights(const std::vector<RelightLight>& lights) {
