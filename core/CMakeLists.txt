@@ -25,4 +25,4 @@ target_include_directories(prism_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(prism_core PRIVATE PRISM_DATA_DIR="${PRISM_DATA_DIR}")
 target_link_libraries(prism_core PUBLIC
   glm::glm nlohmann_json::nlohmann_json TBB::tbb
-  OpenEXR::OpenEXR PkgConfig::OIIO PkgConfig::OCIO)
+  OpenEXR::OpenEXR OpenEXR::OpenEXRCore PkgConfig::OIIO PkgConfig::OCIO)

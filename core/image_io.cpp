@@ -14,9 +14,12 @@
 #include <OpenEXR/ImfStandardAttributes.h>
 #include <OpenEXR/ImfThreading.h>
 #include <OpenEXR/ImfVecAttribute.h>
+#include <OpenEXR/openexr.h>
 #include <OpenImageIO/imageio.h>
 #include <Imath/half.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/info.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cstring>
@@ -127,6 +130,75 @@ int channelRank(const std::string& c) {
   return 7;
 }
 
+// Decodes the channels `names` of a scanline EXR of float channels into `planes` through the
+// OpenEXRCore chunk API, chunks in parallel on TBB. Imf::InputFile's path copies every value out
+// of its line buffer through a per-value Xdr call; Core unpacks straight into the planes, and a
+// six-layer 1080p zip read took ~0.35 s of CPU this way against ~0.65 s (the rest is zlib).
+// Returns false, having read nothing, for files it does not cover (tiled, other pixel types).
+bool readExrChunks(const std::string& file, const Imf::Header& h, const std::vector<std::string>& names,
+                   const std::vector<std::shared_ptr<std::vector<float>>>& planes) {
+  if (h.hasTileDescription()) return false;
+  for (const auto& n : names)
+    if (h.channels().findChannel(n)->type != Imf::FLOAT) return false;
+  auto check = [&](exr_result_t r, const char* what) {
+    if (r != EXR_ERR_SUCCESS) throw Error(file + ": cannot read EXR: " + what + ": " + exr_get_default_error_message(r));
+  };
+  struct Context {
+    exr_context_t ctx = nullptr;
+    ~Context() { exr_finish(&ctx); }
+  } c;
+  exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
+  init.error_handler_fn = [](exr_const_context_t, exr_result_t, const char*) {};  // reported by `check`
+  check(exr_start_read(&c.ctx, file.c_str(), &init), "open");
+  exr_storage_t storage;
+  check(exr_get_storage(c.ctx, 0, &storage), "storage");
+  if (storage != EXR_STORAGE_SCANLINE) return false;
+  exr_attr_box2i_t dw;
+  int32_t chunks = 0, linesPerChunk = 0;
+  check(exr_get_data_window(c.ctx, 0, &dw), "data window");
+  check(exr_get_chunk_count(c.ctx, 0, &chunks), "chunk count");
+  check(exr_get_scanlines_per_chunk(c.ctx, 0, &linesPerChunk), "scanlines per chunk");
+  const size_t w = size_t(dw.max.x - dw.min.x + 1);
+  std::map<std::string, float*> target;
+  for (size_t i = 0; i < names.size(); ++i) target[names[i]] = planes[i]->data();
+  // One pipeline per thread, updated chunk by chunk, so its buffers are allocated once: freeing
+  // and reallocating them per chunk faulted in ~75k fresh pages per file.
+  struct Pipeline {
+    exr_const_context_t ctx = nullptr;
+    exr_decode_pipeline_t dec = EXR_DECODE_PIPELINE_INITIALIZER;
+    bool started = false;
+    ~Pipeline() {
+      if (started) exr_decoding_destroy(ctx, &dec);
+    }
+  };
+  tbb::enumerable_thread_specific<Pipeline> pipelines;
+  tbb::parallel_for(0, chunks, [&](int chunk) {
+    Pipeline& p = pipelines.local();
+    exr_chunk_info_t info;
+    check(exr_read_scanline_chunk_info(c.ctx, 0, dw.min.y + chunk * linesPerChunk, &info), "chunk table");
+    if (!p.started) {
+      p.ctx = c.ctx;
+      check(exr_decoding_initialize(c.ctx, 0, &info, &p.dec), "decoder");
+      p.started = true;
+    } else {
+      check(exr_decoding_update(c.ctx, 0, &info, &p.dec), "decoder");
+    }
+    for (int16_t k = 0; k < p.dec.channel_count; ++k) {
+      exr_coding_channel_info_t& ch = p.dec.channels[k];
+      auto t = target.find(ch.channel_name);
+      ch.decode_to_ptr = t == target.end() ? nullptr
+                                           : reinterpret_cast<uint8_t*>(t->second + size_t(info.start_y - dw.min.y) * w);
+      ch.user_pixel_stride = sizeof(float);
+      ch.user_line_stride = int32_t(w * sizeof(float));
+      ch.user_bytes_per_element = sizeof(float);
+      ch.user_data_type = EXR_PIXEL_FLOAT;
+    }
+    check(exr_decoding_choose_default_routines(c.ctx, 0, &p.dec), "decoder");
+    check(exr_decoding_run(c.ctx, 0, &p.dec), "decode");
+  });
+  return true;
+}
+
 }  // namespace
 
 bool isExrPath(const std::string& file) {
@@ -209,8 +281,10 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
                    (ptrdiff_t(dw.min.x) + ptrdiff_t(dw.min.y) * w) * ptrdiff_t(sizeof(float));
       fb.insert(name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
     }
-    in.setFrameBuffer(fb);
-    in.readPixels(dw.min.y, dw.max.y);
+    if (!readExrChunks(file, h, names, buffers)) {
+      in.setFrameBuffer(fb);
+      in.readPixels(dw.min.y, dw.max.y);
+    }
     for (size_t i = 0; i < names.size(); ++i) image.addChannel(names[i], ChannelData(buffers[i]));
     image.camera = readCameraAttributes(h, w, hgt);
     for (auto it = h.begin(); it != h.end(); ++it)
