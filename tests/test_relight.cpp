@@ -142,10 +142,11 @@ class RelightEqualsRender : public ::testing::TestWithParam<std::string> {};
 TEST_P(RelightEqualsRender, At1Spp) {
   const std::string dir = scratchDir();
   json lights;
-  if (GetParam() == "point") lights = {kPoint};
-  if (GetParam() == "spot") lights = {kSpot};
-  if (GetParam() == "distant") lights = {kDistant};
-  if (GetParam() == "all") lights = {kPoint, kSpot, kDistant, kAmbientLight};
+  // json::array: a one-element braced list would be a copy of the element, not an array.
+  if (GetParam() == "point") lights = json::array({kPoint});
+  if (GetParam() == "spot") lights = json::array({kSpot});
+  if (GetParam() == "distant") lights = json::array({kDistant});
+  if (GetParam() == "all") lights = json::array({kPoint, kSpot, kDistant, kAmbientLight});
   // The passes come from the scene as it is; the reference renders the new lights, shadows off.
   const std::string passes = writePasses(dir, lecture(), 1, kGeometryPasses);
   json refLights = json::array();
@@ -166,7 +167,8 @@ TEST_P(RelightEqualsRender, At1Spp) {
     EXPECT_LE(e.relative(), layer == "specular" ? 1e-4 : 1e-5) << layer;
   }
   // The background: every pixel the camera sees no surface in, and nothing else.
-  const auto& id = *readExr(passes).channel("material.id").data;
+  const Image passImage = readExr(passes);
+  const auto& id = *passImage.channel("material.id").data;
   size_t background = 0;
   for (float v : id) background += v < 0;
   EXPECT_GT(background, 0u);
@@ -374,7 +376,7 @@ TEST(Relight, BackgroundAndNaNGiveFiniteOutputAndAreCounted) {
 
   // N = P = 0 is background even without a material id (a uniform material, as for Cycles files).
   json uniform = {{"op", "relight"}, {"N", "passes.N"}, {"P", "passes.P"}, {"albedo", "passes.albedo"},
-                  {"lights", {kPoint}}, {"material", {{"model", "lambert"}}}};
+                  {"lights", json::array({kPoint})}, {"material", {{"model", "lambert"}}}};
   const GraphRun u = runGraph(dir + "/uniform", {{"passes", {{"op", "read"}, {"file", file}}}, {"relit", uniform}},
                               "relit");
   EXPECT_EQ(counter(u.result.node("relit"), "unlit_pixels"), double(background + 30));  // the beauty's NaN is not read
@@ -411,7 +413,7 @@ TEST(Relight, CyclesPassesWithACameraFromParameters) {
                {"N", "cycles.Normal"},
                {"P", "cycles.Position"},
                {"albedo", "cycles.DiffCol"},
-               {"lights", {sun}},
+               {"lights", json::array({sun})},
                {"material", {{"model", "lambert"}, {"Kd", 1.0}}},
                {"camera", {{"from", {0, -8, 3}}, {"to", {0, 0, 1}}, {"up", {0, 0, 1}}, {"fov", 40}}}};
   const GraphRun r = runGraph(
