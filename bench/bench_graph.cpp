@@ -1,19 +1,36 @@
 // Graph engine timings (docs/performance.md, "## Graph engine"):
-//  1. End to end: a 1920x1080 EXR with 6 RGB float layers read from disk, the layers added and the
-//     sum written as a float EXR, by `prism run` and by oiiotool doing the same work on the same
-//     file, interleaved in one run; medians and their ratio.
-//  2. In memory: the fused add of the 6 decoded layers against a plain parallel copy of the same
-//     input bytes, the memory-bandwidth floor of any op that reads them.
+//  1. End to end: a 1920x1080 EXR with 6 RGB float layers (zip) read from disk, the layers added
+//     and the sum written as a float zip EXR, by `prism run` and by oiiotool doing the same work on
+//     the same file, interleaved in one run; medians and the median of per-run ratios. Beside it,
+//     the start-up of each process alone (`--help`), which both pay and neither can shorten.
+//  2. Where prism's time goes: the same graph run in this process (engine node times: read, add,
+//     write), so process start-up is excluded.
+//  3. In memory: the fused add on layers already decoded (the engine's node time: allocating its 3
+//     output planes, the add and the NaN/Inf count; a bench-only source op feeds it) against a
+//     copy that moves the same bytes -- reads the 18 decoded input planes, writes 3 planes -- with
+//     no arithmetic. The copy's destination is freshly allocated (as the engine's output is; once
+//     as a plain std::vector, once through newPlanes as the engine allocates) or reused from the
+//     previous run (no page faults: the bandwidth floor).
+// Every plane allocation here is a fresh mapping (M_MMAP_THRESHOLD is fixed), as in a one-shot
+// `prism run`; otherwise glibc recycles the previous run's planes and hides first-touch costs.
 // Usage: bench_graph [runs=7] [work folder=bench_graph_work]; the prism binary is $PRISM, else
 // ../cli/prism beside this program's folder (the build tree's layout).
 #include "core/graph/engine.h"
 #include "core/image_io.h"
+#include "core/plane.h"
 #include "nodes/nodes.h"
 
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/info.h>
 #include <tbb/parallel_for.h>
+
+#include <malloc.h>
+#include <sys/resource.h>
+#include <sys/utsname.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -35,18 +52,95 @@ double median(std::vector<double> v) {
   return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
 }
 
-double timeCommand(const std::string& cmd) {
+double childCpuSeconds() {
+  rusage u{};
+  getrusage(RUSAGE_CHILDREN, &u);
+  return double(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * double(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
+// Wall seconds; `cpu` (if given) receives the command's user + system CPU seconds, a figure that
+// load from other work on a shared machine disturbs far less than wall time.
+double timeCommand(const std::string& cmd, double* cpu = nullptr) {
+  const double c = childCpuSeconds();
   const auto t = Clock::now();
   if (std::system(cmd.c_str()) != 0) {
     std::fprintf(stderr, "bench_graph: failed: %s\n", cmd.c_str());
     std::exit(1);
   }
-  return seconds(t);
+  const double wall = seconds(t);
+  if (cpu) *cpu = childCpuSeconds() - c;
+  return wall;
+}
+
+// The bytes of the fused add without its arithmetic: per span, each output channel is copied
+// from layer 0's plane into `out`, and the other layers' planes are copied into a span-sized
+// per-thread buffer that stays in L1/L2, so memory sees 18 planes read and 3 written.
+void copySameBytes(const std::vector<const float*>& in, const std::vector<float*>& out, size_t npix, int layers) {
+  static tbb::enumerable_thread_specific<std::vector<float>> sink(
+      [] { return std::vector<float>(graph::kSpanPixels); });
+  const size_t spans = (npix + graph::kSpanPixels - 1) / graph::kSpanPixels;
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, spans), [&](const tbb::blocked_range<size_t>& r) {
+    float* scratch = sink.local().data();
+    for (size_t s = r.begin(); s != r.end(); ++s) {
+      const size_t begin = s * graph::kSpanPixels, n = std::min(graph::kSpanPixels, npix - begin);
+      for (size_t c = 0; c < out.size(); ++c) {
+        std::memcpy(out[c] + begin, in[c] + begin, n * sizeof(float));
+        for (int l = 1; l < layers; ++l) std::memcpy(scratch, in[l * out.size() + c] + begin, n * sizeof(float));
+      }
+    }
+    asm volatile("" : : "r"(scratch) : "memory");  // the sink's contents are observable
+  });
+}
+
+// For the in-memory figure the add must run on decoded layers without a file read before it or
+// a write after it: a source op that hands the engine an image already in memory, and a sink
+// that demands the sum's channels and drops them.
+const Image* gMemoryImage = nullptr;
+
+class MemorySource : public graph::Op {
+ public:
+  graph::Layout layout(graph::NodeContext&, const std::vector<graph::Layout>&) override {
+    return {gMemoryImage->width(), gMemoryImage->height(), gMemoryImage->channelNames()};
+  }
+  Image compute(graph::ComputeContext&, const std::vector<Image>&, const graph::ChannelSet&) override {
+    return *gMemoryImage;  // shares the planes
+  }
+};
+
+class Discard : public graph::Op {
+ public:
+  graph::Layout layout(graph::NodeContext&, const std::vector<graph::Layout>& in) override {
+    return {in[0].width, in[0].height, {}};
+  }
+  Image compute(graph::ComputeContext&, const std::vector<Image>&, const graph::ChannelSet&) override { return {}; }
+  bool isSink() const override { return true; }
+};
+
+graph::OpRegistry benchOps() {
+  graph::OpRegistry ops = nodes::builtinOps();
+  ops.add({"memory", "the bench's decoded layers", {}, {}, [] { return std::make_unique<MemorySource>(); }});
+  ops.add({"discard", "drops its input", {{"input", graph::InputArity::One, "the image"}}, {},
+           [] { return std::make_unique<Discard>(); }});
+  return ops;
+}
+
+std::string machine() {
+  std::string cpu = "unknown CPU";
+  std::ifstream info("/proc/cpuinfo");
+  for (std::string line; std::getline(info, line);)
+    if (line.rfind("model name", 0) == 0) {
+      cpu = line.substr(line.find(':') + 2);
+      break;
+    }
+  utsname u{};
+  uname(&u);
+  return cpu + ", " + std::to_string(tbb::info::default_concurrency()) + " threads, Linux " + u.release;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
+  mallopt(M_MMAP_THRESHOLD, 1 << 20);
   const int runs = argc > 1 ? std::max(5, std::atoi(argv[1])) : 7;
   const fs::path work = fs::absolute(argc > 2 ? argv[2] : "bench_graph_work");
   fs::create_directories(work);
@@ -77,18 +171,28 @@ int main(int argc, char** argv) {
       {"prism_graph", 1},
       {"nodes", {{"in", {{"op", "read"}, {"file", "passes.exr"}}},
                  {"sum", {{"op", "add"}, {"inputs", inputs}}},
-                 {"out", {{"op", "write"}, {"input", "sum"}, {"file", "sum_prism.exr"}}}}}}.dump(2);
+                 {"out", {{"op", "write"}, {"input", "sum"}, {"file", "sum_prism.exr"}, {"compression", "zip"}}}}}}
+                                  .dump(2);
   const char* env = std::getenv("PRISM");
   const std::string binary = env && *env ? env : (fs::absolute(argv[0]).parent_path().parent_path() / "cli/prism").string();
   const std::string prism = binary + " run " + graphFile + " -q --out-dir " + work.string();
 
+  // 1. End to end, interleaved so load from other work hits both alike.
   timeCommand(prism);  // warm the page cache for both
   timeCommand(oiio);
-  std::vector<double> tp, to, ratios;
+  std::vector<double> tp, to, ratios, cp, co, cpuRatios, startPrism, startOiio, startCpuPrism, startCpuOiio;
   for (int i = 0; i < runs; ++i) {
-    tp.push_back(timeCommand(prism));
-    to.push_back(timeCommand(oiio));
-    ratios.push_back(tp.back() / to.back());
+    double c = 0;
+    tp.push_back(timeCommand(prism, &c));
+    cp.push_back(c);
+    to.push_back(timeCommand(oiio, &c));
+    co.push_back(c);
+    ratios.push_back(to.back() / tp.back());
+    cpuRatios.push_back(co.back() / cp.back());
+    startPrism.push_back(timeCommand(binary + " --help >/dev/null", &c));
+    startCpuPrism.push_back(c);
+    startOiio.push_back(timeCommand("oiiotool --help >/dev/null", &c));
+    startCpuOiio.push_back(c);
   }
   const Image a = readExr((work / "sum_prism.exr").string()), b = readExr((work / "sum_oiio.exr").string());
   double maxAbs = 0;
@@ -96,35 +200,84 @@ int main(int argc, char** argv) {
     for (size_t i = 0; i < a.pixelCount(); ++i)
       maxAbs = std::max(maxAbs, double(std::fabs((*a.channel(c).data)[i] - (*b.channel(c).data)[i])));
 
-  // In memory: the engine's fused add (its node time, decoding excluded) against a plain copy.
-  std::vector<double> tadd, tcopy;
+  // 2. In this process: where the time of the graph goes (engine node times).
+  std::vector<double> tread, twrite, tengine, tfileAdd;
   graph::LoadOptions lo;
   lo.outDir = work.string();
   for (int i = 0; i < runs; ++i) {
     graph::Graph g = graph::loadGraph(graphFile, nodes::builtinOps(), lo);
     const graph::RunResult r = graph::run(g);
-    tadd.push_back(r.node("sum").seconds);
+    tread.push_back(r.node("in").seconds);
+    tfileAdd.push_back(r.node("sum").seconds);
+    twrite.push_back(r.node("out").seconds);
+    tengine.push_back(r.seconds);
   }
-  const size_t n = size_t(w) * h * 3 * layers;
-  std::vector<float> src(n, 1.0f), dst(n, 0.0f);
-  for (int i = 0; i < runs; ++i) {
-    const auto t = Clock::now();
-    const size_t chunk = 1 << 16;
-    tbb::parallel_for(size_t(0), (n + chunk - 1) / chunk, [&](size_t k) {
-      const size_t begin = k * chunk, count = std::min(chunk, n - begin);
-      std::memcpy(dst.data() + begin, src.data() + begin, count * sizeof(float));
-    });
-    tcopy.push_back(seconds(t));
-  }
-  const double inBytes = double(n) * sizeof(float);
 
-  std::printf("bench_graph: %dx%d, %d RGB float layers, zip EXR, %d runs, median\n", w, h, layers, runs);
-  std::printf("end to end   prism run %.3f s   oiiotool %.3f s   ratio prism/oiiotool %.2f (median of per-run ratios)"
+  // 3. In memory: the engine's fused add on decoded layers, each run followed by the copies of the
+  // same bytes, so each ratio compares neighbours in time.
+  const Image decoded = readExr(passes);
+  gMemoryImage = &decoded;
+  std::vector<const float*> in;
+  for (int l = 0; l < layers; ++l)
+    for (const char* c : {"R", "G", "B"})
+      in.push_back(decoded.channel("pass" + std::to_string(l) + "." + c).data->data());
+  const size_t npix = decoded.pixelCount();
+  const graph::OpRegistry ops = benchOps();
+  const std::string memoryGraph = (work / "sum_memory.json").string();
+  std::ofstream(memoryGraph) << nlohmann::json{{"prism_graph", 1},
+                                               {"nodes",
+                                                {{"in", {{"op", "memory"}}},
+                                                 {"sum", {{"op", "add"}, {"inputs", inputs}}},
+                                                 {"out", {{"op", "discard"}, {"input", "sum"}}}}}}
+                                    .dump(2);
+  std::vector<std::vector<float>> reused(3, std::vector<float>(npix));
+  std::vector<double> tadd, tcopyPlain, tcopyPlane, tcopyReused, rPlain, rPlane, rReused;
+  const int memoryRuns = 3 * runs;  // each run is ~0.1 s; more of them steady the medians
+  for (int i = 0; i < memoryRuns; ++i) {
+    graph::Graph g = graph::loadGraph(memoryGraph, ops, lo);
+    tadd.push_back(graph::run(g).node("sum").seconds);
+    {
+      const auto t = Clock::now();
+      std::vector<std::vector<float>> out(3, std::vector<float>(npix));
+      copySameBytes(in, {out[0].data(), out[1].data(), out[2].data()}, npix, layers);
+      tcopyPlain.push_back(seconds(t));
+    }
+    {
+      const auto t = Clock::now();
+      const auto out = newPlanes(3, npix);
+      copySameBytes(in, {out[0]->data(), out[1]->data(), out[2]->data()}, npix, layers);
+      tcopyPlane.push_back(seconds(t));
+    }
+    {
+      const auto t = Clock::now();
+      copySameBytes(in, {reused[0].data(), reused[1].data(), reused[2].data()}, npix, layers);
+      tcopyReused.push_back(seconds(t));
+    }
+    rPlain.push_back(tadd.back() / tcopyPlain.back());
+    rPlane.push_back(tadd.back() / tcopyPlane.back());
+    rReused.push_back(tadd.back() / tcopyReused.back());
+  }
+  const double bytes = double(npix) * sizeof(float) * (3 * layers + 3);
+
+  std::printf("bench_graph: %dx%d, %d RGB float layers, zip EXR, %d runs, medians; %s\n", w, h, layers, runs,
+              machine().c_str());
+  std::printf("end to end   prism run %.3f s   oiiotool %.3f s   oiiotool/prism %.2fx (median of per-run ratios)"
               "   max |prism - oiiotool| %.3g\n",
               median(tp), median(to), median(ratios), maxAbs);
-  std::printf("in memory    fused add %.4f s (%.1f GB/s of input read)   plain copy of the input bytes %.4f s "
-              "(%.1f GB/s)   ratio add/copy %.2f\n",
-              median(tadd), inBytes / median(tadd) / 1e9, median(tcopy), inBytes / median(tcopy) / 1e9,
-              median(tadd) / median(tcopy));
+  std::printf("  CPU (user+sys)  prism run %.3f s   oiiotool %.3f s   oiiotool/prism %.2fx (median of per-run ratios)\n",
+              median(cp), median(co), median(cpuRatios));
+  std::printf("  start-up alone (--help)   prism %.3f s (CPU %.3f s)   oiiotool %.3f s (CPU %.3f s)\n", median(startPrism),
+              median(startCpuPrism), median(startOiio), median(startCpuOiio));
+  std::printf("in process   read %.3f s   add %.4f s   write %.3f s   engine total %.3f s\n", median(tread),
+              median(tfileAdd), median(twrite), median(tengine));
+  std::printf("in memory    fused add %.4f s (%.1f GB/s of %.0f MB moved), %d runs; add/copy is the median of "
+              "per-run ratios\n",
+              median(tadd), bytes / median(tadd) / 1e9, bytes / 1e6, memoryRuns);
+  std::printf("  copy of the same bytes, fresh std::vector destination  %.4f s (%.1f GB/s)  add/copy %.2f\n",
+              median(tcopyPlain), bytes / median(tcopyPlain) / 1e9, median(rPlain));
+  std::printf("  copy of the same bytes, fresh newPlanes destination    %.4f s (%.1f GB/s)  add/copy %.2f\n",
+              median(tcopyPlane), bytes / median(tcopyPlane) / 1e9, median(rPlane));
+  std::printf("  copy of the same bytes, reused destination (no faults) %.4f s (%.1f GB/s)  add/copy %.2f\n",
+              median(tcopyReused), bytes / median(tcopyReused) / 1e9, median(rReused));
   return 0;
 }
