@@ -635,8 +635,10 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
         // Data passes average the samples that hit something: a mean with the background would
         // be a point in mid-air and a normal of no surface.
         const float invHits = sum.hits ? 1.0f / float(sum.hits) : 0.0f;
+        // One hit: its normal as shaded, not renormalised, so a relight from N reproduces the
+        // render to the last bit (sharp lobes amplify a rounding change of N).
         const float nl = glm::length(sum.N);
-        put3(base[kN], nl > 0 ? sum.N / nl : glm::vec3(0.0f));
+        put3(base[kN], sum.hits == 1 ? sum.N : nl > 0 ? sum.N / nl : glm::vec3(0.0f));
         put3(base[kP], sum.P * invHits);
         const float depth = sum.hits ? sum.depth * invHits : cam.far;
         if (base[kDepth] != SIZE_MAX) planes[base[kDepth]][pixel] = depth;

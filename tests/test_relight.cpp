@@ -161,10 +161,9 @@ TEST_P(RelightEqualsRender, At1Spp) {
     std::printf("[ figure ] relight %s vs render, %s, 1 spp: max abs %.3g, peak %.3g, relative %.3g\n",
                 GetParam().c_str(), layer.c_str(), e.maxAbs, e.peak, e.relative());
     EXPECT_GT(e.peak, layer == "ambient" ? 0.01 : 0.05) << layer << ": an unlit frame would match trivially";
-    // Diffuse is exact to 1e-5. Specular lobes of exponent ~100 amplify the last bit of the N pass
-    // (the renderer renormalises even a one-sample normal: N/|N| is not bit-identical to the N it
-    // shaded with) to 2e-5..5e-5; with the renderer's own N the difference is 0 (docs/relight.md).
-    EXPECT_LE(e.relative(), layer == "specular" ? 1e-4 : 1e-5) << layer;
+    // The renderer writes a one-sample pixel's N exactly as it shaded with, so even the sharp
+    // specular lobes (exponent ~100, which amplify the last bit of N) match.
+    EXPECT_LE(e.relative(), 1e-5) << layer;
   }
   // The background: every pixel the camera sees no surface in, and nothing else.
   const Image passImage = readExr(passes);
