@@ -8,6 +8,7 @@ add_library(prism_core STATIC
   image_io.cpp
   json_reader.cpp
   lights.cpp
+  oiio.cpp
   progress.cpp
   shading/ambient.cpp
   shading/blinn.cpp
@@ -25,4 +26,13 @@ target_include_directories(prism_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(prism_core PRIVATE PRISM_DATA_DIR="${PRISM_DATA_DIR}")
 target_link_libraries(prism_core PUBLIC
   glm::glm nlohmann_json::nlohmann_json TBB::tbb
-  OpenEXR::OpenEXR OpenEXR::OpenEXRCore PkgConfig::OIIO PkgConfig::OCIO)
+  OpenEXR::OpenEXR OpenEXR::OpenEXRCore PkgConfig::OCIO ${CMAKE_DL_LIBS})
+
+# OpenImageIO lives in a module loaded on first use (core/oiio.h says why); the build records
+# where it put the module so binaries run from the build tree find it.
+add_library(prism_oiio MODULE oiio_module.cpp)
+target_include_directories(prism_oiio PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(prism_oiio PRIVATE PkgConfig::OIIO)
+set_target_properties(prism_oiio PROPERTIES CXX_VISIBILITY_PRESET hidden)
+add_dependencies(prism_core prism_oiio)
+target_compile_definitions(prism_core PRIVATE PRISM_OIIO_MODULE_PATH="$<TARGET_FILE:prism_oiio>")

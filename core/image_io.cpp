@@ -2,6 +2,7 @@
 
 #include "core/color.h"
 #include "core/error.h"
+#include "core/oiio.h"
 #include "core/plane.h"
 
 #include <OpenEXR/ImfChannelList.h>
@@ -15,7 +16,6 @@
 #include <OpenEXR/ImfThreading.h>
 #include <OpenEXR/ImfVecAttribute.h>
 #include <OpenEXR/openexr.h>
-#include <OpenImageIO/imageio.h>
 #include <Imath/half.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/info.h>
@@ -244,13 +244,12 @@ ImageHeader readImageHeader(const std::string& file) {
     sortChannelsCanonically(header.channels);
     return header;
   }
-  auto in = OIIO::ImageInput::open(file);
-  if (!in) throw Error(file + ": cannot read image: " + OIIO::geterror());
-  const OIIO::ImageSpec& spec = in->spec();
-  header.width = spec.width;
-  header.height = spec.height;
-  for (int c = 0; c < spec.nchannels; ++c)
-    header.channels.push_back(c < int(spec.channelnames.size()) ? spec.channelnames[c] : "C" + std::to_string(c));
+  oiio::PlanarPixels pixels;
+  std::string error;
+  if (!oiio::api().readHeader(file, pixels, error)) throw Error(file + ": cannot read image: " + error);
+  header.width = pixels.width;
+  header.height = pixels.height;
+  header.channels = std::move(pixels.channels);
   return header;
 }
 
@@ -336,20 +335,11 @@ void writeExr(const Image& image, const std::string& file, const ExrWriteOptions
 Image readImage(const std::string& file) {
   if (isExrPath(file)) return readExr(file);
   if (!fs::exists(file)) throw Error(file + ": no such file");
-  auto in = OIIO::ImageInput::open(file);
-  if (!in) throw Error(file + ": cannot read image: " + OIIO::geterror());
-  const OIIO::ImageSpec& spec = in->spec();
-  const int w = spec.width, h = spec.height, n = spec.nchannels;
-  std::vector<float> pixels(size_t(w) * h * n);
-  if (!in->read_image(0, 0, 0, n, OIIO::TypeDesc::FLOAT, pixels.data()))
-    throw Error(file + ": cannot read image: " + in->geterror());
-  Image image(w, h);
-  for (int c = 0; c < n; ++c) {
-    std::vector<float> plane(size_t(w) * h);
-    for (size_t i = 0; i < plane.size(); ++i) plane[i] = pixels[i * n + c];
-    std::string name = c < int(spec.channelnames.size()) ? spec.channelnames[c] : "C" + std::to_string(c);
-    image.addChannel(name, std::move(plane));
-  }
+  oiio::PlanarPixels pixels;
+  std::string error;
+  if (!oiio::api().read(file, pixels, error)) throw Error(file + ": cannot read image: " + error);
+  Image image(pixels.width, pixels.height);
+  for (size_t c = 0; c < pixels.channels.size(); ++c) image.addChannel(pixels.channels[c], std::move(pixels.planes[c]));
   return image;
 }
 
@@ -366,12 +356,11 @@ void writeDisplayImage(const Image& image, const std::string& file) {
     rgb[i * 3 + 2] = (*b->data)[i];
   }
   applyDisplayTransform(rgb.data(), image.width(), image.height());
+  const oiio::Api& api = oiio::api();
   writeAtomically(file, [&](const std::string& tmp) {
-    auto out = OIIO::ImageOutput::create(file);
-    if (!out) throw Error(file + ": no image writer for this file type: " + OIIO::geterror());
-    OIIO::ImageSpec spec(image.width(), image.height(), 3, OIIO::TypeDesc::UINT8);
-    if (!out->open(tmp, spec) || !out->write_image(OIIO::TypeDesc::FLOAT, rgb.data()) || !out->close())
-      throw Error(file + ": cannot write image: " + out->geterror());
+    std::string error;
+    if (!api.writeRgb8(file, tmp, image.width(), image.height(), rgb.data(), error))
+      throw Error(file + ": cannot write image: " + error);
   });
 }
 

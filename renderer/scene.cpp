@@ -1,8 +1,8 @@
 #include "renderer/scene.h"
 
 #include "core/error.h"
+#include "core/oiio.h"
 
-#include <OpenImageIO/imageio.h>
 #include <glm/geometric.hpp>
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtx/transform.hpp>
@@ -155,8 +155,10 @@ Material parseMaterial(JsonReader r, const std::string& name, const std::string&
   if (r.has("texture")) {
     m.texture = resolvePath(sceneFile, r.string("texture"));
     if (!fs::exists(m.texture)) r.fail("texture", "texture file not found: " + m.texture);
-    auto in = OIIO::ImageInput::open(m.texture);
-    if (!in) r.fail("texture", "cannot read texture " + m.texture + ": " + OIIO::geterror());
+    oiio::PlanarPixels header;
+    std::string error;
+    if (!oiio::api().readHeader(m.texture, header, error))
+      r.fail("texture", "cannot read texture " + m.texture + ": " + error);
   }
   if (r.has("reflection")) {
     JsonReader rr = r.object("reflection");

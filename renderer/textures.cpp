@@ -1,18 +1,17 @@
 #include "renderer/textures.h"
 
 #include "core/error.h"
-
-#include <OpenImageIO/texture.h>
+#include "core/oiio.h"
 
 #include <cmath>
 
 namespace prism {
 
 struct Textures::Impl {
-  std::shared_ptr<OIIO::TextureSystem> system;
-  std::vector<OIIO::ustring> names;
-  std::vector<bool> srgb;
-  std::vector<int> channels;
+  const oiio::Api* api = nullptr;
+  void* system = nullptr;
+  std::vector<void*> handles;  // null: no texture
+  std::vector<oiio::TextureInfo> info;
 };
 
 namespace {
@@ -24,36 +23,42 @@ float srgbToLinear(float v) {
 Textures::Textures(const std::vector<std::string>& files) : impl_(new Impl) {
   bool any = false;
   for (const auto& f : files) any = any || !f.empty();
-  if (any) impl_->system = std::shared_ptr<OIIO::TextureSystem>(
-      OIIO::TextureSystem::create(false), [](OIIO::TextureSystem* t) { OIIO::TextureSystem::destroy(t); });
+  // A scene without textures never loads OpenImageIO.
+  if (any) {
+    impl_->api = &oiio::api();
+    impl_->system = impl_->api->createTextureSystem();
+  }
   for (const auto& f : files) {
-    impl_->names.emplace_back(f);
-    bool srgb = false;
-    int channels = 3;
+    oiio::TextureInfo info;
+    void* handle = nullptr;
     if (!f.empty()) {
-      const OIIO::ImageSpec* spec = impl_->system->imagespec(impl_->names.back());
-      if (!spec) throw Error(f + ": cannot read texture: " + impl_->system->geterror());
-      srgb = spec->format.basetype == OIIO::TypeDesc::UINT8;
-      channels = std::min(3, spec->nchannels);
+      std::string error;
+      handle = impl_->api->textureHandle(impl_->system, f, info, error);
+      if (!handle) {
+        impl_->api->destroyTextureSystem(impl_->system);
+        delete impl_;
+        throw Error(f + ": cannot read texture: " + error);
+      }
     }
-    impl_->srgb.push_back(srgb);
-    impl_->channels.push_back(channels);
+    impl_->handles.push_back(handle);
+    impl_->info.push_back(info);
   }
 }
 
-Textures::~Textures() { delete impl_; }
+Textures::~Textures() {
+  if (impl_->system) impl_->api->destroyTextureSystem(impl_->system);
+  delete impl_;
+}
 
 glm::vec3 Textures::lookup(int index, glm::vec2 uv) const {
-  if (index < 0 || impl_->names[index].empty()) return glm::vec3(1.0f);
-  OIIO::TextureOpt opt;
-  opt.swrap = opt.twrap = OIIO::TextureOpt::WrapPeriodic;
+  if (index < 0 || !impl_->handles[index]) return glm::vec3(1.0f);
   float rgb[3] = {1, 1, 1};
-  const int n = impl_->channels[index];
+  const int n = impl_->info[index].channels;
   // OIIO's t runs down the image; uv's v runs up.
-  impl_->system->texture(impl_->names[index], opt, uv.x, 1.0f - uv.y, 0, 0, 0, 0, n, rgb);
+  impl_->api->texture(impl_->system, impl_->handles[index], n, uv.x, 1.0f - uv.y, rgb);
   if (n == 1) rgb[1] = rgb[2] = rgb[0];
   glm::vec3 c(rgb[0], rgb[1], rgb[2]);
-  if (impl_->srgb[index]) c = {srgbToLinear(c.x), srgbToLinear(c.y), srgbToLinear(c.z)};
+  if (impl_->info[index].eightBit) c = {srgbToLinear(c.x), srgbToLinear(c.y), srgbToLinear(c.z)};
   return c;
 }
 
