@@ -20,6 +20,7 @@ add_library(prism_nodes STATIC
   shuffle.cpp
   subtract.cpp
   write.cpp
+  zdefocus.cpp
 )
 target_include_directories(prism_nodes PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(prism_nodes PUBLIC prism_core prism_renderer)

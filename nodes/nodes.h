@@ -33,5 +33,6 @@ graph::OpSpec colorspaceOp();
 graph::OpSpec relightOp();
 graph::OpSpec fresnelMixOp();
 graph::OpSpec lightMixOp();
+graph::OpSpec zdefocusOp();
 
 }  // namespace prism::nodes

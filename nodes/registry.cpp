@@ -8,7 +8,7 @@ const graph::OpRegistry& builtinOps() {
   static const graph::OpRegistry registry = [] {
     graph::OpRegistry r;
     for (auto make : {readOp, writeOp, renderOp, constantOp, shuffleOp, addOp, subtractOp, multiplyOp, divideOp,
-                      mixOp, overOp, gradeOp, clampOp, colorspaceOp, relightOp, fresnelMixOp, lightMixOp})
+                      mixOp, overOp, gradeOp, clampOp, colorspaceOp, relightOp, fresnelMixOp, lightMixOp, zdefocusOp})
       r.add(make());
     return r;
   }();

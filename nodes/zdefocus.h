@@ -1,0 +1,47 @@
+#pragma once
+// Depth of field as a post-process: each pixel of a sharp (pinhole) image is spread over the
+// circle of confusion its depth has through a thin lens. The zdefocus node is a thin shell over
+// these functions so that tests and the benchmark can call them on images in memory
+// (docs/dof.md has the method, the formula and where it fails).
+#include <string>
+#include <vector>
+
+#include "core/camera.h"
+#include "core/image.h"
+
+namespace prism::nodes {
+
+// The thin lens as depth of field sees it, in the renderer's model (CameraFrame::lensRay).
+struct DefocusLens {
+  float apertureRadius = 0;  // lens radius, scene units
+  float focusDistance = 1;   // along the viewing axis, scene units
+  float pixelsPerTan = 1;    // (image height / 2) / tan(fovY / 2): film units at distance 1 to pixels
+  static DefocusLens fromCamera(const Camera& camera, int imageHeight);
+  // Signed circle-of-confusion radius in pixels: > 0 behind the focus plane, < 0 in front. Its
+  // magnitude is Camera::circleOfConfusionPixels for the same lens.
+  float signedCoc(float depth) const { return apertureRadius * (1.0f / focusDistance - 1.0f / depth) * pixelsPerTan; }
+};
+
+enum class DefocusMethod { Gather, Layered };
+
+struct DefocusSettings {
+  DefocusMethod method = DefocusMethod::Layered;
+  float maxRadius = 32;      // pixels; larger circles are clamped to it
+  int blades = 0;            // 0: a disc; >= 3: a regular polygon inscribed in the circle
+  float rotationDeg = 0;     // of the polygon, counter-clockwise on screen; 0 puts a vertex at the top
+  float layerStep = 0.125f;  // layered: relative radius step between layers (at least 1 px)
+  bool snapEdges = true;     // silhouette pixels take the nearer extreme depth of their 3x3 neighbourhood
+  int threads = 0;           // 0: all cores
+};
+
+// Defocuses every channel of `image` (premultiplied colour, alpha, anything linear) with the
+// per-pixel depth `depth` (distance along the viewing axis, one value per pixel). Pixels whose
+// circle of confusion is under half a pixel and that no nearer blurred pixel reaches are copied
+// bit-exactly. The result keeps the channel names and the camera of `image`.
+Image defocus(const Image& image, const std::vector<float>& depth, const DefocusLens& lens,
+              const DefocusSettings& settings);
+
+// zdepth (1 - (depth - near) / (far - near), the classic normalised pass) back to depth.
+std::vector<float> depthFromZdepth(const std::vector<float>& zdepth, float near, float far);
+
+}  // namespace prism::nodes

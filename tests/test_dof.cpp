@@ -1,0 +1,495 @@
+// Depth of field: the renderer's thin lens against its own formula, and the zdefocus node
+// against synthetic images with known answers and against the ray-traced thin lens.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "core/image_io.h"
+#include "nodes/zdefocus.h"
+#include "renderer/render.h"
+#include "renderer/scene.h"
+#include "tests/support.h"
+
+namespace fs = std::filesystem;
+using namespace prism;
+using namespace prism::test;
+using nodes::DefocusLens;
+using nodes::DefocusMethod;
+using nodes::DefocusSettings;
+
+namespace {
+
+nlohmann::json loadJson(const std::string& file) {
+  std::ifstream in(file);
+  return nlohmann::json::parse(in);
+}
+
+Image renderJson(const nlohmann::json& scene, int spp, std::vector<std::string> passes) {
+  RenderOptions o;
+  o.spp = spp;
+  o.passes = std::move(passes);
+  return render(parseScene(scene, "test scene"), o).image;
+}
+
+std::vector<float> plane(const Image& image, const std::string& name) {
+  return *image.channel(name).data;
+}
+
+// Second-moment radius of a channel's energy around its centroid: a uniform disc of radius R
+// has E[rho^2] = R^2 / 2.
+struct Spot {
+  double cx = 0, cy = 0, energy = 0, secondMoment = 0;
+};
+Spot measureSpot(const std::vector<float>& v, int W, int H) {
+  Spot s;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const double e = v[size_t(y) * W + x];
+      s.energy += e;
+      s.cx += e * (x + 0.5);
+      s.cy += e * (y + 0.5);
+    }
+  s.cx /= s.energy;
+  s.cy /= s.energy;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const double dx = x + 0.5 - s.cx, dy = y + 0.5 - s.cy;
+      s.secondMoment += v[size_t(y) * W + x] * (dx * dx + dy * dy);
+    }
+  s.secondMoment /= s.energy;
+  return s;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The ray-traced thin lens
+
+// A small emitting sphere on black (2 px across its radius at any depth) seen through the lens:
+// the image is the sphere's disc convolved with the circle of confusion and the pixel's box,
+// and second moments add (a disc of radius R has E[rho^2] = R^2 / 2, a 1 px box 1/12 per axis).
+// Returns the circle's radius so measured.
+double lensSpotRadius(float depth, Camera& cam, double aperture = 0.15) {
+  constexpr double kSpherePx = 2.0;
+  const double pixelsPerTan = 0.5 * 120 / std::tan(20.0 * M_PI / 180.0);
+  const double radius = kSpherePx * depth / pixelsPerTan;
+  nlohmann::json scene = {{"prism_scene", 1},
+                          {"camera",
+                           {{"from", {0, 0, 0}},
+                            {"to", {0, 0, -1}},
+                            {"fov", 40},
+                            {"resolution", {160, 120}},
+                            {"aperture", aperture},
+                            {"focus_distance", 4.0}}},
+                          {"materials", {{"glow", {{"model", "constant"}, {"Cs", {1, 1, 1}}}}}},
+                          {"objects",
+                           {{{"type", "sphere"},
+                             {"center", {0.02 * depth, -0.01 * depth, -depth}},
+                             {"radius", radius},
+                             {"material", "glow"}}}}};
+  const Image img = renderJson(scene, 256, {"beauty"});
+  cam = *img.camera;
+  const Spot s = measureSpot(plane(img, "R"), img.width(), img.height());
+  const double var = 2 * s.secondMoment - kSpherePx * kSpherePx - 1.0 / 3.0;
+  return std::sqrt(std::max(0.0, var));
+}
+
+TEST(DofThinLens, OffFocusPointRendersAsDiscOfPredictedRadius) {
+  for (float depth : {2.0f, 2.8f, 8.0f, 20.0f}) {
+    Camera cam;
+    const double measured = lensSpotRadius(depth, cam);
+    const double predicted = cam.circleOfConfusionPixels(depth);
+    std::printf("[ figure ] thin lens: sphere at depth %.1f: circle of confusion %.3f px, predicted %.3f px\n", depth,
+                measured, predicted);
+    EXPECT_GT(predicted, 2.0);
+    EXPECT_NEAR(measured, predicted, 0.03 * predicted + 0.1) << "depth " << depth;
+  }
+}
+
+TEST(DofThinLens, FocusPlaneStaysSharp) {
+  Camera lens, pinhole;
+  const double sharp = lensSpotRadius(4.0f, lens), reference = lensSpotRadius(4.0f, pinhole, 0.0);
+  std::printf("[ figure ] thin lens: sphere on the focus plane: extra blur %.3f px (pinhole %.3f px)\n", sharp,
+              reference);
+  // What is left is the measurement's own error (a sphere is not a flat disc), equal for both.
+  EXPECT_LT(reference, 0.4);
+  EXPECT_NEAR(sharp, reference, 0.05);
+  EXPECT_LT(lens.circleOfConfusionPixels(4.0f), 1e-5f);
+}
+
+// ---------------------------------------------------------------------------------------------
+// zdefocus on synthetic images
+
+DefocusLens syntheticLens() {
+  DefocusLens lens;
+  lens.apertureRadius = 0.1f;
+  lens.focusDistance = 5.0f;
+  lens.pixelsPerTan = 200.0f;  // CoC = 20 |1/5 - 1/d| px
+  return lens;
+}
+
+Image noiseImage(int W, int H, uint32_t seed, bool smooth) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  Image img(W, H);
+  for (const char* c : {"R", "G", "B"}) {
+    std::vector<float> v(size_t(W) * H);
+    const float phase = u(rng) * 6.0f;
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        v[size_t(y) * W + x] =
+            smooth ? 0.5f + 0.3f * std::sin(0.11f * x + phase) * std::cos(0.07f * y) + 0.1f * u(rng) : u(rng);
+    img.addChannel(c, std::move(v));
+  }
+  return img;
+}
+
+DefocusSettings method(DefocusMethod m) {
+  DefocusSettings s;
+  s.method = m;
+  return s;
+}
+
+class DofZDefocus : public ::testing::TestWithParam<DefocusMethod> {};
+
+TEST_P(DofZDefocus, InFocusPixelsAreBitExact) {
+  const int W = 160, H = 120;
+  const Image img = noiseImage(W, H, 7, false);
+  const DefocusLens lens = syntheticLens();
+  // Left: on the focus plane; right: behind it (CoC 20 |1/5 - 1/12| = 2.3 px); bottom band: a
+  // little off the plane but under half a pixel (0.1 px).
+  std::vector<float> depth(size_t(W) * H);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) depth[size_t(y) * W + x] = x >= W / 2 ? 12.0f : y > 100 ? 5.13f : 5.0f;
+  const Image out = nodes::defocus(img, depth, lens, method(GetParam()));
+  size_t inFocus = 0, changed = 0;
+  for (const char* c : {"R", "G", "B"}) {
+    const auto& a = plane(img, c);
+    const auto& b = plane(out, c);
+    for (size_t p = 0; p < a.size(); ++p) {
+      if (std::fabs(lens.signedCoc(depth[p])) < 0.5f) {
+        ++inFocus;
+        ASSERT_EQ(std::memcmp(&a[p], &b[p], sizeof(float)), 0) << c << " pixel " << p;
+      } else if (a[p] != b[p]) {
+        ++changed;
+      }
+    }
+  }
+  EXPECT_EQ(inFocus, 3u * (W / 2) * H);
+  EXPECT_GT(changed, 3u * (W / 2) * H * 9 / 10) << "the out-of-focus half must be blurred";
+}
+
+TEST_P(DofZDefocus, EnergyIsConservedWithoutOcclusionEdges) {
+  const int W = 160, H = 120;
+  const DefocusLens lens = syntheticLens();
+  // A tilted plane: depth changes smoothly from in front of the focus to far behind it (CoC
+  // from -6.7 px through 0 to +3.3 px), so there are no occlusion edges.
+  std::vector<float> depth(size_t(W) * H);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) depth[size_t(y) * W + x] = 3.0f + 12.0f * float(x) / float(W - 1);
+  for (bool smooth : {true, false}) {
+    const Image img = noiseImage(W, H, 11, smooth);
+    const Image out = nodes::defocus(img, depth, lens, method(GetParam()));
+    for (const char* c : {"R", "G", "B"}) {
+      const ChannelStats a = channelStats(plane(img, c)), b = channelStats(plane(out, c));
+      const double rel = std::fabs(b.mean - a.mean) / a.mean;
+      std::printf("[ figure ] zdefocus %s, %s texture, %s: mean %.6f -> %.6f, relative change %.2e\n",
+                  GetParam() == DefocusMethod::Gather ? "gather" : "layered", smooth ? "smooth" : "noise", c, a.mean,
+                  b.mean, rel);
+      EXPECT_LE(rel, 1e-3) << c;
+    }
+  }
+}
+
+TEST_P(DofZDefocus, BrightPixelBecomesDiscOfPredictedRadius) {
+  const int W = 160, H = 120;
+  const DefocusLens lens = syntheticLens();
+  for (float d : {1.2f, 2.8f, 4.0f, 11.0f, 40.0f}) {
+    const float predicted = std::fabs(lens.signedCoc(d));
+    Image img(W, H);
+    std::vector<float> v(size_t(W) * H, 0.0f);
+    const int px = 77, py = 58;
+    v[size_t(py) * W + px] = 1000.0f;
+    img.addChannel("Y", v);
+    const std::vector<float> depth(size_t(W) * H, d);
+    const Image out = nodes::defocus(img, depth, lens, method(GetParam()));
+    const auto& o = plane(out, "Y");
+    const Spot s = measureSpot(o, W, H);
+    // The discrete disc has the pixel's own box in it (1/12 per axis).
+    const double radius = std::sqrt(std::max(0.0, 2 * s.secondMoment - 1.0 / 3.0));
+    // Support: how far from the centre any energy lies.
+    double reach = 0, inner = HUGE_VAL, innerMax = 0;
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        const double r = std::hypot(x - px, y - py);
+        const float e = o[size_t(y) * W + x];
+        if (e > 1e-4f) reach = std::max(reach, r);
+        if (r <= 0.7 * predicted) {
+          inner = std::min(inner, double(e));
+          innerMax = std::max(innerMax, double(e));
+        }
+      }
+    std::printf(
+        "[ figure ] zdefocus %s: bright pixel at depth %.1f: radius %.3f px (predicted %.3f), reach %.2f px, "
+        "energy %.3f, inner flatness %.3f\n",
+        GetParam() == DefocusMethod::Gather ? "gather" : "layered", d, radius, predicted, reach, s.energy,
+        inner / innerMax);
+    // gather uses each pixel's own circle; layered the nearest of its layers (1 px apart up to
+    // 8 px, then 12.5%), so it is right to half a layer's step.
+    const double tolerance =
+        GetParam() == DefocusMethod::Gather ? 0.02 * predicted + 0.15 : 0.5 * std::max(1.0, 0.125 * predicted) + 0.1;
+    EXPECT_NEAR(radius, predicted, tolerance) << "depth " << d;
+    // Layers above 8 px are blurred at half resolution or less: their rim softens by a pixel or two.
+    const double soft = GetParam() == DefocusMethod::Layered && predicted > 8 ? predicted / 4 : 0.0;
+    EXPECT_LE(reach, 1.15 * predicted + 1.5 + soft) << "depth " << d;
+    EXPECT_NEAR(s.cx, px + 0.5, 0.2);
+    EXPECT_NEAR(s.energy, 1000.0, 1.0);
+    EXPECT_GT(inner / innerMax, 0.9) << "a disc, flat inside";
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Both, DofZDefocus, ::testing::Values(DefocusMethod::Gather, DefocusMethod::Layered),
+                         [](const auto& info) { return info.param == DefocusMethod::Gather ? "gather" : "layered"; });
+
+}  // namespace
+
+namespace {
+
+TEST_P(DofZDefocus, PolygonBokehHasItsShape) {
+  const int W = 96, H = 96;
+  DefocusLens lens = syntheticLens();
+  const float d = 1.0f / 0.65f;  // CoC 20 (0.65 - 1/5) = 9 px, one of layered's radii
+  Image img(W, H);
+  std::vector<float> v(size_t(W) * H, 0.0f);
+  v[size_t(48) * W + 48] = 1.0f;
+  img.addChannel("Y", v);
+  DefocusSettings s = method(GetParam());
+  s.blades = 6;  // a vertex at the top: the hexagon is taller than wide by 1 / cos(30 deg)
+  const Image out = nodes::defocus(img, std::vector<float>(size_t(W) * H, d), lens, s);
+  const auto& o = plane(out, "Y");
+  auto extent = [&](int dx, int dy) {
+    int n = 0;
+    while (o[size_t(48 + dy * (n + 1)) * W + 48 + dx * (n + 1)] > 0.5f * o[size_t(48) * W + 48]) ++n;
+    return n;
+  };
+  const int up = extent(0, -1), right = extent(1, 0);
+  std::printf("[ figure ] zdefocus %s: hexagon of circumradius 9 px: %d px up, %d px right\n",
+              GetParam() == DefocusMethod::Gather ? "gather" : "layered", up, right);
+  EXPECT_NEAR(up, 9, 1.0);
+  EXPECT_NEAR(right, 9 * std::cos(M_PI / 6), 1.0);
+  EXPECT_GT(up, right);
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Against the ray-traced thin lens
+
+namespace {
+
+struct Comparison {
+  double frame, band;
+};
+
+// RMSE over R G B, over the frame and over the pixels where `band` is set.
+Comparison rmse(const Image& a, const Image& b, const std::vector<uint8_t>& band) {
+  double sf = 0, sb = 0;
+  size_t nf = 0, nb = 0;
+  for (const char* c : {"R", "G", "B"}) {
+    const auto &x = plane(a, c), &y = plane(b, c);
+    for (size_t p = 0; p < x.size(); ++p) {
+      const double e = double(x[p]) - y[p];
+      sf += e * e;
+      ++nf;
+      if (band[p]) {
+        sb += e * e;
+        ++nb;
+      }
+    }
+  }
+  return {std::sqrt(sf / double(nf)), std::sqrt(sb / double(std::max<size_t>(nb, 1)))};
+}
+
+// Pixels near a depth discontinuity: where neighbours' depths differ by more than 10%, widened
+// by the larger circle of confusion there (how far the blur of either side reaches).
+std::vector<uint8_t> edgeBand(const std::vector<float>& depth, int W, int H, const DefocusLens& lens, float maxR) {
+  std::vector<uint8_t> band(depth.size(), 0);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const float d = depth[size_t(y) * W + x];
+      float reach = 0;
+      bool edge = false;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int qx = std::clamp(x + dx, 0, W - 1), qy = std::clamp(y + dy, 0, H - 1);
+          const float e = depth[size_t(qy) * W + qx];
+          edge = edge || std::fabs(e - d) > 0.1f * std::min(e, d);
+          reach = std::max(reach, std::min(maxR, std::fabs(lens.signedCoc(e))));
+        }
+      if (!edge) continue;
+      const int r = int(std::ceil(reach)) + 1;
+      for (int dy = -r; dy <= r; ++dy)
+        for (int dx = -r; dx <= r; ++dx)
+          if (dx * dx + dy * dy <= r * r && x + dx >= 0 && y + dy >= 0 && x + dx < W && y + dy < H)
+            band[size_t(y + dy) * W + x + dx] = 1;
+    }
+  return band;
+}
+
+TEST(DofVsRayTraced, BothMethodsApproachTheThinLensAndLayeredWinsAtEdges) {
+  nlohmann::json scene = loadJson(sourcePath("graphs/scenes/dof.json"));
+  scene["camera"]["resolution"] = {160, 120};
+  scene["camera"]["aperture"] = 0.6;
+  const Image truth = renderJson(scene, 256, {"beauty"});
+  scene["camera"].erase("aperture");
+  const Image sharp = renderJson(scene, 16, {"beauty", "depth"});
+  const DefocusLens lens = DefocusLens::fromCamera(*truth.camera, truth.height());
+  ASSERT_NEAR(lens.apertureRadius, 0.6f, 1e-6f);
+  const int W = sharp.width(), H = sharp.height();
+  const std::vector<float> depth = plane(sharp, "depth.Z");
+  const Image beauty = sharp.layer("");
+  const std::vector<uint8_t> band = edgeBand(depth, W, H, lens, 32.0f);
+  size_t inBand = 0;
+  for (auto b : band) inBand += b;
+  const Comparison none = rmse(beauty, truth, band);
+  const Image gi = nodes::defocus(beauty, depth, lens, method(DefocusMethod::Gather));
+  const Image li = nodes::defocus(beauty, depth, lens, method(DefocusMethod::Layered));
+  const Comparison g = rmse(gi, truth, band), l = rmse(li, truth, band);
+  if (const char* dump = std::getenv("PRISM_DOF_DUMP")) {
+    writeExr(truth.layer(""), std::string(dump) + "/truth.exr");
+    writeExr(beauty, std::string(dump) + "/sharp.exr");
+    writeExr(gi, std::string(dump) + "/gather.exr");
+    writeExr(li, std::string(dump) + "/layered.exr");
+  }
+  std::printf(
+      "[ figure ] vs ray-traced thin lens (160x120, 256 spp; edge band %.1f%% of the frame): RMSE frame / band: "
+      "sharp %.4f / %.4f, gather %.4f / %.4f, layered %.4f / %.4f\n",
+      100.0 * double(inBand) / double(W * H), none.frame, none.band, g.frame, g.band, l.frame, l.band);
+  EXPECT_GT(inBand, size_t(W * H / 20)) << "the scene must have depth edges to test";
+  // Measured when written: sharp 0.0320 / 0.0533, gather 0.0188 / 0.0315, layered 0.0133 / 0.0221.
+  EXPECT_LT(g.frame, 0.7 * none.frame);
+  EXPECT_LT(l.frame, 0.5 * none.frame);
+  EXPECT_LT(g.band, 0.7 * none.band);
+  EXPECT_LT(l.band, 0.5 * none.band);
+  EXPECT_LT(l.band, 0.85 * g.band) << "layered must beat gather where the foreground's blur meets the background";
+  EXPECT_LT(l.frame, 0.016);
+  EXPECT_LT(l.band, 0.026);
+  EXPECT_LT(g.frame, 0.022);
+  EXPECT_LT(g.band, 0.036);
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// The node in a graph
+
+namespace {
+
+std::string writeGraph(const std::string& dir, const nlohmann::json& nodes) {
+  const std::string file = dir + "/graph.json";
+  writeText(file, nlohmann::json{{"prism_graph", 1}, {"nodes", nodes}}.dump(2));
+  return file;
+}
+
+size_t filesIn(const std::string& dir) {
+  if (!fs::exists(dir)) return 0;
+  size_t n = 0;
+  for (const auto& e : fs::directory_iterator(dir)) n += e.is_regular_file() ? 1 : 0;
+  return n;
+}
+
+struct BadInput {
+  const char* name;
+  nlohmann::json zdefocus;  // the node's parameters beyond image and depth
+  const char* depth;        // the depth reference
+  const char* expected;     // in the message, after the node's name
+};
+
+class DofBadInput : public ::testing::TestWithParam<BadInput> {};
+
+TEST_P(DofBadInput, FailsNamingNodeAndParameterAndWritesNothing) {
+  const std::string dir = scratchDir(), out = dir + "/out";
+  // A pass file without a depth layer, made here so the test needs nothing else.
+  Image rgb(80, 60);  // the size of light_point.json's render
+  for (const char* c : {"R", "G", "B"}) rgb.addChannel(c, std::vector<float>(80 * 60, 0.5f));
+  rgb.camera = Camera{};
+  writeExr(rgb, dir + "/rgb.exr");
+  nlohmann::json z = GetParam().zdefocus;
+  z["op"] = "zdefocus";
+  z["image"] = "passes.beauty";
+  z["depth"] = GetParam().depth;
+  const std::string graph =
+      writeGraph(dir, {{"passes", {{"op", "render"}, {"scene", sourcePath("tests/data/light_point.json")}}},
+                       {"rgb", {{"op", "read"}, {"file", dir + "/rgb.exr"}}},
+                       {"dof", z},
+                       {"out", {{"op", "write"}, {"input", "dof"}, {"file", "dof.exr"}}}});
+  const auto r = runPrism("run " + graph + " --out-dir " + out + " -q");
+  std::printf("[ message ] %s\n", r.output.c_str());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("node 'dof'"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find(GetParam().expected), std::string::npos) << r.output;
+  EXPECT_EQ(filesIn(out), 0u);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Errors, DofBadInput,
+    ::testing::Values(
+        BadInput{"MissingDepthLayer", nlohmann::json::object(), "rgb", "parameter 'depth' ('rgb')"},
+        BadInput{"NegativeFstop", {{"fstop", -2.0}}, "passes.depth", "parameter 'fstop'"},
+        BadInput{"FocusDistanceZero", {{"focus_distance", 0.0}}, "passes.depth", "parameter 'focus_distance'"},
+        BadInput{"ApertureAndFstop", {{"fstop", 2.0}, {"aperture", 0.1}}, "passes.depth", "parameter 'fstop'"}),
+    [](const auto& info) { return std::string(info.param.name); });
+
+TEST(DofNode, ZdepthWithNearAndFarEqualsDepth) {
+  const std::string dir = scratchDir();
+  nlohmann::json scene = loadJson(sourcePath("graphs/scenes/dof_pinhole.json"));
+  scene["camera"]["resolution"] = {80, 60};
+  writeText(dir + "/scene.json", scene.dump());
+  const std::string graph = writeGraph(
+      dir, {{"passes", {{"op", "render"}, {"scene", dir + "/scene.json"}, {"spp", 4}}},
+            {"a", {{"op", "zdefocus"}, {"image", "passes.beauty"}, {"depth", "passes.depth"}, {"aperture", 0.6}}},
+            {"b", {{"op", "zdefocus"}, {"image", "passes.beauty"}, {"depth", "passes.zdepth"}, {"aperture", 0.6}}},
+            {"wa", {{"op", "write"}, {"input", "a"}, {"file", "a.exr"}}},
+            {"wb", {{"op", "write"}, {"input", "b"}, {"file", "b.exr"}}}});
+  const auto r = runPrism("run " + graph + " --out-dir " + dir + "/out -q");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const Image a = readExr(dir + "/out/a.exr"), b = readExr(dir + "/out/b.exr");
+  const LayerError e = compareLayers(a, "", b, "");
+  std::printf("[ figure ] zdefocus from zdepth vs from depth: max abs %.3g, peak %.3g\n", e.maxAbs, e.peak);
+  EXPECT_GT(e.peak, 0.1);
+  // zdepth is clamped to [0, 1] and loses precision far away: near, not equal.
+  EXPECT_LE(e.maxAbs, 0.02);
+}
+
+TEST(DofNode, DofGraphRuns) {
+  const std::string out = scratchDir();
+  // The demo graph, made small: the outputs exist and the defocused images are nearer the
+  // ray-traced one than the sharp image is.
+  const auto r = runPrism("run " + sourcePath("graphs/dof.json") + " --out-dir " + out +
+                          " -q --set sharp.width=160 --set sharp.height=120 --set truth.width=160"
+                          " --set truth.height=120 --set truth.spp=64 --set sharp.spp=4");
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (const char* f : {"dof_sharp", "dof_layered", "dof_gather", "dof_raytraced"}) {
+    EXPECT_TRUE(fs::is_regular_file(out + "/" + f + ".exr")) << f;
+    EXPECT_TRUE(fs::is_regular_file(out + "/" + f + ".png")) << f;
+  }
+  const Image truth = readExr(out + "/dof_raytraced.exr");
+  const double sharp = compareLayers(readExr(out + "/dof_sharp.exr"), "", truth, "").maxAbs;
+  const double layered = compareLayers(readExr(out + "/dof_layered.exr"), "", truth, "").maxAbs;
+  std::printf("[ figure ] dof graph at 160x120: max abs vs ray-traced: sharp %.3f, layered %.3f\n", sharp, layered);
+  EXPECT_LT(layered, sharp);
+}
+
+TEST(DofNode, DemoScenesDifferOnlyInTheLens) {
+  nlohmann::json lens = loadJson(sourcePath("graphs/scenes/dof.json"));
+  const nlohmann::json pinhole = loadJson(sourcePath("graphs/scenes/dof_pinhole.json"));
+  const nlohmann::json graph = loadJson(sourcePath("graphs/dof.json"));
+  EXPECT_EQ(lens["camera"]["aperture"], graph["nodes"]["layered"]["aperture"]);
+  EXPECT_EQ(lens["camera"]["aperture"], graph["nodes"]["gather"]["aperture"]);
+  lens["camera"].erase("aperture");
+  EXPECT_EQ(lens, pinhole);
+}
+
+}  // namespace
