@@ -81,13 +81,13 @@ class FresnelMix : public graph::Op {
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
     auto input = [&](int s) -> const Image& { return in[size_t(slot_[s])]; };
     std::optional<Camera> cam;
-    if (!camera_.empty()) cam = relight::parseCamera(camera_, where_, "parameter 'camera'", width_, height_);
+    if (!camera_.empty()) cam = parseCamera(JsonReader(camera_, where_, "parameter 'camera'"), std::pair{width_, height_});
     for (int s : {kP, kN, kA})
       if (!cam && input(s).camera) cam = input(s).camera;
     if (!cam)
       throw Error(where_ + ": parameter 'camera': the inputs carry no camera in their header; give one as "
                            "{\"from\": [x, y, z], \"to\": [x, y, z], \"up\": [0, 1, 0], \"fov\": degrees}");
-    std::vector<relight::Reflection> byId;
+    std::vector<Reflection> byId;
     if (slot_[kId] >= 0) {
       std::string header;
       for (int s : {kId, kN, kP, kA})
@@ -128,7 +128,7 @@ class FresnelMix : public graph::Op {
       size_t u = 0, nf = 0;
       for (size_t i = r.begin(); i < r.end(); ++i) {
         const glm::vec3 n(N[0][i], N[1][i], N[2][i]), p(P[0][i], P[1][i], P[2][i]);
-        const relight::Reflection* refl = &uniform_;
+        const Reflection* refl = &uniform_;
         bool ok = std::isfinite(n.x + n.y + n.z + p.x + p.y + p.z) && glm::dot(n, n) > 0.0f;
         if (!ok && std::isfinite(n.x + n.y + n.z + p.x + p.y + p.z)) ++u;  // background: N = 0
         else if (!ok) ++nf;
@@ -176,7 +176,7 @@ class FresnelMix : public graph::Op {
 
  private:
   std::string where_;
-  relight::Reflection uniform_;
+  Reflection uniform_;
   nlohmann::json camera_;
   std::vector<int> slot_;
   std::vector<std::vector<std::string>> channels_;

@@ -278,7 +278,7 @@ class Relight : public graph::Op {
  private:
   std::optional<Camera> cameraFrom(const nlohmann::json& param, int w, int h) const {
     if (param.empty()) return std::nullopt;
-    return relight::parseCamera(param, where_, "parameter 'camera'", w, h);
+    return parseCamera(JsonReader(param, where_, "parameter 'camera'"), std::pair{w, h});
   }
 
   std::string where_;

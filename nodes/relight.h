@@ -8,6 +8,7 @@
 #include "core/lights.h"
 #include "core/shading/fresnel.h"
 #include "core/shading/model.h"
+#include "renderer/scene.h"
 
 #include <nlohmann/json.hpp>
 
@@ -41,20 +42,6 @@ struct RelightLight {
 // scene's lights) after the screen-space keys are taken out. `where` and `path` name the source in
 // messages ("graph.json: node 'relit'", "$.lights").
 std::vector<RelightLight> parseLights(const nlohmann::json& lights, const std::string& where, const std::string& path);
-
-// A camera in the scene format's keys (from, to, up, fov, near, far; resolution optional: the
-// image's size is used). For files without a camera in the header (Blender Cycles).
-Camera parseCamera(const nlohmann::json& camera, const std::string& where, const std::string& path, int width,
-                   int height);
-
-// A material's reflection as the scene authored it (docs/scene-format.md).
-struct Reflection {
-  float Kr = 0.0f;
-  glm::vec3 colour{1.0f};
-  shading::FresnelMethod fresnel = shading::FresnelMethod::None;
-  float ior = 1.5f;
-  bool blend = false;
-};
 
 struct MaterialInfo {
   std::string name;

@@ -49,50 +49,6 @@ std::vector<RelightLight> parseLights(const nlohmann::json& lights, const std::s
   return out;
 }
 
-Camera parseCamera(const nlohmann::json& json, const std::string& where, const std::string& path, int width,
-                   int height) {
-  JsonReader r(json, where, path);
-  Camera c;
-  c.position = r.vec3("from");
-  c.target = r.vec3("to");
-  c.up = r.vec3("up", glm::vec3(0, 1, 0));
-  if (glm::length(c.target - c.position) <= 0) r.fail("to", "expected a point different from 'from'");
-  if (glm::length(glm::cross(c.target - c.position, c.up)) <= 1e-6f * glm::length(c.target - c.position))
-    r.fail("up", "expected a direction not parallel to the viewing direction");
-  c.fovY = float(r.number("fov", 40.0, 1e-3, 179.0, "a vertical field of view in (0, 179] degrees"));
-  c.near = float(r.positive("near", 0.1));
-  c.far = float(r.positive("far", 1000.0));
-  if (!(c.far > c.near)) r.fail("far", "expected far > near");
-  c.width = width;
-  c.height = height;
-  if (r.has("resolution")) {
-    const auto& res = r.raw("resolution");
-    if (!res.is_array() || res.size() != 2 || !res[0].is_number_integer() || !res[1].is_number_integer() ||
-        res[0].get<int>() != width || res[1].get<int>() != height)
-      r.fail("resolution", "expected [" + std::to_string(width) + ", " + std::to_string(height) +
-                               "], the passes' size (or leave it out), got " + describeJson(res));
-  }
-  r.finish();
-  return c;
-}
-
-namespace {
-
-Reflection parseReflection(JsonReader r) {
-  Reflection f;
-  f.Kr = float(r.nonNegative("Kr", 1.0));
-  f.colour = r.colour("colour", glm::vec3(1.0f));
-  const std::string m = r.choice("fresnel", {"none", "schlick", "exact"}, "none");
-  f.fresnel = m == "schlick" ? shading::FresnelMethod::Schlick
-              : m == "exact" ? shading::FresnelMethod::Exact
-                             : shading::FresnelMethod::None;
-  f.ior = float(r.positive("ior", 1.5));
-  f.blend = r.boolean("blend", false);
-  return f;
-}
-
-}  // namespace
-
 MaterialInfo parseMaterial(const nlohmann::json& json, const std::string& where, const std::string& path,
                            bool strict) {
   JsonReader r(json, where, path);

@@ -120,7 +120,9 @@ TriangleMesh loadObj(JsonReader& r, const std::string& file) {
   return mesh;
 }
 
-Camera parseCamera(JsonReader r) {
+}  // namespace
+
+Camera parseCamera(JsonReader r, const std::optional<std::pair<int, int>>& imageSize) {
   Camera c;
   c.position = r.vec3("from");
   c.target = r.vec3("to");
@@ -132,12 +134,19 @@ Camera parseCamera(JsonReader r) {
   c.near = float(r.positive("near", 0.1));
   c.far = float(r.positive("far", 1000.0));
   if (!(c.far > c.near)) r.fail("far", "expected far > near");
-  const auto& res = r.raw("resolution");
-  if (!res.is_array() || res.size() != 2 || !res[0].is_number_integer() || !res[1].is_number_integer() ||
-      res[0].get<int>() <= 0 || res[1].get<int>() <= 0 || res[0].get<int>() > 32768 || res[1].get<int>() > 32768)
-    r.fail("resolution", "expected [width, height], two positive integers, got " + describeJson(res));
-  c.width = res[0].get<int>();
-  c.height = res[1].get<int>();
+  if (imageSize && !r.has("resolution")) {
+    std::tie(c.width, c.height) = *imageSize;
+  } else {
+    const auto& res = r.raw("resolution");
+    if (!res.is_array() || res.size() != 2 || !res[0].is_number_integer() || !res[1].is_number_integer() ||
+        res[0].get<int>() <= 0 || res[1].get<int>() <= 0 || res[0].get<int>() > 32768 || res[1].get<int>() > 32768)
+      r.fail("resolution", "expected [width, height], two positive integers, got " + describeJson(res));
+    c.width = res[0].get<int>();
+    c.height = res[1].get<int>();
+    if (imageSize && (c.width != imageSize->first || c.height != imageSize->second))
+      r.fail("resolution", "expected [" + std::to_string(imageSize->first) + ", " + std::to_string(imageSize->second) +
+                               "], the image's size (or leave it out), got " + describeJson(res));
+  }
   // Absent focus distance: focus on the target.
   if (r.has("focus_distance")) c.focusDistance = float(r.positive("focus_distance", 1.0));
   if (r.has("aperture") && r.has("fstop"))
@@ -147,6 +156,22 @@ Camera parseCamera(JsonReader r) {
   r.finish();
   return c;
 }
+
+Reflection parseReflection(JsonReader r) {
+  Reflection refl;
+  refl.Kr = float(r.number("Kr", 1.0, 0.0, 1.0, "a weight in [0, 1]"));
+  refl.colour = r.colour("colour", glm::vec3(1.0f));
+  const std::string f = r.choice("fresnel", {"none", "schlick", "exact"}, "none");
+  refl.fresnel = f == "schlick" ? shading::FresnelMethod::Schlick
+                 : f == "exact" ? shading::FresnelMethod::Exact
+                                : shading::FresnelMethod::None;
+  refl.ior = float(r.number("ior", 1.5, 1.0, 10.0, "an index of refraction in [1, 10]"));
+  refl.blend = r.boolean("blend", false);
+  r.finish();
+  return refl;
+}
+
+namespace {
 
 Material parseMaterial(JsonReader r, const std::string& name, const std::string& sceneFile) {
   Material m;
@@ -160,19 +185,7 @@ Material parseMaterial(JsonReader r, const std::string& name, const std::string&
     if (!oiio::api().readHeader(m.texture, header, error))
       r.fail("texture", "cannot read texture " + m.texture + ": " + error);
   }
-  if (r.has("reflection")) {
-    JsonReader rr = r.object("reflection");
-    Reflection& refl = m.reflection;
-    refl.Kr = float(rr.number("Kr", 1.0, 0.0, 1.0, "a weight in [0, 1]"));
-    refl.colour = rr.colour("colour", glm::vec3(1.0f));
-    const std::string f = rr.choice("fresnel", {"none", "schlick", "exact"}, "none");
-    refl.fresnel = f == "schlick" ? shading::FresnelMethod::Schlick
-                   : f == "exact" ? shading::FresnelMethod::Exact
-                                  : shading::FresnelMethod::None;
-    refl.ior = float(rr.number("ior", 1.5, 1.0, 10.0, "an index of refraction in [1, 10]"));
-    refl.blend = rr.boolean("blend", false);
-    rr.finish();
-  }
+  if (r.has("reflection")) m.reflection = parseReflection(r.object("reflection"));
   m.model = shading::createModel(r);
   r.finish();
   return m;

@@ -9,6 +9,7 @@
 #include <glm/vec2.hpp>
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -80,6 +81,11 @@ struct Scene {
 
 // Throws prism::Error naming the file and the JSON path of the first problem.
 Scene loadScene(const std::string& file);
+// The parts of a scene other readers share (the relight and Fresnel nodes take a camera and a
+// material's reflection in the same JSON). With `imageSize` a camera's resolution may be left out
+// and must otherwise equal it.
+Camera parseCamera(JsonReader reader, const std::optional<std::pair<int, int>>& imageSize = std::nullopt);
+Reflection parseReflection(JsonReader reader);
 Scene parseScene(const nlohmann::json& json, const std::string& file);
 
 }  // namespace prism
