@@ -276,10 +276,11 @@ struct Planes {
   void resize(int w_, int h_, size_t n) {
     w = w_;
     h = h_;
-    // assign keeps the buffers of an earlier layer: fresh pages cost as much as the work.
+    // Buffers of an earlier layer are kept (fresh pages cost as much as the work) and not
+    // cleared: every value is written before it is read.
     v.resize(n);
-    for (auto& plane : v) plane.assign(size_t(w) * h, 0.0f);
-    wgt.assign(size_t(w) * h, 0.0f);
+    for (auto& plane : v) plane.resize(size_t(w) * h);
+    wgt.resize(size_t(w) * h);
   }
 };
 
@@ -318,7 +319,11 @@ void pushPull(Planes& level0, std::vector<Planes>& levels) {
             for (size_t k = 0; k < n; ++k) vs[k] += f.v[k][i];
           }
         const size_t o = size_t(y) * c.w + x;
-        if (ws <= 0) continue;
+        if (ws <= 0) {
+          c.wgt[o] = 0;
+          for (size_t k = 0; k < n; ++k) c.v[k][o] = 0;
+          continue;
+        }
         const double wc = std::min(1.0, ws);
         c.wgt[o] = float(wc);
         for (size_t k = 0; k < n; ++k) c.v[k][o] = float(vs[k] * (wc / ws));
@@ -385,8 +390,8 @@ void blurPlanes(const Kernel& kernel, std::vector<std::vector<float>>& planes, i
   // In-frame weight of a source position: the integral of the frame's indicator along a row.
   auto frameIntegral = [frameW](float u) { return std::clamp(u, 0.0f, frameW); };
   parallelRows(0, h, [&](int y) {
-    std::vector<double> acc(n * size_t(w), 0.0);
-    std::vector<double> norm(size_t(w), 0.0);
+    std::vector<float> acc(n * size_t(w), 0.0f);
+    std::vector<float> norm(size_t(w), 0.0f);
     for (const SpanRow& r : kernel.rows) {
       const int sy = y + r.oy;
       const float rowIn = std::clamp(frameH - float(oy + sy), 0.0f, 1.0f) * (oy + sy >= 0 ? 1.0f : 0.0f);
@@ -398,17 +403,17 @@ void blurPlanes(const Kernel& kernel, std::vector<std::vector<float>>& planes, i
       if (sy < 0 || sy >= h) continue;
       for (size_t k = 0; k < n; ++k) {
         const float* P = prefix[k].data() + size_t(sy) * pw + pad;
-        double* a = acc.data() + k * size_t(w);
+        float* a = acc.data() + k * size_t(w);
         for (int x = 0; x < w; ++x) {
           const float* pr = P + x + r.ir;
           const float* pl = P + x + r.il;
-          a[x] += double(pr[0] + r.fr * (pr[1] - pr[0])) - double(pl[0] + r.fl * (pl[1] - pl[0]));
+          a[x] += (pr[0] + r.fr * (pr[1] - pr[0])) - (pl[0] + r.fl * (pl[1] - pl[0]));
         }
       }
     }
     for (size_t k = 0; k < n; ++k) {
       float* o = planes[k].data() + size_t(y) * w;
-      const double* a = acc.data() + k * size_t(w);
+      const float* a = acc.data() + k * size_t(w);
       for (int x = 0; x < w; ++x) o[x] = norm[size_t(x)] > 0 ? float(a[x] / norm[size_t(x)]) : 0.0f;
     }
   });
@@ -483,7 +488,7 @@ void layered(const std::vector<const float*>& src, const std::vector<float>& coc
   for (int k = L - 1; k >= 0; --k)
     nearerReach[size_t(k)] = std::max(nearerReach[size_t(k) + 1], bbox[size_t(k)].empty() ? 0.0f : radiusOf(k));
 
-  std::vector<std::vector<float>> acc(C, std::vector<float>(N, 0.0f));
+  std::vector<std::vector<float>>& acc = out;  // zero on entry; normalised in place at the end
   std::vector<float> accA(N, 0.0f), nearA(N, 0.0f);
   Planes g;
   std::vector<Planes> pyramid;
@@ -507,30 +512,43 @@ void layered(const std::vector<const float*>& src, const std::vector<float>& coc
     // pixels), which keeps every pixel's energy and its centroid: a box would move a point.
     const std::vector<std::vector<std::pair<int, float>>> tapsX = tentTaps(b.x0, b.x1, scale, lw);
     const std::vector<std::vector<std::pair<int, float>>> tapsY = tentTaps(b.y0, b.y1, scale, lh);
-    parallelRows(0, lh, [&](int ly) {
-      for (int lx = 0; lx < lw; ++lx) {
-        double m = 0, known = 0;
-        double v[16] = {0};
-        for (const auto& [y, wy] : tapsY[size_t(ly)])
-          for (const auto& [x, wx] : tapsX[size_t(lx)]) {
-            const size_t p = size_t(y) * W + x;
-            const int f = first[p];
-            // Known here: this layer and the farther ones (transparent). Nearer pixels hide it, and
-            // it is filled behind them.
-            const float mk = f == k ? 1.0f : 0.0f;
-            const float far = f < k ? 1.0f : 0.0f;
-            const double w = double(wx) * wy;
-            m += w * mk;
-            known += w * (mk + far);
-            if (mk > 0)
-              for (size_t c = 0; c < C; ++c) v[c] += w * mk * src[c][p];
-          }
-        const size_t o = size_t(ly) * lw + lx;
-        for (size_t c = 0; c < C; ++c) g.v[c][o] = float(v[c]);
-        g.v[C][o] = float(m);
-        g.wgt[o] = float(known);
-      }
-    });
+    if (scale == 1) {
+      parallelRows(0, lh, [&](int ly) {
+        const size_t row = size_t(b.y0 + ly) * W + b.x0;
+        for (int lx = 0; lx < lw; ++lx) {
+          const size_t p = row + lx, o = size_t(ly) * lw + lx;
+          const int f = first[p];
+          const bool mine = f == k;
+          for (size_t c = 0; c < C; ++c) g.v[c][o] = mine ? src[c][p] : 0.0f;
+          g.v[C][o] = mine ? 1.0f : 0.0f;
+          g.wgt[o] = f <= k ? 1.0f : 0.0f;
+        }
+      });
+    } else
+      parallelRows(0, lh, [&](int ly) {
+        for (int lx = 0; lx < lw; ++lx) {
+          double m = 0, known = 0;
+          double v[16] = {0};
+          for (const auto& [y, wy] : tapsY[size_t(ly)])
+            for (const auto& [x, wx] : tapsX[size_t(lx)]) {
+              const size_t p = size_t(y) * W + x;
+              const int f = first[p];
+              // Known here: this layer and the farther ones (transparent). Nearer pixels hide it, and
+              // it is filled behind them.
+              const float mk = f == k ? 1.0f : 0.0f;
+              const float far = f < k ? 1.0f : 0.0f;
+              const double w = double(wx) * wy;
+              m += w * mk;
+              known += w * (mk + far);
+              if (mk > 0)
+                for (size_t c = 0; c < C; ++c) v[c] += w * mk * src[c][p];
+            }
+          const size_t o = size_t(ly) * lw + lx;
+          for (size_t c = 0; c < C; ++c) g.v[c][o] = float(v[c]);
+          g.v[C][o] = float(m);
+          g.wgt[o] = float(known);
+        }
+      });
     pushPull(g, pyramid);
     if (r > 0) {
       const Kernel kernel = makeKernel(bokeh, r / float(scale));
@@ -567,7 +585,7 @@ void layered(const std::vector<const float*>& src, const std::vector<float>& coc
       const size_t p = size_t(y) * W + x;
       reached[p] = nearA[p] > 0.0f ? 1 : 0;
       const float a = accA[p];
-      for (size_t c = 0; c < C; ++c) out[c][p] = a > 1e-6f ? acc[c][p] / a : src[c][p];
+      for (size_t c = 0; c < C; ++c) out[c][p] = a > 1e-6f ? out[c][p] / a : src[c][p];
     }
   });
 }

@@ -1,0 +1,221 @@
+// Depth of field: error against time for zdefocus (gather, layered at several layer steps) and
+// for the ray-traced thin lens at 1..256 spp, all against one high-spp thin-lens reference of
+// graphs/scenes/dof.json (docs/dof.md, docs/performance.md).
+//
+//   bench_dof [--width 320 --height 240 --ref-spp 1024 --runs 5 --threads 0 --csv FILE]
+//   bench_dof --hd [--runs 5] [--gather]   layered (and gather, once) at 1920x1080, max radius 32 px
+//
+// Times are medians in this process. The baseline is the sharp 16-spp pinhole render that the
+// post-process starts from; ratios are against it.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "nodes/zdefocus.h"
+#include "renderer/render.h"
+#include "renderer/scene.h"
+
+using namespace prism;
+using nodes::DefocusLens;
+using nodes::DefocusMethod;
+using nodes::DefocusSettings;
+
+namespace {
+
+int argInt(int argc, char** argv, const char* name, int fallback) {
+  for (int i = 1; i + 1 < argc; ++i)
+    if (!std::strcmp(argv[i], name)) return std::atoi(argv[i + 1]);
+  return fallback;
+}
+const char* argStr(int argc, char** argv, const char* name, const char* fallback) {
+  for (int i = 1; i + 1 < argc; ++i)
+    if (!std::strcmp(argv[i], name)) return argv[i + 1];
+  return fallback;
+}
+bool hasFlag(int argc, char** argv, const char* name) {
+  for (int i = 1; i < argc; ++i)
+    if (!std::strcmp(argv[i], name)) return true;
+  return false;
+}
+
+double seconds(const std::function<void()>& f) {
+  const auto t0 = std::chrono::steady_clock::now();
+  f();
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+nlohmann::json sceneJson(int w, int h, bool lens) {
+  std::ifstream in(std::string(PRISM_SOURCE_DIR) + "/graphs/scenes/dof.json");
+  nlohmann::json s = nlohmann::json::parse(in);
+  s["camera"]["resolution"] = {w, h};
+  if (!lens) s["camera"].erase("aperture");
+  return s;
+}
+
+Image renderScene(const nlohmann::json& s, int spp, std::vector<std::string> passes, int threads, uint32_t seed = 0) {
+  RenderOptions o;
+  o.spp = spp;
+  o.passes = std::move(passes);
+  o.threads = threads;
+  o.seed = seed;
+  return render(parseScene(s, "dof.json"), o).image;
+}
+
+// The same band as tests/test_dof.cpp: neighbours' depths differ by more than 10%, widened by
+// the larger circle of confusion there.
+std::vector<uint8_t> edgeBand(const std::vector<float>& depth, int W, int H, const DefocusLens& lens, float maxR) {
+  std::vector<uint8_t> band(depth.size(), 0);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const float d = depth[size_t(y) * W + x];
+      float reach = 0;
+      bool edge = false;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int qx = std::clamp(x + dx, 0, W - 1), qy = std::clamp(y + dy, 0, H - 1);
+          const float e = depth[size_t(qy) * W + qx];
+          edge = edge || std::fabs(e - d) > 0.1f * std::min(e, d);
+          reach = std::max(reach, std::min(maxR, std::fabs(lens.signedCoc(e))));
+        }
+      if (!edge) continue;
+      const int r = int(std::ceil(reach)) + 1;
+      for (int dy = -r; dy <= r; ++dy)
+        for (int dx = -r; dx <= r; ++dx)
+          if (dx * dx + dy * dy <= r * r && x + dx >= 0 && y + dy >= 0 && x + dx < W && y + dy < H)
+            band[size_t(y + dy) * W + x + dx] = 1;
+    }
+  return band;
+}
+
+std::pair<double, double> rmse(const Image& a, const Image& b, const std::vector<uint8_t>& band) {
+  double sf = 0, sb = 0;
+  size_t nf = 0, nb = 0;
+  for (const char* c : {"R", "G", "B"}) {
+    const auto &x = *a.channel(c).data, &y = *b.channel(c).data;
+    for (size_t p = 0; p < x.size(); ++p) {
+      const double e = double(x[p]) - y[p];
+      sf += e * e;
+      ++nf;
+      if (band[p]) sb += e * e, ++nb;
+    }
+  }
+  return {std::sqrt(sf / double(nf)), std::sqrt(sb / double(std::max<size_t>(nb, 1)))};
+}
+
+int hd(int argc, char** argv) {
+  const int runs = argInt(argc, argv, "--runs", 5), threads = argInt(argc, argv, "--threads", 0);
+  const nlohmann::json s = sceneJson(1920, 1080, false);
+  const Image sharp = renderScene(s, 1, {"beauty", "depth"}, threads);
+  const DefocusLens lens = DefocusLens::fromCamera(*renderScene(sceneJson(16, 9, true), 1, {"depth"}, 1).camera, 1080);
+  const Image beauty = sharp.layer("");
+  const std::vector<float> depth = *sharp.channel("depth.Z").data;
+  float maxCoc = 0;
+  for (float d : depth) maxCoc = std::max(maxCoc, std::fabs(lens.signedCoc(d)));
+  std::printf(
+      "1920x1080, 4 channels (R G B A), largest circle of confusion %.1f px (clamped to 32), %u hardware "
+      "threads\n",
+      maxCoc, std::thread::hardware_concurrency());
+  for (DefocusMethod m : {DefocusMethod::Layered, DefocusMethod::Gather}) {
+    if (m == DefocusMethod::Gather && !hasFlag(argc, argv, "--gather")) continue;
+    DefocusSettings st;
+    st.method = m;
+    st.maxRadius = 32;
+    st.threads = threads;
+    std::vector<double> t;
+    const int n = m == DefocusMethod::Gather ? 1 : runs;
+    for (int i = 0; i < n; ++i) t.push_back(seconds([&] { nodes::defocus(beauty, depth, lens, st); }));
+    std::printf("%-8s median of %d: %.3f s (min %.3f s)\n", m == DefocusMethod::Gather ? "gather" : "layered", n,
+                median(t), *std::min_element(t.begin(), t.end()));
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (hasFlag(argc, argv, "--hd")) return hd(argc, argv);
+  const int W = argInt(argc, argv, "--width", 320), H = argInt(argc, argv, "--height", 240);
+  const int refSpp = argInt(argc, argv, "--ref-spp", 1024), runs = argInt(argc, argv, "--runs", 5);
+  const int threads = argInt(argc, argv, "--threads", 0);
+  const char* csvPath = argStr(argc, argv, "--csv", nullptr);
+  const nlohmann::json lensScene = sceneJson(W, H, true), pinholeScene = sceneJson(W, H, false);
+
+  std::printf("reference: thin lens, %dx%d, %d spp (seed 1)...\n", W, H, refSpp);
+  const Image ref = renderScene(lensScene, refSpp, {"beauty"}, threads, 1).layer("");
+  const DefocusLens lens = DefocusLens::fromCamera(*ref.camera, H);
+
+  Image sharp;
+  std::vector<double> ts;
+  for (int i = 0; i < runs; ++i)
+    ts.push_back(seconds([&] { sharp = renderScene(pinholeScene, 16, {"beauty", "depth"}, threads); }));
+  const double base = median(ts);
+  const Image beauty = sharp.layer("");
+  const std::vector<float> depth = *sharp.channel("depth.Z").data;
+  const std::vector<uint8_t> band = edgeBand(depth, W, H, lens, 32.0f);
+
+  struct Row {
+    std::string kind, setting;
+    double seconds, total, frame, band;
+  };
+  std::vector<Row> rows;
+  {
+    const auto e = rmse(beauty, ref, band);
+    rows.push_back({"sharp", "16 spp pinhole", base, base, e.first, e.second});
+  }
+  auto post = [&](const char* kind, const std::string& setting, DefocusSettings st) {
+    st.threads = threads;
+    Image out;
+    std::vector<double> t;
+    for (int i = 0; i < runs; ++i) t.push_back(seconds([&] { out = nodes::defocus(beauty, depth, lens, st); }));
+    const auto e = rmse(out, ref, band);
+    rows.push_back({kind, setting, median(t), base + median(t), e.first, e.second});
+  };
+  DefocusSettings g;
+  g.method = DefocusMethod::Gather;
+  post("gather", "disc", g);
+  for (float step : {0.0625f, 0.125f, 0.25f, 0.5f}) {
+    DefocusSettings l;
+    l.layerStep = step;
+    char name[32];
+    std::snprintf(name, sizeof name, "layer_step %g", step);
+    post("layered", name, l);
+  }
+  for (int spp = 1; spp <= 256; spp *= 2) {
+    Image out;
+    std::vector<double> t;
+    const int n = spp <= 16 ? runs : 1;
+    for (int i = 0; i < n; ++i) t.push_back(seconds([&] { out = renderScene(lensScene, spp, {"beauty"}, threads); }));
+    const auto e = rmse(out.layer(""), ref, band);
+    rows.push_back({"raytraced", std::to_string(spp) + " spp", median(t), median(t), e.first, e.second});
+  }
+
+  size_t inBand = 0;
+  for (auto b : band) inBand += b;
+  std::printf("%dx%d, edge band %.1f%% of the frame, %u hardware threads, baseline (sharp 16-spp render) %.3f s\n", W,
+              H, 100.0 * double(inBand) / double(W * H), std::thread::hardware_concurrency(), base);
+  std::printf("%-10s %-18s %9s %9s %7s %9s %9s\n", "kind", "setting", "seconds", "total", "ratio", "rmse", "band");
+  FILE* csv = csvPath ? std::fopen(csvPath, "w") : nullptr;
+  if (csv) std::fprintf(csv, "kind,setting,seconds,total_seconds,ratio_to_baseline,rmse_frame,rmse_band\n");
+  for (const Row& r : rows) {
+    std::printf("%-10s %-18s %9.4f %9.4f %7.2f %9.5f %9.5f\n", r.kind.c_str(), r.setting.c_str(), r.seconds, r.total,
+                r.total / base, r.frame, r.band);
+    if (csv)
+      std::fprintf(csv, "%s,%s,%.5f,%.5f,%.3f,%.6f,%.6f\n", r.kind.c_str(), r.setting.c_str(), r.seconds, r.total,
+                   r.total / base, r.frame, r.band);
+  }
+  if (csv) std::fclose(csv);
+  return 0;
+}
