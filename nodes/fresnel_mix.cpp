@@ -44,12 +44,7 @@ class FresnelMix : public graph::Op {
 
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
     sameSize(ctx, in);
-    slot_.assign(kSlotCount, -1);
-    for (size_t k = 0; k < in.size(); ++k) {
-      const std::string s = inputSlot(ctx, k);
-      for (int j = 0; j < kSlotCount; ++j)
-        if (s == kSlots[j]) slot_[j] = int(k);
-    }
+    slot_ = slotIndices(ctx, in.size(), kSlots, kSlotCount);
     graph::Layout out = sameLayout(ctx, in, 0, 2);
     channels_.assign(kSlotCount, {});
     auto expect = [&](int s, size_t n, const char* what) {

@@ -20,6 +20,17 @@ std::string inputSlot(const graph::NodeContext& ctx, size_t k) {
   return bracket == std::string::npos ? slot : slot.substr(0, bracket);
 }
 
+std::vector<int> slotIndices(const graph::NodeContext& ctx, size_t references, const char* const* slots,
+                             int slotCount) {
+  std::vector<int> index(size_t(slotCount), -1);
+  for (size_t k = 0; k < references; ++k) {
+    const std::string s = inputSlot(ctx, k);
+    for (int j = 0; j < slotCount; ++j)
+      if (s == slots[j]) index[size_t(j)] = int(k);
+  }
+  return index;
+}
+
 namespace {
 
 const char* const kSlots[] = {"N",    "P",      "albedo",      "id",          "depth",
@@ -57,12 +68,7 @@ class Relight : public graph::Op {
 
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
     sameSize(ctx, in);
-    slot_.assign(kSlotCount, -1);
-    for (size_t k = 0; k < in.size(); ++k) {
-      const std::string s = inputSlot(ctx, k);
-      for (int j = 0; j < kSlotCount; ++j)
-        if (s == kSlots[j]) slot_[j] = int(k);
-    }
+    slot_ = slotIndices(ctx, in.size(), kSlots, kSlotCount);
     auto expect = [&](int s, size_t n, const char* what) {
       if (slot_[s] < 0) return;
       const auto& c = in[size_t(slot_[s])].channels;
