@@ -225,7 +225,8 @@ class Relighter {
     sp.N = std::fabs(nl2 - 1.0f) < 1e-6f ? N : N / std::sqrt(nl2);
     sp.V = view_(x, y, P);
     // The passes hold no tangent: the renderer's own fallback frame (anisotropic models differ).
-    sp.T = glm::normalize(glm::cross(std::fabs(sp.N.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0), sp.N));
+    if (model->usesTangent())
+      sp.T = glm::normalize(glm::cross(std::fabs(sp.N.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0), sp.N));
     sp.Cs = Cs;
 
     float keep = 1.0f;

@@ -48,6 +48,9 @@ class Model {
   // False for models that never look at lights (constant, ambient): the renderer then casts no
   // shadow ray and calls illuminate() for no light.
   virtual bool usesLights() const { return true; }
+  // True for models that read SurfacePoint::T; callers without a tangent at hand (relighting from
+  // passes) need not build one for the others.
+  virtual bool usesTangent() const { return false; }
 };
 
 // One parameter of a model, for validation, defaults and `prism models`.

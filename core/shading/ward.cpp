@@ -23,6 +23,7 @@ class Ward final : public Model {
         direction_(direction),
         specularColour_(specularColour) {}
   glm::vec3 ambient(const SurfacePoint& s, const glm::vec3& Ia) const override { return ambientTerm(Ka_, Ia, s.Cs); }
+  bool usesTangent() const override { return glm::dot(direction_, direction_) == 0.0f; }
   Response illuminate(const SurfacePoint& s, const LightSample& l) const override {
     Response r{lambertTerm(Kd_, s, l), glm::vec3(0.0f)};
     const float NL = glm::dot(s.N, l.L), NV = glm::dot(s.N, s.V);
