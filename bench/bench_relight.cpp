@@ -15,6 +15,7 @@
 #include "renderer/render.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <chrono>
 #include <ctime>
 #include <cmath>
@@ -30,6 +31,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+// PRISM_BENCH_NO_SSS=1 skips the screen-space-shadow runs (whose march dominates a profile).
 // CPU seconds of the whole process: on a machine shared with other jobs, wall time measures the
 // neighbours too; CPU time divided by the thread count is what dedicated cores would take.
 double cpuNow() {
@@ -187,7 +189,9 @@ int main(int argc, char** argv) {
       kt.push_back(q.seconds);
       kc.push_back(q.cpu);
     }
-    for (int k = 0; k < std::max(1, runs / 2); ++k) st.push_back(relightOnce(hd, ringLights(n, true), threads).seconds);
+    if (!std::getenv("PRISM_BENCH_NO_SSS"))
+      for (int k = 0; k < std::max(1, runs / 2); ++k) st.push_back(relightOnce(hd, ringLights(n, true), threads).seconds);
+    if (st.empty()) st.push_back(0.0);
     json changed = scene;
     changed["lights"] = ringLights(n, false);
     const Scene s = parseScene(changed, "bench.json");
