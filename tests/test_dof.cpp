@@ -406,6 +406,8 @@ struct BadInput {
   const char* depth;        // the depth reference
   const char* expected;     // in the message, after the node's name
 };
+// What ctest lists beside the test's name (gtest would otherwise dump the struct's bytes).
+void PrintTo(const BadInput& bad, std::ostream* os) { *os << bad.name; }
 
 class DofBadInput : public ::testing::TestWithParam<BadInput> {};
 
