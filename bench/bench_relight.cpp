@@ -11,6 +11,7 @@
 //    Error: RMS of diffuse + specular over the frame, relative to the reference's peak.
 //    CSV for bench/relight_error_time.gp.
 #include "core/json_reader.h"
+#include "core/plane.h"
 #include "nodes/relight.h"
 #include "renderer/render.h"
 
@@ -122,7 +123,8 @@ Relit relightOnce(Passes& p, const json& lights, int threads, std::vector<std::v
   p.setup.lights = relight::parseLights(lights, "bench", "$.lights");
   const size_t n = size_t(p.inputs.width) * size_t(p.inputs.height);
   Relit r;
-  if (!reuse) r.planes.assign(6, std::vector<float>(n));
+  if (!reuse)
+    for (int c = 0; c < 6; ++c) r.planes.push_back(std::move(*newPlane(n)));  // as the node allocates
   std::vector<std::vector<float>>& planes = reuse ? *reuse : r.planes;
   relight::Outputs out;
   for (int c = 0; c < 3; ++c) {

@@ -4,6 +4,7 @@
 // core/shading/fresnel.h. With an id input every material takes its own reflection from the
 // header (prism:materials), as the renderer does.
 #include "core/error.h"
+#include "core/plane.h"
 #include "nodes/nodes.h"
 #include "nodes/pixel_op.h"
 #include "nodes/relight.h"
@@ -108,7 +109,8 @@ class FresnelMix : public graph::Op {
     for (const auto& c : channels_[kA])
       if (demanded.count(c)) chans.push_back(c);
     std::vector<const float*> A, B;
-    std::vector<std::vector<float>> outs(chans.size(), std::vector<float>(npix));
+    std::vector<std::vector<float>> outs;
+    for (size_t c = 0; c < chans.size(); ++c) outs.push_back(std::move(*newPlane(npix)));  // core/plane.h
     std::vector<int> colourIndex;
     for (const auto& c : chans) {
       A.push_back(input(kA).channel(c).data->data());

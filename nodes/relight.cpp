@@ -2,6 +2,7 @@
 // surface; the renderer's own light shaders and illumination models light it again. With a beauty
 // and the old lights' passes it also rebuilds the beauty (beauty − old + new). See docs/relight.md.
 #include "core/error.h"
+#include "core/plane.h"
 #include "nodes/nodes.h"
 #include "nodes/pixel_op.h"
 #include "nodes/relight.h"
@@ -221,7 +222,7 @@ class Relight : public graph::Op {
     std::map<std::string, float*> planeOf;
     for (const auto& c : channels_out_)
       if (demanded.count(c)) {
-        buffers.emplace_back(c, std::vector<float>(npix));
+        buffers.emplace_back(c, std::move(*newPlane(npix)));  // pages mapped in one go (core/plane.h)
         planeOf[c] = buffers.back().second.data();
       }
     auto outPlanes = [&](const std::string& layer) {
@@ -250,7 +251,7 @@ class Relight : public graph::Op {
       // The kernel writes the beauty's R G B together; a demand for one of them computes all.
       for (const auto& c : channels_[kBeauty])
         if (!planeOf.count(c)) {
-          buffers.emplace_back(c, std::vector<float>(npix));
+          buffers.emplace_back(c, std::move(*newPlane(npix)));
           planeOf[c] = buffers.back().second.data();
         }
       const Image& b = *input(kBeauty);
