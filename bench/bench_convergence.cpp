@@ -10,6 +10,7 @@
 // seconds, rmse) for the beauty of two mirrors facing each other at reflection depths 1..6
 // against depth 8 (one sample per pixel: mirror reflection is deterministic, so the error is the
 // bounce limit's alone). Times are medians of 3 runs below 256 spp, single runs above.
+#include "bench/bench_common.h"
 #include "renderer/render.h"
 
 #include <algorithm>
@@ -23,21 +24,10 @@
 #include <vector>
 
 using namespace prism;
+using namespace prism::bench;
 using nlohmann::json;
 
 namespace {
-
-int argInt(int argc, char** argv, const char* name, int fallback) {
-  for (int i = 1; i + 1 < argc; ++i)
-    if (!std::strcmp(argv[i], name)) return std::atoi(argv[i + 1]);
-  return fallback;
-}
-
-std::string argStr(int argc, char** argv, const char* name, const char* fallback) {
-  for (int i = 1; i + 1 < argc; ++i)
-    if (!std::strcmp(argv[i], name)) return argv[i + 1];
-  return fallback;
-}
 
 json readJson(const std::string& file) {
   std::ifstream in(file);

@@ -19,42 +19,23 @@
 #include <thread>
 #include <vector>
 
+#include "bench/bench_common.h"
 #include "nodes/zdefocus.h"
 #include "renderer/render.h"
 #include "renderer/scene.h"
 
 using namespace prism;
+using namespace prism::bench;
 using nodes::DefocusLens;
 using nodes::DefocusMethod;
 using nodes::DefocusSettings;
 
 namespace {
 
-int argInt(int argc, char** argv, const char* name, int fallback) {
-  for (int i = 1; i + 1 < argc; ++i)
-    if (!std::strcmp(argv[i], name)) return std::atoi(argv[i + 1]);
-  return fallback;
-}
-const char* argStr(int argc, char** argv, const char* name, const char* fallback) {
-  for (int i = 1; i + 1 < argc; ++i)
-    if (!std::strcmp(argv[i], name)) return argv[i + 1];
-  return fallback;
-}
-bool hasFlag(int argc, char** argv, const char* name) {
-  for (int i = 1; i < argc; ++i)
-    if (!std::strcmp(argv[i], name)) return true;
-  return false;
-}
-
 double seconds(const std::function<void()>& f) {
   const auto t0 = std::chrono::steady_clock::now();
   f();
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
 }
 
 nlohmann::json sceneJson(int w, int h, bool lens) {

@@ -15,6 +15,7 @@
 // `prism run`; otherwise glibc recycles the previous run's planes and hides first-touch costs.
 // Usage: bench_graph [runs=7] [work folder=bench_graph_work]; the prism binary is $PRISM, else
 // ../cli/prism beside this program's folder (the build tree's layout).
+#include "bench/bench_common.h"
 #include "core/graph/engine.h"
 #include "core/image_io.h"
 #include "core/plane.h"
@@ -41,16 +42,12 @@
 
 namespace fs = std::filesystem;
 using namespace prism;
+using namespace prism::bench;
 using Clock = std::chrono::steady_clock;
 
 namespace {
 
 double seconds(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
-}
 
 double childCpuSeconds() {
   rusage u{};

@@ -10,6 +10,7 @@
 //    rendered at the same spp as its point; its time is the relight alone (the passes exist already).
 //    Error: RMS of diffuse + specular over the frame, relative to the reference's peak.
 //    CSV for bench/relight_error_time.gp.
+#include "bench/bench_common.h"
 #include "core/json_reader.h"
 #include "core/plane.h"
 #include "nodes/relight.h"
@@ -26,6 +27,7 @@
 #include <vector>
 
 using namespace prism;
+using namespace prism::bench;
 using nlohmann::json;
 
 namespace {
@@ -40,17 +42,6 @@ double cpuNow() {
   clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
   return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
 }
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
-
-const char* argStr(int argc, char** argv, const char* name, const char* fallback) {
-  for (int i = 1; i + 1 < argc; ++i)
-    if (!std::strcmp(argv[i], name)) return argv[i + 1];
-  return fallback;
-}
-int argInt(int argc, char** argv, const char* name, int fallback) { return std::atoi(argStr(argc, argv, name, std::to_string(fallback).c_str())); }
 
 // n point lights on a ring above the scene, warm to cool.
 json ringLights(int n, bool sss) {

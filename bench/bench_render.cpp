@@ -5,6 +5,7 @@
 //
 // Times are medians over --runs. The breakdown is by difference of variants run in the same
 // process: primary rays alone (the P pass), all passes with shadows switched off, all passes.
+#include "bench/bench_common.h"
 #include "core/image_io.h"
 #include "renderer/render.h"
 
@@ -20,37 +21,15 @@
 #include <vector>
 
 using namespace prism;
+using namespace prism::bench;
 
 namespace {
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
 
 struct Variant {
   const char* name;
   std::vector<std::string> passes;
   bool shadows;
 };
-
-int argInt(int argc, char** argv, const char* name, int fallback) {
-  for (int i = 1; i + 1 < argc; ++i)
-    if (!std::strcmp(argv[i], name)) return std::atoi(argv[i + 1]);
-  return fallback;
-}
-
-const char* argStr(int argc, char** argv, const char* name, const char* fallback) {
-  for (int i = 1; i + 1 < argc; ++i)
-    if (!std::strcmp(argv[i], name)) return argv[i + 1];
-  return fallback;
-}
-
-bool hasFlag(int argc, char** argv, const char* name) {
-  for (int i = 1; i < argc; ++i)
-    if (!std::strcmp(argv[i], name)) return true;
-  return false;
-}
 
 int memoryBench(int argc, char** argv) {
   Scene scene = loadScene(std::string(PRISM_SOURCE_DIR) + "/graphs/scenes/lecture.json");

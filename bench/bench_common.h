@@ -1,0 +1,32 @@
+#pragma once
+// What every timed harness in bench/ needs: medians and a few command-line flags.
+#include <algorithm>
+#include <cstdlib>
+#include <cstring>
+#include <vector>
+
+namespace prism::bench {
+
+inline double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+}
+
+inline const char* argStr(int argc, char** argv, const char* name, const char* fallback) {
+  for (int i = 1; i + 1 < argc; ++i)
+    if (!std::strcmp(argv[i], name)) return argv[i + 1];
+  return fallback;
+}
+
+inline int argInt(int argc, char** argv, const char* name, int fallback) {
+  const char* v = argStr(argc, argv, name, nullptr);
+  return v ? std::atoi(v) : fallback;
+}
+
+inline bool hasFlag(int argc, char** argv, const char* name) {
+  for (int i = 1; i < argc; ++i)
+    if (!std::strcmp(argv[i], name)) return true;
+  return false;
+}
+
+}  // namespace prism::bench
