@@ -28,11 +28,9 @@ class Blinn final : public Model {
   glm::vec3 ambient(const SurfacePoint& s, const glm::vec3& Ia) const override { return ambientTerm(Ka_, Ia, s.Cs); }
   Response illuminate(const SurfacePoint& s, const LightSample& l) const override {
     Response r{lambertTerm(Kd_, s, l), glm::vec3(0.0f)};
-    const float NL = glm::dot(s.N, l.L), NV = glm::dot(s.N, s.V);
-    if (!(NL > 0.0f) || !(NV > 0.0f)) return r;
-    const glm::vec3 H = halfVector(s.V, l.L, s.N);
-    const float NH = std::max(glm::dot(s.N, H), 0.0f);
-    const float VH = std::clamp(glm::dot(s.V, H), 0.0f, 1.0f);
+    HalfAngles a;
+    if (!halfAngles(s, l.L, a)) return r;
+    const float NL = a.NL, NV = a.NV, NH = a.NH, VH = a.VH;
     const float D = trowbridgeReitzBlinn(NH, eccentricity_);
     const float Gg = vGrooveAttenuation(NH, NV, NL, VH) / flooredCosine(NV);
     const float grazing = (1.0f - VH) * (1.0f - VH) * (1.0f - VH);

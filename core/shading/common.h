@@ -99,6 +99,21 @@ inline float vGrooveAttenuation(float NH, float NV, float NL, float VH) {
   return g < VH ? g / VH : 1.0f;
 }
 
+// The cosines a microfacet lobe is written in. False where the light or the viewer is below the
+// surface, where such lobes are 0 (and their divisions by N.L and N.V are undefined).
+struct HalfAngles {
+  float NL, NV, NH, VH;
+};
+inline bool halfAngles(const SurfacePoint& s, const glm::vec3& L, HalfAngles& a) {
+  a.NL = glm::dot(s.N, L);
+  a.NV = glm::dot(s.N, s.V);
+  if (!(a.NL > 0.0f) || !(a.NV > 0.0f)) return false;
+  const glm::vec3 H = halfVector(s.V, L, s.N);
+  a.NH = std::max(glm::dot(s.N, H), 0.0f);
+  a.VH = std::clamp(glm::dot(s.V, H), 0.0f, 1.0f);
+  return true;
+}
+
 // An orthonormal tangent X (and Y = N x X) in the plane of N from a guess: the guess projected, or
 // any perpendicular where the guess is zero or parallel to N.
 inline glm::vec3 tangentInPlane(const glm::vec3& N, const glm::vec3& guess) {
