@@ -88,6 +88,12 @@ struct Rng {
   float uniform() { return float(next() >> 8) * (1.0f / 16777216.0f); }
 };
 
+// How many more bounces of each kind a path may take.
+struct Budget {
+  int reflection;
+  int indirect;
+};
+
 // What the demand analysis decided to compute.
 struct Plan {
   bool want[kFixedLayers] = {};
@@ -102,6 +108,9 @@ struct Plan {
   bool indirect = false;    // gather indirect diffuse
   bool background = false;
   bool albedo = false;
+  // Bounces below the first hit follow the scene's settings whatever passes are asked for, so a
+  // pass does not depend on which other passes a render computes.
+  Budget firstHit{0, 0};
 };
 
 Plan makePlan(const Scene& scene, const std::vector<std::string>& requested) {
@@ -140,6 +149,8 @@ Plan makePlan(const Scene& scene, const std::vector<std::string>& requested) {
   p.shade = p.ambientAndEmission || p.lights || p.reflection || p.indirect;
   p.background = w[kBeauty] || w[kBackground];
   p.albedo = w[kAlbedo] || p.shade;
+  p.firstHit = {anyReflects ? scene.settings.reflectionDepth : 0,
+                scene.settings.indirectSamples > 0 ? scene.settings.indirectDepth : 0};
   return p;
 }
 
@@ -192,12 +203,6 @@ struct Counters {
   uint64_t primary = 0, shadow = 0, shader = 0, reflection = 0, indirect = 0;
 };
 
-// How many more bounces of each kind a path may take.
-struct Budget {
-  int reflection;
-  int indirect;
-};
-
 // The shading of one hit, split the way the passes are. The local parts (emission ... indirect)
 // are unweighted; `keep` is what a blended material leaves of them (1 − Kr·F), and `reflection`
 // is already weighted as it enters the beauty.
@@ -207,6 +212,7 @@ struct Shading {
   glm::vec3 reflected{0.0f}, reflection{0.0f};
   float keep = 1.0f;
   glm::vec3 local() const { return emission + ambient + diffuse + specular + indirect; }
+  glm::vec3 beauty() const { return keep * local() + reflection; }
 };
 
 // What the first hit needs beyond the beauty of deeper hits.
@@ -332,7 +338,7 @@ class Integrator {
     const shading::SurfacePoint sp = surfacePoint(surf, obj, mat, dir);
     const FirstHitDemand everything{true, true, true, false, true, true, 1, false, nullptr, nullptr};
     const Shading sh = shade(surf, sp, mat, budget, everything, rng, count);
-    return sh.keep * sh.local() + sh.reflection;
+    return sh.beauty();
   }
 
  private:
@@ -484,12 +490,6 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
   const CameraFrame camFrame = cam.frame();
   const glm::vec3 forward = camFrame.forward;
   const float invSpp = 1.0f / float(spp);
-  // Bounces below the first hit follow the scene's settings whatever passes are asked for, so a
-  // pass does not depend on which other passes a render computes.
-  bool anyReflects = false;
-  for (const auto& m : scene.materials) anyReflects = anyReflects || m.reflection.reflects();
-  const Budget firstBudget{anyReflects ? scene.settings.reflectionDepth : 0,
-                           scene.settings.indirectSamples > 0 ? scene.settings.indirectDepth : 0};
 
   auto renderTile = [&](int tile) {
     _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
@@ -589,7 +589,7 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
             sum.albedo += sp.Cs;
             if (!plan.shade) continue;
 
-            const Shading sh = integrator.shade(surf, sp, mat, firstBudget, demand, rng, count);
+            const Shading sh = integrator.shade(surf, sp, mat, plan.firstHit, demand, rng, count);
             // Passes as they enter the beauty: a blended material's local parts carry its keep.
             const float keep = sh.keep;
             sum.emission += keep * sh.emission;
@@ -602,7 +602,7 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
             sum.reflection += sh.reflection;
             sum.reflected += sh.reflected;
             sum.local += sh.local();
-            sum.beauty += keep * (sh.emission + sh.ambient + sh.diffuse + sh.specular + sh.indirect) + sh.reflection;
+            sum.beauty += sh.beauty();
           }
         }
 
