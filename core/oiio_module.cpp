@@ -10,11 +10,12 @@ namespace {
 using prism::oiio::PlanarPixels;
 using prism::oiio::TextureInfo;
 
-bool readHeader(const std::string& file, PlanarPixels& out, std::string& error) {
+// Opens the file and fills `out`'s size and channel names; null with `error` set where it cannot.
+std::unique_ptr<OIIO::ImageInput> openWithHeader(const std::string& file, PlanarPixels& out, std::string& error) {
   auto in = OIIO::ImageInput::open(file);
   if (!in) {
     error = OIIO::geterror();
-    return false;
+    return nullptr;
   }
   const OIIO::ImageSpec& spec = in->spec();
   out.width = spec.width;
@@ -22,30 +23,25 @@ bool readHeader(const std::string& file, PlanarPixels& out, std::string& error) 
   out.channels.clear();
   for (int c = 0; c < spec.nchannels; ++c)
     out.channels.push_back(c < int(spec.channelnames.size()) ? spec.channelnames[c] : "C" + std::to_string(c));
-  return true;
+  return in;
+}
+
+bool readHeader(const std::string& file, PlanarPixels& out, std::string& error) {
+  return openWithHeader(file, out, error) != nullptr;
 }
 
 bool read(const std::string& file, PlanarPixels& out, std::string& error) {
-  auto in = OIIO::ImageInput::open(file);
-  if (!in) {
-    error = OIIO::geterror();
-    return false;
-  }
-  const OIIO::ImageSpec& spec = in->spec();
-  const int w = spec.width, h = spec.height, n = spec.nchannels;
-  std::vector<float> pixels(size_t(w) * size_t(h) * size_t(n));
-  if (!in->read_image(0, 0, 0, n, OIIO::TypeDesc::FLOAT, pixels.data())) {
+  auto in = openWithHeader(file, out, error);
+  if (!in) return false;
+  const size_t n = out.channels.size(), npix = size_t(out.width) * size_t(out.height);
+  std::vector<float> pixels(npix * n);
+  if (!in->read_image(0, 0, 0, int(n), OIIO::TypeDesc::FLOAT, pixels.data())) {
     error = in->geterror();
     return false;
   }
-  out.width = w;
-  out.height = h;
-  out.channels.clear();
-  out.planes.assign(size_t(n), std::vector<float>(size_t(w) * size_t(h)));
-  for (int c = 0; c < n; ++c) {
-    out.channels.push_back(c < int(spec.channelnames.size()) ? spec.channelnames[c] : "C" + std::to_string(c));
-    for (size_t i = 0; i < out.planes[c].size(); ++i) out.planes[c][i] = pixels[i * size_t(n) + size_t(c)];
-  }
+  out.planes.assign(n, std::vector<float>(npix));
+  for (size_t c = 0; c < n; ++c)
+    for (size_t i = 0; i < npix; ++i) out.planes[c][i] = pixels[i * n + c];
   return true;
 }
 
