@@ -61,14 +61,7 @@ Ray CameraFrame::ray(float px, float py) const {
 
 float Camera::depthOf(const glm::vec3& p) const { return glm::dot(p - position, forward()); }
 
-glm::vec3 Camera::project(const glm::vec3& p) const {
-  const glm::vec3 d = p - position;
-  const float z = glm::dot(d, forward());
-  const float t = tanHalfFov();
-  const float sx = glm::dot(d, right()) / (z * t * aspect());
-  const float sy = glm::dot(d, trueUp()) / (z * t);
-  return {(sx + 1.0f) * 0.5f * float(width), (1.0f - sy) * 0.5f * float(height), z};
-}
+glm::vec3 Camera::project(const glm::vec3& p) const { return frame().project(p); }
 
 glm::mat4 Camera::worldToCamera() const {
   const glm::vec3 u = right(), v = trueUp(), w = forward();

@@ -3,6 +3,7 @@
 // nodes need nothing but the file. Conventions are OpenEXR's: camera space is left-handed with
 // +x right, +y up and +z the viewing direction; NDC has (0,0) at the top-left corner of the frame
 // and (1,1) at the bottom-right. Pixel coordinates run over [0,width]x[0,height], y down.
+#include <glm/geometric.hpp>
 #include <glm/mat4x4.hpp>
 #include <glm/vec3.hpp>
 
@@ -27,6 +28,14 @@ struct CameraFrame {
   // therefore sharp; a point at depth d blurs to a disc of radius
   // apertureRadius * |1/focusDistance - 1/d| in film units (tan of the half angle).
   Ray lensRay(float px, float py, float lensU, float lensV) const;
+  // Film position in pixels of a world point; z holds the depth. Undefined behind the camera.
+  // Inline: screen-space marches project every step of every pixel.
+  glm::vec3 project(const glm::vec3& p) const {
+    const glm::vec3 d = p - position;
+    const float z = glm::dot(d, forward);
+    return {(glm::dot(d, right) / (z * halfWidth) + 1.0f) * 0.5f * width,
+            (1.0f - glm::dot(d, up) / (z * halfHeight)) * 0.5f * height, z};
+  }
 };
 
 struct Camera {

@@ -92,29 +92,6 @@ std::vector<const Light*> directLights(const std::vector<RelightLight>& lights) 
 
 namespace {
 
-// Camera::project with the frame computed once: the march projects every step of every pixel.
-struct Projector {
-  glm::vec3 position, right, up, forward;
-  float sx, sy, w, h, near;
-  explicit Projector(const Camera& c) {
-    const CameraFrame f = c.frame();
-    position = f.position;
-    right = f.right;
-    up = f.up;
-    forward = f.forward;
-    sx = f.halfWidth;
-    sy = f.halfHeight;
-    w = f.width;
-    h = f.height;
-    near = c.near;
-  }
-  glm::vec3 operator()(const glm::vec3& p) const {
-    const glm::vec3 d = p - position;
-    const float z = glm::dot(d, forward);
-    return {(glm::dot(d, right) / (z * sx) + 1.0f) * 0.5f * w, (1.0f - glm::dot(d, up) / (z * sy)) * 0.5f * h, z};
-  }
-};
-
 struct LightPlan {
   const Light* light;
   ScreenShadows shadows;
@@ -135,7 +112,7 @@ void store(const OutPlanes3& p, size_t i, const glm::vec3& v) {
 class Relighter {
  public:
   Relighter(const Setup& s, const Inputs& in, const Outputs& out)
-      : s_(s), in_(in), out_(out), proj_(s.camera), view_(s.camera) {
+      : s_(s), in_(in), out_(out), proj_(s.camera.frame()), near_(s.camera.near), view_(s.camera) {
     size_t direct = 0;
     for (const auto& l : s.lights) {
       if (l.light.type == LightType::Ambient) {
@@ -315,8 +292,8 @@ class Relighter {
     for (int k = 1; k <= s.steps; ++k) {
       const float t = dt * float(k);
       if (t < 2.0f * footprint) continue;
-      const glm::vec3 q = proj_(origin + t * L);
-      if (!(q.z > proj_.near)) return false;  // behind the camera: the screen knows nothing there
+      const glm::vec3 q = proj_.project(origin + t * L);
+      if (!(q.z > near_)) return false;  // behind the camera: the screen knows nothing there
       if (!(q.x >= 0.0f && q.y >= 0.0f && q.x < float(w) && q.y < float(h))) continue;
       const float d = depth_[size_t(int(q.y)) * size_t(w) + size_t(int(q.x))];
       const float tolerance = 2.0f * q.z * pixelAngle_;
@@ -329,7 +306,8 @@ class Relighter {
   const Setup& s_;
   const Inputs& in_;
   const Outputs& out_;
-  Projector proj_;
+  CameraFrame proj_;  // the frame computed once: the march projects every step of every pixel
+  float near_;
   ViewDirections view_;
   std::vector<LightPlan> plans_;
   glm::vec3 Ia_{0.0f};
