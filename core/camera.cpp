@@ -53,11 +53,6 @@ Ray CameraFrame::lensRay(float px, float py, float lensU, float lensV) const {
   return {lens, glm::normalize(focus - lens)};
 }
 
-Ray CameraFrame::ray(float px, float py) const {
-  const float sx = (2.0f * px / width - 1.0f) * halfWidth;
-  const float sy = (1.0f - 2.0f * py / height) * halfHeight;
-  return {position, glm::normalize(forward + sx * right + sy * up)};
-}
 
 float Camera::depthOf(const glm::vec3& p) const { return glm::dot(p - position, forward()); }
 

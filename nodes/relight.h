@@ -113,10 +113,7 @@ class ViewDirections {
   explicit ViewDirections(const Camera& camera);
   glm::vec3 operator()(size_t x, size_t y, const glm::vec3& P) const {
     const glm::vec3 toEye = f_.position - P;
-    // CameraFrame::ray's arithmetic, inlined: this is half the relight's work per pixel otherwise.
-    const float sx = (2.0f * (float(x) + 0.5f) / f_.width - 1.0f) * f_.halfWidth;
-    const float sy = (1.0f - 2.0f * (float(y) + 0.5f) / f_.height) * f_.halfHeight;
-    const glm::vec3 ray = -glm::normalize(f_.forward + sx * f_.right + sy * f_.up);
+    const glm::vec3 ray = -f_.ray(float(x) + 0.5f, float(y) + 0.5f).direction;
     const float len2 = glm::dot(toEye, toEye);
     const float d = glm::dot(ray, toEye);
     // Within a pixel of P: cos(angle) > cosPixel, compared without dividing by |toEye|.
