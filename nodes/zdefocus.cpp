@@ -6,11 +6,15 @@
 // bleed over a sharper object in front of it.
 //
 // layered: the image is cut into layers by circle-of-confusion radius (1 px apart up to 8 px,
-// then `layer_step` apart), each pixel going to the nearest. Back to front, each layer is filled
-// behind the nearer layers (push-pull interpolation of its premultiplied colour and coverage,
-// the farther layers counting as known transparent), blurred as a whole with its radius (at a
-// coarser resolution above 8 px) and composited "over" what lies behind it. The fill is what a
-// blurred foreground reveals; without it a layer's edge would composite over nothing and darken.
+// then `layer_step` apart), each pixel going to the nearest. Layers whose circles are close
+// (within 3 px or 30%) count as one surface that the layering cut in two: their blurs add, as
+// every pixel of a continuous surface scatters its own light. A layer of another surface is
+// composited "over" what lies behind it. Back to front, each layer is filled behind the nearer
+// surfaces (push-pull interpolation of its premultiplied colour and coverage from the pixels
+// next to them, the farther layers counting as known transparent), then blurred as a whole with
+// its radius (at a coarser resolution above 8 px). The fill is what a blurred foreground
+// reveals; without it a layer's edge would composite over nothing and darken. Filling behind a
+// layer of the same surface instead would count that surface twice where its blur spreads out.
 #include "nodes/zdefocus.h"
 
 #include <tbb/blocked_range.h>
@@ -22,6 +26,7 @@
 #include <cstring>
 
 #include "core/error.h"
+#include "core/plane.h"
 #include "nodes/nodes.h"
 #include "nodes/pixel_op.h"
 
@@ -204,7 +209,7 @@ GatherTables makeGatherTables(const Bokeh& bokeh, float maxRadius) {
 }
 
 void gather(const std::vector<const float*>& src, const std::vector<float>& coc, int W, int H, float maxRadius,
-            const Bokeh& bokeh, std::vector<std::vector<float>>& out, std::vector<uint8_t>& reached) {
+            const Bokeh& bokeh, const std::vector<float*>& out, std::vector<uint8_t>& reached) {
   const GatherTables tab = makeGatherTables(bokeh, maxRadius);
   const size_t C = src.size();
   // A pixel can only be reached from pixels within the largest circle around it: per tile, the
@@ -295,8 +300,9 @@ inline void bilinearSetup(int x, int scale, int w, int& i0, int& i1, float& t) {
 
 // Push-pull (Gortler et al. 1996): fills what the weights leave open from coarser averages,
 // leaving fully known pixels as they are. On return v holds complete (weight 1) values.
-// `levels` is scratch kept between calls.
-void pushPull(Planes& level0, std::vector<Planes>& levels) {
+// Only pixels with `feeds` set build the coarser levels; the others keep their values but are
+// not interpolated from. `levels` is scratch kept between calls.
+void pushPull(Planes& level0, std::vector<Planes>& levels, const std::vector<uint8_t>& feeds) {
   if (levels.empty()) levels.resize(1);
   std::swap(levels[0], level0);
   const size_t n = levels[0].v.size();
@@ -315,6 +321,7 @@ void pushPull(Planes& level0, std::vector<Planes>& levels) {
             const int fx = 2 * x + dx, fy = 2 * y + dy;
             if (fx >= f.w || fy >= f.h) continue;
             const size_t i = size_t(fy) * f.w + fx;
+            if (count == 1 && !feeds[i]) continue;
             ws += f.wgt[i];
             for (size_t k = 0; k < n; ++k) vs[k] += f.v[k][i];
           }
@@ -433,6 +440,36 @@ std::vector<std::vector<std::pair<int, float>>> tentTaps(int begin, int end, int
   return taps;
 }
 
+// Marks the pixels within `reach` (a square) of a pixel whose weight is below 1, the open ones
+// included: the boundary that a push-pull fill of the open pixels should draw from.
+void holeBand(const std::vector<float>& wgt, int w, int h, int reach, std::vector<uint8_t>& band) {
+  std::vector<uint8_t> rows(size_t(w) * h);
+  parallelRows(0, h, [&](int y) {
+    const float* wr = wgt.data() + size_t(y) * w;
+    uint8_t* o = rows.data() + size_t(y) * w;
+    int lastOpen = -1 - reach;  // the last open pixel at or left of x
+    for (int x = 0; x < w; ++x) {
+      if (wr[x] < 1.0f) lastOpen = x;
+      o[x] = x - lastOpen <= reach;
+    }
+    int nextOpen = w + reach;  // the next open pixel at or right of x
+    for (int x = w - 1; x >= 0; --x) {
+      if (wr[x] < 1.0f) nextOpen = x;
+      if (nextOpen - x <= reach) o[x] = 1;
+    }
+  });
+  band.resize(size_t(w) * h);
+  parallelRows(0, h, [&](int y) {
+    const int y0 = std::max(0, y - reach), y1 = std::min(h - 1, y + reach);
+    uint8_t* o = band.data() + size_t(y) * w;
+    std::memcpy(o, rows.data() + size_t(y0) * w, size_t(w));
+    for (int yy = y0 + 1; yy <= y1; ++yy) {
+      const uint8_t* r = rows.data() + size_t(yy) * w;
+      for (int x = 0; x < w; ++x) o[x] |= r[x];
+    }
+  });
+}
+
 std::vector<float> layerRadii(float maxRadius, float step) {
   std::vector<float> radii;
   for (float r = 1.0f; r < maxRadius - 1e-3f; r += std::max(1.0f, step * r)) radii.push_back(r);
@@ -441,7 +478,7 @@ std::vector<float> layerRadii(float maxRadius, float step) {
 }
 
 void layered(const std::vector<const float*>& src, const std::vector<float>& coc, const std::vector<float>& depth,
-             int W, int H, const DefocusSettings& settings, const Bokeh& bokeh, std::vector<std::vector<float>>& out,
+             int W, int H, const DefocusSettings& settings, const Bokeh& bokeh, const std::vector<float*>& out,
              std::vector<uint8_t>& reached) {
   const size_t C = src.size(), N = size_t(W) * H;
   const std::vector<float> radii = layerRadii(settings.maxRadius, settings.layerStep);
@@ -449,6 +486,15 @@ void layered(const std::vector<const float*>& src, const std::vector<float>& coc
   // Back to front: +radii[J-1] ... +radii[0], 0 (the focus), -radii[0] ... -radii[J-1].
   auto radiusOf = [&](int k) { return k < J ? radii[size_t(J - 1 - k)] : k == J ? 0.0f : radii[size_t(k - J - 1)]; };
   auto indexOfRadius = [&](int j, bool far) { return j < 0 ? J : far ? J - 1 - j : J + 1 + j; };
+  // Signed circle radius of layer k (positive behind the focus plane), and whether two layers are
+  // taken for one surface cut in two by the layering: circles within 3 px or 30% of each other.
+  // Such layers add (each pixel scatters its own light, as a lens does on a continuous surface);
+  // layers farther apart composite "over", the nearer hiding the farther.
+  auto signedRadius = [&](int k) { return k < J ? radii[size_t(J - 1 - k)] : k == J ? 0.0f : -radii[size_t(k - J - 1)]; };
+  auto sameSurface = [&](int a, int b) {
+    const float sa = signedRadius(a), sb = signedRadius(b);
+    return std::fabs(sa - sb) <= std::max(3.0f, 0.3f * std::max(std::fabs(sa), std::fabs(sb)));
+  };
 
   // Each pixel goes to the layer whose circle is nearest its own in area (so a layer's mean
   // area is right). Splitting pixels between two layers would make "over" count a surface's
@@ -470,28 +516,60 @@ void layered(const std::vector<const float*>& src, const std::vector<float>& coc
       first[p] = uint16_t(j < 0 ? J : indexOfRadius(std::min(j, J - 1), s > 0));
     }
   });
-  std::vector<Box> bbox(size_t(L), Box{W, H, 0, 0});
-  auto grow = [&](int k, int x, int y) {
-    Box& b = bbox[size_t(k)];
-    b.x0 = std::min(b.x0, x);
-    b.y0 = std::min(b.y0, y);
-    b.x1 = std::max(b.x1, x + 1);
-    b.y1 = std::max(b.y1, y + 1);
-  };
-  for (int y = 0; y < H; ++y)
+  // Each layer's bounding box: per row the first and last pixel of each layer, then merged.
+  std::vector<int> rowFirst(size_t(H) * L, W), rowLast(size_t(H) * L, -1);
+  parallelRows(0, H, [&](int y) {
+    int* lo = rowFirst.data() + size_t(y) * L;
+    int* hi = rowLast.data() + size_t(y) * L;
+    const uint16_t* f = first.data() + size_t(y) * W;
     for (int x = 0; x < W; ++x) {
-      const size_t p = size_t(y) * W + x;
-      grow(first[p], x, y);
+      lo[f[x]] = std::min(lo[f[x]], x);
+      hi[f[x]] = x;
+    }
+  });
+  std::vector<Box> bbox(size_t(L), Box{W, H, 0, 0});
+  for (int y = 0; y < H; ++y)
+    for (int k = 0; k < L; ++k) {
+      const size_t i = size_t(y) * L + k;
+      if (rowLast[i] < 0) continue;
+      Box& b = bbox[size_t(k)];
+      b.x0 = std::min(b.x0, rowFirst[i]);
+      b.x1 = std::max(b.x1, rowLast[i] + 1);
+      b.y0 = std::min(b.y0, y);
+      b.y1 = std::max(b.y1, y + 1);
     }
   // How far nearer layers reach: what they reveal of a layer behind them must be filled.
   std::vector<float> nearerReach(size_t(L) + 1, 0.0f);
   for (int k = L - 1; k >= 0; --k)
     nearerReach[size_t(k)] = std::max(nearerReach[size_t(k) + 1], bbox[size_t(k)].empty() ? 0.0f : radiusOf(k));
 
-  std::vector<std::vector<float>>& acc = out;  // zero on entry; normalised in place at the end
-  std::vector<float> accA(N, 0.0f), nearA(N, 0.0f);
+  // Per pixel, the surface being gathered (premultiplied colour, coverage, its nearest layer) and
+  // everything behind it composited. A layer of another surface first puts the gathered one
+  // "over" what lies behind.
+  // Full-image planes come mapped (core/plane.h): faulting them in page by page cost more than
+  // the compositing. surfaceLayer holds the layer index + 1, 0 for none.
+  const std::vector<float*>& acc = out;  // zero on entry; normalised in place at the end
+  const auto planes = newPlanes(C + 4, N);
+  std::vector<float*> surface(C);
+  for (size_t c = 0; c < C; ++c) surface[c] = planes[c]->data();
+  float *accA = planes[C]->data(), *surfaceA = planes[C + 1]->data(), *nearA = planes[C + 2]->data(),
+        *surfaceLayer = planes[C + 3]->data();
+  auto flush = [&](size_t p) {
+    const float a = surfaceA[p];
+    if (a <= 0.0f) return;
+    // Added coverage past 1 (circles of one surface overlapping) is the same light counted
+    // twice over, not more opaque.
+    const float norm = a > 1.0f ? 1.0f / a : 1.0f, keep = 1.0f - a * norm;
+    for (size_t c = 0; c < C; ++c) {
+      acc[c][p] = surface[c][p] * norm + keep * acc[c][p];
+      surface[c][p] = 0.0f;
+    }
+    accA[p] = a * norm + keep * accA[p];
+    surfaceA[p] = 0.0f;
+  };
   Planes g;
   std::vector<Planes> pyramid;
+  std::vector<uint8_t> feeds;
   std::vector<std::vector<float>> prefix;
   for (int k = 0; k < L; ++k) {
     if (bbox[size_t(k)].empty()) continue;
@@ -521,7 +599,7 @@ void layered(const std::vector<const float*>& src, const std::vector<float>& coc
           const bool mine = f == k;
           for (size_t c = 0; c < C; ++c) g.v[c][o] = mine ? src[c][p] : 0.0f;
           g.v[C][o] = mine ? 1.0f : 0.0f;
-          g.wgt[o] = f <= k ? 1.0f : 0.0f;
+          g.wgt[o] = f <= k || sameSurface(k, f) ? 1.0f : 0.0f;
         }
       });
     } else
@@ -533,10 +611,10 @@ void layered(const std::vector<const float*>& src, const std::vector<float>& coc
             for (const auto& [x, wx] : tapsX[size_t(lx)]) {
               const size_t p = size_t(y) * W + x;
               const int f = first[p];
-              // Known here: this layer and the farther ones (transparent). Nearer pixels hide it, and
-              // it is filled behind them.
+              // Known here: this layer, and as transparent the farther ones and the nearer ones of
+              // its own surface. Nearer surfaces hide it, and it is filled behind them.
               const float mk = f == k ? 1.0f : 0.0f;
-              const float far = f < k ? 1.0f : 0.0f;
+              const float far = f < k || (f > k && sameSurface(k, f)) ? 1.0f : 0.0f;
               const double w = double(wx) * wy;
               m += w * mk;
               known += w * (mk + far);
@@ -549,7 +627,12 @@ void layered(const std::vector<const float*>& src, const std::vector<float>& coc
           g.wgt[o] = float(known);
         }
       });
-    pushPull(g, pyramid);
+    // The fill behind a nearer surface interpolates only from the pixels that touch it, the best
+    // guess of what continues behind it. Fed from everything known, the coarse levels would
+    // mix in what lies far across the frame (on the bench scene: frame RMSE 0.0075 against
+    // 0.0070 fed from a 1-pixel ring; wider rings score between).
+    holeBand(g.wgt, lw, lh, 1, feeds);
+    pushPull(g, pyramid, feeds);
     if (r > 0) {
       const Kernel kernel = makeKernel(bokeh, r / float(scale));
       blurPlanes(kernel, g.v, lw, lh, b.x0 / scale, b.y0 / scale, float(W) / float(scale), float(H) / float(scale),
@@ -573,16 +656,18 @@ void layered(const std::vector<const float*>& src, const std::vector<float>& coc
         const float alpha = std::clamp(sample(g.v[C]), 0.0f, 1.0f);
         const size_t p = size_t(y) * W + x;
         if (alpha <= 0.0f) continue;
-        const float keep = 1.0f - alpha;
-        for (size_t c = 0; c < C; ++c) acc[c][p] = sample(g.v[c]) + keep * acc[c][p];
-        accA[p] = alpha + keep * accA[p];
-        if (nearer) nearA[p] = alpha + keep * nearA[p];
+        if (surfaceLayer[p] > 0 && !sameSurface(int(surfaceLayer[p]) - 1, k)) flush(p);
+        for (size_t c = 0; c < C; ++c) surface[c][p] += sample(g.v[c]);
+        surfaceA[p] += alpha;
+        surfaceLayer[p] = float(k + 1);
+        if (nearer) nearA[p] = alpha + (1.0f - alpha) * nearA[p];
       }
     });
   }
   parallelRows(0, H, [&](int y) {
     for (int x = 0; x < W; ++x) {
       const size_t p = size_t(y) * W + x;
+      flush(p);
       reached[p] = nearA[p] > 0.0f ? 1 : 0;
       const float a = accA[p];
       for (size_t c = 0; c < C; ++c) out[c][p] = a > 1e-6f ? out[c][p] / a : src[c][p];
@@ -607,34 +692,36 @@ Image defocus(const Image& image, const std::vector<float>& depth, const Defocus
   // between the two surfaces, where neither is, and would be blurred as neither. Such pixels
   // (between the nearest and farthest of their 3x3 neighbourhood by more than 5% of each) take
   // the extreme nearer to their own value, the surface that covers most of them.
-  std::vector<float> snapped(depth);
-  if (settings.snapEdges)
-    for (int y = 0; y < H; ++y)
-      for (int x = 0; x < W; ++x) {
-        const float d = depth[size_t(y) * W + x];
-        float lo = d, hi = d;
-        for (int dy = -1; dy <= 1; ++dy)
-          for (int dx = -1; dx <= 1; ++dx) {
-            const int qx = std::clamp(x + dx, 0, W - 1), qy = std::clamp(y + dy, 0, H - 1);
-            const float e = depth[size_t(qy) * W + qx];
-            lo = std::min(lo, e);
-            hi = std::max(hi, e);
-          }
-        if (d > lo * 1.05f && d < hi * 0.95f) snapped[size_t(y) * W + x] = d - lo < hi - d ? lo : hi;
-      }
-  std::vector<float> coc(N);
-  for (size_t p = 0; p < N; ++p) {
-    const float d = snapped[p];
-    // Depth 0 or below (no surface in a pass without a far value) is taken as infinitely far.
-    const float s = d > 0 ? lens.signedCoc(d) : lens.apertureRadius / lens.focusDistance * lens.pixelsPerTan;
-    coc[p] = std::isfinite(s) ? std::clamp(s, -settings.maxRadius, settings.maxRadius) : 0.0f;
-  }
-  std::vector<std::vector<float>> out(C, std::vector<float>(N));
-  std::vector<uint8_t> reached(N, 0);
-  const Bokeh bokeh(settings.blades, settings.rotationDeg);
   const int threads = settings.threads > 0 ? settings.threads : tbb::this_task_arena::max_concurrency();
   tbb::task_arena arena(threads);
+  std::vector<float> snapped(depth), coc(N);
+  const auto outPlanes = newPlanes(C, N);
+  std::vector<float*> out(C);
+  for (size_t c = 0; c < C; ++c) out[c] = outPlanes[c]->data();
+  std::vector<uint8_t> reached(N, 0);
+  const Bokeh bokeh(settings.blades, settings.rotationDeg);
   arena.execute([&] {
+    parallelRows(0, H, [&](int y) {
+      for (int x = 0; x < W; ++x) {
+        const size_t p = size_t(y) * W + x;
+        if (settings.snapEdges) {
+          const float d = depth[p];
+          float lo = d, hi = d;
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const int qx = std::clamp(x + dx, 0, W - 1), qy = std::clamp(y + dy, 0, H - 1);
+              const float e = depth[size_t(qy) * W + qx];
+              lo = std::min(lo, e);
+              hi = std::max(hi, e);
+            }
+          if (d > lo * 1.05f && d < hi * 0.95f) snapped[p] = d - lo < hi - d ? lo : hi;
+        }
+        const float d = snapped[p];
+        // Depth 0 or below (no surface in a pass without a far value) is taken as infinitely far.
+        const float s = d > 0 ? lens.signedCoc(d) : lens.apertureRadius / lens.focusDistance * lens.pixelsPerTan;
+        coc[p] = std::isfinite(s) ? std::clamp(s, -settings.maxRadius, settings.maxRadius) : 0.0f;
+      }
+    });
     if (settings.method == DefocusMethod::Gather)
       gather(src, coc, W, H, settings.maxRadius, bokeh, out, reached);
     else
@@ -645,7 +732,7 @@ Image defocus(const Image& image, const std::vector<float>& depth, const Defocus
     if (std::fabs(coc[p]) < 0.5f && !reached[p])
       for (size_t c = 0; c < C; ++c) out[c][p] = src[c][p];
   Image result(W, H);
-  for (size_t c = 0; c < C; ++c) result.addChannel(image.channels()[c].name, std::move(out[c]));
+  for (size_t c = 0; c < C; ++c) result.addChannel(image.channels()[c].name, outPlanes[c]);
   result.camera = image.camera;
   return result;
 }

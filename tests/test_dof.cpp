@@ -342,9 +342,10 @@ TEST(DofVsRayTraced, BothMethodsApproachTheThinLensAndLayeredWinsAtEdges) {
       "sharp %.4f / %.4f, gather %.4f / %.4f, layered %.4f / %.4f\n",
       100.0 * double(inBand) / double(W * H), none.frame, none.band, g.frame, g.band, l.frame, l.band);
   EXPECT_GT(inBand, size_t(W * H / 20)) << "the scene must have depth edges to test";
-  // Measured when written: sharp 0.0320 / 0.0533, gather 0.0188 / 0.0315, layered 0.0133 / 0.0221.
+  // Measured when written: sharp 0.0320 / 0.0533, gather 0.0188 / 0.0315, layered 0.0130 / 0.0217
+  // (0.0133 / 0.0221 before layers of one surface added instead of compositing "over").
   EXPECT_LT(g.frame, 0.7 * none.frame);
-  EXPECT_LT(l.frame, 0.5 * none.frame);
+  EXPECT_LT(l.frame, 0.45 * none.frame);
   EXPECT_LT(g.band, 0.7 * none.band);
   EXPECT_LT(l.band, 0.5 * none.band);
   EXPECT_LT(l.band, 0.85 * g.band) << "layered must beat gather where the foreground's blur meets the background";
@@ -352,6 +353,46 @@ TEST(DofVsRayTraced, BothMethodsApproachTheThinLensAndLayeredWinsAtEdges) {
   EXPECT_LT(l.band, 0.026);
   EXPECT_LT(g.frame, 0.022);
   EXPECT_LT(g.band, 0.036);
+}
+
+// A sphere in front of the focus plane, over black: the lens spreads its coverage but keeps its
+// total, whatever the sphere's circles of confusion (12 to 15 px from its silhouette to its
+// front). Layered once composited the sphere's own layers "over" each other with each filled
+// behind the next, which counted the sphere twice where its blur spreads out (+6.4% light).
+TEST(DofVsRayTraced, BlurredForegroundKeepsItsLightAndShape) {
+  nlohmann::json scene = {
+      {"prism_scene", 1},
+      {"camera",
+       {{"from", {0, 3.4, 11.5}}, {"to", {0, 0.7, 0}}, {"fov", 40}, {"resolution", {160, 120}}, {"aperture", 0.6}}},
+      {"background", {0, 0, 0}},
+      {"materials", {{"white", {{"model", "constant"}, {"Cs", {1, 1, 1}}}}}},
+      {"objects", {{{"type", "sphere"}, {"center", {1.2, 1.9, 7.0}}, {"radius", 0.5}, {"material", "white"}}}}};
+  const Image truth = renderJson(scene, 256, {"beauty"});
+  scene["camera"].erase("aperture");
+  const Image sharp = renderJson(scene, 16, {"beauty", "depth"});
+  const DefocusLens lens = DefocusLens::fromCamera(*truth.camera, truth.height());
+  const std::vector<float> depth = plane(sharp, "depth.Z");
+  const Image beauty = sharp.layer("");
+  const std::vector<uint8_t> everywhere(depth.size(), 1);
+  auto mean = [](const Image& im) {
+    double s = 0;
+    for (float v : plane(im, "R")) s += v;
+    return s / double(im.pixelCount());
+  };
+  const Image li = nodes::defocus(beauty, depth, lens, method(DefocusMethod::Layered));
+  const Image gi = nodes::defocus(beauty, depth, lens, method(DefocusMethod::Gather));
+  const double m0 = mean(beauty), mt = mean(truth), ml = mean(li), mg = mean(gi);
+  const double e0 = rmse(beauty, truth, everywhere).frame, el = rmse(li, truth, everywhere).frame;
+  std::printf(
+      "[ figure ] blurred sphere over black: mean sharp %.5f, thin lens %.5f, layered %.5f (%+.2e), gather %.5f "
+      "(%+.2e); RMSE vs thin lens: sharp %.4f, layered %.4f\n",
+      m0, mt, ml, ml / m0 - 1, mg, mg / m0 - 1, e0, el);
+  // The lens sees 0.4% more of a sphere than the pinhole does (parallax round its silhouette).
+  // Measured: layered +1.0e-3 (+6.4e-2 before the fix), gather +9.6e-2: gather's normalised
+  // gather cannot keep light where a near blur overlaps a sharper background.
+  EXPECT_NEAR(mt / m0, 1.0, 0.01) << "the lens itself keeps the sphere's light";
+  EXPECT_NEAR(ml / m0, 1.0, 3e-3);
+  EXPECT_LT(el, 0.2 * e0);  // measured 0.14
 }
 
 }  // namespace
