@@ -23,6 +23,11 @@ inline int argInt(int argc, char** argv, const char* name, int fallback) {
   return v ? std::atoi(v) : fallback;
 }
 
+inline double argDouble(int argc, char** argv, const char* name, double fallback) {
+  const char* v = argStr(argc, argv, name, nullptr);
+  return v ? std::atof(v) : fallback;
+}
+
 inline bool hasFlag(int argc, char** argv, const char* name) {
   for (int i = 1; i < argc; ++i)
     if (!std::strcmp(argv[i], name)) return true;

@@ -2,7 +2,7 @@
 // for the ray-traced thin lens at 1..256 spp, all against one high-spp thin-lens reference of
 // graphs/scenes/dof.json (docs/dof.md, docs/performance.md).
 //
-//   bench_dof [--width 320 --height 240 --ref-spp 1024 --runs 5 --threads 0 --csv FILE]
+//   bench_dof [--width 320 --height 240 --aperture R --ref-spp 1024 --runs 5 --threads 0 --csv FILE]
 //   bench_dof --hd [--runs 5] [--gather]   layered (and gather, once) at 1920x1080, max radius 32 px
 //
 // Times are medians in this process. The baseline is the sharp 16-spp pinhole render that the
@@ -38,10 +38,12 @@ double seconds(const std::function<void()>& f) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-nlohmann::json sceneJson(int w, int h, bool lens) {
+// aperture <= 0 keeps the scene's lens.
+nlohmann::json sceneJson(int w, int h, bool lens, double aperture = 0) {
   std::ifstream in(std::string(PRISM_SOURCE_DIR) + "/graphs/scenes/dof.json");
   nlohmann::json s = nlohmann::json::parse(in);
   s["camera"]["resolution"] = {w, h};
+  if (aperture > 0) s["camera"]["aperture"] = aperture;
   if (!lens) s["camera"].erase("aperture");
   return s;
 }
@@ -106,7 +108,8 @@ int main(int argc, char** argv) {
   const int refSpp = argInt(argc, argv, "--ref-spp", 1024), runs = argInt(argc, argv, "--runs", 5);
   const int threads = argInt(argc, argv, "--threads", 0);
   const char* csvPath = argStr(argc, argv, "--csv", nullptr);
-  const nlohmann::json lensScene = sceneJson(W, H, true), pinholeScene = sceneJson(W, H, false);
+  const double aperture = argDouble(argc, argv, "--aperture", 0);
+  const nlohmann::json lensScene = sceneJson(W, H, true, aperture), pinholeScene = sceneJson(W, H, false);
 
   std::printf("reference: thin lens, %dx%d, %d spp (seed 1)...\n", W, H, refSpp);
   const Image ref = renderScene(lensScene, refSpp, {"beauty"}, threads, 1).layer("");
