@@ -8,6 +8,9 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# Nothing reads errno after a math call, and with errno off the compiler may run sqrt on vectors
+# (the relight's batched light samples). Results are unchanged: only the errno side effect goes.
+add_compile_options(-fno-math-errno)
 
 option(PRISM_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(PRISM_BUILD_BENCH "Build the benchmarks" ON)

@@ -23,11 +23,12 @@ struct CameraFrame {
   float focusDistance = 1;      // along the viewing axis
   // Pinhole ray through the film position (px, py) in pixels. Inline: the renderer asks for one
   // per camera sample and the relight for one per pixel.
-  Ray ray(float px, float py) const {
-    const float sx = (2.0f * px / width - 1.0f) * halfWidth;
-    const float sy = (1.0f - 2.0f * py / height) * halfHeight;
-    return {position, glm::normalize(forward + sx * right + sy * up)};
-  }
+  Ray ray(float px, float py) const { return {position, direction(filmX(px), filmY(py))}; }
+  // The pieces of ray(), for callers that walk a grid: the film offsets depend on one coordinate
+  // each and can be computed once per column and per row, with the same rounding.
+  float filmX(float px) const { return (2.0f * px / width - 1.0f) * halfWidth; }
+  float filmY(float py) const { return (1.0f - 2.0f * py / height) * halfHeight; }
+  glm::vec3 direction(float sx, float sy) const { return glm::normalize(forward + sx * right + sy * up); }
   // Thin-lens ray: from the lens point given by (lensU, lensV) in [0,1)^2, toward the point of
   // the focus plane that the pinhole ray through (px, py) meets. Points on the focus plane are
   // therefore sharp; a point at depth d blurs to a disc of radius

@@ -17,11 +17,13 @@ float smoothstepRi(float e0, float e1, float x) {
 }
 
 namespace {
-float falloffFactor(Falloff f, float distance2) {
+// From the reciprocal of the distance, which illuminate() needs anyway: one division per light
+// sample instead of five (sqrt and division share one unit, the bottleneck of a relight).
+float falloffFactor(Falloff f, float inverseDistance) {
   switch (f) {
     case Falloff::None: return 1.0f;
-    case Falloff::Linear: return 1.0f / std::sqrt(distance2);
-    case Falloff::InverseSquare: return 1.0f / distance2;
+    case Falloff::Linear: return inverseDistance;
+    case Falloff::InverseSquare: return inverseDistance * inverseDistance;
   }
   return 0.0f;
 }
@@ -34,44 +36,104 @@ void Light::setCone(float angleRadians, float deltaRadians) {
   cosInside = std::cos(coneAngle - coneDeltaAngle);
 }
 
+namespace {
+// One light type's illuminate(), inlined into both the single and the batched entry points so
+// that the two give the same bits.
+template <LightType Type>
+inline bool illuminateAs(const Light& light, const glm::vec3& P, shading::LightSample& sample, float& distance) {
+  if constexpr (Type == LightType::Ambient) {
+    return false;
+  } else if constexpr (Type == LightType::Distant) {
+    const glm::vec3 d = light.to - light.from;
+    const float len = glm::length(d);
+    if (!(len > 0.0f)) return false;
+    sample.L = -d / len;
+    sample.Cl = light.intensity * light.colour;
+    distance = std::numeric_limits<float>::infinity();
+    return true;
+  } else {
+    const glm::vec3 toLight = light.from - P;
+    const float d2 = glm::dot(toLight, toLight);
+    // A point at the light itself has no direction; the inverse-square law diverges there.
+    if (!(d2 > 1e-12f)) return false;
+    distance = std::sqrt(d2);
+    const float inverseDistance = 1.0f / distance;
+    sample.L = toLight * inverseDistance;
+    float atten = falloffFactor(light.falloff, inverseDistance);
+    if constexpr (Type == LightType::Spot) {
+      const glm::vec3 axis = light.to - light.from;
+      const float axisLen = glm::length(axis);
+      if (!(axisLen > 0.0f)) return false;
+      // RenderMan's spotlight: cosangle between the axis and the ray leaving the light.
+      const float cosAngle = glm::dot(-sample.L, axis / axisLen);
+      if (cosAngle < light.cosOutside) return false;
+      atten *= std::pow(std::max(cosAngle, 0.0f), light.beamDistribution) *
+               smoothstepRi(light.cosOutside, light.cosInside, cosAngle);
+      if (!(atten > 0.0f)) return false;
+    }
+    sample.Cl = light.intensity * atten * light.colour;
+    return true;
+  }
+}
+
+template <LightType Type>
+void illuminateAll(const Light& light, const glm::vec3* P, size_t n, shading::LightSample* sample, float* distance,
+                   uint8_t* lit) {
+  for (size_t i = 0; i < n; ++i) lit[i] = illuminateAs<Type>(light, P[i], sample[i], distance[i]);
+}
+
+// A point light's batch without a branch per point, so that the compiler can run it four points
+// at a time: the same operations in the same order as illuminateAs<Point>, and where that one
+// returns false (a point at the light) the sample is left undefined and lit says so.
+template <Falloff F>
+void illuminatePoints(const Light& light, const glm::vec3* P, size_t n, shading::LightSample* sample,
+                      float* distance, uint8_t* lit) {
+  const glm::vec3 from = light.from, colour = light.colour;
+  const float intensity = light.intensity;
+  for (size_t i = 0; i < n; ++i) {
+    const glm::vec3 toLight = from - P[i];
+    lit[i] = glm::dot(toLight, toLight) > 1e-12f;
+  }
+  for (size_t i = 0; i < n; ++i) {
+    const glm::vec3 toLight = from - P[i];
+    const float d2 = glm::dot(toLight, toLight);
+    const float d = std::sqrt(d2);
+    const float inverseDistance = 1.0f / d;
+    distance[i] = d;
+    sample[i].L = toLight * inverseDistance;
+    sample[i].Cl = intensity * falloffFactor(F, inverseDistance) * colour;
+  }
+}
+
+template <>
+void illuminateAll<LightType::Point>(const Light& light, const glm::vec3* P, size_t n, shading::LightSample* sample,
+                                     float* distance, uint8_t* lit) {
+  switch (light.falloff) {
+    case Falloff::None: return illuminatePoints<Falloff::None>(light, P, n, sample, distance, lit);
+    case Falloff::Linear: return illuminatePoints<Falloff::Linear>(light, P, n, sample, distance, lit);
+    case Falloff::InverseSquare: return illuminatePoints<Falloff::InverseSquare>(light, P, n, sample, distance, lit);
+  }
+}
+}  // namespace
+
 bool Light::illuminate(const glm::vec3& P, shading::LightSample& sample, float& distance) const {
   switch (type) {
-    case LightType::Ambient:
-      return false;
-    case LightType::Distant: {
-      const glm::vec3 d = to - from;
-      const float len = glm::length(d);
-      if (!(len > 0.0f)) return false;
-      sample.L = -d / len;
-      sample.Cl = intensity * colour;
-      distance = std::numeric_limits<float>::infinity();
-      return true;
-    }
-    case LightType::Point:
-    case LightType::Spot: {
-      const glm::vec3 toLight = from - P;
-      const float d2 = glm::dot(toLight, toLight);
-      // A point at the light itself has no direction; the inverse-square law diverges there.
-      if (!(d2 > 1e-12f)) return false;
-      distance = std::sqrt(d2);
-      sample.L = toLight / distance;
-      float atten = falloffFactor(falloff, d2);
-      if (type == LightType::Spot) {
-        const glm::vec3 axis = to - from;
-        const float axisLen = glm::length(axis);
-        if (!(axisLen > 0.0f)) return false;
-        // RenderMan's spotlight: cosangle between the axis and the ray leaving the light.
-        const float cosAngle = glm::dot(-sample.L, axis / axisLen);
-        if (cosAngle < cosOutside) return false;
-        atten *= std::pow(std::max(cosAngle, 0.0f), beamDistribution) *
-                 smoothstepRi(cosOutside, cosInside, cosAngle);
-        if (!(atten > 0.0f)) return false;
-      }
-      sample.Cl = intensity * atten * colour;
-      return true;
-    }
+    case LightType::Ambient: return illuminateAs<LightType::Ambient>(*this, P, sample, distance);
+    case LightType::Distant: return illuminateAs<LightType::Distant>(*this, P, sample, distance);
+    case LightType::Point: return illuminateAs<LightType::Point>(*this, P, sample, distance);
+    case LightType::Spot: return illuminateAs<LightType::Spot>(*this, P, sample, distance);
   }
   return false;
+}
+
+void Light::illuminate(const glm::vec3* P, size_t n, shading::LightSample* sample, float* distance,
+                       uint8_t* lit) const {
+  switch (type) {
+    case LightType::Ambient: return illuminateAll<LightType::Ambient>(*this, P, n, sample, distance, lit);
+    case LightType::Distant: return illuminateAll<LightType::Distant>(*this, P, n, sample, distance, lit);
+    case LightType::Point: return illuminateAll<LightType::Point>(*this, P, n, sample, distance, lit);
+    case LightType::Spot: return illuminateAll<LightType::Spot>(*this, P, n, sample, distance, lit);
+  }
 }
 
 namespace {

@@ -1,4 +1,6 @@
 #pragma once
+#include <cstddef>
+#include <cstdint>
 // The light shaders of the lecture (RenderMan's ambientlight, pointlight, distantlight and
 // spotlight), shared by the renderer and the relight node so both light a point identically.
 #include "core/json_reader.h"
@@ -42,6 +44,9 @@ struct Light {
   // the distance for a shadow ray (infinite for distant lights). False when nothing arrives:
   // ambient lights, points outside a spot's cone, a point at the light's own position.
   bool illuminate(const glm::vec3& P, shading::LightSample& sample, float& distance) const;
+  // The same for n points at once (lit[i] is illuminate()'s answer for P[i]), with the type
+  // decided once for the batch: the relight samples every light for whole spans of pixels.
+  void illuminate(const glm::vec3* P, size_t n, shading::LightSample* sample, float* distance, uint8_t* lit) const;
   // The shadow ray toward the light's point (u1, u2) in [0,1)^2, for a point P that illuminate()
   // gave `sample` and `distance`: its direction and length (infinite for distant lights).
   void shadowRay(const glm::vec3& P, const shading::LightSample& sample, float distance, float u1, float u2,

@@ -112,14 +112,19 @@ class ViewDirections {
  public:
   explicit ViewDirections(const Camera& camera);
   glm::vec3 operator()(size_t x, size_t y, const glm::vec3& P) const {
+    return at(f_.filmX(float(x) + 0.5f), f_.filmY(float(y) + 0.5f), P);
+  }
+  // The same from the pixel's film offsets (CameraFrame::filmX / filmY of its centre).
+  glm::vec3 at(float sx, float sy, const glm::vec3& P) const {
     const glm::vec3 toEye = f_.position - P;
-    const glm::vec3 ray = -f_.ray(float(x) + 0.5f, float(y) + 0.5f).direction;
+    const glm::vec3 ray = -f_.direction(sx, sy);
     const float len2 = glm::dot(toEye, toEye);
     const float d = glm::dot(ray, toEye);
     // Within a pixel of P: cos(angle) > cosPixel, compared without dividing by |toEye|.
     if (d > 0.0f && d * d > cosPixel2_ * len2) return ray;
     return len2 > 0.0f ? toEye / std::sqrt(len2) : -f_.forward;
   }
+  const CameraFrame& frame() const { return f_; }
 
  private:
   CameraFrame f_;

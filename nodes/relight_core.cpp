@@ -10,10 +10,12 @@
 #include <xmmintrin.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <glm/geometric.hpp>
 #include <limits>
+#include <memory>
 
 namespace prism::relight {
 
@@ -100,6 +102,13 @@ struct LightPlan {
 
 bool finite3(const glm::vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
 
+// All components finite, without a branch each: x * 0 is (signed) zero for every finite x and
+// NaN for an infinity or a NaN, and a sum of zeros is zero.
+bool allFinite(const glm::vec3& a, const glm::vec3& b, const glm::vec3& c) {
+  const glm::vec3 z = a * 0.0f + b * 0.0f + c * 0.0f;
+  return z.x + z.y + z.z == 0.0f;
+}
+
 glm::vec3 load(const Planes3& p, size_t i) { return {p[0][i], p[1][i], p[2][i]}; }
 
 void store(const OutPlanes3& p, size_t i, const glm::vec3& v) {
@@ -128,18 +137,197 @@ class Relighter {
     for (const auto& p : out.lightSpecular) wantLights_ = wantLights_ || p[0];
     if (anyShadows_ && wantLights_) prepareDepth();
     pixelAngle_ = 2.0f * s.camera.tanHalfFov() / float(in.height);
+    // What the inner loop would otherwise ask per pixel: each column's film offset (a division)
+    // and each material's virtual flags.
+    filmX_.resize(size_t(in.width));
+    for (size_t x = 0; x < filmX_.size(); ++x) filmX_[x] = view_.frame().filmX(float(x) + 0.5f);
+    for (const auto& m : s.materials) {
+      usesTangent_.push_back(m && m->usesTangent());
+      usesLights_.push_back(m && m->usesLights());
+    }
   }
 
+  // A row is lit span by span, in stages: every pixel read and checked (the unlit ones finished
+  // there), then per light, the light sampled for all lit pixels of the span at once and each run
+  // of one material shaded by one call of its model. Per pixel the sums still run over the lights
+  // in order, so the result is what lighting each pixel on its own gives, bit for bit.
   void rows(int y0, int y1, Counts& c) const {
     const size_t w = size_t(in_.width);
-    const size_t nd = plans_.size();
-    // Per-light sums live on the stack for the common case; the vector is per row block, not per pixel.
-    std::vector<glm::vec3> ld(nd), ls(nd);
-    for (int y = y0; y < y1; ++y)
-      for (size_t x = 0; x < w; ++x) pixel(x, size_t(y), ld.data(), ls.data(), c);
+    auto span = std::make_unique<Span>();
+    for (int y = y0; y < y1; ++y) {
+      const float filmY = view_.frame().filmY(float(y) + 0.5f);
+      for (size_t x0 = 0; x0 < w; x0 += kSpan) {
+        const size_t x1 = std::min(w, x0 + kSpan);
+        read(*span, x0, x1, size_t(y), filmY, c);
+        if (wantLights_) light(*span, c);
+        write(*span);
+      }
+    }
   }
 
  private:
+  static constexpr size_t kSpan = 256;
+  static constexpr size_t kPrefetchAhead = 64;  // floats: four cache lines
+  // The lit pixels of a span, one array per quantity.
+  struct Span {
+    size_t count = 0;
+    std::array<size_t, kSpan> index;  // pixel index
+    std::array<uint32_t, kSpan> material;
+    std::array<shading::SurfacePoint, kSpan> sp;
+    std::array<glm::vec3, kSpan> P, ambient;
+    std::array<shading::Response, kSpan> sum;  // diffuse and specular over the lights so far
+    std::array<float, kSpan> keep;
+    // One light at a time:
+    std::array<shading::LightSample, kSpan> sample;
+    std::array<float, kSpan> distance;
+    std::array<uint8_t, kSpan> lit;
+    std::array<shading::Response, kSpan> response;
+    std::array<std::pair<uint32_t, uint32_t>, kSpan> runs;  // [begin, end) of one material
+  };
+
+  void read(Span& s, size_t x0, size_t x1, size_t y, float filmY, Counts& c) const {
+    s.count = 0;
+    const Planes3 inN = in_.N, inP = in_.P, inAlbedo = in_.albedo;
+    const bool checkBeauty = out_.beauty[0] != nullptr;
+    // Eleven input planes stream in at once, more than the hardware prefetcher follows: each
+    // cache line of each plane is asked for a few lines ahead of its use.
+    const float* streams[] = {inN[0], inN[1], inN[2], inP[0], inP[1], inP[2], inAlbedo[0], inAlbedo[1], inAlbedo[2],
+                              in_.id, in_.coverage};
+    const size_t rowEnd = (y + 1) * size_t(in_.width);
+    for (size_t x = x0; x < x1; ++x) {
+      const size_t i = y * size_t(in_.width) + x;
+      if (i % 16 == 0 && i + kPrefetchAhead < rowEnd)
+        for (const float* p : streams)
+          if (p) __builtin_prefetch(p + i + kPrefetchAhead);
+      const glm::vec3 N = load(inN, i), P = load(inP, i), Cs = load(inAlbedo, i);
+      bool finiteBeauty = true;
+      if (checkBeauty) {
+        for (int k = 0; k < 4; ++k)
+          if (in_.beauty[k] && !std::isfinite(in_.beauty[k][i])) finiteBeauty = false;
+        for (const auto& r : in_.remove)
+          if (!finite3(load(r, i))) finiteBeauty = false;
+      }
+      if (!allFinite(N, P, Cs) || !finiteBeauty || (in_.id && !std::isfinite(in_.id[i]))) {
+        ++c.nonFinite;
+        unlit(i, false);
+        continue;
+      }
+      const float nl2 = glm::dot(N, N);
+      if ((nl2 == 0.0f && P == glm::vec3(0.0f)) || (in_.id && in_.id[i] < 0.0f)) {
+        ++c.background;
+        unlit(i, true);
+        continue;
+      }
+      size_t k = 0;
+      if (s_.perId) {
+        k = size_t(in_.id[i] + 0.5f);
+        if (k >= s_.materials.size()) {
+          ++c.unknownId;
+          unlit(i, true);
+          continue;
+        }
+      }
+      if (!(nl2 > 0.0f)) {
+        ++c.nonFinite;  // a hit without a normal: nothing can be lit
+        unlit(i, true);
+        continue;
+      }
+      const size_t j = s.count++;
+      shading::SurfacePoint& sp = s.sp[j];
+      // The passes store unit normals; renormalising costs little and makes averaged or
+      // half-float normals safe.
+      sp.N = std::fabs(nl2 - 1.0f) < 1e-6f ? N : N / std::sqrt(nl2);
+      sp.V = view_.at(filmX_[x], filmY, P);
+      // The passes hold no tangent: the renderer's own fallback frame (anisotropic models differ).
+      sp.T = usesTangent_[k] ? glm::normalize(glm::cross(
+                                   std::fabs(sp.N.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0), sp.N))
+                             : glm::vec3(1, 0, 0);
+      sp.Cs = Cs;
+      const Reflection* reflection = k < s_.reflections.size() ? &s_.reflections[k] : nullptr;
+      float keep = 1.0f;
+      if (reflection && reflection->blend && reflection->Kr > 0.0f)
+        keep = 1.0f - reflection->Kr * shading::fresnelWeight(reflection->fresnel, glm::dot(sp.N, sp.V), reflection->ior);
+      if (in_.coverage) keep *= std::isfinite(in_.coverage[i]) ? in_.coverage[i] : 0.0f;
+      s.index[j] = i;
+      s.material[j] = uint32_t(k);
+      s.P[j] = P;
+      s.keep[j] = keep;
+      s.ambient[j] = wantAmbient_ && Ia_ != glm::vec3(0.0f) ? s_.materials[k]->ambient(sp, Ia_) : glm::vec3(0.0f);
+      s.sum[j] = shading::Response{};
+    }
+  }
+
+  void light(Span& s, Counts& c) const {
+    const size_t n = s.count;
+    // Runs of one material along the span (light-independent), each shaded by one model call
+    // per light. Materials that ignore lights are asked nothing.
+    size_t runs = 0;
+    for (size_t j = 0; j < n;) {
+      const uint32_t k = s.material[j];
+      size_t end = j + 1;
+      while (end < n && s.material[end] == k) ++end;
+      if (usesLights_[k]) s.runs[runs++] = {uint32_t(j), uint32_t(end)};
+      j = end;
+    }
+    for (size_t l = 0; l < plans_.size(); ++l) {
+      const LightPlan& lp = plans_[l];
+      lp.light->illuminate(s.P.data(), n, s.sample.data(), s.distance.data(), s.lit.data());
+      for (size_t j = 0; j < n; ++j)  // the renderer's illuminance cone
+        s.lit[j] = s.lit[j] & (glm::dot(s.sp[j].N, s.sample[j].L) > 0.0f);
+      const OutPlanes3 none{};
+      const OutPlanes3& pd = l < out_.lightDiffuse.size() ? out_.lightDiffuse[l] : none;
+      const OutPlanes3& ps = l < out_.lightSpecular.size() ? out_.lightSpecular[l] : none;
+      const bool alone = lp.shadows.enabled || pd[0] || ps[0];
+      // The common case adds straight into the pixels' sums; a light with screen-space shadows or
+      // its own passes needs each pixel's response on its own first.
+      shading::Response* into = alone ? s.response.data() : s.sum.data();
+      if (alone) std::fill(s.response.begin(), s.response.begin() + n, shading::Response{});
+      for (size_t r = 0; r < runs; ++r) {
+        const auto [j0, j1] = s.runs[r];
+        s_.materials[s.material[j0]]->illuminateBatch(&s.sp[j0], &s.sample[j0], &s.lit[j0], into + j0, j1 - j0);
+      }
+      if (!alone) continue;
+      for (size_t j = 0; j < n; ++j) {
+        const shading::Response& r = s.response[j];
+        glm::vec3 ld(0.0f), ls(0.0f);
+        if (s.lit[j] && (r.diffuse != glm::vec3(0.0f) || r.specular != glm::vec3(0.0f))) {
+          if (lp.shadows.enabled && occluded(s.P[j], s.sp[j].N, s.sample[j].L, s.distance[j], lp.shadows)) {
+            ++c.shadowed;
+          } else {
+            shading::Model::addResponse(s.sum[j], r);
+            ld = s.keep[j] * r.diffuse;
+            ls = s.keep[j] * r.specular;
+          }
+        }
+        store(pd, s.index[j], ld);
+        store(ps, s.index[j], ls);
+      }
+    }
+  }
+
+  void write(const Span& s) const {
+    for (size_t j = 0; j < s.count; ++j) {
+      const size_t i = s.index[j];
+      const float keep = s.keep[j];
+      const glm::vec3 ambient = s.ambient[j] * keep, diffuse = s.sum[j].diffuse * keep,
+                      specular = s.sum[j].specular * keep;
+      store(out_.ambient, i, ambient);
+      store(out_.diffuse, i, diffuse);
+      store(out_.specular, i, specular);
+      const glm::vec3 lighting = ambient + diffuse + specular;
+      store(out_.lighting, i, lighting);
+      if (out_.beauty[0]) {
+        glm::vec3 b(in_.beauty[0][i], in_.beauty[1][i], in_.beauty[2][i]);
+        for (const auto& r : in_.remove) b -= load(r, i);
+        b += lighting;
+        out_.beauty[0][i] = b.x;
+        out_.beauty[1][i] = b.y;
+        out_.beauty[2][i] = b.z;
+        if (out_.beauty[3]) out_.beauty[3][i] = in_.beauty[3] ? in_.beauty[3][i] : 1.0f;
+      }
+    }
+  }
+
   void unlit(size_t i, bool finiteBeauty) const {
     const glm::vec3 zero(0.0f);
     store(out_.ambient, i, zero);
@@ -155,102 +343,6 @@ class Relighter {
           const float v = in_.beauty[c] ? in_.beauty[c][i] : (c == 3 ? 1.0f : 0.0f);
           out_.beauty[c][i] = finiteBeauty && std::isfinite(v) ? v : 0.0f;
         }
-    }
-  }
-
-  void pixel(size_t x, size_t y, glm::vec3* ld, glm::vec3* ls, Counts& c) const {
-    const size_t i = y * size_t(in_.width) + x;
-    const glm::vec3 N = load(in_.N, i), P = load(in_.P, i), Cs = load(in_.albedo, i);
-    bool finiteBeauty = true;
-    if (out_.beauty[0]) {
-      for (int k = 0; k < 4; ++k)
-        if (in_.beauty[k] && !std::isfinite(in_.beauty[k][i])) finiteBeauty = false;
-      for (const auto& r : in_.remove)
-        if (!finite3(load(r, i))) finiteBeauty = false;
-    }
-    if (!finite3(N) || !finite3(P) || !finite3(Cs) || !finiteBeauty || (in_.id && !std::isfinite(in_.id[i]))) {
-      ++c.nonFinite;
-      return unlit(i, false);
-    }
-    const float nl2 = glm::dot(N, N);
-    if ((nl2 == 0.0f && P == glm::vec3(0.0f)) || (in_.id && in_.id[i] < 0.0f)) {
-      ++c.background;
-      return unlit(i, true);
-    }
-    const shading::Model* model = nullptr;
-    const Reflection* reflection = nullptr;
-    if (s_.perId) {
-      const float id = in_.id[i];
-      const size_t k = size_t(id + 0.5f);
-      if (k >= s_.materials.size()) {
-        ++c.unknownId;
-        return unlit(i, true);
-      }
-      model = s_.materials[k].get();
-      if (k < s_.reflections.size()) reflection = &s_.reflections[k];
-    } else {
-      model = s_.materials[0].get();
-      if (!s_.reflections.empty()) reflection = &s_.reflections[0];
-    }
-    if (!(nl2 > 0.0f)) {
-      ++c.nonFinite;  // a hit without a normal: nothing can be lit
-      return unlit(i, true);
-    }
-    shading::SurfacePoint sp;
-    // The passes store unit normals; renormalising costs little and makes averaged or
-    // half-float normals safe.
-    sp.N = std::fabs(nl2 - 1.0f) < 1e-6f ? N : N / std::sqrt(nl2);
-    sp.V = view_(x, y, P);
-    // The passes hold no tangent: the renderer's own fallback frame (anisotropic models differ).
-    if (model->usesTangent())
-      sp.T = glm::normalize(glm::cross(std::fabs(sp.N.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0), sp.N));
-    sp.Cs = Cs;
-
-    float keep = 1.0f;
-    if (reflection && reflection->blend && reflection->Kr > 0.0f)
-      keep = 1.0f - reflection->Kr * shading::fresnelWeight(reflection->fresnel, glm::dot(sp.N, sp.V), reflection->ior);
-    if (in_.coverage) keep *= std::isfinite(in_.coverage[i]) ? in_.coverage[i] : 0.0f;
-    glm::vec3 ambient(0.0f), diffuse(0.0f), specular(0.0f);
-    if (wantAmbient_ && Ia_ != glm::vec3(0.0f)) ambient = model->ambient(sp, Ia_);
-    const size_t nd = plans_.size();
-    for (size_t l = 0; l < nd; ++l) ld[l] = ls[l] = glm::vec3(0.0f);
-    if (wantLights_ && model->usesLights()) {
-      for (size_t l = 0; l < nd; ++l) {
-        const LightPlan& lp = plans_[l];
-        shading::LightSample sample;
-        float dist;
-        if (!lp.light->illuminate(P, sample, dist)) continue;
-        if (!(glm::dot(sp.N, sample.L) > 0.0f)) continue;  // the renderer's illuminance cone
-        const shading::Response r = model->illuminate(sp, sample);
-        if (r.diffuse == glm::vec3(0.0f) && r.specular == glm::vec3(0.0f)) continue;
-        if (lp.shadows.enabled && occluded(P, sp.N, sample.L, dist, lp.shadows)) {
-          ++c.shadowed;
-          continue;
-        }
-        diffuse += r.diffuse;
-        specular += r.specular;
-        ld[l] = keep * r.diffuse;
-        ls[l] = keep * r.specular;
-      }
-    }
-    ambient *= keep;
-    diffuse *= keep;
-    specular *= keep;
-    store(out_.ambient, i, ambient);
-    store(out_.diffuse, i, diffuse);
-    store(out_.specular, i, specular);
-    const glm::vec3 lighting = ambient + diffuse + specular;
-    store(out_.lighting, i, lighting);
-    for (size_t l = 0; l < out_.lightDiffuse.size(); ++l) store(out_.lightDiffuse[l], i, ld[l]);
-    for (size_t l = 0; l < out_.lightSpecular.size(); ++l) store(out_.lightSpecular[l], i, ls[l]);
-    if (out_.beauty[0]) {
-      glm::vec3 b(in_.beauty[0][i], in_.beauty[1][i], in_.beauty[2][i]);
-      for (const auto& r : in_.remove) b -= load(r, i);
-      b += lighting;
-      out_.beauty[0][i] = b.x;
-      out_.beauty[1][i] = b.y;
-      out_.beauty[2][i] = b.z;
-      if (out_.beauty[3]) out_.beauty[3][i] = in_.beauty[3] ? in_.beauty[3][i] : 1.0f;
     }
   }
 
@@ -314,6 +406,8 @@ class Relighter {
   bool anyShadows_ = false, wantAmbient_ = false, wantLights_ = false;
   std::vector<float> depth_;
   float extent_ = 0.0f, pixelAngle_ = 0.0f;
+  std::vector<float> filmX_;
+  std::vector<uint8_t> usesTangent_, usesLights_;
 };
 
 }  // namespace

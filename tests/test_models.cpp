@@ -465,3 +465,75 @@ TEST(Stability, LightsAtTheirDegenerateSettingsFeedEveryModelFiniteValues) {
   EXPECT_FALSE(pointlessSpot.illuminate(P, sample, distance));
   EXPECT_FALSE(pointlessDistant.illuminate(P, sample, distance));
 }
+
+// --- Batches (the relight shades spans of pixels through them) ------------------------------------
+
+TEST(Batches, EachModelsBatchAddsExactlyWhatItsSingleCallsGive) {
+  std::mt19937 gen(5);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  const size_t n = 257;
+  const auto lights = randomUpperDirections(int(n), 0.0f, 7), views = randomUpperDirections(int(n), 0.0f, 8);
+  std::vector<SurfacePoint> points(n);
+  std::vector<LightSample> samples(n);
+  std::vector<uint8_t> lit(n);
+  for (size_t i = 0; i < n; ++i) {
+    points[i] = {kUp, views[i], glm::vec3(1, 0, 0), glm::vec3(u(gen), u(gen), u(gen))};
+    lit[i] = u(gen) < 0.8f;
+    // What a batch is promised for a point the light does not reach: anything, NaN included.
+    samples[i] = {lit[i] ? lights[i] : glm::vec3(NAN), glm::vec3(u(gen), u(gen), u(gen)) * 3.0f};
+  }
+  for (const auto& info : models()) {
+    const auto m = make({{"model", info.name}});
+    std::vector<Response> batch(n), single(n);
+    for (size_t i = 0; i < n; ++i) batch[i] = single[i] = {glm::vec3(u(gen)), glm::vec3(u(gen))};
+    m->illuminateBatch(points.data(), samples.data(), lit.data(), batch.data(), n);
+    for (size_t i = 0; i < n; ++i)
+      if (lit[i]) Model::addResponse(single[i], m->illuminate(points[i], samples[i]));
+    EXPECT_EQ(std::memcmp(batch.data(), single.data(), n * sizeof(Response)), 0) << info.name;
+  }
+}
+
+TEST(Batches, EachLightsBatchGivesExactlyItsSingleSamples) {
+  std::vector<Light> lights;
+  for (Falloff f : {Falloff::None, Falloff::Linear, Falloff::InverseSquare}) {
+    Light point;
+    point.type = LightType::Point;
+    point.from = glm::vec3(0.5f, 2.0f, 1.0f);
+    point.falloff = f;
+    lights.push_back(point);
+  }
+  Light spot = lights.back();
+  spot.type = LightType::Spot;
+  spot.to = glm::vec3(0.0f);
+  spot.setCone(0.6f, 0.1f);
+  lights.push_back(spot);
+  Light distant;
+  distant.type = LightType::Distant;
+  distant.from = glm::vec3(1, 3, 2);
+  lights.push_back(distant);
+
+  std::mt19937 gen(9);
+  std::uniform_real_distribution<float> u(-2.0f, 2.0f);
+  const size_t n = 301;
+  std::vector<glm::vec3> P(n);
+  for (auto& p : P) p = {u(gen), u(gen) * 0.5f, u(gen)};
+  P[17] = lights[0].from;  // at the light: no direction, not lit
+  for (const Light& light : lights) {
+    std::vector<LightSample> batch(n);
+    std::vector<float> distance(n);
+    std::vector<uint8_t> lit(n);
+    light.illuminate(P.data(), n, batch.data(), distance.data(), lit.data());
+    size_t litCount = 0;
+    for (size_t i = 0; i < n; ++i) {
+      LightSample one;
+      float d = 0;
+      const bool ok = light.illuminate(P[i], one, d);
+      ASSERT_EQ(bool(lit[i]), ok) << lightTypeName(light.type) << " point " << i;
+      if (!ok) continue;
+      ++litCount;
+      EXPECT_EQ(std::memcmp(&batch[i], &one, sizeof one), 0) << lightTypeName(light.type) << " point " << i;
+      EXPECT_EQ(std::memcmp(&distance[i], &d, sizeof d), 0) << lightTypeName(light.type) << " point " << i;
+    }
+    EXPECT_GT(litCount, n / 4) << lightTypeName(light.type);
+  }
+}

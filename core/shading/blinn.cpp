@@ -16,7 +16,7 @@
 namespace prism::shading {
 
 namespace {
-class Blinn final : public Model {
+class Blinn final : public BatchedModel<Blinn> {
  public:
   Blinn(float Ka, float Kd, float Ks, float rollOff, float eccentricity, glm::vec3 specularColour)
       : Ka_(Ka),

@@ -135,7 +135,7 @@ namespace prism::shading {
 using Lobe = float (*)(const SurfacePoint&, const glm::vec3& L, float exponent);
 
 template <Lobe lobe>
-class AmbientDiffuseSpecular final : public Model {
+class AmbientDiffuseSpecular final : public BatchedModel<AmbientDiffuseSpecular<lobe>> {
  public:
   AmbientDiffuseSpecular(float Ka, float Kd, float Ks, float exponent, glm::vec3 specularColour)
       : Ka_(Ka), Kd_(Kd), Ks_(Ks), exponent_(exponent), specularColour_(specularColour) {}

@@ -12,7 +12,7 @@
 namespace prism::shading {
 
 namespace {
-class CookTorrance final : public Model {
+class CookTorrance final : public BatchedModel<CookTorrance> {
  public:
   CookTorrance(float Ka, float Kd, float Ks, float m, float ior, FresnelMethod fresnel, glm::vec3 specularColour)
       : Ka_(Ka),

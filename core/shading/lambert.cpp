@@ -4,7 +4,7 @@
 namespace prism::shading {
 
 namespace {
-class Lambert final : public Model {
+class Lambert final : public BatchedModel<Lambert> {
  public:
   Lambert(float Ka, float Kd) : Ka_(Ka), Kd_(Kd) {}
   glm::vec3 ambient(const SurfacePoint& s, const glm::vec3& Ia) const override {

@@ -12,6 +12,8 @@
 
 #include <glm/vec3.hpp>
 
+#include <cstddef>
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <string>
@@ -45,12 +47,41 @@ class Model {
     return glm::vec3(0.0f);
   }
   virtual Response illuminate(const SurfacePoint&, const LightSample&) const { return {}; }
+  // illuminate() for n points, each with its own light sample, added into sum[i] where lit[i]
+  // (lit: the light reaches the point, above its horizon). One virtual call for the batch; models
+  // built on BatchedModel run the loop without one per point (the relight shades whole spans of
+  // pixels of one material). Points not lit may hold any sample, even NaN: they are computed
+  // and dropped, which costs less than a branch per point.
+  virtual void illuminateBatch(const SurfacePoint* sp, const LightSample* ls, const uint8_t* lit, Response* sum,
+                               size_t n) const {
+    for (size_t i = 0; i < n; ++i)
+      if (lit[i]) addResponse(sum[i], illuminate(sp[i], ls[i]));
+  }
+  static void addResponse(Response& sum, const Response& r) {
+    sum.diffuse += r.diffuse;
+    sum.specular += r.specular;
+  }
   // False for models that never look at lights (constant, ambient): the renderer then casts no
   // shadow ray and calls illuminate() for no light.
   virtual bool usesLights() const { return true; }
   // True for models that read SurfacePoint::T; callers without a tangent at hand (relighting from
   // passes) need not build one for the others.
   virtual bool usesTangent() const { return false; }
+};
+
+// The base of a model whose illuminate() the batch should call directly (Derived is final).
+template <class Derived>
+class BatchedModel : public Model {
+ public:
+  void illuminateBatch(const SurfacePoint* sp, const LightSample* ls, const uint8_t* lit, Response* sum,
+                       size_t n) const override {
+    const Derived& self = static_cast<const Derived&>(*this);
+    for (size_t i = 0; i < n; ++i) {
+      const Response r = self.Derived::illuminate(sp[i], ls[i]);
+      const Response none{};
+      addResponse(sum[i], lit[i] ? r : none);
+    }
+  }
 };
 
 // One parameter of a model, for validation, defaults and `prism models`.

@@ -10,7 +10,7 @@
 namespace prism::shading {
 
 namespace {
-class OrenNayar final : public Model {
+class OrenNayar final : public BatchedModel<OrenNayar> {
  public:
   OrenNayar(float Ka, float Kd, float sigma)
       : Ka_(Ka),

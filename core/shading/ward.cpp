@@ -12,7 +12,7 @@
 namespace prism::shading {
 
 namespace {
-class Ward final : public Model {
+class Ward final : public BatchedModel<Ward> {
  public:
   Ward(float Ka, float Kd, float Ks, float alphaX, float alphaY, glm::vec3 direction, glm::vec3 specularColour)
       : Ka_(Ka),
