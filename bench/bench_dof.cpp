@@ -5,6 +5,16 @@
 //   bench_dof [--width 320 --height 240 --aperture R --ref-spp 1024 --runs 5 --threads 0 --csv FILE]
 //   bench_dof --hd [--runs 5] [--gather]   layered (and gather, once) at 1920x1080, max radius 32 px
 //
+// For a comparison with another compositor (scripts/bench_dof_blender.sh, Blender's Defocus node):
+//   --dump DIR        also writes DIR/sharp.exr (R G B A of the sharp render and Z = its depth.Z),
+//                     DIR/reference.exr, DIR/band.exr (the edge band, 1 inside) and DIR/camera.json
+//                     (the lens in the terms another program needs)
+//   --dump-only       with --dump: stop after writing them (no timings, no table)
+//   --score FILE      after the table, scores FILE's R G B (an EXR of the same size) against the same
+//                     reference and band as one more row, "blender defocus"; --score-time SECONDS is
+//                     its time (its total adds the baseline, like the post-processes'), --score-label
+//                     its setting column; each --score adds a row, the options after it are its own
+//
 // Times are medians in this process. The baseline is the sharp 16-spp pinhole render that the
 // post-process starts from; ratios are against it.
 #include <algorithm>
@@ -12,14 +22,18 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include "bench/bench_common.h"
+#include "core/error.h"
+#include "core/image_io.h"
 #include "nodes/zdefocus.h"
 #include "renderer/render.h"
 #include "renderer/scene.h"
@@ -72,6 +86,45 @@ std::pair<double, double> rmse(const Image& a, const Image& b, const std::vector
   return {std::sqrt(sf / double(nf)), std::sqrt(sb / double(std::max<size_t>(nb, 1)))};
 }
 
+// The files another compositor starts from, and the lens in its terms (see the header comment).
+void dump(const std::string& dir, const Image& sharp, const Image& ref, const std::vector<uint8_t>& band,
+          const DefocusLens& lens, float maxRadius) {
+  const int W = sharp.width(), H = sharp.height();
+  Image passes(W, H);
+  for (const char* c : {"R", "G", "B", "A"})
+    if (const Channel* ch = sharp.find(c)) passes.addChannel(c, ch->data);
+  passes.addChannel("Z", sharp.channel("depth.Z").data);
+  passes.camera = sharp.camera;
+  writeExr(passes, dir + "/sharp.exr");
+  writeExr(ref, dir + "/reference.exr");
+  Image mask(W, H);
+  std::vector<float> m(band.begin(), band.end());
+  for (const char* c : {"R", "G", "B"}) mask.addChannel(c, m);
+  writeExr(mask, dir + "/band.exr");
+
+  const Camera& cam = *ref.camera;
+  const float focalMm = cam.focalLengthMm();
+  nlohmann::json j;
+  j["scene"] = "graphs/scenes/dof.json";
+  j["resolution"] = {W, H};
+  j["fov_y_deg"] = cam.fovY;
+  j["sensor_height_mm"] = Camera::kFilmHeightMm;
+  j["sensor_fit"] = "VERTICAL";
+  j["focal_length_mm"] = focalMm;
+  j["aperture_radius"] = lens.apertureRadius;
+  // Scene units taken as metres: radius = focal length / (2 N), as Camera::fStopToApertureRadius.
+  j["fstop"] = focalMm * 1e-3f / (2.0f * lens.apertureRadius);
+  j["focus_distance"] = lens.focusDistance;
+  j["pixels_per_tan"] = lens.pixelsPerTan;
+  j["coc_pixels"] = "aperture_radius * |1/focus_distance - 1/depth| * pixels_per_tan";
+  j["max_radius"] = maxRadius;
+  j["depth"] = "sharp.exr channel Z: distance along the viewing axis (depth.Z)";
+  std::ofstream out(dir + "/camera.json");
+  out << j.dump(2) << "\n";
+  if (!out.flush()) throw Error(dir + "/camera.json: cannot write");
+  std::fprintf(stderr, "wrote %s/{sharp,reference,band}.exr and %s/camera.json\n", dir.c_str(), dir.c_str());
+}
+
 int hd(int argc, char** argv) {
   const int runs = argInt(argc, argv, "--runs", 5), threads = argInt(argc, argv, "--threads", 0);
   const nlohmann::json s = sceneJson(1920, 1080, false);
@@ -100,10 +153,7 @@ int hd(int argc, char** argv) {
   return 0;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  if (hasFlag(argc, argv, "--hd")) return hd(argc, argv);
+int run(int argc, char** argv) {
   const int W = argInt(argc, argv, "--width", 320), H = argInt(argc, argv, "--height", 240);
   const int refSpp = argInt(argc, argv, "--ref-spp", 1024), runs = argInt(argc, argv, "--runs", 5);
   const int threads = argInt(argc, argv, "--threads", 0);
@@ -123,6 +173,31 @@ int main(int argc, char** argv) {
   const Image beauty = sharp.layer("");
   const std::vector<float> depth = *sharp.channel("depth.Z").data;
   const std::vector<uint8_t> band = nodes::depthEdgeBand(depth, W, H, lens, 32.0f);
+  if (const char* dir = argStr(argc, argv, "--dump", nullptr)) {
+    std::filesystem::create_directories(dir);
+    dump(dir, sharp, ref, band, lens, 32.0f);
+    if (hasFlag(argc, argv, "--dump-only")) return 0;
+  }
+  // Each --score FILE adds a row; a --score-time or --score-label after it (before the next --score)
+  // is that row's. Read and scored before the timings, so that a bad file fails at once.
+  struct Scored {
+    std::string file, label = "defocus";
+    double seconds = 0, frame = 0, band = 0;
+  };
+  std::vector<Scored> scored;
+  for (int i = 1; i + 1 < argc; ++i) {
+    if (!std::strcmp(argv[i], "--score")) scored.push_back({argv[i + 1]});
+    if (scored.empty()) continue;
+    if (!std::strcmp(argv[i], "--score-time")) scored.back().seconds = std::atof(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--score-label")) scored.back().label = argv[i + 1];
+  }
+  for (Scored& sc : scored) {
+    const Image ext = readImage(sc.file);
+    if (ext.width() != W || ext.height() != H)
+      throw Error(sc.file + ": " + std::to_string(ext.width()) + "x" + std::to_string(ext.height()) + ", expected " +
+                  std::to_string(W) + "x" + std::to_string(H));
+    std::tie(sc.frame, sc.band) = rmse(ext, ref, band);
+  }
 
   struct Row {
     std::string kind, setting;
@@ -160,6 +235,8 @@ int main(int argc, char** argv) {
     rows.push_back({"raytraced", std::to_string(spp) + " spp", median(t), median(t), e.first, e.second});
   }
 
+  for (const Scored& sc : scored) rows.push_back({"blender", sc.label, sc.seconds, base + sc.seconds, sc.frame, sc.band});
+
   size_t inBand = 0;
   for (auto b : band) inBand += b;
   std::printf("%dx%d, edge band %.1f%% of the frame, %u hardware threads, baseline (sharp 16-spp render) %.3f s\n", W,
@@ -176,4 +253,16 @@ int main(int argc, char** argv) {
   }
   if (csv) std::fclose(csv);
   return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    if (hasFlag(argc, argv, "--hd")) return hd(argc, argv);
+    return run(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_dof: error: %s\n", e.what());
+    return 1;
+  }
 }
