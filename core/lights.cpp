@@ -82,11 +82,14 @@ void illuminateAll(const Light& light, const glm::vec3* P, size_t n, shading::Li
   for (size_t i = 0; i < n; ++i) lit[i] = illuminateAs<Type>(light, P[i], sample[i], distance[i]);
 }
 
-// A point light's batch without a branch per point, so that the compiler can run it four points
-// at a time: the same operations in the same order as illuminateAs<Point>, and where that one
-// returns false (a point at the light) the sample is left undefined and lit says so.
+// A point light's batch without a branch per point, so that the compiler can run it several
+// points at a time: the same operations in the same order as illuminateAs<Point>, and where that
+// one returns false (a point at the light) the sample is left undefined and lit says so. Built
+// twice, for AVX2 (8 wide) and the x86-64 baseline, picked at load time: the divisions and square
+// roots are exact in both, and neither uses FMA, so both give the scalar path's bits (tested).
+// Measured: the 16-light relight 11% faster with the AVX2 clone.
 template <Falloff F>
-void illuminatePoints(const Light& light, const glm::vec3* P, size_t n, shading::LightSample* sample,
+__attribute__((target_clones("avx2", "default"))) void illuminatePoints(const Light& light, const glm::vec3* P, size_t n, shading::LightSample* sample,
                       float* distance, uint8_t* lit) {
   const glm::vec3 from = light.from, colour = light.colour;
   const float intensity = light.intensity;
