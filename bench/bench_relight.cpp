@@ -2,8 +2,9 @@
 //
 //   bench_relight [--scene FILE] [--threads 2] [--runs 5] [--csv DIR]
 //
-// 1. Time per frame at 1920x1080: relight::run (the relight node's kernel, output allocation
-//    included) for 1, 4 and 16 point lights, against render() of the scene with those lights at
+// 1. Time per frame at 1920x1080: relight::run for 1, 4 and 16 point lights, as the node runs it
+//    (fresh output planes, mapped as a one-shot run maps them) and as an interactive loop would
+//    (the kernel on reused buffers), against render() of the scene with those lights at
 //    1 spp (diffuse and specular passes, shadows on), in the same process. Medians over --runs.
 // 2. Error against time at 320x180: relight, relight with screen-space shadows, and a full
 //    re-render at 1..64 spp, each against a 256-spp render with shadows. The relight's passes are
@@ -17,6 +18,7 @@
 #include "renderer/render.h"
 
 #include <algorithm>
+#include <malloc.h>
 #include <cstdlib>
 #include <chrono>
 #include <ctime>
@@ -154,6 +156,10 @@ std::vector<std::vector<float>> planesOf(const Image& im) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Every full-image plane a fresh mapping (as in a one-shot `prism run`): otherwise glibc
+  // recycles the previous frame's planes for some runs and not others, and the "as the node runs
+  // it" column would measure the heap's state.
+  mallopt(M_MMAP_THRESHOLD, 1 << 20);
   const std::string sceneFile = argStr(argc, argv, "--scene", PRISM_SOURCE_DIR "/graphs/scenes/lecture.json");
   const int threads = argInt(argc, argv, "--threads", 2);
   const int runs = argInt(argc, argv, "--runs", 5);
