@@ -151,11 +151,17 @@ TEST_P(RelightEqualsRender, At1Spp) {
   const std::string passes = writePasses(dir, lecture(), 1, kGeometryPasses);
   json refLights = json::array();
   for (const auto& l : lights) refLights.push_back(l["type"] == "ambient" ? l : unshadowed(l));
-  const Image ref = renderJson(withLights(lecture(), refLights), 1, {"ambient", "diffuse", "specular"});
+  std::vector<std::string> layers = {"diffuse", "specular"};
+  if (GetParam() == "all") {
+    layers.push_back("ambient");
+    // Each light's own layers: the relight writes them through its per-pixel path (not the
+    // batched sums), so they are checked against the renderer's per-light passes too.
+    for (const char* name : {"moved", "cone", "sky"})
+      for (const char* part : {"diffuse_", "specular_"}) layers.push_back(std::string(part) + name);
+  }
+  const Image ref = renderJson(withLights(lecture(), refLights), 1, layers);
   const GraphRun r = runGraph(dir, {{"passes", {{"op", "read"}, {"file", passes}}}, {"relit", relightNode(lights)}},
                               "relit");
-  std::vector<std::string> layers = {"diffuse", "specular"};
-  if (GetParam() == "all") layers.push_back("ambient");
   for (const auto& layer : layers) {
     const LayerError e = compareLayers(r.image, layer, ref, layer);
     std::printf("[ figure ] relight %s vs render, %s, 1 spp: max abs %.3g, peak %.3g, relative %.3g\n",
