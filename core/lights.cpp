@@ -37,6 +37,21 @@ void Light::setCone(float angleRadians, float deltaRadians) {
 }
 
 namespace {
+// Direction, distance and falloff from a point or spot light at `from` to P, without a branch, so
+// that a loop over points can run several at a time. False for a point at the light itself, which
+// has no direction (the inverse-square law diverges there); L, distance and atten are then
+// undefined.
+inline bool towardPoint(const glm::vec3& from, Falloff falloff, const glm::vec3& P, glm::vec3& L, float& distance,
+                        float& atten) {
+  const glm::vec3 toLight = from - P;
+  const float d2 = glm::dot(toLight, toLight);
+  distance = std::sqrt(d2);
+  const float inverseDistance = 1.0f / distance;
+  L = toLight * inverseDistance;
+  atten = falloffFactor(falloff, inverseDistance);
+  return d2 > 1e-12f;
+}
+
 // One light type's illuminate(), inlined into both the single and the batched entry points so
 // that the two give the same bits.
 template <LightType Type>
@@ -52,14 +67,8 @@ inline bool illuminateAs(const Light& light, const glm::vec3& P, shading::LightS
     distance = std::numeric_limits<float>::infinity();
     return true;
   } else {
-    const glm::vec3 toLight = light.from - P;
-    const float d2 = glm::dot(toLight, toLight);
-    // A point at the light itself has no direction; the inverse-square law diverges there.
-    if (!(d2 > 1e-12f)) return false;
-    distance = std::sqrt(d2);
-    const float inverseDistance = 1.0f / distance;
-    sample.L = toLight * inverseDistance;
-    float atten = falloffFactor(light.falloff, inverseDistance);
+    float atten;
+    if (!towardPoint(light.from, light.falloff, P, sample.L, distance, atten)) return false;
     if constexpr (Type == LightType::Spot) {
       const glm::vec3 axis = light.to - light.from;
       const float axisLen = glm::length(axis);
@@ -82,29 +91,21 @@ void illuminateAll(const Light& light, const glm::vec3* P, size_t n, shading::Li
   for (size_t i = 0; i < n; ++i) lit[i] = illuminateAs<Type>(light, P[i], sample[i], distance[i]);
 }
 
-// A point light's batch without a branch per point, so that the compiler can run it several
-// points at a time: the same operations in the same order as illuminateAs<Point>, and where that
-// one returns false (a point at the light) the sample is left undefined and lit says so. Built
-// twice, for AVX2 (8 wide) and the x86-64 baseline, picked at load time: the divisions and square
-// roots are exact in both, and neither uses FMA, so both give the scalar path's bits (tested).
-// Measured: the 16-light relight 11% faster with the AVX2 clone.
+// A point light's batch: towardPoint for each point, with the falloff fixed for the loop, so that
+// the compiler runs it several points at a time. Built twice, for AVX2 (8 wide) and the x86-64
+// baseline, picked at load time: the divisions and square roots are exact in both, and neither
+// uses FMA, so both give the single call's bits (tested). Measured: the 16-light relight 11%
+// faster with the AVX2 clone.
 template <Falloff F>
-__attribute__((target_clones("avx2", "default"))) void illuminatePoints(const Light& light, const glm::vec3* P, size_t n, shading::LightSample* sample,
-                      float* distance, uint8_t* lit) {
+__attribute__((target_clones("avx2", "default"))) void illuminatePoints(const Light& light, const glm::vec3* P,
+                                                                         size_t n, shading::LightSample* sample,
+                                                                         float* distance, uint8_t* lit) {
   const glm::vec3 from = light.from, colour = light.colour;
   const float intensity = light.intensity;
   for (size_t i = 0; i < n; ++i) {
-    const glm::vec3 toLight = from - P[i];
-    lit[i] = glm::dot(toLight, toLight) > 1e-12f;
-  }
-  for (size_t i = 0; i < n; ++i) {
-    const glm::vec3 toLight = from - P[i];
-    const float d2 = glm::dot(toLight, toLight);
-    const float d = std::sqrt(d2);
-    const float inverseDistance = 1.0f / d;
-    distance[i] = d;
-    sample[i].L = toLight * inverseDistance;
-    sample[i].Cl = intensity * falloffFactor(F, inverseDistance) * colour;
+    float atten;
+    lit[i] = towardPoint(from, F, P[i], sample[i].L, distance[i], atten);
+    sample[i].Cl = intensity * atten * colour;
   }
 }
 
