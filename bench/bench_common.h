@@ -1,11 +1,18 @@
 #pragma once
-// What every timed harness in bench/ needs: medians and a few command-line flags.
+// What every timed harness in bench/ needs: medians, a few command-line flags, and fresh memory.
+#include <malloc.h>
+
 #include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <vector>
 
 namespace prism::bench {
+
+// Makes every allocation of a megabyte or more (every full-image plane) a fresh mapping, as in a
+// one-shot `prism run`: otherwise glibc recycles freed planes for some runs and not others, and a
+// timing measures the heap's state rather than the code.
+inline void freshMappings() { mallopt(M_MMAP_THRESHOLD, 1 << 20); }
 
 inline double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());

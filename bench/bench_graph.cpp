@@ -25,7 +25,6 @@
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
 
-#include <malloc.h>
 #include <sys/resource.h>
 #include <sys/utsname.h>
 
@@ -137,7 +136,7 @@ std::string machine() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  mallopt(M_MMAP_THRESHOLD, 1 << 20);
+  freshMappings();
   const int runs = argc > 1 ? std::max(5, std::atoi(argv[1])) : 7;
   const fs::path work = fs::absolute(argc > 2 ? argv[2] : "bench_graph_work");
   fs::create_directories(work);

@@ -18,7 +18,6 @@
 #include "renderer/render.h"
 
 #include <algorithm>
-#include <malloc.h>
 #include <cstdlib>
 #include <chrono>
 #include <ctime>
@@ -156,10 +155,7 @@ std::vector<std::vector<float>> planesOf(const Image& im) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  // Every full-image plane a fresh mapping (as in a one-shot `prism run`): otherwise glibc
-  // recycles the previous frame's planes for some runs and not others, and the "as the node runs
-  // it" column would measure the heap's state.
-  mallopt(M_MMAP_THRESHOLD, 1 << 20);
+  freshMappings();
   const std::string sceneFile = argStr(argc, argv, "--scene", PRISM_SOURCE_DIR "/graphs/scenes/lecture.json");
   const int threads = argInt(argc, argv, "--threads", 2);
   const int runs = argInt(argc, argv, "--runs", 5);
