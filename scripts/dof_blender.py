@@ -135,6 +135,23 @@ def composite_node():
     return c
 
 
+def image_node(image):
+    """A fresh tree holding only `image`: its Image node."""
+    clear_tree()
+    node = tree.nodes.new("CompositorNodeImage")
+    node.image = image
+    return node
+
+
+def defocus_to_composite(image_socket, z_socket):
+    """Image -> Defocus (Z from z_socket) -> Composite, the node set up as defocus_node(); returns it."""
+    d = defocus_node()
+    tree.links.new(image_socket, d.inputs["Image"])
+    tree.links.new(z_socket, d.inputs["Z"])
+    tree.links.new(d.outputs["Image"], composite_node().inputs["Image"])
+    return d
+
+
 def render_times(runs):
     bpy.ops.render.render()  # warm-up: loads the image, builds the operations once
     ts = []
@@ -147,6 +164,15 @@ def render_times(runs):
 
 def save_result(path):
     bpy.data.images["Render Result"].save_render(filepath=path, scene=scene)
+
+
+def timed_result(name):
+    """Runs the tree RUNS times; writes DIR/name.exr and the median seconds to DIR/name_time.txt."""
+    times = render_times(RUNS)
+    save_result(os.path.join(DIR, name + ".exr"))
+    with open(os.path.join(DIR, name + "_time.txt"), "w") as f:
+        f.write(f"{statistics.median(times):.6f}\n")
+    return times
 
 
 def read_pixels(path):
@@ -180,41 +206,27 @@ report = {
 
 # 1. Image -> Composite: the pipeline's overhead, and a check that what goes in comes out unchanged
 #    (orientation, colour management, alpha).
-clear_tree()
-img_node = tree.nodes.new("CompositorNodeImage")
-img_node.image = sharp
-comp = composite_node()
-tree.links.new(img_node.outputs["Image"], comp.inputs["Image"])
+img_node = image_node(sharp)
+tree.links.new(img_node.outputs["Image"], composite_node().inputs["Image"])
 pass_times = render_times(RUNS)
 pass_path = os.path.join(DIR, "blender_passthrough.exr")
 save_result(pass_path)
 
 # 2. Image (colour + Depth) -> Defocus -> Composite.
-clear_tree()
-img_node = tree.nodes.new("CompositorNodeImage")
-img_node.image = sharp
+img_node = image_node(sharp)
 depth_socket = img_node.outputs.get("Depth") or img_node.outputs.get("Z")
 if depth_socket is None or not depth_socket.enabled:
     sys.exit(f"{DIR}/sharp.exr: the Image node has no Depth output (outputs: {[o.name for o in img_node.outputs]})")
-dnode = defocus_node()
-comp = composite_node()
-tree.links.new(img_node.outputs["Image"], dnode.inputs["Image"])
-tree.links.new(depth_socket, dnode.inputs["Z"])
-tree.links.new(dnode.outputs["Image"], comp.inputs["Image"])
-times = render_times(RUNS)
-save_result(os.path.join(DIR, "blender.exr"))
+defocus_to_composite(img_node.outputs["Image"], depth_socket)
+times = timed_result("blender")
 report["seconds"] = {"defocus_runs": times, "defocus_median": statistics.median(times),
                      "passthrough_runs": pass_times, "passthrough_median": statistics.median(pass_times)}
-with open(os.path.join(DIR, "blender_time.txt"), "w") as f:
-    f.write(f"{statistics.median(times):.6f}\n")
 
 # 2b. A diagnostic, not Blender's depth path: the thin lens's own radius map computed from the same
 #     depth with Math nodes, A * ppt * |1/F - 1/Z|, given to the node as a radius (use_zbuffer off,
 #     z_scale 1), which also skips the node's Gaussian post-blur of the radius (MIN overlay). Only the
 #     node's gather differs from zdefocus then.
-clear_tree()
-img_node = tree.nodes.new("CompositorNodeImage")
-img_node.image = sharp
+img_node = image_node(sharp)
 depth_socket = img_node.outputs.get("Depth") or img_node.outputs.get("Z")
 
 
@@ -232,19 +244,12 @@ def math_node(op, a=None, b=None):
 
 inv_z = math_node("DIVIDE", 1.0, depth_socket)
 coc = math_node("MULTIPLY", math_node("ABSOLUTE", math_node("SUBTRACT", 1.0 / F, inv_z)), A * PPT)
-dnode = defocus_node()
+dnode = defocus_to_composite(img_node.outputs["Image"], coc)
 dnode.use_zbuffer = False
 dnode.z_scale = 1.0
-comp = composite_node()
-tree.links.new(img_node.outputs["Image"], dnode.inputs["Image"])
-tree.links.new(coc, dnode.inputs["Z"])
-tree.links.new(dnode.outputs["Image"], comp.inputs["Image"])
-radius_times = render_times(RUNS)
-save_result(os.path.join(DIR, "blender_radius.exr"))
+radius_times = timed_result("blender_radius")
 report["seconds"]["radius_map_runs"] = radius_times
 report["seconds"]["radius_map_median"] = statistics.median(radius_times)
-with open(os.path.join(DIR, "blender_radius_time.txt"), "w") as f:
-    f.write(f"{statistics.median(radius_times):.6f}\n")
 
 import numpy as np  # noqa: E402  (Blender's Python has numpy)
 
@@ -264,15 +269,9 @@ if CHECK:
     px[cy, cx, :3] = 1.0
     dot.pixels.foreach_set(px.ravel())
     dot.update()
-    clear_tree()
-    img_node = tree.nodes.new("CompositorNodeImage")
-    img_node.image = dot
+    img_node = image_node(dot)
     zval = tree.nodes.new("CompositorNodeValue")
-    dnode = defocus_node()
-    comp = composite_node()
-    tree.links.new(img_node.outputs["Image"], dnode.inputs["Image"])
-    tree.links.new(zval.outputs[0], dnode.inputs["Z"])
-    tree.links.new(dnode.outputs["Image"], comp.inputs["Image"])
+    defocus_to_composite(img_node.outputs["Image"], zval.outputs[0])
     yy, xx = np.mgrid[0:H, 0:W]
     lines = [f"Blender {bpy.app.version_string} Defocus: f_stop {node_fstop:.5f}, camera lens {LENS:.4f} mm, "
              f"sensor VERTICAL {SENSOR} mm, focus {blender_focus:.5f} (thin lens focus {F:.5f}), {W}x{H}",
