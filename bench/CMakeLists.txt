@@ -4,7 +4,7 @@ foreach(src ${PRISM_BENCH_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
-  target_link_libraries(${name} PRIVATE prism_renderer prism_nodes)
+  target_link_libraries(${name} PRIVATE prism_render_node)
   target_compile_definitions(${name} PRIVATE PRISM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endforeach()
 

@@ -1,5 +1,7 @@
 #include "core/camera.h"
 
+#include "core/json_reader.h"
+
 #include <glm/geometric.hpp>
 #include <glm/trigonometric.hpp>
 
@@ -79,6 +81,41 @@ glm::mat4 Camera::worldToNDC() const {
   p[3][2] = -far * near / (far - near);
   p[2][3] = 1.0f;
   return p * worldToCamera();
+}
+
+Camera parseCamera(JsonReader r, const std::optional<std::pair<int, int>>& imageSize) {
+  Camera c;
+  c.position = r.vec3("from");
+  c.target = r.vec3("to");
+  c.up = r.vec3("up", glm::vec3(0, 1, 0));
+  if (glm::length(c.target - c.position) <= 0) r.fail("to", "expected a point different from 'from'");
+  if (glm::length(glm::cross(c.target - c.position, c.up)) <= 1e-6f * glm::length(c.target - c.position))
+    r.fail("up", "expected a direction not parallel to the viewing direction");
+  c.fovY = float(r.number("fov", 40.0, 1e-3, 179.0, "a vertical field of view in (0, 179] degrees"));
+  c.near = float(r.positive("near", 0.1));
+  c.far = float(r.positive("far", 1000.0));
+  if (!(c.far > c.near)) r.fail("far", "expected far > near");
+  if (imageSize && !r.has("resolution")) {
+    std::tie(c.width, c.height) = *imageSize;
+  } else {
+    const auto& res = r.raw("resolution");
+    if (!res.is_array() || res.size() != 2 || !res[0].is_number_integer() || !res[1].is_number_integer() ||
+        res[0].get<int>() <= 0 || res[1].get<int>() <= 0 || res[0].get<int>() > 32768 || res[1].get<int>() > 32768)
+      r.fail("resolution", "expected [width, height], two positive integers, got " + describeJson(res));
+    c.width = res[0].get<int>();
+    c.height = res[1].get<int>();
+    if (imageSize && (c.width != imageSize->first || c.height != imageSize->second))
+      r.fail("resolution", "expected [" + std::to_string(imageSize->first) + ", " + std::to_string(imageSize->second) +
+                               "], the image's size (or leave it out), got " + describeJson(res));
+  }
+  // Absent focus distance: focus on the target.
+  if (r.has("focus_distance")) c.focusDistance = float(r.positive("focus_distance", 1.0));
+  if (r.has("aperture") && r.has("fstop"))
+    r.fail("fstop", "expected either 'aperture' (the lens radius) or 'fstop', not both");
+  c.apertureRadius = float(r.nonNegative("aperture", 0.0));
+  if (r.has("fstop")) c.apertureRadius = c.fStopToApertureRadius(float(r.positive("fstop", 2.8)));
+  r.finish();
+  return c;
 }
 
 }  // namespace prism

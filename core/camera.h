@@ -7,6 +7,9 @@
 #include <glm/mat4x4.hpp>
 #include <glm/vec3.hpp>
 
+#include <optional>
+#include <utility>
+
 namespace prism {
 
 struct Ray {
@@ -84,5 +87,11 @@ struct Camera {
   // Projective: divide x and y by w to get NDC in [0,1]; z/w maps near..far to 0..1.
   glm::mat4 worldToNDC() const;
 };
+
+class JsonReader;
+
+// A "camera" object (docs/scene-format.md), as scenes and the relight and Fresnel nodes write it.
+// With `imageSize` the resolution may be left out and must otherwise equal it.
+Camera parseCamera(JsonReader reader, const std::optional<std::pair<int, int>>& imageSize = std::nullopt);
 
 }  // namespace prism

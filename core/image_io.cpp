@@ -2,6 +2,7 @@
 
 #include "core/color.h"
 #include "core/error.h"
+#include "core/header_keys.h"
 #include "core/oiio.h"
 #include "core/plane.h"
 
@@ -66,15 +67,15 @@ void addCameraAttributes(Imf::Header& h, const Camera& c) {
   Imf::addWorldToCamera(h, toImath(c.worldToCamera()));
   Imf::addWorldToNDC(h, toImath(c.worldToNDC()));
   Imf::addFocus(h, c.effectiveFocusDistance());
-  h.insert("prism:cameraPosition", Imf::V3fAttribute(toImath(c.position)));
-  h.insert("prism:cameraTarget", Imf::V3fAttribute(toImath(c.target)));
-  h.insert("prism:cameraUp", Imf::V3fAttribute(toImath(c.up)));
-  h.insert("prism:fovY", Imf::FloatAttribute(c.fovY));
-  h.insert("prism:near", Imf::FloatAttribute(c.near));
-  h.insert("prism:far", Imf::FloatAttribute(c.far));
-  h.insert("prism:focalLength", Imf::FloatAttribute(c.focalLengthMm()));
-  h.insert("prism:apertureRadius", Imf::FloatAttribute(c.apertureRadius));
-  h.insert("prism:focusDistance", Imf::FloatAttribute(c.focusDistance));
+  h.insert(header::kCameraPosition, Imf::V3fAttribute(toImath(c.position)));
+  h.insert(header::kCameraTarget, Imf::V3fAttribute(toImath(c.target)));
+  h.insert(header::kCameraUp, Imf::V3fAttribute(toImath(c.up)));
+  h.insert(header::kFovY, Imf::FloatAttribute(c.fovY));
+  h.insert(header::kNear, Imf::FloatAttribute(c.near));
+  h.insert(header::kFar, Imf::FloatAttribute(c.far));
+  h.insert(header::kFocalLength, Imf::FloatAttribute(c.focalLengthMm()));
+  h.insert(header::kApertureRadius, Imf::FloatAttribute(c.apertureRadius));
+  h.insert(header::kFocusDistance, Imf::FloatAttribute(c.focusDistance));
 }
 
 template <class A>
@@ -83,12 +84,12 @@ const A* attr(const Imf::Header& h, const char* name) {
 }
 
 std::optional<Camera> readCameraAttributes(const Imf::Header& h, int width, int height) {
-  auto pos = attr<Imf::V3fAttribute>(h, "prism:cameraPosition");
-  auto tgt = attr<Imf::V3fAttribute>(h, "prism:cameraTarget");
-  auto up = attr<Imf::V3fAttribute>(h, "prism:cameraUp");
-  auto fov = attr<Imf::FloatAttribute>(h, "prism:fovY");
-  auto nr = attr<Imf::FloatAttribute>(h, "prism:near");
-  auto fr = attr<Imf::FloatAttribute>(h, "prism:far");
+  auto pos = attr<Imf::V3fAttribute>(h, header::kCameraPosition);
+  auto tgt = attr<Imf::V3fAttribute>(h, header::kCameraTarget);
+  auto up = attr<Imf::V3fAttribute>(h, header::kCameraUp);
+  auto fov = attr<Imf::FloatAttribute>(h, header::kFovY);
+  auto nr = attr<Imf::FloatAttribute>(h, header::kNear);
+  auto fr = attr<Imf::FloatAttribute>(h, header::kFar);
   if (!pos || !tgt || !up || !fov || !nr || !fr) return std::nullopt;
   Camera c;
   c.position = toGlm(pos->value());
@@ -99,8 +100,8 @@ std::optional<Camera> readCameraAttributes(const Imf::Header& h, int width, int 
   c.far = fr->value();
   c.width = width;
   c.height = height;
-  if (auto a = attr<Imf::FloatAttribute>(h, "prism:apertureRadius")) c.apertureRadius = a->value();
-  if (auto f = attr<Imf::FloatAttribute>(h, "prism:focusDistance")) c.focusDistance = f->value();
+  if (auto a = attr<Imf::FloatAttribute>(h, header::kApertureRadius)) c.apertureRadius = a->value();
+  if (auto f = attr<Imf::FloatAttribute>(h, header::kFocusDistance)) c.focusDistance = f->value();
   return c;
 }
 
@@ -288,7 +289,7 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
     image.camera = readCameraAttributes(h, w, hgt);
     for (auto it = h.begin(); it != h.end(); ++it)
       if (auto s = dynamic_cast<const Imf::StringAttribute*>(&it.attribute()))
-        if (std::string(it.name()).rfind("prism:", 0) == 0) image.attributes[it.name()] = s->value();
+        if (std::string(it.name()).rfind(header::kPrefix, 0) == 0) image.attributes[it.name()] = s->value();
     return image;
   } catch (const Error&) {
     throw;

@@ -1,10 +1,15 @@
 # One file per op; registry.cpp lists them explicitly (see nodes.h for why).
+#
+# prism_nodes holds the compositing ops and links core alone: reading, combining and relighting
+# passes needs no ray tracer. Only the render op needs the renderer (and so Embree); it lives in
+# prism_render_node with the registry, which lists it among the built-in ops.
 add_library(prism_nodes STATIC
   add.cpp
   clamp.cpp
   colorspace.cpp
   constant.cpp
   divide.cpp
+  file_stamp.cpp
   fresnel_mix.cpp
   grade.cpp
   light_mix.cpp
@@ -13,14 +18,20 @@ add_library(prism_nodes STATIC
   over.cpp
   pixel_op.cpp
   read.cpp
-  registry.cpp
   relight.cpp
-  relight_core.cpp
-  render.cpp
+  relight/kernel.cpp
+  relight/parse.cpp
+  relight/screen_shadows.cpp
   shuffle.cpp
   subtract.cpp
   write.cpp
   zdefocus.cpp
 )
 target_include_directories(prism_nodes PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(prism_nodes PUBLIC prism_core prism_renderer)
+target_link_libraries(prism_nodes PUBLIC prism_core)
+
+add_library(prism_render_node STATIC
+  registry.cpp
+  render.cpp
+)
+target_link_libraries(prism_render_node PUBLIC prism_nodes prism_renderer)

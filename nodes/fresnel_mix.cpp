@@ -4,6 +4,7 @@
 // core/shading/fresnel.h. With an id input every material takes its own reflection from the
 // header (prism:materials), as the renderer does.
 #include "core/error.h"
+#include "core/header_keys.h"
 #include "core/plane.h"
 #include "nodes/nodes.h"
 #include "nodes/pixel_op.h"
@@ -24,17 +25,11 @@ namespace {
 enum Slot { kA, kB, kN, kP, kId, kMask, kSlotCount };
 const char* const kSlots[] = {"a", "b", "N", "P", "id", "mask"};
 
-shading::FresnelMethod methodOf(const std::string& m) {
-  return m == "schlick" ? shading::FresnelMethod::Schlick
-         : m == "exact" ? shading::FresnelMethod::Exact
-                        : shading::FresnelMethod::None;
-}
-
 class FresnelMix : public graph::Op {
  public:
   void configure(graph::NodeContext& ctx) override {
     where_ = ctx.where();
-    uniform_.fresnel = methodOf(ctx.string("method"));
+    uniform_.fresnel = shading::fresnelMethodNamed(ctx.string("method"));
     uniform_.ior = float(ctx.number("ior"));
     uniform_.Kr = float(ctx.number("Kr"));
     uniform_.colour = ctx.colour("colour");
@@ -88,7 +83,7 @@ class FresnelMix : public graph::Op {
       std::string header;
       for (int s : {kId, kN, kP, kA})
         if (header.empty()) {
-          auto it = input(s).attributes.find("prism:materials");
+          auto it = input(s).attributes.find(header::kMaterials);
           if (it != input(s).attributes.end()) header = it->second;
         }
       if (header.empty())
@@ -152,7 +147,7 @@ class FresnelMix : public graph::Op {
           const float tint = colourIndex[c] >= 0 ? refl->colour[colourIndex[c]] : 1.0f;
           // The renderer's order: (1 − Kr·F)·local + Kr·F·colour·reflected.
           if (t == 0.0f) outs[c][i] = a;
-          else outs[c][i] = (blend ? (1.0f - t) * a : a) + t * tint * b;
+          else outs[c][i] = (blend ? shading::keepBeside(t) * a : a) + t * tint * b;
         }
       }
       unlit += u;

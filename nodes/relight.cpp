@@ -2,6 +2,7 @@
 // surface; the renderer's own light shaders and illumination models light it again. With a beauty
 // and the old lights' passes it also rebuilds the beauty (beauty − old + new). See docs/relight.md.
 #include "core/error.h"
+#include "core/header_keys.h"
 #include "core/plane.h"
 #include "nodes/nodes.h"
 #include "nodes/pixel_op.h"
@@ -178,7 +179,7 @@ class Relight : public graph::Op {
         std::string header;
         for (int s : {kId, kN, kP, kAlbedo})
           if (const Image* im = input(s); im && header.empty()) {
-            auto it = im->attributes.find("prism:materials");
+            auto it = im->attributes.find(header::kMaterials);
             if (it != im->attributes.end()) header = it->second;
           }
         if (header.empty())

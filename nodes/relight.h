@@ -8,7 +8,7 @@
 #include "core/lights.h"
 #include "core/shading/fresnel.h"
 #include "core/shading/model.h"
-#include "renderer/scene.h"
+#include "core/shading/reflection.h"
 
 #include <nlohmann/json.hpp>
 

@@ -120,59 +120,6 @@ TriangleMesh loadObj(JsonReader& r, const std::string& file) {
   return mesh;
 }
 
-}  // namespace
-
-Camera parseCamera(JsonReader r, const std::optional<std::pair<int, int>>& imageSize) {
-  Camera c;
-  c.position = r.vec3("from");
-  c.target = r.vec3("to");
-  c.up = r.vec3("up", glm::vec3(0, 1, 0));
-  if (glm::length(c.target - c.position) <= 0) r.fail("to", "expected a point different from 'from'");
-  if (glm::length(glm::cross(c.target - c.position, c.up)) <= 1e-6f * glm::length(c.target - c.position))
-    r.fail("up", "expected a direction not parallel to the viewing direction");
-  c.fovY = float(r.number("fov", 40.0, 1e-3, 179.0, "a vertical field of view in (0, 179] degrees"));
-  c.near = float(r.positive("near", 0.1));
-  c.far = float(r.positive("far", 1000.0));
-  if (!(c.far > c.near)) r.fail("far", "expected far > near");
-  if (imageSize && !r.has("resolution")) {
-    std::tie(c.width, c.height) = *imageSize;
-  } else {
-    const auto& res = r.raw("resolution");
-    if (!res.is_array() || res.size() != 2 || !res[0].is_number_integer() || !res[1].is_number_integer() ||
-        res[0].get<int>() <= 0 || res[1].get<int>() <= 0 || res[0].get<int>() > 32768 || res[1].get<int>() > 32768)
-      r.fail("resolution", "expected [width, height], two positive integers, got " + describeJson(res));
-    c.width = res[0].get<int>();
-    c.height = res[1].get<int>();
-    if (imageSize && (c.width != imageSize->first || c.height != imageSize->second))
-      r.fail("resolution", "expected [" + std::to_string(imageSize->first) + ", " + std::to_string(imageSize->second) +
-                               "], the image's size (or leave it out), got " + describeJson(res));
-  }
-  // Absent focus distance: focus on the target.
-  if (r.has("focus_distance")) c.focusDistance = float(r.positive("focus_distance", 1.0));
-  if (r.has("aperture") && r.has("fstop"))
-    r.fail("fstop", "expected either 'aperture' (the lens radius) or 'fstop', not both");
-  c.apertureRadius = float(r.nonNegative("aperture", 0.0));
-  if (r.has("fstop")) c.apertureRadius = c.fStopToApertureRadius(float(r.positive("fstop", 2.8)));
-  r.finish();
-  return c;
-}
-
-Reflection parseReflection(JsonReader r) {
-  Reflection refl;
-  refl.Kr = float(r.number("Kr", 1.0, 0.0, 1.0, "a weight in [0, 1]"));
-  refl.colour = r.colour("colour", glm::vec3(1.0f));
-  const std::string f = r.choice("fresnel", {"none", "schlick", "exact"}, "none");
-  refl.fresnel = f == "schlick" ? shading::FresnelMethod::Schlick
-                 : f == "exact" ? shading::FresnelMethod::Exact
-                                : shading::FresnelMethod::None;
-  refl.ior = float(r.number("ior", 1.5, 1.0, 10.0, "an index of refraction in [1, 10]"));
-  refl.blend = r.boolean("blend", false);
-  r.finish();
-  return refl;
-}
-
-namespace {
-
 Material parseMaterial(JsonReader r, const std::string& name, const std::string& sceneFile) {
   Material m;
   m.name = name;

@@ -2,8 +2,8 @@
 // A scene as read from its JSON file (docs/scene-format.md): camera, materials, lights, objects.
 #include "core/camera.h"
 #include "core/lights.h"
-#include "core/shading/fresnel.h"
 #include "core/shading/model.h"
+#include "core/shading/reflection.h"
 
 #include <glm/mat4x4.hpp>
 #include <glm/vec2.hpp>
@@ -14,19 +14,6 @@
 #include <vector>
 
 namespace prism {
-
-// Ray-traced mirror reflection, weighted Kr·F·colour with F from the view angle. A blended
-// material also scales its local shading by (1 − Kr·F), as a Fresnel mix of the two would.
-struct Reflection {
-  float Kr = 0.0f;
-  glm::vec3 colour{1.0f};
-  shading::FresnelMethod fresnel = shading::FresnelMethod::None;
-  float ior = 1.5f;
-  bool blend = false;
-  bool reflects() const { return Kr > 0.0f; }
-  // Kr·F at this cosine between the normal and the view direction.
-  float weight(float cosView) const { return Kr * shading::fresnelWeight(fresnel, cosView, ior); }
-};
 
 struct Material {
   std::string name;
@@ -81,11 +68,6 @@ struct Scene {
 
 // Throws prism::Error naming the file and the JSON path of the first problem.
 Scene loadScene(const std::string& file);
-// The parts of a scene other readers share (the relight and Fresnel nodes take a camera and a
-// material's reflection in the same JSON). With `imageSize` a camera's resolution may be left out
-// and must otherwise equal it.
-Camera parseCamera(JsonReader reader, const std::optional<std::pair<int, int>>& imageSize = std::nullopt);
-Reflection parseReflection(JsonReader reader);
 Scene parseScene(const nlohmann::json& json, const std::string& file);
 
 }  // namespace prism

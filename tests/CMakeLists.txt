@@ -6,7 +6,7 @@ file(GLOB PRISM_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_
 add_library(prism_test_support STATIC support.cpp)
 target_include_directories(prism_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 # The tests also use OpenImageIO directly (to read and write PNGs around the prism binary).
-target_link_libraries(prism_test_support PUBLIC prism_renderer prism_nodes GTest::gtest PkgConfig::OIIO)
+target_link_libraries(prism_test_support PUBLIC prism_render_node GTest::gtest PkgConfig::OIIO)
 target_compile_definitions(prism_test_support PUBLIC
   PRISM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   PRISM_BINARY="$<TARGET_FILE:prism>")

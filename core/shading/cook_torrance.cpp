@@ -42,11 +42,6 @@ class CookTorrance final : public BatchedModel<CookTorrance> {
   glm::vec3 specularColour_;
 };
 
-FresnelMethod fresnelMethodNamed(const std::string& name) {
-  if (name == "schlick") return FresnelMethod::Schlick;
-  if (name == "none") return FresnelMethod::None;
-  return FresnelMethod::Exact;
-}
 }  // namespace
 
 const ModelInfo& cookTorranceModel() {

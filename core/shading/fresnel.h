@@ -2,8 +2,11 @@
 // Fresnel reflectance of a smooth dielectric boundary, exact and Schlick's approximation. The
 // renderer's reflection weights, the Cook-Torrance model and the fresnel_mix node all call these,
 // so a composite and a render weight a reflection identically.
+#include "core/error.h"
+
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 namespace prism::shading {
 
@@ -43,6 +46,15 @@ inline float fresnelSchlick(float cosI, float n1, float n2) {
 }
 
 enum class FresnelMethod { None, Schlick, Exact };
+
+// The method a scene or graph names: "none", "schlick" or "exact". Each caller offers its own
+// subset as a choice and validates the name against it first, so an unknown name here is a bug.
+inline FresnelMethod fresnelMethodNamed(const std::string& name) {
+  if (name == "none") return FresnelMethod::None;
+  if (name == "schlick") return FresnelMethod::Schlick;
+  if (name == "exact") return FresnelMethod::Exact;
+  throw Error("internal: unknown Fresnel method '" + name + "'");
+}
 
 // The weight a Fresnel-blended surface gives its reflection, seen from outside (n1 = 1).
 inline float fresnelWeight(FresnelMethod method, float cosI, float ior) {

@@ -1,7 +1,9 @@
-#include "nodes/relight.h"
-
+// The relight's span kernel: every pixel of a row lit span by span from the passes, with the
+// renderer's lights, models and shading rules.
 #include "core/error.h"
-#include "core/json_reader.h"
+#include "core/shading/rules.h"
+#include "nodes/relight.h"
+#include "nodes/relight/screen_shadows.h"
 
 #include <emmintrin.h>
 #include <pmmintrin.h>
@@ -10,77 +12,17 @@
 #include <tbb/task_arena.h>
 #include <xmmintrin.h>
 
+#include <glm/geometric.hpp>
+
 #include <algorithm>
-#include <cstring>
 #include <array>
 #include <atomic>
 #include <cmath>
-#include <glm/geometric.hpp>
-#include <limits>
+#include <cstring>
 #include <memory>
+#include <optional>
 
 namespace prism::relight {
-
-std::vector<RelightLight> parseLights(const nlohmann::json& lights, const std::string& where,
-                                      const std::string& path) {
-  if (!lights.is_array())
-    throw Error(where + ": " + path + ": expected an array of lights (as a scene's \"lights\"), got " +
-                describeJson(lights));
-  std::vector<RelightLight> out;
-  for (size_t i = 0; i < lights.size(); ++i) {
-    const std::string at = path + "[" + std::to_string(i) + "]";
-    // parseLight rejects keys it does not know, so the screen-space keys are read here first and
-    // taken out of a copy.
-    nlohmann::json copy = lights[i];
-    RelightLight rl;
-    {
-      JsonReader r(copy, where, at);
-      rl.shadows.enabled = r.boolean("screen_space_shadows", false);
-      rl.shadows.steps = r.integer("steps", 32, 1, 4096);
-      rl.shadows.thickness = float(r.positive("thickness", 0.5));
-      rl.shadows.maxDistance = float(r.nonNegative("max_distance", 0.0));
-    }
-    for (const char* k : {"screen_space_shadows", "steps", "thickness", "max_distance"}) copy.erase(k);
-    JsonReader r(copy, where, at);
-    rl.light = parseLight(r, int(i));
-    for (const auto& other : out)
-      if (other.light.name == rl.light.name)
-        throw Error(where + ": " + at + ".name: two lights are named \"" + rl.light.name + "\"; names label passes");
-    if (rl.shadows.enabled && rl.light.type == LightType::Ambient)
-      throw Error(where + ": " + at + ".screen_space_shadows: an ambient light casts no shadow");
-    out.push_back(std::move(rl));
-  }
-  return out;
-}
-
-MaterialInfo parseMaterial(const nlohmann::json& json, const std::string& where, const std::string& path,
-                           bool strict) {
-  JsonReader r(json, where, path);
-  MaterialInfo m;
-  if (r.has("name")) m.name = r.string("name");
-  // Scene keys that do not change how a point is lit from N, P and albedo.
-  for (const char* k : {"Cs", "texture"})
-    if (r.has(k)) r.raw(k);
-  if (r.has("reflection")) m.reflection = parseReflection(r.object("reflection"));
-  m.model = shading::createModel(r);
-  if (strict) r.finish();
-  return m;
-}
-
-std::vector<MaterialInfo> parseHeaderMaterials(const std::string& text, const std::string& where) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(where + ": header attribute prism:materials: not JSON: " + e.what());
-  }
-  if (!j.is_array()) throw Error(where + ": header attribute prism:materials: expected a JSON array");
-  std::vector<MaterialInfo> out;
-  for (size_t i = 0; i < j.size(); ++i)
-    out.push_back(parseMaterial(j[i], where + ": header attribute prism:materials", "$[" + std::to_string(i) + "]",
-                                false));
-  return out;
-}
 
 ViewDirections::ViewDirections(const Camera& camera) : f_(camera.frame()) {
   const float c = std::cos(2.0f * camera.tanHalfFov() / float(camera.height));
@@ -131,7 +73,7 @@ void store(const OutPlanes3& p, size_t i, const glm::vec3& v) {
 class Relighter {
  public:
   Relighter(const Setup& s, const Inputs& in, const Outputs& out)
-      : s_(s), in_(in), out_(out), proj_(s.camera.frame()), near_(s.camera.near), view_(s.camera) {
+      : s_(s), in_(in), out_(out), view_(s.camera) {
     size_t direct = 0;
     for (const auto& l : s.lights) {
       if (l.light.type == LightType::Ambient) {
@@ -145,8 +87,7 @@ class Relighter {
     wantLights_ = out.diffuse[0] || out.specular[0] || out.lighting[0] || out.beauty[0];
     for (const auto& p : out.lightDiffuse) wantLights_ = wantLights_ || p[0];
     for (const auto& p : out.lightSpecular) wantLights_ = wantLights_ || p[0];
-    if (anyShadows_ && wantLights_) prepareDepth();
-    pixelAngle_ = 2.0f * s.camera.tanHalfFov() / float(in.height);
+    if (anyShadows_ && wantLights_) shadowMap_.emplace(s, in);
     // What the inner loop would otherwise ask per pixel: each column's film offset (a division)
     // and each material's virtual flags.
     filmX_.resize(size_t(in.width));
@@ -249,14 +190,9 @@ class Relighter {
       sp.N = std::fabs(nl2 - 1.0f) < 1e-6f ? N : N / std::sqrt(nl2);
       sp.V = view_.at(filmX_[x], filmY, P);
       // The passes hold no tangent: the renderer's own fallback frame (anisotropic models differ).
-      sp.T = usesTangent_[k] ? glm::normalize(glm::cross(
-                                   std::fabs(sp.N.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0), sp.N))
-                             : glm::vec3(1, 0, 0);
+      sp.T = usesTangent_[k] ? shading::fallbackTangent(sp.N) : glm::vec3(1, 0, 0);
       sp.Cs = Cs;
-      const Reflection* reflection = k < s_.reflections.size() ? &s_.reflections[k] : nullptr;
-      float keep = 1.0f;
-      if (reflection && reflection->blend && reflection->Kr > 0.0f)
-        keep = 1.0f - reflection->Kr * shading::fresnelWeight(reflection->fresnel, glm::dot(sp.N, sp.V), reflection->ior);
+      float keep = k < s_.reflections.size() ? s_.reflections[k].keep(glm::dot(sp.N, sp.V)) : 1.0f;
       if (in_.coverage) keep *= std::isfinite(in_.coverage[i]) ? in_.coverage[i] : 0.0f;
       s.index[j] = i;
       s.material[j] = uint32_t(k);
@@ -282,8 +218,7 @@ class Relighter {
     for (size_t l = 0; l < plans_.size(); ++l) {
       const LightPlan& lp = plans_[l];
       lp.light->illuminate(s.P.data(), n, s.sample.data(), s.distance.data(), s.lit.data());
-      for (size_t j = 0; j < n; ++j)  // the renderer's illuminance cone
-        s.lit[j] = s.lit[j] & (glm::dot(s.sp[j].N, s.sample[j].L) > 0.0f);
+      for (size_t j = 0; j < n; ++j) s.lit[j] = s.lit[j] & shading::aboveHorizon(s.sp[j].N, s.sample[j].L);
       const OutPlanes3 none{};
       const OutPlanes3& pd = l < out_.lightDiffuse.size() ? out_.lightDiffuse[l] : none;
       const OutPlanes3& ps = l < out_.lightSpecular.size() ? out_.lightSpecular[l] : none;
@@ -301,7 +236,7 @@ class Relighter {
         const shading::Response& r = s.response[j];
         glm::vec3 ld(0.0f), ls(0.0f);
         if (s.lit[j] && (r.diffuse != glm::vec3(0.0f) || r.specular != glm::vec3(0.0f))) {
-          if (lp.shadows.enabled && occluded(s.P[j], s.sp[j].N, s.sample[j].L, s.distance[j], lp.shadows)) {
+          if (lp.shadows.enabled && shadowMap_->occluded(s.P[j], s.sp[j].N, s.sample[j].L, s.distance[j], lp.shadows)) {
             ++c.shadowed;
           } else {
             shading::Model::addResponse(s.sum[j], r);
@@ -356,66 +291,14 @@ class Relighter {
     }
   }
 
-  // The visible surface's depth at each pixel: the depth pass, or P's distance along the axis.
-  void prepareDepth() {
-    const size_t n = size_t(in_.width) * size_t(in_.height);
-    const float inf = std::numeric_limits<float>::infinity();
-    depth_.resize(n);
-    glm::vec3 lo(inf), hi(-inf);
-    for (size_t i = 0; i < n; ++i) {
-      const glm::vec3 P = load(in_.P, i), N = load(in_.N, i);
-      const bool hit = finite3(P) && finite3(N) && !(P == glm::vec3(0.0f) && N == glm::vec3(0.0f)) &&
-                       !(in_.id && !(in_.id[i] >= 0.0f));
-      float d = inf;
-      if (hit) {
-        d = in_.depth ? in_.depth[i] : glm::dot(P - proj_.position, proj_.forward);
-        if (!(d < s_.camera.far)) d = inf;
-        lo = glm::min(lo, P);
-        hi = glm::max(hi, P);
-      }
-      depth_[i] = d;
-    }
-    extent_ = lo.x <= hi.x ? glm::length(hi - lo) : 0.0f;
-  }
-
-  // March P -> light against the depth buffer. A step is behind an occluder when the visible
-  // surface at its pixel is nearer than the step by more than the pixel's own depth tolerance and
-  // by less than the assumed thickness.
-  bool occluded(const glm::vec3& P, const glm::vec3& N, const glm::vec3& L, float dist, const ScreenShadows& s) const {
-    float maxT = std::isinf(dist) ? extent_ : dist;
-    if (s.maxDistance > 0.0f) maxT = std::min(maxT, s.maxDistance);
-    const float zP = glm::dot(P - proj_.position, proj_.forward);
-    if (!(maxT > 0.0f) || !(zP > 0.0f)) return false;
-    // One pixel's footprint at P: steps closer than that see P's own pixel.
-    const float footprint = zP * pixelAngle_;
-    const glm::vec3 origin = P + footprint * N;
-    const int w = in_.width, h = in_.height;
-    const float dt = maxT / float(s.steps);
-    for (int k = 1; k <= s.steps; ++k) {
-      const float t = dt * float(k);
-      if (t < 2.0f * footprint) continue;
-      const glm::vec3 q = proj_.project(origin + t * L);
-      if (!(q.z > near_)) return false;  // behind the camera: the screen knows nothing there
-      if (!(q.x >= 0.0f && q.y >= 0.0f && q.x < float(w) && q.y < float(h))) continue;
-      const float d = depth_[size_t(int(q.y)) * size_t(w) + size_t(int(q.x))];
-      const float tolerance = 2.0f * q.z * pixelAngle_;
-      const float behind = q.z - d;
-      if (behind > tolerance && behind < s.thickness) return true;
-    }
-    return false;
-  }
-
   const Setup& s_;
   const Inputs& in_;
   const Outputs& out_;
-  CameraFrame proj_;  // the frame computed once: the march projects every step of every pixel
-  float near_;
   ViewDirections view_;
   std::vector<LightPlan> plans_;
   glm::vec3 Ia_{0.0f};
   bool anyShadows_ = false, wantAmbient_ = false, wantLights_ = false;
-  std::vector<float> depth_;
-  float extent_ = 0.0f, pixelAngle_ = 0.0f;
+  std::optional<ScreenShadowMap> shadowMap_;  // only where a light asks for screen-space shadows
   std::vector<float> filmX_;
   std::vector<uint8_t> usesTangent_, usesLights_;
 };

@@ -1,0 +1,27 @@
+#pragma once
+// The names prism gives its own EXR header attributes. The renderer writes them, image_io reads
+// and writes them, and the relight nodes look them up: one spelling, so a rename cannot leave a
+// reader looking for a key nobody writes.
+namespace prism::header {
+
+// Every prism attribute starts with this; image_io carries string attributes with it through a
+// graph unchanged.
+inline constexpr const char* kPrefix = "prism:";
+
+// JSON string attributes the renderer writes beside the camera.
+inline constexpr const char* kMaterials = "prism:materials";  // the scene's materials, in material-id order
+inline constexpr const char* kLights = "prism:lights";        // the scene's lights as authored
+
+// The camera, beside OpenEXR's standard worldToCamera / worldToNDC (which cannot be inverted into
+// the look-at form without losing the up vector the user gave).
+inline constexpr const char* kCameraPosition = "prism:cameraPosition";
+inline constexpr const char* kCameraTarget = "prism:cameraTarget";
+inline constexpr const char* kCameraUp = "prism:cameraUp";
+inline constexpr const char* kFovY = "prism:fovY";
+inline constexpr const char* kNear = "prism:near";
+inline constexpr const char* kFar = "prism:far";
+inline constexpr const char* kFocalLength = "prism:focalLength";
+inline constexpr const char* kApertureRadius = "prism:apertureRadius";
+inline constexpr const char* kFocusDistance = "prism:focusDistance";
+
+}  // namespace prism::header

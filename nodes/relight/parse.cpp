@@ -1,0 +1,71 @@
+// Reading a relight's lights and materials: a node's parameters, or the materials a render
+// wrote into its header.
+#include "core/error.h"
+#include "core/header_keys.h"
+#include "core/json_reader.h"
+#include "nodes/relight.h"
+
+namespace prism::relight {
+
+std::vector<RelightLight> parseLights(const nlohmann::json& lights, const std::string& where,
+                                      const std::string& path) {
+  if (!lights.is_array())
+    throw Error(where + ": " + path + ": expected an array of lights (as a scene's \"lights\"), got " +
+                describeJson(lights));
+  std::vector<RelightLight> out;
+  for (size_t i = 0; i < lights.size(); ++i) {
+    const std::string at = path + "[" + std::to_string(i) + "]";
+    // parseLight rejects keys it does not know, so the screen-space keys are read here first and
+    // taken out of a copy.
+    nlohmann::json copy = lights[i];
+    RelightLight rl;
+    {
+      JsonReader r(copy, where, at);
+      rl.shadows.enabled = r.boolean("screen_space_shadows", false);
+      rl.shadows.steps = r.integer("steps", 32, 1, 4096);
+      rl.shadows.thickness = float(r.positive("thickness", 0.5));
+      rl.shadows.maxDistance = float(r.nonNegative("max_distance", 0.0));
+    }
+    for (const char* k : {"screen_space_shadows", "steps", "thickness", "max_distance"}) copy.erase(k);
+    JsonReader r(copy, where, at);
+    rl.light = parseLight(r, int(i));
+    for (const auto& other : out)
+      if (other.light.name == rl.light.name)
+        throw Error(where + ": " + at + ".name: two lights are named \"" + rl.light.name + "\"; names label passes");
+    if (rl.shadows.enabled && rl.light.type == LightType::Ambient)
+      throw Error(where + ": " + at + ".screen_space_shadows: an ambient light casts no shadow");
+    out.push_back(std::move(rl));
+  }
+  return out;
+}
+
+MaterialInfo parseMaterial(const nlohmann::json& json, const std::string& where, const std::string& path,
+                           bool strict) {
+  JsonReader r(json, where, path);
+  MaterialInfo m;
+  if (r.has("name")) m.name = r.string("name");
+  // Scene keys that do not change how a point is lit from N, P and albedo.
+  for (const char* k : {"Cs", "texture"})
+    if (r.has(k)) r.raw(k);
+  if (r.has("reflection")) m.reflection = parseReflection(r.object("reflection"));
+  m.model = shading::createModel(r);
+  if (strict) r.finish();
+  return m;
+}
+
+std::vector<MaterialInfo> parseHeaderMaterials(const std::string& text, const std::string& where) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(where + ": header attribute " + header::kMaterials + ": not JSON: " + e.what());
+  }
+  if (!j.is_array()) throw Error(where + ": header attribute " + header::kMaterials + ": expected a JSON array");
+  std::vector<MaterialInfo> out;
+  for (size_t i = 0; i < j.size(); ++i)
+    out.push_back(parseMaterial(j[i], where + ": header attribute " + header::kMaterials, "$[" + std::to_string(i) + "]",
+                                false));
+  return out;
+}
+
+}  // namespace prism::relight

@@ -1,0 +1,69 @@
+#include "nodes/relight/screen_shadows.h"
+
+#include <glm/geometric.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace prism::relight {
+
+namespace {
+
+bool finite3(const glm::vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+
+glm::vec3 load(const Planes3& p, size_t i) { return {p[0][i], p[1][i], p[2][i]}; }
+
+}  // namespace
+
+ScreenShadowMap::ScreenShadowMap(const Setup& setup, const Inputs& in)
+    : proj_(setup.camera.frame()), near_(setup.camera.near), far_(setup.camera.far), width_(in.width),
+      height_(in.height), pixelAngle_(2.0f * setup.camera.tanHalfFov() / float(in.height)) {
+  const size_t n = size_t(width_) * size_t(height_);
+  const float inf = std::numeric_limits<float>::infinity();
+  depth_.resize(n);
+  glm::vec3 lo(inf), hi(-inf);
+  for (size_t i = 0; i < n; ++i) {
+    const glm::vec3 P = load(in.P, i), N = load(in.N, i);
+    const bool hit = finite3(P) && finite3(N) && !(P == glm::vec3(0.0f) && N == glm::vec3(0.0f)) &&
+                     !(in.id && !(in.id[i] >= 0.0f));
+    float d = inf;
+    if (hit) {
+      d = in.depth ? in.depth[i] : glm::dot(P - proj_.position, proj_.forward);
+      if (!(d < far_)) d = inf;
+      lo = glm::min(lo, P);
+      hi = glm::max(hi, P);
+    }
+    depth_[i] = d;
+  }
+  extent_ = lo.x <= hi.x ? glm::length(hi - lo) : 0.0f;
+}
+
+// A step is behind an occluder when the visible surface at its pixel is nearer than the step by
+// more than the pixel's own depth tolerance and by less than the assumed thickness.
+bool ScreenShadowMap::occluded(const glm::vec3& P, const glm::vec3& N, const glm::vec3& L, float dist,
+                               const ScreenShadows& s) const {
+  float maxT = std::isinf(dist) ? extent_ : dist;
+  if (s.maxDistance > 0.0f) maxT = std::min(maxT, s.maxDistance);
+  const float zP = glm::dot(P - proj_.position, proj_.forward);
+  if (!(maxT > 0.0f) || !(zP > 0.0f)) return false;
+  // One pixel's footprint at P: steps closer than that see P's own pixel.
+  const float footprint = zP * pixelAngle_;
+  const glm::vec3 origin = P + footprint * N;
+  const int w = width_, h = height_;
+  const float dt = maxT / float(s.steps);
+  for (int k = 1; k <= s.steps; ++k) {
+    const float t = dt * float(k);
+    if (t < 2.0f * footprint) continue;
+    const glm::vec3 q = proj_.project(origin + t * L);
+    if (!(q.z > near_)) return false;  // behind the camera: the screen knows nothing there
+    if (!(q.x >= 0.0f && q.y >= 0.0f && q.x < float(w) && q.y < float(h))) continue;
+    const float d = depth_[size_t(int(q.y)) * size_t(w) + size_t(int(q.x))];
+    const float tolerance = 2.0f * q.z * pixelAngle_;
+    const float behind = q.z - d;
+    if (behind > tolerance && behind < s.thickness) return true;
+  }
+  return false;
+}
+
+}  // namespace prism::relight

@@ -1,0 +1,31 @@
+#pragma once
+// Screen-space shadows for the relight: the depth of what the camera sees at each pixel, and a
+// march from a lit point toward its light tested against it. Only what the camera sees can
+// occlude (see docs/relight.md).
+#include "core/camera.h"
+#include "nodes/relight.h"
+
+#include <glm/vec3.hpp>
+
+#include <vector>
+
+namespace prism::relight {
+
+class ScreenShadowMap {
+ public:
+  // The visible surface's depth at each pixel, from the depth pass or P's distance along the axis.
+  ScreenShadowMap(const Setup& setup, const Inputs& in);
+  // Whether the march from P (normal N) toward a light in direction L at distance `dist` (inf for
+  // a distant light) passes behind a visible surface.
+  bool occluded(const glm::vec3& P, const glm::vec3& N, const glm::vec3& L, float dist, const ScreenShadows& s) const;
+
+ private:
+  CameraFrame proj_;  // the frame computed once: the march projects every step of every pixel
+  float near_, far_;
+  int width_, height_;
+  float pixelAngle_;  // one pixel's angle, for footprints and depth tolerances
+  std::vector<float> depth_;
+  float extent_ = 0.0f;  // the P pass's diagonal: how far a distant light's march goes
+};
+
+}  // namespace prism::relight
