@@ -37,6 +37,7 @@
 #include "nodes/zdefocus.h"
 #include "renderer/render.h"
 #include "renderer/scene.h"
+#include "tests/dof_support.h"
 
 using namespace prism;
 using namespace prism::bench;
@@ -172,7 +173,7 @@ int run(int argc, char** argv) {
   const double base = median(ts);
   const Image beauty = sharp.layer("");
   const std::vector<float> depth = *sharp.channel("depth.Z").data;
-  const std::vector<uint8_t> band = nodes::depthEdgeBand(depth, W, H, lens, 32.0f);
+  const std::vector<uint8_t> band = test::depthEdgeBand(depth, W, H, lens, 32.0f);
   if (const char* dir = argStr(argc, argv, "--dump", nullptr)) {
     std::filesystem::create_directories(dir);
     dump(dir, sharp, ref, band, lens, 32.0f);

@@ -23,6 +23,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 
 #include "core/error.h"
@@ -906,30 +907,6 @@ graph::OpSpec zdefocusOp() {
             0.01,
             4.0}},
           [] { return std::make_unique<ZDefocus>(); }};
-}
-
-std::vector<uint8_t> depthEdgeBand(const std::vector<float>& depth, int W, int H, const DefocusLens& lens, float maxR) {
-  std::vector<uint8_t> band(depth.size(), 0);
-  for (int y = 0; y < H; ++y)
-    for (int x = 0; x < W; ++x) {
-      const float d = depth[size_t(y) * W + x];
-      float reach = 0;
-      bool edge = false;
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int qx = std::clamp(x + dx, 0, W - 1), qy = std::clamp(y + dy, 0, H - 1);
-          const float e = depth[size_t(qy) * W + qx];
-          edge = edge || std::fabs(e - d) > 0.1f * std::min(e, d);
-          reach = std::max(reach, std::min(maxR, std::fabs(lens.signedCoc(e))));
-        }
-      if (!edge) continue;
-      const int r = int(std::ceil(reach)) + 1;
-      for (int dy = -r; dy <= r; ++dy)
-        for (int dx = -r; dx <= r; ++dx)
-          if (dx * dx + dy * dy <= r * r && x + dx >= 0 && y + dy >= 0 && x + dx < W && y + dy < H)
-            band[size_t(y + dy) * W + x + dx] = 1;
-    }
-  return band;
 }
 
 }  // namespace prism::nodes

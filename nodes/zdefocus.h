@@ -4,7 +4,6 @@
 // these functions so that tests and the benchmark can call them on images in memory
 // (docs/dof.md has the method, the formula and where it fails).
 #include <string>
-#include <cstdint>
 #include <vector>
 
 #include "core/camera.h"
@@ -44,11 +43,5 @@ Image defocus(const Image& image, const std::vector<float>& depth, const Defocus
 
 // zdepth (1 - (depth - near) / (far - near), the classic normalised pass) back to depth.
 std::vector<float> depthFromZdepth(const std::vector<float>& zdepth, float near, float far);
-
-// For measuring a defocus against the truth (tests, bench_dof): pixels near a depth discontinuity,
-// where neighbours' depths differ by more than 10%, widened by the larger circle of confusion
-// there (how far the blur of either side reaches), capped at maxRadius. 1 in the band, else 0.
-std::vector<uint8_t> depthEdgeBand(const std::vector<float>& depth, int width, int height, const DefocusLens& lens,
-                                   float maxRadius);
 
 }  // namespace prism::nodes

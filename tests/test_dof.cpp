@@ -12,6 +12,7 @@
 #include "nodes/zdefocus.h"
 #include "renderer/render.h"
 #include "renderer/scene.h"
+#include "tests/dof_support.h"
 #include "tests/support.h"
 
 namespace fs = std::filesystem;
@@ -324,7 +325,7 @@ TEST(DofVsRayTraced, BothMethodsApproachTheThinLensAndLayeredWinsAtEdges) {
   const int W = sharp.width(), H = sharp.height();
   const std::vector<float> depth = plane(sharp, "depth.Z");
   const Image beauty = sharp.layer("");
-  const std::vector<uint8_t> band = nodes::depthEdgeBand(depth, W, H, lens, 32.0f);
+  const std::vector<uint8_t> band = depthEdgeBand(depth, W, H, lens, 32.0f);
   size_t inBand = 0;
   for (auto b : band) inBand += b;
   const Comparison none = rmse(beauty, truth, band);
