@@ -34,7 +34,7 @@
 #include "bench/bench_common.h"
 #include "core/error.h"
 #include "core/image_io.h"
-#include "nodes/zdefocus.h"
+#include "nodes/dof/dof.h"
 #include "renderer/render.h"
 #include "renderer/scene.h"
 #include "tests/dof_support.h"

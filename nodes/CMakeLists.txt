@@ -5,6 +5,12 @@ add_library(prism_nodes STATIC
   colorspace.cpp
   constant.cpp
   divide.cpp
+  dof/blur.cpp
+  dof/defocus.cpp
+  dof/gather.cpp
+  dof/kernel.cpp
+  dof/layered.cpp
+  dof/push_pull.cpp
   fresnel_mix.cpp
   grade.cpp
   light_mix.cpp

@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "nodes/zdefocus.h"
+#include "nodes/dof/dof.h"
 
 namespace prism::test {
 

@@ -9,7 +9,7 @@
 #include <random>
 
 #include "core/image_io.h"
-#include "nodes/zdefocus.h"
+#include "nodes/dof/dof.h"
 #include "renderer/render.h"
 #include "renderer/scene.h"
 #include "tests/dof_support.h"

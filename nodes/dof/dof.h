@@ -1,8 +1,9 @@
 #pragma once
 // Depth of field as a post-process: each pixel of a sharp (pinhole) image is spread over the
-// circle of confusion its depth has through a thin lens. The zdefocus node is a thin shell over
-// these functions so that tests and the benchmark can call them on images in memory
-// (docs/dof.md has the method, the formula and where it fails).
+// circle of confusion its depth has through a thin lens. The zdefocus node (nodes/zdefocus.cpp)
+// is a thin shell over these functions so that tests and the benchmark can call them on images in
+// memory (docs/dof.md has the method, the formula and where it fails).
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -34,10 +35,15 @@ struct DefocusSettings {
   int threads = 0;           // 0: all cores
 };
 
+// The most channels one defocus takes: the per-pixel sums of layered's downsampling and of its
+// in-fill (a layer's channels, and its coverage) live in fixed arrays sized from this.
+inline constexpr size_t kMaxDefocusChannels = 15;
+
 // Defocuses every channel of `image` (premultiplied colour, alpha, anything linear) with the
 // per-pixel depth `depth` (distance along the viewing axis, one value per pixel). Pixels whose
 // circle of confusion is under half a pixel and that no nearer blurred pixel reaches are copied
-// bit-exactly. The result keeps the channel names and the camera of `image`.
+// bit-exactly. The result keeps the channel names and the camera of `image`. Throws prism::Error
+// for a depth of the wrong size or more than kMaxDefocusChannels channels.
 Image defocus(const Image& image, const std::vector<float>& depth, const DefocusLens& lens,
               const DefocusSettings& settings);
 

@@ -1,0 +1,107 @@
+// defocus(): the circle of confusion per pixel, the chosen method, and the focus plane kept.
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "core/error.h"
+#include "core/plane.h"
+#include "nodes/dof/dof.h"
+#include "nodes/dof/kernel.h"
+#include "nodes/dof/methods.h"
+#include "nodes/dof/planes.h"
+
+namespace prism::nodes {
+
+DefocusLens DefocusLens::fromCamera(const Camera& camera, int imageHeight) {
+  DefocusLens lens;
+  lens.apertureRadius = camera.apertureRadius;
+  lens.focusDistance = camera.effectiveFocusDistance();
+  lens.pixelsPerTan = 0.5f * float(imageHeight) / camera.tanHalfFov();
+  return lens;
+}
+
+std::vector<float> depthFromZdepth(const std::vector<float>& zdepth, float near, float far) {
+  std::vector<float> d(zdepth.size());
+  for (size_t i = 0; i < d.size(); ++i) d[i] = near + (1.0f - zdepth[i]) * (far - near);
+  return d;
+}
+
+namespace {
+
+// A depth pass averages the depths its samples hit, so a pixel on a silhouette holds a depth
+// between the two surfaces, where neither is, and would be blurred as neither. Such pixels
+// (between the nearest and farthest of their 3x3 neighbourhood by more than 5% of each) take
+// the extreme nearer to their own value, the surface that covers most of them.
+float silhouetteSnapped(const std::vector<float>& depth, int W, int H, int x, int y) {
+  const float d = depth[size_t(y) * W + x];
+  float lo = d, hi = d;
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx) {
+      const int qx = std::clamp(x + dx, 0, W - 1), qy = std::clamp(y + dy, 0, H - 1);
+      const float e = depth[size_t(qy) * W + qx];
+      lo = std::min(lo, e);
+      hi = std::max(hi, e);
+    }
+  if (d > lo * 1.05f && d < hi * 0.95f) return d - lo < hi - d ? lo : hi;
+  return d;
+}
+
+// The signed circle of confusion, clamped to the largest the settings allow.
+float clampedCoc(const DefocusLens& lens, float d, float maxRadius) {
+  // Depth 0 or below (no surface in a pass without a far value) is taken as infinitely far.
+  const float s = d > 0 ? lens.signedCoc(d) : lens.apertureRadius / lens.focusDistance * lens.pixelsPerTan;
+  return std::isfinite(s) ? std::clamp(s, -maxRadius, maxRadius) : 0.0f;
+}
+
+std::vector<float> circlesOfConfusion(const std::vector<float>& depth, int W, int H, const DefocusLens& lens,
+                                      const DefocusSettings& settings) {
+  std::vector<float> coc(depth.size());
+  dof::parallelRows(0, H, [&](int y) {
+    for (int x = 0; x < W; ++x) {
+      const float d = settings.snapEdges ? silhouetteSnapped(depth, W, H, x, y) : depth[size_t(y) * W + x];
+      coc[size_t(y) * W + x] = clampedCoc(lens, d, settings.maxRadius);
+    }
+  });
+  return coc;
+}
+
+}  // namespace
+
+Image defocus(const Image& image, const std::vector<float>& depth, const DefocusLens& lens,
+              const DefocusSettings& settings) {
+  const int W = image.width(), H = image.height();
+  const size_t N = image.pixelCount(), C = image.channels().size();
+  if (depth.size() != N)
+    throw Error("defocus: the depth has " + std::to_string(depth.size()) + " values for " + std::to_string(N) +
+                " pixels");
+  if (C > kMaxDefocusChannels)
+    throw Error("defocus: at most " + std::to_string(kMaxDefocusChannels) + " channels at a time");
+  std::vector<const float*> src;
+  for (const auto& c : image.channels()) src.push_back(c.data->data());
+  const auto outPlanes = newPlanes(C, N);
+  std::vector<float*> out(C);
+  for (size_t c = 0; c < C; ++c) out[c] = outPlanes[c]->data();
+  std::vector<uint8_t> reached(N, 0);
+  std::vector<float> coc;
+  const dof::Bokeh bokeh(settings.blades, settings.rotationDeg);
+  tbb::task_arena arena(settings.threads > 0 ? settings.threads : tbb::this_task_arena::max_concurrency());
+  arena.execute([&] {
+    coc = circlesOfConfusion(depth, W, H, lens, settings);
+    if (settings.method == DefocusMethod::Gather)
+      dof::gather(src, coc, W, H, settings.maxRadius, bokeh, out, reached);
+    else
+      dof::layered(src, coc, W, H, settings, bokeh, out, reached);
+  });
+  // The focus plane is left as it was, unless a nearer blurred pixel reaches over it.
+  for (size_t p = 0; p < N; ++p)
+    if (std::fabs(coc[p]) < 0.5f && !reached[p])
+      for (size_t c = 0; c < C; ++c) out[c][p] = src[c][p];
+  Image result(W, H);
+  for (size_t c = 0; c < C; ++c) result.addChannel(image.channels()[c].name, outPlanes[c]);
+  result.camera = image.camera;
+  return result;
+}
+
+}  // namespace prism::nodes

@@ -1,0 +1,23 @@
+#pragma once
+// The two ways defocus spreads pixels over their circles of confusion (docs/dof.md), each in its
+// own file. Both take the clamped signed circle radius per pixel, write every channel of `out`
+// and set `reached` where a pixel other than p itself contributes to p.
+#include <cstdint>
+#include <vector>
+
+#include "nodes/dof/dof.h"
+#include "nodes/dof/kernel.h"
+
+namespace prism::nodes::dof {
+
+// gather.cpp: scatter written as a gather, normalised by the weights' sum.
+void gather(const std::vector<const float*>& src, const std::vector<float>& coc, int W, int H, float maxRadius,
+            const Bokeh& bokeh, const std::vector<float*>& out, std::vector<uint8_t>& reached);
+
+// layered.cpp: depth-sorted layers, each filled behind nearer surfaces, blurred as a whole and
+// composited back to front. `out` must be zero on entry.
+void layered(const std::vector<const float*>& src, const std::vector<float>& coc, int W, int H,
+             const DefocusSettings& settings, const Bokeh& bokeh, const std::vector<float*>& out,
+             std::vector<uint8_t>& reached);
+
+}  // namespace prism::nodes::dof
