@@ -15,7 +15,51 @@ namespace prism::nodes {
 
 namespace {
 
+// -1, the default, means "take it from the camera": the graph format has no absent number.
+// fromCameraParam and fromCameraOr are all that know it.
 constexpr double kFromCamera = -1;
+
+graph::ParamSpec fromCameraParam(const char* name, const char* doc) {
+  return {name, graph::ParamType::Number, kFromCamera, doc};
+}
+
+std::optional<double> fromCameraOr(const graph::NodeContext& ctx, const std::string& param) {
+  const double v = ctx.number(param);
+  if (v == kFromCamera) return std::nullopt;
+  return v;
+}
+
+// The lens and zdepth parameters as given; nullopt: the camera's.
+struct LensParams {
+  std::optional<double> aperture, fstop, focalMm, focus, near, far;
+};
+
+std::string num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", v);
+  return b;
+}
+
+LensParams lensParams(graph::NodeContext& ctx) {
+  LensParams p;
+  p.aperture = fromCameraOr(ctx, "aperture");
+  p.fstop = fromCameraOr(ctx, "fstop");
+  p.focalMm = fromCameraOr(ctx, "focal_length_mm");
+  p.focus = fromCameraOr(ctx, "focus_distance");
+  p.near = fromCameraOr(ctx, "near");
+  p.far = fromCameraOr(ctx, "far");
+  if (p.aperture && p.fstop) ctx.fail("fstop", "give either 'aperture' (the lens radius) or 'fstop', not both");
+  if (p.aperture && !(*p.aperture >= 0))
+    ctx.fail("aperture", "expected a lens radius >= 0 in scene units, got " + num(*p.aperture));
+  if (p.fstop && !(*p.fstop > 0)) ctx.fail("fstop", "expected a positive f-number N (f/N), got " + num(*p.fstop));
+  if (p.focalMm && !(*p.focalMm > 0))
+    ctx.fail("focal_length_mm", "expected a positive focal length in mm, got " + num(*p.focalMm));
+  if (p.focus && !(*p.focus > 0))
+    ctx.fail("focus_distance", "expected a positive distance along the viewing axis, got " + num(*p.focus));
+  if (p.near && p.far && !(*p.far > *p.near))
+    ctx.fail("far", "expected far > near (" + num(*p.near) + "), got " + num(*p.far));
+  return p;
+}
 
 class ZDefocus : public graph::Op {
  public:
@@ -28,22 +72,7 @@ class ZDefocus : public graph::Op {
     settings_.layerStep = float(ctx.number("layer_step"));
     if (settings_.blades == 1 || settings_.blades == 2)
       ctx.fail("blades", "expected 0 (a disc) or 3 or more blades, got " + std::to_string(settings_.blades));
-    aperture_ = optional(ctx, "aperture");
-    fstop_ = optional(ctx, "fstop");
-    focalMm_ = optional(ctx, "focal_length_mm");
-    focus_ = optional(ctx, "focus_distance");
-    near_ = optional(ctx, "near");
-    far_ = optional(ctx, "far");
-    if (aperture_ && fstop_) ctx.fail("fstop", "give either 'aperture' (the lens radius) or 'fstop', not both");
-    if (aperture_ && !(*aperture_ >= 0))
-      ctx.fail("aperture", "expected a lens radius >= 0 in scene units, got " + num(*aperture_));
-    if (fstop_ && !(*fstop_ > 0)) ctx.fail("fstop", "expected a positive f-number N (f/N), got " + num(*fstop_));
-    if (focalMm_ && !(*focalMm_ > 0))
-      ctx.fail("focal_length_mm", "expected a positive focal length in mm, got " + num(*focalMm_));
-    if (focus_ && !(*focus_ > 0))
-      ctx.fail("focus_distance", "expected a positive distance along the viewing axis, got " + num(*focus_));
-    if (near_ && far_ && !(*far_ > *near_))
-      ctx.fail("far", "expected far > near (" + num(*near_) + "), got " + num(*far_));
+    params_ = lensParams(ctx);
   }
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
     sameSize(ctx, in);
@@ -74,40 +103,8 @@ class ZDefocus : public graph::Op {
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
     const Image& image = in[0];
     const std::optional<Camera> cam = image.camera ? image.camera : in[1].camera;
-    const std::vector<float>& raw = *in[1].channel(depthChannel_).data;
-    std::vector<float> depth;
-    if (zdepth_) {
-      if ((!near_ || !far_) && !cam)
-        fail(near_ ? "far" : "near", "the zdepth input has no camera in its header: give near and far");
-      const float n = float(near_ ? *near_ : cam->near), f = float(far_ ? *far_ : cam->far);
-      if (!(f > n)) fail("far", "expected far > near, got near " + num(n) + " and far " + num(f));
-      depth = depthFromZdepth(raw, n, f);
-    } else {
-      depth = raw;
-    }
-    DefocusLens lens;
-    if (cam) lens = DefocusLens::fromCamera(*cam, image.height());
-    if (focalMm_) {
-      // The field of view this focal length has on the 24 mm film back the renderer assumes.
-      lens.pixelsPerTan = float(image.height()) * float(*focalMm_) / Camera::kFilmHeightMm;
-    } else if (!cam) {
-      fail("focal_length_mm", "the image has no camera in its header: give focal_length_mm (and a lens)");
-    }
-    if (aperture_) {
-      lens.apertureRadius = float(*aperture_);
-    } else if (fstop_) {
-      const float fMm = focalMm_ ? float(*focalMm_) : cam->focalLengthMm();
-      lens.apertureRadius = fMm * 1e-3f / (2.0f * float(*fstop_));
-    } else if (!cam) {
-      fail("aperture", "the image has no camera in its header: give aperture or fstop");
-    }
-    if (focus_) {
-      lens.focusDistance = float(*focus_);
-    } else if (!cam) {
-      fail("focus_distance", "the image has no camera in its header: give focus_distance");
-    }
-    if (!(lens.focusDistance > 0))
-      fail("focus_distance", "the camera's focus distance is " + num(lens.focusDistance) + ": give focus_distance");
+    const std::vector<float> depth = depthOf(*in[1].channel(depthChannel_).data, cam);
+    const DefocusLens lens = lensOf(cam, image.height());
     if (!(lens.apertureRadius > 0))
       ctx.warn("the lens has no aperture (a pinhole): nothing to defocus; give aperture or fstop");
     Image picked(image.width(), image.height());
@@ -123,16 +120,44 @@ class ZDefocus : public graph::Op {
   }
 
  private:
-  // -1, the default, means "take it from the camera": the graph format has no absent number.
-  static std::optional<double> optional(graph::NodeContext& ctx, const std::string& p) {
-    const double v = ctx.number(p);
-    if (v == kFromCamera) return std::nullopt;
-    return v;
+  // Distance along the viewing axis from the depth input's channel.
+  std::vector<float> depthOf(const std::vector<float>& raw, const std::optional<Camera>& cam) const {
+    if (!zdepth_) return raw;
+    const auto& near = params_.near;
+    const auto& far = params_.far;
+    if ((!near || !far) && !cam)
+      fail(near ? "far" : "near", "the zdepth input has no camera in its header: give near and far");
+    const float n = float(near ? *near : cam->near), f = float(far ? *far : cam->far);
+    if (!(f > n)) fail("far", "expected far > near, got near " + num(n) + " and far " + num(f));
+    return depthFromZdepth(raw, n, f);
   }
-  static std::string num(double v) {
-    char b[32];
-    std::snprintf(b, sizeof b, "%g", v);
-    return b;
+  // The camera's lens (if any) with what the parameters override.
+  DefocusLens lensOf(const std::optional<Camera>& cam, int imageHeight) const {
+    const LensParams& p = params_;
+    DefocusLens lens;
+    if (cam) lens = DefocusLens::fromCamera(*cam, imageHeight);
+    if (p.focalMm) {
+      // The field of view this focal length has on the 24 mm film back the renderer assumes.
+      lens.pixelsPerTan = float(imageHeight) * float(*p.focalMm) / Camera::kFilmHeightMm;
+    } else if (!cam) {
+      fail("focal_length_mm", "the image has no camera in its header: give focal_length_mm (and a lens)");
+    }
+    if (p.aperture) {
+      lens.apertureRadius = float(*p.aperture);
+    } else if (p.fstop) {
+      const float fMm = p.focalMm ? float(*p.focalMm) : cam->focalLengthMm();
+      lens.apertureRadius = fMm * 1e-3f / (2.0f * float(*p.fstop));
+    } else if (!cam) {
+      fail("aperture", "the image has no camera in its header: give aperture or fstop");
+    }
+    if (p.focus) {
+      lens.focusDistance = float(*p.focus);
+    } else if (!cam) {
+      fail("focus_distance", "the image has no camera in its header: give focus_distance");
+    }
+    if (!(lens.focusDistance > 0))
+      fail("focus_distance", "the camera's focus distance is " + num(lens.focusDistance) + ": give focus_distance");
+    return lens;
   }
   [[noreturn]] void fail(const std::string& param, const std::string& message) const {
     throw Error(where_ + ": parameter '" + param + "': " + message);
@@ -140,7 +165,7 @@ class ZDefocus : public graph::Op {
 
   std::string where_;
   DefocusSettings settings_;
-  std::optional<double> aperture_, fstop_, focalMm_, focus_, near_, far_;
+  LensParams params_;
   std::string depthChannel_;
   bool zdepth_ = false;
 };
@@ -148,7 +173,6 @@ class ZDefocus : public graph::Op {
 }  // namespace
 
 graph::OpSpec zdefocusOp() {
-  const double none = kFromCamera;
   return {"zdefocus",
           "depth of field from a sharp image and its depth: gather or depth-sorted layers (docs/dof.md)",
           {{"image", graph::InputArity::One, "the sharp image: any layer (R G B A, a pass); every channel is blurred"},
@@ -159,16 +183,14 @@ graph::OpSpec zdefocusOp() {
             "layered",
             "layered: depth-sorted layers composited back to front; gather: faster, leaks at edges",
             {"layered", "gather"}},
-           {"aperture", graph::ParamType::Number, none,
-            "lens radius in scene units; -1 (default): from fstop or the image's camera"},
-           {"fstop", graph::ParamType::Number, none,
-            "f-number N: radius = focal length / (2N); -1 (default): the camera's aperture"},
-           {"focal_length_mm", graph::ParamType::Number, none,
-            "focal length on a 24 mm film back (sets the pixel scale); -1: from the camera's field of view"},
-           {"focus_distance", graph::ParamType::Number, none,
-            "distance of the sharp plane along the viewing axis; -1: the camera's"},
-           {"near", graph::ParamType::Number, none, "zdepth only: the near value; -1: the camera's"},
-           {"far", graph::ParamType::Number, none, "zdepth only: the far value; -1: the camera's"},
+           fromCameraParam("aperture", "lens radius in scene units; -1 (default): from fstop or the image's camera"),
+           fromCameraParam("fstop", "f-number N: radius = focal length / (2N); -1 (default): the camera's aperture"),
+           fromCameraParam("focal_length_mm",
+                           "focal length on a 24 mm film back (sets the pixel scale); -1: from the camera's field of "
+                           "view"),
+           fromCameraParam("focus_distance", "distance of the sharp plane along the viewing axis; -1: the camera's"),
+           fromCameraParam("near", "zdepth only: the near value; -1: the camera's"),
+           fromCameraParam("far", "zdepth only: the far value; -1: the camera's"),
            {"max_radius", graph::ParamType::Number, 32.0, "largest circle of confusion, pixels", {}, 1.0, 256.0},
            {"blades", graph::ParamType::Integer, 0, "bokeh: 0 a disc, >= 3 a regular polygon", {}, 0, 16},
            {"rotation", graph::ParamType::Number, 0.0, "polygon rotation, degrees counter-clockwise"},
