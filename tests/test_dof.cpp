@@ -8,6 +8,7 @@
 #include <fstream>
 #include <random>
 
+#include "core/error.h"
 #include "core/image_io.h"
 #include "nodes/dof/dof.h"
 #include "renderer/render.h"
@@ -248,6 +249,34 @@ TEST_P(DofZDefocus, BrightPixelBecomesDiscOfPredictedRadius) {
     EXPECT_NEAR(s.cx, px + 0.5, 0.2);
     EXPECT_NEAR(s.energy, 1000.0, 1.0);
     EXPECT_GT(inner / innerMax, 0.9) << "a disc, flat inside";
+  }
+}
+
+// The per-pixel sums have room for kMaxDefocusChannels channels: at the cap every channel is
+// blurred as the first is (the planes are equal), and one more is an error, not an overrun.
+TEST_P(DofZDefocus, ChannelCapHoldsAndOneMoreIsAnError) {
+  const int W = 64, H = 48;
+  const DefocusLens lens = syntheticLens();
+  // A near half (20 |1/5 - 1/1.2| = 12.7 px: layered blurs it at half resolution) over a far one.
+  std::vector<float> depth(size_t(W) * H);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) depth[size_t(y) * W + x] = x < W / 2 ? 1.2f : 12.0f;
+  const std::vector<float> texture = plane(noiseImage(W, H, 5, true), "R");
+  Image img(W, H);
+  for (size_t c = 0; c < nodes::kMaxDefocusChannels; ++c) img.addChannel("c" + std::to_string(c), texture);
+  const Image out = nodes::defocus(img, depth, lens, method(GetParam()));
+  const auto& first = plane(out, "c0");
+  EXPECT_NE(first, texture);
+  for (size_t c = 1; c < nodes::kMaxDefocusChannels; ++c)
+    EXPECT_EQ(plane(out, "c" + std::to_string(c)), first) << "channel " << c;
+  img.addChannel("one_more", texture);
+  try {
+    nodes::defocus(img, depth, lens, method(GetParam()));
+    ADD_FAILURE() << "expected an error for " << img.channels().size() << " channels";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("at most " + std::to_string(nodes::kMaxDefocusChannels) + " channels"),
+              std::string::npos)
+        << e.what();
   }
 }
 
