@@ -8,10 +8,12 @@
 #include <fstream>
 #include <random>
 
+#include "core/error.h"
 #include "core/image_io.h"
-#include "nodes/zdefocus.h"
+#include "nodes/dof/dof.h"
 #include "renderer/render.h"
 #include "renderer/scene.h"
+#include "tests/dof_support.h"
 #include "tests/support.h"
 
 namespace fs = std::filesystem;
@@ -250,6 +252,34 @@ TEST_P(DofZDefocus, BrightPixelBecomesDiscOfPredictedRadius) {
   }
 }
 
+// The per-pixel sums have room for kMaxDefocusChannels channels: at the cap every channel is
+// blurred as the first is (the planes are equal), and one more is an error, not an overrun.
+TEST_P(DofZDefocus, ChannelCapHoldsAndOneMoreIsAnError) {
+  const int W = 64, H = 48;
+  const DefocusLens lens = syntheticLens();
+  // A near half (20 |1/5 - 1/1.2| = 12.7 px: layered blurs it at half resolution) over a far one.
+  std::vector<float> depth(size_t(W) * H);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) depth[size_t(y) * W + x] = x < W / 2 ? 1.2f : 12.0f;
+  const std::vector<float> texture = plane(noiseImage(W, H, 5, true), "R");
+  Image img(W, H);
+  for (size_t c = 0; c < nodes::kMaxDefocusChannels; ++c) img.addChannel("c" + std::to_string(c), texture);
+  const Image out = nodes::defocus(img, depth, lens, method(GetParam()));
+  const auto& first = plane(out, "c0");
+  EXPECT_NE(first, texture);
+  for (size_t c = 1; c < nodes::kMaxDefocusChannels; ++c)
+    EXPECT_EQ(plane(out, "c" + std::to_string(c)), first) << "channel " << c;
+  img.addChannel("one_more", texture);
+  try {
+    nodes::defocus(img, depth, lens, method(GetParam()));
+    ADD_FAILURE() << "expected an error for " << img.channels().size() << " channels";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("at most " + std::to_string(nodes::kMaxDefocusChannels) + " channels"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Both, DofZDefocus, ::testing::Values(DefocusMethod::Gather, DefocusMethod::Layered),
                          [](const auto& info) { return info.param == DefocusMethod::Gather ? "gather" : "layered"; });
 
@@ -324,7 +354,7 @@ TEST(DofVsRayTraced, BothMethodsApproachTheThinLensAndLayeredWinsAtEdges) {
   const int W = sharp.width(), H = sharp.height();
   const std::vector<float> depth = plane(sharp, "depth.Z");
   const Image beauty = sharp.layer("");
-  const std::vector<uint8_t> band = nodes::depthEdgeBand(depth, W, H, lens, 32.0f);
+  const std::vector<uint8_t> band = depthEdgeBand(depth, W, H, lens, 32.0f);
   size_t inBand = 0;
   for (auto b : band) inBand += b;
   const Comparison none = rmse(beauty, truth, band);
