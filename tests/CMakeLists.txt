@@ -18,3 +18,9 @@ foreach(src ${PRISM_TEST_SOURCES})
   add_dependencies(${name} prism)
   gtest_discover_tests(${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60)
 endforeach()
+
+# Compositing ops without the renderer: this program links prism_nodes alone, so it stops
+# linking the day a compositing op needs the renderer (or Embree).
+add_executable(test_compositing_alone standalone/test_compositing_alone.cpp)
+target_link_libraries(test_compositing_alone PRIVATE prism_nodes GTest::gtest_main)
+gtest_discover_tests(test_compositing_alone WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60)
