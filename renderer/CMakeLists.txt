@@ -1,5 +1,8 @@
 add_library(prism_renderer STATIC
   embree_scene.cpp
+  integrator.cpp
+  passes.cpp
+  plan.cpp
   render.cpp
   scene.cpp
   textures.cpp

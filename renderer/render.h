@@ -1,6 +1,8 @@
 #pragma once
 // The integrator: fills the passes of DESIGN.md for a scene. Only the passes asked for are
-// computed: a render asked for N and P alone casts primary rays and nothing else.
+// computed: a render asked for N and P alone casts primary rays and nothing else. The pass table is
+// renderer/passes.h, the demand analysis renderer/plan.h, the shading of a hit
+// renderer/integrator.h; render.cpp traces the tiles and writes the planes.
 #include "core/image.h"
 #include "renderer/scene.h"
 

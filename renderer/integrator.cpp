@@ -1,0 +1,201 @@
+#include "renderer/integrator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <glm/geometric.hpp>
+#include <glm/gtc/constants.hpp>
+#include <glm/matrix.hpp>
+#include <limits>
+
+namespace prism::renderer {
+
+namespace {
+
+glm::vec3 sampleCosineHemisphere(const glm::vec3& N, float u1, float u2) {
+  const glm::vec3 a = std::fabs(N.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0);
+  const glm::vec3 t = glm::normalize(glm::cross(a, N));
+  const glm::vec3 b = glm::cross(N, t);
+  const float r = std::sqrt(u1), phi = 2.0f * glm::pi<float>() * u2;
+  return r * std::cos(phi) * t + r * std::sin(phi) * b + std::sqrt(std::max(0.0f, 1.0f - u1)) * N;
+}
+
+}  // namespace
+
+Surface surfaceAt(const Object& o, const Hit& hit, const glm::vec3& org, const glm::vec3& dir, bool wantUV) {
+  Surface s;
+  s.uv = glm::vec2(0.0f);
+  s.P = org + hit.t * dir;
+  if (o.type == ShapeType::Sphere) {
+    s.Ng = glm::normalize(s.P - o.center);
+    s.N = s.Ng;
+    if (wantUV) {
+      // uv from the sphere's own frame: u around its y axis, v from pole to pole.
+      const glm::vec3 local = glm::transpose(o.frame) * s.Ng;
+      const float phi = std::atan2(local.z, local.x);
+      s.uv = {0.5f + phi / (2.0f * glm::pi<float>()),
+              0.5f + std::asin(std::clamp(local.y, -1.0f, 1.0f)) / glm::pi<float>()};
+    }
+    // The direction of increasing u: around the sphere's own y axis.
+    s.T = glm::cross(s.Ng, o.frame[1]);
+  } else {
+    const TriangleMesh& m = o.mesh;
+    const uint32_t i0 = m.indices[3 * hit.primitive], i1 = m.indices[3 * hit.primitive + 1],
+                   i2 = m.indices[3 * hit.primitive + 2];
+    const float w = 1.0f - hit.u - hit.v;
+    s.Ng = glm::normalize(hit.Ng);
+    s.N = m.normals.empty() ? s.Ng : glm::normalize(w * m.normals[i0] + hit.u * m.normals[i1] + hit.v * m.normals[i2]);
+    if (wantUV) s.uv = w * m.uvs[i0] + hit.u * m.uvs[i1] + hit.v * m.uvs[i2];
+    const glm::vec3 e = m.positions[i1] - m.positions[i0];
+    s.T = glm::normalize(e);
+  }
+  if (glm::dot(s.Ng, dir) > 0) s.Ng = -s.Ng;
+  if (glm::dot(s.N, dir) > 0) s.N = -s.N;
+  // Keep the tangent in the shading plane.
+  s.T = s.T - glm::dot(s.T, s.N) * s.N;
+  const float tl = glm::length(s.T);
+  s.T = tl > 1e-6f ? s.T / tl
+                   : glm::normalize(glm::cross(std::fabs(s.N.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0), s.N));
+  return s;
+}
+
+HitDemand HitDemand::deeperHit() {
+  HitDemand d;
+  d.ambientAndEmission = true;
+  d.lights = true;
+  d.shadows = true;
+  d.reflection = true;
+  d.indirect = true;
+  d.indirectSamples = 1;
+  return d;
+}
+
+Integrator::Integrator(const Scene& scene, const EmbreeScene& geometry, const Textures& textures,
+                       const std::vector<const Light*>& lights, const glm::vec3& Ia)
+    : scene_(scene),
+      geometry_(geometry),
+      textures_(textures),
+      lights_(lights),
+      Ia_(Ia),
+      deeperHit_(HitDemand::deeperHit()) {}
+
+shading::SurfacePoint Integrator::surfacePoint(const Surface& surf, const Object& obj, const Material& mat,
+                                               const glm::vec3& dir) const {
+  shading::SurfacePoint sp;
+  sp.N = surf.N;
+  sp.V = -dir;
+  sp.T = surf.T;
+  sp.Cs = mat.Cs * textures_.lookup(mat.texture.empty() ? -1 : obj.material, surf.uv);
+  return sp;
+}
+
+Shading Integrator::shade(const Surface& surf, const shading::SurfacePoint& sp, const Material& mat,
+                          const Budget& budget, const HitDemand& demand, Rng& rng, Counters& count) const {
+  Shading sh;
+  const shading::Model& model = *mat.model;
+  const float cosView = glm::dot(surf.N, sp.V);
+  const float reflectWeight = mat.reflection.reflects() ? mat.reflection.weight(cosView) : 0.0f;
+  if (mat.reflection.blend) sh.keep = 1.0f - reflectWeight;
+  if (demand.ambientAndEmission) {
+    sh.emission = model.emission(sp);
+    sh.ambient = model.ambient(sp, Ia_);
+    count.shader += 2;
+  }
+  const float eps = 1e-4f * (1.0f + std::max({std::fabs(surf.P.x), std::fabs(surf.P.y), std::fabs(surf.P.z)}));
+  const RayStart start{eps, surf.P + eps * surf.Ng};
+  if (demand.lights && model.usesLights()) addDirectLight(surf, sp, model, demand, start, sh, rng, count);
+  if (demand.indirect && budget.indirect > 0 && model.usesLights())
+    sh.indirect = gatherIndirect(surf, sp, model, budget, demand.indirectSamples, start, rng, count);
+  if (demand.reflection && reflectWeight > 0.0f && budget.reflection > 0) {
+    sh.reflected = traceReflection(surf, sp, budget, start, rng, count);
+    sh.reflection = reflectWeight * mat.reflection.colour * sh.reflected;
+  }
+  return sh;
+}
+
+void Integrator::addDirectLight(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
+                                const HitDemand& demand, const RayStart& start, Shading& sh, Rng& rng,
+                                Counters& count) const {
+  for (size_t li = 0; li < lights_.size(); ++li) {
+    const Light& light = *lights_[li];
+    shading::LightSample ls;
+    float dist;
+    if (!light.illuminate(surf.P, ls, dist)) continue;
+    if (!(glm::dot(surf.N, ls.L) > 0.0f)) continue;  // RenderMan's illuminance cone
+    const shading::Response r = model.illuminate(sp, ls);
+    ++count.shader;
+    if (r.diffuse == glm::vec3(0.0f) && r.specular == glm::vec3(0.0f)) continue;
+    if (demand.unshadowed) {
+      sh.diffuseU += r.diffuse;
+      sh.specularU += r.specular;
+    }
+    if (!demand.shadows) continue;
+    const int samples = demand.allShadowSamples ? light.shadowSamples : 1;
+    const float visible =
+        light.castShadows ? visibility(light, samples, surf, start.origin, start.eps, ls, dist, rng, count) : 1.0f;
+    if (visible == 0.0f) continue;
+    sh.diffuse += visible * r.diffuse;
+    sh.specular += visible * r.specular;
+    if (demand.lightGroups) {
+      (*demand.lightGroups)[li].diffuse += sh.keep * visible * r.diffuse;
+      (*demand.lightGroups)[li].specular += sh.keep * visible * r.specular;
+    }
+  }
+}
+
+glm::vec3 Integrator::gatherIndirect(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
+                                     const Budget& budget, int n, const RayStart& start, Rng& rng,
+                                     Counters& count) const {
+  glm::vec3 gathered(0.0f);
+  for (int k = 0; k < n; ++k) {
+    // Stratified in the cosine-weighted radius, jittered around the normal.
+    const glm::vec3 dir = sampleCosineHemisphere(surf.N, (float(k) + rng.uniform()) / float(n), rng.uniform());
+    const float cosN = glm::dot(dir, surf.N);
+    ++count.indirect;
+    // A direction below the true surface (smooth normals) sees the surface's own inside.
+    if (!(glm::dot(dir, surf.Ng) > 0.0f) || !(cosN > 1e-6f)) continue;
+    const glm::vec3 Li = radiance(start.origin, dir, {budget.reflection, budget.indirect - 1}, rng, count);
+    // With directions drawn ∝ cos θ / π the estimator of (1/π)∫ response(ω, Li) dω is
+    // response(ω, Li) / cos θ: for Lambert, Kd·Cs·Li.
+    gathered += model.illuminate(sp, {dir, Li}).diffuse / cosN;
+    ++count.shader;
+  }
+  return gathered / float(n);
+}
+
+// Black where the mirror direction points below the true surface (smooth normals).
+glm::vec3 Integrator::traceReflection(const Surface& surf, const shading::SurfacePoint& sp, const Budget& budget,
+                                      const RayStart& start, Rng& rng, Counters& count) const {
+  const glm::vec3 R = glm::reflect(-sp.V, surf.N);
+  if (!(glm::dot(R, surf.Ng) > 0.0f)) return glm::vec3(0.0f);
+  ++count.reflection;
+  return radiance(start.origin, R, {budget.reflection - 1, budget.indirect}, rng, count);
+}
+
+glm::vec3 Integrator::radiance(const glm::vec3& origin, const glm::vec3& dir, const Budget& budget, Rng& rng,
+                               Counters& count) const {
+  Hit hit;
+  if (!geometry_.intersect(origin, dir, 0.0f, std::numeric_limits<float>::infinity(), hit)) return scene_.background;
+  const Object& obj = scene_.objects[hit.object];
+  const Material& mat = scene_.materials[obj.material];
+  const Surface surf = surfaceAt(obj, hit, origin, dir, !mat.texture.empty());
+  const shading::SurfacePoint sp = surfacePoint(surf, obj, mat, dir);
+  return shade(surf, sp, mat, budget, deeperHit_, rng, count).beauty();
+}
+
+float Integrator::visibility(const Light& light, int samples, const Surface& surf, const glm::vec3& origin, float eps,
+                             const shading::LightSample& ls, float dist, Rng& rng, Counters& count) const {
+  const int n = light.isArea() ? samples : 1;
+  int reached = 0;
+  for (int k = 0; k < n; ++k) {
+    glm::vec3 dir = ls.L;
+    float length = dist;
+    if (light.isArea())
+      light.shadowRay(surf.P, ls, dist, (float(k) + rng.uniform()) / float(n), rng.uniform(), dir, length);
+    ++count.shadow;
+    const float tfar = std::isinf(length) ? length : length * (1.0f - 1e-4f) - eps;
+    if (!geometry_.occluded(origin, dir, 0.0f, tfar)) ++reached;
+  }
+  return float(reached) / float(n);
+}
+
+}  // namespace prism::renderer

@@ -1,0 +1,125 @@
+#pragma once
+// The shading of a ray's hit, shared by the camera rays' first hits and by the reflection and
+// indirect rays below them. What a first hit evaluates is the plan's choice (HitDemand); a deeper
+// hit evaluates everything the beauty uses.
+#include "core/shading/model.h"
+#include "renderer/embree_scene.h"
+#include "renderer/scene.h"
+#include "renderer/textures.h"
+
+#include <glm/vec2.hpp>
+#include <glm/vec3.hpp>
+
+#include <cstdint>
+#include <vector>
+
+namespace prism::renderer {
+
+// A small, fast hash-based generator; every pixel seeds its own, so the image does not depend on
+// which thread renders which tile.
+struct Rng {
+  uint64_t state;
+  explicit Rng(uint64_t seed) : state(seed * 0x9E3779B97F4A7C15ull + 0xD1B54A32D192ED03ull) { next(); }
+  uint32_t next() {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    uint32_t x = uint32_t(((state >> 18u) ^ state) >> 27u);
+    uint32_t rot = uint32_t(state >> 59u);
+    return (x >> rot) | (x << ((32 - rot) & 31));
+  }
+  float uniform() { return float(next() >> 8) * (1.0f / 16777216.0f); }
+};
+
+// How many more bounces of each kind a path may take.
+struct Budget {
+  int reflection;
+  int indirect;
+};
+
+struct Surface {
+  glm::vec3 P, N, Ng;  // N and Ng faced toward the viewer
+  glm::vec2 uv;
+  glm::vec3 T;
+};
+
+// The shading geometry at a hit. uv is computed only for textured materials (it costs an atan2
+// and an asin on spheres).
+Surface surfaceAt(const Object& o, const Hit& hit, const glm::vec3& org, const glm::vec3& dir, bool wantUV);
+
+struct Counters {
+  uint64_t primary = 0, shadow = 0, shader = 0, reflection = 0, indirect = 0;
+};
+
+// The shading of one hit, split the way the passes are. The local parts (emission ... indirect)
+// are unweighted; `keep` is what a blended material leaves of them (1 − Kr·F), and `reflection`
+// is already weighted as it enters the beauty.
+struct Shading {
+  glm::vec3 emission{0.0f}, ambient{0.0f}, diffuse{0.0f}, specular{0.0f}, indirect{0.0f};
+  glm::vec3 diffuseU{0.0f}, specularU{0.0f};
+  glm::vec3 reflected{0.0f}, reflection{0.0f};
+  float keep = 1.0f;
+  glm::vec3 local() const { return emission + ambient + diffuse + specular + indirect; }
+  glm::vec3 beauty() const { return keep * local() + reflection; }
+};
+
+// What shade() evaluates at a hit; set by name, everything off by default.
+struct HitDemand {
+  bool ambientAndEmission = false;
+  bool lights = false;      // evaluate the direct lights
+  bool shadows = false;     // cast shadow rays
+  bool unshadowed = false;  // sum the lights' responses without shadows (diffuseU, specularU)
+  bool reflection = false;  // trace the mirror reflection of materials that reflect
+  bool indirect = false;    // gather indirect diffuse
+  int indirectSamples = 1;
+  // The first hit takes every shadow sample of an area light; deeper hits, averaged over many
+  // paths anyway, take one.
+  bool allShadowSamples = false;
+  // Per direct light, shadowed and weighted by keep (its light-group passes); null when none is wanted.
+  std::vector<shading::Response>* lightGroups = nullptr;
+
+  // What the beauty of a hit below the first one uses: every light shadowed with one ray, its own
+  // reflection and one indirect sample within the path's budget.
+  static HitDemand deeperHit();
+};
+
+// Everything a ray needs to find and shade what it sees.
+class Integrator {
+ public:
+  Integrator(const Scene& scene, const EmbreeScene& geometry, const Textures& textures,
+             const std::vector<const Light*>& lights, const glm::vec3& Ia);
+
+  size_t lightCount() const { return lights_.size(); }
+  shading::SurfacePoint surfacePoint(const Surface& surf, const Object& obj, const Material& mat,
+                                     const glm::vec3& dir) const;
+  // Shades a hit with what `demand` asks for.
+  Shading shade(const Surface& surf, const shading::SurfacePoint& sp, const Material& mat, const Budget& budget,
+                const HitDemand& demand, Rng& rng, Counters& count) const;
+  // The beauty seen along a secondary ray.
+  glm::vec3 radiance(const glm::vec3& origin, const glm::vec3& dir, const Budget& budget, Rng& rng,
+                     Counters& count) const;
+
+ private:
+  // Where a hit's secondary and shadow rays start: off the surface by a margin that grows with
+  // the distance from the origin, as float spacing does.
+  struct RayStart {
+    float eps;
+    glm::vec3 origin;
+  };
+  void addDirectLight(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
+                      const HitDemand& demand, const RayStart& start, Shading& sh, Rng& rng, Counters& count) const;
+  glm::vec3 gatherIndirect(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
+                           const Budget& budget, int samples, const RayStart& start, Rng& rng, Counters& count) const;
+  glm::vec3 traceReflection(const Surface& surf, const shading::SurfacePoint& sp, const Budget& budget,
+                            const RayStart& start, Rng& rng, Counters& count) const;
+  // The fraction of the light's shadow rays that reach it.
+  float visibility(const Light& light, int samples, const Surface& surf, const glm::vec3& origin, float eps,
+                   const shading::LightSample& ls, float dist, Rng& rng, Counters& count) const;
+
+  const Scene& scene_;
+  const EmbreeScene& geometry_;
+  const Textures& textures_;
+  const std::vector<const Light*>& lights_;
+  glm::vec3 Ia_;
+  HitDemand deeperHit_;
+};
+
+}  // namespace prism::renderer

@@ -1,0 +1,113 @@
+#pragma once
+// The passes a render can write, as tables: one row per fixed pass (its name, channels, what the
+// plan computes for it, what a camera sample adds to its sum and how the pixel's value comes from
+// the sums) and one row per kind of per-light pass. The layer list, availablePasses(),
+// passChannels(), the plan, the accumulation and the writing all read these tables, so a new pass
+// is a row here plus its part of the shading.
+#include "renderer/integrator.h"
+#include "renderer/scene.h"
+
+#include <glm/vec3.hpp>
+
+#include <cstddef>
+#include <string>
+#include <vector>
+
+namespace prism::renderer {
+
+// What the plan computes for a pass; a pass's needs are these flags or'ed together.
+enum Needs : unsigned {
+  kNeedsNothing = 0,
+  kNeedsAmbientAndEmission = 1u << 0,
+  kNeedsShadowedLights = 1u << 1,    // every direct light, shadow-tested
+  kNeedsUnshadowedLights = 1u << 2,  // every direct light, shadows ignored
+  kNeedsReflection = 1u << 3,        // reflection rays from the materials that reflect
+  kNeedsIndirect = 1u << 4,          // indirect diffuse, when the scene gathers it
+  kNeedsBackground = 1u << 5,        // the background colour of samples that miss
+  kNeedsAlbedo = 1u << 6,            // the surface colour after textures
+};
+
+// Where a pass sits in the file: the passes the lights shade, then the per-light passes, then the
+// passes of the surface alone.
+enum class Section { Shaded, Surface };
+
+// What a camera sample that hits nothing adds to a pass's sum.
+enum class Miss { Nothing, Background };
+
+struct PixelSum;
+
+// What a pixel's value is resolved with beside its sums.
+struct ResolveContext {
+  float invSpp;
+  float near, far;  // the camera's clipping distances (depth of a background pixel, zdepth's range)
+};
+
+struct FixedPass {
+  const char* name;
+  std::vector<std::string> channels;
+  Section section;
+  unsigned needs;  // Needs
+  // What a shaded first hit adds to the pixel's sum of this pass, as the pass enters the beauty;
+  // null for passes not summed from the shading.
+  glm::vec3 (*shadedShare)(const Shading&);
+  Miss miss;
+  // The pixel's value, one float per channel; `self` is this pass's index in fixedPasses().
+  void (*resolve)(const PixelSum& sum, size_t self, const ResolveContext& context, float* out);
+};
+
+// Every fixed pass, in file order within its section.
+const std::vector<FixedPass>& fixedPasses();
+
+// A kind of per-light pass: one layer per direct light, named prefix + the light's name, its value
+// the light's shadowed response lobe, weighted as it enters the beauty.
+struct LightGroupPass {
+  const char* prefix;
+  glm::vec3 shading::Response::*lobe;
+};
+
+// The per-light passes, in the order each light's layers follow one another.
+const std::vector<LightGroupPass>& lightGroupPasses();
+
+// One layer of the output file: a fixed pass, or one light's pass of a light group.
+struct Layer {
+  std::string name;
+  size_t fixed = SIZE_MAX;                // index in fixedPasses(); SIZE_MAX for a light's pass
+  const LightGroupPass* group = nullptr;  // the per-light pass, with the light's index
+  size_t light = 0;                       // among directLights()
+  const std::vector<std::string>& channels() const;
+};
+
+// The lights that have per-light passes and shadows: every light but the ambient ones.
+std::vector<const Light*> directLights(const Scene& scene);
+// Every layer a full render of this scene writes, in file order.
+std::vector<Layer> sceneLayers(const Scene& scene);
+// The file's name of a layer's channel ("diffuse.R"; the beauty's are the image's own, "R").
+std::string channelName(const Layer& layer, const std::string& channel);
+
+// A pixel's sums over its camera samples.
+struct PixelSum {
+  PixelSum(size_t lightCount);
+  void clear();
+
+  void addMiss(const glm::vec3& background);
+  // A sample's hit point, counted for the passes of the surface.
+  void addSurface(const Surface& surf, int material, float depth);
+  void addAlbedo(const glm::vec3& Cs) { albedo += Cs; }
+  void addShading(const Shading& sh);
+  float majorityMaterial() const;
+
+  std::vector<glm::vec3> passes;               // per fixed pass summed from the shading or the background
+  std::vector<shading::Response> lightGroups;  // per direct light, filled by the integrator
+  glm::vec3 albedo{0}, N{0}, P{0};
+  float depth = 0;
+  int hits = 0;
+  // The materials the samples hit, with counts, for the majority that labels the pixel.
+  int materialIds[8];
+  int materialCounts[8];
+  int materialsSeen = 0;
+};
+
+// A layer's value at a pixel, one float per channel into `out` (room for 4).
+void resolveLayer(const Layer& layer, const PixelSum& sum, const ResolveContext& context, float* out);
+
+}  // namespace prism::renderer
