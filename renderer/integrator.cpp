@@ -58,16 +58,21 @@ Surface surfaceAt(const Object& o, const Hit& hit, const glm::vec3& org, const g
   return s;
 }
 
-HitDemand HitDemand::deeperHit() {
+bool HitDemand::castsShadows() const {
+  return std::find(lights.begin(), lights.end(), LightUse::Shadowed) != lights.end();
+}
+
+HitDemand HitDemand::deeperHit(size_t lightCount) {
   HitDemand d;
   d.ambientAndEmission = true;
-  d.lights = true;
-  d.shadows = true;
   d.reflection = true;
   d.indirect = true;
   d.indirectSamples = 1;
+  d.lights.assign(lightCount, LightUse::Shadowed);
   return d;
 }
+
+bool shadowRaysDrawRandomNumbers(const Light& light) { return light.castShadows && light.isArea(); }
 
 Integrator::Integrator(const Scene& scene, const EmbreeScene& geometry, const Textures& textures,
                        const std::vector<const Light*>& lights, const glm::vec3& Ia)
@@ -76,7 +81,7 @@ Integrator::Integrator(const Scene& scene, const EmbreeScene& geometry, const Te
       textures_(textures),
       lights_(lights),
       Ia_(Ia),
-      deeperHit_(HitDemand::deeperHit()) {}
+      deeperHit_(HitDemand::deeperHit(lights.size())) {}
 
 shading::SurfacePoint Integrator::surfacePoint(const Surface& surf, const Object& obj, const Material& mat,
                                                const glm::vec3& dir) const {
@@ -102,7 +107,7 @@ Shading Integrator::shade(const Surface& surf, const shading::SurfacePoint& sp, 
   }
   const float eps = 1e-4f * (1.0f + std::max({std::fabs(surf.P.x), std::fabs(surf.P.y), std::fabs(surf.P.z)}));
   const RayStart start{eps, surf.P + eps * surf.Ng};
-  if (demand.lights && model.usesLights()) addDirectLight(surf, sp, model, demand, start, sh, rng, count);
+  if (model.usesLights()) addDirectLight(surf, sp, model, demand, start, sh, rng, count);
   if (demand.indirect && budget.indirect > 0 && model.usesLights())
     sh.indirect = gatherIndirect(surf, sp, model, budget, demand.indirectSamples, start, rng, count);
   if (demand.reflection && reflectWeight > 0.0f && budget.reflection > 0) {
@@ -115,7 +120,10 @@ Shading Integrator::shade(const Surface& surf, const shading::SurfacePoint& sp, 
 void Integrator::addDirectLight(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
                                 const HitDemand& demand, const RayStart& start, Shading& sh, Rng& rng,
                                 Counters& count) const {
-  for (size_t li = 0; li < lights_.size(); ++li) {
+  const bool castsShadows = demand.castsShadows();
+  for (size_t li = 0; li < demand.lights.size(); ++li) {
+    const LightUse use = demand.lights[li];
+    if (use == LightUse::Skip) continue;
     const Light& light = *lights_[li];
     shading::LightSample ls;
     float dist;
@@ -128,8 +136,12 @@ void Integrator::addDirectLight(const Surface& surf, const shading::SurfacePoint
       sh.diffuseU += r.diffuse;
       sh.specularU += r.specular;
     }
-    if (!demand.shadows) continue;
+    if (!castsShadows) continue;
     const int samples = demand.allShadowSamples ? light.shadowSamples : 1;
+    if (use == LightUse::ShadeOnly) {
+      drawShadowSamples(light, samples, rng);
+      continue;
+    }
     const float visible =
         light.castShadows ? visibility(light, samples, surf, start.origin, start.eps, ls, dist, rng, count) : 1.0f;
     if (visible == 0.0f) continue;
@@ -196,6 +208,15 @@ float Integrator::visibility(const Light& light, int samples, const Surface& sur
     if (!geometry_.occluded(origin, dir, 0.0f, tfar)) ++reached;
   }
   return float(reached) / float(n);
+}
+
+void Integrator::drawShadowSamples(const Light& light, int samples, Rng& rng) {
+  if (!shadowRaysDrawRandomNumbers(light)) return;
+  // Two per ray, as visibility() takes them for the ray's point on the light.
+  for (int k = 0; k < samples; ++k) {
+    rng.next();
+    rng.next();
+  }
 }
 
 }  // namespace prism::renderer

@@ -61,11 +61,23 @@ struct Shading {
   glm::vec3 beauty() const { return keep * local() + reflection; }
 };
 
+// What a hit does with one direct light.
+enum class LightUse : uint8_t {
+  // Not looked at: nothing asked for needs it, and either the hit casts no shadow ray or this
+  // light's would draw no random number.
+  Skip,
+  // Its model response is evaluated (for the unshadowed sums) but its shadow rays are not traced.
+  // When the hit casts shadow rays for other lights, the random numbers this light's rays would
+  // have drawn are drawn all the same, so the lights and samples after it read the numbers a
+  // render of every light gives them and their passes keep their bits.
+  ShadeOnly,
+  // Evaluated and shadow-tested: it enters the shadowed sums and its light group.
+  Shadowed,
+};
+
 // What shade() evaluates at a hit; set by name, everything off by default.
 struct HitDemand {
   bool ambientAndEmission = false;
-  bool lights = false;      // evaluate the direct lights
-  bool shadows = false;     // cast shadow rays
   bool unshadowed = false;  // sum the lights' responses without shadows (diffuseU, specularU)
   bool reflection = false;  // trace the mirror reflection of materials that reflect
   bool indirect = false;    // gather indirect diffuse
@@ -73,13 +85,20 @@ struct HitDemand {
   // The first hit takes every shadow sample of an area light; deeper hits, averaged over many
   // paths anyway, take one.
   bool allShadowSamples = false;
+  // Per direct light (Integrator's order); empty: no light is looked at.
+  std::vector<LightUse> lights;
   // Per direct light, shadowed and weighted by keep (its light-group passes); null when none is wanted.
   std::vector<shading::Response>* lightGroups = nullptr;
 
+  // Whether any light is shadow-tested: then every light looked at draws its shadow rays' numbers.
+  bool castsShadows() const;
   // What the beauty of a hit below the first one uses: every light shadowed with one ray, its own
   // reflection and one indirect sample within the path's budget.
-  static HitDemand deeperHit();
+  static HitDemand deeperHit(size_t lightCount);
 };
+
+// Whether a light's shadow rays take random numbers: only soft shadows sample points of a light.
+bool shadowRaysDrawRandomNumbers(const Light& light);
 
 // Everything a ray needs to find and shade what it sees.
 class Integrator {
@@ -113,6 +132,8 @@ class Integrator {
   // The fraction of the light's shadow rays that reach it.
   float visibility(const Light& light, int samples, const Surface& surf, const glm::vec3& origin, float eps,
                    const shading::LightSample& ls, float dist, Rng& rng, Counters& count) const;
+  // Draws the random numbers visibility() would for these shadow rays, and traces none of them.
+  static void drawShadowSamples(const Light& light, int samples, Rng& rng);
 
   const Scene& scene_;
   const EmbreeScene& geometry_;

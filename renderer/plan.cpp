@@ -23,22 +23,41 @@ std::vector<bool> wantedLayers(const std::vector<Layer>& layers, const std::vect
   return wanted;
 }
 
+// Per direct light, what the first hit does with it. A light-group pass needs its own light only;
+// the beauty, diffuse, specular and local need every light, and so do the unshadowed passes
+// (without shadows). A light no pass needs is still shaded when its shadow rays would have drawn
+// random numbers in a render of every light: the wanted lights' soft shadows, and the samples
+// after it, then read the same numbers and their passes keep their bits.
+std::vector<LightUse> lightUses(const std::vector<const Light*>& lights, unsigned needs,
+                                const std::vector<bool>& groupWanted) {
+  const bool everyShadowed = needs & kNeedsShadowedLights;
+  const bool castsShadows =
+      everyShadowed || std::find(groupWanted.begin(), groupWanted.end(), true) != groupWanted.end();
+  std::vector<LightUse> uses(lights.size(), LightUse::Skip);
+  for (size_t i = 0; i < lights.size(); ++i) {
+    if (everyShadowed || groupWanted[i])
+      uses[i] = LightUse::Shadowed;
+    else if ((needs & kNeedsUnshadowedLights) || (castsShadows && shadowRaysDrawRandomNumbers(*lights[i])))
+      uses[i] = LightUse::ShadeOnly;
+  }
+  return uses;
+}
+
 bool anyMaterialReflects(const Scene& scene) {
   return std::any_of(scene.materials.begin(), scene.materials.end(),
                      [](const Material& m) { return m.reflection.reflects(); });
 }
 
-HitDemand firstHitDemand(const Scene& scene, unsigned needs, bool anyGroupWanted) {
+HitDemand firstHitDemand(const Scene& scene, unsigned needs, const std::vector<bool>& groupWanted) {
   const RenderSettings& settings = scene.settings;
   HitDemand d;
   d.ambientAndEmission = needs & kNeedsAmbientAndEmission;
-  d.shadows = (needs & kNeedsShadowedLights) || anyGroupWanted;
   d.unshadowed = needs & kNeedsUnshadowedLights;
-  d.lights = d.shadows || d.unshadowed;
   d.reflection = anyMaterialReflects(scene) && settings.reflectionDepth > 0 && (needs & kNeedsReflection);
   d.indirect = settings.indirectSamples > 0 && settings.indirectDepth > 0 && (needs & kNeedsIndirect);
   d.indirectSamples = settings.indirectSamples;
   d.allShadowSamples = true;
+  d.lights = lightUses(directLights(scene), needs, groupWanted);
   return d;
 }
 
@@ -49,16 +68,18 @@ Plan makePlan(const Scene& scene, const std::vector<std::string>& requested) {
   const std::vector<bool> wanted = wantedLayers(all, requested);
   Plan p;
   unsigned needs = kNeedsNothing;
+  std::vector<bool> groupWanted(directLights(scene).size(), false);
   for (size_t i = 0; i < all.size(); ++i) {
     if (!wanted[i]) continue;
     p.layers.push_back(all[i]);
     if (all[i].group)
-      p.lightGroups = true;
+      groupWanted[all[i].light] = p.lightGroups = true;
     else
       needs |= fixedPasses()[all[i].fixed].needs;
   }
-  p.firstHit = firstHitDemand(scene, needs, p.lightGroups);
-  p.shade = p.firstHit.ambientAndEmission || p.firstHit.lights || p.firstHit.reflection || p.firstHit.indirect;
+  p.firstHit = firstHitDemand(scene, needs, groupWanted);
+  const bool lights = (needs & (kNeedsShadowedLights | kNeedsUnshadowedLights)) || p.lightGroups;
+  p.shade = p.firstHit.ambientAndEmission || lights || p.firstHit.reflection || p.firstHit.indirect;
   p.background = needs & kNeedsBackground;
   p.albedo = (needs & kNeedsAlbedo) || p.shade;
   const RenderSettings& settings = scene.settings;

@@ -1,6 +1,7 @@
 #pragma once
 // The integrator: fills the passes of DESIGN.md for a scene. Only the passes asked for are
-// computed: a render asked for N and P alone casts primary rays and nothing else. The pass table is
+// computed: a render asked for N and P alone casts primary rays and nothing else, one asked for a
+// light's passes alone shades and shadow-tests that light and not the others. The pass table is
 // renderer/passes.h, the demand analysis renderer/plan.h, the shading of a hit
 // renderer/integrator.h; render.cpp traces the tiles and writes the planes.
 #include "core/image.h"

@@ -317,3 +317,72 @@ TEST(Passes, PassChannelsNamesExactlyWhatAFullRenderWrites) {
   Scene scene = parseScene(baseScene(json::array({kAmbient, kPoint, kSpot}), 8, 6), "t.json");
   EXPECT_EQ(passChannels(scene), render(scene, {}).image.channelNames());
 }
+
+namespace {
+
+// Soft-shadowed lights: each shadow ray draws two random numbers from the pixel's stream.
+const json kSoft = {{"type", "point"}, {"name", "soft"}, {"from", {2, 5, 3}}, {"intensity", 25}, {"radius", 0.5},
+                    {"samples", 4}};
+const json kRim = {{"type", "point"}, {"name", "rim"}, {"from", {-2, 3, -3}}, {"intensity", 20}, {"radius", 0.4},
+                   {"samples", 3}};
+
+RenderResult renderPasses(const json& scene, std::vector<std::string> passes) {
+  RenderOptions opt;
+  opt.spp = 4;
+  opt.passes = std::move(passes);
+  return renderJson(scene, opt);
+}
+
+}  // namespace
+
+TEST(Demand, OneLightsPassShadesAndShadowsThatLightAlone) {
+  const json both = baseScene(json::array({kAmbient, kPoint, kSoft}), 64, 48);
+  const RenderResult perLight = renderPasses(both, {"diffuse_soft"});
+  const RenderResult allLights = renderPasses(both, {"diffuse"});
+  const RenderResult softAlone = renderPasses(baseScene(json::array({kAmbient, kSoft}), 64, 48), {"diffuse"});
+  const RenderResult keyAlone = renderPasses(baseScene(json::array({kAmbient, kPoint}), 64, 48), {"diffuse"});
+  // The key light is neither shaded nor shadow-tested: the render costs what the soft light alone does.
+  EXPECT_EQ(perLight.stats.shadowRays, softAlone.stats.shadowRays);
+  EXPECT_EQ(perLight.stats.shaderCalls, softAlone.stats.shaderCalls);
+  EXPECT_EQ(allLights.stats.shadowRays, softAlone.stats.shadowRays + keyAlone.stats.shadowRays);
+  EXPECT_EQ(allLights.stats.shaderCalls, softAlone.stats.shaderCalls + keyAlone.stats.shaderCalls);
+  EXPECT_GT(keyAlone.stats.shadowRays, 0u);
+  EXPECT_GT(keyAlone.stats.shaderCalls, 0u);
+  // And the pass is the full render's, bit for bit (the scene traces no reflection or indirect ray:
+  // those draw random numbers between one sample's lights and the next's in a full render).
+  const RenderResult full = renderPasses(both, {});
+  const std::vector<std::string> channels{"diffuse_soft.R", "diffuse_soft.G", "diffuse_soft.B"};
+  ASSERT_EQ(perLight.image.channelNames(), channels);
+  for (const auto& c : channels)
+    EXPECT_EQ(*perLight.image.channel(c).data, *full.image.channel(c).data) << c;
+}
+
+TEST(Demand, ALightsPassAfterAnUnwantedSoftLightReadsTheSameRandomNumbers) {
+  // The soft light comes first and is not wanted; its shadow rays would draw random numbers that
+  // the rim light's shadow rays, and the next samples', draw after them in a full render.
+  const json both = baseScene(json::array({kSoft, kRim}), 64, 48);
+  const RenderResult perLight = renderPasses(both, {"diffuse_rim", "specular_rim"});
+  const RenderResult allLights = renderPasses(both, {"diffuse", "specular"});
+  const RenderResult rimAlone = renderPasses(baseScene(json::array({kRim}), 64, 48), {"diffuse", "specular"});
+  EXPECT_EQ(perLight.stats.shadowRays, rimAlone.stats.shadowRays);
+  EXPECT_LT(perLight.stats.shadowRays, allLights.stats.shadowRays);
+  // The soft light is still shaded, to know whether its shadow rays would have drawn.
+  EXPECT_EQ(perLight.stats.shaderCalls, allLights.stats.shaderCalls);
+  const RenderResult full = renderPasses(both, {});
+  for (const char* c : {"diffuse_rim.R", "diffuse_rim.G", "diffuse_rim.B", "specular_rim.R", "specular_rim.G",
+                        "specular_rim.B"})
+    EXPECT_EQ(*perLight.image.channel(c).data, *full.image.channel(c).data) << c;
+}
+
+TEST(Demand, ALightsPassAloneTracesNoReflectionOrIndirectRay) {
+  Scene scene = loadScene(test::sourcePath("graphs/scenes/cornell.json"));
+  RenderOptions opt;
+  opt.width = 32;
+  opt.height = 24;
+  opt.spp = 2;
+  opt.passes = {"diffuse_key"};
+  const RenderResult r = render(scene, opt);
+  EXPECT_GT(r.stats.shadowRays, 0u);
+  EXPECT_EQ(r.stats.reflectionRays, 0u);
+  EXPECT_EQ(r.stats.indirectRays, 0u);
+}
