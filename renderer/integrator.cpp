@@ -120,7 +120,6 @@ Shading Integrator::shade(const Surface& surf, const shading::SurfacePoint& sp, 
 void Integrator::addDirectLight(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
                                 const HitDemand& demand, const RayStart& start, Shading& sh, Rng& rng,
                                 Counters& count) const {
-  const bool castsShadows = demand.castsShadows();
   for (size_t li = 0; li < demand.lights.size(); ++li) {
     const LightUse use = demand.lights[li];
     if (use == LightUse::Skip) continue;
@@ -136,10 +135,9 @@ void Integrator::addDirectLight(const Surface& surf, const shading::SurfacePoint
       sh.diffuseU += r.diffuse;
       sh.specularU += r.specular;
     }
-    if (!castsShadows) continue;
     const int samples = demand.allShadowSamples ? light.shadowSamples : 1;
     if (use == LightUse::ShadeOnly) {
-      drawShadowSamples(light, samples, rng);
+      if (demand.castsShadows()) drawShadowSamples(light, samples, rng);
       continue;
     }
     const float visible =

@@ -5,12 +5,12 @@
 #include <glm/geometric.hpp>
 
 #include <algorithm>
+#include <iterator>
+#include <utility>
 
 namespace prism::renderer {
 
 namespace {
-
-const std::vector<std::string> kRGB{"R", "G", "B"};
 
 // What the beauty is made of. Not the unshadowed passes: they are no part of it.
 constexpr unsigned kBeautyNeeds = kNeedsAmbientAndEmission | kNeedsShadowedLights | kNeedsReflection |
@@ -64,54 +64,85 @@ void resolveMaterial(const PixelSum& sum, size_t, const ResolveContext&, float* 
   out[0] = sum.majorityMaterial();
 }
 
+// The shaded passes' shares are as they enter the beauty: a blended material's local parts carry its
+// keep, the reflection is weighted already; local and reflected are not in the beauty.
+constexpr FixedPass kFixedPasses[] = {
+    {"beauty", Channels::RGBA, Section::Shaded, kBeautyNeeds,
+     [](const Shading& s) { return s.beauty(); }, Miss::Background, resolveBeauty},
+    {"ambient", Channels::RGB, Section::Shaded, kNeedsAmbientAndEmission,
+     [](const Shading& s) { return s.keep * s.ambient; }, Miss::Nothing, resolveAverage},
+    {"diffuse", Channels::RGB, Section::Shaded, kNeedsShadowedLights,
+     [](const Shading& s) { return s.keep * s.diffuse; }, Miss::Nothing, resolveAverage},
+    {"specular", Channels::RGB, Section::Shaded, kNeedsShadowedLights,
+     [](const Shading& s) { return s.keep * s.specular; }, Miss::Nothing, resolveAverage},
+    {"reflection", Channels::RGB, Section::Shaded, kNeedsReflection,
+     [](const Shading& s) { return s.reflection; }, Miss::Nothing, resolveAverage},
+    {"indirect", Channels::RGB, Section::Shaded, kNeedsIndirect,
+     [](const Shading& s) { return s.keep * s.indirect; }, Miss::Nothing, resolveAverage},
+    {"emission", Channels::RGB, Section::Shaded, kNeedsAmbientAndEmission,
+     [](const Shading& s) { return s.keep * s.emission; }, Miss::Nothing, resolveAverage},
+    {"background", Channels::RGB, Section::Shaded, kNeedsBackground, nullptr, Miss::Background, resolveAverage},
+    {"diffuse_unshadowed", Channels::RGB, Section::Shaded, kNeedsUnshadowedLights,
+     [](const Shading& s) { return s.keep * s.diffuseU; }, Miss::Nothing, resolveAverage},
+    {"specular_unshadowed", Channels::RGB, Section::Shaded, kNeedsUnshadowedLights,
+     [](const Shading& s) { return s.keep * s.specularU; }, Miss::Nothing, resolveAverage},
+    {"local", Channels::RGB, Section::Shaded, kLocalNeeds,
+     [](const Shading& s) { return s.local(); }, Miss::Nothing, resolveAverage},
+    {"reflected", Channels::RGB, Section::Shaded, kNeedsReflection,
+     [](const Shading& s) { return s.reflected; }, Miss::Nothing, resolveAverage},
+    {"albedo", Channels::RGB, Section::Surface, kNeedsAlbedo, nullptr, Miss::Nothing, resolveAlbedo},
+    {"N", Channels::XYZ, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, resolveNormal},
+    {"P", Channels::XYZ, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, resolvePosition},
+    {"depth", Channels::Z, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, resolveDepth},
+    {"zdepth", Channels::Y, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, resolveZdepth},
+    {"material", Channels::Id, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, resolveMaterial},
+};
+constexpr size_t kFixedPassCount = std::size(kFixedPasses);
+
+// The per-light passes, in the order each light's layers follow one another.
+constexpr LightGroupPass kLightGroupPasses[] = {
+    {"diffuse_", &shading::Response::diffuse},
+    {"specular_", &shading::Response::specular},
+};
+
+// A sample's shares are added for every row, unrolled at compile time so that each share inlines:
+// a call per pass and sample through the table's pointers would cost some 5% of the render.
+template <size_t Row>
+void addShadedShare(glm::vec3* sums, const Shading& sh) {
+  constexpr ShadedShare share = kFixedPasses[Row].shadedShare;
+  if constexpr (share != nullptr) sums[Row] += share(sh);
+}
+
+template <size_t... Rows>
+void addShadedShares(glm::vec3* sums, const Shading& sh, std::index_sequence<Rows...>) {
+  (addShadedShare<Rows>(sums, sh), ...);
+}
+
+template <size_t Row>
+void addMissShare(glm::vec3* sums, const glm::vec3& background) {
+  if constexpr (kFixedPasses[Row].miss == Miss::Background) sums[Row] += background;
+}
+
+template <size_t... Rows>
+void addMissShares(glm::vec3* sums, const glm::vec3& background, std::index_sequence<Rows...>) {
+  (addMissShare<Rows>(sums, background), ...);
+}
+
 }  // namespace
 
-const std::vector<FixedPass>& fixedPasses() {
-  // The shaded passes' shares are as they enter the beauty: a blended material's local parts carry
-  // its keep, the reflection is weighted already; local and reflected are not in the beauty.
-  static const std::vector<FixedPass> table = {
-      {"beauty", {"R", "G", "B", "A"}, Section::Shaded, kBeautyNeeds,
-       [](const Shading& s) { return s.beauty(); }, Miss::Background, resolveBeauty},
-      {"ambient", kRGB, Section::Shaded, kNeedsAmbientAndEmission,
-       [](const Shading& s) { return s.keep * s.ambient; }, Miss::Nothing, resolveAverage},
-      {"diffuse", kRGB, Section::Shaded, kNeedsShadowedLights,
-       [](const Shading& s) { return s.keep * s.diffuse; }, Miss::Nothing, resolveAverage},
-      {"specular", kRGB, Section::Shaded, kNeedsShadowedLights,
-       [](const Shading& s) { return s.keep * s.specular; }, Miss::Nothing, resolveAverage},
-      {"reflection", kRGB, Section::Shaded, kNeedsReflection,
-       [](const Shading& s) { return s.reflection; }, Miss::Nothing, resolveAverage},
-      {"indirect", kRGB, Section::Shaded, kNeedsIndirect,
-       [](const Shading& s) { return s.keep * s.indirect; }, Miss::Nothing, resolveAverage},
-      {"emission", kRGB, Section::Shaded, kNeedsAmbientAndEmission,
-       [](const Shading& s) { return s.keep * s.emission; }, Miss::Nothing, resolveAverage},
-      {"background", kRGB, Section::Shaded, kNeedsBackground, nullptr, Miss::Background, resolveAverage},
-      {"diffuse_unshadowed", kRGB, Section::Shaded, kNeedsUnshadowedLights,
-       [](const Shading& s) { return s.keep * s.diffuseU; }, Miss::Nothing, resolveAverage},
-      {"specular_unshadowed", kRGB, Section::Shaded, kNeedsUnshadowedLights,
-       [](const Shading& s) { return s.keep * s.specularU; }, Miss::Nothing, resolveAverage},
-      {"local", kRGB, Section::Shaded, kLocalNeeds,
-       [](const Shading& s) { return s.local(); }, Miss::Nothing, resolveAverage},
-      {"reflected", kRGB, Section::Shaded, kNeedsReflection,
-       [](const Shading& s) { return s.reflected; }, Miss::Nothing, resolveAverage},
-      {"albedo", kRGB, Section::Surface, kNeedsAlbedo, nullptr, Miss::Nothing, resolveAlbedo},
-      {"N", {"X", "Y", "Z"}, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, resolveNormal},
-      {"P", {"X", "Y", "Z"}, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, resolvePosition},
-      {"depth", {"Z"}, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, resolveDepth},
-      {"zdepth", {"Y"}, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, resolveZdepth},
-      {"material", {"id"}, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, resolveMaterial},
-  };
-  return table;
+const std::vector<std::string>& channelNames(Channels channels) {
+  static const std::vector<std::string> rgba{"R", "G", "B", "A"}, rgb{"R", "G", "B"}, xyz{"X", "Y", "Z"}, z{"Z"},
+      y{"Y"}, id{"id"};
+  switch (channels) {
+    case Channels::RGBA: return rgba;
+    case Channels::RGB: return rgb;
+    case Channels::XYZ: return xyz;
+    case Channels::Z: return z;
+    case Channels::Y: return y;
+    case Channels::Id: return id;
+  }
+  return rgb;
 }
-
-const std::vector<LightGroupPass>& lightGroupPasses() {
-  static const std::vector<LightGroupPass> table = {
-      {"diffuse_", &shading::Response::diffuse},
-      {"specular_", &shading::Response::specular},
-  };
-  return table;
-}
-
-const std::vector<std::string>& Layer::channels() const { return group ? kRGB : fixedPasses()[fixed].channels; }
 
 std::vector<const Light*> directLights(const Scene& scene) {
   std::vector<const Light*> out;
@@ -121,17 +152,16 @@ std::vector<const Light*> directLights(const Scene& scene) {
 }
 
 std::vector<Layer> sceneLayers(const Scene& scene) {
-  const auto& fixed = fixedPasses();
   std::vector<Layer> out;
   auto addSection = [&](Section section) {
-    for (size_t i = 0; i < fixed.size(); ++i)
-      if (fixed[i].section == section) out.push_back({fixed[i].name, i});
+    for (const FixedPass& pass : kFixedPasses)
+      if (pass.section == section) out.push_back({pass.name, &channelNames(pass.channels), &pass});
   };
   addSection(Section::Shaded);
   const auto lights = directLights(scene);
   for (size_t li = 0; li < lights.size(); ++li)
-    for (const LightGroupPass& group : lightGroupPasses())
-      out.push_back({group.prefix + lights[li]->name, SIZE_MAX, &group, li});
+    for (const LightGroupPass& group : kLightGroupPasses)
+      out.push_back({group.prefix + lights[li]->name, &channelNames(Channels::RGB), nullptr, &group, li});
   addSection(Section::Surface);
   return out;
 }
@@ -140,7 +170,7 @@ std::string channelName(const Layer& layer, const std::string& channel) {
   return layer.name == "beauty" ? channel : layer.name + "." + channel;
 }
 
-PixelSum::PixelSum(size_t lightCount) : passes(fixedPasses().size()), lightGroups(lightCount) {}
+PixelSum::PixelSum(size_t lightCount) : passes(kFixedPassCount), lightGroups(lightCount) {}
 
 void PixelSum::clear() {
   std::fill(passes.begin(), passes.end(), glm::vec3(0.0f));
@@ -152,9 +182,7 @@ void PixelSum::clear() {
 }
 
 void PixelSum::addMiss(const glm::vec3& background) {
-  const auto& fixed = fixedPasses();
-  for (size_t i = 0; i < fixed.size(); ++i)
-    if (fixed[i].miss == Miss::Background) passes[i] += background;
+  addMissShares(passes.data(), background, std::make_index_sequence<kFixedPassCount>());
 }
 
 void PixelSum::addSurface(const Surface& surf, int material, float hitDepth) {
@@ -173,9 +201,7 @@ void PixelSum::addSurface(const Surface& surf, int material, float hitDepth) {
 }
 
 void PixelSum::addShading(const Shading& sh) {
-  const auto& fixed = fixedPasses();
-  for (size_t i = 0; i < fixed.size(); ++i)
-    if (fixed[i].shadedShare) passes[i] += fixed[i].shadedShare(sh);
+  addShadedShares(passes.data(), sh, std::make_index_sequence<kFixedPassCount>());
 }
 
 // Ties go to the lower id.
@@ -194,7 +220,7 @@ void resolveLayer(const Layer& layer, const PixelSum& sum, const ResolveContext&
     put3(sum.lightGroups[layer.light].*(layer.group->lobe) * context.invSpp, out);
     return;
   }
-  fixedPasses()[layer.fixed].resolve(sum, layer.fixed, context, out);
+  layer.fixed->resolve(sum, size_t(layer.fixed - kFixedPasses), context, out);
 }
 
 }  // namespace prism::renderer
@@ -210,7 +236,7 @@ std::vector<std::string> availablePasses(const Scene& scene) {
 std::vector<std::string> passChannels(const Scene& scene) {
   std::vector<std::string> out;
   for (const auto& layer : renderer::sceneLayers(scene))
-    for (const auto& c : layer.channels()) out.push_back(renderer::channelName(layer, c));
+    for (const auto& c : *layer.channels) out.push_back(renderer::channelName(layer, c));
   return out;
 }
 

@@ -31,6 +31,10 @@ enum Needs : unsigned {
 // passes of the surface alone.
 enum class Section { Shaded, Surface };
 
+// The channels of a layer, by their names' list (channelNames()).
+enum class Channels { RGBA, RGB, XYZ, Z, Y, Id };
+const std::vector<std::string>& channelNames(Channels channels);
+
 // What a camera sample that hits nothing adds to a pass's sum.
 enum class Miss { Nothing, Background };
 
@@ -42,39 +46,36 @@ struct ResolveContext {
   float near, far;  // the camera's clipping distances (depth of a background pixel, zdepth's range)
 };
 
+// What a shaded first hit adds to the pixel's sum of a pass, as the pass enters the beauty.
+using ShadedShare = glm::vec3 (*)(const Shading&);
+// The pixel's value of a pass, one float per channel; `self` is the pass's row in the table.
+using Resolve = void (*)(const PixelSum& sum, size_t self, const ResolveContext& context, float* out);
+
+// A row of the fixed passes' table (passes.cpp), which lists them in file order within each section.
 struct FixedPass {
   const char* name;
-  std::vector<std::string> channels;
+  Channels channels;
   Section section;
-  unsigned needs;  // Needs
-  // What a shaded first hit adds to the pixel's sum of this pass, as the pass enters the beauty;
-  // null for passes not summed from the shading.
-  glm::vec3 (*shadedShare)(const Shading&);
+  unsigned needs;           // Needs
+  ShadedShare shadedShare;  // null for passes not summed from the shading
   Miss miss;
-  // The pixel's value, one float per channel; `self` is this pass's index in fixedPasses().
-  void (*resolve)(const PixelSum& sum, size_t self, const ResolveContext& context, float* out);
+  Resolve resolve;
 };
 
-// Every fixed pass, in file order within its section.
-const std::vector<FixedPass>& fixedPasses();
-
-// A kind of per-light pass: one layer per direct light, named prefix + the light's name, its value
-// the light's shadowed response lobe, weighted as it enters the beauty.
+// A row of the per-light passes' table (passes.cpp): one layer per direct light, named prefix + the
+// light's name, its value the light's shadowed response lobe, weighted as it enters the beauty.
 struct LightGroupPass {
   const char* prefix;
   glm::vec3 shading::Response::*lobe;
 };
 
-// The per-light passes, in the order each light's layers follow one another.
-const std::vector<LightGroupPass>& lightGroupPasses();
-
 // One layer of the output file: a fixed pass, or one light's pass of a light group.
 struct Layer {
   std::string name;
-  size_t fixed = SIZE_MAX;                // index in fixedPasses(); SIZE_MAX for a light's pass
-  const LightGroupPass* group = nullptr;  // the per-light pass, with the light's index
-  size_t light = 0;                       // among directLights()
-  const std::vector<std::string>& channels() const;
+  const std::vector<std::string>* channels;
+  const FixedPass* fixed = nullptr;
+  const LightGroupPass* group = nullptr;  // with the light's index among directLights()
+  size_t light = 0;
 };
 
 // The lights that have per-light passes and shadows: every light but the ambient ones.
@@ -86,7 +87,7 @@ std::string channelName(const Layer& layer, const std::string& channel);
 
 // A pixel's sums over its camera samples.
 struct PixelSum {
-  PixelSum(size_t lightCount);
+  explicit PixelSum(size_t lightCount);
   void clear();
 
   void addMiss(const glm::vec3& background);
@@ -96,7 +97,7 @@ struct PixelSum {
   void addShading(const Shading& sh);
   float majorityMaterial() const;
 
-  std::vector<glm::vec3> passes;               // per fixed pass summed from the shading or the background
+  std::vector<glm::vec3> passes;               // per fixed pass (table row) summed from the samples
   std::vector<shading::Response> lightGroups;  // per direct light, filled by the integrator
   glm::vec3 albedo{0}, N{0}, P{0};
   float depth = 0;

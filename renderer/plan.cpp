@@ -75,7 +75,7 @@ Plan makePlan(const Scene& scene, const std::vector<std::string>& requested) {
     if (all[i].group)
       groupWanted[all[i].light] = p.lightGroups = true;
     else
-      needs |= fixedPasses()[all[i].fixed].needs;
+      needs |= all[i].fixed->needs;
   }
   p.firstHit = firstHitDemand(scene, needs, groupWanted);
   const bool lights = (needs & (kNeedsShadowedLights | kNeedsUnshadowedLights)) || p.lightGroups;

@@ -63,7 +63,7 @@ Planes allocatePlanes(const std::vector<Layer>& layers, size_t pixelCount) {
   Planes planes;
   for (const Layer& layer : layers) {
     planes.firstOfLayer.push_back(planes.data.size());
-    for (const auto& c : layer.channels()) {
+    for (const auto& c : *layer.channels) {
       planes.data.emplace_back(pixelCount, 0.0f);
       planes.names.push_back(channelName(layer, c));
     }
@@ -226,7 +226,7 @@ void FrameTracer::resolvePixel(const PixelSum& sum, size_t pixel) const {
   for (size_t l = 0; l < plan_.layers.size(); ++l) {
     resolveLayer(plan_.layers[l], sum, context, values);
     const size_t first = planes_.firstOfLayer[l];
-    for (size_t c = 0; c < plan_.layers[l].channels().size(); ++c) planes_.data[first + c][pixel] = values[c];
+    for (size_t c = 0; c < plan_.layers[l].channels->size(); ++c) planes_.data[first + c][pixel] = values[c];
   }
 }
 
