@@ -1,5 +1,7 @@
 #include "renderer/integrator.h"
 
+#include "core/shading/rules.h"
+
 #include <algorithm>
 #include <cmath>
 #include <glm/geometric.hpp>
@@ -12,8 +14,7 @@ namespace prism::renderer {
 namespace {
 
 glm::vec3 sampleCosineHemisphere(const glm::vec3& N, float u1, float u2) {
-  const glm::vec3 a = std::fabs(N.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0);
-  const glm::vec3 t = glm::normalize(glm::cross(a, N));
+  const glm::vec3 t = shading::fallbackTangent(N);
   const glm::vec3 b = glm::cross(N, t);
   const float r = std::sqrt(u1), phi = 2.0f * glm::pi<float>() * u2;
   return r * std::cos(phi) * t + r * std::sin(phi) * b + std::sqrt(std::max(0.0f, 1.0f - u1)) * N;
@@ -53,8 +54,7 @@ Surface surfaceAt(const Object& o, const Hit& hit, const glm::vec3& org, const g
   // Keep the tangent in the shading plane.
   s.T = s.T - glm::dot(s.T, s.N) * s.N;
   const float tl = glm::length(s.T);
-  s.T = tl > 1e-6f ? s.T / tl
-                   : glm::normalize(glm::cross(std::fabs(s.N.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0), s.N));
+  s.T = tl > 1e-6f ? s.T / tl : shading::fallbackTangent(s.N);
   return s;
 }
 
@@ -99,7 +99,7 @@ Shading Integrator::shade(const Surface& surf, const shading::SurfacePoint& sp, 
   const shading::Model& model = *mat.model;
   const float cosView = glm::dot(surf.N, sp.V);
   const float reflectWeight = mat.reflection.reflects() ? mat.reflection.weight(cosView) : 0.0f;
-  if (mat.reflection.blend) sh.keep = 1.0f - reflectWeight;
+  if (mat.reflection.blend) sh.keep = shading::keepBeside(reflectWeight);
   if (demand.ambientAndEmission) {
     sh.emission = model.emission(sp);
     sh.ambient = model.ambient(sp, Ia_);
@@ -127,7 +127,7 @@ void Integrator::addDirectLight(const Surface& surf, const shading::SurfacePoint
     shading::LightSample ls;
     float dist;
     if (!light.illuminate(surf.P, ls, dist)) continue;
-    if (!(glm::dot(surf.N, ls.L) > 0.0f)) continue;  // RenderMan's illuminance cone
+    if (!shading::aboveHorizon(surf.N, ls.L)) continue;
     const shading::Response r = model.illuminate(sp, ls);
     ++count.shader;
     if (r.diffuse == glm::vec3(0.0f) && r.specular == glm::vec3(0.0f)) continue;

@@ -12,6 +12,7 @@
 #include <numeric>
 
 #include "core/error.h"
+#include "core/header_keys.h"
 #include "core/progress.h"
 #include "renderer/embree_scene.h"
 #include "renderer/integrator.h"
@@ -263,8 +264,8 @@ Image imageWithHeader(const Scene& scene, const Camera& cam, Planes planes) {
   image.camera = cam;
   nlohmann::json materials = nlohmann::json::array();
   for (const auto& m : scene.materials) materials.push_back(m.json);
-  image.attributes["prism:materials"] = materials.dump();
-  image.attributes["prism:lights"] = scene.lightsJson.is_null() ? "[]" : scene.lightsJson.dump();
+  image.attributes[header::kMaterials] = materials.dump();
+  image.attributes[header::kLights] = scene.lightsJson.is_null() ? "[]" : scene.lightsJson.dump();
   return image;
 }
 
