@@ -45,7 +45,9 @@ class FresnelMix : public graph::Op {
 
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
     sameSize(ctx, in);
-    slot_ = slotIndices(ctx, in.size(), kSlots, kSlotCount);
+    slot_.assign(kSlotCount, -1);
+    for (int s = 0; s < kSlotCount; ++s)
+      if (const auto k = ctx.input(kSlots[s])) slot_[s] = int(*k);
     graph::Layout out = sameLayout(ctx, in, 0, 2);
     channels_.assign(kSlotCount, {});
     auto expect = [&](int s, size_t n, const char* what) {

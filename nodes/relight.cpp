@@ -11,27 +11,6 @@
 
 namespace prism::nodes {
 
-// The input slot of reference k: optional inputs that are absent leave no entry, so an op with
-// several optional inputs tells them apart by the label ("parameter 'depth' ('passes.depth')").
-std::string inputSlot(const graph::NodeContext& ctx, size_t k) {
-  const std::string& label = ctx.inputLabel(k);
-  const auto a = label.find('\''), b = label.find('\'', a + 1);
-  std::string slot = label.substr(a + 1, b - a - 1);
-  const auto bracket = slot.find('[');
-  return bracket == std::string::npos ? slot : slot.substr(0, bracket);
-}
-
-std::vector<int> slotIndices(const graph::NodeContext& ctx, size_t references, const char* const* slots,
-                             int slotCount) {
-  std::vector<int> index(size_t(slotCount), -1);
-  for (size_t k = 0; k < references; ++k) {
-    const std::string s = inputSlot(ctx, k);
-    for (int j = 0; j < slotCount; ++j)
-      if (s == slots[j]) index[size_t(j)] = int(k);
-  }
-  return index;
-}
-
 namespace {
 
 const char* const kSlots[] = {"N",    "P",      "albedo",      "id",          "depth",
@@ -69,7 +48,9 @@ class Relight : public graph::Op {
 
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
     sameSize(ctx, in);
-    slot_ = slotIndices(ctx, in.size(), kSlots, kSlotCount);
+    slot_.assign(kSlotCount, -1);
+    for (int s = 0; s < kSlotCount; ++s)
+      if (const auto k = ctx.input(kSlots[s])) slot_[s] = int(*k);
     auto expect = [&](int s, size_t n, const char* what) {
       if (slot_[s] < 0) return;
       const auto& c = in[size_t(slot_[s])].channels;

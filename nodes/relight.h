@@ -135,16 +135,3 @@ class ViewDirections {
 std::vector<const Light*> directLights(const std::vector<RelightLight>& lights);
 
 }  // namespace prism::relight
-
-namespace prism::graph {
-class NodeContext;
-}
-
-namespace prism::nodes {
-// The input slot of a node's reference k ("depth"). Absent optional inputs leave no entry in the
-// inputs, so an op with several optional inputs tells them apart by their slots.
-std::string inputSlot(const graph::NodeContext& ctx, size_t k);
-// For each slot name, the index of the reference that fills it, or -1 where it is absent.
-std::vector<int> slotIndices(const graph::NodeContext& ctx, size_t references, const char* const* slots,
-                             int slotCount);
-}  // namespace prism::nodes

@@ -213,3 +213,73 @@ TEST(GraphRead, CyclesLayersAreFoundByTheirShortNamesAndByAliases) {
   EXPECT_EQ(compareLayers(readExr(dir + "/out/combined.exr"), "", cycles, "ViewLayer.Combined").maxAbs, 0);
   EXPECT_EQ(compareLayers(readExr(dir + "/out/col.exr"), "", cycles, "ViewLayer.DiffCol").maxAbs, 0);
 }
+
+// The op API itself, through a probe op that records what its contexts told it. The graphs are
+// parsed in memory against a registry of the probe and `constant`, so no built-in op has to use
+// an API for it to be tested.
+namespace {
+
+struct Probed {
+  std::optional<size_t> a, extra, last;
+  graph::InputRange more;
+  std::vector<std::string> slots;
+};
+
+class Probe : public graph::Op {
+ public:
+  explicit Probe(Probed& p) : p_(p) {}
+  graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
+    p_.a = ctx.input("a");
+    p_.extra = ctx.input("extra");
+    p_.more = ctx.inputs("more");
+    p_.last = ctx.input("last");
+    p_.slots.clear();
+    for (size_t k = 0; k < ctx.referenceCount(); ++k) p_.slots.push_back(ctx.inputSlot(k));
+    return in[0];
+  }
+
+ private:
+  Probed& p_;
+};
+
+graph::OpRegistry probeOps(Probed& p) {
+  graph::OpRegistry ops;
+  ops.add(*nodes::builtinOps().find("constant"));
+  ops.add({"probe", "records its context",
+           {{"a", graph::InputArity::One, ""},
+            {"extra", graph::InputArity::Optional, ""},
+            {"more", graph::InputArity::Many, ""},
+            {"last", graph::InputArity::Optional, ""}},
+           {},
+           [&p] { return std::make_unique<Probe>(p); }});
+  return ops;
+}
+
+graph::Graph parseProbe(const graph::OpRegistry& ops, const nlohmann::json& probe) {
+  nlohmann::json p = probe;
+  p["op"] = "probe";
+  const nlohmann::json g = {{"prism_graph", 1},
+                            {"nodes", {{"c", {{"op", "constant"}, {"width", 2}, {"height", 2}}}, {"p", p}}}};
+  return graph::parseGraph(g, "probe.json", ops);
+}
+
+}  // namespace
+
+TEST(GraphOpApi, InputsAreFoundByName) {
+  Probed p;
+  const auto ops = probeOps(p);
+  parseProbe(ops, {{"a", "c"}, {"more", {"c", "c.beauty"}}, {"last", "c"}});
+  EXPECT_EQ(p.a, std::optional<size_t>(0));
+  EXPECT_EQ(p.extra, std::nullopt) << "an absent optional input has no reference";
+  EXPECT_EQ(p.more.begin, 1u);
+  EXPECT_EQ(p.more.size(), 2u);
+  EXPECT_EQ(p.last, std::optional<size_t>(3)) << "shifted down by the absent 'extra'";
+  EXPECT_EQ(p.slots, (std::vector<std::string>{"a", "more", "more", "last"}));
+
+  parseProbe(ops, {{"a", "c"}, {"extra", "c"}, {"more", {"c"}}});
+  EXPECT_EQ(p.extra, std::optional<size_t>(1));
+  EXPECT_EQ(p.more.begin, 2u);
+  EXPECT_EQ(p.more.size(), 1u);
+  EXPECT_EQ(p.last, std::nullopt);
+}
+

@@ -321,17 +321,17 @@ Graph parseGraph(const nlohmann::json& source, const std::string& file, const Op
   // Pass 4: configure, resolve layers, layouts and hashes, inputs first.
   for (int v : g.order) {
     Node& n = g.nodes[v];
-    std::vector<std::string> labels;
+    std::vector<NodeContext::Reference> references;
     {
       std::map<std::string, int> perSlot;
       for (const auto& r : n.inputs) {
         const bool many = n.spec->input(r.slot)->arity == InputArity::Many;
         const int k = perSlot[r.slot]++;
-        labels.push_back("parameter " + squote(r.slot) + (many ? "[" + std::to_string(k) + "]" : "") + " (" +
-                         squote(r.text) + ")");
+        references.push_back({r.slot, "parameter " + squote(r.slot) + (many ? "[" + std::to_string(k) + "]" : "") +
+                                          " (" + squote(r.text) + ")"});
       }
     }
-    NodeContext ctx(file, g.dir, g.outDir, n.name, n.params, labels);
+    NodeContext ctx(file, g.dir, g.outDir, n.name, *n.spec, n.params, references);
     for (const auto& ps : n.spec->params)
       if (ps.type == ParamType::InputFile) {
         const std::string path = ctx.inputFile(ps.name);

@@ -113,7 +113,30 @@ void NodeContext::fail(const std::string& param, const std::string& message) con
 }
 
 void NodeContext::failInput(size_t index, const std::string& message) const {
-  throw Error(where() + ": " + inputLabels_.at(index) + ": " + message);
+  throw Error(where() + ": " + inputLabel(index) + ": " + message);
+}
+
+const InputSpec& NodeContext::declared(const std::string& slot) const {
+  const InputSpec* in = spec_.input(slot);
+  if (!in) throw Error("internal: op '" + spec_.name + "' has no input '" + slot + "'");
+  return *in;
+}
+
+std::optional<size_t> NodeContext::input(const std::string& slot) const {
+  if (declared(slot).arity == InputArity::Many)
+    throw Error("internal: input '" + slot + "' of op '" + spec_.name + "' is a list; use inputs()");
+  const InputRange r = inputs(slot);
+  if (r.empty()) return std::nullopt;
+  return r.begin;
+}
+
+InputRange NodeContext::inputs(const std::string& slot) const {
+  declared(slot);
+  InputRange r;
+  while (r.begin < references_.size() && references_[r.begin].slot != slot) ++r.begin;
+  r.end = r.begin;
+  while (r.end < references_.size() && references_[r.end].slot == slot) ++r.end;
+  return r;
 }
 
 double NodeContext::number(const std::string& p) const { return params_.at(p).get<double>(); }

@@ -126,13 +126,25 @@ class OpRegistry {
   std::vector<OpSpec> specs_;
 };
 
-// A node's view of its validated parameters and of where messages and paths point.
+// The references [begin, end) that fill one input; empty where an optional input is absent.
+struct InputRange {
+  size_t begin = 0, end = 0;
+  size_t size() const { return end - begin; }
+  bool empty() const { return begin == end; }
+};
+
+// A node's view of its validated parameters, its references and where messages and paths point.
 class NodeContext {
  public:
-  NodeContext(std::string graphFile, std::string graphDir, std::string outDir, std::string node,
-              const nlohmann::json& params, std::vector<std::string> inputLabels)
+  // One reference as the op sees it: the input it fills ("inputs") and how messages name it
+  // ("parameter 'inputs'[1] ('passes.diffuse')").
+  struct Reference {
+    std::string slot, label;
+  };
+  NodeContext(std::string graphFile, std::string graphDir, std::string outDir, std::string node, const OpSpec& spec,
+              const nlohmann::json& params, std::vector<Reference> references)
       : graphFile_(std::move(graphFile)), graphDir_(std::move(graphDir)), outDir_(std::move(outDir)),
-        node_(std::move(node)), params_(params), inputLabels_(std::move(inputLabels)) {}
+        node_(std::move(node)), spec_(spec), params_(params), references_(std::move(references)) {}
 
   const std::string& node() const { return node_; }
   // "<graph file>: node 'name'", the prefix of every message about this node.
@@ -140,7 +152,16 @@ class NodeContext {
   [[noreturn]] void fail(const std::string& param, const std::string& message) const;
   // `index` counts references in declaration order; the message names the parameter and reference.
   [[noreturn]] void failInput(size_t index, const std::string& message) const;
-  const std::string& inputLabel(size_t index) const { return inputLabels_.at(index); }
+  const std::string& inputLabel(size_t index) const { return references_.at(index).label; }
+
+  // References are in the order the op declares its inputs, so absent optional inputs shift the
+  // indices of later ones: ops find theirs by input name.
+  size_t referenceCount() const { return references_.size(); }
+  const std::string& inputSlot(size_t index) const { return references_.at(index).slot; }
+  // The reference filling a One or Optional input; nullopt where an Optional one is absent.
+  std::optional<size_t> input(const std::string& slot) const;
+  // The references of any input, in the order written (a Many input's list).
+  InputRange inputs(const std::string& slot) const;
 
   double number(const std::string& p) const;
   int integer(const std::string& p) const;
@@ -156,9 +177,12 @@ class NodeContext {
   const nlohmann::json& json(const std::string& p) const { return params_.at(p); }
 
  private:
+  const InputSpec& declared(const std::string& slot) const;
+
   std::string graphFile_, graphDir_, outDir_, node_;
+  const OpSpec& spec_;
   const nlohmann::json& params_;
-  std::vector<std::string> inputLabels_;
+  std::vector<Reference> references_;
 };
 
 class ComputeContext {
