@@ -85,6 +85,13 @@ std::string typeText(const graph::ParamSpec& p) {
   return t;
 }
 
+// "required", "unset" (an optional number), or the default as JSON.
+std::string defaultText(const graph::ParamSpec& p, bool markdown) {
+  if (p.required()) return markdown ? "required" : "(required)";
+  if (p.fallback.is_null()) return markdown ? "unset" : "(unset)";
+  return markdown ? "`" + p.fallback.dump() + "`" : p.fallback.dump();
+}
+
 int listNodes(bool markdown) {
   for (const auto& op : nodes::builtinOps().all()) {
     if (markdown) {
@@ -94,7 +101,7 @@ int listNodes(bool markdown) {
         std::printf("| `%s` | input | %s | | %s |\n", i.name.c_str(), arityText(i.arity).c_str(), i.doc.c_str());
       for (const auto& p : op.params)
         std::printf("| `%s` | parameter | %s | %s | %s |\n", p.name.c_str(), typeText(p).c_str(),
-                    p.fallback.is_null() ? "required" : ("`" + p.fallback.dump() + "`").c_str(), p.doc.c_str());
+                    defaultText(p, true).c_str(), p.doc.c_str());
       std::printf("\n");
       continue;
     }
@@ -103,7 +110,7 @@ int listNodes(bool markdown) {
       std::printf("    input %-12s %-26s %s\n", i.name.c_str(), arityText(i.arity).c_str(), i.doc.c_str());
     for (const auto& p : op.params)
       std::printf("    param %-12s %-26s default %-10s %s\n", p.name.c_str(), typeText(p).c_str(),
-                  p.fallback.is_null() ? "(required)" : p.fallback.dump().c_str(), p.doc.c_str());
+                  defaultText(p, false).c_str(), p.doc.c_str());
   }
   return 0;
 }

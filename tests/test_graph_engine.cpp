@@ -1,6 +1,7 @@
 // The engine's promises, checked through its statistics and results: demand (unreached nodes
 // never run, a render computes only what is read), compute-once for shared nodes and equal
 // hashes, fused per-pixel chains equal to the arithmetic, and the per-op maths.
+#include "core/error.h"
 #include "core/graph/engine.h"
 #include "core/image_io.h"
 #include "nodes/nodes.h"
@@ -223,11 +224,13 @@ struct Probed {
   std::optional<size_t> a, extra, last;
   graph::InputRange more;
   std::vector<std::string> slots;
+  std::optional<double> focus;
 };
 
 class Probe : public graph::Op {
  public:
   explicit Probe(Probed& p) : p_(p) {}
+  void configure(graph::NodeContext& ctx) override { p_.focus = ctx.optionalNumber("focus"); }
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
     p_.a = ctx.input("a");
     p_.extra = ctx.input("extra");
@@ -250,7 +253,7 @@ graph::OpRegistry probeOps(Probed& p) {
             {"extra", graph::InputArity::Optional, ""},
             {"more", graph::InputArity::Many, ""},
             {"last", graph::InputArity::Optional, ""}},
-           {},
+           {{"focus", graph::ParamType::OptionalNumber, nullptr, "", {}, 0.0, 100.0}},
            [&p] { return std::make_unique<Probe>(p); }});
   return ops;
 }
@@ -261,6 +264,15 @@ graph::Graph parseProbe(const graph::OpRegistry& ops, const nlohmann::json& prob
   const nlohmann::json g = {{"prism_graph", 1},
                             {"nodes", {{"c", {{"op", "constant"}, {"width", 2}, {"height", 2}}}, {"p", p}}}};
   return graph::parseGraph(g, "probe.json", ops);
+}
+
+std::string parseError(const graph::OpRegistry& ops, const nlohmann::json& probe) {
+  try {
+    parseProbe(ops, probe);
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "(no error)";
 }
 
 }  // namespace
@@ -281,5 +293,47 @@ TEST(GraphOpApi, InputsAreFoundByName) {
   EXPECT_EQ(p.more.begin, 2u);
   EXPECT_EQ(p.more.size(), 1u);
   EXPECT_EQ(p.last, std::nullopt);
+}
+
+TEST(GraphOpApi, OptionalNumberIsUnsetWhenAbsentOrNull) {
+  Probed p;
+  const auto ops = probeOps(p);
+  const nlohmann::json refs = {{"a", "c"}, {"more", {"c"}}};
+  parseProbe(ops, refs);
+  EXPECT_EQ(p.focus, std::nullopt);
+  nlohmann::json given = refs;
+  given["focus"] = 2.5;
+  parseProbe(ops, given);
+  EXPECT_EQ(p.focus, std::optional<double>(2.5));
+  given["focus"] = nullptr;
+  p.focus = 1.0;
+  parseProbe(ops, given);
+  EXPECT_EQ(p.focus, std::nullopt) << "null is unset, as when absent";
+  // Absent and null are the same node: the same hash, so the same cached result.
+  const uint64_t nullHash = parseProbe(ops, given).nodes[1].hash;
+  EXPECT_EQ(parseProbe(ops, refs).nodes[1].hash, nullHash);
+}
+
+TEST(GraphOpApi, OptionalNumberIsCheckedLikeANumber) {
+  Probed p;
+  const auto ops = probeOps(p);
+  nlohmann::json bad = {{"a", "c"}, {"more", {"c"}}, {"focus", 200}};
+  EXPECT_EQ(parseError(ops, bad),
+            "probe.json: node 'p': parameter 'focus': expected a number in [0, 100] or null (unset), got 200");
+  bad["focus"] = "near";
+  EXPECT_EQ(parseError(ops, bad),
+            "probe.json: node 'p': parameter 'focus': expected a number in [0, 100] or null (unset), got \"near\"");
+  const graph::ParamSpec* focus = ops.find("probe")->param("focus");
+  EXPECT_FALSE(focus->required()) << "an optional number is never required";
+  EXPECT_STREQ(graph::paramTypeName(focus->type), "number (optional)");
+  EXPECT_TRUE(nodes::builtinOps().find("write")->param("file")->required());
+}
+
+TEST(GraphOpApi, AnOptionalNumberCannotHaveANumberDefault) {
+  graph::OpRegistry ops;
+  EXPECT_THROW(ops.add({"odd", "", {}, {{"x", graph::ParamType::OptionalNumber, 1.0, ""}}, [] {
+                          return std::unique_ptr<graph::Op>();
+                        }}),
+               Error);
 }
 

@@ -49,6 +49,10 @@ nlohmann::json checkParam(const ParamSpec& s, const nlohmann::json& v,
     case ParamType::Number:
       if (!v.is_number() || !inRange(s, v.get<double>())) fail("expected a number" + numberRange(s) + got);
       return v;
+    case ParamType::OptionalNumber:
+      if (!v.is_null() && (!v.is_number() || !inRange(s, v.get<double>())))
+        fail("expected a number" + numberRange(s) + " or null (unset)" + got);
+      return v;
     case ParamType::Integer:
       if (!v.is_number_integer() || !inRange(s, double(v.get<long long>())))
         fail("expected an integer" + numberRange(s) + got);
@@ -246,7 +250,7 @@ Graph parseGraph(const nlohmann::json& source, const std::string& file, const Op
     }
     for (const auto& ps : n.spec->params) {
       if (n.params.contains(ps.name)) continue;
-      if (ps.fallback.is_null()) failParam(ps.name, "missing (required, " + std::string(paramTypeName(ps.type)) + ")");
+      if (ps.required()) failParam(ps.name, "missing (required, " + std::string(paramTypeName(ps.type)) + ")");
       n.params[ps.name] = checkParam(ps, ps.fallback, [&](const std::string& m) { failParam(ps.name, "bad default: " + m); });
     }
     if (n.params.is_null()) n.params = nlohmann::json::object();

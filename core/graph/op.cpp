@@ -17,6 +17,7 @@ const char* paramTypeName(ParamType type) {
     case ParamType::Boolean: return "boolean";
     case ParamType::String: return "string";
     case ParamType::Choice: return "choice";
+    case ParamType::OptionalNumber: return "number (optional)";
     case ParamType::Colour: return "colour";
     case ParamType::Numbers: return "numbers";
     case ParamType::Strings: return "strings";
@@ -91,6 +92,10 @@ const InputSpec* OpSpec::input(const std::string& n) const {
 
 void OpRegistry::add(OpSpec spec) {
   if (find(spec.name)) throw Error("internal: op '" + spec.name + "' registered twice");
+  // A number default would make it a Number that cannot be unset; there is no JSON for "unset".
+  for (const auto& p : spec.params)
+    if (p.type == ParamType::OptionalNumber && !p.fallback.is_null())
+      throw Error("internal: op '" + spec.name + "': optional number '" + p.name + "' has a default; its default is unset");
   specs_.push_back(std::move(spec));
 }
 
@@ -140,6 +145,12 @@ InputRange NodeContext::inputs(const std::string& slot) const {
 }
 
 double NodeContext::number(const std::string& p) const { return params_.at(p).get<double>(); }
+std::optional<double> NodeContext::optionalNumber(const std::string& p) const {
+  const auto& v = params_.at(p);
+  if (v.is_null()) return std::nullopt;
+  return v.get<double>();
+}
+
 int NodeContext::integer(const std::string& p) const { return params_.at(p).get<int>(); }
 bool NodeContext::boolean(const std::string& p) const { return params_.at(p).get<bool>(); }
 std::string NodeContext::string(const std::string& p) const { return params_.at(p).get<std::string>(); }

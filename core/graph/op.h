@@ -23,6 +23,7 @@ namespace prism::graph {
 
 enum class ParamType {
   Number, Integer, Boolean, String, Choice,
+  OptionalNumber,  // a number or unset (absent or null): "from the camera", "the input's own"
   Colour,      // [r, g, b] or one number
   Numbers,     // [x, ...] or one number
   Strings,     // ["a", ...]
@@ -40,10 +41,12 @@ struct ParamSpec {
         choices(std::move(choices_)), min(min_), max(max_) {}
   std::string name;
   ParamType type;
-  nlohmann::json fallback;  // null: required
+  // null: required, except that an OptionalNumber is never required and its null means unset.
+  nlohmann::json fallback;
   std::string doc;
   std::vector<std::string> choices;  // Choice only
-  double min = -HUGE_VAL, max = HUGE_VAL;  // Number, Integer, Numbers, Colour
+  double min = -HUGE_VAL, max = HUGE_VAL;  // Number, OptionalNumber, Integer, Numbers, Colour
+  bool required() const { return fallback.is_null() && type != ParamType::OptionalNumber; }
 };
 
 enum class InputArity { One, Optional, Many };
@@ -164,6 +167,7 @@ class NodeContext {
   InputRange inputs(const std::string& slot) const;
 
   double number(const std::string& p) const;
+  std::optional<double> optionalNumber(const std::string& p) const;  // nullopt: unset
   int integer(const std::string& p) const;
   bool boolean(const std::string& p) const;
   std::string string(const std::string& p) const;
