@@ -83,8 +83,8 @@ class FresnelMix : public graph::Op {
     for (int s : {kP, kN, kA})
       if (!cam && input(s).camera) cam = input(s).camera;
     if (!cam)
-      throw Error(where_ + ": parameter 'camera': the inputs carry no camera in their header; give one as "
-                           "{\"from\": [x, y, z], \"to\": [x, y, z], \"up\": [0, 1, 0], \"fov\": degrees}");
+      ctx.fail("camera", "the inputs carry no camera in their header; give one as "
+                         "{\"from\": [x, y, z], \"to\": [x, y, z], \"up\": [0, 1, 0], \"fov\": degrees}");
     std::vector<Reflection> byId;
     if (slot_[kId] >= 0) {
       std::string header;
@@ -94,8 +94,8 @@ class FresnelMix : public graph::Op {
           if (it != input(s).attributes.end()) header = it->second;
         }
       if (header.empty())
-        throw Error(where_ + ": parameter 'id': the inputs' header has no prism:materials to take each material's "
-                             "reflection from; leave 'id' out to use method, ior, Kr and colour everywhere");
+        ctx.fail("id", "the inputs' header has no prism:materials to take each material's "
+                       "reflection from; leave 'id' out to use method, ior, Kr and colour everywhere");
       for (const auto& m : relight::parseHeaderMaterials(header, where_)) byId.push_back(m.reflection);
     }
     const size_t npix = size_t(width_) * size_t(height_);

@@ -137,8 +137,8 @@ class Relight : public graph::Op {
       for (int s : {kP, kN, kAlbedo, kId, kDepth})
         if (const Image* im = input(s); im && im->camera && !cam) cam = im->camera;
     if (!cam)
-      throw Error(where_ + ": parameter 'camera': the inputs carry no camera in their header; give one as "
-                           "{\"from\": [x, y, z], \"to\": [x, y, z], \"up\": [0, 1, 0], \"fov\": degrees}");
+      ctx.fail("camera", "the inputs carry no camera in their header; give one as "
+                         "{\"from\": [x, y, z], \"to\": [x, y, z], \"up\": [0, 1, 0], \"fov\": degrees}");
     if (cam->width != width_ || cam->height != height_) {
       // A camera rendered at another resolution sees the same frame; only the pixel grid differs.
       cam->width = width_;
@@ -163,8 +163,8 @@ class Relight : public graph::Op {
             if (it != im->attributes.end()) header = it->second;
           }
         if (header.empty())
-          throw Error(where_ + ": parameter 'materials': the inputs' header has no prism:materials; give "
-                               "'material' (one for every pixel) or 'materials' (an array by id)");
+          ctx.fail("materials", "the inputs' header has no prism:materials; give "
+                                "'material' (one for every pixel) or 'materials' (an array by id)");
         const auto parsed = relight::parseHeaderMaterials(header, where_);
         for (const auto& [name, material] : byName_) {
           bool found = false;
@@ -172,8 +172,8 @@ class Relight : public graph::Op {
           if (!found) {
             std::string names;
             for (const auto& m : parsed) names += (names.empty() ? "" : ", ") + m.name;
-            throw Error(where_ + ": parameter 'materials'." + name + ": no material of that name in the header (it has: " +
-                        names + ")");
+            ctx.fail("parameter 'materials'." + name + ": no material of that name in the header (it has: " + names +
+                     ")");
           }
         }
         for (const auto& m : parsed) {

@@ -225,6 +225,7 @@ struct Probed {
   graph::InputRange more;
   std::vector<std::string> slots;
   std::optional<double> focus;
+  std::string computeError;  // when set, compute fails with it through ComputeContext::fail
 };
 
 class Probe : public graph::Op {
@@ -240,6 +241,12 @@ class Probe : public graph::Op {
     for (size_t k = 0; k < ctx.referenceCount(); ++k) p_.slots.push_back(ctx.inputSlot(k));
     return in[0];
   }
+  Image compute(graph::ComputeContext& ctx, const std::vector<Image>&, const graph::ChannelSet&) override {
+    if (!p_.computeError.empty()) ctx.fail("focus", p_.computeError);
+    ctx.warn("probe warning");
+    return {};
+  }
+  bool isSink() const override { return true; }
 
  private:
   Probed& p_;
@@ -337,3 +344,18 @@ TEST(GraphOpApi, AnOptionalNumberCannotHaveANumberDefault) {
                Error);
 }
 
+TEST(GraphOpApi, ComputeFailuresAndWarningsNameTheNode) {
+  Probed p;
+  const auto ops = probeOps(p);
+  graph::Graph g = parseProbe(ops, {{"a", "c"}, {"more", {"c"}}});
+  testing::internal::CaptureStderr();
+  graph::run(g);
+  EXPECT_EQ(testing::internal::GetCapturedStderr(), "prism: warning: node 'p': probe warning\n");
+  p.computeError = "the inputs carry no camera";
+  try {
+    graph::run(g);
+    ADD_FAILURE() << "compute did not fail";
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(), "probe.json: node 'p': parameter 'focus': the inputs carry no camera");
+  }
+}

@@ -198,6 +198,7 @@ class Runner {
       inputs.push_back(it == results_.end() ? Image() : narrow(it->second, r));
     }
     ComputeContext ctx;
+    ctx.graphFile = g_.file;
     ctx.node = node.name;
     ctx.threads = o_.threads;
     ctx.progress = o_.progress;

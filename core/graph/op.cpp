@@ -111,10 +111,22 @@ std::string OpRegistry::names() const {
   return list;
 }
 
-std::string NodeContext::where() const { return graphFile_ + ": node '" + node_ + "'"; }
+namespace {
+
+std::string nodeWhere(const std::string& graphFile, const std::string& node) {
+  return graphFile + ": node '" + node + "'";
+}
+
+std::string aboutParam(const std::string& param, const std::string& message) {
+  return "parameter '" + param + "': " + message;
+}
+
+}  // namespace
+
+std::string NodeContext::where() const { return nodeWhere(graphFile_, node_); }
 
 void NodeContext::fail(const std::string& param, const std::string& message) const {
-  throw Error(where() + ": parameter '" + param + "': " + message);
+  throw Error(where() + ": " + aboutParam(param, message));
 }
 
 void NodeContext::failInput(size_t index, const std::string& message) const {
@@ -185,6 +197,14 @@ std::string NodeContext::outputPath(const std::string& name) const {
 }
 
 std::string NodeContext::outputFile(const std::string& p) const { return outputPath(string(p)); }
+
+std::string ComputeContext::where() const { return nodeWhere(graphFile, node); }
+
+void ComputeContext::fail(const std::string& param, const std::string& message) const {
+  fail(aboutParam(param, message));
+}
+
+void ComputeContext::fail(const std::string& message) const { throw Error(where() + ": " + message); }
 
 void ComputeContext::warn(const std::string& message) const {
   std::fprintf(stderr, "prism: warning: node '%s': %s\n", node.c_str(), message.c_str());

@@ -189,12 +189,18 @@ class NodeContext {
   std::vector<Reference> references_;
 };
 
+// A node's view while it computes: the run's settings, its statistics, and messages naming it.
 class ComputeContext {
  public:
+  std::string graphFile;  // as the graph was loaded, for messages
   std::string node;
   int threads = 0;       // 0: all cores
   bool progress = false;
   std::map<std::string, double> counters;  // per-node statistics (rays, files written)
+  // As NodeContext::where(): errors in a run read like the validator's.
+  std::string where() const;
+  [[noreturn]] void fail(const std::string& param, const std::string& message) const;
+  [[noreturn]] void fail(const std::string& message) const;  // about no one parameter
   void warn(const std::string& message) const;
 };
 
