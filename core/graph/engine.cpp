@@ -325,9 +325,7 @@ class Runner {
     for (size_t i = 0; i < image.channels().size(); ++i) {
       const Channel& c = image.channels()[i];
       const size_t bad = i < counted.size() ? counted[i] : countNonFiniteParallel(*c.data);
-      if (bad)
-        std::fprintf(stderr, "prism: warning: node '%s': channel %s has %zu NaN/Inf values\n", g_.nodes[v].name.c_str(),
-                     c.name.c_str(), bad);
+      if (bad) warnAbout(g_.nodes[v].name, "channel " + c.name + " has " + std::to_string(bad) + " NaN/Inf values");
       total += bad;
     }
     stats_[v].nonFinite = total;

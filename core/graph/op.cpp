@@ -206,7 +206,9 @@ void ComputeContext::fail(const std::string& param, const std::string& message) 
 
 void ComputeContext::fail(const std::string& message) const { throw Error(where() + ": " + message); }
 
-void ComputeContext::warn(const std::string& message) const {
+void ComputeContext::warn(const std::string& message) const { warnAbout(node, message); }
+
+void warnAbout(const std::string& node, const std::string& message) {
   std::fprintf(stderr, "prism: warning: node '%s': %s\n", node.c_str(), message.c_str());
 }
 

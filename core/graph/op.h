@@ -204,4 +204,8 @@ class ComputeContext {
   void warn(const std::string& message) const;
 };
 
+// Every warning about a node goes through here (ComputeContext::warn, the engine's NaN/Inf
+// counts), so they all read "prism: warning: node 'name': ..." and reach stderr one way.
+void warnAbout(const std::string& node, const std::string& message);
+
 }  // namespace prism::graph
