@@ -174,21 +174,15 @@ std::string Graph::dot() const {
   return o.str();
 }
 
-Graph loadGraph(const std::string& file, const OpRegistry& ops, const LoadOptions& options) {
-  return parseGraph(readJsonFile(file), file, ops, options);
-}
+namespace {
 
-Graph parseGraph(const nlohmann::json& source, const std::string& file, const OpRegistry& ops,
-                 const LoadOptions& options) {
+using FailParam = std::function<void(const std::string& param, const std::string& message)>;
+
+// The graph's JSON with --set applied, its top level checked: fields, format version, nodes.
+nlohmann::json readTopLevel(const nlohmann::json& source, const std::string& file, const LoadOptions& options) {
   nlohmann::json json = source;
   if (!json.is_object()) throw Error(file + ": expected a JSON object, got " + describeJson(json));
   for (const auto& s : options.sets) applySet(json, file, s);
-
-  Graph g;
-  g.file = file;
-  g.dir = fs::absolute(fs::path(file)).parent_path().string();
-  g.outDir = options.outDir.empty() ? "out" : options.outDir;
-
   for (auto it = json.begin(); it != json.end(); ++it)
     if (it.key() != "prism_graph" && it.key() != "nodes" && it.key() != "comment")
       throw Error(file + ": unknown top-level field " + squote(it.key()) + " (expected prism_graph, nodes, comment)");
@@ -199,191 +193,252 @@ Graph parseGraph(const nlohmann::json& source, const std::string& file, const Op
                 describeJson(json["prism_graph"]));
   if (!json.contains("nodes") || !json["nodes"].is_object() || json["nodes"].empty())
     throw Error(file + ": \"nodes\": expected an object of one or more nodes");
+  return json;
+}
 
-  // Pass 1: ops, parameters and reference syntax, node by node.
-  std::vector<std::vector<std::pair<std::string, std::string>>> refNames;  // per node: (slot, text)
-  for (auto it = json["nodes"].begin(); it != json["nodes"].end(); ++it) {
-    Node n;
-    n.name = it.key();
-    const std::string where = file + ": node " + squote(n.name);
-    auto failParam = [&](const std::string& p, const std::string& msg) {
-      throw Error(where + ": parameter " + squote(p) + ": " + msg);
-    };
-    if (!validNodeName(n.name))
-      throw Error(where + ": a node name is a letter or _ followed by letters, digits, _ or - (no dots)");
-    const nlohmann::json& body = it.value();
-    if (!body.is_object()) throw Error(where + ": expected an object, got " + describeJson(body));
-    if (!body.contains("op") || !body["op"].is_string()) failParam("op", "missing: every node needs an op");
-    n.spec = ops.find(body["op"].get<std::string>());
-    if (!n.spec)
-      failParam("op", "unknown op " + squote(body["op"].get<std::string>()) + " (known: " + ops.names() + ")");
-    std::vector<std::pair<std::string, std::string>> refs;
-    for (auto kv = body.begin(); kv != body.end(); ++kv) {
-      const std::string& key = kv.key();
-      if (key == "op" || key == "comment") continue;
-      if (const InputSpec* in = n.spec->input(key)) {
-        std::vector<std::string> texts;
-        if (in->arity == InputArity::Many) {
-          if (!kv.value().is_array() || kv.value().empty())
-            failParam(key, "expected an array of one or more references (\"node\" or \"node.layer\"), got " +
-                               describeJson(kv.value()));
-          for (const auto& r : kv.value()) {
-            if (!r.is_string()) failParam(key, "expected references as strings, got " + describeJson(r));
-            texts.push_back(r.get<std::string>());
-          }
-        } else {
-          if (!kv.value().is_string())
-            failParam(key, "expected a reference (\"node\" or \"node.layer\"), got " + describeJson(kv.value()));
-          texts.push_back(kv.value().get<std::string>());
-        }
-        for (const auto& t : texts) refs.emplace_back(key, t);
-        continue;
-      }
-      const ParamSpec* ps = n.spec->param(key);
-      if (!ps) {
-        std::vector<std::string> known;
-        for (const auto& i : n.spec->inputs) known.push_back(i.name);
-        for (const auto& p : n.spec->params) known.push_back(p.name);
-        failParam(key, "unknown parameter of op " + squote(n.spec->name) + " (it has: " + joinList(known) + ")");
-      }
-      n.params[key] = checkParam(*ps, kv.value(), [&](const std::string& m) { failParam(key, m); });
+// The reference texts one input key holds: a list input takes an array, any other one string.
+std::vector<std::string> referenceTexts(const InputSpec& in, const nlohmann::json& v, const FailParam& fail) {
+  std::vector<std::string> texts;
+  if (in.arity == InputArity::Many) {
+    if (!v.is_array() || v.empty())
+      fail(in.name, "expected an array of one or more references (\"node\" or \"node.layer\"), got " + describeJson(v));
+    for (const auto& r : v) {
+      if (!r.is_string()) fail(in.name, "expected references as strings, got " + describeJson(r));
+      texts.push_back(r.get<std::string>());
     }
-    for (const auto& ps : n.spec->params) {
-      if (n.params.contains(ps.name)) continue;
-      if (ps.required()) failParam(ps.name, "missing (required, " + std::string(paramTypeName(ps.type)) + ")");
-      n.params[ps.name] = checkParam(ps, ps.fallback, [&](const std::string& m) { failParam(ps.name, "bad default: " + m); });
-    }
-    if (n.params.is_null()) n.params = nlohmann::json::object();
-    // Inputs in declaration order, so every op sees its references in a fixed order.
-    std::vector<std::pair<std::string, std::string>> ordered;
-    for (const auto& in : n.spec->inputs) {
-      bool present = false;
-      for (const auto& r : refs)
-        if (r.first == in.name) {
-          ordered.push_back(r);
-          present = true;
-        }
-      if (!present && in.arity != InputArity::Optional) failParam(in.name, "missing input (required)");
-    }
-    g.nodes.push_back(std::move(n));
-    refNames.push_back(std::move(ordered));
+  } else {
+    if (!v.is_string()) fail(in.name, "expected a reference (\"node\" or \"node.layer\"), got " + describeJson(v));
+    texts.push_back(v.get<std::string>());
   }
+  return texts;
+}
 
-  // Pass 2: references point at nodes.
-  for (size_t i = 0; i < g.nodes.size(); ++i) {
-    Node& n = g.nodes[i];
-    std::map<std::string, int> perSlot;
-    for (const auto& [slot, text] : refNames[i]) {
-      const bool many = n.spec->input(slot)->arity == InputArity::Many;
-      const int k = perSlot[slot]++;
-      std::string label = "parameter " + squote(slot) + (many ? "[" + std::to_string(k) + "]" : "");
-      const std::string where = file + ": node " + squote(n.name) + ": " + label;
+void failUnknownKey(const OpSpec& spec, const std::string& key, const FailParam& fail) {
+  std::vector<std::string> known;
+  for (const auto& i : spec.inputs) known.push_back(i.name);
+  for (const auto& p : spec.params) known.push_back(p.name);
+  fail(key, "unknown parameter of op " + squote(spec.name) + " (it has: " + joinList(known) + ")");
+}
+
+// Parameters the node leaves out take their defaults; a required one must not be left out.
+void fillDefaults(Node& n, const FailParam& fail) {
+  for (const auto& ps : n.spec->params) {
+    if (n.params.contains(ps.name)) continue;
+    if (ps.required()) fail(ps.name, "missing (required, " + std::string(paramTypeName(ps.type)) + ")");
+    n.params[ps.name] = checkParam(ps, ps.fallback, [&](const std::string& m) { fail(ps.name, "bad default: " + m); });
+  }
+  if (n.params.is_null()) n.params = nlohmann::json::object();
+}
+
+// The references, unresolved, in the op's declaration order; every input but an optional one has some.
+void addReferences(Node& n, const std::map<std::string, std::vector<std::string>>& textsBySlot, const FailParam& fail) {
+  for (const auto& in : n.spec->inputs) {
+    auto texts = textsBySlot.find(in.name);
+    if (texts == textsBySlot.end()) {
+      if (in.arity != InputArity::Optional) fail(in.name, "missing input (required)");
+      continue;
+    }
+    for (const auto& t : texts->second) {
       Ref r;
-      r.text = text;
-      r.slot = slot;
-      const auto dot = text.find('.');
-      const std::string target = text.substr(0, dot);
-      if (dot != std::string::npos) {
-        r.whole = false;
-        r.layer = text.substr(dot + 1);
-        if (r.layer.empty()) throw Error(where + ": " + squote(text) + ": empty layer name after the dot");
-      }
-      r.node = g.find(target);
-      if (r.node < 0) throw Error(where + ": " + squote(text) + ": no node " + squote(target) + " in the graph");
+      r.text = t;
+      r.slot = in.name;
       n.inputs.push_back(r);
     }
   }
+}
 
-  // Pass 3: no cycles; topological order (inputs first).
-  {
-    std::vector<int> state(g.nodes.size(), 0);  // 0 new, 1 on the stack, 2 done
-    std::vector<int> stack;
-    std::function<void(int)> visit = [&](int v) {
-      state[v] = 1;
-      stack.push_back(v);
-      for (const auto& r : g.nodes[v].inputs) {
-        if (state[r.node] == 1) {
-          std::string path;
-          auto from = std::find(stack.begin(), stack.end(), r.node);
-          for (auto p = from; p != stack.end(); ++p) path += g.nodes[*p].name + " -> ";
-          path += g.nodes[r.node].name;
-          throw Error(file + ": node " + squote(g.nodes[v].name) + ": parameter " + squote(r.slot) + ": " +
-                      squote(r.text) + " makes a cycle: " + path);
-        }
-        if (state[r.node] == 0) visit(r.node);
-      }
-      stack.pop_back();
-      state[v] = 2;
-      g.order.push_back(v);
-    };
-    for (size_t i = 0; i < g.nodes.size(); ++i)
-      if (state[i] == 0) visit(int(i));
-  }
-  for (size_t i = 0; i < g.nodes.size(); ++i)
-    for (const auto& r : g.nodes[i].inputs) g.nodes[r.node].consumers.push_back(int(i));
-
-  // Pass 4: configure, resolve layers, layouts and hashes, inputs first.
-  for (int v : g.order) {
-    Node& n = g.nodes[v];
-    std::vector<NodeContext::Reference> references;
-    {
-      std::map<std::string, int> perSlot;
-      for (const auto& r : n.inputs) {
-        const bool many = n.spec->input(r.slot)->arity == InputArity::Many;
-        const int k = perSlot[r.slot]++;
-        references.push_back({r.slot, "parameter " + squote(r.slot) + (many ? "[" + std::to_string(k) + "]" : "") +
-                                          " (" + squote(r.text) + ")"});
-      }
+// Pass 1, one node: its name and op, its parameters checked and defaulted, and its references as
+// written (not yet resolved), in the op's declaration order so every op sees a fixed order.
+// Keys are checked in the order the object holds them (by name), so the first bad key is named.
+Node readNode(const std::string& name, const nlohmann::json& body, const std::string& file, const OpRegistry& ops) {
+  Node n;
+  n.name = name;
+  const std::string where = nodeWhere(file, name);
+  const FailParam fail = [&](const std::string& p, const std::string& msg) {
+    throw Error(where + ": parameter " + squote(p) + ": " + msg);
+  };
+  if (!validNodeName(name))
+    throw Error(where + ": a node name is a letter or _ followed by letters, digits, _ or - (no dots)");
+  if (!body.is_object()) throw Error(where + ": expected an object, got " + describeJson(body));
+  if (!body.contains("op") || !body["op"].is_string()) fail("op", "missing: every node needs an op");
+  n.spec = ops.find(body["op"].get<std::string>());
+  if (!n.spec) fail("op", "unknown op " + squote(body["op"].get<std::string>()) + " (known: " + ops.names() + ")");
+  std::map<std::string, std::vector<std::string>> textsBySlot;
+  for (auto kv = body.begin(); kv != body.end(); ++kv) {
+    const std::string& key = kv.key();
+    if (key == "op" || key == "comment") continue;
+    if (const InputSpec* in = n.spec->input(key)) {
+      textsBySlot[key] = referenceTexts(*in, kv.value(), fail);
+    } else if (const ParamSpec* ps = n.spec->param(key)) {
+      n.params[key] = checkParam(*ps, kv.value(), [&](const std::string& m) { fail(key, m); });
+    } else {
+      failUnknownKey(*n.spec, key, fail);
     }
-    NodeContext ctx(file, g.dir, g.outDir, n.name, *n.spec, n.params, references);
-    for (const auto& ps : n.spec->params)
-      if (ps.type == ParamType::InputFile) {
-        const std::string path = ctx.inputFile(ps.name);
-        if (!fs::is_regular_file(path)) ctx.fail(ps.name, "no such file: " + path);
-      }
-    n.op = n.spec->make();
-    n.op->configure(ctx);
-    std::vector<Layout> inputs;
+  }
+  fillDefaults(n, fail);
+  addReferences(n, textsBySlot, fail);
+  return n;
+}
+
+// How messages name each reference of a node: "parameter 'inputs'[1]"; only list inputs count.
+std::vector<std::string> referenceNames(const Node& n) {
+  std::vector<std::string> names;
+  std::map<std::string, int> perSlot;
+  for (const auto& r : n.inputs) {
+    const bool many = n.spec->input(r.slot)->arity == InputArity::Many;
+    const int k = perSlot[r.slot]++;
+    names.push_back("parameter " + squote(r.slot) + (many ? "[" + std::to_string(k) + "]" : ""));
+  }
+  return names;
+}
+
+// Pass 2: each reference's node exists; its layer is split off, still as written.
+void resolveReferences(Graph& g) {
+  for (Node& n : g.nodes) {
+    const auto names = referenceNames(n);
     for (size_t k = 0; k < n.inputs.size(); ++k) {
       Ref& r = n.inputs[k];
-      const Node& p = g.nodes[r.node];
-      if (p.op->isSink()) ctx.failInput(k, "node " + squote(p.name) + " is a " + p.spec->name + " node and has no output");
-      if (!r.whole) {
-        auto layer = p.op->resolveLayer(p.layout, r.layer);
-        if (!layer) {
-          std::vector<std::string> names;
-          for (const auto& l : p.layout.layers()) names.push_back(l.empty() ? "beauty" : l);
-          ctx.failInput(k, "node " + squote(p.name) + " has no layer " + squote(r.layer) + " (it has: " +
-                               joinList(names) + ")");
-        }
-        r.layer = *layer;
+      const std::string where = nodeWhere(g.file, n.name) + ": " + names[k];
+      const auto dot = r.text.find('.');
+      const std::string target = r.text.substr(0, dot);
+      if (dot != std::string::npos) {
+        r.whole = false;
+        r.layer = r.text.substr(dot + 1);
+        if (r.layer.empty()) throw Error(where + ": " + squote(r.text) + ": empty layer name after the dot");
       }
-      inputs.push_back(g.refLayout(r));
+      r.node = g.find(target);
+      if (r.node < 0) throw Error(where + ": " + squote(r.text) + ": no node " + squote(target) + " in the graph");
     }
-    n.layout = n.op->layout(ctx, inputs);
-    uint64_t h = fnv1a(n.spec->name);
-    h = fnv1a(n.params.dump(), h);
-    h = fnv1a(n.op->hashExtra(), h);
-    for (const auto& r : n.inputs) {
-      h = fnv1a(std::to_string(g.nodes[r.node].hash) + (r.whole ? "*" : "." + r.layer), h);
-    }
-    n.hash = h;
   }
+}
 
-  // Pass 5: outputs never replace an input nor each other.
+// Pass 3: no cycles; g.order topological (inputs first), and each node's consumers.
+void orderTopologically(Graph& g) {
+  std::vector<int> state(g.nodes.size(), 0);  // 0 new, 1 on the stack, 2 done
+  std::vector<int> stack;
+  std::function<void(int)> visit = [&](int v) {
+    state[v] = 1;
+    stack.push_back(v);
+    for (const auto& r : g.nodes[v].inputs) {
+      if (state[r.node] == 1) {
+        std::string path;
+        auto from = std::find(stack.begin(), stack.end(), r.node);
+        for (auto p = from; p != stack.end(); ++p) path += g.nodes[*p].name + " -> ";
+        path += g.nodes[r.node].name;
+        throw Error(nodeWhere(g.file, g.nodes[v].name) + ": parameter " + squote(r.slot) + ": " + squote(r.text) +
+                    " makes a cycle: " + path);
+      }
+      if (state[r.node] == 0) visit(r.node);
+    }
+    stack.pop_back();
+    state[v] = 2;
+    g.order.push_back(v);
+  };
+  for (size_t i = 0; i < g.nodes.size(); ++i)
+    if (state[i] == 0) visit(int(i));
+  for (size_t i = 0; i < g.nodes.size(); ++i)
+    for (const auto& r : g.nodes[i].inputs) g.nodes[r.node].consumers.push_back(int(i));
+}
+
+std::vector<NodeContext::Reference> contextReferences(const Node& n) {
+  const auto names = referenceNames(n);
+  std::vector<NodeContext::Reference> refs;
+  for (size_t k = 0; k < n.inputs.size(); ++k)
+    refs.push_back({n.inputs[k].slot, names[k] + " (" + squote(n.inputs[k].text) + ")"});
+  return refs;
+}
+
+void checkInputFilesExist(const Node& n, const NodeContext& ctx) {
+  for (const auto& ps : n.spec->params)
+    if (ps.type == ParamType::InputFile) {
+      const std::string path = ctx.inputFile(ps.name);
+      if (!fs::is_regular_file(path)) ctx.fail(ps.name, "no such file: " + path);
+    }
+}
+
+// Each reference's layer, now that its producer's layout is known, and the layouts it sees.
+std::vector<Layout> resolveLayers(Graph& g, Node& n, const NodeContext& ctx) {
+  std::vector<Layout> inputs;
+  for (size_t k = 0; k < n.inputs.size(); ++k) {
+    Ref& r = n.inputs[k];
+    const Node& p = g.nodes[r.node];
+    if (p.op->isSink())
+      ctx.failInput(k, "node " + squote(p.name) + " is a " + p.spec->name + " node and has no output");
+    if (!r.whole) {
+      auto layer = p.op->resolveLayer(p.layout, r.layer);
+      if (!layer) {
+        std::vector<std::string> names;
+        for (const auto& l : p.layout.layers()) names.push_back(l.empty() ? "beauty" : l);
+        ctx.failInput(k, "node " + squote(p.name) + " has no layer " + squote(r.layer) + " (it has: " +
+                             joinList(names) + ")");
+      }
+      r.layer = *layer;
+    }
+    inputs.push_back(g.refLayout(r));
+  }
+  return inputs;
+}
+
+// What makes two nodes' results interchangeable: op, parameters, what the op adds (file stamps),
+// and the hashes and layers of its inputs. The engine shares results of equal hashes.
+uint64_t nodeHash(const Graph& g, const Node& n) {
+  uint64_t h = fnv1a(n.spec->name);
+  h = fnv1a(n.params.dump(), h);
+  h = fnv1a(n.op->hashExtra(), h);
+  for (const auto& r : n.inputs) h = fnv1a(std::to_string(g.nodes[r.node].hash) + (r.whole ? "*" : "." + r.layer), h);
+  return h;
+}
+
+// Pass 4, one node after its inputs: the op configured, its layers resolved, its layout and hash.
+void configureNode(Graph& g, Node& n) {
+  NodeContext ctx(g.file, g.dir, g.outDir, n.name, *n.spec, n.params, contextReferences(n));
+  checkInputFilesExist(n, ctx);
+  n.op = n.spec->make();
+  n.op->configure(ctx);
+  const std::vector<Layout> inputs = resolveLayers(g, n, ctx);
+  n.layout = n.op->layout(ctx, inputs);
+  n.hash = nodeHash(g, n);
+}
+
+// Pass 5: outputs never replace an input nor each other.
+void checkOutputs(const Graph& g) {
   std::map<std::string, std::string> inputsByPath, outputsByPath;
   for (const auto& n : g.nodes)
     for (const auto& f : n.op->inputFiles()) inputsByPath.emplace(canonicalPath(f), n.name);
   for (const auto& n : g.nodes)
     for (const auto& f : n.op->outputFiles()) {
       const std::string c = canonicalPath(f);
-      const std::string where = file + ": node " + squote(n.name) + ": parameter 'file': ";
+      const std::string where = nodeWhere(g.file, n.name) + ": parameter 'file': ";
       if (auto in = inputsByPath.find(c); in != inputsByPath.end())
         throw Error(where + f + " is an input of node " + squote(in->second) + "; refusing to overwrite it");
       if (auto out = outputsByPath.find(c); out != outputsByPath.end())
         throw Error(where + f + " is written by node " + squote(out->second) + " too");
       outputsByPath.emplace(c, n.name);
     }
+}
+
+}  // namespace
+
+Graph loadGraph(const std::string& file, const OpRegistry& ops, const LoadOptions& options) {
+  return parseGraph(readJsonFile(file), file, ops, options);
+}
+
+// Each pass finishes over every node before the next starts. That order decides which problem is
+// reported when a graph has several, so it is part of the format's behaviour.
+Graph parseGraph(const nlohmann::json& source, const std::string& file, const OpRegistry& ops,
+                 const LoadOptions& options) {
+  const nlohmann::json json = readTopLevel(source, file, options);
+  Graph g;
+  g.file = file;
+  g.dir = fs::absolute(fs::path(file)).parent_path().string();
+  g.outDir = options.outDir.empty() ? "out" : options.outDir;
+  const nlohmann::json& nodes = json.at("nodes");
+  for (auto it = nodes.begin(); it != nodes.end(); ++it)
+    g.nodes.push_back(readNode(it.key(), it.value(), file, ops));
+  resolveReferences(g);
+  orderTopologically(g);
+  for (int v : g.order) configureNode(g, g.nodes[v]);
+  checkOutputs(g);
   return g;
 }
 

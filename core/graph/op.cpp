@@ -92,10 +92,10 @@ const InputSpec* OpSpec::input(const std::string& n) const {
 
 void OpRegistry::add(OpSpec spec) {
   if (find(spec.name)) throw Error("internal: op '" + spec.name + "' registered twice");
-  // A number default would make it a Number that cannot be unset; there is no JSON for "unset".
+  // Unset is what makes it optional; with a number default it would be a Number that null unsets.
   for (const auto& p : spec.params)
     if (p.type == ParamType::OptionalNumber && !p.fallback.is_null())
-      throw Error("internal: op '" + spec.name + "': optional number '" + p.name + "' has a default; its default is unset");
+      throw Error("internal: op '" + spec.name + "': optional number '" + p.name + "' has a default (it is unset)");
   specs_.push_back(std::move(spec));
 }
 
@@ -111,11 +111,11 @@ std::string OpRegistry::names() const {
   return list;
 }
 
-namespace {
-
 std::string nodeWhere(const std::string& graphFile, const std::string& node) {
   return graphFile + ": node '" + node + "'";
 }
+
+namespace {
 
 std::string aboutParam(const std::string& param, const std::string& message) {
   return "parameter '" + param + "': " + message;

@@ -136,6 +136,9 @@ struct InputRange {
   bool empty() const { return begin == end; }
 };
 
+// "<graph file>: node 'name'", the prefix of every message about a node, before it runs and while.
+std::string nodeWhere(const std::string& graphFile, const std::string& node);
+
 // A node's view of its validated parameters, its references and where messages and paths point.
 class NodeContext {
  public:
