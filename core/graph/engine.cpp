@@ -220,10 +220,9 @@ class Runner {
     size_t scratch = 0;  // offset in the span scratch, in spans of kSpanPixels floats
   };
 
-  // `nonFinite` receives the NaN/Inf count of each output channel, counted span by span.
-  Image evaluateFused(int root, std::vector<size_t>& nonFinite) {
+  // The chain that ends at `root`: each member after the members it reads, so the root is last.
+  std::vector<Member> chainMembers(int root, std::map<int, int>& memberOf) const {
     std::vector<Member> members;
-    std::map<int, int> memberOf;
     std::function<void(int)> collect = [&](int v) {
       for (const auto& r : g_.nodes[v].inputs)
         if (fusedInto_[r.node] == v && !memberOf.count(r.node)) collect(r.node);
@@ -231,12 +230,18 @@ class Runner {
       members.push_back({v, demandedInOrder(g_.nodes[v].layout, demand_[v]), {}, {}, 0});
     };
     collect(root);
+    return members;
+  }
 
-    const Node& rootNode = g_.nodes[root];
-    const int w = rootNode.layout.width, h = rootNode.layout.height;
-    const size_t npix = size_t(w) * size_t(h);
+  // What a fused result carries over from the chain's materialised inputs.
+  struct Header {
     std::optional<Camera> camera;
     std::map<std::string, std::string> attributes;
+  };
+
+  // Plans each member and points every channel it reads at a member's scratch span or at a
+  // materialised input. Returns the scratch channels one span needs (the root writes its output).
+  size_t wireSources(std::vector<Member>& members, const std::map<int, int>& memberOf, int root, Header& header) {
     size_t scratchChannels = 0;
     for (auto& m : members) {
       const Node& node = g_.nodes[m.node];
@@ -257,8 +262,8 @@ class Runner {
             const Channel* ch = res == results_.end() ? nullptr : res->second.find(pc);
             if (!ch) throw Error("internal: node '" + g_.nodes[r.node].name + "' did not compute " + pc);
             s.leaf = ch->data->data();
-            if (!camera) camera = res->second.camera;
-            if (attributes.empty()) attributes = res->second.attributes;
+            if (!header.camera) header.camera = res->second.camera;
+            if (header.attributes.empty()) header.attributes = res->second.attributes;
           }
           m.sources.push_back(s);
         }
@@ -268,12 +273,14 @@ class Runner {
         scratchChannels += m.out.size();
       }
     }
+    return scratchChannels;
+  }
 
-    Member& last = members.back();
-    const size_t outChannels = last.out.size();
-    // Resident before the parallel pass: first-touch faults on fresh planes cost more than the pass.
-    std::vector<std::shared_ptr<std::vector<float>>> outputs = newPlanes(outChannels, npix);
-
+  // Runs the members span by span in parallel, the root's output into `outputs`; returns the
+  // NaN/Inf count of each output channel, counted while each span is still in cache.
+  std::vector<size_t> runSpans(const std::vector<Member>& members, int root, size_t scratchChannels,
+                               const std::vector<std::shared_ptr<std::vector<float>>>& outputs, size_t npix) const {
+    const size_t outChannels = outputs.size();
     const size_t spans = (npix + kSpanPixels - 1) / kSpanPixels;
     struct PerThread {
       std::vector<float> scratch;
@@ -302,9 +309,26 @@ class Runner {
         for (size_t c = 0; c < outChannels; ++c) t.nonFinite[c] += countNonFinite(outputs[c]->data() + begin, count);
       }
     });
-    nonFinite.assign(outChannels, 0);
+    std::vector<size_t> nonFinite(outChannels, 0);
     for (const PerThread& t : perThread)
       for (size_t c = 0; c < outChannels; ++c) nonFinite[c] += t.nonFinite[c];
+    return nonFinite;
+  }
+
+  // `nonFinite` receives the NaN/Inf count of each output channel, counted span by span.
+  Image evaluateFused(int root, std::vector<size_t>& nonFinite) {
+    std::map<int, int> memberOf;
+    std::vector<Member> members = chainMembers(root, memberOf);
+    Header header;
+    const size_t scratchChannels = wireSources(members, memberOf, root, header);
+
+    const Node& rootNode = g_.nodes[root];
+    const int w = rootNode.layout.width, h = rootNode.layout.height;
+    const size_t npix = size_t(w) * size_t(h);
+    const std::vector<std::string>& out = members.back().out;
+    // Resident before the parallel pass: first-touch faults on fresh planes cost more than the pass.
+    std::vector<std::shared_ptr<std::vector<float>>> outputs = newPlanes(out.size(), npix);
+    nonFinite = runSpans(members, root, scratchChannels, outputs, npix);
 
     for (const auto& m : members) {
       if (m.node != root) {
@@ -313,9 +337,9 @@ class Runner {
       }
     }
     Image image(w, h);
-    image.camera = camera;
-    image.attributes = std::move(attributes);
-    for (size_t c = 0; c < last.out.size(); ++c) image.addChannel(last.out[c], ChannelData(std::move(outputs[c])));
+    image.camera = header.camera;
+    image.attributes = std::move(header.attributes);
+    for (size_t c = 0; c < out.size(); ++c) image.addChannel(out[c], ChannelData(std::move(outputs[c])));
     return image;
   }
 
