@@ -157,6 +157,7 @@ InputRange NodeContext::inputs(const std::string& slot) const {
 }
 
 double NodeContext::number(const std::string& p) const { return params_.at(p).get<double>(); }
+
 std::optional<double> NodeContext::optionalNumber(const std::string& p) const {
   const auto& v = params_.at(p);
   if (v.is_null()) return std::nullopt;

@@ -203,7 +203,7 @@ class ComputeContext {
   // As NodeContext::where(): errors in a run read like the validator's.
   std::string where() const;
   [[noreturn]] void fail(const std::string& param, const std::string& message) const;
-  [[noreturn]] void fail(const std::string& message) const;  // about no one parameter
+  [[noreturn]] void fail(const std::string& message) const;  // "<where>: message", no parameter named
   void warn(const std::string& message) const;
 };
 
