@@ -12,27 +12,6 @@
 
 namespace prism::nodes {
 
-// The input slot of reference k: optional inputs that are absent leave no entry, so an op with
-// several optional inputs tells them apart by the label ("parameter 'depth' ('passes.depth')").
-std::string inputSlot(const graph::NodeContext& ctx, size_t k) {
-  const std::string& label = ctx.inputLabel(k);
-  const auto a = label.find('\''), b = label.find('\'', a + 1);
-  std::string slot = label.substr(a + 1, b - a - 1);
-  const auto bracket = slot.find('[');
-  return bracket == std::string::npos ? slot : slot.substr(0, bracket);
-}
-
-std::vector<int> slotIndices(const graph::NodeContext& ctx, size_t references, const char* const* slots,
-                             int slotCount) {
-  std::vector<int> index(size_t(slotCount), -1);
-  for (size_t k = 0; k < references; ++k) {
-    const std::string s = inputSlot(ctx, k);
-    for (int j = 0; j < slotCount; ++j)
-      if (s == slots[j]) index[size_t(j)] = int(k);
-  }
-  return index;
-}
-
 namespace {
 
 const char* const kSlots[] = {"N",    "P",      "albedo",      "id",          "depth",
@@ -70,7 +49,9 @@ class Relight : public graph::Op {
 
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
     sameSize(ctx, in);
-    slot_ = slotIndices(ctx, in.size(), kSlots, kSlotCount);
+    slot_.assign(kSlotCount, -1);
+    for (int s = 0; s < kSlotCount; ++s)
+      if (const auto k = ctx.input(kSlots[s])) slot_[s] = int(*k);
     auto expect = [&](int s, size_t n, const char* what) {
       if (slot_[s] < 0) return;
       const auto& c = in[size_t(slot_[s])].channels;
@@ -157,8 +138,8 @@ class Relight : public graph::Op {
       for (int s : {kP, kN, kAlbedo, kId, kDepth})
         if (const Image* im = input(s); im && im->camera && !cam) cam = im->camera;
     if (!cam)
-      throw Error(where_ + ": parameter 'camera': the inputs carry no camera in their header; give one as "
-                           "{\"from\": [x, y, z], \"to\": [x, y, z], \"up\": [0, 1, 0], \"fov\": degrees}");
+      ctx.fail("camera", "the inputs carry no camera in their header; give one as "
+                         "{\"from\": [x, y, z], \"to\": [x, y, z], \"up\": [0, 1, 0], \"fov\": degrees}");
     if (cam->width != width_ || cam->height != height_) {
       // A camera rendered at another resolution sees the same frame; only the pixel grid differs.
       cam->width = width_;
@@ -183,8 +164,8 @@ class Relight : public graph::Op {
             if (it != im->attributes.end()) header = it->second;
           }
         if (header.empty())
-          throw Error(where_ + ": parameter 'materials': the inputs' header has no prism:materials; give "
-                               "'material' (one for every pixel) or 'materials' (an array by id)");
+          ctx.fail("materials", "the inputs' header has no prism:materials; give "
+                                "'material' (one for every pixel) or 'materials' (an array by id)");
         const auto parsed = relight::parseHeaderMaterials(header, where_);
         for (const auto& [name, material] : byName_) {
           bool found = false;
@@ -192,8 +173,8 @@ class Relight : public graph::Op {
           if (!found) {
             std::string names;
             for (const auto& m : parsed) names += (names.empty() ? "" : ", ") + m.name;
-            throw Error(where_ + ": parameter 'materials'." + name + ": no material of that name in the header (it has: " +
-                        names + ")");
+            ctx.fail("parameter 'materials'." + name + ": no material of that name in the header (it has: " + names +
+                     ")");
           }
         }
         for (const auto& m : parsed) {

@@ -1,6 +1,7 @@
 // The engine's promises, checked through its statistics and results: demand (unreached nodes
 // never run, a render computes only what is read), compute-once for shared nodes and equal
 // hashes, fused per-pixel chains equal to the arithmetic, and the per-op maths.
+#include "core/error.h"
 #include "core/graph/engine.h"
 #include "core/image_io.h"
 #include "nodes/nodes.h"
@@ -212,4 +213,149 @@ TEST(GraphRead, CyclesLayersAreFoundByTheirShortNamesAndByAliases) {
   const Image cycles = readExr(sourcePath("tests/data/cycles-3.4-passes.exr"));
   EXPECT_EQ(compareLayers(readExr(dir + "/out/combined.exr"), "", cycles, "ViewLayer.Combined").maxAbs, 0);
   EXPECT_EQ(compareLayers(readExr(dir + "/out/col.exr"), "", cycles, "ViewLayer.DiffCol").maxAbs, 0);
+}
+
+// The op API itself, through a probe op that records what its contexts told it. The graphs are
+// parsed in memory against a registry of the probe and `constant`, so no built-in op has to use
+// an API for it to be tested.
+namespace {
+
+struct Probed {
+  std::optional<size_t> a, extra, last;
+  graph::InputRange more;
+  std::vector<std::string> slots;
+  std::optional<double> focus;
+  std::string computeError;  // when set, compute fails with it through ComputeContext::fail
+};
+
+class Probe : public graph::Op {
+ public:
+  explicit Probe(Probed& p) : p_(p) {}
+  void configure(graph::NodeContext& ctx) override { p_.focus = ctx.optionalNumber("focus"); }
+  graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
+    p_.a = ctx.input("a");
+    p_.extra = ctx.input("extra");
+    p_.more = ctx.inputs("more");
+    p_.last = ctx.input("last");
+    p_.slots.clear();
+    for (size_t k = 0; k < ctx.referenceCount(); ++k) p_.slots.push_back(ctx.inputSlot(k));
+    return in[0];
+  }
+  Image compute(graph::ComputeContext& ctx, const std::vector<Image>&, const graph::ChannelSet&) override {
+    if (!p_.computeError.empty()) ctx.fail("focus", p_.computeError);
+    ctx.warn("probe warning");
+    return {};
+  }
+  bool isSink() const override { return true; }
+
+ private:
+  Probed& p_;
+};
+
+graph::OpRegistry probeOps(Probed& p) {
+  graph::OpRegistry ops;
+  ops.add(*nodes::builtinOps().find("constant"));
+  ops.add({"probe", "records its context",
+           {{"a", graph::InputArity::One, ""},
+            {"extra", graph::InputArity::Optional, ""},
+            {"more", graph::InputArity::Many, ""},
+            {"last", graph::InputArity::Optional, ""}},
+           {{"focus", graph::ParamType::OptionalNumber, nullptr, "", {}, 0.0, 100.0}},
+           [&p] { return std::make_unique<Probe>(p); }});
+  return ops;
+}
+
+graph::Graph parseProbe(const graph::OpRegistry& ops, const nlohmann::json& probe) {
+  nlohmann::json p = probe;
+  p["op"] = "probe";
+  const nlohmann::json g = {{"prism_graph", 1},
+                            {"nodes", {{"c", {{"op", "constant"}, {"width", 2}, {"height", 2}}}, {"p", p}}}};
+  return graph::parseGraph(g, "probe.json", ops);
+}
+
+std::string parseError(const graph::OpRegistry& ops, const nlohmann::json& probe) {
+  try {
+    parseProbe(ops, probe);
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+}  // namespace
+
+TEST(GraphOpApi, InputsAreFoundByName) {
+  Probed p;
+  const auto ops = probeOps(p);
+  parseProbe(ops, {{"a", "c"}, {"more", {"c", "c.beauty"}}, {"last", "c"}});
+  EXPECT_EQ(p.a, std::optional<size_t>(0));
+  EXPECT_EQ(p.extra, std::nullopt) << "an absent optional input has no reference";
+  EXPECT_EQ(p.more.begin, 1u);
+  EXPECT_EQ(p.more.size(), 2u);
+  EXPECT_EQ(p.last, std::optional<size_t>(3)) << "shifted down by the absent 'extra'";
+  EXPECT_EQ(p.slots, (std::vector<std::string>{"a", "more", "more", "last"}));
+
+  parseProbe(ops, {{"a", "c"}, {"extra", "c"}, {"more", {"c"}}});
+  EXPECT_EQ(p.extra, std::optional<size_t>(1));
+  EXPECT_EQ(p.more.begin, 2u);
+  EXPECT_EQ(p.more.size(), 1u);
+  EXPECT_EQ(p.last, std::nullopt);
+}
+
+TEST(GraphOpApi, OptionalNumberIsUnsetWhenAbsentOrNull) {
+  Probed p;
+  const auto ops = probeOps(p);
+  const nlohmann::json refs = {{"a", "c"}, {"more", {"c"}}};
+  parseProbe(ops, refs);
+  EXPECT_EQ(p.focus, std::nullopt);
+  nlohmann::json given = refs;
+  given["focus"] = 2.5;
+  parseProbe(ops, given);
+  EXPECT_EQ(p.focus, std::optional<double>(2.5));
+  given["focus"] = nullptr;
+  p.focus = 1.0;
+  parseProbe(ops, given);
+  EXPECT_EQ(p.focus, std::nullopt) << "null is unset, as when absent";
+  // Absent and null are the same node: the same hash, so the same cached result.
+  const uint64_t nullHash = parseProbe(ops, given).nodes[1].hash;
+  EXPECT_EQ(parseProbe(ops, refs).nodes[1].hash, nullHash);
+}
+
+TEST(GraphOpApi, OptionalNumberIsCheckedLikeANumber) {
+  Probed p;
+  const auto ops = probeOps(p);
+  nlohmann::json bad = {{"a", "c"}, {"more", {"c"}}, {"focus", 200}};
+  EXPECT_EQ(parseError(ops, bad),
+            "probe.json: node 'p': parameter 'focus': expected a number in [0, 100] or null (unset), got 200");
+  bad["focus"] = "near";
+  EXPECT_EQ(parseError(ops, bad),
+            "probe.json: node 'p': parameter 'focus': expected a number in [0, 100] or null (unset), got \"near\"");
+  const graph::ParamSpec* focus = ops.find("probe")->param("focus");
+  EXPECT_FALSE(focus->required()) << "an optional number is never required";
+  EXPECT_STREQ(graph::paramTypeName(focus->type), "number (optional)");
+  EXPECT_TRUE(nodes::builtinOps().find("write")->param("file")->required());
+}
+
+TEST(GraphOpApi, AnOptionalNumberCannotHaveANumberDefault) {
+  graph::OpRegistry ops;
+  EXPECT_THROW(ops.add({"odd", "", {}, {{"x", graph::ParamType::OptionalNumber, 1.0, ""}}, [] {
+                          return std::unique_ptr<graph::Op>();
+                        }}),
+               Error);
+}
+
+TEST(GraphOpApi, ComputeFailuresAndWarningsNameTheNode) {
+  Probed p;
+  const auto ops = probeOps(p);
+  graph::Graph g = parseProbe(ops, {{"a", "c"}, {"more", {"c"}}});
+  testing::internal::CaptureStderr();
+  graph::run(g);
+  EXPECT_EQ(testing::internal::GetCapturedStderr(), "prism: warning: node 'p': probe warning\n");
+  p.computeError = "the inputs carry no camera";
+  try {
+    graph::run(g);
+    ADD_FAILURE() << "compute did not fail";
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(), "probe.json: node 'p': parameter 'focus': the inputs carry no camera");
+  }
 }

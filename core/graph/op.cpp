@@ -17,6 +17,7 @@ const char* paramTypeName(ParamType type) {
     case ParamType::Boolean: return "boolean";
     case ParamType::String: return "string";
     case ParamType::Choice: return "choice";
+    case ParamType::OptionalNumber: return "number (optional)";
     case ParamType::Colour: return "colour";
     case ParamType::Numbers: return "numbers";
     case ParamType::Strings: return "strings";
@@ -91,6 +92,10 @@ const InputSpec* OpSpec::input(const std::string& n) const {
 
 void OpRegistry::add(OpSpec spec) {
   if (find(spec.name)) throw Error("internal: op '" + spec.name + "' registered twice");
+  // Unset is what makes it optional; with a number default it would be a Number that null unsets.
+  for (const auto& p : spec.params)
+    if (p.type == ParamType::OptionalNumber && !p.fallback.is_null())
+      throw Error("internal: op '" + spec.name + "': optional number '" + p.name + "' has a default (it is unset)");
   specs_.push_back(std::move(spec));
 }
 
@@ -106,17 +111,59 @@ std::string OpRegistry::names() const {
   return list;
 }
 
-std::string NodeContext::where() const { return graphFile_ + ": node '" + node_ + "'"; }
+std::string nodeWhere(const std::string& graphFile, const std::string& node) {
+  return graphFile + ": node '" + node + "'";
+}
+
+namespace {
+
+std::string aboutParam(const std::string& param, const std::string& message) {
+  return "parameter '" + param + "': " + message;
+}
+
+}  // namespace
+
+std::string NodeContext::where() const { return nodeWhere(graphFile_, node_); }
 
 void NodeContext::fail(const std::string& param, const std::string& message) const {
-  throw Error(where() + ": parameter '" + param + "': " + message);
+  throw Error(where() + ": " + aboutParam(param, message));
 }
 
 void NodeContext::failInput(size_t index, const std::string& message) const {
-  throw Error(where() + ": " + inputLabels_.at(index) + ": " + message);
+  throw Error(where() + ": " + inputLabel(index) + ": " + message);
+}
+
+const InputSpec& NodeContext::declared(const std::string& slot) const {
+  const InputSpec* in = spec_.input(slot);
+  if (!in) throw Error("internal: op '" + spec_.name + "' has no input '" + slot + "'");
+  return *in;
+}
+
+std::optional<size_t> NodeContext::input(const std::string& slot) const {
+  if (declared(slot).arity == InputArity::Many)
+    throw Error("internal: input '" + slot + "' of op '" + spec_.name + "' is a list; use inputs()");
+  const InputRange r = inputs(slot);
+  if (r.empty()) return std::nullopt;
+  return r.begin;
+}
+
+InputRange NodeContext::inputs(const std::string& slot) const {
+  declared(slot);
+  InputRange r;
+  while (r.begin < references_.size() && references_[r.begin].slot != slot) ++r.begin;
+  r.end = r.begin;
+  while (r.end < references_.size() && references_[r.end].slot == slot) ++r.end;
+  return r;
 }
 
 double NodeContext::number(const std::string& p) const { return params_.at(p).get<double>(); }
+
+std::optional<double> NodeContext::optionalNumber(const std::string& p) const {
+  const auto& v = params_.at(p);
+  if (v.is_null()) return std::nullopt;
+  return v.get<double>();
+}
+
 int NodeContext::integer(const std::string& p) const { return params_.at(p).get<int>(); }
 bool NodeContext::boolean(const std::string& p) const { return params_.at(p).get<bool>(); }
 std::string NodeContext::string(const std::string& p) const { return params_.at(p).get<std::string>(); }
@@ -152,7 +199,17 @@ std::string NodeContext::outputPath(const std::string& name) const {
 
 std::string NodeContext::outputFile(const std::string& p) const { return outputPath(string(p)); }
 
-void ComputeContext::warn(const std::string& message) const {
+std::string ComputeContext::where() const { return nodeWhere(graphFile, node); }
+
+void ComputeContext::fail(const std::string& param, const std::string& message) const {
+  fail(aboutParam(param, message));
+}
+
+void ComputeContext::fail(const std::string& message) const { throw Error(where() + ": " + message); }
+
+void ComputeContext::warn(const std::string& message) const { warnAbout(node, message); }
+
+void warnAbout(const std::string& node, const std::string& message) {
   std::fprintf(stderr, "prism: warning: node '%s': %s\n", node.c_str(), message.c_str());
 }
 

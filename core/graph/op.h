@@ -23,6 +23,7 @@ namespace prism::graph {
 
 enum class ParamType {
   Number, Integer, Boolean, String, Choice,
+  OptionalNumber,  // a number or unset (absent or null): "from the camera", "the input's own"
   Colour,      // [r, g, b] or one number
   Numbers,     // [x, ...] or one number
   Strings,     // ["a", ...]
@@ -40,10 +41,12 @@ struct ParamSpec {
         choices(std::move(choices_)), min(min_), max(max_) {}
   std::string name;
   ParamType type;
-  nlohmann::json fallback;  // null: required
+  // null: required, except that an OptionalNumber is never required and its null means unset.
+  nlohmann::json fallback;
   std::string doc;
   std::vector<std::string> choices;  // Choice only
-  double min = -HUGE_VAL, max = HUGE_VAL;  // Number, Integer, Numbers, Colour
+  double min = -HUGE_VAL, max = HUGE_VAL;  // Number, OptionalNumber, Integer, Numbers, Colour
+  bool required() const { return fallback.is_null() && type != ParamType::OptionalNumber; }
 };
 
 enum class InputArity { One, Optional, Many };
@@ -126,13 +129,28 @@ class OpRegistry {
   std::vector<OpSpec> specs_;
 };
 
-// A node's view of its validated parameters and of where messages and paths point.
+// The references [begin, end) that fill one input; empty where an optional input is absent.
+struct InputRange {
+  size_t begin = 0, end = 0;
+  size_t size() const { return end - begin; }
+  bool empty() const { return begin == end; }
+};
+
+// "<graph file>: node 'name'", the prefix of every message about a node, before it runs and while.
+std::string nodeWhere(const std::string& graphFile, const std::string& node);
+
+// A node's view of its validated parameters, its references and where messages and paths point.
 class NodeContext {
  public:
-  NodeContext(std::string graphFile, std::string graphDir, std::string outDir, std::string node,
-              const nlohmann::json& params, std::vector<std::string> inputLabels)
+  // One reference as the op sees it: the input it fills ("inputs") and how messages name it
+  // ("parameter 'inputs'[1] ('passes.diffuse')").
+  struct Reference {
+    std::string slot, label;
+  };
+  NodeContext(std::string graphFile, std::string graphDir, std::string outDir, std::string node, const OpSpec& spec,
+              const nlohmann::json& params, std::vector<Reference> references)
       : graphFile_(std::move(graphFile)), graphDir_(std::move(graphDir)), outDir_(std::move(outDir)),
-        node_(std::move(node)), params_(params), inputLabels_(std::move(inputLabels)) {}
+        node_(std::move(node)), spec_(spec), params_(params), references_(std::move(references)) {}
 
   const std::string& node() const { return node_; }
   // "<graph file>: node 'name'", the prefix of every message about this node.
@@ -140,9 +158,19 @@ class NodeContext {
   [[noreturn]] void fail(const std::string& param, const std::string& message) const;
   // `index` counts references in declaration order; the message names the parameter and reference.
   [[noreturn]] void failInput(size_t index, const std::string& message) const;
-  const std::string& inputLabel(size_t index) const { return inputLabels_.at(index); }
+  const std::string& inputLabel(size_t index) const { return references_.at(index).label; }
+
+  // References are in the order the op declares its inputs, so absent optional inputs shift the
+  // indices of later ones: ops find theirs by input name.
+  size_t referenceCount() const { return references_.size(); }
+  const std::string& inputSlot(size_t index) const { return references_.at(index).slot; }
+  // The reference filling a One or Optional input; nullopt where an Optional one is absent.
+  std::optional<size_t> input(const std::string& slot) const;
+  // The references of any input, in the order written (a Many input's list).
+  InputRange inputs(const std::string& slot) const;
 
   double number(const std::string& p) const;
+  std::optional<double> optionalNumber(const std::string& p) const;  // nullopt: unset
   int integer(const std::string& p) const;
   bool boolean(const std::string& p) const;
   std::string string(const std::string& p) const;
@@ -156,18 +184,31 @@ class NodeContext {
   const nlohmann::json& json(const std::string& p) const { return params_.at(p); }
 
  private:
+  const InputSpec& declared(const std::string& slot) const;
+
   std::string graphFile_, graphDir_, outDir_, node_;
+  const OpSpec& spec_;
   const nlohmann::json& params_;
-  std::vector<std::string> inputLabels_;
+  std::vector<Reference> references_;
 };
 
+// A node's view while it computes: the run's settings, its statistics, and messages naming it.
 class ComputeContext {
  public:
+  std::string graphFile;  // as the graph was loaded, for messages
   std::string node;
   int threads = 0;       // 0: all cores
   bool progress = false;
   std::map<std::string, double> counters;  // per-node statistics (rays, files written)
+  // As NodeContext::where(): errors in a run read like the validator's.
+  std::string where() const;
+  [[noreturn]] void fail(const std::string& param, const std::string& message) const;
+  [[noreturn]] void fail(const std::string& message) const;  // "<where>: message", no parameter named
   void warn(const std::string& message) const;
 };
+
+// Every warning about a node goes through here (ComputeContext::warn, the engine's NaN/Inf
+// counts), so they all read "prism: warning: node 'name': ..." and reach stderr one way.
+void warnAbout(const std::string& node, const std::string& message);
 
 }  // namespace prism::graph
