@@ -15,18 +15,9 @@ namespace prism::nodes {
 
 namespace {
 
-// -1, the default, means "take it from the camera": the graph format has no absent number.
-// fromCameraParam and fromCameraOr are all that know it.
-constexpr double kFromCamera = -1;
-
+// A lens parameter left unset takes the image's camera's value.
 graph::ParamSpec fromCameraParam(const char* name, const char* doc) {
-  return {name, graph::ParamType::Number, kFromCamera, doc};
-}
-
-std::optional<double> fromCameraOr(const graph::NodeContext& ctx, const std::string& param) {
-  const double v = ctx.number(param);
-  if (v == kFromCamera) return std::nullopt;
-  return v;
+  return {name, graph::ParamType::OptionalNumber, nullptr, doc};
 }
 
 // The lens and zdepth parameters as given; nullopt: the camera's.
@@ -42,12 +33,12 @@ std::string num(double v) {
 
 LensParams lensParams(graph::NodeContext& ctx) {
   LensParams p;
-  p.aperture = fromCameraOr(ctx, "aperture");
-  p.fstop = fromCameraOr(ctx, "fstop");
-  p.focalMm = fromCameraOr(ctx, "focal_length_mm");
-  p.focus = fromCameraOr(ctx, "focus_distance");
-  p.near = fromCameraOr(ctx, "near");
-  p.far = fromCameraOr(ctx, "far");
+  p.aperture = ctx.optionalNumber("aperture");
+  p.fstop = ctx.optionalNumber("fstop");
+  p.focalMm = ctx.optionalNumber("focal_length_mm");
+  p.focus = ctx.optionalNumber("focus_distance");
+  p.near = ctx.optionalNumber("near");
+  p.far = ctx.optionalNumber("far");
   if (p.aperture && p.fstop) ctx.fail("fstop", "give either 'aperture' (the lens radius) or 'fstop', not both");
   if (p.aperture && !(*p.aperture >= 0))
     ctx.fail("aperture", "expected a lens radius >= 0 in scene units, got " + num(*p.aperture));
@@ -64,7 +55,6 @@ LensParams lensParams(graph::NodeContext& ctx) {
 class ZDefocus : public graph::Op {
  public:
   void configure(graph::NodeContext& ctx) override {
-    where_ = ctx.where();
     settings_.method = ctx.string("method") == "gather" ? DefocusMethod::Gather : DefocusMethod::Layered;
     settings_.maxRadius = float(ctx.number("max_radius"));
     settings_.blades = ctx.integer("blades");
@@ -103,8 +93,8 @@ class ZDefocus : public graph::Op {
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
     const Image& image = in[0];
     const std::optional<Camera> cam = image.camera ? image.camera : in[1].camera;
-    const std::vector<float> depth = depthOf(*in[1].channel(depthChannel_).data, cam);
-    const DefocusLens lens = lensOf(cam, image.height());
+    const std::vector<float> depth = depthOf(ctx, *in[1].channel(depthChannel_).data, cam);
+    const DefocusLens lens = lensOf(ctx, cam, image.height());
     if (!(lens.apertureRadius > 0))
       ctx.warn("the lens has no aperture (a pinhole): nothing to defocus; give aperture or fstop");
     Image picked(image.width(), image.height());
@@ -121,18 +111,19 @@ class ZDefocus : public graph::Op {
 
  private:
   // Distance along the viewing axis from the depth input's channel.
-  std::vector<float> depthOf(const std::vector<float>& raw, const std::optional<Camera>& cam) const {
+  std::vector<float> depthOf(const graph::ComputeContext& ctx, const std::vector<float>& raw,
+                             const std::optional<Camera>& cam) const {
     if (!zdepth_) return raw;
     const auto& near = params_.near;
     const auto& far = params_.far;
     if ((!near || !far) && !cam)
-      fail(near ? "far" : "near", "the zdepth input has no camera in its header: give near and far");
+      ctx.fail(near ? "far" : "near", "the zdepth input has no camera in its header: give near and far");
     const float n = float(near ? *near : cam->near), f = float(far ? *far : cam->far);
-    if (!(f > n)) fail("far", "expected far > near, got near " + num(n) + " and far " + num(f));
+    if (!(f > n)) ctx.fail("far", "expected far > near, got near " + num(n) + " and far " + num(f));
     return depthFromZdepth(raw, n, f);
   }
   // The camera's lens (if any) with what the parameters override.
-  DefocusLens lensOf(const std::optional<Camera>& cam, int imageHeight) const {
+  DefocusLens lensOf(const graph::ComputeContext& ctx, const std::optional<Camera>& cam, int imageHeight) const {
     const LensParams& p = params_;
     DefocusLens lens;
     if (cam) lens = DefocusLens::fromCamera(*cam, imageHeight);
@@ -140,7 +131,7 @@ class ZDefocus : public graph::Op {
       // The field of view this focal length has on the 24 mm film back the renderer assumes.
       lens.pixelsPerTan = float(imageHeight) * float(*p.focalMm) / Camera::kFilmHeightMm;
     } else if (!cam) {
-      fail("focal_length_mm", "the image has no camera in its header: give focal_length_mm (and a lens)");
+      ctx.fail("focal_length_mm", "the image has no camera in its header: give focal_length_mm (and a lens)");
     }
     if (p.aperture) {
       lens.apertureRadius = float(*p.aperture);
@@ -148,22 +139,17 @@ class ZDefocus : public graph::Op {
       const float fMm = p.focalMm ? float(*p.focalMm) : cam->focalLengthMm();
       lens.apertureRadius = fMm * 1e-3f / (2.0f * float(*p.fstop));
     } else if (!cam) {
-      fail("aperture", "the image has no camera in its header: give aperture or fstop");
+      ctx.fail("aperture", "the image has no camera in its header: give aperture or fstop");
     }
     if (p.focus) {
       lens.focusDistance = float(*p.focus);
     } else if (!cam) {
-      fail("focus_distance", "the image has no camera in its header: give focus_distance");
+      ctx.fail("focus_distance", "the image has no camera in its header: give focus_distance");
     }
     if (!(lens.focusDistance > 0))
-      fail("focus_distance", "the camera's focus distance is " + num(lens.focusDistance) + ": give focus_distance");
+      ctx.fail("focus_distance", "the camera's focus distance is " + num(lens.focusDistance) + ": give focus_distance");
     return lens;
   }
-  [[noreturn]] void fail(const std::string& param, const std::string& message) const {
-    throw Error(where_ + ": parameter '" + param + "': " + message);
-  }
-
-  std::string where_;
   DefocusSettings settings_;
   LensParams params_;
   std::string depthChannel_;
@@ -183,14 +169,14 @@ graph::OpSpec zdefocusOp() {
             "layered",
             "layered: depth-sorted layers composited back to front; gather: faster, leaks at edges",
             {"layered", "gather"}},
-           fromCameraParam("aperture", "lens radius in scene units; -1 (default): from fstop or the image's camera"),
-           fromCameraParam("fstop", "f-number N: radius = focal length / (2N); -1 (default): the camera's aperture"),
+           fromCameraParam("aperture", "lens radius in scene units; unset: from fstop or the image's camera"),
+           fromCameraParam("fstop", "f-number N: radius = focal length / (2N); unset: the camera's aperture"),
            fromCameraParam("focal_length_mm",
-                           "focal length on a 24 mm film back (sets the pixel scale); -1: from the camera's field of "
-                           "view"),
-           fromCameraParam("focus_distance", "distance of the sharp plane along the viewing axis; -1: the camera's"),
-           fromCameraParam("near", "zdepth only: the near value; -1: the camera's"),
-           fromCameraParam("far", "zdepth only: the far value; -1: the camera's"),
+                           "focal length on a 24 mm film back (sets the pixel scale); unset: from the camera's field "
+                           "of view"),
+           fromCameraParam("focus_distance", "distance of the sharp plane along the viewing axis; unset: the camera's"),
+           fromCameraParam("near", "zdepth only: the near value; unset: the camera's"),
+           fromCameraParam("far", "zdepth only: the far value; unset: the camera's"),
            {"max_radius", graph::ParamType::Number, 32.0, "largest circle of confusion, pixels", {}, 1.0, 256.0},
            {"blades", graph::ParamType::Integer, 0, "bokeh: 0 a disc, >= 3 a regular polygon", {}, 0, 16},
            {"rotation", graph::ParamType::Number, 0.0, "polygon rotation, degrees counter-clockwise"},
