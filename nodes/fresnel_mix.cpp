@@ -15,6 +15,7 @@
 #include <tbb/task_arena.h>
 
 #include <atomic>
+#include <functional>
 #include <cmath>
 #include <glm/geometric.hpp>
 
@@ -72,88 +73,18 @@ class FresnelMix : public graph::Op {
   }
 
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
-    auto input = [&](int s) -> const Image& { return in[size_t(slot_[s])]; };
-    std::optional<Camera> cam;
-    if (!camera_.empty()) cam = parseCamera(JsonReader(camera_, where_, "parameter 'camera'"), std::pair{width_, height_});
-    for (int s : {kP, kN, kA})
-      if (!cam && input(s).camera) cam = input(s).camera;
-    if (!cam)
-      ctx.fail("camera", "the inputs carry no camera in their header; give one as "
-                         "{\"from\": [x, y, z], \"to\": [x, y, z], \"up\": [0, 1, 0], \"fov\": degrees}");
-    std::vector<Reflection> byId;
-    if (slot_[kId] >= 0) {
-      std::string header;
-      for (int s : {kId, kN, kP, kA})
-        if (header.empty()) {
-          auto it = input(s).attributes.find(header::kMaterials);
-          if (it != input(s).attributes.end()) header = it->second;
-        }
-      if (header.empty())
-        ctx.fail("id", "the inputs' header has no prism:materials to take each material's "
-                       "reflection from; leave 'id' out to use method, ior, Kr and colour everywhere");
-      for (const auto& m : relight::parseHeaderMaterials(header, where_)) byId.push_back(m.reflection);
-    }
-    const size_t npix = size_t(width_) * size_t(height_);
-    const float* N[3];
-    const float* P[3];
-    for (int c = 0; c < 3; ++c) {
-      N[c] = input(kN).channel(channels_[kN][size_t(c)]).data->data();
-      P[c] = input(kP).channel(channels_[kP][size_t(c)]).data->data();
-    }
-    const float* id = slot_[kId] >= 0 ? input(kId).channel(channels_[kId][0]).data->data() : nullptr;
-    const float* mask = slot_[kMask] >= 0 ? input(kMask).channel(channels_[kMask][0]).data->data() : nullptr;
-    std::vector<std::string> chans;
-    for (const auto& c : channels_[kA])
-      if (demanded.count(c)) chans.push_back(c);
-    std::vector<const float*> A, B;
-    std::vector<std::vector<float>> outs;
-    for (size_t c = 0; c < chans.size(); ++c) outs.push_back(std::move(*newPlane(npix)));  // core/plane.h
-    std::vector<int> colourIndex;
-    for (const auto& c : chans) {
-      A.push_back(input(kA).channel(c).data->data());
-      B.push_back(input(kB).channel(c).data->data());
-      const std::string ch = splitChannelName(c).second;
-      colourIndex.push_back(ch == "R" ? 0 : ch == "G" ? 1 : ch == "B" ? 2 : -1);
-    }
-    const relight::ViewDirections view(*cam);
-    const size_t w = size_t(width_);
+    const auto input = [&](int s) -> const Image& { return in[size_t(slot_[s])]; };
+    const Camera cam = cameraFor(ctx, input);
+    const std::vector<Reflection> byId = reflectionsById(ctx, input);
+    Planes planes = planesFor(input, demanded);
+    const relight::ViewDirections view(cam);
+    const size_t w = size_t(width_), npix = size_t(width_) * size_t(height_);
     std::atomic<size_t> unlit{0}, nonFinite{0};
     auto body = [&](const tbb::blocked_range<size_t>& r) {
-      size_t u = 0, nf = 0;
-      for (size_t i = r.begin(); i < r.end(); ++i) {
-        const glm::vec3 n(N[0][i], N[1][i], N[2][i]), p(P[0][i], P[1][i], P[2][i]);
-        const Reflection* refl = &uniform_;
-        bool ok = std::isfinite(n.x + n.y + n.z + p.x + p.y + p.z) && glm::dot(n, n) > 0.0f;
-        if (!ok && std::isfinite(n.x + n.y + n.z + p.x + p.y + p.z)) ++u;  // background: N = 0
-        else if (!ok) ++nf;
-        if (ok && id) {
-          const float v = id[i];
-          if (!(v >= 0.0f) || size_t(v + 0.5f) >= byId.size()) {
-            ok = false;
-            ++(std::isfinite(v) ? u : nf);
-          } else {
-            refl = &byId[size_t(v + 0.5f)];
-          }
-        }
-        float t = 0.0f;
-        bool blend = true;
-        if (ok && refl->Kr > 0.0f) {
-          const glm::vec3 nn = glm::normalize(n);
-          const float cosI = glm::dot(nn, view(i % w, i / w, p));
-          t = refl->Kr * shading::fresnelWeight(refl->fresnel, cosI, refl->ior);
-          if (mask) t *= std::isfinite(mask[i]) ? mask[i] : 0.0f;
-          blend = refl->blend;
-        }
-        for (size_t c = 0; c < chans.size(); ++c) {
-          const float a = A[c][i], b = B[c][i];
-          const float tint = colourIndex[c] >= 0 ? refl->colour[colourIndex[c]] : 1.0f;
-          // The renderer's order: (1 − Kr·F)·local + Kr·F·colour·reflected.
-          if (t == 0.0f) outs[c][i] = a;
-          else outs[c][i] = (blend ? shading::keepBeside(t) * a : a) + t * tint * b;
-        }
-      }
-      unlit += u;
-      nonFinite += nf;
+      PixelCounts counts;
+      for (size_t i = r.begin(); i < r.end(); ++i) blendPixel(planes, byId, view, i % w, i / w, i, counts);
+      unlit += counts.unlit;
+      nonFinite += counts.nonFinite;
     };
     const int threads = ctx.threads > 0 ? ctx.threads : tbb::this_task_arena::max_concurrency();
     tbb::task_arena arena(threads);
@@ -164,11 +95,108 @@ class FresnelMix : public graph::Op {
     Image out(width_, height_);
     out.camera = cam;
     out.attributes = input(kA).attributes;
-    for (size_t c = 0; c < chans.size(); ++c) out.addChannel(chans[c], std::move(outs[c]));
+    for (size_t c = 0; c < planes.channels.size(); ++c) out.addChannel(planes.channels[c], std::move(planes.out[c]));
     return out;
   }
 
  private:
+  using InputOf = std::function<const Image&(int slot)>;
+
+  // The planes one run reads and writes, per demanded channel of A.
+  struct Planes {
+    const float* N[3];
+    const float* P[3];
+    const float* id = nullptr;
+    const float* mask = nullptr;
+    std::vector<std::string> channels;  // demanded, in A's order
+    std::vector<const float*> A, B;
+    std::vector<int> colourIndex;  // 0, 1, 2 for R, G, B (the reflection colour's component); -1: untinted
+    std::vector<std::vector<float>> out;
+  };
+  struct PixelCounts {
+    size_t unlit = 0, nonFinite = 0;
+  };
+
+  // The camera: the parameter first, else a header's.
+  Camera cameraFor(const graph::ComputeContext& ctx, const InputOf& input) const {
+    std::optional<Camera> cam;
+    if (!camera_.empty()) cam = parseCamera(JsonReader(camera_, where_, "parameter 'camera'"), std::pair{width_, height_});
+    for (int s : {kP, kN, kA})
+      if (!cam && input(s).camera) cam = input(s).camera;
+    if (!cam)
+      ctx.fail("camera", "the inputs carry no camera in their header; give one as "
+                         "{\"from\": [x, y, z], \"to\": [x, y, z], \"up\": [0, 1, 0], \"fov\": degrees}");
+    return *cam;
+  }
+
+  // With an id input, each material's reflection from the header; otherwise none (the uniform
+  // parameters hold everywhere).
+  std::vector<Reflection> reflectionsById(const graph::ComputeContext& ctx, const InputOf& input) const {
+    std::vector<Reflection> byId;
+    if (slot_[kId] < 0) return byId;
+    const std::string header = relight::headerMaterials({&input(kId), &input(kN), &input(kP), &input(kA)});
+    if (header.empty())
+      ctx.fail("id", std::string("the inputs' header has no ") + header::kMaterials +
+                         " to take each material's reflection from; leave 'id' out to use method, ior, Kr and colour "
+                         "everywhere");
+    for (const auto& m : relight::parseHeaderMaterials(header, where_)) byId.push_back(m.reflection);
+    return byId;
+  }
+
+  Planes planesFor(const InputOf& input, const graph::ChannelSet& demanded) const {
+    Planes p;
+    for (int c = 0; c < 3; ++c) {
+      p.N[c] = input(kN).channel(channels_[kN][size_t(c)]).data->data();
+      p.P[c] = input(kP).channel(channels_[kP][size_t(c)]).data->data();
+    }
+    if (slot_[kId] >= 0) p.id = input(kId).channel(channels_[kId][0]).data->data();
+    if (slot_[kMask] >= 0) p.mask = input(kMask).channel(channels_[kMask][0]).data->data();
+    const size_t npix = size_t(width_) * size_t(height_);
+    for (const auto& c : channels_[kA]) {
+      if (!demanded.count(c)) continue;
+      p.channels.push_back(c);
+      p.A.push_back(input(kA).channel(c).data->data());
+      p.B.push_back(input(kB).channel(c).data->data());
+      const std::string ch = splitChannelName(c).second;
+      p.colourIndex.push_back(ch == "R" ? 0 : ch == "G" ? 1 : ch == "B" ? 2 : -1);
+      p.out.push_back(std::move(*newPlane(npix)));  // core/plane.h
+    }
+    return p;
+  }
+
+  // One pixel: (1 − Kr·F)·A + Kr·F·colour·B in the renderer's order, or A where nothing reflects.
+  void blendPixel(Planes& p, const std::vector<Reflection>& byId, const relight::ViewDirections& view, size_t x,
+                  size_t y, size_t i, PixelCounts& counts) const {
+    const glm::vec3 n(p.N[0][i], p.N[1][i], p.N[2][i]), pos(p.P[0][i], p.P[1][i], p.P[2][i]);
+    const Reflection* refl = &uniform_;
+    const bool finite = std::isfinite(n.x + n.y + n.z + pos.x + pos.y + pos.z);
+    bool ok = finite && glm::dot(n, n) > 0.0f;
+    if (!ok) ++(finite ? counts.unlit : counts.nonFinite);  // finite: background, N = 0
+    if (ok && p.id) {
+      const float v = p.id[i];
+      if (!(v >= 0.0f) || size_t(v + 0.5f) >= byId.size()) {
+        ok = false;
+        ++(std::isfinite(v) ? counts.unlit : counts.nonFinite);
+      } else {
+        refl = &byId[size_t(v + 0.5f)];
+      }
+    }
+    float t = 0.0f;
+    bool blend = true;
+    if (ok && refl->Kr > 0.0f) {
+      const float cosI = glm::dot(glm::normalize(n), view(x, y, pos));
+      t = refl->weight(cosI);
+      if (p.mask) t *= std::isfinite(p.mask[i]) ? p.mask[i] : 0.0f;
+      blend = refl->blend;
+    }
+    for (size_t c = 0; c < p.channels.size(); ++c) {
+      const float a = p.A[c][i], b = p.B[c][i];
+      const float tint = p.colourIndex[c] >= 0 ? refl->colour[p.colourIndex[c]] : 1.0f;
+      if (t == 0.0f) p.out[c][i] = a;
+      else p.out[c][i] = (blend ? shading::keepBeside(t) * a : a) + t * tint * b;
+    }
+  }
+
   std::string where_;
   Reflection uniform_;
   nlohmann::json camera_;

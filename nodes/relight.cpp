@@ -9,6 +9,7 @@
 #include "nodes/relight.h"
 
 #include <algorithm>
+#include <functional>
 
 namespace prism::nodes {
 
@@ -123,16 +124,74 @@ class Relight : public graph::Op {
   }
 
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
-    auto input = [&](int s) -> const Image* { return slot_[s] < 0 ? nullptr : &in[size_t(slot_[s])]; };
-    auto planes = [&](int s) {
-      relight::Planes3 p{};
-      if (const Image* im = input(s))
-        for (size_t c = 0; c < 3; ++c) p[c] = im->channel(channels_[s][c]).data->data();
-      return p;
-    };
+    const auto input = [&](int s) -> const Image* { return slot_[s] < 0 ? nullptr : &in[size_t(slot_[s])]; };
     relight::Setup setup;
     setup.lights = lights_;
-    // The camera: parameters first (files without one, such as Blender's), else the header.
+    setup.camera = cameraFor(ctx, input);
+    chooseMaterials(ctx, input, setup);
+    relight::Inputs ri = inputPlanes(input);
+    OutputPlanes planes(size_t(width_) * size_t(height_), demanded);
+    relight::Outputs ro = outputPlanes(planes);
+    if (planes.any(channels_[kBeauty])) {
+      // The kernel writes the beauty's R G B together; a demand for one of them computes all.
+      const Image& b = *input(kBeauty);
+      for (size_t c = 0; c < channels_[kBeauty].size(); ++c) {
+        ri.beauty[c] = b.channel(channels_[kBeauty][c]).data->data();
+        ro.beauty[c] = planes.add(channels_[kBeauty][c]);
+      }
+      for (int s : {kOldAmbient, kOldDiffuse, kOldSpecular})
+        if (slot_[s] >= 0) ri.remove.push_back(rgbPlanes(input(s), s));
+    }
+    report(ctx, relight::run(setup, ri, ro, ctx.threads), setup);
+    Image out(width_, height_);
+    out.camera = setup.camera;
+    if (const Image* im = input(kN)) out.attributes = im->attributes;
+    planes.moveInto(out, channels_out_);
+    return out;
+  }
+
+ private:
+  using InputOf = std::function<const Image*(int slot)>;
+
+  // The output planes a run writes: the demanded channels, each a fresh plane (core/plane.h).
+  class OutputPlanes {
+   public:
+    OutputPlanes(size_t pixels, const graph::ChannelSet& demanded) : pixels_(pixels), demanded_(demanded) {}
+    // The plane of a channel, made on first asking.
+    float* add(const std::string& channel) {
+      auto it = planeOf_.find(channel);
+      if (it != planeOf_.end()) return it->second;
+      buffers_.emplace_back(channel, std::move(*newPlane(pixels_)));  // pages mapped in one go
+      return planeOf_[channel] = buffers_.back().second.data();
+    }
+    // A layer's R G B when any of them is demanded: the kernel writes a layer's three together.
+    relight::OutPlanes3 rgb(const std::string& layer) {
+      const std::vector<std::string> channels = {joinChannelName(layer, "R"), joinChannelName(layer, "G"),
+                                                 joinChannelName(layer, "B")};
+      if (!any(channels)) return {};
+      return {add(channels[0]), add(channels[1]), add(channels[2])};
+    }
+    bool any(const std::vector<std::string>& channels) const {
+      for (const auto& c : channels)
+        if (demanded_.count(c)) return true;
+      return false;
+    }
+    // The planes into `out`, in `order`.
+    void moveInto(Image& out, const std::vector<std::string>& order) {
+      for (const auto& c : order)
+        for (auto& [name, data] : buffers_)
+          if (name == c) out.addChannel(name, std::move(data));
+    }
+
+   private:
+    size_t pixels_;
+    const graph::ChannelSet& demanded_;
+    std::vector<std::pair<std::string, std::vector<float>>> buffers_;
+    std::map<std::string, float*> planeOf_;
+  };
+
+  // The camera: the parameter first (files without one, such as Blender's), else a header's.
+  Camera cameraFor(const graph::ComputeContext& ctx, const InputOf& input) const {
     std::optional<Camera> cam = cameraFrom(cameraParam_, width_, height_);
     if (!cam)
       for (int s : {kP, kN, kAlbedo, kId, kDepth})
@@ -140,112 +199,79 @@ class Relight : public graph::Op {
     if (!cam)
       ctx.fail("camera", "the inputs carry no camera in their header; give one as "
                          "{\"from\": [x, y, z], \"to\": [x, y, z], \"up\": [0, 1, 0], \"fov\": degrees}");
-    if (cam->width != width_ || cam->height != height_) {
-      // A camera rendered at another resolution sees the same frame; only the pixel grid differs.
-      cam->width = width_;
-      cam->height = height_;
-    }
-    setup.camera = *cam;
+    // A camera rendered at another resolution sees the same frame; only the pixel grid differs.
+    cam->width = width_;
+    cam->height = height_;
+    return *cam;
+  }
+
+  // The materials: one for every pixel, a list by id, or the header's with overrides by name.
+  void chooseMaterials(const graph::ComputeContext& ctx, const InputOf& input, relight::Setup& setup) const {
     auto use = [&](const relight::MaterialInfo& m) {
       setup.materials.push_back(m.model);
       setup.reflections.push_back(m.reflection);
     };
-    if (uniform_.model) {
-      use(uniform_);
-    } else {
-      setup.perId = true;
-      if (!byId_.empty()) {
-        for (const auto& m : byId_) use(m);
-      } else {
-        std::string header;
-        for (int s : {kId, kN, kP, kAlbedo})
-          if (const Image* im = input(s); im && header.empty()) {
-            auto it = im->attributes.find(header::kMaterials);
-            if (it != im->attributes.end()) header = it->second;
-          }
-        if (header.empty())
-          ctx.fail("materials", "the inputs' header has no prism:materials; give "
-                                "'material' (one for every pixel) or 'materials' (an array by id)");
-        const auto parsed = relight::parseHeaderMaterials(header, where_);
-        for (const auto& [name, material] : byName_) {
-          bool found = false;
-          for (const auto& m : parsed) found = found || m.name == name;
-          if (!found) {
-            std::string names;
-            for (const auto& m : parsed) names += (names.empty() ? "" : ", ") + m.name;
-            ctx.fail("parameter 'materials'." + name + ": no material of that name in the header (it has: " + names +
-                     ")");
-          }
-        }
-        for (const auto& m : parsed) {
-          auto it = byName_.find(m.name);
-          use(it != byName_.end() ? it->second : m);
-        }
+    if (uniform_.model) return use(uniform_);
+    setup.perId = true;
+    if (!byId_.empty()) {
+      for (const auto& m : byId_) use(m);
+      return;
+    }
+    const std::string header = relight::headerMaterials({input(kId), input(kN), input(kP), input(kAlbedo)});
+    if (header.empty())
+      ctx.fail("materials", std::string("the inputs' header has no ") + header::kMaterials +
+                                "; give 'material' (one for every pixel) or 'materials' (an array by id)");
+    const auto parsed = relight::parseHeaderMaterials(header, where_);
+    for (const auto& [name, material] : byName_) {
+      bool found = false;
+      for (const auto& m : parsed) found = found || m.name == name;
+      if (!found) {
+        std::string names;
+        for (const auto& m : parsed) names += (names.empty() ? "" : ", ") + m.name;
+        ctx.fail("parameter 'materials'." + name + ": no material of that name in the header (it has: " + names + ")");
       }
     }
+    for (const auto& m : parsed) {
+      auto it = byName_.find(m.name);
+      use(it != byName_.end() ? it->second : m);
+    }
+  }
 
+  relight::Planes3 rgbPlanes(const Image* image, int s) const {
+    relight::Planes3 p{};
+    if (image)
+      for (size_t c = 0; c < 3; ++c) p[c] = image->channel(channels_[s][c]).data->data();
+    return p;
+  }
+
+  relight::Inputs inputPlanes(const InputOf& input) const {
     relight::Inputs ri;
     ri.width = width_;
     ri.height = height_;
-    ri.N = planes(kN);
-    ri.P = planes(kP);
-    ri.albedo = planes(kAlbedo);
+    ri.N = rgbPlanes(input(kN), kN);
+    ri.P = rgbPlanes(input(kP), kP);
+    ri.albedo = rgbPlanes(input(kAlbedo), kAlbedo);
     if (const Image* im = input(kId)) ri.id = im->channel(channels_[kId][0]).data->data();
     if (const Image* im = input(kCoverage)) ri.coverage = im->channel(channels_[kCoverage][0]).data->data();
     if (const Image* im = input(kDepth); im && im->find(channels_[kDepth][0]))
       ri.depth = im->channel(channels_[kDepth][0]).data->data();
+    return ri;
+  }
 
-    const size_t npix = size_t(width_) * size_t(height_);
-    Image out(width_, height_);
-    out.camera = setup.camera;
-    if (const Image* im = input(kN)) out.attributes = im->attributes;
-    std::vector<std::pair<std::string, std::vector<float>>> buffers;
-    buffers.reserve(channels_out_.size());
-    std::map<std::string, float*> planeOf;
-    for (const auto& c : channels_out_)
-      if (demanded.count(c)) {
-        buffers.emplace_back(c, std::move(*newPlane(npix)));  // pages mapped in one go (core/plane.h)
-        planeOf[c] = buffers.back().second.data();
-      }
-    auto outPlanes = [&](const std::string& layer) {
-      relight::OutPlanes3 p{};
-      const char* rgb[] = {"R", "G", "B"};
-      for (int c = 0; c < 3; ++c) {
-        auto it = planeOf.find(joinChannelName(layer, rgb[c]));
-        p[size_t(c)] = it == planeOf.end() ? nullptr : it->second;
-      }
-      // All or nothing per layer: the kernel tests the first pointer only.
-      if (!p[0] || !p[1] || !p[2]) p = {};
-      return p;
-    };
+  relight::Outputs outputPlanes(OutputPlanes& planes) const {
     relight::Outputs ro;
-    ro.ambient = outPlanes("ambient");
-    ro.diffuse = outPlanes("diffuse");
-    ro.specular = outPlanes("specular");
-    ro.lighting = outPlanes("lighting");
+    ro.ambient = planes.rgb("ambient");
+    ro.diffuse = planes.rgb("diffuse");
+    ro.specular = planes.rgb("specular");
+    ro.lighting = planes.rgb("lighting");
     for (const Light* l : relight::directLights(lights_)) {
-      ro.lightDiffuse.push_back(outPlanes("diffuse_" + l->name));
-      ro.lightSpecular.push_back(outPlanes("specular_" + l->name));
+      ro.lightDiffuse.push_back(planes.rgb("diffuse_" + l->name));
+      ro.lightSpecular.push_back(planes.rgb("specular_" + l->name));
     }
-    bool anyBeauty = false;
-    for (const auto& c : channels_[kBeauty]) anyBeauty = anyBeauty || planeOf.count(c);
-    if (anyBeauty) {
-      // The kernel writes the beauty's R G B together; a demand for one of them computes all.
-      for (const auto& c : channels_[kBeauty])
-        if (!planeOf.count(c)) {
-          buffers.emplace_back(c, std::move(*newPlane(npix)));
-          planeOf[c] = buffers.back().second.data();
-        }
-      const Image& b = *input(kBeauty);
-      for (size_t c = 0; c < channels_[kBeauty].size(); ++c) {
-        ri.beauty[c] = b.channel(channels_[kBeauty][c]).data->data();
-        ro.beauty[c] = planeOf[channels_[kBeauty][c]];
-      }
-      for (int s : {kOldAmbient, kOldDiffuse, kOldSpecular})
-        if (slot_[s] >= 0) ri.remove.push_back(planes(s));
-    }
+    return ro;
+  }
 
-    const relight::Counts counts = relight::run(setup, ri, ro, ctx.threads);
+  static void report(graph::ComputeContext& ctx, const relight::Counts& counts, const relight::Setup& setup) {
     ctx.counters["unlit_pixels"] = double(counts.unlit());
     ctx.counters["background_pixels"] = double(counts.background);
     ctx.counters["non_finite_pixels"] = double(counts.nonFinite);
@@ -257,14 +283,8 @@ class Relight : public graph::Op {
     if (counts.unknownId)
       ctx.warn(std::to_string(counts.unknownId) + " pixels have a material id beyond the " +
                std::to_string(setup.materials.size()) + " materials; they are left unlit");
-    for (const auto& c : channels_out_) {
-      for (auto& [name, data] : buffers)
-        if (name == c) out.addChannel(name, std::move(data));
-    }
-    return out;
   }
 
- private:
   std::optional<Camera> cameraFrom(const nlohmann::json& param, int w, int h) const {
     if (param.empty()) return std::nullopt;
     return parseCamera(JsonReader(param, where_, "parameter 'camera'"), std::pair{w, h});

@@ -5,6 +5,7 @@
 // sample per pixel, no shadows). The relight, fresnel_mix and light_mix nodes, the tests and the
 // benchmark share this code; the nodes only wire it to the graph (see docs/relight.md).
 #include "core/camera.h"
+#include "core/image.h"
 #include "core/lights.h"
 #include "core/shading/fresnel.h"
 #include "core/shading/model.h"
@@ -16,6 +17,7 @@
 
 #include <array>
 #include <cmath>
+#include <initializer_list>
 #include <map>
 #include <memory>
 #include <string>
@@ -55,6 +57,9 @@ MaterialInfo parseMaterial(const nlohmann::json& material, const std::string& wh
                            bool strict);
 // The header's "prism:materials" (a JSON array in material-id order). Throws naming `where`.
 std::vector<MaterialInfo> parseHeaderMaterials(const std::string& text, const std::string& where);
+// The header's "prism:materials" text of the first of `images` that has one (null entries are
+// absent inputs); empty where none has.
+std::string headerMaterials(std::initializer_list<const Image*> images);
 
 struct Setup {
   std::vector<RelightLight> lights;

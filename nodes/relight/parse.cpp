@@ -53,6 +53,15 @@ MaterialInfo parseMaterial(const nlohmann::json& json, const std::string& where,
   return m;
 }
 
+std::string headerMaterials(std::initializer_list<const Image*> images) {
+  for (const Image* image : images) {
+    if (!image) continue;
+    auto it = image->attributes.find(header::kMaterials);
+    if (it != image->attributes.end()) return it->second;
+  }
+  return {};
+}
+
 std::vector<MaterialInfo> parseHeaderMaterials(const std::string& text, const std::string& where) {
   nlohmann::json j;
   try {
