@@ -409,6 +409,29 @@ TEST(Relight, DeltaModeRebuildsTheBeautyOfAMovedLight) {
   expectFirstHitBeauty(r.image, readExr(passes), ref, "delta-mode beauty vs render with the moved key light");
 }
 
+// A downstream node that reads one channel of a layer demands only that channel; the kernel
+// writes a layer's R G B together, so the one channel must still be computed, not left at 0.
+TEST(Relight, OneDemandedChannelOfALayerEqualsTheWholeLayersChannel) {
+  const std::string dir = scratchDir();
+  const std::string passes = writePasses(dir, lecture(), 1, {});
+  const json key = json::array({{{"type", "point"}, {"name", "key"}, {"from", {3, 5, 5}}, {"intensity", 32}}});
+  const json nodes = {{"passes", {{"op", "read"}, {"file", passes}}}, {"relit", relightNode(key)}};
+  json picked = nodes;
+  picked["one"] = {{"op", "shuffle"}, {"inputs", {"relit"}}, {"channels", {"Y=diffuse.G"}}};
+  // Two runs: in one run the whole layer's demand would reach the relight too.
+  const GraphRun one = runGraph(dir + "/one", picked, "one");
+  const GraphRun whole = runGraph(dir + "/whole", nodes, "relit");
+  const std::vector<float>& values = *one.image.channel("Y").data;
+  const std::vector<float>& expected = *whole.image.channel("diffuse.G").data;
+  ASSERT_EQ(values.size(), expected.size());
+  size_t lit = 0;
+  for (size_t i = 0; i < values.size(); ++i) {
+    ASSERT_EQ(values[i], expected[i]) << "pixel " << i;
+    lit += expected[i] > 0.0f;
+  }
+  EXPECT_GT(lit, values.size() / 10) << "the key light should light a good part of the frame";
+}
+
 TEST(Relight, CyclesPassesWithACameraFromParameters) {
   // Blender writes no camera; any camera position works for a Lambert material (no V), so the
   // result is the closed form Kd·Cs·Cl·max(N·L, 0) computed here from the passes.
