@@ -6,6 +6,7 @@
 #include "renderer/render.h"
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <functional>
@@ -166,6 +167,11 @@ int runDiff(const DiffArgs& d) {
       continue;
     }
     Image la = a.layer(layer), lb = b.layer(layer);
+    // Max abs, RMSE and PSNR are over the values finite in both. A NaN or Inf is equal only to
+    // the same non-finite value (NaN to NaN, +Inf to +Inf), otherwise it is a mismatch that no
+    // tolerance accepts; both are counted per pixel (kMismatch wins over kBoth).
+    enum : uint8_t { kBoth = 1, kMismatch = 2 };
+    std::vector<uint8_t> nonFinite(la.pixelCount(), 0);
     double maxAbs = 0, sq = 0, peak = 0;
     size_t n = 0;
     for (const auto& ca : la.channels()) {
@@ -177,17 +183,34 @@ int runDiff(const DiffArgs& d) {
       }
       for (size_t i = 0; i < ca.data->size(); ++i) {
         const double x = (*ca.data)[i], y = (*cb->data)[i];
-        const double e = std::fabs(x - y);
-        maxAbs = std::max(maxAbs, std::isnan(e) ? HUGE_VAL : e);
-        sq += e * e;
-        peak = std::max(peak, std::fabs(x));
-        ++n;
+        if (std::isfinite(x) && std::isfinite(y)) {
+          const double e = std::fabs(x - y);
+          maxAbs = std::max(maxAbs, e);
+          sq += e * e;
+          peak = std::max(peak, std::fabs(x));
+          ++n;
+        } else {
+          const bool same = (std::isnan(x) && std::isnan(y)) || x == y;
+          nonFinite[i] |= same ? kBoth : kMismatch;
+        }
       }
     }
+    size_t both = 0, mismatched = 0;
+    for (uint8_t f : nonFinite) {
+      if (f & kMismatch) ++mismatched;
+      else if (f & kBoth) ++both;
+    }
     const double rmse = n ? std::sqrt(sq / double(n)) : 0;
-    const double psnr = rmse > 0 && peak > 0 ? 20 * std::log10(peak / rmse) : INFINITY;
-    std::printf("%-24s %12.6g %12.6g %10.2f\n", shown.c_str(), maxAbs, rmse, psnr);
-    if (d.maxAbs >= 0 && !(maxAbs <= d.maxAbs)) over = true;
+    // Infinite only for images that are equal; undefined where they differ and the reference is
+    // black, or differ in a non-finite value.
+    char psnr[32] = "-";
+    if (mismatched == 0 && rmse == 0) std::snprintf(psnr, sizeof psnr, "inf");
+    else if (mismatched == 0 && peak > 0) std::snprintf(psnr, sizeof psnr, "%.2f", 20 * std::log10(peak / rmse));
+    std::printf("%-24s %12.6g %12.6g %10s\n", shown.c_str(), maxAbs, rmse, psnr);
+    if (both || mismatched)
+      std::printf("%-24s %zu pixels non-finite in both, %zu where only one is (or the two differ)\n", "", both,
+                  mismatched);
+    if (d.maxAbs >= 0 && (!(maxAbs <= d.maxAbs) || mismatched)) over = true;
   }
   if (d.maxAbs >= 0 && (over || missing)) {
     std::printf("over tolerance %g\n", d.maxAbs);
@@ -223,11 +246,16 @@ void addInfoCommand(CLI::App& app) {
 
 void addDiffCommand(CLI::App& app) {
   auto args = std::make_shared<DiffArgs>();
-  CLI::App* c = app.add_subcommand("diff", "Per-layer max abs error, RMSE and PSNR of B against A");
+  CLI::App* c = app.add_subcommand(
+      "diff",
+      "Per-layer max abs error, RMSE and PSNR of B against A, over the values finite in both. NaN equals NaN and "
+      "+Inf equals +Inf; pixels non-finite in both and those non-finite in only one (or differently) are counted, "
+      "and the latter fail any --max-abs");
   c->add_option("a", args->a, "reference image")->required();
   c->add_option("b", args->b, "image to compare")->required();
   c->add_option("--layer", args->layer, "compare only this layer ('beauty' for R G B A)");
-  c->add_option("--max-abs", args->maxAbs, "exit 1 if any layer's max abs error exceeds this");
+  c->add_option("--max-abs", args->maxAbs,
+                "exit 1 if any layer's max abs error exceeds this, or a value is non-finite in only one image");
   actions()[c] = [args] { return runDiff(*args); };
 }
 
