@@ -4,6 +4,7 @@
 #include "core/image_io.h"
 #include "core/shading/model.h"
 #include "renderer/render.h"
+#include "renderer/textures.h"
 
 #include <cmath>
 #include <cstdint>
@@ -73,6 +74,9 @@ int runRender(const RenderArgs& a) {
   refuseToOverwrite(a.output, a.scene);
   if (!a.preview.empty()) refuseToOverwrite(a.preview, a.scene);
   Scene scene = loadScene(a.scene);
+  std::vector<std::string> textures;
+  for (const auto& m : scene.materials) textures.push_back(m.texture);
+  checkTextureFiles(textures);
   RenderOptions opt;
   opt.spp = a.spp;
   opt.threads = a.threads;

@@ -34,10 +34,15 @@ struct Api {
   void* (*createTextureSystem)();
   void (*destroyTextureSystem)(void* system);
   void* (*textureHandle)(void* system, const std::string& file, TextureInfo& info, std::string& error);
-  void (*texture)(void* system, void* handle, int channels, float s, float t, float* result);
+  // False where the file could not be read; the texture system's message is then textureError's.
+  bool (*texture)(void* system, void* handle, int channels, float s, float t, float* result);
+  std::string (*textureError)(void* system);
+  // Decodes every pixel of every MIP level of the file's first image, a band at a time, and
+  // keeps none: false with `error` set where any of it cannot be read (a truncated file).
+  bool (*decodeAll)(const std::string& file, std::string& error);
 };
 
-constexpr int kApiVersion = 1;
+constexpr int kApiVersion = 2;
 
 // The table, loading the module on the first call; throws prism::Error where it cannot. The
 // module is found at $PRISM_OIIO_MODULE, else where the build put it.

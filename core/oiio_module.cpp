@@ -5,6 +5,8 @@
 #include <OpenImageIO/imageio.h>
 #include <OpenImageIO/texture.h>
 
+#include <algorithm>
+
 namespace {
 
 using prism::oiio::PlanarPixels;
@@ -77,16 +79,50 @@ void* textureHandle(void* system, const std::string& file, TextureInfo& info, st
   return ts->get_texture_handle(name);
 }
 
-void texture(void* system, void* handle, int channels, float s, float t, float* result) {
+bool texture(void* system, void* handle, int channels, float s, float t, float* result) {
   auto* ts = static_cast<OIIO::TextureSystem*>(system);
   OIIO::TextureOpt opt;
   opt.swrap = opt.twrap = OIIO::TextureOpt::WrapPeriodic;
-  ts->texture(static_cast<OIIO::TextureSystem::TextureHandle*>(handle), ts->get_perthread_info(), opt, s, t, 0, 0,
-              0, 0, channels, result);
+  return ts->texture(static_cast<OIIO::TextureSystem::TextureHandle*>(handle), ts->get_perthread_info(), opt, s, t,
+                     0, 0, 0, 0, channels, result);
 }
 
-const prism::oiio::Api kApi = {prism::oiio::kApiVersion, readHeader, read, writeRgb8, createTextureSystem,
-                               destroyTextureSystem, textureHandle, texture};
+std::string textureError(void* system) {
+  std::string e = static_cast<OIIO::TextureSystem*>(system)->geterror();
+  return e.empty() ? "the texture system could not read it" : e;
+}
+
+bool decodeAll(const std::string& file, std::string& error) {
+  auto in = OIIO::ImageInput::open(file);
+  if (!in) {
+    error = OIIO::geterror();
+    return false;
+  }
+  auto fail = [&] {
+    error = in->geterror();
+    if (error.empty()) error = "cannot decode its pixels";
+    return false;
+  };
+  for (int level = 0; level == 0 || in->seek_subimage(0, level); ++level) {
+    const OIIO::ImageSpec spec = in->spec();
+    const int nc = spec.nchannels, x0 = spec.x, x1 = spec.x + spec.width, y1 = spec.y + spec.height;
+    // Tiled files are read a row of tiles at a time, others 64 scanlines at a time.
+    const int band = spec.tile_width > 0 ? std::max(1, spec.tile_height) : 64;
+    std::vector<float> buffer(size_t(spec.width) * size_t(band) * size_t(nc));
+    for (int y = spec.y; y < y1; y += band) {
+      const int yend = std::min(y + band, y1);
+      const bool ok = spec.tile_width > 0
+                          ? in->read_tiles(0, level, x0, x1, y, yend, spec.z, spec.z + 1, 0, nc, OIIO::TypeDesc::FLOAT,
+                                           buffer.data())
+                          : in->read_scanlines(0, level, y, yend, spec.z, 0, nc, OIIO::TypeDesc::FLOAT, buffer.data());
+      if (!ok) return fail();
+    }
+  }
+  return true;
+}
+
+const prism::oiio::Api kApi = {prism::oiio::kApiVersion, readHeader,   read,    writeRgb8,    createTextureSystem,
+                               destroyTextureSystem,     textureHandle, texture, textureError, decodeAll};
 
 }  // namespace
 

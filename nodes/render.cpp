@@ -6,6 +6,7 @@
 #include "core/error.h"
 #include "renderer/render.h"
 #include "renderer/scene.h"
+#include "renderer/textures.h"
 
 #include <algorithm>
 #include <filesystem>
@@ -29,6 +30,10 @@ class Render : public graph::Op {
     try {
       scene_ = std::make_shared<Scene>(loadScene(file_));
       channels_ = passChannels(*scene_);
+      // Now, not when the node runs: by then other nodes may have written their files.
+      std::vector<std::string> textures;
+      for (const auto& m : scene_->materials) textures.push_back(m.texture);
+      checkTextureFiles(textures);
     } catch (const Error& e) {
       ctx.fail("scene", e.what());
     }

@@ -30,6 +30,58 @@ using nlohmann::json;
 
 namespace {
 
+// A scene of one textured plane filling the frame and a mesh.
+json texturedScene(const std::string& texture) {
+  return {{"prism_scene", 1},
+          {"camera", {{"from", {0, 0.5, 6}}, {"to", {0, 0.5, 0}}, {"resolution", {40, 30}}}},
+          {"materials", {{"m", {{"model", "lambert"}}}, {"tex", {{"model", "lambert"}, {"texture", texture}}}}},
+          {"lights", {{{"type", "point"}, {"name", "key"}, {"from", {2, 3, 3}}, {"intensity", 10}}}},
+          {"objects",
+           {{{"type", "mesh"}, {"file", "tetra.obj"}, {"material", "m"}, {"transform", {{"translate", {-1.5, 0, 0}}}}},
+            {{"type", "plane"}, {"size", 2}, {"material", "tex"}, {"transform", {{"rotate", {90, 0, 0}}}}}}}};
+}
+
+// A noise texture (incompressible, so 60% of the file holds only part of the pixels).
+void writeNoiseTexture(const std::string& file, OIIO::TypeDesc type) {
+  const int w = 64, h = 64;
+  std::vector<float> px(size_t(w) * h * 3);
+  uint32_t s = 12345;
+  for (auto& v : px) {
+    s = s * 1664525u + 1013904223u;
+    v = float(s >> 8) / float(1 << 24);
+  }
+  auto out = OIIO::ImageOutput::create(file);
+  ASSERT_TRUE(out);
+  ASSERT_TRUE(out->open(file, OIIO::ImageSpec(w, h, 3, type)));
+  ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, px.data()));
+  ASSERT_TRUE(out->close());
+}
+
+void truncateTo(const std::string& file, double fraction) {
+  const std::string bytes = readText(file);
+  std::ofstream(file, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size() * fraction));
+}
+
+std::string sceneDir(const std::string& dir, const std::string& texture) {
+  fs::copy(sourcePath("tests/data/render_tetra.obj"), dir + "/tetra.obj");
+  writeText(dir + "/scene.json", texturedScene(texture).dump());
+  return dir + "/scene.json";
+}
+
+std::string writeGraph(const std::string& dir, const json& nodes) {
+  const std::string file = dir + "/bad.json";
+  writeText(file, json{{"prism_graph", 1}, {"nodes", nodes}}.dump(2));
+  return file;
+}
+
+// Every output the graph names goes under out/, which a refused graph must not create; `early` is
+// a valid write that a graph refused late (while running) would already have written.
+CommandResult runGraph(const std::string& dir, json nodes, const std::string& outDir = "") {
+  nodes["early"] = {{"op", "write"}, {"input", "early_src"}, {"file", "early.exr"}};
+  nodes["early_src"] = {{"op", "constant"}, {"width", 4}, {"height", 4}};
+  return runPrism("run " + writeGraph(dir, nodes) + " --out-dir " + (outDir.empty() ? dir + "/out" : outDir) + " -q");
+}
+
 Image smallImage(float value) {
   Image img(4, 2);
   img.addChannel("R", std::vector<float>(8, value));
@@ -39,6 +91,34 @@ Image smallImage(float value) {
 bool contains(const CommandResult& r, const std::string& s) { return r.output.find(s) != std::string::npos; }
 
 }  // namespace
+
+// Case 5: OpenImageIO's texture system reads a truncated file lazily and renders whatever its
+// buffers held, exit 0. Every texture is decoded in full once before anything renders.
+TEST(HardeningFiles, TruncatedTexturesAreAnErrorNamingTheFile) {
+  const std::string root = scratchDir();
+  for (const char* ext : {"png", "exr"}) {
+    SCOPED_TRACE(ext);
+    const std::string dir = root + "/" + ext;
+    fs::create_directories(dir);
+    const std::string tex = dir + "/tex." + ext;
+    writeNoiseTexture(tex, std::string(ext) == "png" ? OIIO::TypeDesc::UINT8 : OIIO::TypeDesc::HALF);
+    const std::string scene = sceneDir(dir, "tex." + std::string(ext));
+    // Whole, it renders.
+    auto good = runPrism("render " + scene + " -o " + dir + "/good.exr -q");
+    ASSERT_EQ(good.status, 0) << good.output;
+    truncateTo(tex, 0.6);
+    auto r = runPrism("render " + scene + " -o " + dir + "/out.exr -q");
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_TRUE(contains(r, tex + ": cannot read texture")) << r.output;
+    EXPECT_FALSE(fs::exists(dir + "/out.exr"));
+    // A graph finds it while it is validated, before its first write.
+    auto g = runGraph(dir, {{"r", {{"op", "render"}, {"scene", scene}}},
+                            {"w", {{"op", "write"}, {"input", "r"}, {"file", "r.exr"}}}});
+    EXPECT_EQ(g.status, 2) << g.output;
+    EXPECT_TRUE(contains(g, "bad.json: node 'r': parameter 'scene': " + tex + ": cannot read texture")) << g.output;
+    EXPECT_FALSE(fs::exists(dir + "/out")) << g.output;
+  }
+}
 
 // Case 9: NaN equals NaN and +Inf equals +Inf; any other non-finite pair fails the tolerance, and
 // a PSNR is infinite only for equal images.
