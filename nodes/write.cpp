@@ -25,6 +25,18 @@ std::string lower(std::string s) {
   return s;
 }
 
+// Why `layer` cannot stand for {layer} in a file name, or empty. Layer names come from image
+// files anyone may have made, and must never choose the folder a file goes to: only a single
+// file-name component is taken (refused, not rewritten, so two layers never meet in one name).
+std::string unsafeFileName(const std::string& layer) {
+  if (layer == "." || layer == "..") return "it names a folder";
+  for (unsigned char c : layer) {
+    if (c == '/' || c == '\\') return "it holds a path separator";
+    if (c < 0x20 || c == 0x7f) return "it holds a control character";
+  }
+  return {};
+}
+
 class Write : public graph::Op {
  public:
   void configure(graph::NodeContext& ctx) override {
@@ -65,6 +77,10 @@ class Write : public graph::Op {
       for (const auto& l : layers_) {
         if (!exr_ && !displayLayerOk(l))
           ctx.fail("file", "layer '" + shown(l) + "' has no R G B to show in a " + fs::path(pattern_).extension().string() + " file");
+        if (const std::string why = unsafeFileName(shown(l)); !why.empty())
+          ctx.fail("file", "layer " + nlohmann::json(shown(l)).dump() + " cannot replace {layer}: " + why +
+                               "; a layer name must be a single file name (rename it with shuffle, or pick "
+                               "layers with 'layers')");
         std::string name = pattern_;
         name.replace(name.find("{layer}"), 7, shown(l));
         files_.push_back({ctx.outputPath(name), {l}});

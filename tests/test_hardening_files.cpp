@@ -82,6 +82,21 @@ CommandResult runGraph(const std::string& dir, json nodes, const std::string& ou
   return runPrism("run " + writeGraph(dir, nodes) + " --out-dir " + (outDir.empty() ? dir + "/out" : outDir) + " -q");
 }
 
+void writeExrWithLayers(const std::string& file, const std::vector<std::string>& layers) {
+  const int w = 2, h = 2;
+  static std::vector<float> px(size_t(w) * h, 0.5f);
+  Imf::Header header(w, h);
+  Imf::FrameBuffer fb;
+  for (const auto& l : layers)
+    for (const char* c : {".R", ".G", ".B"}) {
+      header.channels().insert(l + c, Imf::Channel(Imf::FLOAT));
+      fb.insert(l + c, Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(px.data()), sizeof(float), sizeof(float) * w));
+    }
+  Imf::OutputFile out(file.c_str(), header);
+  out.setFrameBuffer(fb);
+  out.writePixels(h);
+}
+
 Image smallImage(float value) {
   Image img(4, 2);
   img.addChannel("R", std::vector<float>(8, value));
@@ -153,4 +168,32 @@ TEST(HardeningFiles, DiffComparesNonFiniteValues) {
   auto black = runPrism("diff " + dir + "/black.exr " + dir + "/grey.exr");
   EXPECT_EQ(black.status, 0) << black.output;
   EXPECT_FALSE(contains(black, "inf")) << black.output;
+}
+
+// Case 10: a layer name is image data; with separate: true it must not pick the folder.
+TEST(HardeningFiles, SeparateWriteRefusesLayerNamesThatAreNotAFileName) {
+  const std::string dir = scratchDir();
+  fs::create_directories(dir + "/a/b");
+  const std::string outDir = dir + "/a/b/out";
+  for (const std::string& layer : {std::string("../../ESCAPED"), dir + "/abs/ABS", std::string("..")}) {
+    SCOPED_TRACE(layer);
+    const std::string src = dir + "/layers.exr";
+    writeExrWithLayers(src, {"good", layer});
+    auto r = runGraph(dir, {{"src", {{"op", "read"}, {"file", src}}},
+                            {"w", {{"op", "write"}, {"input", "src"}, {"file", "{layer}.exr"}, {"separate", true}}}},
+                      outDir);
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_TRUE(contains(r, "bad.json: node 'w': parameter 'file': layer " + json(layer).dump())) << r.output;
+    EXPECT_FALSE(fs::exists(outDir)) << r.output;
+    EXPECT_FALSE(fs::exists(dir + "/a/ESCAPED.exr"));
+    EXPECT_FALSE(fs::exists(dir + "/abs"));
+    EXPECT_FALSE(fs::exists(dir + "/a/b/....exr"));
+  }
+  // Dots inside a name are fine: it stays one file in the folder.
+  writeExrWithLayers(dir + "/dots.exr", {"cycles.ViewLayer.DiffDir"});
+  auto ok = runGraph(dir, {{"src", {{"op", "read"}, {"file", dir + "/dots.exr"}}},
+                           {"w", {{"op", "write"}, {"input", "src"}, {"file", "{layer}.exr"}, {"separate", true}}}},
+                     outDir);
+  EXPECT_EQ(ok.status, 0) << ok.output;
+  EXPECT_TRUE(fs::is_regular_file(outDir + "/cycles.ViewLayer.DiffDir.exr"));
 }
