@@ -2,6 +2,7 @@
 
 #include "core/error.h"
 #include "core/image_io.h"
+#include "core/output_path.h"
 #include "core/shading/model.h"
 #include "renderer/render.h"
 #include "renderer/textures.h"
@@ -36,10 +37,8 @@ std::vector<std::string> splitList(const std::string& s) {
 }
 
 // Outputs must never replace an input.
-void refuseToOverwrite(const std::string& output, const std::string& input) {
-  std::error_code ec;
-  if (fs::exists(output) && fs::equivalent(output, input, ec))
-    throw Error(output + ": refusing to overwrite the input file");
+void refuseToOverwrite(const std::string& output, const std::string& input, const std::string& what) {
+  if (sameFile(output, input)) throw Error(output + ": refusing to overwrite " + what);
 }
 
 std::string humanCount(double n) {
@@ -70,10 +69,23 @@ struct RenderArgs {
 };
 
 int runRender(const RenderArgs& a) {
+  // Every output is checked before the render, so a bad one costs a second, not the render.
   if (!isExrPath(a.output)) throw Error(a.output + ": --output must be an .exr file");
-  refuseToOverwrite(a.output, a.scene);
-  if (!a.preview.empty()) refuseToOverwrite(a.preview, a.scene);
+  checkOutputPath(a.output);
+  ExrWriteOptions wo;
+  wo.pixelType = a.half ? PixelType::Half : PixelType::Float;
+  wo.compression = a.compression;
+  checkExrWriteOptions(wo, a.output);
+  std::vector<std::string> outputs = {a.output};
+  if (!a.preview.empty()) {
+    checkOutputPath(a.preview);
+    if (sameFile(a.preview, a.output)) throw Error(a.preview + ": --preview names the same file as --output");
+    outputs.push_back(a.preview);
+  }
+  for (const auto& out : outputs) refuseToOverwrite(out, a.scene, "the scene file");
   Scene scene = loadScene(a.scene);
+  for (const auto& out : outputs)
+    for (const auto& f : scene.files) refuseToOverwrite(out, f, "a file the scene reads (" + f + ")");
   std::vector<std::string> textures;
   for (const auto& m : scene.materials) textures.push_back(m.texture);
   checkTextureFiles(textures);
@@ -98,9 +110,6 @@ int runRender(const RenderArgs& a) {
   }
   RenderResult r = render(scene, opt);
   reportNonFinite(r.image, a.scene);
-  ExrWriteOptions wo;
-  wo.pixelType = a.half ? PixelType::Half : PixelType::Float;
-  wo.compression = a.compression;
   auto tw = std::chrono::steady_clock::now();
   writeExr(r.image, a.output, wo);
   double writeSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tw).count();

@@ -6,6 +6,7 @@ add_library(prism_core STATIC
   graph/op.cpp
   image.cpp
   image_io.cpp
+  output_path.cpp
   json_reader.cpp
   lights.cpp
   oiio.cpp

@@ -4,6 +4,7 @@
 #include "core/error.h"
 #include "core/header_keys.h"
 #include "core/oiio.h"
+#include "core/output_path.h"
 #include "core/plane.h"
 
 #include <OpenEXR/ImfChannelList.h>
@@ -26,7 +27,6 @@
 #include <cstring>
 #include <filesystem>
 #include <mutex>
-#include <random>
 
 namespace fs = std::filesystem;
 
@@ -105,19 +105,25 @@ std::optional<Camera> readCameraAttributes(const Imf::Header& h, int width, int 
   return c;
 }
 
-// Writes through `writer` to a temporary sibling of `file`, then renames it over `file`.
+// Writes through `writer` to a temporary sibling of `file` (core/output_path.h), then renames it
+// over `file`, or over the regular file `file` links to.
 template <class Writer>
 void writeAtomically(const std::string& file, Writer&& writer) {
-  ensureParentDirectory(file);
-  fs::path target(file);
-  std::random_device rd;
-  fs::path tmp = target;
-  tmp += ".tmp" + std::to_string(rd() % 1000000) + target.extension().string();
+  // Resolved and checked before any folder is made, so a refused output creates nothing.
+  const std::string target = outputTarget(file);
+  ensureParentDirectory(target);
+  removeStaleTemporaries(target);
+  const fs::path tmp = temporaryPathFor(target);
+  std::error_code ec;
+  // Whatever is at our own temporary name is a leftover; a link there must not be written through.
+  fs::remove(tmp, ec);
   try {
     writer(tmp.string());
-    fs::rename(tmp, target);
+    // The write may have taken a while: the output must still be something we may replace.
+    if (const std::string problem = outputPathProblem(target); !problem.empty()) throw Error(file + ": " + problem);
+    fs::rename(tmp, target, ec);
+    if (ec) throw Error(file + ": cannot move the written file into place: " + ec.message());
   } catch (...) {
-    std::error_code ec;
     fs::remove(tmp, ec);
     throw;
   }
@@ -296,6 +302,10 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
   } catch (const std::exception& e) {
     throw Error(file + ": cannot read EXR: " + e.what());
   }
+}
+
+void checkExrWriteOptions(const ExrWriteOptions& options, const std::string& file) {
+  parseCompression(options.compression, file);
 }
 
 void writeExr(const Image& image, const std::string& file, const ExrWriteOptions& options) {

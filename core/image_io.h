@@ -3,7 +3,7 @@
 // channels with strides, so a pass file is decoded straight into prism's channel buffers with no
 // interleaved copy. Other formats go through OpenImageIO. Every write goes to a temporary file in
 // the destination folder and is renamed into place, so a failed run never leaves a half-written
-// file nor damages an earlier output.
+// file nor damages an earlier output; what may be written over is in core/output_path.h.
 #include "core/image.h"
 
 #include <functional>
@@ -32,6 +32,9 @@ struct ImageHeader {
 };
 ImageHeader readImageHeader(const std::string& file);
 void writeExr(const Image& image, const std::string& file, const ExrWriteOptions& options = {});
+// Throws what writeExr would for `options` (an unknown compression), so a caller can refuse them
+// before the work that produces the image.
+void checkExrWriteOptions(const ExrWriteOptions& options, const std::string& file);
 
 // Writes R G B (A) of `image` as an 8-bit display image (PNG, JPEG, ...): linear values go through
 // the OpenColorIO display transform of core/color.h first.

@@ -2,6 +2,7 @@
 // message naming the file (or the graph node and parameter), exit 2, nothing written and earlier
 // outputs intact; `prism diff` compares NaN and Inf by a stated rule.
 #include "core/image_io.h"
+#include "core/output_path.h"
 #include "tests/support.h"
 
 #include <OpenEXR/ImfChannelList.h>
@@ -22,6 +23,8 @@
 #include <filesystem>
 #include <fstream>
 #include <thread>
+
+extern char** environ;
 
 namespace fs = std::filesystem;
 using namespace prism;
@@ -104,6 +107,16 @@ Image smallImage(float value) {
 }
 
 bool contains(const CommandResult& r, const std::string& s) { return r.output.find(s) != std::string::npos; }
+
+// Whether a render ran (its last progress line, or the summary, is in the output).
+bool rendered(const CommandResult& r) { return contains(r, "render 100%") || contains(r, "rays/s"); }
+
+pid_t deadPid() {
+  const pid_t pid = fork();
+  if (pid == 0) _exit(0);
+  waitpid(pid, nullptr, 0);
+  return pid;
+}
 
 }  // namespace
 
@@ -196,4 +209,187 @@ TEST(HardeningFiles, SeparateWriteRefusesLayerNamesThatAreNotAFileName) {
                      outDir);
   EXPECT_EQ(ok.status, 0) << ok.output;
   EXPECT_TRUE(fs::is_regular_file(outDir + "/cycles.ViewLayer.DiffDir.exr"));
+}
+
+// Case 11: the OBJ and texture files a scene reads are inputs of `prism render` too.
+TEST(HardeningFiles, OutputsNeverReplaceAFileTheSceneReads) {
+  const std::string dir = scratchDir();
+  writeNoiseTexture(dir + "/tex.png", OIIO::TypeDesc::UINT8);
+  const std::string scene = sceneDir(dir, "tex.png");
+  const std::string texture = readText(dir + "/tex.png"), mesh = readText(dir + "/tetra.obj");
+  auto preview = runPrism("render " + scene + " -o " + dir + "/out.exr --preview " + dir + "/tex.png -q");
+  EXPECT_EQ(preview.status, 2) << preview.output;
+  EXPECT_TRUE(contains(preview, dir + "/tex.png: refusing to overwrite a file the scene reads")) << preview.output;
+  EXPECT_FALSE(fs::exists(dir + "/out.exr"));
+  // Through a link, too.
+  fs::create_symlink(dir + "/tetra.obj", dir + "/mesh.png");
+  auto obj = runPrism("render " + scene + " -o " + dir + "/out.exr --preview " + dir + "/mesh.png -q");
+  EXPECT_EQ(obj.status, 2) << obj.output;
+  EXPECT_TRUE(contains(obj, "refusing to overwrite a file the scene reads")) << obj.output;
+
+  EXPECT_EQ(readText(dir + "/tex.png"), texture);
+  EXPECT_EQ(readText(dir + "/tetra.obj"), mesh);
+}
+
+// Case 12: --preview and --output may not be one file, however it is spelled.
+TEST(HardeningFiles, RenderRefusesTwoOutputsThatAreOneFile) {
+  const std::string dir = scratchDir();
+  fs::copy(sourcePath("tests/data/light_point.json"), dir + "/scene.json");
+  auto fresh = runPrism("render " + dir + "/scene.json -o " + dir + "/a.exr --preview " + dir + "/./a.exr -q");
+  EXPECT_EQ(fresh.status, 2) << fresh.output;
+  EXPECT_TRUE(contains(fresh, "a.exr: --preview names the same file as --output")) << fresh.output;
+  EXPECT_FALSE(fs::exists(dir + "/a.exr"));
+  writeExr(smallImage(0.25f), dir + "/a.exr");
+  const std::string before = readText(dir + "/a.exr");
+  fs::create_symlink("a.exr", dir + "/link.exr");
+  auto linked = runPrism("render " + dir + "/scene.json -o " + dir + "/a.exr --preview " + dir + "/link.exr");
+  EXPECT_EQ(linked.status, 2) << linked.output;
+  EXPECT_FALSE(rendered(linked)) << linked.output;
+  EXPECT_EQ(readText(dir + "/a.exr"), before);
+}
+
+// Case 13: a FIFO, a device or a folder is never replaced by a file; a link to a regular file
+// is written through, and stays a link.
+TEST(HardeningFiles, OnlyRegularFilesAreReplaced) {
+  const std::string dir = scratchDir();
+  fs::copy(sourcePath("tests/data/light_point.json"), dir + "/scene.json");
+  ASSERT_EQ(mkfifo((dir + "/fifo.exr").c_str(), 0644), 0);
+  fs::create_symlink(dir + "/fifo.exr", dir + "/to_fifo.exr");
+  fs::create_symlink("/dev/null", dir + "/to_null.exr");
+  fs::create_directory(dir + "/folder.exr");
+  for (const char* name : {"fifo.exr", "to_fifo.exr", "to_null.exr", "folder.exr"}) {
+    SCOPED_TRACE(name);
+    const std::string out = dir + "/" + name;
+    const auto type = fs::symlink_status(out).type();
+    auto r = runPrism("render " + dir + "/scene.json -o " + out + " --spp 1");
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_TRUE(contains(r, out + ": is a")) << r.output;
+    EXPECT_FALSE(rendered(r)) << r.output;
+    EXPECT_EQ(fs::symlink_status(out).type(), type);
+    auto g = runGraph(dir, {{"w", {{"op", "write"}, {"input", "early_src"}, {"file", out}}}});
+    EXPECT_EQ(g.status, 2) << g.output;
+    EXPECT_TRUE(contains(g, "bad.json: node 'w': parameter 'file': " + out + ": is a")) << g.output;
+    EXPECT_FALSE(fs::exists(dir + "/out"));
+    EXPECT_EQ(fs::symlink_status(out).type(), type);
+  }
+  EXPECT_TRUE(fs::is_character_file("/dev/null"));
+
+  writeExr(smallImage(0.25f), dir + "/real.exr");
+  fs::create_symlink("real.exr", dir + "/link.exr");
+  auto r = runPrism("render " + dir + "/scene.json -o " + dir + "/link.exr --spp 1 -q");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_TRUE(fs::is_symlink(dir + "/link.exr"));
+  EXPECT_TRUE(readExr(dir + "/real.exr").hasLayer("N"));
+  fs::create_symlink("missing/nothing.exr", dir + "/dangling.exr");
+  auto d = runPrism("render " + dir + "/scene.json -o " + dir + "/dangling.exr --spp 1");
+  EXPECT_EQ(d.status, 2) << d.output;
+  EXPECT_TRUE(contains(d, "dangling.exr: is a symbolic link to a missing file")) << d.output;
+  EXPECT_FALSE(fs::exists(dir + "/missing"));
+}
+
+// Case 14: temporaries start with a dot and carry the writer's pid; a later write to the same
+// output removes those of dead processes and leaves those of live ones.
+TEST(HardeningFiles, StaleTemporariesOfDeadWritersAreRemoved) {
+  const std::string dir = scratchDir();
+  EXPECT_EQ(temporaryPathFor(dir + "/k.exr"), dir + "/.k.exr.prism-tmp-" + std::to_string(getpid()) + ".exr");
+  fs::copy(sourcePath("tests/data/light_point.json"), dir + "/scene.json");
+  const std::string dead = dir + "/.k.exr.prism-tmp-" + std::to_string(deadPid()) + ".exr";
+  const std::string live = dir + "/.k.exr.prism-tmp-" + std::to_string(getpid()) + ".exr";
+  const std::string other = dir + "/.j.exr.prism-tmp-" + std::to_string(deadPid()) + ".exr";
+  for (const auto& f : {dead, live, other}) writeText(f, "partial");
+  auto r = runPrism("render " + dir + "/scene.json -o " + dir + "/k.exr --spp 1 -q");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_FALSE(fs::exists(dead));
+  EXPECT_TRUE(fs::exists(live));
+  EXPECT_TRUE(fs::exists(other));  // another output's: its next write removes it
+  // A graph's write cleans up the same way.
+  writeText(dead, "partial");
+  auto g = runPrism("run " + writeGraph(dir, {{"c", {{"op", "constant"}, {"width", 4}, {"height", 4}}},
+                                              {"w", {{"op", "write"}, {"input", "c"}, {"file", dir + "/k.exr"}}}}) +
+                    " -q");
+  ASSERT_EQ(g.status, 0) << g.output;
+  EXPECT_FALSE(fs::exists(dead));
+  EXPECT_TRUE(fs::exists(live));
+}
+
+// Case 14, for real: kill -9 while the EXR is being written, then write again.
+TEST(HardeningFiles, KilledWriteLeavesOnlyADotTemporaryTheNextRunRemoves) {
+  const std::string dir = scratchDir();
+  fs::copy(sourcePath("tests/data/light_point.json"), dir + "/scene.json");
+  const std::string out = dir + "/k.exr", scene = dir + "/scene.json";
+  std::vector<std::string> args = {PRISM_BINARY, "render", scene, "-o", out, "--passes", "N,P",
+                                   "--size", "1500x1500", "--compression", "zip", "-q"};
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  pid_t pid;
+  ASSERT_EQ(posix_spawn(&pid, PRISM_BINARY, nullptr, nullptr, argv.data(), environ), 0);
+  // The first file to appear beside the scene is what the write is writing.
+  std::string temporary;
+  bool exited = false;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (temporary.empty() && !exited && std::chrono::steady_clock::now() < deadline) {
+    for (auto& e : fs::directory_iterator(dir))
+      if (e.path() != scene) temporary = e.path().string();
+    exited = waitpid(pid, nullptr, WNOHANG) == pid;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  if (!exited) {
+    kill(pid, SIGKILL);
+    waitpid(pid, nullptr, 0);
+  }
+  ASSERT_FALSE(temporary.empty()) << "never saw the file being written";
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_EQ(fs::path(temporary).filename().string(), ".k.exr.prism-tmp-" + std::to_string(pid) + ".exr");
+  ASSERT_TRUE(fs::exists(temporary));
+  auto r = runPrism("render " + scene + " -o " + out + " --spp 1 -q");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_FALSE(fs::exists(temporary));
+  size_t entries = 0;
+  for (auto& e : fs::directory_iterator(dir)) entries += e.path() != scene;
+  EXPECT_EQ(entries, 1u);
+}
+
+// Case 18: an output that cannot be written is found before the render, naming the file.
+TEST(HardeningFiles, UnwritableOutputsAreFoundBeforeRendering) {
+  const std::string dir = scratchDir();
+  fs::copy(sourcePath("tests/data/light_point.json"), dir + "/scene.json");
+  writeText(dir + "/file.txt", "not a folder");
+  writeExr(smallImage(0.25f), dir + "/earlier.exr");
+  const std::string earlier = readText(dir + "/earlier.exr");
+  const std::string scene = dir + "/scene.json";
+
+  auto folder = runPrism("render " + scene + " -o " + dir + "/file.txt/x.exr");
+  EXPECT_EQ(folder.status, 2) << folder.output;
+  EXPECT_TRUE(contains(folder, dir + "/file.txt/x.exr: " + dir + "/file.txt is not a directory")) << folder.output;
+  EXPECT_FALSE(rendered(folder)) << folder.output;
+
+  auto preview = runPrism("render " + scene + " -o " + dir + "/earlier.exr --preview " + dir + "/file.txt/x.png");
+  EXPECT_EQ(preview.status, 2) << preview.output;
+  EXPECT_TRUE(contains(preview, dir + "/file.txt/x.png: ")) << preview.output;
+  EXPECT_FALSE(rendered(preview)) << preview.output;
+
+  auto compression = runPrism("render " + scene + " -o " + dir + "/earlier.exr --compression bogus");
+  EXPECT_EQ(compression.status, 2) << compression.output;
+  EXPECT_TRUE(contains(compression, dir + "/earlier.exr: unknown EXR compression 'bogus'")) << compression.output;
+  EXPECT_FALSE(rendered(compression)) << compression.output;
+  EXPECT_EQ(readText(dir + "/earlier.exr"), earlier);
+
+  auto g = runGraph(dir, {{"w", {{"op", "write"}, {"input", "early_src"}, {"file", dir + "/file.txt/x.exr"}}}});
+  EXPECT_EQ(g.status, 2) << g.output;
+  EXPECT_TRUE(contains(g, "bad.json: node 'w': parameter 'file': " + dir + "/file.txt/x.exr: " + dir +
+                              "/file.txt is not a directory"))
+      << g.output;
+  EXPECT_FALSE(fs::exists(dir + "/out"));
+
+  // Root writes in read-only folders, so this part needs an ordinary user.
+  if (geteuid() != 0) {
+    fs::create_directory(dir + "/ro");
+    fs::permissions(dir + "/ro", fs::perms::owner_read | fs::perms::owner_exec);
+    auto ro = runPrism("render " + scene + " -o " + dir + "/ro/x.exr");
+    EXPECT_EQ(ro.status, 2) << ro.output;
+    EXPECT_TRUE(contains(ro, dir + "/ro/x.exr: cannot write in folder " + dir + "/ro")) << ro.output;
+    EXPECT_FALSE(rendered(ro)) << ro.output;
+    fs::permissions(dir + "/ro", fs::perms::owner_all);
+  }
 }

@@ -2,6 +2,7 @@
 
 #include "core/error.h"
 #include "core/json_reader.h"
+#include "core/output_path.h"
 
 #include <algorithm>
 #include <filesystem>
@@ -374,6 +375,7 @@ Graph parseGraph(const nlohmann::json& source, const std::string& file, const Op
     for (const auto& f : n.op->outputFiles()) {
       const std::string c = canonicalPath(f);
       const std::string where = file + ": node " + squote(n.name) + ": parameter 'file': ";
+      if (const std::string problem = outputPathProblem(f); !problem.empty()) throw Error(where + f + ": " + problem);
       if (auto in = inputsByPath.find(c); in != inputsByPath.end())
         throw Error(where + f + " is an input of node " + squote(in->second) + "; refusing to overwrite it");
       if (auto out = outputsByPath.find(c); out != outputsByPath.end())
