@@ -64,7 +64,12 @@ class Render : public graph::Op {
     ctx.counters["indirect_rays"] = double(r.stats.indirectRays);
     return std::move(r.image);
   }
-  std::vector<std::string> inputFiles() const override { return {file_}; }
+  // The meshes and textures too, so no output of the graph may replace one.
+  std::vector<std::string> inputFiles() const override {
+    std::vector<std::string> files = {file_};
+    files.insert(files.end(), scene_->files.begin(), scene_->files.end());
+    return files;
+  }
   std::string hashExtra() const override { return file_ + "#" + stamp_; }
 
  private:

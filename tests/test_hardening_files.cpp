@@ -211,7 +211,7 @@ TEST(HardeningFiles, SeparateWriteRefusesLayerNamesThatAreNotAFileName) {
   EXPECT_TRUE(fs::is_regular_file(outDir + "/cycles.ViewLayer.DiffDir.exr"));
 }
 
-// Case 11: the OBJ and texture files a scene reads are inputs of `prism render` too.
+// Case 11: the OBJ and texture files a scene reads are its inputs too.
 TEST(HardeningFiles, OutputsNeverReplaceAFileTheSceneReads) {
   const std::string dir = scratchDir();
   writeNoiseTexture(dir + "/tex.png", OIIO::TypeDesc::UINT8);
@@ -227,6 +227,12 @@ TEST(HardeningFiles, OutputsNeverReplaceAFileTheSceneReads) {
   EXPECT_EQ(obj.status, 2) << obj.output;
   EXPECT_TRUE(contains(obj, "refusing to overwrite a file the scene reads")) << obj.output;
 
+  auto g = runGraph(dir, {{"r", {{"op", "render"}, {"scene", scene}}},
+                          {"w", {{"op", "write"}, {"input", "r"}, {"file", dir + "/tex.png"}}}});
+  EXPECT_EQ(g.status, 2) << g.output;
+  EXPECT_TRUE(contains(g, "bad.json: node 'w': parameter 'file': " + dir + "/tex.png is an input of node 'r'"))
+      << g.output;
+  EXPECT_FALSE(fs::exists(dir + "/out"));
   EXPECT_EQ(readText(dir + "/tex.png"), texture);
   EXPECT_EQ(readText(dir + "/tetra.obj"), mesh);
 }
