@@ -138,82 +138,69 @@ class Relighter {
 
   void read(Span& s, size_t x0, size_t x1, size_t y, float filmY, Counts& c) const {
     s.count = 0;
+    const Planes3 inN = in_.N, inP = in_.P, inAlbedo = in_.albedo;
+    const bool checkBeauty = out_.beauty[0] != nullptr;
     // Eleven input planes stream in at once, more than the hardware prefetcher follows: each
     // cache line of each plane is asked for a few lines ahead of its use.
-    const float* streams[] = {in_.N[0], in_.N[1], in_.N[2], in_.P[0], in_.P[1], in_.P[2], in_.albedo[0],
-                              in_.albedo[1], in_.albedo[2], in_.id, in_.coverage};
+    const float* streams[] = {inN[0], inN[1], inN[2], inP[0], inP[1], inP[2], inAlbedo[0], inAlbedo[1], inAlbedo[2],
+                              in_.id, in_.coverage};
     const size_t rowEnd = (y + 1) * size_t(in_.width);
     for (size_t x = x0; x < x1; ++x) {
       const size_t i = y * size_t(in_.width) + x;
       if (i % 16 == 0 && i + kPrefetchAhead < rowEnd)
         for (const float* p : streams)
           if (p) __builtin_prefetch(p + i + kPrefetchAhead);
-      const glm::vec3 N = load(in_.N, i), P = load(in_.P, i), Cs = load(in_.albedo, i);
-      const float nl2 = glm::dot(N, N);
-      size_t material = 0;
-      const PixelKind kind = classify(i, N, P, Cs, nl2, material);
-      if (kind != PixelKind::Lit) {
-        leaveUnlit(kind, i, c);
+      const glm::vec3 N = load(inN, i), P = load(inP, i), Cs = load(inAlbedo, i);
+      bool finiteBeauty = true;
+      if (checkBeauty) {
+        for (int k = 0; k < 4; ++k)
+          if (in_.beauty[k] && !std::isfinite(in_.beauty[k][i])) finiteBeauty = false;
+        for (const auto& r : in_.remove)
+          if (!finite3(load(r, i))) finiteBeauty = false;
+      }
+      if (!allFinite(N, P, Cs) || !finiteBeauty || (in_.id && !std::isfinite(in_.id[i]))) {
+        ++c.nonFinite;
+        unlit(i, false);
         continue;
       }
-      addToSpan(s, i, filmX_[x], filmY, N, nl2, P, Cs, material);
+      const float nl2 = glm::dot(N, N);
+      if ((nl2 == 0.0f && P == glm::vec3(0.0f)) || (in_.id && in_.id[i] < 0.0f)) {
+        ++c.background;
+        unlit(i, true);
+        continue;
+      }
+      size_t k = 0;
+      if (s_.perId) {
+        k = size_t(in_.id[i] + 0.5f);
+        if (k >= s_.materials.size()) {
+          ++c.unknownId;
+          unlit(i, true);
+          continue;
+        }
+      }
+      if (!(nl2 > 0.0f)) {
+        ++c.nonFinite;  // a hit without a normal: nothing can be lit
+        unlit(i, true);
+        continue;
+      }
+      const size_t j = s.count++;
+      shading::SurfacePoint& sp = s.sp[j];
+      // The passes store unit normals; renormalising costs little and makes averaged or
+      // half-float normals safe.
+      sp.N = std::fabs(nl2 - 1.0f) < 1e-6f ? N : N / std::sqrt(nl2);
+      sp.V = view_.at(filmX_[x], filmY, P);
+      // The passes hold no tangent: the renderer's own fallback frame (anisotropic models differ).
+      sp.T = usesTangent_[k] ? shading::fallbackTangent(sp.N) : glm::vec3(1, 0, 0);
+      sp.Cs = Cs;
+      float keep = k < s_.reflections.size() ? s_.reflections[k].keep(glm::dot(sp.N, sp.V)) : 1.0f;
+      if (in_.coverage) keep *= std::isfinite(in_.coverage[i]) ? in_.coverage[i] : 0.0f;
+      s.index[j] = i;
+      s.material[j] = uint32_t(k);
+      s.P[j] = P;
+      s.keep[j] = keep;
+      s.ambient[j] = wantAmbient_ && Ia_ != glm::vec3(0.0f) ? s_.materials[k]->ambient(sp, Ia_) : glm::vec3(0.0f);
+      s.sum[j] = shading::Response{};
     }
-  }
-
-  enum class PixelKind { Lit, NonFinite, Background, UnknownId, NoNormal };
-
-  // Whether pixel i can be lit, and with which material.
-  PixelKind classify(size_t i, const glm::vec3& N, const glm::vec3& P, const glm::vec3& Cs, float nl2,
-                     size_t& material) const {
-    bool finiteBeauty = true;
-    if (out_.beauty[0]) {
-      for (int k = 0; k < 4; ++k)
-        if (in_.beauty[k] && !std::isfinite(in_.beauty[k][i])) finiteBeauty = false;
-      for (const auto& r : in_.remove)
-        if (!finite3(load(r, i))) finiteBeauty = false;
-    }
-    if (!allFinite(N, P, Cs) || !finiteBeauty || (in_.id && !std::isfinite(in_.id[i]))) return PixelKind::NonFinite;
-    if ((nl2 == 0.0f && P == glm::vec3(0.0f)) || (in_.id && in_.id[i] < 0.0f)) return PixelKind::Background;
-    if (s_.perId) {
-      material = size_t(in_.id[i] + 0.5f);
-      if (material >= s_.materials.size()) return PixelKind::UnknownId;
-    }
-    if (!(nl2 > 0.0f)) return PixelKind::NoNormal;
-    return PixelKind::Lit;
-  }
-
-  void leaveUnlit(PixelKind kind, size_t i, Counts& c) const {
-    switch (kind) {
-      case PixelKind::NonFinite: ++c.nonFinite; break;
-      case PixelKind::Background: ++c.background; break;
-      case PixelKind::UnknownId: ++c.unknownId; break;
-      case PixelKind::NoNormal: ++c.nonFinite; break;  // a hit without a normal: nothing can be lit
-      case PixelKind::Lit: return;
-    }
-    // A non-finite input leaves nothing of the old beauty worth keeping either.
-    unlit(i, kind != PixelKind::NonFinite);
-  }
-
-  // The shading point of a pixel that can be lit, appended to the span.
-  void addToSpan(Span& s, size_t i, float filmX, float filmY, const glm::vec3& N, float nl2, const glm::vec3& P,
-                 const glm::vec3& Cs, size_t k) const {
-    const size_t j = s.count++;
-    shading::SurfacePoint& sp = s.sp[j];
-    // The passes store unit normals; renormalising costs little and makes averaged or
-    // half-float normals safe.
-    sp.N = std::fabs(nl2 - 1.0f) < 1e-6f ? N : N / std::sqrt(nl2);
-    sp.V = view_.at(filmX, filmY, P);
-    // The passes hold no tangent: the renderer's own fallback frame (anisotropic models differ).
-    sp.T = usesTangent_[k] ? shading::fallbackTangent(sp.N) : glm::vec3(1, 0, 0);
-    sp.Cs = Cs;
-    float keep = k < s_.reflections.size() ? s_.reflections[k].keep(glm::dot(sp.N, sp.V)) : 1.0f;
-    if (in_.coverage) keep *= std::isfinite(in_.coverage[i]) ? in_.coverage[i] : 0.0f;
-    s.index[j] = i;
-    s.material[j] = uint32_t(k);
-    s.P[j] = P;
-    s.keep[j] = keep;
-    s.ambient[j] = wantAmbient_ && Ia_ != glm::vec3(0.0f) ? s_.materials[k]->ambient(sp, Ia_) : glm::vec3(0.0f);
-    s.sum[j] = shading::Response{};
   }
 
   void light(Span& s, Counts& c) const {
