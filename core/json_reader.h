@@ -17,6 +17,8 @@ class JsonReader {
  public:
   // `where` is the prefix of every message: usually the file name, or "graph.json: node 'x'".
   JsonReader(const nlohmann::json& object, std::string where, std::string path);
+  // The reader keeps a pointer to `object`: a temporary would be gone before the first getter.
+  JsonReader(nlohmann::json&&, std::string, std::string) = delete;
 
   bool has(const std::string& key) const;
   const nlohmann::json& raw(const std::string& key) const;  // marks the key read

@@ -15,10 +15,16 @@
 #include <cstring>
 #include <random>
 #include <set>
+#include <type_traits>
 
 using namespace prism;
 using namespace prism::shading;
 using nlohmann::json;
+
+// A reader keeps a pointer to its object: one built on a temporary dangled (ASan's
+// stack-use-after-scope in Reciprocity.EveryModelThatSeesLightsIsClassified).
+static_assert(!std::is_constructible_v<JsonReader, json&&, std::string, std::string>,
+              "JsonReader must not be built on a temporary json");
 
 namespace {
 
@@ -235,7 +241,8 @@ double worstAsymmetry(const Model& m) {
 
 TEST(Reciprocity, EveryModelThatSeesLightsIsClassified) {
   for (const auto& info : models()) {
-    JsonReader r(json{{"model", info.name}}, "t", "$");
+    const json params{{"model", info.name}};
+    JsonReader r(params, "t", "$");
     if (!info.create(*std::make_unique<ModelParams>(info, r))->usesLights()) continue;
     EXPECT_TRUE(kReciprocal.count(info.name) + kNotReciprocal.count(info.name) == 1) << info.name;
   }
