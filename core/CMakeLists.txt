@@ -1,6 +1,7 @@
 add_library(prism_core STATIC
   camera.cpp
   color.cpp
+  files.cpp
   graph/engine.cpp
   graph/graph.cpp
   graph/op.cpp

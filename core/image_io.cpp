@@ -2,6 +2,7 @@
 
 #include "core/color.h"
 #include "core/error.h"
+#include "core/files.h"
 #include "core/header_keys.h"
 #include "core/oiio.h"
 #include "core/plane.h"
@@ -229,7 +230,7 @@ void sortChannelsCanonically(std::vector<std::string>& names) {
 }  // namespace
 
 ImageHeader readImageHeader(const std::string& file) {
-  if (!fs::exists(file)) throw Error(file + ": no such file");
+  requireInputFile(file);
   ImageHeader header;
   if (isExrPath(file)) {
     try {
@@ -256,7 +257,7 @@ ImageHeader readImageHeader(const std::string& file) {
 
 Image readExr(const std::string& file, const std::function<bool(const std::string&)>& wanted) {
   initExrThreads();
-  if (!fs::exists(file)) throw Error(file + ": no such file");
+  requireInputFile(file);
   try {
     Imf::InputFile in(file.c_str());
     const Imf::Header& h = in.header();
@@ -335,7 +336,7 @@ void writeExr(const Image& image, const std::string& file, const ExrWriteOptions
 
 Image readImage(const std::string& file) {
   if (isExrPath(file)) return readExr(file);
-  if (!fs::exists(file)) throw Error(file + ": no such file");
+  requireInputFile(file);
   oiio::PlanarPixels pixels;
   std::string error;
   if (!oiio::api().read(file, pixels, error)) throw Error(file + ": cannot read image: " + error);

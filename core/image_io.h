@@ -20,6 +20,7 @@ struct ExrWriteOptions {
   std::string compression = "zip";
 };
 
+// Every reader refuses a file that is not a regular file (a device would be read forever).
 Image readImage(const std::string& file);  // EXR: every channel; other formats: R G B (A)
 // Decodes only the channels `wanted` accepts (all when empty): a graph reading two layers of a
 // fifty-channel file decodes two layers.

@@ -1,17 +1,69 @@
 #include "core/json_reader.h"
 
 #include "core/error.h"
+#include "core/files.h"
 
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 
 namespace prism {
 
+namespace {
+
+constexpr std::size_t kMaxDescribed = 60;
+
+std::string clipTo(const std::string& text, std::size_t max) {
+  if (text.size() <= max) return text;
+  std::size_t cut = max - 3;
+  while (cut > 0 && (static_cast<unsigned char>(text[cut]) & 0xC0) == 0x80) --cut;  // not inside a character
+  return text.substr(0, cut) + "...";
+}
+
+// JSON text of a string, cut to kMaxEchoedInput; replace, not throw, where the cut split a character.
+std::string jsonQuoted(const std::string& s) {
+  return nlohmann::json(clipTo(s, kMaxEchoedInput)).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+}  // namespace
+
+std::string clipInput(const std::string& text) { return clipTo(text, kMaxEchoedInput); }
+
 std::string describeJson(const nlohmann::json& value) {
-  std::string text = value.dump();
-  if (text.size() > 60) text = text.substr(0, 57) + "...";
-  return text;
+  // Iterative, and stops once the text is long enough: dump() recurses once per level.
+  struct Frame {
+    const nlohmann::json* container;
+    nlohmann::json::const_iterator next;
+    bool first;
+  };
+  std::string out;
+  std::vector<Frame> stack;
+  auto enter = [&](const nlohmann::json& v) {
+    if (v.is_object() || v.is_array()) {
+      out += v.is_object() ? '{' : '[';
+      stack.push_back({&v, v.begin(), true});
+    } else if (v.is_string()) {
+      out += jsonQuoted(v.get_ref<const std::string&>());
+    } else {
+      out += v.dump();
+    }
+  };
+  enter(value);
+  while (!stack.empty() && out.size() <= kMaxDescribed) {
+    Frame& f = stack.back();
+    if (f.next == f.container->end()) {
+      out += f.container->is_object() ? '}' : ']';
+      stack.pop_back();
+      continue;
+    }
+    if (!f.first) out += ',';
+    f.first = false;
+    if (f.container->is_object()) out += jsonQuoted(f.next.key()) + ':';
+    const nlohmann::json& child = *f.next++;
+    enter(child);  // may grow `stack`: `f` is not used after this
+  }
+  return clipTo(out, kMaxDescribed);
 }
 
 JsonReader::JsonReader(const nlohmann::json& object, std::string where, std::string path)
@@ -23,6 +75,8 @@ JsonReader::JsonReader(const nlohmann::json& object, std::string where, std::str
 void JsonReader::fail(const std::string& key, const std::string& message) const {
   throw Error(where_ + ": " + (key.empty() ? path_ : pathOf(key)) + ": " + message);
 }
+
+std::string JsonReader::pathOf(const std::string& key) const { return path_ + "." + clipInput(key); }
 
 bool JsonReader::has(const std::string& key) const { return json_->contains(key); }
 
@@ -117,7 +171,7 @@ std::string JsonReader::choice(const std::string& key, const std::vector<std::st
     if (a == s) return s;
   std::string list;
   for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-  fail(key, "expected one of " + list + ", got \"" + s + "\"");
+  fail(key, "expected one of " + list + ", got " + jsonQuoted(s));
 }
 
 glm::vec3 JsonReader::vec3(const std::string& key, std::optional<glm::vec3> fallback) {
@@ -173,7 +227,7 @@ std::vector<std::pair<std::string, JsonReader>> JsonReader::members(const std::s
   const auto& v = require(key);
   if (!v.is_object()) fail(key, "expected an object, got " + describeJson(v));
   for (auto it = v.begin(); it != v.end(); ++it) {
-    std::string p = pathOf(key) + "." + it.key();
+    std::string p = pathOf(key) + "." + clipInput(it.key());
     if (!it.value().is_object())
       throw Error(where_ + ": " + p + ": expected an object, got " + describeJson(it.value()));
     out.emplace_back(it.key(), JsonReader(it.value(), where_, p));
@@ -186,14 +240,125 @@ void JsonReader::finish() const {
     if (!read_.count(it.key())) fail(it.key(), "unknown field");
 }
 
-nlohmann::json readJsonFile(const std::string& file) {
-  std::ifstream in(file);
-  if (!in) throw Error(file + ": cannot open file");
-  try {
-    return nlohmann::json::parse(in, nullptr, true, /*ignore_comments=*/true);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw Error(file + ": not valid JSON: " + e.what());
+namespace {
+
+// Builds the value like nlohmann's own DOM parser, and refuses what that one lets through: a key
+// given twice in one object (the last would win silently) and nesting deeper than kMaxJsonDepth.
+// It also gives every syntax error a line and column, which out_of_range.406 (a number that
+// overflows a double, 1e999) does not carry.
+class JsonFileBuilder {
+ public:
+  using json = nlohmann::json;
+  JsonFileBuilder(const std::string& file, const std::string& text) : file_(file), text_(text) {}
+
+  bool null() { return add(nullptr); }
+  bool boolean(bool b) { return add(b); }
+  bool number_integer(json::number_integer_t i) { return add(i); }
+  bool number_unsigned(json::number_unsigned_t u) { return add(u); }
+  bool number_float(json::number_float_t d, const json::string_t&) { return add(d); }
+  bool string(json::string_t& s) { return add(std::move(s)); }
+  bool binary(json::binary_t& b) { return add(json::binary(std::move(b))); }
+  bool start_object(std::size_t) { return open(json::object()); }
+  bool start_array(std::size_t) { return open(json::array()); }
+  bool end_object() { return close(); }
+  bool end_array() { return close(); }
+
+  bool key(json::string_t& k) {
+    Frame& f = stack_.back();
+    if (f.container->contains(k))
+      throw Error(file_ + ": " + pathTo(stack_.size() - 1) + "." + clipInput(k) + ": expected each key once, got " +
+                  jsonQuoted(k) + " a second time in the same object");
+    f.key = k;
+    return true;
   }
+
+  bool parse_error(std::size_t position, const std::string&, const json::exception& e) {
+    // `position` counts the characters read, the offending one included.
+    const std::size_t at = std::min(position, text_.size());
+    std::size_t line = 1, lineStart = 0;
+    for (std::size_t i = 0; i + 1 < at; ++i)
+      if (text_[i] == '\n') {
+        ++line;
+        lineStart = i + 1;
+      }
+    std::string what = e.what();
+    if (auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);  // [json.exception...]
+    if (what.rfind("parse error", 0) == 0)
+      if (auto p = what.find(": "); p != std::string::npos) what = what.substr(p + 2);  // its own position
+    // The text can quote a whole token ("last read: '...'") of any length.
+    what = clipTo(what, 2 * kMaxEchoedInput);
+    throw Error(file_ + ": not valid JSON: line " + std::to_string(line) + ", column " +
+                std::to_string(at - lineStart) + ": " + what);
+  }
+
+  json take() { return std::move(root_); }
+
+ private:
+  struct Frame {
+    json* container;
+    std::string key;  // objects: the key whose value comes next
+  };
+
+  json* place(json&& v) {
+    if (stack_.empty()) {
+      root_ = std::move(v);
+      return &root_;
+    }
+    Frame& f = stack_.back();
+    if (f.container->is_array()) {
+      f.container->push_back(std::move(v));
+      return &f.container->back();
+    }
+    json& slot = (*f.container)[f.key];
+    slot = std::move(v);
+    return &slot;
+  }
+  bool add(json&& v) {
+    place(std::move(v));
+    return true;
+  }
+  bool open(json&& v) {
+    // Pointers into a parent stay valid: nothing is added to it until this child is closed.
+    json* p = place(std::move(v));
+    stack_.push_back({p, {}});
+    if (stack_.size() > std::size_t(kMaxJsonDepth))
+      throw Error(file_ + ": " + clipInput(pathTo(stack_.size() - 1)) + ": expected JSON nested at most " +
+                  std::to_string(kMaxJsonDepth) + " levels deep, got deeper");
+    return true;
+  }
+  bool close() {
+    stack_.pop_back();
+    return true;
+  }
+  // The JSON path of the value open at stack_[n], in JsonReader's notation ($.objects[2].radius).
+  std::string pathTo(std::size_t n) const {
+    std::string p = "$";
+    for (std::size_t i = 0; i < n; ++i) {
+      const Frame& f = stack_[i];
+      if (f.container->is_array()) p += "[" + std::to_string(f.container->size() - 1) + "]";
+      else p += "." + clipInput(f.key);
+    }
+    return p;
+  }
+
+  const std::string& file_;
+  const std::string& text_;
+  json root_;
+  std::vector<Frame> stack_;
+};
+
+}  // namespace
+
+nlohmann::json readJsonFile(const std::string& file) {
+  requireInputFile(file);
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw Error(file + ": cannot open file");
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) throw Error(file + ": cannot read file");
+  JsonFileBuilder builder(file, text);
+  nlohmann::json::sax_parse(text, &builder, nlohmann::json::input_format_t::json, /*strict=*/true,
+                            /*ignore_comments=*/true);
+  return builder.take();
 }
 
 }  // namespace prism

@@ -6,6 +6,7 @@
 #include <glm/vec3.hpp>
 #include <nlohmann/json.hpp>
 
+#include <cstddef>
 #include <optional>
 #include <set>
 #include <string>
@@ -24,7 +25,7 @@ class JsonReader {
   const nlohmann::json& raw(const std::string& key) const;  // marks the key read
   const std::string& path() const { return path_; }
   const std::string& where() const { return where_; }
-  std::string pathOf(const std::string& key) const { return path_ + "." + key; }
+  std::string pathOf(const std::string& key) const;
 
   double number(const std::string& key, std::optional<double> fallback = std::nullopt);
   double number(const std::string& key, std::optional<double> fallback, double min, double max,
@@ -58,9 +59,22 @@ class JsonReader {
   mutable std::set<std::string> read_;
 };
 
-// Reads and parses a JSON file; the error names the file and the line of a syntax error.
+// Deeper JSON is refused while parsing: no file prism reads needs more, and recursive code on
+// the parsed value (dump, copies, messages) must not meet 100k levels.
+constexpr int kMaxJsonDepth = 128;
+
+// Reads and parses a JSON file (comments allowed). Refused with the file's name, and the line and
+// column where there is one: a file that is not a regular file, a syntax error, a number that
+// overflows a double, nesting deeper than kMaxJsonDepth, a key given twice in one object.
 nlohmann::json readJsonFile(const std::string& file);
 
+// `value` as JSON text cut to about 60 characters, for messages; never walks more of `value`
+// than it prints, so a deep or huge value costs nothing.
 std::string describeJson(const nlohmann::json& value);
+
+// The most of one piece of input (a key, a string) a message echoes.
+constexpr std::size_t kMaxEchoedInput = 100;
+// `text` cut to kMaxEchoedInput bytes (at a UTF-8 character boundary), "..." marking the cut.
+std::string clipInput(const std::string& text);
 
 }  // namespace prism

@@ -25,8 +25,9 @@ std::string scratchDir() {
 
 std::string sourcePath(const std::string& relative) { return std::string(PRISM_SOURCE_DIR) + "/" + relative; }
 
-CommandResult runPrism(const std::string& args) {
-  std::string cmd = std::string(PRISM_BINARY) + " " + args + " 2>&1";
+CommandResult runPrism(const std::string& args, int timeoutSeconds) {
+  std::string cmd = (timeoutSeconds > 0 ? "timeout -s KILL " + std::to_string(timeoutSeconds) + " " : std::string()) +
+                    PRISM_BINARY + " " + args + " 2>&1";
   FILE* pipe = popen(cmd.c_str(), "r");
   if (!pipe) return {-1, "popen failed"};
   std::string out;

@@ -16,8 +16,9 @@ struct CommandResult {
   int status;          // the exit status
   std::string output;  // stdout and stderr together
 };
-// Runs the prism binary with `args` (shell-quoted by the caller where needed).
-CommandResult runPrism(const std::string& args);
+// Runs the prism binary with `args` (shell-quoted by the caller where needed). With a timeout a
+// run that would never end (reading /dev/zero) is killed, and its status is then not 2.
+CommandResult runPrism(const std::string& args, int timeoutSeconds = 0);
 
 void writeText(const std::string& file, const std::string& text);
 std::string readText(const std::string& file);
