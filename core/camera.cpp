@@ -85,9 +85,9 @@ glm::mat4 Camera::worldToNDC() const {
 
 Camera parseCamera(JsonReader r, const std::optional<std::pair<int, int>>& imageSize) {
   Camera c;
-  c.position = r.vec3("from");
-  c.target = r.vec3("to");
-  c.up = r.vec3("up", glm::vec3(0, 1, 0));
+  c.position = r.point("from");
+  c.target = r.point("to");
+  c.up = r.point("up", glm::vec3(0, 1, 0));
   if (glm::length(c.target - c.position) <= 0) r.fail("to", "expected a point different from 'from'");
   if (glm::length(glm::cross(c.target - c.position, c.up)) <= 1e-6f * glm::length(c.target - c.position))
     r.fail("up", "expected a direction not parallel to the viewing direction");
@@ -99,9 +99,10 @@ Camera parseCamera(JsonReader r, const std::optional<std::pair<int, int>>& image
     std::tie(c.width, c.height) = *imageSize;
   } else {
     const auto& res = r.raw("resolution");
-    if (!res.is_array() || res.size() != 2 || !res[0].is_number_integer() || !res[1].is_number_integer() ||
-        res[0].get<int>() <= 0 || res[1].get<int>() <= 0 || res[0].get<int>() > 32768 || res[1].get<int>() > 32768)
-      r.fail("resolution", "expected [width, height], two positive integers, got " + describeJson(res));
+    if (!res.is_array() || res.size() != 2 || !isIntegerIn(res[0], 1, kMaxImageSide) ||
+        !isIntegerIn(res[1], 1, kMaxImageSide))
+      r.fail("resolution", "expected [width, height], two positive integers up to " + std::to_string(kMaxImageSide) +
+                               ", got " + describeJson(res));
     c.width = res[0].get<int>();
     c.height = res[1].get<int>();
     if (imageSize && (c.width != imageSize->first || c.height != imageSize->second))
@@ -113,7 +114,13 @@ Camera parseCamera(JsonReader r, const std::optional<std::pair<int, int>>& image
   if (r.has("aperture") && r.has("fstop"))
     r.fail("fstop", "expected either 'aperture' (the lens radius) or 'fstop', not both");
   c.apertureRadius = float(r.nonNegative("aperture", 0.0));
-  if (r.has("fstop")) c.apertureRadius = c.fStopToApertureRadius(float(r.positive("fstop", 2.8)));
+  if (r.has("fstop")) {
+    c.apertureRadius = c.fStopToApertureRadius(float(r.positive("fstop", 2.8)));
+    // A tiny fstop with a tiny fov overflows the radius, which then reaches the lens rays as Inf.
+    if (!std::isfinite(c.apertureRadius))
+      r.fail("fstop", "expected an f-number giving a finite lens radius (focal length / 2N) at this fov, got " +
+                          describeJson(r.raw("fstop")));
+  }
   r.finish();
   return c;
 }

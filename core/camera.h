@@ -90,6 +90,9 @@ struct Camera {
 
 class JsonReader;
 
+// The largest width or height a camera's resolution (or `prism render --size`) may ask for.
+constexpr int kMaxImageSide = 32768;
+
 // A "camera" object (docs/scene-format.md), as scenes and the relight and Fresnel nodes write it.
 // With `imageSize` the resolution may be left out and must otherwise equal it.
 Camera parseCamera(JsonReader reader, const std::optional<std::pair<int, int>>& imageSize = std::nullopt);

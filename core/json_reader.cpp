@@ -3,7 +3,9 @@
 #include "core/error.h"
 #include "core/files.h"
 
+#include <cfloat>
 #include <cmath>
+#include <cstdint>
 #include <fstream>
 #include <iterator>
 #include <sstream>
@@ -25,6 +27,10 @@ std::string clipTo(const std::string& text, std::size_t max) {
 std::string jsonQuoted(const std::string& s) {
   return nlohmann::json(clipTo(s, kMaxEchoedInput)).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
+
+bool fitsFloat(double d) { return std::fabs(d) <= double(FLT_MAX); }
+
+constexpr const char* kFloatRange = "a number that fits a float (magnitude at most 3.4e38)";
 
 }  // namespace
 
@@ -66,6 +72,16 @@ std::string describeJson(const nlohmann::json& value) {
   return clipTo(out, kMaxDescribed);
 }
 
+bool isIntegerIn(const nlohmann::json& v, long long min, long long max) {
+  if (v.is_number_unsigned()) {
+    const std::uint64_t u = v.get<std::uint64_t>();
+    return max >= 0 && u <= std::uint64_t(max) && (min <= 0 || u >= std::uint64_t(min));
+  }
+  if (!v.is_number_integer()) return false;
+  const std::int64_t i = v.get<std::int64_t>();
+  return i >= min && i <= max;
+}
+
 JsonReader::JsonReader(const nlohmann::json& object, std::string where, std::string path)
     : json_(&object), where_(std::move(where)), path_(std::move(path)) {
   if (!object.is_object())
@@ -77,6 +93,10 @@ void JsonReader::fail(const std::string& key, const std::string& message) const 
 }
 
 std::string JsonReader::pathOf(const std::string& key) const { return path_ + "." + clipInput(key); }
+
+std::string JsonReader::shown(const std::string& key, double value) const {
+  return has(key) ? describeJson(json_->at(key)) : describeJson(value);
+}
 
 bool JsonReader::has(const std::string& key) const { return json_->contains(key); }
 
@@ -98,28 +118,26 @@ double JsonReader::number(const std::string& key, std::optional<double> fallback
   const auto& v = require(key);
   if (!v.is_number()) fail(key, "expected a number, got " + describeJson(v));
   double d = v.get<double>();
-  if (!std::isfinite(d)) fail(key, "expected a finite number");
+  // Every number ends up in float math: 1e39 would reach the ray tracer as Inf.
+  if (!fitsFloat(d)) fail(key, std::string("expected ") + kFloatRange + ", got " + describeJson(v));
   return d;
 }
 
 double JsonReader::number(const std::string& key, std::optional<double> fallback, double min,
                           double max, const char* expected) {
   double d = number(key, fallback);
-  if (d < min || d > max) {
-    std::ostringstream s;
-    s << "expected " << expected << ", got " << d;
-    fail(key, s.str());
-  }
+  if (d < min || d > max) fail(key, std::string("expected ") + expected + ", got " + shown(key, d));
   return d;
 }
 
 double JsonReader::positive(const std::string& key, std::optional<double> fallback) {
   double d = number(key, fallback);
-  if (!(d > 0)) {
-    std::ostringstream s;
-    s << "expected a positive number, got " << d;
-    fail(key, s.str());
-  }
+  if (!(d > 0)) fail(key, "expected a positive number, got " + shown(key, d));
+  // Below FLT_MIN a float is denormal or 0 and its reciprocal is Inf (fstop 1e-300 made the lens
+  // radius Inf).
+  if (d < double(FLT_MIN))
+    fail(key, "expected a positive number of at least 1.2e-38 (the smallest normal float), got " +
+                  shown(key, d));
   return d;
 }
 
@@ -135,13 +153,12 @@ int JsonReader::integer(const std::string& key, std::optional<int> fallback, int
   const auto& v = require(key);
   if (!v.is_number_integer())
     fail(key, "expected an integer, got " + describeJson(v));
-  long long i = v.get<long long>();
-  if (i < min || i > max) {
+  if (!isIntegerIn(v, min, max)) {
     std::ostringstream s;
-    s << "expected an integer in [" << min << ", " << max << "], got " << i;
+    s << "expected an integer in [" << min << ", " << max << "], got " << describeJson(v);
     fail(key, s.str());
   }
-  return static_cast<int>(i);
+  return static_cast<int>(v.get<long long>());
 }
 
 bool JsonReader::boolean(const std::string& key, std::optional<bool> fallback) {
@@ -183,10 +200,18 @@ glm::vec3 JsonReader::vec3(const std::string& key, std::optional<glm::vec3> fall
   if (!v.is_array() || v.size() != 3 || !v[0].is_number() || !v[1].is_number() ||
       !v[2].is_number())
     fail(key, "expected an array of 3 numbers, got " + describeJson(v));
-  glm::vec3 r(v[0].get<float>(), v[1].get<float>(), v[2].get<float>());
-  if (!std::isfinite(r.x) || !std::isfinite(r.y) || !std::isfinite(r.z))
-    fail(key, "expected finite numbers");
-  return r;
+  for (int i = 0; i < 3; ++i)
+    if (!fitsFloat(v[i].get<double>()))
+      fail(key, "expected 3 numbers that fit a float (magnitude at most 3.4e38), got " + describeJson(v));
+  return glm::vec3(v[0].get<float>(), v[1].get<float>(), v[2].get<float>());
+}
+
+glm::vec3 JsonReader::point(const std::string& key, std::optional<glm::vec3> fallback) {
+  const glm::vec3 p = vec3(key, fallback);
+  for (int i = 0; i < 3; ++i)
+    if (!(std::fabs(p[i]) <= kMaxCoordinate))
+      fail(key, "expected 3 numbers within +-1e18 (squared lengths must fit a float), got " + describeJson(raw(key)));
+  return p;
 }
 
 glm::vec3 JsonReader::colour(const std::string& key, std::optional<glm::vec3> fallback) {

@@ -27,6 +27,8 @@ class JsonReader {
   const std::string& where() const { return where_; }
   std::string pathOf(const std::string& key) const;
 
+  // Numbers are used as floats: one whose magnitude a float cannot hold is an error, and
+  // positive() also refuses values below the smallest normal float (their reciprocal overflows).
   double number(const std::string& key, std::optional<double> fallback = std::nullopt);
   double number(const std::string& key, std::optional<double> fallback, double min, double max,
                 const char* expected);
@@ -38,6 +40,8 @@ class JsonReader {
   std::string choice(const std::string& key, const std::vector<std::string>& allowed,
                      std::optional<std::string> fallback = std::nullopt);
   glm::vec3 vec3(const std::string& key, std::optional<glm::vec3> fallback = std::nullopt);
+  // A position (or a direction whose length is taken): each coordinate within +-kMaxCoordinate.
+  glm::vec3 point(const std::string& key, std::optional<glm::vec3> fallback = std::nullopt);
   // A colour is [r, g, b] or one number for grey.
   glm::vec3 colour(const std::string& key, std::optional<glm::vec3> fallback = std::nullopt);
 
@@ -53,11 +57,18 @@ class JsonReader {
 
  private:
   const nlohmann::json& require(const std::string& key);
+  // The value as written in the file, or `value` where the fallback was taken.
+  std::string shown(const std::string& key, double value) const;
   const nlohmann::json* json_;
   std::string where_;
   std::string path_;
   mutable std::set<std::string> read_;
 };
+
+// The largest coordinate of a point in a scene. Beyond it squared lengths overflow a float (1e30
+// made a camera's viewing direction NaN), and Embree's range ends at 1.8e18 (ray origins beyond
+// abort it, primitives beyond vanish).
+constexpr float kMaxCoordinate = 1e18f;
 
 // Deeper JSON is refused while parsing: no file prism reads needs more, and recursive code on
 // the parsed value (dump, copies, messages) must not meet 100k levels.
@@ -76,5 +87,9 @@ std::string describeJson(const nlohmann::json& value);
 constexpr std::size_t kMaxEchoedInput = 100;
 // `text` cut to kMaxEchoedInput bytes (at a UTF-8 character boundary), "..." marking the cut.
 std::string clipInput(const std::string& text);
+
+// Whether `v` is an integer in [min, max], compared before any conversion: get<int>() wraps
+// (4294967328 becomes 32) and get<long long>() turns 18446744073709551615 into -1.
+bool isIntegerIn(const nlohmann::json& v, long long min, long long max);
 
 }  // namespace prism

@@ -203,16 +203,16 @@ Light parseLight(JsonReader& r, int index) {
     return l;
   }
   if (l.type == LightType::Distant) {
-    l.from = r.vec3("from", glm::vec3(0.0f));
-    l.to = r.vec3("to", glm::vec3(0.0f, 0.0f, 1.0f));
+    l.from = r.point("from", glm::vec3(0.0f));
+    l.to = r.point("to", glm::vec3(0.0f, 0.0f, 1.0f));
     if (glm::length(l.to - l.from) <= 0.0f) r.fail("to", "expected a point different from 'from'");
   } else {
-    l.from = r.vec3("from");
+    l.from = r.point("from");
     const std::string f = r.choice("falloff", {"none", "linear", "inverse_square"}, "inverse_square");
     l.falloff = f == "none" ? Falloff::None : f == "linear" ? Falloff::Linear : Falloff::InverseSquare;
   }
   if (l.type == LightType::Spot) {
-    l.to = r.vec3("to");
+    l.to = r.point("to");
     if (glm::length(l.to - l.from) <= 0.0f) r.fail("to", "expected a point different from 'from'");
     const float cone = glm::radians(float(r.number("coneangle", 30.0, 0.0, 90.0, "an angle in (0, 90] degrees")));
     if (!(cone > 0)) r.fail("coneangle", "expected an angle in (0, 90] degrees");

@@ -48,7 +48,7 @@ glm::mat4 parseTransform(JsonReader& r) {
     if (!(scale.x > 0 && scale.y > 0 && scale.z > 0)) r.fail("scale", "expected positive scale factors");
   }
   const glm::vec3 rot = glm::radians(r.vec3("rotate", glm::vec3(0.0f)));
-  const glm::vec3 t = r.vec3("translate", glm::vec3(0.0f));
+  const glm::vec3 t = r.point("translate", glm::vec3(0.0f));
   r.finish();
   glm::mat4 m = glm::translate(t);
   m = m * glm::rotate(rot.z, glm::vec3(0, 0, 1)) * glm::rotate(rot.y, glm::vec3(0, 1, 0)) *
@@ -154,7 +154,7 @@ Object parseObject(JsonReader r, const std::map<std::string, int>& materialIndex
 
   if (type == "sphere") {
     o.type = ShapeType::Sphere;
-    const glm::vec3 c = r.vec3("center", glm::vec3(0.0f));
+    const glm::vec3 c = r.point("center", glm::vec3(0.0f));
     const float radius = float(r.positive("radius", 1.0));
     const glm::mat3 l(xf);
     const float sx = glm::length(l[0]), sy = glm::length(l[1]), sz = glm::length(l[2]);
@@ -183,7 +183,7 @@ Object parseObject(JsonReader r, const std::map<std::string, int>& materialIndex
     glm::vec3 size = r.has("size") && r.raw("size").is_number() ? glm::vec3(float(r.positive("size")))
                                                                  : r.vec3("size", glm::vec3(1.0f));
     if (!(size.x > 0 && size.y > 0 && size.z > 0)) r.fail("size", "expected positive sizes");
-    const glm::vec3 c = r.vec3("center", glm::vec3(0.0f));
+    const glm::vec3 c = r.point("center", glm::vec3(0.0f));
     o.mesh = makeBox(size);
     transformMesh(o.mesh, xf * glm::translate(c));
   } else {

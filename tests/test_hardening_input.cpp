@@ -44,6 +44,12 @@ SceneRun renderText(const std::string& dir, const std::string& name, const std::
   return r;
 }
 
+SceneRun render(const std::string& dir, const std::string& name, const std::function<void(json&)>& edit) {
+  json s = goodScene();
+  edit(s);
+  return renderText(dir, name, s.dump(2));
+}
+
 void expectRefused(const SceneRun& r, const std::vector<std::string>& words) {
   EXPECT_EQ(r.result.status, 2) << r.scene << ": " << r.result.output;
   EXPECT_NE(r.result.output.find("prism: error: " + r.scene + ": "), std::string::npos) << r.result.output;
@@ -112,6 +118,34 @@ TEST(HardeningJson, DescribeJsonReadsNoMoreThanItPrints) {
   EXPECT_EQ(text.substr(0, 4), "[[[[");
   EXPECT_EQ(describeJson(json{{"a", 1}, {"b", {1, 2}}}), "{\"a\":1,\"b\":[1,2]}");
   EXPECT_EQ(describeJson(json(std::string(1000000, 'x'))).size(), 60u);
+}
+
+TEST(HardeningNumbers, ValuesBeyondFloatAreRefusedNamingThePath) {
+  const std::string dir = test::scratchDir();
+  expectRefused(render(dir, "aperture", [](json& s) { s["camera"]["aperture"] = 1e39; }),
+                {"$.camera.aperture: expected a number that fits a float", "1e+39"});
+  expectRefused(render(dir, "fstop", [](json& s) { s["camera"]["fstop"] = 1e-300; }),
+                {"$.camera.fstop: expected a positive number of at least"});
+  expectRefused(render(dir, "light-radius",
+                       [](json& s) {
+                         s["lights"][0]["radius"] = 1e39;
+                         s["lights"][0]["samples"] = 4;
+                       }),
+                {"$.lights[0].radius: expected a number that fits a float"});
+  expectRefused(render(dir, "from", [](json& s) { s["camera"]["from"] = {1e39, 0, 0}; }),
+                {"$.camera.from: expected 3 numbers that fit a float"});
+}
+
+TEST(HardeningNumbers, IntegersAreRangeCheckedBeforeConversion) {
+  const std::string dir = test::scratchDir();
+  expectRefused(render(dir, "resolution", [](json& s) { s["camera"]["resolution"] = {4294967328ull, 24}; }),
+                {"$.camera.resolution", "4294967328"});
+  expectRefused(render(dir, "spp", [](json& s) { s["settings"] = {{"spp", 18446744073709551615ull}}; }),
+                {"$.settings.spp: expected an integer in [1, 65536], got 18446744073709551615"});
+  expectRefused(render(dir, "samples", [](json& s) { s["lights"][0]["samples"] = 4294967297ll; }),
+                {"$.lights[0].samples", "got 4294967297"});
+  expectRefused(render(dir, "negative", [](json& s) { s["settings"] = {{"reflection_depth", -4294967295ll}}; }),
+                {"$.settings.reflection_depth", "got -4294967295"});
 }
 
 TEST(HardeningJson, DuplicateKeysAreRefusedNamingTheKeyAndPath) {
