@@ -13,6 +13,7 @@
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfInputFile.h>
 #include <OpenEXR/ImfMatrixAttribute.h>
+#include <OpenEXR/ImfName.h>
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStandardAttributes.h>
 #include <OpenEXR/ImfThreading.h>
@@ -28,10 +29,13 @@
 #include <filesystem>
 #include <mutex>
 #include <random>
+#include <set>
 
 namespace fs = std::filesystem;
 
 namespace prism {
+
+static_assert(kMaxExrChannelName == size_t(Imf::Name::MAX_LENGTH), "OpenEXR's name limit changed");
 
 namespace {
 
@@ -302,6 +306,15 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
 void writeExr(const Image& image, const std::string& file, const ExrWriteOptions& options) {
   initExrThreads();
   if (image.empty()) throw Error(file + ": nothing to write: the image has no channels");
+  std::set<std::string> names;
+  for (const auto& c : image.channels()) {
+    if (c.name.size() > kMaxExrChannelName)
+      throw Error(file + ": cannot write EXR: channel name \"" + c.name.substr(0, 60) + "...\" is " +
+                  std::to_string(c.name.size()) + " bytes, and OpenEXR stores at most " +
+                  std::to_string(kMaxExrChannelName));
+    if (!names.insert(c.name).second)
+      throw Error(file + ": cannot write EXR: two channels are named \"" + c.name + "\"");
+  }
   const Imf::Compression compression = parseCompression(options.compression, file);
   const int w = image.width(), h = image.height();
   writeAtomically(file, [&](const std::string& tmp) {

@@ -6,11 +6,16 @@
 // file nor damages an earlier output.
 #include "core/image.h"
 
+#include <cstddef>
 #include <functional>
 #include <string>
 #include <vector>
 
 namespace prism {
+
+// The longest channel name OpenEXR 3.1 stores (Imf::Name::MAX_LENGTH, bytes): it silently cuts
+// longer ones, so writeExr refuses them rather than merge channels whose names share 255 bytes.
+constexpr std::size_t kMaxExrChannelName = 255;
 
 enum class PixelType { Float, Half };
 
@@ -32,6 +37,8 @@ struct ImageHeader {
   std::vector<std::string> channels;
 };
 ImageHeader readImageHeader(const std::string& file);
+// Throws naming `file`, before anything is written, for a channel name over kMaxExrChannelName or
+// given twice.
 void writeExr(const Image& image, const std::string& file, const ExrWriteOptions& options = {});
 
 // Writes R G B (A) of `image` as an 8-bit display image (PNG, JPEG, ...): linear values go through

@@ -168,6 +168,36 @@ TEST(HardeningJson, DuplicateKeysAreRefusedNamingTheKeyAndPath) {
   EXPECT_FALSE(fs::exists(dir + "/out"));
 }
 
+TEST(HardeningExr, LightNamesMustFitOpenExrChannelNames) {
+  const std::string dir = test::scratchDir();
+  const size_t longest = kMaxExrChannelName - std::string("specular_.R").size();
+  const std::string fits(longest, 'a');
+  expectRefused(render(dir, "long", [&](json& s) { s["lights"][0]["name"] = fits + "a"; }),
+                {"$.lights[0].name: expected a name of at most " + std::to_string(longest)});
+  const SceneRun ok = render(dir, "longest", [&](json& s) { s["lights"][0]["name"] = fits; });
+  ASSERT_EQ(ok.result.status, 0) << ok.result.output;
+  const Image image = readExr(ok.output);
+  for (const char* pass : {"diffuse_", "specular_"})
+    for (const char* c : {".R", ".G", ".B"}) EXPECT_TRUE(image.find(pass + fits + c)) << pass << c;
+}
+
+TEST(HardeningExr, WriterRefusesChannelNamesOpenExrWouldCut) {
+  const std::string dir = test::scratchDir();
+  Image image(2, 2);
+  const std::string layer(kMaxExrChannelName, 'x');
+  image.addChannel(layer + ".R", std::vector<float>(4, 1.0f));
+  image.addChannel(layer + ".G", std::vector<float>(4, 1.0f));
+  try {
+    writeExr(image, dir + "/cut.exr");
+    FAIL() << "wrote channels OpenEXR cuts to one name";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(dir + "/cut.exr: "), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("at most 255"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(dir + "/cut.exr"));
+  for (auto& e : fs::directory_iterator(dir)) ADD_FAILURE() << "left behind: " << e.path();
+}
+
 TEST(HardeningJson, ParseErrorsNameTheFileLineAndColumn) {
   const std::string dir = test::scratchDir();
   std::string text = goodScene().dump(2);
