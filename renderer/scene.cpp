@@ -1,6 +1,7 @@
 #include "renderer/scene.h"
 
 #include "core/error.h"
+#include "core/files.h"
 #include "core/oiio.h"
 
 #include <glm/geometric.hpp>
@@ -8,9 +9,14 @@
 #include <glm/gtx/transform.hpp>
 #include <tiny_obj_loader.h>
 
+#include <cfloat>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <map>
+#include <sstream>
 
 namespace fs = std::filesystem;
 
@@ -19,6 +25,21 @@ namespace prism {
 namespace {
 
 constexpr int kSceneVersion = 1;
+
+// Every point of the scene, geometry and lens included, stays within the range points are read in.
+constexpr float kMaxWorldCoordinate = kMaxCoordinate;
+
+float largestCoordinate(const glm::vec3& p) {
+  // NaN compares false everywhere: make it the largest, so that it fails every range check.
+  const float m = std::max({std::fabs(p.x), std::fabs(p.y), std::fabs(p.z)});
+  return std::isnan(p.x) || std::isnan(p.y) || std::isnan(p.z) ? INFINITY : m;
+}
+
+std::string show(double d) {
+  std::ostringstream s;
+  s << d;
+  return s.str();
+}
 
 std::string resolvePath(const std::string& sceneFile, const std::string& path) {
   fs::path p(path);
@@ -36,8 +57,10 @@ glm::mat4 parseTransform(JsonReader& r) {
     glm::mat4 out;
     for (int row = 0; row < 4; ++row)
       for (int col = 0; col < 4; ++col) {
-        if (!m[row * 4 + col].is_number()) r.fail("matrix", "expected 16 numbers");
-        out[col][row] = m[row * 4 + col].get<float>();
+        const auto& x = m[row * 4 + col];
+        if (!x.is_number() || !(std::fabs(x.get<double>()) <= FLT_MAX))
+          r.fail("matrix", "expected 16 numbers that fit a float, got " + describeJson(m));
+        out[col][row] = x.get<float>();
       }
     r.finish();
     return out;
@@ -54,6 +77,30 @@ glm::mat4 parseTransform(JsonReader& r) {
   m = m * glm::rotate(rot.z, glm::vec3(0, 0, 1)) * glm::rotate(rot.y, glm::vec3(0, 1, 0)) *
       glm::rotate(rot.x, glm::vec3(1, 0, 0));
   return m * glm::scale(scale);
+}
+
+// A transform whose 3x3 part is singular flattens the object (its normals come out NaN), and one
+// with a non-finite entry sends it to Inf; either way Embree dropped it and the render said nothing.
+glm::mat4 parseCheckedTransform(JsonReader& object) {
+  JsonReader t = object.object("transform");
+  const glm::mat4 m = parseTransform(t);
+  for (int c = 0; c < 4; ++c)
+    for (int row = 0; row < 4; ++row)
+      if (!std::isfinite(m[c][row])) object.fail("transform", "expected a transform with finite entries, got Inf or NaN");
+  const float det = glm::determinant(glm::mat3(m));
+  if (det == 0.0f)
+    object.fail("transform", "expected an invertible transform, got one whose 3x3 part has determinant 0");
+  if (!std::isfinite(det))
+    object.fail("transform", "expected a transform float math can invert, got one whose 3x3 part has determinant " +
+                                 show(det));
+  return m;
+}
+
+// Refuses an object reaching beyond the ray tracer's range, which Embree would drop silently.
+void checkExtent(JsonReader& object, float extent) {
+  if (!(extent <= kMaxWorldCoordinate))
+    object.fail("", "expected an object within +-1e18 of the origin in world space (the ray tracer's range), got "
+                    "one reaching " + show(extent));
 }
 
 void transformMesh(TriangleMesh& mesh, const glm::mat4& m) {
@@ -91,27 +138,118 @@ TriangleMesh makeBox(glm::vec3 size) {
   return m;
 }
 
+// tinyobjloader does not check face indices against what it read: 1000000000 read far out of
+// bounds (after an int overflow in idx*3), and -100 or 4 in a file of 3 vertices read garbage. Its
+// faces carry no line numbers, so the file is scanned here first, line by line as
+// tinyobjloader reads it (tiny_obj_loader.h: safeGetline, LoadObj, parseTriple): a positive index
+// counts from the start of the file, a negative one back from the last record read so far.
+void checkObjIndices(JsonReader& r, const std::string& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) r.fail("file", "cannot read OBJ " + file);
+  enum Kind { kVertex, kTexcoord, kNormal };
+  static const char* const kIndexName[] = {"vertex index", "texture coordinate index", "normal index"};
+  static const char* const kRecords[] = {"vertices (v)", "texture coordinates (vt)", "normals (vn)"};
+  long long count[3] = {0, 0, 0};
+  // The largest positive index of each kind and where it is: checked once the whole file is read.
+  long long largest[3] = {0, 0, 0};
+  size_t largestLine[3] = {0, 0, 0};
+  std::string largestText[3];
+  auto fail = [&](size_t line, int kind, const std::string& text, const std::string& why) {
+    r.fail("file", "OBJ " + file + ", line " + std::to_string(line) + ": index out of range: " +
+                       kIndexName[kind] + " " + clipInput(text) + ", " + why);
+  };
+  size_t lineNumber = 0;
+  std::string line;
+  std::streambuf* sb = in.rdbuf();
+  for (int c = sb->sgetc(); c != EOF; c = sb->sgetc()) {
+    line.clear();
+    for (c = sb->sbumpc(); c != EOF && c != '\n'; c = sb->sbumpc()) {
+      if (c == '\r') {
+        if (sb->sgetc() == '\n') sb->sbumpc();
+        break;
+      }
+      line += char(c);
+    }
+    ++lineNumber;
+    const char* t = line.c_str();
+    t += std::strspn(t, " \t");
+    const auto space = [](char ch) { return ch == ' ' || ch == '\t'; };
+    if (t[0] == 'v' && space(t[1])) ++count[kVertex];
+    else if (t[0] == 'v' && t[1] == 't' && space(t[2])) ++count[kTexcoord];
+    else if (t[0] == 'v' && t[1] == 'n' && space(t[2])) ++count[kNormal];
+    if (!(t[0] == 'f' && space(t[1]))) continue;
+    t += 2;
+    t += std::strspn(t, " \t");
+    auto index = [&](int kind) {
+      const char* end = t + std::strcspn(t, "/ \t\r");
+      const std::string text(t, end);
+      const long long i = std::strtoll(text.c_str(), nullptr, 10);  // saturates where atoi would wrap
+      t = end;
+      if (i < 0 && count[kind] + i < 0)
+        fail(lineNumber, kind, text, "but only " + std::to_string(count[kind]) + " " + kRecords[kind] +
+                                         " come before that line");
+      if (i > largest[kind]) {
+        largest[kind] = i;
+        largestLine[kind] = lineNumber;
+        largestText[kind] = text;
+      }
+      // 0 is left to tinyobjloader, which refuses it.
+    };
+    while (*t != '\0' && *t != '\r' && *t != '\n') {
+      index(kVertex);
+      if (*t == '/') {
+        ++t;
+        if (*t == '/') {
+          ++t;
+          index(kNormal);
+        } else {
+          index(kTexcoord);
+          if (*t == '/') {
+            ++t;
+            index(kNormal);
+          }
+        }
+      }
+      t += std::strspn(t, " \t\r");
+    }
+  }
+  for (int kind = 0; kind < 3; ++kind)
+    if (largest[kind] > count[kind])
+      fail(largestLine[kind], kind, largestText[kind],
+           "but the file has " + std::to_string(count[kind]) + " " + kRecords[kind]);
+}
+
 TriangleMesh loadObj(JsonReader& r, const std::string& file) {
-  if (!fs::exists(file)) r.fail("file", "OBJ file not found: " + file);
+  // A name that is not a file can be any length; one that is a file is as long as the system allows.
+  if (const std::string problem = inputFileProblem(file); !problem.empty())
+    r.fail("file", "OBJ " + clipInput(file) + ": " + problem);
+  checkObjIndices(r, file);
   tinyobj::ObjReader reader;
   tinyobj::ObjReaderConfig config;
   config.triangulate = true;
-  if (!reader.ParseFromFile(file, config)) r.fail("file", "cannot read OBJ " + file + ": " + reader.Error());
+  if (!reader.ParseFromFile(file, config))
+    r.fail("file", "cannot read OBJ " + file + ": " + clipInput(reader.Error()));
   const auto& attrib = reader.GetAttrib();
+  // checkObjIndices has refused every index out of range; this guards against the two parsers
+  // ever disagreeing, since a miss here reads out of bounds.
+  auto inRange = [](int i, size_t values, size_t per) { return i >= 0 && size_t(i) < values / per; };
   TriangleMesh mesh;
   bool allNormals = true;
   for (const auto& shape : reader.GetShapes())
     for (const auto& idx : shape.mesh.indices) allNormals = allNormals && idx.normal_index >= 0;
   for (const auto& shape : reader.GetShapes()) {
     for (const auto& idx : shape.mesh.indices) {
+      if (!inRange(idx.vertex_index, attrib.vertices.size(), 3) ||
+          (allNormals && !inRange(idx.normal_index, attrib.normals.size(), 3)) ||
+          (idx.texcoord_index >= 0 && !inRange(idx.texcoord_index, attrib.texcoords.size(), 2)))
+        r.fail("file", "OBJ " + file + ": index out of range in a face");
+      const size_t v = 3 * size_t(idx.vertex_index), n = 3 * size_t(idx.normal_index),
+                   uv = 2 * size_t(idx.texcoord_index);
       mesh.indices.push_back(uint32_t(mesh.positions.size()));
-      mesh.positions.emplace_back(attrib.vertices[3 * idx.vertex_index], attrib.vertices[3 * idx.vertex_index + 1],
-                                  attrib.vertices[3 * idx.vertex_index + 2]);
-      if (allNormals)
-        mesh.normals.emplace_back(attrib.normals[3 * idx.normal_index], attrib.normals[3 * idx.normal_index + 1],
-                                  attrib.normals[3 * idx.normal_index + 2]);
+      mesh.positions.emplace_back(attrib.vertices[v], attrib.vertices[v + 1], attrib.vertices[v + 2]);
+      if (allNormals) mesh.normals.emplace_back(attrib.normals[n], attrib.normals[n + 1], attrib.normals[n + 2]);
       if (idx.texcoord_index >= 0)
-        mesh.uvs.emplace_back(attrib.texcoords[2 * idx.texcoord_index], attrib.texcoords[2 * idx.texcoord_index + 1]);
+        mesh.uvs.emplace_back(attrib.texcoords[uv], attrib.texcoords[uv + 1]);
       else
         mesh.uvs.emplace_back(0.0f, 0.0f);
     }
@@ -126,11 +264,12 @@ Material parseMaterial(JsonReader r, const std::string& name, const std::string&
   m.Cs = r.colour("Cs", glm::vec3(1.0f));
   if (r.has("texture")) {
     m.texture = resolvePath(sceneFile, r.string("texture"));
-    if (!fs::exists(m.texture)) r.fail("texture", "texture file not found: " + m.texture);
+    if (const std::string problem = inputFileProblem(m.texture); !problem.empty())
+      r.fail("texture", "texture " + clipInput(m.texture) + ": " + problem);
     oiio::PlanarPixels header;
     std::string error;
     if (!oiio::api().readHeader(m.texture, header, error))
-      r.fail("texture", "cannot read texture " + m.texture + ": " + error);
+      r.fail("texture", "cannot read texture " + m.texture + ": " + clipInput(error));
   }
   if (r.has("reflection")) m.reflection = parseReflection(r.object("reflection"));
   m.model = shading::createModel(r);
@@ -144,13 +283,10 @@ Object parseObject(JsonReader r, const std::map<std::string, int>& materialIndex
   o.name = r.string("name", type);
   const std::string material = r.string("material");
   auto it = materialIndex.find(material);
-  if (it == materialIndex.end()) r.fail("material", "no material named \"" + material + "\" in $.materials");
+  if (it == materialIndex.end()) r.fail("material", "no material named \"" + clipInput(material) + "\" in $.materials");
   o.material = it->second;
   glm::mat4 xf(1.0f);
-  if (r.has("transform")) {
-    JsonReader t = r.object("transform");
-    xf = parseTransform(t);
-  }
+  if (r.has("transform")) xf = parseCheckedTransform(r);
 
   if (type == "sphere") {
     o.type = ShapeType::Sphere;
@@ -163,6 +299,7 @@ Object parseObject(JsonReader r, const std::map<std::string, int>& materialIndex
     o.center = glm::vec3(xf * glm::vec4(c, 1.0f));
     o.radius = radius * sx;
     o.frame = glm::mat3(l[0] / sx, l[1] / sy, l[2] / sz);
+    checkExtent(r, largestCoordinate(glm::abs(o.center) + o.radius));
   } else if (type == "plane") {
     o.type = ShapeType::Plane;
     glm::vec2 size(100.0f);
@@ -170,9 +307,12 @@ Object parseObject(JsonReader r, const std::map<std::string, int>& materialIndex
       if (r.raw("size").is_number()) size = glm::vec2(float(r.positive("size")));
       else {
         const auto& s = r.raw("size");
-        if (!s.is_array() || s.size() != 2 || !s[0].is_number() || !s[1].is_number() || s[0].get<float>() <= 0 ||
-            s[1].get<float>() <= 0)
-          r.fail("size", "expected a positive number or [width, depth], got " + describeJson(s));
+        // Positive once a float: 1e39 is Inf and 1e-300 is 0.
+        auto length = [](const nlohmann::json& x) {
+          return x.is_number() && x.get<double>() >= FLT_MIN && x.get<double>() <= FLT_MAX;
+        };
+        if (!s.is_array() || s.size() != 2 || !length(s[0]) || !length(s[1]))
+          r.fail("size", "expected a positive number or [width, depth] that fit a float, got " + describeJson(s));
         size = {s[0].get<float>(), s[1].get<float>()};
       }
     }
@@ -192,8 +332,35 @@ Object parseObject(JsonReader r, const std::map<std::string, int>& materialIndex
     o.file = resolvePath(sceneFile, r.string("file"));
     transformMesh(o.mesh, xf);
   }
+  if (o.type != ShapeType::Sphere) {
+    float extent = 0.0f;
+    for (const auto& p : o.mesh.positions) extent = std::max(extent, largestCoordinate(p));
+    checkExtent(r, extent);
+  }
   r.finish();
   return o;
+}
+
+// The camera's rays start at its position plus at most the lens radius: Embree aborts on an
+// origin beyond its range. The radius is derived from fstop and fov where fstop is given.
+void checkCameraRange(JsonReader& r, const Camera& c) {
+  if (!(c.apertureRadius <= kMaxWorldCoordinate - largestCoordinate(c.position))) {
+    if (r.has("fstop"))
+      r.fail("fstop", "expected an f-number whose lens radius keeps the camera's rays within +-1e18 (the ray "
+                      "tracer's range), got " + describeJson(r.raw("fstop")) + " (a radius of " +
+                      show(c.apertureRadius) + ")");
+    r.fail("aperture", "expected a lens radius that keeps the camera's rays within +-1e18 (the ray tracer's "
+                       "range), got " + describeJson(r.raw("aperture")));
+  }
+  if (!(c.focusDistance <= kMaxWorldCoordinate))
+    r.fail("focus_distance", "expected a distance of at most 1e18 (the ray tracer's range), got " +
+                                 describeJson(r.raw("focus_distance")));
+}
+
+// A disc light's shadow rays aim at points up to its radius from its centre.
+void checkLightRange(JsonReader& r, const Light& l) {
+  if (!(l.radius <= kMaxWorldCoordinate))
+    r.fail("radius", "expected a radius of at most 1e18 (the ray tracer's range), got " + describeJson(r.raw("radius")));
 }
 
 }  // namespace
@@ -205,7 +372,9 @@ Scene parseScene(const nlohmann::json& json, const std::string& file) {
     root.fail("prism_scene", "unsupported scene version " + std::to_string(version) + ", this prism reads 1");
   Scene scene;
   scene.file = file;
-  scene.camera = parseCamera(root.object("camera"));
+  JsonReader camera = root.object("camera");
+  scene.camera = parseCamera(camera);
+  checkCameraRange(camera, scene.camera);
   scene.background = root.colour("background", glm::vec3(0.0f));
   if (root.has("comment")) root.string("comment");  // for the reader of the file
   if (root.has("settings")) {
@@ -229,6 +398,7 @@ Scene parseScene(const nlohmann::json& json, const std::string& file) {
   int lightIndex = 0;
   for (auto& reader : root.objects("lights")) {
     scene.lights.push_back(parseLight(reader, lightIndex++));
+    checkLightRange(reader, scene.lights.back());
     nlohmann::json authored = json["lights"][lightIndex - 1];
     authored["name"] = scene.lights.back().name;
     scene.lightsJson.push_back(authored);

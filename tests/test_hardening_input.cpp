@@ -58,6 +58,18 @@ void expectRefused(const SceneRun& r, const std::vector<std::string>& words) {
   EXPECT_FALSE(fs::exists(r.output)) << r.scene;
 }
 
+const std::string kObjHeader = "# three vertices, one texture coordinate, one normal\n"
+                               "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\n"
+                               "f 1 2 3\n";  // line 7: fine
+
+// A scene of one mesh, `obj` beside it.
+SceneRun renderObj(const std::string& dir, const std::string& name, const std::string& obj) {
+  test::writeText(dir + "/" + name + ".obj", obj);
+  return render(dir, name, [&](json& s) {
+    s["objects"] = {{{"type", "mesh"}, {"file", name + ".obj"}, {"material", "m"}}};
+  });
+}
+
 // A graph of `nodes` with a write node, run with its outputs in `dir`/out.
 struct GraphRun {
   test::CommandResult result;
@@ -74,6 +86,32 @@ GraphRun runGraphText(const std::string& dir, const std::string& text) {
 std::string deepArray(size_t levels) { return std::string(levels, '[') + std::string(levels, ']'); }
 
 }  // namespace
+TEST(HardeningObj, FaceIndicesOutOfRangeAreRefusedNamingTheLine) {
+  const std::string dir = test::scratchDir();
+  const std::vector<std::pair<std::string, std::string>> faces = {
+      {"huge", "f 1 2 1000000000"},          // idx*3 overflowed an int: SIGSEGV
+      {"normal", "f 1//1 2//1 3//99999"},     // normal index
+      {"texcoord", "f 1/1 2/1 3/99999"},      // texture coordinate index
+      {"negative", "f -1 -2 -100"},           // counts back past the first vertex
+      {"one-past", "f 1 2 4"},                // read past the end, exit 0
+      {"overflow", "f 1 2 99999999999999999999"},
+  };
+  for (const auto& [name, face] : faces) {
+    const SceneRun r = renderObj(dir, name, kObjHeader + face + "\n");
+    expectRefused(r, {"$.objects[0].file", name + ".obj, line 8: index out of range"});
+  }
+  // A negative index refers back from the line it is on, not from the end of the file.
+  const SceneRun late = renderObj(dir, "late", "v 0 0 0\nv 1 0 0\nf -1 -2 -3\nv 0 1 0\n");
+  expectRefused(late, {"late.obj, line 3: index out of range"});
+}
+
+TEST(HardeningObj, IndicesWithinRangeStillLoad) {
+  const std::string dir = test::scratchDir();
+  // Relative, absolute, forward (a vertex defined after the face) and CRLF line ends.
+  const SceneRun r = renderObj(dir, "ok", "v 0 0 0\r\nv 1 0 0\r\nvt 0 0\r\nvn 0 0 1\r\nf -2/1/1 -1/1/1 3/-1/-1\r\nv 0 1 0\r\n");
+  EXPECT_EQ(r.result.status, 0) << r.result.output;
+}
+
 TEST(HardeningJson, DeepNestingIsRefusedAtTheDepthLimit) {
   const std::string dir = test::scratchDir();
   const std::string deep = deepArray(100000);
@@ -134,6 +172,57 @@ TEST(HardeningNumbers, ValuesBeyondFloatAreRefusedNamingThePath) {
                 {"$.lights[0].radius: expected a number that fits a float"});
   expectRefused(render(dir, "from", [](json& s) { s["camera"]["from"] = {1e39, 0, 0}; }),
                 {"$.camera.from: expected 3 numbers that fit a float"});
+}
+
+TEST(HardeningNumbers, DerivedQuantitiesStayWithinTheRayTracersRange) {
+  const std::string dir = test::scratchDir();
+  // fstop 1e-37 is a float, but the lens radius it gives (1.6e35) puts ray origins out of range.
+  expectRefused(render(dir, "fstop", [](json& s) { s["camera"]["fstop"] = 1e-37; }), {"$.camera.fstop", "lens radius"});
+  // With fov 0.001 degrees the focal length is 1.4 km: fstop 2e-38 overflows the radius itself.
+  expectRefused(render(dir, "fstop-fov",
+                       [](json& s) {
+                         s["camera"]["fstop"] = 2e-38;
+                         s["camera"]["fov"] = 1e-3;
+                       }),
+                {"$.camera.fstop", "lens radius"});
+  expectRefused(render(dir, "aperture", [](json& s) { s["camera"]["aperture"] = 1e30; }), {"$.camera.aperture", "within +-1e18"});
+  expectRefused(render(dir, "from", [](json& s) { s["camera"]["from"] = {1e30, 0, 0}; }), {"$.camera.from", "1e+30"});
+  expectRefused(render(dir, "light-from", [](json& s) { s["lights"][0]["from"] = {0, -1e19, 0}; }),
+                {"$.lights[0].from", "within +-1e18"});
+  expectRefused(render(dir, "light-radius",
+                       [](json& s) {
+                         s["lights"][0]["radius"] = 1e30;
+                         s["lights"][0]["samples"] = 4;
+                       }),
+                {"$.lights[0].radius", "at most 1e18"});
+}
+
+TEST(HardeningGeometry, OversizedOrSingularObjectsAreRefusedNamingTheObject) {
+  const std::string dir = test::scratchDir();
+  const std::vector<std::tuple<std::string, std::function<void(json&)>, std::string>> cases = {
+      {"sphere-1e308", [](json& s) { s["objects"][0]["radius"] = 1e308; }, "$.objects[0].radius"},
+      {"sphere-1e30", [](json& s) { s["objects"][0]["radius"] = 1e30; }, "$.objects[0]: expected an object within"},
+      {"scale-1e39", [](json& s) { s["objects"][0]["transform"] = {{"scale", 1e39}}; }, "$.objects[0].transform.scale"},
+      {"scale-1e30", [](json& s) { s["objects"][1]["transform"] = {{"scale", 1e30}}; },
+       "$.objects[1].transform: expected a transform float math can invert"},
+      {"scaled-out", [](json& s) {
+         s["objects"][1]["size"] = 1e10;
+         s["objects"][1]["transform"] = {{"scale", 1e10}};
+       }, "$.objects[1]: expected an object within"},
+      {"zero-matrix", [](json& s) { s["objects"][1]["transform"] = {{"matrix", std::vector<int>(16, 0)}}; },
+       "$.objects[1].transform: expected an invertible transform"},
+      {"zero-matrix-sphere", [](json& s) { s["objects"][0]["transform"] = {{"matrix", std::vector<int>(16, 0)}}; },
+       "$.objects[0].transform: expected an invertible transform"},
+      {"plane-1e39", [](json& s) { s["objects"][1]["size"] = 1e39; }, "$.objects[1].size"},
+      {"plane-pair-1e39", [](json& s) { s["objects"][1]["size"] = {1e39, 1}; }, "$.objects[1].size"},
+      {"plane-1e30", [](json& s) { s["objects"][1]["size"] = 1e30; }, "$.objects[1]: expected an object within"},
+      {"box-translate", [](json& s) {
+         s["objects"][1] = {{"type", "box"}, {"material", "m"}, {"transform", {{"translate", {0, 3e38, 0}}}}};
+       }, "$.objects[1].transform.translate: expected 3 numbers within +-1e18"},
+  };
+  for (const auto& [name, edit, path] : cases) expectRefused(render(dir, name, edit), {path});
+  // An OBJ's own coordinates (1e30 fits a float: it got into Embree and vanished).
+  expectRefused(renderObj(dir, "far", "v 0 0 0\nv 1e30 0 0\nv 0 1 0\nf 1 2 3\n"), {"$.objects[0]: expected an object within"});
 }
 
 TEST(HardeningNumbers, IntegersAreRangeCheckedBeforeConversion) {
@@ -198,6 +287,24 @@ TEST(HardeningExr, WriterRefusesChannelNamesOpenExrWouldCut) {
   for (auto& e : fs::directory_iterator(dir)) ADD_FAILURE() << "left behind: " << e.path();
 }
 
+TEST(HardeningFiles, NonRegularInputFilesAreRefused) {
+  const std::string dir = test::scratchDir();
+  expectRefused(render(dir, "obj",
+                       [](json& s) { s["objects"][1] = {{"type", "mesh"}, {"file", "/dev/zero"}, {"material", "m"}}; }),
+                {"$.objects[1].file", "/dev/zero", "not a regular file"});
+  expectRefused(render(dir, "texture", [](json& s) { s["materials"]["m"]["texture"] = "/dev/zero"; }),
+                {"$.materials.m.texture", "/dev/zero", "not a regular file"});
+  auto scene = test::runPrism("render /dev/zero -o " + dir + "/zero.exr -q", kTimeout);
+  EXPECT_EQ(scene.status, 2) << scene.output;
+  EXPECT_NE(scene.output.find("/dev/zero: not a regular file"), std::string::npos) << scene.output;
+  auto graph = test::runPrism("run /dev/zero --out-dir " + dir + "/out -q", kTimeout);
+  EXPECT_EQ(graph.status, 2) << graph.output;
+  EXPECT_NE(graph.output.find("/dev/zero: not a regular file"), std::string::npos) << graph.output;
+  auto folder = test::runPrism("render " + dir + " -o " + dir + "/folder.exr -q", kTimeout);
+  EXPECT_EQ(folder.status, 2) << folder.output;
+  EXPECT_NE(folder.output.find(dir + ": not a regular file (a directory)"), std::string::npos) << folder.output;
+}
+
 TEST(HardeningJson, ParseErrorsNameTheFileLineAndColumn) {
   const std::string dir = test::scratchDir();
   std::string text = goodScene().dump(2);
@@ -206,4 +313,26 @@ TEST(HardeningJson, ParseErrorsNameTheFileLineAndColumn) {
   expectRefused(overflow, {"not valid JSON: line ", "number overflow parsing '1e999'"});
   const SceneRun syntax = renderText(dir, "syntax", "{\n  \"a\": [1,,2]\n}");
   expectRefused(syntax, {"not valid JSON: line 2, column 11: "});
+}
+
+TEST(HardeningJson, MessagesEchoAtMostAHundredCharactersOfInput) {
+  const std::string dir = test::scratchDir();
+  const std::string huge(10 << 20, 'k');
+  const std::vector<std::pair<std::string, std::function<void(json&)>>> cases = {
+      {"key", [&](json& s) { s["objects"][0][huge] = 1; }},
+      {"choice", [&](json& s) { s["lights"][0]["type"] = huge; }},
+      {"material", [&](json& s) { s["objects"][0]["material"] = huge; }},
+      {"light-name", [&](json& s) { s["lights"][0]["name"] = huge; }},
+      {"value", [&](json& s) { s["objects"][0]["radius"] = huge; }},
+      {"material-key", [&](json& s) { s["materials"][huge] = {{"model", "velvet"}}; }},
+      {"obj", [&](json& s) { s["objects"][1] = {{"type", "mesh"}, {"file", huge}, {"material", "m"}}; }},
+  };
+  for (const auto& [name, edit] : cases) {
+    const SceneRun r = render(dir, name, edit);
+    expectRefused(r, {});
+    EXPECT_LT(r.result.output.size(), r.scene.size() + 400) << name << ": " << r.result.output.substr(0, 400);
+  }
+  const SceneRun unterminated = renderText(dir, "unterminated", "{\"comment\": \"" + huge);
+  expectRefused(unterminated, {"not valid JSON"});
+  EXPECT_LT(unterminated.result.output.size(), unterminated.scene.size() + 400);
 }
