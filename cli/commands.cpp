@@ -1,10 +1,13 @@
 #include "cli/commands.h"
 
+#include "core/camera.h"
 #include "core/error.h"
 #include "core/image_io.h"
+#include "core/json_reader.h"
 #include "core/shading/model.h"
 #include "renderer/render.h"
 
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -61,6 +64,20 @@ size_t reportNonFinite(const Image& image, const std::string& what) {
   return total;
 }
 
+// WIDTHxHEIGHT, the whole text: a stream read stopped early and took "64x48junk" as 64x48.
+bool parseSize(const std::string& text, int& width, int& height) {
+  const size_t x = text.find_first_of("xX");
+  if (x == std::string::npos) return false;
+  auto side = [](const std::string& digits, int& out) {
+    if (digits.empty() || digits.size() > 5) return false;  // kMaxImageSide has 5 digits
+    for (char c : digits)
+      if (!std::isdigit(static_cast<unsigned char>(c))) return false;
+    out = std::stoi(digits);
+    return out >= 1 && out <= kMaxImageSide;
+  };
+  return side(text.substr(0, x), width) && side(text.substr(x + 1), height);
+}
+
 struct RenderArgs {
   std::string scene, output, passes, size, preview, compression = "zip";
   int spp = 0, threads = 0;
@@ -79,10 +96,9 @@ int runRender(const RenderArgs& a) {
   opt.progress = !a.quiet;
   if (!a.size.empty()) {
     int w = 0, h = 0;
-    char x = 0;
-    std::stringstream in(a.size);
-    if (!(in >> w >> x >> h) || (x != 'x' && x != 'X') || w <= 0 || h <= 0)
-      throw Error("--size: expected WIDTHxHEIGHT with positive integers, got \"" + a.size + "\"");
+    if (!parseSize(a.size, w, h))
+      throw Error("--size: expected WIDTHxHEIGHT, two positive integers up to " + std::to_string(kMaxImageSide) +
+                  ", got \"" + clipInput(a.size) + "\"");
     opt.width = w;
     opt.height = h;
   }

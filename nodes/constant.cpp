@@ -3,6 +3,10 @@
 #include "nodes/nodes.h"
 #include "nodes/pixel_op.h"
 
+#include "core/json_reader.h"
+
+#include <set>
+
 namespace prism::nodes {
 
 namespace {
@@ -15,6 +19,15 @@ class Constant : public graph::Op {
     channels_ = ctx.strings("channels");
     values_ = ctx.numbers("value");
     if (channels_.empty()) ctx.fail("channels", "expected at least one channel name");
+    // Checked here, where the message can name the graph and the node: a repeated name used to
+    // fail in compute() as "channel 'R' exists already", naming neither.
+    std::set<std::string> seen;
+    for (const auto& c : channels_) {
+      if (c.empty() || c.front() == '.' || c.back() == '.')
+        ctx.fail("channels", "expected channel names such as \"R\" or \"layer.R\", got \"" + clipInput(c) + "\"");
+      if (!seen.insert(c).second)
+        ctx.fail("channels", "expected each channel name once, got \"" + clipInput(c) + "\" twice");
+    }
     if (values_.size() != 1 && values_.size() != channels_.size())
       ctx.fail("value", "expected one number or one per channel (" + std::to_string(channels_.size()) + "), got " +
                             std::to_string(values_.size()));

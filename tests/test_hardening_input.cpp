@@ -86,6 +86,8 @@ GraphRun runGraphText(const std::string& dir, const std::string& text) {
 std::string deepArray(size_t levels) { return std::string(levels, '[') + std::string(levels, ']'); }
 
 }  // namespace
+
+// Case 1: tinyobjloader leaves face indices unchecked.
 TEST(HardeningObj, FaceIndicesOutOfRangeAreRefusedNamingTheLine) {
   const std::string dir = test::scratchDir();
   const std::vector<std::pair<std::string, std::string>> faces = {
@@ -112,6 +114,7 @@ TEST(HardeningObj, IndicesWithinRangeStillLoad) {
   EXPECT_EQ(r.result.status, 0) << r.result.output;
 }
 
+// Case 2: 100k levels of nesting overflowed the stack where a message dumped the value.
 TEST(HardeningJson, DeepNestingIsRefusedAtTheDepthLimit) {
   const std::string dir = test::scratchDir();
   const std::string deep = deepArray(100000);
@@ -158,6 +161,7 @@ TEST(HardeningJson, DescribeJsonReadsNoMoreThanItPrints) {
   EXPECT_EQ(describeJson(json(std::string(1000000, 'x'))).size(), 60u);
 }
 
+// Case 3: values that fit a double but not a float reached Embree as Inf and aborted it.
 TEST(HardeningNumbers, ValuesBeyondFloatAreRefusedNamingThePath) {
   const std::string dir = test::scratchDir();
   expectRefused(render(dir, "aperture", [](json& s) { s["camera"]["aperture"] = 1e39; }),
@@ -197,6 +201,7 @@ TEST(HardeningNumbers, DerivedQuantitiesStayWithinTheRayTracersRange) {
                 {"$.lights[0].radius", "at most 1e18"});
 }
 
+// Case 4: oversized or degenerate geometry was dropped by Embree and the render exited 0.
 TEST(HardeningGeometry, OversizedOrSingularObjectsAreRefusedNamingTheObject) {
   const std::string dir = test::scratchDir();
   const std::vector<std::tuple<std::string, std::function<void(json&)>, std::string>> cases = {
@@ -225,6 +230,7 @@ TEST(HardeningGeometry, OversizedOrSingularObjectsAreRefusedNamingTheObject) {
   expectRefused(renderObj(dir, "far", "v 0 0 0\nv 1e30 0 0\nv 0 1 0\nf 1 2 3\n"), {"$.objects[0]: expected an object within"});
 }
 
+// Case 6: integers wrapped in conversion.
 TEST(HardeningNumbers, IntegersAreRangeCheckedBeforeConversion) {
   const std::string dir = test::scratchDir();
   expectRefused(render(dir, "resolution", [](json& s) { s["camera"]["resolution"] = {4294967328ull, 24}; }),
@@ -237,6 +243,7 @@ TEST(HardeningNumbers, IntegersAreRangeCheckedBeforeConversion) {
                 {"$.settings.reflection_depth", "got -4294967295"});
 }
 
+// Case 7: a key given twice was accepted, the last one winning.
 TEST(HardeningJson, DuplicateKeysAreRefusedNamingTheKeyAndPath) {
   const std::string dir = test::scratchDir();
   std::string text = goodScene().dump();
@@ -257,6 +264,7 @@ TEST(HardeningJson, DuplicateKeysAreRefusedNamingTheKeyAndPath) {
   EXPECT_FALSE(fs::exists(dir + "/out"));
 }
 
+// Case 8: OpenEXR cut long channel names, merging a light's R, G and B into one channel.
 TEST(HardeningExr, LightNamesMustFitOpenExrChannelNames) {
   const std::string dir = test::scratchDir();
   const size_t longest = kMaxExrChannelName - std::string("specular_.R").size();
@@ -287,6 +295,7 @@ TEST(HardeningExr, WriterRefusesChannelNamesOpenExrWouldCut) {
   for (auto& e : fs::directory_iterator(dir)) ADD_FAILURE() << "left behind: " << e.path();
 }
 
+// Case 17: a device given as an input was read forever.
 TEST(HardeningFiles, NonRegularInputFilesAreRefused) {
   const std::string dir = test::scratchDir();
   expectRefused(render(dir, "obj",
@@ -305,6 +314,7 @@ TEST(HardeningFiles, NonRegularInputFilesAreRefused) {
   EXPECT_NE(folder.output.find(dir + ": not a regular file (a directory)"), std::string::npos) << folder.output;
 }
 
+// Case 18: parse errors named no file (out_of_range.406 carries no position either).
 TEST(HardeningJson, ParseErrorsNameTheFileLineAndColumn) {
   const std::string dir = test::scratchDir();
   std::string text = goodScene().dump(2);
@@ -315,6 +325,7 @@ TEST(HardeningJson, ParseErrorsNameTheFileLineAndColumn) {
   expectRefused(syntax, {"not valid JSON: line 2, column 11: "});
 }
 
+// Case 19: input was echoed in full.
 TEST(HardeningJson, MessagesEchoAtMostAHundredCharactersOfInput) {
   const std::string dir = test::scratchDir();
   const std::string huge(10 << 20, 'k');
@@ -335,4 +346,35 @@ TEST(HardeningJson, MessagesEchoAtMostAHundredCharactersOfInput) {
   const SceneRun unterminated = renderText(dir, "unterminated", "{\"comment\": \"" + huge);
   expectRefused(unterminated, {"not valid JSON"});
   EXPECT_LT(unterminated.result.output.size(), unterminated.scene.size() + 400);
+}
+
+// Case 20: names and sizes that were not checked.
+TEST(HardeningNames, ConstantChannelsMustBeNamedOnce) {
+  const std::string dir = test::scratchDir();
+  for (const json& channels : {json{"R", "R"}, json{""}, json{"R", "layer."}}) {
+    const GraphRun g = runGraphText(
+        dir, json{{"prism_graph", 1},
+                  {"nodes",
+                   {{"c", {{"op", "constant"}, {"width", 4}, {"height", 4}, {"channels", channels}}},
+                    {"w", {{"op", "write"}, {"input", "c"}, {"file", "c.exr"}}}}}}
+                 .dump());
+    EXPECT_EQ(g.result.status, 2) << g.result.output;
+    EXPECT_NE(g.result.output.find(g.file + ": node 'c': parameter 'channels': expected"), std::string::npos)
+        << channels << ": " << g.result.output;
+    EXPECT_FALSE(fs::exists(dir + "/out"));
+  }
+}
+
+TEST(HardeningNames, RenderSizeMustBeWidthXHeightAndNothingElse) {
+  const std::string dir = test::scratchDir();
+  test::writeText(dir + "/scene.json", goodScene().dump());
+  for (const std::string size : {"64x48junk", "64x", "x48", "0x48", "64x-48", "99999999999x48", "40000x2", "64 x48"}) {
+    auto r = test::runPrism("render " + dir + "/scene.json -o " + dir + "/out.exr -q --size '" + size + "'", kTimeout);
+    EXPECT_EQ(r.status, 2) << size << ": " << r.output;
+    EXPECT_NE(r.output.find("--size: expected WIDTHxHEIGHT"), std::string::npos) << size << ": " << r.output;
+    EXPECT_FALSE(fs::exists(dir + "/out.exr")) << size;
+  }
+  auto ok = test::runPrism("render " + dir + "/scene.json -o " + dir + "/out.exr -q --size 8X6", kTimeout);
+  ASSERT_EQ(ok.status, 0) << ok.output;
+  EXPECT_EQ(readExr(dir + "/out.exr").width(), 8);
 }
