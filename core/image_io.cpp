@@ -2,6 +2,7 @@
 
 #include "core/color.h"
 #include "core/error.h"
+#include "core/files.h"
 #include "core/header_keys.h"
 #include "core/oiio.h"
 #include "core/output_path.h"
@@ -13,6 +14,7 @@
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfInputFile.h>
 #include <OpenEXR/ImfMatrixAttribute.h>
+#include <OpenEXR/ImfName.h>
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStandardAttributes.h>
 #include <OpenEXR/ImfThreading.h>
@@ -27,10 +29,13 @@
 #include <cstring>
 #include <filesystem>
 #include <mutex>
+#include <set>
 
 namespace fs = std::filesystem;
 
 namespace prism {
+
+static_assert(kMaxExrChannelName == size_t(Imf::Name::MAX_LENGTH), "OpenEXR's name limit changed");
 
 namespace {
 
@@ -235,7 +240,7 @@ void sortChannelsCanonically(std::vector<std::string>& names) {
 }  // namespace
 
 ImageHeader readImageHeader(const std::string& file) {
-  if (!fs::exists(file)) throw Error(file + ": no such file");
+  requireInputFile(file);
   ImageHeader header;
   if (isExrPath(file)) {
     try {
@@ -262,7 +267,7 @@ ImageHeader readImageHeader(const std::string& file) {
 
 Image readExr(const std::string& file, const std::function<bool(const std::string&)>& wanted) {
   initExrThreads();
-  if (!fs::exists(file)) throw Error(file + ": no such file");
+  requireInputFile(file);
   try {
     Imf::InputFile in(file.c_str());
     const Imf::Header& h = in.header();
@@ -311,6 +316,15 @@ void checkExrWriteOptions(const ExrWriteOptions& options, const std::string& fil
 void writeExr(const Image& image, const std::string& file, const ExrWriteOptions& options) {
   initExrThreads();
   if (image.empty()) throw Error(file + ": nothing to write: the image has no channels");
+  std::set<std::string> names;
+  for (const auto& c : image.channels()) {
+    if (c.name.size() > kMaxExrChannelName)
+      throw Error(file + ": cannot write EXR: channel name \"" + c.name.substr(0, 60) + "...\" is " +
+                  std::to_string(c.name.size()) + " bytes, and OpenEXR stores at most " +
+                  std::to_string(kMaxExrChannelName));
+    if (!names.insert(c.name).second)
+      throw Error(file + ": cannot write EXR: two channels are named \"" + c.name + "\"");
+  }
   const Imf::Compression compression = parseCompression(options.compression, file);
   const int w = image.width(), h = image.height();
   writeAtomically(file, [&](const std::string& tmp) {
@@ -345,7 +359,7 @@ void writeExr(const Image& image, const std::string& file, const ExrWriteOptions
 
 Image readImage(const std::string& file) {
   if (isExrPath(file)) return readExr(file);
-  if (!fs::exists(file)) throw Error(file + ": no such file");
+  requireInputFile(file);
   oiio::PlanarPixels pixels;
   std::string error;
   if (!oiio::api().read(file, pixels, error)) throw Error(file + ": cannot read image: " + error);

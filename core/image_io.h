@@ -6,11 +6,16 @@
 // file nor damages an earlier output; what may be written over is in core/output_path.h.
 #include "core/image.h"
 
+#include <cstddef>
 #include <functional>
 #include <string>
 #include <vector>
 
 namespace prism {
+
+// The longest channel name OpenEXR 3.1 stores (Imf::Name::MAX_LENGTH, bytes): it silently cuts
+// longer ones, so writeExr refuses them rather than merge channels whose names share 255 bytes.
+constexpr std::size_t kMaxExrChannelName = 255;
 
 enum class PixelType { Float, Half };
 
@@ -20,6 +25,7 @@ struct ExrWriteOptions {
   std::string compression = "zip";
 };
 
+// Every reader refuses a file that is not a regular file (a device would be read forever).
 Image readImage(const std::string& file);  // EXR: every channel; other formats: R G B (A)
 // Decodes only the channels `wanted` accepts (all when empty): a graph reading two layers of a
 // fifty-channel file decodes two layers.
@@ -31,6 +37,8 @@ struct ImageHeader {
   std::vector<std::string> channels;
 };
 ImageHeader readImageHeader(const std::string& file);
+// Throws naming `file`, before anything is written, for a channel name over kMaxExrChannelName or
+// given twice.
 void writeExr(const Image& image, const std::string& file, const ExrWriteOptions& options = {});
 // Throws what writeExr would for `options` (an unknown compression), so a caller can refuse them
 // before the work that produces the image.
