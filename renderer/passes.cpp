@@ -17,87 +17,40 @@ constexpr unsigned kBeautyNeeds = kNeedsAmbientAndEmission | kNeedsShadowedLight
                                   kNeedsIndirect | kNeedsBackground;
 constexpr unsigned kLocalNeeds = kNeedsAmbientAndEmission | kNeedsShadowedLights | kNeedsIndirect;
 
-void put3(const glm::vec3& v, float* out) {
-  out[0] = v.x;
-  out[1] = v.y;
-  out[2] = v.z;
-}
-
-// Colour passes are box-filtered over the pixel's samples, background samples counting as 0.
-void resolveAverage(const PixelSum& sum, size_t self, const ResolveContext& c, float* out) {
-  put3(sum.passes[self] * c.invSpp, out);
-}
-
-void resolveBeauty(const PixelSum& sum, size_t self, const ResolveContext& c, float* out) {
-  resolveAverage(sum, self, c, out);
-  out[3] = float(sum.hits) * c.invSpp;  // coverage
-}
-
-void resolveAlbedo(const PixelSum& sum, size_t, const ResolveContext& c, float* out) {
-  put3(sum.albedo * c.invSpp, out);
-}
-
-// Data passes average the samples that hit something: a mean with the background would be a point
-// in mid-air and a normal of no surface.
-float invHits(const PixelSum& sum) { return sum.hits ? 1.0f / float(sum.hits) : 0.0f; }
-
-void resolveNormal(const PixelSum& sum, size_t, const ResolveContext&, float* out) {
-  // One hit: its normal as shaded, not renormalised, so a relight from N reproduces the render to
-  // the last bit (sharp lobes amplify a rounding change of N).
-  const float nl = glm::length(sum.N);
-  put3(sum.hits == 1 ? sum.N : nl > 0 ? sum.N / nl : glm::vec3(0.0f), out);
-}
-
-void resolvePosition(const PixelSum& sum, size_t, const ResolveContext&, float* out) {
-  put3(sum.P * invHits(sum), out);
-}
-
-float pixelDepth(const PixelSum& sum, const ResolveContext& c) { return sum.hits ? sum.depth * invHits(sum) : c.far; }
-
-void resolveDepth(const PixelSum& sum, size_t, const ResolveContext& c, float* out) { out[0] = pixelDepth(sum, c); }
-
-void resolveZdepth(const PixelSum& sum, size_t, const ResolveContext& c, float* out) {
-  out[0] = std::clamp(1.0f - (pixelDepth(sum, c) - c.near) / (c.far - c.near), 0.0f, 1.0f);
-}
-
-void resolveMaterial(const PixelSum& sum, size_t, const ResolveContext&, float* out) {
-  out[0] = sum.majorityMaterial();
-}
-
 // The shaded passes' shares are as they enter the beauty: a blended material's local parts carry its
 // keep, the reflection is weighted already; local and reflected are not in the beauty.
 constexpr FixedPass kFixedPasses[] = {
     {"beauty", Channels::RGBA, Section::Shaded, kBeautyNeeds,
-     [](const Shading& s) { return s.beauty(); }, Miss::Background, resolveBeauty},
+     [](const Shading& s) { return s.beauty(); }, Miss::Background, Resolve::Beauty},
     {"ambient", Channels::RGB, Section::Shaded, kNeedsAmbientAndEmission,
-     [](const Shading& s) { return s.keep * s.ambient; }, Miss::Nothing, resolveAverage},
+     [](const Shading& s) { return s.keep * s.ambient; }, Miss::Nothing, Resolve::Average},
     {"diffuse", Channels::RGB, Section::Shaded, kNeedsShadowedLights,
-     [](const Shading& s) { return s.keep * s.diffuse; }, Miss::Nothing, resolveAverage},
+     [](const Shading& s) { return s.keep * s.diffuse; }, Miss::Nothing, Resolve::Average},
     {"specular", Channels::RGB, Section::Shaded, kNeedsShadowedLights,
-     [](const Shading& s) { return s.keep * s.specular; }, Miss::Nothing, resolveAverage},
+     [](const Shading& s) { return s.keep * s.specular; }, Miss::Nothing, Resolve::Average},
     {"reflection", Channels::RGB, Section::Shaded, kNeedsReflection,
-     [](const Shading& s) { return s.reflection; }, Miss::Nothing, resolveAverage},
+     [](const Shading& s) { return s.reflection; }, Miss::Nothing, Resolve::Average},
     {"indirect", Channels::RGB, Section::Shaded, kNeedsIndirect,
-     [](const Shading& s) { return s.keep * s.indirect; }, Miss::Nothing, resolveAverage},
+     [](const Shading& s) { return s.keep * s.indirect; }, Miss::Nothing, Resolve::Average},
     {"emission", Channels::RGB, Section::Shaded, kNeedsAmbientAndEmission,
-     [](const Shading& s) { return s.keep * s.emission; }, Miss::Nothing, resolveAverage},
-    {"background", Channels::RGB, Section::Shaded, kNeedsBackground, nullptr, Miss::Background, resolveAverage},
+     [](const Shading& s) { return s.keep * s.emission; }, Miss::Nothing, Resolve::Average},
+    {"background", Channels::RGB, Section::Shaded, kNeedsBackground, nullptr, Miss::Background, Resolve::Average},
     {"diffuse_unshadowed", Channels::RGB, Section::Shaded, kNeedsUnshadowedLights,
-     [](const Shading& s) { return s.keep * s.diffuseU; }, Miss::Nothing, resolveAverage},
+     [](const Shading& s) { return s.keep * s.diffuseU; }, Miss::Nothing, Resolve::Average},
     {"specular_unshadowed", Channels::RGB, Section::Shaded, kNeedsUnshadowedLights,
-     [](const Shading& s) { return s.keep * s.specularU; }, Miss::Nothing, resolveAverage},
+     [](const Shading& s) { return s.keep * s.specularU; }, Miss::Nothing, Resolve::Average},
     {"local", Channels::RGB, Section::Shaded, kLocalNeeds,
-     [](const Shading& s) { return s.local(); }, Miss::Nothing, resolveAverage},
+     [](const Shading& s) { return s.local(); }, Miss::Nothing, Resolve::Average},
     {"reflected", Channels::RGB, Section::Shaded, kNeedsReflection,
-     [](const Shading& s) { return s.reflected; }, Miss::Nothing, resolveAverage},
-    {"albedo", Channels::RGB, Section::Surface, kNeedsAlbedo, nullptr, Miss::Nothing, resolveAlbedo},
-    {"N", Channels::XYZ, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, resolveNormal},
-    {"P", Channels::XYZ, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, resolvePosition},
-    {"depth", Channels::Z, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, resolveDepth},
-    {"zdepth", Channels::Y, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, resolveZdepth},
-    {"material", Channels::Id, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, resolveMaterial},
+     [](const Shading& s) { return s.reflected; }, Miss::Nothing, Resolve::Average},
+    {"albedo", Channels::RGB, Section::Surface, kNeedsAlbedo, nullptr, Miss::Nothing, Resolve::Albedo},
+    {"N", Channels::XYZ, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, Resolve::Normal},
+    {"P", Channels::XYZ, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, Resolve::Position},
+    {"depth", Channels::Z, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, Resolve::Depth},
+    {"zdepth", Channels::Y, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, Resolve::Zdepth},
+    {"material", Channels::Id, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, Resolve::Material},
 };
-constexpr size_t kFixedPassCount = std::size(kFixedPasses);
+static_assert(std::size(kFixedPasses) == kFixedPassCount, "kFixedPassCount (passes.h) counts the table's rows");
 
 // The per-light passes, in the order each light's layers follow one another.
 constexpr LightGroupPass kLightGroupPasses[] = {
@@ -170,10 +123,10 @@ std::string channelName(const Layer& layer, const std::string& channel) {
   return layer.name == "beauty" ? channel : layer.name + "." + channel;
 }
 
-PixelSum::PixelSum(size_t lightCount) : passes(kFixedPassCount), lightGroups(lightCount) {}
+PixelSum::PixelSum(size_t lightCount) : passes{}, lightGroups(lightCount) {}
 
 void PixelSum::clear() {
-  std::fill(passes.begin(), passes.end(), glm::vec3(0.0f));
+  passes.fill(glm::vec3(0.0f));
   std::fill(lightGroups.begin(), lightGroups.end(), shading::Response{});
   albedo = N = P = glm::vec3(0.0f);
   depth = 0.0f;
@@ -215,12 +168,57 @@ float PixelSum::majorityMaterial() const {
   return float(best);
 }
 
-void resolveLayer(const Layer& layer, const PixelSum& sum, const ResolveContext& context, float* out) {
+LayerWrite layerWrite(const Layer& layer, const PixelSum& sum, float* const* planes) {
+  LayerWrite w;
   if (layer.group) {
-    put3(sum.lightGroups[layer.light].*(layer.group->lobe) * context.invSpp, out);
-    return;
+    w.resolve = Resolve::Average;
+    w.sum = &(sum.lightGroups[layer.light].*(layer.group->lobe));
+  } else {
+    w.resolve = layer.fixed->resolve;
+    w.sum = &sum.passes[size_t(layer.fixed - kFixedPasses)];
   }
-  layer.fixed->resolve(sum, size_t(layer.fixed - kFixedPasses), context, out);
+  std::copy(planes, planes + layer.channels->size(), w.planes);
+  return w;
+}
+
+namespace {
+
+void put3(const glm::vec3& v, float* const* planes, size_t pixel) {
+  planes[0][pixel] = v.x;
+  planes[1][pixel] = v.y;
+  planes[2][pixel] = v.z;
+}
+
+float invHits(const PixelSum& sum) { return sum.hits ? 1.0f / float(sum.hits) : 0.0f; }
+
+float pixelDepth(const PixelSum& sum, const ResolveContext& c) { return sum.hits ? sum.depth * invHits(sum) : c.far; }
+
+}  // namespace
+
+void writePixel(const std::vector<LayerWrite>& layers, const PixelSum& sum, const ResolveContext& c, size_t pixel) {
+  for (const LayerWrite& w : layers) {
+    switch (w.resolve) {
+      case Resolve::Average: put3(*w.sum * c.invSpp, w.planes, pixel); break;
+      case Resolve::Beauty:
+        put3(*w.sum * c.invSpp, w.planes, pixel);
+        w.planes[3][pixel] = float(sum.hits) * c.invSpp;  // coverage
+        break;
+      case Resolve::Albedo: put3(sum.albedo * c.invSpp, w.planes, pixel); break;
+      case Resolve::Normal: {
+        // One hit: its normal as shaded, not renormalised, so a relight from N reproduces the
+        // render to the last bit (sharp lobes amplify a rounding change of N).
+        const float nl = glm::length(sum.N);
+        put3(sum.hits == 1 ? sum.N : nl > 0 ? sum.N / nl : glm::vec3(0.0f), w.planes, pixel);
+        break;
+      }
+      case Resolve::Position: put3(sum.P * invHits(sum), w.planes, pixel); break;
+      case Resolve::Depth: w.planes[0][pixel] = pixelDepth(sum, c); break;
+      case Resolve::Zdepth:
+        w.planes[0][pixel] = std::clamp(1.0f - (pixelDepth(sum, c) - c.near) / (c.far - c.near), 0.0f, 1.0f);
+        break;
+      case Resolve::Material: w.planes[0][pixel] = sum.majorityMaterial(); break;
+    }
+  }
 }
 
 }  // namespace prism::renderer

@@ -9,6 +9,7 @@
 
 #include <glm/vec3.hpp>
 
+#include <array>
 #include <cstddef>
 #include <string>
 #include <vector>
@@ -38,18 +39,22 @@ const std::vector<std::string>& channelNames(Channels channels);
 // What a camera sample that hits nothing adds to a pass's sum.
 enum class Miss { Nothing, Background };
 
-struct PixelSum;
-
-// What a pixel's value is resolved with beside its sums.
-struct ResolveContext {
-  float invSpp;
-  float near, far;  // the camera's clipping distances (depth of a background pixel, zdepth's range)
+// How a pixel's value of a pass comes from its sums (PixelSum); one float per channel.
+enum class Resolve {
+  Average,   // the pass's sum over the samples, background samples counting as 0
+  Beauty,    // Average, and the coverage as alpha
+  Albedo,    // the surface colours' average, background samples counting as 0
+  // The data passes average the samples that hit something: a mean with the background would be
+  // a point in mid-air and a normal of no surface.
+  Normal,
+  Position,
+  Depth,     // the far plane's where no sample hits
+  Zdepth,    // depth, 1 at the near plane to 0 at the far one
+  Material,  // the majority of the samples' materials
 };
 
 // What a shaded first hit adds to the pixel's sum of a pass, as the pass enters the beauty.
 using ShadedShare = glm::vec3 (*)(const Shading&);
-// The pixel's value of a pass, one float per channel; `self` is the pass's row in the table.
-using Resolve = void (*)(const PixelSum& sum, size_t self, const ResolveContext& context, float* out);
 
 // A row of the fixed passes' table (passes.cpp), which lists them in file order within each section.
 struct FixedPass {
@@ -61,6 +66,8 @@ struct FixedPass {
   Miss miss;
   Resolve resolve;
 };
+// The rows of the fixed passes' table; passes.cpp checks the count against the table.
+constexpr size_t kFixedPassCount = 18;
 
 // A row of the per-light passes' table (passes.cpp): one layer per direct light, named prefix + the
 // light's name, its value the light's shadowed response lobe, weighted as it enters the beauty.
@@ -97,7 +104,9 @@ struct PixelSum {
   void addShading(const Shading& sh);
   float majorityMaterial() const;
 
-  std::vector<glm::vec3> passes;               // per fixed pass (table row) summed from the samples
+  // Per fixed pass (table row) summed from the samples. An array, not a vector: the per-pixel
+  // clear and the per-sample adds then need no pointer of their own.
+  std::array<glm::vec3, kFixedPassCount> passes;
   std::vector<shading::Response> lightGroups;  // per direct light, filled by the integrator
   glm::vec3 albedo{0}, N{0}, P{0};
   float depth = 0;
@@ -108,7 +117,25 @@ struct PixelSum {
   int materialsSeen = 0;
 };
 
-// A layer's value at a pixel, one float per channel into `out` (room for 4).
-void resolveLayer(const Layer& layer, const PixelSum& sum, const ResolveContext& context, float* out);
+// What a pixel's value is resolved with beside its sums.
+struct ResolveContext {
+  float invSpp;
+  float near, far;  // the camera's clipping distances (depth of a background pixel, zdepth's range)
+};
+
+// One layer as written at every pixel of a tile: its row's resolve, the sum it averages (a fixed
+// pass's or a light's lobe, in the tile's PixelSum) and its channels' planes. Found once per tile
+// rather than per pixel: the table lookups and the dispatch per layer and pixel cost about 8% of
+// the render.
+struct LayerWrite {
+  Resolve resolve;
+  const glm::vec3* sum = nullptr;  // for Average and Beauty
+  float* planes[4] = {};
+};
+LayerWrite layerWrite(const Layer& layer, const PixelSum& sum, float* const* planes);
+
+// Every layer's value at one pixel, from the tile's sums, into its planes.
+void writePixel(const std::vector<LayerWrite>& layers, const PixelSum& sum, const ResolveContext& context,
+                size_t pixel);
 
 }  // namespace prism::renderer

@@ -81,20 +81,30 @@ void shuffleStrata(std::vector<uint32_t>& strata, Rng& rng) {
 // What a tile reuses from pixel to pixel.
 struct TileScratch {
   PixelSum sum;
-  HitDemand demand;  // the plan's first-hit demand, its light groups summed into `sum`
+  HitDemand demand;                // the plan's first-hit demand, its light groups summed into `sum`
+  std::vector<LayerWrite> writes;  // the plan's layers, from `sum` into the planes
   std::vector<uint32_t> rowStrata, lensStrataU, lensStrataV;
-  TileScratch(const Plan& plan, size_t lightCount, int spp, bool thinLens)
+  TileScratch(const Plan& plan, Planes& planes, size_t lightCount, int spp, bool thinLens)
       : sum(lightCount), demand(plan.firstHit), rowStrata(size_t(spp)) {
     if (plan.lightGroups) demand.lightGroups = &sum.lightGroups;
+    for (size_t l = 0; l < plan.layers.size(); ++l) {
+      float* layerPlanes[4];
+      for (size_t c = 0; c < plan.layers[l].channels->size(); ++c)
+        layerPlanes[c] = planes.data[planes.firstOfLayer[l] + c].data();
+      writes.push_back(layerWrite(plan.layers[l], sum, layerPlanes));
+    }
     if (thinLens) {
       lensStrataU.resize(size_t(spp));
       lensStrataV.resize(size_t(spp));
     }
   }
+  // `demand` and `writes` point into `sum`.
+  TileScratch(const TileScratch&) = delete;
+  TileScratch& operator=(const TileScratch&) = delete;
 };
 
 // One frame's tracing: its tiles, each pixel's packets of camera samples, and each pixel's
-// resolve into the output planes.
+// write into the output planes.
 class FrameTracer {
  public:
   FrameTracer(const Scene& scene, const Camera& cam, int spp, uint32_t seed, const Plan& plan,
@@ -122,7 +132,6 @@ class FrameTracer {
   Ray cameraRay(int x, int y, int sample, const TileScratch& scratch, Rng& rng) const;
   void addSample(const Hit* hit, const glm::vec3& origin, const glm::vec3& dir, TileScratch& scratch, Rng& rng,
                  Counters& count) const;
-  void resolvePixel(const PixelSum& sum, size_t pixel) const;
 
   const Scene& scene_;
   const Camera& cam_;
@@ -142,7 +151,7 @@ void FrameTracer::traceTile(int tile, Counters& count) const {
   _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
   const int x0 = (tile % tilesX_) * kTileSize, y0 = (tile / tilesX_) * kTileSize;
   const int x1 = std::min(cam_.width, x0 + kTileSize), y1 = std::min(cam_.height, y0 + kTileSize);
-  TileScratch scratch(plan_, integrator_.lightCount(), spp_, thinLens());
+  TileScratch scratch(plan_, planes_, integrator_.lightCount(), spp_, thinLens());
   for (int y = y0; y < y1; ++y)
     for (int x = x0; x < x1; ++x) tracePixel(x, y, scratch, count);
 }
@@ -159,7 +168,7 @@ void FrameTracer::tracePixel(int x, int y, TileScratch& scratch, Counters& count
   }
   for (int s0 = 0; s0 < spp_; s0 += kPacketSize)
     tracePacket(x, y, s0, std::min(kPacketSize, spp_ - s0), scratch, rng, count);
-  resolvePixel(scratch.sum, pixel);
+  writePixel(scratch.writes, scratch.sum, {invSpp_, cam_.near, cam_.far}, pixel);
 }
 
 // Samples n camera rays of the pixel, traces them as one packet and shades what they hit.
@@ -219,16 +228,6 @@ void FrameTracer::addSample(const Hit* hit, const glm::vec3& origin, const glm::
   sum.addAlbedo(sp.Cs);
   if (!plan_.shade) return;
   sum.addShading(integrator_.shade(surf, sp, mat, plan_.firstHitBudget, scratch.demand, rng, count));
-}
-
-void FrameTracer::resolvePixel(const PixelSum& sum, size_t pixel) const {
-  const ResolveContext context{invSpp_, cam_.near, cam_.far};
-  float values[4];
-  for (size_t l = 0; l < plan_.layers.size(); ++l) {
-    resolveLayer(plan_.layers[l], sum, context, values);
-    const size_t first = planes_.firstOfLayer[l];
-    for (size_t c = 0; c < plan_.layers[l].channels->size(); ++c) planes_.data[first + c][pixel] = values[c];
-  }
 }
 
 // Traces every tile on `threads` workers (0: all cores); the counters summed over the tiles.
