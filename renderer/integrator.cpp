@@ -117,9 +117,12 @@ Shading Integrator::shade(const Surface& surf, const shading::SurfacePoint& sp, 
   return sh;
 }
 
-void Integrator::addDirectLight(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
-                                const HitDemand& demand, const RayStart& start, Shading& sh, Rng& rng,
-                                Counters& count) const {
+// Forced into shade(), its one caller, and visibility() into it: left to itself GCC keeps them
+// calls, which cost some 2-3% of the renderer's instructions (a call per hit, and per light).
+[[gnu::always_inline]] inline void Integrator::addDirectLight(const Surface& surf, const shading::SurfacePoint& sp,
+                                                              const shading::Model& model, const HitDemand& demand,
+                                                              const RayStart& start, Shading& sh, Rng& rng,
+                                                              Counters& count) const {
   for (size_t li = 0; li < demand.lights.size(); ++li) {
     const LightUse use = demand.lights[li];
     if (use == LightUse::Skip) continue;
@@ -192,8 +195,9 @@ glm::vec3 Integrator::radiance(const glm::vec3& origin, const glm::vec3& dir, co
   return shade(surf, sp, mat, budget, deeperHit_, rng, count).beauty();
 }
 
-float Integrator::visibility(const Light& light, int samples, const Surface& surf, const glm::vec3& origin, float eps,
-                             const shading::LightSample& ls, float dist, Rng& rng, Counters& count) const {
+inline float Integrator::visibility(const Light& light, int samples, const Surface& surf, const glm::vec3& origin,
+                                    float eps, const shading::LightSample& ls, float dist, Rng& rng,
+                                    Counters& count) const {
   const int n = light.isArea() ? samples : 1;
   int reached = 0;
   for (int k = 0; k < n; ++k) {

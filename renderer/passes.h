@@ -125,8 +125,8 @@ struct ResolveContext {
 
 // One layer as written at every pixel of a tile: its row's resolve, the sum it averages (a fixed
 // pass's or a light's lobe, in the tile's PixelSum) and its channels' planes. Found once per tile
-// rather than per pixel: the table lookups and the dispatch per layer and pixel cost about 8% of
-// the render.
+// rather than per pixel: a call through the row per layer and pixel, and the planes found from
+// the layer's index, cost some 14% of the renderer's instructions.
 struct LayerWrite {
   Resolve resolve;
   const glm::vec3* sum = nullptr;  // for Average and Beauty
