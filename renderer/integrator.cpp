@@ -83,16 +83,6 @@ Integrator::Integrator(const Scene& scene, const EmbreeScene& geometry, const Te
       Ia_(Ia),
       deeperHit_(HitDemand::deeperHit(lights.size())) {}
 
-shading::SurfacePoint Integrator::surfacePoint(const Surface& surf, const Object& obj, const Material& mat,
-                                               const glm::vec3& dir) const {
-  shading::SurfacePoint sp;
-  sp.N = surf.N;
-  sp.V = -dir;
-  sp.T = surf.T;
-  sp.Cs = mat.Cs * textures_.lookup(mat.texture.empty() ? -1 : obj.material, surf.uv);
-  return sp;
-}
-
 Shading Integrator::shade(const Surface& surf, const shading::SurfacePoint& sp, const Material& mat,
                           const Budget& budget, const HitDemand& demand, Rng& rng, Counters& count) const {
   Shading sh;

@@ -107,8 +107,16 @@ class Integrator {
              const std::vector<const Light*>& lights, const glm::vec3& Ia);
 
   size_t lightCount() const { return lights_.size(); }
+  // Here, not in integrator.cpp, so that the camera samples' call inlines.
   shading::SurfacePoint surfacePoint(const Surface& surf, const Object& obj, const Material& mat,
-                                     const glm::vec3& dir) const;
+                                     const glm::vec3& dir) const {
+    shading::SurfacePoint sp;
+    sp.N = surf.N;
+    sp.V = -dir;
+    sp.T = surf.T;
+    sp.Cs = mat.Cs * textures_.lookup(mat.texture.empty() ? -1 : obj.material, surf.uv);
+    return sp;
+  }
   // Shades a hit with what `demand` asks for.
   Shading shade(const Surface& surf, const shading::SurfacePoint& sp, const Material& mat, const Budget& budget,
                 const HitDemand& demand, Rng& rng, Counters& count) const;
