@@ -125,11 +125,11 @@ struct ResolveContext {
 
 // One layer as written at every pixel of a tile: its row's resolve, the sum it averages (a fixed
 // pass's or a light's lobe, in the tile's PixelSum) and its channels' planes. Found once per tile
-// rather than per pixel: a call through the row per layer and pixel, and the planes found from
-// the layer's index, cost some 14% of the renderer's instructions.
+// rather than per pixel: a call through the row per layer and pixel, the planes found from the
+// layer's index and the sums in a vector cost some 14% of the renderer's instructions.
 struct LayerWrite {
   Resolve resolve;
-  const glm::vec3* sum = nullptr;  // for Average and Beauty
+  const glm::vec3* sum = nullptr;  // the row's or the lobe's sum; only Average and Beauty read it
   float* planes[4] = {};
 };
 LayerWrite layerWrite(const Layer& layer, const PixelSum& sum, float* const* planes);
