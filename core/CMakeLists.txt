@@ -1,6 +1,7 @@
 add_library(prism_core STATIC
   camera.cpp
   color.cpp
+  exr_header.cpp
   graph/engine.cpp
   graph/graph.cpp
   graph/op.cpp
@@ -32,7 +33,7 @@ target_link_libraries(prism_core PUBLIC
 
 # OpenImageIO lives in a module loaded on first use (core/oiio.h says why); the build records
 # where it put the module so binaries run from the build tree find it.
-add_library(prism_oiio MODULE oiio_module.cpp)
+add_library(prism_oiio MODULE oiio_module.cpp exr_header.cpp)
 target_include_directories(prism_oiio PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(prism_oiio PRIVATE PkgConfig::OIIO)
 set_target_properties(prism_oiio PROPERTIES CXX_VISIBILITY_PRESET hidden)

@@ -2,6 +2,7 @@
 
 #include "core/color.h"
 #include "core/error.h"
+#include "core/exr_header.h"
 #include "core/header_keys.h"
 #include "core/oiio.h"
 #include "core/output_path.h"
@@ -222,6 +223,11 @@ void ensureParentDirectory(const std::string& file) {
   if (ec) throw Error(file + ": cannot create folder " + parent.string() + ": " + ec.message());
 }
 
+void checkExrHeader(const std::string& file) {
+  if (const std::string problem = exrHeaderProblem(file); !problem.empty())
+    throw Error(file + ": damaged EXR header: " + problem);
+}
+
 namespace {
 void sortChannelsCanonically(std::vector<std::string>& names) {
   // OpenEXR stores channels sorted by name (A B G R); put each layer back in R G B A order.
@@ -238,6 +244,7 @@ ImageHeader readImageHeader(const std::string& file) {
   if (!fs::exists(file)) throw Error(file + ": no such file");
   ImageHeader header;
   if (isExrPath(file)) {
+    checkExrHeader(file);  // other names: OpenImageIO's module checks
     try {
       Imf::InputFile in(file.c_str());
       const Imath::Box2i dw = in.header().dataWindow();
@@ -263,6 +270,7 @@ ImageHeader readImageHeader(const std::string& file) {
 Image readExr(const std::string& file, const std::function<bool(const std::string&)>& wanted) {
   initExrThreads();
   if (!fs::exists(file)) throw Error(file + ": no such file");
+  checkExrHeader(file);
   try {
     Imf::InputFile in(file.c_str());
     const Imf::Header& h = in.header();

@@ -31,6 +31,10 @@ struct ImageHeader {
   std::vector<std::string> channels;
 };
 ImageHeader readImageHeader(const std::string& file);
+// Throws naming the file and the attribute when `file` is an EXR whose header claims more than
+// the file holds (core/exr_header.h); does nothing for other files. Every read here checks it
+// before OpenEXR opens the file.
+void checkExrHeader(const std::string& file);
 void writeExr(const Image& image, const std::string& file, const ExrWriteOptions& options = {});
 // Throws what writeExr would for `options` (an unknown compression), so a caller can refuse them
 // before the work that produces the image.

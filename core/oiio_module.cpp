@@ -2,6 +2,8 @@
 // core/oiio.cpp on first use (see oiio.h for why).
 #include "core/oiio.h"
 
+#include "core/exr_header.h"
+
 #include <OpenImageIO/imageio.h>
 #include <OpenImageIO/texture.h>
 
@@ -12,8 +14,17 @@ namespace {
 using prism::oiio::PlanarPixels;
 using prism::oiio::TextureInfo;
 
+// OpenImageIO reads EXR files (whatever their name) through OpenEXR, which trusts the sizes in
+// the header; the same check as core/image_io's.
+bool exrHeaderIsSound(const std::string& file, std::string& error) {
+  const std::string problem = prism::exrHeaderProblem(file);
+  if (!problem.empty()) error = "damaged EXR header: " + problem;
+  return problem.empty();
+}
+
 // Opens the file and fills `out`'s size and channel names; null with `error` set where it cannot.
 std::unique_ptr<OIIO::ImageInput> openWithHeader(const std::string& file, PlanarPixels& out, std::string& error) {
+  if (!exrHeaderIsSound(file, error)) return nullptr;
   auto in = OIIO::ImageInput::open(file);
   if (!in) {
     error = OIIO::geterror();
@@ -67,6 +78,7 @@ void* createTextureSystem() { return OIIO::TextureSystem::create(false); }
 void destroyTextureSystem(void* system) { OIIO::TextureSystem::destroy(static_cast<OIIO::TextureSystem*>(system)); }
 
 void* textureHandle(void* system, const std::string& file, TextureInfo& info, std::string& error) {
+  if (!exrHeaderIsSound(file, error)) return nullptr;
   auto* ts = static_cast<OIIO::TextureSystem*>(system);
   const OIIO::ustring name(file);
   const OIIO::ImageSpec* spec = ts->imagespec(name);
@@ -93,6 +105,7 @@ std::string textureError(void* system) {
 }
 
 bool decodeAll(const std::string& file, std::string& error) {
+  if (!exrHeaderIsSound(file, error)) return false;
   auto in = OIIO::ImageInput::open(file);
   if (!in) {
     error = OIIO::geterror();

@@ -1,0 +1,153 @@
+// Resource exhaustion (issue 15, cases 15 and 16). Renders, reads and graphs that cannot fit in
+// memory are refused before the work with both figures and the file named (PRISM_MEMORY_LIMIT
+// stands in for a small machine), sizes are bounded by the documented maximum, and an EXR whose
+// header claims more bytes than the file holds is refused before OpenEXR allocates for it.
+#include "core/image_io.h"
+#include "tests/support.h"
+
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfMultiPartOutputFile.h>
+#include <OpenEXR/ImfOutputPart.h>
+#include <OpenEXR/ImfPartType.h>
+#include <OpenEXR/ImfStringAttribute.h>
+#include <OpenImageIO/imageio.h>
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+namespace fs = std::filesystem;
+using namespace prism;
+using namespace prism::test;
+using nlohmann::json;
+
+namespace {
+
+// The prism processes the test starts inherit it.
+class MemoryLimit {
+ public:
+  explicit MemoryLimit(const char* bytes) { setenv("PRISM_MEMORY_LIMIT", bytes, 1); }
+  ~MemoryLimit() { unsetenv("PRISM_MEMORY_LIMIT"); }
+};
+
+std::string writeScene(const std::string& dir) {
+  fs::copy(sourcePath("tests/data/render_tetra.obj"), dir + "/tetra.obj");
+  const json scene = {
+      {"prism_scene", 1},
+      {"camera", {{"from", {0, 0.5, 6}}, {"to", {0, 0.5, 0}}, {"resolution", {40, 30}}}},
+      {"materials", {{"m", {{"model", "lambert"}}}}},
+      {"lights", {{{"type", "point"}, {"name", "key"}, {"from", {2, 3, 3}}, {"intensity", 10}}}},
+      {"objects", {{{"type", "mesh"}, {"file", "tetra.obj"}, {"material", "m"}}}}};
+  writeText(dir + "/scene.json", scene.dump());
+  return dir + "/scene.json";
+}
+
+std::string writeGraph(const std::string& dir, const json& nodes) {
+  const std::string file = dir + "/graph.json";
+  writeText(file, json{{"prism_graph", 1}, {"nodes", nodes}}.dump(2));
+  return file;
+}
+
+// A small valid EXR with one string attribute, `name`.
+void writeSmallExr(const std::string& file, const std::string& name) {
+  Image image(8, 8);
+  for (const char* c : {"R", "G", "B"}) image.addChannel(c, std::vector<float>(64, 0.5f));
+  image.attributes[name] = "a short value";
+  writeExr(image, file);
+}
+
+// Overwrites the size field of attribute `name` (its name, a zero, its type, a zero, then the
+// little-endian int32 size) in every header that has it.
+void patchAttributeSize(const std::string& file, const std::string& name, const std::string& type, uint32_t size) {
+  std::string bytes = readText(file);
+  const std::string key = name + std::string(1, '\0') + type + std::string(1, '\0');
+  size_t at = bytes.find(key);
+  ASSERT_NE(at, std::string::npos);
+  for (; at != std::string::npos; at = bytes.find(key, at + 1))
+    for (int i = 0; i < 4; ++i) bytes[at + key.size() + size_t(i)] = char((size >> (8 * i)) & 0xff);
+  std::ofstream(file, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
+}
+
+}  // namespace
+
+TEST(HardeningMemory, ExrAttributeClaimingMoreThanTheFileIsRefused) {
+  const std::string dir = scratchDir(), file = dir + "/claim.exr";
+  writeSmallExr(file, "prism:note");
+  ASSERT_LT(fs::file_size(file), 4096u);
+  patchAttributeSize(file, "prism:note", "string", 0x7fffffffu);
+  const std::string message = file + ": damaged EXR header: attribute 'prism:note' (string) claims 2147483647 bytes";
+  auto info = runPrism("info " + file);
+  EXPECT_EQ(info.status, 2) << info.output;
+  EXPECT_NE(info.output.find(message), std::string::npos) << info.output;
+  // A graph's read opens the header when the graph is validated.
+  const std::string graph =
+      writeGraph(dir, {{"r", {{"op", "read"}, {"file", file}}},
+                       {"w", {{"op", "write"}, {"input", "r"}, {"file", dir + "/out/r.exr"}}}});
+  auto run = runPrism("run " + graph + " -q");
+  EXPECT_EQ(run.status, 2) << run.output;
+  EXPECT_NE(run.output.find(message), std::string::npos) << run.output;
+  // Under another name it goes to OpenImageIO, which reads it through OpenEXR all the same.
+  fs::copy(file, dir + "/claim.png");
+  auto png = runPrism("info " + dir + "/claim.png");
+  EXPECT_EQ(png.status, 2) << png.output;
+  EXPECT_NE(png.output.find(dir + "/claim.png: cannot read image: damaged EXR header: attribute 'prism:note'"),
+            std::string::npos)
+      << png.output;
+  // A negative size too.
+  patchAttributeSize(file, "prism:note", "string", 0x80000000u);
+  auto negative = runPrism("info " + file);
+  EXPECT_EQ(negative.status, 2) << negative.output;
+  EXPECT_NE(negative.output.find("attribute 'prism:note' (string) claims -2147483648 bytes"), std::string::npos)
+      << negative.output;
+  // And the in-process reads.
+  EXPECT_THROW(readImageHeader(file), std::exception);
+  EXPECT_THROW(readExr(file), std::exception);
+}
+
+TEST(HardeningMemory, ExrTextureClaimingMoreThanTheFileIsRefused) {
+  const std::string dir = scratchDir(), scene = writeScene(dir), texture = dir + "/tex.exr";
+  writeSmallExr(texture, "prism:note");
+  patchAttributeSize(texture, "prism:note", "string", 0x7fffffffu);
+  json s = json::parse(readText(scene));
+  s["materials"]["m"]["texture"] = "tex.exr";
+  writeText(scene, s.dump());
+  auto r = runPrism("render " + scene + " -o " + dir + "/out.exr -q");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("cannot read texture " + texture +
+                          ": damaged EXR header: attribute 'prism:note' (string) claims 2147483647 bytes"),
+            std::string::npos)
+      << r.output;
+}
+
+TEST(HardeningMemory, ExrAttributeCheckWalksEveryPartOfAMultiPartFile) {
+  const std::string dir = scratchDir(), file = dir + "/parts.exr";
+  {
+    std::vector<Imf::Header> headers(2, Imf::Header(4, 4));
+    for (int i = 0; i < 2; ++i) {
+      headers[size_t(i)].setName(i == 0 ? "first" : "second");
+      headers[size_t(i)].setType(Imf::SCANLINEIMAGE);
+      headers[size_t(i)].channels().insert("R", Imf::Channel(Imf::FLOAT));
+    }
+    headers[1].insert("second_only", Imf::StringAttribute("in the second header"));
+    Imf::MultiPartOutputFile out(file.c_str(), headers.data(), 2);
+    std::vector<float> pixels(16, 1.0f);
+    for (int i = 0; i < 2; ++i) {
+      Imf::OutputPart part(out, i);
+      Imf::FrameBuffer fb;
+      fb.insert("R", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(pixels.data()), sizeof(float), 4 * sizeof(float)));
+      part.setFrameBuffer(fb);
+      part.writePixels(4);
+    }
+  }
+  auto fine = runPrism("info " + file);
+  ASSERT_EQ(fine.status, 0) << fine.output;
+  patchAttributeSize(file, "second_only", "string", 0x7fffffffu);
+  auto r = runPrism("info " + file);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(file + ": damaged EXR header: attribute 'second_only' (string) claims 2147483647 bytes"),
+            std::string::npos)
+      << r.output;
+}
