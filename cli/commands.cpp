@@ -2,6 +2,7 @@
 
 #include "core/error.h"
 #include "core/image_io.h"
+#include "core/memory.h"
 #include "core/output_path.h"
 #include "core/shading/model.h"
 #include "renderer/render.h"
@@ -68,6 +69,18 @@ struct RenderArgs {
   bool half = false, quiet = false;
 };
 
+// The planes, plus what writing them adds: a half copy of every plane for --half (a float EXR is
+// written straight from the planes, a few scanlines at a time) and the preview's float and 8-bit
+// R G B. Known before the render, so a render that cannot be held or written is refused at once.
+uint64_t renderBytes(const Scene& scene, const RenderOptions& opt, bool half, bool preview) {
+  const uint64_t planes = renderPlaneBytes(scene, opt);
+  const int w = opt.width > 0 ? opt.width : scene.camera.width, h = opt.height > 0 ? opt.height : scene.camera.height;
+  uint64_t bytes = planes;
+  if (half) bytes = addBytes(bytes, planes / 2);
+  if (preview) bytes = addBytes(bytes, planeBytes(3, uint64_t(w), uint64_t(h), 4 + 1));
+  return bytes;
+}
+
 int runRender(const RenderArgs& a) {
   // Every output is checked before the render, so a bad one costs a second, not the render.
   if (!isExrPath(a.output)) throw Error(a.output + ": --output must be an .exr file");
@@ -98,8 +111,10 @@ int runRender(const RenderArgs& a) {
     int w = 0, h = 0;
     char x = 0;
     std::stringstream in(a.size);
-    if (!(in >> w >> x >> h) || (x != 'x' && x != 'X') || w <= 0 || h <= 0)
-      throw Error("--size: expected WIDTHxHEIGHT with positive integers, got \"" + a.size + "\"");
+    if (!(in >> w >> x >> h) || !in.eof() || (x != 'x' && x != 'X') || w <= 0 || h <= 0 || w > kMaxResolution ||
+        h > kMaxResolution)
+      throw Error("--size: expected WIDTHxHEIGHT, positive integers of at most " + std::to_string(kMaxResolution) +
+                  ", got \"" + a.size + "\"");
     opt.width = w;
     opt.height = h;
   }
@@ -108,6 +123,8 @@ int runRender(const RenderArgs& a) {
     for (const auto& p : opt.passes) hasBeauty = hasBeauty || p == "beauty";
     if (!hasBeauty) throw Error("--preview shows the beauty, so --passes must include 'beauty'");
   }
+  opt.sceneFile = a.scene;
+  checkMemory(renderBytes(scene, opt, a.half, !a.preview.empty()), a.scene, "this render");
   RenderResult r = render(scene, opt);
   reportNonFinite(r.image, a.scene);
   auto tw = std::chrono::steady_clock::now();

@@ -10,6 +10,7 @@ add_library(prism_core STATIC
   output_path.cpp
   json_reader.cpp
   lights.cpp
+  memory.cpp
   oiio.cpp
   progress.cpp
   shading/ambient.cpp

@@ -100,8 +100,10 @@ Camera parseCamera(JsonReader r, const std::optional<std::pair<int, int>>& image
   } else {
     const auto& res = r.raw("resolution");
     if (!res.is_array() || res.size() != 2 || !res[0].is_number_integer() || !res[1].is_number_integer() ||
-        res[0].get<int>() <= 0 || res[1].get<int>() <= 0 || res[0].get<int>() > 32768 || res[1].get<int>() > 32768)
-      r.fail("resolution", "expected [width, height], two positive integers, got " + describeJson(res));
+        res[0].get<int>() <= 0 || res[1].get<int>() <= 0 || res[0].get<int>() > kMaxResolution ||
+        res[1].get<int>() > kMaxResolution)
+      r.fail("resolution", "expected [width, height], two positive integers of at most " +
+                                 std::to_string(kMaxResolution) + ", got " + describeJson(res));
     c.width = res[0].get<int>();
     c.height = res[1].get<int>();
     if (imageSize && (c.width != imageSize->first || c.height != imageSize->second))

@@ -12,6 +12,11 @@
 
 namespace prism {
 
+// The largest width or height of a frame: the scene's resolution, `prism render --size` and the
+// width and height of graph nodes. Memory, not this, is what usually limits a render
+// (core/memory.h); the bound keeps pixel counts and plane sizes far from overflowing.
+constexpr int kMaxResolution = 32768;
+
 struct Ray {
   glm::vec3 origin;
   glm::vec3 direction;  // unit

@@ -4,6 +4,7 @@
 #include "core/error.h"
 #include "core/exr_header.h"
 #include "core/header_keys.h"
+#include "core/memory.h"
 #include "core/oiio.h"
 #include "core/output_path.h"
 #include "core/plane.h"
@@ -285,6 +286,9 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
       names.push_back(it.name());
     }
     sortChannelsCanonically(names);
+    checkMemory(planeBytes(names.size(), uint64_t(w), uint64_t(hgt)), file,
+                "decoding " + std::to_string(names.size()) + " channels of " + std::to_string(w) + "x" +
+                    std::to_string(hgt));
     // Mapped in parallel, before decoding: see core/plane.h for why this is worth a step.
     const auto buffers = newPlanes(names.size(), image.pixelCount());
     Imf::FrameBuffer fb;
@@ -356,6 +360,12 @@ Image readImage(const std::string& file) {
   if (!fs::exists(file)) throw Error(file + ": no such file");
   oiio::PlanarPixels pixels;
   std::string error;
+  if (!oiio::api().readHeader(file, pixels, error)) throw Error(file + ": cannot read image: " + error);
+  // OpenImageIO decodes interleaved, then the values are copied into planes: twice the channels.
+  checkMemory(planeBytes(2 * pixels.channels.size(), uint64_t(pixels.width), uint64_t(pixels.height)), file,
+              "decoding " + std::to_string(pixels.channels.size()) + " channels of " + std::to_string(pixels.width) +
+                  "x" + std::to_string(pixels.height));
+  pixels = {};
   if (!oiio::api().read(file, pixels, error)) throw Error(file + ": cannot read image: " + error);
   Image image(pixels.width, pixels.height);
   for (size_t c = 0; c < pixels.channels.size(); ++c) image.addChannel(pixels.channels[c], std::move(pixels.planes[c]));

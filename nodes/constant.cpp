@@ -3,6 +3,8 @@
 #include "nodes/nodes.h"
 #include "nodes/pixel_op.h"
 
+#include "core/camera.h"
+
 namespace prism::nodes {
 
 namespace {
@@ -52,8 +54,10 @@ class Constant : public graph::Op {
 graph::OpSpec constantOp() {
   return {"constant", "one value per channel everywhere",
           {{"like", graph::InputArity::Optional, "optional: take the size of this image"}},
-          {{"width", graph::ParamType::Integer, 0, "width in pixels (0 with a 'like' input)", {}, 0, 65536},
-           {"height", graph::ParamType::Integer, 0, "height in pixels (0 with a 'like' input)", {}, 0, 65536},
+          {{"width", graph::ParamType::Integer, 0, "width in pixels (0 with a 'like' input)", {}, 0,
+            kMaxResolution},
+           {"height", graph::ParamType::Integer, 0, "height in pixels (0 with a 'like' input)", {}, 0,
+            kMaxResolution},
            {"channels", graph::ParamType::Strings, {"R", "G", "B"}, "channel names, layer.channel for a layer"},
            {"value", graph::ParamType::Numbers, 0.0, "one value for all channels or one per channel"}},
           [] { return std::make_unique<Constant>(); }};

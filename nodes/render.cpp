@@ -3,6 +3,7 @@
 #include "nodes/nodes.h"
 #include "nodes/pixel_op.h"
 
+#include "core/camera.h"
 #include "core/error.h"
 #include "renderer/render.h"
 #include "renderer/scene.h"
@@ -50,6 +51,7 @@ class Render : public graph::Op {
     RenderOptions o = options_;
     o.threads = ctx.threads;
     o.progress = ctx.progress;
+    o.sceneFile = file_;
     for (const auto& c : channels_) {
       if (!demanded.count(c)) continue;
       const std::string layer = splitChannelName(c).first;
@@ -86,8 +88,10 @@ graph::OpSpec renderOp() {
           {},
           {{"scene", graph::ParamType::InputFile, nullptr, "scene JSON, relative to the graph file's folder"},
            {"spp", graph::ParamType::Integer, 0, "samples per pixel; 0: the scene's settings.spp", {}, 0, 65536},
-           {"width", graph::ParamType::Integer, 0, "override the camera's width (with height)", {}, 0, 65536},
-           {"height", graph::ParamType::Integer, 0, "override the camera's height (with width)", {}, 0, 65536},
+           {"width", graph::ParamType::Integer, 0, "override the camera's width (with height)", {}, 0,
+            kMaxResolution},
+           {"height", graph::ParamType::Integer, 0, "override the camera's height (with width)", {}, 0,
+            kMaxResolution},
            {"seed", graph::ParamType::Integer, 0, "sampling seed", {}, 0, 2147483647}},
           [] { return std::make_unique<Render>(); }};
 }

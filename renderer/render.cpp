@@ -13,6 +13,7 @@
 
 #include "core/error.h"
 #include "core/header_keys.h"
+#include "core/memory.h"
 #include "core/progress.h"
 #include "renderer/embree_scene.h"
 #include "renderer/integrator.h"
@@ -32,9 +33,10 @@ constexpr int kPacketSize = 8;  // a pixel's samples are traced together, eight 
 Camera renderCamera(const Scene& scene, const RenderOptions& options) {
   Camera cam = scene.camera;
   if (options.width > 0 || options.height > 0) {
-    if (options.width <= 0 || options.height <= 0)
-      throw Error("render size must be WxH with both positive, got " + std::to_string(options.width) + "x" +
-                  std::to_string(options.height));
+    if (options.width <= 0 || options.height <= 0 || options.width > kMaxResolution ||
+        options.height > kMaxResolution)
+      throw Error("render size must be WxH with both positive and at most " + std::to_string(kMaxResolution) +
+                  ", got " + std::to_string(options.width) + "x" + std::to_string(options.height));
     cam.width = options.width;
     cam.height = options.height;
   }
@@ -273,12 +275,32 @@ double secondsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
+size_t planeCount(const Plan& plan) {
+  size_t n = 0;
+  for (const Layer& layer : plan.layers) n += layer.channels->size();
+  return n;
+}
+
+std::string planesText(size_t planes, const Camera& cam) {
+  return "rendering " + std::to_string(planes) + " planes of " + std::to_string(cam.width) + "x" +
+         std::to_string(cam.height);
+}
+
 }  // namespace
+
+uint64_t renderPlaneBytes(const Scene& scene, const RenderOptions& options) {
+  const Camera cam = renderCamera(scene, options);
+  return planeBytes(planeCount(makePlan(scene, options.passes)), uint64_t(cam.width), uint64_t(cam.height));
+}
 
 RenderResult render(const Scene& scene, const RenderOptions& options) {
   const Camera cam = renderCamera(scene, options);
   const int spp = options.spp > 0 ? options.spp : scene.settings.spp;
   const Plan plan = makePlan(scene, options.passes);
+  // Before the geometry is built and the tiles traced: the planes are the render's one large
+  // allocation, and finding out they do not fit after the tracing wastes all of it.
+  checkMemory(planeBytes(planeCount(plan), uint64_t(cam.width), uint64_t(cam.height)),
+              options.sceneFile.empty() ? std::string("render") : options.sceneFile, planesText(planeCount(plan), cam));
   const auto lights = directLights(scene);
 
   RenderResult result;

@@ -21,6 +21,7 @@ struct RenderOptions {
   int threads = 0;                  // 0: all cores
   bool progress = false;            // a progress line on stderr
   uint32_t seed = 0;
+  std::string sceneFile;            // named in messages
 };
 
 struct RenderStats {
@@ -45,7 +46,13 @@ std::vector<std::string> availablePasses(const Scene& scene);
 // The channel names a full render of this scene writes, in file order ("R", ..., "zdepth.Y").
 std::vector<std::string> passChannels(const Scene& scene);
 
-// Throws prism::Error for an unknown pass name, listing the valid ones.
+// What render() allocates for its output: one float per pixel for each channel of the passes
+// asked for (the rest of a render, geometry and textures aside, is per tile). Throws what render()
+// would for an unknown pass or a bad size.
+uint64_t renderPlaneBytes(const Scene& scene, const RenderOptions& options);
+
+// Throws prism::Error for an unknown pass name, listing the valid ones, and, before any work, for
+// planes that do not fit in the memory available (core/memory.h).
 RenderResult render(const Scene& scene, const RenderOptions& options);
 
 }  // namespace prism

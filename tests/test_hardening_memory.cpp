@@ -73,6 +73,122 @@ void patchAttributeSize(const std::string& file, const std::string& name, const 
 
 }  // namespace
 
+TEST(HardeningMemory, RenderThatDoesNotFitIsRefusedBeforeTracing) {
+  const std::string dir = scratchDir(), scene = writeScene(dir);
+  MemoryLimit limit("1M");
+  // N alone is three planes of 1000x1000 floats, 11.4 MiB.
+  auto r = runPrism("render " + scene + " -o " + dir + "/big.exr --size 1000x1000 --passes N --spp 1 -q");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(scene + ": this render needs 11.4 MiB of memory, but only 1.0 MiB is available "
+                                  "(PRISM_MEMORY_LIMIT)"),
+            std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/big.exr"));
+  // The preview's R G B, float and 8-bit, count too.
+  auto p = runPrism("render " + scene + " -o " + dir + "/big.exr --size 300x300 --passes beauty --spp 1 -q "
+                    "--preview " + dir + "/big.png");
+  EXPECT_EQ(p.status, 2) << p.output;
+  EXPECT_NE(p.output.find("this render needs 2.7 MiB"), std::string::npos) << p.output;
+  // What fits renders.
+  auto small = runPrism("render " + scene + " -o " + dir + "/small.exr --spp 1 -q");
+  EXPECT_EQ(small.status, 0) << small.output;
+}
+
+TEST(HardeningMemory, RenderNodeThatDoesNotFitIsRefusedBeforeTheGraphRuns) {
+  const std::string dir = scratchDir(), scene = writeScene(dir);
+  MemoryLimit limit("1M");
+  const std::string graph =
+      writeGraph(dir, {{"r", {{"op", "render"}, {"scene", scene}, {"width", 1000}, {"height", 1000}, {"spp", 1}}},
+                       {"w", {{"op", "write"}, {"input", "r.N"}, {"file", dir + "/out/n.exr"}}}});
+  auto r = runPrism("run " + graph + " -q");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(graph + ": running the graph (at its peak, while node 'w' computes) needs 22.9 MiB of "
+                                  "memory, but only 1.0 MiB is available (PRISM_MEMORY_LIMIT)"),
+            std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/out"));
+}
+
+TEST(HardeningMemory, GraphPeakCountsTheResultsAliveAtOnce) {
+  const std::string dir = scratchDir();
+  // Two 512x512 RGB constants (3 MiB each) added: while the add computes, both inputs and the sum
+  // are alive, 9 MiB; once it ran, the inputs go, and the write reads the sum, 6 MiB.
+  const json nodes = {{"a", {{"op", "constant"}, {"width", 512}, {"height", 512}, {"value", 1}}},
+                      {"b", {{"op", "constant"}, {"width", 512}, {"height", 512}, {"value", 2}}},
+                      {"s", {{"op", "add"}, {"inputs", {"a", "b"}}}},
+                      {"w", {{"op", "write"}, {"input", "s"}, {"file", dir + "/out/s.exr"}}}};
+  const std::string graph = writeGraph(dir, nodes);
+  {
+    MemoryLimit limit("8M");
+    auto r = runPrism("run " + graph + " -q");
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_NE(r.output.find(graph + ": running the graph (at its peak, while node 's' computes) needs 9.0 MiB of "
+                                    "memory, but only 8.0 MiB is available"),
+              std::string::npos)
+        << r.output;
+    EXPECT_FALSE(fs::exists(dir + "/out"));
+  }
+  MemoryLimit limit("9M");
+  auto ok = runPrism("run " + graph + " -q");
+  EXPECT_EQ(ok.status, 0) << ok.output;
+}
+
+TEST(HardeningMemory, ReadThatDoesNotFitIsRefusedNamingTheFile) {
+  const std::string dir = scratchDir(), file = dir + "/wide.exr";
+  Image image(1024, 512);
+  for (const char* c : {"R", "G", "B", "A"}) image.addChannel(c, std::vector<float>(image.pixelCount(), 0.25f));
+  writeExr(image, file);
+  MemoryLimit limit("1M");
+  auto info = runPrism("info " + file);
+  EXPECT_EQ(info.status, 2) << info.output;
+  EXPECT_NE(info.output.find(file + ": decoding 4 channels of 1024x512 needs 8.0 MiB of memory, but only 1.0 MiB is "
+                                    "available (PRISM_MEMORY_LIMIT)"),
+            std::string::npos)
+      << info.output;
+}
+
+// Apart from the EXR case: loading OpenImageIO takes a second of its own.
+TEST(HardeningMemory, ReadOfOtherFormatsCountsTheInterleavedDecode) {
+  const std::string dir = scratchDir();
+  // A PNG is decoded interleaved and then split into planes: twice its channels.
+  MemoryLimit limit("1M");
+  {
+    const std::vector<uint8_t> pixels(size_t(1024) * 512 * 3, 64);
+    auto out = OIIO::ImageOutput::create(dir + "/wide.png");
+    ASSERT_TRUE(out);
+    ASSERT_TRUE(out->open(dir + "/wide.png", OIIO::ImageSpec(1024, 512, 3, OIIO::TypeDesc::UINT8)));
+    ASSERT_TRUE(out->write_image(OIIO::TypeDesc::UINT8, pixels.data()));
+    ASSERT_TRUE(out->close());
+  }
+  auto png = runPrism("info " + dir + "/wide.png");
+  EXPECT_EQ(png.status, 2) << png.output;
+  EXPECT_NE(png.output.find(dir + "/wide.png: decoding 3 channels of 1024x512 needs 12.0 MiB"), std::string::npos)
+      << png.output;
+}
+
+TEST(HardeningMemory, SizesAreBoundedByTheResolutionMaximum) {
+  const std::string dir = scratchDir(), scene = writeScene(dir);
+  // Thin, so that without the bound they would render (and pass) in a moment.
+  auto r = runPrism("render " + scene + " -o " + dir + "/wide.exr --size 40000x2 --passes N --spp 1 -q");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("--size: expected WIDTHxHEIGHT, positive integers of at most 32768, got \"40000x2\""),
+            std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/wide.exr"));
+  auto huge = runPrism("render " + scene + " -o " + dir + "/wide.exr --size 100000x100000 -q");
+  EXPECT_EQ(huge.status, 2) << huge.output;
+  EXPECT_NE(huge.output.find("at most 32768"), std::string::npos) << huge.output;
+  for (const json& node : {json{{"op", "constant"}, {"width", 40000}, {"height", 2}},
+                           json{{"op", "render"}, {"scene", scene}, {"width", 40000}, {"height", 2}}}) {
+    const std::string graph =
+        writeGraph(dir, {{"n", node}, {"w", {{"op", "write"}, {"input", "n"}, {"file", dir + "/out/n.exr"}}}});
+    auto g = runPrism("run " + graph + " -q");
+    EXPECT_EQ(g.status, 2) << g.output;
+    EXPECT_NE(g.output.find("32768"), std::string::npos) << g.output;
+    EXPECT_FALSE(fs::exists(dir + "/out"));
+  }
+}
+
 TEST(HardeningMemory, ExrAttributeClaimingMoreThanTheFileIsRefused) {
   const std::string dir = scratchDir(), file = dir + "/claim.exr";
   writeSmallExr(file, "prism:note");

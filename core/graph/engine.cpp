@@ -1,6 +1,7 @@
 #include "core/graph/engine.h"
 
 #include "core/error.h"
+#include "core/memory.h"
 #include "core/plane.h"
 #include "core/progress.h"
 
@@ -82,6 +83,7 @@ class Runner {
     }
     propagateDemand();
     planUnits();
+    checkPeakMemory();
     execute();
     RunResult r;
     r.nodes = std::move(stats_);
@@ -149,6 +151,54 @@ class Runner {
       leaves_[u].assign(leaves.begin(), leaves.end());
       for (int l : leaves) ++uses_[l];
     }
+  }
+
+  // Before anything computes, the run's peak memory by the rule execute() keeps results: a unit's
+  // result lives from its compute until its last reader ran (for ever, when another unit has its
+  // hash and may share it). While a unit computes, what is alive and its output count; a sink's
+  // "output" is the channels it reads, which bounds what a write adds (a half copy, a preview's
+  // R G B). Fused members live in per-span scratch and count nothing. Outputs are the channels
+  // demanded, four bytes a pixel; buffers an op keeps inside its compute are not counted.
+  void checkPeakMemory() {
+    std::vector<uint64_t> held(n_, 0);
+    std::vector<int> uses = uses_;
+    uint64_t live = 0, peak = 0;
+    int peakUnit = -1;
+    for (int u : units_) {
+      const Node& node = g_.nodes[u];
+      uint64_t out = 0;
+      if (node.op->isSink()) {
+        const auto needs = node.op->needs(demand_[u], inputLayouts(u));
+        for (size_t k = 0; k < node.inputs.size() && k < needs.size(); ++k) {
+          const Layout in = g_.refLayout(node.inputs[k]);
+          out = addBytes(out, planeBytes(needs[k].size(), uint64_t(in.width), uint64_t(in.height)));
+        }
+      } else {
+        out = planeBytes(demand_[u].size(), uint64_t(node.layout.width), uint64_t(node.layout.height));
+      }
+      if (addBytes(live, out) > peak) {
+        peak = addBytes(live, out);
+        peakUnit = u;
+      }
+      if (!node.op->isSink()) {
+        held[u] = out;
+        live = addBytes(live, out);
+      }
+      for (int l : leaves_[u]) {
+        if (--uses[l] != 0 || hashShared(l)) continue;
+        live -= std::min(live, held[l]);
+        held[l] = 0;
+      }
+    }
+    if (peakUnit >= 0)
+      checkMemory(peak, g_.file,
+                  "running the graph (at its peak, while node '" + g_.nodes[peakUnit].name + "' computes)");
+  }
+
+  bool hashShared(int v) const {
+    for (int u : units_)
+      if (u != v && g_.nodes[u].hash == g_.nodes[v].hash) return true;
+    return false;
   }
 
   void execute() {

@@ -1,0 +1,93 @@
+#include "core/memory.h"
+
+#include "core/error.h"
+
+#include <cctype>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <limits>
+#include <sstream>
+
+namespace prism {
+
+namespace {
+
+constexpr uint64_t kMax = std::numeric_limits<uint64_t>::max();
+
+uint64_t mul(uint64_t a, uint64_t b) {
+  if (a != 0 && b > kMax / a) return kMax;
+  return a * b;
+}
+
+uint64_t parseLimit(const char* text) {
+  const std::string s(text);
+  size_t i = 0;
+  uint64_t n = 0;
+  while (i < s.size() && std::isdigit(static_cast<unsigned char>(s[i]))) {
+    n = addBytes(mul(n, 10), uint64_t(s[i] - '0'));
+    ++i;
+  }
+  uint64_t scale = 1;
+  if (i < s.size()) {
+    switch (std::toupper(static_cast<unsigned char>(s[i]))) {
+      case 'K': scale = uint64_t(1) << 10; break;
+      case 'M': scale = uint64_t(1) << 20; break;
+      case 'G': scale = uint64_t(1) << 30; break;
+      default: scale = 0;
+    }
+    ++i;
+  }
+  if (i == 0 || scale == 0 || i != s.size())
+    throw Error("PRISM_MEMORY_LIMIT: expected a number of bytes (optionally with K, M or G), got \"" + s + "\"");
+  return mul(n, scale);
+}
+
+uint64_t memAvailable() {
+  std::ifstream in("/proc/meminfo");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("MemAvailable:", 0) != 0) continue;
+    std::istringstream fields(line.substr(13));
+    uint64_t kib = 0;
+    if (fields >> kib) return mul(kib, 1024);
+  }
+  return 0;
+}
+
+}  // namespace
+
+uint64_t addBytes(uint64_t a, uint64_t b) { return b > kMax - a ? kMax : a + b; }
+
+uint64_t planeBytes(uint64_t planes, uint64_t width, uint64_t height, uint64_t bytesPerValue) {
+  return mul(mul(mul(planes, width), height), bytesPerValue);
+}
+
+uint64_t availableMemory(std::string* source) {
+  if (const char* limit = std::getenv("PRISM_MEMORY_LIMIT"); limit && *limit) {
+    if (source) *source = "PRISM_MEMORY_LIMIT";
+    return parseLimit(limit);
+  }
+  if (source) *source = "MemAvailable in /proc/meminfo";
+  return memAvailable();
+}
+
+std::string formatBytes(uint64_t bytes) {
+  char buf[32];
+  const double b = double(bytes);
+  if (bytes >= (uint64_t(1) << 30)) std::snprintf(buf, sizeof buf, "%.1f GiB", b / double(uint64_t(1) << 30));
+  else if (bytes >= (uint64_t(1) << 20)) std::snprintf(buf, sizeof buf, "%.1f MiB", b / double(uint64_t(1) << 20));
+  else if (bytes >= 1024) std::snprintf(buf, sizeof buf, "%.1f KiB", b / 1024.0);
+  else std::snprintf(buf, sizeof buf, "%llu bytes", static_cast<unsigned long long>(bytes));
+  return buf;
+}
+
+void checkMemory(uint64_t needed, const std::string& file, const std::string& what) {
+  std::string source;
+  const uint64_t available = availableMemory(&source);
+  if (available == 0 || needed <= available) return;
+  throw Error(file + ": " + what + " needs " + formatBytes(needed) + " of memory, but only " + formatBytes(available) +
+              " is available (" + source + ")");
+}
+
+}  // namespace prism

@@ -1,0 +1,28 @@
+#pragma once
+// Refusing work that cannot fit in memory before allocating for it. A 32768x32768 render of every
+// pass needs over 100 GiB; without a check it traced for most of a minute and then died of
+// std::bad_alloc (or of the kernel's OOM killer, with no message at all). Each entry that
+// allocates full images estimates what it needs first (the rules are in docs/scene-format.md and
+// docs/graph-format.md) and compares it with what the machine has.
+#include <cstdint>
+#include <string>
+
+namespace prism {
+
+// Bytes this process may count on: PRISM_MEMORY_LIMIT (a number of bytes, optionally with a K, M
+// or G suffix of powers of 1024) when set, else MemAvailable of /proc/meminfo; 0 when neither is
+// known, which disables the check. `source` receives where the figure came from.
+uint64_t availableMemory(std::string* source = nullptr);
+
+// Throws prism::Error "`file`: `what` needs N GiB of memory, but only M GiB is available (...)"
+// when `needed` exceeds availableMemory().
+void checkMemory(uint64_t needed, const std::string& file, const std::string& what);
+
+// Bytes of `planes` float planes of width x height, saturating instead of wrapping.
+uint64_t planeBytes(uint64_t planes, uint64_t width, uint64_t height, uint64_t bytesPerValue = 4);
+uint64_t addBytes(uint64_t a, uint64_t b);  // saturating
+
+// "512 MiB", "3.2 GiB".
+std::string formatBytes(uint64_t bytes);
+
+}  // namespace prism
