@@ -4,6 +4,7 @@
 #include "core/error.h"
 #include "core/image_io.h"
 #include "core/json_reader.h"
+#include "core/memory.h"
 #include "core/output_path.h"
 #include "core/shading/model.h"
 #include "renderer/render.h"
@@ -70,11 +71,11 @@ bool parseSize(const std::string& text, int& width, int& height) {
   const size_t x = text.find_first_of("xX");
   if (x == std::string::npos) return false;
   auto side = [](const std::string& digits, int& out) {
-    if (digits.empty() || digits.size() > 5) return false;  // kMaxImageSide has 5 digits
+    if (digits.empty() || digits.size() > 5) return false;  // kMaxResolution has 5 digits
     for (char c : digits)
       if (!std::isdigit(static_cast<unsigned char>(c))) return false;
     out = std::stoi(digits);
-    return out >= 1 && out <= kMaxImageSide;
+    return out >= 1 && out <= kMaxResolution;
   };
   return side(text.substr(0, x), width) && side(text.substr(x + 1), height);
 }
@@ -84,6 +85,18 @@ struct RenderArgs {
   int spp = 0, threads = 0;
   bool half = false, quiet = false;
 };
+
+// The planes, plus what writing them adds: a half copy of every plane for --half (a float EXR is
+// written straight from the planes, a few scanlines at a time) and the preview's float and 8-bit
+// R G B. Known before the render, so a render that cannot be held or written is refused at once.
+uint64_t renderBytes(const Scene& scene, const RenderOptions& opt, bool half, bool preview) {
+  const uint64_t planes = renderPlaneBytes(scene, opt);
+  const int w = opt.width > 0 ? opt.width : scene.camera.width, h = opt.height > 0 ? opt.height : scene.camera.height;
+  uint64_t bytes = planes;
+  if (half) bytes = addBytes(bytes, planes / 2);
+  if (preview) bytes = addBytes(bytes, planeBytes(3, uint64_t(w), uint64_t(h), 4 + 1));
+  return bytes;
+}
 
 int runRender(const RenderArgs& a) {
   // Every output is checked before the render, so a bad one costs a second, not the render.
@@ -114,7 +127,7 @@ int runRender(const RenderArgs& a) {
   if (!a.size.empty()) {
     int w = 0, h = 0;
     if (!parseSize(a.size, w, h))
-      throw Error("--size: expected WIDTHxHEIGHT, two positive integers up to " + std::to_string(kMaxImageSide) +
+      throw Error("--size: expected WIDTHxHEIGHT, positive integers of at most " + std::to_string(kMaxResolution) +
                   ", got \"" + clipInput(a.size) + "\"");
     opt.width = w;
     opt.height = h;
@@ -124,6 +137,8 @@ int runRender(const RenderArgs& a) {
     for (const auto& p : opt.passes) hasBeauty = hasBeauty || p == "beauty";
     if (!hasBeauty) throw Error("--preview shows the beauty, so --passes must include 'beauty'");
   }
+  opt.sceneFile = a.scene;
+  checkMemory(renderBytes(scene, opt, a.half, !a.preview.empty()), a.scene, "this render");
   RenderResult r = render(scene, opt);
   reportNonFinite(r.image, a.scene);
   auto tw = std::chrono::steady_clock::now();

@@ -99,10 +99,10 @@ Camera parseCamera(JsonReader r, const std::optional<std::pair<int, int>>& image
     std::tie(c.width, c.height) = *imageSize;
   } else {
     const auto& res = r.raw("resolution");
-    if (!res.is_array() || res.size() != 2 || !isIntegerIn(res[0], 1, kMaxImageSide) ||
-        !isIntegerIn(res[1], 1, kMaxImageSide))
-      r.fail("resolution", "expected [width, height], two positive integers up to " + std::to_string(kMaxImageSide) +
-                               ", got " + describeJson(res));
+    if (!res.is_array() || res.size() != 2 || !isIntegerIn(res[0], 1, kMaxResolution) ||
+        !isIntegerIn(res[1], 1, kMaxResolution))
+      r.fail("resolution", "expected [width, height], two positive integers of at most " +
+                               std::to_string(kMaxResolution) + ", got " + describeJson(res));
     c.width = res[0].get<int>();
     c.height = res[1].get<int>();
     if (imageSize && (c.width != imageSize->first || c.height != imageSize->second))

@@ -2,8 +2,10 @@
 
 #include "core/color.h"
 #include "core/error.h"
+#include "core/exr_header.h"
 #include "core/files.h"
 #include "core/header_keys.h"
+#include "core/memory.h"
 #include "core/oiio.h"
 #include "core/output_path.h"
 #include "core/plane.h"
@@ -227,6 +229,11 @@ void ensureParentDirectory(const std::string& file) {
   if (ec) throw Error(file + ": cannot create folder " + parent.string() + ": " + ec.message());
 }
 
+void checkExrHeader(const std::string& file) {
+  if (const std::string problem = exrHeaderProblem(file); !problem.empty())
+    throw Error(file + ": damaged EXR header: " + problem);
+}
+
 namespace {
 void sortChannelsCanonically(std::vector<std::string>& names) {
   // OpenEXR stores channels sorted by name (A B G R); put each layer back in R G B A order.
@@ -243,6 +250,7 @@ ImageHeader readImageHeader(const std::string& file) {
   requireInputFile(file);
   ImageHeader header;
   if (isExrPath(file)) {
+    checkExrHeader(file);  // other names: OpenImageIO's module checks
     try {
       Imf::InputFile in(file.c_str());
       const Imath::Box2i dw = in.header().dataWindow();
@@ -268,6 +276,7 @@ ImageHeader readImageHeader(const std::string& file) {
 Image readExr(const std::string& file, const std::function<bool(const std::string&)>& wanted) {
   initExrThreads();
   requireInputFile(file);
+  checkExrHeader(file);
   try {
     Imf::InputFile in(file.c_str());
     const Imf::Header& h = in.header();
@@ -282,6 +291,9 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
       names.push_back(it.name());
     }
     sortChannelsCanonically(names);
+    checkMemory(planeBytes(names.size(), uint64_t(w), uint64_t(hgt)), file,
+                "decoding " + std::to_string(names.size()) + " channels of " + std::to_string(w) + "x" +
+                    std::to_string(hgt));
     // Mapped in parallel, before decoding: see core/plane.h for why this is worth a step.
     const auto buffers = newPlanes(names.size(), image.pixelCount());
     Imf::FrameBuffer fb;
@@ -362,6 +374,12 @@ Image readImage(const std::string& file) {
   requireInputFile(file);
   oiio::PlanarPixels pixels;
   std::string error;
+  if (!oiio::api().readHeader(file, pixels, error)) throw Error(file + ": cannot read image: " + error);
+  // OpenImageIO decodes interleaved, then the values are copied into planes: twice the channels.
+  checkMemory(planeBytes(2 * pixels.channels.size(), uint64_t(pixels.width), uint64_t(pixels.height)), file,
+              "decoding " + std::to_string(pixels.channels.size()) + " channels of " + std::to_string(pixels.width) +
+                  "x" + std::to_string(pixels.height));
+  pixels = {};
   if (!oiio::api().read(file, pixels, error)) throw Error(file + ": cannot read image: " + error);
   Image image(pixels.width, pixels.height);
   for (size_t c = 0; c < pixels.channels.size(); ++c) image.addChannel(pixels.channels[c], std::move(pixels.planes[c]));
