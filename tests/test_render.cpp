@@ -5,11 +5,16 @@
 #include "renderer/render.h"
 #include "tests/support.h"
 
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfInputFile.h>
+#include <OpenEXR/ImfStandardAttributes.h>
 #include <glm/geometric.hpp>
 #include <glm/trigonometric.hpp>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 using namespace prism;
 using nlohmann::json;
@@ -311,6 +316,50 @@ TEST(Header, CameraRoundTripsAndWorldToNDCProjectsPToItsPixel) {
       ++checked;
     }
   EXPECT_GT(checked, 20);
+}
+
+// The test above rebuilds worldToNDC from the camera parameters read back, so it cannot see what
+// the writer stored: a transposed (column-vector) matrix in the file passes it. Other programs
+// read only the stored attribute, so this one projects through that, as OpenEXR defines it.
+TEST(Header, StoredWorldToNDCProjectsEachHitToItsPixelCentre) {
+  const std::string dir = test::scratchDir();
+  const int W = 64, H = 48;
+  RenderOptions opt;
+  opt.spp = 1;  // one sample per pixel is its centre, so P is the hit through (x + ½, y + ½)
+  RenderResult r = renderJson(baseScene(json::array({kPoint}), W, H), opt);
+  writeExr(r.image, dir + "/passes.exr");
+  Imf::InputFile in((dir + "/passes.exr").c_str());
+  ASSERT_TRUE(Imf::hasWorldToNDC(in.header()));
+  const Imath::M44f M = Imf::worldToNDC(in.header());
+  // prism writes no screen window, so the header's is the default (centre 0, width 1), and its
+  // NDC is RenderMan's (core/camera.h): (0,0) the frame's top-left corner, (1,1) its bottom-right.
+  EXPECT_EQ(in.header().screenWindowWidth(), 1.0f);
+  EXPECT_EQ(in.header().screenWindowCenter(), Imath::V2f(0, 0));
+  // Float P of a scene ~7 units away is good to ~1e-6 units, about 1e-5 px; a transposed matrix
+  // or a half-pixel offset is off by whole pixels.
+  constexpr double kTolerancePx = 1e-3;
+  double worst = 0;
+  int checked = 0;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      if (test::at(r.image, "A", x, y) == 0) continue;
+      const double p[4] = {test::at(r.image, "P.X", x, y), test::at(r.image, "P.Y", x, y),
+                           test::at(r.image, "P.Z", x, y), 1.0};
+      double q[4] = {0, 0, 0, 0};  // OpenEXR's row-vector convention: q = p M
+      for (int j = 0; j < 4; ++j)
+        for (int i = 0; i < 4; ++i) q[j] += p[i] * double(M[i][j]);
+      ASSERT_GT(q[3], 0.0) << x << "," << y;
+      const double px = q[0] / q[3] * W, py = q[1] / q[3] * H;
+      ASSERT_NEAR(px, x + 0.5, kTolerancePx) << x << "," << y;
+      ASSERT_NEAR(py, y + 0.5, kTolerancePx) << x << "," << y;
+      // z/w runs 0..1 over near..far.
+      ASSERT_GT(q[2] / q[3], 0.0);
+      ASSERT_LT(q[2] / q[3], 1.0);
+      worst = std::max({worst, std::fabs(px - x - 0.5), std::fabs(py - y - 0.5)});
+      ++checked;
+    }
+  std::printf("[ figure ] stored worldToNDC: worst reprojection error %.3g px over %d pixels\n", worst, checked);
+  EXPECT_GT(checked, W * H / 2);
 }
 
 TEST(Passes, PassChannelsNamesExactlyWhatAFullRenderWrites) {
