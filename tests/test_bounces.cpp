@@ -4,6 +4,7 @@
 #include "core/image_io.h"
 #include "core/shading/fresnel.h"
 #include "renderer/render.h"
+#include "tests/fresnel_reference.h"
 #include "tests/support.h"
 
 #include <glm/geometric.hpp>
@@ -95,9 +96,11 @@ TEST(Reflection, FresnelWeightFollowsTheViewAngle) {
       if (id[i] != 0.0f) continue;
       const glm::vec3 P(plane(img, "P.X")[i], plane(img, "P.Y")[i], plane(img, "P.Z")[i]);
       const float cosV = glm::dot(glm::normalize(eye - P), glm::vec3(0, 1, 0));
-      const float F = std::string(method) == "exact" ? shading::fresnelDielectric(cosV, 1.0f, 1.5f)
-                                                     : shading::fresnelSchlick(cosV, 1.0f, 1.5f);
-      EXPECT_NEAR(plane(img, "reflection.G")[i], F * plane(img, "reflected.G")[i], 2e-5f) << method << " " << i;
+      // Independent of fresnel.h, which the renderer calls: an expectation taken from it would
+      // follow a wrong exponent or sign there.
+      const double F = std::string(method) == "exact" ? test::dielectricReference(cosV, 1.5)
+                                                      : test::schlickReference(cosV, 1.5);
+      EXPECT_NEAR(plane(img, "reflection.G")[i], F * plane(img, "reflected.G")[i], 2e-5) << method << " " << i;
       ++checked;
     }
     EXPECT_GT(checked, 500);
@@ -119,9 +122,9 @@ TEST(Reflection, BlendedMaterialIsAFresnelMixOfLocalAndReflected) {
   for (size_t i = 0; i < id.size(); ++i) {
     if (id[i] != 0.0f) continue;
     const glm::vec3 P(plane(img, "P.X")[i], plane(img, "P.Y")[i], plane(img, "P.Z")[i]);
-    const float F = shading::fresnelDielectric(glm::dot(glm::normalize(eye - P), glm::vec3(0, 1, 0)), 1.0f, 1.5f);
+    const double F = test::dielectricReference(glm::dot(glm::normalize(eye - P), glm::vec3(0, 1, 0)), 1.5);
     for (const char* c : {"R", "G", "B"}) {
-      const float mix = (1 - F) * plane(img, std::string("local.") + c)[i] + F * plane(img, std::string("reflected.") + c)[i];
+      const double mix = (1 - F) * plane(img, std::string("local.") + c)[i] + F * plane(img, std::string("reflected.") + c)[i];
       ASSERT_NEAR(plane(img, c)[i], mix, 2e-5f) << i;
     }
   }

@@ -125,6 +125,13 @@ TEST(Fresnel, ExactDielectricClosedForms) {
   // Schlick is exact at the two ends.
   EXPECT_NEAR(fresnelSchlick(1.0f, 1.0f, 1.5f), 0.04f, 1e-6f);
   EXPECT_EQ(fresnelSchlick(0.0f, 1.0f, 1.5f), 1.0f);
+  // And between them the exponent shows: F0 + (1 - F0)(1 - cos)^5 worked out by hand. With
+  // (1 - cos)^4, 0.5 gives 0.1, not 0.07.
+  EXPECT_NEAR(fresnelSchlick(0.5f, 1.0f, 1.5f), 0.07f, 1e-6f);          // 0.04 + 0.96 * 0.5^5
+  EXPECT_NEAR(fresnelSchlick(0.2f, 1.0f, 1.5f), 0.3545728f, 1e-6f);     // 0.04 + 0.96 * 0.8^5
+  EXPECT_NEAR(fresnelSchlick(0.8f, 1.0f, 1.5f), 0.0403072f, 1e-6f);     // 0.04 + 0.96 * 0.2^5
+  EXPECT_NEAR(fresnelSchlick(0.5f, 1.0f, 2.0f), 0.1388889f, 1e-6f);     // 1/9 + 8/9 * 0.5^5
+  EXPECT_NEAR(fresnelF0(1.0f, 2.0f), 1.0f / 9.0f, 1e-7f);
 }
 
 TEST(Fresnel, ContinuousAtTheCriticalAngle) {

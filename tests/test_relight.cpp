@@ -9,6 +9,7 @@
 #include "core/shading/fresnel.h"
 #include "nodes/nodes.h"
 #include "renderer/render.h"
+#include "tests/fresnel_reference.h"
 #include "tests/support.h"
 
 #include <glm/geometric.hpp>
@@ -167,9 +168,11 @@ TEST_P(RelightEqualsRender, At1Spp) {
     std::printf("[ figure ] relight %s vs render, %s, 1 spp: max abs %.3g, peak %.3g, relative %.3g\n",
                 GetParam().c_str(), layer.c_str(), e.maxAbs, e.peak, e.relative());
     EXPECT_GT(e.peak, layer == "ambient" ? 0.01 : 0.05) << layer << ": an unlit frame would match trivially";
-    // The renderer writes a one-sample pixel's N exactly as it shaded with, so even the sharp
-    // specular lobes (exponent ~100, which amplify the last bit of N) match.
-    EXPECT_LE(e.relative(), 1e-5) << layer;
+    // The renderer writes a one-sample pixel's N exactly as it shaded with, and the relight takes
+    // every decision through the same code (core/shading/rules.h), so the match is to the bit, as
+    // docs/relight.md and README.md claim: even the sharp specular lobes (exponent ~100, which
+    // amplify the last bit of N) match.
+    EXPECT_EQ(e.maxAbs, 0.0) << layer << " (relative " << e.relative() << ")";
   }
   // The background: every pixel the camera sees no surface in, and nothing else.
   const Image passImage = readExr(passes);
@@ -566,7 +569,8 @@ TEST(FresnelMix, ErrorAtAntialiasedEdgesAt16Spp) {
 }
 
 TEST(FresnelMix, UniformParametersMatchTheClosedForm) {
-  // Without an id: one method, ior, Kr and colour everywhere; checked against fresnel.h directly.
+  // Without an id: one method, ior, Kr and colour everywhere; checked against Schlick written out
+  // again (tests/fresnel_reference.h), not against the fresnel.h the node calls.
   const std::string dir = scratchDir();
   const std::string passes = writePasses(dir, fresnelScene(), 1, kFresnelPasses);
   const GraphRun r = runGraph(dir,
@@ -583,9 +587,9 @@ TEST(FresnelMix, UniformParametersMatchTheClosedForm) {
     const glm::vec3 N((*p.channel("N.X").data)[i], (*p.channel("N.Y").data)[i], (*p.channel("N.Z").data)[i]);
     const glm::vec3 P((*p.channel("P.X").data)[i], (*p.channel("P.Y").data)[i], (*p.channel("P.Z").data)[i]);
     if (glm::dot(N, N) == 0.0f) continue;
-    const float t = 0.5f * shading::fresnelSchlick(glm::dot(N, glm::normalize(cam.position - P)), 1.0f, 2.0f);
-    const float a = (*p.channel("local.B").data)[i], b = (*p.channel("reflected.B").data)[i];
-    maxErr = std::max(maxErr, double(std::fabs((*r.image.channel("B").data)[i] - ((1 - t) * a + t * 0.25f * b))));
+    const double t = 0.5 * schlickReference(glm::dot(N, glm::normalize(cam.position - P)), 2.0);
+    const double a = (*p.channel("local.B").data)[i], b = (*p.channel("reflected.B").data)[i];
+    maxErr = std::max(maxErr, std::fabs((*r.image.channel("B").data)[i] - ((1 - t) * a + t * 0.25 * b)));
     ++checked;
   }
   EXPECT_GT(checked, 10000u);
