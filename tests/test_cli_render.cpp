@@ -136,6 +136,34 @@ TEST(CliRender, MeshesAndTexturesLoad) {
   EXPECT_GT(coverage, 10);
 }
 
+// Texels 0 and 255 decode to 0 and 1 under any gamma; mid-grey ones tell the sRGB curve
+// (exponent 2.4 after the linear toe) from a plain 2.2 power, which is off by up to 0.03 here.
+TEST(CliRender, EightBitTexturesDecodeThroughTheSrgbCurve) {
+  std::string dir = test::scratchDir();
+  // Uniform, so the texture filter has nothing to blend: every lookup is the one texel.
+  {
+    auto out = OIIO::ImageOutput::create(dir + "/grey.png");
+    OIIO::ImageSpec spec(2, 2, 3, OIIO::TypeDesc::UINT8);
+    unsigned char px[12];
+    for (int i = 0; i < 4; ++i) px[3 * i] = 128, px[3 * i + 1] = 64, px[3 * i + 2] = 10;
+    ASSERT_TRUE(out->open(dir + "/grey.png", spec));
+    ASSERT_TRUE(out->write_image(OIIO::TypeDesc::UINT8, px));
+    out->close();
+  }
+  json scene = goodScene();
+  scene["materials"]["tex"] = {{"model", "lambert"}, {"texture", "grey.png"}, {"Cs", {1, 1, 1}}};
+  scene["objects"] = {{{"type", "plane"}, {"size", 4}, {"material", "tex"}, {"transform", {{"rotate", {90, 0, 0}}}}}};
+  scene["camera"]["from"] = {0, 0.5, 6};
+  test::writeText(dir + "/scene.json", scene.dump());
+  auto r = test::runPrism("render " + dir + "/scene.json -o " + dir + "/out.exr -q");
+  ASSERT_EQ(r.status, 0) << r.output;
+  Image img = readExr(dir + "/out.exr");
+  // ((c/255 + 0.055) / 1.055)^2.4 for 128 and 64; 10/255 is on the linear toe, c/255/12.92.
+  EXPECT_NEAR(test::at(img, "albedo.R", 20, 15), 0.2158605f, 2e-5f);
+  EXPECT_NEAR(test::at(img, "albedo.G", 20, 15), 0.0512695f, 2e-5f);
+  EXPECT_NEAR(test::at(img, "albedo.B", 20, 15), 0.0030353f, 2e-6f);
+}
+
 TEST(CliRender, BadScenesNameFileAndJsonPathAndWriteNothing) {
   const std::vector<BadCase> cases = {
       {"not-json", nullptr, "not valid JSON", "line"},
