@@ -5,6 +5,7 @@
 #include "core/graph/engine.h"
 #include "core/image_io.h"
 #include "nodes/nodes.h"
+#include "renderer/render.h"
 #include "tests/support.h"
 
 #include <gtest/gtest.h>
@@ -100,11 +101,32 @@ TEST(GraphCache, ANodeReachedByTwoOutputsComputesOnce) {
   EXPECT_EQ(r.result.node("sum").computes, 1);
   EXPECT_EQ(r.result.node("sum").fusedInto, "") << "a node with several readers is materialised once";
   EXPECT_EQ(r.result.node("graded").computes, 1);
+  EXPECT_EQ(r.result.node("exr").computes, 1);
+  EXPECT_EQ(r.result.node("png").computes, 1);
+  // What the three files must hold, computed without the graph: the scene rendered directly
+  // (it traces no reflection or indirect ray, so its ambient and diffuse are the demanded ones'
+  // bit for bit) and summed here. A cache that handed one reader a stale or wrong result differs.
+  const Image passes = render(loadScene(lightScene("distant")), {}).image;
+  Image expected(passes.width(), passes.height());
+  for (const char* c : {"R", "G", "B"}) {
+    std::vector<float> v = *passes.channel(std::string("ambient.") + c).data;
+    const auto& d = *passes.channel(std::string("diffuse.") + c).data;
+    for (size_t i = 0; i < v.size(); ++i) v[i] += d[i];
+    expected.addChannel(c, std::move(v));
+  }
   const Image sum = readExr(dir + "/out/sum.exr"), graded = readExr(dir + "/out/graded.exr");
-  const LayerError e = compareLayers(sum, "", sum, "");
+  ASSERT_EQ(sum.channelNames(), expected.channelNames());
+  const LayerError e = compareLayers(sum, "", expected, "");
+  EXPECT_GT(e.peak, 0.1) << "a black frame would match trivially";
   EXPECT_EQ(e.maxAbs, 0);
-  for (size_t i = 0; i < sum.pixelCount(); i += 97)
-    EXPECT_FLOAT_EQ((*graded.channel("G").data)[i], 2 * (*sum.channel("G").data)[i]);
+  for (const char* c : {"R", "G", "B"})
+    for (size_t i = 0; i < sum.pixelCount(); ++i)
+      ASSERT_EQ((*graded.channel(c).data)[i], 2 * (*expected.channel(c).data)[i]) << c << " " << i;
+  // The PNG reader of the same node: the display transform of the same sum, byte for byte.
+  writeDisplayImage(expected, dir + "/expected.png");
+  const Image png = readImage(dir + "/out/sum.png"), want = readImage(dir + "/expected.png");
+  ASSERT_EQ(png.channelNames(), want.channelNames());
+  EXPECT_EQ(compareLayers(png, "", want, "").maxAbs, 0);
 }
 
 TEST(GraphCache, NodesWithEqualHashesShareOneResult) {
