@@ -101,13 +101,15 @@ for ((i = 0; i < COUNT; ++i)); do
 done
 ((bad == 0)) || exit 2
 
-# The copy: the checkout's tracked and unignored files. Unchanged files keep their times, so the
-# build in $BUILD stays incremental from one run (and one mutant) to the next.
+# The copy: the checkout's tracked and unignored files. Unchanged files are left alone, so the
+# build in $BUILD stays incremental from one run (and one mutant) to the next. Copies take a new
+# time (no cp -p): a file put back with its old time would look older than the mutant's object
+# file, and the next mutant's build would keep the previous bug.
 mkdir -p "$SRC" "$BUILD" "$LOGS"
 sync_file() {
   if ! cmp -s "$ROOT/$1" "$SRC/$1"; then
     mkdir -p "$(dirname "$SRC/$1")"
-    cp -p "$ROOT/$1" "$SRC/$1"
+    cp "$ROOT/$1" "$SRC/$1"
   fi
 }
 while IFS= read -r -d '' f; do
@@ -116,7 +118,10 @@ done < <(cd "$ROOT" && git ls-files -z -co --exclude-standard)
 
 # Whatever happens (a failure, ^C), the copy is left unmutated.
 CURRENT=""
-restore() { [[ -n "$CURRENT" ]] && cp -p "$ROOT/$CURRENT" "$SRC/$CURRENT"; CURRENT=""; }
+restore() {
+  if [[ -n "$CURRENT" ]]; then cp "$ROOT/$CURRENT" "$SRC/$CURRENT"; fi
+  CURRENT=""
+}
 trap restore EXIT
 trap 'restore; exit 130' INT TERM
 
