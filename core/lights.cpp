@@ -96,10 +96,13 @@ void illuminateAll(const Light& light, const glm::vec3* P, size_t n, shading::Li
 // baseline, picked at load time: the divisions and square roots are exact in both, and neither
 // uses FMA, so both give the single call's bits (tested). Measured: the 16-light relight 11%
 // faster with the AVX2 clone.
+//
+// The clones are on one plain function per falloff, with the loop forced inline into each: clang
+// rejects target_clones on a template, and inlining puts the same loop in each clone that GCC
+// cloned from the template before.
 template <Falloff F>
-__attribute__((target_clones("avx2", "default"))) void illuminatePoints(const Light& light, const glm::vec3* P,
-                                                                         size_t n, shading::LightSample* sample,
-                                                                         float* distance, uint8_t* lit) {
+[[gnu::always_inline]] inline void illuminatePointsBody(const Light& light, const glm::vec3* P, size_t n,
+                                                        shading::LightSample* sample, float* distance, uint8_t* lit) {
   const glm::vec3 from = light.from, colour = light.colour;
   const float intensity = light.intensity;
   for (size_t i = 0; i < n; ++i) {
@@ -109,13 +112,24 @@ __attribute__((target_clones("avx2", "default"))) void illuminatePoints(const Li
   }
 }
 
+#define PRISM_POINT_BATCH(name, falloff)                                                                     \
+  __attribute__((target_clones("avx2", "default"))) void name(const Light& light, const glm::vec3* P, size_t n, \
+                                                              shading::LightSample* sample, float* distance,  \
+                                                              uint8_t* lit) {                                 \
+    illuminatePointsBody<falloff>(light, P, n, sample, distance, lit);                                        \
+  }
+PRISM_POINT_BATCH(illuminatePointsNone, Falloff::None)
+PRISM_POINT_BATCH(illuminatePointsLinear, Falloff::Linear)
+PRISM_POINT_BATCH(illuminatePointsInverseSquare, Falloff::InverseSquare)
+#undef PRISM_POINT_BATCH
+
 template <>
 void illuminateAll<LightType::Point>(const Light& light, const glm::vec3* P, size_t n, shading::LightSample* sample,
                                      float* distance, uint8_t* lit) {
   switch (light.falloff) {
-    case Falloff::None: return illuminatePoints<Falloff::None>(light, P, n, sample, distance, lit);
-    case Falloff::Linear: return illuminatePoints<Falloff::Linear>(light, P, n, sample, distance, lit);
-    case Falloff::InverseSquare: return illuminatePoints<Falloff::InverseSquare>(light, P, n, sample, distance, lit);
+    case Falloff::None: return illuminatePointsNone(light, P, n, sample, distance, lit);
+    case Falloff::Linear: return illuminatePointsLinear(light, P, n, sample, distance, lit);
+    case Falloff::InverseSquare: return illuminatePointsInverseSquare(light, P, n, sample, distance, lit);
   }
 }
 }  // namespace
