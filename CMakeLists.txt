@@ -14,6 +14,25 @@ add_compile_options(-fno-math-errno)
 
 option(PRISM_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(PRISM_BUILD_BENCH "Build the benchmarks" ON)
+# scripts/test.sh --sanitize and scripts/fuzz.sh, each in a build folder of its own: sanitized
+# objects must not mix with the Release build CI tests.
+option(PRISM_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(PRISM_FUZZ "Build the libFuzzer harnesses of tests/fuzz (clang only)" OFF)
+
+# UB is not recovered from, so a test that hits it fails instead of printing and passing.
+set(PRISM_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+if(PRISM_SANITIZE)
+  add_compile_options(${PRISM_SANITIZER_FLAGS} -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(PRISM_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "PRISM_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++-14")
+  endif()
+  # Coverage feedback in every library the harnesses reach; only the harnesses link libFuzzer's main.
+  add_compile_options(${PRISM_SANITIZER_FLAGS} -fsanitize=fuzzer-no-link -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # OpenImageIO's and OpenColorIO's CMake configs are broken on Debian 12 (see docs/architecture.md);
 # their pkg-config files are correct.
@@ -36,6 +55,9 @@ add_subdirectory(renderer)
 add_subdirectory(nodes)
 add_subdirectory(cli)
 
+if(PRISM_BUILD_TESTS OR PRISM_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()
 if(PRISM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
