@@ -11,13 +11,31 @@ target_compile_definitions(prism_test_support PUBLIC
   PRISM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   PRISM_BINARY="$<TARGET_FILE:prism>")
 
+# Under PRISM_SANITIZE every test runs with these options (the prism binary a test starts inherits
+# them). OpenImageIO 2.4's TextureSystem::destroy deletes through a base pointer of the wrong size
+# (new-delete-type-mismatch, in OIIO, not prism). ASan has no suppression for that report, only the
+# flag that turns the check off in the whole process, so only the programs that render textures
+# get it.
+set(PRISM_ASAN_OPTIONS "detect_stack_use_after_return=1:strict_string_checks=1:check_initialization_order=1")
+set(PRISM_TEXTURE_TESTS test_cli_render test_dof test_hardening_files)
+set(PRISM_TEST_PROPERTIES "")
+
 foreach(src ${PRISM_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE prism_test_support GTest::gtest_main)
   add_dependencies(${name} prism)
-  gtest_discover_tests(${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60)
+  if(PRISM_SANITIZE)
+    set(asan "${PRISM_ASAN_OPTIONS}")
+    if(name IN_LIST PRISM_TEXTURE_TESTS)
+      string(APPEND asan ":new_delete_type_mismatch=0")
+    endif()
+    set(PRISM_TEST_PROPERTIES PROPERTIES ENVIRONMENT "ASAN_OPTIONS=${asan}")
+  endif()
+  gtest_discover_tests(${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60
+                       ${PRISM_TEST_PROPERTIES})
 endforeach()
+target_link_libraries(test_regressions PRIVATE prism_fuzz_targets)
 
 # Compositing ops without the renderer: this program links prism_nodes alone, so it stops
 # linking the day a compositing op needs the renderer (or Embree).
