@@ -36,13 +36,17 @@ for h in "${harnesses[@]}"; do
   [ "$h" = exr ] && maxlen=32768
   echo "fuzz: $h for ${seconds}s" >&2
   # New inputs go to the first folder (build-fuzz/), so the seeds in the repository stay as they are.
-  # -timeout: a parse that takes 10 s is a hang; -rss_limit_mb: the default, spelt out.
+  # Fork mode with crashes ignored: one known crash does not end the run, every one lands in
+  # $crashes. -timeout: a parse that takes 10 s is a hang; -rss_limit_mb: the default, spelt out.
   status=0
   ASAN_OPTIONS="detect_leaks=1" UBSAN_OPTIONS="print_stacktrace=1" \
-    "build-fuzz/tests/fuzz/fuzz_$h" -max_total_time="$seconds" -max_len="$maxlen" -timeout=10 -rss_limit_mb=2048 \
-    -dict="tests/fuzz/$h.dict" -artifact_prefix="$crashes/" -print_final_stats=1 \
+    "build-fuzz/tests/fuzz/fuzz_$h" -fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1 \
+    -max_total_time="$seconds" -max_len="$maxlen" -timeout=10 -rss_limit_mb=2048 \
+    -dict="tests/fuzz/$h.dict" -artifact_prefix="$crashes/" \
     "$corpus" "tests/fuzz/corpus/$h" >"$log" 2>&1 || status=$?
-  runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo "?")
+  # The fork's last progress line, "#RUNS: cov: ...".
+  runs=$(grep -o '^#[0-9]*: cov' "$log" | tail -1 | tr -dc '0-9')
+  runs="${runs:-?}"
   found=$(find "$crashes" -type f | wc -l)
   echo "fuzz: $h: $runs runs, exit $status, $found file(s) in $crashes (log: $log)" >&2
   if [ "$status" -ne 0 ] || [ "$found" -gt 0 ]; then
