@@ -102,6 +102,8 @@ bool JsonReader::has(const std::string& key) const { return json_->contains(key)
 
 const nlohmann::json& JsonReader::raw(const std::string& key) const {
   read_.insert(key);
+  // A missing key is the input's fault, not a bug: it must read like every other input error.
+  if (!json_->contains(key)) fail(key, "missing required field");
   return json_->at(key);
 }
 
