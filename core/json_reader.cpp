@@ -36,6 +36,11 @@ constexpr const char* kFloatRange = "a number that fits a float (magnitude at mo
 
 std::string clipInput(const std::string& text) { return clipTo(text, kMaxEchoedInput); }
 
+std::string clipPath(const std::string& path) {
+  constexpr std::size_t kPathMax = 4096;  // Linux's PATH_MAX, terminating zero included
+  return path.size() < kPathMax ? path : clipInput(path);
+}
+
 std::string describeJson(const nlohmann::json& value) {
   // Iterative, and stops once the text is long enough: dump() recurses once per level.
   struct Frame {

@@ -87,6 +87,10 @@ std::string describeJson(const nlohmann::json& value);
 constexpr std::size_t kMaxEchoedInput = 100;
 // `text` cut to kMaxEchoedInput bytes (at a UTF-8 character boundary), "..." marking the cut.
 std::string clipInput(const std::string& text);
+// A path from the input, for a message that must name the file: whole where it could name one
+// (shorter than Linux's PATH_MAX, 4096 bytes), else cut as clipInput cuts. Clipping every path to
+// kMaxEchoedInput would drop the file name of an ordinary deep path.
+std::string clipPath(const std::string& path);
 
 // Whether `v` is an integer in [min, max], compared before any conversion: get<int>() wraps
 // (4294967328 becomes 32) and get<long long>() turns 18446744073709551615 into -1.

@@ -222,7 +222,7 @@ void checkObjIndices(JsonReader& r, const std::string& file) {
 TriangleMesh loadObj(JsonReader& r, const std::string& file) {
   // A name that is not a file can be any length; one that is a file is as long as the system allows.
   if (const std::string problem = inputFileProblem(file); !problem.empty())
-    r.fail("file", "OBJ " + clipInput(file) + ": " + problem);
+    r.fail("file", "OBJ " + clipPath(file) + ": " + problem);
   checkObjIndices(r, file);
   tinyobj::ObjReader reader;
   tinyobj::ObjReaderConfig config;
@@ -265,7 +265,7 @@ Material parseMaterial(JsonReader r, const std::string& name, const std::string&
   if (r.has("texture")) {
     m.texture = resolvePath(sceneFile, r.string("texture"));
     if (const std::string problem = inputFileProblem(m.texture); !problem.empty())
-      r.fail("texture", "texture " + clipInput(m.texture) + ": " + problem);
+      r.fail("texture", "texture " + clipPath(m.texture) + ": " + problem);
     oiio::PlanarPixels header;
     std::string error;
     if (!oiio::api().readHeader(m.texture, header, error))
