@@ -325,6 +325,19 @@ TEST(HardeningJson, ParseErrorsNameTheFileLineAndColumn) {
   expectRefused(syntax, {"not valid JSON: line 2, column 11: "});
 }
 
+// Case 19's clipping is for echoed input, not for the file a message must name: under a deep
+// folder a missing OBJ's or texture's path is longer than kMaxEchoedInput and must stay whole.
+TEST(HardeningJson, MessagesNameAMissingFileWholeUnderADeepFolder) {
+  const std::string dir = test::scratchDir() + "/" + std::string(120, 'd');
+  fs::create_directories(dir);
+  const SceneRun obj = render(dir, "obj", [](json& s) {
+    s["objects"][1] = {{"type", "mesh"}, {"file", "missing-mesh.obj"}, {"material", "m"}};
+  });
+  expectRefused(obj, {dir + "/missing-mesh.obj: no such file"});
+  const SceneRun texture = render(dir, "texture", [](json& s) { s["materials"]["m"]["texture"] = "missing-tex.png"; });
+  expectRefused(texture, {dir + "/missing-tex.png: no such file"});
+}
+
 // Case 19: input was echoed in full.
 TEST(HardeningJson, MessagesEchoAtMostAHundredCharactersOfInput) {
   const std::string dir = test::scratchDir();
