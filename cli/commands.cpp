@@ -116,9 +116,7 @@ int runRender(const RenderArgs& a) {
   Scene scene = loadScene(a.scene);
   for (const auto& out : outputs)
     for (const auto& f : scene.files) refuseToOverwrite(out, f, "a file the scene reads (" + f + ")");
-  std::vector<std::string> textures;
-  for (const auto& m : scene.materials) textures.push_back(m.texture);
-  checkTextureFiles(textures);
+  checkTextureFiles(textureFiles(scene));
   RenderOptions opt;
   opt.spp = a.spp;
   opt.threads = a.threads;

@@ -32,9 +32,7 @@ class Render : public graph::Op {
       scene_ = std::make_shared<Scene>(loadScene(file_));
       channels_ = passChannels(*scene_);
       // Now, not when the node runs: by then other nodes may have written their files.
-      std::vector<std::string> textures;
-      for (const auto& m : scene_->materials) textures.push_back(m.texture);
-      checkTextureFiles(textures);
+      checkTextureFiles(textureFiles(*scene_));
     } catch (const Error& e) {
       ctx.fail("scene", e.what());
     }

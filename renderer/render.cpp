@@ -49,12 +49,6 @@ glm::vec3 ambientIntensity(const Scene& scene) {
   return Ia;
 }
 
-std::vector<std::string> textureFiles(const Scene& scene) {
-  std::vector<std::string> files;
-  for (const auto& m : scene.materials) files.push_back(m.texture);
-  return files;
-}
-
 // The output: one plane per channel of the layers asked for, in file order.
 struct Planes {
   std::vector<std::vector<float>> data;

@@ -416,6 +416,12 @@ Scene parseScene(const nlohmann::json& json, const std::string& file) {
   return scene;
 }
 
+std::vector<std::string> textureFiles(const Scene& scene) {
+  std::vector<std::string> files;
+  for (const auto& m : scene.materials) files.push_back(m.texture);
+  return files;
+}
+
 Scene loadScene(const std::string& file) { return parseScene(readJsonFile(file), file); }
 
 }  // namespace prism

@@ -68,6 +68,9 @@ struct Scene {
 
 // Throws prism::Error naming the file and the JSON path of the first problem.
 Scene loadScene(const std::string& file);
+// Per material, its texture file ("" for none), in material order: what Textures and
+// checkTextureFiles take.
+std::vector<std::string> textureFiles(const Scene& scene);
 Scene parseScene(const nlohmann::json& json, const std::string& file);
 
 }  // namespace prism
