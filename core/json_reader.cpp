@@ -381,16 +381,20 @@ class JsonFileBuilder {
 
 }  // namespace
 
+nlohmann::json parseJsonText(const std::string& text, const std::string& where) {
+  JsonFileBuilder builder(where, text);
+  nlohmann::json::sax_parse(text, &builder, nlohmann::json::input_format_t::json, /*strict=*/true,
+                            /*ignore_comments=*/true);
+  return builder.take();
+}
+
 nlohmann::json readJsonFile(const std::string& file) {
   requireInputFile(file);
   std::ifstream in(file, std::ios::binary);
   if (!in) throw Error(file + ": cannot open file");
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   if (in.bad()) throw Error(file + ": cannot read file");
-  JsonFileBuilder builder(file, text);
-  nlohmann::json::sax_parse(text, &builder, nlohmann::json::input_format_t::json, /*strict=*/true,
-                            /*ignore_comments=*/true);
-  return builder.take();
+  return parseJsonText(text, file);
 }
 
 }  // namespace prism

@@ -78,6 +78,8 @@ constexpr int kMaxJsonDepth = 128;
 // column where there is one: a file that is not a regular file, a syntax error, a number that
 // overflows a double, nesting deeper than kMaxJsonDepth, a key given twice in one object.
 nlohmann::json readJsonFile(const std::string& file);
+// The same rules for JSON text that is not a file (a --set value); `where` starts each message.
+nlohmann::json parseJsonText(const std::string& text, const std::string& where);
 
 // `value` as JSON text cut to about 60 characters, for messages; never walks more of `value`
 // than it prints, so a deep or huge value costs nothing.

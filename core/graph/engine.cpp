@@ -1,6 +1,7 @@
 #include "core/graph/engine.h"
 
 #include "core/error.h"
+#include "core/json_reader.h"
 #include "core/memory.h"
 #include "core/plane.h"
 #include "core/progress.h"
@@ -192,7 +193,7 @@ class Runner {
     }
     if (peakUnit >= 0)
       checkMemory(peak, g_.file,
-                  "running the graph (at its peak, while node '" + g_.nodes[peakUnit].name + "' computes)");
+                  "running the graph (at its peak, while node '" + clipInput(g_.nodes[peakUnit].name) + "' computes)");
   }
 
   bool hashShared(int v) const {
@@ -272,14 +273,25 @@ class Runner {
 
   // The chain that ends at `root`: each member after the members it reads, so the root is last.
   std::vector<Member> chainMembers(int root, std::map<int, int>& memberOf) const {
+    // Depth first without recursion: a fused chain can be as long as the graph (100k grades).
+    struct Visit {
+      int node;
+      size_t nextInput;
+    };
     std::vector<Member> members;
-    std::function<void(int)> collect = [&](int v) {
-      for (const auto& r : g_.nodes[v].inputs)
-        if (fusedInto_[r.node] == v && !memberOf.count(r.node)) collect(r.node);
+    std::vector<Visit> stack{{root, 0}};
+    while (!stack.empty()) {
+      const int v = stack.back().node;
+      const auto& inputs = g_.nodes[v].inputs;
+      if (stack.back().nextInput < inputs.size()) {
+        const int u = inputs[stack.back().nextInput++].node;
+        if (fusedInto_[u] == v && !memberOf.count(u)) stack.push_back({u, 0});
+        continue;
+      }
       memberOf[v] = int(members.size());
       members.push_back({v, demandedInOrder(g_.nodes[v].layout, demand_[v]), {}, {}, 0});
-    };
-    collect(root);
+      stack.pop_back();
+    }
     return members;
   }
 
@@ -424,7 +436,7 @@ class Runner {
 const NodeStats& RunResult::node(const std::string& name) const {
   for (const auto& n : nodes)
     if (n.name == name) return n;
-  throw Error("no node '" + name + "' in the run");
+  throw Error("no node '" + clipInput(name) + "' in the run");
 }
 
 std::string RunResult::table() const {

@@ -5,9 +5,12 @@
 #include "core/output_path.h"
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <functional>
+#include <limits>
 #include <sstream>
+#include <unordered_map>
 
 namespace fs = std::filesystem;
 
@@ -40,7 +43,17 @@ std::string numberRange(const ParamSpec& s) {
   return o.str();
 }
 
-bool inRange(const ParamSpec& s, double d) { return std::isfinite(d) && d >= s.min && d <= s.max; }
+// Ops compute in float: a value a float cannot hold (1e39) would become inf inside them.
+bool inRange(const ParamSpec& s, double d) {
+  return std::isfinite(d) && std::fabs(d) <= double(std::numeric_limits<float>::max()) && d >= s.min && d <= s.max;
+}
+
+// Integer parameters are read as int; compared before conversion, which would wrap.
+bool integerInRange(const ParamSpec& s, const nlohmann::json& v) {
+  const double lo = std::max(s.min, double(std::numeric_limits<int>::min()));
+  const double hi = std::min(s.max, double(std::numeric_limits<int>::max()));
+  return isIntegerIn(v, (long long)std::ceil(lo), (long long)std::floor(hi));
+}
 
 // Checks one parameter value against its spec; returns the normalised value or throws `fail`.
 nlohmann::json checkParam(const ParamSpec& s, const nlohmann::json& v,
@@ -55,7 +68,7 @@ nlohmann::json checkParam(const ParamSpec& s, const nlohmann::json& v,
         fail("expected a number" + numberRange(s) + " or null (unset)" + got);
       return v;
     case ParamType::Integer:
-      if (!v.is_number_integer() || !inRange(s, double(v.get<long long>())))
+      if (!integerInRange(s, v))
         fail("expected an integer" + numberRange(s) + got);
       return v;
     case ParamType::Boolean:
@@ -108,18 +121,19 @@ void applySet(nlohmann::json& json, const std::string& file, const std::string& 
   const auto dot = set.find('.');
   const auto eq = set.find('=');
   if (dot == std::string::npos || eq == std::string::npos || dot > eq || dot == 0 || eq == dot + 1)
-    throw Error(file + ": --set " + squote(set) + ": expected node.param=value");
+    throw Error(file + ": --set " + squote(clipInput(set)) + ": expected node.param=value");
   const std::string node = set.substr(0, dot), param = set.substr(dot + 1, eq - dot - 1), text = set.substr(eq + 1);
   if (!json.contains("nodes") || !json["nodes"].is_object() || !json["nodes"].contains(node))
-    throw Error(file + ": --set " + squote(set) + ": no node " + squote(node));
-  if (param == "op") throw Error(file + ": --set " + squote(set) + ": the op of a node cannot be set");
-  nlohmann::json value;
-  try {
-    value = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception&) {
-    value = text;  // plain words are strings: --set out.file=a.exr
-  }
-  json["nodes"][node][param] = value;
+    throw Error(file + ": --set " + squote(clipInput(set)) + ": no node " + squote(clipInput(node)));
+  if (!json["nodes"][node].is_object())
+    throw Error(nodeWhere(file, node) + ": expected an object, got " + describeJson(json["nodes"][node]));
+  if (param == "op") throw Error(file + ": --set " + squote(clipInput(set)) + ": the op of a node cannot be set");
+  // Plain words are strings (--set out.file=a.exr). accept() parses without building a value and
+  // without recursion; JSON is then built under the file's rules, so a value nested 100k deep or
+  // with a key given twice is refused as it would be in the graph file.
+  const bool isJson = nlohmann::json::accept(text, /*ignore_comments=*/true);
+  json["nodes"][node][param] =
+      isJson ? parseJsonText(text, file + ": --set " + squote(clipInput(set))) : nlohmann::json(text);
 }
 
 uint64_t fnv1a(const std::string& s, uint64_t h = 1469598103934665603ull) {
@@ -295,6 +309,8 @@ std::vector<std::string> referenceNames(const Node& n) {
 
 // Pass 2: each reference's node exists; its layer is split off, still as written.
 void resolveReferences(Graph& g) {
+  std::unordered_map<std::string, int> indexOf;  // Graph::find is linear: 100k nodes took 12 s
+  for (size_t i = 0; i < g.nodes.size(); ++i) indexOf.emplace(g.nodes[i].name, int(i));
   for (Node& n : g.nodes) {
     const auto names = referenceNames(n);
     for (size_t k = 0; k < n.inputs.size(); ++k) {
@@ -305,38 +321,52 @@ void resolveReferences(Graph& g) {
       if (dot != std::string::npos) {
         r.whole = false;
         r.layer = r.text.substr(dot + 1);
-        if (r.layer.empty()) throw Error(where + ": " + squote(r.text) + ": empty layer name after the dot");
+        if (r.layer.empty()) throw Error(where + ": " + squote(clipInput(r.text)) + ": empty layer name after the dot");
       }
-      r.node = g.find(target);
-      if (r.node < 0) throw Error(where + ": " + squote(r.text) + ": no node " + squote(target) + " in the graph");
+      const auto found = indexOf.find(target);
+      r.node = found == indexOf.end() ? -1 : found->second;
+      if (r.node < 0) throw Error(where + ": " + squote(clipInput(r.text)) + ": no node " + squote(clipInput(target)) + " in the graph");
     }
   }
 }
 
 // Pass 3: no cycles; g.order topological (inputs first), and each node's consumers.
 void orderTopologically(Graph& g) {
+  // Depth first without recursion: a chain of 100k nodes is a flat, valid file.
+  struct Visit {
+    int node;
+    size_t nextInput;
+  };
   std::vector<int> state(g.nodes.size(), 0);  // 0 new, 1 on the stack, 2 done
-  std::vector<int> stack;
-  std::function<void(int)> visit = [&](int v) {
-    state[v] = 1;
-    stack.push_back(v);
-    for (const auto& r : g.nodes[v].inputs) {
+  std::vector<Visit> stack;
+  for (size_t i = 0; i < g.nodes.size(); ++i) {
+    if (state[i] != 0) continue;
+    state[i] = 1;
+    stack.push_back({int(i), 0});
+    while (!stack.empty()) {
+      const int v = stack.back().node;
+      const auto& inputs = g.nodes[v].inputs;
+      if (stack.back().nextInput == inputs.size()) {
+        state[v] = 2;
+        g.order.push_back(v);
+        stack.pop_back();
+        continue;
+      }
+      const Ref& r = inputs[stack.back().nextInput++];
       if (state[r.node] == 1) {
         std::string path;
-        auto from = std::find(stack.begin(), stack.end(), r.node);
-        for (auto p = from; p != stack.end(); ++p) path += g.nodes[*p].name + " -> ";
-        path += g.nodes[r.node].name;
-        throw Error(nodeWhere(g.file, g.nodes[v].name) + ": parameter " + squote(r.slot) + ": " + squote(r.text) +
+        auto from = std::find_if(stack.begin(), stack.end(), [&](const Visit& s) { return s.node == r.node; });
+        for (auto p = from; p != stack.end(); ++p) path += clipInput(g.nodes[p->node].name) + " -> ";
+        path += clipInput(g.nodes[r.node].name);
+        throw Error(nodeWhere(g.file, g.nodes[v].name) + ": parameter " + squote(r.slot) + ": " + squote(clipInput(r.text)) +
                     " makes a cycle: " + path);
       }
-      if (state[r.node] == 0) visit(r.node);
+      if (state[r.node] == 0) {
+        state[r.node] = 1;
+        stack.push_back({r.node, 0});
+      }
     }
-    stack.pop_back();
-    state[v] = 2;
-    g.order.push_back(v);
-  };
-  for (size_t i = 0; i < g.nodes.size(); ++i)
-    if (state[i] == 0) visit(int(i));
+  }
   for (size_t i = 0; i < g.nodes.size(); ++i)
     for (const auto& r : g.nodes[i].inputs) g.nodes[r.node].consumers.push_back(int(i));
 }
@@ -345,7 +375,7 @@ std::vector<NodeContext::Reference> contextReferences(const Node& n) {
   const auto names = referenceNames(n);
   std::vector<NodeContext::Reference> refs;
   for (size_t k = 0; k < n.inputs.size(); ++k)
-    refs.push_back({n.inputs[k].slot, names[k] + " (" + squote(n.inputs[k].text) + ")"});
+    refs.push_back({n.inputs[k].slot, names[k] + " (" + squote(clipInput(n.inputs[k].text)) + ")"});
   return refs;
 }
 
@@ -364,13 +394,13 @@ std::vector<Layout> resolveLayers(Graph& g, Node& n, const NodeContext& ctx) {
     Ref& r = n.inputs[k];
     const Node& p = g.nodes[r.node];
     if (p.op->isSink())
-      ctx.failInput(k, "node " + squote(p.name) + " is a " + p.spec->name + " node and has no output");
+      ctx.failInput(k, "node " + squote(clipInput(p.name)) + " is a " + p.spec->name + " node and has no output");
     if (!r.whole) {
       auto layer = p.op->resolveLayer(p.layout, r.layer);
       if (!layer) {
         std::vector<std::string> names;
         for (const auto& l : p.layout.layers()) names.push_back(l.empty() ? "beauty" : l);
-        ctx.failInput(k, "node " + squote(p.name) + " has no layer " + squote(r.layer) + " (it has: " +
+        ctx.failInput(k, "node " + squote(clipInput(p.name)) + " has no layer " + squote(clipInput(r.layer)) + " (it has: " +
                              joinList(names) + ")");
       }
       r.layer = *layer;

@@ -112,7 +112,7 @@ std::string OpRegistry::names() const {
 }
 
 std::string nodeWhere(const std::string& graphFile, const std::string& node) {
-  return graphFile + ": node '" + node + "'";
+  return graphFile + ": node '" + clipInput(node) + "'";
 }
 
 namespace {
@@ -210,7 +210,7 @@ void ComputeContext::fail(const std::string& message) const { throw Error(where(
 void ComputeContext::warn(const std::string& message) const { warnAbout(node, message); }
 
 void warnAbout(const std::string& node, const std::string& message) {
-  std::fprintf(stderr, "prism: warning: node '%s': %s\n", node.c_str(), message.c_str());
+  std::fprintf(stderr, "prism: warning: node '%s': %s\n", clipInput(node).c_str(), message.c_str());
 }
 
 }  // namespace prism::graph
