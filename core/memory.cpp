@@ -2,6 +2,7 @@
 
 #include "core/error.h"
 
+#include <algorithm>
 #include <cctype>
 #include <cstdio>
 #include <cstdlib>
@@ -55,7 +56,63 @@ uint64_t memAvailable() {
   return 0;
 }
 
+// A cgroup file holding one number of bytes ("max" or absent: no limit).
+uint64_t readCgroupValue(const std::string& path) {
+  std::ifstream in(path);
+  std::string text;
+  if (!(in >> text) || text == "max") return kMax;
+  uint64_t n = 0;
+  for (char c : text) {
+    if (!std::isdigit(static_cast<unsigned char>(c))) return kMax;
+    n = addBytes(mul(n, 10), uint64_t(c - '0'));
+  }
+  return n;
+}
+
+// What one cgroup folder leaves under its limit: limit - usage, kMax where it has no limit.
+uint64_t headroomIn(const std::string& dir, const char* limitFile, const char* usageFile) {
+  const uint64_t limit = readCgroupValue(dir + "/" + limitFile);
+  if (limit == kMax) return kMax;
+  const uint64_t usage = readCgroupValue(dir + "/" + usageFile);
+  return usage == kMax ? limit : limit - std::min(limit, usage);
+}
+
 }  // namespace
+
+uint64_t cgroupHeadroom(const std::string& procSelfCgroup, const std::string& cgroupRoot) {
+  std::ifstream in(procSelfCgroup);
+  std::string line;
+  uint64_t headroom = kMax;
+  while (std::getline(in, line)) {
+    // "0::/path" (v2) or "4:memory:/path" (v1; the controller list may hold several, "4:cpu,memory:")
+    const auto first = line.find(':'), second = line.find(':', first + 1);
+    if (first == std::string::npos || second == std::string::npos) continue;
+    const std::string controllers = line.substr(first + 1, second - first - 1);
+    std::string path = line.substr(second + 1);
+    std::string base;
+    const char *limitFile, *usageFile;
+    if (controllers.empty()) {
+      base = cgroupRoot;
+      limitFile = "memory.max";
+      usageFile = "memory.current";
+    } else if (("," + controllers + ",").find(",memory,") != std::string::npos) {
+      base = cgroupRoot + "/memory";
+      limitFile = "memory.limit_in_bytes";
+      usageFile = "memory.usage_in_bytes";
+    } else {
+      continue;
+    }
+    // Every ancestor's limit binds too; a container sees its own cgroup as the root, so the
+    // folders that do not exist are skipped.
+    for (;;) {
+      headroom = std::min(headroom, headroomIn(base + path, limitFile, usageFile));
+      if (path.empty() || path == "/") break;
+      const auto slash = path.rfind('/');
+      path = slash == std::string::npos || slash == 0 ? "" : path.substr(0, slash);
+    }
+  }
+  return headroom;
+}
 
 uint64_t addBytes(uint64_t a, uint64_t b) { return b > kMax - a ? kMax : a + b; }
 
@@ -68,8 +125,14 @@ uint64_t availableMemory(std::string* source) {
     if (source) *source = "PRISM_MEMORY_LIMIT";
     return parseLimit(limit);
   }
+  const uint64_t machine = memAvailable();
+  const uint64_t cgroup = cgroupHeadroom("/proc/self/cgroup", "/sys/fs/cgroup");
+  if (cgroup != kMax && (machine == 0 || cgroup < machine)) {
+    if (source) *source = "the memory limit of this process's cgroup, less what it uses";
+    return cgroup;
+  }
   if (source) *source = "MemAvailable in /proc/meminfo";
-  return memAvailable();
+  return machine;
 }
 
 std::string formatBytes(uint64_t bytes) {

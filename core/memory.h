@@ -10,9 +10,16 @@
 namespace prism {
 
 // Bytes this process may count on: PRISM_MEMORY_LIMIT (a number of bytes, optionally with a K, M
-// or G suffix of powers of 1024) when set, else MemAvailable of /proc/meminfo; 0 when neither is
-// known, which disables the check. `source` receives where the figure came from.
+// or G suffix of powers of 1024) when set, else the smaller of MemAvailable of /proc/meminfo and
+// what the process's memory cgroup leaves (a container or a Slurm job is killed at its cgroup's
+// limit, long before the machine runs out); 0 when none is known, which disables the check.
+// `source` receives where the figure came from.
 uint64_t availableMemory(std::string* source = nullptr);
+
+// The tightest limit - usage over the memory cgroups that `procSelfCgroup` (a /proc/PID/cgroup
+// file) names and their ancestors, v1 and v2, read under `cgroupRoot` (/sys/fs/cgroup);
+// UINT64_MAX where none has a limit.
+uint64_t cgroupHeadroom(const std::string& procSelfCgroup, const std::string& cgroupRoot);
 
 // Throws prism::Error "`file`: `what` needs N GiB of memory, but only M GiB is available (...)"
 // when `needed` exceeds availableMemory().

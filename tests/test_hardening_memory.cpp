@@ -3,6 +3,7 @@
 // stands in for a small machine), sizes are bounded by the documented maximum, and an EXR whose
 // header claims more bytes than the file holds is refused before OpenEXR allocates for it.
 #include "core/image_io.h"
+#include "core/memory.h"
 #include "tests/support.h"
 
 #include <OpenEXR/ImfChannelList.h>
@@ -266,4 +267,53 @@ TEST(HardeningMemory, ExrAttributeCheckWalksEveryPartOfAMultiPartFile) {
   EXPECT_NE(r.output.find(file + ": damaged EXR header: attribute 'second_only' (string) claims 2147483647 bytes"),
             std::string::npos)
       << r.output;
+}
+
+// The offset table after the headers holds 8 bytes per chunk, and the data window sets how many
+// chunks there are. OpenEXR 3.1 reads it as it goes and stops at the file's end ("Early end of
+// file"); the check names the cause before any OpenEXR reads it, whatever its version does.
+TEST(HardeningMemory, ExrDataWindowBeyondTheFileIsRefused) {
+  const std::string dir = scratchDir(), file = dir + "/window.exr";
+  writeSmallExr(file, "prism:note");
+  auto fine = runPrism("info " + file);
+  ASSERT_EQ(fine.status, 0) << fine.output;
+  std::string bytes = readText(file);
+  const std::string key = std::string("dataWindow") + '\0' + "box2i" + '\0';
+  const size_t at = bytes.find(key);
+  ASSERT_NE(at, std::string::npos);
+  const int32_t window[4] = {0, 0, 40000, 40000};
+  for (int i = 0; i < 16; ++i)
+    bytes[at + key.size() + 4 + size_t(i)] = char((uint32_t(window[i / 4]) >> (8 * (i % 4))) & 0xff);
+  std::ofstream(file, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
+  auto r = runPrism("info " + file);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(file + ": damaged EXR header: its data windows need "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("not enough even for their offset table"), std::string::npos) << r.output;
+}
+
+// A container or a Slurm job is killed at its cgroup's limit, however much the machine has free.
+TEST(HardeningMemory, CgroupLimitsBindBelowTheMachine) {
+  const std::string dir = scratchDir();
+  const auto write = [](const std::string& file, const std::string& text) {
+    fs::create_directories(fs::path(file).parent_path());
+    writeText(file, text);
+  };
+  // v2: the tightest of the job's cgroup and its ancestors.
+  write(dir + "/v2/self", "0::/slurm/job_7/step_0\n");
+  write(dir + "/v2/root/slurm/memory.max", "max\n");
+  write(dir + "/v2/root/slurm/job_7/memory.max", "1073741824\n");
+  write(dir + "/v2/root/slurm/job_7/memory.current", "268435456\n");
+  write(dir + "/v2/root/slurm/job_7/step_0/memory.max", "max\n");
+  EXPECT_EQ(cgroupHeadroom(dir + "/v2/self", dir + "/v2/root"), 805306368u);
+  // v1, the memory controller among others, and usage over the limit leaves nothing.
+  write(dir + "/v1/self", "5:cpu,cpuacct:/x\n4:cpuset,memory:/docker/abc\n0::/\n");
+  write(dir + "/v1/root/memory/docker/abc/memory.limit_in_bytes", "536870912\n");
+  write(dir + "/v1/root/memory/docker/abc/memory.usage_in_bytes", "600000000\n");
+  EXPECT_EQ(cgroupHeadroom(dir + "/v1/self", dir + "/v1/root"), 0u);
+  // No limit anywhere (a container that sees only its own root).
+  write(dir + "/none/self", "4:memory:/process_api/d56\n0::/\n");
+  write(dir + "/none/root/memory/memory.limit_in_bytes", "9223372036854771712\n");
+  write(dir + "/none/root/memory/memory.usage_in_bytes", "3555328\n");
+  EXPECT_EQ(cgroupHeadroom(dir + "/none/self", dir + "/none/root"), 9223372036854771712u - 3555328u);
+  EXPECT_EQ(cgroupHeadroom(dir + "/missing", dir + "/none/root"), UINT64_MAX);
 }
