@@ -2,6 +2,7 @@
 
 #include "core/error.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -17,10 +18,34 @@ std::string joinChannelName(const std::string& layer, const std::string& channel
   return layer.empty() ? channel : layer + "." + channel;
 }
 
-Image::Image(int width, int height) : width_(width), height_(height) {
-  if (width <= 0 || height <= 0)
-    throw Error("image size must be positive, got " + std::to_string(width) + "x" +
-                std::to_string(height));
+Box unionOf(const Box& a, const Box& b) {
+  if (a.empty()) return b;
+  if (b.empty()) return a;
+  return {std::min(a.x0, b.x0), std::min(a.y0, b.y0), std::max(a.x1, b.x1), std::max(a.y1, b.y1)};
+}
+
+Box intersectionOf(const Box& a, const Box& b) {
+  Box r{std::max(a.x0, b.x0), std::max(a.y0, b.y0), std::min(a.x1, b.x1), std::min(a.y1, b.y1)};
+  return r.empty() ? Box{} : r;
+}
+
+std::string describeBox(const Box& b) {
+  return std::to_string(b.width()) + "x" + std::to_string(b.height()) + " at (" + std::to_string(b.x0) + ", " +
+         std::to_string(b.y0) + ")";
+}
+
+Image::Image(int width, int height) : Image(Box{0, 0, width, height}, Box{0, 0, width, height}) {}
+
+Image::Image(const Box& dataWindow, const Box& displayWindow)
+    : width_(dataWindow.width()), height_(dataWindow.height()), data_(dataWindow), display_(displayWindow) {
+  if (width_ <= 0 || height_ <= 0)
+    throw Error("image size must be positive, got " + std::to_string(width_) + "x" + std::to_string(height_));
+  if (display_.empty()) throw Error("an image's display window must not be empty, got " + describeBox(display_));
+}
+
+void Image::setDisplayWindow(const Box& display) {
+  if (display.empty()) throw Error("an image's display window must not be empty, got " + describeBox(display));
+  display_ = display;
 }
 
 std::vector<std::string> Image::channelNames() const {
@@ -71,7 +96,7 @@ bool Image::hasLayer(const std::string& layer) const {
 }
 
 Image Image::layer(const std::string& layer) const {
-  Image out(width_, height_);
+  Image out(data_, display_);
   out.camera = camera;
   out.attributes = attributes;
   for (const auto& c : channels_) {
@@ -83,10 +108,9 @@ Image Image::layer(const std::string& layer) const {
 }
 
 void Image::addLayer(const std::string& layer, const Image& other) {
-  if (other.width() != width_ || other.height() != height_)
-    throw Error("layer '" + layer + "' is " + std::to_string(other.width()) + "x" +
-                std::to_string(other.height()) + ", expected " + std::to_string(width_) + "x" +
-                std::to_string(height_));
+  if (other.dataWindow() != data_)
+    throw Error("layer '" + layer + "' has data window " + describeBox(other.dataWindow()) + ", expected " +
+                describeBox(data_));
   for (const auto& c : other.channels()) addChannel(joinChannelName(layer, c.name), c.data);
   if (!camera) camera = other.camera;
   if (attributes.empty()) attributes = other.attributes;

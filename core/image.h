@@ -24,13 +24,41 @@ struct Channel {
 std::pair<std::string, std::string> splitChannelName(const std::string& name);
 std::string joinChannelName(const std::string& layer, const std::string& channel);
 
+// A rectangle of pixels, [x0, x1) x [y0, y1), in the coordinates of the display window: x right,
+// y down, pixel (0, 0) the top left of the frame (EXR's convention; Nuke's format and bbox are the
+// same two rectangles with y up).
+struct Box {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  int width() const { return x1 - x0; }
+  int height() const { return y1 - y0; }
+  bool empty() const { return x1 <= x0 || y1 <= y0; }
+  bool contains(int x, int y) const { return x >= x0 && x < x1 && y >= y0 && y < y1; }
+  bool operator==(const Box& o) const { return x0 == o.x0 && y0 == o.y0 && x1 == o.x1 && y1 == o.y1; }
+  bool operator!=(const Box& o) const { return !(*this == o); }
+};
+Box unionOf(const Box& a, const Box& b);         // the smallest box holding both; empty boxes add nothing
+Box intersectionOf(const Box& a, const Box& b);  // empty when they do not overlap
+std::string describeBox(const Box& b);           // "64x48 at (10, 8)"
+
+// Pixels live in the data window (the bbox); the display window is the frame they belong to (the
+// format). A render or a plain file has both the same; a crop or an overscan render does not.
+// Channel buffers hold the data window, row by row from its top left.
 class Image {
  public:
   Image() = default;
+  // Data and display window both [0, width) x [0, height).
   Image(int width, int height);
+  Image(const Box& dataWindow, const Box& displayWindow);
 
+  // The data window's size: what every channel buffer holds.
   int width() const { return width_; }
   int height() const { return height_; }
+  const Box& dataWindow() const { return data_; }
+  const Box& displayWindow() const { return display_; }
+  // Whether the pixels are the whole frame and nothing more (the only case older code knew).
+  bool isFullFrame() const { return data_ == display_; }
+  // Moves the frame, keeping the pixels (a reformat that only changes the format).
+  void setDisplayWindow(const Box& display);
   size_t pixelCount() const { return size_t(width_) * size_t(height_); }
   bool empty() const { return channels_.empty(); }
 
@@ -59,6 +87,7 @@ class Image {
 
  private:
   int width_ = 0, height_ = 0;
+  Box data_, display_;
   std::vector<Channel> channels_;
 };
 
