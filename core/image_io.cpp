@@ -90,6 +90,10 @@ const A* attr(const Imf::Header& h, const char* name) {
   return h.findTypedAttribute<A>(name);
 }
 
+Box toBox(const Imath::Box2i& b) { return {b.min.x, b.min.y, b.max.x + 1, b.max.y + 1}; }
+Imath::Box2i toImath(const Box& b) { return {{b.x0, b.y0}, {b.x1 - 1, b.y1 - 1}}; }
+
+// The camera's resolution is the display window's: an overscan render's camera is the frame's.
 std::optional<Camera> readCameraAttributes(const Imf::Header& h, int width, int height) {
   auto pos = attr<Imf::V3fAttribute>(h, header::kCameraPosition);
   auto tgt = attr<Imf::V3fAttribute>(h, header::kCameraTarget);
@@ -256,6 +260,8 @@ ImageHeader readImageHeader(const std::string& file) {
       const Imath::Box2i dw = in.header().dataWindow();
       header.width = dw.max.x - dw.min.x + 1;
       header.height = dw.max.y - dw.min.y + 1;
+      header.dataWindow = toBox(dw);
+      header.displayWindow = toBox(in.header().displayWindow());
       for (auto it = in.header().channels().begin(); it != in.header().channels().end(); ++it)
         header.channels.push_back(it.name());
     } catch (const std::exception& e) {
@@ -269,6 +275,7 @@ ImageHeader readImageHeader(const std::string& file) {
   if (!oiio::api().readHeader(file, pixels, error)) throw Error(file + ": cannot read image: " + error);
   header.width = pixels.width;
   header.height = pixels.height;
+  header.dataWindow = header.displayWindow = Box{0, 0, pixels.width, pixels.height};
   header.channels = std::move(pixels.channels);
   return header;
 }
@@ -282,7 +289,8 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
     const Imf::Header& h = in.header();
     const Imath::Box2i dw = h.dataWindow();
     const int w = dw.max.x - dw.min.x + 1, hgt = dw.max.y - dw.min.y + 1;
-    Image image(w, hgt);
+    const Box display = toBox(h.displayWindow());
+    Image image(toBox(dw), display);
     std::vector<std::string> names;
     for (auto it = h.channels().begin(); it != h.channels().end(); ++it) {
       if (wanted && !wanted(it.name())) continue;
@@ -309,7 +317,7 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
       in.readPixels(dw.min.y, dw.max.y);
     }
     for (size_t i = 0; i < names.size(); ++i) image.addChannel(names[i], ChannelData(buffers[i]));
-    image.camera = readCameraAttributes(h, w, hgt);
+    image.camera = readCameraAttributes(h, display.width(), display.height());
     for (auto it = h.begin(); it != h.end(); ++it)
       if (auto s = dynamic_cast<const Imf::StringAttribute*>(&it.attribute()))
         if (std::string(it.name()).rfind(header::kPrefix, 0) == 0) image.attributes[it.name()] = s->value();
@@ -339,9 +347,12 @@ void writeExr(const Image& image, const std::string& file, const ExrWriteOptions
   }
   const Imf::Compression compression = parseCompression(options.compression, file);
   const int w = image.width(), h = image.height();
+  const Box& dw = image.dataWindow();
+  // Slices are addressed by file coordinates: the buffer's first value is the data window's origin.
+  const ptrdiff_t origin = ptrdiff_t(dw.x0) + ptrdiff_t(dw.y0) * w;
   writeAtomically(file, [&](const std::string& tmp) {
     try {
-      Imf::Header header(w, h);
+      Imf::Header header(toImath(image.displayWindow()), toImath(dw));
       header.compression() = compression;
       if (image.camera) addCameraAttributes(header, *image.camera);
       for (const auto& [name, value] : image.attributes) header.insert(name, Imf::StringAttribute(value));
@@ -352,17 +363,17 @@ void writeExr(const Image& image, const std::string& file, const ExrWriteOptions
         header.channels().insert(c.name, Imf::Channel(type));
         if (type == Imf::HALF) {
           halves.emplace_back(c.data->begin(), c.data->end());
-          fb.insert(c.name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(halves.back().data()),
+          fb.insert(c.name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(halves.back().data() - origin),
                                        sizeof(half), sizeof(half) * size_t(w)));
         } else {
           // OpenEXR's Slice takes a non-const pointer but only reads through it when writing.
-          char* base = reinterpret_cast<char*>(const_cast<float*>(c.data->data()));
+          char* base = reinterpret_cast<char*>(const_cast<float*>(c.data->data()) - origin);
           fb.insert(c.name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
         }
       }
       Imf::OutputFile out(tmp.c_str(), header);
       out.setFrameBuffer(fb);
-      out.writePixels(h);
+      out.writePixels(h);  // from the data window's first line
     } catch (const std::exception& e) {
       throw Error(file + ": cannot write EXR: " + e.what());
     }

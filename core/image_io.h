@@ -33,7 +33,8 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
 
 // Size and channel names (EXR: each layer in R G B A / X Y Z order) without decoding pixels.
 struct ImageHeader {
-  int width = 0, height = 0;
+  int width = 0, height = 0;  // the data window's size
+  Box dataWindow, displayWindow;  // other formats: both the image
   std::vector<std::string> channels;
 };
 ImageHeader readImageHeader(const std::string& file);

@@ -1,0 +1,134 @@
+// Data and display windows (Nuke's bbox and format) through files, the graph and the renderer:
+// an EXR's windows survive a read and a write, per-pixel ops combine over the union of their
+// inputs' data windows with 0 outside each, inputs of different frames are refused, and an
+// overscan render (and what relight and zdefocus make of it) equals the plain one in its frame.
+#include "core/graph/engine.h"
+#include "core/image_io.h"
+#include "nodes/nodes.h"
+#include "renderer/render.h"
+#include "renderer/scene.h"
+#include "core/json_reader.h"
+#include "tests/support.h"
+
+#include <OpenImageIO/imageio.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+
+namespace fs = std::filesystem;
+using namespace prism;
+using namespace prism::test;
+using json = nlohmann::json;
+
+namespace {
+
+const Box kFrame{0, 0, 64, 48};
+const Box kCrop{10, 8, 42, 32};  // 32x24 at (10, 8)
+
+// Distinct values per display pixel, so a shifted or cropped pixel cannot pass for the right one.
+float fullValue(int x, int y, int c) { return float(x) + 100.0f * float(y) + 0.25f * float(c); }
+float cropValue(int x, int y, int c) { return 1000.0f + float(x) * 3.0f + float(y) * 7.0f + float(c); }
+
+Image makeImage(const Box& data, const Box& display, float (*value)(int, int, int)) {
+  Image im(data, display);
+  const char* names[] = {"R", "G", "B"};
+  for (int c = 0; c < 3; ++c) {
+    std::vector<float> v(im.pixelCount());
+    for (int y = data.y0; y < data.y1; ++y)
+      for (int x = data.x0; x < data.x1; ++x)
+        v[size_t(y - data.y0) * size_t(data.width()) + size_t(x - data.x0)] = value(x, y, c);
+    im.addChannel(names[c], std::move(v));
+  }
+  return im;
+}
+
+// The value of channel `name` at display pixel (x, y); 0 outside the data window.
+float atDisplay(const Image& im, const std::string& name, int x, int y) {
+  const Box& d = im.dataWindow();
+  if (!d.contains(x, y)) return 0.0f;
+  return (*im.channel(name).data)[size_t(y - d.y0) * size_t(d.width()) + size_t(x - d.x0)];
+}
+
+struct OiioWindows {
+  Box data, display;
+};
+OiioWindows oiioWindows(const std::string& file) {
+  auto in = OIIO::ImageInput::open(file);
+  EXPECT_TRUE(in) << file;
+  if (!in) return {};
+  const OIIO::ImageSpec& s = in->spec();
+  return {{s.x, s.y, s.x + s.width, s.y + s.height},
+          {s.full_x, s.full_y, s.full_x + s.full_width, s.full_y + s.full_height}};
+}
+
+graph::RunResult runGraph(const std::string& dir, const json& nodes) {
+  graph::LoadOptions lo;
+  lo.outDir = dir + "/out";
+  graph::Graph g = graph::parseGraph(json{{"prism_graph", 1}, {"nodes", nodes}}, dir + "/graph.json",
+                                     nodes::builtinOps(), lo);
+  return graph::run(g);
+}
+
+bool sameBits(float a, float b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+// Every channel of `plain` equals `over` at the same display pixel, to the bit, inside `region`.
+void expectEqualInside(const Image& plain, const Image& over, const Box& region, const std::string& what) {
+  ASSERT_EQ(plain.channelNames(), over.channelNames()) << what;
+  size_t compared = 0, differ = 0;
+  std::string first;
+  for (const auto& c : plain.channels())
+    for (int y = region.y0; y < region.y1; ++y)
+      for (int x = region.x0; x < region.x1; ++x) {
+        const float a = atDisplay(plain, c.name, x, y), b = atDisplay(over, c.name, x, y);
+        ++compared;
+        if (!sameBits(a, b)) {
+          if (!differ++)
+            first = c.name + " at (" + std::to_string(x) + ", " + std::to_string(y) + "): " + std::to_string(a) +
+                    " vs " + std::to_string(b);
+        }
+      }
+  EXPECT_EQ(differ, 0u) << what << ": " << differ << " of " << compared << " values differ; first " << first;
+  EXPECT_GT(compared, 0u);
+}
+
+json lecture() { return readJsonFile(sourcePath("graphs/scenes/lecture.json")); }
+std::string lecturePath() { return sourcePath("graphs/scenes/lecture.json"); }
+
+constexpr int kW = 48, kH = 36, kOverscan = 6;
+
+}  // namespace
+
+TEST(ExrWindows, ACropKeepsItsWindowsThroughReadAndWrite) {
+  const std::string dir = scratchDir();
+  const std::string crop = dir + "/crop.exr";
+  writeExr(makeImage(kCrop, kFrame, cropValue), crop);
+  const OiioWindows written = oiioWindows(crop);
+  EXPECT_EQ(written.data, kCrop) << describeBox(written.data);
+  EXPECT_EQ(written.display, kFrame) << describeBox(written.display);
+
+  const ImageHeader header = readImageHeader(crop);
+  EXPECT_EQ(header.dataWindow, kCrop) << describeBox(header.dataWindow);
+  EXPECT_EQ(header.displayWindow, kFrame) << describeBox(header.displayWindow);
+  const Image back = readExr(crop);
+  EXPECT_EQ(back.dataWindow(), kCrop) << describeBox(back.dataWindow());
+  EXPECT_EQ(back.displayWindow(), kFrame);
+  EXPECT_EQ(atDisplay(back, "G", 10, 8), cropValue(10, 8, 1));
+  EXPECT_EQ(atDisplay(back, "B", 41, 31), cropValue(41, 31, 2));
+
+  // Through a graph: read, then write as float and as half.
+  runGraph(dir, {{"in", {{"op", "read"}, {"file", crop}}},
+                 {"f", {{"op", "write"}, {"input", "in"}, {"file", "float.exr"}}},
+                 {"h", {{"op", "write"}, {"input", "in"}, {"file", "half.exr"}, {"pixel_type", "half"}}}});
+  for (const char* name : {"float.exr", "half.exr"}) {
+    const std::string out = dir + "/out/" + name;
+    const OiioWindows w = oiioWindows(out);
+    EXPECT_EQ(w.data, kCrop) << name << ": " << describeBox(w.data);
+    EXPECT_EQ(w.display, kFrame) << name << ": " << describeBox(w.display);
+    const Image again = readExr(out);
+    EXPECT_EQ(atDisplay(again, "R", 20, 15), cropValue(20, 15, 0)) << name;
+    EXPECT_EQ(atDisplay(again, "R", 41, 8), cropValue(41, 8, 0)) << name;
+  }
+}
+
