@@ -96,7 +96,7 @@ const Image* gMemoryImage = nullptr;
 class MemorySource : public graph::Op {
  public:
   graph::Layout layout(graph::NodeContext&, const std::vector<graph::Layout>&) override {
-    return {gMemoryImage->width(), gMemoryImage->height(), gMemoryImage->channelNames()};
+    return {gMemoryImage->dataWindow(), gMemoryImage->displayWindow(), gMemoryImage->channelNames()};
   }
   Image compute(graph::ComputeContext&, const std::vector<Image>&, const graph::ChannelSet&) override {
     return *gMemoryImage;  // shares the planes
@@ -106,7 +106,7 @@ class MemorySource : public graph::Op {
 class Discard : public graph::Op {
  public:
   graph::Layout layout(graph::NodeContext&, const std::vector<graph::Layout>& in) override {
-    return {in[0].width, in[0].height, {}};
+    return {in[0].data, in[0].display, {}};
   }
   Image compute(graph::ComputeContext&, const std::vector<Image>&, const graph::ChannelSet&) override { return {}; }
   bool isSink() const override { return true; }

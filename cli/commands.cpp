@@ -142,7 +142,8 @@ int runRender(const RenderArgs& a) {
   auto tw = std::chrono::steady_clock::now();
   writeExr(r.image, a.output, wo);
   double writeSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tw).count();
-  if (!a.preview.empty()) writeDisplayImage(r.image, a.preview);
+  // A preview shows the frame, without an overscan border.
+  if (!a.preview.empty()) writeDisplayImage(conformTo(r.image, r.image.displayWindow()), a.preview);
   const RenderStats& s = r.stats;
   const int threads = a.threads > 0 ? a.threads : int(std::thread::hardware_concurrency());
   std::fprintf(stderr,
@@ -160,6 +161,9 @@ int runRender(const RenderArgs& a) {
 int runInfo(const std::string& file) {
   Image image = readImage(file);
   std::printf("%s: %dx%d, %zu channels\n", file.c_str(), image.width(), image.height(), image.channels().size());
+  if (!image.isFullFrame())
+    std::printf("data window %s, display window %s\n", describeBox(image.dataWindow()).c_str(),
+                describeBox(image.displayWindow()).c_str());
   if (image.camera) {
     const Camera& c = *image.camera;
     std::printf("camera: from (%g %g %g) to (%g %g %g) up (%g %g %g), fov %g deg, near %g, far %g, "
@@ -197,6 +201,11 @@ int runDiff(const DiffArgs& d) {
   if (a.width() != b.width() || a.height() != b.height())
     throw Error(d.b + ": size " + std::to_string(b.width()) + "x" + std::to_string(b.height()) + " differs from " +
                 d.a + "'s " + std::to_string(a.width()) + "x" + std::to_string(a.height()));
+  // Pixels are compared index by index: equal sizes at other places are other pixels.
+  if (a.dataWindow() != b.dataWindow() || a.displayWindow() != b.displayWindow())
+    throw Error(d.b + ": data window " + describeBox(b.dataWindow()) + " (display " + describeBox(b.displayWindow()) +
+                ") differs from " + d.a + "'s " + describeBox(a.dataWindow()) + " (display " +
+                describeBox(a.displayWindow()) + ")");
   std::vector<std::string> layers = d.layer.empty() ? a.layerNames() : std::vector<std::string>{d.layer == "beauty" ? "" : d.layer};
   bool over = false, missing = false;
   std::printf("%-24s %12s %12s %10s\n", "layer", "max abs", "RMSE", "PSNR dB");

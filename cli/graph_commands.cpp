@@ -54,7 +54,10 @@ int showGraph(const GraphArgs& a) {
   }
   for (int v : g.order) {
     const graph::Node& n = g.nodes[v];
-    std::printf("%s (%s) %dx%d", n.name.c_str(), n.spec->name.c_str(), n.layout.width, n.layout.height);
+    std::printf("%s (%s) %dx%d", n.name.c_str(), n.spec->name.c_str(), n.layout.display.width(),
+                n.layout.display.height());
+    // Only where it differs, so a plain graph prints as before.
+    if (n.layout.data != n.layout.display) std::printf(" data %s", describeBox(n.layout.data).c_str());
     for (const auto& r : n.inputs) std::printf(" %s=%s", r.slot.c_str(), r.text.c_str());
     std::printf("\n");
     if (!n.layout.channels.empty()) {

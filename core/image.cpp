@@ -116,6 +116,25 @@ void Image::addLayer(const std::string& layer, const Image& other) {
   if (attributes.empty()) attributes = other.attributes;
 }
 
+Image conformTo(const Image& image, const Box& window) {
+  if (image.dataWindow() == window) return image;
+  Image out(window, image.displayWindow());
+  out.camera = image.camera;
+  out.attributes = image.attributes;
+  const Box& from = image.dataWindow();
+  const Box overlap = intersectionOf(from, window);
+  const size_t ow = size_t(window.width());
+  for (const auto& c : image.channels()) {
+    std::vector<float> v(out.pixelCount(), 0.0f);
+    if (!overlap.empty())
+      for (int y = overlap.y0; y < overlap.y1; ++y)
+        std::copy_n(c.data->data() + size_t(y - from.y0) * size_t(from.width()) + size_t(overlap.x0 - from.x0),
+                    size_t(overlap.width()), v.data() + size_t(y - window.y0) * ow + size_t(overlap.x0 - window.x0));
+    out.addChannel(c.name, std::move(v));
+  }
+  return out;
+}
+
 ChannelStats channelStats(const std::vector<float>& data) {
   ChannelStats s;
   float lo = std::numeric_limits<float>::infinity(), hi = -lo;

@@ -91,6 +91,12 @@ class Image {
   std::vector<Channel> channels_;
 };
 
+// `image` with the data window `window` (same display window): pixels outside the image's data
+// window are 0, pixels outside `window` are left out. The image itself, buffers shared, when its
+// data window is `window` already. Ops that combine inputs with different data windows call it
+// where they need one grid (Nuke's rule: outside its data window an image is 0).
+Image conformTo(const Image& image, const Box& window);
+
 // Statistics a user needs to trust a pass: range and how many values are not finite.
 struct ChannelStats {
   float min = 0, max = 0;

@@ -28,7 +28,7 @@ class Add : public PixelOp {
 
 graph::OpSpec addOp() {
   return {"add", "the sum of its inputs, channel by channel",
-          {{"inputs", graph::InputArity::Many, "images of equal size and channels, summed in the listed order"}},
+          {{"inputs", graph::InputArity::Many, "images of one frame and equal channels, summed in the listed order"}},
           {},
           [] { return std::make_unique<Add>(); }};
 }

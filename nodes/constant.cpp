@@ -36,19 +36,21 @@ class Constant : public graph::Op {
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
     if (!in.empty()) {
       if (width_ || height_) ctx.fail("width", "give either width and height or a 'like' input, not both");
-      width_ = in[0].width;
-      height_ = in[0].height;
+      // A constant fills a frame: the like input's display window, whatever its data window.
+      frame_ = in[0].display;
+      return {frame_, frame_, channels_};
     } else if (width_ <= 0 || height_ <= 0) {
       ctx.fail(width_ <= 0 ? "width" : "height", "expected a positive size (or a 'like' input), got " +
                                                      std::to_string(width_) + "x" + std::to_string(height_));
     }
-    return {width_, height_, channels_};
+    frame_ = Box{0, 0, width_, height_};
+    return {frame_, frame_, channels_};
   }
   std::vector<graph::ChannelSet> needs(const graph::ChannelSet&, const std::vector<graph::Layout>& in) const override {
     return std::vector<graph::ChannelSet>(in.size());  // only the size of `like` matters
   }
   Image compute(graph::ComputeContext&, const std::vector<Image>&, const graph::ChannelSet& demanded) override {
-    Image out(width_, height_);
+    Image out(frame_, frame_);
     for (size_t c = 0; c < channels_.size(); ++c)
       if (demanded.count(channels_[c]))
         out.addChannel(channels_[c], std::vector<float>(out.pixelCount(), float(values_.size() == 1 ? values_[0] : values_[c])));
@@ -57,6 +59,7 @@ class Constant : public graph::Op {
 
  private:
   int width_ = 0, height_ = 0;
+  Box frame_;
   std::vector<std::string> channels_;
   std::vector<double> values_;
 };

@@ -40,7 +40,7 @@ class FresnelMix : public graph::Op {
   }
 
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
-    sameSize(ctx, in);
+    sameDisplay(ctx, in);
     slot_.assign(kSlotCount, -1);
     for (int s = 0; s < kSlotCount; ++s)
       if (const auto k = ctx.input(kSlots[s])) slot_[s] = int(*k);
@@ -57,8 +57,12 @@ class FresnelMix : public graph::Op {
     expect(kId, 1, "1 channel (the material id, as material.id)");
     expect(kMask, 1, "1 channel (a matte scaling Kr)");
     channels_[kA] = out.channels;
-    width_ = out.width;
-    height_ = out.height;
+    // Over the union of every input's data window, each 0 outside its own (compute).
+    out.data = dataUnion(in);
+    data_ = out.data;
+    display_ = out.display;
+    width_ = out.width();
+    height_ = out.height();
     return out;
   }
 
@@ -72,7 +76,9 @@ class FresnelMix : public graph::Op {
     return r;
   }
 
-  Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
+  Image compute(graph::ComputeContext& ctx, const std::vector<Image>& given, const graph::ChannelSet& demanded) override {
+    std::vector<Image> in;  // on one grid; shared buffers, no copy, where the windows agree already
+    for (const Image& im : given) in.push_back(im.empty() ? im : conformTo(im, data_));
     const auto input = [&](int s) -> const Image& { return in[size_t(slot_[s])]; };
     const Camera cam = cameraFor(ctx, input);
     const std::vector<Reflection> byId = reflectionsById(ctx, input);
@@ -82,7 +88,7 @@ class FresnelMix : public graph::Op {
     std::atomic<size_t> unlit{0}, nonFinite{0};
     auto body = [&](const tbb::blocked_range<size_t>& r) {
       PixelCounts counts;
-      for (size_t i = r.begin(); i < r.end(); ++i) blendPixel(planes, byId, view, i % w, i / w, i, counts);
+      for (size_t i = r.begin(); i < r.end(); ++i) blendPixel(planes, byId, view, int(i % w) + data_.x0, int(i / w) + data_.y0, i, counts);
       unlit += counts.unlit;
       nonFinite += counts.nonFinite;
     };
@@ -92,7 +98,7 @@ class FresnelMix : public graph::Op {
     ctx.counters["unlit_pixels"] = double(unlit + nonFinite);
     ctx.counters["non_finite_pixels"] = double(nonFinite);
     if (nonFinite) ctx.warn(std::to_string(size_t(nonFinite)) + " pixels have NaN or Inf in N, P or id; A passes through there");
-    Image out(width_, height_);
+    Image out(data_, display_);
     out.camera = cam;
     out.attributes = input(kA).attributes;
     for (size_t c = 0; c < planes.channels.size(); ++c) out.addChannel(planes.channels[c], std::move(planes.out[c]));
@@ -120,7 +126,7 @@ class FresnelMix : public graph::Op {
   // The camera: the parameter first, else a header's.
   Camera cameraFor(const graph::ComputeContext& ctx, const InputOf& input) const {
     std::optional<Camera> cam;
-    if (!camera_.empty()) cam = parseCamera(JsonReader(camera_, where_, "parameter 'camera'"), std::pair{width_, height_});
+    if (!camera_.empty()) cam = parseCamera(JsonReader(camera_, where_, "parameter 'camera'"), std::pair{display_.width(), display_.height()});
     for (int s : {kP, kN, kA})
       if (!cam && input(s).camera) cam = input(s).camera;
     if (!cam)
@@ -165,8 +171,8 @@ class FresnelMix : public graph::Op {
   }
 
   // One pixel: (1 − Kr·F)·A + Kr·F·colour·B in the renderer's order, or A where nothing reflects.
-  void blendPixel(Planes& p, const std::vector<Reflection>& byId, const relight::ViewDirections& view, size_t x,
-                  size_t y, size_t i, PixelCounts& counts) const {
+  void blendPixel(Planes& p, const std::vector<Reflection>& byId, const relight::ViewDirections& view, int x,
+                  int y, size_t i, PixelCounts& counts) const {
     const glm::vec3 n(p.N[0][i], p.N[1][i], p.N[2][i]), pos(p.P[0][i], p.P[1][i], p.P[2][i]);
     const Reflection* refl = &uniform_;
     const bool finite = std::isfinite(n.x + n.y + n.z + pos.x + pos.y + pos.z);
@@ -202,7 +208,8 @@ class FresnelMix : public graph::Op {
   nlohmann::json camera_;
   std::vector<int> slot_;
   std::vector<std::vector<std::string>> channels_;
-  int width_ = 0, height_ = 0;
+  int width_ = 0, height_ = 0;  // the data window's
+  Box data_, display_;
 };
 
 }  // namespace
@@ -210,7 +217,7 @@ class FresnelMix : public graph::Op {
 graph::OpSpec fresnelMixOp() {
   return {"fresnel_mix", "(1 - Kr*F)*A + Kr*F*colour*B, F the Fresnel reflectance from N and the view direction",
           {{"a", graph::InputArity::One, "what the surface shows head-on (the renderer's local pass)"},
-           {"b", graph::InputArity::One, "what it reflects (the reflected pass); same size and channels as a"},
+           {"b", graph::InputArity::One, "what it reflects (the reflected pass); same frame and channels as a"},
            {"N", graph::InputArity::One, "world-space normal, 3 channels (passes.N)"},
            {"P", graph::InputArity::One, "world-space position, 3 channels (passes.P), for the view direction"},
            {"id", graph::InputArity::Optional,

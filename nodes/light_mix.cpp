@@ -92,7 +92,7 @@ class LightMix : public PixelOp {
           if (has(ch)) term(ch, ch, gain(n)[c]);
         }
     // Layout order: beauty, diffuse, specular, then the per-light layers.
-    graph::Layout out{src.width, src.height, order};
+    graph::Layout out{src.data, src.display, order};
     return out;
   }
 

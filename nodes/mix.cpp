@@ -16,7 +16,7 @@ class Mix : public PixelOp {
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
     graph::Layout out = sameLayout(ctx, in, 0, 2);
     if (in.size() > 2) {
-      sameSize(ctx, in);
+      sameDisplay(ctx, in);
       const auto& m = in[2].channels;
       if (m.size() != 1 && std::find(m.begin(), m.end(), maskChannel_) == m.end())
         ctx.failInput(2, "has channels " + describeChannels(m) + ": a mask needs one channel, or a channel '" +
@@ -61,8 +61,8 @@ class Mix : public PixelOp {
 graph::OpSpec mixOp() {
   return {"mix", "A*(1-t) + B*t, t = factor or factor*mask",
           {{"a", graph::InputArity::One, "the image at t = 0"},
-           {"b", graph::InputArity::One, "the image at t = 1; same size and channels as a"},
-           {"mask", graph::InputArity::Optional, "optional matte, same size: one channel, or the one named mask_channel"}},
+           {"b", graph::InputArity::One, "the image at t = 1; same frame and channels as a"},
+           {"mask", graph::InputArity::Optional, "optional matte, same frame: one channel, or the one named mask_channel"}},
           {{"factor", graph::ParamType::Number, 1.0, "t, or the mask's multiplier", {}, 0.0, 1.0},
            {"mask_channel", graph::ParamType::String, "A", "the mask's channel when it has several"}},
           [] { return std::make_unique<Mix>(); }};

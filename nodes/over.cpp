@@ -47,7 +47,7 @@ class Over : public PixelOp {
 graph::OpSpec overOp() {
   return {"over", "A over B (premultiplied): A + B*(1 - A.alpha)",
           {{"a", graph::InputArity::One, "foreground, premultiplied, with an alpha channel"},
-           {"b", graph::InputArity::One, "background; same size and channels as a"}},
+           {"b", graph::InputArity::One, "background; same frame and channels as a"}},
           {{"alpha", graph::ParamType::String, "A", "A's alpha channel"}},
           [] { return std::make_unique<Over>(); }};
 }

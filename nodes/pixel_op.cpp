@@ -9,30 +9,43 @@ std::string describeChannels(const std::vector<std::string>& channels) {
   return s;
 }
 
-static std::string sizeText(const graph::Layout& l) {
-  return std::to_string(l.width) + "x" + std::to_string(l.height);
+namespace {
+
+std::string displayText(const graph::Layout& l) { return "display window " + describeBox(l.display); }
+
+// Inputs are combined pixel by pixel in one frame; a different frame would be a different grid,
+// and matching them would crop or move pixels without a word.
+void checkDisplay(graph::NodeContext& ctx, const std::vector<graph::Layout>& in, size_t first, size_t k) {
+  if (in[k].display != in[first].display)
+    ctx.failInput(k, "has " + displayText(in[k]) + " but " + ctx.inputLabel(first) + " has " + displayText(in[first]) +
+                         "; inputs must have the same display window (prism never crops or moves a frame silently)");
 }
+
+}  // namespace
 
 graph::Layout sameLayout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in, size_t first, size_t count) {
   const size_t end = count == size_t(-1) ? in.size() : first + count;
   const graph::Layout& ref = in.at(first);
   if (ref.channels.empty()) ctx.failInput(first, "has no channels");
+  graph::Layout out = ref;
   for (size_t k = first + 1; k < end; ++k) {
-    if (in[k].width != ref.width || in[k].height != ref.height)
-      ctx.failInput(k, "is " + sizeText(in[k]) + " but " + ctx.inputLabel(first) + " is " + sizeText(ref) +
-                           "; inputs must have the same size (prism never crops silently)");
+    checkDisplay(ctx, in, first, k);
     if (in[k].channels != ref.channels)
       ctx.failInput(k, "has channels " + describeChannels(in[k].channels) + " but " + ctx.inputLabel(first) +
                            " has " + describeChannels(ref.channels) + "; inputs must have the same channels");
+    out.data = unionOf(out.data, in[k].data);
   }
-  return ref;
+  return out;
 }
 
-void sameSize(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) {
-  for (size_t k = 1; k < in.size(); ++k)
-    if (in[k].width != in[0].width || in[k].height != in[0].height)
-      ctx.failInput(k, "is " + sizeText(in[k]) + " but " + ctx.inputLabel(0) + " is " + sizeText(in[0]) +
-                           "; inputs must have the same size (prism never crops silently)");
+void sameDisplay(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) {
+  for (size_t k = 1; k < in.size(); ++k) checkDisplay(ctx, in, 0, k);
+}
+
+Box dataUnion(const std::vector<graph::Layout>& in) {
+  Box b;
+  for (const auto& l : in) b = unionOf(b, l.data);
+  return b;
 }
 
 }  // namespace prism::nodes

@@ -14,13 +14,18 @@ class PixelOp : public graph::Op {
 
 std::string describeChannels(const std::vector<std::string>& channels);
 
-// Inputs [first, first + count) must all have the size and the channels of input `first`; the
-// error names the input that differs and what each has. Returns that common layout.
+// Inputs [first, first + count) must all have the display window and the channels of input
+// `first`; the error names the input that differs and what each has. Returns that common layout
+// over the union of their data windows: per-pixel ops combine inputs over the union, each input
+// 0 outside its own data window (Nuke's rule), which the engine arranges (core/graph/engine.cpp).
 graph::Layout sameLayout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in, size_t first = 0,
                          size_t count = size_t(-1));
 
-// Inputs must have the same size as input 0 (channels may differ).
-void sameSize(graph::NodeContext& ctx, const std::vector<graph::Layout>& in);
+// Inputs must have the display window of input 0 (channels and data windows may differ).
+void sameDisplay(graph::NodeContext& ctx, const std::vector<graph::Layout>& in);
+
+// The union of the inputs' data windows.
+Box dataUnion(const std::vector<graph::Layout>& in);
 
 // A per-pixel op that reads the same channels of `inputs` inputs and combines them value by value.
 template <class F>

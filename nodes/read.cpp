@@ -27,14 +27,14 @@ class Read : public graph::Op {
     exr_ = isExrPath(file_);
     try {
       const ImageHeader header = readImageHeader(file_);
-      width_ = header.width;
-      height_ = header.height;
+      data_ = header.dataWindow;
+      display_ = header.displayWindow;
       channels_ = header.channels;
     } catch (const std::exception& e) {
       ctx.fail("file", e.what());
     }
     stamp_ = fileStamp(file_);
-    graph::Layout all{width_, height_, channels_};
+    graph::Layout all{data_, display_, channels_};
     for (const auto& [alias, layer] : aliases_) {
       const auto layers = all.layers();
       if (std::find(layers.begin(), layers.end(), layer) == layers.end())
@@ -53,7 +53,7 @@ class Read : public graph::Op {
     }
   }
   graph::Layout layout(graph::NodeContext&, const std::vector<graph::Layout>&) override {
-    return {width_, height_, channels_};
+    return {data_, display_, channels_};
   }
   std::optional<std::string> resolveLayer(const graph::Layout& out, const std::string& name) const override {
     if (auto a = aliases_.find(name); a != aliases_.end()) return a->second;
@@ -69,7 +69,7 @@ class Read : public graph::Op {
     return found;
   }
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>&, const graph::ChannelSet& demanded) override {
-    Image image(width_, height_);
+    Image image(data_, display_);
     if (!exr_) {
       Image all = readImage(file_);
       for (const auto& c : all.channels())
@@ -87,7 +87,7 @@ class Read : public graph::Op {
  private:
   std::string file_, stamp_;
   bool exr_ = true;
-  int width_ = 0, height_ = 0;
+  Box data_, display_;
   std::vector<std::string> channels_;
   std::map<std::string, std::string> aliases_;
 };

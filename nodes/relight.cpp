@@ -49,7 +49,7 @@ class Relight : public graph::Op {
   }
 
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
-    sameSize(ctx, in);
+    sameDisplay(ctx, in);
     slot_.assign(kSlotCount, -1);
     for (int s = 0; s < kSlotCount; ++s)
       if (const auto k = ctx.input(kSlots[s])) slot_[s] = int(*k);
@@ -87,9 +87,12 @@ class Relight : public graph::Op {
     }
     if (!uniform_.model && slot_[kId] < 0)
       ctx.fail("material", "give a 'material' for every pixel, or an 'id' input (the material.id pass) to shade per material");
-    width_ = in[0].width;
-    height_ = in[0].height;
-    graph::Layout out{width_, height_, {}};
+    // Over the union of the inputs' data windows, each input 0 outside its own (compute).
+    data_ = dataUnion(in);
+    display_ = in[0].display;
+    width_ = data_.width();
+    height_ = data_.height();
+    graph::Layout out{data_, display_, {}};
     hasAmbient_ = false;
     for (const auto& l : lights_) hasAmbient_ = hasAmbient_ || l.light.type == LightType::Ambient;
     auto add = [&](const std::string& layer, std::vector<std::string> chans) {
@@ -123,7 +126,9 @@ class Relight : public graph::Op {
     return r;
   }
 
-  Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
+  Image compute(graph::ComputeContext& ctx, const std::vector<Image>& given, const graph::ChannelSet& demanded) override {
+    std::vector<Image> in;  // on one grid; shared buffers, no copy, where the windows agree already
+    for (const Image& im : given) in.push_back(im.empty() ? im : conformTo(im, data_));
     const auto input = [&](int s) -> const Image* { return slot_[s] < 0 ? nullptr : &in[size_t(slot_[s])]; };
     relight::Setup setup;
     setup.lights = lights_;
@@ -143,7 +148,7 @@ class Relight : public graph::Op {
         if (slot_[s] >= 0) ri.remove.push_back(rgbPlanes(input(s), s));
     }
     report(ctx, relight::run(setup, ri, ro, ctx.threads), setup);
-    Image out(width_, height_);
+    Image out(data_, display_);
     out.camera = setup.camera;
     if (const Image* im = input(kN)) out.attributes = im->attributes;
     planes.moveInto(out, channels_out_);
@@ -192,7 +197,7 @@ class Relight : public graph::Op {
 
   // The camera: the parameter first (files without one, such as Blender's), else a header's.
   Camera cameraFor(const graph::ComputeContext& ctx, const InputOf& input) const {
-    std::optional<Camera> cam = cameraFrom(cameraParam_, width_, height_);
+    std::optional<Camera> cam = cameraFrom(cameraParam_, display_.width(), display_.height());
     if (!cam)
       for (int s : {kP, kN, kAlbedo, kId, kDepth})
         if (const Image* im = input(s); im && im->camera && !cam) cam = im->camera;
@@ -200,8 +205,8 @@ class Relight : public graph::Op {
       ctx.fail("camera", "the inputs carry no camera in their header; give one as "
                          "{\"from\": [x, y, z], \"to\": [x, y, z], \"up\": [0, 1, 0], \"fov\": degrees}");
     // A camera rendered at another resolution sees the same frame; only the pixel grid differs.
-    cam->width = width_;
-    cam->height = height_;
+    cam->width = display_.width();
+    cam->height = display_.height();
     return *cam;
   }
 
@@ -248,6 +253,8 @@ class Relight : public graph::Op {
     relight::Inputs ri;
     ri.width = width_;
     ri.height = height_;
+    ri.x0 = data_.x0;
+    ri.y0 = data_.y0;
     ri.N = rgbPlanes(input(kN), kN);
     ri.P = rgbPlanes(input(kP), kP);
     ri.albedo = rgbPlanes(input(kAlbedo), kAlbedo);
@@ -299,7 +306,8 @@ class Relight : public graph::Op {
   std::vector<int> slot_;
   std::vector<std::vector<std::string>> channels_;
   std::vector<std::string> channels_out_;
-  int width_ = 0, height_ = 0;
+  int width_ = 0, height_ = 0;  // the data window's
+  Box data_, display_;
   bool hasAmbient_ = false;
 };
 

@@ -69,7 +69,7 @@ struct Setup {
   // beauty, and so its passes, weighted by 1 − Kr·F, as the renderer weights it.
   std::vector<Reflection> reflections;
   bool perId = false;
-  Camera camera;  // width and height are the passes'
+  Camera camera;  // width and height are the frame's (the display window's)
 };
 
 using Planes3 = std::array<const float*, 3>;
@@ -78,6 +78,9 @@ using OutPlanes3 = std::array<float*, 3>;
 // Planar input buffers of width x height pixels. N, P and albedo are required.
 struct Inputs {
   int width = 0, height = 0;
+  // Display coordinates of the first pixel (the data window's origin): pixel (x, y) of the planes
+  // is the camera's pixel (x + x0, y + y0), so an overscan render relights as its frame does.
+  int x0 = 0, y0 = 0;
   Planes3 N{}, P{}, albedo{};
   const float* id = nullptr;     // material ids (required with perId); < 0: background
   const float* depth = nullptr;  // distance along the camera axis, for screen-space shadows; else from P
@@ -116,7 +119,8 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
 class ViewDirections {
  public:
   explicit ViewDirections(const Camera& camera);
-  glm::vec3 operator()(size_t x, size_t y, const glm::vec3& P) const {
+  // (x, y): the pixel in display coordinates.
+  glm::vec3 operator()(int x, int y, const glm::vec3& P) const {
     return at(f_.filmX(float(x) + 0.5f), f_.filmY(float(y) + 0.5f), P);
   }
   // The same from the pixel's film offsets (CameraFrame::filmX / filmY of its centre).

@@ -43,7 +43,7 @@ class Render : public graph::Op {
   graph::Layout layout(graph::NodeContext&, const std::vector<graph::Layout>&) override {
     const int w = options_.width > 0 ? options_.width : scene_->camera.width;
     const int h = options_.height > 0 ? options_.height : scene_->camera.height;
-    return {w, h, channels_};
+    return graph::Layout::frame(w, h, channels_);
   }
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>&, const graph::ChannelSet& demanded) override {
     RenderOptions o = options_;

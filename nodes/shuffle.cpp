@@ -28,8 +28,10 @@ class Shuffle : public graph::Op {
     if (!names_.empty() && names_.size() != in.size())
       ctx.fail("names", "expected one layer name per input (" + std::to_string(in.size()) + "), got " +
                             std::to_string(names_.size()));
-    sameSize(ctx, in);
-    graph::Layout merged{in[0].width, in[0].height, {}};
+    sameDisplay(ctx, in);
+    // Channels of one image share one grid: inputs of other data windows are conformed to the
+    // union in compute (0 outside their own), the only copy shuffle ever makes.
+    graph::Layout merged{dataUnion(in), in[0].display, {}};
     sources_.clear();
     for (size_t k = 0; k < in.size(); ++k)
       for (const auto& c : in[k].channels) {
@@ -40,11 +42,11 @@ class Shuffle : public graph::Op {
         sources_[name] = {k, c};
         merged.channels.push_back(name);
       }
-    width_ = merged.width;
-    height_ = merged.height;
+    data_ = merged.data;
+    display_ = merged.display;
     order_ = merged.channels;
     if (picks_.empty()) return merged;
-    graph::Layout out{merged.width, merged.height, {}};
+    graph::Layout out{merged.data, merged.display, {}};
     std::map<std::string, std::pair<size_t, std::string>> picked;
     for (const auto& [o, i] : picks_) {
       auto it = sources_.find(i);
@@ -67,11 +69,18 @@ class Shuffle : public graph::Op {
     return result;
   }
   Image compute(graph::ComputeContext&, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
-    Image out(width_, height_);
+    Image out(data_, display_);
+    std::map<size_t, Image> conformed;  // per input of another data window, its channels read
     for (const auto& name : order_)
       if (demanded.count(name)) {
         const auto& [k, ch] = sources_.at(name);
-        out.addChannel(name, in[k].channel(ch).data);
+        const Image* src = &in[k];
+        if (src->dataWindow() != data_) {
+          auto it = conformed.find(k);
+          if (it == conformed.end()) it = conformed.emplace(k, conformTo(in[k], data_)).first;
+          src = &it->second;
+        }
+        out.addChannel(name, src->channel(ch).data);
         if (!out.camera) out.camera = in[k].camera;
         if (out.attributes.empty()) out.attributes = in[k].attributes;
       }
@@ -79,7 +88,7 @@ class Shuffle : public graph::Op {
   }
 
  private:
-  int width_ = 0, height_ = 0;
+  Box data_, display_;
   std::vector<std::string> order_;
   std::vector<std::string> names_;
   std::vector<std::pair<std::string, std::string>> picks_;
@@ -90,7 +99,7 @@ class Shuffle : public graph::Op {
 
 graph::OpSpec shuffleOp() {
   return {"shuffle", "pick, rename and merge channels and layers (no pixel copies)",
-          {{"inputs", graph::InputArity::Many, "images of equal size, merged in order"}},
+          {{"inputs", graph::InputArity::Many, "images of one frame, merged in order"}},
           {{"names", graph::ParamType::Strings, nlohmann::json::array(),
             "layer name per input for its channels (\"\" keeps them as they are); empty: all as they are"},
            {"channels", graph::ParamType::Strings, nlohmann::json::array(),

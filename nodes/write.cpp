@@ -100,14 +100,14 @@ class Write : public graph::Op {
     channels_.clear();
     for (const auto& c : src.channels)
       if (std::find(layers_.begin(), layers_.end(), splitChannelName(c).first) != layers_.end()) channels_.push_back(c);
-    return {src.width, src.height, {}};
+    return {src.data, src.display, {}};
   }
   std::vector<graph::ChannelSet> needs(const graph::ChannelSet&, const std::vector<graph::Layout>&) const override {
     return {graph::ChannelSet(channels_.begin(), channels_.end())};
   }
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet&) override {
     for (const auto& f : files_) {
-      Image out(in[0].width(), in[0].height());
+      Image out(in[0].dataWindow(), in[0].displayWindow());
       out.camera = in[0].camera;
       out.attributes = in[0].attributes;
       for (const auto& c : in[0].channels())
@@ -116,8 +116,10 @@ class Write : public graph::Op {
           const std::string name = separate_ || !exr_ ? splitChannelName(c.name).second : c.name;
           out.addChannel(name, c.data);
         }
+      // An EXR keeps both windows; a preview shows the frame, as a viewer would (an overscan
+      // render's border left out, a crop's surroundings black).
       if (exr_) writeExr(out, f.path, options_);
-      else writeDisplayImage(out, f.path);
+      else writeDisplayImage(conformTo(out, out.displayWindow()), f.path);
     }
     ctx.counters["files_written"] = double(files_.size());
     return Image();

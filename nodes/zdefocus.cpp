@@ -65,7 +65,7 @@ class ZDefocus : public graph::Op {
     params_ = lensParams(ctx);
   }
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
-    sameSize(ctx, in);
+    sameDisplay(ctx, in);
     if (in[0].channels.empty()) ctx.failInput(0, "has no channels");
     if (in[0].channels.size() > kMaxDefocusChannels)
       ctx.failInput(0, "has " + std::to_string(in[0].channels.size()) + " channels; give one layer (at most " +
@@ -84,7 +84,8 @@ class ZDefocus : public graph::Op {
       ctx.failInput(1, "has channels " + describeChannels(d) +
                            ": expected a depth layer (depth.Z, distance along the viewing axis) or a zdepth layer "
                            "(zdepth.Y, with near and far)");
-    return {in[0].width, in[0].height, in[0].channels};
+    // The image's data window: depth is read on its grid, 0 (no surface) outside its own window.
+    return in[0];
   }
   std::vector<graph::ChannelSet> needs(const graph::ChannelSet& demanded,
                                        const std::vector<graph::Layout>&) const override {
@@ -93,11 +94,13 @@ class ZDefocus : public graph::Op {
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
     const Image& image = in[0];
     const std::optional<Camera> cam = image.camera ? image.camera : in[1].camera;
-    const std::vector<float> depth = depthOf(ctx, *in[1].channel(depthChannel_).data, cam);
-    const DefocusLens lens = lensOf(ctx, cam, image.height());
+    const Image depthImage = conformTo(in[1], image.dataWindow());
+    const std::vector<float> depth = depthOf(ctx, *depthImage.channel(depthChannel_).data, cam);
+    // Circles are in pixels of the frame: the display window's height sets the scale.
+    const DefocusLens lens = lensOf(ctx, cam, image.displayWindow().height());
     if (!(lens.apertureRadius > 0))
       ctx.warn("the lens has no aperture (a pinhole): nothing to defocus; give aperture or fstop");
-    Image picked(image.width(), image.height());
+    Image picked(image.dataWindow(), image.displayWindow());
     for (const auto& c : image.channels())
       if (demanded.count(c.name)) picked.addChannel(c.name, c.data);
     picked.camera = image.camera;
@@ -163,7 +166,7 @@ graph::OpSpec zdefocusOp() {
           "depth of field from a sharp image and its depth: gather or depth-sorted layers (docs/dof.md)",
           {{"image", graph::InputArity::One, "the sharp image: any layer (R G B A, a pass); every channel is blurred"},
            {"depth", graph::InputArity::One,
-            "depth.Z (distance along the viewing axis) or zdepth.Y (1 - (depth - near)/(far - near)); same size"}},
+            "depth.Z (distance along the viewing axis) or zdepth.Y (1 - (depth - near)/(far - near)); same frame"}},
           {{"method",
             graph::ParamType::Choice,
             "layered",

@@ -99,12 +99,14 @@ TEST(GraphErrors, Cycle) {
                 "b", "input", "'a' makes a cycle: a -> b -> a");
 }
 
-TEST(GraphErrors, DifferentSizesAreNotCropped) {
+TEST(GraphErrors, DifferentFramesAreNotCropped) {
   const auto dir = scratchDir();
-  expectRefused(dir,
-                runBad(dir, {{"big", {{"op", "constant"}, {"width", 8}, {"height", 4}}},
-                             {"sum", {{"op", "add"}, {"inputs", {"early_src", "big"}}}}}),
-                "sum", "inputs'[1] ('big')", "is 8x4 but parameter 'inputs'[0] ('early_src') is 4x4");
+  const auto r = runBad(dir, {{"big", {{"op", "constant"}, {"width", 8}, {"height", 4}}},
+                              {"sum", {{"op", "add"}, {"inputs", {"early_src", "big"}}}}});
+  expectRefused(dir, r, "sum", "inputs'[1] ('big')",
+                "has display window 8x4 at (0, 0) but parameter 'inputs'[0] ('early_src') has display window 4x4 at "
+                "(0, 0); inputs must have the same display window");
+  EXPECT_EQ(r.status, 2) << r.output;
 }
 
 TEST(GraphErrors, DifferentChannelsSayWhich) {

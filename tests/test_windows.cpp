@@ -132,3 +132,69 @@ TEST(ExrWindows, ACropKeepsItsWindowsThroughReadAndWrite) {
   }
 }
 
+TEST(GraphWindows, AddOfACropAndAFullFrameIsTheFrameWithTheCropAddedInPlace) {
+  const std::string dir = scratchDir();
+  writeExr(makeImage(kFrame, kFrame, fullValue), dir + "/full.exr");
+  writeExr(makeImage(kCrop, kFrame, cropValue), dir + "/crop.exr");
+  // A second crop beside the first: the union is larger than either input's window.
+  const Box corner{50, 36, 60, 44};
+  writeExr(makeImage(corner, kFrame, cropValue), dir + "/corner.exr");
+  runGraph(dir, {{"full", {{"op", "read"}, {"file", dir + "/full.exr"}}},
+                 {"crop", {{"op", "read"}, {"file", dir + "/crop.exr"}}},
+                 {"corner", {{"op", "read"}, {"file", dir + "/corner.exr"}}},
+                 {"sum", {{"op", "add"}, {"inputs", {"crop", "full"}}}},
+                 // A graded crop stays a crop: its offset must not reach beyond the crop's window.
+                 {"lifted", {{"op", "grade"}, {"input", "crop"}, {"offset", 0.5}}},
+                 {"chain", {{"op", "add"}, {"inputs", {"full", "lifted"}}}},
+                 {"chain_g", {{"op", "grade"}, {"input", "chain"}, {"gain", 2}}},
+                 {"crops", {{"op", "add"}, {"inputs", {"crop", "corner"}}}},
+                 {"w1", {{"op", "write"}, {"input", "sum"}, {"file", "sum.exr"}}},
+                 {"w2", {{"op", "write"}, {"input", "chain_g"}, {"file", "chain.exr"}}},
+                 {"w3", {{"op", "write"}, {"input", "crops"}, {"file", "crops.exr"}}}});
+  const Image sum = readExr(dir + "/out/sum.exr");
+  EXPECT_EQ(sum.dataWindow(), kFrame) << describeBox(sum.dataWindow());
+  const Image chain = readExr(dir + "/out/chain.exr");
+  EXPECT_EQ(chain.dataWindow(), kFrame) << describeBox(chain.dataWindow());
+  const char* names[] = {"R", "G", "B"};
+  size_t wrong = 0;
+  for (int c = 0; c < 3; ++c)
+    for (int y = 0; y < kFrame.y1; ++y)
+      for (int x = 0; x < kFrame.x1; ++x) {
+        const bool in = kCrop.contains(x, y);
+        const float crop = in ? cropValue(x, y, c) : 0.0f;
+        wrong += !sameBits(atDisplay(sum, names[c], x, y), crop + fullValue(x, y, c));
+        const float lifted = in ? crop + 0.5f : 0.0f;
+        wrong += !sameBits(atDisplay(chain, names[c], x, y), (fullValue(x, y, c) + lifted) * 2.0f);
+      }
+  EXPECT_EQ(wrong, 0u);
+
+  const Image crops = readExr(dir + "/out/crops.exr");
+  EXPECT_EQ(crops.dataWindow(), unionOf(kCrop, corner)) << describeBox(crops.dataWindow());
+  EXPECT_EQ(crops.displayWindow(), kFrame);
+  EXPECT_EQ(atDisplay(crops, "R", 11, 9), cropValue(11, 9, 0));
+  EXPECT_EQ(atDisplay(crops, "R", 55, 40), cropValue(55, 40, 0));
+  EXPECT_EQ(atDisplay(crops, "R", 45, 20), 0.0f);  // in the union, in neither crop
+}
+
+TEST(GraphWindows, InputsOfDifferentDisplayWindowsAreRefused) {
+  const std::string dir = scratchDir();
+  writeExr(makeImage(kFrame, kFrame, fullValue), dir + "/full.exr");
+  // The same pixels in another frame: matching them up would move or crop them.
+  writeExr(makeImage(kCrop, Box{0, 0, 48, 32}, cropValue), dir + "/other.exr");
+  const std::string file = dir + "/bad.json";
+  writeText(file, json{{"prism_graph", 1},
+                       {"nodes",
+                        {{"full", {{"op", "read"}, {"file", "full.exr"}}},
+                         {"other", {{"op", "read"}, {"file", "other.exr"}}},
+                         {"sum", {{"op", "multiply"}, {"a", "full"}, {"b", "other"}}},
+                         {"w", {{"op", "write"}, {"input", "sum"}, {"file", "sum.exr"}}}}}}
+                      .dump());
+  const auto r = runPrism("run " + file + " --out-dir " + dir + "/out -q");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(file + ": node 'sum': parameter 'b' ('other'): has display window 48x32 at (0, 0) but "
+                                 "parameter 'a' ('full') has display window 64x48 at (0, 0)"),
+            std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/out")) << r.output;
+}
+

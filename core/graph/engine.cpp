@@ -40,7 +40,7 @@ std::vector<std::string> demandedInOrder(const Layout& layout, const ChannelSet&
 // compute are simply absent; the consumer's demand never asks for them.
 Image narrow(const Image& image, const Ref& ref) {
   if (ref.whole || image.empty()) return image;
-  Image out(image.width(), image.height());
+  Image out(image.dataWindow(), image.displayWindow());
   out.camera = image.camera;
   out.attributes = image.attributes;
   for (const auto& c : image.channels()) {
@@ -125,14 +125,18 @@ class Runner {
     }
   }
 
-  // A per-pixel node read by exactly one per-pixel node runs inside that node's tiles; every other
-  // reached node is a unit whose result is materialised.
+  // A per-pixel node read by exactly one per-pixel node of the same data window runs inside that
+  // node's tiles; every other reached node is a unit whose result is materialised. A member of
+  // another window cannot run on the consumer's grid: outside its own window it is 0, not what
+  // its kernel makes of 0 inputs (a grade's offset), so it is materialised and read padded.
   void planUnits() {
     fusedInto_.assign(n_, -1);
     for (int v : g_.order) {
       if (!reached_[v] || !g_.nodes[v].op->perPixel()) continue;
       const auto& edges = demandEdges_[v];
-      if (edges.size() == 1 && g_.nodes[edges[0]].op->perPixel()) fusedInto_[v] = edges[0];
+      if (edges.size() == 1 && g_.nodes[edges[0]].op->perPixel() &&
+          g_.nodes[edges[0]].layout.data == g_.nodes[v].layout.data)
+        fusedInto_[v] = edges[0];
     }
     for (int v : g_.order)
       if (reached_[v] && fusedInto_[v] < 0) units_.push_back(v);
@@ -172,10 +176,10 @@ class Runner {
         const auto needs = node.op->needs(demand_[u], inputLayouts(u));
         for (size_t k = 0; k < node.inputs.size() && k < needs.size(); ++k) {
           const Layout in = g_.refLayout(node.inputs[k]);
-          out = addBytes(out, planeBytes(needs[k].size(), uint64_t(in.width), uint64_t(in.height)));
+          out = addBytes(out, planeBytes(needs[k].size(), uint64_t(in.width()), uint64_t(in.height())));
         }
       } else {
-        out = planeBytes(demand_[u].size(), uint64_t(node.layout.width), uint64_t(node.layout.height));
+        out = planeBytes(demand_[u].size(), uint64_t(node.layout.width()), uint64_t(node.layout.height()));
       }
       if (addBytes(live, out) > peak) {
         peak = addBytes(live, out);
@@ -262,6 +266,11 @@ class Runner {
     int member = -1;           // a fused member's output ...
     size_t index = 0;          // ... channel index, or
     const float* leaf = nullptr;  // a materialised input's channel
+    // A leaf of another data window than the chain's is gathered span by span into scratch, 0
+    // outside its window; a leaf of the chain's window is read in place (the common case, as fast
+    // as before windows existed).
+    const Box* window = nullptr;
+    size_t padded = 0;  // its scratch channel, after the members'
   };
   struct Member {
     int node;
@@ -305,6 +314,8 @@ class Runner {
   // materialised input. Returns the scratch channels one span needs (the root writes its output).
   size_t wireSources(std::vector<Member>& members, const std::map<int, int>& memberOf, int root, Header& header) {
     size_t scratchChannels = 0;
+    std::vector<Source*> padded;
+    const Box& chain = g_.nodes[root].layout.data;
     for (auto& m : members) {
       const Node& node = g_.nodes[m.node];
       m.plan = node.op->plan(inputLayouts(m.node), m.out);
@@ -324,24 +335,50 @@ class Runner {
             const Channel* ch = res == results_.end() ? nullptr : res->second.find(pc);
             if (!ch) throw Error("internal: node '" + g_.nodes[r.node].name + "' did not compute " + pc);
             s.leaf = ch->data->data();
+            if (res->second.dataWindow() != chain) s.window = &res->second.dataWindow();
             if (!header.camera) header.camera = res->second.camera;
             if (header.attributes.empty()) header.attributes = res->second.attributes;
           }
           m.sources.push_back(s);
         }
       }
+      for (auto& s : m.sources)
+        if (s.window) padded.push_back(&s);
       if (m.node != root) {
         m.scratch = scratchChannels;
         scratchChannels += m.out.size();
       }
     }
+    for (Source* s : padded) s->padded = scratchChannels++;
     return scratchChannels;
+  }
+
+  // The span [begin, begin + count) of the chain's window `chain` (row-major), read from a plane
+  // of window `from`: 0 where `from` has no pixel.
+  static void gather(const float* plane, const Box& from, const Box& chain, size_t begin, size_t count, float* out) {
+    const size_t cw = size_t(chain.width());
+    size_t i = begin;
+    while (i < begin + count) {
+      const int y = chain.y0 + int(i / cw);
+      const size_t col = i % cw, n = std::min(cw - col, begin + count - i);
+      float* o = out + (i - begin);
+      std::fill(o, o + n, 0.0f);
+      if (y >= from.y0 && y < from.y1) {
+        const int x0 = std::max(chain.x0 + int(col), from.x0), x1 = std::min(chain.x0 + int(col + n), from.x1);
+        if (x0 < x1)
+          std::copy(plane + size_t(y - from.y0) * size_t(from.width()) + size_t(x0 - from.x0),
+                    plane + size_t(y - from.y0) * size_t(from.width()) + size_t(x1 - from.x0),
+                    o + (x0 - (chain.x0 + int(col))));
+      }
+      i += n;
+    }
   }
 
   // Runs the members span by span in parallel, the root's output into `outputs`; returns the
   // NaN/Inf count of each output channel, counted while each span is still in cache.
   std::vector<size_t> runSpans(const std::vector<Member>& members, int root, size_t scratchChannels,
                                const std::vector<std::shared_ptr<std::vector<float>>>& outputs, size_t npix) const {
+    const Box& chain = g_.nodes[root].layout.data;
     const size_t outChannels = outputs.size();
     const size_t spans = (npix + kSpanPixels - 1) / kSpanPixels;
     struct PerThread {
@@ -360,9 +397,16 @@ class Runner {
         for (const auto& m : members) {
           t.in.clear();
           t.out.clear();
-          for (const auto& src : m.sources)
+          for (const auto& src : m.sources) {
+            if (src.window) {
+              float* span = t.scratch.data() + src.padded * kSpanPixels;
+              gather(src.leaf, *src.window, chain, begin, count, span);
+              t.in.push_back(span);
+              continue;
+            }
             t.in.push_back(src.leaf ? src.leaf + begin
                                     : t.scratch.data() + (members[src.member].scratch + src.index) * kSpanPixels);
+          }
           for (size_t c = 0; c < m.out.size(); ++c)
             t.out.push_back(m.node == root ? outputs[c]->data() + begin
                                            : t.scratch.data() + (m.scratch + c) * kSpanPixels);
@@ -385,7 +429,7 @@ class Runner {
     const size_t scratchChannels = wireSources(members, memberOf, root, header);
 
     const Node& rootNode = g_.nodes[root];
-    const int w = rootNode.layout.width, h = rootNode.layout.height;
+    const int w = rootNode.layout.width(), h = rootNode.layout.height();
     const size_t npix = size_t(w) * size_t(h);
     const std::vector<std::string>& out = members.back().out;
     // Resident before the parallel pass: first-touch faults on fresh planes cost more than the pass.
@@ -398,7 +442,7 @@ class Runner {
         ++stats_[m.node].computes;
       }
     }
-    Image image(w, h);
+    Image image(rootNode.layout.data, rootNode.layout.display);
     image.camera = header.camera;
     image.attributes = std::move(header.attributes);
     for (size_t c = 0; c < out.size(); ++c) image.addChannel(out[c], ChannelData(std::move(outputs[c])));

@@ -165,7 +165,7 @@ int Graph::find(const std::string& name) const {
 Layout Graph::refLayout(const Ref& ref) const {
   const Layout& p = nodes[ref.node].layout;
   if (ref.whole) return p;
-  Layout out{p.width, p.height, {}};
+  Layout out{p.data, p.display, {}};
   for (const auto& c : p.channels) {
     auto [l, ch] = splitChannelName(c);
     if (l == ref.layer) out.channels.push_back(ch);

@@ -29,6 +29,11 @@ const char* paramTypeName(ParamType type) {
   return "?";
 }
 
+Layout Layout::frame(int width, int height, std::vector<std::string> channels) {
+  const Box b{0, 0, width, height};
+  return {b, b, std::move(channels)};
+}
+
 bool Layout::has(const std::string& channel) const {
   for (const auto& c : channels)
     if (c == channel) return true;

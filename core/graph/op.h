@@ -57,10 +57,16 @@ struct InputSpec {
   std::string doc;
 };
 
-// What a node will produce: its size and full channel names ("diffuse.R"), known before it runs.
+// What a node will produce, known before it runs: its data window (the pixels it holds), its
+// display window (the frame they belong to; image.h) and its full channel names ("diffuse.R").
 struct Layout {
-  int width = 0, height = 0;
+  Box data, display;
   std::vector<std::string> channels;
+  // A plain frame: both windows [0, width) x [0, height).
+  static Layout frame(int width, int height, std::vector<std::string> channels = {});
+  // The data window's size: what each channel holds.
+  int width() const { return data.width(); }
+  int height() const { return data.height(); }
   bool has(const std::string& channel) const;
   std::vector<std::string> layers() const;  // in channel order; "" is the beauty
 };

@@ -98,7 +98,7 @@ Image defocus(const Image& image, const std::vector<float>& depth, const Defocus
   for (size_t p = 0; p < N; ++p)
     if (std::fabs(coc[p]) < 0.5f && !reached[p])
       for (size_t c = 0; c < C; ++c) out[c][p] = src[c][p];
-  Image result(W, H);
+  Image result(image.dataWindow(), image.displayWindow());
   for (size_t c = 0; c < C; ++c) result.addChannel(image.channels()[c].name, outPlanes[c]);
   result.camera = image.camera;
   return result;

@@ -42,7 +42,9 @@ inline constexpr size_t kMaxDefocusChannels = 15;
 // Defocuses every channel of `image` (premultiplied colour, alpha, anything linear) with the
 // per-pixel depth `depth` (distance along the viewing axis, one value per pixel). Pixels whose
 // circle of confusion is under half a pixel and that no nearer blurred pixel reaches are copied
-// bit-exactly. The result keeps the channel names and the camera of `image`. Throws prism::Error
+// bit-exactly. The result keeps the channel names, the windows and the camera of `image`; the
+// data window is blurred as a whole (an overscan border feeds the frame's edge) and nothing
+// beyond it is assumed. Throws prism::Error
 // for a depth of the wrong size or more than kMaxDefocusChannels channels.
 Image defocus(const Image& image, const std::vector<float>& depth, const DefocusLens& lens,
               const DefocusSettings& settings);

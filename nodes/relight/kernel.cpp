@@ -91,7 +91,7 @@ class Relighter {
     // What the inner loop would otherwise ask per pixel: each column's film offset (a division)
     // and each material's virtual flags.
     filmX_.resize(size_t(in.width));
-    for (size_t x = 0; x < filmX_.size(); ++x) filmX_[x] = view_.frame().filmX(float(x) + 0.5f);
+    for (size_t x = 0; x < filmX_.size(); ++x) filmX_[x] = view_.frame().filmX(float(int(x) + in.x0) + 0.5f);
     for (const auto& m : s.materials) {
       usesTangent_.push_back(m && m->usesTangent());
       usesLights_.push_back(m && m->usesLights());
@@ -106,7 +106,7 @@ class Relighter {
     const size_t w = size_t(in_.width);
     auto span = std::make_unique<Span>();
     for (int y = y0; y < y1; ++y) {
-      const float filmY = view_.frame().filmY(float(y) + 0.5f);
+      const float filmY = view_.frame().filmY(float(y + in_.y0) + 0.5f);
       for (size_t x0 = 0; x0 < w; x0 += kSpan) {
         const size_t x1 = std::min(w, x0 + kSpan);
         read(*span, x0, x1, size_t(y), filmY, c);

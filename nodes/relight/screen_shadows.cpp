@@ -18,7 +18,8 @@ glm::vec3 load(const Planes3& p, size_t i) { return {p[0][i], p[1][i], p[2][i]};
 
 ScreenShadowMap::ScreenShadowMap(const Setup& setup, const Inputs& in)
     : proj_(setup.camera.frame()), near_(setup.camera.near), far_(setup.camera.far), width_(in.width),
-      height_(in.height), pixelAngle_(2.0f * setup.camera.tanHalfFov() / float(in.height)) {
+      height_(in.height), x0_(in.x0), y0_(in.y0),
+      pixelAngle_(2.0f * setup.camera.tanHalfFov() / float(setup.camera.height)) {
   const size_t n = size_t(width_) * size_t(height_);
   const float inf = std::numeric_limits<float>::infinity();
   depth_.resize(n);
@@ -57,8 +58,10 @@ bool ScreenShadowMap::occluded(const glm::vec3& P, const glm::vec3& N, const glm
     if (t < 2.0f * footprint) continue;
     const glm::vec3 q = proj_.project(origin + t * L);
     if (!(q.z > near_)) return false;  // behind the camera: the screen knows nothing there
-    if (!(q.x >= 0.0f && q.y >= 0.0f && q.x < float(w) && q.y < float(h))) continue;
-    const float d = depth_[size_t(int(q.y)) * size_t(w) + size_t(int(q.x))];
+    // Display coordinates to the planes' (the same numbers without a data window offset).
+    const float qx = x0_ ? q.x - float(x0_) : q.x, qy = y0_ ? q.y - float(y0_) : q.y;
+    if (!(qx >= 0.0f && qy >= 0.0f && qx < float(w) && qy < float(h))) continue;
+    const float d = depth_[size_t(int(qy)) * size_t(w) + size_t(int(qx))];
     const float tolerance = 2.0f * q.z * pixelAngle_;
     const float behind = q.z - d;
     if (behind > tolerance && behind < s.thickness) return true;

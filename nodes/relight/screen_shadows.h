@@ -23,6 +23,7 @@ class ScreenShadowMap {
   CameraFrame proj_;  // the frame computed once: the march projects every step of every pixel
   float near_, far_;
   int width_, height_;
+  int x0_, y0_;  // the planes' origin in display coordinates
   float pixelAngle_;  // one pixel's angle, for footprints and depth tolerances
   std::vector<float> depth_;
   float extent_ = 0.0f;  // the P pass's diagonal: how far a distant light's march goes
