@@ -90,7 +90,17 @@ const A* attr(const Imf::Header& h, const char* name) {
   return h.findTypedAttribute<A>(name);
 }
 
-Box toBox(const Imath::Box2i& b) { return {b.min.x, b.min.y, b.max.x + 1, b.max.y + 1}; }
+// A header's window as a Box, refused by name when empty or so far out that sizes and unions of
+// windows would overflow an int (a damaged or hostile header; OpenEXR accepts any box).
+Box toBox(const Imath::Box2i& b, const std::string& file, const char* what) {
+  constexpr int kLimit = 1 << 30;
+  const bool inRange = b.min.x >= -kLimit && b.min.y >= -kLimit && b.max.x < kLimit && b.max.y < kLimit;
+  if (!inRange || b.min.x > b.max.x || b.min.y > b.max.y)
+    throw Error(file + ": the EXR's " + what + " [" + std::to_string(b.min.x) + ", " + std::to_string(b.min.y) +
+                "] - [" + std::to_string(b.max.x) + ", " + std::to_string(b.max.y) +
+                "] is empty or beyond 2^30 pixels from the origin");
+  return {b.min.x, b.min.y, b.max.x + 1, b.max.y + 1};
+}
 Imath::Box2i toImath(const Box& b) { return {{b.x0, b.y0}, {b.x1 - 1, b.y1 - 1}}; }
 
 // The camera's resolution is the display window's: an overscan render's camera is the frame's.
@@ -260,10 +270,12 @@ ImageHeader readImageHeader(const std::string& file) {
       const Imath::Box2i dw = in.header().dataWindow();
       header.width = dw.max.x - dw.min.x + 1;
       header.height = dw.max.y - dw.min.y + 1;
-      header.dataWindow = toBox(dw);
-      header.displayWindow = toBox(in.header().displayWindow());
+      header.dataWindow = toBox(dw, file, "data window");
+      header.displayWindow = toBox(in.header().displayWindow(), file, "display window");
       for (auto it = in.header().channels().begin(); it != in.header().channels().end(); ++it)
         header.channels.push_back(it.name());
+    } catch (const Error&) {
+      throw;
     } catch (const std::exception& e) {
       throw Error(file + ": cannot read EXR: " + e.what());
     }
@@ -289,8 +301,8 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
     const Imf::Header& h = in.header();
     const Imath::Box2i dw = h.dataWindow();
     const int w = dw.max.x - dw.min.x + 1, hgt = dw.max.y - dw.min.y + 1;
-    const Box display = toBox(h.displayWindow());
-    Image image(toBox(dw), display);
+    const Box display = toBox(h.displayWindow(), file, "display window");
+    Image image(toBox(dw, file, "data window"), display);
     std::vector<std::string> names;
     for (auto it = h.channels().begin(); it != h.channels().end(); ++it) {
       if (wanted && !wanted(it.name())) continue;
