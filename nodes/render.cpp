@@ -26,6 +26,7 @@ class Render : public graph::Op {
     options_.width = ctx.integer("width");
     options_.height = ctx.integer("height");
     options_.seed = uint32_t(ctx.integer("seed"));
+    options_.overscan = ctx.integer("overscan");
     if ((options_.width > 0) != (options_.height > 0))
       ctx.fail(options_.width > 0 ? "height" : "width", "give both width and height, or neither");
     try {
@@ -41,9 +42,10 @@ class Render : public graph::Op {
     for (const auto& f : scene_->files) stamp_ += ";" + f + "#" + fileStamp(f);
   }
   graph::Layout layout(graph::NodeContext&, const std::vector<graph::Layout>&) override {
-    const int w = options_.width > 0 ? options_.width : scene_->camera.width;
-    const int h = options_.height > 0 ? options_.height : scene_->camera.height;
-    return graph::Layout::frame(w, h, channels_);
+    const Box data = renderDataWindow(*scene_, options_);
+    const Box display{0, 0, options_.width > 0 ? options_.width : scene_->camera.width,
+                      options_.height > 0 ? options_.height : scene_->camera.height};
+    return {data, display, channels_};
   }
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>&, const graph::ChannelSet& demanded) override {
     RenderOptions o = options_;
@@ -90,7 +92,9 @@ graph::OpSpec renderOp() {
             kMaxResolution},
            {"height", graph::ParamType::Integer, 0, "override the camera's height (with width)", {}, 0,
             kMaxResolution},
-           {"seed", graph::ParamType::Integer, 0, "sampling seed", {}, 0, 2147483647}},
+           {"seed", graph::ParamType::Integer, 0, "sampling seed", {}, 0, 2147483647},
+           {"overscan", graph::ParamType::Integer, -1,
+            "pixels rendered beyond the frame on each side; -1: the scene's settings.overscan", {}, -1, kMaxOverscan}},
           [] { return std::make_unique<Render>(); }};
 }
 

@@ -43,6 +43,15 @@ Camera renderCamera(const Scene& scene, const RenderOptions& options) {
   return cam;
 }
 
+int overscanOf(const Scene& scene, const RenderOptions& options) {
+  const int o = options.overscan >= 0 ? options.overscan : scene.settings.overscan;
+  if (o > kMaxOverscan)
+    throw Error("overscan must be at most " + std::to_string(kMaxOverscan) + " pixels, got " + std::to_string(o));
+  return o;
+}
+
+Box dataWindowOf(const Camera& cam, int overscan) { return {-overscan, -overscan, cam.width + overscan, cam.height + overscan}; }
+
 glm::vec3 ambientIntensity(const Scene& scene) {
   glm::vec3 Ia(0.0f);
   for (const auto& l : scene.lights) Ia += l.ambient();
@@ -103,10 +112,11 @@ struct TileScratch {
 // write into the output planes.
 class FrameTracer {
  public:
-  FrameTracer(const Scene& scene, const Camera& cam, int spp, uint32_t seed, const Plan& plan,
+  FrameTracer(const Scene& scene, const Camera& cam, const Box& data, int spp, uint32_t seed, const Plan& plan,
               const EmbreeScene& geometry, const Integrator& integrator, Planes& planes)
       : scene_(scene),
         cam_(cam),
+        data_(data),
         frame_(cam.frame()),
         spp_(spp),
         invSpp_(1.0f / float(spp)),
@@ -115,8 +125,8 @@ class FrameTracer {
         geometry_(geometry),
         integrator_(integrator),
         planes_(planes),
-        tilesX_((cam.width + kTileSize - 1) / kTileSize),
-        tilesY_((cam.height + kTileSize - 1) / kTileSize) {}
+        tilesX_((data.width() + kTileSize - 1) / kTileSize),
+        tilesY_((data.height() + kTileSize - 1) / kTileSize) {}
 
   int tileCount() const { return tilesX_ * tilesY_; }
   void traceTile(int tile, Counters& count) const;
@@ -129,8 +139,18 @@ class FrameTracer {
   void addSample(const Hit* hit, const glm::vec3& origin, const glm::vec3& dir, TileScratch& scratch, Rng& rng,
                  Counters& count) const;
 
+  // The plane index of display pixel (x, y), and the key its random generator is seeded from:
+  // a frame pixel's key is its index in the frame, as without overscan, so the frame renders the
+  // same bits with or without a border; border pixels take keys above every frame index.
+  size_t planeIndex(int x, int y) const { return size_t(y - data_.y0) * size_t(data_.width()) + size_t(x - data_.x0); }
+  uint64_t rngKey(int x, int y) const {
+    if (x >= 0 && y >= 0 && x < cam_.width && y < cam_.height) return uint64_t(y) * uint64_t(cam_.width) + uint64_t(x);
+    return (uint64_t(1) << 39) | uint64_t(planeIndex(x, y));
+  }
+
   const Scene& scene_;
   const Camera& cam_;
+  const Box data_;  // display coordinates; the camera's frame is [0, width) x [0, height)
   const CameraFrame frame_;
   const int spp_;
   const float invSpp_;
@@ -145,17 +165,17 @@ class FrameTracer {
 void FrameTracer::traceTile(int tile, Counters& count) const {
   _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
   _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
-  const int x0 = (tile % tilesX_) * kTileSize, y0 = (tile / tilesX_) * kTileSize;
-  const int x1 = std::min(cam_.width, x0 + kTileSize), y1 = std::min(cam_.height, y0 + kTileSize);
+  const int x0 = data_.x0 + (tile % tilesX_) * kTileSize, y0 = data_.y0 + (tile / tilesX_) * kTileSize;
+  const int x1 = std::min(data_.x1, x0 + kTileSize), y1 = std::min(data_.y1, y0 + kTileSize);
   TileScratch scratch(plan_, planes_, integrator_.lightCount(), spp_, thinLens());
   for (int y = y0; y < y1; ++y)
     for (int x = x0; x < x1; ++x) tracePixel(x, y, scratch, count);
 }
 
 void FrameTracer::tracePixel(int x, int y, TileScratch& scratch, Counters& count) const {
-  const size_t pixel = size_t(y) * size_t(cam_.width) + size_t(x);
+  const size_t pixel = planeIndex(x, y);
   scratch.sum.clear();
-  Rng rng(uint64_t(pixel) ^ (uint64_t(seed_) << 40));
+  Rng rng(rngKey(x, y) ^ (uint64_t(seed_) << 40));
   shuffleStrata(scratch.rowStrata, rng);
   if (thinLens()) {
     // The lens gets its own Latin hypercube, decorrelated from the film position's.
@@ -253,8 +273,8 @@ Counters traceTiles(const FrameTracer& tracer, int threads, bool progressLine) {
 }
 
 // The planes as an image, with the camera and the scene's materials and lights in its header.
-Image imageWithHeader(const Scene& scene, const Camera& cam, Planes planes) {
-  Image image(cam.width, cam.height);
+Image imageWithHeader(const Scene& scene, const Camera& cam, const Box& data, Planes planes) {
+  Image image(data, Box{0, 0, cam.width, cam.height});
   for (size_t i = 0; i < planes.data.size(); ++i) image.addChannel(planes.names[i], std::move(planes.data[i]));
   image.camera = cam;
   nlohmann::json materials = nlohmann::json::array();
@@ -274,26 +294,31 @@ size_t planeCount(const Plan& plan) {
   return n;
 }
 
-std::string planesText(size_t planes, const Camera& cam) {
-  return "rendering " + std::to_string(planes) + " planes of " + std::to_string(cam.width) + "x" +
-         std::to_string(cam.height);
+std::string planesText(size_t planes, const Box& data) {
+  return "rendering " + std::to_string(planes) + " planes of " + std::to_string(data.width()) + "x" +
+         std::to_string(data.height());
 }
 
 }  // namespace
 
+Box renderDataWindow(const Scene& scene, const RenderOptions& options) {
+  return dataWindowOf(renderCamera(scene, options), overscanOf(scene, options));
+}
+
 uint64_t renderPlaneBytes(const Scene& scene, const RenderOptions& options) {
-  const Camera cam = renderCamera(scene, options);
-  return planeBytes(planeCount(makePlan(scene, options.passes)), uint64_t(cam.width), uint64_t(cam.height));
+  const Box data = renderDataWindow(scene, options);
+  return planeBytes(planeCount(makePlan(scene, options.passes)), uint64_t(data.width()), uint64_t(data.height()));
 }
 
 RenderResult render(const Scene& scene, const RenderOptions& options) {
   const Camera cam = renderCamera(scene, options);
+  const Box data = dataWindowOf(cam, overscanOf(scene, options));
   const int spp = options.spp > 0 ? options.spp : scene.settings.spp;
   const Plan plan = makePlan(scene, options.passes);
   // Before the geometry is built and the tiles traced: the planes are the render's one large
   // allocation, and finding out they do not fit after the tracing wastes all of it.
-  checkMemory(planeBytes(planeCount(plan), uint64_t(cam.width), uint64_t(cam.height)),
-              options.sceneFile.empty() ? std::string("render") : options.sceneFile, planesText(planeCount(plan), cam));
+  checkMemory(planeBytes(planeCount(plan), uint64_t(data.width()), uint64_t(data.height())),
+              options.sceneFile.empty() ? std::string("render") : options.sceneFile, planesText(planeCount(plan), data));
   const auto lights = directLights(scene);
 
   RenderResult result;
@@ -309,8 +334,8 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
 
   const auto renderStart = std::chrono::steady_clock::now();
   const Integrator integrator(scene, geometry, textures, lights, ambientIntensity(scene));
-  Planes planes = allocatePlanes(plan.layers, size_t(cam.width) * size_t(cam.height));
-  const FrameTracer tracer(scene, cam, spp, options.seed, plan, geometry, integrator, planes);
+  Planes planes = allocatePlanes(plan.layers, size_t(data.width()) * size_t(data.height()));
+  const FrameTracer tracer(scene, cam, data, spp, options.seed, plan, geometry, integrator, planes);
   const Counters count = traceTiles(tracer, options.threads, options.progress);
   stats.renderSeconds = secondsSince(renderStart);
   stats.primaryRays = count.primary;
@@ -319,7 +344,7 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
   stats.reflectionRays = count.reflection;
   stats.indirectRays = count.indirect;
 
-  result.image = imageWithHeader(scene, cam, std::move(planes));
+  result.image = imageWithHeader(scene, cam, data, std::move(planes));
   return result;
 }
 

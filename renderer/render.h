@@ -18,6 +18,7 @@ struct RenderOptions {
   int spp = 0;                      // 0: the scene's settings.spp
   std::vector<std::string> passes;  // layer names ("beauty" for R G B A); empty: every pass
   int width = 0, height = 0;        // 0: the camera's resolution
+  int overscan = -1;                // pixels beyond the frame on each side; -1: settings.overscan
   int threads = 0;                  // 0: all cores
   bool progress = false;            // a progress line on stderr
   uint32_t seed = 0;
@@ -40,6 +41,10 @@ struct RenderResult {
   Image image;
   RenderStats stats;
 };
+
+// The data window a render with these options fills: the camera's frame grown by the overscan on
+// each side (display coordinates; the frame is [0, width) x [0, height)). Throws for a bad size.
+Box renderDataWindow(const Scene& scene, const RenderOptions& options);
 
 // Every pass this scene can produce, in file order ("beauty", "ambient", ..., "zdepth").
 std::vector<std::string> availablePasses(const Scene& scene);

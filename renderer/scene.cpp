@@ -383,6 +383,7 @@ Scene parseScene(const nlohmann::json& json, const std::string& file) {
     scene.settings.reflectionDepth = s.integer("reflection_depth", 2, 0, 64);
     scene.settings.indirectSamples = s.integer("indirect_samples", 0, 0, 1 << 16);
     scene.settings.indirectDepth = s.integer("indirect_depth", 1, 0, 64);
+    scene.settings.overscan = s.integer("overscan", 0, 0, kMaxOverscan);
     s.finish();
   }
 

@@ -52,7 +52,12 @@ struct RenderSettings {
   int reflectionDepth = 2;  // mirror bounces along a path
   int indirectSamples = 0;  // hemisphere samples at the first hit per camera sample; 0: none
   int indirectDepth = 1;    // diffuse bounces along a path
+  int overscan = 0;         // pixels rendered beyond the frame on each side
 };
+
+// Overscan bound: a border this wide already exceeds any blur or shadow march a node reaches for,
+// and it keeps every data window's pixel count far below the renderer's seed space.
+constexpr int kMaxOverscan = 4096;
 
 struct Scene {
   std::string file;

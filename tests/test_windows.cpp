@@ -198,3 +198,51 @@ TEST(GraphWindows, InputsOfDifferentDisplayWindowsAreRefused) {
   EXPECT_FALSE(fs::exists(dir + "/out")) << r.output;
 }
 
+TEST(Overscan, TheFrameRendersTheSameBitsWithAndWithoutABorder) {
+  const Scene scene = parseScene(lecture(), lecturePath());
+  RenderOptions o;
+  o.width = kW;
+  o.height = kH;
+  o.spp = 4;  // several samples: each pixel's random sequence must not depend on the border
+  o.overscan = 0;
+  const Image plain = render(scene, o).image;
+  o.overscan = kOverscan;
+  const Image over = render(scene, o).image;
+  const Box frame{0, 0, kW, kH};
+  EXPECT_EQ(plain.dataWindow(), frame);
+  EXPECT_EQ(over.displayWindow(), frame);
+  EXPECT_EQ(over.dataWindow(), (Box{-kOverscan, -kOverscan, kW + kOverscan, kH + kOverscan}))
+      << describeBox(over.dataWindow());
+  ASSERT_TRUE(over.camera);
+  EXPECT_EQ(over.camera->width, kW);
+  expectEqualInside(plain, over, frame, "overscan render vs plain render in the frame");
+  // The border holds the scene beyond the frame, not zeros: the ground plane spans the frame's width.
+  double border = 0;
+  for (int y = 0; y < kH; ++y) border += std::fabs(atDisplay(over, "R", -3, y)) + std::fabs(atDisplay(over, "R", kW + 2, y));
+  EXPECT_GT(border, 0.0);
+}
+
+TEST(Overscan, SceneSettingAndWrittenFileCarryTheBorder) {
+  const std::string dir = scratchDir();
+  json scene = lecture();
+  scene["settings"]["overscan"] = 3;
+  scene["camera"]["resolution"] = {40, 30};
+  const std::string sceneFile = dir + "/scene.json";
+  writeText(sceneFile, scene.dump());
+  runGraph(dir, {{"passes", {{"op", "render"}, {"scene", sceneFile}}},
+                 {"w", {{"op", "write"}, {"input", "passes.beauty"}, {"file", "beauty.exr"}}},
+                 {"p", {{"op", "write"}, {"input", "passes.beauty"}, {"file", "beauty.png"}}}});
+  const OiioWindows w = oiioWindows(dir + "/out/beauty.exr");
+  EXPECT_EQ(w.data, (Box{-3, -3, 43, 33})) << describeBox(w.data);
+  EXPECT_EQ(w.display, (Box{0, 0, 40, 30})) << describeBox(w.display);
+  // A preview shows the frame.
+  const OiioWindows png = oiioWindows(dir + "/out/beauty.png");
+  EXPECT_EQ(png.data, (Box{0, 0, 40, 30})) << describeBox(png.data);
+
+  scene["settings"]["overscan"] = -1;
+  writeText(sceneFile, scene.dump());
+  const auto r = runPrism("render " + sceneFile + " -o " + dir + "/x.exr");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("overscan"), std::string::npos) << r.output;
+}
+
