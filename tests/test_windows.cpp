@@ -246,3 +246,70 @@ TEST(Overscan, SceneSettingAndWrittenFileCarryTheBorder) {
   EXPECT_NE(r.output.find("overscan"), std::string::npos) << r.output;
 }
 
+// relight is per pixel (without screen-space shadows): on an overscan render it gives the frame's
+// pixels of the plain render's relight, bit for bit.
+TEST(Overscan, RelightOfAnOverscanRenderEqualsThePlainOneInTheFrame) {
+  const std::string dir = scratchDir();
+  const json lights = json::array({{{"type", "point"}, {"name", "key"}, {"from", {3, 5, 5}}, {"intensity", 32}},
+                                   {{"type", "ambient"}, {"name", "fill"}, {"intensity", 0.1}}});
+  auto nodesFor = [&](int overscan) {
+    json passes = {{"op", "render"}, {"scene", lecturePath()}, {"width", kW}, {"height", kH},
+                   {"spp", 1}, {"overscan", overscan}};
+    return json{{"passes", passes},
+                {"relit", {{"op", "relight"}, {"N", "passes.N"}, {"P", "passes.P"}, {"albedo", "passes.albedo"},
+                           {"id", "passes.material"}, {"beauty", "passes.beauty"},
+                           {"old_diffuse", "passes.diffuse_key"}, {"old_specular", "passes.specular_key"},
+                           {"lights", lights}}},
+                {"w", {{"op", "write"}, {"input", "relit"}, {"file", "relit.exr"}}}};
+  };
+  fs::create_directories(dir + "/plain");
+  fs::create_directories(dir + "/over");
+  runGraph(dir + "/plain", nodesFor(0));
+  runGraph(dir + "/over", nodesFor(kOverscan));
+  const Image plain = readExr(dir + "/plain/out/relit.exr");
+  const Image over = readExr(dir + "/over/out/relit.exr");
+  EXPECT_EQ(over.dataWindow(), (Box{-kOverscan, -kOverscan, kW + kOverscan, kH + kOverscan}));
+  EXPECT_EQ(over.displayWindow(), (Box{0, 0, kW, kH}));
+  expectEqualInside(plain, over, Box{0, 0, kW, kH}, "relight of overscan vs plain render");
+}
+
+// zdefocus spreads pixels over their neighbours, so the frame's edge sees the border's pixels
+// where the plain render had none: the two agree away from the edge. Layered's in-fill works on
+// a pyramid of the whole data window, so it is compared with a tolerance (docs/dof.md).
+TEST(Overscan, ZdefocusOfAnOverscanRenderAgreesInsideTheFrame) {
+  const std::string dir = scratchDir();
+  const double maxRadius = 4;
+  auto nodesFor = [&](int overscan, const std::string& method) {
+    json passes = {{"op", "render"}, {"scene", sourcePath("graphs/scenes/dof_pinhole.json")}, {"width", kW},
+                   {"height", kH}, {"spp", 1}, {"overscan", overscan}};
+    return json{{"sharp", passes},
+                {"dof", {{"op", "zdefocus"}, {"image", "sharp.beauty"}, {"depth", "sharp.depth"}, {"aperture", 0.3},
+                         {"max_radius", maxRadius}, {"method", method}}},
+                {"w", {{"op", "write"}, {"input", "dof"}, {"file", "dof.exr"}}}};
+  };
+  for (const std::string method : {"gather", "layered"}) {
+    const std::string p = dir + "/plain_" + method, o = dir + "/over_" + method;
+    fs::create_directories(p);
+    fs::create_directories(o);
+    runGraph(p, nodesFor(0, method));
+    runGraph(o, nodesFor(kOverscan, method));
+    const Image plain = readExr(p + "/out/dof.exr"), over = readExr(o + "/out/dof.exr");
+    EXPECT_EQ(over.dataWindow(), (Box{-kOverscan, -kOverscan, kW + kOverscan, kH + kOverscan}));
+    const int m = int(maxRadius) + 1;
+    double maxErr = 0, peak = 0, edgeErr = 0;
+    for (const auto& c : plain.channels())
+      for (int y = 0; y < kH; ++y)
+        for (int x = 0; x < kW; ++x) {
+          const double a = atDisplay(plain, c.name, x, y), b = atDisplay(over, c.name, x, y);
+          peak = std::max(peak, std::fabs(a));
+          const bool inner = x >= m && y >= m && x < kW - m && y < kH - m;
+          (inner ? maxErr : edgeErr) = std::max(inner ? maxErr : edgeErr, std::fabs(a - b));
+        }
+    std::printf("[ figure ] zdefocus %s, overscan %d vs plain: max |diff| %.3g inside (peak %.3g), %.3g within %d px "
+                "of the edge\n",
+                method.c_str(), kOverscan, maxErr, peak, edgeErr, m);
+    EXPECT_GT(peak, 0.1);
+    if (method == "gather") EXPECT_EQ(maxErr, 0.0) << method;
+    else EXPECT_LE(maxErr, 1e-5 * peak) << method;
+  }
+}
