@@ -76,7 +76,8 @@ class FresnelMix : public graph::Op {
     return r;
   }
 
-  Image compute(graph::ComputeContext& ctx, const std::vector<Image>& given, const graph::ChannelSet& demanded) override {
+  Image compute(graph::ComputeContext& ctx, const std::vector<Image>& given,
+                const graph::ChannelSet& demanded) override {
     std::vector<Image> in;  // on one grid; shared buffers, no copy, where the windows agree already
     for (const Image& im : given) in.push_back(im.empty() ? im : conformTo(im, data_));
     const auto input = [&](int s) -> const Image& { return in[size_t(slot_[s])]; };
@@ -88,7 +89,8 @@ class FresnelMix : public graph::Op {
     std::atomic<size_t> unlit{0}, nonFinite{0};
     auto body = [&](const tbb::blocked_range<size_t>& r) {
       PixelCounts counts;
-      for (size_t i = r.begin(); i < r.end(); ++i) blendPixel(planes, byId, view, int(i % w) + data_.x0, int(i / w) + data_.y0, i, counts);
+      for (size_t i = r.begin(); i < r.end(); ++i)
+        blendPixel(planes, byId, view, int(i % w) + data_.x0, int(i / w) + data_.y0, i, counts);
       unlit += counts.unlit;
       nonFinite += counts.nonFinite;
     };
@@ -126,7 +128,8 @@ class FresnelMix : public graph::Op {
   // The camera: the parameter first, else a header's.
   Camera cameraFor(const graph::ComputeContext& ctx, const InputOf& input) const {
     std::optional<Camera> cam;
-    if (!camera_.empty()) cam = parseCamera(JsonReader(camera_, where_, "parameter 'camera'"), std::pair{display_.width(), display_.height()});
+    if (!camera_.empty())
+      cam = parseCamera(JsonReader(camera_, where_, "parameter 'camera'"), std::pair{display_.width(), display_.height()});
     for (int s : {kP, kN, kA})
       if (!cam && input(s).camera) cam = input(s).camera;
     if (!cam)

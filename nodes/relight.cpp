@@ -126,7 +126,8 @@ class Relight : public graph::Op {
     return r;
   }
 
-  Image compute(graph::ComputeContext& ctx, const std::vector<Image>& given, const graph::ChannelSet& demanded) override {
+  Image compute(graph::ComputeContext& ctx, const std::vector<Image>& given,
+                const graph::ChannelSet& demanded) override {
     std::vector<Image> in;  // on one grid; shared buffers, no copy, where the windows agree already
     for (const Image& im : given) in.push_back(im.empty() ? im : conformTo(im, data_));
     const auto input = [&](int s) -> const Image* { return slot_[s] < 0 ? nullptr : &in[size_t(slot_[s])]; };

@@ -50,7 +50,9 @@ int overscanOf(const Scene& scene, const RenderOptions& options) {
   return o;
 }
 
-Box dataWindowOf(const Camera& cam, int overscan) { return {-overscan, -overscan, cam.width + overscan, cam.height + overscan}; }
+Box dataWindowOf(const Camera& cam, int overscan) {
+  return {-overscan, -overscan, cam.width + overscan, cam.height + overscan};
+}
 
 glm::vec3 ambientIntensity(const Scene& scene) {
   glm::vec3 Ia(0.0f);
@@ -318,7 +320,8 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
   // Before the geometry is built and the tiles traced: the planes are the render's one large
   // allocation, and finding out they do not fit after the tracing wastes all of it.
   checkMemory(planeBytes(planeCount(plan), uint64_t(data.width()), uint64_t(data.height())),
-              options.sceneFile.empty() ? std::string("render") : options.sceneFile, planesText(planeCount(plan), data));
+              options.sceneFile.empty() ? std::string("render") : options.sceneFile,
+              planesText(planeCount(plan), data));
   const auto lights = directLights(scene);
 
   RenderResult result;

@@ -218,7 +218,8 @@ TEST(Overscan, TheFrameRendersTheSameBitsWithAndWithoutABorder) {
   expectEqualInside(plain, over, frame, "overscan render vs plain render in the frame");
   // The border holds the scene beyond the frame, not zeros: the ground plane spans the frame's width.
   double border = 0;
-  for (int y = 0; y < kH; ++y) border += std::fabs(atDisplay(over, "R", -3, y)) + std::fabs(atDisplay(over, "R", kW + 2, y));
+  for (int y = 0; y < kH; ++y)
+    border += std::fabs(atDisplay(over, "R", -3, y)) + std::fabs(atDisplay(over, "R", kW + 2, y));
   EXPECT_GT(border, 0.0);
 }
 
