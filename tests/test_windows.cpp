@@ -314,3 +314,24 @@ TEST(Overscan, ZdefocusOfAnOverscanRenderAgreesInsideTheFrame) {
     else EXPECT_LE(maxErr, 1e-5 * peak) << method;
   }
 }
+
+// fresnel_mix is per pixel too: its view directions are the frame's, border or not.
+TEST(Overscan, FresnelMixOfAnOverscanRenderEqualsThePlainOneInTheFrame) {
+  const std::string dir = scratchDir();
+  auto nodesFor = [&](int overscan) {
+    json passes = {{"op", "render"}, {"scene", sourcePath("graphs/scenes/fresnel.json")}, {"width", kW},
+                   {"height", kH}, {"spp", 1}, {"overscan", overscan}};
+    return json{{"passes", passes},
+                {"mixed", {{"op", "fresnel_mix"}, {"a", "passes.local"}, {"b", "passes.reflected"}, {"N", "passes.N"},
+                           {"P", "passes.P"}, {"id", "passes.material"}}},
+                {"w", {{"op", "write"}, {"input", "mixed"}, {"file", "mixed.exr"}}}};
+  };
+  fs::create_directories(dir + "/plain");
+  fs::create_directories(dir + "/over");
+  runGraph(dir + "/plain", nodesFor(0));
+  runGraph(dir + "/over", nodesFor(kOverscan));
+  const Image plain = readExr(dir + "/plain/out/mixed.exr");
+  const Image over = readExr(dir + "/over/out/mixed.exr");
+  EXPECT_EQ(over.dataWindow(), (Box{-kOverscan, -kOverscan, kW + kOverscan, kH + kOverscan}));
+  expectEqualInside(plain, over, Box{0, 0, kW, kH}, "fresnel_mix of overscan vs plain render");
+}
