@@ -6,6 +6,7 @@
 // which libprism_oiio.so (core/oiio_module.cpp, the only code that includes OIIO headers) fills
 // when it is first dlopen()ed. The table speaks only standard types: no exception, allocation
 // policy or OIIO type crosses the boundary.
+#include <map>
 #include <string>
 #include <vector>
 
@@ -15,6 +16,49 @@ struct PlanarPixels {
   int width = 0, height = 0;
   std::vector<std::string> channels;
   std::vector<std::vector<float>> planes;  // one per channel; empty for a header-only read
+};
+
+// A rectangle of pixels, (x, y) its top left in display coordinates (core/image.h's Box as plain
+// numbers, so this header needs nothing of prism's).
+struct Window {
+  int x = 0, y = 0, width = 0, height = 0;
+};
+
+// Planar float pixels of a data window inside a display window: what an ImageBuf holds, with
+// the channels apart. The input of an algorithm only points at the caller's planes.
+struct PixelsView {
+  Window data, display;
+  std::vector<std::string> channels;
+  std::vector<const float*> planes;  // one per channel, data.width * data.height values, rows from the top
+  int alphaChannel = -1;             // index in channels, for premult and unpremult
+};
+struct WindowedPixels {
+  Window data, display;
+  std::vector<std::string> channels;
+  std::vector<std::vector<float>> planes;
+};
+
+// One ImageBufAlgo operation by name, with what it needs. The module runs it on an ImageBuf whose
+// data window and display window (full window) are the input's, exactly as oiiotool would.
+//   blur       make_kernel("gaussian", width, height) and convolve
+//   median     median_filter(width, height)
+//   fixnan     fixNonFinite; strings["mode"] "box3" or "black"; counters["pixels_fixed"]
+//   premult, unpremult   alphaChannel of the input
+//   crop       crop to `box` (the display window is kept)
+//   cut        cut to `box` (moved to the origin; display window = data window)
+//   resize     resize to data window `box` in display window `display`; strings["filter"]
+//   fit        fit into display window `display`; strings["filter"], strings["fillmode"]
+//              (letterbox, width, height), numbers["exact"] (0 or 1)
+//   warp       warp by the 3x3 row-vector `matrix` (Imath's M33f order), strings["filter"];
+//              the data window and display window are kept, pixels outside are black
+// An empty filter name is ImageBufAlgo's own choice for the operation.
+struct Algorithm {
+  std::string name;
+  std::map<std::string, double> numbers;
+  std::map<std::string, std::string> strings;
+  Window box, display;
+  std::vector<float> matrix;
+  int threads = 0;  // 0: OpenImageIO's default (every core)
 };
 
 struct TextureInfo {
@@ -40,9 +84,15 @@ struct Api {
   // Decodes every pixel of every MIP level of the file's first image, a band at a time, and
   // keeps none: false with `error` set where any of it cannot be read (a truncated file).
   bool (*decodeAll)(const std::string& file, std::string& error);
+  // Runs `algorithm` on `in`; false with `error` set where OpenImageIO refuses (an unknown filter).
+  // `counters` receives what the operation reports (pixels_fixed).
+  bool (*runAlgorithm)(const Algorithm& algorithm, const PixelsView& in, WindowedPixels& out,
+                       std::map<std::string, double>& counters, std::string& error);
+  // The names of OpenImageIO's 2D filters (Filter2D::get_filterdesc), in its order.
+  std::vector<std::string> (*filterNames)();
 };
 
-constexpr int kApiVersion = 2;
+constexpr int kApiVersion = 3;
 
 // The table, loading the module on the first call; throws prism::Error where it cannot. The
 // module is found at $PRISM_OIIO_MODULE, else where the build put it.
