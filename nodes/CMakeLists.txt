@@ -5,6 +5,8 @@
 # prism_render_node with the registry, which lists it among the built-in ops.
 add_library(prism_nodes STATIC
   add.cpp
+  algorithm.cpp
+  blur.cpp
   clamp.cpp
   colorspace.cpp
   constant.cpp
@@ -16,13 +18,16 @@ add_library(prism_nodes STATIC
   dof/layered.cpp
   dof/push_pull.cpp
   file_stamp.cpp
+  fixnan.cpp
   fresnel_mix.cpp
   grade.cpp
   light_mix.cpp
+  median.cpp
   mix.cpp
   multiply.cpp
   over.cpp
   pixel_op.cpp
+  premultiply.cpp
   read.cpp
   relight.cpp
   relight/kernel.cpp

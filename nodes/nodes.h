@@ -34,5 +34,10 @@ graph::OpSpec relightOp();
 graph::OpSpec fresnelMixOp();
 graph::OpSpec lightMixOp();
 graph::OpSpec zdefocusOp();
+graph::OpSpec blurOp();
+graph::OpSpec medianOp();
+graph::OpSpec fixnanOp();
+graph::OpSpec premultiplyOp();
+graph::OpSpec unpremultiplyOp();
 
 }  // namespace prism::nodes

@@ -41,7 +41,7 @@ const nlohmann::json kRender = {{"op", "render"}, {"scene", scene()}};
 
 TEST(GraphErrors, UnknownOp) {
   const auto dir = scratchDir();
-  expectRefused(dir, runBad(dir, {{"x", {{"op", "blur"}}}}), "x", "op", "unknown op 'blur' (known: read, write");
+  expectRefused(dir, runBad(dir, {{"x", {{"op", "sharpen"}}}}), "x", "op", "unknown op 'sharpen' (known: read, write");
 }
 
 TEST(GraphErrors, UnknownParameter) {

@@ -1,0 +1,36 @@
+// median: the median of each pixel's window per channel, as oiiotool --median WxH
+// (ImageBufAlgo::median_filter); removes speckles (fireflies, stray NaN-free outliers) and keeps edges.
+#include "nodes/algorithm.h"
+#include "nodes/nodes.h"
+
+namespace prism::nodes {
+
+namespace {
+
+class Median : public ChannelwiseOp {
+ public:
+  void configure(graph::NodeContext& ctx) override { size_ = sizeParam(ctx, "size", true, 1, 255); }
+
+ protected:
+  oiio::Algorithm algorithm() const override {
+    oiio::Algorithm a;
+    a.name = "median";
+    a.numbers = {{"width", size_.first}, {"height", size_.second}};
+    return a;
+  }
+
+ private:
+  std::pair<double, double> size_;
+};
+
+}  // namespace
+
+graph::OpSpec medianOp() {
+  return {"median", "median filter of every channel (ImageBufAlgo median_filter, as oiiotool --median)",
+          {{"input", graph::InputArity::One, "the image"}},
+          {{"size", graph::ParamType::Numbers, 3.0,
+            "window in whole pixels: one for both axes or [width, height]", {}, 1, 255}},
+          [] { return std::make_unique<Median>(); }};
+}
+
+}  // namespace prism::nodes

@@ -1,0 +1,250 @@
+// The standard compositing ops against oiiotool: each node equals the oiiotool command for the
+// same operation on the same small EXR (run from here through popen) to 1e-6, and each op
+// computes only the channels asked of it.
+#include "core/graph/engine.h"
+#include "core/image_io.h"
+#include "core/oiio.h"
+#include "nodes/algorithm.h"
+#include "nodes/nodes.h"
+#include "tests/support.h"
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <limits>
+#include <random>
+
+namespace fs = std::filesystem;
+using namespace prism;
+using namespace prism::test;
+using prism::nodes::boxOf;
+
+namespace {
+
+constexpr int kW = 64, kH = 48;
+constexpr double kTolerance = 1e-6;
+
+// R G B A with an alpha that is 0 in places, smooth structure plus noise (so filters have
+// something to do), and `nonFinite` NaN/Inf values scattered for fixnan.
+Image testImage(int nonFinite = 0, const std::vector<std::string>& layers = {""}) {
+  Image image(kW, kH);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  for (const auto& layer : layers)
+    for (const char* c : {"R", "G", "B", "A"}) {
+      std::vector<float> v(image.pixelCount());
+      for (int y = 0; y < kH; ++y)
+        for (int x = 0; x < kW; ++x) {
+          const float smooth = 0.5f + 0.4f * std::sin(0.2f * float(x) + float(c[0])) * std::cos(0.15f * float(y));
+          float value = std::string(c) == "A" ? (x < 6 ? 0.0f : std::min(1.0f, smooth + 0.3f)) : smooth + 0.3f * u(rng);
+          v[size_t(y) * kW + size_t(x)] = value;
+        }
+      image.addChannel(joinChannelName(layer, c), std::move(v));
+    }
+  if (nonFinite) {
+    std::vector<float> r = *image.channel("R").data;
+    std::uniform_int_distribution<size_t> at(0, r.size() - 1);
+    for (int k = 0; k < nonFinite; ++k)
+      r[at(rng)] = k % 3 == 0 ? std::numeric_limits<float>::infinity() : std::numeric_limits<float>::quiet_NaN();
+    Image with(kW, kH);
+    with.addChannel("R", std::move(r));
+    for (const auto& c : image.channels())
+      if (c.name != "R") with.addChannel(c.name, c.data);
+    image = with;
+  }
+  return image;
+}
+
+// Runs oiiotool on `in` with `args`, its result written as float to `out`; fails the test if it fails.
+void oiiotool(const std::string& in, const std::string& args, const std::string& out) {
+  const std::string cmd = "oiiotool " + in + " " + args + " -d float -o " + out + " 2>&1";
+  FILE* pipe = popen(cmd.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string text;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) text.append(buf.data(), n);
+  ASSERT_EQ(pclose(pipe), 0) << cmd << "\n" << text;
+}
+
+struct Run {
+  graph::Graph graph;
+  graph::RunResult result;
+};
+
+// `node` reads dir/in.exr as "in" and is written to dir/out/result.exr.
+Run runNode(const std::string& dir, const nlohmann::json& node, const std::vector<std::string>& layers = {}) {
+  nlohmann::json nodes = {{"in", {{"op", "read"}, {"file", dir + "/in.exr"}}},
+                          {"op", node},
+                          {"out", {{"op", "write"}, {"input", "op"}, {"file", "result.exr"}, {"layers", layers}}}};
+  const std::string file = dir + "/graph.json";
+  writeText(file, nlohmann::json{{"prism_graph", 1}, {"nodes", nodes}}.dump(2));
+  graph::LoadOptions lo;
+  lo.outDir = dir + "/out";
+  Run r{graph::loadGraph(file, nodes::builtinOps(), lo), {}};
+  r.result = graph::run(r.graph);
+  return r;
+}
+
+// Largest |a - b| over every channel of `a` (which `b` must have, at the same size); a NaN where
+// the other has none counts as infinite.
+double maxDifference(const Image& a, const Image& b) {
+  EXPECT_EQ(a.width(), b.width());
+  EXPECT_EQ(a.height(), b.height());
+  if (a.width() != b.width() || a.height() != b.height()) return HUGE_VAL;
+  double worst = 0;
+  for (const auto& ca : a.channels()) {
+    const Channel* cb = b.find(ca.name);
+    EXPECT_NE(cb, nullptr) << ca.name;
+    if (!cb) return HUGE_VAL;
+    for (size_t i = 0; i < ca.data->size(); ++i) {
+      const float x = (*ca.data)[i], y = (*cb->data)[i];
+      if (std::isnan(x) || std::isnan(y)) {
+        if (std::isnan(x) != std::isnan(y)) worst = HUGE_VAL;
+        continue;
+      }
+      if (x == y) continue;  // equal infinities
+      worst = std::max(worst, std::fabs(double(x) - double(y)));
+    }
+  }
+  return worst;
+}
+
+// prism's node against oiiotool's command on the same file; returns the largest difference.
+double versusOiiotool(const nlohmann::json& node, const std::string& args, const Image& input = testImage()) {
+  const std::string dir = scratchDir();
+  writeExr(input, dir + "/in.exr");
+  runNode(dir, node);
+  oiiotool(dir + "/in.exr", args, dir + "/reference.exr");
+  const Image ours = readExr(dir + "/out/result.exr"), theirs = readExr(dir + "/reference.exr");
+  const double d = maxDifference(ours, theirs);
+  std::printf("max |prism - oiiotool %s| = %.3g\n", args.c_str(), d);
+  return d;
+}
+
+double counter(const graph::NodeStats& s, const std::string& name) {
+  auto it = s.counters.find(name);
+  return it == s.counters.end() ? -1 : it->second;
+}
+
+}  // namespace
+
+TEST(StdOps, BlurEqualsOiiotool) {
+  EXPECT_LE(versusOiiotool({{"op", "blur"}, {"input", "in"}, {"size", {5, 3}}}, "--blur 5x3"), kTolerance);
+  EXPECT_LE(versusOiiotool({{"op", "blur"}, {"input", "in"}, {"size", 7}}, "--blur 7x7"), kTolerance);
+}
+
+TEST(StdOps, BlurChangesThePixels) {
+  // Equal to oiiotool would also hold for two ops that do nothing: the blur must move values.
+  const std::string dir = scratchDir();
+  writeExr(testImage(), dir + "/in.exr");
+  runNode(dir, {{"op", "blur"}, {"input", "in"}, {"size", 5}});
+  EXPECT_GT(maxDifference(readExr(dir + "/out/result.exr"), testImage()), 0.01);
+}
+
+TEST(StdOps, MedianEqualsOiiotool) {
+  EXPECT_LE(versusOiiotool({{"op", "median"}, {"input", "in"}, {"size", {3, 5}}}, "--median 3x5"), kTolerance);
+}
+
+TEST(StdOps, FixnanEqualsOiiotoolAndCountsRepairs) {
+  const Image input = testImage(40);
+  size_t bad = 0;
+  for (float v : *input.channel("R").data) bad += !std::isfinite(v);
+  ASSERT_GT(bad, 20u);
+  for (const std::string mode : {"box3", "black"}) {
+    EXPECT_LE(versusOiiotool({{"op", "fixnan"}, {"input", "in"}, {"mode", mode}}, "--fixnan " + mode, input), kTolerance)
+        << mode;
+    const std::string dir = scratchDir();
+    writeExr(input, dir + "/in.exr");
+    const auto r = runNode(dir, {{"op", "fixnan"}, {"input", "in"}, {"mode", mode}});
+    EXPECT_EQ(counter(r.result.node("op"), "pixels_fixed"), double(bad)) << mode;
+    for (float v : *readExr(dir + "/out/result.exr").channel("R").data) ASSERT_TRUE(std::isfinite(v)) << mode;
+  }
+}
+
+TEST(StdOps, PremultiplyAndUnpremultiplyEqualOiiotool) {
+  EXPECT_LE(versusOiiotool({{"op", "premultiply"}, {"input", "in"}}, "--premult"), kTolerance);
+  EXPECT_LE(versusOiiotool({{"op", "unpremultiply"}, {"input", "in"}}, "--unpremult"), kTolerance);
+}
+
+TEST(StdOps, PremultiplyUsesEachLayersOwnAlpha) {
+  const std::string dir = scratchDir();
+  writeExr(testImage(0, {"", "fg"}), dir + "/in.exr");
+  runNode(dir, {{"op", "premultiply"}, {"input", "in"}});
+  const Image in = readExr(dir + "/in.exr"), out = readExr(dir + "/out/result.exr");
+  for (int y = 0; y < kH; y += 7)
+    for (int x = 0; x < kW; x += 5) {
+      EXPECT_EQ(at(out, "fg.G", x, y), at(in, "fg.G", x, y) * at(in, "fg.A", x, y));
+      EXPECT_EQ(at(out, "fg.A", x, y), at(in, "fg.A", x, y));
+      EXPECT_EQ(at(out, "B", x, y), at(in, "B", x, y) * at(in, "A", x, y));
+    }
+}
+
+TEST(StdOps, ModuleKeepsWindows) {
+  // The windows the ops rely on, through the module table: a crop keeps the display window and
+  // moves the data window; a fit into a wider format letterboxes inside it.
+  const Image in = testImage();
+  oiio::PixelsView view;
+  view.data = {0, 0, kW, kH};
+  view.display = {0, 0, kW, kH};
+  view.channels = {"R"};
+  view.planes = {in.channel("R").data->data()};
+  oiio::Algorithm crop;
+  crop.name = "crop";
+  crop.box = {10, 5, 20, 30};
+  oiio::WindowedPixels out;
+  std::map<std::string, double> counters;
+  std::string error;
+  ASSERT_TRUE(oiio::api().runAlgorithm(crop, view, out, counters, error)) << error;
+  EXPECT_EQ(boxOf(out.data), (Box{10, 5, 30, 35}));
+  EXPECT_EQ(boxOf(out.display), (Box{0, 0, kW, kH}));
+  EXPECT_EQ(out.planes[0][0], at(in, "R", 10, 5));
+  oiio::Algorithm fit;
+  fit.name = "fit";
+  fit.display = {0, 0, 128, 48};
+  ASSERT_TRUE(oiio::api().runAlgorithm(fit, view, out, counters, error)) << error;
+  EXPECT_EQ(boxOf(out.display), (Box{0, 0, 128, 48}));
+  EXPECT_EQ(boxOf(out.data), (Box{32, 0, 96, 48}));
+  oiio::Algorithm bad;
+  bad.name = "resize";
+  bad.box = bad.display = {0, 0, 8, 8};
+  bad.strings["filter"] = "no-such-filter";
+  EXPECT_FALSE(oiio::api().runAlgorithm(bad, view, out, counters, error));
+  EXPECT_NE(error.find("no-such-filter"), std::string::npos) << error;
+}
+
+TEST(StdOps, FilterChoicesAreOpenImageIOsFilters) {
+  std::vector<std::string> expected = {"default"};
+  for (const auto& f : oiio::api().filterNames()) expected.push_back(f);
+  EXPECT_EQ(nodes::filterChoices(), expected);
+}
+
+TEST(StdOps, OpsComputeOnlyTheDemandedChannels) {
+  // Six layers of R G B A; the write takes one layer of each op's result.
+  const std::vector<std::string> layers = {"", "diffuse", "specular", "emission", "indirect", "albedo"};
+  const std::string dir = scratchDir();
+  writeExr(testImage(0, layers), dir + "/in.exr");
+  const std::vector<nlohmann::json> ops = {
+      {{"op", "blur"}, {"input", "in"}, {"size", 3}},
+      {{"op", "median"}, {"input", "in"}},
+      {{"op", "fixnan"}, {"input", "in"}},
+      {{"op", "premultiply"}, {"input", "in"}},
+  };
+  for (const auto& op : ops) {
+    const auto r = runNode(dir, op, {"specular"});
+    const auto& s = r.result.node("op");
+    EXPECT_EQ(s.computes, 1) << op;
+    EXPECT_EQ(s.demanded.size(), 4u) << op;
+    // The read decodes the layer asked for.
+    EXPECT_EQ(counter(r.result.node("in"), "channels_read"), 4) << op;
+    if (op["op"] == "blur") {
+      EXPECT_EQ(counter(s, "channels_filtered"), 4) << op;
+    }
+    if (op["op"] == "premultiply") {
+      EXPECT_EQ(counter(s, "channels_scaled"), 3) << op;
+    }
+  }
+}
