@@ -17,6 +17,7 @@ add_library(prism_nodes STATIC
   dof/kernel.cpp
   dof/layered.cpp
   dof/push_pull.cpp
+  expression.cpp
   file_stamp.cpp
   fixnan.cpp
   fresnel_mix.cpp
@@ -39,7 +40,8 @@ add_library(prism_nodes STATIC
   zdefocus.cpp
 )
 target_include_directories(prism_nodes PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(prism_nodes PUBLIC prism_core)
+# muparser evaluates the expression op's formulas (nodes/expression.cpp).
+target_link_libraries(prism_nodes PUBLIC prism_core PRIVATE PkgConfig::MUPARSER)
 
 add_library(prism_render_node STATIC
   registry.cpp

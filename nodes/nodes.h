@@ -39,5 +39,6 @@ graph::OpSpec medianOp();
 graph::OpSpec fixnanOp();
 graph::OpSpec premultiplyOp();
 graph::OpSpec unpremultiplyOp();
+graph::OpSpec expressionOp();
 
 }  // namespace prism::nodes

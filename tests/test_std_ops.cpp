@@ -1,6 +1,7 @@
 // The standard compositing ops against oiiotool: each node equals the oiiotool command for the
-// same operation on the same small EXR (run from here through popen) to 1e-6, and each op
-// computes only the channels asked of it.
+// same operation on the same small EXR (run from here through popen) to 1e-6, the expression op
+// equals a hand computation, its errors name the node, the parameter and the column before
+// anything is written, and each op computes only the channels asked of it.
 #include "core/graph/engine.h"
 #include "core/image_io.h"
 #include "core/oiio.h"
@@ -222,6 +223,73 @@ TEST(StdOps, FilterChoicesAreOpenImageIOsFilters) {
   EXPECT_EQ(nodes::filterChoices(), expected);
 }
 
+TEST(StdOps, ExpressionEqualsTheHandComputation) {
+  const std::string dir = scratchDir();
+  Image in = testImage(0, {"", "diffuse"});
+  std::vector<float> z(in.pixelCount());
+  for (size_t i = 0; i < z.size(); ++i) z[i] = float(i % 23);
+  in.addChannel("depth.Z", z);
+  writeExr(in, dir + "/in.exr");
+  const auto r = runNode(dir, {{"op", "expression"},
+                               {"input", "in"},
+                               {"expressions", {"R = diffuse.R * 2 + (depth.Z > 10)", "mask.Y = depth.Z / 4 - B"}}});
+  const Image out = readExr(dir + "/out/result.exr");
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      const double d = at(in, "diffuse.R", x, y), depth = at(in, "depth.Z", x, y), b = at(in, "B", x, y);
+      ASSERT_EQ(at(out, "R", x, y), float(d * 2 + (depth > 10 ? 1 : 0))) << x << "," << y;
+      ASSERT_EQ(at(out, "mask.Y", x, y), float(depth / 4 - b)) << x << "," << y;
+      ASSERT_EQ(at(out, "G", x, y), at(in, "G", x, y));  // passes through
+    }
+  EXPECT_NE(at(out, "R", 10, 0), at(in, "R", 10, 0));
+  // Reading R needs diffuse.R and depth.Z, not R: the read decodes only what the write's channels use.
+  EXPECT_EQ(r.graph.nodes[size_t(r.graph.find("op"))].layout.channels.size(), in.channels().size() + 1);
+}
+
+TEST(StdOps, ExpressionDotsAndOtherCharactersInNames) {
+  const std::string dir = scratchDir();
+  Image in(kW, kH);
+  in.addChannel("my-pass.R", std::vector<float>(in.pixelCount(), 2.0f));
+  in.addChannel("R", std::vector<float>(in.pixelCount(), 3.0f));
+  writeExr(in, dir + "/in.exr");
+  runNode(dir, {{"op", "expression"}, {"input", "in"}, {"expressions", {"R = my_pass.R * R"}}});
+  EXPECT_EQ(at(readExr(dir + "/out/result.exr"), "R", 5, 5), 6.0f);
+}
+
+namespace {
+
+// A graph whose expression is bad: refused with exit 2, nothing written, and the message naming
+// the graph file, the node, the parameter and `detail`.
+void expectRefused(const std::string& expression, const std::string& detail) {
+  const std::string dir = scratchDir();
+  Image in = testImage(0, {"", "diffuse"});
+  in.addChannel("depth.Z", std::vector<float>(in.pixelCount(), 1.0f));
+  writeExr(in, dir + "/in.exr");
+  const nlohmann::json nodes = {
+      {"in", {{"op", "read"}, {"file", "in.exr"}}},
+      {"early", {{"op", "write"}, {"input", "in"}, {"file", "early.exr"}}},
+      {"e", {{"op", "expression"}, {"input", "in"}, {"expressions", {"G = G", expression}}}},
+      {"w", {{"op", "write"}, {"input", "e"}, {"file", "e.exr"}}}};
+  writeText(dir + "/bad.json", nlohmann::json{{"prism_graph", 1}, {"nodes", nodes}}.dump(2));
+  const auto r = runPrism("run " + dir + "/bad.json --out-dir " + dir + "/out -q");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("bad.json: node 'e': parameter 'expressions'[1]: " + detail), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/out")) << "something was written: " << r.output;
+}
+
+}  // namespace
+
+TEST(StdOps, ExpressionThatDoesNotParseIsRefusedWithItsColumn) {
+  // '*' is the 16th character of the assignment.
+  expectRefused("R = diffuse.R +* 2", "column 16: Unexpected operator \"*\"");
+  expectRefused("R = (diffuse.R + 2", "column 19: Missing parenthesis");  // the end
+  expectRefused("R diffuse.R", "column 1: expected 'channel = formula'");
+}
+
+TEST(StdOps, ExpressionNamingAMissingChannelIsRefused) {
+  expectRefused("R = diffuse.R + depth.Zz", "column 17: no channel 'depth.Zz' in parameter 'input' ('in')");
+}
+
 TEST(StdOps, OpsComputeOnlyTheDemandedChannels) {
   // Six layers of R G B A; the write takes one layer of each op's result.
   const std::vector<std::string> layers = {"", "diffuse", "specular", "emission", "indirect", "albedo"};
@@ -232,14 +300,20 @@ TEST(StdOps, OpsComputeOnlyTheDemandedChannels) {
       {{"op", "median"}, {"input", "in"}},
       {{"op", "fixnan"}, {"input", "in"}},
       {{"op", "premultiply"}, {"input", "in"}},
+      {{"op", "expression"}, {"input", "in"}, {"expressions", {"specular.R = specular.G + albedo.B"}}},
   };
   for (const auto& op : ops) {
     const auto r = runNode(dir, op, {"specular"});
     const auto& s = r.result.node("op");
     EXPECT_EQ(s.computes, 1) << op;
     EXPECT_EQ(s.demanded.size(), 4u) << op;
-    // The read decodes the layer asked for.
+    // The read decodes the layer asked for; for the expression, what its formula reads instead of
+    // the channel it assigns.
     EXPECT_EQ(counter(r.result.node("in"), "channels_read"), 4) << op;
+    if (op["op"] == "expression") {
+      EXPECT_EQ(r.result.node("in").demanded,
+                (std::vector<std::string>{"albedo.B", "specular.G", "specular.B", "specular.A"}));
+    }
     if (op["op"] == "blur") {
       EXPECT_EQ(counter(s, "channels_filtered"), 4) << op;
     }
