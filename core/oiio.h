@@ -45,7 +45,6 @@ struct WindowedPixels {
 //   fixnan     fixNonFinite; strings["mode"] "box3" or "black"; counters["pixels_fixed"]
 //   premult, unpremult   alphaChannel of the input
 //   crop       crop to `box` (the display window is kept)
-//   cut        cut to `box` (moved to the origin; display window = data window)
 //   resize     resize to data window `box` in display window `display`; strings["filter"]
 //   fit        fit into display window `display`; strings["filter"], strings["fillmode"]
 //              (letterbox, width, height), numbers["exact"] (0 or 1)

@@ -222,7 +222,6 @@ bool runOne(const Algorithm& a, const OIIO::ImageBuf& src, OIIO::ImageBuf& dst,
   if (a.name == "premult") return IBA::premult(dst, src, {}, nt);
   if (a.name == "unpremult") return IBA::unpremult(dst, src, {}, nt);
   if (a.name == "crop") return IBA::crop(dst, src, roiOf(a.box), nt);
-  if (a.name == "cut") return IBA::cut(dst, src, roiOf(a.box), nt);
   if (a.name == "resize") {
     // As oiiotool --resize: the destination's windows are set first, then filled.
     OIIO::ImageSpec spec = src.spec();

@@ -10,6 +10,7 @@ add_library(prism_nodes STATIC
   clamp.cpp
   colorspace.cpp
   constant.cpp
+  crop.cpp
   divide.cpp
   dof/blur.cpp
   dof/defocus.cpp
@@ -30,12 +31,14 @@ add_library(prism_nodes STATIC
   pixel_op.cpp
   premultiply.cpp
   read.cpp
+  reformat.cpp
   relight.cpp
   relight/kernel.cpp
   relight/parse.cpp
   relight/screen_shadows.cpp
   shuffle.cpp
   subtract.cpp
+  transform.cpp
   write.cpp
   zdefocus.cpp
 )

@@ -90,3 +90,18 @@ std::pair<double, double> sizeParam(graph::NodeContext& ctx, const std::string& 
 }
 
 }  // namespace prism::nodes
+
+#include "nodes/geometry.h"
+
+namespace prism::nodes {
+
+void checkPromisedSize(graph::ComputeContext& ctx, const Image& input, const Image& result,
+                       const graph::Layout& promised) {
+  if (result.width() == promised.width && result.height() == promised.height) return;
+  ctx.fail("the input's data window is " + describeBox(input.dataWindow()) + " in a display window of " +
+           describeBox(input.displayWindow()) + ", which gives " + describeBox(result.dataWindow()) +
+           " where the graph was validated for " + std::to_string(promised.width) + "x" +
+           std::to_string(promised.height) + " (layouts do not carry windows yet)");
+}
+
+}  // namespace prism::nodes

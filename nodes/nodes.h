@@ -40,5 +40,8 @@ graph::OpSpec fixnanOp();
 graph::OpSpec premultiplyOp();
 graph::OpSpec unpremultiplyOp();
 graph::OpSpec expressionOp();
+graph::OpSpec cropOp();
+graph::OpSpec reformatOp();
+graph::OpSpec transformOp();
 
 }  // namespace prism::nodes

@@ -7,7 +7,8 @@ const graph::OpRegistry& builtinOps() {
     graph::OpRegistry r;
     for (auto make : {readOp, writeOp, renderOp, constantOp, shuffleOp, addOp, subtractOp, multiplyOp, divideOp,
                       mixOp, overOp, gradeOp, clampOp, colorspaceOp, relightOp, fresnelMixOp, lightMixOp, zdefocusOp,
-                      blurOp, medianOp, fixnanOp, premultiplyOp, unpremultiplyOp, expressionOp})
+                      blurOp, medianOp, fixnanOp, premultiplyOp, unpremultiplyOp, expressionOp, cropOp, reformatOp,
+                      transformOp})
       r.add(make());
     return r;
   }();

@@ -184,6 +184,31 @@ TEST(StdOps, PremultiplyUsesEachLayersOwnAlpha) {
     }
 }
 
+TEST(StdOps, CropEqualsOiiotool) {
+  EXPECT_LE(versusOiiotool({{"op", "crop"}, {"input", "in"}, {"x", 10}, {"y", 5}, {"width", 20}, {"height", 30}},
+                           "--crop 20x30+10+5"),
+            kTolerance);
+  EXPECT_LE(versusOiiotool({{"op", "crop"}, {"input", "in"}, {"x", 10}, {"y", 5}, {"width", 20}, {"height", 30},
+                            {"cut", true}},
+                           "--cut 20x30+10+5"),
+            kTolerance);
+}
+
+TEST(StdOps, CropPastTheDataWindowKeepsTheIntersection) {
+  // oiiotool pads the box with black; prism keeps the pixels there are, which must be oiiotool's.
+  const std::string dir = scratchDir();
+  writeExr(testImage(), dir + "/in.exr");
+  runNode(dir, {{"op", "crop"}, {"input", "in"}, {"x", 50}, {"y", 40}, {"width", 30}, {"height", 20}});
+  oiiotool(dir + "/in.exr", "--crop 30x20+50+40", dir + "/reference.exr");
+  const Image ours = readExr(dir + "/out/result.exr"), theirs = readExr(dir + "/reference.exr");
+  ASSERT_EQ(ours.width(), kW - 50);
+  ASSERT_EQ(ours.height(), kH - 40);
+  ASSERT_EQ(theirs.width(), 30);
+  for (const char* c : {"R", "A"})
+    for (int y = 0; y < ours.height(); ++y)
+      for (int x = 0; x < ours.width(); ++x) ASSERT_EQ(at(ours, c, x, y), at(theirs, c, x, y)) << x << "," << y;
+}
+
 TEST(StdOps, ModuleKeepsWindows) {
   // The windows the ops rely on, through the module table: a crop keeps the display window and
   // moves the data window; a fit into a wider format letterboxes inside it.
@@ -215,6 +240,52 @@ TEST(StdOps, ModuleKeepsWindows) {
   bad.strings["filter"] = "no-such-filter";
   EXPECT_FALSE(oiio::api().runAlgorithm(bad, view, out, counters, error));
   EXPECT_NE(error.find("no-such-filter"), std::string::npos) << error;
+}
+
+TEST(StdOps, ReformatEqualsOiiotool) {
+  const auto reformat = [](nlohmann::json extra) {
+    nlohmann::json n = {{"op", "reformat"}, {"input", "in"}};
+    n.update(extra);
+    return n;
+  };
+  EXPECT_LE(versusOiiotool(reformat({{"width", 32}, {"height", 24}}), "--resize 32x24"), kTolerance);
+  EXPECT_LE(versusOiiotool(reformat({{"width", 100}, {"height", 70}}), "--resize 100x70"), kTolerance);
+  EXPECT_LE(versusOiiotool(reformat({{"width", 50}, {"height", 30}, {"filter", "gaussian"}}),
+                           "--resize:filter=gaussian 50x30"),
+            kTolerance);
+  EXPECT_LE(versusOiiotool(reformat({{"width", 40}, {"height", 40}, {"fit", "letterbox"}}), "--fit 40x40"), kTolerance);
+  EXPECT_LE(versusOiiotool(reformat({{"width", 40}, {"height", 40}, {"fit", "height"}}),
+                           "--fit:fillmode=height 40x40"),
+            kTolerance);
+  EXPECT_LE(versusOiiotool(reformat({{"width", 40}, {"height", 40}, {"fit", "fill"}}), "--fit:fillmode=height 40x40"),
+            kTolerance);
+  EXPECT_LE(versusOiiotool(reformat({{"width", 90}, {"height", 40}, {"fit", "letterbox"}, {"exact", true}}),
+                           "--fit:exact=1 90x40"),
+            kTolerance);
+}
+
+TEST(StdOps, TransformEqualsOiiotool) {
+  const auto transform = [](nlohmann::json extra) {
+    nlohmann::json n = {{"op", "transform"}, {"input", "in"}};
+    n.update(extra);
+    return n;
+  };
+  EXPECT_LE(versusOiiotool(transform({{"rotate", 30}}), "--rotate 30"), kTolerance);
+  EXPECT_LE(versusOiiotool(transform({{"rotate", -75}, {"filter", "cubic"}}), "--rotate:filter=cubic -75"), kTolerance);
+  // p' = (p - pivot)·scale + pivot + translate, as a row-vector matrix: [2 0 0; 0 0.5 0; -7 6 1].
+  EXPECT_LE(versusOiiotool(transform({{"scale", {2, 0.5}}, {"pivot_x", 10}, {"pivot_y", 20}, {"translate", {3, -4}}}),
+                           "--warp 2,0,0,0,0.5,0,-7,6,1"),
+            kTolerance);
+}
+
+TEST(StdOps, TranslateMovesPixelsRightAndDown) {
+  const std::string dir = scratchDir();
+  writeExr(testImage(), dir + "/in.exr");
+  runNode(dir, {{"op", "transform"}, {"input", "in"}, {"translate", {3, 2}}});
+  const Image in = readExr(dir + "/in.exr"), out = readExr(dir + "/out/result.exr");
+  for (int y = 2; y < kH; y += 3)
+    for (int x = 3; x < kW; x += 4) EXPECT_NEAR(at(out, "G", x, y), at(in, "G", x - 3, y - 2), 1e-5) << x << "," << y;
+  EXPECT_NEAR(at(out, "G", 1, 1), 0.0f, 1e-6);  // uncovered: black (lanczos3 leaves ~1e-23)
 }
 
 TEST(StdOps, FilterChoicesAreOpenImageIOsFilters) {
@@ -300,6 +371,9 @@ TEST(StdOps, OpsComputeOnlyTheDemandedChannels) {
       {{"op", "median"}, {"input", "in"}},
       {{"op", "fixnan"}, {"input", "in"}},
       {{"op", "premultiply"}, {"input", "in"}},
+      {{"op", "crop"}, {"input", "in"}, {"width", 10}, {"height", 10}},
+      {{"op", "reformat"}, {"input", "in"}, {"width", 10}, {"height", 10}},
+      {{"op", "transform"}, {"input", "in"}, {"rotate", 10}},
       {{"op", "expression"}, {"input", "in"}, {"expressions", {"specular.R = specular.G + albedo.B"}}},
   };
   for (const auto& op : ops) {
