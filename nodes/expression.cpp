@@ -72,6 +72,7 @@ struct Program {
     std::vector<size_t> slots;  // per variable, its index in reads
   };
   std::vector<Formula> formulas;
+  std::vector<size_t> used;  // the reads some formula uses, each once
 
   // muparser's Parser keeps its evaluation stack inside, so each thread has its own, with its
   // variables bound to the thread's own values.
@@ -98,10 +99,6 @@ struct Program {
 
   void run(const float* const* in, float* const* out, size_t n) {
     PerThread& t = local();
-    std::vector<size_t> used;
-    for (const auto& f : formulas) used.insert(used.end(), f.slots.begin(), f.slots.end());
-    std::sort(used.begin(), used.end());
-    used.erase(std::unique(used.begin(), used.end()), used.end());
     for (size_t c = 0; c < outputs.size(); ++c)
       if (outputs[c].copyFrom >= 0) std::copy(in[outputs[c].copyFrom], in[outputs[c].copyFrom] + n, out[c]);
     for (size_t i = 0; i < n; ++i) {
@@ -220,6 +217,10 @@ class Expression : public PixelOp {
       }
       program->outputs.push_back(o);
     }
+    auto& used = program->used;
+    for (const auto& f : program->formulas) used.insert(used.end(), f.slots.begin(), f.slots.end());
+    std::sort(used.begin(), used.end());
+    used.erase(std::unique(used.begin(), used.end()), used.end());
     graph::PixelPlan p;
     p.reads = {program->reads};
     p.kernel = [program](const float* const* in, float* const* o, size_t n) { program->run(in, o, n); };
