@@ -396,3 +396,36 @@ TEST(StdOps, OpsComputeOnlyTheDemandedChannels) {
     }
   }
 }
+
+TEST(StdOps, FixnanWarnsOfWhatItRepaired) {
+  const std::string dir = scratchDir();
+  writeExr(testImage(5), dir + "/in.exr");
+  const nlohmann::json nodes = {{"in", {{"op", "read"}, {"file", "in.exr"}}},
+                                {"fix", {{"op", "fixnan"}, {"input", "in"}}},
+                                {"w", {{"op", "write"}, {"input", "fix"}, {"file", "fixed.exr"}}}};
+  writeText(dir + "/g.json", nlohmann::json{{"prism_graph", 1}, {"nodes", nodes}}.dump(2));
+  const auto r = runPrism("run " + dir + "/g.json --out-dir " + dir + "/out -q");
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("prism: warning: node 'fix': repaired 5 pixels with NaN/Inf values (mode box3)"),
+            std::string::npos)
+      << r.output;
+}
+
+TEST(StdOps, ACropOfACropIsRefusedUntilLayoutsCarryWindows) {
+  // The second crop's layout assumes its input starts at the origin; its input's data window starts
+  // at (10, 5), which would give a smaller image than validated: refused by name, not run.
+  const std::string dir = scratchDir();
+  writeExr(testImage(), dir + "/in.exr");
+  const nlohmann::json nodes = {
+      {"in", {{"op", "read"}, {"file", "in.exr"}}},
+      {"c1", {{"op", "crop"}, {"input", "in"}, {"x", 10}, {"y", 5}, {"width", 20}, {"height", 30}}},
+      {"c2", {{"op", "crop"}, {"input", "c1"}, {"width", 15}, {"height", 15}}},
+      {"w", {{"op", "write"}, {"input", "c2"}, {"file", "c.exr"}}}};
+  writeText(dir + "/g.json", nlohmann::json{{"prism_graph", 1}, {"nodes", nodes}}.dump(2));
+  const auto r = runPrism("run " + dir + "/g.json --out-dir " + dir + "/out -q");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("g.json: node 'c2': the input's data window is 20x30 at (10, 5)"), std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("layouts do not carry windows yet"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/out/c.exr"));
+}
