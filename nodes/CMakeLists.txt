@@ -5,9 +5,12 @@
 # prism_render_node with the registry, which lists it among the built-in ops.
 add_library(prism_nodes STATIC
   add.cpp
+  algorithm.cpp
+  blur.cpp
   clamp.cpp
   colorspace.cpp
   constant.cpp
+  crop.cpp
   divide.cpp
   dof/blur.cpp
   dof/defocus.cpp
@@ -15,26 +18,33 @@ add_library(prism_nodes STATIC
   dof/kernel.cpp
   dof/layered.cpp
   dof/push_pull.cpp
+  expression.cpp
   file_stamp.cpp
+  fixnan.cpp
   fresnel_mix.cpp
   grade.cpp
   light_mix.cpp
+  median.cpp
   mix.cpp
   multiply.cpp
   over.cpp
   pixel_op.cpp
+  premultiply.cpp
   read.cpp
+  reformat.cpp
   relight.cpp
   relight/kernel.cpp
   relight/parse.cpp
   relight/screen_shadows.cpp
   shuffle.cpp
   subtract.cpp
+  transform.cpp
   write.cpp
   zdefocus.cpp
 )
 target_include_directories(prism_nodes PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(prism_nodes PUBLIC prism_core)
+# muparser evaluates the expression op's formulas (nodes/expression.cpp).
+target_link_libraries(prism_nodes PUBLIC prism_core PRIVATE PkgConfig::MUPARSER)
 
 add_library(prism_render_node STATIC
   registry.cpp

@@ -34,5 +34,14 @@ graph::OpSpec relightOp();
 graph::OpSpec fresnelMixOp();
 graph::OpSpec lightMixOp();
 graph::OpSpec zdefocusOp();
+graph::OpSpec blurOp();
+graph::OpSpec medianOp();
+graph::OpSpec fixnanOp();
+graph::OpSpec premultiplyOp();
+graph::OpSpec unpremultiplyOp();
+graph::OpSpec expressionOp();
+graph::OpSpec cropOp();
+graph::OpSpec reformatOp();
+graph::OpSpec transformOp();
 
 }  // namespace prism::nodes
