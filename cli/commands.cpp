@@ -2,6 +2,7 @@
 
 #include "core/camera.h"
 #include "core/error.h"
+#include "core/frames.h"
 #include "core/image_io.h"
 #include "core/json_reader.h"
 #include "core/memory.h"
@@ -17,6 +18,7 @@
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -81,8 +83,9 @@ bool parseSize(const std::string& text, int& width, int& height) {
 }
 
 struct RenderArgs {
-  std::string scene, output, passes, size, preview, compression = "zip";
+  std::string scene, output, passes, size, preview, compression = "zip", frames;
   int spp = 0, threads = 0;
+  std::optional<int> frame;
   bool half = false, quiet = false;
 };
 
@@ -98,25 +101,8 @@ uint64_t renderBytes(const Scene& scene, const RenderOptions& opt, bool half, bo
   return bytes;
 }
 
-int runRender(const RenderArgs& a) {
-  // Every output is checked before the render, so a bad one costs a second, not the render.
-  if (!isExrPath(a.output)) throw Error(a.output + ": --output must be an .exr file");
-  checkOutputPath(a.output);
-  ExrWriteOptions wo;
-  wo.pixelType = a.half ? PixelType::Half : PixelType::Float;
-  wo.compression = a.compression;
-  checkExrWriteOptions(wo, a.output);
-  std::vector<std::string> outputs = {a.output};
-  if (!a.preview.empty()) {
-    checkOutputPath(a.preview);
-    if (sameFile(a.preview, a.output)) throw Error(a.preview + ": --preview names the same file as --output");
-    outputs.push_back(a.preview);
-  }
-  for (const auto& out : outputs) refuseToOverwrite(out, a.scene, "the scene file");
-  Scene scene = loadScene(a.scene);
-  for (const auto& out : outputs)
-    for (const auto& f : scene.files) refuseToOverwrite(out, f, "a file the scene reads (" + f + ")");
-  checkTextureFiles(textureFiles(scene));
+// What the command line asks of every frame alike, checked once before the first.
+RenderOptions renderOptions(const RenderArgs& a) {
   RenderOptions opt;
   opt.spp = a.spp;
   opt.threads = a.threads;
@@ -136,15 +122,39 @@ int runRender(const RenderArgs& a) {
     if (!hasBeauty) throw Error("--preview shows the beauty, so --passes must include 'beauty'");
   }
   opt.sceneFile = a.scene;
-  checkMemory(renderBytes(scene, opt, a.half, !a.preview.empty()), a.scene, "this render");
-  RenderResult r = render(scene, opt);
-  reportNonFinite(r.image, a.scene);
-  auto tw = std::chrono::steady_clock::now();
-  writeExr(r.image, a.output, wo);
-  double writeSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tw).count();
-  if (!a.preview.empty()) writeDisplayImage(r.image, a.preview);
-  const RenderStats& s = r.stats;
-  const int threads = a.threads > 0 ? a.threads : int(std::thread::hardware_concurrency());
+  return opt;
+}
+
+// The frames to render: --frame, --frames, or the one frame the scene's curves default to.
+std::vector<std::optional<int>> renderFrames(const RenderArgs& a) {
+  if (a.frame && !a.frames.empty()) throw Error("--frame and --frames: give one of them");
+  if (a.frame) return {a.frame};
+  if (a.frames.empty()) return {std::nullopt};
+  std::vector<std::optional<int>> frames;
+  for (int f : parseFrameRange(a.frames, "--frames")) frames.push_back(f);
+  return frames;
+}
+
+struct FrameOutputs {
+  std::string exr, preview;
+};
+
+// The files one frame writes, checked before it renders (and, for the first frame, before any).
+FrameOutputs checkFrameOutputs(const RenderArgs& a, std::optional<int> frame) {
+  FrameOutputs o{frame ? framePath(a.output, *frame) : a.output,
+                 frame && !a.preview.empty() ? framePath(a.preview, *frame) : a.preview};
+  checkOutputPath(o.exr);
+  std::vector<std::string> outputs = {o.exr};
+  if (!o.preview.empty()) {
+    checkOutputPath(o.preview);
+    if (sameFile(o.preview, o.exr)) throw Error(o.preview + ": --preview names the same file as --output");
+    outputs.push_back(o.preview);
+  }
+  for (const auto& out : outputs) refuseToOverwrite(out, a.scene, "the scene file");
+  return o;
+}
+
+void printRenderStats(const RenderStats& s, int threads, double writeSeconds, const std::string& output) {
   std::fprintf(stderr,
                "prism: %dx%d, %d spp: %s primary + %s shadow + %s reflection + %s indirect rays, %s shader calls; "
                "build %.3f s, render %.3f s (%s rays/s, %s per thread on %d), write %.3f s -> %s\n",
@@ -153,7 +163,43 @@ int runRender(const RenderArgs& a) {
                humanCount(double(s.indirectRays)).c_str(), humanCount(double(s.shaderCalls)).c_str(),
                s.buildSeconds, s.renderSeconds, humanCount(double(s.rays()) / s.renderSeconds).c_str(),
                humanCount(double(s.rays()) / s.renderSeconds / threads).c_str(), threads, writeSeconds,
-               a.output.c_str());
+               output.c_str());
+}
+
+int runRender(const RenderArgs& a) {
+  // Every output is checked before the render, so a bad one costs a second, not the render.
+  if (!isExrPath(a.output)) throw Error(a.output + ": --output must be an .exr file");
+  const std::vector<std::optional<int>> frames = renderFrames(a);
+  if (frames.size() > 1 && !hasFramePattern(a.output))
+    throw Error(a.output + ": --frames renders " + std::to_string(frames.size()) +
+                " frames, so --output needs a frame number pattern (####, @@@@ or %04d) or each would replace the last");
+  if (frames.size() > 1 && !a.preview.empty() && !hasFramePattern(a.preview))
+    throw Error(a.preview + ": --frames renders several frames, so --preview needs a frame number pattern too");
+  ExrWriteOptions wo;
+  wo.pixelType = a.half ? PixelType::Half : PixelType::Float;
+  wo.compression = a.compression;
+  checkExrWriteOptions(wo, a.output);
+  checkFrameOutputs(a, frames.front());
+  const RenderOptions opt = renderOptions(a);
+  const int threads = a.threads > 0 ? a.threads : int(std::thread::hardware_concurrency());
+  for (const std::optional<int>& frame : frames) {
+    const FrameOutputs out = checkFrameOutputs(a, frame);
+    Scene scene = loadScene(a.scene, frame);
+    for (const auto& f : scene.files) {
+      refuseToOverwrite(out.exr, f, "a file the scene reads (" + f + ")");
+      if (!out.preview.empty()) refuseToOverwrite(out.preview, f, "a file the scene reads (" + f + ")");
+    }
+    checkTextureFiles(textureFiles(scene));
+    checkMemory(renderBytes(scene, opt, a.half, !out.preview.empty()), a.scene, "this render");
+    if (frames.size() > 1 && !a.quiet) std::fprintf(stderr, "prism: frame %d -> %s\n", *frame, out.exr.c_str());
+    RenderResult r = render(scene, opt);
+    reportNonFinite(r.image, a.scene);
+    auto tw = std::chrono::steady_clock::now();
+    writeExr(r.image, out.exr, wo);
+    const double writeSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tw).count();
+    if (!out.preview.empty()) writeDisplayImage(r.image, out.preview);
+    printRenderStats(r.stats, threads, writeSeconds, out.exr);
+  }
   return 0;
 }
 
@@ -275,6 +321,10 @@ void addRenderCommand(CLI::App& app) {
   c->add_option("--threads", args->threads, "worker threads (default: all cores)")->check(CLI::Range(1, 1024));
   c->add_option("--compression", args->compression, "EXR compression (none, zip, piz, ...)");
   c->add_flag("--half", args->half, "write half floats");
+  c->add_option("--frame", args->frame, "render this frame of an animated scene (its curves' values there)")
+      ->check(CLI::Range(-kMaxFrame, kMaxFrame));
+  c->add_option("--frames", args->frames,
+                "render these frames, A-B[xS] or a comma list; -o (and --preview) then need ####, @@@@ or %04d");
   c->add_flag("-q,--quiet", args->quiet, "no progress line");
   actions()[c] = [args] { return runRender(*args); };
 }
@@ -319,8 +369,10 @@ void registerAction(CLI::App* subcommand, std::function<int()> action) {
 }
 
 int runSelected(CLI::App& app) {
-  for (CLI::App* sub : app.get_subcommands())
+  for (CLI::App* sub : app.get_subcommands()) {
     if (auto it = actions().find(sub); it != actions().end()) return it->second();
+    if (!sub->get_subcommands().empty()) return runSelected(*sub);  // prism farm submit
+  }
   return 2;
 }
 

@@ -1,8 +1,10 @@
 add_library(prism_core STATIC
+  animation.cpp
   camera.cpp
   color.cpp
   exr_header.cpp
   files.cpp
+  frames.cpp
   graph/engine.cpp
   graph/graph.cpp
   graph/op.cpp

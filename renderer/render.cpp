@@ -260,6 +260,7 @@ Image imageWithHeader(const Scene& scene, const Camera& cam, Planes planes) {
   nlohmann::json materials = nlohmann::json::array();
   for (const auto& m : scene.materials) materials.push_back(m.json);
   image.attributes[header::kMaterials] = materials.dump();
+  if (scene.animated) image.attributes[header::kFrame] = std::to_string(scene.frame);
   image.attributes[header::kLights] = scene.lightsJson.is_null() ? "[]" : scene.lightsJson.dump();
   return image;
 }

@@ -1,7 +1,9 @@
 #include "renderer/scene.h"
 
+#include "core/animation.h"
 #include "core/error.h"
 #include "core/files.h"
+#include "core/frames.h"
 #include "core/oiio.h"
 
 #include <glm/geometric.hpp>
@@ -363,15 +365,30 @@ void checkLightRange(JsonReader& r, const Light& l) {
     r.fail("radius", "expected a radius of at most 1e18 (the ray tracer's range), got " + describeJson(r.raw("radius")));
 }
 
-}  // namespace
+// settings.frames, checked, where the scene gives it: needed before the curves are evaluated.
+std::optional<std::pair<int, int>> frameRange(const nlohmann::json& json, const std::string& file) {
+  if (!json.is_object() || !json.contains("settings") || !json["settings"].is_object() ||
+      !json["settings"].contains("frames"))
+    return std::nullopt;
+  const nlohmann::json& f = json["settings"]["frames"];
+  if (!f.is_array() || f.size() != 2 || !isIntegerIn(f[0], -kMaxFrame, kMaxFrame) ||
+      !isIntegerIn(f[1], -kMaxFrame, kMaxFrame) || f[1].get<long long>() < f[0].get<long long>())
+    throw Error(file + ": $.settings.frames: expected [first, last], integers within +-" + std::to_string(kMaxFrame) +
+                " with first <= last, got " + describeJson(f));
+  return std::make_pair(f[0].get<int>(), f[1].get<int>());
+}
 
-Scene parseScene(const nlohmann::json& json, const std::string& file) {
+Scene parseSceneAt(const nlohmann::json& json, const std::string& file, int frame,
+                   std::optional<std::pair<int, int>> frames, bool animated) {
   JsonReader root(json, file, "$");
   const int version = root.integer("prism_scene", std::nullopt, 1, 1000);
   if (version != kSceneVersion)
     root.fail("prism_scene", "unsupported scene version " + std::to_string(version) + ", this prism reads 1");
   Scene scene;
   scene.file = file;
+  scene.frame = frame;
+  scene.frames = frames;
+  scene.animated = animated;
   JsonReader camera = root.object("camera");
   scene.camera = parseCamera(camera);
   checkCameraRange(camera, scene.camera);
@@ -383,6 +400,7 @@ Scene parseScene(const nlohmann::json& json, const std::string& file) {
     scene.settings.reflectionDepth = s.integer("reflection_depth", 2, 0, 64);
     scene.settings.indirectSamples = s.integer("indirect_samples", 0, 0, 1 << 16);
     scene.settings.indirectDepth = s.integer("indirect_depth", 1, 0, 64);
+    if (s.has("frames")) s.raw("frames");  // checked by frameRange before the curves
     s.finish();
   }
 
@@ -416,12 +434,22 @@ Scene parseScene(const nlohmann::json& json, const std::string& file) {
   return scene;
 }
 
+}  // namespace
+
+Scene parseScene(const nlohmann::json& source, const std::string& file, std::optional<int> frame) {
+  const std::optional<std::pair<int, int>> frames = frameRange(source, file);
+  const int at = frame ? *frame : frames ? frames->first : 1;
+  const bool animated = hasCurves(source);
+  const nlohmann::json json = animated ? evaluateCurves(source, at, file) : nlohmann::json();
+  return parseSceneAt(animated ? json : source, file, at, frames, animated);
+}
+
 std::vector<std::string> textureFiles(const Scene& scene) {
   std::vector<std::string> files;
   for (const auto& m : scene.materials) files.push_back(m.texture);
   return files;
 }
 
-Scene loadScene(const std::string& file) { return parseScene(readJsonFile(file), file); }
+Scene loadScene(const std::string& file, std::optional<int> frame) { return parseScene(readJsonFile(file), file, frame); }
 
 }  // namespace prism

@@ -64,13 +64,19 @@ struct Scene {
   std::vector<Object> objects;
   RenderSettings settings;
   std::vector<std::string> files;  // the OBJ and texture files it reads, absolute
+  // The frame its curves were evaluated at (core/animation.h), and the shot's frames
+  // (settings.frames) where the file gives them.
+  int frame = 1;
+  std::optional<std::pair<int, int>> frames;
+  bool animated = false;  // it holds curves
 };
 
-// Throws prism::Error naming the file and the JSON path of the first problem.
-Scene loadScene(const std::string& file);
+// Throws prism::Error naming the file and the JSON path of the first problem. The curves are
+// evaluated at `frame`, else at the first of settings.frames, else at frame 1.
+Scene loadScene(const std::string& file, std::optional<int> frame = std::nullopt);
 // Per material, its texture file ("" for none), in material order: what Textures and
 // checkTextureFiles take.
 std::vector<std::string> textureFiles(const Scene& scene);
-Scene parseScene(const nlohmann::json& json, const std::string& file);
+Scene parseScene(const nlohmann::json& json, const std::string& file, std::optional<int> frame = std::nullopt);
 
 }  // namespace prism
