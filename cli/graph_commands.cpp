@@ -1,53 +1,116 @@
 // `prism run`, `prism graph` and `prism nodes`: the command-line face of the graph engine.
 #include "cli/commands.h"
+#include "cli/graph_frames.h"
 
 #include "core/error.h"
+#include "core/frames.h"
+#include "core/header_keys.h"
+#include "core/image_io.h"
 #include "core/graph/engine.h"
 #include "core/graph/graph.h"
 #include "nodes/nodes.h"
 
 #include <cstdio>
 #include <memory>
+#include <optional>
 
 namespace prism::cli {
 
-namespace {
+graph::Graph loadFor(const GraphArgs& a, std::optional<int> frame) {
+  graph::LoadOptions lo;
+  lo.outDir = a.outDir;
+  lo.frame = frame;
+  for (std::string s : a.sets) {
+    if (frame)
+      for (size_t at; (at = s.find("{frame}")) != std::string::npos;) s.replace(at, 7, std::to_string(*frame));
+    lo.sets.push_back(s);
+  }
+  return graph::loadGraph(a.graph, nodes::builtinOps(), lo);
+}
 
-struct GraphArgs {
-  std::string graph, outDir = "out";
-  std::vector<std::string> sets;
-  int threads = 0;
-  bool stats = false, quiet = false, dot = false, markdown = false;
-};
+bool outputsCurrent(const graph::Graph& g) {
+  bool any = false;
+  for (const graph::Node& n : g.nodes) {
+    if (!n.op->isSink()) continue;
+    for (const std::string& file : n.op->outputFiles()) {
+      any = true;
+      const auto hash = readExrStringAttribute(file, header::kGraphHash);
+      if (!hash || *hash != graph::graphHashText(n.hash)) return false;
+    }
+  }
+  return any;
+}
+
+namespace {
 
 void addGraphOptions(CLI::App* c, GraphArgs& a) {
   c->add_option("graph", a.graph, "graph JSON file")->required();
-  c->add_option("--set", a.sets, "override a parameter: node.param=value (JSON, or a plain string); repeatable");
+  c->add_option("--set", a.sets,
+                "override a parameter: node.param=value (JSON, or a plain string; {frame} is the frame); repeatable");
   c->add_option("--out-dir", a.outDir, "folder for relative output names (default: out)");
+  c->add_option("--frames", a.frames,
+                "frames A-B[xS] or a comma list: the graph runs once per frame, file names' ####, @ or %04d "
+                "taking it");
 }
 
-int runGraph(const GraphArgs& a) {
-  graph::LoadOptions lo;
-  lo.sets = a.sets;
-  lo.outDir = a.outDir;
-  graph::Graph g = graph::loadGraph(a.graph, nodes::builtinOps(), lo);
-  graph::RunOptions ro;
-  ro.threads = a.threads;
-  ro.progress = !a.quiet;
-  const graph::RunResult r = graph::run(g, ro);
-  if (a.stats) std::printf("%s", r.table().c_str());
+size_t filesWritten(const graph::RunResult& r) {
   size_t files = 0;
   for (const auto& n : r.nodes)
     if (auto it = n.counters.find("files_written"); it != n.counters.end()) files += size_t(it->second);
-  if (!a.quiet) std::fprintf(stderr, "prism: %s: %zu files written in %.3f s\n", a.graph.c_str(), files, r.seconds);
+  return files;
+}
+
+int runGraph(const GraphArgs& a) {
+  graph::RunOptions ro;
+  ro.threads = a.threads;
+  ro.progress = !a.quiet;
+  std::vector<std::optional<int>> frames;
+  if (a.frames.empty()) {
+    if (a.skipExisting || a.skipBadFrames) throw Error("--skip-existing and --skip-bad-frames need --frames");
+    frames.push_back(std::nullopt);
+  } else {
+    for (int f : parseFrameRange(a.frames, "--frames")) frames.push_back(f);
+  }
+  std::vector<int> bad, skipped;
+  size_t files = 0;
+  double seconds = 0;
+  for (const std::optional<int>& frame : frames) {
+    try {
+      graph::Graph g = loadFor(a, frame);
+      if (a.skipExisting && outputsCurrent(g)) {
+        skipped.push_back(*frame);
+        continue;
+      }
+      const graph::RunResult r = graph::run(g, ro);
+      if (a.stats) std::printf("%s", r.table().c_str());
+      files += filesWritten(r);
+      seconds += r.seconds;
+      if (frame && !a.quiet) std::fprintf(stderr, "prism: frame %d: %zu files written in %.3f s\n", *frame, filesWritten(r), r.seconds);
+    } catch (const Error& e) {
+      if (!a.skipBadFrames) throw;
+      // The frame is reported and the sequence goes on; the exit status still says it failed.
+      std::fprintf(stderr, "prism: error: frame %d: %s\n", *frame, e.what());
+      bad.push_back(*frame);
+    }
+  }
+  if (!a.quiet) {
+    if (!skipped.empty())
+      std::fprintf(stderr, "prism: %s: skipped %zu frames whose outputs are current: %s\n", a.graph.c_str(),
+                   skipped.size(), formatFrameRange(skipped).c_str());
+    std::fprintf(stderr, "prism: %s: %zu files written in %.3f s\n", a.graph.c_str(), files, seconds);
+  }
+  if (!bad.empty()) {
+    std::fprintf(stderr, "prism: error: %s: %zu of %zu frames failed: %s\n", a.graph.c_str(), bad.size(), frames.size(),
+                 formatFrameRange(bad).c_str());
+    return 2;
+  }
   return 0;
 }
 
 int showGraph(const GraphArgs& a) {
-  graph::LoadOptions lo;
-  lo.sets = a.sets;
-  lo.outDir = a.outDir;
-  graph::Graph g = graph::loadGraph(a.graph, nodes::builtinOps(), lo);
+  std::optional<int> frame;
+  if (!a.frames.empty()) frame = parseFrameRange(a.frames, "--frames").front();
+  graph::Graph g = loadFor(a, frame);
   if (a.dot) {
     std::printf("%s", g.dot().c_str());
     return 0;
@@ -123,6 +186,10 @@ void addRunCommand(CLI::App& app) {
   addGraphOptions(c, *a);
   c->add_option("--threads", a->threads, "worker threads (default: all cores)")->check(CLI::Range(1, 1024));
   c->add_flag("--stats", a->stats, "print per-node compute counts, times and render statistics");
+  c->add_flag("--skip-existing", a->skipExisting,
+              "with --frames: skip a frame whose outputs exist and were written by this graph from the same inputs");
+  c->add_flag("--skip-bad-frames", a->skipBadFrames,
+              "with --frames: report a frame that fails (a missing or corrupt input), go on, and exit 2 at the end");
   c->add_flag("-q,--quiet", a->quiet, "no progress or summary on stderr");
   registerAction(c, [a] { return runGraph(*a); });
 }

@@ -12,6 +12,12 @@ inline constexpr const char* kPrefix = "prism:";
 inline constexpr const char* kMaterials = "prism:materials";  // the scene's materials, in material-id order
 inline constexpr const char* kLights = "prism:lights";        // the scene's lights as authored
 
+// What a graph's write node wrote the file from: its node hash (op, parameters, inputs, their
+// files' stamps), so `prism run --skip-existing` can tell a finished frame from a stale one.
+inline constexpr const char* kGraphHash = "prism:graphHash";
+// The frame an animated scene was rendered at.
+inline constexpr const char* kFrame = "prism:frame";
+
 // The camera, beside OpenEXR's standard worldToCamera / worldToNDC (which cannot be inverted into
 // the look-at form without losing the up vector the user gave).
 inline constexpr const char* kCameraPosition = "prism:cameraPosition";

@@ -19,6 +19,7 @@
 #include <OpenEXR/ImfName.h>
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStandardAttributes.h>
+#include <OpenEXR/ImfStringAttribute.h>
 #include <OpenEXR/ImfThreading.h>
 #include <OpenEXR/ImfVecAttribute.h>
 #include <OpenEXR/openexr.h>
@@ -405,6 +406,18 @@ void writeDisplayImage(const Image& image, const std::string& file) {
     if (!api.writeRgb8(file, tmp, image.width(), image.height(), rgb.data(), error))
       throw Error(file + ": cannot write image: " + error);
   });
+}
+
+std::optional<std::string> readExrStringAttribute(const std::string& file, const std::string& name) {
+  std::error_code ec;
+  if (!fs::is_regular_file(file, ec) || !exrHeaderProblem(file).empty()) return std::nullopt;
+  try {
+    initExrThreads();
+    Imf::InputFile in(file.c_str());
+    if (auto a = in.header().findTypedAttribute<Imf::StringAttribute>(name.c_str())) return a->value();
+  } catch (const std::exception&) {
+  }
+  return std::nullopt;
 }
 
 }  // namespace prism

@@ -8,6 +8,7 @@
 
 #include <cstddef>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -57,5 +58,10 @@ void writeDisplayImage(const Image& rgb, const std::string& file);
 void ensureParentDirectory(const std::string& file);
 
 bool isExrPath(const std::string& file);
+
+// The string attribute `name` of an EXR's first header, without decoding pixels; nullopt where the
+// file is missing, is not a readable EXR or has no such attribute (a check that may come out
+// "no" rather than an error: --skip-existing asks it of outputs that may be half there).
+std::optional<std::string> readExrStringAttribute(const std::string& file, const std::string& name);
 
 }  // namespace prism

@@ -29,7 +29,7 @@ class Render : public graph::Op {
     if ((options_.width > 0) != (options_.height > 0))
       ctx.fail(options_.width > 0 ? "height" : "width", "give both width and height, or neither");
     try {
-      scene_ = std::make_shared<Scene>(loadScene(file_));
+      scene_ = std::make_shared<Scene>(loadScene(file_, ctx.frame()));
       channels_ = passChannels(*scene_);
       // Now, not when the node runs: by then other nodes may have written their files.
       checkTextureFiles(textureFiles(*scene_));
@@ -39,6 +39,7 @@ class Render : public graph::Op {
     // The scene's meshes and textures are part of what it renders, so part of its identity.
     stamp_ = fileStamp(file_);
     for (const auto& f : scene_->files) stamp_ += ";" + f + "#" + fileStamp(f);
+    if (scene_->animated) stamp_ += ";frame " + std::to_string(scene_->frame);  // each frame is another picture
   }
   graph::Layout layout(graph::NodeContext&, const std::vector<graph::Layout>&) override {
     const int w = options_.width > 0 ? options_.width : scene_->camera.width;

@@ -7,6 +7,8 @@
 #include "nodes/pixel_op.h"
 
 #include "core/error.h"
+#include "core/graph/graph.h"
+#include "core/header_keys.h"
 #include "core/image_io.h"
 
 #include <algorithm>
@@ -110,6 +112,7 @@ class Write : public graph::Op {
       Image out(in[0].width(), in[0].height());
       out.camera = in[0].camera;
       out.attributes = in[0].attributes;
+      out.attributes[header::kGraphHash] = graph::graphHashText(ctx.nodeHash);
       for (const auto& c : in[0].channels())
         if (std::find(f.layers.begin(), f.layers.end(), splitChannelName(c.name).first) != f.layers.end()) {
           // A single layer in its own file is written as the file's beauty, as per-pass files are.

@@ -251,6 +251,7 @@ class Runner {
     ComputeContext ctx;
     ctx.graphFile = g_.file;
     ctx.node = node.name;
+    ctx.nodeHash = node.hash;
     ctx.threads = o_.threads;
     ctx.progress = o_.progress;
     Image out = node.op->compute(ctx, inputs, demand_[v]);

@@ -1,10 +1,12 @@
 #include "core/graph/graph.h"
 
 #include "core/error.h"
+#include "core/frames.h"
 #include "core/json_reader.h"
 #include "core/output_path.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 #include <filesystem>
 #include <functional>
@@ -265,7 +267,18 @@ void addReferences(Node& n, const std::map<std::string, std::vector<std::string>
 // Pass 1, one node: its name and op, its parameters checked and defaulted, and its references as
 // written (not yet resolved), in the op's declaration order so every op sees a fixed order.
 // Keys are checked in the order the object holds them (by name), so the first bad key is named.
-Node readNode(const std::string& name, const nlohmann::json& body, const std::string& file, const OpRegistry& ops) {
+// A file name with a frame pattern (beauty.####.exr) names the frame of the run.
+nlohmann::json frameFileName(const nlohmann::json& value, std::optional<int> frame, const FailParam& fail,
+                             const std::string& key) {
+  const std::string name = value.get<std::string>();
+  if (!hasFramePattern(name)) return value;
+  if (!frame)
+    fail(key, "\"" + clipInput(name) + "\" names a frame sequence (####, @ or %0Nd): run the graph with --frames");
+  return framePath(name, *frame);
+}
+
+Node readNode(const std::string& name, const nlohmann::json& body, const std::string& file, const OpRegistry& ops,
+              std::optional<int> frame) {
   Node n;
   n.name = name;
   const std::string where = nodeWhere(file, name);
@@ -286,6 +299,8 @@ Node readNode(const std::string& name, const nlohmann::json& body, const std::st
       textsBySlot[key] = referenceTexts(*in, kv.value(), fail);
     } else if (const ParamSpec* ps = n.spec->param(key)) {
       n.params[key] = checkParam(*ps, kv.value(), [&](const std::string& m) { fail(key, m); });
+      if (ps->type == ParamType::InputFile || ps->type == ParamType::OutputFile)
+        n.params[key] = frameFileName(n.params[key], frame, fail, key);
     } else {
       failUnknownKey(*n.spec, key, fail);
     }
@@ -422,7 +437,7 @@ uint64_t nodeHash(const Graph& g, const Node& n) {
 
 // Pass 4, one node after its inputs: the op configured, its layers resolved, its layout and hash.
 void configureNode(Graph& g, Node& n) {
-  NodeContext ctx(g.file, g.dir, g.outDir, n.name, *n.spec, n.params, contextReferences(n));
+  NodeContext ctx(g.file, g.dir, g.outDir, n.name, *n.spec, n.params, contextReferences(n), g.frame);
   checkInputFilesExist(n, ctx);
   n.op = n.spec->make();
   n.op->configure(ctx);
@@ -451,6 +466,12 @@ void checkOutputs(const Graph& g) {
 
 }  // namespace
 
+std::string graphHashText(uint64_t hash) {
+  char text[17];
+  std::snprintf(text, sizeof text, "%016llx", static_cast<unsigned long long>(hash));
+  return text;
+}
+
 Graph loadGraph(const std::string& file, const OpRegistry& ops, const LoadOptions& options) {
   return parseGraph(readJsonFile(file), file, ops, options);
 }
@@ -464,9 +485,10 @@ Graph parseGraph(const nlohmann::json& source, const std::string& file, const Op
   g.file = file;
   g.dir = fs::absolute(fs::path(file)).parent_path().string();
   g.outDir = options.outDir.empty() ? "out" : options.outDir;
+  g.frame = options.frame;
   const nlohmann::json& nodes = json.at("nodes");
   for (auto it = nodes.begin(); it != nodes.end(); ++it)
-    g.nodes.push_back(readNode(it.key(), it.value(), file, ops));
+    g.nodes.push_back(readNode(it.key(), it.value(), file, ops, options.frame));
   resolveReferences(g);
   orderTopologically(g);
   for (int v : g.order) configureNode(g, g.nodes[v]);

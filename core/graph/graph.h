@@ -36,11 +36,16 @@ struct Node {
 struct LoadOptions {
   std::vector<std::string> sets;  // "node.param=value", the value JSON or else a plain string
   std::string outDir = "out";
+  // The frame of a sequence run (prism run --frames): file names' frame patterns (core/frames.h)
+  // take it, and render nodes evaluate their scene's curves at it. Unset, a frame pattern in a
+  // file name is an error.
+  std::optional<int> frame;
 };
 
 class Graph {
  public:
   std::string file, dir, outDir;
+  std::optional<int> frame;
   std::vector<Node> nodes;
   std::vector<int> order;  // topological: inputs first
   int find(const std::string& name) const;
@@ -49,6 +54,9 @@ class Graph {
 };
 
 Graph loadGraph(const std::string& file, const OpRegistry& ops, const LoadOptions& options = {});
+
+// A node hash as written into a file's header (header::kGraphHash): 16 hex digits.
+std::string graphHashText(uint64_t hash);
 Graph parseGraph(const nlohmann::json& json, const std::string& file, const OpRegistry& ops,
                  const LoadOptions& options = {});
 

@@ -148,11 +148,13 @@ class NodeContext {
     std::string slot, label;
   };
   NodeContext(std::string graphFile, std::string graphDir, std::string outDir, std::string node, const OpSpec& spec,
-              const nlohmann::json& params, std::vector<Reference> references)
+              const nlohmann::json& params, std::vector<Reference> references, std::optional<int> frame = {})
       : graphFile_(std::move(graphFile)), graphDir_(std::move(graphDir)), outDir_(std::move(outDir)),
-        node_(std::move(node)), spec_(spec), params_(params), references_(std::move(references)) {}
+        node_(std::move(node)), spec_(spec), params_(params), references_(std::move(references)), frame_(frame) {}
 
   const std::string& node() const { return node_; }
+  // The frame of a sequence run; unset for a single run (LoadOptions::frame).
+  std::optional<int> frame() const { return frame_; }
   // "<graph file>: node 'name'", the prefix of every message about this node.
   std::string where() const;
   [[noreturn]] void fail(const std::string& param, const std::string& message) const;
@@ -190,6 +192,7 @@ class NodeContext {
   const OpSpec& spec_;
   const nlohmann::json& params_;
   std::vector<Reference> references_;
+  std::optional<int> frame_;
 };
 
 // A node's view while it computes: the run's settings, its statistics, and messages naming it.
@@ -197,6 +200,7 @@ class ComputeContext {
  public:
   std::string graphFile;  // as the graph was loaded, for messages
   std::string node;
+  uint64_t nodeHash = 0;  // the node's hash (graph.h), which a write records in its file
   int threads = 0;       // 0: all cores
   bool progress = false;
   std::map<std::string, double> counters;  // per-node statistics (rays, files written)

@@ -1,0 +1,27 @@
+#pragma once
+// What `prism run --frames` and `prism farm` share: a graph loaded as one frame of a sequence, and
+// whether a frame's outputs are already current.
+#include "core/graph/graph.h"
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace prism::cli {
+
+struct GraphArgs {
+  std::string graph, outDir = "out", frames;
+  std::vector<std::string> sets;
+  int threads = 0;
+  bool stats = false, quiet = false, dot = false, markdown = false, skipExisting = false, skipBadFrames = false;
+};
+
+// The graph as frame `frame` loads it (a single run where unset): --set values' {frame} replaced.
+graph::Graph loadFor(const GraphArgs& a, std::optional<int> frame);
+
+// Whether every file the graph writes is there and was written from this very graph: its header
+// carries the writing node's hash (op, parameters, inputs and their files' stamps). A display
+// image has no such header, so a frame that writes one always runs again.
+bool outputsCurrent(const graph::Graph& g);
+
+}  // namespace prism::cli
