@@ -13,6 +13,8 @@ void addModelsCommand(CLI::App& app);
 void addRunCommand(CLI::App& app);
 void addGraphCommand(CLI::App& app);
 void addNodesCommand(CLI::App& app);
+// Frame sequences on Slurm (cli/farm.cpp).
+void addFarmCommand(CLI::App& app);
 // Other command files register the function that runs their subcommand.
 void registerAction(CLI::App* subcommand, std::function<int()> action);
 // Runs the subcommand CLI11 parsed; returns the exit status.

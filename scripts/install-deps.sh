@@ -9,6 +9,7 @@ packages=(
   libglm-dev libembree-dev nlohmann-json3-dev libtbb-dev libcli11-dev libtinyobjloader-dev
   libgtest-dev libbenchmark-dev
   gnuplot-nox
+  slurm-wlm munge
 )
 
 missing=()

@@ -1,0 +1,356 @@
+// `prism farm`: frame sequences handed to a Slurm cluster as job arrays. Slurm schedules; prism
+// only writes the batch script, submits it with sbatch, and reads back what happened from squeue,
+// the tasks' exit-status files and the outputs themselves (each carries its graph hash, so a
+// finished frame is known from its file, not from the scheduler's memory).
+//
+// A submission lives in a job folder beside the outputs, <out-dir>/farm/<graph>-<time>/:
+//   job.sh       the batch script, absolute paths only (a node needs nothing but the shared disk)
+//   job.json     what was submitted: graph, frames, chunks, the Slurm job ids
+//   logs/        one log per task, <jobid>_<task>.log
+//   status/      one file per finished task, <jobid>_<task>.rc, holding its exit status
+// and $PRISM_FARM_DIR (default ~/.local/share/prism/farm) maps each Slurm job id to its folder, so
+// `prism farm status JOB` needs only the id.
+#include "cli/commands.h"
+#include "cli/graph_frames.h"
+
+#include "core/error.h"
+#include "core/frames.h"
+#include "core/json_reader.h"
+#include "core/output_path.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cctype>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <set>
+#include <sstream>
+#include <sys/wait.h>
+#include <unistd.h>
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace prism::cli {
+
+namespace {
+
+struct FarmArgs {
+  std::string input, frames, outDir = "out", output, partition, job;
+  std::vector<std::string> sets;
+  int chunk = 10;
+  bool dryRun = false, wait = false;
+};
+
+std::string shellQuoted(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+struct Command {
+  int status;
+  std::string output;
+};
+
+// Runs a shell command, stdout and stderr together.
+Command runCommand(const std::string& command) {
+  FILE* pipe = popen((command + " 2>&1").c_str(), "r");
+  if (!pipe) throw Error("cannot run " + command);
+  std::string out;
+  std::array<char, 4096> buf;
+  for (size_t n; (n = fread(buf.data(), 1, buf.size(), pipe)) > 0;) out.append(buf.data(), n);
+  const int status = pclose(pipe);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+std::string trimmed(std::string s) {
+  while (!s.empty() && (s.back() == '\n' || s.back() == ' ')) s.pop_back();
+  return s;
+}
+
+std::string registryDir() {
+  if (const char* d = std::getenv("PRISM_FARM_DIR"); d && *d) return d;
+  const char* home = std::getenv("HOME");
+  return std::string(home && *home ? home : "/tmp") + "/.local/share/prism/farm";
+}
+
+std::string selfPath() {
+  std::error_code ec;
+  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  if (ec) throw Error("cannot find the prism executable (/proc/self/exe): " + ec.message());
+  return p.string();
+}
+
+void writeFileAtomically(const std::string& file, const std::string& text) {
+  const std::string tmp = file + ".tmp" + std::to_string(getpid());
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out << text;
+    if (!out) throw Error(tmp + ": cannot write");
+  }
+  fs::rename(tmp, file);
+}
+
+json readJob(const std::string& job) {
+  const std::string link = registryDir() + "/" + job + ".json";
+  std::error_code ec;
+  if (!fs::exists(link, ec))
+    throw Error("farm job " + clipInput(job) + ": not known here (no " + link + "; jobs are recorded by prism farm submit)");
+  const std::string record = trimmed(std::string(std::istreambuf_iterator<char>(std::ifstream(link).rdbuf()), {}));
+  return readJsonFile(record);
+}
+
+// A scene is rendered through a graph of two nodes written into the job folder, so every task is
+// `prism run` and --skip-existing works the same for scenes and graphs.
+void checkSceneOutput(const FarmArgs& a) {
+  if (a.output.empty())
+    throw Error(a.input + ": a scene needs -o/--output, the EXR each frame renders to (with ####)");
+  if (!hasFramePattern(a.output))
+    throw Error(a.output + ": --output needs a frame number pattern (####, @@@@ or %04d), or every frame would "
+                           "replace the last");
+}
+
+std::string graphForScene(const FarmArgs& a, const std::string& jobDir) {
+  const json g = {{"prism_graph", 1},
+                  {"comment", "written by prism farm submit for " + a.input},
+                  {"nodes",
+                   {{"render", {{"op", "render"}, {"scene", fs::absolute(a.input).string()}}},
+                    {"write", {{"op", "write"}, {"input", "render"}, {"file", fs::absolute(a.output).string()}}}}}};
+  const std::string file = jobDir + "/render.json";
+  writeFileAtomically(file, g.dump(2) + "\n");
+  return file;
+}
+
+bool isScene(const std::string& file) {
+  const json j = readJsonFile(file);
+  return j.is_object() && j.contains("prism_scene");
+}
+
+std::vector<std::string> chunksOf(const std::vector<int>& frames, int chunk) {
+  std::vector<std::string> out;
+  for (size_t i = 0; i < frames.size(); i += size_t(chunk))
+    out.push_back(formatFrameRange(std::vector<int>(frames.begin() + long(i),
+                                                    frames.begin() + long(std::min(frames.size(), i + size_t(chunk))))));
+  return out;
+}
+
+std::string batchScript(const json& job, const std::vector<std::string>& chunks) {
+  const std::string dir = job["dir"];
+  std::string s = "#!/bin/bash\n# Written by prism farm submit: one array task per chunk of frames.\n";
+  s += "#SBATCH --job-name=" + shellQuoted("prism-" + job["name"].get<std::string>()) + "\n";
+  s += "#SBATCH --array=0-" + std::to_string(chunks.size() - 1) + "\n";
+  s += "#SBATCH --output=" + dir + "/logs/%A_%a.log\n";
+  if (!job["partition"].get<std::string>().empty()) s += "#SBATCH --partition=" + job["partition"].get<std::string>() + "\n";
+  s += "set -u\nchunks=(";
+  for (const auto& c : chunks) s += " " + c;
+  s += " )\n";
+  s += "frames=${chunks[$SLURM_ARRAY_TASK_ID]}\n";
+  s += "echo \"prism farm: task $SLURM_ARRAY_TASK_ID of job $SLURM_ARRAY_JOB_ID on $(hostname): frames $frames\"\n";
+  std::string run = shellQuoted(job["prism"]) + " run " + shellQuoted(job["graph"]) + " --frames \"$frames\"" +
+                    " --skip-existing --skip-bad-frames --out-dir " + shellQuoted(job["out_dir"]);
+  for (const auto& set : job["sets"]) run += " --set " + shellQuoted(set);
+  s += run + "\nrc=$?\n";
+  // Written last and renamed, so a status file is never half there.
+  s += "echo $rc > " + shellQuoted(dir + "/status") + "/.${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}.rc && mv " +
+       shellQuoted(dir + "/status") + "/.${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}.rc " + shellQuoted(dir + "/status") +
+       "/${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}.rc\nexit $rc\n";
+  return s;
+}
+
+// Submits `chunks` as one array job; returns its id ("" for a dry run) and records it in the job.
+// With `wait`, `failed` tells whether any task failed.
+std::string submit(json& job, const std::vector<std::string>& chunks, bool dryRun, bool wait, bool& failed) {
+  failed = false;
+  const std::string dir = job["dir"];
+  const std::string script = dir + "/job" + (job["submissions"].empty() ? "" : "-" + std::to_string(job["submissions"].size())) + ".sh";
+  writeFileAtomically(script, batchScript(job, chunks));
+  fs::permissions(script, fs::perms::owner_all | fs::perms::group_read | fs::perms::others_read);
+  const std::string command = "sbatch --parsable" + std::string(wait ? " --wait" : "") + " " + shellQuoted(script);
+  if (dryRun) {
+    std::printf("%s\n# would run: %s\n", batchScript(job, chunks).c_str(), command.c_str());
+    return "";
+  }
+  // --wait prints the id only when the job ends, so the record is written from a second query.
+  const Command r = runCommand(command);
+  std::string id = trimmed(r.output);
+  if (auto nl = id.rfind('\n'); nl != std::string::npos) id = id.substr(nl + 1);
+  if (auto semi = id.find(';'); semi != std::string::npos) id = id.substr(0, semi);  // "id;cluster"
+  bool numeric = !id.empty();
+  for (char c : id) numeric = numeric && std::isdigit(static_cast<unsigned char>(c));
+  if (!numeric) throw Error(script + ": sbatch failed (status " + std::to_string(r.status) + "): " + clipInput(trimmed(r.output)));
+  job["submissions"].push_back({{"job", id}, {"chunks", chunks}, {"script", script}});
+  writeFileAtomically(dir + "/job.json", job.dump(2) + "\n");
+  fs::create_directories(registryDir());
+  writeFileAtomically(registryDir() + "/" + id + ".json", dir + "/job.json\n");
+  failed = wait && r.status != 0;
+  if (failed) std::fprintf(stderr, "prism: farm job %s ended with failed tasks (see prism farm status %s)\n", id.c_str(), id.c_str());
+  return id;
+}
+
+GraphArgs graphArgs(const json& job) {
+  GraphArgs g;
+  g.graph = job["graph"];
+  g.outDir = job["out_dir"];
+  for (const auto& s : job["sets"]) g.sets.push_back(s);
+  return g;
+}
+
+int runSubmit(const FarmArgs& a) {
+  if (a.frames.empty()) throw Error("prism farm submit: --frames is required");
+  if (a.chunk < 1) throw Error("--chunk: expected 1 or more frames per task");
+  const std::vector<int> frames = parseFrameRange(a.frames, "--frames");
+  const std::string outDir = fs::absolute(a.outDir).lexically_normal().string();
+  char stamp[32];
+  const std::time_t now = std::time(nullptr);
+  std::strftime(stamp, sizeof stamp, "%Y%m%d-%H%M%S", std::localtime(&now));
+  const std::string name = fs::path(a.input).stem().string();
+  const bool scene = isScene(a.input);
+  if (scene) checkSceneOutput(a);
+  const std::string dir = outDir + "/farm/" + name + "-" + stamp + "-" + std::to_string(getpid());
+  fs::create_directories(dir + "/logs");
+  fs::create_directories(dir + "/status");
+  const std::string graph = scene ? graphForScene(a, dir) : fs::absolute(a.input).string();
+  json job = {{"name", name},       {"dir", dir},           {"graph", graph},       {"out_dir", outDir},
+              {"prism", selfPath()}, {"frames", frames},     {"chunk", a.chunk},     {"sets", a.sets},
+              {"partition", a.partition}, {"submissions", json::array()}};
+  // The graph is validated here, on the first frame, so a typo fails now and not on every node.
+  loadFor(graphArgs(job), frames.front());
+  bool failed = false;
+  const std::string id = submit(job, chunksOf(frames, a.chunk), a.dryRun, a.wait, failed);
+  if (!id.empty()) std::printf("%s\n", id.c_str());
+  return failed ? 1 : 0;
+}
+
+// What Slurm says of each array task still queued or running: "123_4" -> "RUNNING".
+std::map<std::string, std::string> queuedTasks(const json& job) {
+  std::map<std::string, std::string> states;
+  for (const auto& s : job["submissions"]) {
+    const Command r = runCommand("squeue -h -r -j " + s["job"].get<std::string>() + " -o '%i %T'");
+    if (r.status != 0) continue;  // an ended job is no longer known to squeue
+    std::istringstream lines(r.output);
+    std::string task, state;
+    while (lines >> task >> state) states[task] = state;
+  }
+  return states;
+}
+
+struct FrameStates {
+  std::vector<int> done, running, queued, failed, missing;
+};
+
+FrameStates frameStates(const json& job) {
+  const auto queued = queuedTasks(job);
+  std::map<int, std::string> taskState;  // frame -> RUNNING / PENDING / FAILED of its latest task
+  for (const auto& s : job["submissions"]) {
+    const std::string id = s["job"];
+    for (size_t t = 0; t < s["chunks"].size(); ++t) {
+      const std::string task = id + "_" + std::to_string(t);
+      std::string state;
+      if (auto q = queued.find(task); q != queued.end()) {
+        state = q->second == "RUNNING" || q->second == "COMPLETING" ? "RUNNING" : "PENDING";
+      } else {
+        std::ifstream rc(job["dir"].get<std::string>() + "/status/" + task + ".rc");
+        int status = -1;
+        // A task that is neither queued nor left a status was killed (node failure, time limit).
+        state = (rc >> status) && status == 0 ? "ENDED" : "FAILED";
+      }
+      for (int f : parseFrameRange(s["chunks"][t], "job.json")) taskState[f] = state;
+    }
+  }
+  FrameStates out;
+  const GraphArgs g = graphArgs(job);
+  for (const auto& fj : job["frames"]) {
+    const int f = fj;
+    const std::string state = taskState.count(f) ? taskState[f] : "";
+    bool current = false;
+    try {
+      current = outputsCurrent(loadFor(g, f));
+    } catch (const Error&) {
+      current = false;  // an input frame missing now: not done
+    }
+    if (current) out.done.push_back(f);
+    else if (state == "RUNNING") out.running.push_back(f);
+    else if (state == "PENDING") out.queued.push_back(f);
+    else if (state == "FAILED") out.failed.push_back(f);
+    else out.missing.push_back(f);  // never run, or its task ended well and the output has gone since
+  }
+  return out;
+}
+
+int runStatus(const FarmArgs& a) {
+  const json job = readJob(a.job);
+  const FrameStates s = frameStates(job);
+  const auto line = [](const char* what, const std::vector<int>& frames) {
+    std::printf("%-8s %5zu  %s\n", what, frames.size(), formatFrameRange(frames).c_str());
+  };
+  std::printf("job %s: %s, %zu frames, logs in %s/logs\n", a.job.c_str(), job["graph"].get<std::string>().c_str(),
+              job["frames"].size(), job["dir"].get<std::string>().c_str());
+  line("done", s.done);
+  line("running", s.running);
+  line("queued", s.queued);
+  line("failed", s.failed);
+  line("missing", s.missing);
+  return s.failed.empty() && s.missing.empty() ? 0 : 1;
+}
+
+int runResubmit(const FarmArgs& a) {
+  json job = readJob(a.job);
+  const FrameStates s = frameStates(job);
+  std::vector<int> frames = s.failed;
+  frames.insert(frames.end(), s.missing.begin(), s.missing.end());
+  std::sort(frames.begin(), frames.end());
+  if (frames.empty()) {
+    std::fprintf(stderr, "prism: farm job %s: nothing to resubmit (%zu done, %zu running or queued)\n", a.job.c_str(),
+                 s.done.size(), s.running.size() + s.queued.size());
+    return 0;
+  }
+  std::fprintf(stderr, "prism: farm job %s: resubmitting %zu frames: %s\n", a.job.c_str(), frames.size(),
+               formatFrameRange(frames).c_str());
+  bool failed = false;
+  const std::string id = submit(job, chunksOf(frames, job["chunk"].get<int>()), a.dryRun, a.wait, failed);
+  if (!id.empty()) std::printf("%s\n", id.c_str());
+  return failed ? 1 : 0;
+}
+
+}  // namespace
+
+void addFarmCommand(CLI::App& app) {
+  CLI::App* farm = app.add_subcommand("farm", "Run frame sequences on a Slurm cluster as job arrays");
+  farm->require_subcommand(1);
+
+  auto a = std::make_shared<FarmArgs>();
+  CLI::App* s = farm->add_subcommand("submit", "Write a job-array batch script beside the outputs and sbatch it");
+  s->add_option("input", a->input, "graph or scene JSON file")->required();
+  s->add_option("--frames", a->frames, "frames A-B[xS] or a comma list")->required();
+  s->add_option("--chunk", a->chunk, "frames per task (default 10)")->check(CLI::Range(1, kMaxFrame));
+  s->add_option("--out-dir", a->outDir, "folder for relative output names and the job folder (default: out)");
+  s->add_option("-o,--output", a->output, "for a scene: the EXR each frame renders to, with ####");
+  s->add_option("--partition", a->partition, "Slurm partition");
+  s->add_option("--set", a->sets, "as prism run --set; {frame} is each task's frame");
+  s->add_flag("--dry-run", a->dryRun, "print the batch script and the sbatch command, submit nothing");
+  s->add_flag("--wait", a->wait, "return when the job has ended (sbatch --wait)");
+  registerAction(s, [a] { return runSubmit(*a); });
+
+  auto st = std::make_shared<FarmArgs>();
+  CLI::App* status = farm->add_subcommand("status", "Frames done, running, queued, failed and missing of a farm job");
+  status->add_option("job", st->job, "Slurm job id printed by submit (or resubmit)")->required();
+  registerAction(status, [st] { return runStatus(*st); });
+
+  auto rs = std::make_shared<FarmArgs>();
+  CLI::App* resubmit = farm->add_subcommand("resubmit", "Submit again only the frames that failed or are missing");
+  resubmit->add_option("job", rs->job, "Slurm job id")->required();
+  resubmit->add_flag("--dry-run", rs->dryRun, "print the batch script, submit nothing");
+  resubmit->add_flag("--wait", rs->wait, "return when the job has ended");
+  registerAction(resubmit, [rs] { return runResubmit(*rs); });
+}
+
+}  // namespace prism::cli

@@ -1,0 +1,128 @@
+// prism farm against a real Slurm (issue 13): scripts/local-slurm.sh starts munged, slurmctld and
+// slurmd on this machine, on ports of their own, and the test submits, watches and resubmits job
+// arrays through sbatch and squeue as a user would. No scheduler is imitated.
+#include "core/image_io.h"
+#include "tests/support.h"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cstdlib>
+#include <filesystem>
+#include <unistd.h>
+
+namespace fs = std::filesystem;
+using namespace prism;
+using nlohmann::json;
+
+namespace {
+
+int shell(const std::string& command) { return std::system(command.c_str()); }
+
+class Farm : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (geteuid() != 0) GTEST_SKIP() << "slurmd starts jobs as their user and must run as root";
+    dir_ = test::scratchDir();
+    const std::string start = "bash " + test::sourcePath("scripts/local-slurm.sh") + " start " + dir_ + "/slurm > " +
+                              dir_ + "/slurm-start.log 2>&1";
+    ASSERT_EQ(shell(start), 0) << test::readText(dir_ + "/slurm-start.log");
+    setenv("SLURM_CONF", (dir_ + "/slurm/slurm.conf").c_str(), 1);
+    setenv("PRISM_FARM_DIR", (dir_ + "/registry").c_str(), 1);
+  }
+  void TearDown() override {
+    if (!dir_.empty()) shell("bash " + test::sourcePath("scripts/local-slurm.sh") + " stop " + dir_ + "/slurm > /dev/null 2>&1");
+    unsetenv("SLURM_CONF");
+    unsetenv("PRISM_FARM_DIR");
+  }
+  // Frame f of the input sequence holds the value f.
+  void writeInput(int f) {
+    Image in(4, 4);
+    in.addChannel("R", std::vector<float>(16, float(f)));
+    writeExr(in, dir_ + "/in." + std::to_string(f) + ".exr");
+  }
+  std::string graph() {
+    const std::string file = dir_ + "/shot.json";
+    test::writeText(file, json{{"prism_graph", 1},
+                               {"nodes",
+                                {{"r", {{"op", "read"}, {"file", "in.%d.exr"}}},
+                                 {"g", {{"op", "grade"}, {"input", "r"}, {"gain", 3}}},
+                                 {"w", {{"op", "write"}, {"input", "g"}, {"file", "comp.####.exr"}}}}}}
+                              .dump());
+    return file;
+  }
+  std::string dir_;
+};
+
+std::string lastLine(const std::string& text) {
+  std::string t = text;
+  while (!t.empty() && t.back() == '\n') t.pop_back();
+  const auto nl = t.rfind('\n');
+  return nl == std::string::npos ? t : t.substr(nl + 1);
+}
+
+}  // namespace
+
+TEST_F(Farm, SubmitStatusAndResubmitOnlyWhatIsMissing) {
+  for (int f = 1; f <= 6; ++f)
+    if (f != 4) writeInput(f);  // frame 4's input is not there yet
+  const std::string g = graph(), out = dir_ + "/out";
+  // One task fails (frame 4), so the waited submission exits 1.
+  auto submit = test::runPrism("farm submit " + g + " --frames 1-6 --chunk 2 --out-dir " + out + " --wait", 120);
+  ASSERT_EQ(submit.status, 1) << submit.output;
+  const std::string job = lastLine(submit.output);
+  for (int f : {1, 2, 3, 5, 6}) {
+    char name[32];
+    std::snprintf(name, sizeof name, "/comp.%04d.exr", f);
+    ASSERT_TRUE(fs::exists(out + name)) << name << "\n" << submit.output;
+    EXPECT_EQ(test::at(readExr(out + name), "R", 0, 0), 3.0f * float(f));
+  }
+  // The task with frames 3-4 failed on frame 4 and still wrote frame 3 (--skip-bad-frames).
+  auto status = test::runPrism("farm status " + job, 60);
+  EXPECT_EQ(status.status, 1) << status.output;
+  EXPECT_NE(status.output.find("done         5  1-3,5-6"), std::string::npos) << status.output;
+  EXPECT_NE(status.output.find("failed       1  4"), std::string::npos) << status.output;
+  // One log per task, naming its frames.
+  const fs::path jobDir = fs::path(out) / "farm";
+  size_t logs = 0;
+  for (const auto& d : fs::directory_iterator(jobDir))
+    for (const auto& l : fs::directory_iterator(d.path() / "logs")) {
+      ++logs;
+      EXPECT_NE(test::readText(l.path()).find("prism farm: task"), std::string::npos) << l.path();
+    }
+  EXPECT_EQ(logs, 3u);
+
+  // A finished frame removed by hand is missing; resubmit runs frames 2 and 4 alone.
+  writeInput(4);
+  fs::remove(out + "/comp.0002.exr");
+  const auto frame5Time = fs::last_write_time(out + "/comp.0005.exr");
+  auto resubmit = test::runPrism("farm resubmit " + job + " --wait", 120);
+  ASSERT_EQ(resubmit.status, 0) << resubmit.output;
+  EXPECT_NE(resubmit.output.find("resubmitting 2 frames: 2,4"), std::string::npos) << resubmit.output;
+  const std::string second = lastLine(resubmit.output);
+  auto done = test::runPrism("farm status " + second, 60);
+  EXPECT_EQ(done.status, 0) << done.output;
+  EXPECT_NE(done.output.find("done         6  1-6"), std::string::npos) << done.output;
+  EXPECT_EQ(test::at(readExr(out + "/comp.0004.exr"), "R", 0, 0), 12.0f);
+  EXPECT_EQ(fs::last_write_time(out + "/comp.0005.exr"), frame5Time);  // not run again
+}
+
+TEST_F(Farm, DryRunWritesAScriptOfAbsolutePathsAndSubmitsNothing) {
+  writeInput(1);
+  const std::string g = graph();
+  auto dry = test::runPrism("farm submit " + g + " --frames 1-25 --chunk 10 --out-dir " + dir_ + "/out --dry-run "
+                            "--partition local", 60);
+  ASSERT_EQ(dry.status, 0) << dry.output;
+  EXPECT_NE(dry.output.find("#SBATCH --array=0-2"), std::string::npos) << dry.output;
+  EXPECT_NE(dry.output.find("#SBATCH --partition=local"), std::string::npos) << dry.output;
+  EXPECT_NE(dry.output.find("chunks=( 1-10 11-20 21-25 )"), std::string::npos) << dry.output;
+  EXPECT_NE(dry.output.find("'" + g + "' --frames \"$frames\" --skip-existing"), std::string::npos) << dry.output;
+  EXPECT_EQ(dry.output.find(" run shot.json"), std::string::npos);
+  EXPECT_FALSE(fs::exists(dir_ + "/registry"));
+  // A scene without an output pattern is refused before anything is submitted.
+  test::writeText(dir_ + "/scene.json", R"({"prism_scene": 1})");
+  auto scene = test::runPrism("farm submit " + dir_ + "/scene.json --frames 1-3 --out-dir " + dir_ + "/out -o "
+                              + dir_ + "/still.exr", 60);
+  EXPECT_EQ(scene.status, 2);
+  EXPECT_NE(scene.output.find("still.exr: --output needs a frame number pattern"), std::string::npos) << scene.output;
+}
