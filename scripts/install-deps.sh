@@ -10,6 +10,7 @@ packages=(
   libmuparser-dev
   libgtest-dev libbenchmark-dev
   gnuplot-nox
+  slurm-wlm munge
 )
 
 missing=()
