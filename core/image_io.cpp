@@ -148,10 +148,19 @@ int channelRank(const std::string& c) {
 // OpenEXRCore chunk API, chunks in parallel on TBB. Imf::InputFile's path copies every value out
 // of its line buffer through a per-value Xdr call; Core unpacks straight into the planes, and a
 // six-layer 1080p zip read took ~0.35 s of CPU this way against ~0.65 s (the rest is zlib).
-// Returns false, having read nothing, for files it does not cover (tiled, other pixel types).
+// Returns false, having read nothing, for files it does not cover: tiled, other pixel types, and
+// compressions OpenEXRCore 3.1.5 does not decode right. It answers DWAA and DWAB with "Feature not
+// yet implemented", and gives the float channels of a B44 or B44A file back wrong, without an
+// error (values off by up to 98 times in tests/test_exr_files.cpp, where Imf gives every bit).
 bool readExrChunks(const std::string& file, const Imf::Header& h, const std::vector<std::string>& names,
                    const std::vector<std::shared_ptr<std::vector<float>>>& planes) {
   if (h.hasTileDescription()) return false;
+  switch (h.compression()) {
+    case Imf::DWAA_COMPRESSION: case Imf::DWAB_COMPRESSION: case Imf::B44_COMPRESSION: case Imf::B44A_COMPRESSION:
+      return false;
+    default:
+      break;
+  }
   for (const auto& n : names)
     if (h.channels().findChannel(n)->type != Imf::FLOAT) return false;
   auto check = [&](exr_result_t r, const char* what) {
