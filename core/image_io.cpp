@@ -14,10 +14,14 @@
 #include <OpenEXR/ImfFloatAttribute.h>
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
-#include <OpenEXR/ImfInputFile.h>
+#include <OpenEXR/ImfInputPart.h>
 #include <OpenEXR/ImfMatrixAttribute.h>
+#include <OpenEXR/ImfMultiPartInputFile.h>
+#include <OpenEXR/ImfMultiPartOutputFile.h>
 #include <OpenEXR/ImfName.h>
 #include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfOutputPart.h>
+#include <OpenEXR/ImfPartType.h>
 #include <OpenEXR/ImfStandardAttributes.h>
 #include <OpenEXR/ImfThreading.h>
 #include <OpenEXR/ImfVecAttribute.h>
@@ -38,6 +42,8 @@ namespace fs = std::filesystem;
 namespace prism {
 
 static_assert(kMaxExrChannelName == size_t(Imf::Name::MAX_LENGTH), "OpenEXR's name limit changed");
+
+const char* const kBeautyPartNames[2] = {"rgba", "beauty"};
 
 namespace {
 
@@ -144,15 +150,15 @@ int channelRank(const std::string& c) {
   return 7;
 }
 
-// Decodes the channels `names` of a scanline EXR of float channels into `planes` through the
+// Decodes the channels `names` of a scanline EXR part of float channels into `planes` through the
 // OpenEXRCore chunk API, chunks in parallel on TBB. Imf::InputFile's path copies every value out
 // of its line buffer through a per-value Xdr call; Core unpacks straight into the planes, and a
 // six-layer 1080p zip read took ~0.35 s of CPU this way against ~0.65 s (the rest is zlib).
-// Returns false, having read nothing, for files it does not cover: tiled, other pixel types, and
+// Returns false, having read nothing, for parts it does not cover: tiled, other pixel types, and
 // compressions OpenEXRCore 3.1.5 does not decode right. It answers DWAA and DWAB with "Feature not
 // yet implemented", and gives the float channels of a B44 or B44A file back wrong, without an
 // error (values off by up to 98 times in tests/test_exr_files.cpp, where Imf gives every bit).
-bool readExrChunks(const std::string& file, const Imf::Header& h, const std::vector<std::string>& names,
+bool readExrChunks(const std::string& file, int part, const Imf::Header& h, const std::vector<std::string>& names,
                    const std::vector<std::shared_ptr<std::vector<float>>>& planes) {
   if (h.hasTileDescription()) return false;
   switch (h.compression()) {
@@ -174,13 +180,13 @@ bool readExrChunks(const std::string& file, const Imf::Header& h, const std::vec
   init.error_handler_fn = [](exr_const_context_t, exr_result_t, const char*) {};  // reported by `check`
   check(exr_start_read(&c.ctx, file.c_str(), &init), "open");
   exr_storage_t storage;
-  check(exr_get_storage(c.ctx, 0, &storage), "storage");
+  check(exr_get_storage(c.ctx, part, &storage), "storage");
   if (storage != EXR_STORAGE_SCANLINE) return false;
   exr_attr_box2i_t dw;
   int32_t chunks = 0, linesPerChunk = 0;
-  check(exr_get_data_window(c.ctx, 0, &dw), "data window");
-  check(exr_get_chunk_count(c.ctx, 0, &chunks), "chunk count");
-  check(exr_get_scanlines_per_chunk(c.ctx, 0, &linesPerChunk), "scanlines per chunk");
+  check(exr_get_data_window(c.ctx, part, &dw), "data window");
+  check(exr_get_chunk_count(c.ctx, part, &chunks), "chunk count");
+  check(exr_get_scanlines_per_chunk(c.ctx, part, &linesPerChunk), "scanlines per chunk");
   const size_t w = size_t(dw.max.x - dw.min.x + 1);
   std::map<std::string, float*> target;
   for (size_t i = 0; i < names.size(); ++i) target[names[i]] = planes[i]->data();
@@ -188,6 +194,7 @@ bool readExrChunks(const std::string& file, const Imf::Header& h, const std::vec
   // and reallocating them per chunk faulted in ~75k fresh pages per file.
   struct Pipeline {
     exr_const_context_t ctx = nullptr;
+    int part = 0;
     exr_decode_pipeline_t dec = EXR_DECODE_PIPELINE_INITIALIZER;
     bool started = false;
     ~Pipeline() {
@@ -198,13 +205,14 @@ bool readExrChunks(const std::string& file, const Imf::Header& h, const std::vec
   tbb::parallel_for(0, chunks, [&](int chunk) {
     Pipeline& p = pipelines.local();
     exr_chunk_info_t info;
-    check(exr_read_scanline_chunk_info(c.ctx, 0, dw.min.y + chunk * linesPerChunk, &info), "chunk table");
+    check(exr_read_scanline_chunk_info(c.ctx, part, dw.min.y + chunk * linesPerChunk, &info), "chunk table");
     if (!p.started) {
       p.ctx = c.ctx;
-      check(exr_decoding_initialize(c.ctx, 0, &info, &p.dec), "decoder");
+      p.part = part;
+      check(exr_decoding_initialize(c.ctx, part, &info, &p.dec), "decoder");
       p.started = true;
     } else {
-      check(exr_decoding_update(c.ctx, 0, &info, &p.dec), "decoder");
+      check(exr_decoding_update(c.ctx, part, &info, &p.dec), "decoder");
     }
     for (int16_t k = 0; k < p.dec.channel_count; ++k) {
       exr_coding_channel_info_t& ch = p.dec.channels[k];
@@ -216,10 +224,71 @@ bool readExrChunks(const std::string& file, const Imf::Header& h, const std::vec
       ch.user_bytes_per_element = sizeof(float);
       ch.user_data_type = EXR_PIXEL_FLOAT;
     }
-    check(exr_decoding_choose_default_routines(c.ctx, 0, &p.dec), "decoder");
-    check(exr_decoding_run(c.ctx, 0, &p.dec), "decode");
+    check(exr_decoding_choose_default_routines(c.ctx, part, &p.dec), "decoder");
+    check(exr_decoding_run(c.ctx, part, &p.dec), "decode");
   });
   return true;
+}
+
+bool isBeautyPartName(const std::string& name) {
+  return std::find(std::begin(kBeautyPartNames), std::end(kBeautyPartNames), name) != std::end(kBeautyPartNames);
+}
+
+Box toBox(const Imath::Box2i& b) { return {b.min.x, b.min.y, b.max.x + 1, b.max.y + 1}; }
+
+// "part 'diffuse'" (a multi-part file's parts all have names; a single part may have none).
+std::string partLabel(const Imf::Header& h, int part) {
+  return "part " + (h.hasName() ? "'" + h.name() + "'" : std::to_string(part));
+}
+
+// One channel of the file as prism names it.
+struct PartChannel {
+  int part = 0;
+  std::string stored;  // its name inside its part
+  std::string name;    // prism's: layer.channel
+};
+
+// What the headers of every part say prism reads from the file, in canonical channel order.
+struct ExrLayout {
+  Imath::Box2i dataWindow;
+  std::vector<PartChannel> channels;
+};
+
+ExrLayout exrLayout(const std::string& file, const Imf::MultiPartInputFile& in) {
+  ExrLayout layout;
+  const int parts = in.parts();
+  std::map<std::string, size_t> byName;
+  for (int p = 0; p < parts; ++p) {
+    const Imf::Header& h = in.header(p);
+    if (p == 0) {
+      layout.dataWindow = h.dataWindow();
+    } else if (h.dataWindow() != layout.dataWindow) {
+      throw Error(file + ": " + partLabel(h, p) + " has data window " + describeBox(toBox(h.dataWindow())) + " but " +
+                  partLabel(in.header(0), 0) + " has " + describeBox(toBox(layout.dataWindow)) +
+                  "; prism reads the parts of a file only when they share one data window");
+    }
+    const std::string prefix = parts > 1 && h.hasName() && !isBeautyPartName(h.name()) ? h.name() : "";
+    for (auto it = h.channels().begin(); it != h.channels().end(); ++it) {
+      const std::string stored = it.name();
+      const std::string name = splitChannelName(stored).first.empty() ? joinChannelName(prefix, stored) : stored;
+      const auto [at, fresh] = byName.emplace(name, layout.channels.size());
+      if (!fresh) {
+        const PartChannel& other = layout.channels[at->second];
+        throw Error(file + ": channel '" + name + "' comes from two parts: " + partLabel(in.header(other.part), other.part) +
+                    " (as '" + other.stored + "') and " + partLabel(h, p) + " (as '" + stored +
+                    "'); a part's name is the layer of its unprefixed channels, so it must not be another part's layer");
+      }
+      layout.channels.push_back({p, stored, name});
+    }
+  }
+  // OpenEXR stores channels sorted by name (A B G R); put each layer back in R G B A order.
+  std::stable_sort(layout.channels.begin(), layout.channels.end(), [](const PartChannel& x, const PartChannel& y) {
+    auto [lx, cx] = splitChannelName(x.name);
+    auto [ly, cy] = splitChannelName(y.name);
+    if (lx != ly) return lx < ly;
+    return channelRank(cx) < channelRank(cy);
+  });
+  return layout;
 }
 
 }  // namespace
@@ -243,34 +312,22 @@ void checkExrHeader(const std::string& file) {
     throw Error(file + ": damaged EXR header: " + problem);
 }
 
-namespace {
-void sortChannelsCanonically(std::vector<std::string>& names) {
-  // OpenEXR stores channels sorted by name (A B G R); put each layer back in R G B A order.
-  std::stable_sort(names.begin(), names.end(), [](const std::string& x, const std::string& y) {
-    auto [lx, cx] = splitChannelName(x);
-    auto [ly, cy] = splitChannelName(y);
-    if (lx != ly) return lx < ly;
-    return channelRank(cx) < channelRank(cy);
-  });
-}
-}  // namespace
-
 ImageHeader readImageHeader(const std::string& file) {
   requireInputFile(file);
   ImageHeader header;
   if (isExrPath(file)) {
     checkExrHeader(file);  // other names: OpenImageIO's module checks
     try {
-      Imf::InputFile in(file.c_str());
-      const Imath::Box2i dw = in.header().dataWindow();
-      header.width = dw.max.x - dw.min.x + 1;
-      header.height = dw.max.y - dw.min.y + 1;
-      for (auto it = in.header().channels().begin(); it != in.header().channels().end(); ++it)
-        header.channels.push_back(it.name());
+      Imf::MultiPartInputFile in(file.c_str());
+      const ExrLayout layout = exrLayout(file, in);
+      header.width = layout.dataWindow.max.x - layout.dataWindow.min.x + 1;
+      header.height = layout.dataWindow.max.y - layout.dataWindow.min.y + 1;
+      for (const auto& c : layout.channels) header.channels.push_back(c.name);
+    } catch (const Error&) {
+      throw;
     } catch (const std::exception& e) {
       throw Error(file + ": cannot read EXR: " + e.what());
     }
-    sortChannelsCanonically(header.channels);
     return header;
   }
   oiio::PlanarPixels pixels;
@@ -287,41 +344,54 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
   requireInputFile(file);
   checkExrHeader(file);
   try {
-    Imf::InputFile in(file.c_str());
-    const Imf::Header& h = in.header();
-    const Imath::Box2i dw = h.dataWindow();
+    Imf::MultiPartInputFile in(file.c_str());
+    const ExrLayout layout = exrLayout(file, in);
+    const Imath::Box2i dw = layout.dataWindow;
     const int w = dw.max.x - dw.min.x + 1, hgt = dw.max.y - dw.min.y + 1;
     Image image(w, hgt);
-    std::vector<std::string> names;
-    for (auto it = h.channels().begin(); it != h.channels().end(); ++it) {
-      if (wanted && !wanted(it.name())) continue;
-      if (it.channel().xSampling != 1 || it.channel().ySampling != 1)
-        throw Error(file + ": channel '" + it.name() + "' is subsampled, which prism does not read");
-      names.push_back(it.name());
+    std::vector<const PartChannel*> picked;
+    for (const auto& c : layout.channels) {
+      if (wanted && !wanted(c.name)) continue;
+      const Imf::Channel* ch = in.header(c.part).channels().findChannel(c.stored);
+      if (ch->xSampling != 1 || ch->ySampling != 1)
+        throw Error(file + ": channel '" + c.name + "' is subsampled, which prism does not read");
+      picked.push_back(&c);
     }
-    sortChannelsCanonically(names);
-    checkMemory(planeBytes(names.size(), uint64_t(w), uint64_t(hgt)), file,
-                "decoding " + std::to_string(names.size()) + " channels of " + std::to_string(w) + "x" +
+    checkMemory(planeBytes(picked.size(), uint64_t(w), uint64_t(hgt)), file,
+                "decoding " + std::to_string(picked.size()) + " channels of " + std::to_string(w) + "x" +
                     std::to_string(hgt));
     // Mapped in parallel, before decoding: see core/plane.h for why this is worth a step.
-    const auto buffers = newPlanes(names.size(), image.pixelCount());
-    Imf::FrameBuffer fb;
-    for (size_t i = 0; i < names.size(); ++i) {
-      const std::string& name = names[i];
-      const auto& buf = buffers[i];
-      char* base = reinterpret_cast<char*>(buf->data()) -
-                   (ptrdiff_t(dw.min.x) + ptrdiff_t(dw.min.y) * w) * ptrdiff_t(sizeof(float));
-      fb.insert(name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
+    const auto buffers = newPlanes(picked.size(), image.pixelCount());
+    for (int part = 0; part < in.parts(); ++part) {
+      std::vector<std::string> stored;
+      std::vector<std::shared_ptr<std::vector<float>>> planes;
+      for (size_t i = 0; i < picked.size(); ++i)
+        if (picked[i]->part == part) {
+          stored.push_back(picked[i]->stored);
+          planes.push_back(buffers[i]);
+        }
+      if (stored.empty()) continue;  // nothing asked of it: not decoded
+      const Imf::Header& h = in.header(part);
+      if (readExrChunks(file, part, h, stored, planes)) continue;
+      Imf::FrameBuffer fb;
+      for (size_t i = 0; i < stored.size(); ++i) {
+        char* base = reinterpret_cast<char*>(planes[i]->data()) -
+                     (ptrdiff_t(dw.min.x) + ptrdiff_t(dw.min.y) * w) * ptrdiff_t(sizeof(float));
+        fb.insert(stored[i], Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
+      }
+      Imf::InputPart src(in, part);
+      src.setFrameBuffer(fb);
+      src.readPixels(dw.min.y, dw.max.y);
     }
-    if (!readExrChunks(file, h, names, buffers)) {
-      in.setFrameBuffer(fb);
-      in.readPixels(dw.min.y, dw.max.y);
+    for (size_t i = 0; i < picked.size(); ++i) image.addChannel(picked[i]->name, ChannelData(buffers[i]));
+    // Writers put the camera and prism's attributes in every part (prism does) or in the first.
+    for (int part = 0; part < in.parts(); ++part) {
+      const Imf::Header& h = in.header(part);
+      if (!image.camera) image.camera = readCameraAttributes(h, w, hgt);
+      for (auto it = h.begin(); it != h.end(); ++it)
+        if (auto s = dynamic_cast<const Imf::StringAttribute*>(&it.attribute()))
+          if (std::string(it.name()).rfind(header::kPrefix, 0) == 0) image.attributes.emplace(it.name(), s->value());
     }
-    for (size_t i = 0; i < names.size(); ++i) image.addChannel(names[i], ChannelData(buffers[i]));
-    image.camera = readCameraAttributes(h, w, hgt);
-    for (auto it = h.begin(); it != h.end(); ++it)
-      if (auto s = dynamic_cast<const Imf::StringAttribute*>(&it.attribute()))
-        if (std::string(it.name()).rfind(header::kPrefix, 0) == 0) image.attributes[it.name()] = s->value();
     return image;
   } catch (const Error&) {
     throw;
@@ -348,30 +418,79 @@ void writeExr(const Image& image, const std::string& file, const ExrWriteOptions
   }
   const Imf::Compression compression = parseCompression(options.compression, file);
   const int w = image.width(), h = image.height();
+  // Each part: its name (none for a single part) and its channels as stored in it.
+  struct Part {
+    std::string name;
+    std::vector<std::pair<std::string, const Channel*>> channels;
+  };
+  std::vector<Part> parts;
+  if (options.parts == ExrParts::Single) {
+    parts.push_back({});
+    for (const auto& c : image.channels()) parts[0].channels.push_back({c.name, &c});
+  } else {
+    std::map<std::string, std::string> layerOfPart;
+    const std::vector<std::string> layers = image.layerNames();
+    // OpenEXR writes a file of one part as a single-part file, whose name readers ignore: there the
+    // channels keep their layer.
+    const bool unprefixed = layers.size() > 1;
+    for (const auto& layer : layers) {
+      Part part{layer.empty() ? kBeautyPartNames[0] : layer, {}};
+      if (auto [at, fresh] = layerOfPart.emplace(part.name, layer); !fresh)
+        throw Error(file + ": cannot write EXR: layer '" + (layer.empty() ? at->second : layer) + "' would be part '" +
+                    part.name + "', the beauty's part; rename the layer (shuffle) or write parts: \"single\"");
+      for (const auto& c : image.channels()) {
+        const auto [l, name] = splitChannelName(c.name);
+        if (l != layer) continue;
+        // Unprefixed inside its part, unless the part's name reads as the beauty's: there the
+        // prefix stays, so that a reader gives the layer back under its own name.
+        part.channels.push_back({layer.empty() || (unprefixed && !isBeautyPartName(layer)) ? name : c.name, &c});
+      }
+      parts.push_back(std::move(part));
+    }
+  }
   writeAtomically(file, [&](const std::string& tmp) {
     try {
-      Imf::Header header(w, h);
-      header.compression() = compression;
-      if (image.camera) addCameraAttributes(header, *image.camera);
-      for (const auto& [name, value] : image.attributes) header.insert(name, Imf::StringAttribute(value));
       const Imf::PixelType type = options.pixelType == PixelType::Half ? Imf::HALF : Imf::FLOAT;
       std::vector<std::vector<half>> halves;
-      Imf::FrameBuffer fb;
-      for (const auto& c : image.channels()) {
-        header.channels().insert(c.name, Imf::Channel(type));
-        if (type == Imf::HALF) {
-          halves.emplace_back(c.data->begin(), c.data->end());
-          fb.insert(c.name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(halves.back().data()),
-                                       sizeof(half), sizeof(half) * size_t(w)));
-        } else {
-          // OpenEXR's Slice takes a non-const pointer but only reads through it when writing.
-          char* base = reinterpret_cast<char*>(const_cast<float*>(c.data->data()));
-          fb.insert(c.name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
+      std::vector<Imf::Header> headers;
+      std::vector<Imf::FrameBuffer> buffers;
+      for (const auto& part : parts) {
+        Imf::Header header(w, h);
+        header.compression() = compression;
+        if (!part.name.empty()) {
+          header.setName(part.name);
+          header.setType(Imf::SCANLINEIMAGE);
         }
+        if (image.camera) addCameraAttributes(header, *image.camera);
+        for (const auto& [name, value] : image.attributes) header.insert(name, Imf::StringAttribute(value));
+        Imf::FrameBuffer fb;
+        for (const auto& [name, c] : part.channels) {
+          header.channels().insert(name, Imf::Channel(type));
+          if (type == Imf::HALF) {
+            halves.emplace_back(c->data->begin(), c->data->end());
+            fb.insert(name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(halves.back().data()), sizeof(half),
+                                       sizeof(half) * size_t(w)));
+          } else {
+            // OpenEXR's Slice takes a non-const pointer but only reads through it when writing.
+            char* base = reinterpret_cast<char*>(const_cast<float*>(c->data->data()));
+            fb.insert(name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
+          }
+        }
+        headers.push_back(std::move(header));
+        buffers.push_back(std::move(fb));
       }
-      Imf::OutputFile out(tmp.c_str(), header);
-      out.setFrameBuffer(fb);
-      out.writePixels(h);
+      if (options.parts == ExrParts::Single) {
+        Imf::OutputFile out(tmp.c_str(), headers[0]);
+        out.setFrameBuffer(buffers[0]);
+        out.writePixels(h);
+        return;
+      }
+      Imf::MultiPartOutputFile out(tmp.c_str(), headers.data(), int(headers.size()));
+      for (size_t p = 0; p < headers.size(); ++p) {
+        Imf::OutputPart part(out, int(p));
+        part.setFrameBuffer(buffers[p]);
+        part.writePixels(h);
+      }
     } catch (const std::exception& e) {
       throw Error(file + ": cannot write EXR: " + e.what());
     }

@@ -19,16 +19,31 @@ constexpr std::size_t kMaxExrChannelName = 255;
 
 enum class PixelType { Float, Half };
 
+// Single: one part, channels named layer.channel (what every EXR reader reads). PerLayer: one
+// part per layer, named after it, its channels unprefixed inside it (Nuke's multi-part layout);
+// the beauty's part is "rgba". One layer is one part, which OpenEXR writes as a single-part file:
+// its channels keep their layer there.
+enum class ExrParts { Single, PerLayer };
+
 struct ExrWriteOptions {
   PixelType pixelType = PixelType::Float;
   // OpenEXR compression name: none, rle, zips, zip, piz, pxr24, b44, b44a, dwaa, dwab.
   std::string compression = "zip";
+  ExrParts parts = ExrParts::Single;
 };
+
+// How the parts of a multi-part EXR name prism's channels. A channel whose name has a layer
+// ("diffuse.R") keeps it; an unprefixed one ("R") takes its part's name as layer ("diffuse.R"),
+// except in a part named like the beauty (kBeautyPartNames: Nuke's "rgba"), whose unprefixed
+// channels are the beauty. A single-part file's name is ignored: it is optional there, and
+// readers that knew only single parts never used it.
+extern const char* const kBeautyPartNames[2];
 
 // Every reader refuses a file that is not a regular file (a device would be read forever).
 Image readImage(const std::string& file);  // EXR: every channel; other formats: R G B (A)
 // Decodes only the channels `wanted` accepts (all when empty): a graph reading two layers of a
 // fifty-channel file decodes two layers.
+// Every part of a multi-part file is read (named as above); parts must share one data window.
 Image readExr(const std::string& file, const std::function<bool(const std::string&)>& wanted = {});
 
 // Size and channel names (EXR: each layer in R G B A / X Y Z order) without decoding pixels.
@@ -36,6 +51,8 @@ struct ImageHeader {
   int width = 0, height = 0;
   std::vector<std::string> channels;
 };
+// Throws for an EXR what readExr would for its header: names two parts give, data windows that
+// differ.
 ImageHeader readImageHeader(const std::string& file);
 // Throws naming the file and the attribute when `file` is an EXR whose header claims more than
 // the file holds (core/exr_header.h); does nothing for other files. Every read here checks it

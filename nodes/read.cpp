@@ -1,4 +1,5 @@
-// read: an EXR (every channel, layer.channel names) or any format OpenImageIO reads (R G B A).
+// read: an EXR (every channel of every part, layer.channel names) or any format OpenImageIO reads
+// (R G B A).
 // Only the channels demanded downstream are decoded: an EXR is read through an OpenEXR frame
 // buffer holding just those channels, so a graph that uses two passes of a 40-pass file decodes
 // two. Layers are found by their name, by an alias, or by the last part of a nested name when

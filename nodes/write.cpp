@@ -45,6 +45,7 @@ class Write : public graph::Op {
     layersWanted_ = ctx.strings("layers");
     options_.pixelType = ctx.string("pixel_type") == "half" ? PixelType::Half : PixelType::Float;
     options_.compression = ctx.string("compression");
+    options_.parts = ctx.string("parts") == "per_layer" ? ExrParts::PerLayer : ExrParts::Single;
     const std::string ext = lower(fs::path(pattern_).extension().string());
     exr_ = ext == ".exr";
     if (!exr_ && ext != ".png" && ext != ".jpg" && ext != ".jpeg")
@@ -53,6 +54,9 @@ class Write : public graph::Op {
     if (separate_ && !hasPlaceholder)
       ctx.fail("file", "with separate: true the name needs {layer} where each layer's name goes, got \"" + pattern_ + "\"");
     if (!separate_ && hasPlaceholder) ctx.fail("file", "{layer} in the name needs separate: true");
+    if (options_.parts == ExrParts::PerLayer && (!exr_ || separate_))
+      ctx.fail("parts", std::string("\"per_layer\" makes one EXR of many parts, and ") +
+                            (!exr_ ? "\"" + pattern_ + "\" is not an EXR" : "separate: true writes one layer a file"));
   }
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
     const graph::Layout& src = in[0];
@@ -152,7 +156,9 @@ graph::OpSpec writeOp() {
            {"layers", graph::ParamType::Strings, nlohmann::json::array(), "layers to write (empty: all; \"beauty\" for R G B A)"},
            {"separate", graph::ParamType::Boolean, false, "one file per layer, named by {layer} in file"},
            {"pixel_type", graph::ParamType::Choice, "float", "EXR pixel type", {"float", "half"}},
-           {"compression", graph::ParamType::Choice, "zip", "EXR compression", kCompressions}},
+           {"compression", graph::ParamType::Choice, "zip", "EXR compression", kCompressions},
+           {"parts", graph::ParamType::Choice, "single",
+            "EXR parts: one part, or one part per layer named after it (the beauty's is rgba)", {"single", "per_layer"}}},
           [] { return std::make_unique<Write>(); }};
 }
 

@@ -1,27 +1,265 @@
-// Every EXR a pipeline sends (issue 12): every compression in half and float through a write and
-// a read.
+// Every EXR a pipeline sends (issue 12): multi-part files read whole and written one part per
+// layer, and every compression in half and float through a write and a read. The files are made
+// here with OpenEXR's own output API, as a renderer would.
+#include "core/error.h"
 #include "core/image_io.h"
 #include "tests/support.h"
 
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfMultiPartInputFile.h>
+#include <OpenEXR/ImfMultiPartOutputFile.h>
+#include <OpenEXR/ImfOutputPart.h>
+#include <OpenEXR/ImfPartType.h>
+#include <OpenEXR/ImfTiledOutputPart.h>
 #include <Imath/half.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <random>
 
+namespace fs = std::filesystem;
 using namespace prism;
 using namespace prism::test;
+using nlohmann::json;
 
 namespace {
 
 constexpr int kW = 64, kH = 48;
 
+// A value per pixel that differs between channels, so a channel read from the wrong place shows.
+float pattern(int channel, int x, int y) { return 0.01f * float(channel + 1) + 0.001f * float(x) + 0.1f * float(y); }
+
+std::vector<float> patternPlane(int channel, int w = kW, int h = kH) {
+  std::vector<float> v(size_t(w) * size_t(h));
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) v[size_t(y) * size_t(w) + size_t(x)] = pattern(channel, x, y);
+  return v;
+}
+
+// One part of a multi-part file written with OpenEXR's API: its name, channels (as stored in it)
+// and the pattern index of each channel.
+struct PartSpec {
+  std::string name;
+  std::vector<std::pair<std::string, int>> channels;
+  Imf::PixelType type = Imf::FLOAT;
+  Imf::Compression compression = Imf::ZIP_COMPRESSION;
+  bool tiled = false;
+  Imath::Box2i dataWindow{{0, 0}, {kW - 1, kH - 1}};
+};
+
+void writeMultiPart(const std::string& file, const std::vector<PartSpec>& specs) {
+  std::vector<Imf::Header> headers;
+  for (const auto& s : specs) {
+    Imf::Header h(Imath::Box2i({0, 0}, {kW - 1, kH - 1}), s.dataWindow);
+    h.setName(s.name);
+    h.setType(s.tiled ? Imf::TILEDIMAGE : Imf::SCANLINEIMAGE);
+    if (s.tiled) h.setTileDescription(Imf::TileDescription(16, 16));
+    h.compression() = s.compression;
+    for (const auto& [name, _] : s.channels) h.channels().insert(name, Imf::Channel(s.type));
+    headers.push_back(h);
+  }
+  Imf::MultiPartOutputFile out(file.c_str(), headers.data(), int(headers.size()));
+  for (size_t p = 0; p < specs.size(); ++p) {
+    const PartSpec& s = specs[p];
+    const Imath::Box2i& dw = s.dataWindow;
+    const int w = dw.max.x - dw.min.x + 1, h = dw.max.y - dw.min.y + 1;
+    std::vector<std::vector<float>> floats;
+    std::vector<std::vector<half>> halves;
+    Imf::FrameBuffer fb;
+    for (const auto& [name, index] : s.channels) {
+      floats.push_back(patternPlane(index, w, h));
+      char* base;
+      size_t size = sizeof(float);
+      if (s.type == Imf::HALF) {
+        halves.emplace_back(floats.back().begin(), floats.back().end());
+        base = reinterpret_cast<char*>(halves.back().data());
+        size = sizeof(half);
+      } else {
+        base = reinterpret_cast<char*>(floats.back().data());
+      }
+      base -= (ptrdiff_t(dw.min.x) + ptrdiff_t(dw.min.y) * w) * ptrdiff_t(size);
+      fb.insert(name, Imf::Slice(s.type, base, size, size * size_t(w)));
+    }
+    if (s.tiled) {
+      Imf::TiledOutputPart part(out, int(p));
+      part.setFrameBuffer(fb);
+      part.writeTiles(0, part.numXTiles(0) - 1, 0, part.numYTiles(0) - 1);
+    } else {
+      Imf::OutputPart part(out, int(p));
+      part.setFrameBuffer(fb);
+      part.writePixels(h);
+    }
+  }
+}
+
+std::string writeGraph(const std::string& dir, const json& nodes) {
+  const std::string file = dir + "/graph.json";
+  writeText(file, json{{"prism_graph", 1}, {"nodes", nodes}}.dump(2));
+  return file;
+}
+
 bool sameBits(const std::vector<float>& a, const std::vector<float>& b) {
   return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
 }
 
+// A Nuke-style file: the beauty in part "rgba" (half, piz: OpenEXR's C++ path), a layer per part
+// with unprefixed channels (float zip: OpenEXRCore's path; one part tiled), and a part whose
+// channels carry their own layer.
+std::vector<PartSpec> nukeStyleParts() {
+  std::vector<PartSpec> parts(4);
+  parts[0] = {"rgba", {{"R", 0}, {"G", 1}, {"B", 2}, {"A", 3}}, Imf::HALF, Imf::PIZ_COMPRESSION};
+  parts[1] = {"diffuse", {{"R", 4}, {"G", 5}, {"B", 6}}};
+  parts[2] = {"depth", {{"Z", 7}}, Imf::FLOAT, Imf::ZIPS_COMPRESSION, true};
+  parts[3] = {"aovs", {{"spec.R", 8}, {"spec.G", 9}, {"spec.B", 10}}};
+  return parts;
+}
+
 }  // namespace
+
+TEST(ExrFiles, EveryPartOfAMultiPartFileIsRead) {
+  const std::string dir = scratchDir(), file = dir + "/parts.exr";
+  writeMultiPart(file, nukeStyleParts());
+  const ImageHeader header = readImageHeader(file);
+  EXPECT_EQ(header.width, kW);
+  EXPECT_EQ(header.height, kH);
+  const std::vector<std::string> expected = {"R",       "G",      "B",      "A",      "depth.Z",
+                                             "diffuse.R", "diffuse.G", "diffuse.B", "spec.R", "spec.G", "spec.B"};
+  EXPECT_EQ(header.channels, expected);
+  const Image image = readExr(file);
+  EXPECT_EQ(image.channelNames(), expected);
+  const std::pair<const char*, int> sources[] = {{"diffuse.R", 4}, {"diffuse.G", 5}, {"diffuse.B", 6},
+                                                 {"depth.Z", 7},   {"spec.R", 8},    {"spec.B", 10}};
+  for (const auto& [name, index] : sources) EXPECT_TRUE(sameBits(*image.channel(name).data, patternPlane(index))) << name;
+  for (int c = 0; c < 4; ++c) {
+    const std::vector<float> plane = patternPlane(c);
+    const std::vector<half> halves(plane.begin(), plane.end());
+    EXPECT_TRUE(sameBits(*image.channel(expected[size_t(c)]).data, std::vector<float>(halves.begin(), halves.end())))
+        << expected[size_t(c)];
+  }
+  // The same image as a single part naming its layers.
+  Image single(kW, kH);
+  for (const auto& c : image.channels()) single.addChannel(c.name, c.data);
+  writeExr(single, dir + "/single.exr");
+  const Image again = readExr(dir + "/single.exr");
+  ASSERT_EQ(again.channelNames(), expected);
+  for (const auto& c : again.channels()) EXPECT_TRUE(sameBits(*c.data, *image.channel(c.name).data)) << c.name;
+}
+
+TEST(ExrFiles, OnlyTheDemandedChannelsOfEachPartAreDecoded) {
+  const std::string dir = scratchDir(), file = dir + "/parts.exr";
+  writeMultiPart(file, nukeStyleParts());
+  const Image some = readExr(file, [](const std::string& n) { return n == "diffuse.G" || n == "depth.Z"; });
+  EXPECT_EQ(some.channelNames(), (std::vector<std::string>{"depth.Z", "diffuse.G"}));
+  EXPECT_TRUE(sameBits(*some.channel("diffuse.G").data, patternPlane(5)));
+  EXPECT_TRUE(sameBits(*some.channel("depth.Z").data, patternPlane(7)));
+  // Through a graph: one layer of one part.
+  const std::string graph = writeGraph(dir, {{"r", {{"op", "read"}, {"file", file}}},
+                                             {"w", {{"op", "write"}, {"input", "r.diffuse"}, {"file", dir + "/d.exr"}}}});
+  auto r = runPrism("run " + graph + " -q --stats");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const Image d = readExr(dir + "/d.exr");
+  EXPECT_EQ(d.channelNames(), (std::vector<std::string>{"R", "G", "B"}));
+  EXPECT_TRUE(sameBits(*d.channel("B").data, patternPlane(6)));
+}
+
+TEST(ExrFiles, WritePerLayerMakesOnePartPerLayer) {
+  const std::string dir = scratchDir(), src = dir + "/src.exr";
+  Image image(kW, kH);
+  const char* names[] = {"R", "G", "B", "A", "diffuse.R", "diffuse.G", "diffuse.B", "cycles.View.Emit.R", "beauty.Y"};
+  for (int i = 0; i < 9; ++i) image.addChannel(names[i], patternPlane(i));
+  writeExr(image, src);
+  const std::string graph =
+      writeGraph(dir, {{"r", {{"op", "read"}, {"file", src}}},
+                       {"w", {{"op", "write"}, {"input", "r"}, {"file", dir + "/parts.exr"}, {"parts", "per_layer"}}}});
+  auto r = runPrism("run " + graph + " -q");
+  ASSERT_EQ(r.status, 0) << r.output;
+  {
+    Imf::MultiPartInputFile in((dir + "/parts.exr").c_str());
+    ASSERT_EQ(in.parts(), 4);
+    std::map<std::string, std::vector<std::string>> parts;
+    for (int p = 0; p < in.parts(); ++p)
+      for (auto it = in.header(p).channels().begin(); it != in.header(p).channels().end(); ++it)
+        parts[in.header(p).name()].push_back(it.name());
+    EXPECT_EQ(parts["rgba"], (std::vector<std::string>{"A", "B", "G", "R"}));
+    EXPECT_EQ(parts["diffuse"], (std::vector<std::string>{"B", "G", "R"}));
+    EXPECT_EQ(parts["cycles.View.Emit"], (std::vector<std::string>{"R"}));
+    // A part named like the beauty keeps its layer on its channels, so it reads back as itself.
+    EXPECT_EQ(parts["beauty"], (std::vector<std::string>{"beauty.Y"}));
+  }
+  const Image back = readExr(dir + "/parts.exr");
+  EXPECT_EQ(back.channelNames(), readExr(src).channelNames());
+  for (int i = 0; i < 9; ++i) EXPECT_TRUE(sameBits(*back.channel(names[i]).data, patternPlane(i))) << names[i];
+  // The default is today's single part.
+  const std::string single = writeGraph(dir, {{"r", {{"op", "read"}, {"file", src}}},
+                                              {"w", {{"op", "write"}, {"input", "r"}, {"file", dir + "/one.exr"}}}});
+  ASSERT_EQ(runPrism("run " + single + " -q").status, 0);
+  EXPECT_EQ(Imf::MultiPartInputFile((dir + "/one.exr").c_str()).parts(), 1);
+  // One layer makes a file of one part, a single-part file whose name readers ignore: its channels
+  // keep their layer.
+  Image diffuse(kW, kH);
+  for (const char* c : {"diffuse.R", "diffuse.G"}) diffuse.addChannel(c, patternPlane(4));
+  ExrWriteOptions perLayer;
+  perLayer.parts = ExrParts::PerLayer;
+  writeExr(diffuse, dir + "/diffuse.exr", perLayer);
+  EXPECT_EQ(readExr(dir + "/diffuse.exr").channelNames(), (std::vector<std::string>{"diffuse.R", "diffuse.G"}));
+  // A layer that would take the beauty's part name is refused before anything is written.
+  Image clash(kW, kH);
+  clash.addChannel("R", patternPlane(0));
+  clash.addChannel("rgba.R", patternPlane(1));
+  try {
+    writeExr(clash, dir + "/clash.exr", perLayer);
+    ADD_FAILURE() << "a layer named rgba beside the beauty was written";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find(dir + "/clash.exr: cannot write EXR: layer 'rgba' would be part 'rgba', the beauty's part"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_FALSE(fs::exists(dir + "/clash.exr"));
+  // per_layer is for one EXR.
+  const std::string png = writeGraph(
+      dir, {{"r", {{"op", "read"}, {"file", src}}},
+            {"w", {{"op", "write"}, {"input", "r"}, {"file", dir + "/p.png"}, {"parts", "per_layer"}}}});
+  auto p = runPrism("run " + png + " -q");
+  EXPECT_EQ(p.status, 2) << p.output;
+  EXPECT_NE(p.output.find("node 'w': parameter 'parts'"), std::string::npos) << p.output;
+}
+
+TEST(ExrFiles, PartNamedLikeAnotherPartsLayerIsRefused) {
+  const std::string dir = scratchDir(), file = dir + "/clash.exr";
+  // Part "diffuse" gives diffuse.R from its R, and part "aovs" stores diffuse.R itself.
+  writeMultiPart(file, {{"diffuse", {{"R", 0}}}, {"aovs", {{"diffuse.R", 1}, {"spec.R", 2}}}});
+  const std::string graph = writeGraph(dir, {{"r", {{"op", "read"}, {"file", file}}},
+                                             {"w", {{"op", "write"}, {"input", "r"}, {"file", dir + "/out/o.exr"}}}});
+  auto r = runPrism("run " + graph + " -q");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(graph + ": node 'r': parameter 'file': " + file +
+                          ": channel 'diffuse.R' comes from two parts: part 'diffuse' (as 'R') and part 'aovs' (as "
+                          "'diffuse.R')"),
+            std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/out"));
+  EXPECT_THROW(readExr(file), Error);
+}
+
+TEST(ExrFiles, PartsOfDifferentDataWindowsAreRefused) {
+  const std::string dir = scratchDir(), file = dir + "/windows.exr";
+  std::vector<PartSpec> parts = {{"rgba", {{"R", 0}}}, {"crop", {{"R", 1}}}};
+  parts[1].dataWindow = Imath::Box2i({8, 4}, {39, 27});
+  writeMultiPart(file, parts);
+  const std::string graph = writeGraph(dir, {{"r", {{"op", "read"}, {"file", file}}},
+                                             {"w", {{"op", "write"}, {"input", "r"}, {"file", dir + "/out/o.exr"}}}});
+  auto r = runPrism("run " + graph + " -q");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(graph + ": node 'r': parameter 'file': " + file +
+                          ": part 'crop' has data window 32x24 at (8, 4) but part 'rgba' has 64x48 at (0, 0)"),
+            std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/out"));
+}
 
 namespace {
 
@@ -113,4 +351,3 @@ TEST(ExrFiles, EveryCompressionRoundTripsInHalfAndFloat) {
       std::printf("%-12s worst relative error %.3g\n", label.c_str(), worst);
     }
 }
-
