@@ -11,6 +11,9 @@
 #include "core/plane.h"
 
 #include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfDeepFrameBuffer.h>
+#include <OpenEXR/ImfDeepScanLineInputPart.h>
+#include <OpenEXR/ImfDeepTiledInputPart.h>
 #include <OpenEXR/ImfFloatAttribute.h>
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
@@ -33,6 +36,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <numeric>
 #include <filesystem>
 #include <mutex>
 #include <set>
@@ -252,9 +256,10 @@ struct PartChannel {
 struct ExrLayout {
   Imath::Box2i dataWindow;
   std::vector<PartChannel> channels;
+  std::vector<bool> deep;  // per part
 };
 
-ExrLayout exrLayout(const std::string& file, const Imf::MultiPartInputFile& in) {
+ExrLayout exrLayout(const std::string& file, const Imf::MultiPartInputFile& in, const ExrReadOptions& options) {
   ExrLayout layout;
   const int parts = in.parts();
   std::map<std::string, size_t> byName;
@@ -266,6 +271,19 @@ ExrLayout exrLayout(const std::string& file, const Imf::MultiPartInputFile& in) 
       throw Error(file + ": " + partLabel(h, p) + " has data window " + describeBox(toBox(h.dataWindow())) + " but " +
                   partLabel(in.header(0), 0) + " has " + describeBox(toBox(layout.dataWindow)) +
                   "; prism reads the parts of a file only when they share one data window");
+    }
+    const bool deep = h.hasType() && Imf::isDeepData(h.type());
+    layout.deep.push_back(deep);
+    if (deep) {
+      const std::string what = (parts > 1 ? partLabel(h, p) : std::string("the file")) + " is deep (" + h.type() + ")";
+      if (options.deep == DeepMode::Refuse)
+        throw DeepExrError(file + ": " + what + ", and prism reads deep images only flattened: set deep: \"flatten\" "
+                                             "to composite each pixel's samples front to back");
+      for (const char* needed : {"A", "Z"})
+        if (!h.channels().findChannel(needed))
+          throw DeepExrError(file + ": " + what + " but has no " + needed + " channel, which flattening needs (" +
+                             (std::string(needed) == "A" ? "each sample's coverage, for \"over\"" : "each sample's depth, to sort them") +
+                             ")");
     }
     const std::string prefix = parts > 1 && h.hasName() && !isBeautyPartName(h.name()) ? h.name() : "";
     for (auto it = h.channels().begin(); it != h.channels().end(); ++it) {
@@ -291,6 +309,102 @@ ExrLayout exrLayout(const std::string& file, const Imf::MultiPartInputFile& in) 
   return layout;
 }
 
+// Rows of a deep scanline part read at once: the sample buffers hold this band only.
+constexpr int kDeepBandRows = 64;
+
+// Flattens the deep part `part` into `planes` (one per name of `names`, the data window's size):
+// per pixel the samples sorted by Z (stable, so equal depths keep the file's order) and composited
+// front to back, out += T·sample, T *= 1 − A, which is "over" of premultiplied samples; Z and ZBack
+// are the front sample's, and 0 where a pixel has no sample. Volumes that overlap in depth are not
+// split as OpenEXR's "Interpreting Deep Pixels" describes: each sample counts whole at its Z.
+void flattenDeepPart(const std::string& file, Imf::MultiPartInputFile& in, int part,
+                     const std::vector<std::string>& names, const std::vector<std::shared_ptr<std::vector<float>>>& planes) {
+  const Imf::Header& h = in.header(part);
+  const Imath::Box2i dw = h.dataWindow();
+  const size_t w = size_t(dw.max.x - dw.min.x + 1);
+  std::vector<std::string> reads = names;
+  const auto indexOf = [&](const std::string& n) {
+    const auto it = std::find(reads.begin(), reads.end(), n);
+    if (it != reads.end()) return size_t(it - reads.begin());
+    reads.push_back(n);
+    return reads.size() - 1;
+  };
+  const size_t ia = indexOf("A"), iz = indexOf("Z");
+  std::vector<bool> depth(reads.size());
+  for (size_t c = 0; c < reads.size(); ++c) depth[c] = reads[c] == "Z" || reads[c] == "ZBack";
+
+  // Reads the samples of `box` (readCounts after the frame buffer is set, then readSamples) and
+  // composites them into the planes.
+  const auto flattenBox = [&](const Imath::Box2i& box, const auto& readCounts, const auto& readSamples) {
+    const size_t bw = size_t(box.max.x - box.min.x + 1), bh = size_t(box.max.y - box.min.y + 1);
+    const ptrdiff_t origin = ptrdiff_t(box.min.x) + ptrdiff_t(box.min.y) * ptrdiff_t(bw);
+    std::vector<unsigned> counts(bw * bh);
+    std::vector<std::vector<float*>> pointers(reads.size(), std::vector<float*>(bw * bh));
+    Imf::DeepFrameBuffer fb;
+    fb.insertSampleCountSlice(Imf::Slice(Imf::UINT, reinterpret_cast<char*>(counts.data()) - origin * ptrdiff_t(sizeof(unsigned)),
+                                         sizeof(unsigned), sizeof(unsigned) * bw));
+    for (size_t c = 0; c < reads.size(); ++c)
+      fb.insert(reads[c], Imf::DeepSlice(Imf::FLOAT, reinterpret_cast<char*>(pointers[c].data()) - origin * ptrdiff_t(sizeof(float*)),
+                                         sizeof(float*), sizeof(float*) * bw, sizeof(float)));
+    readCounts(fb);
+    const uint64_t total = std::accumulate(counts.begin(), counts.end(), uint64_t(0));
+    // Counts come from compressed data: a small file may claim billions of samples.
+    checkMemory(planeBytes(reads.size(), total, 1), file,
+                "flattening " + std::to_string(total) + " deep samples of " + std::to_string(reads.size()) +
+                    " channels in " + describeBox(toBox(box)));
+    std::vector<std::vector<float>> samples(reads.size(), std::vector<float>(total));
+    for (size_t c = 0; c < reads.size(); ++c)
+      for (size_t i = 0, offset = 0; i < counts.size(); offset += counts[i++]) pointers[c][i] = samples[c].data() + offset;
+    readSamples();
+    std::vector<uint32_t> order;
+    std::vector<float> sum(names.size());
+    for (size_t by = 0, i = 0, offset = 0; by < bh; ++by)
+      for (size_t bx = 0; bx < bw; offset += counts[i++], ++bx) {
+        const size_t n = counts[i];
+        const float* z = samples[iz].data() + offset;
+        const float* a = samples[ia].data() + offset;
+        order.resize(n);
+        std::iota(order.begin(), order.end(), 0u);
+        std::stable_sort(order.begin(), order.end(), [&](uint32_t x, uint32_t y) { return z[x] < z[y]; });
+        std::fill(sum.begin(), sum.end(), 0.0f);
+        float transmitted = 1.0f;
+        for (uint32_t k : order) {
+          for (size_t c = 0; c < names.size(); ++c)
+            if (!depth[c]) sum[c] += transmitted * samples[c][offset + k];
+          transmitted *= 1.0f - a[k];
+        }
+        const size_t pixel = (size_t(box.min.y - dw.min.y) + by) * w + size_t(box.min.x - dw.min.x) + bx;
+        for (size_t c = 0; c < names.size(); ++c)
+          (*planes[c])[pixel] = !depth[c] ? sum[c] : n ? samples[c][offset + order[0]] : 0.0f;
+      }
+  };
+  if (h.type() == Imf::DEEPSCANLINE) {
+    Imf::DeepScanLineInputPart src(in, part);
+    for (int y0 = dw.min.y; y0 <= dw.max.y; y0 += kDeepBandRows) {
+      const int y1 = std::min(dw.max.y, y0 + kDeepBandRows - 1);
+      flattenBox(Imath::Box2i({dw.min.x, y0}, {dw.max.x, y1}),
+                 [&](const Imf::DeepFrameBuffer& fb) {
+                   src.setFrameBuffer(fb);
+                   src.readPixelSampleCounts(y0, y1);
+                 },
+                 [&] { src.readPixels(y0, y1); });
+    }
+  } else {
+    // A row of tiles at a time, as the scanline case reads a band of rows.
+    Imf::DeepTiledInputPart src(in, part);
+    const int last = src.numXTiles(0) - 1;
+    for (int ty = 0; ty < src.numYTiles(0); ++ty) {
+      const Imath::Box2i row(src.dataWindowForTile(0, ty).min, src.dataWindowForTile(last, ty).max);
+      flattenBox(row,
+                 [&](const Imf::DeepFrameBuffer& fb) {
+                   src.setFrameBuffer(fb);
+                   src.readPixelSampleCounts(0, last, ty, ty);
+                 },
+                 [&] { src.readTiles(0, last, ty, ty); });
+    }
+  }
+}
+
 }  // namespace
 
 bool isExrPath(const std::string& file) {
@@ -312,14 +426,14 @@ void checkExrHeader(const std::string& file) {
     throw Error(file + ": damaged EXR header: " + problem);
 }
 
-ImageHeader readImageHeader(const std::string& file) {
+ImageHeader readImageHeader(const std::string& file, const ExrReadOptions& options) {
   requireInputFile(file);
   ImageHeader header;
   if (isExrPath(file)) {
     checkExrHeader(file);  // other names: OpenImageIO's module checks
     try {
       Imf::MultiPartInputFile in(file.c_str());
-      const ExrLayout layout = exrLayout(file, in);
+      const ExrLayout layout = exrLayout(file, in, options);
       header.width = layout.dataWindow.max.x - layout.dataWindow.min.x + 1;
       header.height = layout.dataWindow.max.y - layout.dataWindow.min.y + 1;
       for (const auto& c : layout.channels) header.channels.push_back(c.name);
@@ -339,13 +453,14 @@ ImageHeader readImageHeader(const std::string& file) {
   return header;
 }
 
-Image readExr(const std::string& file, const std::function<bool(const std::string&)>& wanted) {
+Image readExr(const std::string& file, const std::function<bool(const std::string&)>& wanted,
+              const ExrReadOptions& options) {
   initExrThreads();
   requireInputFile(file);
   checkExrHeader(file);
   try {
     Imf::MultiPartInputFile in(file.c_str());
-    const ExrLayout layout = exrLayout(file, in);
+    const ExrLayout layout = exrLayout(file, in, options);
     const Imath::Box2i dw = layout.dataWindow;
     const int w = dw.max.x - dw.min.x + 1, hgt = dw.max.y - dw.min.y + 1;
     Image image(w, hgt);
@@ -372,6 +487,10 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
         }
       if (stored.empty()) continue;  // nothing asked of it: not decoded
       const Imf::Header& h = in.header(part);
+      if (layout.deep[size_t(part)]) {
+        flattenDeepPart(file, in, part, stored, planes);
+        continue;
+      }
       if (readExrChunks(file, part, h, stored, planes)) continue;
       Imf::FrameBuffer fb;
       for (size_t i = 0; i < stored.size(); ++i) {

@@ -4,6 +4,7 @@
 // interleaved copy. Other formats go through OpenImageIO. Every write goes to a temporary file in
 // the destination folder and is renamed into place, so a failed run never leaves a half-written
 // file nor damages an earlier output; what may be written over is in core/output_path.h.
+#include "core/error.h"
 #include "core/image.h"
 
 #include <cstddef>
@@ -32,6 +33,21 @@ struct ExrWriteOptions {
   ExrParts parts = ExrParts::Single;
 };
 
+// What a read does with a deep part: Refuse (an error suggesting flatten) or Flatten (samples
+// sorted by Z and composited front to back with "over"; the part needs A and Z).
+enum class DeepMode { Refuse, Flatten };
+
+struct ExrReadOptions {
+  DeepMode deep = DeepMode::Refuse;
+};
+
+// What is wrong with reading a deep file under the options given (refused, or no A or Z to flatten
+// with), apart from other read errors so a read node can point at its `deep` parameter.
+class DeepExrError : public Error {
+ public:
+  using Error::Error;
+};
+
 // How the parts of a multi-part EXR name prism's channels. A channel whose name has a layer
 // ("diffuse.R") keeps it; an unprefixed one ("R") takes its part's name as layer ("diffuse.R"),
 // except in a part named like the beauty (kBeautyPartNames: Nuke's "rgba"), whose unprefixed
@@ -44,7 +60,8 @@ Image readImage(const std::string& file);  // EXR: every channel; other formats:
 // Decodes only the channels `wanted` accepts (all when empty): a graph reading two layers of a
 // fifty-channel file decodes two layers.
 // Every part of a multi-part file is read (named as above); parts must share one data window.
-Image readExr(const std::string& file, const std::function<bool(const std::string&)>& wanted = {});
+Image readExr(const std::string& file, const std::function<bool(const std::string&)>& wanted = {},
+              const ExrReadOptions& options = {});
 
 // Size and channel names (EXR: each layer in R G B A / X Y Z order) without decoding pixels.
 struct ImageHeader {
@@ -52,8 +69,8 @@ struct ImageHeader {
   std::vector<std::string> channels;
 };
 // Throws for an EXR what readExr would for its header: names two parts give, data windows that
-// differ.
-ImageHeader readImageHeader(const std::string& file);
+// differ, a deep part the options do not flatten.
+ImageHeader readImageHeader(const std::string& file, const ExrReadOptions& options = {});
 // Throws naming the file and the attribute when `file` is an EXR whose header claims more than
 // the file holds (core/exr_header.h); does nothing for other files. Every read here checks it
 // before OpenEXR opens the file.

@@ -1,5 +1,5 @@
-// read: an EXR (every channel of every part, layer.channel names) or any format OpenImageIO reads
-// (R G B A).
+// read: an EXR (every channel of every part, layer.channel names; deep parts flattened on request)
+// or any format OpenImageIO reads (R G B A).
 // Only the channels demanded downstream are decoded: an EXR is read through an OpenEXR frame
 // buffer holding just those channels, so a graph that uses two passes of a 40-pass file decodes
 // two. Layers are found by their name, by an alias, or by the last part of a nested name when
@@ -26,11 +26,14 @@ class Read : public graph::Op {
     file_ = ctx.inputFile("file");
     aliases_ = ctx.stringMap("aliases");
     exr_ = isExrPath(file_);
+    options_.deep = ctx.string("deep") == "flatten" ? DeepMode::Flatten : DeepMode::Refuse;
     try {
-      const ImageHeader header = readImageHeader(file_);
+      const ImageHeader header = readImageHeader(file_, options_);
       width_ = header.width;
       height_ = header.height;
       channels_ = header.channels;
+    } catch (const DeepExrError& e) {
+      ctx.fail("deep", e.what());
     } catch (const std::exception& e) {
       ctx.fail("file", e.what());
     }
@@ -78,7 +81,7 @@ class Read : public graph::Op {
       ctx.counters["channels_read"] = double(image.channels().size());
       return image;
     }
-    image = readExr(file_, [&](const std::string& name) { return demanded.count(name) > 0; });
+    image = readExr(file_, [&](const std::string& name) { return demanded.count(name) > 0; }, options_);
     ctx.counters["channels_read"] = double(image.channels().size());
     return image;
   }
@@ -91,6 +94,7 @@ class Read : public graph::Op {
   int width_ = 0, height_ = 0;
   std::vector<std::string> channels_;
   std::map<std::string, std::string> aliases_;
+  ExrReadOptions options_;
 };
 
 }  // namespace
@@ -101,7 +105,10 @@ graph::OpSpec readOp() {
           {{"file", graph::ParamType::InputFile, nullptr, "the image, relative to the graph file's folder"},
            {"layers", graph::ParamType::Strings, nlohmann::json::array(), "layers to offer (empty: all)"},
            {"aliases", graph::ParamType::StringMap, nlohmann::json::object(),
-            "extra layer names: {\"alias\": \"layer in the file\"}"}},
+            "extra layer names: {\"alias\": \"layer in the file\"}"},
+           {"deep", graph::ParamType::Choice, "refuse",
+            "a deep EXR: refuse it, or flatten each pixel's samples front to back (needs A and Z)",
+            {"refuse", "flatten"}}},
           [] { return std::make_unique<Read>(); }};
 }
 

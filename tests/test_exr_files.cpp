@@ -1,11 +1,14 @@
 // Every EXR a pipeline sends (issue 12): multi-part files read whole and written one part per
-// layer, and every compression in half and float through a write and a read. The files are made
-// here with OpenEXR's own output API, as a renderer would.
+// layer, every compression in half and float through a write and a read, and deep files refused
+// or flattened. The files are made here with OpenEXR's own output API, as a renderer would.
 #include "core/error.h"
 #include "core/image_io.h"
 #include "tests/support.h"
 
 #include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfDeepFrameBuffer.h>
+#include <OpenEXR/ImfDeepScanLineOutputFile.h>
+#include <OpenEXR/ImfDeepTiledOutputFile.h>
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfMultiPartInputFile.h>
@@ -19,6 +22,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <numeric>
 #include <random>
 
 namespace fs = std::filesystem;
@@ -350,4 +354,142 @@ TEST(ExrFiles, EveryCompressionRoundTripsInHalfAndFloat) {
       }
       std::printf("%-12s worst relative error %.3g\n", label.c_str(), worst);
     }
+}
+
+namespace {
+
+struct DeepSample {
+  float z, r, a;
+};
+constexpr int kDeepW = 5, kDeepH = 3;
+
+// Pixel (0, 0) holds two samples stored back first; the others 0 to 3 samples in no depth order.
+std::vector<std::vector<DeepSample>> deepPixels() {
+  std::vector<std::vector<DeepSample>> pixels(kDeepW * kDeepH);
+  pixels[0] = {{5.0f, 0.2f, 0.4f}, {1.0f, 0.5f, 0.5f}};
+  for (size_t i = 1; i < pixels.size(); ++i)
+    for (size_t k = 0; k < i % 4; ++k)
+      pixels[i].push_back({float((k * 7 + i) % 5) + 1.0f, 0.1f * float(k + 1) + 0.01f * float(i), 0.3f + 0.2f * float(k)});
+  return pixels;
+}
+
+// A deep file of channels R, Z and (withAlpha) A, scanline or in 2x2 tiles (partial at the edges).
+void writeDeep(const std::string& file, bool tiled, bool withAlpha = true) {
+  const auto pixels = deepPixels();
+  Imf::Header header(kDeepW, kDeepH);
+  header.setType(tiled ? Imf::DEEPTILE : Imf::DEEPSCANLINE);
+  header.compression() = Imf::ZIPS_COMPRESSION;
+  if (tiled) header.setTileDescription(Imf::TileDescription(2, 2));
+  std::vector<std::string> names = {"R", "Z"};
+  if (withAlpha) names.push_back("A");
+  for (const auto& n : names) header.channels().insert(n, Imf::Channel(Imf::FLOAT));
+  std::vector<unsigned> counts;
+  std::vector<std::vector<float>> values(names.size());
+  for (const auto& p : pixels) {
+    counts.push_back(unsigned(p.size()));
+    for (const auto& s : p) {
+      values[0].push_back(s.r);
+      values[1].push_back(s.z);
+      if (withAlpha) values[2].push_back(s.a);
+    }
+  }
+  std::vector<std::vector<float*>> pointers(names.size(), std::vector<float*>(pixels.size()));
+  for (size_t c = 0; c < names.size(); ++c)
+    for (size_t i = 0, offset = 0; i < pixels.size(); offset += counts[i++]) pointers[c][i] = values[c].data() + offset;
+  Imf::DeepFrameBuffer fb;
+  fb.insertSampleCountSlice(
+      Imf::Slice(Imf::UINT, reinterpret_cast<char*>(counts.data()), sizeof(unsigned), sizeof(unsigned) * kDeepW));
+  for (size_t c = 0; c < names.size(); ++c)
+    fb.insert(names[c], Imf::DeepSlice(Imf::FLOAT, reinterpret_cast<char*>(pointers[c].data()), sizeof(float*),
+                                       sizeof(float*) * kDeepW, sizeof(float)));
+  if (tiled) {
+    Imf::DeepTiledOutputFile out(file.c_str(), header);
+    out.setFrameBuffer(fb);
+    out.writeTiles(0, out.numXTiles() - 1, 0, out.numYTiles() - 1);
+  } else {
+    Imf::DeepScanLineOutputFile out(file.c_str(), header);
+    out.setFrameBuffer(fb);
+    out.writePixels(kDeepH);
+  }
+}
+
+// Front to back over of premultiplied samples, computed here sample by sample after a sort.
+void expectFlattened(const Image& image) {
+  ASSERT_EQ(image.width(), kDeepW);
+  ASSERT_EQ(image.height(), kDeepH);
+  // By hand: the front sample (Z 1: R 0.5, A 0.5) over the back one (R 0.2, A 0.4).
+  EXPECT_FLOAT_EQ(at(image, "R", 0, 0), 0.5f + 0.5f * 0.2f);
+  EXPECT_FLOAT_EQ(at(image, "A", 0, 0), 0.5f + 0.5f * 0.4f);
+  EXPECT_FLOAT_EQ(at(image, "Z", 0, 0), 1.0f);
+  const auto pixels = deepPixels();
+  for (int y = 0; y < kDeepH; ++y)
+    for (int x = 0; x < kDeepW; ++x) {
+      auto samples = pixels[size_t(y) * kDeepW + size_t(x)];
+      std::stable_sort(samples.begin(), samples.end(), [](const DeepSample& a, const DeepSample& b) { return a.z < b.z; });
+      float r = 0, a = 0, t = 1;
+      for (const auto& s : samples) {
+        r += t * s.r;
+        a += t * s.a;
+        t *= 1 - s.a;
+      }
+      EXPECT_NEAR(at(image, "R", x, y), r, 1e-6) << x << "," << y;
+      EXPECT_NEAR(at(image, "A", x, y), a, 1e-6) << x << "," << y;
+      EXPECT_EQ(at(image, "Z", x, y), samples.empty() ? 0.0f : samples[0].z) << x << "," << y;
+    }
+}
+
+}  // namespace
+
+TEST(ExrFiles, DeepFilesAreFlattenedFrontToBack) {
+  const std::string dir = scratchDir();
+  for (bool tiled : {false, true}) {
+    const std::string file = dir + (tiled ? "/deep_tiled.exr" : "/deep.exr");
+    writeDeep(file, tiled);
+    ExrReadOptions flatten;
+    flatten.deep = DeepMode::Flatten;
+    EXPECT_EQ(readImageHeader(file, flatten).channels, (std::vector<std::string>{"R", "A", "Z"}));
+    SCOPED_TRACE(file);
+    expectFlattened(readExr(file, {}, flatten));
+    // R alone still reads the A and Z it is composited with.
+    const Image r = readExr(file, [](const std::string& n) { return n == "R"; }, flatten);
+    ASSERT_EQ(r.channelNames(), (std::vector<std::string>{"R"}));
+    EXPECT_FLOAT_EQ(at(r, "R", 0, 0), 0.6f);
+    // Through a graph.
+    const std::string graph = writeGraph(
+        dir, {{"r", {{"op", "read"}, {"file", file}, {"deep", "flatten"}}},
+              {"w", {{"op", "write"}, {"input", "r"}, {"file", dir + "/flat.exr"}}}});
+    auto run = runPrism("run " + graph + " -q");
+    ASSERT_EQ(run.status, 0) << run.output;
+    expectFlattened(readExr(dir + "/flat.exr"));
+  }
+}
+
+TEST(ExrFiles, DeepFileIsRefusedWithoutFlatten) {
+  const std::string dir = scratchDir(), file = dir + "/deep.exr";
+  writeDeep(file, false);
+  const std::string graph = writeGraph(dir, {{"r", {{"op", "read"}, {"file", file}}},
+                                             {"w", {{"op", "write"}, {"input", "r"}, {"file", dir + "/out/o.exr"}}}});
+  auto r = runPrism("run " + graph + " -q");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(graph + ": node 'r': parameter 'deep': " + file +
+                          ": the file is deep (deepscanline), and prism reads deep images only flattened: set deep: "
+                          "\"flatten\""),
+            std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/out"));
+  EXPECT_THROW(readExr(file), DeepExrError);
+}
+
+TEST(ExrFiles, DeepFileWithoutAlphaIsRefusedUnderFlatten) {
+  const std::string dir = scratchDir(), file = dir + "/deep.exr";
+  writeDeep(file, true, false);
+  const std::string graph = writeGraph(dir, {{"r", {{"op", "read"}, {"file", file}, {"deep", "flatten"}}},
+                                             {"w", {{"op", "write"}, {"input", "r"}, {"file", dir + "/out/o.exr"}}}});
+  auto r = runPrism("run " + graph + " -q");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(graph + ": node 'r': parameter 'deep': " + file +
+                          ": the file is deep (deeptile) but has no A channel, which flattening needs"),
+            std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/out"));
 }
