@@ -162,6 +162,7 @@ int channelRank(const std::string& c) {
 // compressions OpenEXRCore 3.1.5 does not decode right. It answers DWAA and DWAB with "Feature not
 // yet implemented", and gives the float channels of a B44 or B44A file back wrong, without an
 // error (values off by up to 98 times in tests/test_exr_files.cpp, where Imf gives every bit).
+// Also false where Core will not open the file at all.
 bool readExrChunks(const std::string& file, int part, const Imf::Header& h, const std::vector<std::string>& names,
                    const std::vector<std::shared_ptr<std::vector<float>>>& planes) {
   if (h.hasTileDescription()) return false;
@@ -182,7 +183,10 @@ bool readExrChunks(const std::string& file, int part, const Imf::Header& h, cons
   } c;
   exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
   init.error_handler_fn = [](exr_const_context_t, exr_result_t, const char*) {};  // reported by `check`
-  check(exr_start_read(&c.ctx, file.c_str(), &init), "open");
+  // Core checks every part's header when it opens a file, and stricter than the C++ library: it
+  // refuses a multi-part file with a deep part that Imf::MultiPartOutputFile wrote ("Missing
+  // required attribute in part header"). The C++ library, which opened the file already, reads it.
+  if (exr_start_read(&c.ctx, file.c_str(), &init) != EXR_ERR_SUCCESS) return false;
   exr_storage_t storage;
   check(exr_get_storage(c.ctx, part, &storage), "storage");
   if (storage != EXR_STORAGE_SCANLINE) return false;

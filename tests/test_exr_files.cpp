@@ -8,6 +8,7 @@
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfDeepFrameBuffer.h>
 #include <OpenEXR/ImfDeepScanLineOutputFile.h>
+#include <OpenEXR/ImfDeepScanLineOutputPart.h>
 #include <OpenEXR/ImfDeepTiledOutputFile.h>
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
@@ -373,42 +374,55 @@ std::vector<std::vector<DeepSample>> deepPixels() {
   return pixels;
 }
 
-// A deep file of channels R, Z and (withAlpha) A, scanline or in 2x2 tiles (partial at the edges).
+// The samples of deepPixels() in channels R, Z and (withAlpha) A, as a frame buffer over the
+// vectors it holds.
+struct DeepBuffers {
+  explicit DeepBuffers(bool withAlpha) {
+    const auto pixels = deepPixels();
+    if (withAlpha) names.push_back("A");
+    values.resize(names.size());
+    for (const auto& p : pixels) {
+      counts.push_back(unsigned(p.size()));
+      for (const auto& s : p) {
+        values[0].push_back(s.r);
+        values[1].push_back(s.z);
+        if (withAlpha) values[2].push_back(s.a);
+      }
+    }
+    pointers.assign(names.size(), std::vector<float*>(pixels.size()));
+    for (size_t c = 0; c < names.size(); ++c)
+      for (size_t i = 0, offset = 0; i < pixels.size(); offset += counts[i++]) pointers[c][i] = values[c].data() + offset;
+    fb.insertSampleCountSlice(
+        Imf::Slice(Imf::UINT, reinterpret_cast<char*>(counts.data()), sizeof(unsigned), sizeof(unsigned) * kDeepW));
+    for (size_t c = 0; c < names.size(); ++c)
+      fb.insert(names[c], Imf::DeepSlice(Imf::FLOAT, reinterpret_cast<char*>(pointers[c].data()), sizeof(float*),
+                                         sizeof(float*) * kDeepW, sizeof(float)));
+  }
+  void addChannels(Imf::Header& header) const {
+    for (const auto& n : names) header.channels().insert(n, Imf::Channel(Imf::FLOAT));
+  }
+  std::vector<std::string> names = {"R", "Z"};
+  std::vector<unsigned> counts;
+  std::vector<std::vector<float>> values;
+  std::vector<std::vector<float*>> pointers;
+  Imf::DeepFrameBuffer fb;
+};
+
+// A deep file, scanline or in 2x2 tiles (partial at the edges).
 void writeDeep(const std::string& file, bool tiled, bool withAlpha = true) {
-  const auto pixels = deepPixels();
+  const DeepBuffers deep(withAlpha);
   Imf::Header header(kDeepW, kDeepH);
   header.setType(tiled ? Imf::DEEPTILE : Imf::DEEPSCANLINE);
   header.compression() = Imf::ZIPS_COMPRESSION;
   if (tiled) header.setTileDescription(Imf::TileDescription(2, 2));
-  std::vector<std::string> names = {"R", "Z"};
-  if (withAlpha) names.push_back("A");
-  for (const auto& n : names) header.channels().insert(n, Imf::Channel(Imf::FLOAT));
-  std::vector<unsigned> counts;
-  std::vector<std::vector<float>> values(names.size());
-  for (const auto& p : pixels) {
-    counts.push_back(unsigned(p.size()));
-    for (const auto& s : p) {
-      values[0].push_back(s.r);
-      values[1].push_back(s.z);
-      if (withAlpha) values[2].push_back(s.a);
-    }
-  }
-  std::vector<std::vector<float*>> pointers(names.size(), std::vector<float*>(pixels.size()));
-  for (size_t c = 0; c < names.size(); ++c)
-    for (size_t i = 0, offset = 0; i < pixels.size(); offset += counts[i++]) pointers[c][i] = values[c].data() + offset;
-  Imf::DeepFrameBuffer fb;
-  fb.insertSampleCountSlice(
-      Imf::Slice(Imf::UINT, reinterpret_cast<char*>(counts.data()), sizeof(unsigned), sizeof(unsigned) * kDeepW));
-  for (size_t c = 0; c < names.size(); ++c)
-    fb.insert(names[c], Imf::DeepSlice(Imf::FLOAT, reinterpret_cast<char*>(pointers[c].data()), sizeof(float*),
-                                       sizeof(float*) * kDeepW, sizeof(float)));
+  deep.addChannels(header);
   if (tiled) {
     Imf::DeepTiledOutputFile out(file.c_str(), header);
-    out.setFrameBuffer(fb);
+    out.setFrameBuffer(deep.fb);
     out.writeTiles(0, out.numXTiles() - 1, 0, out.numYTiles() - 1);
   } else {
     Imf::DeepScanLineOutputFile out(file.c_str(), header);
-    out.setFrameBuffer(fb);
+    out.setFrameBuffer(deep.fb);
     out.writePixels(kDeepH);
   }
 }
@@ -492,4 +506,41 @@ TEST(ExrFiles, DeepFileWithoutAlphaIsRefusedUnderFlatten) {
             std::string::npos)
       << r.output;
   EXPECT_FALSE(fs::exists(dir + "/out"));
+}
+
+TEST(ExrFiles, DeepPartBesideFlatPartsIsFlattenedUnderItsName) {
+  const std::string dir = scratchDir(), file = dir + "/mixed.exr";
+  {
+    const DeepBuffers deep(true);
+    std::vector<Imf::Header> headers(2, Imf::Header(kDeepW, kDeepH));
+    headers[0].setName("rgba");
+    headers[0].setType(Imf::SCANLINEIMAGE);
+    headers[0].channels().insert("G", Imf::Channel(Imf::FLOAT));
+    headers[1].setName("fg");
+    headers[1].setType(Imf::DEEPSCANLINE);
+    headers[1].compression() = Imf::ZIPS_COMPRESSION;
+    deep.addChannels(headers[1]);
+    Imf::MultiPartOutputFile out(file.c_str(), headers.data(), 2);
+    std::vector<float> green = patternPlane(3, kDeepW, kDeepH);
+    Imf::FrameBuffer fb;
+    fb.insert("G", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(green.data()), sizeof(float), sizeof(float) * kDeepW));
+    Imf::OutputPart flat(out, 0);
+    flat.setFrameBuffer(fb);
+    flat.writePixels(kDeepH);
+    Imf::DeepScanLineOutputPart samples(out, 1);
+    samples.setFrameBuffer(deep.fb);
+    samples.writePixels(kDeepH);
+  }
+  ExrReadOptions flatten;
+  flatten.deep = DeepMode::Flatten;
+  const Image image = readExr(file, {}, flatten);
+  EXPECT_EQ(image.channelNames(), (std::vector<std::string>{"G", "fg.R", "fg.A", "fg.Z"}));
+  EXPECT_TRUE(sameBits(*image.channel("G").data, patternPlane(3, kDeepW, kDeepH)));
+  expectFlattened(image.layer("fg"));
+  try {
+    readImageHeader(file);
+    ADD_FAILURE() << "a deep part was read without flatten";
+  } catch (const DeepExrError& e) {
+    EXPECT_NE(std::string(e.what()).find(file + ": part 'fg' is deep (deepscanline)"), std::string::npos) << e.what();
+  }
 }
