@@ -11,15 +11,21 @@
 #include "core/plane.h"
 
 #include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfDeepFrameBuffer.h>
+#include <OpenEXR/ImfDeepScanLineInputPart.h>
+#include <OpenEXR/ImfDeepTiledInputPart.h>
 #include <OpenEXR/ImfFloatAttribute.h>
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
-#include <OpenEXR/ImfInputFile.h>
+#include <OpenEXR/ImfInputPart.h>
 #include <OpenEXR/ImfMatrixAttribute.h>
+#include <OpenEXR/ImfMultiPartInputFile.h>
+#include <OpenEXR/ImfMultiPartOutputFile.h>
 #include <OpenEXR/ImfName.h>
 #include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfOutputPart.h>
+#include <OpenEXR/ImfPartType.h>
 #include <OpenEXR/ImfStandardAttributes.h>
-#include <OpenEXR/ImfStringAttribute.h>
 #include <OpenEXR/ImfThreading.h>
 #include <OpenEXR/ImfVecAttribute.h>
 #include <OpenEXR/openexr.h>
@@ -30,6 +36,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <numeric>
 #include <filesystem>
 #include <mutex>
 #include <set>
@@ -39,6 +46,8 @@ namespace fs = std::filesystem;
 namespace prism {
 
 static_assert(kMaxExrChannelName == size_t(Imf::Name::MAX_LENGTH), "OpenEXR's name limit changed");
+
+const char* const kBeautyPartNames[2] = {"rgba", "beauty"};
 
 namespace {
 
@@ -91,20 +100,6 @@ const A* attr(const Imf::Header& h, const char* name) {
   return h.findTypedAttribute<A>(name);
 }
 
-// A header's window as a Box, refused by name when empty or so far out that sizes and unions of
-// windows would overflow an int (a damaged or hostile header; OpenEXR accepts any box).
-Box toBox(const Imath::Box2i& b, const std::string& file, const char* what) {
-  constexpr int kLimit = 1 << 30;
-  const bool inRange = b.min.x >= -kLimit && b.min.y >= -kLimit && b.max.x < kLimit && b.max.y < kLimit;
-  if (!inRange || b.min.x > b.max.x || b.min.y > b.max.y)
-    throw Error(file + ": the EXR's " + what + " [" + std::to_string(b.min.x) + ", " + std::to_string(b.min.y) +
-                "] - [" + std::to_string(b.max.x) + ", " + std::to_string(b.max.y) +
-                "] is empty or beyond 2^30 pixels from the origin");
-  return {b.min.x, b.min.y, b.max.x + 1, b.max.y + 1};
-}
-Imath::Box2i toImath(const Box& b) { return {{b.x0, b.y0}, {b.x1 - 1, b.y1 - 1}}; }
-
-// The camera's resolution is the display window's: an overscan render's camera is the frame's.
 std::optional<Camera> readCameraAttributes(const Imf::Header& h, int width, int height) {
   auto pos = attr<Imf::V3fAttribute>(h, header::kCameraPosition);
   auto tgt = attr<Imf::V3fAttribute>(h, header::kCameraTarget);
@@ -159,14 +154,24 @@ int channelRank(const std::string& c) {
   return 7;
 }
 
-// Decodes the channels `names` of a scanline EXR of float channels into `planes` through the
+// Decodes the channels `names` of a scanline EXR part of float channels into `planes` through the
 // OpenEXRCore chunk API, chunks in parallel on TBB. Imf::InputFile's path copies every value out
 // of its line buffer through a per-value Xdr call; Core unpacks straight into the planes, and a
 // six-layer 1080p zip read took ~0.35 s of CPU this way against ~0.65 s (the rest is zlib).
-// Returns false, having read nothing, for files it does not cover (tiled, other pixel types).
-bool readExrChunks(const std::string& file, const Imf::Header& h, const std::vector<std::string>& names,
+// Returns false, having read nothing, for parts it does not cover: tiled, other pixel types, and
+// compressions OpenEXRCore 3.1.5 does not decode right. It answers DWAA and DWAB with "Feature not
+// yet implemented", and gives the float channels of a B44 or B44A file back wrong, without an
+// error (values off by up to 98 times in tests/test_exr_files.cpp, where Imf gives every bit).
+// Also false where Core will not open the file at all.
+bool readExrChunks(const std::string& file, int part, const Imf::Header& h, const std::vector<std::string>& names,
                    const std::vector<std::shared_ptr<std::vector<float>>>& planes) {
   if (h.hasTileDescription()) return false;
+  switch (h.compression()) {
+    case Imf::DWAA_COMPRESSION: case Imf::DWAB_COMPRESSION: case Imf::B44_COMPRESSION: case Imf::B44A_COMPRESSION:
+      return false;
+    default:
+      break;
+  }
   for (const auto& n : names)
     if (h.channels().findChannel(n)->type != Imf::FLOAT) return false;
   auto check = [&](exr_result_t r, const char* what) {
@@ -178,15 +183,18 @@ bool readExrChunks(const std::string& file, const Imf::Header& h, const std::vec
   } c;
   exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
   init.error_handler_fn = [](exr_const_context_t, exr_result_t, const char*) {};  // reported by `check`
-  check(exr_start_read(&c.ctx, file.c_str(), &init), "open");
+  // Core checks every part's header when it opens a file, and stricter than the C++ library: it
+  // refuses a multi-part file with a deep part that Imf::MultiPartOutputFile wrote ("Missing
+  // required attribute in part header"). The C++ library, which opened the file already, reads it.
+  if (exr_start_read(&c.ctx, file.c_str(), &init) != EXR_ERR_SUCCESS) return false;
   exr_storage_t storage;
-  check(exr_get_storage(c.ctx, 0, &storage), "storage");
+  check(exr_get_storage(c.ctx, part, &storage), "storage");
   if (storage != EXR_STORAGE_SCANLINE) return false;
   exr_attr_box2i_t dw;
   int32_t chunks = 0, linesPerChunk = 0;
-  check(exr_get_data_window(c.ctx, 0, &dw), "data window");
-  check(exr_get_chunk_count(c.ctx, 0, &chunks), "chunk count");
-  check(exr_get_scanlines_per_chunk(c.ctx, 0, &linesPerChunk), "scanlines per chunk");
+  check(exr_get_data_window(c.ctx, part, &dw), "data window");
+  check(exr_get_chunk_count(c.ctx, part, &chunks), "chunk count");
+  check(exr_get_scanlines_per_chunk(c.ctx, part, &linesPerChunk), "scanlines per chunk");
   const size_t w = size_t(dw.max.x - dw.min.x + 1);
   std::map<std::string, float*> target;
   for (size_t i = 0; i < names.size(); ++i) target[names[i]] = planes[i]->data();
@@ -194,6 +202,7 @@ bool readExrChunks(const std::string& file, const Imf::Header& h, const std::vec
   // and reallocating them per chunk faulted in ~75k fresh pages per file.
   struct Pipeline {
     exr_const_context_t ctx = nullptr;
+    int part = 0;
     exr_decode_pipeline_t dec = EXR_DECODE_PIPELINE_INITIALIZER;
     bool started = false;
     ~Pipeline() {
@@ -204,13 +213,14 @@ bool readExrChunks(const std::string& file, const Imf::Header& h, const std::vec
   tbb::parallel_for(0, chunks, [&](int chunk) {
     Pipeline& p = pipelines.local();
     exr_chunk_info_t info;
-    check(exr_read_scanline_chunk_info(c.ctx, 0, dw.min.y + chunk * linesPerChunk, &info), "chunk table");
+    check(exr_read_scanline_chunk_info(c.ctx, part, dw.min.y + chunk * linesPerChunk, &info), "chunk table");
     if (!p.started) {
       p.ctx = c.ctx;
-      check(exr_decoding_initialize(c.ctx, 0, &info, &p.dec), "decoder");
+      p.part = part;
+      check(exr_decoding_initialize(c.ctx, part, &info, &p.dec), "decoder");
       p.started = true;
     } else {
-      check(exr_decoding_update(c.ctx, 0, &info, &p.dec), "decoder");
+      check(exr_decoding_update(c.ctx, part, &info, &p.dec), "decoder");
     }
     for (int16_t k = 0; k < p.dec.channel_count; ++k) {
       exr_coding_channel_info_t& ch = p.dec.channels[k];
@@ -222,10 +232,194 @@ bool readExrChunks(const std::string& file, const Imf::Header& h, const std::vec
       ch.user_bytes_per_element = sizeof(float);
       ch.user_data_type = EXR_PIXEL_FLOAT;
     }
-    check(exr_decoding_choose_default_routines(c.ctx, 0, &p.dec), "decoder");
-    check(exr_decoding_run(c.ctx, 0, &p.dec), "decode");
+    check(exr_decoding_choose_default_routines(c.ctx, part, &p.dec), "decoder");
+    check(exr_decoding_run(c.ctx, part, &p.dec), "decode");
   });
   return true;
+}
+
+bool isBeautyPartName(const std::string& name) {
+  return std::find(std::begin(kBeautyPartNames), std::end(kBeautyPartNames), name) != std::end(kBeautyPartNames);
+}
+
+Box toBox(const Imath::Box2i& b) { return {b.min.x, b.min.y, b.max.x + 1, b.max.y + 1}; }
+
+// A header's window as a Box, refused by name when empty or so far out that sizes and unions of
+// windows would overflow an int (a damaged or hostile header; OpenEXR accepts any box).
+Box toBox(const Imath::Box2i& b, const std::string& file, const char* what) {
+  constexpr int kLimit = 1 << 30;
+  const bool inRange = b.min.x >= -kLimit && b.min.y >= -kLimit && b.max.x < kLimit && b.max.y < kLimit;
+  if (!inRange || b.min.x > b.max.x || b.min.y > b.max.y)
+    throw Error(file + ": the EXR's " + what + " [" + std::to_string(b.min.x) + ", " + std::to_string(b.min.y) +
+                "] - [" + std::to_string(b.max.x) + ", " + std::to_string(b.max.y) +
+                "] is empty or beyond 2^30 pixels from the origin");
+  return toBox(b);
+}
+Imath::Box2i toImath(const Box& b) { return {{b.x0, b.y0}, {b.x1 - 1, b.y1 - 1}}; }
+
+// "part 'diffuse'" (a multi-part file's parts all have names; a single part may have none).
+std::string partLabel(const Imf::Header& h, int part) {
+  return "part " + (h.hasName() ? "'" + h.name() + "'" : std::to_string(part));
+}
+
+// One channel of the file as prism names it.
+struct PartChannel {
+  int part = 0;
+  std::string stored;  // its name inside its part
+  std::string name;    // prism's: layer.channel
+};
+
+// What the headers of every part say prism reads from the file, in canonical channel order.
+struct ExrLayout {
+  Imath::Box2i dataWindow;
+  std::vector<PartChannel> channels;
+  std::vector<bool> deep;  // per part
+};
+
+ExrLayout exrLayout(const std::string& file, const Imf::MultiPartInputFile& in, const ExrReadOptions& options) {
+  ExrLayout layout;
+  const int parts = in.parts();
+  std::map<std::string, size_t> byName;
+  for (int p = 0; p < parts; ++p) {
+    const Imf::Header& h = in.header(p);
+    if (p == 0) {
+      layout.dataWindow = h.dataWindow();
+    } else if (h.dataWindow() != layout.dataWindow) {
+      throw Error(file + ": " + partLabel(h, p) + " has data window " + describeBox(toBox(h.dataWindow())) + " but " +
+                  partLabel(in.header(0), 0) + " has " + describeBox(toBox(layout.dataWindow)) +
+                  "; prism reads the parts of a file only when they share one data window");
+    }
+    const bool deep = h.hasType() && Imf::isDeepData(h.type());
+    layout.deep.push_back(deep);
+    if (deep) {
+      const std::string what = (parts > 1 ? partLabel(h, p) : std::string("the file")) + " is deep (" + h.type() + ")";
+      if (options.deep == DeepMode::Refuse)
+        throw DeepExrError(file + ": " + what + ", and prism reads deep images only flattened: set deep: \"flatten\" "
+                                             "to composite each pixel's samples front to back");
+      for (const char* needed : {"A", "Z"})
+        if (!h.channels().findChannel(needed))
+          throw DeepExrError(file + ": " + what + " but has no " + needed + " channel, which flattening needs (" +
+                             (std::string(needed) == "A" ? "each sample's coverage, for \"over\"" : "each sample's depth, to sort them") +
+                             ")");
+    }
+    const std::string prefix = parts > 1 && h.hasName() && !isBeautyPartName(h.name()) ? h.name() : "";
+    for (auto it = h.channels().begin(); it != h.channels().end(); ++it) {
+      const std::string stored = it.name();
+      const std::string name = splitChannelName(stored).first.empty() ? joinChannelName(prefix, stored) : stored;
+      const auto [at, fresh] = byName.emplace(name, layout.channels.size());
+      if (!fresh) {
+        const PartChannel& other = layout.channels[at->second];
+        throw Error(file + ": channel '" + name + "' comes from two parts: " + partLabel(in.header(other.part), other.part) +
+                    " (as '" + other.stored + "') and " + partLabel(h, p) + " (as '" + stored +
+                    "'); a part's name is the layer of its unprefixed channels, so it must not be another part's layer");
+      }
+      layout.channels.push_back({p, stored, name});
+    }
+  }
+  // OpenEXR stores channels sorted by name (A B G R); put each layer back in R G B A order.
+  std::stable_sort(layout.channels.begin(), layout.channels.end(), [](const PartChannel& x, const PartChannel& y) {
+    auto [lx, cx] = splitChannelName(x.name);
+    auto [ly, cy] = splitChannelName(y.name);
+    if (lx != ly) return lx < ly;
+    return channelRank(cx) < channelRank(cy);
+  });
+  return layout;
+}
+
+// Rows of a deep scanline part read at once: the sample buffers hold this band only.
+constexpr int kDeepBandRows = 64;
+
+// Flattens the deep part `part` into `planes` (one per name of `names`, the data window's size):
+// per pixel the samples sorted by Z (stable, so equal depths keep the file's order) and composited
+// front to back, out += T·sample, T *= 1 − A, which is "over" of premultiplied samples; Z and ZBack
+// are the front sample's, and 0 where a pixel has no sample. Volumes that overlap in depth are not
+// split as OpenEXR's "Interpreting Deep Pixels" describes: each sample counts whole at its Z.
+void flattenDeepPart(const std::string& file, Imf::MultiPartInputFile& in, int part,
+                     const std::vector<std::string>& names, const std::vector<std::shared_ptr<std::vector<float>>>& planes) {
+  const Imf::Header& h = in.header(part);
+  const Imath::Box2i dw = h.dataWindow();
+  const size_t w = size_t(dw.max.x - dw.min.x + 1);
+  std::vector<std::string> reads = names;
+  const auto indexOf = [&](const std::string& n) {
+    const auto it = std::find(reads.begin(), reads.end(), n);
+    if (it != reads.end()) return size_t(it - reads.begin());
+    reads.push_back(n);
+    return reads.size() - 1;
+  };
+  const size_t ia = indexOf("A"), iz = indexOf("Z");
+  std::vector<bool> depth(reads.size());
+  for (size_t c = 0; c < reads.size(); ++c) depth[c] = reads[c] == "Z" || reads[c] == "ZBack";
+
+  // Reads the samples of `box` (readCounts after the frame buffer is set, then readSamples) and
+  // composites them into the planes.
+  const auto flattenBox = [&](const Imath::Box2i& box, const auto& readCounts, const auto& readSamples) {
+    const size_t bw = size_t(box.max.x - box.min.x + 1), bh = size_t(box.max.y - box.min.y + 1);
+    const ptrdiff_t origin = ptrdiff_t(box.min.x) + ptrdiff_t(box.min.y) * ptrdiff_t(bw);
+    std::vector<unsigned> counts(bw * bh);
+    std::vector<std::vector<float*>> pointers(reads.size(), std::vector<float*>(bw * bh));
+    Imf::DeepFrameBuffer fb;
+    fb.insertSampleCountSlice(Imf::Slice(Imf::UINT, reinterpret_cast<char*>(counts.data()) - origin * ptrdiff_t(sizeof(unsigned)),
+                                         sizeof(unsigned), sizeof(unsigned) * bw));
+    for (size_t c = 0; c < reads.size(); ++c)
+      fb.insert(reads[c], Imf::DeepSlice(Imf::FLOAT, reinterpret_cast<char*>(pointers[c].data()) - origin * ptrdiff_t(sizeof(float*)),
+                                         sizeof(float*), sizeof(float*) * bw, sizeof(float)));
+    readCounts(fb);
+    const uint64_t total = std::accumulate(counts.begin(), counts.end(), uint64_t(0));
+    // Counts come from compressed data: a small file may claim billions of samples.
+    checkMemory(planeBytes(reads.size(), total, 1), file,
+                "flattening " + std::to_string(total) + " deep samples of " + std::to_string(reads.size()) +
+                    " channels in " + describeBox(toBox(box)));
+    std::vector<std::vector<float>> samples(reads.size(), std::vector<float>(total));
+    for (size_t c = 0; c < reads.size(); ++c)
+      for (size_t i = 0, offset = 0; i < counts.size(); offset += counts[i++]) pointers[c][i] = samples[c].data() + offset;
+    readSamples();
+    std::vector<uint32_t> order;
+    std::vector<float> sum(names.size());
+    for (size_t by = 0, i = 0, offset = 0; by < bh; ++by)
+      for (size_t bx = 0; bx < bw; offset += counts[i++], ++bx) {
+        const size_t n = counts[i];
+        const float* z = samples[iz].data() + offset;
+        const float* a = samples[ia].data() + offset;
+        order.resize(n);
+        std::iota(order.begin(), order.end(), 0u);
+        std::stable_sort(order.begin(), order.end(), [&](uint32_t x, uint32_t y) { return z[x] < z[y]; });
+        std::fill(sum.begin(), sum.end(), 0.0f);
+        float transmitted = 1.0f;
+        for (uint32_t k : order) {
+          for (size_t c = 0; c < names.size(); ++c)
+            if (!depth[c]) sum[c] += transmitted * samples[c][offset + k];
+          transmitted *= 1.0f - a[k];
+        }
+        const size_t pixel = (size_t(box.min.y - dw.min.y) + by) * w + size_t(box.min.x - dw.min.x) + bx;
+        for (size_t c = 0; c < names.size(); ++c)
+          (*planes[c])[pixel] = !depth[c] ? sum[c] : n ? samples[c][offset + order[0]] : 0.0f;
+      }
+  };
+  if (h.type() == Imf::DEEPSCANLINE) {
+    Imf::DeepScanLineInputPart src(in, part);
+    for (int y0 = dw.min.y; y0 <= dw.max.y; y0 += kDeepBandRows) {
+      const int y1 = std::min(dw.max.y, y0 + kDeepBandRows - 1);
+      flattenBox(Imath::Box2i({dw.min.x, y0}, {dw.max.x, y1}),
+                 [&](const Imf::DeepFrameBuffer& fb) {
+                   src.setFrameBuffer(fb);
+                   src.readPixelSampleCounts(y0, y1);
+                 },
+                 [&] { src.readPixels(y0, y1); });
+    }
+  } else {
+    // A row of tiles at a time, as the scanline case reads a band of rows.
+    Imf::DeepTiledInputPart src(in, part);
+    const int last = src.numXTiles(0) - 1;
+    for (int ty = 0; ty < src.numYTiles(0); ++ty) {
+      const Imath::Box2i row(src.dataWindowForTile(0, ty).min, src.dataWindowForTile(last, ty).max);
+      flattenBox(row,
+                 [&](const Imf::DeepFrameBuffer& fb) {
+                   src.setFrameBuffer(fb);
+                   src.readPixelSampleCounts(0, last, ty, ty);
+                 },
+                 [&] { src.readTiles(0, last, ty, ty); });
+    }
+  }
 }
 
 }  // namespace
@@ -249,38 +443,24 @@ void checkExrHeader(const std::string& file) {
     throw Error(file + ": damaged EXR header: " + problem);
 }
 
-namespace {
-void sortChannelsCanonically(std::vector<std::string>& names) {
-  // OpenEXR stores channels sorted by name (A B G R); put each layer back in R G B A order.
-  std::stable_sort(names.begin(), names.end(), [](const std::string& x, const std::string& y) {
-    auto [lx, cx] = splitChannelName(x);
-    auto [ly, cy] = splitChannelName(y);
-    if (lx != ly) return lx < ly;
-    return channelRank(cx) < channelRank(cy);
-  });
-}
-}  // namespace
-
-ImageHeader readImageHeader(const std::string& file) {
+ImageHeader readImageHeader(const std::string& file, const ExrReadOptions& options) {
   requireInputFile(file);
   ImageHeader header;
   if (isExrPath(file)) {
     checkExrHeader(file);  // other names: OpenImageIO's module checks
     try {
-      Imf::InputFile in(file.c_str());
-      const Imath::Box2i dw = in.header().dataWindow();
-      header.width = dw.max.x - dw.min.x + 1;
-      header.height = dw.max.y - dw.min.y + 1;
-      header.dataWindow = toBox(dw, file, "data window");
-      header.displayWindow = toBox(in.header().displayWindow(), file, "display window");
-      for (auto it = in.header().channels().begin(); it != in.header().channels().end(); ++it)
-        header.channels.push_back(it.name());
+      Imf::MultiPartInputFile in(file.c_str());
+      const ExrLayout layout = exrLayout(file, in, options);
+      header.width = layout.dataWindow.max.x - layout.dataWindow.min.x + 1;
+      header.height = layout.dataWindow.max.y - layout.dataWindow.min.y + 1;
+      header.dataWindow = toBox(layout.dataWindow, file, "data window");
+      header.displayWindow = toBox(in.header(0).displayWindow(), file, "display window");
+      for (const auto& c : layout.channels) header.channels.push_back(c.name);
     } catch (const Error&) {
       throw;
     } catch (const std::exception& e) {
       throw Error(file + ": cannot read EXR: " + e.what());
     }
-    sortChannelsCanonically(header.channels);
     return header;
   }
   oiio::PlanarPixels pixels;
@@ -293,47 +473,66 @@ ImageHeader readImageHeader(const std::string& file) {
   return header;
 }
 
-Image readExr(const std::string& file, const std::function<bool(const std::string&)>& wanted) {
+Image readExr(const std::string& file, const std::function<bool(const std::string&)>& wanted,
+              const ExrReadOptions& options) {
   initExrThreads();
   requireInputFile(file);
   checkExrHeader(file);
   try {
-    Imf::InputFile in(file.c_str());
-    const Imf::Header& h = in.header();
-    const Imath::Box2i dw = h.dataWindow();
+    Imf::MultiPartInputFile in(file.c_str());
+    const ExrLayout layout = exrLayout(file, in, options);
+    const Imath::Box2i dw = layout.dataWindow;
     const int w = dw.max.x - dw.min.x + 1, hgt = dw.max.y - dw.min.y + 1;
-    const Box display = toBox(h.displayWindow(), file, "display window");
+    const Box display = toBox(in.header(0).displayWindow(), file, "display window");
     Image image(toBox(dw, file, "data window"), display);
-    std::vector<std::string> names;
-    for (auto it = h.channels().begin(); it != h.channels().end(); ++it) {
-      if (wanted && !wanted(it.name())) continue;
-      if (it.channel().xSampling != 1 || it.channel().ySampling != 1)
-        throw Error(file + ": channel '" + it.name() + "' is subsampled, which prism does not read");
-      names.push_back(it.name());
+    std::vector<const PartChannel*> picked;
+    for (const auto& c : layout.channels) {
+      if (wanted && !wanted(c.name)) continue;
+      const Imf::Channel* ch = in.header(c.part).channels().findChannel(c.stored);
+      if (ch->xSampling != 1 || ch->ySampling != 1)
+        throw Error(file + ": channel '" + c.name + "' is subsampled, which prism does not read");
+      picked.push_back(&c);
     }
-    sortChannelsCanonically(names);
-    checkMemory(planeBytes(names.size(), uint64_t(w), uint64_t(hgt)), file,
-                "decoding " + std::to_string(names.size()) + " channels of " + std::to_string(w) + "x" +
+    checkMemory(planeBytes(picked.size(), uint64_t(w), uint64_t(hgt)), file,
+                "decoding " + std::to_string(picked.size()) + " channels of " + std::to_string(w) + "x" +
                     std::to_string(hgt));
     // Mapped in parallel, before decoding: see core/plane.h for why this is worth a step.
-    const auto buffers = newPlanes(names.size(), image.pixelCount());
-    Imf::FrameBuffer fb;
-    for (size_t i = 0; i < names.size(); ++i) {
-      const std::string& name = names[i];
-      const auto& buf = buffers[i];
-      char* base = reinterpret_cast<char*>(buf->data()) -
-                   (ptrdiff_t(dw.min.x) + ptrdiff_t(dw.min.y) * w) * ptrdiff_t(sizeof(float));
-      fb.insert(name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
+    const auto buffers = newPlanes(picked.size(), image.pixelCount());
+    for (int part = 0; part < in.parts(); ++part) {
+      std::vector<std::string> stored;
+      std::vector<std::shared_ptr<std::vector<float>>> planes;
+      for (size_t i = 0; i < picked.size(); ++i)
+        if (picked[i]->part == part) {
+          stored.push_back(picked[i]->stored);
+          planes.push_back(buffers[i]);
+        }
+      if (stored.empty()) continue;  // nothing asked of it: not decoded
+      const Imf::Header& h = in.header(part);
+      if (layout.deep[size_t(part)]) {
+        flattenDeepPart(file, in, part, stored, planes);
+        continue;
+      }
+      if (readExrChunks(file, part, h, stored, planes)) continue;
+      Imf::FrameBuffer fb;
+      for (size_t i = 0; i < stored.size(); ++i) {
+        char* base = reinterpret_cast<char*>(planes[i]->data()) -
+                     (ptrdiff_t(dw.min.x) + ptrdiff_t(dw.min.y) * w) * ptrdiff_t(sizeof(float));
+        fb.insert(stored[i], Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
+      }
+      Imf::InputPart src(in, part);
+      src.setFrameBuffer(fb);
+      src.readPixels(dw.min.y, dw.max.y);
     }
-    if (!readExrChunks(file, h, names, buffers)) {
-      in.setFrameBuffer(fb);
-      in.readPixels(dw.min.y, dw.max.y);
+    for (size_t i = 0; i < picked.size(); ++i) image.addChannel(picked[i]->name, ChannelData(buffers[i]));
+    // Writers put the camera and prism's attributes in every part (prism does) or in the first.
+    for (int part = 0; part < in.parts(); ++part) {
+      const Imf::Header& h = in.header(part);
+      // The camera's resolution is the display window's: an overscan render's camera is the frame's.
+      if (!image.camera) image.camera = readCameraAttributes(h, display.width(), display.height());
+      for (auto it = h.begin(); it != h.end(); ++it)
+        if (auto s = dynamic_cast<const Imf::StringAttribute*>(&it.attribute()))
+          if (std::string(it.name()).rfind(header::kPrefix, 0) == 0) image.attributes.emplace(it.name(), s->value());
     }
-    for (size_t i = 0; i < names.size(); ++i) image.addChannel(names[i], ChannelData(buffers[i]));
-    image.camera = readCameraAttributes(h, display.width(), display.height());
-    for (auto it = h.begin(); it != h.end(); ++it)
-      if (auto s = dynamic_cast<const Imf::StringAttribute*>(&it.attribute()))
-        if (std::string(it.name()).rfind(header::kPrefix, 0) == 0) image.attributes[it.name()] = s->value();
     return image;
   } catch (const Error&) {
     throw;
@@ -363,30 +562,79 @@ void writeExr(const Image& image, const std::string& file, const ExrWriteOptions
   const Box& dw = image.dataWindow();
   // Slices are addressed by file coordinates: the buffer's first value is the data window's origin.
   const ptrdiff_t origin = ptrdiff_t(dw.x0) + ptrdiff_t(dw.y0) * w;
+  // Each part: its name (none for a single part) and its channels as stored in it.
+  struct Part {
+    std::string name;
+    std::vector<std::pair<std::string, const Channel*>> channels;
+  };
+  std::vector<Part> parts;
+  if (options.parts == ExrParts::Single) {
+    parts.push_back({});
+    for (const auto& c : image.channels()) parts[0].channels.push_back({c.name, &c});
+  } else {
+    std::map<std::string, std::string> layerOfPart;
+    const std::vector<std::string> layers = image.layerNames();
+    // OpenEXR writes a file of one part as a single-part file, whose name readers ignore: there the
+    // channels keep their layer.
+    const bool unprefixed = layers.size() > 1;
+    for (const auto& layer : layers) {
+      Part part{layer.empty() ? kBeautyPartNames[0] : layer, {}};
+      if (auto [at, fresh] = layerOfPart.emplace(part.name, layer); !fresh)
+        throw Error(file + ": cannot write EXR: layer '" + (layer.empty() ? at->second : layer) + "' would be part '" +
+                    part.name + "', the beauty's part; rename the layer (shuffle) or write parts: \"single\"");
+      for (const auto& c : image.channels()) {
+        const auto [l, name] = splitChannelName(c.name);
+        if (l != layer) continue;
+        // Unprefixed inside its part, unless the part's name reads as the beauty's: there the
+        // prefix stays, so that a reader gives the layer back under its own name.
+        part.channels.push_back({layer.empty() || (unprefixed && !isBeautyPartName(layer)) ? name : c.name, &c});
+      }
+      parts.push_back(std::move(part));
+    }
+  }
   writeAtomically(file, [&](const std::string& tmp) {
     try {
-      Imf::Header header(toImath(image.displayWindow()), toImath(dw));
-      header.compression() = compression;
-      if (image.camera) addCameraAttributes(header, *image.camera);
-      for (const auto& [name, value] : image.attributes) header.insert(name, Imf::StringAttribute(value));
       const Imf::PixelType type = options.pixelType == PixelType::Half ? Imf::HALF : Imf::FLOAT;
       std::vector<std::vector<half>> halves;
-      Imf::FrameBuffer fb;
-      for (const auto& c : image.channels()) {
-        header.channels().insert(c.name, Imf::Channel(type));
-        if (type == Imf::HALF) {
-          halves.emplace_back(c.data->begin(), c.data->end());
-          fb.insert(c.name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(halves.back().data() - origin),
-                                       sizeof(half), sizeof(half) * size_t(w)));
-        } else {
-          // OpenEXR's Slice takes a non-const pointer but only reads through it when writing.
-          char* base = reinterpret_cast<char*>(const_cast<float*>(c.data->data()) - origin);
-          fb.insert(c.name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
+      std::vector<Imf::Header> headers;
+      std::vector<Imf::FrameBuffer> buffers;
+      for (const auto& part : parts) {
+        Imf::Header header(toImath(image.displayWindow()), toImath(dw));
+        header.compression() = compression;
+        if (!part.name.empty()) {
+          header.setName(part.name);
+          header.setType(Imf::SCANLINEIMAGE);
         }
+        if (image.camera) addCameraAttributes(header, *image.camera);
+        for (const auto& [name, value] : image.attributes) header.insert(name, Imf::StringAttribute(value));
+        Imf::FrameBuffer fb;
+        for (const auto& [name, c] : part.channels) {
+          header.channels().insert(name, Imf::Channel(type));
+          if (type == Imf::HALF) {
+            halves.emplace_back(c->data->begin(), c->data->end());
+            fb.insert(name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(halves.back().data() - origin),
+                                       sizeof(half), sizeof(half) * size_t(w)));
+          } else {
+            // OpenEXR's Slice takes a non-const pointer but only reads through it when writing.
+            char* base = reinterpret_cast<char*>(const_cast<float*>(c->data->data()) - origin);
+            fb.insert(name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
+          }
+        }
+        headers.push_back(std::move(header));
+        buffers.push_back(std::move(fb));
       }
-      Imf::OutputFile out(tmp.c_str(), header);
-      out.setFrameBuffer(fb);
-      out.writePixels(h);  // from the data window's first line
+      if (options.parts == ExrParts::Single) {
+        Imf::OutputFile out(tmp.c_str(), headers[0]);
+        out.setFrameBuffer(buffers[0]);
+        out.writePixels(h);  // from the data window's first line
+        return;
+      }
+      Imf::MultiPartOutputFile out(tmp.c_str(), headers.data(), int(headers.size()));
+      for (size_t p = 0; p < headers.size(); ++p) {
+        Imf::OutputPart part(out, int(p));
+        part.setFrameBuffer(buffers[p]);
+        part.writePixels(h);
+      }
     } catch (const std::exception& e) {
       throw Error(file + ": cannot write EXR: " + e.what());
     }
