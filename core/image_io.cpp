@@ -26,6 +26,7 @@
 #include <OpenEXR/ImfOutputPart.h>
 #include <OpenEXR/ImfPartType.h>
 #include <OpenEXR/ImfStandardAttributes.h>
+#include <OpenEXR/ImfStringAttribute.h>
 #include <OpenEXR/ImfThreading.h>
 #include <OpenEXR/ImfVecAttribute.h>
 #include <OpenEXR/openexr.h>
@@ -684,8 +685,8 @@ std::optional<std::string> readExrStringAttribute(const std::string& file, const
   if (!fs::is_regular_file(file, ec) || !exrHeaderProblem(file).empty()) return std::nullopt;
   try {
     initExrThreads();
-    Imf::InputFile in(file.c_str());
-    if (auto a = in.header().findTypedAttribute<Imf::StringAttribute>(name.c_str())) return a->value();
+    Imf::MultiPartInputFile in(file.c_str());
+    if (auto a = in.header(0).findTypedAttribute<Imf::StringAttribute>(name.c_str())) return a->value();
   } catch (const std::exception&) {
   }
   return std::nullopt;
