@@ -1,5 +1,6 @@
 #include "nodes/algorithm.h"
 
+#include "nodes/geometry.h"
 #include "nodes/pixel_op.h"
 
 #include <cmath>
@@ -54,8 +55,10 @@ std::vector<std::string> inLayoutOrder(const std::vector<std::string>& layout, c
 
 graph::Layout ChannelwiseOp::layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) {
   if (in[0].channels.empty()) ctx.failInput(0, "has no channels");
+  // OpenImageIO filters into the input's data window and keeps its display window.
+  layout_ = in[0];
   channels_ = in[0].channels;
-  return in[0];
+  return layout_;
 }
 
 std::vector<graph::ChannelSet> ChannelwiseOp::needs(const graph::ChannelSet& demanded,
@@ -71,7 +74,9 @@ Image ChannelwiseOp::compute(graph::ComputeContext& ctx, const std::vector<Image
   const auto channels = inLayoutOrder(channels_, demanded);
   ctx.counters["channels_filtered"] = double(channels.size());
   if (channels.empty()) return Image(in[0].dataWindow(), in[0].displayWindow());
-  return runAlgorithm(ctx, algorithm(), in[0], channels);
+  Image out = runAlgorithm(ctx, algorithm(), in[0], channels);
+  checkPromisedWindows(ctx, out, layout_);
+  return out;
 }
 
 std::pair<double, double> sizeParam(graph::NodeContext& ctx, const std::string& param, bool integers, double min,
@@ -89,19 +94,12 @@ std::pair<double, double> sizeParam(graph::NodeContext& ctx, const std::string& 
   return {v[0], v.size() == 2 ? v[1] : v[0]};
 }
 
-}  // namespace prism::nodes
-
-#include "nodes/geometry.h"
-
-namespace prism::nodes {
-
-void checkPromisedSize(graph::ComputeContext& ctx, const Image& input, const Image& result,
-                       const graph::Layout& promised) {
-  if (result.width() == promised.width && result.height() == promised.height) return;
-  ctx.fail("the input's data window is " + describeBox(input.dataWindow()) + " in a display window of " +
-           describeBox(input.displayWindow()) + ", which gives " + describeBox(result.dataWindow()) +
-           " where the graph was validated for " + std::to_string(promised.width) + "x" +
-           std::to_string(promised.height) + " (layouts do not carry windows yet)");
+void checkPromisedWindows(graph::ComputeContext& ctx, const Image& result, const graph::Layout& promised) {
+  if (result.dataWindow() == promised.data && result.displayWindow() == promised.display) return;
+  ctx.fail("internal error: the result has data window " + describeBox(result.dataWindow()) + " and display window " +
+           describeBox(result.displayWindow()) + " where the graph was validated for data window " +
+           describeBox(promised.data) + " and display window " + describeBox(promised.display) +
+           " (please report this)");
 }
 
 }  // namespace prism::nodes

@@ -38,6 +38,7 @@ class ChannelwiseOp : public graph::Op {
 
  protected:
   virtual oiio::Algorithm algorithm() const = 0;
+  graph::Layout layout_;
   std::vector<std::string> channels_;  // the input's, in layout order
 };
 

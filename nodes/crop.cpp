@@ -20,11 +20,12 @@ class Crop : public graph::Op {
     cut_ = ctx.boolean("cut");
   }
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
-    const Box keep = intersectionOf(box_, frameOf(in[0]));
+    const Box keep = intersectionOf(box_, in[0].data);
     if (keep.empty())
-      ctx.fail("x", "the box " + describeBox(box_) + " does not overlap " + ctx.inputLabel(0) + "'s pixels (" +
-                        describeBox(frameOf(in[0])) + ")");
-    layout_ = {keep.width(), keep.height(), in[0].channels};
+      ctx.fail("x", "the box " + describeBox(box_) + " does not overlap " + ctx.inputLabel(0) +
+                        "'s pixels (data window " + describeBox(in[0].data) + ")");
+    layout_ = windows(keep, in[0].display);
+    layout_.channels = in[0].channels;
     return layout_;
   }
   std::vector<graph::ChannelSet> needs(const graph::ChannelSet& demanded,
@@ -40,21 +41,28 @@ class Crop : public graph::Op {
     a.name = "crop";
     a.box = windowOf(keep);
     Image out = runAlgorithm(ctx, a, src, inLayoutOrder(layout_.channels, demanded));
-    checkPromisedSize(ctx, src, out, layout_);
+    const graph::Layout w = windows(out.dataWindow(), out.displayWindow());
     if (cut_) {
-      // oiiotool --cut: the box is the new frame, its top left the origin.
-      Box data = out.dataWindow();
-      data = {data.x0 - box_.x0, data.y0 - box_.y0, data.x1 - box_.x0, data.y1 - box_.y0};
-      Image moved(data, Box{0, 0, box_.width(), box_.height()});
+      Image moved(w.data, w.display);
       moved.camera = out.camera;
       moved.attributes = out.attributes;
       for (const auto& c : out.channels()) moved.addChannel(c.name, c.data);
-      return moved;
+      out = std::move(moved);
     }
+    checkPromisedWindows(ctx, out, layout_);
     return out;
   }
 
  private:
+  // The output's windows for crop's data and display windows (as IBA::crop leaves them). oiiotool
+  // --cut makes the box the new frame with its top left the origin, and the pixels move with it.
+  graph::Layout windows(const Box& data, const Box& display) const {
+    graph::Layout l;
+    l.data = cut_ ? shifted(data, -box_.x0, -box_.y0) : data;
+    l.display = cut_ ? Box{0, 0, box_.width(), box_.height()} : display;
+    return l;
+  }
+
   Box box_;
   bool cut_ = false;
   graph::Layout layout_;

@@ -1,16 +1,16 @@
 #pragma once
-// Shared by the ops that move pixels between windows (crop, reformat, transform). Until layouts
-// carry windows, a layout is its data window's size and the engine hands these ops full-frame
-// images; an input whose windows say otherwise is refused by name instead of producing an image of
-// another size than the layout promised.
+// Shared by the ImageBufAlgo ops. Each one's layout() computes its output windows by the same
+// arithmetic its compute() hands OpenImageIO, so a graph is validated against the windows it will
+// really get; this check is what keeps the two from drifting apart.
 #include "core/graph/op.h"
 
 namespace prism::nodes {
 
-// The windows a layout stands for: data and display both [0, width) x [0, height).
-inline Box frameOf(const graph::Layout& l) { return {0, 0, l.width, l.height}; }
+// Fails through ctx, as an internal error, unless `result` has the layout's data and display
+// windows: downstream nodes were validated (and may have fixed their own windows) against them.
+void checkPromisedWindows(graph::ComputeContext& ctx, const Image& result, const graph::Layout& promised);
 
-// Fails through ctx unless `result` has the layout's size.
-void checkPromisedSize(graph::ComputeContext& ctx, const Image& input, const Image& result, const graph::Layout& promised);
+// `b` moved by (dx, dy).
+inline Box shifted(const Box& b, int dx, int dy) { return {b.x0 + dx, b.y0 + dy, b.x1 + dx, b.y1 + dy}; }
 
 }  // namespace prism::nodes

@@ -29,8 +29,9 @@ class Reformat : public graph::Op {
     exact_ = ctx.boolean("exact");
   }
   graph::Layout layout(graph::NodeContext&, const std::vector<graph::Layout>& in) override {
-    const Box data = dataWindow(frameOf(in[0]), frameOf(in[0]));
-    layout_ = {data.width(), data.height(), in[0].channels};
+    layout_.data = dataWindow(in[0].data, in[0].display);
+    layout_.display = format(in[0].display);
+    layout_.channels = in[0].channels;
     return layout_;
   }
   std::vector<graph::ChannelSet> needs(const graph::ChannelSet& demanded,
@@ -42,7 +43,7 @@ class Reformat : public graph::Op {
     const Box& full = src.displayWindow();
     oiio::Algorithm a;
     a.strings["filter"] = filter_;
-    a.display = {full.x0, full.y0, width_, height_};
+    a.display = windowOf(format(full));
     if (fit_ == "distort") {
       a.name = "resize";
       a.box = windowOf(dataWindow(src.dataWindow(), full));
@@ -52,11 +53,13 @@ class Reformat : public graph::Op {
       a.numbers["exact"] = exact_ ? 1 : 0;
     }
     Image out = runAlgorithm(ctx, a, src, inLayoutOrder(layout_.channels, demanded));
-    checkPromisedSize(ctx, src, out, layout_);
+    checkPromisedWindows(ctx, out, layout_);
     return out;
   }
 
  private:
+  // The new display window: the format, at the old one's origin (as oiiotool --resize and --fit).
+  Box format(const Box& full) const { return {full.x0, full.y0, full.x0 + width_, full.y0 + height_}; }
   // OpenImageIO's fill mode for `fit_` ("fill" is the one that covers: the opposite of letterbox).
   std::string fillMode(const Box& full) const {
     if (fit_ != "fill") return fit_;
@@ -72,16 +75,23 @@ class Reformat : public graph::Op {
       const int y = full.y0 + int(std::floor(float(data.y0 - full.y0) * hratio));
       return {x, y, x + int(std::ceil(float(data.width()) * wratio)), y + int(std::ceil(float(data.height()) * hratio))};
     }
-    if (exact_) return {full.x0, full.y0, full.x0 + width_, full.y0 + height_};
+    if (exact_) return format(full);
     const float oldAspect = float(full.width()) / float(full.height()), newAspect = float(width_) / float(height_);
     std::string mode = fillMode(full);
     if (mode == "letterbox") mode = newAspect >= oldAspect ? "height" : "width";
+    int w = width_, h = height_, x = 0, y = 0;
     if (mode == "height") {
-      const int w = int(float(height_) * oldAspect + 0.5f), x = (width_ - w) / 2;
-      return {x, 0, x + w, height_};
+      w = int(float(height_) * oldAspect + 0.5f);
+      x = (width_ - w) / 2;
+    } else {
+      h = int(float(width_) / oldAspect + 0.5f);
+      y = (height_ - h) / 2;
     }
-    const int h = int(float(width_) / oldAspect + 0.5f), y = (height_ - h) / 2;
-    return {0, y, width_, y + h};
+    // fit resizes the whole frame whatever the data window, and then sets the data window's origin
+    // to the offset alone (not the format's origin plus it); where nothing needs resizing it copies
+    // the input instead, which keeps the data window's size.
+    if (w == full.width() && h == full.height()) return {x, y, x + data.width(), y + data.height()};
+    return {x, y, x + w, y + h};
   }
 
   int width_ = 0, height_ = 0;

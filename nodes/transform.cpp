@@ -33,6 +33,8 @@ class Transform : public graph::Op {
   }
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
     if (in[0].channels.empty()) ctx.failInput(0, "has no channels");
+    // warp without recompute_roi fills the input's data window in its display window, so content
+    // moved outside the data window is cut there, as oiiotool --rotate without :recompute_roi=1.
     layout_ = in[0];
     return layout_;
   }
@@ -58,7 +60,7 @@ class Transform : public graph::Op {
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) a.matrix.push_back(M[r][c]);
     Image out = runAlgorithm(ctx, a, src, inLayoutOrder(layout_.channels, demanded));
-    checkPromisedSize(ctx, src, out, layout_);
+    checkPromisedWindows(ctx, out, layout_);
     return out;
   }
 

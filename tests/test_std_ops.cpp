@@ -28,6 +28,18 @@ namespace {
 constexpr int kW = 64, kH = 48;
 constexpr double kTolerance = 1e-6;
 
+// `full`'s pixels inside `data`, in `full`'s frame: what a renderer writes for a region.
+Image croppedTo(const Image& full, const Box& data) {
+  Image out(data, full.displayWindow());
+  for (const auto& c : full.channels()) {
+    std::vector<float> v;
+    for (int y = data.y0; y < data.y1; ++y)
+      for (int x = data.x0; x < data.x1; ++x) v.push_back(at(full, c.name, x, y));
+    out.addChannel(c.name, std::move(v));
+  }
+  return out;
+}
+
 // R G B A with an alpha that is 0 in places, smooth structure plus noise (so filters have
 // something to do), and `nonFinite` NaN/Inf values scattered for fixnan.
 Image testImage(int nonFinite = 0, const std::vector<std::string>& layers = {""}) {
@@ -90,12 +102,13 @@ Run runNode(const std::string& dir, const nlohmann::json& node, const std::vecto
   return r;
 }
 
-// Largest |a - b| over every channel of `a` (which `b` must have, at the same size); a NaN where
-// the other has none counts as infinite.
+// Largest |a - b| over every channel of `a` (which `b` must have, with the same data and display
+// windows); a NaN where the other has none counts as infinite.
 double maxDifference(const Image& a, const Image& b) {
-  EXPECT_EQ(a.width(), b.width());
-  EXPECT_EQ(a.height(), b.height());
-  if (a.width() != b.width() || a.height() != b.height()) return HUGE_VAL;
+  EXPECT_EQ(a.dataWindow(), b.dataWindow()) << describeBox(a.dataWindow()) << " vs " << describeBox(b.dataWindow());
+  EXPECT_EQ(a.displayWindow(), b.displayWindow())
+      << describeBox(a.displayWindow()) << " vs " << describeBox(b.displayWindow());
+  if (a.dataWindow() != b.dataWindow() || a.displayWindow() != b.displayWindow()) return HUGE_VAL;
   double worst = 0;
   for (const auto& ca : a.channels()) {
     const Channel* cb = b.find(ca.name);
@@ -411,21 +424,95 @@ TEST(StdOps, FixnanWarnsOfWhatItRepaired) {
       << r.output;
 }
 
-TEST(StdOps, ACropOfACropIsRefusedUntilLayoutsCarryWindows) {
-  // The second crop's layout assumes its input starts at the origin; its input's data window starts
-  // at (10, 5), which would give a smaller image than validated: refused by name, not run.
+TEST(StdOps, ACropOfACropIsOneCropOfTheIntersection) {
+  // The second box, (0, 0) 15x15, meets the first crop's data window, 20x30 at (10, 5), in 5x10 at
+  // (10, 5): the chain must equal that one crop, in pixels and windows, and validation must have
+  // known those windows before anything ran.
   const std::string dir = scratchDir();
   writeExr(testImage(), dir + "/in.exr");
   const nlohmann::json nodes = {
       {"in", {{"op", "read"}, {"file", "in.exr"}}},
       {"c1", {{"op", "crop"}, {"input", "in"}, {"x", 10}, {"y", 5}, {"width", 20}, {"height", 30}}},
       {"c2", {{"op", "crop"}, {"input", "c1"}, {"width", 15}, {"height", 15}}},
-      {"w", {{"op", "write"}, {"input", "c2"}, {"file", "c.exr"}}}};
+      {"one", {{"op", "crop"}, {"input", "in"}, {"x", 10}, {"y", 5}, {"width", 5}, {"height", 10}}},
+      {"cut", {{"op", "crop"}, {"input", "c1"}, {"x", 25}, {"y", 30}, {"width", 10}, {"height", 10}, {"cut", true}}},
+      {"w", {{"op", "write"}, {"input", "c2"}, {"file", "c.exr"}}},
+      {"w1", {{"op", "write"}, {"input", "one"}, {"file", "one.exr"}}},
+      {"wc", {{"op", "write"}, {"input", "cut"}, {"file", "cut.exr"}}}};
+  const std::string file = dir + "/g.json";
+  writeText(file, nlohmann::json{{"prism_graph", 1}, {"nodes", nodes}}.dump(2));
+  graph::LoadOptions lo;
+  lo.outDir = dir + "/out";
+  graph::Graph g = graph::loadGraph(file, nodes::builtinOps(), lo);
+  const graph::Layout& validated = g.nodes[size_t(g.find("c2"))].layout;
+  EXPECT_EQ(validated.data, (Box{10, 5, 15, 15})) << describeBox(validated.data);
+  EXPECT_EQ(validated.display, (Box{0, 0, kW, kH}));
+  graph::run(g);
+  const Image chain = readExr(dir + "/out/c.exr"), one = readExr(dir + "/out/one.exr");
+  EXPECT_EQ(chain.dataWindow(), (Box{10, 5, 15, 15})) << describeBox(chain.dataWindow());
+  EXPECT_EQ(maxDifference(chain, one), 0.0);
+  // The cut box (25, 30) 10x10 meets c1's pixels in 5x5 at (25, 30); as the frame's origin, that is
+  // 5x5 at (0, 0) in a 10x10 frame, holding the input's pixel (25, 30) first.
+  const Image cut = readExr(dir + "/out/cut.exr"), in = readExr(dir + "/in.exr");
+  EXPECT_EQ(cut.dataWindow(), (Box{0, 0, 5, 5})) << describeBox(cut.dataWindow());
+  EXPECT_EQ(cut.displayWindow(), (Box{0, 0, 10, 10})) << describeBox(cut.displayWindow());
+  EXPECT_EQ(at(cut, "G", 0, 0), at(in, "G", 25, 30));
+  EXPECT_EQ(at(cut, "G", 4, 4), at(in, "G", 29, 34));
+}
+
+TEST(StdOps, OpsOnACroppedInputEqualOiiotool) {
+  // A 32x24 region at (10, 8) of the 64x48 frame, as a region render writes it: oiiotool keeps the
+  // data window through these commands, and so must prism, with the same pixels in it.
+  const Image input = croppedTo(testImage(), Box{10, 8, 42, 32});
+  const auto op = [](nlohmann::json extra) {
+    nlohmann::json n = {{"input", "in"}};
+    n.update(extra);
+    return n;
+  };
+  const std::vector<std::pair<nlohmann::json, std::string>> cases = {
+      {op({{"op", "blur"}, {"size", {5, 3}}}), "--blur 5x3"},
+      {op({{"op", "median"}, {"size", 3}}), "--median 3x3"},
+      {op({{"op", "fixnan"}}), "--fixnan box3"},
+      {op({{"op", "premultiply"}}), "--premult"},
+      {op({{"op", "unpremultiply"}}), "--unpremult"},
+      {op({{"op", "crop"}, {"x", 20}, {"y", 0}, {"width", 30}, {"height", 20}}), "--crop 22x12+20+8"},
+      {op({{"op", "reformat"}, {"width", 32}, {"height", 24}}), "--resize 32x24"},
+      {op({{"op", "reformat"}, {"width", 100}, {"height", 70}}), "--resize 100x70"},
+      {op({{"op", "reformat"}, {"width", 40}, {"height", 40}, {"fit", "letterbox"}}), "--fit 40x40"},
+      {op({{"op", "reformat"}, {"width", 90}, {"height", 40}, {"fit", "letterbox"}, {"exact", true}}),
+       "--fit:exact=1 90x40"},
+      // The frame's size already fills the width: fit copies instead of resizing.
+      {op({{"op", "reformat"}, {"width", 64}, {"height", 60}, {"fit", "width"}}), "--fit:fillmode=width 64x60"},
+      {op({{"op", "transform"}, {"rotate", 30}}), "--rotate 30"},
+  };
+  for (const auto& [node, args] : cases) {
+    const double d = versusOiiotool(node, args, input);
+    EXPECT_LE(d, kTolerance) << args;
+  }
+  // The windows themselves, as the file says (not as prism's reader might rebuild them).
+  const std::string dir = scratchDir();
+  writeExr(input, dir + "/in.exr");
+  runNode(dir, op({{"op", "blur"}, {"size", 3}}));
+  const ImageHeader h = readImageHeader(dir + "/out/result.exr");
+  EXPECT_EQ(h.dataWindow, (Box{10, 8, 42, 32})) << describeBox(h.dataWindow);
+  EXPECT_EQ(h.displayWindow, (Box{0, 0, kW, kH})) << describeBox(h.displayWindow);
+}
+
+TEST(StdOps, ACropMissingTheDataWindowIsRefusedByName) {
+  // The box lies inside the frame but outside the crop's pixels: refused at validation (exit 2,
+  // nothing written), naming the graph file, the node, the parameter and the data window.
+  const std::string dir = scratchDir();
+  writeExr(croppedTo(testImage(), Box{10, 8, 42, 32}), dir + "/in.exr");
+  const nlohmann::json nodes = {
+      {"in", {{"op", "read"}, {"file", "in.exr"}}},
+      {"c", {{"op", "crop"}, {"input", "in"}, {"x", 0}, {"y", 0}, {"width", 10}, {"height", 48}}},
+      {"w", {{"op", "write"}, {"input", "c"}, {"file", "c.exr"}}}};
   writeText(dir + "/g.json", nlohmann::json{{"prism_graph", 1}, {"nodes", nodes}}.dump(2));
   const auto r = runPrism("run " + dir + "/g.json --out-dir " + dir + "/out -q");
   EXPECT_EQ(r.status, 2) << r.output;
-  EXPECT_NE(r.output.find("g.json: node 'c2': the input's data window is 20x30 at (10, 5)"), std::string::npos)
+  EXPECT_NE(r.output.find("g.json: node 'c': parameter 'x': the box 10x48 at (0, 0) does not overlap parameter "
+                          "'input' ('in')'s pixels (data window 32x24 at (10, 8))"),
+            std::string::npos)
       << r.output;
-  EXPECT_NE(r.output.find("layouts do not carry windows yet"), std::string::npos) << r.output;
-  EXPECT_FALSE(fs::exists(dir + "/out/c.exr"));
+  EXPECT_FALSE(fs::exists(dir + "/out"));
 }
