@@ -28,7 +28,9 @@ foreach(src ${PRISM_TEST_SOURCES})
   if(PRISM_SANITIZE)
     set(asan "${PRISM_ASAN_OPTIONS}")
     if(name IN_LIST PRISM_TEXTURE_TESTS)
-      string(APPEND asan ":new_delete_type_mismatch=0")
+      # Full malloc stacks: the OIIO frame that tests/sanitizer/lsan_suppressions.cpp names is
+      # below libstdc++, which the fast unwinder cannot walk through.
+      string(APPEND asan ":new_delete_type_mismatch=0:fast_unwind_on_malloc=0")
     endif()
     set(PRISM_TEST_PROPERTIES PROPERTIES ENVIRONMENT "ASAN_OPTIONS=${asan}")
   endif()

@@ -48,8 +48,13 @@ class Graph {
   std::string dot() const;                 // Graphviz
 };
 
+// The graph keeps pointers to the registry's op specs, so the registry must outlive it: a
+// temporary (loadGraph(file, someOps())) was freed before the run read it (ASan, heap-use-after-free).
 Graph loadGraph(const std::string& file, const OpRegistry& ops, const LoadOptions& options = {});
+Graph loadGraph(const std::string& file, OpRegistry&& ops, const LoadOptions& options = {}) = delete;
 Graph parseGraph(const nlohmann::json& json, const std::string& file, const OpRegistry& ops,
                  const LoadOptions& options = {});
+Graph parseGraph(const nlohmann::json& json, const std::string& file, OpRegistry&& ops,
+                 const LoadOptions& options = {}) = delete;
 
 }  // namespace prism::graph

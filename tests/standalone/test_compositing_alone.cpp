@@ -38,7 +38,8 @@ TEST(CompositingAlone, RunsAGraphWithoutTheRenderer) {
   std::ofstream(file) << nlohmann::json{{"prism_graph", 1}, {"nodes", nodes}}.dump(2);
   graph::LoadOptions lo;
   lo.outDir = (dir / "out").string();
-  graph::Graph g = graph::loadGraph(file, compositingOps(), lo);
+  const graph::OpRegistry ops = compositingOps();  // the graph points into it
+  graph::Graph g = graph::loadGraph(file, ops, lo);
   graph::run(g);
 
   const Image sum = readImage((dir / "out" / "sum.exr").string());
