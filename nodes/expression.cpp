@@ -8,7 +8,7 @@
 //
 // Channel names become muparser variables by one rule (docs/graph-format.md): '.' is allowed in
 // names, so "diffuse.R" is written as it is; any other character that is not a letter, digit or _
-// becomes _, and a name starting with a digit gets a leading _.
+// becomes _, and a name starting with a digit gets a leading _. `frame` is the run's frame.
 #include "nodes/nodes.h"
 #include "nodes/pixel_op.h"
 
@@ -45,9 +45,11 @@ std::string withoutPosition(const std::string& message) {
   return m;
 }
 
-mu::Parser newParser() {
+// `frame` is the run's frame (prism run --frames; 1 in a single run, the frame a scene defaults to).
+mu::Parser newParser(double frame) {
   mu::Parser p;
   p.DefineNameChars(kNameChars);
+  p.DefineConst("frame", frame);
   return p;
 }
 
@@ -60,6 +62,7 @@ struct Assignment {
 
 // Compiled for one plan: the channels read, and per output either a copy or a formula.
 struct Program {
+  double frame = 1;
   std::vector<std::string> reads;
   struct Output {
     int copyFrom = -1;  // index in reads
@@ -88,7 +91,7 @@ struct Program {
       t = std::make_unique<PerThread>();
       t->values.assign(reads.size(), 0.0);
       for (const auto& f : formulas) {
-        auto p = std::make_unique<mu::Parser>(newParser());
+        auto p = std::make_unique<mu::Parser>(newParser(frame));
         for (size_t k = 0; k < f.variables.size(); ++k) p->DefineVar(f.variables[k], &t->values[f.slots[k]]);
         p->SetExpr(f.text);
         t->parsers.push_back(std::move(p));
@@ -112,6 +115,7 @@ struct Program {
 class Expression : public PixelOp {
  public:
   void configure(graph::NodeContext& ctx) override {
+    frame_ = ctx.frame().value_or(1);
     const auto list = ctx.strings("expressions");
     if (list.empty()) ctx.fail("expressions", "expected at least one assignment such as \"R = diffuse.R * 2\"");
     texts_ = list;
@@ -142,6 +146,9 @@ class Expression : public PixelOp {
     }
   }
 
+  // The frame is part of what a formula computes; two frames' results are not interchangeable.
+  std::string hashExtra() const override { return "frame " + std::to_string(frame_); }
+
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
     inputChannels_ = in[0].channels;
     // Every input channel under its variable name; a name two channels map to is left undefined
@@ -150,7 +157,7 @@ class Expression : public PixelOp {
     for (const auto& c : inputChannels_) byVariable[variableName(c)].push_back(c);
     for (size_t i = 0; i < assignments_.size(); ++i) {
       Assignment& a = assignments_[i];
-      mu::Parser p = newParser();
+      mu::Parser p = newParser(frame_);
       double dummy = 0;
       std::map<std::string, std::string> channelOf;
       for (const auto& [v, channels] : byVariable) {
@@ -198,6 +205,7 @@ class Expression : public PixelOp {
 
   graph::PixelPlan plan(const std::vector<graph::Layout>&, const std::vector<std::string>& out) const override {
     auto program = std::make_shared<Program>();
+    program->frame = frame_;
     auto slot = [&](const std::string& channel) {
       auto it = std::find(program->reads.begin(), program->reads.end(), channel);
       if (it != program->reads.end()) return size_t(it - program->reads.begin());
@@ -242,6 +250,7 @@ class Expression : public PixelOp {
   }
 
   std::vector<std::string> texts_, inputChannels_;
+  double frame_ = 1;
   std::vector<Assignment> assignments_;
 };
 
