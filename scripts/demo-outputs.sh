@@ -12,6 +12,9 @@ mkdir -p "$out"
 "$prism" info "$out/lecture.exr"
 # Indirect diffuse (colour bleeding), a mirror ball and a soft shadow.
 "$prism" render graphs/scenes/cornell.json -o "$out/cornell.exr" --preview "$out/cornell.png"
+# A shot: the key light orbits the lecture scene (a curve), every fourth of its 24 frames.
+"$prism" render graphs/scenes/lecture_orbit.json -o "$out/orbit/orbit.####.exr" --frames 1-24x4 --size 320x240 \
+  --spp 4 --preview "$out/orbit/orbit.####.png"
 for graph in graphs/*.json; do
   [ -e "$graph" ] || continue
   echo "== prism run $graph" >&2

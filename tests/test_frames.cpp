@@ -200,3 +200,20 @@ TEST(RunFrames, SkipExistingAndSkipBadFrames) {
   EXPECT_EQ(stop.status, 2);
   EXPECT_NE(stop.output.find("in.6.exr"), std::string::npos) << stop.output;
 }
+
+// The run's frame reaches an expression's formulas as `frame`.
+TEST(RunFrames, ExpressionsReadTheFrame) {
+  const std::string dir = test::scratchDir();
+  const std::string graph = dir + "/g.json";
+  test::writeText(graph, json{{"prism_graph", 1},
+                              {"nodes",
+                               {{"c", {{"op", "constant"}, {"width", 4}, {"height", 4}, {"value", 0.5}}},
+                                {"e", {{"op", "expression"}, {"input", "c"}, {"expressions", {"R = R * frame"}}}},
+                                {"w", {{"op", "write"}, {"input", "e"}, {"file", "e.####.exr"}}}}}}
+                             .dump());
+  auto r = test::runPrism("run " + graph + " --out-dir " + dir + "/out --frames 2,7 -q");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(test::at(readExr(dir + "/out/e.0002.exr"), "R", 0, 0), 1.0f);
+  EXPECT_EQ(test::at(readExr(dir + "/out/e.0007.exr"), "R", 0, 0), 3.5f);
+  EXPECT_EQ(test::at(readExr(dir + "/out/e.0007.exr"), "G", 0, 0), 0.5f);
+}
