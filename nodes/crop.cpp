@@ -11,7 +11,7 @@ namespace prism::nodes {
 
 namespace {
 
-class Crop : public graph::Op {
+class Crop : public WindowOp {
  public:
   void configure(graph::NodeContext& ctx) override {
     box_ = {ctx.integer("x"), ctx.integer("y"), 0, 0};
@@ -27,10 +27,6 @@ class Crop : public graph::Op {
     layout_ = windows(keep, in[0].display);
     layout_.channels = in[0].channels;
     return layout_;
-  }
-  std::vector<graph::ChannelSet> needs(const graph::ChannelSet& demanded,
-                                       const std::vector<graph::Layout>&) const override {
-    return {graph::ChannelSet(demanded.begin(), demanded.end())};
   }
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
     const Image& src = in[0];

@@ -10,6 +10,16 @@ namespace prism::nodes {
 // windows: downstream nodes were validated (and may have fixed their own windows) against them.
 void checkPromisedWindows(graph::ComputeContext& ctx, const Image& result, const graph::Layout& promised);
 
+// crop, reformat and transform move pixels but not channels: each reads of its input exactly the
+// channels asked of it.
+class WindowOp : public graph::Op {
+ public:
+  std::vector<graph::ChannelSet> needs(const graph::ChannelSet& demanded,
+                                       const std::vector<graph::Layout>&) const override {
+    return {demanded};
+  }
+};
+
 // `b` moved by (dx, dy).
 inline Box shifted(const Box& b, int dx, int dy) { return {b.x0 + dx, b.y0 + dy, b.x1 + dx, b.y1 + dy}; }
 

@@ -19,7 +19,7 @@ namespace prism::nodes {
 
 namespace {
 
-class Reformat : public graph::Op {
+class Reformat : public WindowOp {
  public:
   void configure(graph::NodeContext& ctx) override {
     width_ = ctx.integer("width");
@@ -33,10 +33,6 @@ class Reformat : public graph::Op {
     layout_.display = format(in[0].display);
     layout_.channels = in[0].channels;
     return layout_;
-  }
-  std::vector<graph::ChannelSet> needs(const graph::ChannelSet& demanded,
-                                       const std::vector<graph::Layout>&) const override {
-    return {graph::ChannelSet(demanded.begin(), demanded.end())};
   }
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
     const Image& src = in[0];

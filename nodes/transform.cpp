@@ -16,7 +16,7 @@ namespace prism::nodes {
 
 namespace {
 
-class Transform : public graph::Op {
+class Transform : public WindowOp {
  public:
   void configure(graph::NodeContext& ctx) override {
     const auto t = ctx.numbers("translate");
@@ -37,10 +37,6 @@ class Transform : public graph::Op {
     // moved outside the data window is cut there, as oiiotool --rotate without :recompute_roi=1.
     layout_ = in[0];
     return layout_;
-  }
-  std::vector<graph::ChannelSet> needs(const graph::ChannelSet& demanded,
-                                       const std::vector<graph::Layout>&) const override {
-    return {graph::ChannelSet(demanded.begin(), demanded.end())};
   }
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
     const Image& src = in[0];
