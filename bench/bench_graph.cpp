@@ -158,7 +158,9 @@ int main(int argc, char** argv) {
   for (int l = 0; l < layers; ++l) {
     const std::string p = "pass" + std::to_string(l);
     inputs.push_back("in." + p);
-    oiio += " " + passes + " --ch R=" + p + ".R,G=" + p + ".G,B=" + p + ".B";
+    // -i reads the file in full, as a plain oiiotool command line does (issue 12's peer command);
+    // without it oiiotool reads through its image cache, which made it slower and the ratio 4.1x.
+    oiio += " -i " + passes + " --ch R=" + p + ".R,G=" + p + ".G,B=" + p + ".B";
     if (l > 0) oiio += " --add";
   }
   oiio += " -d float --compression zip -o " + (work / "sum_oiio.exr").string();
