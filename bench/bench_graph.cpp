@@ -158,8 +158,8 @@ int main(int argc, char** argv) {
   for (int l = 0; l < layers; ++l) {
     const std::string p = "pass" + std::to_string(l);
     inputs.push_back("in." + p);
-    // -i reads the file in full, as a plain oiiotool command line does (issue 12's peer command);
-    // without it oiiotool reads through its image cache, which made it slower and the ratio 4.1x.
+    // -i reads each input in full, as issue 12's plain peer command does; the 4.1x this bench once
+    // reported was measured without it (oiiotool then reads through its image cache).
     oiio += " -i " + passes + " --ch R=" + p + ".R,G=" + p + ".G,B=" + p + ".B";
     if (l > 0) oiio += " --add";
   }
