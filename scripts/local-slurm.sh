@@ -25,11 +25,11 @@ stop() {
   local pids=("$dir/slurmd.pid" "$dir/slurmctld.pid")
   [[ -n "$run" ]] && pids+=("$run/munged.pid")
   for pid in "${pids[@]}"; do
-    [[ -f "$pid" ]] && kill "$(cat "$pid")" 2>/dev/null || true
+    [[ -f "$pid" ]] && kill "$(cat "$pid" 2>/dev/null)" 2>/dev/null || true
   done
   sleep 0.5
   for pid in "${pids[@]}"; do
-    [[ -f "$pid" ]] && kill -9 "$(cat "$pid")" 2>/dev/null || true
+    [[ -f "$pid" ]] && kill -9 "$(cat "$pid" 2>/dev/null)" 2>/dev/null || true
     rm -f "$pid"
   done
   [[ -n "$run" && -d "$run" ]] && rm -rf "$run"
