@@ -73,6 +73,40 @@ bool readLayoutAttribute(std::ifstream& in, const std::string& name, int32_t siz
   return true;
 }
 
+// OpenEXR reads two attribute types by their own structure, not by their size field: a channel
+// list until its empty name, a preview as width x height x 4 bytes. Where the structure and the
+// size disagree, OpenEXR's reading and this walk part ways, and OpenEXR goes on to read the bytes
+// after as attributes the walk never checked (a fuzzed 1.8 KB file made it allocate 2 GB for a
+// string that way). Such a value is refused; `value` is the attribute's `size` bytes.
+std::string structureProblem(const std::string& name, const std::string& type, const std::string& value) {
+  if (type == "chlist") {
+    size_t at = 0;
+    for (;;) {
+      const size_t end = value.find('\0', at);
+      if (end == std::string::npos)
+        return "attribute '" + name + "' (chlist) holds a channel list that does not end within its " +
+               std::to_string(value.size()) + " bytes";
+      if (end == at) break;  // the list's empty name
+      at = end + 1 + 16;     // pixel type, pLinear and reserved, x and y sampling
+      if (at > value.size())
+        return "attribute '" + name + "' (chlist) holds a channel list that ends inside a channel's fields";
+    }
+    if (at + 1 != value.size())
+      return "attribute '" + name + "' (chlist) holds a channel list of " + std::to_string(at + 1) +
+             " bytes, but its size says " + std::to_string(value.size());
+  } else if (type == "preview") {
+    if (value.size() < 8) return "attribute '" + name + "' (preview) is shorter than its width and height";
+    const auto u32 = [&](size_t i) {
+      return uint64_t(uint8_t(value[i])) | uint64_t(uint8_t(value[i + 1])) << 8 |
+             uint64_t(uint8_t(value[i + 2])) << 16 | uint64_t(uint8_t(value[i + 3])) << 24;
+    };
+    if (8 + 4 * u32(0) * u32(4) != value.size())
+      return "attribute '" + name + "' (preview) claims " + std::to_string(u32(0)) + "x" + std::to_string(u32(4)) +
+             " pixels, which its size of " + std::to_string(value.size()) + " bytes does not hold";
+  }
+  return {};
+}
+
 }  // namespace
 
 std::string exrHeaderProblem(const std::string& file) {
@@ -107,7 +141,13 @@ std::string exrHeaderProblem(const std::string& file) {
       if (size < 0 || uint64_t(size) > left)
         return "attribute '" + name + "' (" + type + ") claims " + std::to_string(size) + " bytes, but the file has " +
                std::to_string(left) + " left";
-      if (!readLayoutAttribute(in, name, size, layout)) in.seekg(size, std::ios::cur);
+      if (type == "chlist" || type == "preview") {
+        std::string value(size_t(size), '\0');
+        if (!in.read(value.data(), size)) return "the file ends inside attribute '" + name + "'";
+        if (std::string problem = structureProblem(name, type, value); !problem.empty()) return problem;
+      } else if (!readLayoutAttribute(in, name, size, layout)) {
+        in.seekg(size, std::ios::cur);
+      }
     }
     chunks += chunksOf(layout);
     if (!multiPart) return offsetTableProblem();

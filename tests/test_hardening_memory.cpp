@@ -317,3 +317,25 @@ TEST(HardeningMemory, CgroupLimitsBindBelowTheMachine) {
   EXPECT_EQ(cgroupHeadroom(dir + "/none/self", dir + "/none/root"), 9223372036854771712u - 3555328u);
   EXPECT_EQ(cgroupHeadroom(dir + "/missing", dir + "/none/root"), UINT64_MAX);
 }
+
+// Found by the 10-minute EXR fuzz run: OpenEXR reads a channel list to its empty name, not to its
+// size, so a list whose terminator sits after its declared size made OpenEXR read the following
+// bytes as attributes the size walk had skipped, one of them a string claiming ~2 GB: 1.8 KB took
+// 9 s and 1.9 GB before failing. Now the walk checks the list's structure against its size.
+TEST(HardeningMemory, ExrChannelListThatDisagreesWithItsSizeIsRefused) {
+  const std::string dir = scratchDir();
+  for (const char* name : {"oom", "slow", "timeout"}) {
+    const std::string file = dir + "/" + name + ".exr";
+    fs::copy(sourcePath(std::string("tests/data/regressions/exr/chlist-shorter-than-its-size-") + name + ".exr"), file);
+    auto r = runPrism("info " + file, 60);
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_NE(r.output.find(file + ": damaged EXR header: attribute 'channels' (chlist) holds a channel list"),
+              std::string::npos)
+        << r.output;
+  }
+  // A well-formed channel list still reads.
+  const std::string fine = dir + "/fine.exr";
+  writeSmallExr(fine, "prism:note");
+  auto ok = runPrism("info " + fine);
+  EXPECT_EQ(ok.status, 0) << ok.output;
+}
