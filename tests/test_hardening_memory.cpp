@@ -12,6 +12,8 @@
 #include <OpenEXR/ImfMultiPartOutputFile.h>
 #include <OpenEXR/ImfOutputPart.h>
 #include <OpenEXR/ImfPartType.h>
+#include <OpenEXR/ImfPreviewImage.h>
+#include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStringAttribute.h>
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
@@ -338,4 +340,35 @@ TEST(HardeningMemory, ExrChannelListThatDisagreesWithItsSizeIsRefused) {
   writeSmallExr(fine, "prism:note");
   auto ok = runPrism("info " + fine);
   EXPECT_EQ(ok.status, 0) << ok.output;
+}
+
+// OpenEXR reads a preview as width x height x 4 bytes whatever its size field says.
+TEST(HardeningMemory, ExrPreviewThatDisagreesWithItsSizeIsRefused) {
+  const std::string dir = scratchDir(), file = dir + "/preview.exr";
+  {
+    Imf::Header header(4, 4);
+    header.channels().insert("R", Imf::Channel(Imf::FLOAT));
+    header.setPreviewImage(Imf::PreviewImage(2, 2));
+    Imf::OutputFile out(file.c_str(), header);
+    std::vector<float> pixels(16, 0.5f);
+    Imf::FrameBuffer fb;
+    fb.insert("R", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(pixels.data()), sizeof(float), 4 * sizeof(float)));
+    out.setFrameBuffer(fb);
+    out.writePixels(4);
+  }
+  auto fine = runPrism("info " + file);
+  ASSERT_EQ(fine.status, 0) << fine.output;
+  // The preview's width field (after its name, type and size) claims 60000 pixels a row.
+  std::string bytes = readText(file);
+  const std::string key = std::string("preview") + '\0' + "preview" + '\0';
+  const size_t at = bytes.find(key);
+  ASSERT_NE(at, std::string::npos);
+  const uint32_t width = 60000;
+  for (int i = 0; i < 4; ++i) bytes[at + key.size() + 4 + size_t(i)] = char((width >> (8 * i)) & 0xff);
+  std::ofstream(file, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
+  auto r = runPrism("info " + file, 60);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(file + ": damaged EXR header: attribute 'preview' (preview) claims 60000x2 pixels"),
+            std::string::npos)
+      << r.output;
 }
