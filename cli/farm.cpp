@@ -15,6 +15,7 @@
 
 #include "core/error.h"
 #include "core/frames.h"
+#include "core/image_io.h"
 #include "core/json_reader.h"
 #include "core/output_path.h"
 
@@ -90,16 +91,6 @@ std::string selfPath() {
   return p.string();
 }
 
-void writeFileAtomically(const std::string& file, const std::string& text) {
-  const std::string tmp = file + ".tmp" + std::to_string(getpid());
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    out << text;
-    if (!out) throw Error(tmp + ": cannot write");
-  }
-  fs::rename(tmp, file);
-}
-
 json readJob(const std::string& job) {
   const std::string link = registryDir() + "/" + job + ".json";
   std::error_code ec;
@@ -126,7 +117,7 @@ std::string graphForScene(const FarmArgs& a, const std::string& jobDir) {
                    {{"render", {{"op", "render"}, {"scene", fs::absolute(a.input).string()}}},
                     {"write", {{"op", "write"}, {"input", "render"}, {"file", fs::absolute(a.output).string()}}}}}};
   const std::string file = jobDir + "/render.json";
-  writeFileAtomically(file, g.dump(2) + "\n");
+  writeTextAtomically(file, g.dump(2) + "\n");
   return file;
 }
 
@@ -172,7 +163,7 @@ std::string submit(json& job, const std::vector<std::string>& chunks, bool dryRu
   failed = false;
   const std::string dir = job["dir"];
   const std::string script = dir + "/job" + (job["submissions"].empty() ? "" : "-" + std::to_string(job["submissions"].size())) + ".sh";
-  writeFileAtomically(script, batchScript(job, chunks));
+  writeTextAtomically(script, batchScript(job, chunks));
   fs::permissions(script, fs::perms::owner_all | fs::perms::group_read | fs::perms::others_read);
   const std::string command = "sbatch --parsable" + std::string(wait ? " --wait" : "") + " " + shellQuoted(script);
   if (dryRun) {
@@ -188,9 +179,9 @@ std::string submit(json& job, const std::vector<std::string>& chunks, bool dryRu
   for (char c : id) numeric = numeric && std::isdigit(static_cast<unsigned char>(c));
   if (!numeric) throw Error(script + ": sbatch failed (status " + std::to_string(r.status) + "): " + clipInput(trimmed(r.output)));
   job["submissions"].push_back({{"job", id}, {"chunks", chunks}, {"script", script}});
-  writeFileAtomically(dir + "/job.json", job.dump(2) + "\n");
+  writeTextAtomically(dir + "/job.json", job.dump(2) + "\n");
   fs::create_directories(registryDir());
-  writeFileAtomically(registryDir() + "/" + id + ".json", dir + "/job.json\n");
+  writeTextAtomically(registryDir() + "/" + id + ".json", dir + "/job.json\n");
   failed = wait && r.status != 0;
   if (failed) std::fprintf(stderr, "prism: farm job %s ended with failed tasks (see prism farm status %s)\n", id.c_str(), id.c_str());
   return id;

@@ -39,6 +39,7 @@
 #include <cstring>
 #include <numeric>
 #include <filesystem>
+#include <fstream>
 #include <mutex>
 #include <set>
 
@@ -690,6 +691,15 @@ std::optional<std::string> readExrStringAttribute(const std::string& file, const
   } catch (const std::exception&) {
   }
   return std::nullopt;
+}
+
+void writeTextAtomically(const std::string& file, const std::string& text) {
+  writeAtomically(file, [&](const std::string& tmp) {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out << text;
+    out.close();
+    if (!out) throw Error(file + ": cannot write");
+  });
 }
 
 }  // namespace prism

@@ -89,6 +89,10 @@ void checkExrWriteOptions(const ExrWriteOptions& options, const std::string& fil
 // the OpenColorIO display transform of core/color.h first.
 void writeDisplayImage(const Image& rgb, const std::string& file);
 
+// Writes `text` to `file` the way every output is written: through a dot-named temporary beside
+// it, renamed into place (the farm's batch scripts and job records).
+void writeTextAtomically(const std::string& file, const std::string& text);
+
 // Creates the parent folders of `file` if needed; throws naming the folder.
 void ensureParentDirectory(const std::string& file);
 
