@@ -62,16 +62,23 @@ void writeSmallExr(const std::string& file, const std::string& name) {
   writeExr(image, file);
 }
 
-// Overwrites the size field of attribute `name` (its name, a zero, its type, a zero, then the
-// little-endian int32 size) in every header that has it.
-void patchAttributeSize(const std::string& file, const std::string& name, const std::string& type, uint32_t size) {
+// An attribute is stored as its name, a zero, its type, a zero, a little-endian int32 size and the
+// value. Overwrites little-endian 32-bit `words` from `offset` bytes after the type's zero (0: the
+// size field, 4: the value) in every header that has the attribute.
+void patchAttribute(const std::string& file, const std::string& name, const std::string& type, size_t offset,
+                    const std::vector<uint32_t>& words) {
   std::string bytes = readText(file);
   const std::string key = name + std::string(1, '\0') + type + std::string(1, '\0');
   size_t at = bytes.find(key);
   ASSERT_NE(at, std::string::npos);
   for (; at != std::string::npos; at = bytes.find(key, at + 1))
-    for (int i = 0; i < 4; ++i) bytes[at + key.size() + size_t(i)] = char((size >> (8 * i)) & 0xff);
+    for (size_t w = 0; w < words.size(); ++w)
+      for (size_t i = 0; i < 4; ++i) bytes[at + key.size() + offset + 4 * w + i] = char((words[w] >> (8 * i)) & 0xff);
   std::ofstream(file, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
+}
+
+void patchAttributeSize(const std::string& file, const std::string& name, const std::string& type, uint32_t size) {
+  patchAttribute(file, name, type, 0, {size});
 }
 
 }  // namespace
@@ -279,14 +286,7 @@ TEST(HardeningMemory, ExrDataWindowBeyondTheFileIsRefused) {
   writeSmallExr(file, "prism:note");
   auto fine = runPrism("info " + file);
   ASSERT_EQ(fine.status, 0) << fine.output;
-  std::string bytes = readText(file);
-  const std::string key = std::string("dataWindow") + '\0' + "box2i" + '\0';
-  const size_t at = bytes.find(key);
-  ASSERT_NE(at, std::string::npos);
-  const int32_t window[4] = {0, 0, 40000, 40000};
-  for (int i = 0; i < 16; ++i)
-    bytes[at + key.size() + 4 + size_t(i)] = char((uint32_t(window[i / 4]) >> (8 * (i % 4))) & 0xff);
-  std::ofstream(file, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
+  patchAttribute(file, "dataWindow", "box2i", 4, {0, 0, 40000, 40000});  // xMin yMin xMax yMax
   auto r = runPrism("info " + file);
   EXPECT_EQ(r.status, 2) << r.output;
   EXPECT_NE(r.output.find(file + ": damaged EXR header: its data windows need "), std::string::npos) << r.output;
@@ -359,13 +359,7 @@ TEST(HardeningMemory, ExrPreviewThatDisagreesWithItsSizeIsRefused) {
   auto fine = runPrism("info " + file);
   ASSERT_EQ(fine.status, 0) << fine.output;
   // The preview's width field (after its name, type and size) claims 60000 pixels a row.
-  std::string bytes = readText(file);
-  const std::string key = std::string("preview") + '\0' + "preview" + '\0';
-  const size_t at = bytes.find(key);
-  ASSERT_NE(at, std::string::npos);
-  const uint32_t width = 60000;
-  for (int i = 0; i < 4; ++i) bytes[at + key.size() + 4 + size_t(i)] = char((width >> (8 * i)) & 0xff);
-  std::ofstream(file, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
+  patchAttribute(file, "preview", "preview", 4, {60000});
   auto r = runPrism("info " + file, 60);
   EXPECT_EQ(r.status, 2) << r.output;
   EXPECT_NE(r.output.find(file + ": damaged EXR header: attribute 'preview' (preview) claims 60000x2 pixels"),
