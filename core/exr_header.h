@@ -7,9 +7,11 @@
 
 namespace prism {
 
-// Walks the headers of `file` (every part's), reading attribute names, types and sizes and
-// skipping the values. Returns what is wrong when an attribute's size is negative or runs past the
-// end of the file (naming the attribute), or a name does not end; empty when the file is fine or
+// Walks the headers of `file` (every part's), reading attribute names, types and sizes, and the
+// values only of the attributes OpenEXR reads by their own layout. Returns what is wrong when an
+// attribute's size is negative, runs past the end of the file or disagrees with that layout
+// (naming the attribute), when a name does not end, or when the data windows hold more pixels than
+// the file's size allows at its compression's largest expansion; empty when the file is fine or
 // is not an EXR at all (by its magic number, whatever its name).
 std::string exrHeaderProblem(const std::string& file);
 

@@ -2,6 +2,7 @@
 // memory are refused before the work with both figures and the file named (PRISM_MEMORY_LIMIT
 // stands in for a small machine), sizes are bounded by the documented maximum, and an EXR whose
 // header claims more bytes than the file holds is refused before OpenEXR allocates for it.
+#include "core/exr_header.h"
 #include "core/image_io.h"
 #include "core/memory.h"
 #include "tests/support.h"
@@ -15,6 +16,7 @@
 #include <OpenEXR/ImfPreviewImage.h>
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStringAttribute.h>
+#include <OpenEXR/ImfStringVectorAttribute.h>
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 
@@ -363,6 +365,102 @@ TEST(HardeningMemory, ExrPreviewThatDisagreesWithItsSizeIsRefused) {
   auto r = runPrism("info " + file, 60);
   EXPECT_EQ(r.status, 2) << r.output;
   EXPECT_NE(r.output.find(file + ": damaged EXR header: attribute 'preview' (preview) claims 60000x2 pixels"),
+            std::string::npos)
+      << r.output;
+}
+
+// Found by the second 10-minute EXR fuzz run: 1-2 KB files whose data windows claim gigabytes of
+// pixels (22 GB in one, which took 89 s and 22 GB of memory to fail). No codec expands a chunk
+// more than its format allows, so the file's size bounds its pixels before anything is allocated.
+TEST(HardeningMemory, ExrPixelsBeyondWhatTheFileCanHoldAreRefused) {
+  const std::string dir = scratchDir(), file = dir + "/wide.exr";
+  writeSmallExr(file, "prism:note");
+  // 10^6 x 8 pixels fit one zip chunk, so the offset table is no longer what gives it away: three
+  // float channels are 96 MB, which the file's few hundred bytes cannot hold at zlib's 1032:1.
+  patchAttribute(file, "dataWindow", "box2i", 4, {0, 0, 999999, 7});
+  auto r = runPrism("info " + file);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(file + ": damaged EXR header: its data windows and channels hold 96000000 bytes of pixels"),
+            std::string::npos)
+      << r.output;
+  for (const char* name : {"22gb", "3gb", "2gb", "timeout"}) {
+    const std::string found = dir + "/" + name + ".exr";
+    fs::copy(sourcePath(std::string("tests/data/regressions/exr/pixels-beyond-the-file-") + name + ".exr"), found);
+    auto f = runPrism("info " + found, 60);
+    EXPECT_EQ(f.status, 2) << f.output;
+    EXPECT_NE(f.output.find("bytes of pixels, which its compression cannot have packed"), std::string::npos)
+        << f.output;
+  }
+}
+
+// The other side of that bound: the most compressible image there is, a constant one, in every
+// codec and wide enough that each chunk compresses as far as the codec goes, is not refused.
+TEST(HardeningMemory, ExrConstantImagesInEveryCompressionStillRead) {
+  const std::string dir = scratchDir();
+  for (const char* compression : {"none", "rle", "zips", "zip", "piz", "pxr24", "b44", "b44a", "dwaa", "dwab"})
+    for (const OIIO::TypeDesc type : {OIIO::TypeDesc::HALF, OIIO::TypeDesc::FLOAT}) {
+      const std::string file = dir + "/" + compression + "-" + type.c_str() + ".exr";
+      OIIO::ImageSpec spec(4096, 256, 4, type);
+      spec.attribute("compression", compression);
+      auto out = OIIO::ImageOutput::create(file);
+      ASSERT_TRUE(out && out->open(file, spec)) << file;
+      std::vector<float> pixels(size_t(4096) * 256 * 4, 0.25f);
+      ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, pixels.data())) << file;
+      out->close();
+      EXPECT_EQ(exrHeaderProblem(file), "") << file << ": " << fs::file_size(file) << " bytes";
+    }
+  // The furthest-packed of them, read whole.
+  const Image dwab = readExr(dir + "/dwab-float.exr");
+  ASSERT_EQ(dwab.width(), 4096);
+  EXPECT_FLOAT_EQ((*dwab.channel("A").data)[4096 * 256 - 1], 0.25f);
+}
+
+// OpenEXR's C++ library reads a box, a compression or an int by its own layout, whatever the
+// size field says, and then reads what follows as further attributes: a 1.9 KB file whose
+// compression claimed 513 bytes took 10 s and 2 GB to fail that way, and one whose display window
+// claimed 1 byte 7 s and 1.8 GB.
+TEST(HardeningMemory, ExrFixedSizeAttributeOfAnotherSizeIsRefused) {
+  const std::string dir = scratchDir();
+  const std::pair<const char*, const char*> found[] = {
+      {"compression-of-513-bytes", "attribute 'compression' (compression) has a size of 513 bytes, but a compression is 1"},
+      {"box2i-of-1-byte", "attribute 'displayWindow' (box2i) has a size of 1 bytes, but a box2i is 16"}};
+  for (const auto& [name, message] : found) {
+    const std::string file = dir + "/" + name + ".exr";
+    fs::copy(sourcePath(std::string("tests/data/regressions/exr/") + name + ".exr"), file);
+    auto r = runPrism("info " + file, 60);
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_NE(r.output.find(file + ": damaged EXR header: " + message), std::string::npos) << r.output;
+  }
+  const std::string file = dir + "/ratio.exr";
+  writeSmallExr(file, "prism:note");
+  patchAttributeSize(file, "pixelAspectRatio", "float", 2);
+  auto r = runPrism("info " + file);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("attribute 'pixelAspectRatio' (float) has a size of 2 bytes, but a float is 4"),
+            std::string::npos)
+      << r.output;
+}
+
+// A string vector is read as length-prefixed strings, each allocated at the length it claims.
+TEST(HardeningMemory, ExrStringVectorClaimingMoreThanItsSizeIsRefused) {
+  const std::string dir = scratchDir(), file = dir + "/strings.exr";
+  {
+    Imf::Header header(4, 4);
+    header.channels().insert("R", Imf::Channel(Imf::FLOAT));
+    header.insert("views", Imf::StringVectorAttribute({"left", "right"}));
+    Imf::OutputFile out(file.c_str(), header);
+    std::vector<float> pixels(16, 0.5f);
+    Imf::FrameBuffer fb;
+    fb.insert("R", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(pixels.data()), sizeof(float), 4 * sizeof(float)));
+    out.setFrameBuffer(fb);
+    out.writePixels(4);
+  }
+  auto fine = runPrism("info " + file);
+  ASSERT_EQ(fine.status, 0) << fine.output;
+  patchAttribute(file, "views", "stringvector", 4, {0x7fffffffu});  // the first string's length
+  auto r = runPrism("info " + file, 60);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(file + ": damaged EXR header: attribute 'views' (stringvector) holds a string of 2147483647 bytes"),
             std::string::npos)
       << r.output;
 }
