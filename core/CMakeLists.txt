@@ -1,5 +1,6 @@
 add_library(prism_core STATIC
   animation.cpp
+  blender.cpp
   camera.cpp
   color.cpp
   exr_header.cpp

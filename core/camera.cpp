@@ -1,5 +1,6 @@
 #include "core/camera.h"
 
+#include "core/blender.h"
 #include "core/json_reader.h"
 
 #include <glm/geometric.hpp>
@@ -14,7 +15,7 @@ glm::vec3 Camera::right() const { return glm::normalize(glm::cross(forward(), up
 glm::vec3 Camera::trueUp() const { return glm::cross(right(), forward()); }
 float Camera::tanHalfFov() const { return std::tan(glm::radians(fovY) * 0.5f); }
 
-float Camera::focalLengthMm() const { return 0.5f * kFilmHeightMm / tanHalfFov(); }
+float Camera::focalLengthMm() const { return 0.5f * filmHeightMm / tanHalfFov(); }
 
 float Camera::effectiveFocusDistance() const {
   return focusDistance > 0 ? focusDistance : depthOf(target);
@@ -83,7 +84,32 @@ glm::mat4 Camera::worldToNDC() const {
   return p * worldToCamera();
 }
 
+namespace {
+
+std::pair<int, int> resolutionOf(JsonReader& r, const std::optional<std::pair<int, int>>& imageSize) {
+  if (imageSize && !r.has("resolution")) return *imageSize;
+  const auto& res = r.raw("resolution");
+  if (!res.is_array() || res.size() != 2 || !isIntegerIn(res[0], 1, kMaxResolution) ||
+      !isIntegerIn(res[1], 1, kMaxResolution))
+    r.fail("resolution", "expected [width, height], two positive integers of at most " +
+                             std::to_string(kMaxResolution) + ", got " + describeJson(res));
+  const std::pair<int, int> size{res[0].get<int>(), res[1].get<int>()};
+  if (imageSize && size != *imageSize)
+    r.fail("resolution", "expected [" + std::to_string(imageSize->first) + ", " + std::to_string(imageSize->second) +
+                             "], the image's size (or leave it out), got " + describeJson(res));
+  return size;
+}
+
+}  // namespace
+
 Camera parseCamera(JsonReader r, const std::optional<std::pair<int, int>>& imageSize) {
+  if (r.has("blender")) {
+    // Blender's terms replace prism's: a mix of the two would leave it unclear which one holds.
+    const auto [width, height] = resolutionOf(r, imageSize);
+    Camera c = parseBlenderCamera(r.object("blender"), width, height);
+    r.finish();
+    return c;
+  }
   Camera c;
   c.position = r.point("from");
   c.target = r.point("to");
@@ -95,20 +121,7 @@ Camera parseCamera(JsonReader r, const std::optional<std::pair<int, int>>& image
   c.near = float(r.positive("near", 0.1));
   c.far = float(r.positive("far", 1000.0));
   if (!(c.far > c.near)) r.fail("far", "expected far > near");
-  if (imageSize && !r.has("resolution")) {
-    std::tie(c.width, c.height) = *imageSize;
-  } else {
-    const auto& res = r.raw("resolution");
-    if (!res.is_array() || res.size() != 2 || !isIntegerIn(res[0], 1, kMaxResolution) ||
-        !isIntegerIn(res[1], 1, kMaxResolution))
-      r.fail("resolution", "expected [width, height], two positive integers of at most " +
-                               std::to_string(kMaxResolution) + ", got " + describeJson(res));
-    c.width = res[0].get<int>();
-    c.height = res[1].get<int>();
-    if (imageSize && (c.width != imageSize->first || c.height != imageSize->second))
-      r.fail("resolution", "expected [" + std::to_string(imageSize->first) + ", " + std::to_string(imageSize->second) +
-                               "], the image's size (or leave it out), got " + describeJson(res));
-  }
+  std::tie(c.width, c.height) = resolutionOf(r, imageSize);
   // Absent focus distance: focus on the target.
   if (r.has("focus_distance")) c.focusDistance = float(r.positive("focus_distance", 1.0));
   if (r.has("aperture") && r.has("fstop"))

@@ -66,6 +66,9 @@ struct Camera {
 
   // Film height used to express the field of view as a focal length (a full-frame 35 mm back).
   static constexpr float kFilmHeightMm = 24.0f;
+  // This camera's: a camera with a real lens and sensor (Blender's) sets it so that
+  // focalLengthMm() is its lens and an f-stop is taken on that.
+  float filmHeightMm = kFilmHeightMm;
 
   glm::vec3 forward() const;
   glm::vec3 right() const;
@@ -75,7 +78,7 @@ struct Camera {
   float focalLengthMm() const;
   float effectiveFocusDistance() const;
   // Aperture radius for an f-number N: focal length / (2N), the focal length in scene units
-  // (metres) of this camera on a 24 mm film back.
+  // (metres) of this camera on its film back (24 mm unless a real sensor set it).
   float fStopToApertureRadius(float fStop) const;
   // The circle of confusion's radius in pixels of a point at depth d (along the viewing axis).
   float circleOfConfusionPixels(float depth) const;
@@ -95,8 +98,9 @@ struct Camera {
 
 class JsonReader;
 
-// A "camera" object (docs/scene-format.md), as scenes and the relight and Fresnel nodes write it.
-// With `imageSize` the resolution may be left out and must otherwise equal it.
+// A "camera" object (docs/scene-format.md), as scenes and the relight and Fresnel nodes write it,
+// or {"blender": {...}} with a Blender camera's keys (core/blender.h). With `imageSize` the
+// resolution may be left out and must otherwise equal it.
 Camera parseCamera(JsonReader reader, const std::optional<std::pair<int, int>>& imageSize = std::nullopt);
 
 }  // namespace prism

@@ -121,6 +121,12 @@ std::optional<Camera> readCameraAttributes(const Imf::Header& h, int width, int 
   c.height = height;
   if (auto a = attr<Imf::FloatAttribute>(h, header::kApertureRadius)) c.apertureRadius = a->value();
   if (auto f = attr<Imf::FloatAttribute>(h, header::kFocusDistance)) c.focusDistance = f->value();
+  // The film back that makes the stored focal length this field of view's: a Blender camera's
+  // real lens. prism's own renders store the 24 mm one, which round-off alone would move.
+  if (auto f = attr<Imf::FloatAttribute>(h, header::kFocalLength); f && f->value() > 0 && std::isfinite(f->value())) {
+    const float film = 2.0f * f->value() * c.tanHalfFov();
+    if (std::fabs(film - Camera::kFilmHeightMm) > 1e-4f * Camera::kFilmHeightMm) c.filmHeightMm = film;
+  }
   return c;
 }
 

@@ -1,5 +1,7 @@
 #include "core/lights.h"
 
+#include "core/blender.h"
+
 #include "core/image_io.h"
 
 #include <glm/geometric.hpp>
@@ -201,24 +203,40 @@ const char* lightTypeName(LightType type) {
   return "?";
 }
 
+namespace {
+
+std::string lightName(JsonReader& r, int index) {
+  const std::string name = r.string("name", "light" + std::to_string(index));
+  for (char c : name)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_'))
+      r.fail("name", "expected letters, digits and '_' only (it names passes), got \"" + clipInput(name) + "\"");
+  // The light's longest channel is specular_<name>.R, and OpenEXR cuts channel names at 255 bytes:
+  // the R, G and B of a longer name would all land in one channel.
+  constexpr size_t kMaxName = kMaxExrChannelName - std::char_traits<char>::length("specular_.R");
+  if (name.size() > kMaxName)
+    r.fail("name", "expected a name of at most " + std::to_string(kMaxName) + " characters (specular_<name>.R must fit " +
+                       "OpenEXR's " + std::to_string(kMaxExrChannelName) + "-byte channel names), got " +
+                       std::to_string(name.size()) + ": \"" + clipInput(name) + "\"");
+  return name;
+}
+
+}  // namespace
+
 Light parseLight(JsonReader& r, int index) {
+  if (r.has("blender")) {
+    // {"name": ..., "blender": {...}}: a light pasted from Blender, converted (core/blender.h).
+    const std::string name = lightName(r, index);
+    Light l = parseBlenderLight(r.object("blender"), name);
+    r.finish();
+    return l;
+  }
   Light l;
   const std::string type = r.choice("type", {"ambient", "point", "distant", "spot"});
   l.type = type == "ambient" ? LightType::Ambient
            : type == "point" ? LightType::Point
            : type == "distant" ? LightType::Distant
                                : LightType::Spot;
-  l.name = r.string("name", "light" + std::to_string(index));
-  for (char c : l.name)
-    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_'))
-      r.fail("name", "expected letters, digits and '_' only (it names passes), got \"" + clipInput(l.name) + "\"");
-  // The light's longest channel is specular_<name>.R, and OpenEXR cuts channel names at 255 bytes:
-  // the R, G and B of a longer name would all land in one channel.
-  constexpr size_t kMaxName = kMaxExrChannelName - std::char_traits<char>::length("specular_.R");
-  if (l.name.size() > kMaxName)
-    r.fail("name", "expected a name of at most " + std::to_string(kMaxName) + " characters (specular_<name>.R must fit " +
-                       "OpenEXR's " + std::to_string(kMaxExrChannelName) + "-byte channel names), got " +
-                       std::to_string(l.name.size()) + ": \"" + clipInput(l.name) + "\"");
+  l.name = lightName(r, index);
   l.intensity = float(r.nonNegative("intensity", 1.0));
   l.colour = r.colour("color", glm::vec3(1.0f));
   if (l.type == LightType::Ambient) {

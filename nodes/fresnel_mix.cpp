@@ -36,7 +36,7 @@ class FresnelMix : public graph::Op {
     uniform_.colour = ctx.colour("colour");
     uniform_.blend = true;
     camera_ = ctx.json("camera");
-    if (!camera_.is_object()) ctx.fail("camera", "expected an object {from, to, up, fov}, got " + describeJson(camera_));
+    if (!camera_.is_object()) ctx.fail("camera", "expected an object ({from, to, up, fov} or {\"blender\": {...}}), got " + describeJson(camera_));
   }
 
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
@@ -61,6 +61,9 @@ class FresnelMix : public graph::Op {
     out.data = dataUnion(in);
     data_ = out.data;
     display_ = out.display;
+    // A bad camera stops the graph here, before any node computes or writes.
+    if (!camera_.empty())
+      parseCamera(JsonReader(camera_, where_, "parameter 'camera'"), std::pair{display_.width(), display_.height()});
     width_ = out.width();
     height_ = out.height();
     return out;
@@ -232,7 +235,7 @@ graph::OpSpec fresnelMixOp() {
            {"Kr", graph::ParamType::Number, 1.0, "reflection strength", {}, 0.0, 1e6},
            {"colour", graph::ParamType::Colour, 1.0, "tint of B (the reflection colour)", {}, 0.0, 1e6},
            {"camera", graph::ParamType::Json, nlohmann::json::object(),
-            "{from, to, up, fov} when the header has no camera; {}: the header's"}},
+            "{from, to, up, fov}, or {\"blender\": {...}} in Blender's terms (docs/relight.md), when the header has no camera; {}: the header's"}},
           [] { return std::make_unique<FresnelMix>(); }};
 }
 

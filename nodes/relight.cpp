@@ -45,7 +45,7 @@ class Relight : public graph::Op {
     if (uniform_.model && (!byId_.empty() || !byName_.empty()))
       ctx.fail("materials", "give either 'material' (one for every pixel) or 'materials' (per id), not both");
     cameraParam_ = ctx.json("camera");
-    if (!cameraParam_.is_object()) ctx.fail("camera", "expected an object {from, to, up, fov}, got " + describeJson(cameraParam_));
+    if (!cameraParam_.is_object()) ctx.fail("camera", "expected an object ({from, to, up, fov} or {\"blender\": {...}}), got " + describeJson(cameraParam_));
   }
 
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
@@ -90,6 +90,8 @@ class Relight : public graph::Op {
     // Over the union of the inputs' data windows, each input 0 outside its own (compute).
     data_ = dataUnion(in);
     display_ = in[0].display;
+    // A bad camera stops the graph here, before any node computes or writes.
+    cameraFrom(cameraParam_, display_.width(), display_.height());
     width_ = data_.width();
     height_ = data_.height();
     graph::Layout out{data_, display_, {}};
@@ -336,7 +338,7 @@ graph::OpSpec relightOp() {
             "per id: an array of materials in id order, or {\"name\": material} overriding the header's "
             "prism:materials by name"},
            {"camera", graph::ParamType::Json, nlohmann::json::object(),
-            "{from, to, up, fov} when the header has no camera; {}: the header's"}},
+            "{from, to, up, fov}, or {\"blender\": {...}} in Blender's terms (docs/relight.md), when the header has no camera; {}: the header's"}},
           [] { return std::make_unique<Relight>(); }};
 }
 

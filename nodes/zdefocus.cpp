@@ -6,7 +6,9 @@
 #include <optional>
 #include <string>
 
+#include "core/camera.h"
 #include "core/error.h"
+#include "core/json_reader.h"
 #include "nodes/dof/dof.h"
 #include "nodes/nodes.h"
 #include "nodes/pixel_op.h"
@@ -63,9 +65,15 @@ class ZDefocus : public graph::Op {
     if (settings_.blades == 1 || settings_.blades == 2)
       ctx.fail("blades", "expected 0 (a disc) or 3 or more blades, got " + std::to_string(settings_.blades));
     params_ = lensParams(ctx);
+    where_ = ctx.where();
+    camera_ = ctx.json("camera");
+    if (!camera_.is_object())
+      ctx.fail("camera", "expected an object ({from, to, up, fov} or {\"blender\": {...}}), got " + describeJson(camera_));
   }
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
     sameDisplay(ctx, in);
+    // Parsed here, where the frame's size is known, so a bad camera stops the graph before any work.
+    if (!camera_.empty()) cameraOverride_ = cameraParam(in[0].display);
     if (in[0].channels.empty()) ctx.failInput(0, "has no channels");
     if (in[0].channels.size() > kMaxDefocusChannels)
       ctx.failInput(0, "has " + std::to_string(in[0].channels.size()) + " channels; give one layer (at most " +
@@ -93,7 +101,8 @@ class ZDefocus : public graph::Op {
   }
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
     const Image& image = in[0];
-    const std::optional<Camera> cam = image.camera ? image.camera : in[1].camera;
+    // The parameter first (a file from another renderer has no camera prism reads), else a header's.
+    const std::optional<Camera> cam = cameraOverride_ ? cameraOverride_ : image.camera ? image.camera : in[1].camera;
     const Image depthImage = conformTo(in[1], image.dataWindow());
     const std::vector<float> depth = depthOf(ctx, *depthImage.channel(depthChannel_).data, cam);
     // Circles are in pixels of the frame: the display window's height sets the scale.
@@ -153,8 +162,14 @@ class ZDefocus : public graph::Op {
       ctx.fail("focus_distance", "the camera's focus distance is " + num(lens.focusDistance) + ": give focus_distance");
     return lens;
   }
+  Camera cameraParam(const Box& display) const {
+    return parseCamera(JsonReader(camera_, where_, "parameter 'camera'"), std::pair{display.width(), display.height()});
+  }
   DefocusSettings settings_;
   LensParams params_;
+  std::string where_;
+  nlohmann::json camera_;
+  std::optional<Camera> cameraOverride_;
   std::string depthChannel_;
   bool zdepth_ = false;
 };
@@ -172,8 +187,13 @@ graph::OpSpec zdefocusOp() {
             "layered",
             "layered: depth-sorted layers composited back to front; gather: faster, leaks at edges",
             {"layered", "gather"}},
+           {"camera", graph::ParamType::Json, nlohmann::json::object(),
+            "the camera, where the image's header has none prism reads (a Cycles render): {from, to, up, fov} or "
+            "{\"blender\": {camera_to_world, lens_mm, sensor_width_mm, sensor_height_mm, sensor_fit}}; unset: the "
+            "header's"},
            fromCameraParam("aperture", "lens radius in scene units; unset: from fstop or the image's camera"),
-           fromCameraParam("fstop", "f-number N: radius = focal length / (2N); unset: the camera's aperture"),
+           fromCameraParam("fstop", "f-number N: radius = focal length / (2N), on a Blender camera's real lens; unset: "
+                                    "the camera's aperture"),
            fromCameraParam("focal_length_mm",
                            "focal length on a 24 mm film back (sets the pixel scale); unset: from the camera's field "
                            "of view"),

@@ -1,0 +1,182 @@
+#include "core/blender.h"
+
+#include <glm/geometric.hpp>
+#include <glm/mat3x3.hpp>
+#include <glm/trigonometric.hpp>
+
+#include <cmath>
+#include <string>
+
+namespace prism {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+// How far a rotation may be from orthonormal, and `location` from the matrix's translation:
+// Blender writes its matrices in float, so its own round-off is ~1e-7.
+constexpr float kRigidTolerance = 1e-4f;
+
+std::string num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
+}
+
+// The rotation of Blender's XYZ Euler angles: X first, then Y, then Z, about the world axes.
+glm::mat3 eulerXYZ(const glm::vec3& degrees) {
+  const glm::vec3 r = glm::radians(degrees);
+  const float cx = std::cos(r.x), sx = std::sin(r.x), cy = std::cos(r.y), sy = std::sin(r.y), cz = std::cos(r.z),
+              sz = std::sin(r.z);
+  // glm is column-major: m[column][row].
+  const glm::mat3 x(1, 0, 0, 0, cx, sx, 0, -sx, cx), y(cy, 0, -sy, 0, 1, 0, sy, 0, cy), z(cz, sz, 0, -sz, cz, 0, 0, 0, 1);
+  return z * y * x;
+}
+
+// The largest difference between two rotations' elements.
+float maxDifference(const glm::mat3& a, const glm::mat3& b) {
+  float d = 0;
+  for (int c = 0; c < 3; ++c)
+    for (int r = 0; r < 3; ++r) d = std::max(d, std::fabs(a[c][r] - b[c][r]));
+  return d;
+}
+
+// A 4x4 matrix given as four rows of four numbers, as Blender's matrix_world prints.
+glm::mat4 matrixRows(JsonReader& r, const std::string& key) {
+  const auto& v = r.raw(key);
+  const auto rowsOk = [&] {
+    if (!v.is_array() || v.size() != 4) return false;
+    for (const auto& row : v) {
+      if (!row.is_array() || row.size() != 4) return false;
+      for (const auto& x : row)
+        if (!x.is_number() || !std::isfinite(x.get<double>()) || std::fabs(x.get<double>()) > kMaxCoordinate)
+          return false;
+    }
+    return true;
+  };
+  if (!rowsOk()) r.fail(key, "expected a 4x4 matrix as 4 rows of 4 finite numbers, got " + describeJson(v));
+  glm::mat4 m;
+  for (int row = 0; row < 4; ++row)
+    for (int col = 0; col < 4; ++col) m[col][row] = v[row][col].get<float>();
+  return m;
+}
+
+// Checks that `rotation` is a rotation (orthonormal, no mirror) and names how it fails otherwise.
+void requireRotation(JsonReader& r, const std::string& key, const glm::mat3& rotation) {
+  const glm::mat3 gram = glm::transpose(rotation) * rotation;
+  const float off = maxDifference(gram, glm::mat3(1.0f));
+  if (off > kRigidTolerance)
+    r.fail(key, "expected a rigid transform (a rotation and a translation), but its 3x3 part is not orthonormal "
+                "(R^T R differs from the identity by " + num(off) + "): a scaled or sheared camera is not supported");
+  if (glm::determinant(rotation) < 0)
+    r.fail(key, "expected a rigid transform, but its 3x3 part mirrors (determinant " +
+                    num(glm::determinant(rotation)) + ")");
+}
+
+// `location` and `rotation_euler_deg` where given: they must say what the matrix or the
+// direction says, or one of them was pasted from another object.
+void checkLocation(JsonReader& r, const glm::vec3& expected, const char* against) {
+  if (!r.has("location")) return;
+  const glm::vec3 location = r.point("location");
+  const float d = glm::length(location - expected);
+  if (d > kRigidTolerance * std::max(1.0f, glm::length(expected)))
+    r.fail("location", "disagrees with " + std::string(against) + " by " + num(d) + " units");
+}
+
+}  // namespace
+
+Camera parseBlenderCamera(JsonReader r, int width, int height) {
+  const glm::mat4 m = matrixRows(r, "camera_to_world");
+  if (m[0][3] != 0 || m[1][3] != 0 || m[2][3] != 0 || m[3][3] != 1)
+    r.fail("camera_to_world", "expected a last row of [0, 0, 0, 1] (an affine transform)");
+  const glm::mat3 rotation(m);
+  requireRotation(r, "camera_to_world", rotation);
+  const glm::vec3 position(m[3]);
+  checkLocation(r, position, "camera_to_world's translation");
+  if (r.has("rotation_euler_deg")) {
+    const float d = maxDifference(eulerXYZ(r.vec3("rotation_euler_deg")), rotation);
+    if (d > 1e-3f) r.fail("rotation_euler_deg", "disagrees with camera_to_world's rotation (by " + num(d) + " in an element)");
+  }
+  const float lens = float(r.positive("lens_mm"));
+  const float sensorWidth = float(r.positive("sensor_width_mm", 36.0));
+  const float sensorHeight = float(r.positive("sensor_height_mm", 24.0));
+  const std::string fit = r.choice("sensor_fit", {"AUTO", "HORIZONTAL", "VERTICAL"}, "AUTO");
+  r.finish();
+
+  // Blender fits the sensor to one side of the frame: AUTO to the longer side with the sensor's
+  // width, HORIZONTAL to the width, VERTICAL to the height with the sensor's height.
+  const float aspect = float(width) / float(height);
+  float tanHalfHeight = 0;
+  if (fit == "VERTICAL")
+    tanHalfHeight = 0.5f * sensorHeight / lens;
+  else if (fit == "HORIZONTAL" || width >= height)
+    tanHalfHeight = 0.5f * sensorWidth / lens / aspect;
+  else
+    tanHalfHeight = 0.5f * sensorWidth / lens;
+  Camera c;
+  c.position = position;
+  c.target = position - glm::vec3(m[2]);  // Blender's camera looks down its local -Z
+  c.up = glm::vec3(m[1]);
+  c.fovY = float(glm::degrees(2.0 * std::atan(double(tanHalfHeight))));
+  if (!(c.fovY > 0 && c.fovY < 179))
+    r.fail("lens_mm", "gives a vertical field of view of " + num(c.fovY) + " degrees; expected one in (0, 179)");
+  // The film height this focal length has at this field of view, so that focalLengthMm() is the
+  // lens itself and an f-stop is taken on it.
+  c.filmHeightMm = 2.0f * lens * tanHalfHeight;
+  c.width = width;
+  c.height = height;
+  return c;
+}
+
+Light parseBlenderLight(JsonReader r, const std::string& name) {
+  Light l;
+  l.name = name;
+  const std::string type = r.choice("type", {"POINT", "SPOT", "SUN"});
+  const glm::vec3 location = r.point("location");
+  glm::vec3 direction{0, 0, -1};
+  if (r.has("direction")) {
+    direction = r.point("direction");
+    if (!(glm::length(direction) > 0)) r.fail("direction", "expected a direction, not [0, 0, 0]");
+    direction = glm::normalize(direction);
+  }
+  if (r.has("rotation_euler_deg")) {
+    const glm::vec3 down = eulerXYZ(r.vec3("rotation_euler_deg")) * glm::vec3(0, 0, -1);
+    if (!r.has("direction"))
+      direction = down;
+    else if (glm::length(down - direction) > 1e-3f)
+      r.fail("rotation_euler_deg", "disagrees with 'direction' (the light shines down its -Z axis)");
+  }
+  l.colour = r.colour("color", glm::vec3(1.0f));
+  const double energy = r.nonNegative("energy");
+  l.from = location;
+  l.to = location + direction;
+  if (type == "SUN") {
+    l.type = LightType::Distant;
+    l.intensity = float(energy / kPi);
+  } else {
+    l.type = type == "SPOT" ? LightType::Spot : LightType::Point;
+    l.intensity = float(energy / (4.0 * kPi * kPi));
+    l.falloff = Falloff::InverseSquare;
+    l.radius = float(r.nonNegative("shadow_soft_size", 0.0));
+    if (l.radius > 0) l.shadowSamples = 16;
+  }
+  if (l.type == LightType::Spot) {
+    const double size = r.number("spot_size_deg", 45.0, 0.0, 180.0, "a cone angle in (0, 180] degrees");
+    if (!(size > 0)) r.fail("spot_size_deg", "expected a cone angle in (0, 180] degrees");
+    const double blend = r.number("spot_blend", 0.15, 0.0, 1.0, "a blend in [0, 1]");
+    // Cycles (kernel/light/common.h, spot_light_attenuation): cos(angle to the axis) times a
+    // smoothstep over the cosines from cos(size / 2) to cos(size / 2) + (1 - cos(size / 2)) blend.
+    // That is the lecture's spot with beamdistribution 1 and its soft edge set by those cosines.
+    const double half = 0.5 * size * kPi / 180.0;
+    const double cosOutside = std::cos(half), cosInside = cosOutside + (1.0 - cosOutside) * blend;
+    l.setCone(float(half), float(half - std::acos(std::min(1.0, cosInside))));
+    l.beamDistribution = 1.0f;
+  } else {
+    // Pasted unchanged from Blender, a point or a sun carries its spot keys too: read, unused.
+    if (r.has("spot_size_deg")) r.raw("spot_size_deg");
+    if (r.has("spot_blend")) r.raw("spot_blend");
+  }
+  r.finish();
+  return l;
+}
+
+}  // namespace prism
