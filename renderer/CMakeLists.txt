@@ -1,6 +1,7 @@
 add_library(prism_renderer STATIC
   embree_scene.cpp
   integrator.cpp
+  motion.cpp
   passes.cpp
   plan.cpp
   render.cpp

@@ -49,6 +49,7 @@ constexpr FixedPass kFixedPasses[] = {
     {"depth", Channels::Z, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, Resolve::Depth},
     {"zdepth", Channels::Y, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, Resolve::Zdepth},
     {"material", Channels::Id, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, Resolve::Material},
+    {"motion", Channels::UV, Section::Surface, kNeedsMotion, nullptr, Miss::Nothing, Resolve::Motion},
 };
 static_assert(std::size(kFixedPasses) == kFixedPassCount, "kFixedPassCount (passes.h) counts the table's rows");
 
@@ -85,7 +86,7 @@ void addMissShares(glm::vec3* sums, const glm::vec3& background, std::index_sequ
 
 const std::vector<std::string>& channelNames(Channels channels) {
   static const std::vector<std::string> rgba{"R", "G", "B", "A"}, rgb{"R", "G", "B"}, xyz{"X", "Y", "Z"}, z{"Z"},
-      y{"Y"}, id{"id"};
+      y{"Y"}, id{"id"}, uv{"u", "v"};
   switch (channels) {
     case Channels::RGBA: return rgba;
     case Channels::RGB: return rgb;
@@ -93,6 +94,7 @@ const std::vector<std::string>& channelNames(Channels channels) {
     case Channels::Z: return z;
     case Channels::Y: return y;
     case Channels::Id: return id;
+    case Channels::UV: return uv;
   }
   return rgb;
 }
@@ -131,6 +133,8 @@ void PixelSum::clear() {
   albedo = N = P = glm::vec3(0.0f);
   depth = 0.0f;
   hits = 0;
+  motion = glm::vec2(0.0f);
+  motionHits = 0;
   materialsSeen = 0;
 }
 
@@ -217,6 +221,12 @@ void writePixel(const std::vector<LayerWrite>& layers, const PixelSum& sum, cons
         w.planes[0][pixel] = std::clamp(1.0f - (pixelDepth(sum, c) - c.near) / (c.far - c.near), 0.0f, 1.0f);
         break;
       case Resolve::Material: w.planes[0][pixel] = sum.majorityMaterial(); break;
+      case Resolve::Motion: {
+        const glm::vec2 m = sum.motionHits ? sum.motion / float(sum.motionHits) : glm::vec2(0.0f);
+        w.planes[0][pixel] = m.x;
+        w.planes[1][pixel] = m.y;
+        break;
+      }
     }
   }
 }

@@ -7,6 +7,7 @@
 #include "renderer/integrator.h"
 #include "renderer/scene.h"
 
+#include <glm/vec2.hpp>
 #include <glm/vec3.hpp>
 
 #include <array>
@@ -26,6 +27,7 @@ enum Needs : unsigned {
   kNeedsIndirect = 1u << 4,          // indirect diffuse, when the scene gathers it
   kNeedsBackground = 1u << 5,        // the background colour of samples that miss
   kNeedsAlbedo = 1u << 6,            // the surface colour after textures
+  kNeedsMotion = 1u << 7,            // the camera and objects at the next frame (renderer/motion.h)
 };
 
 // Where a pass sits in the file: the passes the lights shade, then the per-light passes, then the
@@ -33,7 +35,7 @@ enum Needs : unsigned {
 enum class Section { Shaded, Surface };
 
 // The channels of a layer, by their names' list (channelNames()).
-enum class Channels { RGBA, RGB, XYZ, Z, Y, Id };
+enum class Channels { RGBA, RGB, XYZ, Z, Y, Id, UV };
 const std::vector<std::string>& channelNames(Channels channels);
 
 // What a camera sample that hits nothing adds to a pass's sum.
@@ -51,6 +53,7 @@ enum class Resolve {
   Depth,     // the far plane's where no sample hits
   Zdepth,    // depth, 1 at the near plane to 0 at the far one
   Material,  // the majority of the samples' materials
+  Motion,    // the average motion of the samples whose motion is defined, 0 where none is
 };
 
 // What a shaded first hit adds to the pixel's sum of a pass, as the pass enters the beauty.
@@ -67,7 +70,7 @@ struct FixedPass {
   Resolve resolve;
 };
 // The rows of the fixed passes' table; passes.cpp checks the count against the table.
-constexpr size_t kFixedPassCount = 18;
+constexpr size_t kFixedPassCount = 19;
 
 // A row of the per-light passes' table (passes.cpp): one layer per direct light, named prefix + the
 // light's name, its value the light's shadowed response lobe, weighted as it enters the beauty.
@@ -100,6 +103,10 @@ struct PixelSum {
   void addMiss(const glm::vec3& background);
   // A sample's hit point, counted for the passes of the surface.
   void addSurface(const Surface& surf, int material, float depth);
+  void addMotion(const glm::vec2& uv) {
+    motion += uv;
+    motionHits += 1;
+  }
   void addAlbedo(const glm::vec3& Cs) { albedo += Cs; }
   void addShading(const Shading& sh);
   float majorityMaterial() const;
@@ -111,6 +118,9 @@ struct PixelSum {
   glm::vec3 albedo{0}, N{0}, P{0};
   float depth = 0;
   int hits = 0;
+  // Not every hit has a motion: a point behind the next frame's camera has none.
+  glm::vec2 motion{0};
+  int motionHits = 0;
   // The materials the samples hit, with counts, for the majority that labels the pixel.
   int materialIds[8];
   int materialCounts[8];

@@ -81,6 +81,7 @@ Plan makePlan(const Scene& scene, const std::vector<std::string>& requested) {
   const bool lights = (needs & (kNeedsShadowedLights | kNeedsUnshadowedLights)) || p.lightGroups;
   p.shade = p.firstHit.ambientAndEmission || lights || p.firstHit.reflection || p.firstHit.indirect;
   p.background = needs & kNeedsBackground;
+  p.motion = needs & kNeedsMotion;
   p.albedo = (needs & kNeedsAlbedo) || p.shade;
   const RenderSettings& settings = scene.settings;
   p.firstHitBudget = {anyMaterialReflects(scene) ? settings.reflectionDepth : 0,

@@ -16,6 +16,7 @@ struct Plan {
   bool albedo = false;        // look up the surface colour
   bool background = false;    // add the background colour of samples that miss
   bool lightGroups = false;   // keep the first hit's per-light sums
+  bool motion = false;        // each first hit's motion to the next frame
   HitDemand firstHit;         // what the camera rays' first hits evaluate
   // Bounces below the first hit follow the scene's settings whatever passes are asked for, so a
   // pass does not depend on which other passes a render computes.

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <glm/geometric.hpp>
 #include <numeric>
+#include <optional>
 
 #include "core/error.h"
 #include "core/header_keys.h"
@@ -17,6 +18,7 @@
 #include "core/progress.h"
 #include "renderer/embree_scene.h"
 #include "renderer/integrator.h"
+#include "renderer/motion.h"
 #include "renderer/passes.h"
 #include "renderer/plan.h"
 #include "renderer/textures.h"
@@ -115,7 +117,7 @@ struct TileScratch {
 class FrameTracer {
  public:
   FrameTracer(const Scene& scene, const Camera& cam, const Box& data, int spp, uint32_t seed, const Plan& plan,
-              const EmbreeScene& geometry, const Integrator& integrator, Planes& planes)
+              const EmbreeScene& geometry, const Integrator& integrator, const MotionField* motion, Planes& planes)
       : scene_(scene),
         cam_(cam),
         data_(data),
@@ -126,6 +128,7 @@ class FrameTracer {
         plan_(plan),
         geometry_(geometry),
         integrator_(integrator),
+        motion_(motion),
         planes_(planes),
         tilesX_((data.width() + kTileSize - 1) / kTileSize),
         tilesY_((data.height() + kTileSize - 1) / kTileSize) {}
@@ -160,6 +163,7 @@ class FrameTracer {
   const Plan& plan_;
   const EmbreeScene& geometry_;
   const Integrator& integrator_;
+  const MotionField* motion_;  // null where the plan has no motion or nothing moves: its planes stay 0
   Planes& planes_;  // each pixel written by the one tile that holds it
   const int tilesX_, tilesY_;
 };
@@ -241,6 +245,10 @@ void FrameTracer::addSample(const Hit* hit, const glm::vec3& origin, const glm::
   const Material& mat = scene_.materials[obj.material];
   const Surface surf = surfaceAt(obj, *hit, origin, dir, !mat.texture.empty());
   sum.addSurface(surf, obj.material, glm::dot(surf.P - cam_.position, frame_.forward));
+  if (motion_) {
+    glm::vec2 uv;
+    if (motion_->motionOf(hit->object, surf.P, uv)) sum.addMotion(uv);
+  }
   if (!plan_.albedo) return;
   const shading::SurfacePoint sp = integrator_.surfacePoint(surf, obj, mat, dir);
   sum.addAlbedo(sp.Cs);
@@ -324,6 +332,9 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
               options.sceneFile.empty() ? std::string("render") : options.sceneFile,
               planesText(planeCount(plan), data));
   const auto lights = directLights(scene);
+  // Before the tracing too: the next frame's curves may take a value their field refuses.
+  std::optional<MotionField> motion;
+  if (plan.motion) motion.emplace(scene, cam);
 
   RenderResult result;
   RenderStats& stats = result.stats;
@@ -339,7 +350,8 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
   const auto renderStart = std::chrono::steady_clock::now();
   const Integrator integrator(scene, geometry, textures, lights, ambientIntensity(scene));
   Planes planes = allocatePlanes(plan.layers, size_t(data.width()) * size_t(data.height()));
-  const FrameTracer tracer(scene, cam, data, spp, options.seed, plan, geometry, integrator, planes);
+  const FrameTracer tracer(scene, cam, data, spp, options.seed, plan, geometry, integrator,
+                           motion && !motion->still() ? &*motion : nullptr, planes);
   const Counters count = traceTiles(tracer, options.threads, options.progress);
   stats.renderSeconds = secondsSince(renderStart);
   stats.primaryRays = count.primary;

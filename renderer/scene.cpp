@@ -279,34 +279,32 @@ Material parseMaterial(JsonReader r, const std::string& name, const std::string&
   return m;
 }
 
-Object parseObject(JsonReader r, const std::map<std::string, int>& materialIndex, const std::string& sceneFile) {
-  Object o;
-  const std::string type = r.choice("type", {"sphere", "plane", "box", "mesh"});
-  o.name = r.string("name", type);
-  const std::string material = r.string("material");
-  auto it = materialIndex.find(material);
-  if (it == materialIndex.end()) r.fail("material", "no material named \"" + clipInput(material) + "\" in $.materials");
-  o.material = it->second;
-  glm::mat4 xf(1.0f);
-  if (r.has("transform")) xf = parseCheckedTransform(r);
+// An object's shape parameters and where they put it: what the geometry is built from, and all
+// that the motion pass reads of another frame, so both read the same fields with the same checks.
+struct ObjectPlacement {
+  glm::mat4 transform{1.0f};
+  glm::vec3 center{0.0f};  // sphere, box
+  float radius = 1.0f;     // sphere
+  glm::vec2 planeSize{100.0f};
+  glm::vec3 boxSize{1.0f};
+  glm::mat4 placement{1.0f};  // Object::placement
+};
 
+ObjectPlacement readPlacement(JsonReader& r, const std::string& type) {
+  ObjectPlacement p;
+  if (r.has("transform")) p.transform = parseCheckedTransform(r);
+  const glm::mat4& xf = p.transform;
   if (type == "sphere") {
-    o.type = ShapeType::Sphere;
-    const glm::vec3 c = r.point("center", glm::vec3(0.0f));
-    const float radius = float(r.positive("radius", 1.0));
+    p.center = r.point("center", glm::vec3(0.0f));
+    p.radius = float(r.positive("radius", 1.0));
     const glm::mat3 l(xf);
     const float sx = glm::length(l[0]), sy = glm::length(l[1]), sz = glm::length(l[2]);
     if (std::fabs(sx - sy) > 1e-4f * sx || std::fabs(sx - sz) > 1e-4f * sx)
       r.fail("transform", "a sphere's transform must scale uniformly (it is an analytic sphere)");
-    o.center = glm::vec3(xf * glm::vec4(c, 1.0f));
-    o.radius = radius * sx;
-    o.frame = glm::mat3(l[0] / sx, l[1] / sy, l[2] / sz);
-    checkExtent(r, largestCoordinate(glm::abs(o.center) + o.radius));
+    p.placement = xf * glm::translate(p.center) * glm::scale(glm::vec3(p.radius));
   } else if (type == "plane") {
-    o.type = ShapeType::Plane;
-    glm::vec2 size(100.0f);
     if (r.has("size")) {
-      if (r.raw("size").is_number()) size = glm::vec2(float(r.positive("size")));
+      if (r.raw("size").is_number()) p.planeSize = glm::vec2(float(r.positive("size")));
       else {
         const auto& s = r.raw("size");
         // Positive once a float: 1e39 is Inf and 1e-300 is 0.
@@ -315,19 +313,50 @@ Object parseObject(JsonReader r, const std::map<std::string, int>& materialIndex
         };
         if (!s.is_array() || s.size() != 2 || !length(s[0]) || !length(s[1]))
           r.fail("size", "expected a positive number or [width, depth] that fit a float, got " + describeJson(s));
-        size = {s[0].get<float>(), s[1].get<float>()};
+        p.planeSize = {s[0].get<float>(), s[1].get<float>()};
       }
     }
-    o.mesh = makePlane(size.x, size.y);
+    p.placement = xf * glm::scale(glm::vec3(p.planeSize.x, 1.0f, p.planeSize.y));
+  } else if (type == "box") {
+    p.boxSize = r.has("size") && r.raw("size").is_number() ? glm::vec3(float(r.positive("size")))
+                                                           : r.vec3("size", glm::vec3(1.0f));
+    if (!(p.boxSize.x > 0 && p.boxSize.y > 0 && p.boxSize.z > 0)) r.fail("size", "expected positive sizes");
+    p.center = r.point("center", glm::vec3(0.0f));
+    p.placement = xf * glm::translate(p.center) * glm::scale(p.boxSize);
+  } else {
+    p.placement = xf;
+  }
+  return p;
+}
+
+Object parseObject(JsonReader r, const std::map<std::string, int>& materialIndex, const std::string& sceneFile) {
+  Object o;
+  const std::string type = r.choice("type", {"sphere", "plane", "box", "mesh"});
+  o.name = r.string("name", type);
+  const std::string material = r.string("material");
+  auto it = materialIndex.find(material);
+  if (it == materialIndex.end()) r.fail("material", "no material named \"" + clipInput(material) + "\" in $.materials");
+  o.material = it->second;
+  const ObjectPlacement p = readPlacement(r, type);
+  const glm::mat4& xf = p.transform;
+  o.placement = p.placement;
+
+  if (type == "sphere") {
+    o.type = ShapeType::Sphere;
+    const glm::mat3 l(xf);
+    const float sx = glm::length(l[0]), sy = glm::length(l[1]), sz = glm::length(l[2]);
+    o.center = glm::vec3(xf * glm::vec4(p.center, 1.0f));
+    o.radius = p.radius * sx;
+    o.frame = glm::mat3(l[0] / sx, l[1] / sy, l[2] / sz);
+    checkExtent(r, largestCoordinate(glm::abs(o.center) + o.radius));
+  } else if (type == "plane") {
+    o.type = ShapeType::Plane;
+    o.mesh = makePlane(p.planeSize.x, p.planeSize.y);
     transformMesh(o.mesh, xf);
   } else if (type == "box") {
     o.type = ShapeType::Box;
-    glm::vec3 size = r.has("size") && r.raw("size").is_number() ? glm::vec3(float(r.positive("size")))
-                                                                 : r.vec3("size", glm::vec3(1.0f));
-    if (!(size.x > 0 && size.y > 0 && size.z > 0)) r.fail("size", "expected positive sizes");
-    const glm::vec3 c = r.point("center", glm::vec3(0.0f));
-    o.mesh = makeBox(size);
-    transformMesh(o.mesh, xf * glm::translate(c));
+    o.mesh = makeBox(p.boxSize);
+    transformMesh(o.mesh, xf * glm::translate(p.center));
   } else {
     o.type = ShapeType::Mesh;
     o.mesh = loadObj(r, resolvePath(sceneFile, r.string("file")));
@@ -442,7 +471,30 @@ Scene parseScene(const nlohmann::json& source, const std::string& file, std::opt
   const int at = frame ? *frame : frames ? frames->first : 1;
   const bool animated = hasCurves(source);
   const nlohmann::json json = animated ? evaluateCurves(source, at, file) : nlohmann::json();
-  return parseSceneAt(animated ? json : source, file, at, frames, animated);
+  Scene scene = parseSceneAt(animated ? json : source, file, at, frames, animated);
+  if (animated) scene.source = std::make_shared<const nlohmann::json>(source);
+  return scene;
+}
+
+Placements placementsAt(const Scene& scene, int frame) {
+  if (!scene.source) {
+    Placements still{scene.camera, {}};
+    for (const auto& o : scene.objects) still.objects.push_back(o.placement);
+    return still;
+  }
+  try {
+    const nlohmann::json json = evaluateCurves(*scene.source, frame, scene.file);
+    JsonReader root(json, scene.file, "$");
+    Placements out;
+    JsonReader camera = root.object("camera");
+    out.camera = parseCamera(camera);
+    for (auto& reader : root.objects("objects"))
+      out.objects.push_back(readPlacement(reader, reader.choice("type", {"sphere", "plane", "box", "mesh"})).placement);
+    return out;
+  } catch (const Error& e) {
+    // The frame being rendered read these fields without complaint: say which frame did not.
+    throw Error(std::string(e.what()) + " (at frame " + std::to_string(frame) + ", which the motion pass reads)");
+  }
 }
 
 std::vector<std::string> textureFiles(const Scene& scene) {

@@ -45,6 +45,10 @@ struct Object {
   glm::mat3 frame{1.0f};
   TriangleMesh mesh;  // plane, box, mesh
   std::string file;   // mesh: the OBJ it came from
+  // Object space to world space: the OBJ's coordinates for a mesh, the unit shape (radius 1, size
+  // 1) for the others, so an animated radius or size moves the surface's points as a transform
+  // does. The motion pass maps a hit back through it and forward through the next frame's.
+  glm::mat4 placement{1.0f};
 };
 
 struct RenderSettings {
@@ -74,7 +78,19 @@ struct Scene {
   int frame = 1;
   std::optional<std::pair<int, int>> frames;
   bool animated = false;  // it holds curves
+  // The JSON with its curves, where it holds any: what the motion pass evaluates at frame + 1.
+  std::shared_ptr<const nlohmann::json> source;
 };
+
+// Where an animated scene's camera and objects are at another frame: the curves evaluated there and
+// the camera and each object's placement read with the scene's own checks (meshes and textures are
+// not loaded again). A value the curves take there that its field refuses is an error naming the
+// field and that frame.
+struct Placements {
+  Camera camera;
+  std::vector<glm::mat4> objects;  // Object::placement, in object order
+};
+Placements placementsAt(const Scene& scene, int frame);
 
 // Throws prism::Error naming the file and the JSON path of the first problem. The curves are
 // evaluated at `frame`, else at the first of settings.frames, else at frame 1.
