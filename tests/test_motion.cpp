@@ -146,6 +146,74 @@ TEST(MotionPass, EveryHitPixelMovesToItsPointsProjectionOnTheNextFrame) {
   }
 }
 
+// The same scene checked against the renderer's own frame F + 1 instead of projection math: where
+// a pixel's motion says its point lands, frame F + 1's P pass, interpolated between the four pixel
+// centres around that spot, finds the same point of the box. Only spots whose four pixels see one
+// face of the box are taken, where P is nearly linear across a pixel. The error is a world distance
+// in pixels at the point's depth.
+TEST(MotionPass, WhereTheMotionPointsFrameFPlusOneSeesTheSamePoint) {
+  const glm::dvec3 t0(-0.8, 0.5, 0), t1(0.4, 1.1, -0.6), r0(0, 0, 0), r1(20, 90, 10);
+  const glm::dvec3 from0(0, 1.5, 6), from1(1.5, 2.0, 5.5), to(0, 0.6, 0);
+  const json s = {{"prism_scene", 1},
+                  {"camera",
+                   {{"from", linearCurve(1, {from0.x, from0.y, from0.z}, 11, {from1.x, from1.y, from1.z})},
+                    {"to", {to.x, to.y, to.z}},
+                    {"resolution", {kW, kH}}}},
+                  {"materials", lambert()},
+                  {"lights", keyLight()},
+                  {"objects",
+                   {{{"type", "box"},
+                     {"material", "m"},
+                     {"size", 1.2},
+                     {"transform",
+                      {{"translate", linearCurve(1, {t0.x, t0.y, t0.z}, 11, {t1.x, t1.y, t1.z})},
+                       {"rotate", linearCurve(1, {r0.x, r0.y, r0.z}, 11, {r1.x, r1.y, r1.z})}}}}}}};
+  const int frame = 5;
+  const Image now = renderScene(s, frame, {"P", "motion", "material"});
+  const Image next = renderScene(s, frame + 1, {"P", "N", "material"});
+  const glm::dmat4 boxNow = placed(lerpKeys(1, t0, 11, t1, frame), lerpKeys(1, r0, 11, r1, frame));
+  const glm::dmat4 boxNext = placed(lerpKeys(1, t0, 11, t1, frame + 1), lerpKeys(1, r0, 11, r1, frame + 1));
+  const glm::dvec3 camNext = lerpKeys(1, from0, 11, from1, frame + 1);
+  const double focalPx = 0.5 * kH / std::tan(glm::radians(40.0) * 0.5);
+  const auto P = [](const Image& img, int x, int y) {
+    return glm::dvec3(value(img, "P.X", x, y), value(img, "P.Y", x, y), value(img, "P.Z", x, y));
+  };
+  const auto N = [](const Image& img, int x, int y) {
+    return glm::dvec3(value(img, "N.X", x, y), value(img, "N.Y", x, y), value(img, "N.Z", x, y));
+  };
+  int checked = 0;
+  double worst = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      if (value(now, "material.id", x, y) < 0) continue;
+      // Where the point is on frame F + 1, in pixel coordinates (y down): v is up.
+      const double lx = x + 0.5 + value(now, "motion.u", x, y), ly = y + 0.5 - value(now, "motion.v", x, y);
+      const int x0 = int(std::floor(lx - 0.5)), y0 = int(std::floor(ly - 0.5));
+      if (x0 < 0 || y0 < 0 || x0 + 1 >= kW || y0 + 1 >= kH) continue;
+      bool oneFace = true;
+      for (int k = 0; k < 4; ++k) {
+        const int xi = x0 + (k & 1), yi = y0 + (k >> 1);
+        oneFace = oneFace && value(next, "material.id", xi, yi) >= 0 &&
+                  glm::length(N(next, xi, yi) - N(next, x0, y0)) < 1e-4;
+      }
+      if (!oneFace) continue;
+      const double fx = lx - 0.5 - x0, fy = ly - 0.5 - y0;
+      const glm::dvec3 seen = (1 - fy) * ((1 - fx) * P(next, x0, y0) + fx * P(next, x0 + 1, y0)) +
+                              fy * ((1 - fx) * P(next, x0, y0 + 1) + fx * P(next, x0 + 1, y0 + 1));
+      // The point of frame F carried by the box to frame F + 1 (the box's own motion, not the camera's).
+      const glm::dvec3 carried = glm::dvec3(boxNext * glm::inverse(boxNow) * glm::dvec4(P(now, x, y), 1.0));
+      // In pixels: a world distance at depth d spans focalPx / d pixels.
+      const double err = glm::length(seen - carried) * focalPx / glm::length(carried - camNext);
+      // Seen at a grazing angle a face's P bends across a pixel more than the interpolation follows
+      // (0.03 px at cos 0.2 here): only faces within 60 degrees of the view are held to it.
+      if (std::fabs(glm::dot(N(next, x0, y0), glm::normalize(carried - camNext))) < 0.5) continue;
+      worst = std::max(worst, err);
+      ++checked;
+    }
+  EXPECT_GT(checked, 300);
+  EXPECT_LT(worst, 0.01);  // 0.005 px measured: the interpolation's, not the motion's
+}
+
 // No curves, or curves that move neither camera nor objects: the motion is 0, exactly.
 TEST(MotionPass, IsExactlyZeroWhereNothingMoves) {
   json s = {{"prism_scene", 1},
