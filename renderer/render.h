@@ -46,9 +46,9 @@ struct RenderResult {
 // each side (display coordinates; the frame is [0, width) x [0, height)). Throws for a bad size.
 Box renderDataWindow(const Scene& scene, const RenderOptions& options);
 
-// Every pass this scene can produce, in file order ("beauty", "ambient", ..., "zdepth").
+// Every pass this scene can produce, in file order ("beauty", "ambient", ..., "motion").
 std::vector<std::string> availablePasses(const Scene& scene);
-// The channel names a full render of this scene writes, in file order ("R", ..., "zdepth.Y").
+// The channel names a full render of this scene writes, in file order ("R", ..., "motion.v").
 std::vector<std::string> passChannels(const Scene& scene);
 
 // What render() allocates for its output: one float per pixel for each channel of the passes
