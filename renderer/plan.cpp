@@ -65,7 +65,12 @@ HitDemand firstHitDemand(const Scene& scene, unsigned needs, const std::vector<b
 
 Plan makePlan(const Scene& scene, const std::vector<std::string>& requested) {
   const std::vector<Layer> all = sceneLayers(scene);
-  const std::vector<bool> wanted = wantedLayers(all, requested);
+  std::vector<bool> wanted = wantedLayers(all, requested);
+  // A full render of a scene without curves leaves the motion pass out: in a still it is two
+  // planes of zeros. Asked for by name (a comp that reads motion on every shot), it is written.
+  if (requested.empty() && !scene.animated)
+    for (size_t i = 0; i < all.size(); ++i)
+      if (all[i].fixed && (all[i].fixed->needs & kNeedsMotion)) wanted[i] = false;
   Plan p;
   unsigned needs = kNeedsNothing;
   std::vector<bool> groupWanted(directLights(scene).size(), false);

@@ -48,7 +48,8 @@ Box renderDataWindow(const Scene& scene, const RenderOptions& options);
 
 // Every pass this scene can produce, in file order ("beauty", "ambient", ..., "motion").
 std::vector<std::string> availablePasses(const Scene& scene);
-// The channel names a full render of this scene writes, in file order ("R", ..., "motion.v").
+// The channel names this scene can produce, in file order ("R", ..., "motion.v"): what a full
+// render writes, but for a scene without curves, whose full render leaves motion out.
 std::vector<std::string> passChannels(const Scene& scene);
 
 // What render() allocates for its output: one float per pixel for each channel of the passes

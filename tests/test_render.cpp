@@ -363,8 +363,19 @@ TEST(Header, StoredWorldToNDCProjectsEachHitToItsPixelCentre) {
 }
 
 TEST(Passes, PassChannelsNamesExactlyWhatAFullRenderWrites) {
-  Scene scene = parseScene(baseScene(json::array({kAmbient, kPoint, kSpot}), 8, 6), "t.json");
-  EXPECT_EQ(passChannels(scene), render(scene, {}).image.channelNames());
+  json source = baseScene(json::array({kAmbient, kPoint, kSpot}), 8, 6);
+  const Scene still = parseScene(source, "t.json");
+  std::vector<std::string> channels = passChannels(still);
+  // A still's full render leaves out the motion pass, whose planes would all be 0.
+  ASSERT_GE(channels.size(), 2u);
+  EXPECT_EQ(std::vector<std::string>(channels.end() - 2, channels.end()),
+            (std::vector<std::string>{"motion.u", "motion.v"}));
+  channels.resize(channels.size() - 2);
+  EXPECT_EQ(channels, render(still, {}).image.channelNames());
+  // An animated scene's full render writes it.
+  source["camera"]["from"] = {{"keys", {{1, {0, 0, 5}}, {10, {1, 0, 5}}}}};
+  const Scene animated = parseScene(source, "t.json");
+  EXPECT_EQ(passChannels(animated), render(animated, {}).image.channelNames());
 }
 
 namespace {
