@@ -114,10 +114,11 @@ struct TileScratch {
 // write into the output planes.
 class FrameTracer {
  public:
-  FrameTracer(const Scene& scene, const Camera& cam, const Box& data, int spp, uint32_t seed, const Plan& plan,
-              const EmbreeScene& geometry, const Integrator& integrator, Planes& planes)
+  FrameTracer(const Scene& scene, const Camera& cam, const Box& full, const Box& data, int spp, uint32_t seed,
+              const Plan& plan, const EmbreeScene& geometry, const Integrator& integrator, Planes& planes)
       : scene_(scene),
         cam_(cam),
+        full_(full),
         data_(data),
         frame_(cam.frame()),
         spp_(spp),
@@ -143,16 +144,18 @@ class FrameTracer {
 
   // The plane index of display pixel (x, y), and the key its random generator is seeded from:
   // a frame pixel's key is its index in the frame, as without overscan, so the frame renders the
-  // same bits with or without a border; border pixels take keys above every frame index.
+  // same bits with or without a border; border pixels take keys above every frame index, from
+  // their index in the whole data window, so a band of it (--tile) seeds them as the whole does.
   size_t planeIndex(int x, int y) const { return size_t(y - data_.y0) * size_t(data_.width()) + size_t(x - data_.x0); }
   uint64_t rngKey(int x, int y) const {
     if (x >= 0 && y >= 0 && x < cam_.width && y < cam_.height) return uint64_t(y) * uint64_t(cam_.width) + uint64_t(x);
-    return (uint64_t(1) << 39) | uint64_t(planeIndex(x, y));
+    return (uint64_t(1) << 39) | (uint64_t(y - full_.y0) * uint64_t(full_.width()) + uint64_t(x - full_.x0));
   }
 
   const Scene& scene_;
   const Camera& cam_;
-  const Box data_;  // display coordinates; the camera's frame is [0, width) x [0, height)
+  const Box full_;  // the whole data window, display coordinates; the frame is [0, width) x [0, height)
+  const Box data_;  // what this render traces and holds: full_, or a band of it
   const CameraFrame frame_;
   const int spp_;
   const float invSpp_;
@@ -308,14 +311,31 @@ Box renderDataWindow(const Scene& scene, const RenderOptions& options) {
   return dataWindowOf(renderCamera(scene, options), overscanOf(scene, options));
 }
 
+Box tileWindow(const Box& data, int tile, int tiles) {
+  const int h = data.height();
+  if (tiles < 1 || tiles > h)
+    throw Error("--tile: the tile count N must be 1 to " + std::to_string(h) + " (the data window's rows), got " +
+                std::to_string(tiles));
+  if (tile < 0 || tile >= tiles)
+    throw Error("--tile: the tile index I must be 0 to " + std::to_string(tiles - 1) + " for " + std::to_string(tiles) +
+                " tiles, got " + std::to_string(tile));
+  const auto row = [&](int i) { return data.y0 + int(int64_t(i) * h / tiles); };
+  return {data.x0, row(tile), data.x1, row(tile + 1)};
+}
+
+Box renderTileWindow(const Scene& scene, const RenderOptions& options) {
+  return tileWindow(renderDataWindow(scene, options), options.tile, options.tiles);
+}
+
 uint64_t renderPlaneBytes(const Scene& scene, const RenderOptions& options) {
-  const Box data = renderDataWindow(scene, options);
+  const Box data = renderTileWindow(scene, options);
   return planeBytes(planeCount(makePlan(scene, options.passes)), uint64_t(data.width()), uint64_t(data.height()));
 }
 
 RenderResult render(const Scene& scene, const RenderOptions& options) {
   const Camera cam = renderCamera(scene, options);
-  const Box data = dataWindowOf(cam, overscanOf(scene, options));
+  const Box full = dataWindowOf(cam, overscanOf(scene, options));
+  const Box data = tileWindow(full, options.tile, options.tiles);
   const int spp = options.spp > 0 ? options.spp : scene.settings.spp;
   const Plan plan = makePlan(scene, options.passes);
   // Before the geometry is built and the tiles traced: the planes are the render's one large
@@ -339,7 +359,7 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
   const auto renderStart = std::chrono::steady_clock::now();
   const Integrator integrator(scene, geometry, textures, lights, ambientIntensity(scene));
   Planes planes = allocatePlanes(plan.layers, size_t(data.width()) * size_t(data.height()));
-  const FrameTracer tracer(scene, cam, data, spp, options.seed, plan, geometry, integrator, planes);
+  const FrameTracer tracer(scene, cam, full, data, spp, options.seed, plan, geometry, integrator, planes);
   const Counters count = traceTiles(tracer, options.threads, options.progress);
   stats.renderSeconds = secondsSince(renderStart);
   stats.primaryRays = count.primary;

@@ -20,6 +20,10 @@ struct RenderOptions {
   int width = 0, height = 0;        // 0: the camera's resolution
   int overscan = -1;                // pixels beyond the frame on each side; -1: settings.overscan
   int threads = 0;                  // 0: all cores
+  // Band `tile` of `tiles` (0-based): only the rows renderTileWindow gives are traced and held.
+  // Each pixel's samples depend on its place in the whole data window alone, so the bands of a
+  // frame put together are the whole render's bits.
+  int tile = 0, tiles = 1;
   bool progress = false;            // a progress line on stderr
   uint32_t seed = 0;
   std::string sceneFile;            // named in messages
@@ -45,6 +49,13 @@ struct RenderResult {
 // The data window a render with these options fills: the camera's frame grown by the overscan on
 // each side (display coordinates; the frame is [0, width) x [0, height)). Throws for a bad size.
 Box renderDataWindow(const Scene& scene, const RenderOptions& options);
+
+// Band `tile` of `tiles` of a data window: whole rows, rows [y0 + tile*h/tiles, y0 + (tile+1)*h/tiles)
+// with h its height, so bands differ by at most one row and cover it once. Throws naming --tile
+// unless 0 <= tile < tiles <= h (every band at least one row).
+Box tileWindow(const Box& data, int tile, int tiles);
+// The window a render with these options traces and returns: the data window, or its band.
+Box renderTileWindow(const Scene& scene, const RenderOptions& options);
 
 // Every pass this scene can produce, in file order ("beauty", "ambient", ..., "zdepth").
 std::vector<std::string> availablePasses(const Scene& scene);
