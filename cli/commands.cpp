@@ -3,6 +3,7 @@
 #include "core/camera.h"
 #include "core/error.h"
 #include "core/frames.h"
+#include "core/header_keys.h"
 #include "core/image_io.h"
 #include "core/json_reader.h"
 #include "core/memory.h"
@@ -10,6 +11,8 @@
 #include "core/shading/model.h"
 #include "renderer/render.h"
 #include "renderer/textures.h"
+
+#include <nlohmann/json.hpp>
 
 #include <cctype>
 #include <cmath>
@@ -82,8 +85,22 @@ bool parseSize(const std::string& text, int& width, int& height) {
   return side(text.substr(0, x), width) && side(text.substr(x + 1), height);
 }
 
+// I/N, two decimal integers of at most 7 digits; the ranges are checked by the caller.
+bool parseTile(const std::string& text, int& tile, int& tiles) {
+  const size_t slash = text.find('/');
+  if (slash == std::string::npos) return false;
+  auto number = [](const std::string& digits, int& out) {
+    if (digits.empty() || digits.size() > 7) return false;
+    for (char c : digits)
+      if (!std::isdigit(static_cast<unsigned char>(c))) return false;
+    out = std::stoi(digits);
+    return true;
+  };
+  return number(text.substr(0, slash), tile) && number(text.substr(slash + 1), tiles);
+}
+
 struct RenderArgs {
-  std::string scene, output, passes, size, preview, compression = "zip", frames;
+  std::string scene, output, passes, size, preview, compression = "zip", frames, tile;
   int spp = 0, threads = 0;
   std::optional<int> frame;
   bool half = false, quiet = false;
@@ -120,6 +137,15 @@ RenderOptions renderOptions(const RenderArgs& a) {
     bool hasBeauty = false;
     for (const auto& p : opt.passes) hasBeauty = hasBeauty || p == "beauty";
     if (!hasBeauty) throw Error("--preview shows the beauty, so --passes must include 'beauty'");
+  }
+  if (!a.tile.empty()) {
+    if (!parseTile(a.tile, opt.tile, opt.tiles))
+      throw Error("--tile: expected I/N, the tile index I (from 0) of N horizontal bands, got \"" + clipInput(a.tile) + "\"");
+    if (opt.tiles < 1) throw Error("--tile: the tile count N must be 1 or more, got " + std::to_string(opt.tiles));
+    if (opt.tile >= opt.tiles)
+      throw Error("--tile: the tile index I must be 0 to " + std::to_string(opt.tiles - 1) + " for " +
+                  std::to_string(opt.tiles) + " tiles, got " + std::to_string(opt.tile));
+    if (!a.preview.empty()) throw Error("--tile: a tile has no --preview (merge the tiles, then preview the frame)");
   }
   opt.sceneFile = a.scene;
   return opt;
@@ -194,6 +220,13 @@ int runRender(const RenderArgs& a) {
     if (frames.size() > 1 && !a.quiet) std::fprintf(stderr, "prism: frame %d -> %s\n", *frame, out.exr.c_str());
     RenderResult r = render(scene, opt);
     reportNonFinite(r.image, a.scene);
+    if (opt.tiles > 1 || !a.tile.empty()) {
+      const Box full = renderDataWindow(scene, opt);
+      r.image.attributes[header::kTile] =
+          nlohmann::json{{"tile", opt.tile}, {"tiles", opt.tiles}, {"window", {full.x0, full.y0, full.x1, full.y1}},
+                         {"compression", a.compression}, {"half", a.half}}
+              .dump();
+    }
     auto tw = std::chrono::steady_clock::now();
     writeExr(r.image, out.exr, wo);
     const double writeSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tw).count();
@@ -334,6 +367,9 @@ void addRenderCommand(CLI::App& app) {
       ->check(CLI::Range(-kMaxFrame, kMaxFrame));
   c->add_option("--frames", args->frames,
                 "render these frames, A-B[xS] or a comma list; -o (and --preview) then need ####, @@@@ or %04d");
+  c->add_option("--tile", args->tile,
+                "render only tile I of N (from 0): horizontal bands of whole rows of the data window; "
+                "prism merge-tiles puts them together");
   c->add_flag("-q,--quiet", args->quiet, "no progress line");
   actions()[c] = [args] { return runRender(*args); };
 }

@@ -13,6 +13,8 @@ void addModelsCommand(CLI::App& app);
 void addRunCommand(CLI::App& app);
 void addGraphCommand(CLI::App& app);
 void addNodesCommand(CLI::App& app);
+// The tiles of prism render --tile put back together (cli/tiles.cpp).
+void addMergeTilesCommand(CLI::App& app);
 // Frame sequences on Slurm (cli/farm.cpp).
 void addFarmCommand(CLI::App& app);
 // Other command files register the function that runs their subcommand.

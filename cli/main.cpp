@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   prism::cli::addRunCommand(app);
   prism::cli::addGraphCommand(app);
   prism::cli::addNodesCommand(app);
+  prism::cli::addMergeTilesCommand(app);
   prism::cli::addFarmCommand(app);
   try {
     app.parse(argc, argv);

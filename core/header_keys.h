@@ -15,6 +15,10 @@ inline constexpr const char* kLights = "prism:lights";        // the scene's lig
 // What a graph's write node wrote the file from: its node hash (op, parameters, inputs, their
 // files' stamps), so `prism run --skip-existing` can tell a finished frame from a stale one.
 inline constexpr const char* kGraphHash = "prism:graphHash";
+// A band of a frame written by `prism render --tile I/N`: JSON {"tile", "tiles", "window" (the whole
+// data window, [x0, y0, x1, y1]), "compression", "half"}, what `prism merge-tiles` needs to check
+// the bands and write the frame as the whole render would. The merged frame does not carry it.
+inline constexpr const char* kTile = "prism:tile";
 // The frame an animated scene was rendered at.
 inline constexpr const char* kFrame = "prism:frame";
 
