@@ -1,4 +1,4 @@
-// prism farm against a real Slurm (issue 13): scripts/local-slurm.sh starts munged, slurmctld and
+// prism farm against a real Slurm (issue 13): scripts/slurm-local.sh starts munged, slurmctld and
 // slurmd on this machine, on ports of their own, and the test submits, watches and resubmits job
 // arrays through sbatch and squeue as a user would. No scheduler is imitated.
 #include "core/image_io.h"
@@ -24,14 +24,15 @@ class Farm : public ::testing::Test {
   void SetUp() override {
     if (geteuid() != 0) GTEST_SKIP() << "slurmd starts jobs as their user and must run as root";
     dir_ = test::scratchDir();
-    const std::string start = "bash " + test::sourcePath("scripts/local-slurm.sh") + " start " + dir_ + "/slurm > " +
-                              dir_ + "/slurm-start.log 2>&1";
+    // --owner: the cluster stops itself should this process die before TearDown.
+    const std::string start = "bash " + test::sourcePath("scripts/slurm-local.sh") + " start " + dir_ + "/slurm --owner " +
+                              std::to_string(getpid()) + " > " + dir_ + "/slurm-start.log 2>&1";
     ASSERT_EQ(shell(start), 0) << test::readText(dir_ + "/slurm-start.log");
     setenv("SLURM_CONF", (dir_ + "/slurm/slurm.conf").c_str(), 1);
     setenv("PRISM_FARM_DIR", (dir_ + "/registry").c_str(), 1);
   }
   void TearDown() override {
-    if (!dir_.empty()) shell("bash " + test::sourcePath("scripts/local-slurm.sh") + " stop " + dir_ + "/slurm > /dev/null 2>&1");
+    if (!dir_.empty()) shell("bash " + test::sourcePath("scripts/slurm-local.sh") + " stop " + dir_ + "/slurm > /dev/null 2>&1");
     unsetenv("SLURM_CONF");
     unsetenv("PRISM_FARM_DIR");
   }
