@@ -15,9 +15,12 @@
 
 #include "core/error.h"
 #include "core/frames.h"
+#include "core/header_keys.h"
 #include "core/image_io.h"
 #include "core/json_reader.h"
 #include "core/output_path.h"
+#include "renderer/render.h"
+#include "renderer/scene.h"
 
 #include <nlohmann/json.hpp>
 
@@ -47,7 +50,7 @@ namespace {
 struct FarmArgs {
   std::string input, frames, outDir = "out", output, partition, job;
   std::vector<std::string> sets;
-  int chunk = 10;
+  int chunk = 10, tiles = 0, maxRunning = 0;
   bool dryRun = false, wait = false;
 };
 
@@ -134,13 +137,72 @@ std::vector<std::string> chunksOf(const std::vector<int>& frames, int chunk) {
   return out;
 }
 
-std::string batchScript(const json& job, const std::vector<std::string>& chunks) {
+// Written last and renamed, so a status file is never half there.
+std::string statusTrailer(const std::string& dir) {
+  return "echo $rc > " + shellQuoted(dir + "/status") + "/.${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}.rc && mv " +
+         shellQuoted(dir + "/status") + "/.${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}.rc " +
+         shellQuoted(dir + "/status") + "/${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}.rc\nexit $rc\n";
+}
+
+std::string scriptHead(const json& job, const std::string& name, const std::string& what, size_t tasks) {
   const std::string dir = job["dir"];
-  std::string s = "#!/bin/bash\n# Written by prism farm submit: one array task per chunk of frames.\n";
-  s += "#SBATCH --job-name=" + shellQuoted("prism-" + job["name"].get<std::string>()) + "\n";
-  s += "#SBATCH --array=0-" + std::to_string(chunks.size() - 1) + "\n";
+  std::string s = "#!/bin/bash\n# Written by prism farm submit: " + what + "\n";
+  s += "#SBATCH --job-name=" + shellQuoted(name) + "\n";
+  // %N: Slurm runs at most N of the array's tasks at once.
+  const int limit = job.value("max_running", 0);
+  s += "#SBATCH --array=0-" + std::to_string(tasks - 1) + (limit > 0 ? "%" + std::to_string(limit) : "") + "\n";
   s += "#SBATCH --output=" + dir + "/logs/%A_%a.log\n";
   if (!job["partition"].get<std::string>().empty()) s += "#SBATCH --partition=" + job["partition"].get<std::string>() + "\n";
+  return s;
+}
+
+// The band of a tiled scene's frame, in the job folder: tiles/<I>/<the output's file name>.
+std::string tilePath(const json& job, int tile) {
+  return job["dir"].get<std::string>() + "/tiles/" + std::to_string(tile) + "/" +
+         fs::path(job["output"].get<std::string>()).filename().string();
+}
+
+// A tiled scene: one task per chunk and tile (task = chunk * tiles + tile), each rendering its
+// band of the chunk's frames; the merge script, one task per chunk, runs after all of them.
+std::string tileScript(const json& job, const std::vector<std::string>& chunks) {
+  const int tiles = job["tiles"];
+  std::string s = scriptHead(job, "prism-" + job["name"].get<std::string>() + "-tiles",
+                             "one array task per chunk of frames and tile (task = chunk * " + std::to_string(tiles) +
+                                 " + tile).",
+                             chunks.size() * size_t(tiles));
+  s += "set -u\nchunks=(";
+  for (const auto& c : chunks) s += " " + c;
+  s += " )\n";
+  s += "tile=$((SLURM_ARRAY_TASK_ID % " + std::to_string(tiles) + "))\n";
+  s += "frames=${chunks[$((SLURM_ARRAY_TASK_ID / " + std::to_string(tiles) + "))]}\n";
+  s += "echo \"prism farm: task $SLURM_ARRAY_TASK_ID of job $SLURM_ARRAY_JOB_ID on $(hostname): frames $frames, tile "
+       "$tile of " + std::to_string(tiles) + "\"\n";
+  const std::string tileDir = job["dir"].get<std::string>() + "/tiles";
+  s += shellQuoted(job["prism"]) + " render " + shellQuoted(job["scene"]) + " --frames \"$frames\" --tile \"$tile/" +
+       std::to_string(tiles) + "\" -q -o " + shellQuoted(tileDir) + "/$tile/" +
+       shellQuoted(fs::path(job["output"].get<std::string>()).filename().string()) + "\nrc=$?\n";
+  return s + statusTrailer(job["dir"]);
+}
+
+std::string mergeScript(const json& job, const std::vector<std::string>& chunks) {
+  const int tiles = job["tiles"];
+  std::string s = scriptHead(job, "prism-" + job["name"].get<std::string>() + "-merge",
+                             "one array task per chunk of frames, merging its tiles.", chunks.size());
+  s += "set -u\nchunks=(";
+  for (const auto& c : chunks) s += " " + c;
+  s += " )\n";
+  s += "frames=${chunks[$SLURM_ARRAY_TASK_ID]}\n";
+  s += "echo \"prism farm: merge task $SLURM_ARRAY_TASK_ID of job $SLURM_ARRAY_JOB_ID on $(hostname): frames "
+       "$frames\"\n";
+  s += shellQuoted(job["prism"]) + " merge-tiles -q --frames \"$frames\" -o " + shellQuoted(job["output"]);
+  for (int t = 0; t < tiles; ++t) s += " " + shellQuoted(tilePath(job, t));
+  s += "\nrc=$?\n";
+  return s + statusTrailer(job["dir"]);
+}
+
+std::string batchScript(const json& job, const std::vector<std::string>& chunks) {
+  std::string s = scriptHead(job, "prism-" + job["name"].get<std::string>(), "one array task per chunk of frames.",
+                             chunks.size());
   s += "set -u\nchunks=(";
   for (const auto& c : chunks) s += " " + c;
   s += " )\n";
@@ -150,41 +212,96 @@ std::string batchScript(const json& job, const std::vector<std::string>& chunks)
                     " --skip-existing --skip-bad-frames --out-dir " + shellQuoted(job["out_dir"]);
   for (const auto& set : job["sets"]) run += " --set " + shellQuoted(set);
   s += run + "\nrc=$?\n";
-  // Written last and renamed, so a status file is never half there.
-  s += "echo $rc > " + shellQuoted(dir + "/status") + "/.${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}.rc && mv " +
-       shellQuoted(dir + "/status") + "/.${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}.rc " + shellQuoted(dir + "/status") +
-       "/${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}.rc\nexit $rc\n";
-  return s;
+  return s + statusTrailer(job["dir"]);
 }
 
-// Submits `chunks` as one array job; returns its id ("" for a dry run) and records it in the job.
-// With `wait`, `failed` tells whether any task failed.
-std::string submit(json& job, const std::vector<std::string>& chunks, bool dryRun, bool wait, bool& failed) {
-  failed = false;
-  const std::string dir = job["dir"];
-  const std::string script = dir + "/job" + (job["submissions"].empty() ? "" : "-" + std::to_string(job["submissions"].size())) + ".sh";
-  writeTextAtomically(script, batchScript(job, chunks));
-  fs::permissions(script, fs::perms::owner_all | fs::perms::group_read | fs::perms::others_read);
-  const std::string command = "sbatch --parsable" + std::string(wait ? " --wait" : "") + " " + shellQuoted(script);
-  if (dryRun) {
-    std::printf("%s\n# would run: %s\n", batchScript(job, chunks).c_str(), command.c_str());
-    return "";
-  }
+// Runs an sbatch --parsable command; returns the job id, or throws naming the script.
+std::string sbatch(const std::string& command, const std::string& script, int& status) {
   // --wait prints the id only when the job ends, so the record is written from a second query.
   const Command r = runCommand(command);
+  status = r.status;
   std::string id = trimmed(r.output);
   if (auto nl = id.rfind('\n'); nl != std::string::npos) id = id.substr(nl + 1);
   if (auto semi = id.find(';'); semi != std::string::npos) id = id.substr(0, semi);  // "id;cluster"
   bool numeric = !id.empty();
   for (char c : id) numeric = numeric && std::isdigit(static_cast<unsigned char>(c));
   if (!numeric) throw Error(script + ": sbatch failed (status " + std::to_string(r.status) + "): " + clipInput(trimmed(r.output)));
-  job["submissions"].push_back({{"job", id}, {"chunks", chunks}, {"script", script}});
+  return id;
+}
+
+std::string writeScript(const json& job, const std::string& stem, const std::string& text) {
+  const std::string dir = job["dir"];
+  const std::string script = dir + "/" + stem + (job["submissions"].empty() ? "" : "-" + std::to_string(job["submissions"].size())) + ".sh";
+  writeTextAtomically(script, text);
+  fs::permissions(script, fs::perms::owner_all | fs::perms::group_read | fs::perms::others_read);
+  return script;
+}
+
+void record(json& job, const json& submission, const std::vector<std::string>& ids) {
+  const std::string dir = job["dir"];
+  job["submissions"].push_back(submission);
   writeTextAtomically(dir + "/job.json", job.dump(2) + "\n");
   fs::create_directories(registryDir());
-  writeTextAtomically(registryDir() + "/" + id + ".json", dir + "/job.json\n");
-  failed = wait && r.status != 0;
+  for (const auto& id : ids) writeTextAtomically(registryDir() + "/" + id + ".json", dir + "/job.json\n");
+}
+
+// Submits `chunks` as one array job; returns its id ("" for a dry run) and records it in the job.
+// With `wait`, `failed` tells whether any task failed.
+std::string submitFrames(json& job, const std::vector<std::string>& chunks, bool dryRun, bool wait, bool& failed) {
+  failed = false;
+  const std::string script = writeScript(job, "job", batchScript(job, chunks));
+  const std::string command = "sbatch --parsable" + std::string(wait ? " --wait" : "") + " " + shellQuoted(script);
+  if (dryRun) {
+    std::printf("%s\n# would run: %s\n", batchScript(job, chunks).c_str(), command.c_str());
+    return "";
+  }
+  int status = 0;
+  const std::string id = sbatch(command, script, status);
+  record(job, {{"job", id}, {"chunks", chunks}, {"script", script}}, {id});
+  failed = wait && status != 0;
   if (failed) std::fprintf(stderr, "prism: farm job %s ended with failed tasks (see prism farm status %s)\n", id.c_str(), id.c_str());
   return id;
+}
+
+// A tiled scene: the tiles' array job, then the merge's, which Slurm holds until every tile task
+// has ended well (afterok) and cancels if one failed (--kill-on-invalid-dep), rather than leaving
+// it pending for ever. The merge job's id is the one printed and recorded: its tasks say whether
+// a chunk's frames are whole. Returns it ("" for a dry run).
+std::string submitTiles(json& job, const std::vector<std::string>& chunks, bool dryRun, bool wait, bool& failed) {
+  failed = false;
+  const std::string tiles = writeScript(job, "tiles", tileScript(job, chunks));
+  const std::string merge = writeScript(job, "merge", mergeScript(job, chunks));
+  const std::string first = "sbatch --parsable " + shellQuoted(tiles);
+  const auto second = [&](const std::string& id) {
+    return "sbatch --parsable --dependency=afterok:" + id + " --kill-on-invalid-dep=yes" + (wait ? " --wait" : "") +
+           " " + shellQuoted(merge);
+  };
+  if (dryRun) {
+    std::printf("%s\n# would run: %s\n%s\n# would run: %s\n", tileScript(job, chunks).c_str(), first.c_str(),
+                mergeScript(job, chunks).c_str(), second("<the tiles' job id>").c_str());
+    return "";
+  }
+  int status = 0;
+  const std::string tilesId = sbatch(first, tiles, status);
+  std::string mergeId;
+  try {
+    mergeId = sbatch(second(tilesId), merge, status);
+  } catch (const Error&) {
+    runCommand("scancel " + tilesId);  // tiles nobody would merge
+    throw;
+  }
+  record(job, {{"job", mergeId}, {"chunks", chunks}, {"script", merge}, {"tiles_job", tilesId}, {"tiles_script", tiles}},
+         {mergeId, tilesId});
+  failed = wait && status != 0;
+  if (failed)
+    std::fprintf(stderr, "prism: farm job %s (tiles %s) ended with failed tasks (see prism farm status %s)\n",
+                 mergeId.c_str(), tilesId.c_str(), mergeId.c_str());
+  return mergeId;
+}
+
+std::string submit(json& job, const std::vector<std::string>& chunks, bool dryRun, bool wait, bool& failed) {
+  return job.value("tiles", 0) > 0 ? submitTiles(job, chunks, dryRun, wait, failed)
+                                   : submitFrames(job, chunks, dryRun, wait, failed);
 }
 
 GraphArgs graphArgs(const json& job) {
@@ -209,12 +326,34 @@ int runSubmit(const FarmArgs& a) {
   const std::string dir = outDir + "/farm/" + name + "-" + stamp + "-" + std::to_string(getpid());
   fs::create_directories(dir + "/logs");
   fs::create_directories(dir + "/status");
-  const std::string graph = scene ? graphForScene(a, dir) : fs::absolute(a.input).string();
-  json job = {{"name", name},       {"dir", dir},           {"graph", graph},       {"out_dir", outDir},
-              {"prism", selfPath()}, {"frames", frames},     {"chunk", a.chunk},     {"sets", a.sets},
-              {"partition", a.partition}, {"submissions", json::array()}};
-  // The graph is validated here, on the first frame, so a typo fails now and not on every node.
-  loadFor(graphArgs(job), frames.front());
+  json job = {{"name", name},         {"dir", dir},       {"out_dir", outDir}, {"prism", selfPath()},
+              {"frames", frames},     {"chunk", a.chunk}, {"sets", a.sets},    {"partition", a.partition},
+              {"max_running", a.maxRunning}, {"submissions", json::array()}};
+  if (a.tiles > 0) {
+    // Tiles bypass the graph: each task is prism render --tile, and the merge writes the frame.
+    if (!scene) throw Error(a.input + ": --tiles splits the frames of a scene; a graph is run whole");
+    if (!a.sets.empty()) throw Error("--set: not with --tiles (it sets graph parameters; a tiled scene runs no graph)");
+    if (!hasFramePattern(fs::path(a.output).filename().string()))
+      throw Error(a.output + ": with --tiles the file name itself needs the frame number pattern (the tiles take it)");
+    job["scene"] = fs::absolute(a.input).string();
+    job["output"] = fs::absolute(a.output).lexically_normal().string();
+    job["tiles"] = a.tiles;
+    // Validated here, on the first frame: a typo, or more tiles than the frame has rows, fails now.
+    RenderOptions opt;
+    opt.tile = 0;
+    opt.tiles = a.tiles;
+    const Scene first = loadScene(a.input, frames.front());
+    try {
+      renderTileWindow(first, opt);
+    } catch (const Error& e) {
+      const std::string m = e.what();
+      throw Error(a.input + ": --tiles" + m.substr(m.find(':')));  // the flag of this command, not render's --tile
+    }
+  } else {
+    job["graph"] = scene ? graphForScene(a, dir) : fs::absolute(a.input).string();
+    // The graph is validated here, on the first frame, so a typo fails now and not on every node.
+    loadFor(graphArgs(job), frames.front());
+  }
   bool failed = false;
   const std::string id = submit(job, chunksOf(frames, a.chunk), a.dryRun, a.wait, failed);
   if (!id.empty()) std::printf("%s\n", id.c_str());
@@ -258,15 +397,23 @@ FrameStates frameStates(const json& job) {
     }
   }
   FrameStates out;
-  const GraphArgs g = graphArgs(job);
+  const bool tiled = job.value("tiles", 0) > 0;
+  const GraphArgs g = tiled ? GraphArgs{} : graphArgs(job);
   for (const auto& fj : job["frames"]) {
     const int f = fj;
     const std::string state = taskState.count(f) ? taskState[f] : "";
     bool current = false;
-    try {
-      current = outputsCurrent(loadFor(g, f));
-    } catch (const Error&) {
-      current = false;  // an input frame missing now: not done
+    if (tiled) {
+      // A merged frame is a render's file (it has the scene's materials) that is no tile; there is
+      // no graph hash to compare, so a frame is done once merged, whatever changed since.
+      const std::string file = framePath(job["output"].get<std::string>(), f);
+      current = readExrStringAttribute(file, header::kMaterials) && !readExrStringAttribute(file, header::kTile);
+    } else {
+      try {
+        current = outputsCurrent(loadFor(g, f));
+      } catch (const Error&) {
+        current = false;  // an input frame missing now: not done
+      }
     }
     if (current) out.done.push_back(f);
     else if (state == "RUNNING") out.running.push_back(f);
@@ -283,7 +430,9 @@ int runStatus(const FarmArgs& a) {
   const auto line = [](const char* what, const std::vector<int>& frames) {
     std::printf("%-8s %5zu  %s\n", what, frames.size(), formatFrameRange(frames).c_str());
   };
-  std::printf("job %s: %s, %zu frames, logs in %s/logs\n", a.job.c_str(), job["graph"].get<std::string>().c_str(),
+  const std::string what = job.contains("graph") ? job["graph"].get<std::string>()
+                                                 : job["scene"].get<std::string>() + " in " + std::to_string(job["tiles"].get<int>()) + " tiles";
+  std::printf("job %s: %s, %zu frames, logs in %s/logs\n", a.job.c_str(), what.c_str(),
               job["frames"].size(), job["dir"].get<std::string>().c_str());
   line("done", s.done);
   line("running", s.running);
@@ -326,7 +475,13 @@ void addFarmCommand(CLI::App& app) {
   s->add_option("--out-dir", a->outDir, "folder for relative output names and the job folder (default: out)");
   s->add_option("-o,--output", a->output, "for a scene: the EXR each frame renders to, with ####");
   s->add_option("--partition", a->partition, "Slurm partition");
+  s->add_option("--max-running", a->maxRunning, "run at most N of the array's tasks at once (sbatch --array=...%N)")
+      ->check(CLI::Range(1, 1000000));
   s->add_option("--set", a->sets, "as prism run --set; {frame} is each task's frame");
+  s->add_option("--tiles", a->tiles,
+                "for a scene: split each frame into N bands, one task per band and chunk, and merge them in a "
+                "job that runs after (prism render --tile, prism merge-tiles)")
+      ->check(CLI::Range(1, kMaxResolution));
   s->add_flag("--dry-run", a->dryRun, "print the batch script and the sbatch command, submit nothing");
   s->add_flag("--wait", a->wait, "return when the job has ended (sbatch --wait)");
   registerAction(s, [a] { return runSubmit(*a); });

@@ -55,6 +55,19 @@ class Farm : public ::testing::Test {
   std::string dir_;
 };
 
+// An animated scene with every random draw (several samples, a soft light) and an overscan border.
+json tiledScene() {
+  return json{{"prism_scene", 1},
+         {"camera", {{"from", {0, 1, 5}}, {"to", {0, 0.5, 0}}, {"resolution", {20, 15}}}},
+         {"settings", {{"frames", {1, 2}}, {"spp", 4}, {"overscan", 1}}},
+         {"materials", {{"m", {{"model", "plastic"}}}}},
+         {"lights", {{{"type", "point"}, {"name", "key"},
+                      {"from", {{"keys", {{1, {2, 3, 3}}, {2, {-2, 3, 1}}}}}},
+                      {"intensity", 10}, {"radius", 0.3}}}},
+         {"objects", {{{"type", "sphere"}, {"center", {0, 0.5, 0}}, {"radius", 0.5}, {"material", "m"}},
+                      {{"type", "plane"}, {"material", "m"}}}}};
+}
+
 std::string lastLine(const std::string& text) {
   std::string t = text;
   while (!t.empty() && t.back() == '\n') t.pop_back();
@@ -126,4 +139,56 @@ TEST_F(Farm, DryRunWritesAScriptOfAbsolutePathsAndSubmitsNothing) {
                               + dir_ + "/still.exr", 60);
   EXPECT_EQ(scene.status, 2);
   EXPECT_NE(scene.output.find("still.exr: --output needs a frame number pattern"), std::string::npos) << scene.output;
+}
+
+// A frame split into four bands on the farm, merged by the dependent job, is the whole frame's file.
+TEST_F(Farm, TiledFramesMergeToTheWholeRenderByteForByte) {
+  const std::string scene = dir_ + "/scene.json";
+  test::writeText(scene, tiledScene().dump());
+  const std::string out = dir_ + "/out";
+  auto submit = test::runPrism("farm submit " + scene + " -o " + out + "/beauty.####.exr --frames 1-2 --chunk 1 "
+                               "--tiles 4 --out-dir " + out + " --wait", 180);
+  ASSERT_EQ(submit.status, 0) << submit.output;
+  const std::string job = lastLine(submit.output);
+  // Two chunks of four bands: eight tile tasks and two merge tasks, one log each.
+  size_t logs = 0;
+  for (const auto& d : fs::directory_iterator(fs::path(out) / "farm"))
+    for (const auto& l : fs::directory_iterator(d.path() / "logs")) {
+      (void)l;
+      ++logs;
+    }
+  EXPECT_EQ(logs, 10u);
+  for (int f : {1, 2}) {
+    const std::string whole = dir_ + "/whole." + std::to_string(f) + ".exr";
+    auto r = test::runPrism("render " + scene + " --frame " + std::to_string(f) + " -q -o " + whole, 120);
+    ASSERT_EQ(r.status, 0) << r.output;
+    char name[32];
+    std::snprintf(name, sizeof name, "/beauty.%04d.exr", f);
+    ASSERT_TRUE(fs::exists(out + name)) << name << "\n" << submit.output;
+    EXPECT_EQ(test::readText(whole), test::readText(out + name)) << name;
+  }
+  auto status = test::runPrism("farm status " + job, 60);
+  EXPECT_EQ(status.status, 0) << status.output;
+  EXPECT_NE(status.output.find("done         2  1-2"), std::string::npos) << status.output;
+}
+
+TEST_F(Farm, TiledDryRunChainsTheMergeAfterTheTiles) {
+  const std::string scene = dir_ + "/scene.json";
+  json small = tiledScene();
+  small["camera"]["resolution"] = {8, 6};
+  small["settings"]["overscan"] = 0;
+  test::writeText(scene, small.dump());
+  auto dry = test::runPrism("farm submit " + scene + " -o " + dir_ + "/out/b.####.exr --frames 1-5 --chunk 2 --tiles 3 "
+                            "--out-dir " + dir_ + "/out --dry-run", 60);
+  ASSERT_EQ(dry.status, 0) << dry.output;
+  EXPECT_NE(dry.output.find("#SBATCH --array=0-8"), std::string::npos) << dry.output;  // 3 chunks x 3 tiles
+  EXPECT_NE(dry.output.find("#SBATCH --array=0-2"), std::string::npos) << dry.output;  // 3 merges
+  EXPECT_NE(dry.output.find("--dependency=afterok:<the tiles' job id> --kill-on-invalid-dep=yes"), std::string::npos)
+      << dry.output;
+  EXPECT_NE(dry.output.find("--tile \"$tile/3\""), std::string::npos) << dry.output;
+  // More bands than the frame has rows is refused before anything is written for Slurm.
+  auto many = test::runPrism("farm submit " + scene + " -o " + dir_ + "/out/b.####.exr --frames 1 --tiles 7 "
+                             "--out-dir " + dir_ + "/out --dry-run", 60);
+  EXPECT_EQ(many.status, 2);
+  EXPECT_NE(many.output.find("scene.json: --tiles: the tile count N must be 1 to 6"), std::string::npos) << many.output;
 }
