@@ -193,10 +193,19 @@ std::string mergeScript(const json& job, const std::vector<std::string>& chunks)
   s += " )\n";
   s += "frames=${chunks[$SLURM_ARRAY_TASK_ID]}\n";
   s += "echo \"prism farm: merge task $SLURM_ARRAY_TASK_ID of job $SLURM_ARRAY_JOB_ID on $(hostname): frames "
-       "$frames\"\n";
-  s += shellQuoted(job["prism"]) + " merge-tiles -q --frames \"$frames\" -o " + shellQuoted(job["output"]);
+       "$frames, tiles of job $PRISM_TILES_JOB\"\n";
+  // The job runs after every tile task has ended (afterany), well or not; each merge task merges
+  // only if its own chunk's tile tasks all ended well, so one bad frame fails its chunk alone.
+  const std::string status = shellQuoted(job["dir"].get<std::string>() + "/status");
+  s += "ok=1\nfor ((i = 0; i < " + std::to_string(tiles) + "; i++)); do\n";
+  s += "  task=${PRISM_TILES_JOB}_$((SLURM_ARRAY_TASK_ID * " + std::to_string(tiles) + " + i))\n";
+  s += "  if [[ \"$(cat " + status + "/$task.rc 2>/dev/null)\" != 0 ]]; then\n";
+  s += "    echo \"prism farm: tile task $task did not end well (see its log): frames $frames not merged\" >&2\n";
+  s += "    ok=0\n  fi\ndone\n";
+  s += "if [[ $ok == 1 ]]; then\n  " + shellQuoted(job["prism"]) + " merge-tiles -q --frames \"$frames\" -o " +
+       shellQuoted(job["output"]);
   for (int t = 0; t < tiles; ++t) s += " " + shellQuoted(tilePath(job, t));
-  s += "\nrc=$?\n";
+  s += "\n  rc=$?\nelse\n  rc=1\nfi\n";
   return s + statusTrailer(job["dir"]);
 }
 
@@ -264,17 +273,18 @@ std::string submitFrames(json& job, const std::vector<std::string>& chunks, bool
 }
 
 // A tiled scene: the tiles' array job, then the merge's, which Slurm holds until every tile task
-// has ended well (afterok) and cancels if one failed (--kill-on-invalid-dep), rather than leaving
-// it pending for ever. The merge job's id is the one printed and recorded: its tasks say whether
-// a chunk's frames are whole. Returns it ("" for a dry run).
+// has ended. Not afterok: one failed tile would then cancel the merge of every chunk, frames whose
+// tiles are fine included; with afterany each merge task checks its own chunk's tile tasks. The
+// merge job's id is the one printed and recorded: its tasks say whether a chunk's frames are
+// whole. Returns it ("" for a dry run).
 std::string submitTiles(json& job, const std::vector<std::string>& chunks, bool dryRun, bool wait, bool& failed) {
   failed = false;
   const std::string tiles = writeScript(job, "tiles", tileScript(job, chunks));
   const std::string merge = writeScript(job, "merge", mergeScript(job, chunks));
   const std::string first = "sbatch --parsable " + shellQuoted(tiles);
   const auto second = [&](const std::string& id) {
-    return "sbatch --parsable --dependency=afterok:" + id + " --kill-on-invalid-dep=yes" + (wait ? " --wait" : "") +
-           " " + shellQuoted(merge);
+    return "sbatch --parsable --dependency=afterany:" + id + " --export=ALL,PRISM_TILES_JOB=" + id +
+           (wait ? " --wait" : "") + " " + shellQuoted(merge);
   };
   if (dryRun) {
     std::printf("%s\n# would run: %s\n%s\n# would run: %s\n", tileScript(job, chunks).c_str(), first.c_str(),

@@ -172,6 +172,47 @@ TEST_F(Farm, TiledFramesMergeToTheWholeRenderByteForByte) {
   EXPECT_NE(status.output.find("done         2  1-2"), std::string::npos) << status.output;
 }
 
+// A frame whose tiles fail fails its own chunk's merge; the other chunks merge, and resubmit
+// renders only the failed frame again.
+TEST_F(Farm, AFailedTileFailsItsChunkAloneAndResubmitRedoesIt) {
+  json s = tiledScene();
+  s["settings"]["frames"] = {1, 3};
+  s["settings"]["spp"] = 1;
+  // At frame 2 the sphere's radius is below zero: every tile task of frame 2 is refused.
+  s["objects"][0]["radius"] = {{"keys", {{1, 0.5}, {2, -1}, {3, 0.5}}}, {"interp", "step"}};
+  const std::string scene = dir_ + "/scene.json", out = dir_ + "/out";
+  test::writeText(scene, s.dump());
+  auto submit = test::runPrism("farm submit " + scene + " -o " + out + "/beauty.####.exr --frames 1-3 --chunk 1 "
+                               "--tiles 2 --out-dir " + out + " --wait", 180);
+  ASSERT_EQ(submit.status, 1) << submit.output;
+  const std::string job = lastLine(submit.output);
+  EXPECT_TRUE(fs::exists(out + "/beauty.0001.exr"));
+  EXPECT_FALSE(fs::exists(out + "/beauty.0002.exr"));
+  EXPECT_TRUE(fs::exists(out + "/beauty.0003.exr"));
+  auto status = test::runPrism("farm status " + job, 60);
+  EXPECT_EQ(status.status, 1) << status.output;
+  EXPECT_NE(status.output.find("done         2  1,3"), std::string::npos) << status.output;
+  EXPECT_NE(status.output.find("failed       1  2"), std::string::npos) << status.output;
+  // The merge task says why it did not merge.
+  bool said = false;
+  for (const auto& d : fs::directory_iterator(fs::path(out) / "farm"))
+    for (const auto& l : fs::directory_iterator(d.path() / "logs"))
+      said = said || test::readText(l.path()).find("did not end well (see its log): frames 2 not merged") != std::string::npos;
+  EXPECT_TRUE(said);
+
+  // Fixed, the one failed frame is rendered and merged again, and is the whole render's file.
+  s["objects"][0]["radius"] = 0.5;
+  test::writeText(scene, s.dump());
+  const auto frame1Time = fs::last_write_time(out + "/beauty.0001.exr");
+  auto resubmit = test::runPrism("farm resubmit " + job + " --wait", 180);
+  ASSERT_EQ(resubmit.status, 0) << resubmit.output;
+  EXPECT_NE(resubmit.output.find("resubmitting 1 frames: 2"), std::string::npos) << resubmit.output;
+  auto whole = test::runPrism("render " + scene + " --frame 2 -q -o " + dir_ + "/whole.exr", 120);
+  ASSERT_EQ(whole.status, 0) << whole.output;
+  EXPECT_EQ(test::readText(dir_ + "/whole.exr"), test::readText(out + "/beauty.0002.exr"));
+  EXPECT_EQ(fs::last_write_time(out + "/beauty.0001.exr"), frame1Time);  // not merged again
+}
+
 TEST_F(Farm, TiledDryRunChainsTheMergeAfterTheTiles) {
   const std::string scene = dir_ + "/scene.json";
   json small = tiledScene();
@@ -183,7 +224,8 @@ TEST_F(Farm, TiledDryRunChainsTheMergeAfterTheTiles) {
   ASSERT_EQ(dry.status, 0) << dry.output;
   EXPECT_NE(dry.output.find("#SBATCH --array=0-8"), std::string::npos) << dry.output;  // 3 chunks x 3 tiles
   EXPECT_NE(dry.output.find("#SBATCH --array=0-2"), std::string::npos) << dry.output;  // 3 merges
-  EXPECT_NE(dry.output.find("--dependency=afterok:<the tiles' job id> --kill-on-invalid-dep=yes"), std::string::npos)
+  EXPECT_NE(dry.output.find("--dependency=afterany:<the tiles' job id> --export=ALL,PRISM_TILES_JOB=<the tiles' job id>"),
+            std::string::npos)
       << dry.output;
   EXPECT_NE(dry.output.find("--tile \"$tile/3\""), std::string::npos) << dry.output;
   // More bands than the frame has rows is refused before anything is written for Slurm.
