@@ -1,4 +1,4 @@
-// prism farm against a real Slurm (issue 13): scripts/local-slurm.sh starts munged, slurmctld and
+// prism farm against a real Slurm (issue 13): scripts/slurm-local.sh starts munged, slurmctld and
 // slurmd on this machine, on ports of their own, and the test submits, watches and resubmits job
 // arrays through sbatch and squeue as a user would. No scheduler is imitated.
 #include "core/image_io.h"
@@ -24,14 +24,15 @@ class Farm : public ::testing::Test {
   void SetUp() override {
     if (geteuid() != 0) GTEST_SKIP() << "slurmd starts jobs as their user and must run as root";
     dir_ = test::scratchDir();
-    const std::string start = "bash " + test::sourcePath("scripts/local-slurm.sh") + " start " + dir_ + "/slurm > " +
-                              dir_ + "/slurm-start.log 2>&1";
+    // --owner: the cluster stops itself should this process die before TearDown.
+    const std::string start = "bash " + test::sourcePath("scripts/slurm-local.sh") + " start " + dir_ + "/slurm --owner " +
+                              std::to_string(getpid()) + " > " + dir_ + "/slurm-start.log 2>&1";
     ASSERT_EQ(shell(start), 0) << test::readText(dir_ + "/slurm-start.log");
     setenv("SLURM_CONF", (dir_ + "/slurm/slurm.conf").c_str(), 1);
     setenv("PRISM_FARM_DIR", (dir_ + "/registry").c_str(), 1);
   }
   void TearDown() override {
-    if (!dir_.empty()) shell("bash " + test::sourcePath("scripts/local-slurm.sh") + " stop " + dir_ + "/slurm > /dev/null 2>&1");
+    if (!dir_.empty()) shell("bash " + test::sourcePath("scripts/slurm-local.sh") + " stop " + dir_ + "/slurm > /dev/null 2>&1");
     unsetenv("SLURM_CONF");
     unsetenv("PRISM_FARM_DIR");
   }
@@ -53,6 +54,19 @@ class Farm : public ::testing::Test {
   }
   std::string dir_;
 };
+
+// An animated scene with every random draw (several samples, a soft light) and an overscan border.
+json tiledScene() {
+  return json{{"prism_scene", 1},
+         {"camera", {{"from", {0, 1, 5}}, {"to", {0, 0.5, 0}}, {"resolution", {20, 15}}}},
+         {"settings", {{"frames", {1, 2}}, {"spp", 4}, {"overscan", 1}}},
+         {"materials", {{"m", {{"model", "plastic"}}}}},
+         {"lights", {{{"type", "point"}, {"name", "key"},
+                      {"from", {{"keys", {{1, {2, 3, 3}}, {2, {-2, 3, 1}}}}}},
+                      {"intensity", 10}, {"radius", 0.3}}}},
+         {"objects", {{{"type", "sphere"}, {"center", {0, 0.5, 0}}, {"radius", 0.5}, {"material", "m"}},
+                      {{"type", "plane"}, {"material", "m"}}}}};
+}
 
 std::string lastLine(const std::string& text) {
   std::string t = text;
@@ -125,4 +139,98 @@ TEST_F(Farm, DryRunWritesAScriptOfAbsolutePathsAndSubmitsNothing) {
                               + dir_ + "/still.exr", 60);
   EXPECT_EQ(scene.status, 2);
   EXPECT_NE(scene.output.find("still.exr: --output needs a frame number pattern"), std::string::npos) << scene.output;
+}
+
+// A frame split into four bands on the farm, merged by the dependent job, is the whole frame's file.
+TEST_F(Farm, TiledFramesMergeToTheWholeRenderByteForByte) {
+  const std::string scene = dir_ + "/scene.json";
+  test::writeText(scene, tiledScene().dump());
+  const std::string out = dir_ + "/out";
+  auto submit = test::runPrism("farm submit " + scene + " -o " + out + "/beauty.####.exr --frames 1-2 --chunk 1 "
+                               "--tiles 4 --out-dir " + out + " --wait", 180);
+  ASSERT_EQ(submit.status, 0) << submit.output;
+  const std::string job = lastLine(submit.output);
+  // Two chunks of four bands: eight tile tasks and two merge tasks, one log each.
+  size_t logs = 0;
+  for (const auto& d : fs::directory_iterator(fs::path(out) / "farm"))
+    for (const auto& l : fs::directory_iterator(d.path() / "logs")) {
+      (void)l;
+      ++logs;
+    }
+  EXPECT_EQ(logs, 10u);
+  for (int f : {1, 2}) {
+    const std::string whole = dir_ + "/whole." + std::to_string(f) + ".exr";
+    auto r = test::runPrism("render " + scene + " --frame " + std::to_string(f) + " -q -o " + whole, 120);
+    ASSERT_EQ(r.status, 0) << r.output;
+    char name[32];
+    std::snprintf(name, sizeof name, "/beauty.%04d.exr", f);
+    ASSERT_TRUE(fs::exists(out + name)) << name << "\n" << submit.output;
+    EXPECT_EQ(test::readText(whole), test::readText(out + name)) << name;
+  }
+  auto status = test::runPrism("farm status " + job, 60);
+  EXPECT_EQ(status.status, 0) << status.output;
+  EXPECT_NE(status.output.find("done         2  1-2"), std::string::npos) << status.output;
+}
+
+// A frame whose tiles fail fails its own chunk's merge; the other chunks merge, and resubmit
+// renders only the failed frame again.
+TEST_F(Farm, AFailedTileFailsItsChunkAloneAndResubmitRedoesIt) {
+  json s = tiledScene();
+  s["settings"]["frames"] = {1, 3};
+  s["settings"]["spp"] = 1;
+  // At frame 2 the sphere's radius is below zero: every tile task of frame 2 is refused.
+  s["objects"][0]["radius"] = {{"keys", {{1, 0.5}, {2, -1}, {3, 0.5}}}, {"interp", "step"}};
+  const std::string scene = dir_ + "/scene.json", out = dir_ + "/out";
+  test::writeText(scene, s.dump());
+  auto submit = test::runPrism("farm submit " + scene + " -o " + out + "/beauty.####.exr --frames 1-3 --chunk 1 "
+                               "--tiles 2 --out-dir " + out + " --wait", 180);
+  ASSERT_EQ(submit.status, 1) << submit.output;
+  const std::string job = lastLine(submit.output);
+  EXPECT_TRUE(fs::exists(out + "/beauty.0001.exr"));
+  EXPECT_FALSE(fs::exists(out + "/beauty.0002.exr"));
+  EXPECT_TRUE(fs::exists(out + "/beauty.0003.exr"));
+  auto status = test::runPrism("farm status " + job, 60);
+  EXPECT_EQ(status.status, 1) << status.output;
+  EXPECT_NE(status.output.find("done         2  1,3"), std::string::npos) << status.output;
+  EXPECT_NE(status.output.find("failed       1  2"), std::string::npos) << status.output;
+  // The merge task says why it did not merge.
+  bool said = false;
+  for (const auto& d : fs::directory_iterator(fs::path(out) / "farm"))
+    for (const auto& l : fs::directory_iterator(d.path() / "logs"))
+      said = said || test::readText(l.path()).find("did not end well (see its log): frames 2 not merged") != std::string::npos;
+  EXPECT_TRUE(said);
+
+  // Fixed, the one failed frame is rendered and merged again, and is the whole render's file.
+  s["objects"][0]["radius"] = 0.5;
+  test::writeText(scene, s.dump());
+  const auto frame1Time = fs::last_write_time(out + "/beauty.0001.exr");
+  auto resubmit = test::runPrism("farm resubmit " + job + " --wait", 180);
+  ASSERT_EQ(resubmit.status, 0) << resubmit.output;
+  EXPECT_NE(resubmit.output.find("resubmitting 1 frames: 2"), std::string::npos) << resubmit.output;
+  auto whole = test::runPrism("render " + scene + " --frame 2 -q -o " + dir_ + "/whole.exr", 120);
+  ASSERT_EQ(whole.status, 0) << whole.output;
+  EXPECT_EQ(test::readText(dir_ + "/whole.exr"), test::readText(out + "/beauty.0002.exr"));
+  EXPECT_EQ(fs::last_write_time(out + "/beauty.0001.exr"), frame1Time);  // not merged again
+}
+
+TEST_F(Farm, TiledDryRunChainsTheMergeAfterTheTiles) {
+  const std::string scene = dir_ + "/scene.json";
+  json small = tiledScene();
+  small["camera"]["resolution"] = {8, 6};
+  small["settings"]["overscan"] = 0;
+  test::writeText(scene, small.dump());
+  auto dry = test::runPrism("farm submit " + scene + " -o " + dir_ + "/out/b.####.exr --frames 1-5 --chunk 2 --tiles 3 "
+                            "--out-dir " + dir_ + "/out --dry-run", 60);
+  ASSERT_EQ(dry.status, 0) << dry.output;
+  EXPECT_NE(dry.output.find("#SBATCH --array=0-8"), std::string::npos) << dry.output;  // 3 chunks x 3 tiles
+  EXPECT_NE(dry.output.find("#SBATCH --array=0-2"), std::string::npos) << dry.output;  // 3 merges
+  EXPECT_NE(dry.output.find("--dependency=afterany:<the tiles' job id> --export=ALL,PRISM_TILES_JOB=<the tiles' job id>"),
+            std::string::npos)
+      << dry.output;
+  EXPECT_NE(dry.output.find("--tile \"$tile/3\""), std::string::npos) << dry.output;
+  // More bands than the frame has rows is refused before anything is written for Slurm.
+  auto many = test::runPrism("farm submit " + scene + " -o " + dir_ + "/out/b.####.exr --frames 1 --tiles 7 "
+                             "--out-dir " + dir_ + "/out --dry-run", 60);
+  EXPECT_EQ(many.status, 2);
+  EXPECT_NE(many.output.find("scene.json: --tiles: the tile count N must be 1 to 6"), std::string::npos) << many.output;
 }
