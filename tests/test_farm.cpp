@@ -173,13 +173,14 @@ TEST_F(Farm, TiledFramesMergeToTheWholeRenderByteForByte) {
 }
 
 // A frame whose tiles fail fails its own chunk's merge; the other chunks merge, and resubmit
-// renders only the failed frame again.
+// renders only the failed frames again. The bad value is at frame 3, and frame 2 fails with it:
+// its motion pass reads frame 3 (a bad frame 1 would already be refused by submit, which checks
+// the scene at the first frame).
 TEST_F(Farm, AFailedTileFailsItsChunkAloneAndResubmitRedoesIt) {
   json s = tiledScene();
   s["settings"]["frames"] = {1, 3};
   s["settings"]["spp"] = 1;
-  // At frame 2 the sphere's radius is below zero: every tile task of frame 2 is refused.
-  s["objects"][0]["radius"] = {{"keys", {{1, 0.5}, {2, -1}, {3, 0.5}}}, {"interp", "step"}};
+  s["objects"][0]["radius"] = {{"keys", {{1, 0.5}, {3, -1}}}, {"interp", "step"}};
   const std::string scene = dir_ + "/scene.json", out = dir_ + "/out";
   test::writeText(scene, s.dump());
   auto submit = test::runPrism("farm submit " + scene + " -o " + out + "/beauty.####.exr --frames 1-3 --chunk 1 "
@@ -188,28 +189,30 @@ TEST_F(Farm, AFailedTileFailsItsChunkAloneAndResubmitRedoesIt) {
   const std::string job = lastLine(submit.output);
   EXPECT_TRUE(fs::exists(out + "/beauty.0001.exr"));
   EXPECT_FALSE(fs::exists(out + "/beauty.0002.exr"));
-  EXPECT_TRUE(fs::exists(out + "/beauty.0003.exr"));
+  EXPECT_FALSE(fs::exists(out + "/beauty.0003.exr"));
   auto status = test::runPrism("farm status " + job, 60);
   EXPECT_EQ(status.status, 1) << status.output;
-  EXPECT_NE(status.output.find("done         2  1,3"), std::string::npos) << status.output;
-  EXPECT_NE(status.output.find("failed       1  2"), std::string::npos) << status.output;
-  // The merge task says why it did not merge.
-  bool said = false;
+  EXPECT_NE(status.output.find("done         1  1"), std::string::npos) << status.output;
+  EXPECT_NE(status.output.find("failed       2  2-3"), std::string::npos) << status.output;
+  // The merge task says why it did not merge, and the tile's log why it failed.
+  std::string logs;
   for (const auto& d : fs::directory_iterator(fs::path(out) / "farm"))
-    for (const auto& l : fs::directory_iterator(d.path() / "logs"))
-      said = said || test::readText(l.path()).find("did not end well (see its log): frames 2 not merged") != std::string::npos;
-  EXPECT_TRUE(said);
+    for (const auto& l : fs::directory_iterator(d.path() / "logs")) logs += test::readText(l.path());
+  EXPECT_NE(logs.find("did not end well (see its log): frames 3 not merged"), std::string::npos) << logs;
+  EXPECT_NE(logs.find("(at frame 3, which the motion pass reads)"), std::string::npos) << logs;
 
-  // Fixed, the one failed frame is rendered and merged again, and is the whole render's file.
+  // Fixed, the failed frames are rendered and merged again, and are the whole render's files.
   s["objects"][0]["radius"] = 0.5;
   test::writeText(scene, s.dump());
   const auto frame1Time = fs::last_write_time(out + "/beauty.0001.exr");
   auto resubmit = test::runPrism("farm resubmit " + job + " --wait", 180);
   ASSERT_EQ(resubmit.status, 0) << resubmit.output;
-  EXPECT_NE(resubmit.output.find("resubmitting 1 frames: 2"), std::string::npos) << resubmit.output;
-  auto whole = test::runPrism("render " + scene + " --frame 2 -q -o " + dir_ + "/whole.exr", 120);
-  ASSERT_EQ(whole.status, 0) << whole.output;
-  EXPECT_EQ(test::readText(dir_ + "/whole.exr"), test::readText(out + "/beauty.0002.exr"));
+  EXPECT_NE(resubmit.output.find("resubmitting 2 frames: 2-3"), std::string::npos) << resubmit.output;
+  for (int f : {2, 3}) {
+    auto whole = test::runPrism("render " + scene + " --frame " + std::to_string(f) + " -q -o " + dir_ + "/whole.exr", 120);
+    ASSERT_EQ(whole.status, 0) << whole.output;
+    EXPECT_EQ(test::readText(dir_ + "/whole.exr"), test::readText(out + "/beauty.000" + std::to_string(f) + ".exr")) << f;
+  }
   EXPECT_EQ(fs::last_write_time(out + "/beauty.0001.exr"), frame1Time);  // not merged again
 }
 
