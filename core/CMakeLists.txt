@@ -3,6 +3,7 @@ add_library(prism_core STATIC
   camera.cpp
   color.cpp
   exr_header.cpp
+  exr_zip.cpp
   files.cpp
   frames.cpp
   graph/engine.cpp
@@ -33,7 +34,8 @@ target_include_directories(prism_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(prism_core PRIVATE PRISM_DATA_DIR="${PRISM_DATA_DIR}")
 target_link_libraries(prism_core PUBLIC
   glm::glm nlohmann_json::nlohmann_json TBB::tbb
-  OpenEXR::OpenEXR OpenEXR::OpenEXRCore PkgConfig::OCIO ${CMAKE_DL_LIBS})
+  OpenEXR::OpenEXR OpenEXR::OpenEXRCore PkgConfig::OCIO ${CMAKE_DL_LIBS}
+  PRIVATE PkgConfig::DEFLATE)
 
 # OpenImageIO lives in a module loaded on first use (core/oiio.h says why); the build records
 # where it put the module so binaries run from the build tree find it.

@@ -3,6 +3,7 @@
 #include "core/color.h"
 #include "core/error.h"
 #include "core/exr_header.h"
+#include "core/exr_zip.h"
 #include "core/files.h"
 #include "core/header_keys.h"
 #include "core/memory.h"
@@ -34,6 +35,7 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_pipeline.h>
 
 #include <algorithm>
 #include <cstring>
@@ -160,6 +162,8 @@ int channelRank(const std::string& c) {
 // OpenEXRCore chunk API, chunks in parallel on TBB. Imf::InputFile's path copies every value out
 // of its line buffer through a per-value Xdr call; Core unpacks straight into the planes, and a
 // six-layer 1080p zip read took ~0.35 s of CPU this way against ~0.65 s (the rest is zlib).
+// ZIP and ZIPS chunks are inflated by libdeflate (core/exr_zip.h) instead of Core's zlib; for them
+// half and uint channels come this way too, converted to float by Core as Imf converts them.
 // Returns false, having read nothing, for parts it does not cover: tiled, other pixel types, and
 // compressions OpenEXRCore 3.1.5 does not decode right. It answers DWAA and DWAB with "Feature not
 // yet implemented", and gives the float channels of a B44 or B44A file back wrong, without an
@@ -174,8 +178,9 @@ bool readExrChunks(const std::string& file, int part, const Imf::Header& h, cons
     default:
       break;
   }
+  const bool zip = h.compression() == Imf::ZIP_COMPRESSION || h.compression() == Imf::ZIPS_COMPRESSION;
   for (const auto& n : names)
-    if (h.channels().findChannel(n)->type != Imf::FLOAT) return false;
+    if (h.channels().findChannel(n)->type != Imf::FLOAT && !zip) return false;
   auto check = [&](exr_result_t r, const char* what) {
     if (r != EXR_ERR_SUCCESS) throw Error(file + ": cannot read EXR: " + what + ": " + exr_get_default_error_message(r));
   };
@@ -206,6 +211,7 @@ bool readExrChunks(const std::string& file, int part, const Imf::Header& h, cons
     exr_const_context_t ctx = nullptr;
     int part = 0;
     exr_decode_pipeline_t dec = EXR_DECODE_PIPELINE_INITIALIZER;
+    exrzip::Decoder inflater;
     bool started = false;
     ~Pipeline() {
       if (started) exr_decoding_destroy(ctx, &dec);
@@ -235,9 +241,195 @@ bool readExrChunks(const std::string& file, int part, const Imf::Header& h, cons
       ch.user_data_type = EXR_PIXEL_FLOAT;
     }
     check(exr_decoding_choose_default_routines(c.ctx, part, &p.dec), "decoder");
+    if (zip) {
+      p.dec.decoding_user_data = &p.inflater;
+      p.dec.decompress_fn = [](exr_decode_pipeline_t* d) -> exr_result_t {
+        auto* inflater = static_cast<exrzip::Decoder*>(d->decoding_user_data);
+        return inflater->decode(static_cast<const uint8_t*>(d->packed_buffer), d->chunk.packed_size,
+                                static_cast<uint8_t*>(d->unpacked_buffer), d->chunk.unpacked_size)
+                   ? EXR_ERR_SUCCESS
+                   : EXR_ERR_CORRUPT_CHUNK;
+      };
+    }
     check(exr_decoding_run(c.ctx, part, &p.dec), "decode");
   });
   return true;
+}
+
+// Writes scanline parts with ZIP or ZIPS compression through OpenEXRCore, each chunk packed and
+// compressed here (core/exr_zip.h) on TBB and written in order, as Core requires. Imf's writer
+// runs zlib on its own two-thread pool and so cannot use libdeflate; Core's encoding pipeline
+// could take a compress routine, but it also writes each chunk as it finishes, and chunks must
+// reach the file in order, so the packing is done here too. `headers` give the parts' windows,
+// compression, channels (all of one pixel type, half or float) and the other attributes, which
+// are copied across (those prism writes: strings, floats, 3-vectors, 4x4 matrices); `planes`
+// give each part's channel values by the names in its header, at the data window's size.
+void writeZipExr(const std::string& tmp, const std::string& file, const std::vector<Imf::Header>& headers,
+                 const std::vector<std::vector<std::pair<std::string, const float*>>>& planes) {
+  auto check = [&](exr_result_t r, const char* what) {
+    if (r != EXR_ERR_SUCCESS) throw Error(file + ": cannot write EXR: " + what + ": " + exr_get_default_error_message(r));
+  };
+  struct Context {
+    exr_context_t ctx = nullptr;
+    ~Context() {
+      if (ctx) exr_finish(&ctx);
+    }
+  } c;
+  exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
+  init.error_handler_fn = [](exr_const_context_t, exr_result_t, const char*) {};  // reported by `check`
+  check(exr_start_write(&c.ctx, tmp.c_str(), EXR_WRITE_FILE_DIRECTLY, &init), "open");
+  // Names up to 255 bytes, as Imf writes them; the file's long-names flag is set only if one is
+  // longer than 31.
+  check(exr_set_longname_support(c.ctx, 1), "long names");
+  struct PartLayout {
+    Imath::Box2i dw;
+    int linesPerChunk = 0, chunks = 0;
+    bool half = false;
+    std::vector<const float*> channels;  // in the file's (sorted) order
+  };
+  std::vector<PartLayout> layout(headers.size());
+  static const std::set<std::string> required = {"channels", "compression", "dataWindow", "displayWindow",
+                                                 "lineOrder", "pixelAspectRatio", "screenWindowCenter",
+                                                 "screenWindowWidth", "name", "type"};
+  for (size_t p = 0; p < headers.size(); ++p) {
+    const Imf::Header& h = headers[p];
+    int idx = 0;
+    check(exr_add_part(c.ctx, h.hasName() ? h.name().c_str() : nullptr, EXR_STORAGE_SCANLINE, &idx), "part");
+    const Imath::Box2i& dw = h.dataWindow();
+    const Imath::Box2i& disp = h.displayWindow();
+    const exr_attr_box2i_t cdw{{dw.min.x, dw.min.y}, {dw.max.x, dw.max.y}};
+    const exr_attr_box2i_t cdisp{{disp.min.x, disp.min.y}, {disp.max.x, disp.max.y}};
+    const exr_attr_v2f_t center{h.screenWindowCenter().x, h.screenWindowCenter().y};
+    check(exr_initialize_required_attr(c.ctx, idx, &cdisp, &cdw, h.pixelAspectRatio(), &center, h.screenWindowWidth(),
+                                       EXR_LINEORDER_INCREASING_Y,
+                                       h.compression() == Imf::ZIPS_COMPRESSION ? EXR_COMPRESSION_ZIPS
+                                                                                : EXR_COMPRESSION_ZIP),
+          "header");
+    PartLayout& l = layout[p];
+    l.dw = dw;
+    for (auto ch = h.channels().begin(); ch != h.channels().end(); ++ch) {
+      l.half = ch.channel().type == Imf::HALF;
+      check(exr_add_channel(c.ctx, idx, ch.name(), l.half ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT,
+                            ch.channel().pLinear ? EXR_PERCEPTUALLY_LINEAR : EXR_PERCEPTUALLY_LOGARITHMIC, 1, 1),
+            "channel");
+    }
+    for (auto it = h.begin(); it != h.end(); ++it) {
+      const char* name = it.name();
+      if (required.count(name)) continue;
+      const Imf::Attribute& a = it.attribute();
+      if (auto s = dynamic_cast<const Imf::StringAttribute*>(&a)) {
+        check(exr_attr_set_string(c.ctx, idx, name, s->value().c_str()), name);
+      } else if (auto f = dynamic_cast<const Imf::FloatAttribute*>(&a)) {
+        check(exr_attr_set_float(c.ctx, idx, name, f->value()), name);
+      } else if (auto v = dynamic_cast<const Imf::V3fAttribute*>(&a)) {
+        const exr_attr_v3f_t cv{v->value().x, v->value().y, v->value().z};
+        check(exr_attr_set_v3f(c.ctx, idx, name, &cv), name);
+      } else if (auto m = dynamic_cast<const Imf::M44fAttribute*>(&a)) {
+        exr_attr_m44f_t cm;
+        std::memcpy(cm.m, m->value().getValue(), sizeof(cm.m));
+        check(exr_attr_set_m44f(c.ctx, idx, name, &cm), name);
+      } else {
+        throw Error(file + ": cannot write EXR: attribute '" + std::string(name) + "' of type " + a.typeName() +
+                    " has no zip writer copy (internal error)");
+      }
+    }
+    // The order Core stores the channels in is the order a chunk packs them in.
+    const exr_attr_chlist_t* list = nullptr;
+    check(exr_get_channels(c.ctx, idx, &list), "channels");
+    for (int k = 0; k < list->num_channels; ++k) {
+      const std::string n = list->entries[k].name.str;
+      auto at = std::find_if(planes[p].begin(), planes[p].end(), [&](const auto& e) { return e.first == n; });
+      if (at == planes[p].end()) throw Error(file + ": cannot write EXR: channel " + n + " has no data (internal error)");
+      l.channels.push_back(at->second);
+    }
+  }
+  check(exr_write_header(c.ctx), "header");
+  // Known once the header is written: Core computes the chunk table then.
+  for (size_t p = 0; p < layout.size(); ++p) {
+    check(exr_get_scanlines_per_chunk(c.ctx, int(p), &layout[p].linesPerChunk), "scanlines per chunk");
+    check(exr_get_chunk_count(c.ctx, int(p), &layout[p].chunks), "chunk count");
+  }
+
+  // Every chunk of every part, in file order; a token is one chunk in flight. Packing and
+  // compression run on all cores, writing in order on one; buffers are pooled across chunks so
+  // that a chunk maps no fresh memory.
+  struct Item {
+    int part = 0, chunk = 0;
+    size_t size = 0;
+    std::vector<uint8_t>* out = nullptr;
+  };
+  struct Worker {
+    exrzip::Encoder encoder;
+    std::vector<uint8_t> raw;
+  };
+  tbb::enumerable_thread_specific<Worker> workers;
+  std::mutex poolMutex;
+  std::vector<std::unique_ptr<std::vector<uint8_t>>> pool;
+  std::vector<std::vector<uint8_t>*> idle;
+  size_t part = 0;
+  int chunk = 0;
+  const size_t tokens = size_t(2 * std::max(1, tbb::info::default_concurrency()));
+  tbb::parallel_pipeline(
+      tokens,
+      tbb::make_filter<void, Item>(tbb::filter_mode::serial_in_order,
+                                   [&](tbb::flow_control& fc) -> Item {
+                                     while (part < layout.size() && chunk >= layout[part].chunks) {
+                                       ++part;
+                                       chunk = 0;
+                                     }
+                                     if (part >= layout.size()) {
+                                       fc.stop();
+                                       return {};
+                                     }
+                                     Item item{int(part), chunk++};
+                                     std::lock_guard<std::mutex> lock(poolMutex);
+                                     if (idle.empty()) {
+                                       pool.push_back(std::make_unique<std::vector<uint8_t>>());
+                                       idle.push_back(pool.back().get());
+                                     }
+                                     item.out = idle.back();
+                                     idle.pop_back();
+                                     return item;
+                                   }) &
+          tbb::make_filter<Item, Item>(tbb::filter_mode::parallel,
+                                       [&](Item item) -> Item {
+                                         const PartLayout& l = layout[size_t(item.part)];
+                                         const size_t w = size_t(l.dw.max.x - l.dw.min.x + 1);
+                                         const int y0 = item.chunk * l.linesPerChunk;
+                                         const int lines = std::min(l.linesPerChunk, l.dw.max.y - l.dw.min.y + 1 - y0);
+                                         const size_t bytes = l.half ? 2 : 4;
+                                         Worker& wk = workers.local();
+                                         const size_t n = size_t(lines) * l.channels.size() * w * bytes;
+                                         if (wk.raw.size() < n) wk.raw.resize(n);
+                                         uint8_t* at = wk.raw.data();
+                                         // EXR's bytes are little-endian, as this machine's are.
+                                         for (int y = y0; y < y0 + lines; ++y)
+                                           for (const float* plane : l.channels) {
+                                             const float* row = plane + size_t(y) * w;
+                                             if (l.half) {
+                                               for (size_t x = 0; x < w; ++x, at += 2) {
+                                                 const uint16_t bits = half(row[x]).bits();
+                                                 std::memcpy(at, &bits, 2);
+                                               }
+                                             } else {
+                                               std::memcpy(at, row, w * 4);
+                                               at += w * 4;
+                                             }
+                                           }
+                                         item.size = wk.encoder.encode(wk.raw.data(), n, *item.out);
+                                         return item;
+                                       }) &
+          tbb::make_filter<Item, void>(tbb::filter_mode::serial_in_order, [&](Item item) {
+            const PartLayout& l = layout[size_t(item.part)];
+            check(exr_write_scanline_chunk(c.ctx, item.part, l.dw.min.y + item.chunk * l.linesPerChunk,
+                                           item.out->data(), item.size),
+                  "chunk");
+            std::lock_guard<std::mutex> lock(poolMutex);
+            idle.push_back(item.out);
+          }));
+  exr_result_t r = exr_finish(&c.ctx);
+  c.ctx = nullptr;
+  check(r, "finish");
 }
 
 bool isBeautyPartName(const std::string& name) {
@@ -597,9 +789,7 @@ void writeExr(const Image& image, const std::string& file, const ExrWriteOptions
   writeAtomically(file, [&](const std::string& tmp) {
     try {
       const Imf::PixelType type = options.pixelType == PixelType::Half ? Imf::HALF : Imf::FLOAT;
-      std::vector<std::vector<half>> halves;
       std::vector<Imf::Header> headers;
-      std::vector<Imf::FrameBuffer> buffers;
       for (const auto& part : parts) {
         Imf::Header header(toImath(image.displayWindow()), toImath(dw));
         header.compression() = compression;
@@ -609,9 +799,23 @@ void writeExr(const Image& image, const std::string& file, const ExrWriteOptions
         }
         if (image.camera) addCameraAttributes(header, *image.camera);
         for (const auto& [name, value] : image.attributes) header.insert(name, Imf::StringAttribute(value));
+        for (const auto& [name, c] : part.channels) header.channels().insert(name, Imf::Channel(type));
+        headers.push_back(std::move(header));
+      }
+      if (compression == Imf::ZIP_COMPRESSION || compression == Imf::ZIPS_COMPRESSION) {
+        std::vector<std::vector<std::pair<std::string, const float*>>> planes;
+        for (const auto& part : parts) {
+          planes.emplace_back();
+          for (const auto& [name, c] : part.channels) planes.back().push_back({name, c->data->data()});
+        }
+        writeZipExr(tmp, file, headers, planes);
+        return;
+      }
+      std::vector<std::vector<half>> halves;
+      std::vector<Imf::FrameBuffer> buffers;
+      for (const auto& part : parts) {
         Imf::FrameBuffer fb;
         for (const auto& [name, c] : part.channels) {
-          header.channels().insert(name, Imf::Channel(type));
           if (type == Imf::HALF) {
             halves.emplace_back(c->data->begin(), c->data->end());
             fb.insert(name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(halves.back().data() - origin),
@@ -622,7 +826,6 @@ void writeExr(const Image& image, const std::string& file, const ExrWriteOptions
             fb.insert(name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(w)));
           }
         }
-        headers.push_back(std::move(header));
         buffers.push_back(std::move(fb));
       }
       if (options.parts == ExrParts::Single) {
@@ -637,6 +840,8 @@ void writeExr(const Image& image, const std::string& file, const ExrWriteOptions
         part.setFrameBuffer(buffers[p]);
         part.writePixels(h);
       }
+    } catch (const Error&) {
+      throw;
     } catch (const std::exception& e) {
       throw Error(file + ": cannot write EXR: " + e.what());
     }
