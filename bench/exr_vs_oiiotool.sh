@@ -1,0 +1,66 @@
+#!/usr/bin/env bash
+# Issue 12's EXR case, side by side in one run: six float RGB zip layers at 1920x1080 (six.exr)
+# read, added and written as float zip, by `prism run` and by the plain oiiotool command, on the
+# same input, alternating so that load from other work hits both alike. Reports medians of wall
+# time, CPU time (user + system) and peak RSS (/usr/bin/time), the ratios, the load average
+# before and after, and whether the two outputs agree (docs/performance.md, "EXR speed").
+# Usage: bench/exr_vs_oiiotool.sh [runs=7] [work folder=bench_exr_work]
+# $PRISM is the prism binary (default build/cli/prism); six.exr is rendered from the lecture scene
+# (1 spp, the six passes) into the work folder unless it is there already.
+set -euo pipefail
+
+runs=${1:-7}
+work=${2:-bench_exr_work}
+here=$(cd "$(dirname "$0")/.." && pwd)
+prism=${PRISM:-$here/build/cli/prism}
+mkdir -p "$work"
+work=$(cd "$work" && pwd)
+layers=(ambient diffuse specular reflection indirect emission)
+
+if [ ! -f "$work/six.exr" ]; then
+  "$prism" render "$here/graphs/scenes/lecture.json" -o "$work/six.exr" --size 1920x1080 --spp 1 -q \
+    --passes "$(IFS=,; echo "${layers[*]}")"
+fi
+
+inputs=$(printf '"in.%s",' "${layers[@]}")
+cat > "$work/sum.json" <<EOF
+{"prism_graph": 1, "nodes": {
+  "in": {"op": "read", "file": "six.exr"},
+  "sum": {"op": "add", "inputs": [${inputs%,}]},
+  "out": {"op": "write", "input": "sum", "file": "sum_prism.exr", "compression": "zip"}}}
+EOF
+prism_cmd=("$prism" run "$work/sum.json" -q --out-dir "$work")
+oiio_cmd=(oiiotool -i "$work/six.exr" --ch "R=${layers[0]}.R,G=${layers[0]}.G,B=${layers[0]}.B")
+for l in "${layers[@]:1}"; do oiio_cmd+=(-i "$work/six.exr" --ch "R=$l.R,G=$l.G,B=$l.B" --add); done
+oiio_cmd+=(--compression zip -d float -o "$work/sum_oiio.exr")
+
+# One run: "wall cpu maxrss_kib" on stdout.
+measure() {
+  /usr/bin/time -f "%e %U %S %M" -o "$work/time.txt" "$@" >/dev/null
+  awk '{printf "%s %.2f %s\n", $1, $2 + $3, $4}' "$work/time.txt"
+}
+median() { sort -g | awk '{v[NR] = $1} END {print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2}'; }
+
+echo "prism:    ${prism_cmd[*]}"
+echo "oiiotool: ${oiio_cmd[*]}"
+echo "machine:  $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(nproc) cores; load before: $(cut -d' ' -f1-3 /proc/loadavg)"
+measure "${prism_cmd[@]}" >/dev/null  # warm the page cache for both
+measure "${oiio_cmd[@]}" >/dev/null
+: > "$work/runs.txt"
+for ((i = 0; i < runs; i++)); do
+  read -r pw pc pm < <(measure "${prism_cmd[@]}")
+  read -r ow oc om < <(measure "${oiio_cmd[@]}")
+  echo "$pw $pc $pm $ow $oc $om" >> "$work/runs.txt"
+  printf 'run %d: prism %.2f s wall, %.2f s CPU, %d MiB   oiiotool %.2f s, %.2f s, %d MiB\n' \
+    "$i" "$pw" "$pc" $((pm / 1024)) "$ow" "$oc" $((om / 1024))
+done
+col() { awk -v c="$1" '{print $c}' "$work/runs.txt" | median; }
+ratio() { awk -v a="$1" -v b="$2" '{print $a / $b}' "$work/runs.txt" | median; }
+pw=$(col 1); pc=$(col 2); pm=$(col 3); ow=$(col 4); oc=$(col 5); om=$(col 6)
+echo "load after: $(cut -d' ' -f1-3 /proc/loadavg)"
+printf 'medians of %d runs: prism %.3f s wall, %.3f s CPU, %.0f MiB peak   oiiotool %.3f s wall, %.3f s CPU, %.0f MiB peak\n' \
+  "$runs" "$pw" "$pc" "$(echo "$pm / 1024" | bc -l)" "$ow" "$oc" "$(echo "$om / 1024" | bc -l)"
+printf 'oiiotool / prism: wall %.2fx (median of per-run ratios %.2fx), CPU %.2fx (%.2fx), peak RSS %.2fx\n' \
+  "$(echo "$ow / $pw" | bc -l)" "$(ratio 4 1)" "$(echo "$oc / $pc" | bc -l)" "$(ratio 5 2)" "$(echo "$om / $pm" | bc -l)"
+echo "outputs: prism $(stat -c %s "$work/sum_prism.exr") bytes, oiiotool $(stat -c %s "$work/sum_oiio.exr") bytes;" \
+  "$(oiiotool --diff "$work/sum_prism.exr" "$work/sum_oiio.exr" 2>&1 | grep -E 'PASS|FAIL|Mean|Max' | tr '\n' ' ')"
