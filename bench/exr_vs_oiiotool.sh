@@ -78,4 +78,4 @@ if [ -n "$baseline" ]; then
     "$(echo "$oc / $(col 8)" | bc -l)"
 fi
 echo "outputs: prism $(stat -c %s "$work/sum_prism.exr") bytes, oiiotool $(stat -c %s "$work/sum_oiio.exr") bytes;" \
-  "$(oiiotool --diff "$work/sum_prism.exr" "$work/sum_oiio.exr" 2>&1 | grep -E 'PASS|FAIL|Mean|Max' | tr '\n' ' ')"
+  "$(oiiotool --diff --fail 0 --warn 0 "$work/sum_prism.exr" "$work/sum_oiio.exr" 2>&1 | grep -E 'PASS|FAIL|Mean|Max' | tr '\n' ' ')"
