@@ -256,6 +256,40 @@ bool readExrChunks(const std::string& file, int part, const Imf::Header& h, cons
   return true;
 }
 
+// A part as the zip writer packs it.
+struct ZipPart {
+  Imath::Box2i dw;
+  int linesPerChunk = 0, chunks = 0;
+  bool half = false;
+  std::vector<const float*> channels;  // in the file's (sorted) order
+};
+
+// Chunk `chunk` of `part` as EXR stores it before compression: line by line, each line the
+// channels one after another, into the first bytes of `raw` (grown, never shrunk); returns how
+// many. EXR's bytes are little-endian, as this machine's are.
+size_t packChunk(const ZipPart& part, int chunk, std::vector<uint8_t>& raw) {
+  const size_t w = size_t(part.dw.max.x - part.dw.min.x + 1);
+  const int y0 = chunk * part.linesPerChunk;
+  const int lines = std::min(part.linesPerChunk, part.dw.max.y - part.dw.min.y + 1 - y0);
+  const size_t n = size_t(lines) * part.channels.size() * w * (part.half ? 2 : 4);
+  if (raw.size() < n) raw.resize(n);
+  uint8_t* at = raw.data();
+  for (int y = y0; y < y0 + lines; ++y)
+    for (const float* plane : part.channels) {
+      const float* row = plane + size_t(y) * w;
+      if (part.half) {
+        for (size_t x = 0; x < w; ++x, at += 2) {
+          const uint16_t bits = half(row[x]).bits();  // Imath's rounding, as Imf's HALF slices
+          std::memcpy(at, &bits, 2);
+        }
+      } else {
+        std::memcpy(at, row, w * 4);
+        at += w * 4;
+      }
+    }
+  return n;
+}
+
 // Writes scanline parts with ZIP or ZIPS compression through OpenEXRCore, each chunk packed and
 // compressed here (core/exr_zip.h) on TBB and written in order, as Core requires. Imf's writer
 // runs zlib on its own two-thread pool and so cannot use libdeflate; Core's encoding pipeline
@@ -281,13 +315,7 @@ void writeZipExr(const std::string& tmp, const std::string& file, const std::vec
   // Names up to 255 bytes, as Imf writes them; the file's long-names flag is set only if one is
   // longer than 31.
   check(exr_set_longname_support(c.ctx, 1), "long names");
-  struct PartLayout {
-    Imath::Box2i dw;
-    int linesPerChunk = 0, chunks = 0;
-    bool half = false;
-    std::vector<const float*> channels;  // in the file's (sorted) order
-  };
-  std::vector<PartLayout> layout(headers.size());
+  std::vector<ZipPart> layout(headers.size());
   static const std::set<std::string> required = {"channels", "compression", "dataWindow", "displayWindow",
                                                  "lineOrder", "pixelAspectRatio", "screenWindowCenter",
                                                  "screenWindowWidth", "name", "type"};
@@ -305,7 +333,7 @@ void writeZipExr(const std::string& tmp, const std::string& file, const std::vec
                                        h.compression() == Imf::ZIPS_COMPRESSION ? EXR_COMPRESSION_ZIPS
                                                                                 : EXR_COMPRESSION_ZIP),
           "header");
-    PartLayout& l = layout[p];
+    ZipPart& l = layout[p];
     l.dw = dw;
     for (auto ch = h.channels().begin(); ch != h.channels().end(); ++ch) {
       l.half = ch.channel().type == Imf::HALF;
@@ -393,34 +421,13 @@ void writeZipExr(const std::string& tmp, const std::string& file, const std::vec
                                    }) &
           tbb::make_filter<Item, Item>(tbb::filter_mode::parallel,
                                        [&](Item item) -> Item {
-                                         const PartLayout& l = layout[size_t(item.part)];
-                                         const size_t w = size_t(l.dw.max.x - l.dw.min.x + 1);
-                                         const int y0 = item.chunk * l.linesPerChunk;
-                                         const int lines = std::min(l.linesPerChunk, l.dw.max.y - l.dw.min.y + 1 - y0);
-                                         const size_t bytes = l.half ? 2 : 4;
                                          Worker& wk = workers.local();
-                                         const size_t n = size_t(lines) * l.channels.size() * w * bytes;
-                                         if (wk.raw.size() < n) wk.raw.resize(n);
-                                         uint8_t* at = wk.raw.data();
-                                         // EXR's bytes are little-endian, as this machine's are.
-                                         for (int y = y0; y < y0 + lines; ++y)
-                                           for (const float* plane : l.channels) {
-                                             const float* row = plane + size_t(y) * w;
-                                             if (l.half) {
-                                               for (size_t x = 0; x < w; ++x, at += 2) {
-                                                 const uint16_t bits = half(row[x]).bits();
-                                                 std::memcpy(at, &bits, 2);
-                                               }
-                                             } else {
-                                               std::memcpy(at, row, w * 4);
-                                               at += w * 4;
-                                             }
-                                           }
+                                         const size_t n = packChunk(layout[size_t(item.part)], item.chunk, wk.raw);
                                          item.size = wk.encoder.encode(wk.raw.data(), n, *item.out);
                                          return item;
                                        }) &
           tbb::make_filter<Item, void>(tbb::filter_mode::serial_in_order, [&](Item item) {
-            const PartLayout& l = layout[size_t(item.part)];
+            const ZipPart& l = layout[size_t(item.part)];
             check(exr_write_scanline_chunk(c.ctx, item.part, l.dw.min.y + item.chunk * l.linesPerChunk,
                                            item.out->data(), item.size),
                   "chunk");
