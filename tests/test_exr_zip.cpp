@@ -23,6 +23,7 @@
 #include <algorithm>
 #include <cstring>
 #include <fstream>
+#include <iterator>
 #include <random>
 
 using namespace prism;
@@ -88,10 +89,10 @@ TEST(ExrZip, EncoderStoresIncompressibleChunksRawAndDecoderTakesThemBack) {
   }
 }
 
-// Values that use every bit of a float (and a half's range), so a wrong byte shows.
+// Values whose low mantissa bits are all in use (a wrong byte shows) but that vary smoothly
+// enough to compress, so that chunks are zlib streams and not stored raw (checked below).
 float value(int channel, int x, int y) {
-  const uint32_t h = uint32_t(x) * 2654435761u ^ uint32_t(y) * 40503u ^ uint32_t(channel) * 977u;
-  return float(int32_t(h % 200001u) - 100000) * 1.37e-3f + 1e-4f * float(channel);
+  return 0.37f * float(x) - 1.3f * float(y) + 0.01f * float(channel) + 0.001f * float((x * 7 + y * 3) % 5) + 0.1234567f;
 }
 
 struct Window {
@@ -103,6 +104,7 @@ const Window kWindows[] = {
     {"width 1, 37 lines", {{0, 0}, {0, 36}}},
     {"17x33 at (-3, 5)", {{-3, 5}, {13, 37}}},
     {"1x1", {{4, 9}, {4, 9}}},
+    {"256x20 at (10, -4)", {{10, -4}, {265, 15}}},  // zips lines long enough to be compressed
 };
 
 // A file written by stock OpenEXR (Imf, zlib), channels A, B, C of `type`.
@@ -160,6 +162,16 @@ bool sameBits(const std::vector<float>& a, const std::vector<float>& b) {
   return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
 }
 
+// The file offset and stored size of the first chunk of part 0, whose data window starts at line y.
+std::pair<uint64_t, uint64_t> firstChunk(const std::string& file, int y = 0) {
+  exr_context_t ctx = nullptr;
+  EXPECT_EQ(exr_start_read(&ctx, file.c_str(), nullptr), EXR_ERR_SUCCESS);
+  exr_chunk_info_t info{};
+  EXPECT_EQ(exr_read_scanline_chunk_info(ctx, 0, y, &info), EXR_ERR_SUCCESS);
+  exr_finish(&ctx);
+  return {info.data_offset, info.packed_size};
+}
+
 TEST(ExrZip, StockZipFilesDecodeThroughLibdeflateAsImfDecodesThem) {
   const std::string dir = scratchDir();
   for (Imf::Compression compression : {Imf::ZIP_COMPRESSION, Imf::ZIPS_COMPRESSION})
@@ -169,6 +181,12 @@ TEST(ExrZip, StockZipFilesDecodeThroughLibdeflateAsImfDecodesThem) {
                                   (type == Imf::HALF ? "half " : type == Imf::UINT ? "uint " : "float ") + win.label;
         const std::string file = dir + "/stock.exr";
         writeStock(file, win.dw, type, compression);
+        const size_t lines = compression == Imf::ZIP_COMPRESSION ? 16 : 1;
+        const size_t raw = std::min(lines, size_t(win.dw.max.y - win.dw.min.y + 1)) *
+                           size_t(win.dw.max.x - win.dw.min.x + 1) * 3 * (type == Imf::HALF ? 2 : 4);
+        if (raw > 2048) {  // a line or two of a few pixels may not shrink
+          EXPECT_LT(firstChunk(file, win.dw.min.y).second, raw) << label;
+        }
         const auto want = readStock(file);
         const Image got = readExr(file);
         EXPECT_EQ(got.dataWindow().x0, win.dw.min.x) << label;
@@ -203,6 +221,13 @@ TEST(ExrZip, PrismZipFilesReadBitForBitInStockOpenExrAndOpenImageIO) {
         options.compression = compression;
         options.pixelType = type;
         writeExr(image, file, options);
+        // The chunks are zlib streams, not stored raw: the libdeflate path is what is tested.
+        const size_t lines = std::string(compression) == "zip" ? 16 : 1;
+        const size_t raw = std::min(lines, size_t(win.dw.max.y - win.dw.min.y + 1)) *
+                           size_t(win.dw.max.x - win.dw.min.x + 1) * 4 * (type == PixelType::Half ? 2 : 4);
+        if (raw > 2048) {  // a line or two of a few pixels may not shrink
+          EXPECT_LT(firstChunk(file, win.dw.min.y).second, raw) << label;
+        }
         const auto stock = readStock(file);
         ASSERT_EQ(stock.size(), image.channels().size()) << label;
         for (const auto& ch : image.channels()) {
@@ -259,16 +284,6 @@ TEST(ExrZip, PrismZipPerLayerPartsAndCameraReadInStockOpenExr) {
   for (const auto& n : want) EXPECT_TRUE(sameBits(*back.channel(n).data, *image.channel(n).data)) << n;
 }
 
-// The file offset and stored size of the first chunk of part 0.
-std::pair<uint64_t, uint64_t> firstChunk(const std::string& file) {
-  exr_context_t ctx = nullptr;
-  EXPECT_EQ(exr_start_read(&ctx, file.c_str(), nullptr), EXR_ERR_SUCCESS);
-  exr_chunk_info_t info{};
-  EXPECT_EQ(exr_read_scanline_chunk_info(ctx, 0, 0, &info), EXR_ERR_SUCCESS);
-  exr_finish(&ctx);
-  return {info.data_offset, info.packed_size};
-}
-
 TEST(ExrZip, DamagedZipChunkIsAnErrorNamingTheFile) {
   const std::string dir = scratchDir();
   const std::string file = dir + "/damaged.exr";
@@ -307,6 +322,46 @@ TEST(ExrZip, DamagedZipChunkIsAnErrorNamingTheFile) {
       EXPECT_NE(std::string(e.what()).find(file), std::string::npos) << what << ": " << e.what();
       std::printf("%s: %s\n", what.c_str(), e.what());
     }
+  }
+}
+
+
+// Random damage anywhere after the header: an error or an image, never a crash (the sanitizer
+// build checks the reads stay inside their buffers).
+TEST(ExrZip, RandomlyDamagedZipFilesFailCleanly) {
+  const std::string dir = scratchDir();
+  const std::string clean = dir + "/clean.exr", file = dir + "/damaged.exr";
+  for (const char* compression : {"zip", "zips"}) {
+    ExrWriteOptions options;
+    options.compression = compression;
+    // Smooth values, so that every chunk is a zlib stream (noise would be stored raw).
+    Image image(Box{-3, 5, 14, 38}, Box{0, 0, 64, 48});
+    for (const char* name : {"A", "B", "C"}) {
+      std::vector<float> v(image.pixelCount());
+      for (size_t i = 0; i < v.size(); ++i) v[i] = float(i % 17) * 0.5f + float(name[0]);
+      image.addChannel(name, std::move(v));
+    }
+    writeExr(image, clean, options);
+    std::ifstream in(clean, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const uint64_t offset = firstChunk(clean, 5).first;
+    ASSERT_GT(offset, 8u);
+    std::mt19937 rng(12);
+    int errors = 0;
+    for (int round = 0; round < 150; ++round) {
+      std::string damaged = bytes;
+      const int flips = 1 + int(rng() % 4);
+      for (int k = 0; k < flips; ++k)
+        damaged[size_t(offset - 8 + rng() % (damaged.size() - offset + 8))] = char(rng());
+      std::ofstream(file, std::ios::binary | std::ios::trunc) << damaged;
+      try {
+        readExr(file);
+      } catch (const Error& e) {
+        ++errors;
+        EXPECT_NE(std::string(e.what()).find(file), std::string::npos) << e.what();
+      }
+    }
+    EXPECT_GT(errors, 100) << compression;
   }
 }
 
