@@ -267,9 +267,17 @@ std::vector<std::pair<std::string, JsonReader>> JsonReader::members(const std::s
   return out;
 }
 
+std::string spellingHint(const std::string& key) {
+  const size_t at = key.find("colour");
+  if (at == std::string::npos) return "";
+  std::string color = key;
+  color.replace(at, 6, "color");
+  return "; prism spells it '" + color + "', as Blender, RenderMan and OpenColorIO do";
+}
+
 void JsonReader::finish() const {
   for (auto it = json_->begin(); it != json_->end(); ++it)
-    if (!read_.count(it.key())) fail(it.key(), "unknown field");
+    if (!read_.count(it.key())) fail(it.key(), "unknown field" + spellingHint(it.key()));
 }
 
 namespace {

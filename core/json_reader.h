@@ -98,4 +98,8 @@ std::string clipPath(const std::string& path);
 // (4294967328 becomes 32) and get<long long>() turns 18446744073709551615 into -1.
 bool isIntegerIn(const nlohmann::json& v, long long min, long long max);
 
+// For an unknown key spelt with "colour": the message's tail that names the spelling prism reads
+// ("color"); empty for any other key.
+std::string spellingHint(const std::string& key);
+
 }  // namespace prism

@@ -33,7 +33,7 @@ class FresnelMix : public graph::Op {
     uniform_.fresnel = shading::fresnelMethodNamed(ctx.string("method"));
     uniform_.ior = float(ctx.number("ior"));
     uniform_.Kr = float(ctx.number("Kr"));
-    uniform_.colour = ctx.colour("colour");
+    uniform_.colour = ctx.colour("color");
     uniform_.blend = true;
     camera_ = ctx.json("camera");
     if (!camera_.is_object()) ctx.fail("camera", "expected an object ({from, to, up, fov} or {\"blender\": {...}}), got " + describeJson(camera_));
@@ -149,7 +149,7 @@ class FresnelMix : public graph::Op {
     const std::string header = relight::headerMaterials({&input(kId), &input(kN), &input(kP), &input(kA)});
     if (header.empty())
       ctx.fail("id", std::string("the inputs' header has no ") + header::kMaterials +
-                         " to take each material's reflection from; leave 'id' out to use method, ior, Kr and colour "
+                         " to take each material's reflection from; leave 'id' out to use method, ior, Kr and color "
                          "everywhere");
     for (const auto& m : relight::parseHeaderMaterials(header, where_)) byId.push_back(m.reflection);
     return byId;
@@ -221,7 +221,7 @@ class FresnelMix : public graph::Op {
 }  // namespace
 
 graph::OpSpec fresnelMixOp() {
-  return {"fresnel_mix", "(1 - Kr*F)*A + Kr*F*colour*B, F the Fresnel reflectance from N and the view direction",
+  return {"fresnel_mix", "(1 - Kr*F)*A + Kr*F*color*B, F the Fresnel reflectance from N and the view direction",
           {{"a", graph::InputArity::One, "what the surface shows head-on (the renderer's local pass)"},
            {"b", graph::InputArity::One, "what it reflects (the reflected pass); same frame and channels as a"},
            {"N", graph::InputArity::One, "world-space normal, 3 channels (passes.N)"},
@@ -233,7 +233,7 @@ graph::OpSpec fresnelMixOp() {
             {"exact", "schlick"}},
            {"ior", graph::ParamType::Number, 1.5, "index of refraction (outside is 1)", {}, 1e-3, 100.0},
            {"Kr", graph::ParamType::Number, 1.0, "reflection strength", {}, 0.0, 1e6},
-           {"colour", graph::ParamType::Colour, 1.0, "tint of B (the reflection colour)", {}, 0.0, 1e6},
+           {"color", graph::ParamType::Colour, 1.0, "tint of B (the reflection color)", {}, 0.0, 1e6},
            {"camera", graph::ParamType::Json, nlohmann::json::object(),
             "{from, to, up, fov}, or {\"blender\": {...}} in Blender's terms (docs/relight.md), when the header has no camera; {}: the header's"}},
           [] { return std::make_unique<FresnelMix>(); }};

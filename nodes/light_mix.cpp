@@ -1,7 +1,7 @@
 // light_mix: rebalances a render's light groups. Each diffuse_<light> / specular_<light> pass is
 // what that light alone delivered, shadows included, and a light's contribution is linear in its
 // intensity and colour: scaling the passes is exactly a re-render with the scaled light. One node
-// with {"lights": {"key": {"intensity": 2, "colour": [1, 0.8, 0.6]}}} rather than a graph of
+// with {"lights": {"key": {"intensity": 2, "color": [1, 0.8, 0.6]}}} rather than a graph of
 // multiply and add nodes: the artist names lights, not layers, and the totals and the beauty stay
 // consistent without wiring (see docs/relight.md).
 #include "core/error.h"
@@ -24,13 +24,13 @@ class LightMix : public PixelOp {
   void configure(graph::NodeContext& ctx) override {
     const auto& lights = ctx.json("lights");
     if (!lights.is_object())
-      ctx.fail("lights", "expected {\"light name\": {\"intensity\": k, \"colour\": [r, g, b]}, ...}, got " +
+      ctx.fail("lights", "expected {\"light name\": {\"intensity\": k, \"color\": [r, g, b]}, ...}, got " +
                              describeJson(lights));
     for (auto it = lights.begin(); it != lights.end(); ++it) {
       JsonReader r(it.value(), ctx.where(), "parameter 'lights'." + it.key());
       const float k = float(r.nonNegative("intensity", 1.0));
-      glm::vec3 c = r.colour("colour", glm::vec3(1.0f));
-      if (c.x < 0 || c.y < 0 || c.z < 0) r.fail("colour", "expected non-negative components");
+      glm::vec3 c = r.colour("color", glm::vec3(1.0f));
+      if (c.x < 0 || c.y < 0 || c.z < 0) r.fail("color", "expected non-negative components");
       r.finish();
       gains_[it.key()].rgb = k * c;
     }
@@ -154,7 +154,7 @@ graph::OpSpec lightMixOp() {
           {{"passes", graph::InputArity::One,
             "a render with diffuse_<light> / specular_<light> layers (and optionally its beauty)"}},
           {{"lights", graph::ParamType::Json, nlohmann::json::object(),
-            "{\"light\": {\"intensity\": k, \"colour\": [r, g, b]}}: multipliers; lights not named keep 1"}},
+            "{\"light\": {\"intensity\": k, \"color\": [r, g, b]}}: multipliers; lights not named keep 1"}},
           [] { return std::make_unique<LightMix>(); }};
 }
 

@@ -185,3 +185,21 @@ TEST(GraphWarnings, NonFiniteValuesAreReportedWithACount) {
   EXPECT_EQ(res.status, 0) << res.output;
   EXPECT_NE(res.output.find("node 'r': channel R has 2 NaN/Inf values"), std::string::npos) << res.output;
 }
+
+// One spelling, "color", in every key; "colour" is refused with the spelling prism reads.
+TEST(GraphErrors, ColourIsRefusedSuggestingColor) {
+  const auto dir = scratchDir();
+  expectRefused(dir,
+                runBad(dir, {{"f", {{"op", "fresnel_mix"}, {"a", "early_src"}, {"b", "early_src"}, {"N", "early_src"},
+                                    {"P", "early_src"}, {"colour", {1, 0.5, 0.5}}}},
+                             {"w", {{"op", "write"}, {"input", "f"}, {"file", "f.exr"}}}}),
+                "f", "colour", "prism spells it 'color'");
+  const std::string sceneFile = dir + "/scene.json";
+  nlohmann::json s = nlohmann::json::parse(readText(scene()));
+  s["materials"].begin().value()["reflection"] = {{"Kr", 0.5}, {"colour", 1}};
+  writeText(sceneFile, s.dump());
+  const auto r = runPrism("render " + sceneFile + " -o " + dir + "/r.exr");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("reflection.colour: unknown field; prism spells it 'color'"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/r.exr"));
+}

@@ -292,7 +292,7 @@ TEST(LightMix, EqualsARenderWithTheChangedLights) {
   const std::string dir = scratchDir();
   const json scene = lecture();
   const std::string passes = writePasses(dir, scene, 1, {});
-  const json mix = {{"key", {{"intensity", 2.0}, {"colour", {1.0, 0.8, 0.6}}}},
+  const json mix = {{"key", {{"intensity", 2.0}, {"color", {1.0, 0.8, 0.6}}}},
                     {"spot", {{"intensity", 0.5}}},
                     {"sun", {{"intensity", 0.0}}}};
   // The same change made in the scene: intensities scaled, colours multiplied.
@@ -301,9 +301,9 @@ TEST(LightMix, EqualsARenderWithTheChangedLights) {
     const std::string name = l.value("name", "");
     if (!mix.contains(name)) continue;
     l["intensity"] = l["intensity"].get<double>() * mix[name]["intensity"].get<double>();
-    if (mix[name].contains("colour")) {
+    if (mix[name].contains("color")) {
       json c = l.value("color", json{1.0, 1.0, 1.0});
-      for (int k = 0; k < 3; ++k) c[k] = c[k].get<double>() * mix[name]["colour"][k].get<double>();
+      for (int k = 0; k < 3; ++k) c[k] = c[k].get<double>() * mix[name]["color"][k].get<double>();
       l["color"] = c;
     }
   }
@@ -577,7 +577,7 @@ TEST(FresnelMix, UniformParametersMatchTheClosedForm) {
                               {{"passes", {{"op", "read"}, {"file", passes}}},
                                {"mixed", {{"op", "fresnel_mix"}, {"a", "passes.local"}, {"b", "passes.reflected"},
                                           {"N", "passes.N"}, {"P", "passes.P"}, {"method", "schlick"},
-                                          {"ior", 2.0}, {"Kr", 0.5}, {"colour", {1.0, 0.5, 0.25}}}}},
+                                          {"ior", 2.0}, {"Kr", 0.5}, {"color", {1.0, 0.5, 0.25}}}}},
                               "mixed");
   const Image p = readExr(passes);
   const Camera cam = *p.camera;
@@ -642,9 +642,9 @@ TEST(RelightExamples, LightMixGraphEqualsARenderWithTheMixedLights) {
     const std::string name = l.value("name", "");
     if (!mix.contains(name)) continue;
     l["intensity"] = l["intensity"].get<double>() * mix[name]["intensity"].get<double>();
-    if (mix[name].contains("colour"))
+    if (mix[name].contains("color"))
       for (int k = 0; k < 3; ++k)
-        l["color"][k] = l.value("color", json{1.0, 1.0, 1.0})[k].get<double>() * mix[name]["colour"][k].get<double>();
+        l["color"][k] = l.value("color", json{1.0, 1.0, 1.0})[k].get<double>() * mix[name]["color"][k].get<double>();
   }
   expectFirstHitBeauty(readExr(out + "/lightmix.exr"), renderJson(lecture(), 1, {"reflection"}),
                        renderJson(scene, 1, {"beauty", "reflection"}), "graphs/lightmix.json vs render with the mixed lights");

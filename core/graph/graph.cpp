@@ -234,7 +234,7 @@ void failUnknownKey(const OpSpec& spec, const std::string& key, const FailParam&
   std::vector<std::string> known;
   for (const auto& i : spec.inputs) known.push_back(i.name);
   for (const auto& p : spec.params) known.push_back(p.name);
-  fail(key, "unknown parameter of op " + squote(spec.name) + " (it has: " + joinList(known) + ")");
+  fail(key, "unknown parameter of op " + squote(spec.name) + " (it has: " + joinList(known) + ")" + spellingHint(key));
 }
 
 // Parameters the node leaves out take their defaults; a required one must not be left out.

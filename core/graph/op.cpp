@@ -18,7 +18,7 @@ const char* paramTypeName(ParamType type) {
     case ParamType::String: return "string";
     case ParamType::Choice: return "choice";
     case ParamType::OptionalNumber: return "number (optional)";
-    case ParamType::Colour: return "colour";
+    case ParamType::Colour: return "color";
     case ParamType::Numbers: return "numbers";
     case ParamType::Strings: return "strings";
     case ParamType::StringMap: return "string map";

@@ -55,7 +55,7 @@ const ModelInfo& blinnModel() {
        {"Ks", "number", 0.5, "specular reflection coefficient"},
        {"specularRollOff", "number", 0.002, "the poor man's Fresnel at normal incidence (F0); 1 at grazing"},
        {"eccentricity", "number", 1.0, "Blinn's c: 0 (floored at 1e-3) a sharp highlight, 1 no highlight shape"},
-       {"specularcolor", "colour", 1.0, "highlight colour (the listing's SpecColour)"}},
+       {"specularcolor", "color", 1.0, "highlight colour (the listing's SpecColour)"}},
       [](ModelParams& p) {
         return std::make_unique<Blinn>(p.nonNegative("Ka"), p.nonNegative("Kd"), p.nonNegative("Ks"),
                                        p.nonNegative("specularRollOff"), p.nonNegative("eccentricity"),

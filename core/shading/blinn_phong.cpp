@@ -13,7 +13,7 @@ const ModelInfo& blinnPhongModel() {
        {"Kd", "number", 0.5, "diffuse reflection coefficient"},
        {"Ks", "number", 0.5, "specular reflection coefficient"},
        {"size", "number", 64.0, "exponent on N.H; about 4x Phong's for a similar highlight"},
-       {"specularcolor", "colour", 1.0, "highlight colour"}},
+       {"specularcolor", "color", 1.0, "highlight colour"}},
       [](ModelParams& p) {
         return std::make_unique<AmbientDiffuseSpecular<blinnLobe>>(p.nonNegative("Ka"), p.nonNegative("Kd"),
                                                                    p.nonNegative("Ks"), p.nonNegative("size"),

@@ -55,7 +55,7 @@ const ModelInfo& cookTorranceModel() {
        {"roughness", "number", 0.3, "Beckmann m, the rms slope of the microfacets (floored at 1e-3)"},
        {"ior", "number", 1.5, "index of refraction of the surface, seen from air, for F"},
        {"fresnel", "choice", "exact", "F: exact (dielectric), schlick, or none (F = 1)", {"exact", "schlick", "none"}},
-       {"specularcolor", "colour", 1.0, "highlight colour (tints F; 1 for dielectrics)"}},
+       {"specularcolor", "color", 1.0, "highlight colour (tints F; 1 for dielectrics)"}},
       [](ModelParams& p) {
         return std::make_unique<CookTorrance>(p.nonNegative("Ka"), p.nonNegative("Kd"), p.nonNegative("Ks"),
                                               p.nonNegative("roughness"), p.positive("ior"),

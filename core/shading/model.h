@@ -87,7 +87,7 @@ class BatchedModel : public Model {
 // One parameter of a model, for validation, defaults and `prism models`.
 struct ParamInfo {
   std::string name;
-  std::string type;  // "number", "colour", "vector" (a world direction) or "choice"
+  std::string type;  // "number", "color", "vector" (a world direction) or "choice"
   nlohmann::json fallback;
   std::string doc;
   std::vector<std::string> choices = {};  // the allowed values of a "choice"

@@ -12,7 +12,7 @@ const ModelInfo& phongModel() {
        {"Kd", "number", 0.5, "diffuse reflection coefficient"},
        {"Ks", "number", 0.5, "specular reflection coefficient"},
        {"size", "number", 32.0, "Phong exponent n; larger is a tighter highlight"},
-       {"specularcolor", "colour", 1.0, "highlight colour (the light's colour for plastics)"}},
+       {"specularcolor", "color", 1.0, "highlight colour (the light's colour for plastics)"}},
       [](ModelParams& p) {
         return std::make_unique<AmbientDiffuseSpecular<phongLobe>>(p.nonNegative("Ka"), p.nonNegative("Kd"),
                                                                    p.nonNegative("Ks"), p.nonNegative("size"),

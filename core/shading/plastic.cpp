@@ -15,7 +15,7 @@ const ModelInfo& plasticModel() {
        {"Kd", "number", 0.5, "diffuse reflection coefficient"},
        {"Ks", "number", 0.5, "specular reflection coefficient"},
        {"roughness", "number", 0.1, "highlight width; the exponent is 1/roughness"},
-       {"specularcolor", "colour", 1.0, "highlight colour"}},
+       {"specularcolor", "color", 1.0, "highlight colour"}},
       [](ModelParams& p) {
         // Roughness 0 would be an infinite exponent: a mirror's highlight, invisible from a point light.
         const float exponent = 1.0f / std::max(p.nonNegative("roughness"), 1e-6f);

@@ -60,7 +60,7 @@ const ModelInfo& wardModel() {
        {"alpha_y", "number", 0.5, "rms slope along Y = N x X (yroughness; floored at 1e-3)"},
        {"direction", "vector", {0.0, 0.0, 0.0},
         "world direction of X, projected into the tangent plane; [0,0,0] takes the surface's own tangent"},
-       {"specularcolor", "colour", 1.0, "highlight colour"}},
+       {"specularcolor", "color", 1.0, "highlight colour"}},
       [](ModelParams& p) {
         return std::make_unique<Ward>(p.nonNegative("Ka"), p.nonNegative("Kd"), p.nonNegative("Ks"),
                                       p.nonNegative("alpha_x"), p.nonNegative("alpha_y"), p.vec3("direction"),
