@@ -6,9 +6,14 @@
 // consistent without wiring (see docs/relight.md).
 #include "core/error.h"
 #include "core/json_reader.h"
+#include "core/lights.h"
 #include "nodes/nodes.h"
 #include "nodes/pixel_op.h"
 
+#include <glm/geometric.hpp>
+
+#include <algorithm>
+#include <cmath>
 #include <map>
 
 namespace prism::nodes {
@@ -34,6 +39,64 @@ class LightMix : public PixelOp {
       r.finish();
       gains_[it.key()].rgb = k * c;
     }
+    const auto& before = ctx.json("lights_before");
+    const auto& after = ctx.json("lights_after");
+    if (before.empty() && after.empty()) return;
+    if (!lights.empty())
+      ctx.fail("lights", "give either 'lights' (multipliers) or 'lights_before' and 'lights_after', not both");
+    gainsFromLights(ctx, before, after);
+  }
+
+  // The gains that turn the lights as they were rendered into the lights as they should be, each
+  // given as a scene or relight node gives lights ({"blender": {...}} pasted from Blender too).
+  // A light group scales only with its light's power and colour: a light that moved or changed
+  // its cone is refused, since that is a relight, not a remix.
+  void gainsFromLights(graph::NodeContext& ctx, const nlohmann::json& before, const nlohmann::json& after) {
+    for (const auto& [param, v] : {std::pair{"lights_before", &before}, std::pair{"lights_after", &after}})
+      if (!v->is_object() || v->empty())
+        ctx.fail(param, "expected {\"light name\": light, ...} (a light as a scene gives it, or {\"blender\": {...}}), got " +
+                            describeJson(*v));
+    const auto parse = [&](const nlohmann::json& set, const char* param, const std::string& name) {
+      nlohmann::json entry = set.at(name);
+      if (entry.is_object() && !entry.contains("name")) entry["name"] = name;
+      JsonReader r(entry, ctx.where(), std::string("parameter '") + param + "'." + name);
+      return parseLight(r, 0);
+    };
+    for (auto it = after.begin(); it != after.end(); ++it)
+      if (!before.contains(it.key()))
+        ctx.fail("lights_after", "light '" + it.key() + "' is not in lights_before (a remix rescales the lights that were rendered)");
+    for (auto it = before.begin(); it != before.end(); ++it) {
+      const std::string& name = it.key();
+      if (!after.contains(name)) ctx.fail("lights_after", "light '" + name + "' of lights_before is missing");
+      const Light was = parse(before, "lights_before", name), now = parse(after, "lights_after", name);
+      const auto moved = [](const glm::vec3& a, const glm::vec3& b) {
+        return glm::length(a - b) > 1e-5f * std::max(1.0f, glm::length(a));
+      };
+      std::string changed;
+      if (was.type != now.type) changed = "its type";
+      else if (moved(was.from, now.from)) changed = "its position";
+      else if (was.type != LightType::Point && was.type != LightType::Ambient &&
+               moved(glm::normalize(was.to - was.from), glm::normalize(now.to - now.from)))
+        changed = "its direction";
+      else if (was.type == LightType::Spot &&
+               (std::fabs(was.cosOutside - now.cosOutside) > 1e-6f || std::fabs(was.cosInside - now.cosInside) > 1e-6f))
+        changed = "its cone";
+      else if (std::fabs(was.radius - now.radius) > 1e-6f || std::fabs(was.angularRadius - now.angularRadius) > 1e-6f)
+        changed = "its size";
+      if (!changed.empty())
+        ctx.fail("lights_after", "light '" + name + "' changed " + changed +
+                                     ": light_mix only rescales a light's power and color; moving or reshaping it is a relight");
+      glm::vec3 gain;
+      for (int c = 0; c < 3; ++c) {
+        const float a = was.intensity * was.colour[c], b = now.intensity * now.colour[c];
+        if (a > 0) gain[c] = b / a;
+        else if (b > 0)
+          ctx.fail("lights_after", "light '" + name + "' was rendered black in a channel it now lights: its group " +
+                                       "holds nothing to scale there");
+        else gain[c] = 0;
+      }
+      gains_[name].rgb = gain;
+    }
   }
 
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
@@ -49,15 +112,8 @@ class LightMix : public PixelOp {
         if (name.empty() || name == "unshadowed") continue;
         if (std::find(names_.begin(), names_.end(), name) == names_.end()) names_.push_back(name);
       }
-    if (names_.empty())
-      ctx.failInput(0, "has no per-light passes (diffuse_<light>, specular_<light>); its layers: " +
-                           describeChannels(src.layers()) + ". Give the whole render (\"passes\"), not one layer");
-    for (const auto& [name, gain] : gains_)
-      if (std::find(names_.begin(), names_.end(), name) == names_.end()) {
-        std::string list;
-        for (const auto& n : names_) list += (list.empty() ? "" : ", ") + n;
-        ctx.fail("lights", "no light '" + name + "' in the passes (they have: " + list + ")");
-      }
+    if (names_.empty()) return cyclesLayout(ctx, src);
+    checkNamedLightsExist(ctx);
     // Output channel -> terms (input channel, weight). Built once here; plan() only selects.
     terms_.clear();
     std::vector<std::string> order;
@@ -138,6 +194,64 @@ class LightMix : public PixelOp {
   }
 
  private:
+  void checkNamedLightsExist(const graph::NodeContext& ctx) const {
+    for (const auto& [name, gain] : gains_)
+      if (std::find(names_.begin(), names_.end(), name) == names_.end()) {
+        std::string list;
+        for (const auto& n : names_) list += (list.empty() ? "" : ", ") + n;
+        ctx.fail("lights", "no light '" + name + "' in the passes (they have: " + list + ")");
+      }
+  }
+
+  // Cycles' light groups: <view layer>.Combined_<group> is all a group's lights delivered, direct
+  // and indirect, so Combined + sum (w - 1) Combined_<group> is the render with the groups
+  // rescaled; what no group holds (the world, emission) is kept as it is.
+  graph::Layout cyclesLayout(const graph::NodeContext& ctx, const graph::Layout& src) {
+    std::string combined;
+    for (const auto& layer : src.layers()) {
+      const size_t at = layer.rfind("Combined_");
+      if (at == std::string::npos || (at > 0 && layer[at - 1] != '.')) continue;
+      const std::string prefix = layer.substr(0, at), name = layer.substr(at + 9);
+      if (name.empty()) continue;
+      if (!combined.empty() && combined != prefix + "Combined")
+        ctx.failInput(0, "holds light groups of two view layers ('" + combined + "' and '" + prefix +
+                             "Combined'); give one with a reference such as passes.ViewLayer");
+      combined = prefix + "Combined";
+      names_.push_back(name);
+    }
+    if (names_.empty())
+      ctx.failInput(0, "has no per-light passes (diffuse_<light> and specular_<light>, or Cycles' Combined_<group>); "
+                       "its layers: " + describeChannels(src.layers()) + ". Give the whole render (\"passes\"), not one layer");
+    checkNamedLightsExist(ctx);
+    terms_.clear();
+    std::vector<std::string> order;
+    const char* rgb[] = {"R", "G", "B"};
+    const bool total = src.has(combined + ".R") && src.has(combined + ".G") && src.has(combined + ".B");
+    for (int c = 0; c < 3; ++c) {
+      if (!total) break;
+      const std::string out = combined + "." + rgb[c];
+      order.push_back(out);
+      terms_[out].push_back({out, 1.0f});
+      for (const auto& n : names_) {
+        const std::string ch = combined + "_" + n + "." + rgb[c];
+        if (src.has(ch) && gain(n)[c] != 1.0f) terms_[out].push_back({ch, gain(n)[c] - 1.0f});
+      }
+    }
+    if (total && src.has(combined + ".A")) {
+      order.push_back(combined + ".A");
+      terms_[combined + ".A"].push_back({combined + ".A", 1.0f});
+    }
+    for (const auto& n : names_)
+      for (int c = 0; c < 3; ++c) {
+        const std::string ch = combined + "_" + n + "." + rgb[c];
+        if (!src.has(ch)) continue;
+        order.push_back(ch);
+        if (gain(n)[c] != 0.0f) terms_[ch].push_back({ch, gain(n)[c]});
+        else terms_[ch];
+      }
+    return {src.data, src.display, order};
+  }
+
   glm::vec3 gain(const std::string& name) const {
     auto it = gains_.find(name);
     return it == gains_.end() ? glm::vec3(1.0f) : it->second.rgb;
@@ -152,9 +266,14 @@ class LightMix : public PixelOp {
 graph::OpSpec lightMixOp() {
   return {"light_mix", "rebalances per-light passes: intensity and colour per light, exact, shadows included",
           {{"passes", graph::InputArity::One,
-            "a render with diffuse_<light> / specular_<light> layers (and optionally its beauty)"}},
+            "a render with diffuse_<light> / specular_<light> layers (and optionally its beauty), or Cycles' "
+            "<layer>.Combined_<group> light groups with <layer>.Combined"}},
           {{"lights", graph::ParamType::Json, nlohmann::json::object(),
-            "{\"light\": {\"intensity\": k, \"color\": [r, g, b]}}: multipliers; lights not named keep 1"}},
+            "{\"light\": {\"intensity\": k, \"color\": [r, g, b]}}: multipliers; lights not named keep 1"},
+           {"lights_before", graph::ParamType::Json, nlohmann::json::object(),
+            "instead of multipliers: {\"light\": light} as rendered (a scene's light, or {\"blender\": {...}})"},
+           {"lights_after", graph::ParamType::Json, nlohmann::json::object(),
+            "with lights_before: the same lights with new power and color; gain = after / before per channel"}},
           [] { return std::make_unique<LightMix>(); }};
 }
 

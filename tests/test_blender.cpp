@@ -232,3 +232,35 @@ TEST(BlenderCamera, BadCameraInAGraphStopsItByName) {
   EXPECT_FALSE(fs::exists(dir + "/out/cycles_dof.exr"));
   EXPECT_FALSE(fs::exists(dir + "/out/cycles_dof.png"));
 }
+
+// graphs/cycles_lightmix.json: Cycles' light groups remixed with the lights pasted from
+// camera.json as rendered and as wanted, against Cycles' render of the wanted lights. Issue 11
+// asks 1e-3 (a numpy check of the same arithmetic gets 4.3e-4); measured 4.27e-4, against 0.204
+// for doing nothing. What is left is the two renders' own sampling noise.
+TEST(BlenderLights, CyclesLightMixRecipeMatchesCyclesRelitRender) {
+  const std::string out = scratchDir();
+  const auto r = runPrism("run " + sourcePath("graphs/cycles_lightmix.json") + " --out-dir " + out + " -q");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const Image mix = readExr(out + "/cycles_lightmix.exr");
+  const Image truth = readExr(sourcePath("tests/data/cycles-set/relit_mix.exr"));
+  const Image passes = readExr(sourcePath("tests/data/cycles-set/passes.exr"));
+  const double error = rgbRmse(mix, "ViewLayer.Combined", truth, "ViewLayer.Combined", false);
+  const double nothing = rgbRmse(passes, "ViewLayer.Combined", truth, "ViewLayer.Combined", false);
+  EXPECT_LT(error, 1e-3);
+  EXPECT_LT(error, 0.01 * nothing) << nothing;
+}
+
+// A light group scales with its light's power and colour; a light that moved is a relight.
+TEST(BlenderLights, LightMixRefusesALightThatMoved) {
+  const std::string dir = scratchDir();
+  json graph = json::parse(std::ifstream(sourcePath("graphs/cycles_lightmix.json")));
+  graph["nodes"]["passes"]["file"] = sourcePath("tests/data/cycles-set/passes.exr");
+  graph["nodes"]["mix"]["lights_after"] = graph["nodes"]["mix"]["lights_before"];
+  graph["nodes"]["mix"]["lights_after"]["key"] = {{"blender", cameraJson()["lights_relit_move"]["key"]}};
+  writeText(dir + "/graph.json", graph.dump());
+  const auto r = runPrism("run " + dir + "/graph.json --out-dir " + dir + "/out");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("node 'mix': parameter 'lights_after': light 'key' changed its position"), std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/out"));
+}
