@@ -10,17 +10,24 @@ namespace {
 class Add : public PixelOp {
  public:
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
-    return sameLayout(ctx, in);
+    return firstInputLayout(ctx, in);
   }
   graph::PixelPlan plan(const std::vector<graph::Layout>& in, const std::vector<std::string>& out) const override {
-    return elementwise(in.size(), out, [k = in.size()](const float* const* src, size_t C, size_t c, float* o, size_t n) {
-      const float* a = src[c];
-      for (size_t i = 0; i < n; ++i) o[i] = a[i];
-      for (size_t j = 1; j < k; ++j) {
-        const float* b = src[j * C + c];
-        for (size_t i = 0; i < n; ++i) o[i] += b[i];
+    ChannelSources sources = channelSources(in, out);
+    graph::PixelPlan p;
+    p.reads = std::move(sources.reads);
+    p.kernel = [at = std::move(sources.at)](const float* const* src, float* const* o, size_t n) {
+      for (size_t c = 0; c < at.size(); ++c) {
+        const float* a = src[at[c][0]];
+        for (size_t i = 0; i < n; ++i) o[c][i] = a[i];
+        for (size_t j = 1; j < at[c].size(); ++j) {
+          if (at[c][j] < 0) continue;  // that input lacks the channel: it adds nothing
+          const float* b = src[at[c][j]];
+          for (size_t i = 0; i < n; ++i) o[c][i] += b[i];
+        }
       }
-    });
+    };
+    return p;
   }
 };
 
@@ -28,7 +35,7 @@ class Add : public PixelOp {
 
 graph::OpSpec addOp() {
   return {"add", "the sum of its inputs, channel by channel",
-          {{"inputs", graph::InputArity::Many, "images of one frame and equal channels, summed in the listed order"}},
+          {{"inputs", graph::InputArity::Many, "images of one frame, summed in the listed order; a channel the first has and another lacks counts that one as 0"}},
           {},
           [] { return std::make_unique<Add>(); }};
 }

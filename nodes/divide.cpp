@@ -18,7 +18,7 @@ struct DivideValues {
 graph::OpSpec divideOp() {
   return {"divide", "A / B, channel by channel; 0 where B is 0 (safe division)",
           {{"a", graph::InputArity::One, "numerator"},
-           {"b", graph::InputArity::One, "denominator; same frame and channels as a"}},
+           {"b", graph::InputArity::One, "denominator; same frame as a, whose channels b lacks pass through"}},
           {},
           [] { return std::make_unique<BinaryPixelOp<DivideValues>>(); }};
 }

@@ -15,7 +15,7 @@ struct MultiplyValues {
 graph::OpSpec multiplyOp() {
   return {"multiply", "A * B, channel by channel",
           {{"a", graph::InputArity::One, "first factor"},
-           {"b", graph::InputArity::One, "second factor; same frame and channels as a"}},
+           {"b", graph::InputArity::One, "second factor; same frame as a, whose channels b lacks pass through"}},
           {},
           [] { return std::make_unique<BinaryPixelOp<MultiplyValues>>(); }};
 }

@@ -1,5 +1,7 @@
 #include "nodes/pixel_op.h"
 
+#include <algorithm>
+
 namespace prism::nodes {
 
 std::string describeChannels(const std::vector<std::string>& channels) {
@@ -36,6 +38,36 @@ graph::Layout sameLayout(graph::NodeContext& ctx, const std::vector<graph::Layou
     out.data = unionOf(out.data, in[k].data);
   }
   return out;
+}
+
+graph::Layout firstInputLayout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) {
+  const graph::Layout& ref = in.at(0);
+  if (ref.channels.empty()) ctx.failInput(0, "has no channels");
+  graph::Layout out = ref;
+  for (size_t k = 1; k < in.size(); ++k) {
+    checkDisplay(ctx, in, 0, k);
+    const bool shared = std::any_of(in[k].channels.begin(), in[k].channels.end(),
+                                    [&](const std::string& c) { return ref.has(c); });
+    if (!shared)
+      ctx.failInput(k, "has channels " + describeChannels(in[k].channels) + " but " + ctx.inputLabel(0) + " has " +
+                           describeChannels(ref.channels) + "; they have no channel in common");
+    out.data = unionOf(out.data, in[k].data);
+  }
+  return out;
+}
+
+ChannelSources channelSources(const std::vector<graph::Layout>& in, const std::vector<std::string>& out) {
+  ChannelSources s;
+  s.reads.resize(in.size());
+  s.at.assign(out.size(), std::vector<int>(in.size(), -1));
+  int next = 0;
+  for (size_t k = 0; k < in.size(); ++k)
+    for (size_t c = 0; c < out.size(); ++c)
+      if (k == 0 || in[k].has(out[c])) {
+        s.reads[k].push_back(out[c]);
+        s.at[c][k] = next++;
+      }
+  return s;
 }
 
 void sameDisplay(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) {

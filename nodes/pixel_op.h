@@ -2,6 +2,7 @@
 // Shared pieces of the per-pixel ops: input checks and the element-wise kernel shape.
 #include "core/graph/op.h"
 
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -21,6 +22,21 @@ std::string describeChannels(const std::vector<std::string>& channels);
 graph::Layout sameLayout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in, size_t first = 0,
                          size_t count = size_t(-1));
 
+// Nuke's rule for inputs whose channels differ (issue 11: subtract(Combined, Combined_key), RGBA
+// and RGB): the output has input 0's channels; each is computed from the inputs that have it, so
+// a channel only input 0 has passes through unchanged, and a later input's channels that input 0
+// lacks are not read. Inputs must share the display window and at least one channel; the union
+// of their data windows, as sameLayout.
+graph::Layout firstInputLayout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in);
+
+// For each of `out` (channels of input 0), where each input's plane sits among a kernel's `in`
+// pointers, -1 where that input lacks the channel; and the reads that put them there.
+struct ChannelSources {
+  std::vector<std::vector<int>> at;  // [output channel][input]
+  std::vector<std::vector<std::string>> reads;
+};
+ChannelSources channelSources(const std::vector<graph::Layout>& in, const std::vector<std::string>& out);
+
 // Inputs must have the display window of input 0 (channels and data windows may differ).
 void sameDisplay(graph::NodeContext& ctx, const std::vector<graph::Layout>& in);
 
@@ -39,20 +55,32 @@ graph::PixelPlan elementwise(size_t inputs, const std::vector<std::string>& out,
   return p;
 }
 
-// A two-input op of one size and channel set that combines A and B value by value with
-// `Combine` (a - b, a * b, ...): subtract, multiply and divide differ only in that function.
+// A two-input op that combines A and B value by value with `Combine` (a - b, a * b, ...):
+// subtract, multiply and divide differ only in that function. Where B lacks a channel of A, A's
+// passes through (firstInputLayout).
 template <class Combine>
 class BinaryPixelOp : public PixelOp {
  public:
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
-    return sameLayout(ctx, in);
+    return firstInputLayout(ctx, in);
   }
-  graph::PixelPlan plan(const std::vector<graph::Layout>&, const std::vector<std::string>& out) const override {
-    return elementwise(2, out, [](const float* const* src, size_t C, size_t c, float* o, size_t n) {
-      const float *a = src[c], *b = src[C + c];
+  graph::PixelPlan plan(const std::vector<graph::Layout>& in, const std::vector<std::string>& out) const override {
+    ChannelSources sources = channelSources(in, out);
+    graph::PixelPlan p;
+    p.reads = std::move(sources.reads);
+    p.kernel = [at = std::move(sources.at)](const float* const* src, float* const* o, size_t n) {
       const Combine combine;
-      for (size_t i = 0; i < n; ++i) o[i] = combine(a[i], b[i]);
-    });
+      for (size_t c = 0; c < at.size(); ++c) {
+        const float* a = src[at[c][0]];
+        if (at[c][1] < 0) {
+          std::copy(a, a + n, o[c]);
+          continue;
+        }
+        const float* b = src[at[c][1]];
+        for (size_t i = 0; i < n; ++i) o[c][i] = combine(a[i], b[i]);
+      }
+    };
+    return p;
   }
 };
 

@@ -15,7 +15,7 @@ struct SubtractValues {
 graph::OpSpec subtractOp() {
   return {"subtract", "A - B, channel by channel",
           {{"a", graph::InputArity::One, "the image to subtract from"},
-           {"b", graph::InputArity::One, "the image subtracted; same frame and channels as a"}},
+           {"b", graph::InputArity::One, "the image subtracted; same frame as a, whose channels b lacks pass through"}},
           {},
           [] { return std::make_unique<BinaryPixelOp<SubtractValues>>(); }};
 }

@@ -264,3 +264,32 @@ TEST(BlenderLights, LightMixRefusesALightThatMoved) {
       << r.output;
   EXPECT_FALSE(fs::exists(dir + "/out"));
 }
+
+// Nuke's rule for channels one input lacks: subtract(Combined, Combined_key), RGBA minus RGB,
+// subtracts R G B and passes A through from the first input; add does the same.
+TEST(ChannelRule, CommonChannelsAreComputedAndTheFirstInputsRestPassesThrough) {
+  const std::string dir = scratchDir();
+  const json graph = {
+      {"prism_graph", 1},
+      {"nodes",
+       {{"passes", {{"op", "read"}, {"file", sourcePath("tests/data/cycles-set/passes.exr")}}},
+        {"rest", {{"op", "subtract"}, {"a", "passes.ViewLayer.Combined"}, {"b", "passes.ViewLayer.Combined_key"}}},
+        {"back", {{"op", "add"}, {"inputs", {"rest", "passes.ViewLayer.Combined_key"}}}},
+        {"w1", {{"op", "write"}, {"input", "rest"}, {"file", "rest.exr"}}},
+        {"w2", {{"op", "write"}, {"input", "back"}, {"file", "back.exr"}}}}}};
+  writeText(dir + "/graph.json", graph.dump());
+  const auto r = runPrism("run " + dir + "/graph.json --out-dir " + dir + " -q");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const Image passes = readExr(sourcePath("tests/data/cycles-set/passes.exr"));
+  const Image rest = readExr(dir + "/rest.exr"), back = readExr(dir + "/back.exr");
+  EXPECT_EQ(rest.channelNames(), (std::vector<std::string>{"R", "G", "B", "A"}));
+  for (const char* c : {"R", "G", "B", "A"}) {
+    const auto& combined = *passes.channel(std::string("ViewLayer.Combined.") + c).data;
+    const bool colour = std::string(c) != "A";
+    const auto* key = colour ? passes.channel(std::string("ViewLayer.Combined_key.") + c).data.get() : nullptr;
+    for (size_t i = 0; i < combined.size(); ++i) {
+      ASSERT_EQ((*rest.channel(c).data)[i], colour ? combined[i] - (*key)[i] : combined[i]) << c << " " << i;
+      ASSERT_EQ((*back.channel(c).data)[i], colour ? (combined[i] - (*key)[i]) + (*key)[i] : combined[i]) << c;
+    }
+  }
+}
