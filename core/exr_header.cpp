@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -236,9 +237,16 @@ std::string exrHeaderProblem(const std::string& file) {
   };
   for (int part = 0;; ++part) {
     PartLayout layout;
+    // A name given twice: OpenEXR's C++ library keeps the last value and OpenEXRCore the first, so
+    // a file with two data windows had Core decode a 7 GB chunk for a window the C++ library
+    // called 4 pixels wide (and would have written its rows past the planes sized for that).
+    std::set<std::string> names;
     for (;;) {
       if (!readName(in, name)) return "an attribute name that does not end within 255 bytes or before the file does";
       if (name.empty()) break;
+      if (!names.insert(name).second)
+        return "attribute '" + name + "' appears twice in the header of part " + std::to_string(part) +
+               " (OpenEXR's two libraries disagree on which one holds)";
       if (!readName(in, type)) return "the type of attribute '" + name + "' does not end";
       unsigned char b[4];
       if (!in.read(reinterpret_cast<char*>(b), 4)) return "the file ends inside attribute '" + name + "'";

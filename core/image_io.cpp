@@ -206,6 +206,13 @@ bool readExrChunks(const std::string& file, int part, const Imf::Header& h, cons
   exr_attr_box2i_t dw;
   int32_t chunks = 0, linesPerChunk = 0;
   check(exr_get_data_window(c.ctx, part, &dw), "data window");
+  // The planes are sized by the C++ library's reading of the header; Core decodes by its own. They
+  // must agree, or Core's rows would land outside the planes (exr_header.cpp refuses the one way
+  // known to part them, a data window given twice).
+  const Imath::Box2i imf = h.dataWindow();
+  if (dw.min.x != imf.min.x || dw.min.y != imf.min.y || dw.max.x != imf.max.x || dw.max.y != imf.max.y)
+    throw Error(file + ": cannot read EXR: OpenEXR's two readers disagree on the data window of part " +
+                std::to_string(part) + "; the header is damaged");
   check(exr_get_chunk_count(c.ctx, part, &chunks), "chunk count");
   check(exr_get_scanlines_per_chunk(c.ctx, part, &linesPerChunk), "scanlines per chunk");
   const size_t w = size_t(dw.max.x - dw.min.x + 1);

@@ -386,10 +386,11 @@ TEST(HardeningMemory, ExrPixelsBeyondWhatTheFileCanHoldAreRefused) {
   for (const char* name : {"22gb", "3gb", "2gb", "timeout"}) {
     const std::string found = dir + "/" + name + ".exr";
     fs::copy(sourcePath(std::string("tests/data/regressions/exr/pixels-beyond-the-file-") + name + ".exr"), found);
+    // Some of them also give an attribute twice, which the walk finds first; either way they are
+    // refused by the header check, before OpenEXR allocates.
     auto f = runPrism("info " + found, 60);
     EXPECT_EQ(f.status, 2) << f.output;
-    EXPECT_NE(f.output.find("bytes of pixels, which its compression cannot have packed"), std::string::npos)
-        << f.output;
+    EXPECT_NE(f.output.find(found + ": damaged EXR header: "), std::string::npos) << f.output;
   }
 }
 
@@ -463,4 +464,28 @@ TEST(HardeningMemory, ExrStringVectorClaimingMoreThanItsSizeIsRefused) {
   EXPECT_NE(r.output.find(file + ": damaged EXR header: attribute 'views' (stringvector) holds a string of 2147483647 bytes"),
             std::string::npos)
       << r.output;
+}
+
+// Found by the EXR fuzz run after the libdeflate reader landed: a header giving dataWindow twice.
+// OpenEXR's C++ library keeps the last (4 pixels wide), OpenEXRCore the first (67 million): Core
+// then decoded a 7 GB chunk (29 s), and had the decode succeeded it would have written its rows
+// past planes sized for 4 pixels. A name given twice is refused before either library reads it.
+TEST(HardeningMemory, ExrAttributeGivenTwiceIsRefused) {
+  const std::string dir = scratchDir(), file = dir + "/twice.exr";
+  fs::copy(sourcePath("tests/data/regressions/exr/data-window-twice.exr"), file);
+  auto r = runPrism("info " + file, 60);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(file + ": damaged EXR header: attribute 'dataWindow' appears twice in the header of part 0"),
+            std::string::npos)
+      << r.output;
+  // The same through the graph's read node, which is what a pipeline runs.
+  writeText(dir + "/graph.json", json{{"prism_graph", 1},
+                                      {"nodes",
+                                       {{"in", {{"op", "read"}, {"file", file}}},
+                                        {"out", {{"op", "write"}, {"input", "in"}, {"file", "copy.exr"}}}}}}
+                                     .dump());
+  auto g = runPrism("run " + dir + "/graph.json --out-dir " + dir + "/out", 60);
+  EXPECT_EQ(g.status, 2) << g.output;
+  EXPECT_NE(g.output.find("appears twice"), std::string::npos) << g.output;
+  EXPECT_FALSE(fs::exists(dir + "/out/copy.exr"));
 }
