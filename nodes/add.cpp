@@ -13,21 +13,10 @@ class Add : public PixelOp {
     return firstInputLayout(ctx, in);
   }
   graph::PixelPlan plan(const std::vector<graph::Layout>& in, const std::vector<std::string>& out) const override {
-    ChannelSources sources = channelSources(in, out);
-    graph::PixelPlan p;
-    p.reads = std::move(sources.reads);
-    p.kernel = [at = std::move(sources.at)](const float* const* src, float* const* o, size_t n) {
-      for (size_t c = 0; c < at.size(); ++c) {
-        const float* a = src[at[c][0]];
-        for (size_t i = 0; i < n; ++i) o[c][i] = a[i];
-        for (size_t j = 1; j < at[c].size(); ++j) {
-          if (at[c][j] < 0) continue;  // that input lacks the channel: it adds nothing
-          const float* b = src[at[c][j]];
-          for (size_t i = 0; i < n; ++i) o[c][i] += b[i];
-        }
-      }
-    };
-    return p;
+    // Left to right in float: ((a + b) + c) + ..., an input that lacks the channel adding nothing.
+    return foldOverInputs(in, out, [](const float* sum, const float* b, float* o, size_t n) {
+      for (size_t i = 0; i < n; ++i) o[i] = sum[i] + b[i];
+    });
   }
 };
 

@@ -55,6 +55,30 @@ graph::PixelPlan elementwise(size_t inputs, const std::vector<std::string>& out,
   return p;
 }
 
+// The plan of a per-pixel op over firstInputLayout's channels, folding the inputs left to right:
+// `fold(acc, b, o, n)` writes o = acc (op) b, where acc is input 0's plane for the first input
+// folded in and the output so far after that. Inputs that lack a channel are skipped, so a
+// channel only input 0 has is copied through.
+template <class Fold>
+graph::PixelPlan foldOverInputs(const std::vector<graph::Layout>& in, const std::vector<std::string>& out, Fold fold) {
+  ChannelSources sources = channelSources(in, out);
+  graph::PixelPlan p;
+  p.reads = std::move(sources.reads);
+  p.kernel = [at = std::move(sources.at), fold](const float* const* src, float* const* o, size_t n) {
+    for (size_t c = 0; c < at.size(); ++c) {
+      const float* a = src[at[c][0]];
+      bool folded = false;
+      for (size_t j = 1; j < at[c].size(); ++j) {
+        if (at[c][j] < 0) continue;
+        fold(folded ? o[c] : a, src[at[c][j]], o[c], n);
+        folded = true;
+      }
+      if (!folded) std::copy(a, a + n, o[c]);
+    }
+  };
+  return p;
+}
+
 // A two-input op that combines A and B value by value with `Combine` (a - b, a * b, ...):
 // subtract, multiply and divide differ only in that function. Where B lacks a channel of A, A's
 // passes through (firstInputLayout).
@@ -65,22 +89,10 @@ class BinaryPixelOp : public PixelOp {
     return firstInputLayout(ctx, in);
   }
   graph::PixelPlan plan(const std::vector<graph::Layout>& in, const std::vector<std::string>& out) const override {
-    ChannelSources sources = channelSources(in, out);
-    graph::PixelPlan p;
-    p.reads = std::move(sources.reads);
-    p.kernel = [at = std::move(sources.at)](const float* const* src, float* const* o, size_t n) {
+    return foldOverInputs(in, out, [](const float* a, const float* b, float* o, size_t n) {
       const Combine combine;
-      for (size_t c = 0; c < at.size(); ++c) {
-        const float* a = src[at[c][0]];
-        if (at[c][1] < 0) {
-          std::copy(a, a + n, o[c]);
-          continue;
-        }
-        const float* b = src[at[c][1]];
-        for (size_t i = 0; i < n; ++i) o[c][i] = combine(a[i], b[i]);
-      }
-    };
-    return p;
+      for (size_t i = 0; i < n; ++i) o[i] = combine(a[i], b[i]);
+    });
   }
 };
 

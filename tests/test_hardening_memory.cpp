@@ -21,6 +21,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <functional>
 #include <filesystem>
 #include <fstream>
 
@@ -62,6 +63,19 @@ void writeSmallExr(const std::string& file, const std::string& name) {
   for (const char* c : {"R", "G", "B"}) image.addChannel(c, std::vector<float>(64, 0.5f));
   image.attributes[name] = "a short value";
   writeExr(image, file);
+}
+
+// A 4x4 one-channel EXR written by OpenEXR itself, with what `extend` adds to its header.
+void writeTinyExr(const std::string& file, const std::function<void(Imf::Header&)>& extend) {
+  Imf::Header header(4, 4);
+  header.channels().insert("R", Imf::Channel(Imf::FLOAT));
+  extend(header);
+  Imf::OutputFile out(file.c_str(), header);
+  std::vector<float> pixels(16, 0.5f);
+  Imf::FrameBuffer fb;
+  fb.insert("R", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(pixels.data()), sizeof(float), 4 * sizeof(float)));
+  out.setFrameBuffer(fb);
+  out.writePixels(4);
 }
 
 // An attribute is stored as its name, a zero, its type, a zero, a little-endian int32 size and the
@@ -347,17 +361,7 @@ TEST(HardeningMemory, ExrChannelListThatDisagreesWithItsSizeIsRefused) {
 // OpenEXR reads a preview as width x height x 4 bytes whatever its size field says.
 TEST(HardeningMemory, ExrPreviewThatDisagreesWithItsSizeIsRefused) {
   const std::string dir = scratchDir(), file = dir + "/preview.exr";
-  {
-    Imf::Header header(4, 4);
-    header.channels().insert("R", Imf::Channel(Imf::FLOAT));
-    header.setPreviewImage(Imf::PreviewImage(2, 2));
-    Imf::OutputFile out(file.c_str(), header);
-    std::vector<float> pixels(16, 0.5f);
-    Imf::FrameBuffer fb;
-    fb.insert("R", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(pixels.data()), sizeof(float), 4 * sizeof(float)));
-    out.setFrameBuffer(fb);
-    out.writePixels(4);
-  }
+  writeTinyExr(file, [](Imf::Header& header) { header.setPreviewImage(Imf::PreviewImage(2, 2)); });
   auto fine = runPrism("info " + file);
   ASSERT_EQ(fine.status, 0) << fine.output;
   // The preview's width field (after its name, type and size) claims 60000 pixels a row.
@@ -445,17 +449,7 @@ TEST(HardeningMemory, ExrFixedSizeAttributeOfAnotherSizeIsRefused) {
 // A string vector is read as length-prefixed strings, each allocated at the length it claims.
 TEST(HardeningMemory, ExrStringVectorClaimingMoreThanItsSizeIsRefused) {
   const std::string dir = scratchDir(), file = dir + "/strings.exr";
-  {
-    Imf::Header header(4, 4);
-    header.channels().insert("R", Imf::Channel(Imf::FLOAT));
-    header.insert("views", Imf::StringVectorAttribute({"left", "right"}));
-    Imf::OutputFile out(file.c_str(), header);
-    std::vector<float> pixels(16, 0.5f);
-    Imf::FrameBuffer fb;
-    fb.insert("R", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(pixels.data()), sizeof(float), 4 * sizeof(float)));
-    out.setFrameBuffer(fb);
-    out.writePixels(4);
-  }
+  writeTinyExr(file, [](Imf::Header& header) { header.insert("views", Imf::StringVectorAttribute({"left", "right"})); });
   auto fine = runPrism("info " + file);
   ASSERT_EQ(fine.status, 0) << fine.output;
   patchAttribute(file, "views", "stringvector", 4, {0x7fffffffu});  // the first string's length
