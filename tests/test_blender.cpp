@@ -196,6 +196,16 @@ double rgbRmse(const Image& a, const std::string& layerA, const Image& b, const 
   return std::sqrt(sum / (3.0 * a.pixelCount()));
 }
 
+// Runs graphs/<recipe>.json as a user would and reads back its EXR, <recipe>.exr.
+Image runRecipe(const std::string& recipe) {
+  const std::string out = scratchDir();
+  const auto r = runPrism("run " + sourcePath("graphs/" + recipe + ".json") + " --out-dir " + out + " -q");
+  EXPECT_EQ(r.status, 0) << r.output;
+  return readExr(out + "/" + recipe + ".exr");
+}
+
+Image cyclesSet(const std::string& file) { return readExr(sourcePath("tests/data/cycles-set/" + file)); }
+
 }  // namespace
 
 // graphs/cycles_dof.json, the camera pasted from camera.json: zdefocus with Blender's f-stop on
@@ -203,12 +213,7 @@ double rgbRmse(const Image& a, const std::string& layerA, const Image& b, const 
 // today (0.305 and 0.502 of the sharp image's error); issue 11 asks 0.3 and 0.5, which the
 // layered method's sky-and-ground merge (docs/dof.md) stands in the way of.
 TEST(BlenderCamera, CyclesDofRecipeApproachesCyclesThinLens) {
-  const std::string out = scratchDir();
-  const auto r = runPrism("run " + sourcePath("graphs/cycles_dof.json") + " --out-dir " + out + " -q");
-  ASSERT_EQ(r.status, 0) << r.output;
-  const Image dof = readExr(out + "/cycles_dof.exr");
-  const Image sharp = readExr(sourcePath("tests/data/cycles-set/passes.exr"));
-  const Image truth = readExr(sourcePath("tests/data/cycles-set/dof.exr"));
+  const Image dof = runRecipe("cycles_dof"), sharp = cyclesSet("passes.exr"), truth = cyclesSet("dof.exr");
   for (bool clamp : {false, true}) {
     const double before = rgbRmse(sharp, "ViewLayer.Combined", truth, "ViewLayer.Combined", clamp);
     const double after = rgbRmse(dof, "", truth, "ViewLayer.Combined", clamp);
@@ -238,12 +243,7 @@ TEST(BlenderCamera, BadCameraInAGraphStopsItByName) {
 // asks 1e-3 (a numpy check of the same arithmetic gets 4.3e-4); measured 4.27e-4, against 0.204
 // for doing nothing. What is left is the two renders' own sampling noise.
 TEST(BlenderLights, CyclesLightMixRecipeMatchesCyclesRelitRender) {
-  const std::string out = scratchDir();
-  const auto r = runPrism("run " + sourcePath("graphs/cycles_lightmix.json") + " --out-dir " + out + " -q");
-  ASSERT_EQ(r.status, 0) << r.output;
-  const Image mix = readExr(out + "/cycles_lightmix.exr");
-  const Image truth = readExr(sourcePath("tests/data/cycles-set/relit_mix.exr"));
-  const Image passes = readExr(sourcePath("tests/data/cycles-set/passes.exr"));
+  const Image mix = runRecipe("cycles_lightmix"), truth = cyclesSet("relit_mix.exr"), passes = cyclesSet("passes.exr");
   const double error = rgbRmse(mix, "ViewLayer.Combined", truth, "ViewLayer.Combined", false);
   const double nothing = rgbRmse(passes, "ViewLayer.Combined", truth, "ViewLayer.Combined", false);
   EXPECT_LT(error, 1e-3);
