@@ -19,6 +19,18 @@ namespace {
 
 constexpr const char* kTemporaryTag = ".prism-tmp-";
 
+// This machine's name as it goes into a temporary's: letters, digits, '-' and '_' (a '.' of a
+// domain would read as the extension's). A process id means something only on its own machine,
+// and on a farm the output folder is shared by many.
+std::string hostTag() {
+  char name[256] = {};
+  if (::gethostname(name, sizeof name - 1) != 0 || name[0] == 0) return "host";
+  std::string tag;
+  for (const char* c = name; *c; ++c)
+    tag += std::isalnum(static_cast<unsigned char>(*c)) || *c == '-' || *c == '_' ? *c : '_';
+  return tag;
+}
+
 const char* kindOf(fs::file_type t) {
   switch (t) {
     case fs::file_type::directory: return "a directory";
@@ -103,11 +115,11 @@ std::string outputTarget(const std::string& file) {
 }
 
 std::string temporaryPathFor(const std::string& target) {
-  // A dot first so listings and globs such as *.exr skip it; the pid so a later run can tell a
-  // dead process's leftover from a write in progress.
+  // A dot first so listings and globs such as *.exr skip it; the host and pid so a later run can
+  // tell a dead process's leftover from a write in progress, here or on another machine.
   const fs::path t(target);
-  return (t.parent_path() / ("." + t.filename().string() + kTemporaryTag + std::to_string(::getpid()) +
-                             t.extension().string()))
+  return (t.parent_path() / ("." + t.filename().string() + kTemporaryTag + hostTag() + "-" +
+                             std::to_string(::getpid()) + t.extension().string()))
       .string();
 }
 
@@ -116,15 +128,20 @@ void removeStaleTemporaries(const std::string& target) {
   const fs::path dir = t.parent_path().empty() ? fs::path(".") : t.parent_path();
   const std::string prefix = "." + t.filename().string() + kTemporaryTag;
   const std::string suffix = t.extension().string();
+  const std::string host = hostTag();
   std::error_code ec;
   for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
     const std::string n = it->path().filename().string();
     if (n.size() <= prefix.size() + suffix.size() || n.compare(0, prefix.size(), prefix) != 0 ||
         n.compare(n.size() - suffix.size(), suffix.size(), suffix) != 0)
       continue;
-    const std::string digits = n.substr(prefix.size(), n.size() - prefix.size() - suffix.size());
+    // HOST-PID, or a bare PID as prism wrote them before hosts were named (this machine's).
+    const std::string tag = n.substr(prefix.size(), n.size() - prefix.size() - suffix.size());
+    const size_t dash = tag.rfind('-');
+    const std::string digits = dash == std::string::npos ? tag : tag.substr(dash + 1);
+    if (dash != std::string::npos && tag.substr(0, dash) != host) continue;  // another machine's
     auto digit = [](unsigned char c) { return std::isdigit(c) != 0; };
-    if (digits.size() > 9 || !std::all_of(digits.begin(), digits.end(), digit)) continue;
+    if (digits.empty() || digits.size() > 9 || !std::all_of(digits.begin(), digits.end(), digit)) continue;
     const long pid = std::stol(digits);
     // kill(pid, 0) fails with ESRCH only where no such process exists; EPERM means it is alive.
     if (pid <= 0 || pid == long(::getpid()) || ::kill(pid_t(pid), 0) == 0 || errno != ESRCH) continue;

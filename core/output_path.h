@@ -8,9 +8,10 @@
 // most tools do). Anything else is refused: a folder, a device, a FIFO, a socket, a link to one of
 // those or a dangling link, since renaming over them would destroy something that is not an image.
 //
-// Files are written to a temporary sibling ".NAME.prism-tmp-PID.EXT" and renamed into place. A
-// process killed mid-write leaves that file behind; the next write to the same output removes the
-// temporaries of processes that are no longer alive, and never those of a live one.
+// Files are written to a temporary sibling ".NAME.prism-tmp-HOST-PID.EXT" and renamed into place.
+// A process killed mid-write leaves that file behind; the next write to the same output on the
+// same machine removes the temporaries of its processes that are no longer alive, never those of
+// a live one, and never another machine's (whose processes it cannot see: a shared farm folder).
 #include <string>
 
 namespace prism {

@@ -18,6 +18,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cctype>
+
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -32,6 +34,16 @@ using namespace prism::test;
 using nlohmann::json;
 
 namespace {
+
+// The machine's name as temporaries carry it (core/output_path.cpp): '.' and the like become '_'.
+std::string thisHost() {
+  char name[256] = {};
+  if (gethostname(name, sizeof name - 1) != 0) return "host";
+  std::string host = name;
+  for (char& c : host)
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_') c = '_';
+  return host;
+}
 
 // A scene of one textured plane filling the frame and a mesh.
 json texturedScene(const std::string& texture) {
@@ -297,16 +309,26 @@ TEST(HardeningFiles, OnlyRegularFilesAreReplaced) {
 // output removes those of dead processes and leaves those of live ones.
 TEST(HardeningFiles, StaleTemporariesOfDeadWritersAreRemoved) {
   const std::string dir = scratchDir();
-  EXPECT_EQ(temporaryPathFor(dir + "/k.exr"), dir + "/.k.exr.prism-tmp-" + std::to_string(getpid()) + ".exr");
+  const std::string host = thisHost();
+  const auto temporary = [&](const std::string& name, const std::string& writer, long pid) {
+    return dir + "/." + name + ".prism-tmp-" + writer + std::to_string(pid) + ".exr";
+  };
+  EXPECT_EQ(temporaryPathFor(dir + "/k.exr"), temporary("k.exr", host + "-", getpid()));
   fs::copy(sourcePath("tests/data/light_point.json"), dir + "/scene.json");
-  const std::string dead = dir + "/.k.exr.prism-tmp-" + std::to_string(deadPid()) + ".exr";
-  const std::string live = dir + "/.k.exr.prism-tmp-" + std::to_string(getpid()) + ".exr";
-  const std::string other = dir + "/.j.exr.prism-tmp-" + std::to_string(deadPid()) + ".exr";
-  for (const auto& f : {dead, live, other}) writeText(f, "partial");
+  const std::string dead = temporary("k.exr", host + "-", deadPid());
+  const std::string live = temporary("k.exr", host + "-", getpid());
+  const std::string other = temporary("j.exr", host + "-", deadPid());
+  // A farm node's: its pid means nothing here, so it is never taken for dead.
+  const std::string elsewhere = temporary("k.exr", "other-node-", deadPid());
+  // Written before hosts were named: this machine's.
+  const std::string legacy = temporary("k.exr", "", deadPid());
+  for (const auto& f : {dead, live, other, elsewhere, legacy}) writeText(f, "partial");
   auto r = runPrism("render " + dir + "/scene.json -o " + dir + "/k.exr --spp 1 -q");
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_FALSE(fs::exists(dead));
+  EXPECT_FALSE(fs::exists(legacy));
   EXPECT_TRUE(fs::exists(live));
+  EXPECT_TRUE(fs::exists(elsewhere));
   EXPECT_TRUE(fs::exists(other));  // another output's: its next write removes it
   // A graph's write cleans up the same way.
   writeText(dead, "partial");
@@ -346,7 +368,7 @@ TEST(HardeningFiles, KilledWriteLeavesOnlyADotTemporaryTheNextRunRemoves) {
   }
   ASSERT_FALSE(temporary.empty()) << "never saw the file being written";
   EXPECT_FALSE(fs::exists(out));
-  EXPECT_EQ(fs::path(temporary).filename().string(), ".k.exr.prism-tmp-" + std::to_string(pid) + ".exr");
+  EXPECT_EQ(fs::path(temporary).filename().string(), ".k.exr.prism-tmp-" + thisHost() + "-" + std::to_string(pid) + ".exr");
   ASSERT_TRUE(fs::exists(temporary));
   auto r = runPrism("render " + scene + " -o " + out + " --spp 1 -q");
   ASSERT_EQ(r.status, 0) << r.output;
