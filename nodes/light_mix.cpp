@@ -44,6 +44,7 @@ class LightMix : public PixelOp {
     if (before.empty() && after.empty()) return;
     if (!lights.empty())
       ctx.fail("lights", "give either 'lights' (multipliers) or 'lights_before' and 'lights_after', not both");
+    gainsParam_ = "lights_before";
     gainsFromLights(ctx, before, after);
   }
 
@@ -199,7 +200,7 @@ class LightMix : public PixelOp {
       if (std::find(names_.begin(), names_.end(), name) == names_.end()) {
         std::string list;
         for (const auto& n : names_) list += (list.empty() ? "" : ", ") + n;
-        ctx.fail("lights", "no light '" + name + "' in the passes (they have: " + list + ")");
+        ctx.fail(gainsParam_, "no light '" + name + "' in the passes (they have: " + list + ")");
       }
   }
 
@@ -257,6 +258,7 @@ class LightMix : public PixelOp {
     return it == gains_.end() ? glm::vec3(1.0f) : it->second.rgb;
   }
   std::map<std::string, Gain> gains_;
+  std::string gainsParam_ = "lights";  // the parameter the gains came from, for messages
   std::vector<std::string> names_;
   std::map<std::string, std::vector<std::pair<std::string, float>>> terms_;
 };
