@@ -5,8 +5,12 @@
 
 #include <glm/geometric.hpp>
 #include <glm/trigonometric.hpp>
+#include <glm/vec2.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <vector>
 
 namespace prism {
 
@@ -82,6 +86,70 @@ glm::mat4 Camera::worldToNDC() const {
   p[3][2] = -far * near / (far - near);
   p[2][3] = 1.0f;
   return p * worldToCamera();
+}
+
+namespace {
+
+double medianOf(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+Reprojection checkReprojection(const Camera& camera, const float* const P[3], int width, int height, int x0, int y0) {
+  const CameraFrame f = camera.frame();
+  const int step = std::max(1, int(std::sqrt(double(width) * height / 4096.0)));
+  // Film positions relative to the frame's centre: where P projects (q) and the pixel (r).
+  std::vector<glm::dvec2> q, r;
+  for (int y = step / 2; y < height; y += step)
+    for (int x = step / 2; x < width; x += step) {
+      const size_t i = size_t(y) * size_t(width) + size_t(x);
+      const glm::vec3 p(P[0][i], P[1][i], P[2][i]);
+      if (p == glm::vec3(0.0f) || !std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
+      const glm::vec3 film = f.project(p);
+      if (!(film.z > 0) || !std::isfinite(film.x) || !std::isfinite(film.y)) continue;
+      const glm::dvec2 centre(0.5 * camera.width, 0.5 * camera.height);
+      q.push_back(glm::dvec2(film.x, film.y) - centre);
+      r.push_back(glm::dvec2(x + x0 + 0.5, y + y0 + 0.5) - centre);
+    }
+  Reprojection out;
+  out.pixels = q.size();
+  const auto medianError = [&](double scale, double angle) {
+    const double c = std::cos(angle), s = std::sin(angle);
+    std::vector<double> e;
+    e.reserve(q.size());
+    for (size_t k = 0; k < q.size(); ++k) {
+      const glm::dvec2 m(scale * (c * q[k].x - s * q[k].y), scale * (s * q[k].x + c * q[k].y));
+      e.push_back(glm::length(m - r[k]));
+    }
+    return medianOf(std::move(e));
+  };
+  out.median = medianError(1, 0);
+  if (out.median <= 1 || q.empty()) return out;
+  // The least-squares scale and roll that map where P lands onto the pixels, about the centre.
+  double qq = 0, qr = 0, cross = 0;
+  for (size_t k = 0; k < q.size(); ++k) {
+    qq += glm::dot(q[k], q[k]);
+    qr += glm::dot(q[k], r[k]);
+    cross += q[k].x * r[k].y - q[k].y * r[k].x;
+  }
+  const double angle = std::atan2(cross, qr);
+  const double scale = qq > 0 ? std::hypot(qr, cross) / qq : 1;
+  char b[256];
+  if (medianError(qr > 0 && qq > 0 ? qr / qq : 1, 0) <= 1) {
+    // tan(fov/2) scales the film: P lands `scale` times too close to the centre.
+    const double fov = 2 * std::atan(std::tan(camera.fovY * 3.14159265358979 / 360) / (qr / qq)) * 180 / 3.14159265358979;
+    std::snprintf(b, sizeof b, "the field of view or the sensor fit: P lands as if the vertical fov were %.3g degrees, not %.3g",
+                  fov, camera.fovY);
+  } else if (medianError(scale, angle) <= 1) {
+    std::snprintf(b, sizeof b, "the camera's up: the frame is rolled by %.3g degrees", angle * 180 / 3.14159265358979);
+  } else {
+    std::snprintf(b, sizeof b, "the camera's position or direction ('from', 'to', or Blender's camera_to_world)");
+  }
+  out.cause = b;
+  return out;
 }
 
 namespace {

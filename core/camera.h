@@ -8,6 +8,7 @@
 #include <glm/vec3.hpp>
 
 #include <optional>
+#include <string>
 #include <utility>
 
 namespace prism {
@@ -95,6 +96,18 @@ struct Camera {
   // Projective: divide x and y by w to get NDC in [0,1]; z/w maps near..far to 0..1.
   glm::mat4 worldToNDC() const;
 };
+
+// How well a camera explains a position pass: each sampled pixel's P projected with the camera,
+// against that pixel's centre. A renderer's P (prism's, Cycles') lands on its own pixel to a
+// fraction of a pixel; more than one pixel at the median means the camera is not the render's.
+struct Reprojection {
+  size_t pixels = 0;    // sampled pixels with a finite, non-zero P in front of the camera
+  double median = 0;    // pixels
+  std::string cause;    // where median > 1: the likely cause, in words; else empty
+};
+// P's planes over `width` x `height` pixels whose first is the camera's pixel (x0, y0). Samples
+// at most about 4096 pixels on a grid.
+Reprojection checkReprojection(const Camera& camera, const float* const P[3], int width, int height, int x0, int y0);
 
 class JsonReader;
 

@@ -87,6 +87,9 @@ class FresnelMix : public graph::Op {
     const Camera cam = cameraFor(ctx, input);
     const std::vector<Reflection> byId = reflectionsById(ctx, input);
     Planes planes = planesFor(input, demanded);
+    if (const std::string miss = relight::cameraMismatch(cam, {planes.P[0], planes.P[1], planes.P[2]}, data_);
+        !miss.empty())
+      ctx.warn(miss);
     const relight::ViewDirections view(cam);
     const size_t w = size_t(width_), npix = size_t(width_) * size_t(height_);
     std::atomic<size_t> unlit{0}, nonFinite{0};

@@ -138,6 +138,7 @@ class Relight : public graph::Op {
     setup.camera = cameraFor(ctx, input);
     chooseMaterials(ctx, input, setup);
     relight::Inputs ri = inputPlanes(input);
+    if (const std::string miss = relight::cameraMismatch(setup.camera, ri.P, data_); !miss.empty()) ctx.warn(miss);
     OutputPlanes planes(size_t(width_) * size_t(height_), demanded);
     relight::Outputs ro = outputPlanes(planes);
     if (planes.any(channels_[kBeauty])) {

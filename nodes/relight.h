@@ -143,4 +143,9 @@ class ViewDirections {
 // The direct lights of a list (what has diffuse_<light> / specular_<light> passes).
 std::vector<const Light*> directLights(const std::vector<RelightLight>& lights);
 
+// Empty where `camera` puts P (planes over `data`, a data window in the camera's pixels) onto its
+// own pixels to within one pixel at the median; else a warning naming the median error and the
+// likely cause. A camera typed by hand with a wrong fov, fit or up otherwise runs silently.
+std::string cameraMismatch(const Camera& camera, const Planes3& P, const Box& data);
+
 }  // namespace prism::relight

@@ -293,3 +293,57 @@ TEST(ChannelRule, CommonChannelsAreComputedAndTheFirstInputsRestPassesThrough) {
     }
   }
 }
+
+namespace {
+
+// A relight of the Cycles set with `camera`, returning what prism printed.
+CommandResult relightCyclesSet(const std::string& dir, const json& camera) {
+  const json graph = {
+      {"prism_graph", 1},
+      {"nodes",
+       {{"passes", {{"op", "read"}, {"file", sourcePath("tests/data/cycles-set/passes.exr")}}},
+        {"relit",
+         {{"op", "relight"}, {"N", "passes.ViewLayer.Normal"}, {"P", "passes.ViewLayer.Position"},
+          {"albedo", "passes.ViewLayer.DiffCol"}, {"material", {{"model", "lambert"}}},
+          {"lights", {{{"type", "point"}, {"name", "key"}, {"from", {3, -3, 5}}, {"intensity", 20}}}},
+          {"camera", camera}}},
+        {"w", {{"op", "write"}, {"input", "relit"}, {"file", "relit.exr"}}}}}};
+  writeText(dir + "/graph.json", graph.dump());
+  return runPrism("run " + dir + "/graph.json --out-dir " + dir + "/out");
+}
+
+}  // namespace
+
+// A camera typed by hand that is not the render's: relight warns, with the median error and the
+// likely cause, where it used to light silently in the wrong places.
+TEST(BlenderCamera, RelightWarnsWhereTheCameraIsNotTheRenders) {
+  const std::string dir = scratchDir();
+  const json& b = cameraJson()["camera"];
+  const auto r0 = relightCyclesSet(dir, {{"blender", b}});
+  ASSERT_EQ(r0.status, 0) << r0.output;
+  EXPECT_EQ(r0.output.find("does not put P on its own pixels"), std::string::npos) << r0.output;
+  // The same camera in prism's terms, with the fov of a 24 mm film back on the 45 mm lens: right.
+  const auto& m = b["camera_to_world"];
+  const glm::vec3 from(m[0][3], m[1][3], m[2][3]), back(m[0][2], m[1][2], m[2][2]), up(m[0][1], m[1][1], m[2][1]);
+  const glm::vec3 to = from - back;
+  const double fov = 2 * std::atan(12.0 / 45.0) * 180 / kPi;
+  json typed = {{"from", {from.x, from.y, from.z}}, {"to", {to.x, to.y, to.z}}, {"up", {up.x, up.y, up.z}}, {"fov", fov}};
+  const auto r1 = relightCyclesSet(dir, typed);
+  ASSERT_EQ(r1.status, 0) << r1.output;
+  EXPECT_EQ(r1.output.find("does not put P on its own pixels"), std::string::npos) << r1.output;
+  // The fov Blender's 36 mm width would give across the height by mistake: 12.5% wide, as issue 11 met.
+  typed["fov"] = 2 * std::atan(18.0 / 45.0 * 128 / 192 * 1.125) * 180 / kPi;
+  const auto r2 = relightCyclesSet(dir, typed);
+  ASSERT_EQ(r2.status, 0) << r2.output;
+  EXPECT_NE(r2.output.find("check the field of view or the sensor fit: P lands as if the vertical fov were 29.9"),
+            std::string::npos)
+      << r2.output;
+  // Rolled by 10 degrees.
+  const glm::vec3 right = glm::normalize(glm::cross(-back, up));
+  const glm::vec3 rolled = std::cos(0.1745f) * up + std::sin(0.1745f) * right;
+  typed["fov"] = fov;
+  typed["up"] = {rolled.x, rolled.y, rolled.z};
+  const auto r3 = relightCyclesSet(dir, typed);
+  ASSERT_EQ(r3.status, 0) << r3.output;
+  EXPECT_NE(r3.output.find("check the camera's up: the frame is rolled by"), std::string::npos) << r3.output;
+}

@@ -7,6 +7,7 @@
 
 #include <emmintrin.h>
 #include <pmmintrin.h>
+#include <cstdio>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -330,6 +331,15 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
   c.unknownId = unknownId;
   c.shadowed = shadowed;
   return c;
+}
+
+std::string cameraMismatch(const Camera& camera, const Planes3& P, const Box& data) {
+  const Reprojection r = checkReprojection(camera, P.data(), data.width(), data.height(), data.x0, data.y0);
+  if (r.median <= 1) return "";
+  char b[96];
+  std::snprintf(b, sizeof b, "%.1f pixels", r.median);
+  return std::string("the camera does not put P on its own pixels (median error ") + b + " over " +
+         std::to_string(r.pixels) + " sampled pixels); check " + r.cause;
 }
 
 }  // namespace prism::relight
