@@ -1,5 +1,7 @@
 #include "tests/support.h"
 
+#include "core/error.h"
+
 #include <gtest/gtest.h>
 
 #include <array>
@@ -66,6 +68,15 @@ LayerError compareLayers(const Image& a, const std::string& layerA, const Image&
 
 float at(const Image& image, const std::string& name, int x, int y) {
   return (*image.channel(name).data)[size_t(y) * size_t(image.width()) + size_t(x)];
+}
+
+std::string errorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "(no error)";
 }
 
 }  // namespace prism::test

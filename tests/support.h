@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <functional>
 #include <string>
 
 namespace prism::test {
@@ -30,6 +31,9 @@ struct LayerError {
   double relative() const { return peak > 0 ? maxAbs / peak : maxAbs; }
 };
 LayerError compareLayers(const Image& a, const std::string& layerA, const Image& b, const std::string& layerB);
+
+// The message of the prism::Error that `f` throws, or "(no error)" where it throws none.
+std::string errorOf(const std::function<void()>& f);
 
 // The value of channel `name` at pixel (x, y).
 float at(const Image& image, const std::string& name, int x, int y);

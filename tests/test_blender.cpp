@@ -37,15 +37,6 @@ Light blenderLight(const json& blender, const std::string& name) {
   return parseLight(r, 0);
 }
 
-std::string errorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
-
 }  // namespace
 
 // Cycles writes Position at each pixel's centre, so the camera as Blender describes it must put

@@ -14,6 +14,7 @@
 
 namespace fs = std::filesystem;
 using namespace prism;
+using prism::test::errorOf;
 using nlohmann::json;
 
 namespace {
@@ -32,15 +33,6 @@ Image renderAt(const json& s, std::optional<int> frame) {
   RenderOptions o;
   o.passes = {"diffuse"};
   return render(parseScene(s, "anim.json", frame), o).image;
-}
-
-std::string errorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "(no error)";
 }
 
 }  // namespace
