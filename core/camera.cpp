@@ -103,6 +103,7 @@ Reprojection checkReprojection(const Camera& camera, const float* const P[3], in
   const int step = std::max(1, int(std::sqrt(double(width) * height / 4096.0)));
   // Film positions relative to the frame's centre: where P projects (q) and the pixel (r).
   std::vector<glm::dvec2> q, r;
+  const glm::dvec2 centre(0.5 * camera.width, 0.5 * camera.height);
   for (int y = step / 2; y < height; y += step)
     for (int x = step / 2; x < width; x += step) {
       const size_t i = size_t(y) * size_t(width) + size_t(x);
@@ -110,7 +111,6 @@ Reprojection checkReprojection(const Camera& camera, const float* const P[3], in
       if (p == glm::vec3(0.0f) || !std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
       const glm::vec3 film = f.project(p);
       if (!(film.z > 0) || !std::isfinite(film.x) || !std::isfinite(film.y)) continue;
-      const glm::dvec2 centre(0.5 * camera.width, 0.5 * camera.height);
       q.push_back(glm::dvec2(film.x, film.y) - centre);
       r.push_back(glm::dvec2(x + x0 + 0.5, y + y0 + 0.5) - centre);
     }
@@ -136,15 +136,16 @@ Reprojection checkReprojection(const Camera& camera, const float* const P[3], in
     cross += q[k].x * r[k].y - q[k].y * r[k].x;
   }
   const double angle = std::atan2(cross, qr);
-  const double scale = qq > 0 ? std::hypot(qr, cross) / qq : 1;
+  const double scale = qq > 0 ? std::hypot(qr, cross) / qq : 1;  // with the roll
+  const double radial = qq > 0 && qr > 0 ? qr / qq : 1;           // without it
   char b[256];
-  if (medianError(qr > 0 && qq > 0 ? qr / qq : 1, 0) <= 1) {
-    // tan(fov/2) scales the film: P lands `scale` times too close to the centre.
-    const double fov = 2 * std::atan(std::tan(camera.fovY * 3.14159265358979 / 360) / (qr / qq)) * 180 / 3.14159265358979;
+  if (medianError(radial, 0) <= 1) {
+    // tan(fov/2) scales the film: P lands `radial` times too close to the centre.
+    const double fov = 2 * glm::degrees(std::atan(std::tan(glm::radians(0.5 * camera.fovY)) / radial));
     std::snprintf(b, sizeof b, "the field of view or the sensor fit: P lands as if the vertical fov were %.3g degrees, not %.3g",
                   fov, camera.fovY);
   } else if (medianError(scale, angle) <= 1) {
-    std::snprintf(b, sizeof b, "the camera's up: the frame is rolled by %.3g degrees", angle * 180 / 3.14159265358979);
+    std::snprintf(b, sizeof b, "the camera's up: the frame is rolled by %.3g degrees", glm::degrees(angle));
   } else {
     std::snprintf(b, sizeof b, "the camera's position or direction ('from', 'to', or Blender's camera_to_world)");
   }
