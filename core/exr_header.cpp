@@ -268,8 +268,9 @@ std::string exrHeaderProblem(const std::string& file) {
     }
     chunks += chunksOf(layout);
     if (const uint64_t ratio = maxExpansion(layout.compression); ratio > 0) {
-      unpacked += unpackedBytesOf(layout);
-      storedAtLeast += double(unpackedBytesOf(layout)) / double(ratio);
+      const uint64_t bytes = unpackedBytesOf(layout);
+      unpacked += bytes;
+      storedAtLeast += double(bytes) / double(ratio);
     }
     if (!multiPart) return pixelDataProblem();
     // Each part's header ends with a zero byte; an empty header (one more zero) ends the list.
