@@ -3,6 +3,7 @@ add_library(prism_core STATIC
   blender.cpp
   camera.cpp
   color.cpp
+  cryptomatte.cpp
   exr_header.cpp
   exr_zip.cpp
   files.cpp

@@ -7,6 +7,9 @@ namespace prism::header {
 // Every prism attribute starts with this; image_io carries string attributes with it through a
 // graph unchanged.
 inline constexpr const char* kPrefix = "prism:";
+// Cryptomatte's manifests (core/cryptomatte.h) travel the same way, so a graph that reads a
+// Cryptomatte render and writes it keeps them, as Nuke's Write does.
+inline constexpr const char* kCryptomattePrefix = "cryptomatte/";
 
 // JSON string attributes the renderer writes beside the camera.
 inline constexpr const char* kMaterials = "prism:materials";  // the scene's materials, in material-id order

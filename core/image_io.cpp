@@ -745,7 +745,9 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
       if (!image.camera) image.camera = readCameraAttributes(h, display.width(), display.height());
       for (auto it = h.begin(); it != h.end(); ++it)
         if (auto s = dynamic_cast<const Imf::StringAttribute*>(&it.attribute()))
-          if (std::string(it.name()).rfind(header::kPrefix, 0) == 0) image.attributes.emplace(it.name(), s->value());
+          if (const std::string name = it.name();
+              name.rfind(header::kPrefix, 0) == 0 || name.rfind(header::kCryptomattePrefix, 0) == 0)
+            image.attributes.emplace(name, s->value());
     }
     return image;
   } catch (const Error&) {

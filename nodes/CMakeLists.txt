@@ -11,6 +11,7 @@ add_library(prism_nodes STATIC
   colorspace.cpp
   constant.cpp
   crop.cpp
+  cryptomatte.cpp
   divide.cpp
   dof/blur.cpp
   dof/defocus.cpp

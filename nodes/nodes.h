@@ -30,6 +30,7 @@ graph::OpSpec overOp();
 graph::OpSpec gradeOp();
 graph::OpSpec clampOp();
 graph::OpSpec colorspaceOp();
+graph::OpSpec cryptomatteOp();
 graph::OpSpec relightOp();
 graph::OpSpec fresnelMixOp();
 graph::OpSpec lightMixOp();

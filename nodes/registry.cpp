@@ -6,7 +6,7 @@ const graph::OpRegistry& builtinOps() {
   static const graph::OpRegistry registry = [] {
     graph::OpRegistry r;
     for (auto make : {readOp, writeOp, renderOp, constantOp, shuffleOp, addOp, subtractOp, multiplyOp, divideOp,
-                      mixOp, overOp, gradeOp, clampOp, colorspaceOp, relightOp, fresnelMixOp, lightMixOp, zdefocusOp,
+                      mixOp, overOp, gradeOp, clampOp, colorspaceOp, relightOp, fresnelMixOp, lightMixOp, cryptomatteOp, zdefocusOp,
                       blurOp, medianOp, fixnanOp, premultiplyOp, unpremultiplyOp, expressionOp, cropOp, reformatOp,
                       transformOp})
       r.add(make());

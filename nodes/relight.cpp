@@ -1,6 +1,7 @@
 // relight: new lights on old passes. N, P and albedo (and the material id) describe each pixel's
 // surface; the renderer's own light shaders and illumination models light it again. With a beauty
 // and the old lights' passes it also rebuilds the beauty (beauty − old + new). See docs/relight.md.
+#include "core/cryptomatte.h"
 #include "core/error.h"
 #include "core/header_keys.h"
 #include "core/plane.h"
@@ -15,9 +16,11 @@ namespace prism::nodes {
 
 namespace {
 
-const char* const kSlots[] = {"N",    "P",      "albedo",      "id",          "depth",
-                              "coverage", "beauty", "old_ambient", "old_diffuse", "old_specular"};
-enum Slot { kN, kP, kAlbedo, kId, kDepth, kCoverage, kBeauty, kOldAmbient, kOldDiffuse, kOldSpecular, kSlotCount };
+const char* const kSlots[] = {"N",      "P",           "albedo",      "id",          "depth",       "coverage",
+                              "cryptomatte", "beauty", "old_ambient", "old_diffuse", "old_specular"};
+enum Slot {
+  kN, kP, kAlbedo, kId, kDepth, kCoverage, kCryptomatte, kBeauty, kOldAmbient, kOldDiffuse, kOldSpecular, kSlotCount
+};
 
 class Relight : public graph::Op {
  public:
@@ -85,8 +88,27 @@ class Relight : public graph::Op {
       for (int s : {kOldAmbient, kOldDiffuse, kOldSpecular})
         if (slot_[s] >= 0) ctx.failInput(size_t(slot_[s]), "the old lights' passes need a 'beauty' input to subtract from");
     }
-    if (!uniform_.model && slot_[kId] < 0)
-      ctx.fail("material", "give a 'material' for every pixel, or an 'id' input (the material.id pass) to shade per material");
+    if (slot_[kCryptomatte] >= 0) {
+      const auto& c = in[size_t(slot_[kCryptomatte])].channels;
+      ranks_ = cryptomatte::ranks(c);
+      if (ranks_.empty())
+        ctx.failInput(size_t(slot_[kCryptomatte]), "has channels " + describeChannels(c) +
+                                                       ": expected a Cryptomatte layer group such as "
+                                                       "passes.ViewLayer.CryptoMaterial (00.r 00.g 00.b 00.a ...)");
+      if (ranks_.size() > 16)
+        ctx.failInput(size_t(slot_[kCryptomatte]), "has " + std::to_string(ranks_.size()) + " ranks: at most 16 are read");
+      if (uniform_.model || !byId_.empty())
+        ctx.fail("materials", "with a 'cryptomatte' input, give 'materials' by name ({\"concrete\": {...}}), the "
+                              "Cryptomatte manifest's names");
+      if (byName_.empty()) ctx.fail("materials", "with a 'cryptomatte' input, give at least one material by name");
+      for (int s : {kId, kCoverage})
+        if (slot_[s] >= 0)
+          ctx.failInput(size_t(slot_[s]), std::string("give either 'cryptomatte' (materials by coverage) or '") +
+                                              kSlots[s] + "', not both");
+    }
+    if (!uniform_.model && slot_[kId] < 0 && slot_[kCryptomatte] < 0)
+      ctx.fail("material", "give a 'material' for every pixel, or an 'id' input (the material.id pass) or a "
+                           "'cryptomatte' input to shade per material");
     // Over the union of the inputs' data windows, each input 0 outside its own (compute).
     data_ = dataUnion(in);
     display_ = in[0].display;
@@ -122,8 +144,11 @@ class Relight : public graph::Op {
     for (const auto& l : lights_) shadows = shadows || l.shadows.enabled;
     for (int s = 0; s < kSlotCount; ++s) {
       if (slot_[s] < 0) continue;
-      const bool wanted = s <= kId || s == kCoverage || (s == kDepth && shadows) || (s >= kBeauty && beauty);
+      // Depth also places edge pixels whose P is missing.
+      const bool wanted = s <= kDepth || s == kCoverage || (s >= kBeauty && beauty);
       if (wanted) r[size_t(slot_[s])].insert(channels_[s].begin(), channels_[s].end());
+      if (s == kCryptomatte)
+        for (const auto& rank : ranks_) r[size_t(slot_[s])].insert({rank.id, rank.coverage});
     }
     return r;
   }
@@ -138,6 +163,8 @@ class Relight : public graph::Op {
     setup.camera = cameraFor(ctx, input);
     chooseMaterials(ctx, input, setup);
     relight::Inputs ri = inputPlanes(input);
+    std::vector<std::vector<float>> rankMaterials;  // kept alive for the run
+    if (const Image* crypto = input(kCryptomatte)) materialsByCoverage(ctx, *crypto, setup, ri, rankMaterials);
     if (const std::string miss = relight::cameraMismatch(setup.camera, ri.P, data_); !miss.empty()) ctx.warn(miss);
     OutputPlanes planes(size_t(width_) * size_t(height_), demanded);
     relight::Outputs ro = outputPlanes(planes);
@@ -222,6 +249,10 @@ class Relight : public graph::Op {
     };
     if (uniform_.model) return use(uniform_);
     setup.perId = true;
+    if (slot_[kCryptomatte] >= 0) {  // by name, in name order: materialsByCoverage maps the ids
+      for (const auto& [name, m] : byName_) use(m);
+      return;
+    }
     if (!byId_.empty()) {
       for (const auto& m : byId_) use(m);
       return;
@@ -243,6 +274,46 @@ class Relight : public graph::Op {
     for (const auto& m : parsed) {
       auto it = byName_.find(m.name);
       use(it != byName_.end() ? it->second : m);
+    }
+  }
+
+  // Each rank's material index plane, from the Cryptomatte ids through the header's manifest: a
+  // name with no entry in 'materials' gets an index past them (counted as unknown and warned).
+  void materialsByCoverage(const graph::ComputeContext& ctx, const Image& crypto, const relight::Setup& setup,
+                           relight::Inputs& ri, std::vector<std::vector<float>>& planes) const {
+    const cryptomatte::Manifest m = cryptomatte::findManifest(crypto.attributes, where_, "input 'cryptomatte'");
+    std::map<uint32_t, float> indexOf;
+    for (const auto& [id, name] : m.nameOf) indexOf[id] = float(setup.materials.size());
+    float index = 0.0f;
+    for (const auto& [name, material] : byName_) {
+      auto it = m.idOf.find(name);
+      if (it == m.idOf.end()) {
+        std::string have;
+        for (const auto& [known, id] : m.idOf) have += (have.empty() ? "" : ", ") + known;
+        ctx.fail("parameter 'materials'." + clipInput(name) + ": no material of that name in Cryptomatte group '" +
+                 m.layer + "' (it has: " + have + ")");
+      }
+      indexOf[it->second] = index++;
+    }
+    const size_t n = size_t(width_) * size_t(height_);
+    planes.assign(ranks_.size(), std::vector<float>(n));
+    for (size_t r = 0; r < ranks_.size(); ++r) {
+      const float* id = crypto.channel(ranks_[r].id).data->data();
+      float* out = planes[r].data();
+      uint32_t lastBits = 0;
+      float last = -1.0f;
+      bool cached = false;
+      for (size_t i = 0; i < n; ++i) {  // neighbours mostly share an id: one lookup per run
+        const uint32_t bits = cryptomatte::idBits(id[i]);
+        if (!cached || bits != lastBits) {
+          auto it = indexOf.find(bits);
+          last = it == indexOf.end() ? -1.0f : it->second;
+          lastBits = bits;
+          cached = true;
+        }
+        out[i] = last;
+      }
+      ri.ranks.push_back({out, crypto.channel(ranks_[r].coverage).data->data()});
     }
   }
 
@@ -288,12 +359,19 @@ class Relight : public graph::Op {
     ctx.counters["non_finite_pixels"] = double(counts.nonFinite);
     ctx.counters["unknown_material_pixels"] = double(counts.unknownId);
     ctx.counters["screen_space_shadowed"] = double(counts.shadowed);
+    ctx.counters["edge_position_from_depth"] = double(counts.positionFromDepth);
+    ctx.counters["edge_position_from_neighbour"] = double(counts.positionFromNeighbour);
+    ctx.counters["edge_without_position"] = double(counts.noPosition);
     if (counts.nonFinite)
       ctx.warn(std::to_string(counts.nonFinite) + " pixels have NaN or Inf in N, P, albedo, id or the beauty (or a zero "
                "normal on a surface); they are left unlit (0, the beauty 0)");
     if (counts.unknownId)
       ctx.warn(std::to_string(counts.unknownId) + " pixels have a material id beyond the " +
-               std::to_string(setup.materials.size()) + " materials; they are left unlit");
+               std::to_string(setup.materials.size()) + " materials (or, by Cryptomatte, a material 'materials' "
+               "does not name); they are left unlit");
+    if (counts.noPosition)
+      ctx.warn(std::to_string(counts.noPosition) + " pixels have a normal but no position (P = 0), no finite "
+               "depth and no neighbour with one; they are left unlit");
   }
 
   std::optional<Camera> cameraFrom(const nlohmann::json& param, int w, int h) const {
@@ -307,6 +385,7 @@ class Relight : public graph::Op {
   std::vector<relight::MaterialInfo> byId_;
   std::map<std::string, relight::MaterialInfo> byName_;
   nlohmann::json cameraParam_;
+  std::vector<cryptomatte::Rank> ranks_;
   std::vector<int> slot_;
   std::vector<std::vector<std::string>> channels_;
   std::vector<std::string> channels_out_;
@@ -326,6 +405,9 @@ graph::OpSpec relightOp() {
            {"depth", graph::InputArity::Optional, "depth along the camera axis for screen-space shadows (else from P)"},
            {"coverage", graph::InputArity::Optional,
             "scales the new lighting: one channel, or a layer's A (passes.beauty), for antialiased edges"},
+           {"cryptomatte", graph::InputArity::Optional,
+            "materials by coverage: a Cryptomatte layer group (passes.ViewLayer.CryptoMaterial); each pixel shaded "
+            "per material of 'materials' (by name) and weighted by its coverage"},
            {"beauty", graph::InputArity::Optional, "delta mode: output beauty = beauty - old passes + new lighting"},
            {"old_ambient", graph::InputArity::Optional, "delta mode: an old ambient pass to subtract"},
            {"old_diffuse", graph::InputArity::Optional, "delta mode: the old light's diffuse pass (diffuse_<light>)"},
@@ -337,7 +419,7 @@ graph::OpSpec relightOp() {
             "one material for every pixel: {\"model\": ..., parameters}; {}: per material id"},
            {"materials", graph::ParamType::Json, nlohmann::json::object(),
             "per id: an array of materials in id order, or {\"name\": material} overriding the header's "
-            "prism:materials by name"},
+            "prism:materials by name, or naming the Cryptomatte manifest's materials"},
            {"camera", graph::ParamType::Json, nlohmann::json::object(),
             "{from, to, up, fov}, or {\"blender\": {...}} in Blender's terms (docs/relight.md), when the header has no camera; {}: the header's"}},
           [] { return std::make_unique<Relight>(); }};

@@ -87,6 +87,15 @@ struct Inputs {
   // Scales the new lighting (the beauty's A): N and P describe only the covered part of an
   // antialiased edge pixel, while the renderer's colour passes are coverage-weighted.
   const float* coverage = nullptr;
+  // Materials by coverage (Cryptomatte): per rank, each pixel's material index (< 0: none) and
+  // its coverage. A pixel is shaded once per rank it has, by that rank's material, weighted by
+  // its coverage, and the results summed: an antialiased edge gets both materials' share.
+  // Replaces `id` and `coverage`.
+  struct CoverageRank {
+    const float* material = nullptr;
+    const float* coverage = nullptr;
+  };
+  std::vector<CoverageRank> ranks;
   std::array<const float*, 4> beauty{};  // delta mode: R G B (A)
   std::vector<Planes3> remove;   // delta mode: the old lights' passes, subtracted from the beauty
 };
@@ -105,7 +114,11 @@ struct Counts {
   size_t nonFinite = 0;   // NaN or Inf in N, P, albedo, id or the beauty
   size_t unknownId = 0;   // a material id with no material
   size_t shadowed = 0;    // light samples a screen-space shadow removed
-  size_t unlit() const { return background + nonFinite + unknownId; }
+  // Edge pixels with a normal but no position (Cycles keeps one sample's Position, which may
+  // have missed): P from the depth and the camera, or else a neighbour's P of the same surface.
+  size_t positionFromDepth = 0, positionFromNeighbour = 0;
+  size_t noPosition = 0;  // neither: left unlit
+  size_t unlit() const { return background + nonFinite + unknownId + noPosition; }
 };
 
 // Lights every pixel. threads 0: all cores. Thread-count independent (each pixel on its own).

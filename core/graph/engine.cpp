@@ -1,5 +1,7 @@
 #include "core/graph/engine.h"
 
+#include "core/cryptomatte.h"
+
 #include "core/error.h"
 #include "core/json_reader.h"
 #include "core/memory.h"
@@ -42,11 +44,10 @@ Image narrow(const Image& image, const Ref& ref) {
   if (ref.whole || image.empty()) return image;
   Image out(image.dataWindow(), image.displayWindow());
   out.camera = image.camera;
-  out.attributes = image.attributes;
-  for (const auto& c : image.channels()) {
-    auto [l, ch] = splitChannelName(c.name);
-    if (l == ref.layer) out.addChannel(ch, c.data);
-  }
+  // A Cryptomatte group's view carries its own manifest only, so its consumer finds that one.
+  out.attributes = ref.group ? cryptomatte::keysOfGroup(image.attributes, ref.layer) : image.attributes;
+  for (const auto& c : image.channels())
+    if (auto seen = ref.consumerChannel(c.name)) out.addChannel(*seen, c.data);
   return out;
 }
 

@@ -6,6 +6,7 @@
 #include "core/output_path.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <cmath>
 #include <filesystem>
@@ -155,7 +156,25 @@ std::string canonicalPath(const std::string& p) {
 }  // namespace
 
 std::string Ref::producerChannel(const std::string& consumerChannel) const {
+  if (group) return layer + consumerChannel;
   return whole ? consumerChannel : joinChannelName(layer, consumerChannel);
+}
+
+std::optional<std::string> Ref::consumerChannel(const std::string& producerChannel) const {
+  if (whole) return producerChannel;
+  auto [l, ch] = splitChannelName(producerChannel);
+  if (group) {
+    if (!isGroupMember(l, layer)) return std::nullopt;
+    return producerChannel.substr(layer.size());
+  }
+  if (l != layer) return std::nullopt;
+  return ch;
+}
+
+bool isGroupMember(const std::string& layer, const std::string& group) {
+  return layer.size() == group.size() + 2 && layer.compare(0, group.size(), group) == 0 &&
+         std::isdigit(static_cast<unsigned char>(layer[group.size()])) &&
+         std::isdigit(static_cast<unsigned char>(layer[group.size() + 1]));
 }
 
 int Graph::find(const std::string& name) const {
@@ -168,10 +187,8 @@ Layout Graph::refLayout(const Ref& ref) const {
   const Layout& p = nodes[ref.node].layout;
   if (ref.whole) return p;
   Layout out{p.data, p.display, {}};
-  for (const auto& c : p.channels) {
-    auto [l, ch] = splitChannelName(c);
-    if (l == ref.layer) out.channels.push_back(ch);
-  }
+  for (const auto& c : p.channels)
+    if (auto seen = ref.consumerChannel(c)) out.channels.push_back(*seen);
   return out;
 }
 
@@ -412,6 +429,12 @@ std::vector<Layout> resolveLayers(Graph& g, Node& n, const NodeContext& ctx) {
       ctx.failInput(k, "node " + squote(clipInput(p.name)) + " is a " + p.spec->name + " node and has no output");
     if (!r.whole) {
       auto layer = p.op->resolveLayer(p.layout, r.layer);
+      // Not a layer: a group of numbered ones, as the producer names its first (layer00).
+      if (!layer)
+        if (auto first = p.op->resolveLayer(p.layout, r.layer + "00"); first && first->size() >= 2) {
+          layer = first->substr(0, first->size() - 2);
+          r.group = true;
+        }
       if (!layer) {
         std::vector<std::string> names;
         for (const auto& l : p.layout.layers()) names.push_back(l.empty() ? "beauty" : l);
@@ -431,7 +454,7 @@ uint64_t nodeHash(const Graph& g, const Node& n) {
   uint64_t h = fnv1a(n.spec->name);
   h = fnv1a(n.params.dump(), h);
   h = fnv1a(n.op->hashExtra(), h);
-  for (const auto& r : n.inputs) h = fnv1a(std::to_string(g.nodes[r.node].hash) + (r.whole ? "*" : "." + r.layer), h);
+  for (const auto& r : n.inputs) h = fnv1a(std::to_string(g.nodes[r.node].hash) + (r.whole ? "*" : (r.group ? "#" : ".") + r.layer), h);
   return h;
 }
 

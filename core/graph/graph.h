@@ -6,20 +6,29 @@
 #include "core/graph/op.h"
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
 namespace prism::graph {
 
 // One input reference: `node` (the whole image) or `node.layer`.
+// `layer` is a member of the group of numbered layers `group` (group00, group01, ...).
+bool isGroupMember(const std::string& layer, const std::string& group);
+
 struct Ref {
   int node = -1;
   std::string text;       // as written
   std::string slot;       // the input parameter ("inputs", "a", ...)
   bool whole = true;      // no layer given
   std::string layer;      // the producer's layer it resolved to ("" is the beauty)
-  // The consumer sees the layer's channels without the layer prefix.
+  // The layer names a group of numbered layers, layer00, layer01, ... (Cryptomatte's ranks,
+  // `ViewLayer.CryptoMaterial`), which no single layer holds.
+  bool group = false;
+  // The consumer sees the layer's channels without the layer prefix; a group's as "00.r".
   std::string producerChannel(const std::string& consumerChannel) const;
+  // What the consumer calls a producer's channel; nullopt where the reference does not see it.
+  std::optional<std::string> consumerChannel(const std::string& producerChannel) const;
 };
 
 struct Node {

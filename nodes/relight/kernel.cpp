@@ -97,6 +97,10 @@ class Relighter {
       usesTangent_.push_back(m && m->usesTangent());
       usesLights_.push_back(m && m->usesLights());
     }
+    // A span holds kSpan shadings: one per pixel, or one per rank of a pixel by coverage.
+    pixelsPerSpan_ = kSpan / std::max<size_t>(1, in.ranks.size());
+    const CameraFrame& f = view_.frame();
+    forward_ = f.forward;
   }
 
   // A row is lit span by span, in stages: every pixel read and checked (the unlit ones finished
@@ -108,8 +112,8 @@ class Relighter {
     auto span = std::make_unique<Span>();
     for (int y = y0; y < y1; ++y) {
       const float filmY = view_.frame().filmY(float(y + in_.y0) + 0.5f);
-      for (size_t x0 = 0; x0 < w; x0 += kSpan) {
-        const size_t x1 = std::min(w, x0 + kSpan);
+      for (size_t x0 = 0; x0 < w; x0 += pixelsPerSpan_) {
+        const size_t x1 = std::min(w, x0 + pixelsPerSpan_);
         read(*span, x0, x1, size_t(y), filmY, c);
         if (wantLights_) light(*span, c);
         write(*span);
@@ -119,6 +123,9 @@ class Relighter {
 
  private:
   static constexpr size_t kSpan = 256;
+  static constexpr size_t kMaxRanks = 16;  // shadings of one pixel by coverage (Cryptomatte writes up to 16 ranks)
+  // Depths at or past this are the sky's (Cycles writes 1e10 where a sample missed).
+  static constexpr float kFarDepth = 1e9f;
   static constexpr size_t kPrefetchAhead = 64;  // floats: four cache lines
   // The lit pixels of a span, one array per quantity.
   struct Span {
@@ -170,38 +177,105 @@ class Relighter {
         unlit(i, true);
         continue;
       }
-      size_t k = 0;
-      if (s_.perId) {
-        k = size_t(in_.id[i] + 0.5f);
-        if (k >= s_.materials.size()) {
-          ++c.unknownId;
-          unlit(i, true);
-          continue;
-        }
-      }
       if (!(nl2 > 0.0f)) {
         ++c.nonFinite;  // a hit without a normal: nothing can be lit
         unlit(i, true);
         continue;
       }
-      const size_t j = s.count++;
-      shading::SurfacePoint& sp = s.sp[j];
+      glm::vec3 position = P;
+      // A normal but no position: never lit as if it sat at the world origin.
+      if (P == glm::vec3(0.0f) && !recoverPosition(x, y, filmX_[x], filmY, position, c)) {
+        ++c.noPosition;
+        unlit(i, true);
+        continue;
+      }
+      // The shadings of this pixel: one material, or one per rank of a coverage by material.
+      std::array<std::pair<size_t, float>, kMaxRanks> shadings;
+      size_t count = 0;
+      bool unknown = false;
+      if (!in_.ranks.empty()) {
+        for (const auto& r : in_.ranks) {
+          const float coverage = r.coverage[i], m = r.material[i];
+          if (!(coverage > 0.0f) || !std::isfinite(coverage) || !(m >= 0.0f)) continue;
+          const size_t k = size_t(m + 0.5f);
+          if (k >= s_.materials.size() || count == kMaxRanks) {
+            unknown = true;
+            continue;
+          }
+          shadings[count++] = {k, coverage};
+        }
+        if (count == 0) {
+          ++(unknown ? c.unknownId : c.background);
+          unlit(i, true);
+          continue;
+        }
+      } else {
+        size_t k = 0;
+        if (s_.perId) {
+          k = size_t(in_.id[i] + 0.5f);
+          if (k >= s_.materials.size()) {
+            ++c.unknownId;
+            unlit(i, true);
+            continue;
+          }
+        }
+        float coverage = 1.0f;
+        if (in_.coverage) coverage = std::isfinite(in_.coverage[i]) ? in_.coverage[i] : 0.0f;
+        shadings[count++] = {k, coverage};
+      }
+      shading::SurfacePoint sp;
       // The passes store unit normals; renormalising costs little and makes averaged or
       // half-float normals safe.
       sp.N = std::fabs(nl2 - 1.0f) < 1e-6f ? N : N / std::sqrt(nl2);
-      sp.V = view_.at(filmX_[x], filmY, P);
-      // The passes hold no tangent: the renderer's own fallback frame (anisotropic models differ).
-      sp.T = usesTangent_[k] ? shading::fallbackTangent(sp.N) : glm::vec3(1, 0, 0);
+      sp.V = view_.at(filmX_[x], filmY, position);
       sp.Cs = Cs;
-      float keep = k < s_.reflections.size() ? s_.reflections[k].keep(glm::dot(sp.N, sp.V)) : 1.0f;
-      if (in_.coverage) keep *= std::isfinite(in_.coverage[i]) ? in_.coverage[i] : 0.0f;
-      s.index[j] = i;
-      s.material[j] = uint32_t(k);
-      s.P[j] = P;
-      s.keep[j] = keep;
-      s.ambient[j] = wantAmbient_ && Ia_ != glm::vec3(0.0f) ? s_.materials[k]->ambient(sp, Ia_) : glm::vec3(0.0f);
-      s.sum[j] = shading::Response{};
+      for (size_t e = 0; e < count; ++e) {
+        const auto [k, coverage] = shadings[e];
+        const size_t j = s.count++;
+        s.sp[j] = sp;
+        // The passes hold no tangent: the renderer's own fallback frame (anisotropic models differ).
+        s.sp[j].T = usesTangent_[k] ? shading::fallbackTangent(sp.N) : glm::vec3(1, 0, 0);
+        const float keep = k < s_.reflections.size() ? s_.reflections[k].keep(glm::dot(sp.N, sp.V)) : 1.0f;
+        s.index[j] = i;
+        s.material[j] = uint32_t(k);
+        s.P[j] = position;
+        s.keep[j] = keep * coverage;
+        s.ambient[j] = wantAmbient_ && Ia_ != glm::vec3(0.0f) ? s_.materials[k]->ambient(s.sp[j], Ia_) : glm::vec3(0.0f);
+        s.sum[j] = shading::Response{};
+      }
     }
+  }
+
+  // P for an edge pixel whose one Position sample missed (P = 0) while its normal, filtered over
+  // all samples, says a surface covers part of it: on its pixel ray at the depth where that is
+  // finite, else the position of the first neighbour (of eight) that has one, which is where the
+  // covered part lies to within a pixel.
+  bool recoverPosition(size_t x, size_t y, float filmX, float filmY, glm::vec3& P, Counts& c) const {
+    const size_t w = size_t(in_.width), h = size_t(in_.height), i = y * w + x;
+    if (in_.depth) {
+      const float z = in_.depth[i];
+      if (std::isfinite(z) && z > 0.0f && z < kFarDepth) {
+        const glm::vec3 ray = view_.frame().direction(filmX, filmY);
+        const float axial = glm::dot(ray, forward_);
+        if (axial > 0.0f) {
+          P = view_.frame().position + ray * (z / axial);
+          ++c.positionFromDepth;
+          return true;
+        }
+      }
+    }
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) {
+        const long nx = long(x) + dx, ny = long(y) + dy;
+        if ((dx == 0 && dy == 0) || nx < 0 || ny < 0 || nx >= long(w) || ny >= long(h)) continue;
+        const glm::vec3 q = load(in_.P, size_t(ny) * w + size_t(nx));
+        if (q != glm::vec3(0.0f) && finite3(q)) {
+          P = q;
+          ++c.positionFromNeighbour;
+          return true;
+        }
+      }
+    return false;
   }
 
   void light(Span& s, Counts& c) const {
@@ -233,30 +307,36 @@ class Relighter {
         s_.materials[s.material[j0]]->illuminateBatch(&s.sp[j0], &s.sample[j0], &s.lit[j0], into + j0, j1 - j0);
       }
       if (!alone) continue;
-      for (size_t j = 0; j < n; ++j) {
-        const shading::Response& r = s.response[j];
+      for (size_t j = 0; j < n;) {
+        const size_t i = s.index[j];
         glm::vec3 ld(0.0f), ls(0.0f);
-        if (s.lit[j] && (r.diffuse != glm::vec3(0.0f) || r.specular != glm::vec3(0.0f))) {
+        for (; j < n && s.index[j] == i; ++j) {  // a pixel's shadings, one per rank
+          const shading::Response& r = s.response[j];
+          if (!s.lit[j] || (r.diffuse == glm::vec3(0.0f) && r.specular == glm::vec3(0.0f))) continue;
           if (lp.shadows.enabled && shadowMap_->occluded(s.P[j], s.sp[j].N, s.sample[j].L, s.distance[j], lp.shadows)) {
             ++c.shadowed;
-          } else {
-            shading::Model::addResponse(s.sum[j], r);
-            ld = s.keep[j] * r.diffuse;
-            ls = s.keep[j] * r.specular;
+            continue;
           }
+          shading::Model::addResponse(s.sum[j], r);
+          ld += s.keep[j] * r.diffuse;
+          ls += s.keep[j] * r.specular;
         }
-        store(pd, s.index[j], ld);
-        store(ps, s.index[j], ls);
+        store(pd, i, ld);
+        store(ps, i, ls);
       }
     }
   }
 
   void write(const Span& s) const {
-    for (size_t j = 0; j < s.count; ++j) {
+    for (size_t j = 0; j < s.count;) {
       const size_t i = s.index[j];
-      const float keep = s.keep[j];
-      const glm::vec3 ambient = s.ambient[j] * keep, diffuse = s.sum[j].diffuse * keep,
-                      specular = s.sum[j].specular * keep;
+      glm::vec3 ambient(0.0f), diffuse(0.0f), specular(0.0f);
+      for (; j < s.count && s.index[j] == i; ++j) {  // a pixel's shadings, one per rank
+        const float keep = s.keep[j];
+        ambient += s.ambient[j] * keep;
+        diffuse += s.sum[j].diffuse * keep;
+        specular += s.sum[j].specular * keep;
+      }
       store(out_.ambient, i, ambient);
       store(out_.diffuse, i, diffuse);
       store(out_.specular, i, specular);
@@ -301,6 +381,8 @@ class Relighter {
   bool anyShadows_ = false, wantAmbient_ = false, wantLights_ = false;
   std::optional<ScreenShadowMap> shadowMap_;  // only where a light asks for screen-space shadows
   std::vector<float> filmX_;
+  size_t pixelsPerSpan_ = kSpan;
+  glm::vec3 forward_{0.0f};
   std::vector<uint8_t> usesTangent_, usesLights_;
 };
 
@@ -308,9 +390,11 @@ class Relighter {
 
 Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads) {
   if (setup.materials.empty()) throw Error("internal: relight without a material");
-  if (setup.perId && !in.id) throw Error("internal: per-id relight without a material id pass");
+  if (setup.perId && !in.id && in.ranks.empty()) throw Error("internal: per-id relight without a material id pass");
+  if (in.ranks.size() > 16) throw Error("internal: relight by coverage takes at most 16 ranks");
   const Relighter relighter(setup, in, out);
-  std::atomic<size_t> background{0}, nonFinite{0}, unknownId{0}, shadowed{0};
+  std::atomic<size_t> background{0}, nonFinite{0}, unknownId{0}, shadowed{0}, fromDepth{0}, fromNeighbour{0},
+      noPosition{0};
   auto body = [&](const tbb::blocked_range<int>& r) {
     _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
     _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
@@ -321,6 +405,9 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
     nonFinite += c.nonFinite;
     unknownId += c.unknownId;
     shadowed += c.shadowed;
+    fromDepth += c.positionFromDepth;
+    fromNeighbour += c.positionFromNeighbour;
+    noPosition += c.noPosition;
   };
   const int n = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
   tbb::task_arena arena(n);
@@ -330,6 +417,9 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
   c.nonFinite = nonFinite;
   c.unknownId = unknownId;
   c.shadowed = shadowed;
+  c.positionFromDepth = fromDepth;
+  c.positionFromNeighbour = fromNeighbour;
+  c.noPosition = noPosition;
   return c;
 }
 

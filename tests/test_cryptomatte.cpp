@@ -1,0 +1,327 @@
+// Cryptomatte from a Cycles render (tests/data/cycles-set/passes.exr, depth 4: two rank layers per
+// group, the manifests in the header): the engine's group references, the cryptomatte op, and the
+// relight's materials by coverage, with the edge pixels whose one Position sample missed.
+#include "core/cryptomatte.h"
+#include "core/image_io.h"
+#include "tests/support.h"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+namespace fs = std::filesystem;
+using namespace prism;
+using namespace prism::test;
+using nlohmann::json;
+
+namespace {
+
+const std::string& passesFile() {
+  static const std::string f = sourcePath("tests/data/cycles-set/passes.exr");
+  return f;
+}
+
+const Image& passes() {
+  static const Image p = readExr(passesFile());
+  return p;
+}
+
+const std::vector<float>& plane(const Image& im, const std::string& name) { return *im.channel(name).data; }
+
+// A folder of its own for each call within one test (scratchDir() empties the test's folder).
+std::string freshDir() {
+  static std::string test;
+  static int calls = 0;
+  static std::string base;
+  const std::string name = ::testing::UnitTest::GetInstance()->current_test_info()->name();
+  if (name != test) {
+    test = name;
+    base = scratchDir();
+    calls = 0;
+  }
+  const std::string dir = base + "/" + std::to_string(calls++);
+  fs::create_directories(dir);
+  return dir;
+}
+
+// Runs a graph of `nodes` in a fresh folder; the folder, or fails the test.
+std::string runGraph(const json& nodes, CommandResult* result = nullptr, const std::string& flags = " -q") {
+  const std::string dir = freshDir();
+  writeText(dir + "/graph.json", json{{"prism_graph", 1}, {"nodes", nodes}}.dump());
+  const auto r = runPrism("run " + dir + "/graph.json --out-dir " + dir + "/out" + flags);
+  if (result) *result = r;
+  else EXPECT_EQ(r.status, 0) << r.output;
+  return dir;
+}
+
+Image matte(const json& params, const std::string& source = "passes.ViewLayer.CryptoObject") {
+  json node = {{"op", "cryptomatte"}, {"cryptomatte", source}};
+  node.update(params);
+  const std::string dir = runGraph({{"passes", {{"op", "read"}, {"file", passesFile()}}},
+                                    {"matte", node},
+                                    {"w", {{"op", "write"}, {"input", "matte"}, {"file", "matte.exr"}}}});
+  return readExr(dir + "/out/matte.exr");
+}
+
+// Whether the pixels within two of (x, y) share its object index: well inside one object, beyond
+// the reach of Cycles' pixel filter (1.5 pixels wide).
+bool interior(const std::vector<float>& index, int w, int h, int x, int y) {
+  if (x < 2 || y < 2 || x >= w - 2 || y >= h - 2) return false;
+  const float v = index[size_t(y) * w + x];
+  for (int dy = -2; dy <= 2; ++dy)
+    for (int dx = -2; dx <= 2; ++dx)
+      if (index[size_t(y + dy) * w + x + dx] != v) return false;
+  return true;
+}
+
+}  // namespace
+
+TEST(Cryptomatte, ManifestAndRanksAreReadFromTheHeader) {
+  const auto group = cryptomatte::keysOfGroup(passes().attributes, "ViewLayer.CryptoMaterial");
+  const cryptomatte::Manifest m = cryptomatte::findManifest(group, "test", "input");
+  EXPECT_EQ(m.layer, "ViewLayer.CryptoMaterial");
+  ASSERT_EQ(m.idOf.count("concrete"), 1u);
+  EXPECT_EQ(m.idOf.at("concrete"), 0x3c000c71u);
+  // Both groups at once are ambiguous: a consumer must be given one.
+  EXPECT_NE(errorOf([&] { cryptomatte::findManifest(passes().attributes, "test", "input"); }).find("2 Cryptomatte groups"),
+            std::string::npos);
+  const auto r = cryptomatte::ranks({"00.r", "00.g", "00.b", "00.a", "01.r", "01.g", "01.b", "01.a"});
+  ASSERT_EQ(r.size(), 4u);
+  EXPECT_EQ(r[3].id, "01.b");
+  EXPECT_EQ(r[3].coverage, "01.a");
+  EXPECT_TRUE(cryptomatte::ranks({"R", "G", "B"}).empty());
+}
+
+// The matte of one object is its antialiased coverage: 1 inside it, 0 well outside, between at
+// its edge, and over the frame it adds up to the pixels the object covers (its IndexOB pixels,
+// give or take half its edge).
+TEST(Cryptomatte, MatteOfOneObjectSumsToItsCoverage) {
+  const Image ball = matte({{"names", {"ball"}}});
+  const auto& a = plane(ball, "A");
+  const auto& index = plane(passes(), "ViewLayer.IndexOB.X");
+  const int w = passes().width(), h = passes().height();
+  double sum = 0, inside = 0;
+  size_t edge = 0, between = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const size_t i = size_t(y) * w + x;
+      sum += a[i];
+      const bool isBall = index[i] == 4.0f;
+      inside += isBall;
+      if (interior(index, w, h, x, y)) {
+        ASSERT_NEAR(a[i], isBall ? 1.0f : 0.0f, 1e-6) << x << "," << y;
+      } else if (isBall) {
+        ++edge;
+      }
+      between += a[i] > 0.01f && a[i] < 0.99f;
+    }
+  ASSERT_GT(inside, 500);
+  EXPECT_GT(between, edge / 2) << "the edge is antialiased";
+  EXPECT_NEAR(sum, inside, 0.5 * double(edge)) << "edge pixels " << edge;
+  // Every object keyed at once: the whole coverage, 1 wherever at most four objects share a pixel.
+  const Image all = matte({{"names", {"floor", "crate", "pillar", "ball", "ring"}}});
+  for (float v : plane(all, "A")) ASSERT_LE(v, 1.0f + 1e-5f);
+}
+
+// An id pass keys ids instead, one sample's id per pixel: exactly the pixels of that index.
+TEST(Cryptomatte, IdPassKeysPassIndices) {
+  const Image m = matte({{"ids", {4, 5}}}, "passes.ViewLayer.IndexOB");
+  const auto& a = plane(m, "A");
+  const auto& index = plane(passes(), "ViewLayer.IndexOB.X");
+  size_t keyed = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    ASSERT_EQ(a[i], index[i] == 4.0f || index[i] == 5.0f ? 1.0f : 0.0f) << i;
+    keyed += a[i] > 0;
+  }
+  EXPECT_GT(keyed, 500u);
+}
+
+// A name the manifest does not have, and a header without the manifest: exit 2, naming the node
+// and the parameter or input, nothing written.
+TEST(Cryptomatte, UnknownNameAndMissingManifestAreRefusedByName) {
+  CommandResult r;
+  std::string dir = runGraph({{"passes", {{"op", "read"}, {"file", passesFile()}}},
+                              {"matte", {{"op", "cryptomatte"}, {"cryptomatte", "passes.ViewLayer.CryptoObject"},
+                                         {"names", {"ball", "teapot"}}}},
+                              {"w", {{"op", "write"}, {"input", "matte"}, {"file", "matte.exr"}}}},
+                             &r);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("node 'matte': parameter 'names': no 'teapot' in Cryptomatte group 'ViewLayer.CryptoObject'"),
+            std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/out/matte.exr"));
+
+  // The same render with its manifests taken out of the header (the names kept).
+  const std::string bare = freshDir() + "/bare.exr";
+  Image stripped = passes();
+  for (auto it = stripped.attributes.begin(); it != stripped.attributes.end();)
+    it = it->first.find("/manifest") != std::string::npos ? stripped.attributes.erase(it) : std::next(it);
+  writeExr(stripped, bare);
+  dir = runGraph({{"passes", {{"op", "read"}, {"file", bare}}},
+                  {"matte", {{"op", "cryptomatte"}, {"cryptomatte", "passes.ViewLayer.CryptoObject"}, {"names", {"ball"}}}},
+                  {"w", {{"op", "write"}, {"input", "matte"}, {"file", "matte.exr"}}}},
+                 &r);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("node 'matte': input 'cryptomatte': Cryptomatte group 'ViewLayer.CryptoObject'"),
+            std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("has no manifest in the header"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/out/matte.exr"));
+}
+
+namespace {
+
+// A counter of the relight node's line in --stats ("name=value").
+double stat(const std::string& output, const std::string& name) {
+  const size_t at = output.find(name + "=");
+  return at == std::string::npos ? -1.0 : std::stod(output.substr(at + name.size() + 1));
+}
+
+json blenderCamera() {
+  const json j = json::parse(std::ifstream(sourcePath("tests/data/cycles-set/camera.json")));
+  return {{"blender", j["camera"]}};
+}
+
+// A relight of the Cycles set by Cryptomatte material, one Lambert material per name.
+json relightNodes(const std::string& file, const json& lights, const json& materials) {
+  return {{"passes", {{"op", "read"}, {"file", file}}},
+          {"relit",
+           {{"op", "relight"}, {"N", "passes.ViewLayer.Normal"}, {"P", "passes.ViewLayer.Position"},
+            {"albedo", "passes.ViewLayer.DiffCol"}, {"depth", "passes.ViewLayer.Depth"},
+            {"cryptomatte", "passes.ViewLayer.CryptoMaterial"}, {"lights", lights}, {"materials", materials},
+            {"camera", blenderCamera()}}},
+          {"w", {{"op", "write"}, {"input", "relit"}, {"file", "relit.exr"}}}};
+}
+
+json lambertMaterials() {
+  json m;
+  for (const char* name : {"concrete", "red_plastic", "copper", "blue_gloss", "chalk"}) m[name] = {{"model", "lambert"}};
+  return m;
+}
+
+}  // namespace
+
+// Materials by coverage: a pixel is lit once per material it holds, weighted by that material's
+// Cryptomatte coverage, so the same Lambert everywhere gives what one material with the coverage
+// as a scale gives; a material left out of 'materials' takes its share away.
+TEST(Cryptomatte, RelightShadesEachMaterialByItsCoverage) {
+  const json lights = json::array({{{"type", "distant"}, {"name", "sun"}, {"to", {0.3, 0.5, -1}}, {"intensity", 2}}});
+  const Image all = readExr(runGraph(relightNodes(passesFile(), lights, lambertMaterials())) + "/out/relit.exr");
+  json most = lambertMaterials();
+  most.erase("concrete");
+  CommandResult r;
+  const std::string dir = runGraph(relightNodes(passesFile(), lights, most), &r, "");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("a material 'materials' does not name"), std::string::npos) << r.output;
+  const Image without = readExr(dir + "/out/relit.exr");
+  const Image floor = matte({{"names", {"floor"}}});
+  const auto& N = plane(passes(), "ViewLayer.Normal.Z");
+  const glm::vec3 L = -glm::normalize(glm::vec3(0.3f, 0.5f, -1.0f));
+  size_t checked = 0;
+  for (size_t i = 0; i < N.size(); ++i) {
+    const float full = plane(all, "diffuse.R")[i], part = plane(without, "diffuse.R")[i];
+    const float floorCover = plane(floor, "A")[i];
+    // Coverage in the ranks adds to 1 on a covered pixel: lit in full, whatever the mix.
+    const glm::vec3 n(plane(passes(), "ViewLayer.Normal.X")[i], plane(passes(), "ViewLayer.Normal.Y")[i], N[i]);
+    const float expected = 2.0f * plane(passes(), "ViewLayer.DiffCol.R")[i] * std::max(0.0f, glm::dot(glm::normalize(n), L));
+    if (glm::dot(n, n) == 0.0f || plane(passes(), "ViewLayer.Position.X")[i] == 0.0f) continue;
+    float cover = 0;
+    for (const char* c : {"ViewLayer.CryptoMaterial00.g", "ViewLayer.CryptoMaterial00.a", "ViewLayer.CryptoMaterial01.g",
+                          "ViewLayer.CryptoMaterial01.a"})
+      cover += plane(passes(), c)[i];
+    ASSERT_NEAR(full, expected * cover, 1e-4f + 1e-4f * expected) << i;
+    // The concrete's share (the floor is the only concrete object) is what the other lacks.
+    ASSERT_NEAR(part, full * (1.0f - floorCover / std::max(cover, 1e-6f)), 1e-4f + 1e-4f * full) << i;
+    ++checked;
+  }
+  EXPECT_GT(checked, 10000u);
+}
+
+TEST(Cryptomatte, RelightRefusesAMaterialNameTheManifestLacks) {
+  json materials = lambertMaterials();
+  materials["marble"] = {{"model", "lambert"}};
+  CommandResult r;
+  const std::string dir = runGraph(
+      relightNodes(passesFile(), json::array({{{"type", "point"}, {"name", "k"}, {"from", {0, -3, 4}}, {"intensity", 10}}}),
+                   materials),
+      &r);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("node 'relit': parameter 'materials'.marble: no material of that name in Cryptomatte group "
+                          "'ViewLayer.CryptoMaterial'"),
+            std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/out/relit.exr"));
+}
+
+// Cycles keeps one sample's Position, so an edge pixel whose sample saw the sky has P = 0 under
+// a normal filtered from the others. It must never be lit as if it sat at the world origin: a
+// light right there would make it the brightest pixel of the frame. It takes a neighbour's P
+// (its depth is the sky's too), and --stats counts it.
+TEST(Cryptomatte, EdgePixelsWithoutPositionAreNotLitAtTheOrigin) {
+  const json lights = json::array({{{"type", "point"}, {"name", "k"}, {"from", {0.0, 0.0, 0.05}}, {"intensity", 1}}});
+  CommandResult r;
+  const std::string dir = runGraph(relightNodes(passesFile(), lights, lambertMaterials()), &r, " --stats");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const Image relit = readExr(dir + "/out/relit.exr");
+  const auto& X = plane(passes(), "ViewLayer.Position.X");
+  const auto& NX = plane(passes(), "ViewLayer.Normal.X");
+  const auto& NZ = plane(passes(), "ViewLayer.Normal.Z");
+  float edgeMax = 0, surfaceMax = 0;
+  size_t edges = 0;
+  for (size_t i = 0; i < X.size(); ++i) {
+    const float v = plane(relit, "diffuse.G")[i];
+    const bool normal = NX[i] != 0 || NZ[i] != 0;
+    if (normal && X[i] == 0) {
+      edgeMax = std::max(edgeMax, v);
+      ++edges;
+    } else if (normal) {
+      surfaceMax = std::max(surfaceMax, v);
+    }
+  }
+  ASSERT_GT(edges, 100u);
+  EXPECT_EQ(stat(r.output, "edge_position_from_neighbour") + stat(r.output, "edge_without_position"), double(edges))
+      << r.output;
+  EXPECT_GT(stat(r.output, "edge_position_from_neighbour"), 0.9 * double(edges)) << r.output;
+  EXPECT_LE(edgeMax, surfaceMax) << "an edge pixel lit brighter than every surface pixel: lit at the origin";
+}
+
+// Where Depth is finite, a missing P comes back from it and the camera, on the pixel's ray: the
+// same pixels relit with P taken out light as they did with it.
+TEST(Cryptomatte, MissingPositionComesBackFromDepth) {
+  Image holed = passes();
+  const int w = holed.width();
+  std::vector<float> X = plane(holed, "ViewLayer.Position.X"), Y = plane(holed, "ViewLayer.Position.Y"),
+                     Z = plane(holed, "ViewLayer.Position.Z");
+  std::vector<size_t> holes;
+  for (int y = 20; y < 120; y += 7)
+    for (int x = 10; x < 180; x += 9) {
+      const size_t i = size_t(y) * w + x;
+      if (X[i] == 0 || plane(holed, "ViewLayer.Depth.Z")[i] > 1e9f) continue;
+      X[i] = Y[i] = Z[i] = 0;
+      holes.push_back(i);
+    }
+  ASSERT_GT(holes.size(), 100u);
+  Image rebuilt(holed.dataWindow(), holed.displayWindow());
+  rebuilt.attributes = holed.attributes;
+  for (const auto& c : holed.channels()) {
+    if (c.name == "ViewLayer.Position.X") rebuilt.addChannel(c.name, X);
+    else if (c.name == "ViewLayer.Position.Y") rebuilt.addChannel(c.name, Y);
+    else if (c.name == "ViewLayer.Position.Z") rebuilt.addChannel(c.name, Z);
+    else rebuilt.addChannel(c.name, c.data);
+  }
+  const std::string file = freshDir() + "/holed.exr";
+  writeExr(rebuilt, file);
+  const json lights = json::array({{{"type", "point"}, {"name", "k"}, {"from", {1, -3, 4}}, {"intensity", 30}}});
+  CommandResult r;
+  const std::string dir = runGraph(relightNodes(file, lights, lambertMaterials()), &r, " --stats");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(stat(r.output, "edge_position_from_depth"), double(holes.size())) << r.output;
+  const Image with = readExr(runGraph(relightNodes(passesFile(), lights, lambertMaterials())) + "/out/relit.exr");
+  const Image without = readExr(dir + "/out/relit.exr");
+  for (size_t i : holes)
+    ASSERT_NEAR(plane(without, "diffuse.R")[i], plane(with, "diffuse.R")[i], 2e-3f * plane(with, "diffuse.R")[i] + 1e-6f)
+        << i;
+}
