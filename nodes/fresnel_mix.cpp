@@ -3,6 +3,7 @@
 // reflected passes it is the renderer's Fresnel blend; the weights come from the same
 // core/shading/fresnel.h. With an id input every material takes its own reflection from the
 // header (prism:materials), as the renderer does.
+#include "core/cryptomatte.h"
 #include "core/error.h"
 #include "core/header_keys.h"
 #include "core/plane.h"
@@ -23,8 +24,8 @@ namespace prism::nodes {
 
 namespace {
 
-enum Slot { kA, kB, kN, kP, kId, kMask, kSlotCount };
-const char* const kSlots[] = {"a", "b", "N", "P", "id", "mask"};
+enum Slot { kA, kB, kN, kP, kId, kMask, kCryptomatte, kSlotCount };
+const char* const kSlots[] = {"a", "b", "N", "P", "id", "mask", "cryptomatte"};
 
 class FresnelMix : public graph::Op {
  public:
@@ -37,6 +38,13 @@ class FresnelMix : public graph::Op {
     uniform_.blend = true;
     camera_ = ctx.json("camera");
     if (!camera_.is_object()) ctx.fail("camera", "expected an object ({from, to, up, fov} or {\"blender\": {...}}), got " + describeJson(camera_));
+    const auto& materials = ctx.json("materials");
+    if (!materials.is_object()) ctx.fail("materials", "expected {\"name\": reflection}, got " + describeJson(materials));
+    for (auto it = materials.begin(); it != materials.end(); ++it) {
+      Reflection r = parseReflection(JsonReader(it.value(), where_, "parameter 'materials'." + it.key()));
+      r.blend = true;  // what the node computes: (1 − Kr·F)·A + Kr·F·color·B
+      byName_[it.key()] = r;
+    }
   }
 
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
@@ -56,6 +64,18 @@ class FresnelMix : public graph::Op {
     expect(kP, 3, "3 channels (a world-space position)");
     expect(kId, 1, "1 channel (the material id, as material.id)");
     expect(kMask, 1, "1 channel (a matte scaling Kr)");
+    if (slot_[kCryptomatte] >= 0) {
+      const auto& c = in[size_t(slot_[kCryptomatte])].channels;
+      ranks_ = cryptomatte::ranks(c);
+      if (ranks_.empty())
+        ctx.failInput(size_t(slot_[kCryptomatte]), "has channels " + describeChannels(c) +
+                                                       ": expected a Cryptomatte layer group such as "
+                                                       "passes.ViewLayer.CryptoMaterial (00.r 00.g 00.b 00.a ...)");
+      if (slot_[kId] >= 0) ctx.failInput(size_t(slot_[kId]), "give either 'cryptomatte' or 'id', not both");
+      if (byName_.empty()) ctx.fail("materials", "with a 'cryptomatte' input, give each material's reflection by name");
+    } else if (!byName_.empty()) {
+      ctx.fail("materials", "materials by name need a 'cryptomatte' input (passes.ViewLayer.CryptoMaterial)");
+    }
     channels_[kA] = out.channels;
     // Over the union of every input's data window, each 0 outside its own (compute).
     out.data = dataUnion(in);
@@ -76,6 +96,8 @@ class FresnelMix : public graph::Op {
     r[size_t(slot_[kB])] = demanded;
     for (int s : {kN, kP, kId, kMask})
       if (slot_[s] >= 0) r[size_t(slot_[s])].insert(channels_[s].begin(), channels_[s].end());
+    if (slot_[kCryptomatte] >= 0)
+      for (const auto& rank : ranks_) r[size_t(slot_[kCryptomatte])].insert({rank.id, rank.coverage});
     return r;
   }
 
@@ -87,6 +109,8 @@ class FresnelMix : public graph::Op {
     const Camera cam = cameraFor(ctx, input);
     const std::vector<Reflection> byId = reflectionsById(ctx, input);
     Planes planes = planesFor(input, demanded);
+    std::vector<Reflection> byRank;  // the reflections a Cryptomatte id may name: the parameters' last
+    if (slot_[kCryptomatte] >= 0) byRank = ranksFor(ctx, input(kCryptomatte), planes);
     if (const std::string miss = relight::cameraMismatch(cam, {planes.P[0], planes.P[1], planes.P[2]}, data_);
         !miss.empty())
       ctx.warn(miss);
@@ -96,7 +120,8 @@ class FresnelMix : public graph::Op {
     auto body = [&](const tbb::blocked_range<size_t>& r) {
       PixelCounts counts;
       for (size_t i = r.begin(); i < r.end(); ++i)
-        blendPixel(planes, byId, view, int(i % w) + data_.x0, int(i / w) + data_.y0, i, counts);
+        if (planes.ranks.empty()) blendPixel(planes, byId, view, int(i % w) + data_.x0, int(i / w) + data_.y0, i, counts);
+        else blendByCoverage(planes, byRank, view, int(i % w) + data_.x0, int(i / w) + data_.y0, i, counts);
       unlit += counts.unlit;
       nonFinite += counts.nonFinite;
     };
@@ -126,6 +151,12 @@ class FresnelMix : public graph::Op {
     std::vector<const float*> A, B;
     std::vector<int> colourIndex;  // 0, 1, 2 for R, G, B (the reflection colour's component); -1: untinted
     std::vector<std::vector<float>> out;
+    // Cryptomatte: per rank, the index into byRank of its id's reflection, and its coverage.
+    struct Rank {
+      std::vector<uint32_t> reflection;
+      const float* coverage;
+    };
+    std::vector<Rank> ranks;
   };
   struct PixelCounts {
     size_t unlit = 0, nonFinite = 0;
@@ -179,6 +210,73 @@ class FresnelMix : public graph::Op {
     return p;
   }
 
+  // Per rank, which reflection each pixel's id names: a manifest name of 'materials' its own, any
+  // other id the node's parameters (the last entry).
+  std::vector<Reflection> ranksFor(const graph::ComputeContext& ctx, const Image& crypto, Planes& p) const {
+    const cryptomatte::Manifest m = cryptomatte::findManifest(crypto.attributes, where_, "input 'cryptomatte'");
+    std::vector<Reflection> reflections;
+    std::map<uint32_t, uint32_t> indexOf;
+    for (const auto& [name, r] : byName_) {
+      auto it = m.idOf.find(name);
+      if (it == m.idOf.end()) {
+        std::string have;
+        for (const auto& [known, id] : m.idOf) have += (have.empty() ? "" : ", ") + known;
+        ctx.fail("parameter 'materials'." + clipInput(name) + ": no material of that name in Cryptomatte group '" +
+                 m.layer + "' (it has: " + have + ")");
+      }
+      indexOf[it->second] = uint32_t(reflections.size());
+      reflections.push_back(r);
+    }
+    const uint32_t fallback = uint32_t(reflections.size());
+    reflections.push_back(uniform_);
+    const size_t n = size_t(width_) * size_t(height_);
+    for (const auto& rank : ranks_) {
+      Planes::Rank r{std::vector<uint32_t>(n), crypto.channel(rank.coverage).data->data()};
+      const float* id = crypto.channel(rank.id).data->data();
+      for (size_t i = 0; i < n; ++i) {
+        auto it = indexOf.find(cryptomatte::idBits(id[i]));
+        r.reflection[i] = it == indexOf.end() ? fallback : it->second;
+      }
+      p.ranks.push_back(std::move(r));
+    }
+    return reflections;
+  }
+
+  // One pixel as the coverage-weighted sum of each rank's blend with its material's reflection:
+  // an antialiased edge between a mirror and a matte surface gets each one's share. Where the
+  // ranks cover nothing, the parameters' blend.
+  void blendByCoverage(Planes& p, const std::vector<Reflection>& reflections, const relight::ViewDirections& view,
+                       int x, int y, size_t i, PixelCounts& counts) const {
+    const glm::vec3 n(p.N[0][i], p.N[1][i], p.N[2][i]), pos(p.P[0][i], p.P[1][i], p.P[2][i]);
+    const bool finite = std::isfinite(n.x + n.y + n.z + pos.x + pos.y + pos.z);
+    if (!finite || !(glm::dot(n, n) > 0.0f)) {
+      ++(finite ? counts.unlit : counts.nonFinite);
+      for (size_t c = 0; c < p.channels.size(); ++c) p.out[c][i] = p.A[c][i];
+      return;
+    }
+    const float cosI = glm::dot(glm::normalize(n), view(x, y, pos));
+    const float mask = p.mask ? (std::isfinite(p.mask[i]) ? p.mask[i] : 0.0f) : 1.0f;
+    float total = 0.0f;
+    for (const auto& r : p.ranks)
+      if (std::isfinite(r.coverage[i]) && r.coverage[i] > 0.0f) total += r.coverage[i];
+    for (size_t c = 0; c < p.channels.size(); ++c) {
+      const float a = p.A[c][i], b = p.B[c][i];
+      auto blend = [&](const Reflection& refl) {
+        const float t = refl.Kr > 0.0f ? refl.weight(cosI) * mask : 0.0f;
+        const float tint = p.colourIndex[c] >= 0 ? refl.colour[p.colourIndex[c]] : 1.0f;
+        return t == 0.0f ? a : shading::keepBeside(t) * a + t * tint * b;
+      };
+      if (!(total > 0.0f)) {
+        p.out[c][i] = blend(reflections.back());
+        continue;
+      }
+      float sum = 0.0f;
+      for (const auto& r : p.ranks)
+        if (std::isfinite(r.coverage[i]) && r.coverage[i] > 0.0f) sum += r.coverage[i] * blend(reflections[r.reflection[i]]);
+      p.out[c][i] = sum / total;
+    }
+  }
+
   // One pixel: (1 − Kr·F)·A + Kr·F·colour·B in the renderer's order, or A where nothing reflects.
   void blendPixel(Planes& p, const std::vector<Reflection>& byId, const relight::ViewDirections& view, int x,
                   int y, size_t i, PixelCounts& counts) const {
@@ -215,6 +313,8 @@ class FresnelMix : public graph::Op {
   std::string where_;
   Reflection uniform_;
   nlohmann::json camera_;
+  std::map<std::string, Reflection> byName_;
+  std::vector<cryptomatte::Rank> ranks_;
   std::vector<int> slot_;
   std::vector<std::vector<std::string>> channels_;
   int width_ = 0, height_ = 0;  // the data window's
@@ -231,14 +331,20 @@ graph::OpSpec fresnelMixOp() {
            {"P", graph::InputArity::One, "world-space position, 3 channels (passes.P), for the view direction"},
            {"id", graph::InputArity::Optional,
             "material id (passes.material): each material's reflection from the header instead of the parameters"},
-           {"mask", graph::InputArity::Optional, "one channel multiplying Kr·F (where to apply)"}},
+           {"mask", graph::InputArity::Optional, "one channel multiplying Kr·F (where to apply)"},
+           {"cryptomatte", graph::InputArity::Optional,
+            "a Cryptomatte layer group (passes.ViewLayer.CryptoMaterial): each material of 'materials' blended with "
+            "its own reflection, weighted by its coverage"}},
           {{"method", graph::ParamType::Choice, "exact", "Fresnel: exact dielectric or Schlick's approximation",
             {"exact", "schlick"}},
            {"ior", graph::ParamType::Number, 1.5, "index of refraction (outside is 1)", {}, 1e-3, 100.0},
            {"Kr", graph::ParamType::Number, 1.0, "reflection strength", {}, 0.0, 1e6},
            {"color", graph::ParamType::Colour, 1.0, "tint of B (the reflection color)", {}, 0.0, 1e6},
            {"camera", graph::ParamType::Json, nlohmann::json::object(),
-            "{from, to, up, fov}, or {\"blender\": {...}} in Blender's terms (docs/relight.md), when the header has no camera; {}: the header's"}},
+            "{from, to, up, fov}, or {\"blender\": {...}} in Blender's terms (docs/relight.md), when the header has no camera; {}: the header's"},
+           {"materials", graph::ParamType::Json, nlohmann::json::object(),
+            "with 'cryptomatte': {\"name\": {Kr, fresnel, ior, color}} per manifest material; others take the "
+            "parameters above"}},
           [] { return std::make_unique<FresnelMix>(); }};
 }
 

@@ -325,3 +325,38 @@ TEST(Cryptomatte, MissingPositionComesBackFromDepth) {
     ASSERT_NEAR(plane(without, "diffuse.R")[i], plane(with, "diffuse.R")[i], 2e-3f * plane(with, "diffuse.R")[i] + 1e-6f)
         << i;
 }
+
+// fresnel_mix by coverage: the copper's own reflection where the Cryptomatte has copper, in
+// proportion to its coverage; the parameters (Kr 0 here: A unchanged) wherever it has none.
+TEST(Cryptomatte, FresnelMixBlendsEachMaterialByItsCoverage) {
+  auto graph = [&](const json& mix) {
+    json node = {{"op", "fresnel_mix"}, {"a", "passes.ViewLayer.DiffCol"}, {"b", "passes.ViewLayer.GlossCol"},
+                 {"N", "passes.ViewLayer.Normal"}, {"P", "passes.ViewLayer.Position"}, {"camera", blenderCamera()}};
+    node.update(mix);
+    const std::string dir = runGraph({{"passes", {{"op", "read"}, {"file", passesFile()}}},
+                                      {"mix", node},
+                                      {"w", {{"op", "write"}, {"input", "mix"}, {"file", "mix.exr"}}}});
+    return readExr(dir + "/out/mix.exr");
+  };
+  const Image byCoverage = graph({{"cryptomatte", "passes.ViewLayer.CryptoMaterial"},
+                                  {"Kr", 0},
+                                  {"materials", {{"copper", {{"Kr", 1}, {"fresnel", "exact"}, {"ior", 1.8}}}}}});
+  const Image everywhere = graph({{"Kr", 1}, {"method", "exact"}, {"ior", 1.8}});
+  const Image copper = matte({{"names", {"copper"}}}, "passes.ViewLayer.CryptoMaterial");
+  const auto& a = plane(passes(), "ViewLayer.DiffCol.G");
+  size_t full = 0, partial = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    const float m = plane(copper, "A")[i], got = plane(byCoverage, "G")[i], all = plane(everywhere, "G")[i];
+    float cover = 0;
+    for (const char* c : {"ViewLayer.CryptoMaterial00.g", "ViewLayer.CryptoMaterial00.a", "ViewLayer.CryptoMaterial01.g",
+                          "ViewLayer.CryptoMaterial01.a"})
+      cover += plane(passes(), c)[i];
+    if (plane(passes(), "ViewLayer.Normal.Z")[i] == 0 && plane(passes(), "ViewLayer.Normal.X")[i] == 0) continue;
+    const float share = cover > 0 ? m / cover : 0.0f;
+    ASSERT_NEAR(got, a[i] + share * (all - a[i]), 1e-5f + 1e-5f * std::fabs(all)) << i;
+    full += share == 1.0f;
+    partial += share > 0.0f && share < 1.0f;
+  }
+  EXPECT_GT(full, 500u);
+  EXPECT_GT(partial, 20u);
+}
