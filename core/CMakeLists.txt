@@ -27,6 +27,7 @@ add_library(prism_core STATIC
   shading/oren_nayar.cpp
   shading/phong.cpp
   shading/plastic.cpp
+  shading/principled.cpp
   shading/reflection.cpp
   shading/ward.cpp
   shading/registry.cpp

@@ -228,7 +228,7 @@ TEST(Ward, DirectionParameterTurnsTheAnisotropy) {
 namespace {
 // Which of the registered models are reciprocal. Every model that looks at lights must be in one of
 // the two lists, so a new model has to be classified (and then tested).
-const std::set<std::string> kReciprocal = {"lambert", "oren_nayar", "blinn", "cook_torrance", "ward"};
+const std::set<std::string> kReciprocal = {"lambert", "oren_nayar", "blinn", "cook_torrance", "ward", "principled"};
 // (R.L)^n and (N.H)^n are symmetric in L and V, but a light adds Cl lobe without the N.L a BRDF's
 // response carries, so response / (Cl N.L) = lobe / N.L is not.
 const std::set<std::string> kNotReciprocal = {"phong", "blinn_phong", "plastic"};
@@ -265,6 +265,8 @@ TEST(Reciprocity, HoldsForTheModelsThatClaimIt) {
       {{"model", "cook_torrance"}, {"roughness", 0.1}},
       {{"model", "cook_torrance"}, {"roughness", 0.5}, {"fresnel", "schlick"}, {"ior", 2.4}},
       {{"model", "ward"}, {"alpha_x", 0.1}, {"alpha_y", 0.4}},
+      {{"model", "principled"}, {"roughness", 0.3}, {"base_color", {0.7, 0.2, 0.1}}},
+      {{"model", "principled"}, {"roughness", 0.9}, {"metallic", 1}, {"base_color", {0.9, 0.6, 0.5}}},
   };
   std::set<std::string> covered;
   for (const json& p : cases) {
@@ -298,7 +300,7 @@ TEST(WhiteFurnace, EachModelReflectsTheStatedFraction) {
     json params;
     double view, expected;
   };
-  const std::vector<Case> cases = {
+  std::vector<Case> cases = {
       {{{"model", "oren_nayar"}, {"roughness", 0.3}}, 0, 0.89286},
       {{{"model", "oren_nayar"}, {"roughness", 0.3}}, 45, 0.93818},
       {{{"model", "oren_nayar"}, {"roughness", 0.3}}, 75, 0.98372},
@@ -324,6 +326,14 @@ TEST(WhiteFurnace, EachModelReflectsTheStatedFraction) {
       {{{"model", "blinn"}, {"Kd", 0}, {"Ks", 1}, {"eccentricity", 0.3}, {"specularRollOff", 1}}, 45, 0.31355},
       {{{"model", "blinn"}, {"Kd", 0}, {"Ks", 1}, {"eccentricity", 0.3}, {"specularRollOff", 1}}, 75, 0.33043},
   };
+  // principled's diffuse head-on (FV = 0, RR = r (1 + N.L)) integrates in closed form:
+  // 2 int_0^1 [1 - (1 - u)^5 / 2 + r (1 + u) (1 - u)^5] u du = 1 - 1/42 + 5 r / 84. Specular 0 makes F = 0.
+  const std::vector<Case> principled = {
+      {{{"model", "principled"}, {"specular", 0}, {"roughness", 0}}, 0, 1.0 - 1.0 / 42},
+      {{{"model", "principled"}, {"specular", 0}, {"roughness", 0.5}}, 0, 1.0 - 1.0 / 42 + 2.5 / 84},
+      {{{"model", "principled"}, {"specular", 0}, {"roughness", 1}}, 0, 1.0 - 1.0 / 42 + 5.0 / 84},
+  };
+  cases.insert(cases.end(), principled.begin(), principled.end());
   for (const Case& c : cases) {
     const double measured = whiteFurnace(*make(c.params), c.view);
     EXPECT_NEAR(measured, c.expected, 2e-3) << c.params.dump() << " view " << c.view;

@@ -32,7 +32,8 @@ TEST(Models, RegistryListsTheLectureModels) {
   std::vector<std::string> names;
   for (const auto& m : models()) names.push_back(m.name);
   EXPECT_EQ(names, (std::vector<std::string>{"constant", "ambient", "lambert", "oren_nayar", "phong", "blinn_phong",
-                                             "blinn", "plastic", "cook_torrance", "ward"}));
+                                             "blinn", "plastic", "cook_torrance", "ward",
+                                             "principled"}));
 }
 
 TEST(Models, UnknownParameterIsRejectedWithItsPath) {

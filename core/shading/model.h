@@ -108,6 +108,7 @@ class ModelParams {
   float number(const std::string& name);
   float nonNegative(const std::string& name);
   float positive(const std::string& name);
+  float fraction(const std::string& name);  // in [0, 1]
   glm::vec3 colour(const std::string& name);
   glm::vec3 vec3(const std::string& name);
   std::string choice(const std::string& name);

@@ -16,11 +16,12 @@ const ModelInfo& plasticModel();
 const ModelInfo& orenNayarModel();
 const ModelInfo& cookTorranceModel();
 const ModelInfo& wardModel();
+const ModelInfo& principledModel();
 
 const std::vector<ModelInfo>& models() {
   static const std::vector<ModelInfo> all = {constantModel(),     ambientModel(),    lambertModel(), orenNayarModel(),
                                              phongModel(),        blinnPhongModel(), blinnModel(),   plasticModel(),
-                                             cookTorranceModel(), wardModel()};
+                                             cookTorranceModel(), wardModel(),       principledModel()};
   return all;
 }
 
@@ -46,6 +47,10 @@ float ModelParams::nonNegative(const std::string& name) {
 
 float ModelParams::positive(const std::string& name) {
   return float(reader_.positive(name, param(name).fallback.get<double>()));
+}
+
+float ModelParams::fraction(const std::string& name) {
+  return float(reader_.number(name, param(name).fallback.get<double>(), 0.0, 1.0, "a number in [0, 1]"));
 }
 
 glm::vec3 ModelParams::vec3(const std::string& name) {

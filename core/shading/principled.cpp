@@ -1,0 +1,152 @@
+// Blender 3.4's Principled BSDF (v1) under direct light, as Cycles 3.4 evaluates it for a light
+// sample: the principled diffuse closure and the single-scatter GGX reflection with the principled
+// Fresnel (svm/closure.h sets both up; closure/bsdf_principled_diffuse.h, closure/bsdf_microfacet.h
+// evaluate them). Sheen, clearcoat, subsurface, transmission, anisotropy and multiscatter GGX are
+// not modelled (docs/models.md).
+//
+// A Cycles closure's eval is its BRDF times N.L; a light adds pi Cl times that in prism's convention
+// (lambert's Kd Cs Cl N.L is pi Cl N.L Kd Cs / pi), so with a = roughness^2:
+//   diffuse  = Cl Cd (N.L) fd,  Cd = base (1 - metallic),  fd = Cycles' principled diffuse without its 1/pi:
+//              (1 - FV/2)(1 - FL/2) + RR (FL + FV + FL FV (RR - 1)),  RR = roughness (1 + L.V),
+//              FL = (1 - N.L)^5, FV = (1 - N.V)^5
+//   specular = pi Cl F D G1(N.L) G1(N.V) / (4 N.V),
+//              D = a^2 / (pi (N.H^2 (a^2 - 1) + 1)^2),  G1(c) = 2c / (c + sqrt(c^2 + a^2 (1 - c^2))),
+//              F = cspec0 (1 - FH) + FH,  FH = (Fdielectric(L.H, ior) - F0) / (1 - F0),
+//              ior = 2 / (1 - sqrt(0.08 specular)) - 1 (so F0 = 0.08 specular),
+//              cspec0 = clamp(mix(0.08 specular mix(1, base / lum(base), specular_tint), base, metallic), 0, 1)
+// Both lobes are reciprocal: fd is symmetric in L and V, and so are D, G1 G1 / (N.L N.V) and L.H = V.H.
+#include "core/shading/common.h"
+#include "core/shading/fresnel.h"
+
+namespace prism::shading {
+
+namespace {
+
+constexpr float kPi = 3.14159265358979f;
+
+// Cycles' schlick_fresnel: (1 - u)^5 with 1 - u clamped to [0, 1], so a cosine below 0 counts as 90
+// degrees rather than growing without bound.
+inline float schlickWeight(float u) {
+  const float m = std::clamp(1.0f - u, 0.0f, 1.0f);
+  const float m2 = m * m;
+  return m2 * m2 * m;
+}
+
+// Smith's G1 for GGX in the form 2c / (c + sqrt(c^2 + a^2 (1 - c^2))), which is Cycles'
+// 2 / (1 + sqrt(1 + a^2 tan^2)) multiplied through by c: no tan^2 to overflow as c -> 0.
+// Divided by c it stays finite at c = 0 (2 / a), which is what lets the 1/N.V of the BRDF go
+// without a floor.
+inline float smithG1OverCosine(float c, float a2) {
+  return 2.0f / (c + std::sqrt(c * c + a2 * (1.0f - c * c)));
+}
+
+enum class CsIs { Base, Diffuse };
+
+class Principled final : public BatchedModel<Principled> {
+ public:
+  Principled(float Ka, glm::vec3 baseColour, float metallic, float roughness, float specular, float specularTint,
+             CsIs cs)
+      : Ka_(Ka),
+        base_(baseColour),
+        metallic_(metallic),
+        roughness_(roughness),
+        a2_(roughness * roughness * roughness * roughness),
+        specular_(specular),
+        specularTint_(specularTint),
+        cs_(cs) {
+    const float s = std::sqrt(0.08f * specular);
+    ior_ = 2.0f / (1.0f - s) - 1.0f;
+    F0_ = fresnelF0(1.0f, ior_);
+  }
+
+  glm::vec3 ambient(const SurfacePoint& s, const glm::vec3& Ia) const override {
+    return ambientTerm(Ka_, Ia, diffuseColour(s));
+  }
+
+  Response illuminate(const SurfacePoint& s, const LightSample& l) const override {
+    Response r;
+    const float NL = glm::dot(s.N, l.L);
+    if (!(NL > 0.0f)) return r;  // Cycles' principled diffuse and GGX are both 0 below the horizon
+    const float NV = glm::dot(s.N, s.V);
+    const float FL = schlickWeight(NL), FV = schlickWeight(NV);
+    const float RR = roughness_ * std::clamp(glm::dot(l.L, s.V) + 1.0f, 0.0f, 2.0f);
+    const float fd = (1.0f - 0.5f * FV) * (1.0f - 0.5f * FL) + RR * (FL + FV + FL * FV * (RR - 1.0f));
+    r.diffuse = diffuseColour(s) * l.Cl * (std::min(NL, 1.0f) * fd);
+
+    // Cycles returns no GGX reflection from a light for a^2 <= 1e-7 (roughness below 0.018): such a
+    // surface is a mirror, which only its reflected rays see.
+    if (!(a2_ > 1e-7f) || !(NV > 0.0f)) return r;
+    const glm::vec3 H = halfVector(s.V, l.L, s.N);
+    const float NH = std::clamp(glm::dot(s.N, H), 0.0f, 1.0f), LH = std::clamp(glm::dot(l.L, H), 0.0f, 1.0f);
+    // D's denominator N.H^2 (a^2 - 1) + 1 written as a^2 N.H^2 + sin^2, the sine from N x H: near
+    // N.H = 1 the former cancels to a^2 and loses 1e-7 / a^2 of itself (1e-4 at roughness 0.2).
+    const glm::vec3 NxH = glm::cross(s.N, H);
+    const float t = a2_ * NH * NH + std::min(glm::dot(NxH, NxH), 1.0f);
+    const float D = a2_ / (kPi * t * t);
+    const float G1L = std::min(NL, 1.0f) * smithG1OverCosine(std::min(NL, 1.0f), a2_);
+    const float G1VOverNV = smithG1OverCosine(std::min(NV, 1.0f), a2_);
+    // Clamped: float rounding at L.H = 1 would otherwise take a black cspec0 a hair below 0.
+    const float FH = std::clamp((fresnelDielectric(LH, 1.0f, ior_) - F0_) / (1.0f - F0_), 0.0f, 1.0f);
+    const glm::vec3 F = specularColour(s) * (1.0f - FH) + glm::vec3(FH);
+    const float lobe = kPi * D * G1L * G1VOverNV * 0.25f;
+    r.specular = l.Cl * F * (std::isfinite(lobe) ? lobe : 0.0f);
+    return r;
+  }
+
+ private:
+  glm::vec3 baseColour(const SurfacePoint& s) const { return cs_ == CsIs::Base ? base_ * s.Cs : base_; }
+
+  glm::vec3 diffuseColour(const SurfacePoint& s) const {
+    return cs_ == CsIs::Base ? baseColour(s) * (1.0f - metallic_) : s.Cs;
+  }
+
+  // svm/closure.h's cspec0: the dielectric's 0.08 specular, optionally tinted toward the base
+  // colour's hue (the base divided by Cycles' luminance approximation 0.3 R + 0.6 G + 0.1 B), mixed
+  // toward the base colour itself by metallic; clamped to [0, 1] as bsdf_microfacet_ggx_fresnel_setup
+  // does.
+  glm::vec3 specularColour(const SurfacePoint& s) const {
+    const glm::vec3 base = baseColour(s);
+    const float lum = 0.3f * base.x + 0.6f * base.y + 0.1f * base.z;
+    const glm::vec3 hue = lum > 0.0f ? base / lum : glm::vec3(1.0f);
+    const glm::vec3 tint = glm::vec3(1.0f - specularTint_) + hue * specularTint_;
+    const glm::vec3 c = 0.08f * specular_ * tint * (1.0f - metallic_) + base * metallic_;
+    return glm::clamp(c, glm::vec3(0.0f), glm::vec3(1.0f));
+  }
+
+  float Ka_;
+  glm::vec3 base_;
+  float metallic_, roughness_, a2_, specular_, specularTint_;
+  CsIs cs_;
+  float ior_, F0_;
+};
+
+}  // namespace
+
+const ModelInfo& principledModel() {
+  static const ModelInfo info{
+      "principled",
+      "Blender 3.4 Principled BSDF v1 under direct light: Cycles' principled diffuse + GGX with Smith G and "
+      "the principled Fresnel (no sheen, clearcoat, subsurface, transmission, multiscatter)",
+      {{"Ka", "number", 1.0, "ambient reflection coefficient (of the diffuse colour)"},
+       {"base_color", "color", 1.0, "Base Color; times Cs where cs is base"},
+       {"metallic", "number", 0.0, "Metallic, in [0, 1]"},
+       {"roughness", "number", 0.5, "Roughness, in [0, 1]: GGX alpha = roughness^2; also the diffuse's retro-reflection"},
+       {"specular", "number", 0.5, "Specular, in [0, 1]: normal-incidence reflectance 0.08 specular"},
+       {"specular_tint", "number", 0.0, "Specular Tint, in [0, 1]: tints the dielectric specular toward the base hue"},
+       {"cs",
+        "choice",
+        "base",
+        "what Cs is: base (the base colour is base_color Cs, as any model's surface colour) or diffuse (Cs is the "
+        "diffuse colour base (1 - metallic), as Cycles' DiffCol pass holds it; base_color then drives only the "
+        "specular)",
+        {"base", "diffuse"}}},
+      [](ModelParams& p) {
+        return std::make_unique<Principled>(p.nonNegative("Ka"), p.colour("base_color"), p.fraction("metallic"),
+                                            p.fraction("roughness"), p.fraction("specular"),
+                                            p.fraction("specular_tint"),
+                                            p.choice("cs") == "diffuse" ? CsIs::Diffuse : CsIs::Base);
+      }};
+  return info;
+}
+
+}  // namespace prism::shading
