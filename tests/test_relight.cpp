@@ -186,6 +186,37 @@ TEST_P(RelightEqualsRender, At1Spp) {
 
 INSTANTIATE_TEST_SUITE_P(Lights, RelightEqualsRender, ::testing::Values("point", "spot", "distant", "all"));
 
+// The principled model through the same path: the lecture scene with its materials made principled
+// (metals, dielectrics, tints, the two readings of Cs) relights from its own 1-spp passes to the bit,
+// the parameters travelling in the header's prism:materials.
+TEST(RelightEqualsRender, PrincipledMaterialsAt1Spp) {
+  const std::string dir = scratchDir();
+  json scene = lecture();
+  int k = 0;
+  for (auto& [name, material] : scene["materials"].items()) {
+    if (name == "chrome") continue;  // the mirror stays: reflections are not the relight's
+    const json cs = material.contains("Cs") ? material["Cs"] : json{1, 1, 1};
+    material = {{"model", "principled"}, {"Cs", cs},         {"roughness", 0.1 + 0.08 * k},
+                {"metallic", k % 3 == 0 ? 1.0 : 0.0},        {"specular_tint", k % 2 ? 0.5 : 0.0},
+                {"cs", k % 4 == 1 ? "diffuse" : "base"},     {"base_color", {0.9, 0.7, 0.5}}};
+    ++k;
+  }
+  const json lights = json::array({kPoint, kSpot, kDistant});
+  const std::string passes = writePasses(dir, scene, 1, kGeometryPasses);
+  json refLights = json::array();
+  for (const auto& l : lights) refLights.push_back(unshadowed(l));
+  const Image ref = renderJson(withLights(scene, refLights), 1, {"diffuse", "specular"});
+  const GraphRun r = runGraph(dir, {{"passes", {{"op", "read"}, {"file", passes}}}, {"relit", relightNode(lights)}},
+                              "relit");
+  for (const char* layer : {"diffuse", "specular"}) {
+    const LayerError e = compareLayers(r.image, layer, ref, layer);
+    std::printf("[ figure ] relight vs render, principled materials, %s, 1 spp: max abs %.3g, peak %.3g\n", layer,
+                e.maxAbs, e.peak);
+    EXPECT_GT(e.peak, 0.05) << layer;
+    EXPECT_EQ(e.maxAbs, 0.0) << layer;
+  }
+}
+
 TEST(Relight, AntialiasedEdgesAt16Spp) {
   const std::string dir = scratchDir();
   const json lights = {kPoint, kSpot};

@@ -2,6 +2,7 @@
 // pixels, demand-driven computation and thread-count independence.
 #include "core/error.h"
 #include "core/image_io.h"
+#include "core/shading/model.h"
 #include "renderer/render.h"
 #include "tests/support.h"
 
@@ -96,6 +97,36 @@ TEST_P(BeautyIdentity, HoldsForEachLightType) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Spp, BeautyIdentity, ::testing::Values(1, 16));
+
+// The renderer shares every model: each registered one, named in a scene, renders (a new model is
+// picked up from the registry), finite and non-negative, and the models that see lights are lit
+// by them (the others show their ambient or emission).
+TEST(EveryModel, RendersFromASceneAndIsLitByItsLights) {
+  for (const auto& info : shading::models()) {
+    json scene = baseScene(json::array({kAmbient, kPoint, kSpot}), 48, 36);
+    // Every material: what lights the frame is then the model under test alone.
+    for (auto& [name, material] : scene["materials"].items())
+      material = {{"model", info.name}, {"Cs", {0.9, 0.5, 0.3}}};
+    RenderOptions opt;
+    opt.spp = 1;
+    opt.passes = {"beauty", "diffuse", "specular", "ambient", "emission"};
+    const Image img = renderJson(scene, opt).image;
+    double lit = 0, other = 0;
+    for (const char* layer : {"diffuse", "specular", "ambient", "emission"})
+      for (const char* c : {"R", "G", "B"}) {
+        const auto& v = *img.channel(std::string(layer) + "." + c).data;
+        for (float x : v) {
+          ASSERT_TRUE(std::isfinite(x) && x >= 0) << info.name << " " << layer;
+          (std::string(layer) == "diffuse" || std::string(layer) == "specular" ? lit : other) += x;
+        }
+      }
+    JsonReader r(scene["materials"]["shiny"], "t", "$");
+    if (shading::createModel(r)->usesLights())
+      EXPECT_GT(lit, 1.0) << info.name;
+    else
+      EXPECT_GT(other, 1.0) << info.name;
+  }
+}
 
 TEST(ClosedForm, LambertSphereUnderDistantLightSeenFromAfar) {
   // A distant camera (narrow field of view far away) sees a sphere nearly orthographically.
