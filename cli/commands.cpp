@@ -271,7 +271,7 @@ int runInfo(const std::string& file) {
 }
 
 struct DiffArgs {
-  std::string a, b, layer;
+  std::string a, b, layer, layerB, channels;
   double maxAbs = -1;
 };
 
@@ -286,17 +286,25 @@ int runDiff(const DiffArgs& d) {
                 ") differs from " + d.a + "'s " + describeBox(a.dataWindow()) + " (display " +
                 describeBox(a.displayWindow()) + ")");
   std::vector<std::string> layers = d.layer.empty() ? a.layerNames() : std::vector<std::string>{d.layer == "beauty" ? "" : d.layer};
+  if (!d.layerB.empty() && d.layer.empty()) throw Error("diff: --layer-b needs --layer (the layer of A it is compared with)");
+  std::set<std::string> only;  // --channels: the channels compared, within each layer
+  for (size_t start = 0; !d.channels.empty() && start <= d.channels.size();) {
+    const size_t comma = std::min(d.channels.find(',', start), d.channels.size());
+    if (comma > start) only.insert(d.channels.substr(start, comma - start));
+    start = comma + 1;
+  }
   bool over = false, missing = false;
   std::printf("%-24s %12s %12s %10s\n", "layer", "max abs", "RMSE", "PSNR dB");
   for (const auto& layer : layers) {
     if (!a.hasLayer(layer)) throw Error(d.a + ": no layer '" + layer + "'");
     const std::string shown = layer.empty() ? "(beauty)" : layer;
-    if (!b.hasLayer(layer)) {
-      std::printf("%-24s missing in %s\n", shown.c_str(), d.b.c_str());
+    const std::string layerB = d.layerB.empty() ? layer : (d.layerB == "beauty" ? "" : d.layerB);
+    if (!b.hasLayer(layerB)) {
+      std::printf("%-24s missing in %s\n", (layerB.empty() ? "(beauty)" : layerB).c_str(), d.b.c_str());
       missing = true;
       continue;
     }
-    Image la = a.layer(layer), lb = b.layer(layer);
+    Image la = a.layer(layer), lb = b.layer(layerB);
     // Max abs, RMSE and PSNR are over the values finite in both. A NaN or Inf is equal only to
     // the same non-finite value (NaN to NaN, +Inf to +Inf), otherwise it is a mismatch that no
     // tolerance accepts; both are counted per pixel (kMismatch wins over kBoth).
@@ -305,6 +313,7 @@ int runDiff(const DiffArgs& d) {
     double maxAbs = 0, sq = 0, peak = 0;
     size_t n = 0;
     for (const auto& ca : la.channels()) {
+      if (!only.empty() && !only.count(ca.name)) continue;
       const Channel* cb = lb.find(ca.name);
       if (!cb) {
         std::printf("%-24s channel %s missing in %s\n", shown.c_str(), ca.name.c_str(), d.b.c_str());
@@ -391,6 +400,8 @@ void addDiffCommand(CLI::App& app) {
   c->add_option("a", args->a, "reference image")->required();
   c->add_option("b", args->b, "image to compare")->required();
   c->add_option("--layer", args->layer, "compare only this layer ('beauty' for R G B A)");
+  c->add_option("--layer-b", args->layerB, "with --layer: B's layer to compare it with (default: the same name)");
+  c->add_option("--channels", args->channels, "compare only these channels of each layer, comma-separated (R,G,B)");
   c->add_option("--max-abs", args->maxAbs,
                 "exit 1 if any layer's max abs error exceeds this, or a value is non-finite in only one image");
   actions()[c] = [args] { return runDiff(*args); };

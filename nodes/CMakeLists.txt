@@ -34,6 +34,7 @@ add_library(prism_nodes STATIC
   read.cpp
   reformat.cpp
   relight.cpp
+  relight/bounce.cpp
   relight/kernel.cpp
   relight/parse.cpp
   relight/screen_shadows.cpp

@@ -8,6 +8,7 @@
 #include "nodes/nodes.h"
 #include "nodes/pixel_op.h"
 #include "nodes/relight.h"
+#include "nodes/relight/bounce.h"
 
 #include <algorithm>
 #include <functional>
@@ -16,10 +17,11 @@ namespace prism::nodes {
 
 namespace {
 
-const char* const kSlots[] = {"N",      "P",           "albedo",      "id",          "depth",       "coverage",
-                              "cryptomatte", "beauty", "old_ambient", "old_diffuse", "old_specular"};
+const char* const kSlots[] = {"N",      "P",           "albedo",      "id",          "depth",        "coverage",
+                              "cryptomatte", "beauty", "old_ambient", "old_diffuse", "old_specular", "old_group"};
 enum Slot {
-  kN, kP, kAlbedo, kId, kDepth, kCoverage, kCryptomatte, kBeauty, kOldAmbient, kOldDiffuse, kOldSpecular, kSlotCount
+  kN, kP, kAlbedo, kId, kDepth, kCoverage, kCryptomatte, kBeauty, kOldAmbient, kOldDiffuse, kOldSpecular, kOldGroup,
+  kSlotCount
 };
 
 class Relight : public graph::Op {
@@ -47,6 +49,7 @@ class Relight : public graph::Op {
     }
     if (uniform_.model && (!byId_.empty() || !byName_.empty()))
       ctx.fail("materials", "give either 'material' (one for every pixel) or 'materials' (per id), not both");
+    bounce_ = ctx.boolean("bounce");
     cameraParam_ = ctx.json("camera");
     if (!cameraParam_.is_object()) ctx.fail("camera", "expected an object ({from, to, up, fov} or {\"blender\": {...}}), got " + describeJson(cameraParam_));
   }
@@ -78,6 +81,7 @@ class Relight : public graph::Op {
     expect(kOldAmbient, 3, "3 channels (R G B)");
     expect(kOldDiffuse, 3, "3 channels (R G B)");
     expect(kOldSpecular, 3, "3 channels (R G B)");
+    expect(kOldGroup, 3, "3 channels (R G B: a light group such as passes.ViewLayer.Combined_key)");
     if (slot_[kBeauty] >= 0) {
       const auto& c = in[size_t(slot_[kBeauty])].channels;
       const bool rgb = c.size() >= 3 && c[0] == "R" && c[1] == "G" && c[2] == "B";
@@ -85,7 +89,7 @@ class Relight : public graph::Op {
         ctx.failInput(size_t(slot_[kBeauty]), "has channels " + describeChannels(c) + ": expected R G B or R G B A");
       channels_[kBeauty] = c;
     } else {
-      for (int s : {kOldAmbient, kOldDiffuse, kOldSpecular})
+      for (int s : {kOldAmbient, kOldDiffuse, kOldSpecular, kOldGroup})
         if (slot_[s] >= 0) ctx.failInput(size_t(slot_[s]), "the old lights' passes need a 'beauty' input to subtract from");
     }
     if (slot_[kCryptomatte] >= 0) {
@@ -127,6 +131,7 @@ class Relight : public graph::Op {
     add("diffuse", {"R", "G", "B"});
     add("specular", {"R", "G", "B"});
     add("lighting", {"R", "G", "B"});
+    if (bounce_) add("indirect", {"R", "G", "B"});
     for (const Light* l : relight::directLights(lights_)) {
       add("diffuse_" + l->name, {"R", "G", "B"});
       add("specular_" + l->name, {"R", "G", "B"});
@@ -175,10 +180,13 @@ class Relight : public graph::Op {
         ri.beauty[c] = b.channel(channels_[kBeauty][c]).data->data();
         ro.beauty[c] = planes.add(channels_[kBeauty][c]);
       }
-      for (int s : {kOldAmbient, kOldDiffuse, kOldSpecular})
+      for (int s : {kOldAmbient, kOldDiffuse, kOldSpecular, kOldGroup})
         if (slot_[s] >= 0) ri.remove.push_back(rgbPlanes(input(s), s));
     }
+    // The bounce's emitters are the new direct diffuse light, asked for or not.
+    if (bounce_ && !ro.diffuse[0]) ro.diffuse = {planes.add("diffuse.R"), planes.add("diffuse.G"), planes.add("diffuse.B")};
     report(ctx, relight::run(setup, ri, ro, ctx.threads), setup);
+    if (bounce_) addBounce(ctx, setup, ri, ro, planes);
     Image out(data_, display_);
     out.camera = setup.camera;
     if (const Image* im = input(kN)) out.attributes = im->attributes;
@@ -317,6 +325,24 @@ class Relight : public graph::Op {
     }
   }
 
+  // One screen-space diffuse bounce of the new lights into `indirect`, the lighting and the beauty.
+  void addBounce(graph::ComputeContext& ctx, const relight::Setup& setup, const relight::Inputs& ri,
+                 const relight::Outputs& ro, OutputPlanes& planes) const {
+    const size_t n = size_t(width_) * size_t(height_);
+    std::vector<float> r(n), g(n), b(n);
+    const relight::Planes3 emitted{ro.diffuse[0], ro.diffuse[1], ro.diffuse[2]};
+    ctx.counters["bounce_emitters"] =
+        double(relight::addScreenSpaceBounce(setup.camera, ri, emitted, {r.data(), g.data(), b.data()}, ctx.threads));
+    const float* added[3] = {r.data(), g.data(), b.data()};
+    const relight::OutPlanes3 indirect = planes.rgb("indirect");
+    for (int c = 0; c < 3; ++c) {
+      if (indirect[c]) std::copy(added[c], added[c] + n, indirect[c]);
+      for (float* plane : {ro.lighting[c], ro.beauty[c]})
+        if (plane)
+          for (size_t i = 0; i < n; ++i) plane[i] += added[c][i];
+    }
+  }
+
   relight::Planes3 rgbPlanes(const Image* image, int s) const {
     relight::Planes3 p{};
     if (image)
@@ -392,6 +418,7 @@ class Relight : public graph::Op {
   int width_ = 0, height_ = 0;  // the data window's
   Box data_, display_;
   bool hasAmbient_ = false;
+  bool bounce_ = false;
 };
 
 }  // namespace
@@ -411,7 +438,9 @@ graph::OpSpec relightOp() {
            {"beauty", graph::InputArity::Optional, "delta mode: output beauty = beauty - old passes + new lighting"},
            {"old_ambient", graph::InputArity::Optional, "delta mode: an old ambient pass to subtract"},
            {"old_diffuse", graph::InputArity::Optional, "delta mode: the old light's diffuse pass (diffuse_<light>)"},
-           {"old_specular", graph::InputArity::Optional, "delta mode: the old light's specular pass (specular_<light>)"}},
+           {"old_specular", graph::InputArity::Optional, "delta mode: the old light's specular pass (specular_<light>)"},
+           {"old_group", graph::InputArity::Optional,
+            "delta mode: a light group to remove, all of that light's light (Cycles' Combined_<light>)"}},
           {{"lights", graph::ParamType::Json, nullptr,
             "array of lights as in a scene (point, distant, spot, ambient); per light also screen_space_shadows "
             "(false), steps (32), thickness (0.5, scene units), max_distance (0: to the light)"},
@@ -421,7 +450,10 @@ graph::OpSpec relightOp() {
             "per id: an array of materials in id order, or {\"name\": material} overriding the header's "
             "prism:materials by name, or naming the Cryptomatte manifest's materials"},
            {"camera", graph::ParamType::Json, nlohmann::json::object(),
-            "{from, to, up, fov}, or {\"blender\": {...}} in Blender's terms (docs/relight.md), when the header has no camera; {}: the header's"}},
+            "{from, to, up, fov}, or {\"blender\": {...}} in Blender's terms (docs/relight.md), when the header has no camera; {}: the header's"},
+           {"bounce", graph::ParamType::Boolean, false,
+            "add one diffuse bounce of the new lights, gathered from the visible surfaces (screen space; an "
+            "'indirect' layer; docs/relight.md)"}},
           [] { return std::make_unique<Relight>(); }};
 }
 

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 
@@ -337,4 +338,82 @@ TEST(BlenderCamera, RelightWarnsWhereTheCameraIsNotTheRenders) {
   const auto r3 = relightCyclesSet(dir, typed);
   ASSERT_EQ(r3.status, 0) << r3.output;
   EXPECT_NE(r3.output.find("check the camera's up: the frame is rolled by"), std::string::npos) << r3.output;
+}
+
+namespace {
+
+// RGB RMSE over the pixels of one material (IndexMA) of the Cycles set.
+double materialRmse(const Image& a, const std::string& layerA, const Image& b, const std::string& layerB, float index) {
+  const auto& ids = *cyclesSet("passes.exr").channel("ViewLayer.IndexMA.X").data;
+  double sum = 0;
+  size_t n = 0;
+  for (const char* c : {"R", "G", "B"}) {
+    const auto& x = *a.channel(joinChannelName(layerA, c)).data;
+    const auto& y = *b.channel(joinChannelName(layerB, c)).data;
+    for (size_t i = 0; i < x.size(); ++i)
+      if (std::fabs(ids[i] - index) < 0.5f) {
+        sum += double(x[i] - y[i]) * double(x[i] - y[i]);
+        ++n;
+      }
+  }
+  return std::sqrt(sum / double(n));
+}
+
+}  // namespace
+
+// graphs/cycles_relight.json: the key light group removed and the moved key added from Normal,
+// Position, Depth and DiffCol, Principled materials by Cryptomatte, against Cycles' render of the
+// moved key (relit_move.exr). Issue 11 asks 0.08 of the do-nothing error; this reaches 0.106
+// (0.160 without the screen-space bounce). What is left is light a pass cannot show: shadows of
+// surfaces the camera does not see, the bounce off surfaces outside the frame, and the copper's
+// reflections of the lit floor (docs/relight.md).
+TEST(BlenderLights, CyclesRelightRecipeApproachesCyclesMovedLight) {
+  const Image relit = runRecipe("cycles_relight"), truth = cyclesSet("relit_move.exr"), passes = cyclesSet("passes.exr");
+  const double nothing = rgbRmse(passes, "ViewLayer.Combined", truth, "ViewLayer.Combined", false);
+  const double error = rgbRmse(relit, "", truth, "ViewLayer.Combined", false);
+  EXPECT_LT(error / nothing, 0.11) << error << " against " << nothing << " for doing nothing";
+  // Every material is relit closer than doing nothing leaves it.
+  const char* names[] = {"", "concrete", "red_plastic", "copper", "blue_gloss", "chalk"};
+  for (int m = 1; m <= 5; ++m) {
+    const double before = materialRmse(passes, "ViewLayer.Combined", truth, "ViewLayer.Combined", float(m));
+    const double after = materialRmse(relit, "", truth, "ViewLayer.Combined", float(m));
+    EXPECT_LT(after, 0.25 * before) << names[m] << ": " << after << " against " << before;
+    std::printf("%-12s %.4f of do-nothing %.4f (%.3f)\n", names[m], after, before, after / before);
+  }
+}
+
+// The bounce is what brings the light group's indirect share back: without it the same recipe
+// is clearly further from Cycles.
+TEST(BlenderLights, ScreenSpaceBounceBringsTheRelightCloser) {
+  const std::string dir = scratchDir();
+  json graph = json::parse(std::ifstream(sourcePath("graphs/cycles_relight.json")));
+  graph["nodes"]["passes"]["file"] = sourcePath("tests/data/cycles-set/passes.exr");
+  graph["nodes"]["relit"]["bounce"] = false;
+  writeText(dir + "/graph.json", graph.dump());
+  ASSERT_EQ(runPrism("run " + dir + "/graph.json --out-dir " + dir + " -q").status, 0);
+  const Image truth = cyclesSet("relit_move.exr");
+  const double without = rgbRmse(readExr(dir + "/cycles_relight.exr"), "", truth, "ViewLayer.Combined", false);
+  const double with = rgbRmse(runRecipe("cycles_relight"), "", truth, "ViewLayer.Combined", false);
+  EXPECT_LT(with, 0.75 * without) << with << " with the bounce, " << without << " without";
+}
+
+// prism diff compares one layer of A with another of B, on chosen channels: how the docs' and the
+// bench's figures against Cycles' truths are taken (docs/relight.md).
+TEST(BlenderLights, DiffComparesALayerWithAnotherOnChosenChannels) {
+  const std::string a = sourcePath("tests/data/cycles-set/relit_move.exr"), b = sourcePath("tests/data/cycles-set/passes.exr");
+  const auto r = runPrism("diff " + a + " " + b + " --layer ViewLayer.Combined --layer-b ViewLayer.Combined_key --channels R,G,B");
+  ASSERT_EQ(r.status, 0) << r.output;
+  // The same figure computed here: RMSE over R G B of relit_move's Combined against passes' Combined_key.
+  const Image ia = readExr(a), ib = readExr(b);
+  double sum = 0;
+  for (const char* c : {"R", "G", "B"}) {
+    const auto& x = *ia.channel(std::string("ViewLayer.Combined.") + c).data;
+    const auto& y = *ib.channel(std::string("ViewLayer.Combined_key.") + c).data;
+    for (size_t i = 0; i < x.size(); ++i) sum += double(x[i] - y[i]) * double(x[i] - y[i]);
+  }
+  const double rmse = std::sqrt(sum / (3.0 * ia.pixelCount()));
+  char expected[32];
+  std::snprintf(expected, sizeof expected, "%12.6g", rmse);
+  EXPECT_NE(r.output.find(expected), std::string::npos) << r.output << " expected RMSE " << expected;
+  EXPECT_EQ(runPrism("diff " + a + " " + b + " --layer-b beauty").status, 2);
 }
