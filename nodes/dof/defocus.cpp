@@ -55,16 +55,29 @@ float clampedCoc(const DefocusLens& lens, float d, float maxRadius) {
   return std::isfinite(s) ? std::clamp(s, -maxRadius, maxRadius) : 0.0f;
 }
 
+// The signed circle per pixel, and in `surfaceDepth` the depth it was computed from (snapped at
+// silhouettes), which layered's depth-continuity test reads.
 std::vector<float> circlesOfConfusion(const std::vector<float>& depth, int W, int H, const DefocusLens& lens,
-                                      const DefocusSettings& settings) {
+                                      const DefocusSettings& settings, std::vector<float>& surfaceDepth) {
   std::vector<float> coc(depth.size());
+  surfaceDepth.resize(depth.size());
   dof::parallelRows(0, H, [&](int y) {
     for (int x = 0; x < W; ++x) {
       const float d = settings.snapEdges ? silhouetteSnapped(depth, W, H, x, y) : depth[size_t(y) * W + x];
       coc[size_t(y) * W + x] = clampedCoc(lens, d, settings.maxRadius);
+      surfaceDepth[size_t(y) * W + x] = d;
     }
   });
   return coc;
+}
+
+// The frame (the display window within the data window) in the data window's pixels: layered
+// anchors on it what must not depend on an overscan border beyond it (tests/test_windows.cpp).
+Box frameInData(const Image& image) {
+  const Box& d = image.dataWindow();
+  Box f = intersectionOf(image.displayWindow(), d);
+  if (f.empty()) f = d;
+  return {f.x0 - d.x0, f.y0 - d.y0, f.x1 - d.x0, f.y1 - d.y0};
 }
 
 }  // namespace
@@ -84,15 +97,15 @@ Image defocus(const Image& image, const std::vector<float>& depth, const Defocus
   std::vector<float*> out(C);
   for (size_t c = 0; c < C; ++c) out[c] = outPlanes[c]->data();
   std::vector<uint8_t> reached(N, 0);
-  std::vector<float> coc;
+  std::vector<float> coc, surfaceDepth;
   const dof::Bokeh bokeh(settings.blades, settings.rotationDeg);
   tbb::task_arena arena(settings.threads > 0 ? settings.threads : tbb::this_task_arena::max_concurrency());
   arena.execute([&] {
-    coc = circlesOfConfusion(depth, W, H, lens, settings);
+    coc = circlesOfConfusion(depth, W, H, lens, settings, surfaceDepth);
     if (settings.method == DefocusMethod::Gather)
       dof::gather(src, coc, W, H, settings.maxRadius, bokeh, out, reached);
     else
-      dof::layered(src, coc, W, H, settings, bokeh, out, reached);
+      dof::layered(src, coc, surfaceDepth, frameInData(image), W, H, settings, bokeh, out, reached);
   });
   // The focus plane is left as it was, unless a nearer blurred pixel reaches over it.
   for (size_t p = 0; p < N; ++p)

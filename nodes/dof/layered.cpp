@@ -10,6 +10,7 @@
 // layer of the same surface instead would count that surface twice where its blur spreads out.
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <utility>
 
 #include "core/plane.h"
@@ -40,11 +41,56 @@ class LayerStack {
     return k < J_ ? radii_[size_t(J_ - 1 - k)] : k == J_ ? 0.0f : -radii_[size_t(k - J_ - 1)];
   }
   // Whether two layers are taken for one surface cut in two by the layering: circles within 3 px
-  // or 30% of each other. Such layers add (each pixel scatters its own light, as a lens does on a
+  // or 30% of each other, unless where they meet in the image the depth mostly steps
+  // (markDepthSteps). Such layers add (each pixel scatters its own light, as a lens does on a
   // continuous surface); layers farther apart composite "over", the nearer hiding the farther.
   bool sameSurface(int a, int b) const {
     const float sa = signedRadius(a), sb = signedRadius(b);
+    if (!split_.empty() && split_[size_t(a) * size_t(count()) + size_t(b)]) return false;
     return std::fabs(sa - sb) <= std::max(3.0f, 0.3f * std::max(std::fabs(sa), std::fabs(sb)));
+  }
+  // Circles alone cannot tell a surface cut in two by the layering from two surfaces at different
+  // depths whose circles happen to be close: the sky (circle the limit 1/F) behind a far ground,
+  // a ball's in-focus rim over the floor a few metres behind it. So every pair of layers that
+  // meet in the image (4-neighbours, one pixel in each) is looked at across the seam: a pair is
+  // continuous if its depths differ by at most 5% of the farther, or if its step in inverse depth
+  // is at most twice the smaller of the steps just before and after it along the same line (a
+  // plane's inverse depth is linear on screen, so its steps change slowly however grazing it is;
+  // a silhouette's step stands out from both sides). Layers whose seam is mostly steps are two
+  // surfaces whatever their circles.
+  // Only pixels inside `frame` vote, less its outermost ones (their snapped depth depends on
+  // whether an overscan border lies beyond), so that a border changes nothing.
+  void markDepthSteps(const std::vector<uint16_t>& layer, const std::vector<float>& depth, const prism::Box& frame,
+                      int W) {
+    const size_t L = size_t(count());
+    std::vector<float> u(depth.size());
+    // Depth 0 or below, non-finite or huge (Cycles' sky is 1e10) is infinitely far: 1/d = 0.
+    for (size_t p = 0; p < u.size(); ++p) u[p] = depth[p] > 0 && std::isfinite(depth[p]) ? 1.0f / depth[p] : 0.0f;
+    std::vector<int64_t> steps(L * L, 0);  // per ordered pair: steps minus continuous pairs
+    auto look = [&](size_t p, size_t q, const float* before, const float* after) {
+      const int a = layer[p], b = layer[q];
+      if (a == b) return;
+      const float jump = std::fabs(u[q] - u[p]);
+      bool continuous = jump <= 0.05f * std::max(u[p], u[q]);
+      if (!continuous && (before || after)) {
+        float around = INFINITY;
+        if (before) around = std::min(around, std::fabs(u[p] - *before));
+        if (after) around = std::min(around, std::fabs(*after - u[q]));
+        continuous = jump <= 2.0f * around;
+      }
+      const int64_t vote = continuous ? -1 : 1;
+      steps[size_t(a) * L + size_t(b)] += vote;
+      steps[size_t(b) * L + size_t(a)] += vote;
+    };
+    const int x0 = frame.x0 + 1, y0 = frame.y0 + 1, x1 = frame.x1 - 1, y1 = frame.y1 - 1;
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) {
+        const size_t p = size_t(y) * W + x;
+        if (x + 1 < x1) look(p, p + 1, x > x0 ? &u[p - 1] : nullptr, x + 2 < x1 ? &u[p + 2] : nullptr);
+        if (y + 1 < y1) look(p, p + W, y > y0 ? &u[p - W] : nullptr, y + 2 < y1 ? &u[p + 2 * size_t(W)] : nullptr);
+      }
+    split_.assign(L * L, 0);
+    for (size_t i = 0; i < L * L; ++i) split_[i] = steps[i] > 0 ? 1 : 0;
   }
   // The layer of a pixel with signed circle `s`: the one whose circle is nearest its own in area
   // (so a layer's mean area is right). Splitting pixels between two layers would make "over"
@@ -64,6 +110,7 @@ class LayerStack {
   int indexOfRadius(int j, bool far) const { return j < 0 ? J_ : far ? J_ - 1 - j : J_ + 1 + j; }
   std::vector<float> radii_;
   int J_ = 0;
+  std::vector<uint8_t> split_;  // count() x count(): 1 where two layers meet mostly across depth steps
 };
 
 struct Box {
@@ -147,6 +194,7 @@ struct LayerSource {
   const std::vector<uint16_t>& layer;
   int W;
   const LayerStack& stack;
+  int frameX0, frameY0;  // the frame's origin in the image's pixels
 };
 
 void sampleLayerAtFullResolution(const LayerSource& in, int k, const LayerWindow& win, Planes& g) {
@@ -230,6 +278,12 @@ void fillAndBlurLayer(const LayerSource& in, int k, const LayerWindow& win, cons
   // guess of what continues behind it. Fed from everything known, the coarse levels would
   // mix in what lies far across the frame (on the bench scene: frame RMSE 0.0075 against
   // 0.0070 fed from a 1-pixel ring; wider rings score between).
+  // The fill's pyramid pairs pixels on a grid anchored at the frame (shifted to stay positive),
+  // so that its averages, and so the fill, do not change with where the window starts: an
+  // overscan border moves the window's origin, not the frame's.
+  constexpr int kAnchor = 1 << 14;
+  g.ox = (win.box.x0 - in.frameX0 + kAnchor * win.scale) / win.scale;
+  g.oy = (win.box.y0 - in.frameY0 + kAnchor * win.scale) / win.scale;
   holeBand(g.wgt, win.w, win.h, 1, scratch.feeds);
   pushPull(g, scratch.pyramid, scratch.feeds);
   const float r = in.stack.radius(k);
@@ -330,14 +384,15 @@ class Compositor {
 
 }  // namespace
 
-void layered(const std::vector<const float*>& src, const std::vector<float>& coc, int W, int H,
-             const DefocusSettings& settings, const Bokeh& bokeh, const std::vector<float*>& out,
-             std::vector<uint8_t>& reached) {
-  const LayerStack stack(settings.maxRadius, settings.layerStep);
+void layered(const std::vector<const float*>& src, const std::vector<float>& coc, const std::vector<float>& depth,
+             const prism::Box& frame, int W, int H, const DefocusSettings& settings, const Bokeh& bokeh,
+             const std::vector<float*>& out, std::vector<uint8_t>& reached) {
+  LayerStack stack(settings.maxRadius, settings.layerStep);
   const std::vector<uint16_t> layer = assignLayers(coc, W, H, stack);
+  stack.markDepthSteps(layer, depth, frame, W);
   const std::vector<Box> bbox = layerBoxes(layer, W, H, stack.count());
   const std::vector<float> reach = nearerReach(bbox, stack);
-  const LayerSource in{src, layer, W, stack};
+  const LayerSource in{src, layer, W, stack, frame.x0, frame.y0};
   Compositor composite(out, size_t(W) * H);
   LayerScratch scratch;
   for (int k = 0; k < stack.count(); ++k) {

@@ -15,9 +15,11 @@ void gather(const std::vector<const float*>& src, const std::vector<float>& coc,
             const Bokeh& bokeh, const std::vector<float*>& out, std::vector<uint8_t>& reached);
 
 // layered.cpp: depth-sorted layers, each filled behind nearer surfaces, blurred as a whole and
-// composited back to front. `out` must be zero on entry.
-void layered(const std::vector<const float*>& src, const std::vector<float>& coc, int W, int H,
-             const DefocusSettings& settings, const Bokeh& bokeh, const std::vector<float*>& out,
-             std::vector<uint8_t>& reached);
+// composited back to front. `depth` (the depth each circle came from) tells which layers are one
+// surface; `frame` is the display window in the image's pixels (from 0), on which what must not
+// depend on an overscan border is anchored. `out` must be zero on entry.
+void layered(const std::vector<const float*>& src, const std::vector<float>& coc, const std::vector<float>& depth,
+             const prism::Box& frame, int W, int H, const DefocusSettings& settings, const Bokeh& bokeh,
+             const std::vector<float*>& out, std::vector<uint8_t>& reached);
 
 }  // namespace prism::nodes::dof

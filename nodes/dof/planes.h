@@ -21,6 +21,9 @@ void parallelRows(int begin, int end, F f) {
 // A stack of planes at one resolution: `planes` value planes (premultiplied) and one weight.
 struct Planes {
   int w = 0, h = 0;
+  // Where pixel (0, 0) lies on a grid anchored at the frame (push-pull pairs pixels on it, so that
+  // its averages do not depend on where a layer's window happens to start).
+  int ox = 0, oy = 0;
   std::vector<std::vector<float>> v;
   std::vector<float> wgt;
   void resize(int w_, int h_, size_t n) {

@@ -21,8 +21,8 @@ void pull(const Planes& fine, Planes& coarse, const uint8_t* feeds) {
       double vs[kMaxFillPlanes] = {0};
       for (int dy = 0; dy < 2; ++dy)
         for (int dx = 0; dx < 2; ++dx) {
-          const int fx = 2 * x + dx, fy = 2 * y + dy;
-          if (fx >= fine.w || fy >= fine.h) continue;
+          const int fx = 2 * (x + coarse.ox) + dx - fine.ox, fy = 2 * (y + coarse.oy) + dy - fine.oy;
+          if (fx < 0 || fy < 0 || fx >= fine.w || fy >= fine.h) continue;
           const size_t i = size_t(fy) * fine.w + fx;
           if (feeds && !feeds[i]) continue;
           ws += fine.wgt[i];
@@ -47,20 +47,30 @@ void completeTop(Planes& top) {
   top.wgt[0] = 1;
 }
 
+// The coarse pixels around fine pixel x (both on their grids from their origins) and the weight
+// of the second, as bilinearSetup with scale 2.
+void coarseTaps(int x, int fineOrigin, int coarseOrigin, int coarseSize, int& i0, int& i1, float& t) {
+  const float u =
+      std::clamp((float(x + fineOrigin) + 0.5f) / 2.0f - 0.5f - float(coarseOrigin), 0.0f, float(coarseSize - 1));
+  i0 = int(u);
+  i1 = std::min(i0 + 1, coarseSize - 1);
+  t = u - float(i0);
+}
+
 // Fills what `fine` leaves open (1 - its weight) from the complete `coarse`, bilinearly.
 void push(const Planes& coarse, Planes& fine) {
   const size_t n = fine.v.size();
   parallelRows(0, fine.h, [&](int y) {
     int y0, y1;
     float ty;
-    bilinearSetup(y, 2, coarse.h, y0, y1, ty);
+    coarseTaps(y, fine.oy, coarse.oy, coarse.h, y0, y1, ty);
     for (int x = 0; x < fine.w; ++x) {
       const size_t i = size_t(y) * fine.w + x;
       const float open = 1.0f - std::min(1.0f, fine.wgt[i]);
       if (open <= 0.0f) continue;
       int x0, x1;
       float tx;
-      bilinearSetup(x, 2, coarse.w, x0, x1, tx);
+      coarseTaps(x, fine.ox, coarse.ox, coarse.w, x0, x1, tx);
       for (size_t k = 0; k < n; ++k) {
         const auto& cv = coarse.v[k];
         const float a = cv[size_t(y0) * coarse.w + x0] * (1 - tx) + cv[size_t(y0) * coarse.w + x1] * tx;
@@ -86,7 +96,9 @@ void pushPull(Planes& level0, std::vector<Planes>& levels, const std::vector<uin
     if (levels.size() <= count) levels.resize(count + 1);
     const Planes& fine = levels[count - 1];
     Planes& coarse = levels[count];
-    coarse.resize((fine.w + 1) / 2, (fine.h + 1) / 2, n);
+    coarse.ox = fine.ox / 2;
+    coarse.oy = fine.oy / 2;
+    coarse.resize((fine.ox + fine.w - 1) / 2 - coarse.ox + 1, (fine.oy + fine.h - 1) / 2 - coarse.oy + 1, n);
     pull(fine, coarse, count == 1 ? feeds.data() : nullptr);
     ++count;
   }

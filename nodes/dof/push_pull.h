@@ -16,7 +16,8 @@ inline constexpr size_t kMaxFillPlanes = kMaxDefocusChannels + 1;
 // Push-pull (Gortler et al. 1996): fills what the weights leave open from coarser averages,
 // leaving fully known pixels as they are. On return v holds complete (weight 1) values.
 // Only pixels with `feeds` set build the coarser levels; the others keep their values but are
-// not interpolated from. `levels` is scratch kept between calls. Throws prism::Error for more
+// not interpolated from. Pixels are paired on the grid of level0's origin (ox, oy >= 0), which
+// each level halves. `levels` is scratch kept between calls. Throws prism::Error for more
 // than kMaxFillPlanes planes.
 void pushPull(Planes& level0, std::vector<Planes>& levels, const std::vector<uint8_t>& feeds);
 
