@@ -4,6 +4,12 @@
 //
 //   bench_dof [--width 320 --height 240 --aperture R --ref-spp 1024 --runs 5 --threads 0 --csv FILE]
 //   bench_dof --hd [--runs 5] [--gather]   layered (and gather, once) at 1920x1080, max radius 32 px
+//   bench_dof --cycles [--runs 21 --threads 0 --csv FILE --write DIR]   the Cycles set
+//                     (tests/data/cycles-set): zdefocus with the lens of graphs/cycles_dof.json on
+//                     passes.exr against Cycles' thin lens (dof.exr), gather and layered at several
+//                     steps, as RGB RMSE over the frame and as a fraction of the sharp image's,
+//                     unclamped and with both images clipped to [0, 1] (issue 11's measure); --write
+//                     also writes each result as DIR/<method>.exr
 //
 // For a comparison with another compositor (scripts/bench_dof_blender.sh, Blender's Defocus node):
 //   --dump DIR        also writes DIR/sharp.exr (R G B A of the sharp render and Z = its depth.Z),
@@ -34,6 +40,7 @@
 #include "bench/bench_common.h"
 #include "core/error.h"
 #include "core/image_io.h"
+#include "core/json_reader.h"
 #include "nodes/dof/dof.h"
 #include "renderer/render.h"
 #include "renderer/scene.h"
@@ -236,7 +243,8 @@ int run(int argc, char** argv) {
     rows.push_back({"raytraced", std::to_string(spp) + " spp", median(t), median(t), e.first, e.second});
   }
 
-  for (const Scored& sc : scored) rows.push_back({"blender", sc.label, sc.seconds, base + sc.seconds, sc.frame, sc.band});
+  for (const Scored& sc : scored)
+    rows.push_back({"blender", sc.label, sc.seconds, base + sc.seconds, sc.frame, sc.band});
 
   size_t inBand = 0;
   for (auto b : band) inBand += b;
@@ -256,11 +264,95 @@ int run(int argc, char** argv) {
   return 0;
 }
 
+// RGB RMSE over the frame, optionally with both images clipped to [0, 1]; `weight`, where given,
+// restricts it to the pixels where it is non-zero.
+double rgbRmse(const Image& a, const Image& b, bool clamp, const std::vector<uint8_t>* only = nullptr) {
+  double sum = 0;
+  size_t n = 0;
+  for (const char* c : {"R", "G", "B"}) {
+    const auto &x = *a.channel(c).data, &y = *b.channel(c).data;
+    for (size_t p = 0; p < x.size(); ++p) {
+      if (only && !(*only)[p]) continue;
+      const double u = clamp ? std::clamp(x[p], 0.0f, 1.0f) : x[p], v = clamp ? std::clamp(y[p], 0.0f, 1.0f) : y[p];
+      sum += (u - v) * (u - v);
+      ++n;
+    }
+  }
+  return std::sqrt(sum / double(std::max<size_t>(n, 1)));
+}
+
+// The Cycles set through the lens of graphs/cycles_dof.json, as the zdefocus node computes it
+// (the Blender camera parsed, Blender's f-stop on its real lens, the recipe's focus distance).
+int cycles(int argc, char** argv) {
+  const int runs = argInt(argc, argv, "--runs", 21), threads = argInt(argc, argv, "--threads", 0);
+  const char* csvPath = argStr(argc, argv, "--csv", nullptr);
+  const char* writeDir = argStr(argc, argv, "--write", nullptr);
+  const std::string src = std::string(PRISM_SOURCE_DIR), set = src + "/tests/data/cycles-set/";
+  const nlohmann::json recipe = nlohmann::json::parse(std::ifstream(src + "/graphs/cycles_dof.json"));
+  const nlohmann::json& node = recipe["nodes"]["dof"];
+  const Image passes = readImage(set + "passes.exr"), truth = readImage(set + "dof.exr").layer("ViewLayer.Combined");
+  const Image sharp = passes.layer("ViewLayer.Combined");
+  const std::vector<float> depth = *passes.channel("ViewLayer.Depth.Z").data;
+  const int W = sharp.width(), H = sharp.height();
+  const Camera cam = parseCamera(JsonReader(node["camera"], "cycles_dof.json", "camera"), std::pair{W, H});
+  DefocusLens lens = DefocusLens::fromCamera(cam, H);
+  lens.apertureRadius = cam.fStopToApertureRadius(node["fstop"].get<float>());
+  lens.focusDistance = node["focus_distance"].get<float>();
+  const std::vector<uint8_t> band = test::depthEdgeBand(depth, W, H, lens, 32.0f);
+  size_t inBand = 0;
+  for (auto b : band) inBand += b;
+  std::printf(
+      "Cycles set %dx%d: lens radius %.4f, focus %.3f, %.2f px per unit tan; circles %.1f px at infinity; "
+      "edge band %.1f%% of the frame; %u hardware threads, medians of %d\n",
+      W, H, lens.apertureRadius, lens.focusDistance, lens.pixelsPerTan, lens.signedCoc(1e30f),
+      100.0 * double(inBand) / double(W * H), std::thread::hardware_concurrency(), runs);
+  const double sharpU = rgbRmse(sharp, truth, false), sharpC = rgbRmse(sharp, truth, true);
+  std::printf("%-8s %-16s %10s %10s %9s %9s %9s %9s %9s\n", "kind", "setting", "seconds", "Mpx/s/core", "rmse", "ratio",
+              "clamped", "ratio", "band");
+  FILE* csv = csvPath ? std::fopen(csvPath, "w") : nullptr;
+  if (csv) std::fprintf(csv, "kind,setting,seconds,rmse,ratio,rmse_clamped,ratio_clamped,rmse_band\n");
+  auto row = [&](const char* kind, const std::string& setting, double s, const Image& out) {
+    const double u = rgbRmse(out, truth, false), c = rgbRmse(out, truth, true), b = rgbRmse(out, truth, false, &band);
+    const int cores = threads > 0 ? threads : int(std::thread::hardware_concurrency());
+    const double rate = s > 0 ? double(W) * H * 1e-6 / s / cores : 0;
+    std::printf("%-8s %-16s %10.5f %10.2f %9.5f %9.3f %9.5f %9.3f %9.5f\n", kind, setting.c_str(), s, rate, u,
+                u / sharpU, c, c / sharpC, b);
+    if (csv)
+      std::fprintf(csv, "%s,%s,%.6f,%.6f,%.4f,%.6f,%.4f,%.6f\n", kind, setting.c_str(), s, u, u / sharpU, c, c / sharpC,
+                   b);
+    if (writeDir) {
+      std::filesystem::create_directories(writeDir);
+      writeExr(out, std::string(writeDir) + "/" + kind + (setting.empty() ? "" : "_" + setting) + ".exr");
+    }
+  };
+  row("sharp", "", 0, sharp);
+  auto post = [&](const char* kind, const std::string& setting, DefocusSettings st) {
+    st.threads = threads;
+    Image out;
+    std::vector<double> t;
+    for (int i = 0; i < runs; ++i) t.push_back(seconds([&] { out = nodes::defocus(sharp, depth, lens, st); }));
+    row(kind, setting, median(t), out);
+  };
+  DefocusSettings g;
+  g.method = DefocusMethod::Gather;
+  post("gather", "disc", g);
+  for (float step : {0.0625f, 0.125f, 0.25f}) {
+    DefocusSettings l;
+    l.layerStep = step;
+    char name[32];
+    std::snprintf(name, sizeof name, "step%g", step);
+    post("layered", name, l);
+  }
+  if (csv) std::fclose(csv);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   try {
     if (hasFlag(argc, argv, "--hd")) return hd(argc, argv);
+    if (hasFlag(argc, argv, "--cycles")) return cycles(argc, argv);
     return run(argc, argv);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_dof: error: %s\n", e.what());
