@@ -91,6 +91,17 @@ class LayerStack {
       }
     split_.assign(L * L, 0);
     for (size_t i = 0; i < L * L; ++i) split_[i] = steps[i] > 0 ? 1 : 0;
+    splitSince_.assign(L * L, 0);
+    for (size_t k = 0; k < L; ++k)
+      for (size_t f = k; f-- > 0;) splitSince_[f * L + k] = splitSince_[(f + 1) * L + k] | split_[f * L + k];
+  }
+  // Whether layer k joins, at one pixel, the surface gathered there from layers first..last
+  // (back to front): one surface with the last, and split by a depth step from none of them.
+  // Checked against the last alone, a chain of layers each continuous with the next somewhere in
+  // the image (a floor's strips, then the strips of a box standing on it) would add a far floor
+  // and a nearer box's face into one surface where both blurs reach.
+  bool continues(int first, int last, int k) const {
+    return sameSurface(last, k) && (splitSince_.empty() || !splitSince_[size_t(first) * size_t(count()) + size_t(k)]);
   }
   // The layer of a pixel with signed circle `s`: the one whose circle is nearest its own in area
   // (so a layer's mean area is right). Splitting pixels between two layers would make "over"
@@ -110,7 +121,8 @@ class LayerStack {
   int indexOfRadius(int j, bool far) const { return j < 0 ? J_ : far ? J_ - 1 - j : J_ + 1 + j; }
   std::vector<float> radii_;
   int J_ = 0;
-  std::vector<uint8_t> split_;  // count() x count(): 1 where two layers meet mostly across depth steps
+  std::vector<uint8_t> split_;       // count() x count(): 1 where two layers meet mostly across depth steps
+  std::vector<uint8_t> splitSince_;  // [first][k]: split_[j][k] for some j in first..k-1
 };
 
 struct Box {
@@ -303,7 +315,9 @@ class Compositor {
   // `out` (zero on entry) accumulates what lies behind and is normalised in place by finish().
   // Full-image planes come mapped (core/plane.h): faulting them in page by page cost more than
   // the compositing.
-  Compositor(const std::vector<float*>& out, size_t N) : acc_(out), planes_(newPlanes(out.size() + 4, N)) {
+  Compositor(const std::vector<float*>& out, size_t N, const std::vector<uint16_t>& layer,
+             const std::vector<float>& coc)
+      : acc_(out), layer_(layer), coc_(coc), planes_(newPlanes(out.size() + 4, N)), own_(N, 0), first_(N, 0) {
     const size_t C = out.size();
     for (size_t c = 0; c < C; ++c) surface_.push_back(planes_[c]->data());
     accA_ = planes_[C]->data();
@@ -335,9 +349,11 @@ class Compositor {
         const float alpha = std::clamp(sample(g.v[C]), 0.0f, 1.0f);
         const size_t p = size_t(y) * W + x;
         if (alpha <= 0.0f) continue;
-        if (surfaceLayer_[p] > 0 && !stack.sameSurface(int(surfaceLayer_[p]) - 1, k)) flush(p);
+        if (surfaceLayer_[p] > 0 && !stack.continues(first_[p], int(surfaceLayer_[p]) - 1, k)) flush(p);
+        if (surfaceA_[p] <= 0.0f) first_[p] = uint16_t(k);
         for (size_t c = 0; c < C; ++c) surface_[c][p] += sample(g.v[c]);
         surfaceA_[p] += alpha;
+        if (layer_[p] == k) own_[p] = 1;
         surfaceLayer_[p] = float(k + 1);
         if (nearer) nearA_[p] = alpha + (1.0f - alpha) * nearA_[p];
       }
@@ -362,8 +378,21 @@ class Compositor {
  private:
   // The gathered surface "over" what lies behind it.
   void flush(size_t p) {
-    const float a = surfaceA_[p];
+    float a = surfaceA_[p];
     if (a <= 0.0f) return;
+    if (own_[p]) {
+      // p's own surface: the pinhole sees it at p, so it covers p at least as much as it would
+      // if its silhouette ran straight along p's border. Its layers, blurred with different
+      // radii, can leave less: an in-focus rim in the 1 px layer beside the unblurred focus
+      // layer spreads half of itself outward and gets nothing back, and the background showed
+      // through a rim that a lens keeps sharp.
+      own_[p] = 0;
+      const float least = std::fabs(coc_[p]) < 1.5f ? ownCoverage(std::fabs(coc_[p])) : 0.0f;
+      if (a < least) {
+        for (size_t c = 0; c < acc_.size(); ++c) surface_[c][p] *= least / a;
+        a = least;
+      }
+    }
     // Added coverage past 1 (circles of one surface overlapping) is the same light counted
     // twice over, not more opaque.
     const float norm = a > 1.0f ? 1.0f / a : 1.0f, keep = 1.0f - a * norm;
@@ -375,11 +404,23 @@ class Compositor {
     surfaceA_[p] = 0.0f;
   }
 
+  // The part of a disc of radius r centred on a pixel that lies on the pixel's side of a straight
+  // line along its border (0.5 px from the centre).
+  static float ownCoverage(float r) {
+    if (r <= 0.5f) return 1.0f;
+    const float t = 0.5f / r;
+    return 1.0f - (std::acos(t) - t * std::sqrt(1.0f - t * t)) / float(M_PI);
+  }
+
   const std::vector<float*>& acc_;
+  const std::vector<uint16_t>& layer_;
+  const std::vector<float>& coc_;
   std::vector<std::shared_ptr<std::vector<float>>> planes_;
   std::vector<float*> surface_;
   // surfaceLayer_ holds the layer index + 1, 0 for none.
   float *accA_, *surfaceA_, *nearA_, *surfaceLayer_;
+  std::vector<uint8_t> own_;     // 1 while the gathered surface holds the pixel's own layer
+  std::vector<uint16_t> first_;  // the farthest layer of the gathered surface
 };
 
 }  // namespace
@@ -393,7 +434,7 @@ void layered(const std::vector<const float*>& src, const std::vector<float>& coc
   const std::vector<Box> bbox = layerBoxes(layer, W, H, stack.count());
   const std::vector<float> reach = nearerReach(bbox, stack);
   const LayerSource in{src, layer, W, stack, frame.x0, frame.y0};
-  Compositor composite(out, size_t(W) * H);
+  Compositor composite(out, size_t(W) * H, layer, coc);
   LayerScratch scratch;
   for (int k = 0; k < stack.count(); ++k) {
     if (bbox[size_t(k)].empty()) continue;
