@@ -200,16 +200,36 @@ Image cyclesSet(const std::string& file) { return readExr(sourcePath("tests/data
 }  // namespace
 
 // graphs/cycles_dof.json, the camera pasted from camera.json: zdefocus with Blender's f-stop on
-// the real lens, against Cycles' own thin lens (dof.exr). The bounds are what gather reaches
-// today (0.305 and 0.502 of the sharp image's error); issue 11 asks 0.3 and 0.5, which the
-// layered method's sky-and-ground merge (docs/dof.md) stands in the way of.
+// the real lens, against Cycles' own thin lens (dof.exr), as the recipe ships (gather) and with
+// `method: layered`. Issue 11 asks 0.3 and 0.5 of the sharp image's error (unclamped, clamped);
+// neither method reaches both yet (docs/dof.md: gather 0.305 and 0.502, layered 0.303 and 0.511,
+// layered 0.330 and 0.630 while it took one surface from circles alone), so the bounds are what
+// they reach, kept so that a regression of either fails.
 TEST(BlenderCamera, CyclesDofRecipeApproachesCyclesThinLens) {
-  const Image dof = runRecipe("cycles_dof"), sharp = cyclesSet("passes.exr"), truth = cyclesSet("dof.exr");
-  for (bool clamp : {false, true}) {
-    const double before = rgbRmse(sharp, "ViewLayer.Combined", truth, "ViewLayer.Combined", clamp);
-    const double after = rgbRmse(dof, "", truth, "ViewLayer.Combined", clamp);
-    EXPECT_LT(after / before, clamp ? 0.51 : 0.31) << (clamp ? "clamped" : "unclamped") << ": " << after << " against "
-                                                   << before << " for the sharp image";
+  const Image sharp = cyclesSet("passes.exr"), truth = cyclesSet("dof.exr");
+  json graph = json::parse(std::ifstream(sourcePath("graphs/cycles_dof.json")));
+  for (const std::string method : {"gather", "layered"}) {
+    Image dof;
+    if (graph["nodes"]["dof"]["method"] == method) {
+      dof = runRecipe("cycles_dof");
+    } else {
+      const std::string dir = scratchDir();
+      json g = graph;
+      g["nodes"]["passes"]["file"] = sourcePath("tests/data/cycles-set/passes.exr");
+      g["nodes"]["dof"]["method"] = method;
+      writeText(dir + "/graph.json", g.dump());
+      const auto r = runPrism("run " + dir + "/graph.json --out-dir " + dir + "/out -q");
+      ASSERT_EQ(r.status, 0) << r.output;
+      dof = readExr(dir + "/out/cycles_dof.exr");
+    }
+    for (bool clamp : {false, true}) {
+      const double before = rgbRmse(sharp, "ViewLayer.Combined", truth, "ViewLayer.Combined", clamp);
+      const double after = rgbRmse(dof, "", truth, "ViewLayer.Combined", clamp);
+      std::printf("[ figure ] cycles_dof %s, %s: %.4f of the sharp image's error (%.5f against %.5f)\n", method.c_str(),
+                  clamp ? "clamped" : "unclamped", after / before, after, before);
+      const double bound = !clamp ? 0.31 : method == "gather" ? 0.51 : 0.52;
+      EXPECT_LT(after / before, bound) << method << (clamp ? ", clamped" : ", unclamped");
+    }
   }
 }
 

@@ -280,6 +280,48 @@ TEST_P(DofZDefocus, ChannelCapHoldsAndOneMoreIsAnError) {
   }
 }
 
+// Issue 11, item 7: a far ground below a sky at Cycles' 1e10, with circles (14.8 and 19.3 px)
+// close enough that circles alone took them for one surface. The ground is nearer and opaque:
+// a thin lens shows none of the sky at a ground pixel farther below the horizon than the
+// ground's own circle, but the sky's wider blur, added to the ground's as if one surface, did
+// reach there.
+TEST(DofLayered, SkyDoesNotShowThroughAFarGroundWithACloseCircle) {
+  const int W = 160, H = 120, horizon = 40;
+  DefocusLens lens;
+  lens.apertureRadius = 0.5625f;  // the Cycles set's f/0.04 on a 45 mm lens
+  lens.focusDistance = 7.0f;
+  lens.pixelsPerTan = 240.0f;
+  const float skyDepth = 1e10f, groundDepth = 30.0f;
+  const float rSky = lens.signedCoc(skyDepth), rGround = lens.signedCoc(groundDepth);
+  ASSERT_LT(rSky - rGround, 0.3f * rSky) << "the circles must be close enough for the circle rule to merge them";
+  Image img(W, H);
+  std::vector<float> v(size_t(W) * H), depth(size_t(W) * H);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      v[size_t(y) * W + x] = y < horizon ? 1.0f : 0.0f;
+      depth[size_t(y) * W + x] = y < horizon ? skyDepth : groundDepth;
+    }
+  img.addChannel("Y", v);
+  const Image out = nodes::defocus(img, depth, lens, method(DefocusMethod::Layered));
+  const auto& o = plane(out, "Y");
+  auto rowMax = [&](int y) {
+    float m = 0;
+    for (int x = 0; x < W; ++x) m = std::max(m, o[size_t(y) * W + x]);
+    return m;
+  };
+  // Just below the horizon the ground's own blur is partial and the sky shows, as through a lens.
+  const float near = rowMax(horizon + 1);
+  float beyond = 0;
+  for (int y = horizon + int(std::ceil(rGround)) + 1; y < horizon + int(rSky); ++y)
+    beyond = std::max(beyond, rowMax(y));
+  std::printf(
+      "[ figure ] sky (circle %.1f px) over a far ground (%.1f px): %.3f one row below the horizon, at most "
+      "%.2e beyond the ground's circle\n",
+      rSky, rGround, near, beyond);
+  EXPECT_GT(near, 0.1f);
+  EXPECT_LE(beyond, 1e-3f);
+}
+
 INSTANTIATE_TEST_SUITE_P(Both, DofZDefocus, ::testing::Values(DefocusMethod::Gather, DefocusMethod::Layered),
                          [](const auto& info) { return info.param == DefocusMethod::Gather ? "gather" : "layered"; });
 
