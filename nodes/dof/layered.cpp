@@ -8,6 +8,8 @@
 // its radius (at a coarser resolution above 8 px). The fill is what a blurred foreground
 // reveals; without it a layer's edge would composite over nothing and darken. Filling behind a
 // layer of the same surface instead would count that surface twice where its blur spreads out.
+#include <tbb/enumerable_thread_specific.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -65,30 +67,39 @@ class LayerStack {
     const size_t L = size_t(count());
     std::vector<float> u(depth.size());
     // Depth 0 or below, non-finite or huge (Cycles' sky is 1e10) is infinitely far: 1/d = 0.
-    for (size_t p = 0; p < u.size(); ++p) u[p] = depth[p] > 0 && std::isfinite(depth[p]) ? 1.0f / depth[p] : 0.0f;
-    std::vector<int64_t> steps(L * L, 0);  // per ordered pair: steps minus continuous pairs
-    auto look = [&](size_t p, size_t q, const float* before, const float* after) {
-      const int a = layer[p], b = layer[q];
-      if (a == b) return;
-      const float jump = std::fabs(u[q] - u[p]);
-      bool continuous = jump <= 0.05f * std::max(u[p], u[q]);
-      if (!continuous && (before || after)) {
-        float around = INFINITY;
-        if (before) around = std::min(around, std::fabs(u[p] - *before));
-        if (after) around = std::min(around, std::fabs(*after - u[q]));
-        continuous = jump <= 2.0f * around;
-      }
-      const int64_t vote = continuous ? -1 : 1;
-      steps[size_t(a) * L + size_t(b)] += vote;
-      steps[size_t(b) * L + size_t(a)] += vote;
-    };
+    parallelRows(0, int(u.size() / size_t(W)), [&](int y) {
+      for (size_t p = size_t(y) * W, e = p + size_t(W); p < e; ++p)
+        u[p] = depth[p] > 0 && std::isfinite(depth[p]) ? 1.0f / depth[p] : 0.0f;
+    });
+    // Per ordered pair of layers: steps minus continuous pairs, summed per thread then together.
+    tbb::enumerable_thread_specific<std::vector<int64_t>> votes([L] { return std::vector<int64_t>(L * L, 0); });
     const int x0 = frame.x0 + 1, y0 = frame.y0 + 1, x1 = frame.x1 - 1, y1 = frame.y1 - 1;
-    for (int y = y0; y < y1; ++y)
+    parallelRows(y0, y1, [&](int y) {
+      std::vector<int64_t>& steps = votes.local();
+      auto look = [&](size_t p, size_t q, const float* before, const float* after) {
+        const int a = layer[p], b = layer[q];
+        if (a == b) return;
+        const float jump = std::fabs(u[q] - u[p]);
+        bool continuous = jump <= 0.05f * std::max(u[p], u[q]);
+        if (!continuous && (before || after)) {
+          float around = INFINITY;
+          if (before) around = std::min(around, std::fabs(u[p] - *before));
+          if (after) around = std::min(around, std::fabs(*after - u[q]));
+          continuous = jump <= 2.0f * around;
+        }
+        const int64_t vote = continuous ? -1 : 1;
+        steps[size_t(a) * L + size_t(b)] += vote;
+        steps[size_t(b) * L + size_t(a)] += vote;
+      };
       for (int x = x0; x < x1; ++x) {
         const size_t p = size_t(y) * W + x;
         if (x + 1 < x1) look(p, p + 1, x > x0 ? &u[p - 1] : nullptr, x + 2 < x1 ? &u[p + 2] : nullptr);
         if (y + 1 < y1) look(p, p + W, y > y0 ? &u[p - W] : nullptr, y + 2 < y1 ? &u[p + 2 * size_t(W)] : nullptr);
       }
+    });
+    std::vector<int64_t> steps(L * L, 0);
+    for (const std::vector<int64_t>& v : votes)
+      for (size_t i = 0; i < L * L; ++i) steps[i] += v[i];
     split_.assign(L * L, 0);
     for (size_t i = 0; i < L * L; ++i) split_[i] = steps[i] > 0 ? 1 : 0;
     splitSince_.assign(L * L, 0);
@@ -317,7 +328,7 @@ class Compositor {
   // the compositing.
   Compositor(const std::vector<float*>& out, size_t N, const std::vector<uint16_t>& layer,
              const std::vector<float>& coc)
-      : acc_(out), layer_(layer), coc_(coc), planes_(newPlanes(out.size() + 4, N)), own_(N, 0), first_(N, 0) {
+      : acc_(out), layer_(layer), coc_(coc), planes_(newPlanes(out.size() + 4, N)), first_(N, 0) {
     const size_t C = out.size();
     for (size_t c = 0; c < C; ++c) surface_.push_back(planes_[c]->data());
     accA_ = planes_[C]->data();
@@ -353,7 +364,6 @@ class Compositor {
         if (surfaceA_[p] <= 0.0f) first_[p] = uint16_t(k);
         for (size_t c = 0; c < C; ++c) surface_[c][p] += sample(g.v[c]);
         surfaceA_[p] += alpha;
-        if (layer_[p] == k) own_[p] = 1;
         surfaceLayer_[p] = float(k + 1);
         if (nearer) nearA_[p] = alpha + (1.0f - alpha) * nearA_[p];
       }
@@ -380,13 +390,15 @@ class Compositor {
   void flush(size_t p) {
     float a = surfaceA_[p];
     if (a <= 0.0f) return;
-    if (own_[p]) {
+    // The gathered surface holds p's own layer if that lies between its first and last: the own
+    // layer's blur always reaches its own pixel, so it was added if it came in that span.
+    const int own = layer_[p];
+    if (first_[p] <= own && own <= int(surfaceLayer_[p]) - 1) {
       // p's own surface: the pinhole sees it at p, so it covers p at least as much as it would
       // if its silhouette ran straight along p's border. Its layers, blurred with different
       // radii, can leave less: an in-focus rim in the 1 px layer beside the unblurred focus
       // layer spreads half of itself outward and gets nothing back, and the background showed
       // through a rim that a lens keeps sharp.
-      own_[p] = 0;
       const float least = std::fabs(coc_[p]) < 1.5f ? ownCoverage(std::fabs(coc_[p])) : 0.0f;
       if (a < least) {
         for (size_t c = 0; c < acc_.size(); ++c) surface_[c][p] *= least / a;
@@ -419,7 +431,6 @@ class Compositor {
   std::vector<float*> surface_;
   // surfaceLayer_ holds the layer index + 1, 0 for none.
   float *accA_, *surfaceA_, *nearA_, *surfaceLayer_;
-  std::vector<uint8_t> own_;     // 1 while the gathered surface holds the pixel's own layer
   std::vector<uint16_t> first_;  // the farthest layer of the gathered surface
 };
 
