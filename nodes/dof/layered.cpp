@@ -1,7 +1,8 @@
 // layered: the image is cut into layers by circle-of-confusion radius (1 px apart up to 8 px,
 // then `layer_step` apart), each pixel going to the nearest. Layers whose circles are close
-// (within 3 px or 30%) count as one surface that the layering cut in two: their blurs add, as
-// every pixel of a continuous surface scatters its own light. A layer of another surface is
+// (within 3 px or 30%) and whose seam in the image is mostly depth-continuous count as one
+// surface that the layering cut in two: their blurs add, as every pixel of a continuous surface
+// scatters its own light. A layer of another surface is
 // composited "over" what lies behind it. Back to front, each layer is filled behind the nearer
 // surfaces (push-pull interpolation of its premultiplied colour and coverage from the pixels
 // next to them, the farther layers counting as known transparent), then blurred as a whole with
