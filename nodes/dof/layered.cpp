@@ -1,15 +1,19 @@
 // layered: the image is cut into layers by circle-of-confusion radius (1 px apart up to 8 px,
 // then `layer_step` apart), each pixel going to the nearest. Layers whose circles are close
-// (within 3 px or 30%) count as one surface that the layering cut in two: their blurs add, as
-// every pixel of a continuous surface scatters its own light. A layer of another surface is
+// (within 3 px or 30%) and whose seam in the image is mostly depth-continuous count as one
+// surface that the layering cut in two: their blurs add, as every pixel of a continuous surface
+// scatters its own light. A layer of another surface is
 // composited "over" what lies behind it. Back to front, each layer is filled behind the nearer
 // surfaces (push-pull interpolation of its premultiplied colour and coverage from the pixels
 // next to them, the farther layers counting as known transparent), then blurred as a whole with
 // its radius (at a coarser resolution above 8 px). The fill is what a blurred foreground
 // reveals; without it a layer's edge would composite over nothing and darken. Filling behind a
 // layer of the same surface instead would count that surface twice where its blur spreads out.
+#include <tbb/enumerable_thread_specific.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <utility>
 
 #include "core/plane.h"
@@ -40,11 +44,76 @@ class LayerStack {
     return k < J_ ? radii_[size_t(J_ - 1 - k)] : k == J_ ? 0.0f : -radii_[size_t(k - J_ - 1)];
   }
   // Whether two layers are taken for one surface cut in two by the layering: circles within 3 px
-  // or 30% of each other. Such layers add (each pixel scatters its own light, as a lens does on a
+  // or 30% of each other, unless where they meet in the image the depth mostly steps
+  // (markDepthSteps). Such layers add (each pixel scatters its own light, as a lens does on a
   // continuous surface); layers farther apart composite "over", the nearer hiding the farther.
   bool sameSurface(int a, int b) const {
     const float sa = signedRadius(a), sb = signedRadius(b);
+    if (!split_.empty() && split_[size_t(a) * size_t(count()) + size_t(b)]) return false;
     return std::fabs(sa - sb) <= std::max(3.0f, 0.3f * std::max(std::fabs(sa), std::fabs(sb)));
+  }
+  // Circles alone cannot tell a surface cut in two by the layering from two surfaces at different
+  // depths whose circles happen to be close: the sky (circle the limit 1/F) behind a far ground,
+  // a ball's in-focus rim over the floor a few metres behind it. So every pair of layers that
+  // meet in the image (4-neighbours, one pixel in each) is looked at across the seam: a pair is
+  // continuous if its depths differ by at most 5% of the farther, or if its step in inverse depth
+  // is at most twice the smaller of the steps just before and after it along the same line (a
+  // plane's inverse depth is linear on screen, so its steps change slowly however grazing it is;
+  // a silhouette's step stands out from both sides). Layers whose seam is mostly steps are two
+  // surfaces whatever their circles.
+  // Only pixels inside `frame` vote, less its outermost ones (their snapped depth depends on
+  // whether an overscan border lies beyond), so that a border changes nothing.
+  void markDepthSteps(const std::vector<uint16_t>& layer, const std::vector<float>& depth, const prism::Box& frame,
+                      int W) {
+    const size_t L = size_t(count());
+    std::vector<float> u(depth.size());
+    // Depth 0 or below, non-finite or huge (Cycles' sky is 1e10) is infinitely far: 1/d = 0.
+    parallelRows(0, int(u.size() / size_t(W)), [&](int y) {
+      for (size_t p = size_t(y) * W, e = p + size_t(W); p < e; ++p)
+        u[p] = depth[p] > 0 && std::isfinite(depth[p]) ? 1.0f / depth[p] : 0.0f;
+    });
+    // Per ordered pair of layers: steps minus continuous pairs, summed per thread then together.
+    tbb::enumerable_thread_specific<std::vector<int64_t>> votes([L] { return std::vector<int64_t>(L * L, 0); });
+    const int x0 = frame.x0 + 1, y0 = frame.y0 + 1, x1 = frame.x1 - 1, y1 = frame.y1 - 1;
+    parallelRows(y0, y1, [&](int y) {
+      std::vector<int64_t>& steps = votes.local();
+      auto look = [&](size_t p, size_t q, const float* before, const float* after) {
+        const int a = layer[p], b = layer[q];
+        if (a == b) return;
+        const float jump = std::fabs(u[q] - u[p]);
+        bool continuous = jump <= 0.05f * std::max(u[p], u[q]);
+        if (!continuous && (before || after)) {
+          float around = INFINITY;
+          if (before) around = std::min(around, std::fabs(u[p] - *before));
+          if (after) around = std::min(around, std::fabs(*after - u[q]));
+          continuous = jump <= 2.0f * around;
+        }
+        const int64_t vote = continuous ? -1 : 1;
+        steps[size_t(a) * L + size_t(b)] += vote;
+        steps[size_t(b) * L + size_t(a)] += vote;
+      };
+      for (int x = x0; x < x1; ++x) {
+        const size_t p = size_t(y) * W + x;
+        if (x + 1 < x1) look(p, p + 1, x > x0 ? &u[p - 1] : nullptr, x + 2 < x1 ? &u[p + 2] : nullptr);
+        if (y + 1 < y1) look(p, p + W, y > y0 ? &u[p - W] : nullptr, y + 2 < y1 ? &u[p + 2 * size_t(W)] : nullptr);
+      }
+    });
+    std::vector<int64_t> steps(L * L, 0);
+    for (const std::vector<int64_t>& v : votes)
+      for (size_t i = 0; i < L * L; ++i) steps[i] += v[i];
+    split_.assign(L * L, 0);
+    for (size_t i = 0; i < L * L; ++i) split_[i] = steps[i] > 0 ? 1 : 0;
+    splitSince_.assign(L * L, 0);
+    for (size_t k = 0; k < L; ++k)
+      for (size_t f = k; f-- > 0;) splitSince_[f * L + k] = splitSince_[(f + 1) * L + k] | split_[f * L + k];
+  }
+  // Whether layer k joins, at one pixel, the surface gathered there from layers first..last
+  // (back to front): one surface with the last, and split by a depth step from none of them.
+  // Checked against the last alone, a chain of layers each continuous with the next somewhere in
+  // the image (a floor's strips, then the strips of a box standing on it) would add a far floor
+  // and a nearer box's face into one surface where both blurs reach.
+  bool continues(int first, int last, int k) const {
+    return sameSurface(last, k) && (splitSince_.empty() || !splitSince_[size_t(first) * size_t(count()) + size_t(k)]);
   }
   // The layer of a pixel with signed circle `s`: the one whose circle is nearest its own in area
   // (so a layer's mean area is right). Splitting pixels between two layers would make "over"
@@ -64,6 +133,8 @@ class LayerStack {
   int indexOfRadius(int j, bool far) const { return j < 0 ? J_ : far ? J_ - 1 - j : J_ + 1 + j; }
   std::vector<float> radii_;
   int J_ = 0;
+  std::vector<uint8_t> split_;       // count() x count(): 1 where two layers meet mostly across depth steps
+  std::vector<uint8_t> splitSince_;  // [first][k]: split_[j][k] for some j in first..k-1
 };
 
 struct Box {
@@ -147,6 +218,7 @@ struct LayerSource {
   const std::vector<uint16_t>& layer;
   int W;
   const LayerStack& stack;
+  int frameX0, frameY0;  // the frame's origin in the image's pixels
 };
 
 void sampleLayerAtFullResolution(const LayerSource& in, int k, const LayerWindow& win, Planes& g) {
@@ -230,6 +302,12 @@ void fillAndBlurLayer(const LayerSource& in, int k, const LayerWindow& win, cons
   // guess of what continues behind it. Fed from everything known, the coarse levels would
   // mix in what lies far across the frame (on the bench scene: frame RMSE 0.0075 against
   // 0.0070 fed from a 1-pixel ring; wider rings score between).
+  // The fill's pyramid pairs pixels on a grid anchored at the frame (shifted to stay positive),
+  // so that its averages, and so the fill, do not change with where the window starts: an
+  // overscan border moves the window's origin, not the frame's.
+  constexpr int kAnchor = 1 << 14;
+  g.ox = (win.box.x0 - in.frameX0 + kAnchor * win.scale) / win.scale;
+  g.oy = (win.box.y0 - in.frameY0 + kAnchor * win.scale) / win.scale;
   holeBand(g.wgt, win.w, win.h, 1, scratch.feeds);
   pushPull(g, scratch.pyramid, scratch.feeds);
   const float r = in.stack.radius(k);
@@ -249,7 +327,9 @@ class Compositor {
   // `out` (zero on entry) accumulates what lies behind and is normalised in place by finish().
   // Full-image planes come mapped (core/plane.h): faulting them in page by page cost more than
   // the compositing.
-  Compositor(const std::vector<float*>& out, size_t N) : acc_(out), planes_(newPlanes(out.size() + 4, N)) {
+  Compositor(const std::vector<float*>& out, size_t N, const std::vector<uint16_t>& layer,
+             const std::vector<float>& coc)
+      : acc_(out), layer_(layer), coc_(coc), planes_(newPlanes(out.size() + 4, N)), first_(N, 0) {
     const size_t C = out.size();
     for (size_t c = 0; c < C; ++c) surface_.push_back(planes_[c]->data());
     accA_ = planes_[C]->data();
@@ -281,7 +361,8 @@ class Compositor {
         const float alpha = std::clamp(sample(g.v[C]), 0.0f, 1.0f);
         const size_t p = size_t(y) * W + x;
         if (alpha <= 0.0f) continue;
-        if (surfaceLayer_[p] > 0 && !stack.sameSurface(int(surfaceLayer_[p]) - 1, k)) flush(p);
+        if (surfaceLayer_[p] > 0 && !stack.continues(first_[p], int(surfaceLayer_[p]) - 1, k)) flush(p);
+        if (surfaceA_[p] <= 0.0f) first_[p] = uint16_t(k);
         for (size_t c = 0; c < C; ++c) surface_[c][p] += sample(g.v[c]);
         surfaceA_[p] += alpha;
         surfaceLayer_[p] = float(k + 1);
@@ -308,8 +389,23 @@ class Compositor {
  private:
   // The gathered surface "over" what lies behind it.
   void flush(size_t p) {
-    const float a = surfaceA_[p];
+    float a = surfaceA_[p];
     if (a <= 0.0f) return;
+    // The gathered surface holds p's own layer if that lies between its first and last: the own
+    // layer's blur always reaches its own pixel, so it was added if it came in that span.
+    const int own = layer_[p];
+    if (first_[p] <= own && own <= int(surfaceLayer_[p]) - 1) {
+      // p's own surface: the pinhole sees it at p, so it covers p at least as much as it would
+      // if its silhouette ran straight along p's border. Its layers, blurred with different
+      // radii, can leave less: an in-focus rim in the 1 px layer beside the unblurred focus
+      // layer spreads half of itself outward and gets nothing back, and the background showed
+      // through a rim that a lens keeps sharp.
+      const float least = std::fabs(coc_[p]) < 1.5f ? ownCoverage(std::fabs(coc_[p])) : 0.0f;
+      if (a < least) {
+        for (size_t c = 0; c < acc_.size(); ++c) surface_[c][p] *= least / a;
+        a = least;
+      }
+    }
     // Added coverage past 1 (circles of one surface overlapping) is the same light counted
     // twice over, not more opaque.
     const float norm = a > 1.0f ? 1.0f / a : 1.0f, keep = 1.0f - a * norm;
@@ -321,24 +417,36 @@ class Compositor {
     surfaceA_[p] = 0.0f;
   }
 
+  // The part of a disc of radius r centred on a pixel that lies on the pixel's side of a straight
+  // line along its border (0.5 px from the centre).
+  static float ownCoverage(float r) {
+    if (r <= 0.5f) return 1.0f;
+    const float t = 0.5f / r;
+    return 1.0f - (std::acos(t) - t * std::sqrt(1.0f - t * t)) / float(M_PI);
+  }
+
   const std::vector<float*>& acc_;
+  const std::vector<uint16_t>& layer_;
+  const std::vector<float>& coc_;
   std::vector<std::shared_ptr<std::vector<float>>> planes_;
   std::vector<float*> surface_;
   // surfaceLayer_ holds the layer index + 1, 0 for none.
   float *accA_, *surfaceA_, *nearA_, *surfaceLayer_;
+  std::vector<uint16_t> first_;  // the farthest layer of the gathered surface
 };
 
 }  // namespace
 
-void layered(const std::vector<const float*>& src, const std::vector<float>& coc, int W, int H,
-             const DefocusSettings& settings, const Bokeh& bokeh, const std::vector<float*>& out,
-             std::vector<uint8_t>& reached) {
-  const LayerStack stack(settings.maxRadius, settings.layerStep);
+void layered(const std::vector<const float*>& src, const std::vector<float>& coc, const std::vector<float>& depth,
+             const prism::Box& frame, int W, int H, const DefocusSettings& settings, const Bokeh& bokeh,
+             const std::vector<float*>& out, std::vector<uint8_t>& reached) {
+  LayerStack stack(settings.maxRadius, settings.layerStep);
   const std::vector<uint16_t> layer = assignLayers(coc, W, H, stack);
+  stack.markDepthSteps(layer, depth, frame, W);
   const std::vector<Box> bbox = layerBoxes(layer, W, H, stack.count());
   const std::vector<float> reach = nearerReach(bbox, stack);
-  const LayerSource in{src, layer, W, stack};
-  Compositor composite(out, size_t(W) * H);
+  const LayerSource in{src, layer, W, stack, frame.x0, frame.y0};
+  Compositor composite(out, size_t(W) * H, layer, coc);
   LayerScratch scratch;
   for (int k = 0; k < stack.count(); ++k) {
     if (bbox[size_t(k)].empty()) continue;
