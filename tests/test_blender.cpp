@@ -364,7 +364,8 @@ namespace {
 
 // RGB RMSE over the pixels of one material (IndexMA) of the Cycles set.
 double materialRmse(const Image& a, const std::string& layerA, const Image& b, const std::string& layerB, float index) {
-  const auto& ids = *cyclesSet("passes.exr").channel("ViewLayer.IndexMA.X").data;
+  static const Image passes = cyclesSet("passes.exr");
+  const auto& ids = *passes.channel("ViewLayer.IndexMA.X").data;
   double sum = 0;
   size_t n = 0;
   for (const char* c : {"R", "G", "B"}) {
