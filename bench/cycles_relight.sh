@@ -58,10 +58,16 @@ variant "no screen-space bounce" graphs/cycles_relight.json --set relit.bounce=f
 variant "no light group: old key predicted, bounce" graphs/.bench_no_groups.json
 variant "no light group, no bounce" graphs/.bench_no_groups.json --set relit.bounce=false --set old.bounce=false
 if command -v blender >/dev/null; then
-  echo "| Cycles re-render: blender -b --python $set_dir/make_set.py (all four files, 64 spp) | 0 (truth) | | see below |"
-  /usr/bin/time -f "Cycles: %e s wall for the whole set" blender -b --factory-startup --python "$set_dir/make_set.py" -- \
-    "$work/cycles" 192 128 64 >/dev/null 2>"$work/blender.log" || tail -3 "$work/blender.log"
-  tail -1 "$work/blender.log"
+  # make_set.py renders passes, relit_mix, relit_move and dof in that order; Blender prints each
+  # render's own time on its "Finished" line. Its 64-spp relit_move is the truth itself (same seed).
+  for spp in 4 16 64; do
+    blender -b --factory-startup --python "$set_dir/make_set.py" -- "$work/cycles$spp" 192 128 "$spp" >"$work/blender.log" 2>&1
+    seconds=$(grep 'Finished$' "$work/blender.log" | sed -n 3p | sed 's/.*Time:\([0-9:.]*\).*/\1/' |
+      awk -F: '{print $1 * 60 + $2}')
+    error=$(rmse "$set_dir/relit_move.exr" ViewLayer.Combined "$work/cycles$spp/relit_move.exr" ViewLayer.Combined)
+    awk -v l="Cycles re-render, $spp spp (Blender $(blender --version | head -1 | cut -d' ' -f2))" -v e="$error" \
+      -v n="$nothing" -v t="$seconds" 'BEGIN {printf "| %-44s | %8.4f | %6.3f | %8.1f ms |\n", l, e, e / n, 1000 * t}'
+  done
 else
   echo "| Cycles re-render | (blender not installed: row skipped) | | |"
 fi
