@@ -54,6 +54,7 @@ find_package(TBB CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(tinyobjloader CONFIG REQUIRED)
 find_package(OpenEXR CONFIG REQUIRED)
+find_package(Threads REQUIRED)
 
 # Where the binaries find the shipped OCIO config when $OCIO is unset.
 set(PRISM_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
@@ -61,6 +62,7 @@ set(PRISM_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
 add_subdirectory(core)
 add_subdirectory(renderer)
 add_subdirectory(nodes)
+add_subdirectory(viewer)
 add_subdirectory(cli)
 
 if(PRISM_BUILD_TESTS OR PRISM_FUZZ)

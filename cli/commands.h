@@ -17,6 +17,8 @@ void addNodesCommand(CLI::App& app);
 void addMergeTilesCommand(CLI::App& app);
 // Frame sequences on Slurm (cli/farm.cpp).
 void addFarmCommand(CLI::App& app);
+// The graph in the browser (cli/view.cpp).
+void addViewCommand(CLI::App& app);
 // Other command files register the function that runs their subcommand.
 void registerAction(CLI::App* subcommand, std::function<int()> action);
 // Runs the subcommand CLI11 parsed; returns the exit status.

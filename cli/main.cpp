@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   prism::cli::addNodesCommand(app);
   prism::cli::addMergeTilesCommand(app);
   prism::cli::addFarmCommand(app);
+  prism::cli::addViewCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <mutex>
 
+#include <tbb/parallel_for.h>
+
 namespace OCIO = OCIO_NAMESPACE;
 
 #ifndef PRISM_DATA_DIR
@@ -46,21 +48,59 @@ std::string ocioConfigPath() {
   return std::string(PRISM_DATA_DIR) + "/ocio/config.ocio";
 }
 
-void applyDisplayTransform(float* rgb, int width, int height) {
+void applyDisplayTransform(float* rgb, int width, int height) { applyDisplayTransform(rgb, width, height, {}); }
+
+void applyDisplayTransform(float* rgb, int width, int height, const DisplayView& choice) {
   auto cfg = config();
+  const char* display = choice.display.empty() ? cfg->getDefaultDisplay() : choice.display.c_str();
+  bool knownDisplay = false;
+  for (int i = 0; i < cfg->getNumDisplays(); ++i) knownDisplay |= choice.display.empty() || choice.display == cfg->getDisplay(i);
+  if (!knownDisplay) throw Error("display '" + choice.display + "' is not in " + ocioConfigPath());
+  const char* view = choice.view.empty() ? cfg->getDefaultView(display) : choice.view.c_str();
+  bool knownView = choice.view.empty();
+  for (int i = 0; i < cfg->getNumViews(display); ++i) knownView |= choice.view == cfg->getView(display, i);
+  if (!knownView) throw Error("view '" + choice.view + "' is not a view of display '" + display + "' in " + ocioConfigPath());
+  if (!choice.look.empty() && !cfg->getLook(choice.look.c_str()))
+    throw Error("look '" + choice.look + "' is not in " + ocioConfigPath());
+  OCIO::ConstCPUProcessorRcPtr cpu;
   try {
-    const char* display = cfg->getDefaultDisplay();
-    const char* view = cfg->getDefaultView(display);
     auto transform = OCIO::DisplayViewTransform::Create();
     transform->setSrc(OCIO::ROLE_SCENE_LINEAR);
     transform->setDisplay(display);
     transform->setView(view);
-    applyProcessor(cfg->getProcessor(transform), rgb, width, height);
+    if (choice.look.empty()) {
+      cpu = cfg->getProcessor(transform)->getDefaultCPUProcessor();
+    } else {
+      auto vt = OCIO::LegacyViewingPipeline::Create();
+      vt->setDisplayViewTransform(transform);
+      vt->setLooksOverrideEnabled(true);
+      vt->setLooksOverride(choice.look.c_str());
+      cpu = vt->getProcessor(cfg)->getDefaultCPUProcessor();
+    }
   } catch (const OCIO::Exception& e) {
     throw Error(ocioConfigPath() + ": display transform failed: " + e.what());
   }
-  const size_t n = size_t(width) * size_t(height) * 3;
-  for (size_t i = 0; i < n; ++i) rgb[i] = std::isnan(rgb[i]) ? 0.0f : std::fmin(1.0f, std::fmax(0.0f, rgb[i]));
+  // Row bands: the transform is per pixel, so bands give the same values as one call.
+  tbb::parallel_for(tbb::blocked_range<int>(0, height, 16), [&](const tbb::blocked_range<int>& r) {
+    float* band = rgb + size_t(r.begin()) * size_t(width) * 3;
+    OCIO::PackedImageDesc desc(band, width, r.end() - r.begin(), 3);
+    cpu->apply(desc);
+    const size_t n = size_t(width) * size_t(r.end() - r.begin()) * 3;
+    for (size_t i = 0; i < n; ++i) band[i] = std::isnan(band[i]) ? 0.0f : std::fmin(1.0f, std::fmax(0.0f, band[i]));
+  });
+}
+
+DisplayChoices displayChoices() {
+  auto cfg = config();
+  DisplayChoices c;
+  c.defaultDisplay = cfg->getDefaultDisplay();
+  for (int i = 0; i < cfg->getNumDisplays(); ++i) {
+    c.displays.push_back(cfg->getDisplay(i));
+    c.views.emplace_back();
+    for (int v = 0; v < cfg->getNumViews(cfg->getDisplay(i)); ++v) c.views.back().push_back(cfg->getView(cfg->getDisplay(i), v));
+  }
+  for (int i = 0; i < cfg->getNumLooks(); ++i) c.looks.push_back(cfg->getLookNameByIndex(i));
+  return c;
 }
 
 void convertColorSpace(float* rgb, size_t pixelCount, const std::string& from, const std::string& to) {

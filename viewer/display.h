@@ -1,0 +1,46 @@
+#pragma once
+// What the page shows of a float image: 8-bit RGBA made on the server with the same OpenColorIO
+// transform as `prism run`'s PNG previews (core/color.h), so what the page shows is what a
+// preview file would hold; false colour for data layers; error maps between two images.
+#include "core/color.h"
+#include "core/image.h"
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace prism::view {
+
+struct DisplayOptions {
+  std::string layer;    // "" or "beauty": R G B A
+  std::string channel;  // "": the layer's colour; else one channel of it ("A", "Z"), shown grey
+  bool falseColour = false;  // a single channel through a colour ramp over its range
+  float exposure = 0;        // stops, before the display transform
+  float gamma = 1;           // after it: v^(1/gamma)
+  DisplayView displayView;
+};
+
+struct Picture {
+  int width = 0, height = 0;
+  std::vector<uint8_t> rgba;  // row-major, top row first
+  // For false colour and error maps: the values the ramp's ends stand for.
+  std::string mode;  // "colour", "grey", "false", "normal", "error"
+  double low = 0, high = 0, mean = 0;
+};
+
+// The display window of `image` (the frame, as previews show it).
+Picture renderPicture(const Image& image, const DisplayOptions& options);
+
+enum class ErrorMetric { Absolute, Squared, Relative };
+ErrorMetric parseErrorMetric(const std::string& name);  // "abs", "squared", "relative"; throws otherwise
+// Per pixel the metric of a against b averaged over the layer's colour channels (or the one
+// channel), in false colour from 0 to its largest finite value; `mean` is over the frame.
+Picture renderDifference(const Image& a, const Image& b, const DisplayOptions& options, ErrorMetric metric);
+
+// The ramp used for false colour and error maps, t in [0, 1] (the page draws its scale with it).
+void rampColour(float t, uint8_t rgb[3]);
+
+// PNG of 8-bit RGBA (libdeflate at `level`); one of the transports the page may ask for.
+std::vector<uint8_t> encodePng(const Picture& p, int level = 1);
+
+}  // namespace prism::view

@@ -1,0 +1,227 @@
+#include "viewer/session.h"
+
+#include "core/error.h"
+#include "core/graph/engine.h"
+#include "core/image_io.h"
+#include "core/json_reader.h"
+#include "core/output_path.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <filesystem>
+
+namespace fs = std::filesystem;
+
+namespace prism::view {
+
+namespace {
+
+// What a consumer sees of a producer's result through one reference, as the engine narrows it.
+Image narrow(const Image& image, const graph::Ref& ref) {
+  if (ref.whole || image.empty()) return image;
+  Image out(image.dataWindow(), image.displayWindow());
+  out.camera = image.camera;
+  out.attributes = image.attributes;
+  for (const auto& c : image.channels()) {
+    auto [l, ch] = splitChannelName(c.name);
+    if (l == ref.layer) out.addChannel(ch, c.data);
+  }
+  return out;
+}
+
+// Image files are never a graph's save target, whatever else the graph reads.
+bool looksLikeImage(const fs::path& p) {
+  std::string ext = p.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  for (const char* e : {".exr", ".png", ".jpg", ".jpeg", ".tif", ".tiff", ".hdr", ".obj"})
+    if (ext == e) return true;
+  return false;
+}
+
+}  // namespace
+
+Session::Session(const std::string& file, const graph::OpRegistry& ops, const std::vector<std::string>& sets,
+                 std::string outDir)
+    : ops_(ops), file_(file), outDir_(std::move(outDir)) {
+  graph::LoadOptions lo;
+  lo.sets = sets;
+  lo.outDir = outDir_;
+  // The loader applies the sets and validates; the document keeps them so that Save writes them.
+  nlohmann::json doc = readJsonFile(file);
+  graph_ = std::make_unique<graph::Graph>(graph::parseGraph(doc, file, ops_, lo));
+  for (const std::string& s : sets) {
+    const auto dot = s.find('.'), eq = s.find('=');
+    const std::string text = s.substr(eq + 1);
+    doc["nodes"][s.substr(0, dot)][s.substr(dot + 1, eq - dot - 1)] =
+        nlohmann::json::accept(text, true) ? parseJsonText(text, file + ": --set") : nlohmann::json(text);
+  }
+  doc_ = std::move(doc);
+}
+
+void Session::reparse(const nlohmann::json& doc) {
+  graph::LoadOptions lo;
+  lo.outDir = outDir_;
+  auto g = std::make_unique<graph::Graph>(graph::parseGraph(doc, file_, ops_, lo));
+  graph_ = std::move(g);
+  // Results of hashes the graph no longer has go: a drag makes a new hash at every move, and
+  // keeping each would grow without bound. Every node the edit left alone keeps its result.
+  std::set<uint64_t> live;
+  for (const auto& n : graph_->nodes) live.insert(n.hash);
+  for (auto it = cache_.begin(); it != cache_.end();) it = live.count(it->first) ? std::next(it) : cache_.erase(it);
+}
+
+std::shared_ptr<const Image> Session::image(const std::string& node) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const int v = graph_->find(node);
+  if (v < 0) throw Error(file_ + ": no node '" + clipInput(node) + "'");
+  return evaluate(v);
+}
+
+std::shared_ptr<const Image> Session::evaluate(int v) {
+  graph::Graph& g = *graph_;
+  graph::Node& n = g.nodes[v];
+  // A sink's picture is what it would write.
+  if (n.op->isSink()) return std::make_shared<const Image>(narrow(*evaluate(n.inputs.at(0).node), n.inputs[0]));
+  if (auto it = cache_.find(n.hash); it != cache_.end()) return it->second;
+
+  std::vector<Image> inputs;
+  std::vector<graph::Layout> layouts;
+  for (const auto& r : n.inputs) {
+    inputs.push_back(narrow(*evaluate(r.node), r));
+    layouts.push_back(g.refLayout(r));
+  }
+  Image out;
+  if (n.op->perPixel()) {
+    // The engine's fused path needs a whole run; one node's kernel over its own window is the
+    // same arithmetic, span by span.
+    const graph::PixelPlan plan = n.op->plan(layouts, n.layout.channels);
+    std::vector<const float*> in;
+    std::vector<Image> conformed;
+    conformed.reserve(inputs.size());
+    for (size_t k = 0; k < inputs.size() && k < plan.reads.size(); ++k) {
+      conformed.push_back(inputs[k].dataWindow() == n.layout.data ? inputs[k] : conformTo(inputs[k], n.layout.data));
+      for (const auto& c : plan.reads[k]) in.push_back(conformed.back().channel(c).data->data());
+    }
+    const size_t npix = size_t(n.layout.width()) * size_t(n.layout.height());
+    std::vector<std::vector<float>> planes(n.layout.channels.size(), std::vector<float>(npix));
+    const size_t spans = (npix + graph::kSpanPixels - 1) / graph::kSpanPixels;
+    tbb::parallel_for(size_t(0), spans, [&](size_t s) {
+      const size_t begin = s * graph::kSpanPixels, count = std::min(graph::kSpanPixels, npix - begin);
+      std::vector<const float*> i(in.size());
+      std::vector<float*> o(planes.size());
+      for (size_t k = 0; k < in.size(); ++k) i[k] = in[k] + begin;
+      for (size_t k = 0; k < planes.size(); ++k) o[k] = planes[k].data() + begin;
+      plan.kernel(i.data(), o.data(), count);
+    });
+    out = Image(n.layout.data, n.layout.display);
+    for (const Image& im : inputs) {
+      if (!out.camera && im.camera) out.camera = im.camera;
+      if (out.attributes.empty()) out.attributes = im.attributes;
+    }
+    for (size_t c = 0; c < planes.size(); ++c) out.addChannel(n.layout.channels[c], std::move(planes[c]));
+  } else {
+    graph::ComputeContext ctx;
+    ctx.graphFile = g.file;
+    ctx.node = n.name;
+    ctx.nodeHash = n.hash;
+    const graph::ChannelSet all(n.layout.channels.begin(), n.layout.channels.end());
+    out = n.op->compute(ctx, inputs, all);
+  }
+  ++computes_[n.name];
+  auto shared = std::make_shared<const Image>(std::move(out));
+  cache_[n.hash] = shared;
+  return shared;
+}
+
+void Session::setParam(const std::string& node, const std::string& param, const nlohmann::json& value) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  nlohmann::json doc = doc_;
+  if (!doc["nodes"].contains(node)) throw Error(file_ + ": no node '" + clipInput(node) + "'");
+  if (param == "op") throw Error(graph::nodeWhere(file_, node) + ": the op of a node cannot be changed here");
+  if (value.is_null()) doc["nodes"][node].erase(param);  // back to the op's default
+  else doc["nodes"][node][param] = value;
+  reparse(doc);  // throws, leaving doc_, the graph and the cache as they were
+  doc_ = std::move(doc);
+  ++version_;
+}
+
+std::string Session::save(const std::string& file) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const std::string target = file.empty() ? file_ : file;
+  if (looksLikeImage(target)) throw Error(target + ": a graph is saved as JSON, not over an image file");
+  for (const auto& n : graph_->nodes)
+    for (const std::string& in : n.op->inputFiles())
+      if (sameFile(in, target)) throw Error(target + ": node '" + n.name + "' reads this file; not saving over it");
+  // Input paths are relative to the graph's folder, which a save elsewhere changes.
+  nlohmann::json doc = doc_;
+  const fs::path oldDir = fs::absolute(fs::path(file_)).parent_path();
+  const fs::path newDir = fs::absolute(fs::path(target)).parent_path();
+  for (const auto& n : graph_->nodes)
+    for (const auto& p : n.spec->params) {
+      if (p.type != graph::ParamType::InputFile) continue;
+      nlohmann::json& v = doc["nodes"][n.name];
+      if (!v.contains(p.name) || !v[p.name].is_string() || fs::path(v[p.name].get<std::string>()).is_absolute()) continue;
+      v[p.name] = fs::relative(oldDir / v[p.name].get<std::string>(), newDir).lexically_normal().string();
+    }
+  graph::LoadOptions lo;
+  lo.outDir = outDir_;
+  graph::parseGraph(doc, target, ops_, lo);  // what is written must load from where it is written
+  writeTextAtomically(target, doc.dump(2) + "\n");
+  return fs::absolute(target).string();
+}
+
+nlohmann::json Session::describe() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const graph::Graph& g = *graph_;
+  nlohmann::json nodes = nlohmann::json::array();
+  for (int v : g.order) {
+    const graph::Node& n = g.nodes[v];
+    nlohmann::json inputs = nlohmann::json::array();
+    for (const auto& r : n.inputs)
+      inputs.push_back({{"slot", r.slot}, {"ref", r.text}, {"node", g.nodes[r.node].name}, {"layer", r.layer},
+                        {"whole", r.whole}});
+    const graph::Layout& l = n.layout;
+    nodes.push_back({{"name", n.name},
+                     {"op", n.spec->name},
+                     {"sink", n.op->isSink()},
+                     {"inputs", inputs},
+                     {"written", doc_["nodes"][n.name]},
+                     {"params", n.params},
+                     {"hash", graph::graphHashText(n.hash)},
+                     {"cached", cache_.count(n.hash) > 0},
+                     {"layout",
+                      {{"data", {l.data.x0, l.data.y0, l.data.x1, l.data.y1}},
+                       {"display", {l.display.x0, l.display.y0, l.display.x1, l.display.y1}},
+                       {"channels", l.channels},
+                       {"layers", l.layers()}}}});
+  }
+  return {{"file", file_}, {"version", version_}, {"nodes", nodes}};
+}
+
+std::string Session::dot() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return graph_->dot();
+}
+
+nlohmann::json Session::document() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return doc_;
+}
+
+uint64_t Session::version() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return version_;
+}
+
+std::map<std::string, int> Session::computeCounts() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return computes_;
+}
+
+size_t Session::cachedResults() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return cache_.size();
+}
+
+}  // namespace prism::view

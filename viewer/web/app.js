@@ -1,0 +1,666 @@
+// prism view's page. Everything it shows comes from the HTTP API of docs/view.md; pixels are made
+// on the server (the preview's display transform), so the page only places and draws them.
+'use strict';
+
+const token = new URLSearchParams(location.search).get('token') || '';
+const $ = (id) => document.getElementById(id);
+
+// What the page shows, and what tests and the bench read back (window.prismView).
+const state = {
+  graph: null, specs: {}, version: 0, selected: null, a: null, b: '',
+  pictures: {},        // 'a' | 'b' | 'difference' -> {canvas, width, height, pixels, headers}
+  zoom: 1, panX: 0, panY: 0, fitted: false, flipped: false, wipe: 0.5,
+  camera: null, drag: null, lightIndex: 0,
+  inFlight: false, pending: null, moves: [], updates: [], frame: 0,
+};
+window.prismView = state;
+
+function api(path, params = {}) {
+  const q = new URLSearchParams(params);
+  q.set('token', token);
+  return `${path}?${q}`;
+}
+
+async function getJson(path, params) {
+  const r = await fetch(api(path, params));
+  const j = await r.json();
+  if (!r.ok) throw new Error(j.error || r.statusText);
+  return j;
+}
+
+async function postJson(path, body) {
+  const r = await fetch(api(path), {method: 'POST', headers: {'Content-Type': 'application/json'}, body: JSON.stringify(body)});
+  const j = await r.json();
+  if (!r.ok) throw new Error(j.error || r.statusText);
+  return j;
+}
+
+function showError(message) {
+  $('error').textContent = message;
+  $('error').hidden = !message;
+}
+
+function status(text) { $('status').textContent = text; }
+
+function node(name) { return state.graph.nodes.find((n) => n.name === name); }
+
+// The node whose pixels a node shows: a write shows its input.
+function shownNode(name) {
+  const n = node(name);
+  return n && n.sink && n.inputs.length ? node(n.inputs[0].node) : n;
+}
+
+// ---- the graph -------------------------------------------------------------------------------
+
+async function loadGraph() {
+  state.graph = await getJson('/api/graph');
+  state.version = state.graph.version;
+  $('file').textContent = state.graph.file;
+  const svg = await (await fetch(api('/api/graph.svg'))).text();
+  $('graph').innerHTML = svg.slice(svg.indexOf('<svg'));
+  for (const g of $('graph').querySelectorAll('g.node')) {
+    const name = g.querySelector('title').textContent;
+    g.dataset.node = name;
+    g.addEventListener('click', (e) => {
+      if (e.shiftKey) setB(name);
+      else { select(name); setA(name); }
+    });
+  }
+  for (const id of ['nodeA', 'nodeB']) {
+    const sel = $(id), keep = sel.value;
+    sel.querySelectorAll('option[data-node]').forEach((o) => o.remove());
+    for (const n of state.graph.nodes) {
+      const o = new Option(`${n.name} (${n.op})`, n.name);
+      o.dataset.node = '1';
+      sel.add(o);
+    }
+    sel.value = keep;
+  }
+  markGraph();
+}
+
+function markGraph() {
+  for (const g of $('graph').querySelectorAll('g.node')) {
+    g.classList.toggle('selected', g.dataset.node === state.a);
+    g.classList.toggle('b', g.dataset.node === state.b);
+  }
+}
+
+// ---- parameters: widgets from the op's declared types -----------------------------------------
+
+function widgetFor(spec, value, onChange) {
+  const t = spec.type;
+  let el;
+  const send = (v) => onChange(v);
+  if (t === 'number' || t === 'integer' || t === 'optional number') {
+    el = document.createElement('input');
+    el.type = 'number';
+    el.step = t === 'integer' ? '1' : 'any';
+    el.value = value === null || value === undefined ? '' : value;
+    el.addEventListener('change', () => send(el.value === '' ? null : Number(el.value)));
+  } else if (t === 'boolean') {
+    el = document.createElement('input');
+    el.type = 'checkbox';
+    el.checked = !!value;
+    el.addEventListener('change', () => send(el.checked));
+  } else if (t === 'choice') {
+    el = document.createElement('select');
+    for (const c of spec.choices) el.add(new Option(c, c));
+    el.value = value;
+    el.addEventListener('change', () => send(el.value));
+  } else if (t === 'colour') {
+    el = document.createElement('span');
+    const rgb = Array.isArray(value) ? value : [value, value, value];
+    const inputs = rgb.map((v, i) => {
+      const input = document.createElement('input');
+      input.type = 'number';
+      input.step = 'any';
+      input.value = v;
+      input.dataset.component = 'rgb'[i];
+      input.addEventListener('change', () => send(inputs.map((x) => Number(x.value))));
+      el.append(input);
+      return input;
+    });
+  } else if (t === 'string' || t === 'input file' || t === 'output file') {
+    el = document.createElement('input');
+    el.value = value === null || value === undefined ? '' : value;
+    el.addEventListener('change', () => send(el.value));
+  } else {
+    // numbers, strings, string map and JSON (lights, materials, a camera): JSON text.
+    el = document.createElement('textarea');
+    el.value = JSON.stringify(value, null, 1);
+    el.addEventListener('change', () => {
+      let v;
+      try { v = JSON.parse(el.value); } catch (e) { showError(`${spec.name}: not JSON: ${e.message}`); return; }
+      send(v);
+    });
+  }
+  el.dataset.param = spec.name;
+  return el;
+}
+
+function showParams() {
+  const form = $('params');
+  form.innerHTML = '';
+  const n = node(state.selected);
+  if (!n) return;
+  $('paramsTitle').textContent = `${n.name} (${n.op})`;
+  const spec = state.specs[n.op];
+  for (const i of n.inputs) {
+    const l = document.createElement('label');
+    l.innerHTML = `<span class="name"></span><code></code>`;
+    l.querySelector('.name').textContent = i.slot;
+    l.querySelector('code').textContent = i.ref;
+    form.append(l);
+  }
+  for (const p of spec.params) {
+    const l = document.createElement('label');
+    const name = document.createElement('span');
+    name.className = 'name';
+    name.textContent = p.name;
+    l.append(name, widgetFor(p, n.params[p.name], (v) => setParam(n.name, p.name, v)));
+    const doc = document.createElement('span');
+    doc.className = 'doc';
+    doc.textContent = `${p.type}: ${p.doc}`;
+    l.append(doc);
+    form.append(l);
+  }
+  showLights();
+}
+
+async function setParam(nodeName, param, value) {
+  try {
+    const r = await postJson('/api/param', {node: nodeName, param, value});
+    showError('');
+    state.version = r.version;
+    await loadGraph();
+    showParams();
+    await refresh();
+  } catch (e) {
+    // The server kept its last good graph; so does the page, image included.
+    showError(e.message);
+  }
+}
+
+// ---- the image -------------------------------------------------------------------------------
+
+function displayQuery(nodeName) {
+  return {
+    node: nodeName, layer: $('layer').value, channel: $('channel').value, false: $('false').checked ? '1' : '0',
+    exposure: $('exposure').value, gamma: $('gamma').value, display: $('display').value, view: $('view').value,
+    look: $('look').value, format: 'rgba',
+  };
+}
+
+async function fetchPicture(params) {
+  const t0 = performance.now();
+  const r = await fetch(api('/api/image', params));
+  if (!r.ok) throw new Error((await r.json()).error);
+  const buffer = await r.arrayBuffer();
+  const t1 = performance.now();
+  const h = (k) => r.headers.get(k);
+  const width = Number(h('X-Prism-Width')), height = Number(h('X-Prism-Height'));
+  const pixels = new Uint8ClampedArray(buffer);
+  const canvas = document.createElement('canvas');
+  canvas.width = width;
+  canvas.height = height;
+  canvas.getContext('2d').putImageData(new ImageData(pixels, width, height), 0, 0);
+  return {
+    canvas, width, height, pixels, node: params.node, version: Number(h('X-Prism-Version')),
+    mode: h('X-Prism-Mode'), low: Number(h('X-Prism-Low')), high: Number(h('X-Prism-High')), mean: Number(h('X-Prism-Mean')),
+    timing: {fetch: t1 - t0, evaluate: Number(h('X-Prism-Evaluate-Ms')), display: Number(h('X-Prism-Display-Ms')),
+             encode: Number(h('X-Prism-Encode-Ms')), bytes: buffer.byteLength, put: performance.now() - t1},
+  };
+}
+
+function fillLayers() {
+  const n = shownNode(state.a);
+  if (!n) return;
+  const layers = n.layout.layers.map((l) => l || 'beauty');
+  const sel = $('layer'), keep = sel.value;
+  sel.innerHTML = '';
+  for (const l of layers) sel.add(new Option(l, l));
+  sel.value = layers.includes(keep) ? keep : layers[0];
+  fillChannels();
+}
+
+function fillChannels() {
+  const n = shownNode(state.a);
+  const layer = $('layer').value === 'beauty' ? '' : $('layer').value;
+  const sel = $('channel'), keep = sel.value;
+  sel.innerHTML = '';
+  sel.add(new Option('(all)', ''));
+  for (const c of n.layout.channels) {
+    const dot = c.lastIndexOf('.');
+    const l = dot < 0 ? '' : c.slice(0, dot), ch = dot < 0 ? c : c.slice(dot + 1);
+    if (l === layer) sel.add(new Option(ch, ch));
+  }
+  sel.value = [...sel.options].some((o) => o.value === keep) ? keep : '';
+}
+
+async function refresh() {
+  if (!state.a) return;
+  try {
+    const started = performance.now();
+    const jobs = [fetchPicture(displayQuery(state.a)).then((p) => { state.pictures.a = p; })];
+    if (state.b) jobs.push(fetchPicture(displayQuery(state.b)).then((p) => { state.pictures.b = p; }));
+    if (state.b && $('compare').value === 'difference')
+      jobs.push(fetchPicture({...displayQuery(state.a), b: state.b, metric: $('metric').value}).then((p) => { state.pictures.difference = p; }));
+    await Promise.all(jobs);
+    showError('');
+    if (!state.fitted) { fit(); state.fitted = true; }
+    if (isRelight()) state.camera = await getJson('/api/camera', {node: state.a});
+    draw();
+    status(`${state.a}: ${state.pictures.a.width}x${state.pictures.a.height}, ${(performance.now() - started).toFixed(1)} ms`);
+  } catch (e) {
+    showError(e.message);
+  }
+}
+
+// Which picture is on screen where: the compare mode, flipped by F.
+function shownPictures() {
+  let mode = $('compare').value;
+  if (!state.b || !state.pictures.b) mode = 'a';
+  if (state.flipped && (mode === 'a' || mode === 'b')) mode = mode === 'a' ? 'b' : 'a';
+  return mode;
+}
+
+function draw() {
+  const canvas = $('canvas'), box = $('viewer').getBoundingClientRect();
+  if (canvas.width !== Math.floor(box.width) || canvas.height !== Math.floor(box.height)) {
+    canvas.width = Math.floor(box.width);
+    canvas.height = Math.floor(box.height);
+  }
+  const ctx = canvas.getContext('2d');
+  ctx.imageSmoothingEnabled = false;
+  ctx.fillStyle = '#111';
+  ctx.fillRect(0, 0, canvas.width, canvas.height);
+  const mode = shownPictures();
+  const main = mode === 'b' ? state.pictures.b : mode === 'difference' ? state.pictures.difference : state.pictures.a;
+  if (!main) return;
+  const w = main.width * state.zoom, h = main.height * state.zoom;
+  ctx.drawImage(main.canvas, state.panX, state.panY, w, h);
+  if (mode === 'wipe') {
+    const x = state.panX + w * state.wipe;
+    ctx.save();
+    ctx.beginPath();
+    ctx.rect(x, state.panY, w - (x - state.panX), h);
+    ctx.clip();
+    ctx.drawImage(state.pictures.b.canvas, state.panX, state.panY, w, h);
+    ctx.restore();
+    ctx.strokeStyle = '#fff';
+    ctx.beginPath();
+    ctx.moveTo(x, state.panY);
+    ctx.lineTo(x, state.panY + h);
+    ctx.stroke();
+  }
+  state.shown = main;
+  drawLights(ctx);
+  drawHistogram(main);
+  drawScale(main);
+  $('zoomValue').textContent = `${Math.round(state.zoom * 100)}%`;
+}
+
+function drawHistogram(p) {
+  const c = $('histogram'), ctx = c.getContext('2d');
+  const bins = [new Uint32Array(256), new Uint32Array(256), new Uint32Array(256)];
+  for (let i = 0; i < p.pixels.length; i += 4) { bins[0][p.pixels[i]]++; bins[1][p.pixels[i + 1]]++; bins[2][p.pixels[i + 2]]++; }
+  let peak = 1;
+  for (const b of bins) for (let i = 1; i < 255; ++i) peak = Math.max(peak, b[i]);
+  ctx.clearRect(0, 0, c.width, c.height);
+  ctx.globalCompositeOperation = 'lighter';
+  ['#f44', '#4f4', '#48f'].forEach((colour, k) => {
+    ctx.fillStyle = colour;
+    for (let i = 0; i < 256; ++i) {
+      const hgt = Math.min(1, bins[k][i] / peak) * c.height;
+      ctx.fillRect(i, c.height - hgt, 1, hgt);
+    }
+  });
+  ctx.globalCompositeOperation = 'source-over';
+  state.histogram = bins.map((b) => Array.from(b));
+}
+
+// The same ramp as viewer/display.cpp's rampColour.
+function ramp(t) {
+  const stops = [[0.05, 0.03, 0.35], [0.0, 0.6, 0.9], [0.1, 0.8, 0.2], [0.98, 0.85, 0.1], [0.85, 0.05, 0.05]];
+  t = Math.min(1, Math.max(0, t)) * 4;
+  const i = Math.min(3, Math.floor(t)), f = t - i;
+  return stops[i].map((s, c) => Math.round((s * (1 - f) + stops[i + 1][c] * f) * 255));
+}
+
+function drawScale(p) {
+  const ramped = p.mode === 'false' || p.mode === 'error';
+  $('scale').hidden = !ramped;
+  if (!ramped) return;
+  const c = $('scaleBar'), ctx = c.getContext('2d');
+  for (let x = 0; x < c.width; ++x) {
+    const [r, g, b] = ramp(x / (c.width - 1));
+    ctx.fillStyle = `rgb(${r},${g},${b})`;
+    ctx.fillRect(x, 0, 1, c.height);
+  }
+  $('scaleLow').textContent = p.low.toPrecision(4);
+  $('scaleHigh').textContent = p.high.toPrecision(4);
+  $('scaleMean').textContent = p.mode === 'error' ? `${$('metric').value} error: mean ${p.mean.toPrecision(6)}, max ${p.high.toPrecision(6)}` : '';
+}
+
+// ---- zoom, pan, probe ------------------------------------------------------------------------
+
+function fit() {
+  const p = state.pictures.a;
+  if (!p) return;
+  const box = $('viewer').getBoundingClientRect();
+  state.zoom = Math.min(box.width / p.width, box.height / p.height);
+  state.panX = (box.width - p.width * state.zoom) / 2;
+  state.panY = (box.height - p.height * state.zoom) / 2;
+  draw();
+}
+
+function zoomAt(factor, cx, cy) {
+  state.panX = cx - (cx - state.panX) * factor;
+  state.panY = cy - (cy - state.panY) * factor;
+  state.zoom *= factor;
+  draw();
+}
+
+function imagePixel(e) {
+  const r = $('canvas').getBoundingClientRect();
+  const sx = e.clientX - r.left, sy = e.clientY - r.top;
+  return {sx, sy, x: Math.floor((sx - state.panX) / state.zoom), y: Math.floor((sy - state.panY) / state.zoom)};
+}
+
+let probeSeq = 0;
+async function probe(x, y) {
+  const seq = ++probeSeq;
+  const n = shownNode(state.a);
+  const j = await getJson('/api/probe', {node: state.a, x, y});
+  if (seq !== probeSeq) return;
+  $('probeAt').textContent = `${x}, ${y}`;
+  const table = $('probe');
+  table.innerHTML = '';
+  for (const c of j.channels) {
+    const tr = table.insertRow();
+    tr.dataset.channel = c;
+    tr.insertCell().textContent = c;
+    // Nine significant digits print a float exactly enough to read it back.
+    tr.insertCell().textContent = j.values[c].toPrecision(9);
+  }
+  state.probe = j;
+  void n;
+}
+
+// ---- live relight: lights over the image -----------------------------------------------------
+
+function isRelight() { const n = shownNode(state.a); return !!n && n.op === 'relight'; }
+
+function lights() { return shownNode(state.a).params.lights; }
+
+function project(p) {
+  const c = state.camera;
+  const d = [p[0] - c.position[0], p[1] - c.position[1], p[2] - c.position[2]];
+  const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+  const z = dot(d, c.forward);
+  return {x: (dot(d, c.right) / (z * c.halfWidth) + 1) * 0.5 * c.width,
+          y: (1 - dot(d, c.up) / (z * c.halfHeight)) * 0.5 * c.height, z};
+}
+
+// The world point at film position (px, py) and depth z: CameraFrame::project inverted.
+function unproject(px, py, z) {
+  const c = state.camera;
+  const sx = (2 * px / c.width - 1) * c.halfWidth, sy = (1 - 2 * py / c.height) * c.halfHeight;
+  return [0, 1, 2].map((k) => c.position[k] + z * (c.forward[k] + sx * c.right[k] + sy * c.up[k]));
+}
+
+function drawLights(ctx) {
+  state.lightMarks = [];
+  if (!isRelight() || !state.camera || shownPictures() !== 'a') return;
+  lights().forEach((l, i) => {
+    if (!Array.isArray(l.from)) return;
+    const p = project(l.from);
+    if (!(p.z > 0)) return;
+    const sx = state.panX + p.x * state.zoom, sy = state.panY + p.y * state.zoom;
+    state.lightMarks.push({i, sx, sy, z: p.z});
+    ctx.strokeStyle = i === state.lightIndex ? '#ffd27a' : '#fff';
+    ctx.lineWidth = 2;
+    ctx.beginPath();
+    ctx.arc(sx, sy, 8, 0, 2 * Math.PI);
+    ctx.stroke();
+    ctx.fillStyle = '#fff';
+    ctx.fillText(l.name || `light ${i}`, sx + 11, sy + 4);
+  });
+}
+
+function showLights() {
+  const box = $('relight');
+  box.hidden = !(isRelight() && node(state.selected) === shownNode(state.a));
+  if (box.hidden) return;
+  const list = $('lightList');
+  list.innerHTML = '';
+  lights().forEach((l, i) => {
+    const div = document.createElement('div');
+    div.className = 'light';
+    const pick = document.createElement('input');
+    pick.type = 'radio';
+    pick.name = 'light';
+    pick.checked = i === state.lightIndex;
+    pick.addEventListener('change', () => { state.lightIndex = i; draw(); });
+    const intensity = document.createElement('input');
+    intensity.type = 'number';
+    intensity.step = 'any';
+    intensity.value = l.intensity ?? 1;
+    intensity.dataset.light = 'intensity';
+    intensity.addEventListener('change', () => editLight(i, {intensity: Number(intensity.value)}));
+    const colour = document.createElement('input');
+    colour.type = 'color';
+    const c = Array.isArray(l.color) ? l.color : [1, 1, 1];
+    colour.value = '#' + c.map((v) => Math.round(Math.min(1, Math.max(0, v)) * 255).toString(16).padStart(2, '0')).join('');
+    colour.addEventListener('input', () => {
+      const hex = colour.value;
+      editLight(i, {color: [1, 3, 5].map((k) => parseInt(hex.slice(k, k + 2), 16) / 255)});
+    });
+    div.append(pick, ` ${l.name || 'light ' + i} intensity `, intensity, ' colour ', colour);
+    list.append(div);
+  });
+}
+
+// Live edits go through one request at a time; a newer edit replaces a waiting one, so the
+// image follows the pointer without a queue building up behind it.
+function editLight(i, change, moveTime) {
+  const ls = JSON.parse(JSON.stringify(lights()));
+  Object.assign(ls[i], change);
+  shownNode(state.a).params.lights = ls;  // drawn at once; the server's answer follows
+  if (moveTime !== undefined) state.moves.push(moveTime);
+  state.pending = {node: shownNode(state.a).name, lights: ls};
+  pump();
+}
+
+async function pump() {
+  if (state.inFlight || !state.pending) return;
+  const job = state.pending;
+  state.pending = null;
+  state.inFlight = true;
+  const started = performance.now();
+  const covered = state.moves.splice(0);
+  try {
+    const t0 = performance.now();
+    const r = await postJson('/api/param', {node: job.node, param: 'lights', value: job.lights});
+    const t1 = performance.now();
+    state.version = r.version;
+    const p = await fetchPicture(displayQuery(state.a));
+    state.pictures.a = p;
+    const t2 = performance.now();
+    draw();
+    // The pixels are on screen once the frame they were drawn in is presented.
+    await new Promise((resolve) => requestAnimationFrame(() => resolve()));
+    const done = performance.now();
+    const n = ++state.frame;
+    performance.mark(`drawn-${n}`);
+    for (const t of covered) state.updates.push({latency: done - t, param: t1 - t0, image: t2 - t1, draw: done - t2, ...p.timing});
+    showError('');
+    void started;
+  } catch (e) {
+    showError(e.message);
+  } finally {
+    state.inFlight = false;
+    if (state.pending) pump();
+  }
+}
+
+// ---- events ----------------------------------------------------------------------------------
+
+function select(name) { state.selected = name; showParams(); }
+
+function setA(name) {
+  state.a = name;
+  $('nodeA').value = name;
+  markGraph();
+  fillLayers();
+  showLights();
+  refresh();
+}
+
+function setB(name) {
+  state.b = name;
+  $('nodeB').value = name;
+  markGraph();
+  refresh();
+}
+
+function bind() {
+  $('nodeA').addEventListener('change', () => { select($('nodeA').value); setA($('nodeA').value); });
+  $('nodeB').addEventListener('change', () => setB($('nodeB').value));
+  $('layer').addEventListener('change', () => { fillChannels(); refresh(); });
+  for (const id of ['channel', 'false', 'display', 'view', 'look', 'compare', 'metric']) $(id).addEventListener('change', refresh);
+  for (const id of ['exposure', 'gamma']) {
+    $(id).addEventListener('input', () => { $(id + 'Value').textContent = $(id).value; });
+    $(id).addEventListener('change', refresh);
+  }
+  $('display').addEventListener('change', fillViews);
+  $('flip').addEventListener('click', () => { state.flipped = !state.flipped; draw(); });
+  document.addEventListener('keydown', (e) => { if (e.key === 'f' && e.target.tagName !== 'INPUT' && e.target.tagName !== 'TEXTAREA') { state.flipped = !state.flipped; draw(); } });
+  $('fit').addEventListener('click', fit);
+  $('one').addEventListener('click', () => {
+    const p = state.pictures.a, box = $('viewer').getBoundingClientRect();
+    state.zoom = 1;
+    state.panX = Math.round((box.width - p.width) / 2);
+    state.panY = Math.round((box.height - p.height) / 2);
+    draw();
+  });
+  $('zoomIn').addEventListener('click', () => zoomAt(2, $('canvas').width / 2, $('canvas').height / 2));
+  $('zoomOut').addEventListener('click', () => zoomAt(0.5, $('canvas').width / 2, $('canvas').height / 2));
+  $('canvas').addEventListener('wheel', (e) => { e.preventDefault(); const p = imagePixel(e); zoomAt(e.deltaY < 0 ? 1.25 : 0.8, p.sx, p.sy); });
+  $('save').addEventListener('click', async () => {
+    try {
+      const r = await postJson('/api/save', {file: $('savePath').value});
+      $('saved').textContent = `saved ${r.file}`;
+      showError('');
+    } catch (e) { showError(e.message); }
+  });
+  const canvas = $('canvas');
+  canvas.addEventListener('pointerdown', async (e) => {
+    const p = imagePixel(e);
+    if (shownPictures() === 'wipe') { state.drag = {wipe: true}; return; }
+    if (!isRelight() || !state.camera) { state.drag = {pan: true, x: e.clientX, y: e.clientY}; return; }
+    const hit = (state.lightMarks || []).find((m) => Math.hypot(m.sx - p.sx, m.sy - p.sy) < 10);
+    if (hit) {
+      state.lightIndex = hit.i;
+      state.drag = {light: hit.i, z: hit.z};
+      canvas.setPointerCapture(e.pointerId);
+    } else if (e.shiftKey) {
+      await placeLight(p.x, p.y);
+    } else {
+      state.drag = {pan: true, x: e.clientX, y: e.clientY};
+    }
+  });
+  canvas.addEventListener('pointermove', (e) => {
+    const p = imagePixel(e);
+    const d = state.drag;
+    if (d && d.light !== undefined) {
+      const t = performance.now();
+      performance.mark(`move-${state.moves.length}`);
+      editLight(d.light, {from: unproject((p.sx - state.panX) / state.zoom, (p.sy - state.panY) / state.zoom, d.z)}, t);
+      draw();
+      return;
+    }
+    if (d && d.pan) {
+      state.panX += e.clientX - d.x;
+      state.panY += e.clientY - d.y;
+      d.x = e.clientX;
+      d.y = e.clientY;
+      draw();
+      return;
+    }
+    if (d && d.wipe) {
+      state.wipe = Math.min(1, Math.max(0, (p.sx - state.panX) / (state.pictures.a.width * state.zoom)));
+      draw();
+      return;
+    }
+    const a = state.pictures.a;
+    if (a && p.x >= 0 && p.y >= 0 && p.x < a.width && p.y < a.height) probe(p.x, p.y).catch((err) => showError(err.message));
+  });
+  const end = () => {
+    const wasLight = state.drag && state.drag.light !== undefined;
+    state.drag = null;
+    if (wasLight) showLights();
+  };
+  canvas.addEventListener('pointerup', end);
+  canvas.addEventListener('pointercancel', end);
+  window.addEventListener('resize', draw);
+}
+
+// Shift-click: the light goes to the surface's P, d along its N (read from the relight's inputs).
+async function placeLight(x, y) {
+  const n = shownNode(state.a);
+  const ref = (slot) => n.inputs.find((i) => i.slot === slot);
+  const P = ref('P'), N = ref('N');
+  if (!P || !N) return;
+  const read = async (r) => {
+    const j = await getJson('/api/probe', {node: r.node, x, y});
+    const prefix = r.layer ? r.layer + '.' : '';
+    return ['X', 'Y', 'Z'].map((c) => j.values[prefix + c]);
+  };
+  const [p, nn] = await Promise.all([read(P), read(N)]);
+  const d = Number($('placeDistance').value);
+  editLight(state.lightIndex, {from: p.map((v, k) => v + nn[k] * d)});
+}
+
+async function fillDisplays() {
+  const d = await getJson('/api/display');
+  state.displays = d;
+  for (const name of d.displays) $('display').add(new Option(name, name));
+  $('display').value = d.default;
+  $('look').add(new Option('(none)', ''));
+  for (const l of d.looks) $('look').add(new Option(l, l));
+  fillViews();
+}
+
+function fillViews() {
+  const sel = $('view');
+  sel.innerHTML = '';
+  for (const v of state.displays.views[$('display').value] || []) sel.add(new Option(v, v));
+}
+
+// Another page (or a script) may edit the graph: follow the server's version.
+async function follow() {
+  try {
+    const v = await getJson('/api/version');
+    if (v.version !== state.version && !state.inFlight && !state.drag) {
+      state.version = v.version;
+      await loadGraph();
+      showParams();
+      await refresh();
+    }
+  } catch (e) { /* the server is gone; keep what is shown */ }
+  setTimeout(follow, 400);
+}
+
+async function main() {
+  bind();
+  const specs = await getJson('/api/nodes');
+  for (const s of specs) state.specs[s.name] = s;
+  await fillDisplays();
+  await loadGraph();
+  document.body.dataset.ready = '1';
+  follow();
+}
+
+main().catch((e) => showError(e.message));
