@@ -92,7 +92,7 @@ function widgetFor(spec, value, onChange) {
   const t = spec.type;
   let el;
   const send = (v) => onChange(v);
-  if (t === 'number' || t === 'integer' || t === 'optional number') {
+  if (t === 'number' || t === 'integer' || t === 'number (optional)') {
     el = document.createElement('input');
     el.type = 'number';
     el.step = t === 'integer' ? '1' : 'any';
@@ -108,7 +108,7 @@ function widgetFor(spec, value, onChange) {
     for (const c of spec.choices) el.add(new Option(c, c));
     el.value = value;
     el.addEventListener('change', () => send(el.value));
-  } else if (t === 'colour') {
+  } else if (t === 'color') {
     el = document.createElement('span');
     const rgb = Array.isArray(value) ? value : [value, value, value];
     const inputs = rgb.map((v, i) => {
@@ -206,7 +206,7 @@ async function fetchPicture(params) {
   canvas.height = height;
   canvas.getContext('2d').putImageData(new ImageData(pixels, width, height), 0, 0);
   return {
-    canvas, width, height, pixels, node: params.node, version: Number(h('X-Prism-Version')),
+    canvas, width, height, pixels, node: params.node, query: params, version: Number(h('X-Prism-Version')),
     mode: h('X-Prism-Mode'), low: Number(h('X-Prism-Low')), high: Number(h('X-Prism-High')), mean: Number(h('X-Prism-Mean')),
     timing: {fetch: t1 - t0, evaluate: Number(h('X-Prism-Evaluate-Ms')), display: Number(h('X-Prism-Display-Ms')),
              encode: Number(h('X-Prism-Encode-Ms')), bytes: buffer.byteLength, put: performance.now() - t1},

@@ -1,0 +1,86 @@
+// What every browser test shares: a real `prism view` process and Debian's Chromium, headless,
+// driven by puppeteer-core. One browser per test file; pages are cheap.
+'use strict';
+const {spawn, execFileSync} = require('child_process');
+const fs = require('fs');
+const os = require('os');
+const path = require('path');
+
+let puppeteer;
+try {
+  puppeteer = require('puppeteer-core');
+} catch (e) {
+  throw new Error('puppeteer-core is not installed: run `npm ci` in tests/browser (scripts/test.sh does)');
+}
+
+const prism = process.env.PRISM_BINARY || path.resolve(__dirname, '../../build/cli/prism');
+const sourceDir = process.env.PRISM_SOURCE_DIR || path.resolve(__dirname, '../..');
+const chromium = process.env.CHROMIUM || '/usr/bin/chromium';
+
+function tempDir(name) {
+  return fs.mkdtempSync(path.join(os.tmpdir(), `prism-view-${name}-`));
+}
+
+// Starts `prism view ARGS` and resolves with {url, port, token, process} once it printed its URL.
+function startView(args, options = {}) {
+  return new Promise((resolve, reject) => {
+    const child = spawn(prism, ['view', ...args], {cwd: options.cwd || sourceDir, stdio: ['ignore', 'pipe', 'pipe']});
+    let out = '', err = '';
+    child.stdout.on('data', (d) => {
+      out += d;
+      const m = out.match(/(http:\/\/127\.0\.0\.1:(\d+)\/\?token=([0-9a-f]+))/);
+      if (m) resolve({url: m[1], port: Number(m[2]), token: m[3], process: child, stderr: () => err});
+    });
+    child.stderr.on('data', (d) => { err += d; });
+    child.on('exit', (code) => reject(new Error(`prism view exited ${code}: ${err}`)));
+  });
+}
+
+function stopView(view) {
+  return new Promise((resolve) => {
+    if (view.process.exitCode !== null) return resolve(view.process.exitCode);
+    view.process.removeAllListeners('exit');
+    view.process.on('exit', (code, signal) => resolve(code ?? signal));
+    view.process.kill('SIGINT');
+  });
+}
+
+async function launch() {
+  return puppeteer.launch({
+    executablePath: chromium,
+    headless: true,
+    // --no-sandbox: the suite runs as root in CI, where Chromium's sandbox refuses to start.
+    args: ['--no-sandbox', '--disable-gpu', '--window-size=1400,900'],
+    defaultViewport: {width: 1400, height: 900},
+  });
+}
+
+async function openPage(browser, url) {
+  const page = await browser.newPage();
+  page.on('pageerror', (e) => console.error('page error:', e.message));
+  await page.goto(url);
+  await page.waitForSelector('body[data-ready="1"]', {timeout: 30000});
+  return page;
+}
+
+// Resolves when the page has nothing in flight and its picture is of `node` at >= `version`.
+async function waitForPicture(page, node, version = 0) {
+  await page.waitForFunction(
+    (n, v) => {
+      const s = window.prismView, a = s.pictures.a;
+      return a && a.node === n && a.version >= v && !s.inFlight && !s.pending;
+    },
+    {timeout: 60000, polling: 100}, node, version);
+}
+
+async function clickNode(page, name) {
+  await page.evaluate((n) => {
+    document.querySelector(`#graph g.node[data-node="${n}"]`).dispatchEvent(new MouseEvent('click', {bubbles: true}));
+  }, name);
+}
+
+function run(args, options = {}) {
+  return execFileSync(prism, args, {cwd: options.cwd || sourceDir, encoding: 'utf8', stdio: ['ignore', 'pipe', 'pipe']});
+}
+
+module.exports = {startView, stopView, launch, openPage, waitForPicture, clickNode, run, tempDir, sourceDir, prism};
