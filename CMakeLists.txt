@@ -47,6 +47,8 @@ pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO)
 pkg_check_modules(MUPARSER REQUIRED IMPORTED_TARGET muparser)
 # EXR zip chunks are (de)compressed with libdeflate, not zlib (core/exr_zip.h says why).
 pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
+# prism view's HTTP server (viewer/); Debian builds cpp-httplib as a library with a pkg-config file.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 find_package(embree 3 CONFIG REQUIRED)
 find_package(glm CONFIG REQUIRED)
 find_package(nlohmann_json CONFIG REQUIRED)

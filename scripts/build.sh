@@ -5,3 +5,5 @@ cd "$(dirname "$0")/.."
 jobs="${PRISM_JOBS:-$(nproc)}"
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build build -j"$jobs"
+
+bash scripts/npm-deps.sh

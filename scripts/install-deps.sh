@@ -11,6 +11,7 @@ packages=(
   libgtest-dev libbenchmark-dev
   gnuplot-nox
   slurm-wlm munge
+  libcpp-httplib-dev graphviz chromium nodejs
 )
 
 missing=()
@@ -28,4 +29,14 @@ if [ ${#missing[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 else
   echo "install-deps: all packages present" >&2
+fi
+
+# npm for prism view's browser tests (tests/browser). Debian packages it apart from nodejs; a
+# nodejs from elsewhere (NodeSource) brings its own npm and conflicts with Debian's package.
+if ! command -v npm >/dev/null 2>&1; then
+  echo "install-deps: installing npm" >&2
+  SUDO=""
+  [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends npm
 fi

@@ -12,6 +12,7 @@ if [ "${1:-}" = "--sanitize" ]; then
   # RelWithDebInfo: reports with file and line, at a speed the suite can still be run at.
   cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPRISM_SANITIZE=ON -DPRISM_BUILD_BENCH=OFF >/dev/null
   cmake --build build-sanitize -j"$jobs"
+  bash scripts/npm-deps.sh
   cd build-sanitize
   # ASAN_OPTIONS is per test program (tests/CMakeLists.txt); UBSan's stack traces are for all.
   export UBSAN_OPTIONS="print_stacktrace=1"

@@ -38,9 +38,23 @@ foreach(src ${PRISM_TEST_SOURCES})
                        ${PRISM_TEST_PROPERTIES})
 endforeach()
 target_link_libraries(test_regressions PRIVATE prism_fuzz_targets)
+target_link_libraries(test_view PRIVATE prism_viewer PkgConfig::HTTPLIB)
 
 # Compositing ops without the renderer: this program links prism_nodes alone, so it stops
 # linking the day a compositing op needs the renderer (or Embree).
 add_executable(test_compositing_alone standalone/test_compositing_alone.cpp)
 target_link_libraries(test_compositing_alone PRIVATE prism_nodes GTest::gtest_main)
 gtest_discover_tests(test_compositing_alone WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60)
+
+# prism view in a real browser (tests/browser/*.test.js, node's test runner): Debian's chromium,
+# headless, driven by puppeteer-core from npm, pinned by tests/browser/package-lock.json and
+# installed by scripts/build.sh (npm ci). Each file starts one `prism view` and one browser.
+find_program(PRISM_NODE node REQUIRED)
+file(GLOB PRISM_BROWSER_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/browser/*.test.js)
+foreach(js ${PRISM_BROWSER_TESTS})
+  get_filename_component(name ${js} NAME)
+  string(REPLACE ".test.js" "" name ${name})
+  add_test(NAME browser_${name} COMMAND ${PRISM_NODE} --test ${js} WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/browser)
+  set_tests_properties(browser_${name} PROPERTIES TIMEOUT 300
+    ENVIRONMENT "PRISM_BINARY=$<TARGET_FILE:prism>;PRISM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endforeach()

@@ -1,7 +1,6 @@
 # prism view: the graph and a float viewer in the browser (docs/view.md). cpp-httplib is Debian's
-# libcpp-httplib-dev (its compiled library, through pkg-config); the page is viewer/web, served
+# libcpp-httplib-dev (its compiled library, through pkg-config in the top CMakeLists); the page is viewer/web, served
 # from the source tree.
-pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 add_library(prism_viewer STATIC session.cpp display.cpp server.cpp)
 target_include_directories(prism_viewer PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(prism_viewer PUBLIC prism_core PRIVATE PkgConfig::HTTPLIB PkgConfig::DEFLATE Threads::Threads)

@@ -1,0 +1,81 @@
+// Live relight in prism view: drag graphs/relight.json's key light over the image, save, and
+// `prism run` the saved graph: its preview equals the last image the page showed.
+'use strict';
+const test = require('node:test');
+const assert = require('node:assert');
+const fs = require('fs');
+const path = require('path');
+const h = require('./harness');
+
+// Small and 1 spp: the test is about the viewer, not the render.
+const sets = ['--set', 'passes.width=160', '--set', 'passes.height=120', '--set', 'passes.spp=1'];
+
+async function pngPixels(page, file) {
+  const data = fs.readFileSync(file).toString('base64');
+  return page.evaluate(async (b64) => {
+    const img = new Image();
+    img.src = `data:image/png;base64,${b64}`;
+    await img.decode();
+    const c = document.createElement('canvas');
+    c.width = img.width;
+    c.height = img.height;
+    const ctx = c.getContext('2d');
+    ctx.drawImage(img, 0, 0);
+    return {width: img.width, height: img.height, pixels: Array.from(ctx.getImageData(0, 0, img.width, img.height).data)};
+  }, data);
+}
+
+test('drag the key light, save, prism run: the same picture within 1/255', async () => {
+  const dir = h.tempDir('relight');
+  const view = await h.startView([path.join(h.sourceDir, 'graphs/relight.json'), ...sets, '--out-dir', dir]);
+  const browser = await h.launch();
+  try {
+    const page = await h.openPage(browser, view.url);
+    await h.clickNode(page, 'relit');
+    await h.waitForPicture(page, 'relit');
+    await page.select('#layer', 'beauty');
+    await page.waitForFunction(() => window.prismView.pictures.a.query.layer === 'beauty', {polling: 100});
+    await page.click('#one');
+    await page.waitForFunction(() => (window.prismView.lightMarks || []).length === 1, {polling: 100});
+    const start = await page.evaluate(() => {
+      const r = document.getElementById('canvas').getBoundingClientRect(), m = window.prismView.lightMarks[0];
+      return {x: r.left + m.sx, y: r.top + m.sy, from: window.prismView.graph.nodes.find((n) => n.name === 'relit').params.lights[0].from};
+    });
+    const first = await page.evaluate(() => Array.from(window.prismView.shown.pixels));
+
+    await page.mouse.move(start.x, start.y);
+    await page.mouse.down();
+    for (let k = 1; k <= 12; ++k) await page.mouse.move(start.x - 4 * k, start.y + 2 * k);
+    await page.mouse.up();
+    await h.waitForPicture(page, 'relit');
+    const moved = await page.evaluate(() => window.prismView.graph.nodes.find((n) => n.name === 'relit').params.lights[0].from);
+    assert.notDeepStrictEqual(moved, start.from, 'the drag moved the light');
+    const last = await page.evaluate(() => {
+      const s = window.prismView, p = s.shown;
+      return {version: p.version, serverVersion: s.version, width: p.width, height: p.height,
+              pixels: Array.from(p.canvas.getContext('2d').getImageData(0, 0, p.width, p.height).data)};
+    });
+    assert.strictEqual(last.version, last.serverVersion, 'the last picture is of the last edit');
+    assert.notDeepStrictEqual(last.pixels, first, 'the picture followed the light');
+
+    const saved = path.join(dir, 'saved.json');
+    await page.$eval('#savePath', (el, f) => { el.value = f; }, saved);
+    await page.click('#save');
+    await page.waitForFunction(() => document.getElementById('saved').textContent.startsWith('saved'), {polling: 100});
+    const json = JSON.parse(fs.readFileSync(saved, 'utf8'));
+    assert.deepStrictEqual(json.nodes.relit.lights[0].from, moved);
+
+    const runDir = path.join(dir, 'run');
+    h.run(['run', saved, '--out-dir', runDir, '--quiet']);
+    const png = await pngPixels(page, path.join(runDir, 'relit.png'));
+    assert.strictEqual(png.width, last.width);
+    assert.strictEqual(png.height, last.height);
+    let worst = 0;
+    for (let i = 0; i < png.pixels.length; ++i) if (i % 4 !== 3) worst = Math.max(worst, Math.abs(png.pixels[i] - last.pixels[i]));
+    assert.ok(worst <= 1, `largest difference ${worst}/255`);
+  } finally {
+    await browser.close();
+    await h.stopView(view);
+    fs.rmSync(dir, {recursive: true, force: true});
+  }
+});

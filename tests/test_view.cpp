@@ -1,0 +1,172 @@
+// prism view's server-side pieces: the session's cache by node hash (an edit recomputes only the
+// nodes downstream of it), validation that keeps the last good graph, saving, and the token
+// check of a real server on loopback. The page itself is tested in a browser (tests/browser).
+#include "core/image_io.h"
+#include "nodes/nodes.h"
+#include "tests/support.h"
+#include "viewer/display.h"
+#include "viewer/server.h"
+#include "viewer/session.h"
+
+#include <gtest/gtest.h>
+#include <httplib.h>
+
+#include <filesystem>
+#include <thread>
+
+namespace fs = std::filesystem;
+using prism::test::errorOf;
+using prism::test::scratchDir;
+using prism::test::writeText;
+
+namespace {
+
+// plate -> a -> b, and plate -> c: an edit of a must recompute a and b, never plate or c.
+std::string makeGraph(const std::string& dir) {
+  prism::Image plate(8, 4);
+  std::vector<float> r(32), g(32), b(32);
+  for (int i = 0; i < 32; ++i) r[i] = 0.01f * float(i), g[i] = 0.5f, b[i] = 1.0f - 0.02f * float(i);
+  plate.addChannel("R", r);
+  plate.addChannel("G", g);
+  plate.addChannel("B", b);
+  prism::writeExr(plate, dir + "/plate.exr");
+  writeText(dir + "/graph.json", R"({"prism_graph": 1, "nodes": {
+    "plate": {"op": "read", "file": "plate.exr"},
+    "a": {"op": "grade", "input": "plate", "gain": 2},
+    "b": {"op": "grade", "input": "a", "offset": 0.5},
+    "c": {"op": "grade", "input": "plate", "gain": 3},
+    "out": {"op": "write", "input": "b", "file": "b.exr"}}})");
+  return dir + "/graph.json";
+}
+
+int count(const prism::view::Session& s, const std::string& node) {
+  const auto counts = s.computeCounts();
+  auto it = counts.find(node);
+  return it == counts.end() ? 0 : it->second;
+}
+
+}  // namespace
+
+TEST(ViewSession, AnEditRecomputesOnlyTheNodesWhoseHashChanged) {
+  const std::string dir = scratchDir();
+  prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {}, dir);
+  const float before = prism::test::at(*s.image("b"), "R", 5, 1);
+  EXPECT_FLOAT_EQ(before, 0.01f * 13 * 2 + 0.5f);
+  EXPECT_EQ(count(s, "plate"), 1);
+  EXPECT_EQ(count(s, "a"), 1);
+  EXPECT_EQ(count(s, "b"), 1);
+  s.image("b");
+  s.image("out");  // a write shows its input's picture, computing nothing more and writing nothing
+  EXPECT_EQ(count(s, "b"), 1);
+  EXPECT_FALSE(fs::exists(dir + "/b.exr"));
+
+  s.setParam("b", "offset", 0.25);
+  EXPECT_FLOAT_EQ(prism::test::at(*s.image("b"), "R", 5, 1), 0.01f * 13 * 2 + 0.25f);
+  EXPECT_EQ(count(s, "plate"), 1);
+  EXPECT_EQ(count(s, "a"), 1);
+  EXPECT_EQ(count(s, "b"), 2);
+
+  s.image("c");
+  s.setParam("a", "gain", 4);
+  EXPECT_FLOAT_EQ(prism::test::at(*s.image("b"), "R", 5, 1), 0.01f * 13 * 4 + 0.25f);
+  s.image("c");
+  EXPECT_EQ(count(s, "plate"), 1);
+  EXPECT_EQ(count(s, "a"), 2);
+  EXPECT_EQ(count(s, "b"), 3);
+  EXPECT_EQ(count(s, "c"), 1);
+
+  // Setting a value back to one cached under the current graph's hashes computes nothing.
+  s.setParam("c", "gain", 3);
+  s.image("c");
+  EXPECT_EQ(count(s, "c"), 1);
+}
+
+TEST(ViewSession, AnInvalidValueIsRefusedNamingNodeAndParameterAndKeepsTheGraph) {
+  const std::string dir = scratchDir();
+  prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {}, dir);
+  const auto image = s.image("b");
+  const auto version = s.version();
+  const std::string message = errorOf([&] { s.setParam("a", "gamma", -1); });
+  EXPECT_NE(message.find("node 'a'"), std::string::npos) << message;
+  EXPECT_NE(message.find("gamma"), std::string::npos) << message;
+  EXPECT_NE(errorOf([&] { s.setParam("nope", "gain", 1); }).find("no node 'nope'"), std::string::npos);
+  EXPECT_EQ(s.version(), version);
+  EXPECT_EQ(s.image("b"), image);  // the same result object: nothing recomputed
+  EXPECT_EQ(s.document()["nodes"]["a"]["gain"], 2);
+}
+
+TEST(ViewSession, SaveIsAtomicRewritesInputPathsAndRefusesInputsAndImages) {
+  const std::string dir = scratchDir();
+  prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {"c.gain=5"}, dir);
+  s.setParam("a", "gain", 7);
+  EXPECT_NE(errorOf([&] { s.save(dir + "/plate.exr"); }).find("not over an image"), std::string::npos);
+  EXPECT_NE(errorOf([&] { s.save(dir + "/other.png"); }).find("not over an image"), std::string::npos);
+  fs::create_directories(dir + "/elsewhere");
+  const std::string saved = s.save(dir + "/elsewhere/edited.json");
+  const nlohmann::json j = nlohmann::json::parse(prism::test::readText(saved));
+  EXPECT_EQ(j["nodes"]["a"]["gain"], 7);
+  EXPECT_EQ(j["nodes"]["c"]["gain"], 5);  // --set values are part of what is saved
+  EXPECT_EQ(j["nodes"]["plate"]["file"], "../plate.exr");
+  for (const auto& e : fs::directory_iterator(dir + "/elsewhere"))
+    EXPECT_EQ(e.path().filename(), "edited.json");  // no temporary left behind
+  prism::view::Session reloaded(saved, prism::nodes::builtinOps(), {}, dir);
+  EXPECT_FLOAT_EQ(prism::test::at(*reloaded.image("a"), "R", 5, 1), 0.01f * 13 * 7);
+}
+
+TEST(ViewToken, MatchesOnlyTheWholeToken) {
+  const std::string t = prism::view::newToken();
+  EXPECT_EQ(t.size(), 32u);
+  EXPECT_EQ(t.find_first_not_of("0123456789abcdef"), std::string::npos);
+  EXPECT_NE(t, prism::view::newToken());
+  EXPECT_TRUE(prism::view::tokenMatches(t, t));
+  EXPECT_FALSE(prism::view::tokenMatches(t, t.substr(0, 31)));
+  EXPECT_FALSE(prism::view::tokenMatches(t, t + "0"));
+  EXPECT_FALSE(prism::view::tokenMatches(t, ""));
+  EXPECT_FALSE(prism::view::tokenMatches("", ""));
+  std::string flipped = t;
+  flipped[31] = flipped[31] == '0' ? '1' : '0';
+  EXPECT_FALSE(prism::view::tokenMatches(t, flipped));
+}
+
+TEST(ViewServer, EveryRequestNeedsTheToken) {
+  const std::string dir = scratchDir();
+  prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {}, dir);
+  prism::view::Server server(s, PRISM_VIEWER_WEB_DIR);
+  const int port = server.bind(0);
+  std::thread serving([&] { server.run(); });
+  httplib::Client client("127.0.0.1", port);
+  const std::string token = server.token();
+  for (const char* path : {"/", "/app.js", "/api/graph", "/api/nodes", "/api/image?node=b", "/api/probe?node=b&x=0&y=0"}) {
+    auto res = client.Get(path);
+    ASSERT_TRUE(res) << path;
+    EXPECT_EQ(res->status, 403) << path;
+  }
+  EXPECT_EQ(client.Post("/api/param", R"({"node": "a", "param": "gain", "value": 9})", "application/json")->status, 403);
+  EXPECT_EQ(s.document()["nodes"]["a"]["gain"], 2);  // refused before anything changed
+  EXPECT_EQ(client.Get(("/api/graph?token=" + token.substr(1)).c_str())->status, 403);
+  EXPECT_EQ(client.Get(("/api/graph?token=" + token).c_str())->status, 200);
+  EXPECT_EQ(client.Get("/api/graph", {{"X-Prism-Token", token}})->status, 200);
+  auto image = client.Get(("/api/image?node=b&token=" + token).c_str());
+  ASSERT_EQ(image->status, 200);
+  EXPECT_EQ(image->body.size(), 8u * 4u * 4u);
+  EXPECT_EQ(client.Get(("/api/image?node=b&gamma=0&token=" + token).c_str())->status, 400);
+  server.stop();
+  serving.join();
+}
+
+TEST(ViewDisplay, PngRoundTripsThroughOpenImageIO) {
+  // The PNG transport is written by hand on libdeflate; OpenImageIO must read back its pixels.
+  prism::view::Picture p;
+  p.width = 5;
+  p.height = 3;
+  for (int i = 0; i < 15; ++i) p.rgba.insert(p.rgba.end(), {uint8_t(i * 17), uint8_t(255 - i), uint8_t(i * 3), 255});
+  const std::string file = scratchDir() + "/p.png";
+  const auto png = prism::view::encodePng(p);
+  writeText(file, std::string(png.begin(), png.end()));
+  const prism::Image back = prism::readImage(file);
+  ASSERT_EQ(back.width(), 5);
+  for (int i = 0; i < 15; ++i) {
+    EXPECT_NEAR(prism::test::at(back, "R", i % 5, i / 5), float(i * 17) / 255.0f, 1e-6) << i;
+    EXPECT_NEAR(prism::test::at(back, "G", i % 5, i / 5), float(255 - i) / 255.0f, 1e-6) << i;
+  }
+}
