@@ -50,7 +50,14 @@ std::string ocioConfigPath() {
 
 void applyDisplayTransform(float* rgb, int width, int height) { applyDisplayTransform(rgb, width, height, {}); }
 
-void applyDisplayTransform(float* rgb, int width, int height, const DisplayView& choice) {
+namespace {
+
+struct DisplayProcessor {
+  OCIO::ConstCPUProcessorRcPtr cpu;
+  bool crosstalk = true;
+};
+
+DisplayProcessor displayProcessor(const DisplayView& choice) {
   auto cfg = config();
   const char* display = choice.display.empty() ? cfg->getDefaultDisplay() : choice.display.c_str();
   bool knownDisplay = false;
@@ -62,24 +69,33 @@ void applyDisplayTransform(float* rgb, int width, int height, const DisplayView&
   if (!knownView) throw Error("view '" + choice.view + "' is not a view of display '" + display + "' in " + ocioConfigPath());
   if (!choice.look.empty() && !cfg->getLook(choice.look.c_str()))
     throw Error("look '" + choice.look + "' is not in " + ocioConfigPath());
-  OCIO::ConstCPUProcessorRcPtr cpu;
   try {
     auto transform = OCIO::DisplayViewTransform::Create();
     transform->setSrc(OCIO::ROLE_SCENE_LINEAR);
     transform->setDisplay(display);
     transform->setView(view);
+    OCIO::ConstProcessorRcPtr processor;
     if (choice.look.empty()) {
-      cpu = cfg->getProcessor(transform)->getDefaultCPUProcessor();
+      processor = cfg->getProcessor(transform);
     } else {
       auto vt = OCIO::LegacyViewingPipeline::Create();
       vt->setDisplayViewTransform(transform);
       vt->setLooksOverrideEnabled(true);
       vt->setLooksOverride(choice.look.c_str());
-      cpu = vt->getProcessor(cfg)->getDefaultCPUProcessor();
+      processor = vt->getProcessor(cfg);
     }
+    return {processor->getDefaultCPUProcessor(), processor->hasChannelCrosstalk()};
   } catch (const OCIO::Exception& e) {
     throw Error(ocioConfigPath() + ": display transform failed: " + e.what());
   }
+}
+
+}  // namespace
+
+bool displayTransformIsPerChannel(const DisplayView& choice) { return !displayProcessor(choice).crosstalk; }
+
+void applyDisplayTransform(float* rgb, int width, int height, const DisplayView& choice) {
+  const OCIO::ConstCPUProcessorRcPtr cpu = displayProcessor(choice).cpu;
   // Row bands: the transform is per pixel, so bands give the same values as one call.
   tbb::parallel_for(tbb::blocked_range<int>(0, height, 16), [&](const tbb::blocked_range<int>& r) {
     float* band = rgb + size_t(r.begin()) * size_t(width) * 3;

@@ -23,6 +23,10 @@ struct DisplayView {
 // parallel; unknown names are reported with the config's list.
 void applyDisplayTransform(float* rgb, int width, int height, const DisplayView& choice);
 
+// True where each output channel depends on its own input channel alone (no matrix, no look
+// that mixes channels): prism view then maps floats to 8 bits through per-channel thresholds.
+bool displayTransformIsPerChannel(const DisplayView& choice);
+
 // What the config offers: its displays, each display's views, and its looks.
 struct DisplayChoices {
   std::vector<std::string> displays, looks;

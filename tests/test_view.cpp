@@ -12,6 +12,7 @@
 #include <httplib.h>
 
 #include <filesystem>
+#include <limits>
 #include <thread>
 
 namespace fs = std::filesystem;
@@ -169,4 +170,32 @@ TEST(ViewDisplay, PngRoundTripsThroughOpenImageIO) {
     EXPECT_NEAR(prism::test::at(back, "R", i % 5, i / 5), float(i * 17) / 255.0f, 1e-6) << i;
     EXPECT_NEAR(prism::test::at(back, "G", i % 5, i / 5), float(255 - i) / 255.0f, 1e-6) << i;
   }
+}
+
+TEST(ViewDisplay, ThresholdsGiveTheBytesOfTheTransformItself) {
+  // Every float class a picture may hold: tiny, negative, over 1, huge, the infinities and NaN,
+  // and a dense ramp where the 8-bit levels change.
+  std::vector<float> v = {0.0f, -0.0f, 1e-30f, -1e-30f, -2.0f, 0.0031308f, 0.5f, 1.0f, 1.0000001f, 7.5f, 3e38f,
+                          HUGE_VALF, -HUGE_VALF, std::numeric_limits<float>::quiet_NaN()};
+  for (int i = 0; i < 20000; ++i) v.push_back(-0.1f + 1.3f * float(i) / 19999.0f);
+  prism::Image image(int(v.size()), 1);
+  std::vector<float> g(v.rbegin(), v.rend()), b(v.size(), 0.18f);
+  image.addChannel("R", v);
+  image.addChannel("G", g);
+  image.addChannel("B", b);
+  for (float exposure : {0.0f, 1.5f, -3.0f})
+    for (float gamma : {1.0f, 2.2f}) {
+      prism::view::DisplayOptions o;
+      o.exposure = exposure;
+      o.gamma = gamma;
+      for (const std::string view : {"", "Raw"}) {
+        o.displayView.view = view;
+        EXPECT_TRUE(prism::view::usesThresholds(o)) << "the shipped config's sRGB and Raw views are per channel";
+        const auto fast = prism::view::renderPicture(image, o), exact = prism::view::renderPictureExactly(image, o);
+        ASSERT_EQ(fast.rgba.size(), exact.rgba.size());
+        size_t differ = 0;
+        for (size_t i = 0; i < fast.rgba.size(); ++i) differ += fast.rgba[i] != exact.rgba[i];
+        EXPECT_EQ(differ, 0u) << "exposure " << exposure << " gamma " << gamma << " view '" << view << "'";
+      }
+    }
 }

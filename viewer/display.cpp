@@ -3,10 +3,17 @@
 #include "core/error.h"
 
 #include <libdeflate.h>
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstring>
+#include <limits>
+#include <map>
+#include <memory>
+#include <mutex>
 
 namespace prism::view {
 
@@ -51,28 +58,158 @@ void ramped(const std::vector<float>& v, double lo, double hi, Picture& p) {
   }
 }
 
-// Linear RGB planes through exposure, the display transform and gamma, into 8-bit RGBA.
-void displayed(const float* r, const float* g, const float* b, const DisplayOptions& o, Picture& p) {
-  const size_t n = size_t(p.width) * size_t(p.height);
-  std::vector<float> rgb(n * 3);
+// The exact path: packed RGB through exposure, the display transform (clamped, NaN to 0, as for
+// previews) and gamma, to 8 bits. Every picture's bytes come from here, directly or through the
+// thresholds below, which are found by running this on probe values.
+void exactLevels(std::vector<float>& rgb, int width, int height, const DisplayOptions& o, uint8_t* out, size_t stride) {
   const float gain = std::exp2(o.exposure);
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1 << 14), [&](const tbb::blocked_range<size_t>& range) {
-    for (size_t i = range.begin(); i < range.end(); ++i) {
-      rgb[i * 3 + 0] = r[i] * gain;
-      rgb[i * 3 + 1] = g[i] * gain;
-      rgb[i * 3 + 2] = b[i] * gain;
-    }
-  });
-  applyDisplayTransform(rgb.data(), p.width, p.height, o.displayView);
+  for (float& v : rgb) v *= gain;
+  applyDisplayTransform(rgb.data(), width, height, o.displayView);
   const bool plain = o.gamma == 1.0f;
   const float inv = 1.0f / o.gamma;
+  const size_t n = size_t(width) * size_t(height);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1 << 14), [&](const tbb::blocked_range<size_t>& range) {
-    for (size_t i = range.begin(); i < range.end(); ++i) {
-      uint8_t* out = p.rgba.data() + i * 4;
-      for (int c = 0; c < 3; ++c) out[c] = to8(plain ? rgb[i * 3 + c] : std::pow(rgb[i * 3 + c], inv));
-      out[3] = 255;
-    }
+    for (size_t i = range.begin(); i < range.end(); ++i)
+      for (int c = 0; c < 3; ++c) out[i * stride + c] = to8(plain ? rgb[i * 3 + c] : std::pow(rgb[i * 3 + c], inv));
   });
+}
+
+// Floats in an order-preserving unsigned key: -inf < ... < -0 < +0 < ... < +inf.
+uint32_t keyOf(float v) {
+  uint32_t u;
+  std::memcpy(&u, &v, 4);
+  return (u & 0x80000000u) ? ~u : (u | 0x80000000u);
+}
+float floatOf(uint32_t key) {
+  const uint32_t u = (key & 0x80000000u) ? (key ^ 0x80000000u) : ~key;
+  float v;
+  std::memcpy(&v, &u, 4);
+  return v;
+}
+
+// Where a display transform maps each channel on its own and never down (sRGB, a gamma, any
+// per-channel curve), a channel's 8-bit value is fixed by 255 thresholds: the smallest float
+// reaching each level, found by bisection over float keys through the exact path itself. A
+// pixel then costs a table look-up instead of the transform, and gets the same byte. Transforms
+// that mix channels, or that a sampled check finds not monotonic, take the exact path.
+class Quantizer {
+ public:
+  static std::shared_ptr<const Quantizer> forOptions(const DisplayOptions& o) {
+    static std::mutex mutex;
+    static std::map<std::string, std::shared_ptr<const Quantizer>> made;
+    const std::string key = o.displayView.display + "|" + o.displayView.view + "|" + o.displayView.look + "|" +
+                            std::to_string(o.exposure) + "|" + std::to_string(o.gamma);
+    std::lock_guard<std::mutex> lock(mutex);
+    if (auto it = made.find(key); it != made.end()) return it->second;
+    std::shared_ptr<const Quantizer> q;
+    if (displayTransformIsPerChannel(o.displayView)) {
+      auto built = std::make_shared<Quantizer>(o);
+      if (built->monotonic_) q = built;
+    }
+    if (made.size() > 32) made.clear();
+    return made[key] = q;
+  }
+
+  explicit Quantizer(const DisplayOptions& o) {
+    // Bisection for every level of every channel at once: one transform call per round.
+    const uint32_t lo0 = keyOf(-std::numeric_limits<float>::max()), hi0 = keyOf(std::numeric_limits<float>::max()) + 1;
+    std::array<std::array<uint32_t, 255>, 3> lo, hi;
+    for (auto& a : lo) a.fill(lo0);
+    for (auto& a : hi) a.fill(hi0);
+    std::vector<float> rgb(255 * 3);
+    std::vector<uint8_t> level(255 * 3);
+    for (int round = 0; round < 34; ++round) {
+      for (int k = 0; k < 255; ++k)
+        for (int c = 0; c < 3; ++c) rgb[size_t(k) * 3 + c] = floatOf(std::min(lo[c][k] + (hi[c][k] - lo[c][k]) / 2, hi0 - 1));
+      exactLevels(rgb, 255, 1, o, level.data(), 3);
+      for (int k = 0; k < 255; ++k)
+        for (int c = 0; c < 3; ++c) {
+          if (lo[c][k] >= hi[c][k]) continue;
+          const uint32_t mid = lo[c][k] + (hi[c][k] - lo[c][k]) / 2;
+          if (level[size_t(k) * 3 + c] >= k + 1) hi[c][k] = mid;
+          else lo[c][k] = mid + 1;
+        }
+    }
+    for (int c = 0; c < 3; ++c) thresholds_[c] = lo[c];
+    // Infinities and NaN, through the exact path.
+    for (int s = 0; s < 3; ++s) {
+      const float v = s == 0 ? -HUGE_VALF : s == 1 ? HUGE_VALF : std::numeric_limits<float>::quiet_NaN();
+      std::vector<float> one = {v, v, v};
+      uint8_t out[3];
+      exactLevels(one, 1, 1, o, out, 3);
+      for (int c = 0; c < 3; ++c) special_[c][s] = out[c];
+    }
+    monotonic_ = check(o);
+    if (!monotonic_) return;
+    // A table on the key's top 16 bits holds the level at each bucket's start; a pixel steps
+    // over the few thresholds inside its bucket (near 0.5 about half the buckets hold one), which
+    // costs far less than a binary search's unpredictable branches.
+    for (int c = 0; c < 3; ++c) {
+      table_[c].resize(65536);
+      for (uint32_t b = 0; b < 65536; ++b) table_[c][b] = uint8_t(search(c, b << 16));
+    }
+  }
+
+  uint8_t operator()(int c, float v) const {
+    uint32_t u;
+    std::memcpy(&u, &v, 4);
+    if ((u & 0x7f800000u) == 0x7f800000u) return special_[c][(u & 0x007fffffu) ? 2 : (u >> 31) ? 0 : 1];
+    const uint32_t key = keyOf(v);
+    unsigned level = table_[c][key >> 16];
+    while (level < 255 && thresholds_[c][level] <= key) ++level;
+    return uint8_t(level);
+  }
+
+ private:
+  int search(int c, uint32_t key) const {
+    return int(std::upper_bound(thresholds_[c].begin(), thresholds_[c].end(), key) - thresholds_[c].begin());
+  }
+  // The thresholds must rise, and the levels they give must be the exact path's at sampled
+  // floats over the whole range and densely over the values pictures hold.
+  bool check(const DisplayOptions& o) const {
+    for (int c = 0; c < 3; ++c)
+      if (!std::is_sorted(thresholds_[c].begin(), thresholds_[c].end())) return false;
+    std::vector<float> samples;
+    const uint32_t lo = keyOf(-std::numeric_limits<float>::max()), hi = keyOf(std::numeric_limits<float>::max());
+    for (uint32_t i = 0; i < 8192; ++i) samples.push_back(floatOf(lo + uint32_t(uint64_t(hi - lo) * i / 8191)));
+    for (int i = 0; i < 8192; ++i) samples.push_back(-0.5f + 4.0f * float(i) / 8191.0f);
+    std::vector<float> rgb;
+    for (float v : samples) rgb.insert(rgb.end(), {v, v, v});
+    std::vector<uint8_t> exact(samples.size() * 3);
+    exactLevels(rgb, int(samples.size()), 1, o, exact.data(), 3);
+    for (size_t i = 0; i < samples.size(); ++i)
+      for (int c = 0; c < 3; ++c)
+        if (search(c, keyOf(samples[i])) != exact[i * 3 + c]) return false;
+    return true;
+  }
+
+  std::array<std::array<uint32_t, 255>, 3> thresholds_;
+  std::array<std::vector<uint8_t>, 3> table_;
+  uint8_t special_[3][3] = {};  // -inf, +inf, NaN
+  bool monotonic_ = false;
+};
+
+// Linear RGB planes through exposure, the display transform and gamma, into 8-bit RGBA.
+void displayed(const float* r, const float* g, const float* b, const DisplayOptions& o, Picture& p, bool exact) {
+  const size_t n = size_t(p.width) * size_t(p.height);
+  const float* planes[3] = {r, g, b};
+  if (const auto q = exact ? nullptr : Quantizer::forOptions(o)) {
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1 << 14), [&](const tbb::blocked_range<size_t>& range) {
+      for (size_t i = range.begin(); i < range.end(); ++i) {
+        uint8_t* out = p.rgba.data() + i * 4;
+        for (int c = 0; c < 3; ++c) out[c] = (*q)(c, planes[c][i]);
+        out[3] = 255;
+      }
+    });
+    return;
+  }
+  std::vector<float> rgb(n * 3);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1 << 14), [&](const tbb::blocked_range<size_t>& range) {
+    for (size_t i = range.begin(); i < range.end(); ++i)
+      for (int c = 0; c < 3; ++c) rgb[i * 3 + c] = planes[c][i];
+  });
+  exactLevels(rgb, p.width, p.height, o, p.rgba.data(), 4);
+  for (size_t i = 0; i < n; ++i) p.rgba[i * 4 + 3] = 255;
 }
 
 }  // namespace
@@ -87,7 +224,9 @@ void rampColour(float t, uint8_t rgb[3]) {
   for (int c = 0; c < 3; ++c) rgb[c] = to8(stops[i][c] * (1 - f) + stops[i + 1][c] * f);
 }
 
-Picture renderPicture(const Image& image, const DisplayOptions& o) {
+namespace {
+
+Picture picture(const Image& image, const DisplayOptions& o, bool exact) {
   const Image l = layerOf(image, o.layer);
   Picture p;
   p.width = l.width();
@@ -101,13 +240,13 @@ Picture renderPicture(const Image& image, const DisplayOptions& o) {
       ramped(v, p.low, p.high, p);
       p.mode = "false";
     } else {
-      displayed(v.data(), v.data(), v.data(), o, p);
+      displayed(v.data(), v.data(), v.data(), o, p, exact);
       p.mode = "grey";
     }
     return p;
   }
   if (l.find("R") && l.find("G") && l.find("B")) {
-    displayed(l.find("R")->data->data(), l.find("G")->data->data(), l.find("B")->data->data(), o, p);
+    displayed(l.find("R")->data->data(), l.find("G")->data->data(), l.find("B")->data->data(), o, p, exact);
     p.mode = "colour";
     return p;
   }
@@ -135,6 +274,12 @@ Picture renderPicture(const Image& image, const DisplayOptions& o) {
   p.mode = "false";
   return p;
 }
+
+}  // namespace
+
+Picture renderPicture(const Image& image, const DisplayOptions& o) { return picture(image, o, false); }
+Picture renderPictureExactly(const Image& image, const DisplayOptions& o) { return picture(image, o, true); }
+bool usesThresholds(const DisplayOptions& o) { return Quantizer::forOptions(o) != nullptr; }
 
 ErrorMetric parseErrorMetric(const std::string& name) {
   if (name == "abs" || name == "absolute") return ErrorMetric::Absolute;

@@ -30,6 +30,11 @@ struct Picture {
 
 // The display window of `image` (the frame, as previews show it).
 Picture renderPicture(const Image& image, const DisplayOptions& options);
+// The same picture through the display transform pixel by pixel, never the per-channel
+// thresholds renderPicture uses where it can: what a test holds renderPicture equal to.
+Picture renderPictureExactly(const Image& image, const DisplayOptions& options);
+// Whether renderPicture takes the thresholds for these options (a per-channel, rising transform).
+bool usesThresholds(const DisplayOptions& options);
 
 enum class ErrorMetric { Absolute, Squared, Relative };
 ErrorMetric parseErrorMetric(const std::string& name);  // "abs", "squared", "relative"; throws otherwise

@@ -233,8 +233,9 @@ void Server::routes() {
     using Clock = std::chrono::steady_clock;
     auto ms = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
     const auto t0 = Clock::now();
-    const auto a = session_.image(node);
-    const auto b = req.has_param("b") ? session_.image(param(req, "b")) : nullptr;
+    // Only the layer on screen is computed (a relight's beauty, not its every light's passes).
+    const auto a = session_.image(node, session_.layerChannels(node, o.layer));
+    const auto b = req.has_param("b") ? session_.image(param(req, "b"), session_.layerChannels(param(req, "b"), o.layer)) : nullptr;
     const auto t1 = Clock::now();
     const Picture p = b ? renderDifference(*a, *b, o, parseErrorMetric(param(req, "metric", "abs"))) : renderPicture(*a, o);
     const auto t2 = Clock::now();
@@ -272,7 +273,9 @@ void Server::routes() {
     sendJson(res, {{"x", x}, {"y", y}, {"inside", inside}, {"values", values}, {"channels", image->channelNames()}});
   });
   s.Get("/api/camera", [this](const httplib::Request& req, httplib::Response& res) {
-    const auto image = session_.image(param(req, "node"));
+    // The camera travels with any channel: the layer on screen is enough.
+    const std::string node = param(req, "node");
+    const auto image = session_.image(node, session_.layerChannels(node, param(req, "layer", "beauty")));
     if (!image->camera) return sendJson(res, nullptr);
     const CameraFrame f = image->camera->frame();
     auto v = [](const glm::vec3& a) { return nlohmann::json{a.x, a.y, a.z}; };

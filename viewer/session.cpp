@@ -71,40 +71,86 @@ void Session::reparse(const nlohmann::json& doc) {
   for (auto it = cache_.begin(); it != cache_.end();) it = live.count(it->first) ? std::next(it) : cache_.erase(it);
 }
 
-std::shared_ptr<const Image> Session::image(const std::string& node) {
+std::shared_ptr<const Image> Session::image(const std::string& node, const std::vector<std::string>& channels) {
   std::lock_guard<std::mutex> lock(mutex_);
   const int v = graph_->find(node);
   if (v < 0) throw Error(file_ + ": no node '" + clipInput(node) + "'");
-  return evaluate(v);
+  const graph::Node& n = graph_->nodes[v];
+  // A sink's channels are its input's.
+  const std::vector<std::string>& all =
+      n.op->isSink() && !n.inputs.empty() ? graph_->refLayout(n.inputs[0]).channels : n.layout.channels;
+  graph::ChannelSet demanded;
+  for (const auto& c : channels.empty() ? all : channels) {
+    if (std::find(all.begin(), all.end(), c) == all.end())
+      throw Error(graph::nodeWhere(file_, node) + ": has no channel '" + clipInput(c) + "'");
+    demanded.insert(c);
+  }
+  return evaluate(v, demanded);
 }
 
-std::shared_ptr<const Image> Session::evaluate(int v) {
+std::vector<std::string> Session::layerChannels(const std::string& node, const std::string& layer) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const int v = graph_->find(node);
+  if (v < 0) throw Error(file_ + ": no node '" + clipInput(node) + "'");
+  const graph::Node& n = graph_->nodes[v];
+  const graph::Layout l = n.op->isSink() && !n.inputs.empty() ? graph_->refLayout(n.inputs[0]) : n.layout;
+  const std::string want = layer == "beauty" ? "" : layer;
+  std::vector<std::string> out;
+  for (const auto& c : l.channels)
+    if (splitChannelName(c).first == want) out.push_back(c);
+  if (out.empty()) throw Error(graph::nodeWhere(file_, node) + ": has no layer '" + clipInput(layer) + "'");
+  return out;
+}
+
+std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded) {
   graph::Graph& g = *graph_;
   graph::Node& n = g.nodes[v];
-  // A sink's picture is what it would write.
-  if (n.op->isSink()) return std::make_shared<const Image>(narrow(*evaluate(n.inputs.at(0).node), n.inputs[0]));
-  if (auto it = cache_.find(n.hash); it != cache_.end()) return it->second;
-
-  std::vector<Image> inputs;
-  std::vector<graph::Layout> layouts;
-  for (const auto& r : n.inputs) {
-    inputs.push_back(narrow(*evaluate(r.node), r));
-    layouts.push_back(g.refLayout(r));
+  if (n.op->isSink()) {
+    // A sink's picture is what it would write; its demand passes straight to its input.
+    const graph::Ref& r = n.inputs.at(0);
+    graph::ChannelSet up;
+    for (const auto& c : demanded) up.insert(r.producerChannel(c));
+    return std::make_shared<const Image>(narrow(*evaluate(r.node, up), r));
   }
+  // Sources decode or render everything once: another layer later must not render again.
+  if (n.inputs.empty()) demanded = graph::ChannelSet(n.layout.channels.begin(), n.layout.channels.end());
+  auto cached = cache_.find(n.hash);
+  if (cached != cache_.end()) {
+    bool all = true;
+    for (const auto& c : demanded) all = all && cached->second->find(c) != nullptr;
+    if (all) return cached->second;
+    for (const auto& c : cached->second->channels()) demanded.insert(c.name);
+  }
+
+  std::vector<graph::Layout> layouts;
+  for (const auto& r : n.inputs) layouts.push_back(g.refLayout(r));
+  const std::vector<graph::ChannelSet> needs = n.op->needs(demanded, layouts);
+  std::vector<Image> inputs;
+  for (size_t k = 0; k < n.inputs.size(); ++k) {
+    const graph::Ref& r = n.inputs[k];
+    graph::ChannelSet up;
+    if (k < needs.size())
+      for (const auto& c : needs[k]) up.insert(r.producerChannel(c));
+    inputs.push_back(up.empty() ? Image() : narrow(*evaluate(r.node, up), r));
+  }
+  std::vector<std::string> outChannels;  // layout order, as kernels and the engine want them
+  for (const auto& c : n.layout.channels)
+    if (demanded.count(c)) outChannels.push_back(c);
   Image out;
   if (n.op->perPixel()) {
     // The engine's fused path needs a whole run; one node's kernel over its own window is the
     // same arithmetic, span by span.
-    const graph::PixelPlan plan = n.op->plan(layouts, n.layout.channels);
+    const graph::PixelPlan plan = n.op->plan(layouts, outChannels);
     std::vector<const float*> in;
     std::vector<Image> conformed;
     conformed.reserve(inputs.size());
     for (size_t k = 0; k < inputs.size() && k < plan.reads.size(); ++k) {
-      conformed.push_back(inputs[k].dataWindow() == n.layout.data ? inputs[k] : conformTo(inputs[k], n.layout.data));
+      conformed.push_back(inputs[k].dataWindow() == n.layout.data || inputs[k].empty()
+                              ? inputs[k] : conformTo(inputs[k], n.layout.data));
       for (const auto& c : plan.reads[k]) in.push_back(conformed.back().channel(c).data->data());
     }
     const size_t npix = size_t(n.layout.width()) * size_t(n.layout.height());
-    std::vector<std::vector<float>> planes(n.layout.channels.size(), std::vector<float>(npix));
+    std::vector<std::vector<float>> planes(outChannels.size(), std::vector<float>(npix));
     const size_t spans = (npix + graph::kSpanPixels - 1) / graph::kSpanPixels;
     tbb::parallel_for(size_t(0), spans, [&](size_t s) {
       const size_t begin = s * graph::kSpanPixels, count = std::min(graph::kSpanPixels, npix - begin);
@@ -119,14 +165,13 @@ std::shared_ptr<const Image> Session::evaluate(int v) {
       if (!out.camera && im.camera) out.camera = im.camera;
       if (out.attributes.empty()) out.attributes = im.attributes;
     }
-    for (size_t c = 0; c < planes.size(); ++c) out.addChannel(n.layout.channels[c], std::move(planes[c]));
+    for (size_t c = 0; c < planes.size(); ++c) out.addChannel(outChannels[c], std::move(planes[c]));
   } else {
     graph::ComputeContext ctx;
     ctx.graphFile = g.file;
     ctx.node = n.name;
     ctx.nodeHash = n.hash;
-    const graph::ChannelSet all(n.layout.channels.begin(), n.layout.channels.end());
-    out = n.op->compute(ctx, inputs, all);
+    out = n.op->compute(ctx, inputs, demanded);
   }
   ++computes_[n.name];
   auto shared = std::make_shared<const Image>(std::move(out));

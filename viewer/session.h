@@ -5,9 +5,12 @@
 // and then evaluates lazily: a node whose hash did not change is served from the cache, so only
 // the nodes downstream of the edit compute again.
 //
-// The viewer evaluates one node at a time with all of its layout's channels (a viewer shows every
-// layer), through the ops' own compute and per-pixel kernels; it never runs a sink, so looking at
-// a graph writes no file.
+// The viewer evaluates one node at a time, through the ops' own compute and per-pixel kernels,
+// for the channels asked of it (the layer on screen; every channel for the probe): demand flows
+// to the inputs through each op's needs(), as in the engine, so a relight dragged on screen
+// computes its beauty, not its 19 channels. Nodes without inputs (render, read) compute all of
+// their channels once. A cached result lacking a channel asked for is recomputed with the union,
+// so a node's entry only grows. It never runs a sink, so looking at a graph writes no file.
 #include "core/graph/graph.h"
 #include "core/image.h"
 
@@ -30,7 +33,10 @@ class Session {
 
   // The result of a node (a sink shows its input's), computed or taken from the cache. Throws
   // prism::Error naming the node for an unknown name or a failed compute.
-  std::shared_ptr<const Image> image(const std::string& node);
+  // `channels`: the ones needed (full names, "diffuse.R"); empty: all of the node's.
+  std::shared_ptr<const Image> image(const std::string& node, const std::vector<std::string>& channels = {});
+  // The node's channels in `layer` ("" or "beauty": R G B A), for image(); throws for an unknown layer.
+  std::vector<std::string> layerChannels(const std::string& node, const std::string& layer) const;
 
   // Sets one parameter. The edited document is validated in full first; on any problem it throws
   // prism::Error with the loader's message and the session keeps its previous graph and images.
@@ -55,7 +61,7 @@ class Session {
   const graph::OpRegistry& ops() const { return ops_; }
 
  private:
-  std::shared_ptr<const Image> evaluate(int node);  // mutex held
+  std::shared_ptr<const Image> evaluate(int node, graph::ChannelSet demanded);  // mutex held
   void reparse(const nlohmann::json& doc);          // mutex held
 
   const graph::OpRegistry& ops_;

@@ -188,28 +188,45 @@ function displayQuery(nodeName) {
   return {
     node: nodeName, layer: $('layer').value, channel: $('channel').value, false: $('false').checked ? '1' : '0',
     exposure: $('exposure').value, gamma: $('gamma').value, display: $('display').value, view: $('view').value,
-    look: $('look').value, format: 'rgba',
+    look: $('look').value,
   };
 }
 
+// The transport (docs/view.md has the measurements): raw 8-bit RGBA by default; ?transport=png
+// asks for PNG, decoded by the browser.
+const transport = new URLSearchParams(location.search).get('transport') || 'rgba';
+
 async function fetchPicture(params) {
   const t0 = performance.now();
-  const r = await fetch(api('/api/image', params));
+  const r = await fetch(api('/api/image', {...params, format: transport}));
   if (!r.ok) throw new Error((await r.json()).error);
-  const buffer = await r.arrayBuffer();
-  const t1 = performance.now();
   const h = (k) => r.headers.get(k);
   const width = Number(h('X-Prism-Width')), height = Number(h('X-Prism-Height'));
-  const pixels = new Uint8ClampedArray(buffer);
   const canvas = document.createElement('canvas');
   canvas.width = width;
   canvas.height = height;
-  canvas.getContext('2d').putImageData(new ImageData(pixels, width, height), 0, 0);
+  const ctx = canvas.getContext('2d', {willReadFrequently: transport === 'png'});
+  let bytes, pixels = null;
+  let t1;
+  if (transport === 'png') {
+    const blob = await r.blob();
+    bytes = blob.size;
+    t1 = performance.now();
+    ctx.drawImage(await createImageBitmap(blob, {colorSpaceConversion: 'none', premultiplyAlpha: 'none'}), 0, 0);
+  } else {
+    const buffer = await r.arrayBuffer();
+    bytes = buffer.byteLength;
+    t1 = performance.now();
+    pixels = new Uint8ClampedArray(buffer);
+    ctx.putImageData(new ImageData(pixels, width, height), 0, 0);
+  }
   return {
-    canvas, width, height, pixels, node: params.node, query: params, version: Number(h('X-Prism-Version')),
+    canvas, width, height, node: params.node, query: params, version: Number(h('X-Prism-Version')),
+    // What the page shows, byte for byte (read back from the canvas where the browser decoded it).
+    get pixels() { return pixels || (pixels = ctx.getImageData(0, 0, width, height).data); },
     mode: h('X-Prism-Mode'), low: Number(h('X-Prism-Low')), high: Number(h('X-Prism-High')), mean: Number(h('X-Prism-Mean')),
     timing: {fetch: t1 - t0, evaluate: Number(h('X-Prism-Evaluate-Ms')), display: Number(h('X-Prism-Display-Ms')),
-             encode: Number(h('X-Prism-Encode-Ms')), bytes: buffer.byteLength, put: performance.now() - t1},
+             encode: Number(h('X-Prism-Encode-Ms')), bytes, decode: performance.now() - t1},
   };
 }
 
@@ -249,7 +266,7 @@ async function refresh() {
     await Promise.all(jobs);
     showError('');
     if (!state.fitted) { fit(); state.fitted = true; }
-    if (isRelight()) state.camera = await getJson('/api/camera', {node: state.a});
+    if (isRelight()) state.camera = await getJson('/api/camera', {node: state.a, layer: $('layer').value});
     draw();
     status(`${state.a}: ${state.pictures.a.width}x${state.pictures.a.height}, ${(performance.now() - started).toFixed(1)} ms`);
   } catch (e) {
@@ -296,7 +313,9 @@ function draw() {
   }
   state.shown = main;
   drawLights(ctx);
-  drawHistogram(main);
+  // While a light is dragged the histogram waits for the release: at 1080p it is a pass over 8 MB
+  // per frame that the image does not need to be on screen.
+  if (!(state.drag && state.drag.light !== undefined)) drawHistogram(main);
   drawScale(main);
   $('zoomValue').textContent = `${Math.round(state.zoom * 100)}%`;
 }
@@ -478,7 +497,6 @@ async function pump() {
   const job = state.pending;
   state.pending = null;
   state.inFlight = true;
-  const started = performance.now();
   const covered = state.moves.splice(0);
   try {
     const t0 = performance.now();
@@ -494,9 +512,12 @@ async function pump() {
     const done = performance.now();
     const n = ++state.frame;
     performance.mark(`drawn-${n}`);
-    for (const t of covered) state.updates.push({latency: done - t, param: t1 - t0, image: t2 - t1, draw: done - t2, ...p.timing});
+    for (const t of covered) {
+      performance.measure('pointer-to-pixels', {start: t, end: done});
+      state.updates.push({latency: done - t, param: t1 - t0, image: t2 - t1, draw: done - t2, ...p.timing});
+    }
+    state.frames = (state.frames || []).concat([{at: done, param: t1 - t0, image: t2 - t1, draw: done - t2, ...p.timing}]);
     showError('');
-    void started;
   } catch (e) {
     showError(e.message);
   } finally {
@@ -600,7 +621,7 @@ function bind() {
   const end = () => {
     const wasLight = state.drag && state.drag.light !== undefined;
     state.drag = null;
-    if (wasLight) showLights();
+    if (wasLight) { showLights(); draw(); }
   };
   canvas.addEventListener('pointerup', end);
   canvas.addEventListener('pointercancel', end);

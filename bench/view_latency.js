@@ -1,0 +1,86 @@
+// prism view: latency from a pointer move to new pixels on screen while a relight light is
+// dragged, in headless Chromium, from the page's own performance marks (viewer/web/app.js).
+//   node bench/view_latency.js [WIDTHxHEIGHT ...] [--transport rgba|png] [--moves 50] [--interval 16]
+// Prints, per size: the median and 95th percentile latency over the moves, updates per second
+// (frames drawn over the drag's duration), and the median of each part of a frame.
+'use strict';
+const path = require('path');
+const h = require('../tests/browser/harness');
+
+const args = process.argv.slice(2);
+const option = (name, fallback) => { const i = args.indexOf(name); return i < 0 ? fallback : args.splice(i, 2)[1]; };
+const transport = option('--transport', 'rgba');
+const moves = Number(option('--moves', 50));
+const interval = Number(option('--interval', 16));
+const sizes = args.length ? args : ['640x480', '1920x1080'];
+
+const quantile = (v, q) => { const s = [...v].sort((a, b) => a - b); return s[Math.min(s.length - 1, Math.floor(q * s.length))]; };
+const median = (v) => quantile(v, 0.5);
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+async function measure(size) {
+  const [w, hgt] = size.split('x').map(Number);
+  const view = await h.startView([path.join(h.sourceDir, 'graphs/relight.json'), '--set', `passes.width=${w}`,
+    '--set', `passes.height=${hgt}`, '--set', 'passes.spp=1', '--out-dir', h.tempDir('bench')]);
+  const browser = await h.launch();
+  try {
+    const page = await h.openPage(browser, `${view.url}&transport=${transport}`);
+    await h.clickNode(page, 'relit');
+    await h.waitForPicture(page, 'relit');
+    await page.waitForFunction(() => (window.prismView.lightMarks || []).length > 0, {polling: 100});
+    // The key light sits above the frame: zoom out until its marker is on the canvas.
+    for (let k = 0; k < 4; ++k) {
+      const inside = await page.evaluate(() => {
+        const m = window.prismView.lightMarks[0], c = document.getElementById('canvas');
+        return m.sy > 10 && m.sy < c.height - 10 && m.sx > 10 && m.sx < c.width - 10;
+      });
+      if (inside) break;
+      await page.click('#zoomOut');
+    }
+    const start = await page.evaluate(() => {
+      const r = document.getElementById('canvas').getBoundingClientRect(), m = window.prismView.lightMarks[0];
+      return {x: r.left + m.sx, y: r.top + m.sy};
+    });
+    await page.mouse.move(start.x, start.y);
+    await page.mouse.down();
+    await page.evaluate(() => { window.prismView.updates = []; window.prismView.frames = []; performance.clearMeasures(); });
+    const t0 = Date.now();
+    for (let k = 1; k <= moves; ++k) {
+      // A circle around the start, so the light keeps moving over lit surfaces.
+      await page.mouse.move(start.x + 40 * Math.sin(k / 8), start.y + 25 * (1 - Math.cos(k / 8)));
+      await sleep(interval);
+    }
+    await h.waitForPicture(page, 'relit');
+    const dragMs = Date.now() - t0;
+    await page.mouse.up();
+    const r = await page.evaluate(() => ({
+      measures: performance.getEntriesByName('pointer-to-pixels').map((m) => m.duration),
+      frames: window.prismView.frames,
+    }));
+    if (!r.frames.length) throw new Error(`no frame drawn during the drag (${JSON.stringify(start)})`);
+    const parts = {};
+    for (const k of ['param', 'fetch', 'evaluate', 'display', 'encode', 'decode', 'draw', 'bytes'])
+      parts[k] = median(r.frames.map((f) => f[k]));
+    // Transfer: the image request's time less the server's own work on it.
+    parts.transfer = median(r.frames.map((f) => f.fetch - f.evaluate - f.display - f.encode));
+    return {
+      size, transport, moves: r.measures.length, frames: r.frames.length,
+      medianMs: median(r.measures), p95Ms: quantile(r.measures, 0.95),
+      updatesPerSecond: r.frames.length / (dragMs / 1000), parts,
+    };
+  } finally {
+    await browser.close();
+    await h.stopView(view);
+  }
+}
+
+(async () => {
+  for (const size of sizes) {
+    const m = await measure(size);
+    const p = m.parts;
+    console.log(`${m.size} ${m.transport}: ${m.moves} moves, ${m.frames} frames; pointer-to-pixels median ${m.medianMs.toFixed(1)} ms, ` +
+      `p95 ${m.p95Ms.toFixed(1)} ms; ${m.updatesPerSecond.toFixed(1)} updates/s`);
+    console.log(`  per frame (medians, ms): param POST ${p.param.toFixed(1)} | evaluate ${p.evaluate.toFixed(1)} | display transform ${p.display.toFixed(1)} | ` +
+      `encode ${p.encode.toFixed(1)} | transfer ${p.transfer.toFixed(1)} (${(p.bytes / 1e6).toFixed(2)} MB) | decode/put ${p.decode.toFixed(1)} | draw+present ${p.draw.toFixed(1)}`);
+  }
+})().catch((e) => { console.error(e); process.exit(1); });
