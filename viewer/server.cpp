@@ -103,6 +103,21 @@ DisplayOptions displayOptions(const httplib::Request& req) {
   return o;
 }
 
+// The frame's pixels (x, y) with x and y multiples of `step`, as a smaller frame.
+Image subsample(const Image& full, int step) {
+  const Image framed = full.isFullFrame() ? full : conformTo(full, full.displayWindow());
+  const int w = (framed.width() + step - 1) / step, h = (framed.height() + step - 1) / step;
+  Image out(w, h);
+  out.camera = framed.camera;
+  for (const auto& c : framed.channels()) {
+    std::vector<float> v(size_t(w) * size_t(h));
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) v[size_t(y) * w + x] = (*c.data)[size_t(y * step) * framed.width() + size_t(x * step)];
+    out.addChannel(c.name, std::move(v));
+  }
+  return out;
+}
+
 std::string cookieName(int port) { return "prism_token_" + std::to_string(port); }
 
 std::string cookieToken(const httplib::Request& req, const std::string& name) {
@@ -237,10 +252,16 @@ void Server::routes() {
     const auto a = session_.image(node, session_.layerChannels(node, o.layer));
     const auto b = req.has_param("b") ? session_.image(param(req, "b"), session_.layerChannels(param(req, "b"), o.layer)) : nullptr;
     const auto t1 = Clock::now();
-    const Picture p = b ? renderDifference(*a, *b, o, parseErrorMetric(param(req, "metric", "abs"))) : renderPicture(*a, o);
+    // step k > 1: every k-th pixel of every k-th row, for a page showing the image at a zoom
+    // under 1/k, where one screen pixel stands for k x k image pixels anyway (docs/view.md).
+    const int step = int(number(req, "step", 1));
+    if (step < 1 || step > 64) throw Error("query 'step': expected 1 to 64");
+    const Picture p = b ? renderDifference(*a, *b, o, parseErrorMetric(param(req, "metric", "abs")))
+                        : renderPicture(step == 1 ? *a : subsample(*a, step), o);
     const auto t2 = Clock::now();
     res.set_header("X-Prism-Evaluate-Ms", std::to_string(ms(t0, t1)));
     res.set_header("X-Prism-Display-Ms", std::to_string(ms(t1, t2)));
+    res.set_header("X-Prism-Step", std::to_string(b ? 1 : step));
     res.set_header("X-Prism-Width", std::to_string(p.width));
     res.set_header("X-Prism-Height", std::to_string(p.height));
     res.set_header("X-Prism-Mode", p.mode);

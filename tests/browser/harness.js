@@ -68,7 +68,7 @@ async function waitForPicture(page, node, version = 0) {
   await page.waitForFunction(
     (n, v) => {
       const s = window.prismView, a = s.pictures.a;
-      return a && a.node === n && a.version >= v && !s.inFlight && !s.pending;
+      return a && a.node === n && a.version >= v && !s.inFlight && !s.pending && !s.refreshing;
     },
     {timeout: 60000, polling: 100}, node, version);
 }

@@ -201,7 +201,7 @@ async function fetchPicture(params) {
   const r = await fetch(api('/api/image', {...params, format: transport}));
   if (!r.ok) throw new Error((await r.json()).error);
   const h = (k) => r.headers.get(k);
-  const width = Number(h('X-Prism-Width')), height = Number(h('X-Prism-Height'));
+  const width = Number(h('X-Prism-Width')), height = Number(h('X-Prism-Height')), step = Number(h('X-Prism-Step') || 1);
   const canvas = document.createElement('canvas');
   canvas.width = width;
   canvas.height = height;
@@ -221,7 +221,7 @@ async function fetchPicture(params) {
     ctx.putImageData(new ImageData(pixels, width, height), 0, 0);
   }
   return {
-    canvas, width, height, node: params.node, query: params, version: Number(h('X-Prism-Version')),
+    canvas, width, height, step, node: params.node, query: params, version: Number(h('X-Prism-Version')),
     // What the page shows, byte for byte (read back from the canvas where the browser decoded it).
     get pixels() { return pixels || (pixels = ctx.getImageData(0, 0, width, height).data); },
     mode: h('X-Prism-Mode'), low: Number(h('X-Prism-Low')), high: Number(h('X-Prism-High')), mean: Number(h('X-Prism-Mean')),
@@ -257,6 +257,7 @@ function fillChannels() {
 
 async function refresh() {
   if (!state.a) return;
+  state.refreshing = (state.refreshing || 0) + 1;
   try {
     const started = performance.now();
     const jobs = [fetchPicture(displayQuery(state.a)).then((p) => { state.pictures.a = p; })];
@@ -271,6 +272,8 @@ async function refresh() {
     status(`${state.a}: ${state.pictures.a.width}x${state.pictures.a.height}, ${(performance.now() - started).toFixed(1)} ms`);
   } catch (e) {
     showError(e.message);
+  } finally {
+    --state.refreshing;
   }
 }
 
@@ -295,7 +298,7 @@ function draw() {
   const mode = shownPictures();
   const main = mode === 'b' ? state.pictures.b : mode === 'difference' ? state.pictures.difference : state.pictures.a;
   if (!main) return;
-  const w = main.width * state.zoom, h = main.height * state.zoom;
+  const w = main.width * main.step * state.zoom, h = main.height * main.step * state.zoom;
   ctx.drawImage(main.canvas, state.panX, state.panY, w, h);
   if (mode === 'wipe') {
     const x = state.panX + w * state.wipe;
@@ -503,7 +506,9 @@ async function pump() {
     const r = await postJson('/api/param', {node: job.node, param: 'lights', value: job.lights});
     const t1 = performance.now();
     state.version = r.version;
-    const p = await fetchPicture(displayQuery(state.a));
+    // While dragging at a zoom under 1/k, every k-th pixel is all the screen can show.
+    const step = state.drag ? Math.max(1, Math.min(64, Math.floor(1 / state.zoom))) : 1;
+    const p = await fetchPicture({...displayQuery(state.a), step});
     state.pictures.a = p;
     const t2 = performance.now();
     draw();
@@ -523,6 +528,8 @@ async function pump() {
   } finally {
     state.inFlight = false;
     if (state.pending) pump();
+    // The drag is over: the whole picture, every pixel, once.
+    else if (!state.drag && state.pictures.a && state.pictures.a.step > 1) refresh();
   }
 }
 
@@ -621,7 +628,11 @@ function bind() {
   const end = () => {
     const wasLight = state.drag && state.drag.light !== undefined;
     state.drag = null;
-    if (wasLight) { showLights(); draw(); }
+    if (wasLight) {
+      showLights();
+      draw();
+      if (!state.inFlight && !state.pending && state.pictures.a && state.pictures.a.step > 1) refresh();
+    }
   };
   canvas.addEventListener('pointerup', end);
   canvas.addEventListener('pointercancel', end);
