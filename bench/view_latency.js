@@ -2,7 +2,9 @@
 // dragged, in headless Chromium, from the page's own performance marks (viewer/web/app.js).
 //   node bench/view_latency.js [WIDTHxHEIGHT ...] [--transport rgba|png] [--moves 50] [--interval 16]
 // Prints, per size: the median and 95th percentile latency over the moves, updates per second
-// (frames drawn over the drag's duration), and the median of each part of a frame.
+// (frames drawn over the drag's duration), and the median of each part of a frame: the edit
+// (the graph re-validated), evaluation, display transform and encoding as the server timed them,
+// transfer (the request's time less those), decoding or putImageData, drawing until presented.
 'use strict';
 const path = require('path');
 const h = require('../tests/browser/harness');
@@ -56,15 +58,16 @@ async function measure(size) {
     const r = await page.evaluate(() => ({
       measures: performance.getEntriesByName('pointer-to-pixels').map((m) => m.duration),
       frames: window.prismView.frames,
+      zoom: window.prismView.zoom,
     }));
     if (!r.frames.length) throw new Error(`no frame drawn during the drag (${JSON.stringify(start)})`);
     const parts = {};
-    for (const k of ['param', 'fetch', 'evaluate', 'display', 'encode', 'decode', 'draw', 'bytes'])
+    for (const k of ['edit', 'fetch', 'evaluate', 'display', 'encode', 'decode', 'draw', 'bytes', 'step'])
       parts[k] = median(r.frames.map((f) => f[k]));
     // Transfer: the image request's time less the server's own work on it.
-    parts.transfer = median(r.frames.map((f) => f.fetch - f.evaluate - f.display - f.encode));
+    parts.transfer = median(r.frames.map((f) => f.fetch - f.edit - f.evaluate - f.display - f.encode));
     return {
-      size, transport, moves: r.measures.length, frames: r.frames.length,
+      size, transport, zoom: r.zoom, moves: r.measures.length, frames: r.frames.length,
       medianMs: median(r.measures), p95Ms: quantile(r.measures, 0.95),
       updatesPerSecond: r.frames.length / (dragMs / 1000), parts,
     };
@@ -78,9 +81,9 @@ async function measure(size) {
   for (const size of sizes) {
     const m = await measure(size);
     const p = m.parts;
-    console.log(`${m.size} ${m.transport}: ${m.moves} moves, ${m.frames} frames; pointer-to-pixels median ${m.medianMs.toFixed(1)} ms, ` +
+    console.log(`${m.size} ${m.transport} at zoom ${(100 * m.zoom).toFixed(0)} % (every ${p.step === 1 ? '' : p.step + '-th '}pixel sent): ${m.moves} moves, ${m.frames} frames; pointer-to-pixels median ${m.medianMs.toFixed(1)} ms, ` +
       `p95 ${m.p95Ms.toFixed(1)} ms; ${m.updatesPerSecond.toFixed(1)} updates/s`);
-    console.log(`  per frame (medians, ms): param POST ${p.param.toFixed(1)} | evaluate ${p.evaluate.toFixed(1)} | display transform ${p.display.toFixed(1)} | ` +
+    console.log(`  per frame (medians, ms): edit ${p.edit.toFixed(1)} | evaluate ${p.evaluate.toFixed(1)} | display transform ${p.display.toFixed(1)} | ` +
       `encode ${p.encode.toFixed(1)} | transfer ${p.transfer.toFixed(1)} (${(p.bytes / 1e6).toFixed(2)} MB) | decode/put ${p.decode.toFixed(1)} | draw+present ${p.draw.toFixed(1)}`);
   }
 })().catch((e) => { console.error(e); process.exit(1); });

@@ -218,29 +218,7 @@ void Server::routes() {
     for (size_t i = 0; i < c.displays.size(); ++i) views[c.displays[i]] = c.views[i];
     sendJson(res, {{"displays", c.displays}, {"views", views}, {"looks", c.looks}, {"default", c.defaultDisplay}});
   });
-  s.Post("/api/param", [this](const httplib::Request& req, httplib::Response& res) {
-    nlohmann::json body;
-    try {
-      body = nlohmann::json::parse(req.body);
-    } catch (const std::exception& e) {
-      return sendJson(res, errorJson(std::string("request body: expected JSON: ") + e.what()), 400);
-    }
-    if (!body.is_object() || !body.contains("node") || !body["node"].is_string() || !body.contains("param") ||
-        !body["param"].is_string() || !body.contains("value"))
-      return sendJson(res, errorJson("request body: expected {\"node\": ..., \"param\": ..., \"value\": ...}"), 400);
-    try {
-      session_.setParam(body["node"], body["param"], body["value"]);
-    } catch (const Error& e) {
-      return sendJson(res, errorJson(e.what()), 400);
-    }
-    sendJson(res, {{"version", session_.version()}});
-  });
-  s.Post("/api/save", [this](const httplib::Request& req, httplib::Response& res) {
-    nlohmann::json body = req.body.empty() ? nlohmann::json::object() : nlohmann::json::parse(req.body);
-    const std::string target = body.value("file", std::string());
-    sendJson(res, {{"file", session_.save(target)}});
-  });
-  s.Get("/api/image", [this](const httplib::Request& req, httplib::Response& res) {
+  auto picture = [this](const httplib::Request& req, httplib::Response& res) {
     const std::string node = param(req, "node");
     const DisplayOptions o = displayOptions(req);
     const uint64_t version = session_.version();
@@ -280,6 +258,37 @@ void Server::routes() {
     } else {
       throw Error("query 'format': expected rgba or png, got '" + format + "'");
     }
+  };
+  s.Get("/api/image", picture);
+  // With ?image=1 and /api/image's query, the answer to an accepted edit is the new picture: a
+  // drag's update is one round trip instead of two (docs/view.md).
+  s.Post("/api/param", [this, picture](const httplib::Request& req, httplib::Response& res) {
+    nlohmann::json body;
+    try {
+      body = nlohmann::json::parse(req.body);
+    } catch (const std::exception& e) {
+      return sendJson(res, errorJson(std::string("request body: expected JSON: ") + e.what()), 400);
+    }
+    if (!body.is_object() || !body.contains("node") || !body["node"].is_string() || !body.contains("param") ||
+        !body["param"].is_string() || !body.contains("value"))
+      return sendJson(res, errorJson("request body: expected {\"node\": ..., \"param\": ..., \"value\": ...}"), 400);
+    const auto t0 = std::chrono::steady_clock::now();
+    try {
+      session_.setParam(body["node"], body["param"], body["value"]);
+    } catch (const Error& e) {
+      return sendJson(res, errorJson(e.what()), 400);
+    }
+    if (param(req, "image") == "1") {
+      res.set_header("X-Prism-Edit-Ms",
+                     std::to_string(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()));
+      return picture(req, res);
+    }
+    sendJson(res, {{"version", session_.version()}});
+  });
+  s.Post("/api/save", [this](const httplib::Request& req, httplib::Response& res) {
+    nlohmann::json body = req.body.empty() ? nlohmann::json::object() : nlohmann::json::parse(req.body);
+    const std::string target = body.value("file", std::string());
+    sendJson(res, {{"file", session_.save(target)}});
   });
   s.Get("/api/probe", [this](const httplib::Request& req, httplib::Response& res) {
     const auto image = session_.image(param(req, "node"));

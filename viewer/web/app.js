@@ -196,9 +196,13 @@ function displayQuery(nodeName) {
 // asks for PNG, decoded by the browser.
 const transport = new URLSearchParams(location.search).get('transport') || 'rgba';
 
-async function fetchPicture(params) {
+// `edit`: a parameter change to send first, answered with the picture after it (one round trip).
+async function fetchPicture(params, edit) {
   const t0 = performance.now();
-  const r = await fetch(api('/api/image', {...params, format: transport}));
+  const r = edit
+    ? await fetch(api('/api/param', {...params, format: transport, image: '1'}),
+      {method: 'POST', headers: {'Content-Type': 'application/json'}, body: JSON.stringify(edit)})
+    : await fetch(api('/api/image', {...params, format: transport}));
   if (!r.ok) throw new Error((await r.json()).error);
   const h = (k) => r.headers.get(k);
   const width = Number(h('X-Prism-Width')), height = Number(h('X-Prism-Height')), step = Number(h('X-Prism-Step') || 1);
@@ -225,8 +229,8 @@ async function fetchPicture(params) {
     // What the page shows, byte for byte (read back from the canvas where the browser decoded it).
     get pixels() { return pixels || (pixels = ctx.getImageData(0, 0, width, height).data); },
     mode: h('X-Prism-Mode'), low: Number(h('X-Prism-Low')), high: Number(h('X-Prism-High')), mean: Number(h('X-Prism-Mean')),
-    timing: {fetch: t1 - t0, evaluate: Number(h('X-Prism-Evaluate-Ms')), display: Number(h('X-Prism-Display-Ms')),
-             encode: Number(h('X-Prism-Encode-Ms')), bytes, decode: performance.now() - t1},
+    timing: {fetch: t1 - t0, edit: Number(h('X-Prism-Edit-Ms') || 0), evaluate: Number(h('X-Prism-Evaluate-Ms')), display: Number(h('X-Prism-Display-Ms')),
+             encode: Number(h('X-Prism-Encode-Ms')), bytes, step, decode: performance.now() - t1},
   };
 }
 
@@ -502,13 +506,11 @@ async function pump() {
   state.inFlight = true;
   const covered = state.moves.splice(0);
   try {
-    const t0 = performance.now();
-    const r = await postJson('/api/param', {node: job.node, param: 'lights', value: job.lights});
     const t1 = performance.now();
-    state.version = r.version;
     // While dragging at a zoom under 1/k, every k-th pixel is all the screen can show.
     const step = state.drag ? Math.max(1, Math.min(64, Math.floor(1 / state.zoom))) : 1;
-    const p = await fetchPicture({...displayQuery(state.a), step});
+    const p = await fetchPicture({...displayQuery(state.a), step}, {node: job.node, param: 'lights', value: job.lights});
+    state.version = Math.max(state.version, p.version);
     state.pictures.a = p;
     const t2 = performance.now();
     draw();
@@ -519,9 +521,9 @@ async function pump() {
     performance.mark(`drawn-${n}`);
     for (const t of covered) {
       performance.measure('pointer-to-pixels', {start: t, end: done});
-      state.updates.push({latency: done - t, param: t1 - t0, image: t2 - t1, draw: done - t2, ...p.timing});
+      state.updates.push({latency: done - t, image: t2 - t1, draw: done - t2, ...p.timing});
     }
-    state.frames = (state.frames || []).concat([{at: done, param: t1 - t0, image: t2 - t1, draw: done - t2, ...p.timing}]);
+    state.frames = (state.frames || []).concat([{at: done, image: t2 - t1, draw: done - t2, ...p.timing}]);
     showError('');
   } catch (e) {
     showError(e.message);
