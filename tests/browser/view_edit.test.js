@@ -152,6 +152,35 @@ test('layer pixels and probe, a grade edit, an invalid value, two pages', async 
     const v1 = await page.evaluate(() => window.prismView.version), v2 = await page2.evaluate(() => window.prismView.version);
     assert.strictEqual(v1, v2);
     assert.deepStrictEqual((await shown(page)).pixels, (await shown(page2)).pixels);
+
+    // A/B: flip shows B's picture at once, and the difference's mean is that of the floats.
+    await page2.select('#nodeB', 'plate');
+    await page2.waitForFunction(() => window.prismView.pictures.b && window.prismView.pictures.b.node === 'plate' &&
+                                      !window.prismView.refreshing, {polling: 100});
+    const graded3 = await shown(page2);
+    await page2.click('#flip');
+    assert.deepStrictEqual((await shown(page2)).pixels, before.pixels, 'flipped: the plate');
+    await page2.click('#flip');
+    assert.deepStrictEqual((await shown(page2)).pixels, graded3.pixels, 'flipped back');
+    for (const [metric, f] of [['abs', (d) => Math.abs(d)], ['squared', (d) => d * d],
+                               ['relative', (d, b) => Math.abs(d) / (Math.abs(b) + 0.01)]]) {
+      await page2.select('#metric', metric);
+      await page2.select('#compare', 'difference');
+      await page2.waitForFunction((m) => {
+        const s = window.prismView, d = s.pictures.difference;
+        return d && d.query.metric === m && !s.refreshing && s.shown === d;
+      }, {polling: 100}, metric);
+      const text = await page2.$eval('#scaleMean', (e) => e.textContent);
+      const mean = Number(text.match(/mean ([-0-9.e+]+)/)[1]);
+      let expected = 0;
+      for (let i = 0; i < W * H; ++i) {
+        const r = ch['diffuse.R'][i];
+        expected += f(Math.fround(3 * r) - r, r) / 3 / (W * H);  // G and B are equal in A and B
+      }
+      assert.ok(Math.abs(mean - expected) <= 1e-5 * Math.max(1, expected), `${metric}: mean ${mean}, expected ${expected}`);
+      assert.ok(expected > 0);
+      assert.strictEqual(await page2.$eval('#scale', (e) => e.hidden), false, 'the error scale is shown');
+    }
   } finally {
     await browser.close();
     await h.stopView(view);
