@@ -7,6 +7,7 @@ foreach(src ${PRISM_BENCH_SOURCES})
   target_link_libraries(${name} PRIVATE prism_render_node)
   target_compile_definitions(${name} PRIVATE PRISM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endforeach()
+target_link_libraries(bench_view_display PRIVATE prism_viewer)
 
 # Not a timed harness: Schlick against exact Fresnel, a CSV for bench/fresnel_error.gp.
 add_executable(fresnel_error fresnel_error.cpp)
