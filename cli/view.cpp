@@ -41,6 +41,8 @@ int runView(const ViewArgs& a) {
   server.bind(a.port);
   std::printf("prism view: %s\n", server.url().c_str());
   std::fflush(stdout);
+  // The browser opener is not waited for; ignoring SIGCHLD lets the kernel reap it.
+  if (a.open) std::signal(SIGCHLD, SIG_IGN);
   if (a.open && fork() == 0) {
     execlp("xdg-open", "xdg-open", server.url().c_str(), nullptr);
     _exit(127);
