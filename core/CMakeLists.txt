@@ -3,6 +3,7 @@ add_library(prism_core STATIC
   blender.cpp
   camera.cpp
   color.cpp
+  cryptomatte.cpp
   exr_header.cpp
   exr_zip.cpp
   files.cpp
@@ -27,6 +28,7 @@ add_library(prism_core STATIC
   shading/oren_nayar.cpp
   shading/phong.cpp
   shading/plastic.cpp
+  shading/principled.cpp
   shading/reflection.cpp
   shading/ward.cpp
   shading/registry.cpp
