@@ -17,19 +17,6 @@ namespace prism::view {
 
 namespace {
 
-// What a consumer sees of a producer's result through one reference, as the engine narrows it.
-Image narrow(const Image& image, const graph::Ref& ref) {
-  if (ref.whole || image.empty()) return image;
-  Image out(image.dataWindow(), image.displayWindow());
-  out.camera = image.camera;
-  out.attributes = image.attributes;
-  for (const auto& c : image.channels()) {
-    auto [l, ch] = splitChannelName(c.name);
-    if (l == ref.layer) out.addChannel(ch, c.data);
-  }
-  return out;
-}
-
 // Image files are never a graph's save target, whatever else the graph reads.
 bool looksLikeImage(const fs::path& p) {
   std::string ext = p.extension().string();
@@ -110,7 +97,7 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
     const graph::Ref& r = n.inputs.at(0);
     graph::ChannelSet up;
     for (const auto& c : demanded) up.insert(r.producerChannel(c));
-    return std::make_shared<const Image>(narrow(*evaluate(r.node, up), r));
+    return std::make_shared<const Image>(graph::narrow(*evaluate(r.node, up), r));
   }
   // Sources decode or render everything once: another layer later must not render again.
   if (n.inputs.empty()) demanded = graph::ChannelSet(n.layout.channels.begin(), n.layout.channels.end());
@@ -131,7 +118,7 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
     graph::ChannelSet up;
     if (k < needs.size())
       for (const auto& c : needs[k]) up.insert(r.producerChannel(c));
-    inputs.push_back(up.empty() ? Image() : narrow(*evaluate(r.node, up), r));
+    inputs.push_back(up.empty() ? Image() : graph::narrow(*evaluate(r.node, up), r));
   }
   std::vector<std::string> outChannels;  // layout order, as kernels and the engine want them
   for (const auto& c : n.layout.channels)

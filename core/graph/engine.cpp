@@ -38,19 +38,6 @@ std::vector<std::string> demandedInOrder(const Layout& layout, const ChannelSet&
   return out;
 }
 
-// What a consumer sees of a materialised result through one reference. Channels the run did not
-// compute are simply absent; the consumer's demand never asks for them.
-Image narrow(const Image& image, const Ref& ref) {
-  if (ref.whole || image.empty()) return image;
-  Image out(image.dataWindow(), image.displayWindow());
-  out.camera = image.camera;
-  // A Cryptomatte group's view carries its own manifest only, so its consumer finds that one.
-  out.attributes = ref.group ? cryptomatte::keysOfGroup(image.attributes, ref.layer) : image.attributes;
-  for (const auto& c : image.channels())
-    if (auto seen = ref.consumerChannel(c.name)) out.addChannel(*seen, c.data);
-  return out;
-}
-
 // NaN and Inf are the floats whose exponent bits are all set; an integer test the compiler
 // vectorises, cheap enough to run on each span while it is still in cache.
 size_t countNonFinite(const float* v, size_t n) {
@@ -478,6 +465,18 @@ class Runner {
 };
 
 }  // namespace
+
+// Channels the run did not compute are simply absent; the consumer's demand never asks for them.
+Image narrow(const Image& image, const Ref& ref) {
+  if (ref.whole || image.empty()) return image;
+  Image out(image.dataWindow(), image.displayWindow());
+  out.camera = image.camera;
+  // A Cryptomatte group's view carries its own manifest only, so its consumer finds that one.
+  out.attributes = ref.group ? cryptomatte::keysOfGroup(image.attributes, ref.layer) : image.attributes;
+  for (const auto& c : image.channels())
+    if (auto seen = ref.consumerChannel(c.name)) out.addChannel(*seen, c.data);
+  return out;
+}
 
 const NodeStats& RunResult::node(const std::string& name) const {
   for (const auto& n : nodes)

@@ -42,4 +42,9 @@ constexpr size_t kSpanPixels = 4096;
 
 RunResult run(Graph& graph, const RunOptions& options = {});
 
+// What a consumer sees of a producer's result through one reference: the referenced layer's
+// channels under the consumer's names (or the whole image). prism view evaluates nodes one by one
+// and reads references through this too, so it cannot see a layer otherwise than a run does.
+Image narrow(const Image& image, const Ref& ref);
+
 }  // namespace prism::graph
