@@ -82,6 +82,22 @@ TEST(ViewSession, AnEditRecomputesOnlyTheNodesWhoseHashChanged) {
   EXPECT_EQ(count(s, "c"), 1);
 }
 
+TEST(ViewSession, OnlyTheChannelsAskedForAreComputedAndAWiderAskRecomputesTheUnion) {
+  const std::string dir = scratchDir();
+  prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {}, dir);
+  const auto r = s.image("b", {"R"});
+  EXPECT_NE(r->find("R"), nullptr);
+  EXPECT_EQ(r->find("G"), nullptr);  // a grade's G is not needed for its R
+  EXPECT_EQ(s.image("b", {"R"}), r);  // served from the cache
+  EXPECT_EQ(count(s, "b"), 1);
+  const auto rg = s.image("b", {"G"});
+  EXPECT_EQ(count(s, "b"), 2);
+  EXPECT_NE(rg->find("R"), nullptr);  // the entry grows: R is kept beside G
+  EXPECT_NE(rg->find("G"), nullptr);
+  EXPECT_EQ(count(s, "plate"), 1);    // a source reads every channel the first time
+  EXPECT_NE(errorOf([&] { s.image("b", {"Z"}); }).find("no channel 'Z'"), std::string::npos);
+}
+
 TEST(ViewSession, AnInvalidValueIsRefusedNamingNodeAndParameterAndKeepsTheGraph) {
   const std::string dir = scratchDir();
   prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {}, dir);
