@@ -47,6 +47,8 @@ pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO)
 pkg_check_modules(MUPARSER REQUIRED IMPORTED_TARGET muparser)
 # EXR zip chunks are (de)compressed with libdeflate, not zlib (core/exr_zip.h says why).
 pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
+# prism view's HTTP server (viewer/); Debian builds cpp-httplib as a library with a pkg-config file.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 find_package(embree 3 CONFIG REQUIRED)
 find_package(glm CONFIG REQUIRED)
 find_package(nlohmann_json CONFIG REQUIRED)
@@ -54,6 +56,7 @@ find_package(TBB CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(tinyobjloader CONFIG REQUIRED)
 find_package(OpenEXR CONFIG REQUIRED)
+find_package(Threads REQUIRED)
 
 # Where the binaries find the shipped OCIO config when $OCIO is unset.
 set(PRISM_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
@@ -61,6 +64,7 @@ set(PRISM_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
 add_subdirectory(core)
 add_subdirectory(renderer)
 add_subdirectory(nodes)
+add_subdirectory(viewer)
 add_subdirectory(cli)
 
 if(PRISM_BUILD_TESTS OR PRISM_FUZZ)
