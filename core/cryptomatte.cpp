@@ -82,6 +82,15 @@ Manifest findManifest(const std::map<std::string, std::string>& attributes, cons
   return m;
 }
 
+uint32_t idOfName(const Manifest& manifest, const std::string& name, const std::string& where, const std::string& what) {
+  auto it = manifest.idOf.find(name);
+  if (it != manifest.idOf.end()) return it->second;
+  std::string have;
+  for (const auto& [known, id] : manifest.idOf) have += (have.empty() ? "" : ", ") + known;
+  throw Error(where + ": " + what + ": no '" + name + "' in Cryptomatte group '" + manifest.layer + "' (it has: " +
+              have + ")");
+}
+
 std::vector<Rank> ranks(const std::vector<std::string>& channels) {
   std::set<std::string> have(channels.begin(), channels.end());
   std::vector<Rank> out;

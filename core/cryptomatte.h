@@ -28,6 +28,10 @@ struct Manifest {
 Manifest findManifest(const std::map<std::string, std::string>& attributes, const std::string& where,
                       const std::string& what);
 
+// The id of `name`; throws "<where>: <what>: no '<name>' in Cryptomatte group '<layer>' (it has:
+// ...)" where the manifest lacks it.
+uint32_t idOfName(const Manifest& manifest, const std::string& name, const std::string& where, const std::string& what);
+
 // One rank: the channel of its id and of its coverage.
 struct Rank {
   std::string id, coverage;

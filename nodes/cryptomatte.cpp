@@ -106,15 +106,7 @@ class Cryptomatte : public graph::Op {
     }
     const cryptomatte::Manifest m = cryptomatte::findManifest(source.attributes, ctx.where(), "input 'cryptomatte'");
     std::set<uint32_t> keyed;
-    for (const auto& name : names_) {
-      auto it = m.idOf.find(name);
-      if (it == m.idOf.end()) {
-        std::string have;
-        for (const auto& [known, id] : m.idOf) have += (have.empty() ? "" : ", ") + known;
-        ctx.fail("names", "no '" + clipInput(name) + "' in Cryptomatte group '" + m.layer + "' (it has: " + have + ")");
-      }
-      keyed.insert(it->second);
-    }
+    for (const auto& name : names_) keyed.insert(cryptomatte::idOfName(m, clipInput(name), ctx.where(), "parameter 'names'"));
     std::vector<std::pair<const float*, const float*>> ranks;
     for (const auto& r : ranks_)
       ranks.emplace_back(source.channel(r.id).data->data(), source.channel(r.coverage).data->data());

@@ -65,12 +65,7 @@ class FresnelMix : public graph::Op {
     expect(kId, 1, "1 channel (the material id, as material.id)");
     expect(kMask, 1, "1 channel (a matte scaling Kr)");
     if (slot_[kCryptomatte] >= 0) {
-      const auto& c = in[size_t(slot_[kCryptomatte])].channels;
-      ranks_ = cryptomatte::ranks(c);
-      if (ranks_.empty())
-        ctx.failInput(size_t(slot_[kCryptomatte]), "has channels " + describeChannels(c) +
-                                                       ": expected a Cryptomatte layer group such as "
-                                                       "passes.ViewLayer.CryptoMaterial (00.r 00.g 00.b 00.a ...)");
+      ranks_ = cryptomatteRanks(ctx, size_t(slot_[kCryptomatte]), in[size_t(slot_[kCryptomatte])].channels);
       if (slot_[kId] >= 0) ctx.failInput(size_t(slot_[kId]), "give either 'cryptomatte' or 'id', not both");
       if (byName_.empty()) ctx.fail("materials", "with a 'cryptomatte' input, give each material's reflection by name");
     } else if (!byName_.empty()) {
@@ -217,14 +212,8 @@ class FresnelMix : public graph::Op {
     std::vector<Reflection> reflections;
     std::map<uint32_t, uint32_t> indexOf;
     for (const auto& [name, r] : byName_) {
-      auto it = m.idOf.find(name);
-      if (it == m.idOf.end()) {
-        std::string have;
-        for (const auto& [known, id] : m.idOf) have += (have.empty() ? "" : ", ") + known;
-        ctx.fail("parameter 'materials'." + clipInput(name) + ": no material of that name in Cryptomatte group '" +
-                 m.layer + "' (it has: " + have + ")");
-      }
-      indexOf[it->second] = uint32_t(reflections.size());
+      const uint32_t id = cryptomatte::idOfName(m, name, where_, "parameter 'materials'." + clipInput(name));
+      indexOf[id] = uint32_t(reflections.size());
       reflections.push_back(r);
     }
     const uint32_t fallback = uint32_t(reflections.size());

@@ -70,6 +70,16 @@ ChannelSources channelSources(const std::vector<graph::Layout>& in, const std::v
   return s;
 }
 
+std::vector<cryptomatte::Rank> cryptomatteRanks(graph::NodeContext& ctx, size_t index,
+                                                const std::vector<std::string>& channels) {
+  std::vector<cryptomatte::Rank> out = cryptomatte::ranks(channels);
+  if (out.empty())
+    ctx.failInput(index, "has channels " + describeChannels(channels) +
+                             ": expected a Cryptomatte layer group such as passes.ViewLayer.CryptoMaterial "
+                             "(00.r 00.g 00.b 00.a ...)");
+  return out;
+}
+
 void sameDisplay(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) {
   for (size_t k = 1; k < in.size(); ++k) checkDisplay(ctx, in, 0, k);
 }

@@ -1,5 +1,6 @@
 #pragma once
 // Shared pieces of the per-pixel ops: input checks and the element-wise kernel shape.
+#include "core/cryptomatte.h"
 #include "core/graph/op.h"
 
 #include <algorithm>
@@ -36,6 +37,11 @@ struct ChannelSources {
   std::vector<std::vector<std::string>> reads;
 };
 ChannelSources channelSources(const std::vector<graph::Layout>& in, const std::vector<std::string>& out);
+
+// The Cryptomatte ranks of input `index` (a layer group reference); fails naming the input where
+// its channels are not a group's.
+std::vector<cryptomatte::Rank> cryptomatteRanks(graph::NodeContext& ctx, size_t index,
+                                                const std::vector<std::string>& channels);
 
 // Inputs must have the display window of input 0 (channels and data windows may differ).
 void sameDisplay(graph::NodeContext& ctx, const std::vector<graph::Layout>& in);

@@ -93,12 +93,7 @@ class Relight : public graph::Op {
         if (slot_[s] >= 0) ctx.failInput(size_t(slot_[s]), "the old lights' passes need a 'beauty' input to subtract from");
     }
     if (slot_[kCryptomatte] >= 0) {
-      const auto& c = in[size_t(slot_[kCryptomatte])].channels;
-      ranks_ = cryptomatte::ranks(c);
-      if (ranks_.empty())
-        ctx.failInput(size_t(slot_[kCryptomatte]), "has channels " + describeChannels(c) +
-                                                       ": expected a Cryptomatte layer group such as "
-                                                       "passes.ViewLayer.CryptoMaterial (00.r 00.g 00.b 00.a ...)");
+      ranks_ = cryptomatteRanks(ctx, size_t(slot_[kCryptomatte]), in[size_t(slot_[kCryptomatte])].channels);
       if (ranks_.size() > 16)
         ctx.failInput(size_t(slot_[kCryptomatte]), "has " + std::to_string(ranks_.size()) + " ranks: at most 16 are read");
       if (uniform_.model || !byId_.empty())
@@ -294,14 +289,8 @@ class Relight : public graph::Op {
     for (const auto& [id, name] : m.nameOf) indexOf[id] = float(setup.materials.size());
     float index = 0.0f;
     for (const auto& [name, material] : byName_) {
-      auto it = m.idOf.find(name);
-      if (it == m.idOf.end()) {
-        std::string have;
-        for (const auto& [known, id] : m.idOf) have += (have.empty() ? "" : ", ") + known;
-        ctx.fail("parameter 'materials'." + clipInput(name) + ": no material of that name in Cryptomatte group '" +
-                 m.layer + "' (it has: " + have + ")");
-      }
-      indexOf[it->second] = index++;
+      const uint32_t id = cryptomatte::idOfName(m, name, where_, "parameter 'materials'." + clipInput(name));
+      indexOf[id] = index++;
     }
     const size_t n = size_t(width_) * size_t(height_);
     planes.assign(ranks_.size(), std::vector<float>(n));

@@ -249,7 +249,7 @@ TEST(Cryptomatte, RelightRefusesAMaterialNameTheManifestLacks) {
                    materials),
       &r);
   EXPECT_EQ(r.status, 2) << r.output;
-  EXPECT_NE(r.output.find("node 'relit': parameter 'materials'.marble: no material of that name in Cryptomatte group "
+  EXPECT_NE(r.output.find("node 'relit': parameter 'materials'.marble: no 'marble' in Cryptomatte group "
                           "'ViewLayer.CryptoMaterial'"),
             std::string::npos)
       << r.output;
