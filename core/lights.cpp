@@ -41,6 +41,14 @@ void Light::setCone(float angleRadians, float deltaRadians) {
 }
 
 namespace {
+// What a disc of radius r facing P gives against a sphere of the same radius and radiance (or a
+// point of the same intensity): E_disc = π·L·r²/(d² + r²), E_sphere = π·L·r²/d².
+inline float shapeFactor(LightShape shape, float radius, float distance) {
+  if (shape == LightShape::Sphere) return 1.0f;
+  const float d2 = distance * distance;
+  return d2 / (d2 + radius * radius);
+}
+
 // Direction, distance and falloff from a point or spot light at `from` to P, without a branch, so
 // that a loop over points can run several at a time. False for a point at the light itself, which
 // has no direction (the inverse-square law diverges there); L, distance and atten are then
@@ -84,6 +92,7 @@ inline bool illuminateAs(const Light& light, const glm::vec3& P, shading::LightS
                smoothstepRi(light.cosOutside, light.cosInside, cosAngle);
       if (!(atten > 0.0f)) return false;
     }
+    atten *= shapeFactor(light.shape, light.radius, distance);
     sample.Cl = light.intensity * atten * light.colour;
     return true;
   }
@@ -112,6 +121,7 @@ template <Falloff F>
   for (size_t i = 0; i < n; ++i) {
     float atten;
     lit[i] = towardPoint(from, F, P[i], sample[i].L, distance[i], atten);
+    atten *= shapeFactor(light.shape, light.radius, distance[i]);
     sample[i].Cl = intensity * atten * colour;
   }
 }
@@ -266,6 +276,7 @@ Light parseLight(JsonReader& r, int index) {
     l.angularRadius = glm::radians(float(r.number("angle", 0.0, 0.0, 90.0, "an angular radius in [0, 90] degrees")));
   } else {
     l.radius = float(r.nonNegative("radius", 0.0));
+    l.shape = r.choice("shape", {"sphere", "disc"}, "sphere") == "disc" ? LightShape::Disc : LightShape::Sphere;
   }
   l.shadowSamples = r.integer("samples", l.isArea() ? 16 : 1, 1, 4096);
   r.finish();

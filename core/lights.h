@@ -14,6 +14,14 @@ namespace prism {
 
 enum class LightType { Ambient, Point, Distant, Spot };
 enum class Falloff { None, Linear, InverseSquare };
+// What a point or spot light with a radius is (docs/scene-format.md has both formulas).
+enum class LightShape {
+  // A sphere: a point that sees all of it gets Cl = I·falloff(d), as from its centre.
+  Sphere,
+  // Cycles 3.4's point light: a disc of the radius facing the shaded point, which gives a Lambert
+  // surface d²/(d² + r²) of the sphere's light.
+  Disc,
+};
 
 struct Light {
   LightType type = LightType::Point;
@@ -29,11 +37,13 @@ struct Light {
   float cosOutside = 0.8660254f, cosInside = 0.9063078f;
   float beamDistribution = 2.0f;      // cos^beam falloff toward the cone's edge
   bool castShadows = true;
-  // Soft shadows: point and spot lights are discs of this radius facing the shaded point; a
-  // distant light subtends a cone of this half angle (radians). Shading still uses the light's
-  // centre (so unshadowed passes and relighting stay exact); only the visibility is an average
-  // over shadowSamples rays toward points of the light.
+  // Soft shadows: a point or spot light of this radius casts its shadow rays toward a disc of it
+  // facing the shaded point (the sphere's outline, or the disc itself); a distant light subtends
+  // a cone of this half angle (radians). Shading uses the light's centre, scaled by the shape's
+  // factor (so unshadowed passes and relighting stay exact); the visibility is an average over
+  // shadowSamples rays toward points of the light.
   float radius = 0.0f;
+  LightShape shape = LightShape::Sphere;
   float angularRadius = 0.0f;
   int shadowSamples = 1;
   bool isArea() const { return radius > 0.0f || angularRadius > 0.0f; }
