@@ -53,6 +53,7 @@ find_package(nlohmann_json CONFIG REQUIRED)
 find_package(TBB CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(tinyobjloader CONFIG REQUIRED)
+find_package(nanoflann CONFIG REQUIRED PATHS /usr/share/nanoflann/cmake)
 find_package(OpenEXR CONFIG REQUIRED)
 
 # Where the binaries find the shipped OCIO config when $OCIO is unset.

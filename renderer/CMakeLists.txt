@@ -3,9 +3,10 @@ add_library(prism_renderer STATIC
   integrator.cpp
   motion.cpp
   passes.cpp
+  photon_map.cpp
   plan.cpp
   render.cpp
   scene.cpp
   textures.cpp
 )
-target_link_libraries(prism_renderer PUBLIC prism_core embree tinyobjloader::tinyobjloader)
+target_link_libraries(prism_renderer PUBLIC prism_core embree tinyobjloader::tinyobjloader PRIVATE nanoflann::nanoflann)

@@ -125,6 +125,14 @@ void EmbreeScene::intersect8(const glm::vec3* o, const glm::vec3* d, const float
   }
 }
 
+bool EmbreeScene::bounds(glm::vec3& lower, glm::vec3& upper) const {
+  RTCBounds b;
+  rtcGetSceneBounds(scene_, &b);
+  lower = {b.lower_x, b.lower_y, b.lower_z};
+  upper = {b.upper_x, b.upper_y, b.upper_z};
+  return !objectOfGeometry_.empty() && lower.x <= upper.x && lower.y <= upper.y && lower.z <= upper.z;
+}
+
 bool EmbreeScene::occluded(const glm::vec3& o, const glm::vec3& d, float tnear, float tfar) const {
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);

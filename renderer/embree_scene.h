@@ -28,6 +28,8 @@ class EmbreeScene {
   void intersect8(const glm::vec3* origins, const glm::vec3* dirs, const float* tnear, const float* tfar, int count,
                   Hit* hits, bool* found) const;
   bool occluded(const glm::vec3& origin, const glm::vec3& dir, float tnear, float tfar) const;
+  // The box around every object; false for a scene with none.
+  bool bounds(glm::vec3& lower, glm::vec3& upper) const;
 
  private:
   RTCDevice device_ = nullptr;

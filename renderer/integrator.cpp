@@ -1,6 +1,7 @@
 #include "renderer/integrator.h"
 
 #include "core/shading/rules.h"
+#include "renderer/photon_map.h"
 
 #include <algorithm>
 #include <cmath>
@@ -11,16 +12,12 @@
 
 namespace prism::renderer {
 
-namespace {
-
 glm::vec3 sampleCosineHemisphere(const glm::vec3& N, float u1, float u2) {
   const glm::vec3 t = shading::fallbackTangent(N);
   const glm::vec3 b = glm::cross(N, t);
   const float r = std::sqrt(u1), phi = 2.0f * glm::pi<float>() * u2;
   return r * std::cos(phi) * t + r * std::sin(phi) * b + std::sqrt(std::max(0.0f, 1.0f - u1)) * N;
 }
-
-}  // namespace
 
 Surface surfaceAt(const Object& o, const Hit& hit, const glm::vec3& org, const glm::vec3& dir, bool wantUV) {
   Surface s;
@@ -84,7 +81,7 @@ Integrator::Integrator(const Scene& scene, const EmbreeScene& geometry, const Te
       deeperHit_(HitDemand::deeperHit(lights.size())) {}
 
 Shading Integrator::shade(const Surface& surf, const shading::SurfacePoint& sp, const Material& mat,
-                          const Budget& budget, const HitDemand& demand, Rng& rng, Counters& count) const {
+                          const Budget& budget, const HitDemand& demand, Sampler& rng, Counters& count) const {
   Shading sh;
   const shading::Model& model = *mat.model;
   const float cosView = glm::dot(surf.N, sp.V);
@@ -99,7 +96,7 @@ Shading Integrator::shade(const Surface& surf, const shading::SurfacePoint& sp, 
   const RayStart start{eps, surf.P + eps * surf.Ng};
   if (model.usesLights()) addDirectLight(surf, sp, model, demand, start, sh, rng, count);
   if (demand.indirect && budget.indirect > 0 && model.usesLights())
-    sh.indirect = gatherIndirect(surf, sp, model, budget, demand.indirectSamples, start, rng, count);
+    sh.indirect = indirect(surf, sp, model, budget, demand.indirectSamples, start, rng, count);
   if (demand.reflection && reflectWeight > 0.0f && budget.reflection > 0) {
     sh.reflected = traceReflection(surf, sp, budget, start, rng, count);
     sh.reflection = reflectWeight * mat.reflection.colour * sh.reflected;
@@ -111,7 +108,7 @@ Shading Integrator::shade(const Surface& surf, const shading::SurfacePoint& sp, 
 // calls, which cost some 2-3% of the renderer's instructions (a call per hit, and per light).
 [[gnu::always_inline]] inline void Integrator::addDirectLight(const Surface& surf, const shading::SurfacePoint& sp,
                                                               const shading::Model& model, const HitDemand& demand,
-                                                              const RayStart& start, Shading& sh, Rng& rng,
+                                                              const RayStart& start, Shading& sh, Sampler& rng,
                                                               Counters& count) const {
   for (size_t li = 0; li < demand.lights.size(); ++li) {
     const LightUse use = demand.lights[li];
@@ -130,7 +127,7 @@ Shading Integrator::shade(const Surface& surf, const shading::SurfacePoint& sp, 
     }
     const int samples = demand.allShadowSamples ? light.shadowSamples : 1;
     if (use == LightUse::ShadeOnly) {
-      if (demand.castsShadows()) drawShadowSamples(light, samples, rng);
+      if (demand.castsShadows()) drawShadowSamples(light, rng);
       continue;
     }
     const float visible =
@@ -145,18 +142,55 @@ Shading Integrator::shade(const Surface& surf, const shading::SurfacePoint& sp, 
   }
 }
 
+glm::vec3 Integrator::indirect(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
+                               const Budget& budget, int n, const RayStart& start, Sampler& rng,
+                               Counters& count) const {
+  switch (scene_.settings.indirectMethod) {
+    case IndirectMethod::Gather: break;
+    case IndirectMethod::Path: return pathIndirect(surf, sp, model, budget, start, rng, count);
+    case IndirectMethod::Photon:
+      if (budget.lookup || !scene_.settings.photonFinalGather)
+        return photons_ ? photons_->estimate(surf, sp, model) : glm::vec3(0.0f);
+      return gatherIndirect(surf, sp, model, {budget.reflection, budget.indirect, true}, n, start, rng, count);
+  }
+  return gatherIndirect(surf, sp, model, budget, n, start, rng, count);
+}
+
+glm::vec3 Integrator::pathIndirect(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
+                                   const Budget& budget, const RayStart& start, Sampler& rng, Counters& count) const {
+  const glm::vec3 dir = sampleCosineHemisphere(surf.N, rng.uniform(), rng.uniform());
+  const float cosN = glm::dot(dir, surf.N);
+  ++count.indirect;
+  if (!(glm::dot(dir, surf.Ng) > 0.0f) || !(cosN > 1e-6f)) return glm::vec3(0.0f);
+  // Past roulette_depth bounces a path goes on with the probability of what it would carry (the
+  // model's response to a unit Li, its albedo for Lambert), and what it brings back is divided by
+  // that probability: unbiased, and the dim paths stop early.
+  float q = 1.0f;
+  if (scene_.settings.indirectDepth - budget.indirect >= scene_.settings.rouletteDepth) {
+    const glm::vec3 f = model.illuminate(sp, {dir, glm::vec3(1.0f)}).diffuse / cosN;
+    ++count.shader;
+    q = std::min(1.0f, std::max({f.x, f.y, f.z}));
+    if (!(q > 0.0f) || rng.uniform() >= q) return glm::vec3(0.0f);
+  }
+  const glm::vec3 Li = radiance(start.origin, dir, {budget.reflection, budget.indirect - 1, budget.lookup}, rng, count);
+  ++count.shader;
+  return model.illuminate(sp, {dir, Li}).diffuse / cosN / q;
+}
+
 glm::vec3 Integrator::gatherIndirect(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
-                                     const Budget& budget, int n, const RayStart& start, Rng& rng,
+                                     const Budget& budget, int n, const RayStart& start, Sampler& rng,
                                      Counters& count) const {
   glm::vec3 gathered(0.0f);
+  const uint32_t pair = rng.reserve();
   for (int k = 0; k < n; ++k) {
-    // Stratified in the cosine-weighted radius, jittered around the normal.
-    const glm::vec3 dir = sampleCosineHemisphere(surf.N, (float(k) + rng.uniform()) / float(n), rng.uniform());
+    float u1, u2;
+    rng.split(pair, uint32_t(n), uint32_t(k), u1, u2);
+    const glm::vec3 dir = sampleCosineHemisphere(surf.N, u1, u2);
     const float cosN = glm::dot(dir, surf.N);
     ++count.indirect;
     // A direction below the true surface (smooth normals) sees the surface's own inside.
     if (!(glm::dot(dir, surf.Ng) > 0.0f) || !(cosN > 1e-6f)) continue;
-    const glm::vec3 Li = radiance(start.origin, dir, {budget.reflection, budget.indirect - 1}, rng, count);
+    const glm::vec3 Li = radiance(start.origin, dir, {budget.reflection, budget.indirect - 1, budget.lookup}, rng, count);
     // With directions drawn ∝ cos θ / π the estimator of (1/π)∫ response(ω, Li) dω is
     // response(ω, Li) / cos θ: for Lambert, Kd·Cs·Li.
     gathered += model.illuminate(sp, {dir, Li}).diffuse / cosN;
@@ -167,14 +201,14 @@ glm::vec3 Integrator::gatherIndirect(const Surface& surf, const shading::Surface
 
 // Black where the mirror direction points below the true surface (smooth normals).
 glm::vec3 Integrator::traceReflection(const Surface& surf, const shading::SurfacePoint& sp, const Budget& budget,
-                                      const RayStart& start, Rng& rng, Counters& count) const {
+                                      const RayStart& start, Sampler& rng, Counters& count) const {
   const glm::vec3 R = glm::reflect(-sp.V, surf.N);
   if (!(glm::dot(R, surf.Ng) > 0.0f)) return glm::vec3(0.0f);
   ++count.reflection;
-  return radiance(start.origin, R, {budget.reflection - 1, budget.indirect}, rng, count);
+  return radiance(start.origin, R, {budget.reflection - 1, budget.indirect, budget.lookup}, rng, count);
 }
 
-glm::vec3 Integrator::radiance(const glm::vec3& origin, const glm::vec3& dir, const Budget& budget, Rng& rng,
+glm::vec3 Integrator::radiance(const glm::vec3& origin, const glm::vec3& dir, const Budget& budget, Sampler& rng,
                                Counters& count) const {
   Hit hit;
   if (!geometry_.intersect(origin, dir, 0.0f, std::numeric_limits<float>::infinity(), hit)) return scene_.background;
@@ -186,15 +220,19 @@ glm::vec3 Integrator::radiance(const glm::vec3& origin, const glm::vec3& dir, co
 }
 
 inline float Integrator::visibility(const Light& light, int samples, const Surface& surf, const glm::vec3& origin,
-                                    float eps, const shading::LightSample& ls, float dist, Rng& rng,
+                                    float eps, const shading::LightSample& ls, float dist, Sampler& rng,
                                     Counters& count) const {
   const int n = light.isArea() ? samples : 1;
+  const uint32_t pair = light.isArea() ? rng.reserve() : 0;
   int reached = 0;
   for (int k = 0; k < n; ++k) {
     glm::vec3 dir = ls.L;
     float length = dist;
-    if (light.isArea())
-      light.shadowRay(surf.P, ls, dist, (float(k) + rng.uniform()) / float(n), rng.uniform(), dir, length);
+    if (light.isArea()) {
+      float u1, u2;
+      rng.split(pair, uint32_t(n), uint32_t(k), u1, u2);
+      light.shadowRay(surf.P, ls, dist, u1, u2, dir, length);
+    }
     ++count.shadow;
     const float tfar = std::isinf(length) ? length : length * (1.0f - 1e-4f) - eps;
     if (!geometry_.occluded(origin, dir, 0.0f, tfar)) ++reached;
@@ -202,13 +240,10 @@ inline float Integrator::visibility(const Light& light, int samples, const Surfa
   return float(reached) / float(n);
 }
 
-void Integrator::drawShadowSamples(const Light& light, int samples, Rng& rng) {
+void Integrator::drawShadowSamples(const Light& light, Sampler& rng) {
   if (!shadowRaysDrawRandomNumbers(light)) return;
-  // Two per ray, as visibility() takes them for the ray's point on the light.
-  for (int k = 0; k < samples; ++k) {
-    rng.next();
-    rng.next();
-  }
+  // The pair visibility() would take for the rays' points on the light, whatever their number.
+  rng.reserve();
 }
 
 }  // namespace prism::renderer

@@ -4,6 +4,7 @@
 // hit evaluates everything the beauty uses.
 #include "core/shading/model.h"
 #include "renderer/embree_scene.h"
+#include "renderer/sampler.h"
 #include "renderer/scene.h"
 #include "renderer/textures.h"
 
@@ -15,25 +16,18 @@
 
 namespace prism::renderer {
 
-// A small, fast hash-based generator; every pixel seeds its own, so the image does not depend on
-// which thread renders which tile.
-struct Rng {
-  uint64_t state;
-  explicit Rng(uint64_t seed) : state(seed * 0x9E3779B97F4A7C15ull + 0xD1B54A32D192ED03ull) { next(); }
-  uint32_t next() {
-    state = state * 6364136223846793005ull + 1442695040888963407ull;
-    uint32_t x = uint32_t(((state >> 18u) ^ state) >> 27u);
-    uint32_t rot = uint32_t(state >> 59u);
-    return (x >> rot) | (x << ((32 - rot) & 31));
-  }
-  float uniform() { return float(next() >> 8) * (1.0f / 16777216.0f); }
-};
+class PhotonMap;
 
-// How many more bounces of each kind a path may take.
+// How many more bounces of each kind a path may take, and (photon map) whether this hit is one a
+// final gather's ray reached, where the map is looked up instead of gathering again.
 struct Budget {
   int reflection;
   int indirect;
+  bool lookup = false;
 };
+
+// A direction about unit N drawn with density cos θ / π from (u1, u2) in [0,1)².
+glm::vec3 sampleCosineHemisphere(const glm::vec3& N, float u1, float u2);
 
 struct Surface {
   glm::vec3 P, N, Ng;  // N and Ng faced toward the viewer
@@ -107,6 +101,8 @@ class Integrator {
              const std::vector<const Light*>& lights, const glm::vec3& Ia);
 
   size_t lightCount() const { return lights_.size(); }
+  // The photon mode's map; null until set, and for the other methods.
+  void setPhotonMap(const PhotonMap* photons) { photons_ = photons; }
   // Here, not in integrator.cpp, so that the camera samples' call inlines.
   shading::SurfacePoint surfacePoint(const Surface& surf, const Object& obj, const Material& mat,
                                      const glm::vec3& dir) const {
@@ -119,9 +115,9 @@ class Integrator {
   }
   // Shades a hit with what `demand` asks for.
   Shading shade(const Surface& surf, const shading::SurfacePoint& sp, const Material& mat, const Budget& budget,
-                const HitDemand& demand, Rng& rng, Counters& count) const;
+                const HitDemand& demand, Sampler& rng, Counters& count) const;
   // The beauty seen along a secondary ray.
-  glm::vec3 radiance(const glm::vec3& origin, const glm::vec3& dir, const Budget& budget, Rng& rng,
+  glm::vec3 radiance(const glm::vec3& origin, const glm::vec3& dir, const Budget& budget, Sampler& rng,
                      Counters& count) const;
 
  private:
@@ -132,16 +128,20 @@ class Integrator {
     glm::vec3 origin;
   };
   void addDirectLight(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
-                      const HitDemand& demand, const RayStart& start, Shading& sh, Rng& rng, Counters& count) const;
+                      const HitDemand& demand, const RayStart& start, Shading& sh, Sampler& rng, Counters& count) const;
+  glm::vec3 indirect(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
+                     const Budget& budget, int samples, const RayStart& start, Sampler& rng, Counters& count) const;
   glm::vec3 gatherIndirect(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
-                           const Budget& budget, int samples, const RayStart& start, Rng& rng, Counters& count) const;
+                           const Budget& budget, int samples, const RayStart& start, Sampler& rng, Counters& count) const;
+  glm::vec3 pathIndirect(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
+                         const Budget& budget, const RayStart& start, Sampler& rng, Counters& count) const;
   glm::vec3 traceReflection(const Surface& surf, const shading::SurfacePoint& sp, const Budget& budget,
-                            const RayStart& start, Rng& rng, Counters& count) const;
+                            const RayStart& start, Sampler& rng, Counters& count) const;
   // The fraction of the light's shadow rays that reach it.
   float visibility(const Light& light, int samples, const Surface& surf, const glm::vec3& origin, float eps,
-                   const shading::LightSample& ls, float dist, Rng& rng, Counters& count) const;
+                   const shading::LightSample& ls, float dist, Sampler& rng, Counters& count) const;
   // Draws the random numbers visibility() would for these shadow rays, and traces none of them.
-  static void drawShadowSamples(const Light& light, int samples, Rng& rng);
+  static void drawShadowSamples(const Light& light, Sampler& rng);
 
   const Scene& scene_;
   const EmbreeScene& geometry_;
@@ -149,6 +149,7 @@ class Integrator {
   const std::vector<const Light*>& lights_;
   glm::vec3 Ia_;
   HitDemand deeperHit_;
+  const PhotonMap* photons_ = nullptr;
 };
 
 }  // namespace prism::renderer

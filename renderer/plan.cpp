@@ -54,9 +54,10 @@ HitDemand firstHitDemand(const Scene& scene, unsigned needs, const std::vector<b
   d.ambientAndEmission = needs & kNeedsAmbientAndEmission;
   d.unshadowed = needs & kNeedsUnshadowedLights;
   d.reflection = anyMaterialReflects(scene) && settings.reflectionDepth > 0 && (needs & kNeedsReflection);
-  d.indirect = settings.indirectSamples > 0 && settings.indirectDepth > 0 && (needs & kNeedsIndirect);
+  d.indirect = indirectOn(settings) && (needs & kNeedsIndirect);
   d.indirectSamples = settings.indirectSamples;
-  d.allShadowSamples = true;
+  // A path takes one sample of everything per camera sample, the first hit's lights included.
+  d.allShadowSamples = settings.indirectMethod != IndirectMethod::Path;
   d.lights = lightUses(directLights(scene), needs, groupWanted);
   return d;
 }
@@ -90,7 +91,7 @@ Plan makePlan(const Scene& scene, const std::vector<std::string>& requested) {
   p.albedo = (needs & kNeedsAlbedo) || p.shade;
   const RenderSettings& settings = scene.settings;
   p.firstHitBudget = {anyMaterialReflects(scene) ? settings.reflectionDepth : 0,
-                      settings.indirectSamples > 0 ? settings.indirectDepth : 0};
+                      indirectOn(settings) ? settings.indirectDepth : 0};
   return p;
 }
 

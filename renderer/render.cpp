@@ -20,6 +20,7 @@
 #include "renderer/integrator.h"
 #include "renderer/motion.h"
 #include "renderer/passes.h"
+#include "renderer/photon_map.h"
 #include "renderer/plan.h"
 #include "renderer/textures.h"
 
@@ -81,30 +82,23 @@ Planes allocatePlanes(const std::vector<Layer>& layers, size_t pixelCount) {
   return planes;
 }
 
-// Latin-hypercube stratification: a random permutation of the strata, one sample in each.
-void shuffleStrata(std::vector<uint32_t>& strata, Rng& rng) {
-  std::iota(strata.begin(), strata.end(), 0u);
-  for (int i = int(strata.size()) - 1; i > 0; --i) std::swap(strata[i], strata[rng.next() % uint32_t(i + 1)]);
-}
+// Where the shading's dimensions of a camera sample start: 0-1 are the film position, 2-3 the
+// lens, drawn or not, so a pinhole and a thin-lens render of a scene shade with the same numbers.
+constexpr uint32_t kFirstShadingDimension = 4;
 
 // What a tile reuses from pixel to pixel.
 struct TileScratch {
   PixelSum sum;
   HitDemand demand;                // the plan's first-hit demand, its light groups summed into `sum`
   std::vector<LayerWrite> writes;  // the plan's layers, from `sum` into the planes
-  std::vector<uint32_t> rowStrata, lensStrataU, lensStrataV;
-  TileScratch(const Plan& plan, Planes& planes, size_t lightCount, int spp, bool thinLens)
-      : sum(lightCount), demand(plan.firstHit), rowStrata(size_t(spp)) {
+  TileScratch(const Plan& plan, Planes& planes, size_t lightCount)
+      : sum(lightCount), demand(plan.firstHit) {
     if (plan.lightGroups) demand.lightGroups = &sum.lightGroups;
     for (size_t l = 0; l < plan.layers.size(); ++l) {
       float* layerPlanes[4];
       for (size_t c = 0; c < plan.layers[l].channels->size(); ++c)
         layerPlanes[c] = planes.data[planes.firstOfLayer[l] + c].data();
       writes.push_back(layerWrite(plan.layers[l], sum, layerPlanes));
-    }
-    if (thinLens) {
-      lensStrataU.resize(size_t(spp));
-      lensStrataV.resize(size_t(spp));
     }
   }
   // `demand` and `writes` point into `sum`.
@@ -141,10 +135,10 @@ class FrameTracer {
  private:
   bool thinLens() const { return frame_.apertureRadius > 0.0f; }
   void tracePixel(int x, int y, TileScratch& scratch, Counters& count) const;
-  void tracePacket(int x, int y, int firstSample, int n, TileScratch& scratch, Rng& rng, Counters& count) const;
-  Ray cameraRay(int x, int y, int sample, const TileScratch& scratch, Rng& rng) const;
-  void addSample(const Hit* hit, const glm::vec3& origin, const glm::vec3& dir, TileScratch& scratch, Rng& rng,
-                 Counters& count) const;
+  void tracePacket(int x, int y, int firstSample, int n, TileScratch& scratch, Counters& count) const;
+  Ray cameraRay(int x, int y, Sampler& sampler) const;
+  void addSample(const Hit* hit, const glm::vec3& origin, const glm::vec3& dir, TileScratch& scratch,
+                 Sampler& sampler, Counters& count) const;
 
   // The plane index of display pixel (x, y), and the key its random generator is seeded from:
   // a frame pixel's key is its index in the frame, as without overscan, so the frame renders the
@@ -177,7 +171,7 @@ void FrameTracer::traceTile(int tile, Counters& count) const {
   _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
   const int x0 = data_.x0 + (tile % tilesX_) * kTileSize, y0 = data_.y0 + (tile / tilesX_) * kTileSize;
   const int x1 = std::min(data_.x1, x0 + kTileSize), y1 = std::min(data_.y1, y0 + kTileSize);
-  TileScratch scratch(plan_, planes_, integrator_.lightCount(), spp_, thinLens());
+  TileScratch scratch(plan_, planes_, integrator_.lightCount());
   for (int y = y0; y < y1; ++y)
     for (int x = x0; x < x1; ++x) tracePixel(x, y, scratch, count);
 }
@@ -185,27 +179,23 @@ void FrameTracer::traceTile(int tile, Counters& count) const {
 void FrameTracer::tracePixel(int x, int y, TileScratch& scratch, Counters& count) const {
   const size_t pixel = planeIndex(x, y);
   scratch.sum.clear();
-  Rng rng(rngKey(x, y) ^ (uint64_t(seed_) << 40));
-  shuffleStrata(scratch.rowStrata, rng);
-  if (thinLens()) {
-    // The lens gets its own Latin hypercube, decorrelated from the film position's.
-    shuffleStrata(scratch.lensStrataU, rng);
-    shuffleStrata(scratch.lensStrataV, rng);
-  }
   for (int s0 = 0; s0 < spp_; s0 += kPacketSize)
-    tracePacket(x, y, s0, std::min(kPacketSize, spp_ - s0), scratch, rng, count);
+    tracePacket(x, y, s0, std::min(kPacketSize, spp_ - s0), scratch, count);
   writePixel(scratch.writes, scratch.sum, {invSpp_, cam_.near, cam_.far}, pixel);
 }
 
 // Samples n camera rays of the pixel, traces them as one packet and shades what they hit.
-void FrameTracer::tracePacket(int x, int y, int firstSample, int n, TileScratch& scratch, Rng& rng,
-                              Counters& count) const {
+void FrameTracer::tracePacket(int x, int y, int firstSample, int n, TileScratch& scratch, Counters& count) const {
   glm::vec3 origins[kPacketSize], dirs[kPacketSize];
   float tnear[kPacketSize], tfar[kPacketSize];
   Hit hits[kPacketSize];
   bool found[kPacketSize];
+  const uint64_t key = rngKey(x, y) ^ (uint64_t(seed_) << 40);
+  Sampler samplers[kPacketSize];
   for (int k = 0; k < n; ++k) {
-    const Ray ray = cameraRay(x, y, firstSample + k, scratch, rng);
+    samplers[k] = Sampler(key, uint32_t(firstSample + k));
+    const Ray ray = cameraRay(x, y, samplers[k]);
+    samplers[k].skipTo(kFirstShadingDimension);
     // near and far clip along the camera axis, not along the ray.
     const float cosAxis = glm::dot(ray.direction, frame_.forward);
     origins[k] = ray.origin;
@@ -218,28 +208,28 @@ void FrameTracer::tracePacket(int x, int y, int firstSample, int n, TileScratch&
     found[0] = geometry_.intersect(origins[0], dirs[0], tnear[0], tfar[0], hits[0]);
   else
     geometry_.intersect8(origins, dirs, tnear, tfar, n, hits, found);
-  for (int k = 0; k < n; ++k) addSample(found[k] ? &hits[k] : nullptr, origins[k], dirs[k], scratch, rng, count);
+  for (int k = 0; k < n; ++k) addSample(found[k] ? &hits[k] : nullptr, origins[k], dirs[k], scratch, samplers[k], count);
 }
 
 // One sample of the pixel at spp 1 is its centre.
-Ray FrameTracer::cameraRay(int x, int y, int sample, const TileScratch& scratch, Rng& rng) const {
+Ray FrameTracer::cameraRay(int x, int y, Sampler& sampler) const {
   float fx = 0.5f, fy = 0.5f;
   if (spp_ > 1) {
-    fx = (float(sample) + rng.uniform()) * invSpp_;
-    fy = (float(scratch.rowStrata[size_t(sample)]) + rng.uniform()) * invSpp_;
+    fx = sampler.uniform();
+    fy = sampler.uniform();
   }
   if (!thinLens()) return frame_.ray(float(x) + fx, float(y) + fy);
   float lu = 0.5f, lv = 0.5f;
   if (spp_ > 1) {
-    lu = (float(scratch.lensStrataU[size_t(sample)]) + rng.uniform()) * invSpp_;
-    lv = (float(scratch.lensStrataV[size_t(sample)]) + rng.uniform()) * invSpp_;
+    lu = sampler.uniform();
+    lv = sampler.uniform();
   }
   return frame_.lensRay(float(x) + fx, float(y) + fy, lu, lv);
 }
 
 // Adds one camera sample to the pixel's sums; `hit` is null for a sample that sees nothing.
 void FrameTracer::addSample(const Hit* hit, const glm::vec3& origin, const glm::vec3& dir, TileScratch& scratch,
-                            Rng& rng, Counters& count) const {
+                            Sampler& rng, Counters& count) const {
   PixelSum& sum = scratch.sum;
   if (!hit) {
     if (plan_.background) sum.addMiss(scene_.background);
@@ -369,7 +359,22 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
   stats.buildSeconds = secondsSince(buildStart);
 
   const auto renderStart = std::chrono::steady_clock::now();
-  const Integrator integrator(scene, geometry, textures, lights, ambientIntensity(scene));
+  Integrator integrator(scene, geometry, textures, lights, ambientIntensity(scene));
+  std::unique_ptr<PhotonMap> photons;
+  if (plan.shade && plan.firstHitBudget.indirect > 0 && scene.settings.indirectMethod == IndirectMethod::Photon) {
+    PhotonSettings ps;
+    ps.count = scene.settings.photonCount;
+    // Below a final gather the map stands for one bounce less: the gather's ray is the first.
+    ps.maxLevel = scene.settings.indirectDepth - (scene.settings.photonFinalGather ? 1 : 0);
+    ps.radius = scene.settings.photonRadius;
+    ps.nearest = scene.settings.photonNearest;
+    ps.seed = options.seed;
+    ps.precompute = scene.settings.photonFinalGather;
+    tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::this_task_arena::max_concurrency());
+    arena.execute([&] { photons = std::make_unique<PhotonMap>(scene, geometry, integrator, lights, ps); });
+    integrator.setPhotonMap(photons.get());
+    stats.photons = photons->size();
+  }
   Planes planes = allocatePlanes(plan.layers, size_t(data.width()) * size_t(data.height()));
   const FrameTracer tracer(scene, cam, full, data, spp, options.seed, plan, geometry, integrator,
                            motion && !motion->still() ? &*motion : nullptr, planes);

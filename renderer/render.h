@@ -35,6 +35,7 @@ struct RenderStats {
   uint64_t shaderCalls = 0;  // emission, ambient and illuminate calls into the models
   uint64_t reflectionRays = 0;
   uint64_t indirectRays = 0;  // hemisphere samples gathered
+  uint64_t photons = 0;       // photons stored in the photon map (indirect_method "photon")
   double buildSeconds = 0;   // Embree scene build
   double renderSeconds = 0;  // tracing and shading
   int width = 0, height = 0, spp = 0;

@@ -430,6 +430,15 @@ Scene parseSceneAt(const nlohmann::json& json, const std::string& file, int fram
     scene.settings.indirectSamples = s.integer("indirect_samples", 0, 0, 1 << 16);
     scene.settings.indirectDepth = s.integer("indirect_depth", 1, 0, 64);
     scene.settings.overscan = s.integer("overscan", 0, 0, kMaxOverscan);
+    const std::string method = s.choice("indirect_method", {"gather", "path", "photon"}, "gather");
+    scene.settings.indirectMethod = method == "path"     ? IndirectMethod::Path
+                                    : method == "photon" ? IndirectMethod::Photon
+                                                         : IndirectMethod::Gather;
+    scene.settings.rouletteDepth = s.integer("roulette_depth", 3, 0, 64);
+    scene.settings.photonCount = s.integer("photon_count", 200000, 1, 1 << 26);
+    scene.settings.photonRadius = float(s.nonNegative("photon_radius", 0.0));
+    scene.settings.photonNearest = s.integer("photon_nearest", 50, 2, 4096);
+    scene.settings.photonFinalGather = s.boolean("photon_final_gather", true);
     if (s.has("frames")) s.raw("frames");  // checked by frameRange before the curves
     s.finish();
   }

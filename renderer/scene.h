@@ -51,13 +51,35 @@ struct Object {
   glm::mat4 placement{1.0f};
 };
 
+// How indirect diffuse light is estimated (docs/scene-format.md, docs/architecture.md).
+enum class IndirectMethod {
+  Gather,  // indirect_samples hemisphere rays at the first hit, one below it
+  Path,    // one hemisphere ray per camera sample at every hit, Russian roulette past a depth
+  Photon,  // a photon map: estimated at the first hit, or through a final gather
+};
+
 struct RenderSettings {
   int spp = 1;
   int reflectionDepth = 2;  // mirror bounces along a path
   int indirectSamples = 0;  // hemisphere samples at the first hit per camera sample; 0: none
   int indirectDepth = 1;    // diffuse bounces along a path
   int overscan = 0;         // pixels rendered beyond the frame on each side
+  IndirectMethod indirectMethod = IndirectMethod::Gather;
+  int rouletteDepth = 3;      // path: diffuse bounces before Russian roulette may end a path
+  int photonCount = 200000;   // photon: photons shot, over every emitter
+  float photonRadius = 0.0f;  // photon: the estimate's radius; 0: the k nearest decide it
+  int photonNearest = 50;     // photon: k nearest photons (used where photon_radius is 0)
+  bool photonFinalGather = true;  // photon: indirect_samples gather rays look the map up at their hits
 };
+
+// Whether indirect diffuse is traced at all: gather and the photon map's final gather need
+// indirect_samples > 0; a path, or the photon map looked up at the first hit, only a depth.
+inline bool indirectOn(const RenderSettings& s) {
+  if (s.indirectDepth <= 0) return false;
+  if (s.indirectMethod == IndirectMethod::Path) return true;
+  if (s.indirectMethod == IndirectMethod::Photon && !s.photonFinalGather) return true;
+  return s.indirectSamples > 0;
+}
 
 // Overscan bound: a border this wide already exceeds any blur or shadow march a node reaches for,
 // and it keeps every data window's pixel count far below the renderer's seed space.

@@ -7,7 +7,7 @@ packages=(
   build-essential cmake pkg-config
   libopenimageio-dev openimageio-tools libopenexr-dev libopencolorio-dev
   libglm-dev libembree-dev nlohmann-json3-dev libtbb-dev libcli11-dev libtinyobjloader-dev
-  libmuparser-dev libdeflate-dev
+  libmuparser-dev libdeflate-dev libnanoflann-dev
   libgtest-dev libbenchmark-dev
   gnuplot-nox
   slurm-wlm munge
