@@ -148,6 +148,13 @@ TEST_P(RelightEqualsRender, At1Spp) {
   if (GetParam() == "spot") lights = json::array({kSpot});
   if (GetParam() == "distant") lights = json::array({kDistant});
   if (GetParam() == "all") lights = json::array({kPoint, kSpot, kDistant, kAmbientLight});
+  if (GetParam() == "disc") {
+    // Cycles' disc light: its d²/(d² + r²) is in illuminate(), which both sides call.
+    json disc = kPoint;
+    disc["radius"] = 1.5;
+    disc["shape"] = "disc";
+    lights = json::array({disc});
+  }
   // The passes come from the scene as it is; the reference renders the new lights, shadows off.
   const std::string passes = writePasses(dir, lecture(), 1, kGeometryPasses);
   json refLights = json::array();
@@ -184,7 +191,7 @@ TEST_P(RelightEqualsRender, At1Spp) {
   EXPECT_EQ(counter(r.result.node("relit"), "non_finite_pixels"), 0.0);
 }
 
-INSTANTIATE_TEST_SUITE_P(Lights, RelightEqualsRender, ::testing::Values("point", "spot", "distant", "all"));
+INSTANTIATE_TEST_SUITE_P(Lights, RelightEqualsRender, ::testing::Values("point", "spot", "distant", "all", "disc"));
 
 TEST(Relight, AntialiasedEdgesAt16Spp) {
   const std::string dir = scratchDir();
