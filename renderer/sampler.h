@@ -26,12 +26,23 @@ constexpr uint32_t reverseBits(uint32_t x) {
 }
 
 // The second dimension's direction numbers: v₁ = 1/2 and v_j = v_{j−1} ⊕ (v_{j−1} >> 1), the
-// recurrence of the primitive polynomial x + 1 (s = 1, a = 0).
+// recurrence of the primitive polynomial x + 1 (s = 1, a = 0); and, since a point is the XOR of
+// the v_j of its index's bits, the XOR of every subset of each byte's eight, so a point is four
+// lookups (the bit loop was half a path's sampling time: the shuffled index has all 32 bits set
+// at random).
 struct Directions {
   uint32_t v[32];
-  constexpr Directions() : v() {
+  uint32_t bytes[4][256];
+  constexpr Directions() : v(), bytes() {
     v[0] = 1u << 31;
     for (int j = 1; j < 32; ++j) v[j] = v[j - 1] ^ (v[j - 1] >> 1);
+    for (int b = 0; b < 4; ++b)
+      for (int x = 0; x < 256; ++x) {
+        uint32_t y = 0;
+        for (int j = 0; j < 8; ++j)
+          if (x & (1 << j)) y ^= v[8 * b + j];
+        bytes[b][x] = y;
+      }
   }
 };
 inline constexpr Directions kSecond{};
@@ -39,9 +50,8 @@ inline constexpr Directions kSecond{};
 // Sobol point `index`, dimensions 0 and 1, as 32-bit fractions.
 inline void point2(uint32_t index, uint32_t& x, uint32_t& y) {
   x = reverseBits(index);
-  y = 0;
-  for (int j = 0; index; ++j, index >>= 1)
-    if (index & 1u) y ^= kSecond.v[j];
+  y = kSecond.bytes[0][index & 0xFFu] ^ kSecond.bytes[1][(index >> 8) & 0xFFu] ^
+      kSecond.bytes[2][(index >> 16) & 0xFFu] ^ kSecond.bytes[3][index >> 24];
 }
 
 // A hash of x in which bit k of the result depends only on bits 0..k of x (adds and multiplies by

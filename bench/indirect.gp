@@ -1,0 +1,24 @@
+# Chart of bench_indirect's CSV: beauty RMSE against render time, log-log, for each indirect
+# method and setting on the Lambert Cornell box, with Cycles 3.4's two figures from issue 17.
+#   gnuplot -e "dir='bench-out'; images='docs/images'" bench/indirect.gp
+# Blender is not installed on the machine the chart was made on, so there is no Cycles curve, only
+# the issue's two measured points (bench/cycles34_issue17.csv).
+if (!exists("dir")) dir = 'bench-out'
+if (!exists("images")) images = '.'
+if (!exists("src")) src = 'bench'
+set datafile separator ','
+set terminal pngcairo size 1050,650 font 'sans,11' noenhanced
+set output images.'/indirect_error_time.png'
+set logscale xy
+set grid
+set key outside right top font 'sans,9'
+set xlabel 'render time (s): CPU time / 2 threads, 128x128, on the shared 2-core VM'
+set ylabel 'beauty RMSE against the mean of two 2048-spp path renders'
+set title 'Indirect diffuse on the Lambert Cornell box: error against time'
+f = dir.'/indirect.csv'
+array names[7] = ['gather, indirect_samples 4', 'gather, indirect_samples 1', 'path', \
+                  'photon, final gather 1, 50k', 'photon, final gather 1, 400k', \
+                  'photon, estimate at the hit, 400k k=100', 'photon, estimate at the hit, 2M k=400']
+plot for [i=1:7] f using ($1 == i - 1 ? $4 : NaN):5 with linespoints lw 2 pt i title names[i], \
+     src.'/cycles34_issue17.csv' using 2:1 with points pt 9 ps 2.5 lc rgb 'black' title 'Cycles 3.4 (issue 17 table)', \
+     0.02 with lines dt 3 lc rgb 'gray' notitle, 0.005 with lines dt 3 lc rgb 'gray' notitle
