@@ -1,8 +1,10 @@
 // Issue 17: error against time for the three indirect methods on the Lambert Cornell box (the
 // scene of the Cycles 3.4 comparison), charted by bench/indirect.gp with Cycles' figures.
 //
-//   bench_indirect [--size 128 --threads 2 --reference-spp 1024 --max-seconds 40 --out DIR]
-//                  [--scene ../shared/data/blender/cornell/cornell_lambert.json]
+//   bench_indirect [--size 128 --threads 2 --reference-spp 2048 --max-seconds 11 --out DIR]
+//                  [--only NAME] [--scene ../shared/data/blender/cornell/cornell_lambert.json]
+//
+// --only: the configuration of that name, or those whose names hold it.
 //
 // The reference is the mean of two path-traced renders of --reference-spp each, of other seeds
 // than the measured renders. Each RMSE printed is the beauty's against it, with the reference's
@@ -97,8 +99,8 @@ int main(int argc, char** argv) {
   freshMappings();
   const int size = argInt(argc, argv, "--size", 128);
   const int threads = argInt(argc, argv, "--threads", 2);
-  const int referenceSpp = argInt(argc, argv, "--reference-spp", 1024);
-  const double maxSeconds = argDouble(argc, argv, "--max-seconds", 40);
+  const int referenceSpp = argInt(argc, argv, "--reference-spp", 2048);
+  const double maxSeconds = argDouble(argc, argv, "--max-seconds", 11);
   const std::string out = argStr(argc, argv, "--out", "bench-out");
   const std::string only = argStr(argc, argv, "--only", "");
   std::string sceneFile = argStr(argc, argv, "--scene", "");
@@ -154,6 +156,8 @@ int main(int argc, char** argv) {
       {"gather (indirect_samples 4)", {{"indirect_method", "gather"}, {"indirect_samples", 4}}},
       {"gather (indirect_samples 1)", {{"indirect_method", "gather"}, {"indirect_samples", 1}}},
       {"path", {{"indirect_method", "path"}}},
+      {"gather (indirect_samples 2)", {{"indirect_method", "gather"}, {"indirect_samples", 2}}},
+      {"path, roulette_depth 1", {{"indirect_method", "path"}, {"roulette_depth", 1}}},
       {"photon, final gather 1, 50k", {{"indirect_method", "photon"}, {"indirect_samples", 1}, {"photon_count", 50000}}},
       {"photon, final gather 1, 400k",
        {{"indirect_method", "photon"}, {"indirect_samples", 1}, {"photon_count", 400000}}},
@@ -167,7 +171,9 @@ int main(int argc, char** argv) {
   std::printf("%-38s %8s %10s %10s %7s\n", "config", "->0.02 s", "->0.005 s", "min rmse", "slope");
   for (size_t id = 0; id < configs.size(); ++id) {
     const Config& c = configs[id];
-    if (!only.empty() && c.name.find(only) == std::string::npos) continue;
+    // --only NAME: that configuration, where one is named so; else those whose name holds NAME.
+    const bool exact = std::any_of(configs.begin(), configs.end(), [&](const Config& k) { return k.name == only; });
+    if (!only.empty() && (exact ? c.name != only : c.name.find(only) == std::string::npos)) continue;
     const Scene scene = sceneWith(c.settings);
     std::vector<Point> pts;
     for (int spp = 1;; spp *= 2) {

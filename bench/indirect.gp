@@ -16,9 +16,10 @@ set xlabel 'render time (s): CPU time / 2 threads, 128x128, on the shared 2-core
 set ylabel 'beauty RMSE against the mean of two 2048-spp path renders'
 set title 'Indirect diffuse on the Lambert Cornell box: error against time'
 f = dir.'/indirect.csv'
-array names[7] = ['gather, indirect_samples 4', 'gather, indirect_samples 1', 'path', \
+array names[9] = ['gather, indirect_samples 4', 'gather, indirect_samples 1', 'path', \
+                  'gather, indirect_samples 2', 'path, roulette_depth 1', \
                   'photon, final gather 1, 50k', 'photon, final gather 1, 400k', \
                   'photon, estimate at the hit, 400k k=100', 'photon, estimate at the hit, 2M k=400']
-plot for [i=1:7] f using ($1 == i - 1 ? $4 : NaN):5 with linespoints lw 2 pt i title names[i], \
-     src.'/cycles34_issue17.csv' using 2:1 with points pt 9 ps 2.5 lc rgb 'black' title 'Cycles 3.4 (issue 17 table)', \
+plot for [i=1:9] f using ($1 == i - 1 ? $4 : NaN):5 with linespoints lw 2 pt i title names[i], \
+     src.'/cycles34_issue17.csv' using 2:1 with points pt 12 ps 3 lw 3 lc rgb 'black' title 'Cycles 3.4 (issue 17 table)', \
      0.02 with lines dt 3 lc rgb 'gray' notitle, 0.005 with lines dt 3 lc rgb 'gray' notitle
