@@ -159,6 +159,8 @@ Light parseBlenderLight(JsonReader r, const std::string& name) {
     l.intensity = float(energy / (4.0 * kPi * kPi));
     l.falloff = Falloff::InverseSquare;
     l.radius = float(r.nonNegative("shadow_soft_size", 0.0));
+    // Cycles 3.4 shades a point or spot light with a radius as a disc facing the shaded point.
+    l.shape = LightShape::Disc;
     if (l.radius > 0) l.shadowSamples = 16;
   }
   if (l.type == LightType::Spot) {

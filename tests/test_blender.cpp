@@ -133,6 +133,12 @@ TEST(BlenderLights, ConvertWithCyclesCalibration) {
   const Light key = blenderLight(lights["key"], "key");
   EXPECT_EQ(key.type, LightType::Spot);
   EXPECT_NEAR(key.colour.g, 0.8, 1e-6);
+  // A point or spot light with a size is Cycles 3.4's disc facing the shaded point, not a sphere.
+  json soft = lights["fill"];
+  soft["shadow_soft_size"] = 0.25;
+  const Light disc = blenderLight(soft, "fill");
+  EXPECT_EQ(disc.shape, LightShape::Disc);
+  EXPECT_NEAR(disc.radius, 0.25, 1e-7);
   for (const Light* l : {&sky, &key}) {
     const auto& d = lights[l->name]["direction"];
     const glm::vec3 axis = glm::normalize(l->to - l->from);
