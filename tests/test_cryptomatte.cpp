@@ -121,9 +121,23 @@ TEST(Cryptomatte, MatteOfOneObjectSumsToItsCoverage) {
   ASSERT_GT(inside, 500);
   EXPECT_GT(between, edge / 2) << "the edge is antialiased";
   EXPECT_NEAR(sum, inside, 0.5 * double(edge)) << "edge pixels " << edge;
-  // Every object keyed at once: the whole coverage, 1 wherever at most four objects share a pixel.
+  // Every object keyed at once: each pixel's whole coverage, every rank summed (an edge pixel
+  // holds two or three objects), and never more than 1.
   const Image all = matte({{"names", {"floor", "crate", "pillar", "ball", "ring"}}});
-  for (float v : plane(all, "A")) ASSERT_LE(v, 1.0f + 1e-5f);
+  size_t shared = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    float cover = 0;
+    int ranksHeld = 0;
+    for (const char* c : {"ViewLayer.CryptoObject00.g", "ViewLayer.CryptoObject00.a", "ViewLayer.CryptoObject01.g",
+                          "ViewLayer.CryptoObject01.a"}) {
+      cover += plane(passes(), c)[i];
+      ranksHeld += plane(passes(), c)[i] > 0;
+    }
+    ASSERT_NEAR(plane(all, "A")[i], cover, 1e-6f) << i;
+    ASSERT_LE(plane(all, "A")[i], 1.0f + 1e-5f);
+    shared += ranksHeld > 1;
+  }
+  EXPECT_GT(shared, 100u) << "pixels that hold more than one object";
 }
 
 // An id pass keys ids instead, one sample's id per pixel: exactly the pixels of that index.
