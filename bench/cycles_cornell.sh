@@ -25,6 +25,6 @@ echo "# RMSE of the beauty (R G B) against its own 4096-spp render (${ref_second
 echo "spp,seconds,rmse" >>"$csv"
 for spp in 8 16 32 64 128 256 512 1024; do
   seconds=$(render "$spp" 7 "$work/s$spp.exr")
-  rmse=$(build/cli/prism diff "$work/ref.exr" "$work/s$spp.exr" --layer beauty --channels R,G,B | awk 'NR == 2 {print $3}')
+  rmse=$(build/cli/prism diff "$work/ref.exr" "$work/s$spp.exr" --layer ViewLayer.Combined --channels R,G,B | awk 'NR == 2 {print $3}')
   echo "$spp,$seconds,$rmse" | tee -a "$csv"
 done
