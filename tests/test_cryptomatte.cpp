@@ -271,35 +271,24 @@ TEST(Cryptomatte, RelightRefusesAMaterialNameTheManifestLacks) {
 }
 
 // Cycles keeps one sample's Position, so an edge pixel whose sample saw the sky has P = 0 under
-// a normal filtered from the others. It must never be lit as if it sat at the world origin: a
-// light right there would make it the brightest pixel of the frame. It takes a neighbour's P
-// (its depth is the sky's too), and --stats counts it.
-TEST(Cryptomatte, EdgePixelsWithoutPositionAreNotLitAtTheOrigin) {
-  const json lights = json::array({{{"type", "point"}, {"name", "k"}, {"from", {0.0, 0.0, 0.05}}, {"intensity", 1}}});
+// a normal filtered from the others (216 on the test set). --stats counts how each was placed:
+// its depth is the sky's too, so nearly all take a neighbour's P, and the rest stay unlit.
+TEST(Cryptomatte, EdgePixelsWithoutPositionAreCountedInStats) {
+  const json lights = json::array({{{"type", "point"}, {"name", "k"}, {"from", {2.0, -3.0, 4.0}}, {"intensity", 30}}});
   CommandResult r;
   const std::string dir = runGraph(relightNodes(passesFile(), lights, lambertMaterials()), &r, " --stats");
   ASSERT_EQ(r.status, 0) << r.output;
-  const Image relit = readExr(dir + "/out/relit.exr");
   const auto& X = plane(passes(), "ViewLayer.Position.X");
   const auto& NX = plane(passes(), "ViewLayer.Normal.X");
   const auto& NZ = plane(passes(), "ViewLayer.Normal.Z");
-  float edgeMax = 0, surfaceMax = 0;
   size_t edges = 0;
-  for (size_t i = 0; i < X.size(); ++i) {
-    const float v = plane(relit, "diffuse.G")[i];
-    const bool normal = NX[i] != 0 || NZ[i] != 0;
-    if (normal && X[i] == 0) {
-      edgeMax = std::max(edgeMax, v);
-      ++edges;
-    } else if (normal) {
-      surfaceMax = std::max(surfaceMax, v);
-    }
-  }
+  for (size_t i = 0; i < X.size(); ++i) edges += (NX[i] != 0 || NZ[i] != 0) && X[i] == 0;
   ASSERT_GT(edges, 100u);
   EXPECT_EQ(stat(r.output, "edge_position_from_neighbour") + stat(r.output, "edge_without_position"), double(edges))
       << r.output;
+  EXPECT_EQ(stat(r.output, "edge_position_from_depth"), 0.0) << r.output;
   EXPECT_GT(stat(r.output, "edge_position_from_neighbour"), 0.9 * double(edges)) << r.output;
-  EXPECT_LE(edgeMax, surfaceMax) << "an edge pixel lit brighter than every surface pixel: lit at the origin";
+  EXPECT_NE(r.output.find("have a normal but no position"), std::string::npos) << "the unlit rest is warned";
 }
 
 // Where Depth is finite, a missing P comes back from it and the camera, on the pixel's ray: the
@@ -373,4 +362,50 @@ TEST(Cryptomatte, FresnelMixBlendsEachMaterialByItsCoverage) {
   }
   EXPECT_GT(full, 500u);
   EXPECT_GT(partial, 20u);
+}
+
+// The neighbour an edge pixel takes its P from is the first of its eight, in reading order, that
+// has one: relit so, the pixel lights exactly as it does when that P is written into the pass.
+TEST(Cryptomatte, EdgePixelTakesTheFirstNeighbourWithAPosition) {
+  const int w = passes().width(), h = passes().height();
+  std::vector<float> X = plane(passes(), "ViewLayer.Position.X"), Y = plane(passes(), "ViewLayer.Position.Y"),
+                     Z = plane(passes(), "ViewLayer.Position.Z");
+  const auto& NX = plane(passes(), "ViewLayer.Normal.X");
+  const auto& NZ = plane(passes(), "ViewLayer.Normal.Z");
+  std::vector<size_t> filled;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const size_t i = size_t(y) * w + x;
+      const auto has = [&](size_t k) { return X[k] != 0 || Y[k] != 0 || Z[k] != 0; };
+      if (has(i) || (NX[i] == 0 && NZ[i] == 0)) continue;
+      for (int dy = -1, done = 0; dy <= 1 && !done; ++dy)
+        for (int dx = -1; dx <= 1 && !done; ++dx) {
+          const int nx = x + dx, ny = y + dy;
+          if ((dx == 0 && dy == 0) || nx < 0 || ny < 0 || nx >= w || ny >= h) continue;
+          const size_t k = size_t(ny) * w + nx;
+          // The original pass's neighbours, not those filled in already.
+          const float px = plane(passes(), "ViewLayer.Position.X")[k], py = plane(passes(), "ViewLayer.Position.Y")[k],
+                      pz = plane(passes(), "ViewLayer.Position.Z")[k];
+          if (px == 0 && py == 0 && pz == 0) continue;
+          X[i] = px, Y[i] = py, Z[i] = pz;
+          filled.push_back(i);
+          done = 1;
+        }
+    }
+  ASSERT_GT(filled.size(), 150u);
+  Image rebuilt(passes().dataWindow(), passes().displayWindow());
+  rebuilt.attributes = passes().attributes;
+  for (const auto& c : passes().channels()) {
+    if (c.name == "ViewLayer.Position.X") rebuilt.addChannel(c.name, X);
+    else if (c.name == "ViewLayer.Position.Y") rebuilt.addChannel(c.name, Y);
+    else if (c.name == "ViewLayer.Position.Z") rebuilt.addChannel(c.name, Z);
+    else rebuilt.addChannel(c.name, c.data);
+  }
+  const std::string file = freshDir() + "/filled.exr";
+  writeExr(rebuilt, file);
+  const json lights = json::array({{{"type", "point"}, {"name", "k"}, {"from", {2, -3, 4}}, {"intensity", 30}}});
+  const Image recovered = readExr(runGraph(relightNodes(passesFile(), lights, lambertMaterials())) + "/out/relit.exr");
+  const Image given = readExr(runGraph(relightNodes(file, lights, lambertMaterials())) + "/out/relit.exr");
+  for (size_t i : filled)
+    ASSERT_EQ(plane(recovered, "diffuse.G")[i], plane(given, "diffuse.G")[i]) << i;
 }
