@@ -172,6 +172,10 @@ std::string Server::url() const { return "http://127.0.0.1:" + std::to_string(po
 void Server::routes() {
   httplib::Server& s = *http_;
   s.set_payload_max_length(16 << 20);
+  // A response goes out as a header write and a body write; with Nagle's algorithm the body then
+  // waits for the header's delayed ACK, about 40 ms on Linux loopback, which was most of a drag
+  // update's transfer time (docs/view.md).
+  s.set_tcp_nodelay(true);
   s.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
     std::string given = param(req, "token");
     if (given.empty()) given = req.get_header_value("X-Prism-Token");
