@@ -219,8 +219,8 @@ json lambertMaterials() {
 }  // namespace
 
 // Materials by coverage: a pixel is lit once per material it holds, weighted by that material's
-// Cryptomatte coverage, so the same Lambert everywhere gives what one material with the coverage
-// as a scale gives; a material left out of 'materials' takes its share away.
+// Cryptomatte coverage, so the same Lambert everywhere gives the covered part's colour lit and
+// scaled by the coverage; a material left out of 'materials' takes its share away.
 TEST(Cryptomatte, RelightShadesEachMaterialByItsCoverage) {
   const json lights = json::array({{{"type", "distant"}, {"name", "sun"}, {"to", {0.3, 0.5, -1}}, {"intensity", 2}}});
   const Image all = readExr(runGraph(relightNodes(passesFile(), lights, lambertMaterials())) + "/out/relit.exr");
@@ -240,12 +240,15 @@ TEST(Cryptomatte, RelightShadesEachMaterialByItsCoverage) {
     const float floorCover = plane(floor, "A")[i];
     // Coverage in the ranks adds to 1 on a covered pixel: lit in full, whatever the mix.
     const glm::vec3 n(plane(passes(), "ViewLayer.Normal.X")[i], plane(passes(), "ViewLayer.Normal.Y")[i], N[i]);
-    const float expected = 2.0f * plane(passes(), "ViewLayer.DiffCol.R")[i] * std::max(0.0f, glm::dot(glm::normalize(n), L));
     if (glm::dot(n, n) == 0.0f || plane(passes(), "ViewLayer.Position.X")[i] == 0.0f) continue;
     float cover = 0;
     for (const char* c : {"ViewLayer.CryptoMaterial00.g", "ViewLayer.CryptoMaterial00.a", "ViewLayer.CryptoMaterial01.g",
                           "ViewLayer.CryptoMaterial01.a"})
       cover += plane(passes(), c)[i];
+    // DiffCol is filtered like the beauty (its covered part's colour times the coverage): taken
+    // back to the covered part's colour, then weighted by the coverage once.
+    const float colour = plane(passes(), "ViewLayer.DiffCol.R")[i] / std::min(1.0f, std::max(cover, 1e-6f));
+    const float expected = 2.0f * colour * std::max(0.0f, glm::dot(glm::normalize(n), L));
     ASSERT_NEAR(full, expected * cover, 1e-4f + 1e-4f * expected) << i;
     // The concrete's share (the floor is the only concrete object) is what the other lacks.
     ASSERT_NEAR(part, full * (1.0f - floorCover / std::max(cover, 1e-6f)), 1e-4f + 1e-4f * full) << i;

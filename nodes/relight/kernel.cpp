@@ -193,7 +193,15 @@ class Relighter {
       std::array<std::pair<size_t, float>, kMaxRanks> shadings;
       size_t count = 0;
       bool unknown = false;
+      glm::vec3 colour = Cs;
       if (!in_.ranks.empty()) {
+        float covered = 0.0f;
+        for (const auto& r : in_.ranks)
+          if (r.coverage[i] > 0.0f && std::isfinite(r.coverage[i])) covered += r.coverage[i];
+        // A renderer's colour passes (Cycles' DiffCol) are filtered like the beauty, so an edge
+        // pixel's holds its covered part's colour times the coverage; the coverage weights below
+        // would count it twice.
+        if (covered > 0.0f) colour = Cs / std::min(1.0f, covered);
         for (const auto& r : in_.ranks) {
           const float coverage = r.coverage[i], m = r.material[i];
           if (!(coverage > 0.0f) || !std::isfinite(coverage) || !(m >= 0.0f)) continue;
@@ -228,7 +236,7 @@ class Relighter {
       // half-float normals safe.
       sp.N = std::fabs(nl2 - 1.0f) < 1e-6f ? N : N / std::sqrt(nl2);
       sp.V = view_.at(filmX_[x], filmY, position);
-      sp.Cs = Cs;
+      sp.Cs = colour;
       for (size_t e = 0; e < count; ++e) {
         const auto [k, coverage] = shadings[e];
         const size_t j = s.count++;
