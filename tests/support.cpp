@@ -79,4 +79,26 @@ std::string errorOf(const std::function<void()>& f) {
   return "(no error)";
 }
 
+const std::vector<float>& plane(const Image& image, const std::string& name) { return *image.channel(name).data; }
+
+double passIdentityError(const Image& render) {
+  double maxErr = 0, peak = 0;
+  const char* layers[] = {"ambient", "diffuse", "specular", "reflection", "indirect", "emission", "background"};
+  for (const char* c : {"R", "G", "B"}) {
+    const auto& beauty = plane(render, c);
+    for (size_t i = 0; i < beauty.size(); ++i) {
+      double sum = 0;
+      for (const char* l : layers) sum += plane(render, std::string(l) + "." + c)[i];
+      maxErr = std::max(maxErr, std::fabs(sum - beauty[i]));
+      peak = std::max(peak, double(std::fabs(beauty[i])));
+    }
+  }
+  return maxErr / peak;
+}
+
+const nlohmann::json& cyclesSetJson() {
+  static const nlohmann::json j = nlohmann::json::parse(std::ifstream(sourcePath("tests/data/cycles-set/camera.json")));
+  return j;
+}
+
 }  // namespace prism::test

@@ -6,6 +6,7 @@
 
 #include <functional>
 #include <string>
+#include <vector>
 
 namespace prism::test {
 
@@ -37,5 +38,15 @@ std::string errorOf(const std::function<void()>& f);
 
 // The value of channel `name` at pixel (x, y).
 float at(const Image& image, const std::string& name, int x, int y);
+
+// The pixels of channel `name` (throws naming it where the image lacks it).
+const std::vector<float>& plane(const Image& image, const std::string& name);
+
+// The renderer's pass identity, beauty.RGB = ambient + diffuse + specular + reflection + indirect
+// + emission + background: the largest error per pixel and channel, relative to the frame's peak.
+double passIdentityError(const Image& render);
+
+// tests/data/cycles-set/camera.json: the Cycles set's camera and lights in Blender's terms.
+const nlohmann::json& cyclesSetJson();
 
 }  // namespace prism::test

@@ -22,11 +22,6 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-const json& cameraJson() {
-  static const json j = json::parse(std::ifstream(sourcePath("tests/data/cycles-set/camera.json")));
-  return j;
-}
-
 Camera blenderCamera(const json& blender, int w, int h) {
   const json param = {{"blender", blender}};
   return parseCamera(JsonReader(param, "test", "camera"), std::pair{w, h});
@@ -45,8 +40,8 @@ Light blenderLight(const json& blender, const std::string& name) {
 TEST(BlenderCamera, ReprojectsCyclesPositionsOntoTheirOwnPixels) {
   const Image passes = readExr(sourcePath("tests/data/cycles-set/passes.exr"));
   const int w = passes.width(), h = passes.height();
-  ASSERT_EQ(w, cameraJson()["width"].get<int>());
-  const Camera cam = blenderCamera(cameraJson()["camera"], w, h);
+  ASSERT_EQ(w, cyclesSetJson()["width"].get<int>());
+  const Camera cam = blenderCamera(cyclesSetJson()["camera"], w, h);
   const auto& X = *passes.channel("ViewLayer.Position.X").data;
   const auto& Y = *passes.channel("ViewLayer.Position.Y").data;
   const auto& Z = *passes.channel("ViewLayer.Position.Z").data;
@@ -69,7 +64,7 @@ TEST(BlenderCamera, ReprojectsCyclesPositionsOntoTheirOwnPixels) {
 // VERTICAL the sensor's height to the height. The focal length stays the lens, so that an f-stop
 // gives Blender's aperture radius, lens / (2 N).
 TEST(BlenderCamera, SensorFitAndFocalLengthAreBlenders) {
-  json b = cameraJson()["camera"];
+  json b = cyclesSetJson()["camera"];
   const double lens = b["lens_mm"], sw = b["sensor_width_mm"], sh = b["sensor_height_mm"];
   const auto tanHalf = [](const Camera& c) { return std::tan(c.fovY * kPi / 360.0); };
   // 192 x 128, wider than tall: AUTO is HORIZONTAL.
@@ -81,13 +76,13 @@ TEST(BlenderCamera, SensorFitAndFocalLengthAreBlenders) {
   b["sensor_fit"] = "VERTICAL";
   const Camera vertical = blenderCamera(b, 192, 128);
   EXPECT_NEAR(tanHalf(vertical), sh / (2 * lens), 1e-6);
-  for (const Camera& c : {blenderCamera(cameraJson()["camera"], 192, 128), vertical}) {
+  for (const Camera& c : {blenderCamera(cyclesSetJson()["camera"], 192, 128), vertical}) {
     EXPECT_NEAR(c.focalLengthMm(), lens, 1e-3);
     EXPECT_NEAR(c.fStopToApertureRadius(2.0f), lens * 1e-3 / 4.0, 1e-7);
   }
   // The camera looks down its -Z with +Y up: the matrix's third column points backwards.
-  const Camera c = blenderCamera(cameraJson()["camera"], 192, 128);
-  const auto& m = cameraJson()["camera"]["camera_to_world"];
+  const Camera c = blenderCamera(cyclesSetJson()["camera"], 192, 128);
+  const auto& m = cyclesSetJson()["camera"]["camera_to_world"];
   for (int k = 0; k < 3; ++k) {
     EXPECT_NEAR(c.forward()[k], -m[k][2].get<double>(), 1e-6);
     EXPECT_NEAR(c.trueUp()[k], m[k][1].get<double>(), 1e-6);
@@ -96,7 +91,7 @@ TEST(BlenderCamera, SensorFitAndFocalLengthAreBlenders) {
 }
 
 TEST(BlenderCamera, BadCamerasAreRefusedByName) {
-  const json good = cameraJson()["camera"];
+  const json good = cyclesSetJson()["camera"];
   json scaled = good;
   for (int r = 0; r < 3; ++r) scaled["camera_to_world"][r][0] = 2.0 * scaled["camera_to_world"][r][0].get<double>();
   EXPECT_NE(errorOf([&] { blenderCamera(scaled, 192, 128); })
@@ -122,7 +117,7 @@ TEST(BlenderCamera, BadCamerasAreRefusedByName) {
 // Cycles' calibration against the lecture's Lambert (Kd I cos, no 1/pi): P watts is
 // I = P / (4 pi^2), a sun of strength S is I = S / pi; the light's colour passes unchanged.
 TEST(BlenderLights, ConvertWithCyclesCalibration) {
-  const json& lights = cameraJson()["lights_relit_move"];
+  const json& lights = cyclesSetJson()["lights_relit_move"];
   const Light fill = blenderLight(lights["fill"], "fill");
   EXPECT_EQ(fill.type, LightType::Point);
   EXPECT_NEAR(fill.intensity, 500.0 / (4 * kPi * kPi), 1e-5);
@@ -150,7 +145,7 @@ TEST(BlenderLights, ConvertWithCyclesCalibration) {
 // a smoothstep of (cos - cos(size/2)) / ((1 - cos(size/2)) blend). The converted spot, lit at the
 // same distance, must follow that curve across the cone, its blend and outside.
 TEST(BlenderLights, SpotFollowsCyclesConeAndBlend) {
-  const json& k = cameraJson()["lights_passes"]["key"];
+  const json& k = cyclesSetJson()["lights_passes"]["key"];
   const Light key = blenderLight(k, "key");
   const double half = 0.5 * k["spot_size_deg"].get<double>() * kPi / 180, blend = k["spot_blend"];
   const double cosHalf = std::cos(half), smooth = (1 - cosHalf) * blend;
@@ -170,10 +165,10 @@ TEST(BlenderLights, SpotFollowsCyclesConeAndBlend) {
 }
 
 TEST(BlenderLights, BadLightsAreRefusedByName) {
-  json area = cameraJson()["lights_passes"]["fill"];
+  json area = cyclesSetJson()["lights_passes"]["fill"];
   area["type"] = "AREA";
   EXPECT_NE(errorOf([&] { blenderLight(area, "fill"); }).find("light.blender.type"), std::string::npos);
-  json turned = cameraJson()["lights_passes"]["key"];
+  json turned = cyclesSetJson()["lights_passes"]["key"];
   turned["direction"] = {1, 0, 0};
   EXPECT_NE(errorOf([&] { blenderLight(turned, "key"); }).find("light.blender.rotation_euler_deg: disagrees"),
             std::string::npos);
@@ -274,7 +269,7 @@ TEST(BlenderLights, LightMixRefusesALightThatMoved) {
   json graph = json::parse(std::ifstream(sourcePath("graphs/cycles_lightmix.json")));
   graph["nodes"]["passes"]["file"] = sourcePath("tests/data/cycles-set/passes.exr");
   graph["nodes"]["mix"]["lights_after"] = graph["nodes"]["mix"]["lights_before"];
-  graph["nodes"]["mix"]["lights_after"]["key"] = {{"blender", cameraJson()["lights_relit_move"]["key"]}};
+  graph["nodes"]["mix"]["lights_after"]["key"] = {{"blender", cyclesSetJson()["lights_relit_move"]["key"]}};
   writeText(dir + "/graph.json", graph.dump());
   const auto r = runPrism("run " + dir + "/graph.json --out-dir " + dir + "/out");
   EXPECT_EQ(r.status, 2) << r.output;
@@ -336,7 +331,7 @@ CommandResult relightCyclesSet(const std::string& dir, const json& camera) {
 // likely cause, where it used to light silently in the wrong places.
 TEST(BlenderCamera, RelightWarnsWhereTheCameraIsNotTheRenders) {
   const std::string dir = scratchDir();
-  const json& b = cameraJson()["camera"];
+  const json& b = cyclesSetJson()["camera"];
   const auto r0 = relightCyclesSet(dir, {{"blender", b}});
   ASSERT_EQ(r0.status, 0) << r0.output;
   EXPECT_EQ(r0.output.find("does not put P on its own pixels"), std::string::npos) << r0.output;

@@ -13,6 +13,7 @@
 #include <cmath>
 
 using namespace prism;
+using namespace prism::test;
 using nlohmann::json;
 
 namespace {
@@ -23,24 +24,6 @@ json camera(int w, int h, json from = {0, 3, 4}, json to = {0, 0, 0}) {
 
 RenderResult renderJson(const json& scene, RenderOptions opt = {}) {
   return render(parseScene(scene, "bounces-test.json"), opt);
-}
-
-const std::vector<float>& plane(const Image& img, const std::string& name) { return *img.channel(name).data; }
-
-// beauty = ambient + diffuse + specular + reflection + indirect + emission + background.
-double identityError(const Image& img) {
-  double maxErr = 0, peak = 0;
-  for (const char* c : {"R", "G", "B"}) {
-    const auto& beauty = plane(img, c);
-    for (size_t i = 0; i < beauty.size(); ++i) {
-      double sum = 0;
-      for (const char* l : {"ambient", "diffuse", "specular", "reflection", "indirect", "emission", "background"})
-        sum += plane(img, std::string(l) + "." + c)[i];
-      maxErr = std::max(maxErr, std::fabs(sum - beauty[i]));
-      peak = std::max(peak, double(std::fabs(beauty[i])));
-    }
-  }
-  return maxErr / peak;
 }
 
 // A black mirror floor under a glowing sphere: what the floor shows is the sphere's colour or the
@@ -78,7 +61,7 @@ TEST(Reflection, MirrorShowsExactlyWhatItReflects) {
   }
   EXPECT_GT(sphereSeen, 50u);
   EXPECT_GT(skySeen, 50u);
-  EXPECT_LE(identityError(img), 1e-5);
+  EXPECT_LE(passIdentityError(img), 1e-5);
   // One reflection ray per floor pixel: the glowing sphere does not reflect, so casts none.
   size_t floorPixels = 0;
   for (float v : id) floorPixels += v == 0.0f;
@@ -116,7 +99,7 @@ TEST(Reflection, BlendedMaterialIsAFresnelMixOfLocalAndReflected) {
                      {{"type", "ambient"}, {"intensity", 0.1}}};
   RenderResult r = renderJson(scene);
   const Image& img = r.image;
-  EXPECT_LE(identityError(img), 1e-5);
+  EXPECT_LE(passIdentityError(img), 1e-5);
   const glm::vec3 eye(0, 3, 4);
   const auto& id = plane(img, "material.id");
   for (size_t i = 0; i < id.size(); ++i) {
@@ -203,7 +186,7 @@ TEST(Indirect, UniformSkyGivesTheClosedForm) {
     for (int c = 0; c < 3; ++c) ASSERT_NEAR(plane(r.image, std::string("indirect.") + "RGB"[c])[i], expected[c], 1e-5f);
   }
   EXPECT_GT(floor, 500);
-  EXPECT_LE(identityError(r.image), 1e-5);
+  EXPECT_LE(passIdentityError(r.image), 1e-5);
   EXPECT_EQ(r.stats.indirectRays, uint64_t(4 * floor));
 }
 
@@ -219,7 +202,7 @@ TEST(Indirect, RedWallBleedsOntoTheFloor) {
   RenderOptions opt;
   opt.spp = 4;
   RenderResult r = renderJson(cornell(40, 40), opt);
-  EXPECT_LE(identityError(r.image), 1e-5);
+  EXPECT_LE(passIdentityError(r.image), 1e-5);
   // Floor pixels near the red (left) wall against those near the green (right) wall.
   double redLeft = 0, greenLeft = 0, redRight = 0, greenRight = 0;
   for (int y = 30; y < 40; ++y)
@@ -295,7 +278,7 @@ TEST(SoftShadows, RadiusMakesAPenumbraAndKeepsTheUnshadowedPasses) {
   EXPECT_LT(s.umbra, h.umbra);
   // Shading comes from the light's centre either way: only the visibility differs.
   EXPECT_EQ(plane(hard.image, "diffuse_unshadowed.R"), plane(soft.image, "diffuse_unshadowed.R"));
-  EXPECT_LE(identityError(soft.image), 1e-5);
+  EXPECT_LE(passIdentityError(soft.image), 1e-5);
   // One shadow ray per lit floor pixel for the hard light, `samples` for the soft one.
   EXPECT_GT(soft.stats.shadowRays, 15 * hard.stats.shadowRays);
 }
@@ -312,7 +295,7 @@ TEST(Passes, IdentityHoldsWithEveryBounceAtOnce) {
   RenderOptions opt;
   opt.spp = 4;
   RenderResult r = renderJson(cornell(32, 32), opt);
-  EXPECT_LE(identityError(r.image), 1e-5);
+  EXPECT_LE(passIdentityError(r.image), 1e-5);
   for (const char* l : {"diffuse", "reflection", "indirect"})
     EXPECT_GT(channelStats(plane(r.image, std::string(l) + ".R")).max, 0.0f) << l;
   // The header carries the scene's materials and lights for the relight nodes.

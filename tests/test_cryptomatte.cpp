@@ -29,8 +29,6 @@ const Image& passes() {
   return p;
 }
 
-const std::vector<float>& plane(const Image& im, const std::string& name) { return *im.channel(name).data; }
-
 // A folder of its own for each call within one test (scratchDir() empties the test's folder).
 std::string freshDir() {
   static std::string test;
@@ -210,6 +208,21 @@ json relightNodes(const std::string& file, const json& lights, const json& mater
           {"w", {{"op", "write"}, {"input", "relit"}, {"file", "relit.exr"}}}};
 }
 
+// The Cycles set with its Position pass replaced, written to a fresh folder: its path.
+std::string withPosition(const std::vector<float>& X, const std::vector<float>& Y, const std::vector<float>& Z) {
+  Image rebuilt(passes().dataWindow(), passes().displayWindow());
+  rebuilt.attributes = passes().attributes;
+  for (const auto& c : passes().channels()) {
+    if (c.name == "ViewLayer.Position.X") rebuilt.addChannel(c.name, X);
+    else if (c.name == "ViewLayer.Position.Y") rebuilt.addChannel(c.name, Y);
+    else if (c.name == "ViewLayer.Position.Z") rebuilt.addChannel(c.name, Z);
+    else rebuilt.addChannel(c.name, c.data);
+  }
+  const std::string file = freshDir() + "/passes.exr";
+  writeExr(rebuilt, file);
+  return file;
+}
+
 json lambertMaterials() {
   json m;
   for (const char* name : {"concrete", "red_plastic", "copper", "blue_gloss", "chalk"}) m[name] = {{"model", "lambert"}};
@@ -297,29 +310,19 @@ TEST(Cryptomatte, EdgePixelsWithoutPositionAreCountedInStats) {
 // Where Depth is finite, a missing P comes back from it and the camera, on the pixel's ray: the
 // same pixels relit with P taken out light as they did with it.
 TEST(Cryptomatte, MissingPositionComesBackFromDepth) {
-  Image holed = passes();
-  const int w = holed.width();
-  std::vector<float> X = plane(holed, "ViewLayer.Position.X"), Y = plane(holed, "ViewLayer.Position.Y"),
-                     Z = plane(holed, "ViewLayer.Position.Z");
+  const int w = passes().width();
+  std::vector<float> X = plane(passes(), "ViewLayer.Position.X"), Y = plane(passes(), "ViewLayer.Position.Y"),
+                     Z = plane(passes(), "ViewLayer.Position.Z");
   std::vector<size_t> holes;
   for (int y = 20; y < 120; y += 7)
     for (int x = 10; x < 180; x += 9) {
       const size_t i = size_t(y) * w + x;
-      if (X[i] == 0 || plane(holed, "ViewLayer.Depth.Z")[i] > 1e9f) continue;
+      if (X[i] == 0 || plane(passes(), "ViewLayer.Depth.Z")[i] > 1e9f) continue;
       X[i] = Y[i] = Z[i] = 0;
       holes.push_back(i);
     }
   ASSERT_GT(holes.size(), 100u);
-  Image rebuilt(holed.dataWindow(), holed.displayWindow());
-  rebuilt.attributes = holed.attributes;
-  for (const auto& c : holed.channels()) {
-    if (c.name == "ViewLayer.Position.X") rebuilt.addChannel(c.name, X);
-    else if (c.name == "ViewLayer.Position.Y") rebuilt.addChannel(c.name, Y);
-    else if (c.name == "ViewLayer.Position.Z") rebuilt.addChannel(c.name, Z);
-    else rebuilt.addChannel(c.name, c.data);
-  }
-  const std::string file = freshDir() + "/holed.exr";
-  writeExr(rebuilt, file);
+  const std::string file = withPosition(X, Y, Z);
   const json lights = json::array({{{"type", "point"}, {"name", "k"}, {"from", {1, -3, 4}}, {"intensity", 30}}});
   CommandResult r;
   const std::string dir = runGraph(relightNodes(file, lights, lambertMaterials()), &r, " --stats");
@@ -396,16 +399,7 @@ TEST(Cryptomatte, EdgePixelTakesTheFirstNeighbourWithAPosition) {
         }
     }
   ASSERT_GT(filled.size(), 150u);
-  Image rebuilt(passes().dataWindow(), passes().displayWindow());
-  rebuilt.attributes = passes().attributes;
-  for (const auto& c : passes().channels()) {
-    if (c.name == "ViewLayer.Position.X") rebuilt.addChannel(c.name, X);
-    else if (c.name == "ViewLayer.Position.Y") rebuilt.addChannel(c.name, Y);
-    else if (c.name == "ViewLayer.Position.Z") rebuilt.addChannel(c.name, Z);
-    else rebuilt.addChannel(c.name, c.data);
-  }
-  const std::string file = freshDir() + "/filled.exr";
-  writeExr(rebuilt, file);
+  const std::string file = withPosition(X, Y, Z);
   const json lights = json::array({{{"type", "point"}, {"name", "k"}, {"from", {2, -3, 4}}, {"intensity", 30}}});
   const Image recovered = readExr(runGraph(relightNodes(passesFile(), lights, lambertMaterials())) + "/out/relit.exr");
   const Image given = readExr(runGraph(relightNodes(file, lights, lambertMaterials())) + "/out/relit.exr");

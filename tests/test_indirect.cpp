@@ -15,32 +15,14 @@
 #include <set>
 
 using namespace prism;
+using namespace prism::test;
 using nlohmann::json;
 namespace fs = std::filesystem;
 
 namespace {
 
-const std::vector<float>& plane(const Image& img, const std::string& name) { return *img.channel(name).data; }
-
 RenderResult renderJson(const json& scene, RenderOptions opt = {}) {
   return render(parseScene(scene, "indirect-test.json"), opt);
-}
-
-// beauty = ambient + diffuse + specular + reflection + indirect + emission + background, relative
-// to the frame's peak.
-double identityError(const Image& img) {
-  double maxErr = 0, peak = 0;
-  for (const char* c : {"R", "G", "B"}) {
-    const auto& beauty = plane(img, c);
-    for (size_t i = 0; i < beauty.size(); ++i) {
-      double sum = 0;
-      for (const char* l : {"ambient", "diffuse", "specular", "reflection", "indirect", "emission", "background"})
-        sum += plane(img, std::string(l) + "." + c)[i];
-      maxErr = std::max(maxErr, std::fabs(sum - beauty[i]));
-      peak = std::max(peak, double(std::fabs(beauty[i])));
-    }
-  }
-  return maxErr / peak;
 }
 
 double rmse(const Image& a, const Image& b, const std::string& prefix) {
@@ -158,7 +140,7 @@ void expectExactSky(const RenderResult& r) {
       ASSERT_NEAR(plane(r.image, std::string("indirect.") + "RGB"[c])[i], kSkyIndirect[c], 1e-5f) << i;
   }
   EXPECT_EQ(floor, 48 * 36);
-  EXPECT_LE(identityError(r.image), 1e-5);
+  EXPECT_LE(passIdentityError(r.image), 1e-5);
 }
 
 }  // namespace
@@ -195,7 +177,7 @@ TEST(IndirectMethods, PhotonEstimateConvergesToTheSkyClosedForm) {
       s["settings"]["photon_radius"] = 0.12;
     RenderResult r = renderJson(s);
     EXPECT_EQ(r.stats.indirectRays, 0u);
-    EXPECT_LE(identityError(r.image), 1e-5);
+    EXPECT_LE(passIdentityError(r.image), 1e-5);
     // Of N sky photons, N·A/(4πR²) land on an area A of the floor's top (R: the scene's bounding
     // radius, 2√2, the disc they are shot through): the density the estimate's disc sees.
     const double R = 2.0 * std::sqrt(2.0), density = 400000.0 / (4 * M_PI * R * R);
@@ -235,8 +217,8 @@ TEST(IndirectMethods, PathMatchesGatherOnTheCornellBox) {
     RenderResult gather = renderJson(g, opt);
     opt.spp = 1024;
     RenderResult path = renderJson(p, opt);
-    EXPECT_LE(identityError(gather.image), 1e-5);
-    EXPECT_LE(identityError(path.image), 1e-5);
+    EXPECT_LE(passIdentityError(gather.image), 1e-5);
+    EXPECT_LE(passIdentityError(path.image), 1e-5);
     // The frame's mean indirect light, per channel: its noise is well under 1% at these counts.
     for (const char* c : {"R", "G", "B"}) {
       const double a = mean(gather.image, std::string("indirect.") + c), b = mean(path.image, std::string("indirect.") + c);
@@ -255,7 +237,7 @@ TEST(IndirectMethods, PhotonMapIsNearGatherOnTheCornellBox) {
   RenderOptions opt;
   opt.spp = 64;
   RenderResult gather = renderJson(g, opt), photon = renderJson(p, opt);
-  EXPECT_LE(identityError(photon.image), 1e-5);
+  EXPECT_LE(passIdentityError(photon.image), 1e-5);
   EXPECT_GT(photon.stats.photons, 10000u);
   for (const char* c : {"R", "G", "B"}) {
     const double a = mean(gather.image, std::string("indirect.") + c), b = mean(photon.image, std::string("indirect.") + c);

@@ -26,11 +26,6 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-const json& cameraJson() {
-  static const json j = json::parse(std::ifstream(sourcePath("tests/data/cycles-set/camera.json")));
-  return j;
-}
-
 struct CyclesMaterial {
   const char* name;
   glm::vec3 base;
@@ -61,8 +56,8 @@ const Relit& relitSet() {
                            {"roughness", m.roughness},
                            {"metallic", m.metallic}});
     json lights = json::array();
-    for (const char* l : kLights) lights.push_back({{"name", l}, {"blender", cameraJson()["lights_passes"][l]}});
-    const json camera = {{"blender", cameraJson()["camera"]}};
+    for (const char* l : kLights) lights.push_back({{"name", l}, {"blender", cyclesSetJson()["lights_passes"][l]}});
+    const json camera = {{"blender", cyclesSetJson()["camera"]}};
     auto relight = [&](const json& shading) {
       json node = {{"op", "relight"},
                    {"N", "passes.ViewLayer.Normal"},
@@ -130,7 +125,7 @@ Comparison compare(const Relit& r, const std::string& light, int id) {
   const int w = p.width(), h = p.height();
   const auto& index = *p.channel("ViewLayer.IndexMA.X").data;
   const Light l = [&] {
-    const json param = {{"name", light}, {"blender", cameraJson()["lights_passes"][light]}};
+    const json param = {{"name", light}, {"blender", cyclesSetJson()["lights_passes"][light]}};
     JsonReader reader(param, "test", "light");
     return parseLight(reader, 0);
   }();

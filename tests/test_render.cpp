@@ -18,6 +18,7 @@
 #include <cstdio>
 
 using namespace prism;
+using namespace prism::test;
 using nlohmann::json;
 
 namespace {
@@ -53,23 +54,6 @@ RenderResult renderJson(const json& scene, RenderOptions opt = {}) {
   return render(parseScene(scene, "test-scene.json"), opt);
 }
 
-// beauty.RGB = ambient + diffuse + specular + reflection + indirect + emission + background, per
-// pixel and channel.
-double identityError(const Image& img) {
-  double maxErr = 0, peak = 0;
-  const char* layers[] = {"ambient", "diffuse", "specular", "reflection", "indirect", "emission", "background"};
-  for (const char* c : {"R", "G", "B"}) {
-    const auto& beauty = *img.channel(c).data;
-    for (size_t i = 0; i < beauty.size(); ++i) {
-      double sum = 0;
-      for (const char* l : layers) sum += (*img.channel(std::string(l) + "." + c).data)[i];
-      maxErr = std::max(maxErr, std::fabs(sum - beauty[i]));
-      peak = std::max(peak, double(std::fabs(beauty[i])));
-    }
-  }
-  return maxErr / peak;
-}
-
 }  // namespace
 
 class BeautyIdentity : public ::testing::TestWithParam<int> {};
@@ -81,7 +65,7 @@ TEST_P(BeautyIdentity, HoldsOnTheDemoScene) {
   opt.width = 160;
   opt.height = 120;
   RenderResult r = render(scene, opt);
-  EXPECT_LE(identityError(r.image), 1e-5);
+  EXPECT_LE(passIdentityError(r.image), 1e-5);
   // The check is not vacuous: every summand is present somewhere in the frame.
   for (const char* l : {"ambient", "diffuse", "specular", "emission", "background"})
     EXPECT_GT(channelStats(*r.image.channel(std::string(l) + ".R").data).max, 0.0f) << l;
@@ -92,7 +76,7 @@ TEST_P(BeautyIdentity, HoldsForEachLightType) {
     RenderOptions opt;
     opt.spp = GetParam();
     RenderResult r = renderJson(baseScene(json::array({light, kAmbient}), 64, 48), opt);
-    EXPECT_LE(identityError(r.image), 1e-5) << light.dump();
+    EXPECT_LE(passIdentityError(r.image), 1e-5) << light.dump();
   }
 }
 
