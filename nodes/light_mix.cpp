@@ -84,6 +84,8 @@ class LightMix : public PixelOp {
         changed = "its cone";
       else if (std::fabs(was.radius - now.radius) > 1e-6f || std::fabs(was.angularRadius - now.angularRadius) > 1e-6f)
         changed = "its size";
+      else if (was.radius > 0 && was.shape != now.shape)  // a disc lights by d²/(d²+r²) of a sphere
+        changed = "its shape";
       if (!changed.empty())
         ctx.fail("lights_after", "light '" + name + "' changed " + changed +
                                      ": light_mix only rescales a light's power and color; moving or reshaping it is a relight");

@@ -276,6 +276,19 @@ TEST(BlenderLights, LightMixRefusesALightThatMoved) {
   EXPECT_NE(r.output.find("node 'mix': parameter 'lights_after': light 'key' changed its position"), std::string::npos)
       << r.output;
   EXPECT_FALSE(fs::exists(dir + "/out"));
+  // A light of a size that turns from Blender's disc into prism's sphere changes how much light
+  // it gives each point, not by one gain: a relight too.
+  json fill = cyclesSetJson()["lights_passes"]["fill"];
+  fill["shadow_soft_size"] = 0.2;
+  graph["nodes"]["mix"]["lights_before"]["fill"] = {{"blender", fill}};
+  graph["nodes"]["mix"]["lights_after"] = graph["nodes"]["mix"]["lights_before"];
+  graph["nodes"]["mix"]["lights_after"]["fill"] = {{"type", "point"}, {"from", fill["location"]},
+                                                   {"intensity", 500.0 / (4 * kPi * kPi)}, {"radius", 0.2},
+                                                   {"falloff", "inverse_square"}};
+  writeText(dir + "/graph.json", graph.dump());
+  const auto s = runPrism("run " + dir + "/graph.json --out-dir " + dir + "/out");
+  EXPECT_EQ(s.status, 2) << s.output;
+  EXPECT_NE(s.output.find("light 'fill' changed its shape"), std::string::npos) << s.output;
 }
 
 // Nuke's rule for channels one input lacks: subtract(Combined, Combined_key), RGBA minus RGB,
