@@ -43,6 +43,26 @@ std::vector<Rank> ranks(const std::vector<std::string>& channels);
 // The id's bits, as the manifest writes them.
 uint32_t idBits(float id);
 
+// Per pixel of one rank's `ids` (n of them), the index `indexOf` gives its bits, else `missing`:
+// what a node keyed by manifest name (a material, a reflection) uses at that rank. Neighbours
+// mostly share an id, so one lookup serves a run of equal ids.
+template <class Index>
+std::vector<Index> indexPlane(const float* ids, size_t n, const std::map<uint32_t, Index>& indexOf, Index missing) {
+  std::vector<Index> out(n);
+  uint32_t lastBits = 0;
+  Index last = missing;
+  for (size_t i = 0; i < n; ++i) {
+    const uint32_t bits = idBits(ids[i]);
+    if (i == 0 || bits != lastBits) {
+      auto it = indexOf.find(bits);
+      last = it == indexOf.end() ? missing : it->second;
+      lastBits = bits;
+    }
+    out[i] = last;
+  }
+  return out;
+}
+
 // The header keys of one group: `attributes` without the cryptomatte/<key>/... entries of other
 // groups than `layer` (other attributes kept).
 std::map<std::string, std::string> keysOfGroup(const std::map<std::string, std::string>& attributes,

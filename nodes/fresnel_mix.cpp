@@ -219,15 +219,9 @@ class FresnelMix : public graph::Op {
     const uint32_t fallback = uint32_t(reflections.size());
     reflections.push_back(uniform_);
     const size_t n = size_t(width_) * size_t(height_);
-    for (const auto& rank : ranks_) {
-      Planes::Rank r{std::vector<uint32_t>(n), crypto.channel(rank.coverage).data->data()};
-      const float* id = crypto.channel(rank.id).data->data();
-      for (size_t i = 0; i < n; ++i) {
-        auto it = indexOf.find(cryptomatte::idBits(id[i]));
-        r.reflection[i] = it == indexOf.end() ? fallback : it->second;
-      }
-      p.ranks.push_back(std::move(r));
-    }
+    for (const auto& rank : ranks_)
+      p.ranks.push_back({cryptomatte::indexPlane(crypto.channel(rank.id).data->data(), n, indexOf, fallback),
+                         crypto.channel(rank.coverage).data->data()});
     return reflections;
   }
 

@@ -94,8 +94,9 @@ class Relight : public graph::Op {
     }
     if (slot_[kCryptomatte] >= 0) {
       ranks_ = cryptomatteRanks(ctx, size_t(slot_[kCryptomatte]), in[size_t(slot_[kCryptomatte])].channels);
-      if (ranks_.size() > 16)
-        ctx.failInput(size_t(slot_[kCryptomatte]), "has " + std::to_string(ranks_.size()) + " ranks: at most 16 are read");
+      if (ranks_.size() > relight::kMaxRanks)
+        ctx.failInput(size_t(slot_[kCryptomatte]), "has " + std::to_string(ranks_.size()) + " ranks: at most " +
+                                                       std::to_string(relight::kMaxRanks) + " are read");
       if (uniform_.model || !byId_.empty())
         ctx.fail("materials", "with a 'cryptomatte' input, give 'materials' by name ({\"concrete\": {...}}), the "
                               "Cryptomatte manifest's names");
@@ -293,24 +294,11 @@ class Relight : public graph::Op {
       indexOf[id] = index++;
     }
     const size_t n = size_t(width_) * size_t(height_);
-    planes.assign(ranks_.size(), std::vector<float>(n));
-    for (size_t r = 0; r < ranks_.size(); ++r) {
-      const float* id = crypto.channel(ranks_[r].id).data->data();
-      float* out = planes[r].data();
-      uint32_t lastBits = 0;
-      float last = -1.0f;
-      bool cached = false;
-      for (size_t i = 0; i < n; ++i) {  // neighbours mostly share an id: one lookup per run
-        const uint32_t bits = cryptomatte::idBits(id[i]);
-        if (!cached || bits != lastBits) {
-          auto it = indexOf.find(bits);
-          last = it == indexOf.end() ? -1.0f : it->second;
-          lastBits = bits;
-          cached = true;
-        }
-        out[i] = last;
-      }
-      ri.ranks.push_back({out, crypto.channel(ranks_[r].coverage).data->data()});
+    planes.clear();
+    planes.reserve(ranks_.size());
+    for (const auto& rank : ranks_) {
+      planes.push_back(cryptomatte::indexPlane(crypto.channel(rank.id).data->data(), n, indexOf, -1.0f));
+      ri.ranks.push_back({planes.back().data(), crypto.channel(rank.coverage).data->data()});
     }
   }
 
@@ -318,18 +306,20 @@ class Relight : public graph::Op {
   void addBounce(graph::ComputeContext& ctx, const relight::Setup& setup, const relight::Inputs& ri,
                  const relight::Outputs& ro, OutputPlanes& planes) const {
     const size_t n = size_t(width_) * size_t(height_);
-    std::vector<float> r(n), g(n), b(n);
+    // Into the indirect layer's own planes (fresh, so zero) where it is asked for, else scratch.
+    relight::OutPlanes3 indirect = planes.rgb("indirect");
+    std::vector<float> scratch;
+    if (!indirect[0]) {
+      scratch.assign(3 * n, 0.0f);
+      indirect = {scratch.data(), scratch.data() + n, scratch.data() + 2 * n};
+    }
     const relight::Planes3 emitted{ro.diffuse[0], ro.diffuse[1], ro.diffuse[2]};
     ctx.counters["bounce_emitters"] =
-        double(relight::addScreenSpaceBounce(setup.camera, ri, emitted, {r.data(), g.data(), b.data()}, ctx.threads));
-    const float* added[3] = {r.data(), g.data(), b.data()};
-    const relight::OutPlanes3 indirect = planes.rgb("indirect");
-    for (int c = 0; c < 3; ++c) {
-      if (indirect[c]) std::copy(added[c], added[c] + n, indirect[c]);
+        double(relight::addScreenSpaceBounce(setup.camera, ri, emitted, indirect, ctx.threads));
+    for (int c = 0; c < 3; ++c)
       for (float* plane : {ro.lighting[c], ro.beauty[c]})
         if (plane)
-          for (size_t i = 0; i < n; ++i) plane[i] += added[c][i];
-    }
+          for (size_t i = 0; i < n; ++i) plane[i] += indirect[c][i];
   }
 
   relight::Planes3 rgbPlanes(const Image* image, int s) const {

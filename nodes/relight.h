@@ -76,6 +76,9 @@ using Planes3 = std::array<const float*, 3>;
 using OutPlanes3 = std::array<float*, 3>;
 
 // Planar input buffers of width x height pixels. N, P and albedo are required.
+// The most Cryptomatte ranks a pixel is shaded by (the standard's largest depth writes 16).
+inline constexpr size_t kMaxRanks = 16;
+
 struct Inputs {
   int width = 0, height = 0;
   // Display coordinates of the first pixel (the data window's origin): pixel (x, y) of the planes

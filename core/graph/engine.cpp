@@ -1,7 +1,6 @@
 #include "core/graph/engine.h"
 
 #include "core/cryptomatte.h"
-
 #include "core/error.h"
 #include "core/json_reader.h"
 #include "core/memory.h"

@@ -123,7 +123,6 @@ class Relighter {
 
  private:
   static constexpr size_t kSpan = 256;
-  static constexpr size_t kMaxRanks = 16;  // shadings of one pixel by coverage (Cryptomatte writes up to 16 ranks)
   // Depths at or past this are the sky's (Cycles writes 1e10 where a sample missed).
   static constexpr float kFarDepth = 1e9f;
   static constexpr size_t kPrefetchAhead = 64;  // floats: four cache lines
@@ -399,7 +398,7 @@ class Relighter {
 Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads) {
   if (setup.materials.empty()) throw Error("internal: relight without a material");
   if (setup.perId && !in.id && in.ranks.empty()) throw Error("internal: per-id relight without a material id pass");
-  if (in.ranks.size() > 16) throw Error("internal: relight by coverage takes at most 16 ranks");
+  if (in.ranks.size() > kMaxRanks) throw Error("internal: relight by coverage takes at most " + std::to_string(kMaxRanks) + " ranks");
   const Relighter relighter(setup, in, out);
   std::atomic<size_t> background{0}, nonFinite{0}, unknownId{0}, shadowed{0}, fromDepth{0}, fromNeighbour{0},
       noPosition{0};
