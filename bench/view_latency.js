@@ -1,8 +1,9 @@
 // prism view: latency from a pointer move to new pixels on screen while a relight light is
 // dragged, in headless Chromium, from the page's own performance marks (viewer/web/app.js).
-//   node bench/view_latency.js [WIDTHxHEIGHT ...] [--transport rgba|png] [--moves 50] [--interval 16]
+//   node bench/view_latency.js [WIDTHxHEIGHT ...] [--transport png|rgba|rgb] [--inflight 1|2] [--driver page|cdp]
+//                              [--moves 50] [--interval 16 (cdp only)]
 // Prints, per size: the median and 95th percentile latency over the moves, updates per second
-// (frames drawn over the drag's duration), and the median of each part of a frame: the edit
+// (frames presented from the drag's first move to its last picture), and the median of each part of a frame: the edit
 // (the graph re-validated), evaluation, display transform and encoding as the server timed them,
 // transfer (the request's time less those), decoding or putImageData, drawing until presented.
 'use strict';
@@ -11,7 +12,9 @@ const h = require('../tests/browser/harness');
 
 const args = process.argv.slice(2);
 const option = (name, fallback) => { const i = args.indexOf(name); return i < 0 ? fallback : args.splice(i, 2)[1]; };
-const transport = option('--transport', 'rgba');
+const transport = option('--transport', 'png');
+const inflight = option('--inflight', '2');  // edits out at a time (viewer/web/app.js)
+const driver = option('--driver', 'page');    // page: moves at the page's frame rate; cdp: puppeteer's mouse
 const moves = Number(option('--moves', 50));
 const interval = Number(option('--interval', 16));
 const sizes = args.length ? args : ['640x480', '1920x1080'];
@@ -26,7 +29,7 @@ async function measure(size) {
     '--set', `passes.height=${hgt}`, '--set', 'passes.spp=1', '--out-dir', h.tempDir('bench')]);
   const browser = await h.launch();
   try {
-    const page = await h.openPage(browser, `${view.url}&transport=${transport}`);
+    const page = await h.openPage(browser, `${view.url}&transport=${transport}&inflight=${inflight}`);
     await h.clickNode(page, 'relit');
     await h.waitForPicture(page, 'relit');
     await page.waitForFunction(() => (window.prismView.lightMarks || []).length > 0, {polling: 100});
@@ -45,31 +48,55 @@ async function measure(size) {
     });
     await page.mouse.move(start.x, start.y);
     await page.mouse.down();
-    await page.evaluate(() => { window.prismView.updates = []; window.prismView.frames = []; performance.clearMeasures(); });
+    await page.evaluate(() => {
+      window.prismView.updates = [];
+      window.prismView.frames = [];
+      performance.clearMeasures();
+      window.prismView.dragStart = performance.now();
+    });
     const t0 = Date.now();
-    for (let k = 1; k <= moves; ++k) {
-      // A circle around the start, so the light keeps moving over lit surfaces.
-      await page.mouse.move(start.x + 40 * Math.sin(k / 8), start.y + 25 * (1 - Math.cos(k / 8)));
-      await sleep(interval);
+    // A circle around the start, so the light keeps moving over lit surfaces.
+    const at = (k) => ({x: start.x + 40 * Math.sin(k / 8), y: start.y + 25 * (1 - Math.cos(k / 8))});
+    let moveMs;
+    if (driver === 'page') {
+      // One pointermove per animation frame, as Chromium delivers a real mouse's moves to a page,
+      // dispatched by the page itself: puppeteer's mouse.move waits for each event's round trip
+      // through the DevTools protocol, which on this machine caps the moves near 40 a second.
+      moveMs = await page.evaluate(async (points) => {
+        const c = document.getElementById('canvas'), t = performance.now();
+        for (const p of points) {
+          await new Promise((r) => requestAnimationFrame(r));
+          c.dispatchEvent(new PointerEvent('pointermove', {clientX: p.x, clientY: p.y, bubbles: true, pointerId: 1,
+            isPrimary: true, pointerType: 'mouse', buttons: 1}));
+        }
+        return performance.now() - t;
+      }, Array.from({length: moves}, (_, k) => at(k + 1)));
+    } else {
+      for (let k = 1; k <= moves; ++k) {
+        await page.mouse.move(at(k).x, at(k).y);
+        await sleep(interval);
+      }
+      moveMs = Date.now() - t0;
     }
     await h.waitForPicture(page, 'relit');
-    const dragMs = Date.now() - t0;
     await page.mouse.up();
     const r = await page.evaluate(() => ({
       measures: performance.getEntriesByName('pointer-to-pixels').map((m) => m.duration),
       frames: window.prismView.frames,
+      // From the drag's start to the last picture presented: the page's own clock, not the polling's.
+      dragMs: window.prismView.frames.length ? window.prismView.frames[window.prismView.frames.length - 1].at - window.prismView.dragStart : 0,
       zoom: window.prismView.zoom,
     }));
     if (!r.frames.length) throw new Error(`no frame drawn during the drag (${JSON.stringify(start)})`);
     const parts = {};
-    for (const k of ['edit', 'fetch', 'evaluate', 'display', 'encode', 'decode', 'draw', 'bytes', 'step'])
+    for (const k of ['edit', 'fetch', 'evaluate', 'display', 'encode', 'decode', 'draw', 'bytes', 'scale'])
       parts[k] = median(r.frames.map((f) => f[k]));
     // Transfer: the image request's time less the server's own work on it.
     parts.transfer = median(r.frames.map((f) => f.fetch - f.edit - f.evaluate - f.display - f.encode));
     return {
-      size, transport, zoom: r.zoom, moves: r.measures.length, frames: r.frames.length,
+      size, transport: `${transport}, ${inflight} in flight`, zoom: r.zoom, moves: r.measures.length, frames: r.frames.length,
       medianMs: median(r.measures), p95Ms: quantile(r.measures, 0.95),
-      updatesPerSecond: r.frames.length / (dragMs / 1000), parts,
+      updatesPerSecond: r.frames.length / (r.dragMs / 1000), movesPerSecond: moves / (moveMs / 1000), parts,
     };
   } finally {
     await browser.close();
@@ -81,8 +108,8 @@ async function measure(size) {
   for (const size of sizes) {
     const m = await measure(size);
     const p = m.parts;
-    console.log(`${m.size} ${m.transport} at zoom ${(100 * m.zoom).toFixed(0)} % (every ${p.step === 1 ? '' : p.step + '-th '}pixel sent): ${m.moves} moves, ${m.frames} frames; pointer-to-pixels median ${m.medianMs.toFixed(1)} ms, ` +
-      `p95 ${m.p95Ms.toFixed(1)} ms; ${m.updatesPerSecond.toFixed(1)} updates/s`);
+    console.log(`${m.size} ${m.transport} at zoom ${(100 * m.zoom).toFixed(0)} % (${p.scale === 1 ? 'every pixel' : `proxy at ${(100 * p.scale).toFixed(0)} %`}): ${m.moves} moves, ${m.frames} frames; pointer-to-pixels median ${m.medianMs.toFixed(1)} ms, ` +
+      `p95 ${m.p95Ms.toFixed(1)} ms; ${m.updatesPerSecond.toFixed(1)} updates/s (pointer ${m.movesPerSecond.toFixed(1)} moves/s)`);
     console.log(`  per frame (medians, ms): edit ${p.edit.toFixed(1)} | evaluate ${p.evaluate.toFixed(1)} | display transform ${p.display.toFixed(1)} | ` +
       `encode ${p.encode.toFixed(1)} | transfer ${p.transfer.toFixed(1)} (${(p.bytes / 1e6).toFixed(2)} MB) | decode/put ${p.decode.toFixed(1)} | draw+present ${p.draw.toFixed(1)}`);
   }

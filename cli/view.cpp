@@ -6,6 +6,8 @@
 #include "viewer/server.h"
 #include "viewer/session.h"
 
+#include <malloc.h>
+
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
@@ -35,6 +37,15 @@ int runView(const ViewArgs& a) {
   sigaddset(&signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
+  // Every edit of a drag allocates the same few planes again (the node's result, the picture, the
+  // answer), and on this kind of VM each first touch of a page costs about 8 us (core/plane.h).
+  // So buffers up to 32 MB (a 1080p plane is 8 MB) come from the heap, and the heap is not handed
+  // back to the kernel: a freed plane's pages are the next edit's, mapped already (docs/view.md).
+  // One arena: each request runs on whichever of the server's threads is free, and a plane freed in
+  // one thread's arena would not be found by the next request's.
+  mallopt(M_ARENA_MAX, 1);
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
   view::Session session(a.graph, nodes::builtinOps(), a.sets, a.outDir);
   const char* web = std::getenv("PRISM_VIEWER_WEB");
   view::Server server(session, web && *web ? web : PRISM_VIEWER_WEB_DIR);

@@ -96,6 +96,8 @@ class FresnelMix : public graph::Op {
     return r;
   }
 
+  bool pointwise() const override { return true; }  // each pixel from its own N, P, A and B
+
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& given,
                 const graph::ChannelSet& demanded) override {
     std::vector<Image> in;  // on one grid; shared buffers, no copy, where the windows agree already

@@ -154,6 +154,15 @@ class Relight : public graph::Op {
     return r;
   }
 
+  // Screen-space shadows march across the frame and the bounce gathers from all of it; without
+  // them a pixel is relit from its own passes alone (an edge pixel without P looks at its eight
+  // neighbours, whichever they are).
+  bool pointwise() const override {
+    for (const auto& l : lights_)
+      if (l.shadows.enabled) return false;
+    return !bounce_;
+  }
+
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& given,
                 const graph::ChannelSet& demanded) override {
     std::vector<Image> in;  // on one grid; shared buffers, no copy, where the windows agree already

@@ -1,6 +1,8 @@
 // prism view's server-side pieces: the session's cache by node hash (an edit recomputes only the
 // nodes downstream of it), validation that keeps the last good graph, saving, and the token
 // check of a real server on loopback. The page itself is tested in a browser (tests/browser).
+#include "core/camera.h"
+#include "core/error.h"
 #include "core/image_io.h"
 #include "nodes/nodes.h"
 #include "tests/support.h"
@@ -11,6 +13,8 @@
 #include <gtest/gtest.h>
 #include <httplib.h>
 
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <limits>
 #include <thread>
@@ -96,6 +100,94 @@ TEST(ViewSession, OnlyTheChannelsAskedForAreComputedAndAWiderAskRecomputesTheUni
   EXPECT_NE(rg->find("G"), nullptr);
   EXPECT_EQ(count(s, "plate"), 1);    // a source reads every channel the first time
   EXPECT_NE(errorOf([&] { s.image("b", {"Z"}); }).find("no channel 'Z'"), std::string::npos);
+}
+
+// A proxy pixel is the full frame's pixel under its centre: x = floor((i + 0.5) * W / w).
+TEST(ViewProxy, SampleFrameTakesThePixelUnderEachCentre) {
+  prism::Image full(8, 4);
+  std::vector<float> index(32);
+  for (int i = 0; i < 32; ++i) index[size_t(i)] = float(i);
+  full.addChannel("R", index);
+  prism::Camera cam;
+  cam.width = 8;
+  cam.height = 4;
+  full.camera = cam;
+  const prism::Image p = prism::view::sampleFrame(full, {3, 2});
+  ASSERT_EQ(p.width(), 3);
+  ASSERT_EQ(p.height(), 2);
+  const int xs[3] = {1, 4, 6}, ys[2] = {1, 3};
+  for (int y = 0; y < 2; ++y)
+    for (int x = 0; x < 3; ++x) EXPECT_EQ(prism::test::at(p, "R", x, y), float(ys[y] * 8 + xs[x])) << x << "," << y;
+  ASSERT_TRUE(p.camera);
+  EXPECT_EQ(p.camera->width, 3);  // the same view over fewer pixels
+  EXPECT_EQ(p.camera->height, 2);
+  EXPECT_EQ(p.camera->fovY, cam.fovY);
+}
+
+// Per-pixel nodes downstream of an edit compute at the proxy's size from their inputs' samples,
+// which for them is the sampled full result exactly, and the full cache is left alone.
+TEST(ViewProxy, PointwiseNodesComputeAtTheProxyAndMatchTheSampledFullResult) {
+  const std::string dir = scratchDir();
+  prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {}, dir);
+  s.image("b");
+  s.setParam("a", "gain", 4);
+  const auto proxy = s.image("b", {}, prism::view::Frame{3, 2});
+  EXPECT_EQ(count(s, "a"), 1);  // nothing computed at full size for the proxy
+  EXPECT_EQ(count(s, "b"), 1);
+  ASSERT_EQ(proxy->width(), 3);
+  ASSERT_EQ(proxy->height(), 2);
+  EXPECT_FLOAT_EQ(prism::test::at(*proxy, "R", 1, 0), 0.01f * (1 * 8 + 4) * 4 + 0.5f);
+  const prism::Image sampled = prism::view::sampleFrame(*s.image("b"), {3, 2});
+  EXPECT_EQ(count(s, "b"), 2);
+  for (const char* c : {"R", "G", "B"})
+    for (int y = 0; y < 2; ++y)
+      for (int x = 0; x < 3; ++x) EXPECT_EQ(prism::test::at(*proxy, c, x, y), prism::test::at(sampled, c, x, y));
+  EXPECT_THROW(s.image("b", {}, prism::view::Frame{0, 2}), prism::Error);
+}
+
+// A dragged relight (no screen-space shadows) relights only the proxy's pixels; its view rays go
+// through the proxy's pixel centres, up to half a full pixel from the sampled pixel's, so it is
+// near the sampled full result, not equal. A relight with screen-space shadows marches across the
+// frame: it computes at full size and is sampled, exactly.
+TEST(ViewProxy, ARelightDragComputesTheProxyAndScreenSpaceShadowsComputeInFull) {
+  const std::string dir = scratchDir();
+  prism::view::Session s(prism::test::sourcePath("graphs/relight.json"), prism::nodes::builtinOps(),
+                         {"passes.width=80", "passes.height=60", "passes.spp=1"}, dir);
+  const std::vector<std::string> beauty = {"R", "G", "B", "A"};
+  s.image("relit", beauty);
+  const nlohmann::json moved = nlohmann::json::parse(R"([{"type": "point", "name": "key", "from": [1, 4, 5],
+                                                          "intensity": 40, "color": [1, 0.8, 0.6]}])");
+  s.setParam("relit", "lights", moved);
+  const prism::view::Frame frame{40, 30};
+  const auto proxy = s.image("relit", beauty, frame);
+  EXPECT_EQ(count(s, "relit"), 1);
+  EXPECT_EQ(count(s, "passes"), 1);
+  const prism::Image sampled = prism::view::sampleFrame(*s.image("relit", beauty), frame);
+  double se = 0, sum = 0, moving = 0;
+  const auto before = prism::view::sampleFrame(*s.image("passes", beauty), frame);
+  for (const char* c : {"R", "G", "B"})
+    for (int y = 0; y < 30; ++y)
+      for (int x = 0; x < 40; ++x) {
+        const double d = prism::test::at(*proxy, c, x, y) - prism::test::at(sampled, c, x, y);
+        se += d * d;
+        sum += prism::test::at(sampled, c, x, y);
+        moving += std::abs(prism::test::at(sampled, c, x, y) - prism::test::at(before, c, x, y));
+      }
+  const double n = 3.0 * 40 * 30, rmse = std::sqrt(se / n), mean = sum / n;
+  std::printf("[ figure ] relight proxy 40x30 of 80x60: RMSE %.5f against the sampled full result (mean %.4f, "
+              "the edit's own mean change %.4f)\n", rmse, mean, moving / n);
+  EXPECT_GT(moving / n, 0.01);       // the edit changed the picture...
+  EXPECT_LT(rmse, 0.05 * mean);      // ...and the proxy follows it
+
+  nlohmann::json shadowedLights = moved;
+  shadowedLights[0]["screen_space_shadows"] = true;
+  s.setParam("relit_sss", "lights", shadowedLights);
+  const int fullBefore = count(s, "relit_sss");
+  const auto shadowed = s.image("relit_sss", beauty, frame);
+  EXPECT_EQ(count(s, "relit_sss"), fullBefore + 1);
+  const prism::Image exact = prism::view::sampleFrame(*s.image("relit_sss", beauty), frame);
+  for (int y = 0; y < 30; ++y)
+    for (int x = 0; x < 40; ++x) EXPECT_EQ(prism::test::at(*shadowed, "R", x, y), prism::test::at(exact, "R", x, y));
 }
 
 TEST(ViewSession, AnInvalidValueIsRefusedNamingNodeAndParameterAndKeepsTheGraph) {

@@ -10,8 +10,11 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
+#include <optional>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -101,21 +104,6 @@ DisplayOptions displayOptions(const httplib::Request& req) {
   if (!(o.gamma > 0)) throw Error("query 'gamma': expected a positive number");
   o.displayView = {param(req, "display"), param(req, "view"), param(req, "look")};
   return o;
-}
-
-// The frame's pixels (x, y) with x and y multiples of `step`, as a smaller frame.
-Image subsample(const Image& full, int step) {
-  const Image framed = full.isFullFrame() ? full : conformTo(full, full.displayWindow());
-  const int w = (framed.width() + step - 1) / step, h = (framed.height() + step - 1) / step;
-  Image out(w, h);
-  out.camera = framed.camera;
-  for (const auto& c : framed.channels()) {
-    std::vector<float> v(size_t(w) * size_t(h));
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x) v[size_t(y) * w + x] = (*c.data)[size_t(y * step) * framed.width() + size_t(x * step)];
-    out.addChannel(c.name, std::move(v));
-  }
-  return out;
 }
 
 std::string cookieName(int port) { return "prism_token_" + std::to_string(port); }
@@ -229,21 +217,27 @@ void Server::routes() {
     // Where the time goes, for the page's latency figures (bench/view_latency.js).
     using Clock = std::chrono::steady_clock;
     auto ms = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+    // scale s < 1: the picture at s times the frame's size, computed there where the nodes allow
+    // (a proxy, Session::image), for a page drawing it at that zoom while a parameter is dragged.
+    const double scale = number(req, "scale", 1);
+    if (!(scale > 0 && scale <= 1)) throw Error("query 'scale': expected a number over 0 and at most 1");
     const auto t0 = Clock::now();
     // Only the layer on screen is computed (a relight's beauty, not its every light's passes).
-    const auto a = session_.image(node, session_.layerChannels(node, o.layer));
+    const std::vector<std::string> channels = session_.layerChannels(node, o.layer);
+    const Box frame = session_.frameOf(node);
+    std::optional<Frame> proxy;
+    if (scale < 1 && !req.has_param("b"))
+      proxy = Frame{std::max(1, int(std::ceil(frame.width() * scale))), std::max(1, int(std::ceil(frame.height() * scale)))};
+    const auto a = session_.image(node, channels, proxy);
     const auto b = req.has_param("b") ? session_.image(param(req, "b"), session_.layerChannels(param(req, "b"), o.layer)) : nullptr;
     const auto t1 = Clock::now();
-    // step k > 1: every k-th pixel of every k-th row, for a page showing the image at a zoom
-    // under 1/k, where one screen pixel stands for k x k image pixels anyway (docs/view.md).
-    const int step = int(number(req, "step", 1));
-    if (step < 1 || step > 64) throw Error("query 'step': expected 1 to 64");
-    const Picture p = b ? renderDifference(*a, *b, o, parseErrorMetric(param(req, "metric", "abs")))
-                        : renderPicture(step == 1 ? *a : subsample(*a, step), o);
+    const Picture p = b ? renderDifference(*a, *b, o, parseErrorMetric(param(req, "metric", "abs"))) : renderPicture(*a, o);
     const auto t2 = Clock::now();
     res.set_header("X-Prism-Evaluate-Ms", std::to_string(ms(t0, t1)));
     res.set_header("X-Prism-Display-Ms", std::to_string(ms(t1, t2)));
-    res.set_header("X-Prism-Step", std::to_string(b ? 1 : step));
+    // The frame the picture stands for, which the page draws it over.
+    res.set_header("X-Prism-Frame-Width", std::to_string(frame.width()));
+    res.set_header("X-Prism-Frame-Height", std::to_string(frame.height()));
     res.set_header("X-Prism-Width", std::to_string(p.width));
     res.set_header("X-Prism-Height", std::to_string(p.height));
     res.set_header("X-Prism-Mode", p.mode);
@@ -259,8 +253,15 @@ void Server::routes() {
     } else if (format == "rgba") {
       res.set_header("X-Prism-Encode-Ms", "0");
       res.set_content(reinterpret_cast<const char*>(p.rgba.data()), p.rgba.size(), "application/octet-stream");
+    } else if (format == "rgb") {
+      // A picture's alpha is always 255: a quarter of the bytes is dropped here and put back by the page.
+      std::string rgb(p.rgba.size() / 4 * 3, '\0');
+      for (size_t i = 0, n = p.rgba.size() / 4; i < n; ++i)
+        std::memcpy(&rgb[i * 3], &p.rgba[i * 4], 3);
+      res.set_header("X-Prism-Encode-Ms", std::to_string(ms(t2, Clock::now())));
+      res.set_content(std::move(rgb), "application/octet-stream");
     } else {
-      throw Error("query 'format': expected rgba or png, got '" + format + "'");
+      throw Error("query 'format': expected rgb, rgba or png, got '" + format + "'");
     }
   };
   s.Get("/api/image", picture);

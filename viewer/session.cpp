@@ -1,10 +1,12 @@
 #include "viewer/session.h"
 
+#include "core/camera.h"
 #include "core/error.h"
 #include "core/graph/engine.h"
 #include "core/image_io.h"
 #include "core/json_reader.h"
 #include "core/output_path.h"
+#include "core/plane.h"
 
 #include <tbb/parallel_for.h>
 
@@ -26,7 +28,43 @@ bool looksLikeImage(const fs::path& p) {
   return false;
 }
 
+// Whether `image` holds every channel of `demanded`.
+bool holds(const Image& image, const graph::ChannelSet& demanded) {
+  for (const auto& c : demanded)
+    if (!image.find(c)) return false;
+  return true;
+}
+
 }  // namespace
+
+Image sampleFrame(const Image& full, Frame frame, const graph::ChannelSet* only) {
+  const Image framed = full.isFullFrame() ? full : conformTo(full, full.displayWindow());
+  const int W = framed.width(), H = framed.height(), w = frame.width, h = frame.height;
+  // The source column and row under each proxy pixel's centre.
+  std::vector<size_t> xs(static_cast<size_t>(w)), ys(static_cast<size_t>(h));
+  for (int x = 0; x < w; ++x) xs[size_t(x)] = size_t(std::min(W - 1, int((x + 0.5) * W / w)));
+  for (int y = 0; y < h; ++y) ys[size_t(y)] = size_t(std::min(H - 1, int((y + 0.5) * H / h)));
+  Image out(w, h);
+  out.camera = framed.camera;
+  if (out.camera) {
+    out.camera->width = w;
+    out.camera->height = h;
+  }
+  out.attributes = framed.attributes;
+  for (const auto& c : framed.channels()) {
+    if (only && !only->count(c.name)) continue;
+    // Mapped in one go (core/plane.h): first-touch faults were most of a proxy's first sampling.
+    auto v = newPlane(size_t(w) * size_t(h));
+    const float* src = c.data->data();
+    for (int y = 0; y < h; ++y) {
+      const float* row = src + ys[size_t(y)] * size_t(W);
+      float* dst = v->data() + size_t(y) * size_t(w);
+      for (int x = 0; x < w; ++x) dst[x] = row[xs[size_t(x)]];
+    }
+    out.addChannel(c.name, std::move(v));
+  }
+  return out;
+}
 
 Session::Session(const std::string& file, const graph::OpRegistry& ops, const std::vector<std::string>& sets,
                  std::string outDir)
@@ -58,7 +96,8 @@ void Session::reparse(const nlohmann::json& doc) {
   for (auto it = cache_.begin(); it != cache_.end();) it = live.count(it->first) ? std::next(it) : cache_.erase(it);
 }
 
-std::shared_ptr<const Image> Session::image(const std::string& node, const std::vector<std::string>& channels) {
+std::shared_ptr<const Image> Session::image(const std::string& node, const std::vector<std::string>& channels,
+                                            std::optional<Frame> proxy) {
   std::lock_guard<std::mutex> lock(mutex_);
   const int v = graph_->find(node);
   if (v < 0) throw Error(file_ + ": no node '" + clipInput(node) + "'");
@@ -72,7 +111,43 @@ std::shared_ptr<const Image> Session::image(const std::string& node, const std::
       throw Error(graph::nodeWhere(file_, node) + ": has no channel '" + clipInput(c) + "'");
     demanded.insert(c);
   }
-  return evaluate(v, demanded);
+  if (!proxy) return evaluate(v, demanded);
+  if (proxy->width < 1 || proxy->height < 1 || proxy->width > kMaxResolution || proxy->height > kMaxResolution)
+    throw Error("proxy frame " + std::to_string(proxy->width) + "x" + std::to_string(proxy->height) +
+                ": expected 1 to " + std::to_string(kMaxResolution) + " pixels a side");
+  if (proxyGraph(*proxy)) return evaluate(v, demanded, true);
+  return std::make_shared<const Image>(sampleFrame(*evaluate(v, demanded), *proxy, &demanded));
+}
+
+graph::Graph* Session::proxyGraph(Frame frame) {
+  const bool sameFrame = frame.width == proxyFrame_.width && frame.height == proxyFrame_.height;
+  if (proxyVersion_ == version_ && sameFrame) return proxyGraph_.get();
+  if (!sameFrame) proxyCache_.clear();
+  proxyFrame_ = frame;
+  proxyVersion_ = version_;
+  proxyGraph_.reset();
+  graph::LoadOptions lo;
+  lo.outDir = outDir_;
+  auto g = std::make_unique<graph::Graph>(graph::parseGraph(doc_, file_, ops_, lo));
+  try {
+    graph::reframe(*g, frame.width, frame.height);
+  } catch (const Error&) {
+    return nullptr;  // an op that refuses the smaller frame: the full picture is sampled instead
+  }
+  std::set<uint64_t> live;
+  for (const auto& n : g->nodes) live.insert(n.hash);
+  for (auto it = proxyCache_.begin(); it != proxyCache_.end();)
+    it = live.count(it->first) ? std::next(it) : proxyCache_.erase(it);
+  proxyGraph_ = std::move(g);
+  return proxyGraph_.get();
+}
+
+Box Session::frameOf(const std::string& node) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const int v = graph_->find(node);
+  if (v < 0) throw Error(file_ + ": no node '" + clipInput(node) + "'");
+  const graph::Node& n = graph_->nodes[v];
+  return (n.op->isSink() && !n.inputs.empty() ? graph_->refLayout(n.inputs[0]) : n.layout).display;
 }
 
 std::vector<std::string> Session::layerChannels(const std::string& node, const std::string& layer) const {
@@ -89,24 +164,33 @@ std::vector<std::string> Session::layerChannels(const std::string& node, const s
   return out;
 }
 
-std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded) {
-  graph::Graph& g = *graph_;
+std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded, bool proxy) {
+  graph::Graph& g = proxy ? *proxyGraph_ : *graph_;
+  auto& cache = proxy ? proxyCache_ : cache_;
   graph::Node& n = g.nodes[v];
   if (n.op->isSink()) {
     // A sink's picture is what it would write; its demand passes straight to its input.
     const graph::Ref& r = n.inputs.at(0);
     graph::ChannelSet up;
     for (const auto& c : demanded) up.insert(r.producerChannel(c));
-    return std::make_shared<const Image>(graph::narrow(*evaluate(r.node, up), r));
+    return std::make_shared<const Image>(graph::narrow(*evaluate(r.node, up, proxy), r));
   }
-  // Sources decode or render everything once: another layer later must not render again.
-  if (n.inputs.empty()) demanded = graph::ChannelSet(n.layout.channels.begin(), n.layout.channels.end());
-  auto cached = cache_.find(n.hash);
-  if (cached != cache_.end()) {
-    bool all = true;
-    for (const auto& c : demanded) all = all && cached->second->find(c) != nullptr;
-    if (all) return cached->second;
+  // Sources decode or render everything once: another layer later must not render again. (A
+  // proxy samples only what is asked of it from that.)
+  if (n.inputs.empty() && !proxy) demanded = graph::ChannelSet(n.layout.channels.begin(), n.layout.channels.end());
+  auto cached = cache.find(n.hash);
+  if (cached != cache.end()) {
+    if (holds(*cached->second, demanded)) return cached->second;
     for (const auto& c : cached->second->channels()) demanded.insert(c.name);
+  }
+  if (proxy) {
+    // A source, a node that needs its neighbours, or one the full graph holds already: sampled.
+    const auto full = cache_.find(n.hash);
+    if (n.inputs.empty() || !n.op->pointwise() || (full != cache_.end() && holds(*full->second, demanded))) {
+      auto shared = std::make_shared<const Image>(sampleFrame(*evaluate(v, demanded), proxyFrame_, &demanded));
+      cache[n.hash] = shared;
+      return shared;
+    }
   }
 
   std::vector<graph::Layout> layouts;
@@ -118,7 +202,7 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
     graph::ChannelSet up;
     if (k < needs.size())
       for (const auto& c : needs[k]) up.insert(r.producerChannel(c));
-    inputs.push_back(up.empty() ? Image() : graph::narrow(*evaluate(r.node, up), r));
+    inputs.push_back(up.empty() ? Image() : graph::narrow(*evaluate(r.node, up, proxy), r));
   }
   std::vector<std::string> outChannels;  // layout order, as kernels and the engine want them
   for (const auto& c : n.layout.channels)
@@ -160,9 +244,9 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
     ctx.nodeHash = n.hash;
     out = n.op->compute(ctx, inputs, demanded);
   }
-  ++computes_[n.name];
+  if (!proxy) ++computes_[n.name];
   auto shared = std::make_shared<const Image>(std::move(out));
-  cache_[n.hash] = shared;
+  cache[n.hash] = shared;
   return shared;
 }
 

@@ -20,9 +20,23 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 
 namespace prism::view {
+
+// A smaller frame for a proxy: while a parameter is dragged at a zoom under 1:1 the page asks for
+// the picture at the size it is drawn. Each of its pixels is the full frame's pixel under its
+// centre, which is what the page would show of the full picture drawn without smoothing. The
+// nodes downstream of the edit that are pointwise (Op::pointwise) compute at that size from their
+// inputs' samples (graph::reframe), so a dragged relight costs the pixels on screen; any other
+// node computes at full size and is sampled. A proxy never goes into the full cache.
+struct Frame {
+  int width = 0, height = 0;
+};
+// `full`'s frame (display window) sampled at `frame`'s size, every channel or those of `only`;
+// the camera keeps the frame it sees at the new pixel count.
+Image sampleFrame(const Image& full, Frame frame, const graph::ChannelSet* only = nullptr);
 
 class Session {
  public:
@@ -34,9 +48,14 @@ class Session {
   // The result of a node (a sink shows its input's), computed or taken from the cache. Throws
   // prism::Error naming the node for an unknown name or a failed compute.
   // `channels`: the ones needed (full names, "diffuse.R"); empty: all of the node's.
-  std::shared_ptr<const Image> image(const std::string& node, const std::vector<std::string>& channels = {});
+  // `proxy`: the picture at that smaller frame instead (see Frame).
+  std::shared_ptr<const Image> image(const std::string& node, const std::vector<std::string>& channels = {},
+                                     std::optional<Frame> proxy = std::nullopt);
   // The node's channels in `layer` ("" or "beauty": R G B A), for image(); throws for an unknown layer.
   std::vector<std::string> layerChannels(const std::string& node, const std::string& layer) const;
+
+  // The node's frame (its display window; a sink's is its input's); throws for an unknown node.
+  Box frameOf(const std::string& node) const;
 
   // Sets one parameter. The edited document is validated in full first; on any problem it throws
   // prism::Error with the loader's message and the session keeps its previous graph and images.
@@ -53,7 +72,8 @@ class Session {
   nlohmann::json document() const;
   uint64_t version() const;
 
-  // How many nodes computed since the session began (the cache's misses), per node name.
+  // How many nodes computed since the session began (the full cache's misses; a proxy's are not
+  // counted), per node name.
   std::map<std::string, int> computeCounts() const;
   size_t cachedResults() const;
 
@@ -61,8 +81,11 @@ class Session {
   const graph::OpRegistry& ops() const { return ops_; }
 
  private:
-  std::shared_ptr<const Image> evaluate(int node, graph::ChannelSet demanded);  // mutex held
-  void reparse(const nlohmann::json& doc);          // mutex held
+  // In the full graph or, with `proxy`, in the proxy graph (mutex held for all three).
+  std::shared_ptr<const Image> evaluate(int node, graph::ChannelSet demanded, bool proxy = false);
+  void reparse(const nlohmann::json& doc);
+  // The graph reframed to `frame` for this version of the document; null where an op refuses it.
+  graph::Graph* proxyGraph(Frame frame);
 
   const graph::OpRegistry& ops_;
   std::string file_, outDir_;
@@ -71,6 +94,11 @@ class Session {
   std::unique_ptr<graph::Graph> graph_;
   uint64_t version_ = 1;
   std::map<uint64_t, std::shared_ptr<const Image>> cache_;
+  // The proxy graph and its results, for one frame size and one version at a time.
+  std::unique_ptr<graph::Graph> proxyGraph_;
+  uint64_t proxyVersion_ = 0;
+  Frame proxyFrame_;
+  std::map<uint64_t, std::shared_ptr<const Image>> proxyCache_;
   std::map<std::string, int> computes_;
 };
 

@@ -495,6 +495,21 @@ std::string graphHashText(uint64_t hash) {
   return text;
 }
 
+void reframe(Graph& g, int width, int height) {
+  const Box frame{0, 0, width, height};
+  for (int v : g.order) {
+    Node& n = g.nodes[v];
+    if (n.inputs.empty()) {
+      n.layout = Layout{frame, frame, n.layout.channels};
+      continue;
+    }
+    NodeContext ctx(g.file, g.dir, g.outDir, n.name, *n.spec, n.params, contextReferences(n), g.frame);
+    std::vector<Layout> inputs;
+    for (const Ref& r : n.inputs) inputs.push_back(g.refLayout(r));
+    n.layout = n.op->layout(ctx, inputs);
+  }
+}
+
 Graph loadGraph(const std::string& file, const OpRegistry& ops, const LoadOptions& options) {
   return parseGraph(readJsonFile(file), file, ops, options);
 }

@@ -74,4 +74,11 @@ Graph parseGraph(const nlohmann::json& json, const std::string& file, OpRegistry
 // A node hash as written into a file's header (header::kGraphHash): 16 hex digits.
 std::string graphHashText(uint64_t hash);
 
+// The graph over a smaller frame of `width` x `height` pixels (a viewer's proxy): each node
+// without inputs is given that frame with its own channels, and every other node lays itself out
+// again from its inputs' new layouts. Hashes stay the full graph's: a node's proxy result is a
+// picture of the same result. Throws prism::Error where an op refuses the frame (a crop box
+// outside it); the graph is then not fit for a proxy.
+void reframe(Graph& g, int width, int height);
+
 }  // namespace prism::graph

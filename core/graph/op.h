@@ -103,6 +103,10 @@ class Op {
   virtual Image compute(ComputeContext& ctx, const std::vector<Image>& inputs, const ChannelSet& demanded);
 
   virtual bool perPixel() const { return false; }
+  // Each output pixel depends on the same pixel of the inputs alone, whatever the frame's size:
+  // the node can then compute a smaller frame from its inputs' samples (the viewer's proxy while a
+  // parameter is dragged, graph::reframe). Per-pixel ops are; others say so where it holds.
+  virtual bool pointwise() const { return perPixel(); }
   // `out`: the output channels asked for, in layout order.
   virtual PixelPlan plan(const std::vector<Layout>& inputs, const std::vector<std::string>& out) const;
 

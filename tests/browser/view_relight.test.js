@@ -48,14 +48,39 @@ test('drag the key light, save, prism run: the same picture within 1/255', async
     for (let k = 1; k <= 12; ++k) await page.mouse.move(start.x - 4 * k, start.y + 2 * k);
     await page.mouse.up();
     await h.waitForPicture(page, 'relit');
+    const movedAtOne = await page.evaluate(() => window.prismView.graph.nodes.find((n) => n.name === 'relit').params.lights[0].from);
+    assert.notDeepStrictEqual(movedAtOne, start.from, 'the drag moved the light');
+
+    // Zoomed out, the drag's pictures are proxies at the size drawn; the release brings every pixel.
+    await page.click('#zoomOut');
+    await page.waitForFunction(() => window.prismView.zoom < 1 && (window.prismView.lightMarks || []).length === 1, {polling: 100});
+    const again = await page.evaluate(() => {
+      const r = document.getElementById('canvas').getBoundingClientRect(), m = window.prismView.lightMarks[0];
+      window.prismView.frames = [];
+      return {x: r.left + m.sx, y: r.top + m.sy, zoom: window.prismView.zoom};
+    });
+    await page.mouse.move(again.x, again.y);
+    await page.mouse.down();
+    for (let k = 1; k <= 8; ++k) await page.mouse.move(again.x + 3 * k, again.y + k);
+    await h.waitForPicture(page, 'relit');
+    const during = await page.evaluate(() => {
+      const s = window.prismView;
+      return {scales: s.frames.map((f) => f.scale), proxy: s.shown.proxy, width: s.shown.width, frameWidth: s.shown.frameWidth};
+    });
+    assert.ok(during.scales.length > 0, 'pictures were drawn during the drag');
+    for (const sc of during.scales) assert.ok(Math.abs(sc - again.zoom) < 0.01, `a drag picture at ${sc} of the frame, drawn at ${again.zoom}`);
+    assert.ok(during.proxy && during.width === Math.ceil(during.frameWidth * again.zoom), JSON.stringify(during));
+    await page.mouse.up();
+    await h.waitForPicture(page, 'relit');
     const moved = await page.evaluate(() => window.prismView.graph.nodes.find((n) => n.name === 'relit').params.lights[0].from);
-    assert.notDeepStrictEqual(moved, start.from, 'the drag moved the light');
+    assert.notDeepStrictEqual(moved, movedAtOne, 'the zoomed-out drag moved the light');
     const last = await page.evaluate(() => {
       const s = window.prismView, p = s.shown;
-      return {version: p.version, serverVersion: s.version, width: p.width, height: p.height,
+      return {version: p.version, serverVersion: s.version, width: p.width, height: p.height, proxy: p.proxy,
               pixels: Array.from(p.canvas.getContext('2d').getImageData(0, 0, p.width, p.height).data)};
     });
     assert.strictEqual(last.version, last.serverVersion, 'the last picture is of the last edit');
+    assert.ok(!last.proxy, 'the last picture has every pixel');
     assert.notDeepStrictEqual(last.pixels, first, 'the picture followed the light');
 
     const saved = path.join(dir, 'saved.json');

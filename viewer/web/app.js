@@ -11,7 +11,7 @@ const state = {
   pictures: {},        // 'a' | 'b' | 'difference' -> {canvas, width, height, pixels, headers}
   zoom: 1, panX: 0, panY: 0, fitted: false, flipped: false, wipe: 0.5,
   camera: null, drag: null, lightIndex: 0,
-  inFlight: false, pending: null, moves: [], updates: [], frame: 0,
+  inFlight: 0, pending: null, moves: [], updates: [], frame: 0, sent: 0, shownSeq: 0,
 };
 window.prismView = state;
 
@@ -35,9 +35,14 @@ async function postJson(path, body) {
   return j;
 }
 
+// DOM writes only where something changed: during a drag the page draws 60 times a second, and
+// each write makes the browser restyle before the next frame.
+function setText(id, text) { if ($(id).textContent !== text) $(id).textContent = text; }
+function setHidden(id, hidden) { if ($(id).hidden !== hidden) $(id).hidden = hidden; }
+
 function showError(message) {
-  $('error').textContent = message;
-  $('error').hidden = !message;
+  setText('error', message);
+  setHidden('error', !message);
 }
 
 function status(text) { $('status').textContent = text; }
@@ -192,45 +197,70 @@ function displayQuery(nodeName) {
   };
 }
 
-// The transport (docs/view.md has the measurements): raw 8-bit RGBA by default; ?transport=png
-// asks for PNG, decoded by the browser.
-const transport = new URLSearchParams(location.search).get('transport') || 'rgba';
+// The transport (docs/view.md has the measurements): PNG by default, decoded by the browser off
+// the page's main thread, so the page keeps drawing at the display's rate while a picture comes
+// in; ?transport=rgba or rgb asks for raw 8-bit rows instead.
+const transport = new URLSearchParams(location.search).get('transport') || 'png';
+
+// A binary answer by XMLHttpRequest: Chromium hands its body over in one piece, where fetch()'s
+// stream took 1.7-3x as long for the same bytes from the same server (docs/view.md).
+function request(method, url, body) {
+  return new Promise((resolve, reject) => {
+    const x = new XMLHttpRequest();
+    x.open(method, url);
+    x.responseType = 'arraybuffer';
+    if (body !== undefined) x.setRequestHeader('Content-Type', 'application/json');
+    x.onload = () => resolve(x);
+    x.onerror = () => reject(new Error(`${method} ${url.split('?')[0]}: no answer from the server`));
+    x.send(body);
+  });
+}
 
 // `edit`: a parameter change to send first, answered with the picture after it (one round trip).
 async function fetchPicture(params, edit) {
   const t0 = performance.now();
   const r = edit
-    ? await fetch(api('/api/param', {...params, format: transport, image: '1'}),
-      {method: 'POST', headers: {'Content-Type': 'application/json'}, body: JSON.stringify(edit)})
-    : await fetch(api('/api/image', {...params, format: transport}));
-  if (!r.ok) throw new Error((await r.json()).error);
-  const h = (k) => r.headers.get(k);
-  const width = Number(h('X-Prism-Width')), height = Number(h('X-Prism-Height')), step = Number(h('X-Prism-Step') || 1);
+    ? await request('POST', api('/api/param', {...params, format: transport, image: '1'}), JSON.stringify(edit))
+    : await request('GET', api('/api/image', {...params, format: transport}));
+  if (r.status !== 200) {
+    const text = new TextDecoder().decode(r.response);
+    let message = text;
+    try { message = JSON.parse(text).error || text; } catch (e) { /* a plain-text answer (403) */ }
+    throw new Error(message);
+  }
+  const h = (k) => r.getResponseHeader(k);
+  const width = Number(h('X-Prism-Width')), height = Number(h('X-Prism-Height'));
+  // The frame the picture stands for: larger than the picture where it is a proxy (?scale).
+  const frameWidth = Number(h('X-Prism-Frame-Width')), frameHeight = Number(h('X-Prism-Frame-Height'));
   const canvas = document.createElement('canvas');
   canvas.width = width;
   canvas.height = height;
   const ctx = canvas.getContext('2d', {willReadFrequently: transport === 'png'});
-  let bytes, pixels = null;
-  let t1;
+  let pixels = null;
+  const buffer = r.response;
+  const bytes = buffer.byteLength;
+  const t1 = performance.now();
   if (transport === 'png') {
-    const blob = await r.blob();
-    bytes = blob.size;
-    t1 = performance.now();
+    const blob = new Blob([buffer], {type: 'image/png'});
     ctx.drawImage(await createImageBitmap(blob, {colorSpaceConversion: 'none', premultiplyAlpha: 'none'}), 0, 0);
+  } else if (transport === 'rgb') {
+    const image = ctx.createImageData(width, height), src = new Uint8Array(buffer);
+    const out = new Uint32Array(image.data.buffer);  // little-endian: 0xAABBGGRR
+    for (let i = 0, j = 0; i < out.length; ++i, j += 3) out[i] = 0xff000000 | (src[j + 2] << 16) | (src[j + 1] << 8) | src[j];
+    pixels = image.data;
+    ctx.putImageData(image, 0, 0);
   } else {
-    const buffer = await r.arrayBuffer();
-    bytes = buffer.byteLength;
-    t1 = performance.now();
     pixels = new Uint8ClampedArray(buffer);
     ctx.putImageData(new ImageData(pixels, width, height), 0, 0);
   }
   return {
-    canvas, width, height, step, node: params.node, query: params, version: Number(h('X-Prism-Version')),
+    canvas, width, height, frameWidth, frameHeight, proxy: width < frameWidth || height < frameHeight,
+    node: params.node, query: params, version: Number(h('X-Prism-Version')),
     // What the page shows, byte for byte (read back from the canvas where the browser decoded it).
     get pixels() { return pixels || (pixels = ctx.getImageData(0, 0, width, height).data); },
     mode: h('X-Prism-Mode'), low: Number(h('X-Prism-Low')), high: Number(h('X-Prism-High')), mean: Number(h('X-Prism-Mean')),
     timing: {fetch: t1 - t0, edit: Number(h('X-Prism-Edit-Ms') || 0), evaluate: Number(h('X-Prism-Evaluate-Ms')), display: Number(h('X-Prism-Display-Ms')),
-             encode: Number(h('X-Prism-Encode-Ms')), bytes, step, decode: performance.now() - t1},
+             encode: Number(h('X-Prism-Encode-Ms')), bytes, scale: width / frameWidth, decode: performance.now() - t1},
   };
 }
 
@@ -289,7 +319,16 @@ function shownPictures() {
   return mode;
 }
 
+// A pointer move redraws the light's marker at the next frame, once however many moves came.
+let drawPending = false;
+function scheduleDraw() {
+  if (drawPending) return;
+  drawPending = true;
+  requestAnimationFrame(() => { if (drawPending) draw(); });
+}
+
 function draw() {
+  drawPending = false;
   const canvas = $('canvas'), box = $('viewer').getBoundingClientRect();
   if (canvas.width !== Math.floor(box.width) || canvas.height !== Math.floor(box.height)) {
     canvas.width = Math.floor(box.width);
@@ -302,7 +341,7 @@ function draw() {
   const mode = shownPictures();
   const main = mode === 'b' ? state.pictures.b : mode === 'difference' ? state.pictures.difference : state.pictures.a;
   if (!main) return;
-  const w = main.width * main.step * state.zoom, h = main.height * main.step * state.zoom;
+  const w = main.frameWidth * state.zoom, h = main.frameHeight * state.zoom;
   ctx.drawImage(main.canvas, state.panX, state.panY, w, h);
   if (mode === 'wipe') {
     const x = state.panX + w * state.wipe;
@@ -324,7 +363,7 @@ function draw() {
   // per frame that the image does not need to be on screen.
   if (!(state.drag && state.drag.light !== undefined)) drawHistogram(main);
   drawScale(main);
-  $('zoomValue').textContent = `${Math.round(state.zoom * 100)}%`;
+  setText('zoomValue', `${Math.round(state.zoom * 100)}%`);
 }
 
 function drawHistogram(p) {
@@ -356,7 +395,7 @@ function ramp(t) {
 
 function drawScale(p) {
   const ramped = p.mode === 'false' || p.mode === 'error';
-  $('scale').hidden = !ramped;
+  setHidden('scale', !ramped);
   if (!ramped) return;
   const c = $('scaleBar'), ctx = c.getContext('2d');
   for (let x = 0; x < c.width; ++x) {
@@ -375,9 +414,9 @@ function fit() {
   const p = state.pictures.a;
   if (!p) return;
   const box = $('viewer').getBoundingClientRect();
-  state.zoom = Math.min(box.width / p.width, box.height / p.height);
-  state.panX = (box.width - p.width * state.zoom) / 2;
-  state.panY = (box.height - p.height * state.zoom) / 2;
+  state.zoom = Math.min(box.width / p.frameWidth, box.height / p.frameHeight);
+  state.panX = (box.width - p.frameWidth * state.zoom) / 2;
+  state.panY = (box.height - p.frameHeight * state.zoom) / 2;
   draw();
 }
 
@@ -488,8 +527,11 @@ function showLights() {
   });
 }
 
-// Live edits go through one request at a time; a newer edit replaces a waiting one, so the
-// image follows the pointer without a queue building up behind it.
+// Live edits: a newer edit replaces a waiting one, so the image follows the pointer without a
+// queue building up behind it. Two go out at a time: the server evaluates the next edit while
+// the page receives and draws the last one (docs/view.md measures one against two).
+const maxInFlight = Number(new URLSearchParams(location.search).get('inflight') || 2);
+
 function editLight(i, change, moveTime) {
   const ls = JSON.parse(JSON.stringify(lights()));
   Object.assign(ls[i], change);
@@ -500,38 +542,45 @@ function editLight(i, change, moveTime) {
 }
 
 async function pump() {
-  if (state.inFlight || !state.pending) return;
+  if (state.inFlight >= maxInFlight || !state.pending) return;
   const job = state.pending;
   state.pending = null;
-  state.inFlight = true;
+  ++state.inFlight;
+  const seq = ++state.sent;
   const covered = state.moves.splice(0);
   try {
     const t1 = performance.now();
-    // While dragging at a zoom under 1/k, every k-th pixel is all the screen can show.
-    const step = state.drag ? Math.max(1, Math.min(64, Math.floor(1 / state.zoom))) : 1;
-    const p = await fetchPicture({...displayQuery(state.a), step}, {node: job.node, param: 'lights', value: job.lights});
+    // While dragging at a zoom under 1:1 the picture is asked at the size it is drawn (a proxy).
+    const scale = state.drag && state.zoom < 1 ? state.zoom : 1;
+    const p = await fetchPicture({...displayQuery(state.a), ...(scale < 1 ? {scale} : {})},
+      {node: job.node, param: 'lights', value: job.lights});
     state.version = Math.max(state.version, p.version);
+    // An answer overtaken by a later edit's is not drawn; its moves count with the later picture.
+    if (seq < state.shownSeq) return;
+    state.shownSeq = seq;
     state.pictures.a = p;
     const t2 = performance.now();
     draw();
-    // The pixels are on screen once the frame they were drawn in is presented.
-    await new Promise((resolve) => requestAnimationFrame(() => resolve()));
-    const done = performance.now();
-    const n = ++state.frame;
-    performance.mark(`drawn-${n}`);
-    for (const t of covered) {
-      performance.measure('pointer-to-pixels', {start: t, end: done});
-      state.updates.push({latency: done - t, image: t2 - t1, draw: done - t2, ...p.timing});
-    }
-    state.frames = (state.frames || []).concat([{at: done, image: t2 - t1, draw: done - t2, ...p.timing}]);
+    // The pixels are on screen once the frame they were drawn in is presented; the next edit goes
+    // out meanwhile.
+    requestAnimationFrame(() => {
+      const done = performance.now();
+      const n = ++state.frame;
+      performance.mark(`drawn-${n}`);
+      for (const t of covered) {
+        performance.measure('pointer-to-pixels', {start: t, end: done});
+        state.updates.push({latency: done - t, image: t2 - t1, draw: done - t2, ...p.timing});
+      }
+      state.frames = (state.frames || []).concat([{at: done, image: t2 - t1, draw: done - t2, ...p.timing}]);
+    });
     showError('');
   } catch (e) {
     showError(e.message);
   } finally {
-    state.inFlight = false;
+    --state.inFlight;
     if (state.pending) pump();
     // The drag is over: the whole picture, every pixel, once.
-    else if (!state.drag && state.pictures.a && state.pictures.a.step > 1) refresh();
+    else if (!state.drag && !state.inFlight && state.pictures.a && state.pictures.a.proxy) refresh();
   }
 }
 
@@ -571,8 +620,8 @@ function bind() {
   $('one').addEventListener('click', () => {
     const p = state.pictures.a, box = $('viewer').getBoundingClientRect();
     state.zoom = 1;
-    state.panX = Math.round((box.width - p.width) / 2);
-    state.panY = Math.round((box.height - p.height) / 2);
+    state.panX = Math.round((box.width - p.frameWidth) / 2);
+    state.panY = Math.round((box.height - p.frameHeight) / 2);
     draw();
   });
   $('zoomIn').addEventListener('click', () => zoomAt(2, $('canvas').width / 2, $('canvas').height / 2));
@@ -608,7 +657,7 @@ function bind() {
       const t = performance.now();
       performance.mark(`move-${state.moves.length}`);
       editLight(d.light, {from: unproject((p.sx - state.panX) / state.zoom, (p.sy - state.panY) / state.zoom, d.z)}, t);
-      draw();
+      scheduleDraw();
       return;
     }
     if (d && d.pan) {
@@ -620,12 +669,12 @@ function bind() {
       return;
     }
     if (d && d.wipe) {
-      state.wipe = Math.min(1, Math.max(0, (p.sx - state.panX) / (state.pictures.a.width * state.zoom)));
+      state.wipe = Math.min(1, Math.max(0, (p.sx - state.panX) / (state.pictures.a.frameWidth * state.zoom)));
       draw();
       return;
     }
     const a = state.pictures.a;
-    if (a && p.x >= 0 && p.y >= 0 && p.x < a.width && p.y < a.height) probe(p.x, p.y).catch((err) => showError(err.message));
+    if (a && p.x >= 0 && p.y >= 0 && p.x < a.frameWidth && p.y < a.frameHeight) probe(p.x, p.y).catch((err) => showError(err.message));
   });
   const end = () => {
     const wasLight = state.drag && state.drag.light !== undefined;
@@ -633,7 +682,7 @@ function bind() {
     if (wasLight) {
       showLights();
       draw();
-      if (!state.inFlight && !state.pending && state.pictures.a && state.pictures.a.step > 1) refresh();
+      if (!state.inFlight && !state.pending && state.pictures.a && state.pictures.a.proxy) refresh();
     }
   };
   canvas.addEventListener('pointerup', end);
