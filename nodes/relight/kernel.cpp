@@ -189,7 +189,11 @@ class Relighter {
         continue;
       }
       // The shadings of this pixel: one material, or one per rank of a coverage by material.
-      std::array<std::pair<size_t, float>, kMaxRanks> shadings;
+      // Left uninitialised: a std::pair array was zeroed for every pixel (5% of this function).
+      struct Shading {
+        size_t material;
+        float coverage;
+      } shadings[kMaxRanks];
       size_t count = 0;
       bool unknown = false;
       glm::vec3 colour = Cs;
