@@ -9,7 +9,8 @@
 //                     passes.exr against Cycles' thin lens (dof.exr), gather and layered at several
 //                     steps, as RGB RMSE over the frame and as a fraction of the sharp image's,
 //                     unclamped and with both images clipped to [0, 1] (issue 11's measure); --write
-//                     also writes each result as DIR/<method>.exr
+//                     also writes each result as DIR/<method>.exr; --dump and --score as below, on
+//                     the Cycles set (its thin lens, dof.exr, is the reference)
 //
 // For a comparison with another compositor (scripts/bench_dof_blender.sh, Blender's Defocus node):
 //   --dump DIR        also writes DIR/sharp.exr (R G B A of the sharp render and Z = its depth.Z),
@@ -95,14 +96,16 @@ std::pair<double, double> rmse(const Image& a, const Image& b, const std::vector
 }
 
 // The files another compositor starts from, and the lens in its terms (see the header comment).
-void dump(const std::string& dir, const Image& sharp, const Image& ref, const std::vector<uint8_t>& band,
-          const DefocusLens& lens, float maxRadius) {
+// `sharp`'s R G B A with Z = `depth`, the reference, the band and the lens in another program's terms.
+void dump(const std::string& dir, const Image& sharp, const std::vector<float>& depth, const Image& ref,
+          const std::vector<uint8_t>& band, const DefocusLens& lens, const Camera& cam, float maxRadius,
+          const std::string& source) {
   const int W = sharp.width(), H = sharp.height();
   Image passes(W, H);
   for (const char* c : {"R", "G", "B", "A"})
     if (const Channel* ch = sharp.find(c)) passes.addChannel(c, ch->data);
-  passes.addChannel("Z", sharp.channel("depth.Z").data);
-  passes.camera = sharp.camera;
+  passes.addChannel("Z", depth);
+  passes.camera = cam;
   writeExr(passes, dir + "/sharp.exr");
   writeExr(ref, dir + "/reference.exr");
   Image mask(W, H);
@@ -110,13 +113,12 @@ void dump(const std::string& dir, const Image& sharp, const Image& ref, const st
   for (const char* c : {"R", "G", "B"}) mask.addChannel(c, m);
   writeExr(mask, dir + "/band.exr");
 
-  const Camera& cam = *ref.camera;
   const float focalMm = cam.focalLengthMm();
   nlohmann::json j;
-  j["scene"] = "graphs/scenes/dof.json";
+  j["scene"] = source;
   j["resolution"] = {W, H};
   j["fov_y_deg"] = cam.fovY;
-  j["sensor_height_mm"] = Camera::kFilmHeightMm;
+  j["sensor_height_mm"] = cam.filmHeightMm;  // the vertical film that gives this lens its fov
   j["sensor_fit"] = "VERTICAL";
   j["focal_length_mm"] = focalMm;
   j["aperture_radius"] = lens.apertureRadius;
@@ -126,11 +128,35 @@ void dump(const std::string& dir, const Image& sharp, const Image& ref, const st
   j["pixels_per_tan"] = lens.pixelsPerTan;
   j["coc_pixels"] = "aperture_radius * |1/focus_distance - 1/depth| * pixels_per_tan";
   j["max_radius"] = maxRadius;
-  j["depth"] = "sharp.exr channel Z: distance along the viewing axis (depth.Z)";
+  j["depth"] = "sharp.exr channel Z: distance along the viewing axis";
   std::ofstream out(dir + "/camera.json");
   out << j.dump(2) << "\n";
   if (!out.flush()) throw Error(dir + "/camera.json: cannot write");
   std::fprintf(stderr, "wrote %s/{sharp,reference,band}.exr and %s/camera.json\n", dir.c_str(), dir.c_str());
+}
+
+// Each --score FILE adds a row; a --score-time or --score-label after it (before the next --score)
+// is that row's. Read before the timings, so that a bad file fails at once.
+struct Scored {
+  std::string file, label = "defocus";
+  double seconds = 0, frame = 0, band = 0;
+  Image image;
+};
+std::vector<Scored> scoredFiles(int argc, char** argv, int W, int H) {
+  std::vector<Scored> scored;
+  for (int i = 1; i + 1 < argc; ++i) {
+    if (!std::strcmp(argv[i], "--score")) scored.push_back({argv[i + 1]});
+    if (scored.empty()) continue;
+    if (!std::strcmp(argv[i], "--score-time")) scored.back().seconds = std::atof(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--score-label")) scored.back().label = argv[i + 1];
+  }
+  for (Scored& sc : scored) {
+    sc.image = readImage(sc.file);
+    if (sc.image.width() != W || sc.image.height() != H)
+      throw Error(sc.file + ": " + std::to_string(sc.image.width()) + "x" + std::to_string(sc.image.height()) +
+                  ", expected " + std::to_string(W) + "x" + std::to_string(H));
+  }
+  return scored;
 }
 
 int hd(int argc, char** argv) {
@@ -183,29 +209,11 @@ int run(int argc, char** argv) {
   const std::vector<uint8_t> band = test::depthEdgeBand(depth, W, H, lens, 32.0f);
   if (const char* dir = argStr(argc, argv, "--dump", nullptr)) {
     std::filesystem::create_directories(dir);
-    dump(dir, sharp, ref, band, lens, 32.0f);
+    dump(dir, sharp, *sharp.channel("depth.Z").data, ref, band, lens, *ref.camera, 32.0f, "graphs/scenes/dof.json");
     if (hasFlag(argc, argv, "--dump-only")) return 0;
   }
-  // Each --score FILE adds a row; a --score-time or --score-label after it (before the next --score)
-  // is that row's. Read and scored before the timings, so that a bad file fails at once.
-  struct Scored {
-    std::string file, label = "defocus";
-    double seconds = 0, frame = 0, band = 0;
-  };
-  std::vector<Scored> scored;
-  for (int i = 1; i + 1 < argc; ++i) {
-    if (!std::strcmp(argv[i], "--score")) scored.push_back({argv[i + 1]});
-    if (scored.empty()) continue;
-    if (!std::strcmp(argv[i], "--score-time")) scored.back().seconds = std::atof(argv[i + 1]);
-    if (!std::strcmp(argv[i], "--score-label")) scored.back().label = argv[i + 1];
-  }
-  for (Scored& sc : scored) {
-    const Image ext = readImage(sc.file);
-    if (ext.width() != W || ext.height() != H)
-      throw Error(sc.file + ": " + std::to_string(ext.width()) + "x" + std::to_string(ext.height()) + ", expected " +
-                  std::to_string(W) + "x" + std::to_string(H));
-    std::tie(sc.frame, sc.band) = rmse(ext, ref, band);
-  }
+  std::vector<Scored> scored = scoredFiles(argc, argv, W, H);
+  for (Scored& sc : scored) std::tie(sc.frame, sc.band) = rmse(sc.image, ref, band);
 
   struct Row {
     std::string kind, setting;
@@ -306,6 +314,12 @@ int cycles(int argc, char** argv) {
       "edge band %.1f%% of the frame; %u hardware threads, medians of %d\n",
       W, H, lens.apertureRadius, lens.focusDistance, lens.pixelsPerTan, lens.signedCoc(1e30f),
       100.0 * double(inBand) / double(W * H), std::thread::hardware_concurrency(), runs);
+  if (const char* dir = argStr(argc, argv, "--dump", nullptr)) {
+    std::filesystem::create_directories(dir);
+    dump(dir, sharp, depth, truth, band, lens, cam, 32.0f, "tests/data/cycles-set/passes.exr");
+    if (hasFlag(argc, argv, "--dump-only")) return 0;
+  }
+  const std::vector<Scored> scored = scoredFiles(argc, argv, W, H);
   const double sharpU = rgbRmse(sharp, truth, false), sharpC = rgbRmse(sharp, truth, true);
   std::printf("%-8s %-16s %10s %10s %9s %9s %9s %9s %9s\n", "kind", "setting", "seconds", "Mpx/s/core", "rmse", "ratio",
               "clamped", "ratio", "band");
@@ -343,6 +357,7 @@ int cycles(int argc, char** argv) {
     std::snprintf(name, sizeof name, "step%g", step);
     post("layered", name, l);
   }
+  for (const Scored& sc : scored) row("blender", sc.label, sc.seconds, sc.image);
   if (csv) std::fclose(csv);
   return 0;
 }

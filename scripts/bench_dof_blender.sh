@@ -3,6 +3,11 @@
 # same lens, all scored against prism's ray-traced thin lens (bench/bench_dof.cpp).
 #
 #   bash scripts/bench_dof_blender.sh [BUILD_DIR [OUT_DIR]] [bench_dof options, e.g. --width 320 --ref-spp 1024]
+#   bash scripts/bench_dof_blender.sh build out/dof_blender_cycles --cycles --runs 21 --threads 1
+#
+# With --cycles the passes are the Cycles set's (tests/data/cycles-set/passes.exr, Combined and
+# Depth, the lens of graphs/cycles_dof.json) and everything is scored against Cycles' own thin
+# lens (dof.exr), as in docs/dof.md's Cycles table.
 #
 # BUILD_DIR (default build) must hold bench/bench_dof: this script builds nothing. OUT_DIR (default
 # out/dof_blender) gets the passes, Blender's results and timings, the CoC check and dof_blender.csv.
