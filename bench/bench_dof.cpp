@@ -145,7 +145,10 @@ struct Scored {
 std::vector<Scored> scoredFiles(int argc, char** argv, int W, int H) {
   std::vector<Scored> scored;
   for (int i = 1; i + 1 < argc; ++i) {
-    if (!std::strcmp(argv[i], "--score")) scored.push_back({argv[i + 1]});
+    if (!std::strcmp(argv[i], "--score")) {
+      scored.emplace_back();
+      scored.back().file = argv[i + 1];
+    }
     if (scored.empty()) continue;
     if (!std::strcmp(argv[i], "--score-time")) scored.back().seconds = std::atof(argv[i + 1]);
     if (!std::strcmp(argv[i], "--score-label")) scored.back().label = argv[i + 1];
