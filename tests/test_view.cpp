@@ -145,6 +145,28 @@ TEST(ViewProxy, PointwiseNodesComputeAtTheProxyAndMatchTheSampledFullResult) {
   EXPECT_THROW(s.image("b", {}, prism::view::Frame{0, 2}), prism::Error);
 }
 
+// A node that is not pointwise (a crop: its box is in the full frame's pixels) is computed in full
+// and sampled, and the pointwise node after it computes at the proxy from that sample.
+TEST(ViewProxy, ANodeThatIsNotPointwiseIsSampledAndWhatFollowsItComputesAtTheProxy) {
+  const std::string dir = scratchDir();
+  makeGraph(dir);
+  writeText(dir + "/crop.json", R"({"prism_graph": 1, "nodes": {
+    "plate": {"op": "read", "file": "plate.exr"},
+    "box": {"op": "crop", "input": "plate", "x": 4, "y": 2, "width": 4, "height": 2},
+    "lift": {"op": "grade", "input": "box", "gain": 2}}})");
+  prism::view::Session s(dir + "/crop.json", prism::nodes::builtinOps(), {}, dir);
+  s.image("lift");
+  s.setParam("lift", "gain", 3);
+  const auto proxy = s.image("lift", {}, prism::view::Frame{4, 2});
+  EXPECT_EQ(count(s, "lift"), 1);
+  const prism::Image sampled = prism::view::sampleFrame(*s.image("lift"), {4, 2});
+  ASSERT_EQ(proxy->width(), 4);
+  for (int y = 0; y < 2; ++y)
+    for (int x = 0; x < 4; ++x) EXPECT_EQ(prism::test::at(*proxy, "R", x, y), prism::test::at(sampled, "R", x, y)) << x << "," << y;
+  EXPECT_FLOAT_EQ(prism::test::at(*proxy, "R", 3, 1), 0.01f * (3 * 8 + 7) * 3);  // inside the box: plate (7, 3)
+  EXPECT_FLOAT_EQ(prism::test::at(*proxy, "R", 0, 0), 0.0f);                     // outside it
+}
+
 // A dragged relight (no screen-space shadows) relights only the proxy's pixels; its view rays go
 // through the proxy's pixel centres, up to half a full pixel from the sampled pixel's, so it is
 // near the sampled full result, not equal. A relight with screen-space shadows marches across the
