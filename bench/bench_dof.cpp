@@ -10,7 +10,8 @@
 //                     steps, as RGB RMSE over the frame and as a fraction of the sharp image's,
 //                     unclamped and with both images clipped to [0, 1] (issue 11's measure); --write
 //                     also writes each result as DIR/<method>.exr; --dump and --score as below, on
-//                     the Cycles set (its thin lens, dof.exr, is the reference)
+//                     the Cycles set (its thin lens, dof.exr, is the reference; --truth FILE scores
+//                     against another render of it instead)
 //
 // For a comparison with another compositor (scripts/bench_dof_blender.sh, Blender's Defocus node):
 //   --dump DIR        also writes DIR/sharp.exr (R G B A of the sharp render and Z = its depth.Z),
@@ -301,7 +302,10 @@ int cycles(int argc, char** argv) {
   const std::string src = std::string(PRISM_SOURCE_DIR), set = src + "/tests/data/cycles-set/";
   const nlohmann::json recipe = nlohmann::json::parse(std::ifstream(src + "/graphs/cycles_dof.json"));
   const nlohmann::json& node = recipe["nodes"]["dof"];
-  const Image passes = readImage(set + "passes.exr"), truth = readImage(set + "dof.exr").layer("ViewLayer.Combined");
+  // --truth FILE: another thin-lens render of the frame to score against (a higher-spp one from
+  // make_set.py, to see how much of the error is the set's own 64-spp noise; docs/dof.md).
+  const std::string truthFile = argStr(argc, argv, "--truth", (set + "dof.exr").c_str());
+  const Image passes = readImage(set + "passes.exr"), truth = readImage(truthFile).layer("ViewLayer.Combined");
   const Image sharp = passes.layer("ViewLayer.Combined");
   const std::vector<float> depth = *passes.channel("ViewLayer.Depth.Z").data;
   const int W = sharp.width(), H = sharp.height();

@@ -202,13 +202,16 @@ Image cyclesSet(const std::string& file) { return readExr(sourcePath("tests/data
 }  // namespace
 
 // graphs/cycles_dof.json, the camera pasted from camera.json: zdefocus with Blender's f-stop on
-// the real lens, against Cycles' own thin lens (dof.exr), as the recipe ships (gather) and with
-// `method: layered`. Issue 11 asks 0.3 and 0.5 of the sharp image's error (unclamped, clamped);
-// neither method reaches both yet (docs/dof.md: gather 0.305 and 0.502, layered 0.303 and 0.511,
-// layered 0.330 and 0.630 while it took one surface from circles alone), so the bounds are what
-// they reach, kept so that a regression of either fails.
+// the real lens, against Cycles' own thin lens, as the recipe ships (gather) and with
+// `method: layered`. Issue 11 asks 0.3 and 0.5 of the sharp image's error (unclamped, clamped).
+// Against the set's dof.exr (64 spp) neither method reaches both (docs/dof.md: gather 0.305 and
+// 0.502, layered 0.303 and 0.511), so those bounds are what they reach, kept so that a regression
+// fails. That truth's own noise is most of what is left: the same frame at 1024 spp (make_set.py,
+// same seed: dof_1024spp.exr, its Combined) differs from it by RMSE 0.065, against gather's 0.075,
+// and against it both methods are inside the issue's bounds (gather 0.229 and 0.279, layered 0.226
+// and 0.300).
 TEST(BlenderCamera, CyclesDofRecipeApproachesCyclesThinLens) {
-  const Image sharp = cyclesSet("passes.exr"), truth = cyclesSet("dof.exr");
+  const Image sharp = cyclesSet("passes.exr"), truth = cyclesSet("dof.exr"), clean = cyclesSet("dof_1024spp.exr");
   json graph = json::parse(std::ifstream(sourcePath("graphs/cycles_dof.json")));
   for (const std::string method : {"gather", "layered"}) {
     Image dof;
@@ -231,6 +234,12 @@ TEST(BlenderCamera, CyclesDofRecipeApproachesCyclesThinLens) {
                   clamp ? "clamped" : "unclamped", after / before, after, before);
       const double bound = !clamp ? 0.31 : method == "gather" ? 0.51 : 0.52;
       EXPECT_LT(after / before, bound) << method << (clamp ? ", clamped" : ", unclamped");
+
+      const double cleanBefore = rgbRmse(sharp, "ViewLayer.Combined", clean, "ViewLayer.Combined", clamp);
+      const double cleanAfter = rgbRmse(dof, "", clean, "ViewLayer.Combined", clamp);
+      std::printf("[ figure ] cycles_dof %s, %s, against 1024 spp: %.4f of the sharp image's error (%.5f against %.5f)\n",
+                  method.c_str(), clamp ? "clamped" : "unclamped", cleanAfter / cleanBefore, cleanAfter, cleanBefore);
+      EXPECT_LE(cleanAfter / cleanBefore, clamp ? 0.5 : 0.3) << method << (clamp ? ", clamped" : ", unclamped");
     }
   }
 }
@@ -415,6 +424,21 @@ TEST(BlenderLights, CyclesRelightRecipeApproachesCyclesMovedLight) {
     EXPECT_LT(after, 0.25 * before) << names[m] << ": " << after << " against " << before;
     std::printf("%-12s %.4f of do-nothing %.4f (%.3f)\n", names[m], after, before, after / before);
   }
+  // Against the same frame at 1024 spp (make_set.py, same seed; docs/relight.md): the truth's own
+  // noise is a smaller part of the relight's error than of the defocus's, and the issue's 0.08 is
+  // not reached either way.
+  const Image clean = cyclesSet("relit_move_1024spp.exr");
+  const double cleanNothing = rgbRmse(passes, "ViewLayer.Combined", clean, "ViewLayer.Combined", false);
+  const double cleanError = rgbRmse(relit, "", clean, "ViewLayer.Combined", false);
+  std::printf("[ figure ] cycles_relight against 1024 spp: %.4f of do-nothing (%.5f against %.5f)\n",
+              cleanError / cleanNothing, cleanError, cleanNothing);
+  EXPECT_LT(cleanError / cleanNothing, 0.105);
+  for (int m = 1; m <= 5; ++m)
+    std::printf("%-12s against 1024 spp: %.4f of do-nothing %.4f (%.3f)\n", names[m],
+                materialRmse(relit, "", clean, "ViewLayer.Combined", float(m)),
+                materialRmse(passes, "ViewLayer.Combined", clean, "ViewLayer.Combined", float(m)),
+                materialRmse(relit, "", clean, "ViewLayer.Combined", float(m)) /
+                    materialRmse(passes, "ViewLayer.Combined", clean, "ViewLayer.Combined", float(m)));
 }
 
 // The bounce is what brings the light group's indirect share back: without it the same recipe
