@@ -88,6 +88,8 @@ async function measure(size) {
       zoom: window.prismView.zoom,
     }));
     if (!r.frames.length) throw new Error(`no frame drawn during the drag (${JSON.stringify(start)})`);
+    // Pictures presented in one animation frame are one update on screen.
+    const presentedFrames = new Set(r.frames.map((f) => f.at)).size;
     const parts = {};
     for (const k of ['edit', 'fetch', 'evaluate', 'display', 'encode', 'decode', 'draw', 'bytes', 'scale'])
       parts[k] = median(r.frames.map((f) => f[k]));
@@ -96,10 +98,11 @@ async function measure(size) {
     return {
       size, transport: `${transport}, ${inflight} in flight`, zoom: r.zoom, moves: r.measures.length, frames: r.frames.length,
       medianMs: median(r.measures), p95Ms: quantile(r.measures, 0.95),
-      updatesPerSecond: r.frames.length / (r.dragMs / 1000), movesPerSecond: moves / (moveMs / 1000), parts,
+      updatesPerSecond: presentedFrames / (r.dragMs / 1000), movesPerSecond: moves / (moveMs / 1000), parts,
       // The rate between the first picture and the last, without the drag's start and the last
       // picture's latency (which bound updatesPerSecond below the display's rate for any drag).
-      steadyPerSecond: r.frames.length > 1 ? (r.frames.length - 1) / ((r.frames[r.frames.length - 1].at - r.frames[0].at) / 1000) : 0,
+      steadyPerSecond: presentedFrames > 1 ? (presentedFrames - 1) / ((r.frames[r.frames.length - 1].at - r.frames[0].at) / 1000) : 0,
+      presentedFrames,
     };
   } finally {
     await browser.close();
@@ -111,7 +114,7 @@ async function measure(size) {
   for (const size of sizes) {
     const m = await measure(size);
     const p = m.parts;
-    console.log(`${m.size} ${m.transport} at zoom ${(100 * m.zoom).toFixed(0)} % (${p.scale === 1 ? 'every pixel' : `proxy at ${(100 * p.scale).toFixed(0)} %`}): ${m.moves} moves, ${m.frames} frames; pointer-to-pixels median ${m.medianMs.toFixed(1)} ms, ` +
+    console.log(`${m.size} ${m.transport} at zoom ${(100 * m.zoom).toFixed(0)} % (${p.scale === 1 ? 'every pixel' : `proxy at ${(100 * p.scale).toFixed(0)} %`}): ${m.moves} moves, ${m.presentedFrames} frames; pointer-to-pixels median ${m.medianMs.toFixed(1)} ms, ` +
       `p95 ${m.p95Ms.toFixed(1)} ms; ${m.updatesPerSecond.toFixed(1)} updates/s (${m.steadyPerSecond.toFixed(1)} from the first picture to the last; pointer ${m.movesPerSecond.toFixed(1)} moves/s)`);
     console.log(`  per frame (medians, ms): edit ${p.edit.toFixed(1)} | evaluate ${p.evaluate.toFixed(1)} | display transform ${p.display.toFixed(1)} | ` +
       `encode ${p.encode.toFixed(1)} | transfer ${p.transfer.toFixed(1)} (${(p.bytes / 1e6).toFixed(2)} MB) | decode/put ${p.decode.toFixed(1)} | draw+present ${p.draw.toFixed(1)}`);
