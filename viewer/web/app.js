@@ -203,7 +203,7 @@ function displayQuery(nodeName) {
 const transport = new URLSearchParams(location.search).get('transport') || 'png';
 
 // A binary answer by XMLHttpRequest: Chromium hands its body over in one piece, where fetch()'s
-// stream took 1.7-3x as long for the same bytes from the same server (docs/view.md).
+// stream took 1.4-2.8x as long for the same bytes from the same server (docs/view.md).
 function request(method, url, body) {
   return new Promise((resolve, reject) => {
     const x = new XMLHttpRequest();
@@ -555,7 +555,8 @@ async function pump() {
     const p = await fetchPicture({...displayQuery(state.a), ...(scale < 1 ? {scale} : {})},
       {node: job.node, param: 'lights', value: job.lights});
     state.version = Math.max(state.version, p.version);
-    // An answer overtaken by a later edit's is not drawn; its moves count with the later picture.
+    // An answer overtaken by a later edit's is not drawn (the later picture, on screen already,
+    // covers its moves, which go unmeasured).
     if (seq < state.shownSeq) return;
     state.shownSeq = seq;
     state.pictures.a = p;
