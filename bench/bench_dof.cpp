@@ -96,8 +96,8 @@ std::pair<double, double> rmse(const Image& a, const Image& b, const std::vector
   return {std::sqrt(sf / double(nf)), std::sqrt(sb / double(std::max<size_t>(nb, 1)))};
 }
 
-// The files another compositor starts from, and the lens in its terms (see the header comment).
-// `sharp`'s R G B A with Z = `depth`, the reference, the band and the lens in another program's terms.
+// The files another compositor starts from (`sharp`'s R G B A with Z = `depth`, the reference and
+// the band), and the lens in its terms (see the header comment).
 void dump(const std::string& dir, const Image& sharp, const std::vector<float>& depth, const Image& ref,
           const std::vector<uint8_t>& band, const DefocusLens& lens, const Camera& cam, float maxRadius,
           const std::string& source) {
