@@ -1,6 +1,8 @@
 #include "tests/fuzz/targets.h"
 
+#include "core/cryptomatte.h"
 #include "core/error.h"
+#include "core/header_keys.h"
 #include "core/image_io.h"
 #include "core/json_reader.h"
 #include "core/graph/graph.h"
@@ -10,6 +12,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <set>
 #include <string_view>
 #include <system_error>
 
@@ -60,6 +64,40 @@ bool namesSpecialFiles(const uint8_t* data, size_t size) {
   return false;
 }
 
+// Every Cryptomatte group the header names, through what a `cryptomatte` node's or a relight's
+// input goes through: the group's own keys, its manifest, each name's id, and each rank's ids
+// mapped to manifest entries. Returns whether every group was accepted.
+bool cryptomattes(const Image& image) {
+  std::set<std::string> layers;
+  const std::string prefix = header::kCryptomattePrefix;
+  for (const auto& [key, value] : image.attributes)
+    if (key.compare(0, prefix.size(), prefix) == 0 && key.size() > prefix.size() + 5 &&
+        key.compare(key.size() - 5, 5, "/name") == 0)
+      layers.insert(value);
+  bool accepted = true;
+  for (const std::string& layer : layers) {
+    try {
+      const auto m = cryptomatte::findManifest(cryptomatte::keysOfGroup(image.attributes, layer), "input.exr",
+                                               "Cryptomatte group");
+      std::map<uint32_t, int> indexOf;
+      for (const auto& entry : m.idOf) {
+        const int next = int(indexOf.size());
+        indexOf[cryptomatte::idOfName(m, entry.first, "input.exr", "name")] = next;
+      }
+      // The group's channels as a graph's view of it names them ("00.r", ...).
+      std::vector<std::string> view;
+      for (const auto& c : image.channelNames())
+        if (c.compare(0, layer.size(), layer) == 0) view.push_back(c.substr(layer.size()));
+      const size_t n = size_t(image.width()) * size_t(image.height());
+      for (const auto& rank : cryptomatte::ranks(view))
+        if (const Channel* ids = image.find(layer + rank.id)) cryptomatte::indexPlane(ids->data->data(), n, indexOf, -1);
+    } catch (const Error&) {
+      accepted = false;
+    }
+  }
+  return accepted;
+}
+
 }  // namespace
 
 bool sceneInput(const uint8_t* data, size_t size) {
@@ -99,7 +137,7 @@ bool exrInput(const uint8_t* data, size_t size) {
     accepted = false;
   }
   try {
-    readExr(file);
+    accepted = cryptomattes(readExr(file)) && accepted;
   } catch (const Error&) {
     accepted = false;
   }

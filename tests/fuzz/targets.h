@@ -15,7 +15,7 @@ using Target = bool (*)(const uint8_t* data, size_t size);
 
 bool sceneInput(const uint8_t* data, size_t size);  // the bytes as a scene file (parseScene)
 bool graphInput(const uint8_t* data, size_t size);  // the bytes as a graph file (parseGraph, not run)
-bool exrInput(const uint8_t* data, size_t size);    // the bytes as an EXR (readImageHeader, readExr)
+bool exrInput(const uint8_t* data, size_t size);    // the bytes as an EXR (readImageHeader, readExr, its Cryptomatte)
 bool objInput(const uint8_t* data, size_t size);    // the bytes as the OBJ of a scene's mesh
 
 // The harnesses by name (scene, graph, exr, obj), the names of tests/fuzz/corpus/ and
