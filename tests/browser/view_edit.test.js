@@ -162,6 +162,24 @@ test('layer pixels and probe, a grade edit, an invalid value, two pages', async 
     assert.deepStrictEqual((await shown(page2)).pixels, before.pixels, 'flipped: the plate');
     await page2.click('#flip');
     assert.deepStrictEqual((await shown(page2)).pixels, graded3.pixels, 'flipped back');
+    // Wipe: left of the line the screen shows A's picture, right of it B's.
+    await page2.select('#compare', 'wipe');
+    await page2.waitForFunction(() => !window.prismView.refreshing && window.prismView.pictures.b, {polling: 100});
+    const wiped = await page2.evaluate(() => {
+      const s = window.prismView, ctx = document.getElementById('canvas').getContext('2d');
+      const at = (fx) => {  // the pixel at fx of the frame's width, on its middle row
+        const x = Math.floor(fx * s.pictures.a.frameWidth), y = Math.floor(s.pictures.a.frameHeight / 2);
+        const sx = Math.floor(s.panX + (x + 0.5) * s.zoom), sy = Math.floor(s.panY + (y + 0.5) * s.zoom);
+        const i = 4 * (y * s.pictures.a.width + x);
+        return {screen: Array.from(ctx.getImageData(sx, sy, 1, 1).data),
+                a: Array.from(s.pictures.a.pixels.slice(i, i + 4)), b: Array.from(s.pictures.b.pixels.slice(i, i + 4))};
+      };
+      return {wipe: s.wipe, left: at(0.25), right: at(0.75)};
+    });
+    assert.strictEqual(wiped.wipe, 0.5);
+    assert.notDeepStrictEqual(wiped.left.a, wiped.left.b, 'A and B differ there');
+    assert.deepStrictEqual(wiped.left.screen, wiped.left.a, 'left of the wipe: A');
+    assert.deepStrictEqual(wiped.right.screen, wiped.right.b, 'right of the wipe: B');
     for (const [metric, f] of [['abs', (d) => Math.abs(d)], ['squared', (d) => d * d],
                                ['relative', (d, b) => Math.abs(d) / (Math.abs(b) + 0.01)]]) {
       await page2.select('#metric', metric);
