@@ -57,18 +57,31 @@ struct DisplayProcessor {
   bool crosstalk = true;
 };
 
+// The config's names of one kind, for a message: "a, b, c", or "none".
+template <class NameAt>
+std::string namesOf(int count, NameAt nameAt) {
+  std::string list;
+  for (int i = 0; i < count; ++i) list += std::string(i ? ", " : "") + nameAt(i);
+  return list.empty() ? "none" : list;
+}
+
 DisplayProcessor displayProcessor(const DisplayView& choice) {
   auto cfg = config();
   const char* display = choice.display.empty() ? cfg->getDefaultDisplay() : choice.display.c_str();
   bool knownDisplay = false;
   for (int i = 0; i < cfg->getNumDisplays(); ++i) knownDisplay |= choice.display.empty() || choice.display == cfg->getDisplay(i);
-  if (!knownDisplay) throw Error("display '" + choice.display + "' is not in " + ocioConfigPath());
+  if (!knownDisplay)
+    throw Error("display '" + choice.display + "' is not in " + ocioConfigPath() + " (it has " +
+                namesOf(cfg->getNumDisplays(), [&](int i) { return cfg->getDisplay(i); }) + ")");
   const char* view = choice.view.empty() ? cfg->getDefaultView(display) : choice.view.c_str();
   bool knownView = choice.view.empty();
   for (int i = 0; i < cfg->getNumViews(display); ++i) knownView |= choice.view == cfg->getView(display, i);
-  if (!knownView) throw Error("view '" + choice.view + "' is not a view of display '" + display + "' in " + ocioConfigPath());
+  if (!knownView)
+    throw Error("view '" + choice.view + "' is not a view of display '" + display + "' in " + ocioConfigPath() +
+                " (it has " + namesOf(cfg->getNumViews(display), [&](int i) { return cfg->getView(display, i); }) + ")");
   if (!choice.look.empty() && !cfg->getLook(choice.look.c_str()))
-    throw Error("look '" + choice.look + "' is not in " + ocioConfigPath());
+    throw Error("look '" + choice.look + "' is not in " + ocioConfigPath() + " (it has " +
+                namesOf(cfg->getNumLooks(), [&](int i) { return cfg->getLookNameByIndex(i); }) + ")");
   try {
     auto transform = OCIO::DisplayViewTransform::Create();
     transform->setSrc(OCIO::ROLE_SCENE_LINEAR);
@@ -123,10 +136,8 @@ void convertColorSpace(float* rgb, size_t pixelCount, const std::string& from, c
   auto cfg = config();
   for (const std::string& name : {from, to}) {
     if (!cfg->getColorSpace(name.c_str())) {
-      std::string list;
-      for (int i = 0; i < cfg->getNumColorSpaces(); ++i)
-        list += std::string(i ? ", " : "") + cfg->getColorSpaceNameByIndex(i);
-      throw Error("colour space '" + name + "' is not in " + ocioConfigPath() + " (it has " + list + ")");
+      throw Error("colour space '" + name + "' is not in " + ocioConfigPath() + " (it has " +
+                  namesOf(cfg->getNumColorSpaces(), [&](int i) { return cfg->getColorSpaceNameByIndex(i); }) + ")");
     }
   }
   try {

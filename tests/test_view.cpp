@@ -16,6 +16,8 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <limits>
 #include <thread>
 
@@ -328,4 +330,45 @@ TEST(ViewDisplay, ThresholdsGiveTheBytesOfTheTransformItself) {
         EXPECT_EQ(differ, 0u) << "exposure " << exposure << " gamma " << gamma << " view '" << view << "'";
       }
     }
+}
+
+// A look of the config (a CDL slope of 2 in the linear space) is applied before the display's
+// transform: the picture of x through it is the picture of 2x without it, by the threshold path
+// and pixel by pixel; an unknown look is refused with the config's list.
+TEST(ViewDisplay, ALookOfTheConfigIsAppliedBeforeTheDisplay) {
+  const std::string dir = scratchDir();
+  std::ifstream shipped(prism::test::sourcePath("data/ocio/config.ocio"));
+  std::stringstream config;
+  config << shipped.rdbuf()
+         << "\nlooks:\n  - !<Look>\n    name: twice\n    process_space: linear\n"
+            "    transform: !<CDLTransform> {slope: [2, 2, 2]}\n";
+  writeText(dir + "/config.ocio", config.str());
+  setenv("OCIO", (dir + "/config.ocio").c_str(), 1);  // this test's process alone (ctest runs each apart)
+  std::vector<float> v, doubled;
+  for (int i = 0; i < 4096; ++i) v.push_back(-0.05f + 0.6f * float(i) / 4095.0f);
+  for (float x : v) doubled.push_back(2.0f * x);
+  prism::Image image(int(v.size()), 1), twice(int(v.size()), 1);
+  for (const char* c : {"R", "G", "B"}) {
+    image.addChannel(c, v);
+    twice.addChannel(c, doubled);
+  }
+  prism::view::DisplayOptions withLook, without;
+  withLook.displayView.look = "twice";
+  const auto looked = prism::view::renderPicture(image, withLook), exact = prism::view::renderPictureExactly(image, withLook);
+  const auto reference = prism::view::renderPicture(twice, without), plain = prism::view::renderPicture(image, without);
+  ASSERT_EQ(looked.rgba.size(), reference.rgba.size());
+  size_t differ = 0, differExact = 0, changed = 0;
+  for (size_t i = 0; i < looked.rgba.size(); ++i) {
+    differ += std::abs(int(looked.rgba[i]) - int(reference.rgba[i])) > 1;
+    differExact += std::abs(int(exact.rgba[i]) - int(reference.rgba[i])) > 1;
+    changed += looked.rgba[i] != plain.rgba[i];
+  }
+  EXPECT_EQ(differ, 0u);
+  EXPECT_EQ(differExact, 0u);
+  EXPECT_GT(changed, looked.rgba.size() / 2) << "the look changed the picture";
+  prism::view::DisplayOptions unknown;
+  unknown.displayView.look = "thrice";
+  const std::string e = errorOf([&] { prism::view::renderPicture(image, unknown); });
+  EXPECT_NE(e.find("thrice"), std::string::npos) << e;
+  EXPECT_NE(e.find("twice"), std::string::npos) << e;
 }
