@@ -96,7 +96,7 @@ async function measure(size) {
     // Transfer: the image request's time less the server's own work on it.
     parts.transfer = median(r.frames.map((f) => f.fetch - f.edit - f.evaluate - f.display - f.encode));
     return {
-      size, transport: `${transport}, ${inflight} in flight`, zoom: r.zoom, moves: r.measures.length, frames: r.frames.length,
+      size, transport: `${transport}, ${inflight} in flight`, zoom: r.zoom, moves: r.measures.length,
       medianMs: median(r.measures), p95Ms: quantile(r.measures, 0.95),
       updatesPerSecond: presentedFrames / (r.dragMs / 1000), movesPerSecond: moves / (moveMs / 1000), parts,
       // The rate between the first picture and the last, without the drag's start and the last

@@ -113,6 +113,13 @@ uint32_t idBits(float id) {
   return bits;
 }
 
+std::vector<std::string> groupNames(const std::map<std::string, std::string>& attributes) {
+  std::set<std::string> names;
+  for (const auto& [name, value] : attributes)
+    if (auto [key, field] = splitKey(name); !key.empty() && field == "name") names.insert(value);
+  return {names.begin(), names.end()};
+}
+
 std::map<std::string, std::string> keysOfGroup(const std::map<std::string, std::string>& attributes,
                                                const std::string& layer) {
   std::set<std::string> own;

@@ -63,6 +63,9 @@ std::vector<Index> indexPlane(const float* ids, size_t n, const std::map<uint32_
   return out;
 }
 
+// The names of the groups the header describes (each cryptomatte/<key>/name), in name order.
+std::vector<std::string> groupNames(const std::map<std::string, std::string>& attributes);
+
 // The header keys of one group: `attributes` without the cryptomatte/<key>/... entries of other
 // groups than `layer` (other attributes kept).
 std::map<std::string, std::string> keysOfGroup(const std::map<std::string, std::string>& attributes,

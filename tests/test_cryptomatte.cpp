@@ -86,6 +86,9 @@ TEST(Cryptomatte, ManifestAndRanksAreReadFromTheHeader) {
   // Both groups at once are ambiguous: a consumer must be given one.
   EXPECT_NE(errorOf([&] { cryptomatte::findManifest(passes().attributes, "test", "input"); }).find("2 Cryptomatte groups"),
             std::string::npos);
+  EXPECT_EQ(cryptomatte::groupNames(passes().attributes),
+            (std::vector<std::string>{"ViewLayer.CryptoMaterial", "ViewLayer.CryptoObject"}));
+  EXPECT_TRUE(cryptomatte::groupNames({{"cryptomatte//name", "x"}, {"prism:lights", "[]"}}).empty());
   const auto r = cryptomatte::ranks({"00.r", "00.g", "00.b", "00.a", "01.r", "01.g", "01.b", "01.a"});
   ASSERT_EQ(r.size(), 4u);
   EXPECT_EQ(r[3].id, "01.b");

@@ -17,8 +17,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <limits>
+#include <sstream>
 #include <thread>
 
 namespace fs = std::filesystem;

@@ -458,9 +458,14 @@ uint64_t nodeHash(const Graph& g, const Node& n) {
   return h;
 }
 
+// What an op of `n` sees of its node while it is configured and laid out.
+NodeContext contextOf(const Graph& g, const Node& n) {
+  return NodeContext(g.file, g.dir, g.outDir, n.name, *n.spec, n.params, contextReferences(n), g.frame);
+}
+
 // Pass 4, one node after its inputs: the op configured, its layers resolved, its layout and hash.
 void configureNode(Graph& g, Node& n) {
-  NodeContext ctx(g.file, g.dir, g.outDir, n.name, *n.spec, n.params, contextReferences(n), g.frame);
+  NodeContext ctx = contextOf(g, n);
   checkInputFilesExist(n, ctx);
   n.op = n.spec->make();
   n.op->configure(ctx);
@@ -503,7 +508,7 @@ void reframe(Graph& g, int width, int height) {
       n.layout = Layout{frame, frame, n.layout.channels};
       continue;
     }
-    NodeContext ctx(g.file, g.dir, g.outDir, n.name, *n.spec, n.params, contextReferences(n), g.frame);
+    NodeContext ctx = contextOf(g, n);
     std::vector<Layout> inputs;
     for (const Ref& r : n.inputs) inputs.push_back(g.refLayout(r));
     n.layout = n.op->layout(ctx, inputs);

@@ -2,7 +2,6 @@
 
 #include "core/cryptomatte.h"
 #include "core/error.h"
-#include "core/header_keys.h"
 #include "core/image_io.h"
 #include "core/json_reader.h"
 #include "core/graph/graph.h"
@@ -13,7 +12,6 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <set>
 #include <string_view>
 #include <system_error>
 
@@ -68,14 +66,8 @@ bool namesSpecialFiles(const uint8_t* data, size_t size) {
 // input goes through: the group's own keys, its manifest, each name's id, and each rank's ids
 // mapped to manifest entries. Returns whether every group was accepted.
 bool cryptomattes(const Image& image) {
-  std::set<std::string> layers;
-  const std::string prefix = header::kCryptomattePrefix;
-  for (const auto& [key, value] : image.attributes)
-    if (key.compare(0, prefix.size(), prefix) == 0 && key.size() > prefix.size() + 5 &&
-        key.compare(key.size() - 5, 5, "/name") == 0)
-      layers.insert(value);
   bool accepted = true;
-  for (const std::string& layer : layers) {
+  for (const std::string& layer : cryptomatte::groupNames(image.attributes)) {
     try {
       const auto m = cryptomatte::findManifest(cryptomatte::keysOfGroup(image.attributes, layer), "input.exr",
                                                "Cryptomatte group");
