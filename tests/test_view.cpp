@@ -171,9 +171,9 @@ TEST(ViewProxy, ANodeThatIsNotPointwiseIsSampledAndWhatFollowsItComputesAtThePro
 
 // A dragged relight (no screen-space shadows) relights only the proxy's pixels; its view rays go
 // through the proxy's pixel centres, up to half a full pixel from the sampled pixel's, so it is
-// near the sampled full result, not equal. A relight with screen-space shadows marches across the
-// frame: it computes at full size and is sampled, exactly.
-TEST(ViewProxy, ARelightDragComputesTheProxyAndScreenSpaceShadowsComputeInFull) {
+// near the sampled full result, not equal. A relight with screen-space shadows or a bounce looks
+// across the frame: it computes at full size and is sampled, exactly.
+TEST(ViewProxy, ARelightDragComputesTheProxyAndShadowsOrBounceComputeInFull) {
   const std::string dir = scratchDir();
   prism::view::Session s(prism::test::sourcePath("graphs/relight.json"), prism::nodes::builtinOps(),
                          {"passes.width=80", "passes.height=60", "passes.spp=1"}, dir);
@@ -212,6 +212,15 @@ TEST(ViewProxy, ARelightDragComputesTheProxyAndScreenSpaceShadowsComputeInFull) 
   const prism::Image exact = prism::view::sampleFrame(*s.image("relit_sss", beauty), frame);
   for (int y = 0; y < 30; ++y)
     for (int x = 0; x < 40; ++x) EXPECT_EQ(prism::test::at(*shadowed, "R", x, y), prism::test::at(exact, "R", x, y));
+
+  // The bounce gathers from the whole frame too.
+  s.setParam("relit", "bounce", true);
+  const int bouncedBefore = count(s, "relit");
+  const auto bounced = s.image("relit", beauty, frame);
+  EXPECT_EQ(count(s, "relit"), bouncedBefore + 1);
+  const prism::Image bouncedExact = prism::view::sampleFrame(*s.image("relit", beauty), frame);
+  for (int y = 0; y < 30; ++y)
+    for (int x = 0; x < 40; ++x) EXPECT_EQ(prism::test::at(*bounced, "R", x, y), prism::test::at(bouncedExact, "R", x, y));
 }
 
 TEST(ViewSession, AnInvalidValueIsRefusedNamingNodeAndParameterAndKeepsTheGraph) {
