@@ -88,8 +88,9 @@ async function measure(size) {
       zoom: window.prismView.zoom,
     }));
     if (!r.frames.length) throw new Error(`no frame drawn during the drag (${JSON.stringify(start)})`);
-    // Pictures presented in one animation frame are one update on screen.
-    const presentedFrames = new Set(r.frames.map((f) => f.at)).size;
+    // Pictures presented in one animation frame are one update on screen: counted by the frame's
+    // own time (two callbacks of one frame read different performance.now()s).
+    const presentedFrames = new Set(r.frames.map((f) => f.frame)).size;
     const parts = {};
     for (const k of ['edit', 'fetch', 'evaluate', 'display', 'encode', 'decode', 'draw', 'bytes', 'scale'])
       parts[k] = median(r.frames.map((f) => f[k]));

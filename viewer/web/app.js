@@ -563,8 +563,9 @@ async function pump() {
     const t2 = performance.now();
     draw();
     // The pixels are on screen once the frame they were drawn in is presented; the next edit goes
-    // out meanwhile.
-    requestAnimationFrame(() => {
+    // out meanwhile. `frame` is that frame's own time, the same for every callback of the frame
+    // (the bench counts frames by it: two callbacks of one frame read different performance.now()s).
+    requestAnimationFrame((frame) => {
       const done = performance.now();
       const n = ++state.frame;
       performance.mark(`drawn-${n}`);
@@ -572,7 +573,7 @@ async function pump() {
         performance.measure('pointer-to-pixels', {start: t, end: done});
         state.updates.push({latency: done - t, image: t2 - t1, draw: done - t2, ...p.timing});
       }
-      state.frames = (state.frames || []).concat([{at: done, image: t2 - t1, draw: done - t2, ...p.timing}]);
+      state.frames = (state.frames || []).concat([{at: done, frame, image: t2 - t1, draw: done - t2, ...p.timing}]);
     });
     showError('');
   } catch (e) {
