@@ -240,7 +240,19 @@ async function fetchPicture(params, edit) {
   const buffer = r.response;
   const bytes = buffer.byteLength;
   const t1 = performance.now();
-  if (transport === 'png') {
+  if (transport === 'png' && typeof ImageDecoder !== 'undefined') {
+    // WebCodecs decodes straight from the answer's bytes. A Blob around them (the path below, for
+    // browsers without ImageDecoder) cost 1.4 ms of the main thread per picture, and registering
+    // it with the browser process 1.3 ms more (docs/view.md).
+    const decoder = new ImageDecoder({data: buffer, type: 'image/png', colorSpaceConversion: 'none', premultiplyAlpha: 'none'});
+    try {
+      const {image} = await decoder.decode();
+      ctx.drawImage(image, 0, 0);
+      image.close();
+    } finally {
+      decoder.close();
+    }
+  } else if (transport === 'png') {
     const blob = new Blob([buffer], {type: 'image/png'});
     ctx.drawImage(await createImageBitmap(blob, {colorSpaceConversion: 'none', premultiplyAlpha: 'none'}), 0, 0);
   } else if (transport === 'rgb') {
