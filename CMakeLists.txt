@@ -58,6 +58,8 @@ find_package(tinyobjloader CONFIG REQUIRED)
 find_package(nanoflann CONFIG REQUIRED PATHS /usr/share/nanoflann/cmake)
 find_package(OpenEXR CONFIG REQUIRED)
 find_package(Threads REQUIRED)
+# Header-only: Beast, the viewer's WebSocket (viewer/live.h).
+find_package(Boost 1.74 REQUIRED)
 
 # Where the binaries find the shipped OCIO config when $OCIO is unset.
 set(PRISM_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")

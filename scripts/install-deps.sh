@@ -11,7 +11,7 @@ packages=(
   libgtest-dev libbenchmark-dev
   gnuplot-nox
   slurm-wlm munge
-  libcpp-httplib-dev graphviz chromium nodejs
+  libcpp-httplib-dev libboost-dev graphviz chromium nodejs
 )
 
 missing=()

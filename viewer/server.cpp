@@ -139,7 +139,11 @@ bool tokenMatches(const std::string& expected, const std::string& given) {
 }
 
 Server::Server(Session& session, std::string webDir, std::string token)
-    : session_(session), webDir_(std::move(webDir)), token_(std::move(token)), http_(std::make_unique<httplib::Server>()) {
+    : session_(session),
+      webDir_(std::move(webDir)),
+      token_(std::move(token)),
+      http_(std::make_unique<httplib::Server>()),
+      live_([this](const LiveRequest& r) { return answerLive(r); }, token_) {
   routes();
 }
 
@@ -149,11 +153,37 @@ int Server::bind(int port) {
   // Loopback only: the viewer is for the user at this machine.
   port_ = port == 0 ? http_->bind_to_any_port("127.0.0.1") : (http_->bind_to_port("127.0.0.1", port) ? port : -1);
   if (port_ < 0) throw Error("cannot listen on 127.0.0.1:" + std::to_string(port) + " (in use?)");
+  live_.start("http://127.0.0.1:" + std::to_string(port_));
   return port_;
 }
 
 void Server::run() { http_->listen_after_bind(); }
-void Server::stop() { http_->stop(); }
+void Server::stop() {
+  http_->stop();
+  live_.stop();
+}
+
+LiveAnswer Server::answerLive(const LiveRequest& r) {
+  const auto route = liveRoutes_.find(r.method + " " + r.path);
+  if (route == liveRoutes_.end())
+    throw Error("live request " + r.method + " " + r.path + ": expected GET /api/image or POST /api/param");
+  httplib::Request req;
+  req.method = r.method;
+  req.path = r.path;
+  req.params = httplib::Params(r.query.begin(), r.query.end());
+  req.body = r.body;
+  httplib::Response res;
+  try {
+    route->second(req, res);
+  } catch (const std::exception& e) {
+    sendJson(res, errorJson(e.what()), 400);  // as the HTTP server's exception handler answers
+  }
+  LiveAnswer a;
+  a.status = res.status < 0 ? 200 : res.status;
+  for (const auto& [k, v] : res.headers) a.headers[k] = v;
+  a.body = std::move(res.body);
+  return a;
+}
 
 std::string Server::url() const { return "http://127.0.0.1:" + std::to_string(port_) + "/?token=" + token_; }
 
@@ -265,9 +295,11 @@ void Server::routes() {
     }
   };
   s.Get("/api/image", picture);
+  liveRoutes_["GET /api/image"] = picture;
+  s.Get("/api/live", [this](const httplib::Request&, httplib::Response& res) { sendJson(res, {{"port", live_.port()}}); });
   // With ?image=1 and /api/image's query, the answer to an accepted edit is the new picture: a
   // drag's update is one round trip instead of two (docs/view.md).
-  s.Post("/api/param", [this, picture](const httplib::Request& req, httplib::Response& res) {
+  auto edit = [this, picture](const httplib::Request& req, httplib::Response& res) {
     nlohmann::json body;
     try {
       body = nlohmann::json::parse(req.body);
@@ -289,7 +321,9 @@ void Server::routes() {
       return picture(req, res);
     }
     sendJson(res, {{"version", session_.version()}});
-  });
+  };
+  s.Post("/api/param", edit);
+  liveRoutes_["POST /api/param"] = edit;
   s.Post("/api/save", [this](const httplib::Request& req, httplib::Response& res) {
     nlohmann::json body = req.body.empty() ? nlohmann::json::object() : nlohmann::json::parse(req.body);
     const std::string target = body.value("file", std::string());

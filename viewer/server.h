@@ -3,13 +3,19 @@
 // docs/view.md over one Session. It listens on 127.0.0.1 only, and every request must carry the
 // random token printed in the URL (query `token`, header `X-Prism-Token`, or the cookie the page
 // gets on its first request): other users of the machine can reach the port but not drive it.
+#include "viewer/live.h"
 #include "viewer/session.h"
+
+#include <functional>
+#include <map>
 
 #include <memory>
 #include <string>
 
 namespace httplib {
 class Server;
+struct Request;
+struct Response;
 }
 
 namespace prism::view {
@@ -24,7 +30,8 @@ class Server {
   // `webDir` holds index.html, app.js and style.css (the repository's viewer/web).
   Server(Session& session, std::string webDir, std::string token = newToken());
   ~Server();
-  // Binds 127.0.0.1:port (0: any free port) and returns the port; throws when it cannot.
+  // Binds 127.0.0.1:port (0: any free port) and returns the port; throws when it cannot. The
+  // drag's WebSocket (viewer/live.h) starts listening too, on a port of its own.
   int bind(int port);
   void run();   // serves until stop()
   void stop();  // from any thread
@@ -33,10 +40,15 @@ class Server {
 
  private:
   void routes();
+  // A WebSocket request, answered by the HTTP route of the same method and path.
+  LiveAnswer answerLive(const LiveRequest& r);
   Session& session_;
   std::string webDir_, token_;
   int port_ = 0;
   std::unique_ptr<httplib::Server> http_;
+  // The routes a WebSocket request may take ("POST /api/param"): those of a drag.
+  std::map<std::string, std::function<void(const httplib::Request&, httplib::Response&)>> liveRoutes_;
+  LiveSocket live_;
 };
 
 }  // namespace prism::view

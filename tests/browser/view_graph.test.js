@@ -1,10 +1,12 @@
 // prism view on graphs/beauty.json: every node drawn by Graphviz, clicking one views it; the
-// server refuses requests without the token and listens on loopback only; Ctrl-C ends it.
+// server refuses requests without the token and listens on loopback only, and so does its
+// WebSocket, which also refuses a page of another origin; Ctrl-C ends it.
 'use strict';
 const test = require('node:test');
 const assert = require('node:assert');
 const fs = require('fs');
 const http = require('http');
+const net = require('net');
 const os = require('os');
 const path = require('path');
 const h = require('./harness');
@@ -16,6 +18,24 @@ function get(port, pathAndQuery, host = '127.0.0.1') {
       res.on('data', (d) => { body += d; });
       res.on('end', () => resolve({status: res.statusCode, body}));
     }).on('error', reject);
+  });
+}
+
+// The status code a WebSocket handshake gets (101: accepted), sent by hand so that its Origin can
+// be any (a browser sends its page's own).
+function upgrade(port, query, origin, host = '127.0.0.1') {
+  return new Promise((resolve, reject) => {
+    const socket = net.connect({host, port}, () => {
+      socket.write(`GET /live${query} HTTP/1.1\r\nHost: 127.0.0.1:${port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n` +
+        `Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\nOrigin: ${origin}\r\n\r\n`);
+    });
+    let head = '';
+    socket.on('data', (d) => {
+      head += d;
+      const line = head.split('\r\n')[0];
+      if (head.includes('\r\n')) { socket.destroy(); resolve(Number(line.split(' ')[1])); }
+    });
+    socket.on('error', reject);
   });
 }
 
@@ -60,11 +80,68 @@ test('beauty.json: every node drawn, 403 without the token, loopback only', asyn
     assert.strictEqual((await get(view.port, `/api/graph?token=${view.token.slice(0, -1)}`)).status, 403, 'a prefix of the token');
     assert.strictEqual((await get(view.port, `/api/graph?token=${view.token}`)).status, 200);
 
+    // The drag's WebSocket: the token in its query and the page's own origin, or 403.
+    const live = JSON.parse((await get(view.port, `/api/live?token=${view.token}`)).body).port;
+    const origin = `http://127.0.0.1:${view.port}`;
+    assert.strictEqual(await upgrade(live, `?token=${view.token}`, origin), 101, 'the page\'s handshake');
+    assert.strictEqual(await upgrade(live, '', origin), 403, 'a handshake without the token');
+    const wrong = view.token.slice(0, -1) + (view.token.endsWith('0') ? '1' : '0');
+    assert.strictEqual(await upgrade(live, `?token=${wrong}`, origin), 403, 'a wrong token');
+    assert.strictEqual(await upgrade(live, `?token=${view.token}`, 'http://example.com'), 403, 'a page of another origin');
+    assert.deepStrictEqual(listeners(live), ['0100007F'], 'the WebSocket listens on 127.0.0.1 only');
+    // What is not a request of a drag is answered with an error, and the connection stays up.
+    const answers = await page.evaluate(async (port, token) => {
+      const ws = new WebSocket(`ws://127.0.0.1:${port}/live?token=${token}`);
+      ws.binaryType = 'arraybuffer';
+      await new Promise((resolve) => { ws.onopen = resolve; });
+      const ask = (text) => new Promise((resolve) => {
+        ws.onmessage = (m) => {
+          const n = new DataView(m.data).getUint32(0, true);
+          const head = JSON.parse(new TextDecoder().decode(new Uint8Array(m.data, 4, n)));
+          resolve({status: head.status, body: new TextDecoder().decode(new Uint8Array(m.data, 4 + n)),
+            signature: Array.from(new Uint8Array(m.data, 4 + n, Math.min(4, m.data.byteLength - 4 - n)))});
+        };
+        ws.send(text);
+      });
+      const out = [];
+      for (const text of ['not json', JSON.stringify({method: 'POST', path: '/api/save'}),
+        JSON.stringify({method: 'POST', path: '/api/param', body: JSON.stringify({node: 'nope', param: 'gain', value: 1})}),
+        JSON.stringify({method: 'GET', path: '/api/image', query: {node: 'rebuilt', format: 'png'}})])
+        out.push(await ask(text));
+      ws.close();
+      return out;
+    }, live, view.token);
+    assert.strictEqual(answers[0].status, 400);
+    assert.match(answers[0].body, /parse error/, 'a message that is not JSON');
+    assert.strictEqual(answers[1].status, 400);
+    assert.match(answers[1].body, /expected GET \/api\/image or POST \/api\/param/, 'a route a drag does not take (save)');
+    assert.strictEqual(answers[2].status, 400);
+    assert.match(answers[2].body, /nope/, 'an edit of a node the graph does not have names it');
+    assert.strictEqual(answers[3].status, 200, 'and then a picture, on the same connection');
+    assert.deepStrictEqual(answers[3].signature, [0x89, 0x50, 0x4e, 0x47], 'a PNG');
+    // Handshakes left hanging hold at most 32 connections (viewer/live.cpp); the rest are closed at
+    // once, and once the hanging ones go, handshakes are answered again.
+    const hanging = await Promise.all(Array.from({length: 40}, () => new Promise((resolve, reject) => {
+      const c = net.connect({host: '127.0.0.1', port: live}, () => resolve(c));
+      c.on('error', reject);
+    })));
+    const closedByServer = await Promise.all(hanging.map((c) => new Promise((resolve) => {
+      const timer = setTimeout(() => resolve(false), 1500);
+      c.on('close', () => { clearTimeout(timer); resolve(true); });
+    })));
+    const closedCount = closedByServer.filter(Boolean).length;
+    // The page's own two sockets count too.
+    assert.ok(closedCount >= 8 && closedCount <= 12, `${closedCount} of 40 hanging connections closed by the server`);
+    for (const c of hanging) c.destroy();
+    await new Promise((r) => setTimeout(r, 200));
+    assert.strictEqual(await upgrade(live, `?token=${view.token}`, origin), 101, 'a handshake after the hanging ones went');
+
     assert.deepStrictEqual(listeners(view.port), ['0100007F'], 'one listening socket, on 127.0.0.1');
     for (const addrs of Object.values(os.networkInterfaces()))
       for (const a of addrs)
         if (a.family === 'IPv4' && !a.internal)
-          await assert.rejects(get(view.port, `/api/graph?token=${view.token}`, a.address), /ECONNREFUSED/, a.address);
+          for (const port of [view.port, live])
+            await assert.rejects(get(port, `/api/graph?token=${view.token}`, a.address), /ECONNREFUSED/, a.address);
   } finally {
     await browser.close();
     const code = await h.stopView(view);

@@ -25,12 +25,14 @@ async function pngPixels(page, file) {
   }, data);
 }
 
-test('drag the key light, save, prism run: the same picture within 1/255', async () => {
+// `live`: the drag's edits go over the page's WebSockets (viewer/live.h), or all by HTTP (?live=0).
+async function dragSaveRun(live) {
   const dir = h.tempDir('relight');
   const view = await h.startView([path.join(h.sourceDir, 'graphs/relight.json'), ...sets, '--out-dir', dir]);
   const browser = await h.launch();
   try {
-    const page = await h.openPage(browser, view.url);
+    const page = await h.openPage(browser, view.url + (live ? '' : '&live=0'));
+    if (live) await page.waitForFunction(() => window.prismView.live.sockets.length === 2, {polling: 50});
     await h.clickNode(page, 'relit');
     await h.waitForPicture(page, 'relit');
     await page.select('#layer', 'beauty');
@@ -98,9 +100,15 @@ test('drag the key light, save, prism run: the same picture within 1/255', async
     let worst = 0;
     for (let i = 0; i < png.pixels.length; ++i) if (i % 4 !== 3) worst = Math.max(worst, Math.abs(png.pixels[i] - last.pixels[i]));
     assert.ok(worst <= 1, `largest difference ${worst}/255`);
+    const requests = await page.evaluate(() => window.prismView.live.requests);
+    if (live) assert.ok(requests >= 2, `the drags' edits went over the WebSocket (${requests})`);
+    else assert.strictEqual(requests, 0, 'with ?live=0 nothing goes over a WebSocket');
   } finally {
     await browser.close();
     await h.stopView(view);
     fs.rmSync(dir, {recursive: true, force: true});
   }
-});
+}
+
+test('drag the key light, save, prism run: the same picture within 1/255 (edits over the WebSocket)', () => dragSaveRun(true));
+test('drag the key light, save, prism run: the same picture within 1/255 (edits by HTTP)', () => dragSaveRun(false));

@@ -216,11 +216,52 @@ function request(method, url, body) {
   });
 }
 
+// The drag's channel (viewer/live.h): WebSockets that carry the API's requests without an HTTP
+// request each, one per edit kept in flight. ?live=0 keeps every request on HTTP.
+const live = {sockets: [], requests: 0, wanted: new URLSearchParams(location.search).get('live') !== '0'};
+state.live = live;  // for the tests: how many are open, how many requests they took
+
+async function openLive() {
+  if (!live.wanted || typeof WebSocket === 'undefined') return;
+  const {port} = await getJson('/api/live');
+  for (let i = 0; i < maxInFlight; ++i) {
+    const ws = new WebSocket(`ws://127.0.0.1:${port}/live?token=${token}`);
+    ws.binaryType = 'arraybuffer';
+    ws.waiting = [];  // answers come in the order asked
+    ws.onmessage = (m) => ws.waiting.shift().resolve(liveAnswer(m.data));
+    ws.onclose = () => {
+      live.sockets = live.sockets.filter((s) => s !== ws);
+      for (const w of ws.waiting.splice(0)) w.reject(new Error('the live connection to the server closed'));
+    };
+    ws.onopen = () => live.sockets.push(ws);
+  }
+}
+
+// An answer as XMLHttpRequest gives it: status, body, headers by name (any case).
+function liveAnswer(data) {
+  const n = new DataView(data).getUint32(0, true);
+  const head = JSON.parse(new TextDecoder().decode(new Uint8Array(data, 4, n)));
+  const headers = {};
+  for (const [k, v] of Object.entries(head.headers)) headers[k.toLowerCase()] = v;
+  return {status: head.status, response: data.slice(4 + n), getResponseHeader: (k) => headers[k.toLowerCase()] ?? null};
+}
+
+// On the least busy open socket, or by HTTP where none is open.
+function send(method, path, query, body) {
+  const ws = live.sockets.reduce((best, s) => (!best || s.waiting.length < best.waiting.length ? s : best), null);
+  if (!ws) return request(method, api(path, query), body);
+  ++live.requests;
+  return new Promise((resolve, reject) => {
+    ws.waiting.push({resolve, reject});
+    ws.send(JSON.stringify({method, path, query, body}));
+  });
+}
+
 // `edit`: a parameter change to send first, answered with the picture after it (one round trip).
 async function fetchPicture(params, edit) {
   const t0 = performance.now();
   const r = edit
-    ? await request('POST', api('/api/param', {...params, format: transport, image: '1'}), JSON.stringify(edit))
+    ? await send('POST', '/api/param', {...params, format: transport, image: '1'}, JSON.stringify(edit))
     : await request('GET', api('/api/image', {...params, format: transport}));
   if (r.status !== 200) {
     const text = new TextDecoder().decode(r.response);
@@ -756,6 +797,7 @@ async function main() {
   for (const s of specs) state.specs[s.name] = s;
   await fillDisplays();
   await loadGraph();
+  await openLive().catch(() => { /* HTTP serves every request */ });
   document.body.dataset.ready = '1';
   follow();
 }
