@@ -1,7 +1,7 @@
 // prism view: latency from a pointer move to new pixels on screen while a relight light is
 // dragged, in headless Chromium, from the page's own performance marks (viewer/web/app.js).
 //   node bench/view_latency.js [WIDTHxHEIGHT ...] [--transport png|rgba|rgb] [--inflight 1|2] [--driver page|cdp]
-//                              [--live 1|0] [--moves 50] [--interval 16 (cdp only)]
+//                              [--live 1|0] [--settle MS] [--moves 50] [--interval 16 (cdp only)]
 // Prints, per size: the median and 95th percentile latency over the moves, updates per second
 // (frames presented from the drag's first move to its last picture), and the median of each part of a frame: the edit
 // (the graph re-validated), evaluation, display transform and encoding as the server timed them,
@@ -15,6 +15,9 @@ const option = (name, fallback) => { const i = args.indexOf(name); return i < 0 
 const transport = option('--transport', 'png');
 const inflight = option('--inflight', '2');  // edits out at a time (viewer/web/app.js)
 const live = option('--live', '1');          // 0: the edits go by HTTP, not the page's WebSockets
+// Milliseconds between zooming out and pressing on the light (0: at once; a person takes longer,
+// and the page prepares the drag's proxy meanwhile, viewer/web/app.js warmProxy).
+const settle = Number(option('--settle', 0));
 const driver = option('--driver', 'page');    // page: moves at the page's frame rate; cdp: puppeteer's mouse
 const moves = Number(option('--moves', 50));
 const interval = Number(option('--interval', 16));
@@ -42,6 +45,10 @@ async function measure(size) {
       });
       if (inside) break;
       await page.click('#zoomOut');
+    }
+    if (settle > 0) {
+      await sleep(settle);
+      await h.waitForPicture(page, 'relit');
     }
     const start = await page.evaluate(() => {
       const r = document.getElementById('canvas').getBoundingClientRect(), m = window.prismView.lightMarks[0];
@@ -98,7 +105,7 @@ async function measure(size) {
     // Transfer: the image request's time less the server's own work on it.
     parts.transfer = median(r.frames.map((f) => f.fetch - f.edit - f.evaluate - f.display - f.encode));
     return {
-      size, transport: `${transport}, ${inflight} in flight${live === '0' ? ' by HTTP' : ' by WebSocket'}`, zoom: r.zoom, moves: r.measures.length,
+      size, transport: `${transport}, ${inflight} in flight${live === '0' ? ' by HTTP' : ' by WebSocket'}${settle ? `, ${settle} ms after zooming` : ''}`, zoom: r.zoom, moves: r.measures.length,
       medianMs: median(r.measures), p95Ms: quantile(r.measures, 0.95),
       updatesPerSecond: presentedFrames / (r.dragMs / 1000), movesPerSecond: moves / (moveMs / 1000), parts,
       // The rate between the first picture and the last, without the drag's start and the last

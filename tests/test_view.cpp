@@ -147,6 +147,27 @@ TEST(ViewProxy, PointwiseNodesComputeAtTheProxyAndMatchTheSampledFullResult) {
   EXPECT_THROW(s.image("b", {}, prism::view::Frame{0, 2}), prism::Error);
 }
 
+// Before a drag the page asks for the picture at its zoom; the node is then sampled from the full
+// result and its inputs are sampled too, so the drag's first edit finds them and computes the
+// node alone. Only the node asked for: what feeds its inputs is not prepared.
+TEST(ViewProxy, AProxyOfAnUnchangedNodePreparesItsInputsForTheDragsFirstEdit) {
+  const std::string dir = scratchDir();
+  prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {}, dir);
+  s.image("b");
+  const auto still = s.image("b", {}, prism::view::Frame{3, 2});
+  EXPECT_EQ(s.proxyResults(), 2u);  // b and its input a, not the plate behind a
+  const prism::Image sampled = prism::view::sampleFrame(*s.image("b"), {3, 2});
+  EXPECT_EQ(prism::test::at(*still, "R", 2, 1), prism::test::at(sampled, "R", 2, 1));
+  s.setParam("b", "gain", 3);
+  const int before = count(s, "a");
+  const auto edited = s.image("b", {}, prism::view::Frame{3, 2});
+  EXPECT_EQ(s.proxyResults(), 2u);  // the new b from the a prepared before; nothing sampled anew
+  EXPECT_EQ(count(s, "a"), before);
+  const prism::Image full = prism::view::sampleFrame(*s.image("b"), {3, 2});
+  for (int y = 0; y < 2; ++y)
+    for (int x = 0; x < 3; ++x) EXPECT_EQ(prism::test::at(*edited, "G", x, y), prism::test::at(full, "G", x, y));
+}
+
 // A node that is not pointwise (a crop: its box is in the full frame's pixels) is computed in full
 // and sampled, and the pointwise node after it computes at the proxy from that sample.
 TEST(ViewProxy, ANodeThatIsNotPointwiseIsSampledAndWhatFollowsItComputesAtTheProxy) {

@@ -183,27 +183,46 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
     if (holds(*cached->second, demanded)) return cached->second;
     for (const auto& c : cached->second->channels()) demanded.insert(c.name);
   }
+  std::vector<graph::Layout> layouts;
+  for (const auto& r : n.inputs) layouts.push_back(g.refLayout(r));
+  auto evaluateInputs = [&] {
+    const std::vector<graph::ChannelSet> needs = n.op->needs(demanded, layouts);
+    std::vector<Image> inputs;
+    for (size_t k = 0; k < n.inputs.size(); ++k) {
+      const graph::Ref& r = n.inputs[k];
+      graph::ChannelSet up;
+      if (k < needs.size())
+        for (const auto& c : needs[k]) up.insert(r.producerChannel(c));
+      inputs.push_back(up.empty() ? Image() : graph::narrow(*evaluate(r.node, up, proxy), r));
+    }
+    return inputs;
+  };
   if (proxy) {
     // A source, a node that needs its neighbours, or one the full graph holds already: sampled.
     const auto full = cache_.find(n.hash);
-    if (n.inputs.empty() || !n.op->pointwise() || (full != cache_.end() && holds(*full->second, demanded))) {
+    const bool fullHeld = full != cache_.end() && holds(*full->second, demanded);
+    if (n.inputs.empty() || !n.op->pointwise() || fullHeld) {
+      // A pointwise node the full graph holds is what the page asks for before a drag (its picture
+      // at the zoom): its inputs' samples are made now, so that the drag's first edit computes
+      // the node alone (15-50 ms less, docs/view.md). Only the node asked for: its inputs are
+      // sampled, not prepared in turn.
+      if (fullHeld && !n.inputs.empty() && n.op->pointwise() && !warming_) {
+        warming_ = true;
+        try {
+          evaluateInputs();
+        } catch (...) {
+          warming_ = false;
+          throw;
+        }
+        warming_ = false;
+      }
       auto shared = std::make_shared<const Image>(sampleFrame(*evaluate(v, demanded), proxyFrame_, &demanded));
       cache[n.hash] = shared;
       return shared;
     }
   }
 
-  std::vector<graph::Layout> layouts;
-  for (const auto& r : n.inputs) layouts.push_back(g.refLayout(r));
-  const std::vector<graph::ChannelSet> needs = n.op->needs(demanded, layouts);
-  std::vector<Image> inputs;
-  for (size_t k = 0; k < n.inputs.size(); ++k) {
-    const graph::Ref& r = n.inputs[k];
-    graph::ChannelSet up;
-    if (k < needs.size())
-      for (const auto& c : needs[k]) up.insert(r.producerChannel(c));
-    inputs.push_back(up.empty() ? Image() : graph::narrow(*evaluate(r.node, up, proxy), r));
-  }
+  std::vector<Image> inputs = evaluateInputs();
   std::vector<std::string> outChannels;  // layout order, as kernels and the engine want them
   for (const auto& c : n.layout.channels)
     if (demanded.count(c)) outChannels.push_back(c);
@@ -333,6 +352,11 @@ uint64_t Session::version() const {
 std::map<std::string, int> Session::computeCounts() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return computes_;
+}
+
+size_t Session::proxyResults() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return proxyCache_.size();
 }
 
 size_t Session::cachedResults() const {

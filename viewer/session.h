@@ -76,6 +76,7 @@ class Session {
   // counted), per node name.
   std::map<std::string, int> computeCounts() const;
   size_t cachedResults() const;
+  size_t proxyResults() const;  // held for the current proxy frame
 
   const std::string& file() const { return file_; }
   const graph::OpRegistry& ops() const { return ops_; }
@@ -100,6 +101,7 @@ class Session {
   Frame proxyFrame_;
   std::map<uint64_t, std::shared_ptr<const Image>> proxyCache_;
   std::map<std::string, int> computes_;
+  bool warming_ = false;  // evaluate() is making a node's inputs ready for a drag (mutex held)
 };
 
 }  // namespace prism::view

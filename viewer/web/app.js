@@ -356,6 +356,7 @@ async function refresh() {
     if (!state.fitted) { fit(); state.fitted = true; }
     if (isRelight()) state.camera = await getJson('/api/camera', {node: state.a, layer: $('layer').value});
     draw();
+    warmProxy();
     status(`${state.a}: ${state.pictures.a.width}x${state.pictures.a.height}, ${(performance.now() - started).toFixed(1)} ms`);
   } catch (e) {
     showError(e.message);
@@ -471,6 +472,7 @@ function fit() {
   state.panX = (box.width - p.frameWidth * state.zoom) / 2;
   state.panY = (box.height - p.frameHeight * state.zoom) / 2;
   draw();
+  warmProxy();
 }
 
 function zoomAt(factor, cx, cy) {
@@ -478,6 +480,23 @@ function zoomAt(factor, cx, cy) {
   state.panY = cy - (cy - state.panY) * factor;
   state.zoom *= factor;
   draw();
+  warmProxy();
+}
+
+// Before a drag can start: once the zoom has settled under 1:1 on a relight, the picture at that
+// zoom is asked for and not drawn. The server makes the relight's inputs at the proxy's size
+// then (Session::evaluate), so that the drag's first edit computes the relight alone instead of
+// waiting 15-50 ms for them (docs/view.md).
+let warmTimer = null, warmedFor = '';
+function warmProxy() {
+  clearTimeout(warmTimer);
+  warmTimer = setTimeout(() => {
+    if (state.drag || !isRelight() || state.zoom >= 1) return;
+    const key = `${state.a} ${state.zoom} ${state.version}`;
+    if (key === warmedFor) return;
+    warmedFor = key;
+    fetchPicture({...displayQuery(state.a), scale: state.zoom}).catch(() => { /* the next picture shows any error */ });
+  }, 100);
 }
 
 function imagePixel(e) {
