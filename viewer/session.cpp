@@ -204,8 +204,8 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
     if (n.inputs.empty() || !n.op->pointwise() || fullHeld) {
       // A pointwise node the full graph holds is what the page asks for before a drag (its picture
       // at the zoom): its inputs' samples are made now, so that the drag's first edit computes
-      // the node alone (15-50 ms less, docs/view.md). Only the node asked for: its inputs are
-      // sampled, not prepared in turn.
+      // the node alone (15-51 ms sooner on a 640x480 frame, docs/view.md). Only the node asked
+      // for: its inputs are sampled, not prepared in turn.
       if (fullHeld && !n.inputs.empty() && n.op->pointwise() && !warming_) {
         warming_ = true;
         try {

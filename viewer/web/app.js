@@ -486,7 +486,7 @@ function zoomAt(factor, cx, cy) {
 // Before a drag can start: once the zoom has settled under 1:1 on a relight, the picture at that
 // zoom is asked for and not drawn. The server makes the relight's inputs at the proxy's size
 // then (Session::evaluate), so that the drag's first edit computes the relight alone instead of
-// waiting 15-50 ms for them (docs/view.md).
+// waiting 15-51 ms for them (docs/view.md).
 let warmTimer = null, warmedFor = '';
 function warmProxy() {
   clearTimeout(warmTimer);
