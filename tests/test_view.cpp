@@ -46,6 +46,15 @@ std::string makeGraph(const std::string& dir) {
   return dir + "/graph.json";
 }
 
+// Every pixel of `channel` in `a` is `b`'s, exactly.
+void expectSamePixels(const prism::Image& a, const prism::Image& b, const char* channel) {
+  ASSERT_EQ(a.width(), b.width());
+  ASSERT_EQ(a.height(), b.height());
+  for (int y = 0; y < a.height(); ++y)
+    for (int x = 0; x < a.width(); ++x)
+      EXPECT_EQ(prism::test::at(a, channel, x, y), prism::test::at(b, channel, x, y)) << channel << " at " << x << "," << y;
+}
+
 int count(const prism::view::Session& s, const std::string& node) {
   const auto counts = s.computeCounts();
   auto it = counts.find(node);
@@ -141,9 +150,7 @@ TEST(ViewProxy, PointwiseNodesComputeAtTheProxyAndMatchTheSampledFullResult) {
   EXPECT_FLOAT_EQ(prism::test::at(*proxy, "R", 1, 0), 0.01f * (1 * 8 + 4) * 4 + 0.5f);
   const prism::Image sampled = prism::view::sampleFrame(*s.image("b"), {3, 2});
   EXPECT_EQ(count(s, "b"), 2);
-  for (const char* c : {"R", "G", "B"})
-    for (int y = 0; y < 2; ++y)
-      for (int x = 0; x < 3; ++x) EXPECT_EQ(prism::test::at(*proxy, c, x, y), prism::test::at(sampled, c, x, y));
+  for (const char* c : {"R", "G", "B"}) expectSamePixels(*proxy, sampled, c);
   EXPECT_THROW(s.image("b", {}, prism::view::Frame{0, 2}), prism::Error);
 }
 
@@ -164,8 +171,7 @@ TEST(ViewProxy, AProxyOfAnUnchangedNodePreparesItsInputsForTheDragsFirstEdit) {
   EXPECT_EQ(s.proxyResults(), 2u);  // the new b from the a prepared before; nothing sampled anew
   EXPECT_EQ(count(s, "a"), before);
   const prism::Image full = prism::view::sampleFrame(*s.image("b"), {3, 2});
-  for (int y = 0; y < 2; ++y)
-    for (int x = 0; x < 3; ++x) EXPECT_EQ(prism::test::at(*edited, "G", x, y), prism::test::at(full, "G", x, y));
+  expectSamePixels(*edited, full, "G");
 }
 
 // A node that is not pointwise (a crop: its box is in the full frame's pixels) is computed in full
@@ -184,8 +190,7 @@ TEST(ViewProxy, ANodeThatIsNotPointwiseIsSampledAndWhatFollowsItComputesAtThePro
   EXPECT_EQ(count(s, "lift"), 1);
   const prism::Image sampled = prism::view::sampleFrame(*s.image("lift"), {4, 2});
   ASSERT_EQ(proxy->width(), 4);
-  for (int y = 0; y < 2; ++y)
-    for (int x = 0; x < 4; ++x) EXPECT_EQ(prism::test::at(*proxy, "R", x, y), prism::test::at(sampled, "R", x, y)) << x << "," << y;
+  expectSamePixels(*proxy, sampled, "R");
   EXPECT_FLOAT_EQ(prism::test::at(*proxy, "R", 3, 1), 0.01f * (3 * 8 + 7) * 3);  // inside the box: plate (7, 3)
   EXPECT_FLOAT_EQ(prism::test::at(*proxy, "R", 0, 0), 0.0f);                     // outside it
 }
@@ -224,24 +229,20 @@ TEST(ViewProxy, ARelightDragComputesTheProxyAndShadowsOrBounceComputeInFull) {
   EXPECT_GT(moving / n, 0.01);       // the edit changed the picture...
   EXPECT_LT(rmse, 0.05 * mean);      // ...and the proxy follows it
 
+  // The proxy of `node` is its full result, computed once at full size, and sampled.
+  auto expectComputedInFull = [&](const std::string& node) {
+    const int before = count(s, node);
+    const auto proxy = s.image(node, beauty, frame);
+    EXPECT_EQ(count(s, node), before + 1) << node;
+    expectSamePixels(*proxy, prism::view::sampleFrame(*s.image(node, beauty), frame), "R");
+  };
   nlohmann::json shadowedLights = moved;
   shadowedLights[0]["screen_space_shadows"] = true;
   s.setParam("relit_sss", "lights", shadowedLights);
-  const int fullBefore = count(s, "relit_sss");
-  const auto shadowed = s.image("relit_sss", beauty, frame);
-  EXPECT_EQ(count(s, "relit_sss"), fullBefore + 1);
-  const prism::Image exact = prism::view::sampleFrame(*s.image("relit_sss", beauty), frame);
-  for (int y = 0; y < 30; ++y)
-    for (int x = 0; x < 40; ++x) EXPECT_EQ(prism::test::at(*shadowed, "R", x, y), prism::test::at(exact, "R", x, y));
-
+  expectComputedInFull("relit_sss");
   // The bounce gathers from the whole frame too.
   s.setParam("relit", "bounce", true);
-  const int bouncedBefore = count(s, "relit");
-  const auto bounced = s.image("relit", beauty, frame);
-  EXPECT_EQ(count(s, "relit"), bouncedBefore + 1);
-  const prism::Image bouncedExact = prism::view::sampleFrame(*s.image("relit", beauty), frame);
-  for (int y = 0; y < 30; ++y)
-    for (int x = 0; x < 40; ++x) EXPECT_EQ(prism::test::at(*bounced, "R", x, y), prism::test::at(bouncedExact, "R", x, y));
+  expectComputedInFull("relit");
 }
 
 TEST(ViewSession, AnInvalidValueIsRefusedNamingNodeAndParameterAndKeepsTheGraph) {

@@ -99,12 +99,9 @@ void Session::reparse(const nlohmann::json& doc) {
 std::shared_ptr<const Image> Session::image(const std::string& node, const std::vector<std::string>& channels,
                                             std::optional<Frame> proxy) {
   std::lock_guard<std::mutex> lock(mutex_);
-  const int v = graph_->find(node);
-  if (v < 0) throw Error(file_ + ": no node '" + clipInput(node) + "'");
-  const graph::Node& n = graph_->nodes[v];
-  // A sink's channels are its input's.
-  const std::vector<std::string>& all =
-      n.op->isSink() && !n.inputs.empty() ? graph_->refLayout(n.inputs[0]).channels : n.layout.channels;
+  const int v = nodeIndex(node);
+  const graph::Layout shown = shownLayout(v);
+  const std::vector<std::string>& all = shown.channels;
   graph::ChannelSet demanded;
   for (const auto& c : channels.empty() ? all : channels) {
     if (std::find(all.begin(), all.end(), c) == all.end())
@@ -115,7 +112,7 @@ std::shared_ptr<const Image> Session::image(const std::string& node, const std::
   if (proxy->width < 1 || proxy->height < 1 || proxy->width > kMaxResolution || proxy->height > kMaxResolution)
     throw Error("proxy frame " + std::to_string(proxy->width) + "x" + std::to_string(proxy->height) +
                 ": expected 1 to " + std::to_string(kMaxResolution) + " pixels a side");
-  if (proxyGraph(*proxy)) return evaluate(v, demanded, true);
+  if (proxyGraph(*proxy)) return evaluate(v, demanded, true, true);
   return std::make_shared<const Image>(sampleFrame(*evaluate(v, demanded), *proxy, &demanded));
 }
 
@@ -142,20 +139,25 @@ graph::Graph* Session::proxyGraph(Frame frame) {
   return proxyGraph_.get();
 }
 
-Box Session::frameOf(const std::string& node) const {
-  std::lock_guard<std::mutex> lock(mutex_);
+int Session::nodeIndex(const std::string& node) const {
   const int v = graph_->find(node);
   if (v < 0) throw Error(file_ + ": no node '" + clipInput(node) + "'");
+  return v;
+}
+
+graph::Layout Session::shownLayout(int v) const {
   const graph::Node& n = graph_->nodes[v];
-  return (n.op->isSink() && !n.inputs.empty() ? graph_->refLayout(n.inputs[0]) : n.layout).display;
+  return n.op->isSink() && !n.inputs.empty() ? graph_->refLayout(n.inputs[0]) : n.layout;
+}
+
+Box Session::frameOf(const std::string& node) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return shownLayout(nodeIndex(node)).display;
 }
 
 std::vector<std::string> Session::layerChannels(const std::string& node, const std::string& layer) const {
   std::lock_guard<std::mutex> lock(mutex_);
-  const int v = graph_->find(node);
-  if (v < 0) throw Error(file_ + ": no node '" + clipInput(node) + "'");
-  const graph::Node& n = graph_->nodes[v];
-  const graph::Layout l = n.op->isSink() && !n.inputs.empty() ? graph_->refLayout(n.inputs[0]) : n.layout;
+  const graph::Layout l = shownLayout(nodeIndex(node));
   const std::string want = layer == "beauty" ? "" : layer;
   std::vector<std::string> out;
   for (const auto& c : l.channels)
@@ -164,7 +166,7 @@ std::vector<std::string> Session::layerChannels(const std::string& node, const s
   return out;
 }
 
-std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded, bool proxy) {
+std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded, bool proxy, bool prepareInputs) {
   graph::Graph& g = proxy ? *proxyGraph_ : *graph_;
   auto& cache = proxy ? proxyCache_ : cache_;
   graph::Node& n = g.nodes[v];
@@ -173,7 +175,7 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
     const graph::Ref& r = n.inputs.at(0);
     graph::ChannelSet up;
     for (const auto& c : demanded) up.insert(r.producerChannel(c));
-    return std::make_shared<const Image>(graph::narrow(*evaluate(r.node, up, proxy), r));
+    return std::make_shared<const Image>(graph::narrow(*evaluate(r.node, up, proxy, prepareInputs), r));
   }
   // Sources decode or render everything once: another layer later must not render again. (A
   // proxy samples only what is asked of it from that.)
@@ -205,17 +207,9 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
       // A pointwise node the full graph holds is what the page asks for before a drag (its picture
       // at the zoom): its inputs' samples are made now, so that the drag's first edit computes
       // the node alone (15-51 ms sooner on a 640x480 frame, docs/view.md). Only the node asked
-      // for: its inputs are sampled, not prepared in turn.
-      if (fullHeld && !n.inputs.empty() && n.op->pointwise() && !warming_) {
-        warming_ = true;
-        try {
-          evaluateInputs();
-        } catch (...) {
-          warming_ = false;
-          throw;
-        }
-        warming_ = false;
-      }
+      // for (evaluateInputs does not pass prepareInputs on): its inputs are sampled, not prepared
+      // in turn.
+      if (prepareInputs && fullHeld && !n.inputs.empty() && n.op->pointwise()) evaluateInputs();
       auto shared = std::make_shared<const Image>(sampleFrame(*evaluate(v, demanded), proxyFrame_, &demanded));
       cache[n.hash] = shared;
       return shared;

@@ -82,8 +82,13 @@ class Session {
   const graph::OpRegistry& ops() const { return ops_; }
 
  private:
-  // In the full graph or, with `proxy`, in the proxy graph (mutex held for all three).
-  std::shared_ptr<const Image> evaluate(int node, graph::ChannelSet demanded, bool proxy = false);
+  // In the full graph or, with `proxy`, in the proxy graph. `prepareInputs`: the node asked for
+  // by image(), whose inputs a proxy prepares for a drag (mutex held for all five).
+  std::shared_ptr<const Image> evaluate(int node, graph::ChannelSet demanded, bool proxy = false,
+                                        bool prepareInputs = false);
+  int nodeIndex(const std::string& node) const;  // throws for an unknown name
+  // The layout of what the node shows: a sink shows its input.
+  graph::Layout shownLayout(int node) const;
   void reparse(const nlohmann::json& doc);
   // The graph reframed to `frame` for this version of the document; null where an op refuses it.
   graph::Graph* proxyGraph(Frame frame);
@@ -101,7 +106,6 @@ class Session {
   Frame proxyFrame_;
   std::map<uint64_t, std::shared_ptr<const Image>> proxyCache_;
   std::map<std::string, int> computes_;
-  bool warming_ = false;  // evaluate() is making a node's inputs ready for a drag (mutex held)
 };
 
 }  // namespace prism::view

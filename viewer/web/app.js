@@ -2,7 +2,9 @@
 // on the server (the preview's display transform), so the page only places and draws them.
 'use strict';
 
-const token = new URLSearchParams(location.search).get('token') || '';
+// The page's own query: the token, and ?transport, ?live and ?inflight (docs/view.md).
+const pageQuery = new URLSearchParams(location.search);
+const token = pageQuery.get('token') || '';
 const $ = (id) => document.getElementById(id);
 
 // What the page shows, and what tests and the bench read back (window.prismView).
@@ -200,7 +202,7 @@ function displayQuery(nodeName) {
 // The transport (docs/view.md has the measurements): PNG by default, decoded by the browser off
 // the page's main thread, so the page keeps drawing at the display's rate while a picture comes
 // in; ?transport=rgba or rgb asks for raw 8-bit rows instead.
-const transport = new URLSearchParams(location.search).get('transport') || 'png';
+const transport = pageQuery.get('transport') || 'png';
 
 // A binary answer by XMLHttpRequest: Chromium hands its body over in one piece, where fetch()'s
 // stream took 1.4-2.8x as long for the same bytes from the same server (docs/view.md).
@@ -218,7 +220,7 @@ function request(method, url, body) {
 
 // The drag's channel (viewer/live.h): WebSockets that carry the API's requests without an HTTP
 // request each, one per edit kept in flight. ?live=0 keeps every request on HTTP.
-const live = {sockets: [], requests: 0, wanted: new URLSearchParams(location.search).get('live') !== '0'};
+const live = {sockets: [], requests: 0, wanted: pageQuery.get('live') !== '0'};
 state.live = live;  // for the tests: how many are open, how many requests they took
 
 async function openLive() {
@@ -602,7 +604,7 @@ function showLights() {
 // Live edits: a newer edit replaces a waiting one, so the image follows the pointer without a
 // queue building up behind it. Two go out at a time: the server evaluates the next edit while
 // the page receives and draws the last one (docs/view.md measures one against two).
-const maxInFlight = Number(new URLSearchParams(location.search).get('inflight') || 2);
+const maxInFlight = Number(pageQuery.get('inflight') || 2);
 
 function editLight(i, change, moveTime) {
   const ls = JSON.parse(JSON.stringify(lights()));
