@@ -139,6 +139,9 @@ struct LiveSocket::Impl {
       } else {
         ws.accept(req);
         ws.binary(true);
+        // One frame per answer: in Beast's default 4 KB fragments a 384x288 RGBA picture reached
+        // Chromium's page in 22 ms, in one frame in 15 (PNG, 50 KB: no difference measured).
+        ws.auto_fragment(false);
         for (;;) {
           beast::flat_buffer message;
           ws.read(message);
