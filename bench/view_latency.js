@@ -56,6 +56,10 @@ async function measure(size) {
     });
     await page.mouse.move(start.x, start.y);
     await page.mouse.down();
+    // Puppeteer keeps DevTools' Network domain on, and Chromium then sends it a base64 copy of
+    // every WebSocket message: over a 300-move drag at 640x480 that cost the browser and this
+    // process 1.5 s of CPU that a person's browser does not spend. Off for the drag.
+    await page._client().send('Network.disable');
     await page.evaluate(() => {
       window.prismView.updates = [];
       window.prismView.frames = [];
