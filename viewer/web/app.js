@@ -245,7 +245,8 @@ function liveAnswer(data) {
   const head = JSON.parse(new TextDecoder().decode(new Uint8Array(data, 4, n)));
   const headers = {};
   for (const [k, v] of Object.entries(head.headers)) headers[k.toLowerCase()] = v;
-  return {status: head.status, response: data.slice(4 + n), getResponseHeader: (k) => headers[k.toLowerCase()] ?? null};
+  // A view, not a copy: 50 KB to 8 MB per picture that the garbage collector need not see.
+  return {status: head.status, response: new Uint8Array(data, 4 + n), getResponseHeader: (k) => headers[k.toLowerCase()] ?? null};
 }
 
 // On the least busy open socket, or by HTTP where none is open.
@@ -257,6 +258,18 @@ function send(method, path, query, body) {
     ws.waiting.push({resolve, reject});
     ws.send(JSON.stringify({method, path, query, body}));
   });
+}
+
+// A drag makes a picture per frame. A new canvas for each cost a major garbage collection every
+// 19 frames or so (5-11 ms of the main thread, for the canvases' native memory), and with it a
+// frame without a new picture; the drag's pictures hand their canvases back here instead.
+const spareCanvases = [];
+function recycle(picture) {
+  const {pictures} = state;
+  if (!picture || !picture.canvas || picture === state.shown || picture === pictures.a || picture === pictures.b ||
+      picture === pictures.difference) return;
+  if (spareCanvases.length < 4) spareCanvases.push(picture.canvas);
+  picture.canvas = null;
 }
 
 // `edit`: a parameter change to send first, answered with the picture after it (one round trip).
@@ -275,12 +288,14 @@ async function fetchPicture(params, edit) {
   const width = Number(h('X-Prism-Width')), height = Number(h('X-Prism-Height'));
   // The frame the picture stands for: larger than the picture where it is a proxy (?scale).
   const frameWidth = Number(h('X-Prism-Frame-Width')), frameHeight = Number(h('X-Prism-Frame-Height'));
-  const canvas = document.createElement('canvas');
-  canvas.width = width;
-  canvas.height = height;
+  const canvas = spareCanvases.pop() || document.createElement('canvas');
+  if (canvas.width !== width) canvas.width = width;
+  if (canvas.height !== height) canvas.height = height;
   const ctx = canvas.getContext('2d', {willReadFrequently: transport === 'png'});
+  ctx.globalCompositeOperation = 'copy';  // a reused canvas: the picture replaces what was there
   let pixels = null;
-  const buffer = r.response;
+  // XMLHttpRequest answers an ArrayBuffer, the live socket a view into its message.
+  const buffer = r.response instanceof ArrayBuffer ? new Uint8Array(r.response) : r.response;
   const bytes = buffer.byteLength;
   const t1 = performance.now();
   if (transport === 'png' && typeof ImageDecoder !== 'undefined') {
@@ -299,20 +314,23 @@ async function fetchPicture(params, edit) {
     const blob = new Blob([buffer], {type: 'image/png'});
     ctx.drawImage(await createImageBitmap(blob, {colorSpaceConversion: 'none', premultiplyAlpha: 'none'}), 0, 0);
   } else if (transport === 'rgb') {
-    const image = ctx.createImageData(width, height), src = new Uint8Array(buffer);
+    const image = ctx.createImageData(width, height), src = buffer;
     const out = new Uint32Array(image.data.buffer);  // little-endian: 0xAABBGGRR
     for (let i = 0, j = 0; i < out.length; ++i, j += 3) out[i] = 0xff000000 | (src[j + 2] << 16) | (src[j + 1] << 8) | src[j];
     pixels = image.data;
     ctx.putImageData(image, 0, 0);
   } else {
-    pixels = new Uint8ClampedArray(buffer);
+    pixels = new Uint8ClampedArray(buffer.buffer, buffer.byteOffset, buffer.byteLength);
     ctx.putImageData(new ImageData(pixels, width, height), 0, 0);
   }
   return {
     canvas, width, height, frameWidth, frameHeight, proxy: width < frameWidth || height < frameHeight,
     node: params.node, query: params, version: Number(h('X-Prism-Version')),
     // What the page shows, byte for byte (read back from the canvas where the browser decoded it).
-    get pixels() { return pixels || (pixels = ctx.getImageData(0, 0, width, height).data); },
+    get pixels() {
+      if (!pixels && !this.canvas) throw new Error('a recycled picture has no pixels');
+      return pixels || (pixels = ctx.getImageData(0, 0, width, height).data);
+    },
     mode: h('X-Prism-Mode'), low: Number(h('X-Prism-Low')), high: Number(h('X-Prism-High')), mean: Number(h('X-Prism-Mean')),
     timing: {fetch: t1 - t0, edit: Number(h('X-Prism-Edit-Ms') || 0), evaluate: Number(h('X-Prism-Evaluate-Ms')), display: Number(h('X-Prism-Display-Ms')),
              encode: Number(h('X-Prism-Encode-Ms')), bytes, scale: width / frameWidth, decode: performance.now() - t1},
@@ -497,7 +515,7 @@ function warmProxy() {
     const key = `${state.a} ${state.zoom} ${state.version}`;
     if (key === warmedFor) return;
     warmedFor = key;
-    fetchPicture({...displayQuery(state.a), scale: state.zoom}).catch(() => { /* the next picture shows any error */ });
+    fetchPicture({...displayQuery(state.a), scale: state.zoom}).then(recycle, () => { /* the next picture shows any error */ });
   }, 100);
 }
 
@@ -631,11 +649,13 @@ async function pump() {
     state.version = Math.max(state.version, p.version);
     // An answer overtaken by a later edit's is not drawn (the later picture, on screen already,
     // covers its moves, which go unmeasured).
-    if (seq < state.shownSeq) return;
+    if (seq < state.shownSeq) { recycle(p); return; }
     state.shownSeq = seq;
+    const previous = state.pictures.a;
     state.pictures.a = p;
     const t2 = performance.now();
     draw();
+    recycle(previous);
     // The pixels are on screen once the frame they were drawn in is presented; the next edit goes
     // out meanwhile. `frame` is that frame's own time, the same for every callback of the frame
     // (the bench counts frames by it: two callbacks of one frame read different performance.now()s).
@@ -647,7 +667,7 @@ async function pump() {
         performance.measure('pointer-to-pixels', {start: t, end: done});
         state.updates.push({latency: done - t, image: t2 - t1, draw: done - t2, ...p.timing});
       }
-      state.frames = (state.frames || []).concat([{at: done, frame, image: t2 - t1, draw: done - t2, ...p.timing}]);
+      (state.frames = state.frames || []).push({at: done, frame, image: t2 - t1, draw: done - t2, ...p.timing});
     });
     showError('');
   } catch (e) {
@@ -800,6 +820,8 @@ function fillViews() {
 
 // Another page (or a script) may edit the graph: follow the server's version.
 async function follow() {
+  // A drag's own edits are the news; the poll waits for the release (it would not act before).
+  if (state.drag) { setTimeout(follow, 400); return; }
   try {
     const v = await getJson('/api/version');
     if (v.version !== state.version && !state.inFlight && !state.drag) {
