@@ -1,6 +1,6 @@
 // prism view: latency from a pointer move to new pixels on screen while a relight light is
 // dragged, in headless Chromium, from the page's own performance marks (viewer/web/app.js).
-//   node bench/view_latency.js [WIDTHxHEIGHT ...] [--transport png|rgba|rgb] [--inflight 1|2] [--driver page|cdp]
+//   node bench/view_latency.js [WIDTHxHEIGHT ...] [--transport rgba|png|rgb] [--inflight 1|2] [--driver page|cdp]
 //                              [--live 1|0] [--settle MS] [--moves 50] [--interval 16 (cdp only)]
 // Prints, per size: the median and 95th percentile latency over the moves, updates per second
 // (frames presented from the drag's first move to its last picture), and the median of each part of a frame: the edit
@@ -12,7 +12,7 @@ const h = require('../tests/browser/harness');
 
 const args = process.argv.slice(2);
 const option = (name, fallback) => { const i = args.indexOf(name); return i < 0 ? fallback : args.splice(i, 2)[1]; };
-const transport = option('--transport', 'png');
+const transport = option('--transport', 'rgba');  // the page's default (viewer/web/app.js)
 const inflight = option('--inflight', '2');  // edits out at a time (viewer/web/app.js)
 const live = option('--live', '1');          // 0: the edits go by HTTP, not the page's WebSockets
 // Milliseconds between zooming out and pressing on the light (0: at once; a person takes longer,

@@ -26,12 +26,14 @@ async function pngPixels(page, file) {
 }
 
 // `live`: the drag's edits go over the page's WebSockets (viewer/live.h), or all by HTTP (?live=0).
-async function dragSaveRun(live) {
+// `transport`: the pictures as the page's default raw rows, or as PNG decoded by the browser.
+async function dragSaveRun(live, transport) {
   const dir = h.tempDir('relight');
   const view = await h.startView([path.join(h.sourceDir, 'graphs/relight.json'), ...sets, '--out-dir', dir]);
   const browser = await h.launch();
   try {
-    const page = await h.openPage(browser, view.url + (live ? '' : '&live=0'));
+    const page = await h.openPage(browser, view.url + (live ? '' : '&live=0') + (transport ? `&transport=${transport}` : ''));
+    assert.strictEqual(await page.evaluate(() => window.prismView.transport), transport || 'rgba');
     if (live) await page.waitForFunction(() => window.prismView.live.sockets.length === 2, {polling: 50});
     await h.clickNode(page, 'relit');
     await h.waitForPicture(page, 'relit');
@@ -110,5 +112,5 @@ async function dragSaveRun(live) {
   }
 }
 
-test('drag the key light, save, prism run: the same picture within 1/255 (edits over the WebSocket)', () => dragSaveRun(true));
-test('drag the key light, save, prism run: the same picture within 1/255 (edits by HTTP)', () => dragSaveRun(false));
+test('drag the key light, save, prism run: the same picture within 1/255 (edits over the WebSocket, raw rows)', () => dragSaveRun(true));
+test('drag the key light, save, prism run: the same picture within 1/255 (edits by HTTP, PNG)', () => dragSaveRun(false, 'png'));

@@ -199,10 +199,11 @@ function displayQuery(nodeName) {
   };
 }
 
-// The transport (docs/view.md has the measurements): PNG by default, decoded by the browser off
-// the page's main thread, so the page keeps drawing at the display's rate while a picture comes
-// in; ?transport=rgba or rgb asks for raw 8-bit rows instead.
-const transport = pageQuery.get('transport') || 'png';
+// The transport (docs/view.md has the measurements): raw 8-bit RGBA rows by default. The server
+// is on this machine, so bytes are cheap and decoding is not: a 768x432 PNG took the page 15 ms
+// to decode, its rows 7 ms to arrive. ?transport=png or rgb asks for those instead.
+const transport = pageQuery.get('transport') || 'rgba';
+state.transport = transport;  // for the tests
 
 // A binary answer by XMLHttpRequest: Chromium hands its body over in one piece, where fetch()'s
 // stream took 1.4-2.8x as long for the same bytes from the same server (docs/view.md).
