@@ -116,6 +116,9 @@ async function measure(size) {
       // picture's latency (which bound updatesPerSecond below the display's rate for any drag).
       steadyPerSecond: presentedFrames > 1 ? (presentedFrames - 1) / ((r.frames[r.frames.length - 1].at - r.frames[0].at) / 1000) : 0,
       presentedFrames,
+      // The display frames from the first picture's to the last's, at the pointer's rate (the
+      // page dispatches one move per frame): how many of them showed a new picture.
+      displayFrames: driver !== 'page' ? NaN : Math.round((r.frames[r.frames.length - 1].frame - r.frames[0].frame) / (moveMs / moves)) + 1,
     };
   } finally {
     await browser.close();
@@ -128,7 +131,8 @@ async function measure(size) {
     const m = await measure(size);
     const p = m.parts;
     console.log(`${m.size} ${m.transport} at zoom ${(100 * m.zoom).toFixed(0)} % (${p.scale === 1 ? 'every pixel' : `proxy at ${(100 * p.scale).toFixed(0)} %`}): ${m.moves} moves, ${m.presentedFrames} frames; pointer-to-pixels median ${m.medianMs.toFixed(1)} ms, ` +
-      `p95 ${m.p95Ms.toFixed(1)} ms; ${m.updatesPerSecond.toFixed(1)} updates/s (${m.steadyPerSecond.toFixed(1)} from the first picture to the last; pointer ${m.movesPerSecond.toFixed(1)} moves/s)`);
+      `p95 ${m.p95Ms.toFixed(1)} ms; ${m.updatesPerSecond.toFixed(1)} updates/s (${m.steadyPerSecond.toFixed(1)} from the first picture to the last, ` +
+      (Number.isNaN(m.displayFrames) ? '' : `a new picture in ${m.presentedFrames} of its ${m.displayFrames} frames; `) + `pointer ${m.movesPerSecond.toFixed(1)} moves/s)`);
     console.log(`  per frame (medians, ms): edit ${p.edit.toFixed(1)} | evaluate ${p.evaluate.toFixed(1)} | display transform ${p.display.toFixed(1)} | ` +
       `encode ${p.encode.toFixed(1)} | transfer ${p.transfer.toFixed(1)} (${(p.bytes / 1e6).toFixed(2)} MB) | decode/put ${p.decode.toFixed(1)} | draw+present ${p.draw.toFixed(1)}`);
   }
