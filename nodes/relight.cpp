@@ -50,6 +50,8 @@ class Relight : public graph::Op {
     if (uniform_.model && (!byId_.empty() || !byName_.empty()))
       ctx.fail("materials", "give either 'material' (one for every pixel) or 'materials' (per id), not both");
     bounce_ = ctx.boolean("bounce");
+    ground_ = ctx.boolean("ground");
+    if (ground_ && !bounce_) ctx.fail("ground", "the ground plane is a source of the bounce: give 'bounce': true with it");
     cameraParam_ = ctx.json("camera");
     if (!cameraParam_.is_object()) ctx.fail("camera", "expected an object ({from, to, up, fov} or {\"blender\": {...}}), got " + describeJson(cameraParam_));
   }
@@ -323,8 +325,19 @@ class Relight : public graph::Op {
       indirect = {scratch.data(), scratch.data() + n, scratch.data() + 2 * n};
     }
     const relight::Planes3 emitted{ro.diffuse[0], ro.diffuse[1], ro.diffuse[2]};
-    ctx.counters["bounce_emitters"] =
-        double(relight::addScreenSpaceBounce(setup.camera, ri, emitted, indirect, ctx.threads));
+    std::optional<relight::GroundPlane> ground;
+    if (ground_) {
+      ground = relight::fitGroundPlane(ri, setup.camera.frame().position);
+      if (!ground)
+        ctx.warn("parameter 'ground': no plane holds a tenth of the visible surface pixels; the bounce gathers from "
+                 "the frame alone");
+      else
+        ctx.counters["ground_pixels"] = double(ground->pixels);
+    }
+    const relight::BounceCounts counts =
+        relight::addScreenSpaceBounce(setup, ri, emitted, indirect, ground ? &*ground : nullptr, ctx.threads);
+    ctx.counters["bounce_emitters"] = double(counts.emitters);
+    if (ground_) ctx.counters["ground_emitters"] = double(counts.groundEmitters);
     for (int c = 0; c < 3; ++c)
       for (float* plane : {ro.lighting[c], ro.beauty[c]})
         if (plane)
@@ -406,7 +419,7 @@ class Relight : public graph::Op {
   int width_ = 0, height_ = 0;  // the data window's
   Box data_, display_;
   bool hasAmbient_ = false;
-  bool bounce_ = false;
+  bool bounce_ = false, ground_ = false;
 };
 
 }  // namespace
@@ -441,7 +454,10 @@ graph::OpSpec relightOp() {
             "{from, to, up, fov}, or {\"blender\": {...}} in Blender's terms (docs/relight.md), when the header has no camera; {}: the header's"},
            {"bounce", graph::ParamType::Boolean, false,
             "add one diffuse bounce of the new lights, gathered from the visible surfaces (screen space; an "
-            "'indirect' layer; docs/relight.md)"}},
+            "'indirect' layer; docs/relight.md)"},
+           {"ground", graph::ParamType::Boolean, false,
+            "with 'bounce': the plane most visible pixels lie on (a floor) continues beyond the frame and behind "
+            "objects as more emitters, lit by the new lights unshadowed (docs/relight.md)"}},
           [] { return std::make_unique<Relight>(); }};
 }
 

@@ -8,6 +8,7 @@
 #include "core/json_reader.h"
 #include "core/shading/fresnel.h"
 #include "nodes/nodes.h"
+#include "nodes/relight/bounce.h"
 #include "renderer/render.h"
 #include "tests/fresnel_reference.h"
 #include "tests/support.h"
@@ -324,6 +325,78 @@ TEST(Relight, ShadowsAreMissedAndScreenSpaceShadowsRecoverPart) {
   EXPECT_GT(errPlain, 1e-3);
   EXPECT_LT(errSss, 0.75 * errPlain) << "screen-space shadows should recover a good part of the shadows";
   EXPECT_GT(counter(ss.result.node("relit"), "screen_space_shadowed"), 0.0);
+}
+
+// Synthetic passes for the ground fit: a floor (y = -1) over the lower rows, a wall (z = -6) over
+// the upper ones, and between them a ball whose normals turn with every pixel.
+struct GroundScene {
+  int w = 64, h = 48;
+  std::vector<float> N[3], P[3], albedo[3];
+  size_t floorPixels = 0;
+  relight::Inputs inputs() {
+    relight::Inputs in;
+    in.width = w;
+    in.height = h;
+    for (int c = 0; c < 3; ++c) {
+      in.N[size_t(c)] = N[c].data();
+      in.P[size_t(c)] = P[c].data();
+      in.albedo[size_t(c)] = albedo[c].data();
+    }
+    return in;
+  }
+  void set(size_t i, glm::vec3 n, glm::vec3 p, glm::vec3 a) {
+    for (int c = 0; c < 3; ++c) {
+      N[c][i] = n[c];
+      P[c][i] = p[c];
+      albedo[c][i] = a[c];
+    }
+  }
+  GroundScene(float floorShare, glm::vec3 floorNormal) {
+    for (int c = 0; c < 3; ++c) N[c].assign(size_t(w * h), 0.0f), P[c].assign(size_t(w * h), 0.0f), albedo[c].assign(size_t(w * h), 0.0f);
+    const int floorRows = int(std::lround(floorShare * float(h)));
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const size_t i = size_t(y * w + x);
+        if (y >= h - floorRows) {
+          // A few pixels of another colour (an edge, a decal): the median albedo ignores them.
+          const glm::vec3 a = x % 17 == 0 ? glm::vec3(0.9f) : glm::vec3(0.3f, 0.4f, 0.5f);
+          set(i, floorNormal, {float(x) * 0.2f - 6.0f, -1.0f, -float(y - (h - floorRows)) * 0.3f - 1.0f}, a);
+          ++floorPixels;
+        } else if (y < h / 4) {
+          set(i, {0, 0, 1}, {float(x) * 0.2f - 6.0f, float(h / 4 - y) * 0.2f, -6.0f}, glm::vec3(0.5f));
+        } else {
+          const float t = float(x) / float(w) * 6.283f, u = float(y) / float(h) * 3.14f;
+          const glm::vec3 n(std::cos(t) * std::sin(u), std::cos(u), std::sin(t) * std::sin(u));
+          set(i, n, glm::vec3(0.0f, 0.5f, -3.0f) + n, glm::vec3(0.7f));
+        }
+      }
+  }
+};
+
+TEST(RelightBounce, TheGroundPlaneIsThePlaneMostPixelsLieOnFacingTheCamera) {
+  const glm::vec3 camera(0.0f, 1.0f, 5.0f);
+  // Normals stored pointing down (a renderer's back-facing convention): the fit turns them up.
+  for (const glm::vec3 stored : {glm::vec3(0, 1, 0), glm::vec3(0, -1, 0)}) {
+    GroundScene scene(0.4f, stored);
+    const auto g = relight::fitGroundPlane(scene.inputs(), camera);
+    ASSERT_TRUE(g.has_value());
+    EXPECT_NEAR(g->normal.y, 1.0f, 1e-5f);
+    EXPECT_NEAR(g->point.y, -1.0f, 1e-5f);
+    EXPECT_EQ(g->pixels, scene.floorPixels);
+    EXPECT_NEAR(g->albedo.r, 0.3f, 1e-6f);
+    EXPECT_NEAR(g->albedo.g, 0.4f, 1e-6f);
+    EXPECT_NEAR(g->albedo.b, 0.5f, 1e-6f);
+  }
+  // A floor of 5 % of the frame loses to the wall (a quarter of it); none under a tenth is taken.
+  GroundScene small(0.05f, {0, 1, 0});
+  const auto wall = relight::fitGroundPlane(small.inputs(), camera);
+  ASSERT_TRUE(wall.has_value());
+  EXPECT_NEAR(wall->normal.z, 1.0f, 1e-5f);
+  GroundScene ball(0.0f, {0, 1, 0});
+  for (int c = 0; c < 3; ++c)
+    for (int y = 0; y < ball.h / 4; ++y)
+      for (int x = 0; x < ball.w; ++x) ball.N[c][size_t(y * ball.w + x)] = ball.P[c][size_t(y * ball.w + x)] = 0.0f;
+  EXPECT_FALSE(relight::fitGroundPlane(ball.inputs(), camera).has_value()) << "a ball has no plane";
 }
 
 TEST(LightMix, EqualsARenderWithTheChangedLights) {

@@ -5,9 +5,13 @@
 #include <tbb/task_arena.h>
 
 #include <glm/geometric.hpp>
+#include <glm/vec2.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <limits>
+#include <vector>
 
 namespace prism::relight {
 
@@ -23,8 +27,131 @@ bool usable(const glm::vec3& v) { return std::isfinite(v.x + v.y + v.z); }
 
 }  // namespace
 
-size_t addScreenSpaceBounce(const Camera& camera, const Inputs& in, const Planes3& radiance, const OutPlanes3& out,
-                            int threads) {
+std::optional<GroundPlane> fitGroundPlane(const Inputs& in, const glm::vec3& cameraPosition) {
+  const size_t n = size_t(in.width) * size_t(in.height);
+  std::vector<size_t> surface;
+  glm::vec3 lo(std::numeric_limits<float>::infinity()), hi(-std::numeric_limits<float>::infinity());
+  for (size_t i = 0; i < n; ++i) {
+    const glm::vec3 P = at(in.P, i), N = at(in.N, i);
+    if (P == glm::vec3(0.0f) || !usable(P) || !usable(N) || glm::dot(N, N) == 0.0f) continue;
+    surface.push_back(i);
+    lo = glm::min(lo, P);
+    hi = glm::max(hi, P);
+  }
+  if (surface.size() < 16) return std::nullopt;
+  const float tolerance = 0.005f * glm::length(hi - lo);
+  const float cosTolerance = 0.9961947f;  // 5 degrees
+  auto onPlane = [&](size_t i, const glm::vec3& point, const glm::vec3& normal) {
+    return glm::dot(glm::normalize(at(in.N, i)), normal) > cosTolerance &&
+           std::fabs(glm::dot(at(in.P, i) - point, normal)) < tolerance;
+  };
+  // Each of up to 256 pixels spread over the frame proposes its own tangent plane; the one that
+  // most of up to 8192 others lie on wins. Deterministic, and enough: a floor is a large share.
+  const size_t proposeStride = std::max<size_t>(1, surface.size() / 256);
+  const size_t countStride = std::max<size_t>(1, surface.size() / 8192);
+  const size_t counted = (surface.size() + countStride - 1) / countStride;
+  size_t bestCount = 0, best = 0;
+  for (size_t c = 0; c < surface.size(); c += proposeStride) {
+    const glm::vec3 point = at(in.P, surface[c]), normal = glm::normalize(at(in.N, surface[c]));
+    size_t count = 0;
+    for (size_t k = 0; k < surface.size(); k += countStride) count += onPlane(surface[k], point, normal);
+    if (count > bestCount) {
+      bestCount = count;
+      best = surface[c];
+    }
+  }
+  if (bestCount * 10 < counted) return std::nullopt;
+  const glm::vec3 seedPoint = at(in.P, best), seedNormal = glm::normalize(at(in.N, best));
+  GroundPlane g;
+  glm::vec3 normalSum(0.0f), pointSum(0.0f);
+  std::array<std::vector<float>, 3> albedo;
+  for (size_t i : surface)
+    if (onPlane(i, seedPoint, seedNormal)) {
+      normalSum += glm::normalize(at(in.N, i));
+      pointSum += at(in.P, i);
+      const glm::vec3 a = at(in.albedo, i);
+      if (usable(a))
+        for (int c = 0; c < 3; ++c) albedo[size_t(c)].push_back(a[c]);
+      ++g.pixels;
+    }
+  g.normal = glm::normalize(normalSum);
+  g.point = pointSum / float(g.pixels);
+  if (glm::dot(cameraPosition - g.point, g.normal) < 0.0f) g.normal = -g.normal;
+  // The median, not the mean: edge pixels' colour passes are coverage-weighted.
+  for (int c = 0; c < 3; ++c) {
+    auto& v = albedo[size_t(c)];
+    if (v.empty()) continue;
+    std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
+    g.albedo[c] = v[v.size() / 2];
+  }
+  g.tolerance = tolerance;
+  return g;
+}
+
+namespace {
+
+// The ground's patches that the frame does not show, lit by the setup's lights.
+void addGroundEmitters(const Setup& setup, const Inputs& in, const GroundPlane& ground, std::vector<Emitter>& emitters) {
+  constexpr int kGrid = 128;
+  constexpr float kExpand = 3.0f;
+  const glm::vec3 n = ground.normal;
+  const glm::vec3 u = glm::normalize(glm::cross(n, std::fabs(n.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0)));
+  const glm::vec3 v = glm::cross(n, u);
+  // What stands on the plane, seen from above it: the patches go where light bounces between the
+  // floor and the objects, not over the whole floor to the horizon.
+  const size_t count = size_t(in.width) * size_t(in.height);
+  glm::vec2 lo(std::numeric_limits<float>::infinity()), hi(-std::numeric_limits<float>::infinity());
+  for (size_t i = 0; i < count; ++i) {
+    const glm::vec3 P = at(in.P, i);
+    if (P == glm::vec3(0.0f) || !usable(P)) continue;
+    const glm::vec3 d = P - ground.point;
+    if (std::fabs(glm::dot(d, n)) < ground.tolerance) continue;
+    const glm::vec2 q(glm::dot(d, u), glm::dot(d, v));
+    lo = glm::min(lo, q);
+    hi = glm::max(hi, q);
+  }
+  if (!(lo.x <= hi.x)) return;
+  const glm::vec2 centre = 0.5f * (lo + hi), half = 0.5f * kExpand * (hi - lo);
+  const glm::vec2 cell = 2.0f * half / float(kGrid);
+  const float area = cell.x * cell.y;
+  if (!(area > 0.0f)) return;
+  const CameraFrame f = setup.camera.frame();
+  const float pixelAngle = 2.0f * setup.camera.tanHalfFov() / float(setup.camera.height);
+  for (int j = 0; j < kGrid; ++j)
+    for (int k = 0; k < kGrid; ++k) {
+      const glm::vec2 q = centre - half + glm::vec2((float(k) + 0.5f) * cell.x, (float(j) + 0.5f) * cell.y);
+      const glm::vec3 Q = ground.point + q.x * u + q.y * v;
+      // Shown in the frame (the nearest surface at its pixel is the plane itself): the screen's
+      // own emitters have it already.
+      const glm::vec3 s = f.project(Q);
+      const float px = s.x - float(in.x0), py = s.y - float(in.y0);
+      if (s.z > setup.camera.near && px >= 0.0f && py >= 0.0f && px < float(in.width) && py < float(in.height)) {
+        const size_t i = size_t(int(py)) * size_t(in.width) + size_t(int(px));
+        const glm::vec3 P = at(in.P, i);
+        const bool surfaceThere = P != glm::vec3(0.0f) && usable(P);
+        const float depth = !surfaceThere ? std::numeric_limits<float>::infinity()
+                            : in.depth    ? in.depth[i]
+                                          : glm::dot(P - f.position, f.forward);
+        if (!(depth < s.z - (0.01f * s.z + 2.0f * s.z * pixelAngle))) continue;
+      }
+      glm::vec3 E(0.0f);
+      for (const auto& l : setup.lights) {
+        shading::LightSample sample;
+        float distance = 0.0f;
+        if (l.light.type != LightType::Ambient && l.light.illuminate(Q, sample, distance))
+          E += sample.Cl * std::max(0.0f, glm::dot(n, sample.L));
+      }
+      const glm::vec3 L = ground.albedo * E;
+      if (L == glm::vec3(0.0f) || !usable(L)) continue;
+      emitters.push_back({Q, n, L, area});
+    }
+}
+
+}  // namespace
+
+BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Planes3& radiance, const OutPlanes3& out,
+                                  const GroundPlane* ground, int threads) {
+  const Camera& camera = setup.camera;
   constexpr float kPi = 3.14159265358979f;
   constexpr size_t kEmitters = 4096;
   const CameraFrame f = camera.frame();
@@ -52,7 +179,11 @@ size_t addScreenSpaceBounce(const Camera& camera, const Inputs& in, const Planes
       const float area = pixel * pixel * cosAxis * cosAxis * cosAxis * d * d / cosView * float(stride * stride);
       emitters.push_back({P, n, L, area});
     }
-  if (emitters.empty()) return 0;
+  BounceCounts counts;
+  counts.emitters = emitters.size();
+  if (ground) addGroundEmitters(setup, in, *ground, emitters);
+  counts.groundEmitters = emitters.size() - counts.emitters;
+  if (emitters.empty()) return counts;
   auto body = [&](const tbb::blocked_range<size_t>& rows) {
     for (size_t y = rows.begin(); y < rows.end(); ++y)
       for (size_t x = 0; x < w; ++x) {
@@ -79,7 +210,7 @@ size_t addScreenSpaceBounce(const Camera& camera, const Inputs& in, const Planes
   };
   tbb::task_arena arena(threads > 0 ? threads : tbb::this_task_arena::max_concurrency());
   arena.execute([&] { tbb::parallel_for(tbb::blocked_range<size_t>(0, h, 2), body); });
-  return emitters.size();
+  return counts;
 }
 
 }  // namespace prism::relight
