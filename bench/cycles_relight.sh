@@ -33,13 +33,13 @@ variant() {  # label, graph, then --set arguments
   local error
   error=$(rmse "$set_dir/relit_move.exr" ViewLayer.Combined "$work/cycles_relight.exr" beauty)
   awk -v l="$label" -v e="$error" -v n="$nothing" -v t="$median" \
-    'BEGIN {printf "| %-44s | %8.4f | %6.3f | %8.1f ms |\n", l, e, e / n, 1000 * t}'
+    'BEGIN {printf "| %-52s | %8.4f | %6.3f | %8.1f ms |\n", l, e, e / n, 1000 * t}'
 }
 
 echo "machine: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg), prism $(git rev-parse --short HEAD 2>/dev/null || echo '?')"
 echo "| method | RMSE | × nothing | time |"
 echo "|---|---|---|---|"
-awk -v n="$nothing" 'BEGIN {printf "| %-44s | %8.4f | %6.3f | %11s |\n", "do nothing (passes Combined)", n, 1, "0"}'
+awk -v n="$nothing" 'BEGIN {printf "| %-52s | %8.4f | %6.3f | %11s |\n", "do nothing (passes Combined)", n, 1, "0"}'
 # Without light groups: the old key's light is what relight predicts of it, not Combined_key.
 python3 - "$work" <<'PY'
 import json, sys
@@ -53,10 +53,12 @@ g["nodes"]["relit"]["old_group"] = "old.lighting"
 json.dump(g, open("graphs/.bench_no_groups.json", "w"))
 PY
 trap 'rm -rf "$work" graphs/.bench_no_groups.json' EXIT
-variant "recipe: light group, Principled, SSS, bounce" graphs/cycles_relight.json
-variant "no screen-space bounce" graphs/cycles_relight.json --set relit.bounce=false
-variant "no light group: old key predicted, bounce" graphs/.bench_no_groups.json
-variant "no light group, no bounce" graphs/.bench_no_groups.json --set relit.bounce=false --set old.bounce=false
+variant "recipe: light group, Principled, SSS, bounce, ground" graphs/cycles_relight.json
+variant "no ground plane" graphs/cycles_relight.json --set relit.ground=false
+variant "no screen-space bounce" graphs/cycles_relight.json --set relit.bounce=false --set relit.ground=false
+variant "no light group: old key predicted, bounce, ground" graphs/.bench_no_groups.json
+variant "no light group, no bounce" graphs/.bench_no_groups.json --set relit.bounce=false --set old.bounce=false \
+  --set relit.ground=false --set old.ground=false
 if command -v blender >/dev/null; then
   # make_set.py renders passes, relit_mix, relit_move and dof in that order; Blender prints each
   # render's own time on its "Finished" line. Its 64-spp relit_move is the truth itself (same seed).
@@ -66,7 +68,7 @@ if command -v blender >/dev/null; then
       awk -F: '{print $1 * 60 + $2}')
     error=$(rmse "$set_dir/relit_move.exr" ViewLayer.Combined "$work/cycles$spp/relit_move.exr" ViewLayer.Combined)
     awk -v l="Cycles re-render, $spp spp (Blender $(blender --version | head -1 | cut -d' ' -f2))" -v e="$error" \
-      -v n="$nothing" -v t="$seconds" 'BEGIN {printf "| %-44s | %8.4f | %6.3f | %8.1f ms |\n", l, e, e / n, 1000 * t}'
+      -v n="$nothing" -v t="$seconds" 'BEGIN {printf "| %-52s | %8.4f | %6.3f | %8.1f ms |\n", l, e, e / n, 1000 * t}'
   done
 else
   echo "| Cycles re-render | (blender not installed: row skipped) | | |"

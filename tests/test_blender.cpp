@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 
 namespace fs = std::filesystem;
 using namespace prism;
@@ -407,15 +408,15 @@ double materialRmse(const Image& a, const std::string& layerA, const Image& b, c
 
 // graphs/cycles_relight.json: the key light group removed and the moved key added from Normal,
 // Position, Depth and DiffCol, Principled materials by Cryptomatte, against Cycles' render of the
-// moved key (relit_move.exr). Issue 11 asks 0.08 of the do-nothing error; this reaches 0.106
-// (0.160 without the screen-space bounce). What is left is light a pass cannot show: shadows of
-// surfaces the camera does not see, the bounce off surfaces outside the frame, and the copper's
-// reflections of the lit floor (docs/relight.md).
+// moved key (relit_move.exr). Issue 11 asks 0.08 of the do-nothing error; this reaches 0.088
+// (0.106 without the ground plane, 0.160 without the bounce). What is left is light a pass cannot
+// show: shadows of surfaces the camera does not see, the ring's light onto itself, the copper's
+// reflections of the lit floor, and the truth's own noise (docs/relight.md).
 TEST(BlenderLights, CyclesRelightRecipeApproachesCyclesMovedLight) {
   const Image relit = runRecipe("cycles_relight"), truth = cyclesSet("relit_move.exr"), passes = cyclesSet("passes.exr");
   const double nothing = rgbRmse(passes, "ViewLayer.Combined", truth, "ViewLayer.Combined", false);
   const double error = rgbRmse(relit, "", truth, "ViewLayer.Combined", false);
-  EXPECT_LT(error / nothing, 0.11) << error << " against " << nothing << " for doing nothing";
+  EXPECT_LT(error / nothing, 0.09) << error << " against " << nothing << " for doing nothing";
   // Every material is relit closer than doing nothing leaves it.
   const char* names[] = {"", "concrete", "red_plastic", "copper", "blue_gloss", "chalk"};
   for (int m = 1; m <= 5; ++m) {
@@ -424,15 +425,14 @@ TEST(BlenderLights, CyclesRelightRecipeApproachesCyclesMovedLight) {
     EXPECT_LT(after, 0.25 * before) << names[m] << ": " << after << " against " << before;
     std::printf("%-12s %.4f of do-nothing %.4f (%.3f)\n", names[m], after, before, after / before);
   }
-  // Against the same frame at 1024 spp (make_set.py, same seed; docs/relight.md): the truth's own
-  // noise is a smaller part of the relight's error than of the defocus's, and the issue's 0.08 is
-  // not reached either way.
+  // Against the same frame at 1024 spp (make_set.py, same seed; docs/relight.md), without most of
+  // the truth's own noise, the recipe comes under the issue's 0.08 (0.078).
   const Image clean = cyclesSet("relit_move_1024spp.exr");
   const double cleanNothing = rgbRmse(passes, "ViewLayer.Combined", clean, "ViewLayer.Combined", false);
   const double cleanError = rgbRmse(relit, "", clean, "ViewLayer.Combined", false);
   std::printf("[ figure ] cycles_relight against 1024 spp: %.4f of do-nothing (%.5f against %.5f)\n",
               cleanError / cleanNothing, cleanError, cleanNothing);
-  EXPECT_LT(cleanError / cleanNothing, 0.105);
+  EXPECT_LT(cleanError / cleanNothing, 0.08);
   for (int m = 1; m <= 5; ++m)
     std::printf("%-12s against 1024 spp: %.4f of do-nothing %.4f (%.3f)\n", names[m],
                 materialRmse(relit, "", clean, "ViewLayer.Combined", float(m)),
@@ -448,12 +448,67 @@ TEST(BlenderLights, ScreenSpaceBounceBringsTheRelightCloser) {
   json graph = json::parse(std::ifstream(sourcePath("graphs/cycles_relight.json")));
   graph["nodes"]["passes"]["file"] = sourcePath("tests/data/cycles-set/passes.exr");
   graph["nodes"]["relit"]["bounce"] = false;
+  graph["nodes"]["relit"]["ground"] = false;
   writeText(dir + "/graph.json", graph.dump());
   ASSERT_EQ(runPrism("run " + dir + "/graph.json --out-dir " + dir + " -q").status, 0);
   const Image truth = cyclesSet("relit_move.exr");
   const double without = rgbRmse(readExr(dir + "/cycles_relight.exr"), "", truth, "ViewLayer.Combined", false);
   const double with = rgbRmse(runRecipe("cycles_relight"), "", truth, "ViewLayer.Combined", false);
   EXPECT_LT(with, 0.75 * without) << with << " with the bounce, " << without << " without";
+}
+
+// The floor beyond the frame's lower edge and behind the ring is lit by the moved key, and the
+// ring and the crate take much of their bounce from it: the ground plane, fitted to the floor's
+// visible pixels, stands in for it. The plane found is the floor (z = 0, normal up, concrete's
+// albedo), and the recipe's error falls by a sixth with it; most of that is the ring's.
+TEST(BlenderLights, GroundPlaneStandsInForTheFloorTheFrameDoesNotShow) {
+  const std::string dir = scratchDir();
+  json graph = json::parse(std::ifstream(sourcePath("graphs/cycles_relight.json")));
+  graph["nodes"]["passes"]["file"] = sourcePath("tests/data/cycles-set/passes.exr");
+  graph["nodes"]["exr"]["file"] = "with.exr";
+  writeText(dir + "/with.json", graph.dump());
+  graph["nodes"]["relit"]["ground"] = false;
+  graph["nodes"]["exr"]["file"] = "without.exr";
+  writeText(dir + "/without.json", graph.dump());
+  ASSERT_EQ(runPrism("run " + dir + "/without.json --out-dir " + dir + " -q").status, 0);
+  const auto stats = runPrism("run " + dir + "/with.json --out-dir " + dir + " -q --stats");
+  ASSERT_EQ(stats.status, 0) << stats.output;
+  const Image truth = cyclesSet("relit_move.exr");
+  const Image without = readExr(dir + "/without.exr"), with = readExr(dir + "/with.exr");
+  const double errorWithout = rgbRmse(without, "", truth, "ViewLayer.Combined", false);
+  const double errorWith = rgbRmse(with, "", truth, "ViewLayer.Combined", false);
+  EXPECT_LT(errorWith, 0.88 * errorWithout) << errorWith << " with the ground plane, " << errorWithout << " without";
+  const double chalkWithout = materialRmse(without, "", truth, "ViewLayer.Combined", 5.0f);
+  const double chalkWith = materialRmse(with, "", truth, "ViewLayer.Combined", 5.0f);
+  EXPECT_LT(chalkWith, 0.75 * chalkWithout) << "the chalk ring lies on the floor: " << chalkWith << " against " << chalkWithout;
+  // The floor gets nothing from its own plane (cos = 0 at the receiver).
+  EXPECT_NEAR(materialRmse(with, "", truth, "ViewLayer.Combined", 1.0f),
+              materialRmse(without, "", truth, "ViewLayer.Combined", 1.0f), 1e-5);
+  // The plane found holds the floor's pixels (IndexMA 1), and nothing else of size.
+  const auto counterOf = [&](const std::string& name) {
+    std::smatch m;
+    return std::regex_search(stats.output, m, std::regex("(^|[^a-z_])" + name + "=([0-9.e+]+)")) ? std::stod(m[2]) : -1.0;
+  };
+  const Image passes = cyclesSet("passes.exr");
+  size_t floor = 0;
+  for (float id : *passes.channel("ViewLayer.IndexMA.X").data) floor += std::lround(id) == 1;
+  EXPECT_NEAR(counterOf("ground_pixels"), double(floor), 0.05 * double(floor));
+  EXPECT_GT(counterOf("ground_emitters"), 100.0);
+}
+
+// The ground plane is a source of the bounce: asked for without one, the graph stops by name.
+TEST(BlenderLights, GroundWithoutTheBounceIsRefusedByName) {
+  const std::string dir = scratchDir();
+  json graph = json::parse(std::ifstream(sourcePath("graphs/cycles_relight.json")));
+  graph["nodes"]["passes"]["file"] = sourcePath("tests/data/cycles-set/passes.exr");
+  graph["nodes"]["relit"]["bounce"] = false;
+  writeText(dir + "/graph.json", graph.dump());
+  const auto r = runPrism("run " + dir + "/graph.json --out-dir " + dir + "/out");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("node 'relit'"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("parameter 'ground'"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("'bounce': true"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/out/cycles_relight.exr"));
 }
 
 // prism diff compares one layer of A with another of B, on chosen channels: how the docs' and the
