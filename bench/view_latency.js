@@ -59,6 +59,8 @@ async function measure(size) {
     // Puppeteer keeps DevTools' Network domain on, and Chromium then sends it a base64 copy of
     // every WebSocket message: over a 300-move drag at 640x480 that cost the browser and this
     // process 1.5 s of CPU that a person's browser does not spend. Off for the drag.
+    // (puppeteer's own session: a second CDP session's Network.disable leaves the first's on).
+    if (typeof page._client !== 'function') throw new Error('puppeteer-core changed: no page._client() to turn the Network domain off');
     await page._client().send('Network.disable');
     await page.evaluate(() => {
       window.prismView.updates = [];
