@@ -426,7 +426,7 @@ TEST(BlenderLights, CyclesRelightRecipeApproachesCyclesMovedLight) {
     std::printf("%-12s %.4f of do-nothing %.4f (%.3f)\n", names[m], after, before, after / before);
   }
   // Against the same frame at 1024 spp (make_set.py, same seed; docs/relight.md), without most of
-  // the truth's own noise, the recipe comes under the 0.08 (0.078).
+  // the truth's own noise, the recipe comes under the 0.08 (0.0786).
   const Image clean = cyclesSet("relit_move_1024spp.exr");
   const double cleanNothing = rgbRmse(passes, "ViewLayer.Combined", clean, "ViewLayer.Combined", false);
   const double cleanError = rgbRmse(relit, "", clean, "ViewLayer.Combined", false);

@@ -111,7 +111,8 @@ void addGroundEmitters(const Setup& setup, const Inputs& in, const GroundPlane& 
     hi = glm::max(hi, q);
   }
   if (!(lo.x <= hi.x)) return;
-  const glm::vec2 centre = 0.5f * (lo + hi), half = 0.5f * kExpand * (hi - lo);
+  // A square of the larger side: a row of posts or one thin pole still has floor all round.
+  const glm::vec2 centre = 0.5f * (lo + hi), half(0.5f * kExpand * std::max(hi.x - lo.x, hi.y - lo.y));
   const glm::vec2 cell = 2.0f * half / float(kGrid);
   const float area = cell.x * cell.y;
   if (!(area > 0.0f)) return;

@@ -33,10 +33,11 @@ struct BounceCounts {
 // diffuse pass: each pixel's outgoing radiance, coverage-weighted) sends to each pixel's surface
 // and that surface reflects diffusely: albedo / pi * sum over emitters of
 // L cos(receiver) cos(emitter) area / max(r^2, area). Emitters are taken on a grid of at most
-// about 4096 pixels, each standing for its cell. With `ground`, patches of that plane on a 128 x
-// 128 grid over three times the extent of what stands on it are emitters too, where the frame does
-// not show them (outside it or behind a nearer surface): each lit by the setup's lights as a
-// Lambert surface of the plane's albedo, unshadowed, since nothing on screen says what shadows it.
+// about 4096 pixels, each standing for its cell. With `ground`, patches of that plane on a
+// 128 x 128 grid over a square three times the extent of what stands on it are emitters too, where
+// the frame does not show them (outside it or behind a nearer surface): each lit by the setup's
+// lights as a Lambert surface of the plane's albedo, unshadowed, since nothing on screen says what
+// shadows it.
 BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Planes3& radiance, const OutPlanes3& out,
                                   const GroundPlane* ground, int threads);
 
