@@ -24,6 +24,11 @@ struct Emitter {
 
 glm::vec3 at(const Planes3& p, size_t i) { return {p[0][i], p[1][i], p[2][i]}; }
 bool usable(const glm::vec3& v) { return std::isfinite(v.x + v.y + v.z); }
+// A pixel with a surface: a position and a normal, both finite (P = 0 is the background's).
+bool isSurface(const Inputs& in, size_t i) {
+  const glm::vec3 P = at(in.P, i), N = at(in.N, i);
+  return P != glm::vec3(0.0f) && usable(P) && usable(N) && glm::dot(N, N) != 0.0f;
+}
 
 }  // namespace
 
@@ -32,8 +37,8 @@ std::optional<GroundPlane> fitGroundPlane(const Inputs& in, const glm::vec3& cam
   std::vector<size_t> surface;
   glm::vec3 lo(std::numeric_limits<float>::infinity()), hi(-std::numeric_limits<float>::infinity());
   for (size_t i = 0; i < n; ++i) {
-    const glm::vec3 P = at(in.P, i), N = at(in.N, i);
-    if (P == glm::vec3(0.0f) || !usable(P) || !usable(N) || glm::dot(N, N) == 0.0f) continue;
+    if (!isSurface(in, i)) continue;
+    const glm::vec3 P = at(in.P, i);
     surface.push_back(i);
     lo = glm::min(lo, P);
     hi = glm::max(hi, P);
@@ -167,8 +172,7 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Pl
     for (size_t x = stride / 2; x < w; x += stride) {
       const size_t i = y * w + x;
       const glm::vec3 P = at(in.P, i), N = at(in.N, i), L = at(radiance, i);
-      if (P == glm::vec3(0.0f) || !usable(P) || !usable(N) || !usable(L) || glm::dot(N, N) == 0.0f) continue;
-      if (L == glm::vec3(0.0f)) continue;
+      if (!isSurface(in, i) || !usable(L) || L == glm::vec3(0.0f)) continue;
       const glm::vec3 toEye = f.position - P;
       const float d = glm::length(toEye);
       if (!(d > 0.0f)) continue;
@@ -190,8 +194,7 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Pl
       for (size_t x = 0; x < w; ++x) {
         const size_t i = y * w + x;
         const glm::vec3 P = at(in.P, i), N = at(in.N, i), albedo = at(in.albedo, i);
-        if (P == glm::vec3(0.0f) || !usable(P) || !usable(N) || !usable(albedo) || glm::dot(N, N) == 0.0f) continue;
-        if (albedo == glm::vec3(0.0f)) continue;
+        if (!isSurface(in, i) || !usable(albedo) || albedo == glm::vec3(0.0f)) continue;
         const glm::vec3 n = glm::normalize(N);
         glm::vec3 E(0.0f);
         for (const Emitter& e : emitters) {
