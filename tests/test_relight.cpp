@@ -399,6 +399,96 @@ TEST(RelightBounce, TheGroundPlaneIsThePlaneMostPixelsLieOnFacingTheCamera) {
   EXPECT_FALSE(relight::fitGroundPlane(ball.inputs(), camera).has_value()) << "a ball has no plane";
 }
 
+// A floor the frame does not show sends, through the ground plane, what it sends when shown: a
+// ball on a floor under a low distant light (its cosine on the floor 0.52, so a patch lit without
+// it would send twice too much), its bounce gathered from the whole frame, then from the frame
+// without the rows below the ball. The floor runs to the horizon, as a real one does. Passes
+// traced here: unshadowed Lambert light, albedo 0.5.
+TEST(RelightBounce, TheGroundPlaneSendsWhatTheFloorItStandsForSendsWhenShown) {
+  relight::Setup setup;
+  setup.camera.position = {0.0f, 2.0f, 5.0f};
+  setup.camera.target = {0.0f, 0.6f, 0.0f};
+  setup.camera.fovY = 50.0f;
+  setup.camera.width = 96;
+  setup.camera.height = 72;
+  Light sun;
+  sun.type = LightType::Distant;
+  sun.from = {2.0f, 1.5f, 1.5f};  // 31 degrees above the floor: its cosine there is 0.52
+  sun.to = {0.0f, 0.0f, 0.0f};
+  setup.lights.push_back({sun, {}});
+  const CameraFrame f = setup.camera.frame();
+  const size_t w = 96, h = 72, n = w * h;
+  std::vector<float> N[3], P[3], albedo[3], radiance[3];
+  for (int c = 0; c < 3; ++c) N[c].assign(n, 0.0f), P[c].assign(n, 0.0f), albedo[c].assign(n, 0.0f), radiance[c].assign(n, 0.0f);
+  std::vector<bool> ball(n, false);
+  const glm::vec3 centre(0.0f, 1.0f, 0.0f);
+  for (size_t y = 0; y < h; ++y)
+    for (size_t x = 0; x < w; ++x) {
+      const Ray r = f.ray(float(x) + 0.5f, float(y) + 0.5f);
+      // The ball (radius 1 on the floor), else the floor y = 0, else nothing.
+      const glm::vec3 oc = r.origin - centre;
+      const float b = glm::dot(oc, r.direction), disc = b * b - (glm::dot(oc, oc) - 1.0f);
+      glm::vec3 hit, normal;
+      const size_t i = y * w + x;
+      if (disc > 0.0f && -b - std::sqrt(disc) > 0.0f) {
+        hit = r.origin + (-b - std::sqrt(disc)) * r.direction;
+        normal = glm::normalize(hit - centre);
+        ball[i] = true;
+      } else if (r.direction.y < 0.0f) {
+        hit = r.origin - r.origin.y / r.direction.y * r.direction;
+        normal = {0.0f, 1.0f, 0.0f};
+      } else {
+        continue;
+      }
+      shading::LightSample sample;
+      float distance = 0.0f;
+      ASSERT_TRUE(sun.illuminate(hit, sample, distance));
+      const glm::vec3 L = 0.5f * sample.Cl * std::max(0.0f, glm::dot(normal, sample.L));
+      for (int c = 0; c < 3; ++c) {
+        N[c][i] = normal[c];
+        P[c][i] = hit[c];
+        albedo[c][i] = 0.5f;
+        radiance[c][i] = L[c];
+      }
+    }
+  auto inputs = [&](int rows) {
+    relight::Inputs in;
+    in.width = int(w);
+    in.height = rows;
+    for (int c = 0; c < 3; ++c) in.N[size_t(c)] = N[c].data(), in.P[size_t(c)] = P[c].data(), in.albedo[size_t(c)] = albedo[c].data();
+    return in;
+  };
+  // The ball's lowest pixel row: the crop keeps it and loses the floor below it.
+  size_t lowest = 0;
+  for (size_t i = 0; i < n; ++i)
+    if (ball[i]) lowest = std::max(lowest, i / w);
+  ASSERT_LT(lowest + 8, h) << "the frame must show floor in front of the ball";
+  const int kept = int(lowest) + 1;
+  auto ballBounce = [&](const relight::Inputs& in, const relight::GroundPlane* ground) {
+    std::vector<float> out(3 * n, 0.0f);
+    relight::addScreenSpaceBounce(setup, in, {radiance[0].data(), radiance[1].data(), radiance[2].data()},
+                                  {out.data(), out.data() + n, out.data() + 2 * n}, ground, 1);
+    double sum = 0.0;
+    for (size_t i = 0; i < size_t(kept) * w; ++i)
+      if (ball[i]) sum += out[i];
+    return sum;
+  };
+  // Both with the plane, so the floor hidden behind and under the ball is an emitter in both: what
+  // differs is only whether the floor in front of the ball comes from the screen or from the plane.
+  const relight::Inputs whole = inputs(int(h)), cropped = inputs(kept);
+  const auto plane = relight::fitGroundPlane(whole, setup.camera.position);
+  const auto croppedPlane = relight::fitGroundPlane(cropped, setup.camera.position);
+  ASSERT_TRUE(plane.has_value() && croppedPlane.has_value());
+  EXPECT_NEAR(croppedPlane->normal.y, 1.0f, 1e-5f);
+  EXPECT_NEAR(croppedPlane->point.y, 0.0f, 1e-4f);
+  const double shown = ballBounce(whole, &*plane);
+  const double standIn = ballBounce(cropped, &*croppedPlane), lost = ballBounce(cropped, nullptr);
+  std::printf("[ figure ] ball's bounce, the floor in front of it out of the frame, against it shown: %.3f with the "
+              "ground plane, %.3f without\n", standIn / shown, lost / shown);
+  EXPECT_LT(lost, 0.5 * shown) << "the floor in front of the ball must matter for this test to mean anything";
+  EXPECT_NEAR(standIn / shown, 1.0, 0.1);
+}
+
 TEST(LightMix, EqualsARenderWithTheChangedLights) {
   const std::string dir = scratchDir();
   const json scene = lecture();

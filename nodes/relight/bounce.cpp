@@ -29,26 +29,25 @@ bool isSurface(const Inputs& in, size_t i) {
   const glm::vec3 P = at(in.P, i), N = at(in.N, i);
   return P != glm::vec3(0.0f) && usable(P) && usable(N) && glm::dot(N, N) != 0.0f;
 }
+// Whether P lies on the plane (point, unit normal) as a pass can say: within 1 % of its distance
+// from the camera, so the tolerance grows with the depth's own error and not with how far the
+// floor runs (to the horizon, a tolerance of the scene's extent took in every object on it).
+bool onGround(const glm::vec3& P, const glm::vec3& point, const glm::vec3& normal, const glm::vec3& eye) {
+  return std::fabs(glm::dot(P - point, normal)) < 0.01f * glm::length(P - eye);
+}
 
 }  // namespace
 
 std::optional<GroundPlane> fitGroundPlane(const Inputs& in, const glm::vec3& cameraPosition) {
   const size_t n = size_t(in.width) * size_t(in.height);
   std::vector<size_t> surface;
-  glm::vec3 lo(std::numeric_limits<float>::infinity()), hi(-std::numeric_limits<float>::infinity());
-  for (size_t i = 0; i < n; ++i) {
-    if (!isSurface(in, i)) continue;
-    const glm::vec3 P = at(in.P, i);
-    surface.push_back(i);
-    lo = glm::min(lo, P);
-    hi = glm::max(hi, P);
-  }
+  for (size_t i = 0; i < n; ++i)
+    if (isSurface(in, i)) surface.push_back(i);
   if (surface.size() < 16) return std::nullopt;
-  const float tolerance = 0.005f * glm::length(hi - lo);
   const float cosTolerance = 0.9961947f;  // 5 degrees
   auto onPlane = [&](size_t i, const glm::vec3& point, const glm::vec3& normal) {
     return glm::dot(glm::normalize(at(in.N, i)), normal) > cosTolerance &&
-           std::fabs(glm::dot(at(in.P, i) - point, normal)) < tolerance;
+           onGround(at(in.P, i), point, normal, cameraPosition);
   };
   // Each of up to 256 pixels spread over the frame proposes its own tangent plane; the one that
   // most of up to 8192 others lie on wins. Deterministic, and enough: a floor is a large share.
@@ -89,7 +88,6 @@ std::optional<GroundPlane> fitGroundPlane(const Inputs& in, const glm::vec3& cam
     std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
     g.albedo[c] = v[v.size() / 2];
   }
-  g.tolerance = tolerance;
   return g;
 }
 
@@ -102,6 +100,8 @@ void addGroundEmitters(const Setup& setup, const Inputs& in, const GroundPlane& 
   const glm::vec3 n = ground.normal;
   const glm::vec3 u = glm::normalize(glm::cross(n, std::fabs(n.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0)));
   const glm::vec3 v = glm::cross(n, u);
+  const CameraFrame f = setup.camera.frame();
+  const glm::vec3 eye = f.position;
   // What stands on the plane, seen from above it: the patches go where light bounces between the
   // floor and the objects, not over the whole floor to the horizon.
   const size_t count = size_t(in.width) * size_t(in.height);
@@ -109,8 +109,8 @@ void addGroundEmitters(const Setup& setup, const Inputs& in, const GroundPlane& 
   for (size_t i = 0; i < count; ++i) {
     const glm::vec3 P = at(in.P, i);
     if (P == glm::vec3(0.0f) || !usable(P)) continue;
+    if (onGround(P, ground.point, n, eye)) continue;
     const glm::vec3 d = P - ground.point;
-    if (std::fabs(glm::dot(d, n)) < ground.tolerance) continue;
     const glm::vec2 q(glm::dot(d, u), glm::dot(d, v));
     lo = glm::min(lo, q);
     hi = glm::max(hi, q);
@@ -121,7 +121,6 @@ void addGroundEmitters(const Setup& setup, const Inputs& in, const GroundPlane& 
   const glm::vec2 cell = 2.0f * half / float(kGrid);
   const float area = cell.x * cell.y;
   if (!(area > 0.0f)) return;
-  const CameraFrame f = setup.camera.frame();
   const float pixelAngle = 2.0f * setup.camera.tanHalfFov() / float(setup.camera.height);
   for (int j = 0; j < kGrid; ++j)
     for (int k = 0; k < kGrid; ++k) {

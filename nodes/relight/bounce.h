@@ -17,11 +17,10 @@ struct GroundPlane {
   glm::vec3 point{0.0f}, normal{0.0f};  // normal toward the camera's side
   glm::vec3 albedo{0.0f};               // the median albedo of the pixels on it
   size_t pixels = 0;                    // visible pixels on the plane
-  float tolerance = 0.0f;               // how far off the plane a pixel still lies on it
 };
 
-// The plane most surface pixels lie on (normals within 5 degrees, offsets within 0.5 % of the
-// P pass's extent), if at least a tenth of them do; else nothing.
+// The plane most surface pixels lie on (normals within 5 degrees, offsets within 1 % of each
+// pixel's distance from the camera), if at least a tenth of them do; else nothing.
 std::optional<GroundPlane> fitGroundPlane(const Inputs& in, const glm::vec3& cameraPosition);
 
 struct BounceCounts {
