@@ -37,8 +37,14 @@
 #include <memory>
 #include <set>
 #include <sstream>
+#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+
+extern char** environ;
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -65,15 +71,88 @@ struct Command {
   std::string output;
 };
 
-// Runs a shell command, stdout and stderr together.
-Command runCommand(const std::string& command) {
-  FILE* pipe = popen((command + " 2>&1").c_str(), "r");
-  if (!pipe) throw Error("cannot run " + command);
+// Runs a program with an argument vector, stdout and stderr together. No shell sees the fields:
+// a partition, a job id or a folder from job.json is one argument, whatever it holds.
+Command runCommand(const std::vector<std::string>& argv) {
+  int fds[2];
+  if (pipe(fds) != 0) throw Error("cannot run " + argv.front() + ": no pipe");
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_adddup2(&actions, fds[1], STDOUT_FILENO);
+  posix_spawn_file_actions_adddup2(&actions, fds[1], STDERR_FILENO);
+  posix_spawn_file_actions_addclose(&actions, fds[0]);
+  posix_spawn_file_actions_addclose(&actions, fds[1]);
+  std::vector<char*> args;
+  for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  pid_t pid = 0;
+  const int spawned = posix_spawnp(&pid, args[0], &actions, nullptr, args.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  ::close(fds[1]);
   std::string out;
-  std::array<char, 4096> buf;
-  for (size_t n; (n = fread(buf.data(), 1, buf.size(), pipe)) > 0;) out.append(buf.data(), n);
-  const int status = pclose(pipe);
+  if (spawned == 0) {
+    std::array<char, 4096> buf;
+    for (ssize_t n; (n = ::read(fds[0], buf.data(), buf.size())) != 0;) {
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0) break;
+      out.append(buf.data(), size_t(n));
+    }
+  }
+  ::close(fds[0]);
+  if (spawned != 0) throw Error("cannot run " + argv.front() + ": " + std::strerror(spawned) + " (is Slurm installed?)");
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+// The argument vector as a person would type it, for --dry-run.
+std::string commandLine(const std::vector<std::string>& argv) {
+  std::string line;
+  for (const auto& a : argv) {
+    const bool plain = !a.empty() && std::all_of(a.begin(), a.end(), [](char c) {
+      return std::isalnum(static_cast<unsigned char>(c)) || (c && std::strchr("-_=/.,:%<>", c));
+    });
+    line += (line.empty() ? "" : " ") + (plain ? a : shellQuoted(a));
+  }
+  return line;
+}
+
+// A field that reaches a batch script or Slurm's command line holds no control character: a
+// newline in a directive ends it, and the next line would run as shell on the compute node.
+void refuseControlCharacters(const std::string& what, const std::string& value) {
+  for (char c : value)
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f)
+      throw Error(what + ": holds a control character (byte " + std::to_string(int(static_cast<unsigned char>(c))) +
+                  "), which no path, partition or parameter of a farm job may: '" + clipInput(value) + "'");
+}
+
+// Slurm job ids are numbers; anything else in a registry name or job.json is refused, not run.
+bool isJobId(const std::string& id) {
+  return !id.empty() && id.size() <= 20 &&
+         std::all_of(id.begin(), id.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
+}
+
+// Every field of a job that a script or Slurm's command line takes; checked when a job is made
+// and again when job.json is read back, since a job folder on a shared disk is anyone's to edit.
+void checkJobFields(const json& job, const std::string& where) {
+  for (const char* key : {"name", "dir", "out_dir", "prism", "graph", "scene", "output", "partition"})
+    if (job.contains(key)) {
+      if (!job[key].is_string()) throw Error(where + ": " + key + ": expected a string");
+      refuseControlCharacters(where + ": " + key, job[key]);
+    }
+  if (job.contains("sets"))
+    for (const auto& set : job["sets"]) {
+      if (!set.is_string()) throw Error(where + ": sets: expected strings");
+      refuseControlCharacters(where + ": --set", set);
+    }
+}
+
+std::string jobIdOf(const json& submission, const std::string& key, const std::string& where) {
+  const json& id = submission.contains(key) ? submission[key] : json();
+  if (!id.is_string() || !isJobId(id.get<std::string>()))
+    throw Error(where + ": submissions[]." + key + ": expected a numeric Slurm job id, got " + clipInput(id.dump()));
+  return id;
 }
 
 std::string trimmed(std::string s) {
@@ -95,12 +174,15 @@ std::string selfPath() {
 }
 
 json readJob(const std::string& job) {
+  if (!isJobId(job)) throw Error("farm job '" + clipInput(job) + "': expected a numeric Slurm job id, as submit printed");
   const std::string link = registryDir() + "/" + job + ".json";
   std::error_code ec;
   if (!fs::exists(link, ec))
     throw Error("farm job " + clipInput(job) + ": not known here (no " + link + "; jobs are recorded by prism farm submit)");
   const std::string record = trimmed(std::string(std::istreambuf_iterator<char>(std::ifstream(link).rdbuf()), {}));
-  return readJsonFile(record);
+  json j = readJsonFile(record);
+  checkJobFields(j, record);
+  return j;
 }
 
 // A scene is rendered through a graph of two nodes written into the job folder, so every task is
@@ -144,15 +226,35 @@ std::string statusTrailer(const std::string& dir) {
          shellQuoted(dir + "/status") + "/${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}.rc\nexit $rc\n";
 }
 
-std::string scriptHead(const json& job, const std::string& name, const std::string& what, size_t tasks) {
-  const std::string dir = job["dir"];
+// Slurm expands %A, %a, ... in --output; a '%' of the folder's own name is written %%.
+std::string slurmPattern(const std::string& path) {
+  std::string out;
+  for (char c : path) out += c == '%' ? std::string("%%") : std::string(1, c);
+  return out;
+}
+
+// sbatch's argument vector for a script of this job. The job name, the log files and the
+// partition are arguments, not #SBATCH lines: Slurm reads a directive up to the end of its line
+// with rules of its own, so a folder with a space or a quote would not survive it, where an
+// argument holds any bytes.
+std::vector<std::string> sbatchCommand(const json& job, const std::string& name, const std::string& script, bool wait,
+                                       const std::vector<std::string>& extra = {}) {
+  std::vector<std::string> argv = {"sbatch", "--parsable"};
+  if (wait) argv.push_back("--wait");
+  argv.push_back("--job-name=" + name);
+  argv.push_back("--output=" + slurmPattern(job["dir"].get<std::string>()) + "/logs/%A_%a.log");
+  if (!job["partition"].get<std::string>().empty()) argv.push_back("--partition=" + job["partition"].get<std::string>());
+  argv.insert(argv.end(), extra.begin(), extra.end());
+  argv.push_back(script);
+  return argv;
+}
+
+std::string scriptHead(const json& job, const std::string& what, size_t tasks) {
   std::string s = "#!/bin/bash\n# Written by prism farm submit: " + what + "\n";
-  s += "#SBATCH --job-name=" + shellQuoted(name) + "\n";
+  s += "# The job name, log files and partition are on sbatch's command line (job.json's submissions).\n";
   // %N: Slurm runs at most N of the array's tasks at once.
   const int limit = job.value("max_running", 0);
   s += "#SBATCH --array=0-" + std::to_string(tasks - 1) + (limit > 0 ? "%" + std::to_string(limit) : "") + "\n";
-  s += "#SBATCH --output=" + dir + "/logs/%A_%a.log\n";
-  if (!job["partition"].get<std::string>().empty()) s += "#SBATCH --partition=" + job["partition"].get<std::string>() + "\n";
   return s;
 }
 
@@ -166,8 +268,7 @@ std::string tilePath(const json& job, int tile) {
 // band of the chunk's frames; the merge script, one task per chunk, runs after all of them.
 std::string tileScript(const json& job, const std::vector<std::string>& chunks) {
   const int tiles = job["tiles"];
-  std::string s = scriptHead(job, "prism-" + job["name"].get<std::string>() + "-tiles",
-                             "one array task per chunk of frames and tile (task = chunk * " + std::to_string(tiles) +
+  std::string s = scriptHead(job, "one array task per chunk of frames and tile (task = chunk * " + std::to_string(tiles) +
                                  " + tile).",
                              chunks.size() * size_t(tiles));
   s += "set -u\nchunks=(";
@@ -186,8 +287,7 @@ std::string tileScript(const json& job, const std::vector<std::string>& chunks) 
 
 std::string mergeScript(const json& job, const std::vector<std::string>& chunks) {
   const int tiles = job["tiles"];
-  std::string s = scriptHead(job, "prism-" + job["name"].get<std::string>() + "-merge",
-                             "one array task per chunk of frames, merging its tiles.", chunks.size());
+  std::string s = scriptHead(job, "one array task per chunk of frames, merging its tiles.", chunks.size());
   s += "set -u\nchunks=(";
   for (const auto& c : chunks) s += " " + c;
   s += " )\n";
@@ -210,8 +310,7 @@ std::string mergeScript(const json& job, const std::vector<std::string>& chunks)
 }
 
 std::string batchScript(const json& job, const std::vector<std::string>& chunks) {
-  std::string s = scriptHead(job, "prism-" + job["name"].get<std::string>(), "one array task per chunk of frames.",
-                             chunks.size());
+  std::string s = scriptHead(job, "one array task per chunk of frames.", chunks.size());
   s += "set -u\nchunks=(";
   for (const auto& c : chunks) s += " " + c;
   s += " )\n";
@@ -225,7 +324,7 @@ std::string batchScript(const json& job, const std::vector<std::string>& chunks)
 }
 
 // Runs an sbatch --parsable command; returns the job id, or throws naming the script.
-std::string sbatch(const std::string& command, const std::string& script, int& status) {
+std::string sbatch(const std::vector<std::string>& command, const std::string& script, int& status) {
   // --wait prints the id only when the job ends, so the record is written from a second query.
   const Command r = runCommand(command);
   status = r.status;
@@ -259,14 +358,14 @@ void record(json& job, const json& submission, const std::vector<std::string>& i
 std::string submitFrames(json& job, const std::vector<std::string>& chunks, bool dryRun, bool wait, bool& failed) {
   failed = false;
   const std::string script = writeScript(job, "job", batchScript(job, chunks));
-  const std::string command = "sbatch --parsable" + std::string(wait ? " --wait" : "") + " " + shellQuoted(script);
+  const auto command = sbatchCommand(job, "prism-" + job["name"].get<std::string>(), script, wait);
   if (dryRun) {
-    std::printf("%s\n# would run: %s\n", batchScript(job, chunks).c_str(), command.c_str());
+    std::printf("%s\n# would run: %s\n", batchScript(job, chunks).c_str(), commandLine(command).c_str());
     return "";
   }
   int status = 0;
   const std::string id = sbatch(command, script, status);
-  record(job, {{"job", id}, {"chunks", chunks}, {"script", script}}, {id});
+  record(job, {{"job", id}, {"chunks", chunks}, {"script", script}, {"command", command}}, {id});
   failed = wait && status != 0;
   if (failed) std::fprintf(stderr, "prism: farm job %s ended with failed tasks (see prism farm status %s)\n", id.c_str(), id.c_str());
   return id;
@@ -281,14 +380,15 @@ std::string submitTiles(json& job, const std::vector<std::string>& chunks, bool 
   failed = false;
   const std::string tiles = writeScript(job, "tiles", tileScript(job, chunks));
   const std::string merge = writeScript(job, "merge", mergeScript(job, chunks));
-  const std::string first = "sbatch --parsable " + shellQuoted(tiles);
+  const std::string name = "prism-" + job["name"].get<std::string>();
+  const auto first = sbatchCommand(job, name + "-tiles", tiles, false);
   const auto second = [&](const std::string& id) {
-    return "sbatch --parsable --dependency=afterany:" + id + " --export=ALL,PRISM_TILES_JOB=" + id +
-           (wait ? " --wait" : "") + " " + shellQuoted(merge);
+    return sbatchCommand(job, name + "-merge", merge, wait,
+                         {"--dependency=afterany:" + id, "--export=ALL,PRISM_TILES_JOB=" + id});
   };
   if (dryRun) {
-    std::printf("%s\n# would run: %s\n%s\n# would run: %s\n", tileScript(job, chunks).c_str(), first.c_str(),
-                mergeScript(job, chunks).c_str(), second("<the tiles' job id>").c_str());
+    std::printf("%s\n# would run: %s\n%s\n# would run: %s\n", tileScript(job, chunks).c_str(), commandLine(first).c_str(),
+                mergeScript(job, chunks).c_str(), commandLine(second("<tiles-job-id>")).c_str());
     return "";
   }
   int status = 0;
@@ -297,7 +397,7 @@ std::string submitTiles(json& job, const std::vector<std::string>& chunks, bool 
   try {
     mergeId = sbatch(second(tilesId), merge, status);
   } catch (const Error&) {
-    runCommand("scancel " + tilesId);  // tiles nobody would merge
+    runCommand({"scancel", tilesId});  // tiles nobody would merge
     throw;
   }
   record(job, {{"job", mergeId}, {"chunks", chunks}, {"script", merge}, {"tiles_job", tilesId}, {"tiles_script", tiles}},
@@ -330,15 +430,30 @@ int runSubmit(const FarmArgs& a) {
   char stamp[32];
   const std::time_t now = std::time(nullptr);
   std::strftime(stamp, sizeof stamp, "%Y%m%d-%H%M%S", std::localtime(&now));
+  refuseControlCharacters("input", a.input);
+  refuseControlCharacters("--out-dir", a.outDir);
+  refuseControlCharacters("--output", a.output);
+  refuseControlCharacters("--partition", a.partition);
+  for (const auto& set : a.sets) refuseControlCharacters("--set", set);
   const std::string name = fs::path(a.input).stem().string();
   const bool scene = isScene(a.input);
   if (scene) checkSceneOutput(a);
   const std::string dir = outDir + "/farm/" + name + "-" + stamp + "-" + std::to_string(getpid());
-  fs::create_directories(dir + "/logs");
-  fs::create_directories(dir + "/status");
   json job = {{"name", name},         {"dir", dir},       {"out_dir", outDir}, {"prism", selfPath()},
               {"frames", frames},     {"chunk", a.chunk}, {"sets", a.sets},    {"partition", a.partition},
               {"max_running", a.maxRunning}, {"submissions", json::array()}};
+  checkJobFields(job, "prism farm submit");
+  fs::create_directories(dir + "/logs");
+  fs::create_directories(dir + "/status");
+  // A submission that fails before Slurm took it leaves no job folder behind.
+  struct RemoveUnlessSubmitted {
+    const json& job;
+    bool keep = false;
+    ~RemoveUnlessSubmitted() {
+      std::error_code ec;
+      if (!keep && job["submissions"].empty()) fs::remove_all(job["dir"].get<std::string>(), ec);
+    }
+  } cleanup{job, a.dryRun};
   if (a.tiles > 0) {
     // Tiles bypass the graph: each task is prism render --tile, and the merge writes the frame.
     if (!scene) throw Error(a.input + ": --tiles splits the frames of a scene; a graph is run whole");
@@ -363,6 +478,7 @@ int runSubmit(const FarmArgs& a) {
     job["graph"] = scene ? graphForScene(a, dir) : fs::absolute(a.input).string();
     // The graph is validated here, on the first frame, so a typo fails now and not on every node.
     loadFor(graphArgs(job), frames.front());
+    checkFramesWriteApart(graphArgs(job), frames);
   }
   bool failed = false;
   const std::string id = submit(job, chunksOf(frames, a.chunk), a.dryRun, a.wait, failed);
@@ -374,7 +490,7 @@ int runSubmit(const FarmArgs& a) {
 std::map<std::string, std::string> queuedTasks(const json& job) {
   std::map<std::string, std::string> states;
   for (const auto& s : job["submissions"]) {
-    const Command r = runCommand("squeue -h -r -j " + s["job"].get<std::string>() + " -o '%i %T'");
+    const Command r = runCommand({"squeue", "-h", "-r", "-j", jobIdOf(s, "job", job["dir"].get<std::string>() + "/job.json"), "-o", "%i %T"});
     if (r.status != 0) continue;  // an ended job is no longer known to squeue
     std::istringstream lines(r.output);
     std::string task, state;
@@ -391,7 +507,7 @@ FrameStates frameStates(const json& job) {
   const auto queued = queuedTasks(job);
   std::map<int, std::string> taskState;  // frame -> RUNNING / PENDING / FAILED of its latest task
   for (const auto& s : job["submissions"]) {
-    const std::string id = s["job"];
+    const std::string id = jobIdOf(s, "job", job["dir"].get<std::string>() + "/job.json");
     for (size_t t = 0; t < s["chunks"].size(); ++t) {
       const std::string task = id + "_" + std::to_string(t);
       std::string state;

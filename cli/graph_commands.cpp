@@ -6,11 +6,13 @@
 #include "core/frames.h"
 #include "core/header_keys.h"
 #include "core/image_io.h"
+#include "core/json_reader.h"
 #include "core/graph/engine.h"
 #include "core/graph/graph.h"
 #include "nodes/nodes.h"
 
 #include <cstdio>
+#include <set>
 #include <memory>
 #include <optional>
 
@@ -43,6 +45,44 @@ bool outputsCurrent(const graph::Graph& g) {
 
 namespace {
 
+// The file of each sink node (by node index) that graph `g` writes.
+std::vector<std::vector<std::string>> sinkOutputs(const graph::Graph& g) {
+  std::vector<std::vector<std::string>> out(g.nodes.size());
+  for (size_t i = 0; i < g.nodes.size(); ++i)
+    if (g.nodes[i].op->isSink()) out[i] = g.nodes[i].op->outputFiles();
+  return out;
+}
+
+Error writesOverAnotherFrame(const GraphArgs& a, const std::string& node, const std::string& file, size_t frames) {
+  return Error(a.graph + ": node '" + node + "': --frames runs " + std::to_string(frames) + " frames, and each would write " +
+               clipPath(file) + " over the last: its file needs a frame number pattern (####, @@@@ or %04d), or a --set "
+               "with {frame}");
+}
+
+}  // namespace
+
+void checkFramesWriteApart(const GraphArgs& a, const std::vector<int>& frames) {
+  if (frames.size() < 2) return;
+  // Two frames are enough: a name that takes the frame differs between any two of them, and one
+  // that does not (no pattern, or one prism does not know, %s or %-4d) is the same for all. A
+  // frame that does not load (its input is not there yet) is passed over; runGraph checks again
+  // as each frame runs.
+  std::vector<graph::Graph> loaded;
+  for (size_t i = 0; i < frames.size() && loaded.size() < 2; ++i) {
+    try {
+      loaded.push_back(loadFor(a, frames[i]));
+    } catch (const Error&) {
+    }
+  }
+  if (loaded.size() < 2) return;
+  const auto one = sinkOutputs(loaded[0]), two = sinkOutputs(loaded[1]);
+  for (size_t i = 0; i < one.size(); ++i)
+    for (size_t k = 0; k < one[i].size() && k < two[i].size(); ++k)
+      if (one[i][k] == two[i][k]) throw writesOverAnotherFrame(a, loaded[0].nodes[i].name, one[i][k], frames.size());
+}
+
+namespace {
+
 void addGraphOptions(CLI::App* c, GraphArgs& a) {
   c->add_option("graph", a.graph, "graph JSON file")->required();
   c->add_option("--set", a.sets,
@@ -69,14 +109,25 @@ int runGraph(const GraphArgs& a) {
     if (a.skipExisting || a.skipBadFrames) throw Error("--skip-existing and --skip-bad-frames need --frames");
     frames.push_back(std::nullopt);
   } else {
-    for (int f : parseFrameRange(a.frames, "--frames")) frames.push_back(f);
+    const std::vector<int> list = parseFrameRange(a.frames, "--frames");
+    checkFramesWriteApart(a, list);
+    for (int f : list) frames.push_back(f);
   }
   std::vector<int> bad, skipped;
+  std::set<std::string> writtenByAFrame;  // what this run's frames wrote, which no later frame may
   size_t files = 0;
   double seconds = 0;
   for (const std::optional<int>& frame : frames) {
     try {
       graph::Graph g = loadFor(a, frame);
+      for (const graph::Node& n : g.nodes)
+        if (n.op->isSink())
+          for (const std::string& file : n.op->outputFiles())
+            if (frame && !writtenByAFrame.insert(file).second) {
+              std::fprintf(stderr, "prism: error: frame %d: %s\n", *frame,
+                           writesOverAnotherFrame(a, n.name, file, frames.size()).what());
+              return 2;  // not a bad frame to go past: every later one would do the same
+            }
       if (a.skipExisting && outputsCurrent(g)) {
         skipped.push_back(*frame);
         continue;

@@ -24,4 +24,8 @@ graph::Graph loadFor(const GraphArgs& a, std::optional<int> frame);
 // image has no such header, so a frame that writes one always runs again.
 bool outputsCurrent(const graph::Graph& g);
 
+// Throws naming the write node and its file where two of `frames` would write the same file (its
+// name has no frame pattern that prism knows), before any frame runs.
+void checkFramesWriteApart(const GraphArgs& a, const std::vector<int>& frames);
+
 }  // namespace prism::cli

@@ -128,7 +128,11 @@ TEST_F(Farm, DryRunWritesAScriptOfAbsolutePathsAndSubmitsNothing) {
                             "--partition local", 60);
   ASSERT_EQ(dry.status, 0) << dry.output;
   EXPECT_NE(dry.output.find("#SBATCH --array=0-2"), std::string::npos) << dry.output;
-  EXPECT_NE(dry.output.find("#SBATCH --partition=local"), std::string::npos) << dry.output;
+  // The partition is an argument of sbatch, not a directive of the script (issue 32, case 3).
+  EXPECT_NE(dry.output.find("# would run: sbatch --parsable --job-name=prism-shot --output=" + dir_ +
+                            "/out/farm/"), std::string::npos) << dry.output;
+  EXPECT_NE(dry.output.find(" --partition=local "), std::string::npos) << dry.output;
+  EXPECT_EQ(dry.output.find("#SBATCH --partition"), std::string::npos) << dry.output;
   EXPECT_NE(dry.output.find("chunks=( 1-10 11-20 21-25 )"), std::string::npos) << dry.output;
   EXPECT_NE(dry.output.find("'" + g + "' --frames \"$frames\" --skip-existing"), std::string::npos) << dry.output;
   EXPECT_EQ(dry.output.find(" run shot.json"), std::string::npos);
@@ -227,7 +231,7 @@ TEST_F(Farm, TiledDryRunChainsTheMergeAfterTheTiles) {
   ASSERT_EQ(dry.status, 0) << dry.output;
   EXPECT_NE(dry.output.find("#SBATCH --array=0-8"), std::string::npos) << dry.output;  // 3 chunks x 3 tiles
   EXPECT_NE(dry.output.find("#SBATCH --array=0-2"), std::string::npos) << dry.output;  // 3 merges
-  EXPECT_NE(dry.output.find("--dependency=afterany:<the tiles' job id> --export=ALL,PRISM_TILES_JOB=<the tiles' job id>"),
+  EXPECT_NE(dry.output.find("--dependency=afterany:<tiles-job-id> --export=ALL,PRISM_TILES_JOB=<tiles-job-id>"),
             std::string::npos)
       << dry.output;
   EXPECT_NE(dry.output.find("--tile \"$tile/3\""), std::string::npos) << dry.output;
@@ -236,4 +240,93 @@ TEST_F(Farm, TiledDryRunChainsTheMergeAfterTheTiles) {
                              "--out-dir " + dir_ + "/out --dry-run", 60);
   EXPECT_EQ(many.status, 2);
   EXPECT_NE(many.output.find("scene.json: --tiles: the tile count N must be 1 to 6"), std::string::npos) << many.output;
+}
+
+namespace {
+
+std::string quoted(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+// Every file under `dir` whose name holds `word`.
+size_t filesNamed(const std::string& dir, const std::string& word) {
+  size_t n = 0;
+  std::error_code ec;
+  for (auto it = fs::recursive_directory_iterator(dir, ec); it != fs::recursive_directory_iterator(); it.increment(ec))
+    if (it->path().filename().string().find(word) != std::string::npos) ++n;
+  return n;
+}
+
+}  // namespace
+
+// Issue 32, case 3: a newline in --out-dir or --partition ended the #SBATCH directive, and the
+// next line ran as shell on the compute node. Control characters are refused, before any job
+// folder is made; a space or a quote is a legal folder name and the job runs there.
+TEST_F(Farm, AFolderWithSpacesAndQuotesRunsAndControlCharactersAreRefused) {
+  writeInput(1);
+  writeInput(2);
+  const std::string g = graph();
+  const std::string touch = "\ntouch " + dir_ + "/PWNED";
+  for (const std::string& bad : {std::string("--out-dir ") + quoted(dir_ + "/o4" + touch + "4\n"),
+                                 "--out-dir " + quoted(dir_ + "/o5") + " --partition " + quoted("debug" + touch + "5"),
+                                 "--out-dir " + quoted(dir_ + "/o6") + " --set " + quoted("g.gain=2" + touch + "6")}) {
+    auto r = test::runPrism("farm submit " + g + " --frames 1-2 " + bad + " --wait", 60);
+    EXPECT_EQ(r.status, 2) << bad << "\n" << r.output;
+    EXPECT_NE(r.output.find("holds a control character (byte 10)"), std::string::npos) << r.output;
+  }
+  EXPECT_EQ(filesNamed(dir_, "PWNED"), 0u);
+  EXPECT_FALSE(fs::exists(dir_ + "/o5"));  // nothing made for a submission refused
+  EXPECT_FALSE(fs::exists(dir_ + "/o6"));
+
+  // A command substitution in the name would run in the job's working folder, this test's.
+  const std::string out = dir_ + "/it's a \"shot\" $(touch INJECTED) `touch INJECTED` %A";
+  auto r = test::runPrism("farm submit " + g + " --frames 1-2 --chunk 1 --out-dir " + quoted(out) + " --wait", 120);
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(test::at(readExr(out + "/comp.0002.exr"), "R", 0, 0), 6.0f);
+  EXPECT_FALSE(fs::exists(fs::current_path() / "INJECTED"));
+  EXPECT_FALSE(fs::exists(fs::path(dir_) / "INJECTED"));
+  // The logs went into the folder's own logs/, its '%A' not taken as Slurm's job id.
+  size_t logs = 0;
+  for (const auto& d : fs::directory_iterator(fs::path(out) / "farm"))
+    for (const auto& l : fs::directory_iterator(d.path() / "logs")) logs += l.path().extension() == ".log";
+  EXPECT_EQ(logs, 2u);
+  auto status = test::runPrism("farm status " + lastLine(r.output), 60);
+  EXPECT_EQ(status.status, 0) << status.output;
+}
+
+// Issue 32, case 3: job.json on a shared disk is anyone's to edit; its job ids went through the
+// shell to squeue, and the id on the command line into the registry's path.
+TEST_F(Farm, JobIdsAreNumbersWhereverTheyComeFrom) {
+  writeInput(1);
+  const std::string g = graph(), out = dir_ + "/out";
+  auto submit = test::runPrism("farm submit " + g + " --frames 1 --out-dir " + out + " --wait", 120);
+  ASSERT_EQ(submit.status, 0) << submit.output;
+  const std::string job = lastLine(submit.output);
+  for (const std::string& id : {std::string("../../../../etc/passwd"), std::string("1;id"), std::string("")}) {
+    auto r = test::runPrism("farm status " + quoted(id), 60);
+    EXPECT_EQ(r.status, 2) << id << "\n" << r.output;
+    EXPECT_NE(r.output.find("expected a numeric Slurm job id"), std::string::npos) << r.output;
+  }
+  // A job folder edited to carry a command in a submission's id.
+  fs::path jobJson;
+  for (const auto& d : fs::directory_iterator(fs::path(out) / "farm")) jobJson = d.path() / "job.json";
+  json j = json::parse(test::readText(jobJson.string()));
+  j["submissions"][0]["job"] = "2; touch " + dir_ + "/PWNED10; echo";  // as issue 32 ran it
+  test::writeText(jobJson.string(), j.dump());
+  for (const char* verb : {"status", "resubmit"}) {
+    auto r = test::runPrism(std::string("farm ") + verb + " " + job, 60);
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_NE(r.output.find("submissions[].job: expected a numeric Slurm job id"), std::string::npos) << r.output;
+  }
+  // ... or a newline in a path a script takes.
+  j = json::parse(test::readText(jobJson.string()));
+  j["submissions"][0]["job"] = job;
+  j["out_dir"] = out + "\ntouch " + dir_ + "/PWNED11";
+  test::writeText(jobJson.string(), j.dump());
+  auto r = test::runPrism("farm resubmit " + job + " --dry-run", 60);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("out_dir: holds a control character"), std::string::npos) << r.output;
+  EXPECT_EQ(filesNamed(dir_, "PWNED"), 0u);
 }
