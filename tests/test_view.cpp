@@ -21,6 +21,13 @@
 #include <sstream>
 #include <thread>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+#include <algorithm>
+#include <chrono>
+
 namespace fs = std::filesystem;
 using prism::test::errorOf;
 using prism::test::scratchDir;
@@ -300,7 +307,7 @@ TEST(ViewServer, EveryRequestNeedsTheToken) {
   std::thread serving([&] { server.run(); });
   httplib::Client client("127.0.0.1", port);
   const std::string token = server.token();
-  for (const char* path : {"/", "/app.js", "/api/graph", "/api/nodes", "/api/image?node=b", "/api/probe?node=b&x=0&y=0"}) {
+  for (const char* path : {"/", "/api/graph", "/api/nodes", "/api/image?node=b", "/api/probe?node=b&x=0&y=0"}) {
     auto res = client.Get(path);
     ASSERT_TRUE(res) << path;
     EXPECT_EQ(res->status, 403) << path;
@@ -314,6 +321,8 @@ TEST(ViewServer, EveryRequestNeedsTheToken) {
   ASSERT_EQ(image->status, 200);
   EXPECT_EQ(image->body.size(), 8u * 4u * 4u);
   EXPECT_EQ(client.Get(("/api/image?node=b&gamma=0&token=" + token).c_str())->status, 400);
+  // The page's script and style hold nothing of the session and load without it.
+  EXPECT_EQ(client.Get("/app.js")->status, 200);
   server.stop();
   serving.join();
 }
@@ -402,4 +411,211 @@ TEST(ViewDisplay, ALookOfTheConfigIsAppliedBeforeTheDisplay) {
   const std::string e = errorOf([&] { prism::view::renderPicture(image, unknown); });
   EXPECT_NE(e.find("thrice"), std::string::npos) << e;
   EXPECT_NE(e.find("twice"), std::string::npos) << e;
+}
+
+namespace {
+
+// A real server on loopback for one test, stopped at the end of its scope.
+struct RunningServer {
+  explicit RunningServer(prism::view::Session& s) : server(s, PRISM_VIEWER_WEB_DIR), port(server.bind(0)) {
+    serving = std::thread([this] { server.run(); });
+  }
+  ~RunningServer() {
+    server.stop();
+    serving.join();
+  }
+  std::string self() const { return "127.0.0.1:" + std::to_string(port); }
+  prism::view::Server server;
+  int port;
+  std::thread serving;
+};
+
+const char* kEdit = R"({"node": "a", "param": "gain", "value": 9})";
+
+}  // namespace
+
+// Issue 32, case 1: a page of another local port could POST with the cookie, which a browser sends
+// to every port of 127.0.0.1. A request that changes something needs the token in its header, and
+// Host, Origin and Sec-Fetch-Site must be the page's own.
+TEST(ViewServer, AChangeNeedsTheTokenInItsHeaderFromThePagesOwnOrigin) {
+  const std::string dir = scratchDir();
+  prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {}, dir);
+  RunningServer r(s);
+  httplib::Client client("127.0.0.1", r.port);
+  const std::string token = r.server.token();
+  const std::string cookie = "prism_token_" + std::to_string(r.port) + "=" + token;
+  // What a no-cors form POST of another port can send: the cookie, the token nowhere else.
+  EXPECT_EQ(client.Post("/api/param", {{"Cookie", cookie}}, kEdit, "text/plain")->status, 403);
+  EXPECT_EQ(client.Post("/api/save", {{"Cookie", cookie}}, "{}", "text/plain")->status, 403);
+  // A token in the query is not enough to change anything (it leaks through Referer and history).
+  EXPECT_EQ(client.Post(("/api/param?token=" + token).c_str(), kEdit, "application/json")->status, 403);
+  // The header, but from a page of another port, another site, or a rebound name.
+  const httplib::Headers header = {{"X-Prism-Token", token}};
+  auto with = [&](httplib::Headers h, const std::string& k, const std::string& v) {
+    h.emplace(k, v);
+    return h;
+  };
+  EXPECT_EQ(client.Post("/api/param", with(header, "Origin", "http://127.0.0.1:" + std::to_string(r.port + 1)), kEdit,
+                        "application/json")->status, 403);
+  EXPECT_EQ(client.Post("/api/param", with(header, "Origin", "null"), kEdit, "application/json")->status, 403);
+  EXPECT_EQ(client.Post("/api/param", with(header, "Sec-Fetch-Site", "same-site"), kEdit, "application/json")->status, 403);
+  EXPECT_EQ(client.Get(("/api/graph?token=" + token).c_str(), {{"Host", "rebound.example:" + std::to_string(r.port)}})->status,
+            403);
+  EXPECT_EQ(client.Post("/api/param", with(header, "Host", "rebound.example:" + std::to_string(r.port)), kEdit,
+                        "application/json")->status, 403);
+  EXPECT_EQ(s.document()["nodes"]["a"]["gain"], 2);  // nothing above changed it
+  // The page's own request: the header, its own origin.
+  auto ok = client.Post("/api/param", with(with(header, "Origin", "http://" + r.self()), "Sec-Fetch-Site", "same-origin"),
+                        kEdit, "application/json");
+  ASSERT_EQ(ok->status, 200) << ok->body;
+  EXPECT_EQ(s.document()["nodes"]["a"]["gain"], 9);
+  EXPECT_EQ(ok->get_header_value("Set-Cookie"), "");  // the server hands out no token to be sent back
+  EXPECT_NE(ok->get_header_value("Content-Security-Policy").find("script-src 'self'"), std::string::npos);
+}
+
+// Issue 32, case 4: eight connections trickling a byte a second held every worker thread. 32 of
+// them now leave the page served at once, and each is cut at the deadline for a first request.
+TEST(ViewServer, SlowConnectionsWithoutTheTokenNeitherLockThePageOutNorStay) {
+  const std::string dir = scratchDir();
+  prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {}, dir);
+  RunningServer r(s);
+  std::vector<int> slow;
+  for (int i = 0; i < 32; ++i) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(uint16_t(r.port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ASSERT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    slow.push_back(fd);
+  }
+  const std::string trickle = "GET /api/graph HTTP/1.1\r\nHost: " + r.self() + "\r\nX-Padding: ";
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<bool> closed(slow.size(), false);
+  double authorisedMs = -1, lastClosedS = 0;
+  for (size_t k = 0; k < 10 && std::count(closed.begin(), closed.end(), false) > 0; ++k) {
+    for (size_t i = 0; i < slow.size(); ++i) {
+      if (closed[i]) continue;
+      // A peer's close shows as a failed send (EPIPE) or an end of stream on read.
+      const char c = trickle[std::min(k, trickle.size() - 1)];
+      char buf[64];
+      const bool ended = ::send(slow[i], &c, 1, MSG_NOSIGNAL) < 0 || ::recv(slow[i], buf, sizeof buf, MSG_DONTWAIT) == 0;
+      if (ended) {
+        closed[i] = true;
+        lastClosedS = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      }
+    }
+    if (k == 2) {
+      // With all 32 trickling: the page's request is answered at once.
+      httplib::Client client("127.0.0.1", r.port);
+      const auto t0 = std::chrono::steady_clock::now();
+      auto res = client.Get("/api/graph", {{"X-Prism-Token", r.server.token()}});
+      authorisedMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      ASSERT_TRUE(res);
+      EXPECT_EQ(res->status, 200);
+    }
+    std::this_thread::sleep_for(std::chrono::seconds(1));
+  }
+  for (int fd : slow) ::close(fd);
+  std::printf("the page's request answered in %.1f ms; the last slow connection closed at %.1f s\n", authorisedMs, lastClosedS);
+  // Measured 1-3 ms on an idle machine; a second allows for a loaded CI machine, still far from
+  // the 20 s time-out it was.
+  EXPECT_LT(authorisedMs, 1000);
+  EXPECT_EQ(std::count(closed.begin(), closed.end(), true), 32) << "connections left open after 10 s";
+  // The deadline is 5 s from the accept; the trickle notices the close at its next byte.
+  EXPECT_GE(lastClosedS, 4.0);
+  EXPECT_LE(lastClosedS, 8.0);
+}
+
+// Issue 32, case 5: a body nested a million deep crashed the server; it is refused with the graph
+// loader's depth limit and the server goes on.
+TEST(ViewServer, DeeplyNestedJsonIsRefusedAndTheServerGoesOn) {
+  const std::string dir = scratchDir();
+  prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {}, dir);
+  RunningServer r(s);
+  httplib::Client client("127.0.0.1", r.port);
+  const httplib::Headers header = {{"X-Prism-Token", r.server.token()}};
+  const std::string deep = std::string(1000000, '[') + std::string(1000000, ']');
+  auto res = client.Post("/api/param", header, deep, "application/json");
+  ASSERT_TRUE(res);
+  EXPECT_EQ(res->status, 400);
+  EXPECT_NE(res->body.find("nested at most"), std::string::npos) << res->body.substr(0, 300);
+  const std::string deepValue = R"({"node": "a", "param": "gain", "value": )" + std::string(100000, '[') + std::string(100000, ']') + "}";
+  res = client.Post("/api/param", header, deepValue, "application/json");
+  ASSERT_TRUE(res);
+  EXPECT_EQ(res->status, 400);
+  res = client.Post("/api/save", header, deep, "application/json");
+  ASSERT_TRUE(res);
+  EXPECT_EQ(res->status, 400);
+  EXPECT_EQ(client.Get("/api/graph", header)->status, 200);
+}
+
+// Issue 32, case 11: x = 1e10 answered pixel -2147483648 and x = -0.5 pixel 0.
+TEST(ViewServer, AProbeTakesWholePixelsInsideTheFrame) {
+  const std::string dir = scratchDir();
+  prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {}, dir);
+  RunningServer r(s);
+  httplib::Client client("127.0.0.1", r.port);
+  const httplib::Headers header = {{"X-Prism-Token", r.server.token()}};
+  for (const char* xy : {"x=1e10&y=0", "x=-0.5&y=0", "x=0.5&y=0", "x=8&y=0", "x=0&y=4", "x=-1&y=0", "x=nan&y=0"}) {
+    auto res = client.Get(("/api/probe?node=b&" + std::string(xy)).c_str(), header);
+    ASSERT_TRUE(res) << xy;
+    EXPECT_EQ(res->status, 400) << xy << ": " << res->body;
+    EXPECT_NE(res->body.find("expected"), std::string::npos) << xy << ": " << res->body;
+  }
+  auto res = client.Get("/api/probe?node=b&x=7&y=3", header);
+  ASSERT_EQ(res->status, 200) << res->body;
+  // b = plate * 2 + 0.5, and plate's R at (7, 3) is 0.01 * 31.
+  EXPECT_FLOAT_EQ(float(nlohmann::json::parse(res->body)["values"]["R"].get<double>()), 0.01f * 31 * 2 + 0.5f);
+}
+
+// Issue 32, case 13: a save wrote through a symbolic link and made missing folders.
+TEST(ViewSession, SaveFollowsNoLinkMakesNoFolderAndWritesJsonOnly) {
+  const std::string dir = scratchDir();
+  prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {}, dir);
+  writeText(dir + "/victim.txt", "keep me\n");
+  fs::create_symlink(dir + "/victim.txt", dir + "/link.json");
+  EXPECT_NE(errorOf([&] { s.save(dir + "/link.json"); }).find("is a symbolic link"), std::string::npos);
+  EXPECT_EQ(prism::test::readText(dir + "/victim.txt"), "keep me\n");
+  EXPECT_NE(errorOf([&] { s.save(dir + "/new/folder/g.json"); }).find("does not exist"), std::string::npos);
+  EXPECT_FALSE(fs::exists(dir + "/new"));
+  EXPECT_NE(errorOf([&] { s.save(dir + "/fake_bashrc"); }).find("saved as a .json file"), std::string::npos);
+  EXPECT_FALSE(fs::exists(dir + "/fake_bashrc"));
+  fs::create_directories(dir + "/folder.json");
+  EXPECT_NE(errorOf([&] { s.save(dir + "/folder.json"); }).find("not a regular file"), std::string::npos);
+  EXPECT_EQ(errorOf([&] { s.save(dir + "/fresh.json"); }), "(no error)");
+  EXPECT_TRUE(fs::is_regular_file(dir + "/fresh.json"));
+}
+
+// Issue 32, case 2: a layer name (from an EXR's channels) and the graph's file name went into DOT
+// unescaped, so a channel could add a node with a javascript: URL that the viewer's SVG linked.
+TEST(ViewGraph, NamesFromFilesStayInsideTheirDotStrings) {
+  const std::string dir = scratchDir();
+  const std::string layer = R"(x"]; "s" [URL="javascript:document.title='XSS '+location.search"]; "zz" [label="y)";
+  prism::Image plate(2, 2);
+  plate.addChannel(layer + ".R", std::vector<float>(4, 0.5f));
+  prism::writeExr(plate, dir + "/plate.exr");
+  const std::string graph = dir + "/a\"b\\\\n.json";
+  writeText(graph, nlohmann::json{{"prism_graph", 1},
+                                  {"nodes",
+                                   {{"plate", {{"op", "read"}, {"file", "plate.exr"}}},
+                                    {"g", {{"op", "grade"}, {"input", "plate." + layer}, {"gain", 2}}}}}}
+                       .dump());
+  const auto shown = prism::test::runPrism("graph '" + graph + "' --dot", 60);
+  ASSERT_EQ(shown.status, 0) << shown.output;
+  writeText(dir + "/g.dot", shown.output);
+  // Graphviz reads it as two nodes and one edge, with no attribute but those prism writes.
+  ASSERT_EQ(std::system(("dot -Tsvg " + dir + "/g.dot -o " + dir + "/g.svg 2> " + dir + "/dot.log").c_str()), 0)
+      << prism::test::readText(dir + "/dot.log");
+  const std::string svg = prism::test::readText(dir + "/g.svg");
+  size_t nodes = 0;
+  for (size_t at = 0; (at = svg.find("class=\"node\"", at)) != std::string::npos; ++at) ++nodes;
+  EXPECT_EQ(nodes, 2u) << svg;
+  EXPECT_EQ(svg.find("<a "), std::string::npos) << svg;
+  EXPECT_EQ(svg.find("href"), std::string::npos) << svg;
+  // The name is shown whole, as the edge's label.
+  EXPECT_NE(svg.find("javascript:document.title"), std::string::npos) << svg;
+  // The session's drawing is the same text.
+  prism::view::Session s(graph, prism::nodes::builtinOps(), {}, dir);
+  EXPECT_EQ(s.dot(), shown.output);
 }

@@ -1,6 +1,7 @@
 #include "viewer/live.h"
 
 #include "core/error.h"
+#include "core/json_reader.h"
 #include "viewer/server.h"
 
 #include <boost/asio/ip/tcp.hpp>
@@ -47,7 +48,7 @@ std::string queryValue(std::string_view target, std::string_view key) {
 }
 
 LiveRequest parseRequest(const std::string& text) {
-  const nlohmann::json j = nlohmann::json::parse(text);
+  const nlohmann::json j = parseJsonText(text, "live request");
   if (!j.is_object() || !j.contains("path") || !j["path"].is_string())
     throw Error("live request: expected {\"method\": ..., \"path\": ..., \"query\": {...}, \"body\": ...}");
   LiveRequest r;

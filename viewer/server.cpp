@@ -3,11 +3,20 @@
 #include "core/camera.h"
 #include "core/color.h"
 #include "core/error.h"
+#include "core/json_reader.h"
 #include "viewer/display.h"
 
 #include <httplib.h>
 
+#include <sys/socket.h>
+#include <netinet/in.h>
 #include <unistd.h>
+
+#include <condition_variable>
+#include <filesystem>
+#include <set>
+#include <mutex>
+#include <thread>
 
 #include <chrono>
 #include <cmath>
@@ -21,7 +30,108 @@
 
 namespace prism::view {
 
+// cpp-httplib 0.11 keeps its accepted sockets to itself (the hook that sees them is private), so
+// the guard finds them as the kernel lists them: every socket of this process whose local end is
+// the server's port and which has a peer. A connection first seen more than the deadline ago that
+// has sent no request with the token is shut down; the thread reading it wakes to an end of
+// stream and closes it as any connection that ended.
+class ConnectionGuard {
+ public:
+  using Clock = std::chrono::steady_clock;
+  explicit ConnectionGuard(Clock::duration deadline) : deadline_(deadline) {}
+  ~ConnectionGuard() { stop(); }
+  void start(int port) {
+    port_ = port;
+    watchdog_ = std::thread([this] { watch(); });
+  }
+  void stop() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    if (watchdog_.joinable()) watchdog_.join();
+  }
+  // A request with the token came from this peer port: the connection is the user's and keeps
+  // no deadline. On loopback no two open connections to one port share a peer port.
+  void trust(int peerPort) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    trustedPorts_.insert(peerPort);
+    for (auto& [fd, c] : open_)
+      if (c.peerPort == peerPort) c.trusted = true;
+  }
+
+ private:
+  struct Connection {
+    int peerPort;
+    Clock::time_point seen;
+    bool trusted;
+  };
+  static int portOf(const sockaddr_storage& a) {
+    return a.ss_family == AF_INET ? ntohs(reinterpret_cast<const sockaddr_in*>(&a)->sin_port) : -1;
+  }
+  // The peer port of `fd` where it is a connection accepted on our port, else -1.
+  int acceptedPeerPort(int fd) const {
+    sockaddr_storage local{}, peer{};
+    socklen_t n = sizeof local;
+    if (getsockname(fd, reinterpret_cast<sockaddr*>(&local), &n) != 0 || portOf(local) != port_) return -1;
+    n = sizeof peer;
+    if (getpeername(fd, reinterpret_cast<sockaddr*>(&peer), &n) != 0) return -1;  // the listening socket
+    return portOf(peer);
+  }
+  void scan() {
+    const Clock::time_point now = Clock::now();
+    std::map<int, int> live;  // fd -> peer port
+    std::error_code ec;
+    for (const auto& e : std::filesystem::directory_iterator("/proc/self/fd", ec)) {
+      char* end = nullptr;
+      const long fd = std::strtol(e.path().filename().c_str(), &end, 10);
+      if (*end) continue;
+      if (const int peer = acceptedPeerPort(int(fd)); peer >= 0) live[int(fd)] = peer;
+    }
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (auto it = open_.begin(); it != open_.end();) {
+      const auto l = live.find(it->first);
+      it = l == live.end() || l->second != it->second.peerPort ? open_.erase(it) : std::next(it);
+    }
+    std::set<int> ports;
+    for (const auto& [fd, peer] : live) {
+      ports.insert(peer);
+      Connection& c = open_.try_emplace(fd, Connection{peer, now, trustedPorts_.count(peer) > 0}).first->second;
+      if (c.trusted || now - c.seen < deadline_) continue;
+      // The same connection still (its peer port read again just now), past its deadline.
+      ::shutdown(fd, SHUT_RDWR);
+      c.trusted = true;  // shut once
+    }
+    for (auto p = trustedPorts_.begin(); p != trustedPorts_.end();) p = ports.count(*p) ? std::next(p) : trustedPorts_.erase(p);
+  }
+  void watch() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (!stop_) {
+      lock.unlock();
+      scan();
+      lock.lock();
+      wake_.wait_for(lock, std::chrono::milliseconds(250), [this] { return stop_; });
+    }
+  }
+  const Clock::duration deadline_;
+  int port_ = -1;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::map<int, Connection> open_;  // by file descriptor
+  std::set<int> trustedPorts_;
+  bool stop_ = false;
+  std::thread watchdog_;
+};
+
 namespace {
+
+// How long a connection may take to send its first request with the token. A browser sends one
+// at once; a connection that trickles its header a byte at a time is cut here.
+constexpr auto kUntrustedDeadline = std::chrono::seconds(5);
+// Threads for requests: more than a browser keeps connections open (6 per host), so that untrusted
+// connections waiting out their deadline leave threads for the page.
+constexpr size_t kRequestThreads = 64;
 
 nlohmann::json errorJson(const std::string& message) { return {{"error", message}}; }
 
@@ -106,16 +216,44 @@ DisplayOptions displayOptions(const httplib::Request& req) {
   return o;
 }
 
-std::string cookieName(int port) { return "prism_token_" + std::to_string(port); }
-
-std::string cookieToken(const httplib::Request& req, const std::string& name) {
-  const std::string cookies = req.get_header_value("Cookie");
-  std::istringstream in(cookies);
-  for (std::string part; std::getline(in, part, ';');) {
-    while (!part.empty() && part.front() == ' ') part.erase(0, 1);
-    if (part.rfind(name + "=", 0) == 0) return part.substr(name.size() + 1);
+// Why a request is refused before any handler runs, or "" where it may go on. The token alone
+// does not make a request the page's own: a page of another local port, or of a name that a DNS
+// rebinding points at 127.0.0.1, can make the browser send requests too. So the Host must be the
+// server's own address, an Origin (sent with every cross-origin request) the page's own, and
+// Sec-Fetch-Site, where the browser sends it, same-origin or none (a person typing the URL).
+std::string refusal(const httplib::Request& req, int port) {
+  const std::string self = "127.0.0.1:" + std::to_string(port), named = "localhost:" + std::to_string(port);
+  const std::string host = req.get_header_value("Host");
+  if (host != self && host != named)
+    return "403: this prism view answers requests to http://" + self + " only (Host: " + clipInput(host) + ")\n";
+  if (req.has_header("Origin")) {
+    const std::string origin = req.get_header_value("Origin");
+    if (origin != "http://" + self && origin != "http://" + named)
+      return "403: this prism view answers its own page only (Origin: " + clipInput(origin) + ")\n";
+  }
+  if (req.has_header("Sec-Fetch-Site")) {
+    const std::string site = req.get_header_value("Sec-Fetch-Site");
+    if (site != "same-origin" && site != "none")
+      return "403: this prism view answers its own page only (Sec-Fetch-Site: " + clipInput(site) + ")\n";
   }
   return {};
+}
+
+// The token a request carries: the X-Prism-Token header, or for a request that changes nothing
+// the `token` query parameter too (the printed URL, a picture's address). A request that changes
+// something must carry it in the header: a page of another origin cannot set one (it would need
+// a CORS preflight that this server never grants). No cookie is taken: a browser sends cookies to
+// every port of 127.0.0.1 from a page of any of them.
+std::string givenToken(const httplib::Request& req) {
+  if (req.has_header("X-Prism-Token")) return req.get_header_value("X-Prism-Token");
+  const bool changes = req.method != "GET" && req.method != "HEAD";
+  return changes ? std::string() : param(req, "token");
+}
+
+// The page's script and style hold nothing of the session, and the page loads them by address
+// without the token; everything else needs it.
+bool isPublicAsset(const httplib::Request& req) {
+  return req.method == "GET" && (req.path == "/app.js" || req.path == "/style.css");
 }
 
 }  // namespace
@@ -142,6 +280,7 @@ Server::Server(Session& session, std::string webDir, std::string token)
     : session_(session),
       webDir_(std::move(webDir)),
       token_(std::move(token)),
+      guard_(std::make_unique<ConnectionGuard>(kUntrustedDeadline)),
       http_(std::make_unique<httplib::Server>()),
       live_([this](const LiveRequest& r) { return answerLive(r); }, token_) {
   routes();
@@ -154,12 +293,14 @@ int Server::bind(int port) {
   port_ = port == 0 ? http_->bind_to_any_port("127.0.0.1") : (http_->bind_to_port("127.0.0.1", port) ? port : -1);
   if (port_ < 0) throw Error("cannot listen on 127.0.0.1:" + std::to_string(port) + " (in use?)");
   live_.start("http://127.0.0.1:" + std::to_string(port_));
+  guard_->start(port_);
   return port_;
 }
 
 void Server::run() { http_->listen_after_bind(); }
 void Server::stop() {
   http_->stop();
+  guard_->stop();
   live_.stop();
 }
 
@@ -190,22 +331,31 @@ std::string Server::url() const { return "http://127.0.0.1:" + std::to_string(po
 void Server::routes() {
   httplib::Server& s = *http_;
   s.set_payload_max_length(16 << 20);
+  s.new_task_queue = [] { return new httplib::ThreadPool(kRequestThreads); };
   // A response goes out as a header write and a body write; with Nagle's algorithm the body then
   // waits for the header's delayed ACK, about 40 ms on Linux loopback, which was most of a drag
   // update's transfer time (docs/view.md).
   s.set_tcp_nodelay(true);
   s.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
-    std::string given = param(req, "token");
-    if (given.empty()) given = req.get_header_value("X-Prism-Token");
-    if (given.empty()) given = cookieToken(req, cookieName(port_));
-    if (!tokenMatches(token_, given)) {
+    std::string why = refusal(req, port_);
+    if (why.empty() && !isPublicAsset(req) && !tokenMatches(token_, givenToken(req)))
+      why = req.method == "GET" || req.method == "HEAD"
+                ? "403: this prism view needs the token of the URL it printed\n"
+                : "403: a request that changes something needs the token in its X-Prism-Token header\n";
+    if (!why.empty()) {
       res.status = 403;
-      res.set_content("403: this prism view needs the token of the URL it printed\n", "text/plain");
+      res.set_content(why, "text/plain");
       return httplib::Server::HandlerResponse::Handled;
     }
-    // The page's own requests for its script and style carry the token as this cookie.
-    res.set_header("Set-Cookie", cookieName(port_) + "=" + token_ + "; Path=/; HttpOnly; SameSite=Strict");
+    guard_->trust(req.remote_port);
     res.set_header("Cache-Control", "no-store");
+    // The page is not to be framed by another (clickjacking) nor to run script from anywhere
+    // but itself: an SVG or a name that slipped through would still not execute.
+    res.set_header("X-Frame-Options", "DENY");
+    res.set_header("X-Content-Type-Options", "nosniff");
+    res.set_header("Content-Security-Policy",
+                   "default-src 'self'; script-src 'self'; connect-src 'self' ws://127.0.0.1:*; img-src 'self' data: blob:; "
+                   "style-src 'self' 'unsafe-inline'; frame-ancestors 'none'; base-uri 'none'; form-action 'none'");
     return httplib::Server::HandlerResponse::Unhandled;
   });
   s.set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
@@ -302,9 +452,9 @@ void Server::routes() {
   auto edit = [this, picture](const httplib::Request& req, httplib::Response& res) {
     nlohmann::json body;
     try {
-      body = nlohmann::json::parse(req.body);
+      body = parseJsonText(req.body, "request body");
     } catch (const std::exception& e) {
-      return sendJson(res, errorJson(std::string("request body: expected JSON: ") + e.what()), 400);
+      return sendJson(res, errorJson(e.what()), 400);
     }
     if (!body.is_object() || !body.contains("node") || !body["node"].is_string() || !body.contains("param") ||
         !body["param"].is_string() || !body.contains("value"))
@@ -325,16 +475,25 @@ void Server::routes() {
   s.Post("/api/param", edit);
   liveRoutes_["POST /api/param"] = edit;
   s.Post("/api/save", [this](const httplib::Request& req, httplib::Response& res) {
-    nlohmann::json body = req.body.empty() ? nlohmann::json::object() : nlohmann::json::parse(req.body);
+    const nlohmann::json body = req.body.empty() ? nlohmann::json::object() : parseJsonText(req.body, "request body");
+    if (!body.is_object()) throw Error("request body: expected {\"file\": ...}");
     const std::string target = body.value("file", std::string());
     sendJson(res, {{"file", session_.save(target)}});
   });
   s.Get("/api/probe", [this](const httplib::Request& req, httplib::Response& res) {
     const auto image = session_.image(param(req, "node"));
-    const int x = int(number(req, "x", 0)), y = int(number(req, "y", 0));
-    // x and y are in the frame (display window), as the page draws it.
+    // x and y are in the frame (display window), as the page draws it: whole pixels inside it.
+    const Box& frame = image->displayWindow();
+    const auto coordinate = [&](const char* name, int size) {
+      const double v = number(req, name, 0);
+      if (v != std::floor(v) || v < 0 || v >= size)
+        throw Error(std::string("query '") + name + "': expected a whole pixel from 0 to " + std::to_string(size - 1) +
+                    ", got " + clipInput(param(req, name)));
+      return int(v);
+    };
+    const int x = coordinate("x", frame.width()), y = coordinate("y", frame.height());
     const Box& d = image->dataWindow();
-    const int px = image->displayWindow().x0 + x, py = image->displayWindow().y0 + y;
+    const int px = frame.x0 + x, py = frame.y0 + y;
     nlohmann::json values = nlohmann::json::object();
     const bool inside = d.contains(px, py);
     for (const auto& c : image->channels())

@@ -1,8 +1,10 @@
 #pragma once
 // `prism view`'s HTTP server (cpp-httplib): the page, its scripts, and the JSON and image API of
-// docs/view.md over one Session. It listens on 127.0.0.1 only, and every request must carry the
-// random token printed in the URL (query `token`, header `X-Prism-Token`, or the cookie the page
-// gets on its first request): other users of the machine can reach the port but not drive it.
+// docs/view.md over one Session. It listens on 127.0.0.1 only. Every request must name the
+// server's own address as its Host, come from no other origin, and carry the random token printed
+// in the URL (the `X-Prism-Token` header; for a request that changes nothing, the `token` query
+// too): other users of the machine and pages of other local ports can reach the port but not
+// drive it (docs/view.md, "Who can reach it").
 #include "viewer/live.h"
 #include "viewer/session.h"
 
@@ -24,6 +26,10 @@ std::string newToken();
 // Compares in time independent of where they differ, so the token cannot be guessed by timing.
 bool tokenMatches(const std::string& expected, const std::string& given);
 
+// Connections that have not yet sent a request with the token are closed after a deadline, so a
+// few that trickle a byte a second cannot hold the server's threads (docs/view.md).
+class ConnectionGuard;
+
 class Server {
  public:
   // `webDir` holds index.html, app.js and style.css (the repository's viewer/web).
@@ -44,6 +50,7 @@ class Server {
   Session& session_;
   std::string webDir_, token_;
   int port_ = 0;
+  std::unique_ptr<ConnectionGuard> guard_;  // outlives http_, whose connections it watches
   std::unique_ptr<httplib::Server> http_;
   // The routes a WebSocket request may take ("POST /api/param"): those of a drag.
   std::map<std::string, std::function<void(const httplib::Request&, httplib::Response&)>> liveRoutes_;

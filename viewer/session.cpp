@@ -275,10 +275,30 @@ void Session::setParam(const std::string& node, const std::string& param, const 
   ++version_;
 }
 
+namespace {
+
+// A save comes from the page, so it may do less than a CLI output: it writes a .json file that is
+// there already as a regular file, or a new name, in a folder that exists. It follows no symbolic
+// link (one could lead anywhere the user can write) and creates no folder.
+void checkSaveTarget(const std::string& target) {
+  const fs::path p(target);
+  if (p.extension() != ".json") throw Error(target + ": a graph is saved as a .json file");
+  std::error_code ec;
+  const fs::file_status st = fs::symlink_status(p, ec);
+  if (fs::is_symlink(st)) throw Error(target + ": is a symbolic link; the viewer saves to regular files only");
+  if (fs::exists(st) && !fs::is_regular_file(st)) throw Error(target + ": exists and is not a regular file");
+  const fs::path folder = fs::absolute(p).parent_path();
+  const fs::file_status dir = fs::status(folder, ec);
+  if (!fs::is_directory(dir)) throw Error(target + ": the folder " + folder.string() + " does not exist (the viewer creates none)");
+}
+
+}  // namespace
+
 std::string Session::save(const std::string& file) {
   std::lock_guard<std::mutex> lock(mutex_);
   const std::string target = file.empty() ? file_ : file;
   if (looksLikeImage(target)) throw Error(target + ": a graph is saved as JSON, not over an image file");
+  checkSaveTarget(target);
   for (const auto& n : graph_->nodes)
     for (const std::string& in : n.op->inputFiles())
       if (sameFile(in, target)) throw Error(target + ": node '" + n.name + "' reads this file; not saving over it");

@@ -192,17 +192,37 @@ Layout Graph::refLayout(const Ref& ref) const {
   return out;
 }
 
+namespace {
+
+// A DOT double-quoted string holding `text` as data: a quote or a backslash is escaped, and a
+// control character, which Graphviz would take as a line break of the label or choke on, is
+// shown as '?'. Nothing in a name can then end the string and start attributes of its own (a URL
+// that the viewer's SVG would make a link of).
+std::string dotString(const std::string& text) {
+  std::string out = "\"";
+  for (char c : text) {
+    if (c == '"' || c == '\\') out += '\\';
+    out += static_cast<unsigned char>(c) < 0x20 || c == 0x7f ? '?' : c;
+  }
+  return out + "\"";
+}
+
+}  // namespace
+
 std::string Graph::dot() const {
   std::ostringstream o;
-  o << "digraph \"" << fs::path(file).filename().string() << "\" {\n  rankdir=LR;\n  node [shape=box];\n";
-  for (const auto& n : nodes)
-    o << "  \"" << n.name << "\" [label=\"" << n.name << "\\n" << n.spec->name << "\""
-      << (n.op && n.op->isSink() ? ", style=bold" : "") << "];\n";
+  o << "digraph " << dotString(fs::path(file).filename().string()) << " {\n  rankdir=LR;\n  node [shape=box];\n";
+  // The label's line break is DOT's own escape, between two escaped texts.
+  for (const auto& n : nodes) {
+    const std::string label = dotString(n.name);
+    o << "  " << dotString(n.name) << " [label=" << label.substr(0, label.size() - 1) << "\\n"
+      << dotString(n.spec->name).substr(1) << (n.op && n.op->isSink() ? ", style=bold" : "") << "];\n";
+  }
   for (const auto& n : nodes)
     for (const auto& r : n.inputs) {
-      o << "  \"" << nodes[r.node].name << "\" -> \"" << n.name << "\" [label=\"" << r.slot;
-      if (!r.whole) o << ": " << (r.layer.empty() ? "beauty" : r.layer);
-      o << "\"];\n";
+      std::string label = r.slot;
+      if (!r.whole) label += ": " + (r.layer.empty() ? std::string("beauty") : r.layer);
+      o << "  " << dotString(nodes[r.node].name) << " -> " << dotString(n.name) << " [label=" << dotString(label) << "];\n";
     }
   o << "}\n";
   return o.str();

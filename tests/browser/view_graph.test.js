@@ -74,8 +74,10 @@ test('beauty.json: every node drawn, 403 without the token, loopback only', asyn
     assert.strictEqual(await page.$eval('#paramsTitle', (e) => e.textContent), 'exr (write)');
     assert.ok(await page.$('#params [data-param="file"]'), 'the write\'s file parameter has a widget');
 
-    for (const p of ['/', '/app.js', '/api/graph', '/api/nodes', '/api/image?node=rebuilt', '/api/probe?node=passes&x=1&y=1'])
+    for (const p of ['/', '/api/graph', '/api/nodes', '/api/image?node=rebuilt', '/api/probe?node=passes&x=1&y=1'])
       assert.strictEqual((await get(view.port, p)).status, 403, `${p} without the token`);
+    // The page's script holds nothing of the session: it loads without the token.
+    assert.strictEqual((await get(view.port, '/app.js')).status, 200);
     assert.strictEqual((await get(view.port, `/api/graph?token=${'0'.repeat(view.token.length)}`)).status, 403, 'a wrong token');
     assert.strictEqual((await get(view.port, `/api/graph?token=${view.token.slice(0, -1)}`)).status, 403, 'a prefix of the token');
     assert.strictEqual((await get(view.port, `/api/graph?token=${view.token}`)).status, 200);
@@ -104,7 +106,10 @@ test('beauty.json: every node drawn, 403 without the token, loopback only', asyn
         ws.send(text);
       });
       const out = [];
-      for (const text of ['not json', JSON.stringify({method: 'POST', path: '/api/save'}),
+      // A message nested 100k deep (issue 32, case 5: it crashed the server) is refused as the graph
+      // loader refuses one.
+      const deep = '{"method": "GET", "path": "/api/image", "query": ' + '['.repeat(100000) + ']'.repeat(100000) + '}';
+      for (const text of ['not json', deep, JSON.stringify({method: 'POST', path: '/api/save'}),
         JSON.stringify({method: 'POST', path: '/api/param', body: JSON.stringify({node: 'nope', param: 'gain', value: 1})}),
         JSON.stringify({method: 'GET', path: '/api/image', query: {node: 'rebuilt', format: 'png'}})])
         out.push(await ask(text));
@@ -112,13 +117,15 @@ test('beauty.json: every node drawn, 403 without the token, loopback only', asyn
       return out;
     }, live, view.token);
     assert.strictEqual(answers[0].status, 400);
-    assert.match(answers[0].body, /parse error/, 'a message that is not JSON');
+    assert.match(answers[0].body, /not valid JSON/, 'a message that is not JSON');
     assert.strictEqual(answers[1].status, 400);
-    assert.match(answers[1].body, /expected GET \/api\/image or POST \/api\/param/, 'a route a drag does not take (save)');
+    assert.match(answers[1].body, /nested at most 128 levels deep/, 'a message nested 100k deep');
     assert.strictEqual(answers[2].status, 400);
-    assert.match(answers[2].body, /nope/, 'an edit of a node the graph does not have names it');
-    assert.strictEqual(answers[3].status, 200, 'and then a picture, on the same connection');
-    assert.deepStrictEqual(answers[3].signature, [0x89, 0x50, 0x4e, 0x47], 'a PNG');
+    assert.match(answers[2].body, /expected GET \/api\/image or POST \/api\/param/, 'a route a drag does not take (save)');
+    assert.strictEqual(answers[3].status, 400);
+    assert.match(answers[3].body, /nope/, 'an edit of a node the graph does not have names it');
+    assert.strictEqual(answers[4].status, 200, 'and then a picture, on the same connection');
+    assert.deepStrictEqual(answers[4].signature, [0x89, 0x50, 0x4e, 0x47], 'a PNG');
     // Handshakes left hanging hold at most 32 connections (viewer/live.cpp); the rest are closed at
     // once, and once the hanging ones go, handshakes are answered again.
     const hanging = await Promise.all(Array.from({length: 40}, () => new Promise((resolve, reject) => {

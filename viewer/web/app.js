@@ -31,7 +31,8 @@ async function getJson(path, params) {
 }
 
 async function postJson(path, body) {
-  const r = await fetch(api(path), {method: 'POST', headers: {'Content-Type': 'application/json'}, body: JSON.stringify(body)});
+  const r = await fetch(api(path), {method: 'POST', headers: {'Content-Type': 'application/json', 'X-Prism-Token': token},
+                                    body: JSON.stringify(body)});
   const j = await r.json();
   if (!r.ok) throw new Error(j.error || r.statusText);
   return j;
@@ -59,12 +60,36 @@ function shownNode(name) {
 
 // ---- the graph -------------------------------------------------------------------------------
 
+// Graphviz's SVG as inert drawing: parsed as XML (no script runs while parsing), then only the
+// elements and attributes a laid-out graph has are kept. Node names come from the graph and layer
+// names from EXR files, so a link, a script or an event handler in the drawing is someone's input,
+// never the page's (docs/view.md, threat model).
+const drawingElements = new Set(['svg', 'g', 'title', 'polygon', 'polyline', 'path', 'ellipse', 'text', 'defs']);
+const drawingAttributes = new Set(['width', 'height', 'viewBox', 'transform', 'class', 'id', 'points', 'd', 'fill',
+  'stroke', 'stroke-width', 'stroke-dasharray', 'cx', 'cy', 'rx', 'ry', 'x', 'y', 'text-anchor', 'font-family',
+  'font-size', 'font-weight', 'font-style', 'preserveAspectRatio']);
+function graphDrawing(text) {
+  const doc = new DOMParser().parseFromString(text, 'image/svg+xml');
+  const root = doc.documentElement;
+  if (root.nodeName !== 'svg') throw new Error('the graph drawing is not SVG');
+  const clean = (el) => {
+    for (const child of [...el.children]) {
+      if (!drawingElements.has(child.nodeName)) child.remove();
+      else clean(child);
+    }
+    for (const a of [...el.attributes])
+      if (!drawingAttributes.has(a.name) || /^\s*(javascript|data):/i.test(a.value)) el.removeAttribute(a.name);
+  };
+  clean(root);
+  return document.importNode(root, true);
+}
+
 async function loadGraph() {
   state.graph = await getJson('/api/graph');
   state.version = state.graph.version;
   $('file').textContent = state.graph.file;
   const svg = await (await fetch(api('/api/graph.svg'))).text();
-  $('graph').innerHTML = svg.slice(svg.indexOf('<svg'));
+  $('graph').replaceChildren(graphDrawing(svg));
   for (const g of $('graph').querySelectorAll('g.node')) {
     const name = g.querySelector('title').textContent;
     g.dataset.node = name;
@@ -212,6 +237,8 @@ function request(method, url, body) {
     const x = new XMLHttpRequest();
     x.open(method, url);
     x.responseType = 'arraybuffer';
+    // A request that changes something carries the token here; the server takes no other for it.
+    x.setRequestHeader('X-Prism-Token', token);
     if (body !== undefined) x.setRequestHeader('Content-Type', 'application/json');
     x.onload = () => resolve(x);
     x.onerror = () => reject(new Error(`${method} ${url.split('?')[0]}: no answer from the server`));
@@ -837,6 +864,9 @@ async function follow() {
 
 async function main() {
   bind();
+  // Enter in a parameter field sends its change, not the form (the page has no inline handlers:
+  // its Content-Security-Policy runs script from app.js alone).
+  $('params').addEventListener('submit', (e) => e.preventDefault());
   const specs = await getJson('/api/nodes');
   for (const s of specs) state.specs[s.name] = s;
   await fillDisplays();
