@@ -2,6 +2,7 @@
 
 #include "core/error.h"
 #include "core/header_keys.h"
+#include "core/json_reader.h"
 
 #include <nlohmann/json.hpp>
 
@@ -69,13 +70,28 @@ Manifest findManifest(const std::map<std::string, std::string>& attributes, cons
     throw Error(fail + group + " has no manifest in the header: expected cryptomatte/" + key +
                 "/manifest, a JSON object of names and 8-digit hex ids");
   }
-  const nlohmann::json j = nlohmann::json::parse(*text, nullptr, false);
+  // nlohmann keeps the last of two equal keys; a manifest naming an object twice would then key
+  // the pixels of whichever id came second, another object's, so the names are counted as parsed.
+  std::set<std::string> seen;
+  std::string twice;
+  const nlohmann::json j = nlohmann::json::parse(
+      *text,
+      [&](int depth, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
+        if (event == nlohmann::json::parse_event_t::key && depth == 1 && twice.empty() &&
+            !seen.insert(parsed.get<std::string>()).second)
+          twice = parsed.get<std::string>();
+        return true;
+      },
+      false);
+  if (!twice.empty())
+    throw Error(fail + group + ": the manifest names '" + clipInput(twice) +
+                "' twice; expected each name once (which id is meant would be a guess)");
   if (!j.is_object())
     throw Error(fail + group + ": the manifest is not a JSON object of names and 8-digit hex ids");
   for (auto it = j.begin(); it != j.end(); ++it) {
     uint32_t id = 0;
     if (!it.value().is_string() || !hex8(it.value().get<std::string>(), id))
-      throw Error(fail + group + ": the manifest's entry '" + it.key() + "' is not an 8-digit hex id");
+      throw Error(fail + group + ": the manifest's entry '" + clipInput(it.key()) + "' is not an 8-digit hex id");
     m.idOf[it.key()] = id;
     m.nameOf[id] = it.key();
   }

@@ -409,3 +409,39 @@ TEST(Cryptomatte, EdgePixelTakesTheFirstNeighbourWithAPosition) {
   for (size_t i : filled)
     ASSERT_EQ(plane(recovered, "diffuse.G")[i], plane(given, "diffuse.G")[i]) << i;
 }
+
+// Issue 32, case 10: JSON keeps the last of two equal keys, so a manifest naming "ball" twice keyed
+// the second id's pixels (another object's) as the ball's. Refused, naming the group and the name.
+TEST(Cryptomatte, ManifestNamingAnObjectTwiceIsRefused) {
+  const std::map<std::string, std::string> twice = {
+      {"cryptomatte/abc1234/name", "ViewLayer.CryptoObject"},
+      {"cryptomatte/abc1234/manifest", R"({"ball": "3c000c71", "floor": "12345678", "ball": "7f000001"})"}};
+  const std::string error = errorOf([&] { cryptomatte::findManifest(twice, "g.json", "input 'cryptomatte'"); });
+  EXPECT_NE(error.find("g.json: input 'cryptomatte': Cryptomatte group 'ViewLayer.CryptoObject' (cryptomatte/abc1234): "
+                       "the manifest names 'ball' twice"),
+            std::string::npos)
+      << error;
+  // Equal names in different groups, or an equal id under two names, are not the same fault.
+  const std::map<std::string, std::string> once = {
+      {"cryptomatte/abc1234/name", "ViewLayer.CryptoObject"},
+      {"cryptomatte/abc1234/manifest", R"({"ball": "3c000c71", "floor": "12345678"})"}};
+  EXPECT_EQ(cryptomatte::findManifest(once, "g.json", "input").idOf.at("ball"), 0x3c000c71u);
+
+  // Through a graph: exit 2 naming the node, nothing written.
+  const std::string file = freshDir() + "/twice.exr";
+  Image doubled = passes();
+  for (auto& [name, value] : doubled.attributes)
+    if (name.find("/manifest") != std::string::npos && value.find("\"ball\"") != std::string::npos)
+      value.insert(1, "\"ball\":\"12345678\",");
+  writeExr(doubled, file);
+  CommandResult r;
+  const std::string dir =
+      runGraph({{"passes", {{"op", "read"}, {"file", file}}},
+                {"matte", {{"op", "cryptomatte"}, {"cryptomatte", "passes.ViewLayer.CryptoObject"}, {"names", {"ball"}}}},
+                {"w", {{"op", "write"}, {"input", "matte"}, {"file", "matte.exr"}}}},
+               &r);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("node 'matte': input 'cryptomatte': "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("the manifest names 'ball' twice"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/out/matte.exr"));
+}
