@@ -15,10 +15,13 @@
 #include <nlohmann/json.hpp>
 
 #include <cctype>
+#include <cerrno>
+#include <cstdlib>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <map>
 #include <optional>
@@ -272,10 +275,29 @@ int runInfo(const std::string& file) {
 
 struct DiffArgs {
   std::string a, b, layer, layerB, channels;
-  double maxAbs = -1;
+  std::string maxAbsText;  // as given: CLI11 reads "nan" and "1e999" as numbers no error exceeds
+  bool maxAbsGiven = false;
 };
 
+// --max-abs as a tolerance: a finite number >= 0, or -1 where none was given. NaN compares false
+// with every error and +Inf is above all, so either passed anything, a non-finite mismatch too.
+double parseTolerance(bool given, const std::string& text) {
+  if (!given) return -1;
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  const std::string got = "got \"" + clipInput(text) + "\"";
+  if (end == text.c_str() || *end != '\0' || std::isnan(v))
+    throw Error("diff: --max-abs: expected a number >= 0 (the largest error allowed), " + got);
+  if (errno == ERANGE && std::isinf(v))
+    throw Error("diff: --max-abs: " + got + " is beyond the range of a double (about 1.8e308)");
+  if (!std::isfinite(v) || v < 0)
+    throw Error("diff: --max-abs: expected a finite number >= 0 (the largest error allowed), " + got);
+  return v;
+}
+
 int runDiff(const DiffArgs& d) {
+  const double maxAbsAllowed = parseTolerance(d.maxAbsGiven, d.maxAbsText);  // before reading: a bad flag costs no read
   Image a = readImage(d.a), b = readImage(d.b);
   if (a.width() != b.width() || a.height() != b.height())
     throw Error(d.b + ": size " + std::to_string(b.width()) + "x" + std::to_string(b.height()) + " differs from " +
@@ -294,6 +316,7 @@ int runDiff(const DiffArgs& d) {
     start = comma + 1;
   }
   bool over = false, missing = false;
+  size_t comparedChannels = 0;
   std::printf("%-24s %12s %12s %10s\n", "layer", "max abs", "RMSE", "PSNR dB");
   for (const auto& layer : layers) {
     if (!a.hasLayer(layer)) throw Error(d.a + ": no layer '" + layer + "'");
@@ -311,7 +334,7 @@ int runDiff(const DiffArgs& d) {
     enum : uint8_t { kBoth = 1, kMismatch = 2 };
     std::vector<uint8_t> nonFinite(la.pixelCount(), 0);
     double maxAbs = 0, sq = 0, peak = 0;
-    size_t n = 0;
+    size_t n = 0, compared = 0;
     for (const auto& ca : la.channels()) {
       if (!only.empty() && !only.count(ca.name)) continue;
       const Channel* cb = lb.find(ca.name);
@@ -320,6 +343,7 @@ int runDiff(const DiffArgs& d) {
         missing = true;
         continue;
       }
+      ++compared;
       for (size_t i = 0; i < ca.data->size(); ++i) {
         const double x = (*ca.data)[i], y = (*cb->data)[i];
         if (std::isfinite(x) && std::isfinite(y)) {
@@ -333,6 +357,12 @@ int runDiff(const DiffArgs& d) {
           nonFinite[i] |= same ? kBoth : kMismatch;
         }
       }
+    }
+    comparedChannels += compared;
+    if (compared == 0) {
+      // No error of 0 and a PSNR of inf: those would say the layers are equal.
+      std::printf("%-24s %12s %12s %10s  no channel compared\n", shown.c_str(), "-", "-", "-");
+      continue;
     }
     size_t both = 0, mismatched = 0;
     for (uint8_t f : nonFinite) {
@@ -349,10 +379,16 @@ int runDiff(const DiffArgs& d) {
     if (both || mismatched)
       std::printf("%-24s %zu pixels non-finite in both, %zu where only one is (or the two differ)\n", "", both,
                   mismatched);
-    if (d.maxAbs >= 0 && (!(maxAbs <= d.maxAbs) || mismatched)) over = true;
+    if (maxAbsAllowed >= 0 && (!(maxAbs <= maxAbsAllowed) || mismatched)) over = true;
   }
-  if (d.maxAbs >= 0 && (over || missing)) {
-    std::printf("over tolerance %g\n", d.maxAbs);
+  // A diff that compared nothing proves nothing, with or without a tolerance.
+  if (comparedChannels == 0) {
+    std::printf("nothing compared: %s and %s have no channel in common%s\n", d.a.c_str(), d.b.c_str(),
+                only.empty() ? "" : " among --channels");
+    return 1;
+  }
+  if (maxAbsAllowed >= 0 && (over || missing)) {
+    std::printf("over tolerance %g\n", maxAbsAllowed);
     return 1;
   }
   return 0;
@@ -402,9 +438,13 @@ void addDiffCommand(CLI::App& app) {
   c->add_option("--layer", args->layer, "compare only this layer ('beauty' for R G B A)");
   c->add_option("--layer-b", args->layerB, "with --layer: B's layer to compare it with (default: the same name)");
   c->add_option("--channels", args->channels, "compare only these channels of each layer, comma-separated (R,G,B)");
-  c->add_option("--max-abs", args->maxAbs,
-                "exit 1 if any layer's max abs error exceeds this, or a value is non-finite in only one image");
-  actions()[c] = [args] { return runDiff(*args); };
+  CLI::Option* maxAbs = c->add_option("--max-abs", args->maxAbsText,
+                "exit 1 if any layer's max abs error exceeds this (a finite number >= 0), or a value is "
+                "non-finite in only one image");
+  actions()[c] = [args, maxAbs] {
+    args->maxAbsGiven = maxAbs->count() > 0;
+    return runDiff(*args);
+  };
 }
 
 void addModelsCommand(CLI::App& app) {
