@@ -234,7 +234,7 @@ int runRender(const RenderArgs& a) {
     writeExr(r.image, out.exr, wo);
     const double writeSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tw).count();
     // A preview shows the frame, without an overscan border.
-    if (!out.preview.empty()) writeDisplayImage(conformTo(r.image, r.image.displayWindow()), out.preview);
+    if (!out.preview.empty()) writeDisplayImage(r.image, out.preview);
     printRenderStats(r.stats, threads, writeSeconds, out.exr);
   }
   return 0;

@@ -1,11 +1,13 @@
 #include "core/image_io.h"
 
+#include "core/camera.h"
 #include "core/color.h"
 #include "core/error.h"
 #include "core/exr_header.h"
 #include "core/exr_zip.h"
 #include "core/files.h"
 #include "core/header_keys.h"
+#include "core/json_reader.h"
 #include "core/memory.h"
 #include "core/oiio.h"
 #include "core/output_path.h"
@@ -452,6 +454,15 @@ void writeZipExr(const std::string& tmp, const std::string& file, const std::vec
   check(r, "finish");
 }
 
+// The display window is the frame every preview, conform and reformat allocates, whatever the
+// data window holds: a 641-byte file of 4x4 pixels in a 30000x30000 frame took 22 GB. Frames are
+// held to the documented maximum, a render's resolution's.
+void checkDisplayWindow(const Box& display, const std::string& file) {
+  if (display.width() > kMaxResolution || display.height() > kMaxResolution)
+    throw Error(file + ": the EXR's display window " + describeBox(display) + " is larger than " +
+                std::to_string(kMaxResolution) + " a side, prism's largest frame");
+}
+
 bool isBeautyPartName(const std::string& name) {
   return std::find(std::begin(kBeautyPartNames), std::end(kBeautyPartNames), name) != std::end(kBeautyPartNames);
 }
@@ -669,6 +680,7 @@ ImageHeader readImageHeader(const std::string& file, const ExrReadOptions& optio
       header.height = layout.dataWindow.max.y - layout.dataWindow.min.y + 1;
       header.dataWindow = toBox(layout.dataWindow, file, "data window");
       header.displayWindow = toBox(in.header(0).displayWindow(), file, "display window");
+      checkDisplayWindow(header.displayWindow, file);
       for (const auto& c : layout.channels) header.channels.push_back(c.name);
     } catch (const Error&) {
       throw;
@@ -698,6 +710,7 @@ Image readExr(const std::string& file, const std::function<bool(const std::strin
     const Imath::Box2i dw = layout.dataWindow;
     const int w = dw.max.x - dw.min.x + 1, hgt = dw.max.y - dw.min.y + 1;
     const Box display = toBox(in.header(0).displayWindow(), file, "display window");
+    checkDisplayWindow(display, file);
     Image image(toBox(dw, file, "data window"), display);
     std::vector<const PartChannel*> picked;
     for (const auto& c : layout.channels) {
@@ -887,23 +900,38 @@ Image readImage(const std::string& file) {
   return image;
 }
 
+uint64_t displayImageBytes(const Box& display) {
+  return planeBytes(3, uint64_t(display.width()), uint64_t(display.height()), sizeof(float) + 1);
+}
+
 void writeDisplayImage(const Image& image, const std::string& file) {
   const Channel* r = image.find("R");
   const Channel* g = image.find("G");
   const Channel* b = image.find("B");
   if (!r || !g || !b) throw Error(file + ": a display image needs R, G and B channels");
-  const size_t n = image.pixelCount();
-  std::vector<float> rgb(n * 3);
-  for (size_t i = 0; i < n; ++i) {
-    rgb[i * 3 + 0] = (*r->data)[i];
-    rgb[i * 3 + 1] = (*g->data)[i];
-    rgb[i * 3 + 2] = (*b->data)[i];
-  }
-  applyDisplayTransform(rgb.data(), image.width(), image.height());
+  // Filled from the data window straight into the frame's interleaved buffer: conforming the planes
+  // to the display window first cost three more frame-sized planes, which for a few pixels in a
+  // 30000x30000 frame was 11 GB of the 22 GB that took the machine.
+  const Box& display = image.displayWindow();
+  const int w = display.width(), h = display.height();
+  checkMemory(displayImageBytes(display), file,
+              "writing the " + std::to_string(w) + "x" + std::to_string(h) + " display image (its frame, the display window)");
+  std::vector<float> rgb(size_t(w) * size_t(h) * 3, 0.0f);
+  const Box& data = image.dataWindow();
+  const Box overlap = intersectionOf(data, display);
+  for (int y = overlap.y0; y < overlap.y1; ++y)
+    for (int x = overlap.x0; x < overlap.x1; ++x) {
+      const size_t from = size_t(y - data.y0) * size_t(data.width()) + size_t(x - data.x0);
+      float* to = rgb.data() + (size_t(y - display.y0) * size_t(w) + size_t(x - display.x0)) * 3;
+      to[0] = (*r->data)[from];
+      to[1] = (*g->data)[from];
+      to[2] = (*b->data)[from];
+    }
+  applyDisplayTransform(rgb.data(), w, h);
   const oiio::Api& api = oiio::api();
   writeAtomically(file, [&](const std::string& tmp) {
     std::string error;
-    if (!api.writeRgb8(file, tmp, image.width(), image.height(), rgb.data(), error))
+    if (!api.writeRgb8(file, tmp, w, h, rgb.data(), error))
       throw Error(file + ": cannot write image: " + error);
   });
 }

@@ -8,6 +8,7 @@
 #include "core/image.h"
 
 #include <cstddef>
+#include <cstdint>
 #include <functional>
 #include <optional>
 #include <string>
@@ -85,9 +86,13 @@ void writeExr(const Image& image, const std::string& file, const ExrWriteOptions
 // before the work that produces the image.
 void checkExrWriteOptions(const ExrWriteOptions& options, const std::string& file);
 
-// Writes R G B (A) of `image` as an 8-bit display image (PNG, JPEG, ...): linear values go through
-// the OpenColorIO display transform of core/color.h first.
-void writeDisplayImage(const Image& rgb, const std::string& file);
+// Writes R G B of `image`'s frame (its display window; 0 outside the data window) as an 8-bit
+// display image (PNG, JPEG, ...): linear values go through the OpenColorIO display transform of
+// core/color.h first. Refused before allocating, with both figures, where displayImageBytes of
+// the frame does not fit in memory.
+void writeDisplayImage(const Image& image, const std::string& file);
+// What writeDisplayImage allocates for a frame: the interleaved float R G B and its 8-bit copy.
+uint64_t displayImageBytes(const Box& display);
 
 // Writes `text` to `file` the way every output is written: through a dot-named temporary beside
 // it, renamed into place (the farm's batch scripts and job records).

@@ -126,12 +126,15 @@ class Write : public graph::Op {
       // An EXR keeps both windows; a preview shows the frame, as a viewer would (an overscan
       // render's border left out, a crop's surroundings black).
       if (exr_) writeExr(out, f.path, options_);
-      else writeDisplayImage(conformTo(out, out.displayWindow()), f.path);
+      else writeDisplayImage(out, f.path);
     }
     ctx.counters["files_written"] = double(files_.size());
     return Image();
   }
   bool isSink() const override { return true; }
+  uint64_t writeBytes(const std::vector<graph::Layout>& in) const override {
+    return exr_ ? 0 : displayImageBytes(in[0].display);
+  }
   std::vector<std::string> outputFiles() const override {
     std::vector<std::string> out;
     for (const auto& f : files_) out.push_back(f.path);

@@ -84,3 +84,104 @@ TEST(HardeningDiff, NothingComparedIsNoPass) {
   EXPECT_TRUE(has(same, "inf")) << same.output;
 }
 
+namespace {
+
+// 4x4 pixels of R G B = 0.5 at (`x0`, `y0`) in a `side` x `side` display window, written by OpenEXR
+// itself (prism's reader would refuse to make the large ones): 641 bytes for any side.
+void writeSmallInLargeFrame(const std::string& file, int side, int x0 = 0, int y0 = 0) {
+  Imf::Header header(Imath::Box2i({0, 0}, {side - 1, side - 1}), Imath::Box2i({x0, y0}, {x0 + 3, y0 + 3}));
+  for (const char* c : {"R", "G", "B"}) header.channels().insert(c, Imf::Channel(Imf::FLOAT));
+  Imf::OutputFile out(file.c_str(), header);
+  std::vector<float> pixels(16, 0.5f);
+  Imf::FrameBuffer fb;
+  char* base = reinterpret_cast<char*>(pixels.data()) - (ptrdiff_t(x0) + ptrdiff_t(y0) * 4) * ptrdiff_t(sizeof(float));
+  for (const char* c : {"R", "G", "B"}) fb.insert(c, Imf::Slice(Imf::FLOAT, base, sizeof(float), 4 * sizeof(float)));
+  out.setFrameBuffer(fb);
+  out.writePixels(4);
+}
+
+// A graph reading `input` and writing it as out/`output`.
+CommandResult readAndWrite(const std::string& dir, const std::string& input, const std::string& output) {
+  writeText(dir + "/g.json", json{{"prism_graph", 1},
+                                  {"nodes",
+                                   {{"r", {{"op", "read"}, {"file", input}}},
+                                    {"w", {{"op", "write"}, {"input", "r"}, {"file", output}}}}}}
+                                 .dump());
+  return runPrism("run " + dir + "/g.json --out-dir " + dir + "/out -q", kTimeout);
+}
+
+class MemoryLimit {
+ public:
+  explicit MemoryLimit(const char* bytes) { setenv("PRISM_MEMORY_LIMIT", bytes, 1); }
+  ~MemoryLimit() { unsetenv("PRISM_MEMORY_LIMIT"); }
+};
+
+}  // namespace
+
+// Case 6: a 100000 x 100000 display window was accepted, though sizes are at most 32768 a side.
+TEST(HardeningFrames, DisplayWindowsBeyondTheLargestFrameAreRefused) {
+  const std::string dir = scratchDir();
+  writeSmallInLargeFrame(dir + "/huge.exr", 100000);
+  ASSERT_LT(fs::file_size(dir + "/huge.exr"), 1000u);
+  for (const std::string& command : std::vector<std::string>{"info ", "diff " + dir + "/huge.exr "}) {
+    const auto r = runPrism(command + dir + "/huge.exr", kTimeout);
+    EXPECT_EQ(r.status, 2) << command << r.output;
+    EXPECT_TRUE(has(r, dir + "/huge.exr: the EXR's display window 100000x100000 at (0, 0) is larger than 32768 a side"))
+        << r.output;
+  }
+  const auto g = readAndWrite(dir, dir + "/huge.exr", "out.exr");
+  EXPECT_EQ(g.status, 2) << g.output;
+  EXPECT_TRUE(has(g, "node 'r': parameter 'file': ")) << g.output;
+  EXPECT_TRUE(has(g, "larger than 32768 a side")) << g.output;
+  // The largest frame itself is read.
+  writeSmallInLargeFrame(dir + "/largest.exr", 32768);
+  EXPECT_EQ(runPrism("info " + dir + "/largest.exr", kTimeout).status, 0);
+}
+
+// Case 6: 4x4 pixels in a large frame, written as PNG, filled the frame at full size in three
+// copies the memory estimate did not count (30000 x 30000 reached 22 GB). The frame's buffers are
+// counted before the graph runs: refused with both figures, naming the write.
+TEST(HardeningFrames, DisplayImageOfALargeFrameIsCountedBeforeTheRun) {
+  const std::string dir = scratchDir();
+  writeSmallInLargeFrame(dir + "/8k.exr", 8000);
+  {
+    // 8000^2 pixels of float and 8-bit R G B: 0.9 GiB, over the limit (and small enough that the
+    // code before the fix wrote it, rather than took the machine).
+    MemoryLimit limit("256M");
+    const auto r = readAndWrite(dir, dir + "/8k.exr", "out.png");
+    ASSERT_EQ(r.status, 2) << r.output;
+    EXPECT_TRUE(has(r, "needs 915.5 MiB of memory, but only 256.0 MiB is available (PRISM_MEMORY_LIMIT)")) << r.output;
+    EXPECT_TRUE(has(r, "while node 'w' computes")) << r.output;
+    EXPECT_FALSE(has(r, "bad_alloc")) << r.output;
+    EXPECT_FALSE(fs::exists(dir + "/out/out.png"));
+  }
+  {
+    MemoryLimit limit("4G");
+    writeSmallInLargeFrame(dir + "/30k.exr", 30000);
+    const auto r = readAndWrite(dir, dir + "/30k.exr", "out.png");
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_TRUE(has(r, "needs 12.6 GiB of memory, but only 4.0 GiB is available")) << r.output;
+    // An EXR of the same keeps its data window: 4x4 pixels to write.
+    const auto exr = readAndWrite(dir, dir + "/30k.exr", "out.exr");
+    EXPECT_EQ(exr.status, 0) << exr.output;
+  }
+}
+
+// The PNG of a data window inside a larger frame is the frame, 0 (black) outside the data window.
+TEST(HardeningFrames, DisplayImageShowsTheDataWindowInItsFrame) {
+  const std::string dir = scratchDir();
+  writeSmallInLargeFrame(dir + "/small.exr", 16, 5, 9);
+  ASSERT_EQ(readAndWrite(dir, dir + "/small.exr", "out.png").status, 0);
+  auto in = OIIO::ImageInput::open(dir + "/out/out.png");
+  ASSERT_TRUE(in);
+  ASSERT_EQ(in->spec().width, 16);
+  ASSERT_EQ(in->spec().height, 16);
+  std::vector<uint8_t> rgb(16 * 16 * 3);
+  ASSERT_TRUE(in->read_image(0, 0, 0, 3, OIIO::TypeDesc::UINT8, rgb.data()));
+  for (int y = 0; y < 16; ++y)
+    for (int x = 0; x < 16; ++x) {
+      const bool inside = x >= 5 && x < 9 && y >= 9 && y < 13;
+      // 0.5 linear through sRGB's display transform is 188 of 255.
+      EXPECT_EQ(int(rgb[(size_t(y) * 16 + size_t(x)) * 3 + 1]), inside ? 188 : 0) << x << ", " << y;
+    }
+}

@@ -148,9 +148,10 @@ class Runner {
   // Before anything computes, the run's peak memory by the rule execute() keeps results: a unit's
   // result lives from its compute until its last reader ran (for ever, when another unit has its
   // hash and may share it). While a unit computes, what is alive and its output count; a sink's
-  // "output" is the channels it reads, which bounds what a write adds (a half copy, a preview's
-  // R G B). Fused members live in per-span scratch and count nothing. Outputs are the channels
-  // demanded, four bytes a pixel; buffers an op keeps inside its compute are not counted.
+  // "output" is the channels it reads, which bounds what a write adds (a half copy), plus its
+  // writeBytes (a preview's frame, which may be far larger than its data window). Fused members
+  // live in per-span scratch and count nothing. Outputs are the channels demanded, four bytes a
+  // pixel; buffers an op keeps inside its compute are not counted.
   void checkPeakMemory() {
     std::vector<uint64_t> held(n_, 0);
     std::vector<int> uses = uses_;
@@ -165,6 +166,7 @@ class Runner {
           const Layout in = g_.refLayout(node.inputs[k]);
           out = addBytes(out, planeBytes(needs[k].size(), uint64_t(in.width()), uint64_t(in.height())));
         }
+        out = addBytes(out, node.op->writeBytes(inputLayouts(u)));
       } else {
         out = planeBytes(demand_[u].size(), uint64_t(node.layout.width()), uint64_t(node.layout.height()));
       }

@@ -6,6 +6,7 @@
 // engine a kernel instead of an image, so the engine can fuse a chain of them and run it in tiles.
 #include "core/image.h"
 
+#include <cstdint>
 #include <nlohmann/json.hpp>
 
 #include <cmath>
@@ -114,6 +115,10 @@ class Op {
   virtual bool isSink() const { return false; }
   virtual std::vector<std::string> inputFiles() const { return {}; }
   virtual std::vector<std::string> outputFiles() const { return {}; }
+  // Bytes a sink allocates while it writes beyond the channels it reads, from its inputs' layouts:
+  // a preview's frame-sized buffers, which a small data window in a large display window makes
+  // far larger than its input. Counted in the run's memory estimate.
+  virtual uint64_t writeBytes(const std::vector<Layout>& inputs) const { return 0; }
   // Identity beyond op and parameters for the hash (a file's size and modification time).
   virtual std::string hashExtra() const { return {}; }
 };
