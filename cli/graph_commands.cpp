@@ -38,6 +38,7 @@ bool outputsCurrent(const graph::Graph& g) {
       any = true;
       const auto hash = readExrStringAttribute(file, header::kGraphHash);
       if (!hash || *hash != graph::graphHashText(n.hash)) return false;
+      if (!exrReadsToItsEnd(file)) return false;  // a frame cut short keeps its header
     }
   }
   return any;

@@ -21,7 +21,8 @@ graph::Graph loadFor(const GraphArgs& a, std::optional<int> frame);
 
 // Whether every file the graph writes is there and was written from this very graph: its header
 // carries the writing node's hash (op, parameters, inputs and their files' stamps). A display
-// image has no such header, so a frame that writes one always runs again.
+// image has no such header, so a frame that writes one always runs again. A file whose chunks do
+// not all reach the file's end is not current (exrReadsToItsEnd), whatever its header says.
 bool outputsCurrent(const graph::Graph& g);
 
 // Throws naming the write node and its file where two of `frames` would write the same file (its

@@ -948,6 +948,94 @@ std::optional<std::string> readExrStringAttribute(const std::string& file, const
   return std::nullopt;
 }
 
+std::string exrIncompleteReason(const std::string& file) {
+  std::error_code ec;
+  if (!fs::is_regular_file(file, ec)) return "not a regular file";
+  const uint64_t size = fs::file_size(file, ec);
+  if (ec) return "cannot stat: " + ec.message();
+  if (const std::string problem = exrHeaderProblem(file); !problem.empty()) return "damaged EXR header: " + problem;
+  struct Context {
+    exr_context_t ctx = nullptr;
+    ~Context() {
+      if (ctx) exr_finish(&ctx);
+    }
+  } c;
+  exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
+  init.error_handler_fn = [](exr_const_context_t, exr_result_t, const char*) {};
+  if (exr_start_read(&c.ctx, file.c_str(), &init) != EXR_ERR_SUCCESS) {
+    // Core refuses some files the C++ library reads (a multi-part file with a deep part that Imf
+    // wrote): those are decoded through, which a truncated chunk fails.
+    c.ctx = nullptr;
+    try {
+      ExrReadOptions options;
+      options.deep = DeepMode::Flatten;
+      readExr(file, {}, options);
+      return {};
+    } catch (const std::exception& e) {
+      return e.what();
+    }
+  }
+  int parts = 0;
+  if (exr_get_count(c.ctx, &parts) != EXR_ERR_SUCCESS || parts < 1) return "no parts";
+  // A chunk is there when its table entry leads to a chunk header that reads back with the
+  // chunk's own coordinates (Core checks those) and its data, and its sample counts for a deep
+  // part, end within the file. The header alone is written first, so a truncated file has it.
+  const auto present = [&](exr_result_t r, const exr_chunk_info_t& info, int part, const std::string& which) {
+    const std::string where = "part " + std::to_string(part) + ", " + which;
+    if (r != EXR_ERR_SUCCESS) return where + ": " + exr_get_default_error_message(r);
+    const uint64_t end = std::max(info.data_offset + info.packed_size,
+                                  info.sample_count_table_size ? info.sample_count_data_offset + info.sample_count_table_size : 0);
+    if (end > size)
+      return where + ": ends at byte " + std::to_string(end) + " of a " + std::to_string(size) + "-byte file";
+    return std::string();
+  };
+  for (int part = 0; part < parts; ++part) {
+    exr_storage_t storage;
+    if (exr_get_storage(c.ctx, part, &storage) != EXR_ERR_SUCCESS) return "part " + std::to_string(part) + ": storage";
+    exr_chunk_info_t info;
+    if (storage == EXR_STORAGE_SCANLINE || storage == EXR_STORAGE_DEEP_SCANLINE) {
+      exr_attr_box2i_t dw;
+      int32_t lines = 0;
+      if (exr_get_data_window(c.ctx, part, &dw) != EXR_ERR_SUCCESS ||
+          exr_get_scanlines_per_chunk(c.ctx, part, &lines) != EXR_ERR_SUCCESS || lines < 1)
+        return "part " + std::to_string(part) + ": cannot read its chunk layout";
+      for (int64_t y = dw.min.y; y <= dw.max.y; y += lines) {
+        const std::string problem = present(exr_read_scanline_chunk_info(c.ctx, part, int(y), &info), info, part,
+                                            "the chunk of line " + std::to_string(y));
+        if (!problem.empty()) return problem;
+      }
+      continue;
+    }
+    int32_t levelsX = 0, levelsY = 0;
+    uint32_t tileX, tileY;
+    exr_tile_level_mode_t mode;
+    exr_tile_round_mode_t round;
+    if (exr_get_tile_levels(c.ctx, part, &levelsX, &levelsY) != EXR_ERR_SUCCESS ||
+        exr_get_tile_descriptor(c.ctx, part, &tileX, &tileY, &mode, &round) != EXR_ERR_SUCCESS)
+      return "part " + std::to_string(part) + ": cannot read its tile layout";
+    for (int ly = 0; ly < levelsY; ++ly)
+      for (int lx = 0; lx < levelsX; ++lx) {
+        if (mode != EXR_TILE_RIPMAP_LEVELS && lx != ly) continue;  // mipmaps: one level in x and y
+        int32_t levelW = 0, levelH = 0, tileW = 0, tileH = 0;
+        if (exr_get_level_sizes(c.ctx, part, lx, ly, &levelW, &levelH) != EXR_ERR_SUCCESS ||
+            exr_get_tile_sizes(c.ctx, part, lx, ly, &tileW, &tileH) != EXR_ERR_SUCCESS || tileW < 1 || tileH < 1)
+          return "part " + std::to_string(part) + ": cannot read its tile sizes";
+        const int countX = (levelW + tileW - 1) / tileW, countY = (levelH + tileH - 1) / tileH;
+        for (int ty = 0; ty < countY; ++ty)
+          for (int tx = 0; tx < countX; ++tx) {
+            const std::string problem =
+                present(exr_read_tile_chunk_info(c.ctx, part, tx, ty, lx, ly, &info), info, part,
+                        "tile (" + std::to_string(tx) + ", " + std::to_string(ty) + ") of level (" +
+                            std::to_string(lx) + ", " + std::to_string(ly) + ")");
+            if (!problem.empty()) return problem;
+          }
+      }
+  }
+  return {};
+}
+
+bool exrReadsToItsEnd(const std::string& file) { return exrIncompleteReason(file).empty(); }
+
 void writeTextAtomically(const std::string& file, const std::string& text) {
   writeAtomically(file, [&](const std::string& tmp) {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);

@@ -108,4 +108,13 @@ bool isExrPath(const std::string& file);
 // "no" rather than an error: --skip-existing asks it of outputs that may be half there).
 std::optional<std::string> readExrStringAttribute(const std::string& file, const std::string& name);
 
+// Why `file` is not an EXR whose every chunk is there, empty when it is: each entry of every
+// part's chunk table must lead to a chunk header of its own coordinates, and the chunk's data must
+// end within the file. A header reads fine from a frame cut off part way (a copy that ran out of
+// disk, a kill during a copy), so whoever asks "is this frame done?" (--skip-existing, prism farm
+// status and resubmit) asks this, not only the header. Reads the chunk table and one small header
+// per chunk, no pixels (files OpenEXRCore will not open are decoded through instead).
+std::string exrIncompleteReason(const std::string& file);
+bool exrReadsToItsEnd(const std::string& file);
+
 }  // namespace prism

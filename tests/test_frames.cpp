@@ -8,8 +8,13 @@
 #include "renderer/scene.h"
 #include "tests/support.h"
 
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfTiledOutputFile.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 
 namespace fs = std::filesystem;
@@ -208,4 +213,94 @@ TEST(RunFrames, ExpressionsReadTheFrame) {
   EXPECT_EQ(test::at(readExr(dir + "/out/e.0002.exr"), "R", 0, 0), 1.0f);
   EXPECT_EQ(test::at(readExr(dir + "/out/e.0007.exr"), "R", 0, 0), 3.5f);
   EXPECT_EQ(test::at(readExr(dir + "/out/e.0007.exr"), "G", 0, 0), 0.5f);
+}
+
+// Issue 32, case 7: a frame cut to 60 % of its bytes keeps its header, prism:graphHash included,
+// and --skip-existing took it as done. A frame is done when every chunk the table lists is in the
+// file (exrReadsToItsEnd); the cut frame runs again and is whole afterwards.
+TEST(RunFrames, SkipExistingRunsAFrameCutShortAgain) {
+  const std::string dir = test::scratchDir();
+  // Values that do not compress away, so that 60 % of the file cuts chunks, not the header.
+  for (int f : {1, 2}) {
+    Image in(64, 64);
+    for (const char* c : {"R", "G", "B"}) {
+      std::vector<float> v(64 * 64);
+      for (size_t i = 0; i < v.size(); ++i) v[i] = std::sin(float(i * (f + 7)) * 0.37f + float(c[0]));
+      in.addChannel(c, std::move(v));
+    }
+    writeExr(in, dir + "/in." + std::to_string(f) + ".exr");
+  }
+  const std::string graph = dir + "/g.json";
+  test::writeText(graph, json{{"prism_graph", 1},
+                              {"nodes",
+                               {{"r", {{"op", "read"}, {"file", "in.%d.exr"}}},
+                                {"w", {{"op", "write"}, {"input", "r"}, {"file", "out.####.exr"}}}}}}
+                             .dump());
+  const std::string run = "run " + graph + " --out-dir " + dir + "/out --frames 1-2 ";
+  ASSERT_EQ(test::runPrism(run + "-q").status, 0);
+  const std::string cut = dir + "/out/out.0002.exr";
+  const auto whole = fs::file_size(cut);
+  EXPECT_TRUE(exrReadsToItsEnd(cut)) << exrIncompleteReason(cut);
+  fs::resize_file(cut, whole * 6 / 10);
+  ASSERT_TRUE(readExrStringAttribute(cut, "prism:graphHash")) << "the header survives the cut";
+  EXPECT_FALSE(exrReadsToItsEnd(cut));
+  EXPECT_EQ(exrIncompleteReason(cut).rfind("part 0, the chunk of line ", 0), 0u) << exrIncompleteReason(cut);
+
+  auto again = test::runPrism(run + "--skip-existing");
+  ASSERT_EQ(again.status, 0) << again.output;
+  EXPECT_NE(again.output.find("skipped 1 frames whose outputs are current: 1"), std::string::npos) << again.output;
+  EXPECT_EQ(fs::file_size(cut), whole);
+  EXPECT_TRUE(exrReadsToItsEnd(cut));
+  EXPECT_EQ(test::at(readExr(cut), "R", 63, 63), test::at(readExr(dir + "/in.2.exr"), "R", 63, 63));
+  // Whole frames are still skipped.
+  auto skip = test::runPrism(run + "--skip-existing");
+  EXPECT_NE(skip.output.find("skipped 2 frames whose outputs are current: 1-2"), std::string::npos) << skip.output;
+}
+
+// exrReadsToItsEnd across layouts: scanline chunks of every compression, tiles, several parts;
+// a file cut anywhere past its header is incomplete, byte by byte near the end.
+TEST(RunFrames, ChunkTableCheckFindsEveryCut) {
+  const std::string dir = test::scratchDir();
+  Image image(40, 37);
+  for (const char* c : {"R", "G", "B", "diffuse.R", "diffuse.G", "diffuse.B"}) {
+    std::vector<float> v(40 * 37);
+    for (size_t i = 0; i < v.size(); ++i) v[i] = float(i % 7) * 0.25f + (c[0] == 'd' ? 1.0f : 0.0f);
+    image.addChannel(c, std::move(v));
+  }
+  for (const char* compression : {"none", "zip", "zips", "piz", "rle", "dwaa", "b44"})
+    for (ExrParts parts : {ExrParts::Single, ExrParts::PerLayer}) {
+      const std::string file = dir + "/" + compression + (parts == ExrParts::Single ? "_single" : "_parts") + ".exr";
+      ExrWriteOptions o;
+      o.compression = compression;
+      o.parts = parts;
+      writeExr(image, file, o);
+      EXPECT_EQ(exrIncompleteReason(file), "") << file;
+      const auto size = fs::file_size(file);
+      const std::string bytes = test::readText(file);
+      for (uintmax_t keep : {size - 1, size - 7, size * 9 / 10, size * 6 / 10}) {
+        const std::string cut = dir + "/cut.exr";
+        test::writeText(cut, bytes.substr(0, keep));
+        EXPECT_FALSE(exrReadsToItsEnd(cut)) << file << " cut to " << keep << " of " << size;
+      }
+    }
+  // Tiled, with mipmaps: every level's tiles are in the table.
+  const std::string tiled = dir + "/tiled.exr";
+  {
+    Imf::Header header(40, 37);
+    header.channels().insert("R", Imf::Channel(Imf::FLOAT));
+    header.setTileDescription(Imf::TileDescription(16, 16, Imf::MIPMAP_LEVELS));
+    Imf::TiledOutputFile out(tiled.c_str(), header);
+    std::vector<float> pixels(40 * 37, 0.5f);
+    Imf::FrameBuffer fb;
+    fb.insert("R", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(pixels.data()), sizeof(float), 40 * sizeof(float)));
+    out.setFrameBuffer(fb);
+    for (int level = 0; level < out.numLevels(); ++level)
+      out.writeTiles(0, out.numXTiles(level) - 1, 0, out.numYTiles(level) - 1, level);
+  }
+  EXPECT_EQ(exrIncompleteReason(tiled), "");
+  const std::string tiledBytes = test::readText(tiled);
+  test::writeText(dir + "/cut.exr", tiledBytes.substr(0, tiledBytes.size() - 3));
+  EXPECT_NE(exrIncompleteReason(dir + "/cut.exr").find("tile ("), std::string::npos) << exrIncompleteReason(dir + "/cut.exr");
+  EXPECT_FALSE(exrReadsToItsEnd(dir + "/missing.exr"));
+  EXPECT_FALSE(exrReadsToItsEnd(dir));
 }
