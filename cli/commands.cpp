@@ -195,6 +195,37 @@ void printRenderStats(const RenderStats& s, int threads, double writeSeconds, co
                output.c_str());
 }
 
+// FNV-1a over a file's bytes, continuing from `h`; throws naming the file where it cannot be read.
+uint64_t hashFileContent(const std::string& file, uint64_t h) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw Error(file + ": cannot read (to hash it for the tile's render identity)");
+  char buf[1 << 16];
+  while (in) {
+    in.read(buf, sizeof buf);
+    for (std::streamsize i = 0; i < in.gcount(); ++i) h = (h ^ uint8_t(buf[i])) * 1099511628211ull;
+  }
+  return h;
+}
+
+// What makes the tiles of one render one render, though they are rendered apart, on other machines
+// and at other times: the scene and every mesh and texture it reads, by content (a sphere moved,
+// a texture replaced), what the command line changes (samples, passes, seed) and the frame.
+// merge-tiles refuses tiles that differ in one of them, naming it. Threads are left out: a
+// pixel's samples do not depend on them (renderer/render.h).
+nlohmann::json renderIdentity(const std::string& sceneFile, const Scene& scene, const RenderOptions& opt) {
+  uint64_t h = hashFileContent(sceneFile, 1469598103934665603ull);
+  for (const auto& f : scene.files) h = hashFileContent(f, h);
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+  std::string passes;
+  for (const auto& p : opt.passes) passes += (passes.empty() ? "" : ",") + p;
+  return {{"scene", hex},
+          {"spp", opt.spp > 0 ? opt.spp : scene.settings.spp},
+          {"passes", passes.empty() ? "all" : passes},
+          {"seed", opt.seed},
+          {"frame", scene.frame}};
+}
+
 int runRender(const RenderArgs& a) {
   // Every output is checked before the render, so a bad one costs a second, not the render.
   if (!isExrPath(a.output)) throw Error(a.output + ": --output must be an .exr file");
@@ -227,7 +258,8 @@ int runRender(const RenderArgs& a) {
       const Box full = renderDataWindow(scene, opt);
       r.image.attributes[header::kTile] =
           nlohmann::json{{"tile", opt.tile}, {"tiles", opt.tiles}, {"window", {full.x0, full.y0, full.x1, full.y1}},
-                         {"compression", a.compression}, {"half", a.half}}
+                         {"compression", a.compression}, {"half", a.half},
+                         {"render", renderIdentity(a.scene, scene, opt)}}
               .dump();
     }
     auto tw = std::chrono::steady_clock::now();

@@ -23,6 +23,7 @@
 #include <filesystem>
 #include <memory>
 #include <optional>
+#include <set>
 
 namespace prism::cli {
 
@@ -39,6 +40,7 @@ struct TileInfo {
   Box window;
   std::string compression;
   bool half = false;
+  nlohmann::json render;  // the render's identity (cli/commands.cpp, renderIdentity)
 };
 
 TileInfo tileInfo(const std::string& file) {
@@ -58,10 +60,37 @@ TileInfo tileInfo(const std::string& file) {
     t.window = {w.at(0).get<int>(), w.at(1).get<int>(), w.at(2).get<int>(), w.at(3).get<int>()};
     t.compression = j.at("compression").get<std::string>();
     t.half = j.at("half").get<bool>();
+    t.render = j.value("render", nlohmann::json());
   } catch (const nlohmann::json::exception& e) {
     throw Error(file + ": " + header::kTile + " attribute is malformed: " + clipInput(e.what()));
   }
+  if (!t.render.is_object())
+    throw Error(file + ": " + header::kTile + " has no render identity (scene hash, settings, frame), so which render "
+                "it is a tile of is unknown; render it again with this prism");
   return t;
+}
+
+// Why two tiles are not of one render: the first field of their identities that differs, or empty.
+std::string identityMismatch(const nlohmann::json& tile, const std::string& file, const nlohmann::json& first,
+                             const std::string& firstFile) {
+  static const std::map<std::string, std::string> meaning = {
+      {"scene", "a hash of the scene file and every file it reads"},
+      {"spp", "samples per pixel"},
+      {"passes", "passes"},
+      {"seed", "seed"},
+      {"frame", "frame"}};
+  std::set<std::string> keys;
+  for (auto it = tile.begin(); it != tile.end(); ++it) keys.insert(it.key());
+  for (auto it = first.begin(); it != first.end(); ++it) keys.insert(it.key());
+  for (const auto& k : keys) {
+    const nlohmann::json a = tile.value(k, nlohmann::json()), b = first.value(k, nlohmann::json());
+    if (a == b) continue;
+    const auto m = meaning.find(k);
+    return file + ": render identity '" + clipInput(k) + "'" + (m == meaning.end() ? "" : " (" + m->second + ")") +
+           " is " + clipInput(a.dump()) + ", but " + firstFile + "'s is " + clipInput(b.dump()) +
+           ": not a tile of the same render";
+  }
+  return {};
 }
 
 bool sameCamera(const Camera& a, const Camera& b) {
@@ -114,6 +143,8 @@ void mergeFrame(const std::vector<std::string>& files, const std::string& output
     if (t.compression != head.compression || t.half != head.half)
       throw Error(files[i] + ": written as " + t.compression + (t.half ? " half" : " float") + ", " + files.front() +
                   " as " + head.compression + (head.half ? " half" : " float") + ": not tiles of one render");
+    if (const std::string why = identityMismatch(t.render, files[i], head.render, files.front()); !why.empty())
+      throw Error(why);
     if (t.tile < 0 || t.tile >= t.tiles) throw Error(files[i] + ": tile index " + std::to_string(t.tile) + " out of range");
     int& h = holder[size_t(t.tile)];
     if (h >= 0)

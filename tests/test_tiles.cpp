@@ -149,7 +149,8 @@ TEST_F(Tiles, MissingDuplicateAndOverlappingTilesAreRefusedNamingTheFile) {
   ASSERT_EQ(other.status, 0) << other.output;
   auto frames = test::runPrism("merge-tiles " + t[0] + " " + t[1] + " " + t[2] + " " + dir_ + "/f3.exr -o " + out);
   EXPECT_EQ(frames.status, 2);
-  EXPECT_NE(frames.output.find(dir_ + "/f3.exr: header attribute prism:frame differs"), std::string::npos)
+  EXPECT_NE(frames.output.find(dir_ + "/f3.exr: render identity 'frame' (frame) is 3, but " + t[0] + "'s is 2"),
+            std::string::npos)
       << frames.output;
   EXPECT_FALSE(fs::exists(out));
 }
@@ -166,4 +167,41 @@ TEST_F(Tiles, FramePatternsMergeEachFrame) {
   ASSERT_EQ(render("-q --frame 1 -o " + dir_ + "/whole1.exr").status, 0);
   EXPECT_EQ(test::readText(dir_ + "/whole1.exr"), test::readText(dir_ + "/m.0001.exr"));
   EXPECT_EQ(readExr(dir_ + "/m.0002.exr").attributes.at(header::kFrame), "2");
+}
+
+// Issue 32, case 8: a tile at --spp 2, or of the scene with its sphere moved, was merged with the
+// others (exit 0, a frame of two renders). Each tile records the render's identity; a tile of
+// another is refused naming the tile and the field, before a pixel is read.
+TEST_F(Tiles, TilesOfAnotherRenderAreRefusedNamingTheTileAndTheField) {
+  const std::string t0 = tile(0, 2), out = dir_ + "/merged.exr";
+  const std::string spp2 = dir_ + "/spp2.exr";
+  ASSERT_EQ(render("--frame 2 -q --tile 1/2 --spp 2 -o " + spp2).status, 0);
+  auto r = test::runPrism("merge-tiles " + t0 + " " + spp2 + " -o " + out);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(spp2 + ": render identity 'spp' (samples per pixel) is 2, but " + t0 + "'s is 5"),
+            std::string::npos)
+      << r.output;
+
+  json moved = tileScene();
+  moved["objects"][0]["center"] = {0.1, 0.5, 0};
+  const std::string movedScene = dir_ + "/moved.json", movedTile = dir_ + "/moved.exr";
+  test::writeText(movedScene, moved.dump());
+  ASSERT_EQ(test::runPrism("render " + movedScene + " --frame 2 -q --tile 1/2 -o " + movedTile, 120).status, 0);
+  r = test::runPrism("merge-tiles " + t0 + " " + movedTile + " -o " + out);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(movedTile + ": render identity 'scene' (a hash of the scene file and every file it reads)"),
+            std::string::npos)
+      << r.output;
+
+  // Other passes are another render too.
+  const std::string beauty = dir_ + "/beauty.exr";
+  ASSERT_EQ(render("--frame 2 -q --tile 1/2 --passes beauty -o " + beauty).status, 0);
+  r = test::runPrism("merge-tiles " + t0 + " " + beauty + " -o " + out);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(beauty + ": render identity 'passes'"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(out));
+
+  // The same render's other band, on another thread count, still merges.
+  r = test::runPrism("merge-tiles " + t0 + " " + tile(1, 2) + " -o " + out + " -q");
+  EXPECT_EQ(r.status, 0) << r.output;
 }
