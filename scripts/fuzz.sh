@@ -3,13 +3,13 @@
 # SECONDS (default 60) from its seed corpus and dictionary. Inputs that crash (or run out of time
 # or memory) land in build-fuzz/crashes/<harness>/; the script exits 1 if any harness found one.
 # An input worth keeping goes into tests/data/regressions/<harness>/, which the normal suite replays.
-#   scripts/fuzz.sh [SECONDS] [HARNESS...]      harnesses: scene graph exr obj (default: all)
+#   scripts/fuzz.sh [SECONDS] [HARNESS...]      harnesses: scene graph exr obj dot request farm (default: all)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-60}"
 [ $# -gt 0 ] && shift
 harnesses=("$@")
-[ ${#harnesses[@]} -eq 0 ] && harnesses=(scene graph exr obj)
+[ ${#harnesses[@]} -eq 0 ] && harnesses=(scene graph exr obj dot request farm)
 jobs="${PRISM_JOBS:-$(nproc)}"
 
 bash scripts/install-deps.sh

@@ -47,7 +47,9 @@ std::string queryValue(std::string_view target, std::string_view key) {
   return {};
 }
 
-LiveRequest parseRequest(const std::string& text) {
+}  // namespace
+
+LiveRequest parseLiveRequest(const std::string& text) {
   const nlohmann::json j = parseJsonText(text, "live request");
   if (!j.is_object() || !j.contains("path") || !j["path"].is_string())
     throw Error("live request: expected {\"method\": ..., \"path\": ..., \"query\": {...}, \"body\": ...}");
@@ -61,8 +63,6 @@ LiveRequest parseRequest(const std::string& text) {
   }
   return r;
 }
-
-}  // namespace
 
 std::string frameAnswer(const LiveAnswer& a) {
   const std::string head = nlohmann::json{{"status", a.status}, {"headers", a.headers}}.dump();
@@ -148,7 +148,7 @@ struct LiveSocket::Impl {
           ws.read(message);
           LiveAnswer answer;
           try {
-            answer = handler(parseRequest(beast::buffers_to_string(message.data())));
+            answer = handler(parseLiveRequest(beast::buffers_to_string(message.data())));
           } catch (const std::exception& e) {
             answer.status = 400;
             answer.headers["Content-Type"] = "application/json";

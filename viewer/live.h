@@ -30,6 +30,10 @@ struct LiveAnswer {
   std::string body;
 };
 
+// A message of the page as a request; throws prism::Error naming what is wrong. The JSON is read
+// under the graph loader's rules (core/json_reader.h: depth, duplicate keys).
+LiveRequest parseLiveRequest(const std::string& text);
+
 // Frames an answer as the page reads it: length, header JSON, body.
 std::string frameAnswer(const LiveAnswer& a);
 

@@ -42,11 +42,12 @@ class Server {
   void stop();  // from any thread
   const std::string& token() const { return token_; }
   std::string url() const;
+  // A WebSocket request, answered by the HTTP route of the same method and path (those of a
+  // drag); errors are answered as the HTTP server answers them. Also the fuzzing harness's way in.
+  LiveAnswer answerLive(const LiveRequest& r);
 
  private:
   void routes();
-  // A WebSocket request, answered by the HTTP route of the same method and path.
-  LiveAnswer answerLive(const LiveRequest& r);
   Session& session_;
   std::string webDir_, token_;
   int port_ = 0;
