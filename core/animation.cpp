@@ -15,17 +15,24 @@ using nlohmann::json;
 // The sections of a scene whose fields may be animated.
 constexpr const char* kAnimatedSections[] = {"camera", "lights", "objects", "materials"};
 
-bool isCurve(const json& v) {
-  if (!v.is_object() || !v.contains("keys")) return false;
-  for (auto it = v.begin(); it != v.end(); ++it)
-    if (it.key() != "keys" && it.key() != "interp") return false;
-  return true;
+// An object with an array of keys is meant as a curve: with another field beside keys and interp
+// it is refused by that field's name, rather than left for the field's own reader, which said
+// "expected a number" of a curve with a typo in it. (A material named "keys" holds an object.)
+bool isCurve(const json& v) { return v.is_object() && v.contains("keys") && v["keys"].is_array(); }
+
+// Fields that hold still over a shot, and why.
+const char* whyNotAnimated(const std::string& path) {
+  if (path == "$.camera.resolution")
+    return "the resolution is the frame's size, which every frame of a sequence shares (their files, tiles and "
+           "composites are put together pixel for pixel); expected [width, height], two positive integers";
+  return nullptr;
 }
 
 struct Curve {
   std::vector<double> frames;
   std::vector<std::vector<double>> values;  // one per key, each of `size` numbers
   bool scalar = true;
+  bool integers = true;  // every key's value is written as integers
   std::string interp = "linear";
 };
 
@@ -34,6 +41,9 @@ Curve readCurve(const json& v, const std::string& file, const std::string& path)
     throw Error(file + ": " + path + at + ": " + message);
   };
   Curve c;
+  for (auto it = v.begin(); it != v.end(); ++it)
+    if (it.key() != "keys" && it.key() != "interp")
+      fail("." + clipInput(it.key()), "unknown field of a curve (a curve has \"keys\" and optionally \"interp\")");
   if (v.contains("interp")) {
     const json& i = v["interp"];
     if (!i.is_string() || (i != "linear" && i != "step" && i != "smooth"))
@@ -56,10 +66,12 @@ Curve readCurve(const json& v, const std::string& file, const std::string& path)
     std::vector<double> numbers;
     const bool scalar = value.is_number();
     if (scalar) {
+      c.integers = c.integers && value.is_number_integer();
       numbers.push_back(value.get<double>());
     } else if (value.is_array() && !value.empty()) {
       for (const auto& x : value) {
         if (!x.is_number()) fail(at, "expected a number or an array of numbers as the value, got " + describeJson(value));
+        c.integers = c.integers && x.is_number_integer();
         numbers.push_back(x.get<double>());
       }
     } else {
@@ -105,13 +117,22 @@ json evaluate(const Curve& c, double frame) {
       }
     }
   }
-  if (c.scalar) return out[0];
-  return json(out);
+  // Integer keys give integers where the value is whole (a light's samples held by a step curve),
+  // so an integer field reads its curve as it reads a number written there.
+  const auto value = [&](double x) {
+    if (c.integers && x == std::floor(x) && std::fabs(x) < 9e15) return json(int64_t(x));
+    return json(x);
+  };
+  if (c.scalar) return value(out[0]);
+  json array = json::array();
+  for (double x : out) array.push_back(value(x));
+  return array;
 }
 
 // Replaces the curves under `v` in place. Depth is bounded: the scene was parsed with kMaxJsonDepth.
 void replaceCurves(json& v, double frame, const std::string& file, const std::string& path) {
   if (isCurve(v)) {
+    if (const char* why = whyNotAnimated(path)) throw Error(file + ": " + path + ": a curve cannot animate this field: " + why);
     v = evaluate(readCurve(v, file, path), frame);
     return;
   }

@@ -530,8 +530,19 @@ ExrLayout exrLayout(const std::string& file, const Imf::MultiPartInputFile& in, 
     const std::string prefix = parts > 1 && h.hasName() && !isBeautyPartName(h.name()) ? h.name() : "";
     for (auto it = h.channels().begin(); it != h.channels().end(); ++it) {
       const std::string stored = it.name();
-      const std::string name = splitChannelName(stored).first.empty() ? joinChannelName(prefix, stored) : stored;
+      const std::string given = splitChannelName(stored).first.empty() ? joinChannelName(prefix, stored) : stored;
+      // ".R" splits into no layer and R: it is the beauty's R, and a file holding both R and .R has
+      // one channel twice, which surfaced as "channel 'R' exists already", naming no file.
+      const auto [layer, channel] = splitChannelName(given);
+      const std::string name = joinChannelName(layer, channel);
       const auto [at, fresh] = byName.emplace(name, layout.channels.size());
+      if (!fresh && layout.channels[at->second].part == p) {
+        const PartChannel& other = layout.channels[at->second];
+        throw Error(file + ": " + partLabel(h, p) + " has channels '" + clipInput(other.stored) + "' and '" +
+                    clipInput(stored) + "', which are both channel '" + clipInput(channel) + "' of " +
+                    (layer.empty() ? std::string("the beauty") : "layer '" + clipInput(layer) + "'") +
+                    " (a dot with no layer name before it names no layer); prism reads each channel once");
+      }
       if (!fresh) {
         const PartChannel& other = layout.channels[at->second];
         throw Error(file + ": channel '" + name + "' comes from two parts: " + partLabel(in.header(other.part), other.part) +

@@ -1,6 +1,7 @@
 #include "core/output_path.h"
 
 #include "core/error.h"
+#include "core/json_reader.h"
 
 #include <unistd.h>
 #include <signal.h>
@@ -75,6 +76,9 @@ std::string outputPathProblem(const std::string& file) {
   const fs::path p(file);
   const std::string name = p.filename().string();
   if (name.empty() || name == "." || name == "..") return "names a folder, not a file";
+  // Found here, not at the open after the work: and the message then names a path that long.
+  if (name.size() > 255)
+    return "its file name is " + std::to_string(name.size()) + " bytes, and a file name holds at most 255";
   std::error_code ec;
   const fs::file_status link = fs::symlink_status(p, ec);
   fs::path real = p;
@@ -91,7 +95,8 @@ std::string outputPathProblem(const std::string& file) {
 }
 
 void checkOutputPath(const std::string& file) {
-  if (const std::string problem = outputPathProblem(file); !problem.empty()) throw Error(file + ": " + problem);
+  if (const std::string problem = outputPathProblem(file); !problem.empty())
+    throw Error(clipPath(file) + ": " + problem);
 }
 
 bool sameFile(const std::string& a, const std::string& b) {

@@ -20,6 +20,10 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <regex>
 #include <set>
 
@@ -35,6 +39,21 @@ std::string variableName(const std::string& channel) {
     if (!std::isalnum(static_cast<unsigned char>(c)) && c != '_' && c != '.') c = '_';
   if (v.empty() || std::isdigit(static_cast<unsigned char>(v[0])) || v[0] == '.') v = "_" + v;
   return v;
+}
+
+// Why the token at `pos` of `formula` is a number muparser could not read, or empty: one beyond a
+// double's range (1e400) is no number to muparser's reader, which then reports it (or "2.5e" of
+// 2.5e+999) as an unknown variable.
+std::string numberOutOfRange(const std::string& formula, size_t pos) {
+  if (pos >= formula.size()) return {};
+  const char first = formula[pos];
+  if (!(std::isdigit(static_cast<unsigned char>(first)) || first == '.')) return {};
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(formula.c_str() + pos, &end);
+  if (errno != ERANGE || !std::isinf(v)) return {};
+  return "the number " + clipInput(formula.substr(pos, size_t(end - (formula.c_str() + pos)))) +
+         " is out of range: beyond the largest double (about 1.8e308), in which formulas are evaluated";
 }
 
 // muparser's message without its own "at position N" (prism gives the column in the whole assignment).
@@ -123,6 +142,15 @@ class Expression : public PixelOp {
     for (size_t i = 0; i < list.size(); ++i) {
       const std::string& s = list[i];
       auto failHere = [&](size_t column, const std::string& message) { fail(ctx, i, column, message); };
+      // muparser reads a control character as nothing at all ("R = 1\x01" was R = 1): refused, as
+      // text pasted from elsewhere may carry one the author never saw.
+      for (size_t k = 0; k < s.size(); ++k)
+        if (const unsigned char c = static_cast<unsigned char>(s[k]); c < 0x20 || c == 0x7f) {
+          char code[8];
+          std::snprintf(code, sizeof code, "U+%04X", unsigned(c));
+          failHere(k + 1, std::string("control character ") + code + "; expected plain text (letters, digits, "
+                                                                     "operators, spaces)");
+        }
       const auto eq = s.find('=');
       if (eq == std::string::npos) failHere(1, "expected 'channel = formula'");
       Assignment a;
@@ -141,7 +169,7 @@ class Expression : public PixelOp {
         if (!comparison || (k == 0 && after != '='))
           failHere(a.column + k, "'=' assigns; write one assignment per string (== compares)");
       }
-      if (!targets.insert(a.target).second) failHere(1, "channel '" + a.target + "' is assigned twice");
+      if (!targets.insert(a.target).second) failHere(1, "channel '" + clipInput(a.target) + "' is assigned twice");
       assignments_.push_back(std::move(a));
     }
   }
@@ -179,11 +207,14 @@ class Expression : public PixelOp {
         if (e.GetCode() == mu::ecUNASSIGNABLE_TOKEN) {
           const std::string token = e.GetToken();
           auto it = byVariable.find(token);
-          if (it != byVariable.end() && it->second.size() > 1)
-            why = "'" + token + "' stands for several channels (" + describeChannels(it->second) +
+          if (const std::string range = numberOutOfRange(a.formula, size_t(std::max(0, int(e.GetPos()))));
+              !range.empty())
+            why = range;
+          else if (it != byVariable.end() && it->second.size() > 1)
+            why = "'" + clipInput(token) + "' stands for several channels (" + describeChannels(it->second) +
                   "); rename them with shuffle";
           else
-            why = "no channel '" + token + "' in " + ctx.inputLabel(0) + " (it has " + describeChannels(inputChannels_) +
+            why = "no channel '" + clipInput(token) + "' in " + ctx.inputLabel(0) + " (it has " + describeChannels(inputChannels_) +
                   "; other characters than letters, digits, _ and . are written _)";
         } else {
           why = withoutPosition(e.GetMsg());

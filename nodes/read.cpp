@@ -9,6 +9,7 @@
 
 #include "core/error.h"
 #include "core/image_io.h"
+#include "core/json_reader.h"
 
 
 #include <algorithm>
@@ -42,14 +43,15 @@ class Read : public graph::Op {
     for (const auto& [alias, layer] : aliases_) {
       const auto layers = all.layers();
       if (std::find(layers.begin(), layers.end(), layer) == layers.end())
-        ctx.fail("aliases", "alias '" + alias + "' names layer '" + layer + "', which " + file_ + " does not have");
+        ctx.fail("aliases", "alias '" + clipInput(alias) + "' names layer '" + clipInput(layer) + "', which " + file_ +
+                                " does not have");
     }
     const auto keep = ctx.strings("layers");
     if (!keep.empty()) {
       std::vector<std::string> picked;
       for (const auto& name : keep) {
         auto layer = resolveLayer(all, name);
-        if (!layer) ctx.fail("layers", "no layer '" + name + "' in " + file_);
+        if (!layer) ctx.fail("layers", "no layer '" + clipInput(name) + "' in " + file_);
         for (const auto& c : channels_)
           if (splitChannelName(c).first == *layer) picked.push_back(c);
       }

@@ -10,6 +10,7 @@
 #include "core/graph/graph.h"
 #include "core/header_keys.h"
 #include "core/image_io.h"
+#include "core/json_reader.h"
 
 #include <algorithm>
 #include <filesystem>
@@ -51,14 +52,14 @@ class Write : public graph::Op {
     const std::string ext = lower(fs::path(pattern_).extension().string());
     exr_ = ext == ".exr";
     if (!exr_ && ext != ".png" && ext != ".jpg" && ext != ".jpeg")
-      ctx.fail("file", "expected a name ending in .exr, .png, .jpg or .jpeg, got \"" + pattern_ + "\"");
+      ctx.fail("file", "expected a name ending in .exr, .png, .jpg or .jpeg, got \"" + clipInput(pattern_) + "\"");
     const bool hasPlaceholder = pattern_.find("{layer}") != std::string::npos;
     if (separate_ && !hasPlaceholder)
-      ctx.fail("file", "with separate: true the name needs {layer} where each layer's name goes, got \"" + pattern_ + "\"");
+      ctx.fail("file", "with separate: true the name needs {layer} where each layer's name goes, got \"" + clipInput(pattern_) + "\"");
     if (!separate_ && hasPlaceholder) ctx.fail("file", "{layer} in the name needs separate: true");
     if (options_.parts == ExrParts::PerLayer && (!exr_ || separate_))
       ctx.fail("parts", std::string("\"per_layer\" makes one EXR of many parts, and ") +
-                            (!exr_ ? "\"" + pattern_ + "\" is not an EXR" : "separate: true writes one layer a file"));
+                            (!exr_ ? "\"" + clipInput(pattern_) + "\" is not an EXR" : "separate: true writes one layer a file"));
   }
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {
     const graph::Layout& src = in[0];

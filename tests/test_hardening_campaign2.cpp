@@ -185,3 +185,139 @@ TEST(HardeningFrames, DisplayImageShowsTheDataWindowInItsFrame) {
       EXPECT_EQ(int(rgb[(size_t(y) * 16 + size_t(x)) * 3 + 1]), inside ? 188 : 0) << x << ", " << y;
     }
 }
+
+// Case 15: info and diff on a file of channels R and .R said "channel 'R' exists already", naming
+// no file; ".R" is the beauty's R (no layer before the dot).
+TEST(HardeningMessages, ChannelGivenTwiceByAnEmptyLayerNamesTheFile) {
+  const std::string dir = scratchDir();
+  const std::string file = dir + "/twice.exr";
+  {
+    Imf::Header header(4, 4);
+    for (const char* c : {"R", ".R", "G"}) header.channels().insert(c, Imf::Channel(Imf::FLOAT));
+    Imf::OutputFile out(file.c_str(), header);
+    std::vector<float> pixels(16, 0.5f);
+    Imf::FrameBuffer fb;
+    for (const char* c : {"R", ".R", "G"})
+      fb.insert(c, Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(pixels.data()), sizeof(float), 4 * sizeof(float)));
+    out.setFrameBuffer(fb);
+    out.writePixels(4);
+  }
+  for (const std::string& command : std::vector<std::string>{"info " + file, "diff " + file + " " + file}) {
+    const auto r = runPrism(command, kTimeout);
+    EXPECT_EQ(r.status, 2) << command << ": " << r.output;
+    EXPECT_TRUE(has(r, "prism: error: " + file + ": part 0 has channels '.R' and 'R', which are both channel 'R' of "
+                       "the beauty"))
+        << r.output;
+  }
+}
+
+namespace {
+
+// Runs an expression node over a 4x4 constant; the run.
+CommandResult runExpression(const std::string& dir, const std::string& assignment) {
+  writeText(dir + "/e.json",
+            json{{"prism_graph", 1},
+                 {"nodes",
+                  {{"c", {{"op", "constant"}, {"width", 4}, {"height", 4}, {"value", 0.5}}},
+                   {"e", {{"op", "expression"}, {"input", "c"}, {"expressions", {assignment}}}},
+                   {"w", {{"op", "write"}, {"input", "e"}, {"file", "e.exr"}}}}}}
+                .dump());
+  return runPrism("run " + dir + "/e.json --out-dir " + dir + "/out -q", kTimeout);
+}
+
+}  // namespace
+
+// Case 15: "R = 1e400" said "no channel '1e400'"; "R = 1\x01" was accepted (muparser skips the
+// character).
+TEST(HardeningMessages, ExpressionNumbersOutOfRangeAndControlCharactersAreNamed) {
+  const std::string dir = scratchDir();
+  // (1e-400 is 0 to muparser, as to strtod: no error to name.)
+  for (const std::string number : {"1e400", "2.5e+999"}) {
+    const auto r = runExpression(dir, "R = " + number + " * 2");
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_TRUE(has(r, "node 'e': parameter 'expressions'[0]: column 5: the number " + number + " is out of range"))
+        << r.output;
+    EXPECT_FALSE(has(r, "no channel")) << r.output;
+  }
+  for (const std::string& bad : std::vector<std::string>{"R = 1\x01", "R = \x7f" "1", "R =\t1"}) {
+    const auto r = runExpression(dir, bad);
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_TRUE(has(r, "control character U+00")) << r.output;
+    EXPECT_FALSE(fs::exists(dir + "/out/e.exr"));
+  }
+  EXPECT_TRUE(has(runExpression(dir, "R = 1\x01"), "column 6: control character U+0001"));
+  EXPECT_EQ(runExpression(dir, "R = 1e300 * 0 + 1e-300").status, 0);
+}
+
+namespace {
+
+json animatedScene() {
+  return {{"prism_scene", 1},
+          {"camera", {{"from", {0, 1, 5}}, {"to", {0, 0.5, 0}}, {"resolution", {32, 24}}}},
+          {"settings", {{"frames", {1, 2}}}},
+          {"materials", {{"m", {{"model", "lambert"}}}}},
+          {"lights", {{{"type", "point"}, {"name", "key"}, {"from", {2, 3, 3}}, {"intensity", 10}}}},
+          {"objects", {{{"type", "sphere"}, {"center", {0, 0.5, 0}}, {"radius", 0.5}, {"material", "m"}}}}};
+}
+
+CommandResult renderScene(const std::string& dir, const json& scene) {
+  writeText(dir + "/scene.json", scene.dump());
+  return runPrism("render " + dir + "/scene.json -o " + dir + "/out.exr -q --frame 2", kTimeout);
+}
+
+}  // namespace
+
+// Case 15: a curve with an extra key said "expected a number" of the field; a resolution curve
+// said "got [32.0,24.0]".
+TEST(HardeningMessages, CurveFaultsAreNamedAsCurveFaults) {
+  const std::string dir = scratchDir();
+  json extra = animatedScene();
+  extra["camera"]["from"] = {{"keys", {{1, {0, 1, 5}}, {2, {0, 1, 6}}}}, {"interp", "linear"}, {"ease", 1}};
+  auto r = renderScene(dir, extra);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_TRUE(has(r, dir + "/scene.json: $.camera.from.ease: unknown field of a curve")) << r.output;
+  EXPECT_FALSE(has(r, "expected a number")) << r.output;
+
+  json resolution = animatedScene();
+  resolution["camera"]["resolution"] = {{"keys", {{1, {32, 24}}, {2, {64, 48}}}}};
+  r = renderScene(dir, resolution);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_TRUE(has(r, "$.camera.resolution: a curve cannot animate this field: the resolution is the frame's size, "
+                     "which every frame of a sequence shares"))
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir + "/out.exr"));
+
+  // An integer field held by a step curve of integers reads as integers.
+  json samples = animatedScene();
+  samples["lights"][0]["radius"] = 0.1;
+  samples["lights"][0]["samples"] = {{"keys", {{1, 4}, {2, 9}}}, {"interp", "step"}};
+  r = renderScene(dir, samples);
+  EXPECT_EQ(r.status, 0) << r.output;
+}
+
+// Case 14: input echoed in full. Each message stays near its own length, however long the input.
+TEST(HardeningMessages, NodesEchoAtMostAHundredCharactersOfInput) {
+  const std::string dir = scratchDir();
+  const std::string huge(1 << 20, 'k');
+  writeExr(filled(4, 4, {"R", "G", "B"}, 0.5f), dir + "/in.exr");
+  const std::vector<std::pair<std::string, json>> cases = {
+      {"write-file", {{"r", {{"op", "read"}, {"file", dir + "/in.exr"}}},
+                      {"w", {{"op", "write"}, {"input", "r"}, {"file", huge}}}}},
+      {"read-layers", {{"r", {{"op", "read"}, {"file", dir + "/in.exr"}, {"layers", {huge}}}},
+                       {"w", {{"op", "write"}, {"input", "r"}, {"file", "o.exr"}}}}},
+      {"read-alias", {{"r", {{"op", "read"}, {"file", dir + "/in.exr"}, {"aliases", {{huge, huge}}}}},
+                      {"w", {{"op", "write"}, {"input", "r"}, {"file", "o.exr"}}}}},
+      {"expression-token", {{"r", {{"op", "read"}, {"file", dir + "/in.exr"}}},
+                            {"e", {{"op", "expression"}, {"input", "r"}, {"expressions", {"R = " + huge}}}},
+                            {"w", {{"op", "write"}, {"input", "e"}, {"file", "o.exr"}}}}},
+      {"expression-target", {{"r", {{"op", "read"}, {"file", dir + "/in.exr"}}},
+                             {"e", {{"op", "expression"}, {"input", "r"}, {"expressions", {huge + " = 1", huge + " = 2"}}}},
+                             {"w", {{"op", "write"}, {"input", "e"}, {"file", "o.exr"}}}}},
+  };
+  for (const auto& [name, nodes] : cases) {
+    writeText(dir + "/g.json", json{{"prism_graph", 1}, {"nodes", nodes}}.dump());
+    const auto r = runPrism("run " + dir + "/g.json --out-dir " + dir + "/out -q", kTimeout);
+    EXPECT_EQ(r.status, 2) << name << ": " << r.output.substr(0, 300);
+    EXPECT_LT(r.output.size(), 1200u) << name << ": " << r.output.substr(0, 300);
+  }
+}
