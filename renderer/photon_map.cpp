@@ -195,9 +195,18 @@ PhotonMap::PhotonMap(const Scene& scene, const EmbreeScene& geometry, const Inte
   for (const auto& v : stored) total += v.size();
   photons_.reserve(total);
   for (const auto& v : stored) photons_.insert(photons_.end(), v.begin(), v.end());
+  buildIndex();
+}
+
+PhotonMap::PhotonMap(std::vector<Photon> photons, const PhotonSettings& settings)
+    : photons_(std::move(photons)), shot_(photons_.size()), settings_(settings) {
+  buildIndex();
+}
+
+void PhotonMap::buildIndex() {
   if (photons_.empty()) return;
   tree_ = std::make_unique<Tree<Photon>>(photons_);
-  if (!settings.precompute) return;
+  if (!settings_.precompute) return;
   irradiance_.resize((photons_.size() + 3) / 4);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, irradiance_.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t i = r.begin(); i < r.end(); ++i) {

@@ -51,6 +51,8 @@ class PhotonMap {
   // photon order).
   PhotonMap(const Scene& scene, const EmbreeScene& geometry, const Integrator& integrator,
             const std::vector<const Light*>& lights, const PhotonSettings& settings);
+  // A map of the photons given, as if shot: what tests of the density estimate alone build.
+  PhotonMap(std::vector<Photon> photons, const PhotonSettings& settings);
   ~PhotonMap();
   PhotonMap(const PhotonMap&) = delete;
   PhotonMap& operator=(const PhotonMap&) = delete;
@@ -60,6 +62,9 @@ class PhotonMap {
   const std::vector<Photon>& photons() const { return photons_; }
   // The indirect diffuse light the photons near surf.P give the model there.
   glm::vec3 estimate(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model) const;
+  // The irradiance the photons near P on a surface of normal N give, Σ p / (π r²) over those
+  // facing it: the density estimate itself, without a model.
+  glm::vec3 irradiance(const glm::vec3& P, const glm::vec3& N) const;
 
  private:
   template <class T>
@@ -69,7 +74,7 @@ class PhotonMap {
   };
   // The photons that make the estimate at P on a surface of normal N, and the disc's area.
   size_t gather(const glm::vec3& P, const uint32_t*& ids, float& r2) const;
-  glm::vec3 irradiance(const glm::vec3& P, const glm::vec3& N) const;
+  void buildIndex();  // the kd-tree over photons_, and the precomputed irradiance where asked
 
   std::vector<Photon> photons_;
   size_t shot_ = 0;

@@ -281,13 +281,26 @@ TEST(BlenderCamera, BadCameraInAGraphStopsItByName) {
 // graphs/cycles_lightmix.json: Cycles' light groups remixed with the lights pasted from
 // camera.json as rendered and as wanted, against Cycles' render of the wanted lights. Issue 11
 // asks 1e-3 (a numpy check of the same arithmetic gets 4.3e-4); measured 4.27e-4, against 0.204
-// for doing nothing. What is left is the two renders' own sampling noise.
+// for doing nothing. What is left is the two renders' own sampling noise. Every layer the op
+// writes is compared, not only Combined (issue 32: the groups' own layers written without their
+// gains passed): Combined_key 4.2e-4 (0.143 doing nothing), Combined_fill 6.1e-5 (0.113),
+// Combined_sky, whose light is unchanged, 6e-11.
 TEST(BlenderLights, CyclesLightMixRecipeMatchesCyclesRelitRender) {
   const Image mix = runRecipe("cycles_lightmix"), truth = cyclesSet("relit_mix.exr"), passes = cyclesSet("passes.exr");
-  const double error = rgbRmse(mix, "ViewLayer.Combined", truth, "ViewLayer.Combined", false);
-  const double nothing = rgbRmse(passes, "ViewLayer.Combined", truth, "ViewLayer.Combined", false);
-  EXPECT_LT(error, 1e-3);
-  EXPECT_LT(error, 0.01 * nothing) << nothing;
+  const std::vector<std::string> layers = mix.layerNames();
+  for (const char* group : {"ViewLayer.Combined", "ViewLayer.Combined_fill", "ViewLayer.Combined_key", "ViewLayer.Combined_sky"})
+    EXPECT_NE(std::find(layers.begin(), layers.end(), group), layers.end()) << group;
+  for (const std::string& layer : layers) {
+    ASSERT_TRUE(truth.hasLayer(layer)) << layer << ": a layer relit_mix.exr does not have";
+    const double error = rgbRmse(mix, layer, truth, layer, false);
+    const double nothing = rgbRmse(passes, layer, truth, layer, false);
+    std::printf("[ figure ] cycles_lightmix %s: RMSE %.3g against relit_mix.exr (doing nothing %.3g)\n", layer.c_str(),
+                error, nothing);
+    EXPECT_LT(error, 1e-3) << layer;
+    // A group whose light changed is remixed; one whose light did not is left as it was.
+    if (nothing > 1e-6) EXPECT_LT(error, 0.01 * nothing) << layer << ": doing nothing " << nothing;
+    else EXPECT_LE(error, nothing) << layer;
+  }
 }
 
 // A light group scales with its light's power and colour; a light that moved is a relight.

@@ -3,6 +3,7 @@
 // of a light with a radius.
 #include "core/image_io.h"
 #include "core/lights.h"
+#include "renderer/photon_map.h"
 #include "renderer/render.h"
 #include "renderer/sampler.h"
 #include "tests/support.h"
@@ -11,7 +12,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <random>
 #include <set>
 
 using namespace prism;
@@ -445,4 +448,40 @@ TEST(IndirectInput, BadSettingsAndShapesAreRefusedByName) {
   expectRefused([](json& s) { s["settings"]["photon_nearest"] = 1; }, {"$.settings.photon_nearest"});
   expectRefused([](json& s) { s["settings"]["roulette_depth"] = -1; }, {"$.settings.roulette_depth"});
   expectRefused([](json& s) { s["lights"][0]["shape"] = "square"; }, {"$.lights[0].shape", "sphere", "disc"});
+}
+
+// Issue 32, case 17: the k nearest photons' estimate, alone, on photons of a known density. For
+// points of a Poisson process of density ρ, π r_k² ρ is Gamma(k) distributed and E[(k−1)/(π r_k²)]
+// = ρ exactly; k/(π r_k²) is k/(k−1) too bright (1 % at k = 100), which the render test's 3 %
+// could not see. 2 M photons of total power 1 on the unit square: the mean estimate over 160000
+// points inside it (farther than any disc's radius from the edges) is 1 within the noise of
+// ~1.6 M photons' worth of independent discs, 1/sqrt(1.6e6) ≈ 0.08 % (this seed: see the figure).
+TEST(IndirectMethods, NearestPhotonEstimateIsUnbiasedForAKnownDensity) {
+  constexpr size_t kPhotons = 2000000;
+  std::mt19937_64 rng(20261224);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::vector<renderer::Photon> photons(kPhotons);
+  for (auto& p : photons) {
+    p.P = {u(rng), u(rng), 0.0f};
+    p.power = glm::vec3(1.0f / float(kPhotons));
+    p.wi = p.N = {0.0f, 0.0f, 1.0f};
+  }
+  for (const int k : {50, 100}) {
+    renderer::PhotonSettings settings;
+    settings.nearest = k;
+    const renderer::PhotonMap map(photons, settings);
+    double sum = 0;
+    size_t n = 0;
+    constexpr int kSide = 400;
+    for (int y = 0; y < kSide; ++y)
+      for (int x = 0; x < kSide; ++x) {
+        const glm::vec3 P{0.05f + 0.9f * (float(x) + 0.5f) / kSide, 0.05f + 0.9f * (float(y) + 0.5f) / kSide, 0.0f};
+        sum += map.irradiance(P, {0.0f, 0.0f, 1.0f}).x;
+        ++n;
+      }
+    const double mean = sum / double(n);
+    std::printf("[ figure ] photon k-nearest estimate, k = %d: mean %.5f of the density (k/(k-1) would be %.5f)\n", k,
+                mean, double(k) / double(k - 1));
+    EXPECT_NEAR(mean, 1.0, 1e-3) << "k = " << k;
+  }
 }
