@@ -377,7 +377,8 @@ FrameStates frameStates(const json& job) {
       // A merged frame is a render's file (it has the scene's materials) that is no tile; there is
       // no graph hash to compare, so a frame is done once merged, whatever changed since.
       const std::string file = framePath(job["output"].get<std::string>(), f);
-      current = readExrStringAttribute(file, header::kMaterials) && !readExrStringAttribute(file, header::kTile);
+      current = readExrStringAttribute(file, header::kMaterials) && !readExrStringAttribute(file, header::kTile) &&
+                exrReadsToItsEnd(file);  // a merge cut short keeps its header
     } else {
       try {
         current = outputsCurrent(loadFor(g, f));

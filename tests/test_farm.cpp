@@ -330,3 +330,24 @@ TEST_F(Farm, JobIdsAreNumbersWhereverTheyComeFrom) {
   EXPECT_NE(r.output.find("out_dir: holds a control character"), std::string::npos) << r.output;
   EXPECT_EQ(filesNamed(dir_, "PWNED"), 0u);
 }
+
+// Issue 32, case 7: a frame truncated to 60% kept its header and counted as done; status and
+// resubmit now take it as missing, and resubmit renders it again.
+TEST_F(Farm, AFrameCutShortIsNotDone) {
+  writeInput(1);
+  writeInput(2);
+  const std::string g = graph(), out = dir_ + "/out";
+  auto submit = test::runPrism("farm submit " + g + " --frames 1-2 --out-dir " + out + " --wait", 120);
+  ASSERT_EQ(submit.status, 0) << submit.output;
+  const std::string job = lastLine(submit.output);
+  const std::string frame2 = out + "/comp.0002.exr";
+  fs::resize_file(frame2, fs::file_size(frame2) * 6 / 10);
+  auto status = test::runPrism("farm status " + job, 60);
+  EXPECT_EQ(status.status, 1) << status.output;
+  EXPECT_NE(status.output.find("done         1  1"), std::string::npos) << status.output;
+  EXPECT_NE(status.output.find("missing      1  2"), std::string::npos) << status.output;
+  auto resubmit = test::runPrism("farm resubmit " + job + " --wait", 120);
+  ASSERT_EQ(resubmit.status, 0) << resubmit.output;
+  EXPECT_NE(resubmit.output.find("resubmitting 1 frames: 2"), std::string::npos) << resubmit.output;
+  EXPECT_EQ(test::at(readExr(frame2), "R", 0, 0), 6.0f);
+}
