@@ -393,6 +393,13 @@ class Relight : public graph::Op {
     ctx.counters["edge_position_from_depth"] = double(counts.positionFromDepth);
     ctx.counters["edge_position_from_neighbour"] = double(counts.positionFromNeighbour);
     ctx.counters["edge_without_position"] = double(counts.noPosition);
+    ctx.counters["short_normals"] = double(counts.shortNormals);
+    ctx.counters["bounded_light_samples"] = double(counts.bounded);
+    if (counts.bounded)
+      ctx.warn(std::to_string(counts.bounded) + " light samples were clamped: the new light would add more than the "
+               "pixel's materials reflect of it at any normal within the spread of its pixel-filtered normal (|N| < "
+               "1: the pixel's samples saw different normals, as on a crease), a highlight the widened lobe lines up "
+               "where no normal of the pixel does (docs/relight.md, \"A stability bound\")");
     if (counts.nonFinite)
       ctx.warn(std::to_string(counts.nonFinite) + " pixels have NaN or Inf in N, P, albedo, id or the beauty (or a zero "
                "normal on a surface); they are left unlit (0, the beauty 0)");
@@ -447,7 +454,8 @@ graph::OpSpec relightOp() {
            {"old_group", graph::InputArity::Optional,
             "delta mode: a light group to remove, all of that light's light (Cycles' Combined_<light>)"}},
           {{"lights", graph::ParamType::Json, nullptr,
-            "array of lights as in a scene (point, distant, spot, ambient); per light also screen_space_shadows "
+            "lights as an array [{\"name\": ..., light}] or by name {\"name\": light}, each a scene's (point, "
+            "distant, spot, ambient), {\"blender\": {...}} or Blender's own keys; per light also screen_space_shadows "
             "(false), steps (32), thickness (0.5, scene units), max_distance (0: to the light), shadow_samples (1, "
             "or 4, 9, 16: marches over each pixel's footprint, for partly shadowed edge pixels)"},
            {"material", graph::ParamType::Json, nlohmann::json::object(),

@@ -123,6 +123,12 @@ struct Counts {
   // have missed): P from the depth and the camera, or else a neighbour's P of the same surface.
   size_t positionFromDepth = 0, positionFromNeighbour = 0;
   size_t noPosition = 0;  // neither: left unlit
+  // Pixels whose covered normal is shorter than 0.97 (a pixel-filtered mix of directions, as on a
+  // crease): shaded with each lobe widened by the spread (Toksvig).
+  size_t shortNormals = 0;
+  // Light samples (per light and shading) of short-normal pixels whose new light exceeded what the
+  // materials reflect of it at any normal within the pixel's spread, and were clamped to that.
+  size_t bounded = 0;
   size_t unlit() const { return background + nonFinite + unknownId + noPosition; }
 };
 
@@ -177,6 +183,16 @@ class ViewDirections {
   CameraFrame f_;
   float cosPixel2_;
 };
+
+// What `model` can reflect of one light sample at any normal within the spread of a pixel's
+// normals (sp.spread; docs/relight.md, "A stability bound"): the unwidened model, per part and
+// channel, at the largest of sp.N, the normal of the spread's cone nearest H (where a specular lobe
+// peaks) and the one nearest L (where a diffuse lobe does). A pixel's true value, the mean of its
+// samples' values, cannot exceed the largest of them; the widened lobe, a smooth stand-in for that
+// mean, can, where its tails reach a highlight no normal of the pixel lines up. The kernel clamps
+// each short-normal pixel's light to it.
+shading::Response reflectableBound(const shading::Model& model, const shading::SurfacePoint& sp,
+                                   const shading::LightSample& l);
 
 // The direct lights of a list (what has diffuse_<light> / specular_<light> passes).
 std::vector<const Light*> directLights(const std::vector<RelightLight>& lights);

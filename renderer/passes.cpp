@@ -208,13 +208,13 @@ void writePixel(const std::vector<LayerWrite>& layers, const PixelSum& sum, cons
         w.planes[3][pixel] = float(sum.hits) * c.invSpp;  // coverage
         break;
       case Resolve::Albedo: put3(sum.albedo * c.invSpp, w.planes, pixel); break;
-      case Resolve::Normal: {
-        // One hit: its normal as shaded, not renormalised, so a relight from N reproduces the
-        // render to the last bit (sharp lobes amplify a rounding change of N).
-        const float nl = glm::length(sum.N);
-        put3(sum.hits == 1 ? sum.N : nl > 0 ? sum.N / nl : glm::vec3(0.0f), w.planes, pixel);
+      case Resolve::Normal:
+        // The covered samples' mean, not renormalised: shorter than 1 where they saw different
+        // normals (a crease), which is what the relight widens its lobes by, as with Cycles'
+        // pixel-filtered Normal. One hit is its normal as shaded, to the bit (x / 1 = x), so a
+        // relight from N reproduces a 1-spp render exactly (sharp lobes amplify a rounding change).
+        put3(sum.N * invHits(sum), w.planes, pixel);
         break;
-      }
       case Resolve::Position: put3(sum.P * invHits(sum), w.planes, pixel); break;
       case Resolve::Depth: w.planes[0][pixel] = pixelDepth(sum, c); break;
       case Resolve::Zdepth:

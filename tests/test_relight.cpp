@@ -7,6 +7,7 @@
 #include "core/image_io.h"
 #include "core/json_reader.h"
 #include "core/shading/fresnel.h"
+#include "core/shading/model.h"
 #include "nodes/nodes.h"
 #include "nodes/relight/bounce.h"
 #include "renderer/render.h"
@@ -14,6 +15,7 @@
 #include "tests/support.h"
 
 #include <glm/geometric.hpp>
+#include <glm/vector_relational.hpp>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -1014,4 +1016,257 @@ TEST(RelightExamples, LightMixGraphEqualsARenderWithTheMixedLights) {
   }
   expectFirstHitBeauty(readExr(out + "/lightmix.exr"), renderJson(lecture(), 1, {"reflection"}),
                        renderJson(scene, 1, {"beauty", "reflection"}), "graphs/lightmix.json vs render with the mixed lights");
+}
+
+// Issue 27: a pixel-filtered normal shorter than 1 (a crease, where the pixel's samples saw two
+// faces) lined up with a new light's half vector made a sharp metal lobe sparkle. The crease is a
+// tipped box of roughness-0.2 metal rendered by prism at 16 spp, relit by a point light placed
+// where the shortest crease normal mirrors the eye into it, against prism's own render of that
+// light.
+namespace {
+
+const json kCreaseMetal = {{"model", "principled"}, {"base_color", {0.95, 0.64, 0.54}}, {"metallic", 1.0},
+                           {"roughness", 0.2}};
+
+json creaseScene(bool sphere, const json& metal) {
+  json object = sphere ? json{{"type", "sphere"}, {"name", "ball"}, {"center", {0, 0.7, 0}}, {"radius", 0.8},
+                              {"material", "metal"}}
+                       : json{{"type", "box"}, {"name", "box"}, {"size", 1.2}, {"material", "metal"},
+                              {"transform", {{"rotate", {35, 40, 0}}, {"translate", {0, 0.7, 0}}}}};
+  return {{"prism_scene", 1},
+          {"camera", {{"from", {0, 1.2, 4.5}}, {"to", {0, 0.7, 0}}, {"up", {0, 1, 0}}, {"fov", 30}, {"resolution", {kW, kH}}}},
+          {"background", {0, 0, 0}},
+          {"materials", {{"metal", metal}}},
+          {"lights", json::array({{{"type", "point"}, {"name", "old"}, {"from", {2, 4, 3}}, {"intensity", 10}}})},
+          {"objects", json::array({object})}};
+}
+
+glm::vec3 pixelOf(const Image& im, const std::string& layer, size_t i) {
+  const auto c = [&](const char* k) { return (*im.channel(layer + "." + k).data)[i]; };
+  return {c(layer == "N" || layer == "P" ? "X" : "R"), c(layer == "N" || layer == "P" ? "Y" : "G"),
+          c(layer == "N" || layer == "P" ? "Z" : "B")};
+}
+
+// The squared length the kernel widens by: the covered samples' normal (prism's N is their mean
+// already, so dividing by the coverage takes it to 1 or past it, where it counts as 1).
+float coveredLength2(const Image& passes, size_t i) {
+  const glm::vec3 N = pixelOf(passes, "N", i);
+  const float A = (*passes.channel("A").data)[i];
+  const float l2 = glm::dot(N, N);
+  return std::min(1.0f, A > 0 && A < 1 ? l2 / (A * A) : l2);
+}
+
+struct CreaseRun {
+  Image passes, truth, relit;
+  graph::NodeStats stats;
+  json light, metal;
+  std::vector<size_t> crease;  // wholly covered pixels whose normal is shorter than 0.97
+  size_t shortNormals = 0;     // pixels whose covered normal is, as the kernel counts them
+};
+
+// Renders the passes at 16 spp, places the new light, renders the truth and relights.
+CreaseRun relightCrease(const std::string& dir, bool sphere, const json& metal = kCreaseMetal) {
+  CreaseRun c;
+  c.metal = metal;
+  const json scene = creaseScene(sphere, metal);
+  const std::string file = writePasses(dir, scene, 16, {"beauty", "N", "P", "albedo", "material"});
+  c.passes = readExr(file);
+  const glm::vec3 eye(0, 1.2, 4.5);
+  size_t shortest = 0;
+  float shortestLength2 = 2;
+  for (size_t i = 0; i < size_t(kW * kH); ++i) {
+    const float A = (*c.passes.channel("A").data)[i], l2 = coveredLength2(c.passes, i);
+    c.shortNormals += A > 0 && l2 < 0.97f * 0.97f;
+    if (A < 1.0f) continue;
+    if (l2 < 0.97f * 0.97f) c.crease.push_back(i);
+    if (l2 < shortestLength2) shortestLength2 = l2, shortest = i;
+  }
+  // The light where the shortest normal's mirror direction points: its half vector is that normal.
+  const glm::vec3 P = pixelOf(c.passes, "P", shortest), n = glm::normalize(pixelOf(c.passes, "N", shortest));
+  const glm::vec3 from = P + 2.5f * glm::reflect(-glm::normalize(eye - P), n);
+  c.light = {{"type", "point"}, {"name", "moved"}, {"from", {from.x, from.y, from.z}}, {"intensity", 12},
+             {"shadows", false}};
+  c.truth = renderJson(withLights(scene, json::array({c.light})), 16, {"diffuse", "specular"});
+  json node = relightNode(json::array({c.light}));
+  node["coverage"] = "passes.beauty";
+  const GraphRun r = runGraph(dir, {{"passes", {{"op", "read"}, {"file", file}}}, {"relit", node}}, "relit");
+  c.relit = r.image;
+  c.stats = r.result.node("relit");
+  return c;
+}
+
+// Largest and RMS error of diffuse + specular over `pixels`, and the truth's largest value there.
+struct PixelErrors {
+  double max = 0, rms = 0, truthMax = 0, relitMax = 0;
+};
+PixelErrors lightingErrors(const Image& relit, const Image& truth, const std::vector<size_t>& pixels) {
+  PixelErrors e;
+  double sum = 0;
+  for (size_t i : pixels) {
+    const glm::vec3 got = pixelOf(relit, "diffuse", i) + pixelOf(relit, "specular", i);
+    const glm::vec3 want = pixelOf(truth, "diffuse", i) + pixelOf(truth, "specular", i);
+    for (int k = 0; k < 3; ++k) {
+      const double d = std::fabs(double(got[k]) - want[k]);
+      e.max = std::max(e.max, d);
+      e.truthMax = std::max(e.truthMax, double(want[k]));
+      e.relitMax = std::max(e.relitMax, double(got[k]));
+      sum += d * d;
+    }
+  }
+  e.rms = pixels.empty() ? 0 : std::sqrt(sum / (3.0 * double(pixels.size())));
+  return e;
+}
+
+// Every short-normal pixel's relit light recomputed in process: at most its coverage times what
+// reflectableBound allows (checked here), and how many pixels' widened lobes exceed the bound.
+struct BoundCheck {
+  size_t checked = 0, over = 0;
+};
+BoundCheck checkBound(const CreaseRun& run) {
+  const Image& p = run.passes;
+  relight::Setup setup;
+  setup.lights = relight::parseLights(json::array({run.light}), "test", "lights");
+  setup.materials = {relight::parseMaterial(run.metal, "test", "material", true).model};
+  setup.camera = *p.camera;
+  relight::Inputs in;
+  in.width = kW;
+  in.height = kH;
+  const auto planes3 = [&](const std::string& layer, const char* a, const char* b, const char* c) {
+    return relight::Planes3{plane(p, layer + a).data(), plane(p, layer + b).data(), plane(p, layer + c).data()};
+  };
+  in.N = planes3("N", ".X", ".Y", ".Z");
+  in.P = planes3("P", ".X", ".Y", ".Z");
+  in.albedo = planes3("albedo", ".R", ".G", ".B");
+  in.coverage = plane(p, "A").data();
+  const size_t n = size_t(kW * kH);
+  std::vector<float> out(3 * n);
+  relight::Outputs o;
+  o.specular = {out.data(), out.data() + n, out.data() + 2 * n};
+  const relight::Counts counts = relight::run(setup, in, o, 1);
+  EXPECT_EQ(double(counts.bounded), counter(run.stats, "bounded_light_samples"));
+  const relight::ViewDirections view(setup.camera);
+  BoundCheck r;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      const size_t i = size_t(y) * kW + size_t(x);
+      const glm::vec3 P = pixelOf(p, "P", i);
+      const float A = plane(p, "A")[i];
+      shading::SurfacePoint sp;
+      sp.spread = shading::normalSpread(coveredLength2(p, i));
+      if (!(A > 0) || !(sp.spread > 0)) continue;
+      sp.N = glm::normalize(pixelOf(p, "N", i));
+      sp.V = view(x, y, P);
+      sp.Cs = pixelOf(p, "albedo", i);
+      shading::LightSample l;
+      float distance = 0;
+      if (!setup.lights[0].light.illuminate(P, l, distance) || !(glm::dot(sp.N, l.L) > 0)) continue;
+      const shading::Response bound = relight::reflectableBound(*setup.materials[0], sp, l);
+      const shading::Response widened = setup.materials[0]->illuminate(sp, l);
+      const bool over = glm::any(glm::greaterThan(widened.specular, bound.specular * 1.001f + glm::vec3(1e-9f)));
+      r.over += over;
+      ++r.checked;
+      for (int k = 0; k < 3; ++k) EXPECT_LE(out[size_t(k) * n + i], A * bound.specular[k] * (1 + 1e-6f) + 1e-20f) << i;
+    }
+  return r;
+}
+
+// The same passes relit from normals made unit first, as the relight did before issue 27.
+Image relitFromUnitNormals(const std::string& dir, const CreaseRun& c) {
+  std::vector<float> N[3] = {plane(c.passes, "N.X"), plane(c.passes, "N.Y"), plane(c.passes, "N.Z")};
+  for (size_t i = 0; i < N[0].size(); ++i) {
+    const float l = std::sqrt(N[0][i] * N[0][i] + N[1][i] * N[1][i] + N[2][i] * N[2][i]);
+    if (l > 0)
+      for (auto& n : N) n[i] /= l;
+  }
+  Image unit(c.passes.width(), c.passes.height());
+  unit.camera = c.passes.camera;
+  unit.attributes = c.passes.attributes;
+  for (const auto& ch : c.passes.channels()) {
+    const int k = ch.name == "N.X" ? 0 : ch.name == "N.Y" ? 1 : ch.name == "N.Z" ? 2 : -1;
+    unit.addChannel(ch.name, k < 0 ? *ch.data : N[k]);
+  }
+  fs::create_directories(dir);
+  writeExr(unit, dir + "/unit.exr");
+  json node = relightNode(json::array({c.light}));
+  node["coverage"] = "passes.beauty";
+  return runGraph(dir, {{"passes", {{"op", "read"}, {"file", dir + "/unit.exr"}}}, {"relit", node}}, "relit").image;
+}
+
+// The covered pixels of a run.
+std::vector<size_t> coveredPixels(const CreaseRun& c) {
+  std::vector<size_t> out;
+  for (size_t i = 0; i < size_t(kW * kH); ++i)
+    if (plane(c.passes, "A")[i] > 0) out.push_back(i);
+  return out;
+}
+
+}  // namespace
+
+TEST(RelightCrease, AMetalCreaseRelitAt16SppDoesNotSparkle) {
+  const std::string dir = scratchDir();
+  const CreaseRun c = relightCrease(dir, false);
+  ASSERT_GT(c.crease.size(), 50u);
+  const PixelErrors e = lightingErrors(c.relit, c.truth, c.crease);
+  const PixelErrors sparkle = lightingErrors(relitFromUnitNormals(dir + "/unit", c), c.truth, c.crease);
+  std::printf("[ figure ] metal crease (principled, roughness 0.2, 16 spp, %zu pixels with |N| < 0.97), relit vs "
+              "prism's render of the moved light: max error %.4g, RMSE %.4g (truth's max %.4g); from unit normals max "
+              "error %.4g, RMSE %.4g\n",
+              c.crease.size(), e.max, e.rms, e.truthMax, sparkle.max, sparkle.rms);
+  EXPECT_EQ(counter(c.stats, "short_normals"), double(c.shortNormals));
+  // Measured: 404 (RMSE 25) from unit normals, 1.49 (RMSE 0.371) filtered, where the truth is at
+  // most 0.007. What is left is a smooth lobe standing for two faces' sharp ones: the crease
+  // relights as a thin bevel would, a line on the metal where no sample's normal lines the light
+  // up (GGX widened alone, without the spherical Gaussian, gave 1.15 and 0.297 here, but raised a
+  // smooth sphere's highlight tails 2.3-fold). The bounds allow 10 % over the measured.
+  EXPECT_GT(sparkle.max, 100 * e.max) << "the light no longer lines up a sparkle: the test lost its point";
+  EXPECT_LE(e.max, 1.65);
+  EXPECT_LE(e.rms, 0.41);
+}
+
+// A smooth sphere's pixels at 16 spp have normals a little short of 1 (their spread across the
+// pixel): filtering the lobe by it must bring the relight nearer the render, not further, over
+// the sphere and at its sharp highlight.
+TEST(RelightCrease, FilteringBySpreadBringsASmoothSphereNearerItsRender) {
+  const std::string dir = scratchDir();
+  const CreaseRun c = relightCrease(dir, true);
+  const std::vector<size_t> covered = coveredPixels(c);
+  const PixelErrors e = lightingErrors(c.relit, c.truth, covered);
+  const PixelErrors unit = lightingErrors(relitFromUnitNormals(dir + "/unit", c), c.truth, covered);
+  std::printf("[ figure ] smooth metal sphere (principled, roughness 0.2, 16 spp, %zu pixels), relit vs prism's render "
+              "of the moved light: max error %.4g, RMSE %.4g (truth's max %.4g); from unit normals max error %.4g, "
+              "RMSE %.4g; %g light samples bounded\n",
+              covered.size(), e.max, e.rms, e.truthMax, unit.max, unit.rms, counter(c.stats, "bounded_light_samples"));
+  EXPECT_GT(e.truthMax, 10.0);
+  EXPECT_LE(e.rms, unit.rms);
+  EXPECT_LE(e.max, unit.max);
+  EXPECT_EQ(counter(c.stats, "bounded_light_samples"), 0.0);
+}
+
+// The stability bound (issue 27, item 2). Principled's filtered GGX falls off as the normals'
+// spread does and never exceeds what a normal within the spread reflects: on the crease and the
+// sphere above, 0 samples are clamped. A model widened more crudely does: Blinn-Phong's widened
+// exponent (Toksvig's own case) reaches past the spread on the crease, where samples are clamped
+// and the node warns once, and not on the smooth sphere. Each clamped value is below the bound.
+TEST(RelightCrease, TheStabilityBoundClampsTheCreaseAndLeavesASmoothSphere) {
+  const std::string dir = scratchDir();
+  const json blinnPhong = {{"model", "blinn_phong"}, {"Kd", 0.0}, {"Ks", 1.0}, {"size", 1000},
+                           {"specularcolor", {0.95, 0.64, 0.54}}};
+  const CreaseRun crease = relightCrease(dir + "/crease", false, blinnPhong),
+                  sphere = relightCrease(dir + "/sphere", true, blinnPhong),
+                  principled = relightCrease(dir + "/principled", false);
+  const double clamped = counter(crease.stats, "bounded_light_samples");
+  std::printf("[ figure ] stability bound, Blinn-Phong metal: %g light samples clamped on the crease (%zu short "
+              "normals), %g on the smooth sphere; principled on the crease: %g\n",
+              clamped, crease.shortNormals, counter(sphere.stats, "bounded_light_samples"),
+              counter(principled.stats, "bounded_light_samples"));
+  EXPECT_GT(clamped, 0.0);
+  EXPECT_EQ(counter(sphere.stats, "bounded_light_samples"), 0.0);
+  EXPECT_EQ(counter(principled.stats, "bounded_light_samples"), 0.0);
+  EXPECT_EQ(counter(sphere.stats, "short_normals"), double(sphere.shortNormals));
+  EXPECT_LT(sphere.shortNormals, crease.shortNormals / 4);
+  const BoundCheck c = checkBound(crease), b = checkBound(sphere), p = checkBound(principled);
+  EXPECT_GT(c.checked, 50u);
+  EXPECT_EQ(double(c.over), clamped);
+  EXPECT_EQ(b.over, 0u);
+  EXPECT_EQ(p.over, 0u);
 }

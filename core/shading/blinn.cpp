@@ -31,7 +31,12 @@ class Blinn final : public BatchedModel<Blinn> {
     HalfAngles a;
     if (!halfAngles(s, l.L, a)) return r;
     const float NL = a.NL, NV = a.NV, NH = a.NH, VH = a.VH;
-    const float D = trowbridgeReitzBlinn(NH, eccentricity_);
+    // D3 = pi c^2 D_GGX(c), so filtered by the normals' spread as GGX is (common.h), energy kept.
+    float D = trowbridgeReitzBlinn(NH, eccentricity_);
+    if (s.spread > 0.0f) {
+      const float c2 = eccentricity_ * eccentricity_;
+      D = 3.14159265358979f * c2 * filteredGgx(NH, std::max(0.0f, 1.0f - NH * NH), c2, s.spread);
+    }
     const float Gg = vGrooveAttenuation(NH, NV, NL, VH) / flooredCosine(NV);
     const float grazing = (1.0f - VH) * (1.0f - VH) * (1.0f - VH);
     const float Ff = grazing + (1.0f - grazing) * rollOff_;

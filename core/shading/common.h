@@ -30,10 +30,57 @@ inline glm::vec3 lambertTerm(float Kd, const SurfacePoint& s, const LightSample&
   return Kd * s.Cs * l.Cl * positiveDot(s.N, l.L);
 }
 
-// Phong's lobe (R.L)^n with R the mirror of the view direction, as the lecture's Phong shader.
+// A lobe widened by the spread of the normals a pixel averaged (SurfacePoint::spread, per-axis
+// variance s, docs/relight.md). A lobe about its axis is near enough a Gaussian in the angle that
+// the average over Gaussian normals is the lobe with the two variances added (Toksvig 2005):
+// - (N.H)^n ~ exp(-n t^2 / 2) in the half angle t: variance 1/n per axis, so 1/n' = 1/n + s;
+// - (R.L)^n: R turns by twice the normal's tilt, so its variance is 4 s: 1/n' = 1/n + 4 s;
+// - Beckmann, Ward and GGX in slope space: Beckmann's slopes have variance m^2 / 2 per axis, so
+//   m'^2 = m^2 + 2 s, and GGX of the same alpha has Beckmann's peak and core: alpha'^2 = alpha^2 + 2 s.
+// Averaging keeps a lobe's energy, so an unnormalised lobe is scaled by its integral's ratio.
+// With s = 0 every result is the unwidened value to the bit.
+inline float widenedExponent(float exponent, float varianceGain) {
+  return exponent / (1.0f + exponent * varianceGain);
+}
+inline float widenedSlopeSquared(float slope2, float spread) { return slope2 + 2.0f * spread; }
+
+// GGX's D of alpha^2 `a2` (normalised: its cos-weighted integral over the hemisphere is 1) at a
+// half vector of cosine NH and squared sine sin2 to N, filtered by a pixel's spread of normals
+// (per-axis variance s). GGX has no finite variance to add the spread to. Its core is a Gaussian of
+// per-axis variance alpha^2 / 2 (Beckmann's of m = alpha, whose peak and curvature GGX shares),
+// which the spread widens to alpha^2 / 2 + s, alpha'^2 = alpha^2 + 2 s, as Toksvig widens a Gaussian;
+// its long tail, broad beside the spread, keeps its height (the mean of a value that changes slowly
+// across the pixel is that value). So D is a mixture of two normalised lobes: alpha^2 / alpha'^2 of
+// GGX at alpha', whose tail is then GGX's at alpha, and the rest the spread's Gaussian of variance
+// alpha'^2 / 2, as a spherical Gaussian (von Mises-Fisher, kappa = 2 / alpha'^2) so that a wide
+// spread (a crease's normals, tens of degrees apart) falls off in angle, not in slope. Its peak is
+// GGX's at alpha', 1 / (pi alpha'^2), its energy GGX's. GGX at alpha' alone would raise the tail
+// alpha'^2 / alpha^2-fold (2.3-fold at a smooth sphere's edge, roughness 0.2, 16 spp; docs/relight.md).
+// With s = 0, GGX to the bit.
+inline float filteredGgx(float NH, float sin2, float a2, float spread) {
+  constexpr float kPi = 3.14159265358979f;
+  const float t = a2 * NH * NH + sin2;
+  if (!(spread > 0.0f)) return a2 / (kPi * t * t);
+  const float wide = std::min(1.0f, std::max(a2, widenedSlopeSquared(a2, spread)));
+  const float own = a2 / wide;
+  const float tw = wide * NH * NH + sin2;
+  const float ggx = wide / (kPi * tw * tw);
+  // exp(kappa (cos - 1)) over its cos-weighted hemisphere integral 2 pi (1/kappa - (1 - e^-kappa) / kappa^2);
+  // cos - 1 as -sin^2 / (1 + cos), which does not cancel near the peak.
+  const float kappa = 2.0f / wide;
+  const float norm = 2.0f * kPi * (1.0f / kappa - (1.0f - std::exp(-kappa)) / (kappa * kappa));
+  const float gaussian = NH > -1.0f ? std::exp(-kappa * sin2 / (1.0f + NH)) / norm : 0.0f;
+  const float d = own * ggx + (1.0f - own) * gaussian;
+  return std::isfinite(d) ? d : 0.0f;
+}
+
+// Phong's lobe (R.L)^n with R the mirror of the view direction, as the lecture's Phong shader;
+// widened by the normals' spread with its hemisphere integral, 2 pi / (n + 2), kept.
 inline float phongLobe(const SurfacePoint& s, const glm::vec3& L, float exponent) {
   const glm::vec3 R = glm::reflect(-s.V, s.N);
-  return safePow(glm::dot(R, L), exponent);
+  if (!(s.spread > 0.0f)) return safePow(glm::dot(R, L), exponent);
+  const float n = widenedExponent(exponent, 4.0f * s.spread);
+  return safePow(glm::dot(R, L), n) * (n + 2.0f) / (exponent + 2.0f);
 }
 
 // The half vector, or N where L = -V leaves it undefined.
@@ -43,9 +90,12 @@ inline glm::vec3 halfVector(const glm::vec3& V, const glm::vec3& L, const glm::v
   return len2 > 1e-12f ? h / std::sqrt(len2) : N;
 }
 
-// Blinn's lobe (N.H)^n.
+// Blinn's lobe (N.H)^n, widened as Phong's (variance 1/n per axis: Toksvig's own case).
 inline float blinnLobe(const SurfacePoint& s, const glm::vec3& L, float exponent) {
-  return safePow(glm::dot(s.N, halfVector(s.V, L, s.N)), exponent);
+  const float NH = glm::dot(s.N, halfVector(s.V, L, s.N));
+  if (!(s.spread > 0.0f)) return safePow(NH, exponent);
+  const float n = widenedExponent(exponent, s.spread);
+  return safePow(NH, n) * (n + 2.0f) / (exponent + 2.0f);
 }
 
 // Guards for the microfacet models (blinn, cook_torrance, ward), where the formulas divide by

@@ -28,7 +28,8 @@ class CookTorrance final : public BatchedModel<CookTorrance> {
     HalfAngles a;
     if (!halfAngles(s, l.L, a)) return r;
     const float NL = a.NL, NV = a.NV, NH = a.NH, VH = a.VH;
-    const float D = beckmannLecture(NH, m_);
+    // Normalised for any m, so widening m (common.h) keeps the lobe's energy.
+    const float D = beckmannLecture(NH, s.spread > 0.0f ? std::sqrt(widenedSlopeSquared(m_ * m_, s.spread)) : m_);
     if (D == 0.0f) return r;
     const float F = fresnelWeight(fresnel_, VH, ior_);
     const float G = vGrooveAttenuation(NH, NV, NL, VH);

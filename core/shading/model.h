@@ -13,6 +13,7 @@
 #include <glm/vec3.hpp>
 
 #include <cstddef>
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -27,7 +28,20 @@ struct SurfacePoint {
   glm::vec3 V;              // toward the viewer
   glm::vec3 T{1, 0, 0};     // tangent from the surface parameterisation (anisotropic models)
   glm::vec3 Cs{1, 1, 1};    // surface colour after textures
+  // The variance of the normals a pixel averaged into N (rad^2 per axis), 0 for one normal: a
+  // relight from a pixel-filtered normal of length |N| < 1 sets it to (1 - |N|) / |N| (Toksvig), and
+  // each specular lobe widens by it (widenedSlopeVariance, docs/relight.md). N itself stays unit.
+  float spread = 0.0f;
 };
+
+// Toksvig's spread of the normals behind a pixel-filtered normal of squared length `length2`: a
+// cone of normals of per-axis variance s averages to length 1 / (1 + s), so s = (1 - |N|) / |N|.
+// 0 for a unit normal (to float rounding, so a one-sample pass shades as it was rendered).
+inline float normalSpread(float length2) {
+  if (!(length2 > 0.0f) || !(length2 < 1.0f - 2e-6f)) return 0.0f;
+  const float length = std::sqrt(length2);
+  return (1.0f - length) / length;
+}
 
 struct LightSample {
   glm::vec3 L;   // unit, from the surface toward the light

@@ -84,7 +84,7 @@ class Principled final : public BatchedModel<Principled> {
       const float NL = glm::dot(s.N, ls[i].L);
       if (!(NL > 0.0f)) continue;
       const float widened = std::min(1.0f, a + std::sqrt(std::max(0.0f, solidAngle[i]) / kPi));
-      sum += specular(ls[i], s.N, s.V, NL, widened * widened, a2_, G1VOverNV, cspec0);
+      sum += specular(ls[i], s.N, s.V, NL, widened * widened, s.spread, a2_, G1VOverNV, cspec0);
     }
     return sum;
   }
@@ -101,16 +101,18 @@ class Principled final : public BatchedModel<Principled> {
     r.diffuse = diffuseColour(s) * l.Cl * (std::min(NL, 1.0f) * fd);
 
     if (!(NV > 0.0f)) return r;
-    r.specular = specular(l, s.N, s.V, NL, a2, a2, smithG1OverCosine(std::min(NV, 1.0f), a2), specularColour(s));
+    r.specular = specular(l, s.N, s.V, NL, a2, s.spread, a2, smithG1OverCosine(std::min(NV, 1.0f), a2),
+                          specularColour(s));
     return r;
   }
 
   // The GGX lobe for one light sample above the horizon (NL > 0) and a viewer above it (N.V > 0):
-  // D of alpha^2 a2, G of alpha^2 masking (the surface's own, where an area source widens only D),
-  // with the viewer's share of G, G1(N.V) / N.V, and cspec0 = specularColour() given, as they hold
-  // for every light a point sees.
-  glm::vec3 specular(const LightSample& l, const glm::vec3& N, const glm::vec3& V, float NL, float a2, float masking,
-                     float G1VOverNV, const glm::vec3& cspec0) const {
+  // D of alpha^2 a2 filtered by the normals' spread (common.h's filteredGgx), G of alpha^2 masking
+  // (the surface's own: an area source and the normals' spread widen only D, neither being a
+  // rougher microsurface), with the viewer's share of G, G1(N.V) / N.V, and cspec0 =
+  // specularColour() given, as they hold for every light a point sees.
+  glm::vec3 specular(const LightSample& l, const glm::vec3& N, const glm::vec3& V, float NL, float a2, float spread,
+                     float masking, float G1VOverNV, const glm::vec3& cspec0) const {
     // Cycles returns no GGX reflection from a light for a^2 <= 1e-7 (roughness below 0.018): such a
     // surface is a mirror, which only its reflected rays see.
     if (!(a2 > 1e-7f)) return glm::vec3(0.0f);
@@ -119,8 +121,7 @@ class Principled final : public BatchedModel<Principled> {
     // D's denominator N.H^2 (a^2 - 1) + 1 written as a^2 N.H^2 + sin^2, the sine from N x H: near
     // N.H = 1 the former cancels to a^2 and loses 1e-7 / a^2 of itself (1e-4 at roughness 0.2).
     const glm::vec3 NxH = glm::cross(N, H);
-    const float t = a2 * NH * NH + std::min(glm::dot(NxH, NxH), 1.0f);
-    const float D = a2 / (kPi * t * t);
+    const float D = filteredGgx(NH, std::min(glm::dot(NxH, NxH), 1.0f), a2, spread);
     const float G1L = std::min(NL, 1.0f) * smithG1OverCosine(std::min(NL, 1.0f), masking);
     // Clamped: float rounding at L.H = 1 would otherwise take a black cspec0 a hair below 0.
     const float FH = std::clamp((fresnelDielectric(LH, 1.0f, ior_) - F0_) / (1.0f - F0_), 0.0f, 1.0f);

@@ -33,10 +33,17 @@ class Ward final : public BatchedModel<Ward> {
     const glm::vec3 Y = glm::cross(s.N, X);
     const glm::vec3 H = halfVector(s.V, l.L, s.N);
     const float HN = std::max(glm::dot(H, s.N), 0.0f);
-    const float hx = glm::dot(H, X) / alphaX_, hy = glm::dot(H, Y) / alphaY_;
+    // Ward's alphas are Beckmann slopes: widened by the normals' spread (common.h), and the lobe,
+    // normalised by 1 / (ax ay), keeps its energy.
+    float ax = alphaX_, ay = alphaY_;
+    if (s.spread > 0.0f) {
+      ax = std::sqrt(widenedSlopeSquared(ax * ax, s.spread));
+      ay = std::sqrt(widenedSlopeSquared(ay * ay, s.spread));
+    }
+    const float hx = glm::dot(H, X) / ax, hy = glm::dot(H, Y) / ay;
     const float exponent = 2.0f * (hx * hx + hy * hy) / (1.0f + HN);
     // N.L / sqrt(N.L N.V) as one square root, so tiny cosines cannot underflow to 0/0.
-    const float lobe = std::exp(-exponent) * std::sqrt(NL / flooredCosine(NV)) / (4.0f * alphaX_ * alphaY_);
+    const float lobe = std::exp(-exponent) * std::sqrt(NL / flooredCosine(NV)) / (4.0f * ax * ay);
     if (std::isfinite(lobe)) r.specular = Ks_ * specularColour_ * l.Cl * lobe;
     return r;
   }

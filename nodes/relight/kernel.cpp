@@ -1,6 +1,7 @@
 // The relight's span kernel: every pixel of a row lit span by span from the passes, with the
 // renderer's lights, models and shading rules.
 #include "core/error.h"
+#include "core/shading/common.h"
 #include "core/shading/rules.h"
 #include "nodes/relight.h"
 #include "nodes/relight/screen_shadows.h"
@@ -13,7 +14,9 @@
 #include <tbb/task_arena.h>
 #include <xmmintrin.h>
 
+#include <glm/common.hpp>
 #include <glm/geometric.hpp>
+#include <glm/vector_relational.hpp>
 
 #include <algorithm>
 #include <array>
@@ -37,7 +40,49 @@ std::vector<const Light*> directLights(const std::vector<RelightLight>& lights) 
   return out;
 }
 
+// Turned from unit `n` toward unit `t` by at most `angle` radians: t itself where it is that near.
+static glm::vec3 toward(const glm::vec3& n, const glm::vec3& t, float angle) {
+  const float c = glm::dot(n, t);
+  if (c >= std::cos(angle)) return t;
+  const glm::vec3 w = t - c * n;
+  const float len2 = glm::dot(w, w);
+  if (!(len2 > 1e-12f)) return n;  // t opposite n: no one direction to turn in
+  return std::cos(angle) * n + std::sin(angle) * (w / std::sqrt(len2));
+}
+
+// The cone's half angle is sqrt(3) times the normals' rms angle acos(1 / (1 + s)): the corners
+// of a pixel whose normals vary linearly across it (a smooth curved surface) lie that far out.
+shading::Response reflectableBound(const shading::Model& model, const shading::SurfacePoint& sp,
+                                   const shading::LightSample& l) {
+  const float cone = std::min(1.5707963f, 1.7320508f * std::acos(1.0f / (1.0f + sp.spread)));
+  shading::SurfacePoint at = sp;
+  at.spread = 0.0f;
+  shading::Response best = model.illuminate(at, l);
+  for (const glm::vec3& target : {shading::halfVector(sp.V, l.L, sp.N), l.L}) {
+    at.N = toward(sp.N, target, cone);
+    const shading::Response r = model.illuminate(at, l);
+    best.diffuse = glm::max(best.diffuse, r.diffuse);
+    best.specular = glm::max(best.specular, r.specular);
+  }
+  return best;
+}
+
 namespace {
+
+// A normal shorter than this is counted as short (--stats: short_normals): the mean of two
+// halves of a pixel 28 degrees apart, a crease rather than a smooth surface's curvature across it.
+constexpr float kShortNormal = 0.97f;
+
+// Clamps r to the bound per part and channel; true where it took off more than rounding.
+bool clampToBound(shading::Response& r, const shading::Response& bound) {
+  const auto over = [](const glm::vec3& v, const glm::vec3& b) {
+    return glm::any(glm::greaterThan(v, b * 1.001f + glm::vec3(1e-9f)));
+  };
+  const bool clamped = over(r.diffuse, bound.diffuse) || over(r.specular, bound.specular);
+  r.diffuse = glm::min(r.diffuse, bound.diffuse);
+  r.specular = glm::min(r.specular, bound.specular);
+  return clamped;
+}
 
 struct LightPlan {
   const Light* light;
@@ -179,10 +224,22 @@ class Relighter {
     std::array<uint8_t, kSpan> lit;
     std::array<shading::Response, kSpan> response;
     std::array<std::pair<uint32_t, uint32_t>, kSpan> runs;  // [begin, end) of one material
+    bool anySpread = false;  // a short normal: its light is checked against reflectableBound
   };
+
+  // The squared length of the covered samples' mean normal. Cycles averages its Normal pass over
+  // all of a pixel's samples, a miss adding 0, so an edge pixel's normal is as short as its
+  // coverage even on a flat surface; divided by the coverage (where one is known) that is the
+  // covered part's. Prism's own N is the covered samples' mean already: there the quotient
+  // exceeds 1 and is taken as 1, which forgoes the spread of partly covered pixels.
+  static float coveredLength2(float nl2, float coverage) {
+    if (coverage > 0.0f && coverage < 1.0f) nl2 /= coverage * coverage;
+    return std::min(nl2, 1.0f);
+  }
 
   void read(Span& s, size_t x0, size_t x1, size_t y, float filmY, Counts& c) const {
     s.count = 0;
+    s.anySpread = false;
     const Planes3 inN = in_.N, inP = in_.P, inAlbedo = in_.albedo;
     const bool checkBeauty = out_.beauty[0] != nullptr;
     // Eleven input planes stream in at once, more than the hardware prefetcher follows: each
@@ -237,9 +294,14 @@ class Relighter {
       }
       const glm::vec3 colour = coveredColour(Cs, covered);
       shading::SurfacePoint sp;
-      // The passes store unit normals; renormalising costs little and makes averaged or
-      // half-float normals safe.
+      // A pixel-filtered normal is shorter than 1 where the pixel's samples saw different normals
+      // (a crease, a bump): shaded with its direction, each lobe widened by the spread its length
+      // implies (Toksvig), so a highlight that no sample's normal holds is not lined up on the mean.
       sp.N = std::fabs(nl2 - 1.0f) < 1e-6f ? N : N / std::sqrt(nl2);
+      const float length2 = coveredLength2(nl2, in_.ranks.empty() ? shadings[0].coverage : covered);
+      sp.spread = shading::normalSpread(length2);
+      if (length2 < kShortNormal * kShortNormal) ++c.shortNormals;
+      s.anySpread = s.anySpread || sp.spread > 0.0f;
       sp.V = view_.at(filmX_[x], filmY, position);
       sp.Cs = colour;
       for (size_t e = 0; e < count; ++e) {
@@ -310,7 +372,7 @@ class Relighter {
       const OutPlanes3 none{};
       const OutPlanes3& pd = l < out_.lightDiffuse.size() ? out_.lightDiffuse[l] : none;
       const OutPlanes3& ps = l < out_.lightSpecular.size() ? out_.lightSpecular[l] : none;
-      const bool alone = lp.shadows.enabled || pd[0] || ps[0];
+      const bool alone = lp.shadows.enabled || pd[0] || ps[0] || s.anySpread;
       // The common case adds straight into the pixels' sums; a light with screen-space shadows or
       // its own passes needs each pixel's response on its own first.
       shading::Response* into = alone ? s.response.data() : s.sum.data();
@@ -324,8 +386,11 @@ class Relighter {
         const size_t i = s.index[j];
         glm::vec3 ld(0.0f), ls(0.0f);
         for (; j < n && s.index[j] == i; ++j) {  // a pixel's shadings, one per rank
-          const shading::Response& unshadowed = s.response[j];
+          shading::Response& unshadowed = s.response[j];
           if (!s.lit[j] || (unshadowed.diffuse == glm::vec3(0.0f) && unshadowed.specular == glm::vec3(0.0f))) continue;
+          if (s.sp[j].spread > 0.0f &&
+              clampToBound(unshadowed, reflectableBound(*s_.materials[s.material[j]], s.sp[j], s.sample[j])))
+            ++c.bounded;
           float visible = 1.0f;
           if (lp.shadows.enabled) {
             visible = shadowMap_->visibility(s.P[j], s.sp[j].N, s.sample[j].L, s.distance[j], lp.shadows);
@@ -410,7 +475,7 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
   if (in.ranks.size() > kMaxRanks) throw Error("internal: relight by coverage takes at most " + std::to_string(kMaxRanks) + " ranks");
   const Relighter relighter(setup, in, out);
   std::atomic<size_t> background{0}, nonFinite{0}, unknownId{0}, shadowed{0}, fromDepth{0}, fromNeighbour{0},
-      noPosition{0};
+      noPosition{0}, shortNormals{0}, bounded{0};
   auto body = [&](const tbb::blocked_range<int>& r) {
     _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
     _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
@@ -424,6 +489,8 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
     fromDepth += c.positionFromDepth;
     fromNeighbour += c.positionFromNeighbour;
     noPosition += c.noPosition;
+    shortNormals += c.shortNormals;
+    bounded += c.bounded;
   };
   const int n = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
   tbb::task_arena arena(n);
@@ -436,6 +503,8 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
   c.positionFromDepth = fromDepth;
   c.positionFromNeighbour = fromNeighbour;
   c.noPosition = noPosition;
+  c.shortNormals = shortNormals;
+  c.bounded = bounded;
   return c;
 }
 
