@@ -989,8 +989,10 @@ std::string exrIncompleteReason(const std::string& file) {
   int parts = 0;
   if (exr_get_count(c.ctx, &parts) != EXR_ERR_SUCCESS || parts < 1) return "no parts";
   // A chunk is there when its table entry leads to a chunk header that reads back with the
-  // chunk's own coordinates (Core checks those) and its data, and its sample counts for a deep
-  // part, end within the file. The header alone is written first, so a truncated file has it.
+  // chunk's own coordinates and its data, and its sample counts for a deep part, end within the
+  // file. The header alone is written first, so a truncated file has it. OpenEXRCore 3.1 checks
+  // the end itself (a chunk cut by one byte is refused before the test below); the test stays for
+  // a Core that does not.
   const auto present = [&](exr_result_t r, const exr_chunk_info_t& info, int part, const std::string& which) {
     const std::string where = "part " + std::to_string(part) + ", " + which;
     if (r != EXR_ERR_SUCCESS) return where + ": " + exr_get_default_error_message(r);
