@@ -233,15 +233,21 @@ TEST(Passes, BackgroundPixelsHaveNoCoverageNoGeometryAndFarDepth) {
       ASSERT_FLOAT_EQ(test::at(img, "background.B", x, y), 0.3f);
     }
   EXPECT_GT(background, size_t(img.pixelCount() / 2));
-  // Covered pixels carry unit normals faced toward the camera.
+  // Covered pixels carry the mean of their samples' unit normals, faced toward the camera: not
+  // renormalised (issue 27), so at most 1 long, and on this smooth sphere at 4 spp shorter than 1
+  // only by the curvature across a pixel (measured down to 0.9950, at its rim).
+  float shortest = 1;
   for (int y = 0; y < img.height(); ++y)
     for (int x = 0; x < img.width(); ++x) {
       if (test::at(img, "A", x, y) < 1) continue;
       glm::vec3 N(test::at(img, "N.X", x, y), test::at(img, "N.Y", x, y), test::at(img, "N.Z", x, y));
       glm::vec3 P(test::at(img, "P.X", x, y), test::at(img, "P.Y", x, y), test::at(img, "P.Z", x, y));
-      ASSERT_NEAR(glm::length(N), 1.0f, 1e-5f);
+      ASSERT_LE(glm::length(N), 1.0f + 1e-6f);
+      shortest = std::min(shortest, glm::length(N));
       ASSERT_GT(glm::dot(N, img.camera->position - P), 0.0f);
     }
+  EXPECT_GT(shortest, 0.99f);
+  EXPECT_LT(shortest, 0.9999f);  // the mean of different normals, as the relight needs it
 }
 
 TEST(Demand, NAndPAloneCastNoShadowRayAndCallNoModel) {
