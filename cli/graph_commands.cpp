@@ -94,11 +94,27 @@ void addGraphOptions(CLI::App* c, GraphArgs& a) {
                 "taking it");
 }
 
-size_t filesWritten(const graph::RunResult& r) {
-  size_t files = 0;
-  for (const auto& n : r.nodes)
-    if (auto it = n.counters.find("files_written"); it != n.counters.end()) files += size_t(it->second);
+// The files a run wrote: the outputs of each sink that says it wrote them, in graph order.
+std::vector<std::string> filesWritten(const graph::Graph& g, const graph::RunResult& r) {
+  std::vector<std::string> files;
+  for (const auto& n : g.nodes) {
+    if (!n.op->isSink()) continue;
+    for (const auto& s : r.nodes)
+      if (s.name == n.name && s.counters.count("files_written") && s.counters.at("files_written") > 0)
+        for (const auto& f : n.op->outputFiles()) files.push_back(f);
+  }
   return files;
+}
+
+// "2 files written in 0.500 s: out/a.exr, out/b.exr"; a long list (a sequence) names its first few.
+std::string writtenMessage(const std::vector<std::string>& files, double seconds) {
+  constexpr size_t kNamed = 8;
+  char time[48];
+  std::snprintf(time, sizeof time, " in %.3f s", seconds);
+  std::string text = std::to_string(files.size()) + (files.size() == 1 ? " file written" : " files written") + time;
+  for (size_t i = 0; i < files.size() && i < kNamed; ++i) text += (i ? ", " : ": ") + files[i];
+  if (files.size() > kNamed) text += " and " + std::to_string(files.size() - kNamed) + " more";
+  return text;
 }
 
 int runGraph(const GraphArgs& a) {
@@ -116,7 +132,7 @@ int runGraph(const GraphArgs& a) {
   }
   std::vector<int> bad, skipped;
   std::set<std::string> writtenByAFrame;  // what this run's frames wrote, which no later frame may
-  size_t files = 0;
+  std::vector<std::string> files;
   double seconds = 0;
   for (const std::optional<int>& frame : frames) {
     try {
@@ -135,9 +151,11 @@ int runGraph(const GraphArgs& a) {
       }
       const graph::RunResult r = graph::run(g, ro);
       if (a.stats) std::printf("%s", r.table().c_str());
-      files += filesWritten(r);
+      const std::vector<std::string> written = filesWritten(g, r);
+      files.insert(files.end(), written.begin(), written.end());
       seconds += r.seconds;
-      if (frame && !a.quiet) std::fprintf(stderr, "prism: frame %d: %zu files written in %.3f s\n", *frame, filesWritten(r), r.seconds);
+      if (frame && !a.quiet)
+        std::fprintf(stderr, "prism: frame %d: %s\n", *frame, writtenMessage(written, r.seconds).c_str());
     } catch (const Error& e) {
       if (!a.skipBadFrames) throw;
       // The frame is reported and the sequence goes on; the exit status still says it failed.
@@ -149,7 +167,7 @@ int runGraph(const GraphArgs& a) {
     if (!skipped.empty())
       std::fprintf(stderr, "prism: %s: skipped %zu frames whose outputs are current: %s\n", a.graph.c_str(),
                    skipped.size(), formatFrameRange(skipped).c_str());
-    std::fprintf(stderr, "prism: %s: %zu files written in %.3f s\n", a.graph.c_str(), files, seconds);
+    std::fprintf(stderr, "prism: %s: %s\n", a.graph.c_str(), writtenMessage(files, seconds).c_str());
   }
   if (!bad.empty()) {
     std::fprintf(stderr, "prism: error: %s: %zu of %zu frames failed: %s\n", a.graph.c_str(), bad.size(), frames.size(),

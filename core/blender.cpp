@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <string>
+#include <utility>
 
 namespace prism {
 
@@ -84,9 +85,17 @@ void checkLocation(JsonReader& r, const glm::vec3& expected, const char* against
     r.fail("location", "disagrees with " + std::string(against) + " by " + num(d) + " units");
 }
 
-}  // namespace
-
-Camera parseBlenderCamera(JsonReader r, int width, int height) {
+// The camera's rotation and position: `camera_to_world` where given (location and Euler angles
+// then only checked against it), else Blender's `location` and `rotation_euler_deg`, which is all
+// an object's transform panel shows (an artist types those; scripts print matrix_world).
+std::pair<glm::mat3, glm::vec3> cameraPlacement(JsonReader& r) {
+  if (!r.has("camera_to_world")) {
+    if (!r.has("location") || !r.has("rotation_euler_deg"))
+      r.fail(r.has("location") ? "rotation_euler_deg" : "location",
+             "expected the camera's placement: 'camera_to_world' (matrix_world as 4 rows), or 'location' and "
+             "'rotation_euler_deg' (XYZ Euler, degrees) together");
+    return {eulerXYZ(r.vec3("rotation_euler_deg")), r.point("location")};
+  }
   const glm::mat4 m = matrixRows(r, "camera_to_world");
   if (m[0][3] != 0 || m[1][3] != 0 || m[2][3] != 0 || m[3][3] != 1)
     r.fail("camera_to_world", "expected a last row of [0, 0, 0, 1] (an affine transform)");
@@ -98,6 +107,13 @@ Camera parseBlenderCamera(JsonReader r, int width, int height) {
     const float d = maxDifference(eulerXYZ(r.vec3("rotation_euler_deg")), rotation);
     if (d > 1e-3f) r.fail("rotation_euler_deg", "disagrees with camera_to_world's rotation (by " + num(d) + " in an element)");
   }
+  return {rotation, position};
+}
+
+}  // namespace
+
+Camera parseBlenderCamera(JsonReader r, int width, int height) {
+  const auto [rotation, position] = cameraPlacement(r);
   const float lens = float(r.positive("lens_mm"));
   const float sensorWidth = float(r.positive("sensor_width_mm", 36.0));
   const float sensorHeight = float(r.positive("sensor_height_mm", 24.0));
@@ -116,8 +132,8 @@ Camera parseBlenderCamera(JsonReader r, int width, int height) {
     tanHalfHeight = 0.5f * sensorWidth / lens;
   Camera c;
   c.position = position;
-  c.target = position - glm::vec3(m[2]);  // Blender's camera looks down its local -Z
-  c.up = glm::vec3(m[1]);
+  c.target = position - rotation[2];  // Blender's camera looks down its local -Z
+  c.up = rotation[1];
   c.fovY = float(glm::degrees(2.0 * std::atan(double(tanHalfHeight))));
   if (!(c.fovY > 0 && c.fovY < 179))
     r.fail("lens_mm", "gives a vertical field of view of " + num(c.fovY) + " degrees; expected one in (0, 179)");

@@ -2,11 +2,13 @@
 
 #include "core/blender.h"
 
+#include "core/error.h"
 #include "core/image_io.h"
 
 #include <glm/geometric.hpp>
 #include <glm/trigonometric.hpp>
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <limits>
@@ -201,6 +203,42 @@ void Light::shadowRay(const glm::vec3& P, const shading::LightSample& sample, fl
   const glm::vec3 d = target - P;
   length = glm::length(d);
   direction = length > 0.0f ? d / length : sample.L;
+}
+
+std::vector<LightEntry> lightEntries(const nlohmann::json& lights, const std::string& where, const std::string& path,
+                                     const std::vector<std::string>& outer) {
+  std::vector<LightEntry> out;
+  const auto add = [&](const std::string& at, const nlohmann::json& entry, const std::string* key) {
+    if (!entry.is_object()) throw Error(where + ": " + at + ": expected a light (an object), got " + describeJson(entry));
+    nlohmann::json light = entry;
+    if (key) {
+      if (!light.contains("name")) light["name"] = *key;
+      else if (light["name"] != *key)
+        throw Error(where + ": " + at + ".name: is " + describeJson(light["name"]) + " under the key \"" + clipInput(*key) +
+                    "\"; give one name (the key)");
+    }
+    // Blender's own light, as Blender's Python prints it: its type is upper case (POINT, SPOT, SUN,
+    // AREA), where a scene's is lower case.
+    const auto type = light.find("type");
+    if (type != light.end() && type->is_string() && !light.contains("blender")) {
+      const std::string t = type->get<std::string>();
+      if (t == "POINT" || t == "SPOT" || t == "SUN" || t == "AREA") {
+        nlohmann::json wrapped = {{"blender", nlohmann::json::object()}};
+        for (auto it = light.begin(); it != light.end(); ++it) {
+          const bool keep = it.key() == "name" || std::find(outer.begin(), outer.end(), it.key()) != outer.end();
+          (keep ? wrapped[it.key()] : wrapped["blender"][it.key()]) = it.value();
+        }
+        light = std::move(wrapped);
+      }
+    }
+    out.push_back({at, std::move(light)});
+  };
+  if (lights.is_array()) {
+    for (size_t i = 0; i < lights.size(); ++i) add(path + "[" + std::to_string(i) + "]", lights[i], nullptr);
+  } else if (lights.is_object()) {
+    for (auto it = lights.begin(); it != lights.end(); ++it) add(path + "." + it.key(), it.value(), &it.key());
+  }
+  return out;
 }
 
 const char* lightTypeName(LightType type) {

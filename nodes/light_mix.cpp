@@ -39,13 +39,32 @@ class LightMix : public PixelOp {
       r.finish();
       gains_[it.key()].rgb = k * c;
     }
-    const auto& before = ctx.json("lights_before");
-    const auto& after = ctx.json("lights_after");
+    const nlohmann::json before = byName(ctx, "lights_before"), after = byName(ctx, "lights_after");
     if (before.empty() && after.empty()) return;
     if (!lights.empty())
       ctx.fail("lights", "give either 'lights' (multipliers) or 'lights_before' and 'lights_after', not both");
     gainsParam_ = "lights_before";
     gainsFromLights(ctx, before, after);
+  }
+
+  // A lights parameter in either form every op takes, as {"name": light} with each light's name
+  // filled in and Blender's own keys wrapped (core/lights.h): relight's array pastes here unchanged.
+  static nlohmann::json byName(graph::NodeContext& ctx, const char* param) {
+    const auto& given = ctx.json(param);
+    if (!given.is_array() && !given.is_object())
+      ctx.fail(param, "expected {\"light name\": light, ...} or [{\"name\": ..., light}, ...] (a light as a scene "
+                      "gives it, {\"blender\": {...}}, or Blender's own keys), got " + describeJson(given));
+    nlohmann::json out = nlohmann::json::object();
+    for (auto& e : lightEntries(given, ctx.where(), std::string("parameter '") + param + "'")) {
+      const auto name = e.light.find("name");
+      if (name == e.light.end() || !name->is_string())
+        ctx.fail(param, e.path + ": expected a \"name\" (the light group's), got " +
+                            (name == e.light.end() ? std::string("none") : describeJson(*name)));
+      const std::string n = name->get<std::string>();
+      if (out.contains(n)) ctx.fail(param, "two lights are named \"" + clipInput(n) + "\"");
+      out[n] = std::move(e.light);
+    }
+    return out;
   }
 
   // The gains that turn the lights as they were rendered into the lights as they should be, each
@@ -58,9 +77,7 @@ class LightMix : public PixelOp {
         ctx.fail(param, "expected {\"light name\": light, ...} (a light as a scene gives it, or {\"blender\": {...}}), got " +
                             describeJson(*v));
     const auto parse = [&](const nlohmann::json& set, const char* param, const std::string& name) {
-      nlohmann::json entry = set.at(name);
-      if (entry.is_object() && !entry.contains("name")) entry["name"] = name;
-      JsonReader r(entry, ctx.where(), std::string("parameter '") + param + "'." + name);
+      JsonReader r(set.at(name), ctx.where(), std::string("parameter '") + param + "'." + name);
       return parseLight(r, 0);
     };
     for (auto it = after.begin(); it != after.end(); ++it)
@@ -275,7 +292,8 @@ graph::OpSpec lightMixOp() {
           {{"lights", graph::ParamType::Json, nlohmann::json::object(),
             "{\"light\": {\"intensity\": k, \"color\": [r, g, b]}}: multipliers; lights not named keep 1"},
            {"lights_before", graph::ParamType::Json, nlohmann::json::object(),
-            "instead of multipliers: {\"light\": light} as rendered (a scene's light, or {\"blender\": {...}})"},
+            "instead of multipliers: the lights as rendered, {\"light\": light} or [{\"name\": ..., light}] (a "
+            "scene's light, {\"blender\": {...}} or Blender's own keys)"},
            {"lights_after", graph::ParamType::Json, nlohmann::json::object(),
             "with lights_before: the same lights with new power and color; gain = after / before per channel"}},
           [] { return std::make_unique<LightMix>(); }};

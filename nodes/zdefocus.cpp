@@ -191,6 +191,11 @@ class ZDefocus : public graph::Op {
                                                  (nSlot_ < 0 ? "N" : "P") + "' input (a world-space " +
                                                  (nSlot_ < 0 ? "normal" : "position") + " pass) with it");
     reflectionChannels_ = in[size_t(reflectionSlot_)].channels;
+    // A reflection is colour: an A (a matte) or any fourth channel would be defocused as light
+    // and subtracted from the image's channel of that name.
+    if (reflectionChannels_.size() != 3)
+      ctx.failInput(size_t(reflectionSlot_), "has channels " + describeChannels(reflectionChannels_) +
+                                                 ": expected 3 (the reflected part's colour, such as R G B)");
     const auto& image = in[0].channels;
     for (const auto& c : reflectionChannels_)
       if (std::find(image.begin(), image.end(), c) == image.end())
@@ -248,7 +253,7 @@ graph::OpSpec zdefocusOp() {
            {"depth", graph::InputArity::One,
             "depth.Z (distance along the viewing axis) or zdepth.Y (1 - (depth - near)/(far - near)); same frame"},
            {"reflection", graph::InputArity::Optional,
-            "the image's mirror-like reflected part (Cycles: GlossDir x GlossCol), in some of its channels: "
+            "the image's mirror-like reflected part (Cycles: GlossDir x GlossCol), 3 of its channels (R G B): "
             "defocused at its virtual image, behind a convex surface by half its radius (docs/dof.md); with N and P"},
            {"N", graph::InputArity::Optional, "with 'reflection': world-space normals, for the surfaces' curvature"},
            {"P", graph::InputArity::Optional, "with 'reflection': world-space positions, for the surfaces' curvature"}},

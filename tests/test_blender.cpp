@@ -599,3 +599,90 @@ TEST(BlenderLights, DiffComparesALayerWithAnotherOnChosenChannels) {
   EXPECT_NE(r.output.find(expected), std::string::npos) << r.output << " expected RMSE " << expected;
   EXPECT_EQ(runPrism("diff " + a + " " + b + " --layer-b beauty").status, 2);
 }
+
+// Issue 27: Blender's transform panel gives location and XYZ Euler angles; a camera typed from it
+// has no matrix, and is the camera the matrix gives (to Blender's float rounding, 1e-6 here).
+TEST(BlenderCamera, LocationAndEulerAnglesWithoutAMatrix) {
+  const json full = cyclesSetJson()["camera"];
+  json typed = full;
+  typed.erase("camera_to_world");
+  const Camera a = blenderCamera(full, 192, 128), b = blenderCamera(typed, 192, 128);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(b.position[k], a.position[k], 1e-6);
+    EXPECT_NEAR(b.forward()[k], a.forward()[k], 1e-6);
+    EXPECT_NEAR(b.trueUp()[k], a.trueUp()[k], 1e-6);
+  }
+  EXPECT_EQ(b.fovY, a.fovY);
+  // Placed by neither, or by half of the pair: refused, naming what is missing.
+  json noAngles = typed;
+  noAngles.erase("rotation_euler_deg");
+  EXPECT_NE(errorOf([&] { blenderCamera(noAngles, 192, 128); })
+                .find("camera.blender.rotation_euler_deg: expected the camera's placement: 'camera_to_world'"),
+            std::string::npos);
+  json nothing = noAngles;
+  nothing.erase("location");
+  EXPECT_NE(errorOf([&] { blenderCamera(nothing, 192, 128); }).find("camera.blender.location: expected the camera's"),
+            std::string::npos);
+}
+
+namespace {
+
+// A recipe run from a folder holding it and camera.json, so that parameters may point into it.
+Image runEdited(const std::string& dir, const std::string& recipe, const std::function<void(json&)>& edit,
+                CommandResult* result = nullptr) {
+  json graph = json::parse(std::ifstream(sourcePath("graphs/" + recipe + ".json")));
+  graph["nodes"]["passes"]["file"] = sourcePath("tests/data/cycles-set/passes.exr");
+  edit(graph);
+  fs::copy_file(sourcePath("tests/data/cycles-set/camera.json"), dir + "/camera.json",
+                fs::copy_options::overwrite_existing);
+  writeText(dir + "/graph.json", graph.dump());
+  const auto r = runPrism("run " + dir + "/graph.json --out-dir " + dir + "/out");
+  if (result) *result = r;
+  EXPECT_EQ(r.status, 0) << r.output;
+  return r.status == 0 ? readExr(dir + "/out/" + recipe + ".exr") : Image();
+}
+
+json pointer(const std::string& p) { return {{"file", "camera.json"}, {"pointer", p}}; }
+
+}  // namespace
+
+// One light format for every op, and camera.json used as it comes: light_mix's lights by name
+// given as relight's array, relight's given by name, and both pointing into camera.json (its
+// lights are Blender's own keys, not wrapped in "blender"). Each equals its recipe to the bit.
+TEST(BlenderLights, EveryOpTakesEitherLightFormAndPointersIntoCameraJson) {
+  const std::string dir = scratchDir();
+  const Image mix = runRecipe("cycles_lightmix");
+  const Image asArray = runEdited(dir, "cycles_lightmix", [](json& g) {
+    json list = json::array();
+    for (auto& [name, light] : g["nodes"]["mix"]["lights_before"].items()) {
+      json l = light;
+      l["name"] = name;
+      list.push_back(l);
+    }
+    g["nodes"]["mix"]["lights_before"] = list;
+  });
+  const Image pointed = runEdited(dir, "cycles_lightmix", [](json& g) {
+    g["nodes"]["mix"]["lights_before"] = pointer("/lights_passes");
+    g["nodes"]["mix"]["lights_after"] = pointer("/lights_relit_mix");
+  });
+  for (const Image* im : {&asArray, &pointed}) {
+    const LayerError e = compareLayers(*im, "ViewLayer.Combined", mix, "ViewLayer.Combined");
+    EXPECT_GT(e.peak, 0.5);
+    EXPECT_EQ(e.maxAbs, 0.0);
+  }
+  const Image relit = runRecipe("cycles_relight");
+  CommandResult r;
+  const Image byName = runEdited(dir, "cycles_relight", [](json& g) {
+    json light = g["nodes"]["relit"]["lights"][0];
+    light.erase("name");
+    light["blender"] = pointer("/lights_relit_move/key");
+    g["nodes"]["relit"]["lights"] = {{"key", light}};
+    g["nodes"]["relit"]["camera"] = {{"blender", pointer("/camera")}};
+  }, &r);
+  const LayerError e = compareLayers(byName, "", relit, "");
+  EXPECT_GT(e.peak, 0.5);
+  EXPECT_EQ(e.maxAbs, 0.0);
+  // Where the files went: the message names them.
+  EXPECT_NE(r.output.find("2 files written in "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find(": " + dir + "/out/cycles_relight.exr"), std::string::npos) << r.output;
+}

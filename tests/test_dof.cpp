@@ -636,7 +636,10 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"NWithoutReflection", {{"N", "passes.N"}}, "passes.depth",
                  "is read only with a 'reflection' input"},
         BadInput{"ReflectionNotOfTheImage", {{"reflection", "passes.N"}, {"N", "passes.N"}, {"P", "passes.P"}},
-                 "passes.depth", "which the image"}),
+                 "passes.depth", "which the image"},
+        // A beauty with its matte in A: the reflection input is colour only (issue 27).
+        BadInput{"ReflectionOfFourChannels", {{"reflection", "passes.beauty"}, {"N", "passes.N"}, {"P", "passes.P"}},
+                 "passes.depth", "parameter 'reflection' ('passes.beauty'): has channels R G B A: expected 3"}),
     [](const auto& info) { return std::string(info.param.name); });
 
 TEST(DofNode, ZdepthWithNearAndFarEqualsDepth) {

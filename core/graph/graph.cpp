@@ -314,6 +314,47 @@ nlohmann::json frameFileName(const nlohmann::json& value, std::optional<int> fra
   return framePath(name, *frame);
 }
 
+// A {"file": "camera.json", "pointer": "/lights_relit_move"} anywhere in a parameter's value is
+// replaced by the JSON at that pointer (RFC 6901) of a file in the graph's folder, so a file a
+// renderer delivers (Blender's camera.json) is used as it comes. The file must lie in the graph's
+// folder or below it once links and '..' are resolved: a graph names what it reads, and a pointer
+// must not reach what the graph's own files would not. What a pointer yields is not searched again.
+void resolvePointers(nlohmann::json& value, const fs::path& dir, const FailParam& fail, const std::string& key) {
+  if (value.is_array()) {
+    for (auto& v : value) resolvePointers(v, dir, fail, key);
+    return;
+  }
+  if (!value.is_object()) return;
+  const bool reference = value.size() == 2 && value.contains("file") && value.contains("pointer") &&
+                         value["file"].is_string() && value["pointer"].is_string();
+  if (!reference) {
+    for (auto it = value.begin(); it != value.end(); ++it) resolvePointers(it.value(), dir, fail, key);
+    return;
+  }
+  const std::string name = value["file"].get<std::string>(), pointer = value["pointer"].get<std::string>();
+  const std::string what = "{\"file\": \"" + clipInput(name) + "\", \"pointer\": \"" + clipInput(pointer) + "\"}: ";
+  std::error_code ec;
+  const fs::path folder = fs::canonical(dir, ec);
+  const fs::path target = fs::canonical(dir / name, ec);
+  if (ec) fail(key, what + "no file " + (dir / name).string());
+  const fs::path inside = target.lexically_relative(folder);
+  if (inside.empty() || *inside.begin() == "..")
+    fail(key, what + target.string() + " lies outside the graph's folder " + folder.string() +
+                  " (links and '..' resolved); a pointer reads files beside the graph or below it");
+  nlohmann::json document;
+  try {
+    document = readJsonFile(target.string());
+  } catch (const Error& e) {
+    fail(key, what + e.what());
+  }
+  try {
+    value = document.at(nlohmann::json::json_pointer(pointer));
+  } catch (const nlohmann::json::exception& e) {
+    fail(key, what + "the pointer leads nowhere in " + target.string() + " (" + e.what() +
+                  "); a JSON Pointer is /key/key/index, as \"/lights_relit_move\"");
+  }
+}
+
 Node readNode(const std::string& name, const nlohmann::json& body, const std::string& file, const OpRegistry& ops,
               std::optional<int> frame) {
   Node n;
@@ -335,7 +376,9 @@ Node readNode(const std::string& name, const nlohmann::json& body, const std::st
     if (const InputSpec* in = n.spec->input(key)) {
       textsBySlot[key] = referenceTexts(*in, kv.value(), fail);
     } else if (const ParamSpec* ps = n.spec->param(key)) {
-      n.params[key] = checkParam(*ps, kv.value(), [&](const std::string& m) { fail(key, m); });
+      nlohmann::json value = kv.value();
+      resolvePointers(value, fs::absolute(fs::path(file)).parent_path(), fail, key);
+      n.params[key] = checkParam(*ps, value, [&](const std::string& m) { fail(key, m); });
       if (ps->type == ParamType::InputFile || ps->type == ParamType::OutputFile)
         n.params[key] = frameFileName(n.params[key], frame, fail, key);
     } else {

@@ -11,15 +11,19 @@ namespace prism::relight {
 
 std::vector<RelightLight> parseLights(const nlohmann::json& lights, const std::string& where,
                                       const std::string& path) {
-  if (!lights.is_array())
-    throw Error(where + ": " + path + ": expected an array of lights (as a scene's \"lights\"), got " +
+  static const std::vector<std::string> kShadowKeys = {"screen_space_shadows", "steps", "thickness", "max_distance",
+                                                       "shadow_samples"};
+  if (!lights.is_array() && !lights.is_object())
+    throw Error(where + ": " + path + ": expected lights as an array [{\"name\": ..., light}] or an object "
+                "{\"name\": light} (a scene's light, {\"blender\": {...}} or Blender's own keys), got " +
                 describeJson(lights));
+  const std::vector<LightEntry> entries = lightEntries(lights, where, path, kShadowKeys);
   std::vector<RelightLight> out;
-  for (size_t i = 0; i < lights.size(); ++i) {
-    const std::string at = path + "[" + std::to_string(i) + "]";
+  for (size_t i = 0; i < entries.size(); ++i) {
+    const std::string& at = entries[i].path;
     // parseLight rejects keys it does not know, so the screen-space keys are read here first and
     // taken out of a copy.
-    nlohmann::json copy = lights[i];
+    nlohmann::json copy = entries[i].light;
     RelightLight rl;
     {
       JsonReader r(copy, where, at);
@@ -33,7 +37,7 @@ std::vector<RelightLight> parseLights(const nlohmann::json& lights, const std::s
         throw Error(where + ": " + at + ".shadow_samples: expected 1, 4, 9 or 16 (a square grid over the pixel), got " +
                     std::to_string(samples));
     }
-    for (const char* k : {"screen_space_shadows", "steps", "thickness", "max_distance", "shadow_samples"}) copy.erase(k);
+    for (const auto& k : kShadowKeys) copy.erase(k);
     JsonReader r(copy, where, at);
     rl.light = parseLight(r, int(i));
     for (const auto& other : out)
