@@ -55,10 +55,11 @@ class LightMix : public PixelOp {
       ctx.fail(param, "expected {\"light name\": light, ...} or [{\"name\": ..., light}, ...] (a light as a scene "
                       "gives it, {\"blender\": {...}}, or Blender's own keys), got " + describeJson(given));
     nlohmann::json out = nlohmann::json::object();
-    for (auto& e : lightEntries(given, ctx.where(), std::string("parameter '") + param + "'")) {
+    const std::string path = std::string("parameter '") + param + "'";
+    for (auto& e : lightEntries(given, ctx.where(), path)) {
       const auto name = e.light.find("name");
       if (name == e.light.end() || !name->is_string())
-        ctx.fail(param, e.path + ": expected a \"name\" (the light group's), got " +
+        ctx.fail(param, e.path.substr(path.size()) + ": expected a \"name\" (the light group's), got " +
                             (name == e.light.end() ? std::string("none") : describeJson(*name)));
       const std::string n = name->get<std::string>();
       if (out.contains(n)) ctx.fail(param, "two lights are named \"" + clipInput(n) + "\"");

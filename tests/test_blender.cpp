@@ -686,3 +686,36 @@ TEST(BlenderLights, EveryOpTakesEitherLightFormAndPointersIntoCameraJson) {
   EXPECT_NE(r.output.find("2 files written in "), std::string::npos) << r.output;
   EXPECT_NE(r.output.find(": " + dir + "/out/cycles_relight.exr"), std::string::npos) << r.output;
 }
+
+// Bad lights in either form stop the graph before anything runs, naming node and parameter.
+TEST(BlenderLights, BadLightFormsAreRefusedByNodeAndParameter) {
+  struct Case {
+    const char* recipe;
+    std::function<void(json&)> edit;
+    const char* expected;
+  };
+  const Case cases[] = {
+      {"cycles_lightmix",
+       [](json& g) { g["nodes"]["mix"]["lights_before"]["fill"]["name"] = "key"; },
+       "node 'mix': parameter 'lights_before'.fill.name: is \"key\" under the key \"fill\""},
+      {"cycles_lightmix",
+       [](json& g) { g["nodes"]["mix"]["lights_after"] = json::array({{{"blender", cyclesSetJson()["lights_passes"]["fill"]}}}); },
+       "node 'mix': parameter 'lights_after': [0]: expected a \"name\" (the light group's), got none"},
+      {"cycles_relight", [](json& g) { g["nodes"]["relit"]["lights"] = json::array({"key"}); },
+       "node 'relit': parameter 'lights'[0]: expected a light (an object), got \"key\""},
+      {"cycles_relight", [](json& g) { g["nodes"]["relit"]["lights"] = 3; },
+       "node 'relit': parameter 'lights': expected lights as an array"},
+  };
+  for (const Case& c : cases) {
+    const std::string dir = scratchDir() + "/" + std::to_string(&c - cases);
+    fs::create_directories(dir);
+    json graph = json::parse(std::ifstream(sourcePath(std::string("graphs/") + c.recipe + ".json")));
+    graph["nodes"]["passes"]["file"] = sourcePath("tests/data/cycles-set/passes.exr");
+    c.edit(graph);
+    writeText(dir + "/graph.json", graph.dump());
+    const auto r = runPrism("run " + dir + "/graph.json --out-dir " + dir + "/out");
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_NE(r.output.find(c.expected), std::string::npos) << c.expected << "\n" << r.output;
+    EXPECT_FALSE(fs::exists(dir + "/out")) << r.output;
+  }
+}
