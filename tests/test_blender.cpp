@@ -276,6 +276,17 @@ TEST(BlenderCamera, BadCameraInAGraphStopsItByName) {
   EXPECT_NE(r.output.find("parameter 'camera'.blender.sensor_fit"), std::string::npos) << r.output;
   EXPECT_FALSE(fs::exists(dir + "/out/cycles_dof.exr"));
   EXPECT_FALSE(fs::exists(dir + "/out/cycles_dof.png"));
+  // Placed by location alone (no matrix, no Euler angles): the same, naming what is missing.
+  graph["nodes"]["dof"]["camera"]["blender"] = cyclesSetJson()["camera"];
+  graph["nodes"]["dof"]["camera"]["blender"].erase("camera_to_world");
+  graph["nodes"]["dof"]["camera"]["blender"].erase("rotation_euler_deg");
+  writeText(dir + "/graph.json", graph.dump());
+  const auto s = runPrism("run " + dir + "/graph.json --out-dir " + dir + "/out");
+  EXPECT_EQ(s.status, 2) << s.output;
+  EXPECT_NE(s.output.find("node 'dof': parameter 'camera'.blender.rotation_euler_deg: expected the camera's placement"),
+            std::string::npos)
+      << s.output;
+  EXPECT_FALSE(fs::exists(dir + "/out"));
 }
 
 // graphs/cycles_lightmix.json: Cycles' light groups remixed with the lights pasted from
