@@ -283,12 +283,15 @@ TEST(Relight, AntialiasedEdgesAt16Spp) {
                 layer, edges, kW * kH, edgeMax / peak, innerMax / peak, innerMean / peak);
     EXPECT_GT(edges, 100u);
     // Shading the mean N and P is not the mean of the shading: inside a surface the two differ by
-    // the lobe's curvature across a pixel (large for a sharp highlight on a 15-pixel sphere), at
-    // edges by mixing two surfaces into one N and P.
+    // the lobe's curvature across a pixel (large for a sharp highlight on a 15-pixel sphere, which
+    // the lobe's widening by the normals' spread now follows), at edges by mixing two surfaces into
+    // one N and P. Measured: inside, diffuse 0.0074 and specular 0.022 of the peak at most (means
+    // 1.0e-4 and 2.2e-5; the specular from unit normals, unwidened: 0.147 and 1.15e-4); at edges
+    // 0.39 and 0.093 (unwidened 0.209). The bounds allow about a fifth more.
     const bool diffuse = std::string(layer) == "diffuse";
-    EXPECT_LE(innerMax / peak, diffuse ? 0.2 : 0.25) << layer;
-    EXPECT_LE(innerMean / peak, 1e-3) << layer;
-    EXPECT_LE(edgeMax / peak, 0.6) << layer;
+    EXPECT_LE(innerMax / peak, diffuse ? 0.009 : 0.027) << layer;
+    EXPECT_LE(innerMean / peak, diffuse ? 1.2e-4 : 2.7e-5) << layer;
+    EXPECT_LE(edgeMax / peak, diffuse ? 0.47 : 0.11) << layer;
   }
 }
 
