@@ -18,6 +18,9 @@ option(PRISM_BUILD_BENCH "Build the benchmarks" ON)
 # objects must not mix with the Release build CI tests.
 option(PRISM_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(PRISM_FUZZ "Build the libFuzzer harnesses of tests/fuzz (clang only)" OFF)
+option(PRISM_PYTHON "Build the prism Python module (pybind11, numpy: docs/python.md)" ON)
+# The Python module is a shared object that links the same static libraries as the executable.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 # UB is not recovered from, so a test that hits it fails instead of printing and passing.
 set(PRISM_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
@@ -69,6 +72,9 @@ add_subdirectory(renderer)
 add_subdirectory(nodes)
 add_subdirectory(viewer)
 add_subdirectory(cli)
+if(PRISM_PYTHON AND NOT PRISM_FUZZ AND NOT PRISM_SANITIZE)
+  add_subdirectory(python)
+endif()
 
 if(PRISM_BUILD_TESTS OR PRISM_FUZZ)
   add_subdirectory(tests/fuzz)

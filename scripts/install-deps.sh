@@ -12,6 +12,7 @@ packages=(
   gnuplot-nox
   slurm-wlm munge
   libcpp-httplib-dev libboost-dev graphviz chromium nodejs
+  python3-dev pybind11-dev pybind11-json-dev python3-numpy python3-pytest
 )
 
 missing=()

@@ -58,3 +58,11 @@ foreach(js ${PRISM_BROWSER_TESTS})
   set_tests_properties(browser_${name} PROPERTIES TIMEOUT 300
     ENVIRONMENT "PRISM_BINARY=$<TARGET_FILE:prism>;PRISM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endforeach()
+
+# The Python API (tests/python, pytest from Debian's python3-pytest) against the prism binary it
+# wraps, with the module built into build/python.
+if(TARGET prism_python)
+  add_test(NAME python_api COMMAND ${PRISM_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python_api PROPERTIES TIMEOUT 600
+    ENVIRONMENT "PYTHONPATH=${PRISM_PYTHON_DIR};PRISM_BINARY=$<TARGET_FILE:prism>;PRISM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endif()

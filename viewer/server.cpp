@@ -183,27 +183,6 @@ std::string layoutSvg(const std::string& dot) {
   throw Error("cannot run dot -Tsvg");
 }
 
-nlohmann::json opSpecs(const graph::OpRegistry& ops) {
-  nlohmann::json out = nlohmann::json::array();
-  for (const auto& op : ops.all()) {
-    nlohmann::json inputs = nlohmann::json::array(), params = nlohmann::json::array();
-    for (const auto& i : op.inputs)
-      inputs.push_back({{"name", i.name},
-                        {"arity", i.arity == graph::InputArity::One ? "one" : i.arity == graph::InputArity::Optional ? "optional" : "many"},
-                        {"doc", i.doc}});
-    for (const auto& p : op.params) {
-      nlohmann::json j = {{"name", p.name}, {"type", graph::paramTypeName(p.type)}, {"default", p.fallback},
-                          {"doc", p.doc}, {"required", p.required()}};
-      if (!p.choices.empty()) j["choices"] = p.choices;
-      if (std::isfinite(p.min)) j["min"] = p.min;
-      if (std::isfinite(p.max)) j["max"] = p.max;
-      params.push_back(j);
-    }
-    out.push_back({{"name", op.name}, {"summary", op.summary}, {"inputs", inputs}, {"params", params}});
-  }
-  return out;
-}
-
 DisplayOptions displayOptions(const httplib::Request& req) {
   DisplayOptions o;
   o.layer = param(req, "layer");
@@ -382,7 +361,7 @@ void Server::routes() {
     sendJson(res, {{"version", session_.version()}});
   });
   s.Get("/api/nodes", [this](const httplib::Request&, httplib::Response& res) {
-    sendJson(res, opSpecs(session_.ops()));
+    sendJson(res, graph::describeOps(session_.ops()));
   });
   s.Get("/api/display", [](const httplib::Request&, httplib::Response& res) {
     const DisplayChoices c = displayChoices();

@@ -68,12 +68,15 @@ Image sampleFrame(const Image& full, Frame frame, const graph::ChannelSet* only)
 
 Session::Session(const std::string& file, const graph::OpRegistry& ops, const std::vector<std::string>& sets,
                  std::string outDir)
+    : Session(readJsonFile(file), file, ops, sets, std::move(outDir)) {}
+
+Session::Session(nlohmann::json doc, const std::string& file, const graph::OpRegistry& ops,
+                 const std::vector<std::string>& sets, std::string outDir)
     : ops_(ops), file_(file), outDir_(std::move(outDir)) {
   graph::LoadOptions lo;
   lo.sets = sets;
   lo.outDir = outDir_;
   // The loader applies the sets and validates; the document keeps them so that Save writes them.
-  nlohmann::json doc = readJsonFile(file);
   graph_ = std::make_unique<graph::Graph>(graph::parseGraph(doc, file, ops_, lo));
   for (const std::string& s : sets) {
     const auto dot = s.find('.'), eq = s.find('=');

@@ -44,6 +44,10 @@ class Session {
   // that a saved graph keeps them.
   Session(const std::string& file, const graph::OpRegistry& ops, const std::vector<std::string>& sets = {},
           std::string outDir = "out");
+  // A graph given as its JSON (the Python API's Graph.from_dict): `file` is where it is taken to
+  // be, for relative paths and messages; nothing is read from it.
+  Session(nlohmann::json doc, const std::string& file, const graph::OpRegistry& ops,
+          const std::vector<std::string>& sets = {}, std::string outDir = "out");
 
   // The result of a node (a sink shows its input's), computed or taken from the cache. Throws
   // prism::Error naming the node for an unknown name or a failed compute.

@@ -218,4 +218,25 @@ void warnAbout(const std::string& node, const std::string& message) {
   std::fprintf(stderr, "prism: warning: node '%s': %s\n", clipInput(node).c_str(), message.c_str());
 }
 
+nlohmann::json describeOps(const OpRegistry& ops) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& op : ops.all()) {
+    nlohmann::json inputs = nlohmann::json::array(), params = nlohmann::json::array();
+    for (const auto& i : op.inputs)
+      inputs.push_back({{"name", i.name},
+                        {"arity", i.arity == InputArity::One ? "one" : i.arity == InputArity::Optional ? "optional" : "many"},
+                        {"doc", i.doc}});
+    for (const auto& p : op.params) {
+      nlohmann::json j = {{"name", p.name}, {"type", paramTypeName(p.type)}, {"default", p.fallback},
+                          {"doc", p.doc}, {"required", p.required()}};
+      if (!p.choices.empty()) j["choices"] = p.choices;
+      if (std::isfinite(p.min)) j["min"] = p.min;
+      if (std::isfinite(p.max)) j["max"] = p.max;
+      params.push_back(j);
+    }
+    out.push_back({{"name", op.name}, {"summary", op.summary}, {"inputs", inputs}, {"params", params}});
+  }
+  return out;
+}
+
 }  // namespace prism::graph

@@ -144,6 +144,11 @@ class OpRegistry {
   std::vector<OpSpec> specs_;
 };
 
+// Every op's spec as data, as `prism nodes` lists them: name, summary, inputs (name, arity, doc)
+// and parameters (name, type, default, doc, required, and choices, min, max where they apply). The
+// viewer's /api/nodes and the Python API's prism.nodes() answer it.
+nlohmann::json describeOps(const OpRegistry& ops);
+
 // The references [begin, end) that fill one input; empty where an optional input is absent.
 struct InputRange {
   size_t begin = 0, end = 0;

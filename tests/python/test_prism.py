@@ -1,0 +1,285 @@
+"""The Python API (docs/python.md) against the command line it wraps: the same files, the same
+pixels, the same messages. Run by ctest (tests/CMakeLists.txt) with PYTHONPATH at the built module
+and PRISM_BINARY at the prism executable."""
+import gc
+import json
+import os
+import pathlib
+import subprocess
+
+import numpy as np
+import pytest
+
+import prism
+
+SOURCE = pathlib.Path(os.environ.get("PRISM_SOURCE_DIR", pathlib.Path(__file__).resolve().parents[2]))
+PRISM = os.environ.get("PRISM_BINARY", str(SOURCE / "build/cli/prism"))
+CYCLES_SET = SOURCE / "tests/data/cycles-set/passes.exr"
+
+
+def run_prism(*args, cwd=None):
+    return subprocess.run([PRISM, *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+def cli_error(result):
+    """The message the CLI printed after 'prism: error: ', as prism.Error carries it."""
+    assert result.returncode == 2, result.stderr
+    lines = [l for l in result.stderr.splitlines() if l.startswith("prism: error: ")]
+    assert lines, result.stderr
+    return lines[-1][len("prism: error: "):]
+
+
+def same_bits(a, b):
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+# ---- read and write ---------------------------------------------------------------------------
+
+def test_the_cycles_set_round_trips_bit_for_bit(tmp_path):
+    image = prism.read(CYCLES_SET)
+    assert len(image.channels) > 40 and "ViewLayer.Normal" in image.layers
+    out = tmp_path / "copy.exr"
+    prism.write(out, image)
+    again = prism.read(out)
+    assert again.channels == image.channels
+    for name in image.channels:
+        assert same_bits(image.channel(name), again.channel(name)), name
+    assert again.header == image.header
+    # The header as data: the windows and every string attribute, JSON ones parsed. Cycles writes
+    # no camera that prism reads (camera.json carries it); a prism render's is checked below.
+    h = image.header
+    assert h["camera"] is None
+    assert h["data_window"] == (0, 0, image.width, image.height)
+    manifests = [k for k in h["attributes"] if k.endswith("/manifest")]
+    assert manifests and all(isinstance(h["attributes"][k], dict) for k in manifests)
+    # And the CLI agrees that nothing changed.
+    assert run_prism("diff", CYCLES_SET, out, "--max-abs", "0").returncode == 0
+
+
+def test_layers_are_arrays_and_a_dict_of_arrays_writes(tmp_path):
+    rng = np.random.default_rng(7)
+    diffuse = rng.random((6, 8, 3), dtype=np.float32)
+    depth = rng.random((6, 8), dtype=np.float32)
+    beauty = rng.random((6, 8, 4), dtype=np.float32)
+    file = tmp_path / "passes.exr"
+    prism.write(file, {"diffuse": diffuse, "depth.Z": depth, "beauty": beauty}, compression="piz")
+    image = prism.read(file)
+    assert set(image.layers) == {"beauty", "diffuse", "depth"}
+    assert same_bits(image["diffuse"], diffuse)
+    assert same_bits(image["beauty"], beauty)
+    assert same_bits(image["depth"][:, :, 0], depth)
+    assert same_bits(image.channel("depth.Z"), depth)
+    assert image["diffuse"].shape == (6, 8, 3) and image["diffuse"].dtype == np.float32
+    with pytest.raises(prism.Error, match="expected an \\(H, W, 3\\) or \\(H, W, 4\\) array"):
+        prism.write(tmp_path / "bad.exr", {"diffuse": np.zeros((6, 8, 2), np.float32)})
+    with pytest.raises(prism.Error, match="no layer 'specular'"):
+        image["specular"]
+    assert not (tmp_path / "bad.exr").exists()
+
+
+def test_arrays_outlive_their_image_and_views_are_read_only():
+    image = prism.read(CYCLES_SET)
+    view = image.channel("ViewLayer.Depth.Z")
+    single = image["ViewLayer.Depth"]
+    kept = view.copy()
+    assert not view.flags.writeable and not single.flags.writeable
+    with pytest.raises(ValueError):
+        view[0, 0] = 1.0
+    # A one-channel layer is a view of the image's own buffer, not a copy.
+    assert np.shares_memory(view, single)
+    del image
+    gc.collect()
+    assert same_bits(view, kept) and same_bits(single[:, :, 0], kept)
+
+
+# ---- graphs -----------------------------------------------------------------------------------
+
+def small_sets(graph_file):
+    """--set values that make each render node of a graph cheap, the same for the CLI and the API."""
+    nodes = json.loads(pathlib.Path(graph_file).read_text())["nodes"]
+    sets = []
+    for name, node in nodes.items():
+        if node["op"] == "render":
+            sets += [f"{name}.spp=1", f"{name}.width=48", f"{name}.height=36"]
+    return sets
+
+
+GRAPHS = sorted((SOURCE / "graphs").glob("*.json"))
+
+
+@pytest.mark.parametrize("graph_file", GRAPHS, ids=[g.stem for g in GRAPHS])
+def test_evaluate_equals_prism_run_bit_for_bit(graph_file, tmp_path):
+    sets = small_sets(graph_file)
+    out = tmp_path / "out"
+    r = run_prism("run", graph_file, "--out-dir", out, "-q", *[a for s in sets for a in ("--set", s)])
+    assert r.returncode == 0, r.stderr
+    g = prism.Graph.load(graph_file, sets=sets, out_dir=out / "api")
+    writes = {n["name"]: n for n in g.describe()["nodes"] if n["op"] == "write"}
+    assert writes
+    for name, node in writes.items():
+        written = out / pathlib.Path(node["params"]["file"]).name
+        evaluated = g.evaluate(name)
+        if written.suffix == ".exr":
+            fromfile = prism.read(written)
+            # A write node evaluates to its input; the file holds the layers its `layers` picks.
+            picked = node["params"].get("layers") or []
+            wanted = [c for c in evaluated.channels
+                      if not picked or (c.rsplit(".", 1)[0] if "." in c else "beauty") in picked]
+            assert sorted(fromfile.channels) == sorted(wanted), name
+            half = node["params"].get("pixel_type") == "half"
+            for c in wanted:
+                a = evaluated.channel(c)
+                assert same_bits(a.astype(np.float16).astype(np.float32) if half else a, fromfile.channel(c)), (name, c)
+        else:
+            # A preview: the same bytes through the same display transform.
+            mine = tmp_path / ("api_" + written.name)
+            prism.write(mine, evaluated)
+            assert mine.read_bytes() == written.read_bytes(), name
+    # run() writes what prism run wrote.
+    files = g.run()
+    assert sorted(pathlib.Path(f).name for f in files) == sorted(p.name for p in out.iterdir() if p.is_file())
+
+
+def test_a_sweep_reads_the_exr_once_and_an_edit_recomputes_only_downstream():
+    g = prism.Graph.load(SOURCE / "graphs/cycles_lightmix.json")
+    before = g.evaluate("exr")
+    lights = g.document["nodes"]["mix"]["lights_after"]
+    energies = []
+    for scale in (0.5, 2.0, 3.0):
+        edited = json.loads(json.dumps(lights))
+        for light in edited.values():
+            light["blender"]["energy"] *= scale
+        g.set("mix.lights_after", edited)
+        energies.append(float(np.mean(g.evaluate("exr")["ViewLayer.Combined"])))
+    counts = g.compute_counts()
+    assert counts["passes"] == 1  # the EXR was read once for the whole sweep
+    assert counts["mix"] == 4
+    assert energies[0] < float(np.mean(before["ViewLayer.Combined"])) < energies[1] < energies[2]
+
+
+# ---- Python ops -------------------------------------------------------------------------------
+
+@prism.op(inputs=["image"], params={"gain": 2.0, "clip": False})
+def py_gain(image, gain, clip):
+    """Multiplies by gain; clips to [0, 1] if asked."""
+    out = image * np.float32(gain)
+    return np.clip(out, 0, 1) if clip else out
+
+
+def test_a_python_op_validates_hashes_and_caches_like_a_built_in(tmp_path):
+    plate = np.arange(4 * 5 * 3, dtype=np.float32).reshape(4, 5, 3) / 60
+    prism.write(tmp_path / "plate.exr", {"beauty": plate})
+    doc = {"prism_graph": 1, "nodes": {
+        "plate": {"op": "read", "file": "plate.exr"},
+        "g": {"op": "py_gain", "image": "plate", "gain": 3.0},
+        "b": {"op": "grade", "input": "g", "offset": 0.25}}}
+    g = prism.Graph.from_dict(doc, base_dir=tmp_path, out_dir=tmp_path)
+    b = g.evaluate("b")
+    assert np.allclose(b["beauty"], plate * 3 + 0.25, atol=0, rtol=1e-6)
+    g.evaluate("b")
+    assert g.compute_counts() == {"plate": 1, "g": 1, "b": 1}  # the second evaluation hit the cache
+    g.set("g.gain", 0.5)
+    assert np.allclose(g.evaluate("b")["beauty"], plate * 0.5 + 0.25, rtol=1e-6)
+    assert g.compute_counts() == {"plate": 1, "g": 2, "b": 2}  # missed after the change, not upstream
+    # Validated as any op: a parameter of the wrong type, an unknown one.
+    with pytest.raises(prism.Error, match="node 'g': parameter 'gain'"):
+        g.set("g.gain", "loud")
+    with pytest.raises(prism.Error, match="node 'g'.*'volume'"):
+        g.set("g.volume", 1)
+    assert g.document["nodes"]["g"]["gain"] == 0.5  # a refused edit changes nothing
+    # Listed with the built-in ops.
+    spec = next(o for o in prism.nodes() if o["name"] == "py_gain")
+    assert [p["name"] for p in spec["params"]] == ["clip", "gain"] or [p["name"] for p in spec["params"]] == ["gain", "clip"]
+    assert "Multiplies by gain" in spec["summary"]
+
+
+def test_a_python_op_that_fails_or_returns_a_wrong_shape_names_its_node(tmp_path):
+    @prism.op(inputs=["image"], name="py_broken", params={"mode": "raise"})
+    def broken(image, mode):
+        if mode == "raise":
+            raise ValueError("no light here")
+        return image[:, :, :1]
+
+    prism.write(tmp_path / "plate.exr", {"beauty": np.ones((2, 3, 3), np.float32)})
+    doc = {"prism_graph": 1, "nodes": {"plate": {"op": "read", "file": "plate.exr"},
+                                       "x": {"op": "py_broken", "image": "plate"}}}
+    g = prism.Graph.from_dict(doc, base_dir=tmp_path)
+    with pytest.raises(prism.Error, match="node 'x': the Python function raised ValueError: no light here"):
+        g.evaluate("x")
+    g.set("x.mode", "shape")
+    with pytest.raises(prism.Error, match=r"node 'x': the Python function must return an array of shape \(2, 3, 3\)"):
+        g.evaluate("x")
+
+
+# ---- errors are the CLI's ---------------------------------------------------------------------
+
+BAD_GRAPHS = {
+    "unknown_op": {"prism_graph": 1, "nodes": {"a": {"op": "blurr"}}},
+    "bad_param": {"prism_graph": 1, "nodes": {"a": {"op": "constant", "width": "wide", "height": 2}}},
+    "unknown_param": {"prism_graph": 1, "nodes": {"a": {"op": "constant", "width": 2, "height": 2, "colour": 1}}},
+    "missing_file": {"prism_graph": 1, "nodes": {"r": {"op": "read", "file": "nowhere.exr"}}},
+    "bad_reference": {"prism_graph": 1, "nodes": {"g": {"op": "grade", "input": "ghost"}}},
+    "cycle": {"prism_graph": 1, "nodes": {"a": {"op": "grade", "input": "b"}, "b": {"op": "grade", "input": "a"}}},
+    "version": {"prism_graph": 2, "nodes": {"a": {"op": "constant", "width": 2, "height": 2}}},
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_GRAPHS))
+def test_every_bad_graph_raises_the_clis_message(case, tmp_path):
+    file = tmp_path / f"{case}.json"
+    file.write_text(json.dumps(BAD_GRAPHS[case]))
+    expected = cli_error(run_prism("run", file, "--out-dir", tmp_path))
+    with pytest.raises(prism.Error) as raised:
+        prism.Graph.load(file, out_dir=tmp_path)
+    # This process knows the ops registered above too, and an unknown op's message lists them.
+    python_ops = [o["name"] for o in prism.nodes() if o["name"].startswith("py_")]
+    message = str(raised.value)
+    for name in python_ops:
+        message = message.replace(", " + name, "")
+    assert message == expected
+
+
+def test_a_bad_set_and_a_bad_file_raise_the_clis_message(tmp_path):
+    graph = SOURCE / "graphs/cycles_rebuild.json"
+    expected = cli_error(run_prism("run", graph, "--set", "exr.compression=zippy", "--out-dir", tmp_path))
+    with pytest.raises(prism.Error) as raised:
+        prism.Graph.load(graph, sets=["exr.compression=zippy"], out_dir=tmp_path)
+    assert str(raised.value) == expected
+    expected = cli_error(run_prism("info", tmp_path / "none.exr"))
+    with pytest.raises(prism.Error) as raised:
+        prism.read(tmp_path / "none.exr")
+    assert str(raised.value) == expected
+
+
+# ---- render -----------------------------------------------------------------------------------
+
+def test_render_equals_prism_render(tmp_path):
+    scene = SOURCE / "graphs/scenes/lecture.json"
+    out = tmp_path / "lecture.exr"
+    r = run_prism("render", scene, "-o", out, "--spp", 1, "--size", "64x48", "--passes", "beauty,N,depth", "-q")
+    assert r.returncode == 0, r.stderr
+    image = prism.render(scene, passes=["beauty", "N", "depth"], spp=1, size=(64, 48))
+    cli = prism.read(out)
+    assert image.channels == cli.channels
+    assert image.header["camera"]["width"] == 64 and image.header["camera"] == cli.header["camera"]
+    again = tmp_path / "again.exr"
+    prism.write(again, cli)
+    assert prism.read(again).header == cli.header
+    for c in image.channels:
+        assert same_bits(image.channel(c), cli.channel(c)), c
+    # A scene as a dict renders too.
+    as_dict = json.loads(scene.read_text())
+    with pytest.raises(prism.Error):
+        prism.render({**as_dict, "camera": "nowhere"})
+
+
+def test_threads_can_be_set_and_results_do_not_depend_on_them():
+    scene = SOURCE / "graphs/scenes/lecture.json"
+    prism.set_threads(1)
+    one = prism.render(scene, passes=["beauty"], spp=1, size=(32, 24))
+    prism.set_threads(0)
+    many = prism.render(scene, passes=["beauty"], spp=1, size=(32, 24))
+    assert prism.threads() == 0
+    assert same_bits(one["beauty"], many["beauty"])
+    with pytest.raises(prism.Error):
+        prism.set_threads(-1)
