@@ -321,3 +321,21 @@ TEST(HardeningMessages, NodesEchoAtMostAHundredCharactersOfInput) {
     EXPECT_LT(r.output.size(), 1200u) << name << ": " << r.output.substr(0, 300);
   }
 }
+
+// Case 15: a read of /dev/zero or of a folder said "no such file", sending the user looking for a
+// file that is there.
+TEST(HardeningMessages, ReadOfAFolderOrADeviceSaysWhatItIs) {
+  const std::string dir = scratchDir();
+  fs::create_directories(dir + "/folder.exr");
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"/dev/zero", "/dev/zero: not a regular file (a character device)"},
+      {dir + "/folder.exr", dir + "/folder.exr: not a regular file (a directory)"}};
+  for (const auto& [input, expected] : cases) {
+    const auto r = readAndWrite(dir, input, "out.exr");
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_TRUE(has(r, "node 'r': parameter 'file': " + expected)) << r.output;
+    EXPECT_FALSE(has(r, "no such file")) << r.output;
+  }
+  const auto missing = readAndWrite(dir, dir + "/missing.exr", "out.exr");
+  EXPECT_TRUE(has(missing, "node 'r': parameter 'file': no such file: " + dir + "/missing.exr")) << missing.output;
+}

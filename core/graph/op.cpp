@@ -1,6 +1,7 @@
 #include "core/graph/op.h"
 
 #include "core/error.h"
+#include "core/files.h"
 #include "core/json_reader.h"
 
 #include <cstdio>
@@ -193,7 +194,12 @@ std::map<std::string, std::string> NodeContext::stringMap(const std::string& p) 
 std::string NodeContext::inputFile(const std::string& p) const {
   fs::path path(string(p));
   if (path.is_relative()) path = fs::path(graphDir_) / path;
-  return path.lexically_normal().string();
+  const std::string file = path.lexically_normal().string();
+  // A folder or a device is there, but is no input: "no such file" (the validator's word for a
+  // path that is not a regular file) sent the user looking for a missing file.
+  if (const std::string why = inputFileProblem(file); !why.empty() && why != "no such file")
+    fail(p, clipPath(file) + ": " + why);
+  return file;
 }
 
 std::string NodeContext::outputPath(const std::string& name) const {
