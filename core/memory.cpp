@@ -10,6 +10,8 @@
 #include <limits>
 #include <sstream>
 
+#include <sys/resource.h>
+
 namespace prism {
 
 namespace {
@@ -77,7 +79,36 @@ uint64_t headroomIn(const std::string& dir, const char* limitFile, const char* u
   return usage == kMax ? limit : limit - std::min(limit, usage);
 }
 
+// A line "Key:   N kB" of /proc/self/status, in bytes; kMax where it is absent.
+uint64_t statusBytes(const std::string& statusFile, const char* key) {
+  std::ifstream in(statusFile);
+  std::string line;
+  const std::string prefix = std::string(key) + ":";
+  while (std::getline(in, line)) {
+    if (line.rfind(prefix, 0) != 0) continue;
+    std::istringstream fields(line.substr(prefix.size()));
+    uint64_t kib = 0;
+    if (fields >> kib) return mul(kib, 1024);
+  }
+  return kMax;
+}
+
 }  // namespace
+
+uint64_t rlimitHeadroom(const std::string& statusFile) {
+  uint64_t headroom = kMax;
+  // RLIMIT_AS bounds every mapping (VmSize); RLIMIT_DATA, since Linux 4.7, the private writable
+  // ones (VmData), which is what malloc's large blocks are.
+  const std::pair<int, const char*> limits[] = {{RLIMIT_AS, "VmSize"}, {RLIMIT_DATA, "VmData"}};
+  for (const auto& [resource, key] : limits) {
+    rlimit r{};
+    if (getrlimit(resource, &r) != 0 || r.rlim_cur == RLIM_INFINITY) continue;
+    const uint64_t used = statusBytes(statusFile, key);
+    const uint64_t limit = uint64_t(r.rlim_cur);
+    headroom = std::min(headroom, used == kMax ? limit : limit - std::min(limit, used));
+  }
+  return headroom;
+}
 
 uint64_t cgroupHeadroom(const std::string& procSelfCgroup, const std::string& cgroupRoot) {
   std::ifstream in(procSelfCgroup);
@@ -127,12 +158,20 @@ uint64_t availableMemory(std::string* source) {
   }
   const uint64_t machine = memAvailable();
   const uint64_t cgroup = cgroupHeadroom("/proc/self/cgroup", "/sys/fs/cgroup");
-  if (cgroup != kMax && (machine == 0 || cgroup < machine)) {
-    if (source) *source = "the memory limit of this process's cgroup, less what it uses";
-    return cgroup;
-  }
+  // `ulimit -v` (or -d) binds too: past it malloc fails, and the run died of std::bad_alloc with
+  // no figures.
+  const uint64_t rlimit = rlimitHeadroom("/proc/self/status");
+  uint64_t best = machine;
   if (source) *source = "MemAvailable in /proc/meminfo";
-  return machine;
+  if (cgroup != kMax && (best == 0 || cgroup < best)) {
+    best = cgroup;
+    if (source) *source = "the memory limit of this process's cgroup, less what it uses";
+  }
+  if (rlimit != kMax && (best == 0 || rlimit < best)) {
+    best = rlimit;
+    if (source) *source = "this process's address-space limit (ulimit -v or -d), less what it has mapped";
+  }
+  return best;
 }
 
 std::string formatBytes(uint64_t bytes) {

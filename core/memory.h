@@ -10,9 +10,10 @@
 namespace prism {
 
 // Bytes this process may count on: PRISM_MEMORY_LIMIT (a number of bytes, optionally with a K, M
-// or G suffix of powers of 1024) when set, else the smaller of MemAvailable of /proc/meminfo and
+// or G suffix of powers of 1024) when set, else the smallest of MemAvailable of /proc/meminfo,
 // what the process's memory cgroup leaves (a container or a Slurm job is killed at its cgroup's
-// limit, long before the machine runs out); 0 when none is known, which disables the check.
+// limit, long before the machine runs out) and what its address-space limits leave; 0 when none
+// is known, which disables the check.
 // `source` receives where the figure came from.
 uint64_t availableMemory(std::string* source = nullptr);
 
@@ -20,6 +21,10 @@ uint64_t availableMemory(std::string* source = nullptr);
 // file) names and their ancestors, v1 and v2, read under `cgroupRoot` (/sys/fs/cgroup);
 // UINT64_MAX where none has a limit.
 uint64_t cgroupHeadroom(const std::string& procSelfCgroup, const std::string& cgroupRoot);
+
+// What the soft RLIMIT_AS and RLIMIT_DATA (ulimit -v, -d) leave above the process's VmSize and
+// VmData, read from `statusFile` (/proc/self/status); UINT64_MAX where neither is set.
+uint64_t rlimitHeadroom(const std::string& statusFile);
 
 // Throws prism::Error "`file`: `what` needs N GiB of memory, but only M GiB is available (...)"
 // when `needed` exceeds availableMemory().

@@ -18,6 +18,8 @@
 #include <filesystem>
 #include <limits>
 
+#include <sys/resource.h>
+
 namespace fs = std::filesystem;
 using namespace prism;
 using namespace prism::test;
@@ -338,4 +340,32 @@ TEST(HardeningMessages, ReadOfAFolderOrADeviceSaysWhatItIs) {
   }
   const auto missing = readAndWrite(dir, dir + "/missing.exr", "out.exr");
   EXPECT_TRUE(has(missing, "node 'r': parameter 'file': no such file: " + dir + "/missing.exr")) << missing.output;
+}
+
+// Case 6: under `ulimit -v` the same frame died of "unexpected error: std::bad_alloc", no figures:
+// the address-space limit is one of the limits the estimate compares with.
+TEST(HardeningFrames, AddressSpaceLimitIsCountedLikeTheMachinesMemory) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "ASan reserves terabytes of address space: no process of this build runs under ulimit -v";
+#else
+  const std::string dir = scratchDir();
+  writeSmallInLargeFrame(dir + "/30k.exr", 30000);
+  writeText(dir + "/g.json", json{{"prism_graph", 1},
+                                  {"nodes",
+                                   {{"r", {{"op", "read"}, {"file", dir + "/30k.exr"}}},
+                                    {"w", {{"op", "write"}, {"input", "r"}, {"file", "out.png"}}}}}}
+                                 .dump());
+  // The prism process inherits the limit; this one only waits for it.
+  rlimit before{};
+  ASSERT_EQ(getrlimit(RLIMIT_AS, &before), 0);
+  rlimit limited = before;
+  limited.rlim_cur = rlim_t(4) << 30;
+  ASSERT_EQ(setrlimit(RLIMIT_AS, &limited), 0);
+  const auto r = runPrism("run " + dir + "/g.json --out-dir " + dir + "/out -q", kTimeout);
+  ASSERT_EQ(setrlimit(RLIMIT_AS, &before), 0);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_TRUE(has(r, "needs 12.6 GiB of memory, but only ")) << r.output;
+  EXPECT_TRUE(has(r, "(this process's address-space limit (ulimit -v or -d), less what it has mapped)")) << r.output;
+  EXPECT_FALSE(has(r, "bad_alloc")) << r.output;
+#endif
 }
