@@ -417,7 +417,8 @@ namespace {
 
 // A real server on loopback for one test, stopped at the end of its scope.
 struct RunningServer {
-  explicit RunningServer(prism::view::Session& s) : server(s, PRISM_VIEWER_WEB_DIR), port(server.bind(0)) {
+  explicit RunningServer(prism::view::Session& s, std::chrono::milliseconds deadline = std::chrono::seconds(5))
+      : server(s, PRISM_VIEWER_WEB_DIR, prism::view::newToken(), deadline), port(server.bind(0)) {
     serving = std::thread([this] { server.run(); });
   }
   ~RunningServer() {
@@ -474,11 +475,12 @@ TEST(ViewServer, AChangeNeedsTheTokenInItsHeaderFromThePagesOwnOrigin) {
 }
 
 // Issue 32, case 4: eight connections trickling a byte a second held every worker thread. 32 of
-// them now leave the page served at once, and each is cut at the deadline for a first request.
+// them now leave the page served at once, and each is cut at the deadline for a first request
+// (2 s here; 5 s in prism view).
 TEST(ViewServer, SlowConnectionsWithoutTheTokenNeitherLockThePageOutNorStay) {
   const std::string dir = scratchDir();
   prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {}, dir);
-  RunningServer r(s);
+  RunningServer r(s, std::chrono::seconds(2));
   std::vector<int> slow;
   for (int i = 0; i < 32; ++i) {
     const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
@@ -522,9 +524,34 @@ TEST(ViewServer, SlowConnectionsWithoutTheTokenNeitherLockThePageOutNorStay) {
   // the 20 s time-out it was.
   EXPECT_LT(authorisedMs, 1000);
   EXPECT_EQ(std::count(closed.begin(), closed.end(), true), 32) << "connections left open after 10 s";
-  // The deadline is 5 s from the accept; the trickle notices the close at its next byte.
-  EXPECT_GE(lastClosedS, 4.0);
-  EXPECT_LE(lastClosedS, 8.0);
+  // The deadline is 2 s from when the guard saw the connection (within 0.25 s of its accept); the
+  // trickle notices the close at its next byte, a second later at most.
+  EXPECT_GE(lastClosedS, 1.5);
+  EXPECT_LE(lastClosedS, 4.5);
+}
+
+// The deadline is for a connection's first request with the token: one whose request carried it is
+// the user's, and is not cut while its answer computes for longer than the deadline.
+TEST(ViewServer, ARequestWithTheTokenIsNotCutWhileItComputes) {
+  const std::string dir = scratchDir();
+  writeText(dir + "/slow.json", nlohmann::json{{"prism_graph", 1},
+                                               {"nodes",
+                                                {{"r", {{"op", "render"},
+                                                        {"scene", prism::test::sourcePath("graphs/scenes/lecture.json")},
+                                                        {"width", 200}, {"height", 150}, {"spp", 128}}}}}}
+                                    .dump());
+  prism::view::Session s(dir + "/slow.json", prism::nodes::builtinOps(), {}, dir);
+  RunningServer r(s, std::chrono::milliseconds(300));
+  httplib::Client client("127.0.0.1", r.port);
+  client.set_read_timeout(120, 0);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto res = client.Get("/api/image?node=r", {{"X-Prism-Token", r.server.token()}});
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_TRUE(res) << "the connection was cut after " << seconds << " s";
+  EXPECT_EQ(res->status, 200);
+  EXPECT_EQ(res->body.size(), 200u * 150u * 4u);
+  // The render must outlast the deadline for the test to mean anything (measured 1.5-3 s).
+  EXPECT_GT(seconds, 0.6);
 }
 
 // Issue 32, case 5: a body nested a million deep crashed the server; it is refused with the graph

@@ -126,9 +126,6 @@ class ConnectionGuard {
 
 namespace {
 
-// How long a connection may take to send its first request with the token. A browser sends one
-// at once; a connection that trickles its header a byte at a time is cut here.
-constexpr auto kUntrustedDeadline = std::chrono::seconds(5);
 // Threads for requests: more than a browser keeps connections open (6 per host), so that untrusted
 // connections waiting out their deadline leave threads for the page.
 constexpr size_t kRequestThreads = 64;
@@ -255,11 +252,12 @@ bool tokenMatches(const std::string& expected, const std::string& given) {
   return diff == 0;
 }
 
-Server::Server(Session& session, std::string webDir, std::string token)
+Server::Server(Session& session, std::string webDir, std::string token, std::chrono::milliseconds untrustedDeadline)
     : session_(session),
       webDir_(std::move(webDir)),
       token_(std::move(token)),
-      guard_(std::make_unique<ConnectionGuard>(kUntrustedDeadline)),
+      // A browser sends its first request at once; one that trickles its header is cut here.
+      guard_(std::make_unique<ConnectionGuard>(untrustedDeadline)),
       http_(std::make_unique<httplib::Server>()),
       live_([this](const LiveRequest& r) { return answerLive(r); }, token_) {
   routes();

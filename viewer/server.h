@@ -8,6 +8,7 @@
 #include "viewer/live.h"
 #include "viewer/session.h"
 
+#include <chrono>
 #include <functional>
 #include <map>
 #include <memory>
@@ -33,7 +34,10 @@ class ConnectionGuard;
 class Server {
  public:
   // `webDir` holds index.html, app.js and style.css (the repository's viewer/web).
-  Server(Session& session, std::string webDir, std::string token = newToken());
+  // `untrustedDeadline`: how long a connection may take to send its first request with the token
+  // before it is closed (docs/view.md); tests shorten it.
+  Server(Session& session, std::string webDir, std::string token = newToken(),
+         std::chrono::milliseconds untrustedDeadline = std::chrono::seconds(5));
   ~Server();
   // Binds 127.0.0.1:port (0: any free port) and returns the port; throws when it cannot. The
   // drag's WebSocket (viewer/live.h) starts listening too, on a port of its own.
