@@ -1,0 +1,175 @@
+#!/usr/bin/env python3
+"""Scores prism's Cycles recipes on the family of scenes (bench/family/render.sh), one recipe per
+job and the same for every seed: the recipe is the graph in graphs/ that the Cycles set uses, with
+only what camera.json says of each seed put in (its files, lights, materials and camera). Prints
+a table per job: each seed's figure, the median and the worst (issue 27's rule).
+
+    bash bench/family/render.sh 1-12                       # renders into ~/.cache/prism/family
+    PYTHONPATH=build/python python3 bench/family/score.py [--dir DIR] [--jobs relight,lightmix,dof] [--threads 2]
+
+Scores are RGB RMSE over the frame against Cycles' own render of the change, as a fraction of the
+do-nothing error (the untouched render against the same truth): 0 is perfect, 1 no better than
+doing nothing. Light mix is also given as the largest absolute error. DOF is scored against
+dof.exr (128 spp), clamped to [0, 1] and not, for gather (the set's recipe) and layered.
+A seed whose recipe prism refuses (an area light, say) is reported with the reason.
+"""
+import argparse
+import json
+import math
+import os
+import pathlib
+import statistics
+import sys
+import time
+
+import numpy as np
+
+import prism
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+def recipe(name):
+    return json.loads((ROOT / "graphs" / name).read_text())
+
+
+def rgb(image, layer):
+    return np.asarray(image[layer])[:, :, :3].astype(np.float64)
+
+
+def rmse(a, b):
+    return float(np.sqrt(np.mean((a - b) ** 2)))
+
+
+def lights_named(lights):
+    return {name: {"blender": light} for name, light in lights.items()}
+
+
+def relight_graph(seed_dir, cam):
+    g = recipe("cycles_relight.json")
+    nodes = g["nodes"]
+    nodes["passes"]["file"] = str(seed_dir / "passes.exr")
+    relit = nodes["relit"]
+    mover = cam["moved_light"]
+    relit["old_group"] = f"passes.ViewLayer.Combined_{mover}"
+    # The set's light settings (shadows, marches) for the light it moves, its Blender light replaced.
+    template = {k: v for k, v in relit["lights"][0].items() if k not in ("name", "blender")}
+    relit["lights"] = [dict(template, name=mover, blender=cam["lights_relit_move"][mover])]
+    relit["materials"] = {name: {"model": "principled", "base_color": m["base_color"], "roughness": m["roughness"],
+                                 "metallic": m["metallic"]} for name, m in cam["materials"].items()}
+    relit["camera"] = {"blender": cam["camera"]}
+    for n in ("exr", "preview"):
+        nodes.pop(n, None)
+    return g
+
+
+def lightmix_graph(seed_dir, cam):
+    g = recipe("cycles_lightmix.json")
+    nodes = g["nodes"]
+    nodes["passes"]["file"] = str(seed_dir / "passes.exr")
+    nodes["mix"]["lights_before"] = lights_named(cam["lights_passes"])
+    nodes["mix"]["lights_after"] = lights_named(cam["lights_relit_mix"])
+    for n in ("exr", "preview"):
+        nodes.pop(n, None)
+    return g
+
+
+def dof_graph(seed_dir, cam, method):
+    g = recipe("cycles_dof.json")
+    nodes = g["nodes"]
+    nodes["passes"]["file"] = str(seed_dir / "passes.exr")
+    d = nodes["dof"]
+    d["method"] = method
+    d["fstop"] = cam["dof"]["fstop"]
+    d["focus_distance"] = cam["dof"]["focus_distance"]
+    d["camera"] = {"blender": cam["camera"]}
+    for n in ("exr", "preview"):
+        nodes.pop(n, None)
+    return g
+
+
+def timed(graph, node, base_dir):
+    g = prism.Graph.from_dict(graph, base_dir=base_dir)
+    start = time.perf_counter()
+    image = g.evaluate(node)
+    return image, time.perf_counter() - start
+
+
+def score_relight(seed_dir, cam):
+    passes = prism.read(seed_dir / "passes.exr")
+    truth = rgb(prism.read(seed_dir / "relit_move.exr"), "ViewLayer.Combined")
+    nothing = rmse(rgb(passes, "ViewLayer.Combined"), truth)
+    image, seconds = timed(relight_graph(seed_dir, cam), "relit", seed_dir)
+    return {"score": rmse(rgb(image, "beauty"), truth) / nothing, "seconds": seconds, "nothing": nothing}
+
+
+def score_lightmix(seed_dir, cam):
+    passes = prism.read(seed_dir / "passes.exr")
+    truth = rgb(prism.read(seed_dir / "relit_mix.exr"), "ViewLayer.Combined")
+    nothing = rmse(rgb(passes, "ViewLayer.Combined"), truth)
+    image, seconds = timed(lightmix_graph(seed_dir, cam), "mix", seed_dir)
+    mixed = rgb(image, "ViewLayer.Combined")
+    return {"score": rmse(mixed, truth) / nothing, "max_abs": float(np.max(np.abs(mixed - truth))), "seconds": seconds}
+
+
+def score_dof(seed_dir, cam):
+    sharp = rgb(prism.read(seed_dir / "passes.exr"), "ViewLayer.Combined")
+    truth = rgb(prism.read(seed_dir / "dof.exr"), "ViewLayer.Combined")
+    out = {}
+    for method in ("gather", "layered"):
+        image, seconds = timed(dof_graph(seed_dir, cam, method), "dof", seed_dir)
+        d = rgb(image, "beauty")
+        out[method] = rmse(d, truth) / rmse(sharp, truth)
+        out[method + "_clamped"] = rmse(np.clip(d, 0, 1), np.clip(truth, 0, 1)) / rmse(np.clip(sharp, 0, 1),
+                                                                                        np.clip(truth, 0, 1))
+        out[method + "_seconds"] = seconds
+    return out
+
+
+JOBS = {"relight": score_relight, "lightmix": score_lightmix, "dof": score_dof}
+
+
+def describe(cam):
+    kinds = sorted({light["type"] for light in cam["lights_passes"].values()})
+    metal = sum(1 for m in cam["materials"].values() if m["metallic"] > 0)
+    return f"lights {'/'.join(k.lower() for k in kinds)}, {metal} metal"
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--dir", default=os.path.expanduser(os.environ.get("PRISM_FAMILY_DIR", "~/.cache/prism/family")) + "/groups")
+    p.add_argument("--jobs", default="relight,lightmix,dof")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--json", help="write every figure here too")
+    a = p.parse_args()
+    prism.set_threads(a.threads)
+    seeds = sorted((d for d in pathlib.Path(a.dir).glob("seed-*") if (d / "camera.json").exists()),
+                   key=lambda d: int(d.name.split("-")[1]))
+    if not seeds:
+        sys.exit(f"family: no rendered seeds in {a.dir} (bash bench/family/render.sh first)")
+    results = {}
+    for job in a.jobs.split(","):
+        print(f"\n## {job}\n")
+        rows = []
+        for d in seeds:
+            cam = json.loads((d / "camera.json").read_text())
+            try:
+                r = JOBS[job](d, cam)
+            except prism.Error as e:
+                r = {"refused": str(e).split(": ", 2)[-1][:160]}
+            rows.append((d.name, describe(cam), r))
+            results.setdefault(job, {})[d.name] = r
+            print(f"{d.name:8} {describe(cam):40} " + ("refused: " + r["refused"] if "refused" in r else
+                  "  ".join(f"{k} {v:.4g}" for k, v in r.items())), flush=True)
+        keys = sorted({k for _, _, r in rows for k in r if k != "refused"})
+        for k in keys:
+            values = [r[k] for _, _, r in rows if k in r]
+            if values:
+                print(f"{'':8} {k}: median {statistics.median(values):.4g}, worst {max(values):.4g} "
+                      f"({len(values)} of {len(rows)} seeds scored)")
+    if a.json:
+        pathlib.Path(a.json).write_text(json.dumps(results, indent=1))
+
+
+if __name__ == "__main__":
+    main()
