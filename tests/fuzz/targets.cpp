@@ -22,6 +22,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <string_view>
 #include <system_error>
 
@@ -220,22 +221,28 @@ bool sceneInput(const uint8_t* data, size_t size) {
   }
 }
 
-bool graphInput(const uint8_t* data, size_t size) {
-  if (namesSpecialFiles(data, size)) return false;
+namespace {
+
+// The bytes as a graph file, parsed (not run); nullopt where prism refuses it. Parsed as if it
+// were in graphs/, so the seeds' relative references to scenes and images resolve and the ops that
+// read them (render, read) are configured past the file lookup. Those files are only read;
+// outputs are only checked, under the scratch folder.
+std::optional<graph::Graph> parsedGraph(const uint8_t* data, size_t size) {
+  if (namesSpecialFiles(data, size)) return std::nullopt;
   const std::string file = writeInput("graph.json", data, size);
   graph::LoadOptions options;
   options.outDir = scratch().file("out");
-  // Parsed as if it were in graphs/, so the seeds' relative references to scenes and images
-  // resolve and the ops that read them (render, read) are configured past the file lookup. Those
-  // files are only read; outputs are only checked, under outDir.
   const std::string asIfIn = std::string(PRISM_GRAPHS_DIR) + "/fuzz-input.json";
   try {
-    graph::parseGraph(readJsonFile(file), asIfIn, nodes::builtinOps(), options);
-    return true;
+    return graph::parseGraph(readJsonFile(file), asIfIn, nodes::builtinOps(), options);
   } catch (const Error&) {
-    return false;
+    return std::nullopt;
   }
 }
+
+}  // namespace
+
+bool graphInput(const uint8_t* data, size_t size) { return parsedGraph(data, size).has_value(); }
 
 bool exrInput(const uint8_t* data, size_t size) {
   const std::string file = writeInput("input.exr", data, size);
@@ -272,23 +279,15 @@ bool objInput(const uint8_t* data, size_t size) {
 }
 
 bool dotInput(const uint8_t* data, size_t size) {
-  if (namesSpecialFiles(data, size)) return false;
-  const std::string file = writeInput("graph.json", data, size);
-  graph::LoadOptions options;
-  options.outDir = scratch().file("out");
-  const std::string asIfIn = std::string(PRISM_GRAPHS_DIR) + "/fuzz-input.json";
-  try {
-    const graph::Graph g = graph::parseGraph(readJsonFile(file), asIfIn, nodes::builtinOps(), options);
-    size_t edges = 0;
-    for (const auto& n : g.nodes) edges += n.inputs.size();
-    if (!dotIsPrisms(g.dot(), g.nodes.size(), edges)) {
-      std::fprintf(stderr, "fuzz dot: not prism's DOT:\n%s\n", g.dot().c_str());
-      std::abort();
-    }
-    return true;
-  } catch (const Error&) {
-    return false;
+  const std::optional<graph::Graph> g = parsedGraph(data, size);
+  if (!g) return false;
+  size_t edges = 0;
+  for (const auto& n : g->nodes) edges += n.inputs.size();
+  if (!dotIsPrisms(g->dot(), g->nodes.size(), edges)) {
+    std::fprintf(stderr, "fuzz dot: not prism's DOT:\n%s\n", g->dot().c_str());
+    std::abort();
   }
+  return true;
 }
 
 bool requestInput(const uint8_t* data, size_t size) {
