@@ -213,24 +213,56 @@ def test_a_python_op_that_fails_or_returns_a_wrong_shape_names_its_node(tmp_path
 
 # ---- errors are the CLI's ---------------------------------------------------------------------
 
-BAD_GRAPHS = {
-    "unknown_op": {"prism_graph": 1, "nodes": {"a": {"op": "blurr"}}},
-    "bad_param": {"prism_graph": 1, "nodes": {"a": {"op": "constant", "width": "wide", "height": 2}}},
-    "unknown_param": {"prism_graph": 1, "nodes": {"a": {"op": "constant", "width": 2, "height": 2, "colour": 1}}},
-    "missing_file": {"prism_graph": 1, "nodes": {"r": {"op": "read", "file": "nowhere.exr"}}},
-    "bad_reference": {"prism_graph": 1, "nodes": {"g": {"op": "grade", "input": "ghost"}}},
-    "cycle": {"prism_graph": 1, "nodes": {"a": {"op": "grade", "input": "b"}, "b": {"op": "grade", "input": "a"}}},
-    "version": {"prism_graph": 2, "nodes": {"a": {"op": "constant", "width": 2, "height": 2}}},
+# The cases of tests/test_graph_errors.cpp (the CLI's bad-input tests), each beside a valid write
+# node as there, and a few of the file's own (syntax, version, top level).
+POINT_SCENE = str(SOURCE / "tests/data/light_point.json")
+RENDER = {"op": "render", "scene": POINT_SCENE}
+BAD_NODES = {
+    "unknown_op": {"x": {"op": "sharpen"}},
+    "unknown_param": {"g": {"op": "grade", "input": "early_src", "gian": 2}, "w": {"op": "write", "input": "g", "file": "g.exr"}},
+    "missing_input": {"m": {"op": "multiply", "a": "early_src"}},
+    "missing_required": {"w": {"op": "write", "input": "early_src"}},
+    "dangling_node": {"sum": {"op": "add", "inputs": ["early_src", "nope.diffuse"]}},
+    "dangling_layer": {"passes": RENDER, "sum": {"op": "add", "inputs": ["passes.diffuse", "passes.difuse"]}},
+    "wrong_colour": {"g": {"op": "grade", "input": "early_src", "gain": "bright"}},
+    "out_of_range": {"m": {"op": "mix", "a": "early_src", "b": "early_src", "factor": 2}},
+    "bad_choice": {"w": {"op": "write", "input": "early_src", "file": "x.exr", "compression": "lzw"}},
+    "not_an_array": {"s": {"op": "add", "inputs": "early_src"}},
+    "not_an_integer": {"r": {"op": "render", "scene": POINT_SCENE, "spp": 1.5}},
+    "cycle": {"a": {"op": "add", "inputs": ["early_src", "b"]}, "b": {"op": "grade", "input": "a"},
+              "w": {"op": "write", "input": "b", "file": "w.exr"}},
+    "frames_differ": {"big": {"op": "constant", "width": 8, "height": 4}, "sum": {"op": "add", "inputs": ["early_src", "big"]}},
+    "channels_differ": {"passes": RENDER, "m": {"op": "multiply", "a": "passes.diffuse", "b": "passes.N"}},
+    "missing_file": {"r": {"op": "read", "file": "missing.exr"}},
+    "colour_space": {"c": {"op": "colorspace", "input": "early_src", "from": "linear", "to": "sRBG"}},
+    "colour_spelling": {"c": {"op": "constant", "width": 2, "height": 2, "colour": 1}},
+}
+BAD_FILES = {
+    "version": '{"prism_graph": 2, "nodes": {}}',
+    "syntax": '{"prism_graph": 1, "nodes": {"a": {"op": "constant",}}}',
+    "duplicate_key": '{"prism_graph": 1, "nodes": {"a": {"op": "constant", "op": "grade"}}}',
+    "top_level": '{"prism_graph": 1, "nodes": {"a": {"op": "constant", "width": 2, "height": 2}}, "extra": 1}',
+    "too_deep": '{"prism_graph": 1, "nodes": {"a": {"op": "constant", "value": ' + "[" * 300 + "]" * 300 + "}}}",
 }
 
 
-@pytest.mark.parametrize("case", sorted(BAD_GRAPHS))
+def bad_graph_text(case):
+    if case in BAD_FILES:
+        return BAD_FILES[case]
+    nodes = dict(BAD_NODES[case])
+    nodes["early"] = {"op": "write", "input": "early_src", "file": "early.exr"}
+    nodes["early_src"] = {"op": "constant", "width": 4, "height": 4}
+    return json.dumps({"prism_graph": 1, "nodes": nodes}, indent=2)
+
+
+@pytest.mark.parametrize("case", sorted(BAD_NODES) + sorted(BAD_FILES))
 def test_every_bad_graph_raises_the_clis_message(case, tmp_path):
-    file = tmp_path / f"{case}.json"
-    file.write_text(json.dumps(BAD_GRAPHS[case]))
-    expected = cli_error(run_prism("run", file, "--out-dir", tmp_path))
+    file = tmp_path / "bad.json"
+    file.write_text(bad_graph_text(case))
+    expected = cli_error(run_prism("run", file, "--out-dir", tmp_path / "out"))
+    assert not (tmp_path / "out").exists()
     with pytest.raises(prism.Error) as raised:
-        prism.Graph.load(file, out_dir=tmp_path)
+        prism.Graph.load(file, out_dir=tmp_path / "out")
     # This process knows the ops registered above too, and an unknown op's message lists them.
     python_ops = [o["name"] for o in prism.nodes() if o["name"].startswith("py_")]
     message = str(raised.value)
@@ -239,12 +271,22 @@ def test_every_bad_graph_raises_the_clis_message(case, tmp_path):
     assert message == expected
 
 
-def test_a_bad_set_and_a_bad_file_raise_the_clis_message(tmp_path):
+@pytest.mark.parametrize("bad_set", ["exr.compression=zippy", "nope.gain=2", "exr.nope=1", "exr.compression"])
+def test_a_bad_set_raises_the_clis_message(bad_set, tmp_path):
     graph = SOURCE / "graphs/cycles_rebuild.json"
-    expected = cli_error(run_prism("run", graph, "--set", "exr.compression=zippy", "--out-dir", tmp_path))
+    expected = cli_error(run_prism("run", graph, "--set", bad_set, "--out-dir", tmp_path))
     with pytest.raises(prism.Error) as raised:
-        prism.Graph.load(graph, sets=["exr.compression=zippy"], out_dir=tmp_path)
+        prism.Graph.load(graph, sets=[bad_set], out_dir=tmp_path)
     assert str(raised.value) == expected
+    # And the same edit through Graph.set, where it is one: the message of the loader's check.
+    if "=" in bad_set and not bad_set.startswith("nope"):
+        g = prism.Graph.load(graph, out_dir=tmp_path)
+        target, value = bad_set.split("=")
+        with pytest.raises(prism.Error, match=target.split(".")[1]):
+            g.set(target, value)
+
+
+def test_a_bad_file_raises_the_clis_message(tmp_path):
     expected = cli_error(run_prism("info", tmp_path / "none.exr"))
     with pytest.raises(prism.Error) as raised:
         prism.read(tmp_path / "none.exr")
