@@ -55,8 +55,11 @@ def relight_graph(seed_dir, cam):
     # The set's light settings (shadows, marches) for the light it moves, its Blender light replaced.
     template = {k: v for k, v in relit["lights"][0].items() if k not in ("name", "blender")}
     relit["lights"] = [dict(template, name=mover, blender=cam["lights_relit_move"][mover])]
-    relit["materials"] = {name: {"model": "principled", "base_color": m["base_color"], "roughness": m["roughness"],
-                                 "metallic": m["metallic"]} for name, m in cam["materials"].items()}
+    # The set's material settings (the model, how DiffCol is read) with each seed's Principled inputs.
+    setting = {k: v for k, v in next(iter(relit["materials"].values())).items()
+               if k not in ("base_color", "roughness", "metallic", "specular")}
+    relit["materials"] = {name: dict(setting, base_color=m["base_color"], roughness=m["roughness"], metallic=m["metallic"])
+                          for name, m in cam["materials"].items()}
     relit["camera"] = {"blender": cam["camera"]}
     for n in ("exr", "preview"):
         nodes.pop(n, None)
