@@ -392,6 +392,7 @@ function fillChannels() {
 
 async function refresh() {
   if (!state.a) return;
+  saveView();
   state.refreshing = (state.refreshing || 0) + 1;
   try {
     const started = performance.now();
@@ -521,6 +522,7 @@ function fit() {
   state.panY = (box.height - p.frameHeight * state.zoom) / 2;
   draw();
   warmProxy();
+  saveView();
 }
 
 function zoomAt(factor, cx, cy) {
@@ -529,6 +531,7 @@ function zoomAt(factor, cx, cy) {
   state.zoom *= factor;
   draw();
   warmProxy();
+  saveView();
 }
 
 // Before a drag can start: once the zoom has settled under 1:1 on a relight, the picture at that
@@ -728,6 +731,82 @@ function setB(name) {
   refresh();
 }
 
+// A and B swap on screen; with no B there is nothing to swap to, and A stays.
+function flip() {
+  if (!state.b || !state.pictures.b) {
+    status('flip: no B to flip to (shift-click a node, or pick one in B)');
+    return;
+  }
+  state.flipped = !state.flipped;
+  draw();
+  saveView();
+}
+
+// Nuke's viewer keys: F fits, R G B A show that channel (the same key again: all of them), + and -
+// zoom, X flips A and B. Not while typing, nor with Ctrl, Alt or Meta (the browser's own keys).
+function viewerKey(e) {
+  if (['INPUT', 'TEXTAREA', 'SELECT'].includes(e.target.tagName) || e.ctrlKey || e.altKey || e.metaKey) return;
+  const box = $('viewer').getBoundingClientRect();
+  const key = e.key.toLowerCase();
+  if (key === 'f') fit();
+  else if (key === 'x') flip();
+  else if (key === '+' || key === '=') zoomAt(2, box.width / 2, box.height / 2);
+  else if (key === '-') zoomAt(0.5, box.width / 2, box.height / 2);
+  else if (['r', 'g', 'b', 'a'].includes(key)) {
+    const sel = $('channel'), want = key.toUpperCase();
+    if (![...sel.options].some((o) => o.value === want)) return status(`no channel ${want} in layer ${$('layer').value}`);
+    sel.value = sel.value === want ? '' : want;
+    refresh();
+  } else return;
+  e.preventDefault();
+}
+
+// ---- the view in the URL: a reload or a shared link shows the same ----------------------------
+
+const viewKeys = ['a', 'b', 'layer', 'channel', 'false', 'exposure', 'gamma', 'compare', 'metric', 'zoom', 'x', 'y', 'flip'];
+
+function saveView() {
+  const q = new URLSearchParams(location.search);
+  const v = {a: state.a || '', b: state.b || '', layer: $('layer').value, channel: $('channel').value,
+             false: $('false').checked ? '1' : '', exposure: $('exposure').value, gamma: $('gamma').value,
+             compare: $('compare').value, metric: $('metric').value, flip: state.flipped ? '1' : ''};
+  if (state.fitted) Object.assign(v, {zoom: state.zoom.toPrecision(6), x: state.panX.toFixed(1), y: state.panY.toFixed(1)});
+  for (const k of viewKeys) {
+    if (v[k] === undefined || v[k] === '' || (k === 'exposure' && v[k] === '0') || (k === 'gamma' && v[k] === '1')) q.delete(k);
+    else q.set(k, v[k]);
+  }
+  history.replaceState(null, '', `${location.pathname}?${q}`);
+}
+
+// What the URL says of the view, once the graph is loaded; a node the graph no longer has is left out.
+async function restoreView() {
+  const q = pageQuery, has = (n) => n && node(n);
+  for (const [id, key] of [['exposure', 'exposure'], ['gamma', 'gamma']])
+    if (q.has(key)) { $(id).value = q.get(key); $(id + 'Value').textContent = $(id).value; }
+  for (const key of ['compare', 'metric']) if (q.has(key)) $(key).value = q.get(key);
+  $('false').checked = q.get('false') === '1';
+  state.flipped = q.get('flip') === '1';
+  if (q.has('zoom')) {
+    state.zoom = Number(q.get('zoom')) || 1;
+    state.panX = Number(q.get('x')) || 0;
+    state.panY = Number(q.get('y')) || 0;
+    state.fitted = true;
+  }
+  if (has(q.get('b'))) { state.b = q.get('b'); $('nodeB').value = state.b; }
+  if (has(q.get('a'))) {
+    select(q.get('a'));
+    state.a = q.get('a');
+    $('nodeA').value = state.a;
+    markGraph();
+    fillLayers();
+    if (q.has('layer') && [...$('layer').options].some((o) => o.value === q.get('layer'))) $('layer').value = q.get('layer');
+    fillChannels();
+    if (q.has('channel') && [...$('channel').options].some((o) => o.value === q.get('channel'))) $('channel').value = q.get('channel');
+    showLights();
+    await refresh();
+  }
+}
+
 function bind() {
   $('nodeA').addEventListener('change', () => { select($('nodeA').value); setA($('nodeA').value); });
   $('nodeB').addEventListener('change', () => setB($('nodeB').value));
@@ -738,8 +817,8 @@ function bind() {
     $(id).addEventListener('change', refresh);
   }
   $('display').addEventListener('change', fillViews);
-  $('flip').addEventListener('click', () => { state.flipped = !state.flipped; draw(); });
-  document.addEventListener('keydown', (e) => { if (e.key === 'f' && e.target.tagName !== 'INPUT' && e.target.tagName !== 'TEXTAREA') { state.flipped = !state.flipped; draw(); } });
+  $('flip').addEventListener('click', flip);
+  document.addEventListener('keydown', viewerKey);
   $('fit').addEventListener('click', fit);
   $('one').addEventListener('click', () => {
     const p = state.pictures.a, box = $('viewer').getBoundingClientRect();
@@ -802,6 +881,7 @@ function bind() {
   });
   const end = () => {
     const wasLight = state.drag && state.drag.light !== undefined;
+    if (state.drag && state.drag.pan) saveView();
     state.drag = null;
     if (wasLight) {
       showLights();
@@ -871,6 +951,7 @@ async function main() {
   for (const s of specs) state.specs[s.name] = s;
   await fillDisplays();
   await loadGraph();
+  await restoreView();
   await openLive().catch(() => { /* HTTP serves every request */ });
   document.body.dataset.ready = '1';
   follow();
