@@ -324,6 +324,30 @@ TEST(HardeningMessages, NodesEchoAtMostAHundredCharactersOfInput) {
   }
 }
 
+// Case 14, the graph loader's own echoes: an unknown op, parameter or top-level field of 10 MB, and
+// a --set naming one, each came back on stderr in full.
+TEST(HardeningMessages, TheGraphLoaderEchoesAtMostAHundredCharactersOfInput) {
+  const std::string dir = scratchDir();
+  const std::string huge(10 << 20, 'q');
+  const std::vector<std::pair<std::string, json>> cases = {
+      {"op", {{"prism_graph", 1}, {"nodes", {{"a", {{"op", huge}}}}}}},
+      {"parameter", {{"prism_graph", 1}, {"nodes", {{"a", {{"op", "constant"}, {"width", 2}, {"height", 2}, {huge, 1}}}}}}},
+      {"top-level", {{"prism_graph", 1}, {"nodes", {{"a", {{"op", "constant"}, {"width", 2}, {"height", 2}}}}}, {huge, 1}}},
+  };
+  for (const auto& [name, graph] : cases) {
+    writeText(dir + "/g.json", graph.dump());
+    const auto r = runPrism("run " + dir + "/g.json --out-dir " + dir + "/out -q", kTimeout);
+    EXPECT_EQ(r.status, 2) << name << ": " << r.output.substr(0, 300);
+    EXPECT_LT(r.output.size(), 1200u) << name << ": " << r.output.substr(0, 300);
+    EXPECT_NE(r.output.find("qqqq..."), std::string::npos) << name << ": " << r.output.substr(0, 300);
+  }
+  writeText(dir + "/g.json", json{{"prism_graph", 1}, {"nodes", {{"a", {{"op", "constant"}, {"width", 2}, {"height", 2}}}}}}.dump());
+  writeText(dir + "/set.txt", "a." + std::string(100000, 'q') + "=1");  // under Linux's 128 KiB per argument
+  const auto r = runPrism("run " + dir + "/g.json --out-dir " + dir + "/out -q --set \"$(cat " + dir + "/set.txt)\"", kTimeout);
+  EXPECT_EQ(r.status, 2) << r.output.substr(0, 300);
+  EXPECT_LT(r.output.size(), 1200u) << r.output.substr(0, 300);
+}
+
 // Case 15: a read of /dev/zero or of a folder said "no such file", sending the user looking for a
 // file that is there.
 TEST(HardeningMessages, ReadOfAFolderOrADeviceSaysWhatItIs) {

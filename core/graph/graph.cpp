@@ -23,7 +23,9 @@ namespace {
 
 constexpr int kFormatVersion = 1;
 
-std::string squote(const std::string& s) { return "'" + s + "'"; }
+// Quoted for a message, and cut as every echo of input is (clipInput): an op, a key or a field
+// of ten megabytes would otherwise be printed whole.
+std::string squote(const std::string& s) { return "'" + clipInput(s) + "'"; }
 
 std::string joinList(const std::vector<std::string>& items) {
   std::string out;
@@ -546,11 +548,11 @@ void checkOutputs(const Graph& g) {
     for (const auto& f : n.op->outputFiles()) {
       const std::string c = canonicalPath(f);
       const std::string where = nodeWhere(g.file, n.name) + ": parameter 'file': ";
-      if (const std::string problem = outputPathProblem(f); !problem.empty()) throw Error(where + f + ": " + problem);
+      if (const std::string problem = outputPathProblem(f); !problem.empty()) throw Error(where + clipPath(f) + ": " + problem);
       if (auto in = inputsByPath.find(c); in != inputsByPath.end())
-        throw Error(where + f + " is an input of node " + squote(in->second) + "; refusing to overwrite it");
+        throw Error(where + clipPath(f) + " is an input of node " + squote(in->second) + "; refusing to overwrite it");
       if (auto out = outputsByPath.find(c); out != outputsByPath.end())
-        throw Error(where + f + " is written by node " + squote(out->second) + " too");
+        throw Error(where + clipPath(f) + " is written by node " + squote(out->second) + " too");
       outputsByPath.emplace(c, n.name);
     }
 }
