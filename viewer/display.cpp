@@ -288,8 +288,10 @@ ErrorMetric parseErrorMetric(const std::string& name) {
   throw Error("metric '" + name + "': expected abs, squared or relative");
 }
 
-Picture renderDifference(const Image& a, const Image& b, const DisplayOptions& o, ErrorMetric metric) {
-  const Image la = layerOf(a, o.layer), lb = layerOf(b, o.layer);
+Picture renderDifference(const Image& a, const Image& b, const DisplayOptions& o, ErrorMetric metric,
+                         const std::string& layerB) {
+  const std::string bLayer = layerB.empty() ? o.layer : layerB;
+  const Image la = layerOf(a, o.layer), lb = layerOf(b, bLayer);
   if (la.width() != lb.width() || la.height() != lb.height())
     throw Error("A is " + std::to_string(la.width()) + "x" + std::to_string(la.height()) + " and B " +
                 std::to_string(lb.width()) + "x" + std::to_string(lb.height()) + ": a difference needs one size");
@@ -302,7 +304,7 @@ Picture renderDifference(const Image& a, const Image& b, const DisplayOptions& o
   std::vector<float> err(n, 0.0f);
   for (const auto& c : channels) {
     const auto& pa = plane(la, c, name);
-    const auto& pb = plane(lb, c, name);
+    const auto& pb = plane(lb, c, bLayer.empty() ? "beauty" : bLayer);
     for (size_t i = 0; i < n; ++i) {
       const float d = pa[i] - pb[i];
       // tev's relative error: against B (the reference) with a floor so black does not divide by 0.

@@ -40,7 +40,10 @@ enum class ErrorMetric { Absolute, Squared, Relative };
 ErrorMetric parseErrorMetric(const std::string& name);  // "abs", "squared", "relative"; throws otherwise
 // Per pixel the metric of a against b averaged over the layer's colour channels (or the one
 // channel), in false colour from 0 to its largest finite value; `mean` is over the frame.
-Picture renderDifference(const Image& a, const Image& b, const DisplayOptions& options, ErrorMetric metric);
+// `layerB`: B's layer where it is named otherwise than A's (relit's "beauty" against a Cycles
+// render's "ViewLayer.Combined"); empty: A's. Channels pair by name within the two layers.
+Picture renderDifference(const Image& a, const Image& b, const DisplayOptions& options, ErrorMetric metric,
+                         const std::string& layerB = {});
 
 // The ramp used for false colour and error maps, t in [0, 1] (the page draws its scale with it).
 void rampColour(float t, uint8_t rgb[3]);

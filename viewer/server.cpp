@@ -386,9 +386,13 @@ void Server::routes() {
     if (scale < 1 && !req.has_param("b"))
       proxy = Frame{std::max(1, int(std::ceil(frame.width() * scale))), std::max(1, int(std::ceil(frame.height() * scale)))};
     const auto a = session_.image(node, channels, proxy);
-    const auto b = req.has_param("b") ? session_.image(param(req, "b"), session_.layerChannels(param(req, "b"), o.layer)) : nullptr;
+    // B's layer may be named apart from A's (blayer), as when relit's beauty is compared with a
+    // Cycles render's ViewLayer.Combined.
+    const std::string bLayer = param(req, "blayer", o.layer);
+    const auto b = req.has_param("b") ? session_.image(param(req, "b"), session_.layerChannels(param(req, "b"), bLayer)) : nullptr;
     const auto t1 = Clock::now();
-    const Picture p = b ? renderDifference(*a, *b, o, parseErrorMetric(param(req, "metric", "abs"))) : renderPicture(*a, o);
+    const Picture p = b ? renderDifference(*a, *b, o, parseErrorMetric(param(req, "metric", "abs")), bLayer)
+                        : renderPicture(*a, o);
     const auto t2 = Clock::now();
     res.set_header("X-Prism-Evaluate-Ms", std::to_string(ms(t0, t1)));
     res.set_header("X-Prism-Display-Ms", std::to_string(ms(t1, t2)));

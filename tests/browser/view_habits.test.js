@@ -98,6 +98,33 @@ test('keys as in Nuke, and the view restored from the URL', async () => {
       assert.strictEqual(restored[k], kept[k], `${k} after a reload`);
     for (const k of ['zoom', 'panX', 'panY']) assert.ok(Math.abs(restored[k] - kept[k]) < 0.06, `${k} after a reload`);
     assert.ok(restored.url.includes(`token=${v.token}`), 'the token stays in the URL');
+
+    // B with a layer of its own: A graded's beauty against B plate's diffuse (0.5 everywhere).
+    await page.select('#layer', 'beauty');
+    await page.select('#layerB', 'diffuse');
+    await page.select('#compare', 'difference');
+    await page.waitForFunction(() => {
+      const s = window.prismView;
+      return s.pictures.difference && !s.refreshing && !s.inFlight;
+    }, {timeout: 30000});
+    const mean = await page.evaluate(() => window.prismView.pictures.difference.mean);
+    // |2 (R, G, B) - 0.5| averaged over the channels and the frame of the ramps written above.
+    let expected = 0;
+    for (let y = 0; y < H; ++y)
+      for (let x = 0; x < W; ++x)
+        expected += (Math.abs(2 * Math.fround(x / W) - 0.5) + Math.abs(2 * Math.fround(y / H) - 0.5) + Math.abs(2 * 0.25 - 0.5)) / 3;
+    expected /= W * H;
+    assert.ok(Math.abs(mean - expected) < 1e-6, `difference mean ${mean}, expected ${expected}`);
+    // The probe shows A's value and B's side by side.
+    const probed = await page.evaluate(async () => {
+      await window.prismViewProbe(5, 3);
+      const rows = [...document.querySelectorAll('#probe tr')].map((r) => [...r.cells].map((c) => c.textContent));
+      return rows;
+    });
+    const red = probed.find((r) => r[0] === 'R');
+    assert.ok(red, JSON.stringify(probed));
+    assert.strictEqual(red[1], Math.fround(2 * Math.fround(5 / W)).toPrecision(9));
+    assert.strictEqual(red[2], (0.5).toPrecision(9), 'B diffuse.R beside A R');
   } finally {
     await browser.close();
     await h.stopView(v);

@@ -16,6 +16,8 @@ const state = {
   inFlight: 0, pending: null, moves: [], updates: [], frame: 0, sent: 0, shownSeq: 0,
 };
 window.prismView = state;
+// For the tests: a probe at a pixel of the frame, as a hover asks for it.
+window.prismViewProbe = (x, y) => probe(x, y);
 
 function api(path, params = {}) {
   const q = new URLSearchParams(params);
@@ -216,9 +218,18 @@ async function setParam(nodeName, param, value) {
 
 // ---- the image -------------------------------------------------------------------------------
 
-function displayQuery(nodeName) {
+// B's layer: the one picked for it, else A's, else (B has no layer of that name) B's first: a
+// comparison of relit's beauty with a Cycles render's passes shows something, not an error.
+function layerOfB() {
+  if ($('layerB').value) return $('layerB').value;
+  const n = shownNode(state.b), a = $('layer').value;
+  const layers = n ? n.layout.layers.map((x) => x || 'beauty') : [];
+  return layers.length && !layers.includes(a) ? layers[0] : a;
+}
+
+function displayQuery(nodeName, layer = $('layer').value) {
   return {
-    node: nodeName, layer: $('layer').value, channel: $('channel').value, false: $('false').checked ? '1' : '0',
+    node: nodeName, layer, channel: $('channel').value, false: $('false').checked ? '1' : '0',
     exposure: $('exposure').value, gamma: $('gamma').value, display: $('display').value, view: $('view').value,
     look: $('look').value,
   };
@@ -397,9 +408,10 @@ async function refresh() {
   try {
     const started = performance.now();
     const jobs = [fetchPicture(displayQuery(state.a)).then((p) => { state.pictures.a = p; })];
-    if (state.b) jobs.push(fetchPicture(displayQuery(state.b)).then((p) => { state.pictures.b = p; }));
+    if (state.b) jobs.push(fetchPicture(displayQuery(state.b, layerOfB())).then((p) => { state.pictures.b = p; }));
     if (state.b && $('compare').value === 'difference')
-      jobs.push(fetchPicture({...displayQuery(state.a), b: state.b, metric: $('metric').value}).then((p) => { state.pictures.difference = p; }));
+      jobs.push(fetchPicture({...displayQuery(state.a), b: state.b, blayer: layerOfB(), metric: $('metric').value})
+        .then((p) => { state.pictures.difference = p; }));
     await Promise.all(jobs);
     showError('');
     if (!state.fitted) { fit(); state.fitted = true; }
@@ -560,19 +572,36 @@ let probeSeq = 0;
 async function probe(x, y) {
   const seq = ++probeSeq;
   const n = shownNode(state.a);
-  const j = await getJson('/api/probe', {node: state.a, x, y});
+  // B's pixel beside A's, wherever the wipe is: a probe compares, it does not follow the screen.
+  const [j, jb] = await Promise.all([getJson('/api/probe', {node: state.a, x, y}),
+    state.b ? getJson('/api/probe', {node: state.b, x, y}).catch(() => null) : null]);
   if (seq !== probeSeq) return;
   $('probeAt').textContent = `${x}, ${y}`;
   const table = $('probe');
   table.innerHTML = '';
+  // Nine significant digits print a float exactly enough to read it back.
+  const value = (v) => (v === undefined ? '' : v.toPrecision(9));
+  if (jb) {
+    const head = table.insertRow();
+    for (const t of ['', `A ${state.a}`, `B ${state.b}`]) head.insertCell().textContent = t;
+  }
+  // A's channels of the layer on screen, each beside B's of the same name in B's layer.
+  const layerA = $('layer').value === 'beauty' ? '' : $('layer').value, layerB = layerOfB() === 'beauty' ? '' : layerOfB();
+  const inLayer = (c, l) => (l ? c.startsWith(l + '.') : !c.includes('.'));
+  const bOf = (c) => {
+    if (!jb) return undefined;
+    const short = layerA ? c.slice(layerA.length + 1) : c;
+    return jb.values[layerB ? `${layerB}.${short}` : short];
+  };
   for (const c of j.channels) {
     const tr = table.insertRow();
     tr.dataset.channel = c;
     tr.insertCell().textContent = c;
-    // Nine significant digits print a float exactly enough to read it back.
-    tr.insertCell().textContent = j.values[c].toPrecision(9);
+    tr.insertCell().textContent = value(j.values[c]);
+    if (jb) tr.insertCell().textContent = inLayer(c, layerA) ? value(bOf(c)) : '';
   }
   state.probe = j;
+  state.probeB = jb;
   void n;
 }
 
@@ -727,8 +756,17 @@ function setA(name) {
 function setB(name) {
   state.b = name;
   $('nodeB').value = name;
+  fillLayersOfB();
   markGraph();
   refresh();
+}
+
+function fillLayersOfB() {
+  const sel = $('layerB'), keep = sel.value, n = shownNode(state.b);
+  sel.innerHTML = '';
+  sel.add(new Option('(as A)', ''));
+  if (n) for (const l of n.layout.layers.map((x) => x || 'beauty')) sel.add(new Option(l, l));
+  sel.value = [...sel.options].some((o) => o.value === keep) ? keep : '';
 }
 
 // A and B swap on screen; with no B there is nothing to swap to, and A stays.
@@ -763,11 +801,11 @@ function viewerKey(e) {
 
 // ---- the view in the URL: a reload or a shared link shows the same ----------------------------
 
-const viewKeys = ['a', 'b', 'layer', 'channel', 'false', 'exposure', 'gamma', 'compare', 'metric', 'zoom', 'x', 'y', 'flip'];
+const viewKeys = ['a', 'b', 'layer', 'layerB', 'channel', 'false', 'exposure', 'gamma', 'compare', 'metric', 'zoom', 'x', 'y', 'flip'];
 
 function saveView() {
   const q = new URLSearchParams(location.search);
-  const v = {a: state.a || '', b: state.b || '', layer: $('layer').value, channel: $('channel').value,
+  const v = {a: state.a || '', b: state.b || '', layer: $('layer').value, layerB: $('layerB').value, channel: $('channel').value,
              false: $('false').checked ? '1' : '', exposure: $('exposure').value, gamma: $('gamma').value,
              compare: $('compare').value, metric: $('metric').value, flip: state.flipped ? '1' : ''};
   if (state.fitted) Object.assign(v, {zoom: state.zoom.toPrecision(6), x: state.panX.toFixed(1), y: state.panY.toFixed(1)});
@@ -792,7 +830,12 @@ async function restoreView() {
     state.panY = Number(q.get('y')) || 0;
     state.fitted = true;
   }
-  if (has(q.get('b'))) { state.b = q.get('b'); $('nodeB').value = state.b; }
+  if (has(q.get('b'))) {
+    state.b = q.get('b');
+    $('nodeB').value = state.b;
+    fillLayersOfB();
+    if (q.has('layerB') && [...$('layerB').options].some((o) => o.value === q.get('layerB'))) $('layerB').value = q.get('layerB');
+  }
   if (has(q.get('a'))) {
     select(q.get('a'));
     state.a = q.get('a');
@@ -811,6 +854,7 @@ function bind() {
   $('nodeA').addEventListener('change', () => { select($('nodeA').value); setA($('nodeA').value); });
   $('nodeB').addEventListener('change', () => setB($('nodeB').value));
   $('layer').addEventListener('change', () => { fillChannels(); refresh(); });
+  $('layerB').addEventListener('change', refresh);
   for (const id of ['channel', 'false', 'display', 'view', 'look', 'compare', 'metric']) $(id).addEventListener('change', refresh);
   for (const id of ['exposure', 'gamma']) {
     $(id).addEventListener('input', () => { $(id + 'Value').textContent = $(id).value; });
