@@ -205,8 +205,7 @@ void Light::shadowRay(const glm::vec3& P, const shading::LightSample& sample, fl
   direction = length > 0.0f ? d / length : sample.L;
 }
 
-std::vector<LightEntry> lightEntries(const nlohmann::json& lights, const std::string& where, const std::string& path,
-                                     const std::vector<std::string>& outer) {
+std::vector<LightEntry> lightEntries(const nlohmann::json& lights, const std::string& where, const std::string& path) {
   std::vector<LightEntry> out;
   const auto add = [&](const std::string& at, const nlohmann::json& entry, const std::string* key) {
     if (!entry.is_object()) throw Error(where + ": " + at + ": expected a light (an object), got " + describeJson(entry));
@@ -216,20 +215,6 @@ std::vector<LightEntry> lightEntries(const nlohmann::json& lights, const std::st
       else if (light["name"] != *key)
         throw Error(where + ": " + at + ".name: is " + describeJson(light["name"]) + " under the key \"" + clipInput(*key) +
                     "\"; give one name (the key)");
-    }
-    // Blender's own light, as Blender's Python prints it: its type is upper case (POINT, SPOT, SUN,
-    // AREA), where a scene's is lower case.
-    const auto type = light.find("type");
-    if (type != light.end() && type->is_string() && !light.contains("blender")) {
-      const std::string t = type->get<std::string>();
-      if (t == "POINT" || t == "SPOT" || t == "SUN" || t == "AREA") {
-        nlohmann::json wrapped = {{"blender", nlohmann::json::object()}};
-        for (auto it = light.begin(); it != light.end(); ++it) {
-          const bool keep = it.key() == "name" || std::find(outer.begin(), outer.end(), it.key()) != outer.end();
-          (keep ? wrapped[it.key()] : wrapped["blender"][it.key()]) = it.value();
-        }
-        light = std::move(wrapped);
-      }
     }
     out.push_back({at, std::move(light)});
   };
@@ -271,6 +256,16 @@ std::string lightName(JsonReader& r, int index) {
 }  // namespace
 
 Light parseLight(JsonReader& r, int index) {
+  // Blender's own keys, as Blender's Python prints a light (camera.json): its type is upper case
+  // (POINT, SPOT, SUN, AREA), a scene's lower case. Read where they are, so messages name the keys
+  // as they were written.
+  if (r.has("type") && r.raw("type").is_string()) {
+    const std::string t = r.raw("type").get<std::string>();
+    if (t == "POINT" || t == "SPOT" || t == "SUN" || t == "AREA") {
+      const std::string name = lightName(r, index);
+      return parseBlenderLight(r, name);
+    }
+  }
   if (r.has("blender")) {
     // {"name": ..., "blender": {...}}: a light pasted from Blender, converted (core/blender.h).
     const std::string name = lightName(r, index);

@@ -66,13 +66,15 @@ struct Light {
   glm::vec3 ambient() const { return type == LightType::Ambient ? intensity * colour : glm::vec3(0.0f); }
 };
 
-// Reads one light. `index` names lights that have no "name" ("light3").
+// Reads one light: a scene's, {"name": ..., "blender": {...}}, or Blender's own keys beside its
+// name (an upper-case type, as camera.json writes them). `index` names lights that have no "name"
+// ("light3").
 Light parseLight(JsonReader& reader, int index);
 
 const char* lightTypeName(LightType type);
 
 // One light of a node's list, before parseLight: where it sits (for messages) and its JSON, with
-// "name" filled in and Blender's own keys wrapped as {"blender": {...}}.
+// "name" filled in from an object's key.
 struct LightEntry {
   std::string path;  // "parameter 'lights'[0]" or "parameter 'lights'.key"
   nlohmann::json light;
@@ -80,11 +82,10 @@ struct LightEntry {
 // The lights of a parameter in either form every op takes (docs/graph-format.md): an array
 // [{"name": ..., light}] or an object {"name": light}, a light being a scene's, {"blender": {...}},
 // or Blender's keys as they come ({"type": "SPOT", "location": ..., "energy": ...}, as camera.json
-// writes them). Keys in `outer` (a node's own per-light keys) stay outside a Blender light's wrap.
-// Throws naming `where` and the entry where a name disagrees with its key or an entry is not an
-// object; an empty vector for anything else that is neither form (the caller says what it wants).
-std::vector<LightEntry> lightEntries(const nlohmann::json& lights, const std::string& where, const std::string& path,
-                                     const std::vector<std::string>& outer = {});
+// writes them; parseLight reads those). Throws naming `where` and the entry where a name disagrees
+// with its key or an entry is not an object; an empty vector for anything else that is neither form
+// (the caller says what it wants).
+std::vector<LightEntry> lightEntries(const nlohmann::json& lights, const std::string& where, const std::string& path);
 
 // smoothstep as RenderMan defines it (0 below e0, 1 above e1, Hermite between); e0 == e1 is a step.
 float smoothstepRi(float e0, float e1, float x);

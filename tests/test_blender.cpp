@@ -716,6 +716,14 @@ TEST(BlenderLights, BadLightFormsAreRefusedByNodeAndParameter) {
        "node 'relit': parameter 'lights'[0]: expected a light (an object), got \"key\""},
       {"cycles_relight", [](json& g) { g["nodes"]["relit"]["lights"] = 3; },
        "node 'relit': parameter 'lights': expected lights as an array"},
+      // Blender's own keys, as camera.json has them: a bad one is named where it was written.
+      {"cycles_lightmix",
+       [](json& g) {
+         json fill = cyclesSetJson()["lights_passes"]["fill"];
+         fill["energy"] = -5;
+         g["nodes"]["mix"]["lights_before"]["fill"] = fill;
+       },
+       "node 'mix': parameter 'lights_before'.fill.energy: expected"},
   };
   for (const Case& c : cases) {
     const std::string dir = scratchDir() + "/" + std::to_string(&c - cases);

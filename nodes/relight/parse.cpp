@@ -17,7 +17,7 @@ std::vector<RelightLight> parseLights(const nlohmann::json& lights, const std::s
     throw Error(where + ": " + path + ": expected lights as an array [{\"name\": ..., light}] or an object "
                 "{\"name\": light} (a scene's light, {\"blender\": {...}} or Blender's own keys), got " +
                 describeJson(lights));
-  const std::vector<LightEntry> entries = lightEntries(lights, where, path, kShadowKeys);
+  const std::vector<LightEntry> entries = lightEntries(lights, where, path);
   std::vector<RelightLight> out;
   for (size_t i = 0; i < entries.size(); ++i) {
     const std::string& at = entries[i].path;
