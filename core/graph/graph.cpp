@@ -338,10 +338,10 @@ void resolvePointers(nlohmann::json& value, const fs::path& dir, const FailParam
   std::error_code ec;
   const fs::path folder = fs::canonical(dir, ec);
   const fs::path target = fs::canonical(dir / name, ec);
-  if (ec) fail(key, what + "no file " + (dir / name).string());
+  if (ec) fail(key, what + "no file " + clipPath((dir / name).string()));
   const fs::path inside = target.lexically_relative(folder);
   if (inside.empty() || *inside.begin() == "..")
-    fail(key, what + target.string() + " lies outside the graph's folder " + folder.string() +
+    fail(key, what + clipPath(target.string()) + " lies outside the graph's folder " + clipPath(folder.string()) +
                   " (links and '..' resolved); a pointer reads files beside the graph or below it");
   nlohmann::json document;
   try {
@@ -352,7 +352,7 @@ void resolvePointers(nlohmann::json& value, const fs::path& dir, const FailParam
   try {
     value = document.at(nlohmann::json::json_pointer(pointer));
   } catch (const nlohmann::json::exception& e) {
-    fail(key, what + "the pointer leads nowhere in " + target.string() + " (" + e.what() +
+    fail(key, what + "the pointer leads nowhere in " + clipPath(target.string()) + " (" + clipInput(e.what()) +
                   "); a JSON Pointer is /key/key/index, as \"/lights_relit_move\"");
   }
 }
