@@ -56,7 +56,7 @@ class ConnectionGuard {
   // no deadline. On loopback no two open connections to one port share a peer port.
   void trust(int peerPort) {
     std::lock_guard<std::mutex> lock(mutex_);
-    trustedPorts_.insert(peerPort);
+    trustedPorts_[peerPort] = Clock::now();
     for (auto& [fd, c] : open_)
       if (c.peerPort == peerPort) c.trusted = true;
   }
@@ -80,6 +80,7 @@ class ConnectionGuard {
     return portOf(peer);
   }
   void scan() {
+    // Before the listing: a connection trusted after it may not be in it yet, and keeps its trust.
     const Clock::time_point now = Clock::now();
     std::map<int, int> live;  // fd -> peer port
     std::error_code ec;
@@ -98,12 +99,16 @@ class ConnectionGuard {
     for (const auto& [fd, peer] : live) {
       ports.insert(peer);
       Connection& c = open_.try_emplace(fd, Connection{peer, now, trustedPorts_.count(peer) > 0}).first->second;
+      if (trustedPorts_.count(peer)) c.trusted = true;
       if (c.trusted || now - c.seen < deadline_) continue;
       // The same connection still (its peer port read again just now), past its deadline.
       ::shutdown(fd, SHUT_RDWR);
       c.trusted = true;  // shut once
     }
-    for (auto p = trustedPorts_.begin(); p != trustedPorts_.end();) p = ports.count(*p) ? std::next(p) : trustedPorts_.erase(p);
+    // A trusted port whose connection this listing no longer shows has closed, unless it was
+    // trusted after the listing began (its connection was accepted since).
+    for (auto p = trustedPorts_.begin(); p != trustedPorts_.end();)
+      p = ports.count(p->first) || p->second >= now ? std::next(p) : trustedPorts_.erase(p);
   }
   void watch() {
     std::unique_lock<std::mutex> lock(mutex_);
@@ -119,7 +124,7 @@ class ConnectionGuard {
   std::mutex mutex_;
   std::condition_variable wake_;
   std::map<int, Connection> open_;  // by file descriptor
-  std::set<int> trustedPorts_;
+  std::map<int, Clock::time_point> trustedPorts_;  // peer port -> when a request with the token came
   bool stop_ = false;
   std::thread watchdog_;
 };
@@ -188,6 +193,10 @@ DisplayOptions displayOptions(const httplib::Request& req) {
   o.exposure = float(number(req, "exposure", 0));
   o.gamma = float(number(req, "gamma", 1));
   if (!(o.gamma > 0)) throw Error("query 'gamma': expected a positive number");
+  if (req.has_param("low")) o.low = number(req, "low", 0);
+  if (req.has_param("high")) o.high = number(req, "high", 1);
+  if (o.low && o.high && !(*o.high > *o.low))
+    throw Error("query 'high': expected a number above low (" + std::to_string(*o.low) + ")");
   o.displayView = {param(req, "display"), param(req, "view"), param(req, "look")};
   return o;
 }
