@@ -26,6 +26,8 @@
 #include <sys/socket.h>
 #include <unistd.h>
 #include <algorithm>
+#include <array>
+#include <set>
 #include <chrono>
 
 namespace fs = std::filesystem;
@@ -645,4 +647,36 @@ TEST(ViewGraph, NamesFromFilesStayInsideTheirDotStrings) {
   // The session's drawing is the same text.
   prism::view::Session s(graph, prism::nodes::builtinOps(), {}, dir);
   EXPECT_EQ(s.dot(), shown.output);
+}
+
+// Issue 29, item 7: false colour spanned the whole finite range, so Cycles' depth (6 to 1e10 where
+// the sky is) showed flat. The ramp spans the 1st to 99th percentile unless a range is given.
+TEST(ViewDisplay, FalseColourSpansThePercentilesOrTheRangeGiven) {
+  const int n = 1000;
+  std::vector<float> depth(n);
+  for (int i = 0; i < n; ++i) depth[size_t(i)] = 6.0f + 14.0f * float(i) / float(n - 1);
+  for (int i = 0; i < n; i += 50) depth[size_t(i)] = 1e10f;  // 2% sky
+  prism::Image image(n, 1);
+  image.addChannel("depth.Z", depth);
+  prism::view::DisplayOptions o;
+  o.layer = "depth";
+  const auto automatic = prism::view::renderPicture(image, o);
+  EXPECT_EQ(automatic.mode, "false");
+  // The 1st and 99th percentiles of the depths 6..20, the sky's 1e10 (2% of the pixels) left out.
+  EXPECT_NEAR(automatic.low, 6.0 + 14.0 * 0.01, 0.05);
+  EXPECT_NEAR(automatic.high, 6.0 + 14.0 * 0.99, 0.05);
+  // Pixels across the depths get distinct colours, as they did not with the sky in the range.
+  std::set<std::array<uint8_t, 3>> colours;
+  for (int i = 1; i < n; i += 50) colours.insert({automatic.rgba[size_t(i) * 4], automatic.rgba[size_t(i) * 4 + 1],
+                                                  automatic.rgba[size_t(i) * 4 + 2]});
+  EXPECT_GE(colours.size(), 15u);
+  o.low = 10;
+  o.high = 12;
+  const auto given = prism::view::renderPicture(image, o);
+  EXPECT_EQ(given.low, 10);
+  EXPECT_EQ(given.high, 12);
+  // Below the range: the ramp's first colour; above: its last.
+  EXPECT_EQ(given.rgba[1 * 4 + 2], given.rgba[2 * 4 + 2]);
+  const auto& top = given.rgba;
+  EXPECT_EQ(top[size_t(n - 2) * 4], top[size_t(n - 3) * 4]);
 }

@@ -45,6 +45,36 @@ std::pair<double, double> finiteRange(const std::vector<float>& v) {
   return {lo, hi};
 }
 
+// Values this far out are a renderer's "nothing here" (Cycles' Depth of the background is 1e10;
+// see ../shared/DESIGN.md), not a distance to scale by: the automatic range leaves them out and
+// they show at the ramp's end. A sky covers far more than the 1% a percentile would drop.
+constexpr double kFarMarker = 1e9;
+
+// The range a ramp spans: what the options say, else the 1st to the 99th percentile of the finite
+// values short of kFarMarker (of at most 65536 of them, evenly strided: a percentile needs no
+// more), else, where those are equal (a constant, a plane of two values), the whole finite range.
+std::pair<double, double> rampRange(const std::vector<float>& v, const DisplayOptions& o) {
+  std::pair<double, double> r = finiteRange(v);
+  if (!o.low || !o.high) {
+    const size_t stride = std::max<size_t>(1, v.size() / 65536);
+    std::vector<float> sample;
+    for (size_t i = 0; i < v.size(); i += stride)
+      if (std::isfinite(v[i]) && std::fabs(v[i]) < kFarMarker) sample.push_back(v[i]);
+    if (!sample.empty()) {
+      auto at = [&](double q) {
+        auto k = sample.begin() + std::ptrdiff_t(q * double(sample.size() - 1));
+        std::nth_element(sample.begin(), k, sample.end());
+        return double(*k);
+      };
+      const double lo = at(0.01), hi = at(0.99);
+      if (hi > lo) r = {lo, hi};
+    }
+  }
+  if (o.low) r.first = *o.low;
+  if (o.high) r.second = *o.high;
+  return r;
+}
+
 void ramped(const std::vector<float>& v, double lo, double hi, Picture& p) {
   const double span = hi > lo ? hi - lo : 1;
   for (size_t i = 0; i < v.size(); ++i) {
@@ -236,7 +266,7 @@ Picture picture(const Image& image, const DisplayOptions& o, bool exact) {
   if (!o.channel.empty()) {
     const auto& v = plane(l, o.channel, name);
     if (o.falseColour) {
-      std::tie(p.low, p.high) = finiteRange(v);
+      std::tie(p.low, p.high) = rampRange(v, o);
       ramped(v, p.low, p.high, p);
       p.mode = "false";
     } else {
@@ -255,7 +285,7 @@ Picture picture(const Image& image, const DisplayOptions& o, bool exact) {
     const bool normal = name == "N" || name.find("normal") != std::string::npos;
     const std::vector<float>* axes[3] = {&plane(l, "X", name), &plane(l, "Y", name), &plane(l, "Z", name)};
     for (int c = 0; c < 3; ++c) {
-      auto [lo, hi] = normal ? std::pair<double, double>(-1, 1) : finiteRange(*axes[c]);
+      auto [lo, hi] = normal ? std::pair<double, double>(-1, 1) : rampRange(*axes[c], o);
       const double span = hi > lo ? hi - lo : 1;
       if (c == 0) p.low = lo, p.high = hi;
       for (size_t i = 0; i < axes[c]->size(); ++i) {
@@ -269,7 +299,7 @@ Picture picture(const Image& image, const DisplayOptions& o, bool exact) {
   }
   // Any other layer (depth's Z, zdepth's Y, a material id): its first channel in false colour.
   const auto& v = *l.channels().front().data;
-  std::tie(p.low, p.high) = finiteRange(v);
+  std::tie(p.low, p.high) = rampRange(v, o);
   ramped(v, p.low, p.high, p);
   p.mode = "false";
   return p;

@@ -6,6 +6,7 @@
 #include "core/image.h"
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,10 @@ struct DisplayOptions {
   float exposure = 0;        // stops, before the display transform
   float gamma = 1;           // after it: v^(1/gamma)
   DisplayView displayView;
+  // The values a false-colour ramp's ends (and a position's axes) stand for; unset: the 1st and
+  // 99th percentiles of the finite values, so that a few far values (Cycles' depth of the sky,
+  // 1e10) do not flatten the rest.
+  std::optional<double> low, high;
 };
 
 struct Picture {

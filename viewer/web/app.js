@@ -228,11 +228,14 @@ function layerOfB() {
 }
 
 function displayQuery(nodeName, layer = $('layer').value) {
-  return {
+  const q = {
     node: nodeName, layer, channel: $('channel').value, false: $('false').checked ? '1' : '0',
     exposure: $('exposure').value, gamma: $('gamma').value, display: $('display').value, view: $('view').value,
     look: $('look').value,
   };
+  // A ramp's range where both ends are given; the server takes the percentiles otherwise.
+  if ($('rampLow').value !== '' && $('rampHigh').value !== '') Object.assign(q, {low: $('rampLow').value, high: $('rampHigh').value});
+  return q;
 }
 
 // The transport (docs/view.md has the measurements): raw 8-bit RGBA rows by default. The server
@@ -801,12 +804,12 @@ function viewerKey(e) {
 
 // ---- the view in the URL: a reload or a shared link shows the same ----------------------------
 
-const viewKeys = ['a', 'b', 'layer', 'layerB', 'channel', 'false', 'exposure', 'gamma', 'compare', 'metric', 'zoom', 'x', 'y', 'flip'];
+const viewKeys = ['a', 'b', 'layer', 'layerB', 'channel', 'false', 'low', 'high', 'exposure', 'gamma', 'compare', 'metric', 'zoom', 'x', 'y', 'flip'];
 
 function saveView() {
   const q = new URLSearchParams(location.search);
   const v = {a: state.a || '', b: state.b || '', layer: $('layer').value, layerB: $('layerB').value, channel: $('channel').value,
-             false: $('false').checked ? '1' : '', exposure: $('exposure').value, gamma: $('gamma').value,
+             false: $('false').checked ? '1' : '', low: $('rampLow').value, high: $('rampHigh').value, exposure: $('exposure').value, gamma: $('gamma').value,
              compare: $('compare').value, metric: $('metric').value, flip: state.flipped ? '1' : ''};
   if (state.fitted) Object.assign(v, {zoom: state.zoom.toPrecision(6), x: state.panX.toFixed(1), y: state.panY.toFixed(1)});
   for (const k of viewKeys) {
@@ -823,6 +826,7 @@ async function restoreView() {
     if (q.has(key)) { $(id).value = q.get(key); $(id + 'Value').textContent = $(id).value; }
   for (const key of ['compare', 'metric']) if (q.has(key)) $(key).value = q.get(key);
   $('false').checked = q.get('false') === '1';
+  if (q.has('low') && q.has('high')) { $('rampLow').value = q.get('low'); $('rampHigh').value = q.get('high'); }
   state.flipped = q.get('flip') === '1';
   if (q.has('zoom')) {
     state.zoom = Number(q.get('zoom')) || 1;
@@ -855,6 +859,8 @@ function bind() {
   $('nodeB').addEventListener('change', () => setB($('nodeB').value));
   $('layer').addEventListener('change', () => { fillChannels(); refresh(); });
   $('layerB').addEventListener('change', refresh);
+  for (const id of ['rampLow', 'rampHigh']) $(id).addEventListener('change', refresh);
+  $('rampAuto').addEventListener('click', () => { $('rampLow').value = ''; $('rampHigh').value = ''; refresh(); });
   for (const id of ['channel', 'false', 'display', 'view', 'look', 'compare', 'metric']) $(id).addEventListener('change', refresh);
   for (const id of ['exposure', 'gamma']) {
     $(id).addEventListener('input', () => { $(id + 'Value').textContent = $(id).value; });
