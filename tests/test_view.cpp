@@ -540,7 +540,7 @@ TEST(ViewServer, ARequestWithTheTokenIsNotCutWhileItComputes) {
                                                {"nodes",
                                                 {{"r", {{"op", "render"},
                                                         {"scene", prism::test::sourcePath("graphs/scenes/lecture.json")},
-                                                        {"width", 200}, {"height", 150}, {"spp", 128}}}}}}
+                                                        {"width", 320}, {"height", 240}, {"spp", 128}}}}}}
                                     .dump());
   prism::view::Session s(dir + "/slow.json", prism::nodes::builtinOps(), {}, dir);
   RunningServer r(s, std::chrono::milliseconds(300));
@@ -551,9 +551,10 @@ TEST(ViewServer, ARequestWithTheTokenIsNotCutWhileItComputes) {
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_TRUE(res) << "the connection was cut after " << seconds << " s";
   EXPECT_EQ(res->status, 200);
-  EXPECT_EQ(res->body.size(), 200u * 150u * 4u);
-  // The render must outlast the deadline for the test to mean anything (measured 1.5-3 s).
-  EXPECT_GT(seconds, 0.6);
+  EXPECT_EQ(res->body.size(), 320u * 240u * 4u);
+  // The render must outlast the latest an untrusted connection is cut, the deadline plus two of
+  // the guard's 0.25 s scans, for the test to mean anything (measured 1.3-2.6 s).
+  EXPECT_GT(seconds, 0.8);
 }
 
 // Issue 32, case 5: a body nested a million deep crashed the server; it is refused with the graph
