@@ -28,6 +28,7 @@ add_library(prism_nodes STATIC
   light_mix.cpp
   median.cpp
   mix.cpp
+  motion/vectorblur.cpp
   multiply.cpp
   over.cpp
   pixel_op.cpp
@@ -42,6 +43,7 @@ add_library(prism_nodes STATIC
   shuffle.cpp
   subtract.cpp
   transform.cpp
+  vectorblur.cpp
   write.cpp
   zdefocus.cpp
 )

@@ -44,5 +44,6 @@ graph::OpSpec expressionOp();
 graph::OpSpec cropOp();
 graph::OpSpec reformatOp();
 graph::OpSpec transformOp();
+graph::OpSpec vectorblurOp();
 
 }  // namespace prism::nodes

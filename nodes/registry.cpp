@@ -8,7 +8,7 @@ const graph::OpRegistry& builtinOps() {
     for (auto make : {readOp, writeOp, renderOp, constantOp, shuffleOp, addOp, subtractOp, multiplyOp, divideOp,
                       mixOp, overOp, gradeOp, clampOp, colorspaceOp, relightOp, fresnelMixOp, lightMixOp, cryptomatteOp, zdefocusOp,
                       blurOp, medianOp, fixnanOp, premultiplyOp, unpremultiplyOp, expressionOp, cropOp, reformatOp,
-                      transformOp})
+                      transformOp, vectorblurOp})
       r.add(make());
     return r;
   }();
