@@ -170,11 +170,17 @@ Light parseBlenderLight(JsonReader r, const std::string& name) {
   if (type == "SUN") {
     l.type = LightType::Distant;
     l.intensity = float(energy / kPi);
+    // Blender's `angle` is the sun's angular diameter: its soft shadows come from a cone of half
+    // that (Cycles' distant light); shading keeps the centre's direction, as for prism's own.
+    const double angle = r.number("angle_deg", 0.0, 0.0, 180.0, "an angular diameter in [0, 180] degrees");
+    l.angularRadius = float(0.5 * angle * kPi / 180.0);
+    if (l.angularRadius > 0) l.shadowSamples = 16;
   } else {
     l.type = type == "SPOT" ? LightType::Spot : LightType::Point;
     l.intensity = float(energy / (4.0 * kPi * kPi));
     l.falloff = Falloff::InverseSquare;
     l.radius = float(r.nonNegative("shadow_soft_size", 0.0));
+    if (r.has("angle_deg")) r.raw("angle_deg");  // a sun's key on a light that is not one: read, unused
     // Cycles 3.4 shades a point or spot light with a radius as a disc facing the shaded point.
     l.shape = LightShape::Disc;
     if (l.radius > 0) l.shadowSamples = 16;

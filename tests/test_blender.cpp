@@ -142,6 +142,22 @@ TEST(BlenderLights, ConvertWithCyclesCalibration) {
   }
 }
 
+// A sun's angle (Blender's angular diameter), as camera.json records it for the family's suns, is a
+// distant light's cone of half that for soft shadows; light_mix refused the key before.
+TEST(BlenderLights, ASunsAngleIsItsShadowsCone) {
+  json sun = cyclesSetJson()["lights_passes"]["sky"];
+  sun["angle_deg"] = 3.0;
+  const Light soft = blenderLight(sun, "sky");
+  EXPECT_NEAR(soft.angularRadius, 1.5 * kPi / 180, 1e-7);
+  EXPECT_EQ(soft.shadowSamples, 16);
+  EXPECT_NEAR(soft.intensity, blenderLight(cyclesSetJson()["lights_passes"]["sky"], "sky").intensity, 0);
+  sun["angle_deg"] = 0.0;
+  EXPECT_EQ(blenderLight(sun, "sky").angularRadius, 0.0f);
+  EXPECT_EQ(blenderLight(sun, "sky").shadowSamples, 1);
+  sun["angle_deg"] = -1.0;
+  EXPECT_NE(errorOf([&] { blenderLight(sun, "sky"); }).find("angle_deg"), std::string::npos);
+}
+
 // Cycles' spot (kernel/light/common.h, spot_light_attenuation): cos of the angle to the axis, times
 // a smoothstep of (cos - cos(size/2)) / ((1 - cos(size/2)) blend). The converted spot, lit at the
 // same distance, must follow that curve across the cone, its blend and outside.
