@@ -24,6 +24,49 @@ struct Gain {
   glm::vec3 rgb{1.0f};
 };
 
+// A Blender AREA light as a remix needs it: its power and colour, which its group scales with,
+// and the geometry that must not have changed (a moved or reshaped area light is a relight). prism
+// does not shade area lights yet (issue 27), but a group's pixels are linear in the light's power
+// and colour whatever its shape, so a remix of one is exact.
+struct AreaLight {
+  double energy = 0;
+  glm::vec3 colour{1.0f};
+  std::vector<double> geometry;  // location, rotation, size, size_y, spread: compared, not used
+  std::string shape;
+};
+
+bool isBlenderArea(const nlohmann::json& light) {
+  const auto b = light.find("blender");
+  return b != light.end() && b->is_object() && b->value("type", std::string()) == "AREA";
+}
+
+AreaLight parseBlenderArea(JsonReader r) {
+  AreaLight a;
+  r.choice("type", {"AREA"});
+  const glm::vec3 location = r.point("location"), rotation = r.vec3("rotation_euler_deg", glm::vec3(0.0f));
+  a.geometry = {location.x, location.y, location.z, rotation.x, rotation.y, rotation.z};
+  a.shape = r.choice("shape", {"SQUARE", "RECTANGLE", "DISK", "ELLIPSE"}, "SQUARE");
+  const double size = r.number("size", 0.25, 0.0, 1e6, "a size in metres above 0");
+  if (!(size > 0)) r.fail("size", "expected a size in metres above 0, got 0 (a light of no area emits nothing)");
+  a.geometry.push_back(size);
+  // SQUARE and DISK are one size across; Blender keeps size_y for them too, unused.
+  const double sizeY = r.number("size_y", size, 0.0, 1e6, "a size in metres above 0");
+  if ((a.shape == "RECTANGLE" || a.shape == "ELLIPSE") && !(sizeY > 0))
+    r.fail("size_y", "expected a size in metres above 0 for a " + a.shape + ", got 0");
+  a.geometry.push_back(a.shape == "RECTANGLE" || a.shape == "ELLIPSE" ? sizeY : size);
+  // Blender keeps the spread in radians as a float: 180 degrees comes back as 180.000005.
+  const double spread = r.number("spread_deg", 180.0, 0.0, 180.001, "a spread in (0, 180] degrees");
+  if (!(spread > 0)) r.fail("spread_deg", "expected a spread in (0, 180] degrees, got 0");
+  a.geometry.push_back(std::min(spread, 180.0));
+  a.colour = r.colour("color", glm::vec3(1.0f));
+  a.energy = r.nonNegative("energy");
+  // What Blender records beside them, read and unused here.
+  for (const char* key : {"direction", "light_to_world", "shadow_soft_size"})
+    if (r.has(key)) r.raw(key);
+  r.finish();
+  return a;
+}
+
 class LightMix : public PixelOp {
  public:
   void configure(graph::NodeContext& ctx) override {
@@ -87,6 +130,10 @@ class LightMix : public PixelOp {
     for (auto it = before.begin(); it != before.end(); ++it) {
       const std::string& name = it.key();
       if (!after.contains(name)) ctx.fail("lights_after", "light '" + name + "' of lights_before is missing");
+      if (isBlenderArea(before.at(name)) || isBlenderArea(after.at(name))) {
+        gainsFromAreaLights(ctx, before, after, name);
+        continue;
+      }
       const Light was = parse(before, "lights_before", name), now = parse(after, "lights_after", name);
       const auto moved = [](const glm::vec3& a, const glm::vec3& b) {
         return glm::length(a - b) > 1e-5f * std::max(1.0f, glm::length(a));
@@ -118,6 +165,33 @@ class LightMix : public PixelOp {
       }
       gains_[name].rgb = gain;
     }
+  }
+
+  void gainsFromAreaLights(graph::NodeContext& ctx, const nlohmann::json& before, const nlohmann::json& after,
+                           const std::string& name) {
+    const auto parse = [&](const nlohmann::json& set, const char* param) {
+      if (!isBlenderArea(set.at(name)))
+        ctx.fail("lights_after", "light '" + name + "' changed its type: light_mix only rescales a light's power and color");
+      JsonReader r(set.at(name).at("blender"), ctx.where(), std::string("parameter '") + param + "'." + name + ".blender");
+      return parseBlenderArea(r);
+    };
+    const AreaLight was = parse(before, "lights_before"), now = parse(after, "lights_after");
+    bool same = was.shape == now.shape;
+    for (size_t i = 0; i < was.geometry.size(); ++i)
+      same = same && std::fabs(was.geometry[i] - now.geometry[i]) <= 1e-5 * std::max(1.0, std::fabs(was.geometry[i]));
+    if (!same)
+      ctx.fail("lights_after", "light '" + name + "' moved or changed its shape, size or spread: light_mix only "
+                               "rescales a light's power and color; moving or reshaping it is a relight");
+    glm::vec3 gain;
+    for (int c = 0; c < 3; ++c) {
+      const double a = was.energy * was.colour[c], b = now.energy * now.colour[c];
+      if (a > 0) gain[c] = float(b / a);
+      else if (b > 0)
+        ctx.fail("lights_after", "light '" + name + "' was rendered black in a channel it now lights: its group " +
+                                     "holds nothing to scale there");
+      else gain[c] = 0;
+    }
+    gains_[name].rgb = gain;
   }
 
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override {

@@ -5,6 +5,8 @@
 #include "tests/support.h"
 
 #include <gtest/gtest.h>
+
+#include <tuple>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -327,6 +329,82 @@ TEST(BlenderLights, CyclesLightMixRecipeMatchesCyclesRelitRender) {
     // A group whose light changed is remixed; one whose light did not is left as it was.
     if (nothing > 1e-6) EXPECT_LT(error, 0.01 * nothing) << layer << ": doing nothing " << nothing;
     else EXPECT_LE(error, nothing) << layer;
+  }
+}
+
+namespace {
+
+// The set's fill light as Blender's area light of `shape` at the fill's place.
+json areaFill(const std::string& shape, double size, double energy) {
+  json a = cyclesSetJson()["lights_passes"]["fill"];
+  a["type"] = "AREA";
+  a["shape"] = shape;
+  a["size"] = size;
+  a["size_y"] = 0.5 * size;
+  a["spread_deg"] = 180.000005;  // as Blender's float radians come back
+  a["energy"] = energy;
+  return a;
+}
+
+}  // namespace
+
+// Issue 27, item 3 (its light_mix part): an area light's group scales with its power and colour
+// like any other, whatever its shape, so a remix of one is exact without shading it: the fill
+// group as a 1 m x 0.5 m rectangle, its power halved and its colour warmed, is the set's
+// Combined with (gain - 1) Combined_fill added, to float rounding.
+TEST(BlenderLights, LightMixScalesAnAreaLightsGroupByItsPowerAndColour) {
+  const std::string dir = scratchDir();
+  json graph = json::parse(std::ifstream(sourcePath("graphs/cycles_lightmix.json")));
+  graph["nodes"]["passes"]["file"] = sourcePath("tests/data/cycles-set/passes.exr");
+  json before = graph["nodes"]["mix"]["lights_before"], after = graph["nodes"]["mix"]["lights_before"];
+  before["fill"] = {{"blender", areaFill("RECTANGLE", 1.0, 500)}};
+  json warm = areaFill("RECTANGLE", 1.0, 250);
+  warm["color"] = {1.0, 0.8, 0.5};
+  after["fill"] = {{"blender", warm}};
+  graph["nodes"]["mix"]["lights_before"] = before;
+  graph["nodes"]["mix"]["lights_after"] = after;
+  graph["nodes"].erase("preview");
+  writeText(dir + "/graph.json", graph.dump());
+  const auto r = runPrism("run " + dir + "/graph.json --out-dir " + dir + "/out -q");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const Image mix = readExr(dir + "/out/cycles_lightmix.exr"), passes = cyclesSet("passes.exr");
+  const double gain[3] = {0.5, 0.4, 0.25};
+  double worst = 0;
+  for (int c = 0; c < 3; ++c) {
+    const std::string ch = std::string(1, "RGB"[c]);
+    const auto& out = *mix.channel("ViewLayer.Combined." + ch).data;
+    const auto& combined = *passes.channel("ViewLayer.Combined." + ch).data;
+    const auto& fill = *passes.channel("ViewLayer.Combined_fill." + ch).data;
+    for (size_t i = 0; i < out.size(); ++i)
+      worst = std::max(worst, std::fabs(out[i] - (combined[i] + (gain[c] - 1) * fill[i])) / (1 + std::fabs(combined[i])));
+  }
+  EXPECT_LT(worst, 1e-6);
+}
+
+// What an area light may not be, by node and parameter, nothing written: no size, a shape Blender
+// does not have, and moved between before and after.
+TEST(BlenderLights, BadAreaLightsAreRefusedByNodeAndParameter) {
+  const std::string dir = scratchDir();
+  json graph = json::parse(std::ifstream(sourcePath("graphs/cycles_lightmix.json")));
+  graph["nodes"]["passes"]["file"] = sourcePath("tests/data/cycles-set/passes.exr");
+  json moved = areaFill("SQUARE", 1.0, 500);
+  moved["location"][0] = moved["location"][0].get<double>() + 1;
+  const std::vector<std::tuple<json, json, std::string>> cases = {
+      {areaFill("SQUARE", 0.0, 500), areaFill("SQUARE", 0.0, 500),
+       "parameter 'lights_before'.fill.blender.size: expected a size in metres above 0, got 0"},
+      {areaFill("TRIANGLE", 1.0, 500), areaFill("TRIANGLE", 1.0, 500),
+       "parameter 'lights_before'.fill.blender.shape: expected one of SQUARE, RECTANGLE, DISK, ELLIPSE"},
+      {areaFill("SQUARE", 1.0, 500), moved, "parameter 'lights_after': light 'fill' moved or changed its shape"},
+  };
+  for (const auto& [before, after, message] : cases) {
+    json g = graph;
+    g["nodes"]["mix"]["lights_before"]["fill"] = {{"blender", before}};
+    g["nodes"]["mix"]["lights_after"]["fill"] = {{"blender", after}};
+    writeText(dir + "/graph.json", g.dump());
+    const auto r = runPrism("run " + dir + "/graph.json --out-dir " + dir + "/out");
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_NE(r.output.find("node 'mix': " + message), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir + "/out"));
   }
 }
 

@@ -112,7 +112,8 @@ def score_lightmix(seed_dir, cam):
     nothing = rmse(rgb(passes, "ViewLayer.Combined"), truth)
     image, seconds = timed(lightmix_graph(seed_dir, cam), "mix", seed_dir)
     mixed = rgb(image, "ViewLayer.Combined")
-    return {"score": rmse(mixed, truth) / nothing, "max_abs": float(np.max(np.abs(mixed - truth))), "seconds": seconds}
+    return {"score": rmse(mixed, truth) / nothing, "rmse": rmse(mixed, truth), "max_abs": float(np.max(np.abs(mixed - truth))),
+            "seconds": seconds}
 
 
 def score_dof(seed_dir, cam):
