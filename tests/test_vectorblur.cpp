@@ -373,3 +373,23 @@ TEST(VectorblurErrors, BadInputIsRefusedNamingNodeAndParameter) {
                 "expected a length >= 0 in pixels, got -1");
   expectRefused(blurGraph(good, "motion", {{"shutter", {-2, 0}}}), "shutter", "within [-1, 1] frames");
 }
+
+// A path longer than max_length is shortened to it, whole: a box moving 40 px a frame through a
+// one-frame shutter (20 px each way) with max_length 8 blurs as one moving 16 px a frame.
+TEST(Vectorblur, MotionLongerThanMaxLengthIsShortenedToIt) {
+  Scene sc(128, 4);
+  for (int y = 0; y < sc.h; ++y)
+    for (int x = 40; x < 80; ++x) {
+      sc.value[sc.at(x, y)] = 1.0f;
+      sc.depth[sc.at(x, y)] = 5.0f;
+      sc.moves(sc.at(x, y), 40.0f, 0.0f);
+    }
+  VectorBlurSettings s = settings(-0.5f, 0.5f);
+  s.maxLength = 8.0f;
+  nodes::motion::VectorBlurStats stats;
+  const Image out = vectorBlur(sc.image(), sc.motion, sc.depth, s, &stats);
+  EXPECT_EQ(stats.clampedPixels, size_t(40 * sc.h));
+  double worst = 0;
+  for (int x = 0; x < sc.w; ++x) worst = std::max(worst, std::fabs(at(out, "Y", x, 2) - overlap(x - 8.0, x + 8.0, 39.5, 79.5)));
+  EXPECT_LE(worst, 1e-6);  // measured 0
+}

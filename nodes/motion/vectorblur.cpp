@@ -245,8 +245,8 @@ Image vectorBlur(const Image& image, const MotionPlanes& motion, const std::vect
         }
         if (pick == size_t(-1)) pick = loose;
         if (pick == size_t(-1)) {
-          pick = farthest;
           ++localUncovered;
+          pick = farthest;
         }
         for (size_t ch = 0; ch < C; ++ch) acc[ch] += src[ch][pick];
       }

@@ -1,0 +1,181 @@
+// vectorblur on make_motion.py's Cycles shots against Cycles' motion blur (docs/motion-blur.md).
+//
+//   bench_motion_blur SHOT_DIR... [--repeat N]
+//
+// Each SHOT_DIR holds make_motion.py's passes.exr, motion_blur.exr and motion_blur_clean.exr, and
+// optionally bench/motion_blur.py's blender_vectorblur_*.exr and blender_vectorblur_times.json
+// (Blender's Vector Blur node over a grid of its settings). Prints, per shot, the RGB RMSE against motion_blur_clean.exr over
+// the frame and in the moving-edge band, each as a fraction of the unblurred image's, and the
+// median time of vectorblur over N runs (default 5).
+//
+// The moving-edge band: every pair of 4-neighbours on different objects (IndexOB) whose vectors
+// differ by more than half a pixel is an edge where one thing passes another; the band is every
+// pixel within that pair's longest half-shutter motion + 2 px of it.
+#include "core/image_io.h"
+#include "nodes/motion/vectorblur.h"
+
+#include <nlohmann/json.hpp>
+#include <tbb/global_control.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+using namespace prism;
+using namespace prism::nodes::motion;
+
+namespace {
+
+const std::vector<float>& plane(const Image& im, const std::string& name) { return *im.channel(name).data; }
+
+std::vector<uint8_t> movingEdgeBand(const Image& passes, float shutter) {
+  const int w = passes.width(), h = passes.height();
+  const auto& id = plane(passes, "ViewLayer.IndexOB.X");
+  const auto& X = plane(passes, "ViewLayer.Vector.X");
+  const auto& Y = plane(passes, "ViewLayer.Vector.Y");
+  std::vector<uint8_t> band(size_t(w) * h, 0);
+  auto mark = [&](int cx, int cy, float r) {
+    const int R = int(std::ceil(r));
+    for (int y = std::max(0, cy - R); y <= std::min(h - 1, cy + R); ++y)
+      for (int x = std::max(0, cx - R); x <= std::min(w - 1, cx + R); ++x)
+        if (float((x - cx) * (x - cx) + (y - cy) * (y - cy)) <= r * r) band[size_t(y) * w + x] = 1;
+  };
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const size_t p = size_t(y) * w + x;
+      for (const auto& [dx, dy] : {std::pair{1, 0}, std::pair{0, 1}}) {
+        if (x + dx >= w || y + dy >= h) continue;
+        const size_t q = size_t(y + dy) * w + x + dx;
+        if (id[p] == id[q]) continue;
+        const float rel = std::hypot(X[p] - X[q], Y[p] - Y[q]);
+        if (rel <= 0.5f) continue;
+        const float reach = 0.5f * shutter * std::max(std::hypot(X[p], Y[p]), std::hypot(X[q], Y[q])) + 2.0f;
+        mark(x, y, reach);
+      }
+    }
+  return band;
+}
+
+struct Score {
+  double frame = 0, band = 0;
+};
+
+Score rmse(const Image& a, const std::string& la, const Image& truth, const std::vector<uint8_t>& band) {
+  double s = 0, sb = 0;
+  size_t n = 0, nb = 0;
+  for (const char* c : {"R", "G", "B"}) {
+    const auto& pa = plane(a, la + c);
+    const auto& pt = plane(truth, std::string("ViewLayer.Combined.") + c);
+    for (size_t i = 0; i < pa.size(); ++i) {
+      const double d = double(pa[i]) - pt[i];
+      s += d * d, ++n;
+      if (band[i]) sb += d * d, ++nb;
+    }
+  }
+  return {std::sqrt(s / double(n)), std::sqrt(sb / double(std::max<size_t>(nb, 1)))};
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<std::string> shots;
+  int repeat = 5;
+  for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--repeat") == 0 && i + 1 < argc)
+      repeat = std::max(1, std::atoi(argv[++i]));
+    else
+      shots.push_back(argv[i]);
+  }
+  if (shots.empty()) {
+    std::fprintf(stderr, "usage: bench_motion_blur SHOT_DIR... [--repeat N]\n");
+    return 2;
+  }
+  for (const auto& dir : shots) {
+    const Image passes = readImage(dir + "/passes.exr");
+    const Image truth = readImage(dir + "/motion_blur_clean.exr");
+    const Image combined = passes.layer("ViewLayer.Combined");
+    const size_t n = passes.pixelCount();
+    const auto& depth = plane(passes, "ViewLayer.Depth.Z");
+    const MotionPlanes mv =
+        fromCyclesVector(plane(passes, "ViewLayer.Vector.X").data(), plane(passes, "ViewLayer.Vector.Y").data(),
+                         plane(passes, "ViewLayer.Vector.Z").data(), plane(passes, "ViewLayer.Vector.W").data(), n);
+    const auto band = movingEdgeBand(passes, 0.5f);
+    size_t inBand = 0;
+    for (auto b : band) inBand += b;
+    const Score base = rmse(passes, "ViewLayer.Combined.", truth, band);
+    std::printf("%s: %dx%d, band %zu px (%.1f%%)\n", dir.c_str(), passes.width(), passes.height(), inBand,
+                100.0 * double(inBand) / double(n));
+    std::printf("  %-44s %8s %8s %8s %8s %10s\n", "method", "frame", "/unblur", "band", "/unblur", "time ms");
+    auto row = [&](const std::string& name, const Score& s, double ms) {
+      std::printf("  %-44s %8.5f %8.3f %8.5f %8.3f", name.c_str(), s.frame, s.frame / base.frame, s.band,
+                  s.band / base.band);
+      if (ms >= 0)
+        std::printf(" %10.1f\n", ms);
+      else
+        std::printf(" %10s\n", "-");
+    };
+    row("unblurred (passes' Combined)", base, -1);
+    auto file = [&](const std::string& name, const std::string& label) {
+      const std::string f = dir + "/" + name;
+      if (!std::filesystem::exists(f)) return;
+      const Image im = readImage(f);
+      row(label, rmse(im, im.hasLayer("ViewLayer.Combined") ? "ViewLayer.Combined." : "", truth, band), -1);
+    };
+    file("motion_blur.exr", "Cycles' motion blur at the passes' spp");
+    auto ours = [&](const std::string& label, VectorBlurSettings s) {
+      std::vector<double> times;
+      Image out;
+      for (int r = 0; r < repeat; ++r) {
+        const auto t0 = std::chrono::steady_clock::now();
+        out = vectorBlur(combined, mv, depth, s);
+        times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      }
+      std::sort(times.begin(), times.end());
+      row(label, rmse(out, "", truth, band), times[times.size() / 2]);
+    };
+    VectorBlurSettings s;  // the node's defaults: [-0.25, 0.25], 32 samples, 64 px, curved
+    ours("vectorblur (defaults: 32 samples, curved)", s);
+    for (int samples : {4, 8, 16, 64}) {
+      VectorBlurSettings t = s;
+      t.samples = samples;
+      ours("vectorblur, " + std::to_string(samples) + " samples", t);
+    }
+    VectorBlurSettings lin = s;
+    lin.path = MotionPath::Linear;
+    ours("vectorblur, path linear", lin);
+    VectorBlurSettings one = s;
+    one.threads = 1;
+    {
+      tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
+      ours("vectorblur (defaults), 1 thread", one);
+    }
+    // Blender's Vector Blur node, each setting motion_blur.py ran, its compositing time beside.
+    nlohmann::json times;
+    if (std::filesystem::exists(dir + "/blender_vectorblur_times.json"))
+      times = nlohmann::json::parse(std::ifstream(dir + "/blender_vectorblur_times.json"));
+    std::vector<std::string> names;
+    for (const auto& e : std::filesystem::directory_iterator(dir)) {
+      const std::string f = e.path().filename().string();
+      if (f.rfind("blender_vectorblur_", 0) == 0 && e.path().extension() == ".exr") names.push_back(f);
+    }
+    std::sort(names.begin(), names.end());
+    std::string best;
+    double bestFrame = HUGE_VAL;
+    for (const auto& f : names) {
+      const std::string key = f.substr(19, f.size() - 19 - 4);
+      const Image im = readImage(dir + "/" + f);
+      const Score sc = rmse(im, "", truth, band);
+      const double ms = times.contains(key) ? 1000.0 * times[key]["seconds"].get<double>() : -1;
+      row("Blender Vector Blur, " + key, sc, ms);
+      if (sc.frame < bestFrame) bestFrame = sc.frame, best = key;
+    }
+    if (!best.empty()) std::printf("  Blender's best: %s (%.3f of the unblurred)\n", best.c_str(), bestFrame / base.frame);
+  }
+  return 0;
+}
