@@ -393,3 +393,45 @@ TEST(Vectorblur, MotionLongerThanMaxLengthIsShortenedToIt) {
   for (int x = 0; x < sc.w; ++x) worst = std::max(worst, std::fabs(at(out, "Y", x, 2) - overlap(x - 8.0, x + 8.0, 39.5, 79.5)));
   EXPECT_LE(worst, 1e-6);  // measured 0
 }
+
+// prism's own motion pass, from a render: a sphere rising 0.6 a frame (its curve keys frames 1
+// and 2; a single run renders frame 1), blurred over [0, 0.5], smears up and not down.
+TEST(Vectorblur, PrismRenderedMotionPassSmearsTheWayThingsMove) {
+  const auto dir = scratchDir();
+  const nlohmann::json scene = {
+      {"prism_scene", 1},
+      {"camera", {{"from", {0, 0, 5}}, {"to", {0, 0, 0}}, {"fov", 40}, {"resolution", {48, 36}}}},
+      {"materials", {{"m", {{"model", "lambert"}}}}},
+      {"lights", nlohmann::json::array({{{"type", "point"}, {"name", "key"}, {"from", {2, 4, 6}}, {"intensity", 20}}})},
+      {"objects",
+       {{{"type", "sphere"},
+         {"material", "m"},
+         {"radius", 0.5},
+         {"center", {{"keys", {{1, {0, -0.3, 0}}, {2, {0, 0.3, 0}}}}, {"interp", "linear"}}}}}}};
+  writeText(dir + "/scene.json", scene.dump(2));
+  const auto r = runGraph(dir, {{"r", {{"op", "render"}, {"scene", dir + "/scene.json"}, {"spp", 4}}},
+                                {"vb",
+                                 {{"op", "vectorblur"},
+                                  {"image", "r.beauty"},
+                                  {"motion", "r.motion"},
+                                  {"depth", "r.depth"},
+                                  {"shutter", {0.0, 0.5}}}},
+                                {"w", {{"op", "write"}, {"input", "vb"}, {"file", "vb.exr"}}},
+                                {"s", {{"op", "write"}, {"input", "r"}, {"file", "sharp.exr"}}}});
+  ASSERT_EQ(r.status, 0) << r.output;
+  const Image sharp = readImage(dir + "/out/sharp.exr"), out = readImage(dir + "/out/vb.exr");
+  const auto& id = plane(sharp, "material.id");
+  int top = sharp.height(), bottom = -1;
+  for (int y = 0; y < sharp.height(); ++y)
+    for (int x = 0; x < sharp.width(); ++x)
+      if (id[size_t(y) * sharp.width() + x] >= 0) top = std::min(top, y), bottom = std::max(bottom, y);
+  ASSERT_LT(top, bottom);
+  // The motion pass says up: v > 0 on the sphere.
+  EXPECT_GT(at(sharp, "motion.v", 24, (top + bottom) / 2), 1.0f);
+  double above = 0;
+  for (int y = 0; y < top; ++y)
+    for (int x = 0; x < out.width(); ++x) above += at(out, "G", x, y) - at(sharp, "G", x, y);
+  EXPECT_GT(above, 0.5);
+  for (int y = bottom + 1; y < out.height(); ++y)
+    for (int x = 0; x < out.width(); ++x) EXPECT_EQ(at(out, "G", x, y), at(sharp, "G", x, y)) << x << ", " << y;
+}
