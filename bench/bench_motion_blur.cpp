@@ -1,12 +1,14 @@
 // vectorblur on make_motion.py's Cycles shots against Cycles' motion blur (docs/motion-blur.md).
 //
 //   bench_motion_blur SHOT_DIR... [--repeat N]
+//   bench_motion_blur --hd SHOT_DIR [--repeat N]
 //
 // Each SHOT_DIR holds make_motion.py's passes.exr, motion_blur.exr and motion_blur_clean.exr, and
 // optionally bench/motion_blur.py's blender_vectorblur_*.exr and blender_vectorblur_times.json
 // (Blender's Vector Blur node over a grid of its settings). Prints, per shot, the RGB RMSE against motion_blur_clean.exr over
 // the frame and in the moving-edge band, each as a fraction of the unblurred image's, and the
-// median time of vectorblur over N runs (default 5).
+// median time of vectorblur over N runs (default 5). With --hd, only times: the shot's passes
+// enlarged 6x by pixel replication (vectors 6x, max_length 6 x 64) and cut to 1920x1080.
 //
 // The moving-edge band: every pair of 4-neighbours on different objects (IndexOB) whose vectors
 // differ by more than half a pixel is an edge where one thing passes another; the band is every
@@ -24,6 +26,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -81,17 +84,64 @@ Score rmse(const Image& a, const std::string& la, const Image& truth, const std:
   return {std::sqrt(s / double(n)), std::sqrt(sb / double(std::max<size_t>(nb, 1)))};
 }
 
+double medianMs(int repeat, const std::function<void()>& f) {
+  std::vector<double> times;
+  for (int r = 0; r < repeat; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(times.begin(), times.end());
+  return times[times.size() / 2];
+}
+
+int timeHd(const std::vector<std::string>& shots, int repeat) {
+  if (shots.size() != 1) {
+    std::fprintf(stderr, "usage: bench_motion_blur --hd SHOT_DIR [--repeat N]\n");
+    return 2;
+  }
+  const Image passes = readImage(shots[0] + "/passes.exr");
+  constexpr int k = 6, W = 1920, H = 1080;
+  const int w = passes.width();
+  auto enlarge = [&](const std::string& name, float scale) {
+    const auto& src = plane(passes, name);
+    std::vector<float> out(size_t(W) * H);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) out[size_t(y) * W + x] = scale * src[size_t(y / k) * w + x / k];
+    return out;
+  };
+  Image image(W, H);
+  for (const char* c : {"R", "G", "B", "A"}) image.addChannel(c, enlarge(std::string("ViewLayer.Combined.") + c, 1));
+  const auto X = enlarge("ViewLayer.Vector.X", k), Y = enlarge("ViewLayer.Vector.Y", k);
+  const auto Z = enlarge("ViewLayer.Vector.Z", k), Wv = enlarge("ViewLayer.Vector.W", k);
+  const auto depth = enlarge("ViewLayer.Depth.Z", 1);
+  const MotionPlanes mv = fromCyclesVector(X.data(), Y.data(), Z.data(), Wv.data(), size_t(W) * H);
+  std::printf("%s enlarged 6x to 1920x1080, R G B A, max_length 384 px:\n", shots[0].c_str());
+  for (int samples : {8, 16, 32}) {
+    VectorBlurSettings s;
+    s.samples = samples;
+    s.maxLength = 6 * 64;
+    std::printf("  %2d samples: %8.0f ms (median of %d)\n", samples, medianMs(repeat, [&] { vectorBlur(image, mv, depth, s); }),
+                repeat);
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   std::vector<std::string> shots;
   int repeat = 5;
+  bool hd = false;
   for (int i = 1; i < argc; ++i) {
-    if (std::strcmp(argv[i], "--repeat") == 0 && i + 1 < argc)
+    if (std::strcmp(argv[i], "--hd") == 0)
+      hd = true;
+    else if (std::strcmp(argv[i], "--repeat") == 0 && i + 1 < argc)
       repeat = std::max(1, std::atoi(argv[++i]));
     else
       shots.push_back(argv[i]);
   }
+  if (hd) return timeHd(shots, repeat);
   if (shots.empty()) {
     std::fprintf(stderr, "usage: bench_motion_blur SHOT_DIR... [--repeat N]\n");
     return 2;
