@@ -365,13 +365,20 @@ TEST(VectorblurErrors, BadInputIsRefusedNamingNodeAndParameter) {
     EXPECT_FALSE(fs::exists(dir + "/out")) << "something was written: " << r.output;
   };
   expectRefused(blurGraph(file, "Vector"), "motion", "has 3 channels X Y Z: expected 2 (prism's motion.u v) or 4");
-  const auto good = writeMovingBox(dir + "/..", "motion", {{"u", 1.0f}, {"v", 0.0f}});
+  fs::create_directories(dir + "/good");
+  fs::create_directories(dir + "/unnamed");
+  const auto good = writeMovingBox(dir + "/good", "motion", {{"u", 1.0f}, {"v", 0.0f}});
   expectRefused(blurGraph(good, "motion", {{"shutter", {0.25, -0.25}}}), "shutter",
                 "expected close after open, got [0.25, -0.25]");
   expectRefused(blurGraph(good, "motion", {{"shutter", {0.25, 0.25}}}), "shutter", "expected close after open");
   expectRefused(blurGraph(good, "motion", {{"max_length", -1}}), "max_length",
                 "expected a length >= 0 in pixels, got -1");
   expectRefused(blurGraph(good, "motion", {{"shutter", {-2, 0}}}), "shutter", "within [-1, 1] frames");
+  // Names that tell no convention need one given; given, they are read in the layer's order.
+  const auto unnamed = writeMovingBox(dir + "/unnamed", "mv", {{"a", 1.0f}, {"b", 0.0f}});
+  expectRefused(blurGraph(unnamed, "mv"), "motion", "their names do not tell the convention");
+  fs::remove_all(dir + "/out");
+  EXPECT_EQ(runGraph(dir, blurGraph(unnamed, "mv", {{"convention", "prism"}})).status, 0);
 }
 
 // A path longer than max_length is shortened to it, whole: a box moving 40 px a frame through a
