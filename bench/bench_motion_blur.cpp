@@ -1,13 +1,14 @@
 // vectorblur on make_motion.py's Cycles shots against Cycles' motion blur (docs/motion-blur.md).
 //
-//   bench_motion_blur SHOT_DIR... [--repeat N]
+//   bench_motion_blur SHOT_DIR... [--repeat N] [--csv FILE]
 //   bench_motion_blur --hd SHOT_DIR [--repeat N]
 //
 // Each SHOT_DIR holds make_motion.py's passes.exr, motion_blur.exr and motion_blur_clean.exr, and
 // optionally bench/motion_blur.py's blender_vectorblur_*.exr and blender_vectorblur_times.json
 // (Blender's Vector Blur node over a grid of its settings). Prints, per shot, the RGB RMSE against motion_blur_clean.exr over
 // the frame and in the moving-edge band, each as a fraction of the unblurred image's, and the
-// median time of vectorblur over N runs (default 5). With --hd, only times: the shot's passes
+// median time of vectorblur over N runs (default 5); --csv writes the rows as
+// shot,method,frame,band,ms (fractions of the unblurred error) for bench/motion_blur.gp. With --hd, only times: the shot's passes
 // enlarged 6x by pixel replication (vectors 6x, max_length 6 x 64) and cut to 1920x1080.
 //
 // The moving-edge band: every pair of 4-neighbours on different objects (IndexOB) whose vectors
@@ -133,9 +134,12 @@ int main(int argc, char** argv) {
   std::vector<std::string> shots;
   int repeat = 5;
   bool hd = false;
+  std::string csvFile;
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--hd") == 0)
       hd = true;
+    else if (std::strcmp(argv[i], "--csv") == 0 && i + 1 < argc)
+      csvFile = argv[++i];
     else if (std::strcmp(argv[i], "--repeat") == 0 && i + 1 < argc)
       repeat = std::max(1, std::atoi(argv[++i]));
     else
@@ -146,7 +150,14 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: bench_motion_blur SHOT_DIR... [--repeat N]\n");
     return 2;
   }
+  std::FILE* csv = csvFile.empty() ? nullptr : std::fopen(csvFile.c_str(), "w");
+  if (!csvFile.empty() && !csv) {
+    std::fprintf(stderr, "bench_motion_blur: cannot write %s\n", csvFile.c_str());
+    return 2;
+  }
+  if (csv) std::fprintf(csv, "shot,method,frame,band,ms\n");
   for (const auto& dir : shots) {
+    const std::string shotName = std::filesystem::path(dir).filename().string();
     const Image passes = readImage(dir + "/passes.exr");
     const Image truth = readImage(dir + "/motion_blur_clean.exr");
     const Image combined = passes.layer("ViewLayer.Combined");
@@ -165,6 +176,12 @@ int main(int argc, char** argv) {
     auto row = [&](const std::string& name, const Score& s, double ms) {
       std::printf("  %-44s %8.5f %8.3f %8.5f %8.3f", name.c_str(), s.frame, s.frame / base.frame, s.band,
                   s.band / base.band);
+      if (csv) {
+        std::string field = name;
+        std::replace(field.begin(), field.end(), ',', ';');
+        std::fprintf(csv, "%s,%s,%.5f,%.5f,%.2f\n", shotName.c_str(), field.c_str(), s.frame / base.frame,
+                     s.band / base.band, ms);
+      }
       if (ms >= 0)
         std::printf(" %10.1f\n", ms);
       else
@@ -191,7 +208,7 @@ int main(int argc, char** argv) {
     };
     VectorBlurSettings s;  // the node's defaults: [-0.25, 0.25], 32 samples, 64 px, curved
     ours("vectorblur (defaults: 32 samples, curved)", s);
-    for (int samples : {4, 8, 16, 64}) {
+    for (int samples : {1, 2, 4, 8, 16, 64}) {
       VectorBlurSettings t = s;
       t.samples = samples;
       ours("vectorblur, " + std::to_string(samples) + " samples", t);
@@ -227,5 +244,6 @@ int main(int argc, char** argv) {
     }
     if (!best.empty()) std::printf("  Blender's best: %s (%.3f of the unblurred)\n", best.c_str(), bestFrame / base.frame);
   }
+  if (csv) std::fclose(csv);
   return 0;
 }
