@@ -232,8 +232,8 @@ Image vectorBlur(const Image& image, const MotionPlanes& motion, const std::vect
         // motion always lands within half a pixel on each axis, so a uniformly moving edge is
         // exact); failing that, the nearest looked-up one landing within a pixel (motion that
         // varies across a surface, where the lookup and the refinement still miss by a little);
-        // failing that,
-        // nothing lands and the farthest candidate stands for what the frame hid behind the mover.
+        // failing that, nothing lands and the farthest candidate stands for what the frame hid
+        // behind the mover.
         size_t pick = size_t(-1), loose = size_t(-1), farthest = cand[0];
         for (int k = 0; k < n; ++k) {
           const size_t q = cand[size_t(k)];
