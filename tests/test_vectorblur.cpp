@@ -442,3 +442,30 @@ TEST(Vectorblur, PrismRenderedMotionPassSmearsTheWayThingsMove) {
   for (int y = bottom + 1; y < out.height(); ++y)
     for (int x = 0; x < out.width(); ++x) EXPECT_EQ(at(out, "G", x, y), at(sharp, "G", x, y)) << x << ", " << y;
 }
+
+// The same box moving diagonally, (16, 16) px a frame: pixel (x, y) shows it while both x - 16t
+// and y - 16t round into [40, 79], the intersection of the two axes' windows of time.
+TEST(Vectorblur, DiagonalMotionBlursAlongBothAxesAtOnce) {
+  Scene sc(128, 128);
+  for (int y = 40; y < 80; ++y)
+    for (int x = 40; x < 80; ++x) {
+      sc.value[sc.at(x, y)] = 1.0f;
+      sc.depth[sc.at(x, y)] = 5.0f;
+      sc.moves(sc.at(x, y), 16.0f, 16.0f);
+    }
+  const Image out = vectorBlur(sc.image(), sc.motion, sc.depth, settings(-0.5f, 0.5f));
+  double worst = 0;
+  for (int y = 0; y < sc.h; ++y)
+    for (int x = 0; x < sc.w; ++x) {
+      // t in (max(x, y) - 79.5)/16 .. (min(x, y) - 39.5)/16, within [-0.5, 0.5].
+      const double lo = std::max({(x - 79.5) / 16, (y - 79.5) / 16, -0.5});
+      const double hi = std::min({(x - 39.5) / 16, (y - 39.5) / 16, 0.5});
+      worst = std::max(worst, std::fabs(at(out, "Y", x, y) - std::max(0.0, hi - lo)));
+    }
+  EXPECT_LE(worst, 1e-6);  // measured 0
+  // The corner across the motion, (79, 40), keeps the box only while neither axis has left it:
+  // within 1/32 of a frame of t = 0, a sixteenth of the shutter (a corner moving along the
+  // motion, (79, 79), keeps it from t = -1/32 to the close).
+  EXPECT_FLOAT_EQ(at(out, "Y", 79, 40), 1.0f / 16.0f);
+  EXPECT_FLOAT_EQ(at(out, "Y", 79, 79), 0.5f + 1.0f / 32.0f);
+}
