@@ -166,6 +166,17 @@ int channelRank(const std::string& c) {
   return 7;
 }
 
+// An OpenEXRCore context, finished when it goes out of scope (whatever threw meanwhile).
+struct ExrCoreContext {
+  exr_context_t ctx = nullptr;
+  ExrCoreContext() = default;
+  ExrCoreContext(const ExrCoreContext&) = delete;
+  ExrCoreContext& operator=(const ExrCoreContext&) = delete;
+  ~ExrCoreContext() {
+    if (ctx) exr_finish(&ctx);
+  }
+};
+
 // Decodes the channels `names` of a scanline EXR part of float channels into `planes` through the
 // OpenEXRCore chunk API, chunks in parallel on TBB. Imf::InputFile's path copies every value out
 // of its line buffer through a per-value Xdr call; Core unpacks straight into the planes, and a
@@ -192,10 +203,7 @@ bool readExrChunks(const std::string& file, int part, const Imf::Header& h, cons
   auto check = [&](exr_result_t r, const char* what) {
     if (r != EXR_ERR_SUCCESS) throw Error(file + ": cannot read EXR: " + what + ": " + exr_get_default_error_message(r));
   };
-  struct Context {
-    exr_context_t ctx = nullptr;
-    ~Context() { exr_finish(&ctx); }
-  } c;
+  ExrCoreContext c;
   exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
   init.error_handler_fn = [](exr_const_context_t, exr_result_t, const char*) {};  // reported by `check`
   // Core checks every part's header when it opens a file, and stricter than the C++ library: it
@@ -318,12 +326,7 @@ void writeZipExr(const std::string& tmp, const std::string& file, const std::vec
   auto check = [&](exr_result_t r, const char* what) {
     if (r != EXR_ERR_SUCCESS) throw Error(file + ": cannot write EXR: " + what + ": " + exr_get_default_error_message(r));
   };
-  struct Context {
-    exr_context_t ctx = nullptr;
-    ~Context() {
-      if (ctx) exr_finish(&ctx);
-    }
-  } c;
+  ExrCoreContext c;
   exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
   init.error_handler_fn = [](exr_const_context_t, exr_result_t, const char*) {};  // reported by `check`
   check(exr_start_write(&c.ctx, tmp.c_str(), EXR_WRITE_FILE_DIRECTLY, &init), "open");
@@ -965,12 +968,7 @@ std::string exrIncompleteReason(const std::string& file) {
   const uint64_t size = fs::file_size(file, ec);
   if (ec) return "cannot stat: " + ec.message();
   if (const std::string problem = exrHeaderProblem(file); !problem.empty()) return "damaged EXR header: " + problem;
-  struct Context {
-    exr_context_t ctx = nullptr;
-    ~Context() {
-      if (ctx) exr_finish(&ctx);
-    }
-  } c;
+  ExrCoreContext c;
   exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
   init.error_handler_fn = [](exr_const_context_t, exr_result_t, const char*) {};
   if (exr_start_read(&c.ctx, file.c_str(), &init) != EXR_ERR_SUCCESS) {
