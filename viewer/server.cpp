@@ -98,8 +98,8 @@ class ConnectionGuard {
     std::set<int> ports;
     for (const auto& [fd, peer] : live) {
       ports.insert(peer);
-      Connection& c = open_.try_emplace(fd, Connection{peer, now, trustedPorts_.count(peer) > 0}).first->second;
-      if (trustedPorts_.count(peer)) c.trusted = true;
+      Connection& c = open_.try_emplace(fd, Connection{peer, now, false}).first->second;
+      if (trustedPorts_.count(peer)) c.trusted = true;  // new, or trusted since the last scan
       if (c.trusted || now - c.seen < deadline_) continue;
       // The same connection still (its peer port read again just now), past its deadline.
       ::shutdown(fd, SHUT_RDWR);
