@@ -681,3 +681,29 @@ TEST(ViewDisplay, FalseColourSpansThePercentilesOrTheRangeGiven) {
   const auto& top = given.rgba;
   EXPECT_EQ(top[size_t(n - 2) * 4], top[size_t(n - 3) * 4]);
 }
+
+// Issue 29, item 9: a warning printed on every evaluation (a relight's "pixels left unlit" on every
+// move of a drag) is printed once: an edit that leaves it word for word the same prints nothing.
+TEST(ViewSession, AWarningRepeatedWordForWordIsPrintedOnce) {
+  const std::string dir = scratchDir();
+  writeText(dir + "/g.json", nlohmann::json{{"prism_graph", 1},
+                                            {"nodes",
+                                             {{"r", {{"op", "render"},
+                                                     {"scene", prism::test::sourcePath("graphs/scenes/lecture.json")},
+                                                     {"width", 16}, {"height", 12}, {"spp", 1}}},
+                                              {"dof", {{"op", "zdefocus"}, {"image", "r.beauty"}, {"depth", "r.depth"},
+                                                       {"aperture", 0}}}}}}
+                                 .dump());
+  prism::view::Session s(dir + "/g.json", prism::nodes::builtinOps(), {}, dir);
+  testing::internal::CaptureStderr();
+  s.image("dof");
+  s.setParam("dof", "max_radius", 20);
+  s.image("dof");
+  s.setParam("dof", "max_radius", 24);
+  s.image("dof");
+  const std::string err = testing::internal::GetCapturedStderr();
+  size_t count = 0;
+  for (size_t at = 0; (at = err.find("the lens has no aperture", at)) != std::string::npos; ++at) ++count;
+  EXPECT_EQ(s.computeCounts().at("dof"), 3);  // evaluated three times
+  EXPECT_EQ(count, 1u) << err;
+}

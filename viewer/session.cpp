@@ -73,6 +73,8 @@ Session::Session(const std::string& file, const graph::OpRegistry& ops, const st
 Session::Session(nlohmann::json doc, const std::string& file, const graph::OpRegistry& ops,
                  const std::vector<std::string>& sets, std::string outDir)
     : ops_(ops), file_(file), outDir_(std::move(outDir)) {
+  // Every edit evaluates again; a warning it repeats word for word is not news.
+  graph::showRepeatedWarnings(false);
   graph::LoadOptions lo;
   lo.sets = sets;
   lo.outDir = outDir_;

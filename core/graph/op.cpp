@@ -4,8 +4,11 @@
 #include "core/files.h"
 #include "core/json_reader.h"
 
+#include <atomic>
 #include <cstdio>
 #include <filesystem>
+#include <mutex>
+#include <set>
 
 namespace fs = std::filesystem;
 
@@ -220,7 +223,19 @@ void ComputeContext::fail(const std::string& message) const { throw Error(where(
 
 void ComputeContext::warn(const std::string& message) const { warnAbout(node, message); }
 
+namespace {
+std::atomic<bool> gShowRepeatedWarnings{true};
+std::mutex gWarnedMutex;
+std::set<std::pair<std::string, std::string>> gWarned;  // (node, message) printed while off
+}  // namespace
+
+void showRepeatedWarnings(bool show) { gShowRepeatedWarnings = show; }
+
 void warnAbout(const std::string& node, const std::string& message) {
+  if (!gShowRepeatedWarnings) {
+    std::lock_guard<std::mutex> lock(gWarnedMutex);
+    if (!gWarned.emplace(node, message).second) return;
+  }
   std::fprintf(stderr, "prism: warning: node '%s': %s\n", clipInput(node).c_str(), message.c_str());
 }
 

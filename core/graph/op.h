@@ -234,5 +234,10 @@ class ComputeContext {
 // Every warning about a node goes through here (ComputeContext::warn, the engine's NaN/Inf
 // counts), so they all read "prism: warning: node 'name': ..." and reach stderr one way.
 void warnAbout(const std::string& node, const std::string& message);
+// Off: a warning already printed for that node in this process, word for word, is not printed
+// again. prism view and the Python API evaluate a graph again on every edit and would repeat the
+// same warning on each (a drag printed one per move); a run and each frame of a sequence print
+// theirs (on, the default).
+void showRepeatedWarnings(bool show);
 
 }  // namespace prism::graph
