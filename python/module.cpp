@@ -75,29 +75,23 @@ py::array channelView(const Image& image, const Channel& c) {
   return a;
 }
 
-std::vector<const Channel*> layerChannels(const Image& image, const std::string& layer) {
+// A layer as (H, W, C), its channels in the file's order (Image::layer, buffers shared). One
+// channel: a read-only view of its buffer; more: a copy, since prism keeps each channel in a
+// buffer of its own.
+py::array layerArray(const Image& image, const std::string& layer) {
   const std::string want = layer == "beauty" ? "" : layer;
-  std::vector<const Channel*> out;
-  for (const auto& c : image.channels())
-    if (splitChannelName(c.name).first == want) out.push_back(&c);
-  if (out.empty()) {
+  if (!image.hasLayer(want)) {
     std::string names;
     for (const auto& l : image.layerNames()) names += (names.empty() ? "" : ", ") + layerName(l);
     throw Error("image: no layer '" + clipInput(layer) + "' (layers: " + names + ")");
   }
-  return out;
-}
-
-// A layer as (H, W, C), its channels in the file's order. One channel: a read-only view of its
-// buffer; more: a copy, since prism keeps each channel in a buffer of its own.
-py::array layerArray(const Image& image, const std::string& layer) {
-  const auto channels = layerChannels(image, layer);
-  const size_t h = size_t(image.height()), w = size_t(image.width()), n = channels.size();
-  if (n == 1) return channelView(image, *channels[0]).attr("reshape")(h, w, 1);
+  const Image l = image.layer(want);
+  const size_t h = size_t(l.height()), w = size_t(l.width()), n = l.channels().size();
+  if (n == 1) return channelView(l, l.channels()[0]).attr("reshape")(h, w, 1);
   py::array_t<float> out({h, w, n});
   float* dst = out.mutable_data();
   for (size_t k = 0; k < n; ++k) {
-    const float* src = channels[k]->data->data();
+    const float* src = l.channels()[k].data->data();
     for (size_t i = 0; i < h * w; ++i) dst[i * n + k] = src[i];
   }
   return std::move(out);
