@@ -39,6 +39,7 @@ foreach(src ${PRISM_TEST_SOURCES})
 endforeach()
 target_link_libraries(test_regressions PRIVATE prism_fuzz_targets)
 target_link_libraries(test_view PRIVATE prism_viewer PkgConfig::HTTPLIB)
+target_link_libraries(test_view_history PRIVATE prism_viewer PkgConfig::HTTPLIB)
 
 # Compositing ops without the renderer: this program links prism_nodes alone, so it stops
 # linking the day a compositing op needs the renderer (or Embree).

@@ -185,6 +185,24 @@ std::string layoutSvg(const std::string& dot) {
   throw Error("cannot run dot -Tsvg");
 }
 
+// An edit's place in the history: `step`, an id the edits of one drag share so that undo takes the
+// drag back whole, and `seq`, their order, so that a move delivered late does not undo a later one.
+EditStep editStep(const nlohmann::json& body) {
+  EditStep step;
+  if (body.contains("step")) {
+    if (!body["step"].is_string() || body["step"].get<std::string>().empty() || body["step"].get<std::string>().size() > 64)
+      throw Error("request body: 'step' must be a string of 1 to 64 characters (an id shared by one drag's edits)");
+    step.id = body["step"].get<std::string>();
+  }
+  if (body.contains("seq")) {
+    if (!body["seq"].is_number_integer() || body["seq"].get<int64_t>() < 0)
+      throw Error("request body: 'seq' must be a whole number of at least 0 (the edit's order within its step)");
+    if (step.id.empty()) throw Error("request body: 'seq' needs a 'step'");
+    step.seq = body["seq"].get<int64_t>();
+  }
+  return step;
+}
+
 DisplayOptions displayOptions(const httplib::Request& req) {
   DisplayOptions o;
   o.layer = param(req, "layer");
@@ -364,8 +382,10 @@ void Server::routes() {
   s.Get("/api/graph.svg", [this](const httplib::Request&, httplib::Response& res) {
     res.set_content(layoutSvg(session_.dot()), "image/svg+xml");
   });
+  // The history rides on the version poll, so that every page's title and undo buttons follow
+  // another page's edits and saves.
   s.Get("/api/version", [this](const httplib::Request&, httplib::Response& res) {
-    sendJson(res, {{"version", session_.version()}});
+    sendJson(res, {{"version", session_.version()}, {"history", session_.historyState()}});
   });
   s.Get("/api/nodes", [this](const httplib::Request&, httplib::Response& res) {
     sendJson(res, graph::describeOps(session_.ops()));
@@ -449,18 +469,26 @@ void Server::routes() {
     if (!body.is_object() || !body.contains("node") || !body["node"].is_string() || !body.contains("param") ||
         !body["param"].is_string() || !body.contains("value"))
       return sendJson(res, errorJson("request body: expected {\"node\": ..., \"param\": ..., \"value\": ...}"), 400);
-    const auto t0 = std::chrono::steady_clock::now();
+    EditStep step;
     try {
-      session_.setParam(body["node"], body["param"], body["value"]);
+      step = editStep(body);
+    } catch (const Error& e) {
+      return sendJson(res, errorJson(e.what()), 400);
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    bool applied = true;
+    try {
+      applied = session_.setParam(body["node"], body["param"], body["value"], step);
     } catch (const Error& e) {
       return sendJson(res, errorJson(e.what()), 400);
     }
     if (param(req, "image") == "1") {
       res.set_header("X-Prism-Edit-Ms",
                      std::to_string(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()));
+      res.set_header("X-Prism-Applied", applied ? "1" : "0");
       return picture(req, res);
     }
-    sendJson(res, {{"version", session_.version()}});
+    sendJson(res, {{"version", session_.version()}, {"applied", applied}, {"history", session_.historyState()}});
   };
   s.Post("/api/param", edit);
   liveRoutes_["POST /api/param"] = edit;
@@ -468,8 +496,17 @@ void Server::routes() {
     const nlohmann::json body = req.body.empty() ? nlohmann::json::object() : parseJsonText(req.body, "request body");
     if (!body.is_object()) throw Error("request body: expected {\"file\": ...}");
     const std::string target = body.value("file", std::string());
-    sendJson(res, {{"file", session_.save(target)}});
+    const std::string written = session_.save(target);
+    sendJson(res, {{"file", written}, {"history", session_.historyState()}});
   });
+  // POST, as every change: the pre-routing check then takes the token from the header alone, which
+  // a page of another origin cannot set.
+  for (const bool undo : {true, false})
+    s.Post(undo ? "/api/undo" : "/api/redo", [this, undo](const httplib::Request&, httplib::Response& res) {
+      if (undo) session_.undo();
+      else session_.redo();
+      sendJson(res, {{"version", session_.version()}, {"history", session_.historyState()}});
+    });
   s.Get("/api/probe", [this](const httplib::Request& req, httplib::Response& res) {
     const auto image = session_.image(param(req, "node"));
     // x and y are in the frame (display window), as the page draws it: whole pixels inside it.

@@ -87,6 +87,7 @@ Session::Session(nlohmann::json doc, const std::string& file, const graph::OpReg
         nlohmann::json::accept(text, true) ? parseJsonText(text, file + ": --set") : nlohmann::json(text);
   }
   doc_ = std::move(doc);
+  savedDoc_ = doc_;
 }
 
 void Session::reparse(const nlohmann::json& doc) {
@@ -268,16 +269,58 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
   return shared;
 }
 
-void Session::setParam(const std::string& node, const std::string& param, const nlohmann::json& value) {
+bool Session::setParam(const std::string& node, const std::string& param, const nlohmann::json& value,
+                       const EditStep& step) {
   std::lock_guard<std::mutex> lock(mutex_);
-  nlohmann::json doc = doc_;
-  if (!doc["nodes"].contains(node)) throw Error(file_ + ": no node '" + clipInput(node) + "'");
+  if (!doc_["nodes"].contains(node)) throw Error(file_ + ": no node '" + clipInput(node) + "'");
   if (param == "op") throw Error(graph::nodeWhere(file_, node) + ": the op of a node cannot be changed here");
+  // A drag's move that two sockets delivered after a later one: applying it would put the light
+  // back where the pointer was a move ago.
+  if (history_.stale(step)) return false;
+  nlohmann::json doc = doc_;
   if (value.is_null()) doc["nodes"][node].erase(param);  // back to the op's default
   else doc["nodes"][node][param] = value;
-  reparse(doc);  // throws, leaving doc_, the graph and the cache as they were
+  history_.saw(step);
+  // The same value again (a colour picker's repeated input) is no step to undo.
+  if (doc == doc_) return true;
+  reparse(doc);  // throws, leaving doc_, the graph, the cache and the history as they were
+  history_.record(std::move(doc_), step, node + "." + param);
   doc_ = std::move(doc);
   ++version_;
+  return true;
+}
+
+void Session::restore(bool undo) {
+  const History::Entry* e = undo ? history_.undoable() : history_.redoable();
+  if (!e) throw Error(file_ + (undo ? ": nothing to undo" : ": nothing to redo"));
+  reparse(e->doc);  // throws, leaving everything as it was
+  nlohmann::json target = e->doc;
+  if (undo) history_.undone(std::move(doc_));
+  else history_.redone(std::move(doc_));
+  doc_ = std::move(target);
+  ++version_;
+}
+
+void Session::undo() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  restore(true);
+}
+
+void Session::redo() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  restore(false);
+}
+
+bool Session::unsaved() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return doc_ != savedDoc_;
+}
+
+nlohmann::json Session::historyState() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  nlohmann::json h = history_.describe();
+  h["unsaved"] = doc_ != savedDoc_;
+  return h;
 }
 
 namespace {
@@ -322,6 +365,7 @@ std::string Session::save(const std::string& file) {
   lo.outDir = outDir_;
   graph::parseGraph(doc, target, ops_, lo);  // what is written must load from where it is written
   writeTextAtomically(target, doc.dump(2) + "\n");
+  savedDoc_ = doc_;
   return fs::absolute(target).string();
 }
 
@@ -350,7 +394,9 @@ nlohmann::json Session::describe() const {
                        {"channels", l.channels},
                        {"layers", l.layers()}}}});
   }
-  return {{"file", file_}, {"version", version_}, {"nodes", nodes}};
+  nlohmann::json history = history_.describe();
+  history["unsaved"] = doc_ != savedDoc_;
+  return {{"file", file_}, {"version", version_}, {"nodes", nodes}, {"history", history}};
 }
 
 std::string Session::dot() const {

@@ -23,6 +23,8 @@
 #include <optional>
 #include <string>
 
+#include "viewer/history.h"
+
 namespace prism::view {
 
 // A smaller frame for a proxy: while a parameter is dragged at a zoom under 1:1 the page asks for
@@ -62,8 +64,22 @@ class Session {
   Box frameOf(const std::string& node) const;
 
   // Sets one parameter. The edited document is validated in full first; on any problem it throws
-  // prism::Error with the loader's message and the session keeps its previous graph and images.
-  void setParam(const std::string& node, const std::string& param, const nlohmann::json& value);
+  // prism::Error with the loader's message and the session keeps its previous graph and images
+  // (and no undo step is made). An edit is an undo step of its own, or part of `step`'s run (a
+  // drag). Returns false where the edit is older than one of its run already applied (not applied).
+  bool setParam(const std::string& node, const std::string& param, const nlohmann::json& value,
+                const EditStep& step = {});
+
+  // Take back the last step (do again the last undone one): the document, and with it the graph
+  // and its pictures, as they were. Throws prism::Error where there is none, or where the document
+  // no longer loads (an input file gone); the session is then unchanged.
+  void undo();
+  void redo();
+  // Whether the document differs from the one last saved (or, before any save, from the one
+  // loaded with its --set values).
+  bool unsaved() const;
+  // History::describe() plus "unsaved", for the page.
+  nlohmann::json historyState() const;
 
   // Writes the edited document to `file` (the graph file itself when empty) atomically; relative
   // input paths are rewritten for the new folder. Refuses a file the graph reads.
@@ -101,6 +117,10 @@ class Session {
   std::string file_, outDir_;
   mutable std::mutex mutex_;
   nlohmann::json doc_;
+  History history_;
+  nlohmann::json savedDoc_;  // what the file holds, as far as this session knows
+  // Undo (redo): the document of that stack's last step, the other stack taking the one it replaces.
+  void restore(bool undo);
   std::unique_ptr<graph::Graph> graph_;
   uint64_t version_ = 1;
   std::map<uint64_t, std::shared_ptr<const Image>> cache_;
