@@ -12,7 +12,7 @@ const state = {
   graph: null, specs: {}, version: 0, selected: null, a: null, b: '',
   pictures: {},        // 'a' | 'b' | 'difference' -> {canvas, width, height, pixels, headers}
   zoom: 1, panX: 0, panY: 0, fitted: false, flipped: false, wipe: 0.5,
-  camera: null, drag: null, lightIndex: 0,
+  camera: null, drag: null, lightIndex: 0, stepSeq: {}, history: null, unsaved: false,
   inFlight: 0, pending: null, moves: [], updates: [], frame: 0, sent: 0, shownSeq: 0,
 };
 window.prismView = state;
@@ -86,10 +86,17 @@ function graphDrawing(text) {
   return document.importNode(root, true);
 }
 
+// The page's one state is the server's document: every widget, marker and JSON box is drawn from
+// what /api/graph answers, after every edit, undo and redo, the page's own or another's.
 async function loadGraph() {
   state.graph = await getJson('/api/graph');
   state.version = state.graph.version;
+  showHistory(state.graph.history);
   $('file').textContent = state.graph.file;
+  // Graphviz runs again only where a node, an op or a reference changed, not for a light's move.
+  const structure = JSON.stringify(state.graph.nodes.map((n) => [n.name, n.op, n.inputs.map((i) => i.ref)]));
+  if (structure === state.structure) return;
+  state.structure = structure;
   const svg = await (await fetch(api('/api/graph.svg'))).text();
   $('graph').replaceChildren(graphDrawing(svg));
   for (const g of $('graph').querySelectorAll('g.node')) {
@@ -122,47 +129,55 @@ function markGraph() {
 
 // ---- parameters: widgets from the op's declared types -----------------------------------------
 
+// Each widget has setValue, so that the document can be shown in it again without rebuilding it
+// (which would take the focus from a field being typed in).
 function widgetFor(spec, value, onChange) {
   const t = spec.type;
   let el;
   const send = (v) => onChange(v);
+  let setValue;
   if (t === 'number' || t === 'integer' || t === 'number (optional)') {
     el = document.createElement('input');
     el.type = 'number';
     el.step = t === 'integer' ? '1' : 'any';
-    el.value = value === null || value === undefined ? '' : value;
+    setValue = (v) => { el.value = v === null || v === undefined ? '' : v; };
     el.addEventListener('change', () => send(el.value === '' ? null : Number(el.value)));
   } else if (t === 'boolean') {
     el = document.createElement('input');
     el.type = 'checkbox';
-    el.checked = !!value;
+    setValue = (v) => { el.checked = !!v; };
     el.addEventListener('change', () => send(el.checked));
   } else if (t === 'choice') {
     el = document.createElement('select');
     for (const c of spec.choices) el.add(new Option(c, c));
-    el.value = value;
+    setValue = (v) => { el.value = v; };
     el.addEventListener('change', () => send(el.value));
   } else if (t === 'color') {
     el = document.createElement('span');
-    const rgb = Array.isArray(value) ? value : [value, value, value];
-    const inputs = rgb.map((v, i) => {
+    const inputs = [0, 1, 2].map((i) => {
       const input = document.createElement('input');
       input.type = 'number';
       input.step = 'any';
-      input.value = v;
       input.dataset.component = 'rgb'[i];
       input.addEventListener('change', () => send(inputs.map((x) => Number(x.value))));
       el.append(input);
       return input;
     });
+    setValue = (v) => {
+      const rgb = Array.isArray(v) ? v : [v, v, v];
+      inputs.forEach((input, i) => { if (input !== document.activeElement) input.value = rgb[i]; });
+    };
   } else if (t === 'string' || t === 'input file' || t === 'output file') {
     el = document.createElement('input');
-    el.value = value === null || value === undefined ? '' : value;
+    setValue = (v) => { el.value = v === null || v === undefined ? '' : v; };
     el.addEventListener('change', () => send(el.value));
   } else {
     // numbers, strings, string map and JSON (lights, materials, a camera): JSON text.
     el = document.createElement('textarea');
-    el.value = JSON.stringify(value, null, 1);
+    setValue = (v) => {
+      const text = JSON.stringify(v, null, 1);
+      if (el.value !== text) el.value = text;
+    };
     el.addEventListener('change', () => {
       let v;
       try { v = JSON.parse(el.value); } catch (e) { showError(`${spec.name}: not JSON: ${e.message}`); return; }
@@ -170,16 +185,27 @@ function widgetFor(spec, value, onChange) {
     });
   }
   el.dataset.param = spec.name;
+  el.setValue = setValue;
+  setValue(value);
   return el;
 }
 
 function showParams() {
   const form = $('params');
-  form.innerHTML = '';
   const n = node(state.selected);
-  if (!n) return;
-  $('paramsTitle').textContent = `${n.name} (${n.op})`;
+  if (!n) { form.innerHTML = ''; form.dataset.node = ''; return; }
   const spec = state.specs[n.op];
+  const key = `${n.name} ${n.op} ${n.inputs.map((i) => i.ref).join(' ')}`;
+  if (form.dataset.node === key) {
+    // The same node: its widgets show the document again, all but the one being typed in.
+    for (const el of form.querySelectorAll('[data-param]'))
+      if (!el.contains(document.activeElement)) el.setValue(n.params[el.dataset.param]);
+    showLights();
+    return;
+  }
+  form.innerHTML = '';
+  form.dataset.node = key;
+  $('paramsTitle').textContent = `${n.name} (${n.op})`;
   for (const i of n.inputs) {
     const l = document.createElement('label');
     l.innerHTML = `<span class="name"></span><code></code>`;
@@ -207,14 +233,55 @@ async function setParam(nodeName, param, value) {
     const r = await postJson('/api/param', {node: nodeName, param, value});
     showError('');
     state.version = r.version;
-    await loadGraph();
-    showParams();
+    await sync();
     await refresh();
   } catch (e) {
     // The server kept its last good graph; so does the page, image included.
     showError(e.message);
   }
 }
+
+// The document again from the server, and every view of it: the parameters' widgets and JSON
+// boxes, the light panel and the markers, the title.
+async function sync() {
+  await loadGraph();
+  showParams();
+  draw();
+}
+
+// ---- undo, redo, unsaved edits -----------------------------------------------------------------
+
+// The history is the server's (every page of it shares one); the page shows where it stands.
+function showHistory(h) {
+  if (!h) return;
+  state.history = h;
+  state.unsaved = !!h.unsaved;
+  const title = `prism view: ${(state.graph && state.graph.file) || ''}`;
+  document.title = (state.unsaved ? '\u25cf ' : '') + title;
+  $('undo').disabled = !h.undo;
+  $('redo').disabled = !h.redo;
+  $('undo').title = h.undo ? `undo ${h.undo_label} (Ctrl+Z)` : 'nothing to undo';
+  $('redo').title = h.redo ? `redo ${h.redo_label} (Ctrl+Shift+Z)` : 'nothing to redo';
+}
+
+async function undoRedo(which) {
+  // A drag's edits still going out would land after the undo and redo it in part.
+  if (state.drag || state.inFlight || state.pending) return status(`${which}: wait for the edit in flight`);
+  try {
+    const r = await postJson(`/api/${which}`, {});
+    showError('');
+    state.version = r.version;
+    await sync();
+    await refresh();
+  } catch (e) {
+    showError(e.message);
+  }
+}
+
+// Every edit of one gesture (a drag's moves, a colour picker's inputs) carries one id, so that the
+// server makes one undo step of it, and its order, so that a move delivered late is not applied.
+let stepCount = 0;
+function newStep(kind) { return `${kind}-${Date.now().toString(36)}-${++stepCount}`; }
 
 // ---- the image -------------------------------------------------------------------------------
 
@@ -612,7 +679,32 @@ async function probe(x, y) {
 
 function isRelight() { const n = shownNode(state.a); return !!n && n.op === 'relight'; }
 
-function lights() { return shownNode(state.a).params.lights; }
+// A relight's lights as the document has them: an array, or an object by name (docs/relight.md).
+// Each entry: {key (index or name), name, light}.
+function lightEntries() {
+  const v = shownNode(state.a).params.lights;
+  if (Array.isArray(v)) return v.map((light, i) => ({key: i, name: (light && light.name) || `light ${i}`, light}));
+  if (v && typeof v === 'object') return Object.entries(v).map(([name, light]) => ({key: name, name, light}));
+  return [];
+}
+
+// Where a light keeps what the panel and the marker edit. A prism light: `from`, `intensity`,
+// `color`. Blender's, wrapped ({"blender": {...}}) or as camera.json writes it (an upper-case
+// type): `location`, `energy` (watts; a sun's strength in W/m^2), `color`. A Blender light read
+// from a file by pointer is that file's to change: null.
+function lightModel(light) {
+  if (!light || typeof light !== 'object') return null;
+  const blender = (body) => ({body, position: 'location', intensity: 'energy', colour: 'color',
+    units: body.type === 'SUN' ? 'strength (W/m\u00b2)' : 'power (W)', blender: true});
+  if (light.blender && typeof light.blender === 'object') return light.blender.file ? null : blender(light.blender);
+  if (typeof light.type === 'string' && /^[A-Z]+$/.test(light.type)) return blender(light);
+  return {body: light, position: 'from', intensity: 'intensity', colour: 'color', units: 'intensity', blender: false};
+}
+
+function lightPosition(light) {
+  const m = lightModel(light), p = m && m.body[m.position];
+  return Array.isArray(p) && p.length === 3 ? p : null;
+}
 
 function project(p) {
   const c = state.camera;
@@ -633,52 +725,80 @@ function unproject(px, py, z) {
 function drawLights(ctx) {
   state.lightMarks = [];
   if (!isRelight() || !state.camera || shownPictures() !== 'a') return;
-  lights().forEach((l, i) => {
-    if (!Array.isArray(l.from)) return;
-    const p = project(l.from);
+  lightEntries().forEach(({name, light}, i) => {
+    const at = lightPosition(light);
+    if (!at) return;
+    const p = project(at);
     if (!(p.z > 0)) return;
+    // sx, sy on the canvas; x, y in the frame's pixels (the tests compare them with the camera's).
     const sx = state.panX + p.x * state.zoom, sy = state.panY + p.y * state.zoom;
-    state.lightMarks.push({i, sx, sy, z: p.z});
+    state.lightMarks.push({i, sx, sy, x: p.x, y: p.y, z: p.z});
     ctx.strokeStyle = i === state.lightIndex ? '#ffd27a' : '#fff';
     ctx.lineWidth = 2;
     ctx.beginPath();
     ctx.arc(sx, sy, 8, 0, 2 * Math.PI);
     ctx.stroke();
     ctx.fillStyle = '#fff';
-    ctx.fillText(l.name || `light ${i}`, sx + 11, sy + 4);
+    ctx.fillText(name, sx + 11, sy + 4);
   });
 }
 
+const hex = (c) => '#' + c.map((v) => Math.round(Math.min(1, Math.max(0, v)) * 255).toString(16).padStart(2, '0')).join('');
+
+// The light panel: one row per light, drawn from the document; rebuilt when the lights' number or
+// names change, otherwise its fields set again in place (all but the one being edited).
 function showLights() {
   const box = $('relight');
   box.hidden = !(isRelight() && node(state.selected) === shownNode(state.a));
   if (box.hidden) return;
-  const list = $('lightList');
-  list.innerHTML = '';
-  lights().forEach((l, i) => {
-    const div = document.createElement('div');
-    div.className = 'light';
-    const pick = document.createElement('input');
-    pick.type = 'radio';
-    pick.name = 'light';
-    pick.checked = i === state.lightIndex;
-    pick.addEventListener('change', () => { state.lightIndex = i; draw(); });
-    const intensity = document.createElement('input');
-    intensity.type = 'number';
-    intensity.step = 'any';
-    intensity.value = l.intensity ?? 1;
-    intensity.dataset.light = 'intensity';
-    intensity.addEventListener('change', () => editLight(i, {intensity: Number(intensity.value)}));
-    const colour = document.createElement('input');
-    colour.type = 'color';
-    const c = Array.isArray(l.color) ? l.color : [1, 1, 1];
-    colour.value = '#' + c.map((v) => Math.round(Math.min(1, Math.max(0, v)) * 255).toString(16).padStart(2, '0')).join('');
-    colour.addEventListener('input', () => {
-      const hex = colour.value;
-      editLight(i, {color: [1, 3, 5].map((k) => parseInt(hex.slice(k, k + 2), 16) / 255)});
+  const list = $('lightList'), entries = lightEntries();
+  const key = JSON.stringify(entries.map((e) => [e.name, !!lightModel(e.light)]));
+  if (list.dataset.lights !== key) {
+    list.dataset.lights = key;
+    list.innerHTML = '';
+    entries.forEach(({name, light}, i) => {
+      const div = document.createElement('div');
+      div.className = 'light';
+      div.dataset.light = String(i);
+      const pick = document.createElement('input');
+      pick.type = 'radio';
+      pick.name = 'light';
+      pick.addEventListener('change', () => { state.lightIndex = i; draw(); });
+      const m = lightModel(light);
+      if (!m) {
+        div.append(pick, ` ${name}: read from ${light.blender.file} (edit it there, or paste it in)`);
+        list.append(div);
+        return;
+      }
+      const intensity = document.createElement('input');
+      intensity.type = 'number';
+      intensity.step = 'any';
+      intensity.dataset.light = 'intensity';
+      intensity.addEventListener('change', () => editLight(i, {intensity: Number(intensity.value)}));
+      const colour = document.createElement('input');
+      colour.type = 'color';
+      colour.dataset.light = 'colour';
+      // A picker's inputs while it is open are one step; its change closes the step.
+      let step = null;
+      colour.addEventListener('input', () => {
+        step = step || newStep('colour');
+        const h = colour.value;
+        editLight(i, {colour: [1, 3, 5].map((k) => parseInt(h.slice(k, k + 2), 16) / 255)}, undefined, step);
+      });
+      colour.addEventListener('change', () => { step = null; });
+      div.append(pick, ` ${name} ${m.units} `, intensity, ' colour ', colour);
+      list.append(div);
     });
-    div.append(pick, ` ${l.name || 'light ' + i} intensity `, intensity, ' colour ', colour);
-    list.append(div);
+  }
+  entries.forEach(({light}, i) => {
+    const div = list.querySelector(`div[data-light="${i}"]`), m = lightModel(light);
+    div.querySelector('input[type=radio]').checked = i === state.lightIndex;
+    if (!m) return;
+    const intensity = div.querySelector('[data-light=intensity]'), colour = div.querySelector('[data-light=colour]');
+    const value = m.body[m.intensity] ?? (m.blender ? '' : 1);
+    if (intensity !== document.activeElement && intensity.value !== String(value)) intensity.value = value;
+    const c = Array.isArray(m.body[m.colour]) ? m.body[m.colour] : [1, 1, 1];
+    if (colour !== document.activeElement && colour.value !== hex(c)) colour.value = hex(c);
   });
 }
 
@@ -687,12 +807,22 @@ function showLights() {
 // the page receives and draws the last one (docs/view.md measures one against two).
 const maxInFlight = Number(pageQuery.get('inflight') || 2);
 
-function editLight(i, change, moveTime) {
-  const ls = JSON.parse(JSON.stringify(lights()));
-  Object.assign(ls[i], change);
-  shownNode(state.a).params.lights = ls;  // drawn at once; the server's answer follows
+// `change`: {position, intensity, colour}, put where the light's own format keeps them (lightModel).
+// `step`: the gesture it is part of (a drag, a colour picker), or none: a step of its own.
+function editLight(i, change, moveTime, step) {
+  const n = shownNode(state.a);
+  const ls = JSON.parse(JSON.stringify(n.params.lights));
+  const entry = lightEntries()[i], light = Array.isArray(ls) ? ls[entry.key] : ls[entry.key];
+  const m = lightModel(light);
+  if (!m) return status(`${entry.name}: read from a file; the viewer does not change it`);
+  if (change.position) m.body[m.position] = change.position;
+  if (change.intensity !== undefined) m.body[m.intensity] = change.intensity;
+  if (change.colour) m.body[m.colour] = change.colour;
+  n.params.lights = ls;  // drawn at once; the server's answer follows
   if (moveTime !== undefined) state.moves.push(moveTime);
-  state.pending = {node: shownNode(state.a).name, lights: ls};
+  const edit = {node: n.name, param: 'lights', value: ls};
+  if (step) Object.assign(edit, {step, seq: (state.stepSeq[step] = (state.stepSeq[step] ?? -1) + 1)});
+  state.pending = edit;
   pump();
 }
 
@@ -707,8 +837,7 @@ async function pump() {
     const t1 = performance.now();
     // While dragging at a zoom under 1:1 the picture is asked at the size it is drawn (a proxy).
     const scale = state.drag && state.zoom < 1 ? state.zoom : 1;
-    const p = await fetchPicture({...displayQuery(state.a), ...(scale < 1 ? {scale} : {})},
-      {node: job.node, param: 'lights', value: job.lights});
+    const p = await fetchPicture({...displayQuery(state.a), ...(scale < 1 ? {scale} : {})}, job);
     state.version = Math.max(state.version, p.version);
     // An answer overtaken by a later edit's is not drawn (the later picture, on screen already,
     // covers its moves, which go unmeasured).
@@ -738,8 +867,23 @@ async function pump() {
   } finally {
     --state.inFlight;
     if (state.pending) pump();
-    // The drag is over: the whole picture, every pixel, once.
-    else if (!state.drag && !state.inFlight && state.pictures.a && state.pictures.a.proxy) refresh();
+    // The edits are over: every view shows the server's document (the JSON box the drag's
+    // light), and the picture has every pixel, once.
+    else if (!state.drag && !state.inFlight) settle();
+  }
+}
+
+async function settle() {
+  // Busy until the full picture is asked for: a test (or the bench) waiting for the page to be
+  // idle must not take the drag's last proxy for its final picture.
+  state.refreshing = (state.refreshing || 0) + 1;
+  try {
+    await sync();
+    if (!state.drag && !state.inFlight && !state.pending && state.pictures.a && state.pictures.a.proxy) await refresh();
+  } catch (e) {
+    showError(e.message);
+  } finally {
+    --state.refreshing;
   }
 }
 
@@ -786,6 +930,14 @@ function flip() {
 // Nuke's viewer keys: F fits, R G B A show that channel (the same key again: all of them), + and -
 // zoom, X flips A and B. Not while typing, nor with Ctrl, Alt or Meta (the browser's own keys).
 function viewerKey(e) {
+  // Ctrl+Z undoes, Ctrl+Shift+Z (or Ctrl+Y) redoes the graph's last step; in a text field they
+  // are the field's own.
+  const typing = e.target.tagName === 'TEXTAREA' || (e.target.tagName === 'INPUT' && ['text', 'number', 'search', ''].includes(e.target.type));
+  if ((e.ctrlKey || e.metaKey) && !e.altKey && !typing && ['z', 'y'].includes(e.key.toLowerCase())) {
+    e.preventDefault();
+    undoRedo(e.key.toLowerCase() === 'y' || e.shiftKey ? 'redo' : 'undo');
+    return;
+  }
   if (['INPUT', 'TEXTAREA', 'SELECT'].includes(e.target.tagName) || e.ctrlKey || e.altKey || e.metaKey) return;
   const box = $('viewer').getBoundingClientRect();
   const key = e.key.toLowerCase();
@@ -868,6 +1020,14 @@ function bind() {
   }
   $('display').addEventListener('change', fillViews);
   $('flip').addEventListener('click', flip);
+  $('undo').addEventListener('click', () => undoRedo('undo'));
+  $('redo').addEventListener('click', () => undoRedo('redo'));
+  // Leaving with edits that no file holds asks first.
+  window.addEventListener('beforeunload', (e) => {
+    if (!state.unsaved) return;
+    e.preventDefault();
+    e.returnValue = '';
+  });
   document.addEventListener('keydown', viewerKey);
   $('fit').addEventListener('click', fit);
   $('one').addEventListener('click', () => {
@@ -884,6 +1044,7 @@ function bind() {
     try {
       const r = await postJson('/api/save', {file: $('savePath').value});
       $('saved').textContent = `saved ${r.file}`;
+      showHistory(r.history);
       showError('');
     } catch (e) { showError(e.message); }
   });
@@ -895,7 +1056,7 @@ function bind() {
     const hit = (state.lightMarks || []).find((m) => Math.hypot(m.sx - p.sx, m.sy - p.sy) < 10);
     if (hit) {
       state.lightIndex = hit.i;
-      state.drag = {light: hit.i, z: hit.z};
+      state.drag = {light: hit.i, z: hit.z, step: newStep('drag')};
       canvas.setPointerCapture(e.pointerId);
     } else if (e.shiftKey) {
       await placeLight(p.x, p.y);
@@ -909,7 +1070,7 @@ function bind() {
     if (d && d.light !== undefined) {
       const t = performance.now();
       performance.mark(`move-${state.moves.length}`);
-      editLight(d.light, {from: unproject((p.sx - state.panX) / state.zoom, (p.sy - state.panY) / state.zoom, d.z)}, t);
+      editLight(d.light, {position: unproject((p.sx - state.panX) / state.zoom, (p.sy - state.panY) / state.zoom, d.z)}, t, d.step);
       scheduleDraw();
       return;
     }
@@ -934,9 +1095,8 @@ function bind() {
     if (state.drag && state.drag.pan) saveView();
     state.drag = null;
     if (wasLight) {
-      showLights();
       draw();
-      if (!state.inFlight && !state.pending && state.pictures.a && state.pictures.a.proxy) refresh();
+      if (!state.inFlight && !state.pending) settle();
     }
   };
   canvas.addEventListener('pointerup', end);
@@ -957,7 +1117,7 @@ async function placeLight(x, y) {
   };
   const [p, nn] = await Promise.all([read(P), read(N)]);
   const d = Number($('placeDistance').value);
-  editLight(state.lightIndex, {from: p.map((v, k) => v + nn[k] * d)});
+  editLight(state.lightIndex, {position: p.map((v, k) => v + nn[k] * d)});
 }
 
 async function fillDisplays() {
@@ -982,10 +1142,11 @@ async function follow() {
   if (state.drag) { setTimeout(follow, 400); return; }
   try {
     const v = await getJson('/api/version');
+    // Another page's save clears the mark here too.
+    if (!state.inFlight && !state.drag) showHistory(v.history);
     if (v.version !== state.version && !state.inFlight && !state.drag) {
       state.version = v.version;
-      await loadGraph();
-      showParams();
+      await sync();
       await refresh();
     }
   } catch (e) { /* the server is gone; keep what is shown */ }
