@@ -190,6 +190,14 @@ function widgetFor(spec, value, onChange) {
   return el;
 }
 
+// What a widget shows of a parameter: a JSON box the document as written (a light read from a
+// file by pointer stays a pointer, and an edit of another light does not paste it in), every
+// other widget the value with its default.
+const jsonBox = (spec) => !['number', 'integer', 'number (optional)', 'boolean', 'choice', 'color', 'string', 'input file', 'output file'].includes(spec.type);
+function shownValue(n, spec) {
+  return jsonBox(spec) && n.written && spec.name in n.written ? n.written[spec.name] : n.params[spec.name];
+}
+
 function showParams() {
   const form = $('params');
   const n = node(state.selected);
@@ -199,7 +207,7 @@ function showParams() {
   if (form.dataset.node === key) {
     // The same node: its widgets show the document again, all but the one being typed in.
     for (const el of form.querySelectorAll('[data-param]'))
-      if (!el.contains(document.activeElement)) el.setValue(n.params[el.dataset.param]);
+      if (!el.contains(document.activeElement)) el.setValue(shownValue(n, state.specs[n.op].params.find((p) => p.name === el.dataset.param)));
     showLights();
     return;
   }
@@ -218,7 +226,7 @@ function showParams() {
     const name = document.createElement('span');
     name.className = 'name';
     name.textContent = p.name;
-    l.append(name, widgetFor(p, n.params[p.name], (v) => setParam(n.name, p.name, v)));
+    l.append(name, widgetFor(p, shownValue(n, p), (v) => setParam(n.name, p.name, v)));
     const doc = document.createElement('span');
     doc.className = 'doc';
     doc.textContent = `${p.type}: ${p.doc}`;
@@ -682,11 +690,16 @@ function isRelight() { const n = shownNode(state.a); return !!n && n.op === 'rel
 // A relight's lights as the document has them: an array, or an object by name (docs/relight.md).
 // Each entry: {key (index or name), name, light}.
 function lightEntries() {
-  const v = shownNode(state.a).params.lights;
+  const v = lightsOf(shownNode(state.a));
+  if (isPointer(v)) return [];
   if (Array.isArray(v)) return v.map((light, i) => ({key: i, name: (light && light.name) || `light ${i}`, light}));
   if (v && typeof v === 'object') return Object.entries(v).map(([name, light]) => ({key: name, name, light}));
   return [];
 }
+
+// The lights as the document has them (not as the loader resolved a pointer in them).
+function lightsOf(n) { return n.written && 'lights' in n.written ? n.written.lights : n.params.lights; }
+const isPointer = (v) => !!v && typeof v === 'object' && typeof v.file === 'string' && typeof v.pointer === 'string';
 
 // Where a light keeps what the panel and the marker edit. A prism light: `from`, `intensity`,
 // `color`. Blender's, wrapped ({"blender": {...}}) or as camera.json writes it (an upper-case
@@ -696,7 +709,8 @@ function lightModel(light) {
   if (!light || typeof light !== 'object') return null;
   const blender = (body) => ({body, position: 'location', intensity: 'energy', colour: 'color',
     units: body.type === 'SUN' ? 'strength (W/m\u00b2)' : 'power (W)', blender: true});
-  if (light.blender && typeof light.blender === 'object') return light.blender.file ? null : blender(light.blender);
+  if (isPointer(light)) return null;
+  if (light.blender && typeof light.blender === 'object') return isPointer(light.blender) ? null : blender(light.blender);
   if (typeof light.type === 'string' && /^[A-Z]+$/.test(light.type)) return blender(light);
   return {body: light, position: 'from', intensity: 'intensity', colour: 'color', units: 'intensity', blender: false};
 }
@@ -751,7 +765,12 @@ function showLights() {
   const box = $('relight');
   box.hidden = !(isRelight() && node(state.selected) === shownNode(state.a));
   if (box.hidden) return;
-  const list = $('lightList'), entries = lightEntries();
+  const list = $('lightList'), entries = lightEntries(), all = lightsOf(shownNode(state.a));
+  if (isPointer(all)) {
+    list.dataset.lights = '';
+    list.textContent = `the lights are read from ${all.file}; edit them there, or paste them into lights`;
+    return;
+  }
   const key = JSON.stringify(entries.map((e) => [e.name, !!lightModel(e.light)]));
   if (list.dataset.lights !== key) {
     list.dataset.lights = key;
@@ -766,7 +785,8 @@ function showLights() {
       pick.addEventListener('change', () => { state.lightIndex = i; draw(); });
       const m = lightModel(light);
       if (!m) {
-        div.append(pick, ` ${name}: read from ${light.blender.file} (edit it there, or paste it in)`);
+        const from = isPointer(light) ? light : light.blender;
+        div.append(pick, ` ${name}: read from ${from.file} (edit it there, or paste it into lights)`);
         list.append(div);
         return;
       }
@@ -811,14 +831,14 @@ const maxInFlight = Number(pageQuery.get('inflight') || 2);
 // `step`: the gesture it is part of (a drag, a colour picker), or none: a step of its own.
 function editLight(i, change, moveTime, step) {
   const n = shownNode(state.a);
-  const ls = JSON.parse(JSON.stringify(n.params.lights));
+  const ls = JSON.parse(JSON.stringify(lightsOf(n)));
   const entry = lightEntries()[i], light = Array.isArray(ls) ? ls[entry.key] : ls[entry.key];
   const m = lightModel(light);
   if (!m) return status(`${entry.name}: read from a file; the viewer does not change it`);
   if (change.position) m.body[m.position] = change.position;
   if (change.intensity !== undefined) m.body[m.intensity] = change.intensity;
   if (change.colour) m.body[m.colour] = change.colour;
-  n.params.lights = ls;  // drawn at once; the server's answer follows
+  n.written.lights = ls;  // drawn at once; the server's answer follows
   if (moveTime !== undefined) state.moves.push(moveTime);
   const edit = {node: n.name, param: 'lights', value: ls};
   if (step) Object.assign(edit, {step, seq: (state.stepSeq[step] = (state.stepSeq[step] ?? -1) + 1)});
