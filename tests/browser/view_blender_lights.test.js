@@ -47,14 +47,31 @@ test('a Blender light: its marker, a drag of its location, its power and colour,
     await h.waitForPicture(page, 'relit');
     await page.select('#layer', 'beauty');
     await page.waitForFunction(() => window.prismView.pictures.a.query.layer === 'beauty', {polling: 100});
-    await page.click('#one');
-    await page.waitForFunction(() => (window.prismView.lightMarks || []).length === 1, {polling: 100});
     await settled(page);
     const relit = await serverRelit(page);
     const camera = relit.camera.blender, key = relit.lights[0].blender;
     const frame = await page.evaluate(() => ({w: window.prismView.pictures.a.frameWidth, h: window.prismView.pictures.a.frameHeight}));
-    const mark = await page.evaluate(() => window.prismView.lightMarks[0]);
     const expected = blenderProject(camera, key.location, frame.w, frame.h);
+
+    // At fit the key is off the view (above and left of the frame): an arrow on the canvas's edge
+    // points to where it is.
+    await page.waitForFunction(() => (window.prismView.lightMarks || []).some((m) => m.edge), {polling: 100});
+    const edge = await page.evaluate(() => {
+      const s = window.prismView, c = document.getElementById('canvas');
+      return {mark: s.lightMarks.find((m) => !m.aim), zoom: s.zoom, panX: s.panX, panY: s.panY, w: c.width, h: c.height};
+    });
+    assert.ok(edge.mark.edge, 'off the view: an edge mark');
+    const toLight = {x: edge.panX + expected.x * edge.zoom - edge.w / 2, y: edge.panY + expected.y * edge.zoom - edge.h / 2};
+    const toMark = {x: edge.mark.sx - edge.w / 2, y: edge.mark.sy - edge.h / 2};
+    const angle = Math.abs(Math.atan2(toLight.y, toLight.x) - Math.atan2(toMark.y, toMark.x)) * 180 / Math.PI;
+    t.diagnostic(`at fit: an edge mark ${angle.toFixed(4)} degrees off the direction to the light`);
+    assert.ok(angle < 0.5, `the edge mark points to the light (${angle.toFixed(3)} degrees off)`);
+    const border = Math.min(edge.mark.sx, edge.mark.sy, edge.w - edge.mark.sx, edge.h - edge.mark.sy);
+    assert.ok(Math.abs(border - 14) < 0.5, `on the canvas's edge: ${border.toFixed(2)} px in`);
+
+    await page.click('#one');
+    await page.waitForFunction(() => (window.prismView.lightMarks || []).some((m) => !m.aim && !m.edge), {polling: 100});
+    const mark = await page.evaluate(() => window.prismView.lightMarks.find((m) => !m.aim));
     assert.ok(Math.hypot(mark.x - expected.x, mark.y - expected.y) <= 2,
       `marker at ${mark.x.toFixed(2)}, ${mark.y.toFixed(2)}; Blender's camera sees the light at ${expected.x.toFixed(2)}, ${expected.y.toFixed(2)}`);
     t.diagnostic(`marker ${Math.hypot(mark.x - expected.x, mark.y - expected.y).toFixed(4)} px from Blender's projection`);
@@ -62,7 +79,7 @@ test('a Blender light: its marker, a drag of its location, its power and colour,
 
     // Drag the marker into the frame.
     const start = await page.evaluate(() => {
-      const r = document.getElementById('canvas').getBoundingClientRect(), m = window.prismView.lightMarks[0];
+      const r = document.getElementById('canvas').getBoundingClientRect(), m = window.prismView.lightMarks.find((k) => !k.aim);
       return {x: r.left + m.sx, y: r.top + m.sy, left: r.left, top: r.top};
     });
     await page.mouse.move(start.x, start.y);
@@ -76,11 +93,11 @@ test('a Blender light: its marker, a drag of its location, its power and colour,
     assert.deepStrictEqual(dragged.blender.direction, key.direction, 'and left the aim alone');
     // The light is where the pointer let go, as Blender's camera sees it.
     const {zoom, panX, panY} = await page.evaluate(() => ({zoom: window.prismView.zoom, panX: window.prismView.panX, panY: window.prismView.panY}));
-    const released = {x: (start.x + 120 - start.left - panX) / zoom, y: (start.y + 110 - start.top - panY) / zoom};
+    const let_go = {x: (start.x + 120 - start.left - panX) / zoom, y: (start.y + 110 - start.top - panY) / zoom};
     const seen = blenderProject(camera, dragged.blender.location, frame.w, frame.h);
-    assert.ok(Math.hypot(seen.x - released.x, seen.y - released.y) <= 2,
-      `the moved light is seen at ${seen.x.toFixed(2)}, ${seen.y.toFixed(2)}, the pointer let go at ${released.x.toFixed(2)}, ${released.y.toFixed(2)}`);
-    t.diagnostic(`moved light ${Math.hypot(seen.x - released.x, seen.y - released.y).toFixed(4)} px from the pointer's release`);
+    assert.ok(Math.hypot(seen.x - let_go.x, seen.y - let_go.y) <= 2,
+      `the moved light is seen at ${seen.x.toFixed(2)}, ${seen.y.toFixed(2)}, the pointer let go at ${let_go.x.toFixed(2)}, ${let_go.y.toFixed(2)}`);
+    t.diagnostic(`moved light ${Math.hypot(seen.x - let_go.x, seen.y - let_go.y).toFixed(4)} px from the pointer's release`);
     const afterDrag = await shown(page);
     assert.ok(worstDifference(afterDrag.pixels, first.pixels) > 8, 'the picture followed the light');
     assert.strictEqual(await page.evaluate(() => window.prismView.history.undo), 1, 'the drag is one step');
@@ -104,13 +121,70 @@ test('a Blender light: its marker, a drag of its location, its power and colour,
     });
     await page.waitForFunction(() => window.prismView.history.undo === 3, {polling: 100});
     await settled(page);
-    const edited = (await serverRelit(page)).lights[0].blender;
+    let edited = (await serverRelit(page)).lights[0].blender;
     assert.strictEqual(edited.energy, 1200);
     assert.deepStrictEqual(edited.color, [0x99 / 255, 0xcc / 255, 1]);
     assert.deepStrictEqual(edited.location, dragged.blender.location, 'the panel\'s edits kept the drag');
+    const bluer = await shown(page);
+    assert.ok(worstDifference(bluer.pixels, dimmer.pixels) > 8, 'a bluer light, another picture');
+
+    // The stops slider: two inputs while it is held, one step, -1 stop at the end: half the power.
+    await page.$eval('#lightList [data-light=stops]', (el) => {
+      for (const v of ['-0.5', '-1']) {
+        el.value = v;
+        el.dispatchEvent(new Event('input'));
+      }
+      el.dispatchEvent(new Event('change'));
+    });
+    await page.waitForFunction(() => window.prismView.history.undo === 4, {polling: 100});
+    await settled(page);
+    assert.strictEqual((await serverRelit(page)).lights[0].blender.energy, 600);
+    assert.strictEqual(await page.$eval('#lightList [data-light=stops]', (el) => Number(el.value)), 0, 'the slider back at 0 stops');
+    // The spot's cone.
+    assert.strictEqual(await page.$eval('#lightList [data-light=spot_size_deg]', (el) => Number(el.value)), key.spot_size_deg);
+    await page.$eval('#lightList [data-light=spot_size_deg]', (el) => {
+      el.value = '35';
+      el.dispatchEvent(new Event('change'));
+    });
+    await page.waitForFunction(() => window.prismView.history.undo === 5, {polling: 100});
+    await settled(page);
+    assert.strictEqual((await serverRelit(page)).lights[0].blender.spot_size_deg, 35);
+    const narrower = await shown(page);
+    assert.ok(worstDifference(narrower.pixels, bluer.pixels) > 8, 'a narrower cone, another picture');
+
+    // The aim: drag the spot's handle. direction turns, and rotation_euler_deg with it (the loader
+    // refuses the two disagreeing); the handle stays on the line from the light to the pointer.
+    const handle = await page.evaluate(() => {
+      const r = document.getElementById('canvas').getBoundingClientRect(), s = window.prismView;
+      const a = s.lightMarks.find((m) => m.aim), m = s.lightMarks.find((k) => !k.aim);
+      return {x: r.left + a.sx, y: r.top + a.sy, lx: r.left + m.sx, ly: r.top + m.sy};
+    });
+    await page.mouse.move(handle.x, handle.y);
+    await page.mouse.down();
+    for (let k = 1; k <= 6; ++k) await page.mouse.move(handle.x + 5 * k, handle.y - 3 * k);
+    await page.mouse.up();
+    await page.waitForFunction(() => window.prismView.history.undo === 6, {polling: 100});
+    await settled(page);
+    edited = (await serverRelit(page)).lights[0].blender;
+    assert.deepStrictEqual(edited.location, dragged.blender.location, 'aiming left the light where it was');
+    assert.notDeepStrictEqual(edited.direction, key.direction);
+    const [a, b, c] = edited.rotation_euler_deg.map((v) => v * Math.PI / 180);
+    // Blender's XYZ Euler: R = Rz(c) Ry(b) Rx(a), the light shining down its -Z.
+    const down = [-(Math.cos(c) * Math.sin(b) * Math.cos(a) + Math.sin(c) * Math.sin(a)),
+                  -(Math.sin(c) * Math.sin(b) * Math.cos(a) - Math.cos(c) * Math.sin(a)), -Math.cos(b) * Math.cos(a)];
+    for (let k = 0; k < 3; ++k) assert.ok(Math.abs(down[k] - edited.direction[k]) < 1e-6, `euler angles agree with direction: ${down} ${edited.direction}`);
+    const after = await page.evaluate(() => {
+      const r = document.getElementById('canvas').getBoundingClientRect(), a = window.prismView.lightMarks.find((m) => m.aim);
+      return {x: r.left + a.sx, y: r.top + a.sy};
+    });
+    const released = {x: handle.x + 30, y: handle.y - 18};
+    const cross = ((released.x - handle.lx) * (after.y - handle.ly) - (released.y - handle.ly) * (after.x - handle.lx)) /
+                  Math.hypot(released.x - handle.lx, released.y - handle.ly);
+    t.diagnostic(`aim handle ${Math.abs(cross).toFixed(4)} px off the line from the light to the pointer`);
+    assert.ok(Math.abs(cross) < 1, `the handle ${cross.toFixed(3)} px off the line from the light to the pointer`);
     const last = await shown(page);
     assert.ok(!last.proxy);
-    assert.ok(worstDifference(last.pixels, dimmer.pixels) > 8, 'a bluer light, another picture');
+    assert.ok(worstDifference(last.pixels, narrower.pixels) > 8, 'the spot turned: another picture');
 
     // Saved, and run: the same picture.
     const saved = path.join(dir, 'saved.json');
@@ -142,7 +216,8 @@ test('Blender lights by name: bare keys and wrapped ones are edited where they a
   const graph = JSON.parse(fs.readFileSync(path.join(h.sourceDir, 'graphs/cycles_relight.json'), 'utf8'));
   graph.nodes.passes.file = path.join(set, 'passes.exr');
   const relit = graph.nodes.relit;
-  for (const k of ['bounce', 'ground', 'bounce_specular']) delete relit[k];
+  // The bounce and its settings are not what this is about, and cost time.
+  for (const k of Object.keys(relit)) if (k.startsWith('bounce') || k.startsWith('ground')) delete relit[k];
   relit.lights = {
     fill: cameraJson.lights_passes.fill,
     sky: {blender: cameraJson.lights_passes.sky},

@@ -706,13 +706,44 @@ const isPointer = (v) => !!v && typeof v === 'object' && typeof v.file === 'stri
 // type): `location`, `energy` (watts; a sun's strength in W/m^2), `color`. A Blender light read
 // from a file by pointer is that file's to change: null.
 function lightModel(light) {
-  if (!light || typeof light !== 'object') return null;
-  const blender = (body) => ({body, position: 'location', intensity: 'energy', colour: 'color',
-    units: body.type === 'SUN' ? 'strength (W/m\u00b2)' : 'power (W)', blender: true});
-  if (isPointer(light)) return null;
+  if (!light || typeof light !== 'object' || isPointer(light)) return null;
+  const blender = (body) => ({
+    body, blender: true, position: 'location', intensity: 'energy', colour: 'color',
+    units: body.type === 'SUN' ? 'strength (W/m\u00b2)' : 'power (W)',
+    aims: body.type === 'SPOT' || body.type === 'SUN',
+    // Blender's spot: the cone's whole angle and its blend.
+    cone: body.type === 'SPOT' ? [{key: 'spot_size_deg', label: 'size\u00b0', value: 45, min: 1, max: 180},
+                                  {key: 'spot_blend', label: 'blend', value: 0.15, min: 0, max: 1, step: 0.05}] : [],
+  });
   if (light.blender && typeof light.blender === 'object') return isPointer(light.blender) ? null : blender(light.blender);
   if (typeof light.type === 'string' && /^[A-Z]+$/.test(light.type)) return blender(light);
-  return {body: light, position: 'from', intensity: 'intensity', colour: 'color', units: 'intensity', blender: false};
+  return {
+    body: light, blender: false, position: 'from', intensity: 'intensity', colour: 'color', units: 'intensity',
+    aims: light.type === 'spot' || light.type === 'distant',
+    // prism's (RenderMan's) spot: the cone's half angle and the soft edge inside it, in degrees.
+    cone: light.type === 'spot' ? [{key: 'coneangle', label: 'cone\u00b0', value: 30, min: 1, max: 90},
+                                   {key: 'conedeltaangle', label: 'edge\u00b0', value: 5, min: 0, max: 90}] : [],
+  };
+}
+
+// The point a spot or a sun aims at, for its handle on the image: a prism light's `to`; for a
+// Blender light (a direction, no target) one unit down its direction.
+function aimPoint(light) {
+  const m = lightModel(light), at = lightPosition(light);
+  if (!m || !m.aims || !at) return null;
+  if (!m.blender) return Array.isArray(m.body.to) && m.body.to.length === 3 ? m.body.to : null;
+  const d = m.body.direction;
+  if (!Array.isArray(d) || d.length !== 3) return null;
+  const n = Math.hypot(...d);
+  return n > 0 ? at.map((v, k) => v + d[k] / n) : null;
+}
+
+// Blender's XYZ Euler angles of a light shining down `d` (its -Z): X tilts -Z off straight down,
+// Z turns it about the world's up; Y, a roll about the light's own axis, is 0 (a round cone).
+function eulerOfDirection(d) {
+  const n = Math.hypot(...d), [x, y, z] = d.map((v) => v / n);
+  const deg = (r) => r * 180 / Math.PI;
+  return [deg(Math.acos(Math.max(-1, Math.min(1, -z)))), 0, deg(Math.atan2(-x, y))];
 }
 
 function lightPosition(light) {
@@ -739,6 +770,8 @@ function unproject(px, py, z) {
 function drawLights(ctx) {
   state.lightMarks = [];
   if (!isRelight() || !state.camera || shownPictures() !== 'a') return;
+  const W = ctx.canvas.width, H = ctx.canvas.height, margin = 14;
+  const onCanvas = (sx, sy) => sx >= 0 && sy >= 0 && sx <= W && sy <= H;
   lightEntries().forEach(({name, light}, i) => {
     const at = lightPosition(light);
     if (!at) return;
@@ -746,14 +779,44 @@ function drawLights(ctx) {
     if (!(p.z > 0)) return;
     // sx, sy on the canvas; x, y in the frame's pixels (the tests compare them with the camera's).
     const sx = state.panX + p.x * state.zoom, sy = state.panY + p.y * state.zoom;
-    state.lightMarks.push({i, sx, sy, x: p.x, y: p.y, z: p.z});
-    ctx.strokeStyle = i === state.lightIndex ? '#ffd27a' : '#fff';
+    const colour = i === state.lightIndex ? '#ffd27a' : '#fff';
+    ctx.strokeStyle = colour;
+    ctx.fillStyle = colour;
     ctx.lineWidth = 2;
+    const aim = aimPoint(light), q = aim && project(aim);
+    if (q && q.z > 0) {
+      const ax = state.panX + q.x * state.zoom, ay = state.panY + q.y * state.zoom;
+      if (onCanvas(ax, ay)) {
+        ctx.beginPath();
+        ctx.moveTo(sx, sy);
+        ctx.lineTo(ax, ay);
+        ctx.stroke();
+        ctx.fillRect(ax - 4, ay - 4, 8, 8);
+        state.lightMarks.push({i, aim: true, sx: ax, sy: ay, x: q.x, y: q.y, z: q.z});
+      }
+    }
+    if (onCanvas(sx, sy)) {
+      state.lightMarks.push({i, sx, sy, x: p.x, y: p.y, z: p.z});
+      ctx.beginPath();
+      ctx.arc(sx, sy, 8, 0, 2 * Math.PI);
+      ctx.stroke();
+      ctx.fillText(name, sx + 11, sy + 4);
+      return;
+    }
+    // Off the canvas: an arrow on its edge, on the line from the centre to the light, pointing
+    // to it; it drags as the marker does.
+    const cx = W / 2, cy = H / 2, dx = sx - cx, dy = sy - cy;
+    const t = Math.min(dx ? (dx > 0 ? W - margin - cx : margin - cx) / dx : Infinity,
+                       dy ? (dy > 0 ? H - margin - cy : margin - cy) / dy : Infinity);
+    const ex = cx + dx * t, ey = cy + dy * t, a = Math.atan2(dy, dx);
+    state.lightMarks.push({i, edge: true, sx: ex, sy: ey, x: p.x, y: p.y, z: p.z});
     ctx.beginPath();
-    ctx.arc(sx, sy, 8, 0, 2 * Math.PI);
-    ctx.stroke();
-    ctx.fillStyle = '#fff';
-    ctx.fillText(name, sx + 11, sy + 4);
+    ctx.moveTo(ex + 10 * Math.cos(a), ey + 10 * Math.sin(a));
+    ctx.lineTo(ex + 8 * Math.cos(a + 2.5), ey + 8 * Math.sin(a + 2.5));
+    ctx.lineTo(ex + 8 * Math.cos(a - 2.5), ey + 8 * Math.sin(a - 2.5));
+    ctx.closePath();
+    ctx.fill();
+    ctx.fillText(name, ex + (Math.cos(a) > 0 ? -11 - ctx.measureText(name).width : 11), ey + (Math.sin(a) > 0 ? -8 : 16));
   });
 }
 
@@ -771,55 +834,77 @@ function showLights() {
     list.textContent = `the lights are read from ${all.file}; edit them there, or paste them into lights`;
     return;
   }
-  const key = JSON.stringify(entries.map((e) => [e.name, !!lightModel(e.light)]));
+  const key = JSON.stringify(entries.map((e) => { const m = lightModel(e.light); return [e.name, m && [m.units, m.cone.length]]; }));
   if (list.dataset.lights !== key) {
     list.dataset.lights = key;
     list.innerHTML = '';
-    entries.forEach(({name, light}, i) => {
-      const div = document.createElement('div');
-      div.className = 'light';
-      div.dataset.light = String(i);
-      const pick = document.createElement('input');
-      pick.type = 'radio';
-      pick.name = 'light';
-      pick.addEventListener('change', () => { state.lightIndex = i; draw(); });
-      const m = lightModel(light);
-      if (!m) {
-        const from = isPointer(light) ? light : light.blender;
-        div.append(pick, ` ${name}: read from ${from.file} (edit it there, or paste it into lights)`);
-        list.append(div);
-        return;
-      }
-      const intensity = document.createElement('input');
-      intensity.type = 'number';
-      intensity.step = 'any';
-      intensity.dataset.light = 'intensity';
-      intensity.addEventListener('change', () => editLight(i, {intensity: Number(intensity.value)}));
-      const colour = document.createElement('input');
-      colour.type = 'color';
-      colour.dataset.light = 'colour';
-      // A picker's inputs while it is open are one step; its change closes the step.
-      let step = null;
-      colour.addEventListener('input', () => {
-        step = step || newStep('colour');
-        const h = colour.value;
-        editLight(i, {colour: [1, 3, 5].map((k) => parseInt(h.slice(k, k + 2), 16) / 255)}, undefined, step);
-      });
-      colour.addEventListener('change', () => { step = null; });
-      div.append(pick, ` ${name} ${m.units} `, intensity, ' colour ', colour);
-      list.append(div);
-    });
+    entries.forEach(({name, light}, i) => list.append(lightRow(name, light, i)));
   }
   entries.forEach(({light}, i) => {
     const div = list.querySelector(`div[data-light="${i}"]`), m = lightModel(light);
     div.querySelector('input[type=radio]').checked = i === state.lightIndex;
     if (!m) return;
-    const intensity = div.querySelector('[data-light=intensity]'), colour = div.querySelector('[data-light=colour]');
-    const value = m.body[m.intensity] ?? (m.blender ? '' : 1);
-    if (intensity !== document.activeElement && intensity.value !== String(value)) intensity.value = value;
-    const c = Array.isArray(m.body[m.colour]) ? m.body[m.colour] : [1, 1, 1];
-    if (colour !== document.activeElement && colour.value !== hex(c)) colour.value = hex(c);
+    const put = (el, value) => { if (el && el !== document.activeElement && el.value !== String(value)) el.value = value; };
+    put(div.querySelector('[data-light=intensity]'), m.body[m.intensity] ?? (m.blender ? '' : 1));
+    put(div.querySelector('[data-light=colour]'), hex(Array.isArray(m.body[m.colour]) ? m.body[m.colour] : [1, 1, 1]));
+    for (const c of m.cone) put(div.querySelector(`[data-light="${c.key}"]`), m.body[c.key] ?? c.value);
   });
+}
+
+// One light's row: its intensity in its own units with a slider in stops, its colour, a spot's
+// cone. A slider's or a picker's inputs while it is held are one step.
+function lightRow(name, light, i) {
+  const div = document.createElement('div');
+  div.className = 'light';
+  div.dataset.light = String(i);
+  const pick = document.createElement('input');
+  pick.type = 'radio';
+  pick.name = 'light';
+  pick.addEventListener('change', () => { state.lightIndex = i; draw(); });
+  const m = lightModel(light);
+  if (!m) {
+    const from = isPointer(light) ? light : light.blender;
+    div.append(pick, ` ${name}: read from ${from.file} (edit it there, or paste it into lights)`);
+    return div;
+  }
+  const number = (dataKey, value, onChange, extra = {}) => {
+    const el = document.createElement('input');
+    Object.assign(el, {type: 'number', step: 'any', ...extra});
+    el.dataset.light = dataKey;
+    el.value = value;
+    el.addEventListener('change', () => onChange(Number(el.value)));
+    return el;
+  };
+  const intensity = number('intensity', '', (v) => editLight(i, {intensity: v}));
+  // Stops: the slider's 0 is the intensity when it was taken; each input sets 2^stops times that.
+  const stops = document.createElement('input');
+  Object.assign(stops, {type: 'range', min: -4, max: 4, step: 0.1, value: 0, title: 'stops'});
+  stops.dataset.light = 'stops';
+  let base = null, stopsStep = null;
+  stops.addEventListener('input', () => {
+    if (base === null) {
+      base = Number(intensity.value) || 0;
+      stopsStep = newStep('stops');
+    }
+    const v = base * 2 ** Number(stops.value);
+    intensity.value = v;
+    editLight(i, {intensity: v}, undefined, stopsStep);
+  });
+  stops.addEventListener('change', () => { stops.value = 0; base = null; stopsStep = null; });
+  const colour = document.createElement('input');
+  colour.type = 'color';
+  colour.dataset.light = 'colour';
+  let colourStep = null;
+  colour.addEventListener('input', () => {
+    colourStep = colourStep || newStep('colour');
+    const h = colour.value;
+    editLight(i, {colour: [1, 3, 5].map((k) => parseInt(h.slice(k, k + 2), 16) / 255)}, undefined, colourStep);
+  });
+  colour.addEventListener('change', () => { colourStep = null; });
+  div.append(pick, ` ${name} ${m.units} `, intensity, stops, ' colour ', colour);
+  for (const c of m.cone)
+    div.append(` ${c.label} `, number(c.key, '', (v) => editLight(i, {[c.key]: v}), {min: c.min, max: c.max, step: c.step || 1}));
+  return div;
 }
 
 // Live edits: a newer edit replaces a waiting one, so the image follows the pointer without a
@@ -838,6 +923,19 @@ function editLight(i, change, moveTime, step) {
   if (change.position) m.body[m.position] = change.position;
   if (change.intensity !== undefined) m.body[m.intensity] = change.intensity;
   if (change.colour) m.body[m.colour] = change.colour;
+  if (change.aim) {
+    // A prism light aims at `to`; a Blender light's `direction` (and its Euler angles, which must
+    // agree with it where given) turns toward the point.
+    if (!m.blender) m.body.to = change.aim;
+    else {
+      const at = m.body[m.position], d = change.aim.map((v, k) => v - at[k]);
+      if (!(Math.hypot(...d) > 0)) return;
+      const n = Math.hypot(...d);
+      m.body.direction = d.map((v) => v / n);
+      if ('rotation_euler_deg' in m.body) m.body.rotation_euler_deg = eulerOfDirection(d);
+    }
+  }
+  for (const c of m.cone) if (change[c.key] !== undefined) m.body[c.key] = change[c.key];
   n.written.lights = ls;  // drawn at once; the server's answer follows
   if (moveTime !== undefined) state.moves.push(moveTime);
   const edit = {node: n.name, param: 'lights', value: ls};
@@ -1073,10 +1171,12 @@ function bind() {
     const p = imagePixel(e);
     if (shownPictures() === 'wipe') { state.drag = {wipe: true}; return; }
     if (!isRelight() || !state.camera) { state.drag = {pan: true, x: e.clientX, y: e.clientY}; return; }
-    const hit = (state.lightMarks || []).find((m) => Math.hypot(m.sx - p.sx, m.sy - p.sy) < 10);
+    // A light's marker before an aim handle where both are under the pointer, then the nearest.
+    const hit = (state.lightMarks || []).filter((m) => Math.hypot(m.sx - p.sx, m.sy - p.sy) < 10)
+      .sort((a, b) => (a.aim - b.aim) || Math.hypot(a.sx - p.sx, a.sy - p.sy) - Math.hypot(b.sx - p.sx, b.sy - p.sy))[0];
     if (hit) {
       state.lightIndex = hit.i;
-      state.drag = {light: hit.i, z: hit.z, step: newStep('drag')};
+      state.drag = {light: hit.i, aim: !!hit.aim, z: hit.z, step: newStep(hit.aim ? 'aim' : 'drag')};
       canvas.setPointerCapture(e.pointerId);
     } else if (e.shiftKey) {
       await placeLight(p.x, p.y);
@@ -1090,7 +1190,8 @@ function bind() {
     if (d && d.light !== undefined) {
       const t = performance.now();
       performance.mark(`move-${state.moves.length}`);
-      editLight(d.light, {position: unproject((p.sx - state.panX) / state.zoom, (p.sy - state.panY) / state.zoom, d.z)}, t, d.step);
+      const at = unproject((p.sx - state.panX) / state.zoom, (p.sy - state.panY) / state.zoom, d.z);
+      editLight(d.light, d.aim ? {aim: at} : {position: at}, t, d.step);
       scheduleDraw();
       return;
     }
