@@ -10,6 +10,7 @@ add_library(prism_core STATIC
   frames.cpp
   graph/engine.cpp
   graph/graph.cpp
+  graph/kept.cpp
   graph/op.cpp
   image.cpp
   image_io.cpp

@@ -2,6 +2,7 @@
 // surface; the renderer's own light shaders and illumination models light it again. With a beauty
 // and the old lights' passes it also rebuilds the beauty (beauty − old + new). See docs/relight.md.
 #include "core/cryptomatte.h"
+#include "core/graph/kept.h"
 #include "core/error.h"
 #include "core/header_keys.h"
 #include "core/plane.h"
@@ -11,6 +12,7 @@
 #include "nodes/relight/bounce.h"
 
 #include <algorithm>
+#include <chrono>
 #include <functional>
 
 namespace prism::nodes {
@@ -53,6 +55,11 @@ class Relight : public graph::Op {
     ground_ = ctx.boolean("ground");
     if (ground_ && !bounce_) ctx.fail("ground", "the ground plane is a source of the bounce: give 'bounce': true with it");
     bounceSpecular_ = ctx.boolean("bounce_specular");
+    cut_ = float(ctx.number("bounce_cut"));
+    factor_ = ctx.integer("bounce_resolution");
+    if (factor_ != 0 && factor_ != 1 && factor_ != 2 && factor_ != 4)
+      ctx.fail("bounce_resolution", "expected 1, 2 or 4 (the bounce gathered at one pixel of every n x n) or 0 (from "
+                                    "the frame's size), got " + std::to_string(factor_));
     if (bounceSpecular_ && !bounce_)
       ctx.fail("bounce_specular", "reflects the bounce's light: give 'bounce': true with it");
     cameraParam_ = ctx.json("camera");
@@ -178,8 +185,10 @@ class Relight : public graph::Op {
     setup.camera = cameraFor(ctx, input);
     chooseMaterials(ctx, input, setup);
     relight::Inputs ri = inputPlanes(input);
-    std::vector<std::vector<float>> rankMaterials;  // kept alive for the run
+    std::shared_ptr<const std::vector<std::vector<float>>> rankMaterials;  // each rank's material index plane
+    PhaseClock clock(ctx);
     if (const Image* crypto = input(kCryptomatte)) materialsByCoverage(ctx, *crypto, setup, ri, rankMaterials);
+    clock.lap("cryptomatte_ms");
     if (const std::string miss = relight::cameraMismatch(setup.camera, ri.P, data_); !miss.empty()) ctx.warn(miss);
     OutputPlanes planes(size_t(width_) * size_t(height_), demanded);
     relight::Outputs ro = outputPlanes(planes);
@@ -195,8 +204,10 @@ class Relight : public graph::Op {
     }
     // The bounce's emitters are the new direct diffuse light, asked for or not.
     if (bounce_ && !ro.diffuse[0]) ro.diffuse = {planes.add("diffuse.R"), planes.add("diffuse.G"), planes.add("diffuse.B")};
+    clock.lap("setup_ms");
     report(ctx, relight::run(setup, ri, ro, ctx.threads), setup);
-    if (bounce_) addBounce(ctx, setup, ri, ro, planes);
+    clock.lap("direct_ms");
+    if (bounce_) addBounce(ctx, setup, ri, ro, planes, clock);
     Image out(data_, display_);
     out.camera = setup.camera;
     if (const Image* im = input(kN)) out.attributes = im->attributes;
@@ -206,6 +217,22 @@ class Relight : public graph::Op {
 
  private:
   using InputOf = std::function<const Image*(int slot)>;
+
+  // Each phase's wall time into the node's counters (--stats), to say which phases are serial
+  // and where an evaluation goes (docs/performance.md).
+  class PhaseClock {
+   public:
+    explicit PhaseClock(graph::ComputeContext& ctx) : ctx_(ctx), last_(std::chrono::steady_clock::now()) {}
+    void lap(const char* phase) {
+      const auto now = std::chrono::steady_clock::now();
+      ctx_.counters[phase] += std::chrono::duration<double, std::milli>(now - last_).count();
+      last_ = now;
+    }
+
+   private:
+    graph::ComputeContext& ctx_;
+    std::chrono::steady_clock::time_point last_;
+  };
 
   // The output planes a run writes: the demanded channels, each a fresh plane (core/plane.h).
   class OutputPlanes {
@@ -297,28 +324,43 @@ class Relight : public graph::Op {
 
   // Each rank's material index plane, from the Cryptomatte ids through the header's manifest: a
   // name with no entry in 'materials' gets an index past them (counted as unknown and warned).
-  void materialsByCoverage(const graph::ComputeContext& ctx, const Image& crypto, const relight::Setup& setup,
-                           relight::Inputs& ri, std::vector<std::vector<float>>& planes) const {
-    const cryptomatte::Manifest m = cryptomatte::findManifest(crypto.attributes, where_, "input 'cryptomatte'");
-    std::map<uint32_t, float> indexOf;
-    for (const auto& [id, name] : m.nameOf) indexOf[id] = float(setup.materials.size());
-    float index = 0.0f;
-    for (const auto& [name, material] : byName_) {
-      const uint32_t id = cryptomatte::idOfName(m, name, where_, "parameter 'materials'." + clipInput(name));
-      indexOf[id] = index++;
-    }
-    const size_t n = size_t(width_) * size_t(height_);
-    planes.clear();
-    planes.reserve(ranks_.size());
-    for (const auto& rank : ranks_) {
-      planes.push_back(cryptomatte::indexPlane(crypto.channel(rank.id).data->data(), n, indexOf, -1.0f));
-      ri.ranks.push_back({planes.back().data(), crypto.channel(rank.coverage).data->data()});
-    }
+  void materialsByCoverage(graph::ComputeContext& ctx, const Image& crypto, const relight::Setup& setup,
+                           relight::Inputs& ri, std::shared_ptr<const std::vector<std::vector<float>>>& planes) const {
+    // The decode depends on the Cryptomatte layer and the names 'materials' gives, in their order,
+    // and on nothing a light edit changes: kept.
+    uint64_t key = graph::hashText(std::to_string(ctx.inputHashes.at(size_t(slot_[kCryptomatte]))));
+    for (const auto& [name, material] : byName_) key = graph::hashText(name + '\0', key);
+    using Decoded = std::vector<std::vector<float>>;
+    planes = ctx.kept->get<Decoded>(
+        "relight.cryptomatte", key,
+        [&] {
+          const cryptomatte::Manifest m = cryptomatte::findManifest(crypto.attributes, where_, "input 'cryptomatte'");
+          std::map<uint32_t, float> indexOf;
+          for (const auto& [id, name] : m.nameOf) indexOf[id] = float(setup.materials.size());
+          float index = 0.0f;
+          for (const auto& [name, material] : byName_) {
+            const uint32_t id = cryptomatte::idOfName(m, name, where_, "parameter 'materials'." + clipInput(name));
+            indexOf[id] = index++;
+          }
+          const size_t n = size_t(width_) * size_t(height_);
+          Decoded decoded;
+          decoded.reserve(ranks_.size());
+          for (const auto& rank : ranks_)
+            decoded.push_back(cryptomatte::indexPlane(crypto.channel(rank.id).data->data(), n, indexOf, -1.0f));
+          return decoded;
+        },
+        [](const Decoded& d) {
+          size_t bytes = 0;
+          for (const auto& p : d) bytes += p.size() * sizeof(float);
+          return bytes;
+        });
+    for (size_t r = 0; r < ranks_.size(); ++r)
+      ri.ranks.push_back({(*planes)[r].data(), crypto.channel(ranks_[r].coverage).data->data()});
   }
 
   // One screen-space diffuse bounce of the new lights into `indirect`, the lighting and the beauty.
   void addBounce(graph::ComputeContext& ctx, const relight::Setup& setup, const relight::Inputs& ri,
-                 const relight::Outputs& ro, OutputPlanes& planes) const {
+                 const relight::Outputs& ro, OutputPlanes& planes, PhaseClock& clock) const {
     const size_t n = size_t(width_) * size_t(height_);
     // Into the indirect layer's own planes (fresh, so zero) where it is asked for, else scratch.
     relight::OutPlanes3 indirect = planes.rgb("indirect");
@@ -328,24 +370,63 @@ class Relight : public graph::Op {
       indirect = {scratch.data(), scratch.data() + n, scratch.data() + 2 * n};
     }
     const relight::Planes3 emitted{ro.diffuse[0], ro.diffuse[1], ro.diffuse[2]};
-    std::optional<relight::GroundPlane> ground;
+    bool made = false;
+    const auto geometry = ctx.kept->get<KeptGeometry>(
+        "relight.bounce", geometryKey(ctx),
+        [&] {
+          KeptGeometry g;
+          std::optional<relight::GroundPlane> ground;
+          if (ground_) ground = relight::fitGroundPlane(ri, setup.camera.frame().position);
+          g.bounce = relight::bounceGeometry(setup, ri, ground ? &*ground : nullptr);
+          return g;
+        },
+        [](const KeptGeometry& g) { return g.bounce.bytes(); }, &made);
+    ctx.counters["kept_geometry_reused"] = made ? 0.0 : 1.0;
+    clock.lap("bounce_geometry_ms");
     if (ground_) {
-      ground = relight::fitGroundPlane(ri, setup.camera.frame().position);
-      if (!ground)
+      if (!geometry->bounce.ground)
         ctx.warn("parameter 'ground': no plane holds a tenth of the visible surface pixels; the bounce gathers from "
                  "the frame alone");
       else
-        ctx.counters["ground_pixels"] = double(ground->pixels);
+        ctx.counters["ground_pixels"] = double(geometry->bounce.ground->pixels);
     }
-    const relight::BounceCounts counts =
-        relight::addScreenSpaceBounce(setup, ri, emitted, indirect, ground ? &*ground : nullptr, bounceSpecular_,
-                                      ctx.threads);
+    // From the frame's size: the largest factor that leaves at least 65536 gathers, so a frame
+    // costs about what 512 x 512 pixels cost (192 x 128 and 320 x 240 gather at every pixel, 640
+    // x 480 at one of 2 x 2, 1920 x 1080 at one of 4 x 4).
+    int factor = factor_;
+    if (factor == 0) {
+      const double pixels = double(width_) * double(height_);
+      factor = pixels / 16.0 >= 65536.0 ? 4 : pixels / 4.0 >= 65536.0 ? 2 : 1;
+    }
+    const relight::BounceCounts counts = relight::addScreenSpaceBounce(setup, ri, geometry->bounce, emitted, indirect,
+                                                                       bounceSpecular_, cut_, ctx.threads, factor);
+    ctx.counters["bounce_resolution"] = factor;
+    if (factor > 1) ctx.counters["bounce_gathered_alone"] = double(counts.gatheredAlone);
+    clock.lap("bounce_ms");
+    if (counts.receivers) ctx.counters["bounce_emitters_per_pixel"] = counts.clusters / double(counts.receivers);
     ctx.counters["bounce_emitters"] = double(counts.emitters);
     if (ground_) ctx.counters["ground_emitters"] = double(counts.groundEmitters);
     for (int c = 0; c < 3; ++c)
       for (float* plane : {ro.lighting[c], ro.beauty[c]})
         if (plane)
           for (size_t i = 0; i < n; ++i) plane[i] += indirect[c][i];
+  }
+
+  // What the bounce keeps across evaluations: its ground plane, emitters and their tree, none of
+  // which the lights change.
+  struct KeptGeometry {
+    relight::BounceGeometry bounce;
+  };
+  // The geometry derives from N, P, albedo and depth (which of the ground's patches the frame
+  // shows), the camera and the ground's setting: an edit of anything else, the lights above all,
+  // keeps it.
+  uint64_t geometryKey(const graph::ComputeContext& ctx) const {
+    uint64_t key = graph::hashText(cameraParam_.dump() + (ground_ ? "ground" : "") + std::to_string(data_.x0) + "," +
+                                   std::to_string(data_.y0) + "," + std::to_string(width_) + "," +
+                                   std::to_string(height_));
+    for (int s : {kN, kP, kAlbedo, kDepth})
+      key = graph::hashText(slot_[s] < 0 ? "-" : std::to_string(ctx.inputHashes.at(size_t(slot_[s]))), key);
+    return key;
   }
 
   relight::Planes3 rgbPlanes(const Image* image, int s) const {
@@ -431,6 +512,8 @@ class Relight : public graph::Op {
   Box data_, display_;
   bool hasAmbient_ = false;
   bool bounce_ = false, ground_ = false, bounceSpecular_ = false;
+  float cut_ = 0.0f;
+  int factor_ = 1;
 };
 
 }  // namespace
@@ -473,7 +556,15 @@ graph::OpSpec relightOp() {
             "objects as more emitters, lit by the new lights unshadowed (docs/relight.md)"},
            {"bounce_specular", graph::ParamType::Boolean, false,
             "with 'bounce': each material's specular lobe reflects the bounce's emitters too (glossy indirect "
-            "light, a metal's only indirect light; docs/relight.md)"}},
+            "light, a metal's only indirect light; docs/relight.md)"},
+           {"bounce_cut", graph::ParamType::Number, 0.0,
+            "with 'bounce': a cluster of emitters whose bounding sphere subtends less than this (radians) from a "
+            "pixel is taken as one emitter (docs/relight.md, \"The emitters' tree\"); 0: every emitter for every pixel",
+            {}, 0.0, 1.0},
+           {"bounce_resolution", graph::ParamType::Integer, 1,
+            "with 'bounce': gather at one pixel of every n x n (1, 2 or 4) and share it with the pixels round it "
+            "on the same surface, edge-aware; 0: from the frame's size, at least 65536 gathers (docs/relight.md)",
+            {}, 0, 4}},
           [] { return std::make_unique<Relight>(); }};
 }
 

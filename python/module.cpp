@@ -347,6 +347,11 @@ PYBIND11_MODULE(prism, m) {
       .def("describe", [](Graph& g) { return g.session().describe(); }, "nodes with op, inputs, parameters, layout, hash")
       .def("compute_counts", [](Graph& g) { return g.session().computeCounts(); },
            "how many times each node computed since the graph was made (cache misses)")
+      .def("counters", [](Graph& g, const std::string& node) { return g.session().counters(node); }, py::arg("node"),
+           "the statistics of the node's last compute, as prism run --stats prints them (a relight's phase times "
+           "in *_ms); empty before it computes")
+      .def_property_readonly("kept_bytes", [](Graph& g) { return g.session().keptBytes(); },
+                             "bytes that ops keep across evaluations (a relight's geometry)")
       .def("save", [](Graph& g, const py::object& path) { return g.session().save(pathText(path)); }, py::arg("path"),
            "Writes the edited graph as JSON.");
 

@@ -40,6 +40,7 @@ endforeach()
 target_link_libraries(test_regressions PRIVATE prism_fuzz_targets)
 target_link_libraries(test_view PRIVATE prism_viewer PkgConfig::HTTPLIB)
 target_link_libraries(test_view_history PRIVATE prism_viewer PkgConfig::HTTPLIB)
+target_link_libraries(test_kept PRIVATE prism_viewer)
 
 # Compositing ops without the renderer: this program links prism_nodes alone, so it stops
 # linking the day a compositing op needs the renderer (or Embree).

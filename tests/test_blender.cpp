@@ -628,11 +628,15 @@ TEST(BlenderLights, SpecularBounceAndShadowSamplesEachBringTheRelightCloser) {
 // The floor beyond the frame's lower edge and behind the ring is lit by the moved key, and the
 // ring and the crate take much of their bounce from it: the ground plane, fitted to the floor's
 // visible pixels, stands in for it. The plane found is the floor (z = 0, normal up, concrete's
-// albedo), and the recipe's error falls by a sixth with it; most of that is the ring's.
+// albedo), and the recipe's error falls by a sixth with it; most of that is the ring's. Every
+// emitter for every pixel (bounce_cut 0): a cluster of the tree that holds floor and ring sends the
+// floor a little of its own plane's light from their centroid (5e-5 of the floor's RMSE), which
+// is the tree's error, not the plane's.
 TEST(BlenderLights, GroundPlaneStandsInForTheFloorTheFrameDoesNotShow) {
   const std::string dir = scratchDir();
   json graph = json::parse(std::ifstream(sourcePath("graphs/cycles_relight.json")));
   graph["nodes"]["passes"]["file"] = sourcePath("tests/data/cycles-set/passes.exr");
+  graph["nodes"]["relit"]["bounce_cut"] = 0;
   graph["nodes"]["exr"]["file"] = "with.exr";
   writeText(dir + "/with.json", graph.dump());
   graph["nodes"]["relit"]["ground"] = false;

@@ -554,6 +554,16 @@ struct BallOnFloor {
                                   {out.data(), out.data() + n, out.data() + 2 * n}, ground, specular, 1);
     return out;
   }
+  // With the tree cut at `cut` and gathered at one pixel of every `factor` x `factor`.
+  std::vector<float> bounce(const relight::Inputs& in, const relight::BounceGeometry& geometry, bool specular, float cut,
+                            int factor, relight::BounceCounts* counts = nullptr) const {
+    std::vector<float> out(3 * n, 0.0f);
+    const relight::BounceCounts c = relight::addScreenSpaceBounce(
+        setup, in, geometry, {radiance[0].data(), radiance[1].data(), radiance[2].data()},
+        {out.data(), out.data() + n, out.data() + 2 * n}, specular, cut, 2, factor);
+    if (counts) *counts = c;
+    return out;
+  }
 };
 
 // A floor the frame does not show sends, through the ground plane, what it sends when shown: the
@@ -657,6 +667,90 @@ TEST(RelightBounce, AMetalReflectsTheLitFloorItsLobeSees) {
   for (size_t i = 0; i < BallOnFloor::n; i += 3)
     if (scene.ball[i]) halfGot += halfGlossy[BallOnFloor::n + i];
   EXPECT_NEAR(halfGot, 0.5 * got, 1e-5 * got);
+}
+
+// The copper ball on its floor with a plastic floor: both lobes, diffuse and glossy, bounce.
+struct GlossyBallOnFloor : BallOnFloor {
+  std::shared_ptr<const shading::Model> copper, floorModel;
+  relight::Inputs in;
+  std::optional<relight::GroundPlane> plane;
+  GlossyBallOnFloor() : BallOnFloor({0.0f, 3.0f, 4.0f}, 0.0f) {
+    const json floorJson = {{"model", "principled"}, {"base_color", {0.5, 0.5, 0.5}}, {"roughness", 0.5}, {"cs", "diffuse"}};
+    const json copperJson = {{"model", "principled"}, {"base_color", {0.95, 0.64, 0.54}}, {"metallic", 1}, {"roughness", 0.25}};
+    JsonReader floorReader(floorJson, "test", "$"), copperReader(copperJson, "test", "$");
+    floorModel = shading::createModel(floorReader);
+    copper = shading::createModel(copperReader);
+    setup.materials = {floorModel, copper};
+    setup.perId = true;
+    in = inputs(int(h));
+    in.id = id.data();
+    plane = relight::fitGroundPlane(in, setup.camera.position);
+  }
+  // RMSE of `got` against `want` over the surface pixels, as a fraction of `want`'s RMS.
+  double relativeError(const std::vector<float>& got, const std::vector<float>& want) const {
+    double e = 0, r = 0;
+    for (size_t k = 0; k < got.size(); ++k) {
+      e += (double(got[k]) - want[k]) * (double(got[k]) - want[k]);
+      r += double(want[k]) * want[k];
+    }
+    return std::sqrt(e / r);
+  }
+};
+
+// The emitters' tree: the error against every emitter falls as the cut tightens, and at the
+// cut the docs give (0.2 rad) a pixel takes a small part of the emitters. The figures are the
+// bounce's alone (diffuse and glossy), not a relight's, where the direct light dilutes them.
+TEST(RelightBounce, TheTreesCutApproachesEveryEmitterAsItTightens) {
+  const GlossyBallOnFloor scene;
+  ASSERT_TRUE(scene.plane.has_value());
+  const relight::BounceGeometry geometry = relight::bounceGeometry(scene.setup, scene.in, &*scene.plane);
+  const std::vector<float> exact = scene.bounce(scene.in, geometry, true, 0.0f, 1);
+  // The tree's path at cut 0 is the old loop: the same sum, bit for bit.
+  EXPECT_EQ(scene.bounce(scene.in, &*scene.plane, true), exact);
+  double last = 0.0;
+  for (float cut : {0.05f, 0.1f, 0.2f, 0.4f}) {
+    relight::BounceCounts counts;
+    const double error = scene.relativeError(scene.bounce(scene.in, geometry, true, cut, 1, &counts), exact);
+    const double perPixel = counts.clusters / double(counts.receivers);
+    std::printf("[ figure ] cut %.2f: bounce error %.4f of its RMS, %.0f of %zu emitters per pixel\n", cut, error,
+                perPixel, geometry.sites.size());
+    EXPECT_GT(error, last) << "a looser cut is never more accurate here";
+    // Measured 0.030 at the docs' cut, with 0.15 of the emitters per pixel: the ball sits on the
+    // floor, whose emitters crowd round it.
+    if (cut >= 0.2f) {
+      EXPECT_LT(perPixel, 0.2 * double(geometry.sites.size()));
+    }
+    if (cut == 0.2f) {
+      EXPECT_LT(error, 0.035);
+    }
+    last = error;
+  }
+}
+
+// The bounce gathered at one pixel of every 4 x 4: within a surface it is the full resolution's
+// to a few per cent; a pixel on the ball's silhouette does not take the floor's gather behind it
+// (nor the floor the ball's), so the ball's worst pixel stays close.
+TEST(RelightBounce, AReducedResolutionSharesAGatherOnlyWithinASurface) {
+  const GlossyBallOnFloor scene;
+  const relight::BounceGeometry geometry = relight::bounceGeometry(scene.setup, scene.in, &*scene.plane);
+  const std::vector<float> full = scene.bounce(scene.in, geometry, true, 0.0f, 1);
+  relight::BounceCounts counts;
+  const std::vector<float> reduced = scene.bounce(scene.in, geometry, true, 0.0f, 4, &counts);
+  const double error = scene.relativeError(reduced, full);
+  double ballPeak = 0.0, ballWorst = 0.0;
+  for (size_t i = 0; i < BallOnFloor::n; ++i)
+    if (scene.ball[i])
+      for (int c = 0; c < 3; ++c) {
+        ballPeak = std::max(ballPeak, double(full[c * BallOnFloor::n + i]));
+        ballWorst = std::max(ballWorst, std::fabs(double(reduced[c * BallOnFloor::n + i]) - full[c * BallOnFloor::n + i]));
+      }
+  std::printf("[ figure ] factor 4: bounce error %.4f of its RMS; the ball's worst pixel off by %.3f of its peak; %zu "
+              "of %zu receivers gathered for themselves\n", error, ballWorst / ballPeak, counts.gatheredAlone,
+              counts.receivers);
+  EXPECT_LT(error, 0.05);
+  EXPECT_LT(ballWorst, 0.25 * ballPeak);
+  EXPECT_GT(counts.gatheredAlone, 0u) << "the silhouette's pixels share with no block";
+  EXPECT_LT(counts.receivers, BallOnFloor::n / 4) << "most pixels take a block's gather";
 }
 
 TEST(LightMix, EqualsARenderWithTheChangedLights) {

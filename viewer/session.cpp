@@ -261,7 +261,10 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
     ctx.graphFile = g.file;
     ctx.node = n.name;
     ctx.nodeHash = n.hash;
+    for (const auto& r : n.inputs) ctx.inputHashes.push_back(graph::referenceHash(g, r));
+    ctx.kept = &kept_;
     out = n.op->compute(ctx, inputs, demanded);
+    if (!proxy) counters_[n.name] = std::move(ctx.counters);
   }
   if (!proxy) ++computes_[n.name];
   auto shared = std::make_shared<const Image>(std::move(out));
@@ -423,6 +426,15 @@ size_t Session::proxyResults() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return proxyCache_.size();
 }
+
+std::map<std::string, double> Session::counters(const std::string& node) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  nodeIndex(node);  // throws for an unknown name
+  auto it = counters_.find(node);
+  return it == counters_.end() ? std::map<std::string, double>() : it->second;
+}
+
+size_t Session::keptBytes() const { return kept_.bytes(); }
 
 size_t Session::cachedResults() const {
   std::lock_guard<std::mutex> lock(mutex_);

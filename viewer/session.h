@@ -12,6 +12,7 @@
 // their channels once. A cached result lacking a channel asked for is recomputed with the union,
 // so a node's entry only grows. It never runs a sink, so looking at a graph writes no file.
 #include "core/graph/graph.h"
+#include "core/graph/kept.h"
 #include "core/image.h"
 
 #include <nlohmann/json.hpp>
@@ -95,6 +96,11 @@ class Session {
   // How many nodes computed since the session began (the full cache's misses; a proxy's are not
   // counted), per node name.
   std::map<std::string, int> computeCounts() const;
+  // The statistics of the node's last compute in the full graph (prism run --stats' counters, a
+  // relight's phase times among them); empty before it computes. Throws for an unknown node.
+  std::map<std::string, double> counters(const std::string& node) const;
+  // What ops keep across edits, in bytes (graph::KeptState).
+  size_t keptBytes() const;
   size_t cachedResults() const;
   size_t proxyResults() const;  // held for the current proxy frame
 
@@ -130,6 +136,9 @@ class Session {
   Frame proxyFrame_;
   std::map<uint64_t, std::shared_ptr<const Image>> proxyCache_;
   std::map<std::string, int> computes_;
+  // What ops keep across edits (a relight's geometry while its lights are dragged), proxy or full.
+  graph::KeptState kept_;
+  std::map<std::string, std::map<std::string, double>> counters_;
 };
 
 }  // namespace prism::view

@@ -247,6 +247,8 @@ class Runner {
     ctx.nodeHash = node.hash;
     ctx.threads = o_.threads;
     ctx.progress = o_.progress;
+    for (const auto& r : node.inputs) ctx.inputHashes.push_back(referenceHash(g_, r));
+    ctx.kept = o_.kept ? o_.kept : &ownKept_;
     Image out = node.op->compute(ctx, inputs, demand_[v]);
     stats_[v].counters = std::move(ctx.counters);
     return out;
@@ -453,6 +455,7 @@ class Runner {
 
   Graph& g_;
   const RunOptions& o_;
+  KeptState ownKept_;  // where the run is given no store
   size_t n_;
   std::vector<NodeStats> stats_;
   std::vector<ChannelSet> demand_;

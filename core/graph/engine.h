@@ -6,6 +6,7 @@
 // intermediate results feed only the next node are fused and evaluated span by span in parallel,
 // so an intermediate lives in a per-thread scratch buffer, never as a full image.
 #include "core/graph/graph.h"
+#include "core/graph/kept.h"
 
 #include <string>
 #include <vector>
@@ -15,6 +16,8 @@ namespace prism::graph {
 struct RunOptions {
   int threads = 0;        // 0: all cores
   bool progress = false;  // a progress line on stderr
+  // What ops keep across evaluations (kept.h); null: the run's own, gone when it ends.
+  KeptState* kept = nullptr;
 };
 
 struct NodeStats {

@@ -1,4 +1,5 @@
 #include "core/graph/graph.h"
+#include "core/graph/kept.h"
 
 #include "core/error.h"
 #include "core/frames.h"
@@ -141,13 +142,7 @@ void applySet(nlohmann::json& json, const std::string& file, const std::string& 
       isJson ? parseJsonText(text, file + ": --set " + squote(clipInput(set))) : nlohmann::json(text);
 }
 
-uint64_t fnv1a(const std::string& s, uint64_t h = 1469598103934665603ull) {
-  for (unsigned char c : s) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  return h;
-}
+uint64_t fnv1a(const std::string& s, uint64_t h = 1469598103934665603ull) { return hashText(s, h); }
 
 std::string canonicalPath(const std::string& p) {
   std::error_code ec;
@@ -513,13 +508,18 @@ std::vector<Layout> resolveLayers(Graph& g, Node& n, const NodeContext& ctx) {
   return inputs;
 }
 
+// A reference as the hashes see it: the producer's hash and the layer read of it.
+std::string referenceText(const Graph& g, const Ref& r) {
+  return std::to_string(g.nodes[r.node].hash) + (r.whole ? "*" : (r.group ? "#" : ".") + r.layer);
+}
+
 // What makes two nodes' results interchangeable: op, parameters, what the op adds (file stamps),
 // and the hashes and layers of its inputs. The engine shares results of equal hashes.
 uint64_t nodeHash(const Graph& g, const Node& n) {
   uint64_t h = fnv1a(n.spec->name);
   h = fnv1a(n.params.dump(), h);
   h = fnv1a(n.op->hashExtra(), h);
-  for (const auto& r : n.inputs) h = fnv1a(std::to_string(g.nodes[r.node].hash) + (r.whole ? "*" : (r.group ? "#" : ".") + r.layer), h);
+  for (const auto& r : n.inputs) h = fnv1a(referenceText(g, r), h);
   return h;
 }
 
@@ -558,6 +558,8 @@ void checkOutputs(const Graph& g) {
 }
 
 }  // namespace
+
+uint64_t referenceHash(const Graph& g, const Ref& r) { return fnv1a(referenceText(g, r)); }
 
 std::string graphHashText(uint64_t hash) {
   char text[17];

@@ -71,6 +71,9 @@ Graph parseGraph(const nlohmann::json& json, const std::string& file, const OpRe
 Graph parseGraph(const nlohmann::json& json, const std::string& file, OpRegistry&& ops,
                  const LoadOptions& options = {}) = delete;
 
+// What one reference reads, as a hash: its producer's hash and the layer (ComputeContext::inputHashes).
+uint64_t referenceHash(const Graph& g, const Ref& r);
+
 // A node hash as written into a file's header (header::kGraphHash): 16 hex digits.
 std::string graphHashText(uint64_t hash);
 

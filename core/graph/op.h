@@ -85,6 +85,7 @@ struct PixelPlan {
 
 class NodeContext;
 class ComputeContext;
+class KeptState;
 
 class Op {
  public:
@@ -224,6 +225,11 @@ class ComputeContext {
   int threads = 0;       // 0: all cores
   bool progress = false;
   std::map<std::string, double> counters;  // per-node statistics (rays, files written)
+  // Per reference, in declaration order: the hash of what it reads (the producer's hash and the
+  // layer), for keys into `kept` of what the op derives from some inputs and not others.
+  std::vector<uint64_t> inputHashes;
+  // Never null while an op computes: values kept across evaluations (kept.h).
+  KeptState* kept = nullptr;
   // As NodeContext::where(): errors in a run read like the validator's.
   std::string where() const;
   [[noreturn]] void fail(const std::string& param, const std::string& message) const;

@@ -88,6 +88,10 @@ class Model {
   // True for models that read SurfacePoint::T; callers without a tangent at hand (relighting from
   // passes) need not build one for the others.
   virtual bool usesTangent() const { return false; }
+  // About how far (radians) from the mirror direction the specular lobe reaches for light it
+  // reflects noticeably: what a caller clustering many small sources (the relight's bounce) must
+  // resolve near that direction. pi / 2 for a lobe without a narrow peak, the default.
+  virtual float specularLobeWidth() const { return 1.5707963f; }
 };
 
 // The base of a model whose illuminate() the batch should call directly (Derived is final).

@@ -65,6 +65,10 @@ class Principled final : public BatchedModel<Principled> {
 
   Response illuminate(const SurfacePoint& s, const LightSample& l) const override { return respond(s, l, a2_); }
 
+  // GGX's half-vector spread is about alpha (its half maximum at 0.64 alpha); reflected directions
+  // turn twice as far, and its tail is long: 4 alpha. A mirror's (no light lobe in Cycles) is moot.
+  float specularLobeWidth() const override { return std::min(1.5707963f, std::max(0.01f, 4.0f * roughness_ * roughness_)); }
+
   // Each source widens the GGX distribution D by its angular radius, alpha' = roughness^2 +
   // sqrt(omega / pi), as real-time sphere lights widen a highlight by their radius over their
   // distance. D stays normalised, so the lobe's energy is kept while a source larger than the lobe

@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -20,11 +21,6 @@ namespace prism::relight {
 namespace {
 
 constexpr float kPi = 3.14159265358979f;
-
-struct Emitter {
-  glm::vec3 P, N, L;
-  float area;
-};
 
 glm::vec3 at(const Planes3& p, size_t i) { return {p[0][i], p[1][i], p[2][i]}; }
 bool usable(const glm::vec3& v) { return std::isfinite(v.x + v.y + v.z); }
@@ -99,8 +95,8 @@ std::optional<GroundPlane> fitGroundPlane(const Inputs& in, const glm::vec3& cam
 
 namespace {
 
-// The ground's patches that the frame does not show, lit by the setup's lights.
-void addGroundEmitters(const Setup& setup, const Inputs& in, const GroundPlane& ground, std::vector<Emitter>& emitters) {
+// The ground's patches that the frame does not show: where they are, not yet what they send.
+void addGroundSites(const Setup& setup, const Inputs& in, const GroundPlane& ground, std::vector<EmitterSite>& sites) {
   constexpr int kAround = 128;            // patches per ring
   constexpr float kInner = 1.0f / 32.0f;  // the central patch's radius, in what stands on the plane's size
   constexpr float kOuter = 16.0f;         // how far the rings run, likewise
@@ -156,17 +152,58 @@ void addGroundEmitters(const Setup& setup, const Inputs& in, const GroundPlane& 
                                         : glm::dot(P - f.position, f.forward);
       if (!(depth < s.z - (0.01f * s.z + 2.0f * s.z * pixelAngle))) continue;
     }
-    glm::vec3 E(0.0f);
-    for (const auto& l : setup.lights) {
-      shading::LightSample sample;
-      float distance = 0.0f;
-      if (l.light.type != LightType::Ambient && l.light.illuminate(Q, sample, distance))
-        E += sample.Cl * std::max(0.0f, glm::dot(n, sample.L));
-    }
-    const glm::vec3 L = ground.albedo * E;
-    if (L == glm::vec3(0.0f) || !usable(L)) continue;
-    emitters.push_back({Q, n, L, area});
+    sites.push_back({Q, n, area, -1});
   }
+}
+
+// What a ground patch sends: a Lambert surface of the plane's albedo under the setup's lights.
+glm::vec3 groundRadiance(const Setup& setup, const GroundPlane& ground, const EmitterSite& site) {
+  glm::vec3 E(0.0f);
+  for (const auto& l : setup.lights) {
+    shading::LightSample sample;
+    float distance = 0.0f;
+    if (l.light.type != LightType::Ambient && l.light.illuminate(site.P, sample, distance))
+      E += sample.Cl * std::max(0.0f, glm::dot(site.N, sample.L));
+  }
+  const glm::vec3 L = ground.albedo * E;
+  return usable(L) ? L : glm::vec3(0.0f);
+}
+
+// The tree over sites [begin, end) of `order`, depth first into `clusters`: each node split at the
+// median of its longest axis, so the tree is balanced whatever the sites' spread (a floor's rings
+// run from centimetres to tens of metres).
+uint32_t buildClusters(const std::vector<EmitterSite>& sites, std::vector<uint32_t>& order, uint32_t begin,
+                       uint32_t end, std::vector<EmitterCluster>& clusters) {
+  const uint32_t index = uint32_t(clusters.size());
+  clusters.emplace_back();
+  glm::vec3 lo(std::numeric_limits<float>::infinity()), hi(-std::numeric_limits<float>::infinity());
+  for (uint32_t k = begin; k < end; ++k) {
+    lo = glm::min(lo, sites[order[k]].P);
+    hi = glm::max(hi, sites[order[k]].P);
+  }
+  EmitterCluster c;
+  c.first = begin;
+  c.count = end - begin;
+  c.centre = 0.5f * (lo + hi);
+  // A site stands for its patch: the sphere holds the patches, not only their centres.
+  float reach = 0.0f;
+  for (uint32_t k = begin; k < end; ++k) {
+    const EmitterSite& s = sites[order[k]];
+    reach = std::max(reach, glm::length(s.P - c.centre) + 0.5f * std::sqrt(s.area));
+    c.areaNormal += s.area * s.N;
+  }
+  c.radius = reach;
+  if (c.count > 1) {
+    const glm::vec3 extent = hi - lo;
+    const int axis = extent.x >= extent.y && extent.x >= extent.z ? 0 : (extent.y >= extent.z ? 1 : 2);
+    const uint32_t mid = begin + c.count / 2;
+    std::nth_element(order.begin() + begin, order.begin() + mid, order.begin() + end,
+                     [&](uint32_t a, uint32_t b) { return sites[a].P[axis] < sites[b].P[axis]; });
+    buildClusters(sites, order, begin, mid, clusters);
+    c.second = buildClusters(sites, order, mid, end, clusters);
+  }
+  clusters[index] = c;
+  return index;
 }
 
 // What pixel i's materials reflect of the emitters through their specular lobes, weighted as the
@@ -199,24 +236,28 @@ glm::vec3 specularBounce(const Setup& setup, const Inputs& in, size_t i, const g
 
 }  // namespace
 
-BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Planes3& radiance, const OutPlanes3& out,
-                                  const GroundPlane* ground, bool specular, int threads) {
-  const Camera& camera = setup.camera;
+size_t BounceGeometry::bytes() const {
+  return sites.size() * sizeof(EmitterSite) + treeOrder.size() * sizeof(uint32_t) +
+         clusters.size() * sizeof(EmitterCluster);
+}
+
+BounceGeometry bounceGeometry(const Setup& setup, const Inputs& in, const GroundPlane* ground) {
   constexpr size_t kEmitters = 4096;
+  const Camera& camera = setup.camera;
   const CameraFrame f = camera.frame();
-  const glm::vec3 eye = f.position;
   const size_t w = size_t(in.width), h = size_t(in.height);
   // A pixel's film square at unit distance along the axis; its solid angle falls as cos^3 off axis.
   const float pixel = 2.0f * f.halfHeight / float(camera.height);
   size_t surface = 0;
   for (size_t i = 0; i < w * h; ++i) surface += at(in.P, i) != glm::vec3(0.0f);
   const size_t stride = std::max<size_t>(1, size_t(std::ceil(std::sqrt(double(surface) / double(kEmitters)))));
-  std::vector<Emitter> emitters;
+  BounceGeometry g;
+  if (ground) g.ground = *ground;
   for (size_t y = stride / 2; y < h; y += stride)
     for (size_t x = stride / 2; x < w; x += stride) {
       const size_t i = y * w + x;
-      const glm::vec3 P = at(in.P, i), N = at(in.N, i), L = at(radiance, i);
-      if (!isSurface(in, i) || !usable(L) || L == glm::vec3(0.0f)) continue;
+      if (!isSurface(in, i)) continue;
+      const glm::vec3 P = at(in.P, i), N = at(in.N, i);
       const glm::vec3 toEye = f.position - P;
       const float d = glm::length(toEye);
       if (!(d > 0.0f)) continue;
@@ -226,56 +267,383 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Pl
       // The pixel's solid angle, pixel^2 cos^3(axis), at distance d on a surface seen at cosView;
       // times the cell it stands for.
       const float area = pixel * pixel * cosAxis * cosAxis * cosAxis * d * d / cosView * float(stride * stride);
-      emitters.push_back({P, n, L, area});
+      g.sites.push_back({P, n, area, int64_t(i)});
     }
-  BounceCounts counts;
-  counts.emitters = emitters.size();
-  if (ground) addGroundEmitters(setup, in, *ground, emitters);
-  counts.groundEmitters = emitters.size() - counts.emitters;
-  if (emitters.empty()) return counts;
-  auto body = [&](const tbb::blocked_range<size_t>& rows) {
-    // The emitters one pixel sees, as light samples for its materials' specular lobes.
-    std::vector<shading::LightSample> samples;
-    std::vector<float> solidAngles;
-    if (specular) {
-      samples.reserve(emitters.size());
-      solidAngles.reserve(emitters.size());
+  g.screenSites = g.sites.size();
+  if (ground) addGroundSites(setup, in, *ground, g.sites);
+  g.treeOrder.resize(g.sites.size());
+  for (uint32_t k = 0; k < g.treeOrder.size(); ++k) g.treeOrder[k] = k;
+  if (!g.sites.empty()) {
+    g.clusters.reserve(2 * g.sites.size());
+    buildClusters(g.sites, g.treeOrder, 0, uint32_t(g.sites.size()), g.clusters);
+  }
+  return g;
+}
+
+namespace {
+
+// What a pixel gathers: the irradiance E its diffuse lobe takes, and light samples with the solid
+// angles its specular lobes are widened by.
+struct Gather {
+  glm::vec3 E{0.0f};
+  std::vector<shading::LightSample> samples;
+  std::vector<float> solidAngles;
+};
+enum Terms : unsigned { kDiffuseTerm = 1, kSpecularTerm = 2 };
+
+void gatherEmitter(const EmitterSite& e, const glm::vec3& L, const glm::vec3& P, const glm::vec3& n, unsigned terms,
+                   Gather& g) {
+  const glm::vec3 d = e.P - P;
+  const float r2 = glm::dot(d, d);
+  if (!(r2 > 0.0f)) return;
+  const float cr = glm::dot(d, n), ce = -glm::dot(d, e.N);
+  if (cr <= 0.0f || ce <= 0.0f) return;
+  // The emitter's solid angle: its area seen at its cosine over r^2, with r^2 kept above
+  // the area: a neighbour's form factor cannot exceed what its own area subtends.
+  const float r = std::sqrt(r2);
+  const float solidAngle = ce / r * e.area / std::max(r2, e.area);
+  if (terms & kDiffuseTerm) g.E += L * (cr / r * solidAngle);
+  if (terms & kSpecularTerm) {
+    g.samples.push_back({d / r, L * (solidAngle / kPi)});
+    g.solidAngles.push_back(solidAngle);
+  }
+}
+
+// Per evaluation, what each cluster sends: its power-weighted centroid and, per channel, the sum
+// of its emitters' L area N, whose dot with a direction is the sum of their cosines toward it.
+struct ClusterLight {
+  glm::vec3 centroid{0.0f};
+  glm::vec3 V[3]{glm::vec3(0.0f), glm::vec3(0.0f), glm::vec3(0.0f)};
+  float power = 0.0f;  // sum of (R + G + B) area: 0 for a dark cluster
+};
+
+std::vector<ClusterLight> clusterLights(const BounceGeometry& g, const std::vector<glm::vec3>& L) {
+  std::vector<ClusterLight> lights(g.clusters.size());
+  // Children follow their parent, so from the last node back every child is done before its parent.
+  for (size_t k = g.clusters.size(); k-- > 0;) {
+    const EmitterCluster& c = g.clusters[k];
+    ClusterLight& out = lights[k];
+    if (c.count == 1) {
+      const uint32_t s = g.treeOrder[c.first];
+      const EmitterSite& e = g.sites[s];
+      out.power = (L[s].r + L[s].g + L[s].b) * e.area;
+      out.centroid = e.P;
+      for (int ch = 0; ch < 3; ++ch) out.V[ch] = L[s][ch] * e.area * e.N;
+      continue;
     }
-    for (size_t y = rows.begin(); y < rows.end(); ++y)
-      for (size_t x = 0; x < w; ++x) {
-        const size_t i = y * w + x;
-        const glm::vec3 P = at(in.P, i), N = at(in.N, i), albedo = at(in.albedo, i);
-        if (!isSurface(in, i) || !usable(albedo)) continue;
-        const bool diffuse = albedo != glm::vec3(0.0f);
-        if (!diffuse && !specular) continue;
-        const glm::vec3 n = glm::normalize(N);
-        glm::vec3 E(0.0f);
-        samples.clear();
-        solidAngles.clear();
-        for (const Emitter& e : emitters) {
-          const glm::vec3 d = e.P - P;
-          const float r2 = glm::dot(d, d);
-          if (!(r2 > 0.0f)) continue;
-          const float cr = glm::dot(d, n), ce = -glm::dot(d, e.N);
-          if (cr <= 0.0f || ce <= 0.0f) continue;
-          // The emitter's solid angle: its area seen at its cosine over r^2, with r^2 kept above
-          // the area: a neighbour's form factor cannot exceed what its own area subtends.
-          const float r = std::sqrt(r2);
-          const float solidAngle = ce / r * e.area / std::max(r2, e.area);
-          E += e.L * (cr / r * solidAngle);
-          if (specular) {
-            samples.push_back({d / r, e.L * (solidAngle / kPi)});
-            solidAngles.push_back(solidAngle);
+    const ClusterLight& a = lights[k + 1];
+    const ClusterLight& b = lights[c.second];
+    out.power = a.power + b.power;
+    out.centroid = out.power > 0.0f ? (a.power * a.centroid + b.power * b.centroid) / out.power : c.centre;
+    for (int ch = 0; ch < 3; ++ch) out.V[ch] = a.V[ch] + b.V[ch];
+  }
+  return lights;
+}
+
+// Where a pixel's specular lobes point, for the tree to resolve the emitters near it: the mirror
+// direction and the narrowest lobe's width (Model::specularLobeWidth).
+struct Lobe {
+  Lobe(const glm::vec3& mirror_, float width_)
+      : mirror(mirror_), width(width_), cosWidth(std::cos(width_)), sinWidth(std::sin(width_)) {}
+  glm::vec3 mirror;
+  float width, cosWidth, sinWidth;
+};
+
+// Walks the tree for one receiver. A cluster is taken as one emitter for the diffuse term where its
+// sphere subtends less than `cut`; for the specular term also only where it is narrower than the
+// lobe or lies wholly outside it (more than the lobe's width off the mirror direction), so the
+// emitters a sharp lobe reflects are resolved down to each one and the rest are not.
+// How much narrower than the lobe a cluster must be to stand for its emitters as one widened
+// source: widening copies a source's light into the lobe well only where the source is a fraction
+// of the lobe. Measured on a copper ball over a lit floor (RelightBounce.TheTreesCut...), the
+// glossy bounce's error at a cut of 0.2: 0.22 of its RMS at a half, 0.069 at a quarter, 0.030 at
+// an eighth (1.3 times the clusters of a half), 0.024 at a sixteenth (1.9 times).
+constexpr float kNarrowFraction = 0.125f;
+
+void gatherTree(const BounceGeometry& g, const std::vector<ClusterLight>& lights, const std::vector<glm::vec3>& L,
+                const glm::vec3& P, const glm::vec3& n, unsigned terms, const Lobe& lobe, float cut,
+                std::vector<std::pair<uint32_t, unsigned>>& stack, Gather& out, size_t& taken) {
+  stack.clear();
+  stack.push_back({0, terms});
+  while (!stack.empty()) {
+    auto [k, want] = stack.back();
+    stack.pop_back();
+    const EmitterCluster& c = g.clusters[k];
+    const ClusterLight& cl = lights[k];
+    if (!(cl.power > 0.0f)) continue;  // dark: sends nothing
+    const glm::vec3 toCentre = c.centre - P;
+    // Wholly below the receiver's horizon: none of it reaches the surface.
+    if (glm::dot(toCentre, n) < -c.radius) continue;
+    ++taken;
+    if (c.count == 1) {
+      const uint32_t s = g.treeOrder[c.first];
+      gatherEmitter(g.sites[s], L[s], P, n, want, out);
+      continue;
+    }
+    const float distance = glm::length(toCentre);
+    const float sine = c.radius / distance;  // of the sphere's angular radius
+    unsigned take = 0;
+    bool narrow = false;  // narrower than the lobe: a source the lobe is widened by
+    if (sine < cut) {
+      take = want & kDiffuseTerm;
+      if (want & kSpecularTerm) {
+        narrow = sine < kNarrowFraction * lobe.width;
+        // Off the mirror direction by more than the sphere's radius and the lobe's width: in the
+        // lobe's tail, where it is a point at its centroid (a source widens a lobe only where the
+        // peak falls inside it; a wide cluster in the tail would widen the tail onto itself).
+        // As cosines: cos(off) < cos(asin(sine) + width), without a trigonometric call per node.
+        const float cosOff = glm::dot(toCentre, lobe.mirror) / distance;
+        const float cosReach = std::sqrt(std::max(0.0f, 1.0f - sine * sine)) * lobe.cosWidth - sine * lobe.sinWidth;
+        if (narrow || (sine < 1.0f && cosOff < cosReach)) take |= kSpecularTerm;
+      }
+    }
+    if (take) {
+      const glm::vec3 d = cl.centroid - P;
+      const float r2 = glm::dot(d, d);
+      if (r2 > 0.0f) {
+        const float r = std::sqrt(r2);
+        const glm::vec3 dir = d / r;
+        const float cr = glm::dot(dir, n);
+        if (cr > 0.0f) {
+          // Sum of L area cos(emitter) / r^2 per channel, each emitter's cosine toward the centroid's
+          // direction, clamped as a single emitter's is.
+          const glm::vec3 sent(std::max(0.0f, -glm::dot(dir, cl.V[0])), std::max(0.0f, -glm::dot(dir, cl.V[1])),
+                               std::max(0.0f, -glm::dot(dir, cl.V[2])));
+          const glm::vec3 radiantSolidAngle = sent / r2;  // L times solid angle, per channel
+          if (take & kDiffuseTerm) out.E += radiantSolidAngle * cr;
+          if (take & kSpecularTerm) {
+            // The cluster's emitters' solid angle, each seen at its cosine: the lobe is widened by it,
+            // as by one source that size.
+            const float solidAngle = narrow ? std::max(0.0f, -glm::dot(dir, c.areaNormal)) / r2 : 0.0f;
+            out.samples.push_back({dir, radiantSolidAngle / kPi});
+            out.solidAngles.push_back(std::min(solidAngle, 2.0f * kPi));
           }
         }
-        glm::vec3 add = albedo / kPi * E;
-        if (specular && !samples.empty()) add += specularBounce(setup, in, i, P, n, eye, samples, solidAngles);
-        for (int c = 0; c < 3; ++c) out[c][i] += add[c];
       }
+    }
+    want &= ~take;
+    if (want) {
+      stack.push_back({c.second, want});
+      stack.push_back({k + 1, want});
+    }
+  }
+}
+
+// A pixel's materials as the bounce shares them: the one material covering all of it (-1 for an
+// edge or a blend) and its narrowest specular lobe.
+struct PixelMaterial {
+  int sole = -1;
+  float lobeWidth = 1.5707963f;
+};
+PixelMaterial pixelMaterial(const Setup& setup, const Inputs& in, size_t i) {
+  PixelShading shadings[kMaxRanks];
+  bool unknown = false;
+  float covered = 0.0f;
+  const size_t count = pixelShadings(setup, in, i, shadings, unknown, covered);
+  PixelMaterial m;
+  for (size_t e = 0; e < count; ++e)
+    if (const auto& model = setup.materials[shadings[e].material]; model && model->usesLights())
+      m.lobeWidth = std::min(m.lobeWidth, model->specularLobeWidth());
+  if (count == 1 && !unknown && shadings[0].coverage > 0.999f) m.sole = int(shadings[0].material);
+  return m;
+}
+
+}  // namespace
+
+BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const BounceGeometry& geometry,
+                                  const Planes3& radiance, const OutPlanes3& out, bool specular, float cut,
+                                  int threads, int factor) {
+  const CameraFrame frame = setup.camera.frame();
+  const glm::vec3 eye = frame.position;
+  const size_t w = size_t(in.width), h = size_t(in.height);
+  // What each site sends under these lights: the pixel's radiance, or the lit ground.
+  std::vector<glm::vec3> L(geometry.sites.size(), glm::vec3(0.0f));
+  BounceCounts counts;
+  for (size_t s = 0; s < geometry.sites.size(); ++s) {
+    const EmitterSite& site = geometry.sites[s];
+    if (site.pixel >= 0) {
+      const glm::vec3 l = at(radiance, size_t(site.pixel));
+      L[s] = usable(l) ? l : glm::vec3(0.0f);
+      counts.emitters += L[s] != glm::vec3(0.0f);
+    } else {
+      L[s] = groundRadiance(setup, *geometry.ground, site);
+      counts.groundEmitters += L[s] != glm::vec3(0.0f);
+    }
+  }
+  if (counts.emitters + counts.groundEmitters == 0) return counts;
+  // Every emitter for every pixel: the sites in their own order, dark ones left out, as before the tree.
+  std::vector<uint32_t> lit;
+  for (uint32_t s = 0; s < L.size(); ++s)
+    if (L[s] != glm::vec3(0.0f)) lit.push_back(s);
+  const std::vector<ClusterLight> lights = cut > 0.0f ? clusterLights(geometry, L) : std::vector<ClusterLight>();
+  std::atomic<size_t> taken{0}, receivers{0}, alone{0};
+
+  struct Scratch {
+    Gather g;
+    std::vector<std::pair<uint32_t, unsigned>> stack;
+    size_t taken = 0, receivers = 0, alone = 0;
+  };
+  // The terms a pixel gathers: the diffuse where it has an albedo, the specular where asked.
+  auto termsOf = [&](size_t i) -> unsigned {
+    const glm::vec3 albedo = at(in.albedo, i);
+    if (!isSurface(in, i) || !usable(albedo)) return 0;
+    return (albedo != glm::vec3(0.0f) ? kDiffuseTerm : 0u) | (specular ? kSpecularTerm : 0u);
+  };
+  // One pixel's gather of `terms`: E (times albedo / pi: its diffuse light) and S, what its
+  // specular lobes reflect.
+  auto gatherPixel = [&](size_t i, unsigned terms, float lobeWidth, Scratch& t, glm::vec3& E, glm::vec3& S) {
+    const glm::vec3 P = at(in.P, i);
+    const glm::vec3 n = glm::normalize(at(in.N, i));
+    Gather& g = t.g;
+    g.E = glm::vec3(0.0f);
+    g.samples.clear();
+    g.solidAngles.clear();
+    ++t.receivers;
+    if (cut > 0.0f) {
+      const glm::vec3 V = glm::normalize(eye - P);
+      const Lobe lobe{glm::reflect(-V, n), lobeWidth};
+      gatherTree(geometry, lights, L, P, n, terms, lobe, cut, t.stack, g, t.taken);
+    } else {
+      for (uint32_t s : lit) gatherEmitter(geometry.sites[s], L[s], P, n, terms, g);
+      t.taken += lit.size();
+    }
+    if (terms & kDiffuseTerm) E = g.E;
+    if (terms & kSpecularTerm)
+      S = g.samples.empty() ? glm::vec3(0.0f) : specularBounce(setup, in, i, P, n, eye, g.samples, g.solidAngles);
+  };
+  auto finish = [&](Scratch& t) {
+    taken += t.taken;
+    receivers += t.receivers;
+    alone += t.alone;
+  };
+  auto add = [&](size_t i, const glm::vec3& E, const glm::vec3& S) {
+    const glm::vec3 sum = at(in.albedo, i) / kPi * E + S;
+    for (int c = 0; c < 3; ++c) out[c][i] += sum[c];
   };
   tbb::task_arena arena(threads > 0 ? threads : tbb::this_task_arena::max_concurrency());
-  arena.execute([&] { tbb::parallel_for(tbb::blocked_range<size_t>(0, h, 2), body); });
+
+  if (factor <= 1) {
+    arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, h, 2), [&](const tbb::blocked_range<size_t>& rows) {
+        Scratch t;
+        if (specular && cut == 0.0f) {
+          t.g.samples.reserve(lit.size());
+          t.g.solidAngles.reserve(lit.size());
+        }
+        for (size_t y = rows.begin(); y < rows.end(); ++y)
+          for (size_t x = 0; x < w; ++x) {
+            const size_t i = y * w + x;
+            const unsigned terms = termsOf(i);
+            if (!terms) continue;
+            glm::vec3 E(0.0f), S(0.0f);
+            gatherPixel(i, terms, cut > 0.0f && specular ? pixelMaterial(setup, in, i).lobeWidth : 0.0f, t, E, S);
+            add(i, E, S);
+          }
+        finish(t);
+      });
+    });
+  } else {
+    // Gathered at one pixel of every factor x factor block (its centre); each pixel then takes the
+    // gathers of the four blocks round it, bilinearly, from those on its own surface: a normal
+    // within 25 degrees and its position within 2 % of its distance of the sample's tangent plane.
+    // The irradiance is shared, not the light: each pixel multiplies it by its own albedo. The
+    // specular light is shared only between pixels of one material whose normals differ by under a
+    // quarter of the lobe's width, so the reflection moves by less than half of it: a sharp lobe on
+    // a curved surface gathers for itself. A pixel no neighbour shares a term with (a thin object,
+    // an edge, a blend of materials) gathers that term for itself.
+    const size_t cw = (w + size_t(factor) - 1) / size_t(factor), ch = (h + size_t(factor) - 1) / size_t(factor);
+    struct Sample {
+      glm::vec3 E{0.0f}, S{0.0f}, P{0.0f}, n{0.0f};
+      PixelMaterial material;
+      unsigned terms = 0;
+    };
+    std::vector<Sample> coarse(cw * ch);
+    const size_t half = size_t(factor) / 2;
+    arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, ch), [&](const tbb::blocked_range<size_t>& rows) {
+        Scratch t;
+        for (size_t by = rows.begin(); by < rows.end(); ++by)
+          for (size_t bx = 0; bx < cw; ++bx) {
+            const size_t x = std::min(bx * size_t(factor) + half, w - 1), y = std::min(by * size_t(factor) + half, h - 1);
+            const size_t i = y * w + x;
+            Sample& q = coarse[by * cw + bx];
+            q.terms = termsOf(i);
+            if (!q.terms) continue;
+            if (specular) q.material = pixelMaterial(setup, in, i);
+            gatherPixel(i, q.terms, q.material.lobeWidth, t, q.E, q.S);
+            q.P = at(in.P, i);
+            q.n = glm::normalize(at(in.N, i));
+            if (q.material.sole < 0) q.terms &= ~unsigned(kSpecularTerm);  // its light is a blend's
+          }
+        finish(t);
+      });
+    });
+    const float cosTolerance = 0.906f;  // 25 degrees
+    arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, h, 2), [&](const tbb::blocked_range<size_t>& rows) {
+        Scratch t;
+        for (size_t y = rows.begin(); y < rows.end(); ++y)
+          for (size_t x = 0; x < w; ++x) {
+            const size_t i = y * w + x;
+            const unsigned terms = termsOf(i);
+            if (!terms) continue;
+            const glm::vec3 P = at(in.P, i);
+            const glm::vec3 n = glm::normalize(at(in.N, i));
+            const float tolerance = 0.02f * glm::length(P - eye);
+            const PixelMaterial material = specular ? pixelMaterial(setup, in, i) : PixelMaterial{};
+            const float cosSpecular = std::cos(std::min(0.436f, 0.25f * material.lobeWidth));
+            // The blocks round the pixel: its position in block centres' coordinates.
+            const float fx = (float(x) - float(half)) / float(factor), fy = (float(y) - float(half)) / float(factor);
+            const float x0f = std::floor(fx), y0f = std::floor(fy);
+            const float tx = fx - x0f, ty = fy - y0f;
+            glm::vec3 E(0.0f), S(0.0f);
+            float weightE = 0.0f, weightS = 0.0f;
+            for (int dy = 0; dy < 2; ++dy)
+              for (int dx = 0; dx < 2; ++dx) {
+                const long bx = long(x0f) + dx, by = long(y0f) + dy;
+                if (bx < 0 || by < 0 || bx >= long(cw) || by >= long(ch)) continue;
+                const Sample& q = coarse[size_t(by) * cw + size_t(bx)];
+                const float cosine = glm::dot(q.n, n);
+                if (!q.terms || cosine < cosTolerance || std::fabs(glm::dot(P - q.P, q.n)) > tolerance) continue;
+                // A little weight for the far side too, so a sample exactly between counts.
+                const float wgt = (dx ? tx : 1.0f - tx) * (dy ? ty : 1.0f - ty) + 1e-4f;
+                if (terms & q.terms & kDiffuseTerm) {
+                  E += wgt * q.E;
+                  weightE += wgt;
+                }
+                if ((terms & q.terms & kSpecularTerm) && material.sole == q.material.sole && cosine >= cosSpecular) {
+                  S += wgt * q.S;
+                  weightS += wgt;
+                }
+              }
+            unsigned own = terms;
+            if (weightE > 0.0f) {
+              E /= weightE;
+              own &= ~unsigned(kDiffuseTerm);
+            }
+            if (weightS > 0.0f) {
+              S /= weightS;
+              own &= ~unsigned(kSpecularTerm);
+            }
+            if (own) {
+              gatherPixel(i, own, material.lobeWidth, t, E, S);
+              ++t.alone;
+            }
+            add(i, E, S);
+          }
+        finish(t);
+      });
+    });
+  }
+  counts.clusters = double(taken.load());
+  counts.receivers = receivers.load();
+  counts.gatheredAlone = alone.load();
   return counts;
+}
+
+BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Planes3& radiance, const OutPlanes3& out,
+                                  const GroundPlane* ground, bool specular, int threads) {
+  return addScreenSpaceBounce(setup, in, bounceGeometry(setup, in, ground), radiance, out, specular, 0.0f, threads, 1);
 }
 
 }  // namespace prism::relight

@@ -7,7 +7,9 @@
 
 #include <glm/vec3.hpp>
 
+#include <cstdint>
 #include <optional>
+#include <vector>
 
 namespace prism::relight {
 
@@ -24,21 +26,66 @@ struct GroundPlane {
 std::optional<GroundPlane> fitGroundPlane(const Inputs& in, const glm::vec3& cameraPosition);
 
 struct BounceCounts {
-  size_t emitters = 0;        // visible pixels, each standing for its cell
-  size_t groundEmitters = 0;  // patches of the ground plane that the frame does not show
+  size_t emitters = 0;        // visible pixels, each standing for its cell, lit by the new lights
+  size_t groundEmitters = 0;  // patches of the ground plane that the frame does not show, lit
+  double clusters = 0;        // clusters and emitters a receiver took, summed over receivers (cut > 0)
+  size_t receivers = 0;       // pixels that gathered
+  size_t gatheredAlone = 0;   // with a factor above 1, pixels no block's gather was shared with
 };
+
+// Where the bounce's emitters are and how they cluster: everything of the bounce that its lights
+// do not change, so an op keeps it across evaluations (graph::KeptState) while lights are dragged.
+struct EmitterSite {
+  glm::vec3 P{0.0f}, N{0.0f};
+  float area = 0.0f;
+  int64_t pixel = -1;  // the screen pixel whose radiance it sends; -1: a ground patch
+};
+// A node of the emitters' tree, over sites [first, first + count) in tree order: its bounding
+// sphere, and its second child (the first is the next node; a leaf holds one site).
+struct EmitterCluster {
+  glm::vec3 centre{0.0f};
+  float radius = 0.0f;
+  glm::vec3 areaNormal{0.0f};  // sum of its sites' area times normal: its solid angle seen from afar
+  uint32_t first = 0, count = 0, second = 0;
+};
+struct BounceGeometry {
+  std::optional<GroundPlane> ground;     // whose albedo the ground's patches send
+  std::vector<EmitterSite> sites;        // the screen's in scan order, then the ground's patches
+  std::vector<uint32_t> treeOrder;       // the sites' indices as the tree's leaves hold them
+  std::vector<EmitterCluster> clusters;  // depth first: a node's descendants follow it
+  size_t screenSites = 0;
+  size_t bytes() const;
+};
+
+// The bounce's emitters over `in`: surface pixels on a grid of at most about 4096 of them, each
+// standing for its cell, and, with `ground`, patches of that plane on rings of 128 round what stands
+// on it, each ring wider than the last by its patches' width, out to 16 times that's size, where the
+// frame does not show them (outside it or behind a nearer surface); and the tree over them all.
+BounceGeometry bounceGeometry(const Setup& setup, const Inputs& in, const GroundPlane* ground);
 
 // Adds to `out` (R G B planes over the inputs' grid) the light that `radiance` (the new lights'
 // diffuse pass: each pixel's outgoing radiance, coverage-weighted) sends to each pixel's surface
 // and that surface reflects diffusely: albedo / pi * sum over emitters of
-// L cos(receiver) cos(emitter) area / max(r^2, area). Emitters are taken on a grid of at most
-// about 4096 pixels, each standing for its cell. With `ground`, patches of that plane on rings of
-// 128 round what stands on it, each ring wider than the last by its patches' width, out to 16
-// times that's size, are emitters too where the frame does not show them (outside it or behind a
-// nearer surface): each lit by the setup's lights as a Lambert surface of the plane's albedo,
-// unshadowed, since nothing on screen says what shadows it. With `specular`, each pixel's
-// materials also reflect the emitters through their specular lobes (Model::specularFromAreas,
-// each emitter a small area light): the glossy indirect light, a metal's only one.
+// L cos(receiver) cos(emitter) area / max(r^2, area). Ground patches are each lit by the setup's
+// lights as a Lambert surface of the plane's albedo, unshadowed, since nothing on screen says what
+// shadows it. With `specular`, each pixel's materials also reflect the emitters through their
+// specular lobes (Model::specularFromAreas, each emitter a small area light): the glossy indirect
+// light, a metal's only one.
+//
+// `cut` 0 sums every emitter for every pixel. Above 0 a pixel takes a cluster of the tree as one
+// emitter wherever the cluster's bounding sphere subtends less than `cut` (its radius over its
+// distance, in radians): its power at its power-weighted centroid, its emitters' cosines summed as
+// one vector per channel, and, for the specular lobe, a source as wide as the sphere. The cost per
+// pixel then grows with the logarithm of the emitters; the error with the cut (docs/relight.md,
+// "The emitters' tree").
+//
+// `factor` above 1 gathers at one pixel of every factor x factor block and shares it with the
+// pixels round it on the same surface, edge-aware (docs/relight.md, "The bounce at a reduced
+// resolution"); pixels it cannot share with gather for themselves.
+BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const BounceGeometry& geometry,
+                                  const Planes3& radiance, const OutPlanes3& out, bool specular, float cut,
+                                  int threads, int factor);
+// The same, every emitter for every pixel, its geometry made here.
 BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Planes3& radiance, const OutPlanes3& out,
                                   const GroundPlane* ground, bool specular, int threads);
 

@@ -1,0 +1,70 @@
+#!/usr/bin/env python3
+"""Times the Cycles relight recipe as prism view runs it while a light is dragged: the first
+evaluation of the relit beauty, then a series of light moves, each evaluated again through one
+Graph (the viewer's Session), so what the relight keeps across evaluations is kept. Prints each
+phase's time from the relight's counters (--stats names them *_ms), the median edit and the peak
+RSS, and the state the relight keeps.
+
+    bash bench/family/render.sh 3 -- --size 1920x1080 --spp 4      # PRISM_FAMILY_DIR=... to keep apart
+    PYTHONPATH=build/python /usr/bin/python3 bench/relight/interactive.py SEED_DIR [--threads 2]
+        [--set bounce_cut=0.2 --set bounce_resolution=4] [--moves 8]
+
+--set overrides a parameter of the recipe's relight node (JSON values) for every evaluation.
+"""
+import argparse
+import json
+import pathlib
+import resource
+import statistics
+import sys
+import time
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "family"))
+import prism  # noqa: E402
+import score  # noqa: E402
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("seed_dir", type=pathlib.Path)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--set", action="append", default=[], help="relight parameter=JSON value")
+    p.add_argument("--moves", type=int, default=8)
+    a = p.parse_args()
+    prism.set_threads(a.threads)
+    cam = json.loads((a.seed_dir / "camera.json").read_text())
+    g = score.relight_graph(a.seed_dir, cam)
+    relit = g["nodes"]["relit"]
+    for kv in a.set:
+        k, v = kv.split("=", 1)
+        relit[k] = json.loads(v)
+    graph = prism.Graph.from_dict(g, base_dir=a.seed_dir)
+    graph.evaluate("passes")  # the read, apart: a viewer decodes the file once
+    mover = relit["lights"][0]
+    location = list(mover["blender"]["location"])
+
+    def evaluate():
+        start = time.perf_counter()
+        graph.evaluate("relit", ["R", "G", "B"])
+        return time.perf_counter() - start
+
+    first = evaluate()
+    edits = []
+    for k in range(a.moves):
+        # A drag: the light a few centimetres further each move, as the viewer sends it.
+        moved = dict(mover, blender=dict(mover["blender"], location=[location[0] + 0.05 * (k + 1)] + location[1:]))
+        graph.set("relit.lights", [moved])
+        edits.append(evaluate())
+    shape = graph.describe()["nodes"][0]["layout"]
+    print(f"{a.seed_dir.name} {shape['display'][2]}x{shape['display'][3]}: threads {a.threads}, {' '.join(a.set) or 'the recipe as it is'}")
+    print(f"  first evaluation {first:.3f} s; light edits: median {statistics.median(edits):.3f} s, "
+          f"min {min(edits):.3f}, max {max(edits):.3f} ({len(edits)} moves)")
+    counters = graph.counters("relit")
+    print("  last edit's phases: " + ", ".join(f"{k[:-3]} {v:.0f} ms" for k, v in sorted(counters.items())
+                                              if k.endswith("_ms")))
+    print(f"  kept across evaluations: {graph.kept_bytes / 2**20:.1f} MiB")
+    print(f"  peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
+
+
+if __name__ == "__main__":
+    main()

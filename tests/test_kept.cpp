@@ -1,0 +1,125 @@
+// What ops keep across evaluations (core/graph/kept.h): the store itself, and the relight's kept
+// geometry in a viewer session, which a light edit reuses and a changed input does not.
+#include "core/graph/kept.h"
+#include "core/image.h"
+#include "nodes/nodes.h"
+#include "tests/support.h"
+#include "viewer/session.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+using namespace prism;
+
+namespace {
+
+struct Blob {
+  std::vector<char> data;
+};
+size_t blobBytes(const Blob& b) { return b.data.size(); }
+
+std::shared_ptr<const Blob> get(graph::KeptState& kept, const std::string& what, uint64_t key, size_t size,
+                                int& makes) {
+  return kept.get<Blob>(
+      what, key,
+      [&] {
+        ++makes;
+        return Blob{std::vector<char>(size, char(key))};
+      },
+      blobBytes);
+}
+
+}  // namespace
+
+TEST(KeptState, AKeyIsMadeOnceAndEachKindAndKeyApart) {
+  graph::KeptState kept;
+  int makes = 0;
+  const auto a = get(kept, "a", 1, 10, makes);
+  EXPECT_EQ(get(kept, "a", 1, 10, makes), a) << "the same value, not a copy";
+  EXPECT_EQ(makes, 1);
+  get(kept, "a", 2, 10, makes);
+  get(kept, "b", 1, 10, makes);
+  EXPECT_EQ(makes, 3) << "another key, another kind: made apart";
+  EXPECT_EQ(kept.entries(), 3u);
+  EXPECT_EQ(kept.bytes(), 30u);
+  EXPECT_EQ(kept.hits(), 1u);
+  EXPECT_EQ(kept.misses(), 3u);
+}
+
+TEST(KeptState, PastItsBudgetTheLeastRecentlyUsedGoesAndAHeldValueLives) {
+  graph::KeptState kept(100);
+  int makes = 0;
+  const auto first = get(kept, "v", 1, 40, makes);
+  get(kept, "v", 2, 40, makes);
+  get(kept, "v", 1, 40, makes);  // used again: 2 is now the oldest
+  get(kept, "v", 3, 40, makes);  // 120 bytes: one goes
+  EXPECT_EQ(makes, 3);
+  EXPECT_EQ(kept.entries(), 2u);
+  EXPECT_EQ(kept.bytes(), 80u);
+  get(kept, "v", 1, 40, makes);
+  EXPECT_EQ(makes, 3) << "1 was used last but one, so it stayed";
+  get(kept, "v", 2, 40, makes);
+  EXPECT_EQ(makes, 4) << "2 went";
+  // Dropped or not, what a caller holds is whole.
+  EXPECT_EQ(first->data.size(), 40u);
+  EXPECT_EQ(first->data[0], char(1));
+  // One value over the whole budget is kept alone rather than made on every call.
+  get(kept, "big", 9, 500, makes);
+  EXPECT_EQ(kept.entries(), 1u);
+  get(kept, "big", 9, 500, makes);
+  EXPECT_EQ(makes, 5);
+}
+
+namespace {
+
+// The Cycles set's relight recipe as a session holds it.
+std::unique_ptr<view::Session> cyclesSession(const std::string& dir) {
+  std::ifstream in(test::sourcePath("graphs/cycles_relight.json"));
+  nlohmann::json doc = nlohmann::json::parse(in);
+  return std::make_unique<view::Session>(doc, test::sourcePath("graphs/cycles_relight.json"),
+                                         nodes::builtinOps(), std::vector<std::string>{}, dir);
+}
+
+nlohmann::json movedLights(const view::Session& s, double dx) {
+  nlohmann::json lights = s.document()["nodes"]["relit"]["lights"];
+  lights[0]["blender"]["location"][0] = lights[0]["blender"]["location"][0].get<double>() + dx;
+  return lights;
+}
+
+void expectSameBeauty(const Image& a, const Image& b) {
+  for (const char* c : {"R", "G", "B"}) {
+    ASSERT_TRUE(a.find(c) && b.find(c)) << c;
+    EXPECT_EQ(*a.channel(c).data, *b.channel(c).data) << c;
+  }
+}
+
+}  // namespace
+
+// A light edit keeps the bounce's geometry (the ground plane, the emitters and their tree) and
+// gives the bits a fresh session gives; a changed input makes it again, and again the bits are a
+// fresh session's.
+TEST(KeptState, ARelightsLightEditReusesItsGeometryAndAnInputEditDoesNot) {
+  const std::string dir = test::scratchDir();
+  auto s = cyclesSession(dir);
+  const std::vector<std::string> rgb = {"R", "G", "B"};
+  s->image("relit", rgb);
+  EXPECT_EQ(s->counters("relit").at("kept_geometry_reused"), 0.0);
+  const size_t kept = s->keptBytes();
+  EXPECT_GT(kept, 0u);
+
+  s->setParam("relit", "lights", movedLights(*s, 0.5));
+  const auto moved = s->image("relit", rgb);
+  EXPECT_EQ(s->counters("relit").at("kept_geometry_reused"), 1.0);
+  EXPECT_EQ(s->keptBytes(), kept) << "nothing new kept";
+  auto fresh = cyclesSession(dir);
+  fresh->setParam("relit", "lights", movedLights(*fresh, 0.5));
+  expectSameBeauty(*moved, *fresh->image("relit", rgb));
+
+  // Another input where the positions were: not the geometry kept for the old one.
+  s->setParam("relit", "depth", "passes.ViewLayer.IndexOB");
+  const auto other = s->image("relit", rgb);
+  EXPECT_EQ(s->counters("relit").at("kept_geometry_reused"), 0.0);
+  fresh->setParam("relit", "depth", "passes.ViewLayer.IndexOB");
+  expectSameBeauty(*other, *fresh->image("relit", rgb));
+}
