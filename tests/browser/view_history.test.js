@@ -58,6 +58,10 @@ test('a drag, then a JSON-box edit, keeps the drag; undo of both is the picture 
     await page.mouse.move(start.x, start.y);
     await page.mouse.down();
     for (let k = 1; k <= 12; ++k) await page.mouse.move(start.x - 4 * k, start.y + 2 * k);
+    // Before the release the title marks the edit and undo is there, the step counted once.
+    await page.waitForFunction(() => document.title.startsWith('\u25cf '), {polling: 50, timeout: 10000});
+    assert.strictEqual(await page.evaluate(() => window.prismView.history.undo), 1);
+    assert.strictEqual(await page.$eval('#undo', (el) => el.disabled), false);
     await page.mouse.up();
     await settled(page);
     const dragged = await serverLights(page);

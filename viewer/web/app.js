@@ -272,6 +272,17 @@ function showHistory(h) {
   $('redo').title = h.redo ? `redo ${h.redo_label} (Ctrl+Shift+Z)` : 'nothing to redo';
 }
 
+// An edit the server took, before the history is asked for again: one step more, unless it joined
+// the step of an edit already counted (a drag's later moves), and nothing to redo.
+const countedSteps = new Set();
+function showEdited(step) {
+  if (!state.history) return;
+  const h = {...state.history, redo: 0, redo_label: '', unsaved: true};
+  if (!step || !countedSteps.has(step)) h.undo += 1;
+  if (step) countedSteps.add(step);
+  showHistory(h);
+}
+
 async function undoRedo(which) {
   // A drag's edits still going out would land after the undo and redo it in part.
   if (state.drag || state.inFlight || state.pending) return status(`${which}: wait for the edit in flight`);
@@ -442,7 +453,7 @@ async function fetchPicture(params, edit) {
   }
   return {
     canvas, width, height, frameWidth, frameHeight, proxy: width < frameWidth || height < frameHeight,
-    node: params.node, query: params, version: Number(h('X-Prism-Version')),
+    node: params.node, query: params, version: Number(h('X-Prism-Version')), applied: h('X-Prism-Applied') !== '0',
     // What the page shows, byte for byte (read back from the canvas where the browser decoded it).
     get pixels() {
       if (!pixels && !this.canvas) throw new Error('a recycled picture has no pixels');
@@ -956,6 +967,8 @@ async function pump() {
     // While dragging at a zoom under 1:1 the picture is asked at the size it is drawn (a proxy).
     const scale = state.drag && state.zoom < 1 ? state.zoom : 1;
     const p = await fetchPicture({...displayQuery(state.a), ...(scale < 1 ? {scale} : {})}, job);
+    // A drag shows its step at once (the title's mark, undo); the release brings the server's count.
+    if (p.applied && p.version > state.version) showEdited(job.step);
     state.version = Math.max(state.version, p.version);
     // An answer overtaken by a later edit's is not drawn (the later picture, on screen already,
     // covers its moves, which go unmeasured).
