@@ -1,6 +1,9 @@
 #include "nodes/relight/screen_shadows.h"
 
 #include <glm/geometric.hpp>
+#include <tbb/blocked_range.h>
+#include <tbb/combinable.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
@@ -23,21 +26,34 @@ ScreenShadowMap::ScreenShadowMap(const Setup& setup, const Inputs& in)
   const size_t n = size_t(width_) * size_t(height_);
   const float inf = std::numeric_limits<float>::infinity();
   depth_.resize(n);
-  glm::vec3 lo(inf), hi(-inf);
-  for (size_t i = 0; i < n; ++i) {
-    const glm::vec3 P = load(in.P, i), N = load(in.N, i);
-    const bool hit = finite3(P) && finite3(N) && !(P == glm::vec3(0.0f) && N == glm::vec3(0.0f)) &&
-                     !(in.id && !(in.id[i] >= 0.0f));
-    float d = inf;
-    if (hit) {
-      d = in.depth ? in.depth[i] : glm::dot(P - proj_.position, proj_.forward);
-      if (!(d < far_)) d = inf;
-      lo = glm::min(lo, P);
-      hi = glm::max(hi, P);
+  // In parallel: every evaluation of a relight with shadows builds the map, and at 1080p a serial
+  // pass over the frame would be a tenth of the time left on 16 cores (docs/performance.md).
+  struct Bounds {
+    glm::vec3 lo{std::numeric_limits<float>::infinity()}, hi{-std::numeric_limits<float>::infinity()};
+  };
+  tbb::combinable<Bounds> bounds;
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const tbb::blocked_range<size_t>& r) {
+    Bounds& b = bounds.local();
+    for (size_t i = r.begin(); i < r.end(); ++i) {
+      const glm::vec3 P = load(in.P, i), N = load(in.N, i);
+      const bool hit = finite3(P) && finite3(N) && !(P == glm::vec3(0.0f) && N == glm::vec3(0.0f)) &&
+                       !(in.id && !(in.id[i] >= 0.0f));
+      float d = inf;
+      if (hit) {
+        d = in.depth ? in.depth[i] : glm::dot(P - proj_.position, proj_.forward);
+        if (!(d < far_)) d = inf;
+        b.lo = glm::min(b.lo, P);
+        b.hi = glm::max(b.hi, P);
+      }
+      depth_[i] = d;
     }
-    depth_[i] = d;
-  }
-  extent_ = lo.x <= hi.x ? glm::length(hi - lo) : 0.0f;
+  });
+  Bounds all;
+  bounds.combine_each([&](const Bounds& b) {
+    all.lo = glm::min(all.lo, b.lo);
+    all.hi = glm::max(all.hi, b.hi);
+  });
+  extent_ = all.lo.x <= all.hi.x ? glm::length(all.hi - all.lo) : 0.0f;
 }
 
 // A step is behind an occluder when the visible surface at its pixel is nearer than the step by
