@@ -11,6 +11,9 @@
 #include "nodes/relight.h"
 #include "nodes/relight/bounce.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <chrono>
 #include <functional>
@@ -169,6 +172,13 @@ class Relight : public graph::Op {
   // Screen-space shadows march across the frame and the bounce gathers from all of it; without
   // them a pixel is relit from its own passes alone (an edge pixel without P looks at its eight
   // neighbours, whichever they are).
+  // A preview marches once where the node marches more, and shows the last bounce.
+  bool hasPreview() const override {
+    for (const auto& l : lights_)
+      if (l.shadows.enabled && l.shadows.grid > 1) return true;
+    return bounce_;
+  }
+
   bool pointwise() const override {
     for (const auto& l : lights_)
       if (l.shadows.enabled) return false;
@@ -182,6 +192,9 @@ class Relight : public graph::Op {
     const auto input = [&](int s) -> const Image* { return slot_[s] < 0 ? nullptr : &in[size_t(slot_[s])]; };
     relight::Setup setup;
     setup.lights = lights_;
+    // A drag's preview marches once per pixel (docs/relight.md, "Previews").
+    if (ctx.preview)
+      for (auto& l : setup.lights) l.shadows.grid = 1;
     setup.camera = cameraFor(ctx, input);
     chooseMaterials(ctx, input, setup);
     relight::Inputs ri = inputPlanes(input);
@@ -369,6 +382,24 @@ class Relight : public graph::Op {
       scratch.assign(3 * n, 0.0f);
       indirect = {scratch.data(), scratch.data() + n, scratch.data() + 2 * n};
     }
+    auto addIndirect = [&] {
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const tbb::blocked_range<size_t>& r) {
+        for (int c = 0; c < 3; ++c)
+          for (float* plane : {ro.lighting[c], ro.beauty[c]})
+            if (plane)
+              for (size_t i = r.begin(); i < r.end(); ++i) plane[i] += indirect[c][i];
+      });
+    };
+    // The last full evaluation's bounce, for a drag's preview: the node's own, on this geometry.
+    const uint64_t lastKey = graph::hashText(where_, geometryKey(ctx));
+    using LastBounce = std::vector<float>;
+    if (ctx.preview)
+      if (const auto last = ctx.kept->find<LastBounce>("relight.last_bounce", lastKey); last && last->size() == 3 * n) {
+        for (int c = 0; c < 3; ++c) std::copy_n(last->data() + size_t(c) * n, n, indirect[c]);
+        ctx.counters["preview_bounce_kept"] = 1;
+        clock.lap("bounce_ms");
+        return addIndirect();
+      }
     const relight::Planes3 emitted{ro.diffuse[0], ro.diffuse[1], ro.diffuse[2]};
     bool made = false;
     const auto geometry = ctx.kept->get<KeptGeometry>(
@@ -406,10 +437,12 @@ class Relight : public graph::Op {
     if (counts.receivers) ctx.counters["bounce_emitters_per_pixel"] = counts.clusters / double(counts.receivers);
     ctx.counters["bounce_emitters"] = double(counts.emitters);
     if (ground_) ctx.counters["ground_emitters"] = double(counts.groundEmitters);
-    for (int c = 0; c < 3; ++c)
-      for (float* plane : {ro.lighting[c], ro.beauty[c]})
-        if (plane)
-          for (size_t i = 0; i < n; ++i) plane[i] += indirect[c][i];
+    if (!ctx.preview) {
+      LastBounce last(3 * n);
+      for (int c = 0; c < 3; ++c) std::copy_n(indirect[c], n, last.data() + size_t(c) * n);
+      ctx.kept->put("relight.last_bounce", lastKey, std::move(last), 3 * n * sizeof(float));
+    }
+    addIndirect();
   }
 
   // What the bounce keeps across evaluations: its ground plane, emitters and their tree, none of

@@ -199,8 +199,8 @@ class Graph {
       throw Error(session_->file() + ": set: expected 'node.param', got '" + clipInput(target) + "'");
     session_->setParam(target.substr(0, dot), target.substr(dot + 1), value);
   }
-  ImagePtr evaluate(const std::string& node, const std::vector<std::string>& channels) {
-    return held(compute([&] { return session_->image(node, channels); }));
+  ImagePtr evaluate(const std::string& node, const std::vector<std::string>& channels, bool preview) {
+    return held(compute([&] { return session_->image(node, channels, std::nullopt, preview); }));
   }
   // Runs the whole graph as `prism run` does: every write node writes its file.
   std::vector<std::string> run() {
@@ -336,7 +336,9 @@ PYBIND11_MODULE(prism, m) {
       .def("set", &Graph::set, py::arg("target"), py::arg("value"),
            "Sets 'node.param' to a value (JSON-like), validated as the CLI validates a file; on error the graph is unchanged.")
       .def("evaluate", &Graph::evaluate, py::arg("node"), py::arg("channels") = std::vector<std::string>{},
-           "The node's image (a write node: its input, whose picked layers it writes), computed or from the cache.")
+           py::arg("preview") = false,
+           "The node's image (a write node: its input, whose picked layers it writes), computed or from the cache; "
+           "preview: a drag's cheaper picture where the graph has one, as prism view shows it (docs/view.md).")
       .def("run", &Graph::run, "Runs the graph as prism run does; returns the files written.")
       .def_property_readonly("document", [](Graph& g) { return g.session().document(); }, "the graph's JSON as edited")
       .def_property_readonly("nodes", [](Graph& g) {

@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
 #include <fstream>
 
 using namespace prism;
@@ -122,4 +124,42 @@ TEST(KeptState, ARelightsLightEditReusesItsGeometryAndAnInputEditDoesNot) {
   EXPECT_EQ(s->counters("relit").at("kept_geometry_reused"), 0.0);
   fresh->setParam("relit", "depth", "passes.ViewLayer.IndexOB");
   expectSameBeauty(*other, *fresh->image("relit", rgb));
+}
+
+// A drag's preview (one shadow march, the last full evaluation's bounce) is held apart: it is not
+// the full result, and the full picture asked after it is a fresh session's, bit for bit.
+TEST(KeptState, ARelightsPreviewShowsTheLastBounceAndNeverStandsForTheFullResult) {
+  const std::string dir = test::scratchDir();
+  auto s = cyclesSession(dir);
+  const std::vector<std::string> rgb = {"R", "G", "B"};
+  bool previewed = true;
+  const auto before = s->image("relit", rgb, std::nullopt, false, &previewed);
+  EXPECT_FALSE(previewed);
+  s->setParam("relit", "lights", movedLights(*s, 0.5));
+  const auto preview = s->image("relit", rgb, std::nullopt, true, &previewed);
+  EXPECT_TRUE(previewed);
+  const auto c = s->counters("relit");
+  EXPECT_EQ(c.at("preview_bounce_kept"), 1.0);
+  EXPECT_EQ(c.count("bounce_ms") ? c.at("bounce_ms") < 50.0 : false, true) << "the bounce is copied, not gathered";
+  const auto full = s->image("relit", rgb, std::nullopt, false, &previewed);
+  EXPECT_FALSE(previewed);
+  EXPECT_NE(*preview->channel("R").data, *full->channel("R").data) << "a preview is an approximation";
+  auto fresh = cyclesSession(dir);
+  fresh->setParam("relit", "lights", movedLights(*fresh, 0.5));
+  expectSameBeauty(*full, *fresh->image("relit", rgb));
+  // Asked for a preview once the full result is there, the full result is what comes.
+  EXPECT_EQ(s->image("relit", rgb, std::nullopt, true), full);
+  // The preview is near the full picture: the moved key's new bounce against the old one's, and
+  // one march against four. Measured on the set, the key moved 0.5 m: 0.035 of the picture's RMS.
+  double e = 0, r = 0;
+  for (const char* ch : {"R", "G", "B"}) {
+    const auto& a = *preview->channel(ch).data;
+    const auto& b = *full->channel(ch).data;
+    for (size_t i = 0; i < a.size(); ++i) {
+      e += (double(a[i]) - b[i]) * (double(a[i]) - b[i]);
+      r += double(b[i]) * b[i];
+    }
+  }
+  std::printf("[ figure ] the preview against the full picture: relative RMSE %.4f\n", std::sqrt(e / r));
+  EXPECT_LT(std::sqrt(e / r), 0.05);
 }

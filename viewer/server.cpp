@@ -414,7 +414,13 @@ void Server::routes() {
     std::optional<Frame> proxy;
     if (scale < 1 && !req.has_param("b"))
       proxy = Frame{std::max(1, int(std::ceil(frame.width() * scale))), std::max(1, int(std::ceil(frame.height() * scale)))};
-    const auto a = session_.image(node, channels, proxy);
+    // quality=preview: a drag's cheaper picture where the graph has one (Session::image); the
+    // page asks the full one when the drag settles.
+    const std::string quality = param(req, "quality", "full");
+    if (quality != "full" && quality != "preview")
+      throw Error("query 'quality': expected full or preview, got '" + clipInput(quality) + "'");
+    bool previewed = false;
+    const auto a = session_.image(node, channels, proxy, quality == "preview", &previewed);
     // B's layer may be named apart from A's (blayer), as when relit's beauty is compared with a
     // Cycles render's ViewLayer.Combined.
     const std::string bLayer = param(req, "blayer", o.layer);
@@ -435,6 +441,7 @@ void Server::routes() {
     res.set_header("X-Prism-High", std::to_string(p.high));
     res.set_header("X-Prism-Mean", std::to_string(p.mean));
     res.set_header("X-Prism-Version", std::to_string(version));
+    res.set_header("X-Prism-Quality", previewed ? "preview" : "full");
     const std::string format = param(req, "format", "rgba");
     if (format == "png") {
       const auto png = encodePng(p, int(number(req, "level", 1)));

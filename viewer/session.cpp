@@ -100,12 +100,29 @@ void Session::reparse(const nlohmann::json& doc) {
   std::set<uint64_t> live;
   for (const auto& n : graph_->nodes) live.insert(n.hash);
   for (auto it = cache_.begin(); it != cache_.end();) it = live.count(it->first) ? std::next(it) : cache_.erase(it);
+  for (auto it = previewCache_.begin(); it != previewCache_.end();)
+    it = live.count(it->first) ? std::next(it) : previewCache_.erase(it);
+}
+
+bool Session::previewDiffers(int v) const {
+  const graph::Node& n = graph_->nodes[size_t(v)];
+  if (n.op->hasPreview()) return true;
+  for (const auto& r : n.inputs)
+    if (previewDiffers(r.node)) return true;
+  return false;
 }
 
 std::shared_ptr<const Image> Session::image(const std::string& node, const std::vector<std::string>& channels,
-                                            std::optional<Frame> proxy) {
+                                            std::optional<Frame> proxy, bool preview, bool* previewed) {
   std::lock_guard<std::mutex> lock(mutex_);
   const int v = nodeIndex(node);
+  preview_ = preview && previewDiffers(v);
+  if (previewed) *previewed = preview_;
+  // A proxy's results are for one kind of picture at a time: a drag's previews, then the full one.
+  if (proxy && proxyHoldsPreviews_ != preview_) {
+    proxyCache_.clear();
+    proxyHoldsPreviews_ = preview_;
+  }
   const graph::Layout shown = shownLayout(v);
   const std::vector<std::string>& all = shown.channels;
   graph::ChannelSet demanded;
@@ -174,7 +191,9 @@ std::vector<std::string> Session::layerChannels(const std::string& node, const s
 
 std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded, bool proxy, bool prepareInputs) {
   graph::Graph& g = proxy ? *proxyGraph_ : *graph_;
-  auto& cache = proxy ? proxyCache_ : cache_;
+  // A preview of a full-size node that differs from its full result is held apart from it.
+  const bool previewing = preview_ && !proxy && previewDiffers(v);
+  auto& cache = proxy ? proxyCache_ : previewing ? previewCache_ : cache_;
   graph::Node& n = g.nodes[v];
   if (n.op->isSink()) {
     // A sink's picture is what it would write; its demand passes straight to its input.
@@ -186,6 +205,8 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
   // Sources decode or render everything once: another layer later must not render again. (A
   // proxy samples only what is asked of it from that.)
   if (n.inputs.empty() && !proxy) demanded = graph::ChannelSet(n.layout.channels.begin(), n.layout.channels.end());
+  if (previewing)  // the full result, where there is one, is better and costs nothing
+    if (auto full = cache_.find(n.hash); full != cache_.end() && holds(*full->second, demanded)) return full->second;
   auto cached = cache.find(n.hash);
   if (cached != cache.end()) {
     if (holds(*cached->second, demanded)) return cached->second;
@@ -263,10 +284,11 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
     ctx.nodeHash = n.hash;
     for (const auto& r : n.inputs) ctx.inputHashes.push_back(graph::referenceHash(g, r));
     ctx.kept = &kept_;
+    ctx.preview = previewing;
     out = n.op->compute(ctx, inputs, demanded);
     if (!proxy) counters_[n.name] = std::move(ctx.counters);
   }
-  if (!proxy) ++computes_[n.name];
+  if (!proxy && !previewing) ++computes_[n.name];
   auto shared = std::make_shared<const Image>(std::move(out));
   cache[n.hash] = shared;
   return shared;

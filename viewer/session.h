@@ -56,8 +56,12 @@ class Session {
   // prism::Error naming the node for an unknown name or a failed compute.
   // `channels`: the ones needed (full names, "diffuse.R"); empty: all of the node's.
   // `proxy`: the picture at that smaller frame instead (see Frame).
+  // `preview`: a drag's picture, where an op upstream has a cheaper one (Op::hasPreview: the
+  // relight's one shadow march and last bounce); `previewed` says whether one did. Previews are
+  // held apart from the full results, which they never replace.
   std::shared_ptr<const Image> image(const std::string& node, const std::vector<std::string>& channels = {},
-                                     std::optional<Frame> proxy = std::nullopt);
+                                     std::optional<Frame> proxy = std::nullopt, bool preview = false,
+                                     bool* previewed = nullptr);
   // The node's channels in `layer` ("" or "beauty": R G B A), for image(); throws for an unknown layer.
   std::vector<std::string> layerChannels(const std::string& node, const std::string& layer) const;
 
@@ -139,6 +143,12 @@ class Session {
   // What ops keep across edits (a relight's geometry while its lights are dragged), proxy or full.
   graph::KeptState kept_;
   std::map<std::string, std::map<std::string, double>> counters_;
+  // The request's preview flag (image(), mutex held), and the previews of this version.
+  bool preview_ = false;
+  bool proxyHoldsPreviews_ = false;
+  std::map<uint64_t, std::shared_ptr<const Image>> previewCache_;
+  // Whether a node or one upstream of it has a preview (Op::hasPreview).
+  bool previewDiffers(int node) const;
 };
 
 }  // namespace prism::view

@@ -43,24 +43,36 @@ def main():
     mover = relit["lights"][0]
     location = list(mover["blender"]["location"])
 
-    def evaluate():
+    def evaluate(preview=False):
         start = time.perf_counter()
-        graph.evaluate("relit", ["R", "G", "B"])
+        graph.evaluate("relit", ["R", "G", "B"], preview=preview)
         return time.perf_counter() - start
 
-    first = evaluate()
-    edits = []
-    for k in range(a.moves):
+    def move(k):
         # A drag: the light a few centimetres further each move, as the viewer sends it.
-        moved = dict(mover, blender=dict(mover["blender"], location=[location[0] + 0.05 * (k + 1)] + location[1:]))
+        moved = dict(mover, blender=dict(mover["blender"], location=[location[0] + 0.05 * k] + location[1:]))
         graph.set("relit.lights", [moved])
+
+    first = evaluate()
+    edits, previews = [], []
+    for k in range(1, a.moves + 1):
+        move(k)
         edits.append(evaluate())
+    for k in range(a.moves + 1, 2 * a.moves + 1):
+        move(k)
+        previews.append(evaluate(preview=True))
+    preview_counters = graph.counters("relit")
     shape = graph.describe()["nodes"][0]["layout"]
     print(f"{a.seed_dir.name} {shape['display'][2]}x{shape['display'][3]}: threads {a.threads}, {' '.join(a.set) or 'the recipe as it is'}")
-    print(f"  first evaluation {first:.3f} s; light edits: median {statistics.median(edits):.3f} s, "
+    print(f"  first evaluation {first:.3f} s; light edits, the whole recipe: median {statistics.median(edits):.3f} s, "
           f"min {min(edits):.3f}, max {max(edits):.3f} ({len(edits)} moves)")
+    print(f"  drag previews (one shadow march, the last bounce): median {statistics.median(previews) * 1000:.1f} ms, "
+          f"min {min(previews) * 1000:.1f}, max {max(previews) * 1000:.1f}; phases: " +
+          ", ".join(f"{k[:-3]} {v:.1f} ms" for k, v in sorted(preview_counters.items()) if k.endswith("_ms")))
+    move(2 * a.moves + 1)
+    evaluate()
     counters = graph.counters("relit")
-    print("  last edit's phases: " + ", ".join(f"{k[:-3]} {v:.0f} ms" for k, v in sorted(counters.items())
+    print("  a whole recipe's phases: " + ", ".join(f"{k[:-3]} {v:.0f} ms" for k, v in sorted(counters.items())
                                               if k.endswith("_ms")))
     print(f"  kept across evaluations: {graph.kept_bytes / 2**20:.1f} MiB")
     print(f"  peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")

@@ -10,7 +10,7 @@ uint64_t hashText(const std::string& text, uint64_t h) {
   return h;
 }
 
-std::shared_ptr<const void> KeptState::find(const std::string& what, uint64_t key) {
+std::shared_ptr<const void> KeptState::lookup(const std::string& what, uint64_t key) {
   std::lock_guard<std::mutex> lock(mutex_);
   auto it = entries_.find({what, key});
   if (it == entries_.end()) {

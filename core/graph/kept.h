@@ -40,7 +40,7 @@ class KeptState {
   template <class T>
   std::shared_ptr<const T> get(const std::string& what, uint64_t key, const std::function<T()>& make,
                                const std::function<size_t(const T&)>& bytes, bool* made = nullptr) {
-    if (auto found = find(what, key)) {
+    if (auto found = lookup(what, key)) {
       if (made) *made = false;
       return std::static_pointer_cast<const T>(found);
     }
@@ -50,13 +50,25 @@ class KeptState {
     return value;
   }
 
+  // Puts `value` under (what, key), replacing what was there: for values an op updates on each
+  // evaluation (the relight's last bounce, which its previews show).
+  template <class T>
+  void put(const std::string& what, uint64_t key, T value, size_t bytes) {
+    insert(what, key, std::make_shared<const T>(std::move(value)), bytes);
+  }
+  // The value under (what, key), or null; counted as a hit or a miss.
+  template <class T>
+  std::shared_ptr<const T> find(const std::string& what, uint64_t key) {
+    return std::static_pointer_cast<const T>(lookup(what, key));
+  }
+
   size_t bytes() const;
   size_t entries() const;
   size_t hits() const;
   size_t misses() const;
 
  private:
-  std::shared_ptr<const void> find(const std::string& what, uint64_t key);
+  std::shared_ptr<const void> lookup(const std::string& what, uint64_t key);
   void insert(const std::string& what, uint64_t key, std::shared_ptr<const void> value, size_t bytes);
 
   struct Entry {

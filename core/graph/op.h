@@ -112,6 +112,9 @@ class Op {
   // `out`: the output channels asked for, in layout order.
   virtual PixelPlan plan(const std::vector<Layout>& inputs, const std::vector<std::string>& out) const;
 
+  // Computes a cheaper, approximate result when ComputeContext::preview is set.
+  virtual bool hasPreview() const { return false; }
+
   // Sinks (write) are what a run pulls from.
   virtual bool isSink() const { return false; }
   virtual std::vector<std::string> inputFiles() const { return {}; }
@@ -230,6 +233,10 @@ class ComputeContext {
   std::vector<uint64_t> inputHashes;
   // Never null while an op computes: values kept across evaluations (kept.h).
   KeptState* kept = nullptr;
+  // A drag's preview in prism view: an op whose hasPreview() says so may trade accuracy for time
+  // as its docs say (the relight: one shadow march, the last full evaluation's bounce). Never set
+  // in a run.
+  bool preview = false;
   // As NodeContext::where(): errors in a run read like the validator's.
   std::string where() const;
   [[noreturn]] void fail(const std::string& param, const std::string& message) const;

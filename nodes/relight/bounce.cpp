@@ -169,6 +169,10 @@ glm::vec3 groundRadiance(const Setup& setup, const GroundPlane& ground, const Em
   return usable(L) ? L : glm::vec3(0.0f);
 }
 
+// Sites on one plane: normals within about 1 degree, offsets within a thousandth of the cluster's
+// size (a floor's pixels and the ground's patches, to float rounding).
+constexpr float kCoplanarCos = 0.99985f, kCoplanarOffset = 1e-3f;
+
 // The tree over sites [begin, end) of `order`, depth first into `clusters`: each node split at the
 // median of its longest axis, so the tree is balanced whatever the sites' spread (a floor's rings
 // run from centimetres to tens of metres).
@@ -193,6 +197,15 @@ uint32_t buildClusters(const std::vector<EmitterSite>& sites, std::vector<uint32
     c.areaNormal += s.area * s.N;
   }
   c.radius = reach;
+  {
+    const EmitterSite& s0 = sites[order[begin]];
+    c.planar = true;
+    for (uint32_t k = begin; k < end && c.planar; ++k) {
+      const EmitterSite& s = sites[order[k]];
+      c.planar = glm::dot(s.N, s0.N) > kCoplanarCos && std::fabs(glm::dot(s.P - s0.P, s0.N)) <= kCoplanarOffset * reach;
+    }
+    c.planeNormal = s0.N;
+  }
   if (c.count > 1) {
     const glm::vec3 extent = hi - lo;
     const int axis = extent.x >= extent.y && extent.x >= extent.z ? 0 : (extent.y >= extent.z ? 1 : 2);
@@ -316,28 +329,55 @@ struct ClusterLight {
   glm::vec3 V[3]{glm::vec3(0.0f), glm::vec3(0.0f), glm::vec3(0.0f)};
   float power = 0.0f;  // sum of (R + G + B) area: 0 for a dark cluster
 };
+// What the walk reads at every node it visits, two to a cache line: the sphere, whether the node
+// sends anything, where its second child is, and a leaf's site. The walk is bound by memory
+// latency (perf: the stack's pop after each node's loads), and the geometry and the light read
+// from two arrays were two misses a node.
+struct WalkNode {
+  glm::vec3 centre{0.0f};
+  float radius = 0.0f;
+  float power = 0.0f;
+  uint32_t second = 0;
+  uint32_t site = kNoSite;  // a leaf's site; kNoSite for an inner node
+  uint32_t planar = 0;      // EmitterCluster::planar
+  static constexpr uint32_t kNoSite = 0xffffffffu;
+};
+static_assert(sizeof(WalkNode) == 32, "two walk nodes to a cache line");
+struct TreeLights {
+  std::vector<WalkNode> walk;
+  std::vector<ClusterLight> light;
+};
 
-std::vector<ClusterLight> clusterLights(const BounceGeometry& g, const std::vector<glm::vec3>& L) {
-  std::vector<ClusterLight> lights(g.clusters.size());
+TreeLights clusterLights(const BounceGeometry& g, const std::vector<glm::vec3>& L) {
+  TreeLights t;
+  t.walk.resize(g.clusters.size());
+  t.light.resize(g.clusters.size());
   // Children follow their parent, so from the last node back every child is done before its parent.
   for (size_t k = g.clusters.size(); k-- > 0;) {
     const EmitterCluster& c = g.clusters[k];
-    ClusterLight& out = lights[k];
+    ClusterLight& out = t.light[k];
+    WalkNode& w = t.walk[k];
+    w.centre = c.centre;
+    w.radius = c.radius;
+    w.second = c.second;
+    w.planar = c.planar && c.count > 1;
     if (c.count == 1) {
       const uint32_t s = g.treeOrder[c.first];
       const EmitterSite& e = g.sites[s];
       out.power = (L[s].r + L[s].g + L[s].b) * e.area;
       out.centroid = e.P;
       for (int ch = 0; ch < 3; ++ch) out.V[ch] = L[s][ch] * e.area * e.N;
-      continue;
+      w.site = s;
+    } else {
+      const ClusterLight& a = t.light[k + 1];
+      const ClusterLight& b = t.light[c.second];
+      out.power = a.power + b.power;
+      out.centroid = out.power > 0.0f ? (a.power * a.centroid + b.power * b.centroid) / out.power : c.centre;
+      for (int ch = 0; ch < 3; ++ch) out.V[ch] = a.V[ch] + b.V[ch];
     }
-    const ClusterLight& a = lights[k + 1];
-    const ClusterLight& b = lights[c.second];
-    out.power = a.power + b.power;
-    out.centroid = out.power > 0.0f ? (a.power * a.centroid + b.power * b.centroid) / out.power : c.centre;
-    for (int ch = 0; ch < 3; ++ch) out.V[ch] = a.V[ch] + b.V[ch];
+    w.power = out.power;
   }
-  return lights;
+  return t;
 }
 
 // Where a pixel's specular lobes point, for the tree to resolve the emitters near it: the mirror
@@ -360,7 +400,7 @@ struct Lobe {
 // an eighth (1.3 times the clusters of a half), 0.024 at a sixteenth (1.9 times).
 constexpr float kNarrowFraction = 0.125f;
 
-void gatherTree(const BounceGeometry& g, const std::vector<ClusterLight>& lights, const std::vector<glm::vec3>& L,
+void gatherTree(const BounceGeometry& g, const TreeLights& tree, const std::vector<glm::vec3>& L,
                 const glm::vec3& P, const glm::vec3& n, unsigned terms, const Lobe& lobe, float cut,
                 std::vector<std::pair<uint32_t, unsigned>>& stack, Gather& out, size_t& taken) {
   stack.clear();
@@ -368,16 +408,20 @@ void gatherTree(const BounceGeometry& g, const std::vector<ClusterLight>& lights
   while (!stack.empty()) {
     auto [k, want] = stack.back();
     stack.pop_back();
-    const EmitterCluster& c = g.clusters[k];
-    const ClusterLight& cl = lights[k];
-    if (!(cl.power > 0.0f)) continue;  // dark: sends nothing
+    const WalkNode& c = tree.walk[k];
+    if (!(c.power > 0.0f)) continue;  // dark: sends nothing
     const glm::vec3 toCentre = c.centre - P;
     // Wholly below the receiver's horizon: none of it reaches the surface.
     if (glm::dot(toCentre, n) < -c.radius) continue;
+    // On the plane of a planar cluster, facing as it does: every emitter of it is edge on.
+    if (c.planar) {
+      const glm::vec3& pn = g.clusters[k].planeNormal;
+      if (glm::dot(pn, n) > kCoplanarCos && std::fabs(glm::dot(toCentre, pn)) <= kCoplanarOffset * 2.0f * c.radius)
+        continue;
+    }
     ++taken;
-    if (c.count == 1) {
-      const uint32_t s = g.treeOrder[c.first];
-      gatherEmitter(g.sites[s], L[s], P, n, want, out);
+    if (c.site != WalkNode::kNoSite) {
+      gatherEmitter(g.sites[c.site], L[c.site], P, n, want, out);
       continue;
     }
     const float distance = glm::length(toCentre);
@@ -398,6 +442,7 @@ void gatherTree(const BounceGeometry& g, const std::vector<ClusterLight>& lights
       }
     }
     if (take) {
+      const ClusterLight& cl = tree.light[k];
       const glm::vec3 d = cl.centroid - P;
       const float r2 = glm::dot(d, d);
       if (r2 > 0.0f) {
@@ -414,7 +459,7 @@ void gatherTree(const BounceGeometry& g, const std::vector<ClusterLight>& lights
           if (take & kSpecularTerm) {
             // The cluster's emitters' solid angle, each seen at its cosine: the lobe is widened by it,
             // as by one source that size.
-            const float solidAngle = narrow ? std::max(0.0f, -glm::dot(dir, c.areaNormal)) / r2 : 0.0f;
+            const float solidAngle = narrow ? std::max(0.0f, -glm::dot(dir, g.clusters[k].areaNormal)) / r2 : 0.0f;
             out.samples.push_back({dir, radiantSolidAngle / kPi});
             out.solidAngles.push_back(std::min(solidAngle, 2.0f * kPi));
           }
@@ -475,7 +520,7 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
   std::vector<uint32_t> lit;
   for (uint32_t s = 0; s < L.size(); ++s)
     if (L[s] != glm::vec3(0.0f)) lit.push_back(s);
-  const std::vector<ClusterLight> lights = cut > 0.0f ? clusterLights(geometry, L) : std::vector<ClusterLight>();
+  const TreeLights lights = cut > 0.0f ? clusterLights(geometry, L) : TreeLights();
   std::atomic<size_t> taken{0}, receivers{0}, alone{0};
 
   struct Scratch {

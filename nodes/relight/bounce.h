@@ -46,6 +46,10 @@ struct EmitterCluster {
   glm::vec3 centre{0.0f};
   float radius = 0.0f;
   glm::vec3 areaNormal{0.0f};  // sum of its sites' area times normal: its solid angle seen from afar
+  // Every site on one plane facing one way (a floor's, a wall's): a receiver on that plane facing
+  // the same way sees all of them edge on, and takes nothing from the cluster.
+  bool planar = false;
+  glm::vec3 planeNormal{0.0f};
   uint32_t first = 0, count = 0, second = 0;
 };
 struct BounceGeometry {

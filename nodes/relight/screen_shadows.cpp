@@ -69,10 +69,19 @@ bool ScreenShadowMap::occluded(const glm::vec3& P, const glm::vec3& N, const glm
   const glm::vec3 origin = P + footprint * N;
   const int w = width_, h = height_;
   const float dt = maxT / float(s.steps);
+  // The march is a line, so its camera coordinates are linear in t: three multiply-adds a step
+  // instead of CameraFrame::project's subtraction and three dot products (the march is most of a
+  // shadowed relight's time).
+  const glm::vec3 d0 = origin - proj_.position;
+  const float r0 = glm::dot(d0, proj_.right), u0 = glm::dot(d0, proj_.up), f0 = glm::dot(d0, proj_.forward);
+  const float rL = glm::dot(L, proj_.right), uL = glm::dot(L, proj_.up), fL = glm::dot(L, proj_.forward);
+  const float sx = 0.5f * proj_.width / proj_.halfWidth, sy = 0.5f * proj_.height / proj_.halfHeight;
   for (int k = 1; k <= s.steps; ++k) {
     const float t = dt * float(k);
     if (t < 2.0f * footprint) continue;
-    const glm::vec3 q = proj_.project(origin + t * L);
+    const float z = f0 + t * fL;
+    const float inv = 1.0f / z;
+    const glm::vec3 q((r0 + t * rL) * inv * sx + 0.5f * proj_.width, 0.5f * proj_.height - (u0 + t * uL) * inv * sy, z);
     if (!(q.z > near_)) return false;  // behind the camera: the screen knows nothing there
     // Display coordinates to the planes' (the same numbers without a data window offset).
     const float qx = x0_ ? q.x - float(x0_) : q.x, qy = y0_ ? q.y - float(y0_) : q.y;

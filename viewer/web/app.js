@@ -453,6 +453,7 @@ async function fetchPicture(params, edit) {
   }
   return {
     canvas, width, height, frameWidth, frameHeight, proxy: width < frameWidth || height < frameHeight,
+    preview: h('X-Prism-Quality') === 'preview',
     node: params.node, query: params, version: Number(h('X-Prism-Version')), applied: h('X-Prism-Applied') !== '0',
     // What the page shows, byte for byte (read back from the canvas where the browser decoded it).
     get pixels() {
@@ -533,6 +534,9 @@ function scheduleDraw() {
 
 function draw() {
   drawPending = false;
+  // Which picture is on screen: a drag's preview is not the graph's whole result.
+  const shown = state.pictures.a;
+  $('quality').textContent = shown && shown.preview ? 'drag preview: one shadow march, the last bounce' : '';
   const canvas = $('canvas'), box = $('viewer').getBoundingClientRect();
   if (canvas.width !== Math.floor(box.width) || canvas.height !== Math.floor(box.height)) {
     canvas.width = Math.floor(box.width);
@@ -966,7 +970,10 @@ async function pump() {
     const t1 = performance.now();
     // While dragging at a zoom under 1:1 the picture is asked at the size it is drawn (a proxy).
     const scale = state.drag && state.zoom < 1 ? state.zoom : 1;
-    const p = await fetchPicture({...displayQuery(state.a), ...(scale < 1 ? {scale} : {})}, job);
+    // While dragging, the graph's preview where it has one (a relight's one shadow march and last
+    // bounce); the drag's end asks the whole result (settle).
+    const p = await fetchPicture({...displayQuery(state.a), ...(scale < 1 ? {scale} : {}),
+                                  ...(state.drag ? {quality: 'preview'} : {})}, job);
     // A drag shows its step at once (the title's mark, undo); the release brings the server's count.
     if (p.applied && p.version > state.version) showEdited(job.step);
     state.version = Math.max(state.version, p.version);
@@ -1010,7 +1017,8 @@ async function settle() {
   state.refreshing = (state.refreshing || 0) + 1;
   try {
     await sync();
-    if (!state.drag && !state.inFlight && !state.pending && state.pictures.a && state.pictures.a.proxy) await refresh();
+    const a = state.pictures.a;
+    if (!state.drag && !state.inFlight && !state.pending && a && (a.proxy || a.preview)) await refresh();
   } catch (e) {
     showError(e.message);
   } finally {
