@@ -997,7 +997,8 @@ async function pump() {
         performance.measure('pointer-to-pixels', {start: t, end: done});
         state.updates.push({latency: done - t, image: t2 - t1, draw: done - t2, ...p.timing});
       }
-      (state.frames = state.frames || []).push({at: done, frame, image: t2 - t1, draw: done - t2, ...p.timing});
+      // preview: the bench counts a drag's previews apart from its full pictures (docs/view.md).
+      (state.frames = state.frames || []).push({at: done, frame, preview: p.preview, image: t2 - t1, draw: done - t2, ...p.timing});
     });
     showError('');
   } catch (e) {

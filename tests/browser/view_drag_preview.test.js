@@ -1,0 +1,96 @@
+// prism view's drag preview (issue 28, item 4) on graphs/cycles_relight.json as shipped: with the
+// pointer still down mid-drag of the key light, the picture on screen is the relight's preview (one
+// shadow march, the last full bounce), the page says so, and it is not the whole recipe's picture
+// of the same document; after the release the page asks for the full picture, says nothing, and
+// that picture is `prism run`'s of the saved graph within 1/255.
+'use strict';
+const test = require('node:test');
+const assert = require('node:assert');
+const fs = require('fs');
+const path = require('path');
+const h = require('./harness');
+const {pngPixels, worstDifference} = require('./pictures');
+
+// Idle: the picture on screen is of the server's latest document and nothing is out or waiting.
+// With the pointer down this holds once the last move's preview is drawn (the page settles, and
+// asks for the full picture, only after the release).
+const idle = (page) => page.waitForFunction(() => {
+  const s = window.prismView, a = s.pictures.a;
+  return a && a.version === s.version && !s.inFlight && !s.pending && !s.refreshing;
+}, {timeout: 60000, polling: 100});
+// What is on screen, read back from the canvas it was drawn into (not the page's bookkeeping).
+const onScreen = (page) => page.evaluate(() => {
+  const s = window.prismView, p = s.shown;
+  return {version: p.version, preview: p.preview, proxy: p.proxy, same: p === s.pictures.a, width: p.width, height: p.height,
+          quality: document.getElementById('quality').textContent, dragging: !!s.drag,
+          pixels: Array.from(p.canvas.getContext('2d').getImageData(0, 0, p.width, p.height).data)};
+});
+
+test('mid-drag the Cycles key shows the drag preview, not the full picture; released, the full picture is prism run\'s', async (t) => {
+  const dir = h.tempDir('drag-preview');
+  const view = await h.startView([path.join(h.sourceDir, 'graphs/cycles_relight.json'), '--out-dir', dir]);
+  const browser = await h.launch();
+  try {
+    const page = await h.openPage(browser, view.url);
+    await h.clickNode(page, 'relit');
+    await h.waitForPicture(page, 'relit');
+    await page.select('#layer', 'beauty');
+    await page.waitForFunction(() => window.prismView.pictures.a.query.layer === 'beauty', {polling: 100});
+    // 1:1, so that no drag picture is a proxy: what differs below is the preview alone.
+    await page.click('#one');
+    await page.waitForFunction(() => (window.prismView.lightMarks || []).some((m) => !m.aim && !m.edge), {polling: 100});
+    await idle(page);
+    const before = await onScreen(page);
+    assert.ok(!before.preview && !before.proxy && before.quality === '', `opened: the full picture (${JSON.stringify({...before, pixels: undefined})})`);
+
+    const start = await page.evaluate(() => {
+      const r = document.getElementById('canvas').getBoundingClientRect(), m = window.prismView.lightMarks.find((k) => !k.aim && !k.edge);
+      return {x: r.left + m.sx, y: r.top + m.sy};
+    });
+    await page.mouse.move(start.x, start.y);
+    await page.mouse.down();
+    for (let k = 1; k <= 10; ++k) await page.mouse.move(start.x + 12 * k, start.y + 11 * k);
+    // The pointer stays down: the last move's picture, drawn, is the drag's preview.
+    await idle(page);
+    const held = await onScreen(page);
+    assert.ok(held.dragging, 'the pointer is still down');
+    assert.ok(held.version > before.version, 'the drag changed the document');
+    assert.ok(held.same && held.preview, 'the server answered a preview (X-Prism-Quality: preview) and it is on screen');
+    assert.ok(!held.proxy, 'at 1:1, no proxy');
+    assert.match(held.quality, /^drag preview/, 'the page says the picture is the drag preview');
+
+    await page.mouse.up();
+    await idle(page);
+    const released = await onScreen(page);
+    // No edit since the held preview: the same document, so what differs is the preview's
+    // approximations (one shadow march, the bounce of the light before the drag).
+    assert.strictEqual(released.version, held.version, 'the release made no edit');
+    assert.ok(released.same && !released.preview && !released.proxy, 'released: the full picture, every pixel');
+    assert.strictEqual(released.quality, '', 'and the page says nothing of a preview');
+    const apart = worstDifference(held.pixels, released.pixels);
+    const differing = held.pixels.filter((v, i) => i % 4 !== 3 && Math.abs(v - released.pixels[i]) > 1).length;
+    t.diagnostic(`the held preview against the full picture of the same document: largest difference ${apart}/255, ` +
+      `${differing} channel values of ${held.pixels.length / 4 * 3} more than 1/255 apart`);
+    // More than the 1/255 the equality below allows: the preview is not the full picture.
+    assert.ok(apart > 1, `the preview differs from the full picture (largest difference ${apart}/255)`);
+
+    const saved = path.join(dir, 'saved.json');
+    await page.$eval('#savePath', (el, f) => { el.value = f; }, saved);
+    await page.click('#save');
+    await page.waitForFunction(() => document.getElementById('saved').textContent.startsWith('saved'), {polling: 100});
+    const runDir = path.join(dir, 'run');
+    h.run(['run', saved, '--out-dir', runDir, '--quiet']);
+    const png = await pngPixels(page, path.join(runDir, 'cycles_relight.png'));
+    assert.strictEqual(png.width, released.width);
+    assert.strictEqual(png.height, released.height);
+    const worst = worstDifference(png.pixels, released.pixels);
+    t.diagnostic(`prism run of the saved graph against the released picture: largest difference ${worst}/255`);
+    assert.ok(worst <= 1, `prism run of the saved graph: largest difference ${worst}/255`);
+    // And prism run is the full recipe, not the preview: the held picture is not it.
+    assert.ok(worstDifference(png.pixels, held.pixels) > 1, 'prism run differs from the preview');
+  } finally {
+    await browser.close();
+    await h.stopView(view);
+    fs.rmSync(dir, {recursive: true, force: true});
+  }
+});
