@@ -395,7 +395,7 @@ class Relight : public graph::Op {
     using LastBounce = std::vector<float>;
     if (ctx.preview)
       if (const auto last = ctx.kept->find<LastBounce>("relight.last_bounce", lastKey); last && last->size() == 3 * n) {
-        for (int c = 0; c < 3; ++c) std::copy_n(last->data() + size_t(c) * n, n, indirect[c]);
+        copyPlanes(n, [&](int c, size_t i) { indirect[c][i] = (*last)[size_t(c) * n + i]; });
         ctx.counters["preview_bounce_kept"] = 1;
         clock.lap("bounce_ms");
         return addIndirect();
@@ -439,10 +439,20 @@ class Relight : public graph::Op {
     if (ground_) ctx.counters["ground_emitters"] = double(counts.groundEmitters);
     if (!ctx.preview) {
       LastBounce last(3 * n);
-      for (int c = 0; c < 3; ++c) std::copy_n(indirect[c], n, last.data() + size_t(c) * n);
+      copyPlanes(n, [&](int c, size_t i) { last[size_t(c) * n + i] = indirect[c][i]; });
       ctx.kept->put("relight.last_bounce", lastKey, std::move(last), 3 * n * sizeof(float));
     }
     addIndirect();
+  }
+
+  // Three planes' worth of copying, in parallel: 24 MB at 1080p on every evaluation, which alone
+  // would be a twentieth of an evaluation on 16 cores (docs/performance.md).
+  template <class Copy>
+  static void copyPlanes(size_t n, const Copy& copy) {
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 65536), [&](const tbb::blocked_range<size_t>& r) {
+      for (int c = 0; c < 3; ++c)
+        for (size_t i = r.begin(); i < r.end(); ++i) copy(c, i);
+    });
   }
 
   // What the bounce keeps across evaluations: its ground plane, emitters and their tree, none of
