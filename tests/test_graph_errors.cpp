@@ -203,3 +203,22 @@ TEST(GraphErrors, ColourIsRefusedSuggestingColor) {
   EXPECT_NE(r.output.find("reflection.colour: unknown field; prism spells it 'color'"), std::string::npos) << r.output;
   EXPECT_FALSE(fs::exists(dir + "/r.exr"));
 }
+
+// The relight's bounce approximations: a cut beyond a radian, a negative one, or a resolution
+// factor other than 0, 1, 2 or 4 stops the graph by name before anything runs.
+TEST(GraphErrors, RelightBounceCutAndResolutionOutOfRange) {
+  const auto dir = scratchDir();
+  auto relight = [](const char* param, nlohmann::json value) {
+    nlohmann::json r = {{"op", "relight"},       {"N", "passes.N"},   {"P", "passes.P"},
+                        {"albedo", "passes.albedo"}, {"bounce", true},   {"material", {{"model", "lambert"}}},
+                        {"lights", {{{"name", "k"}, {"type", "point"}, {"from", {0, 2, 0}}}}}};
+    r[param] = value;
+    return r;
+  };
+  for (const double cut : {1.5, -0.1})
+    expectRefused(dir, runBad(dir, {{"passes", kRender}, {"relit", relight("bounce_cut", cut)}}), "relit", "bounce_cut",
+                  "expected a number in [0, 1]");
+  for (const int factor : {3, 8, -1})
+    expectRefused(dir, runBad(dir, {{"passes", kRender}, {"relit", relight("bounce_resolution", factor)}}), "relit",
+                  "bounce_resolution", factor == 3 ? "expected 1, 2 or 4" : "expected an integer in [0, 4]");
+}
