@@ -103,7 +103,19 @@ def score_relight(seed_dir, cam):
     truth = rgb(prism.read(seed_dir / "relit_move.exr"), "ViewLayer.Combined")
     nothing = rmse(rgb(passes, "ViewLayer.Combined"), truth)
     image, seconds = timed(relight_graph(seed_dir, cam), "relit", seed_dir)
-    return {"score": rmse(rgb(image, "beauty"), truth) / nothing, "seconds": seconds, "nothing": nothing}
+    relit = rgb(image, "beauty")
+    # Where a few pixels hold the error (a point light's highlight in a mirror, narrower than a
+    # pixel, which a 64-spp truth itself resolves with a handful of samples), the score says more
+    # about them than about the frame: the share of the squared error in the 10 worst pixels, and
+    # the score without them, say which it is.
+    squared = ((relit - truth) ** 2).sum(axis=2).ravel()
+    worst = np.argsort(squared)[::-1][:10]
+    keep = np.ones(squared.size, bool)
+    keep[worst] = False
+    flat = lambda a: a.reshape(-1, 3)[keep]
+    return {"score": rmse(relit, truth) / nothing, "seconds": seconds, "nothing": nothing,
+            "worst10_share": float(squared[worst].sum() / squared.sum()),
+            "score_without_worst10": rmse(flat(relit), flat(truth)) / rmse(flat(rgb(passes, "ViewLayer.Combined")), flat(truth))}
 
 
 def score_lightmix(seed_dir, cam):
