@@ -59,6 +59,7 @@ class Relight : public graph::Op {
     if (ground_ && !bounce_) ctx.fail("ground", "the ground plane is a source of the bounce: give 'bounce': true with it");
     bounceSpecular_ = ctx.boolean("bounce_specular");
     cut_ = float(ctx.number("bounce_cut"));
+    pixelFilter_ = float(ctx.number("pixel_filter"));
     factor_ = ctx.integer("bounce_resolution");
     if (factor_ != 0 && factor_ != 1 && factor_ != 2 && factor_ != 4)
       ctx.fail("bounce_resolution", "expected 1, 2 or 4 (the bounce gathered at one pixel of every n x n) or 0 (from "
@@ -196,6 +197,7 @@ class Relight : public graph::Op {
     if (ctx.preview)
       for (auto& l : setup.lights) l.shadows.grid = 1;
     setup.camera = cameraFor(ctx, input);
+    setup.pixelFilter = pixelFilter_;
     chooseMaterials(ctx, input, setup);
     relight::Inputs ri = inputPlanes(input);
     std::shared_ptr<const std::vector<std::vector<float>>> rankMaterials;  // each rank's material index plane
@@ -519,6 +521,7 @@ class Relight : public graph::Op {
     ctx.counters["edge_without_position"] = double(counts.noPosition);
     ctx.counters["short_normals"] = double(counts.shortNormals);
     ctx.counters["bounded_light_samples"] = double(counts.bounded);
+    ctx.counters["footprint_light_samples"] = double(counts.footprint);
     if (counts.bounded)
       ctx.warn(std::to_string(counts.bounded) + " light samples were clamped: the new light would add more than the "
                "pixel's materials reflect of it at any normal within the spread of its pixel-filtered normal (|N| < "
@@ -557,6 +560,7 @@ class Relight : public graph::Op {
   bool bounce_ = false, ground_ = false, bounceSpecular_ = false;
   float cut_ = 0.0f;
   int factor_ = 1;
+  float pixelFilter_ = 0.0f;
 };
 
 }  // namespace
@@ -604,6 +608,11 @@ graph::OpSpec relightOp() {
             "with 'bounce': a cluster of emitters whose bounding sphere subtends less than this (radians) from a "
             "pixel is taken as one emitter (docs/relight.md, \"The emitters' tree\"); 0: every emitter for every pixel",
             {}, 0.0, 1.0},
+           {"pixel_filter", graph::ParamType::Number, 0.0,
+            "the render's pixel filter, Blackman-Harris of this width in pixels (Cycles' default 1.5): a highlight "
+            "narrower than its footprint is averaged over it, as the render did; 0: each pixel's centre, as prism's "
+            "own 1-spp renders (docs/relight.md)",
+            {}, 0.0, 8.0},
            {"bounce_resolution", graph::ParamType::Integer, 1,
             "with 'bounce': gather at one pixel of every n x n (1, 2 or 4) and share it with the pixels round it "
             "on the same surface, edge-aware; 0: from the frame's size, at least 65536 gathers (docs/relight.md)",

@@ -72,6 +72,11 @@ struct Setup {
   std::vector<Reflection> reflections;
   bool perId = false;
   Camera camera;  // width and height are the frame's (the display window's)
+  // The render's pixel filter, Blackman-Harris of this width in pixels as Cycles takes it (its
+  // default 1.5); 0: none, a pinhole through each pixel's centre, as prism's own renders at 1 spp.
+  // A specular lobe narrower than the filter's footprint is averaged over it (docs/relight.md,
+  // "Highlights narrower than a pixel").
+  float pixelFilter = 0.0f;
 };
 
 using Planes3 = std::array<const float*, 3>;
@@ -129,6 +134,7 @@ struct Counts {
   // Light samples (per light and shading) of short-normal pixels whose new light exceeded what the
   // materials reflect of it at any normal within the pixel's spread, and were clamped to that.
   size_t bounded = 0;
+  size_t footprint = 0;  // light samples whose highlight was averaged over the pixel filter
   size_t unlit() const { return background + nonFinite + unknownId + noPosition; }
 };
 

@@ -1367,3 +1367,110 @@ TEST(RelightCrease, TheStabilityBoundClampsTheCreaseAndLeavesASmoothSphere) {
   EXPECT_EQ(b.over, 0u);
   EXPECT_EQ(p.over, 0u);
 }
+
+// A point light in a glossy metal (roughness 0.1, then 0.06) seen at 64 x 48 over a 60-degree
+// field: its highlight is narrower than a pixel (0.6 and 0.2 pixels). A render with a Blackman-Harris pixel filter averages it
+// over the filter's footprint; with `pixelFilter` the relight does too. The reference here is an
+// independent quadrature: 48 x 48 sub-pixel rays per pixel over [-w, w], weighted by the window,
+// each meeting the plane and lit there. The centre alone (pixelFilter 0) misses it.
+TEST(RelightFootprint, AHighlightNarrowerThanAPixelIsAveragedOverThePixelFilter) {
+  for (const double roughness : {0.1, 0.06}) {
+  SCOPED_TRACE(roughness);
+  constexpr int W = 64, H = 48;
+  constexpr size_t n = size_t(W) * H;
+  relight::Setup setup;
+  setup.camera.position = {0.0f, 3.0f, 6.0f};
+  setup.camera.target = {0.0f, 0.0f, 0.0f};
+  setup.camera.fovY = 60.0f;
+  setup.camera.width = W;
+  setup.camera.height = H;
+  Light point;
+  point.type = LightType::Point;
+  point.from = {0.3f, 2.0f, -3.3f};
+  point.intensity = 20.0f;
+  setup.lights.push_back({point, {}});
+  const json metal = {{"model", "principled"}, {"base_color", {0.9, 0.9, 0.9}}, {"metallic", 1}, {"roughness", roughness}};
+  JsonReader reader(metal, "test", "$");
+  const std::shared_ptr<const shading::Model> model = shading::createModel(reader);
+  setup.materials = {model};
+  const CameraFrame f = setup.camera.frame();
+  std::vector<float> N[3], P[3], albedo[3];
+  for (int c = 0; c < 3; ++c) N[c].assign(n, 0.0f), P[c].assign(n, 0.0f), albedo[c].assign(n, 0.0f);
+  auto hit = [&](float px, float py, glm::vec3& at, glm::vec3& dir) {
+    const Ray r = f.ray(px, py);
+    dir = r.direction;
+    if (!(r.direction.y < 0.0f)) return false;
+    at = r.origin - r.origin.y / r.direction.y * r.direction;
+    return true;
+  };
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      glm::vec3 at, dir;
+      if (!hit(float(x) + 0.5f, float(y) + 0.5f, at, dir)) continue;
+      const size_t i = size_t(y) * W + size_t(x);
+      for (int c = 0; c < 3; ++c) P[c][i] = at[c];
+      N[1][i] = 1.0f;
+    }
+  relight::Inputs in;
+  in.width = W;
+  in.height = H;
+  for (int c = 0; c < 3; ++c) in.N[size_t(c)] = N[c].data(), in.P[size_t(c)] = P[c].data(), in.albedo[size_t(c)] = albedo[c].data();
+  auto relit = [&](float filter) {
+    setup.pixelFilter = filter;
+    std::vector<float> out(n, 0.0f), g(n), b(n);
+    relight::Outputs o;
+    o.specular = {out.data(), g.data(), b.data()};
+    relight::run(setup, in, o, 1);
+    return out;
+  };
+  const std::vector<float> centre = relit(0.0f), filtered = relit(1.5f);
+  // The reference, per pixel: the window over [-1.5, 1.5] pixels (Cycles' width 1.5, doubled).
+  auto window = [](double u) {  // u in [0, 1]
+    const double v = 2 * 3.14159265358979 * u;
+    return 0.35875 - 0.48829 * std::cos(v) + 0.14128 * std::cos(2 * v) - 0.01168 * std::cos(3 * v);
+  };
+  std::vector<double> reference(n, 0.0);
+  constexpr int kSub = 48;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      double sum = 0.0, weights = 0.0;
+      for (int b = 0; b < kSub; ++b)
+        for (int a = 0; a < kSub; ++a) {
+          const double u = (a + 0.5) / kSub, v = (b + 0.5) / kSub;
+          const double weight = window(u) * window(v);
+          glm::vec3 at, dir;
+          weights += weight;
+          if (!hit(float(x) + 0.5f + float((u - 0.5) * 3.0), float(y) + 0.5f + float((v - 0.5) * 3.0), at, dir)) continue;
+          shading::SurfacePoint sp{glm::vec3(0, 1, 0), -dir, glm::vec3(1, 0, 0), glm::vec3(0.0f)};
+          shading::LightSample ls;
+          float distance = 0.0f;
+          if (!point.illuminate(at, ls, distance) || ls.L.y <= 0.0f) continue;
+          sum += weight * model->illuminate(sp, ls).specular.r;
+        }
+      reference[size_t(y) * W + size_t(x)] = sum / weights;
+    }
+  size_t peak = 0;
+  for (size_t i = 0; i < n; ++i)
+    if (reference[i] > reference[peak]) peak = i;
+  // The highlight: every pixel within a quarter of the peak's value.
+  double refSum = 0, filteredSum = 0, centreSum = 0, worst = 0;
+  size_t pixels = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if (reference[i] < 0.25 * reference[peak]) continue;
+    ++pixels;
+    refSum += reference[i];
+    filteredSum += filtered[i];
+    centreSum += centre[i];
+    worst = std::max(worst, std::fabs(filtered[i] - reference[i]) / reference[peak]);
+  }
+  std::printf("[ figure ] roughness %.2f, sub-pixel highlight over %zu pixels, peak %.3g: averaged %.4f of the reference, its "
+              "worst pixel off by %.3f of the peak; the pixel centres alone %.3f of it\n",
+              roughness, pixels, reference[peak], filteredSum / refSum, worst, centreSum / refSum);
+  ASSERT_GE(pixels, 2u) << "the highlight must span pixels for this to mean anything";
+  // Measured 0.938 and 0.934, the worst pixels 0.17 and 0.22 of the peak off: six strata a side,
+  // each a source as wide as its spread of half vectors; the centres alone 0.32 and 0.05.
+  EXPECT_NEAR(filteredSum / refSum, 1.0, 0.08);
+  EXPECT_LT(worst, 0.25);
+  EXPECT_GT(std::fabs(centreSum / refSum - 1.0), 0.3) << "the centres alone must miss it, or the test shows nothing";
+  }
+}

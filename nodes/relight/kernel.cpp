@@ -184,6 +184,14 @@ class Relighter {
     pixelsPerSpan_ = kSpan / std::max<size_t>(1, in.ranks.size());
     const CameraFrame& f = view_.frame();
     forward_ = f.forward;
+    if (s.pixelFilter > 0.0f) {
+      // Cycles' filter_table (scene/film.cpp) doubles a Blackman-Harris width: its samples fall on
+      // [-w, w] pixels about the centre. A lobe whose reach (Model::specularLobeWidth) is within
+      // that footprint's view angle varies across it: those materials' highlights are averaged.
+      pixelAngle_ = 2.0f * s.camera.tanHalfFov() / float(s.camera.height);
+      for (const auto& m : s.materials) lobeWidth_.push_back(m && m->usesLights() ? m->specularLobeWidth() : 0.0f);
+      footprintOffsets_ = blackmanHarrisOffsets(s.pixelFilter);
+    }
   }
 
   // A row is lit span by span, in stages: every pixel read and checked (the unlit ones finished
@@ -225,7 +233,130 @@ class Relighter {
     std::array<shading::Response, kSpan> response;
     std::array<std::pair<uint32_t, uint32_t>, kSpan> runs;  // [begin, end) of one material
     bool anySpread = false;  // a short normal: its light is checked against reflectableBound
+    bool anyNarrow = false;  // a lobe narrower than the pixel filter: averaged over its footprint
+    std::array<uint8_t, kSpan> narrow;
+    std::array<glm::vec3, kSpan> dNdx, dNdy;  // the normal's change per pixel, where narrow
   };
+
+  // How the unit normal turns per pixel across x and y, from the neighbours on the same surface
+  // (normals within 30 degrees): a curved surface's highlight moves across the footprint with it.
+  void normalGradient(size_t x, size_t y, const glm::vec3& N, glm::vec3& dx, glm::vec3& dy) const {
+    const size_t w = size_t(in_.width), h = size_t(in_.height);
+    auto unit = [&](long nx, long ny, glm::vec3& out) {
+      if (nx < 0 || ny < 0 || nx >= long(w) || ny >= long(h)) return false;
+      const size_t i = size_t(ny) * w + size_t(nx);
+      const glm::vec3 n = load(in_.N, i);
+      const float l2 = glm::dot(n, n);
+      if (!(l2 > 0.0f) || load(in_.P, i) == glm::vec3(0.0f)) return false;
+      out = n / std::sqrt(l2);
+      return glm::dot(out, N) > 0.866f;
+    };
+    auto along = [&](long ax, long ay) {
+      glm::vec3 plus, minus;
+      const bool p = unit(long(x) + ax, long(y) + ay, plus), m = unit(long(x) - ax, long(y) - ay, minus);
+      if (p && m) return 0.5f * (plus - minus);
+      if (p) return plus - N;
+      if (m) return N - minus;
+      return glm::vec3(0.0f);
+    };
+    dx = along(1, 0);
+    dy = along(0, 1);
+  }
+
+  // Sub-pixel offsets at the centres of 6 x 6 strata of equal weight under a Blackman-Harris of
+  // width w as Cycles samples it (support [-w, w]): each stratum's centre by the window's inverse
+  // cumulative distribution, per axis.
+  static constexpr int kFootprintStrata = 6;
+  static std::vector<glm::vec2> blackmanHarrisOffsets(float width) {
+    constexpr int kStrata = kFootprintStrata, kTable = 1024;
+    const float support = 2.0f * width;
+    std::vector<double> cdf(kTable + 1, 0.0);
+    for (int k = 0; k < kTable; ++k) {
+      const double u = (k + 0.5) / kTable, v = 2.0 * 3.14159265358979 * u;
+      cdf[size_t(k) + 1] = cdf[size_t(k)] + 0.35875 - 0.48829 * std::cos(v) + 0.14128 * std::cos(2 * v) -
+                           0.01168 * std::cos(3 * v);
+    }
+    std::vector<float> axis;
+    for (int k = 0; k < kStrata; ++k) {
+      const double target = (k + 0.5) / kStrata * cdf[kTable];
+      size_t j = 0;
+      while (j + 1 < cdf.size() && cdf[j + 1] < target) ++j;
+      const double frac = (target - cdf[j]) / std::max(1e-12, cdf[j + 1] - cdf[j]);
+      axis.push_back(float(((double(j) + frac) / kTable - 0.5) * support));
+    }
+    std::vector<glm::vec2> offsets;
+    for (float dy : axis)
+      for (float dx : axis) offsets.push_back({dx, dy});
+    return offsets;
+  }
+
+  // The specular light of shading j averaged over the pixel filter's footprint: at each offset the
+  // camera ray meets the pixel's tangent plane, and the lobe is evaluated there from that ray and
+  // that point's own light sample. Near grazing the plane runs off; a point further than four
+  // footprints from P keeps P.
+  glm::vec3 footprintSpecular(const Span& s, size_t j, const Light& light, const shading::Model& model) const {
+    const size_t w = size_t(in_.width), i = s.index[j];
+    const float px = float(int(i % w) + in_.x0) + 0.5f, py = float(int(i / w) + in_.y0) + 0.5f;
+    const CameraFrame& f = view_.frame();
+    const glm::vec3 P = s.P[j], N = s.sp[j].N;
+    const float reach = 4.0f * 2.0f * s_.pixelFilter * glm::length(P - f.position) * 2.0f * f.halfHeight /
+                        float(s_.camera.height);
+    shading::SurfacePoint sp = s.sp[j];
+    // Each sample stands for its stratum of the footprint, (2w / 6) pixels a side: the sample is a
+    // source as wide as the half vector's turn across the stratum, for the lobe
+    // (Model::specularFromAreas widens a microfacet lobe by a source's angular radius, normalised),
+    // so a lobe far narrower than a stratum is spread over it, not met or missed by its centre.
+    // The turn is measured, from the half vectors one stratum apart: the view's, the light's (a
+    // near light turns as much as the view) and the normal's turns all enter it.
+    const float stratum = 2.0f * s_.pixelFilter / float(kFootprintStrata);
+    auto halfVectorAt = [&](float ox, float oy, glm::vec3& H) {
+      const glm::vec3 dir = f.direction(f.filmX(px + ox), f.filmY(py + oy));
+      const float facing = glm::dot(dir, N);
+      glm::vec3 at = P;
+      if (facing < -1e-4f) {
+        const glm::vec3 hit = f.position + dir * (glm::dot(P - f.position, N) / facing);
+        if (glm::length(hit - P) < reach) at = hit;
+      }
+      shading::LightSample ls;
+      float distance = 0.0f;
+      if (!light.illuminate(at, ls, distance)) return false;
+      const glm::vec3 n = glm::normalize(N + ox * s.dNdx[j] + oy * s.dNdy[j]);
+      // The half vector in the normal's frame: what the lobe sees turn.
+      const glm::vec3 h = glm::normalize(ls.L - dir);
+      H = h - glm::dot(h, n) * n;
+      return true;
+    };
+    glm::vec3 h0, hx, hy;
+    float turn = 0.0f;
+    if (halfVectorAt(0.0f, 0.0f, h0)) {
+      if (halfVectorAt(stratum, 0.0f, hx)) turn = std::max(turn, glm::length(hx - h0));
+      if (halfVectorAt(0.0f, stratum, hy)) turn = std::max(turn, glm::length(hy - h0));
+    }
+    // The stratum spreads the half vector uniformly over `turn` a side: a variance of turn^2 / 12
+    // per axis, which adds to the lobe's as Toksvig's spread does, alpha'^2 = alpha^2 + 2 var (the
+    // material's alpha from its lobe's reach, 4 alpha). The source's angular radius is what widens
+    // alpha to alpha' in specularFromAreas' linear widening (alpha + radius).
+    const float alpha = 0.25f * lobeWidth_[s.material[j]];
+    const float radius = std::sqrt(alpha * alpha + turn * turn / 6.0f) - alpha;
+    const float solidAngle = 3.14159265f * radius * radius;
+    glm::vec3 sum(0.0f);
+    for (const glm::vec2& o : footprintOffsets_) {
+      const glm::vec3 dir = f.direction(f.filmX(px + o.x), f.filmY(py + o.y));
+      const float facing = glm::dot(dir, N);
+      glm::vec3 at = P;
+      if (facing < -1e-4f) {
+        const glm::vec3 hit = f.position + dir * (glm::dot(P - f.position, N) / facing);
+        if (glm::length(hit - P) < reach) at = hit;
+      }
+      sp.V = -dir;
+      sp.N = glm::normalize(N + o.x * s.dNdx[j] + o.y * s.dNdy[j]);
+      shading::LightSample sample;
+      float distance = 0.0f;
+      if (!light.illuminate(at, sample, distance) || !shading::aboveHorizon(sp.N, sample.L)) continue;
+      sum += model.specularFromAreas(sp, &sample, &solidAngle, 1);
+    }
+    return sum / float(footprintOffsets_.size());
+  }
 
   // The squared length of the covered samples' mean normal. Cycles averages its Normal pass over
   // all of a pixel's samples, a miss adding 0, so an edge pixel's normal is as short as its
@@ -240,6 +371,7 @@ class Relighter {
   void read(Span& s, size_t x0, size_t x1, size_t y, float filmY, Counts& c) const {
     s.count = 0;
     s.anySpread = false;
+    s.anyNarrow = false;
     const Planes3 inN = in_.N, inP = in_.P, inAlbedo = in_.albedo;
     const bool checkBeauty = out_.beauty[0] != nullptr;
     // Eleven input planes stream in at once, more than the hardware prefetcher follows: each
@@ -304,6 +436,8 @@ class Relighter {
       s.anySpread = s.anySpread || sp.spread > 0.0f;
       sp.V = view_.at(filmX_[x], filmY, position);
       sp.Cs = colour;
+      glm::vec3 dNdx(0.0f), dNdy(0.0f);
+      bool gradientDone = false;
       for (size_t e = 0; e < count; ++e) {
         const auto [k, coverage] = shadings[e];
         const size_t j = s.count++;
@@ -313,6 +447,22 @@ class Relighter {
         const float keep = k < s_.reflections.size() ? s_.reflections[k].keep(glm::dot(sp.N, sp.V)) : 1.0f;
         s.index[j] = i;
         s.material[j] = uint32_t(k);
+        s.narrow[j] = 0;
+        if (!lobeWidth_.empty() && lobeWidth_[k] > 0.0f) {
+          // The reflection turns by the view's angle and twice the normal's across each pixel of
+          // the filter's footprint ([-w, w]): a lobe narrower than that is averaged over it.
+          if (!gradientDone) {
+            normalGradient(x, y, sp.N, dNdx, dNdy);
+            gradientDone = true;
+          }
+          const float turn = pixelAngle_ + 2.0f * std::sqrt(std::max(glm::dot(dNdx, dNdx), glm::dot(dNdy, dNdy)));
+          if (lobeWidth_[k] < 2.0f * s_.pixelFilter * turn) {
+            s.narrow[j] = 1;
+            s.dNdx[j] = dNdx;
+            s.dNdy[j] = dNdy;
+            s.anyNarrow = true;
+          }
+        }
         s.P[j] = position;
         s.keep[j] = keep * coverage;
         s.ambient[j] = wantAmbient_ && Ia_ != glm::vec3(0.0f) ? s_.materials[k]->ambient(s.sp[j], Ia_) : glm::vec3(0.0f);
@@ -372,7 +522,7 @@ class Relighter {
       const OutPlanes3 none{};
       const OutPlanes3& pd = l < out_.lightDiffuse.size() ? out_.lightDiffuse[l] : none;
       const OutPlanes3& ps = l < out_.lightSpecular.size() ? out_.lightSpecular[l] : none;
-      const bool alone = lp.shadows.enabled || pd[0] || ps[0] || s.anySpread;
+      const bool alone = lp.shadows.enabled || pd[0] || ps[0] || s.anySpread || s.anyNarrow;
       // The common case adds straight into the pixels' sums; a light with screen-space shadows or
       // its own passes needs each pixel's response on its own first.
       shading::Response* into = alone ? s.response.data() : s.sum.data();
@@ -387,6 +537,13 @@ class Relighter {
         glm::vec3 ld(0.0f), ls(0.0f);
         for (; j < n && s.index[j] == i; ++j) {  // a pixel's shadings, one per rank
           shading::Response& unshadowed = s.response[j];
+          if (s.narrow[j]) {
+            // Averaged over the footprint, where a neighbour's highlight reaches this pixel too.
+            if (s.lit[j]) {
+              unshadowed.specular = footprintSpecular(s, j, *lp.light, *s_.materials[s.material[j]]);
+              ++c.footprint;
+            }
+          }
           if (!s.lit[j] || (unshadowed.diffuse == glm::vec3(0.0f) && unshadowed.specular == glm::vec3(0.0f))) continue;
           if (s.sp[j].spread > 0.0f &&
               clampToBound(unshadowed, reflectableBound(*s_.materials[s.material[j]], s.sp[j], s.sample[j])))
@@ -465,6 +622,9 @@ class Relighter {
   size_t pixelsPerSpan_ = kSpan;
   glm::vec3 forward_{0.0f};
   std::vector<uint8_t> usesTangent_, usesLights_;
+  std::vector<float> lobeWidth_;  // per material, where there is a pixel filter (else empty)
+  float pixelAngle_ = 0.0f;
+  std::vector<glm::vec2> footprintOffsets_;
 };
 
 }  // namespace
@@ -475,7 +635,7 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
   if (in.ranks.size() > kMaxRanks) throw Error("internal: relight by coverage takes at most " + std::to_string(kMaxRanks) + " ranks");
   const Relighter relighter(setup, in, out);
   std::atomic<size_t> background{0}, nonFinite{0}, unknownId{0}, shadowed{0}, fromDepth{0}, fromNeighbour{0},
-      noPosition{0}, shortNormals{0}, bounded{0};
+      noPosition{0}, shortNormals{0}, bounded{0}, footprint{0};
   auto body = [&](const tbb::blocked_range<int>& r) {
     _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
     _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
@@ -491,6 +651,7 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
     noPosition += c.noPosition;
     shortNormals += c.shortNormals;
     bounded += c.bounded;
+    footprint += c.footprint;
   };
   const int n = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
   tbb::task_arena arena(n);
@@ -505,6 +666,7 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
   c.noPosition = noPosition;
   c.shortNormals = shortNormals;
   c.bounded = bounded;
+  c.footprint = footprint;
   return c;
 }
 
