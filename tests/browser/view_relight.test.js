@@ -6,24 +6,10 @@ const assert = require('node:assert');
 const fs = require('fs');
 const path = require('path');
 const h = require('./harness');
+const {pngPixels} = require('./pictures');
 
 // Small and 1 spp: the test is about the viewer, not the render.
 const sets = ['--set', 'passes.width=160', '--set', 'passes.height=120', '--set', 'passes.spp=1'];
-
-async function pngPixels(page, file) {
-  const data = fs.readFileSync(file).toString('base64');
-  return page.evaluate(async (b64) => {
-    const img = new Image();
-    img.src = `data:image/png;base64,${b64}`;
-    await img.decode();
-    const c = document.createElement('canvas');
-    c.width = img.width;
-    c.height = img.height;
-    const ctx = c.getContext('2d');
-    ctx.drawImage(img, 0, 0);
-    return {width: img.width, height: img.height, pixels: Array.from(ctx.getImageData(0, 0, img.width, img.height).data)};
-  }, data);
-}
 
 // `live`: the drag's edits go over the page's WebSockets (viewer/live.h), or all by HTTP (?live=0).
 // `transport`: the pictures as the page's default raw rows, or as PNG decoded by the browser.
