@@ -545,7 +545,9 @@ class Relighter {
             }
           }
           if (!s.lit[j] || (unshadowed.diffuse == glm::vec3(0.0f) && unshadowed.specular == glm::vec3(0.0f))) continue;
-          if (s.sp[j].spread > 0.0f &&
+          // The bound is of the centre's widened lobe; a footprint's average evaluates the
+          // footprint's own normals and is not held to it.
+          if (s.sp[j].spread > 0.0f && !s.narrow[j] &&
               clampToBound(unshadowed, reflectableBound(*s_.materials[s.material[j]], s.sp[j], s.sample[j])))
             ++c.bounded;
           float visible = 1.0f;
