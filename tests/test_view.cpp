@@ -707,3 +707,34 @@ TEST(ViewSession, AWarningRepeatedWordForWordIsPrintedOnce) {
   EXPECT_EQ(s.computeCounts().at("dof"), 3);  // evaluated three times
   EXPECT_EQ(count, 1u) << err;
 }
+
+// A hover's probe with the page's layer computes that layer and reads what the session holds
+// besides; it does not compute every channel of the node (a relight's every light's passes, 3 s
+// at 1080p, before a drag's first edit could run). Without `layer`, every channel, as before.
+TEST(ViewServer, AProbeOfALayerComputesThatLayerAndReadsWhatIsHeld) {
+  const std::string dir = scratchDir();
+  prism::Image passes(4, 2);
+  for (const char* c : {"diffuse.R", "diffuse.G", "diffuse.B", "specular.R", "specular.G", "specular.B"})
+    passes.addChannel(c, std::vector<float>(8, 0.25f));
+  prism::writeExr(passes, dir + "/passes.exr");
+  writeText(dir + "/graph.json", R"({"prism_graph": 1, "nodes": {
+    "passes": {"op": "read", "file": "passes.exr"},
+    "lit": {"op": "grade", "input": "passes", "gain": 2}}})");
+  prism::view::Session s(dir + "/graph.json", prism::nodes::builtinOps(), {}, dir);
+  RunningServer r(s);
+  httplib::Client client("127.0.0.1", r.port);
+  const httplib::Headers header = {{"X-Prism-Token", r.server.token()}};
+  auto channelsOf = [&](const std::string& query) {
+    auto res = client.Get(("/api/probe?node=lit&x=1&y=1" + query).c_str(), header);
+    EXPECT_EQ(res->status, 200) << res->body;
+    const auto j = nlohmann::json::parse(res->body);
+    EXPECT_EQ(j["values"].begin()->get<double>(), 0.5);
+    return j["channels"].get<std::vector<std::string>>();
+  };
+  EXPECT_EQ(channelsOf("&layer=diffuse"), (std::vector<std::string>{"diffuse.R", "diffuse.G", "diffuse.B"}));
+  EXPECT_EQ(s.heldChannels("lit"), (std::vector<std::string>{"diffuse.R", "diffuse.G", "diffuse.B"}));
+  // The specular layer shown once: held from then on, so the diffuse probe reads it too.
+  s.image("lit", s.layerChannels("lit", "specular"));
+  EXPECT_EQ(channelsOf("&layer=diffuse").size(), 6u);
+  EXPECT_EQ(channelsOf("").size(), 6u);
+}

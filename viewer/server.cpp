@@ -12,6 +12,7 @@
 #include <netinet/in.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <condition_variable>
 #include <filesystem>
 #include <set>
@@ -515,7 +516,17 @@ void Server::routes() {
       sendJson(res, {{"version", session_.version()}, {"history", session_.historyState()}});
     });
   s.Get("/api/probe", [this](const httplib::Request& req, httplib::Response& res) {
-    const auto image = session_.image(param(req, "node"));
+    // With `layer`, the layer on screen and whatever else of the node is held already: a hover
+    // over a relight asked every channel of it, its whole recipe with every light's passes (3 s at
+    // 1080p), before a drag's first edit could run. Without, every channel.
+    const std::string node = param(req, "node");
+    std::vector<std::string> wanted;
+    if (req.has_param("layer")) {
+      wanted = session_.heldChannels(node);
+      for (const auto& c : session_.layerChannels(node, param(req, "layer")))
+        if (std::find(wanted.begin(), wanted.end(), c) == wanted.end()) wanted.push_back(c);
+    }
+    const auto image = session_.image(node, wanted);
     // x and y are in the frame (display window), as the page draws it: whole pixels inside it.
     const Box& frame = image->displayWindow();
     const auto coordinate = [&](const char* name, int size) {

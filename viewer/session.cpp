@@ -458,6 +458,18 @@ std::map<std::string, double> Session::counters(const std::string& node) const {
 
 size_t Session::keptBytes() const { return kept_.bytes(); }
 
+std::vector<std::string> Session::heldChannels(const std::string& node) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const graph::Node& n = graph_->nodes[size_t(nodeIndex(node))];
+  std::vector<std::string> held;
+  if (n.op->isSink()) return held;
+  const auto it = cache_.find(n.hash);
+  if (it == cache_.end()) return held;
+  for (const auto& c : n.layout.channels)
+    if (it->second->find(c)) held.push_back(c);
+  return held;
+}
+
 size_t Session::cachedResults() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return cache_.size();

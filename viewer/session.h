@@ -103,6 +103,10 @@ class Session {
   // The statistics of the node's last compute in the full graph (prism run --stats' counters, a
   // relight's phase times among them); empty before it computes. Throws for an unknown node.
   std::map<std::string, double> counters(const std::string& node) const;
+  // The channels of the node's full result held now (in layout order), without computing
+  // anything: what a probe can read for free beside the layer on screen. Empty for a sink or a
+  // node not computed yet. Throws for an unknown node.
+  std::vector<std::string> heldChannels(const std::string& node) const;
   // What ops keep across edits, in bytes (graph::KeptState).
   size_t keptBytes() const;
   size_t cachedResults() const;

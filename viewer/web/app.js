@@ -666,8 +666,10 @@ async function probe(x, y) {
   const seq = ++probeSeq;
   const n = shownNode(state.a);
   // B's pixel beside A's, wherever the wipe is: a probe compares, it does not follow the screen.
-  const [j, jb] = await Promise.all([getJson('/api/probe', {node: state.a, x, y}),
-    state.b ? getJson('/api/probe', {node: state.b, x, y}).catch(() => null) : null]);
+  // The layer on screen and what the server holds of the node already, never a recompute of
+  // every channel (a relight's every light's passes) for a hover.
+  const [j, jb] = await Promise.all([getJson('/api/probe', {node: state.a, x, y, layer: $('layer').value}),
+    state.b ? getJson('/api/probe', {node: state.b, x, y, layer: layerOfB()}).catch(() => null) : null]);
   if (seq !== probeSeq) return;
   $('probeAt').textContent = `${x}, ${y}`;
   const table = $('probe');
