@@ -105,17 +105,21 @@ void Session::reparse(const nlohmann::json& doc) {
 }
 
 bool Session::previewDiffers(int v) const {
+  // Memoised per request (image() clears it): evaluate() asks it of every node it visits, and a
+  // long chain would otherwise walk its whole upstream once per node.
+  if (auto it = previewDiffers_.find(v); it != previewDiffers_.end()) return it->second;
   const graph::Node& n = graph_->nodes[size_t(v)];
-  if (n.op->hasPreview()) return true;
-  for (const auto& r : n.inputs)
-    if (previewDiffers(r.node)) return true;
-  return false;
+  bool differs = n.op->hasPreview();
+  for (const auto& r : n.inputs) differs = differs || previewDiffers(r.node);
+  previewDiffers_[v] = differs;
+  return differs;
 }
 
 std::shared_ptr<const Image> Session::image(const std::string& node, const std::vector<std::string>& channels,
                                             std::optional<Frame> proxy, bool preview, bool* previewed) {
   std::lock_guard<std::mutex> lock(mutex_);
   const int v = nodeIndex(node);
+  previewDiffers_.clear();
   preview_ = preview && previewDiffers(v);
   if (previewed) *previewed = preview_;
   // A proxy's results are for one kind of picture at a time: a drag's previews, then the full one.

@@ -153,6 +153,7 @@ class Session {
   std::map<uint64_t, std::shared_ptr<const Image>> previewCache_;
   // Whether a node or one upstream of it has a preview (Op::hasPreview).
   bool previewDiffers(int node) const;
+  mutable std::map<int, bool> previewDiffers_;
 };
 
 }  // namespace prism::view
