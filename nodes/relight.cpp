@@ -201,6 +201,17 @@ class Relight : public graph::Op {
     chooseMaterials(ctx, input, setup);
     relight::Inputs ri = inputPlanes(input);
     std::shared_ptr<const std::vector<std::vector<float>>> rankMaterials;  // each rank's material index plane
+    // A caller that hands no store (the engine and the viewer always do) keeps nothing past this;
+    // the pointer is taken back on the way out, so the caller's context never points at it.
+    graph::KeptState ownKept;
+    struct Lend {
+      graph::ComputeContext& c;
+      bool lent;
+      ~Lend() {
+        if (lent) c.kept = nullptr;
+      }
+    } lend{ctx, ctx.kept == nullptr};
+    if (lend.lent) ctx.kept = &ownKept;
     PhaseClock clock(ctx);
     if (const Image* crypto = input(kCryptomatte)) materialsByCoverage(ctx, *crypto, setup, ri, rankMaterials);
     clock.lap("cryptomatte_ms");
