@@ -404,7 +404,8 @@ class Relight : public graph::Op {
       });
     };
     // The last full evaluation's bounce, for a drag's preview: the node's own, on this geometry.
-    const uint64_t lastKey = graph::hashText(where_, geometryKey(ctx));
+    const uint64_t geometryOf = geometryKey(ctx);
+    const uint64_t lastKey = graph::hashText(where_, geometryOf);
     using LastBounce = std::vector<float>;
     if (ctx.preview)
       if (const auto last = ctx.kept->find<LastBounce>("relight.last_bounce", lastKey); last && last->size() == 3 * n) {
@@ -416,7 +417,7 @@ class Relight : public graph::Op {
     const relight::Planes3 emitted{ro.diffuse[0], ro.diffuse[1], ro.diffuse[2]};
     bool made = false;
     const auto geometry = ctx.kept->get<KeptGeometry>(
-        "relight.bounce", geometryKey(ctx),
+        "relight.bounce", geometryOf,
         [&] {
           KeptGeometry g;
           std::optional<relight::GroundPlane> ground;

@@ -311,12 +311,7 @@ class Relighter {
     const float stratum = 2.0f * s_.pixelFilter / float(kFootprintStrata);
     auto halfVectorAt = [&](float ox, float oy, glm::vec3& H) {
       const glm::vec3 dir = f.direction(f.filmX(px + ox), f.filmY(py + oy));
-      const float facing = glm::dot(dir, N);
-      glm::vec3 at = P;
-      if (facing < -1e-4f) {
-        const glm::vec3 hit = f.position + dir * (glm::dot(P - f.position, N) / facing);
-        if (glm::length(hit - P) < reach) at = hit;
-      }
+      const glm::vec3 at = onTangentPlane(f, dir, P, N, reach);
       shading::LightSample ls;
       float distance = 0.0f;
       if (!light.illuminate(at, ls, distance)) return false;
@@ -342,12 +337,7 @@ class Relighter {
     glm::vec3 sum(0.0f);
     for (const glm::vec2& o : footprintOffsets_) {
       const glm::vec3 dir = f.direction(f.filmX(px + o.x), f.filmY(py + o.y));
-      const float facing = glm::dot(dir, N);
-      glm::vec3 at = P;
-      if (facing < -1e-4f) {
-        const glm::vec3 hit = f.position + dir * (glm::dot(P - f.position, N) / facing);
-        if (glm::length(hit - P) < reach) at = hit;
-      }
+      const glm::vec3 at = onTangentPlane(f, dir, P, N, reach);
       sp.V = -dir;
       sp.N = glm::normalize(N + o.x * s.dNdx[j] + o.y * s.dNdy[j]);
       shading::LightSample sample;

@@ -104,19 +104,12 @@ float ScreenShadowMap::visibility(const glm::vec3& P, const glm::vec3& N, const 
   const float zP = q.z;
   if (!(zP > 0.0f)) return occluded(P, N, L, dist, s) ? 0.0f : 1.0f;
   const float reach = 4.0f * zP * pixelAngle_;  // at grazing angles the plane runs off; keep near P
-  const float planeOffset = glm::dot(P - proj_.position, N);
   int lit = 0;
   for (int j = 0; j < side; ++j)
     for (int k = 0; k < side; ++k) {
       const float dx = (float(k) + 0.5f) / float(side) - 0.5f, dy = (float(j) + 0.5f) / float(side) - 0.5f;
       const glm::vec3 ray = proj_.direction(proj_.filmX(q.x + dx), proj_.filmY(q.y + dy));
-      const float facing = glm::dot(ray, N);
-      glm::vec3 at = P;
-      if (facing < -1e-4f) {
-        const glm::vec3 hit = proj_.position + ray * (planeOffset / facing);
-        if (glm::length(hit - P) < reach) at = hit;
-      }
-      lit += !occluded(at, N, L, dist, s);
+      lit += !occluded(onTangentPlane(proj_, ray, P, N, reach), N, L, dist, s);
     }
   return float(lit) / float(side * side);
 }

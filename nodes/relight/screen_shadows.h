@@ -5,11 +5,24 @@
 #include "core/camera.h"
 #include "nodes/relight.h"
 
+#include <glm/geometric.hpp>
 #include <glm/vec3.hpp>
 
 #include <vector>
 
 namespace prism::relight {
+
+// Where the camera ray `dir` meets the tangent plane at P (normal N): a point of P's pixel's
+// footprint as the surface there is known. P itself where the ray meets the plane edge on, from
+// behind, or further than `reach` from P (at grazing angles the plane runs off). Shadow marches
+// and the pixel filter's footprint spread their samples over a pixel this way.
+inline glm::vec3 onTangentPlane(const CameraFrame& f, const glm::vec3& dir, const glm::vec3& P, const glm::vec3& N,
+                                float reach) {
+  const float facing = glm::dot(dir, N);
+  if (!(facing < -1e-4f)) return P;
+  const glm::vec3 hit = f.position + dir * (glm::dot(P - f.position, N) / facing);
+  return glm::length(hit - P) < reach ? hit : P;
+}
 
 class ScreenShadowMap {
  public:
