@@ -98,10 +98,15 @@ def timed(graph, node, base_dir):
     return image, time.perf_counter() - start
 
 
+def untouched_and_truth(seed_dir, truth_file):
+    """The render's own Combined, Cycles' render of the change, and doing nothing's RMSE."""
+    untouched = rgb(prism.read(seed_dir / "passes.exr"), "ViewLayer.Combined")
+    truth = rgb(prism.read(seed_dir / truth_file), "ViewLayer.Combined")
+    return untouched, truth, rmse(untouched, truth)
+
+
 def score_relight(seed_dir, cam):
-    passes = prism.read(seed_dir / "passes.exr")
-    truth = rgb(prism.read(seed_dir / "relit_move.exr"), "ViewLayer.Combined")
-    nothing = rmse(rgb(passes, "ViewLayer.Combined"), truth)
+    untouched, truth, nothing = untouched_and_truth(seed_dir, "relit_move.exr")
     image, seconds = timed(relight_graph(seed_dir, cam), "relit", seed_dir)
     relit = rgb(image, "beauty")
     # Where a few pixels hold the error (a point light's highlight in a mirror, narrower than a
@@ -115,13 +120,11 @@ def score_relight(seed_dir, cam):
     flat = lambda a: a.reshape(-1, 3)[keep]
     return {"score": rmse(relit, truth) / nothing, "seconds": seconds, "nothing": nothing,
             "worst10_share": float(squared[worst].sum() / squared.sum()),
-            "score_without_worst10": rmse(flat(relit), flat(truth)) / rmse(flat(rgb(passes, "ViewLayer.Combined")), flat(truth))}
+            "score_without_worst10": rmse(flat(relit), flat(truth)) / rmse(flat(untouched), flat(truth))}
 
 
 def score_lightmix(seed_dir, cam):
-    passes = prism.read(seed_dir / "passes.exr")
-    truth = rgb(prism.read(seed_dir / "relit_mix.exr"), "ViewLayer.Combined")
-    nothing = rmse(rgb(passes, "ViewLayer.Combined"), truth)
+    _, truth, nothing = untouched_and_truth(seed_dir, "relit_mix.exr")
     image, seconds = timed(lightmix_graph(seed_dir, cam), "mix", seed_dir)
     mixed = rgb(image, "ViewLayer.Combined")
     return {"score": rmse(mixed, truth) / nothing, "rmse": rmse(mixed, truth), "max_abs": float(np.max(np.abs(mixed - truth))),
@@ -129,8 +132,7 @@ def score_lightmix(seed_dir, cam):
 
 
 def score_dof(seed_dir, cam):
-    sharp = rgb(prism.read(seed_dir / "passes.exr"), "ViewLayer.Combined")
-    truth = rgb(prism.read(seed_dir / "dof.exr"), "ViewLayer.Combined")
+    sharp, truth, _ = untouched_and_truth(seed_dir, "dof.exr")
     out = {}
     for method in ("gather", "layered"):
         image, seconds = timed(dof_graph(seed_dir, cam, method), "dof", seed_dir)
