@@ -597,8 +597,9 @@ graph::OpSpec relightOp() {
             "delta mode: a light group to remove, all of that light's light (Cycles' Combined_<light>)"}},
           {{"lights", graph::ParamType::Json, nullptr,
             "lights as an array [{\"name\": ..., light}] or by name {\"name\": light}, each a scene's (point, "
-            "distant, spot, ambient), {\"blender\": {...}} or Blender's own keys; per light also screen_space_shadows "
-            "(false), steps (32), thickness (0.5, scene units), max_distance (0: to the light), shadow_samples (1, "
+            "distant, spot, ambient), {\"blender\": {...}} or Blender's own keys; per light also enabled (true; false: "
+            "it lights nothing, its passes kept), solo (false; true on any light: the soloed lights alone), "
+            "screen_space_shadows (false), steps (32), thickness (0.5, scene units), max_distance (0: to the light), shadow_samples (1, "
             "or 4, 9, 16: marches over each pixel's footprint, for partly shadowed edge pixels)"},
            {"material", graph::ParamType::Json, nlohmann::json::object(),
             "one material for every pixel: {\"model\": ..., parameters}; {}: per material id"},

@@ -18,6 +18,7 @@
 #include <glm/vector_relational.hpp>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -898,6 +899,64 @@ TEST(Relight, OneDemandedChannelOfALayerEqualsTheWholeLayersChannel) {
     lit += expected[i] > 0.0f;
   }
   EXPECT_GT(lit, values.size() / 10) << "the key light should light a good part of the frame";
+}
+
+// "enabled": false, which prism view's on/off writes: the light lights nothing, its passes stay
+// (black) so that no layer appears or goes with the switch, and everything else it had is kept.
+TEST(Relight, ALightSwitchedOffLightsNothingAndKeepsItsPasses) {
+  const std::string dir = scratchDir();
+  const std::string passes = writePasses(dir, lecture(), 1, {});
+  const json key = {{"type", "point"}, {"name", "key"}, {"from", {3, 5, 5}}, {"intensity", 32}};
+  const json fill = {{"type", "point"}, {"name", "fill"}, {"from", {-4, 3, 5}}, {"intensity", 20}};
+  // Blender's own keys, as camera.json writes them: the switch sits beside them.
+  const json rim = {{"name", "rim"}, {"type", "POINT"}, {"location", {0, -3, 4}}, {"energy", 800}};
+  const auto run = [&](const std::string& sub, const json& lights) {
+    return runGraph(dir + "/" + sub, {{"passes", {{"op", "read"}, {"file", passes}}}, {"relit", relightNode(lights)}},
+                    "relit");
+  };
+  json offFill = fill, offRim = rim;
+  offFill["enabled"] = false;
+  offRim["enabled"] = false;
+  json onKey = key;
+  onKey["enabled"] = true;
+  const GraphRun keyAlone = run("alone", json::array({key}));
+  const GraphRun off = run("off", json::array({onKey, offFill, offRim}));
+  const GraphRun on = run("on", json::array({key, fill, rim}));
+  for (const char* layer : {"diffuse_fill", "specular_fill", "diffuse_rim", "specular_rim"})
+    for (const char* c : {"R", "G", "B"}) {
+      const std::vector<float>& v = *off.image.channel(joinChannelName(layer, c)).data;
+      EXPECT_TRUE(std::all_of(v.begin(), v.end(), [](float x) { return x == 0.0f; })) << layer << "." << c;
+    }
+  size_t brighter = 0;
+  for (const char* c : {"R", "G", "B"}) {
+    const std::string ch = joinChannelName("lighting", c);
+    const std::vector<float>&a = *off.image.channel(ch).data, &b = *keyAlone.image.channel(ch).data,
+                      &all = *on.image.channel(ch).data;
+    ASSERT_EQ(a.size(), b.size());
+    for (size_t i = 0; i < a.size(); ++i) {
+      ASSERT_EQ(a[i], b[i]) << ch << " pixel " << i;
+      brighter += all[i] > b[i] + 1e-4f;
+    }
+  }
+  // Switched on, the same lights do light the frame (so the comparison above could fail).
+  EXPECT_GT(brighter, keyAlone.image.pixelCount() / 10);
+  // Solo: the soloed light alone, whatever the others' switches say.
+  json soloKey = key;
+  soloKey["solo"] = true;
+  const GraphRun solo = run("solo", json::array({fill, soloKey, rim}));
+  for (const char* c : {"R", "G", "B"}) {
+    const std::string ch = joinChannelName("lighting", c);
+    EXPECT_EQ(*solo.image.channel(ch).data, *keyAlone.image.channel(ch).data) << ch;
+  }
+  try {
+    json bad = fill;
+    bad["enabled"] = "no";
+    run("bad", json::array({key, bad}));
+    ADD_FAILURE() << "expected an error for enabled: \"no\"";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("parameter 'lights'[1].enabled: expected true or false"), std::string::npos)
+        << e.what();
+  }
 }
 
 TEST(Relight, CyclesPassesWithACameraFromParameters) {
