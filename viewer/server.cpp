@@ -537,13 +537,42 @@ void Server::routes() {
       return int(v);
     };
     const int x = coordinate("x", frame.width()), y = coordinate("y", frame.height());
+    // w and h: the mean over that rectangle from (x, y), the page's dragged area. A pixel outside
+    // the data window is 0, as one probed alone reads; a NaN or an infinity is left out of the
+    // mean and counted, so one bad pixel does not hide what the rest hold.
+    const auto extent = [&](const char* name, int room) {
+      const double v = number(req, name, 1);
+      if (v != std::floor(v) || v < 1 || v > room)
+        throw Error(std::string("query '") + name + "': expected a whole number of pixels from 1 to " + std::to_string(room) +
+                    " (to the frame's edge), got " + clipInput(param(req, name)));
+      return int(v);
+    };
+    const int w = extent("w", frame.width() - x), h = extent("h", frame.height() - y);
     const Box& d = image->dataWindow();
     const int px = frame.x0 + x, py = frame.y0 + y;
-    nlohmann::json values = nlohmann::json::object();
+    nlohmann::json values = nlohmann::json::object(), nonFinite = nlohmann::json::object();
     const bool inside = d.contains(px, py);
-    for (const auto& c : image->channels())
-      values[c.name] = inside ? double((*c.data)[size_t(py - d.y0) * size_t(d.width()) + size_t(px - d.x0)]) : 0.0;
-    sendJson(res, {{"x", x}, {"y", y}, {"inside", inside}, {"values", values}, {"channels", image->channelNames()}});
+    for (const auto& c : image->channels()) {
+      double sum = 0;
+      int64_t finite = 0, bad = 0;
+      for (int j = py; j < py + h; ++j)
+        for (int i = px; i < px + w; ++i) {
+          const double v = d.contains(i, j) ? double((*c.data)[size_t(j - d.y0) * size_t(d.width()) + size_t(i - d.x0)]) : 0.0;
+          if (std::isfinite(v)) {
+            sum += v;
+            ++finite;
+          } else if (w * h == 1) {
+            sum = v;  // one pixel: its value as it is
+            finite = 1;
+          } else {
+            ++bad;
+          }
+        }
+      values[c.name] = finite ? sum / double(finite) : 0.0;
+      if (bad) nonFinite[c.name] = bad;
+    }
+    sendJson(res, {{"x", x}, {"y", y}, {"w", w}, {"h", h}, {"inside", inside}, {"values", values},
+                   {"non_finite", nonFinite}, {"channels", image->channelNames()}});
   });
   s.Get("/api/camera", [this](const httplib::Request& req, httplib::Response& res) {
     // The camera travels with any channel: the layer on screen is enough.

@@ -507,6 +507,7 @@ async function refresh() {
     if (!state.fitted) { fit(); state.fitted = true; }
     if (isRelight()) state.camera = await getJson('/api/camera', {node: state.a, layer: $('layer').value});
     draw();
+    readMarks();
     warmProxy();
     status(`${state.a}: ${state.pictures.a.width}x${state.pictures.a.height}, ${(performance.now() - started).toFixed(1)} ms`);
   } catch (e) {
@@ -567,6 +568,7 @@ function draw() {
   }
   state.shown = main;
   drawLights(ctx);
+  drawMarks(ctx);
   // While a light is dragged the histogram waits for the release: at 1080p it is a pass over 8 MB
   // per frame that the image does not need to be on screen.
   if (!(state.drag && state.drag.light !== undefined)) drawHistogram(main);
@@ -661,43 +663,129 @@ function imagePixel(e) {
   return {sx, sy, x: Math.floor((sx - state.panX) / state.zoom), y: Math.floor((sy - state.panY) / state.zoom)};
 }
 
-let probeSeq = 0;
-async function probe(x, y) {
-  const seq = ++probeSeq;
-  const n = shownNode(state.a);
-  // B's pixel beside A's, wherever the wipe is: a probe compares, it does not follow the screen.
-  // The layer on screen and what the server holds of the node already, never a recompute of
-  // every channel (a relight's every light's passes) for a hover.
-  const [j, jb] = await Promise.all([getJson('/api/probe', {node: state.a, x, y, layer: $('layer').value}),
-    state.b ? getJson('/api/probe', {node: state.b, x, y, layer: layerOfB()}).catch(() => null) : null]);
-  if (seq !== probeSeq) return;
-  $('probeAt').textContent = `${x}, ${y}`;
-  const table = $('probe');
+// A's values at a pixel, or their mean over a rectangle (w by h from x, y), and B's beside them
+// wherever the wipe is: a probe compares, it does not follow the screen. The layer on screen and
+// what the server holds of the node already, never a recompute of every channel (a relight's
+// every light's passes) for a hover.
+async function probeValues(x, y, w = 1, h = 1) {
+  const area = w > 1 || h > 1 ? {w, h} : {};
+  const [j, jb] = await Promise.all([getJson('/api/probe', {node: state.a, x, y, layer: $('layer').value, ...area}),
+    state.b ? getJson('/api/probe', {node: state.b, x, y, layer: layerOfB(), ...area}).catch(() => null) : null]);
+  return {j, jb};
+}
+
+// A probe's table: A's channels of the layer on screen, each beside B's of the same name in B's
+// layer. Nine significant digits print a float exactly enough to read it back.
+function fillProbeTable(table, j, jb) {
   table.innerHTML = '';
-  // Nine significant digits print a float exactly enough to read it back.
-  const value = (v) => (v === undefined ? '' : v.toPrecision(9));
+  const value = (v) => (v === undefined ? '' : v === null ? 'NaN' : v.toPrecision(9));
   if (jb) {
     const head = table.insertRow();
     for (const t of ['', `A ${state.a}`, `B ${state.b}`]) head.insertCell().textContent = t;
   }
-  // A's channels of the layer on screen, each beside B's of the same name in B's layer.
   const layerA = $('layer').value === 'beauty' ? '' : $('layer').value, layerB = layerOfB() === 'beauty' ? '' : layerOfB();
   const inLayer = (c, l) => (l ? c.startsWith(l + '.') : !c.includes('.'));
-  const bOf = (c) => {
-    if (!jb) return undefined;
-    const short = layerA ? c.slice(layerA.length + 1) : c;
-    return jb.values[layerB ? `${layerB}.${short}` : short];
-  };
+  const bName = (c) => { const short = layerA ? c.slice(layerA.length + 1) : c; return layerB ? `${layerB}.${short}` : short; };
   for (const c of j.channels) {
     const tr = table.insertRow();
     tr.dataset.channel = c;
     tr.insertCell().textContent = c;
     tr.insertCell().textContent = value(j.values[c]);
-    if (jb) tr.insertCell().textContent = inLayer(c, layerA) ? value(bOf(c)) : '';
+    if (jb) tr.insertCell().textContent = inLayer(c, layerA) ? value(jb.values[bName(c)]) : '';
   }
+  // A rectangle's NaNs and infinities are left out of its mean; say how many.
+  const bad = Object.entries(j.non_finite || {}).map(([c, n]) => `${c}: ${n}`);
+  if (bad.length) table.insertRow().insertCell().textContent = `left out, not finite: ${bad.join(', ')}`;
+}
+
+let probeSeq = 0;
+async function probe(x, y) {
+  const seq = ++probeSeq;
+  const {j, jb} = await probeValues(x, y);
+  if (seq !== probeSeq) return;
+  $('probeAt').textContent = `${x}, ${y}`;
+  fillProbeTable($('probe'), j, jb);
   state.probe = j;
   state.probeB = jb;
-  void n;
+}
+
+// The pinned probe and the dragged rectangle stay where they were put and are read again after
+// every evaluation (an edit, a drag's picture, an undo): one request at a time, the last asked
+// for once the one in flight answers. Each answer records the picture's version it was read at.
+const marks = {busy: false, again: false};
+function readMarks() {
+  if (!state.pin && !state.area) return;
+  if (marks.busy) { marks.again = true; return; }
+  marks.busy = true;
+  const version = state.pictures.a ? state.pictures.a.version : state.version;
+  const pin = state.pin, area = state.area;
+  Promise.all([pin ? probeValues(pin.x, pin.y) : null, area ? probeValues(area.x, area.y, area.w, area.h) : null])
+    .then(([p, r]) => {
+      if (p && pin === state.pin) {
+        $('pinAt').textContent = `${pin.x}, ${pin.y}`;
+        fillProbeTable($('pinned'), p.j, p.jb);
+        state.pinned = {...pin, version, a: p.j, b: p.jb};
+      }
+      if (r && area === state.area) {
+        $('areaAt').textContent = `${area.w}\u00d7${area.h} from ${area.x}, ${area.y}`;
+        fillProbeTable($('area'), r.j, r.jb);
+        state.areaMean = {...area, version, a: r.j, b: r.jb};
+      }
+    })
+    .catch((e) => showError(e.message))
+    .finally(() => {
+      marks.busy = false;
+      if (marks.again) { marks.again = false; readMarks(); }
+    });
+}
+
+function setPin(pin) {
+  state.pin = pin;
+  state.pinned = null;
+  setHidden('pinBox', !pin);
+  if (!pin) $('pinned').innerHTML = '';
+  draw();
+  readMarks();
+}
+
+function setArea(area) {
+  state.area = area;
+  state.areaMean = null;
+  setHidden('areaBox', !area);
+  if (!area) $('area').innerHTML = '';
+  draw();
+  readMarks();
+}
+
+// The pin's cross and the rectangle's outline over the image, in the frame's pixels.
+function drawMarks(ctx) {
+  const z = state.zoom;
+  ctx.save();
+  ctx.lineWidth = 1;
+  const r = state.drag && state.drag.rect ? rectOf(state.drag) : state.area;
+  if (r) {
+    ctx.strokeStyle = '#7df';
+    ctx.setLineDash([4, 3]);
+    ctx.strokeRect(state.panX + r.x * z + 0.5, state.panY + r.y * z + 0.5, r.w * z, r.h * z);
+    ctx.setLineDash([]);
+  }
+  if (state.pin) {
+    const cx = state.panX + (state.pin.x + 0.5) * z, cy = state.panY + (state.pin.y + 0.5) * z;
+    ctx.strokeStyle = '#f7d';
+    ctx.beginPath();
+    ctx.moveTo(cx - 7, cy); ctx.lineTo(cx - 2, cy); ctx.moveTo(cx + 2, cy); ctx.lineTo(cx + 7, cy);
+    ctx.moveTo(cx, cy - 7); ctx.lineTo(cx, cy - 2); ctx.moveTo(cx, cy + 2); ctx.lineTo(cx, cy + 7);
+    ctx.stroke();
+  }
+  ctx.restore();
+}
+
+// A dragged rectangle in whole pixels of the frame, both corners in it.
+function rectOf(d) {
+  const a = state.pictures.a, clamp = (v, n) => Math.min(n - 1, Math.max(0, v));
+  const x0 = clamp(Math.min(d.x0, d.x1), a.frameWidth), x1 = clamp(Math.max(d.x0, d.x1), a.frameWidth);
+  const y0 = clamp(Math.min(d.y0, d.y1), a.frameHeight), y1 = clamp(Math.max(d.y0, d.y1), a.frameHeight);
+  return {x: x0, y: y0, w: x1 - x0 + 1, h: y1 - y0 + 1};
 }
 
 // ---- live relight: lights over the image -----------------------------------------------------
@@ -789,14 +877,17 @@ function drawLights(ctx) {
   if (!isRelight() || !state.camera || shownPictures() !== 'a') return;
   const W = ctx.canvas.width, H = ctx.canvas.height, margin = 14;
   const onCanvas = (sx, sy) => sx >= 0 && sy >= 0 && sx <= W && sy <= H;
-  lightEntries().forEach(({name, light}, i) => {
+  const entries = lightEntries(), soloing = entries.some((e) => switchable(e.light) && e.light.solo === true);
+  entries.forEach(({name, light}, i) => {
     const at = lightPosition(light);
     if (!at) return;
     const p = project(at);
     if (!(p.z > 0)) return;
     // sx, sy on the canvas; x, y in the frame's pixels (the tests compare them with the camera's).
     const sx = state.panX + p.x * state.zoom, sy = state.panY + p.y * state.zoom;
-    const colour = i === state.lightIndex ? '#ffd27a' : '#fff';
+    // A light that lights nothing (off, or another soloed) is drawn grey, still there to drag.
+    const lit = lightIsLit(light, soloing);
+    const colour = !lit ? '#777' : i === state.lightIndex ? '#ffd27a' : '#fff';
     ctx.strokeStyle = colour;
     ctx.fillStyle = colour;
     ctx.lineWidth = 2;
@@ -809,11 +900,11 @@ function drawLights(ctx) {
         ctx.lineTo(ax, ay);
         ctx.stroke();
         ctx.fillRect(ax - 4, ay - 4, 8, 8);
-        state.lightMarks.push({i, aim: true, sx: ax, sy: ay, x: q.x, y: q.y, z: q.z});
+        state.lightMarks.push({i, lit, aim: true, sx: ax, sy: ay, x: q.x, y: q.y, z: q.z});
       }
     }
     if (onCanvas(sx, sy)) {
-      state.lightMarks.push({i, sx, sy, x: p.x, y: p.y, z: p.z});
+      state.lightMarks.push({i, lit, sx, sy, x: p.x, y: p.y, z: p.z});
       ctx.beginPath();
       ctx.arc(sx, sy, 8, 0, 2 * Math.PI);
       ctx.stroke();
@@ -826,7 +917,7 @@ function drawLights(ctx) {
     const t = Math.min(dx ? (dx > 0 ? W - margin - cx : margin - cx) / dx : Infinity,
                        dy ? (dy > 0 ? H - margin - cy : margin - cy) / dy : Infinity);
     const ex = cx + dx * t, ey = cy + dy * t, a = Math.atan2(dy, dx);
-    state.lightMarks.push({i, edge: true, sx: ex, sy: ey, x: p.x, y: p.y, z: p.z});
+    state.lightMarks.push({i, lit, edge: true, sx: ex, sy: ey, x: p.x, y: p.y, z: p.z});
     ctx.beginPath();
     ctx.moveTo(ex + 10 * Math.cos(a), ey + 10 * Math.sin(a));
     ctx.lineTo(ex + 8 * Math.cos(a + 2.5), ey + 8 * Math.sin(a + 2.5));
@@ -851,15 +942,21 @@ function showLights() {
     list.textContent = `the lights are read from ${all.file}; edit them there, or paste them into lights`;
     return;
   }
-  const key = JSON.stringify(entries.map((e) => { const m = lightModel(e.light); return [e.name, m && [m.units, m.cone.length]]; }));
+  const key = JSON.stringify(entries.map((e) => { const m = lightModel(e.light); return [e.name, switchable(e.light), m && [m.units, m.cone.length]]; }));
   if (list.dataset.lights !== key) {
     list.dataset.lights = key;
     list.innerHTML = '';
     entries.forEach(({name, light}, i) => list.append(lightRow(name, light, i)));
   }
+  const soloing = entries.some((e) => switchable(e.light) && e.light.solo === true);
   entries.forEach(({light}, i) => {
     const div = list.querySelector(`div[data-light="${i}"]`), m = lightModel(light);
     div.querySelector('input[type=radio]').checked = i === state.lightIndex;
+    if (switchable(light)) {
+      div.querySelector('[data-light=on]').checked = light.enabled !== false;
+      div.querySelector('[data-light=solo]').checked = light.solo === true;
+    }
+    div.classList.toggle('dark', !lightIsLit(light, soloing));
     if (!m) return;
     const put = (el, value) => { if (el && el !== document.activeElement && el.value !== String(value)) el.value = value; };
     put(div.querySelector('[data-light=intensity]'), m.body[m.intensity] ?? (m.blender ? '' : 1));
@@ -868,8 +965,19 @@ function showLights() {
   });
 }
 
-// One light's row: its intensity in its own units with a slider in stops, its colour, a spot's
-// cone. A slider's or a picker's inputs while it is held are one step.
+// On/off and solo are the relight's own keys on a light's entry (`enabled`, `solo`; docs/relight.md),
+// beside a Blender light's keys or its {"blender": ...}, so a light read by pointer has them too.
+// An entry that is itself a pointer is the file's.
+const switchable = (light) => !!light && typeof light === 'object' && !Array.isArray(light) && !isPointer(light);
+
+// Whether the relight lights with it: on, and soloed where any light is (as nodes/relight/parse.cpp).
+function lightIsLit(light, soloing) {
+  if (!switchable(light)) return true;
+  return light.enabled !== false && (!soloing || light.solo === true);
+}
+
+// One light's row: on and solo, its intensity in its own units with a slider in stops, its
+// colour, a spot's cone. A slider's or a picker's inputs while it is held are one step.
 function lightRow(name, light, i) {
   const div = document.createElement('div');
   div.className = 'light';
@@ -878,10 +986,27 @@ function lightRow(name, light, i) {
   pick.type = 'radio';
   pick.name = 'light';
   pick.addEventListener('change', () => { state.lightIndex = i; draw(); });
+  div.append(pick);
+  // At the row's end, after the name and the fields, where they line up from row to row.
+  const switches = [];
+  if (switchable(light)) {
+    const toggle = (dataKey, label, title, onChange) => {
+      const el = document.createElement('input');
+      el.type = 'checkbox';
+      el.dataset.light = dataKey;
+      el.addEventListener('change', () => onChange(el.checked));
+      const l = document.createElement('label');
+      l.title = title;
+      l.append(el, label);
+      return l;
+    };
+    switches.push(' ', toggle('on', 'on', 'the light on or off (its enabled key)', (on) => editLight(i, {enabled: on})),
+                  toggle('solo', 'solo', 'this light alone, with any other soloed one (its solo key)', (solo) => editLight(i, {solo})));
+  }
   const m = lightModel(light);
   if (!m) {
     const from = isPointer(light) ? light : light.blender;
-    div.append(pick, ` ${name}: read from ${from.file} (edit it there, or paste it into lights)`);
+    div.append(` ${name}: read from ${from.file} (edit it there, or paste it into lights)`, ...switches);
     return div;
   }
   const number = (dataKey, value, onChange, extra = {}) => {
@@ -918,9 +1043,10 @@ function lightRow(name, light, i) {
     editLight(i, {colour: [1, 3, 5].map((k) => parseInt(h.slice(k, k + 2), 16) / 255)}, undefined, colourStep);
   });
   colour.addEventListener('change', () => { colourStep = null; });
-  div.append(pick, ` ${name} ${m.units} `, intensity, stops, ' colour ', colour);
+  div.append(` ${name} ${m.units} `, intensity, stops, ' colour ', colour);
   for (const c of m.cone)
     div.append(` ${c.label} `, number(c.key, '', (v) => editLight(i, {[c.key]: v}), {min: c.min, max: c.max, step: c.step || 1}));
+  div.append(...switches);
   return div;
 }
 
@@ -934,9 +1060,25 @@ const maxInFlight = Number(pageQuery.get('inflight') || 2);
 function editLight(i, change, moveTime, step) {
   const n = shownNode(state.a);
   const ls = JSON.parse(JSON.stringify(lightsOf(n)));
-  const entry = lightEntries()[i], light = Array.isArray(ls) ? ls[entry.key] : ls[entry.key];
+  const entry = lightEntries()[i], light = ls[entry.key];
+  const switching = change.enabled !== undefined || change.solo !== undefined;
+  if (switching) {
+    if (!switchable(light)) return status(`${entry.name}: read from a file; the viewer does not change it`);
+    // Off is `enabled: false`; on takes the key away, as a light is written without it.
+    if (change.enabled === false) light.enabled = false;
+    else if (change.enabled === true) delete light.enabled;
+    // A light soloed is lit, so soloing one that was off turns it on in the same step.
+    if (change.solo === true) { light.solo = true; delete light.enabled; }
+    else if (change.solo === false) delete light.solo;
+  }
   const m = lightModel(light);
-  if (!m) return status(`${entry.name}: read from a file; the viewer does not change it`);
+  if (!m && !switching) return status(`${entry.name}: read from a file; the viewer does not change it`);
+  if (!m) {
+    n.written.lights = ls;
+    state.pending = {node: n.name, param: 'lights', value: ls};
+    pump();
+    return;
+  }
   if (change.position) m.body[m.position] = change.position;
   if (change.intensity !== undefined) m.body[m.intensity] = change.intensity;
   if (change.colour) m.body[m.colour] = change.colour;
@@ -987,6 +1129,8 @@ async function pump() {
     state.pictures.a = p;
     const t2 = performance.now();
     draw();
+    // A drag's pictures come 60 a second and a probe reads the full result: the release reads.
+    if (!(state.drag && state.drag.light !== undefined)) readMarks();
     recycle(previous);
     // The pixels are on screen once the frame they were drawn in is presented; the next edit goes
     // out meanwhile. `frame` is that frame's own time, the same for every callback of the frame
@@ -1022,6 +1166,7 @@ async function settle() {
     await sync();
     const a = state.pictures.a;
     if (!state.drag && !state.inFlight && !state.pending && a && (a.proxy || a.preview)) await refresh();
+    else readMarks();
   } catch (e) {
     showError(e.message);
   } finally {
@@ -1162,6 +1307,8 @@ function bind() {
   }
   $('display').addEventListener('change', fillViews);
   $('flip').addEventListener('click', flip);
+  $('unpin').addEventListener('click', () => setPin(null));
+  $('areaClear').addEventListener('click', () => setArea(null));
   $('undo').addEventListener('click', () => undoRedo('undo'));
   $('redo').addEventListener('click', () => undoRedo('redo'));
   // Leaving with edits that no file holds asks first.
@@ -1191,21 +1338,25 @@ function bind() {
     } catch (e) { showError(e.message); }
   });
   const canvas = $('canvas');
-  canvas.addEventListener('pointerdown', async (e) => {
+  // A press that does not move is a click: it pins the probe (a pan that went nowhere), or with
+  // shift on a relight places the selected light. Shift-drag draws a rectangle to average over.
+  canvas.addEventListener('pointerdown', (e) => {
     const p = imagePixel(e);
-    if (shownPictures() === 'wipe') { state.drag = {wipe: true}; return; }
-    if (!isRelight() || !state.camera) { state.drag = {pan: true, x: e.clientX, y: e.clientY}; return; }
+    const pan = () => ({pan: true, x: e.clientX, y: e.clientY, x0: e.clientX, y0: e.clientY, at: p});
+    if (shownPictures() === 'wipe' && !e.shiftKey) { state.drag = {wipe: true}; return; }
     // A light's marker before an aim handle where both are under the pointer, then the nearest.
-    const hit = (state.lightMarks || []).filter((m) => Math.hypot(m.sx - p.sx, m.sy - p.sy) < 10)
+    const relight = isRelight() && state.camera;
+    const hit = !relight ? null : (state.lightMarks || []).filter((m) => Math.hypot(m.sx - p.sx, m.sy - p.sy) < 10)
       .sort((a, b) => (a.aim - b.aim) || Math.hypot(a.sx - p.sx, a.sy - p.sy) - Math.hypot(b.sx - p.sx, b.sy - p.sy))[0];
     if (hit) {
       state.lightIndex = hit.i;
       state.drag = {light: hit.i, aim: !!hit.aim, z: hit.z, step: newStep(hit.aim ? 'aim' : 'drag')};
       canvas.setPointerCapture(e.pointerId);
-    } else if (e.shiftKey) {
-      await placeLight(p.x, p.y);
+    } else if (e.shiftKey && state.pictures.a) {
+      state.drag = {rect: true, x0: p.x, y0: p.y, x1: p.x, y1: p.y, sx: e.clientX, sy: e.clientY, place: !!relight};
+      canvas.setPointerCapture(e.pointerId);
     } else {
-      state.drag = {pan: true, x: e.clientX, y: e.clientY};
+      state.drag = pan();
     }
   });
   canvas.addEventListener('pointermove', (e) => {
@@ -1227,6 +1378,12 @@ function bind() {
       draw();
       return;
     }
+    if (d && d.rect) {
+      d.x1 = p.x;
+      d.y1 = p.y;
+      scheduleDraw();
+      return;
+    }
     if (d && d.wipe) {
       state.wipe = Math.min(1, Math.max(0, (p.sx - state.panX) / (state.pictures.a.frameWidth * state.zoom)));
       draw();
@@ -1235,10 +1392,18 @@ function bind() {
     const a = state.pictures.a;
     if (a && p.x >= 0 && p.y >= 0 && p.x < a.frameWidth && p.y < a.frameHeight) probe(p.x, p.y).catch((err) => showError(err.message));
   });
-  const end = () => {
-    const wasLight = state.drag && state.drag.light !== undefined;
-    if (state.drag && state.drag.pan) saveView();
+  const inFrame = (q) => { const a = state.pictures.a; return a && q.x >= 0 && q.y >= 0 && q.x < a.frameWidth && q.y < a.frameHeight; };
+  const end = (e) => {
+    const d = state.drag, wasLight = d && d.light !== undefined;
+    const still = (x0, y0) => e.type === 'pointerup' && Math.hypot(e.clientX - x0, e.clientY - y0) < 3;
+    if (d && d.pan && still(d.x0, d.y0) && inFrame(d.at)) setPin({x: d.at.x, y: d.at.y});
+    else if (d && d.pan) saveView();
     state.drag = null;
+    if (d && d.rect && e.type === 'pointerup') {
+      if (still(d.sx, d.sy) && d.place) placeLight(d.x0, d.y0).catch((err) => showError(err.message));
+      else if (!still(d.sx, d.sy)) setArea(rectOf(d));
+      else draw();
+    } else if (d && d.rect) draw();
     if (wasLight) {
       draw();
       if (!state.inFlight && !state.pending) settle();
