@@ -311,6 +311,48 @@ Picture renderPicture(const Image& image, const DisplayOptions& o) { return pict
 Picture renderPictureExactly(const Image& image, const DisplayOptions& o) { return picture(image, o, true); }
 bool usesThresholds(const DisplayOptions& o) { return Quantizer::forOptions(o) != nullptr; }
 
+Histogram histogramOf(const Image& image, const std::string& layer, const std::string& channel, int bins, bool log) {
+  if (bins < 1 || bins > 4096) throw Error("histogram: expected 1 to 4096 bins, got " + std::to_string(bins));
+  const Image l = layerOf(image, layer);
+  const std::string name = layer.empty() ? "beauty" : layer;
+  Histogram h;
+  h.log = log;
+  if (!channel.empty()) h.channels = {channel};
+  else if (l.find("R") && l.find("G") && l.find("B")) h.channels = {"R", "G", "B"};
+  else if (l.find("X") && l.find("Y") && l.find("Z")) h.channels = {"X", "Y", "Z"};
+  else h.channels = {l.channels().front().name};
+  std::vector<const std::vector<float>*> planes;
+  for (const auto& c : h.channels) planes.push_back(&plane(l, c, name));
+  // What a value is binned as, or nothing where it is counted apart.
+  const auto binned = [&](float v, size_t c, bool count) -> std::optional<double> {
+    if (!std::isfinite(v)) { if (count) ++h.nonFinite[c]; return std::nullopt; }
+    if (std::fabs(v) >= kFarMarker) { if (count) ++h.far[c]; return std::nullopt; }
+    if (log && !(v > 0)) { if (count) ++h.notPositive[c]; return std::nullopt; }
+    return log ? std::log2(double(v)) : double(v);
+  };
+  const size_t n = planes.size();
+  h.notPositive.assign(n, 0);
+  h.nonFinite.assign(n, 0);
+  h.far.assign(n, 0);
+  double lo = HUGE_VAL, hi = -HUGE_VAL;
+  for (size_t c = 0; c < n; ++c)
+    for (float v : *planes[c])
+      if (const auto x = binned(v, c, true)) lo = std::min(lo, *x), hi = std::max(hi, *x);
+  if (lo > hi) lo = hi = 0;
+  // One value everywhere still has a bin to be counted in.
+  if (!(hi > lo)) hi = lo + (log ? 1.0 : std::max(1.0, std::fabs(lo)) * 1e-6);
+  h.low = lo;
+  h.high = hi;
+  h.counts.assign(n, std::vector<uint32_t>(size_t(bins), 0));
+  for (size_t c = 0; c < n; ++c)
+    for (float v : *planes[c])
+      if (const auto x = binned(v, c, false)) {
+        const auto k = int64_t(std::floor((*x - lo) / (hi - lo) * bins));
+        ++h.counts[c][size_t(std::clamp<int64_t>(k, 0, bins - 1))];
+      }
+  return h;
+}
+
 ErrorMetric parseErrorMetric(const std::string& name) {
   if (name == "abs" || name == "absolute") return ErrorMetric::Absolute;
   if (name == "squared") return ErrorMetric::Squared;

@@ -50,6 +50,20 @@ ErrorMetric parseErrorMetric(const std::string& name);  // "abs", "squared", "re
 Picture renderDifference(const Image& a, const Image& b, const DisplayOptions& options, ErrorMetric metric,
                          const std::string& layerB = {});
 
+// The float values of what the page shows of a layer (its R G B, its X Y Z, the one channel
+// picked, or a data layer's first channel), binned over one range for all of them: the smallest to
+// the largest finite value short of 1e9 (a renderer's "nothing here", Cycles' sky depth), or with
+// `log` the log2 of the positive ones (stops). What falls outside is counted apart.
+struct Histogram {
+  std::vector<std::string> channels;
+  std::vector<std::vector<uint32_t>> counts;  // per channel, `bins` each
+  double low = 0, high = 0;                  // the range binned; with log, in log2 of the value
+  bool log = false;
+  // Per channel: with log, the values at or below 0; NaN and infinities; values of 1e9 or more.
+  std::vector<uint64_t> notPositive, nonFinite, far;
+};
+Histogram histogramOf(const Image& image, const std::string& layer, const std::string& channel, int bins, bool log);
+
 // The ramp used for false colour and error maps, t in [0, 1] (the page draws its scale with it).
 void rampColour(float t, uint8_t rgb[3]);
 

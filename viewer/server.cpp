@@ -574,6 +574,19 @@ void Server::routes() {
     sendJson(res, {{"x", x}, {"y", y}, {"w", w}, {"h", h}, {"inside", inside}, {"values", values},
                    {"non_finite", nonFinite}, {"channels", image->channelNames()}});
   });
+  // The float values of what the page shows of a node's layer, binned (viewer/display.h): the
+  // page's histogram, of the values, not of the 8-bit picture that the display transform clamps.
+  s.Get("/api/histogram", [this](const httplib::Request& req, httplib::Response& res) {
+    const std::string node = param(req, "node"), layer = param(req, "layer"), scale = param(req, "scale", "linear");
+    if (scale != "linear" && scale != "log")
+      throw Error("query 'scale': expected linear or log (log2 of the positive values), got '" + clipInput(scale) + "'");
+    const double bins = number(req, "bins", 256);
+    if (bins != std::floor(bins)) throw Error("query 'bins': expected a whole number, got " + clipInput(param(req, "bins")));
+    const auto image = session_.image(node, session_.layerChannels(node, layer));
+    const Histogram h = histogramOf(*image, layer, param(req, "channel"), int(std::clamp(bins, -1.0, 1e6)), scale == "log");
+    sendJson(res, {{"channels", h.channels}, {"counts", h.counts}, {"low", h.low}, {"high", h.high},
+                   {"scale", scale}, {"not_positive", h.notPositive}, {"non_finite", h.nonFinite}, {"far", h.far}});
+  });
   s.Get("/api/camera", [this](const httplib::Request& req, httplib::Response& res) {
     // The camera travels with any channel: the layer on screen is enough.
     const std::string node = param(req, "node");

@@ -508,6 +508,7 @@ async function refresh() {
     if (isRelight()) state.camera = await getJson('/api/camera', {node: state.a, layer: $('layer').value});
     draw();
     readMarks();
+    readHistogram();
     warmProxy();
     status(`${state.a}: ${state.pictures.a.width}x${state.pictures.a.height}, ${(performance.now() - started).toFixed(1)} ms`);
   } catch (e) {
@@ -569,30 +570,58 @@ function draw() {
   state.shown = main;
   drawLights(ctx);
   drawMarks(ctx);
-  // While a light is dragged the histogram waits for the release: at 1080p it is a pass over 8 MB
-  // per frame that the image does not need to be on screen.
-  if (!(state.drag && state.drag.light !== undefined)) drawHistogram(main);
   drawScale(main);
   setText('zoomValue', `${Math.round(state.zoom * 100)}%`);
 }
 
-function drawHistogram(p) {
+// The histogram of the float values on screen (/api/histogram: A's layer, or B's where B is
+// shown), not of the 8-bit picture, which the display transform clamps to [0, 1]: a highlight of 40
+// and one of 1.2 are both 255 there. With *log* its axis is log2 of the value (stops), the values
+// at or below 0 counted apart. Read after each evaluation, as the pinned probe is; one request at
+// a time.
+const histogramRead = {busy: false, again: false};
+function readHistogram() {
+  if (!state.a) return;
+  if (histogramRead.busy) { histogramRead.again = true; return; }
+  histogramRead.busy = true;
+  const b = shownPictures() === 'b';
+  const q = {node: b ? state.b : state.a, layer: b ? layerOfB() : $('layer').value, channel: b ? '' : $('channel').value,
+             scale: $('histLog').checked ? 'log' : 'linear', bins: 256};
+  const version = state.pictures.a ? state.pictures.a.version : state.version;
+  getJson('/api/histogram', q)
+    .then((j) => { state.histogram = {...j, version, query: q}; drawHistogram(state.histogram); })
+    .catch((e) => showError(e.message))
+    .finally(() => {
+      histogramRead.busy = false;
+      if (histogramRead.again) { histogramRead.again = false; readHistogram(); }
+    });
+}
+
+function drawHistogram(hg) {
   const c = $('histogram'), ctx = c.getContext('2d');
-  const bins = [new Uint32Array(256), new Uint32Array(256), new Uint32Array(256)];
-  for (let i = 0; i < p.pixels.length; i += 4) { bins[0][p.pixels[i]]++; bins[1][p.pixels[i + 1]]++; bins[2][p.pixels[i + 2]]++; }
-  let peak = 1;
-  for (const b of bins) for (let i = 1; i < 255; ++i) peak = Math.max(peak, b[i]);
   ctx.clearRect(0, 0, c.width, c.height);
+  const colours = hg.channels.length === 1 ? ['#ccc'] : ['#f44', '#4f4', '#48f'];
+  let peak = 1;
+  for (const counts of hg.counts) for (const n of counts) peak = Math.max(peak, n);
   ctx.globalCompositeOperation = 'lighter';
-  ['#f44', '#4f4', '#48f'].forEach((colour, k) => {
-    ctx.fillStyle = colour;
-    for (let i = 0; i < 256; ++i) {
-      const hgt = Math.min(1, bins[k][i] / peak) * c.height;
-      ctx.fillRect(i, c.height - hgt, 1, hgt);
-    }
+  const w = c.width / hg.counts[0].length;
+  hg.counts.forEach((counts, k) => {
+    ctx.fillStyle = colours[k % colours.length];
+    counts.forEach((n, i) => {
+      const hgt = n / peak * c.height;
+      ctx.fillRect(i * w, c.height - hgt, Math.max(1, w), hgt);
+    });
   });
   ctx.globalCompositeOperation = 'source-over';
-  state.histogram = bins.map((b) => Array.from(b));
+  const value = (v) => (hg.scale === 'log' ? `2^${v.toPrecision(3)} = ${(2 ** v).toPrecision(4)}` : v.toPrecision(4));
+  setText('histLow', value(hg.low));
+  setText('histHigh', value(hg.high));
+  const apart = [];
+  const sum = (a) => a.reduce((x, y) => x + y, 0);
+  if (hg.scale === 'log' && sum(hg.not_positive)) apart.push(`${sum(hg.not_positive)} at or below 0`);
+  if (sum(hg.non_finite)) apart.push(`${sum(hg.non_finite)} NaN or infinite`);
+  if (sum(hg.far)) apart.push(`${sum(hg.far)} of 1e9 or more`);
+  setText('histApart', apart.length ? `not shown: ${apart.join(', ')}` : '');
 }
 
 // The same ramp as viewer/display.cpp's rampColour.
@@ -1130,7 +1159,7 @@ async function pump() {
     const t2 = performance.now();
     draw();
     // A drag's pictures come 60 a second and a probe reads the full result: the release reads.
-    if (!(state.drag && state.drag.light !== undefined)) readMarks();
+    if (!(state.drag && state.drag.light !== undefined)) { readMarks(); readHistogram(); }
     recycle(previous);
     // The pixels are on screen once the frame they were drawn in is presented; the next edit goes
     // out meanwhile. `frame` is that frame's own time, the same for every callback of the frame
@@ -1166,7 +1195,7 @@ async function settle() {
     await sync();
     const a = state.pictures.a;
     if (!state.drag && !state.inFlight && !state.pending && a && (a.proxy || a.preview)) await refresh();
-    else readMarks();
+    else { readMarks(); readHistogram(); }
   } catch (e) {
     showError(e.message);
   } finally {
@@ -1211,6 +1240,7 @@ function flip() {
   }
   state.flipped = !state.flipped;
   draw();
+  readHistogram();
   saveView();
 }
 
@@ -1307,6 +1337,7 @@ function bind() {
   }
   $('display').addEventListener('change', fillViews);
   $('flip').addEventListener('click', flip);
+  $('histLog').addEventListener('change', readHistogram);
   $('unpin').addEventListener('click', () => setPin(null));
   $('areaClear').addEventListener('click', () => setArea(null));
   $('undo').addEventListener('click', () => undoRedo('undo'));
