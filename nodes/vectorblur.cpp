@@ -1,12 +1,13 @@
 // vectorblur: the graph node over motion::vectorBlur (nodes/motion/, docs/motion-blur.md): its
 // parameters, and each renderer's motion vectors turned into one convention (toward the previous
 // and the next frame, pixels, y down).
+#include "nodes/motion/vectorblur.h"
+
 #include <algorithm>
 #include <cstdio>
 #include <string>
 
 #include "core/error.h"
-#include "nodes/motion/vectorblur.h"
 #include "nodes/nodes.h"
 #include "nodes/pixel_op.h"
 
@@ -21,7 +22,9 @@ std::string num(double v) {
 }
 
 // The channel name's last part ("ViewLayer.Vector.X" -> "X").
-std::string leaf(const std::string& c) { return splitChannelName(c).second; }
+std::string leaf(const std::string& c) {
+  return splitChannelName(c).second;
+}
 
 enum class Convention { Prism, Cycles };
 
@@ -36,8 +39,9 @@ class VectorBlur : public graph::Op {
       ctx.fail("shutter", "expected close after open, got [" + num(shutter[0]) + ", " + num(shutter[1]) + "]");
     // The vectors reach one frame each way; past that the path would be extrapolated.
     if (shutter[0] < -1 || shutter[1] > 1)
-      ctx.fail("shutter", "expected open and close within [-1, 1] frames (the vectors reach one frame each way), got [" +
-                              num(shutter[0]) + ", " + num(shutter[1]) + "]");
+      ctx.fail("shutter",
+               "expected open and close within [-1, 1] frames (the vectors reach one frame each way), got [" +
+                   num(shutter[0]) + ", " + num(shutter[1]) + "]");
     settings_.shutterOpen = float(shutter[0]);
     settings_.shutterClose = float(shutter[1]);
     settings_.samples = ctx.integer("samples");
@@ -96,6 +100,11 @@ class VectorBlur : public graph::Op {
   }
 
  private:
+  // The renderer's own four: u v toward the next frame, bu bv toward the previous.
+  template <class Find>
+  static bool prismFour(const Find& find) {
+    return !find("u").empty() && !find("v").empty() && !find("bu").empty() && !find("bv").empty();
+  }
   // Which channels hold what, by convention; the vectors' signs and axes are applied in planes().
   void motionLayout(graph::NodeContext& ctx, const std::vector<std::string>& m) {
     if (m.size() != 2 && m.size() != 4)
@@ -109,12 +118,13 @@ class VectorBlur : public graph::Op {
     };
     std::string choice = convention_;
     if (choice == "auto") {
-      const bool uv = m.size() == 2 && !find("u").empty() && !find("v").empty();
-      const bool xyzw = m.size() == 4 && !find("X").empty() && !find("Y").empty() && !find("Z").empty() &&
-                        !find("W").empty();
+      const bool uv = (m.size() == 2 && !find("u").empty() && !find("v").empty()) || prismFour(find);
+      const bool xyzw =
+          m.size() == 4 && !find("X").empty() && !find("Y").empty() && !find("Z").empty() && !find("W").empty();
       if (!uv && !xyzw)
         ctx.failInput(1, "has channels " + describeChannels(m) +
-                             ": their names do not tell the convention (u v: prism's, X Y Z W: Cycles'); give "
+                             ": their names do not tell the convention (u v or u v bu bv: prism's, X Y Z W: "
+                             "Cycles'); give "
                              "'convention'");
       choice = uv ? "prism" : "cycles";
     }
@@ -127,6 +137,8 @@ class VectorBlur : public graph::Op {
     } else {
       motionChannels_ = m;  // u v (u v): the layer's order
       if (m.size() == 2 && !find("u").empty() && !find("v").empty()) motionChannels_ = {find("u"), find("v")};
+      // The renderer's motion pass, whose file order (EXR sorts names) puts bu bv first.
+      if (prismFour(find)) motionChannels_ = {find("u"), find("v"), find("bu"), find("bv")};
     }
   }
   // Every convention to toward-the-previous and toward-the-next frame, pixels, y down.
@@ -149,32 +161,33 @@ class VectorBlur : public graph::Op {
 }  // namespace
 
 graph::OpSpec vectorblurOp() {
-  return {"vectorblur",
-          "motion blur from motion vectors and depth: a gather over the shutter's times, the nearest surface "
-          "landing on each pixel (docs/motion-blur.md)",
-          {{"image", graph::InputArity::One, "the unblurred image: any layer; every channel is blurred (premultiplied)"},
-           {"motion", graph::InputArity::One,
-            "motion vectors, 2 or 4 channels: prism's motion (u v toward the next frame, +v up) or Cycles' Vector "
-            "(X Y: previous - current, Z W: current - next, +y up); same frame"},
-           {"depth", graph::InputArity::One, "depth.Z (or one channel; smaller is nearer): which surface is in front"}},
-          {{"shutter", graph::ParamType::Numbers, nlohmann::json::array({-0.25, 0.25}),
-            "[open, close] in frames relative to the frame, within [-1, 1]"},
-           {"samples", graph::ParamType::Integer, 32, "times per pixel over the shutter", {}, 1, 1024},
-           {"max_length", graph::ParamType::Number, 64.0,
-            "pixels: a path straying further from its pixel within the shutter is shortened to this"},
-           {"convention",
-            graph::ParamType::Choice,
-            "auto",
-            "auto: from the channel names (u v: prism, X Y Z W: cycles); prism: u v toward the next frame, +v up "
-            "(4 channels: then u v toward the previous); cycles: X Y previous - current, Z W current - next, +y up",
-            {"auto", "prism", "cycles"}},
-           {"path",
-            graph::ParamType::Choice,
-            "curved",
-            "curved: the parabola through the previous, current and next positions; linear: a straight line each "
-            "half",
-            {"curved", "linear"}}},
-          [] { return std::make_unique<VectorBlur>(); }};
+  return {
+      "vectorblur",
+      "motion blur from motion vectors and depth: a gather over the shutter's times, the nearest surface "
+      "landing on each pixel (docs/motion-blur.md)",
+      {{"image", graph::InputArity::One, "the unblurred image: any layer; every channel is blurred (premultiplied)"},
+       {"motion", graph::InputArity::One,
+        "motion vectors, 2 or 4 channels: prism's motion (u v toward the next frame, +v up) or Cycles' Vector "
+        "(X Y: previous - current, Z W: current - next, +y up); same frame"},
+       {"depth", graph::InputArity::One, "depth.Z (or one channel; smaller is nearer): which surface is in front"}},
+      {{"shutter", graph::ParamType::Numbers, nlohmann::json::array({-0.25, 0.25}),
+        "[open, close] in frames relative to the frame, within [-1, 1]"},
+       {"samples", graph::ParamType::Integer, 32, "times per pixel over the shutter", {}, 1, 1024},
+       {"max_length", graph::ParamType::Number, 64.0,
+        "pixels: a path straying further from its pixel within the shutter is shortened to this"},
+       {"convention",
+        graph::ParamType::Choice,
+        "auto",
+        "auto: from the channel names (u v: prism, X Y Z W: cycles); prism: u v toward the next frame, +v up "
+        "(4 channels: then u v toward the previous); cycles: X Y previous - current, Z W current - next, +y up",
+        {"auto", "prism", "cycles"}},
+       {"path",
+        graph::ParamType::Choice,
+        "curved",
+        "curved: the parabola through the previous, current and next positions; linear: a straight line each "
+        "half",
+        {"curved", "linear"}}},
+      [] { return std::make_unique<VectorBlur>(); }};
 }
 
 }  // namespace prism::nodes

@@ -7,6 +7,7 @@ add_library(prism_renderer STATIC
   plan.cpp
   render.cpp
   scene.cpp
+  shutter.cpp
   textures.cpp
 )
 target_link_libraries(prism_renderer PUBLIC prism_core embree tinyobjloader::tinyobjloader PRIVATE nanoflann::nanoflann)

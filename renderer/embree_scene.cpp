@@ -1,9 +1,11 @@
 #include "renderer/embree_scene.h"
 
 #include <cstring>
+#include <glm/geometric.hpp>
 #include <limits>
 
 #include "core/error.h"
+#include "renderer/shutter.h"
 
 namespace prism {
 
@@ -15,7 +17,7 @@ void embreeError(void* /*user*/, RTCError code, const char* message) {
 }
 }  // namespace
 
-EmbreeScene::EmbreeScene(const Scene& scene) {
+EmbreeScene::EmbreeScene(const Scene& scene, const renderer::Shutter* shutter) {
   device_ = rtcNewDevice(nullptr);
   if (!device_)
     throw Error("Embree: cannot create a device (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
@@ -24,20 +26,42 @@ EmbreeScene::EmbreeScene(const Scene& scene) {
   rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
   for (size_t i = 0; i < scene.objects.size(); ++i) {
     const Object& o = scene.objects[i];
+    // One placement (the frame's) for what holds still, one per time step for what moves.
+    const std::vector<glm::mat4>* moves = shutter ? shutter->steps(int(i)) : nullptr;
+    const unsigned steps = moves ? unsigned(moves->size()) : 1u;
     RTCGeometry g;
     if (o.type == ShapeType::Sphere) {
       g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_SPHERE_POINT);
-      auto* v = static_cast<float*>(
-          rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, 4 * sizeof(float), 1));
-      v[0] = o.center.x;
-      v[1] = o.center.y;
-      v[2] = o.center.z;
-      v[3] = o.radius;
+      rtcSetGeometryTimeStepCount(g, steps);
+      for (unsigned k = 0; k < steps; ++k) {
+        auto* v = static_cast<float*>(
+            rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, k, RTC_FORMAT_FLOAT4, 4 * sizeof(float), 1));
+        glm::vec3 c = o.center;
+        float r = o.radius;
+        if (moves) {
+          const glm::mat4& m = (*moves)[k];
+          c = glm::vec3(m * glm::vec4(o.center, 1.0f));
+          r = o.radius * glm::length(glm::vec3(m[0]));  // a sphere's transform is a similarity
+        }
+        v[0] = c.x;
+        v[1] = c.y;
+        v[2] = c.z;
+        v[3] = r;
+      }
     } else {
       g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
-      auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                            3 * sizeof(float), o.mesh.positions.size()));
-      std::memcpy(v, o.mesh.positions.data(), o.mesh.positions.size() * sizeof(glm::vec3));
+      rtcSetGeometryTimeStepCount(g, steps);
+      const size_t n = o.mesh.positions.size();
+      for (unsigned k = 0; k < steps; ++k) {
+        auto* v = static_cast<glm::vec3*>(
+            rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, k, RTC_FORMAT_FLOAT3, 3 * sizeof(float), n));
+        if (!moves) {
+          std::memcpy(v, o.mesh.positions.data(), n * sizeof(glm::vec3));
+          continue;
+        }
+        const glm::mat4& m = (*moves)[k];
+        for (size_t j = 0; j < n; ++j) v[j] = glm::vec3(m * glm::vec4(o.mesh.positions[j], 1.0f));
+      }
       auto* idx = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
                                                                  3 * sizeof(uint32_t), o.mesh.indices.size() / 3));
       std::memcpy(idx, o.mesh.indices.data(), o.mesh.indices.size() * sizeof(uint32_t));
@@ -58,7 +82,8 @@ EmbreeScene::~EmbreeScene() {
   if (device_) rtcReleaseDevice(device_);
 }
 
-bool EmbreeScene::intersect(const glm::vec3& o, const glm::vec3& d, float tnear, float tfar, Hit& hit) const {
+bool EmbreeScene::intersect(const glm::vec3& o, const glm::vec3& d, float tnear, float tfar, float time,
+                            Hit& hit) const {
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   RTCRayHit rh;
@@ -70,7 +95,7 @@ bool EmbreeScene::intersect(const glm::vec3& o, const glm::vec3& d, float tnear,
   rh.ray.dir_z = d.z;
   rh.ray.tnear = tnear;
   rh.ray.tfar = tfar;
-  rh.ray.time = 0;
+  rh.ray.time = time;
   rh.ray.mask = ~0u;
   rh.ray.id = 0;
   rh.ray.flags = 0;
@@ -87,8 +112,8 @@ bool EmbreeScene::intersect(const glm::vec3& o, const glm::vec3& d, float tnear,
   return true;
 }
 
-void EmbreeScene::intersect8(const glm::vec3* o, const glm::vec3* d, const float* tnear, const float* tfar, int count,
-                             Hit* hits, bool* found) const {
+void EmbreeScene::intersect8(const glm::vec3* o, const glm::vec3* d, const float* tnear, const float* tfar,
+                             const float* times, int count, Hit* hits, bool* found) const {
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
@@ -105,7 +130,7 @@ void EmbreeScene::intersect8(const glm::vec3* o, const glm::vec3* d, const float
     rh.ray.dir_z[i] = d[k].z;
     rh.ray.tnear[i] = tnear[k];
     rh.ray.tfar[i] = tfar[k];
-    rh.ray.time[i] = 0;
+    rh.ray.time[i] = times[k];
     rh.ray.mask[i] = ~0u;
     rh.ray.id[i] = unsigned(i);
     rh.ray.flags[i] = 0;
@@ -133,7 +158,7 @@ bool EmbreeScene::bounds(glm::vec3& lower, glm::vec3& upper) const {
   return !objectOfGeometry_.empty() && lower.x <= upper.x && lower.y <= upper.y && lower.z <= upper.z;
 }
 
-bool EmbreeScene::occluded(const glm::vec3& o, const glm::vec3& d, float tnear, float tfar) const {
+bool EmbreeScene::occluded(const glm::vec3& o, const glm::vec3& d, float tnear, float tfar, float time) const {
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   RTCRay ray;
@@ -145,7 +170,7 @@ bool EmbreeScene::occluded(const glm::vec3& o, const glm::vec3& d, float tnear, 
   ray.dir_z = d.z;
   ray.tnear = tnear;
   ray.tfar = tfar;
-  ray.time = 0;
+  ray.time = time;
   ray.mask = ~0u;
   ray.id = 0;
   ray.flags = 0;

@@ -1,14 +1,15 @@
 #include "renderer/integrator.h"
 
-#include "core/shading/rules.h"
-#include "renderer/photon_map.h"
-
 #include <algorithm>
 #include <cmath>
 #include <glm/geometric.hpp>
 #include <glm/gtc/constants.hpp>
 #include <glm/matrix.hpp>
 #include <limits>
+
+#include "core/shading/rules.h"
+#include "renderer/photon_map.h"
+#include "renderer/shutter.h"
 
 namespace prism::renderer {
 
@@ -19,32 +20,48 @@ glm::vec3 sampleCosineHemisphere(const glm::vec3& N, float u1, float u2) {
   return r * std::cos(phi) * t + r * std::sin(phi) * b + std::sqrt(std::max(0.0f, 1.0f - u1)) * N;
 }
 
-Surface surfaceAt(const Object& o, const Hit& hit, const glm::vec3& org, const glm::vec3& dir, bool wantUV) {
+Surface surfaceAt(const Object& o, const Hit& hit, const glm::vec3& org, const glm::vec3& dir, bool wantUV, float time,
+                  const std::optional<glm::mat4>& moved) {
   Surface s;
   s.uv = glm::vec2(0.0f);
   s.P = org + hit.t * dir;
+  s.time = time;
   if (o.type == ShapeType::Sphere) {
-    s.Ng = glm::normalize(s.P - o.center);
+    glm::vec3 center = o.center;
+    glm::mat3 frame = o.frame;
+    if (moved) {
+      center = glm::vec3(*moved * glm::vec4(o.center, 1.0f));
+      // Interpolated steps of a turn are a turn and a slight shrink: the frame is kept orthonormal.
+      for (int c = 0; c < 3; ++c) frame[c] = glm::normalize(glm::mat3(*moved) * o.frame[c]);
+    }
+    s.Ng = glm::normalize(s.P - center);
     s.N = s.Ng;
     if (wantUV) {
       // uv from the sphere's own frame: u around its y axis, v from pole to pole.
-      const glm::vec3 local = glm::transpose(o.frame) * s.Ng;
+      const glm::vec3 local = glm::transpose(frame) * s.Ng;
       const float phi = std::atan2(local.z, local.x);
       s.uv = {0.5f + phi / (2.0f * glm::pi<float>()),
               0.5f + std::asin(std::clamp(local.y, -1.0f, 1.0f)) / glm::pi<float>()};
     }
     // The direction of increasing u: around the sphere's own y axis.
-    s.T = glm::cross(s.Ng, o.frame[1]);
+    s.T = glm::cross(s.Ng, frame[1]);
   } else {
     const TriangleMesh& m = o.mesh;
     const uint32_t i0 = m.indices[3 * hit.primitive], i1 = m.indices[3 * hit.primitive + 1],
                    i2 = m.indices[3 * hit.primitive + 2];
     const float w = 1.0f - hit.u - hit.v;
+    // Embree's Ng is of the triangle where it is at the ray's time; the vertex normals and the edge
+    // are the frame's, turned with it.
     s.Ng = glm::normalize(hit.Ng);
-    s.N = m.normals.empty() ? s.Ng : glm::normalize(w * m.normals[i0] + hit.u * m.normals[i1] + hit.v * m.normals[i2]);
+    if (m.normals.empty()) {
+      s.N = s.Ng;
+    } else {
+      const glm::vec3 n = w * m.normals[i0] + hit.u * m.normals[i1] + hit.v * m.normals[i2];
+      s.N = glm::normalize(moved ? glm::transpose(glm::inverse(glm::mat3(*moved))) * n : n);
+    }
     if (wantUV) s.uv = w * m.uvs[i0] + hit.u * m.uvs[i1] + hit.v * m.uvs[i2];
     const glm::vec3 e = m.positions[i1] - m.positions[i0];
-    s.T = glm::normalize(e);
+    s.T = glm::normalize(moved ? glm::mat3(*moved) * e : e);
   }
   if (glm::dot(s.Ng, dir) > 0) s.Ng = -s.Ng;
   if (glm::dot(s.N, dir) > 0) s.N = -s.N;
@@ -69,16 +86,30 @@ HitDemand HitDemand::deeperHit(size_t lightCount) {
   return d;
 }
 
-bool shadowRaysDrawRandomNumbers(const Light& light) { return light.castShadows && light.isArea(); }
+bool shadowRaysDrawRandomNumbers(const Light& light) {
+  return light.castShadows && light.isArea();
+}
 
 Integrator::Integrator(const Scene& scene, const EmbreeScene& geometry, const Textures& textures,
-                       const std::vector<const Light*>& lights, const glm::vec3& Ia)
+                       const std::vector<const Light*>& lights, const glm::vec3& Ia, const Shutter* shutter)
     : scene_(scene),
       geometry_(geometry),
       textures_(textures),
       lights_(lights),
       Ia_(Ia),
-      deeperHit_(HitDemand::deeperHit(lights.size())) {}
+      deeperHit_(HitDemand::deeperHit(lights.size())),
+      shutter_(shutter) {}
+
+float Integrator::stillTime() const {
+  return shutter_ ? shutter_->frameTau() : 0.0f;
+}
+
+Surface Integrator::surfaceOf(const Hit& hit, const glm::vec3& origin, const glm::vec3& dir, float time,
+                              bool wantUV) const {
+  const Object& obj = scene_.objects[hit.object];
+  return surfaceAt(obj, hit, origin, dir, wantUV, time,
+                   shutter_ ? shutter_->moveAt(hit.object, time) : std::optional<glm::mat4>());
+}
 
 Shading Integrator::shade(const Surface& surf, const shading::SurfacePoint& sp, const Material& mat,
                           const Budget& budget, const HitDemand& demand, Sampler& rng, Counters& count) const {
@@ -172,7 +203,8 @@ glm::vec3 Integrator::pathIndirect(const Surface& surf, const shading::SurfacePo
     q = std::min(1.0f, std::max({f.x, f.y, f.z}));
     if (!(q > 0.0f) || rng.uniform() >= q) return glm::vec3(0.0f);
   }
-  const glm::vec3 Li = radiance(start.origin, dir, {budget.reflection, budget.indirect - 1, budget.lookup}, rng, count);
+  const glm::vec3 Li =
+      radiance(start.origin, dir, surf.time, {budget.reflection, budget.indirect - 1, budget.lookup}, rng, count);
   ++count.shader;
   return model.illuminate(sp, {dir, Li}).diffuse / cosN / q;
 }
@@ -190,7 +222,8 @@ glm::vec3 Integrator::gatherIndirect(const Surface& surf, const shading::Surface
     ++count.indirect;
     // A direction below the true surface (smooth normals) sees the surface's own inside.
     if (!(glm::dot(dir, surf.Ng) > 0.0f) || !(cosN > 1e-6f)) continue;
-    const glm::vec3 Li = radiance(start.origin, dir, {budget.reflection, budget.indirect - 1, budget.lookup}, rng, count);
+    const glm::vec3 Li =
+        radiance(start.origin, dir, surf.time, {budget.reflection, budget.indirect - 1, budget.lookup}, rng, count);
     // With directions drawn ∝ cos θ / π the estimator of (1/π)∫ response(ω, Li) dω is
     // response(ω, Li) / cos θ: for Lambert, Kd·Cs·Li.
     gathered += model.illuminate(sp, {dir, Li}).diffuse / cosN;
@@ -205,16 +238,17 @@ glm::vec3 Integrator::traceReflection(const Surface& surf, const shading::Surfac
   const glm::vec3 R = glm::reflect(-sp.V, surf.N);
   if (!(glm::dot(R, surf.Ng) > 0.0f)) return glm::vec3(0.0f);
   ++count.reflection;
-  return radiance(start.origin, R, {budget.reflection - 1, budget.indirect, budget.lookup}, rng, count);
+  return radiance(start.origin, R, surf.time, {budget.reflection - 1, budget.indirect, budget.lookup}, rng, count);
 }
 
-glm::vec3 Integrator::radiance(const glm::vec3& origin, const glm::vec3& dir, const Budget& budget, Sampler& rng,
-                               Counters& count) const {
+glm::vec3 Integrator::radiance(const glm::vec3& origin, const glm::vec3& dir, float time, const Budget& budget,
+                               Sampler& rng, Counters& count) const {
   Hit hit;
-  if (!geometry_.intersect(origin, dir, 0.0f, std::numeric_limits<float>::infinity(), hit)) return scene_.background;
+  if (!geometry_.intersect(origin, dir, 0.0f, std::numeric_limits<float>::infinity(), time, hit))
+    return scene_.background;
   const Object& obj = scene_.objects[hit.object];
   const Material& mat = scene_.materials[obj.material];
-  const Surface surf = surfaceAt(obj, hit, origin, dir, !mat.texture.empty());
+  const Surface surf = surfaceOf(hit, origin, dir, time, !mat.texture.empty());
   const shading::SurfacePoint sp = surfacePoint(surf, obj, mat, dir);
   return shade(surf, sp, mat, budget, deeperHit_, rng, count).beauty();
 }
@@ -235,7 +269,7 @@ inline float Integrator::visibility(const Light& light, int samples, const Surfa
     }
     ++count.shadow;
     const float tfar = std::isinf(length) ? length : length * (1.0f - 1e-4f) - eps;
-    if (!geometry_.occluded(origin, dir, 0.0f, tfar)) ++reached;
+    if (!geometry_.occluded(origin, dir, 0.0f, tfar, surf.time)) ++reached;
   }
   return float(reached) / float(n);
 }

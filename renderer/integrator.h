@@ -2,21 +2,22 @@
 // The shading of a ray's hit, shared by the camera rays' first hits and by the reflection and
 // indirect rays below them. What a first hit evaluates is the plan's choice (HitDemand); a deeper
 // hit evaluates everything the beauty uses.
+#include <cstdint>
+#include <glm/vec2.hpp>
+#include <glm/vec3.hpp>
+#include <optional>
+#include <vector>
+
 #include "core/shading/model.h"
 #include "renderer/embree_scene.h"
 #include "renderer/sampler.h"
 #include "renderer/scene.h"
 #include "renderer/textures.h"
 
-#include <glm/vec2.hpp>
-#include <glm/vec3.hpp>
-
-#include <cstdint>
-#include <vector>
-
 namespace prism::renderer {
 
 class PhotonMap;
+class Shutter;
 
 // How many more bounces of each kind a path may take, and (photon map) whether this hit is one a
 // final gather's ray reached, where the map is looked up instead of gathering again.
@@ -33,11 +34,15 @@ struct Surface {
   glm::vec3 P, N, Ng;  // N and Ng faced toward the viewer
   glm::vec2 uv;
   glm::vec3 T;
+  float time = 0.0f;  // the shutter time of the ray that met it, which its own rays keep
 };
 
-// The shading geometry at a hit. uv is computed only for textured materials (it costs an atan2
-// and an asin on spheres).
-Surface surfaceAt(const Object& o, const Hit& hit, const glm::vec3& org, const glm::vec3& dir, bool wantUV);
+// The shading geometry at a hit of a ray at shutter time `time`. uv is computed only for textured
+// materials (it costs an atan2 and an asin on spheres). `moved`: the object's transform at that
+// time from its frame placement (Shutter::moveAt), none where it holds still; the object's own
+// normals, centre and frame are the frame's, so it turns them.
+Surface surfaceAt(const Object& o, const Hit& hit, const glm::vec3& org, const glm::vec3& dir, bool wantUV,
+                  float time = 0.0f, const std::optional<glm::mat4>& moved = std::nullopt);
 
 struct Counters {
   uint64_t primary = 0, shadow = 0, shader = 0, reflection = 0, indirect = 0;
@@ -97,8 +102,9 @@ bool shadowRaysDrawRandomNumbers(const Light& light);
 // Everything a ray needs to find and shade what it sees.
 class Integrator {
  public:
+  // `shutter`: null without motion blur, or where nothing moves within it.
   Integrator(const Scene& scene, const EmbreeScene& geometry, const Textures& textures,
-             const std::vector<const Light*>& lights, const glm::vec3& Ia);
+             const std::vector<const Light*>& lights, const glm::vec3& Ia, const Shutter* shutter = nullptr);
 
   size_t lightCount() const { return lights_.size(); }
   // The photon mode's map; null until set, and for the other methods.
@@ -116,9 +122,14 @@ class Integrator {
   // Shades a hit with what `demand` asks for.
   Shading shade(const Surface& surf, const shading::SurfacePoint& sp, const Material& mat, const Budget& budget,
                 const HitDemand& demand, Sampler& rng, Counters& count) const;
-  // The beauty seen along a secondary ray.
-  glm::vec3 radiance(const glm::vec3& origin, const glm::vec3& dir, const Budget& budget, Sampler& rng,
+  // The beauty seen along a secondary ray at shutter time `time`.
+  glm::vec3 radiance(const glm::vec3& origin, const glm::vec3& dir, float time, const Budget& budget, Sampler& rng,
                      Counters& count) const;
+  // The shutter time of what is computed once for all times (the photon map): the frame's, or the
+  // shutter's end nearest it; 0 without a shutter.
+  float stillTime() const;
+  // The shading geometry of a hit of a ray at shutter time `time`, moved as the shutter moves it.
+  Surface surfaceOf(const Hit& hit, const glm::vec3& origin, const glm::vec3& dir, float time, bool wantUV) const;
 
  private:
   // Where a hit's secondary and shadow rays start: off the surface by a margin that grows with
@@ -132,7 +143,8 @@ class Integrator {
   glm::vec3 indirect(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
                      const Budget& budget, int samples, const RayStart& start, Sampler& rng, Counters& count) const;
   glm::vec3 gatherIndirect(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
-                           const Budget& budget, int samples, const RayStart& start, Sampler& rng, Counters& count) const;
+                           const Budget& budget, int samples, const RayStart& start, Sampler& rng,
+                           Counters& count) const;
   glm::vec3 pathIndirect(const Surface& surf, const shading::SurfacePoint& sp, const shading::Model& model,
                          const Budget& budget, const RayStart& start, Sampler& rng, Counters& count) const;
   glm::vec3 traceReflection(const Surface& surf, const shading::SurfacePoint& sp, const Budget& budget,
@@ -150,6 +162,7 @@ class Integrator {
   glm::vec3 Ia_;
   HitDemand deeperHit_;
   const PhotonMap* photons_ = nullptr;
+  const Shutter* shutter_;
 };
 
 }  // namespace prism::renderer

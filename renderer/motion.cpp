@@ -1,12 +1,11 @@
 #include "renderer/motion.h"
 
-#include "core/error.h"
-
+#include <cmath>
 #include <glm/geometric.hpp>
 #include <glm/matrix.hpp>
 #include <glm/trigonometric.hpp>
 
-#include <cmath>
+#include "core/error.h"
 
 namespace prism::renderer {
 
@@ -14,8 +13,8 @@ namespace {
 
 // The fields a projection reads: equal cameras project every point to the same bits.
 bool sameProjection(const Camera& a, const Camera& b) {
-  return a.position == b.position && a.target == b.target && a.up == b.up && a.fovY == b.fovY &&
-         a.width == b.width && a.height == b.height;
+  return a.position == b.position && a.target == b.target && a.up == b.up && a.fovY == b.fovY && a.width == b.width &&
+         a.height == b.height;
 }
 
 }  // namespace
@@ -41,8 +40,8 @@ glm::dvec3 Projection::project(const glm::dvec3& p) const {
 
 namespace {
 
-Camera nextCamera(const Camera& camera, const Placements& next) {
-  Camera c = next.camera;
+Camera cameraWithSize(const Camera& camera, const Placements& there) {
+  Camera c = there.camera;
   c.width = camera.width;
   c.height = camera.height;
   return c;
@@ -50,32 +49,38 @@ Camera nextCamera(const Camera& camera, const Placements& next) {
 
 }  // namespace
 
-MotionField::MotionField(const Scene& scene, const Camera& camera)
-    : now_(camera), next_(camera) {
+MotionField::Toward::Toward(const Scene& scene, const Camera& cam, int frame) : camera(cam) {
   if (!scene.animated) return;
-  const Placements next = placementsAt(scene, scene.frame + 1);
-  if (next.objects.size() != scene.objects.size())  // curves replace values, never add objects
+  const Placements there = placementsAt(scene, frame, "the motion pass");
+  if (there.objects.size() != scene.objects.size())  // curves replace values, never add objects
     throw Error(scene.file + ": the scene has " + std::to_string(scene.objects.size()) + " objects at frame " +
-                std::to_string(scene.frame) + " but " + std::to_string(next.objects.size()) + " at the next");
-  const Camera nextCam = nextCamera(camera, next);
-  next_ = Projection(nextCam);
-  still_ = sameProjection(camera, nextCam);
+                std::to_string(scene.frame) + " but " + std::to_string(there.objects.size()) + " at frame " +
+                std::to_string(frame));
+  const Camera thereCam = cameraWithSize(cam, there);
+  camera = Projection(thereCam);
+  still = sameProjection(cam, thereCam);
   for (size_t i = 0; i < scene.objects.size(); ++i) {
     const glm::mat4& now = scene.objects[i].placement;
-    const bool moves = next.objects[i] != now;
-    moves_.push_back(moves);
-    toNext_.push_back(moves ? glm::dmat4(next.objects[i]) * glm::inverse(glm::dmat4(now)) : glm::dmat4(1.0));
-    still_ = still_ && !moves;
+    const bool moved = there.objects[i] != now;
+    moves.push_back(moved);
+    toThere.push_back(moved ? glm::dmat4(there.objects[i]) * glm::inverse(glm::dmat4(now)) : glm::dmat4(1.0));
+    still = still && !moved;
   }
 }
 
-bool MotionField::motionOf(int object, const glm::vec3& P, glm::vec2& uv) const {
+bool MotionField::Toward::motionOf(const Projection& now, int object, const glm::vec3& P, glm::vec2& uv) const {
   const glm::dvec3 p(P);
-  const glm::dvec3 moved = moves_[size_t(object)] ? glm::dvec3(toNext_[size_t(object)] * glm::dvec4(p, 1.0)) : p;
-  const glm::dvec3 a = now_.project(p), b = next_.project(moved);
+  const bool objectMoves = !moves.empty() && moves[size_t(object)];  // a still scene has no list
+  const glm::dvec3 moved = objectMoves ? glm::dvec3(toThere[size_t(object)] * glm::dvec4(p, 1.0)) : p;
+  const glm::dvec3 a = now.project(p), b = camera.project(moved);
   if (!(a.z > 0.0) || !(b.z > 0.0)) return false;
   uv = glm::vec2(float(b.x - a.x), float(a.y - b.y));  // y down in pixels, +v up in Nuke's
   return std::isfinite(uv.x) && std::isfinite(uv.y);
+}
+
+MotionField::MotionField(const Scene& scene, const Camera& camera)
+    : now_(camera), next_(scene, camera, scene.frame + 1), previous_(scene, camera, scene.frame - 1) {
+  still_ = next_.still && previous_.still;
 }
 
 }  // namespace prism::renderer

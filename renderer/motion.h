@@ -1,21 +1,21 @@
 #pragma once
-// The motion pass: where the surface point a camera sample hits is on the next frame. Nuke's
-// forward motion vectors, in pixels: the point at film position (x, y) on frame F is at
-// (x + u, y - v) on frame F + 1 in prism's y-down pixel coordinates, i.e. +u is right and +v is
-// up, as Nuke's y axis points (docs/passes.md).
+// The motion pass: where the surface point a camera sample hits is on the next frame and was on
+// the previous one. Nuke's forward and backward motion vectors, in pixels: the point at film
+// position (x, y) on frame F is at (x + u, y - v) on frame F + 1, and was at (x + bu, y - bv) on
+// F - 1, in prism's y-down pixel coordinates, i.e. +u is right and +v is up, as Nuke's y axis
+// points (docs/passes.md).
 //
-// Every curve is evaluated at F + 1 (Scene::source): the hit is taken back to its object's space
-// through this frame's placement and forward through the next frame's, then projected with the
-// next frame's camera; the current position is the same point projected with this frame's camera,
-// so that whatever does not move has a motion of exactly 0.
-#include "core/camera.h"
-#include "renderer/scene.h"
-
+// Every curve is evaluated at F + 1 and F - 1 (Scene::source): the hit is taken back to its
+// object's space through this frame's placement and forward through the other frame's, then
+// projected with that frame's camera; the current position is the same point projected with this
+// frame's camera, so that whatever does not move has a motion of exactly 0.
 #include <glm/mat4x4.hpp>
 #include <glm/vec2.hpp>
 #include <glm/vec3.hpp>
-
 #include <vector>
+
+#include "core/camera.h"
+#include "renderer/scene.h"
 
 namespace prism::renderer {
 
@@ -38,13 +38,25 @@ class MotionField {
   bool still() const { return still_; }
   // The forward motion (+v up) of world point P of object `object`; false where it has none (the
   // point is behind the next frame's camera).
-  bool motionOf(int object, const glm::vec3& P, glm::vec2& uv) const;
+  bool motionOf(int object, const glm::vec3& P, glm::vec2& uv) const { return next_.motionOf(now_, object, P, uv); }
+  // The backward motion, toward F - 1, the same way.
+  bool backwardOf(int object, const glm::vec3& P, glm::vec2& uv) const {
+    return previous_.motionOf(now_, object, P, uv);
+  }
 
  private:
+  // Another frame: its camera and where each object went.
+  struct Toward {
+    Projection camera;
+    std::vector<glm::dmat4> toThere;  // per object, world space at F to world space there
+    std::vector<bool> moves;          // per object, whether its placement differs there
+    bool still = true;
+    Toward(const Scene& scene, const Camera& cam, int frame);
+    bool motionOf(const Projection& now, int object, const glm::vec3& P, glm::vec2& uv) const;
+  };
+  Projection now_;
+  Toward next_, previous_;
   bool still_ = true;
-  Projection now_, next_;
-  std::vector<glm::dmat4> toNext_;  // per object, world space at F to world space at F + 1
-  std::vector<bool> moves_;         // per object, whether its placement changes
 };
 
 }  // namespace prism::renderer

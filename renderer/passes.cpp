@@ -1,37 +1,36 @@
 #include "renderer/passes.h"
 
-#include "renderer/render.h"
-
-#include <glm/geometric.hpp>
-
 #include <algorithm>
+#include <glm/geometric.hpp>
 #include <iterator>
 #include <utility>
+
+#include "renderer/render.h"
 
 namespace prism::renderer {
 
 namespace {
 
 // What the beauty is made of. Not the unshadowed passes: they are no part of it.
-constexpr unsigned kBeautyNeeds = kNeedsAmbientAndEmission | kNeedsShadowedLights | kNeedsReflection |
-                                  kNeedsIndirect | kNeedsBackground;
+constexpr unsigned kBeautyNeeds =
+    kNeedsAmbientAndEmission | kNeedsShadowedLights | kNeedsReflection | kNeedsIndirect | kNeedsBackground;
 constexpr unsigned kLocalNeeds = kNeedsAmbientAndEmission | kNeedsShadowedLights | kNeedsIndirect;
 
 // The shaded passes' shares are as they enter the beauty: a blended material's local parts carry its
 // keep, the reflection is weighted already; local and reflected are not in the beauty.
 constexpr FixedPass kFixedPasses[] = {
-    {"beauty", Channels::RGBA, Section::Shaded, kBeautyNeeds,
-     [](const Shading& s) { return s.beauty(); }, Miss::Background, Resolve::Beauty},
+    {"beauty", Channels::RGBA, Section::Shaded, kBeautyNeeds, [](const Shading& s) { return s.beauty(); },
+     Miss::Background, Resolve::Beauty},
     {"ambient", Channels::RGB, Section::Shaded, kNeedsAmbientAndEmission,
      [](const Shading& s) { return s.keep * s.ambient; }, Miss::Nothing, Resolve::Average},
     {"diffuse", Channels::RGB, Section::Shaded, kNeedsShadowedLights,
      [](const Shading& s) { return s.keep * s.diffuse; }, Miss::Nothing, Resolve::Average},
     {"specular", Channels::RGB, Section::Shaded, kNeedsShadowedLights,
      [](const Shading& s) { return s.keep * s.specular; }, Miss::Nothing, Resolve::Average},
-    {"reflection", Channels::RGB, Section::Shaded, kNeedsReflection,
-     [](const Shading& s) { return s.reflection; }, Miss::Nothing, Resolve::Average},
-    {"indirect", Channels::RGB, Section::Shaded, kNeedsIndirect,
-     [](const Shading& s) { return s.keep * s.indirect; }, Miss::Nothing, Resolve::Average},
+    {"reflection", Channels::RGB, Section::Shaded, kNeedsReflection, [](const Shading& s) { return s.reflection; },
+     Miss::Nothing, Resolve::Average},
+    {"indirect", Channels::RGB, Section::Shaded, kNeedsIndirect, [](const Shading& s) { return s.keep * s.indirect; },
+     Miss::Nothing, Resolve::Average},
     {"emission", Channels::RGB, Section::Shaded, kNeedsAmbientAndEmission,
      [](const Shading& s) { return s.keep * s.emission; }, Miss::Nothing, Resolve::Average},
     {"background", Channels::RGB, Section::Shaded, kNeedsBackground, nullptr, Miss::Background, Resolve::Average},
@@ -39,17 +38,17 @@ constexpr FixedPass kFixedPasses[] = {
      [](const Shading& s) { return s.keep * s.diffuseU; }, Miss::Nothing, Resolve::Average},
     {"specular_unshadowed", Channels::RGB, Section::Shaded, kNeedsUnshadowedLights,
      [](const Shading& s) { return s.keep * s.specularU; }, Miss::Nothing, Resolve::Average},
-    {"local", Channels::RGB, Section::Shaded, kLocalNeeds,
-     [](const Shading& s) { return s.local(); }, Miss::Nothing, Resolve::Average},
-    {"reflected", Channels::RGB, Section::Shaded, kNeedsReflection,
-     [](const Shading& s) { return s.reflected; }, Miss::Nothing, Resolve::Average},
+    {"local", Channels::RGB, Section::Shaded, kLocalNeeds, [](const Shading& s) { return s.local(); }, Miss::Nothing,
+     Resolve::Average},
+    {"reflected", Channels::RGB, Section::Shaded, kNeedsReflection, [](const Shading& s) { return s.reflected; },
+     Miss::Nothing, Resolve::Average},
     {"albedo", Channels::RGB, Section::Surface, kNeedsAlbedo, nullptr, Miss::Nothing, Resolve::Albedo},
     {"N", Channels::XYZ, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, Resolve::Normal},
     {"P", Channels::XYZ, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, Resolve::Position},
     {"depth", Channels::Z, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, Resolve::Depth},
     {"zdepth", Channels::Y, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, Resolve::Zdepth},
     {"material", Channels::Id, Section::Surface, kNeedsNothing, nullptr, Miss::Nothing, Resolve::Material},
-    {"motion", Channels::UV, Section::Surface, kNeedsMotion, nullptr, Miss::Nothing, Resolve::Motion},
+    {"motion", Channels::Motion, Section::Surface, kNeedsMotion, nullptr, Miss::Nothing, Resolve::Motion},
 };
 static_assert(std::size(kFixedPasses) == kFixedPassCount, "kFixedPassCount (passes.h) counts the table's rows");
 
@@ -86,7 +85,7 @@ void addMissShares(glm::vec3* sums, const glm::vec3& background, std::index_sequ
 
 const std::vector<std::string>& channelNames(Channels channels) {
   static const std::vector<std::string> rgba{"R", "G", "B", "A"}, rgb{"R", "G", "B"}, xyz{"X", "Y", "Z"}, z{"Z"},
-      y{"Y"}, id{"id"}, uv{"u", "v"};
+      y{"Y"}, id{"id"}, motion{"u", "v", "bu", "bv"};
   switch (channels) {
     case Channels::RGBA: return rgba;
     case Channels::RGB: return rgb;
@@ -94,7 +93,7 @@ const std::vector<std::string>& channelNames(Channels channels) {
     case Channels::Z: return z;
     case Channels::Y: return y;
     case Channels::Id: return id;
-    case Channels::UV: return uv;
+    case Channels::Motion: return motion;
   }
   return rgb;
 }
@@ -135,6 +134,8 @@ void PixelSum::clear() {
   hits = 0;
   motion = glm::vec2(0.0f);
   motionHits = 0;
+  backward = glm::vec2(0.0f);
+  backwardHits = 0;
   materialsSeen = 0;
 }
 
@@ -193,9 +194,13 @@ void put3(const glm::vec3& v, float* const* planes, size_t pixel) {
   planes[2][pixel] = v.z;
 }
 
-float invHits(const PixelSum& sum) { return sum.hits ? 1.0f / float(sum.hits) : 0.0f; }
+float invHits(const PixelSum& sum) {
+  return sum.hits ? 1.0f / float(sum.hits) : 0.0f;
+}
 
-float pixelDepth(const PixelSum& sum, const ResolveContext& c) { return sum.hits ? sum.depth * invHits(sum) : c.far; }
+float pixelDepth(const PixelSum& sum, const ResolveContext& c) {
+  return sum.hits ? sum.depth * invHits(sum) : c.far;
+}
 
 }  // namespace
 
@@ -223,8 +228,11 @@ void writePixel(const std::vector<LayerWrite>& layers, const PixelSum& sum, cons
       case Resolve::Material: w.planes[0][pixel] = sum.majorityMaterial(); break;
       case Resolve::Motion: {
         const glm::vec2 m = sum.motionHits ? sum.motion / float(sum.motionHits) : glm::vec2(0.0f);
+        const glm::vec2 b = sum.backwardHits ? sum.backward / float(sum.backwardHits) : glm::vec2(0.0f);
         w.planes[0][pixel] = m.x;
         w.planes[1][pixel] = m.y;
+        w.planes[2][pixel] = b.x;
+        w.planes[3][pixel] = b.y;
         break;
       }
     }

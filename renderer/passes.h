@@ -4,16 +4,15 @@
 // the sums) and one row per kind of per-light pass. The layer list, availablePasses(),
 // passChannels(), the plan, the accumulation and the writing all read these tables, so a new pass
 // is a row here plus its part of the shading.
-#include "renderer/integrator.h"
-#include "renderer/scene.h"
-
-#include <glm/vec2.hpp>
-#include <glm/vec3.hpp>
-
 #include <array>
 #include <cstddef>
+#include <glm/vec2.hpp>
+#include <glm/vec3.hpp>
 #include <string>
 #include <vector>
+
+#include "renderer/integrator.h"
+#include "renderer/scene.h"
 
 namespace prism::renderer {
 
@@ -27,7 +26,7 @@ enum Needs : unsigned {
   kNeedsIndirect = 1u << 4,          // indirect diffuse, when the scene gathers it
   kNeedsBackground = 1u << 5,        // the background colour of samples that miss
   kNeedsAlbedo = 1u << 6,            // the surface colour after textures
-  kNeedsMotion = 1u << 7,            // the camera and objects at the next frame (renderer/motion.h)
+  kNeedsMotion = 1u << 7,            // the camera and objects at the next and previous frames (renderer/motion.h)
 };
 
 // Where a pass sits in the file: the passes the lights shade, then the per-light passes, then the
@@ -35,7 +34,8 @@ enum Needs : unsigned {
 enum class Section { Shaded, Surface };
 
 // The channels of a layer, by their names' list (channelNames()).
-enum class Channels { RGBA, RGB, XYZ, Z, Y, Id, UV };
+// Motion: u v toward the next frame, bu bv toward the previous one (renderer/motion.h).
+enum class Channels { RGBA, RGB, XYZ, Z, Y, Id, Motion };
 const std::vector<std::string>& channelNames(Channels channels);
 
 // What a camera sample that hits nothing adds to a pass's sum.
@@ -43,9 +43,9 @@ enum class Miss { Nothing, Background };
 
 // How a pixel's value of a pass comes from its sums (PixelSum); one float per channel.
 enum class Resolve {
-  Average,   // the pass's sum over the samples, background samples counting as 0
-  Beauty,    // Average, and the coverage as alpha
-  Albedo,    // the surface colours' average, background samples counting as 0
+  Average,  // the pass's sum over the samples, background samples counting as 0
+  Beauty,   // Average, and the coverage as alpha
+  Albedo,   // the surface colours' average, background samples counting as 0
   // The data passes average the samples that hit something: a mean with the background would be
   // a point in mid-air and a normal of no surface.
   Normal,
@@ -53,7 +53,7 @@ enum class Resolve {
   Depth,     // the far plane's where no sample hits
   Zdepth,    // depth, 1 at the near plane to 0 at the far one
   Material,  // the majority of the samples' materials
-  Motion,    // the average motion of the samples whose motion is defined, 0 where none is
+  Motion,    // each way, the average motion of the samples whose motion is defined, 0 where none is
 };
 
 // What a shaded first hit adds to the pixel's sum of a pass, as the pass enters the beauty.
@@ -107,6 +107,10 @@ struct PixelSum {
     motion += uv;
     motionHits += 1;
   }
+  void addBackward(const glm::vec2& uv) {
+    backward += uv;
+    backwardHits += 1;
+  }
   void addAlbedo(const glm::vec3& Cs) { albedo += Cs; }
   void addShading(const Shading& sh);
   float majorityMaterial() const;
@@ -118,9 +122,9 @@ struct PixelSum {
   glm::vec3 albedo{0}, N{0}, P{0};
   float depth = 0;
   int hits = 0;
-  // Not every hit has a motion: a point behind the next frame's camera has none.
-  glm::vec2 motion{0};
-  int motionHits = 0;
+  // Not every hit has a motion: a point behind the next (previous) frame's camera has none.
+  glm::vec2 motion{0}, backward{0};
+  int motionHits = 0, backwardHits = 0;
   // The materials the samples hit, with counts, for the majority that labels the pixel.
   int materialIds[8];
   int materialCounts[8];

@@ -1,10 +1,5 @@
 #include "renderer/photon_map.h"
 
-#include "core/shading/rules.h"
-#include "renderer/integrator.h"
-#include "renderer/sampler.h"
-
-#include <nanoflann.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -13,6 +8,11 @@
 #include <glm/geometric.hpp>
 #include <glm/gtc/constants.hpp>
 #include <limits>
+#include <nanoflann.hpp>
+
+#include "core/shading/rules.h"
+#include "renderer/integrator.h"
+#include "renderer/sampler.h"
 
 namespace prism::renderer {
 
@@ -120,12 +120,14 @@ void trace(const ShootContext& c, const Emitter& e, Sampler& s, std::vector<Phot
   int level = e.light ? 0 : 1;
   for (;;) {
     Hit hit;
-    if (!c.geometry.intersect(origin, dir, 0.0f, std::numeric_limits<float>::infinity(), hit)) return;
+    // Photons are shot once for the whole shutter, at the frame's time (Integrator::stillTime).
+    const float time = c.integrator.stillTime();
+    if (!c.geometry.intersect(origin, dir, 0.0f, std::numeric_limits<float>::infinity(), time, hit)) return;
     const Object& obj = c.scene.objects[hit.object];
     const Material& mat = c.scene.materials[obj.material];
     const shading::Model& model = *mat.model;
     if (!model.usesLights()) return;
-    const Surface surf = surfaceAt(obj, hit, origin, dir, !mat.texture.empty());
+    const Surface surf = c.integrator.surfaceOf(hit, origin, dir, time, !mat.texture.empty());
     shading::SurfacePoint sp = c.integrator.surfacePoint(surf, obj, mat, dir);
     glm::vec3 wi = -dir;
     if (level == 0) {

@@ -22,6 +22,7 @@
 #include "renderer/passes.h"
 #include "renderer/photon_map.h"
 #include "renderer/plan.h"
+#include "renderer/shutter.h"
 #include "renderer/textures.h"
 
 namespace prism {
@@ -36,8 +37,7 @@ constexpr int kPacketSize = 8;  // a pixel's samples are traced together, eight 
 Camera renderCamera(const Scene& scene, const RenderOptions& options) {
   Camera cam = scene.camera;
   if (options.width > 0 || options.height > 0) {
-    if (options.width <= 0 || options.height <= 0 || options.width > kMaxResolution ||
-        options.height > kMaxResolution)
+    if (options.width <= 0 || options.height <= 0 || options.width > kMaxResolution || options.height > kMaxResolution)
       throw Error("render size must be WxH with both positive and at most " + std::to_string(kMaxResolution) +
                   ", got " + std::to_string(options.width) + "x" + std::to_string(options.height));
     cam.width = options.width;
@@ -85,14 +85,16 @@ Planes allocatePlanes(const std::vector<Layer>& layers, size_t pixelCount) {
 // Where the shading's dimensions of a camera sample start: 0-1 are the film position, 2-3 the
 // lens, drawn or not, so a pinhole and a thin-lens render of a scene shade with the same numbers.
 constexpr uint32_t kFirstShadingDimension = 4;
+// A sample's shutter time is a dimension of its own, far past any a path draws, so that a render
+// with a shutter shades with the numbers of one without it (and a still one is the same bits).
+constexpr uint32_t kTimeDimension = 1u << 30;
 
 // What a tile reuses from pixel to pixel.
 struct TileScratch {
   PixelSum sum;
   HitDemand demand;                // the plan's first-hit demand, its light groups summed into `sum`
   std::vector<LayerWrite> writes;  // the plan's layers, from `sum` into the planes
-  TileScratch(const Plan& plan, Planes& planes, size_t lightCount)
-      : sum(lightCount), demand(plan.firstHit) {
+  TileScratch(const Plan& plan, Planes& planes, size_t lightCount) : sum(lightCount), demand(plan.firstHit) {
     if (plan.lightGroups) demand.lightGroups = &sum.lightGroups;
     for (size_t l = 0; l < plan.layers.size(); ++l) {
       float* layerPlanes[4];
@@ -112,7 +114,7 @@ class FrameTracer {
  public:
   FrameTracer(const Scene& scene, const Camera& cam, const Box& full, const Box& data, int spp, uint32_t seed,
               const Plan& plan, const EmbreeScene& geometry, const Integrator& integrator, const MotionField* motion,
-              Planes& planes)
+              const Shutter* shutter, Planes& planes)
       : scene_(scene),
         cam_(cam),
         full_(full),
@@ -125,6 +127,7 @@ class FrameTracer {
         geometry_(geometry),
         integrator_(integrator),
         motion_(motion),
+        shutter_(shutter),
         planes_(planes),
         tilesX_((data.width() + kTileSize - 1) / kTileSize),
         tilesY_((data.height() + kTileSize - 1) / kTileSize) {}
@@ -136,9 +139,9 @@ class FrameTracer {
   bool thinLens() const { return frame_.apertureRadius > 0.0f; }
   void tracePixel(int x, int y, TileScratch& scratch, Counters& count) const;
   void tracePacket(int x, int y, int firstSample, int n, TileScratch& scratch, Counters& count) const;
-  Ray cameraRay(int x, int y, Sampler& sampler) const;
-  void addSample(const Hit* hit, const glm::vec3& origin, const glm::vec3& dir, TileScratch& scratch,
-                 Sampler& sampler, Counters& count) const;
+  Ray cameraRay(const CameraFrame& frame, int x, int y, Sampler& sampler) const;
+  void addSample(const Hit* hit, const glm::vec3& origin, const glm::vec3& dir, float time, const glm::vec3& eye,
+                 const glm::vec3& forward, TileScratch& scratch, Sampler& sampler, Counters& count) const;
 
   // The plane index of display pixel (x, y), and the key its random generator is seeded from:
   // a frame pixel's key is its index in the frame, as without overscan, so the frame renders the
@@ -162,7 +165,8 @@ class FrameTracer {
   const EmbreeScene& geometry_;
   const Integrator& integrator_;
   const MotionField* motion_;  // null where the plan has no motion or nothing moves: its planes stay 0
-  Planes& planes_;  // each pixel written by the one tile that holds it
+  const Shutter* shutter_;     // null without a shutter or where nothing moves within it
+  Planes& planes_;             // each pixel written by the one tile that holds it
   const int tilesX_, tilesY_;
 };
 
@@ -186,50 +190,63 @@ void FrameTracer::tracePixel(int x, int y, TileScratch& scratch, Counters& count
 
 // Samples n camera rays of the pixel, traces them as one packet and shades what they hit.
 void FrameTracer::tracePacket(int x, int y, int firstSample, int n, TileScratch& scratch, Counters& count) const {
-  glm::vec3 origins[kPacketSize], dirs[kPacketSize];
-  float tnear[kPacketSize], tfar[kPacketSize];
+  glm::vec3 origins[kPacketSize], dirs[kPacketSize], eyes[kPacketSize], forwards[kPacketSize];
+  float tnear[kPacketSize], tfar[kPacketSize], times[kPacketSize];
   Hit hits[kPacketSize];
   bool found[kPacketSize];
   const uint64_t key = rngKey(x, y) ^ (uint64_t(seed_) << 40);
   Sampler samplers[kPacketSize];
   for (int k = 0; k < n; ++k) {
-    samplers[k] = Sampler(key, uint32_t(firstSample + k));
-    const Ray ray = cameraRay(x, y, samplers[k]);
+    const uint32_t index = uint32_t(firstSample + k);
+    samplers[k] = Sampler(key, index);
+    times[k] = shutter_ ? Sampler(key, index, kTimeDimension).uniform() : 0.0f;
+    // A moving camera's frame at the sample's time; a still one's is the frame's.
+    const std::optional<CameraFrame> moved =
+        shutter_ && shutter_->cameraMoves() ? std::optional(shutter_->cameraAt(times[k]).frame()) : std::nullopt;
+    const CameraFrame& frame = moved ? *moved : frame_;
+    const Ray ray = cameraRay(frame, x, y, samplers[k]);
     samplers[k].skipTo(kFirstShadingDimension);
     // near and far clip along the camera axis, not along the ray.
-    const float cosAxis = glm::dot(ray.direction, frame_.forward);
+    const float cosAxis = glm::dot(ray.direction, frame.forward);
     origins[k] = ray.origin;
     dirs[k] = ray.direction;
+    eyes[k] = frame.position;
+    forwards[k] = frame.forward;
     tnear[k] = cam_.near / cosAxis;
     tfar[k] = cam_.far / cosAxis;
   }
   count.primary += uint64_t(n);
   if (n == 1)
-    found[0] = geometry_.intersect(origins[0], dirs[0], tnear[0], tfar[0], hits[0]);
+    found[0] = geometry_.intersect(origins[0], dirs[0], tnear[0], tfar[0], times[0], hits[0]);
   else
-    geometry_.intersect8(origins, dirs, tnear, tfar, n, hits, found);
-  for (int k = 0; k < n; ++k) addSample(found[k] ? &hits[k] : nullptr, origins[k], dirs[k], scratch, samplers[k], count);
+    geometry_.intersect8(origins, dirs, tnear, tfar, times, n, hits, found);
+  for (int k = 0; k < n; ++k)
+    addSample(found[k] ? &hits[k] : nullptr, origins[k], dirs[k], times[k], eyes[k], forwards[k], scratch, samplers[k],
+              count);
 }
 
 // One sample of the pixel at spp 1 is its centre.
-Ray FrameTracer::cameraRay(int x, int y, Sampler& sampler) const {
+Ray FrameTracer::cameraRay(const CameraFrame& frame, int x, int y, Sampler& sampler) const {
   float fx = 0.5f, fy = 0.5f;
   if (spp_ > 1) {
     fx = sampler.uniform();
     fy = sampler.uniform();
   }
-  if (!thinLens()) return frame_.ray(float(x) + fx, float(y) + fy);
+  if (!thinLens()) return frame.ray(float(x) + fx, float(y) + fy);
   float lu = 0.5f, lv = 0.5f;
   if (spp_ > 1) {
     lu = sampler.uniform();
     lv = sampler.uniform();
   }
-  return frame_.lensRay(float(x) + fx, float(y) + fy, lu, lv);
+  return frame.lensRay(float(x) + fx, float(y) + fy, lu, lv);
 }
 
 // Adds one camera sample to the pixel's sums; `hit` is null for a sample that sees nothing.
-void FrameTracer::addSample(const Hit* hit, const glm::vec3& origin, const glm::vec3& dir, TileScratch& scratch,
-                            Sampler& rng, Counters& count) const {
+// `eye` and `forward`: the camera's position and axis at the sample's time, which its depth is
+// measured from and along.
+void FrameTracer::addSample(const Hit* hit, const glm::vec3& origin, const glm::vec3& dir, float time,
+                            const glm::vec3& eye, const glm::vec3& forward, TileScratch& scratch, Sampler& rng,
+                            Counters& count) const {
   PixelSum& sum = scratch.sum;
   if (!hit) {
     if (plan_.background) sum.addMiss(scene_.background);
@@ -237,11 +254,16 @@ void FrameTracer::addSample(const Hit* hit, const glm::vec3& origin, const glm::
   }
   const Object& obj = scene_.objects[hit->object];
   const Material& mat = scene_.materials[obj.material];
-  const Surface surf = surfaceAt(obj, *hit, origin, dir, !mat.texture.empty());
-  sum.addSurface(surf, obj.material, glm::dot(surf.P - cam_.position, frame_.forward));
+  const std::optional<glm::mat4> moved = shutter_ ? shutter_->moveAt(hit->object, time) : std::nullopt;
+  const Surface surf = surfaceAt(obj, *hit, origin, dir, !mat.texture.empty(), time, moved);
+  sum.addSurface(surf, obj.material, glm::dot(surf.P - eye, forward));
   if (motion_) {
+    // The motion of the point at the frame: a hit at another time of the shutter is taken back
+    // to where its object held it then.
+    const glm::vec3 P = moved ? glm::vec3(glm::inverse(*moved) * glm::vec4(surf.P, 1.0f)) : surf.P;
     glm::vec2 uv;
-    if (motion_->motionOf(hit->object, surf.P, uv)) sum.addMotion(uv);
+    if (motion_->motionOf(hit->object, P, uv)) sum.addMotion(uv);
+    if (motion_->backwardOf(hit->object, P, uv)) sum.addBackward(uv);
   }
   if (!plan_.albedo) return;
   const shading::SurfacePoint sp = integrator_.surfacePoint(surf, obj, mat, dir);
@@ -346,6 +368,10 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
   // Before the tracing too: the next frame's curves may take a value their field refuses.
   std::optional<MotionField> motion;
   if (plan.motion) motion.emplace(scene, cam);
+  // And the shutter's times, for the same reason; a shutter within which nothing moves is none.
+  std::optional<Shutter> shutter;
+  if (scene.settings.shutter) shutter.emplace(scene, cam);
+  const Shutter* moving = shutter && shutter->moves() ? &*shutter : nullptr;
 
   RenderResult result;
   RenderStats& stats = result.stats;
@@ -354,12 +380,12 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
   stats.spp = spp;
 
   const auto buildStart = std::chrono::steady_clock::now();
-  const EmbreeScene geometry(scene);
+  const EmbreeScene geometry(scene, moving);
   const Textures textures(textureFiles(scene));
   stats.buildSeconds = secondsSince(buildStart);
 
   const auto renderStart = std::chrono::steady_clock::now();
-  Integrator integrator(scene, geometry, textures, lights, ambientIntensity(scene));
+  Integrator integrator(scene, geometry, textures, lights, ambientIntensity(scene), moving);
   std::unique_ptr<PhotonMap> photons;
   if (plan.shade && plan.firstHitBudget.indirect > 0 && scene.settings.indirectMethod == IndirectMethod::Photon) {
     PhotonSettings ps;
@@ -377,7 +403,7 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
   }
   Planes planes = allocatePlanes(plan.layers, size_t(data.width()) * size_t(data.height()));
   const FrameTracer tracer(scene, cam, full, data, spp, options.seed, plan, geometry, integrator,
-                           motion && !motion->still() ? &*motion : nullptr, planes);
+                           motion && !motion->still() ? &*motion : nullptr, moving, planes);
   const Counters count = traceTiles(tracer, options.threads, options.progress);
   stats.renderSeconds = secondsSince(renderStart);
   stats.primaryRays = count.primary;

@@ -1,14 +1,5 @@
 #include "renderer/scene.h"
 
-#include "core/animation.h"
-#include "core/error.h"
-#include "core/files.h"
-#include "core/frames.h"
-#include "core/oiio.h"
-
-#include <glm/geometric.hpp>
-#include <glm/gtc/matrix_transform.hpp>
-#include <glm/gtx/transform.hpp>
 #include <tiny_obj_loader.h>
 
 #include <cfloat>
@@ -17,8 +8,17 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <glm/geometric.hpp>
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtx/transform.hpp>
 #include <map>
 #include <sstream>
+
+#include "core/animation.h"
+#include "core/error.h"
+#include "core/files.h"
+#include "core/frames.h"
+#include "core/oiio.h"
 
 namespace fs = std::filesystem;
 
@@ -54,8 +54,7 @@ std::string resolvePath(const std::string& sceneFile, const std::string& path) {
 glm::mat4 parseTransform(JsonReader& r) {
   if (r.has("matrix")) {
     const auto& m = r.raw("matrix");
-    if (!m.is_array() || m.size() != 16)
-      r.fail("matrix", "expected 16 numbers (row-major), got " + describeJson(m));
+    if (!m.is_array() || m.size() != 16) r.fail("matrix", "expected 16 numbers (row-major), got " + describeJson(m));
     glm::mat4 out;
     for (int row = 0; row < 4; ++row)
       for (int col = 0; col < 4; ++col) {
@@ -88,21 +87,24 @@ glm::mat4 parseCheckedTransform(JsonReader& object) {
   const glm::mat4 m = parseTransform(t);
   for (int c = 0; c < 4; ++c)
     for (int row = 0; row < 4; ++row)
-      if (!std::isfinite(m[c][row])) object.fail("transform", "expected a transform with finite entries, got Inf or NaN");
+      if (!std::isfinite(m[c][row]))
+        object.fail("transform", "expected a transform with finite entries, got Inf or NaN");
   const float det = glm::determinant(glm::mat3(m));
   if (det == 0.0f)
     object.fail("transform", "expected an invertible transform, got one whose 3x3 part has determinant 0");
   if (!std::isfinite(det))
-    object.fail("transform", "expected a transform float math can invert, got one whose 3x3 part has determinant " +
-                                 show(det));
+    object.fail("transform",
+                "expected a transform float math can invert, got one whose 3x3 part has determinant " + show(det));
   return m;
 }
 
 // Refuses an object reaching beyond the ray tracer's range, which Embree would drop silently.
 void checkExtent(JsonReader& object, float extent) {
   if (!(extent <= kMaxWorldCoordinate))
-    object.fail("", "expected an object within +-1e18 of the origin in world space (the ray tracer's range), got "
-                    "one reaching " + show(extent));
+    object.fail("",
+                "expected an object within +-1e18 of the origin in world space (the ray tracer's range), got "
+                "one reaching " +
+                    show(extent));
 }
 
 void transformMesh(TriangleMesh& mesh, const glm::mat4& m) {
@@ -157,8 +159,8 @@ void checkObjIndices(JsonReader& r, const std::string& file) {
   size_t largestLine[3] = {0, 0, 0};
   std::string largestText[3];
   auto fail = [&](size_t line, int kind, const std::string& text, const std::string& why) {
-    r.fail("file", "OBJ " + file + ", line " + std::to_string(line) + ": index out of range: " +
-                       kIndexName[kind] + " " + clipInput(text) + ", " + why);
+    r.fail("file", "OBJ " + file + ", line " + std::to_string(line) + ": index out of range: " + kIndexName[kind] +
+                       " " + clipInput(text) + ", " + why);
   };
   size_t lineNumber = 0;
   std::string line;
@@ -176,9 +178,12 @@ void checkObjIndices(JsonReader& r, const std::string& file) {
     const char* t = line.c_str();
     t += std::strspn(t, " \t");
     const auto space = [](char ch) { return ch == ' ' || ch == '\t'; };
-    if (t[0] == 'v' && space(t[1])) ++count[kVertex];
-    else if (t[0] == 'v' && t[1] == 't' && space(t[2])) ++count[kTexcoord];
-    else if (t[0] == 'v' && t[1] == 'n' && space(t[2])) ++count[kNormal];
+    if (t[0] == 'v' && space(t[1]))
+      ++count[kVertex];
+    else if (t[0] == 'v' && t[1] == 't' && space(t[2]))
+      ++count[kTexcoord];
+    else if (t[0] == 'v' && t[1] == 'n' && space(t[2]))
+      ++count[kNormal];
     if (!(t[0] == 'f' && space(t[1]))) continue;
     t += 2;
     t += std::strspn(t, " \t");
@@ -188,8 +193,8 @@ void checkObjIndices(JsonReader& r, const std::string& file) {
       const long long i = std::strtoll(text.c_str(), nullptr, 10);  // saturates where atoi would wrap
       t = end;
       if (i < 0 && count[kind] + i < 0)
-        fail(lineNumber, kind, text, "but only " + std::to_string(count[kind]) + " " + kRecords[kind] +
-                                         " come before that line");
+        fail(lineNumber, kind, text,
+             "but only " + std::to_string(count[kind]) + " " + kRecords[kind] + " come before that line");
       if (i > largest[kind]) {
         largest[kind] = i;
         largestLine[kind] = lineNumber;
@@ -229,8 +234,7 @@ TriangleMesh loadObj(JsonReader& r, const std::string& file) {
   tinyobj::ObjReader reader;
   tinyobj::ObjReaderConfig config;
   config.triangulate = true;
-  if (!reader.ParseFromFile(file, config))
-    r.fail("file", "cannot read OBJ " + file + ": " + clipInput(reader.Error()));
+  if (!reader.ParseFromFile(file, config)) r.fail("file", "cannot read OBJ " + file + ": " + clipInput(reader.Error()));
   const auto& attrib = reader.GetAttrib();
   // checkObjIndices has refused every index out of range; this guards against the two parsers
   // ever disagreeing, since a miss here reads out of bounds.
@@ -304,7 +308,8 @@ ObjectPlacement readPlacement(JsonReader& r, const std::string& type) {
     p.placement = xf * glm::translate(p.center) * glm::scale(glm::vec3(p.radius));
   } else if (type == "plane") {
     if (r.has("size")) {
-      if (r.raw("size").is_number()) p.planeSize = glm::vec2(float(r.positive("size")));
+      if (r.raw("size").is_number())
+        p.planeSize = glm::vec2(float(r.positive("size")));
       else {
         const auto& s = r.raw("size");
         // Positive once a float: 1e39 is Inf and 1e-300 is 0.
@@ -377,11 +382,14 @@ Object parseObject(JsonReader r, const std::map<std::string, int>& materialIndex
 void checkCameraRange(JsonReader& r, const Camera& c) {
   if (!(c.apertureRadius <= kMaxWorldCoordinate - largestCoordinate(c.position))) {
     if (r.has("fstop"))
-      r.fail("fstop", "expected an f-number whose lens radius keeps the camera's rays within +-1e18 (the ray "
-                      "tracer's range), got " + describeJson(r.raw("fstop")) + " (a radius of " +
-                      show(c.apertureRadius) + ")");
-    r.fail("aperture", "expected a lens radius that keeps the camera's rays within +-1e18 (the ray tracer's "
-                       "range), got " + describeJson(r.raw("aperture")));
+      r.fail("fstop",
+             "expected an f-number whose lens radius keeps the camera's rays within +-1e18 (the ray "
+             "tracer's range), got " +
+                 describeJson(r.raw("fstop")) + " (a radius of " + show(c.apertureRadius) + ")");
+    r.fail("aperture",
+           "expected a lens radius that keeps the camera's rays within +-1e18 (the ray tracer's "
+           "range), got " +
+               describeJson(r.raw("aperture")));
   }
   if (!(c.focusDistance <= kMaxWorldCoordinate))
     r.fail("focus_distance", "expected a distance of at most 1e18 (the ray tracer's range), got " +
@@ -391,7 +399,21 @@ void checkCameraRange(JsonReader& r, const Camera& c) {
 // A disc light's shadow rays aim at points up to its radius from its centre.
 void checkLightRange(JsonReader& r, const Light& l) {
   if (!(l.radius <= kMaxWorldCoordinate))
-    r.fail("radius", "expected a radius of at most 1e18 (the ray tracer's range), got " + describeJson(r.raw("radius")));
+    r.fail("radius",
+           "expected a radius of at most 1e18 (the ray tracer's range), got " + describeJson(r.raw("radius")));
+}
+
+// settings.shutter: [open, close] in frames about the frame, close after open, within one frame
+// either side (the motion pass's previous and next frames bound what a frame's blur may reach).
+std::pair<float, float> readShutter(JsonReader& s) {
+  const nlohmann::json& v = s.raw("shutter");
+  const auto within = [](const nlohmann::json& x) { return x.is_number() && std::fabs(x.get<double>()) <= 1.0; };
+  if (!v.is_array() || v.size() != 2 || !within(v[0]) || !within(v[1]))
+    s.fail("shutter",
+           "expected [open, close] in frames relative to the frame, each within [-1, 1], got " + describeJson(v));
+  if (!(v[1].get<double>() > v[0].get<double>()))
+    s.fail("shutter", "expected close after open, got " + describeJson(v));
+  return {v[0].get<float>(), v[1].get<float>()};
 }
 
 // settings.frames, checked, where the scene gives it: needed before the curves are evaluated.
@@ -439,6 +461,8 @@ Scene parseSceneAt(const nlohmann::json& json, const std::string& file, int fram
     scene.settings.photonRadius = float(s.nonNegative("photon_radius", 0.0));
     scene.settings.photonNearest = s.integer("photon_nearest", 50, 2, 4096);
     scene.settings.photonFinalGather = s.boolean("photon_final_gather", true);
+    if (s.has("shutter")) scene.settings.shutter = readShutter(s);
+    scene.settings.shutterSteps = s.integer("shutter_steps", 9, 2, 64);
     if (s.has("frames")) s.raw("frames");  // checked by frameRange before the curves
     s.finish();
   }
@@ -485,7 +509,7 @@ Scene parseScene(const nlohmann::json& source, const std::string& file, std::opt
   return scene;
 }
 
-Placements placementsAt(const Scene& scene, int frame) {
+Placements placementsAt(const Scene& scene, double frame, const std::string& reader) {
   if (!scene.source) {
     Placements still{scene.camera, {}};
     for (const auto& o : scene.objects) still.objects.push_back(o.placement);
@@ -502,7 +526,9 @@ Placements placementsAt(const Scene& scene, int frame) {
     return out;
   } catch (const Error& e) {
     // The frame being rendered read these fields without complaint: say which frame did not.
-    throw Error(std::string(e.what()) + " (at frame " + std::to_string(frame) + ", which the motion pass reads)");
+    std::ostringstream at;
+    at << frame;
+    throw Error(std::string(e.what()) + " (at frame " + at.str() + ", which " + reader + " reads)");
   }
 }
 
@@ -512,6 +538,8 @@ std::vector<std::string> textureFiles(const Scene& scene) {
   return files;
 }
 
-Scene loadScene(const std::string& file, std::optional<int> frame) { return parseScene(readJsonFile(file), file, frame); }
+Scene loadScene(const std::string& file, std::optional<int> frame) {
+  return parseScene(readJsonFile(file), file, frame);
+}
 
 }  // namespace prism

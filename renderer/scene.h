@@ -1,17 +1,16 @@
 #pragma once
 // A scene as read from its JSON file (docs/scene-format.md): camera, materials, lights, objects.
-#include "core/camera.h"
-#include "core/lights.h"
-#include "core/shading/model.h"
-#include "core/shading/reflection.h"
-
 #include <glm/mat4x4.hpp>
 #include <glm/vec2.hpp>
-
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include "core/camera.h"
+#include "core/lights.h"
+#include "core/shading/model.h"
+#include "core/shading/reflection.h"
 
 namespace prism {
 
@@ -65,11 +64,15 @@ struct RenderSettings {
   int indirectDepth = 1;    // diffuse bounces along a path
   int overscan = 0;         // pixels rendered beyond the frame on each side
   IndirectMethod indirectMethod = IndirectMethod::Gather;
-  int rouletteDepth = 3;      // path: diffuse bounces before Russian roulette may end a path
-  int photonCount = 200000;   // photon: photons shot, over every emitter
-  float photonRadius = 0.0f;  // photon: the estimate's radius; 0: the k nearest decide it
-  int photonNearest = 50;     // photon: k nearest photons (used where photon_radius is 0)
+  int rouletteDepth = 3;          // path: diffuse bounces before Russian roulette may end a path
+  int photonCount = 200000;       // photon: photons shot, over every emitter
+  float photonRadius = 0.0f;      // photon: the estimate's radius; 0: the k nearest decide it
+  int photonNearest = 50;         // photon: k nearest photons (used where photon_radius is 0)
   bool photonFinalGather = true;  // photon: indirect_samples gather rays look the map up at their hits
+  // Ray-traced motion blur: [open, close] in frames relative to the frame; none when absent. Each
+  // camera sample is taken at its own time of the shutter (renderer/shutter.h).
+  std::optional<std::pair<float, float>> shutter;
+  int shutterSteps = 9;  // times the camera and objects are placed at, across the shutter
 };
 
 // Whether indirect diffuse is traced at all: gather and the photon map's final gather need
@@ -104,15 +107,15 @@ struct Scene {
   std::shared_ptr<const nlohmann::json> source;
 };
 
-// Where an animated scene's camera and objects are at another frame: the curves evaluated there and
+// Where an animated scene's camera and objects are at another time: the curves evaluated there and
 // the camera and each object's placement read with the scene's own checks (meshes and textures are
 // not loaded again). A value the curves take there that its field refuses is an error naming the
-// field and that frame.
+// field, that frame and `reader`, what asked for it ("the motion pass", "the shutter").
 struct Placements {
   Camera camera;
   std::vector<glm::mat4> objects;  // Object::placement, in object order
 };
-Placements placementsAt(const Scene& scene, int frame);
+Placements placementsAt(const Scene& scene, double frame, const std::string& reader);
 
 // Throws prism::Error naming the file and the JSON path of the first problem. The curves are
 // evaluated at `frame`, else at the first of settings.frames, else at frame 1.

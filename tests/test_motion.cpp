@@ -1,19 +1,19 @@
 // The motion pass (issue 13, item 3): Nuke's forward motion vectors to the next frame, in pixels,
 // +u right and +v up, from the scene's curves. The expected values are computed here from the
 // curves' keys and the camera's header matrix (worldToNDC), not from the renderer's own projection.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtx/transform.hpp>
+
 #include "core/camera.h"
 #include "core/error.h"
 #include "core/image_io.h"
 #include "renderer/render.h"
 #include "renderer/scene.h"
 #include "tests/support.h"
-
-#include <glm/gtc/matrix_transform.hpp>
-#include <glm/gtx/transform.hpp>
-#include <gtest/gtest.h>
-
-#include <algorithm>
-#include <cmath>
 
 using namespace prism;
 using nlohmann::json;
@@ -25,8 +25,12 @@ constexpr int kW = 160, kH = 120;
 // rounding each; the renderer's motion is computed in double.
 constexpr double kTolerancePx = 1e-3;
 
-json lambert() { return {{"m", {{"model", "lambert"}}}}; }
-json keyLight() { return json::array({{{"type", "point"}, {"name", "key"}, {"from", {2, 4, 6}}, {"intensity", 20}}}); }
+json lambert() {
+  return {{"m", {{"model", "lambert"}}}};
+}
+json keyLight() {
+  return json::array({{{"type", "point"}, {"name", "key"}, {"from", {2, 4, 6}}, {"intensity", 20}}});
+}
 
 json linearCurve(double f0, const json& v0, double f1, const json& v1) {
   return {{"keys", {{f0, v0}, {f1, v1}}}, {"interp", "linear"}};
@@ -65,41 +69,44 @@ Camera cameraAt(glm::dvec3 from, glm::dvec3 to, float fov) {
 glm::dmat4 placed(glm::dvec3 translate, glm::dvec3 rotateDegrees) {
   const glm::dvec3 r = glm::radians(rotateDegrees);
   return glm::translate(glm::dmat4(1.0), translate) * glm::rotate(glm::dmat4(1.0), r.z, glm::dvec3(0, 0, 1)) *
-         glm::rotate(glm::dmat4(1.0), r.y, glm::dvec3(0, 1, 0)) * glm::rotate(glm::dmat4(1.0), r.x, glm::dvec3(1, 0, 0));
+         glm::rotate(glm::dmat4(1.0), r.y, glm::dvec3(0, 1, 0)) *
+         glm::rotate(glm::dmat4(1.0), r.x, glm::dvec3(1, 0, 0));
 }
 
-float value(const Image& img, const std::string& channel, int x, int y) { return test::at(img, channel, x, y); }
+float value(const Image& img, const std::string& channel, int x, int y) {
+  return test::at(img, channel, x, y);
+}
 
 }  // namespace
 
 // A box that slides and turns, a sphere that moves and grows, and a camera that trucks: each hit
-// pixel's motion is where its surface point is on the next frame, projected with the next camera.
+// pixel's motion is where its surface point is on the next frame, projected with the next camera,
+// and its backward motion (bu bv) where it was on the previous frame, with that frame's camera.
 TEST(MotionPass, EveryHitPixelMovesToItsPointsProjectionOnTheNextFrame) {
   const glm::dvec3 boxT0(-0.8, 0.5, 0), boxT1(0.4, 1.1, -0.6), boxR0(0, 0, 0), boxR1(20, 90, 10);
   const glm::dvec3 c0(1.0, 0.6, 0.5), c1(0.2, 0.9, 1.5);
   const double r0 = 0.5, r1 = 0.9;
   const glm::dvec3 from0(0, 1.5, 6), from1(1.5, 2.0, 5.5), to(0, 0.6, 0);
   const double f0 = 1, f1 = 11;
-  const json s = {
-      {"prism_scene", 1},
-      {"camera",
-       {{"from", linearCurve(f0, {from0.x, from0.y, from0.z}, f1, {from1.x, from1.y, from1.z})},
-        {"to", {to.x, to.y, to.z}},
-        {"fov", 40},
-        {"resolution", {kW, kH}}}},
-      {"materials", lambert()},
-      {"lights", keyLight()},
-      {"objects",
-       {{{"type", "box"},
-         {"material", "m"},
-         {"size", 0.8},
-         {"transform",
-          {{"translate", linearCurve(f0, {boxT0.x, boxT0.y, boxT0.z}, f1, {boxT1.x, boxT1.y, boxT1.z})},
-           {"rotate", linearCurve(f0, {boxR0.x, boxR0.y, boxR0.z}, f1, {boxR1.x, boxR1.y, boxR1.z})}}}},
-        {{"type", "sphere"},
-         {"material", "m"},
-         {"center", linearCurve(f0, {c0.x, c0.y, c0.z}, f1, {c1.x, c1.y, c1.z})},
-         {"radius", linearCurve(f0, r0, f1, r1)}}}}};
+  const json s = {{"prism_scene", 1},
+                  {"camera",
+                   {{"from", linearCurve(f0, {from0.x, from0.y, from0.z}, f1, {from1.x, from1.y, from1.z})},
+                    {"to", {to.x, to.y, to.z}},
+                    {"fov", 40},
+                    {"resolution", {kW, kH}}}},
+                  {"materials", lambert()},
+                  {"lights", keyLight()},
+                  {"objects",
+                   {{{"type", "box"},
+                     {"material", "m"},
+                     {"size", 0.8},
+                     {"transform",
+                      {{"translate", linearCurve(f0, {boxT0.x, boxT0.y, boxT0.z}, f1, {boxT1.x, boxT1.y, boxT1.z})},
+                       {"rotate", linearCurve(f0, {boxR0.x, boxR0.y, boxR0.z}, f1, {boxR1.x, boxR1.y, boxR1.z})}}}},
+                    {{"type", "sphere"},
+                     {"material", "m"},
+                     {"center", linearCurve(f0, {c0.x, c0.y, c0.z}, f1, {c1.x, c1.y, c1.z})},
+                     {"radius", linearCurve(f0, r0, f1, r1)}}}}};
 
   for (int frame : {3, 7}) {
     SCOPED_TRACE("frame " + std::to_string(frame));
@@ -112,37 +119,48 @@ TEST(MotionPass, EveryHitPixelMovesToItsPointsProjectionOnTheNextFrame) {
     const glm::dmat4 boxNow = placed(lerpKeys(f0, boxT0, f1, boxT1, fNow), lerpKeys(f0, boxR0, f1, boxR1, fNow));
     const glm::dmat4 boxNext = placed(lerpKeys(f0, boxT0, f1, boxT1, fNext), lerpKeys(f0, boxR0, f1, boxR1, fNext));
     const Camera camNext = cameraAt(lerpKeys(f0, from0, f1, from1, fNext), to, 40);
+    const double fPrev = frame - 1;
+    const glm::dvec3 cPrev = lerpKeys(f0, c0, f1, c1, fPrev);
+    const double rPrev = r0 + (r1 - r0) * (fPrev - f0) / (f1 - f0);
+    const glm::dmat4 boxPrev = placed(lerpKeys(f0, boxT0, f1, boxT1, fPrev), lerpKeys(f0, boxR0, f1, boxR1, fPrev));
+    const Camera camPrev = cameraAt(lerpKeys(f0, from0, f1, from1, fPrev), to, 40);
 
     int boxPixels = 0, spherePixels = 0;
-    double worst = 0, largest = 0;
+    double worst = 0, largest = 0, largestBack = 0;
     for (int y = 0; y < kH; ++y)
       for (int x = 0; x < kW; ++x) {
         if (value(img, "material.id", x, y) < 0) continue;
         const glm::dvec3 P(value(img, "P.X", x, y), value(img, "P.Y", x, y), value(img, "P.Z", x, y));
-        glm::dvec3 next;
+        glm::dvec3 next, prev;
         if (std::fabs(glm::length(P - cNow) - rNow) < 1e-4) {
           next = cNext + (P - cNow) * (rNext / rNow);
+          prev = cPrev + (P - cNow) * (rPrev / rNow);
           ++spherePixels;
         } else {
           const glm::dvec3 local = glm::dvec3(glm::inverse(boxNow) * glm::dvec4(P, 1.0));
-          ASSERT_LT(std::max({std::fabs(local.x), std::fabs(local.y), std::fabs(local.z)}), 0.4 + 1e-4) << "pixel " << x << "," << y << " is on neither object";
+          ASSERT_LT(std::max({std::fabs(local.x), std::fabs(local.y), std::fabs(local.z)}), 0.4 + 1e-4)
+              << "pixel " << x << "," << y << " is on neither object";
           next = glm::dvec3(boxNext * glm::dvec4(local, 1.0));
+          prev = glm::dvec3(boxPrev * glm::dvec4(local, 1.0));
           ++boxPixels;
         }
-        const glm::dvec2 there = filmPosition(camNext, next);
+        const glm::dvec2 there = filmPosition(camNext, next), before = filmPosition(camPrev, prev);
         // Nuke's convention: +u right, +v up (the image's y runs down).
         const double u = there.x - (x + 0.5), v = -(there.y - (y + 0.5));
+        const double bu = before.x - (x + 0.5), bv = -(before.y - (y + 0.5));
         const double du = value(img, "motion.u", x, y) - u, dv = value(img, "motion.v", x, y) - v;
-        worst = std::max({worst, std::fabs(du), std::fabs(dv)});
+        const double dbu = value(img, "motion.bu", x, y) - bu, dbv = value(img, "motion.bv", x, y) - bv;
+        worst = std::max({worst, std::fabs(du), std::fabs(dv), std::fabs(dbu), std::fabs(dbv)});
         largest = std::max({largest, std::fabs(u), std::fabs(v)});
+        largestBack = std::max({largestBack, std::fabs(bu), std::fabs(bv)});
       }
     EXPECT_GT(boxPixels, 100);
     EXPECT_GT(spherePixels, 100);
     EXPECT_GT(largest, 5.0);  // the scene does move: an all-zero pass fails above
+    EXPECT_GT(largestBack, 5.0);
     EXPECT_LT(worst, kTolerancePx);
     // Background: 0.
-    EXPECT_EQ(value(img, "motion.u", 0, 0), 0.0f);
-    EXPECT_EQ(value(img, "motion.v", 0, 0), 0.0f);
+    for (const char* c : {"motion.u", "motion.v", "motion.bu", "motion.bv"}) EXPECT_EQ(value(img, c, 0, 0), 0.0f) << c;
   }
 }
 
@@ -193,8 +211,8 @@ TEST(MotionPass, WhereTheMotionPointsFrameFPlusOneSeesTheSamePoint) {
       bool oneFace = true;
       for (int k = 0; k < 4; ++k) {
         const int xi = x0 + (k & 1), yi = y0 + (k >> 1);
-        oneFace = oneFace && value(next, "material.id", xi, yi) >= 0 &&
-                  glm::length(N(next, xi, yi) - N(next, x0, y0)) < 1e-4;
+        oneFace =
+            oneFace && value(next, "material.id", xi, yi) >= 0 && glm::length(N(next, xi, yi) - N(next, x0, y0)) < 1e-4;
       }
       if (!oneFace) continue;
       const double fx = lx - 0.5 - x0, fy = ly - 0.5 - y0;
@@ -253,12 +271,12 @@ TEST(MotionPass, CameraMovesGiveUniformMotionWithNukesSigns) {
   const int w = kW + 1, h = kH + 1;
   const double fov = 40, focalPx = 0.5 * h / std::tan(glm::radians(fov) * 0.5);
   const auto wallScene = [&](const json& from, const json& toPoint) {
-    return json{{"prism_scene", 1},
-                {"camera", {{"from", from}, {"to", toPoint}, {"fov", fov}, {"resolution", {w, h}}}},
-                {"materials", lambert()},
-                {"lights", keyLight()},
-                {"objects",
-                 {{{"type", "plane"}, {"material", "m"}, {"size", 200}, {"transform", {{"rotate", {90, 0, 0}}}}}}}};
+    return json{
+        {"prism_scene", 1},
+        {"camera", {{"from", from}, {"to", toPoint}, {"fov", fov}, {"resolution", {w, h}}}},
+        {"materials", lambert()},
+        {"lights", keyLight()},
+        {"objects", {{{"type", "plane"}, {"material", "m"}, {"size", 200}, {"transform", {{"rotate", {90, 0, 0}}}}}}}};
   };
   struct Move {
     const char* name;
@@ -266,8 +284,8 @@ TEST(MotionPass, CameraMovesGiveUniformMotionWithNukesSigns) {
     double u, v;
   };
   const std::vector<Move> moves = {
-      {"truck right", linearCurve(1, {0, 0, D}, 11, {10 * step, 0, D}), linearCurve(1, {0, 0, 0}, 11, {10 * step, 0, 0}),
-       -step * focalPx / D, 0},
+      {"truck right", linearCurve(1, {0, 0, D}, 11, {10 * step, 0, D}),
+       linearCurve(1, {0, 0, 0}, 11, {10 * step, 0, 0}), -step * focalPx / D, 0},
       {"crane up", linearCurve(1, {0, 0, D}, 11, {0, 10 * step, D}), linearCurve(1, {0, 0, 0}, 11, {0, 10 * step, 0}),
        0, -step * focalPx / D},
   };
@@ -316,20 +334,22 @@ TEST(MotionPass, InTheExrAndInGraphs) {
   EXPECT_GT(*std::max_element(u.begin(), u.end()), 10.0f);  // the sphere moves right half a unit a frame
 
   const std::string graph = dir + "/g.json";
-  test::writeText(graph, json{{"prism_graph", 1},
-                              {"nodes",
-                               {{"r", {{"op", "read"}, {"file", dir + "/full.exr"}}},
-                                {"w", {{"op", "write"}, {"input", "r"}, {"layers", {"motion"}}, {"file", "m.####.exr"}}},
-                                {"passes", {{"op", "render"}, {"scene", dir + "/scene.json"}}},
-                                {"v", {{"op", "write"}, {"input", "passes.motion"}, {"file", "v.####.exr"}}}}}}
-                             .dump());
+  test::writeText(graph,
+                  json{{"prism_graph", 1},
+                       {"nodes",
+                        {{"r", {{"op", "read"}, {"file", dir + "/full.exr"}}},
+                         {"w", {{"op", "write"}, {"input", "r"}, {"layers", {"motion"}}, {"file", "m.####.exr"}}},
+                         {"passes", {{"op", "render"}, {"scene", dir + "/scene.json"}}},
+                         {"v", {{"op", "write"}, {"input", "passes.motion"}, {"file", "v.####.exr"}}}}}}
+                      .dump());
   r = test::runPrism("run " + graph + " --out-dir " + dir + "/out --frames 2 -q");
   ASSERT_EQ(r.status, 0) << r.output;
   const Image m = readExr(dir + "/out/m.0002.exr");
-  EXPECT_EQ(m.channelNames(), (std::vector<std::string>{"motion.u", "motion.v"}));
+  // EXR keeps its channels sorted by name: the backward pair comes first in the file.
+  EXPECT_EQ(m.channelNames(), (std::vector<std::string>{"motion.bu", "motion.bv", "motion.u", "motion.v"}));
   EXPECT_EQ(*m.channel("motion.v").data, *expected.channel("motion.v").data);
   const Image v = readExr(dir + "/out/v.0002.exr");
-  EXPECT_EQ(v.channelNames(), (std::vector<std::string>{"u", "v"}));
+  EXPECT_EQ(v.channelNames(), (std::vector<std::string>{"bu", "bv", "u", "v"}));
   EXPECT_EQ(*v.channel("u").data, *expected.channel("motion.u").data);
 
   RenderOptions o;
@@ -345,8 +365,7 @@ TEST(MotionPass, ABadValueOnTheNextFrameIsNamed) {
                   {"camera", {{"from", {0, 1.5, 6}}, {"to", {0, 0.5, 0}}, {"resolution", {kW, kH}}}},
                   {"materials", lambert()},
                   {"lights", keyLight()},
-                  {"objects",
-                   {{{"type", "sphere"}, {"radius", linearCurve(1, 1.0, 3, -1.0)}, {"material", "m"}}}}};
+                  {"objects", {{{"type", "sphere"}, {"radius", linearCurve(1, 1.0, 3, -1.0)}, {"material", "m"}}}}};
   std::string error = "(no error)";
   try {
     renderScene(s, 1, {"motion"});  // radius 0 at frame 2

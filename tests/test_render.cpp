@@ -1,21 +1,21 @@
 // The renderer's passes: the beauty identity, closed forms for each light type, background
 // pixels, demand-driven computation and thread-count independence.
-#include "core/error.h"
-#include "core/image_io.h"
-#include "core/shading/model.h"
-#include "renderer/render.h"
-#include "tests/support.h"
-
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfInputFile.h>
 #include <OpenEXR/ImfStandardAttributes.h>
-#include <glm/geometric.hpp>
-#include <glm/trigonometric.hpp>
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <glm/geometric.hpp>
+#include <glm/trigonometric.hpp>
+
+#include "core/error.h"
+#include "core/image_io.h"
+#include "core/shading/model.h"
+#include "renderer/render.h"
+#include "tests/support.h"
 
 using namespace prism;
 using namespace prism::test;
@@ -25,30 +25,32 @@ namespace {
 
 // A small scene: a ground plane and two spheres under the given lights.
 json baseScene(const json& lights, int w = 96, int h = 72) {
-  return {{"prism_scene", 1},
-          {"camera", {{"from", {0, 2.5, 7}}, {"to", {0, 0.6, 0}}, {"fov", 40}, {"near", 0.1}, {"far", 30},
-                      {"resolution", {w, h}}}},
-          {"background", {0.1, 0.2, 0.3}},
-          {"materials",
-           {{"ground", {{"model", "lambert"}, {"Cs", {0.8, 0.7, 0.6}}, {"Kd", 0.9}}},
-            {"shiny", {{"model", "plastic"}, {"Cs", {0.9, 0.3, 0.2}}, {"roughness", 0.08}}},
-            {"glow", {{"model", "constant"}, {"Cs", {0.2, 0.9, 0.4}}}},
-            {"phong", {{"model", "phong"}, {"Cs", {0.3, 0.4, 0.9}}, {"size", 20}}},
-            {"blinn_phong", {{"model", "blinn_phong"}, {"Cs", {0.5, 0.5, 0.2}}}}}},
-          {"lights", lights},
-          {"objects",
-           {{{"type", "plane"}, {"size", 20}, {"material", "ground"}},
-            {{"type", "sphere"}, {"center", {-1.2, 0.7, 0}}, {"radius", 0.7}, {"material", "shiny"}},
-            {{"type", "sphere"}, {"center", {1.2, 0.7, 0}}, {"radius", 0.7}, {"material", "phong"}},
-            {{"type", "box"}, {"size", 0.6}, {"center", {0, 0.3, 1.2}}, {"material", "blinn_phong"}},
-            {{"type", "sphere"}, {"center", {0, 0.35, -1.5}}, {"radius", 0.35}, {"material", "glow"}}}}};
+  return {
+      {"prism_scene", 1},
+      {"camera",
+       {{"from", {0, 2.5, 7}}, {"to", {0, 0.6, 0}}, {"fov", 40}, {"near", 0.1}, {"far", 30}, {"resolution", {w, h}}}},
+      {"background", {0.1, 0.2, 0.3}},
+      {"materials",
+       {{"ground", {{"model", "lambert"}, {"Cs", {0.8, 0.7, 0.6}}, {"Kd", 0.9}}},
+        {"shiny", {{"model", "plastic"}, {"Cs", {0.9, 0.3, 0.2}}, {"roughness", 0.08}}},
+        {"glow", {{"model", "constant"}, {"Cs", {0.2, 0.9, 0.4}}}},
+        {"phong", {{"model", "phong"}, {"Cs", {0.3, 0.4, 0.9}}, {"size", 20}}},
+        {"blinn_phong", {{"model", "blinn_phong"}, {"Cs", {0.5, 0.5, 0.2}}}}}},
+      {"lights", lights},
+      {"objects",
+       {{{"type", "plane"}, {"size", 20}, {"material", "ground"}},
+        {{"type", "sphere"}, {"center", {-1.2, 0.7, 0}}, {"radius", 0.7}, {"material", "shiny"}},
+        {{"type", "sphere"}, {"center", {1.2, 0.7, 0}}, {"radius", 0.7}, {"material", "phong"}},
+        {{"type", "box"}, {"size", 0.6}, {"center", {0, 0.3, 1.2}}, {"material", "blinn_phong"}},
+        {{"type", "sphere"}, {"center", {0, 0.35, -1.5}}, {"radius", 0.35}, {"material", "glow"}}}}};
 }
 
 const json kAmbient = {{"type", "ambient"}, {"intensity", 0.1}};
 const json kPoint = {{"type", "point"}, {"name", "key"}, {"from", {-3, 5, 4}}, {"intensity", 30}};
-const json kDistant = {{"type", "distant"}, {"name", "sun"}, {"from", {2, 4, 3}}, {"to", {0, 0, 0}}, {"intensity", 0.8}};
-const json kSpot = {{"type", "spot"}, {"name", "spot"}, {"from", {2, 6, 2}}, {"to", {0, 0, 0}}, {"intensity", 40},
-                    {"coneangle", 25}, {"conedeltaangle", 8}, {"beamdistribution", 3}};
+const json kDistant = {
+    {"type", "distant"}, {"name", "sun"}, {"from", {2, 4, 3}}, {"to", {0, 0, 0}}, {"intensity", 0.8}};
+const json kSpot = {{"type", "spot"},  {"name", "spot"},  {"from", {2, 6, 2}},   {"to", {0, 0, 0}},
+                    {"intensity", 40}, {"coneangle", 25}, {"conedeltaangle", 8}, {"beamdistribution", 3}};
 
 RenderResult renderJson(const json& scene, RenderOptions opt = {}) {
   return render(parseScene(scene, "test-scene.json"), opt);
@@ -116,12 +118,13 @@ TEST(ClosedForm, LambertSphereUnderDistantLightSeenFromAfar) {
   // A distant camera (narrow field of view far away) sees a sphere nearly orthographically.
   const glm::vec3 center(0, 0, 0), toLight = glm::normalize(glm::vec3(1, 2, 3));
   const float Kd = 0.7f, I = 1.5f;
-  json scene = {{"prism_scene", 1},
-                {"camera", {{"from", {0, 0, 200}}, {"to", {0, 0, 0}}, {"fov", 0.7}, {"near", 100}, {"far", 300},
-                            {"resolution", {64, 64}}}},
-                {"materials", {{"m", {{"model", "lambert"}, {"Ka", 0}, {"Kd", Kd}, {"Cs", 1}}}}},
-                {"lights", {{{"type", "distant"}, {"from", {1, 2, 3}}, {"to", {0, 0, 0}}, {"intensity", I}}}},
-                {"objects", {{{"type", "sphere"}, {"radius", 1}, {"material", "m"}}}}};
+  json scene = {
+      {"prism_scene", 1},
+      {"camera",
+       {{"from", {0, 0, 200}}, {"to", {0, 0, 0}}, {"fov", 0.7}, {"near", 100}, {"far", 300}, {"resolution", {64, 64}}}},
+      {"materials", {{"m", {{"model", "lambert"}, {"Ka", 0}, {"Kd", Kd}, {"Cs", 1}}}}},
+      {"lights", {{{"type", "distant"}, {"from", {1, 2, 3}}, {"to", {0, 0, 0}}, {"intensity", I}}}},
+      {"objects", {{{"type", "sphere"}, {"radius", 1}, {"material", "m"}}}}};
   RenderResult r = renderJson(scene);
   int lit = 0;
   for (int y = 0; y < 64; ++y)
@@ -165,9 +168,14 @@ TEST(ClosedForm, SpotFalloffIsSmoothstepTimesCosPowerOverDistanceSquared) {
   json scene = {{"prism_scene", 1},
                 {"camera", {{"from", {0, 8, 8}}, {"to", {0, 0, 0}}, {"fov", 45}, {"resolution", {80, 60}}}},
                 {"materials", {{"m", {{"model", "lambert"}, {"Ka", 0}, {"Kd", 1}}}}},
-                {"lights", {{{"type", "spot"}, {"from", {from.x, from.y, from.z}}, {"to", {to.x, to.y, to.z}},
-                             {"intensity", I}, {"coneangle", cone}, {"conedeltaangle", delta},
-                             {"beamdistribution", beam}}}},
+                {"lights",
+                 {{{"type", "spot"},
+                   {"from", {from.x, from.y, from.z}},
+                   {"to", {to.x, to.y, to.z}},
+                   {"intensity", I},
+                   {"coneangle", cone},
+                   {"conedeltaangle", delta},
+                   {"beamdistribution", beam}}}},
                 {"objects", {{{"type", "plane"}, {"size", 40}, {"material", "m"}}}}};
   RenderResult r = renderJson(scene);
   const glm::vec3 axis = glm::normalize(to - from);
@@ -184,7 +192,12 @@ TEST(ClosedForm, SpotFalloffIsSmoothstepTimesCosPowerOverDistanceSquared) {
       const float cosTheta = d.y / glm::length(d);
       const float expected = I * smooth * std::pow(std::max(cosAngle, 0.0f), beam) / glm::dot(d, d) * cosTheta;
       ASSERT_NEAR(test::at(r.image, "diffuse.R", x, y), expected, 2e-5f * std::max(1.0f, expected)) << x << "," << y;
-      if (smooth == 1) ++inside; else if (smooth > 0) ++edge; else ++outside;
+      if (smooth == 1)
+        ++inside;
+      else if (smooth > 0)
+        ++edge;
+      else
+        ++outside;
     }
   // The frame covers the full cone, its soft edge and the dark outside.
   EXPECT_GT(inside, 50);
@@ -210,7 +223,7 @@ TEST(Passes, PerLightPassesSumToTotalsAndShadowsOnlyRemoveLight) {
         shadowed += total[i] < unshadowed[i] * 0.9f;
       }
     }
-  EXPECT_GT(shadowed, 100u);  // the scene does cast shadows
+  EXPECT_GT(shadowed, 100u);                     // the scene does cast shadows
   EXPECT_FALSE(img.hasLayer("diffuse_light0"));  // ambient lights have no light-group pass
 }
 
@@ -218,7 +231,8 @@ TEST(Passes, BackgroundPixelsHaveNoCoverageNoGeometryAndFarDepth) {
   RenderOptions opt;
   opt.spp = 4;
   json scene = baseScene(json::array({kPoint}));
-  scene["objects"] = json::array({{{"type", "sphere"}, {"radius", 0.7}, {"center", {0, 0.6, 0}}, {"material", "shiny"}}});
+  scene["objects"] =
+      json::array({{{"type", "sphere"}, {"radius", 0.7}, {"center", {0, 0.6, 0}}, {"material", "shiny"}}});
   RenderResult r = renderJson(scene, opt);
   const Image& img = r.image;
   size_t background = 0;
@@ -388,10 +402,10 @@ TEST(Passes, PassChannelsNamesExactlyWhatAFullRenderWrites) {
   const Scene still = parseScene(source, "t.json");
   std::vector<std::string> channels = passChannels(still);
   // A still's full render leaves out the motion pass, whose planes would all be 0.
-  ASSERT_GE(channels.size(), 2u);
-  EXPECT_EQ(std::vector<std::string>(channels.end() - 2, channels.end()),
-            (std::vector<std::string>{"motion.u", "motion.v"}));
-  channels.resize(channels.size() - 2);
+  ASSERT_GE(channels.size(), 4u);
+  EXPECT_EQ(std::vector<std::string>(channels.end() - 4, channels.end()),
+            (std::vector<std::string>{"motion.u", "motion.v", "motion.bu", "motion.bv"}));
+  channels.resize(channels.size() - 4);
   EXPECT_EQ(channels, render(still, {}).image.channelNames());
   // An animated scene's full render writes it.
   source["camera"]["from"] = {{"keys", {{1, {0, 0, 5}}, {10, {1, 0, 5}}}}};
@@ -402,10 +416,10 @@ TEST(Passes, PassChannelsNamesExactlyWhatAFullRenderWrites) {
 namespace {
 
 // Soft-shadowed lights: each shadow ray draws two random numbers from the pixel's stream.
-const json kSoft = {{"type", "point"}, {"name", "soft"}, {"from", {2, 5, 3}}, {"intensity", 25}, {"radius", 0.5},
-                    {"samples", 4}};
-const json kRim = {{"type", "point"}, {"name", "rim"}, {"from", {-2, 3, -3}}, {"intensity", 20}, {"radius", 0.4},
-                   {"samples", 3}};
+const json kSoft = {{"type", "point"}, {"name", "soft"}, {"from", {2, 5, 3}},
+                    {"intensity", 25}, {"radius", 0.5},  {"samples", 4}};
+const json kRim = {{"type", "point"}, {"name", "rim"}, {"from", {-2, 3, -3}},
+                   {"intensity", 20}, {"radius", 0.4}, {"samples", 3}};
 
 RenderResult renderPasses(const json& scene, std::vector<std::string> passes) {
   RenderOptions opt;
@@ -434,8 +448,7 @@ TEST(Demand, OneLightsPassShadesAndShadowsThatLightAlone) {
   const RenderResult full = renderPasses(both, {});
   const std::vector<std::string> channels{"diffuse_soft.R", "diffuse_soft.G", "diffuse_soft.B"};
   ASSERT_EQ(perLight.image.channelNames(), channels);
-  for (const auto& c : channels)
-    EXPECT_EQ(*perLight.image.channel(c).data, *full.image.channel(c).data) << c;
+  for (const auto& c : channels) EXPECT_EQ(*perLight.image.channel(c).data, *full.image.channel(c).data) << c;
 }
 
 TEST(Demand, ALightsPassAfterAnUnwantedSoftLightReadsTheSameRandomNumbers) {
@@ -450,8 +463,8 @@ TEST(Demand, ALightsPassAfterAnUnwantedSoftLightReadsTheSameRandomNumbers) {
   // The soft light is still shaded, to know whether its shadow rays would have drawn.
   EXPECT_EQ(perLight.stats.shaderCalls, allLights.stats.shaderCalls);
   const RenderResult full = renderPasses(both, {});
-  for (const char* c : {"diffuse_rim.R", "diffuse_rim.G", "diffuse_rim.B", "specular_rim.R", "specular_rim.G",
-                        "specular_rim.B"})
+  for (const char* c :
+       {"diffuse_rim.R", "diffuse_rim.G", "diffuse_rim.B", "specular_rim.R", "specular_rim.G", "specular_rim.B"})
     EXPECT_EQ(*perLight.image.channel(c).data, *full.image.channel(c).data) << c;
 }
 
