@@ -5,16 +5,24 @@
 
 namespace prism {
 
+namespace {
+std::atomic<ProgressObserver*> observer{nullptr};
+}  // namespace
+
+void setProgressObserver(ProgressObserver* o) { observer.store(o, std::memory_order_release); }
+
 Progress::Progress(std::string label, size_t total, bool enabled)
     : label_(std::move(label)), total_(total ? total : 1), enabled_(enabled),
       tty_(isatty(STDERR_FILENO)), start_(std::chrono::steady_clock::now()) {}
 
 void Progress::advance(size_t n) {
   const size_t done = done_.fetch_add(n) + n;
+  if (ProgressObserver* o = observer.load(std::memory_order_acquire)) o->progressed(label_, done, total_);
   if (enabled_) print(done, false);
 }
 
 void Progress::finish() {
+  if (ProgressObserver* o = observer.load(std::memory_order_acquire)) o->progressed(label_, total_, total_);
   if (enabled_) print(total_, true);
 }
 

@@ -8,6 +8,17 @@
 
 namespace prism {
 
+// Told of every Progress's advance, printed or not: prism view's server, whose page shows how far
+// the node being evaluated is. One for the process at a time (setProgressObserver); called from
+// the threads that advance, so it must be cheap and thread-safe.
+class ProgressObserver {
+ public:
+  virtual ~ProgressObserver() = default;
+  virtual void progressed(const std::string& label, size_t done, size_t total) = 0;
+};
+// Null: none. The caller keeps `observer` alive until it sets another or null.
+void setProgressObserver(ProgressObserver* observer);
+
 class Progress {
  public:
   Progress(std::string label, size_t total, bool enabled = true);

@@ -289,9 +289,11 @@ Server::Server(Session& session, std::string webDir, std::string token, std::chr
       http_(std::make_unique<httplib::Server>()),
       live_([this](const LiveRequest& r) { return answerLive(r); }, token_) {
   routes();
+  // The page's busy sign shows the node computing and how far it is (a render's tiles).
+  setProgressObserver(&session_);
 }
 
-Server::~Server() = default;
+Server::~Server() { setProgressObserver(nullptr); }
 
 int Server::bind(int port) {
   // Loopback only: the viewer is for the user at this machine.
@@ -388,6 +390,9 @@ void Server::routes() {
   s.Get("/api/version", [this](const httplib::Request&, httplib::Response& res) {
     sendJson(res, {{"version", session_.version()}, {"history", session_.historyState()}});
   });
+  // While a picture is computed the page asks what the session is doing (Session::busy); never
+  // waits for the evaluation's lock.
+  s.Get("/api/busy", [this](const httplib::Request&, httplib::Response& res) { sendJson(res, session_.busy()); });
   s.Get("/api/nodes", [this](const httplib::Request&, httplib::Response& res) {
     sendJson(res, graph::describeOps(session_.ops()));
   });

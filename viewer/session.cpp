@@ -115,8 +115,50 @@ bool Session::previewDiffers(int v) const {
   return differs;
 }
 
+nlohmann::json Session::busy() const {
+  std::lock_guard<std::mutex> lock(busyMutex_);
+  if (!busy_.evaluations) return {{"busy", false}};
+  const auto now = std::chrono::steady_clock::now();
+  const auto ms = [&](std::chrono::steady_clock::time_point t) { return std::chrono::duration<double, std::milli>(now - t).count(); };
+  nlohmann::json j = {{"busy", true}, {"ms", ms(busy_.since)}, {"node", busy_.node}, {"op", busy_.op}};
+  if (!busy_.node.empty()) j["node_ms"] = ms(busy_.nodeSince);
+  if (busy_.total) j["progress"] = {{"label", busy_.label}, {"done", busy_.done}, {"total", busy_.total}};
+  return j;
+}
+
+void Session::progressed(const std::string& label, size_t done, size_t total) {
+  std::lock_guard<std::mutex> lock(busyMutex_);
+  if (!busy_.evaluations) return;  // another user of the process (none in prism view)
+  // Threads report out of order: a count never goes back within one label.
+  if (label != busy_.label || total != busy_.total) busy_.done = 0;
+  busy_.label = label;
+  busy_.total = total;
+  busy_.done = std::max(busy_.done, done);
+}
+
+void Session::computing(const graph::Node& n) {
+  std::lock_guard<std::mutex> lock(busyMutex_);
+  busy_.node = n.name;
+  busy_.op = n.spec ? n.spec->name : "";
+  busy_.nodeSince = std::chrono::steady_clock::now();
+  busy_.label.clear();
+  busy_.done = busy_.total = 0;
+}
+
 std::shared_ptr<const Image> Session::image(const std::string& node, const std::vector<std::string>& channels,
                                             std::optional<Frame> proxy, bool preview, bool* previewed) {
+  // Busy from the request's arrival, waiting for the lock included: the page asks while it waits.
+  struct Evaluating {
+    Session& s;
+    explicit Evaluating(Session& session) : s(session) {
+      std::lock_guard<std::mutex> lock(s.busyMutex_);
+      if (!s.busy_.evaluations++) s.busy_ = Busy{1, {}, {}, {}, 0, 0, std::chrono::steady_clock::now(), {}};
+    }
+    ~Evaluating() {
+      std::lock_guard<std::mutex> lock(s.busyMutex_);
+      if (!--s.busy_.evaluations) s.busy_ = Busy{};
+    }
+  } evaluating(*this);
   std::lock_guard<std::mutex> lock(mutex_);
   const int v = nodeIndex(node);
   previewDiffers_.clear();
@@ -252,6 +294,7 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
   for (const auto& c : n.layout.channels)
     if (demanded.count(c)) outChannels.push_back(c);
   Image out;
+  computing(n);
   if (n.op->perPixel()) {
     // The engine's fused path needs a whole run; one node's kernel over its own window is the
     // same arithmetic, span by span.

@@ -14,9 +14,11 @@
 #include "core/graph/graph.h"
 #include "core/graph/kept.h"
 #include "core/image.h"
+#include "core/progress.h"
 
 #include <nlohmann/json.hpp>
 
+#include <chrono>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -41,7 +43,7 @@ struct Frame {
 // the camera keeps the frame it sees at the new pixel count.
 Image sampleFrame(const Image& full, Frame frame, const graph::ChannelSet* only = nullptr);
 
-class Session {
+class Session : public ProgressObserver {
  public:
   // `sets` are "node.param=value" as for `prism run --set`, applied to the document itself so
   // that a saved graph keeps them.
@@ -115,6 +117,14 @@ class Session {
   const std::string& file() const { return file_; }
   const graph::OpRegistry& ops() const { return ops_; }
 
+  // What is being evaluated now, for the page's busy sign (GET /api/busy): whether an evaluation
+  // runs, the node computing and its op, how long each has run, and the last progress an op
+  // reported (core/progress.h: a render's tiles). Answered without the session's lock, which the
+  // evaluation holds; {"busy": false} between evaluations.
+  nlohmann::json busy() const;
+  // A Progress advanced (prism view's server makes the session the process's observer).
+  void progressed(const std::string& label, size_t done, size_t total) override;
+
  private:
   // In the full graph or, with `proxy`, in the proxy graph. `prepareInputs`: the node asked for
   // by image(), whose inputs a proxy prepares for a drag (mutex held for all five).
@@ -154,6 +164,16 @@ class Session {
   // Whether a node or one upstream of it has a preview (Op::hasPreview).
   bool previewDiffers(int node) const;
   mutable std::map<int, bool> previewDiffers_;
+  // busy(): its own lock, never held while anything computes.
+  struct Busy {
+    int evaluations = 0;  // image() calls under way (one computes; others wait for the lock)
+    std::string node, op, label;
+    size_t done = 0, total = 0;
+    std::chrono::steady_clock::time_point since, nodeSince;
+  };
+  mutable std::mutex busyMutex_;
+  Busy busy_;
+  void computing(const graph::Node& n);
 };
 
 }  // namespace prism::view

@@ -495,6 +495,7 @@ async function refresh() {
   if (!state.a) return;
   saveView();
   state.refreshing = (state.refreshing || 0) + 1;
+  watchBusy();
   try {
     const started = performance.now();
     const jobs = [fetchPicture(displayQuery(state.a)).then((p) => { state.pictures.a = p; })];
@@ -516,6 +517,42 @@ async function refresh() {
   } finally {
     --state.refreshing;
   }
+}
+
+// The busy sign: while the page waits for a picture, what the server is evaluating and how far
+// it is (/api/busy, which never waits for the evaluation's lock): a 64-spp render showed a blank
+// pane for seconds with no sign of work. Not while a light is dragged: its pictures come at once.
+let busyTimer = null;
+function watchBusy() {
+  if (!busyTimer) busyTimer = setTimeout(pollBusy, 150);
+}
+
+async function pollBusy() {
+  if (!(state.refreshing || state.inFlight) || (state.drag && state.drag.light !== undefined)) {
+    busyTimer = null;
+    showBusy(null);
+    return;
+  }
+  try {
+    showBusy(await getJson('/api/busy'));
+  } catch (e) { /* the next poll, or the picture's own error, says more */ }
+  busyTimer = setTimeout(pollBusy, 250);
+}
+
+function showBusy(b) {
+  let text = '';
+  if (b && b.busy) {
+    const seen = state.busySeen || (state.busySeen = []);
+    seen.push(b);
+    if (seen.length > 400) seen.splice(0, 200);
+    const seconds = ((b.node_ms ?? b.ms) / 1000).toFixed(1);
+    text = b.node ? `evaluating ${b.node} (${b.op})` : 'evaluating';
+    const p = b.progress;
+    if (p) text += `: ${p.label} ${Math.floor(100 * p.done / p.total)}% (${p.done}/${p.total})`;
+    text += `, ${seconds} s`;
+  }
+  setText('busy', text);
+  setHidden('busy', !text);
 }
 
 // Which picture is on screen where: the compare mode, flipped by F.
@@ -1137,6 +1174,7 @@ async function pump() {
   const job = state.pending;
   state.pending = null;
   ++state.inFlight;
+  watchBusy();
   const seq = ++state.sent;
   const covered = state.moves.splice(0);
   try {
