@@ -202,6 +202,29 @@ TEST(ShutterBlur, AMovingSpheresNormalIsAboutItsCentreAtTheSamplesTime) {
   EXPECT_LT(worst, 1e-3);
 }
 
+// The sun straight down the camera's axis: a panel's shadow on the wall behind it lies within the
+// wall the panel hides from the camera, at every time of the shutter, so nothing the camera sees
+// is in shadow and diffuse equals diffuse_unshadowed at every pixel. Shadow rays at the frame's
+// time instead of their sample's would leave the frame's shadow where the panel has moved on.
+TEST(ShutterBlur, ShadowRaysAreTracedAtTheirSamplesTime) {
+  json s = sceneWith(cameraJson({0, 0, kDistance}, {0, 0, 0}),
+                     json::array({panel(linearCurve(1, {-2, 0, 0}, 3, {2, 0, 0})),
+                                  json{{"type", "plane"},
+                                       {"material", "m"},
+                                       {"size", 40},
+                                       {"transform", {{"rotate", {90, 0, 0}}, {"translate", {0, 0, -1}}}}}}),
+                     {{"spp", 16}, {"shutter", {-0.25, 0.25}}});
+  const Image img = renderAt(s, 2, {"diffuse", "diffuse_unshadowed"});
+  double worst = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      const double u = test::at(img, "diffuse_unshadowed.R", x, y);
+      ASSERT_GT(u, 0.1) << x << "," << y;  // everything is lit head on: the wall is everywhere behind
+      worst = std::max(worst, (u - test::at(img, "diffuse.R", x, y)) / u);
+    }
+  EXPECT_LT(worst, 1e-6);
+}
+
 // With the scene's lights, shadows and reflections all at the samples' times, the passes still
 // sum to the beauty.
 TEST(ShutterBlur, TheBlurredPassesStillSumToTheBeauty) {
