@@ -11,6 +11,7 @@
 #   MUTATE_JOBS        parallel jobs for the build and ctest (default 2)
 #   MUTATE_TSV         another list (default tests/mutants.tsv)
 #   MUTATE_CTEST_ARGS  extra ctest arguments, e.g. "-R Header" to try a mutant against a few tests
+#   MUTATE_SLOW_SECONDS  tests slower than this in earlier runs go in a second pass (default 5)
 #   MUTATE_NO_BASELINE set to 1 to skip the unmutated run (only when it is known to pass)
 # Exit: 0 all killed, 1 some survived, 2 a refused row or a failing baseline, 3 only invalid ones
 # (a mutant that does not compile is no bug the tests could catch: fix the row).
@@ -134,8 +135,28 @@ cmake -S "$SRC" -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DPRISM_BUILD_BENCH=OFF "
 }
 
 build() { cmake --build "$BUILD" -j"$JOBS" >"$1" 2>&1; }
+# The suite in two passes: first the tests that took at most MUTATE_SLOW_SECONDS (default 5) in
+# the runs so far, then, only if they all pass, the slower ones. ctest starts the costliest tests
+# first, so in one pass every mutant waited for the farm's and the browser's minutes before the
+# unit test that catches it in a second could start. With MUTATE_CTEST_ARGS, one pass as asked.
+SLOW="${MUTATE_SLOW_SECONDS:-5}"
+slow_tests() {
+  local costs="$BUILD/Testing/Temporary/CTestCostData.txt"
+  [[ -f "$costs" ]] || return 0
+  # Test names are letters, digits, _ and dots (gtest's Suite.Name): the dots are escaped.
+  awk -v s="$SLOW" '$1 == "---" {exit} NF == 3 && $3 + 0 > s {print $1}' "$costs" | sed 's/\./\\./g' | paste -sd'|' -
+}
 # shellcheck disable=SC2086  # MUTATE_CTEST_ARGS is a list of arguments
-suite() { (cd "$BUILD" && ctest -j"$JOBS" --timeout 600 --stop-on-failure ${MUTATE_CTEST_ARGS:-} >"$1" 2>&1); }
+suite() {
+  local ctest_run=(ctest -j"$JOBS" --timeout 600 --stop-on-failure) slow
+  slow=$(slow_tests)
+  if [[ -n "${MUTATE_CTEST_ARGS:-}" || -z "$slow" ]]; then
+    (cd "$BUILD" && "${ctest_run[@]}" ${MUTATE_CTEST_ARGS:-} >"$1" 2>&1)
+    return
+  fi
+  (cd "$BUILD" && "${ctest_run[@]}" -E "^($slow)\$" >"$1" 2>&1) || return 1
+  (cd "$BUILD" && "${ctest_run[@]}" -R "^($slow)\$" >>"$1" 2>&1)
+}
 
 if [[ "${MUTATE_NO_BASELINE:-0}" != 1 ]]; then
   echo "baseline: building and running the unmutated suite"
