@@ -291,9 +291,14 @@ Server::Server(Session& session, std::string webDir, std::string token, std::chr
   routes();
   // The page's busy sign shows the node computing and how far it is (a render's tiles).
   setProgressObserver(&session_);
+  // and lists the warnings the terminal prints (each once, not once per evaluation).
+  graph::setWarningObserver(&session_);
 }
 
-Server::~Server() { setProgressObserver(nullptr); }
+Server::~Server() {
+  setProgressObserver(nullptr);
+  graph::setWarningObserver(nullptr);
+}
 
 int Server::bind(int port) {
   // Loopback only: the viewer is for the user at this machine.
@@ -388,7 +393,14 @@ void Server::routes() {
   // The history rides on the version poll, so that every page's title and undo buttons follow
   // another page's edits and saves.
   s.Get("/api/version", [this](const httplib::Request&, httplib::Response& res) {
-    sendJson(res, {{"version", session_.version()}, {"history", session_.historyState()}});
+    sendJson(res, {{"version", session_.version()}, {"history", session_.historyState()}, {"warnings", session_.warningCount()}});
+  });
+  // The warnings after the page's last (?since=N), for its list.
+  s.Get("/api/warnings", [this](const httplib::Request& req, httplib::Response& res) {
+    const double since = number(req, "since", 0);
+    if (since < 0 || since != std::floor(since))
+      throw Error("query 'since': expected a whole number of at least 0 (the warnings seen), got " + clipInput(param(req, "since")));
+    sendJson(res, {{"warnings", session_.warnings(uint64_t(since))}, {"count", session_.warningCount()}});
   });
   // While a picture is computed the page asks what the session is doing (Session::busy); never
   // waits for the evaluation's lock.

@@ -136,6 +136,25 @@ void Session::progressed(const std::string& label, size_t done, size_t total) {
   busy_.done = std::max(busy_.done, done);
 }
 
+void Session::warned(const std::string& node, const std::string& message) {
+  std::lock_guard<std::mutex> lock(busyMutex_);
+  warnings_.push_back({++warningCount_, node, message});
+  if (warnings_.size() > 256) warnings_.erase(warnings_.begin());
+}
+
+nlohmann::json Session::warnings(uint64_t since) const {
+  std::lock_guard<std::mutex> lock(busyMutex_);
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& w : warnings_)
+    if (w.seq > since) out.push_back({{"seq", w.seq}, {"node", w.node}, {"message", w.message}});
+  return out;
+}
+
+uint64_t Session::warningCount() const {
+  std::lock_guard<std::mutex> lock(busyMutex_);
+  return warningCount_;
+}
+
 void Session::computing(const graph::Node& n) {
   std::lock_guard<std::mutex> lock(busyMutex_);
   busy_.node = n.name;

@@ -43,7 +43,7 @@ struct Frame {
 // the camera keeps the frame it sees at the new pixel count.
 Image sampleFrame(const Image& full, Frame frame, const graph::ChannelSet* only = nullptr);
 
-class Session : public ProgressObserver {
+class Session : public ProgressObserver, public graph::WarningObserver {
  public:
   // `sets` are "node.param=value" as for `prism run --set`, applied to the document itself so
   // that a saved graph keeps them.
@@ -124,6 +124,11 @@ class Session : public ProgressObserver {
   nlohmann::json busy() const;
   // A Progress advanced (prism view's server makes the session the process's observer).
   void progressed(const std::string& label, size_t done, size_t total) override;
+  // A warning printed (its repeats word for word are not: core/graph/op.h), kept for the page:
+  // those after the `since`th, each {"seq", "node", "message"}; how many there have been.
+  void warned(const std::string& node, const std::string& message) override;
+  nlohmann::json warnings(uint64_t since) const;
+  uint64_t warningCount() const;
 
  private:
   // In the full graph or, with `proxy`, in the proxy graph. `prepareInputs`: the node asked for
@@ -171,8 +176,14 @@ class Session : public ProgressObserver {
     size_t done = 0, total = 0;
     std::chrono::steady_clock::time_point since, nodeSince;
   };
-  mutable std::mutex busyMutex_;
+  mutable std::mutex busyMutex_;  // busy_ and the warnings
   Busy busy_;
+  struct Warning {
+    uint64_t seq;
+    std::string node, message;
+  };
+  std::vector<Warning> warnings_;  // the latest 256
+  uint64_t warningCount_ = 0;
   void computing(const graph::Node& n);
 };
 

@@ -227,9 +227,11 @@ namespace {
 std::atomic<bool> gShowRepeatedWarnings{true};
 std::mutex gWarnedMutex;
 std::set<std::pair<std::string, std::string>> gWarned;  // (node, message) printed while off
+std::atomic<WarningObserver*> gWarningObserver{nullptr};
 }  // namespace
 
 void showRepeatedWarnings(bool show) { gShowRepeatedWarnings = show; }
+void setWarningObserver(WarningObserver* observer) { gWarningObserver.store(observer, std::memory_order_release); }
 
 void warnAbout(const std::string& node, const std::string& message) {
   if (!gShowRepeatedWarnings) {
@@ -237,6 +239,7 @@ void warnAbout(const std::string& node, const std::string& message) {
     if (!gWarned.emplace(node, message).second) return;
   }
   std::fprintf(stderr, "prism: warning: node '%s': %s\n", clipInput(node).c_str(), message.c_str());
+  if (WarningObserver* o = gWarningObserver.load(std::memory_order_acquire)) o->warned(node, message);
 }
 
 nlohmann::json describeOps(const OpRegistry& ops) {

@@ -252,5 +252,13 @@ void warnAbout(const std::string& node, const std::string& message);
 // same warning on each (a drag printed one per move); a run and each frame of a sequence print
 // theirs (on, the default).
 void showRepeatedWarnings(bool show);
+// Told of each warning warnAbout prints, after the repeats are dropped: prism view's page lists
+// them. One for the process at a time; null: none. Called from the computing thread.
+class WarningObserver {
+ public:
+  virtual ~WarningObserver() = default;
+  virtual void warned(const std::string& node, const std::string& message) = 0;
+};
+void setWarningObserver(WarningObserver* observer);
 
 }  // namespace prism::graph

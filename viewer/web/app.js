@@ -512,6 +512,7 @@ async function refresh() {
     readHistogram();
     warmProxy();
     status(`${state.a}: ${state.pictures.a.width}x${state.pictures.a.height}, ${(performance.now() - started).toFixed(1)} ms`);
+    readWarnings();
   } catch (e) {
     showError(e.message);
   } finally {
@@ -553,6 +554,33 @@ function showBusy(b) {
   }
   setText('busy', text);
   setHidden('busy', !text);
+}
+
+// The warnings the server printed, listed once each: a warning repeated word for word on every
+// evaluation (a relight's "pixels left unlit" on every move of a drag) is printed the first time
+// only, one whose text changed is news (core/graph/op.h). Asked for when /api/version counts
+// more than the page has, and after each picture.
+state.warningsSeen = 0;
+let warningsBusy = false;
+async function readWarnings(count) {
+  if (warningsBusy || (count !== undefined && count <= state.warningsSeen)) return;
+  warningsBusy = true;
+  try {
+    const j = await getJson('/api/warnings', {since: state.warningsSeen});
+    const list = $('warnings');
+    for (const w of j.warnings) {
+      const li = document.createElement('li');
+      li.dataset.seq = String(w.seq);
+      li.textContent = `${w.node}: ${w.message}`;
+      list.prepend(li);
+      state.warningsSeen = Math.max(state.warningsSeen, w.seq);
+    }
+    state.warningsSeen = Math.max(state.warningsSeen, j.count);
+    while (list.children.length > 50) list.lastChild.remove();
+    setHidden('warningsBox', !list.children.length);
+  } catch (e) { /* the next poll asks again */ } finally {
+    warningsBusy = false;
+  }
 }
 
 // Which picture is on screen where: the compare mode, flipped by F.
@@ -1523,6 +1551,7 @@ async function follow() {
     const v = await getJson('/api/version');
     // Another page's save clears the mark here too.
     if (!state.inFlight && !state.drag) showHistory(v.history);
+    readWarnings(v.warnings);
     if (v.version !== state.version && !state.inFlight && !state.drag) {
       state.version = v.version;
       await sync();
