@@ -2,6 +2,14 @@
 //
 //   bench_motion_blur SHOT_DIR... [--repeat N] [--csv FILE]
 //   bench_motion_blur --hd SHOT_DIR [--repeat N]
+//   bench_motion_blur --prism SCENE.json... [--truth-spp N] [--repeat N] [--csv FILE]
+//
+// With --prism, each scene (graphs/scenes/motion.json, motion_pan.json) is rendered at its frame
+// under a 180-degree shutter centred on it, [-0.25, 0.25]: the truth with the renderer's own motion
+// blur at --truth-spp (default 1024, seed 7); the passes without the shutter at the scene's spp,
+// with the motion pass (u v bu bv) and depth, which vectorblur blurs at 1 to 64 samples; and the
+// ray-traced blur at 1 to 256 spp, each timed whole (build and trace; median of N up to 16 spp,
+// one run above). The band's edges are those between materials.
 //
 // Each SHOT_DIR holds make_motion.py's passes.exr, motion_blur.exr and motion_blur_clean.exr, and
 // optionally bench/motion_blur.py's blender_vectorblur_*.exr and blender_vectorblur_times.json
@@ -16,6 +24,8 @@
 // pixel within that pair's longest half-shutter motion + 2 px of it.
 #include "core/image_io.h"
 #include "nodes/motion/vectorblur.h"
+#include "renderer/render.h"
+#include "renderer/scene.h"
 
 #include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
@@ -38,11 +48,9 @@ namespace {
 
 const std::vector<float>& plane(const Image& im, const std::string& name) { return *im.channel(name).data; }
 
-std::vector<uint8_t> movingEdgeBand(const Image& passes, float shutter) {
-  const int w = passes.width(), h = passes.height();
-  const auto& id = plane(passes, "ViewLayer.IndexOB.X");
-  const auto& X = plane(passes, "ViewLayer.Vector.X");
-  const auto& Y = plane(passes, "ViewLayer.Vector.Y");
+// Objects told apart by `id`, `X` `Y` a motion in pixels (its sign does not matter).
+std::vector<uint8_t> movingEdgeBand(int w, int h, const std::vector<float>& id, const std::vector<float>& X,
+                                    const std::vector<float>& Y, float shutter) {
   std::vector<uint8_t> band(size_t(w) * h, 0);
   auto mark = [&](int cx, int cy, float r) {
     const int R = int(std::ceil(r));
@@ -66,16 +74,22 @@ std::vector<uint8_t> movingEdgeBand(const Image& passes, float shutter) {
   return band;
 }
 
+std::vector<uint8_t> movingEdgeBand(const Image& passes, float shutter) {
+  return movingEdgeBand(passes.width(), passes.height(), plane(passes, "ViewLayer.IndexOB.X"),
+                        plane(passes, "ViewLayer.Vector.X"), plane(passes, "ViewLayer.Vector.Y"), shutter);
+}
+
 struct Score {
   double frame = 0, band = 0;
 };
 
-Score rmse(const Image& a, const std::string& la, const Image& truth, const std::vector<uint8_t>& band) {
+Score rmse(const Image& a, const std::string& la, const Image& truth, const std::vector<uint8_t>& band,
+           const std::string& truthLayer = "ViewLayer.Combined.") {
   double s = 0, sb = 0;
   size_t n = 0, nb = 0;
   for (const char* c : {"R", "G", "B"}) {
     const auto& pa = plane(a, la + c);
-    const auto& pt = plane(truth, std::string("ViewLayer.Combined.") + c);
+    const auto& pt = plane(truth, truthLayer + c);
     for (size_t i = 0; i < pa.size(); ++i) {
       const double d = double(pa[i]) - pt[i];
       s += d * d, ++n;
@@ -128,16 +142,92 @@ int timeHd(const std::vector<std::string>& shots, int repeat) {
   return 0;
 }
 
+// The renderer's own shots: vectorblur from its motion pass against its ray-traced motion blur.
+int scorePrism(const std::vector<std::string>& scenes, int truthSpp, int repeat, std::FILE* csv) {
+  constexpr float open = -0.25f, close = 0.25f;
+  for (const auto& file : scenes) {
+    const std::string shotName = std::filesystem::path(file).stem().string();
+    Scene blurred = loadScene(file);
+    blurred.settings.shutter = std::make_pair(open, close);
+    Scene still = loadScene(file);
+    still.settings.shutter.reset();
+
+    RenderOptions truthOptions;
+    truthOptions.spp = truthSpp;
+    truthOptions.seed = 7;
+    truthOptions.passes = {"beauty"};
+    std::printf("%s: rendering the truth at %d spp...\n", file.c_str(), truthSpp);
+    std::fflush(stdout);
+    const Image truth = render(blurred, truthOptions).image;
+
+    RenderOptions passOptions;
+    passOptions.passes = {"beauty", "motion", "depth", "material"};
+    const Image passes = render(still, passOptions).image;
+    const int w = passes.width(), h = passes.height();
+    const size_t n = passes.pixelCount();
+    const MotionPlanes mv = fromPrismMotion(plane(passes, "motion.u").data(), plane(passes, "motion.v").data(),
+                                            plane(passes, "motion.bu").data(), plane(passes, "motion.bv").data(), n);
+    const auto band = movingEdgeBand(w, h, plane(passes, "material.id"), plane(passes, "motion.u"),
+                                     plane(passes, "motion.v"), close - open);
+    size_t inBand = 0;
+    for (auto b : band) inBand += b;
+    const Score base = rmse(passes, "", truth, band, "");
+    std::printf("%s: %dx%d, shutter [%g, %g], passes at %d spp, truth at %d spp, band %zu px (%.1f%%)\n", file.c_str(), w,
+                h, open, close, still.settings.spp, truthSpp, inBand, 100.0 * double(inBand) / double(n));
+    std::printf("  %-44s %8s %8s %8s %8s %10s\n", "method", "frame", "/unblur", "band", "/unblur", "time ms");
+    auto row = [&](const std::string& name, const Score& sc, double ms) {
+      std::printf("  %-44s %8.5f %8.3f %8.5f %8.3f", name.c_str(), sc.frame, sc.frame / base.frame, sc.band,
+                  sc.band / base.band);
+      if (ms >= 0)
+        std::printf(" %10.1f\n", ms);
+      else
+        std::printf(" %10s\n", "-");
+      if (csv) {
+        std::string field = name;
+        std::replace(field.begin(), field.end(), ',', ';');
+        std::fprintf(csv, "%s,%s,%.5f,%.5f,%.2f\n", shotName.c_str(), field.c_str(), sc.frame / base.frame,
+                     sc.band / base.band, ms);
+      }
+      std::fflush(stdout);
+    };
+    row("unblurred (the passes' beauty)", base, -1);
+    const Image beauty = passes.layer("");
+    for (int samples : {1, 2, 4, 8, 16, 32, 64}) {
+      VectorBlurSettings vs;
+      vs.shutterOpen = open;
+      vs.shutterClose = close;
+      vs.samples = samples;
+      Image out;
+      const double ms = medianMs(repeat, [&] { out = vectorBlur(beauty, mv, plane(passes, "depth.Z"), vs); });
+      row("vectorblur, " + std::to_string(samples) + " samples", rmse(out, "", truth, band, ""), ms);
+    }
+    for (int spp = 1; spp <= 256; spp *= 2) {
+      RenderOptions o;
+      o.spp = spp;
+      o.passes = {"beauty"};
+      Image out;
+      const double ms = medianMs(spp <= 16 ? repeat : 1, [&] { out = render(blurred, o).image; });
+      row("ray-traced motion blur, " + std::to_string(spp) + " spp", rmse(out, "", truth, band, ""), ms);
+    }
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   std::vector<std::string> shots;
   int repeat = 5;
-  bool hd = false;
+  bool hd = false, prismScenes = false;
+  int truthSpp = 1024;
   std::string csvFile;
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--hd") == 0)
       hd = true;
+    else if (std::strcmp(argv[i], "--prism") == 0)
+      prismScenes = true;
+    else if (std::strcmp(argv[i], "--truth-spp") == 0 && i + 1 < argc)
+      truthSpp = std::max(1, std::atoi(argv[++i]));
     else if (std::strcmp(argv[i], "--csv") == 0 && i + 1 < argc)
       csvFile = argv[++i];
     else if (std::strcmp(argv[i], "--repeat") == 0 && i + 1 < argc)
@@ -156,6 +246,11 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (csv) std::fprintf(csv, "shot,method,frame,band,ms\n");
+  if (prismScenes) {
+    const int status = scorePrism(shots, truthSpp, repeat, csv);
+    if (csv) std::fclose(csv);
+    return status;
+  }
   for (const auto& dir : shots) {
     const std::string shotName = std::filesystem::path(dir).filename().string();
     const Image passes = readImage(dir + "/passes.exr");

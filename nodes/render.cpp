@@ -5,11 +5,13 @@
 
 #include "core/camera.h"
 #include "core/error.h"
+#include "core/json_reader.h"
 #include "renderer/render.h"
 #include "renderer/scene.h"
 #include "renderer/textures.h"
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 
 namespace fs = std::filesystem;
@@ -36,6 +38,19 @@ class Render : public graph::Op {
       checkTextureFiles(textureFiles(*scene_));
     } catch (const Error& e) {
       ctx.fail("scene", e.what());
+    }
+    // A shutter here renders the ray-traced motion blur of a scene written without one (the truth
+    // that vectorblur approximates), or changes the scene's.
+    const nlohmann::json& shutter = ctx.json("shutter");
+    if (shutter != "scene") {
+      const auto within = [](const nlohmann::json& x) { return x.is_number() && std::fabs(x.get<double>()) <= 1.0; };
+      if (!shutter.is_array() || shutter.size() != 2 || !within(shutter[0]) || !within(shutter[1]) ||
+          !(shutter[1].get<double>() > shutter[0].get<double>()))
+        ctx.fail("shutter",
+                 "expected [open, close] in frames relative to the frame, close after open, each within [-1, 1], "
+                 "or \"scene\" for the scene's settings.shutter; got " +
+                     describeJson(shutter));
+      scene_->settings.shutter = std::make_pair(shutter[0].get<float>(), shutter[1].get<float>());
     }
     // The scene's meshes and textures are part of what it renders, so part of its identity.
     stamp_ = fileStamp(file_);
@@ -94,6 +109,9 @@ graph::OpSpec renderOp() {
            {"height", graph::ParamType::Integer, 0, "override the camera's height (with width)", {}, 0,
             kMaxResolution},
            {"seed", graph::ParamType::Integer, 0, "sampling seed", {}, 0, 2147483647},
+           {"shutter", graph::ParamType::Json, "scene",
+            "ray-traced motion blur over [open, close] in frames relative to the frame (e.g. [-0.25, 0.25]); "
+            "\"scene\": the scene's settings.shutter"},
            {"overscan", graph::ParamType::Integer, -1,
             "pixels rendered beyond the frame on each side; -1: the scene's settings.overscan", {}, -1, kMaxOverscan}},
           [] { return std::make_unique<Render>(); }};

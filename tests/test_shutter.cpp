@@ -260,3 +260,36 @@ TEST(ShutterBlur, AShutterThatIsNoIntervalOfAtMostAFrameEachSideIsRefused) {
   });
   EXPECT_NE(steps.find("$.settings.shutter_steps"), std::string::npos) << steps;
 }
+
+// The render node's shutter renders a scene written without one blurred, and a bad one exits 2
+// naming the node and the parameter.
+TEST(ShutterBlur, TheRenderNodesShutterBlursAndABadOneIsRefusedByName) {
+  const std::string dir = test::scratchDir() + "/shutter_node";
+  std::filesystem::create_directories(dir);
+  test::writeText(dir + "/scene.json",
+                  sceneWith(cameraJson({0, 0, kDistance}, {0, 0, 0}),
+                            json::array({panel(linearCurve(1, {-2, 0, 0}, 3, {2, 0, 0}))}), {{"frames", {2, 2}}, {"spp", 16}})
+                      .dump());
+  auto graph = [&](const json& shutter) {
+    const json g = {{"prism_graph", 1},
+                    {"nodes",
+                     {{"r", {{"op", "render"}, {"scene", "scene.json"}, {"shutter", shutter}}},
+                      {"w", {{"op", "write"}, {"input", "r.beauty"}, {"file", "out.exr"}}}}}};
+    test::writeText(dir + "/graph.json", g.dump());
+    return test::runPrism("run " + dir + "/graph.json --out-dir " + dir + "/out -q");
+  };
+  ASSERT_EQ(graph("scene").status, 0);
+  const Image sharp = readExr(dir + "/out/out.exr");
+  ASSERT_EQ(graph({-0.25, 0.25}).status, 0);
+  const Image blurred = readExr(dir + "/out/out.exr");
+  int partial = 0, partialSharp = 0;
+  for (float a : *blurred.channel("A").data) partial += a > 0.05f && a < 0.95f;
+  for (float a : *sharp.channel("A").data) partialSharp += a > 0.05f && a < 0.95f;
+  EXPECT_GT(partial, 20 * kH);
+  EXPECT_LE(partialSharp, 2 * kH);  // the two edges, a pixel each per row
+  for (const json& bad : {json{0.25, -0.25}, json{-2, 0}, json("open")}) {
+    const auto r = graph(bad);
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_NE(r.output.find("node 'r': parameter 'shutter': expected [open, close]"), std::string::npos) << r.output;
+  }
+}

@@ -469,3 +469,44 @@ TEST(Vectorblur, DiagonalMotionBlursAlongBothAxesAtOnce) {
   EXPECT_FLOAT_EQ(at(out, "Y", 79, 40), 1.0f / 16.0f);
   EXPECT_FLOAT_EQ(at(out, "Y", 79, 79), 0.5f + 1.0f / 32.0f);
 }
+
+// The demo graph, made small: vectorblur of the sharp render's own motion pass (u v bu bv) and
+// depth is nearer the renderer's ray-traced motion blur of the same frame and shutter (the render
+// node's `shutter`) than the sharp render is, over the frame.
+TEST(Vectorblur, MotionBlurGraphComesNearerTheRayTracedBlurThanTheSharpRender) {
+  const std::string out = scratchDir();
+  const auto r = runPrism("run " + sourcePath("graphs/motion_blur.json") + " --out-dir " + out +
+                          " -q --set sharp.width=160 --set sharp.height=120 --set truth.width=160"
+                          " --set truth.height=120 --set truth.spp=256 --set sharp.spp=16");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const Image truth = readExr(out + "/motion_raytraced.exr");
+  const Image blurred = readExr(out + "/motion_vectorblur.exr");
+  ASSERT_TRUE(fs::is_regular_file(out + "/motion_sharp.png"));
+  // The sharp picture from the same render node, read back through a graph of its own.
+  const std::string sharpGraph = out + "/sharp.json";
+  writeText(sharpGraph, nlohmann::json{{"prism_graph", 1},
+                                       {"nodes",
+                                        {{"sharp",
+                                          {{"op", "render"},
+                                           {"scene", sourcePath("graphs/scenes/motion.json")},
+                                           {"spp", 16},
+                                           {"width", 160},
+                                           {"height", 120}}},
+                                         {"w", {{"op", "write"}, {"input", "sharp.beauty"}, {"file", "sharp.exr"}}}}}}
+                            .dump());
+  ASSERT_EQ(runPrism("run " + sharpGraph + " --out-dir " + out + " -q").status, 0);
+  const Image sharp = readExr(out + "/sharp.exr");
+  auto rmse = [&](const Image& a) {
+    double s = 0;
+    for (const char* c : {"R", "G", "B"}) {
+      const auto &pa = plane(a, c), &pt = plane(truth, c);
+      for (size_t i = 0; i < pa.size(); ++i) s += (double(pa[i]) - pt[i]) * (double(pa[i]) - pt[i]);
+    }
+    return std::sqrt(s / (3.0 * double(truth.pixelCount())));
+  };
+  const double unblurred = rmse(sharp), ours = rmse(blurred);
+  std::printf("[ figure ] motion_blur.json at 160x120: RMSE against the ray-traced blur: sharp %.4f, vectorblur %.4f (%.3f)\n",
+              unblurred, ours, ours / unblurred);
+  // At 320x240 the bench measures 0.53 (bench/motion_blur_prism.sh); the moving shadows stay sharp.
+  EXPECT_LT(ours, 0.56 * unblurred);  // measured 0.512
+}
