@@ -1,5 +1,5 @@
 // prism view: latency from a pointer move to new pixels on screen while a relight light is
-// dragged, in headless Chromium, from the page's own performance marks (viewer/web/app.js).
+// dragged, in headless Chromium, from the page's own performance marks (viewer/web/js/lights.js).
 //   node bench/view_latency.js [WIDTHxHEIGHT ...] [--transport rgba|png|rgb] [--inflight 1|2] [--driver page|cdp]
 //                              [--live 1|0] [--settle MS] [--moves 50] [--interval 16 (cdp only)]
 //   node bench/view_latency.js --graph cycles [--seed 3] [--moves 300] [...]
@@ -21,11 +21,11 @@ const h = require('../tests/browser/harness');
 
 const args = process.argv.slice(2);
 const option = (name, fallback) => { const i = args.indexOf(name); return i < 0 ? fallback : args.splice(i, 2)[1]; };
-const transport = option('--transport', 'rgba');  // the page's default (viewer/web/app.js)
-const inflight = option('--inflight', '2');  // edits out at a time (viewer/web/app.js)
+const transport = option('--transport', 'rgba');  // the page's default (viewer/web/js/api.js)
+const inflight = option('--inflight', '2');  // edits out at a time (viewer/web/js/api.js)
 const live = option('--live', '1');          // 0: the edits go by HTTP, not the page's WebSockets
 // Milliseconds between zooming out and pressing on the light (0: at once; a person takes longer,
-// and the page prepares the drag's proxy meanwhile, viewer/web/app.js warmProxy).
+// and the page prepares the drag's proxy meanwhile, viewer/web/js/display.js warmProxy).
 const settle = Number(option('--settle', 0));
 const driver = option('--driver', 'page');    // page: moves at the page's frame rate; cdp: puppeteer's mouse
 const interval = Number(option('--interval', 16));

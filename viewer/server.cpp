@@ -254,10 +254,22 @@ std::string givenToken(const httplib::Request& req) {
   return changes ? std::string() : param(req, "token");
 }
 
-// The page's script and style hold nothing of the session, and the page loads them by address
-// without the token; everything else needs it.
+// The page's modules under js/: a lower-case name of letters and '_' (no dot, no slash), so no
+// request reaches another file of the folder or outside it.
+bool isModuleName(const std::string& name) {
+  if (name.empty() || name.size() > 32) return false;
+  return std::all_of(name.begin(), name.end(), [](char c) { return (c >= 'a' && c <= 'z') || c == '_'; });
+}
+
+// The page's script, its modules and its style hold nothing of the session, and the page loads
+// them by address without the token; everything else needs it.
 bool isPublicAsset(const httplib::Request& req) {
-  return req.method == "GET" && (req.path == "/app.js" || req.path == "/style.css");
+  if (req.method != "GET") return false;
+  if (req.path == "/app.js" || req.path == "/style.css") return true;
+  const std::string prefix = "/js/", suffix = ".js";
+  return req.path.size() > prefix.size() + suffix.size() && req.path.compare(0, prefix.size(), prefix) == 0 &&
+         req.path.compare(req.path.size() - suffix.size(), suffix.size(), suffix) == 0 &&
+         isModuleName(req.path.substr(prefix.size(), req.path.size() - prefix.size() - suffix.size()));
 }
 
 }  // namespace
@@ -385,6 +397,15 @@ void Server::routes() {
   s.Get("/", file("index.html", "text/html; charset=utf-8"));
   s.Get("/app.js", file("app.js", "text/javascript; charset=utf-8"));
   s.Get("/style.css", file("style.css", "text/css; charset=utf-8"));
+  // app.js imports the page's modules from js/ (ES modules, no build step).
+  s.Get(R"(/js/([a-z_]+)\.js)", [this](const httplib::Request& req, httplib::Response& res) {
+    const std::string name = req.matches[1];
+    if (!isModuleName(name)) {
+      res.status = 404;
+      return;
+    }
+    res.set_content(readFile(webDir_ + "/js/" + name + ".js"), "text/javascript; charset=utf-8");
+  });
 
   s.Get("/api/graph", [this](const httplib::Request&, httplib::Response& res) { sendJson(res, session_.describe()); });
   s.Get("/api/graph.svg", [this](const httplib::Request&, httplib::Response& res) {

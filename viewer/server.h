@@ -33,7 +33,7 @@ class ConnectionGuard;
 
 class Server {
  public:
-  // `webDir` holds index.html, app.js and style.css (the repository's viewer/web).
+  // `webDir` holds index.html, app.js, its modules in js/ and style.css (the repository's viewer/web).
   // `untrustedDeadline`: how long a connection may take to send its first request with the token
   // before it is closed (docs/view.md); tests shorten it.
   Server(Session& session, std::string webDir, std::string token = newToken(),
