@@ -23,7 +23,8 @@ function makePlate(dir) {
   writeExr(path.join(dir, 'plate.exr'), W, H, ch);
   fs.writeFileSync(path.join(dir, 'graph.json'), JSON.stringify({
     prism_graph: 1,
-    nodes: {plate: {op: 'read', file: 'plate.exr'}, graded: {op: 'grade', input: 'plate', gain: 1}},
+    nodes: {plate: {op: 'read', file: 'plate.exr'}, graded: {op: 'grade', input: 'plate', gain: 1},
+            corner: {op: 'crop', input: 'plate', width: 8, height: 8, cut: true}},
   }));
   return ch;
 }
@@ -146,6 +147,20 @@ test('a pinned probe and a rectangle\'s mean, of A and B, read again after each 
 
     await page.click('#unpin');
     assert.strictEqual(await page.$eval('#pinBox', (e) => e.hidden), true);
+
+    // A pin inside an 8 x 8 crop stays and reads the crop; shown a node whose frame is smaller than
+    // where the rectangle reaches, the rectangle goes, not an error over the image.
+    const near = await screenOf(page, 3, 2);
+    await page.mouse.click(near.x, near.y);
+    await readAt(page, 'pinned', 0);
+    await h.clickNode(page, 'corner');
+    await h.waitForPicture(page, 'corner');
+    await page.waitForFunction(() => window.prismView.area === null && window.prismView.pinned && !window.prismView.refreshing, {polling: 100});
+    pinned = await page.evaluate(() => window.prismView.pinned);
+    assert.deepStrictEqual([pinned.x, pinned.y], [3, 2]);
+    assert.ok(Math.abs(pinned.a.values['diffuse.R'] - ch['diffuse.R'][2 * W + 3]) <= 1e-6, 'the crop\'s pixel (3, 2) is the plate\'s');
+    assert.strictEqual(await page.$eval('#areaBox', (e) => e.hidden), true);
+    assert.strictEqual(await page.$eval('#error', (e) => e.hidden), true, await page.$eval('#error', (e) => e.textContent));
   } finally {
     await browser.close();
     await h.stopView(view);

@@ -423,6 +423,10 @@ export async function probe(x, y) {
 export const marks = {busy: false, again: false};
 
 export function readMarks() {
+  // A node of a smaller frame shown since: what no longer falls in it goes.
+  const a = state.pictures.a;
+  if (a && state.pin && (state.pin.x >= a.frameWidth || state.pin.y >= a.frameHeight)) setPin(null);
+  if (a && state.area && (state.area.x + state.area.w > a.frameWidth || state.area.y + state.area.h > a.frameHeight)) setArea(null);
   if (!state.pin && !state.area) return;
   if (marks.busy) { marks.again = true; return; }
   marks.busy = true;
