@@ -11,7 +11,6 @@
 #   MUTATE_JOBS        parallel jobs for the build and ctest (default 2)
 #   MUTATE_TSV         another list (default tests/mutants.tsv)
 #   MUTATE_CTEST_ARGS  extra ctest arguments, e.g. "-R Header" to try a mutant against a few tests
-#   MUTATE_SLOW_SECONDS  tests slower than this in earlier runs go in a second pass (default 5)
 #   MUTATE_NO_BASELINE set to 1 to skip the unmutated run (only when it is known to pass)
 # Exit: 0 all killed, 1 some survived, 2 a refused row or a failing baseline, 3 only invalid ones
 # (a mutant that does not compile is no bug the tests could catch: fix the row).
@@ -129,39 +128,41 @@ trap 'restore; exit 130' INT TERM
 launcher=()
 export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$ROOT}"
 command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
+# A mutant relinks every test program; LLVM's lld links them several times faster than ld.bfd.
+if command -v ld.lld >/dev/null; then
+  launcher+=(-DCMAKE_EXE_LINKER_FLAGS=-fuse-ld=lld -DCMAKE_SHARED_LINKER_FLAGS=-fuse-ld=lld
+             -DCMAKE_MODULE_LINKER_FLAGS=-fuse-ld=lld)
+fi
 cmake -S "$SRC" -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DPRISM_BUILD_BENCH=OFF "${launcher[@]}" >"$LOGS/configure.log" 2>&1 || {
   echo "mutate.sh: cmake configure failed, see $LOGS/configure.log" >&2
   exit 2
 }
 
 build() { cmake --build "$BUILD" -j"$JOBS" >"$1" 2>&1; }
-# The suite in two passes: first the tests that took at most MUTATE_SLOW_SECONDS (default 5) in
-# the runs so far, then, only if they all pass, the slower ones. ctest starts the costliest tests
-# first, so in one pass every mutant waited for the farm's and the browser's minutes before the
-# unit test that catches it in a second could start. With MUTATE_CTEST_ARGS, one pass as asked.
-SLOW="${MUTATE_SLOW_SECONDS:-5}"
-slow_tests() {
-  local costs="$BUILD/Testing/Temporary/CTestCostData.txt"
-  [[ -f "$costs" ]] || return 0
-  # Test names are letters, digits, _ and dots (gtest's Suite.Name): the dots are escaped.
-  awk -v s="$SLOW" '$1 == "---" {exit} NF == 3 && $3 + 0 > s {print $1}' "$costs" | sed 's/\./\\./g' | paste -sd'|' -
+# The suite's tests fastest first, so that a mutant a unit test catches costs that test's seconds.
+# ctest starts the costliest tests first (its Testing/Temporary/CTestCostData.txt), and in one
+# pass each mutant waited 2-4 minutes on the farm's and the browser's tests before the unit test
+# that catches it could start. So the costs of the last complete run are kept apart and handed to
+# ctest inverted before each run (with --stop-on-failure, no later test is waited for).
+COSTS="$BUILD/Testing/Temporary/CTestCostData.txt"
+KEPT_COSTS="$LOGS/costs.txt"
+invert_costs() {
+  [[ -f "$KEPT_COSTS" ]] || return 0
+  awk '$1 == "---" {exit} NF == 3 {printf "%s %s %.6f\n", $1, $2, 1000.0 / ($3 + 0.001)}' "$KEPT_COSTS" >"$COSTS"
 }
 # shellcheck disable=SC2086  # MUTATE_CTEST_ARGS is a list of arguments
 suite() {
-  local ctest_run=(ctest -j"$JOBS" --timeout 600 --stop-on-failure) slow
-  slow=$(slow_tests)
-  if [[ -n "${MUTATE_CTEST_ARGS:-}" || -z "$slow" ]]; then
-    (cd "$BUILD" && "${ctest_run[@]}" ${MUTATE_CTEST_ARGS:-} >"$1" 2>&1)
-    return
-  fi
-  (cd "$BUILD" && "${ctest_run[@]}" -E "^($slow)\$" >"$1" 2>&1) || return 1
-  (cd "$BUILD" && "${ctest_run[@]}" -R "^($slow)\$" >>"$1" 2>&1)
+  [[ "${2:-}" == baseline ]] || invert_costs
+  (cd "$BUILD" && ctest -j"$JOBS" --timeout 600 --stop-on-failure ${MUTATE_CTEST_ARGS:-} >"$1" 2>&1)
 }
 
 if [[ "${MUTATE_NO_BASELINE:-0}" != 1 ]]; then
   echo "baseline: building and running the unmutated suite"
   build "$LOGS/baseline.build.log" || { echo "mutate.sh: the unmutated tree does not build, see $LOGS/baseline.build.log" >&2; exit 2; }
-  suite "$LOGS/baseline.ctest.log" || { echo "mutate.sh: the unmutated suite fails, see $LOGS/baseline.ctest.log" >&2; exit 2; }
+  rm -f "$COSTS"  # the baseline records true costs, not the inverted ones of an earlier run
+  suite "$LOGS/baseline.ctest.log" baseline || { echo "mutate.sh: the unmutated suite fails, see $LOGS/baseline.ctest.log" >&2; exit 2; }
+  # Every test ran: these are the costs the mutants' runs are ordered by.
+  [[ -z "${MUTATE_CTEST_ARGS:-}" && -f "$COSTS" ]] && cp "$COSTS" "$KEPT_COSTS"
 fi
 
 killed=0 survived=0 invalid=0
