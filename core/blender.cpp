@@ -145,10 +145,78 @@ Camera parseBlenderCamera(JsonReader r, int width, int height) {
   return c;
 }
 
+namespace {
+
+// A Blender AREA light (Cycles 3.4, scene/light.cpp and kernel/light/area.h): its surface spans
+// the light object's local x and y axes times size and size_y (SQUARE and DISK: size both ways),
+// the ellipse inscribed for DISK and ELLIPSE, and it emits down local -z from its front only. Its
+// radiance is P / (4 area) (eval_fac = 1/4 invarea on a strength of P watts), a Lambert surface,
+// so head on it sends P / 4 W/sr, which against the lecture's Lambert (no 1/pi) is an intensity
+// of P / (4 pi). The sides come from light_to_world where camera.json gives it (its columns carry
+// the object's scale, as Cycles' axes do), else from rotation_euler_deg.
+constexpr float kLambertBeam = 1.0f;  // a spot's cos^beam: a Lambert emitter's cos to its normal
+
+void parseBlenderArea(JsonReader& r, Light& l, glm::vec3& direction, double energy) {
+  const std::string shape = r.choice("shape", {"SQUARE", "RECTANGLE", "DISK", "ELLIPSE"}, "SQUARE");
+  const bool sided = shape == "RECTANGLE" || shape == "ELLIPSE";
+  const double size = r.positive("size");
+  const double sizeY = sided ? r.positive("size_y") : size;
+  if (!sided && r.has("size_y")) r.positive("size_y");  // Blender keeps it for every shape; unused here
+  const double spread = r.number("spread_deg", 180.0, 0.0, 180.001, "a spread in [0, 180] degrees");
+  if (spread < 180.0 - 1e-3)
+    r.fail("spread_deg",
+           "expected 180 (a spread below 180 degrees narrows Cycles' emission; prism models only the "
+           "full Lambert spread), got " +
+               num(spread));
+  if (r.has("shadow_soft_size")) r.nonNegative("shadow_soft_size");  // Cycles ignores it on an area light
+  glm::vec3 axisX, axisY;
+  if (r.has("light_to_world")) {
+    const nlohmann::json& m = r.raw("light_to_world");
+    auto at = [&](int row, int col) -> float {
+      if (!m.is_array() || m.size() != 4 || !m[row].is_array() || m[row].size() != 4 || !m[row][col].is_number())
+        r.fail("light_to_world", "expected a 4x4 matrix of numbers (rows), got " + describeJson(m));
+      return m[row][col].get<float>();
+    };
+    axisX = {at(0, 0), at(1, 0), at(2, 0)};
+    axisY = {at(0, 1), at(1, 1), at(2, 1)};
+    const glm::vec3 down = -glm::vec3(at(0, 2), at(1, 2), at(2, 2));
+    const glm::vec3 origin(at(0, 3), at(1, 3), at(2, 3));
+    if (!(glm::length(down) > 0) || !(glm::length(axisX) > 0) || !(glm::length(axisY) > 0))
+      r.fail("light_to_world", "expected a matrix whose axes are not 0");
+    if (glm::length(origin - l.from) > 1e-3f * (1.0f + glm::length(l.from)))
+      r.fail("light_to_world", "places the light at " + num(origin.x) + ", " + num(origin.y) + ", " + num(origin.z) +
+                                   ", not at its 'location'");
+    if ((r.has("direction") || r.has("rotation_euler_deg")) && glm::length(glm::normalize(down) - direction) > 1e-3f)
+      r.fail("light_to_world", "disagrees with the light's direction (it shines down its -Z axis)");
+    direction = glm::normalize(down);
+  } else if (r.has("rotation_euler_deg")) {
+    const glm::mat3 rotation = eulerXYZ(r.vec3("rotation_euler_deg"));
+    axisX = rotation[0];
+    axisY = rotation[1];
+  } else if (!sided) {
+    // A square or a disc looks the same turned about its axis: any pair of sides will do.
+    axisX = glm::normalize(std::fabs(direction.x) < 0.9f ? glm::cross(direction, glm::vec3(1, 0, 0))
+                                                         : glm::cross(direction, glm::vec3(0, 1, 0)));
+    axisY = glm::cross(direction, axisX);
+  } else {
+    r.fail("shape",
+           "a " + shape + " light needs its rotation (rotation_euler_deg or light_to_world) to place its sides");
+  }
+  l.to = l.from + direction;
+  l.type = LightType::Spot;
+  l.falloff = Falloff::InverseSquare;
+  l.setCone(float(0.5 * kPi), 0.0f);  // the front half-space, no soft edge
+  l.beamDistribution = kLambertBeam;
+  l.area = AreaShape{axisX * float(size), axisY * float(sizeY), shape == "DISK" || shape == "ELLIPSE"};
+  l.intensity = float(energy / (4.0 * kPi));
+}
+
+}  // namespace
+
 Light parseBlenderLight(JsonReader r, const std::string& name) {
   Light l;
   l.name = name;
-  const std::string type = r.choice("type", {"POINT", "SPOT", "SUN"});
+  const std::string type = r.choice("type", {"POINT", "SPOT", "SUN", "AREA"});
   const glm::vec3 location = r.point("location");
   glm::vec3 direction{0, 0, -1};
   if (r.has("direction")) {
@@ -167,7 +235,9 @@ Light parseBlenderLight(JsonReader r, const std::string& name) {
   const double energy = r.nonNegative("energy");
   l.from = location;
   l.to = location + direction;
-  if (type == "SUN") {
+  if (type == "AREA") {
+    parseBlenderArea(r, l, direction, energy);
+  } else if (type == "SUN") {
     l.type = LightType::Distant;
     l.intensity = float(energy / kPi);
     // Blender's `angle` is the sun's angular diameter: its soft shadows come from a cone of half
@@ -185,7 +255,7 @@ Light parseBlenderLight(JsonReader r, const std::string& name) {
     l.shape = LightShape::Disc;
     if (l.radius > 0) l.shadowSamples = 16;
   }
-  if (l.type == LightType::Spot) {
+  if (l.type == LightType::Spot && !l.area) {
     const double size = r.number("spot_size_deg", 45.0, 0.0, 180.0, "a cone angle in (0, 180] degrees");
     if (!(size > 0)) r.fail("spot_size_deg", "expected a cone angle in (0, 180] degrees");
     const double blend = r.number("spot_blend", 0.15, 0.0, 1.0, "a blend in [0, 1]");

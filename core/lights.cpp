@@ -35,6 +35,42 @@ float falloffFactor(Falloff f, float inverseDistance) {
 }
 }  // namespace
 
+float AreaShape::area() const {
+  const float a = glm::length(u) * glm::length(v);
+  return round ? a * 0.25f * 3.14159265f : a;
+}
+
+std::vector<Light> areaSamples(const Light& light, int side) {
+  std::vector<Light> out;
+  const AreaShape& a = *light.area;
+  const int count = side * side;
+  for (int j = 0; j < side; ++j)
+    for (int i = 0; i < side; ++i) {
+      // The stratum's centre in [-1, 1]^2, onto the unit disc by the concentric map where round.
+      float x = (2.0f * float(i) + 1.0f) / float(side) - 1.0f, y = (2.0f * float(j) + 1.0f) / float(side) - 1.0f;
+      if (a.round) {
+        const float quarter = 0.25f * 3.14159265f;
+        float r, phi;
+        if (std::fabs(x) > std::fabs(y)) {
+          r = x;
+          phi = quarter * (y / x);
+        } else {
+          r = y;
+          phi = 2.0f * quarter - quarter * (x / y);
+        }
+        x = r * std::cos(phi);
+        y = r * std::sin(phi);
+      }
+      Light s = light;
+      s.area.reset();
+      s.from = light.from + 0.5f * x * a.u + 0.5f * y * a.v;
+      s.to = s.from + (light.to - light.from);
+      s.intensity = light.intensity / float(count);
+      out.push_back(s);
+    }
+  return out;
+}
+
 void Light::setCone(float angleRadians, float deltaRadians) {
   coneAngle = angleRadians;
   coneDeltaAngle = std::min(deltaRadians, angleRadians);

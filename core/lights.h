@@ -8,6 +8,7 @@
 
 #include <glm/vec3.hpp>
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,15 @@ enum class LightShape {
   // Cycles 3.4's point light: a disc of the radius facing the shaded point, which gives a Lambert
   // surface d²/(d² + r²) of the sphere's light.
   Disc,
+};
+
+// A Blender AREA light's surface: a rectangle, or the ellipse inscribed in it, of full extents
+// `u` and `v` (world vectors; their lengths are Blender's size and size_y) about the light's
+// `from`, emitting as a Lambert surface from its front (toward `to`) only.
+struct AreaShape {
+  glm::vec3 u{0.0f}, v{0.0f};
+  bool round = false;
+  float area() const;  // Cycles' (scene/light.cpp): |u| |v|, times pi/4 when round
 };
 
 struct Light {
@@ -49,6 +59,12 @@ struct Light {
   int shadowSamples = 1;
   bool isArea() const { return radius > 0.0f || angularRadius > 0.0f; }
 
+  // A Blender AREA light: a spot at the centre whose cone is the front half-space and whose beam
+  // falls off as the cosine (a Lambert emitter's), of the whole surface's intensity head on. Only
+  // the relight models the surface, through areaSamples(); every other consumer refuses a light
+  // that has one.
+  std::optional<AreaShape> area;
+
   void setCone(float angleRadians, float deltaRadians);
 
   // What this light delivers to point P: the unit direction toward it, the colour arriving, and
@@ -65,6 +81,12 @@ struct Light {
   // Ia: what an ambient light adds to every point.
   glm::vec3 ambient() const { return type == LightType::Ambient ? intensity * colour : glm::vec3(0.0f); }
 };
+
+// An area light as side x side spots over its surface, one at the centre of each stratum of equal
+// area (a round light's strata mapped onto the ellipse by Shirley and Chiu's concentric map), each
+// a Lambert emitter of 1 / side^2 of the light's intensity: the surface's light, to the strata's
+// resolution. `light` must have an area.
+std::vector<Light> areaSamples(const Light& light, int side);
 
 // Reads one light: a scene's, {"name": ..., "blender": {...}}, or Blender's own keys beside its
 // name (an upper-case type, as camera.json writes them). `index` names lights that have no "name"

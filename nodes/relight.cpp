@@ -192,7 +192,7 @@ class Relight : public graph::Op {
     for (const Image& im : given) in.push_back(im.empty() ? im : conformTo(im, data_));
     const auto input = [&](int s) -> const Image* { return slot_[s] < 0 ? nullptr : &in[size_t(slot_[s])]; };
     relight::Setup setup;
-    setup.lights = lights_;
+    setup.lights = relight::expandAreaLights(lights_);
     // A drag's preview marches once per pixel (docs/relight.md, "Previews").
     if (ctx.preview)
       for (auto& l : setup.lights) l.shadows.grid = 1;

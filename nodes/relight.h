@@ -40,7 +40,21 @@ struct ScreenShadows {
 struct RelightLight {
   Light light;
   ScreenShadows shadows;
+  // Where a light is one of the samples of an area light (expandAreaLights): the index among the
+  // node's direct lights whose passes it adds to, and the area of the surface it stands for,
+  // which widens its highlight (Model::specularFromAreas). -1 and 0 for a light of its own.
+  int group = -1;
+  float sampleArea = 0.0f;
 };
+
+// Samples a side of an area light's surface takes (kAreaSide^2 spots in all).
+constexpr int kAreaSide = 4;
+
+// The lights as the kernel shades them: each AREA light replaced by kAreaSide^2 spots over its
+// surface (areaSamples), each marching its own screen-space shadow once (together, a soft shadow
+// of that many samples), all adding to the area light's own passes; every light numbered by its
+// place among the direct lights (`group`).
+std::vector<RelightLight> expandAreaLights(const std::vector<RelightLight>& lights);
 
 // The lights of a node's "lights" array, each read by the renderer's parseLight (the same JSON as a
 // scene's lights) after the screen-space keys are taken out. `where` and `path` name the source in

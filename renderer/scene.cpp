@@ -479,6 +479,11 @@ Scene parseSceneAt(const nlohmann::json& json, const std::string& file, int fram
   int lightIndex = 0;
   for (auto& reader : root.objects("lights")) {
     scene.lights.push_back(parseLight(reader, lightIndex++));
+    // The relight samples a Blender AREA light's surface; the ray tracer has no such emitter.
+    if (scene.lights.back().area)
+      reader.fail(reader.has("blender") ? "blender" : "type",
+                  "an AREA light: prism's ray tracer renders point, spot, distant and ambient lights (the relight "
+                  "and light_mix take AREA lights)");
     checkLightRange(reader, scene.lights.back());
     nlohmann::json authored = json["lights"][lightIndex - 1];
     authored["name"] = scene.lights.back().name;

@@ -185,8 +185,8 @@ TEST(BlenderLights, SpotFollowsCyclesConeAndBlend) {
 
 TEST(BlenderLights, BadLightsAreRefusedByName) {
   json area = cyclesSetJson()["lights_passes"]["fill"];
-  area["type"] = "AREA";
-  EXPECT_NE(errorOf([&] { blenderLight(area, "fill"); }).find("light.blender.type"), std::string::npos);
+  area["type"] = "AREA";  // a point's keys: an area light needs its size
+  EXPECT_NE(errorOf([&] { blenderLight(area, "fill"); }).find("light.blender.size"), std::string::npos);
   json turned = cyclesSetJson()["lights_passes"]["key"];
   turned["direction"] = {1, 0, 0};
   EXPECT_NE(errorOf([&] { blenderLight(turned, "key"); }).find("light.blender.rotation_euler_deg: disagrees"),

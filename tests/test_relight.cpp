@@ -11,6 +11,7 @@
 #include "nodes/nodes.h"
 #include "nodes/relight/bounce.h"
 #include "renderer/render.h"
+#include "renderer/scene.h"
 #include "tests/fresnel_reference.h"
 #include "tests/support.h"
 
@@ -22,6 +23,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 
 namespace fs = std::filesystem;
 using namespace prism;
@@ -1532,4 +1534,146 @@ TEST(RelightFootprint, AHighlightNarrowerThanAPixelIsAveragedOverThePixelFilter)
   EXPECT_LT(worst, 0.25);
   EXPECT_GT(std::fabs(centreSum / refSum - 1.0), 0.3) << "the centres alone must miss it, or the test shows nothing";
   }
+}
+
+namespace {
+
+// A floor (y = 0, Lambert, albedo 1) seen straight down from above, as N, P and albedo passes,
+// relit by the lights given: each pixel's diffuse light (R).
+// `ownPass`: the first direct light's own diffuse pass (diffuse_<light>), R.
+std::vector<float> floorDiffuse(const json& lights, int w, int h, float halfWidth, std::vector<glm::vec3>& points,
+                                std::vector<float>* ownPass = nullptr) {
+  relight::Setup setup;
+  setup.lights = relight::expandAreaLights(relight::parseLights(lights, "test", "lights"));
+  const json lambertJson = {{"model", "lambert"}};
+  JsonReader lambert(lambertJson, "test", "m");
+  setup.materials = {shading::createModel(lambert)};
+  setup.camera.position = {0.0f, 50.0f, 0.0f};
+  setup.camera.target = {0.0f, 0.0f, 0.0f};
+  setup.camera.up = {0.0f, 0.0f, -1.0f};
+  setup.camera.width = w;
+  setup.camera.height = h;
+  setup.camera.fovY = float(2.0 * std::atan(halfWidth / 50.0) * 180.0 / M_PI);
+  const size_t n = size_t(w) * size_t(h);
+  std::vector<float> N[3], P[3], albedo[3];
+  for (int c = 0; c < 3; ++c) N[c].assign(n, 0.0f), P[c].assign(n, 0.0f), albedo[c].assign(n, 1.0f);
+  const CameraFrame f = setup.camera.frame();
+  points.assign(n, glm::vec3(0.0f));
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const Ray r = f.ray(float(x) + 0.5f, float(y) + 0.5f);
+      const glm::vec3 hit = r.origin - r.origin.y / r.direction.y * r.direction;
+      const size_t i = size_t(y) * size_t(w) + size_t(x);
+      points[i] = hit;
+      N[1][i] = 1.0f;
+      for (int c = 0; c < 3; ++c) P[c][i] = hit[c];
+    }
+  relight::Inputs in;
+  in.width = w;
+  in.height = h;
+  for (int c = 0; c < 3; ++c) {
+    in.N[size_t(c)] = N[c].data();
+    in.P[size_t(c)] = P[c].data();
+    in.albedo[size_t(c)] = albedo[c].data();
+  }
+  std::vector<float> out(3 * n), own(3 * n);
+  relight::Outputs o;
+  o.diffuse = {out.data(), out.data() + n, out.data() + 2 * n};
+  o.lightDiffuse = {{own.data(), own.data() + n, own.data() + 2 * n}};
+  relight::run(setup, in, o, 1);
+  out.resize(n);
+  own.resize(n);
+  if (ownPass) *ownPass = own;
+  return out;
+}
+
+}  // namespace
+
+// A Blender DISK area light of radius R facing the floor from height h: straight below it the
+// floor's irradiance is a disc's, pi L R^2 / (h^2 + R^2), with Cycles' radiance L = P / (4 area)
+// (kernel/light/area.h: eval_fac = invarea / 4), which against the lecture's Lambert (no 1/pi) is
+// P / (4 pi (h^2 + R^2)); off the axis by r, the parallel disc's closed form. The 4 x 4 samples
+// are a quadrature of the disc: measured within 2.3% over a floor 3R about the axis at h = 2R
+// (worst off the axis, near the rim's shadow line of grazing angles) and 0.33% at h = 6R, which is
+// nearer the family's lights (0.3-2 m wide, 3-7 m away).
+TEST(RelightAreaLights, ADiscLightLightsTheFloorAsTheDiscsClosedForm) {
+  const double power = 500, radius = 1.0;
+  for (double height : {2.0, 6.0}) {
+    const json disk = {{"name", "area"},
+                       {"blender",
+                        {{"type", "AREA"},
+                         {"shape", "DISK"},
+                         {"size", 2 * radius},
+                         {"energy", power},
+                         {"location", {0, height, 0}},
+                         {"rotation_euler_deg", {-90, 0, 0}}}}};
+    std::vector<glm::vec3> points;
+    std::vector<float> own;
+    const int w = 41, h = 41;
+    const std::vector<float> diffuse = floorDiffuse(json::array({disk}), w, h, 3.0f, points, &own);
+    double worst = 0;
+    for (size_t i = 0; i < diffuse.size(); ++i) {
+      // The light's 16 samples all add to its own pass: alone, it is the whole diffuse light.
+      ASSERT_NEAR(own[i], diffuse[i], 1e-6f * diffuse[i]) << i;
+      const double r = std::hypot(points[i].x, points[i].z);
+      // Irradiance from a parallel disc of radiance L at height H, off its axis by r (Modest,
+      // Radiative Heat Transfer, configuration 10): E = pi L / 2 (1 - (H^2 + r^2 - R^2) / sqrt(...)).
+      const double H2 = height * height, R2 = radius * radius, r2 = r * r;
+      const double E = 0.5 * M_PI * (1.0 - (H2 + r2 - R2) / std::sqrt((H2 + r2 + R2) * (H2 + r2 + R2) - 4 * r2 * R2));
+      const double L = power / (4.0 * M_PI * R2);
+      const double expected = L * E / M_PI;
+      worst = std::max(worst, std::fabs(diffuse[i] - expected) / expected);
+    }
+    std::printf("[ figure ] disc light at h = %.0f R: worst relative error over the floor %.4f\n", height, worst);
+    EXPECT_LT(worst, height < 3 ? 0.035 : 0.005);
+  }
+}
+
+// Blender's area keys: the sides from rotation_euler_deg (or light_to_world, whose columns carry
+// the object's scale, as Cycles' axes do), the ellipse's area pi/4 of its rectangle's, and what
+// prism does not model refused by name. prism's renderer renders no AREA light.
+TEST(RelightAreaLights, BlenderAreaKeysAreReadAndWhatIsNotModelledIsRefused) {
+  const json rect = {{"type", "AREA"},        {"shape", "RECTANGLE"}, {"size", 2.0},
+                     {"size_y", 0.5},         {"energy", 100},        {"location", {1, 2, 3}},
+                     {"rotation_euler_deg", {0, 0, 90}}};
+  auto light = [](const json& b) {
+    const json param = {{"name", "a"}, {"blender", b}};
+    JsonReader r(param, "test", "light");
+    return parseLight(r, 0);
+  };
+  const Light l = light(rect);
+  ASSERT_TRUE(l.area.has_value());
+  EXPECT_NEAR(l.intensity, 100.0 / (4.0 * M_PI), 1e-5);
+  EXPECT_NEAR(glm::length(l.area->u - glm::vec3(0, 2, 0)), 0.0f, 1e-6f);  // local x turned 90 degrees about z
+  EXPECT_NEAR(glm::length(l.area->v - glm::vec3(-0.5f, 0, 0)), 0.0f, 1e-6f);
+  EXPECT_NEAR(glm::length(glm::normalize(l.to - l.from) - glm::vec3(0, 0, -1)), 0.0f, 1e-6f);
+  EXPECT_NEAR(l.area->area(), 1.0f, 1e-6f);
+  json ellipse = rect;
+  ellipse["shape"] = "ELLIPSE";
+  EXPECT_NEAR(light(ellipse).area->area(), 0.25f * float(M_PI), 1e-6f);
+  json scaled = rect;
+  scaled.erase("rotation_euler_deg");
+  scaled["light_to_world"] = {{0, -3, 0, 1}, {3, 0, 0, 2}, {0, 0, 3, 3}, {0, 0, 0, 1}};  // the same turn, scale 3
+  EXPECT_NEAR(light(scaled).area->area(), 9.0f, 1e-5f);
+  const std::vector<std::pair<std::function<void(json&)>, std::string>> bad = {
+      {[](json& b) { b["spread_deg"] = 90; }, "light.blender.spread_deg: expected 180"},
+      {[](json& b) { b.erase("size"); }, "light.blender.size"},
+      {[](json& b) { b.erase("size_y"); }, "light.blender.size_y"},
+      {[](json& b) { b.erase("rotation_euler_deg"); }, "light.blender.shape: a RECTANGLE light needs its rotation"},
+      {[](json& b) { b["light_to_world"] = {{1, 0, 0, 9}, {0, 1, 0, 2}, {0, 0, 1, 3}, {0, 0, 0, 1}}; },
+       "light.blender.light_to_world: places the light at 9"},
+  };
+  for (const auto& [change, message] : bad) {
+    json b = rect;
+    change(b);
+    const std::string e = errorOf([&] { light(b); });
+    EXPECT_NE(e.find(message), std::string::npos) << e;
+  }
+  json scene = {{"prism_scene", 1},
+                {"camera", {{"from", {0, 0, 5}}, {"to", {0, 0, 0}}, {"resolution", {8, 8}}}},
+                {"materials", {{"m", {{"model", "lambert"}}}}},
+                {"lights", json::array({{{"name", "a"}, {"blender", rect}}})},
+                {"objects", json::array({{{"type", "sphere"}, {"material", "m"}}})}};
+  const std::string e = errorOf([&] { parseScene(scene, "s.json"); });
+  EXPECT_NE(e.find("$.lights[0].blender: an AREA light: prism's ray tracer renders"), std::string::npos) << e;
 }

@@ -33,6 +33,33 @@ ViewDirections::ViewDirections(const Camera& camera) : f_(camera.frame()) {
   cosPixel2_ = c * c;
 }
 
+std::vector<RelightLight> expandAreaLights(const std::vector<RelightLight>& lights) {
+  std::vector<RelightLight> out;
+  int direct = 0;
+  for (const RelightLight& l : lights) {
+    if (l.light.type == LightType::Ambient) {
+      out.push_back(l);
+      continue;
+    }
+    if (!l.light.area) {
+      out.push_back(l);
+      out.back().group = direct++;
+      continue;
+    }
+    const std::vector<Light> samples = areaSamples(l.light, kAreaSide);
+    for (const Light& sample : samples) {
+      RelightLight s = l;
+      s.light = sample;
+      s.shadows.grid = 1;
+      s.group = direct;
+      s.sampleArea = l.light.area->area() / float(samples.size());
+      out.push_back(std::move(s));
+    }
+    ++direct;
+  }
+  return out;
+}
+
 std::vector<const Light*> directLights(const std::vector<RelightLight>& lights) {
   std::vector<const Light*> out;
   for (const auto& l : lights)
@@ -87,7 +114,9 @@ bool clampToBound(shading::Response& r, const shading::Response& bound) {
 struct LightPlan {
   const Light* light;
   ScreenShadows shadows;
-  size_t direct;  // index among the direct lights (per-light outputs)
+  size_t direct;     // index among the direct lights (per-light outputs)
+  float sampleArea;  // an area light's sample: the surface it stands for; 0 for a light of its own
+  bool accumulate;   // adds to the passes of the plan before it (the same area light's samples)
 };
 
 bool finite3(const glm::vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
@@ -114,6 +143,14 @@ void store(const OutPlanes3& p, size_t i, const glm::vec3& v) {
   streamStore(p[0] + i, v.x);
   streamStore(p[1] + i, v.y);
   streamStore(p[2] + i, v.z);
+}
+
+// An area light's later samples add to what its first stored (plainly: the line is being read).
+void add(const OutPlanes3& p, size_t i, const glm::vec3& v) {
+  if (!p[0]) return;
+  p[0][i] += v.x;
+  p[1][i] += v.y;
+  p[2][i] += v.z;
 }
 
 }  // namespace
@@ -164,7 +201,10 @@ class Relighter {
         Ia_ += l.light.ambient();
         continue;
       }
-      plans_.push_back({&l.light, l.shadows, direct++});
+      const size_t output = l.group >= 0 ? size_t(l.group) : direct;
+      const bool accumulate = !plans_.empty() && l.group >= 0 && plans_.back().direct == output;
+      plans_.push_back({&l.light, l.shadows, output, l.sampleArea, accumulate});
+      ++direct;
       anyShadows_ = anyShadows_ || l.shadows.enabled;
     }
     wantAmbient_ = out.ambient[0] || out.lighting[0] || out.beauty[0];
@@ -510,9 +550,10 @@ class Relighter {
       lp.light->illuminate(s.P.data(), n, s.sample.data(), s.distance.data(), s.lit.data());
       for (size_t j = 0; j < n; ++j) s.lit[j] = s.lit[j] & shading::aboveHorizon(s.sp[j].N, s.sample[j].L);
       const OutPlanes3 none{};
-      const OutPlanes3& pd = l < out_.lightDiffuse.size() ? out_.lightDiffuse[l] : none;
-      const OutPlanes3& ps = l < out_.lightSpecular.size() ? out_.lightSpecular[l] : none;
-      const bool alone = lp.shadows.enabled || pd[0] || ps[0] || s.anySpread || s.anyNarrow;
+      const OutPlanes3& pd = lp.direct < out_.lightDiffuse.size() ? out_.lightDiffuse[lp.direct] : none;
+      const OutPlanes3& ps = lp.direct < out_.lightSpecular.size() ? out_.lightSpecular[lp.direct] : none;
+      const bool alone =
+          lp.shadows.enabled || pd[0] || ps[0] || s.anySpread || s.anyNarrow || lp.sampleArea > 0.0f;
       // The common case adds straight into the pixels' sums; a light with screen-space shadows or
       // its own passes needs each pixel's response on its own first.
       shading::Response* into = alone ? s.response.data() : s.sum.data();
@@ -527,7 +568,17 @@ class Relighter {
         glm::vec3 ld(0.0f), ls(0.0f);
         for (; j < n && s.index[j] == i; ++j) {  // a pixel's shadings, one per rank
           shading::Response& unshadowed = s.response[j];
-          if (s.narrow[j]) {
+          if (lp.sampleArea > 0.0f) {
+            // A sample of an area light reflects as the patch of surface it stands for: its solid
+            // angle from here, A_k cos(emission) / d^2, widens the lobe.
+            if (s.lit[j]) {
+              const glm::vec3 axis = glm::normalize(lp.light->to - lp.light->from);
+              const float d = std::max(s.distance[j], 1e-6f);
+              const float solidAngle = lp.sampleArea * std::max(0.0f, glm::dot(-s.sample[j].L, axis)) / (d * d);
+              unshadowed.specular =
+                  s_.materials[s.material[j]]->specularFromAreas(s.sp[j], &s.sample[j], &solidAngle, 1);
+            }
+          } else if (s.narrow[j]) {
             // Averaged over the footprint, where a neighbour's highlight reaches this pixel too.
             if (s.lit[j]) {
               unshadowed.specular = footprintSpecular(s, j, *lp.light, *s_.materials[s.material[j]]);
@@ -551,8 +602,13 @@ class Relighter {
           ld += s.keep[j] * r.diffuse;
           ls += s.keep[j] * r.specular;
         }
-        store(pd, i, ld);
-        store(ps, i, ls);
+        if (lp.accumulate) {
+          add(pd, i, ld);
+          add(ps, i, ls);
+        } else {
+          store(pd, i, ld);
+          store(ps, i, ls);
+        }
       }
     }
   }
