@@ -24,6 +24,8 @@ inline constexpr const char* kGraphHash = "prism:graphHash";
 inline constexpr const char* kTile = "prism:tile";
 // The frame an animated scene was rendered at.
 inline constexpr const char* kFrame = "prism:frame";
+// A render with ray-traced motion blur: its shutter [open, close], in frames about the frame (JSON).
+inline constexpr const char* kShutter = "prism:shutter";
 
 // The camera, beside OpenEXR's standard worldToCamera / worldToNDC (which cannot be inverted into
 // the look-at form without losing the up vector the user gave).

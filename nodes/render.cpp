@@ -8,6 +8,7 @@
 #include "core/json_reader.h"
 #include "renderer/render.h"
 #include "renderer/scene.h"
+#include "renderer/shutter.h"
 #include "renderer/textures.h"
 
 #include <algorithm>
@@ -42,15 +43,26 @@ class Render : public graph::Op {
     // A shutter here renders the ray-traced motion blur of a scene written without one (the truth
     // that vectorblur approximates), or changes the scene's.
     const nlohmann::json& shutter = ctx.json("shutter");
-    if (shutter != "scene") {
+    if (shutter == "none") {
+      scene_->settings.shutter.reset();
+    } else if (shutter != "scene") {
       const auto within = [](const nlohmann::json& x) { return x.is_number() && std::fabs(x.get<double>()) <= 1.0; };
       if (!shutter.is_array() || shutter.size() != 2 || !within(shutter[0]) || !within(shutter[1]) ||
-          !(shutter[1].get<double>() > shutter[0].get<double>()))
+          !(shutter[1].get<float>() > shutter[0].get<float>()))
         ctx.fail("shutter",
                  "expected [open, close] in frames relative to the frame, close after open, each within [-1, 1], "
-                 "or \"scene\" for the scene's settings.shutter; got " +
+                 "\"scene\" for the scene's settings.shutter or \"none\"; got " +
                      describeJson(shutter));
       scene_->settings.shutter = std::make_pair(shutter[0].get<float>(), shutter[1].get<float>());
+    }
+    // Where the curves take a value their field refuses within the shutter, say so now, naming
+    // the parameter that asked for the shutter (or the scene, whose own it is).
+    if (scene_->settings.shutter) {
+      try {
+        renderer::Shutter(*scene_, scene_->camera);
+      } catch (const Error& e) {
+        ctx.fail(shutter == "scene" ? "scene" : "shutter", e.what());
+      }
     }
     // The scene's meshes and textures are part of what it renders, so part of its identity.
     stamp_ = fileStamp(file_);
@@ -111,7 +123,7 @@ graph::OpSpec renderOp() {
            {"seed", graph::ParamType::Integer, 0, "sampling seed", {}, 0, 2147483647},
            {"shutter", graph::ParamType::Json, "scene",
             "ray-traced motion blur over [open, close] in frames relative to the frame (e.g. [-0.25, 0.25]); "
-            "\"scene\": the scene's settings.shutter"},
+            "\"scene\": the scene's settings.shutter; \"none\": none"},
            {"overscan", graph::ParamType::Integer, -1,
             "pixels rendered beyond the frame on each side; -1: the scene's settings.overscan", {}, -1, kMaxOverscan}},
           [] { return std::make_unique<Render>(); }};

@@ -202,7 +202,7 @@ void FrameTracer::tracePacket(int x, int y, int firstSample, int n, TileScratch&
     times[k] = shutter_ ? Sampler(key, index, kTimeDimension).uniform() : 0.0f;
     // A moving camera's frame at the sample's time; a still one's is the frame's.
     const std::optional<CameraFrame> moved =
-        shutter_ && shutter_->cameraMoves() ? std::optional(shutter_->cameraAt(times[k]).frame()) : std::nullopt;
+        shutter_ && shutter_->cameraMoves() ? std::optional(shutter_->cameraAt(times[k])) : std::nullopt;
     const CameraFrame& frame = moved ? *moved : frame_;
     const Ray ray = cameraRay(frame, x, y, samplers[k]);
     samplers[k].skipTo(kFirstShadingDimension);
@@ -307,6 +307,10 @@ Image imageWithHeader(const Scene& scene, const Camera& cam, const Box& data, Pl
   for (const auto& m : scene.materials) materials.push_back(m.json);
   image.attributes[header::kMaterials] = materials.dump();
   if (scene.animated) image.attributes[header::kFrame] = std::to_string(scene.frame);
+  // A blurred render says so: the same frame with and without motion blur are different pictures.
+  if (scene.settings.shutter)
+    image.attributes[header::kShutter] =
+        nlohmann::json::array({scene.settings.shutter->first, scene.settings.shutter->second}).dump();
   image.attributes[header::kLights] = scene.lightsJson.is_null() ? "[]" : scene.lightsJson.dump();
   return image;
 }
@@ -359,19 +363,31 @@ RenderResult render(const Scene& scene, const RenderOptions& options) {
   const Box data = tileWindow(full, options.tile, options.tiles);
   const int spp = options.spp > 0 ? options.spp : scene.settings.spp;
   const Plan plan = makePlan(scene, options.passes);
-  // Before the geometry is built and the tiles traced: the planes are the render's one large
-  // allocation, and finding out they do not fit after the tracing wastes all of it.
-  checkMemory(planeBytes(planeCount(plan), uint64_t(data.width()), uint64_t(data.height())),
-              options.sceneFile.empty() ? std::string("render") : options.sceneFile,
-              planesText(planeCount(plan), data));
-  const auto lights = directLights(scene);
-  // Before the tracing too: the next frame's curves may take a value their field refuses.
+  // Before the tracing: the next frame's curves may take a value their field refuses, and so may
+  // the shutter's; a shutter within which nothing moves is none.
   std::optional<MotionField> motion;
   if (plan.motion) motion.emplace(scene, cam);
-  // And the shutter's times, for the same reason; a shutter within which nothing moves is none.
   std::optional<Shutter> shutter;
   if (scene.settings.shutter) shutter.emplace(scene, cam);
   const Shutter* moving = shutter && shutter->moves() ? &*shutter : nullptr;
+  // Before the geometry is built and the tiles traced: the planes are the render's one large
+  // allocation, and finding out they do not fit after the tracing wastes all of it. A moving
+  // object's motion-blur geometry is counted too: Embree's time-step vertex buffers and its
+  // motion BVH, measured at ~110 bytes a triangle and step (a 240k-triangle mesh at 64 steps
+  // took 1.7 GB), so 128.
+  uint64_t needed = planeBytes(planeCount(plan), uint64_t(data.width()), uint64_t(data.height()));
+  std::string what = planesText(planeCount(plan), data);
+  if (moving) {
+    uint64_t motionBytes = 0;
+    for (size_t i = 0; i < scene.objects.size(); ++i)
+      if (moving->steps(int(i)))
+        motionBytes += std::max<uint64_t>(1, scene.objects[i].mesh.indices.size() / 3) * uint64_t(moving->steps()) * 128;
+    needed += motionBytes;
+    what += " and " + std::to_string(moving->steps()) + " shutter steps of the moving geometry (" +
+            std::to_string(motionBytes >> 20) + " MiB)";
+  }
+  checkMemory(needed, options.sceneFile.empty() ? std::string("render") : options.sceneFile, what);
+  const auto lights = directLights(scene);
 
   RenderResult result;
   RenderStats& stats = result.stats;

@@ -411,8 +411,8 @@ std::pair<float, float> readShutter(JsonReader& s) {
   if (!v.is_array() || v.size() != 2 || !within(v[0]) || !within(v[1]))
     s.fail("shutter",
            "expected [open, close] in frames relative to the frame, each within [-1, 1], got " + describeJson(v));
-  if (!(v[1].get<double>() > v[0].get<double>()))
-    s.fail("shutter", "expected close after open, got " + describeJson(v));
+  // As floats, which is what the renderer spans: [0.1, 0.1000000001] is no interval either.
+  if (!(v[1].get<float>() > v[0].get<float>())) s.fail("shutter", "expected close after open, got " + describeJson(v));
   return {v[0].get<float>(), v[1].get<float>()};
 }
 

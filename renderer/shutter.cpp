@@ -1,6 +1,7 @@
 #include "renderer/shutter.h"
 
 #include <algorithm>
+#include <glm/geometric.hpp>
 #include <glm/matrix.hpp>
 #include <string>
 
@@ -39,7 +40,7 @@ Shutter::Shutter(const Scene& scene, const Camera& camera) {
     cameraMoves_ = cameraMoves_ || c.position != camera.position || c.target != camera.target || c.up != camera.up ||
                    c.fovY != camera.fovY || c.apertureRadius != camera.apertureRadius ||
                    c.focusDistance != camera.focusDistance;
-    cameras_.push_back(c);
+    cameras_.push_back(c.frame());
     for (size_t i = 0; i < scene.objects.size(); ++i) {
       const glm::mat4& now = scene.objects[i].placement;
       const bool moved = at.objects[i] != now;
@@ -60,16 +61,21 @@ std::optional<glm::mat4> Shutter::moveAt(int object, float tau) const {
   return lerp(m[size_t(k)], m[size_t(k) + 1], f);
 }
 
-Camera Shutter::cameraAt(float tau) const {
+CameraFrame Shutter::cameraAt(float tau) const {
   int k;
   float f;
   timeSegment(tau, steps(), k, f);
-  const Camera &a = cameras_[size_t(k)], &b = cameras_[size_t(k) + 1];
-  Camera c = a;
+  const CameraFrame &a = cameras_[size_t(k)], &b = cameras_[size_t(k) + 1];
+  CameraFrame c = f < 0.5f ? a : b;
   c.position = lerp(a.position, b.position, f);
-  c.target = lerp(a.target, b.target, f);
-  c.up = lerp(a.up, b.up, f);
-  c.fovY = lerp(a.fovY, b.fovY, f);
+  const glm::vec3 forward = lerp(a.forward, b.forward, f), up = lerp(a.up, b.up, f);
+  // A half turn between two steps leaves no axis to blend: the nearer step's, moved.
+  if (!(glm::length(forward) > 1e-3f) || !(glm::length(glm::cross(forward, up)) > 1e-3f)) return c;
+  c.forward = glm::normalize(forward);
+  c.right = glm::normalize(glm::cross(c.forward, up));
+  c.up = glm::cross(c.right, c.forward);
+  c.halfWidth = lerp(a.halfWidth, b.halfWidth, f);
+  c.halfHeight = lerp(a.halfHeight, b.halfHeight, f);
   c.apertureRadius = lerp(a.apertureRadius, b.apertureRadius, f);
   c.focusDistance = lerp(a.focusDistance, b.focusDistance, f);
   return c;

@@ -39,15 +39,18 @@ class Shutter {
   // Object i's transform at shutter time tau in [0, 1], interpolated as Embree interpolates its
   // vertices; none where it holds still.
   std::optional<glm::mat4> moveAt(int object, float tau) const;
-  // The camera at shutter time tau: its placement's fields interpolated between the steps.
-  Camera cameraAt(float tau) const;
+  // The camera's frame at shutter time tau, interpolated between the steps' frames: position,
+  // axes (renormalised) and film. A camera that passes through its target or over it between two
+  // steps would have no axis there if its placement's fields were interpolated; where even the
+  // axes' blend degenerates (a half turn between steps), the nearer step's frame is taken.
+  CameraFrame cameraAt(float tau) const;
   // tau of the frame itself, clamped into the shutter: where what is computed once for every time
   // (the photon map) is taken.
   float frameTau() const { return frameTau_; }
 
  private:
   std::vector<float> times_;
-  std::vector<Camera> cameras_;
+  std::vector<CameraFrame> cameras_;
   std::vector<std::vector<glm::mat4>> toStep_;  // per object, per step
   std::vector<bool> moving_;
   bool cameraMoves_ = false, objectMoves_ = false;

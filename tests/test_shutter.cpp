@@ -287,9 +287,46 @@ TEST(ShutterBlur, TheRenderNodesShutterBlursAndABadOneIsRefusedByName) {
   for (float a : *sharp.channel("A").data) partialSharp += a > 0.05f && a < 0.95f;
   EXPECT_GT(partial, 20 * kH);
   EXPECT_LE(partialSharp, 2 * kH);  // the two edges, a pixel each per row
-  for (const json& bad : {json{0.25, -0.25}, json{-2, 0}, json("open")}) {
+  // The blurred file says it is: its header carries the shutter; the sharp one's has none.
+  EXPECT_EQ(blurred.attributes.at("prism:shutter"), "[-0.25,0.25]");
+  EXPECT_EQ(sharp.attributes.count("prism:shutter"), 0u);
+  for (const json& bad : {json{0.25, -0.25}, json{-2, 0}, json("open"), json{0.1, 0.1000000001}}) {
     const auto r = graph(bad);
     EXPECT_EQ(r.status, 2) << r.output;
     EXPECT_NE(r.output.find("node 'r': parameter 'shutter': expected [open, close]"), std::string::npos) << r.output;
+  }
+  // "none" takes a scene's own shutter away: the sharp passes vectorblur wants, from one file.
+  json withShutter = json::parse(test::readText(dir + "/scene.json"));
+  withShutter["settings"]["shutter"] = {-0.25, 0.25};
+  test::writeText(dir + "/scene.json", withShutter.dump());
+  ASSERT_EQ(graph("none").status, 0);
+  EXPECT_EQ(*readExr(dir + "/out/out.exr").channel("A").data, *sharp.channel("A").data);
+  // A value the curves take within the node's shutter that their field refuses is named by it.
+  withShutter["settings"].erase("shutter");
+  withShutter["objects"][0]["size"] = linearCurve(2, json{0.75, 20, 0.01}, 2.5, json{-0.75, 20, 0.01});  // 0 at 2.25
+  test::writeText(dir + "/scene.json", withShutter.dump());
+  const auto refused = graph({0.0, 0.5});
+  EXPECT_EQ(refused.status, 2);
+  EXPECT_NE(refused.output.find("node 'r': parameter 'shutter': "), std::string::npos) << refused.output;
+  EXPECT_NE(refused.output.find("which the shutter reads"), std::string::npos) << refused.output;
+}
+
+// A camera that passes through its target, or over it, between two of the shutter's steps has no
+// axis there if its placement's fields are blended: its frames are blended instead, and the
+// render is whole and finite (it aborted inside Embree on a ray of NaNs).
+TEST(ShutterBlur, ACameraPassingThroughItsTargetWithinTheShutterRendersFinite) {
+  for (const json& from :
+       {linearCurve(0, {0, 1, 4.2}, 2, {0, 1, 2.2}), linearCurve(0, {-0.5, 3, 0}, 2, {0.5, 3, 0})}) {
+    const json s = {{"prism_scene", 1},
+                    {"camera", {{"from", from}, {"to", {0, 1, 3}}, {"resolution", {40, 30}}}},
+                    {"settings", {{"spp", 32}, {"shutter", {0, 0.5}}}},
+                    {"materials", {{"m", {{"model", "lambert"}}}}},
+                    {"lights", json::array({{{"type", "ambient"}}})},
+                    {"objects", json::array({{{"type", "plane"}, {"material", "m"}}})}};
+    const Image img = renderAt(s, 1, {"beauty"});
+    size_t nonFinite = 0;
+    for (const auto& c : img.channelNames())
+      for (float v : *img.channel(c).data) nonFinite += !std::isfinite(v);
+    EXPECT_EQ(nonFinite, 0u);
   }
 }

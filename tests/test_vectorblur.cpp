@@ -401,6 +401,36 @@ TEST(Vectorblur, MotionLongerThanMaxLengthIsShortenedToIt) {
   EXPECT_LE(worst, 1e-6);  // measured 0
 }
 
+// A max_length past any frame ("no limit", 4e10 px) searches the frame's tiles, not a count that
+// overflows to none; and vectors too long for a float's squares (1e20 px) are shortened to
+// max_length, not to nothing: both blur as max_length's own ramp does.
+TEST(Vectorblur, HugeMaxLengthsAndVectorsBlurAsTheirShortenedPathsDo) {
+  auto ramp = [&](float speed, float maxLength) {
+    Scene sc(128, 4);
+    for (int y = 0; y < sc.h; ++y)
+      for (int x = 40; x < 80; ++x) {
+        sc.value[sc.at(x, y)] = 1.0f;
+        sc.depth[sc.at(x, y)] = 5.0f;
+        sc.moves(sc.at(x, y), speed, 0.0f);
+      }
+    VectorBlurSettings s = settings(-0.5f, 0.5f);
+    s.maxLength = maxLength;
+    return vectorBlur(sc.image(), sc.motion, sc.depth, s);
+  };
+  const Image unlimited = ramp(16.0f, 4e10f), sixteen = ramp(16.0f, 64.0f);
+  // Shortened to max_length 8 over the shutter [-0.5, 0.5], a path is that of 16 px a frame.
+  const Image huge = ramp(1e20f, 8.0f);
+  double worstUnlimited = 0, worstHuge = 0, blurred = 0;
+  for (int x = 0; x < 128; ++x) {
+    worstUnlimited = std::max(worstUnlimited, double(std::fabs(at(unlimited, "Y", x, 2) - at(sixteen, "Y", x, 2))));
+    worstHuge = std::max(worstHuge, double(std::fabs(at(huge, "Y", x, 2) - at(sixteen, "Y", x, 2))));
+    blurred += at(huge, "Y", x, 2) > 0.01f && at(huge, "Y", x, 2) < 0.99f;
+  }
+  EXPECT_LE(worstUnlimited, 1e-6);
+  EXPECT_GE(blurred, 8);  // two ramps of (a little over) 8 px
+  EXPECT_LE(worstHuge, 1e-6);
+}
+
 // prism's own motion pass, from a render: a sphere rising 0.6 a frame (its curve keys frames 1
 // and 2; a single run renders frame 1), blurred over [0, 0.5], smears up and not down.
 TEST(Vectorblur, PrismRenderedMotionPassSmearsTheWayThingsMove) {

@@ -133,6 +133,13 @@ Image vectorBlur(const Image& image, const MotionPlanes& motion, const std::vect
       Path p{motion.prevX[i], motion.prevY[i], motion.nextX[i], motion.nextY[i], curved};
       for (float* v : {&p.px, &p.py, &p.nx, &p.ny})
         if (!std::isfinite(*v)) *v = 0;
+      // Vectors so long that the extent's squares would overflow a float are brought to 1e15 px
+      // first, their directions kept: the extent is then finite and max_length shortens it.
+      const float longest = std::max({std::fabs(p.px), std::fabs(p.py), std::fabs(p.nx), std::fabs(p.ny)});
+      if (longest > 1e15f) {
+        const float k = 1e15f / longest;
+        p.px *= k, p.py *= k, p.nx *= k, p.ny *= k;
+      }
       float e = extent(p, t0, t1);
       if (e > s.maxLength) {
         const float k = s.maxLength / e;
@@ -160,7 +167,8 @@ Image vectorBlur(const Image& image, const MotionPlanes& motion, const std::vect
     }
   std::vector<float> domExt(size_t(tw) * th, 0.0f);
   std::vector<size_t> domIdx(size_t(tw) * th, 0);
-  const int reach = int(std::ceil(s.maxLength / kTile)) + 1;
+  // No further than the frame's tiles: a max_length of 1e10 px must not overflow the count.
+  const int reach = int(std::min(std::ceil(double(s.maxLength) / kTile) + 1.0, double(std::max(tw, th))));
   for (int ty = 0; ty < th; ++ty)
     for (int tx = 0; tx < tw; ++tx) {
       float best = 0;
