@@ -1,13 +1,12 @@
 // vectorblur: the graph node over motion::vectorBlur (nodes/motion/, docs/motion-blur.md): its
 // parameters, and each renderer's motion vectors turned into one convention (toward the previous
 // and the next frame, pixels, y down).
-#include "nodes/motion/vectorblur.h"
-
 #include <algorithm>
 #include <cstdio>
 #include <string>
 
 #include "core/error.h"
+#include "nodes/motion/vectorblur.h"
 #include "nodes/nodes.h"
 #include "nodes/pixel_op.h"
 

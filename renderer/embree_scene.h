@@ -2,9 +2,9 @@
 // The scene's geometry in Embree: analytic spheres as Embree's sphere primitive, everything else
 // as triangles. Built and committed once per render. With a shutter, an object that moves within
 // it has one vertex buffer per time step (renderer/shutter.h) and a ray's time picks where it is.
-#include <embree3/rtcore.h>
-
 #include "renderer/scene.h"
+
+#include <embree3/rtcore.h>
 
 namespace prism {
 

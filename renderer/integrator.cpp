@@ -1,15 +1,15 @@
 #include "renderer/integrator.h"
 
+#include "core/shading/rules.h"
+#include "renderer/photon_map.h"
+#include "renderer/shutter.h"
+
 #include <algorithm>
 #include <cmath>
 #include <glm/geometric.hpp>
 #include <glm/gtc/constants.hpp>
 #include <glm/matrix.hpp>
 #include <limits>
-
-#include "core/shading/rules.h"
-#include "renderer/photon_map.h"
-#include "renderer/shutter.h"
 
 namespace prism::renderer {
 

@@ -2,17 +2,18 @@
 // The shading of a ray's hit, shared by the camera rays' first hits and by the reflection and
 // indirect rays below them. What a first hit evaluates is the plan's choice (HitDemand); a deeper
 // hit evaluates everything the beauty uses.
-#include <cstdint>
-#include <glm/vec2.hpp>
-#include <glm/vec3.hpp>
-#include <optional>
-#include <vector>
-
 #include "core/shading/model.h"
 #include "renderer/embree_scene.h"
 #include "renderer/sampler.h"
 #include "renderer/scene.h"
 #include "renderer/textures.h"
+
+#include <glm/vec2.hpp>
+#include <glm/vec3.hpp>
+
+#include <cstdint>
+#include <optional>
+#include <vector>
 
 namespace prism::renderer {
 

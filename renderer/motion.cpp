@@ -1,11 +1,12 @@
 #include "renderer/motion.h"
 
-#include <cmath>
+#include "core/error.h"
+
 #include <glm/geometric.hpp>
 #include <glm/matrix.hpp>
 #include <glm/trigonometric.hpp>
 
-#include "core/error.h"
+#include <cmath>
 
 namespace prism::renderer {
 

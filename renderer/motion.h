@@ -9,13 +9,14 @@
 // object's space through this frame's placement and forward through the other frame's, then
 // projected with that frame's camera; the current position is the same point projected with this
 // frame's camera, so that whatever does not move has a motion of exactly 0.
+#include "core/camera.h"
+#include "renderer/scene.h"
+
 #include <glm/mat4x4.hpp>
 #include <glm/vec2.hpp>
 #include <glm/vec3.hpp>
-#include <vector>
 
-#include "core/camera.h"
-#include "renderer/scene.h"
+#include <vector>
 
 namespace prism::renderer {
 

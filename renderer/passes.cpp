@@ -1,11 +1,12 @@
 #include "renderer/passes.h"
 
-#include <algorithm>
+#include "renderer/render.h"
+
 #include <glm/geometric.hpp>
+
+#include <algorithm>
 #include <iterator>
 #include <utility>
-
-#include "renderer/render.h"
 
 namespace prism::renderer {
 

@@ -4,15 +4,16 @@
 // the sums) and one row per kind of per-light pass. The layer list, availablePasses(),
 // passChannels(), the plan, the accumulation and the writing all read these tables, so a new pass
 // is a row here plus its part of the shading.
-#include <array>
-#include <cstddef>
-#include <glm/vec2.hpp>
-#include <glm/vec3.hpp>
-#include <string>
-#include <vector>
-
 #include "renderer/integrator.h"
 #include "renderer/scene.h"
+
+#include <glm/vec2.hpp>
+#include <glm/vec3.hpp>
+
+#include <array>
+#include <cstddef>
+#include <string>
+#include <vector>
 
 namespace prism::renderer {
 

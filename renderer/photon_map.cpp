@@ -1,5 +1,10 @@
 #include "renderer/photon_map.h"
 
+#include "core/shading/rules.h"
+#include "renderer/integrator.h"
+#include "renderer/sampler.h"
+
+#include <nanoflann.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -8,11 +13,6 @@
 #include <glm/geometric.hpp>
 #include <glm/gtc/constants.hpp>
 #include <limits>
-#include <nanoflann.hpp>
-
-#include "core/shading/rules.h"
-#include "renderer/integrator.h"
-#include "renderer/sampler.h"
 
 namespace prism::renderer {
 

@@ -1,12 +1,12 @@
 #pragma once
 // The demand analysis: from the passes asked for, the layers to write and the least work that
 // computes them (models? which lights? shadow rays? secondary rays? only primary rays?).
-#include <string>
-#include <vector>
-
 #include "renderer/integrator.h"
 #include "renderer/passes.h"
 #include "renderer/scene.h"
+
+#include <string>
+#include <vector>
 
 namespace prism::renderer {
 

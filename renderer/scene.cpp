@@ -1,5 +1,14 @@
 #include "renderer/scene.h"
 
+#include "core/animation.h"
+#include "core/error.h"
+#include "core/files.h"
+#include "core/frames.h"
+#include "core/oiio.h"
+
+#include <glm/geometric.hpp>
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtx/transform.hpp>
 #include <tiny_obj_loader.h>
 
 #include <cfloat>
@@ -8,17 +17,8 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <glm/geometric.hpp>
-#include <glm/gtc/matrix_transform.hpp>
-#include <glm/gtx/transform.hpp>
 #include <map>
 #include <sstream>
-
-#include "core/animation.h"
-#include "core/error.h"
-#include "core/files.h"
-#include "core/frames.h"
-#include "core/oiio.h"
 
 namespace fs = std::filesystem;
 

@@ -1,16 +1,17 @@
 #pragma once
 // A scene as read from its JSON file (docs/scene-format.md): camera, materials, lights, objects.
-#include <glm/mat4x4.hpp>
-#include <glm/vec2.hpp>
-#include <memory>
-#include <optional>
-#include <string>
-#include <vector>
-
 #include "core/camera.h"
 #include "core/lights.h"
 #include "core/shading/model.h"
 #include "core/shading/reflection.h"
+
+#include <glm/mat4x4.hpp>
+#include <glm/vec2.hpp>
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
 
 namespace prism {
 

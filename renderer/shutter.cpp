@@ -1,11 +1,12 @@
 #include "renderer/shutter.h"
 
-#include <algorithm>
+#include "core/error.h"
+
 #include <glm/geometric.hpp>
 #include <glm/matrix.hpp>
-#include <string>
 
-#include "core/error.h"
+#include <algorithm>
+#include <string>
 
 namespace prism::renderer {
 

@@ -1,19 +1,19 @@
 // The motion pass (issue 13, item 3): Nuke's forward motion vectors to the next frame, in pixels,
 // +u right and +v up, from the scene's curves. The expected values are computed here from the
 // curves' keys and the camera's header matrix (worldToNDC), not from the renderer's own projection.
-#include <gtest/gtest.h>
-
-#include <algorithm>
-#include <cmath>
-#include <glm/gtc/matrix_transform.hpp>
-#include <glm/gtx/transform.hpp>
-
 #include "core/camera.h"
 #include "core/error.h"
 #include "core/image_io.h"
 #include "renderer/render.h"
 #include "renderer/scene.h"
 #include "tests/support.h"
+
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtx/transform.hpp>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
 
 using namespace prism;
 using nlohmann::json;

@@ -1,21 +1,21 @@
 // The renderer's passes: the beauty identity, closed forms for each light type, background
 // pixels, demand-driven computation and thread-count independence.
-#include <OpenEXR/ImfHeader.h>
-#include <OpenEXR/ImfInputFile.h>
-#include <OpenEXR/ImfStandardAttributes.h>
-#include <gtest/gtest.h>
-
-#include <algorithm>
-#include <cmath>
-#include <cstdio>
-#include <glm/geometric.hpp>
-#include <glm/trigonometric.hpp>
-
 #include "core/error.h"
 #include "core/image_io.h"
 #include "core/shading/model.h"
 #include "renderer/render.h"
 #include "tests/support.h"
+
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfInputFile.h>
+#include <OpenEXR/ImfStandardAttributes.h>
+#include <glm/geometric.hpp>
+#include <glm/trigonometric.hpp>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
 
 using namespace prism;
 using namespace prism::test;
