@@ -1,19 +1,19 @@
 // Ray-traced motion blur (settings.shutter, renderer/shutter.h; issue 31, item 1): each camera
 // sample at its own time of the shutter, the objects and the camera where the curves put them
 // then. The expected values come from the curves and the camera's projection, computed here.
+#include "core/error.h"
+#include "core/image_io.h"
+#include "renderer/render.h"
+#include "renderer/scene.h"
+#include "tests/support.h"
+
+#include <glm/gtc/matrix_transform.hpp>
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <glm/gtc/matrix_transform.hpp>
-
-#include "core/error.h"
-#include "core/image_io.h"
-#include "renderer/render.h"
-#include "renderer/scene.h"
-#include "tests/support.h"
 
 using namespace prism;
 using nlohmann::json;
