@@ -31,7 +31,10 @@ export function lightModel(light) {
   const blender = (body) => ({
     body, blender: true, position: 'location', intensity: 'energy', colour: 'color',
     units: body.type === 'SUN' ? 'strength (W/m\u00b2)' : 'power (W)',
-    aims: body.type === 'SPOT' || body.type === 'SUN',
+    aims: body.type === 'SPOT' || body.type === 'SUN' || body.type === 'AREA',
+    // Blender's area light (docs/relight.md): its shape, and its sides in metres along the light's
+    // own x and y (size_y for RECTANGLE and ELLIPSE only).
+    area: body.type === 'AREA',
     // Blender's spot: the cone's whole angle and its blend.
     cone: body.type === 'SPOT' ? [{key: 'spot_size_deg', label: 'size\u00b0', value: 45, min: 1, max: 180},
                                   {key: 'spot_blend', label: 'blend', value: 0.15, min: 0, max: 1, step: 0.05}] : [],
@@ -39,7 +42,7 @@ export function lightModel(light) {
   if (light.blender && typeof light.blender === 'object') return isPointer(light.blender) ? null : blender(light.blender);
   if (typeof light.type === 'string' && /^[A-Z]+$/.test(light.type)) return blender(light);
   return {
-    body: light, blender: false, position: 'from', intensity: 'intensity', colour: 'color', units: 'intensity',
+    body: light, blender: false, area: false, position: 'from', intensity: 'intensity', colour: 'color', units: 'intensity',
     aims: light.type === 'spot' || light.type === 'distant',
     // prism's (RenderMan's) spot: the cone's half angle and the soft edge inside it, in degrees.
     cone: light.type === 'spot' ? [{key: 'coneangle', label: 'cone\u00b0', value: 30, min: 1, max: 90},
@@ -53,7 +56,13 @@ export function aimPoint(light) {
   const m = lightModel(light), at = lightPosition(light);
   if (!m || !m.aims || !at) return null;
   if (!m.blender) return Array.isArray(m.body.to) && m.body.to.length === 3 ? m.body.to : null;
-  const d = m.body.direction;
+  let d = m.body.direction;
+  if (m.area && (!Array.isArray(d) || d.length !== 3)) {
+    const b = m.body;
+    if (isMatrix4(b.light_to_world)) d = [0, 1, 2].map((r) => -b.light_to_world[r][2]);
+    else if (Array.isArray(b.rotation_euler_deg) && b.rotation_euler_deg.length === 3) d = eulerMatrix(b.rotation_euler_deg).map((row) => -row[2]);
+    else d = [0, 0, -1];
+  }
   if (!Array.isArray(d) || d.length !== 3) return null;
   const n = Math.hypot(...d);
   return n > 0 ? at.map((v, k) => v + d[k] / n) : null;
@@ -65,6 +74,104 @@ export function eulerOfDirection(d) {
   const n = Math.hypot(...d), [x, y, z] = d.map((v) => v / n);
   const deg = (r) => r * 180 / Math.PI;
   return [deg(Math.acos(Math.max(-1, Math.min(1, -z)))), 0, deg(Math.atan2(-x, y))];
+}
+
+export const areaShapes = ['SQUARE', 'RECTANGLE', 'DISK', 'ELLIPSE'];
+export const sidedShape = (shape) => shape === 'RECTANGLE' || shape === 'ELLIPSE';
+
+// Blender's XYZ Euler rotation (R = Rz Ry Rx, angles in degrees) as rows.
+export function eulerMatrix(deg) {
+  const [a, b, c] = deg.map((v) => v * Math.PI / 180);
+  const [ca, sa, cb, sb, cc, sc] = [Math.cos(a), Math.sin(a), Math.cos(b), Math.sin(b), Math.cos(c), Math.sin(c)];
+  return [[cc * cb, cc * sb * sa - sc * ca, cc * sb * ca + sc * sa],
+          [sc * cb, sc * sb * sa + cc * ca, sc * sb * ca - cc * sa],
+          [-sb, cb * sa, cb * ca]];
+}
+
+// The XYZ Euler angles (degrees) of a rotation given as rows; eulerMatrix inverted.
+export function eulerOfMatrix(R) {
+  const deg = (r) => r * 180 / Math.PI;
+  const b = Math.asin(Math.max(-1, Math.min(1, -R[2][0])));
+  if (Math.abs(R[2][0]) > 1 - 1e-9) return [deg(Math.atan2(-R[1][2], R[1][1])), deg(b), 0];  // gimbal lock
+  return [deg(Math.atan2(R[2][1], R[2][2])), deg(b), deg(Math.atan2(R[1][0], R[0][0]))];
+}
+
+const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+const dot3 = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+const unit = (a) => { const n = Math.hypot(...a); return a.map((v) => v / n); };
+const isMatrix4 = (m) => Array.isArray(m) && m.length === 4 && m.every((r) => Array.isArray(r) && r.length === 4 && r.every((v) => typeof v === 'number'));
+
+// An area light's sides as the relight takes them (core/blender.cpp, parseBlenderArea): the
+// columns of light_to_world (with the object's scale), else rotation_euler_deg's, else, for a
+// square or a disc, any two at right angles to its direction. Each times its size: whole sides.
+export function areaSides(body) {
+  const sided = sidedShape(body.shape), size = Number(body.size), sizeY = sided ? Number(body.size_y) : size;
+  if (!(size > 0) || !(sizeY > 0)) return null;
+  let x, y;
+  if (isMatrix4(body.light_to_world)) {
+    const M = body.light_to_world;
+    x = [M[0][0], M[1][0], M[2][0]];
+    y = [M[0][1], M[1][1], M[2][1]];
+  } else if (Array.isArray(body.rotation_euler_deg) && body.rotation_euler_deg.length === 3) {
+    const R = eulerMatrix(body.rotation_euler_deg);
+    x = [R[0][0], R[1][0], R[2][0]];
+    y = [R[0][1], R[1][1], R[2][1]];
+  } else if (!sided) {
+    const d = unit(Array.isArray(body.direction) && body.direction.length === 3 ? body.direction : [0, 0, -1]);
+    x = unit(Math.abs(d[0]) < 0.9 ? cross(d, [1, 0, 0]) : cross(d, [0, 1, 0]));
+    y = cross(d, x);
+  } else return null;
+  return {x: x.map((v) => v * size), y: y.map((v) => v * sizeY), round: body.shape === 'DISK' || body.shape === 'ELLIPSE'};
+}
+
+// An area light's outline in the world: the rectangle's four corners, or 48 points of the ellipse.
+export function areaOutline(light) {
+  const m = lightModel(light), at = lightPosition(light);
+  if (!m || !m.area || !at) return null;
+  const s = areaSides(m.body);
+  if (!s) return null;
+  const point = (u, v) => at.map((c, k) => c + 0.5 * u * s.x[k] + 0.5 * v * s.y[k]);
+  if (!s.round) return [point(-1, -1), point(1, -1), point(1, 1), point(-1, 1)];
+  return Array.from({length: 48}, (_, i) => point(Math.cos(i * Math.PI / 24), Math.sin(i * Math.PI / 24)));
+}
+
+// Turns an area light to shine down `d`, by the least rotation from where it shone: its sides turn
+// with it (a rectangle keeps its roll), and each key it has that says its rotation agrees
+// (direction, rotation_euler_deg, light_to_world with its scale and its place).
+export function turnArea(body, d) {
+  const at = body.location;
+  let R;  // the light's rotation, as rows
+  if (isMatrix4(body.light_to_world)) {
+    const M = body.light_to_world, cols = [0, 1, 2].map((j) => unit([M[0][j], M[1][j], M[2][j]]));
+    R = [0, 1, 2].map((r) => cols.map((c) => c[r]));
+  } else if (Array.isArray(body.rotation_euler_deg) && body.rotation_euler_deg.length === 3) {
+    R = eulerMatrix(body.rotation_euler_deg);
+  } else {
+    R = eulerMatrix(eulerOfDirection(Array.isArray(body.direction) && body.direction.length === 3 ? body.direction : [0, 0, -1]));
+  }
+  const u = unit([-R[0][2], -R[1][2], -R[2][2]]), v = unit(d);
+  const k = cross(u, v), c = dot3(u, v);
+  // Rodrigues with k = u x v unnormalised: Q x = c x + k x x + (k . x) k / (1 + c); half a turn
+  // about any axis at right angles to u where v is -u.
+  let turn;
+  if (c > -1 + 1e-9) turn = (x) => { const kx = cross(k, x), f = dot3(k, x) / (1 + c); return x.map((xi, i) => c * xi + kx[i] + f * k[i]); };
+  else {
+    const a = unit(Math.abs(u[0]) < 0.9 ? cross(u, [1, 0, 0]) : cross(u, [0, 1, 0]));
+    turn = (x) => x.map((xi, i) => 2 * dot3(a, x) * a[i] - xi);
+  }
+  const cols = [0, 1, 2].map((j) => turn([R[0][j], R[1][j], R[2][j]]));
+  const R2 = [0, 1, 2].map((r) => cols.map((col) => col[r]));
+  if (Array.isArray(body.direction) || !(('rotation_euler_deg' in body) || ('light_to_world' in body))) body.direction = v;
+  if ('rotation_euler_deg' in body) body.rotation_euler_deg = eulerOfMatrix(R2);
+  if (isMatrix4(body.light_to_world)) {
+    const M = body.light_to_world;
+    for (let j = 0; j < 3; ++j) {
+      const n = Math.hypot(M[0][j], M[1][j], M[2][j]), col = turn([M[0][j], M[1][j], M[2][j]]);
+      const scaled = unit(col).map((x) => x * n);
+      for (let r = 0; r < 3; ++r) M[r][j] = scaled[r];
+    }
+    for (let r = 0; r < 3; ++r) M[r][3] = at[r];
+  }
 }
 
 export function lightPosition(light) {
@@ -90,6 +197,7 @@ export function unproject(px, py, z) {
 
 export function drawLights(ctx) {
   state.lightMarks = [];
+  state.lightOutlines = [];
   if (!isRelight() || !state.camera || shownPictures() !== 'a') return;
   const W = ctx.canvas.width, H = ctx.canvas.height, margin = 14;
   const onCanvas = (sx, sy) => sx >= 0 && sy >= 0 && sx <= W && sy <= H;
@@ -107,6 +215,18 @@ export function drawLights(ctx) {
     ctx.strokeStyle = colour;
     ctx.fillStyle = colour;
     ctx.lineWidth = 2;
+    // An area light's outline, the rectangle or ellipse projected, where all of it is in front.
+    const outline = areaOutline(light), flat = outline && outline.map(project);
+    if (flat && flat.every((o) => o.z > 0)) {
+      ctx.save();
+      ctx.lineWidth = 1;
+      ctx.beginPath();
+      flat.forEach((o, k) => (k ? ctx.lineTo : ctx.moveTo).call(ctx, state.panX + o.x * state.zoom, state.panY + o.y * state.zoom));
+      ctx.closePath();
+      ctx.stroke();
+      ctx.restore();
+      state.lightOutlines.push({i, points: flat.map((o) => ({x: o.x, y: o.y}))});
+    }
     const aim = aimPoint(light), q = aim && project(aim);
     if (q && q.z > 0) {
       const ax = state.panX + q.x * state.zoom, ay = state.panY + q.y * state.zoom;
@@ -179,14 +299,22 @@ export function editLight(i, change, moveTime, step) {
     pump();
     return;
   }
-  if (change.position) m.body[m.position] = change.position;
+  if (change.position) {
+    m.body[m.position] = change.position;
+    // camera.json's light_to_world places the light too; the loader refuses the two apart.
+    if (m.blender && isMatrix4(m.body.light_to_world)) for (let r = 0; r < 3; ++r) m.body.light_to_world[r][3] = change.position[r];
+  }
   if (change.intensity !== undefined) m.body[m.intensity] = change.intensity;
   if (change.colour) m.body[m.colour] = change.colour;
   if (change.aim) {
     // A prism light aims at `to`; a Blender light's `direction` (and its Euler angles, which must
     // agree with it where given) turns toward the point.
     if (!m.blender) m.body.to = change.aim;
-    else {
+    else if (m.area) {
+      const d = change.aim.map((v, k) => v - m.body[m.position][k]);
+      if (!(Math.hypot(...d) > 0)) return;
+      turnArea(m.body, d);
+    } else {
       const at = m.body[m.position], d = change.aim.map((v, k) => v - at[k]);
       if (!(Math.hypot(...d) > 0)) return;
       const n = Math.hypot(...d);
@@ -195,6 +323,18 @@ export function editLight(i, change, moveTime, step) {
     }
   }
   for (const c of m.cone) if (change[c.key] !== undefined) m.body[c.key] = change[c.key];
+  if (m.area) {
+    if (change.size !== undefined) m.body.size = change.size;
+    if (change.size_y !== undefined) m.body.size_y = change.size_y;
+    if (change.shape !== undefined) {
+      m.body.shape = change.shape;
+      // A rectangle or an ellipse has two sides, and needs its rotation to place them: a square's
+      // side and its direction's angles (no roll) where the light had neither.
+      if (sidedShape(change.shape) && !(Number(m.body.size_y) > 0)) m.body.size_y = m.body.size;
+      if (sidedShape(change.shape) && !('rotation_euler_deg' in m.body) && !('light_to_world' in m.body))
+        m.body.rotation_euler_deg = eulerOfDirection(Array.isArray(m.body.direction) ? m.body.direction : [0, 0, -1]);
+    }
+  }
   n.written.lights = ls;  // drawn at once; the server's answer follows
   if (moveTime !== undefined) state.moves.push(moveTime);
   const edit = {node: n.name, param: 'lights', value: ls};

@@ -3,7 +3,7 @@
 import {api, getJson, postJson, send} from './api.js';
 import {$, state, setHidden, showError, node, shownNode, showHistory, newStep} from './state.js';
 import {fillLayers, refresh, draw, fillLayersOfB} from './display.js';
-import {isRelight, lightEntries, lightsOf, isPointer, lightModel, switchable, lightIsLit, editLight} from './lights.js';
+import {isRelight, lightEntries, lightsOf, isPointer, lightModel, switchable, lightIsLit, editLight, areaShapes, sidedShape} from './lights.js';
 
 // Graphviz's SVG as inert drawing: parsed as XML (no script runs while parsing), then only the
 // elements and attributes a laid-out graph has are kept. Node names come from the graph and layer
@@ -242,7 +242,7 @@ export function showLights() {
     list.textContent = `the lights are read from ${all.file}; edit them there, or paste them into lights`;
     return;
   }
-  const key = JSON.stringify(entries.map((e) => { const m = lightModel(e.light); return [e.name, switchable(e.light), m && [m.units, m.cone.length]]; }));
+  const key = JSON.stringify(entries.map((e) => { const m = lightModel(e.light); return [e.name, switchable(e.light), m && [m.units, m.cone.length, m.area]]; }));
   if (list.dataset.lights !== key) {
     list.dataset.lights = key;
     list.innerHTML = '';
@@ -262,6 +262,15 @@ export function showLights() {
     put(div.querySelector('[data-light=intensity]'), m.body[m.intensity] ?? (m.blender ? '' : 1));
     put(div.querySelector('[data-light=colour]'), hex(Array.isArray(m.body[m.colour]) ? m.body[m.colour] : [1, 1, 1]));
     for (const c of m.cone) put(div.querySelector(`[data-light="${c.key}"]`), m.body[c.key] ?? c.value);
+    if (m.area) {
+      const shape = m.body.shape ?? 'SQUARE';
+      put(div.querySelector('[data-light=shape]'), shape);
+      put(div.querySelector('[data-light=size]'), m.body.size ?? '');
+      put(div.querySelector('[data-light=size_y]'), m.body.size_y ?? '');
+      // size_y is a side of a rectangle's or an ellipse's only.
+      const box = div.querySelector('[data-light=size_y_box]'), hide = !sidedShape(shape);
+      if (box.hidden !== hide) box.hidden = hide;
+    }
   });
 }
 
@@ -335,6 +344,17 @@ export function lightRow(name, light, i) {
   div.append(` ${name} ${m.units} `, intensity, stops, ' colour ', colour);
   for (const c of m.cone)
     div.append(` ${c.label} `, number(c.key, '', (v) => editLight(i, {[c.key]: v}), {min: c.min, max: c.max, step: c.step || 1}));
+  if (m.area) {
+    // Blender's area light: its shape, and its sides (m) along the light's own x and y.
+    const shape = document.createElement('select');
+    shape.dataset.light = 'shape';
+    for (const v of areaShapes) shape.add(new Option(v.toLowerCase(), v));
+    shape.addEventListener('change', () => editLight(i, {shape: shape.value}));
+    const sizeY = document.createElement('span');
+    sizeY.dataset.light = 'size_y_box';
+    sizeY.append(' \u00d7 ', number('size_y', '', (v) => editLight(i, {size_y: v}), {min: 0, step: 0.05, title: 'size_y (m)'}));
+    div.append(' ', shape, ' size ', number('size', '', (v) => editLight(i, {size: v}), {min: 0, step: 0.05, title: 'size (m)'}), sizeY, ' m');
+  }
   div.append(...switches);
   return div;
 }
