@@ -10,7 +10,8 @@ a table per job: each seed's figure, the median and the worst (issue 27's rule).
 Scores are RGB RMSE over the frame against Cycles' own render of the change, as a fraction of the
 do-nothing error (the untouched render against the same truth): 0 is perfect, 1 no better than
 doing nothing. Light mix is also given as the largest absolute error. DOF is scored against
-dof.exr (128 spp), clamped to [0, 1] and not, for gather (the set's recipe) and layered.
+dof.exr (128 spp), or dof_clean.exr where the seed has one (render.sh -- --truth-spp 1024),
+clamped to [0, 1] and not, for gather (the set's recipe) and layered.
 A seed whose recipe prism refuses (an area light, say) is reported with the reason.
 """
 import argparse
@@ -132,8 +133,12 @@ def score_lightmix(seed_dir, cam):
 
 
 def score_dof(seed_dir, cam):
-    sharp, truth, _ = untouched_and_truth(seed_dir, "dof.exr")
-    out = {}
+    # A 128-spp thin lens is itself some 0.45 of the sharp image's error from the 1024-spp one on a
+    # strong lens (DESIGN.md): where the seed was rendered with --truth-spp, its dof_clean.exr is
+    # the truth, and the figures say which one they were scored against.
+    clean = (seed_dir / "dof_clean.exr").exists()
+    sharp, truth, _ = untouched_and_truth(seed_dir, "dof_clean.exr" if clean else "dof.exr")
+    out = {"clean_truth": 1 if clean else 0}
     for method in ("gather", "layered"):
         image, seconds = timed(dof_graph(seed_dir, cam, method), "dof", seed_dir)
         d = rgb(image, "beauty")
