@@ -1,6 +1,7 @@
 #include "core/camera.h"
 
 #include "core/blender.h"
+#include "core/concentric.h"
 #include "core/json_reader.h"
 
 #include <glm/geometric.hpp>
@@ -42,19 +43,8 @@ CameraFrame Camera::frame() const {
 Ray CameraFrame::lensRay(float px, float py, float lensU, float lensV) const {
   const Ray pinhole = ray(px, py);
   if (!(apertureRadius > 0.0f)) return pinhole;
-  // Shirley and Chiu's concentric map keeps the lens strata evenly shaped on the disc.
-  const float a = 2.0f * lensU - 1.0f, b = 2.0f * lensV - 1.0f;
-  float r = 0.0f, phi = 0.0f;
-  if (a != 0.0f || b != 0.0f) {
-    constexpr float kQuarterPi = 0.78539816f;
-    if (std::fabs(a) > std::fabs(b)) {
-      r = a;
-      phi = kQuarterPi * (b / a);
-    } else {
-      r = b;
-      phi = 2.0f * kQuarterPi - kQuarterPi * (a / b);
-    }
-  }
+  float r, phi;
+  concentricPolar(2.0f * lensU - 1.0f, 2.0f * lensV - 1.0f, r, phi);
   const glm::vec3 lens = position + apertureRadius * r * (std::cos(phi) * right + std::sin(phi) * up);
   const glm::vec3 focus = position + pinhole.direction * (focusDistance / glm::dot(pinhole.direction, forward));
   return {lens, glm::normalize(focus - lens)};

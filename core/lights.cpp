@@ -1,6 +1,7 @@
 #include "core/lights.h"
 
 #include "core/blender.h"
+#include "core/concentric.h"
 
 #include "core/error.h"
 #include "core/image_io.h"
@@ -49,15 +50,8 @@ std::vector<Light> areaSamples(const Light& light, int side) {
       // The stratum's centre in [-1, 1]^2, onto the unit disc by the concentric map where round.
       float x = (2.0f * float(i) + 1.0f) / float(side) - 1.0f, y = (2.0f * float(j) + 1.0f) / float(side) - 1.0f;
       if (a.round) {
-        const float quarter = 0.25f * 3.14159265f;
         float r, phi;
-        if (std::fabs(x) > std::fabs(y)) {
-          r = x;
-          phi = quarter * (y / x);
-        } else {
-          r = y;
-          phi = 2.0f * quarter - quarter * (x / y);
-        }
+        concentricPolar(x, y, r, phi);
         x = r * std::cos(phi);
         y = r * std::sin(phi);
       }
