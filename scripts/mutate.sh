@@ -129,9 +129,11 @@ launcher=()
 export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$ROOT}"
 command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
 # A mutant relinks every test program; LLVM's lld links them several times faster than ld.bfd.
+# Programs only: the Python module is built with GCC's link-time optimisation (pybind11 in
+# Release), whose objects lld cannot read, and linked by lld it lost PyInit_prism, so python_api
+# failed under every mutant (masking any it should have let through).
 if command -v ld.lld >/dev/null; then
-  launcher+=(-DCMAKE_EXE_LINKER_FLAGS=-fuse-ld=lld -DCMAKE_SHARED_LINKER_FLAGS=-fuse-ld=lld
-             -DCMAKE_MODULE_LINKER_FLAGS=-fuse-ld=lld)
+  launcher+=(-DCMAKE_EXE_LINKER_FLAGS=-fuse-ld=lld)
 fi
 cmake -S "$SRC" -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DPRISM_BUILD_BENCH=OFF "${launcher[@]}" >"$LOGS/configure.log" 2>&1 || {
   echo "mutate.sh: cmake configure failed, see $LOGS/configure.log" >&2
