@@ -197,6 +197,21 @@ TEST(Blinn, MirrorConfigurationIsKsTimesRollOff) {
   EXPECT_GT(response(*m, kUp, V, mirror), 5 * response(*m, kUp, kUp, kUp));
 }
 
+// The mirror configuration at an angle: V and L at theta either side of N, so H = N (D = 1), the
+// V-groove term is 1 (2 N.H min(N.V, N.L) = 2 cos theta > V.H = cos theta) and Gg = 1 / N.V; the
+// poor man's Fresnel is the lecture's cube, (1 - V.H)^3 + (1 - (1 - V.H)^3) specularRollOff.
+// A square in its place passed every test before (issue 32's campaign, row 8).
+TEST(Blinn, MirrorConfigurationAtAnAngleIsTheCubesFresnelOverTheCosine) {
+  const double Ks = 0.8, rollOff = 0.1;
+  auto m = make({{"model", "blinn"}, {"Kd", 0}, {"Ks", Ks}, {"specularRollOff", rollOff}, {"eccentricity", 0.3}});
+  for (double degrees : {30.0, 60.0, 80.0}) {
+    const double c = std::cos(degrees * kPi / 180.0), g = (1.0 - c) * (1.0 - c) * (1.0 - c);
+    const double expected = Ks / c * (g + (1.0 - g) * rollOff);
+    const glm::vec3 V = fromAngles(radians(float(degrees)), 0), L = fromAngles(radians(float(degrees)), float(kPi));
+    EXPECT_NEAR(response(*m, kUp, V, L), expected, 1e-5 * expected) << degrees;
+  }
+}
+
 // --- Ward ------------------------------------------------------------------------------------------
 
 TEST(Ward, DirectionParameterTurnsTheAnisotropy) {
