@@ -212,6 +212,22 @@ TEST(Blinn, MirrorConfigurationAtAnAngleIsTheCubesFresnelOverTheCosine) {
   }
 }
 
+// Ka and Kd where both are parameters: each scales its own term. Ambient is Ka Ia Cs, and with Ks 0
+// the light's response at normal incidence is the Lambert Kd Cl (Oren-Nayar at roughness 0).
+// Ka and Kd swapped in blinn_phong's reader passed every test before (the campaign's row 9):
+// every other test gave them the defaults or equal values.
+TEST(Models, KaAndKdEachScaleTheirOwnTerm) {
+  for (const char* name : {"lambert", "oren_nayar", "phong", "blinn_phong", "plastic", "blinn", "cook_torrance", "ward"}) {
+    json params = {{"model", name}, {"Ka", 0.3}, {"Kd", 0.7}};
+    if (std::string(name) == "oren_nayar") params["roughness"] = 0;
+    else if (std::string(name) != "lambert") params["Ks"] = 0;
+    auto m = make(params);
+    SurfacePoint s{kUp, kUp, glm::vec3(1, 0, 0), glm::vec3(1.0f)};
+    EXPECT_NEAR(m->ambient(s, glm::vec3(1.0f)).x, 0.3f, 1e-6f) << name;
+    EXPECT_NEAR(m->illuminate(s, {kUp, glm::vec3(1.0f)}).diffuse.x, 0.7f, 1e-6f) << name;
+  }
+}
+
 // --- Ward ------------------------------------------------------------------------------------------
 
 TEST(Ward, DirectionParameterTurnsTheAnisotropy) {
