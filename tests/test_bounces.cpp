@@ -2,7 +2,9 @@
 // diffuse gathered by Monte Carlo, soft shadows from lights with a radius. Each checked against a
 // closed form where one exists, and for the demand rule: no ray a material does not ask for.
 #include "core/image_io.h"
+#include "core/json_reader.h"
 #include "core/shading/fresnel.h"
+#include "core/shading/reflection.h"
 #include "renderer/render.h"
 #include "tests/fresnel_reference.h"
 #include "tests/support.h"
@@ -43,6 +45,18 @@ json mirrorScene(const json& reflection, int depth = 2) {
 }
 
 }  // namespace
+
+// A reflection object's defaults are the documented ones (docs/scene-format.md: Kr 1, color 1,
+// fresnel none, ior 1.5, blend false): a default of 0.5 for Kr passed every test before (the
+// campaign's row 17), each test giving Kr.
+TEST(Reflection, ADefaultReflectionIsTheDocumentedOne) {
+  const nlohmann::json empty = nlohmann::json::object();
+  const Reflection r = parseReflection(JsonReader(empty, "test", "$.reflection"));
+  EXPECT_EQ(r.Kr, 1.0f);
+  EXPECT_EQ(r.colour, glm::vec3(1.0f));
+  EXPECT_FALSE(r.blend);
+  EXPECT_EQ(r.weight(0.3f), 1.0f);  // no Fresnel: Kr at every angle
+}
 
 TEST(Reflection, MirrorShowsExactlyWhatItReflects) {
   RenderResult r = renderJson(mirrorScene({{"Kr", 1.0}}));
@@ -88,6 +102,37 @@ TEST(Reflection, FresnelWeightFollowsTheViewAngle) {
     }
     EXPECT_GT(checked, 500);
   }
+}
+
+// A blended material's every local pass carries its keep (1 - Kr F), as its beauty does: its
+// indirect light and its emission too, so the passes still sum to the beauty; and its unshadowed
+// specular is the unshadowed one, above the shadowed where the sphere's shadow falls. Each of
+// the three written without the keep, or the shadowed lobe for the unshadowed, passed every test
+// before (the campaign's rows 32, 33 and 36): no test had a blended material with indirect light,
+// emission or a shadow.
+TEST(Reflection, EveryLocalPassOfABlendedMaterialCarriesItsKeep) {
+  const json blend = {{"Kr", 0.6}, {"fresnel", "none"}, {"blend", true}};
+  json scene = mirrorScene(blend);
+  scene["settings"]["indirect_samples"] = 4;
+  scene["settings"]["spp"] = 4;
+  scene["materials"]["floor"] = {
+      {"model", "blinn_phong"}, {"Cs", {0.8, 0.6, 0.4}}, {"Ks", 0.8}, {"size", 8}, {"reflection", blend}};
+  scene["materials"]["glow"] = {{"model", "constant"}, {"Cs", {0.2, 0.9, 0.4}}, {"reflection", blend}};
+  scene["lights"] = {{{"type", "point"}, {"from", {0, 4, -0.5}}, {"intensity", 20}},
+                     {{"type", "ambient"}, {"intensity", 0.1}}};
+  const Image img = renderJson(scene).image;
+  EXPECT_LE(passIdentityError(img), 1e-5);
+  const auto &id = plane(img, "material.id"), &emission = plane(img, "emission.G"), &indirect = plane(img, "indirect.G");
+  const auto &spec = plane(img, "specular.R"), &specU = plane(img, "specular_unshadowed.R");
+  size_t glowing = 0, bounced = 0, shadowed = 0;
+  for (size_t i = 0; i < id.size(); ++i) {
+    glowing += emission[i] > 0.0f;
+    bounced += id[i] == 0.0f && indirect[i] > 0.0f;
+    shadowed += id[i] == 0.0f && specU[i] > 2.0f * spec[i] + 1e-4f;
+  }
+  EXPECT_GT(glowing, 50u);
+  EXPECT_GT(bounced, 200u);
+  EXPECT_GT(shadowed, 20u);  // under the sphere, lit unshadowed, dark shadowed
 }
 
 TEST(Reflection, BlendedMaterialIsAFresnelMixOfLocalAndReflected) {
