@@ -192,6 +192,26 @@ TEST(GraphPixelOps, MixOverGradeAndShuffle) {
   EXPECT_EQ(r.result.node("bg").computes, 1);
 }
 
+// mix by its factor alone (no mask) and clamp above its maximum: paths no other test took, where
+// the factor's two sides swapped and a value above the maximum clamped to the minimum passed
+// every test before (the campaign's rows 50 and 53).
+TEST(GraphPixelOps, MixByAFactorAloneAndClampAboveTheMaximum) {
+  const std::string dir = scratchDir();
+  runGraph(dir, {{"a", {{"op", "constant"}, {"width", 4}, {"height", 4}, {"value", {1.0, 0.0, 2.0}}}},
+                 {"b", {{"op", "constant"}, {"like", "a"}, {"value", {0.0, 1.0, -2.0}}}},
+                 {"mix", {{"op", "mix"}, {"a", "a"}, {"b", "b"}, {"factor", 0.25}}},
+                 {"clamp", {{"op", "clamp"}, {"input", "a"}, {"min", 0.5}, {"max", 1.5}}},
+                 {"m", {{"op", "write"}, {"input", "mix"}, {"file", "mix.exr"}}},
+                 {"c", {{"op", "write"}, {"input", "clamp"}, {"file", "clamp.exr"}}}});
+  const Image mix = readExr(dir + "/out/mix.exr"), clamp = readExr(dir + "/out/clamp.exr");
+  EXPECT_FLOAT_EQ(at(mix, "R", 1, 1), 0.75f);   // a (1 - t) + b t
+  EXPECT_FLOAT_EQ(at(mix, "G", 1, 1), 0.25f);
+  EXPECT_FLOAT_EQ(at(mix, "B", 1, 1), 1.0f);
+  EXPECT_FLOAT_EQ(at(clamp, "R", 1, 1), 1.0f);  // within
+  EXPECT_FLOAT_EQ(at(clamp, "G", 1, 1), 0.5f);  // below the minimum
+  EXPECT_FLOAT_EQ(at(clamp, "B", 1, 1), 1.5f);  // above the maximum
+}
+
 TEST(GraphPixelOps, ColorspaceMatchesOpenColorIO) {
   const std::string dir = scratchDir();
   runGraph(dir, {{"c", {{"op", "constant"}, {"width", 4}, {"height", 4}, {"value", {0.18, 0.5, 1.0}}}},
