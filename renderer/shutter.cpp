@@ -23,13 +23,12 @@ Shutter::Shutter(const Scene& scene, const Camera& camera) {
   const auto& shutter = scene.settings.shutter;
   if (!shutter) throw Error(scene.file + ": the scene has no shutter");
   const auto [open, close] = *shutter;
-  const int steps = scene.settings.shutterSteps;
+  const int steps = steps_ = scene.settings.shutterSteps;
   frameTau_ = std::clamp(-open / (close - open), 0.0f, 1.0f);
   toStep_.assign(scene.objects.size(), {});
   moving_.assign(scene.objects.size(), false);
   for (int k = 0; k < steps; ++k) {
     const float t = open + (close - open) * float(k) / float(steps - 1);
-    times_.push_back(t);
     // A still scene's placements are its own at every time; an animated one's read the curves.
     const Placements at = placementsAt(scene, double(scene.frame) + double(t), "the shutter");
     if (at.objects.size() != scene.objects.size())  // curves replace values, never add objects

@@ -28,9 +28,7 @@ class Shutter {
   // render with a shutter is the render without one, to the bit.
   bool moves() const { return cameraMoves_ || objectMoves_; }
   bool cameraMoves() const { return cameraMoves_; }
-  int steps() const { return int(times_.size()); }
-  // The frame time of step k, relative to the frame.
-  float time(int k) const { return times_[size_t(k)]; }
+  int steps() const { return steps_; }
   // Object i's transform at step k, from its world placement at the frame; null where it holds
   // still through the shutter.
   const std::vector<glm::mat4>* steps(int object) const {
@@ -49,7 +47,7 @@ class Shutter {
   float frameTau() const { return frameTau_; }
 
  private:
-  std::vector<float> times_;
+  int steps_ = 0;
   std::vector<CameraFrame> cameras_;
   std::vector<std::vector<glm::mat4>> toStep_;  // per object, per step
   std::vector<bool> moving_;

@@ -117,6 +117,7 @@ struct LightPlan {
   size_t direct;     // index among the direct lights (per-light outputs)
   float sampleArea;  // an area light's sample: the surface it stands for; 0 for a light of its own
   bool accumulate;   // adds to the passes of the plan before it (the same area light's samples)
+  glm::vec3 axis;    // an area light's sample: the normal it emits along (once, not per shading)
 };
 
 bool finite3(const glm::vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
@@ -203,7 +204,8 @@ class Relighter {
       }
       const size_t output = l.group >= 0 ? size_t(l.group) : direct;
       const bool accumulate = !plans_.empty() && l.group >= 0 && plans_.back().direct == output;
-      plans_.push_back({&l.light, l.shadows, output, l.sampleArea, accumulate});
+      const glm::vec3 axis = l.sampleArea > 0.0f ? glm::normalize(l.light.to - l.light.from) : glm::vec3(0.0f);
+      plans_.push_back({&l.light, l.shadows, output, l.sampleArea, accumulate, axis});
       ++direct;
       anyShadows_ = anyShadows_ || l.shadows.enabled;
     }
@@ -572,9 +574,8 @@ class Relighter {
             // A sample of an area light reflects as the patch of surface it stands for: its solid
             // angle from here, A_k cos(emission) / d^2, widens the lobe.
             if (s.lit[j]) {
-              const glm::vec3 axis = glm::normalize(lp.light->to - lp.light->from);
               const float d = std::max(s.distance[j], 1e-6f);
-              const float solidAngle = lp.sampleArea * std::max(0.0f, glm::dot(-s.sample[j].L, axis)) / (d * d);
+              const float solidAngle = lp.sampleArea * std::max(0.0f, glm::dot(-s.sample[j].L, lp.axis)) / (d * d);
               unshadowed.specular =
                   s_.materials[s.material[j]]->specularFromAreas(s.sp[j], &s.sample[j], &solidAngle, 1);
             }
