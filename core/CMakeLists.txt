@@ -4,7 +4,10 @@ add_library(prism_core STATIC
   camera.cpp
   color.cpp
   cryptomatte.cpp
+  exr_deep.cpp
   exr_header.cpp
+  exr_read.cpp
+  exr_write.cpp
   exr_zip.cpp
   files.cpp
   frames.cpp
