@@ -120,6 +120,9 @@ std::string writtenMessage(const std::vector<std::string>& files, double seconds
 int runGraph(const GraphArgs& a) {
   graph::RunOptions ro;
   ro.threads = a.threads;
+  if (a.bandRows < 1)
+    throw Error("--band-rows: expected a band of at least 1 row, got " + std::to_string(a.bandRows));
+  ro.bandRows = a.bandRows;
   ro.progress = !a.quiet;
   std::vector<std::optional<int>> frames;
   if (a.frames.empty()) {
@@ -231,8 +234,8 @@ std::string defaultText(const graph::ParamSpec& p, bool markdown) {
 int listNodes(bool markdown) {
   for (const auto& op : nodes::builtinOps().all()) {
     if (markdown) {
-      std::printf("### %s\n\n%s.\n\n| name | kind | type | default | meaning |\n|---|---|---|---|---|\n", op.name.c_str(),
-                  op.summary.c_str());
+      std::printf("### %s\n\n%s.\n\nIn bands: %s.\n\n| name | kind | type | default | meaning |\n|---|---|---|---|---|\n",
+                  op.name.c_str(), op.summary.c_str(), graph::bandsOf(op).c_str());
       for (const auto& i : op.inputs)
         std::printf("| `%s` | input | %s | | %s |\n", i.name.c_str(), arityText(i.arity).c_str(), i.doc.c_str());
       for (const auto& p : op.params)
@@ -241,7 +244,7 @@ int listNodes(bool markdown) {
       std::printf("\n");
       continue;
     }
-    std::printf("%s: %s\n", op.name.c_str(), op.summary.c_str());
+    std::printf("%s: %s\n    bands %s\n", op.name.c_str(), op.summary.c_str(), graph::bandsOf(op).c_str());
     for (const auto& i : op.inputs)
       std::printf("    input %-12s %-26s %s\n", i.name.c_str(), arityText(i.arity).c_str(), i.doc.c_str());
     for (const auto& p : op.params)
@@ -258,6 +261,10 @@ void addRunCommand(CLI::App& app) {
   CLI::App* c = app.add_subcommand("run", "Validate a node graph, then run it and write its outputs");
   addGraphOptions(c, *a);
   c->add_option("--threads", a->threads, "worker threads (default: all cores)")->check(CLI::Range(1, 1024));
+  c->add_option("--band-rows", a->bandRows,
+                "rows per band where the graph streams (a write of an EXR and what feeds it; a frame's height or more: "
+                "one band)")
+      ->capture_default_str();
   c->add_flag("--stats", a->stats, "print per-node compute counts, times and render statistics");
   c->add_flag("--skip-existing", a->skipExisting,
               "with --frames: skip a frame whose outputs exist and were written by this graph from the same inputs");

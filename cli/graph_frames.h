@@ -1,6 +1,7 @@
 #pragma once
 // What `prism run --frames` and `prism farm` share: a graph loaded as one frame of a sequence, and
 // whether a frame's outputs are already current.
+#include "core/graph/engine.h"
 #include "core/graph/graph.h"
 
 #include <optional>
@@ -13,6 +14,7 @@ struct GraphArgs {
   std::string graph, outDir = "out", frames;
   std::vector<std::string> sets;
   int threads = 0;
+  int bandRows = graph::RunOptions::kDefaultBandRows;
   bool stats = false, quiet = false, dot = false, markdown = false, skipExisting = false, skipBadFrames = false;
 };
 

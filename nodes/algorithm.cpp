@@ -75,7 +75,9 @@ Image ChannelwiseOp::compute(graph::ComputeContext& ctx, const std::vector<Image
   ctx.counters["channels_filtered"] = double(channels.size());
   if (channels.empty()) return Image(in[0].dataWindow(), in[0].displayWindow());
   Image out = runAlgorithm(ctx, algorithm(), in[0], channels);
-  checkPromisedWindows(ctx, out, layout_);
+  graph::Layout promised = layout_;
+  if (ctx.rows) promised.data = in[0].dataWindow();  // a band: filtered into the rows it was given
+  checkPromisedWindows(ctx, out, promised);
   return out;
 }
 

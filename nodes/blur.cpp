@@ -4,6 +4,8 @@
 #include "nodes/algorithm.h"
 #include "nodes/nodes.h"
 
+#include <cmath>
+
 namespace prism::nodes {
 
 namespace {
@@ -11,6 +13,9 @@ namespace {
 class Blur : public ChannelwiseOp {
  public:
   void configure(graph::NodeContext& ctx) override { size_ = sizeParam(ctx, "size", false, 1e-3, 1024); }
+  // make_kernel's kernel is ceil(height) rows rounded up to odd, centred: half of that each side,
+  // and one more row than it reaches so the margin never depends on the rounding.
+  std::optional<int> rowMargin() const override { return int(std::ceil(size_.second)) / 2 + 1; }
 
  protected:
   oiio::Algorithm algorithm() const override {
@@ -32,7 +37,8 @@ graph::OpSpec blurOp() {
           {{"size", graph::ParamType::Numbers, 3.0,
             "Gaussian kernel width in pixels: one for both axes or [width, height] (oiiotool --blur WxH)", {}, 1e-3,
             1024}},
-          [] { return std::make_unique<Blur>(); }};
+          [] { return std::make_unique<Blur>(); },
+          "rows and a margin of half the kernel's height"};
 }
 
 }  // namespace prism::nodes

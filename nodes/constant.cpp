@@ -49,8 +49,9 @@ class Constant : public graph::Op {
   std::vector<graph::ChannelSet> needs(const graph::ChannelSet&, const std::vector<graph::Layout>& in) const override {
     return std::vector<graph::ChannelSet>(in.size());  // only the size of `like` matters
   }
-  Image compute(graph::ComputeContext&, const std::vector<Image>&, const graph::ChannelSet& demanded) override {
-    Image out(frame_, frame_);
+  std::optional<int> rowMargin() const override { return 0; }
+  Image compute(graph::ComputeContext& ctx, const std::vector<Image>&, const graph::ChannelSet& demanded) override {
+    Image out(ctx.rows ? ctx.rows->of(frame_) : frame_, frame_);
     for (size_t c = 0; c < channels_.size(); ++c)
       if (demanded.count(channels_[c]))
         out.addChannel(channels_[c], std::vector<float>(out.pixelCount(), float(values_.size() == 1 ? values_[0] : values_[c])));
@@ -75,7 +76,8 @@ graph::OpSpec constantOp() {
             kMaxResolution},
            {"channels", graph::ParamType::Strings, {"R", "G", "B"}, "channel names, layer.channel for a layer"},
            {"value", graph::ParamType::Numbers, 0.0, "one value for all channels or one per channel"}},
-          [] { return std::make_unique<Constant>(); }};
+          [] { return std::make_unique<Constant>(); },
+          "rows"};
 }
 
 }  // namespace prism::nodes

@@ -10,6 +10,8 @@ namespace {
 class Median : public ChannelwiseOp {
  public:
   void configure(graph::NodeContext& ctx) override { size_ = sizeParam(ctx, "size", true, 1, 255); }
+  // The window reaches half its height each side (at least one row, as median_filter rounds).
+  std::optional<int> rowMargin() const override { return int(size_.second) / 2 + 1; }
 
  protected:
   oiio::Algorithm algorithm() const override {
@@ -30,7 +32,8 @@ graph::OpSpec medianOp() {
           {{"input", graph::InputArity::One, "the image"}},
           {{"size", graph::ParamType::Numbers, 3.0,
             "window in whole pixels: one for both axes or [width, height]", {}, 1, 255}},
-          [] { return std::make_unique<Median>(); }};
+          [] { return std::make_unique<Median>(); },
+          "rows and a margin of half the window's height"};
 }
 
 }  // namespace prism::nodes

@@ -41,6 +41,8 @@ class Premultiply : public graph::Op {
     }
     return {need};
   }
+  // Pixel by pixel through OpenImageIO: a band is computed over the rows it is given.
+  std::optional<int> rowMargin() const override { return 0; }
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
     const Image& src = in[0];
     std::map<std::string, ChannelData> done;
@@ -92,14 +94,16 @@ graph::OpSpec premultiplyOp() {
   return {"premultiply", "each layer's colour times that layer's alpha (as oiiotool --premult)",
           {{"input", graph::InputArity::One, "the image; layers without the alpha pass through"}},
           params(),
-          [] { return std::make_unique<Premultiply>("premult"); }};
+          [] { return std::make_unique<Premultiply>("premult"); },
+          "rows"};
 }
 
 graph::OpSpec unpremultiplyOp() {
   return {"unpremultiply", "each layer's colour divided by that layer's alpha, where it is not 0 (as oiiotool --unpremult)",
           {{"input", graph::InputArity::One, "the image; layers without the alpha pass through"}},
           params(),
-          [] { return std::make_unique<Premultiply>("unpremult"); }};
+          [] { return std::make_unique<Premultiply>("unpremult"); },
+          "rows"};
 }
 
 }  // namespace prism::nodes

@@ -8,6 +8,7 @@
 #include "nodes/pixel_op.h"
 
 #include "core/error.h"
+#include "core/exr_stream.h"
 #include "core/image_io.h"
 #include "core/json_reader.h"
 
@@ -74,7 +75,20 @@ class Read : public graph::Op {
     }
     return found;
   }
+  // An EXR is read a band at a time, decoding only the chunks the band's rows touch; other formats
+  // go through OpenImageIO whole.
+  std::optional<int> rowMargin() const override { return exr_ ? std::optional<int>(0) : std::nullopt; }
+  void finishRows() override { rows_.reset(); }
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>&, const graph::ChannelSet& demanded) override {
+    const auto wanted = [&](const std::string& name) { return demanded.count(name) > 0; };
+    if (ctx.rows) {
+      // Opened at the first band, its header read once for all of them.
+      if (!rows_) rows_ = std::make_unique<ExrRowReader>(file_, options_);
+      const Box band = ctx.rows->of(data_);
+      Image image = rows_->rows(band.y0, band.y1, wanted);
+      ctx.counters["channels_read"] = double(image.channels().size());
+      return image;
+    }
     Image image(data_, display_);
     if (!exr_) {
       Image all = readImage(file_);
@@ -83,7 +97,7 @@ class Read : public graph::Op {
       ctx.counters["channels_read"] = double(image.channels().size());
       return image;
     }
-    image = readExr(file_, [&](const std::string& name) { return demanded.count(name) > 0; }, options_);
+    image = readExr(file_, wanted, options_);
     ctx.counters["channels_read"] = double(image.channels().size());
     return image;
   }
@@ -97,6 +111,7 @@ class Read : public graph::Op {
   std::vector<std::string> channels_;
   std::map<std::string, std::string> aliases_;
   ExrReadOptions options_;
+  std::unique_ptr<ExrRowReader> rows_;  // while a run reads the file in bands
 };
 
 }  // namespace
@@ -111,7 +126,8 @@ graph::OpSpec readOp() {
            {"deep", graph::ParamType::Choice, "refuse",
             "a deep EXR: refuse it, or flatten each pixel's samples front to back (needs A and Z)",
             {"refuse", "flatten"}}},
-          [] { return std::make_unique<Read>(); }};
+          [] { return std::make_unique<Read>(); },
+          "rows (an EXR; any other format whole)"};
 }
 
 }  // namespace prism::nodes

@@ -68,16 +68,18 @@ class Shuffle : public graph::Op {
     }
     return result;
   }
-  Image compute(graph::ComputeContext&, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
-    Image out(data_, display_);
+  std::optional<int> rowMargin() const override { return 0; }
+  Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override {
+    const Box window = ctx.rows ? ctx.rows->of(data_) : data_;
+    Image out(window, display_);
     std::map<size_t, Image> conformed;  // per input of another data window, its channels read
     for (const auto& name : order_)
       if (demanded.count(name)) {
         const auto& [k, ch] = sources_.at(name);
         const Image* src = &in[k];
-        if (src->dataWindow() != data_) {
+        if (src->dataWindow() != window) {
           auto it = conformed.find(k);
-          if (it == conformed.end()) it = conformed.emplace(k, conformTo(in[k], data_)).first;
+          if (it == conformed.end()) it = conformed.emplace(k, conformTo(in[k], window)).first;
           src = &it->second;
         }
         out.addChannel(name, src->channel(ch).data);
@@ -104,7 +106,8 @@ graph::OpSpec shuffleOp() {
             "layer name per input for its channels (\"\" keeps them as they are); empty: all as they are"},
            {"channels", graph::ParamType::Strings, nlohmann::json::array(),
             "channels to keep, \"out=in\" to rename (\"Y=depth.Z\"); empty: every merged channel"}},
-          [] { return std::make_unique<Shuffle>(); }};
+          [] { return std::make_unique<Shuffle>(); },
+          "rows"};
 }
 
 }  // namespace prism::nodes

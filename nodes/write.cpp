@@ -7,6 +7,7 @@
 #include "nodes/pixel_op.h"
 
 #include "core/error.h"
+#include "core/exr_stream.h"
 #include "core/graph/graph.h"
 #include "core/header_keys.h"
 #include "core/image_io.h"
@@ -107,6 +108,7 @@ class Write : public graph::Op {
     channels_.clear();
     for (const auto& c : src.channels)
       if (std::find(layers_.begin(), layers_.end(), splitChannelName(c).first) != layers_.end()) channels_.push_back(c);
+    data_ = src.data;
     return {src.data, src.display, {}};
   }
   std::vector<graph::ChannelSet> needs(const graph::ChannelSet&, const std::vector<graph::Layout>&) const override {
@@ -114,16 +116,7 @@ class Write : public graph::Op {
   }
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet&) override {
     for (const auto& f : files_) {
-      Image out(in[0].dataWindow(), in[0].displayWindow());
-      out.camera = in[0].camera;
-      out.attributes = in[0].attributes;
-      out.attributes[header::kGraphHash] = graph::graphHashText(ctx.nodeHash);
-      for (const auto& c : in[0].channels())
-        if (std::find(f.layers.begin(), f.layers.end(), splitChannelName(c.name).first) != f.layers.end()) {
-          // A single layer in its own file is written as the file's beauty, as per-pass files are.
-          const std::string name = separate_ || !exr_ ? splitChannelName(c.name).second : c.name;
-          out.addChannel(name, c.data);
-        }
+      const Image out = fileImage(f, in[0], ctx.nodeHash);
       // An EXR keeps both windows; a preview shows the frame, as a viewer would (an overscan
       // render's border left out, a crop's surroundings black).
       if (exr_) writeExr(out, f.path, options_);
@@ -131,6 +124,12 @@ class Write : public graph::Op {
     }
     ctx.counters["files_written"] = double(files_.size());
     return Image();
+  }
+  // An EXR is written band by band as the bands arrive; a preview needs its whole frame.
+  std::optional<int> rowMargin() const override { return exr_ ? std::optional<int>(0) : std::nullopt; }
+  std::unique_ptr<graph::RowSink> openRows(graph::ComputeContext& ctx, const std::vector<graph::Layout>&) override {
+    if (!exr_) return nullptr;
+    return std::make_unique<Rows>(*this, ctx.nodeHash);
   }
   bool isSink() const override { return true; }
   uint64_t writeBytes(const std::vector<graph::Layout>& in) const override {
@@ -148,10 +147,53 @@ class Write : public graph::Op {
     std::string path;
     std::vector<std::string> layers;
   };
+
+  // What goes into file `f` of `in` (a frame or a band of it): its layers' channels, buffers shared.
+  Image fileImage(const File& f, const Image& in, uint64_t nodeHash) const {
+    Image out(in.dataWindow(), in.displayWindow());
+    out.camera = in.camera;
+    out.attributes = in.attributes;
+    out.attributes[header::kGraphHash] = graph::graphHashText(nodeHash);
+    for (const auto& c : in.channels())
+      if (std::find(f.layers.begin(), f.layers.end(), splitChannelName(c.name).first) != f.layers.end()) {
+        // A single layer in its own file is written as the file's beauty, as per-pass files are.
+        const std::string name = separate_ || !exr_ ? splitChannelName(c.name).second : c.name;
+        out.addChannel(name, c.data);
+      }
+    return out;
+  }
+
+  // The files of one run in bands. A writer opens at the first band, which carries the header's
+  // camera and attributes (they come with the pixels, not the layout); each file is renamed into
+  // place at finish, none if the run stops before.
+  class Rows : public graph::RowSink {
+   public:
+    Rows(const Write& op, uint64_t nodeHash) : op_(op), nodeHash_(nodeHash) {}
+    void append(const Image& rows) override {
+      if (writers_.empty())
+        for (const auto& f : op_.files_) {
+          const Image first = op_.fileImage(f, rows, nodeHash_);
+          ExrFrame frame{op_.data_, first.displayWindow(), {}, first.camera, first.attributes};
+          for (const auto& c : first.channels()) frame.channels.push_back(c.name);
+          writers_.push_back(std::make_unique<ExrRowWriter>(f.path, frame, op_.options_));
+        }
+      for (size_t i = 0; i < writers_.size(); ++i) writers_[i]->append(op_.fileImage(op_.files_[i], rows, nodeHash_));
+    }
+    void finish(graph::ComputeContext& ctx) override {
+      for (auto& w : writers_) w->finish();
+      ctx.counters["files_written"] = double(writers_.size());
+    }
+
+   private:
+    const Write& op_;
+    uint64_t nodeHash_;
+    std::vector<std::unique_ptr<ExrRowWriter>> writers_;
+  };
   std::string pattern_;
   bool separate_ = false, exr_ = true;
   std::vector<std::string> layersWanted_, layers_, channels_;
   std::vector<File> files_;
+  Box data_;
   ExrWriteOptions options_;
 };
 
@@ -168,7 +210,8 @@ graph::OpSpec writeOp() {
            {"compression", graph::ParamType::Choice, "zip", "EXR compression", kCompressions},
            {"parts", graph::ParamType::Choice, "single",
             "EXR parts: one part, or one part per layer named after it (the beauty's is rgba)", {"single", "per_layer"}}},
-          [] { return std::make_unique<Write>(); }};
+          [] { return std::make_unique<Write>(); },
+          "rows (an EXR, written band by band; a PNG or JPEG whole)"};
 }
 
 }  // namespace prism::nodes

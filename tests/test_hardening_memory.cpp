@@ -128,7 +128,8 @@ TEST(HardeningMemory, RenderNodeThatDoesNotFitIsRefusedBeforeTheGraphRuns) {
                        {"w", {{"op", "write"}, {"input", "r.N"}, {"file", dir + "/out/n.exr"}}}});
   auto r = runPrism("run " + graph + " -q");
   EXPECT_EQ(r.status, 2) << r.output;
-  EXPECT_NE(r.output.find(graph + ": running the graph (at its peak, while node 'w' computes) needs 22.9 MiB of "
+  // The render's N, 1000 x 1000 x 3 floats; the write streams it in bands, sharing its buffers.
+  EXPECT_NE(r.output.find(graph + ": running the graph (at its peak, while node 'r' computes) needs 11.4 MiB of "
                                   "memory, but only 1.0 MiB is available (PRISM_MEMORY_LIMIT)"),
             std::string::npos)
       << r.output;
@@ -137,12 +138,15 @@ TEST(HardeningMemory, RenderNodeThatDoesNotFitIsRefusedBeforeTheGraphRuns) {
 
 TEST(HardeningMemory, GraphPeakCountsTheResultsAliveAtOnce) {
   const std::string dir = scratchDir();
-  // Two 512x512 RGB constants (3 MiB each) added: while the add computes, both inputs and the sum
-  // are alive, 9 MiB; once it ran, the inputs go, and the write reads the sum, 6 MiB.
+  // Two 512x512 RGB constants (3 MiB each) added, then transformed, which needs whole frames, so
+  // everything runs whole: while the add computes, both inputs and the sum are alive, 9 MiB; once
+  // it ran, the inputs go, and the transform holds the sum and its own result, 6 MiB. The write
+  // streams the transform's result in bands, sharing its buffers.
   const json nodes = {{"a", {{"op", "constant"}, {"width", 512}, {"height", 512}, {"value", 1}}},
                       {"b", {{"op", "constant"}, {"width", 512}, {"height", 512}, {"value", 2}}},
                       {"s", {{"op", "add"}, {"inputs", {"a", "b"}}}},
-                      {"w", {{"op", "write"}, {"input", "s"}, {"file", dir + "/out/s.exr"}}}};
+                      {"t", {{"op", "transform"}, {"input", "s"}, {"translate", 1}}},
+                      {"w", {{"op", "write"}, {"input", "t"}, {"file", dir + "/out/s.exr"}}}};
   const std::string graph = writeGraph(dir, nodes);
   {
     MemoryLimit limit("8M");
@@ -157,6 +161,37 @@ TEST(HardeningMemory, GraphPeakCountsTheResultsAliveAtOnce) {
   MemoryLimit limit("9M");
   auto ok = runPrism("run " + graph + " -q");
   EXPECT_EQ(ok.status, 0) << ok.output;
+}
+
+TEST(HardeningMemory, GraphInBandsHoldsItsBandsAndRefusesABandThatDoesNotFit) {
+  const std::string dir = scratchDir();
+  // The same sum streamed to its file: in bands of 64 rows each constant and the sum hold 64 x 512
+  // x 3 floats, 384 KiB, 2.25 MiB for two bands in flight, where the whole frames took 9 MiB; the
+  // write reads the sum's band in place.
+  const json nodes = {{"a", {{"op", "constant"}, {"width", 512}, {"height", 512}, {"value", 1}}},
+                      {"b", {{"op", "constant"}, {"width", 512}, {"height", 512}, {"value", 2}}},
+                      {"s", {{"op", "add"}, {"inputs", {"a", "b"}}}},
+                      {"w", {{"op", "write"}, {"input", "s"}, {"file", dir + "/out/s.exr"}}}};
+  const std::string graph = writeGraph(dir, nodes);
+  MemoryLimit limit("3M");
+  // One band of the whole frame is the three frames, twice over.
+  auto whole = runPrism("run " + graph + " -q --band-rows 512");
+  EXPECT_EQ(whole.status, 2) << whole.output;
+  EXPECT_NE(whole.output.find(graph + ": running the graph in bands of 512 rows (2 bands in flight, beside 0 MiB of "
+                                      "whole-frame results) needs 18.0 MiB of memory, but only 3.0 MiB is available"),
+            std::string::npos)
+      << whole.output;
+  EXPECT_FALSE(fs::exists(dir + "/out"));
+  auto zero = runPrism("run " + graph + " -q --band-rows 0");
+  EXPECT_EQ(zero.status, 2) << zero.output;
+  EXPECT_NE(zero.output.find("--band-rows: expected a band of at least 1 row, got 0"), std::string::npos)
+      << zero.output;
+  auto banded = runPrism("run " + graph + " -q --band-rows 64");
+  ASSERT_EQ(banded.status, 0) << banded.output;
+  const Image sum = readExr(dir + "/out/s.exr");
+  ASSERT_EQ(sum.pixelCount(), size_t(512 * 512));
+  for (const char* c : {"R", "G", "B"})
+    for (float v : *sum.channel(c).data) ASSERT_EQ(v, 3.0f) << c;
 }
 
 TEST(HardeningMemory, ReadThatDoesNotFitIsRefusedNamingTheFile) {

@@ -9,11 +9,13 @@
 
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_pipeline.h>
 #include <tbb/parallel_reduce.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <chrono>
+#include <climits>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
@@ -69,10 +71,14 @@ class Runner {
       stats_[i].name = g_.nodes[i].name;
       stats_[i].op = g_.nodes[i].spec->name;
     }
+    if (o_.bandRows < 1)
+      throw Error(g_.file + ": a band of " + std::to_string(o_.bandRows) + " rows: expected at least 1 row");
     propagateDemand();
+    markBanded();
     planUnits();
     checkPeakMemory();
     execute();
+    streamBands();
     RunResult r;
     r.nodes = std::move(stats_);
     r.seconds = since(t0);
@@ -112,6 +118,35 @@ class Runner {
     }
   }
 
+  // A sink that streams and has one input takes bands; so does a node whose op gives a row margin
+  // and whose every consumer takes bands. Reverse topological order sees the consumers first.
+  // reach_: the rows beyond a band a node is asked for, each side, the margins on its way to a sink.
+  void markBanded() {
+    banded_.assign(n_, false);
+    reach_.assign(n_, 0);
+    for (auto it = g_.order.rbegin(); it != g_.order.rend(); ++it) {
+      const int v = *it;
+      const Op& op = *g_.nodes[v].op;
+      if (!reached_[v] || !op.rowMargin()) continue;
+      if (op.isSink()) {
+        banded_[v] = g_.nodes[v].inputs.size() == 1;
+        continue;
+      }
+      const auto& consumers = demandEdges_[v];
+      banded_[v] = !consumers.empty() && std::all_of(consumers.begin(), consumers.end(), [&](int c) { return banded_[c]; });
+      if (!banded_[v]) continue;
+      for (int c : consumers) reach_[v] = std::max(reach_[v], reach_[c] + margin(c));
+    }
+  }
+
+  std::vector<int> allUnits() const {
+    std::vector<int> all = units_;
+    all.insert(all.end(), bandUnits_.begin(), bandUnits_.end());
+    return all;
+  }
+
+  int margin(int v) const { return std::max(0, g_.nodes[v].op->rowMargin().value_or(0)); }
+
   // A per-pixel node read by exactly one per-pixel node of the same data window runs inside that
   // node's tiles; every other reached node is a unit whose result is materialised. A member of
   // another window cannot run on the consumer's grid: outside its own window it is 0, not what
@@ -126,10 +161,10 @@ class Runner {
         fusedInto_[v] = edges[0];
     }
     for (int v : g_.order)
-      if (reached_[v] && fusedInto_[v] < 0) units_.push_back(v);
+      if (reached_[v] && fusedInto_[v] < 0) (banded_[v] ? bandUnits_ : units_).push_back(v);
     leaves_.assign(n_, {});
     uses_.assign(n_, 0);
-    for (int u : units_) {
+    for (int u : allUnits()) {
       std::set<int> leaves;
       std::vector<int> stack{u};
       while (!stack.empty()) {
@@ -187,6 +222,37 @@ class Runner {
     if (peakUnit >= 0)
       checkMemory(peak, g_.file,
                   "running the graph (at its peak, while node '" + clipInput(g_.nodes[peakUnit].name) + "' computes)");
+    // The banded nodes run after the whole ones, beside what those left for them.
+    if (!bandUnits_.empty())
+      checkMemory(addBytes(live, bandBytes()), g_.file,
+                  "running the graph in bands of " + std::to_string(o_.bandRows) + " rows (" +
+                      std::to_string(kBandsInFlight) + " bands in flight, beside " + std::to_string(live >> 20) +
+                      " MiB of whole-frame results)");
+  }
+
+  // Bands computed at once: band k + 1 while band k is compressed and written.
+  static constexpr int kBandsInFlight = 2;
+
+  // What the banded nodes hold at once: each band-evaluated node's demanded channels over the
+  // band and its reach, and for an op computed apart (not fused) its inputs cut to its rows, for
+  // each band in flight. A sink reads its input's band in place; its writer's chunk buffers are
+  // a few chunks' worth and not counted.
+  uint64_t bandBytes() const {
+    uint64_t bytes = 0;
+    for (int u : bandUnits_) {
+      const Node& node = g_.nodes[u];
+      if (node.op->isSink()) continue;
+      const uint64_t rows = uint64_t(std::min<int64_t>(node.layout.height(), int64_t(o_.bandRows) + 2 * reach_[u]));
+      bytes = addBytes(bytes, planeBytes(demand_[u].size(), uint64_t(node.layout.width()), rows));
+      if (node.op->perPixel()) continue;
+      const auto needs = node.op->needs(demand_[u], inputLayouts(u));
+      for (size_t k = 0; k < node.inputs.size() && k < needs.size(); ++k) {
+        const Layout in = g_.refLayout(node.inputs[k]);
+        const uint64_t inRows = uint64_t(std::min<int64_t>(in.height(), int64_t(rows) + 2 * margin(u)));
+        bytes = addBytes(bytes, planeBytes(needs[k].size(), uint64_t(in.width()), inRows));
+      }
+    }
+    return bytes > UINT64_MAX / kBandsInFlight ? UINT64_MAX : bytes * kBandsInFlight;
   }
 
   bool hashShared(int v) const {
@@ -210,7 +276,7 @@ class Runner {
         stats_[u].sharedWith = g_.nodes[same->second].name;
       } else {
         std::vector<size_t> nonFinite;
-        Image result = node.op->perPixel() ? evaluateFused(u, nonFinite) : computeOne(u);
+        Image result = node.op->perPixel() ? evaluateFused(u, node.layout.data, nonFinite) : computeOne(u);
         if (!node.op->isSink()) {
           reportNonFinite(u, result, nonFinite);
           results_[u] = std::move(result);
@@ -234,13 +300,8 @@ class Runner {
     return false;
   }
 
-  Image computeOne(int v) {
-    Node& node = g_.nodes[v];
-    std::vector<Image> inputs;
-    for (const auto& r : node.inputs) {
-      auto it = results_.find(r.node);
-      inputs.push_back(it == results_.end() ? Image() : narrow(it->second, r));
-    }
+  ComputeContext contextFor(int v) {
+    const Node& node = g_.nodes[v];
     ComputeContext ctx;
     ctx.graphFile = g_.file;
     ctx.node = node.name;
@@ -249,9 +310,73 @@ class Runner {
     ctx.progress = o_.progress;
     for (const auto& r : node.inputs) ctx.inputHashes.push_back(referenceHash(g_, r));
     ctx.kept = o_.kept ? o_.kept : &ownKept_;
+    return ctx;
+  }
+
+  Image computeOne(int v) {
+    Node& node = g_.nodes[v];
+    std::vector<Image> inputs;
+    for (const auto& r : node.inputs) {
+      auto it = results_.find(r.node);
+      inputs.push_back(it == results_.end() ? Image() : narrow(it->second, r));
+    }
+    ComputeContext ctx = contextFor(v);
     Image out = node.op->compute(ctx, inputs, demand_[v]);
     stats_[v].counters = std::move(ctx.counters);
     return out;
+  }
+
+  // A producer's result as a banded consumer reads it: the band's own for a banded producer, the
+  // whole result otherwise, cut to `window` (a copy only where the windows differ).
+  Image resultIn(int producer, const Box& window) const {
+    if (window.empty()) return noRows(producer);
+    const Image* source = resultFor(producer);
+    if (!source) throw Error("internal: node '" + g_.nodes[producer].name + "' has no result to read");
+    return conformTo(*source, window);
+  }
+
+  // What a consumer reads of a node none of whose rows it wants: an image holds at least one row,
+  // so it is one row of zeros at the top of the node's data window, outside the rows the consumer
+  // computes (which do not meet that window), where it reads as 0.
+  Image noRows(int v) const {
+    const Box& data = g_.nodes[v].layout.data;
+    Image none(Box{data.x0, data.y0, data.x1, data.y0 + 1}, g_.nodes[v].layout.display);
+    for (const auto& c : demandedInOrder(g_.nodes[v].layout, demand_[v]))
+      none.addChannel(c, std::vector<float>(none.pixelCount(), 0.0f));
+    return none;
+  }
+
+  // The result a consumer reads of `v`: this band's for a banded node, else the whole one.
+  const Image* resultFor(int v) const {
+    if (band_ && banded_[v]) {
+      auto it = band_->find(v);
+      return it == band_->end() ? nullptr : &it->second;
+    }
+    auto it = results_.find(v);
+    return it == results_.end() ? nullptr : &it->second;
+  }
+
+  // One band of a node that is not fused: its inputs cut to its rows widened by its margin.
+  Image computeBand(int v, const RowSpan& rows) {
+    Node& node = g_.nodes[v];
+    const int m = margin(v);
+    const RowSpan wanted{rows.y0 - m, rows.y1 + m};
+    std::vector<Image> inputs;
+    for (const auto& r : node.inputs) {
+      if (!reached_[r.node] || demand_[r.node].empty()) {
+        inputs.emplace_back();
+        continue;
+      }
+      inputs.push_back(narrow(resultIn(r.node, wanted.of(g_.refLayout(r).data)), r));
+    }
+    ComputeContext ctx = contextFor(v);
+    ctx.rows = rows;
+    Image out = node.op->compute(ctx, inputs, demand_[v]);
+    // A counter of a banded node is what one band reports at most: the ops that take bands count
+    // per frame things (channels read, channels filtered), the same in every band.
+    for (const auto& [k, value] : ctx.counters) stats_[v].counters[k] = std::max(stats_[v].counters[k], value);
+    const Box expected = rows.of(node.layout.data);
+    return out.dataWindow() == expected ? out : conformTo(out, expected);
   }
 
   struct Source {
@@ -304,10 +429,10 @@ class Runner {
 
   // Plans each member and points every channel it reads at a member's scratch span or at a
   // materialised input. Returns the scratch channels one span needs (the root writes its output).
-  size_t wireSources(std::vector<Member>& members, const std::map<int, int>& memberOf, int root, Header& header) {
+  size_t wireSources(std::vector<Member>& members, const std::map<int, int>& memberOf, int root, const Box& chain,
+                     Header& header) {
     size_t scratchChannels = 0;
     std::vector<Source*> padded;
-    const Box& chain = g_.nodes[root].layout.data;
     for (auto& m : members) {
       const Node& node = g_.nodes[m.node];
       m.plan = node.op->plan(inputLayouts(m.node), m.out);
@@ -323,13 +448,13 @@ class Runner {
             s.index = size_t(std::find(po.begin(), po.end(), pc) - po.begin());
             if (s.index >= po.size()) throw Error("internal: fused input channel " + pc + " not computed");
           } else {
-            auto res = results_.find(r.node);
-            const Channel* ch = res == results_.end() ? nullptr : res->second.find(pc);
+            const Image* res = resultFor(r.node);
+            const Channel* ch = res ? res->find(pc) : nullptr;
             if (!ch) throw Error("internal: node '" + g_.nodes[r.node].name + "' did not compute " + pc);
             s.leaf = ch->data->data();
-            if (res->second.dataWindow() != chain) s.window = &res->second.dataWindow();
-            if (!header.camera) header.camera = res->second.camera;
-            if (header.attributes.empty()) header.attributes = res->second.attributes;
+            if (res->dataWindow() != chain) s.window = &res->dataWindow();
+            if (!header.camera) header.camera = res->camera;
+            if (header.attributes.empty()) header.attributes = res->attributes;
           }
           m.sources.push_back(s);
         }
@@ -368,9 +493,8 @@ class Runner {
 
   // Runs the members span by span in parallel, the root's output into `outputs`; returns the
   // NaN/Inf count of each output channel, counted while each span is still in cache.
-  std::vector<size_t> runSpans(const std::vector<Member>& members, int root, size_t scratchChannels,
+  std::vector<size_t> runSpans(const std::vector<Member>& members, int root, const Box& chain, size_t scratchChannels,
                                const std::vector<std::shared_ptr<std::vector<float>>>& outputs, size_t npix) const {
-    const Box& chain = g_.nodes[root].layout.data;
     const size_t outChannels = outputs.size();
     const size_t spans = (npix + kSpanPixels - 1) / kSpanPixels;
     struct PerThread {
@@ -413,32 +537,184 @@ class Runner {
     return nonFinite;
   }
 
-  // `nonFinite` receives the NaN/Inf count of each output channel, counted span by span.
-  Image evaluateFused(int root, std::vector<size_t>& nonFinite) {
+  // The chain rooted at `root` over `chain`, its data window or a band of it. `nonFinite`
+  // receives the NaN/Inf count of each output channel, counted span by span.
+  Image evaluateFused(int root, const Box& chain, std::vector<size_t>& nonFinite) {
     std::map<int, int> memberOf;
     std::vector<Member> members = chainMembers(root, memberOf);
     Header header;
-    const size_t scratchChannels = wireSources(members, memberOf, root, header);
+    const size_t scratchChannels = wireSources(members, memberOf, root, chain, header);
 
     const Node& rootNode = g_.nodes[root];
-    const int w = rootNode.layout.width(), h = rootNode.layout.height();
-    const size_t npix = size_t(w) * size_t(h);
+    const size_t npix = size_t(chain.width()) * size_t(chain.height());
     const std::vector<std::string>& out = members.back().out;
     // Resident before the parallel pass: first-touch faults on fresh planes cost more than the pass.
     std::vector<std::shared_ptr<std::vector<float>>> outputs = newPlanes(out.size(), npix);
-    nonFinite = runSpans(members, root, scratchChannels, outputs, npix);
+    nonFinite = runSpans(members, root, chain, scratchChannels, outputs, npix);
 
     for (const auto& m : members) {
       if (m.node != root) {
         stats_[m.node].fusedInto = rootNode.name;
-        ++stats_[m.node].computes;
+        stats_[m.node].computes = 1;
+        if (band_) ++stats_[m.node].bands;
       }
     }
-    Image image(rootNode.layout.data, rootNode.layout.display);
+    Image image(chain, rootNode.layout.display);
     image.camera = header.camera;
     image.attributes = std::move(header.attributes);
     for (size_t c = 0; c < out.size(); ++c) image.addChannel(out[c], ChannelData(std::move(outputs[c])));
     return image;
+  }
+
+  // The banded nodes, band after band, pulled from the sinks that stream. Band k + 1 is computed
+  // (itself in parallel: chunks decode, spans compute on every core) while band k is appended to
+  // the files, where its chunks are compressed in parallel and written in order.
+  void streamBands() {
+    if (bandUnits_.empty()) return;
+    std::vector<int> sinks;
+    int top = INT_MAX, bottom = INT_MIN;
+    for (int u : bandUnits_)
+      if (g_.nodes[u].op->isSink()) {
+        sinks.push_back(u);
+        top = std::min(top, g_.nodes[u].layout.data.y0);
+        bottom = std::max(bottom, g_.nodes[u].layout.data.y1);
+      }
+    // Every output is opened before the first band, so a refused one costs no work.
+    std::map<int, std::unique_ptr<RowSink>> open;
+    std::map<int, ComputeContext> sinkContexts;
+    for (int u : sinks) {
+      sinkContexts.emplace(u, contextFor(u));
+      open[u] = g_.nodes[u].op->openRows(sinkContexts.at(u), inputLayouts(u));
+      if (!open[u]) throw Error("internal: node '" + g_.nodes[u].name + "' gives a row margin but no row sink");
+    }
+    // Ops that kept something for their bands (an open file) let go, however the run ends.
+    struct FinishRows {
+      Runner& runner;
+      ~FinishRows() {
+        for (int u : runner.bandUnits_) runner.g_.nodes[u].op->finishRows();
+      }
+    } finishRows{*this};
+
+    const int rows = o_.bandRows;
+    const int64_t bandCount = bottom > top ? (int64_t(bottom) - top + rows - 1) / rows : 0;
+    Progress progress("prism run: bands", size_t(bandCount), o_.progress && bandCount >= 8);
+    int64_t next = 0;
+    tbb::parallel_pipeline(
+        kBandsInFlight,
+        tbb::make_filter<void, std::shared_ptr<Band>>(tbb::filter_mode::serial_in_order,
+                                                      [&](tbb::flow_control& fc) -> std::shared_ptr<Band> {
+                                                        if (next >= bandCount) {
+                                                          fc.stop();
+                                                          return nullptr;
+                                                        }
+                                                        const int64_t y0 = top + next * rows;
+                                                        ++next;
+                                                        return evaluateBand(
+                                                            sinks, {int(y0), int(std::min<int64_t>(bottom, y0 + rows))});
+                                                      }) &
+            tbb::make_filter<std::shared_ptr<Band>, void>(tbb::filter_mode::serial_in_order,
+                                                          [&](std::shared_ptr<Band> band) {
+                                                            for (auto& [u, image] : band->toSinks) {
+                                                              const auto t = Clock::now();
+                                                              open.at(u)->append(image);
+                                                              stats_[u].seconds += since(t);
+                                                              ++stats_[u].bands;
+                                                            }
+                                                            progress.advance();
+                                                          }));
+    for (int u : sinks) {
+      const auto t = Clock::now();
+      ComputeContext& ctx = sinkContexts.at(u);
+      open.at(u)->finish(ctx);
+      stats_[u].counters = std::move(ctx.counters);
+      stats_[u].computes = 1;
+      stats_[u].seconds += since(t);
+    }
+    progress.finish();
+    for (int u : bandUnits_) {
+      if (g_.nodes[u].op->isSink() || stats_[u].bands == 0) continue;
+      stats_[u].computes = 1;
+      size_t total = 0;
+      for (const auto& c : demandedInOrder(g_.nodes[u].layout, demand_[u]))
+        if (const size_t bad = bandNonFinite_[u][c]) {
+          warnAbout(g_.nodes[u].name, "channel " + c + " has " + std::to_string(bad) + " NaN/Inf values");
+          total += bad;
+        }
+      stats_[u].nonFinite = total;
+    }
+  }
+
+  // One band: what each streaming sink appends, from its input's rows within `span`.
+  struct Band {
+    std::vector<std::pair<int, Image>> toSinks;
+  };
+
+  // The rows each banded node is asked for, from the sinks back (each consumer's rows widened by
+  // its margin, clipped to the node's data window, the hull over its consumers), then every banded
+  // node computed over its rows in topological order. Nodes of equal hash and demand compute once
+  // per band, as they do once per run.
+  std::shared_ptr<Band> evaluateBand(const std::vector<int>& sinks, const RowSpan& span) {
+    std::map<int, RowSpan> need;
+    for (int u : sinks)
+      if (const Box rows = span.of(g_.nodes[u].layout.data); !rows.empty()) need[u] = {rows.y0, rows.y1};
+    for (auto it = bandUnits_.rbegin(); it != bandUnits_.rend(); ++it) {
+      auto at = need.find(*it);
+      if (at == need.end()) continue;
+      const int m = margin(*it);
+      const RowSpan wanted{at->second.y0 - m, at->second.y1 + m};
+      for (int l : leaves_[*it]) {
+        if (!banded_[l]) continue;
+        const Box rows = wanted.of(g_.nodes[l].layout.data);
+        if (rows.empty()) continue;
+        auto [have, fresh] = need.emplace(l, RowSpan{rows.y0, rows.y1});
+        if (!fresh) have->second = {std::min(have->second.y0, rows.y0), std::max(have->second.y1, rows.y1)};
+      }
+    }
+    std::map<int, Image> results;
+    band_ = &results;
+    struct Leave {
+      const std::map<int, Image>*& band;
+      ~Leave() { band = nullptr; }
+    } leave{band_};
+    std::map<std::string, int> byKey;
+    for (int u : bandUnits_) {
+      const Node& node = g_.nodes[u];
+      if (node.op->isSink()) continue;
+      auto at = need.find(u);
+      if (at == need.end()) {
+        // No row of this band is asked of it: what reads it reads 0 there.
+        results.emplace(u, noRows(u));
+        continue;
+      }
+      const auto t = Clock::now();
+      std::string key = std::to_string(node.hash) + "@" + std::to_string(at->second.y0) + ":" +
+                        std::to_string(at->second.y1);
+      for (const auto& c : demand_[u]) key += "|" + c;
+      if (auto same = byKey.find(key); same != byKey.end()) {
+        results.emplace(u, results.at(same->second));
+        stats_[u].sharedWith = g_.nodes[same->second].name;
+        continue;
+      }
+      std::vector<size_t> counted;
+      Image out = node.op->perPixel() ? evaluateFused(u, at->second.of(node.layout.data), counted)
+                                      : computeBand(u, at->second);
+      auto& bad = bandNonFinite_[u];
+      for (size_t i = 0; i < out.channels().size(); ++i) {
+        const Channel& c = out.channels()[i];
+        bad[c.name] += i < counted.size() ? counted[i] : countNonFiniteParallel(*c.data);
+      }
+      results.emplace(u, std::move(out));
+      byKey[key] = u;
+      stats_[u].seconds += since(t);
+      ++stats_[u].bands;
+    }
+    auto band = std::make_shared<Band>();
+    for (int u : sinks)
+      if (auto at = need.find(u); at != need.end()) {
+        const Ref& r = g_.nodes[u].inputs[0];
+        band->toSinks.push_back({u, narrow(resultIn(r.node, at->second.of(g_.refLayout(r).data)), r)});
+      }
+    return band;
   }
 
   // `counted`: per channel, when the fused pass counted already; otherwise the channels are scanned.
@@ -466,6 +742,12 @@ class Runner {
   std::vector<std::vector<int>> leaves_;
   std::vector<int> uses_;
   std::map<int, Image> results_;
+  // Evaluation in bands.
+  std::vector<bool> banded_;
+  std::vector<int> reach_;
+  std::vector<int> bandUnits_;  // banded units, sinks among them, in topological order
+  const std::map<int, Image>* band_ = nullptr;  // the band being computed; results_ holds whole ones
+  std::map<int, std::map<std::string, size_t>> bandNonFinite_;
 };
 
 }  // namespace
@@ -498,6 +780,7 @@ std::string RunResult::table() const {
     if (!n.reached) notes = "not reached";
     if (!n.fusedInto.empty()) notes += "fused into " + n.fusedInto;
     if (!n.sharedWith.empty()) notes += "same hash as " + n.sharedWith;
+    if (n.bands) notes += (notes.empty() ? "" : "; ") + std::to_string(n.bands) + (n.bands == 1 ? " band" : " bands");
     if (n.reached) notes += (notes.empty() ? "" : "; ") + std::to_string(n.demanded.size()) + " channels";
     for (const auto& [k, v] : n.counters) {
       char buf[96];
@@ -505,9 +788,9 @@ std::string RunResult::table() const {
       notes += buf;
     }
     if (n.nonFinite) notes += "; " + std::to_string(n.nonFinite) + " NaN/Inf";
-    std::snprintf(line, sizeof line, "%-20s %-10s %8d %9.4f  %s\n", n.name.c_str(), n.op.c_str(), n.computes,
-                  n.seconds, notes.c_str());
-    o << line;
+    // The notes go after the fixed columns whole: a relight's counters run past any line buffer.
+    std::snprintf(line, sizeof line, "%-20s %-10s %8d %9.4f  ", n.name.c_str(), n.op.c_str(), n.computes, n.seconds);
+    o << line << notes << "\n";
   }
   std::snprintf(line, sizeof line, "total %.4f s\n", seconds);
   o << line;

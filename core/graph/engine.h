@@ -5,6 +5,13 @@
 // equal hashes (op, parameters, inputs' hashes) share one result. Chains of per-pixel nodes whose
 // intermediate results feed only the next node are fused and evaluated span by span in parallel,
 // so an intermediate lives in a per-thread scratch buffer, never as a full image.
+//
+// A write that streams (an EXR) and every node whose consumers all take bands are evaluated in
+// bands of rows: each band is pulled from the writes through the DAG, every op asked for the rows
+// its consumers need (Op::rowMargin), so such a node holds a band, not a frame, and a file is
+// decoded and encoded a band at a time. Band k + 1 is computed while band k is compressed and
+// written. Nodes that need whole frames (and everything they read) run first, whole, as before;
+// their results are cut into bands for the banded nodes that read them.
 #include "core/graph/graph.h"
 #include "core/graph/kept.h"
 
@@ -18,12 +25,16 @@ struct RunOptions {
   bool progress = false;  // a progress line on stderr
   // What ops keep across evaluations (kept.h); null: the run's own, gone when it ends.
   KeptState* kept = nullptr;
+  // The height of a band, in rows (>= 1); a frame's height or more: one band.
+  int bandRows = kDefaultBandRows;
+  static constexpr int kDefaultBandRows = 64;
 };
 
 struct NodeStats {
   std::string name, op;
   bool reached = false;      // some output needs it
-  int computes = 0;          // times its compute or kernel ran (0 or 1 in a run)
+  int computes = 0;          // 1 where it computed in a run, whole or in bands; else 0
+  int bands = 0;             // the bands it computed (0: it ran whole)
   std::string fusedInto;     // per-pixel node run inside this node's tiles
   std::string sharedWith;    // equal hash: took this node's result
   std::vector<std::string> demanded;  // channels asked of it

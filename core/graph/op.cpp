@@ -4,6 +4,7 @@
 #include "core/files.h"
 #include "core/json_reader.h"
 
+#include <algorithm>
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
@@ -31,6 +32,11 @@ const char* paramTypeName(ParamType type) {
     case ParamType::Json: return "JSON";
   }
   return "?";
+}
+
+Box RowSpan::of(const Box& box) const {
+  const int top = std::max(box.y0, y0);
+  return {box.x0, top, box.x1, std::max(top, std::min(box.y1, y1))};
 }
 
 Layout Layout::frame(int width, int height, std::vector<std::string> channels) {
@@ -242,6 +248,11 @@ void warnAbout(const std::string& node, const std::string& message) {
   if (WarningObserver* o = gWarningObserver.load(std::memory_order_acquire)) o->warned(node, message);
 }
 
+std::string bandsOf(const OpSpec& spec) {
+  if (!spec.bands.empty()) return spec.bands;
+  return spec.make()->perPixel() ? "rows" : "whole frame";
+}
+
 nlohmann::json describeOps(const OpRegistry& ops) {
   nlohmann::json out = nlohmann::json::array();
   for (const auto& op : ops.all()) {
@@ -258,7 +269,8 @@ nlohmann::json describeOps(const OpRegistry& ops) {
       if (std::isfinite(p.max)) j["max"] = p.max;
       params.push_back(j);
     }
-    out.push_back({{"name", op.name}, {"summary", op.summary}, {"inputs", inputs}, {"params", params}});
+    out.push_back({{"name", op.name}, {"summary", op.summary}, {"bands", bandsOf(op)}, {"inputs", inputs},
+                   {"params", params}});
   }
   return out;
 }

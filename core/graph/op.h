@@ -74,6 +74,27 @@ struct Layout {
 
 using ChannelSet = std::set<std::string>;
 
+class ComputeContext;
+
+// Rows [y0, y1) of a frame, in the frame's coordinates (a data window's y).
+struct RowSpan {
+  int y0 = 0, y1 = 0;
+  bool empty() const { return y1 <= y0; }
+  int size() const { return empty() ? 0 : y1 - y0; }
+  bool operator==(const RowSpan& o) const { return y0 == o.y0 && y1 == o.y1; }
+  // The rows of `box` within this span, as a box: what a band holds of a data window.
+  Box of(const Box& box) const;
+};
+
+// Where a sink that writes in bands puts them (Op::openRows): the engine appends each band of its
+// input, in increasing rows, then finishes; a sink dropped before finish() leaves nothing behind.
+class RowSink {
+ public:
+  virtual ~RowSink() = default;
+  virtual void append(const Image& rows) = 0;
+  virtual void finish(ComputeContext& ctx) = 0;
+};
+
 // A kernel over a span of pixels of planar buffers: `in` holds one pointer per channel of
 // `reads` (all references flattened, in order), `out` one per output channel asked for.
 using PixelKernel = std::function<void(const float* const* in, float* const* out, size_t n)>;
@@ -84,7 +105,6 @@ struct PixelPlan {
 };
 
 class NodeContext;
-class ComputeContext;
 class KeptState;
 
 class Op {
@@ -112,6 +132,19 @@ class Op {
   // `out`: the output channels asked for, in layout order.
   virtual PixelPlan plan(const std::vector<Layout>& inputs, const std::vector<std::string>& out) const;
 
+  // Evaluation in bands of rows (docs/graph-format.md, "Bands"). How many rows each side of an
+  // output row the op reads of its inputs: 0 where row y depends on rows y of the inputs alone, n
+  // for a filter 2n + 1 rows tall, nullopt (the default) where it needs its inputs' whole frames
+  // (a transform, the relight's bounce, anything not written for bands). An op that gives a
+  // margin computes, when ComputeContext::rows is set, exactly the rows of its data window within
+  // them, from inputs cut to their data windows within those rows widened by the margin.
+  virtual std::optional<int> rowMargin() const { return perPixel() ? std::optional<int>(0) : std::nullopt; }
+  // A sink that writes in bands returns where they go (null: it writes whole frames). Called once
+  // per run, with the same context compute would get.
+  virtual std::unique_ptr<RowSink> openRows(ComputeContext& ctx, const std::vector<Layout>& inputs) { return nullptr; }
+  // After the last band of a run: an op that kept something for its bands (an open file) lets go.
+  virtual void finishRows() {}
+
   // Computes a cheaper, approximate result when ComputeContext::preview is set.
   virtual bool hasPreview() const { return false; }
 
@@ -133,6 +166,9 @@ struct OpSpec {
   std::vector<InputSpec> inputs;
   std::vector<ParamSpec> params;
   std::function<std::unique_ptr<Op>()> make;
+  // How the op is evaluated in bands of rows, as `prism nodes` says it (Op::rowMargin decides):
+  // empty reads "rows" for a per-pixel op and "whole frame" for any other.
+  std::string bands = {};
   const ParamSpec* param(const std::string& name) const;
   const InputSpec* input(const std::string& name) const;
 };
@@ -148,7 +184,10 @@ class OpRegistry {
   std::vector<OpSpec> specs_;
 };
 
-// Every op's spec as data, as `prism nodes` lists them: name, summary, inputs (name, arity, doc)
+// What OpSpec::bands says, its empty default filled in.
+std::string bandsOf(const OpSpec& spec);
+
+// Every op's spec as data, as `prism nodes` lists them: name, summary, bands, inputs (name, arity, doc)
 // and parameters (name, type, default, doc, required, and choices, min, max where they apply). The
 // viewer's /api/nodes and the Python API's prism.nodes() answer it.
 nlohmann::json describeOps(const OpRegistry& ops);
@@ -237,6 +276,9 @@ class ComputeContext {
   // as its docs say (the relight: one shadow march, the last full evaluation's bounce). Never set
   // in a run.
   bool preview = false;
+  // Set while the graph is evaluated in bands: the rows asked of the op (Op::rowMargin). Unset:
+  // its whole data window.
+  std::optional<RowSpan> rows;
   // As NodeContext::where(): errors in a run read like the validator's.
   std::string where() const;
   [[noreturn]] void fail(const std::string& param, const std::string& message) const;
