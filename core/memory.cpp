@@ -10,6 +10,7 @@
 #include <limits>
 #include <sstream>
 
+#include <malloc.h>
 #include <sys/resource.h>
 
 namespace prism {
@@ -172,6 +173,16 @@ uint64_t availableMemory(std::string* source) {
     if (source) *source = "this process's address-space limit (ulimit -v or -d), less what it has mapped";
   }
   return best;
+}
+
+void reuseFreedMemory(uint64_t heapToKeep) {
+  // 32 MiB is glibc's largest mapping threshold on 64-bit (DEFAULT_MMAP_THRESHOLD_MAX).
+  static bool mmapSet = false;
+  static uint64_t trimThreshold = 0;
+  constexpr uint64_t kMaxTrim = uint64_t(1) << 30;
+  if (!mmapSet) mmapSet = mallopt(M_MMAP_THRESHOLD, 32 << 20) == 1;
+  const uint64_t keep = std::min(heapToKeep, kMaxTrim);
+  if (keep > trimThreshold && mallopt(M_TRIM_THRESHOLD, int(keep)) == 1) trimThreshold = keep;
 }
 
 std::string formatBytes(uint64_t bytes) {

@@ -34,6 +34,14 @@ void checkMemory(uint64_t needed, const std::string& file, const std::string& wh
 uint64_t planeBytes(uint64_t planes, uint64_t width, uint64_t height, uint64_t bytesPerValue = 4);
 uint64_t addBytes(uint64_t a, uint64_t b);  // saturating
 
+// Work that frees and takes blocks of the same sizes over and over (a graph's bands) keeps them:
+// blocks up to 32 MiB come from the heap rather than fresh mappings, and up to `heapToKeep` of
+// freed heap stays for the next round instead of going back to the kernel. By default glibc
+// returned each band's memory and faulted it in again for the next: 22k page faults for a
+// six-layer 1080p frame in 64-row bands against 9.5k, and 30% of its time. Process-wide (glibc's
+// mallopt, which also ends glibc's own adjustment of the two); only ever raises them.
+void reuseFreedMemory(uint64_t heapToKeep);
+
 // "512 MiB", "3.2 GiB".
 std::string formatBytes(uint64_t bytes);
 

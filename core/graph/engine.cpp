@@ -595,6 +595,8 @@ class Runner {
       }
     } finishRows{*this};
 
+    // Each band frees what the one before took: kept for it, not faulted in again.
+    reuseFreedMemory(addBytes(bandBytes(), bandBytes()));
     const int rows = o_.bandRows;
     const int64_t bandCount = bottom > top ? (int64_t(bottom) - top + rows - 1) / rows : 0;
     Progress progress("prism run: bands", size_t(bandCount), o_.progress && bandCount >= 8);
