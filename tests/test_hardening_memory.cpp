@@ -166,19 +166,19 @@ TEST(HardeningMemory, GraphPeakCountsTheResultsAliveAtOnce) {
 TEST(HardeningMemory, GraphInBandsHoldsItsBandsAndRefusesABandThatDoesNotFit) {
   const std::string dir = scratchDir();
   // The same sum streamed to its file: in bands of 64 rows each constant and the sum hold 64 x 512
-  // x 3 floats, 384 KiB, 2.25 MiB for two bands in flight, where the whole frames took 9 MiB; the
-  // write reads the sum's band in place.
+  // x 3 floats, 384 KiB, 3.4 MiB for three bands in flight (one decoded, one computed, one
+  // written), where the whole frames took 9 MiB; the write reads the sum's band in place.
   const json nodes = {{"a", {{"op", "constant"}, {"width", 512}, {"height", 512}, {"value", 1}}},
                       {"b", {{"op", "constant"}, {"width", 512}, {"height", 512}, {"value", 2}}},
                       {"s", {{"op", "add"}, {"inputs", {"a", "b"}}}},
                       {"w", {{"op", "write"}, {"input", "s"}, {"file", dir + "/out/s.exr"}}}};
   const std::string graph = writeGraph(dir, nodes);
-  MemoryLimit limit("3M");
-  // One band of the whole frame is the three frames, twice over.
+  MemoryLimit limit("4M");
+  // One band of the whole frame is the three frames, three times over.
   auto whole = runPrism("run " + graph + " -q --band-rows 512");
   EXPECT_EQ(whole.status, 2) << whole.output;
-  EXPECT_NE(whole.output.find(graph + ": running the graph in bands of 512 rows (2 bands in flight, beside 0 MiB of "
-                                      "whole-frame results) needs 18.0 MiB of memory, but only 3.0 MiB is available"),
+  EXPECT_NE(whole.output.find(graph + ": running the graph in bands of 512 rows (3 bands in flight, beside 0 MiB of "
+                                      "whole-frame results) needs 27.0 MiB of memory, but only 4.0 MiB is available"),
             std::string::npos)
       << whole.output;
   EXPECT_FALSE(fs::exists(dir + "/out"));

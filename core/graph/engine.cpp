@@ -60,6 +60,18 @@ size_t countNonFiniteParallel(const std::vector<float>& v) {
       [](size_t x, size_t y) { return x + y; });
 }
 
+// The band the calling thread computes (null: none), which resultFor reads before the whole
+// results. Per thread, as the pipeline's stages compute different bands at once; a stage sets it
+// for its body and puts back what was there (a thread waiting inside one stage may run another's).
+thread_local const std::map<int, Image>* tBand = nullptr;
+struct BandScope {
+  explicit BandScope(const std::map<int, Image>& band) : saved(tBand) { tBand = &band; }
+  ~BandScope() { tBand = saved; }
+  BandScope(const BandScope&) = delete;
+  BandScope& operator=(const BandScope&) = delete;
+  const std::map<int, Image>* saved;
+};
+
 class Runner {
  public:
   Runner(Graph& g, const RunOptions& o) : g_(g), o_(o), n_(g.nodes.size()) {}
@@ -230,8 +242,8 @@ class Runner {
                       " MiB of whole-frame results)");
   }
 
-  // Bands computed at once: band k + 1 while band k is compressed and written.
-  static constexpr int kBandsInFlight = 2;
+  // Bands at once: band k + 2 decoded while band k + 1 is computed and band k compressed and written.
+  static constexpr int kBandsInFlight = 3;
 
   // What the banded nodes hold at once: each band-evaluated node's demanded channels over the
   // band and its reach, and for an op computed apart (not fused) its inputs cut to its rows, for
@@ -348,16 +360,16 @@ class Runner {
 
   // The result a consumer reads of `v`: this band's for a banded node, else the whole one.
   const Image* resultFor(int v) const {
-    if (band_ && banded_[v]) {
-      auto it = band_->find(v);
-      return it == band_->end() ? nullptr : &it->second;
+    if (tBand && banded_[v]) {
+      auto it = tBand->find(v);
+      return it == tBand->end() ? nullptr : &it->second;
     }
     auto it = results_.find(v);
     return it == results_.end() ? nullptr : &it->second;
   }
 
   // One band of a node that is not fused: its inputs cut to its rows widened by its margin.
-  Image computeBand(int v, const RowSpan& rows) {
+  Image computeRows(int v, const RowSpan& rows) {
     Node& node = g_.nodes[v];
     const int m = margin(v);
     const RowSpan wanted{rows.y0 - m, rows.y1 + m};
@@ -556,7 +568,7 @@ class Runner {
       if (m.node != root) {
         stats_[m.node].fusedInto = rootNode.name;
         stats_[m.node].computes = 1;
-        if (band_) ++stats_[m.node].bands;
+        if (tBand) ++stats_[m.node].bands;
       }
     }
     Image image(chain, rootNode.layout.display);
@@ -579,6 +591,9 @@ class Runner {
         top = std::min(top, g_.nodes[u].layout.data.y0);
         bottom = std::max(bottom, g_.nodes[u].layout.data.y1);
       }
+    firstStage_.assign(n_, false);
+    for (int u : bandUnits_)
+      firstStage_[u] = std::none_of(leaves_[u].begin(), leaves_[u].end(), [&](int l) { return banded_[l]; });
     // Every output is opened before the first band, so a refused one costs no work.
     std::map<int, std::unique_ptr<RowSink>> open;
     std::map<int, ComputeContext> sinkContexts;
@@ -601,19 +616,35 @@ class Runner {
     const int64_t bandCount = bottom > top ? (int64_t(bottom) - top + rows - 1) / rows : 0;
     Progress progress("prism run: bands", size_t(bandCount), o_.progress && bandCount >= 8);
     int64_t next = 0;
+    for (int u : bandUnits_) bandNonFinite_[u];  // made here: the stages fill them side by side
     tbb::parallel_pipeline(
         kBandsInFlight,
-        tbb::make_filter<void, std::shared_ptr<Band>>(tbb::filter_mode::serial_in_order,
-                                                      [&](tbb::flow_control& fc) -> std::shared_ptr<Band> {
-                                                        if (next >= bandCount) {
-                                                          fc.stop();
-                                                          return nullptr;
-                                                        }
-                                                        const int64_t y0 = top + next * rows;
-                                                        ++next;
-                                                        return evaluateBand(
-                                                            sinks, {int(y0), int(std::min<int64_t>(bottom, y0 + rows))});
-                                                      }) &
+        tbb::make_filter<void, std::shared_ptr<Band>>(
+            tbb::filter_mode::serial_in_order,
+            [&](tbb::flow_control& fc) -> std::shared_ptr<Band> {
+              if (next >= bandCount) {
+                fc.stop();
+                return nullptr;
+              }
+              const int64_t y0 = top + next * rows;
+              ++next;
+              auto band = planBand(sinks, {int(y0), int(std::min<int64_t>(bottom, y0 + rows))});
+              computeBand(*band, true);
+              return band;
+            }) &
+            tbb::make_filter<std::shared_ptr<Band>, std::shared_ptr<Band>>(
+                tbb::filter_mode::serial_in_order,
+                [&](std::shared_ptr<Band> band) {
+                  computeBand(*band, false);
+                  for (int u : sinks)
+                    if (auto at = band->need.find(u); at != band->need.end()) {
+                      const Ref& r = g_.nodes[u].inputs[0];
+                      const BandScope scope(band->results);
+                      band->toSinks.push_back({u, narrow(resultIn(r.node, at->second.of(g_.refLayout(r).data)), r)});
+                    }
+                  band->results.clear();
+                  return band;
+                }) &
             tbb::make_filter<std::shared_ptr<Band>, void>(tbb::filter_mode::serial_in_order,
                                                           [&](std::shared_ptr<Band> band) {
                                                             for (auto& [u, image] : band->toSinks) {
@@ -646,17 +677,20 @@ class Runner {
     }
   }
 
-  // One band: what each streaming sink appends, from its input's rows within `span`.
+  // One band as it goes through the pipeline: the rows each banded node is asked for, their
+  // results, and what each streaming sink appends.
   struct Band {
+    std::map<int, RowSpan> need;
+    std::map<int, Image> results;
     std::vector<std::pair<int, Image>> toSinks;
   };
 
-  // The rows each banded node is asked for, from the sinks back (each consumer's rows widened by
-  // its margin, clipped to the node's data window, the hull over its consumers), then every banded
-  // node computed over its rows in topological order. Nodes of equal hash and demand compute once
-  // per band, as they do once per run.
-  std::shared_ptr<Band> evaluateBand(const std::vector<int>& sinks, const RowSpan& span) {
-    std::map<int, RowSpan> need;
+  // The rows each banded node is asked for in the band `span`, from the sinks back: each
+  // consumer's rows widened by its margin, clipped to the node's data window, the hull over its
+  // consumers.
+  std::shared_ptr<Band> planBand(const std::vector<int>& sinks, const RowSpan& span) const {
+    auto band = std::make_shared<Band>();
+    std::map<int, RowSpan>& need = band->need;
     for (int u : sinks)
       if (const Box rows = span.of(g_.nodes[u].layout.data); !rows.empty()) need[u] = {rows.y0, rows.y1};
     for (auto it = bandUnits_.rbegin(); it != bandUnits_.rend(); ++it) {
@@ -672,20 +706,23 @@ class Runner {
         if (!fresh) have->second = {std::min(have->second.y0, rows.y0), std::max(have->second.y1, rows.y1)};
       }
     }
-    std::map<int, Image> results;
-    band_ = &results;
-    struct Leave {
-      const std::map<int, Image>*& band;
-      ~Leave() { band = nullptr; }
-    } leave{band_};
+    return band;
+  }
+
+  // Computes the banded nodes of the pipeline's first stage (`first`: those that read no banded
+  // node, the reads and constants, so decoding band k + 1 overlaps computing band k) or of its
+  // second, in topological order, each over its rows. Nodes of equal hash and demand compute
+  // once per band, as they do once per run.
+  void computeBand(Band& band, bool first) {
+    const BandScope scope(band.results);
     std::map<std::string, int> byKey;
     for (int u : bandUnits_) {
       const Node& node = g_.nodes[u];
-      if (node.op->isSink()) continue;
-      auto at = need.find(u);
-      if (at == need.end()) {
+      if (node.op->isSink() || firstStage_[u] != first) continue;
+      auto at = band.need.find(u);
+      if (at == band.need.end()) {
         // No row of this band is asked of it: what reads it reads 0 there.
-        results.emplace(u, noRows(u));
+        band.results.emplace(u, noRows(u));
         continue;
       }
       const auto t = Clock::now();
@@ -693,30 +730,23 @@ class Runner {
                         std::to_string(at->second.y1);
       for (const auto& c : demand_[u]) key += "|" + c;
       if (auto same = byKey.find(key); same != byKey.end()) {
-        results.emplace(u, results.at(same->second));
+        band.results.emplace(u, band.results.at(same->second));
         stats_[u].sharedWith = g_.nodes[same->second].name;
         continue;
       }
       std::vector<size_t> counted;
       Image out = node.op->perPixel() ? evaluateFused(u, at->second.of(node.layout.data), counted)
-                                      : computeBand(u, at->second);
-      auto& bad = bandNonFinite_[u];
+                                      : computeRows(u, at->second);
+      auto& bad = bandNonFinite_.at(u);
       for (size_t i = 0; i < out.channels().size(); ++i) {
         const Channel& c = out.channels()[i];
         bad[c.name] += i < counted.size() ? counted[i] : countNonFiniteParallel(*c.data);
       }
-      results.emplace(u, std::move(out));
+      band.results.emplace(u, std::move(out));
       byKey[key] = u;
       stats_[u].seconds += since(t);
       ++stats_[u].bands;
     }
-    auto band = std::make_shared<Band>();
-    for (int u : sinks)
-      if (auto at = need.find(u); at != need.end()) {
-        const Ref& r = g_.nodes[u].inputs[0];
-        band->toSinks.push_back({u, narrow(resultIn(r.node, at->second.of(g_.refLayout(r).data)), r)});
-      }
-    return band;
   }
 
   // `counted`: per channel, when the fused pass counted already; otherwise the channels are scanned.
@@ -748,7 +778,7 @@ class Runner {
   std::vector<bool> banded_;
   std::vector<int> reach_;
   std::vector<int> bandUnits_;  // banded units, sinks among them, in topological order
-  const std::map<int, Image>* band_ = nullptr;  // the band being computed; results_ holds whole ones
+  std::vector<bool> firstStage_;  // banded units computed in the pipeline's first stage
   std::map<int, std::map<std::string, size_t>> bandNonFinite_;
 };
 

@@ -9,8 +9,8 @@
 // A write that streams (an EXR) and every node whose consumers all take bands are evaluated in
 // bands of rows: each band is pulled from the writes through the DAG, every op asked for the rows
 // its consumers need (Op::rowMargin), so such a node holds a band, not a frame, and a file is
-// decoded and encoded a band at a time. Band k + 1 is computed while band k is compressed and
-// written. Nodes that need whole frames (and everything they read) run first, whole, as before;
+// decoded and encoded a band at a time. Band k + 2 is decoded and band k + 1 computed while band
+// k is compressed and written. Nodes that need whole frames (and everything they read) run first, whole, as before;
 // their results are cut into bands for the banded nodes that read them.
 #include "core/graph/graph.h"
 #include "core/graph/kept.h"
