@@ -203,13 +203,15 @@ class Graph {
     return held(compute([&] { return session_->image(node, channels, std::nullopt, preview); }));
   }
   // Runs the whole graph as `prism run` does: every write node writes its file.
-  std::vector<std::string> run() {
+  std::vector<std::string> run(int bandRows) {
+    if (bandRows < 1) throw Error("Graph.run: band_rows: expected a band of at least 1 row, got " + std::to_string(bandRows));
     graph::LoadOptions lo;
     lo.outDir = outDir_;
     graph::Graph g = graph::parseGraph(session_->document(), session_->file(), *ops_, lo);
     compute([&] {
       graph::RunOptions ro;
       ro.threads = gThreads;
+      ro.bandRows = bandRows;
       graph::run(g, ro);
     });
     std::vector<std::string> files;
@@ -339,7 +341,9 @@ PYBIND11_MODULE(prism, m) {
            py::arg("preview") = false,
            "The node's image (a write node: its input, whose picked layers it writes), computed or from the cache; "
            "preview: a drag's cheaper picture where the graph has one, as prism view shows it (docs/view.md).")
-      .def("run", &Graph::run, "Runs the graph as prism run does; returns the files written.")
+      .def("run", &Graph::run, py::arg("band_rows") = graph::RunOptions::kDefaultBandRows,
+           "Runs the graph as prism run does (streaming in bands of band_rows rows where it can); returns the "
+           "files written.")
       .def_property_readonly("document", [](Graph& g) { return g.session().document(); }, "the graph's JSON as edited")
       .def_property_readonly("nodes", [](Graph& g) {
           std::vector<std::string> out;

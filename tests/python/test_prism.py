@@ -140,6 +140,18 @@ def test_evaluate_equals_prism_run_bit_for_bit(graph_file, tmp_path):
     assert sorted(pathlib.Path(f).name for f in files) == sorted(p.name for p in out.iterdir() if p.is_file())
 
 
+def test_run_in_bands_of_any_height_writes_the_same_bytes(tmp_path):
+    written = {}
+    for rows in (64, 1, 100000):
+        g = prism.Graph.load(SOURCE / "graphs/cycles_rebuild.json", out_dir=tmp_path / str(rows))
+        files = g.run(band_rows=rows)
+        assert files
+        written[rows] = {pathlib.Path(f).name: pathlib.Path(f).read_bytes() for f in files}
+    assert written[1] == written[64] == written[100000]
+    with pytest.raises(prism.Error, match="band_rows: expected a band of at least 1 row, got 0"):
+        g.run(band_rows=0)
+
+
 def test_a_sweep_reads_the_exr_once_and_an_edit_recomputes_only_downstream():
     g = prism.Graph.load(SOURCE / "graphs/cycles_lightmix.json")
     before = g.evaluate("exr")
