@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <functional>
 
 namespace prism::nodes {
@@ -23,10 +24,11 @@ namespace prism::nodes {
 namespace {
 
 const char* const kSlots[] = {"N",      "P",           "albedo",      "id",          "depth",        "coverage",
-                              "cryptomatte", "beauty", "old_ambient", "old_diffuse", "old_specular", "old_group"};
+                              "cryptomatte", "beauty", "old_ambient", "old_diffuse", "old_specular", "old_group",
+                              "old_direct"};
 enum Slot {
   kN, kP, kAlbedo, kId, kDepth, kCoverage, kCryptomatte, kBeauty, kOldAmbient, kOldDiffuse, kOldSpecular, kOldGroup,
-  kSlotCount
+  kOldDirect, kSlotCount
 };
 
 class Relight : public graph::Op {
@@ -35,6 +37,12 @@ class Relight : public graph::Op {
     where_ = ctx.where();
     lights_ = relight::parseLights(ctx.json("lights"), where_, "parameter 'lights'");
     if (lights_.empty()) ctx.fail("lights", "expected at least one light");
+    const auto& old = ctx.json("old_lights");
+    if (!(old.is_array() && old.empty())) {
+      oldLights_ = relight::parseLights(old, where_, "parameter 'old_lights'");
+      if (relight::directLights(oldLights_).empty())
+        ctx.fail("old_lights", "expected at least one light that is not ambient: the residual compares direct light");
+    }
     const auto& material = ctx.json("material");
     if (!(material.is_object() && material.empty()))
       uniform_ = relight::parseMaterial(material, where_, "parameter 'material'", true);
@@ -98,6 +106,12 @@ class Relight : public graph::Op {
     expect(kOldDiffuse, 3, "3 channels (R G B)");
     expect(kOldSpecular, 3, "3 channels (R G B)");
     expect(kOldGroup, 3, "3 channels (R G B: a light group such as passes.ViewLayer.Combined_key)");
+    expect(kOldDirect, 3, "3 channels (R G B: the old lights' direct diffuse and specular light)");
+    if (slot_[kOldDirect] >= 0 && oldLights_.empty())
+      ctx.failInput(size_t(slot_[kOldDirect]), "is compared with the relight of the old lights: give them as 'old_lights'");
+    if (slot_[kOldDirect] < 0 && !oldLights_.empty())
+      ctx.fail("old_lights", "the residual compares their relight with the render's direct light: give it as the "
+                             "'old_direct' input (Cycles: DiffDir x DiffCol + GlossDir x GlossCol)");
     if (slot_[kBeauty] >= 0) {
       const auto& c = in[size_t(slot_[kBeauty])].channels;
       const bool rgb = c.size() >= 3 && c[0] == "R" && c[1] == "G" && c[2] == "B";
@@ -144,6 +158,7 @@ class Relight : public graph::Op {
     add("specular", {"R", "G", "B"});
     add("lighting", {"R", "G", "B"});
     if (bounce_) add("indirect", {"R", "G", "B"});
+    if (slot_[kOldDirect] >= 0) add("residual", {"R", "G", "B"});
     for (const Light* l : relight::directLights(lights_)) {
       add("diffuse_" + l->name, {"R", "G", "B"});
       add("specular_" + l->name, {"R", "G", "B"});
@@ -155,14 +170,18 @@ class Relight : public graph::Op {
   std::vector<graph::ChannelSet> needs(const graph::ChannelSet& demanded, const std::vector<graph::Layout>& in) const override {
     std::vector<graph::ChannelSet> r(in.size());
     if (demanded.empty()) return r;
-    bool beauty = false;
-    for (const auto& c : demanded) beauty = beauty || splitChannelName(c).first.empty();
+    bool beauty = false, residual = false;
+    for (const auto& c : demanded) {
+      beauty = beauty || splitChannelName(c).first.empty();
+      residual = residual || splitChannelName(c).first == "residual";
+    }
     bool shadows = false;
     for (const auto& l : lights_) shadows = shadows || l.shadows.enabled;
     for (int s = 0; s < kSlotCount; ++s) {
       if (slot_[s] < 0) continue;
       // Depth also places edge pixels whose P is missing.
-      const bool wanted = s <= kDepth || s == kCoverage || (s >= kBeauty && beauty);
+      const bool wanted = s <= kDepth || s == kCoverage || (s >= kBeauty && s <= kOldGroup && beauty) ||
+                          (s == kOldDirect && residual);
       if (wanted) r[size_t(slot_[s])].insert(channels_[s].begin(), channels_[s].end());
       if (s == kCryptomatte)
         for (const auto& rank : ranks_) r[size_t(slot_[s])].insert({rank.id, rank.coverage});
@@ -234,6 +253,10 @@ class Relight : public graph::Op {
     report(ctx, relight::run(setup, ri, ro, ctx.threads), setup);
     clock.lap("direct_ms");
     if (bounce_) addBounce(ctx, setup, ri, ro, planes, clock);
+    if (const auto residual = planes.rgb("residual"); residual[0]) {
+      addResidual(ctx, setup, ri, *input(kOldDirect), residual);
+      clock.lap("residual_ms");
+    }
     Image out(data_, display_);
     out.camera = setup.camera;
     if (const Image* im = input(kN)) out.attributes = im->attributes;
@@ -296,6 +319,45 @@ class Relight : public graph::Op {
     std::vector<std::pair<std::string, std::vector<float>>> buffers_;
     std::map<std::string, float*> planeOf_;
   };
+
+  // The residual (docs/relight.md, "The residual"): the old lights relit as the new ones are, their
+  // diffuse and specular light less the render's own direct light of them, per pixel and channel.
+  // Where the passes, the materials and the relight's shadows explain the render, it is near 0;
+  // where it is not, the relight of a new light will be wrong there too.
+  void addResidual(graph::ComputeContext& ctx, const relight::Setup& setup, const relight::Inputs& ri,
+                   const Image& oldDirect, const relight::OutPlanes3& residual) const {
+    relight::Setup old = setup;
+    old.lights = relight::expandAreaLights(oldLights_);
+    if (ctx.preview)
+      for (auto& l : old.lights) l.shadows.grid = 1;
+    relight::Inputs in = ri;
+    in.beauty = {};
+    in.remove.clear();
+    const size_t n = size_t(width_) * size_t(height_);
+    std::vector<std::vector<float>> diffuse(3), specular(3);
+    relight::Outputs out;
+    for (int c = 0; c < 3; ++c) {
+      diffuse[size_t(c)] = std::move(*newPlane(n));
+      specular[size_t(c)] = std::move(*newPlane(n));
+      out.diffuse[size_t(c)] = diffuse[size_t(c)].data();
+      out.specular[size_t(c)] = specular[size_t(c)].data();
+    }
+    relight::run(old, in, out, ctx.threads);
+    double squared = 0, rendered = 0;
+    for (int c = 0; c < 3; ++c) {
+      const float* given = oldDirect.channel(channels_[kOldDirect][size_t(c)]).data->data();
+      for (size_t i = 0; i < n; ++i) {
+        const float predicted = diffuse[size_t(c)][i] + specular[size_t(c)][i];
+        residual[size_t(c)][i] = predicted - given[i];
+        if (std::isfinite(residual[size_t(c)][i]) && std::isfinite(given[i])) {
+          squared += double(residual[size_t(c)][i]) * residual[size_t(c)][i];
+          rendered += double(given[i]) * given[i];
+        }
+      }
+    }
+    // The frame's RMS residual as a fraction of the render's direct light, in thousandths.
+    ctx.counters["residual_permille"] = rendered > 0 ? 1000.0 * std::sqrt(squared / rendered) : 0.0;
+  }
 
   // The camera: the parameter first (files without one, such as Blender's), else a header's.
   Camera cameraFor(const graph::ComputeContext& ctx, const InputOf& input) const {
@@ -557,7 +619,7 @@ class Relight : public graph::Op {
   }
 
   std::string where_;
-  std::vector<relight::RelightLight> lights_;
+  std::vector<relight::RelightLight> lights_, oldLights_;
   relight::MaterialInfo uniform_;
   std::vector<relight::MaterialInfo> byId_;
   std::map<std::string, relight::MaterialInfo> byName_;
@@ -594,13 +656,20 @@ graph::OpSpec relightOp() {
            {"old_diffuse", graph::InputArity::Optional, "delta mode: the old light's diffuse pass (diffuse_<light>)"},
            {"old_specular", graph::InputArity::Optional, "delta mode: the old light's specular pass (specular_<light>)"},
            {"old_group", graph::InputArity::Optional,
-            "delta mode: a light group to remove, all of that light's light (Cycles' Combined_<light>)"}},
+            "delta mode: a light group to remove, all of that light's light (Cycles' Combined_<light>)"},
+           {"old_direct", graph::InputArity::Optional,
+            "with 'old_lights': the render's direct light from them, diffuse and specular (Cycles: DiffDir x DiffCol "
+            "+ GlossDir x GlossCol; prism: diffuse + specular), which the 'residual' layer compares with their relight"}},
           {{"lights", graph::ParamType::Json, nullptr,
             "lights as an array [{\"name\": ..., light}] or by name {\"name\": light}, each a scene's (point, "
             "distant, spot, ambient), {\"blender\": {...}} or Blender's own keys; per light also enabled (true; false: "
             "it lights nothing, its passes kept), solo (false; true on any light: the soloed lights alone), "
             "screen_space_shadows (false), steps (32), thickness (0.5, scene units), max_distance (0: to the light), shadow_samples (1, "
             "or 4, 9, 16: marches over each pixel's footprint, for partly shadowed edge pixels)"},
+           {"old_lights", graph::ParamType::Json, nlohmann::json::array(),
+            "the lights the render was made with, as 'lights' takes them: relit as the new ones are and compared "
+            "with the 'old_direct' input, a 'residual' layer (relit - rendered) that shows where the relight cannot "
+            "be trusted (docs/relight.md, \"The residual\"); []: none"},
            {"material", graph::ParamType::Json, nlohmann::json::object(),
             "one material for every pixel: {\"model\": ..., parameters}; {}: per material id"},
            {"materials", graph::ParamType::Json, nlohmann::json::object(),
