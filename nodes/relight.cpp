@@ -43,6 +43,10 @@ class Relight : public graph::Op {
       if (relight::directLights(oldLights_).empty())
         ctx.fail("old_lights", "expected at least one light that is not ambient: the residual compares direct light");
     }
+    // What the residual derives from besides its inputs: nothing a new light changes.
+    residualParams_ = graph::hashText(old.dump() + '\0' + ctx.json("material").dump() + '\0' +
+                                      ctx.json("materials").dump() + '\0' + ctx.json("camera").dump() + '\0' +
+                                      ctx.json("pixel_filter").dump());
     const auto& material = ctx.json("material");
     if (!(material.is_object() && material.empty()))
       uniform_ = relight::parseMaterial(material, where_, "parameter 'material'", true);
@@ -326,6 +330,35 @@ class Relight : public graph::Op {
   // where it is not, the relight of a new light will be wrong there too.
   void addResidual(graph::ComputeContext& ctx, const relight::Setup& setup, const relight::Inputs& ri,
                    const Image& oldDirect, const relight::OutPlanes3& residual) const {
+    // It depends on the passes, the materials, the camera and the old lights, never on the new
+    // ones: a light's drag in prism view relights the old lights once, not on every move.
+    uint64_t key = graph::hashText(std::to_string(residualParams_) + (ctx.preview ? "p" : "f"));
+    for (int s = 0; s < kSlotCount; ++s)
+      if (slot_[s] >= 0 && (s < kBeauty || s == kOldDirect))
+        key = graph::hashText(std::to_string(ctx.inputHashes.at(size_t(slot_[s]))) + '\0', key);
+    const size_t n = size_t(width_) * size_t(height_);
+    bool made = false;
+    const auto kept = ctx.kept->get<std::vector<float>>(
+        "relight.residual", key, [&] { return residualPlanes(ctx, setup, ri, oldDirect); },
+        [](const std::vector<float>& v) { return v.size() * sizeof(float); }, &made);
+    ctx.counters["residual_kept"] = made ? 0 : 1;
+    copyPlanes(n, [&](int c, size_t i) { residual[size_t(c)][i] = (*kept)[size_t(c) * n + i]; });
+    double squared = 0, rendered = 0;
+    for (int c = 0; c < 3; ++c) {
+      const float* given = oldDirect.channel(channels_[kOldDirect][size_t(c)]).data->data();
+      for (size_t i = 0; i < n; ++i)
+        if (std::isfinite(residual[size_t(c)][i]) && std::isfinite(given[i])) {
+          squared += double(residual[size_t(c)][i]) * residual[size_t(c)][i];
+          rendered += double(given[i]) * given[i];
+        }
+    }
+    // The frame's RMS residual as a fraction of the render's direct light, in thousandths.
+    ctx.counters["residual_permille"] = rendered > 0 ? 1000.0 * std::sqrt(squared / rendered) : 0.0;
+  }
+
+  // The residual's three planes, one after another: the old lights relit, less `oldDirect`.
+  std::vector<float> residualPlanes(const graph::ComputeContext& ctx, const relight::Setup& setup,
+                                    const relight::Inputs& ri, const Image& oldDirect) const {
     relight::Setup old = setup;
     old.lights = relight::expandAreaLights(oldLights_);
     if (ctx.preview)
@@ -343,20 +376,15 @@ class Relight : public graph::Op {
       out.specular[size_t(c)] = specular[size_t(c)].data();
     }
     relight::run(old, in, out, ctx.threads);
-    double squared = 0, rendered = 0;
+    std::vector<float> residual(3 * n);
     for (int c = 0; c < 3; ++c) {
       const float* given = oldDirect.channel(channels_[kOldDirect][size_t(c)]).data->data();
       for (size_t i = 0; i < n; ++i) {
         const float predicted = diffuse[size_t(c)][i] + specular[size_t(c)][i];
-        residual[size_t(c)][i] = predicted - given[i];
-        if (std::isfinite(residual[size_t(c)][i]) && std::isfinite(given[i])) {
-          squared += double(residual[size_t(c)][i]) * residual[size_t(c)][i];
-          rendered += double(given[i]) * given[i];
-        }
+        residual[size_t(c) * n + i] = predicted - given[i];
       }
     }
-    // The frame's RMS residual as a fraction of the render's direct light, in thousandths.
-    ctx.counters["residual_permille"] = rendered > 0 ? 1000.0 * std::sqrt(squared / rendered) : 0.0;
+    return residual;
   }
 
   // The camera: the parameter first (files without one, such as Blender's), else a header's.
@@ -620,6 +648,7 @@ class Relight : public graph::Op {
 
   std::string where_;
   std::vector<relight::RelightLight> lights_, oldLights_;
+  uint64_t residualParams_ = 0;
   relight::MaterialInfo uniform_;
   std::vector<relight::MaterialInfo> byId_;
   std::map<std::string, relight::MaterialInfo> byName_;

@@ -126,6 +126,30 @@ TEST(KeptState, ARelightsLightEditReusesItsGeometryAndAnInputEditDoesNot) {
   expectSameBeauty(*other, *fresh->image("relit", rgb));
 }
 
+// The residual (the render's own lights relit, less its direct light) does not depend on the new
+// lights: a light edit serves it kept, the same bits; another old_direct makes it again, as a fresh
+// session makes it.
+TEST(KeptState, ARelightsResidualIsKeptAcrossLightEditsAndMadeAgainForAnotherInput) {
+  const std::string dir = test::scratchDir();
+  auto s = cyclesSession(dir);
+  const std::vector<std::string> residual = {"residual.R", "residual.G", "residual.B"};
+  const auto first = s->image("relit", residual);
+  EXPECT_EQ(s->counters("relit").at("residual_kept"), 0.0);
+  s->setParam("relit", "lights", movedLights(*s, 0.5));
+  const auto moved = s->image("relit", residual);
+  EXPECT_EQ(s->counters("relit").at("residual_kept"), 1.0);
+  for (const auto& c : residual) EXPECT_EQ(*first->channel(c).data, *moved->channel(c).data) << c;
+
+  s->setParam("relit", "old_direct", "direct_diffuse");
+  const auto other = s->image("relit", residual);
+  EXPECT_EQ(s->counters("relit").at("residual_kept"), 0.0);
+  EXPECT_NE(*other->channel("residual.G").data, *first->channel("residual.G").data);
+  auto fresh = cyclesSession(dir);
+  fresh->setParam("relit", "old_direct", "direct_diffuse");
+  const auto expected = fresh->image("relit", residual);
+  for (const auto& c : residual) EXPECT_EQ(*other->channel(c).data, *expected->channel(c).data) << c;
+}
+
 // A drag's preview (one shadow march, the last full evaluation's bounce) is held apart: it is not
 // the full result, and the full picture asked after it is a fresh session's, bit for bit.
 TEST(KeptState, ARelightsPreviewShowsTheLastBounceAndNeverStandsForTheFullResult) {

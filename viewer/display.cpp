@@ -308,6 +308,48 @@ Picture picture(const Image& image, const DisplayOptions& o, bool exact) {
 }  // namespace
 
 Picture renderPicture(const Image& image, const DisplayOptions& o) { return picture(image, o, false); }
+
+double overlayMagnitude(Picture& p, const Image& image, const std::vector<std::string>& channels,
+                        std::optional<double> high) {
+  // The node's result may hold more than the layer (what else was asked of it): the layer alone.
+  Image layer(image.dataWindow(), image.displayWindow());
+  for (const auto& c : channels) layer.addChannel(c, image.channel(c).data);
+  const Image frame = conformTo(layer, layer.displayWindow());
+  if (frame.width() != p.width || frame.height() != p.height)
+    throw Error("overlay: the layer's frame is " + std::to_string(frame.width()) + "x" + std::to_string(frame.height()) +
+                ", the picture's " + std::to_string(p.width) + "x" + std::to_string(p.height));
+  const size_t n = size_t(p.width) * size_t(p.height);
+  std::vector<float> m(n, 0.0f);
+  for (const auto& c : frame.channels())
+    for (size_t i = 0; i < n; ++i) {
+      const float v = (*c.data)[i];
+      if (std::isfinite(v)) m[i] += std::fabs(v) / float(channels.size());
+    }
+  double top = 0;
+  if (high) {
+    top = *high;
+  } else {
+    const size_t stride = std::max<size_t>(1, n / 65536);
+    std::vector<float> sample;
+    for (size_t i = 0; i < n; i += stride) sample.push_back(m[i]);
+    if (!sample.empty()) {
+      auto k = sample.begin() + std::ptrdiff_t(0.99 * double(sample.size() - 1));
+      std::nth_element(sample.begin(), k, sample.end());
+      top = *k;
+    }
+  }
+  if (!(top > 0)) return top;  // nothing to show: the picture as it was
+  constexpr float kRed[3] = {255.0f, 32.0f, 32.0f};
+  for (size_t i = 0; i < n; ++i) {
+    const float t = 0.75f * std::min(1.0f, float(m[i] / top));
+    if (t <= 0) continue;
+    for (int c = 0; c < 3; ++c) {
+      uint8_t& v = p.rgba[4 * i + size_t(c)];
+      v = uint8_t(std::lround(float(v) * (1 - t) + kRed[c] * t));
+    }
+  }
+  return top;
+}
 Picture renderPictureExactly(const Image& image, const DisplayOptions& o) { return picture(image, o, true); }
 bool usesThresholds(const DisplayOptions& o) { return Quantizer::forOptions(o) != nullptr; }
 

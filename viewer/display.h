@@ -41,6 +41,14 @@ Picture renderPictureExactly(const Image& image, const DisplayOptions& options);
 // Whether renderPicture takes the thresholds for these options (a per-channel, rising transform).
 bool usesThresholds(const DisplayOptions& options);
 
+// A layer's magnitude over a picture of the same frame, in red: each pixel goes toward red by
+// 0.75 min(1, m / high), m the mean magnitude of `channels` of `image` there, high the value
+// given or else the 99th percentile of m over the frame (a relight's residual, which says where
+// the relight cannot be trusted; docs/view.md). Returns the `high` used. Throws where the frames'
+// sizes differ.
+double overlayMagnitude(Picture& picture, const Image& image, const std::vector<std::string>& channels,
+                        std::optional<double> high);
+
 enum class ErrorMetric { Absolute, Squared, Relative };
 ErrorMetric parseErrorMetric(const std::string& name);  // "abs", "squared", "relative"; throws otherwise
 // Per pixel the metric of a against b averaged over the layer's colour channels (or the one

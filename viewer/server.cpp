@@ -465,8 +465,21 @@ void Server::routes() {
     const std::string bLayer = param(req, "blayer", o.layer);
     const auto b = req.has_param("b") ? session_.image(param(req, "b"), session_.layerChannels(param(req, "b"), bLayer)) : nullptr;
     const auto t1 = Clock::now();
-    const Picture p = b ? renderDifference(*a, *b, o, parseErrorMetric(param(req, "metric", "abs")), bLayer)
-                        : renderPicture(*a, o);
+    Picture p = b ? renderDifference(*a, *b, o, parseErrorMetric(param(req, "metric", "abs")), bLayer)
+                  : renderPicture(*a, o);
+    // overlay=LAYER: that layer of the same node tints the picture where it is large (a relight's
+    // residual: where its relight cannot be trusted).
+    if (req.has_param("overlay") && !b) {
+      const std::string layer = param(req, "overlay");
+      const std::vector<std::string> overChannels = session_.layerChannels(node, layer);
+      const auto over = session_.image(node, overChannels, proxy, quality == "preview");
+      std::optional<double> high;
+      if (req.has_param("overlay_high")) {
+        high = number(req, "overlay_high", 0);
+        if (!(*high > 0)) throw Error("query 'overlay_high': expected a number above 0");
+      }
+      res.set_header("X-Prism-Overlay-High", std::to_string(overlayMagnitude(p, *over, overChannels, high)));
+    }
     const auto t2 = Clock::now();
     res.set_header("X-Prism-Evaluate-Ms", std::to_string(ms(t0, t1)));
     res.set_header("X-Prism-Display-Ms", std::to_string(ms(t1, t2)));

@@ -52,7 +52,7 @@ function bind() {
   $('layerB').addEventListener('change', refresh);
   for (const id of ['rampLow', 'rampHigh']) $(id).addEventListener('change', refresh);
   $('rampAuto').addEventListener('click', () => { $('rampLow').value = ''; $('rampHigh').value = ''; refresh(); });
-  for (const id of ['channel', 'false', 'display', 'view', 'look', 'compare', 'metric']) $(id).addEventListener('change', refresh);
+  for (const id of ['channel', 'false', 'overlay', 'display', 'view', 'look', 'compare', 'metric']) $(id).addEventListener('change', refresh);
   for (const id of ['exposure', 'gamma']) {
     $(id).addEventListener('input', () => { $(id + 'Value').textContent = $(id).value; });
     $(id).addEventListener('change', refresh);

@@ -20,6 +20,8 @@ export function displayQuery(nodeName, layer = $('layer').value) {
     exposure: $('exposure').value, gamma: $('gamma').value, display: $('display').value, view: $('view').value,
     look: $('look').value,
   };
+  // The residual over the picture, where the node has one (docs/view.md).
+  if ($('overlay').checked && hasResidual(nodeName)) q.overlay = 'residual';
   // A ramp's range where both ends are given; the server takes the percentiles otherwise.
   if ($('rampLow').value !== '' && $('rampHigh').value !== '') Object.assign(q, {low: $('rampLow').value, high: $('rampHigh').value});
   return q;
@@ -99,14 +101,23 @@ export async function fetchPicture(params, edit) {
       return pixels || (pixels = ctx.getImageData(0, 0, width, height).data);
     },
     mode: h('X-Prism-Mode'), low: Number(h('X-Prism-Low')), high: Number(h('X-Prism-High')), mean: Number(h('X-Prism-Mean')),
+    // The residual's magnitude that shows fully red, where the picture has the overlay.
+    overlayHigh: h('X-Prism-Overlay-High') === null ? null : Number(h('X-Prism-Overlay-High')),
     timing: {fetch: t1 - t0, edit: Number(h('X-Prism-Edit-Ms') || 0), evaluate: Number(h('X-Prism-Evaluate-Ms')), display: Number(h('X-Prism-Display-Ms')),
              encode: Number(h('X-Prism-Encode-Ms')), bytes, scale: width / frameWidth, decode: performance.now() - t1},
   };
 }
 
+// Whether a node offers a residual layer to overlay (a relight given its old lights).
+export function hasResidual(nodeName) {
+  const n = shownNode(nodeName);
+  return Boolean(n && n.layout.layers.includes('residual'));
+}
+
 export function fillLayers() {
   const n = shownNode(state.a);
   if (!n) return;
+  setHidden('overlayLabel', !hasResidual(state.a));
   const layers = n.layout.layers.map((l) => l || 'beauty');
   const sel = $('layer'), keep = sel.value;
   sel.innerHTML = '';

@@ -82,12 +82,12 @@ export let stepCount = 0;
 
 export function newStep(kind) { return `${kind}-${Date.now().toString(36)}-${++stepCount}`; }
 
-export const viewKeys = ['a', 'b', 'layer', 'layerB', 'channel', 'false', 'low', 'high', 'exposure', 'gamma', 'compare', 'metric', 'zoom', 'x', 'y', 'flip'];
+export const viewKeys = ['a', 'b', 'layer', 'layerB', 'channel', 'false', 'overlay', 'low', 'high', 'exposure', 'gamma', 'compare', 'metric', 'zoom', 'x', 'y', 'flip'];
 
 export function saveView() {
   const q = new URLSearchParams(location.search);
   const v = {a: state.a || '', b: state.b || '', layer: $('layer').value, layerB: $('layerB').value, channel: $('channel').value,
-             false: $('false').checked ? '1' : '', low: $('rampLow').value, high: $('rampHigh').value, exposure: $('exposure').value, gamma: $('gamma').value,
+             false: $('false').checked ? '1' : '', overlay: $('overlay').checked ? '1' : '', low: $('rampLow').value, high: $('rampHigh').value, exposure: $('exposure').value, gamma: $('gamma').value,
              compare: $('compare').value, metric: $('metric').value, flip: state.flipped ? '1' : ''};
   if (state.fitted) Object.assign(v, {zoom: state.zoom.toPrecision(6), x: state.panX.toFixed(1), y: state.panY.toFixed(1)});
   for (const k of viewKeys) {
@@ -104,6 +104,7 @@ export async function restoreView() {
     if (q.has(key)) { $(id).value = q.get(key); $(id + 'Value').textContent = $(id).value; }
   for (const key of ['compare', 'metric']) if (q.has(key)) $(key).value = q.get(key);
   $('false').checked = q.get('false') === '1';
+  $('overlay').checked = q.get('overlay') === '1';
   if (q.has('low') && q.has('high')) { $('rampLow').value = q.get('low'); $('rampHigh').value = q.get('high'); }
   state.flipped = q.get('flip') === '1';
   if (q.has('zoom')) {
