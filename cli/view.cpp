@@ -2,6 +2,7 @@
 #include "cli/commands.h"
 
 #include "core/error.h"
+#include "core/memory.h"
 #include "nodes/nodes.h"
 #include "viewer/server.h"
 #include "viewer/session.h"
@@ -44,8 +45,7 @@ int runView(const ViewArgs& a) {
   // One arena: each request runs on whichever of the server's threads is free, and a plane freed in
   // one thread's arena would not be found by the next request's.
   mallopt(M_ARENA_MAX, 1);
-  mallopt(M_MMAP_THRESHOLD, 32 << 20);
-  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  reuseFreedMemory(uint64_t(1) << 30);
   view::Session session(a.graph, nodes::builtinOps(), a.sets, a.outDir);
   const char* web = std::getenv("PRISM_VIEWER_WEB");
   view::Server server(session, web && *web ? web : PRISM_VIEWER_WEB_DIR);
