@@ -61,6 +61,11 @@ graph::Layout ChannelwiseOp::layout(graph::NodeContext& ctx, const std::vector<g
   return layout_;
 }
 
+std::optional<int> ChannelwiseOp::filterRows(int reach) const {
+  if (layout_.data.y0 < layout_.display.y0 || layout_.data.y1 > layout_.display.y1) return std::nullopt;
+  return reach;
+}
+
 std::vector<graph::ChannelSet> ChannelwiseOp::needs(const graph::ChannelSet& demanded,
                                                     const std::vector<graph::Layout>& in) const {
   graph::ChannelSet need;

@@ -32,6 +32,11 @@ inline std::string filterName(const std::string& choice) { return choice == "def
 class ChannelwiseOp : public graph::Op {
  public:
   graph::Layout layout(graph::NodeContext& ctx, const std::vector<graph::Layout>& in) override;
+  // A filter `reach` rows tall each side, in bands: its rows and that margin. OpenImageIO takes a
+  // tap outside the data window from the display window's edge (WrapClamp clamps to the full
+  // window), so where the data window runs past the frame's top or bottom (an overscan render) a
+  // band's taps can need that edge row, far from the band: such an input is filtered whole.
+  std::optional<int> filterRows(int reach) const;
   std::vector<graph::ChannelSet> needs(const graph::ChannelSet& demanded,
                                        const std::vector<graph::Layout>& in) const override;
   Image compute(graph::ComputeContext& ctx, const std::vector<Image>& in, const graph::ChannelSet& demanded) override;

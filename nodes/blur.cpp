@@ -15,7 +15,7 @@ class Blur : public ChannelwiseOp {
   void configure(graph::NodeContext& ctx) override { size_ = sizeParam(ctx, "size", false, 1e-3, 1024); }
   // make_kernel's kernel is ceil(height) rows rounded up to odd, centred: half of that each side,
   // and one more row than it reaches so the margin never depends on the rounding.
-  std::optional<int> rowMargin() const override { return int(std::ceil(size_.second)) / 2 + 1; }
+  std::optional<int> rowMargin() const override { return filterRows(int(std::ceil(size_.second)) / 2 + 1); }
 
  protected:
   oiio::Algorithm algorithm() const override {
@@ -38,7 +38,7 @@ graph::OpSpec blurOp() {
             "Gaussian kernel width in pixels: one for both axes or [width, height] (oiiotool --blur WxH)", {}, 1e-3,
             1024}},
           [] { return std::make_unique<Blur>(); },
-          "rows and a margin of half the kernel's height"};
+          "rows and a margin of half the kernel's height (whole frame where the data window runs past the frame's top or bottom)"};
 }
 
 }  // namespace prism::nodes

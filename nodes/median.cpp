@@ -11,7 +11,7 @@ class Median : public ChannelwiseOp {
  public:
   void configure(graph::NodeContext& ctx) override { size_ = sizeParam(ctx, "size", true, 1, 255); }
   // The window reaches half its height each side (at least one row, as median_filter rounds).
-  std::optional<int> rowMargin() const override { return int(size_.second) / 2 + 1; }
+  std::optional<int> rowMargin() const override { return filterRows(int(size_.second) / 2 + 1); }
 
  protected:
   oiio::Algorithm algorithm() const override {
@@ -33,7 +33,7 @@ graph::OpSpec medianOp() {
           {{"size", graph::ParamType::Numbers, 3.0,
             "window in whole pixels: one for both axes or [width, height]", {}, 1, 255}},
           [] { return std::make_unique<Median>(); },
-          "rows and a margin of half the window's height"};
+          "rows and a margin of half the window's height (whole frame where the data window runs past the frame's top or bottom)"};
 }
 
 }  // namespace prism::nodes

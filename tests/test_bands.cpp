@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -122,6 +123,9 @@ TEST(Bands, EveryOpGivesTheSameBitsInBandsOfOneSevenAndAllRows) {
       {"reflection", exampleNode("cycles_dof", "reflection")},
       {"lightmix", exampleNode("cycles_lightmix", "mix")},
       {"relit", exampleNode("cycles_relight", "relit")},
+      {"direct_diffuse", exampleNode("cycles_relight", "direct_diffuse")},
+      {"direct_specular", exampleNode("cycles_relight", "direct_specular")},
+      {"old_direct", exampleNode("cycles_relight", "old_direct")},
       {"relit_plus", {{"op", "add"}, {"inputs", {"relit.beauty", "sum"}}}},
   };
   // Each result to its own file; some through the writer's other paths (other compressions, half,
@@ -247,4 +251,57 @@ TEST(Bands, ATruncatedInputFailsByNameAndWritesNothing) {
   EXPECT_FALSE(fs::exists(dir + "/out/sum.exr"));
   if (fs::exists(dir + "/out"))
     for (const auto& e : fs::directory_iterator(dir + "/out")) ADD_FAILURE() << "left behind: " << e.path();
+}
+
+// A data window running past the frame's top and bottom (a reformat's fill of a wider frame):
+// OpenImageIO takes a filter's taps outside the data window from the frame's edge rows, which a
+// band below the frame does not hold, so such a blur runs whole; in bands of 7 it equals the blur
+// a transform forces whole, bit for bit (before, the rows at the bottom came out up to 0.48 dark).
+TEST(Bands, ABlurOfADataWindowPastTheFrameEqualsTheWholeFrameBlur) {
+  const std::string dir = scratchDir();
+  const std::string passes = sourcePath("tests/data/cycles-set/passes.exr");
+  const json base = {{"passes", {{"op", "read"}, {"file", passes}}},
+                     {"wide", {{"op", "reformat"}, {"input", "passes.ViewLayer.Combined"}, {"width", 288},
+                               {"height", 128}, {"fit", "fill"}}},
+                     {"b", {{"op", "blur"}, {"input", "wide"}, {"size", json::array({3, 9})}}},
+                     {"w", {{"op", "write"}, {"input", "b"}, {"file", "b.exr"}}}};
+  const auto banded = runPrism("run " + writeGraph(dir, "banded", base) + " -q --stats --band-rows 7 --out-dir " +
+                               dir + "/banded");
+  ASSERT_EQ(banded.status, 0) << banded.output;
+  EXPECT_EQ(statsRow(banded.output, "b").find(" band"), std::string::npos) << banded.output;
+  json whole = base;
+  whole["t"] = {{"op", "transform"}, {"input", "b"}};
+  whole["wt"] = {{"op", "write"}, {"input", "t"}, {"file", "t.exr"}};
+  const auto r = runPrism("run " + writeGraph(dir, "whole", whole) + " -q --band-rows 7 --out-dir " + dir + "/whole");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const Image a = readExr(dir + "/banded/b.exr"), b = readExr(dir + "/whole/b.exr");
+  ASSERT_LT(a.dataWindow().y0, 0);  // the window does run past the frame
+  for (const char* c : {"R", "G", "B"}) EXPECT_TRUE(*a.channel(c).data == *b.channel(c).data) << c;
+}
+
+// A node read with a margin computes the rows round each band again for the next band; its NaN
+// count is of its rows, each once: the same in bands of 1, 7 and all rows, and the count of the
+// NaNs it wrote.
+TEST(Bands, NanCountsAreOfEachRowOnce) {
+  const std::string dir = scratchDir();
+  const std::string graph = writeGraph(
+      dir, "nan",
+      {{"passes", {{"op", "read"}, {"file", sourcePath("tests/data/cycles-set/passes.exr")}}},
+       {"e", {{"op", "expression"}, {"input", "passes.ViewLayer.Position"}, {"expressions", {"X = sqrt(Y - 0.5)"}}}},
+       {"m", {{"op", "median"}, {"input", "e"}, {"size", json::array({3, 3})}}},
+       {"we", {{"op", "write"}, {"input", "e"}, {"file", "e.exr"}}},
+       {"wm", {{"op", "write"}, {"input", "m"}, {"file", "m.exr"}}}});
+  std::set<std::string> warnings;
+  for (const int rows : {1, 7, 100000}) {
+    const auto r = runPrism("run " + graph + " -q --band-rows " + std::to_string(rows) + " --out-dir " + dir + "/out");
+    ASSERT_EQ(r.status, 0) << r.output;
+    const size_t at = r.output.find("node 'e': channel X has ");
+    ASSERT_NE(at, std::string::npos) << r.output;
+    warnings.insert(r.output.substr(at, r.output.find('\n', at) - at));
+  }
+  EXPECT_EQ(warnings.size(), 1u) << *warnings.begin() << " / " << *warnings.rbegin();
+  size_t nan = 0;
+  for (float v : *readExr(dir + "/out/e.exr").channel("X").data) nan += !std::isfinite(v);
+  ASSERT_GT(nan, 0u);
+  EXPECT_EQ(*warnings.begin(), "node 'e': channel X has " + std::to_string(nan) + " NaN/Inf values");
 }

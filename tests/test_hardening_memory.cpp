@@ -174,11 +174,11 @@ TEST(HardeningMemory, GraphInBandsHoldsItsBandsAndRefusesABandThatDoesNotFit) {
                       {"w", {{"op", "write"}, {"input", "s"}, {"file", dir + "/out/s.exr"}}}};
   const std::string graph = writeGraph(dir, nodes);
   MemoryLimit limit("4M");
-  // One band of the whole frame is the three frames, three times over.
+  // One band of the whole frame is the three frames, and it is the only band in flight.
   auto whole = runPrism("run " + graph + " -q --band-rows 512");
   EXPECT_EQ(whole.status, 2) << whole.output;
-  EXPECT_NE(whole.output.find(graph + ": running the graph in bands of 512 rows (3 bands in flight, beside 0 MiB of "
-                                      "whole-frame results) needs 27.0 MiB of memory, but only 4.0 MiB is available"),
+  EXPECT_NE(whole.output.find(graph + ": running the graph in bands of 512 rows (1 band in flight, the most for node 'a', beside 0 bytes "
+                                      "of whole-frame results) needs 9.0 MiB of memory, but only 4.0 MiB is available"),
             std::string::npos)
       << whole.output;
   EXPECT_FALSE(fs::exists(dir + "/out"));

@@ -235,12 +235,33 @@ class Runner {
       checkMemory(peak, g_.file,
                   "running the graph (at its peak, while node '" + clipInput(g_.nodes[peakUnit].name) + "' computes)");
     // The banded nodes run after the whole ones, beside what those left for them.
-    if (!bandUnits_.empty())
-      checkMemory(addBytes(live, bandBytes()), g_.file,
+    if (!bandUnits_.empty()) {
+      int largest = -1;
+      const uint64_t band = bandBytes(&largest);
+      checkMemory(addBytes(live, band), g_.file,
                   "running the graph in bands of " + std::to_string(o_.bandRows) + " rows (" +
-                      std::to_string(kBandsInFlight) + " bands in flight, beside " + std::to_string(live >> 20) +
-                      " MiB of whole-frame results)");
+                      std::to_string(bandsInFlight()) + (bandsInFlight() == 1 ? " band" : " bands") + " in flight" +
+                      (largest >= 0 ? ", the most for node '" + clipInput(g_.nodes[largest].name) + "'" : "") +
+                      ", beside " + formatBytes(live) + " of whole-frame results)");
+    }
   }
+
+  // The rows the banded sinks write, top to bottom: the bands' grid.
+  std::pair<int, int> bandedRows() const {
+    int top = INT_MAX, bottom = INT_MIN;
+    for (int u : bandUnits_)
+      if (g_.nodes[u].op->isSink()) {
+        top = std::min(top, g_.nodes[u].layout.data.y0);
+        bottom = std::max(bottom, g_.nodes[u].layout.data.y1);
+      }
+    return {top, bottom};
+  }
+  int64_t bandCount() const {
+    const auto [top, bottom] = bandedRows();
+    return bottom > top ? (int64_t(bottom) - top + o_.bandRows - 1) / o_.bandRows : 0;
+  }
+  // A frame of fewer bands than the pipeline's stages has no more than those in flight.
+  int bandsInFlight() const { return int(std::max<int64_t>(1, std::min<int64_t>(kBandsInFlight, bandCount()))); }
 
   // Bands at once: band k + 2 decoded while band k + 1 is computed and band k compressed and written.
   static constexpr int kBandsInFlight = 3;
@@ -249,22 +270,30 @@ class Runner {
   // band and its reach, and for an op computed apart (not fused) its inputs cut to its rows, for
   // each band in flight. A sink reads its input's band in place; its writer's chunk buffers are
   // a few chunks' worth and not counted.
-  uint64_t bandBytes() const {
-    uint64_t bytes = 0;
+  // `largest`, where given, receives the node that holds the most.
+  uint64_t bandBytes(int* largest = nullptr) const {
+    uint64_t bytes = 0, most = 0;
     for (int u : bandUnits_) {
       const Node& node = g_.nodes[u];
       if (node.op->isSink()) continue;
       const uint64_t rows = uint64_t(std::min<int64_t>(node.layout.height(), int64_t(o_.bandRows) + 2 * reach_[u]));
-      bytes = addBytes(bytes, planeBytes(demand_[u].size(), uint64_t(node.layout.width()), rows));
-      if (node.op->perPixel()) continue;
-      const auto needs = node.op->needs(demand_[u], inputLayouts(u));
-      for (size_t k = 0; k < node.inputs.size() && k < needs.size(); ++k) {
-        const Layout in = g_.refLayout(node.inputs[k]);
-        const uint64_t inRows = uint64_t(std::min<int64_t>(in.height(), int64_t(rows) + 2 * margin(u)));
-        bytes = addBytes(bytes, planeBytes(needs[k].size(), uint64_t(in.width()), inRows));
+      uint64_t held = planeBytes(demand_[u].size(), uint64_t(node.layout.width()), rows);
+      if (!node.op->perPixel()) {
+        const auto needs = node.op->needs(demand_[u], inputLayouts(u));
+        for (size_t k = 0; k < node.inputs.size() && k < needs.size(); ++k) {
+          const Layout in = g_.refLayout(node.inputs[k]);
+          const uint64_t inRows = uint64_t(std::min<int64_t>(in.height(), int64_t(rows) + 2 * margin(u)));
+          held = addBytes(held, planeBytes(needs[k].size(), uint64_t(in.width()), inRows));
+        }
       }
+      if (largest && (*largest < 0 || held > most)) {
+        *largest = u;
+        most = held;
+      }
+      bytes = addBytes(bytes, held);
     }
-    return bytes > UINT64_MAX / kBandsInFlight ? UINT64_MAX : bytes * kBandsInFlight;
+    const uint64_t inFlight = uint64_t(bandsInFlight());
+    return bytes > UINT64_MAX / inFlight ? UINT64_MAX : bytes * inFlight;
   }
 
   bool hashShared(int v) const {
@@ -584,13 +613,9 @@ class Runner {
   void streamBands() {
     if (bandUnits_.empty()) return;
     std::vector<int> sinks;
-    int top = INT_MAX, bottom = INT_MIN;
     for (int u : bandUnits_)
-      if (g_.nodes[u].op->isSink()) {
-        sinks.push_back(u);
-        top = std::min(top, g_.nodes[u].layout.data.y0);
-        bottom = std::max(bottom, g_.nodes[u].layout.data.y1);
-      }
+      if (g_.nodes[u].op->isSink()) sinks.push_back(u);
+    const auto [top, bottom] = bandedRows();
     firstStage_.assign(n_, false);
     for (int u : bandUnits_)
       firstStage_[u] = std::none_of(leaves_[u].begin(), leaves_[u].end(), [&](int l) { return banded_[l]; });
@@ -613,10 +638,13 @@ class Runner {
     // Each band frees what the one before took: kept for it, not faulted in again.
     reuseFreedMemory(addBytes(bandBytes(), bandBytes()));
     const int rows = o_.bandRows;
-    const int64_t bandCount = bottom > top ? (int64_t(bottom) - top + rows - 1) / rows : 0;
+    const int64_t bandCount = this->bandCount();
     Progress progress("prism run: bands", size_t(bandCount), o_.progress && bandCount >= 8);
     int64_t next = 0;
-    for (int u : bandUnits_) bandNonFinite_[u];  // made here: the stages fill them side by side
+    for (int u : bandUnits_) {  // made here: the stages fill them side by side
+      bandNonFinite_[u];
+      bandCountedTo_[u] = INT_MIN;
+    }
     tbb::parallel_pipeline(
         kBandsInFlight,
         tbb::make_filter<void, std::shared_ptr<Band>>(
@@ -737,16 +765,34 @@ class Runner {
       std::vector<size_t> counted;
       Image out = node.op->perPixel() ? evaluateFused(u, at->second.of(node.layout.data), counted)
                                       : computeRows(u, at->second);
-      auto& bad = bandNonFinite_.at(u);
-      for (size_t i = 0; i < out.channels().size(); ++i) {
-        const Channel& c = out.channels()[i];
-        bad[c.name] += i < counted.size() ? counted[i] : countNonFiniteParallel(*c.data);
-      }
+      countBandNonFinite(u, out, counted);
       band.results.emplace(u, std::move(out));
       byKey[key] = u;
       stats_[u].seconds += since(t);
       ++stats_[u].bands;
     }
+  }
+
+  // Adds the NaN/Inf of a band's result to its node's count, each row once: a node read with a
+  // margin computes the rows round each band again for the next, and bands come in increasing
+  // rows. `counted`, where the fused pass counted the whole window already, serves when none of it
+  // was counted before.
+  void countBandNonFinite(int u, const Image& out, const std::vector<size_t>& counted) {
+    const Box& w = out.dataWindow();
+    int& from = bandCountedTo_.at(u);
+    const int y0 = std::max(w.y0, from);
+    auto& bad = bandNonFinite_.at(u);
+    if (y0 < w.y1)
+      for (size_t i = 0; i < out.channels().size(); ++i) {
+        const Channel& c = out.channels()[i];
+        if (y0 == w.y0 && i < counted.size()) {
+          bad[c.name] += counted[i];
+          continue;
+        }
+        const size_t skip = size_t(y0 - w.y0) * size_t(w.width());
+        bad[c.name] += countNonFinite(c.data->data() + skip, c.data->size() - skip);
+      }
+    from = std::max(from, w.y1);
   }
 
   // `counted`: per channel, when the fused pass counted already; otherwise the channels are scanned.
@@ -780,6 +826,7 @@ class Runner {
   std::vector<int> bandUnits_;  // banded units, sinks among them, in topological order
   std::vector<bool> firstStage_;  // banded units computed in the pipeline's first stage
   std::map<int, std::map<std::string, size_t>> bandNonFinite_;
+  std::map<int, int> bandCountedTo_;  // per banded node, the row its NaN/Inf count has reached
 };
 
 }  // namespace
