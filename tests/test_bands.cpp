@@ -301,7 +301,41 @@ TEST(Bands, NanCountsAreOfEachRowOnce) {
   }
   EXPECT_EQ(warnings.size(), 1u) << *warnings.begin() << " / " << *warnings.rbegin();
   size_t nan = 0;
-  for (float v : *readExr(dir + "/out/e.exr").channel("X").data) nan += !std::isfinite(v);
+  const Image written = readExr(dir + "/out/e.exr");
+  for (float v : *written.channel("X").data) nan += !std::isfinite(v);
   ASSERT_GT(nan, 0u);
   EXPECT_EQ(*warnings.begin(), "node 'e': channel X has " + std::to_string(nan) + " NaN/Inf values");
+}
+
+// Equal nodes compute once whichever way their readers take them, as a run without bands shares
+// them: three equal grades, one read by a write, one by a median (a margin), one by fixnan (whole
+// frames); the whole one computes and the banded two read its result, in every banding.
+TEST(Bands, EqualNodesComputeOnceWhateverReadsThem) {
+  const std::string dir = scratchDir();
+  const std::string passes = sourcePath("tests/data/cycles-set/passes.exr");
+  const json grade = {{"op", "grade"}, {"input", "passes.ViewLayer.DiffDir"}, {"gain", 3}};
+  json nodes = {{"passes", {{"op", "read"}, {"file", passes}}},
+                {"g1", grade},
+                {"g2", grade},
+                {"g3", grade},
+                {"m", {{"op", "median"}, {"input", "g2"}, {"size", json::array({3, 9})}}},
+                {"f", {{"op", "fixnan"}, {"input", "g3"}}},
+                {"w1", {{"op", "write"}, {"input", "g1"}, {"file", "g1.exr"}}},
+                {"w2", {{"op", "write"}, {"input", "m"}, {"file", "m.exr"}}},
+                {"w3", {{"op", "write"}, {"input", "f"}, {"file", "f.exr"}}}};
+  const std::string stats = expectSameBitsInEveryBanding(dir, writeGraph(dir, "equal", nodes));
+  int computed = 0;
+  for (const char* g : {"g1", "g2", "g3"}) {
+    const std::string row = statsRow(stats, g);
+    computed += row.find("same hash as") == std::string::npos;
+  }
+  EXPECT_EQ(computed, 1) << stats;
+  EXPECT_EQ(statsRow(stats, "g3").find("same hash"), std::string::npos) << "the whole one computes: " << stats;
+  // Without the whole reader, the first banded one computes, for the rows of both.
+  nodes.erase("f");
+  nodes.erase("w3");
+  nodes.erase("g3");
+  const std::string banded = expectSameBitsInEveryBanding(dir, writeGraph(dir, "equal_banded", nodes));
+  EXPECT_NE(statsRow(banded, "g2").find("same hash as g1"), std::string::npos) << banded;
+  EXPECT_NE(statsRow(banded, "g1").find("19 bands"), std::string::npos) << banded;
 }

@@ -175,7 +175,9 @@ TEST(StdOps, FixnanEqualsOiiotoolAndCountsRepairs) {
     writeExr(input, dir + "/in.exr");
     const auto r = runNode(dir, {{"op", "fixnan"}, {"input", "in"}, {"mode", mode}});
     EXPECT_EQ(counter(r.result.node("op"), "pixels_fixed"), double(bad)) << mode;
-    for (float v : *readExr(dir + "/out/result.exr").channel("R").data) ASSERT_TRUE(std::isfinite(v)) << mode;
+    // Held: a range-for over the temporary's plane would read it after the Image is gone.
+    const Image fixed = readExr(dir + "/out/result.exr");
+    for (float v : *fixed.channel("R").data) ASSERT_TRUE(std::isfinite(v)) << mode;
   }
 }
 

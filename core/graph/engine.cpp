@@ -190,6 +190,35 @@ class Runner {
       leaves_[u].assign(leaves.begin(), leaves.end());
       for (int l : leaves) ++uses_[l];
     }
+    shareBandedResults();
+  }
+
+  // A banded node of the hash and demand of another node computes nothing: it reads a whole
+  // node's result where one has its key (kept for the bands), else the first banded one's, which
+  // is asked for the rows of both. As a run shares whole results, so that equal nodes compute
+  // once whichever way their readers take them.
+  void shareBandedResults() {
+    aliasOf_.assign(n_, -1);
+    auto key = [&](int u) {
+      std::string k = std::to_string(g_.nodes[u].hash);
+      for (const auto& c : demand_[u]) k += "|" + c;
+      return k;
+    };
+    std::map<std::string, int> whole, banded;
+    for (int u : units_)
+      if (!g_.nodes[u].op->isSink()) whole.emplace(key(u), u);
+    for (int u : bandUnits_) {
+      if (g_.nodes[u].op->isSink()) continue;
+      const std::string k = key(u);
+      if (auto w = whole.find(k); w != whole.end()) {
+        aliasOf_[u] = w->second;
+        ++uses_[w->second];  // never read down to 0: the bands read it to the end
+      } else if (auto b = banded.find(k); b != banded.end()) {
+        aliasOf_[u] = b->second;
+      } else {
+        banded.emplace(k, u);
+      }
+    }
   }
 
   // Before anything computes, the run's peak memory by the rule execute() keeps results: a unit's
@@ -275,7 +304,7 @@ class Runner {
     uint64_t bytes = 0, most = 0;
     for (int u : bandUnits_) {
       const Node& node = g_.nodes[u];
-      if (node.op->isSink()) continue;
+      if (node.op->isSink() || aliasOf_[u] >= 0) continue;
       const uint64_t rows = uint64_t(std::min<int64_t>(node.layout.height(), int64_t(o_.bandRows) + 2 * reach_[u]));
       uint64_t held = planeBytes(demand_[u].size(), uint64_t(node.layout.width()), rows);
       if (!node.op->perPixel()) {
@@ -389,6 +418,7 @@ class Runner {
 
   // The result a consumer reads of `v`: this band's for a banded node, else the whole one.
   const Image* resultFor(int v) const {
+    if (!aliasOf_.empty() && aliasOf_[v] >= 0) v = aliasOf_[v];
     if (tBand && banded_[v]) {
       auto it = tBand->find(v);
       return it == tBand->end() ? nullptr : &it->second;
@@ -724,6 +754,15 @@ class Runner {
     for (auto it = bandUnits_.rbegin(); it != bandUnits_.rend(); ++it) {
       auto at = need.find(*it);
       if (at == need.end()) continue;
+      // A node sharing another's result asks its rows of that one (earlier, so later here).
+      if (const int r = aliasOf_[*it]; r >= 0) {
+        if (!banded_[r]) continue;
+        const Box rows = at->second.of(g_.nodes[r].layout.data);
+        if (rows.empty()) continue;
+        auto [have, fresh] = need.emplace(r, RowSpan{rows.y0, rows.y1});
+        if (!fresh) have->second = {std::min(have->second.y0, rows.y0), std::max(have->second.y1, rows.y1)};
+        continue;
+      }
       const int m = margin(*it);
       const RowSpan wanted{at->second.y0 - m, at->second.y1 + m};
       for (int l : leaves_[*it]) {
@@ -739,14 +778,17 @@ class Runner {
 
   // Computes the banded nodes of the pipeline's first stage (`first`: those that read no banded
   // node, the reads and constants, so decoding band k + 1 overlaps computing band k) or of its
-  // second, in topological order, each over its rows. Nodes of equal hash and demand compute
-  // once per band, as they do once per run.
+  // second, in topological order, each over its rows. A node sharing another's result
+  // (shareBandedResults) computes nothing.
   void computeBand(Band& band, bool first) {
     const BandScope scope(band.results);
-    std::map<std::string, int> byKey;
     for (int u : bandUnits_) {
       const Node& node = g_.nodes[u];
       if (node.op->isSink() || firstStage_[u] != first) continue;
+      if (aliasOf_[u] >= 0) {
+        stats_[u].sharedWith = g_.nodes[aliasOf_[u]].name;
+        continue;
+      }
       auto at = band.need.find(u);
       if (at == band.need.end()) {
         // No row of this band is asked of it: what reads it reads 0 there.
@@ -754,20 +796,11 @@ class Runner {
         continue;
       }
       const auto t = Clock::now();
-      std::string key = std::to_string(node.hash) + "@" + std::to_string(at->second.y0) + ":" +
-                        std::to_string(at->second.y1);
-      for (const auto& c : demand_[u]) key += "|" + c;
-      if (auto same = byKey.find(key); same != byKey.end()) {
-        band.results.emplace(u, band.results.at(same->second));
-        stats_[u].sharedWith = g_.nodes[same->second].name;
-        continue;
-      }
       std::vector<size_t> counted;
       Image out = node.op->perPixel() ? evaluateFused(u, at->second.of(node.layout.data), counted)
                                       : computeRows(u, at->second);
       countBandNonFinite(u, out, counted);
       band.results.emplace(u, std::move(out));
-      byKey[key] = u;
       stats_[u].seconds += since(t);
       ++stats_[u].bands;
     }
@@ -825,6 +858,7 @@ class Runner {
   std::vector<int> reach_;
   std::vector<int> bandUnits_;  // banded units, sinks among them, in topological order
   std::vector<bool> firstStage_;  // banded units computed in the pipeline's first stage
+  std::vector<int> aliasOf_;      // per node, the node whose result it shares (-1: its own)
   std::map<int, std::map<std::string, size_t>> bandNonFinite_;
   std::map<int, int> bandCountedTo_;  // per banded node, the row its NaN/Inf count has reached
 };
