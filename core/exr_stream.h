@@ -76,8 +76,10 @@ class ExrRowWriter {
   // The row the next append starts at (frame.data.y1 once every row is in).
   int nextRow() const;
 
- private:
+  // Defined in exr_write.cpp, whose helpers take it; opaque everywhere else.
   struct State;
+
+ private:
   std::unique_ptr<State> s_;
 };
 

@@ -489,6 +489,21 @@ void ExrRowWriter::State::appendImf(const Band& band) {
   }
 }
 
+// Runs `body`; whatever it throws gives the writer up (its temporary removed) and reaches the
+// caller naming the file.
+template <class Body>
+void giveUpOnError(ExrRowWriter::State& s, Body&& body) {
+  try {
+    body();
+  } catch (const Error&) {
+    s.abandon();
+    throw;
+  } catch (const std::exception& e) {
+    s.abandon();
+    throw Error(s.file + ": cannot write EXR: " + e.what());
+  }
+}
+
 ExrRowWriter::ExrRowWriter(const std::string& file, const ExrFrame& frame, const ExrWriteOptions& options)
     : s_(std::make_unique<State>()) {
   initThreads();
@@ -540,7 +555,7 @@ ExrRowWriter::ExrRowWriter(const std::string& file, const ExrFrame& frame, const
   s.next = frame.data.y0;
   // Resolved and checked before any folder is made, so a refused output creates nothing.
   s.out = std::make_unique<AtomicOutput>(file);
-  try {
+  giveUpOnError(s, [&] {
     const Imf::PixelType type = options.pixelType == PixelType::Half ? Imf::HALF : Imf::FLOAT;
     for (const auto& part : s.parts) {
       Imf::Header header(toImath(frame.display), toImath(frame.data));
@@ -565,13 +580,7 @@ ExrRowWriter::ExrRowWriter(const std::string& file, const ExrFrame& frame, const
       s.imfWritten.assign(s.parts.size(), frame.data.y0);
       s.segments.resize(s.parts.size());
     }
-  } catch (const Error&) {
-    s.abandon();
-    throw;
-  } catch (const std::exception& e) {
-    s.abandon();
-    throw Error(file + ": cannot write EXR: " + e.what());
-  }
+  });
 }
 
 ExrRowWriter::~ExrRowWriter() {
@@ -584,7 +593,7 @@ void ExrRowWriter::append(const Image& rows) {
   State& s = *s_;
   const std::string& file = s.file;
   if (s.spent) throw Error(file + ": cannot write EXR: the writer was given up after an error, or finished");
-  try {
+  giveUpOnError(s, [&] {
     const Box& d = s.frame.data;
     const Box& got = rows.dataWindow();
     if (got.x0 != d.x0 || got.x1 != d.x1 || got.y0 != s.next || got.y1 <= got.y0 || got.y1 > d.y1)
@@ -604,20 +613,14 @@ void ExrRowWriter::append(const Image& rows) {
     } else {
       s.appendImf(band);
     }
-  } catch (const Error&) {
-    s.abandon();
-    throw;
-  } catch (const std::exception& e) {
-    s.abandon();
-    throw Error(file + ": cannot write EXR: " + e.what());
-  }
+  });
 }
 
 void ExrRowWriter::finish() {
   State& s = *s_;
   const std::string& file = s.file;
   if (s.spent) throw Error(file + ": cannot write EXR: the writer was given up after an error, or finished");
-  try {
+  giveUpOnError(s, [&] {
     if (s.next != s.frame.data.y1)
       throw Error(file + ": cannot write EXR: rows " + std::to_string(s.next) + " to " +
                   std::to_string(s.frame.data.y1 - 1) + " of the data window " + describeBox(s.frame.data) +
@@ -633,13 +636,7 @@ void ExrRowWriter::finish() {
     s.spill.reset();
     s.out->commit();
     s.spent = true;
-  } catch (const Error&) {
-    s.abandon();
-    throw;
-  } catch (const std::exception& e) {
-    s.abandon();
-    throw Error(file + ": cannot write EXR: " + e.what());
-  }
+  });
 }
 
 void checkExrWriteOptions(const ExrWriteOptions& options, const std::string& file) {
