@@ -73,12 +73,7 @@ oiio_for() {
   oiio_cmd+=(--compression zip -d float -o "$out")
 }
 
-# One run: "wall cpu maxrss_kib" on stdout.
-measure() {
-  /usr/bin/time -f "%e %U %S %M" -o "$work/time.txt" "$@" >/dev/null
-  awk '{printf "%s %.2f %s\n", $1, $2 + $3, $4}' "$work/time.txt"
-}
-median() { sort -g | awk '{v[NR] = $1} END {print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2}'; }
+source "$here/bench/timing.sh"  # measure, median
 col() { awk -v c="$2" '{print $c}' "$1" | median; }
 ratio() { awk -v a="$2" -v b="$3" '{print $a / $b}' "$1" | median; }
 

@@ -39,12 +39,7 @@ oiio_cmd=(oiiotool -i "$work/six.exr" --ch "R=${layers[0]}.R,G=${layers[0]}.G,B=
 for l in "${layers[@]:1}"; do oiio_cmd+=(-i "$work/six.exr" --ch "R=$l.R,G=$l.G,B=$l.B" --add); done
 oiio_cmd+=(--compression zip -d float -o "$work/sum_oiio.exr")
 
-# One run: "wall cpu maxrss_kib" on stdout.
-measure() {
-  /usr/bin/time -f "%e %U %S %M" -o "$work/time.txt" "$@" >/dev/null
-  awk '{printf "%s %.2f %s\n", $1, $2 + $3, $4}' "$work/time.txt"
-}
-median() { sort -g | awk '{v[NR] = $1} END {print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2}'; }
+source "$here/bench/timing.sh"  # measure, median
 
 echo "prism:    ${prism_cmd[*]}"
 echo "oiiotool: ${oiio_cmd[*]}"

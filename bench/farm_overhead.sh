@@ -41,7 +41,7 @@ json.dump({"prism_graph": 1, "nodes": {
 EOF
 
 now() { date +%s.%N; }
-median() { sort -g | awk '{v[NR] = $1} END {print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2}'; }
+source "$here/bench/timing.sh"  # median
 
 # Seconds to render frames 1-F locally.
 local_run() {
