@@ -50,23 +50,33 @@ std::pair<double, double> finiteRange(const std::vector<float>& v) {
 // they show at the ramp's end. A sky covers far more than the 1% a percentile would drop.
 constexpr double kFarMarker = 1e9;
 
+// At most 65536 of `v`'s values, evenly strided, that `keep` accepts: a percentile needs no more.
+template <class Keep>
+std::vector<float> stridedSample(const std::vector<float>& v, Keep&& keep) {
+  const size_t stride = std::max<size_t>(1, v.size() / 65536);
+  std::vector<float> sample;
+  for (size_t i = 0; i < v.size(); i += stride)
+    if (keep(v[i])) sample.push_back(v[i]);
+  return sample;
+}
+
+// The q-quantile of a non-empty `sample` (reordered).
+double quantile(std::vector<float>& sample, double q) {
+  auto k = sample.begin() + std::ptrdiff_t(q * double(sample.size() - 1));
+  std::nth_element(sample.begin(), k, sample.end());
+  return double(*k);
+}
+
 // The range a ramp spans: what the options say, else the 1st to the 99th percentile of the finite
-// values short of kFarMarker (of at most 65536 of them, evenly strided: a percentile needs no
-// more), else, where those are equal (a constant, a plane of two values), the whole finite range.
+// values short of kFarMarker (stridedSample), else, where those are equal (a constant, a plane of
+// two values), the whole finite range.
 std::pair<double, double> rampRange(const std::vector<float>& v, const DisplayOptions& o) {
   std::pair<double, double> r = finiteRange(v);
   if (!o.low || !o.high) {
-    const size_t stride = std::max<size_t>(1, v.size() / 65536);
-    std::vector<float> sample;
-    for (size_t i = 0; i < v.size(); i += stride)
-      if (std::isfinite(v[i]) && std::fabs(v[i]) < kFarMarker) sample.push_back(v[i]);
+    std::vector<float> sample =
+        stridedSample(v, [](float x) { return std::isfinite(x) && std::fabs(x) < kFarMarker; });
     if (!sample.empty()) {
-      auto at = [&](double q) {
-        auto k = sample.begin() + std::ptrdiff_t(q * double(sample.size() - 1));
-        std::nth_element(sample.begin(), k, sample.end());
-        return double(*k);
-      };
-      const double lo = at(0.01), hi = at(0.99);
+      const double lo = quantile(sample, 0.01), hi = quantile(sample, 0.99);
       if (hi > lo) r = {lo, hi};
     }
   }
@@ -328,15 +338,8 @@ double overlayMagnitude(Picture& p, const Image& image, const std::vector<std::s
   double top = 0;
   if (high) {
     top = *high;
-  } else {
-    const size_t stride = std::max<size_t>(1, n / 65536);
-    std::vector<float> sample;
-    for (size_t i = 0; i < n; i += stride) sample.push_back(m[i]);
-    if (!sample.empty()) {
-      auto k = sample.begin() + std::ptrdiff_t(0.99 * double(sample.size() - 1));
-      std::nth_element(sample.begin(), k, sample.end());
-      top = *k;
-    }
+  } else if (std::vector<float> sample = stridedSample(m, [](float) { return true; }); !sample.empty()) {
+    top = quantile(sample, 0.99);
   }
   if (!(top > 0)) return top;  // nothing to show: the picture as it was
   constexpr float kRed[3] = {255.0f, 32.0f, 32.0f};
