@@ -145,7 +145,8 @@ class Runner {
         continue;
       }
       const auto& consumers = demandEdges_[v];
-      banded_[v] = !consumers.empty() && std::all_of(consumers.begin(), consumers.end(), [&](int c) { return banded_[c]; });
+      banded_[v] = !consumers.empty() &&
+                   std::all_of(consumers.begin(), consumers.end(), [&](int c) { return banded_[c]; });
       if (!banded_[v]) continue;
       for (int c : consumers) reach_[v] = std::max(reach_[v], reach_[c] + margin(c));
     }
@@ -199,17 +200,12 @@ class Runner {
   // once whichever way their readers take them.
   void shareBandedResults() {
     aliasOf_.assign(n_, -1);
-    auto key = [&](int u) {
-      std::string k = std::to_string(g_.nodes[u].hash);
-      for (const auto& c : demand_[u]) k += "|" + c;
-      return k;
-    };
     std::map<std::string, int> whole, banded;
     for (int u : units_)
-      if (!g_.nodes[u].op->isSink()) whole.emplace(key(u), u);
+      if (!g_.nodes[u].op->isSink()) whole.emplace(resultKey(u), u);
     for (int u : bandUnits_) {
       if (g_.nodes[u].op->isSink()) continue;
-      const std::string k = key(u);
+      const std::string k = resultKey(u);
       if (auto w = whole.find(k); w != whole.end()) {
         aliasOf_[u] = w->second;
         ++uses_[w->second];  // never read down to 0: the bands read it to the end
@@ -217,8 +213,17 @@ class Runner {
         aliasOf_[u] = b->second;
       } else {
         banded.emplace(k, u);
+        continue;
       }
+      stats_[u].sharedWith = g_.nodes[aliasOf_[u]].name;
     }
+  }
+
+  // What makes two results the same: the node's hash and the channels asked of it.
+  std::string resultKey(int u) const {
+    std::string key = std::to_string(g_.nodes[u].hash);
+    for (const auto& c : demand_[u]) key += "|" + c;
+    return key;
   }
 
   // Before anything computes, the run's peak memory by the rule execute() keeps results: a unit's
@@ -338,8 +343,7 @@ class Runner {
     for (int u : units_) {
       Node& node = g_.nodes[u];
       const auto t = Clock::now();
-      std::string key = std::to_string(node.hash);
-      for (const auto& c : demand_[u]) key += "|" + c;
+      const std::string key = resultKey(u);
       auto same = byKey.find(key);
       if (!node.op->isSink() && same != byKey.end() && results_.count(same->second)) {
         results_[u] = results_[same->second];
@@ -637,9 +641,10 @@ class Runner {
     return image;
   }
 
-  // The banded nodes, band after band, pulled from the sinks that stream. Band k + 1 is computed
-  // (itself in parallel: chunks decode, spans compute on every core) while band k is appended to
-  // the files, where its chunks are compressed in parallel and written in order.
+  // The banded nodes, band after band, pulled from the sinks that stream, in three stages that run
+  // at once on different bands: the nodes that read no banded node (the reads: chunks decoded in
+  // parallel), the others (spans on every core), and the appends to the files (chunks compressed
+  // in parallel and written in order).
   void streamBands() {
     if (bandUnits_.empty()) return;
     std::vector<int> sinks;
@@ -649,7 +654,8 @@ class Runner {
     firstStage_.assign(n_, false);
     for (int u : bandUnits_)
       firstStage_[u] = std::none_of(leaves_[u].begin(), leaves_[u].end(), [&](int l) { return banded_[l]; });
-    // Every output is opened before the first band, so a refused one costs no work.
+    // Each sink's row sink, made before the first band (a write opens its files at its first band,
+    // which brings the header's camera and attributes; the graph's validation checked the paths).
     std::map<int, std::unique_ptr<RowSink>> open;
     std::map<int, ComputeContext> sinkContexts;
     for (int u : sinks) {
@@ -666,7 +672,8 @@ class Runner {
     } finishRows{*this};
 
     // Each band frees what the one before took: kept for it, not faulted in again.
-    reuseFreedMemory(addBytes(bandBytes(), bandBytes()));
+    const uint64_t held = bandBytes();
+    reuseFreedMemory(addBytes(held, held));
     const int rows = o_.bandRows;
     const int64_t bandCount = this->bandCount();
     Progress progress("prism run: bands", size_t(bandCount), o_.progress && bandCount >= 8);
@@ -727,10 +734,7 @@ class Runner {
       stats_[u].computes = 1;
       size_t total = 0;
       for (const auto& c : demandedInOrder(g_.nodes[u].layout, demand_[u]))
-        if (const size_t bad = bandNonFinite_[u][c]) {
-          warnAbout(g_.nodes[u].name, "channel " + c + " has " + std::to_string(bad) + " NaN/Inf values");
-          total += bad;
-        }
+        total += warnNonFinite(u, c, bandNonFinite_[u][c]);
       stats_[u].nonFinite = total;
     }
   }
@@ -749,29 +753,26 @@ class Runner {
   std::shared_ptr<Band> planBand(const std::vector<int>& sinks, const RowSpan& span) const {
     auto band = std::make_shared<Band>();
     std::map<int, RowSpan>& need = band->need;
-    for (int u : sinks)
-      if (const Box rows = span.of(g_.nodes[u].layout.data); !rows.empty()) need[u] = {rows.y0, rows.y1};
+    // Node v is asked for `rows` of it too: the hull with what it was asked, within its data window.
+    const auto ask = [&](int v, const RowSpan& rows) {
+      const Box within = rows.of(g_.nodes[v].layout.data);
+      if (within.empty()) return;
+      auto [have, fresh] = need.emplace(v, RowSpan{within.y0, within.y1});
+      if (!fresh) have->second = {std::min(have->second.y0, within.y0), std::max(have->second.y1, within.y1)};
+    };
+    for (int u : sinks) ask(u, span);
     for (auto it = bandUnits_.rbegin(); it != bandUnits_.rend(); ++it) {
       auto at = need.find(*it);
       if (at == need.end()) continue;
+      const RowSpan& asked = at->second;  // ask() adds to other nodes' entries only
       // A node sharing another's result asks its rows of that one (earlier, so later here).
       if (const int r = aliasOf_[*it]; r >= 0) {
-        if (!banded_[r]) continue;
-        const Box rows = at->second.of(g_.nodes[r].layout.data);
-        if (rows.empty()) continue;
-        auto [have, fresh] = need.emplace(r, RowSpan{rows.y0, rows.y1});
-        if (!fresh) have->second = {std::min(have->second.y0, rows.y0), std::max(have->second.y1, rows.y1)};
+        if (banded_[r]) ask(r, asked);
         continue;
       }
       const int m = margin(*it);
-      const RowSpan wanted{at->second.y0 - m, at->second.y1 + m};
-      for (int l : leaves_[*it]) {
-        if (!banded_[l]) continue;
-        const Box rows = wanted.of(g_.nodes[l].layout.data);
-        if (rows.empty()) continue;
-        auto [have, fresh] = need.emplace(l, RowSpan{rows.y0, rows.y1});
-        if (!fresh) have->second = {std::min(have->second.y0, rows.y0), std::max(have->second.y1, rows.y1)};
-      }
+      for (int l : leaves_[*it])
+        if (banded_[l]) ask(l, {asked.y0 - m, asked.y1 + m});
     }
     return band;
   }
@@ -785,10 +786,7 @@ class Runner {
     for (int u : bandUnits_) {
       const Node& node = g_.nodes[u];
       if (node.op->isSink() || firstStage_[u] != first) continue;
-      if (aliasOf_[u] >= 0) {
-        stats_[u].sharedWith = g_.nodes[aliasOf_[u]].name;
-        continue;
-      }
+      if (aliasOf_[u] >= 0) continue;
       auto at = band.need.find(u);
       if (at == band.need.end()) {
         // No row of this band is asked of it: what reads it reads 0 there.
@@ -833,11 +831,15 @@ class Runner {
     size_t total = 0;
     for (size_t i = 0; i < image.channels().size(); ++i) {
       const Channel& c = image.channels()[i];
-      const size_t bad = i < counted.size() ? counted[i] : countNonFiniteParallel(*c.data);
-      if (bad) warnAbout(g_.nodes[v].name, "channel " + c.name + " has " + std::to_string(bad) + " NaN/Inf values");
-      total += bad;
+      total += warnNonFinite(v, c.name, i < counted.size() ? counted[i] : countNonFiniteParallel(*c.data));
     }
     stats_[v].nonFinite = total;
+  }
+
+  // Warns of `bad` NaN/Inf values in `channel` of node v, where there are any; returns `bad`.
+  size_t warnNonFinite(int v, const std::string& channel, size_t bad) const {
+    if (bad) warnAbout(g_.nodes[v].name, "channel " + channel + " has " + std::to_string(bad) + " NaN/Inf values");
+    return bad;
   }
 
   Graph& g_;
