@@ -112,7 +112,8 @@ class Relight : public graph::Op {
     expect(kOldGroup, 3, "3 channels (R G B: a light group such as passes.ViewLayer.Combined_key)");
     expect(kOldDirect, 3, "3 channels (R G B: the old lights' direct diffuse and specular light)");
     if (slot_[kOldDirect] >= 0 && oldLights_.empty())
-      ctx.failInput(size_t(slot_[kOldDirect]), "is compared with the relight of the old lights: give them as 'old_lights'");
+      ctx.failInput(size_t(slot_[kOldDirect]),
+                    "is compared with the relight of the old lights: give them as 'old_lights'");
     if (slot_[kOldDirect] < 0 && !oldLights_.empty())
       ctx.fail("old_lights", "the residual compares their relight with the render's direct light: give it as the "
                              "'old_direct' input (Cycles: DiffDir x DiffCol + GlossDir x GlossCol)");
@@ -338,27 +339,24 @@ class Relight : public graph::Op {
         key = graph::hashText(std::to_string(ctx.inputHashes.at(size_t(slot_[s]))) + '\0', key);
     const size_t n = size_t(width_) * size_t(height_);
     bool made = false;
-    const auto kept = ctx.kept->get<std::vector<float>>(
-        "relight.residual", key, [&] { return residualPlanes(ctx, setup, ri, oldDirect); },
-        [](const std::vector<float>& v) { return v.size() * sizeof(float); }, &made);
+    const auto kept = ctx.kept->get<KeptResidual>(
+        "relight.residual", key, [&] { return residualOf(ctx, setup, ri, oldDirect); },
+        [](const KeptResidual& r) { return r.planes.size() * sizeof(float); }, &made);
     ctx.counters["residual_kept"] = made ? 0 : 1;
-    copyPlanes(n, [&](int c, size_t i) { residual[size_t(c)][i] = (*kept)[size_t(c) * n + i]; });
-    double squared = 0, rendered = 0;
-    for (int c = 0; c < 3; ++c) {
-      const float* given = oldDirect.channel(channels_[kOldDirect][size_t(c)]).data->data();
-      for (size_t i = 0; i < n; ++i)
-        if (std::isfinite(residual[size_t(c)][i]) && std::isfinite(given[i])) {
-          squared += double(residual[size_t(c)][i]) * residual[size_t(c)][i];
-          rendered += double(given[i]) * given[i];
-        }
-    }
-    // The frame's RMS residual as a fraction of the render's direct light, in thousandths.
-    ctx.counters["residual_permille"] = rendered > 0 ? 1000.0 * std::sqrt(squared / rendered) : 0.0;
+    ctx.counters["residual_permille"] = kept->permille;
+    copyPlanes(n, [&](int c, size_t i) { residual[size_t(c)][i] = kept->planes[size_t(c) * n + i]; });
   }
 
-  // The residual's three planes, one after another: the old lights relit, less `oldDirect`.
-  std::vector<float> residualPlanes(const graph::ComputeContext& ctx, const relight::Setup& setup,
-                                    const relight::Inputs& ri, const Image& oldDirect) const {
+  // The residual's three planes, one after another, and its figure for --stats: both depend on
+  // what the residual's key names alone, so both are kept.
+  struct KeptResidual {
+    std::vector<float> planes;
+    double permille = 0;  // the frame's RMS residual as a fraction of the render's direct light
+  };
+
+  // The old lights relit, less `oldDirect`.
+  KeptResidual residualOf(const graph::ComputeContext& ctx, const relight::Setup& setup, const relight::Inputs& ri,
+                          const Image& oldDirect) const {
     relight::Setup old = setup;
     old.lights = relight::expandAreaLights(oldLights_);
     if (ctx.preview)
@@ -376,15 +374,22 @@ class Relight : public graph::Op {
       out.specular[size_t(c)] = specular[size_t(c)].data();
     }
     relight::run(old, in, out, ctx.threads);
-    std::vector<float> residual(3 * n);
+    KeptResidual r;
+    r.planes.resize(3 * n);
+    double squared = 0, rendered = 0;
     for (int c = 0; c < 3; ++c) {
       const float* given = oldDirect.channel(channels_[kOldDirect][size_t(c)]).data->data();
       for (size_t i = 0; i < n; ++i) {
-        const float predicted = diffuse[size_t(c)][i] + specular[size_t(c)][i];
-        residual[size_t(c) * n + i] = predicted - given[i];
+        const float residual = diffuse[size_t(c)][i] + specular[size_t(c)][i] - given[i];
+        r.planes[size_t(c) * n + i] = residual;
+        if (std::isfinite(residual) && std::isfinite(given[i])) {
+          squared += double(residual) * residual;
+          rendered += double(given[i]) * given[i];
+        }
       }
     }
-    return residual;
+    r.permille = rendered > 0 ? 1000.0 * std::sqrt(squared / rendered) : 0.0;
+    return r;
   }
 
   // The camera: the parameter first (files without one, such as Blender's), else a header's.
