@@ -73,6 +73,22 @@ async function waitForPicture(page, node, version = 0) {
     {timeout: 60000, polling: 100}, node, version);
 }
 
+// Resolves when the page shows what the server holds now: its picture, graph and version agree
+// and nothing is in flight.
+const settled = (page) => page.waitForFunction(() => {
+  const s = window.prismView, a = s.pictures.a;
+  return a && a.version === s.version && s.graph.version === s.version && !s.inFlight && !s.pending && !s.refreshing;
+}, {timeout: 60000, polling: 100});
+
+// Views `node` as A with `layer` picked, and waits until that picture is settled.
+async function showLayer(page, node, layer) {
+  await clickNode(page, node);
+  await waitForPicture(page, node);
+  await page.select('#layer', layer);
+  await page.waitForFunction((l) => window.prismView.pictures.a.query.layer === l, {polling: 100}, layer);
+  await settled(page);
+}
+
 async function clickNode(page, name) {
   await page.evaluate((n) => {
     document.querySelector(`#graph g.node[data-node="${n}"]`).dispatchEvent(new MouseEvent('click', {bubbles: true}));
@@ -83,4 +99,5 @@ function run(args, options = {}) {
   return execFileSync(prism, args, {cwd: options.cwd || sourceDir, encoding: 'utf8', stdio: ['ignore', 'pipe', 'pipe']});
 }
 
-module.exports = {startView, stopView, launch, openPage, waitForPicture, clickNode, run, tempDir, sourceDir, prism};
+module.exports = {startView, stopView, launch, openPage, waitForPicture, settled, showLayer, clickNode, run, tempDir,
+                  sourceDir, prism};

@@ -54,10 +54,7 @@ const serverLight = (page) => page.evaluate(async () => {
   const r = await fetch(`/api/graph?token=${new URLSearchParams(location.search).get('token')}`);
   return (await r.json()).nodes.find((n) => n.name === 'relit').written.lights[0];
 });
-const settled = (page) => page.waitForFunction(() => {
-  const s = window.prismView, a = s.pictures.a;
-  return a && a.version === s.version && s.graph.version === s.version && !s.inFlight && !s.pending && !s.refreshing;
-}, {timeout: 60000, polling: 100});
+const {settled} = h;
 const shown = (page) => page.evaluate(() => {
   const p = window.prismView.shown;
   return {proxy: p.proxy, width: p.width, height: p.height,
@@ -97,11 +94,7 @@ test('an AREA light: shape and size in the panel, its outline, saved with those 
   const browser = await h.launch();
   try {
     const page = await h.openPage(browser, view.url);
-    await h.clickNode(page, 'relit');
-    await h.waitForPicture(page, 'relit');
-    await page.select('#layer', 'beauty');
-    await page.waitForFunction(() => window.prismView.pictures.a.query.layer === 'beauty', {polling: 100});
-    await settled(page);
+    await h.showLayer(page, 'relit', 'beauty');
     await page.click('#one');
     assert.strictEqual(await error(page), '', 'the relight takes the AREA light');
 

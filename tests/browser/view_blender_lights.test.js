@@ -27,10 +27,7 @@ const serverRelit = (page) => page.evaluate(async () => {
   const r = await fetch(`/api/graph?token=${new URLSearchParams(location.search).get('token')}`);
   return (await r.json()).nodes.find((n) => n.name === 'relit').written;
 });
-const settled = (page) => page.waitForFunction(() => {
-  const s = window.prismView, a = s.pictures.a;
-  return a && a.version === s.version && s.graph.version === s.version && !s.inFlight && !s.pending && !s.refreshing;
-}, {timeout: 60000, polling: 100});
+const {settled} = h;
 const shown = (page) => page.evaluate(() => {
   const p = window.prismView.shown;
   return {version: p.version, proxy: p.proxy, width: p.width, height: p.height,
@@ -43,11 +40,7 @@ test('a Blender light: its marker, a drag of its location, its power and colour,
   const browser = await h.launch();
   try {
     const page = await h.openPage(browser, view.url);
-    await h.clickNode(page, 'relit');
-    await h.waitForPicture(page, 'relit');
-    await page.select('#layer', 'beauty');
-    await page.waitForFunction(() => window.prismView.pictures.a.query.layer === 'beauty', {polling: 100});
-    await settled(page);
+    await h.showLayer(page, 'relit', 'beauty');
     const relit = await serverRelit(page);
     const camera = relit.camera.blender, key = relit.lights[0].blender;
     const frame = await page.evaluate(() => ({w: window.prismView.pictures.a.frameWidth, h: window.prismView.pictures.a.frameHeight}));

@@ -22,10 +22,7 @@ const shown = (page) => page.evaluate(() => {
   return {version: p.version, proxy: p.proxy, width: p.width, height: p.height,
           pixels: Array.from(p.canvas.getContext('2d').getImageData(0, 0, p.width, p.height).data)};
 });
-const settled = (page) => page.waitForFunction(() => {
-  const s = window.prismView, a = s.pictures.a;
-  return a && a.version === s.version && s.graph.version === s.version && !s.inFlight && !s.pending && !s.refreshing;
-}, {timeout: 60000, polling: 100});
+const {settled} = h;
 
 test('a drag, then a JSON-box edit, keeps the drag; undo of both is the picture of before', async () => {
   const dir = h.tempDir('history');

@@ -31,10 +31,7 @@ const serverLights = (page) => page.evaluate(async () => {
   const r = await fetch(`/api/graph?token=${new URLSearchParams(location.search).get('token')}`);
   return (await r.json()).nodes.find((n) => n.name === 'relit').written.lights;
 });
-const settled = (page) => page.waitForFunction(() => {
-  const s = window.prismView, a = s.pictures.a;
-  return a && a.version === s.version && s.graph.version === s.version && !s.inFlight && !s.pending && !s.refreshing;
-}, {timeout: 60000, polling: 100});
+const {settled} = h;
 const shown = (page) => page.evaluate(() => {
   const p = window.prismView.shown;
   return Array.from(p.canvas.getContext('2d').getImageData(0, 0, p.width, p.height).data);
@@ -50,11 +47,7 @@ test('on/off and solo: the relight\'s keys in the document, one step each, saved
   const browser = await h.launch();
   try {
     const page = await h.openPage(browser, view.url);
-    await h.clickNode(page, 'relit');
-    await h.waitForPicture(page, 'relit');
-    await page.select('#layer', 'beauty');
-    await page.waitForFunction(() => window.prismView.pictures.a.query.layer === 'beauty', {polling: 100});
-    await settled(page);
+    await h.showLayer(page, 'relit', 'beauty');
     await page.click('#one');
     assert.deepStrictEqual(await panel(page), lights.map(() => ({on: true, solo: false, dark: false})));
     const before = await shown(page);

@@ -27,10 +27,7 @@ function writeGraph(dir) {
   return file;
 }
 
-const settled = (page) => page.waitForFunction(() => {
-  const s = window.prismView, a = s.pictures.a;
-  return a && a.version === s.version && s.graph.version === s.version && !s.inFlight && !s.pending && !s.refreshing;
-}, {timeout: 60000, polling: 100});
+const {settled} = h;
 const shown = (page) => page.evaluate(() => {
   const p = window.prismView.shown;
   return {proxy: p.proxy, width: p.width, height: p.height, overlayHigh: p.overlayHigh, query: p.query,
@@ -48,11 +45,7 @@ test('the residual overlaid in red where it is large, as the server probes it; o
   const browser = await h.launch();
   try {
     const page = await h.openPage(browser, view.url);
-    await h.clickNode(page, 'relit');
-    await h.waitForPicture(page, 'relit');
-    await page.select('#layer', 'beauty');
-    await page.waitForFunction(() => window.prismView.pictures.a.query.layer === 'beauty', {polling: 100});
-    await settled(page);
+    await h.showLayer(page, 'relit', 'beauty');
     assert.strictEqual(await page.$eval('#overlayLabel', (el) => el.hidden), false, 'a relight with a residual offers it');
     const before = await shown(page);
     assert.strictEqual(before.proxy, false);
