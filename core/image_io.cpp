@@ -8,12 +8,12 @@
 #include "core/error.h"
 #include "core/exr_header.h"
 #include "core/exr_internal.h"
+#include "core/exr_stream.h"
 #include "core/files.h"
 #include "core/memory.h"
 #include "core/oiio.h"
 #include "core/output_path.h"
 
-#include <OpenEXR/ImfMultiPartInputFile.h>
 #include <OpenEXR/openexr.h>
 
 #include <algorithm>
@@ -82,21 +82,13 @@ ImageHeader readImageHeader(const std::string& file, const ExrReadOptions& optio
   requireInputFile(file);
   ImageHeader header;
   if (isExrPath(file)) {
-    checkExrHeader(file);  // other names: OpenImageIO's module checks
-    try {
-      Imf::MultiPartInputFile in(file.c_str());
-      const ExrLayout layout = exrLayout(file, in, options);
-      header.width = layout.dataWindow.max.x - layout.dataWindow.min.x + 1;
-      header.height = layout.dataWindow.max.y - layout.dataWindow.min.y + 1;
-      header.dataWindow = toBox(layout.dataWindow, file, "data window");
-      header.displayWindow = toBox(in.header(0).displayWindow(), file, "display window");
-      checkDisplayWindow(header.displayWindow, file);
-      for (const auto& c : layout.channels) header.channels.push_back(c.name);
-    } catch (const Error&) {
-      throw;
-    } catch (const std::exception& e) {
-      throw Error(file + ": cannot read EXR: " + e.what());
-    }
+    // The headers read and checked as every read of the file reads and checks them.
+    const ExrRowReader reader(file, options);
+    header.dataWindow = reader.dataWindow();
+    header.displayWindow = reader.displayWindow();
+    header.width = header.dataWindow.width();
+    header.height = header.dataWindow.height();
+    header.channels = reader.channels();
     return header;
   }
   oiio::PlanarPixels pixels;
