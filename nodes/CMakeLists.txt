@@ -37,6 +37,7 @@ add_library(prism_nodes STATIC
   reformat.cpp
   relight.cpp
   relight/bounce.cpp
+  relight/fit.cpp
   relight/kernel.cpp
   relight/parse.cpp
   relight/screen_shadows.cpp

@@ -10,6 +10,9 @@
 #include "nodes/pixel_op.h"
 #include "nodes/relight.h"
 #include "nodes/relight/bounce.h"
+#include "nodes/relight/fit.h"
+#include "core/image_io.h"
+#include "core/output_path.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -18,6 +21,7 @@
 #include <chrono>
 #include <cmath>
 #include <functional>
+#include <set>
 
 namespace prism::nodes {
 
@@ -25,13 +29,18 @@ namespace {
 
 const char* const kSlots[] = {"N",      "P",           "albedo",      "id",          "depth",        "coverage",
                               "cryptomatte", "beauty", "old_ambient", "old_diffuse", "old_specular", "old_group",
-                              "old_direct"};
+                              "old_direct", "old_diffuse_direct", "old_specular_direct"};
 enum Slot {
   kN, kP, kAlbedo, kId, kDepth, kCoverage, kCryptomatte, kBeauty, kOldAmbient, kOldDiffuse, kOldSpecular, kOldGroup,
-  kOldDirect, kSlotCount
+  kOldDirect, kOldDiffuseDirect, kOldSpecularDirect, kSlotCount
 };
 
 class Relight : public graph::Op {
+  // What the node keeps across evaluations (graph::KeptState), defined with the code that makes it.
+  struct KeptFit;
+  struct KeptRemoval;
+  struct KeptGeometry;
+
  public:
   void configure(graph::NodeContext& ctx) override {
     where_ = ctx.where();
@@ -51,7 +60,14 @@ class Relight : public graph::Op {
     if (!(material.is_object() && material.empty()))
       uniform_ = relight::parseMaterial(material, where_, "parameter 'material'", true);
     const auto& materials = ctx.json("materials");
-    if (materials.is_array()) {
+    if (materials.is_string()) {
+      if (materials.get<std::string>() != "fit")
+        ctx.fail("materials", "expected \"fit\", an array of materials by id or an object {\"name\": material}, got " +
+                                  describeJson(materials));
+      fit_ = true;
+      if (oldLights_.empty())
+        ctx.fail("materials", "\"fit\" fits the materials to the render's own lights: give them as 'old_lights'");
+    } else if (materials.is_array()) {
       for (size_t i = 0; i < materials.size(); ++i)
         byId_.push_back(relight::parseMaterial(materials[i], where_, "parameter 'materials'[" + std::to_string(i) + "]",
                                                true));
@@ -64,8 +80,28 @@ class Relight : public graph::Op {
       ctx.fail("materials", "expected an array of materials by id or an object {\"name\": material}, got " +
                                 describeJson(materials));
     }
-    if (uniform_.model && (!byId_.empty() || !byName_.empty()))
+    if (uniform_.model && (fit_ || !byId_.empty() || !byName_.empty()))
       ctx.fail("materials", "give either 'material' (one for every pixel) or 'materials' (per id), not both");
+    if (const std::string file = ctx.string("fit_file"); !file.empty()) {
+      if (!fit_) ctx.fail("fit_file", "is where 'materials': \"fit\" writes its fit: give that with it");
+      fitFile_ = ctx.outputPath(file);
+      if (const std::string problem = outputPathProblem(fitFile_); !problem.empty())
+        ctx.fail("fit_file", fitFile_ + ": " + problem);
+    }
+    const auto& replaces = ctx.json("replaces");
+    if (!replaces.is_array()) ctx.fail("replaces", "expected an array of the names of 'old_lights', got " + describeJson(replaces));
+    for (const auto& name : replaces) {
+      bool found = false;
+      for (const Light* l : relight::directLights(oldLights_))
+        found = found || (name.is_string() && l->name == name.get<std::string>());
+      if (!found) {
+        std::string names;
+        for (const Light* l : relight::directLights(oldLights_)) names += (names.empty() ? "" : ", ") + l->name;
+        ctx.fail("replaces", "names " + describeJson(name) + ", which is not a direct light of 'old_lights' (" +
+                                 (names.empty() ? std::string("there are none") : "they are: " + names) + ")");
+      }
+      replaces_.push_back(name.get<std::string>());
+    }
     bounce_ = ctx.boolean("bounce");
     ground_ = ctx.boolean("ground");
     if (ground_ && !bounce_) ctx.fail("ground", "the ground plane is a source of the bounce: give 'bounce': true with it");
@@ -111,12 +147,27 @@ class Relight : public graph::Op {
     expect(kOldSpecular, 3, "3 channels (R G B)");
     expect(kOldGroup, 3, "3 channels (R G B: a light group such as passes.ViewLayer.Combined_key)");
     expect(kOldDirect, 3, "3 channels (R G B: the old lights' direct diffuse and specular light)");
-    if (slot_[kOldDirect] >= 0 && oldLights_.empty())
-      ctx.failInput(size_t(slot_[kOldDirect]),
-                    "is compared with the relight of the old lights: give them as 'old_lights'");
-    if (slot_[kOldDirect] < 0 && !oldLights_.empty())
+    expect(kOldDiffuseDirect, 3, "3 channels (R G B: the old lights' direct diffuse light, Cycles' DiffDir x DiffCol)");
+    expect(kOldSpecularDirect, 3, "3 channels (R G B: the old lights' direct glossy light, Cycles' GlossDir x GlossCol)");
+    for (int s : {kOldDirect, kOldDiffuseDirect, kOldSpecularDirect})
+      if (slot_[s] >= 0 && oldLights_.empty())
+        ctx.failInput(size_t(slot_[s]), "is compared with the relight of the old lights: give them as 'old_lights'");
+    if ((slot_[kOldDiffuseDirect] >= 0) != (slot_[kOldSpecularDirect] >= 0))
+      ctx.failInput(size_t(std::max(slot_[kOldDiffuseDirect], slot_[kOldSpecularDirect])),
+                    "is half of the render's direct light: give both 'old_diffuse_direct' (DiffDir x DiffCol) and "
+                    "'old_specular_direct' (GlossDir x GlossCol)");
+    const bool split = slot_[kOldDiffuseDirect] >= 0;
+    if ((fit_ || !replaces_.empty()) && !split)
+      ctx.fail(fit_ ? "materials" : "replaces",
+               std::string(fit_ ? "\"fit\" compares" : "removing an old light by its relight divides") +
+                   " the render's direct diffuse and glossy light: give them as the 'old_diffuse_direct' (Cycles: "
+                   "DiffDir x DiffCol) and 'old_specular_direct' (GlossDir x GlossCol) inputs");
+    if (slot_[kOldDirect] < 0 && !split && !oldLights_.empty())
       ctx.fail("old_lights", "the residual compares their relight with the render's direct light: give it as the "
-                             "'old_direct' input (Cycles: DiffDir x DiffCol + GlossDir x GlossCol)");
+                             "'old_direct' input (Cycles: DiffDir x DiffCol + GlossDir x GlossCol), or as "
+                             "'old_diffuse_direct' and 'old_specular_direct'");
+    if (!replaces_.empty() && slot_[kBeauty] < 0)
+      ctx.fail("replaces", "takes the old lights out of a beauty: give the 'beauty' input");
     if (slot_[kBeauty] >= 0) {
       const auto& c = in[size_t(slot_[kBeauty])].channels;
       const bool rgb = c.size() >= 3 && c[0] == "R" && c[1] == "G" && c[2] == "B";
@@ -135,12 +186,16 @@ class Relight : public graph::Op {
       if (uniform_.model || !byId_.empty())
         ctx.fail("materials", "with a 'cryptomatte' input, give 'materials' by name ({\"concrete\": {...}}), the "
                               "Cryptomatte manifest's names");
-      if (byName_.empty()) ctx.fail("materials", "with a 'cryptomatte' input, give at least one material by name");
+      if (byName_.empty() && !fit_)
+        ctx.fail("materials", "with a 'cryptomatte' input, give at least one material by name, or \"fit\"");
       for (int s : {kId, kCoverage})
         if (slot_[s] >= 0)
           ctx.failInput(size_t(slot_[s]), std::string("give either 'cryptomatte' (materials by coverage) or '") +
                                               kSlots[s] + "', not both");
     }
+    if (fit_ && slot_[kId] < 0 && slot_[kCryptomatte] < 0)
+      ctx.fail("materials", "\"fit\" fits one material per id or Cryptomatte name: give an 'id' input (Cycles: "
+                            "IndexMA) or a 'cryptomatte' input (CryptoMaterial)");
     if (!uniform_.model && slot_[kId] < 0 && slot_[kCryptomatte] < 0)
       ctx.fail("material", "give a 'material' for every pixel, or an 'id' input (the material.id pass) or a "
                            "'cryptomatte' input to shade per material");
@@ -163,7 +218,7 @@ class Relight : public graph::Op {
     add("specular", {"R", "G", "B"});
     add("lighting", {"R", "G", "B"});
     if (bounce_) add("indirect", {"R", "G", "B"});
-    if (slot_[kOldDirect] >= 0) add("residual", {"R", "G", "B"});
+    if (slot_[kOldDirect] >= 0 || split) add("residual", {"R", "G", "B"});
     for (const Light* l : relight::directLights(lights_)) {
       add("diffuse_" + l->name, {"R", "G", "B"});
       add("specular_" + l->name, {"R", "G", "B"});
@@ -185,8 +240,9 @@ class Relight : public graph::Op {
     for (int s = 0; s < kSlotCount; ++s) {
       if (slot_[s] < 0) continue;
       // Depth also places edge pixels whose P is missing.
+      // The fit and the removal by relight read the split direct light whatever is asked.
       const bool wanted = s <= kDepth || s == kCoverage || (s >= kBeauty && s <= kOldGroup && beauty) ||
-                          (s == kOldDirect && residual);
+                          (s == kOldDirect && residual) || s == kOldDiffuseDirect || s == kOldSpecularDirect;
       if (wanted) r[size_t(slot_[s])].insert(channels_[s].begin(), channels_[s].end());
       if (s == kCryptomatte)
         for (const auto& rank : ranks_) r[size_t(slot_[s])].insert({rank.id, rank.coverage});
@@ -222,7 +278,6 @@ class Relight : public graph::Op {
       for (auto& l : setup.lights) l.shadows.grid = 1;
     setup.camera = cameraFor(ctx, input);
     setup.pixelFilter = pixelFilter_;
-    chooseMaterials(ctx, input, setup);
     relight::Inputs ri = inputPlanes(input);
     std::shared_ptr<const std::vector<std::vector<float>>> rankMaterials;  // each rank's material index plane
     // A caller that hands no store (the engine and the viewer always do) keeps nothing past this;
@@ -237,8 +292,20 @@ class Relight : public graph::Op {
     } lend{ctx, ctx.kept == nullptr};
     if (lend.lent) ctx.kept = &ownKept;
     PhaseClock clock(ctx);
-    if (const Image* crypto = input(kCryptomatte)) materialsByCoverage(ctx, *crypto, setup, ri, rankMaterials);
+    std::vector<std::string> names;  // the Cryptomatte names shaded, in the order of setup.materials
+    if (const Image* crypto = input(kCryptomatte)) {
+      if (fit_) names = manifestNames(*crypto);
+      else
+        for (const auto& [name, material] : byName_) names.push_back(name);
+      materialsByCoverage(ctx, *crypto, names, ri, rankMaterials);
+    }
     clock.lap("cryptomatte_ms");
+    std::shared_ptr<const KeptFit> fitted;
+    if (fit_) {
+      fitted = fitOf(ctx, setup, ri, input, names);
+      clock.lap("fit_ms");
+    }
+    chooseMaterials(ctx, input, setup, fitted.get());
     if (const std::string miss = relight::cameraMismatch(setup.camera, ri.P, data_); !miss.empty()) ctx.warn(miss);
     OutputPlanes planes(size_t(width_) * size_t(height_), demanded);
     relight::Outputs ro = outputPlanes(planes);
@@ -255,11 +322,24 @@ class Relight : public graph::Op {
     // The bounce's emitters are the new direct diffuse light, asked for or not.
     if (bounce_ && !ro.diffuse[0]) ro.diffuse = {planes.add("diffuse.R"), planes.add("diffuse.G"), planes.add("diffuse.B")};
     clock.lap("setup_ms");
+    const size_t n = size_t(width_) * size_t(height_);
+    std::shared_ptr<const KeptRemoval> removal;
+    if (!replaces_.empty() && ro.beauty[0]) {
+      removal = removalOf(ctx, setup, ri, input);
+      ri.remove.push_back({removal->planes.data(), removal->planes.data() + n, removal->planes.data() + 2 * n});
+      clock.lap("replaces_ms");
+    }
     report(ctx, relight::run(setup, ri, ro, ctx.threads), setup);
     clock.lap("direct_ms");
     if (bounce_) addBounce(ctx, setup, ri, ro, planes, clock);
+    if (removal) boundReplaced(ctx, ro);
     if (const auto residual = planes.rgb("residual"); residual[0]) {
-      addResidual(ctx, setup, ri, *input(kOldDirect), residual);
+      std::vector<relight::Planes3> rendered;
+      if (slot_[kOldDirect] >= 0) rendered.push_back(rgbPlanes(input(kOldDirect), kOldDirect));
+      else
+        rendered = {rgbPlanes(input(kOldDiffuseDirect), kOldDiffuseDirect),
+                    rgbPlanes(input(kOldSpecularDirect), kOldSpecularDirect)};
+      addResidual(ctx, setup, ri, rendered, residual);
       clock.lap("residual_ms");
     }
     Image out(data_, display_);
@@ -330,17 +410,17 @@ class Relight : public graph::Op {
   // Where the passes, the materials and the relight's shadows explain the render, it is near 0;
   // where it is not, the relight of a new light will be wrong there too.
   void addResidual(graph::ComputeContext& ctx, const relight::Setup& setup, const relight::Inputs& ri,
-                   const Image& oldDirect, const relight::OutPlanes3& residual) const {
+                   const std::vector<relight::Planes3>& rendered, const relight::OutPlanes3& residual) const {
     // It depends on the passes, the materials, the camera and the old lights, never on the new
     // ones: a light's drag in prism view relights the old lights once, not on every move.
     uint64_t key = graph::hashText(std::to_string(residualParams_) + (ctx.preview ? "p" : "f"));
     for (int s = 0; s < kSlotCount; ++s)
-      if (slot_[s] >= 0 && (s < kBeauty || s == kOldDirect))
+      if (slot_[s] >= 0 && (s < kBeauty || s >= kOldDirect))
         key = graph::hashText(std::to_string(ctx.inputHashes.at(size_t(slot_[s]))) + '\0', key);
     const size_t n = size_t(width_) * size_t(height_);
     bool made = false;
     const auto kept = ctx.kept->get<KeptResidual>(
-        "relight.residual", key, [&] { return residualOf(ctx, setup, ri, oldDirect); },
+        "relight.residual", key, [&] { return residualOf(ctx, setup, ri, rendered); },
         [](const KeptResidual& r) { return r.planes.size() * sizeof(float); }, &made);
     ctx.counters["residual_kept"] = made ? 0 : 1;
     ctx.counters["residual_permille"] = kept->permille;
@@ -354,9 +434,9 @@ class Relight : public graph::Op {
     double permille = 0;  // the frame's RMS residual as a fraction of the render's direct light
   };
 
-  // The old lights relit, less `oldDirect`.
+  // The old lights relit, less the sum of `rendered`.
   KeptResidual residualOf(const graph::ComputeContext& ctx, const relight::Setup& setup, const relight::Inputs& ri,
-                          const Image& oldDirect) const {
+                          const std::vector<relight::Planes3>& rendered) const {
     relight::Setup old = setup;
     old.lights = relight::expandAreaLights(oldLights_);
     if (ctx.preview)
@@ -376,19 +456,21 @@ class Relight : public graph::Op {
     relight::run(old, in, out, ctx.threads);
     KeptResidual r;
     r.planes.resize(3 * n);
-    double squared = 0, rendered = 0;
-    for (int c = 0; c < 3; ++c) {
-      const float* given = oldDirect.channel(channels_[kOldDirect][size_t(c)]).data->data();
+    double squared = 0;
+    double renderedSquared = 0;
+    for (size_t c = 0; c < 3; ++c) {
       for (size_t i = 0; i < n; ++i) {
-        const float residual = diffuse[size_t(c)][i] + specular[size_t(c)][i] - given[i];
-        r.planes[size_t(c) * n + i] = residual;
-        if (std::isfinite(residual) && std::isfinite(given[i])) {
+        float given = 0.0f;
+        for (const auto& part : rendered) given += part[c][i];
+        const float residual = diffuse[c][i] + specular[c][i] - given;
+        r.planes[c * n + i] = residual;
+        if (std::isfinite(residual) && std::isfinite(given)) {
           squared += double(residual) * residual;
-          rendered += double(given[i]) * given[i];
+          renderedSquared += double(given) * given;
         }
       }
     }
-    r.permille = rendered > 0 ? 1000.0 * std::sqrt(squared / rendered) : 0.0;
+    r.permille = renderedSquared > 0 ? 1000.0 * std::sqrt(squared / renderedSquared) : 0.0;
     return r;
   }
 
@@ -407,14 +489,20 @@ class Relight : public graph::Op {
     return *cam;
   }
 
-  // The materials: one for every pixel, a list by id, or the header's with overrides by name.
-  void chooseMaterials(const graph::ComputeContext& ctx, const InputOf& input, relight::Setup& setup) const {
+  // The materials: one for every pixel, a list by id, the header's with overrides by name, or the
+  // fit's (by id, or by the Cryptomatte names in the order materialsByCoverage numbered them).
+  void chooseMaterials(const graph::ComputeContext& ctx, const InputOf& input, relight::Setup& setup,
+                       const KeptFit* fitted) const {
     auto use = [&](const relight::MaterialInfo& m) {
       setup.materials.push_back(m.model);
       setup.reflections.push_back(m.reflection);
     };
     if (uniform_.model) return use(uniform_);
     setup.perId = true;
+    if (fitted) {
+      for (const auto& f : fitted->materials) use(relight::parseMaterial(f.material(), where_, "the fit", true));
+      return;
+    }
     if (slot_[kCryptomatte] >= 0) {  // by name, in name order: materialsByCoverage maps the ids
       for (const auto& [name, m] : byName_) use(m);
       return;
@@ -445,21 +533,21 @@ class Relight : public graph::Op {
 
   // Each rank's material index plane, from the Cryptomatte ids through the header's manifest: a
   // name with no entry in 'materials' gets an index past them (counted as unknown and warned).
-  void materialsByCoverage(graph::ComputeContext& ctx, const Image& crypto, const relight::Setup& setup,
+  void materialsByCoverage(graph::ComputeContext& ctx, const Image& crypto, const std::vector<std::string>& names,
                            relight::Inputs& ri, std::shared_ptr<const std::vector<std::vector<float>>>& planes) const {
-    // The decode depends on the Cryptomatte layer and the names 'materials' gives, in their order,
-    // and on nothing a light edit changes: kept.
+    // The decode depends on the Cryptomatte layer and the names shaded, in their order, and on
+    // nothing a light edit changes: kept.
     uint64_t key = graph::hashText(std::to_string(ctx.inputHashes.at(size_t(slot_[kCryptomatte]))));
-    for (const auto& [name, material] : byName_) key = graph::hashText(name + '\0', key);
+    for (const auto& name : names) key = graph::hashText(name + '\0', key);
     using Decoded = std::vector<std::vector<float>>;
     planes = ctx.kept->get<Decoded>(
         "relight.cryptomatte", key,
         [&] {
           const cryptomatte::Manifest m = cryptomatte::findManifest(crypto.attributes, where_, "input 'cryptomatte'");
           std::map<uint32_t, float> indexOf;
-          for (const auto& [id, name] : m.nameOf) indexOf[id] = float(setup.materials.size());
+          for (const auto& [id, name] : m.nameOf) indexOf[id] = float(names.size());
           float index = 0.0f;
-          for (const auto& [name, material] : byName_) {
+          for (const auto& name : names) {
             const uint32_t id = cryptomatte::idOfName(m, name, where_, "parameter 'materials'." + clipInput(name));
             indexOf[id] = index++;
           }
@@ -477,6 +565,282 @@ class Relight : public graph::Op {
         });
     for (size_t r = 0; r < ranks_.size(); ++r)
       ri.ranks.push_back({(*planes)[r].data(), crypto.channel(ranks_[r].coverage).data->data()});
+  }
+
+  // The Cryptomatte manifest's names, each once, in name order: what "fit" fits by coverage.
+  std::vector<std::string> manifestNames(const Image& crypto) const {
+    const cryptomatte::Manifest m = cryptomatte::findManifest(crypto.attributes, where_, "input 'cryptomatte'");
+    std::set<std::string> names;
+    for (const auto& [id, name] : m.nameOf) names.insert(name);
+    return {names.begin(), names.end()};
+  }
+
+  // What the fit keeps across evaluations (it depends on the passes and the old lights alone).
+  struct KeptFit {
+    std::vector<relight::FittedMaterial> materials;
+    bool byId = false;  // the materials are by id (index = id), else by Cryptomatte name
+  };
+
+  // The materials fitted to the render's own lights (docs/relight.md, "Materials fitted from the
+  // render"), made once for the passes and the old lights, written to 'fit_file' when made.
+  std::shared_ptr<const KeptFit> fitOf(graph::ComputeContext& ctx, const relight::Setup& setup,
+                                       const relight::Inputs& ri, const InputOf& input,
+                                       const std::vector<std::string>& cryptoNames) const {
+    uint64_t key = graph::hashText(std::to_string(residualParams_) + (ctx.preview ? "p" : "f") + "fit");
+    for (int s : {kN, kP, kAlbedo, kId, kDepth, kCryptomatte, kOldDiffuseDirect, kOldSpecularDirect})
+      key = graph::hashText(slot_[s] < 0 ? "-" : std::to_string(ctx.inputHashes.at(size_t(slot_[s]))), key);
+    bool made = false;
+    const auto kept = ctx.kept->get<KeptFit>(
+        "relight.fit", key,
+        [&] {
+          const size_t n = size_t(width_) * size_t(height_);
+          // Each pixel fitted as one material: its id, or a Cryptomatte rank that covers it alone.
+          std::vector<float> materialOf(n, -1.0f);
+          std::vector<std::string> names;
+          KeptFit f;
+          f.byId = ri.ranks.empty();
+          if (!f.byId) {
+            names = cryptoNames;
+            const auto& first = ri.ranks[0];
+            for (size_t i = 0; i < n; ++i)
+              if (first.coverage[i] >= 0.99f && first.material[i] >= 0.0f && first.material[i] < float(names.size()))
+                materialOf[i] = first.material[i];
+          } else {
+            float top = -1.0f;
+            for (size_t i = 0; i < n; ++i)
+              if (std::isfinite(ri.id[i]) && ri.id[i] >= 0.0f && ri.id[i] < 65536.0f) {
+                materialOf[i] = std::floor(ri.id[i] + 0.5f);
+                top = std::max(top, materialOf[i]);
+              }
+            for (int k = 0; k <= int(top); ++k) names.push_back(std::to_string(k));
+          }
+          relight::Setup base = setup;
+          base.lights = relight::expandAreaLights(oldLights_);
+          if (ctx.preview)
+            for (auto& l : base.lights) l.shadows.grid = 1;
+          const relight::FitTargets targets{rgbPlanes(input(kOldDiffuseDirect), kOldDiffuseDirect),
+                                            rgbPlanes(input(kOldSpecularDirect), kOldSpecularDirect)};
+          f.materials = relight::fitMaterials(base, ri, materialOf, names, targets, ctx.threads);
+          return f;
+        },
+        [](const KeptFit& f) { return f.materials.size() * sizeof(relight::FittedMaterial); }, &made);
+    double squared = 0, pixels = 0, fittedCount = 0, unconstrained = 0;
+    std::string weak;
+    for (const auto& m : kept->materials) {
+      if (!m.pixels) continue;
+      ++fittedCount;
+      squared += m.residual * m.residual * double(m.pixels);
+      pixels += double(m.pixels);
+      if (!m.constrained) {
+        ++unconstrained;
+        weak += (weak.empty() ? "" : ", ") + m.name;
+      }
+    }
+    ctx.counters["fit_materials"] = fittedCount;
+    ctx.counters["fit_unconstrained"] = unconstrained;
+    ctx.counters["fit_residual_permille"] = pixels > 0 ? 1000.0 * std::sqrt(squared / pixels) : 0.0;
+    ctx.counters["fit_kept"] = made ? 0 : 1;
+    if (!weak.empty())
+      ctx.warn("materials fitted from too little of their highlights to say their roughness: " + weak +
+               " (the fit leaves more than half of their glossy light unexplained: the render's lights hardly "
+               "reach them, or reach them past what the screen-space shadows see; docs/relight.md, \"Materials "
+               "fitted from the render\")");
+    if (made && !fitFile_.empty()) writeFit(*kept);
+    return kept;
+  }
+
+  // The fit as a file: "materials" pastes into a relight's 'materials' as it is; "fit" says how
+  // well each material's fit explains the render.
+  void writeFit(const KeptFit& f) const {
+    nlohmann::json materials = f.byId ? nlohmann::json::array() : nlohmann::json::object();
+    nlohmann::json report = nlohmann::json::object();
+    for (const auto& m : f.materials) {
+      if (f.byId) materials.push_back(m.material());
+      else materials[m.name] = m.material();
+      if (m.pixels)
+        report[m.name] = {{"pixels", m.pixels},
+                          {"residual", m.residual},
+                          {"glossy_residual", m.glossyResidual},
+                          {"constrained", m.constrained},
+                          {"metal", m.metal}};
+    }
+    const nlohmann::json doc = {
+        {"comment", "prism relight's fit of each material to the render's own lights (docs/relight.md, \"Materials "
+                    "fitted from the render\"): 'materials' is what a relight's 'materials' takes; 'fit' gives each "
+                    "material's pixels and the share of its direct light (RMS) the fit leaves unexplained"},
+        {"materials", materials},
+        {"fit", report}};
+    writeTextAtomically(fitFile_, doc.dump(1) + "\n");
+  }
+
+  // What taking the 'replaces' lights out of the beauty subtracts, made once for the passes and
+  // the old lights (docs/relight.md, "Renders without light groups").
+  struct KeptRemoval {
+    std::vector<float> planes;  // R, G, B: direct diffuse, direct glossy and their bounce
+    size_t diffuseBounded = 0, glossyBounded = 0, glossyUnplaced = 0;
+  };
+
+  std::shared_ptr<const KeptRemoval> removalOf(graph::ComputeContext& ctx, const relight::Setup& setup,
+                                               const relight::Inputs& ri, const InputOf& input) const {
+    std::string what = std::to_string(residualParams_) + (ctx.preview ? "p" : "f") + (bounce_ ? "b" : "") +
+                       (ground_ ? "g" : "") + (bounceSpecular_ ? "s" : "") + std::to_string(cut_) + "," +
+                       std::to_string(bounceFactor());
+    for (const auto& name : replaces_) what += '\0' + name;
+    uint64_t key = graph::hashText(what);
+    for (int s : {kN, kP, kAlbedo, kId, kDepth, kCoverage, kCryptomatte, kOldDiffuseDirect, kOldSpecularDirect})
+      key = graph::hashText(slot_[s] < 0 ? "-" : std::to_string(ctx.inputHashes.at(size_t(slot_[s]))), key);
+    // The materials are the fit's or the parameters', both in the key already.
+    bool made = false;
+    const auto kept = ctx.kept->get<KeptRemoval>(
+        "relight.replaces", key, [&] { return removalPlanes(ctx, setup, ri, input); },
+        [](const KeptRemoval& r) { return r.planes.size() * sizeof(float); }, &made);
+    ctx.counters["replaces_kept"] = made ? 0 : 1;
+    ctx.counters["replaces_diffuse_bounded_pixels"] = double(kept->diffuseBounded);
+    ctx.counters["replaces_glossy_bounded_pixels"] = double(kept->glossyBounded);
+    ctx.counters["replaces_glossy_unplaced_pixels"] = double(kept->glossyUnplaced);
+    if (kept->glossyUnplaced)
+      ctx.warn(std::to_string(kept->glossyUnplaced) + " pixels hold glossy light of the render that no old light's "
+               "relight places there: kept in the beauty, since nothing says it is the replaced lights' (a highlight "
+               "left where the new lights may make none; docs/relight.md, \"Renders without light groups\")");
+    return kept;
+  }
+
+  // Per pixel and channel, with D and S the render's direct diffuse and glossy light, d_l and s_l
+  // each old light's relight, R the replaced lights:
+  //   diffuse: min(sum_R d_l, D sum_R d_l / sum d_l), never more than the relight, nor more than
+  //            the replaced lights' share of what the render holds (a light the relight sees but
+  //            something off screen hid takes its share of nothing);
+  //   glossy:  sum_R s_l + (S − sum s_l) sum_R s_l^2 / sum s_l^2, clamped to [0, S]: the render's
+  //            highlights, where the relight places them slightly off, are the lights' whose
+  //            relight is brightest there;
+  // and, with the bounce, the replaced lights' bounce from their bounded diffuse light.
+  KeptRemoval removalPlanes(graph::ComputeContext& ctx, const relight::Setup& setup, const relight::Inputs& ri,
+                            const InputOf& input) const {
+    const size_t n = size_t(width_) * size_t(height_);
+    relight::Setup old = setup;
+    old.lights = relight::expandAreaLights(oldLights_);
+    if (ctx.preview)
+      for (auto& l : old.lights) l.shadows.grid = 1;
+    relight::Inputs in = ri;
+    in.beauty = {};
+    in.remove.clear();
+    const auto direct = relight::directLights(oldLights_);
+    std::vector<std::vector<float>> buffers(6 * direct.size());
+    relight::Outputs out;
+    for (size_t l = 0; l < direct.size(); ++l) {
+      relight::OutPlanes3 d{}, sp{};
+      for (size_t c = 0; c < 3; ++c) {
+        buffers[6 * l + c] = std::move(*newPlane(n));
+        buffers[6 * l + 3 + c] = std::move(*newPlane(n));
+        d[c] = buffers[6 * l + c].data();
+        sp[c] = buffers[6 * l + 3 + c].data();
+      }
+      out.lightDiffuse.push_back(d);
+      out.lightSpecular.push_back(sp);
+    }
+    relight::run(old, in, out, ctx.threads);
+    std::vector<bool> replaced(direct.size());
+    for (size_t l = 0; l < direct.size(); ++l)
+      replaced[l] = std::find(replaces_.begin(), replaces_.end(), direct[l]->name) != replaces_.end();
+    const relight::Planes3 D = rgbPlanes(input(kOldDiffuseDirect), kOldDiffuseDirect);
+    const relight::Planes3 S = rgbPlanes(input(kOldSpecularDirect), kOldSpecularDirect);
+    KeptRemoval r;
+    r.planes.assign(3 * n, 0.0f);
+    std::vector<float> emitted(3 * n, 0.0f);
+    // A render's glossy light below this (radiance) is noise, not a highlight to place.
+    constexpr float kVisibleGlossy = 1e-3f;
+    for (size_t i = 0; i < n; ++i) {
+      bool diffuseBounded = false, glossyBounded = false, unplaced = false;
+      for (size_t c = 0; c < 3; ++c) {
+        double all = 0, mine = 0, allS = 0, mineS = 0, all2 = 0, mine2 = 0;
+        for (size_t l = 0; l < direct.size(); ++l) {
+          const double d = out.lightDiffuse[l][c][i], s = out.lightSpecular[l][c][i];
+          all += d;
+          allS += s;
+          all2 += s * s;
+          if (replaced[l]) {
+            mine += d;
+            mineS += s;
+            mine2 += s * s;
+          }
+        }
+        const double rendered = std::isfinite(D[c][i]) ? std::max(0.0f, D[c][i]) : 0.0;
+        const double renderedS = std::isfinite(S[c][i]) ? std::max(0.0f, S[c][i]) : 0.0;
+        const double share = all > 0 ? rendered * mine / all : 0.0;
+        const double diffuse = std::min(mine, share);
+        diffuseBounded = diffuseBounded || mine > share * 1.001 + 1e-6;
+        double glossy = mineS + (all2 > 0 ? (renderedS - allS) * mine2 / all2 : 0.0);
+        if (glossy < 0 || glossy > renderedS) {
+          glossyBounded = glossyBounded || glossy < -1e-6 || glossy > renderedS * 1.001 + 1e-6;
+          glossy = std::clamp(glossy, 0.0, renderedS);
+        }
+        unplaced = unplaced || (all2 == 0 && renderedS > kVisibleGlossy);
+        r.planes[c * n + i] = float(diffuse + glossy);
+        emitted[c * n + i] = float(diffuse);
+      }
+      r.diffuseBounded += diffuseBounded;
+      r.glossyBounded += glossyBounded;
+      r.glossyUnplaced += unplaced;
+    }
+    if (bounce_) {
+      relight::Setup lit = old;
+      std::vector<relight::RelightLight> mine;
+      for (const auto& l : oldLights_)
+        if (std::find(replaces_.begin(), replaces_.end(), l.light.name) != replaces_.end()) mine.push_back(l);
+      lit.lights = relight::expandAreaLights(mine);
+      std::vector<float> indirect(3 * n, 0.0f);
+      const relight::OutPlanes3 into{indirect.data(), indirect.data() + n, indirect.data() + 2 * n};
+      const relight::Planes3 from{emitted.data(), emitted.data() + n, emitted.data() + 2 * n};
+      const auto geometry = keptGeometry(ctx, setup, ri, nullptr);
+      relight::addScreenSpaceBounce(lit, in, geometry->bounce, from, into, bounceSpecular_, cut_, ctx.threads,
+                                    bounceFactor());
+      for (size_t i = 0; i < 3 * n; ++i) r.planes[i] += indirect[i];
+    }
+    return r;
+  }
+
+  // A beauty the replaced lights' bounce took below 0 (it is the relight's, not the render's
+  // indirect light, which the passes give no way to bound) is set to 0 and counted.
+  void boundReplaced(graph::ComputeContext& ctx, const relight::Outputs& ro) const {
+    const size_t n = size_t(width_) * size_t(height_);
+    size_t negative = 0;
+    for (size_t i = 0; i < n; ++i) {
+      bool below = false;
+      for (size_t c = 0; c < 3; ++c)
+        if (ro.beauty[c][i] < 0.0f) {
+          ro.beauty[c][i] = 0.0f;
+          below = true;
+        }
+      negative += below;
+    }
+    ctx.counters["replaces_negative_pixels"] = double(negative);
+    if (negative)
+      ctx.warn(std::to_string(negative) + " pixels of the beauty went below 0 with the replaced lights taken out "
+               "(their bounce, as the relight makes it, exceeds what the render holds there); set to 0");
+  }
+
+  // The bounce's kept geometry: its ground plane, emitters and their tree.
+  std::shared_ptr<const KeptGeometry> keptGeometry(graph::ComputeContext& ctx, const relight::Setup& setup,
+                                                   const relight::Inputs& ri, bool* made) const {
+    return ctx.kept->get<KeptGeometry>(
+        "relight.bounce", geometryKey(ctx),
+        [&] {
+          KeptGeometry g;
+          std::optional<relight::GroundPlane> ground;
+          if (ground_) ground = relight::fitGroundPlane(ri, setup.camera.frame().position);
+          g.bounce = relight::bounceGeometry(setup, ri, ground ? &*ground : nullptr);
+          return g;
+        },
+        [](const KeptGeometry& g) { return g.bounce.bytes(); }, made);
+  }
+
+  // From the frame's size where 'bounce_resolution' is 0: the largest factor that leaves at least
+  // 65536 gathers, so a frame costs about what 512 x 512 pixels cost (192 x 128 and 320 x 240
+  // gather at every pixel, 640 x 480 at one of 2 x 2, 1920 x 1080 at one of 4 x 4).
+  int bounceFactor() const {
+    if (factor_ != 0) return factor_;
+    const double pixels = double(width_) * double(height_);
+    return pixels / 16.0 >= 65536.0 ? 4 : pixels / 4.0 >= 65536.0 ? 2 : 1;
   }
 
   // One screen-space diffuse bounce of the new lights into `indirect`, the lighting and the beauty.
@@ -511,16 +875,7 @@ class Relight : public graph::Op {
       }
     const relight::Planes3 emitted{ro.diffuse[0], ro.diffuse[1], ro.diffuse[2]};
     bool made = false;
-    const auto geometry = ctx.kept->get<KeptGeometry>(
-        "relight.bounce", geometryOf,
-        [&] {
-          KeptGeometry g;
-          std::optional<relight::GroundPlane> ground;
-          if (ground_) ground = relight::fitGroundPlane(ri, setup.camera.frame().position);
-          g.bounce = relight::bounceGeometry(setup, ri, ground ? &*ground : nullptr);
-          return g;
-        },
-        [](const KeptGeometry& g) { return g.bounce.bytes(); }, &made);
+    const auto geometry = keptGeometry(ctx, setup, ri, &made);
     ctx.counters["kept_geometry_reused"] = made ? 0.0 : 1.0;
     clock.lap("bounce_geometry_ms");
     if (ground_) {
@@ -530,14 +885,7 @@ class Relight : public graph::Op {
       else
         ctx.counters["ground_pixels"] = double(geometry->bounce.ground->pixels);
     }
-    // From the frame's size: the largest factor that leaves at least 65536 gathers, so a frame
-    // costs about what 512 x 512 pixels cost (192 x 128 and 320 x 240 gather at every pixel, 640
-    // x 480 at one of 2 x 2, 1920 x 1080 at one of 4 x 4).
-    int factor = factor_;
-    if (factor == 0) {
-      const double pixels = double(width_) * double(height_);
-      factor = pixels / 16.0 >= 65536.0 ? 4 : pixels / 4.0 >= 65536.0 ? 2 : 1;
-    }
+    const int factor = bounceFactor();
     const relight::BounceCounts counts = relight::addScreenSpaceBounce(setup, ri, geometry->bounce, emitted, indirect,
                                                                        bounceSpecular_, cut_, ctx.threads, factor);
     ctx.counters["bounce_resolution"] = factor;
@@ -653,6 +1001,9 @@ class Relight : public graph::Op {
 
   std::string where_;
   std::vector<relight::RelightLight> lights_, oldLights_;
+  std::vector<std::string> replaces_;
+  bool fit_ = false;
+  std::string fitFile_;
   uint64_t residualParams_ = 0;
   relight::MaterialInfo uniform_;
   std::vector<relight::MaterialInfo> byId_;
@@ -693,7 +1044,14 @@ graph::OpSpec relightOp() {
             "delta mode: a light group to remove, all of that light's light (Cycles' Combined_<light>)"},
            {"old_direct", graph::InputArity::Optional,
             "with 'old_lights': the render's direct light from them, diffuse and specular (Cycles: DiffDir x DiffCol "
-            "+ GlossDir x GlossCol; prism: diffuse + specular), which the 'residual' layer compares with their relight"}},
+            "+ GlossDir x GlossCol; prism: diffuse + specular), which the 'residual' layer compares with their relight"},
+           {"old_diffuse_direct", graph::InputArity::Optional,
+            "with 'old_lights': the render's direct diffuse light from them (Cycles: DiffDir x DiffCol; prism: "
+            "diffuse), with 'old_specular_direct': what \"fit\" fits to and 'replaces' divides (and the residual "
+            "compares, without 'old_direct')"},
+           {"old_specular_direct", graph::InputArity::Optional,
+            "with 'old_lights': the render's direct glossy light from them (Cycles: GlossDir x GlossCol; prism: "
+            "specular)"}},
           {{"lights", graph::ParamType::Json, nullptr,
             "lights as an array [{\"name\": ..., light}] or by name {\"name\": light}, each a scene's (point, "
             "distant, spot, ambient), {\"blender\": {...}} or Blender's own keys; per light also enabled (true; false: "
@@ -708,7 +1066,16 @@ graph::OpSpec relightOp() {
             "one material for every pixel: {\"model\": ..., parameters}; {}: per material id"},
            {"materials", graph::ParamType::Json, nlohmann::json::object(),
             "per id: an array of materials in id order, or {\"name\": material} overriding the header's "
-            "prism:materials by name, or naming the Cryptomatte manifest's materials"},
+            "prism:materials by name, or naming the Cryptomatte manifest's materials; or \"fit\": a Principled "
+            "material per id or Cryptomatte name fitted so that 'old_lights' relit through it reproduce "
+            "'old_diffuse_direct' and 'old_specular_direct' (docs/relight.md, \"Materials fitted from the render\")"},
+           {"fit_file", graph::ParamType::String, "",
+            "with \"fit\": a JSON file (in the output folder) the fit is written to, its 'materials' ready to paste "
+            "as this parameter, with each material's residual; \"\": none"},
+           {"replaces", graph::ParamType::Json, nlohmann::json::array(),
+            "names of 'old_lights' the new lights replace, taken out of the beauty by their relight where the render "
+            "has no light group of them, bounded by the render's own direct light (docs/relight.md, \"Renders "
+            "without light groups\"); []: none"},
            {"camera", graph::ParamType::Json, nlohmann::json::object(),
             "{from, to, up, fov}, or {\"blender\": {...}} in Blender's terms (docs/relight.md), when the header has no camera; {}: the header's"},
            {"bounce", graph::ParamType::Boolean, false,

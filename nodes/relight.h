@@ -97,6 +97,10 @@ using Planes3 = std::array<const float*, 3>;
 using OutPlanes3 = std::array<float*, 3>;
 
 // Planar input buffers of width x height pixels. N, P and albedo are required.
+// A normal shorter than this is counted as short (--stats: short_normals): the mean of two
+// halves of a pixel 28 degrees apart, a crease rather than a smooth surface's curvature across it.
+inline constexpr float kShortNormal = 0.97f;
+
 // The most Cryptomatte ranks a pixel is shaded by (the standard's largest depth writes 16).
 inline constexpr size_t kMaxRanks = 16;
 

@@ -96,10 +96,6 @@ shading::Response reflectableBound(const shading::Model& model, const shading::S
 
 namespace {
 
-// A normal shorter than this is counted as short (--stats: short_normals): the mean of two
-// halves of a pixel 28 degrees apart, a crease rather than a smooth surface's curvature across it.
-constexpr float kShortNormal = 0.97f;
-
 // Clamps r to the bound per part and channel; true where it took off more than rounding.
 bool clampToBound(shading::Response& r, const shading::Response& bound) {
   const auto over = [](const glm::vec3& v, const glm::vec3& b) {
