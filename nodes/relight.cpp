@@ -659,6 +659,7 @@ class Relight : public graph::Op {
       else materials[m.name] = m.material();
       if (m.pixels)
         report[m.name] = {{"pixels", m.pixels},
+                          {"distrusted_pixels", m.distrusted},
                           {"residual", m.residual},
                           {"glossy_residual", m.glossyResidual},
                           {"constrained", m.constrained},

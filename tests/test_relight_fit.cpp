@@ -19,11 +19,19 @@ using namespace prism::test;
 
 namespace {
 
+// The fit's k-th candidate roughness, 0.02 x 1.12^k, computed as nodes/relight/fit.cpp does.
+double candidate(int k) {
+  float x = 0.02f;
+  for (int i = 0; i < k; ++i) x *= 1.12f;
+  return x;
+}
+
 // Four Principled materials of known inputs, their roughnesses among the fit's candidates, on a
 // floor under a point light and a sun. "cs": "diffuse" makes the albedo pass the diffuse colour,
 // as Cycles' DiffCol: 0 for the metal.
 const json& scene() {
-  static const json s = json::parse(R"({
+  static const json s = [] {
+    json j = json::parse(R"({
    "prism_scene": 1,
    "camera": {"from": [0, 2.2, 7.5], "to": [0, 0.6, 0], "up": [0, 1, 0], "fov": 40, "near": 0.1, "far": 40,
               "resolution": [128, 96]},
@@ -49,6 +57,10 @@ const json& scene() {
     {"type": "sphere", "name": "b", "center": [0, 0.6, 0.3], "radius": 0.6, "material": "gold"},
     {"type": "sphere", "name": "c", "center": [1.4, 0.6, 0], "radius": 0.6, "material": "glaze"}
    ]})");
+    const std::pair<const char*, int> roughness[] = {{"floor", 30}, {"plastic", 24}, {"gold", 22}, {"glaze", 16}};
+    for (const auto& [name, k] : roughness) j["materials"][name]["roughness"] = candidate(k);
+    return j;
+  }();
   return s;
 }
 
@@ -171,10 +183,10 @@ TEST(RelightFit, RecoversThePrincipledInputsOfPrismsOwnRender) {
     const char* name;
     double roughness, metallic, specular;
     std::array<double, 3> colour;
-  } truth[] = {{"floor", 0.6, 0, 0.5, {0.5, 0.5, 0.45}},
-               {"glaze", 0.12, 0, 0.8, {0.1, 0.2, 0.6}},
-               {"gold", 0.25, 1, 0.5, {0.9, 0.65, 0.3}},
-               {"plastic", 0.3, 0, 0.5, {0.7, 0.15, 0.1}}};
+  } truth[] = {{"floor", candidate(30), 0, 0.5, {0.5, 0.5, 0.45}},
+               {"glaze", candidate(16), 0, 0.8, {0.1, 0.2, 0.6}},
+               {"gold", candidate(22), 1, 0.5, {0.9, 0.65, 0.3}},
+               {"plastic", candidate(24), 0, 0.5, {0.7, 0.15, 0.1}}};
   for (size_t i = 0; i < 4; ++i) {
     SCOPED_TRACE(truth[i].name);
     EXPECT_NEAR(m[i]["roughness"].get<double>(), truth[i].roughness, 1e-6);

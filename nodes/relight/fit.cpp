@@ -18,11 +18,19 @@ namespace {
 // A DiffCol below this in every channel is no diffuse lobe: a metal (Cycles writes DiffCol =
 // base (1 − metallic)), whose colour only its glossy light shows.
 constexpr float kMetalAlbedo = 0.02f;
-// Renders cannot tell apart roughnesses whose errors are this close: the roughest of them is
-// taken, since under a moved light a too-sharp lobe sparkles where a too-broad one only dims.
-constexpr double kIndistinct = 1.1;
+// Renders cannot tell apart roughnesses whose errors are within this share of the best one's:
+// the roughest of them is taken, since under a moved light a too-sharp lobe sparkles where a
+// too-broad one only dims. (Within 10 % of the best's glossy error alone, which the diffuse's
+// error does not dilute, made seed 3's floor 0.53 for its 1.0 and its relight 0.67 of doing
+// nothing for 0.29; docs/relight.md.)
+constexpr double kIndistinct = 0.1;
 // A fit that leaves more than this share of the glossy light's energy unexplained says little.
 constexpr double kUnexplained = 0.5;
+// A pixel is trusted where the relight's diffuse light and the render's differ by at most this
+// share of the larger, or by this much (radiance, R + G + B) in the dark.
+constexpr double kDiffuseTrust = 0.5, kDarkDiffuse = 1e-3;
+// A pixel the screen-space shadows darken by more than this share is left out.
+constexpr double kUnshadowed = 0.05;
 // Cycles' dielectric F0 is 0.08 specular, specular in [0, 1].
 constexpr float kDielectricF0PerSpecular = 0.08f;
 
@@ -48,9 +56,16 @@ float median(std::vector<float> v) {
 
 }  // namespace
 
+// Geometric from 0.02 to 1, 12 % apart: a near-mirror's highlight peaks as 1 / roughness^4, so a
+// grid even in roughness (0.02, 0.05, ...) puts candidates 40 times apart in peak height where
+// the render's mirrors are, and the fit made up the difference in colour.
 const std::vector<float>& fitRoughnesses() {
-  static const std::vector<float> r = {0.02f, 0.05f, 0.08f, 0.12f, 0.16f, 0.2f, 0.25f, 0.3f,
-                                       0.4f,  0.5f,  0.6f,  0.7f,  0.8f,  0.9f, 1.0f};
+  static const std::vector<float> r = [] {
+    std::vector<float> v;
+    for (float x = 0.02f; x < 0.995f; x *= 1.12f) v.push_back(x);
+    v.push_back(1.0f);
+    return v;
+  }();
   return r;
 }
 
@@ -78,32 +93,17 @@ std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, co
       if (!std::isfinite(targets.diffuse[size_t(c)][i]) || !std::isfinite(targets.specular[size_t(c)][i])) return false;
     return true;
   };
-  std::vector<size_t> total(count, 0);
-  for (size_t i = 0; i < n; ++i)
-    if (usable(i)) ++total[size_t(materialOf[i])];
-  std::vector<float> sampleId(n, -1.0f);
-  std::vector<size_t> seen(count, 0);
-  std::vector<std::vector<size_t>> samples(count);
-  for (size_t i = 0; i < n; ++i) {
-    if (!usable(i)) continue;
-    const size_t m = size_t(materialOf[i]);
-    const size_t stride = (total[m] + samplesPerMaterial - 1) / samplesPerMaterial;
-    if (seen[m]++ % stride == 0) {
-      sampleId[i] = float(m);
-      samples[m].push_back(i);
-    }
-  }
-
   Setup setup = base;
   setup.perId = true;
   setup.reflections.clear();
+  std::vector<float> sampleId(n, -1.0f);
   Inputs probeIn = in;
   probeIn.id = sampleId.data();
   probeIn.coverage = nullptr;
   probeIn.ranks.clear();
   probeIn.beauty = {};
   probeIn.remove.clear();
-  std::vector<std::vector<float>> planes(9);
+  std::vector<std::vector<float>> planes(12);
   for (auto& p : planes) p = std::move(*newPlane(n));
   auto outputs = [&](size_t first, bool diffuse) {
     Outputs out;
@@ -112,6 +112,63 @@ std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, co
       for (size_t c = 0; c < 3; ++c) out.diffuse[c] = planes[6 + c].data();
     return out;
   };
+  // A pixel whose diffuse light the relight gets wrong by more than half, whatever the material's
+  // gloss (a shadow the screen-space march misses, or marches where the render had none; a light
+  // something off screen hid), says nothing of its gloss: its error would pull the fit toward
+  // whatever roughness dims it most.
+  for (size_t i = 0; i < n; ++i)
+    if (usable(i)) sampleId[i] = materialOf[i];
+  // And only pixels no screen-space shadow darkens: the candidates are then relit without
+  // marching (the marches are the same for every candidate, and most of a fit's time), exactly
+  // for these pixels.
+  setup.materials.assign(count, probe(0.5f, 1.0f));
+  run(setup, probeIn, outputs(0, true), threads);
+  for (size_t c = 0; c < 3; ++c) std::swap(planes[6 + c], planes[9 + c]);  // the marched diffuse
+  for (auto& l : setup.lights) l.shadows.enabled = false;
+  run(setup, probeIn, outputs(3, true), threads);
+  const auto trusted = [&](size_t i) {
+    double relit = 0, rendered = 0, unshadowed = 0, glossy = 0, glossyUnshadowed = 0;
+    for (size_t c = 0; c < 3; ++c) {
+      relit += planes[9 + c][i];
+      unshadowed += planes[6 + c][i];
+      rendered += targets.diffuse[c][i];
+      glossy += planes[c][i];
+      glossyUnshadowed += planes[3 + c][i];
+    }
+    return std::fabs(relit - rendered) <= kDiffuseTrust * std::max(relit, rendered) + kDarkDiffuse &&
+           unshadowed - relit <= kUnshadowed * unshadowed && glossyUnshadowed - glossy <= kUnshadowed * glossyUnshadowed;
+  };
+  // Per material, its brightest glossy pixels each for itself (a highlight may be 20 pixels of a
+  // floor's 20000, which a stride would mostly miss), and every k-th of the rest, each then
+  // standing for k: unbiased sums at a cost that does not grow with the frame.
+  std::vector<std::vector<size_t>> pixelsOf(count);
+  std::vector<size_t> distrusted(count, 0);
+  for (size_t i = 0; i < n; ++i) {
+    if (sampleId[i] < 0.0f) continue;
+    sampleId[i] = -1.0f;
+    if (trusted(i)) pixelsOf[size_t(materialOf[i])].push_back(i);
+    else ++distrusted[size_t(materialOf[i])];
+  }
+  const auto glossyOf = [&](size_t i) {
+    return targets.specular[0][i] + targets.specular[1][i] + targets.specular[2][i];
+  };
+  const size_t brightest = samplesPerMaterial / 4;
+  std::vector<size_t> total(count, 0);
+  std::vector<std::vector<std::pair<size_t, double>>> samples(count);  // pixel and the pixels it stands for
+  for (size_t m = 0; m < count; ++m) {
+    auto& px = pixelsOf[m];
+    total[m] = px.size();
+    const size_t top = std::min(brightest, px.size());
+    std::nth_element(px.begin(), px.begin() + std::ptrdiff_t(top), px.end(),
+                     [&](size_t a, size_t b) { return glossyOf(a) > glossyOf(b); });
+    for (size_t k = 0; k < top; ++k) samples[m].push_back({px[k], 1.0});
+    const size_t rest = px.size() - top, room = samplesPerMaterial - top;
+    const size_t stride = rest > room ? (rest + room - 1) / room : 1;
+    const size_t taken = (rest + stride - 1) / stride;
+    for (size_t k = top; k < px.size(); k += stride) samples[m].push_back({px[k], double(rest) / double(taken)});
+    for (const auto& [i, weight] : samples[m]) sampleId[i] = float(m);
+  }
+
   const auto& roughnesses = fitRoughnesses();
   std::vector<std::vector<Sums>> sums(roughnesses.size(), std::vector<Sums>(count));
   for (size_t r = 0; r < roughnesses.size(); ++r) {
@@ -121,14 +178,14 @@ std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, co
     run(setup, probeIn, outputs(3, false), threads);  // black metal: a
     for (size_t m = 0; m < count; ++m) {
       Sums& s = sums[r][m];
-      for (size_t i : samples[m])
+      for (const auto& [i, w] : samples[m])
         for (size_t c = 0; c < 3; ++c) {
           const double a = planes[3 + c][i], b = planes[c][i], g = targets.specular[c][i];
           const double d = b - a, res = g - a, diff = double(planes[6 + c][i]) - targets.diffuse[c][i];
-          s.rr[c] += res * res;
-          s.rd[c] += res * d;
-          s.dd[c] += d * d;
-          s.diffuseError += diff * diff;
+          s.rr[c] += w * res * res;
+          s.rd[c] += w * res * d;
+          s.dd[c] += w * d * d;
+          s.diffuseError += w * diff * diff;
         }
     }
   }
@@ -138,6 +195,7 @@ std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, co
     FittedMaterial& f = fitted[m];
     f.name = names[m];
     f.pixels = total[m];
+    f.distrusted = distrusted[m];
     if (samples[m].empty()) {  // an id no pixel holds: Blender's default material, said to be unfitted
       f.constrained = false;
       f.residual = f.glossyResidual = 1.0;
@@ -145,11 +203,11 @@ std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, co
     }
     std::array<std::vector<float>, 3> albedo;
     double glossy = 0.0, diffuse = 0.0;
-    for (size_t i : samples[m])
+    for (const auto& [i, w] : samples[m])
       for (size_t c = 0; c < 3; ++c) {
         albedo[c].push_back(in.albedo[c][i]);
-        glossy += double(targets.specular[c][i]) * targets.specular[c][i];
-        diffuse += double(targets.diffuse[c][i]) * targets.diffuse[c][i];
+        glossy += w * double(targets.specular[c][i]) * targets.specular[c][i];
+        diffuse += w * double(targets.diffuse[c][i]) * targets.diffuse[c][i];
       }
     const glm::vec3 colour(median(albedo[0]), median(albedo[1]), median(albedo[2]));
     f.metal = std::max({colour.x, colour.y, colour.z}) < kMetalAlbedo;
@@ -172,11 +230,12 @@ std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, co
         glossyError += std::max(0.0, s.rr[k] - 2.0 * c[int(k)] * s.rd[k] + double(c[int(k)]) * c[int(k)] * s.dd[k]);
       candidates.push_back({glossyError + s.diffuseError, glossyError, c});
     }
-    double best = candidates[0].error;
-    for (const auto& c : candidates) best = std::min(best, c.error);
-    size_t chosen = 0;
+    size_t best = 0;
     for (size_t r = 0; r < candidates.size(); ++r)
-      if (candidates[r].error <= kIndistinct * best) chosen = r;
+      if (candidates[r].error < candidates[best].error) best = r;
+    size_t chosen = best;
+    for (size_t r = best; r < candidates.size(); ++r)
+      if (candidates[r].error <= (1.0 + kIndistinct) * candidates[best].error) chosen = r;
     const Candidate& c = candidates[chosen];
     f.roughness = roughnesses[chosen];
     if (f.metal) {

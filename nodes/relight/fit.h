@@ -20,6 +20,7 @@ struct FitTargets {
 struct FittedMaterial {
   std::string name;
   size_t pixels = 0;       // the pixels the fit compared (one material alone, a unit normal)
+  size_t distrusted = 0;   // and those it left out: the relight's diffuse light there is not the render's
   bool metal = false;      // no diffuse colour: a metal, its colour the glossy light's
   float roughness = 0.5f;  // Principled inputs
   float metallic = 0.0f;
@@ -45,9 +46,10 @@ const std::vector<float>& fitRoughnesses();
 // `base` gives the camera, pixel filter and the render's lights (Setup::lights, area lights
 // expanded); its materials are ignored. `in` gives N, P, albedo (DiffCol) and depth; its id,
 // coverage and ranks are ignored. At most `samplesPerMaterial` pixels of each material are shaded
-// (every k-th in scan order), so the fit's cost does not grow with the frame.
+// (a quarter of them its brightest glossy pixels, the rest every k-th of the others, each weighted
+// by the pixels it stands for), so the fit's cost does not grow with the frame.
 std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, const std::vector<float>& materialOf,
                                          const std::vector<std::string>& names, const FitTargets& targets,
-                                         int threads, size_t samplesPerMaterial = 4096);
+                                         int threads, size_t samplesPerMaterial = 2048);
 
 }  // namespace prism::relight
