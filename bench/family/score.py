@@ -67,6 +67,25 @@ def relight_graph(seed_dir, cam):
     return g
 
 
+def nogroups_graph(seed_dir, cam):
+    """The no-groups recipe (graphs/cycles_relight_nogroups.json): no material typed, the materials
+    fitted to the seed's own lights (camera.json's lights_passes), the moved light replaced."""
+    g = recipe("cycles_relight_nogroups.json")
+    nodes = g["nodes"]
+    nodes["passes"]["file"] = str(seed_dir / "passes.exr")
+    relit = nodes["relit"]
+    mover = cam["moved_light"]
+    template = {k: v for k, v in relit["lights"][0].items() if k not in ("name", "blender")}
+    relit["lights"] = [dict(template, name=mover, blender=cam["lights_relit_move"][mover])]
+    relit["old_lights"] = [dict(template, name=name, blender=light) for name, light in cam["lights_passes"].items()]
+    relit["replaces"] = [mover]
+    relit["camera"] = {"blender": cam["camera"]}
+    relit.pop("fit_file", None)
+    for n in ("exr", "preview"):
+        nodes.pop(n, None)
+    return g
+
+
 def lightmix_graph(seed_dir, cam):
     g = recipe("cycles_lightmix.json")
     nodes = g["nodes"]
@@ -124,6 +143,23 @@ def score_relight(seed_dir, cam):
             "score_without_worst10": rmse(flat(relit), flat(truth)) / rmse(flat(untouched), flat(truth))}
 
 
+def score_nogroups(seed_dir, cam):
+    untouched, truth, nothing = untouched_and_truth(seed_dir, "relit_move.exr")
+    graph = nogroups_graph(seed_dir, cam)
+    g = prism.Graph.from_dict(graph, base_dir=seed_dir)
+    start = time.perf_counter()
+    image = g.evaluate("relit")
+    seconds = time.perf_counter() - start
+    stats = g.counters("relit")
+    relit = rgb(image, "beauty")
+    out = {"score": rmse(relit, truth) / nothing, "seconds": seconds, "nothing": nothing}
+    for key in ("fit_residual_permille", "residual_permille", "fit_unconstrained", "replaces_glossy_unplaced_pixels",
+                "replaces_negative_pixels"):
+        if key in stats:
+            out[key] = stats[key]
+    return out
+
+
 def score_lightmix(seed_dir, cam):
     _, truth, nothing = untouched_and_truth(seed_dir, "relit_mix.exr")
     image, seconds = timed(lightmix_graph(seed_dir, cam), "mix", seed_dir)
@@ -149,7 +185,7 @@ def score_dof(seed_dir, cam):
     return out
 
 
-JOBS = {"relight": score_relight, "lightmix": score_lightmix, "dof": score_dof}
+JOBS = {"relight": score_relight, "nogroups": score_nogroups, "lightmix": score_lightmix, "dof": score_dof}
 
 
 def describe(cam):
