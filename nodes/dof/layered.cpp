@@ -18,6 +18,7 @@
 
 #include "core/plane.h"
 #include "nodes/dof/blur.h"
+#include "nodes/dof/depth_steps.h"
 #include "nodes/dof/methods.h"
 #include "nodes/dof/planes.h"
 #include "nodes/dof/push_pull.h"
@@ -67,10 +68,8 @@ class LayerStack {
                       int W) {
     const size_t L = size_t(count());
     std::vector<float> u(depth.size());
-    // Depth 0 or below, non-finite or huge (Cycles' sky is 1e10) is infinitely far: 1/d = 0.
     parallelRows(0, int(u.size() / size_t(W)), [&](int y) {
-      for (size_t p = size_t(y) * W, e = p + size_t(W); p < e; ++p)
-        u[p] = depth[p] > 0 && std::isfinite(depth[p]) ? 1.0f / depth[p] : 0.0f;
+      for (size_t p = size_t(y) * W, e = p + size_t(W); p < e; ++p) u[p] = inverseDepth(depth[p]);
     });
     // Per ordered pair of layers: steps minus continuous pairs, summed per thread then together.
     tbb::enumerable_thread_specific<std::vector<int64_t>> votes([L] { return std::vector<int64_t>(L * L, 0); });
@@ -80,15 +79,7 @@ class LayerStack {
       auto look = [&](size_t p, size_t q, const float* before, const float* after) {
         const int a = layer[p], b = layer[q];
         if (a == b) return;
-        const float jump = std::fabs(u[q] - u[p]);
-        bool continuous = jump <= 0.05f * std::max(u[p], u[q]);
-        if (!continuous && (before || after)) {
-          float around = INFINITY;
-          if (before) around = std::min(around, std::fabs(u[p] - *before));
-          if (after) around = std::min(around, std::fabs(*after - u[q]));
-          continuous = jump <= 2.0f * around;
-        }
-        const int64_t vote = continuous ? -1 : 1;
+        const int64_t vote = isDepthStep(u[p], u[q], before, after) ? 1 : -1;
         steps[size_t(a) * L + size_t(b)] += vote;
         steps[size_t(b) * L + size_t(a)] += vote;
       };
