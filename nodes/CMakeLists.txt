@@ -13,6 +13,7 @@ add_library(prism_nodes STATIC
   crop.cpp
   cryptomatte.cpp
   divide.cpp
+  dof/auto.cpp
   dof/blur.cpp
   dof/defocus.cpp
   dof/gather.cpp

@@ -58,7 +58,10 @@ LensParams lensParams(graph::NodeContext& ctx) {
 class ZDefocus : public graph::Op {
  public:
   void configure(graph::NodeContext& ctx) override {
-    settings_.method = ctx.string("method") == "gather" ? DefocusMethod::Gather : DefocusMethod::Layered;
+    const std::string method = ctx.string("method");
+    settings_.method = method == "gather" ? DefocusMethod::Gather
+                       : method == "auto" ? DefocusMethod::Auto
+                                          : DefocusMethod::Layered;
     settings_.maxRadius = float(ctx.number("max_radius"));
     settings_.blades = ctx.integer("blades");
     settings_.rotationDeg = float(ctx.number("rotation"));
@@ -129,6 +132,7 @@ class ZDefocus : public graph::Op {
     // --stats prints counters as integers: in thousandths of a scene unit they still say something.
     ctx.counters["aperture_radius_milli"] = std::round(1000.0 * lens.apertureRadius);
     ctx.counters["focus_distance_milli"] = std::round(1000.0 * lens.focusDistance);
+    if (s.method == DefocusMethod::Auto) countAutoPixels(ctx, depth, picked, lens, s);
     if (reflectionSlot_ < 0) return defocus(picked, depth, lens, s);
     return reflectedDefocus(ctx, in, picked, depth, lens, s, cam);
   }
@@ -145,6 +149,16 @@ class ZDefocus : public graph::Op {
     const float n = float(near ? *near : cam->near), f = float(far ? *far : cam->far);
     if (!(f > n)) ctx.fail("far", "expected far > near, got near " + num(n) + " and far " + num(f));
     return depthFromZdepth(raw, n, f);
+  }
+  // How many pixels auto takes from each method, and how many it mixes.
+  static void countAutoPixels(graph::ComputeContext& ctx, const std::vector<float>& depth, const Image& image,
+                              const DefocusLens& lens, const DefocusSettings& s) {
+    double layered = 0, gather = 0, mixed = 0;
+    for (float w : autoLayeredWeight(depth, image.width(), image.height(), lens, s))
+      (w >= 1.0f ? layered : w <= 0.0f ? gather : mixed) += 1;
+    ctx.counters["auto_layered_pixels"] = layered;
+    ctx.counters["auto_gather_pixels"] = gather;
+    ctx.counters["auto_mixed_pixels"] = mixed;
   }
   // The camera's lens (if any) with what the parameters override.
   DefocusLens lensOf(const graph::ComputeContext& ctx, const std::optional<Camera>& cam, int imageHeight) const {
@@ -248,7 +262,7 @@ class ZDefocus : public graph::Op {
 
 graph::OpSpec zdefocusOp() {
   return {"zdefocus",
-          "depth of field from a sharp image and its depth: gather or depth-sorted layers (docs/dof.md)",
+          "depth of field from a sharp image and its depth: gather, depth-sorted layers, or each where it is right (docs/dof.md)",
           {{"image", graph::InputArity::One, "the sharp image: any layer (R G B A, a pass); every channel is blurred"},
            {"depth", graph::InputArity::One,
             "depth.Z (distance along the viewing axis) or zdepth.Y (1 - (depth - near)/(far - near)); same frame"},
@@ -260,8 +274,10 @@ graph::OpSpec zdefocusOp() {
           {{"method",
             graph::ParamType::Choice,
             "layered",
-            "layered: depth-sorted layers composited back to front; gather: faster, leaks at edges",
-            {"layered", "gather"}},
+            "layered: depth-sorted layers composited back to front; gather: faster, leaks at edges; auto: both, "
+            "layered within the reach of a depth step whose nearer side is the more blurred (a defocused foreground "
+            "over another surface), gather elsewhere, feathered over 2 px",
+            {"layered", "gather", "auto"}},
            {"camera", graph::ParamType::Json, nlohmann::json::object(),
             "the camera, where the image's header has none prism reads (a Cycles render): {from, to, up, fov} or "
             "{\"blender\": {camera_to_world, lens_mm, sensor_width_mm, sensor_height_mm, sensor_fit}}; unset: the "

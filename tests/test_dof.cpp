@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -499,6 +500,144 @@ TEST(DofVsRayTraced, BlurredForegroundKeepsItsLightAndShape) {
   EXPECT_LT(el, 0.2 * e0);  // measured 0.14
 }
 
+// The demo scene (graphs/scenes/dof.json) at 160x120 through a 0.6 lens: the near sphere, 8 to
+// 12 px out of focus, covers the in-focus row and the ground behind it; the row's highlights
+// (phong, blinn, plastic) sit on their spheres, on the focus plane, far from any such edge.
+struct DemoPasses {
+  Image beauty;
+  std::vector<float> depth, specular;
+  std::vector<uint8_t> nearSphere;  // its pixels, from the position pass
+  DefocusLens lens;
+  int W = 0, H = 0;
+};
+DemoPasses demoPasses(int spp) {
+  nlohmann::json scene = loadJson(sourcePath("graphs/scenes/dof.json"));
+  scene["camera"]["resolution"] = {160, 120};
+  scene["camera"]["aperture"] = 0.6;
+  const Image lensImage = renderJson(scene, 1, {"beauty"});
+  scene["camera"].erase("aperture");
+  const Image sharp = renderJson(scene, spp, {"beauty", "depth", "P", "specular"});
+  DemoPasses d;
+  const nlohmann::json& n = scene["objects"].back();
+  EXPECT_EQ(n["name"], "near");
+  const glm::vec3 centre(n["center"][0], n["center"][1], n["center"][2]);
+  const std::vector<float>&px = plane(sharp, "P.X"), &py = plane(sharp, "P.Y"), &pz = plane(sharp, "P.Z");
+  for (size_t p = 0; p < px.size(); ++p)
+    d.nearSphere.push_back(glm::length(glm::vec3(px[p], py[p], pz[p]) - centre) < 1.01f * float(n["radius"]));
+  d.specular = plane(sharp, "specular.G");
+  d.lens = DefocusLens::fromCamera(*lensImage.camera, lensImage.height());
+  d.depth = plane(sharp, "depth.Z");
+  d.beauty = sharp.layer("");
+  d.W = sharp.width();
+  d.H = sharp.height();
+  return d;
+}
+
+// auto takes layered's result, bit for bit, wherever the defocused near sphere's blur reaches
+// over another surface, and gather's, bit for bit, wherever nothing nearer and more blurred is
+// within reach: the highlights on the phong sphere and the block, the far ground. Between the
+// two it mixes them.
+TEST(DofAuto, TakesLayeredWhereAForegroundCoversAnotherSurfaceAndGatherElsewhere) {
+  const DemoPasses d = demoPasses(16);
+  const int W = d.W, H = d.H;
+  DefocusSettings s = method(DefocusMethod::Auto);
+  const std::vector<float> weight = nodes::autoLayeredWeight(d.depth, W, H, d.lens, s);
+  const Image ai = nodes::defocus(d.beauty, d.depth, d.lens, s);
+  const Image gi = nodes::defocus(d.beauty, d.depth, d.lens, method(DefocusMethod::Gather));
+  const Image li = nodes::defocus(d.beauty, d.depth, d.lens, method(DefocusMethod::Layered));
+  // The near sphere's pixels, and its circles at its silhouette: the smallest, and the largest
+  // within 2 px of another surface (the silhouette's depth may be snapped to a neighbour's).
+  std::vector<int> nearX, nearY;
+  float nearMin = HUGE_VALF, rimMax = 0;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      if (d.nearSphere[size_t(y) * W + x]) {
+        const float r = std::fabs(d.lens.signedCoc(d.depth[size_t(y) * W + x]));
+        nearX.push_back(x), nearY.push_back(y);
+        nearMin = std::min(nearMin, r);
+        bool rim = false;
+        for (int qy = std::max(0, y - 2); qy <= std::min(H - 1, y + 2); ++qy)
+          for (int qx = std::max(0, x - 2); qx <= std::min(W - 1, x + 2); ++qx) rim = rim || !d.nearSphere[size_t(qy) * W + qx];
+        if (rim) rimMax = std::max(rimMax, r);
+      }
+  ASSERT_GT(nearX.size(), 100u);
+  ASSERT_GT(nearMin, 5.0f) << "the near sphere must be well out of focus";
+  auto distanceToNear = [&](int x, int y) {
+    float best = HUGE_VALF;
+    for (size_t i = 0; i < nearX.size(); ++i) best = std::min(best, std::hypot(float(x - nearX[i]), float(y - nearY[i])));
+    return best;
+  };
+  size_t covered = 0, uncovered = 0, highlights = 0, mixed = 0;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const size_t p = size_t(y) * W + x;
+      const float w = weight[p];
+      for (const char* c : {"R", "G", "B"}) {
+        const float a = plane(ai, c)[p], g = plane(gi, c)[p], l = plane(li, c)[p];
+        if (w <= 0.0f)
+          ASSERT_EQ(std::memcmp(&a, &g, sizeof a), 0) << c << " at " << x << "," << y << ": not gather's";
+        else if (w >= 1.0f)
+          ASSERT_EQ(std::memcmp(&a, &l, sizeof a), 0) << c << " at " << x << "," << y << ": not layered's";
+        else
+          ASSERT_LE(std::fabs(a - (g + w * (l - g))), 1e-6f * (1 + std::fabs(g) + std::fabs(l)));
+      }
+      mixed += w > 0.0f && w < 1.0f;
+      if (d.nearSphere[p]) continue;
+      const float dist = distanceToNear(x, y);
+      // Behind the near sphere, within its smallest circle of its silhouette: it covers them.
+      if (dist <= nearMin) {
+        ++covered;
+        EXPECT_EQ(w, 1.0f) << "covered by the near sphere's blur at " << x << "," << y;
+      }
+      // Beyond its silhouette's circles, their 1 px margin and the 2 px feather (from either
+      // pixel of the step, the sphere's or the one beside it), nothing nearer and more blurred
+      // reaches.
+      if (dist > rimMax + 4) {
+        ++uncovered;
+        EXPECT_EQ(w, 0.0f) << "nothing covers " << x << "," << y << " (depth " << d.depth[p] << ", " << dist << " px from the sphere)";
+        // Highlights: the phong sphere's and the block's (the plastic sphere's lies within the
+        // near sphere's reach).
+        if (d.specular[p] > 0.1f) ++highlights;
+      }
+    }
+  std::printf("[ figure ] auto on the demo scene: %zu covered pixels, %zu uncovered (%zu highlight pixels), %zu mixed; "
+              "near sphere's silhouette's circles %.1f to %.1f px\n",
+              covered, uncovered, highlights, mixed, nearMin, rimMax);
+  EXPECT_GT(covered, 300u);
+  EXPECT_GT(uncovered, size_t(W * H / 2));
+  EXPECT_GT(highlights, 30u) << "highlights on one surface must be among the pixels auto leaves to gather";
+  EXPECT_GT(mixed, 0u);
+}
+
+// Against the ray-traced thin lens, auto is within 10 % of the better of the two methods (issue
+// 27's bound), over the frame and in the band round the depth edges, where layered is the
+// better; off the band, where gather keeps each circle as it is, it is gather's.
+TEST(DofAuto, WithinATenthOfTheBetterMethodAgainstTheThinLens) {
+  nlohmann::json scene = loadJson(sourcePath("graphs/scenes/dof.json"));
+  scene["camera"]["resolution"] = {160, 120};
+  scene["camera"]["aperture"] = 0.6;
+  const Image truth = renderJson(scene, 256, {"beauty"});
+  const DemoPasses d = demoPasses(16);
+  const std::vector<uint8_t> band = depthEdgeBand(d.depth, d.W, d.H, d.lens, 32.0f);
+  std::vector<uint8_t> offBand(band.size());
+  for (size_t p = 0; p < band.size(); ++p) offBand[p] = !band[p];
+  const Comparison none = rmse(d.beauty, truth, band);
+  Comparison c[3], off[3];
+  const DefocusMethod methods[3] = {DefocusMethod::Gather, DefocusMethod::Layered, DefocusMethod::Auto};
+  for (int i = 0; i < 3; ++i) {
+    const Image out = nodes::defocus(d.beauty, d.depth, d.lens, method(methods[i]));
+    c[i] = rmse(out, truth, band);
+    off[i] = rmse(out, truth, offBand);
+  }
+  std::printf("[ figure ] auto vs ray-traced thin lens (160x120, 256 spp): RMSE frame / band / off the band: sharp "
+              "%.4f / %.4f, gather %.4f / %.4f / %.5f, layered %.4f / %.4f / %.5f, auto %.4f / %.4f / %.5f\n",
+              none.frame, none.band, c[0].frame, c[0].band, off[0].band, c[1].frame, c[1].band, off[1].band,
+              c[2].frame, c[2].band, off[2].band);
+  EXPECT_LE(c[2].frame, 1.1 * std::min(c[0].frame, c[1].frame));
+  EXPECT_LE(c[2].band, 1.1 * std::min(c[0].band, c[1].band));
+  EXPECT_LE(off[2].band, 1.1 * std::min(off[0].band, off[1].band));
+}
+
 }  // namespace
 
 // A convex mirror images what lies far beside its radius R halfway to its centre: the highlights
@@ -629,6 +768,8 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Values(
         BadInput{"MissingDepthLayer", nlohmann::json::object(), "rgb", "parameter 'depth' ('rgb')"},
         BadInput{"NegativeFstop", {{"fstop", -2.0}}, "passes.depth", "parameter 'fstop'"},
+        BadInput{"UnknownMethod", {{"method", "bokeh"}}, "passes.depth",
+                 "parameter 'method': expected one of layered, gather, auto"},
         BadInput{"FocusDistanceZero", {{"focus_distance", 0.0}}, "passes.depth", "parameter 'focus_distance'"},
         BadInput{"ApertureAndFstop", {{"fstop", 2.0}, {"aperture", 0.1}}, "passes.depth", "parameter 'fstop'"},
         BadInput{"ReflectionWithoutN", {{"reflection", "passes.specular"}, {"P", "passes.P"}}, "passes.depth",
@@ -661,6 +802,39 @@ TEST(DofNode, ZdepthWithNearAndFarEqualsDepth) {
   EXPECT_GT(e.peak, 0.1);
   // zdepth is clamped to [0, 1] and loses precision far away: near, not equal.
   EXPECT_LE(e.maxAbs, 0.02);
+}
+
+// method: auto through the node: --stats counts the pixels it takes from each method and those it
+// mixes, which together are the frame, and the result is auto's (the same as defocus() gives).
+TEST(DofNode, AutoCountsThePixelsItTakesFromEachMethod) {
+  const std::string dir = scratchDir();
+  nlohmann::json scene = loadJson(sourcePath("graphs/scenes/dof_pinhole.json"));
+  scene["camera"]["resolution"] = {80, 60};
+  writeText(dir + "/scene.json", scene.dump());
+  const std::string graph = writeGraph(
+      dir, {{"passes", {{"op", "render"}, {"scene", dir + "/scene.json"}, {"spp", 4}}},
+            {"dof", {{"op", "zdefocus"}, {"image", "passes.beauty"}, {"depth", "passes.depth"}, {"aperture", 0.6},
+                     {"method", "auto"}}},
+            {"w", {{"op", "write"}, {"input", "dof"}, {"file", "auto.exr"}}},
+            {"wp", {{"op", "write"}, {"input", "passes"}, {"file", "passes.exr"}}}});
+  const auto r = runPrism("run " + graph + " --out-dir " + dir + "/out --stats");
+  ASSERT_EQ(r.status, 0) << r.output;
+  auto counter = [&](const std::string& name) {
+    const size_t at = r.output.find(name + "=");
+    EXPECT_NE(at, std::string::npos) << name << " in " << r.output;
+    return at == std::string::npos ? -1L : std::stol(r.output.substr(at + name.size() + 1));
+  };
+  const long layered = counter("auto_layered_pixels"), gather = counter("auto_gather_pixels"),
+             mixed = counter("auto_mixed_pixels");
+  std::printf("[ figure ] auto at 80x60: %ld pixels from layered, %ld from gather, %ld mixed\n", layered, gather, mixed);
+  EXPECT_EQ(layered + gather + mixed, 80 * 60);
+  EXPECT_GT(layered, 100);
+  EXPECT_GT(gather, 100);
+  const Image passes = readExr(dir + "/out/passes.exr"), out = readExr(dir + "/out/auto.exr");
+  DefocusLens lens = DefocusLens::fromCamera(*passes.camera, passes.height());
+  lens.apertureRadius = 0.6f;
+  const Image direct = nodes::defocus(passes.layer(""), plane(passes, "depth.Z"), lens, method(DefocusMethod::Auto));
+  EXPECT_EQ(compareLayers(out, "", direct, "").maxAbs, 0.0);
 }
 
 TEST(DofNode, DofGraphRuns) {

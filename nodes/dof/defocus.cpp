@@ -80,10 +80,56 @@ Box frameInData(const Image& image) {
   return {f.x0 - d.x0, f.y0 - d.y0, f.x1 - d.x0, f.y1 - d.y0};
 }
 
+// auto's result: gather's where the weight is 0, layered's where it is 1 (both bit for bit), a
+// mix between.
+Image mixedByWeight(const Image& gathered, const Image& layered, const std::vector<float>& weight) {
+  Image out(gathered.dataWindow(), gathered.displayWindow());
+  out.camera = gathered.camera;
+  for (const auto& c : gathered.channels()) {
+    const std::vector<float>&g = *c.data, &l = *layered.channel(c.name).data;
+    std::vector<float> v(g.size());
+    for (size_t p = 0; p < v.size(); ++p) {
+      const float w = weight[p];
+      v[p] = w <= 0.0f ? g[p] : w >= 1.0f ? l[p] : g[p] + w * (l[p] - g[p]);
+    }
+    out.addChannel(c.name, std::move(v));
+  }
+  return out;
+}
+
+// `run` (a defocus of the image) with gather and with layered, mixed by auto's weight.
+template <class Run>
+Image autoDefocus(const Image& image, const std::vector<float>& depth, const DefocusLens& lens,
+                  const DefocusSettings& settings, Run run) {
+  DefocusSettings s = settings;
+  s.method = DefocusMethod::Gather;
+  const Image gathered = run(s);
+  s.method = DefocusMethod::Layered;
+  const Image layered = run(s);
+  return mixedByWeight(gathered, layered, autoLayeredWeight(depth, image.width(), image.height(), lens, settings));
+}
+
 }  // namespace
+
+std::vector<float> autoLayeredWeight(const std::vector<float>& depth, int W, int H, const DefocusLens& lens,
+                                     const DefocusSettings& settings) {
+  if (depth.size() != size_t(W) * size_t(H))
+    throw Error("defocus: the depth has " + std::to_string(depth.size()) + " values for " +
+                std::to_string(size_t(W) * size_t(H)) + " pixels");
+  std::vector<float> weight;
+  tbb::task_arena arena(settings.threads > 0 ? settings.threads : tbb::this_task_arena::max_concurrency());
+  arena.execute([&] {
+    std::vector<float> surfaceDepth;
+    const std::vector<float> coc = circlesOfConfusion(depth, W, H, lens, settings, surfaceDepth);
+    weight = dof::autoLayeredWeight(coc, surfaceDepth, W, H);
+  });
+  return weight;
+}
 
 Image defocus(const Image& image, const std::vector<float>& depth, const DefocusLens& lens,
               const DefocusSettings& settings) {
+  if (settings.method == DefocusMethod::Auto)
+    return autoDefocus(image, depth, lens, settings, [&](const DefocusSettings& s) { return defocus(image, depth, lens, s); });
   const int W = image.width(), H = image.height();
   const size_t N = image.pixelCount(), C = image.channels().size();
   if (depth.size() != N)
@@ -141,6 +187,12 @@ Image plusPart(const Image& base, const Image& part, float sign) {
 Image defocusWithReflection(const Image& image, const Image& reflection, const std::vector<float>& depth,
                             const std::vector<float>& reflectionDepth, const DefocusLens& lens,
                             const DefocusSettings& settings) {
+  // The weight comes from the surfaces' depth for both parts: where a foreground covers another
+  // surface is a matter of the surfaces, not of where their reflections focus.
+  if (settings.method == DefocusMethod::Auto)
+    return autoDefocus(image, depth, lens, settings, [&](const DefocusSettings& s) {
+      return defocusWithReflection(image, reflection, depth, reflectionDepth, lens, s);
+    });
   const size_t n = image.pixelCount();
   if (reflection.pixelCount() != n || reflectionDepth.size() != n)
     throw Error("defocus: the reflection and its depth must cover the image's " + std::to_string(n) + " pixels");

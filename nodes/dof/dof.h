@@ -26,7 +26,9 @@ struct DefocusLens {
   float signedCoc(float depth) const { return apertureRadius * (1.0f / focusDistance - 1.0f / depth) * pixelsPerTan; }
 };
 
-enum class DefocusMethod { Gather, Layered };
+// Auto: layered where a defocused foreground covers another surface, gather elsewhere
+// (autoLayeredWeight; docs/dof.md, "auto"). It computes both.
+enum class DefocusMethod { Gather, Layered, Auto };
 
 struct DefocusSettings {
   DefocusMethod method = DefocusMethod::Layered;
@@ -69,6 +71,13 @@ std::vector<float> reflectionDepth(const std::vector<float>& depth, const std::a
 Image defocusWithReflection(const Image& image, const Image& reflection, const std::vector<float>& depth,
                             const std::vector<float>& reflectionDepth, const DefocusLens& lens,
                             const DefocusSettings& settings);
+
+// How much of layered's result DefocusMethod::Auto takes at each pixel (1) rather than gather's
+// (0): 1 where a depth step's nearer side is the more blurred of the two (a circle of 1 px or
+// more) and its circle, plus 1 px, reaches the pixel; it falls to 0 over the next 2 px. The step
+// is layered's own test of two surfaces (docs/dof.md), on the depth after the silhouette snap.
+std::vector<float> autoLayeredWeight(const std::vector<float>& depth, int W, int H, const DefocusLens& lens,
+                                     const DefocusSettings& settings);
 
 // zdepth (1 - (depth - near) / (far - near), the classic normalised pass) back to depth.
 std::vector<float> depthFromZdepth(const std::vector<float>& zdepth, float near, float far);

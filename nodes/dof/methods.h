@@ -22,4 +22,9 @@ void layered(const std::vector<const float*>& src, const std::vector<float>& coc
              const prism::Box& frame, int W, int H, const DefocusSettings& settings, const Bokeh& bokeh,
              const std::vector<float*>& out, std::vector<uint8_t>& reached);
 
+// auto.cpp: per pixel, how much of layered's result auto takes (1) rather than gather's (0):
+// 1 within the reach of a depth step whose nearer side is the more blurred, falling to 0 over
+// 2 px beyond it. `coc` the signed circles, `depth` the depth they came from.
+std::vector<float> autoLayeredWeight(const std::vector<float>& coc, const std::vector<float>& depth, int W, int H);
+
 }  // namespace prism::nodes::dof
