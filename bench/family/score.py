@@ -11,7 +11,8 @@ Scores are RGB RMSE over the frame against Cycles' own render of the change, as 
 do-nothing error (the untouched render against the same truth): 0 is perfect, 1 no better than
 doing nothing. Light mix is also given as the largest absolute error. DOF is scored against
 dof.exr (128 spp), or dof_clean.exr where the seed has one (render.sh -- --truth-spp 1024),
-clamped to [0, 1] and not, for gather (the set's recipe) and layered.
+clamped to [0, 1] and not, for gather, layered and auto, with auto's ratio to the
+better of the other two (auto_vs_better; issue 27 asks at most 1.1 on every seed).
 A seed whose recipe prism refuses (an area light, say) is reported with the reason.
 """
 import argparse
@@ -139,13 +140,16 @@ def score_dof(seed_dir, cam):
     clean = (seed_dir / "dof_clean.exr").exists()
     sharp, truth, _ = untouched_and_truth(seed_dir, "dof_clean.exr" if clean else "dof.exr")
     out = {"clean_truth": 1 if clean else 0}
-    for method in ("gather", "layered"):
+    for method in ("gather", "layered", "auto"):
         image, seconds = timed(dof_graph(seed_dir, cam, method), "dof", seed_dir)
         d = rgb(image, "beauty")
         out[method] = rmse(d, truth) / rmse(sharp, truth)
         out[method + "_clamped"] = rmse(np.clip(d, 0, 1), np.clip(truth, 0, 1)) / rmse(np.clip(sharp, 0, 1),
                                                                                         np.clip(truth, 0, 1))
         out[method + "_seconds"] = seconds
+    # Issue 27's third bound: auto never worse than the better of the two by more than 10 %.
+    for k in ("", "_clamped"):
+        out["auto_vs_better" + k] = out["auto" + k] / min(out["gather" + k], out["layered" + k])
     return out
 
 
