@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <regex>
 
 namespace fs = std::filesystem;
@@ -222,31 +223,35 @@ Image cyclesSet(const std::string& file) { return readExr(sourcePath("tests/data
 
 // graphs/cycles_dof.json, the camera pasted from camera.json: zdefocus with Blender's f-stop on
 // the real lens, the lights' highlights (GlossDir x GlossCol) defocused at their virtual images,
-// against Cycles' own thin lens, as the recipe ships (gather), with `method: layered`, and without
-// the reflection input. Issue 11 asks 0.3 and 0.5 of the sharp image's error (unclamped, clamped):
-// the recipe reaches 0.262 and 0.491 against the set's dof.exr (64 spp), 0.139 and 0.241 against
-// the same frame at 1024 spp (make_set.py, same seed: dof_1024spp.exr). Without the reflection
-// the ball's in-focus highlight, which Cycles' lens blurs at its virtual image, holds most of the
-// excess (docs/dof.md); layered has no edge extension and stays over the clamped bound.
+// against Cycles' own thin lens, as the recipe ships (auto), with `method: gather` and `layered`,
+// and without the reflection input. Issue 11 asks 0.3 and 0.5 of the sharp image's error
+// (unclamped, clamped): the recipe reaches 0.262 and 0.492 against the set's dof.exr (64 spp),
+// 0.139 and 0.247 against the same frame at 1024 spp (make_set.py, same seed: dof_1024spp.exr);
+// gather alone 0.262, 0.491, 0.139, 0.241 (the set has little foreground over other surfaces).
+// Without the reflection the ball's in-focus highlight, which Cycles' lens blurs at its virtual
+// image, holds most of the excess (docs/dof.md); layered has no edge extension and stays over the
+// clamped bound.
 TEST(BlenderCamera, CyclesDofRecipeApproachesCyclesThinLens) {
   const Image sharp = cyclesSet("passes.exr"), truth = cyclesSet("dof.exr"), clean = cyclesSet("dof_1024spp.exr");
   const json graph = json::parse(std::ifstream(sourcePath("graphs/cycles_dof.json")));
-  ASSERT_EQ(graph["nodes"]["dof"]["method"], "gather");
+  ASSERT_EQ(graph["nodes"]["dof"]["method"], "auto");
   struct Variant {
     const char* name;
     std::function<void(json&)> edit;
     double unclamped, clamped, cleanUnclamped, cleanClamped;  // bounds
   };
   const Variant variants[] = {
-      {"recipe (gather)", nullptr, 0.3, 0.5, 0.16, 0.27},
+      {"recipe (auto)", nullptr, 0.3, 0.5, 0.16, 0.27},
+      {"gather", [](json& dof) { dof["method"] = "gather"; }, 0.3, 0.5, 0.16, 0.27},
       {"layered", [](json& dof) { dof["method"] = "layered"; }, 0.29, 0.52, 0.3, 0.5},
-      {"gather without the reflection",
+      {"auto without the reflection",
        [](json& dof) {
          for (const char* k : {"reflection", "N", "P"}) dof.erase(k);
        },
        0.31, 0.51, 0.3, 0.5},
   };
   double recipe = 0, withoutReflection = 0;
+  std::map<std::string, double> figure;  // variant, "clamped" or not, "1024" or not
   for (const Variant& v : variants) {
     Image dof;
     if (!v.edit) {
@@ -268,16 +273,25 @@ TEST(BlenderCamera, CyclesDofRecipeApproachesCyclesThinLens) {
       std::printf("[ figure ] cycles_dof %s, %s: %.4f of the sharp image's error (%.5f against %.5f)\n", v.name,
                   clamp ? "clamped" : "unclamped", after / before, after, before);
       EXPECT_LT(after / before, clamp ? v.clamped : v.unclamped) << v.name << (clamp ? ", clamped" : ", unclamped");
-      if (!clamp) (v.edit ? withoutReflection : recipe) = after / before;
+      if (!clamp && !v.edit) recipe = after / before;
+      if (!clamp && std::string(v.name).find("without") != std::string::npos) withoutReflection = after / before;
       const double cleanBefore = rgbRmse(sharp, "ViewLayer.Combined", clean, "ViewLayer.Combined", clamp);
       const double cleanAfter = rgbRmse(dof, "", clean, "ViewLayer.Combined", clamp);
       std::printf("[ figure ] cycles_dof %s, %s, against 1024 spp: %.4f of the sharp image's error (%.5f against %.5f)\n",
                   v.name, clamp ? "clamped" : "unclamped", cleanAfter / cleanBefore, cleanAfter, cleanBefore);
       EXPECT_LT(cleanAfter / cleanBefore, clamp ? v.cleanClamped : v.cleanUnclamped)
           << v.name << (clamp ? ", clamped" : ", unclamped");
+      const std::string kind = clamp ? " clamped" : "";
+      figure[std::string(v.name) + kind] = after / before;
+      figure[std::string(v.name) + kind + " 1024"] = cleanAfter / cleanBefore;
     }
   }
   EXPECT_LT(recipe, 0.9 * withoutReflection) << "the reflection's own focus must pay its way";
+  // Issue 27's bound for auto, here too: never worse than the better of the two by more than 10 %.
+  for (const char* kind : {"", " clamped", " 1024", " clamped 1024"}) {
+    const std::string k = kind;
+    EXPECT_LE(figure["recipe (auto)" + k], 1.1 * std::min(figure["gather" + k], figure["layered" + k])) << k;
+  }
 }
 
 // A bad Blender camera in a graph stops it before anything is written, naming the node and the
