@@ -1,11 +1,12 @@
 // auto: where layered's result is taken over gather's. layered composites a defocused foreground
 // over what lies behind it by coverage, with that surface filled in behind it; gather mixes the
 // two by weights and keeps the foreground's silhouette hard on its inside, so layered is right
-// there. Elsewhere gather is: it keeps each pixel's own circle (layered rounds it to its layer,
-// and keeps a highlight whose circle is under 0.79 px in the unblurred focus layer), and it never
-// in-fills (behind a sharp bright object, layered's fill spreads that object into the blurred
-// background behind it). So: layered within the reach of a depth step whose nearer side is the
-// more blurred, gather elsewhere, feathered over 2 px.
+// there. Elsewhere gather is: it keeps each pixel's own circle, where layered rounds it to its
+// layer's and keeps a highlight whose circle is under 0.79 px in the unblurred focus layer (on
+// the family's seed 2, twice gather's error from eight pixels), and beside a sharp highlight
+// against a blurred sky layered spread the highlight into the sky (seed 12). So: layered within
+// the reach of a depth step whose nearer side is the more blurred, gather elsewhere, feathered
+// over 2 px.
 #include <algorithm>
 #include <cmath>
 
