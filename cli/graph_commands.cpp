@@ -94,11 +94,11 @@ void addGraphOptions(CLI::App* c, GraphArgs& a) {
                 "taking it");
 }
 
-// The files a run wrote: the outputs of each sink that says it wrote them, in graph order.
+// The files a run wrote: the outputs of each node that says it wrote them (a sink, or an op that
+// writes a file beside its image, as relight's fit), in graph order.
 std::vector<std::string> filesWritten(const graph::Graph& g, const graph::RunResult& r) {
   std::vector<std::string> files;
   for (const auto& n : g.nodes) {
-    if (!n.op->isSink()) continue;
     for (const auto& s : r.nodes)
       if (s.name == n.name && s.counters.count("files_written") && s.counters.at("files_written") > 0)
         for (const auto& f : n.op->outputFiles()) files.push_back(f);

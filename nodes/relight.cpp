@@ -260,6 +260,12 @@ class Relight : public graph::Op {
     return bounce_;
   }
 
+  // The fit's file, where 'fit_file' names one: a run lists it with the files it wrote.
+  std::vector<std::string> outputFiles() const override {
+    if (fitFile_.empty()) return {};
+    return {fitFile_};
+  }
+
   bool pointwise() const override {
     for (const auto& l : lights_)
       if (l.shadows.enabled) return false;
@@ -645,7 +651,10 @@ class Relight : public graph::Op {
                " (the fit leaves more than half of their glossy light unexplained: the render's lights hardly "
                "reach them, or reach them past what the screen-space shadows see; docs/relight.md, \"Materials "
                "fitted from the render\")");
-    if (made && !fitFile_.empty()) writeFit(*kept);
+    if (made && !fitFile_.empty()) {
+      writeFit(*kept);
+      ctx.counters["files_written"] = 1;
+    }
     return kept;
   }
 
@@ -809,8 +818,9 @@ class Relight : public graph::Op {
       bool below = false;
       for (size_t c = 0; c < 3; ++c)
         if (ro.beauty[c][i] < 0.0f) {
+          // A beauty and its passes, each summed over the samples in float, differ by rounding.
+          below = below || ro.beauty[c][i] < -1e-5f;
           ro.beauty[c][i] = 0.0f;
-          below = true;
         }
       negative += below;
     }

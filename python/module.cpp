@@ -214,10 +214,9 @@ class Graph {
       ro.bandRows = bandRows;
       graph::run(g, ro);
     });
-    std::vector<std::string> files;
+    std::vector<std::string> files;  // the sinks' and any other op's (relight's fit), as prism run lists them
     for (const auto& n : g.nodes)
-      if (n.op->isSink())
-        for (const auto& f : n.op->outputFiles()) files.push_back(f);
+      for (const auto& f : n.op->outputFiles()) files.push_back(f);
     return files;
   }
   view::Session& session() { return *session_; }
