@@ -592,6 +592,39 @@ TEST(BlenderLights, CyclesRelightRecipeApproachesCyclesMovedLight) {
                     materialRmse(passes, "ViewLayer.Combined", clean, "ViewLayer.Combined", float(m)));
 }
 
+// graphs/cycles_relight_nogroups.json: the set as a render without light groups or Cryptomatte
+// arrives, no material typed. The fit finds make_set.py's materials from the render's own three
+// lights: each base colour from DiffCol, the copper as the one metal with its colour, every
+// roughness within a factor of 1.6 (the worst, blue_gloss: 0.098 for 0.15). The key taken out by
+// its relight and moved, the recipe reaches 0.093 of doing nothing against Cycles' render of the
+// moved key (the recipe with the light group and typed materials: 0.076).
+TEST(BlenderLights, CyclesNoGroupsRecipeFitsTheSetsMaterialsAndApproachesCyclesMovedLight) {
+  const std::string out = scratchDir();
+  const auto r = runPrism("run " + sourcePath("graphs/cycles_relight_nogroups.json") + " --out-dir " + out + " -q");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const Image relit = readExr(out + "/cycles_relight_nogroups.exr"), truth = cyclesSet("relit_move.exr"),
+              passes = cyclesSet("passes.exr");
+  const double nothing = rgbRmse(passes, "ViewLayer.Combined", truth, "ViewLayer.Combined", false);
+  const double error = rgbRmse(relit, "", truth, "ViewLayer.Combined", false);
+  std::printf("[ figure ] cycles_relight_nogroups against relit_move.exr: %.4f of do-nothing\n", error / nothing);
+  EXPECT_LT(error / nothing, 0.10);
+  const json fit = json::parse(readText(out + "/cycles_relight_fit.json"));
+  const json typed = json::parse(std::ifstream(sourcePath("graphs/cycles_relight.json")))["nodes"]["relit"]["materials"];
+  const char* names[] = {"", "concrete", "red_plastic", "copper", "blue_gloss", "chalk"};  // IndexMA 1 to 5
+  for (int id = 1; id <= 5; ++id) {
+    SCOPED_TRACE(names[id]);
+    const json& m = fit["materials"][size_t(id)];
+    const json& t = typed[names[id]];
+    const double ratio = m["roughness"].get<double>() / t["roughness"].get<double>();
+    EXPECT_LT(std::fabs(std::log(ratio)), std::log(1.6)) << m["roughness"] << " for " << t["roughness"];
+    const bool metal = t.value("metallic", 0.0) > 0.5;
+    EXPECT_EQ(m["metallic"].get<double>(), metal ? 1.0 : 0.0);
+    for (size_t c = 0; c < 3; ++c)
+      EXPECT_NEAR(m["base_color"][c].get<double>(), t["base_color"][c].get<double>(), metal ? 0.06 : 0.01);
+    EXPECT_TRUE(fit["fit"][std::to_string(id)]["constrained"].get<bool>());
+  }
+}
+
 // The bounce is what brings the light group's indirect share back: without it the same recipe
 // is clearly further from Cycles.
 TEST(BlenderLights, ScreenSpaceBounceBringsTheRelightCloser) {

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <filesystem>
@@ -229,6 +230,33 @@ TEST(RelightFit, ReplacesAnOldLightByItsRelightWithoutItsPasses) {
   // Where the relight's shadows miss the render's, the share bound takes less than the relight.
   EXPECT_GT(counter(r.result.output, "replaces_diffuse_bounded_pixels"), 0);
   EXPECT_EQ(counter(r.result.output, "replaces_negative_pixels"), 0);
+}
+
+// Replacing every old light by a light that is off takes their direct light out of the beauty,
+// never more: the diffuse removed is at most the render's own (where the relight lights what the
+// render's shadow darkened, the relight alone would take the beauty below 0), the glossy exactly
+// the render's. What is left is where the relight's march shadows more than the render did.
+TEST(RelightFit, ReplacingEveryOldLightLeavesLittleAndNeverLessThanNothing) {
+  json off = movedKey();
+  off["enabled"] = false;
+  const Outcome r =
+      run("all", graph({{"beauty", "passes.beauty"}, {"replaces", {"key", "sun"}}, {"lights", json::array({off})}}));
+  ASSERT_EQ(r.result.status, 0) << r.result.output;
+  EXPECT_EQ(counter(r.result.output, "replaces_negative_pixels"), 0);
+  EXPECT_GT(counter(r.result.output, "replaces_diffuse_bounded_pixels"), 0);
+  const Image relit = readExr(r.out + "/relit.exr"), before = readExr(passes());
+  double left = 0, light = 0, lowest = 0;
+  for (const char* c : {"R", "G", "B"}) {
+    const auto& a = plane(relit, c);
+    const auto& b = plane(before, c);
+    for (size_t i = 0; i < a.size(); ++i) {
+      left += double(a[i]) * a[i];
+      light += double(b[i]) * b[i];
+      lowest = std::min(lowest, double(a[i]));
+    }
+  }
+  EXPECT_EQ(lowest, 0.0);
+  EXPECT_LT(std::sqrt(left / light), 0.05);
 }
 
 // Bad input stops the run before anything is written, naming the node, the parameter and what
