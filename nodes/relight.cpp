@@ -193,10 +193,9 @@ class Relight : public graph::Op {
           ctx.failInput(size_t(slot_[s]), std::string("give either 'cryptomatte' (materials by coverage) or '") +
                                               kSlots[s] + "', not both");
     }
-    if (fit_ && slot_[kId] < 0 && slot_[kCryptomatte] < 0)
-      ctx.fail("materials", "\"fit\" fits one material per id or Cryptomatte name: give an 'id' input (Cycles: "
-                            "IndexMA) or a 'cryptomatte' input (CryptoMaterial)");
-    if (!uniform_.model && slot_[kId] < 0 && slot_[kCryptomatte] < 0)
+    // "fit" without ids or Cryptomatte clusters the albedo into materials (relight::clusterByAlbedo).
+    clusters_ = fit_ && slot_[kId] < 0 && slot_[kCryptomatte] < 0;
+    if (!uniform_.model && !clusters_ && slot_[kId] < 0 && slot_[kCryptomatte] < 0)
       ctx.fail("material", "give a 'material' for every pixel, or an 'id' input (the material.id pass) or a "
                            "'cryptomatte' input to shade per material");
     // Over the union of the inputs' data windows, each input 0 outside its own (compute).
@@ -219,6 +218,7 @@ class Relight : public graph::Op {
     add("lighting", {"R", "G", "B"});
     if (bounce_) add("indirect", {"R", "G", "B"});
     if (slot_[kOldDirect] >= 0 || split) add("residual", {"R", "G", "B"});
+    if (clusters_) add("material", {"id"});  // the clusters the fit shaded, to give as 'id' with a pasted fit
     for (const Light* l : relight::directLights(lights_)) {
       add("diffuse_" + l->name, {"R", "G", "B"});
       add("specular_" + l->name, {"R", "G", "B"});
@@ -298,6 +298,11 @@ class Relight : public graph::Op {
     } lend{ctx, ctx.kept == nullptr};
     if (lend.lent) ctx.kept = &ownKept;
     PhaseClock clock(ctx);
+    std::shared_ptr<const relight::Clusters> clusters;
+    if (clusters_) {
+      clusters = clustersOf(ctx, ri);
+      ri.id = clusters->id.data();
+    }
     std::vector<std::string> names;  // the Cryptomatte names shaded, in the order of setup.materials
     if (const Image* crypto = input(kCryptomatte)) {
       if (fit_) names = manifestNames(*crypto);
@@ -308,7 +313,7 @@ class Relight : public graph::Op {
     clock.lap("cryptomatte_ms");
     std::shared_ptr<const KeptFit> fitted;
     if (fit_) {
-      fitted = fitOf(ctx, setup, ri, input, names);
+      fitted = fitOf(ctx, setup, ri, input, names, clusters.get());
       clock.lap("fit_ms");
     }
     chooseMaterials(ctx, input, setup, fitted.get());
@@ -347,6 +352,10 @@ class Relight : public graph::Op {
                     rgbPlanes(input(kOldSpecularDirect), kOldSpecularDirect)};
       addResidual(ctx, setup, ri, rendered, residual);
       clock.lap("residual_ms");
+    }
+    if (clusters && planes.any({"material.id"})) {
+      float* id = planes.add("material.id");
+      std::copy(clusters->id.begin(), clusters->id.end(), id);
     }
     Image out(data_, display_);
     out.camera = setup.camera;
@@ -589,9 +598,21 @@ class Relight : public graph::Op {
 
   // The materials fitted to the render's own lights (docs/relight.md, "Materials fitted from the
   // render"), made once for the passes and the old lights, written to 'fit_file' when made.
+  // The albedo's clusters, made once for the albedo and the normals.
+  std::shared_ptr<const relight::Clusters> clustersOf(graph::ComputeContext& ctx, const relight::Inputs& ri) const {
+    uint64_t key = graph::hashText("clusters");
+    for (int s : {kN, kAlbedo}) key = graph::hashText(std::to_string(ctx.inputHashes.at(size_t(slot_[s]))), key);
+    const auto kept = ctx.kept->get<relight::Clusters>(
+        "relight.clusters", key, [&] { return relight::clusterByAlbedo(ri); },
+        [](const relight::Clusters& c) { return c.id.size() * sizeof(float); });
+    ctx.counters["fit_clusters"] = double(kept->albedo.size());
+    return kept;
+  }
+
   std::shared_ptr<const KeptFit> fitOf(graph::ComputeContext& ctx, const relight::Setup& setup,
                                        const relight::Inputs& ri, const InputOf& input,
-                                       const std::vector<std::string>& cryptoNames) const {
+                                       const std::vector<std::string>& cryptoNames,
+                                       const relight::Clusters* clusters) const {
     uint64_t key = graph::hashText(std::to_string(residualParams_) + (ctx.preview ? "p" : "f") + "fit");
     for (int s : {kN, kP, kAlbedo, kId, kDepth, kCryptomatte, kOldDiffuseDirect, kOldSpecularDirect})
       key = graph::hashText(slot_[s] < 0 ? "-" : std::to_string(ctx.inputHashes.at(size_t(slot_[s]))), key);
@@ -652,7 +673,7 @@ class Relight : public graph::Op {
                "reach them, or reach them past what the screen-space shadows see; docs/relight.md, \"Materials "
                "fitted from the render\")");
     if (made && !fitFile_.empty()) {
-      writeFit(*kept);
+      writeFit(*kept, clusters);
       ctx.counters["files_written"] = 1;
     }
     return kept;
@@ -660,7 +681,7 @@ class Relight : public graph::Op {
 
   // The fit as a file: "materials" pastes into a relight's 'materials' as it is; "fit" says how
   // well each material's fit explains the render.
-  void writeFit(const KeptFit& f) const {
+  void writeFit(const KeptFit& f, const relight::Clusters* clusters) const {
     nlohmann::json materials = f.byId ? nlohmann::json::array() : nlohmann::json::object();
     nlohmann::json report = nlohmann::json::object();
     for (const auto& m : f.materials) {
@@ -674,12 +695,22 @@ class Relight : public graph::Op {
                           {"constrained", m.constrained},
                           {"metal", m.metal}};
     }
-    const nlohmann::json doc = {
+    nlohmann::json doc = {
         {"comment", "prism relight's fit of each material to the render's own lights (docs/relight.md, \"Materials "
                     "fitted from the render\"): 'materials' is what a relight's 'materials' takes; 'fit' gives each "
                     "material's pixels and the share of its direct light (RMS) the fit leaves unexplained"},
         {"materials", materials},
         {"fit", report}};
+    if (clusters) {
+      // Without ids the materials are the albedo's clusters: their ids are the node's material.id
+      // layer, which a pasted fit needs as its 'id' input.
+      nlohmann::json c = nlohmann::json::array();
+      for (size_t k = 0; k < clusters->albedo.size(); ++k)
+        c.push_back({{"id", k},
+                     {"albedo", {clusters->albedo[k].x, clusters->albedo[k].y, clusters->albedo[k].z}},
+                     {"pixels", clusters->pixels[k]}});
+      doc["clusters"] = c;
+    }
     writeTextAtomically(fitFile_, doc.dump(1) + "\n");
   }
 
@@ -1013,7 +1044,7 @@ class Relight : public graph::Op {
   std::string where_;
   std::vector<relight::RelightLight> lights_, oldLights_;
   std::vector<std::string> replaces_;
-  bool fit_ = false;
+  bool fit_ = false, clusters_ = false;
   std::string fitFile_;
   uint64_t residualParams_ = 0;
   relight::MaterialInfo uniform_;
@@ -1078,7 +1109,8 @@ graph::OpSpec relightOp() {
            {"materials", graph::ParamType::Json, nlohmann::json::object(),
             "per id: an array of materials in id order, or {\"name\": material} overriding the header's "
             "prism:materials by name, or naming the Cryptomatte manifest's materials; or \"fit\": a Principled "
-            "material per id or Cryptomatte name fitted so that 'old_lights' relit through it reproduce "
+            "material per id, Cryptomatte name or (with neither) cluster of the albedo, written as a material.id "
+            "layer, fitted so that 'old_lights' relit through it reproduce "
             "'old_diffuse_direct' and 'old_specular_direct' (docs/relight.md, \"Materials fitted from the render\")"},
            {"fit_file", graph::ParamType::String, "",
             "with \"fit\": a JSON file (in the output folder) the fit is written to, its 'materials' ready to paste "

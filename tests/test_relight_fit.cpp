@@ -207,6 +207,41 @@ TEST(RelightFit, RecoversThePrincipledInputsOfPrismsOwnRender) {
   EXPECT_EQ(pasted.result.output.find("fit_materials"), std::string::npos);
 }
 
+// Without ids or Cryptomatte the materials are the albedo's clusters: the scene's four, each with
+// its material's pixels (the metal's black albedo its own), fitted as with ids; the node writes
+// the clusters as material.id, which a pasted fit takes as its 'id'.
+TEST(RelightFit, WithoutIdsTheAlbedosClustersAreTheMaterials) {
+  const Outcome r = run("clusters", graph({{"id", nullptr}, {"fit_file", "fit.json"}}));
+  ASSERT_EQ(r.result.status, 0) << r.result.output;
+  EXPECT_EQ(counter(r.result.output, "fit_clusters"), 4);
+  const json fit = json::parse(readText(r.out + "/fit.json"));
+  const Image rendered = readExr(passes()), relit = readExr(r.out + "/relit.exr");
+  const auto& ids = plane(rendered, "material.id");
+  const auto& clusterOf = plane(relit, "material.id");
+  for (const auto& c : fit["clusters"]) {
+    SCOPED_TRACE(c.dump());
+    // The scene's material with this albedo (ids in name order: floor, glaze, gold, plastic).
+    const std::array<const char*, 4> names = {"floor", "glaze", "gold", "plastic"};
+    int material = -1;
+    for (int m = 0; m < 4; ++m) {
+      const json& Cs = scene()["materials"][names[size_t(m)]]["Cs"];
+      bool same = true;
+      for (size_t k = 0; k < 3; ++k) same = same && std::fabs(c["albedo"][k].get<double>() - Cs[k].get<double>()) < 1e-4;
+      if (same) material = m;
+    }
+    ASSERT_GE(material, 0);
+    size_t pixels = 0, agree = 0;
+    for (size_t i = 0; i < ids.size(); ++i) {
+      pixels += std::lround(clusterOf[i]) == c["id"].get<int>();
+      agree += std::lround(clusterOf[i]) == c["id"].get<int>() && std::lround(ids[i]) == material;
+    }
+    EXPECT_EQ(agree, pixels);
+    EXPECT_EQ(c["pixels"].get<size_t>(), pixels);
+    const json& m = fit["materials"][c["id"].get<size_t>()];
+    EXPECT_NEAR(m["roughness"].get<double>(), scene()["materials"][names[size_t(material)]]["roughness"].get<double>(), 1e-6);
+  }
+}
+
 // A render without light groups: the key taken out by its relight (bounded by the render's own
 // direct light) and moved. Against prism's render of the moved key, it is within 0.05 of doing
 // nothing's error, and within 0.03 of the relight that removes the key's own passes exactly.
@@ -272,7 +307,7 @@ TEST(RelightFit, RefusesWhatItCannotFitByName) {
        {"node 'relit'", "parameter 'materials'", "old_specular_direct", "GlossDir x GlossCol"}},
       {"no_old_lights", {{"old_lights", json::array()}, {"old_diffuse_direct", nullptr}, {"old_specular_direct", nullptr}},
        {"node 'relit'", "parameter 'materials'", "'old_lights'"}},
-      {"no_ids", {{"id", nullptr}}, {"node 'relit'", "parameter 'materials'", "IndexMA", "cryptomatte"}},
+      {"no_glossdir_layer", {{"old_specular_direct", "passes.GlossDir"}}, {"node 'relit'", "'old_specular_direct'", "GlossDir"}},
       {"unknown_light", {{"beauty", "passes.beauty"}, {"replaces", {"fill"}}},
        {"node 'relit'", "parameter 'replaces'", "\"fill\"", "key, sun"}},
       {"no_beauty", {{"replaces", {"key"}}}, {"node 'relit'", "parameter 'replaces'", "'beauty'"}},

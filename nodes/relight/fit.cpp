@@ -10,6 +10,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
+#include <map>
 
 namespace prism::relight {
 
@@ -252,6 +254,67 @@ std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, co
     f.constrained = glossy > 0 && c.glossyError <= kUnexplained * glossy;
   }
   return fitted;
+}
+
+Clusters clusterByAlbedo(const Inputs& in) {
+  constexpr int kBins = 64;
+  constexpr float kApart = 0.03f;
+  constexpr double kShare = 0.002;
+  constexpr size_t kSmallest = 16, kMost = 64;
+  const size_t n = size_t(in.width) * size_t(in.height);
+  const auto albedoOf = [&](size_t i) { return glm::vec3(in.albedo[0][i], in.albedo[1][i], in.albedo[2][i]); };
+  const auto surface = [&](size_t i) {
+    const glm::vec3 N(in.N[0][i], in.N[1][i], in.N[2][i]), a = albedoOf(i);
+    return glm::dot(N, N) > 0.0f && std::isfinite(N.x + N.y + N.z) && std::isfinite(a.x + a.y + a.z);
+  };
+  struct Bin {
+    size_t count = 0;
+    glm::dvec3 sum{0.0};
+  };
+  std::map<uint32_t, Bin> bins;
+  size_t surfaces = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if (!surface(i)) continue;
+    ++surfaces;
+    const glm::vec3 a = glm::clamp(albedoOf(i), glm::vec3(0.0f), glm::vec3(1.0f));
+    uint32_t key = 0;
+    for (int c = 0; c < 3; ++c) key = key * kBins + uint32_t(std::min(kBins - 1, int(a[c] * kBins)));
+    Bin& b = bins[key];
+    ++b.count;
+    b.sum += glm::dvec3(a);
+  }
+  std::vector<std::pair<uint32_t, Bin>> order(bins.begin(), bins.end());
+  std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.second.count > b.second.count; });
+  Clusters out;
+  const size_t smallest = std::max(kSmallest, size_t(kShare * double(surfaces)));
+  for (const auto& [key, b] : order) {
+    if (b.count < smallest || out.albedo.size() == kMost) break;
+    const glm::vec3 colour(b.sum / double(b.count));
+    bool apart = true;
+    for (const auto& c : out.albedo) {
+      const glm::vec3 d = glm::abs(c - colour);
+      apart = apart && std::max({d.x, d.y, d.z}) > kApart;
+    }
+    if (apart) out.albedo.push_back(colour);
+  }
+  out.id.assign(n, -1.0f);
+  out.pixels.assign(out.albedo.size(), 0);
+  for (size_t i = 0; i < n && !out.albedo.empty(); ++i) {
+    if (!surface(i)) continue;
+    const glm::vec3 a = albedoOf(i);
+    size_t nearest = 0;
+    float best = std::numeric_limits<float>::infinity();
+    for (size_t k = 0; k < out.albedo.size(); ++k) {
+      const glm::vec3 d = a - out.albedo[k];
+      if (const float d2 = glm::dot(d, d); d2 < best) {
+        best = d2;
+        nearest = k;
+      }
+    }
+    out.id[i] = float(nearest);
+    ++out.pixels[nearest];
+  }
+  return out;
 }
 
 }  // namespace prism::relight

@@ -52,4 +52,16 @@ std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, co
                                          const std::vector<std::string>& names, const FitTargets& targets,
                                          int threads, size_t samplesPerMaterial = 2048);
 
+// Materials from the albedo alone, where a render has neither material ids nor Cryptomatte: the
+// surface pixels' DiffCol on a grid of 1/64 per channel, each bin holding 0.2 % of them (and 16
+// pixels) a cluster in the order of their size unless within 0.03 of one already taken (at most
+// 64), every surface pixel then the nearest's. Cycles 3.4 writes GlossCol 1 for every Principled
+// material, so it tells none apart; all metals (DiffCol 0) are one cluster (docs/relight.md).
+struct Clusters {
+  std::vector<float> id;  // per pixel, the cluster (-1: no surface)
+  std::vector<glm::vec3> albedo;
+  std::vector<size_t> pixels;
+};
+Clusters clusterByAlbedo(const Inputs& in);
+
 }  // namespace prism::relight
