@@ -46,11 +46,11 @@ bool outputsCurrent(const graph::Graph& g) {
 
 namespace {
 
-// The file of each sink node (by node index) that graph `g` writes.
-std::vector<std::vector<std::string>> sinkOutputs(const graph::Graph& g) {
+// The files of each node (by node index) that graph `g` writes: a sink's, or an op's beside its
+// image (relight's fit_file).
+std::vector<std::vector<std::string>> nodeOutputs(const graph::Graph& g) {
   std::vector<std::vector<std::string>> out(g.nodes.size());
-  for (size_t i = 0; i < g.nodes.size(); ++i)
-    if (g.nodes[i].op->isSink()) out[i] = g.nodes[i].op->outputFiles();
+  for (size_t i = 0; i < g.nodes.size(); ++i) out[i] = g.nodes[i].op->outputFiles();
   return out;
 }
 
@@ -76,7 +76,7 @@ void checkFramesWriteApart(const GraphArgs& a, const std::vector<int>& frames) {
     }
   }
   if (loaded.size() < 2) return;
-  const auto one = sinkOutputs(loaded[0]), two = sinkOutputs(loaded[1]);
+  const auto one = nodeOutputs(loaded[0]), two = nodeOutputs(loaded[1]);
   for (size_t i = 0; i < one.size(); ++i)
     for (size_t k = 0; k < one[i].size() && k < two[i].size(); ++k)
       if (one[i][k] == two[i][k]) throw writesOverAnotherFrame(a, loaded[0].nodes[i].name, one[i][k], frames.size());
@@ -141,13 +141,12 @@ int runGraph(const GraphArgs& a) {
     try {
       graph::Graph g = loadFor(a, frame);
       for (const graph::Node& n : g.nodes)
-        if (n.op->isSink())
-          for (const std::string& file : n.op->outputFiles())
-            if (frame && !writtenByAFrame.insert(file).second) {
-              std::fprintf(stderr, "prism: error: frame %d: %s\n", *frame,
-                           writesOverAnotherFrame(a, n.name, file, frames.size()).what());
-              return 2;  // not a bad frame to go past: every later one would do the same
-            }
+        for (const std::string& file : n.op->outputFiles())
+          if (frame && !writtenByAFrame.insert(file).second) {
+            std::fprintf(stderr, "prism: error: frame %d: %s\n", *frame,
+                         writesOverAnotherFrame(a, n.name, file, frames.size()).what());
+            return 2;  // not a bad frame to go past: every later one would do the same
+          }
       if (a.skipExisting && outputsCurrent(g)) {
         skipped.push_back(*frame);
         continue;

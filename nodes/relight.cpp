@@ -48,6 +48,16 @@ class Relight : public graph::Op {
     if (lights_.empty()) ctx.fail("lights", "expected at least one light");
     const auto& old = ctx.json("old_lights");
     if (!(old.is_array() && old.empty())) {
+      // The lights as rendered: switching one off or soloing it would describe another render.
+      const auto refuseKeys = [&](const nlohmann::json& light, const std::string& name) {
+        for (const char* key : {"enabled", "solo"})
+          if (light.is_object() && light.contains(key))
+            ctx.fail("old_lights", name + ": '" + key + "' does not apply to the lights the render was made with");
+      };
+      if (old.is_array())
+        for (size_t i = 0; i < old.size(); ++i) refuseKeys(old[i], "[" + std::to_string(i) + "]");
+      else if (old.is_object())
+        for (auto it = old.begin(); it != old.end(); ++it) refuseKeys(it.value(), "." + clipInput(it.key()));
       oldLights_ = relight::parseLights(old, where_, "parameter 'old_lights'");
       if (relight::directLights(oldLights_).empty())
         ctx.fail("old_lights", "expected at least one light that is not ambient: the residual compares direct light");
@@ -82,11 +92,11 @@ class Relight : public graph::Op {
     }
     if (uniform_.model && (fit_ || !byId_.empty() || !byName_.empty()))
       ctx.fail("materials", "give either 'material' (one for every pixel) or 'materials' (per id), not both");
-    if (const std::string file = ctx.string("fit_file"); !file.empty()) {
+    // An output file as a write node's (resolved against --out-dir, #### taking a sequence's frame,
+    // checked against the graph's other outputs and inputs); "" for none.
+    if (!ctx.string("fit_file").empty()) {
       if (!fit_) ctx.fail("fit_file", "is where 'materials': \"fit\" writes its fit: give that with it");
-      fitFile_ = ctx.outputPath(file);
-      if (const std::string problem = outputPathProblem(fitFile_); !problem.empty())
-        ctx.fail("fit_file", fitFile_ + ": " + problem);
+      fitFile_ = ctx.outputFile("fit_file");
     }
     const auto& replaces = ctx.json("replaces");
     if (!replaces.is_array()) ctx.fail("replaces", "expected an array of the names of 'old_lights', got " + describeJson(replaces));
@@ -94,12 +104,18 @@ class Relight : public graph::Op {
       bool found = false;
       for (const Light* l : relight::directLights(oldLights_))
         found = found || (name.is_string() && l->name == name.get<std::string>());
+      for (const auto& l : oldLights_)
+        if (name.is_string() && l.light.name == name.get<std::string>() && l.light.type == LightType::Ambient)
+          ctx.fail("replaces", "names " + describeJson(name) + ", an ambient light: the render's passes hold no "
+                               "direct light of it to take out (remove an ambient pass with 'old_ambient')");
       if (!found) {
         std::string names;
         for (const Light* l : relight::directLights(oldLights_)) names += (names.empty() ? "" : ", ") + l->name;
         ctx.fail("replaces", "names " + describeJson(name) + ", which is not a direct light of 'old_lights' (" +
                                  (names.empty() ? std::string("there are none") : "they are: " + names) + ")");
       }
+      if (std::find(replaces_.begin(), replaces_.end(), name.get<std::string>()) != replaces_.end())
+        ctx.fail("replaces", "names " + describeJson(name) + " twice");
       replaces_.push_back(name.get<std::string>());
     }
     bounce_ = ctx.boolean("bounce");
@@ -154,8 +170,10 @@ class Relight : public graph::Op {
         ctx.failInput(size_t(slot_[s]), "is compared with the relight of the old lights: give them as 'old_lights'");
     if ((slot_[kOldDiffuseDirect] >= 0) != (slot_[kOldSpecularDirect] >= 0))
       ctx.failInput(size_t(std::max(slot_[kOldDiffuseDirect], slot_[kOldSpecularDirect])),
-                    "is half of the render's direct light: give both 'old_diffuse_direct' (DiffDir x DiffCol) and "
-                    "'old_specular_direct' (GlossDir x GlossCol)");
+                    std::string("is half of the render's direct light, and '") +
+                        (slot_[kOldDiffuseDirect] < 0 ? "old_diffuse_direct' (DiffDir x DiffCol)"
+                                                      : "old_specular_direct' (GlossDir x GlossCol)") +
+                        " is not given: give both");
     const bool split = slot_[kOldDiffuseDirect] >= 0;
     if ((fit_ || !replaces_.empty()) && !split)
       ctx.fail(fit_ ? "materials" : "replaces",
@@ -168,6 +186,12 @@ class Relight : public graph::Op {
                              "'old_diffuse_direct' and 'old_specular_direct'");
     if (!replaces_.empty() && slot_[kBeauty] < 0)
       ctx.fail("replaces", "takes the old lights out of a beauty: give the 'beauty' input");
+    if (!replaces_.empty())
+      for (int s : {kOldAmbient, kOldDiffuse, kOldSpecular, kOldGroup})
+        if (slot_[s] >= 0)
+          ctx.fail("replaces", std::string("takes the old lights out by their relight, for a render without their "
+                                           "passes; the '") + kSlots[s] + "' input takes a light out already: give one "
+                                           "or the other");
     if (slot_[kBeauty] >= 0) {
       const auto& c = in[size_t(slot_[kBeauty])].channels;
       const bool rgb = c.size() >= 3 && c[0] == "R" && c[1] == "G" && c[2] == "B";
@@ -265,6 +289,7 @@ class Relight : public graph::Op {
     if (fitFile_.empty()) return {};
     return {fitFile_};
   }
+  std::string outputFileParameter() const override { return "fit_file"; }
 
   bool pointwise() const override {
     for (const auto& l : lights_)
@@ -439,6 +464,10 @@ class Relight : public graph::Op {
         [](const KeptResidual& r) { return r.planes.size() * sizeof(float); }, &made);
     ctx.counters["residual_kept"] = made ? 0 : 1;
     ctx.counters["residual_permille"] = kept->permille;
+    if (kept->permille >= 500.0)
+      ctx.warn("the old lights, relit, leave " + std::to_string(int(kept->permille)) + " permille of the render's "
+               "direct light unexplained (the residual layer shows where): check that 'old_lights' are the lights the "
+               "render was made with, their energy and their places");
     copyPlanes(n, [&](int c, size_t i) { residual[size_t(c)][i] = kept->planes[size_t(c) * n + i]; });
   }
 
@@ -634,11 +663,25 @@ class Relight : public graph::Op {
                 materialOf[i] = first.material[i];
           } else {
             float top = -1.0f;
+            std::set<float> seen;
             for (size_t i = 0; i < n; ++i)
-              if (std::isfinite(ri.id[i]) && ri.id[i] >= 0.0f && ri.id[i] < 65536.0f) {
+              if (std::isfinite(ri.id[i]) && ri.id[i] >= 0.0f) {
                 materialOf[i] = std::floor(ri.id[i] + 0.5f);
                 top = std::max(top, materialOf[i]);
+                if (seen.size() < 2) seen.insert(materialOf[i]);
               }
+            const std::string input = clusters ? "the albedo's clusters" : "input 'id'";
+            if (top < 0.0f)
+              ctx.fail("materials", "\"fit\" found no pixel with a material id of 0 or more in " + input +
+                                        " (negative is background): nothing to fit");
+            if (top >= float(kMostFittedIds))
+              ctx.fail("materials", "\"fit\" fits one material per id, ids 0 to " + std::to_string(kMostFittedIds - 1) +
+                                        "; " + input + " holds " + describeJson(nlohmann::json(top)) +
+                                        " (Blender's pass indices are small numbers: is this the material index?)");
+            if (seen.size() == 1 && !clusters)
+              ctx.warn("every surface pixel has material id " + describeJson(nlohmann::json(*seen.begin())) +
+                       ": \"fit\" fits one material for the whole frame (Blender gives every material pass index 0 "
+                       "unless set: give each its own, or a 'cryptomatte' input, or no 'id' to cluster the albedo)");
             for (int k = 0; k <= int(top); ++k) names.push_back(std::to_string(k));
           }
           relight::Setup base = setup;
@@ -651,28 +694,43 @@ class Relight : public graph::Op {
           return f;
         },
         [](const KeptFit& f) { return f.materials.size() * sizeof(relight::FittedMaterial); }, &made);
-    double squared = 0, pixels = 0, fittedCount = 0, unconstrained = 0;
-    std::string weak;
+    double squared = 0, pixels = 0, fittedCount = 0, unconstrained = 0, unfitted = 0;
+    std::string weak, none;
+    // Names from a Cryptomatte manifest are the file's text: quoted, escaped and clipped.
+    const auto named = [&](const relight::FittedMaterial& m) {
+      return kept->byId ? "id " + m.name : describeJson(nlohmann::json(clipInput(m.name)));
+    };
     for (const auto& m : kept->materials) {
-      if (!m.pixels) continue;
+      if (!m.pixels && !m.distrusted) continue;  // no pixel of it in the frame
+      if (!m.pixels) {
+        ++unfitted;
+        none += (none.empty() ? "" : ", ") + named(m);
+        continue;
+      }
       ++fittedCount;
       squared += m.residual * m.residual * double(m.pixels);
       pixels += double(m.pixels);
       if (!m.constrained) {
         ++unconstrained;
-        weak += (weak.empty() ? "" : ", ") + m.name;
+        weak += (weak.empty() ? "" : ", ") + named(m);
       }
     }
     ctx.counters["fit_materials"] = fittedCount;
     ctx.counters["fit_unconstrained"] = unconstrained;
+    ctx.counters["fit_unfitted"] = unfitted;
     ctx.counters["fit_residual_permille"] = pixels > 0 ? 1000.0 * std::sqrt(squared / pixels) : 0.0;
     ctx.counters["fit_kept"] = made ? 0 : 1;
     if (!weak.empty())
       ctx.warn("materials fitted from too little of their highlights to say their roughness: " + weak +
-               " (the fit leaves more than half of their glossy light unexplained: the render's lights hardly "
-               "reach them, or reach them past what the screen-space shadows see; docs/relight.md, \"Materials "
-               "fitted from the render\")");
-    if (made && !fitFile_.empty()) {
+               " (fewer than " + std::to_string(relight::kFewestFitted) + " pixels to fit, or the fit leaves more than "
+               "half of their glossy light's energy unexplained: the render's lights hardly reach them, or reach them "
+               "past what the screen-space shadows see; docs/relight.md, \"Materials fitted from the render\")");
+    if (!none.empty())
+      ctx.warn("materials not fitted, their base colour from the albedo and Blender's default roughness 0.5: " + none +
+               " (the relight's diffuse light differs from the render's by more than half at every pixel of them: "
+               "check that 'old_lights' are the render's lights, their energy and their places)");
+    // Every run writes it, made now or kept from an evaluation before (prism view's, Python's).
+    if (!fitFile_.empty() && ctx.writesFiles) {
       writeFit(*kept, clusters);
       ctx.counters["files_written"] = 1;
     }
@@ -781,8 +839,11 @@ class Relight : public graph::Op {
     }
     relight::run(old, in, out, ctx.threads);
     std::vector<bool> replaced(direct.size());
-    for (size_t l = 0; l < direct.size(); ++l)
+    bool every = true;
+    for (size_t l = 0; l < direct.size(); ++l) {
       replaced[l] = std::find(replaces_.begin(), replaces_.end(), direct[l]->name) != replaces_.end();
+      every = every && replaced[l];
+    }
     const relight::Planes3 D = rgbPlanes(input(kOldDiffuseDirect), kOldDiffuseDirect);
     const relight::Planes3 S = rgbPlanes(input(kOldSpecularDirect), kOldSpecularDirect);
     KeptRemoval r;
@@ -807,6 +868,11 @@ class Relight : public graph::Op {
         }
         const double rendered = std::isfinite(D[c][i]) ? std::max(0.0f, D[c][i]) : 0.0;
         const double renderedS = std::isfinite(S[c][i]) ? std::max(0.0f, S[c][i]) : 0.0;
+        if (every) {  // every light of the render replaced: all its direct light is theirs
+          r.planes[c * n + i] = float(rendered + renderedS);
+          emitted[c * n + i] = float(rendered);
+          continue;
+        }
         const double share = all > 0 ? rendered * mine / all : 0.0;
         const double diffuse = std::min(mine, share);
         diffuseBounded = diffuseBounded || mine > share * 1.001 + 1e-6;
@@ -1045,6 +1111,8 @@ class Relight : public graph::Op {
   std::vector<relight::RelightLight> lights_, oldLights_;
   std::vector<std::string> replaces_;
   bool fit_ = false, clusters_ = false;
+  // The most material ids "fit" takes (each costs a material in the fit and its file).
+  static constexpr int kMostFittedIds = 4096;
   std::string fitFile_;
   uint64_t residualParams_ = 0;
   relight::MaterialInfo uniform_;
@@ -1112,9 +1180,10 @@ graph::OpSpec relightOp() {
             "material per id, Cryptomatte name or (with neither) cluster of the albedo, written as a material.id "
             "layer, fitted so that 'old_lights' relit through it reproduce "
             "'old_diffuse_direct' and 'old_specular_direct' (docs/relight.md, \"Materials fitted from the render\")"},
-           {"fit_file", graph::ParamType::String, "",
-            "with \"fit\": a JSON file (in the output folder) the fit is written to, its 'materials' ready to paste "
-            "as this parameter, with each material's residual; \"\": none"},
+           {"fit_file", graph::ParamType::OutputFile, "",
+            "with \"fit\": a JSON file the fit is written to by a run (resolved against the output folder as a "
+            "write's file; prism view and evaluate write none), its 'materials' ready to paste as that parameter, "
+            "with each material's residual; \"\": none"},
            {"replaces", graph::ParamType::Json, nlohmann::json::array(),
             "names of 'old_lights' the new lights replace, taken out of the beauty by their relight where the render "
             "has no light group of them, bounded by the render's own direct light (docs/relight.md, \"Renders "

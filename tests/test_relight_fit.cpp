@@ -262,23 +262,36 @@ TEST(RelightFit, ReplacesAnOldLightByItsRelightWithoutItsPasses) {
   EXPECT_GT(nothing, 0.3);
   EXPECT_LT(rmse(relit, truth), 0.05 * nothing);
   EXPECT_LT(rmse(relit, byPasses), 0.03 * nothing);
-  // Where the relight's shadows miss the render's, the share bound takes less than the relight.
+  // Where the relight's shadows miss the render's, the share bound takes less than the relight:
+  // nowhere is more taken out than the render's own direct light, so the beauty stays at or above
+  // what the render holds besides it plus the new light.
   EXPECT_GT(counter(r.result.output, "replaces_diffuse_bounded_pixels"), 0);
   EXPECT_EQ(counter(r.result.output, "replaces_negative_pixels"), 0);
+  double below = 0;
+  for (const char* c : {"R", "G", "B"}) {
+    const auto& out = plane(relit, c);
+    const auto& beauty = plane(before, c);
+    const auto& diffuse = plane(before, std::string("diffuse.") + c);
+    const auto& specular = plane(before, std::string("specular.") + c);
+    const auto& lighting = plane(relit, std::string("lighting.") + c);
+    for (size_t i = 0; i < out.size(); ++i)
+      below = std::max(below, double(beauty[i] - diffuse[i] - specular[i] + lighting[i] - out[i]));
+  }
+  EXPECT_LT(below, 1e-4);
 }
 
-// Replacing every old light by a light that is off takes their direct light out of the beauty,
-// never more: the diffuse removed is at most the render's own (where the relight lights what the
-// render's shadow darkened, the relight alone would take the beauty below 0), the glossy exactly
-// the render's. What is left is where the relight's march shadows more than the render did.
-TEST(RelightFit, ReplacingEveryOldLightLeavesLittleAndNeverLessThanNothing) {
+// Replacing every old light by a light that is off takes the render's whole direct light out of
+// the beauty: all of it is theirs. prism's beauty here is its diffuse and specular, so nothing is
+// left but the rounding of their sums.
+TEST(RelightFit, ReplacingEveryOldLightTakesOutTheRendersWholeDirectLight) {
   json off = movedKey();
   off["enabled"] = false;
   const Outcome r =
       run("all", graph({{"beauty", "passes.beauty"}, {"replaces", {"key", "sun"}}, {"lights", json::array({off})}}));
   ASSERT_EQ(r.result.status, 0) << r.result.output;
   EXPECT_EQ(counter(r.result.output, "replaces_negative_pixels"), 0);
-  EXPECT_GT(counter(r.result.output, "replaces_diffuse_bounded_pixels"), 0);
+  EXPECT_EQ(counter(r.result.output, "replaces_diffuse_bounded_pixels"), 0);
+  EXPECT_EQ(counter(r.result.output, "replaces_glossy_unplaced_pixels"), 0);
   const Image relit = readExr(r.out + "/relit.exr"), before = readExr(passes());
   double left = 0, light = 0, lowest = 0;
   for (const char* c : {"R", "G", "B"}) {
@@ -291,7 +304,7 @@ TEST(RelightFit, ReplacingEveryOldLightLeavesLittleAndNeverLessThanNothing) {
     }
   }
   EXPECT_EQ(lowest, 0.0);
-  EXPECT_LT(std::sqrt(left / light), 0.05);
+  EXPECT_LT(std::sqrt(left / light), 1e-5);
 }
 
 // Bad input stops the run before anything is written, naming the node, the parameter and what
@@ -312,6 +325,18 @@ TEST(RelightFit, RefusesWhatItCannotFitByName) {
        {"node 'relit'", "parameter 'replaces'", "\"fill\"", "key, sun"}},
       {"no_beauty", {{"replaces", {"key"}}}, {"node 'relit'", "parameter 'replaces'", "'beauty'"}},
       {"not_fit", {{"materials", "fitted"}}, {"node 'relit'", "parameter 'materials'", "\"fit\""}},
+      {"replaces_and_its_passes", {{"beauty", "passes.beauty"}, {"replaces", {"key"}}, {"old_diffuse", "passes.diffuse_key"}},
+       {"node 'relit'", "parameter 'replaces'", "'old_diffuse'"}},
+      {"replaces_twice", {{"beauty", "passes.beauty"}, {"replaces", {"key", "key"}}},
+       {"node 'relit'", "parameter 'replaces'", "twice"}},
+      {"old_light_disabled", {{"old_lights", [] {
+                                 json l = oldLights();
+                                 l[1]["enabled"] = false;
+                                 return l;
+                               }()}},
+       {"node 'relit'", "parameter 'old_lights'", "[1]", "'enabled'"}},
+      {"fit_file_over_an_output", {{"fit_file", "relit.exr"}}, {"node 'w'", "node 'relit'", "written by"}},
+      {"fit_file_over_the_input", {{"fit_file", passes()}}, {"node 'relit'", "parameter 'fit_file'", "input of node 'passes'"}},
       {"fit_file_without_fit", {{"materials", json::array({scene()["materials"]["floor"]})}, {"fit_file", "f.json"}},
        {"node 'relit'", "parameter 'fit_file'"}},
   };

@@ -351,6 +351,7 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
     for (const auto& r : n.inputs) ctx.inputHashes.push_back(graph::referenceHash(g, r));
     ctx.kept = &kept_;
     ctx.preview = previewing;
+    ctx.writesFiles = false;
     out = n.op->compute(ctx, inputs, demanded);
     if (!proxy) counters_[n.name] = std::move(ctx.counters);
   }

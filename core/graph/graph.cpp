@@ -276,6 +276,11 @@ void fillDefaults(Node& n, const FailParam& fail) {
   for (const auto& ps : n.spec->params) {
     if (n.params.contains(ps.name)) continue;
     if (ps.required()) fail(ps.name, "missing (required, " + std::string(paramTypeName(ps.type)) + ")");
+    // A file parameter whose default is "" is optional: unset, no file (relight's fit_file).
+    if ((ps.type == ParamType::OutputFile || ps.type == ParamType::InputFile) && ps.fallback == "") {
+      n.params[ps.name] = "";
+      continue;
+    }
     n.params[ps.name] = checkParam(ps, ps.fallback, [&](const std::string& m) { fail(ps.name, "bad default: " + m); });
   }
   if (n.params.is_null()) n.params = nlohmann::json::object();
@@ -547,7 +552,7 @@ void checkOutputs(const Graph& g) {
   for (const auto& n : g.nodes)
     for (const auto& f : n.op->outputFiles()) {
       const std::string c = canonicalPath(f);
-      const std::string where = nodeWhere(g.file, n.name) + ": parameter 'file': ";
+      const std::string where = nodeWhere(g.file, n.name) + ": parameter '" + n.op->outputFileParameter() + "': ";
       if (const std::string problem = outputPathProblem(f); !problem.empty()) throw Error(where + clipPath(f) + ": " + problem);
       if (auto in = inputsByPath.find(c); in != inputsByPath.end())
         throw Error(where + clipPath(f) + " is an input of node " + squote(in->second) + "; refusing to overwrite it");

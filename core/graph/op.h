@@ -152,6 +152,8 @@ class Op {
   virtual bool isSink() const { return false; }
   virtual std::vector<std::string> inputFiles() const { return {}; }
   virtual std::vector<std::string> outputFiles() const { return {}; }
+  // The parameter outputFiles() come from, for messages about them.
+  virtual std::string outputFileParameter() const { return "file"; }
   // Bytes a sink allocates while it writes beyond the channels it reads, from its inputs' layouts:
   // a preview's frame-sized buffers, which a small data window in a large display window makes
   // far larger than its input. Counted in the run's memory estimate.
@@ -276,6 +278,9 @@ class ComputeContext {
   // as its docs say (the relight: one shadow march, the last full evaluation's bounce). Never set
   // in a run.
   bool preview = false;
+  // False in prism view and the Python API's evaluate: looking at a graph writes no file, so an op
+  // that writes one beside its image (relight's fit_file) writes it only in a run.
+  bool writesFiles = true;
   // Set while the graph is evaluated in bands: the rows asked of the op (Op::rowMargin). Unset:
   // its whole data window.
   std::optional<RowSpan> rows;

@@ -143,13 +143,11 @@ std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, co
   // Per material, its brightest glossy pixels each for itself (a highlight may be 20 pixels of a
   // floor's 20000, which a stride would mostly miss), and every k-th of the rest, each then
   // standing for k: unbiased sums at a cost that does not grow with the frame.
-  std::vector<std::vector<size_t>> pixelsOf(count);
-  std::vector<size_t> distrusted(count, 0);
+  std::vector<std::vector<size_t>> pixelsOf(count), distrustedOf(count);
   for (size_t i = 0; i < n; ++i) {
     if (sampleId[i] < 0.0f) continue;
     sampleId[i] = -1.0f;
-    if (trusted(i)) pixelsOf[size_t(materialOf[i])].push_back(i);
-    else ++distrusted[size_t(materialOf[i])];
+    (trusted(i) ? pixelsOf : distrustedOf)[size_t(materialOf[i])].push_back(i);
   }
   const auto glossyOf = [&](size_t i) {
     return targets.specular[0][i] + targets.specular[1][i] + targets.specular[2][i];
@@ -197,10 +195,21 @@ std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, co
     FittedMaterial& f = fitted[m];
     f.name = names[m];
     f.pixels = total[m];
-    f.distrusted = distrusted[m];
-    if (samples[m].empty()) {  // an id no pixel holds: Blender's default material, said to be unfitted
+    f.distrusted = distrustedOf[m].size();
+    if (samples[m].empty()) {
+      // An id no pixel holds, or one whose every pixel is distrusted: Blender's default roughness,
+      // the colour and the metal (or not) its albedo says, reported as unfitted.
       f.constrained = false;
       f.residual = f.glossyResidual = 1.0;
+      if (distrustedOf[m].empty()) continue;
+      std::array<std::vector<float>, 3> albedo;
+      const size_t stride = (distrustedOf[m].size() + samplesPerMaterial - 1) / samplesPerMaterial;
+      for (size_t k = 0; k < distrustedOf[m].size(); k += stride)
+        for (size_t c = 0; c < 3; ++c) albedo[c].push_back(in.albedo[c][distrustedOf[m][k]]);
+      const glm::vec3 colour(median(albedo[0]), median(albedo[1]), median(albedo[2]));
+      f.metal = std::max({colour.x, colour.y, colour.z}) < kMetalAlbedo;
+      f.metallic = f.metal ? 1.0f : 0.0f;
+      if (!f.metal) f.baseColour = colour;
       continue;
     }
     std::array<std::vector<float>, 3> albedo;
@@ -251,7 +260,7 @@ std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, co
     }
     f.residual = glossy + diffuse > 0 ? std::sqrt(c.error / (glossy + diffuse)) : 1.0;
     f.glossyResidual = glossy > 0 ? std::sqrt(c.glossyError / glossy) : 1.0;
-    f.constrained = glossy > 0 && c.glossyError <= kUnexplained * glossy;
+    f.constrained = glossy > 0 && c.glossyError <= kUnexplained * glossy && samples[m].size() >= kFewestFitted;
   }
   return fitted;
 }

@@ -30,13 +30,18 @@ struct FittedMaterial {
   // rendered), as a fraction of the rendered light's RMS. Diffuse and glossy together, and glossy
   // alone (1 where it has none to explain).
   double residual = 0.0, glossyResidual = 0.0;
-  // False where the fit leaves more than half the glossy light's energy unexplained: the
-  // render's own lights show too little of this material's highlights (they did not reach it, or
-  // the relight's screen-space shadows do not know what hid them) to say its roughness.
+  // False where the fit leaves more than half the glossy light's energy unexplained (glossy
+  // residual above 0.71), or had fewer than kFewestFitted pixels: the render's own lights show too
+  // little of this material's highlights (they did not reach it, or the relight's screen-space
+  // shadows do not know what hid them) to say its roughness. False too for a material not fitted
+  // at all (pixels 0: every pixel distrusted, or none in the frame).
   bool constrained = true;
   // {"model": "principled", ...}: what 'materials' takes, to paste or edit.
   nlohmann::json material() const;
 };
+
+// A fit from fewer pixels than this is not said to be constrained.
+inline constexpr size_t kFewestFitted = 32;
 
 // The candidate roughnesses, Blender's 0 to 1 (below 0.018 Cycles' GGX reflects no light sample).
 const std::vector<float>& fitRoughnesses();

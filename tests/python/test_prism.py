@@ -337,3 +337,15 @@ def test_threads_can_be_set_and_results_do_not_depend_on_them():
     assert same_bits(one["beauty"], many["beauty"])
     with pytest.raises(prism.Error):
         prism.set_threads(-1)
+
+
+def test_evaluate_writes_no_fit_file_and_run_writes_it(tmp_path):
+    # Looking at a graph writes no file (prism view, evaluate); a run writes the relight's fit_file
+    # beside its images and lists it with them.
+    g = prism.Graph.load(SOURCE / "graphs/cycles_relight_nogroups.json", out_dir=tmp_path)
+    g.evaluate("relit")
+    assert not (tmp_path / "cycles_relight_fit.json").exists()
+    files = g.run()
+    assert str(tmp_path / "cycles_relight_fit.json") in files
+    fit = json.loads((tmp_path / "cycles_relight_fit.json").read_text())
+    assert len(fit["materials"]) == 6 and fit["fit"]["3"]["metal"] is True
