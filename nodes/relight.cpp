@@ -478,16 +478,24 @@ class Relight : public graph::Op {
     double permille = 0;  // the frame's RMS residual as a fraction of the render's direct light
   };
 
+  // What relights the render's own lights as the new ones are relit (the same materials, camera,
+  // shadow marches, area samples and pixel filter; a drag's preview marching once), with no beauty.
+  std::pair<relight::Setup, relight::Inputs> relightingOldLights(const graph::ComputeContext& ctx,
+                                                                 const relight::Setup& setup,
+                                                                 const relight::Inputs& ri) const {
+    std::pair<relight::Setup, relight::Inputs> r{setup, ri};
+    r.first.lights = relight::expandAreaLights(oldLights_);
+    if (ctx.preview)
+      for (auto& l : r.first.lights) l.shadows.grid = 1;
+    r.second.beauty = {};
+    r.second.remove.clear();
+    return r;
+  }
+
   // The old lights relit, less the sum of `rendered`.
   KeptResidual residualOf(const graph::ComputeContext& ctx, const relight::Setup& setup, const relight::Inputs& ri,
                           const std::vector<relight::Planes3>& rendered) const {
-    relight::Setup old = setup;
-    old.lights = relight::expandAreaLights(oldLights_);
-    if (ctx.preview)
-      for (auto& l : old.lights) l.shadows.grid = 1;
-    relight::Inputs in = ri;
-    in.beauty = {};
-    in.remove.clear();
+    const auto [old, in] = relightingOldLights(ctx, setup, ri);
     const size_t n = size_t(width_) * size_t(height_);
     std::vector<std::vector<float>> diffuse(3), specular(3);
     relight::Outputs out;
@@ -684,10 +692,7 @@ class Relight : public graph::Op {
                        "unless set: give each its own, or a 'cryptomatte' input, or no 'id' to cluster the albedo)");
             for (int k = 0; k <= int(top); ++k) names.push_back(std::to_string(k));
           }
-          relight::Setup base = setup;
-          base.lights = relight::expandAreaLights(oldLights_);
-          if (ctx.preview)
-            for (auto& l : base.lights) l.shadows.grid = 1;
+          const relight::Setup base = relightingOldLights(ctx, setup, ri).first;
           const relight::FitTargets targets{rgbPlanes(input(kOldDiffuseDirect), kOldDiffuseDirect),
                                             rgbPlanes(input(kOldSpecularDirect), kOldSpecularDirect)};
           f.materials = relight::fitMaterials(base, ri, materialOf, names, targets, ctx.threads);
@@ -816,13 +821,7 @@ class Relight : public graph::Op {
   KeptRemoval removalPlanes(graph::ComputeContext& ctx, const relight::Setup& setup, const relight::Inputs& ri,
                             const InputOf& input) const {
     const size_t n = size_t(width_) * size_t(height_);
-    relight::Setup old = setup;
-    old.lights = relight::expandAreaLights(oldLights_);
-    if (ctx.preview)
-      for (auto& l : old.lights) l.shadows.grid = 1;
-    relight::Inputs in = ri;
-    in.beauty = {};
-    in.remove.clear();
+    const auto [old, in] = relightingOldLights(ctx, setup, ri);
     const auto direct = relight::directLights(oldLights_);
     std::vector<std::vector<float>> buffers(6 * direct.size());
     relight::Outputs out;

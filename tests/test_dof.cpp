@@ -783,13 +783,22 @@ INSTANTIATE_TEST_SUITE_P(
                  "passes.depth", "parameter 'reflection' ('passes.beauty'): has channels R G B A: expected 3"}),
     [](const auto& info) { return std::string(info.param.name); });
 
-TEST(DofNode, ZdepthWithNearAndFarEqualsDepth) {
-  const std::string dir = scratchDir();
+namespace {
+
+// graphs/scenes/dof_pinhole.json at 80 x 60, written into `dir`; its path.
+std::string smallPinholeScene(const std::string& dir) {
   nlohmann::json scene = loadJson(sourcePath("graphs/scenes/dof_pinhole.json"));
   scene["camera"]["resolution"] = {80, 60};
   writeText(dir + "/scene.json", scene.dump());
+  return dir + "/scene.json";
+}
+
+}  // namespace
+
+TEST(DofNode, ZdepthWithNearAndFarEqualsDepth) {
+  const std::string dir = scratchDir();
   const std::string graph = writeGraph(
-      dir, {{"passes", {{"op", "render"}, {"scene", dir + "/scene.json"}, {"spp", 4}}},
+      dir, {{"passes", {{"op", "render"}, {"scene", smallPinholeScene(dir)}, {"spp", 4}}},
             {"a", {{"op", "zdefocus"}, {"image", "passes.beauty"}, {"depth", "passes.depth"}, {"aperture", 0.6}}},
             {"b", {{"op", "zdefocus"}, {"image", "passes.beauty"}, {"depth", "passes.zdepth"}, {"aperture", 0.6}}},
             {"wa", {{"op", "write"}, {"input", "a"}, {"file", "a.exr"}}},
@@ -808,11 +817,8 @@ TEST(DofNode, ZdepthWithNearAndFarEqualsDepth) {
 // mixes, which together are the frame, and the result is auto's (the same as defocus() gives).
 TEST(DofNode, AutoCountsThePixelsItTakesFromEachMethod) {
   const std::string dir = scratchDir();
-  nlohmann::json scene = loadJson(sourcePath("graphs/scenes/dof_pinhole.json"));
-  scene["camera"]["resolution"] = {80, 60};
-  writeText(dir + "/scene.json", scene.dump());
   const std::string graph = writeGraph(
-      dir, {{"passes", {{"op", "render"}, {"scene", dir + "/scene.json"}, {"spp", 4}}},
+      dir, {{"passes", {{"op", "render"}, {"scene", smallPinholeScene(dir)}, {"spp", 4}}},
             {"dof", {{"op", "zdefocus"}, {"image", "passes.beauty"}, {"depth", "passes.depth"}, {"aperture", 0.6},
                      {"method", "auto"}}},
             {"w", {{"op", "write"}, {"input", "dof"}, {"file", "auto.exr"}}},
