@@ -4,6 +4,9 @@
 #   bench/family/render.sh [SEEDS] [-- make_family options]
 #     SEEDS    a list or range, "1-12" (default) or "1,4,7"
 #     options  passed on: --truth-spp 1024, --no-groups --no-crypto, --size WxH, --spp N
+# PRISM_FAMILY_NO_CLAMP=1 renders with Cycles' sample clamps off (its default clamps each indirect
+# sample at 10, which makes a light group non-linear in its light's power: docs/relight.md,
+# "Cycles light groups"); the variant then ends in "-noclamp".
 # into $PRISM_FAMILY_DIR (default ~/.cache/prism/family)/<variant>/seed-N, where the variant is
 # "groups" or "nogroups" (and "-crypto"/"-nocrypto"), plus "-truth" with --truth-spp. A seed whose
 # camera.json is there already is not rendered again. Needs Blender 3.4 (apt-get install blender):
@@ -23,10 +26,21 @@ if [ ! -f "$make_family" ]; then
   echo "family: $make_family not found (set PRISM_MAKE_FAMILY)" >&2
   exit 0
 fi
+if [ "${PRISM_FAMILY_NO_CLAMP:-0}" = 1 ]; then
+  patched="$(mktemp -d)/make_family.py"
+  sed 's/sc.cycles.use_adaptive_sampling = False/&; sc.cycles.sample_clamp_indirect = 0.0; sc.cycles.sample_clamp_direct = 0.0/' \
+    "$make_family" >"$patched"
+  if ! grep -q "sample_clamp_indirect = 0.0" "$patched"; then
+    echo "family: could not turn Cycles' clamps off in $make_family (its render settings line changed)" >&2
+    exit 1
+  fi
+  make_family="$patched"
+fi
 variant="groups"
 [[ " $* " == *" --no-groups "* ]] && variant="nogroups"
 [[ " $* " == *" --no-crypto "* ]] && variant="$variant-nocrypto"
 [[ " $* " == *" --truth-spp "* ]] && variant="$variant-truth"
+[ "${PRISM_FAMILY_NO_CLAMP:-0}" = 1 ] && variant="$variant-noclamp"
 dir="${PRISM_FAMILY_DIR:-$HOME/.cache/prism/family}/$variant"
 expand() {
   local part a b
