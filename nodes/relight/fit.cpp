@@ -49,6 +49,9 @@ struct Sums {
   double diffuseError = 0.0;
 };
 
+// Cycles' DiffCol is base (1 − metallic): none in any channel is a metal's.
+bool isMetal(const glm::vec3& albedo) { return std::max({albedo.x, albedo.y, albedo.z}) < kMetalAlbedo; }
+
 float median(std::vector<float> v) {
   if (v.empty()) return 0.0f;
   auto mid = v.begin() + std::ptrdiff_t(v.size() / 2);
@@ -207,7 +210,7 @@ std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, co
       for (size_t k = 0; k < distrustedOf[m].size(); k += stride)
         for (size_t c = 0; c < 3; ++c) albedo[c].push_back(in.albedo[c][distrustedOf[m][k]]);
       const glm::vec3 colour(median(albedo[0]), median(albedo[1]), median(albedo[2]));
-      f.metal = std::max({colour.x, colour.y, colour.z}) < kMetalAlbedo;
+      f.metal = isMetal(colour);
       f.metallic = f.metal ? 1.0f : 0.0f;
       if (!f.metal) f.baseColour = colour;
       continue;
@@ -221,7 +224,7 @@ std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, co
         diffuse += w * double(targets.diffuse[c][i]) * targets.diffuse[c][i];
       }
     const glm::vec3 colour(median(albedo[0]), median(albedo[1]), median(albedo[2]));
-    f.metal = std::max({colour.x, colour.y, colour.z}) < kMetalAlbedo;
+    f.metal = isMetal(colour);
     struct Candidate {
       double error, glossyError;
       glm::vec3 cspec0;
