@@ -13,6 +13,7 @@
 #include "nodes/dof/dof.h"
 #include "nodes/nodes.h"
 #include "nodes/pixel_op.h"
+#include "nodes/relight.h"
 
 namespace prism::nodes {
 
@@ -71,6 +72,9 @@ class ZDefocus : public graph::Op {
     params_ = lensParams(ctx);
     where_ = ctx.where();
     camera_ = ctx.json("camera");
+    // The render's lights, for where their highlights come to focus (a flat mirror's included).
+    if (const auto& lights = ctx.json("lights"); !(lights.is_array() && lights.empty()))
+      for (const auto& l : relight::parseLights(lights, where_, "parameter 'lights'")) lights_.push_back(l.light);
     if (!camera_.is_object())
       ctx.fail("camera", "expected an object ({from, to, up, fov} or {\"blender\": {...}}), got " + describeJson(camera_));
   }
@@ -238,7 +242,7 @@ class ZDefocus : public graph::Op {
     const CameraFrame f = cam->frame();
     const std::vector<float> virtualDepth =
         reflectionDepth(depth, planes(normals, nChannels_), planes(positions, pChannels_), picked.width(),
-                        picked.height(), f.position, f.forward);
+                        picked.height(), f.position, f.forward, nullptr, lights_.empty() ? nullptr : &lights_);
     size_t moved = 0;
     for (size_t i = 0; i < virtualDepth.size(); ++i) moved += virtualDepth[i] != depth[i];
     ctx.counters["reflection_pixels_behind_surface"] = double(moved);
@@ -251,6 +255,7 @@ class ZDefocus : public graph::Op {
   LensParams params_;
   std::string where_;
   nlohmann::json camera_;
+  std::vector<Light> lights_;
   std::optional<Camera> cameraOverride_;
   std::string depthChannel_;
   bool zdepth_ = false;
@@ -278,6 +283,11 @@ graph::OpSpec zdefocusOp() {
             "layered within the reach of a depth step whose nearer side is the more blurred (a defocused foreground "
             "over another surface), gather elsewhere, feathered over 2 px",
             {"layered", "gather", "auto"}},
+           {"lights", graph::ParamType::Json, nlohmann::json::array(),
+            "with 'reflection': the render's lights, in any form 'relight' takes them: where a pixel's mirror "
+            "direction points at one, its highlight is defocused at that light's image by the mirror equation with "
+            "the light's true distance, flat surfaces included (docs/dof.md, \"Reflections\"); []: as if every "
+            "reflected thing were far"},
            {"camera", graph::ParamType::Json, nlohmann::json::object(),
             "the camera, where the image's header has none prism reads (a Cycles render): {from, to, up, fov} or "
             "{\"blender\": {camera_to_world, lens_mm, sensor_width_mm, sensor_height_mm, sensor_fit}}; unset: the "

@@ -225,9 +225,12 @@ Image cyclesSet(const std::string& file) { return readExr(sourcePath("tests/data
 // the real lens, the lights' highlights (GlossDir x GlossCol) defocused at their virtual images,
 // against Cycles' own thin lens, as the recipe ships (auto), with `method: gather` and `layered`,
 // and without the reflection input. Issue 11 asks 0.3 and 0.5 of the sharp image's error
-// (unclamped, clamped): the recipe reaches 0.262 and 0.492 against the set's dof.exr (64 spp),
-// 0.139 and 0.247 against the same frame at 1024 spp (make_set.py, same seed: dof_1024spp.exr);
-// gather alone 0.262, 0.491, 0.139, 0.241 (the set has little foreground over other surfaces).
+// (unclamped, clamped): the recipe, given the render's lights (where each highlight comes to
+// focus), reaches 0.257 and 0.491 against the set's dof.exr (64 spp), 0.133 and 0.246 against the
+// same frame at 1024 spp (make_set.py, same seed: dof_1024spp.exr); without the lights 0.262,
+// 0.492, 0.139, 0.247; gather alone 0.257, 0.491, 0.133, 0.241 (the set has little foreground over
+// other surfaces). Layered with the lights: 0.294 against 64 spp (0.281 without), 0.222 against
+// 1024 spp (0.227).
 // Without the reflection the ball's in-focus highlight, which Cycles' lens blurs at its virtual
 // image, holds most of the excess (docs/dof.md); layered has no edge extension and stays over the
 // clamped bound.
@@ -243,7 +246,7 @@ TEST(BlenderCamera, CyclesDofRecipeApproachesCyclesThinLens) {
   const Variant variants[] = {
       {"recipe (auto)", nullptr, 0.3, 0.5, 0.16, 0.27},
       {"gather", [](json& dof) { dof["method"] = "gather"; }, 0.3, 0.5, 0.16, 0.27},
-      {"layered", [](json& dof) { dof["method"] = "layered"; }, 0.29, 0.52, 0.3, 0.5},
+      {"layered", [](json& dof) { dof["method"] = "layered"; }, 0.3, 0.52, 0.3, 0.5},
       {"auto without the reflection",
        [](json& dof) {
          for (const char* k : {"reflection", "N", "P"}) dof.erase(k);

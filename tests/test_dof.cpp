@@ -710,6 +710,99 @@ TEST(DofReflection, ASpheresReflectionFocusesHalfItsRadiusBehindIt) {
   }
 }
 
+// With the lights given, a reflection images the light its mirror direction points at by the
+// mirror equation with the light's own distance d_o: on a flat floor d_o behind the surface (the
+// light's mirror image below the floor), on the sphere 1/(2/R + 1/d_o); pixels whose mirror
+// direction points at no light keep what they had without lights.
+TEST(DofReflection, WithTheLightsAFlatMirrorImagesALightAsFarBehindAsItStandsInFront) {
+  constexpr int W = 96, H = 72;
+  constexpr float R = 0.7f;
+  Camera cam;
+  cam.position = {0, 1.5f, 7};
+  cam.target = {0, 0, 0};
+  cam.fovY = 40;
+  cam.width = W;
+  cam.height = H;
+  const CameraFrame f = cam.frame();
+  // One light behind the sphere, which the floor mirrors; one in front, which the sphere does.
+  Light light, front;
+  light.type = front.type = LightType::Point;
+  light.from = {0.3f, 2.0f, -2.0f};
+  front.from = {1.5f, 3.0f, 4.0f};
+  const std::vector<Light> lights = {light, front};
+  std::vector<float> depth(W * H), N[3], P[3];
+  for (auto* v : {N, P})
+    for (int c = 0; c < 3; ++c) v[c].assign(W * H, 0.0f);
+  std::vector<int> surface(W * H, 0);  // 1 the sphere at the origin, 2 the floor y = -R
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const size_t i = size_t(y) * W + x;
+      const Ray r = f.ray(float(x) + 0.5f, float(y) + 0.5f);
+      const float b = glm::dot(r.origin, r.direction), disc = b * b - (glm::dot(r.origin, r.origin) - R * R);
+      glm::vec3 hit, normal;
+      if (disc > 0.0f) {
+        hit = r.origin + (-b - std::sqrt(disc)) * r.direction;
+        normal = hit / R;
+        surface[i] = 1;
+      } else if (r.direction.y < 0.0f) {
+        hit = r.origin + ((-R - r.origin.y) / r.direction.y) * r.direction;
+        normal = {0, 1, 0};
+        surface[i] = 2;
+      } else {
+        continue;
+      }
+      depth[i] = glm::dot(hit - f.position, f.forward);
+      for (int c = 0; c < 3; ++c) N[c][i] = normal[c], P[c][i] = hit[c];
+    }
+  const std::array<const float*, 3> n{N[0].data(), N[1].data(), N[2].data()}, p{P[0].data(), P[1].data(), P[2].data()};
+  std::vector<float> curvature;
+  const std::vector<float> without = nodes::reflectionDepth(depth, n, p, W, H, f.position, f.forward);
+  const std::vector<float> with = nodes::reflectionDepth(depth, n, p, W, H, f.position, f.forward, &curvature, &lights);
+  size_t imaged[3] = {0, 0, 0}, kept = 0;
+  double worst[3] = {0, 0, 0};
+  for (int y = 1; y < H - 1; ++y)
+    for (int x = 1; x < W - 1; ++x) {
+      const size_t i = size_t(y) * W + x;
+      if (!surface[i]) continue;
+      bool interior = true;
+      for (size_t j : {i - 1, i + 1, i - W, i + W}) interior = interior && surface[j] == surface[i];
+      if (!interior) continue;
+      const glm::vec3 hit(P[0][i], P[1][i], P[2][i]), normal(N[0][i], N[1][i], N[2][i]);
+      const glm::vec3 view = glm::normalize(hit - f.position);
+      const glm::vec3 mirror = view - 2.0f * glm::dot(view, normal) * normal;
+      const Light* nearest = nullptr;
+      float away = 4.0f;
+      for (const Light& l : lights)
+        if (const float a = std::acos(std::min(1.0f, glm::dot(mirror, glm::normalize(l.from - hit)))); a < away) {
+          away = a;
+          nearest = &l;
+        }
+      if (away > nodes::kLightAligned) {
+        EXPECT_EQ(with[i], without[i]) << x << "," << y;
+        ++kept;
+        continue;
+      }
+      const double distance = glm::length(nearest->from - hit);
+      const double behind = surface[i] == 2 ? distance : 1.0 / (2.0 / R + 1.0 / distance);
+      const double want = depth[i] + behind * glm::dot(view, f.forward);
+      worst[surface[i]] = std::max(worst[surface[i]], std::fabs(with[i] - want) / behind);
+      ++imaged[surface[i]];
+    }
+  std::printf("[ figure ] with the light: %zu sphere and %zu floor pixels imaged, within %.2g and %.2g; %zu kept\n",
+              imaged[1], imaged[2], worst[1], worst[2], kept);
+  EXPECT_GE(imaged[1], 5u);  // the highlight on a 30-pixel sphere: 5 pixels within 0.25 rad
+  EXPECT_GT(imaged[2], 50u);
+  EXPECT_GT(kept, 1000u);
+  EXPECT_LT(worst[1], 1e-3);  // the sphere's curvature from the passes: 1/R to 4e-7
+  EXPECT_LT(worst[2], 1e-5);
+  // At the floor's exact mirror pixel the image is the light's mirror image below the floor.
+  const glm::vec3 image(light.from.x, -2.0f * R - light.from.y, light.from.z);
+  const glm::vec3 at = f.project(image);
+  const size_t mirrorPixel = size_t(at.y) * W + size_t(at.x);
+  ASSERT_EQ(surface[mirrorPixel], 2);
+  EXPECT_NEAR(with[mirrorPixel], glm::dot(image - f.position, f.forward), 0.02);
+}
+
 // ---------------------------------------------------------------------------------------------
 // The node in a graph
 

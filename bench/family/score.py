@@ -107,6 +107,7 @@ def dof_graph(seed_dir, cam, method):
     d["fstop"] = cam["dof"]["fstop"]
     d["focus_distance"] = cam["dof"]["focus_distance"]
     d["camera"] = {"blender": cam["camera"]}
+    d["lights"] = cam["lights_passes"]
     for n in ("exr", "preview"):
         nodes.pop(n, None)
     return g

@@ -12,6 +12,7 @@
 
 #include "core/camera.h"
 #include "core/image.h"
+#include "core/lights.h"
 
 namespace prism::nodes {
 
@@ -60,9 +61,17 @@ Image defocus(const Image& image, const std::vector<float>& depth, const Defocus
 // if that lies far beside its radius (a light, the sky), 1/(2 kappa) behind itself along the
 // pixel's ray. Flat, concave and unknown surfaces keep `depth`. N and P are world-space planes
 // over the same W x H grid as depth; `curvature`, if given, receives kappa (0 where unknown).
+// With `lights`, a pixel whose mirror direction points at one (within kLightAligned) images that
+// light by the mirror equation with its true distance d_o: 1/(2 kappa + 1/d_o) behind the surface,
+// flat surfaces included (a flat mirror's image lies d_o behind it), concave ones where that is
+// positive; a sun is infinitely far.
 std::vector<float> reflectionDepth(const std::vector<float>& depth, const std::array<const float*, 3>& N,
                                    const std::array<const float*, 3>& P, int W, int H, const glm::vec3& eye,
-                                   const glm::vec3& forward, std::vector<float>* curvature = nullptr);
+                                   const glm::vec3& forward, std::vector<float>* curvature = nullptr,
+                                   const std::vector<Light>* lights = nullptr);
+// The most a pixel's mirror direction may turn from a light for its highlight to be that light's
+// image (radians): a glossy lobe's width; beyond it the glossy light is a broad glow.
+inline constexpr float kLightAligned = 0.25f;
 
 // defocus() of the image less its mirror-like reflected part at `depth`, plus defocus() of that
 // part at `reflectionDepth` (reflectionDepth() below): a reflection focuses where its virtual

@@ -13,7 +13,9 @@ namespace prism::nodes {
 
 std::vector<float> reflectionDepth(const std::vector<float>& depth, const std::array<const float*, 3>& N,
                                    const std::array<const float*, 3>& P, int W, int H, const glm::vec3& eye,
-                                   const glm::vec3& forward, std::vector<float>* curvature) {
+                                   const glm::vec3& forward, std::vector<float>* curvature,
+                                   const std::vector<Light>* lights) {
+  const float cosAligned = std::cos(kLightAligned);
   const size_t n = size_t(W) * size_t(H);
   std::vector<float> out(depth);
   if (curvature) curvature->assign(n, 0.0f);
@@ -47,14 +49,36 @@ std::vector<float> reflectionDepth(const std::vector<float>& depth, const std::a
       if (count == 0) continue;
       const float kappa = sum / float(count);
       if (curvature) (*curvature)[i] = kappa;
+      const glm::vec3 ray = p - eye;
+      const float length = glm::length(ray);
+      const float axial = length > 0.0f ? glm::dot(ray, forward) / length : 1.0f;
+      if (lights && !lights->empty() && length > 0.0f) {
+        // The light the mirror direction points at, if any, and how far it is.
+        const glm::vec3 unitNormal = glm::normalize(nrm), view = ray / length;
+        const glm::vec3 mirror = view - 2.0f * glm::dot(view, unitNormal) * unitNormal;
+        float best = -2.0f, distance = std::numeric_limits<float>::infinity();
+        for (const Light& l : *lights) {
+          if (l.type == LightType::Ambient) continue;
+          const bool distant = l.type == LightType::Distant;
+          const glm::vec3 toward = distant ? l.from - l.to : l.from - p;
+          const float far = glm::length(toward);
+          if (!(far > 0.0f)) continue;
+          if (const float c = glm::dot(mirror, toward / far); c > best) {
+            best = c;
+            distance = distant ? std::numeric_limits<float>::infinity() : far;
+          }
+        }
+        if (best >= cosAligned) {
+          const float bend = 2.0f * kappa + (std::isfinite(distance) ? 1.0f / distance : 0.0f);
+          if (bend > 0.0f) out[i] = d + axial * std::min(1.0f / bend, 1e6f);
+          continue;
+        }
+      }
       // The mirror equation for an object far beside the radius: a convex surface's image lies
       // 1/(2 kappa) behind it, along the pixel's ray. Surfaces flatter than a radius of 100 times
       // their distance, and concave ones, keep their reflections at their depth: a flat mirror's
       // image lies as far behind it as what it reflects, which no pass says.
       if (!(kappa * d > 0.01f)) continue;
-      const glm::vec3 ray = p - eye;
-      const float length = glm::length(ray);
-      const float axial = length > 0.0f ? glm::dot(ray, forward) / length : 1.0f;
       out[i] = d + axial / (2.0f * kappa);
     }
   });
