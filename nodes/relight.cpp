@@ -942,12 +942,15 @@ class Relight : public graph::Op {
   }
 
   // From the frame's size where 'bounce_resolution' is 0: the largest factor that leaves at least
-  // 65536 gathers, so a frame costs about what 512 x 512 pixels cost (192 x 128 and 320 x 240
-  // gather at every pixel, 640 x 480 at one of 2 x 2, 1920 x 1080 at one of 4 x 4).
+  // kFewestGathers gathers, so a frame costs about what 128 x 128 pixels cost at full resolution
+  // (192 x 128 gathers at every pixel, 320 x 240 at one of 2 x 2, 640 x 480 and 1920 x 1080 at one
+  // of 4 x 4). At 320 x 240 the 2 x 2 gathers add 0.003-0.004 of doing nothing's error to the
+  // family's relights and halve the bounce (docs/relight.md, "The bounce at a reduced resolution").
+  static constexpr double kFewestGathers = 16384.0;
   int bounceFactor() const {
     if (factor_ != 0) return factor_;
     const double pixels = double(width_) * double(height_);
-    return pixels / 16.0 >= 65536.0 ? 4 : pixels / 4.0 >= 65536.0 ? 2 : 1;
+    return pixels / 16.0 >= kFewestGathers ? 4 : pixels / 4.0 >= kFewestGathers ? 2 : 1;
   }
 
   // One screen-space diffuse bounce of the new lights into `indirect`, the lighting and the beauty.
@@ -1209,7 +1212,7 @@ graph::OpSpec relightOp() {
             {}, 0.0, 8.0},
            {"bounce_resolution", graph::ParamType::Integer, 1,
             "with 'bounce': gather at one pixel of every n x n (1, 2 or 4) and share it with the pixels round it "
-            "on the same surface, edge-aware; 0: from the frame's size, at least 65536 gathers (docs/relight.md)",
+            "on the same surface, edge-aware; 0: from the frame's size, at least 16384 gathers (docs/relight.md)",
             {}, 0, 4}},
           [] { return std::make_unique<Relight>(); }};
 }
