@@ -645,38 +645,74 @@ TEST(DofAuto, WithinATenthOfTheBetterMethodAgainstTheThinLens) {
 // (radius 0.7, 7 units off) in front of a wall, traced here: on the sphere the reflection's depth
 // is the surface's plus R/2 times the ray's cosine to the axis; on the flat wall, and on the
 // sphere seen from inside (a concave mirror), it stays the surface's.
+namespace {
+
+// A W x H camera at `from` looking at the origin.
+CameraFrame lookingAtOrigin(const glm::vec3& from, float fovY, int W, int H) {
+  Camera cam;
+  cam.position = from;
+  cam.target = {0, 0, 0};
+  cam.fovY = fovY;
+  cam.width = W;
+  cam.height = H;
+  return cam.frame();
+}
+
+// Where ray r first meets the sphere of radius R round the origin, as a distance along it; < 0
+// where it misses.
+float sphereHit(const Ray& r, float R) {
+  const float b = glm::dot(r.origin, r.direction), disc = b * b - (glm::dot(r.origin, r.origin) - R * R);
+  return disc > 0.0f ? -b - std::sqrt(disc) : -1.0f;
+}
+
+// A W x H frame traced through `f`: per pixel the surface `hit` finds (0: none), its depth along
+// the axis, normal and position; `hit` sets the point and normal of the ray's surface.
+struct Traced {
+  std::vector<float> depth, N[3], P[3];
+  std::vector<int> surface;
+};
+template <class Hit>
+Traced trace(const CameraFrame& f, int W, int H, const Hit& hit) {
+  Traced t;
+  t.depth.assign(size_t(W) * H, 0.0f);
+  t.surface.assign(size_t(W) * H, 0);
+  for (auto* v : {t.N, t.P})
+    for (int c = 0; c < 3; ++c) v[c].assign(size_t(W) * H, 0.0f);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const size_t i = size_t(y) * W + x;
+      glm::vec3 point, normal;
+      t.surface[i] = hit(f.ray(float(x) + 0.5f, float(y) + 0.5f), point, normal);
+      if (!t.surface[i]) continue;
+      t.depth[i] = glm::dot(point - f.position, f.forward);
+      for (int c = 0; c < 3; ++c) t.N[c][i] = normal[c], t.P[c][i] = point[c];
+    }
+  return t;
+}
+
+}  // namespace
+
 TEST(DofReflection, ASpheresReflectionFocusesHalfItsRadiusBehindIt) {
   constexpr int W = 96, H = 72;
   constexpr float R = 0.7f;
-  Camera cam;
-  cam.position = {0, 0, 7};
-  cam.target = {0, 0, 0};
-  cam.fovY = 20;
-  cam.width = W;
-  cam.height = H;
-  const CameraFrame f = cam.frame();
+  const CameraFrame f = lookingAtOrigin({0, 0, 7}, 20, W, H);
   for (const bool inside : {false, true}) {
-    std::vector<float> depth(W * H), N[3], P[3];
-    for (auto* v : {N, P})
-      for (int c = 0; c < 3; ++c) v[c].assign(W * H, 0.0f);
-    std::vector<bool> onSphere(W * H, false);
-    for (int y = 0; y < H; ++y)
-      for (int x = 0; x < W; ++x) {
-        const size_t i = size_t(y) * W + x;
-        const Ray r = f.ray(float(x) + 0.5f, float(y) + 0.5f);
-        const float b = glm::dot(r.origin, r.direction), disc = b * b - (glm::dot(r.origin, r.origin) - R * R);
-        glm::vec3 hit, normal;
-        if (disc > 0.0f) {
-          hit = r.origin + (-b - std::sqrt(disc)) * r.direction;
-          normal = (inside ? -1.0f : 1.0f) * hit / R;
-          onSphere[i] = true;
-        } else {
-          hit = r.origin + (-(r.origin.z + 3.0f) / r.direction.z) * r.direction;  // the wall z = -3
-          normal = {0, 0, 1};
-        }
-        depth[i] = glm::dot(hit - f.position, f.forward);
-        for (int c = 0; c < 3; ++c) N[c][i] = normal[c], P[c][i] = hit[c];
+    // 1: the sphere, 2: the wall z = -3 behind it.
+    const Traced traced = trace(f, W, H, [&](const Ray& r, glm::vec3& hit, glm::vec3& normal) {
+      if (const float t = sphereHit(r, R); t > 0.0f) {
+        hit = r.origin + t * r.direction;
+        normal = (inside ? -1.0f : 1.0f) * hit / R;
+        return 1;
       }
+      hit = r.origin + (-(r.origin.z + 3.0f) / r.direction.z) * r.direction;
+      normal = {0, 0, 1};
+      return 2;
+    });
+    const auto& depth = traced.depth;
+    const auto& N = traced.N;
+    const auto& P = traced.P;
+    std::vector<bool> onSphere(W * H);
+    for (size_t i = 0; i < onSphere.size(); ++i) onSphere[i] = traced.surface[i] == 1;
     std::vector<float> curvature;
     const std::vector<float> virtualDepth = nodes::reflectionDepth(
         depth, {N[0].data(), N[1].data(), N[2].data()}, {P[0].data(), P[1].data(), P[2].data()}, W, H, f.position,
@@ -717,43 +753,29 @@ TEST(DofReflection, ASpheresReflectionFocusesHalfItsRadiusBehindIt) {
 TEST(DofReflection, WithTheLightsAFlatMirrorImagesALightAsFarBehindAsItStandsInFront) {
   constexpr int W = 96, H = 72;
   constexpr float R = 0.7f;
-  Camera cam;
-  cam.position = {0, 1.5f, 7};
-  cam.target = {0, 0, 0};
-  cam.fovY = 40;
-  cam.width = W;
-  cam.height = H;
-  const CameraFrame f = cam.frame();
+  const CameraFrame f = lookingAtOrigin({0, 1.5f, 7}, 40, W, H);
   // One light behind the sphere, which the floor mirrors; one in front, which the sphere does.
   Light light, front;
   light.type = front.type = LightType::Point;
   light.from = {0.3f, 2.0f, -2.0f};
   front.from = {1.5f, 3.0f, 4.0f};
   const std::vector<Light> lights = {light, front};
-  std::vector<float> depth(W * H), N[3], P[3];
-  for (auto* v : {N, P})
-    for (int c = 0; c < 3; ++c) v[c].assign(W * H, 0.0f);
-  std::vector<int> surface(W * H, 0);  // 1 the sphere at the origin, 2 the floor y = -R
-  for (int y = 0; y < H; ++y)
-    for (int x = 0; x < W; ++x) {
-      const size_t i = size_t(y) * W + x;
-      const Ray r = f.ray(float(x) + 0.5f, float(y) + 0.5f);
-      const float b = glm::dot(r.origin, r.direction), disc = b * b - (glm::dot(r.origin, r.origin) - R * R);
-      glm::vec3 hit, normal;
-      if (disc > 0.0f) {
-        hit = r.origin + (-b - std::sqrt(disc)) * r.direction;
-        normal = hit / R;
-        surface[i] = 1;
-      } else if (r.direction.y < 0.0f) {
-        hit = r.origin + ((-R - r.origin.y) / r.direction.y) * r.direction;
-        normal = {0, 1, 0};
-        surface[i] = 2;
-      } else {
-        continue;
-      }
-      depth[i] = glm::dot(hit - f.position, f.forward);
-      for (int c = 0; c < 3; ++c) N[c][i] = normal[c], P[c][i] = hit[c];
+  // 1: the sphere at the origin, 2: the floor y = -R, 0: the sky.
+  const Traced traced = trace(f, W, H, [&](const Ray& r, glm::vec3& hit, glm::vec3& normal) {
+    if (const float t = sphereHit(r, R); t > 0.0f) {
+      hit = r.origin + t * r.direction;
+      normal = hit / R;
+      return 1;
     }
+    if (!(r.direction.y < 0.0f)) return 0;
+    hit = r.origin + ((-R - r.origin.y) / r.direction.y) * r.direction;
+    normal = {0, 1, 0};
+    return 2;
+  });
+  const auto& depth = traced.depth;
+  const auto& N = traced.N;
+  const auto& P = traced.P;
+  const auto& surface = traced.surface;
   const std::array<const float*, 3> n{N[0].data(), N[1].data(), N[2].data()}, p{P[0].data(), P[1].data(), P[2].data()};
   std::vector<float> curvature;
   const std::vector<float> without = nodes::reflectionDepth(depth, n, p, W, H, f.position, f.forward);
