@@ -329,6 +329,15 @@ TEST(RelightFit, RefusesWhatItCannotFitByName) {
        {"node 'relit'", "parameter 'replaces'", "'old_diffuse'"}},
       {"replaces_twice", {{"beauty", "passes.beauty"}, {"replaces", {"key", "key"}}},
        {"node 'relit'", "parameter 'replaces'", "twice"}},
+      {"replaces_an_ambient_light",
+       {{"beauty", "passes.beauty"},
+        {"replaces", {"fill"}},
+        {"old_lights", [] {
+           json l = oldLights();
+           l.push_back({{"type", "ambient"}, {"name", "fill"}, {"intensity", 0.1}});
+           return l;
+         }()}},
+       {"node 'relit'", "parameter 'replaces'", "an ambient light", "'old_ambient'"}},
       {"old_light_disabled", {{"old_lights", [] {
                                  json l = oldLights();
                                  l[1]["enabled"] = false;
