@@ -73,9 +73,7 @@ oiio_for() {
   oiio_cmd+=(--compression zip -d float -o "$out")
 }
 
-source "$here/bench/timing.sh"  # measure, median
-col() { awk -v c="$2" '{print $c}' "$1" | median; }
-ratio() { awk -v a="$2" -v b="$3" '{print $a / $b}' "$1" | median; }
+source "$here/bench/timing.sh"  # measure, median, alternate, col, ratio
 
 echo "prism:    $prism${baseline:+   baseline: $baseline}"
 echo "machine:  $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(nproc) cores; load before: $(cut -d' ' -f1-3 /proc/loadavg)"
@@ -95,22 +93,8 @@ summary=()
   echo "== $input: $("$prism" info "$work/$input.exr" | head -1 | cut -d: -f2-), $(du -m "$work/$input.exr" | cut -f1) MB"
   echo "prism:    ${prism_cmd[*]}"
   echo "oiiotool: ${oiio_cmd[*]}"
-  measure "${prism_cmd[@]}" >/dev/null  # the page cache warmed for all
-  measure "${oiio_cmd[@]}" >/dev/null
-  [ -n "$baseline" ] && measure "${base_cmd[@]}" >/dev/null
   runsFile=$work/$input.runs
-  : > "$runsFile"
-  for ((i = 0; i < runs; i++)); do
-    read -r pw pc pm < <(measure "${prism_cmd[@]}")
-    read -r ow oc om < <(measure "${oiio_cmd[@]}")
-    bw=0 bc=0 bm=0
-    [ -n "$baseline" ] && read -r bw bc bm < <(measure "${base_cmd[@]}")
-    echo "$pw $pc $pm $ow $oc $om $bw $bc $bm" >> "$runsFile"
-    printf 'run %d: prism %.2f s wall, %.2f s CPU, %d MiB   oiiotool %.2f s, %.2f s, %d MiB' \
-      "$i" "$pw" "$pc" $((pm / 1024)) "$ow" "$oc" $((om / 1024))
-    [ -n "$baseline" ] && printf '   baseline %.2f s, %.2f s, %d MiB' "$bw" "$bc" $((bm / 1024))
-    echo
-  done
+  alternate "$runs" "$runsFile"
   pw=$(col "$runsFile" 1); pm=$(col "$runsFile" 3); ow=$(col "$runsFile" 4); om=$(col "$runsFile" 6)
   line=$(printf '%-8s prism %.3f s %4.0f MiB   oiiotool %.3f s %4.0f MiB   wall %.2fx (per-run %.2fx), CPU %.2fx, peak RSS %.3f of oiiotool'"'"'s' \
     "$input" "$pw" "$(echo "$pm / 1024" | bc -l)" "$ow" "$(echo "$om / 1024" | bc -l)" "$(echo "$ow / $pw" | bc -l)" \

@@ -39,38 +39,23 @@ oiio_cmd=(oiiotool -i "$work/six.exr" --ch "R=${layers[0]}.R,G=${layers[0]}.G,B=
 for l in "${layers[@]:1}"; do oiio_cmd+=(-i "$work/six.exr" --ch "R=$l.R,G=$l.G,B=$l.B" --add); done
 oiio_cmd+=(--compression zip -d float -o "$work/sum_oiio.exr")
 
-source "$here/bench/timing.sh"  # measure, median
+source "$here/bench/timing.sh"  # measure, alternate, col, ratio
 
 echo "prism:    ${prism_cmd[*]}"
 echo "oiiotool: ${oiio_cmd[*]}"
 echo "machine:  $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(nproc) cores; load before: $(cut -d' ' -f1-3 /proc/loadavg)"
-measure "${prism_cmd[@]}" >/dev/null  # warm the page cache for both
-measure "${oiio_cmd[@]}" >/dev/null
-[ -n "$baseline" ] && measure "${base_cmd[@]}" >/dev/null
-: > "$work/runs.txt"
-for ((i = 0; i < runs; i++)); do
-  read -r pw pc pm < <(measure "${prism_cmd[@]}")
-  read -r ow oc om < <(measure "${oiio_cmd[@]}")
-  bw=0 bc=0 bm=0
-  [ -n "$baseline" ] && read -r bw bc bm < <(measure "${base_cmd[@]}")
-  echo "$pw $pc $pm $ow $oc $om $bw $bc $bm" >> "$work/runs.txt"
-  printf 'run %d: prism %.2f s wall, %.2f s CPU, %d MiB   oiiotool %.2f s, %.2f s, %d MiB' \
-    "$i" "$pw" "$pc" $((pm / 1024)) "$ow" "$oc" $((om / 1024))
-  [ -n "$baseline" ] && printf '   baseline %.2f s, %.2f s, %d MiB' "$bw" "$bc" $((bm / 1024))
-  echo
-done
-col() { awk -v c="$1" '{print $c}' "$work/runs.txt" | median; }
-ratio() { awk -v a="$1" -v b="$2" '{print $a / $b}' "$work/runs.txt" | median; }
-pw=$(col 1); pc=$(col 2); pm=$(col 3); ow=$(col 4); oc=$(col 5); om=$(col 6)
+alternate "$runs" "$work/runs.txt"
+r=$work/runs.txt
+pw=$(col "$r" 1); pc=$(col "$r" 2); pm=$(col "$r" 3); ow=$(col "$r" 4); oc=$(col "$r" 5); om=$(col "$r" 6)
 echo "load after: $(cut -d' ' -f1-3 /proc/loadavg)"
 printf 'medians of %d runs: prism %.3f s wall, %.3f s CPU, %.0f MiB peak   oiiotool %.3f s wall, %.3f s CPU, %.0f MiB peak\n' \
   "$runs" "$pw" "$pc" "$(echo "$pm / 1024" | bc -l)" "$ow" "$oc" "$(echo "$om / 1024" | bc -l)"
 printf 'oiiotool / prism: wall %.2fx (median of per-run ratios %.2fx), CPU %.2fx (%.2fx), peak RSS %.2fx\n' \
-  "$(echo "$ow / $pw" | bc -l)" "$(ratio 4 1)" "$(echo "$oc / $pc" | bc -l)" "$(ratio 5 2)" "$(echo "$om / $pm" | bc -l)"
+  "$(echo "$ow / $pw" | bc -l)" "$(ratio "$r" 4 1)" "$(echo "$oc / $pc" | bc -l)" "$(ratio "$r" 5 2)" "$(echo "$om / $pm" | bc -l)"
 if [ -n "$baseline" ]; then
   printf 'baseline %s: %.3f s wall, %.3f s CPU, %.0f MiB peak; oiiotool / baseline: wall %.2fx (per-run %.2fx), CPU %.2fx\n' \
-    "$baseline" "$(col 7)" "$(col 8)" "$(echo "$(col 9) / 1024" | bc -l)" "$(echo "$ow / $(col 7)" | bc -l)" "$(ratio 4 7)" \
-    "$(echo "$oc / $(col 8)" | bc -l)"
+    "$baseline" "$(col "$r" 7)" "$(col "$r" 8)" "$(echo "$(col "$r" 9) / 1024" | bc -l)" "$(echo "$ow / $(col "$r" 7)" | bc -l)" \
+    "$(ratio "$r" 4 7)" "$(echo "$oc / $(col "$r" 8)" | bc -l)"
 fi
 echo "outputs: prism $(stat -c %s "$work/sum_prism.exr") bytes, oiiotool $(stat -c %s "$work/sum_oiio.exr") bytes;" \
   "$(oiiotool --diff --fail 0 --warn 0 "$work/sum_prism.exr" "$work/sum_oiio.exr" 2>&1 | grep -E 'PASS|FAIL|Mean|Max' | tr '\n' ' ')"
