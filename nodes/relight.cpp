@@ -650,9 +650,9 @@ class Relight : public graph::Op {
                                        const relight::Inputs& ri, const InputOf& input,
                                        const std::vector<std::string>& cryptoNames,
                                        const relight::Clusters* clusters) const {
-    uint64_t key = graph::hashText(std::to_string(residualParams_) + (ctx.preview ? "p" : "f") + "fit");
-    for (int s : {kN, kP, kAlbedo, kId, kDepth, kCryptomatte, kOldDiffuseDirect, kOldSpecularDirect})
-      key = graph::hashText(slot_[s] < 0 ? "-" : std::to_string(ctx.inputHashes.at(size_t(slot_[s]))), key);
+    const uint64_t key =
+        withInputs(ctx, graph::hashText(std::to_string(residualParams_) + (ctx.preview ? "p" : "f") + "fit"),
+                   {kN, kP, kAlbedo, kId, kDepth, kCryptomatte, kOldDiffuseDirect, kOldSpecularDirect});
     bool made = false;
     const auto kept = ctx.kept->get<KeptFit>(
         "relight.fit", key,
@@ -790,9 +790,9 @@ class Relight : public graph::Op {
                        (ground_ ? "g" : "") + (bounceSpecular_ ? "s" : "") + std::to_string(cut_) + "," +
                        std::to_string(bounceFactor());
     for (const auto& name : replaces_) what += '\0' + name;
-    uint64_t key = graph::hashText(what);
-    for (int s : {kN, kP, kAlbedo, kId, kDepth, kCoverage, kCryptomatte, kOldDiffuseDirect, kOldSpecularDirect})
-      key = graph::hashText(slot_[s] < 0 ? "-" : std::to_string(ctx.inputHashes.at(size_t(slot_[s]))), key);
+    const uint64_t key = withInputs(
+        ctx, graph::hashText(what),
+        {kN, kP, kAlbedo, kId, kDepth, kCoverage, kCryptomatte, kOldDiffuseDirect, kOldSpecularDirect});
     // The materials are the fit's or the parameters', both in the key already.
     bool made = false;
     const auto kept = ctx.kept->get<KeptRemoval>(
@@ -1031,10 +1031,17 @@ class Relight : public graph::Op {
   // shows), the camera and the ground's setting: an edit of anything else, the lights above all,
   // keeps it.
   uint64_t geometryKey(const graph::ComputeContext& ctx) const {
-    uint64_t key = graph::hashText(cameraParam_.dump() + (ground_ ? "ground" : "") + std::to_string(data_.x0) + "," +
-                                   std::to_string(data_.y0) + "," + std::to_string(width_) + "," +
-                                   std::to_string(height_));
-    for (int s : {kN, kP, kAlbedo, kDepth})
+    return withInputs(ctx,
+                      graph::hashText(cameraParam_.dump() + (ground_ ? "ground" : "") + std::to_string(data_.x0) +
+                                      "," + std::to_string(data_.y0) + "," + std::to_string(width_) + "," +
+                                      std::to_string(height_)),
+                      {kN, kP, kAlbedo, kDepth});
+  }
+
+  // `key` followed by the hash of what each of `slots` reads ("-" for an absent input): a kept
+  // value's key names the inputs it derives from.
+  uint64_t withInputs(const graph::ComputeContext& ctx, uint64_t key, std::initializer_list<int> slots) const {
+    for (int s : slots)
       key = graph::hashText(slot_[s] < 0 ? "-" : std::to_string(ctx.inputHashes.at(size_t(slot_[s]))), key);
     return key;
   }
