@@ -628,6 +628,38 @@ TEST(BlenderLights, CyclesNoGroupsRecipeFitsTheSetsMaterialsAndApproachesCyclesM
   }
 }
 
+// A Cryptomatte name is the file's text: where the fit names a material in a warning, a name with
+// a newline, a quote and a $(...) reaches the terminal as a JSON string, escaped, and runs nothing.
+// The set's "chalk" renamed in the manifest (its id kept, so its pixels keep their material), the
+// old lights three times as bright as rendered so that the fit warns of it.
+TEST(BlenderLights, FitWarningsQuoteCryptomatteNames) {
+  const std::string dir = scratchDir();
+  Image passes = cyclesSet("passes.exr");
+  const std::string hostile = "ch\\nalk'\\\"$(touch prism_pwned)";  // as JSON text: \n, \"
+  size_t renamed = 0;
+  for (auto& [key, value] : passes.attributes)
+    if (key.find("manifest") != std::string::npos && value.find("\"chalk\"") != std::string::npos) {
+      value.replace(value.find("\"chalk\""), 7, "\"" + hostile + "\"");
+      ++renamed;
+    }
+  ASSERT_EQ(renamed, 1u);
+  writeExr(passes, dir + "/passes.exr");
+  json graph = json::parse(std::ifstream(sourcePath("graphs/cycles_relight_nogroups.json")));
+  graph["nodes"]["passes"]["file"] = dir + "/passes.exr";
+  json& relit = graph["nodes"]["relit"];
+  relit.erase("id");
+  relit["cryptomatte"] = "passes.ViewLayer.CryptoMaterial";
+  for (auto& l : relit["old_lights"]) l["blender"]["energy"] = 3.0 * l["blender"]["energy"].get<double>();
+  writeText(dir + "/graph.json", graph.dump());
+  const auto r = runPrism("run " + dir + "/graph.json --out-dir " + dir + "/out");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const json name = json::parse("\"" + hostile + "\"").get<std::string>();
+  EXPECT_NE(r.output.find(json(name.get<std::string>()).dump()), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find(name.get<std::string>()), std::string::npos) << "the raw name, newline and all";
+  EXPECT_FALSE(fs::exists("prism_pwned"));
+  EXPECT_FALSE(fs::exists(dir + "/out/prism_pwned"));
+}
+
 // The bounce is what brings the light group's indirect share back: without it the same recipe
 // is clearly further from Cycles.
 TEST(BlenderLights, ScreenSpaceBounceBringsTheRelightCloser) {
