@@ -13,6 +13,9 @@ doing nothing. Light mix is also given as the largest absolute error. DOF is sco
 dof.exr (128 spp), or dof_clean.exr where the seed has one (render.sh -- --truth-spp 1024),
 clamped to [0, 1] and not, for gather, layered and auto, with auto's ratio to the
 better of the other two (auto_vs_better; issue 27 asks at most 1.1 on every seed).
+Where a seed has relit_move_clean.exr (render.sh -- --truth-spp 1024), the relight is also scored
+against the change with its moved light converged (score_converged), and floor says what a relight
+that got the moved light exactly right would score against the 64-spp truth: that truth's own noise.
 A seed whose recipe prism refuses (an area light, say) is reported with the reason.
 """
 import argparse
@@ -57,6 +60,8 @@ def relight_graph(seed_dir, cam):
     # The set's light settings (shadows, marches) for the light it moves, its Blender light replaced.
     template = {k: v for k, v in relit["lights"][0].items() if k not in ("name", "blender")}
     relit["lights"] = [dict(template, name=mover, blender=cam["lights_relit_move"][mover])]
+    # The residual layer relights the render's own lights: the seed's, not the set's.
+    relit["old_lights"] = [dict(template, name=name, blender=light) for name, light in cam["lights_passes"].items()]
     # The set's material settings (the model, how DiffCol is read) with each seed's Principled inputs.
     setting = {k: v for k, v in next(iter(relit["materials"].values())).items()
                if k not in ("base_color", "roughness", "metallic", "specular")}
@@ -127,10 +132,29 @@ def untouched_and_truth(seed_dir, truth_file):
     return untouched, truth, rmse(untouched, truth)
 
 
+def converged_change(seed_dir, cam, truth):
+    """Cycles' render of the change with the moved light converged: relit_move.exr with its moved
+    light's group swapped for relit_move_clean.exr's (render.sh -- --truth-spp 1024), or None.
+    The other groups of relit_move.exr are the render's own, sample for sample (the same seed),
+    which the relight keeps; only the moved light's 64 samples are noise a relight cannot have."""
+    clean = seed_dir / "relit_move_clean.exr"
+    if not clean.exists():
+        return None
+    group = f"ViewLayer.Combined_{cam['moved_light']}"
+    return truth - rgb(prism.read(seed_dir / "relit_move.exr"), group) + rgb(prism.read(clean), group)
+
+
 def score_relight(seed_dir, cam):
     untouched, truth, nothing = untouched_and_truth(seed_dir, "relit_move.exr")
     image, seconds = timed(relight_graph(seed_dir, cam), "relit", seed_dir)
     relit = rgb(image, "beauty")
+    out = {}
+    converged = converged_change(seed_dir, cam, truth)
+    if converged is not None:
+        # What a relight that got the moved light exactly right would score against the 64-spp
+        # truth (its floor), and this relight against the converged change.
+        out["floor"] = rmse(converged, truth) / nothing
+        out["score_converged"] = rmse(relit, converged) / rmse(untouched, converged)
     # Where a few pixels hold the error (a point light's highlight in a mirror, narrower than a
     # pixel, which a 64-spp truth itself resolves with a handful of samples), the score says more
     # about them than about the frame: the share of the squared error in the 10 worst pixels, and
@@ -140,9 +164,9 @@ def score_relight(seed_dir, cam):
     keep = np.ones(squared.size, bool)
     keep[worst] = False
     flat = lambda a: a.reshape(-1, 3)[keep]
-    return {"score": rmse(relit, truth) / nothing, "seconds": seconds, "nothing": nothing,
-            "worst10_share": float(squared[worst].sum() / squared.sum()),
-            "score_without_worst10": rmse(flat(relit), flat(truth)) / rmse(flat(untouched), flat(truth))}
+    return dict(out, score=rmse(relit, truth) / nothing, seconds=seconds, nothing=nothing,
+                worst10_share=float(squared[worst].sum() / squared.sum()),
+                score_without_worst10=rmse(flat(relit), flat(truth)) / rmse(flat(untouched), flat(truth)))
 
 
 def score_nogroups(seed_dir, cam):
