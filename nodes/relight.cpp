@@ -40,6 +40,7 @@ class Relight : public graph::Op {
   struct KeptFit;
   struct KeptRemoval;
   struct KeptGeometry;
+  struct LastBounce;
 
  public:
   void configure(graph::NodeContext& ctx) override {
@@ -291,6 +292,10 @@ class Relight : public graph::Op {
   }
   std::string outputFileParameter() const override { return "fit_file"; }
 
+  // A drag's preview computes at the size drawn (the viewer's proxy): what it marches and shades is
+  // then the pixels on screen, and the last bounce is sampled to them.
+  bool previewsAtAnyFrame() const override { return hasPreview(); }
+
   bool pointwise() const override {
     for (const auto& l : lights_)
       if (l.shadows.enabled) return false;
@@ -355,8 +360,11 @@ class Relight : public graph::Op {
       for (int s : {kOldAmbient, kOldDiffuse, kOldSpecular, kOldGroup})
         if (slot_[s] >= 0) ri.remove.push_back(rgbPlanes(input(s), s));
     }
-    // The bounce's emitters are the new direct diffuse light, asked for or not.
-    if (bounce_ && !ro.diffuse[0]) ro.diffuse = {planes.add("diffuse.R"), planes.add("diffuse.G"), planes.add("diffuse.B")};
+    // A drag's preview shows the last full evaluation's bounce where there is one; otherwise the
+    // bounce's emitters are the new direct diffuse light, asked for or not.
+    const std::shared_ptr<const LastBounce> lastBounce = bounce_ && ctx.preview ? keptLastBounce(ctx) : nullptr;
+    if (bounce_ && !lastBounce && !ro.diffuse[0])
+      ro.diffuse = {planes.add("diffuse.R"), planes.add("diffuse.G"), planes.add("diffuse.B")};
     clock.lap("setup_ms");
     const size_t n = size_t(width_) * size_t(height_);
     std::shared_ptr<const KeptRemoval> removal;
@@ -367,7 +375,8 @@ class Relight : public graph::Op {
     }
     report(ctx, relight::run(setup, ri, ro, ctx.threads), setup);
     clock.lap("direct_ms");
-    if (bounce_) addBounce(ctx, setup, ri, ro, planes, clock);
+    if (lastBounce) addLastBounce(ctx, *lastBounce, ro, planes, clock);
+    else if (bounce_) addBounce(ctx, setup, ri, ro, planes, clock);
     if (removal) boundReplaced(ctx, ro);
     if (const auto residual = planes.rgb("residual"); residual[0]) {
       std::vector<relight::Planes3> rendered;
@@ -457,6 +466,7 @@ class Relight : public graph::Op {
     for (int s = 0; s < kSlotCount; ++s)
       if (slot_[s] >= 0 && (s < kBeauty || s >= kOldDirect))
         key = graph::hashText(std::to_string(ctx.inputHashes.at(size_t(slot_[s]))) + '\0', key);
+    key = framed(key);
     const size_t n = size_t(width_) * size_t(height_);
     bool made = false;
     const auto kept = ctx.kept->get<KeptResidual>(
@@ -591,6 +601,7 @@ class Relight : public graph::Op {
     // nothing a light edit changes: kept.
     uint64_t key = graph::hashText(std::to_string(ctx.inputHashes.at(size_t(slot_[kCryptomatte]))));
     for (const auto& name : names) key = graph::hashText(name + '\0', key);
+    key = framed(key);
     using Decoded = std::vector<std::vector<float>>;
     planes = ctx.kept->get<Decoded>(
         "relight.cryptomatte", key,
@@ -640,7 +651,7 @@ class Relight : public graph::Op {
     uint64_t key = graph::hashText("clusters");
     for (int s : {kN, kAlbedo}) key = graph::hashText(std::to_string(ctx.inputHashes.at(size_t(slot_[s]))), key);
     const auto kept = ctx.kept->get<relight::Clusters>(
-        "relight.clusters", key, [&] { return relight::clusterByAlbedo(ri); },
+        "relight.clusters", framed(key), [&] { return relight::clusterByAlbedo(ri); },
         [](const relight::Clusters& c) { return c.id.size() * sizeof(float); });
     ctx.counters["fit_clusters"] = double(kept->albedo.size());
     return kept;
@@ -790,9 +801,9 @@ class Relight : public graph::Op {
                        (ground_ ? "g" : "") + (bounceSpecular_ ? "s" : "") + std::to_string(cut_) + "," +
                        std::to_string(bounceFactor());
     for (const auto& name : replaces_) what += '\0' + name;
-    const uint64_t key = withInputs(
+    const uint64_t key = framed(withInputs(
         ctx, graph::hashText(what),
-        {kN, kP, kAlbedo, kId, kDepth, kCoverage, kCryptomatte, kOldDiffuseDirect, kOldSpecularDirect});
+        {kN, kP, kAlbedo, kId, kDepth, kCoverage, kCryptomatte, kOldDiffuseDirect, kOldSpecularDirect}));
     // The materials are the fit's or the parameters', both in the key already.
     bool made = false;
     const auto kept = ctx.kept->get<KeptRemoval>(
@@ -953,6 +964,38 @@ class Relight : public graph::Op {
     return pixels / 16.0 >= kFewestGathers ? 4 : pixels / 4.0 >= kFewestGathers ? 2 : 1;
   }
 
+  // The last full evaluation's bounce, for a drag's preview: the node's own, on this scene.
+  uint64_t lastBounceKey(const graph::ComputeContext& ctx) const { return graph::hashText(where_, sceneKey(ctx)); }
+  std::shared_ptr<const LastBounce> keptLastBounce(graph::ComputeContext& ctx) const {
+    auto last = ctx.kept->find<LastBounce>("relight.last_bounce", lastBounceKey(ctx));
+    return last && last->planes.size() == 3 * size_t(last->width) * size_t(last->height) ? last : nullptr;
+  }
+
+  // A drag's preview: the last bounce into the lighting, the beauty and the indirect layer where it
+  // is asked for, sampled where the preview computes at the size drawn (the pixel under each
+  // centre). Straight into those planes: at 1080p each plane more is 8 MB of first touches.
+  void addLastBounce(graph::ComputeContext& ctx, const LastBounce& last, const relight::Outputs& ro,
+                     OutputPlanes& planes, PhaseClock& clock) const {
+    const relight::OutPlanes3 indirect = planes.rgb("indirect");
+    const size_t m = size_t(last.width) * size_t(last.height);
+    std::vector<size_t> column(static_cast<size_t>(width_));
+    for (int x = 0; x < width_; ++x) column[size_t(x)] = size_t((double(x) + 0.5) * last.width / width_);
+    tbb::parallel_for(tbb::blocked_range<int>(0, height_, 8), [&](const tbb::blocked_range<int>& rows) {
+      for (int y = rows.begin(); y < rows.end(); ++y) {
+        const size_t from = size_t((double(y) + 0.5) * last.height / height_) * size_t(last.width);
+        const size_t to = size_t(y) * size_t(width_);
+        for (int c = 0; c < 3; ++c) {
+          const float* bounce = last.planes.data() + size_t(c) * m + from;
+          for (float* plane : {ro.lighting[c], ro.beauty[c], indirect[c]})
+            if (plane)
+              for (size_t x = 0; x < size_t(width_); ++x) plane[to + x] += bounce[column[x]];
+        }
+      }
+    });
+    ctx.counters["preview_bounce_kept"] = 1;
+    clock.lap("bounce_ms");
+  }
+
   // One screen-space diffuse bounce of the new lights into `indirect`, the lighting and the beauty.
   void addBounce(graph::ComputeContext& ctx, const relight::Setup& setup, const relight::Inputs& ri,
                  const relight::Outputs& ro, OutputPlanes& planes, PhaseClock& clock) const {
@@ -972,17 +1015,7 @@ class Relight : public graph::Op {
               for (size_t i = r.begin(); i < r.end(); ++i) plane[i] += indirect[c][i];
       });
     };
-    // The last full evaluation's bounce, for a drag's preview: the node's own, on this geometry.
-    const uint64_t geometryOf = geometryKey(ctx);
-    const uint64_t lastKey = graph::hashText(where_, geometryOf);
-    using LastBounce = std::vector<float>;
-    if (ctx.preview)
-      if (const auto last = ctx.kept->find<LastBounce>("relight.last_bounce", lastKey); last && last->size() == 3 * n) {
-        copyPlanes(n, [&](int c, size_t i) { indirect[c][i] = (*last)[size_t(c) * n + i]; });
-        ctx.counters["preview_bounce_kept"] = 1;
-        clock.lap("bounce_ms");
-        return addIndirect();
-      }
+    const uint64_t lastKey = lastBounceKey(ctx);
     const relight::Planes3 emitted{ro.diffuse[0], ro.diffuse[1], ro.diffuse[2]};
     bool made = false;
     const auto geometry = keptGeometry(ctx, setup, ri, &made);
@@ -1005,8 +1038,8 @@ class Relight : public graph::Op {
     ctx.counters["bounce_emitters"] = double(counts.emitters);
     if (ground_) ctx.counters["ground_emitters"] = double(counts.groundEmitters);
     if (!ctx.preview) {
-      LastBounce last(3 * n);
-      copyPlanes(n, [&](int c, size_t i) { last[size_t(c) * n + i] = indirect[c][i]; });
+      LastBounce last{width_, height_, std::vector<float>(3 * n)};
+      copyPlanes(n, [&](int c, size_t i) { last.planes[size_t(c) * n + i] = indirect[c][i]; });
       ctx.kept->put("relight.last_bounce", lastKey, std::move(last), 3 * n * sizeof(float));
     }
     addIndirect();
@@ -1027,15 +1060,25 @@ class Relight : public graph::Op {
   struct KeptGeometry {
     relight::BounceGeometry bounce;
   };
+  // The last full evaluation's bounce and the frame it was computed over.
+  struct LastBounce {
+    int width = 0, height = 0;
+    std::vector<float> planes;
+  };
   // The geometry derives from N, P, albedo and depth (which of the ground's patches the frame
   // shows), the camera and the ground's setting: an edit of anything else, the lights above all,
-  // keeps it.
-  uint64_t geometryKey(const graph::ComputeContext& ctx) const {
-    return withInputs(ctx,
-                      graph::hashText(cameraParam_.dump() + (ground_ ? "ground" : "") + std::to_string(data_.x0) +
-                                      "," + std::to_string(data_.y0) + "," + std::to_string(width_) + "," +
-                                      std::to_string(height_)),
-                      {kN, kP, kAlbedo, kDepth});
+  // keeps it. The scene's key leaves the frame out: a preview at the size drawn has the inputs'
+  // hashes of the full frame.
+  uint64_t sceneKey(const graph::ComputeContext& ctx) const {
+    return withInputs(ctx, graph::hashText(cameraParam_.dump() + (ground_ ? "ground" : "")), {kN, kP, kAlbedo, kDepth});
+  }
+  uint64_t geometryKey(const graph::ComputeContext& ctx) const { return framed(sceneKey(ctx)); }
+  // `key` for the planes of this node's frame: a preview at the size drawn (graph::reframe) has the
+  // full frame's input hashes, and what holds planes must not meet the other frame's.
+  uint64_t framed(uint64_t key) const {
+    return graph::hashText(std::to_string(data_.x0) + "," + std::to_string(data_.y0) + "," + std::to_string(width_) +
+                               "," + std::to_string(height_),
+                           key);
   }
 
   // `key` followed by the hash of what each of `slots` reads ("-" for an absent input): a kept

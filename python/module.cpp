@@ -199,8 +199,11 @@ class Graph {
       throw Error(session_->file() + ": set: expected 'node.param', got '" + clipInput(target) + "'");
     session_->setParam(target.substr(0, dot), target.substr(dot + 1), value);
   }
-  ImagePtr evaluate(const std::string& node, const std::vector<std::string>& channels, bool preview) {
-    return held(compute([&] { return session_->image(node, channels, std::nullopt, preview); }));
+  ImagePtr evaluate(const std::string& node, const std::vector<std::string>& channels, bool preview,
+                    const std::optional<std::pair<int, int>>& size) {
+    std::optional<view::Frame> proxy;
+    if (size) proxy = view::Frame{size->first, size->second};
+    return held(compute([&] { return session_->image(node, channels, proxy, preview); }));
   }
   // Runs the whole graph as `prism run` does: every write node writes its file.
   std::vector<std::string> run(int bandRows) {
@@ -337,9 +340,11 @@ PYBIND11_MODULE(prism, m) {
       .def("set", &Graph::set, py::arg("target"), py::arg("value"),
            "Sets 'node.param' to a value (JSON-like), validated as the CLI validates a file; on error the graph is unchanged.")
       .def("evaluate", &Graph::evaluate, py::arg("node"), py::arg("channels") = std::vector<std::string>{},
-           py::arg("preview") = false,
+           py::arg("preview") = false, py::arg("size") = py::none(),
            "The node's image (a write node: its input, whose picked layers it writes), computed or from the cache; "
-           "preview: a drag's cheaper picture where the graph has one, as prism view shows it (docs/view.md).")
+           "preview: a drag's cheaper picture where the graph has one, as prism view shows it (docs/view.md); "
+           "size: (width, height), the picture as prism view draws it at a zoom (its proxy: each pixel the one "
+           "under its centre, and a preview computed at that size where the node can).")
       .def("run", &Graph::run, py::arg("band_rows") = graph::RunOptions::kDefaultBandRows,
            "Runs the graph as prism run does (streaming in bands of band_rows rows where it can); returns the "
            "files written.")

@@ -254,6 +254,51 @@ TEST(ViewProxy, ARelightDragComputesTheProxyAndShadowsOrBounceComputeInFull) {
   expectComputedInFull("relit");
 }
 
+// A drag's preview of a relight that marches shadows and gathers a bounce computes at the size
+// drawn (Op::previewsAtAnyFrame): it marches over the proxy's pixels, with the last full bounce
+// sampled to them, so it is near the full-size preview sampled, not equal to it (that one is
+// what a node computed in full and sampled gives, exactly). The planes it keeps are the proxy
+// frame's apart from the full frame's: the full picture after it is a fresh session's.
+TEST(ViewProxy, ARelightsDragPreviewWithShadowsAndBounceComputesAtTheSizeDrawn) {
+  const std::string dir = scratchDir();
+  const std::vector<std::string> sets = {"passes.width=80", "passes.height=60", "passes.spp=1", "relit_sss.bounce=true"};
+  prism::view::Session s(prism::test::sourcePath("graphs/relight.json"), prism::nodes::builtinOps(), sets, dir);
+  const std::vector<std::string> beauty = {"R", "G", "B", "A"};
+  s.image("relit_sss", beauty);  // the whole recipe once: its bounce is the one a preview shows
+  nlohmann::json moved = s.document()["nodes"]["relit_sss"]["lights"];
+  moved[0]["from"] = {1, 4, 5};
+  s.setParam("relit_sss", "lights", moved);
+  const int computedInFull = count(s, "relit_sss");
+  const prism::view::Frame frame{40, 30};
+  const auto proxy = s.image("relit_sss", beauty, frame, /*preview=*/true);
+  EXPECT_EQ(count(s, "relit_sss"), computedInFull);  // nothing at full size for it
+  ASSERT_EQ(proxy->width(), 40);
+  ASSERT_EQ(proxy->height(), 30);
+  const prism::Image sampled = prism::view::sampleFrame(*s.image("relit_sss", beauty, std::nullopt, true), frame);
+  const auto before = prism::view::sampleFrame(*s.image("passes", beauty), frame);
+  double se = 0, sum = 0, moving = 0;
+  for (const char* c : {"R", "G", "B"})
+    for (int y = 0; y < 30; ++y)
+      for (int x = 0; x < 40; ++x) {
+        const double d = prism::test::at(*proxy, c, x, y) - prism::test::at(sampled, c, x, y);
+        se += d * d;
+        sum += prism::test::at(sampled, c, x, y);
+        moving += std::abs(prism::test::at(sampled, c, x, y) - prism::test::at(before, c, x, y));
+      }
+  const double n = 3.0 * 40 * 30, rmse = std::sqrt(se / n), mean = sum / n;
+  std::printf("[ figure ] shadowed, bounced relight's preview at 40x30 of 80x60: RMSE %.5f against the full-size "
+              "preview sampled (mean %.4f, the edit's own mean change %.4f)\n", rmse, mean, moving / n);
+  EXPECT_GT(moving / n, 0.01);   // the edit changed the picture...
+  EXPECT_GT(rmse, 0.0);          // ...the preview was computed at 40x30, not sampled...
+  EXPECT_LT(rmse, 0.06 * mean);  // ...and follows the full-size one
+
+  // The whole recipe after the proxy's preview is what a session that never drew one computes.
+  prism::view::Session fresh(prism::test::sourcePath("graphs/relight.json"), prism::nodes::builtinOps(), sets, dir);
+  fresh.setParam("relit_sss", "lights", moved);
+  const auto full = s.image("relit_sss", beauty);
+  for (const char* c : {"R", "G", "B"}) expectSamePixels(*full, *fresh.image("relit_sss", beauty), c);
+}
+
 TEST(ViewSession, AnInvalidValueIsRefusedNamingNodeAndParameterAndKeepsTheGraph) {
   const std::string dir = scratchDir();
   prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {}, dir);

@@ -291,11 +291,14 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
     }
     return inputs;
   };
+  // A drag's preview of a node that previews at any frame computes at the proxy, as a pointwise
+  // node does: the pixels drawn, not the frame's.
+  const bool proxyPreview = proxy && preview_ && n.op->previewsAtAnyFrame() && previewDiffers(v);
   if (proxy) {
     // A source, a node that needs its neighbours, or one the full graph holds already: sampled.
     const auto full = cache_.find(n.hash);
     const bool fullHeld = full != cache_.end() && holds(*full->second, demanded);
-    if (n.inputs.empty() || !n.op->pointwise() || fullHeld) {
+    if (n.inputs.empty() || !(n.op->pointwise() || proxyPreview) || fullHeld) {
       // A pointwise node the full graph holds is what the page asks for before a drag (its picture
       // at the zoom): its inputs' samples are made now, so that the drag's first edit computes
       // the node alone (15-51 ms sooner on a 640x480 frame, docs/view.md). Only the node asked
@@ -350,7 +353,7 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
     ctx.nodeHash = n.hash;
     for (const auto& r : n.inputs) ctx.inputHashes.push_back(graph::referenceHash(g, r));
     ctx.kept = &kept_;
-    ctx.preview = previewing;
+    ctx.preview = previewing || proxyPreview;
     ctx.writesFiles = false;
     out = n.op->compute(ctx, inputs, demanded);
     if (!proxy) counters_[n.name] = std::move(ctx.counters);

@@ -7,12 +7,15 @@ RSS, and the state the relight keeps.
 
     bash bench/family/render.sh 3 -- --size 1920x1080 --spp 4      # PRISM_FAMILY_DIR=... to keep apart
     PYTHONPATH=build/python /usr/bin/python3 bench/relight/interactive.py SEED_DIR [--threads 2]
-        [--set bounce_cut=0.2 --set bounce_resolution=4] [--moves 8]
+        [--set bounce_cut=0.2 --set bounce_resolution=4] [--moves 8] [--zoom 0.4]
 
 --set overrides a parameter of the recipe's relight node (JSON values) for every evaluation.
+--zoom also times the drag's previews as prism view asks them at that zoom (its proxy: the
+preview computed at the size drawn, docs/view.md), beside the previews of the whole frame.
 """
 import argparse
 import json
+import math
 import pathlib
 import resource
 import statistics
@@ -30,6 +33,7 @@ def main():
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--set", action="append", default=[], help="relight parameter=JSON value")
     p.add_argument("--moves", type=int, default=8)
+    p.add_argument("--zoom", type=float, help="also the previews at this zoom's proxy, as prism view draws them")
     a = p.parse_args()
     prism.set_threads(a.threads)
     cam = json.loads((a.seed_dir / "camera.json").read_text())
@@ -43,9 +47,9 @@ def main():
     mover = relit["lights"][0]
     location = list(mover["blender"]["location"])
 
-    def evaluate(preview=False):
+    def evaluate(preview=False, size=None):
         start = time.perf_counter()
-        graph.evaluate("relit", ["R", "G", "B"], preview=preview)
+        graph.evaluate("relit", ["R", "G", "B"], preview=preview, size=size)
         return time.perf_counter() - start
 
     def move(k):
@@ -63,13 +67,25 @@ def main():
         previews.append(evaluate(preview=True))
     preview_counters = graph.counters("relit")
     shape = graph.describe()["nodes"][0]["layout"]
+    width, height = shape["display"][2], shape["display"][3]
+    proxied = []
+    if a.zoom:
+        size = (max(1, math.ceil(width * a.zoom)), max(1, math.ceil(height * a.zoom)))
+        move(2 * a.moves + 1)
+        evaluate()  # the whole recipe once, as the drag's first picture: its bounce is the one kept
+        for k in range(2 * a.moves + 2, 3 * a.moves + 2):
+            move(k)
+            proxied.append(evaluate(preview=True, size=size))
     print(f"{a.seed_dir.name} {shape['display'][2]}x{shape['display'][3]}: threads {a.threads}, {' '.join(a.set) or 'the recipe as it is'}")
     print(f"  first evaluation {first:.3f} s; light edits, the whole recipe: median {statistics.median(edits):.3f} s, "
           f"min {min(edits):.3f}, max {max(edits):.3f} ({len(edits)} moves)")
     print(f"  drag previews (one shadow march, the last bounce): median {statistics.median(previews) * 1000:.1f} ms, "
           f"min {min(previews) * 1000:.1f}, max {max(previews) * 1000:.1f}; phases: " +
           ", ".join(f"{k[:-3]} {v:.1f} ms" for k, v in sorted(preview_counters.items()) if k.endswith("_ms")))
-    move(2 * a.moves + 1)
+    if proxied:
+        print(f"  drag previews at zoom {a.zoom:g} ({size[0]}x{size[1]}, computed at that size): median "
+              f"{statistics.median(proxied) * 1000:.1f} ms, min {min(proxied) * 1000:.1f}, max {max(proxied) * 1000:.1f}")
+    move(3 * a.moves + 2)
     evaluate()
     counters = graph.counters("relit")
     print("  a whole recipe's phases: " + ", ".join(f"{k[:-3]} {v:.0f} ms" for k, v in sorted(counters.items())

@@ -576,7 +576,7 @@ void reframe(Graph& g, int width, int height) {
   const Box frame{0, 0, width, height};
   for (int v : g.order) {
     Node& n = g.nodes[v];
-    if (n.inputs.empty() || (!n.op->pointwise() && !n.op->isSink())) {
+    if (n.inputs.empty() || (!n.op->pointwise() && !n.op->previewsAtAnyFrame() && !n.op->isSink())) {
       n.layout = Layout{frame, frame, n.layout.channels};
       continue;
     }

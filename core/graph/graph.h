@@ -80,7 +80,8 @@ std::string graphHashText(uint64_t hash);
 // The graph over a smaller frame of `width` x `height` pixels (a viewer's proxy): each node
 // without inputs or not pointwise (Op::pointwise) is given that frame with its own channels (its
 // proxy is its full result sampled over the frame, so a crop's box never meets the smaller
-// frame), and every pointwise node and sink lays itself out again from its inputs' new layouts.
+// frame), and every pointwise node, node whose preview computes at any frame
+// (Op::previewsAtAnyFrame) and sink lays itself out again from its inputs' new layouts.
 // Hashes stay the full graph's: a node's proxy result is a picture of the same result. Throws
 // prism::Error where an op refuses the frame; the graph is then not fit for a proxy.
 void reframe(Graph& g, int width, int height);

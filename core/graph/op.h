@@ -147,6 +147,10 @@ class Op {
 
   // Computes a cheaper, approximate result when ComputeContext::preview is set.
   virtual bool hasPreview() const { return false; }
+  // Its preview may be computed over a smaller frame from its inputs' samples, as pointwise nodes
+  // are (graph::reframe): the viewer's proxy while a parameter is dragged then costs the pixels
+  // drawn, not the frame's. Its full result over a proxy is still its full frame's, sampled.
+  virtual bool previewsAtAnyFrame() const { return false; }
 
   // Sinks (write) are what a run pulls from.
   virtual bool isSink() const { return false; }

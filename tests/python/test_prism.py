@@ -349,3 +349,26 @@ def test_evaluate_writes_no_fit_file_and_run_writes_it(tmp_path):
     assert str(tmp_path / "cycles_relight_fit.json") in files
     fit = json.loads((tmp_path / "cycles_relight_fit.json").read_text())
     assert len(fit["materials"]) == 6 and fit["fit"]["3"]["metal"] is True
+
+
+def test_evaluate_at_a_size_samples_the_full_result_and_previews_at_that_size():
+    # size=(w, h) is the picture prism view draws at a zoom: each pixel the full result's under its
+    # centre, exactly; a drag's preview of a shadowed, bounced relight is computed at that size
+    # instead (from its inputs' samples, the last bounce sampled), so it is near, not equal.
+    g = prism.Graph.load(SOURCE / "graphs/relight.json",
+                         sets=["passes.width=80", "passes.height=60", "passes.spp=1", "relit_sss.bounce=true"])
+    full = g.evaluate("relit_sss", ["R", "G", "B"])["beauty"][:, :, :3]
+    small = g.evaluate("relit_sss", ["R", "G", "B"], size=(40, 30))["beauty"][:, :, :3]
+    assert small.shape == (30, 40, 3)
+    assert np.array_equal(small, full[1::2, 1::2])
+    # A light moved, as in a drag: the full result held for the last edit would be shown otherwise.
+    lights = g.document["nodes"]["relit_sss"]["lights"]
+    lights[0]["from"] = [1, 4, 5]
+    g.set("relit_sss.lights", lights)
+    preview_full = g.evaluate("relit_sss", ["R", "G", "B"], preview=True)["beauty"][:, :, :3]
+    preview_small = g.evaluate("relit_sss", ["R", "G", "B"], preview=True, size=(40, 30))["beauty"][:, :, :3]
+    sampled = preview_full[1::2, 1::2]
+    rmse = float(np.sqrt(np.mean((preview_small - sampled) ** 2)))
+    assert 0 < rmse < 0.06 * float(sampled.mean())
+    with pytest.raises(prism.Error, match="proxy frame 0x30"):
+        g.evaluate("relit_sss", size=(0, 30))
