@@ -371,7 +371,12 @@ export async function pump() {
     const t2 = performance.now();
     draw();
     // A drag's pictures come 60 a second and a probe reads the full result: the release reads.
-    if (!(state.drag && state.drag.light !== undefined)) { readMarks(); readHistogram(); }
+    // So does the histogram, which evaluates the node's full result at the server's version: a
+    // preview or proxy landing after the release, or a picture later edits overtake, would have
+    // the server run the whole recipe for a picture nobody sees before the last edit's (a
+    // 1080p Cycles relight's second and a half, docs/view.md); settle() reads them then.
+    const last = !state.pending && state.inFlight === 1 && !p.preview && !p.proxy;
+    if (!(state.drag && state.drag.light !== undefined) && last) { readMarks(); readHistogram(); }
     recycle(previous);
     // The pixels are on screen once the frame they were drawn in is presented; the next edit goes
     // out meanwhile. `frame` is that frame's own time, the same for every callback of the frame
