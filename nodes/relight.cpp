@@ -1137,6 +1137,7 @@ class Relight : public graph::Op {
     ctx.counters["short_normals"] = double(counts.shortNormals);
     ctx.counters["bounded_light_samples"] = double(counts.bounded);
     ctx.counters["footprint_light_samples"] = double(counts.footprint);
+    ctx.counters["shadow_grid_light_samples"] = double(counts.shadowGrids);
     if (counts.bounded)
       ctx.warn(std::to_string(counts.bounded) + " light samples were clamped: the new light would add more than the "
                "pixel's materials reflect of it at any normal within the spread of its pixel-filtered normal (|N| < "

@@ -91,6 +91,10 @@ struct Setup {
   // A specular lobe narrower than the filter's footprint is averaged over it (docs/relight.md,
   // "Highlights narrower than a pixel").
   float pixelFilter = 0.0f;
+  // A light marching shadow_samples over each pixel marches them only where the pixel's and its
+  // eight neighbours' centre marches disagree (docs/relight.md, "Screen-space shadows"); false
+  // marches them at every pixel, the reference that approximation is measured against.
+  bool adaptiveShadowGrid = true;
 };
 
 using Planes3 = std::array<const float*, 3>;
@@ -153,6 +157,7 @@ struct Counts {
   // materials reflect of it at any normal within the pixel's spread, and were clamped to that.
   size_t bounded = 0;
   size_t footprint = 0;  // light samples whose highlight was averaged over the pixel filter
+  size_t shadowGrids = 0;  // light samples marched over the pixel's footprint: a shadow's edge is near
   size_t unlit() const { return background + nonFinite + unknownId + noPosition; }
 };
 

@@ -1429,6 +1429,67 @@ TEST(RelightCrease, TheStabilityBoundClampsTheCreaseAndLeavesASmoothSphere) {
   EXPECT_EQ(p.over, 0u);
 }
 
+// shadow_samples marches its grid only where a shadow's edge is near: where the pixel's centre
+// march and its eight neighbours' disagree. Elsewhere every grid point would agree with the centre,
+// so the result is the everywhere-grid one but at the pixels where a shadow is thinner than the
+// pixels between two centres; on the lecture scene's two shadowed lights, against the grid marched
+// at every pixel.
+TEST(RelightShadows, TheGridIsMarchedWhereAShadowsEdgeIsAndAgreesWithMarchingItEverywhere) {
+  const std::string dir = scratchDir();
+  const Image p = readExr(writePasses(dir, lecture(), 1, kGeometryPasses));
+  json lights = {kPoint, kSpot};
+  for (auto& l : lights) {
+    l["screen_space_shadows"] = true;
+    l["steps"] = 48;
+    l["thickness"] = 1.5;
+    l["shadow_samples"] = 4;
+  }
+  relight::Setup setup;
+  setup.lights = relight::parseLights(lights, "test", "lights");
+  setup.materials = {relight::parseMaterial(json{{"model", "lambert"}}, "test", "material", true).model};
+  setup.camera = *p.camera;
+  relight::Inputs in;
+  in.width = kW;
+  in.height = kH;
+  const auto planes3 = [&](const std::string& layer, const char* a, const char* b, const char* c) {
+    return relight::Planes3{plane(p, layer + a).data(), plane(p, layer + b).data(), plane(p, layer + c).data()};
+  };
+  in.N = planes3("N", ".X", ".Y", ".Z");
+  in.P = planes3("P", ".X", ".Y", ".Z");
+  in.albedo = planes3("albedo", ".R", ".G", ".B");
+  in.depth = plane(p, "depth.Z").data();
+  const size_t n = size_t(kW * kH);
+  auto relit = [&](bool adaptive, relight::Counts& counts) {
+    setup.adaptiveShadowGrid = adaptive;
+    std::vector<float> out(3 * n);
+    relight::Outputs o;
+    o.diffuse = {out.data(), out.data() + n, out.data() + 2 * n};
+    counts = relight::run(setup, in, o, 2);
+    out.resize(n);  // R
+    return out;
+  };
+  relight::Counts adaptiveCounts, everywhereCounts;
+  const std::vector<float> adaptive = relit(true, adaptiveCounts), everywhere = relit(false, everywhereCounts);
+  size_t lit = 0, differ = 0;
+  double se = 0, sum = 0;
+  for (size_t i = 0; i < n; ++i) {
+    lit += everywhere[i] > 0.0f;
+    differ += std::fabs(adaptive[i] - everywhere[i]) > 1e-6f;
+    se += double(adaptive[i] - everywhere[i]) * (adaptive[i] - everywhere[i]);
+    sum += everywhere[i];
+  }
+  const double rmse = std::sqrt(se / double(n)), mean = sum / double(n);
+  std::printf("[ figure ] adaptive shadow grid: %zu of %zu light samples marched the grid; %zu of %zu lit pixels "
+              "differ from the grid everywhere, RMSE %.5f against a mean of %.4f\n",
+              adaptiveCounts.shadowGrids, 2 * n, differ, lit, rmse, mean);
+  EXPECT_EQ(everywhereCounts.shadowGrids, 0u);
+  EXPECT_GT(adaptiveCounts.shadowGrids, 0u);            // the edges marched their grids...
+  EXPECT_LT(adaptiveCounts.shadowGrids, lit / 5);        // ...and only they
+  EXPECT_GT(adaptiveCounts.shadowed, 200u);              // the lights cast shadows for this to mean anything
+  EXPECT_LT(differ, lit / 1000);                         // at most a thousandth of the pixels differ
+  EXPECT_LT(rmse, 0.005 * mean);
+}
+
 // A point light in a glossy metal (roughness 0.1, then 0.06) seen at 64 x 48 over a 60-degree
 // field: its highlight is narrower than a pixel (0.6 and 0.2 pixels). A render with a Blackman-Harris pixel filter averages it
 // over the filter's footprint; with `pixelFilter` the relight does too. The reference here is an

@@ -54,7 +54,11 @@ def main():
 
     def move(k):
         # A drag: the light a few centimetres further each move, as the viewer sends it.
-        moved = dict(mover, blender=dict(mover["blender"], location=[location[0] + 0.05 * k] + location[1:]))
+        blender = dict(mover["blender"], location=[location[0] + 0.05 * k] + location[1:])
+        if "light_to_world" in blender:  # Blender's matrix, where it gave one, moves with it
+            blender["light_to_world"] = [list(row) for row in blender["light_to_world"]]
+            blender["light_to_world"][0][3] = location[0] + 0.05 * k
+        moved = dict(mover, blender=blender)
         graph.set("relit.lights", [moved])
 
     first = evaluate()

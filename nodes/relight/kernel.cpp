@@ -209,7 +209,15 @@ class Relighter {
     wantLights_ = out.diffuse[0] || out.specular[0] || out.lighting[0] || out.beauty[0];
     for (const auto& p : out.lightDiffuse) wantLights_ = wantLights_ || p[0];
     for (const auto& p : out.lightSpecular) wantLights_ = wantLights_ || p[0];
-    if (anyShadows_ && wantLights_) shadowMap_.emplace(s, in);
+    if (anyShadows_ && wantLights_) {
+      shadowMap_.emplace(s, in);
+      // A light marched over each pixel's footprint marches its grid only where a shadow's edge
+      // is: where the pixel's centre and its eight neighbours' centres do not all agree.
+      centres_.resize(plans_.size());
+      for (size_t l = 0; l < plans_.size(); ++l)
+        if (s.adaptiveShadowGrid && plans_[l].shadows.enabled && plans_[l].shadows.grid > 1)
+          centres_[l].assign(size_t(in.width) * size_t(in.height), kUnknown);
+    }
     // What the inner loop would otherwise ask per pixel: each column's film offset (a division)
     // and each material's virtual flags.
     filmX_.resize(size_t(in.width));
@@ -590,7 +598,13 @@ class Relighter {
             ++c.bounded;
           float visible = 1.0f;
           if (lp.shadows.enabled) {
-            visible = shadowMap_->visibility(s.P[j], s.sp[j].N, s.sample[j].L, s.distance[j], lp.shadows);
+            const uint8_t uniform = centres_.empty() || centres_[l].empty() ? kNoInfo : uniformCentres(l, i);
+            if (uniform == kNoInfo) {
+              visible = shadowMap_->visibility(s.P[j], s.sp[j].N, s.sample[j].L, s.distance[j], lp.shadows);
+              c.shadowGrids += !centres_.empty() && !centres_[l].empty();
+            } else {
+              visible = uniform == kLit ? 1.0f : 0.0f;
+            }
             if (visible < 1.0f) ++c.shadowed;
             if (visible == 0.0f) continue;
           }
@@ -655,6 +669,42 @@ class Relighter {
     }
   }
 
+  // One pixel's centre marched toward plan l's light: kLit or kShadowed, or kNoInfo where the
+  // pixel has no surface or faces away from the light. Made once per pixel, on first asking by
+  // any thread: a relaxed byte, the same whichever thread writes it.
+  static constexpr uint8_t kUnknown = 0, kLit = 1, kShadowed = 2, kNoInfo = 3;
+  uint8_t centre(size_t l, size_t i) const {
+    uint8_t* slot = &centres_[l][i];
+    uint8_t v = __atomic_load_n(slot, __ATOMIC_RELAXED);
+    if (v != kUnknown) return v;
+    const glm::vec3 P = load(in_.P, i), N = load(in_.N, i);
+    v = kNoInfo;
+    shading::LightSample sample;
+    float distance = 0.0f;
+    const float n2 = glm::dot(N, N);
+    if (finite3(P) && n2 > 0.0f && std::isfinite(n2) && P != glm::vec3(0.0f) &&
+        plans_[l].light->illuminate(P, sample, distance)) {
+      const glm::vec3 n = N / std::sqrt(n2);
+      if (shading::aboveHorizon(n, sample.L))
+        v = shadowMap_->occluded(P, n, sample.L, distance, plans_[l].shadows) ? kShadowed : kLit;
+    }
+    __atomic_store_n(slot, v, __ATOMIC_RELAXED);
+    return v;
+  }
+  // kLit or kShadowed where pixel i's centre and every neighbour's with a surface facing the light
+  // agree; kNoInfo (march the grid) where they differ or the pixel's own centre says nothing.
+  uint8_t uniformCentres(size_t l, size_t i) const {
+    const uint8_t own = centre(l, i);
+    if (own == kNoInfo) return kNoInfo;
+    const size_t w = size_t(in_.width), h = size_t(in_.height), x = i % w, y = i / w;
+    for (size_t ny = y > 0 ? y - 1 : y; ny <= std::min(y + 1, h - 1); ++ny)
+      for (size_t nx = x > 0 ? x - 1 : x; nx <= std::min(x + 1, w - 1); ++nx) {
+        const uint8_t v = centre(l, ny * w + nx);
+        if (v != kNoInfo && v != own) return kNoInfo;
+      }
+    return own;
+  }
+
   const Setup& s_;
   const Inputs& in_;
   const Outputs& out_;
@@ -663,6 +713,7 @@ class Relighter {
   glm::vec3 Ia_{0.0f};
   bool anyShadows_ = false, wantAmbient_ = false, wantLights_ = false;
   std::optional<ScreenShadowMap> shadowMap_;  // only where a light asks for screen-space shadows
+  mutable std::vector<std::vector<uint8_t>> centres_;  // per plan marching a grid: each pixel's centre()
   std::vector<float> filmX_;
   size_t pixelsPerSpan_ = kSpan;
   glm::vec3 forward_{0.0f};
@@ -680,7 +731,7 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
   if (in.ranks.size() > kMaxRanks) throw Error("internal: relight by coverage takes at most " + std::to_string(kMaxRanks) + " ranks");
   const Relighter relighter(setup, in, out);
   std::atomic<size_t> background{0}, nonFinite{0}, unknownId{0}, shadowed{0}, fromDepth{0}, fromNeighbour{0},
-      noPosition{0}, shortNormals{0}, bounded{0}, footprint{0};
+      noPosition{0}, shortNormals{0}, bounded{0}, footprint{0}, shadowGrids{0};
   auto body = [&](const tbb::blocked_range<int>& r) {
     _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
     _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
@@ -697,6 +748,7 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
     shortNormals += c.shortNormals;
     bounded += c.bounded;
     footprint += c.footprint;
+    shadowGrids += c.shadowGrids;
   };
   const int n = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
   tbb::task_arena arena(n);
@@ -712,6 +764,7 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
   c.shortNormals = shortNormals;
   c.bounded = bounded;
   c.footprint = footprint;
+  c.shadowGrids = shadowGrids;
   return c;
 }
 
