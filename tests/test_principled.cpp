@@ -446,3 +446,24 @@ TEST(Principled, PointLikeAreaSourcesSumAsPointLights) {
       }
     }
 }
+
+// The share of what a surface sends toward V that its specular lobe carries (what the relight's
+// bounce spends its error by): a metal's lobe is all of it; a dielectric's 0.08 specular (F0 0.04)
+// against a DiffCol of 0.6 is 0.04 / 0.64 head on, and grows toward grazing with Schlick's Fresnel.
+TEST(Principled, TheSpecularShareIsTheFresnelAgainstTheDiffuseColour) {
+  const glm::vec3 N(0, 0, 1);
+  const auto metal = principled({{"base_color", {0.9, 0.6, 0.5}}, {"metallic", 1}, {"roughness", 0.3}, {"cs", "diffuse"}});
+  const auto plastic = principled({{"base_color", {0.6, 0.6, 0.6}}, {"roughness", 0.3}, {"cs", "diffuse"}});
+  const auto at = [&](const shading::Model& m, glm::vec3 V, glm::vec3 Cs) {
+    return m.specularShare({N, glm::normalize(V), glm::vec3(1, 0, 0), Cs});
+  };
+  EXPECT_FLOAT_EQ(at(*metal, N, glm::vec3(0.0f)), 1.0f);
+  EXPECT_NEAR(at(*plastic, N, glm::vec3(0.6f)), 0.04f / 0.64f, 1e-5f);
+  const glm::vec3 grazing(std::sin(1.4f), 0, std::cos(1.4f));  // 80 degrees off the normal
+  const float F = 0.04f + 0.96f * std::pow(1.0f - std::cos(1.4f), 5.0f);
+  EXPECT_NEAR(at(*plastic, grazing, glm::vec3(0.6f)), F / (F + 0.6f), 1e-5f);
+  // A model that does not say: its lobe is all of it.
+  const json lambert = {{"model", "lambert"}};
+  JsonReader r(lambert, "test", "$");
+  EXPECT_FLOAT_EQ(shading::createModel(r)->specularShare({N, N, glm::vec3(1, 0, 0), glm::vec3(0.6f)}), 1.0f);
+}

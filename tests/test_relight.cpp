@@ -677,7 +677,7 @@ struct GlossyBallOnFloor : BallOnFloor {
   std::shared_ptr<const shading::Model> copper, floorModel;
   relight::Inputs in;
   std::optional<relight::GroundPlane> plane;
-  GlossyBallOnFloor() : BallOnFloor({0.0f, 3.0f, 4.0f}, 0.0f) {
+  explicit GlossyBallOnFloor(float ballAlbedo = 0.0f) : BallOnFloor({0.0f, 3.0f, 4.0f}, ballAlbedo) {
     const json floorJson = {{"model", "principled"}, {"base_color", {0.5, 0.5, 0.5}}, {"roughness", 0.5}, {"cs", "diffuse"}};
     const json copperJson = {{"model", "principled"}, {"base_color", {0.95, 0.64, 0.54}}, {"metallic", 1}, {"roughness", 0.25}};
     JsonReader floorReader(floorJson, "test", "$"), copperReader(copperJson, "test", "$");
@@ -728,6 +728,55 @@ TEST(RelightBounce, TheTreesCutApproachesEveryEmitterAsItTightens) {
     }
     last = error;
   }
+}
+
+// A model that forwards to another and says nothing of its lobe's share (Model::specularShare's
+// default, 1): the same material as the tree saw every lobe before it was told the share.
+class WithoutShare final : public shading::Model {
+ public:
+  explicit WithoutShare(std::shared_ptr<const shading::Model> m) : m_(std::move(m)) {}
+  glm::vec3 ambient(const shading::SurfacePoint& s, const glm::vec3& Ia) const override { return m_->ambient(s, Ia); }
+  shading::Response illuminate(const shading::SurfacePoint& s, const shading::LightSample& l) const override {
+    return m_->illuminate(s, l);
+  }
+  void illuminateBatch(const shading::SurfacePoint* sp, const shading::LightSample* ls, const uint8_t* lit,
+                       shading::Response* sum, size_t n) const override {
+    m_->illuminateBatch(sp, ls, lit, sum, n);
+  }
+  glm::vec3 specularFromAreas(const shading::SurfacePoint& sp, const shading::LightSample* ls, const float* solidAngle,
+                              size_t n) const override {
+    return m_->specularFromAreas(sp, ls, solidAngle, n);
+  }
+  float specularLobeWidth() const override { return m_->specularLobeWidth(); }
+
+ private:
+  std::shared_ptr<const shading::Model> m_;
+};
+
+// A dielectric's lobe carries a small share of what its pixel sends (Model::specularShare), so the
+// tree resolves its sources less finely: a pale plastic ball (DiffCol 0.6) of the copper's
+// roughness over the lit floor takes fewer clusters per pixel than the same plastic saying nothing
+// of its share, and its bounce (diffuse and glossy) is as close to every emitter's.
+TEST(RelightBounce, ADielectricsDimLobeResolvesItsSourcesLessFinely) {
+  GlossyBallOnFloor scene(0.6f);
+  ASSERT_TRUE(scene.plane.has_value());
+  const json plasticJson = {{"model", "principled"}, {"base_color", {0.6, 0.6, 0.6}}, {"roughness", 0.25}, {"cs", "diffuse"}};
+  JsonReader reader(plasticJson, "test", "$");
+  const std::shared_ptr<const shading::Model> plastic = shading::createModel(reader);
+  scene.setup.materials[1] = plastic;
+  const relight::BounceGeometry geometry = relight::bounceGeometry(scene.setup, scene.in, &*scene.plane);
+  const std::vector<float> exact = scene.bounce(scene.in, geometry, true, 0.0f, 1);
+  relight::BounceCounts told, untold;
+  const double toldError = scene.relativeError(scene.bounce(scene.in, geometry, true, 0.2f, 1, &told), exact);
+  scene.setup.materials[1] = std::make_shared<WithoutShare>(plastic);
+  EXPECT_EQ(scene.bounce(scene.in, geometry, true, 0.0f, 1), exact);  // the same material
+  const double untoldError = scene.relativeError(scene.bounce(scene.in, geometry, true, 0.2f, 1, &untold), exact);
+  const double toldPerPixel = told.clusters / double(told.receivers);
+  const double untoldPerPixel = untold.clusters / double(untold.receivers);
+  std::printf("[ figure ] cut 0.2, a plastic ball's share told: bounce error %.4f of its RMS with %.0f clusters per "
+              "pixel; not told: %.4f with %.0f\n", toldError, toldPerPixel, untoldError, untoldPerPixel);
+  EXPECT_LT(toldPerPixel, 0.95 * untoldPerPixel);  // measured 0.90: the floor receivers are most of them
+  EXPECT_LT(toldError, untoldError + 0.005);
 }
 
 // The bounce gathered at one pixel of every 4 x 4: within a surface it is the full resolution's

@@ -92,6 +92,11 @@ class Model {
   // reflects noticeably: what a caller clustering many small sources (the relight's bounce) must
   // resolve near that direction. pi / 2 for a lobe without a narrow peak, the default.
   virtual float specularLobeWidth() const { return 1.5707963f; }
+  // About what share (0 to 1) of the light the surface at `s` sends toward s.V its specular lobe
+  // carries, against its diffuse: for a caller that spends its error between the lobes (the
+  // relight's bounce resolves a dim lobe's sources less finely). 1, the default: the model does not
+  // say, and its lobe is taken as all of it.
+  virtual float specularShare(const SurfacePoint& s) const { return 1.0f; }
 };
 
 // The base of a model whose illuminate() the batch should call directly (Derived is final).

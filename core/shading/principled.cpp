@@ -18,6 +18,9 @@
 #include "core/shading/common.h"
 #include "core/shading/fresnel.h"
 
+#include <algorithm>
+#include <cmath>
+
 namespace prism::shading {
 
 namespace {
@@ -68,6 +71,17 @@ class Principled final : public BatchedModel<Principled> {
   // GGX's half-vector spread is about alpha (its half maximum at 0.64 alpha); reflected directions
   // turn twice as far, and its tail is long: 4 alpha. A mirror's (no light lobe in Cycles) is moot.
   float specularLobeWidth() const override { return std::min(1.5707963f, std::max(0.01f, 4.0f * roughness_ * roughness_)); }
+
+  // The specular colour's Schlick Fresnel at the view's cosine against the diffuse colour, each by
+  // Cycles' luminance weights: a dielectric's 4 % lobe is a small share of a pale surface's light
+  // until grazing angles, a metal's lobe all of it.
+  float specularShare(const SurfacePoint& s) const override {
+    const auto lum = [](const glm::vec3& c) { return 0.3f * c.x + 0.6f * c.y + 0.1f * c.z; };
+    const float NV = std::clamp(glm::dot(s.N, s.V), 0.0f, 1.0f);
+    const float fresnel = lum(specularColour(s)) + (1.0f - lum(specularColour(s))) * std::pow(1.0f - NV, 5.0f);
+    const float diffuse = std::max(0.0f, lum(diffuseColour(s)));
+    return fresnel + diffuse > 0.0f ? fresnel / (fresnel + diffuse) : 1.0f;
+  }
 
   // Each source widens the GGX distribution D by its angular radius, alpha' = roughness^2 +
   // sqrt(omega / pi), as real-time sphere lights widen a highlight by their radius over their

@@ -383,10 +383,12 @@ TreeLights clusterLights(const BounceGeometry& g, const std::vector<glm::vec3>& 
 // Where a pixel's specular lobes point, for the tree to resolve the emitters near it: the mirror
 // direction and the narrowest lobe's width (Model::specularLobeWidth).
 struct Lobe {
-  Lobe(const glm::vec3& mirror_, float width_)
-      : mirror(mirror_), width(width_), cosWidth(std::cos(width_)), sinWidth(std::sin(width_)) {}
+  Lobe(const glm::vec3& mirror_, float width_, float narrowFraction)
+      : mirror(mirror_), width(width_), cosWidth(std::cos(width_)), sinWidth(std::sin(width_)),
+        narrowest(narrowFraction * width_) {}
   glm::vec3 mirror;
   float width, cosWidth, sinWidth;
+  float narrowest;  // the sine of a cluster narrow enough to stand for its emitters in the lobe
 };
 
 // Walks the tree for one receiver. A cluster is taken as one emitter for the diffuse term where its
@@ -399,6 +401,13 @@ struct Lobe {
 // glossy bounce's error at a cut of 0.2: 0.22 of its RMS at a half, 0.069 at a quarter, 0.030 at
 // an eighth (1.3 times the clusters of a half), 0.024 at a sixteenth (1.9 times).
 constexpr float kNarrowFraction = 0.125f;
+// That error goes as the square of the fraction, and it is an error in the specular light alone:
+// a lobe that carries a share s of what the pixel sends (Model::specularShare) keeps the pixel's
+// error of a metal's lobe at an eighth with a fraction of an eighth over sqrt(s), up to a half,
+// where the widened source stops standing for the cluster (0.22 of the lobe's light).
+float narrowFraction(float share) {
+  return std::clamp(kNarrowFraction / std::sqrt(std::max(share, 1e-6f)), kNarrowFraction, 0.5f);
+}
 
 void gatherTree(const BounceGeometry& g, const TreeLights& tree, const std::vector<glm::vec3>& L,
                 const glm::vec3& P, const glm::vec3& n, unsigned terms, const Lobe& lobe, float cut,
@@ -431,7 +440,7 @@ void gatherTree(const BounceGeometry& g, const TreeLights& tree, const std::vect
     if (sine < cut) {
       take = want & kDiffuseTerm;
       if (want & kSpecularTerm) {
-        narrow = sine < kNarrowFraction * lobe.width;
+        narrow = sine < lobe.narrowest;
         // Off the mirror direction by more than the sphere's radius and the lobe's width: in the
         // lobe's tail, where it is a point at its centroid (a source widens a lobe only where the
         // peak falls inside it; a wide cluster in the tail would widen the tail onto itself).
@@ -479,16 +488,24 @@ void gatherTree(const BounceGeometry& g, const TreeLights& tree, const std::vect
 struct PixelMaterial {
   int sole = -1;
   float lobeWidth = 1.5707963f;
+  float share = 0.0f;  // the largest specularShare of its materials, seen from the eye
 };
-PixelMaterial pixelMaterial(const Setup& setup, const Inputs& in, size_t i) {
+PixelMaterial pixelMaterial(const Setup& setup, const Inputs& in, size_t i, const glm::vec3& eye) {
   PixelShading shadings[kMaxRanks];
   bool unknown = false;
   float covered = 0.0f;
   const size_t count = pixelShadings(setup, in, i, shadings, unknown, covered);
   PixelMaterial m;
+  shading::SurfacePoint sp;
+  sp.N = glm::normalize(at(in.N, i));
+  sp.V = glm::normalize(eye - at(in.P, i));
+  sp.Cs = coveredColour(at(in.albedo, i), covered);
   for (size_t e = 0; e < count; ++e)
-    if (const auto& model = setup.materials[shadings[e].material]; model && model->usesLights())
+    if (const auto& model = setup.materials[shadings[e].material]; model && model->usesLights()) {
       m.lobeWidth = std::min(m.lobeWidth, model->specularLobeWidth());
+      m.share = std::max(m.share, model->specularShare(sp));
+    }
+  if (count == 0) m.share = 1.0f;
   if (count == 1 && !unknown && shadings[0].coverage > 0.999f) m.sole = int(shadings[0].material);
   return m;
 }
@@ -536,7 +553,8 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
   };
   // One pixel's gather of `terms`: E (times albedo / pi: its diffuse light) and S, what its
   // specular lobes reflect.
-  auto gatherPixel = [&](size_t i, unsigned terms, float lobeWidth, Scratch& t, glm::vec3& E, glm::vec3& S) {
+  auto gatherPixel = [&](size_t i, unsigned terms, const PixelMaterial& material, Scratch& t, glm::vec3& E,
+                         glm::vec3& S) {
     const glm::vec3 P = at(in.P, i);
     const glm::vec3 n = glm::normalize(at(in.N, i));
     Gather& g = t.g;
@@ -546,7 +564,7 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
     ++t.receivers;
     if (cut > 0.0f) {
       const glm::vec3 V = glm::normalize(eye - P);
-      const Lobe lobe{glm::reflect(-V, n), lobeWidth};
+      const Lobe lobe{glm::reflect(-V, n), material.lobeWidth, narrowFraction(material.share)};
       gatherTree(geometry, lights, L, P, n, terms, lobe, cut, t.stack, g, t.taken);
     } else {
       for (uint32_t s : lit) gatherEmitter(geometry.sites[s], L[s], P, n, terms, g);
@@ -581,7 +599,7 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
             const unsigned terms = termsOf(i);
             if (!terms) continue;
             glm::vec3 E(0.0f), S(0.0f);
-            gatherPixel(i, terms, cut > 0.0f && specular ? pixelMaterial(setup, in, i).lobeWidth : 0.0f, t, E, S);
+            gatherPixel(i, terms, cut > 0.0f && specular ? pixelMaterial(setup, in, i, eye) : PixelMaterial{}, t, E, S);
             add(i, E, S);
           }
         finish(t);
@@ -614,8 +632,8 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
             Sample& q = coarse[by * cw + bx];
             q.terms = termsOf(i);
             if (!q.terms) continue;
-            if (specular) q.material = pixelMaterial(setup, in, i);
-            gatherPixel(i, q.terms, q.material.lobeWidth, t, q.E, q.S);
+            if (specular) q.material = pixelMaterial(setup, in, i, eye);
+            gatherPixel(i, q.terms, q.material, t, q.E, q.S);
             q.P = at(in.P, i);
             q.n = glm::normalize(at(in.N, i));
             if (q.material.sole < 0) q.terms &= ~unsigned(kSpecularTerm);  // its light is a blend's
@@ -635,7 +653,7 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
             const glm::vec3 P = at(in.P, i);
             const glm::vec3 n = glm::normalize(at(in.N, i));
             const float tolerance = 0.02f * glm::length(P - eye);
-            const PixelMaterial material = specular ? pixelMaterial(setup, in, i) : PixelMaterial{};
+            const PixelMaterial material = specular ? pixelMaterial(setup, in, i, eye) : PixelMaterial{};
             const float cosSpecular = std::cos(std::min(0.436f, 0.25f * material.lobeWidth));
             // The blocks round the pixel: its position in block centres' coordinates.
             const float fx = (float(x) - float(half)) / float(factor), fy = (float(y) - float(half)) / float(factor);
@@ -671,7 +689,7 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
               own &= ~unsigned(kSpecularTerm);
             }
             if (own) {
-              gatherPixel(i, own, material.lobeWidth, t, E, S);
+              gatherPixel(i, own, material, t, E, S);
               ++t.alone;
             }
             add(i, E, S);
