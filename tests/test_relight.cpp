@@ -756,7 +756,8 @@ class WithoutShare final : public shading::Model {
 // A dielectric's lobe carries a small share of what its pixel sends (Model::specularShare), so the
 // tree resolves its sources less finely: a pale plastic ball (DiffCol 0.6) of the copper's
 // roughness over the lit floor takes fewer clusters per pixel than the same plastic saying nothing
-// of its share, and its bounce (diffuse and glossy) is as close to every emitter's.
+// of its share, and its bounce (diffuse and glossy) is as close to every emitter's; gathered at a
+// reduced resolution, it is shared more widely.
 TEST(RelightBounce, ADielectricsDimLobeResolvesItsSourcesLessFinely) {
   GlossyBallOnFloor scene(0.6f);
   ASSERT_TRUE(scene.plane.has_value());
@@ -777,6 +778,22 @@ TEST(RelightBounce, ADielectricsDimLobeResolvesItsSourcesLessFinely) {
               "pixel; not told: %.4f with %.0f\n", toldError, toldPerPixel, untoldError, untoldPerPixel);
   EXPECT_LT(toldPerPixel, 0.95 * untoldPerPixel);  // measured 0.90: the floor receivers are most of them
   EXPECT_LT(toldError, untoldError + 0.005);
+
+  // Gathered at one pixel of 4 x 4, a dim lobe's light is shared between normals further apart
+  // (the reflection may move further for the same error in the pixel): fewer of the ball's pixels
+  // gather for themselves. On this small curved ball that costs accuracy: measured 0.0624 of the
+  // bounce's RMS against 0.0445 (and at 2 x 2, 0.084 against 0.053): docs/relight.md says so.
+  constexpr int kFactor = 4;
+  relight::BounceCounts toldReduced, untoldReduced;
+  const double untoldReducedError =
+      scene.relativeError(scene.bounce(scene.in, geometry, true, 0.0f, kFactor, &untoldReduced), exact);
+  scene.setup.materials[1] = plastic;
+  const double toldReducedError = scene.relativeError(scene.bounce(scene.in, geometry, true, 0.0f, kFactor, &toldReduced), exact);
+  std::printf("[ figure ] factor 4: told, %zu receivers gathered for themselves, bounce error %.4f of its RMS; not "
+              "told, %zu and %.4f\n", toldReduced.gatheredAlone, toldReducedError, untoldReduced.gatheredAlone,
+              untoldReducedError);
+  EXPECT_LT(toldReduced.gatheredAlone, untoldReduced.gatheredAlone / 2);
+  EXPECT_LT(toldReducedError, 1.5 * untoldReducedError);
 }
 
 // The bounce gathered at one pixel of every 4 x 4: within a surface it is the full resolution's

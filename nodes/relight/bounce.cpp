@@ -612,7 +612,8 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
     // The irradiance is shared, not the light: each pixel multiplies it by its own albedo. The
     // specular light is shared only between pixels of one material whose normals differ by under a
     // quarter of the lobe's width, so the reflection moves by less than half of it: a sharp lobe on
-    // a curved surface gathers for itself. A pixel no neighbour shares a term with (a thin object,
+    // a curved surface gathers for itself. A dim lobe (a dielectric's) by as much more as the tree
+    // resolves it less finely (narrowFraction), for the same error in the pixel. A pixel no neighbour shares a term with (a thin object,
     // an edge, a blend of materials) gathers that term for itself.
     const size_t cw = (w + size_t(factor) - 1) / size_t(factor), ch = (h + size_t(factor) - 1) / size_t(factor);
     struct Sample {
@@ -654,7 +655,7 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
             const glm::vec3 n = glm::normalize(at(in.N, i));
             const float tolerance = 0.02f * glm::length(P - eye);
             const PixelMaterial material = specular ? pixelMaterial(setup, in, i, eye) : PixelMaterial{};
-            const float cosSpecular = std::cos(std::min(0.436f, 0.25f * material.lobeWidth));
+            const float cosSpecular = std::cos(std::min(0.436f, 2.0f * narrowFraction(material.share) * material.lobeWidth));
             // The blocks round the pixel: its position in block centres' coordinates.
             const float fx = (float(x) - float(half)) / float(factor), fy = (float(y) - float(half)) / float(factor);
             const float x0f = std::floor(fx), y0f = std::floor(fy);
