@@ -1138,6 +1138,7 @@ class Relight : public graph::Op {
     ctx.counters["bounded_light_samples"] = double(counts.bounded);
     ctx.counters["footprint_light_samples"] = double(counts.footprint);
     ctx.counters["shadow_grid_light_samples"] = double(counts.shadowGrids);
+    ctx.counters["area_samples_from_corners"] = double(counts.areaShared);
     if (counts.bounded)
       ctx.warn(std::to_string(counts.bounded) + " light samples were clamped: the new light would add more than the "
                "pixel's materials reflect of it at any normal within the spread of its pixel-filtered normal (|N| < "

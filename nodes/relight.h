@@ -45,6 +45,9 @@ struct RelightLight {
   // which widens its highlight (Model::specularFromAreas). -1 and 0 for a light of its own.
   int group = -1;
   float sampleArea = 0.0f;
+  // Its place among its area light's samples, the four corners of the light first (-1 for a light
+  // of its own): where all four corners reach a pixel, or none does, the rest need not march.
+  int areaSample = -1;
 };
 
 // Samples a side of an area light's surface takes (kAreaSide^2 spots in all).
@@ -92,9 +95,10 @@ struct Setup {
   // "Highlights narrower than a pixel").
   float pixelFilter = 0.0f;
   // A light marching shadow_samples over each pixel marches them only where the pixel's and its
-  // eight neighbours' centre marches disagree (docs/relight.md, "Screen-space shadows"); false
-  // marches them at every pixel, the reference that approximation is measured against.
-  bool adaptiveShadowGrid = true;
+  // eight neighbours' centre marches disagree, and an area light's samples beyond its four corners
+  // march only where the corners disagree (docs/relight.md, "Screen-space shadows"); false marches
+  // every one at every pixel, the reference these approximations are measured against.
+  bool adaptiveShadows = true;
 };
 
 using Planes3 = std::array<const float*, 3>;
@@ -158,6 +162,7 @@ struct Counts {
   size_t bounded = 0;
   size_t footprint = 0;  // light samples whose highlight was averaged over the pixel filter
   size_t shadowGrids = 0;  // light samples marched over the pixel's footprint: a shadow's edge is near
+  size_t areaShared = 0;   // area light samples that took their corners' shadow instead of marching
   size_t unlit() const { return background + nonFinite + unknownId + noPosition; }
 };
 

@@ -1526,7 +1526,7 @@ TEST(RelightShadows, TheGridIsMarchedWhereAShadowsEdgeIsAndAgreesWithMarchingItE
   in.depth = plane(p, "depth.Z").data();
   const size_t n = size_t(kW * kH);
   auto relit = [&](bool adaptive, relight::Counts& counts) {
-    setup.adaptiveShadowGrid = adaptive;
+    setup.adaptiveShadows = adaptive;
     std::vector<float> out(3 * n);
     relight::Outputs o;
     o.diffuse = {out.data(), out.data() + n, out.data() + 2 * n};
@@ -1554,6 +1554,68 @@ TEST(RelightShadows, TheGridIsMarchedWhereAShadowsEdgeIsAndAgreesWithMarchingItE
   EXPECT_GT(adaptiveCounts.shadowed, 200u);              // the lights cast shadows for this to mean anything
   EXPECT_LT(differ, lit / 1000);                         // at most a thousandth of the pixels differ
   EXPECT_LT(rmse, 0.005 * mean);
+}
+
+// An area light's 16 samples each march a shadow; where its four corner samples all reach a pixel,
+// or none does, the others take their answer. What that misses: an occluder (or a gap in one) that
+// falls between the corners as the pixel sees them. A 1.5 m square light over the lecture scene,
+// against every sample marched.
+TEST(RelightShadows, AnAreaLightsSamplesFollowItsCornersWhereTheyAgree) {
+  const std::string dir = scratchDir();
+  const Image p = readExr(writePasses(dir, lecture(), 1, kGeometryPasses));
+  // Facing down the scene's -y (Blender's local -z), its sides along x and z.
+  const json panel = {{"name", "panel"},
+                      {"screen_space_shadows", true},
+                      {"steps", 48},
+                      {"thickness", 1.5},
+                      {"blender",
+                       {{"type", "AREA"},
+                        {"shape", "SQUARE"},
+                        {"size", 1.5},
+                        {"energy", 500},
+                        {"location", {3, 5, 6}},
+                        {"light_to_world", {{1, 0, 0, 3}, {0, 0, 1, 5}, {0, -1, 0, 6}, {0, 0, 0, 1}}}}}};
+  relight::Setup setup;
+  setup.lights = relight::expandAreaLights(relight::parseLights(json::array({panel}), "test", "lights"));
+  ASSERT_EQ(setup.lights.size(), 16u);
+  setup.materials = {relight::parseMaterial(json{{"model", "lambert"}}, "test", "material", true).model};
+  setup.camera = *p.camera;
+  relight::Inputs in;
+  in.width = kW;
+  in.height = kH;
+  in.N = {plane(p, "N.X").data(), plane(p, "N.Y").data(), plane(p, "N.Z").data()};
+  in.P = {plane(p, "P.X").data(), plane(p, "P.Y").data(), plane(p, "P.Z").data()};
+  in.albedo = {plane(p, "albedo.R").data(), plane(p, "albedo.G").data(), plane(p, "albedo.B").data()};
+  in.depth = plane(p, "depth.Z").data();
+  const size_t n = size_t(kW * kH);
+  auto relit = [&](bool adaptive, relight::Counts& counts) {
+    setup.adaptiveShadows = adaptive;
+    std::vector<float> out(3 * n);
+    relight::Outputs o;
+    o.diffuse = {out.data(), out.data() + n, out.data() + 2 * n};
+    counts = relight::run(setup, in, o, 2);
+    out.resize(n);
+    return out;
+  };
+  relight::Counts adaptiveCounts, everyCounts;
+  const std::vector<float> adaptive = relit(true, adaptiveCounts), every = relit(false, everyCounts);
+  size_t lit = 0, differ = 0;
+  double se = 0, sum = 0;
+  for (size_t i = 0; i < n; ++i) {
+    lit += every[i] > 0.0f;
+    differ += std::fabs(adaptive[i] - every[i]) > 1e-5f * std::max(1.0f, every[i]);
+    se += double(adaptive[i] - every[i]) * (adaptive[i] - every[i]);
+    sum += every[i];
+  }
+  const double rmse = std::sqrt(se / double(n)), mean = sum / double(n);
+  std::printf("[ figure ] area light, 16 samples over %zu lit pixels: %zu samples took their corners' shadow; %zu "
+              "pixels differ from every sample marched, RMSE %.5f against a mean of %.4f\n",
+              lit, adaptiveCounts.areaShared, differ, rmse, mean);
+  EXPECT_EQ(everyCounts.areaShared, 0u);
+  EXPECT_GT(adaptiveCounts.areaShared, 6 * lit);    // most of the 12 non-corner samples of most pixels
+  EXPECT_GT(everyCounts.shadowed, 200u);             // the light casts a shadow for this to mean anything
+  EXPECT_LT(differ, lit / 1000);  // measured 2 of 10728
+  EXPECT_LT(rmse, 0.002 * mean);  // measured 0.0009 of it
 }
 
 // A point light in a glossy metal (roughness 0.1, then 0.06) seen at 64 x 48 over a 60-degree

@@ -47,12 +47,19 @@ std::vector<RelightLight> expandAreaLights(const std::vector<RelightLight>& ligh
       continue;
     }
     const std::vector<Light> samples = areaSamples(l.light, kAreaSide);
-    for (const Light& sample : samples) {
+    // The light's four corner strata first: the kernel's shadows of the rest follow theirs where
+    // they agree.
+    std::vector<size_t> order = {0, size_t(kAreaSide - 1), size_t(kAreaSide * (kAreaSide - 1)),
+                                 size_t(kAreaSide * kAreaSide - 1)};
+    for (size_t k = 0; k < samples.size(); ++k)
+      if (std::find(order.begin(), order.end(), k) == order.end()) order.push_back(k);
+    for (size_t k = 0; k < order.size(); ++k) {
       RelightLight s = l;
-      s.light = sample;
+      s.light = samples[order[k]];
       s.shadows.grid = 1;
       s.group = direct;
       s.sampleArea = l.light.area->area() / float(samples.size());
+      s.areaSample = int(k);
       out.push_back(std::move(s));
     }
     ++direct;
@@ -114,7 +121,10 @@ struct LightPlan {
   float sampleArea;  // an area light's sample: the surface it stands for; 0 for a light of its own
   bool accumulate;   // adds to the passes of the plan before it (the same area light's samples)
   glm::vec3 axis;    // an area light's sample: the normal it emits along (once, not per shading)
+  int areaSample;    // RelightLight::areaSample: 0-3 its light's corners, -1 a light of its own
 };
+// An area light's corner samples: where all four reach a pixel or none does, so do the others.
+constexpr int kAreaCorners = 4;
 
 bool finite3(const glm::vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
 
@@ -201,7 +211,8 @@ class Relighter {
       const size_t output = l.group >= 0 ? size_t(l.group) : direct;
       const bool accumulate = !plans_.empty() && l.group >= 0 && plans_.back().direct == output;
       const glm::vec3 axis = l.sampleArea > 0.0f ? glm::normalize(l.light.to - l.light.from) : glm::vec3(0.0f);
-      plans_.push_back({&l.light, l.shadows, output, l.sampleArea, accumulate, axis});
+      plans_.push_back({&l.light, l.shadows, output, l.sampleArea, accumulate, axis,
+                        s.adaptiveShadows && l.shadows.enabled ? l.areaSample : -1});
       ++direct;
       anyShadows_ = anyShadows_ || l.shadows.enabled;
     }
@@ -215,7 +226,7 @@ class Relighter {
       // is: where the pixel's centre and its eight neighbours' centres do not all agree.
       centres_.resize(plans_.size());
       for (size_t l = 0; l < plans_.size(); ++l)
-        if (s.adaptiveShadowGrid && plans_[l].shadows.enabled && plans_[l].shadows.grid > 1)
+        if (s.adaptiveShadows && plans_[l].shadows.enabled && plans_[l].shadows.grid > 1)
           centres_[l].assign(size_t(in.width) * size_t(in.height), kUnknown);
     }
     // What the inner loop would otherwise ask per pixel: each column's film offset (a division)
@@ -281,6 +292,8 @@ class Relighter {
     bool anySpread = false;  // a short normal: its light is checked against reflectableBound
     bool anyNarrow = false;  // a lobe narrower than the pixel filter: averaged over its footprint
     std::array<uint8_t, kSpan> narrow;
+    // An area light's corners so far, a bit each: which were marched and which reached the shading.
+    std::array<uint8_t, kSpan> cornersKnown, cornersLit;
     std::array<glm::vec3, kSpan> dNdx, dNdy;  // the normal's change per pixel, where narrow
   };
 
@@ -564,6 +577,10 @@ class Relighter {
       // its own passes needs each pixel's response on its own first.
       shading::Response* into = alone ? s.response.data() : s.sum.data();
       if (alone) std::fill(s.response.begin(), s.response.begin() + n, shading::Response{});
+      if (lp.areaSample == 0) {
+        std::fill(s.cornersKnown.begin(), s.cornersKnown.begin() + n, uint8_t(0));
+        std::fill(s.cornersLit.begin(), s.cornersLit.begin() + n, uint8_t(0));
+      }
       for (size_t r = 0; r < runs; ++r) {
         const auto [j0, j1] = s.runs[r];
         s_.materials[s.material[j0]]->illuminateBatch(&s.sp[j0], &s.sample[j0], &s.lit[j0], into + j0, j1 - j0);
@@ -598,12 +615,22 @@ class Relighter {
             ++c.bounded;
           float visible = 1.0f;
           if (lp.shadows.enabled) {
-            const uint8_t uniform = centres_.empty() || centres_[l].empty() ? kNoInfo : uniformCentres(l, i);
+            constexpr uint8_t kAll = (1u << kAreaCorners) - 1;
+            const bool cornersAgree = lp.areaSample >= kAreaCorners && s.cornersKnown[j] == kAll &&
+                                      (s.cornersLit[j] == 0 || s.cornersLit[j] == kAll);
+            const uint8_t uniform = cornersAgree ? (s.cornersLit[j] ? kLit : kShadowed)
+                                    : centres_.empty() || centres_[l].empty() ? kNoInfo
+                                                                              : uniformCentres(l, i);
+            c.areaShared += cornersAgree;
             if (uniform == kNoInfo) {
               visible = shadowMap_->visibility(s.P[j], s.sp[j].N, s.sample[j].L, s.distance[j], lp.shadows);
               c.shadowGrids += !centres_.empty() && !centres_[l].empty();
             } else {
               visible = uniform == kLit ? 1.0f : 0.0f;
+            }
+            if (lp.areaSample >= 0 && lp.areaSample < kAreaCorners) {
+              s.cornersKnown[j] |= uint8_t(1u << lp.areaSample);
+              if (visible > 0.0f) s.cornersLit[j] |= uint8_t(1u << lp.areaSample);
             }
             if (visible < 1.0f) ++c.shadowed;
             if (visible == 0.0f) continue;
@@ -731,7 +758,7 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
   if (in.ranks.size() > kMaxRanks) throw Error("internal: relight by coverage takes at most " + std::to_string(kMaxRanks) + " ranks");
   const Relighter relighter(setup, in, out);
   std::atomic<size_t> background{0}, nonFinite{0}, unknownId{0}, shadowed{0}, fromDepth{0}, fromNeighbour{0},
-      noPosition{0}, shortNormals{0}, bounded{0}, footprint{0}, shadowGrids{0};
+      noPosition{0}, shortNormals{0}, bounded{0}, footprint{0}, shadowGrids{0}, areaShared{0};
   auto body = [&](const tbb::blocked_range<int>& r) {
     _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
     _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
@@ -749,6 +776,7 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
     bounded += c.bounded;
     footprint += c.footprint;
     shadowGrids += c.shadowGrids;
+    areaShared += c.areaShared;
   };
   const int n = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
   tbb::task_arena arena(n);
@@ -765,6 +793,7 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
   c.bounded = bounded;
   c.footprint = footprint;
   c.shadowGrids = shadowGrids;
+  c.areaShared = areaShared;
   return c;
 }
 
