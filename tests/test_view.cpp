@@ -299,6 +299,40 @@ TEST(ViewProxy, ARelightsDragPreviewWithShadowsAndBounceComputesAtTheSizeDrawn) 
   for (const char* c : {"R", "G", "B"}) expectSamePixels(*full, *fresh.image("relit_sss", beauty), c);
 }
 
+// The Cycles recipe dragged at half size: its preview at the proxy decodes the Cryptomatte, fits
+// the ground plane and marches at the proxy's size, and what it keeps of them (keyed on the
+// inputs' hashes, which the proxy shares with the full graph) must be the proxy's own planes, not
+// the full frame's read at the proxy's indices: the preview follows the full-size one sampled, but
+// for the contact shadows a proxy pixel is too coarse for.
+TEST(ViewProxy, TheCyclesRecipesDragPreviewAtHalfSizeFollowsTheFullSizePreview) {
+  const std::string dir = scratchDir();
+  prism::view::Session s(prism::test::sourcePath("graphs/cycles_relight.json"), prism::nodes::builtinOps(), {}, dir);
+  const std::vector<std::string> beauty = {"R", "G", "B"};
+  const auto before = s.image("relit", beauty);
+  nlohmann::json moved = s.document()["nodes"]["relit"]["lights"];
+  moved[0]["blender"]["location"][0] = moved[0]["blender"]["location"][0].get<double>() + 0.5;
+  s.setParam("relit", "lights", moved);
+  const prism::view::Frame frame{before->width() / 2, before->height() / 2};
+  const auto proxy = s.image("relit", beauty, frame, /*preview=*/true);
+  const prism::Image sampled = prism::view::sampleFrame(*s.image("relit", beauty, std::nullopt, true), frame);
+  double se = 0, sum = 0;
+  for (const char* c : {"R", "G", "B"})
+    for (int y = 0; y < frame.height; ++y)
+      for (int x = 0; x < frame.width; ++x) {
+        const double d = prism::test::at(*proxy, c, x, y) - prism::test::at(sampled, c, x, y);
+        se += d * d;
+        sum += prism::test::at(sampled, c, x, y);
+      }
+  const double n = 3.0 * frame.width * frame.height, rmse = std::sqrt(se / n), mean = sum / n;
+  std::printf("[ figure ] the Cycles recipe's preview at %dx%d: RMSE %.5f against the full-size preview sampled "
+              "(mean %.4f)\n", frame.width, frame.height, rmse, mean);
+  EXPECT_GT(rmse, 0.0);  // computed at the proxy, not sampled
+  // Measured 0.14 of the mean, 0.78 of its square in 10 pixels: contact shadows under two proxy
+  // pixels, which a march at that size starts past. The full frame's decode read at the proxy's
+  // indices: 1.5.
+  EXPECT_LT(rmse, 0.2 * mean);
+}
+
 TEST(ViewSession, AnInvalidValueIsRefusedNamingNodeAndParameterAndKeepsTheGraph) {
   const std::string dir = scratchDir();
   prism::view::Session s(makeGraph(dir), prism::nodes::builtinOps(), {}, dir);
