@@ -601,10 +601,9 @@ class Relight : public graph::Op {
     // nothing a light edit changes: kept.
     uint64_t key = graph::hashText(std::to_string(ctx.inputHashes.at(size_t(slot_[kCryptomatte]))));
     for (const auto& name : names) key = graph::hashText(name + '\0', key);
-    key = framed(key);
     using Decoded = std::vector<std::vector<float>>;
     planes = ctx.kept->get<Decoded>(
-        "relight.cryptomatte", key,
+        "relight.cryptomatte", framed(key),
         [&] {
           const cryptomatte::Manifest m = cryptomatte::findManifest(crypto.attributes, where_, "input 'cryptomatte'");
           std::map<uint32_t, float> indexOf;

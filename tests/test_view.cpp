@@ -272,6 +272,7 @@ TEST(ViewProxy, ARelightsDragPreviewWithShadowsAndBounceComputesAtTheSizeDrawn) 
   const prism::view::Frame frame{40, 30};
   const auto proxy = s.image("relit_sss", beauty, frame, /*preview=*/true);
   EXPECT_EQ(count(s, "relit_sss"), computedInFull);  // nothing at full size for it
+  EXPECT_EQ(s.proxyCounters("relit_sss")["preview_bounce_kept"], 1.0);  // a preview: the last bounce, sampled
   ASSERT_EQ(proxy->width(), 40);
   ASSERT_EQ(proxy->height(), 30);
   const prism::Image sampled = prism::view::sampleFrame(*s.image("relit_sss", beauty, std::nullopt, true), frame);

@@ -356,7 +356,7 @@ std::shared_ptr<const Image> Session::evaluate(int v, graph::ChannelSet demanded
     ctx.preview = previewing || proxyPreview;
     ctx.writesFiles = false;
     out = n.op->compute(ctx, inputs, demanded);
-    if (!proxy) counters_[n.name] = std::move(ctx.counters);
+    (proxy ? proxyCounters_ : counters_)[n.name] = std::move(ctx.counters);
   }
   if (!proxy && !previewing) ++computes_[n.name];
   auto shared = std::make_shared<const Image>(std::move(out));
@@ -524,6 +524,13 @@ std::map<std::string, double> Session::counters(const std::string& node) const {
   nodeIndex(node);  // throws for an unknown name
   auto it = counters_.find(node);
   return it == counters_.end() ? std::map<std::string, double>() : it->second;
+}
+
+std::map<std::string, double> Session::proxyCounters(const std::string& node) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  nodeIndex(node);
+  auto it = proxyCounters_.find(node);
+  return it == proxyCounters_.end() ? std::map<std::string, double>() : it->second;
 }
 
 size_t Session::keptBytes() const { return kept_.bytes(); }

@@ -105,6 +105,9 @@ class Session : public ProgressObserver, public graph::WarningObserver {
   // The statistics of the node's last compute in the full graph (prism run --stats' counters, a
   // relight's phase times among them); empty before it computes. Throws for an unknown node.
   std::map<std::string, double> counters(const std::string& node) const;
+  // The same of its last compute at a proxy's size (a drag's preview of a node that previews at
+  // any frame, or a pointwise node); empty where it has computed only in full.
+  std::map<std::string, double> proxyCounters(const std::string& node) const;
   // The channels of the node's full result held now (in layout order), without computing
   // anything: what a probe can read for free beside the layer on screen. Empty for a sink or a
   // node not computed yet. Throws for an unknown node.
@@ -161,7 +164,7 @@ class Session : public ProgressObserver, public graph::WarningObserver {
   std::map<std::string, int> computes_;
   // What ops keep across edits (a relight's geometry while its lights are dragged), proxy or full.
   graph::KeptState kept_;
-  std::map<std::string, std::map<std::string, double>> counters_;
+  std::map<std::string, std::map<std::string, double>> counters_, proxyCounters_;
   // The request's preview flag (image(), mutex held), and the previews of this version.
   bool preview_ = false;
   bool proxyHoldsPreviews_ = false;
