@@ -1341,6 +1341,31 @@ PixelErrors lightingErrors(const Image& relit, const Image& truth, const std::ve
   return e;
 }
 
+// The relight's inputs from prism's own passes: N, P and the albedo, and depth where asked.
+relight::Inputs passesInputs(const Image& p, bool depth = false) {
+  relight::Inputs in;
+  in.width = p.width();
+  in.height = p.height();
+  in.N = {plane(p, "N.X").data(), plane(p, "N.Y").data(), plane(p, "N.Z").data()};
+  in.P = {plane(p, "P.X").data(), plane(p, "P.Y").data(), plane(p, "P.Z").data()};
+  in.albedo = {plane(p, "albedo.R").data(), plane(p, "albedo.G").data(), plane(p, "albedo.B").data()};
+  if (depth) in.depth = plane(p, "depth.Z").data();
+  return in;
+}
+
+// The diffuse light's R of a relight of `in` with the shadows marched adaptively or at every
+// sample (Setup::adaptiveShadows), and its counts.
+std::vector<float> diffuseR(relight::Setup& setup, const relight::Inputs& in, bool adaptive, relight::Counts& counts) {
+  setup.adaptiveShadows = adaptive;
+  const size_t n = size_t(in.width) * size_t(in.height);
+  std::vector<float> out(3 * n);
+  relight::Outputs o;
+  o.diffuse = {out.data(), out.data() + n, out.data() + 2 * n};
+  counts = relight::run(setup, in, o, 2);
+  out.resize(n);
+  return out;
+}
+
 // Every short-normal pixel's relit light recomputed in process: at most its coverage times what
 // reflectableBound allows (checked here), and how many pixels' widened lobes exceed the bound.
 struct BoundCheck {
@@ -1352,15 +1377,7 @@ BoundCheck checkBound(const CreaseRun& run) {
   setup.lights = relight::parseLights(json::array({run.light}), "test", "lights");
   setup.materials = {relight::parseMaterial(run.metal, "test", "material", true).model};
   setup.camera = *p.camera;
-  relight::Inputs in;
-  in.width = kW;
-  in.height = kH;
-  const auto planes3 = [&](const std::string& layer, const char* a, const char* b, const char* c) {
-    return relight::Planes3{plane(p, layer + a).data(), plane(p, layer + b).data(), plane(p, layer + c).data()};
-  };
-  in.N = planes3("N", ".X", ".Y", ".Z");
-  in.P = planes3("P", ".X", ".Y", ".Z");
-  in.albedo = planes3("albedo", ".R", ".G", ".B");
+  relight::Inputs in = passesInputs(p);
   in.coverage = plane(p, "A").data();
   const size_t n = size_t(kW * kH);
   std::vector<float> out(3 * n);
@@ -1514,28 +1531,11 @@ TEST(RelightShadows, TheGridIsMarchedWhereAShadowsEdgeIsAndAgreesWithMarchingItE
   setup.lights = relight::parseLights(lights, "test", "lights");
   setup.materials = {relight::parseMaterial(json{{"model", "lambert"}}, "test", "material", true).model};
   setup.camera = *p.camera;
-  relight::Inputs in;
-  in.width = kW;
-  in.height = kH;
-  const auto planes3 = [&](const std::string& layer, const char* a, const char* b, const char* c) {
-    return relight::Planes3{plane(p, layer + a).data(), plane(p, layer + b).data(), plane(p, layer + c).data()};
-  };
-  in.N = planes3("N", ".X", ".Y", ".Z");
-  in.P = planes3("P", ".X", ".Y", ".Z");
-  in.albedo = planes3("albedo", ".R", ".G", ".B");
-  in.depth = plane(p, "depth.Z").data();
+  const relight::Inputs in = passesInputs(p, true);
   const size_t n = size_t(kW * kH);
-  auto relit = [&](bool adaptive, relight::Counts& counts) {
-    setup.adaptiveShadows = adaptive;
-    std::vector<float> out(3 * n);
-    relight::Outputs o;
-    o.diffuse = {out.data(), out.data() + n, out.data() + 2 * n};
-    counts = relight::run(setup, in, o, 2);
-    out.resize(n);  // R
-    return out;
-  };
   relight::Counts adaptiveCounts, everywhereCounts;
-  const std::vector<float> adaptive = relit(true, adaptiveCounts), everywhere = relit(false, everywhereCounts);
+  const std::vector<float> adaptive = diffuseR(setup, in, true, adaptiveCounts),
+                           everywhere = diffuseR(setup, in, false, everywhereCounts);
   size_t lit = 0, differ = 0;
   double se = 0, sum = 0;
   for (size_t i = 0; i < n; ++i) {
@@ -1580,25 +1580,11 @@ TEST(RelightShadows, AnAreaLightsSamplesFollowItsCornersWhereTheyAgree) {
   ASSERT_EQ(setup.lights.size(), 16u);
   setup.materials = {relight::parseMaterial(json{{"model", "lambert"}}, "test", "material", true).model};
   setup.camera = *p.camera;
-  relight::Inputs in;
-  in.width = kW;
-  in.height = kH;
-  in.N = {plane(p, "N.X").data(), plane(p, "N.Y").data(), plane(p, "N.Z").data()};
-  in.P = {plane(p, "P.X").data(), plane(p, "P.Y").data(), plane(p, "P.Z").data()};
-  in.albedo = {plane(p, "albedo.R").data(), plane(p, "albedo.G").data(), plane(p, "albedo.B").data()};
-  in.depth = plane(p, "depth.Z").data();
+  const relight::Inputs in = passesInputs(p, true);
   const size_t n = size_t(kW * kH);
-  auto relit = [&](bool adaptive, relight::Counts& counts) {
-    setup.adaptiveShadows = adaptive;
-    std::vector<float> out(3 * n);
-    relight::Outputs o;
-    o.diffuse = {out.data(), out.data() + n, out.data() + 2 * n};
-    counts = relight::run(setup, in, o, 2);
-    out.resize(n);
-    return out;
-  };
   relight::Counts adaptiveCounts, everyCounts;
-  const std::vector<float> adaptive = relit(true, adaptiveCounts), every = relit(false, everyCounts);
+  const std::vector<float> adaptive = diffuseR(setup, in, true, adaptiveCounts),
+                           every = diffuseR(setup, in, false, everyCounts);
   size_t lit = 0, differ = 0;
   double se = 0, sum = 0;
   for (size_t i = 0; i < n; ++i) {

@@ -70,6 +70,26 @@ int count(const prism::view::Session& s, const std::string& node) {
   return it == counts.end() ? 0 : it->second;
 }
 
+// How far a proxy's R G B lie from the full result sampled to its frame: RMSE and the sampled
+// mean, and (given the picture before an edit, sampled) the edit's own mean change.
+struct ProxyGap {
+  double rmse = 0, mean = 0, moving = 0;
+};
+ProxyGap proxyGap(const prism::Image& proxy, const prism::Image& sampled, const prism::Image* before = nullptr) {
+  double se = 0, sum = 0, moving = 0;
+  const int w = sampled.width(), h = sampled.height();
+  for (const char* c : {"R", "G", "B"})
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const double d = prism::test::at(proxy, c, x, y) - prism::test::at(sampled, c, x, y);
+        se += d * d;
+        sum += prism::test::at(sampled, c, x, y);
+        if (before) moving += std::abs(prism::test::at(sampled, c, x, y) - prism::test::at(*before, c, x, y));
+      }
+  const double n = 3.0 * w * h;
+  return {std::sqrt(se / n), sum / n, moving / n};
+}
+
 }  // namespace
 
 TEST(ViewSession, AnEditRecomputesOnlyTheNodesWhoseHashChanged) {
@@ -222,21 +242,12 @@ TEST(ViewProxy, ARelightDragComputesTheProxyAndShadowsOrBounceComputeInFull) {
   EXPECT_EQ(count(s, "relit"), 1);
   EXPECT_EQ(count(s, "passes"), 1);
   const prism::Image sampled = prism::view::sampleFrame(*s.image("relit", beauty), frame);
-  double se = 0, sum = 0, moving = 0;
   const auto before = prism::view::sampleFrame(*s.image("passes", beauty), frame);
-  for (const char* c : {"R", "G", "B"})
-    for (int y = 0; y < 30; ++y)
-      for (int x = 0; x < 40; ++x) {
-        const double d = prism::test::at(*proxy, c, x, y) - prism::test::at(sampled, c, x, y);
-        se += d * d;
-        sum += prism::test::at(sampled, c, x, y);
-        moving += std::abs(prism::test::at(sampled, c, x, y) - prism::test::at(before, c, x, y));
-      }
-  const double n = 3.0 * 40 * 30, rmse = std::sqrt(se / n), mean = sum / n;
+  const ProxyGap gap = proxyGap(*proxy, sampled, &before);
   std::printf("[ figure ] relight proxy 40x30 of 80x60: RMSE %.5f against the sampled full result (mean %.4f, "
-              "the edit's own mean change %.4f)\n", rmse, mean, moving / n);
-  EXPECT_GT(moving / n, 0.01);       // the edit changed the picture...
-  EXPECT_LT(rmse, 0.05 * mean);      // ...and the proxy follows it
+              "the edit's own mean change %.4f)\n", gap.rmse, gap.mean, gap.moving);
+  EXPECT_GT(gap.moving, 0.01);           // the edit changed the picture...
+  EXPECT_LT(gap.rmse, 0.05 * gap.mean);  // ...and the proxy follows it
 
   // The proxy of `node` is its full result, computed once at full size, and sampled.
   auto expectComputedInFull = [&](const std::string& node) {
@@ -277,21 +288,12 @@ TEST(ViewProxy, ARelightsDragPreviewWithShadowsAndBounceComputesAtTheSizeDrawn) 
   ASSERT_EQ(proxy->height(), 30);
   const prism::Image sampled = prism::view::sampleFrame(*s.image("relit_sss", beauty, std::nullopt, true), frame);
   const auto before = prism::view::sampleFrame(*s.image("passes", beauty), frame);
-  double se = 0, sum = 0, moving = 0;
-  for (const char* c : {"R", "G", "B"})
-    for (int y = 0; y < 30; ++y)
-      for (int x = 0; x < 40; ++x) {
-        const double d = prism::test::at(*proxy, c, x, y) - prism::test::at(sampled, c, x, y);
-        se += d * d;
-        sum += prism::test::at(sampled, c, x, y);
-        moving += std::abs(prism::test::at(sampled, c, x, y) - prism::test::at(before, c, x, y));
-      }
-  const double n = 3.0 * 40 * 30, rmse = std::sqrt(se / n), mean = sum / n;
+  const ProxyGap gap = proxyGap(*proxy, sampled, &before);
   std::printf("[ figure ] shadowed, bounced relight's preview at 40x30 of 80x60: RMSE %.5f against the full-size "
-              "preview sampled (mean %.4f, the edit's own mean change %.4f)\n", rmse, mean, moving / n);
-  EXPECT_GT(moving / n, 0.01);   // the edit changed the picture...
-  EXPECT_GT(rmse, 0.0);          // ...the preview was computed at 40x30, not sampled...
-  EXPECT_LT(rmse, 0.06 * mean);  // ...and follows the full-size one
+              "preview sampled (mean %.4f, the edit's own mean change %.4f)\n", gap.rmse, gap.mean, gap.moving);
+  EXPECT_GT(gap.moving, 0.01);           // the edit changed the picture...
+  EXPECT_GT(gap.rmse, 0.0);              // ...the preview was computed at 40x30, not sampled...
+  EXPECT_LT(gap.rmse, 0.06 * gap.mean);  // ...and follows the full-size one
 
   // The whole recipe after the proxy's preview is what a session that never drew one computes.
   prism::view::Session fresh(prism::test::sourcePath("graphs/relight.json"), prism::nodes::builtinOps(), sets, dir);
@@ -315,23 +317,15 @@ TEST(ViewProxy, TheCyclesRecipesDragPreviewAtHalfSizeFollowsTheFullSizePreview) 
   s.setParam("relit", "lights", moved);
   const prism::view::Frame frame{before->width() / 2, before->height() / 2};
   const auto proxy = s.image("relit", beauty, frame, /*preview=*/true);
-  const prism::Image sampled = prism::view::sampleFrame(*s.image("relit", beauty, std::nullopt, true), frame);
-  double se = 0, sum = 0;
-  for (const char* c : {"R", "G", "B"})
-    for (int y = 0; y < frame.height; ++y)
-      for (int x = 0; x < frame.width; ++x) {
-        const double d = prism::test::at(*proxy, c, x, y) - prism::test::at(sampled, c, x, y);
-        se += d * d;
-        sum += prism::test::at(sampled, c, x, y);
-      }
-  const double n = 3.0 * frame.width * frame.height, rmse = std::sqrt(se / n), mean = sum / n;
+  const ProxyGap gap =
+      proxyGap(*proxy, prism::view::sampleFrame(*s.image("relit", beauty, std::nullopt, true), frame));
   std::printf("[ figure ] the Cycles recipe's preview at %dx%d: RMSE %.5f against the full-size preview sampled "
-              "(mean %.4f)\n", frame.width, frame.height, rmse, mean);
-  EXPECT_GT(rmse, 0.0);  // computed at the proxy, not sampled
+              "(mean %.4f)\n", frame.width, frame.height, gap.rmse, gap.mean);
+  EXPECT_GT(gap.rmse, 0.0);  // computed at the proxy, not sampled
   // Measured 0.14 of the mean, 0.78 of its square in 10 pixels: contact shadows under two proxy
   // pixels, which a march at that size starts past. The full frame's decode read at the proxy's
   // indices: 1.5.
-  EXPECT_LT(rmse, 0.2 * mean);
+  EXPECT_LT(gap.rmse, 0.2 * gap.mean);
 }
 
 TEST(ViewSession, AnInvalidValueIsRefusedNamingNodeAndParameterAndKeepsTheGraph) {
