@@ -1353,17 +1353,39 @@ relight::Inputs passesInputs(const Image& p, bool depth = false) {
   return in;
 }
 
-// The diffuse light's R of a relight of `in` with the shadows marched adaptively or at every
-// sample (Setup::adaptiveShadows), and its counts.
-std::vector<float> diffuseR(relight::Setup& setup, const relight::Inputs& in, bool adaptive, relight::Counts& counts) {
-  setup.adaptiveShadows = adaptive;
+// A relight's diffuse light (R) of prism's passes `p` with the shadows marched adaptively against
+// every sample marched (Setup::adaptiveShadows): lit pixels, those that differ by more than
+// `tolerance` (relative above 1), the RMSE and mean, and each run's counts.
+struct AdaptiveGap {
+  size_t lit = 0, differ = 0;
+  double rmse = 0, mean = 0;
+  relight::Counts adaptive, every;
+};
+AdaptiveGap adaptiveAgainstEvery(relight::Setup& setup, const Image& p, float tolerance) {
+  setup.camera = *p.camera;
+  const relight::Inputs in = passesInputs(p, true);
   const size_t n = size_t(in.width) * size_t(in.height);
-  std::vector<float> out(3 * n);
-  relight::Outputs o;
-  o.diffuse = {out.data(), out.data() + n, out.data() + 2 * n};
-  counts = relight::run(setup, in, o, 2);
-  out.resize(n);
-  return out;
+  AdaptiveGap g;
+  auto diffuseR = [&](bool adaptive, relight::Counts& counts) {
+    setup.adaptiveShadows = adaptive;
+    std::vector<float> out(3 * n);
+    relight::Outputs o;
+    o.diffuse = {out.data(), out.data() + n, out.data() + 2 * n};
+    counts = relight::run(setup, in, o, 2);
+    out.resize(n);
+    return out;
+  };
+  const std::vector<float> adaptive = diffuseR(true, g.adaptive), every = diffuseR(false, g.every);
+  double se = 0, sum = 0;
+  for (size_t i = 0; i < n; ++i) {
+    g.lit += every[i] > 0.0f;
+    g.differ += std::fabs(adaptive[i] - every[i]) > tolerance * std::max(1.0f, every[i]);
+    se += double(adaptive[i] - every[i]) * (adaptive[i] - every[i]);
+    sum += every[i];
+  }
+  g.rmse = std::sqrt(se / double(n));
+  g.mean = sum / double(n);
+  return g;
 }
 
 // Every short-normal pixel's relit light recomputed in process: at most its coverage times what
@@ -1530,30 +1552,16 @@ TEST(RelightShadows, TheGridIsMarchedWhereAShadowsEdgeIsAndAgreesWithMarchingItE
   relight::Setup setup;
   setup.lights = relight::parseLights(lights, "test", "lights");
   setup.materials = {relight::parseMaterial(json{{"model", "lambert"}}, "test", "material", true).model};
-  setup.camera = *p.camera;
-  const relight::Inputs in = passesInputs(p, true);
-  const size_t n = size_t(kW * kH);
-  relight::Counts adaptiveCounts, everywhereCounts;
-  const std::vector<float> adaptive = diffuseR(setup, in, true, adaptiveCounts),
-                           everywhere = diffuseR(setup, in, false, everywhereCounts);
-  size_t lit = 0, differ = 0;
-  double se = 0, sum = 0;
-  for (size_t i = 0; i < n; ++i) {
-    lit += everywhere[i] > 0.0f;
-    differ += std::fabs(adaptive[i] - everywhere[i]) > 1e-6f;
-    se += double(adaptive[i] - everywhere[i]) * (adaptive[i] - everywhere[i]);
-    sum += everywhere[i];
-  }
-  const double rmse = std::sqrt(se / double(n)), mean = sum / double(n);
-  std::printf("[ figure ] adaptive shadow grid: %zu of %zu light samples marched the grid; %zu of %zu lit pixels "
+  const AdaptiveGap g = adaptiveAgainstEvery(setup, p, 1e-6f);
+  std::printf("[ figure ] adaptive shadow grid: %zu of %d light samples marched the grid; %zu of %zu lit pixels "
               "differ from the grid everywhere, RMSE %.5f against a mean of %.4f\n",
-              adaptiveCounts.shadowGrids, 2 * n, differ, lit, rmse, mean);
-  EXPECT_EQ(everywhereCounts.shadowGrids, 0u);
-  EXPECT_GT(adaptiveCounts.shadowGrids, 0u);            // the edges marched their grids...
-  EXPECT_LT(adaptiveCounts.shadowGrids, lit / 5);        // ...and only they
-  EXPECT_GT(adaptiveCounts.shadowed, 200u);              // the lights cast shadows for this to mean anything
-  EXPECT_LT(differ, lit / 1000);                         // at most a thousandth of the pixels differ
-  EXPECT_LT(rmse, 0.005 * mean);
+              g.adaptive.shadowGrids, 2 * kW * kH, g.differ, g.lit, g.rmse, g.mean);
+  EXPECT_EQ(g.every.shadowGrids, 0u);
+  EXPECT_GT(g.adaptive.shadowGrids, 0u);        // the edges marched their grids...
+  EXPECT_LT(g.adaptive.shadowGrids, g.lit / 5);  // ...and only they
+  EXPECT_GT(g.adaptive.shadowed, 200u);          // the lights cast shadows for this to mean anything
+  EXPECT_LT(g.differ, g.lit / 1000);             // at most a thousandth of the pixels differ
+  EXPECT_LT(g.rmse, 0.005 * g.mean);
 }
 
 // An area light's 16 samples each march a shadow; where its four corner samples all reach a pixel,
@@ -1579,29 +1587,15 @@ TEST(RelightShadows, AnAreaLightsSamplesFollowItsCornersWhereTheyAgree) {
   setup.lights = relight::expandAreaLights(relight::parseLights(json::array({panel}), "test", "lights"));
   ASSERT_EQ(setup.lights.size(), 16u);
   setup.materials = {relight::parseMaterial(json{{"model", "lambert"}}, "test", "material", true).model};
-  setup.camera = *p.camera;
-  const relight::Inputs in = passesInputs(p, true);
-  const size_t n = size_t(kW * kH);
-  relight::Counts adaptiveCounts, everyCounts;
-  const std::vector<float> adaptive = diffuseR(setup, in, true, adaptiveCounts),
-                           every = diffuseR(setup, in, false, everyCounts);
-  size_t lit = 0, differ = 0;
-  double se = 0, sum = 0;
-  for (size_t i = 0; i < n; ++i) {
-    lit += every[i] > 0.0f;
-    differ += std::fabs(adaptive[i] - every[i]) > 1e-5f * std::max(1.0f, every[i]);
-    se += double(adaptive[i] - every[i]) * (adaptive[i] - every[i]);
-    sum += every[i];
-  }
-  const double rmse = std::sqrt(se / double(n)), mean = sum / double(n);
+  const AdaptiveGap g = adaptiveAgainstEvery(setup, p, 1e-5f);
   std::printf("[ figure ] area light, 16 samples over %zu lit pixels: %zu samples took their corners' shadow; %zu "
               "pixels differ from every sample marched, RMSE %.5f against a mean of %.4f\n",
-              lit, adaptiveCounts.areaShared, differ, rmse, mean);
-  EXPECT_EQ(everyCounts.areaShared, 0u);
-  EXPECT_GT(adaptiveCounts.areaShared, 6 * lit);    // most of the 12 non-corner samples of most pixels
-  EXPECT_GT(everyCounts.shadowed, 200u);             // the light casts a shadow for this to mean anything
-  EXPECT_LT(differ, lit / 1000);  // measured 2 of 10728
-  EXPECT_LT(rmse, 0.002 * mean);  // measured 0.0009 of it
+              g.lit, g.adaptive.areaShared, g.differ, g.rmse, g.mean);
+  EXPECT_EQ(g.every.areaShared, 0u);
+  EXPECT_GT(g.adaptive.areaShared, 6 * g.lit);  // most of the 12 non-corner samples of most pixels
+  EXPECT_GT(g.every.shadowed, 200u);            // the light casts a shadow for this to mean anything
+  EXPECT_LT(g.differ, g.lit / 1000);            // measured 2 of 10728
+  EXPECT_LT(g.rmse, 0.002 * g.mean);            // measured 0.0009 of it
 }
 
 // A point light in a glossy metal (roughness 0.1, then 0.06) seen at 64 x 48 over a 60-degree
