@@ -94,3 +94,61 @@ test('mid-drag the Cycles key shows the drag preview, not the full picture; rele
     fs.rmSync(dir, {recursive: true, force: true});
   }
 });
+
+// A drag's previews that land after the release are not read for the histogram or the marks: the
+// histogram evaluates the node's full result at the server's version, which for a picture about to
+// be overtaken is the whole recipe run for nobody (docs/view.md). Released at once, with previews
+// in flight, every histogram asked after the release is asked with the full picture on screen.
+test('previews landing after the release ask no histogram; the full picture does', async () => {
+  const dir = h.tempDir('drag-histogram');
+  const view = await h.startView([path.join(h.sourceDir, 'graphs/cycles_relight.json'), '--out-dir', dir]);
+  const browser = await h.launch();
+  try {
+    const page = await h.openPage(browser, view.url);
+    await h.clickNode(page, 'relit');
+    await h.waitForPicture(page, 'relit');
+    await page.click('#one');
+    await page.waitForFunction(() => (window.prismView.lightMarks || []).some((m) => !m.aim && !m.edge), {polling: 100});
+    await idle(page);
+    // Each histogram request, with what the page had on screen when it asked.
+    await page.evaluate(() => {
+      const original = window.fetch;
+      window.histogramAsks = [];
+      window.fetch = (url, options) => {
+        if (String(url).includes('/api/histogram')) {
+          const a = window.prismView.pictures.a;
+          window.histogramAsks.push({dragging: !!window.prismView.drag, preview: !!(a && (a.preview || a.proxy))});
+        }
+        return original(url, options);
+      };
+    });
+    const start = await page.evaluate(() => {
+      const r = document.getElementById('canvas').getBoundingClientRect(), m = window.prismView.lightMarks.find((k) => !k.aim && !k.edge);
+      return {x: r.left + m.sx, y: r.top + m.sy};
+    });
+    await page.mouse.move(start.x, start.y);
+    await page.mouse.down();
+    for (let k = 1; k <= 10; ++k) await page.mouse.move(start.x + 12 * k, start.y + 11 * k);
+    // Released while a preview is out: one more move and the release in one task of the page, so
+    // the move's preview is asked (or waiting for one in flight) when the pointer comes up.
+    const inFlightAtRelease = await page.evaluate((at) => {
+      const canvas = document.getElementById('canvas');
+      canvas.dispatchEvent(new PointerEvent('pointermove', {clientX: at.x, clientY: at.y, buttons: 1, bubbles: true}));
+      const out = window.prismView.inFlight + (window.prismView.pending ? 1 : 0);
+      canvas.dispatchEvent(new PointerEvent('pointerup', {clientX: at.x, clientY: at.y, bubbles: true}));
+      return out;
+    }, {x: start.x + 132, y: start.y + 121});
+    assert.ok(inFlightAtRelease > 0, 'a preview was out at the release');
+    await page.mouse.up();
+    await idle(page);
+    const asks = await page.evaluate(() => window.histogramAsks);
+    const afterRelease = asks.filter((a) => !a.dragging);
+    assert.ok(afterRelease.length >= 1, `the full picture reads the histogram (${JSON.stringify(asks)})`);
+    assert.ok(afterRelease.every((a) => !a.preview),
+      `no histogram is asked with a preview on screen (${inFlightAtRelease} in flight at the release: ${JSON.stringify(asks)})`);
+  } finally {
+    await browser.close();
+    await h.stopView(view);
+    fs.rmSync(dir, {recursive: true, force: true});
+  }
+});
