@@ -309,9 +309,12 @@ class Relight : public graph::Op {
     const auto input = [&](int s) -> const Image* { return slot_[s] < 0 ? nullptr : &in[size_t(slot_[s])]; };
     relight::Setup setup;
     setup.lights = relight::expandAreaLights(lights_);
-    // A drag's preview marches once per pixel (docs/relight.md, "Previews").
-    if (ctx.preview)
+    // A drag's preview marches once per pixel and averages a highlight over a coarser footprint
+    // (docs/relight.md, "Previews").
+    if (ctx.preview) {
       for (auto& l : setup.lights) l.shadows.grid = 1;
+      setup.footprintStrata = kPreviewFootprintStrata;
+    }
     setup.camera = cameraFor(ctx, input);
     setup.pixelFilter = pixelFilter_;
     relight::Inputs ri = inputPlanes(input);
@@ -957,6 +960,8 @@ class Relight : public graph::Op {
   // of 4 x 4). At 320 x 240 the 2 x 2 gathers add 0.003-0.004 of doing nothing's error to the
   // family's relights and halve the bounce (docs/relight.md, "The bounce at a reduced resolution").
   static constexpr double kFewestGathers = 16384.0;
+  // A preview's footprint strata a side (Setup::footprintStrata): a quarter of the evaluations.
+  static constexpr int kPreviewFootprintStrata = 3;
   int bounceFactor() const {
     if (factor_ != 0) return factor_;
     const double pixels = double(width_) * double(height_);

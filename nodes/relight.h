@@ -94,6 +94,9 @@ struct Setup {
   // A specular lobe narrower than the filter's footprint is averaged over it (docs/relight.md,
   // "Highlights narrower than a pixel").
   float pixelFilter = 0.0f;
+  // The footprint's strata a side that such a highlight is averaged over (6: 36 evaluations of
+  // the lobe a light sample); a drag's preview takes 3.
+  int footprintStrata = 6;
   // A light marching shadow_samples over each pixel marches them only where the pixel's and its
   // eight neighbours' centre marches disagree, and an area light's samples beyond its four corners
   // march only where the corners disagree (docs/relight.md, "Screen-space shadows"); false marches

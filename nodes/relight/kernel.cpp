@@ -247,7 +247,7 @@ class Relighter {
       // that footprint's view angle varies across it: those materials' highlights are averaged.
       pixelAngle_ = 2.0f * s.camera.tanHalfFov() / float(s.camera.height);
       for (const auto& m : s.materials) lobeWidth_.push_back(m && m->usesLights() ? m->specularLobeWidth() : 0.0f);
-      footprintOffsets_ = blackmanHarrisOffsets(s.pixelFilter);
+      footprintOffsets_ = blackmanHarrisOffsets(s.pixelFilter, s.footprintStrata);
     }
   }
 
@@ -322,12 +322,11 @@ class Relighter {
     dy = along(0, 1);
   }
 
-  // Sub-pixel offsets at the centres of 6 x 6 strata of equal weight under a Blackman-Harris of
-  // width w as Cycles samples it (support [-w, w]): each stratum's centre by the window's inverse
-  // cumulative distribution, per axis.
-  static constexpr int kFootprintStrata = 6;
-  static std::vector<glm::vec2> blackmanHarrisOffsets(float width) {
-    constexpr int kStrata = kFootprintStrata, kTable = 1024;
+  // Sub-pixel offsets at the centres of kStrata x kStrata strata of equal weight under a
+  // Blackman-Harris of width w as Cycles samples it (support [-w, w]): each stratum's centre by the
+  // window's inverse cumulative distribution, per axis.
+  static std::vector<glm::vec2> blackmanHarrisOffsets(float width, int kStrata) {
+    constexpr int kTable = 1024;
     const float support = 2.0f * width;
     std::vector<double> cdf(kTable + 1, 0.0);
     for (int k = 0; k < kTable; ++k) {
@@ -367,7 +366,7 @@ class Relighter {
     // so a lobe far narrower than a stratum is spread over it, not met or missed by its centre.
     // The turn is measured, from the half vectors one stratum apart: the view's, the light's (a
     // near light turns as much as the view) and the normal's turns all enter it.
-    const float stratum = 2.0f * s_.pixelFilter / float(kFootprintStrata);
+    const float stratum = 2.0f * s_.pixelFilter / float(s_.footprintStrata);
     auto halfVectorAt = [&](float ox, float oy, glm::vec3& H) {
       const glm::vec3 dir = f.direction(f.filmX(px + ox), f.filmY(py + oy));
       const glm::vec3 at = onTangentPlane(f, dir, P, N, reach);
