@@ -308,7 +308,7 @@ class Relight : public graph::Op {
     for (const Image& im : given) in.push_back(im.empty() ? im : conformTo(im, data_));
     const auto input = [&](int s) -> const Image* { return slot_[s] < 0 ? nullptr : &in[size_t(slot_[s])]; };
     relight::Setup setup;
-    setup.lights = relight::expandAreaLights(lights_);
+    setup.lights = relight::expandAreaLights(lights_, areaSide(ctx));
     // A drag's preview marches once per pixel and averages a highlight over a coarser footprint
     // (docs/relight.md, "Previews").
     if (ctx.preview) {
@@ -497,7 +497,7 @@ class Relight : public graph::Op {
                                                                  const relight::Setup& setup,
                                                                  const relight::Inputs& ri) const {
     std::pair<relight::Setup, relight::Inputs> r{setup, ri};
-    r.first.lights = relight::expandAreaLights(oldLights_);
+    r.first.lights = relight::expandAreaLights(oldLights_, areaSide(ctx));
     if (ctx.preview)
       for (auto& l : r.first.lights) l.shadows.grid = 1;
     r.second.beauty = {};
@@ -906,7 +906,7 @@ class Relight : public graph::Op {
       std::vector<relight::RelightLight> mine;
       for (const auto& l : oldLights_)
         if (std::find(replaces_.begin(), replaces_.end(), l.light.name) != replaces_.end()) mine.push_back(l);
-      lit.lights = relight::expandAreaLights(mine);
+      lit.lights = relight::expandAreaLights(mine, areaSide(ctx));
       std::vector<float> indirect(3 * n, 0.0f);
       const relight::OutPlanes3 into{indirect.data(), indirect.data() + n, indirect.data() + 2 * n};
       const relight::Planes3 from{emitted.data(), emitted.data() + n, emitted.data() + 2 * n};
@@ -962,6 +962,8 @@ class Relight : public graph::Op {
   static constexpr double kFewestGathers = 16384.0;
   // A preview's footprint strata a side (Setup::footprintStrata): a quarter of the evaluations.
   static constexpr int kPreviewFootprintStrata = 3;
+  // An area light's samples a side: a drag's preview shades and marches a quarter of them.
+  static int areaSide(const graph::ComputeContext& ctx) { return ctx.preview ? relight::kPreviewAreaSide : relight::kAreaSide; }
   int bounceFactor() const {
     if (factor_ != 0) return factor_;
     const double pixels = double(width_) * double(height_);

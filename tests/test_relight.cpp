@@ -1564,6 +1564,36 @@ TEST(RelightShadows, TheGridIsMarchedWhereAShadowsEdgeIsAndAgreesWithMarchingItE
   EXPECT_LT(g.rmse, 0.005 * g.mean);
 }
 
+// An area light's samples: 4 x 4 in full, the four corners first (the others follow their shadows
+// where they agree), 2 x 2 for a drag's preview, each standing for its share of the light's power
+// and surface.
+TEST(RelightAreaLights, AnAreaLightIsItsCornersFirstAndAPreviewTakesTwoByTwo) {
+  const json panel = {{"name", "panel"},
+                      {"blender",
+                       {{"type", "AREA"}, {"shape", "SQUARE"}, {"size", 2.0}, {"energy", 100}, {"location", {0, 0, 3}}}}};
+  const auto lights = relight::parseLights(json::array({panel}), "test", "lights");
+  for (const int side : {relight::kAreaSide, relight::kPreviewAreaSide}) {
+    const auto samples = relight::expandAreaLights(lights, side);
+    ASSERT_EQ(samples.size(), size_t(side * side));
+    float power = 0.0f, area = 0.0f;
+    for (size_t k = 0; k < samples.size(); ++k) {
+      EXPECT_EQ(samples[k].areaSample, int(k));
+      power += samples[k].light.intensity;
+      area += samples[k].sampleArea;
+    }
+    EXPECT_NEAR(power, lights[0].light.intensity, 1e-5f * lights[0].light.intensity);
+    EXPECT_NEAR(area, 4.0f, 1e-5f);
+    // The first four are the light's corners: the farthest of its samples from its centre.
+    float cornerNearest = 1e9f, othersFarthest = 0.0f;
+    for (size_t k = 0; k < samples.size(); ++k) {
+      const float r = glm::length(samples[k].light.from - lights[0].light.from);
+      if (k < 4) cornerNearest = std::min(cornerNearest, r);
+      else othersFarthest = std::max(othersFarthest, r);
+    }
+    EXPECT_GT(cornerNearest, othersFarthest - 1e-6f) << side;
+  }
+}
+
 // An area light's 16 samples each march a shadow; where its four corner samples all reach a pixel,
 // or none does, the others take their answer. What that misses: an occluder (or a gap in one) that
 // falls between the corners as the pixel sees them. A 1.5 m square light over the lecture scene,

@@ -33,7 +33,7 @@ ViewDirections::ViewDirections(const Camera& camera) : f_(camera.frame()) {
   cosPixel2_ = c * c;
 }
 
-std::vector<RelightLight> expandAreaLights(const std::vector<RelightLight>& lights) {
+std::vector<RelightLight> expandAreaLights(const std::vector<RelightLight>& lights, int side) {
   std::vector<RelightLight> out;
   int direct = 0;
   for (const RelightLight& l : lights) {
@@ -46,11 +46,12 @@ std::vector<RelightLight> expandAreaLights(const std::vector<RelightLight>& ligh
       out.back().group = direct++;
       continue;
     }
-    const std::vector<Light> samples = areaSamples(l.light, kAreaSide);
+    const std::vector<Light> samples = areaSamples(l.light, side);
     // The light's four corner strata first: the kernel's shadows of the rest follow theirs where
     // they agree.
-    std::vector<size_t> order = {0, size_t(kAreaSide - 1), size_t(kAreaSide * (kAreaSide - 1)),
-                                 size_t(kAreaSide * kAreaSide - 1)};
+    std::vector<size_t> order;
+    for (size_t corner : {size_t(0), size_t(side - 1), size_t(side * (side - 1)), size_t(side * side - 1)})
+      if (std::find(order.begin(), order.end(), corner) == order.end()) order.push_back(corner);
     for (size_t k = 0; k < samples.size(); ++k)
       if (std::find(order.begin(), order.end(), k) == order.end()) order.push_back(k);
     for (size_t k = 0; k < order.size(); ++k) {
