@@ -63,6 +63,12 @@ class Relight : public graph::Op {
       if (relight::directLights(oldLights_).empty())
         ctx.fail("old_lights", "expected at least one light that is not ambient: the residual compares direct light");
     }
+    // What the last bounce a preview shows derives from besides its inputs: every parameter but
+    // the lights a drag moves (the bounce's cut, its specular lobes, the materials...), so that a
+    // preview after an edit of any of them does not show a bounce made without it.
+    nlohmann::json unlit = ctx.params();
+    unlit.erase("lights");
+    unlitParams_ = graph::hashText(unlit.dump());
     // What the residual derives from besides its inputs: nothing a new light changes.
     residualParams_ = graph::hashText(old.dump() + '\0' + ctx.json("material").dump() + '\0' +
                                       ctx.json("materials").dump() + '\0' + ctx.json("camera").dump() + '\0' +
@@ -971,7 +977,9 @@ class Relight : public graph::Op {
   }
 
   // The last full evaluation's bounce, for a drag's preview: the node's own, on this scene.
-  uint64_t lastBounceKey(const graph::ComputeContext& ctx) const { return graph::hashText(where_, sceneKey(ctx)); }
+  uint64_t lastBounceKey(const graph::ComputeContext& ctx) const {
+    return graph::hashText(where_ + '\0' + std::to_string(unlitParams_), sceneKey(ctx));
+  }
   std::shared_ptr<const LastBounce> keptLastBounce(graph::ComputeContext& ctx) const {
     auto last = ctx.kept->find<LastBounce>("relight.last_bounce", lastBounceKey(ctx));
     return last && last->planes.size() == 3 * size_t(last->width) * size_t(last->height) ? last : nullptr;
@@ -1175,6 +1183,7 @@ class Relight : public graph::Op {
   static constexpr int kMostFittedIds = 4096;
   std::string fitFile_;
   uint64_t residualParams_ = 0;
+  uint64_t unlitParams_ = 0;  // every parameter but 'lights' (the last bounce's key)
   relight::MaterialInfo uniform_;
   std::vector<relight::MaterialInfo> byId_;
   std::map<std::string, relight::MaterialInfo> byName_;

@@ -350,8 +350,10 @@ PYBIND11_MODULE(prism, m) {
            "files written.")
       .def_property_readonly("document", [](Graph& g) { return g.session().document(); }, "the graph's JSON as edited")
       .def_property_readonly("nodes", [](Graph& g) {
+          // Held: a range-for over describe()["nodes"] would walk a temporary already destroyed.
+          const nlohmann::json described = g.session().describe();
           std::vector<std::string> out;
-          for (const auto& n : g.session().describe()["nodes"]) out.push_back(n["name"]);
+          for (const auto& n : described.at("nodes")) out.push_back(n.at("name"));
           return out;
         }, "the node names, inputs first")
       .def("describe", [](Graph& g) { return g.session().describe(); }, "nodes with op, inputs, parameters, layout, hash")

@@ -57,7 +57,8 @@ class Graph:
     def from_dict(graph: Mapping[str, Any], base_dir: _Path = ".", out_dir: _Path = "out") -> "Graph": ...
     def set(self, target: str, value: Any) -> None:
         """Sets 'node.param', validated as the CLI validates a file; on error nothing changes."""
-    def evaluate(self, node: str, channels: Sequence[str] = ..., preview: bool = ...) -> Image: ...
+    def evaluate(self, node: str, channels: Sequence[str] = ..., preview: bool = ...,
+                 size: Optional[Tuple[int, int]] = ...) -> Image: ...
     def run(self) -> List[str]:
         """Runs the graph as prism run does; returns the files written."""
     @property

@@ -186,4 +186,18 @@ TEST(KeptState, ARelightsPreviewShowsTheLastBounceAndNeverStandsForTheFullResult
   }
   std::printf("[ figure ] the preview against the full picture: relative RMSE %.4f\n", std::sqrt(e / r));
   EXPECT_LT(std::sqrt(e / r), 0.05);
+
+  // An edit of the bounce's own settings is not a light's: the last bounce, made with the old
+  // ones, is not shown for it. The preview gathers its bounce, as a session that never had the
+  // old settings does.
+  s->setParam("relit", "bounce_specular", false);
+  const nlohmann::json further = movedLights(*s, 0.25);
+  s->setParam("relit", "lights", further);
+  const auto afterSettings = s->image("relit", rgb, std::nullopt, true, &previewed);
+  EXPECT_TRUE(previewed);
+  EXPECT_EQ(s->counters("relit").count("preview_bounce_kept"), 0u);
+  auto unspecular = cyclesSession(dir);
+  unspecular->setParam("relit", "bounce_specular", false);
+  unspecular->setParam("relit", "lights", further);
+  expectSameBeauty(*afterSettings, *unspecular->image("relit", rgb, std::nullopt, true));
 }

@@ -253,6 +253,8 @@ class NodeContext {
   std::string outputFile(const std::string& p) const;  // resolved against the output folder
   std::string outputPath(const std::string& relativeOrAbsolute) const;
   const nlohmann::json& json(const std::string& p) const { return params_.at(p); }
+  // Every parameter, as the node's JSON gives them with the defaults filled in.
+  const nlohmann::json& params() const { return params_; }
 
  private:
   const InputSpec& declared(const std::string& slot) const;

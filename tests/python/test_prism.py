@@ -372,3 +372,9 @@ def test_evaluate_at_a_size_samples_the_full_result_and_previews_at_that_size():
     assert 0 < rmse < 0.06 * float(sampled.mean())
     with pytest.raises(prism.Error, match="proxy frame 0x30"):
         g.evaluate("relit_sss", size=(0, 30))
+
+
+def test_nodes_names_every_node_inputs_first():
+    g = prism.Graph.load(SOURCE / "graphs/cycles_relight.json")
+    assert set(g.nodes) == set(g.document["nodes"])
+    assert g.nodes.index("passes") < g.nodes.index("relit") < g.nodes.index("exr")
