@@ -95,9 +95,19 @@ async function clickNode(page, name) {
   }, name);
 }
 
+// The node's picture at 1:1 with its lights' marks drawn: any mark, or (inFrame) one of a light
+// itself, not its aim, within the frame.
+async function showLightsAtOneToOne(page, node, inFrame = false) {
+  await clickNode(page, node);
+  await waitForPicture(page, node);
+  await page.click('#one');
+  await page.waitForFunction((within) => (window.prismView.lightMarks || []).some((m) => !within || (!m.aim && !m.edge)),
+                             {polling: 100}, inFrame);
+}
+
 function run(args, options = {}) {
   return execFileSync(prism, args, {cwd: options.cwd || sourceDir, encoding: 'utf8', stdio: ['ignore', 'pipe', 'pipe']});
 }
 
-module.exports = {startView, stopView, launch, openPage, waitForPicture, settled, showLayer, clickNode, run, tempDir,
-                  sourceDir, prism};
+module.exports = {startView, stopView, launch, openPage, waitForPicture, settled, showLayer, clickNode,
+                  showLightsAtOneToOne, run, tempDir, sourceDir, prism};

@@ -222,10 +222,7 @@ test('Blender lights by name: bare keys and wrapped ones are edited where they a
   const browser = await h.launch();
   try {
     const page = await h.openPage(browser, view.url);
-    await h.clickNode(page, 'relit');
-    await h.waitForPicture(page, 'relit');
-    await page.click('#one');
-    await page.waitForFunction(() => (window.prismView.lightMarks || []).length >= 1, {polling: 100});
+    await h.showLightsAtOneToOne(page, 'relit');
     await settled(page);
     // The rows in the document's order of names (the server writes an object's keys sorted).
     const rows = await page.$$eval('#lightList .light', (els) => els.map((el) => el.textContent));

@@ -18,6 +18,11 @@ const idle = (page) => page.waitForFunction(() => {
   const s = window.prismView, a = s.pictures.a;
   return a && a.version === s.version && !s.inFlight && !s.pending && !s.refreshing;
 }, {timeout: 60000, polling: 100});
+// Where the key light's mark is, in the page's coordinates.
+const keyOnScreen = (page) => page.evaluate(() => {
+  const r = document.getElementById('canvas').getBoundingClientRect(), m = window.prismView.lightMarks.find((k) => !k.aim && !k.edge);
+  return {x: r.left + m.sx, y: r.top + m.sy};
+});
 // What is on screen, read back from the canvas it was drawn into (not the page's bookkeeping).
 const onScreen = (page) => page.evaluate(() => {
   const s = window.prismView, p = s.shown;
@@ -37,16 +42,12 @@ test('mid-drag the Cycles key shows the drag preview, not the full picture; rele
     await page.select('#layer', 'beauty');
     await page.waitForFunction(() => window.prismView.pictures.a.query.layer === 'beauty', {polling: 100});
     // 1:1, so that no drag picture is a proxy: what differs below is the preview alone.
-    await page.click('#one');
-    await page.waitForFunction(() => (window.prismView.lightMarks || []).some((m) => !m.aim && !m.edge), {polling: 100});
+    await h.showLightsAtOneToOne(page, 'relit', true);
     await idle(page);
     const before = await onScreen(page);
     assert.ok(!before.preview && !before.proxy && before.quality === '', `opened: the full picture (${JSON.stringify({...before, pixels: undefined})})`);
 
-    const start = await page.evaluate(() => {
-      const r = document.getElementById('canvas').getBoundingClientRect(), m = window.prismView.lightMarks.find((k) => !k.aim && !k.edge);
-      return {x: r.left + m.sx, y: r.top + m.sy};
-    });
+    const start = await keyOnScreen(page);
     await page.mouse.move(start.x, start.y);
     await page.mouse.down();
     for (let k = 1; k <= 10; ++k) await page.mouse.move(start.x + 12 * k, start.y + 11 * k);
@@ -105,10 +106,7 @@ test('previews landing after the release ask no histogram; the full picture does
   const browser = await h.launch();
   try {
     const page = await h.openPage(browser, view.url);
-    await h.clickNode(page, 'relit');
-    await h.waitForPicture(page, 'relit');
-    await page.click('#one');
-    await page.waitForFunction(() => (window.prismView.lightMarks || []).some((m) => !m.aim && !m.edge), {polling: 100});
+    await h.showLightsAtOneToOne(page, 'relit', true);
     await idle(page);
     // Each histogram request, with what the page had on screen when it asked.
     await page.evaluate(() => {
@@ -122,10 +120,7 @@ test('previews landing after the release ask no histogram; the full picture does
         return original(url, options);
       };
     });
-    const start = await page.evaluate(() => {
-      const r = document.getElementById('canvas').getBoundingClientRect(), m = window.prismView.lightMarks.find((k) => !k.aim && !k.edge);
-      return {x: r.left + m.sx, y: r.top + m.sy};
-    });
+    const start = await keyOnScreen(page);
     await page.mouse.move(start.x, start.y);
     await page.mouse.down();
     for (let k = 1; k <= 10; ++k) await page.mouse.move(start.x + 12 * k, start.y + 11 * k);
