@@ -374,6 +374,13 @@ def test_evaluate_at_a_size_samples_the_full_result_and_previews_at_that_size():
         g.evaluate("relit_sss", size=(0, 30))
 
 
+def test_a_layer_asked_for_as_a_channel_is_refused_naming_its_channels():
+    g = prism.Graph.load(SOURCE / "graphs/cycles_relight.json")
+    with pytest.raises(prism.Error, match=r"has no channel 'residual' \(a layer: its channels are residual\.R, "
+                                          r"residual\.G, residual\.B\)"):
+        g.evaluate("relit", ["residual"])
+
+
 def test_nodes_names_every_node_inputs_first():
     g = prism.Graph.load(SOURCE / "graphs/cycles_relight.json")
     assert set(g.nodes) == set(g.document["nodes"])
