@@ -612,9 +612,10 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
     // The irradiance is shared, not the light: each pixel multiplies it by its own albedo. The
     // specular light is shared only between pixels of one material whose normals differ by under a
     // quarter of the lobe's width, so the reflection moves by less than half of it: a sharp lobe on
-    // a curved surface gathers for itself. A dim lobe (a dielectric's) by as much more as the tree
-    // resolves it less finely (narrowFraction), for the same error in the pixel. A pixel no neighbour shares a term with (a thin object,
-    // an edge, a blend of materials) gathers that term for itself.
+    // a curved surface gathers for itself. A dim lobe (a dielectric's) is shared as much further as
+    // the tree resolves it less finely (narrowFraction), for the same error in the pixel. A pixel
+    // no neighbour shares a term with (a thin object, an edge, a blend of materials) gathers that
+    // term for itself.
     const size_t cw = (w + size_t(factor) - 1) / size_t(factor), ch = (h + size_t(factor) - 1) / size_t(factor);
     struct Sample {
       glm::vec3 E{0.0f}, S{0.0f}, P{0.0f}, n{0.0f};
