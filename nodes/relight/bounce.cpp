@@ -656,7 +656,8 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
             const glm::vec3 n = glm::normalize(at(in.N, i));
             const float tolerance = 0.02f * glm::length(P - eye);
             const PixelMaterial material = specular ? pixelMaterial(setup, in, i, eye) : PixelMaterial{};
-            const float cosSpecular = std::cos(std::min(0.436f, 2.0f * narrowFraction(material.share) * material.lobeWidth));
+            const float cosSpecular =
+                std::cos(std::min(0.436f, 2.0f * narrowFraction(material.share) * material.lobeWidth));
             // The blocks round the pixel: its position in block centres' coordinates.
             const float fx = (float(x) - float(half)) / float(factor), fy = (float(y) - float(half)) / float(factor);
             const float x0f = std::floor(fx), y0f = std::floor(fy);
