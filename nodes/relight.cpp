@@ -805,12 +805,10 @@ class Relight : public graph::Op {
 
   std::shared_ptr<const KeptRemoval> removalOf(graph::ComputeContext& ctx, const relight::Setup& setup,
                                                const relight::Inputs& ri, const InputOf& input) const {
-    std::string what = std::to_string(residualParams_) + (ctx.preview ? "p" : "f") + (bounce_ ? "b" : "") +
-                       (ground_ ? "g" : "") + (bounceSpecular_ ? "s" : "") + std::to_string(cut_) + "," +
-                       std::to_string(bounceFactor());
-    for (const auto& name : replaces_) what += '\0' + name;
+    // Every parameter but the new lights (the old ones, 'replaces', the materials, the bounce's
+    // settings), whether it is a preview, and the frame (which the bounce's factor follows).
     const uint64_t key = framed(withInputs(
-        ctx, graph::hashText(what),
+        ctx, graph::hashText(std::to_string(unlitParams_) + (ctx.preview ? "p" : "f")),
         {kN, kP, kAlbedo, kId, kDepth, kCoverage, kCryptomatte, kOldDiffuseDirect, kOldSpecularDirect}));
     // The materials are the fit's or the parameters', both in the key already.
     bool made = false;

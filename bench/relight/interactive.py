@@ -24,6 +24,7 @@ import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "family"))
 import prism  # noqa: E402
+import edit_times  # noqa: E402
 import score  # noqa: E402
 
 
@@ -45,7 +46,6 @@ def main():
     graph = prism.Graph.from_dict(g, base_dir=a.seed_dir)
     graph.evaluate("passes")  # the read, apart: a viewer decodes the file once
     mover = relit["lights"][0]
-    location = list(mover["blender"]["location"])
 
     def evaluate(preview=False, size=None):
         start = time.perf_counter()
@@ -54,12 +54,7 @@ def main():
 
     def move(k):
         # A drag: the light a few centimetres further each move, as the viewer sends it.
-        blender = dict(mover["blender"], location=[location[0] + 0.05 * k] + location[1:])
-        if "light_to_world" in blender:  # Blender's matrix, where it gave one, moves with it
-            blender["light_to_world"] = [list(row) for row in blender["light_to_world"]]
-            blender["light_to_world"][0][3] = location[0] + 0.05 * k
-        moved = dict(mover, blender=blender)
-        graph.set("relit.lights", [moved])
+        graph.set("relit.lights", [edit_times.moved(mover, 0.05 * k)])
 
     first = evaluate()
     edits, previews = [], []
