@@ -193,12 +193,12 @@ std::shared_ptr<const Image> Session::image(const std::string& node, const std::
   graph::ChannelSet demanded;
   for (const auto& c : channels.empty() ? all : channels) {
     if (std::find(all.begin(), all.end(), c) == all.end()) {
-      // A layer's name where its channels are meant: say which they are.
+      // A layer's name where its channels are meant: say which they are (the file's names, clipped).
       std::string ofLayer;
       for (const auto& have : all)
         if (splitChannelName(have).first == c) ofLayer += (ofLayer.empty() ? "" : ", ") + have;
       throw Error(graph::nodeWhere(file_, node) + ": has no channel '" + clipInput(c) + "'" +
-                  (ofLayer.empty() ? "" : " (a layer: its channels are " + ofLayer + ")"));
+                  (ofLayer.empty() ? "" : " (a layer: its channels are " + clipInput(ofLayer) + ")"));
     }
     demanded.insert(c);
   }
