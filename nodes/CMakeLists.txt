@@ -41,6 +41,7 @@ add_library(prism_nodes STATIC
   relight/fit.cpp
   relight/kernel.cpp
   relight/parse.cpp
+  relight/planes.cpp
   relight/screen_shadows.cpp
   shuffle.cpp
   subtract.cpp

@@ -11,6 +11,7 @@
 #include "nodes/relight.h"
 #include "nodes/relight/bounce.h"
 #include "nodes/relight/fit.h"
+#include "nodes/relight/planes.h"
 #include "core/image_io.h"
 #include "core/output_path.h"
 
@@ -125,6 +126,7 @@ class Relight : public graph::Op {
         ctx.fail("replaces", "names " + describeJson(name) + " twice");
       replaces_.push_back(name.get<std::string>());
     }
+    shadowPlanes_ = ctx.boolean("shadow_planes");
     bounce_ = ctx.boolean("bounce");
     ground_ = ctx.boolean("ground");
     if (ground_ && !bounce_) ctx.fail("ground", "the ground plane is a source of the bounce: give 'bounce': true with it");
@@ -337,6 +339,13 @@ class Relight : public graph::Op {
     } lend{ctx, ctx.kept == nullptr};
     if (lend.lent) ctx.kept = &ownKept;
     PhaseClock clock(ctx);
+    std::shared_ptr<const relight::FramePlanes> framePlanes;
+    if (shadowPlanes_ && anyShadows()) {
+      framePlanes = keptFramePlanes(ctx, setup, ri);
+      ri.planes = framePlanes.get();
+      ctx.counters["shadow_planes"] = double(framePlanes->planes.size());
+      clock.lap("planes_ms");
+    }
     std::shared_ptr<const relight::Clusters> clusters;
     if (clusters_) {
       clusters = clustersOf(ctx, ri);
@@ -943,6 +952,26 @@ class Relight : public graph::Op {
                "(their bounce, as the relight makes it, exceeds what the render holds there); set to 0");
   }
 
+  bool anyShadows() const {
+    for (const auto* lights : {&lights_, &oldLights_})
+      for (const auto& l : *lights)
+        if (l.shadows.enabled) return true;
+    return false;
+  }
+
+  // The frame's large planes, for the screen-space shadows: from N and P seen by the camera alone,
+  // so kept across light edits.
+  std::shared_ptr<const relight::FramePlanes> keptFramePlanes(graph::ComputeContext& ctx, const relight::Setup& setup,
+                                                              const relight::Inputs& ri) const {
+    const uint64_t key = framed(withInputs(ctx, graph::hashText(cameraParam_.dump() + "planes"), {kN, kP}));
+    bool made = false;
+    auto planes = ctx.kept->get<relight::FramePlanes>(
+        "relight.planes", key, [&] { return relight::fitFramePlanes(ri, setup.camera.frame().position); },
+        [](const relight::FramePlanes& f) { return f.bytes(); }, &made);
+    ctx.counters["shadow_planes_kept"] = made ? 0.0 : 1.0;
+    return planes;
+  }
+
   // The bounce's kept geometry: its ground plane, emitters and their tree.
   std::shared_ptr<const KeptGeometry> keptGeometry(graph::ComputeContext& ctx, const relight::Setup& setup,
                                                    const relight::Inputs& ri, bool* made) const {
@@ -1193,6 +1222,7 @@ class Relight : public graph::Op {
   int width_ = 0, height_ = 0;  // the data window's
   Box data_, display_;
   bool hasAmbient_ = false;
+  bool shadowPlanes_ = true;
   bool bounce_ = false, ground_ = false, bounceSpecular_ = false;
   float cut_ = 0.0f;
   int factor_ = 1;
@@ -1260,6 +1290,11 @@ graph::OpSpec relightOp() {
            {"bounce", graph::ParamType::Boolean, false,
             "add one diffuse bounce of the new lights, gathered from the visible surfaces (screen space; an "
             "'indirect' layer; docs/relight.md)"},
+           {"shadow_planes", graph::ParamType::Boolean, true,
+            "with screen-space shadows: the frame's large planes (each holding a tenth of the visible surface, a "
+            "floor or a back wall) hide a light on their far side also where the screen does not show them, behind "
+            "what hides them and beyond the frame's edge (docs/relight.md, \"Planes as occluders\"); false: only "
+            "what the camera sees occludes"},
            {"ground", graph::ParamType::Boolean, false,
             "with 'bounce': the plane most visible pixels lie on (a floor) continues beyond the frame and behind "
             "objects as more emitters, lit by the new lights unshadowed (docs/relight.md)"},

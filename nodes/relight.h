@@ -106,6 +106,7 @@ struct Setup {
 };
 
 using Planes3 = std::array<const float*, 3>;
+struct FramePlanes;
 using OutPlanes3 = std::array<float*, 3>;
 
 // Planar input buffers of width x height pixels. N, P and albedo are required.
@@ -136,6 +137,10 @@ struct Inputs {
     const float* coverage = nullptr;
   };
   std::vector<CoverageRank> ranks;
+  // The frame's large planes (nodes/relight/planes.h), which hide a light on their far side from
+  // screen-space shadows where the screen does not show them; null: only what the camera sees
+  // occludes.
+  const FramePlanes* planes = nullptr;
   std::array<const float*, 4> beauty{};  // delta mode: R G B (A)
   std::vector<Planes3> remove;   // delta mode: the old lights' passes, subtracted from the beauty
 };

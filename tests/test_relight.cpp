@@ -10,6 +10,8 @@
 #include "core/shading/model.h"
 #include "nodes/nodes.h"
 #include "nodes/relight/bounce.h"
+#include "nodes/relight/planes.h"
+#include "nodes/relight/screen_shadows.h"
 #include "renderer/render.h"
 #include "renderer/scene.h"
 #include "tests/fresnel_reference.h"
@@ -341,6 +343,103 @@ TEST(Relight, ShadowsAreMissedAndScreenSpaceShadowsRecoverPart) {
   EXPECT_GT(counter(ss.result.node("relit"), "screen_space_shadowed"), 0.0);
 }
 
+// A floor, a back wall `wallHeight` high and a pillar in front of the wall, in the lecture's camera
+// and materials, lit by a point light 0.5 behind the wall that the pillar hides on screen; or with
+// a doorway in the wall (x from -2.5 to -1) and the light behind the doorway.
+json wallScene(double wallHeight, bool doorway) {
+  const json light = {{"type", "point"}, {"name", "behind"}, {"from", {doorway ? -1.75 : 0.0, 2.5, -3.5}},
+                      {"intensity", 40}, {"color", {1.0, 0.9, 0.8}}};
+  json scene = withLights(lecture(), json::array({light}));
+  scene["objects"] = json::array({
+      {{"type", "plane"}, {"name", "ground"}, {"size", 30}, {"material", "ground"}},
+      {{"type", "box"}, {"name", "pillar"}, {"size", {1.2, 3.5, 1.2}}, {"center", {0, 1.75, 0}}, {"material", "block"}}});
+  // The wall from x0 to x1.
+  auto wall = [&](double x0, double x1) {
+    scene["objects"].push_back({{"type", "plane"}, {"name", "wall"}, {"size", {x1 - x0, wallHeight}},
+                                {"material", "lambert"},
+                                {"transform", {{"rotate", {90, 0, 0}}, {"translate", {(x0 + x1) / 2, wallHeight / 2, -3}}}}});
+  };
+  if (doorway) {
+    wall(-15, -2.5);
+    wall(-1, 15);
+  } else {
+    wall(-15, 15);
+  }
+  return scene;
+}
+
+struct PlanesRun {
+  size_t truthLit = 0;                    // pixels the render's light reaches
+  size_t litWithout = 0, litWith = 0;     // pixels the relight lights, without and with the planes
+  size_t wrongWithout = 0, wrongWith = 0; // pixels the relight lights or darkens against the render
+  size_t darkenedLit = 0;                 // pixels the planes darken that the render lights
+  double planes = 0;                      // the planes the relight found
+};
+
+// The scene relit by its own light with screen-space shadows, with and without shadow_planes,
+// against its render at 1 spp.
+PlanesRun relightBehindAWall(const std::string& dir, double wallHeight, bool doorway = false) {
+  const json scene = wallScene(wallHeight, doorway);
+  const std::string passes = writePasses(dir, scene, 1, kGeometryPasses);
+  const Image truth = renderJson(scene, 1, {"diffuse"});
+  auto relit = [&](bool planes) {
+    json light = scene["lights"][0];
+    light["screen_space_shadows"] = true;
+    light["steps"] = 48;
+    json node = relightNode(json::array({light}));
+    node["depth"] = "passes.depth";
+    node["shadow_planes"] = planes;
+    const std::string sub = dir + (planes ? "/with" : "/without");
+    return runGraph(sub, {{"passes", {{"op", "read"}, {"file", passes}}}, {"relit", node}}, "relit");
+  };
+  const GraphRun without = relit(false), with = relit(true);
+  const auto& t = *truth.channel("diffuse.G").data;
+  const auto& a = *without.image.channel("diffuse.G").data;
+  const auto& b = *with.image.channel("diffuse.G").data;
+  PlanesRun r;
+  constexpr float kLit = 1e-3f;
+  for (size_t i = 0; i < t.size(); ++i) {
+    r.truthLit += t[i] > kLit;
+    r.litWithout += a[i] > kLit;
+    r.litWith += b[i] > kLit;
+    r.wrongWithout += (a[i] > kLit) != (t[i] > kLit);
+    r.wrongWith += (b[i] > kLit) != (t[i] > kLit);
+    r.darkenedLit += a[i] > kLit && !(b[i] > kLit) && t[i] > kLit;
+  }
+  r.planes = counter(with.result.node("relit"), "shadow_planes");
+  std::printf("[ figure ] a light behind a wall %.0f high%s: lit pixels, render %zu, relight without planes %zu "
+              "(%zu wrong), with %zu (%zu wrong, %zu of them darkened by the planes); planes %.0f\n",
+              wallHeight, doorway ? " with a doorway" : "", r.truthLit, r.litWithout, r.wrongWithout, r.litWith, r.wrongWith, r.darkenedLit, r.planes);
+  return r;
+}
+
+// A light behind the back wall lights nothing in front of it. Where the pillar hides the wall on
+// screen, the march's last steps, where it crosses the wall, see the pillar in front and pass: the
+// floor is lit. The wall as a plane that continues behind what hides it shadows it (seed 3 of the
+// family). Lowered below the light, the wall stops short of where the light's way crosses its
+// plane over it, which the screen shows as background or the pillar with no wall around: lit
+// there, as the render is, and the wall's own shadow on the floor in front of it exact where the
+// march stepped over it. (What is wrong either way is the pillar's shadow toward the camera: the
+// pillar is deeper than the march's thickness.) Through a doorway, which the screen shows as the
+// floor beyond the wall between the wall's own pixels, the light passes.
+TEST(RelightShadows, TheFramesPlanesHideALightBehindThemWhereTheScreenDoesNotShowThem) {
+  const std::string dir = scratchDir();
+  const PlanesRun tall = relightBehindAWall(dir + "/tall", 8.0);
+  EXPECT_EQ(tall.planes, 2.0) << "the floor and the wall";
+  EXPECT_EQ(tall.truthLit, 0u) << "the wall hides the light from everything the camera sees";
+  EXPECT_GT(tall.litWithout, 1000u) << "the march alone must miss it for this test to mean anything";
+  EXPECT_EQ(tall.litWith, 0u);
+  const PlanesRun low = relightBehindAWall(dir + "/low", 2.0);
+  EXPECT_GT(low.truthLit, 1000u);
+  EXPECT_EQ(low.darkenedLit, 0u) << "the low wall's plane shadows nothing the wall does not";
+  EXPECT_LT(low.wrongWith + 200, low.wrongWithout) << "the wall's shadow on the floor, exact";
+  const PlanesRun door = relightBehindAWall(dir + "/door", 8.0, true);
+  EXPECT_EQ(door.planes, 2.0) << "the floor and the wall, one plane on both sides of the doorway";
+  EXPECT_GT(door.truthLit, 3000u) << "the light through the doorway";
+  EXPECT_EQ(door.darkenedLit, 0u) << "the doorway shows what lies beyond the wall's plane: no wall there";
+  EXPECT_LT(door.wrongWith + 100, door.wrongWithout) << "the wall beside the doorway shadows, exact";
+}
+
 // A shadow's edge crossing a pixel leaves a renderer's pixel partly lit: its samples fall on both
 // sides. One march from the pixel's centre can only say lit or not; shadow_samples marches over the
 // pixel's footprint say how much. Against a 16-spp render, at the pixels whose surface is one plane
@@ -483,6 +582,31 @@ TEST(RelightBounce, TheGroundPlaneIsThePlaneMostPixelsLieOnFacingTheCamera) {
     for (int y = 0; y < ball.h / 4; ++y)
       for (int x = 0; x < ball.w; ++x) ball.N[c][size_t(y * ball.w + x)] = ball.P[c][size_t(y * ball.w + x)] = 0.0f;
   EXPECT_FALSE(relight::fitGroundPlane(ball.inputs(), camera).has_value()) << "a ball has no plane";
+}
+
+// The frame's planes: the floor and the wall, each where its pixels are, and continuing between
+// them along a column where a bar across the whole frame hides the floor's rows.
+TEST(RelightShadows, TheFramesPlanesAreTheFloorAndTheWallAndContinueBehindABarAcrossTheFrame) {
+  const glm::vec3 camera(0.0f, 1.0f, 5.0f);
+  GroundScene scene(0.4f, {0, 1, 0});
+  const int bar = scene.h - 11;
+  for (int y = bar - 1; y <= bar + 1; ++y)
+    for (int x = 0; x < scene.w; ++x)
+      scene.set(size_t(y * scene.w + x), glm::normalize(glm::vec3(float(x % 5) - 2.0f, 1.0f, 1.0f)),
+                {float(x) * 0.2f - 6.0f, 0.3f, -2.0f}, glm::vec3(0.5f));
+  const relight::FramePlanes f = relight::fitFramePlanes(scene.inputs(), camera);
+  ASSERT_EQ(f.planes.size(), 2u);
+  EXPECT_NEAR(f.planes[0].normal.y, 1.0f, 1e-5f) << "the floor, the larger, first";
+  EXPECT_NEAR(f.planes[1].normal.z, 1.0f, 1e-5f) << "the wall";
+  EXPECT_EQ(f.planes[0].pixels, scene.floorPixels - 3 * size_t(scene.w));
+  EXPECT_EQ(f.planes[1].pixels, size_t(scene.w * (scene.h / 4)));
+  for (int x : {0, 17, scene.w - 1}) {
+    EXPECT_TRUE(f.spans(0, x, bar)) << "behind the bar, between the floor's pixels in column " << x;
+    EXPECT_TRUE(f.spans(0, x, scene.h - 1));
+    EXPECT_FALSE(f.spans(0, x, scene.h / 2)) << "the ball above the floor";
+    EXPECT_TRUE(f.spans(1, x, 0));
+    EXPECT_FALSE(f.spans(1, x, scene.h / 2)) << "the ball below the wall";
+  }
 }
 
 // Passes traced here of a ball (radius 1) on a floor (y = 0) running to the horizon, under a
@@ -1539,6 +1663,31 @@ TEST(RelightCrease, TheStabilityBoundClampsTheCreaseAndLeavesASmoothSphere) {
 // so the result is the everywhere-grid one but at the pixels where a shadow is thinner than the
 // pixels between two centres; on the lecture scene's two shadowed lights, against the grid marched
 // at every pixel.
+// A plane shadows a light only from the camera's side of it: a point behind the wall (as a doorway
+// shows one) with the light further behind has no wall between them, though the line through them
+// meets the wall's plane where the wall is on screen. On prism's own passes, the planes' test alone
+// (the march stopped at once).
+TEST(RelightShadows, APlaneShadowsOnlyWhatLiesOnTheCamerasSideOfIt) {
+  const Image p = renderJson(wallScene(8.0, true), 1, kGeometryPasses);
+  relight::Inputs in = passesInputs(p, true);
+  relight::Setup setup;
+  setup.camera = *p.camera;
+  const relight::FramePlanes planes = relight::fitFramePlanes(in, setup.camera.frame().position);
+  ASSERT_EQ(planes.planes.size(), 2u);
+  in.planes = &planes;
+  const relight::ScreenShadowMap map(setup, in);
+  relight::ScreenShadows s;
+  s.enabled = true;
+  s.maxDistance = 1e-3f;
+  auto occluded = [&](glm::vec3 P, glm::vec3 light) {
+    const glm::vec3 d = light - P;
+    return map.occluded(P, {0, 1, 0}, glm::normalize(d), glm::length(d), s);
+  };
+  EXPECT_TRUE(occluded({-5, 2, -1}, {-5, 1, -4})) << "from the camera's side the wall is between";
+  EXPECT_FALSE(occluded({-5, 2, -3.4f}, {-5, 1, -4})) << "both behind the wall";
+  EXPECT_FALSE(occluded({-1.75f, 2, -1}, {-1.75f, 1, -4})) << "through the doorway";
+}
+
 TEST(RelightShadows, TheGridIsMarchedWhereAShadowsEdgeIsAndAgreesWithMarchingItEverywhere) {
   const std::string dir = scratchDir();
   const Image p = readExr(writePasses(dir, lecture(), 1, kGeometryPasses));

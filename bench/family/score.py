@@ -32,6 +32,9 @@ import numpy as np
 import prism
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
+# --relit NAME=JSON: a parameter of the recipes' relight node set for every seed alike (an ablation,
+# such as shadow_planes=false; the recipes as they are by default).
+RELIT_PARAMS = {}
 
 
 def recipe(name):
@@ -68,6 +71,7 @@ def relight_graph(seed_dir, cam):
     relit["materials"] = {name: dict(setting, base_color=m["base_color"], roughness=m["roughness"], metallic=m["metallic"])
                           for name, m in cam["materials"].items()}
     relit["camera"] = {"blender": cam["camera"]}
+    relit.update(RELIT_PARAMS)
     for n in ("exr", "preview"):
         nodes.pop(n, None)
     return g
@@ -87,6 +91,7 @@ def nogroups_graph(seed_dir, cam):
     relit["replaces"] = [mover]
     relit["camera"] = {"blender": cam["camera"]}
     relit.pop("fit_file", None)
+    relit.update(RELIT_PARAMS)
     for n in ("exr", "preview"):
         nodes.pop(n, None)
     return g
@@ -229,7 +234,15 @@ def main():
     p.add_argument("--jobs", default="relight,lightmix,dof")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--json", help="write every figure here too")
+    p.add_argument("--relit", action="append", default=[], metavar="NAME=JSON",
+                   help="set a parameter of the relight recipes' relit node for every seed (an ablation)")
     a = p.parse_args()
+    for setting in a.relit:
+        name, _, value = setting.partition("=")
+        try:
+            RELIT_PARAMS[name] = json.loads(value)
+        except json.JSONDecodeError as e:
+            p.error(f"--relit {setting}: the value is not JSON ({e})")
     prism.set_threads(a.threads)
     seeds = sorted((d for d in pathlib.Path(a.dir).glob("seed-*") if (d / "camera.json").exists()),
                    key=lambda d: int(d.name.split("-")[1]))

@@ -1,5 +1,7 @@
 #include "nodes/relight/bounce.h"
 
+#include "nodes/relight/planes.h"
+
 #include "core/shading/rules.h"
 
 #include <tbb/blocked_range.h>
@@ -26,64 +28,24 @@ glm::vec3 at(const Planes3& p, size_t i) { return {p[0][i], p[1][i], p[2][i]}; }
 bool usable(const glm::vec3& v) { return std::isfinite(v.x + v.y + v.z); }
 // A finite position (P = 0 is the background's).
 bool hasPosition(const glm::vec3& P) { return P != glm::vec3(0.0f) && usable(P); }
-// A pixel with a surface: a position and a normal, both finite.
-bool isSurface(const Inputs& in, size_t i) {
-  const glm::vec3 N = at(in.N, i);
-  return hasPosition(at(in.P, i)) && usable(N) && glm::dot(N, N) != 0.0f;
-}
-// Whether P lies on the plane (point, unit normal) as a pass can say: within 1 % of its distance
-// from the camera, so the tolerance grows with the depth's own error and not with how far the
-// floor runs (to the horizon, a tolerance of the scene's extent took in every object on it).
-bool onGround(const glm::vec3& P, const glm::vec3& point, const glm::vec3& normal, const glm::vec3& eye) {
-  return std::fabs(glm::dot(P - point, normal)) < 0.01f * glm::length(P - eye);
-}
 
 }  // namespace
 
 std::optional<GroundPlane> fitGroundPlane(const Inputs& in, const glm::vec3& cameraPosition) {
-  const size_t n = size_t(in.width) * size_t(in.height);
-  std::vector<size_t> surface;
-  for (size_t i = 0; i < n; ++i)
-    if (isSurface(in, i)) surface.push_back(i);
-  if (surface.size() < 16) return std::nullopt;
-  const float cosTolerance = 0.9961947f;  // 5 degrees
-  auto onPlane = [&](size_t i, const glm::vec3& point, const glm::vec3& normal) {
-    return glm::dot(glm::normalize(at(in.N, i)), normal) > cosTolerance &&
-           onGround(at(in.P, i), point, normal, cameraPosition);
-  };
-  // Each of up to 256 pixels spread over the frame proposes its own tangent plane; the one that
-  // most of up to 8192 others lie on wins. Deterministic, and enough: a floor is a large share.
-  const size_t proposeStride = std::max<size_t>(1, surface.size() / 256);
-  const size_t countStride = std::max<size_t>(1, surface.size() / 8192);
-  const size_t counted = (surface.size() + countStride - 1) / countStride;
-  size_t bestCount = 0, best = 0;
-  for (size_t c = 0; c < surface.size(); c += proposeStride) {
-    const glm::vec3 point = at(in.P, surface[c]), normal = glm::normalize(at(in.N, surface[c]));
-    size_t count = 0;
-    for (size_t k = 0; k < surface.size(); k += countStride) count += onPlane(surface[k], point, normal);
-    if (count > bestCount) {
-      bestCount = count;
-      best = surface[c];
-    }
-  }
-  if (bestCount * 10 < counted) return std::nullopt;
-  const glm::vec3 seedPoint = at(in.P, best), seedNormal = glm::normalize(at(in.N, best));
+  const std::vector<size_t> surface = surfacePixels(in);
+  const std::optional<PlaneFit> fit = mostSharedPlane(in, surface, cameraPosition, double(surface.size()) / 10.0);
+  if (!fit) return std::nullopt;
   GroundPlane g;
-  glm::vec3 normalSum(0.0f), pointSum(0.0f);
-  std::array<std::vector<float>, 3> albedo;
-  for (size_t i : surface)
-    if (onPlane(i, seedPoint, seedNormal)) {
-      normalSum += glm::normalize(at(in.N, i));
-      pointSum += at(in.P, i);
-      const glm::vec3 a = at(in.albedo, i);
-      if (usable(a))
-        for (int c = 0; c < 3; ++c) albedo[size_t(c)].push_back(a[c]);
-      ++g.pixels;
-    }
-  g.normal = glm::normalize(normalSum);
-  g.point = pointSum / float(g.pixels);
-  if (glm::dot(cameraPosition - g.point, g.normal) < 0.0f) g.normal = -g.normal;
+  g.point = fit->plane.point;
+  g.normal = fit->plane.normal;
+  g.pixels = fit->plane.pixels;
   // The median, not the mean: edge pixels' colour passes are coverage-weighted.
+  std::array<std::vector<float>, 3> albedo;
+  for (size_t i : fit->members) {
+    const glm::vec3 a = at(in.albedo, i);
+    if (usable(a))
+      for (int c = 0; c < 3; ++c) albedo[size_t(c)].push_back(a[c]);
+  }
   for (int c = 0; c < 3; ++c) {
     auto& v = albedo[size_t(c)];
     if (v.empty()) continue;
@@ -111,7 +73,7 @@ void addGroundSites(const Setup& setup, const Inputs& in, const GroundPlane& gro
   glm::vec2 lo(std::numeric_limits<float>::infinity()), hi(-std::numeric_limits<float>::infinity());
   for (size_t i = 0; i < count; ++i) {
     const glm::vec3 P = at(in.P, i);
-    if (!hasPosition(P) || onGround(P, ground.point, n, eye)) continue;
+    if (!hasPosition(P) || onPlane(P, ground.point, n, eye)) continue;
     const glm::vec3 d = P - ground.point;
     const glm::vec2 q(glm::dot(d, u), glm::dot(d, v));
     lo = glm::min(lo, q);

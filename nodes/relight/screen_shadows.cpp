@@ -1,5 +1,7 @@
 #include "nodes/relight/screen_shadows.h"
 
+#include "nodes/relight/planes.h"
+
 #include <glm/geometric.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/combinable.h>
@@ -22,7 +24,7 @@ glm::vec3 load(const Planes3& p, size_t i) { return {p[0][i], p[1][i], p[2][i]};
 ScreenShadowMap::ScreenShadowMap(const Setup& setup, const Inputs& in)
     : proj_(setup.camera.frame()), near_(setup.camera.near), far_(setup.camera.far), width_(in.width),
       height_(in.height), x0_(in.x0), y0_(in.y0),
-      pixelAngle_(2.0f * setup.camera.tanHalfFov() / float(setup.camera.height)) {
+      pixelAngle_(2.0f * setup.camera.tanHalfFov() / float(setup.camera.height)), planes_(in.planes) {
   const size_t n = size_t(width_) * size_t(height_);
   const float inf = std::numeric_limits<float>::infinity();
   depth_.resize(n);
@@ -64,6 +66,7 @@ bool ScreenShadowMap::occluded(const glm::vec3& P, const glm::vec3& N, const glm
   if (s.maxDistance > 0.0f) maxT = std::min(maxT, s.maxDistance);
   const float zP = glm::dot(P - proj_.position, proj_.forward);
   if (!(maxT > 0.0f) || !(zP > 0.0f)) return false;
+  if (planes_ && behindPlane(P, L, dist)) return true;
   // One pixel's footprint at P: steps closer than that see P's own pixel.
   const float footprint = zP * pixelAngle_;
   const glm::vec3 origin = P + footprint * N;
@@ -90,6 +93,30 @@ bool ScreenShadowMap::occluded(const glm::vec3& P, const glm::vec3& N, const glm
     const float tolerance = 2.0f * q.z * pixelAngle_;
     const float behind = q.z - d;
     if (behind > tolerance && behind < s.thickness) return true;
+  }
+  return false;
+}
+
+bool ScreenShadowMap::behindPlane(const glm::vec3& P, const glm::vec3& L, float dist) const {
+  const float fromEye = glm::length(P - proj_.position);
+  for (size_t k = 0; k < planes_->planes.size(); ++k) {
+    const FramePlane& plane = planes_->planes[k];
+    const float toward = glm::dot(L, plane.normal), side = glm::dot(P - plane.point, plane.normal);
+    // The light's way must enter the plane's far side from P on the camera's side; a P on the
+    // plane is its own surface, which the light's side of it already lights or not.
+    if (!(toward < 0.0f) || !(side > 0.01f * fromEye)) continue;
+    const float t = side / -toward;
+    if (!(t < dist)) continue;
+    const glm::vec3 q = proj_.project(P + t * L);
+    if (!(q.z > near_)) continue;  // behind the camera: the frame says nothing of the plane there
+    const float qx = q.x - float(x0_), qy = q.y - float(y0_);
+    const bool onScreen = qx >= 0.0f && qy >= 0.0f && qx < float(width_) && qy < float(height_);
+    const int x = std::clamp(int(std::floor(qx)), 0, width_ - 1), y = std::clamp(int(std::floor(qy)), 0, height_ - 1);
+    // On screen, what shows at the crossing, unless the plane itself, lies clearly beyond it: the
+    // plane does not reach there.
+    const size_t i = size_t(y) * size_t(width_) + size_t(x);
+    if (onScreen && planes_->label[i] != k && depth_[i] > q.z * (1.0f + 2.0f * pixelAngle_)) continue;
+    if (planes_->spans(k, x, y)) return true;
   }
   return false;
 }

@@ -29,7 +29,8 @@ class ScreenShadowMap {
   // The visible surface's depth at each pixel, from the depth pass or P's distance along the axis.
   ScreenShadowMap(const Setup& setup, const Inputs& in);
   // Whether the march from P (normal N) toward a light in direction L at distance `dist` (inf for
-  // a distant light) passes behind a visible surface.
+  // a distant light) passes behind a visible surface, or the light lies beyond one of the frame's
+  // planes (Inputs::planes) where that plane is (behindPlane).
   bool occluded(const glm::vec3& P, const glm::vec3& N, const glm::vec3& L, float dist, const ScreenShadows& s) const;
   // The share of P's pixel that the light reaches: s.grid^2 marches from points spread over the
   // pixel's footprint on the tangent plane at P (N), so a shadow's edge crossing the pixel leaves
@@ -38,6 +39,13 @@ class ScreenShadowMap {
                    const ScreenShadows& s) const;
 
  private:
+  // Whether the way from P toward the light crosses one of the frame's planes from the camera's
+  // side before it reaches the light, at a place where that plane is: shown there, hidden there
+  // by something nearer between the plane's own pixels, or beyond the frame's edge where the plane
+  // reaches it. Exact where the march would step over a thin wall, and the only test where the
+  // crossing is hidden or off screen.
+  bool behindPlane(const glm::vec3& P, const glm::vec3& L, float dist) const;
+
   CameraFrame proj_;  // the frame computed once: the march projects every step of every pixel
   float near_, far_;
   int width_, height_;
@@ -45,6 +53,7 @@ class ScreenShadowMap {
   float pixelAngle_;  // one pixel's angle, for footprints and depth tolerances
   std::vector<float> depth_;
   float extent_ = 0.0f;  // the P pass's diagonal: how far a distant light's march goes
+  const FramePlanes* planes_ = nullptr;
 };
 
 }  // namespace prism::relight
