@@ -12,6 +12,7 @@
 #include "nodes/relight/bounce.h"
 #include "nodes/relight/fit.h"
 #include "nodes/relight/planes.h"
+#include "nodes/relight/screen_shadows.h"
 #include "core/image_io.h"
 #include "core/output_path.h"
 
@@ -127,6 +128,7 @@ class Relight : public graph::Op {
       replaces_.push_back(name.get<std::string>());
     }
     shadowPlanes_ = ctx.boolean("shadow_planes");
+    shadowCurvature_ = ctx.boolean("shadow_curvature");
     bounce_ = ctx.boolean("bounce");
     ground_ = ctx.boolean("ground");
     if (ground_ && !bounce_) ctx.fail("ground", "the ground plane is a source of the bounce: give 'bounce': true with it");
@@ -345,6 +347,12 @@ class Relight : public graph::Op {
       ri.planes = framePlanes.get();
       ctx.counters["shadow_planes"] = double(framePlanes->planes.size());
       clock.lap("planes_ms");
+    }
+    std::shared_ptr<const std::vector<float>> chords;
+    if (shadowCurvature_ && anyShadows()) {
+      chords = keptChords(ctx, setup, ri);
+      ri.chords = chords->data();
+      clock.lap("chords_ms");
     }
     std::shared_ptr<const relight::Clusters> clusters;
     if (clusters_) {
@@ -972,6 +980,18 @@ class Relight : public graph::Op {
     return planes;
   }
 
+  // Each pixel's convex chord, for the screen-space shadows: from N, P and the camera alone.
+  std::shared_ptr<const std::vector<float>> keptChords(graph::ComputeContext& ctx, const relight::Setup& setup,
+                                                       const relight::Inputs& ri) const {
+    const uint64_t key = framed(withInputs(ctx, graph::hashText(cameraParam_.dump() + "chords"), {kN, kP}));
+    bool made = false;
+    auto chords = ctx.kept->get<std::vector<float>>(
+        "relight.chords", key, [&] { return relight::convexChords(setup.camera, ri); },
+        [](const std::vector<float>& c) { return c.size() * sizeof(float); }, &made);
+    ctx.counters["shadow_chords_kept"] = made ? 0.0 : 1.0;
+    return chords;
+  }
+
   // The bounce's kept geometry: its ground plane, emitters and their tree.
   std::shared_ptr<const KeptGeometry> keptGeometry(graph::ComputeContext& ctx, const relight::Setup& setup,
                                                    const relight::Inputs& ri, bool* made) const {
@@ -1222,7 +1242,7 @@ class Relight : public graph::Op {
   int width_ = 0, height_ = 0;  // the data window's
   Box data_, display_;
   bool hasAmbient_ = false;
-  bool shadowPlanes_ = true;
+  bool shadowPlanes_ = true, shadowCurvature_ = true;
   bool bounce_ = false, ground_ = false, bounceSpecular_ = false;
   float cut_ = 0.0f;
   int factor_ = 1;
@@ -1295,6 +1315,10 @@ graph::OpSpec relightOp() {
             "floor or a back wall) hide a light on their far side also where the screen does not show them, behind "
             "what hides them and beyond the frame's edge (docs/relight.md, \"Planes as occluders\"); false: only "
             "what the camera sees occludes"},
+           {"shadow_curvature", graph::ParamType::Boolean, true,
+            "with screen-space shadows: a convex curved surface (a sphere, a cylinder's side) is as deep behind "
+            "each visible point as its chord there, 2R(N.V) from its curvature, where that is more than the light's "
+            "'thickness' (docs/relight.md, \"Curved surfaces' depth\"); false: every surface 'thickness' deep"},
            {"ground", graph::ParamType::Boolean, false,
             "with 'bounce': the plane most visible pixels lie on (a floor) continues beyond the frame and behind "
             "objects as more emitters, lit by the new lights unshadowed (docs/relight.md)"},

@@ -141,6 +141,9 @@ struct Inputs {
   // screen-space shadows where the screen does not show them; null: only what the camera sees
   // occludes.
   const FramePlanes* planes = nullptr;
+  // Per pixel, how deep a convex curved surface is behind what the pixel shows (convexChords in
+  // nodes/relight/screen_shadows.h), for screen-space shadows; null: every surface `thickness`.
+  const float* chords = nullptr;
   std::array<const float*, 4> beauty{};  // delta mode: R G B (A)
   std::vector<Planes3> remove;   // delta mode: the old lights' passes, subtracted from the beauty
 };

@@ -99,7 +99,7 @@ void expectSameBeauty(const Image& a, const Image& b) {
 }  // namespace
 
 // A light edit keeps the bounce's geometry (the ground plane, the emitters and their tree) and the
-// shadows' planes, and gives the bits a fresh session gives; a changed input makes them again, and
+// shadows' planes and chords, and gives the bits a fresh session gives; a changed input makes them again, and
 // again the bits are a fresh session's.
 TEST(KeptState, ARelightsLightEditReusesItsGeometryAndAnInputEditDoesNot) {
   const std::string dir = test::scratchDir();
@@ -108,6 +108,7 @@ TEST(KeptState, ARelightsLightEditReusesItsGeometryAndAnInputEditDoesNot) {
   s->image("relit", rgb);
   EXPECT_EQ(s->counters("relit").at("kept_geometry_reused"), 0.0);
   EXPECT_EQ(s->counters("relit").at("shadow_planes_kept"), 0.0);
+  EXPECT_EQ(s->counters("relit").at("shadow_chords_kept"), 0.0);
   EXPECT_EQ(s->counters("relit").at("shadow_planes"), 2.0) << "the set's floor and its box's front face";
   const size_t kept = s->keptBytes();
   EXPECT_GT(kept, 0u);
@@ -116,6 +117,7 @@ TEST(KeptState, ARelightsLightEditReusesItsGeometryAndAnInputEditDoesNot) {
   const auto moved = s->image("relit", rgb);
   EXPECT_EQ(s->counters("relit").at("kept_geometry_reused"), 1.0);
   EXPECT_EQ(s->counters("relit").at("shadow_planes_kept"), 1.0);
+  EXPECT_EQ(s->counters("relit").at("shadow_chords_kept"), 1.0);
   EXPECT_EQ(s->keptBytes(), kept) << "nothing new kept";
   auto fresh = cyclesSession(dir);
   fresh->setParam("relit", "lights", movedLights(*fresh, 0.5));
@@ -126,12 +128,14 @@ TEST(KeptState, ARelightsLightEditReusesItsGeometryAndAnInputEditDoesNot) {
   const auto other = s->image("relit", rgb);
   EXPECT_EQ(s->counters("relit").at("kept_geometry_reused"), 0.0);
   EXPECT_EQ(s->counters("relit").at("shadow_planes_kept"), 1.0) << "the planes are fitted from N and P alone";
+  EXPECT_EQ(s->counters("relit").at("shadow_chords_kept"), 1.0) << "so are the chords";
   fresh->setParam("relit", "depth", "passes.ViewLayer.IndexOB");
   expectSameBeauty(*other, *fresh->image("relit", rgb));
   // Another normal: other planes.
   s->setParam("relit", "N", "passes.ViewLayer.DiffCol");
   s->image("relit", rgb);
   EXPECT_EQ(s->counters("relit").at("shadow_planes_kept"), 0.0);
+  EXPECT_EQ(s->counters("relit").at("shadow_chords_kept"), 0.0);
 }
 
 // The residual (the render's own lights relit, less its direct light) does not depend on the new

@@ -1688,6 +1688,129 @@ TEST(RelightShadows, APlaneShadowsOnlyWhatLiesOnTheCamerasSideOfIt) {
   EXPECT_FALSE(occluded({-1.75f, 2, -1}, {-1.75f, 1, -4})) << "through the doorway";
 }
 
+// A ball of radius 1.5 on the floor beside a box, in the lecture's camera, lit from behind and
+// above: the ball's shadow falls toward the camera.
+json ballScene() {
+  json scene = withLights(lecture(), json::array({json{{"type", "point"}, {"name", "back"}, {"from", {1.5, 5, -6}},
+                                                        {"intensity", 60}, {"color", {1.0, 1.0, 1.0}}}}));
+  scene["objects"] = json::array(
+      {{{"type", "plane"}, {"name", "ground"}, {"size", 30}, {"material", "ground"}},
+       {{"type", "sphere"}, {"name", "ball"}, {"center", {0, 1.5, 0}}, {"radius", 1.5}, {"material", "lambert"}},
+       {{"type", "box"}, {"name", "block"}, {"size", {1.2, 1.2, 1.2}}, {"center", {3.2, 0.6, 0.5}}, {"material", "block"}}});
+  return scene;
+}
+
+// A curved surface's depth behind each pixel (convexChords), on prism's own 16-spp passes, whose
+// normals are pixel-filtered as Cycles' are: on the ball, its chord along the view ray, 2 R (N.V);
+// on the floor and the box's faces, nothing, the floor's pixels beside the ball (whose normals mix
+// the ball's) included.
+TEST(RelightShadows, ACurvedSurfacesDepthIsItsChordAndAFlatOnesNothing) {
+  const Image p = renderJson(ballScene(), 16, kGeometryPasses);
+  const relight::Inputs in = passesInputs(p);
+  const std::vector<float> chords = relight::convexChords(*p.camera, in);
+  const auto& id = plane(p, "material.id");
+  const glm::vec3 eye = p.camera->frame().position, centre(0, 1.5f, 0);
+  const glm::vec3 onScreen = p.camera->frame().project(centre);
+  const float ballId = id[size_t(int(onScreen.y)) * size_t(kW) + size_t(int(onScreen.x))];
+  size_t ball = 0, flat = 0, flatWithChord = 0, shortFlat = 0;
+  float flatChord = 0.0f;  // the deepest a flat pixel is taken to be
+  std::vector<double> errors;
+  for (size_t i = 0; i < chords.size(); ++i) {
+    const glm::vec3 P(plane(p, "P.X")[i], plane(p, "P.Y")[i], plane(p, "P.Z")[i]);
+    const glm::vec3 rawN(plane(p, "N.X")[i], plane(p, "N.Y")[i], plane(p, "N.Z")[i]);
+    if (P == glm::vec3(0.0f)) continue;
+    // The ball's own pixels, away from its outline: its chord there is 2 R (N.V) of the true normal.
+    if (std::fabs(glm::length(P - centre) - 1.5f) < 1e-3f && glm::length(rawN) > 0.999f) {
+      const glm::vec3 N = glm::normalize(P - centre);
+      const float expected = 2.0f * 1.5f * glm::dot(N, glm::normalize(eye - P));
+      if (expected < 1.0f) continue;  // near the outline, where the neighbours leave the ball
+      errors.push_back(std::fabs(chords[i] - expected) / expected);
+      ++ball;
+    } else if (id[i] != ballId) {  // the floor and the box
+      ++flat;
+      flatWithChord += chords[i] != 0.0f;
+      flatChord = std::max(flatChord, chords[i]);
+      shortFlat += glm::length(rawN) < 0.999f;
+    }
+  }
+  std::sort(errors.begin(), errors.end());
+  std::printf("[ figure ] convex chords on a ball of radius 1.5 at 16 spp: %zu pixels, relative error median %.3g, "
+              "worst %.3g; flat pixels %zu (%zu of them with a filtered normal shorter than 0.999), with a chord %zu, "
+              "the deepest %.3g\n",
+              ball, errors[errors.size() / 2], errors.back(), flat, shortFlat, flatWithChord, flatChord);
+  ASSERT_GT(ball, 1000u);
+  EXPECT_LT(errors[errors.size() / 2], 0.02);
+  EXPECT_LT(errors.back(), 0.1);
+  EXPECT_GT(shortFlat, 20u) << "edge pixels whose normal mixes the ball's";
+  // Edge pixels of the floor's id whose normals turn fast into the ball's have a chord of a few
+  // pixels, under the thickness the march takes every surface to have (0.5): no flat surface is
+  // made deeper.
+  EXPECT_LT(flatChord, 0.5f);
+}
+
+// A flat floor whose normals differ by a pass's rounding (1e-5, and a length a little over 1, as
+// float sums leave them) is flat: no chord, where reading the turn as a curve made it kilometres
+// deep.
+TEST(RelightShadows, AFlatSurfacesRoundedNormalsAreNoCurve) {
+  GroundScene scene(0.4f, {0, 1, 0});
+  for (int y = 0; y < scene.h; ++y)
+    for (int x = 0; x < scene.w; ++x) {
+      const size_t i = size_t(y * scene.w + x);
+      if (scene.P[1][i] == -1.0f) {  // the floor's
+        scene.N[0][i] = x % 2 ? 1e-5f : 0.0f;
+        scene.N[1][i] = 1.0000001f;
+      }
+    }
+  Camera camera;
+  camera.position = {0.0f, 1.0f, 5.0f};
+  camera.target = {0.0f, -1.0f, -3.0f};
+  camera.width = scene.w;
+  camera.height = scene.h;
+  const std::vector<float> chords = relight::convexChords(camera, scene.inputs());
+  float deepest = 0.0f;
+  for (size_t i = 0; i < chords.size(); ++i)
+    if (scene.P[1][i] == -1.0f) deepest = std::max(deepest, chords[i]);
+  EXPECT_EQ(deepest, 0.0f);
+}
+
+// The ball's shadow on the floor: the march from the floor passes behind the ball's middle by
+// more than its 0.5 `thickness`, so it leaks through there; the ball as deep as its chord shadows
+// it as the render does (1 spp), and darkens nothing the render lights.
+TEST(RelightShadows, ABallDeeperThanTheThicknessShadowsThroughItsMiddle) {
+  const std::string dir = scratchDir();
+  const json scene = ballScene();
+  const std::string passes = writePasses(dir, scene, 1, kGeometryPasses);
+  const Image truth = renderJson(scene, 1, {"diffuse"});
+  auto relit = [&](bool curvature) {
+    json light = scene["lights"][0];
+    light["screen_space_shadows"] = true;
+    light["steps"] = 64;
+    json node = relightNode(json::array({light}));
+    node["depth"] = "passes.depth";
+    node["shadow_curvature"] = curvature;
+    return runGraph(dir + (curvature ? "/with" : "/without"),
+                    {{"passes", {{"op", "read"}, {"file", passes}}}, {"relit", node}}, "relit");
+  };
+  const GraphRun without = relit(false), with = relit(true);
+  const auto& t = *truth.channel("diffuse.G").data;
+  const auto& a = *without.image.channel("diffuse.G").data;
+  const auto& b = *with.image.channel("diffuse.G").data;
+  constexpr float kLit = 1e-3f;
+  size_t shadowed = 0, wrongWithout = 0, wrongWith = 0, darkenedLit = 0;
+  for (size_t i = 0; i < t.size(); ++i) {
+    shadowed += a[i] > kLit && !(t[i] > kLit);
+    wrongWithout += (a[i] > kLit) != (t[i] > kLit);
+    wrongWith += (b[i] > kLit) != (t[i] > kLit);
+    darkenedLit += a[i] > kLit && !(b[i] > kLit) && t[i] > kLit;
+  }
+  std::printf("[ figure ] a ball of radius 1.5's shadow: pixels wrong without its chord %zu (%zu lit in its shadow), "
+              "with it %zu; darkened that the render lights %zu\n",
+              wrongWithout, shadowed, wrongWith, darkenedLit);
+  EXPECT_GT(shadowed, 300u) << "the march alone must leak for this test to mean anything";
+  EXPECT_LT(wrongWith + 100, wrongWithout);
+  EXPECT_LT(darkenedLit, 20u);
+}
+
 TEST(RelightShadows, TheGridIsMarchedWhereAShadowsEdgeIsAndAgreesWithMarchingItEverywhere) {
   const std::string dir = scratchDir();
   const Image p = readExr(writePasses(dir, lecture(), 1, kGeometryPasses));

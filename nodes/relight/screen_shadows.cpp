@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 namespace prism::relight {
 
@@ -24,7 +25,8 @@ glm::vec3 load(const Planes3& p, size_t i) { return {p[0][i], p[1][i], p[2][i]};
 ScreenShadowMap::ScreenShadowMap(const Setup& setup, const Inputs& in)
     : proj_(setup.camera.frame()), near_(setup.camera.near), far_(setup.camera.far), width_(in.width),
       height_(in.height), x0_(in.x0), y0_(in.y0),
-      pixelAngle_(2.0f * setup.camera.tanHalfFov() / float(setup.camera.height)), planes_(in.planes) {
+      pixelAngle_(2.0f * setup.camera.tanHalfFov() / float(setup.camera.height)), planes_(in.planes),
+      chords_(in.chords) {
   const size_t n = size_t(width_) * size_t(height_);
   const float inf = std::numeric_limits<float>::infinity();
   depth_.resize(n);
@@ -92,9 +94,55 @@ bool ScreenShadowMap::occluded(const glm::vec3& P, const glm::vec3& N, const glm
     const float d = depth_[size_t(int(qy)) * size_t(w) + size_t(int(qx))];
     const float tolerance = 2.0f * q.z * pixelAngle_;
     const float behind = q.z - d;
-    if (behind > tolerance && behind < s.thickness) return true;
+    if (behind > tolerance &&
+        (behind < s.thickness || (chords_ && behind < chords_[size_t(int(qy)) * size_t(w) + size_t(int(qx))])))
+      return true;
   }
   return false;
+}
+
+std::vector<float> convexChords(const Camera& camera, const Inputs& in) {
+  const CameraFrame f = camera.frame();
+  const float pixelAngle = 2.0f * camera.tanHalfFov() / float(camera.height);
+  const int w = in.width, h = in.height;
+  std::vector<float> chords(size_t(w) * size_t(h), 0.0f);
+  auto surface = [&](size_t i) {
+    const glm::vec3 P = load(in.P, i), N = load(in.N, i);
+    return finite3(P) && finite3(N) && P != glm::vec3(0.0f) && glm::dot(N, N) > 0.0f;
+  };
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
+    for (int y = rows.begin(); y < rows.end(); ++y)
+      for (int x = 0; x < w; ++x) {
+        const size_t i = size_t(y) * size_t(w) + size_t(x);
+        if (!surface(i)) continue;
+        const glm::vec3 P = load(in.P, i), rawN = load(in.N, i), N = glm::normalize(rawN);
+        const float shortfall = 1.0f - glm::length(rawN);
+        const float footprint = glm::dot(P - f.position, f.forward) * pixelAngle;
+        // The largest curvature toward the four neighbours, |dN| / |dP|, where they are the same
+        // surface (within a few footprints) bending away from the camera (convex: dN.dP > 0).
+        float curvature = 0.0f;
+        for (const auto& [dx, dy] : {std::pair{1, 0}, std::pair{0, 1}, std::pair{-1, 0}, std::pair{0, -1}}) {
+          const int nx = x + dx, ny = y + dy;
+          if (nx < 0 || ny < 0 || nx >= w || ny >= h) continue;
+          const size_t j = size_t(ny) * size_t(w) + size_t(nx);
+          if (!surface(j)) continue;
+          const glm::vec3 rawNj = load(in.N, j), dP = load(in.P, j) - P, dN = glm::normalize(rawNj) - N;
+          const float length = glm::length(dP), turn = glm::length(dN);
+          // A flat surface's normals differ by the pass's rounding alone (a cylinder's cap read as
+          // curved by 1e-7 was a chord of kilometres, shadowing the floor behind it).
+          if (!(length > 0.0f && length < 4.0f * footprint) || !(glm::dot(dN, dP) > 0.0f) || !(turn > 1e-4f)) continue;
+          // A pixel-filtered normal over a surface turning by `turn` a pixel is shorter than 1 by
+          // about turn^2 / 8 per pixel of the filter's spread; one shorter than turn^2 mixes another
+          // surface's normals (a flat wall beside an object's edge, turned by 0.016 and 0.017
+          // short): an edge, not a curve.
+          if (!(std::max(shortfall, 1.0f - glm::length(rawNj)) < turn * turn)) continue;
+          curvature = std::max(curvature, turn / length);
+        }
+        if (curvature > 0.0f)
+          chords[i] = 2.0f * std::max(0.0f, glm::dot(N, glm::normalize(f.position - P))) / curvature;
+      }
+  });
+  return chords;
 }
 
 bool ScreenShadowMap::behindPlane(const glm::vec3& P, const glm::vec3& L, float dist) const {

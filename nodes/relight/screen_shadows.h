@@ -24,13 +24,20 @@ inline glm::vec3 onTangentPlane(const CameraFrame& f, const glm::vec3& dir, cons
   return glm::length(hit - P) < reach ? hit : P;
 }
 
+// Per pixel, how far the convex curved surface it shows runs behind it along the view ray: its
+// chord 2 R (N.V), R the smallest radius of curvature toward the pixel's neighbours, exact for a
+// sphere (docs/relight.md, "Curved surfaces' depth"); 0 where the surface is flat, concave or
+// not known. The march takes an occluder to be that deep where it is more than `thickness`.
+std::vector<float> convexChords(const Camera& camera, const Inputs& in);
+
 class ScreenShadowMap {
  public:
   // The visible surface's depth at each pixel, from the depth pass or P's distance along the axis.
   ScreenShadowMap(const Setup& setup, const Inputs& in);
   // Whether the march from P (normal N) toward a light in direction L at distance `dist` (inf for
-  // a distant light) passes behind a visible surface, or the light lies beyond one of the frame's
-  // planes (Inputs::planes) where that plane is (behindPlane).
+  // a distant light) passes behind a visible surface (by less than `thickness`, or than its chord
+  // where Inputs::chords has one), or the light lies beyond one of the frame's planes
+  // (Inputs::planes) where that plane is (behindPlane).
   bool occluded(const glm::vec3& P, const glm::vec3& N, const glm::vec3& L, float dist, const ScreenShadows& s) const;
   // The share of P's pixel that the light reaches: s.grid^2 marches from points spread over the
   // pixel's footprint on the tangent plane at P (N), so a shadow's edge crossing the pixel leaves
@@ -54,6 +61,7 @@ class ScreenShadowMap {
   std::vector<float> depth_;
   float extent_ = 0.0f;  // the P pass's diagonal: how far a distant light's march goes
   const FramePlanes* planes_ = nullptr;
+  const float* chords_ = nullptr;  // Inputs::chords
 };
 
 }  // namespace prism::relight
