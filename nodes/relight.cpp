@@ -971,7 +971,7 @@ class Relight : public graph::Op {
   // so kept across light edits.
   std::shared_ptr<const relight::FramePlanes> keptFramePlanes(graph::ComputeContext& ctx, const relight::Setup& setup,
                                                               const relight::Inputs& ri) const {
-    const uint64_t key = framed(withInputs(ctx, graph::hashText(cameraParam_.dump() + "planes"), {kN, kP}));
+    const uint64_t key = framed(withInputs(ctx, cameraKey(ctx, "planes"), {kN, kP}));
     bool made = false;
     auto planes = ctx.kept->get<relight::FramePlanes>(
         "relight.planes", key, [&] { return relight::fitFramePlanes(ri, setup.camera.frame().position); },
@@ -983,7 +983,7 @@ class Relight : public graph::Op {
   // Each pixel's convex chord, for the screen-space shadows: from N, P and the camera alone.
   std::shared_ptr<const std::vector<float>> keptChords(graph::ComputeContext& ctx, const relight::Setup& setup,
                                                        const relight::Inputs& ri) const {
-    const uint64_t key = framed(withInputs(ctx, graph::hashText(cameraParam_.dump() + "chords"), {kN, kP}));
+    const uint64_t key = framed(withInputs(ctx, cameraKey(ctx, "chords"), {kN, kP}));
     bool made = false;
     auto chords = ctx.kept->get<std::vector<float>>(
         "relight.chords", key, [&] { return relight::convexChords(setup.camera, ri); },
@@ -1131,9 +1131,16 @@ class Relight : public graph::Op {
   // keeps it. The scene's key leaves the frame out: a preview at the size drawn has the inputs'
   // hashes of the full frame.
   uint64_t sceneKey(const graph::ComputeContext& ctx) const {
-    return withInputs(ctx, graph::hashText(cameraParam_.dump() + (ground_ ? "ground" : "")), {kN, kP, kAlbedo, kDepth});
+    return withInputs(ctx, cameraKey(ctx, ground_ ? "ground" : ""), {kN, kP, kAlbedo, kDepth});
   }
   uint64_t geometryKey(const graph::ComputeContext& ctx) const { return framed(sceneKey(ctx)); }
+  // `what` and where the camera comes from: the parameter, or where it gives none, the inputs whose
+  // headers cameraFor() reads it from (an albedo's header camera changed is another camera).
+  uint64_t cameraKey(const graph::ComputeContext& ctx, const std::string& what) const {
+    const uint64_t key = graph::hashText(cameraParam_.dump() + what);
+    if (cameraFrom(cameraParam_, display_.width(), display_.height())) return key;
+    return withInputs(ctx, key, {kP, kN, kAlbedo, kId, kDepth});
+  }
   // `key` for the planes of this node's frame: a preview at the size drawn (graph::reframe) has the
   // full frame's input hashes, and what holds planes must not meet the other frame's.
   uint64_t framed(uint64_t key) const {

@@ -26,6 +26,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <limits>
 
 namespace fs = std::filesystem;
 using namespace prism;
@@ -594,12 +595,16 @@ TEST(RelightShadows, TheFramesPlanesAreTheFloorAndTheWallAndContinueBehindABarAc
     for (int x = 0; x < scene.w; ++x)
       scene.set(size_t(y * scene.w + x), glm::normalize(glm::vec3(float(x % 5) - 2.0f, 1.0f, 1.0f)),
                 {float(x) * 0.2f - 6.0f, 0.3f, -2.0f}, glm::vec3(0.5f));
+  // A pixel of the wall's normal at 1e20 (a sky dome): its distance is past a float, and 1 % of it
+  // would have taken it onto the wall and the wall's point with it.
+  scene.set(5, {0, 0, 1}, {1e20f, 1e20f, -1e20f}, glm::vec3(0.5f));
   const relight::FramePlanes f = relight::fitFramePlanes(scene.inputs(), camera);
   ASSERT_EQ(f.planes.size(), 2u);
+  EXPECT_NEAR(f.planes[1].point.z, -6.0f, 1e-4f) << "the wall where it is";
   EXPECT_NEAR(f.planes[0].normal.y, 1.0f, 1e-5f) << "the floor, the larger, first";
   EXPECT_NEAR(f.planes[1].normal.z, 1.0f, 1e-5f) << "the wall";
   EXPECT_EQ(f.planes[0].pixels, scene.floorPixels - 3 * size_t(scene.w));
-  EXPECT_EQ(f.planes[1].pixels, size_t(scene.w * (scene.h / 4)));
+  EXPECT_EQ(f.planes[1].pixels, size_t(scene.w * (scene.h / 4) - 1));
   for (int x : {0, 17, scene.w - 1}) {
     EXPECT_TRUE(f.spans(0, x, bar)) << "behind the bar, between the floor's pixels in column " << x;
     EXPECT_TRUE(f.spans(0, x, scene.h - 1));
@@ -1686,6 +1691,25 @@ TEST(RelightShadows, APlaneShadowsOnlyWhatLiesOnTheCamerasSideOfIt) {
   EXPECT_TRUE(occluded({-5, 2, -1}, {-5, 1, -4})) << "from the camera's side the wall is between";
   EXPECT_FALSE(occluded({-5, 2, -3.4f}, {-5, 1, -4})) << "both behind the wall";
   EXPECT_FALSE(occluded({-1.75f, 2, -1}, {-1.75f, 1, -4})) << "through the doorway";
+  // A light on the wall's plane is not beyond it (its fitted plane's rounding decided which side
+  // it was on); 9 cm behind it, as family seed 3's spot, it is.
+  // (1e-4 behind the plane: within the fitted plane's tolerance, though not on the camera's side.)
+  EXPECT_FALSE(occluded({-5, 2, -1}, {-5, 1, -3.0001f}));
+  EXPECT_TRUE(occluded({-5, 2, -1}, {-5, 1, -3.09f}));
+  // A NaN in N or P says nothing of the wall, with no depth pass to say more: a crossing at such a
+  // pixel is still the wall's.
+  const glm::vec3 crossing = p.camera->frame().project({-5, 2.0f - 2.0f / 3.0f, -3});
+  const size_t at = size_t(int(crossing.y)) * size_t(p.width()) + size_t(int(crossing.x));
+  std::vector<float> nx(in.N[0], in.N[0] + size_t(p.width()) * size_t(p.height()));
+  nx[at] = std::numeric_limits<float>::quiet_NaN();
+  relight::Inputs holed = in;
+  holed.N[0] = nx.data();
+  holed.depth = nullptr;
+  const relight::FramePlanes holedPlanes = relight::fitFramePlanes(holed, setup.camera.frame().position);
+  holed.planes = &holedPlanes;
+  const relight::ScreenShadowMap holedMap(setup, holed);
+  const glm::vec3 from(-5, 2, -1), to(-5, 1, -4);
+  EXPECT_TRUE(holedMap.occluded(from, {0, 1, 0}, glm::normalize(to - from), glm::length(to - from), s));
 }
 
 // A ball of radius 1.5 on the floor beside a box, in the lecture's camera, lit from behind and

@@ -21,6 +21,14 @@ bool onPlane(const glm::vec3& P, const glm::vec3& point, const glm::vec3& normal
   return std::fabs(glm::dot(P - point, normal)) < 0.01f * glm::length(P - eye);
 }
 
+namespace {
+
+// A position whose distance from the camera a float holds: past 1.8e19 the length is Inf, and a
+// tolerance of 1 % of it would put the pixel on every plane.
+bool measurable(const glm::vec3& P, const glm::vec3& eye) { return std::isfinite(glm::length(P - eye)); }
+
+}  // namespace
+
 bool isSurface(const Inputs& in, size_t i) {
   const glm::vec3 P = at(in.P, i), N = at(in.N, i);
   return P != glm::vec3(0.0f) && usable(P) && usable(N) && glm::dot(N, N) != 0.0f;
@@ -62,10 +70,12 @@ std::optional<PlaneFit> mostSharedPlane(const Inputs& in, const std::vector<size
   for (size_t k = 0; k < candidates.size(); k += countStride) {
     const size_t i = candidates[k];
     const glm::vec3 P = at(in.P, i);
-    counted.push_back({glm::normalize(at(in.N, i)), P, glm::length(P - eye)});
+    if (measurable(P, eye)) counted.push_back({glm::normalize(at(in.N, i)), P, glm::length(P - eye)});
   }
+  if (counted.empty()) return std::nullopt;
   size_t bestCount = 0, best = 0;
   for (size_t c = 0; c < candidates.size(); c += proposeStride) {
+    if (!measurable(at(in.P, candidates[c]), eye)) continue;
     const glm::vec3 point = at(in.P, candidates[c]), normal = glm::normalize(at(in.N, candidates[c]));
     size_t count = 0;
     for (const Counted& k : counted)
@@ -84,7 +94,7 @@ std::optional<PlaneFit> mostSharedPlane(const Inputs& in, const std::vector<size
   tbb::parallel_for(tbb::blocked_range<size_t>(0, candidates.size(), 16384), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t k = r.begin(); k < r.end(); ++k) {
       const size_t i = candidates[k];
-      on[k] = glm::dot(glm::normalize(at(in.N, i)), seedNormal) > kCosFiveDegrees &&
+      on[k] = glm::dot(glm::normalize(at(in.N, i)), seedNormal) > kCosFiveDegrees && measurable(at(in.P, i), eye) &&
               onPlane(at(in.P, i), seedPoint, seedNormal, eye);
     }
   });
@@ -101,6 +111,12 @@ std::optional<PlaneFit> mostSharedPlane(const Inputs& in, const std::vector<size
   fit.plane.normal = glm::normalize(normalSum);
   fit.plane.point = pointSum / float(fit.plane.pixels);
   if (glm::dot(eye - fit.plane.point, fit.plane.normal) < 0.0f) fit.plane.normal = -fit.plane.normal;
+  double squared = 0.0;
+  for (size_t i : fit.members) {
+    const double d = glm::dot(at(in.P, i) - fit.plane.point, fit.plane.normal);
+    squared += d * d;
+  }
+  fit.plane.scatter = float(std::sqrt(squared / double(fit.members.size())));
   return fit;
 }
 

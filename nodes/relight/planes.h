@@ -17,7 +17,8 @@ namespace prism::relight {
 // A plane through `point` with unit `normal`, toward the camera's side.
 struct FramePlane {
   glm::vec3 point{0.0f}, normal{0.0f};
-  size_t pixels = 0;  // the visible pixels on it
+  size_t pixels = 0;    // the visible pixels on it
+  float scatter = 0.0f;  // their RMS distance from it: how flat the passes say it is
 };
 
 // Whether P lies on the plane (point, unit normal) as a pass can say: within 1 % of its distance

@@ -40,14 +40,20 @@ ScreenShadowMap::ScreenShadowMap(const Setup& setup, const Inputs& in)
     Bounds& b = bounds.local();
     for (size_t i = r.begin(); i < r.end(); ++i) {
       const glm::vec3 P = load(in.P, i), N = load(in.N, i);
-      const bool hit = finite3(P) && finite3(N) && !(P == glm::vec3(0.0f) && N == glm::vec3(0.0f)) &&
-                       !(in.id && !(in.id[i] >= 0.0f));
+      const bool background = (P == glm::vec3(0.0f) && N == glm::vec3(0.0f)) || (in.id && !(in.id[i] >= 0.0f));
+      const bool finite = finite3(P) && finite3(N);
       float d = inf;
-      if (hit) {
+      if (!background && finite) {
         d = in.depth ? in.depth[i] : glm::dot(P - proj_.position, proj_.forward);
         if (!(d < far_)) d = inf;
         b.lo = glm::min(b.lo, P);
         b.hi = glm::max(b.hi, P);
+      } else if (!background) {
+        // A NaN or an Inf in N or P: something is there, as the depth pass may say, but the pixel
+        // says nothing of its own (NaN: no march step is behind it, and a plane's crossing there
+        // is not taken to show the plane missing).
+        d = in.depth && std::isfinite(in.depth[i]) && in.depth[i] < far_ ? in.depth[i]
+                                                                         : std::numeric_limits<float>::quiet_NaN();
       }
       depth_[i] = d;
     }
@@ -153,13 +159,25 @@ bool ScreenShadowMap::behindPlane(const glm::vec3& P, const glm::vec3& L, float 
     // The light's way must enter the plane's far side from P on the camera's side; a P on the
     // plane is its own surface, which the light's side of it already lights or not.
     if (!(toward < 0.0f) || !(side > 0.01f * fromEye)) continue;
+    // Nor is a light on the plane beyond it (a lamp flush with the ceiling, a light standing on the
+    // floor): on it to within three times the plane's pixels' own scatter about it and a float's
+    // rounding of the distance, never to the 1 % its pixels are gathered by (a spot 9 cm behind a
+    // wall 10 m away is behind it).
+    if (std::isfinite(dist)) {
+      const glm::vec3 light = P + dist * L;
+      const float onIt = 3.0f * plane.scatter + 1e-5f * glm::length(light - proj_.position);
+      if (!(glm::dot(light - plane.point, plane.normal) < -onIt)) continue;
+    }
     const float t = side / -toward;
     if (!(t < dist)) continue;
     const glm::vec3 q = proj_.project(P + t * L);
     if (!(q.z > near_)) continue;  // behind the camera: the frame says nothing of the plane there
     const float qx = q.x - float(x0_), qy = q.y - float(y0_);
+    if (!std::isfinite(qx) || !std::isfinite(qy)) continue;
     const bool onScreen = qx >= 0.0f && qy >= 0.0f && qx < float(width_) && qy < float(height_);
-    const int x = std::clamp(int(std::floor(qx)), 0, width_ - 1), y = std::clamp(int(std::floor(qy)), 0, height_ - 1);
+    // Clamped as floats: a crossing far off the frame is past what an int holds.
+    const int x = int(std::clamp(std::floor(qx), 0.0f, float(width_ - 1)));
+    const int y = int(std::clamp(std::floor(qy), 0.0f, float(height_ - 1)));
     // On screen, what shows at the crossing, unless the plane itself, lies clearly beyond it: the
     // plane does not reach there.
     const size_t i = size_t(y) * size_t(width_) + size_t(x);

@@ -385,3 +385,41 @@ def test_nodes_names_every_node_inputs_first():
     g = prism.Graph.load(SOURCE / "graphs/cycles_relight.json")
     assert set(g.nodes) == set(g.document["nodes"])
     assert g.nodes.index("passes") < g.nodes.index("relit") < g.nodes.index("exr")
+
+
+def test_a_relights_kept_shadow_geometry_follows_a_header_camera_that_changes(tmp_path):
+    """The shadows' planes and chords are kept across edits, keyed on where the camera comes from:
+    with no 'camera' parameter, an albedo whose header carries another camera is another camera, and
+    the edited graph answers as a fresh one does (found by a hostile review: the key named only the
+    parameter and N, P)."""
+    scene = json.loads((SOURCE / "graphs/scenes/lecture.json").read_text())
+    scene["lights"] = [{"type": "point", "name": "key", "from": [-4, 6, 5], "intensity": 32}]
+    scene["objects"] = [{"type": "plane", "name": "ground", "size": 30, "material": "ground"},
+                        {"type": "sphere", "name": "ball", "center": [0, 1.5, 0], "radius": 1.5, "material": "lambert"}]
+    passes = ["N", "P", "albedo", "material", "depth"]
+    a = prism.render(scene, passes=passes, spp=1, size=(160, 120))
+    prism.write(tmp_path / "np.exr", {"N": a["N"], "P": a["P"]})
+    assert prism.read(tmp_path / "np.exr").header["camera"] is None
+    prism.write(tmp_path / "cam_a.exr", a)
+    scene["camera"]["from"] = [0, 2.0, 30.0]
+    prism.write(tmp_path / "cam_b.exr", prism.render(scene, passes=passes, spp=1, size=(160, 120)))
+    light = {"type": "point", "name": "key", "from": [-4, 6, 5], "intensity": 40,
+             "screen_space_shadows": True, "steps": 48, "thickness": 0.05}
+
+    def graph(camera_file):
+        return {"prism_graph": 1, "nodes": {
+            "np": {"op": "read", "file": "np.exr"},
+            "cam": {"op": "read", "file": camera_file},
+            "relit": {"op": "relight", "N": "np.N", "P": "np.P", "albedo": "cam.albedo",
+                      "material": {"model": "lambert"}, "lights": [light]}}}
+
+    channels = ["diffuse.R", "diffuse.G", "diffuse.B"]
+    edited = prism.Graph.from_dict(graph("cam_a.exr"), base_dir=tmp_path)
+    first = edited.evaluate("relit", channels=channels)
+    edited.set("cam.file", "cam_b.exr")
+    after = edited.evaluate("relit", channels=channels)
+    assert edited.counters("relit")["shadow_chords_kept"] == 0
+    assert edited.counters("relit")["shadow_planes_kept"] == 0
+    fresh = prism.Graph.from_dict(graph("cam_b.exr"), base_dir=tmp_path).evaluate("relit", channels=channels)
+    assert not same_bits(np.asarray(first["diffuse"]), np.asarray(fresh["diffuse"])), "the cameras must differ"
+    assert same_bits(np.asarray(after["diffuse"]), np.asarray(fresh["diffuse"]))
