@@ -207,6 +207,38 @@ TEST(RelightFit, RecoversThePrincipledInputsOfPrismsOwnRender) {
   EXPECT_EQ(pasted.result.output.find("fit_materials"), std::string::npos);
 }
 
+// A light behind a back wall lit nothing in the render; relit without the frame's planes it lights
+// the floor and the balls' tops, and every candidate with it. The fit relights its candidates
+// without marching but with the planes, so it finds each material as without the hidden light,
+// from nearly all of its pixels.
+TEST(RelightFit, ALightBehindTheBackWallLightsNoCandidate) {
+  json walled = scene();
+  walled["objects"].push_back({{"type", "plane"}, {"name", "wall"}, {"size", {20, 8}}, {"material", "floor"},
+                               {"transform", {{"rotate", {90, 0, 0}}, {"translate", {0, 4, -3}}}}});
+  walled["lights"].push_back({{"type", "point"}, {"name", "hidden"}, {"from", {0, 2, -4}}, {"intensity", 30}});
+  const std::string file = render(walled, "walled");
+  json old = walled["lights"];
+  for (auto& l : old) l["screen_space_shadows"] = true;
+  json g = graph({{"fit_file", "fit.json"}, {"old_lights", old}});
+  g["nodes"]["passes"]["file"] = file;
+  const Outcome r = run("walled", g);
+  ASSERT_EQ(r.result.status, 0) << r.result.output;
+  EXPECT_EQ(counter(r.result.output, "shadow_planes"), 2) << "the floor and the wall";
+  const json fit = json::parse(readText(r.out + "/fit.json"));
+  const std::array<const char*, 4> names = {"floor", "glaze", "gold", "plastic"};
+  for (size_t i = 0; i < 4; ++i) {
+    SCOPED_TRACE(names[i]);
+    EXPECT_NEAR(fit["materials"][i]["roughness"].get<double>(), scene()["materials"][names[i]]["roughness"].get<double>(),
+                1e-6);
+    // Relit without the planes, the hidden light's pixels looked shadowed by the march alone and were
+    // left out: half of the floor's.
+    const int fitted = fit["fit"][std::to_string(i)]["pixels"].get<int>();
+    const int distrusted = fit["fit"][std::to_string(i)]["distrusted_pixels"].get<int>();
+    std::printf("[ figure ] %s: %d pixels fitted, %d distrusted\n", names[i], fitted, distrusted);
+    EXPECT_LT(distrusted, (fitted + distrusted) / 20);
+  }
+}
+
 // Without ids or Cryptomatte the materials are the albedo's clusters: the scene's four, each with
 // its material's pixels (the metal's black albedo its own), fitted as with ids; the node writes
 // the clusters as material.id, which a pasted fit takes as its 'id'.

@@ -129,7 +129,14 @@ std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, co
   setup.materials.assign(count, probe(0.5f, 1.0f));
   run(setup, probeIn, outputs(0, true), threads);
   for (size_t c = 0; c < 3; ++c) std::swap(planes[6 + c], planes[9 + c]);  // the marched diffuse
-  for (auto& l : setup.lights) l.shadows.enabled = false;
+  // Without marching, but with the frame's planes (Inputs::planes), which are no guess: a light
+  // behind the back wall lights no candidate, as it lit nothing in the render (family seed 1's
+  // old spot made the torus's every candidate glossy where the render is not, and its fit took
+  // roughness 0.84 for 0.25).
+  for (auto& l : setup.lights) {
+    l.shadows.steps = 0;
+    l.shadows.grid = 1;
+  }
   run(setup, probeIn, outputs(3, true), threads);
   const auto trusted = [&](size_t i) {
     double relit = 0, rendered = 0, unshadowed = 0, glossy = 0, glossyUnshadowed = 0;
