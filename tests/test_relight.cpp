@@ -369,35 +369,34 @@ json wallScene(double wallHeight, bool doorway) {
   return scene;
 }
 
-struct PlanesRun {
+// A scene's own first light relit with screen-space shadows (`steps` marches), with the relight's
+// boolean `param` false and true, against the scene's render at 1 spp: the pixels each lights.
+struct ShadowSwitch {
   size_t truthLit = 0;                    // pixels the render's light reaches
-  size_t litWithout = 0, litWith = 0;     // pixels the relight lights, without and with the planes
+  size_t litWithout = 0, litWith = 0;     // pixels the relight lights, `param` false and true
   size_t wrongWithout = 0, wrongWith = 0; // pixels the relight lights or darkens against the render
-  size_t darkenedLit = 0;                 // pixels the planes darken that the render lights
-  double planes = 0;                      // the planes the relight found
+  size_t darkenedLit = 0;                 // pixels `param` darkens that the render lights
+  size_t litInShadow = 0;                 // pixels lit without `param` that the render does not light
+  graph::RunResult with;                  // the run with `param` true (its counters)
 };
-
-// The scene relit by its own light with screen-space shadows, with and without shadow_planes,
-// against its render at 1 spp.
-PlanesRun relightBehindAWall(const std::string& dir, double wallHeight, bool doorway = false) {
-  const json scene = wallScene(wallHeight, doorway);
+ShadowSwitch shadowsWithAndWithout(const std::string& dir, const json& scene, int steps, const std::string& param) {
   const std::string passes = writePasses(dir, scene, 1, kGeometryPasses);
   const Image truth = renderJson(scene, 1, {"diffuse"});
-  auto relit = [&](bool planes) {
+  auto relit = [&](bool on) {
     json light = scene["lights"][0];
     light["screen_space_shadows"] = true;
-    light["steps"] = 48;
+    light["steps"] = steps;
     json node = relightNode(json::array({light}));
     node["depth"] = "passes.depth";
-    node["shadow_planes"] = planes;
-    const std::string sub = dir + (planes ? "/with" : "/without");
-    return runGraph(sub, {{"passes", {{"op", "read"}, {"file", passes}}}, {"relit", node}}, "relit");
+    node[param] = on;
+    return runGraph(dir + (on ? "/with" : "/without"), {{"passes", {{"op", "read"}, {"file", passes}}}, {"relit", node}},
+                    "relit");
   };
   const GraphRun without = relit(false), with = relit(true);
   const auto& t = *truth.channel("diffuse.G").data;
   const auto& a = *without.image.channel("diffuse.G").data;
   const auto& b = *with.image.channel("diffuse.G").data;
-  PlanesRun r;
+  ShadowSwitch r;
   constexpr float kLit = 1e-3f;
   for (size_t i = 0; i < t.size(); ++i) {
     r.truthLit += t[i] > kLit;
@@ -406,11 +405,19 @@ PlanesRun relightBehindAWall(const std::string& dir, double wallHeight, bool doo
     r.wrongWithout += (a[i] > kLit) != (t[i] > kLit);
     r.wrongWith += (b[i] > kLit) != (t[i] > kLit);
     r.darkenedLit += a[i] > kLit && !(b[i] > kLit) && t[i] > kLit;
+    r.litInShadow += a[i] > kLit && !(t[i] > kLit);
   }
-  r.planes = counter(with.result.node("relit"), "shadow_planes");
+  r.with = with.result;
+  return r;
+}
+
+// The wall scene relit with and without shadow_planes.
+ShadowSwitch relightBehindAWall(const std::string& dir, double wallHeight, bool doorway = false) {
+  const ShadowSwitch r = shadowsWithAndWithout(dir, wallScene(wallHeight, doorway), 48, "shadow_planes");
   std::printf("[ figure ] a light behind a wall %.0f high%s: lit pixels, render %zu, relight without planes %zu "
               "(%zu wrong), with %zu (%zu wrong, %zu of them darkened by the planes); planes %.0f\n",
-              wallHeight, doorway ? " with a doorway" : "", r.truthLit, r.litWithout, r.wrongWithout, r.litWith, r.wrongWith, r.darkenedLit, r.planes);
+              wallHeight, doorway ? " with a doorway" : "", r.truthLit, r.litWithout, r.wrongWithout, r.litWith,
+              r.wrongWith, r.darkenedLit, counter(r.with.node("relit"), "shadow_planes"));
   return r;
 }
 
@@ -425,17 +432,17 @@ PlanesRun relightBehindAWall(const std::string& dir, double wallHeight, bool doo
 // floor beyond the wall between the wall's own pixels, the light passes.
 TEST(RelightShadows, TheFramesPlanesHideALightBehindThemWhereTheScreenDoesNotShowThem) {
   const std::string dir = scratchDir();
-  const PlanesRun tall = relightBehindAWall(dir + "/tall", 8.0);
-  EXPECT_EQ(tall.planes, 2.0) << "the floor and the wall";
+  const ShadowSwitch tall = relightBehindAWall(dir + "/tall", 8.0);
+  EXPECT_EQ(counter(tall.with.node("relit"), "shadow_planes"), 2.0) << "the floor and the wall";
   EXPECT_EQ(tall.truthLit, 0u) << "the wall hides the light from everything the camera sees";
   EXPECT_GT(tall.litWithout, 1000u) << "the march alone must miss it for this test to mean anything";
   EXPECT_EQ(tall.litWith, 0u);
-  const PlanesRun low = relightBehindAWall(dir + "/low", 2.0);
+  const ShadowSwitch low = relightBehindAWall(dir + "/low", 2.0);
   EXPECT_GT(low.truthLit, 1000u);
   EXPECT_EQ(low.darkenedLit, 0u) << "the low wall's plane shadows nothing the wall does not";
   EXPECT_LT(low.wrongWith + 200, low.wrongWithout) << "the wall's shadow on the floor, exact";
-  const PlanesRun door = relightBehindAWall(dir + "/door", 8.0, true);
-  EXPECT_EQ(door.planes, 2.0) << "the floor and the wall, one plane on both sides of the doorway";
+  const ShadowSwitch door = relightBehindAWall(dir + "/door", 8.0, true);
+  EXPECT_EQ(counter(door.with.node("relit"), "shadow_planes"), 2.0) << "the floor and the wall, one plane on both sides of the doorway";
   EXPECT_GT(door.truthLit, 3000u) << "the light through the doorway";
   EXPECT_EQ(door.darkenedLit, 0u) << "the doorway shows what lies beyond the wall's plane: no wall there";
   EXPECT_LT(door.wrongWith + 100, door.wrongWithout) << "the wall beside the doorway shadows, exact";
@@ -1801,38 +1808,13 @@ TEST(RelightShadows, AFlatSurfacesRoundedNormalsAreNoCurve) {
 // more than its 0.5 `thickness`, so it leaks through there; the ball as deep as its chord shadows
 // it as the render does (1 spp), and darkens nothing the render lights.
 TEST(RelightShadows, ABallDeeperThanTheThicknessShadowsThroughItsMiddle) {
-  const std::string dir = scratchDir();
-  const json scene = ballScene();
-  const std::string passes = writePasses(dir, scene, 1, kGeometryPasses);
-  const Image truth = renderJson(scene, 1, {"diffuse"});
-  auto relit = [&](bool curvature) {
-    json light = scene["lights"][0];
-    light["screen_space_shadows"] = true;
-    light["steps"] = 64;
-    json node = relightNode(json::array({light}));
-    node["depth"] = "passes.depth";
-    node["shadow_curvature"] = curvature;
-    return runGraph(dir + (curvature ? "/with" : "/without"),
-                    {{"passes", {{"op", "read"}, {"file", passes}}}, {"relit", node}}, "relit");
-  };
-  const GraphRun without = relit(false), with = relit(true);
-  const auto& t = *truth.channel("diffuse.G").data;
-  const auto& a = *without.image.channel("diffuse.G").data;
-  const auto& b = *with.image.channel("diffuse.G").data;
-  constexpr float kLit = 1e-3f;
-  size_t shadowed = 0, wrongWithout = 0, wrongWith = 0, darkenedLit = 0;
-  for (size_t i = 0; i < t.size(); ++i) {
-    shadowed += a[i] > kLit && !(t[i] > kLit);
-    wrongWithout += (a[i] > kLit) != (t[i] > kLit);
-    wrongWith += (b[i] > kLit) != (t[i] > kLit);
-    darkenedLit += a[i] > kLit && !(b[i] > kLit) && t[i] > kLit;
-  }
+  const ShadowSwitch r = shadowsWithAndWithout(scratchDir(), ballScene(), 64, "shadow_curvature");
   std::printf("[ figure ] a ball of radius 1.5's shadow: pixels wrong without its chord %zu (%zu lit in its shadow), "
               "with it %zu; darkened that the render lights %zu\n",
-              wrongWithout, shadowed, wrongWith, darkenedLit);
-  EXPECT_GT(shadowed, 300u) << "the march alone must leak for this test to mean anything";
-  EXPECT_LT(wrongWith + 100, wrongWithout);
-  EXPECT_LT(darkenedLit, 20u);
+              r.wrongWithout, r.litInShadow, r.wrongWith, r.darkenedLit);
+  EXPECT_GT(r.litInShadow, 300u) << "the march alone must leak for this test to mean anything";
+  EXPECT_LT(r.wrongWith + 100, r.wrongWithout);
+  EXPECT_LT(r.darkenedLit, 20u);
 }
 
 TEST(RelightShadows, TheGridIsMarchedWhereAShadowsEdgeIsAndAgreesWithMarchingItEverywhere) {
