@@ -130,9 +130,9 @@ std::vector<FittedMaterial> fitMaterials(const Setup& base, const Inputs& in, co
   run(setup, probeIn, outputs(0, true), threads);
   for (size_t c = 0; c < 3; ++c) std::swap(planes[6 + c], planes[9 + c]);  // the marched diffuse
   // Without marching, but with the frame's planes (Inputs::planes), which are no guess: a light
-  // behind the back wall lights no candidate, as it lit nothing in the render (family seed 1's
-  // old spot made the torus's every candidate glossy where the render is not, and its fit took
-  // roughness 0.84 for 0.25).
+  // behind the back wall lights no candidate, as it lit nothing in the render, and the pixels it
+  // would light are not taken below for ones the march shadows (family seed 1's torus: 139 of its
+  // 324 pixels left out so; 13 with the planes).
   for (auto& l : setup.lights) {
     l.shadows.steps = 0;
     l.shadows.grid = 1;
