@@ -592,6 +592,22 @@ TEST(RelightBounce, TheGroundPlaneIsThePlaneMostPixelsLieOnFacingTheCamera) {
   EXPECT_FALSE(relight::fitGroundPlane(ball.inputs(), camera).has_value()) << "a ball has no plane";
 }
 
+// A floor that reaches the frame's left edge only, a box on it, and a distant light a hair under
+// the horizon from the right: the light's way from the box's lit side crosses the floor's plane
+// some 10^9 off the frame to the right, where the floor does not reach. The crossing's pixel was
+// an int of it, past what an int holds (undefined; on x86 the left edge, where the floor is).
+TEST(RelightShadows, ACrossingFarOffTheFrameIsTestedAtTheEdgeItLiesBeyond) {
+  json scene = withLights(lecture(), json::array({json{{"type", "distant"}, {"name", "low"}, {"from", {1.0, -1e-9, 0.0}},
+                                                        {"to", {0, 0, 0}}, {"intensity", 3}}}));
+  scene["objects"] = json::array(
+      {{{"type", "plane"}, {"name", "ground"}, {"size", 30}, {"material", "ground"}, {"transform", {{"translate", {-15, 0, 0}}}}},
+       {{"type", "box"}, {"name", "box"}, {"size", {1.5, 3, 1.5}}, {"center", {-3, 1.5, 0}}, {"material", "block"}}});
+  const ShadowSwitch r = shadowsWithAndWithout(scratchDir(), scene, 32, "shadow_planes");
+  EXPECT_GT(r.truthLit, 100u) << "the box's side facing the light";
+  EXPECT_EQ(counter(r.with.node("relit"), "shadow_planes"), 2.0) << "the floor and the box's lit side";
+  EXPECT_EQ(r.darkenedLit, 0u);
+}
+
 // The frame's planes: the floor and the wall, each where its pixels are, and continuing between
 // them along a column where a bar across the whole frame hides the floor's rows.
 TEST(RelightShadows, TheFramesPlanesAreTheFloorAndTheWallAndContinueBehindABarAcrossTheFrame) {
