@@ -343,14 +343,18 @@ class Relight : public graph::Op {
     PhaseClock clock(ctx);
     std::shared_ptr<const relight::FramePlanes> framePlanes;
     if (shadowPlanes_ && anyShadows()) {
-      framePlanes = keptFramePlanes(ctx, setup, ri);
+      framePlanes = keptShadowGeometry<relight::FramePlanes>(
+          ctx, "planes", "shadow_planes_kept", [&] { return relight::fitFramePlanes(ri, setup.camera.frame().position); },
+          [](const relight::FramePlanes& f) { return f.bytes(); });
       ri.planes = framePlanes.get();
       ctx.counters["shadow_planes"] = double(framePlanes->planes.size());
       clock.lap("planes_ms");
     }
     std::shared_ptr<const std::vector<float>> chords;
     if (shadowCurvature_ && anyShadows()) {
-      chords = keptChords(ctx, setup, ri);
+      chords = keptShadowGeometry<std::vector<float>>(
+          ctx, "chords", "shadow_chords_kept", [&] { return relight::convexChords(setup.camera, ri); },
+          [](const std::vector<float>& c) { return c.size() * sizeof(float); });
       ri.chords = chords->data();
       clock.lap("chords_ms");
     }
@@ -967,29 +971,17 @@ class Relight : public graph::Op {
     return false;
   }
 
-  // The frame's large planes, for the screen-space shadows: from N and P seen by the camera alone,
-  // so kept across light edits.
-  std::shared_ptr<const relight::FramePlanes> keptFramePlanes(graph::ComputeContext& ctx, const relight::Setup& setup,
-                                                              const relight::Inputs& ri) const {
-    const uint64_t key = framed(withInputs(ctx, cameraKey(ctx, "planes"), {kN, kP}));
+  // What the screen-space shadows take from the frame (its planes, its chords): made from N, P and
+  // the camera alone, so kept across light edits; `counter` says whether it was.
+  template <class T>
+  std::shared_ptr<const T> keptShadowGeometry(graph::ComputeContext& ctx, const std::string& what, const char* counter,
+                                              const std::function<T()>& make,
+                                              const std::function<size_t(const T&)>& bytes) const {
     bool made = false;
-    auto planes = ctx.kept->get<relight::FramePlanes>(
-        "relight.planes", key, [&] { return relight::fitFramePlanes(ri, setup.camera.frame().position); },
-        [](const relight::FramePlanes& f) { return f.bytes(); }, &made);
-    ctx.counters["shadow_planes_kept"] = made ? 0.0 : 1.0;
-    return planes;
-  }
-
-  // Each pixel's convex chord, for the screen-space shadows: from N, P and the camera alone.
-  std::shared_ptr<const std::vector<float>> keptChords(graph::ComputeContext& ctx, const relight::Setup& setup,
-                                                       const relight::Inputs& ri) const {
-    const uint64_t key = framed(withInputs(ctx, cameraKey(ctx, "chords"), {kN, kP}));
-    bool made = false;
-    auto chords = ctx.kept->get<std::vector<float>>(
-        "relight.chords", key, [&] { return relight::convexChords(setup.camera, ri); },
-        [](const std::vector<float>& c) { return c.size() * sizeof(float); }, &made);
-    ctx.counters["shadow_chords_kept"] = made ? 0.0 : 1.0;
-    return chords;
+    auto kept = ctx.kept->get<T>("relight." + what, framed(withInputs(ctx, cameraKey(ctx, what), {kN, kP})), make,
+                                 bytes, &made);
+    ctx.counters[counter] = made ? 0.0 : 1.0;
+    return kept;
   }
 
   // The bounce's kept geometry: its ground plane, emitters and their tree.

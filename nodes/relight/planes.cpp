@@ -15,19 +15,15 @@ glm::vec3 at(const Planes3& p, size_t i) { return {p[0][i], p[1][i], p[2][i]}; }
 bool usable(const glm::vec3& v) { return std::isfinite(v.x + v.y + v.z); }
 constexpr float kCosFiveDegrees = 0.9961947f;
 
-}  // namespace
-
-bool onPlane(const glm::vec3& P, const glm::vec3& point, const glm::vec3& normal, const glm::vec3& eye) {
-  return std::fabs(glm::dot(P - point, normal)) < 0.01f * glm::length(P - eye);
-}
-
-namespace {
-
 // A position whose distance from the camera a float holds: past 1.8e19 the length is Inf, and a
 // tolerance of 1 % of it would put the pixel on every plane.
 bool measurable(const glm::vec3& P, const glm::vec3& eye) { return std::isfinite(glm::length(P - eye)); }
 
 }  // namespace
+
+bool onPlane(const glm::vec3& P, const glm::vec3& point, const glm::vec3& normal, const glm::vec3& eye) {
+  return std::fabs(glm::dot(P - point, normal)) < 0.01f * glm::length(P - eye);
+}
 
 bool isSurface(const Inputs& in, size_t i) {
   const glm::vec3 P = at(in.P, i), N = at(in.N, i);

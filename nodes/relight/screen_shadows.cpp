@@ -97,12 +97,10 @@ bool ScreenShadowMap::occluded(const glm::vec3& P, const glm::vec3& N, const glm
     // Display coordinates to the planes' (the same numbers without a data window offset).
     const float qx = x0_ ? q.x - float(x0_) : q.x, qy = y0_ ? q.y - float(y0_) : q.y;
     if (!(qx >= 0.0f && qy >= 0.0f && qx < float(w) && qy < float(h))) continue;
-    const float d = depth_[size_t(int(qy)) * size_t(w) + size_t(int(qx))];
+    const size_t at = size_t(int(qy)) * size_t(w) + size_t(int(qx));
     const float tolerance = 2.0f * q.z * pixelAngle_;
-    const float behind = q.z - d;
-    if (behind > tolerance &&
-        (behind < s.thickness || (chords_ && behind < chords_[size_t(int(qy)) * size_t(w) + size_t(int(qx))])))
-      return true;
+    const float behind = q.z - depth_[at];
+    if (behind > tolerance && (behind < s.thickness || (chords_ && behind < chords_[at]))) return true;
   }
   return false;
 }
@@ -112,15 +110,11 @@ std::vector<float> convexChords(const Camera& camera, const Inputs& in) {
   const float pixelAngle = 2.0f * camera.tanHalfFov() / float(camera.height);
   const int w = in.width, h = in.height;
   std::vector<float> chords(size_t(w) * size_t(h), 0.0f);
-  auto surface = [&](size_t i) {
-    const glm::vec3 P = load(in.P, i), N = load(in.N, i);
-    return finite3(P) && finite3(N) && P != glm::vec3(0.0f) && glm::dot(N, N) > 0.0f;
-  };
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
     for (int y = rows.begin(); y < rows.end(); ++y)
       for (int x = 0; x < w; ++x) {
         const size_t i = size_t(y) * size_t(w) + size_t(x);
-        if (!surface(i)) continue;
+        if (!isSurface(in, i)) continue;
         const glm::vec3 P = load(in.P, i), rawN = load(in.N, i), N = glm::normalize(rawN);
         const float shortfall = 1.0f - glm::length(rawN);
         const float footprint = glm::dot(P - f.position, f.forward) * pixelAngle;
@@ -131,7 +125,7 @@ std::vector<float> convexChords(const Camera& camera, const Inputs& in) {
           const int nx = x + dx, ny = y + dy;
           if (nx < 0 || ny < 0 || nx >= w || ny >= h) continue;
           const size_t j = size_t(ny) * size_t(w) + size_t(nx);
-          if (!surface(j)) continue;
+          if (!isSurface(in, j)) continue;
           const glm::vec3 rawNj = load(in.N, j), dP = load(in.P, j) - P, dN = glm::normalize(rawNj) - N;
           const float length = glm::length(dP), turn = glm::length(dN);
           // A flat surface's normals differ by the pass's rounding alone (a cylinder's cap read as
