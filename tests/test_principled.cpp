@@ -447,6 +447,38 @@ TEST(Principled, PointLikeAreaSourcesSumAsPointLights) {
     }
 }
 
+// Where the lobe's tail begins (Model::specularTailAngle): the directions beyond it, off the mirror
+// direction, carry at most about the share asked of what the lobe reflects of a uniform sky (GGX's
+// CDF with the facets' angle doubled, exact in the plane of incidence; less where the tail reaches
+// the horizon, whose masking dims it). A mirror, which reflects no light, is all tail, and a model
+// that does not say has none.
+TEST(Principled, TheTailBeyondTheAngleCarriesAboutTheShareAsked) {
+  const Sky fine(65536);
+  for (float roughness : {0.15f, 0.2f, 0.3f})
+    for (float share : {0.01f, 0.05f}) {
+      const auto m = principled({{"base_color", {1, 1, 1}}, {"roughness", roughness}, {"metallic", 1}});
+      const float tail = m->specularTailAngle(share);
+      for (const glm::vec3 V : {glm::vec3(0, 0, 1), glm::vec3(0.5f, 0, 0.866f)}) {
+        const glm::vec3 v = glm::normalize(V), mirror = glm::reflect(-v, glm::vec3(0, 0, 1));
+        const shading::SurfacePoint sp{glm::vec3(0, 0, 1), v, glm::vec3(1, 0, 0), glm::vec3(1.0f)};
+        double all = 0.0, beyond = 0.0;
+        for (size_t k = 0; k < fine.sources.size(); ++k) {
+          const float got = m->illuminate(sp, fine.sources[k]).specular.y;
+          all += got;
+          if (std::acos(std::clamp(glm::dot(fine.sources[k].L, mirror), -1.0f, 1.0f)) > tail) beyond += got;
+        }
+        std::printf("[ figure ] roughness %.2f, V.N %.2f: the tail beyond %.3f rad (share %.2f asked) carries %.4f\n",
+                    roughness, v.z, tail, share, beyond / all);
+        EXPECT_GT(beyond / all, 0.1 * share);
+        EXPECT_LT(beyond / all, 1.3 * share);
+      }
+    }
+  EXPECT_EQ(principled({{"roughness", 0.0}})->specularTailAngle(0.01f), 0.0f);
+  const json lambert = {{"model", "lambert"}};
+  JsonReader r(lambert, "test", "$");
+  EXPECT_GE(shading::createModel(r)->specularTailAngle(0.01f), 3.14159f);
+}
+
 // The share of what a surface sends toward V that its specular lobe carries (what the relight's
 // bounce spends its error by): a metal's lobe is all of it; a dielectric's 0.08 specular (F0 0.04)
 // against a DiffCol of 0.6 is 0.04 / 0.64 head on, and grows toward grazing with Schlick's Fresnel.

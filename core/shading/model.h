@@ -71,6 +71,15 @@ class Model {
     for (size_t i = 0; i < n; ++i)
       if (lit[i]) addResponse(sum[i], illuminate(sp[i], ls[i]));
   }
+  // illuminate()'s diffuse alone, for a caller that reflects the light through the specular lobe
+  // otherwise (the relight's area light samples, each widening the lobe by its solid angle:
+  // specularFromAreas); the batch adds it into sum[i].diffuse where lit[i], as illuminateBatch.
+  virtual glm::vec3 illuminateDiffuse(const SurfacePoint& s, const LightSample& l) const { return illuminate(s, l).diffuse; }
+  virtual void illuminateDiffuseBatch(const SurfacePoint* sp, const LightSample* ls, const uint8_t* lit, Response* sum,
+                                      size_t n) const {
+    for (size_t i = 0; i < n; ++i)
+      if (lit[i]) sum[i].diffuse += illuminateDiffuse(sp[i], ls[i]);
+  }
   // What the point's specular lobe reflects of n small area sources, source k arriving from ls[k].L
   // with ls[k].Cl (its radiance times solidAngle[k] over pi, prism's light convention) within
   // solidAngle[k] steradians, summed. The default treats each as a point light. A lobe narrower
@@ -97,6 +106,11 @@ class Model {
   // relight's bounce resolves a dim lobe's sources less finely). 1, the default: the model does not
   // say, and its lobe is taken as all of it.
   virtual float specularShare(const SurfacePoint& s) const { return 1.0f; }
+  // How far (radians) from the mirror direction the directions begin that together carry less than
+  // `fraction` (0 to 1) of what the specular lobe reflects: a caller may take the sources beyond it
+  // coarsely (the relight's bounce, one point per cluster of them), its error a part of that share.
+  // pi, the default: the model does not say, and no direction is its tail.
+  virtual float specularTailAngle(float fraction) const { return 3.14159265f; }
 };
 
 // The base of a model whose illuminate() the batch should call directly (Derived is final).
@@ -110,6 +124,14 @@ class BatchedModel : public Model {
       const Response r = self.Derived::illuminate(sp[i], ls[i]);
       const Response none{};
       addResponse(sum[i], lit[i] ? r : none);
+    }
+  }
+  void illuminateDiffuseBatch(const SurfacePoint* sp, const LightSample* ls, const uint8_t* lit, Response* sum,
+                              size_t n) const override {
+    const Derived& self = static_cast<const Derived&>(*this);
+    for (size_t i = 0; i < n; ++i) {
+      const glm::vec3 d = self.Derived::illuminateDiffuse(sp[i], ls[i]);
+      sum[i].diffuse += lit[i] ? d : glm::vec3(0.0f);
     }
   }
 };

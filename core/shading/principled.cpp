@@ -67,10 +67,24 @@ class Principled final : public BatchedModel<Principled> {
   }
 
   Response illuminate(const SurfacePoint& s, const LightSample& l) const override { return respond(s, l, a2_); }
+  glm::vec3 illuminateDiffuse(const SurfacePoint& s, const LightSample& l) const override {
+    const float NL = glm::dot(s.N, l.L);
+    return NL > 0.0f ? diffuse(s, l, NL) : glm::vec3(0.0f);
+  }
 
   // GGX's half-vector spread is about alpha (its half maximum at 0.64 alpha); reflected directions
   // turn twice as far, and its tail is long: 4 alpha. A mirror's (no light lobe in Cycles) is moot.
   float specularLobeWidth() const override { return std::min(1.5707963f, std::max(0.01f, 4.0f * roughness_ * roughness_)); }
+
+  // GGX puts alpha^2 / (alpha^2 + tan^2 theta) of its projected microfacet normals beyond theta
+  // from N (its CDF), and a facet turned by theta reflects about 2 theta off the mirror direction.
+  // 0 for a mirror, which has no light lobe (specular() below): all of it is tail.
+  float specularTailAngle(float fraction) const override {
+    const float a = roughness_ * roughness_;
+    if (!(a2_ > 1e-7f)) return 0.0f;
+    const float f = std::clamp(fraction, 1e-6f, 1.0f);
+    return 2.0f * std::atan(a * std::sqrt((1.0f - f) / f));
+  }
 
   // The specular colour's Schlick Fresnel at the view's cosine against the diffuse colour, each by
   // Cycles' luminance weights: a dielectric's 4 % lobe is a small share of a pale surface's light
@@ -112,16 +126,21 @@ class Principled final : public BatchedModel<Principled> {
     Response r;
     const float NL = glm::dot(s.N, l.L);
     if (!(NL > 0.0f)) return r;  // Cycles' principled diffuse and GGX are both 0 below the horizon
+    r.diffuse = diffuse(s, l, NL);
     const float NV = glm::dot(s.N, s.V);
-    const float FL = schlickWeight(NL), FV = schlickWeight(NV);
-    const float RR = roughness_ * std::clamp(glm::dot(l.L, s.V) + 1.0f, 0.0f, 2.0f);
-    const float fd = (1.0f - 0.5f * FV) * (1.0f - 0.5f * FL) + RR * (FL + FV + FL * FV * (RR - 1.0f));
-    r.diffuse = diffuseColour(s) * l.Cl * (std::min(NL, 1.0f) * fd);
-
     if (!(NV > 0.0f)) return r;
     r.specular = specular(l, s.N, s.V, NL, a2, s.spread, a2, smithG1OverCosine(std::min(NV, 1.0f), a2),
                           specularColour(s));
     return r;
+  }
+
+  // The principled diffuse for a light above the horizon (NL > 0).
+  glm::vec3 diffuse(const SurfacePoint& s, const LightSample& l, float NL) const {
+    const float NV = glm::dot(s.N, s.V);
+    const float FL = schlickWeight(NL), FV = schlickWeight(NV);
+    const float RR = roughness_ * std::clamp(glm::dot(l.L, s.V) + 1.0f, 0.0f, 2.0f);
+    const float fd = (1.0f - 0.5f * FV) * (1.0f - 0.5f * FL) + RR * (FL + FV + FL * FV * (RR - 1.0f));
+    return diffuseColour(s) * l.Cl * (std::min(NL, 1.0f) * fd);
   }
 
   // The GGX lobe for one light sample above the horizon (NL > 0) and a viewer above it (N.V > 0):
