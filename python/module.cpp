@@ -9,6 +9,7 @@
 #include "core/image.h"
 #include "core/image_io.h"
 #include "core/json_reader.h"
+#include "core/memory.h"
 #include "nodes/nodes.h"
 #include "python/python_op.h"
 #include "renderer/render.h"
@@ -190,8 +191,14 @@ void write(const std::string& path, const py::object& what, const std::string& c
 
 class Graph {
  public:
+  // A Graph is evaluated again and again, as prism view's Session is, and each evaluation takes the
+  // same planes again: as prism view does, freed planes stay in the heap for the next one rather
+  // than being handed back and faulted in again (core/memory.h; a 1080p relight's edit spent 70 ms
+  // of its 1.2 s so). Process-wide, and it only ever raises glibc's thresholds.
   Graph(std::unique_ptr<graph::OpRegistry> ops, const std::function<std::unique_ptr<view::Session>(const graph::OpRegistry&)>& make)
-      : ops_(std::move(ops)), session_(make(*ops_)) {}
+      : ops_(std::move(ops)), session_(make(*ops_)) {
+    reuseFreedMemory(uint64_t(1) << 30);
+  }
 
   void set(const std::string& target, const nlohmann::json& value) {
     const auto dot = target.find('.');
