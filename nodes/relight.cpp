@@ -74,7 +74,7 @@ class Relight : public graph::Op {
     // What the residual derives from besides its inputs: nothing a new light changes.
     residualParams_ = graph::hashText(old.dump() + '\0' + ctx.json("material").dump() + '\0' +
                                       ctx.json("materials").dump() + '\0' + ctx.json("camera").dump() + '\0' +
-                                      ctx.json("pixel_filter").dump());
+                                      ctx.json("pixel_filter").dump() + '\0' + ctx.json("shadow_resolution").dump());
     const auto& material = ctx.json("material");
     if (!(material.is_object() && material.empty()))
       uniform_ = relight::parseMaterial(material, where_, "parameter 'material'", true);
@@ -135,6 +135,10 @@ class Relight : public graph::Op {
     bounceSpecular_ = ctx.boolean("bounce_specular");
     cut_ = float(ctx.number("bounce_cut"));
     pixelFilter_ = float(ctx.number("pixel_filter"));
+    shadowFactor_ = ctx.integer("shadow_resolution");
+    if (shadowFactor_ != 0 && shadowFactor_ != 1 && shadowFactor_ != 2 && shadowFactor_ != 4)
+      ctx.fail("shadow_resolution", "expected 1, 2 or 4 (shadows marched from one pixel of every n x n) or 0 (from "
+                                    "the frame's size), got " + std::to_string(shadowFactor_));
     factor_ = ctx.integer("bounce_resolution");
     if (factor_ != 0 && factor_ != 1 && factor_ != 2 && factor_ != 4)
       ctx.fail("bounce_resolution", "expected 1, 2 or 4 (the bounce gathered at one pixel of every n x n) or 0 (from "
@@ -328,6 +332,9 @@ class Relight : public graph::Op {
     setup.camera = cameraFor(ctx, input);
     setup.pixelFilter = pixelFilter_;
     relight::Inputs ri = inputPlanes(input);
+    setup.shadowFactor = shadowFactor(ri.width, ri.height);
+    // A drag's preview marches from one pixel of 2 x 2 at any frame size (docs/relight.md, "Previews").
+    if (ctx.preview && shadowFactor_ != 1) setup.shadowFactor = std::max(setup.shadowFactor, kPreviewShadowFactor);
     std::shared_ptr<const std::vector<std::vector<float>>> rankMaterials;  // each rank's material index plane
     // A caller that hands no store (the engine and the viewer always do) keeps nothing past this;
     // the pointer is taken back on the way out, so the caller's context never points at it.
@@ -1007,8 +1014,20 @@ class Relight : public graph::Op {
   static constexpr double kFewestGathers = 16384.0;
   // A preview's footprint strata a side (Setup::footprintStrata): a quarter of the evaluations.
   static constexpr int kPreviewFootprintStrata = 3;
+  // A preview's shadows: marched from one pixel of every n x n (Setup::shadowFactor), unless the
+  // node asks every pixel to march ('shadow_resolution' 1).
+  static constexpr int kPreviewShadowFactor = 2;
   // An area light's samples a side: a drag's preview shades and marches a quarter of them.
   static int areaSide(const graph::ComputeContext& ctx) { return ctx.preview ? relight::kPreviewAreaSide : relight::kAreaSide; }
+  // From the frame's size where 'shadow_resolution' is 0: the largest factor whose marched centres
+  // are at least those of a 640 x 360 frame, every pixel of it (1280 x 720 and 1920 x 1080 march one
+  // of 2 x 2, 3840 x 2160 one of 4 x 4; below 1280 x 720 every pixel marches).
+  static constexpr double kFewestShadowCentres = 640.0 * 360.0;
+  int shadowFactor(int width, int height) const {
+    if (shadowFactor_ != 0) return shadowFactor_;
+    const double pixels = double(width) * double(height);
+    return pixels / 16.0 >= kFewestShadowCentres ? 4 : pixels / 4.0 >= kFewestShadowCentres ? 2 : 1;
+  }
   int bounceFactor() const {
     if (factor_ != 0) return factor_;
     const double pixels = double(width_) * double(height_);
@@ -1085,7 +1104,10 @@ class Relight : public graph::Op {
     const relight::BounceCounts counts = relight::addScreenSpaceBounce(setup, ri, geometry->bounce, emitted, indirect,
                                                                        bounceSpecular_, cut_, ctx.threads, factor);
     ctx.counters["bounce_resolution"] = factor;
-    if (factor > 1) ctx.counters["bounce_gathered_alone"] = double(counts.gatheredAlone);
+    if (factor > 1) {
+      ctx.counters["bounce_gathered_alone"] = double(counts.gatheredAlone);
+      ctx.counters["bounce_blocks_interpolated"] = double(counts.interpolated);
+    }
     clock.lap("bounce_ms");
     if (counts.receivers) ctx.counters["bounce_emitters_per_pixel"] = counts.clusters / double(counts.receivers);
     ctx.counters["bounce_emitters"] = double(counts.emitters);
@@ -1096,6 +1118,7 @@ class Relight : public graph::Op {
       ctx.kept->put("relight.last_bounce", lastKey, std::move(last), 3 * n * sizeof(float));
     }
     addIndirect();
+    clock.lap("bounce_sum_ms");  // kept for the drags to come, and added into the lighting and beauty
   }
 
   // Three planes' worth of copying, in parallel: 24 MB at 1080p on every evaluation, which alone
@@ -1199,6 +1222,7 @@ class Relight : public graph::Op {
     ctx.counters["footprint_light_samples"] = double(counts.footprint);
     ctx.counters["shadow_grid_light_samples"] = double(counts.shadowGrids);
     ctx.counters["area_samples_from_corners"] = double(counts.areaShared);
+    ctx.counters["shadows_from_marched_centres"] = double(counts.shadowsShared);
     if (counts.bounded)
       ctx.warn(std::to_string(counts.bounded) + " light samples were clamped: the new light would add more than the "
                "pixel's materials reflect of it at any normal within the spread of its pixel-filtered normal (|N| < "
@@ -1245,6 +1269,7 @@ class Relight : public graph::Op {
   bool bounce_ = false, ground_ = false, bounceSpecular_ = false;
   float cut_ = 0.0f;
   int factor_ = 1;
+  int shadowFactor_ = 1;
   float pixelFilter_ = 0.0f;
 };
 
@@ -1333,6 +1358,11 @@ graph::OpSpec relightOp() {
             "narrower than its footprint is averaged over it, as the render did; 0: each pixel's centre, as prism's "
             "own 1-spp renders (docs/relight.md)",
             {}, 0.0, 8.0},
+           {"shadow_resolution", graph::ParamType::Integer, 1,
+            "with screen-space shadows: march from the centre of one pixel of every n x n (1, 2 or 4); a pixel "
+            "between takes their shadow where they are all on its surface and agree, and marches where not; 0: from "
+            "the frame's size, no fewer centres than 640 x 360 (docs/relight.md)",
+            {}, 0, 4},
            {"bounce_resolution", graph::ParamType::Integer, 1,
             "with 'bounce': gather at one pixel of every n x n (1, 2 or 4) and share it with the pixels round it "
             "on the same surface, edge-aware; 0: from the frame's size, at least 16384 gathers (docs/relight.md)",

@@ -103,6 +103,11 @@ struct Setup {
   // march only where the corners disagree (docs/relight.md, "Screen-space shadows"); false marches
   // every one at every pixel, the reference these approximations are measured against.
   bool adaptiveShadows = true;
+  // A light's screen-space shadow marched from the centre of one pixel of every n x n only: a pixel
+  // between takes what the centres round it found where they are all on its surface and agree, and
+  // marches for itself where not (docs/relight.md, "Shadows at a reduced resolution"). 1: every
+  // pixel marches.
+  int shadowFactor = 1;
 };
 
 using Planes3 = std::array<const float*, 3>;
@@ -175,6 +180,7 @@ struct Counts {
   size_t footprint = 0;  // light samples whose highlight was averaged over the pixel filter
   size_t shadowGrids = 0;  // light samples marched over the pixel's footprint: a shadow's edge is near
   size_t areaShared = 0;   // area light samples that took their corners' shadow instead of marching
+  size_t shadowsShared = 0;  // light samples that took the marched centres' shadow round them (shadowFactor)
   size_t unlit() const { return background + nonFinite + unknownId + noPosition; }
 };
 

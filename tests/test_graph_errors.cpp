@@ -205,7 +205,8 @@ TEST(GraphErrors, ColourIsRefusedSuggestingColor) {
 }
 
 // The relight's bounce approximations: a cut beyond a radian, a negative one, or a resolution
-// factor other than 0, 1, 2 or 4 stops the graph by name before anything runs.
+// factor (the bounce's or the shadows') other than 0, 1, 2 or 4 stops the graph by name before
+// anything runs.
 TEST(GraphErrors, RelightBounceCutAndResolutionOutOfRange) {
   const auto dir = scratchDir();
   auto relight = [](const char* param, nlohmann::json value) {
@@ -221,4 +222,8 @@ TEST(GraphErrors, RelightBounceCutAndResolutionOutOfRange) {
   for (const int factor : {3, 8, -1})
     expectRefused(dir, runBad(dir, {{"passes", kRender}, {"relit", relight("bounce_resolution", factor)}}), "relit",
                   "bounce_resolution", factor == 3 ? "expected 1, 2 or 4" : "expected an integer in [0, 4]");
+  // The shadows' resolution likewise.
+  for (const int factor : {3, 8, -1})
+    expectRefused(dir, runBad(dir, {{"passes", kRender}, {"relit", relight("shadow_resolution", factor)}}), "relit",
+                  "shadow_resolution", factor == 3 ? "expected 1, 2 or 4" : "expected an integer in [0, 4]");
 }

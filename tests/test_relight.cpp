@@ -711,11 +711,12 @@ struct BallOnFloor {
   }
   // With the tree cut at `cut` and gathered at one pixel of every `factor` x `factor`.
   std::vector<float> bounce(const relight::Inputs& in, const relight::BounceGeometry& geometry, bool specular, float cut,
-                            int factor, relight::BounceCounts* counts = nullptr) const {
+                            int factor, relight::BounceCounts* counts = nullptr,
+                            float agreement = relight::kBounceAgreement) const {
     std::vector<float> out(3 * n, 0.0f);
     const relight::BounceCounts c = relight::addScreenSpaceBounce(
         setup, in, geometry, {radiance[0].data(), radiance[1].data(), radiance[2].data()},
-        {out.data(), out.data() + n, out.data() + 2 * n}, specular, cut, 2, factor);
+        {out.data(), out.data() + n, out.data() + 2 * n}, specular, cut, 2, factor, agreement);
     if (counts) *counts = c;
     return out;
   }
@@ -972,6 +973,37 @@ TEST(RelightBounce, AReducedResolutionSharesAGatherOnlyWithinASurface) {
   EXPECT_LT(ballWorst, 0.25 * ballPeak);
   EXPECT_GT(counts.gatheredAlone, 0u) << "the silhouette's pixels share with no block";
   EXPECT_LT(counts.receivers, BallOnFloor::n / 4) << "most pixels take a block's gather";
+}
+
+// Gathered at one block of 4 x 4, and the blocks between taken from those round them where their
+// light agrees to a tenth of the bounce (relight::kBounceAgreement): the floor's bounce from the
+// pale plastic ball falls off within a few blocks of it, so the agreement takes few blocks here and
+// the error stays what gathering every block gives (agreement 0: only blocks whose neighbours send
+// the same, nothing, are taken); taken whatever their light, the blocks lose accuracy. (On the
+// family's frames, whose floors and walls are lit by the lights, it halves the receivers:
+// docs/relight.md, "The bounce at a reduced resolution".)
+TEST(RelightBounce, BlocksBetweenTakeTheGathersRoundThemOnlyWhereTheyAgree) {
+  GlossyBallOnFloor scene(0.6f);
+  const json plasticJson = {{"model", "principled"}, {"base_color", {0.6, 0.6, 0.6}}, {"roughness", 0.25}, {"cs", "diffuse"}};
+  JsonReader reader(plasticJson, "test", "$");
+  scene.setup.materials[1] = shading::createModel(reader);
+  const relight::BounceGeometry geometry = relight::bounceGeometry(scene.setup, scene.in, &*scene.plane);
+  const std::vector<float> full = scene.bounce(scene.in, geometry, true, 0.0f, 1);
+  relight::BounceCounts every, agreeing, loose;
+  const double everyError = scene.relativeError(scene.bounce(scene.in, geometry, true, 0.0f, 4, &every, 0.0f), full);
+  const double agreeingError = scene.relativeError(scene.bounce(scene.in, geometry, true, 0.0f, 4, &agreeing), full);
+  const double looseError = scene.relativeError(scene.bounce(scene.in, geometry, true, 0.0f, 4, &loose, 10.0f), full);
+  std::printf("[ figure ] factor 4: every block gathered, %zu receivers, bounce error %.4f of its RMS; taken where "
+              "they agree to 0.1, %zu receivers (%zu blocks taken), %.4f; to 10, %zu receivers, %.4f\n",
+              every.receivers, everyError, agreeing.receivers, agreeing.interpolated, agreeingError, loose.receivers,
+              looseError);
+  // Measured 532, 523 and 319 receivers; 0.0624, 0.0628 and 0.0664 of the bounce's RMS.
+  EXPECT_LE(agreeing.receivers, every.receivers);
+  EXPECT_GE(agreeing.interpolated, every.interpolated);
+  EXPECT_LT(agreeingError, everyError + 0.001);
+  // What the agreement guards: taking every block between from its neighbours, by the ball too.
+  EXPECT_LT(loose.receivers, agreeing.receivers * 4 / 5);
+  EXPECT_GT(looseError, agreeingError + 0.002);
 }
 
 TEST(LightMix, EqualsARenderWithTheChangedLights) {
@@ -1856,6 +1888,78 @@ TEST(RelightShadows, TheGridIsMarchedWhereAShadowsEdgeIsAndAgreesWithMarchingItE
   EXPECT_GT(g.adaptive.shadowed, 200u);          // the lights cast shadows for this to mean anything
   EXPECT_LT(g.differ, g.lit / 1000);             // at most a thousandth of the pixels differ
   EXPECT_LT(g.rmse, 0.005 * g.mean);
+}
+
+// Shadows marched from one pixel of every 2 x 2 (Setup::shadowFactor): the pixels between take
+// the marched centres' answer where those are on their surface and agree. The ball's and the
+// block's shadows come out as every pixel marched, to a few pixels along their edges; what it
+// loses is a shadow narrower than the centres' spacing, as a thin pole's is here, the failure
+// docs/relight.md states ("Shadows at a reduced resolution").
+TEST(RelightShadows, AtAReducedShadowResolutionOnlyAShadowNarrowerThanTheCentresSpacingIsLost) {
+  json scene = ballScene();
+  scene["lights"][0]["from"] = {-6, 4, 2};
+  auto diffuseAt = [&](const json& s, int factor, relight::Counts& counts) {
+    const Image p = renderJson(s, 1, kGeometryPasses);
+    json light = s["lights"][0];
+    light["screen_space_shadows"] = true;
+    light["steps"] = 64;
+    light["thickness"] = 0.3;
+    relight::Setup setup;
+    setup.lights = relight::parseLights(json::array({light}), "test", "lights");
+    setup.materials = {relight::parseMaterial(json{{"model", "lambert"}}, "test", "material", true).model};
+    setup.camera = *p.camera;
+    setup.shadowFactor = factor;
+    const relight::Inputs in = passesInputs(p, true);
+    const size_t n = size_t(in.width) * size_t(in.height);
+    std::vector<float> out(3 * n);
+    relight::Outputs o;
+    o.diffuse = {out.data(), out.data() + n, out.data() + 2 * n};
+    counts = relight::run(setup, in, o, 2);
+    out.resize(n);
+    return out;
+  };
+  json withPole = scene;
+  withPole["objects"].push_back({{"type", "box"}, {"name", "pole"}, {"size", {0.05, 3.0, 0.05}},
+                                 {"center", {-2.5, 1.5, 2.5}}, {"material", "block"}});
+  relight::Counts c1, c2, cNoPole;
+  const std::vector<float> every = diffuseAt(withPole, 1, c1), reduced = diffuseAt(withPole, 2, c2);
+  const std::vector<float> noPole = diffuseAt(scene, 1, cNoPole);
+  size_t lit = 0, edges = 0, poleShadow = 0, poleLost = 0, otherDiffer = 0, otherFarFromEdge = 0;
+  auto shadowedAt = [&](size_t i) { return !(every[i] > 0.0f); };
+  for (size_t i = 0; i < every.size(); ++i) {
+    lit += every[i] > 0.0f;
+    const size_t x = i % kW;
+    edges += x + 1 < size_t(kW) && shadowedAt(i) != shadowedAt(i + 1);
+    const bool differs = (every[i] > 0.0f) != (reduced[i] > 0.0f);
+    if (shadowedAt(i) && noPole[i] > 0.0f) {  // the pole's own shadow
+      ++poleShadow;
+      poleLost += reduced[i] > 0.0f;
+    } else if (differs) {
+      ++otherDiffer;
+      // An edge is within two pixels: a neighbour every pixel marched answers otherwise.
+      const int x = int(i % kW), y = int(i / kW);
+      bool nearEdge = false;
+      for (int dy = -2; dy <= 2; ++dy)
+        for (int dx = -2; dx <= 2; ++dx) {
+          const int nx = x + dx, ny = y + dy;
+          if (nx >= 0 && ny >= 0 && nx < kW && ny < kH) nearEdge = nearEdge || shadowedAt(size_t(ny * kW + nx)) != shadowedAt(i);
+        }
+      otherFarFromEdge += !nearEdge;
+    }
+  }
+  std::printf("[ figure ] shadows from 1 of 2 x 2 centres: %zu of %zu light samples took them; the ball's and the "
+              "block's shadows %zu pixels differ (%zu away from an edge) of %zu lit, %zu edges along rows; the pole's "
+              "%zu-pixel shadow lost %zu\n", c2.shadowsShared, size_t(kW * kH), otherDiffer, otherFarFromEdge, lit,
+              edges, poleShadow, poleLost);
+  EXPECT_EQ(c1.shadowsShared, 0u);
+  EXPECT_GT(c2.shadowsShared, lit / 2) << "most lit pixels take the marched centres' answer";
+  EXPECT_GT(c1.shadowed, 300u) << "the shadows must be there for this to mean anything";
+  // Measured 20 pixels, every one beside an edge, of 309 edges along the rows.
+  EXPECT_EQ(otherFarFromEdge, 0u);
+  EXPECT_LT(otherDiffer, edges / 5);
+  ASSERT_GT(poleShadow, 50u) << "the pole must cast its thin shadow";
+  // Measured 23 of 145: where the shadow runs between the marched centres.
+  EXPECT_GT(poleLost, poleShadow / 10) << "the failure the docs state: a shadow under two pixels wide";
 }
 
 // An area light's samples: 4 x 4 in full, the four corners first (the others follow their shadows

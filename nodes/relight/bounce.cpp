@@ -345,12 +345,13 @@ TreeLights clusterLights(const BounceGeometry& g, const std::vector<glm::vec3>& 
 // Where a pixel's specular lobes point, for the tree to resolve the emitters near it: the mirror
 // direction and the narrowest lobe's width (Model::specularLobeWidth).
 struct Lobe {
-  Lobe(const glm::vec3& mirror_, float width_, float narrowFraction)
+  Lobe(const glm::vec3& mirror_, float width_, float narrowFraction, float tail_)
       : mirror(mirror_), width(width_), cosWidth(std::cos(width_)), sinWidth(std::sin(width_)),
-        narrowest(narrowFraction * width_) {}
+        narrowest(narrowFraction * width_), tail(tail_), cosTail(std::cos(tail_)), sinTail(std::sin(tail_)) {}
   glm::vec3 mirror;
   float width, cosWidth, sinWidth;
   float narrowest;  // the sine of a cluster narrow enough to stand for its emitters in the lobe
+  float tail, cosTail, sinTail;  // where the lobe's tail begins (kTailShare), off the mirror direction
 };
 
 // Walks the tree for one receiver. A cluster is taken as one emitter for the diffuse term where its
@@ -370,6 +371,13 @@ constexpr float kNarrowFraction = 0.125f;
 float narrowFraction(float share) {
   return std::clamp(kNarrowFraction / std::sqrt(std::max(share, 1e-6f)), kNarrowFraction, 0.5f);
 }
+// The share of a lobe's light its tail may carry (Model::specularTailAngle): a cluster wholly in the
+// tail is one point at its centroid for the specular term, however wide, where the cut would open
+// it for the diffuse term's sake. A sharp lobe, which gathers for itself on a curved surface, then
+// walks the tree near its mirror direction alone: roughness 0.08's tail starts 0.13 rad off it,
+// 0.15's 0.44, 0.3's 1.5. The point may misplace that share, an error of at most about 1 % of what
+// the lobe reflects, in the specular light alone.
+constexpr float kTailShare = 0.01f;
 
 void gatherTree(const BounceGeometry& g, const TreeLights& tree, const std::vector<glm::vec3>& L,
                 const glm::vec3& P, const glm::vec3& n, unsigned terms, const Lobe& lobe, float cut,
@@ -411,6 +419,16 @@ void gatherTree(const BounceGeometry& g, const TreeLights& tree, const std::vect
         const float cosReach = std::sqrt(std::max(0.0f, 1.0f - sine * sine)) * lobe.cosWidth - sine * lobe.sinWidth;
         if (narrow || (sine < 1.0f && cosOff < cosReach)) take |= kSpecularTerm;
       }
+    } else if ((want & kSpecularTerm) && sine < lobe.narrowest) {
+      narrow = true;
+      take = kSpecularTerm;
+    } else if ((want & kSpecularTerm) && sine < 1.0f && lobe.tail < kPi) {
+      // Wholly in the tail: off by more than the sphere's radius and the tail's start, as cosines,
+      // where the two angles sum to under pi (past a right angle, asin(sine) < pi - tail).
+      const float cosRadius = std::sqrt(std::max(0.0f, 1.0f - sine * sine));
+      const float cosOff = glm::dot(toCentre, lobe.mirror) / distance;
+      if ((lobe.tail <= 0.5f * kPi || sine < lobe.sinTail) && cosOff < cosRadius * lobe.cosTail - sine * lobe.sinTail)
+        take = kSpecularTerm;
     }
     if (take) {
       const ClusterLight& cl = tree.light[k];
@@ -451,6 +469,7 @@ struct PixelMaterial {
   int sole = -1;
   float lobeWidth = 1.5707963f;
   float share = 0.0f;  // the largest specularShare of its materials, seen from the eye
+  float tail = kPi;    // the widest of its lobes' tails (Model::specularTailAngle of kTailShare)
 };
 PixelMaterial pixelMaterial(const Setup& setup, const Inputs& in, size_t i, const glm::vec3& eye) {
   PixelShading shadings[kMaxRanks];
@@ -458,6 +477,7 @@ PixelMaterial pixelMaterial(const Setup& setup, const Inputs& in, size_t i, cons
   float covered = 0.0f;
   const size_t count = pixelShadings(setup, in, i, shadings, unknown, covered);
   PixelMaterial m;
+  m.tail = 0.0f;
   shading::SurfacePoint sp;
   sp.N = glm::normalize(at(in.N, i));
   sp.V = glm::normalize(eye - at(in.P, i));
@@ -466,8 +486,12 @@ PixelMaterial pixelMaterial(const Setup& setup, const Inputs& in, size_t i, cons
     if (const auto& model = setup.materials[shadings[e].material]; model && model->usesLights()) {
       m.lobeWidth = std::min(m.lobeWidth, model->specularLobeWidth());
       m.share = std::max(m.share, model->specularShare(sp));
+      m.tail = std::max(m.tail, model->specularTailAngle(kTailShare));
     }
-  if (count == 0) m.share = 1.0f;
+  if (count == 0) {
+    m.share = 1.0f;
+    m.tail = kPi;
+  }
   if (count == 1 && !unknown && shadings[0].coverage > 0.999f) m.sole = int(shadings[0].material);
   return m;
 }
@@ -476,7 +500,7 @@ PixelMaterial pixelMaterial(const Setup& setup, const Inputs& in, size_t i, cons
 
 BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const BounceGeometry& geometry,
                                   const Planes3& radiance, const OutPlanes3& out, bool specular, float cut,
-                                  int threads, int factor) {
+                                  int threads, int factor, float agreement) {
   const CameraFrame frame = setup.camera.frame();
   const glm::vec3 eye = frame.position;
   const size_t w = size_t(in.width), h = size_t(in.height);
@@ -526,7 +550,7 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
     ++t.receivers;
     if (cut > 0.0f) {
       const glm::vec3 V = glm::normalize(eye - P);
-      const Lobe lobe{glm::reflect(-V, n), material.lobeWidth, narrowFraction(material.share)};
+      const Lobe lobe{glm::reflect(-V, n), material.lobeWidth, narrowFraction(material.share), material.tail};
       gatherTree(geometry, lights, L, P, n, terms, lobe, cut, t.stack, g, t.taken);
     } else {
       for (uint32_t s : lit) gatherEmitter(geometry.sites[s], L[s], P, n, terms, g);
@@ -586,26 +610,91 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
     };
     std::vector<Sample> coarse(cw * ch);
     const size_t half = size_t(factor) / 2;
-    arena.execute([&] {
-      tbb::parallel_for(tbb::blocked_range<size_t>(0, ch), [&](const tbb::blocked_range<size_t>& rows) {
-        Scratch t;
-        for (size_t by = rows.begin(); by < rows.end(); ++by)
-          for (size_t bx = 0; bx < cw; ++bx) {
-            const size_t x = std::min(bx * size_t(factor) + half, w - 1), y = std::min(by * size_t(factor) + half, h - 1);
-            const size_t i = y * w + x;
-            Sample& q = coarse[by * cw + bx];
-            q.terms = termsOf(i);
-            if (!q.terms) continue;
-            if (specular) q.material = pixelMaterial(setup, in, i, eye);
-            gatherPixel(i, q.terms, q.material, t, q.E, q.S);
-            q.P = at(in.P, i);
-            q.n = glm::normalize(at(in.N, i));
-            if (q.material.sole < 0) q.terms &= ~unsigned(kSpecularTerm);  // its light is a blend's
-          }
-        finish(t);
-      });
-    });
     const float cosTolerance = 0.906f;  // 25 degrees
+    // The blocks' gathers in two rounds: first every other block in both directions, then the
+    // blocks between, each of whose terms is taken from the gathers round it, two blocks apart,
+    // where those are on its surface (as a pixel takes a block's, below) and the light the term
+    // sends from them differs by no more than `agreement` of the whole bounce they send (its
+    // diffuse light by this block's albedo, and its specular), and gathered where not. A floor's or
+    // a wall's bounce, which varies slowly, is then gathered at a quarter of its blocks, and an
+    // object's edge, a contact or a highlight at all of them (docs/relight.md, "The bounce at a
+    // reduced resolution").
+    std::atomic<size_t> interpolated{0};
+    auto block = [&](size_t bx, size_t by, Scratch& t, bool fromRound) {
+      const size_t x = std::min(bx * size_t(factor) + half, w - 1), y = std::min(by * size_t(factor) + half, h - 1);
+      const size_t i = y * w + x;
+      Sample& q = coarse[by * cw + bx];
+      q.terms = termsOf(i);
+      if (!q.terms) return;
+      if (specular) q.material = pixelMaterial(setup, in, i, eye);
+      q.P = at(in.P, i);
+      q.n = glm::normalize(at(in.N, i));
+      unsigned own = q.terms;
+      if (fromRound) {
+        const size_t bx0 = bx & ~size_t(1), by0 = by & ~size_t(1);
+        const float tolerance = 0.02f * glm::length(q.P - eye);
+        const float cosSpecular =
+            std::cos(std::min(0.436f, 2.0f * narrowFraction(q.material.share) * q.material.lobeWidth));
+        const glm::vec3 albedo = at(in.albedo, i) / kPi;
+        glm::vec3 E(0.0f), S(0.0f);
+        float lowE = std::numeric_limits<float>::infinity(), highE = 0.0f, lowS = lowE, highS = 0.0f, total = 0.0f;
+        unsigned shared = q.terms & (q.material.sole < 0 ? unsigned(kDiffuseTerm) : ~0u);
+        int around = 0;
+        for (size_t cy = by0; cy <= (by == by0 ? by0 : by0 + 2); cy += 2)
+          for (size_t cx = bx0; cx <= (bx == bx0 ? bx0 : bx0 + 2); cx += 2) {
+            if (cx >= cw || cy >= ch) {
+              shared = 0;  // at the frame's edge: nothing to take from beyond it
+              continue;
+            }
+            const Sample& r = coarse[cy * cw + cx];
+            const bool onSurface =
+                r.terms && glm::dot(r.n, q.n) >= cosTolerance && std::fabs(glm::dot(q.P - r.P, r.n)) <= tolerance;
+            if (!onSurface || !(r.terms & kDiffuseTerm)) shared &= ~unsigned(kDiffuseTerm);
+            if (!onSurface || !(r.terms & kSpecularTerm) || r.material.sole != q.material.sole ||
+                glm::dot(r.n, q.n) < cosSpecular)
+              shared &= ~unsigned(kSpecularTerm);
+            const float e = glm::dot(albedo, r.E), s = r.S.x + r.S.y + r.S.z;
+            total += e + s;
+            lowE = std::min(lowE, e), highE = std::max(highE, e), lowS = std::min(lowS, s), highS = std::max(highS, s);
+            E += r.E;
+            S += r.S;
+            ++around;
+          }
+        if (around > 0) {
+          E /= float(around);
+          S /= float(around);
+          total /= float(around);
+          const auto agree = [&](float low, float high) { return high - low <= agreement * total; };
+          if ((shared & kDiffuseTerm) && agree(lowE, highE)) {
+            q.E = E;
+            own &= ~unsigned(kDiffuseTerm);
+          }
+          if ((shared & kSpecularTerm) && agree(lowS, highS)) {
+            q.S = S;
+            own &= ~unsigned(kSpecularTerm);
+          }
+          if (own != q.terms) interpolated.fetch_add(1, std::memory_order_relaxed);
+        }
+      }
+      if (own) {
+        glm::vec3 E(0.0f), S(0.0f);
+        gatherPixel(i, own, q.material, t, E, S);
+        if (own & kDiffuseTerm) q.E = E;
+        if (own & kSpecularTerm) q.S = S;
+      }
+      if (q.material.sole < 0) q.terms &= ~unsigned(kSpecularTerm);  // its light is a blend's
+    };
+    for (const bool between : {false, true})
+      arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, ch), [&](const tbb::blocked_range<size_t>& rows) {
+          Scratch t;
+          for (size_t by = rows.begin(); by < rows.end(); ++by)
+            for (size_t bx = 0; bx < cw; ++bx)
+              if (((bx | by) & 1) == size_t(between)) block(bx, by, t, between);
+          finish(t);
+        });
+      });
+    counts.interpolated = interpolated.load();
     arena.execute([&] {
       tbb::parallel_for(tbb::blocked_range<size_t>(0, h, 2), [&](const tbb::blocked_range<size_t>& rows) {
         Scratch t;

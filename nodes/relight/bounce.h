@@ -31,6 +31,7 @@ struct BounceCounts {
   double clusters = 0;        // clusters and emitters a receiver took, summed over receivers (cut > 0)
   size_t receivers = 0;       // pixels that gathered
   size_t gatheredAlone = 0;   // with a factor above 1, pixels no block's gather was shared with
+  size_t interpolated = 0;    // with a factor above 1, blocks' terms taken from the gathers two blocks apart
 };
 
 // Where the bounce's emitters are and how they cluster: everything of the bounce that its lights
@@ -85,10 +86,13 @@ BounceGeometry bounceGeometry(const Setup& setup, const Inputs& in, const Ground
 //
 // `factor` above 1 gathers at one pixel of every factor x factor block and shares it with the
 // pixels round it on the same surface, edge-aware (docs/relight.md, "The bounce at a reduced
-// resolution"); pixels it cannot share with gather for themselves.
+// resolution"); pixels it cannot share with gather for themselves. Every other block gathers; a
+// block between takes a term from those round it where their light differs by at most `agreement`
+// of the bounce they send (0: only where it is the same), and gathers it where not.
+constexpr float kBounceAgreement = 0.1f;
 BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const BounceGeometry& geometry,
                                   const Planes3& radiance, const OutPlanes3& out, bool specular, float cut,
-                                  int threads, int factor);
+                                  int threads, int factor, float agreement = kBounceAgreement);
 // The same, every emitter for every pixel, its geometry made here.
 BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Planes3& radiance, const OutPlanes3& out,
                                   const GroundPlane* ground, bool specular, int threads);

@@ -225,9 +225,12 @@ class Relighter {
       shadowMap_.emplace(s, in);
       // A light marched over each pixel's footprint marches its grid only where a shadow's edge
       // is: where the pixel's centre and its eight neighbours' centres do not all agree.
+      // At a reduced shadow resolution every shadowed light keeps its centres, for the pixels
+      // between the marched ones.
       centres_.resize(plans_.size());
       for (size_t l = 0; l < plans_.size(); ++l)
-        if (s.adaptiveShadows && plans_[l].shadows.enabled && plans_[l].shadows.grid > 1)
+        if (plans_[l].shadows.enabled &&
+            ((s.adaptiveShadows && plans_[l].shadows.grid > 1) || s.shadowFactor > 1))
           centres_[l].assign(size_t(in.width) * size_t(in.height), kUnknown);
     }
     // What the inner loop would otherwise ask per pixel: each column's film offset (a division)
@@ -581,9 +584,13 @@ class Relighter {
         std::fill(s.cornersKnown.begin(), s.cornersKnown.begin() + n, uint8_t(0));
         std::fill(s.cornersLit.begin(), s.cornersLit.begin() + n, uint8_t(0));
       }
+      // An area light's sample reflects through the lobe widened by its solid angle (below), so the
+      // batch gives it the diffuse alone.
       for (size_t r = 0; r < runs; ++r) {
         const auto [j0, j1] = s.runs[r];
-        s_.materials[s.material[j0]]->illuminateBatch(&s.sp[j0], &s.sample[j0], &s.lit[j0], into + j0, j1 - j0);
+        const auto& model = *s_.materials[s.material[j0]];
+        if (lp.sampleArea > 0.0f) model.illuminateDiffuseBatch(&s.sp[j0], &s.sample[j0], &s.lit[j0], into + j0, j1 - j0);
+        else model.illuminateBatch(&s.sp[j0], &s.sample[j0], &s.lit[j0], into + j0, j1 - j0);
       }
       if (!alone) continue;
       for (size_t j = 0; j < n;) {
@@ -618,13 +625,19 @@ class Relighter {
             constexpr uint8_t kAll = (1u << kAreaCorners) - 1;
             const bool cornersAgree = lp.areaSample >= kAreaCorners && s.cornersKnown[j] == kAll &&
                                       (s.cornersLit[j] == 0 || s.cornersLit[j] == kAll);
-            const uint8_t uniform = cornersAgree ? (s.cornersLit[j] ? kLit : kShadowed)
-                                    : centres_.empty() || centres_[l].empty() ? kNoInfo
-                                                                              : uniformCentres(l, i);
+            const bool gridCentres = s_.adaptiveShadows && lp.shadows.grid > 1;
+            uint8_t uniform = cornersAgree ? (s.cornersLit[j] ? kLit : kShadowed) : kNoInfo;
+            if (uniform == kNoInfo && s_.shadowFactor > 1) {
+              uniform = fromMarchedCentres(l, i);
+              c.shadowsShared += uniform != kNoInfo;
+              // A marched pixel's own centre is its one march where it marches no grid.
+              if (uniform == kNoInfo && !gridCentres && isMarchedCentre(i)) uniform = centre(l, i);
+            }
+            if (uniform == kNoInfo && gridCentres) uniform = uniformCentres(l, i);
             c.areaShared += cornersAgree;
             if (uniform == kNoInfo) {
               visible = shadowMap_->visibility(s.P[j], s.sp[j].N, s.sample[j].L, s.distance[j], lp.shadows);
-              c.shadowGrids += !centres_.empty() && !centres_[l].empty();
+              c.shadowGrids += gridCentres;
             } else {
               visible = uniform == kLit ? 1.0f : 0.0f;
             }
@@ -718,14 +731,53 @@ class Relighter {
     __atomic_store_n(slot, v, __ATOMIC_RELAXED);
     return v;
   }
+  // Whether pixel i is one of those whose centre is marched at Setup::shadowFactor.
+  bool isMarchedCentre(size_t i) const {
+    const size_t w = size_t(in_.width), f = size_t(s_.shadowFactor);
+    return (i % w) % f == 0 && (i / w) % f == 0;
+  }
+  // Between the marched centres: kLit or kShadowed where the marched centres round pixel i (the
+  // two or four whose rows and columns bracket it, the one where it shares a row or a column) are
+  // all on its surface, as the bounce's gathers are shared (a normal within 25 degrees and within
+  // 2 % of the distance of their tangent plane), and agree; kNoInfo (march) otherwise, and on a
+  // marched pixel. A shadow narrower than the centres' spacing falling between them is lost
+  // (docs/relight.md, "Shadows at a reduced resolution").
+  uint8_t fromMarchedCentres(size_t l, size_t i) const {
+    const size_t w = size_t(in_.width), h = size_t(in_.height), f = size_t(s_.shadowFactor);
+    const size_t x = i % w, y = i / w, x0 = x - x % f, y0 = y - y % f;
+    if (x == x0 && y == y0) return kNoInfo;
+    const glm::vec3 P = load(in_.P, i), N = load(in_.N, i);
+    const float n2 = glm::dot(N, N);
+    if (!(n2 > 0.0f) || !finite3(P) || !std::isfinite(n2)) return kNoInfo;
+    const glm::vec3 n = N / std::sqrt(n2);
+    const float tolerance = 0.02f * glm::length(P - view_.frame().position);
+    uint8_t agreed = kUnknown;
+    for (size_t cy = y0; cy <= (y == y0 ? y0 : y0 + f); cy += f)
+      for (size_t cx = x0; cx <= (x == x0 ? x0 : x0 + f); cx += f) {
+        if (cx >= w || cy >= h) continue;
+        const size_t k = cy * w + cx;
+        const glm::vec3 Pk = load(in_.P, k), Nk = load(in_.N, k);
+        const float nk2 = glm::dot(Nk, Nk);
+        if (!(nk2 > 0.0f) || !finite3(Pk)) return kNoInfo;
+        const glm::vec3 nk = Nk / std::sqrt(nk2);
+        if (!(glm::dot(nk, n) >= 0.906f) || !(std::fabs(glm::dot(P - Pk, nk)) <= tolerance)) return kNoInfo;
+        const uint8_t v = centre(l, k);
+        if (v == kNoInfo || (agreed != kUnknown && v != agreed)) return kNoInfo;
+        agreed = v;
+      }
+    return agreed == kUnknown ? kNoInfo : agreed;
+  }
   // kLit or kShadowed where pixel i's centre and every neighbour's with a surface facing the light
-  // agree; kNoInfo (march the grid) where they differ or the pixel's own centre says nothing.
+  // agree; kNoInfo (march the grid) where they differ or the pixel's own centre says nothing. A
+  // marched centre at a reduced shadow resolution asks the marched centres round it, a step of
+  // shadowFactor away, whose marches the pixels between take.
   uint8_t uniformCentres(size_t l, size_t i) const {
     const uint8_t own = centre(l, i);
     if (own == kNoInfo) return kNoInfo;
     const size_t w = size_t(in_.width), h = size_t(in_.height), x = i % w, y = i / w;
-    for (size_t ny = y > 0 ? y - 1 : y; ny <= std::min(y + 1, h - 1); ++ny)
-      for (size_t nx = x > 0 ? x - 1 : x; nx <= std::min(x + 1, w - 1); ++nx) {
+    const size_t step = s_.shadowFactor > 1 && isMarchedCentre(i) ? size_t(s_.shadowFactor) : 1;
+    for (size_t ny = y >= step ? y - step : y; ny <= y + step && ny < h; ny += step)
+      for (size_t nx = x >= step ? x - step : x; nx <= x + step && nx < w; nx += step) {
         const uint8_t v = centre(l, ny * w + nx);
         if (v != kNoInfo && v != own) return kNoInfo;
       }
@@ -758,7 +810,8 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
   if (in.ranks.size() > kMaxRanks) throw Error("internal: relight by coverage takes at most " + std::to_string(kMaxRanks) + " ranks");
   const Relighter relighter(setup, in, out);
   std::atomic<size_t> background{0}, nonFinite{0}, unknownId{0}, shadowed{0}, fromDepth{0}, fromNeighbour{0},
-      noPosition{0}, shortNormals{0}, bounded{0}, footprint{0}, shadowGrids{0}, areaShared{0};
+      noPosition{0}, shortNormals{0}, bounded{0}, footprint{0}, shadowGrids{0}, areaShared{0},
+      shadowsShared{0};
   auto body = [&](const tbb::blocked_range<int>& r) {
     _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
     _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
@@ -777,6 +830,7 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
     footprint += c.footprint;
     shadowGrids += c.shadowGrids;
     areaShared += c.areaShared;
+    shadowsShared += c.shadowsShared;
   };
   const int n = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
   tbb::task_arena arena(n);
@@ -794,6 +848,7 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
   c.footprint = footprint;
   c.shadowGrids = shadowGrids;
   c.areaShared = areaShared;
+  c.shadowsShared = shadowsShared;
   return c;
 }
 
