@@ -22,6 +22,8 @@ import statistics
 import sys
 import time
 
+import numpy as np
+
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "family"))
 import prism  # noqa: E402
 import edit_times  # noqa: E402
@@ -91,6 +93,17 @@ def main():
                                               if k.endswith("_ms")))
     print(f"  kept across evaluations: {graph.kept_bytes / 2**20:.1f} MiB")
     print(f"  peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
+    # The drag's level against the whole recipe (issue 28): the light 0.5 m on from the last whole
+    # picture, whose bounce the preview shows, then the whole recipe at the same light.
+    move(3 * a.moves + 12)
+    preview = picture(graph.evaluate("relit", ["R", "G", "B"], preview=True))
+    whole = picture(graph.evaluate("relit", ["R", "G", "B"]))
+    print(f"  a preview 0.5 m from the last whole picture against the whole recipe there: "
+          f"{np.sqrt(np.mean((preview - whole) ** 2) / np.mean(whole ** 2)):.4f} of its RMS")
+
+
+def picture(image):
+    return np.stack([np.asarray(image.channel(c), dtype=np.float64) for c in "RGB"], axis=-1)
 
 
 if __name__ == "__main__":
