@@ -1962,6 +1962,27 @@ TEST(RelightShadows, AtAReducedShadowResolutionOnlyAShadowNarrowerThanTheCentres
   EXPECT_GT(poleLost, poleShadow / 10) << "the failure the docs state: a shadow under two pixels wide";
 }
 
+// The node's shadow_resolution: 2 marches one pixel of 2 x 2 (the counter says how many took the
+// marched centres' answer), 0 chooses from the frame's size and keeps every pixel below 1280x720.
+TEST(RelightShadows, ShadowResolutionTwoMarchesOnePixelOfTwoByTwoAndZeroChoosesByTheFramesSize) {
+  const std::string dir = scratchDir();
+  const json scene = ballScene();
+  const std::string passes = writePasses(dir, scene, 1, kGeometryPasses);
+  auto shared = [&](int factor) {
+    json light = scene["lights"][0];
+    light["screen_space_shadows"] = true;
+    json node = relightNode(json::array({light}));
+    node["depth"] = "passes.depth";
+    node["shadow_resolution"] = factor;
+    const GraphRun r = runGraph(dir + "/f" + std::to_string(factor),
+                                {{"passes", {{"op", "read"}, {"file", passes}}}, {"relit", node}}, "relit");
+    return counter(r.result.node("relit"), "shadows_from_marched_centres");
+  };
+  EXPECT_GT(shared(2), double(kW * kH) / 4);
+  EXPECT_EQ(shared(0), 0.0);
+  EXPECT_EQ(shared(1), 0.0);
+}
+
 // An area light's samples: 4 x 4 in full, the four corners first (the others follow their shadows
 // where they agree), 2 x 2 for a drag's preview, each standing for its share of the light's power
 // and surface.
