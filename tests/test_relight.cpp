@@ -979,7 +979,8 @@ TEST(RelightBounce, AReducedResolutionSharesAGatherOnlyWithinASurface) {
 // light agrees to a tenth of the bounce (relight::kBounceAgreement): the floor's bounce from the
 // pale plastic ball falls off within a few blocks of it, so the agreement takes few blocks here and
 // the error stays what gathering every block gives (agreement 0: only blocks whose neighbours send
-// the same, nothing, are taken); taken whatever their light, the blocks lose accuracy. (On the
+// the same, nothing, are taken); taken whatever their light, the blocks lose accuracy, but never
+// take another surface's. (On the
 // family's frames, whose floors and walls are lit by the lights, it halves the receivers:
 // docs/relight.md, "The bounce at a reduced resolution".)
 TEST(RelightBounce, BlocksBetweenTakeTheGathersRoundThemOnlyWhereTheyAgree) {
@@ -993,10 +994,21 @@ TEST(RelightBounce, BlocksBetweenTakeTheGathersRoundThemOnlyWhereTheyAgree) {
   const double everyError = scene.relativeError(scene.bounce(scene.in, geometry, true, 0.0f, 4, &every, 0.0f), full);
   const double agreeingError = scene.relativeError(scene.bounce(scene.in, geometry, true, 0.0f, 4, &agreeing), full);
   const double looseError = scene.relativeError(scene.bounce(scene.in, geometry, true, 0.0f, 4, &loose, 10.0f), full);
+  double ballPeak = 0.0, ballWorst = 0.0;
+  {
+    const std::vector<float> looseBounce = scene.bounce(scene.in, geometry, true, 0.0f, 4, nullptr, 10.0f);
+    for (size_t i = 0; i < BallOnFloor::n; ++i)
+      if (scene.ball[i])
+        for (int c = 0; c < 3; ++c) {
+          ballPeak = std::max(ballPeak, double(full[c * BallOnFloor::n + i]));
+          ballWorst = std::max(ballWorst, std::fabs(double(looseBounce[c * BallOnFloor::n + i]) - full[c * BallOnFloor::n + i]));
+        }
+  }
   std::printf("[ figure ] factor 4: every block gathered, %zu receivers, bounce error %.4f of its RMS; taken where "
-              "they agree to 0.1, %zu receivers (%zu blocks taken), %.4f; to 10, %zu receivers, %.4f\n",
+              "they agree to 0.1, %zu receivers (%zu blocks taken), %.4f; to 10, %zu receivers, %.4f, the ball's worst "
+              "pixel off by %.3f of its peak\n",
               every.receivers, everyError, agreeing.receivers, agreeing.interpolated, agreeingError, loose.receivers,
-              looseError);
+              looseError, ballWorst / ballPeak);
   // Measured 532, 523 and 319 receivers; 0.0624, 0.0628 and 0.0664 of the bounce's RMS.
   EXPECT_LE(agreeing.receivers, every.receivers);
   EXPECT_GE(agreeing.interpolated, every.interpolated);
@@ -1004,6 +1016,10 @@ TEST(RelightBounce, BlocksBetweenTakeTheGathersRoundThemOnlyWhereTheyAgree) {
   // What the agreement guards: taking every block between from its neighbours, by the ball too.
   EXPECT_LT(loose.receivers, agreeing.receivers * 4 / 5);
   EXPECT_GT(looseError, agreeingError + 0.002);
+  // But only from blocks on its own surface, whatever the agreement: measured 0.0664 and the ball's
+  // worst pixel 0.125 of its peak (0.29 and 0.26 where a ball's block took the floor's gathers).
+  EXPECT_LT(looseError, 0.08);
+  EXPECT_LT(ballWorst, 0.18 * ballPeak);
 }
 
 TEST(LightMix, EqualsARenderWithTheChangedLights) {
