@@ -842,6 +842,17 @@ struct GlossyBallOnFloor : BallOnFloor {
     in.id = id.data();
     plane = relight::fitGroundPlane(in, setup.camera.position);
   }
+  // The ball's worst pixel of `got` against `want` (any channel), as a fraction of `want`'s peak there.
+  double ballWorstOfPeak(const std::vector<float>& got, const std::vector<float>& want) const {
+    double peak = 0.0, worst = 0.0;
+    for (size_t i = 0; i < n; ++i)
+      if (ball[i])
+        for (size_t c = 0; c < 3; ++c) {
+          peak = std::max(peak, double(want[c * n + i]));
+          worst = std::max(worst, std::fabs(double(got[c * n + i]) - want[c * n + i]));
+        }
+    return worst / peak;
+  }
   // RMSE of `got` against `want` over the surface pixels, as a fraction of `want`'s RMS.
   double relativeError(const std::vector<float>& got, const std::vector<float>& want) const {
     double e = 0, r = 0;
@@ -959,18 +970,11 @@ TEST(RelightBounce, AReducedResolutionSharesAGatherOnlyWithinASurface) {
   relight::BounceCounts counts;
   const std::vector<float> reduced = scene.bounce(scene.in, geometry, true, 0.0f, 4, &counts);
   const double error = scene.relativeError(reduced, full);
-  double ballPeak = 0.0, ballWorst = 0.0;
-  for (size_t i = 0; i < BallOnFloor::n; ++i)
-    if (scene.ball[i])
-      for (int c = 0; c < 3; ++c) {
-        ballPeak = std::max(ballPeak, double(full[c * BallOnFloor::n + i]));
-        ballWorst = std::max(ballWorst, std::fabs(double(reduced[c * BallOnFloor::n + i]) - full[c * BallOnFloor::n + i]));
-      }
+  const double ballWorst = scene.ballWorstOfPeak(reduced, full);
   std::printf("[ figure ] factor 4: bounce error %.4f of its RMS; the ball's worst pixel off by %.3f of its peak; %zu "
-              "of %zu receivers gathered for themselves\n", error, ballWorst / ballPeak, counts.gatheredAlone,
-              counts.receivers);
+              "of %zu receivers gathered for themselves\n", error, ballWorst, counts.gatheredAlone, counts.receivers);
   EXPECT_LT(error, 0.05);
-  EXPECT_LT(ballWorst, 0.25 * ballPeak);
+  EXPECT_LT(ballWorst, 0.25);
   EXPECT_GT(counts.gatheredAlone, 0u) << "the silhouette's pixels share with no block";
   EXPECT_LT(counts.receivers, BallOnFloor::n / 4) << "most pixels take a block's gather";
 }
@@ -980,9 +984,8 @@ TEST(RelightBounce, AReducedResolutionSharesAGatherOnlyWithinASurface) {
 // pale plastic ball falls off within a few blocks of it, so the agreement takes few blocks here and
 // the error stays what gathering every block gives (agreement 0: only blocks whose neighbours send
 // the same, nothing, are taken); taken whatever their light, the blocks lose accuracy, but never
-// take another surface's. (On the
-// family's frames, whose floors and walls are lit by the lights, it halves the receivers:
-// docs/relight.md, "The bounce at a reduced resolution".)
+// take another surface's. (On the family's frames, whose floors and walls are lit by the lights,
+// it halves the receivers: docs/relight.md, "The bounce at a reduced resolution".)
 TEST(RelightBounce, BlocksBetweenTakeTheGathersRoundThemOnlyWhereTheyAgree) {
   GlossyBallOnFloor scene(0.6f);
   const json plasticJson = {{"model", "principled"}, {"base_color", {0.6, 0.6, 0.6}}, {"roughness", 0.25}, {"cs", "diffuse"}};
@@ -993,22 +996,13 @@ TEST(RelightBounce, BlocksBetweenTakeTheGathersRoundThemOnlyWhereTheyAgree) {
   relight::BounceCounts every, agreeing, loose;
   const double everyError = scene.relativeError(scene.bounce(scene.in, geometry, true, 0.0f, 4, &every, 0.0f), full);
   const double agreeingError = scene.relativeError(scene.bounce(scene.in, geometry, true, 0.0f, 4, &agreeing), full);
-  const double looseError = scene.relativeError(scene.bounce(scene.in, geometry, true, 0.0f, 4, &loose, 10.0f), full);
-  double ballPeak = 0.0, ballWorst = 0.0;
-  {
-    const std::vector<float> looseBounce = scene.bounce(scene.in, geometry, true, 0.0f, 4, nullptr, 10.0f);
-    for (size_t i = 0; i < BallOnFloor::n; ++i)
-      if (scene.ball[i])
-        for (int c = 0; c < 3; ++c) {
-          ballPeak = std::max(ballPeak, double(full[c * BallOnFloor::n + i]));
-          ballWorst = std::max(ballWorst, std::fabs(double(looseBounce[c * BallOnFloor::n + i]) - full[c * BallOnFloor::n + i]));
-        }
-  }
+  const std::vector<float> looseBounce = scene.bounce(scene.in, geometry, true, 0.0f, 4, &loose, 10.0f);
+  const double looseError = scene.relativeError(looseBounce, full), ballWorst = scene.ballWorstOfPeak(looseBounce, full);
   std::printf("[ figure ] factor 4: every block gathered, %zu receivers, bounce error %.4f of its RMS; taken where "
               "they agree to 0.1, %zu receivers (%zu blocks taken), %.4f; to 10, %zu receivers, %.4f, the ball's worst "
               "pixel off by %.3f of its peak\n",
               every.receivers, everyError, agreeing.receivers, agreeing.interpolated, agreeingError, loose.receivers,
-              looseError, ballWorst / ballPeak);
+              looseError, ballWorst);
   // Measured 532, 523 and 319 receivers; 0.0624, 0.0628 and 0.0664 of the bounce's RMS.
   EXPECT_LE(agreeing.receivers, every.receivers);
   EXPECT_GE(agreeing.interpolated, every.interpolated);
@@ -1019,7 +1013,7 @@ TEST(RelightBounce, BlocksBetweenTakeTheGathersRoundThemOnlyWhereTheyAgree) {
   // But only from blocks on its own surface, whatever the agreement: measured 0.0664 and the ball's
   // worst pixel 0.125 of its peak (0.29 and 0.26 where a ball's block took the floor's gathers).
   EXPECT_LT(looseError, 0.08);
-  EXPECT_LT(ballWorst, 0.18 * ballPeak);
+  EXPECT_LT(ballWorst, 0.18);
 }
 
 TEST(LightMix, EqualsARenderWithTheChangedLights) {
@@ -1561,6 +1555,16 @@ struct AdaptiveGap {
   double rmse = 0, mean = 0;
   relight::Counts adaptive, every;
 };
+// The relit diffuse light's R plane, and the run's counts.
+std::vector<float> relitDiffuseR(const relight::Setup& setup, const relight::Inputs& in, relight::Counts& counts) {
+  const size_t n = size_t(in.width) * size_t(in.height);
+  std::vector<float> out(3 * n);
+  relight::Outputs o;
+  o.diffuse = {out.data(), out.data() + n, out.data() + 2 * n};
+  counts = relight::run(setup, in, o, 2);
+  out.resize(n);
+  return out;
+}
 AdaptiveGap adaptiveAgainstEvery(relight::Setup& setup, const Image& p, float tolerance) {
   setup.camera = *p.camera;
   const relight::Inputs in = passesInputs(p, true);
@@ -1568,12 +1572,7 @@ AdaptiveGap adaptiveAgainstEvery(relight::Setup& setup, const Image& p, float to
   AdaptiveGap g;
   auto diffuseR = [&](bool adaptive, relight::Counts& counts) {
     setup.adaptiveShadows = adaptive;
-    std::vector<float> out(3 * n);
-    relight::Outputs o;
-    o.diffuse = {out.data(), out.data() + n, out.data() + 2 * n};
-    counts = relight::run(setup, in, o, 2);
-    out.resize(n);
-    return out;
+    return relitDiffuseR(setup, in, counts);
   };
   const std::vector<float> adaptive = diffuseR(true, g.adaptive), every = diffuseR(false, g.every);
   double se = 0, sum = 0;
@@ -1925,14 +1924,7 @@ TEST(RelightShadows, AtAReducedShadowResolutionOnlyAShadowNarrowerThanTheCentres
     setup.materials = {relight::parseMaterial(json{{"model", "lambert"}}, "test", "material", true).model};
     setup.camera = *p.camera;
     setup.shadowFactor = factor;
-    const relight::Inputs in = passesInputs(p, true);
-    const size_t n = size_t(in.width) * size_t(in.height);
-    std::vector<float> out(3 * n);
-    relight::Outputs o;
-    o.diffuse = {out.data(), out.data() + n, out.data() + 2 * n};
-    counts = relight::run(setup, in, o, 2);
-    out.resize(n);
-    return out;
+    return relitDiffuseR(setup, passesInputs(p, true), counts);
   };
   json withPole = scene;
   withPole["objects"].push_back({{"type", "box"}, {"name", "pole"}, {"size", {0.05, 3.0, 0.05}},
