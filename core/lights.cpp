@@ -81,6 +81,59 @@ inline float shapeFactor(LightShape shape, float radius, float distance) {
   return d2 / (d2 + radius * radius);
 }
 
+// A spot's cone and beam for the ray leaving the light along `dir` (unit): RenderMan's spotlight,
+// cosangle between the axis and the ray.
+inline float spotFactor(const Light& light, const glm::vec3& axis, const glm::vec3& dir) {
+  const float cosAngle = glm::dot(dir, axis);
+  if (cosAngle < light.cosOutside) return 0.0f;
+  return std::pow(std::max(cosAngle, 0.0f), light.beamDistribution) *
+         smoothstepRi(light.cosOutside, light.cosInside, cosAngle);
+}
+
+// A spot of radius r is a disc facing P, and each point Q of it sends along its own ray Q -> P
+// (Cycles 3.4's spot_light_sample evaluates the cone per sample, for the direction from the
+// sampled point): the cone's edge is blurred by the disc's angular radius from P, about r / d.
+// Where the edge is within that of the centre's ray, the cone is averaged over the disc, 8 x 8
+// points of it (concentric strata: across an edge as sharp as Blender's blend makes it, within
+// 1.1 % of the disc's integral where 4 x 4 were 5 % off). Elsewhere the whole disc is inside or
+// outside the edge: outside, nothing; inside, the centre's beam less the disc's second-order
+// spread, 1 - beam r^2 / (4 d^2) (the disc's rays average to the centre's direction shortened by
+// half their mean squared angle; exact to that order for Blender's beam, the cosine, and on the
+// axis for any beam).
+inline float spotFactorOverDisc(const Light& light, const glm::vec3& axis, const glm::vec3& P, const glm::vec3& towardP,
+                                float distance) {
+  const float centre = spotFactor(light, axis, towardP);
+  if (!(light.radius > 0.0f) || !(distance > light.radius)) return centre;
+  const float blur = std::asin(light.radius / distance);
+  const float angle = std::acos(std::clamp(glm::dot(towardP, axis), -1.0f, 1.0f));
+  const float outside = std::acos(light.cosOutside), inside = std::acos(std::min(light.cosInside, 1.0f));
+  if (angle - blur >= outside) return 0.0f;
+  if (angle + blur <= inside) {
+    const float r2 = light.radius * light.radius, d2 = distance * distance;
+    return centre * std::max(0.0f, 1.0f - light.beamDistribution * r2 / (4.0f * d2));
+  }
+  const glm::vec3 u = glm::normalize(glm::cross(towardP, std::fabs(towardP.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0)));
+  const glm::vec3 v = glm::cross(towardP, u);
+  constexpr int kSide = 8;
+  float sum = 0.0f;
+  for (int a = 0; a < kSide; ++a)
+    for (int b = 0; b < kSide; ++b) {
+      // Shirley and Chiu's concentric map of the square's stratum centre onto the unit disc.
+      const float sx = 2.0f * (float(a) + 0.5f) / float(kSide) - 1.0f, sy = 2.0f * (float(b) + 0.5f) / float(kSide) - 1.0f;
+      float r, phi;
+      if (std::fabs(sx) > std::fabs(sy)) {
+        r = sx;
+        phi = 0.7853982f * sy / sx;
+      } else {
+        r = sy;
+        phi = 1.5707963f - 0.7853982f * sx / sy;
+      }
+      const glm::vec3 Q = light.from + light.radius * r * (std::cos(phi) * u + std::sin(phi) * v);
+      sum += spotFactor(light, axis, glm::normalize(P - Q));
+    }
+  return sum / float(kSide * kSide);
+}
+
 // Direction, distance and falloff from a point or spot light at `from` to P, without a branch, so
 // that a loop over points can run several at a time. False for a point at the light itself, which
 // has no direction (the inverse-square law diverges there); L, distance and atten are then
@@ -117,11 +170,7 @@ inline bool illuminateAs(const Light& light, const glm::vec3& P, shading::LightS
       const glm::vec3 axis = light.to - light.from;
       const float axisLen = glm::length(axis);
       if (!(axisLen > 0.0f)) return false;
-      // RenderMan's spotlight: cosangle between the axis and the ray leaving the light.
-      const float cosAngle = glm::dot(-sample.L, axis / axisLen);
-      if (cosAngle < light.cosOutside) return false;
-      atten *= std::pow(std::max(cosAngle, 0.0f), light.beamDistribution) *
-               smoothstepRi(light.cosOutside, light.cosInside, cosAngle);
+      atten *= spotFactorOverDisc(light, axis / axisLen, P, -sample.L, distance);
       if (!(atten > 0.0f)) return false;
     }
     atten *= shapeFactor(light.shape, light.radius, distance);
