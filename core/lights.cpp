@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <utility>
 #include <limits>
 
 namespace prism {
@@ -95,7 +96,8 @@ inline float spotFactor(const Light& light, const glm::vec3& axis, const glm::ve
 // sampled point): the cone's edge is blurred by the disc's angular radius from P, about r / d.
 // Where the edge is within that of the centre's ray, the cone is averaged over the disc, 8 x 8
 // points of it (concentric strata: across an edge as sharp as Blender's blend makes it, within
-// 1.1 % of the disc's integral where 4 x 4 were 5 % off). Elsewhere the whole disc is inside or
+// 1.1 % of the disc's integral where 4 x 4 were 5 % off), or where the edge is wide against the
+// blur, over four points exact to second order. Elsewhere the whole disc is inside or
 // outside the edge: outside, nothing; inside, the centre's beam less the disc's second-order
 // spread, 1 - beam r^2 / (4 d^2) (the disc's rays average to the centre's direction shortened by
 // half their mean squared angle; exact to that order for Blender's beam, the cosine, and on the
@@ -114,6 +116,17 @@ inline float spotFactorOverDisc(const Light& light, const glm::vec3& axis, const
   }
   const glm::vec3 u = glm::normalize(glm::cross(towardP, std::fabs(towardP.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0)));
   const glm::vec3 v = glm::cross(towardP, u);
+  // An edge at least twice as wide as the disc's blur (a large blend) is smooth over the disc: four
+  // points at r / sqrt(2), 90 degrees apart, give its average exactly to second order (the unit
+  // disc's mean x^2 is 1/4). A sharper edge is averaged point by point.
+  if (outside - inside >= 2.0f * blur) {
+    float sum = 0.0f;
+    for (const auto& [a, b] : {std::pair{1.0f, 0.0f}, std::pair{0.0f, 1.0f}, std::pair{-1.0f, 0.0f}, std::pair{0.0f, -1.0f}}) {
+      const glm::vec3 Q = light.from + 0.70710678f * light.radius * (a * u + b * v);
+      sum += spotFactor(light, axis, glm::normalize(P - Q));
+    }
+    return 0.25f * sum;
+  }
   constexpr int kSide = 8;
   float sum = 0.0f;
   for (int a = 0; a < kSide; ++a)

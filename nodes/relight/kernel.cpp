@@ -217,6 +217,10 @@ class Relighter {
       ++direct;
       anyShadows_ = anyShadows_ || l.shadows.enabled;
     }
+    for (const LightPlan& p : plans_) {
+      pointLights_.push_back(*p.light);
+      pointLights_.back().radius = 0.0f;
+    }
     wantAmbient_ = out.ambient[0] || out.lighting[0] || out.beauty[0];
     wantLights_ = out.diffuse[0] || out.specular[0] || out.lighting[0] || out.beauty[0];
     for (const auto& p : out.lightDiffuse) wantLights_ = wantLights_ || p[0];
@@ -610,7 +614,8 @@ class Relighter {
           } else if (s.narrow[j]) {
             // Averaged over the footprint, where a neighbour's highlight reaches this pixel too.
             if (s.lit[j]) {
-              unshadowed.specular = footprintSpecular(s, j, *lp.light, *s_.materials[s.material[j]]);
+              unshadowed.specular = footprintSpecular(s, j, pointLights_[l], *s_.materials[s.material[j]]) *
+                                    sizeRatio(pointLights_[l], s.P[j], s.sample[j].Cl);
               ++c.footprint;
             }
           }
@@ -723,7 +728,7 @@ class Relighter {
     float distance = 0.0f;
     const float n2 = glm::dot(N, N);
     if (finite3(P) && n2 > 0.0f && std::isfinite(n2) && P != glm::vec3(0.0f) &&
-        plans_[l].light->illuminate(P, sample, distance)) {
+        pointLights_[l].illuminate(P, sample, distance)) {
       const glm::vec3 n = N / std::sqrt(n2);
       if (shading::aboveHorizon(n, sample.L))
         v = shadowMap_->occluded(P, n, sample.L, distance, plans_[l].shadows) ? kShadowed : kLit;
@@ -789,6 +794,18 @@ class Relighter {
   const Outputs& out_;
   ViewDirections view_;
   std::vector<LightPlan> plans_;
+  // Each plan's light without its radius, for the footprint's points (footprintSpecular), and
+  // what the radius makes of the pixel's own light against it (sizeRatio): a spot's cone taken
+  // over its disc costs 64 of its evaluations near the cone's edge, which varies across the pixel
+  // filter's footprint as little as the light's falloff does.
+  std::vector<Light> pointLights_;
+  static glm::vec3 sizeRatio(const Light& point, const glm::vec3& P, const glm::vec3& Cl) {
+    shading::LightSample sample;
+    float distance = 0.0f;
+    if (!point.illuminate(P, sample, distance)) return glm::vec3(0.0f);
+    const glm::vec3 c = sample.Cl;
+    return {c.x != 0.0f ? Cl.x / c.x : 0.0f, c.y != 0.0f ? Cl.y / c.y : 0.0f, c.z != 0.0f ? Cl.z / c.z : 0.0f};
+  }
   glm::vec3 Ia_{0.0f};
   bool anyShadows_ = false, wantAmbient_ = false, wantLights_ = false;
   std::optional<ScreenShadowMap> shadowMap_;  // only where a light asks for screen-space shadows
