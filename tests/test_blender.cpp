@@ -188,42 +188,47 @@ TEST(BlenderLights, SpotFollowsCyclesConeAndBlend) {
 // the cone for each point of the disc along its own ray to P (spot_light_sample): the cone's edge
 // is blurred by the disc's angular radius, here 0.5 m at 2 m, 14 degrees. The converted spot must
 // follow the disc's average of Cycles' curve, measured with 64 x 64 points of the disc, to 1.5 % of
-// the light inside the cone (its 8 x 8 strata), and light what lies beyond the hard edge.
+// the light inside the cone (its 8 x 8 strata at the set's blend, 0.25; four points exact to second
+// order at a blend of 1, whose edge is wide against the disc), and light what lies beyond the
+// hard edge.
 TEST(BlenderLights, ASpotsRadiusBlursItsConesEdgeAsItsDiscDoes) {
-  json k = cyclesSetJson()["lights_passes"]["key"];
-  k["shadow_soft_size"] = 0.5;
-  const Light key = blenderLight(k, "key");
-  const double half = 0.5 * k["spot_size_deg"].get<double>() * kPi / 180, blend = k["spot_blend"];
-  const double cosHalf = std::cos(half), smooth = (1 - cosHalf) * blend;
-  const glm::dvec3 axis = glm::normalize(glm::dvec3(key.to - key.from)), from(key.from);
-  const glm::dvec3 side = glm::normalize(glm::cross(axis, glm::dvec3(0, 0, 1)));
-  auto cycles = [&](const glm::dvec3& dir) {
-    const double c = glm::dot(dir, axis), t = (c - cosHalf) / smooth;
-    return c <= cosHalf ? 0.0 : c * (t >= 1 ? 1 : t * t * (3 - 2 * t));
-  };
-  const double inside = key.intensity / 4.0 * (4.0 / (4.0 + 0.25));  // inverse square at 2, the disc's factor
-  double beyond = 0.0;
-  for (double angle = 0; angle < half * 1.5; angle += half / 40) {
-    const glm::dvec3 dir = std::cos(angle) * axis + std::sin(angle) * side;
-    const glm::dvec3 P = from + 2.0 * dir;
-    // The disc facing P, 64 x 64 points of its square kept where they fall on it.
-    const glm::dvec3 u = glm::normalize(glm::cross(dir, glm::dvec3(0, 0, 1))), v = glm::cross(dir, u);
-    double sum = 0;
-    int count = 0;
-    for (int a = 0; a < 64; ++a)
-      for (int b = 0; b < 64; ++b) {
-        const double x = (a + 0.5) / 32 - 1, y = (b + 0.5) / 32 - 1;
-        if (x * x + y * y > 1) continue;
-        sum += cycles(glm::normalize(P - (from + 0.5 * (x * u + y * v))));
-        ++count;
-      }
-    shading::LightSample s;
-    float distance = 0;
-    const double got = key.illuminate(glm::vec3(P), s, distance) ? s.Cl.r : 0.0;
-    EXPECT_NEAR(got, inside * sum / count, 0.015 * inside) << "angle " << angle;
-    if (angle > half * 1.05 && angle < half * 1.1) beyond = std::max(beyond, got);
+  for (const double spotBlend : {0.25, 1.0}) {
+    json k = cyclesSetJson()["lights_passes"]["key"];
+    k["shadow_soft_size"] = 0.5;
+    k["spot_blend"] = spotBlend;
+    const Light key = blenderLight(k, "key");
+    const double half = 0.5 * k["spot_size_deg"].get<double>() * kPi / 180, blend = k["spot_blend"];
+    const double cosHalf = std::cos(half), smooth = (1 - cosHalf) * blend;
+    const glm::dvec3 axis = glm::normalize(glm::dvec3(key.to - key.from)), from(key.from);
+    const glm::dvec3 side = glm::normalize(glm::cross(axis, glm::dvec3(0, 0, 1)));
+    auto cycles = [&](const glm::dvec3& dir) {
+      const double c = glm::dot(dir, axis), t = (c - cosHalf) / smooth;
+      return c <= cosHalf ? 0.0 : c * (t >= 1 ? 1 : t * t * (3 - 2 * t));
+    };
+    const double inside = key.intensity / 4.0 * (4.0 / (4.0 + 0.25));  // inverse square at 2, the disc's factor
+    double beyond = 0.0;
+    for (double angle = 0; angle < half * 1.5; angle += half / 40) {
+      const glm::dvec3 dir = std::cos(angle) * axis + std::sin(angle) * side;
+      const glm::dvec3 P = from + 2.0 * dir;
+      // The disc facing P, 64 x 64 points of its square kept where they fall on it.
+      const glm::dvec3 u = glm::normalize(glm::cross(dir, glm::dvec3(0, 0, 1))), v = glm::cross(dir, u);
+      double sum = 0;
+      int count = 0;
+      for (int a = 0; a < 64; ++a)
+        for (int b = 0; b < 64; ++b) {
+          const double x = (a + 0.5) / 32 - 1, y = (b + 0.5) / 32 - 1;
+          if (x * x + y * y > 1) continue;
+          sum += cycles(glm::normalize(P - (from + 0.5 * (x * u + y * v))));
+          ++count;
+        }
+      shading::LightSample s;
+      float distance = 0;
+      const double got = key.illuminate(glm::vec3(P), s, distance) ? s.Cl.r : 0.0;
+      EXPECT_NEAR(got, inside * sum / count, 0.015 * inside) << "blend " << spotBlend << ", angle " << angle;
+      if (angle > half * 1.05 && angle < half * 1.1) beyond = std::max(beyond, got);
+    }
+    EXPECT_GT(beyond, (spotBlend < 0.5 ? 0.05 : 0.01) * inside) << "the disc lights beyond the hard edge, blend " << spotBlend;
   }
-  EXPECT_GT(beyond, 0.05 * inside) << "the disc lights beyond the hard edge";
 }
 
 TEST(BlenderLights, BadLightsAreRefusedByName) {
