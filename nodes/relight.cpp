@@ -1024,14 +1024,14 @@ class Relight : public graph::Op {
   // of 2 x 2, 3840 x 2160 one of 4 x 4; below 1280 x 720 every pixel marches).
   static constexpr double kFewestShadowCentres = 640.0 * 360.0;
   int shadowFactor(int width, int height) const {
-    if (shadowFactor_ != 0) return shadowFactor_;
-    const double pixels = double(width) * double(height);
-    return pixels / 16.0 >= kFewestShadowCentres ? 4 : pixels / 4.0 >= kFewestShadowCentres ? 2 : 1;
+    return shadowFactor_ != 0 ? shadowFactor_ : largestFactorLeaving(double(width) * double(height), kFewestShadowCentres);
   }
   int bounceFactor() const {
-    if (factor_ != 0) return factor_;
-    const double pixels = double(width_) * double(height_);
-    return pixels / 16.0 >= kFewestGathers ? 4 : pixels / 4.0 >= kFewestGathers ? 2 : 1;
+    return factor_ != 0 ? factor_ : largestFactorLeaving(double(width_) * double(height_), kFewestGathers);
+  }
+  // The largest of 4, 2 and 1 whose one pixel of n x n still leaves `fewest` of them.
+  static int largestFactorLeaving(double pixels, double fewest) {
+    return pixels / 16.0 >= fewest ? 4 : pixels / 4.0 >= fewest ? 2 : 1;
   }
 
   // The last full evaluation's bounce, for a drag's preview: the node's own, on this scene.

@@ -471,7 +471,15 @@ struct PixelMaterial {
   float share = 0.0f;  // the largest specularShare of its materials, seen from the eye
   float tail = kPi;    // the widest of its lobes' tails (Model::specularTailAngle of kTailShare)
 };
-PixelMaterial pixelMaterial(const Setup& setup, const Inputs& in, size_t i, const glm::vec3& eye) {
+// Each material's lobe's tail (Model::specularTailAngle of kTailShare), once an evaluation rather
+// than once a pixel: it is the material's alone.
+std::vector<float> materialTails(const Setup& setup) {
+  std::vector<float> tails;
+  for (const auto& model : setup.materials) tails.push_back(model ? model->specularTailAngle(kTailShare) : kPi);
+  return tails;
+}
+PixelMaterial pixelMaterial(const Setup& setup, const std::vector<float>& tails, const Inputs& in, size_t i,
+                            const glm::vec3& eye) {
   PixelShading shadings[kMaxRanks];
   bool unknown = false;
   float covered = 0.0f;
@@ -486,7 +494,7 @@ PixelMaterial pixelMaterial(const Setup& setup, const Inputs& in, size_t i, cons
     if (const auto& model = setup.materials[shadings[e].material]; model && model->usesLights()) {
       m.lobeWidth = std::min(m.lobeWidth, model->specularLobeWidth());
       m.share = std::max(m.share, model->specularShare(sp));
-      m.tail = std::max(m.tail, model->specularTailAngle(kTailShare));
+      m.tail = std::max(m.tail, tails[shadings[e].material]);
     }
   if (count == 0) {
     m.share = 1.0f;
@@ -494,6 +502,12 @@ PixelMaterial pixelMaterial(const Setup& setup, const Inputs& in, size_t i, cons
   }
   if (count == 1 && !unknown && shadings[0].coverage > 0.999f) m.sole = int(shadings[0].material);
   return m;
+}
+// The cosine within which two pixels' normals must lie for one to take the other's specular
+// gather: a quarter of the lobe's width, further for a dim lobe (narrowFraction), at most the
+// diffuse's 25 degrees.
+float specularSharingCos(const PixelMaterial& m) {
+  return std::cos(std::min(0.436f, 2.0f * narrowFraction(m.share) * m.lobeWidth));
 }
 
 }  // namespace
@@ -524,6 +538,7 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
   for (uint32_t s = 0; s < L.size(); ++s)
     if (L[s] != glm::vec3(0.0f)) lit.push_back(s);
   const TreeLights lights = cut > 0.0f ? clusterLights(geometry, L) : TreeLights();
+  const std::vector<float> tails = materialTails(setup);
   std::atomic<size_t> taken{0}, receivers{0}, alone{0};
 
   struct Scratch {
@@ -585,7 +600,8 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
             const unsigned terms = termsOf(i);
             if (!terms) continue;
             glm::vec3 E(0.0f), S(0.0f);
-            gatherPixel(i, terms, cut > 0.0f && specular ? pixelMaterial(setup, in, i, eye) : PixelMaterial{}, t, E, S);
+            gatherPixel(i, terms, cut > 0.0f && specular ? pixelMaterial(setup, tails, in, i, eye) : PixelMaterial{}, t,
+                        E, S);
             add(i, E, S);
           }
         finish(t);
@@ -610,7 +626,6 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
     };
     std::vector<Sample> coarse(cw * ch);
     const size_t half = size_t(factor) / 2;
-    const float cosTolerance = 0.906f;  // 25 degrees
     // The blocks' gathers in two rounds: first every other block in both directions, then the
     // blocks between, each of whose terms is taken from the gathers round it, two blocks apart,
     // where those are on its surface (as a pixel takes a block's, below) and the light the term
@@ -626,15 +641,14 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
       Sample& q = coarse[by * cw + bx];
       q.terms = termsOf(i);
       if (!q.terms) return;
-      if (specular) q.material = pixelMaterial(setup, in, i, eye);
+      if (specular) q.material = pixelMaterial(setup, tails, in, i, eye);
       q.P = at(in.P, i);
       q.n = glm::normalize(at(in.N, i));
       unsigned own = q.terms;
       if (fromRound) {
         const size_t bx0 = bx & ~size_t(1), by0 = by & ~size_t(1);
-        const float tolerance = 0.02f * glm::length(q.P - eye);
-        const float cosSpecular =
-            std::cos(std::min(0.436f, 2.0f * narrowFraction(q.material.share) * q.material.lobeWidth));
+        const float tolerance = sameSurfaceTolerance(q.P, eye);
+        const float cosSpecular = specularSharingCos(q.material);
         const glm::vec3 albedo = at(in.albedo, i) / kPi;
         glm::vec3 E(0.0f), S(0.0f);
         float lowE = std::numeric_limits<float>::infinity(), highE = 0.0f, lowS = lowE, highS = 0.0f, total = 0.0f;
@@ -647,8 +661,7 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
               continue;
             }
             const Sample& r = coarse[cy * cw + cx];
-            const bool onSurface =
-                r.terms && glm::dot(r.n, q.n) >= cosTolerance && std::fabs(glm::dot(q.P - r.P, r.n)) <= tolerance;
+            const bool onSurface = r.terms && onSameSurface(q.P, q.n, r.P, r.n, tolerance);
             if (!onSurface || !(r.terms & kDiffuseTerm)) shared &= ~unsigned(kDiffuseTerm);
             if (!onSurface || !(r.terms & kSpecularTerm) || r.material.sole != q.material.sole ||
                 glm::dot(r.n, q.n) < cosSpecular)
@@ -705,10 +718,9 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
             if (!terms) continue;
             const glm::vec3 P = at(in.P, i);
             const glm::vec3 n = glm::normalize(at(in.N, i));
-            const float tolerance = 0.02f * glm::length(P - eye);
-            const PixelMaterial material = specular ? pixelMaterial(setup, in, i, eye) : PixelMaterial{};
-            const float cosSpecular =
-                std::cos(std::min(0.436f, 2.0f * narrowFraction(material.share) * material.lobeWidth));
+            const float tolerance = sameSurfaceTolerance(P, eye);
+            const PixelMaterial material = specular ? pixelMaterial(setup, tails, in, i, eye) : PixelMaterial{};
+            const float cosSpecular = specularSharingCos(material);
             // The blocks round the pixel: its position in block centres' coordinates.
             const float fx = (float(x) - float(half)) / float(factor), fy = (float(y) - float(half)) / float(factor);
             const float x0f = std::floor(fx), y0f = std::floor(fy);
@@ -720,8 +732,8 @@ BounceCounts addScreenSpaceBounce(const Setup& setup, const Inputs& in, const Bo
                 const long bx = long(x0f) + dx, by = long(y0f) + dy;
                 if (bx < 0 || by < 0 || bx >= long(cw) || by >= long(ch)) continue;
                 const Sample& q = coarse[size_t(by) * cw + size_t(bx)];
+                if (!q.terms || !onSameSurface(P, n, q.P, q.n, tolerance)) continue;
                 const float cosine = glm::dot(q.n, n);
-                if (!q.terms || cosine < cosTolerance || std::fabs(glm::dot(P - q.P, q.n)) > tolerance) continue;
                 // A little weight for the far side too, so a sample exactly between counts.
                 const float wgt = (dx ? tx : 1.0f - tx) * (dy ? ty : 1.0f - ty) + 1e-4f;
                 if (terms & q.terms & kDiffuseTerm) {

@@ -4,6 +4,7 @@
 #include "core/shading/common.h"
 #include "core/shading/rules.h"
 #include "nodes/relight.h"
+#include "nodes/relight/planes.h"
 #include "nodes/relight/screen_shadows.h"
 
 #include <emmintrin.h>
@@ -745,8 +746,8 @@ class Relighter {
   }
   // Between the marched centres: kLit or kShadowed where the marched centres round pixel i (the
   // two or four whose rows and columns bracket it, the one where it shares a row or a column) are
-  // all on its surface, as the bounce's gathers are shared (a normal within 25 degrees and within
-  // 2 % of the distance of their tangent plane), and agree; kNoInfo (march) otherwise, and on a
+  // all on its surface, as the bounce's gathers are shared (onSameSurface), and agree; kNoInfo
+  // (march) otherwise, and on a
   // marched pixel. A shadow narrower than the centres' spacing falling between them is lost
   // (docs/relight.md, "Shadows at a reduced resolution").
   uint8_t fromMarchedCentres(size_t l, size_t i) const {
@@ -757,7 +758,7 @@ class Relighter {
     const float n2 = glm::dot(N, N);
     if (!(n2 > 0.0f) || !finite3(P) || !std::isfinite(n2)) return kNoInfo;
     const glm::vec3 n = N / std::sqrt(n2);
-    const float tolerance = 0.02f * glm::length(P - view_.frame().position);
+    const float tolerance = sameSurfaceTolerance(P, view_.frame().position);
     uint8_t agreed = kUnknown;
     for (size_t cy = y0; cy <= (y == y0 ? y0 : y0 + f); cy += f)
       for (size_t cx = x0; cx <= (x == x0 ? x0 : x0 + f); cx += f) {
@@ -767,7 +768,7 @@ class Relighter {
         const float nk2 = glm::dot(Nk, Nk);
         if (!(nk2 > 0.0f) || !finite3(Pk)) return kNoInfo;
         const glm::vec3 nk = Nk / std::sqrt(nk2);
-        if (!(glm::dot(nk, n) >= 0.906f) || !(std::fabs(glm::dot(P - Pk, nk)) <= tolerance)) return kNoInfo;
+        if (!onSameSurface(P, n, Pk, nk, tolerance)) return kNoInfo;
         const uint8_t v = centre(l, k);
         if (v == kNoInfo || (agreed != kUnknown && v != agreed)) return kNoInfo;
         agreed = v;

@@ -26,6 +26,16 @@ struct FramePlane {
 // floor runs (to the horizon, a tolerance of the scene's extent took in every object on it).
 bool onPlane(const glm::vec3& P, const glm::vec3& point, const glm::vec3& normal, const glm::vec3& eye);
 
+// Whether a pixel at P (unit normal n) lies on the surface of a sample at Pk (unit normal nk), as
+// the relight lets the one take the other's work (the bounce's gathers, the shadows' marched
+// centres): normals within 25 degrees, and P within `tolerance` of the sample's tangent plane
+// (sameSurfaceTolerance: 2 % of P's distance from the eye).
+inline bool onSameSurface(const glm::vec3& P, const glm::vec3& n, const glm::vec3& Pk, const glm::vec3& nk,
+                          float tolerance) {
+  return glm::dot(nk, n) >= 0.906f && std::fabs(glm::dot(P - Pk, nk)) <= tolerance;
+}
+inline float sameSurfaceTolerance(const glm::vec3& P, const glm::vec3& eye) { return 0.02f * glm::length(P - eye); }
+
 // A pixel with a surface: a finite position other than 0 (the background's) and a normal.
 bool isSurface(const Inputs& in, size_t i);
 // The surface pixels of the frame, in scan order.
