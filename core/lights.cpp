@@ -12,7 +12,6 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
-#include <utility>
 #include <limits>
 
 namespace prism {
@@ -82,6 +81,15 @@ inline float shapeFactor(LightShape shape, float radius, float distance) {
   return d2 / (d2 + radius * radius);
 }
 
+// An orthonormal pair perpendicular to unit w (Duff et al.'s branchless basis).
+void perpendicularBasis(const glm::vec3& w, glm::vec3& a, glm::vec3& b) {
+  const float sign = std::copysign(1.0f, w.z);
+  const float k = -1.0f / (sign + w.z);
+  const float m = w.x * w.y * k;
+  a = glm::vec3(1.0f + sign * w.x * w.x * k, sign * m, -sign * w.x);
+  b = glm::vec3(m, sign + w.y * w.y * k, -w.y);
+}
+
 // A spot's cone and beam for the ray leaving the light along `dir` (unit): RenderMan's spotlight,
 // cosangle between the axis and the ray.
 inline float spotFactor(const Light& light, const glm::vec3& axis, const glm::vec3& dir) {
@@ -104,45 +112,38 @@ inline float spotFactor(const Light& light, const glm::vec3& axis, const glm::ve
 // axis for any beam).
 inline float spotFactorOverDisc(const Light& light, const glm::vec3& axis, const glm::vec3& P, const glm::vec3& towardP,
                                 float distance) {
-  const float centre = spotFactor(light, axis, towardP);
-  if (!(light.radius > 0.0f) || !(distance > light.radius)) return centre;
+  if (!(light.radius > 0.0f) || !(distance > light.radius)) return spotFactor(light, axis, towardP);
   const float blur = std::asin(light.radius / distance);
   const float angle = std::acos(std::clamp(glm::dot(towardP, axis), -1.0f, 1.0f));
-  const float outside = std::acos(light.cosOutside), inside = std::acos(std::min(light.cosInside, 1.0f));
+  // The cone's edge and where its blend begins, as setCone() was given them.
+  const float outside = light.coneAngle, inside = light.coneAngle - light.coneDeltaAngle;
   if (angle - blur >= outside) return 0.0f;
   if (angle + blur <= inside) {
     const float r2 = light.radius * light.radius, d2 = distance * distance;
-    return centre * std::max(0.0f, 1.0f - light.beamDistribution * r2 / (4.0f * d2));
+    return spotFactor(light, axis, towardP) * std::max(0.0f, 1.0f - light.beamDistribution * r2 / (4.0f * d2));
   }
-  const glm::vec3 u = glm::normalize(glm::cross(towardP, std::fabs(towardP.x) < 0.9f ? glm::vec3(1, 0, 0) : glm::vec3(0, 1, 0)));
-  const glm::vec3 v = glm::cross(towardP, u);
+  glm::vec3 u, v;
+  perpendicularBasis(towardP, u, v);
+  // The cone for the ray from the disc's point (x, y), in radii.
+  auto fromDisc = [&](float x, float y) {
+    return spotFactor(light, axis, glm::normalize(P - (light.from + light.radius * (x * u + y * v))));
+  };
   // An edge at least twice as wide as the disc's blur (a large blend) is smooth over the disc: four
   // points at r / sqrt(2), 90 degrees apart, give its average exactly to second order (the unit
   // disc's mean x^2 is 1/4). A sharper edge is averaged point by point.
   if (outside - inside >= 2.0f * blur) {
-    float sum = 0.0f;
-    for (const auto& [a, b] : {std::pair{1.0f, 0.0f}, std::pair{0.0f, 1.0f}, std::pair{-1.0f, 0.0f}, std::pair{0.0f, -1.0f}}) {
-      const glm::vec3 Q = light.from + 0.70710678f * light.radius * (a * u + b * v);
-      sum += spotFactor(light, axis, glm::normalize(P - Q));
-    }
-    return 0.25f * sum;
+    constexpr float kSecondOrder = 0.70710678f;
+    return 0.25f * (fromDisc(kSecondOrder, 0.0f) + fromDisc(0.0f, kSecondOrder) + fromDisc(-kSecondOrder, 0.0f) +
+                    fromDisc(0.0f, -kSecondOrder));
   }
   constexpr int kSide = 8;
   float sum = 0.0f;
   for (int a = 0; a < kSide; ++a)
     for (int b = 0; b < kSide; ++b) {
-      // Shirley and Chiu's concentric map of the square's stratum centre onto the unit disc.
-      const float sx = 2.0f * (float(a) + 0.5f) / float(kSide) - 1.0f, sy = 2.0f * (float(b) + 0.5f) / float(kSide) - 1.0f;
       float r, phi;
-      if (std::fabs(sx) > std::fabs(sy)) {
-        r = sx;
-        phi = 0.7853982f * sy / sx;
-      } else {
-        r = sy;
-        phi = 1.5707963f - 0.7853982f * sx / sy;
-      }
-      const glm::vec3 Q = light.from + light.radius * r * (std::cos(phi) * u + std::sin(phi) * v);
-      sum += spotFactor(light, axis, glm::normalize(P - Q));
+      concentricPolar(2.0f * (float(a) + 0.5f) / float(kSide) - 1.0f, 2.0f * (float(b) + 0.5f) / float(kSide) - 1.0f, r,
+                      phi);
+      sum += fromDisc(r * std::cos(phi), r * std::sin(phi));
     }
   return sum / float(kSide * kSide);
 }
@@ -261,17 +262,6 @@ void Light::illuminate(const glm::vec3* P, size_t n, shading::LightSample* sampl
     case LightType::Spot: return illuminateAll<LightType::Spot>(*this, P, n, sample, distance, lit);
   }
 }
-
-namespace {
-// An orthonormal pair perpendicular to unit w (Duff et al.'s branchless basis).
-void perpendicularBasis(const glm::vec3& w, glm::vec3& a, glm::vec3& b) {
-  const float sign = std::copysign(1.0f, w.z);
-  const float k = -1.0f / (sign + w.z);
-  const float m = w.x * w.y * k;
-  a = glm::vec3(1.0f + sign * w.x * w.x * k, sign * m, -sign * w.x);
-  b = glm::vec3(m, sign + w.y * w.y * k, -w.y);
-}
-}  // namespace
 
 void Light::shadowRay(const glm::vec3& P, const shading::LightSample& sample, float distance, float u1, float u2,
                       glm::vec3& direction, float& length) const {

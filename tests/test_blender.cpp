@@ -190,7 +190,7 @@ TEST(BlenderLights, SpotFollowsCyclesConeAndBlend) {
 // the disc's average of Cycles' curve, measured with 64 x 64 points of the disc, to 1.5 % of the
 // light inside the cone at the set's blend, 0.25, at 2 m (its 8 x 8 strata; measured 1.2 %), and to
 // 2 % at a blend of 1 at 4 m (its edge wide against the disc: four points exact to second order;
-// measured 1.4 %, where the blend's smoothstep reaches 1 on the axis), and light what lies beyond
+// measured 1.5 %, where the blend's smoothstep reaches 1 on the axis), and light what lies beyond
 // the hard edge.
 TEST(BlenderLights, ASpotsRadiusBlursItsConesEdgeAsItsDiscDoes) {
   for (const auto& [spotBlend, far] : {std::pair{0.25, 2.0}, std::pair{1.0, 4.0}}) {
