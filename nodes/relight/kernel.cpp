@@ -615,10 +615,8 @@ class Relighter {
           } else if (s.narrow[j]) {
             // Averaged over the footprint, where a neighbour's highlight reaches this pixel too.
             if (s.lit[j]) {
-              const shading::Model& model = *s_.materials[s.material[j]];
-              const std::optional<glm::vec3> ratio = sizeRatio(pointLights_[l], s.P[j], s.sample[j].Cl);
-              unshadowed.specular = ratio ? footprintSpecular(s, j, pointLights_[l], model) * *ratio
-                                          : footprintSpecular(s, j, *lp.light, model);
+              unshadowed.specular = footprintSpecular(s, j, pointLights_[l], *s_.materials[s.material[j]]) *
+                                    sizeRatio(pointLights_[l], s.P[j], s.sample[j].Cl);
               ++c.footprint;
             }
           }
@@ -802,15 +800,12 @@ class Relighter {
   // over its disc costs 64 of its evaluations near the cone's edge, which varies across the pixel
   // filter's footprint as little as the light's falloff does.
   std::vector<Light> pointLights_;
-  // Nothing where the light without its radius sends nothing here (beyond a spot's hard edge, where
-  // its disc still reaches): the footprint then takes the light itself.
-  static std::optional<glm::vec3> sizeRatio(const Light& point, const glm::vec3& P, const glm::vec3& Cl) {
+  static glm::vec3 sizeRatio(const Light& point, const glm::vec3& P, const glm::vec3& Cl) {
     shading::LightSample sample;
     float distance = 0.0f;
-    if (!point.illuminate(P, sample, distance)) return std::nullopt;
+    if (!point.illuminate(P, sample, distance)) return glm::vec3(0.0f);
     const glm::vec3 c = sample.Cl;
-    if (!(c.x > 0.0f || c.y > 0.0f || c.z > 0.0f)) return std::nullopt;
-    return glm::vec3(c.x != 0.0f ? Cl.x / c.x : 0.0f, c.y != 0.0f ? Cl.y / c.y : 0.0f, c.z != 0.0f ? Cl.z / c.z : 0.0f);
+    return {c.x != 0.0f ? Cl.x / c.x : 0.0f, c.y != 0.0f ? Cl.y / c.y : 0.0f, c.z != 0.0f ? Cl.z / c.z : 0.0f};
   }
   glm::vec3 Ia_{0.0f};
   bool anyShadows_ = false, wantAmbient_ = false, wantLights_ = false;
