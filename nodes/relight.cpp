@@ -1218,6 +1218,7 @@ class Relight : public graph::Op {
     ctx.counters["edge_position_from_neighbour"] = double(counts.positionFromNeighbour);
     ctx.counters["edge_without_position"] = double(counts.noPosition);
     ctx.counters["short_normals"] = double(counts.shortNormals);
+    ctx.counters["edge_pixels_split"] = double(counts.edgesSplit);
     ctx.counters["bounded_light_samples"] = double(counts.bounded);
     ctx.counters["footprint_light_samples"] = double(counts.footprint);
     ctx.counters["shadow_grid_light_samples"] = double(counts.shadowGrids);

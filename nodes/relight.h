@@ -119,6 +119,12 @@ using OutPlanes3 = std::array<float*, 3>;
 // halves of a pixel 28 degrees apart, a crease rather than a smooth surface's curvature across it.
 inline constexpr float kShortNormal = 0.97f;
 
+// A silhouette pixel (a normal shorter than kEdgeNormal) is split between the two surfaces its
+// neighbours show with normals at least that long, where they face apart by a chord of at least
+// kEdgeTurn (15 degrees) and the two explain its normal to within kEdgeResidual. Their albedos
+// say each one's share where they differ by a chord of kEdgeColour.
+inline constexpr float kEdgeNormal = 0.98f, kEdgeTurn = 0.26f, kEdgeResidual = 0.25f, kEdgeColour = 0.1f;
+
 // The most Cryptomatte ranks a pixel is shaded by (the standard's largest depth writes 16).
 inline constexpr size_t kMaxRanks = 16;
 
@@ -174,6 +180,8 @@ struct Counts {
   // Pixels whose covered normal is shorter than 0.97 (a pixel-filtered mix of directions, as on a
   // crease): shaded with each lobe widened by the spread (Toksvig).
   size_t shortNormals = 0;
+  // Silhouette pixels whose mean normal mixes two surfaces, each shaded on its own (splitEdge).
+  size_t edgesSplit = 0;
   // Light samples (per light and shading) of short-normal pixels whose new light exceeded what the
   // materials reflect of it at any normal within the pixel's spread, and were clamped to that.
   size_t bounded = 0;

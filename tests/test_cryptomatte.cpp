@@ -3,6 +3,7 @@
 // relight's materials by coverage, with the edge pixels whose one Position sample missed.
 #include "core/cryptomatte.h"
 #include "core/image_io.h"
+#include "nodes/relight.h"
 #include "tests/support.h"
 
 #include <gtest/gtest.h>
@@ -257,6 +258,9 @@ TEST(Cryptomatte, RelightShadesEachMaterialByItsCoverage) {
     // Coverage in the ranks adds to 1 on a covered pixel: lit in full, whatever the mix.
     const glm::vec3 n(plane(passes(), "ViewLayer.Normal.X")[i], plane(passes(), "ViewLayer.Normal.Y")[i], N[i]);
     if (glm::dot(n, n) == 0.0f || plane(passes(), "ViewLayer.Position.X")[i] == 0.0f) continue;
+    // A normal this short may be a silhouette's, each material lit on its own surface
+    // (RelightEdges in test_relight.cpp).
+    if (glm::dot(n, n) < relight::kEdgeNormal * relight::kEdgeNormal) continue;
     float cover = 0;
     for (const char* c : {"ViewLayer.CryptoMaterial00.g", "ViewLayer.CryptoMaterial00.a", "ViewLayer.CryptoMaterial01.g",
                           "ViewLayer.CryptoMaterial01.a"})

@@ -1242,7 +1242,8 @@ TEST(Relight, CyclesPassesWithACameraFromParameters) {
   for (size_t i = 0; i < c.pixelCount(); ++i) {
     glm::vec3 N((*c.channel("ViewLayer.Normal.X").data)[i], (*c.channel("ViewLayer.Normal.Y").data)[i],
                 (*c.channel("ViewLayer.Normal.Z").data)[i]);
-    if (glm::dot(N, N) == 0.0f) continue;
+    // A shorter normal may be a silhouette's, lit as its two surfaces (RelightEdges).
+    if (glm::dot(N, N) < relight::kEdgeNormal * relight::kEdgeNormal) continue;
     N = glm::normalize(N);
     const double want = (*c.channel("ViewLayer.DiffCol.R").data)[i] * std::max(0.0f, glm::dot(N, L));
     maxErr = std::max(maxErr, std::fabs((*r.image.channel("diffuse.R").data)[i] - want));
@@ -1731,6 +1732,195 @@ TEST(RelightCrease, TheStabilityBoundClampsTheCreaseAndLeavesASmoothSphere) {
   EXPECT_EQ(double(c.over), clamped);
   EXPECT_EQ(b.over, 0u);
   EXPECT_EQ(p.over, 0u);
+}
+
+// Passes of an edge between two planes as Cycles writes them: the frame's right part a wall
+// (z = -6, facing the camera), its left part a plane facing `tilt`, and in the column between
+// them, 30 % of the pixel the tilted plane's and 70 % the wall's (albedo 0.5): the mean of the two normals,
+// the mixed albedo, and the one sample's Position and material, the wall's. `silhouette`: the
+// tilted plane stands 3 m in front of the wall; else it meets the wall along the edge (a crease).
+struct TwoPlaneEdge {
+  static constexpr int w = 32, h = 8;
+  static constexpr float edge = 16.3f;  // the film x where the tilted plane ends
+  const glm::vec3 wallN{0.0f, 0.0f, 1.0f}, tiltN;
+  const float wallAlbedo = 0.5f, tiltAlbedo, tiltShare = edge - float(int(edge));
+  relight::Setup setup;
+  std::vector<float> N[3], P[3], albedo[3], id;
+  TwoPlaneEdge(bool silhouette, const glm::vec3& tilt, float tiltAlbedo)
+      : tiltN(glm::normalize(tilt)), tiltAlbedo(tiltAlbedo) {
+    setup.camera.position = {0.0f, 0.0f, 0.0f};
+    setup.camera.target = {0.0f, 0.0f, -1.0f};
+    setup.camera.fovY = 2.0f;  // pixels of 2.6 cm on the wall, as in a frame of 1000 rows at 35 degrees
+    setup.camera.width = w;
+    setup.camera.height = h;
+    setup.perId = true;
+    const auto lambert = relight::parseMaterial({{"model", "lambert"}}, "test", "material", true).model;
+    setup.materials = {lambert, lambert};
+    const CameraFrame f = setup.camera.frame();
+    // The tilted plane passes through the point of the wall on the edge's ray, or 3 m nearer.
+    const Ray e = f.ray(edge, 0.5f * float(h));
+    const glm::vec3 through = e.origin + e.direction * ((silhouette ? -3.0f : -6.0f) / e.direction.z);
+    for (int c = 0; c < 3; ++c) N[c].assign(w * h, 0.0f), P[c].assign(w * h, 0.0f), albedo[c].assign(w * h, 0.0f);
+    id.assign(w * h, 0.0f);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const size_t i = size_t(y * w + x);
+        const Ray r = f.ray(float(x) + 0.5f, float(y) + 0.5f);
+        const glm::vec3 onWall = r.origin + r.direction * (-6.0f / r.direction.z);
+        const glm::vec3 onTilt =
+            r.origin + r.direction * (glm::dot(through - r.origin, tiltN) / glm::dot(r.direction, tiltN));
+        const float share = x < int(edge) ? 1.0f : x == int(edge) ? tiltShare : 0.0f;
+        const glm::vec3 n = share * tiltN + (1.0f - share) * wallN;
+        const glm::vec3 p = share > 0.5f ? onTilt : onWall;
+        for (int c = 0; c < 3; ++c) {
+          N[c][i] = n[c];
+          P[c][i] = p[c];
+          albedo[c][i] = share * tiltAlbedo + (1.0f - share) * wallAlbedo;
+        }
+        id[i] = share > 0.5f ? 0.0f : 1.0f;
+      }
+  }
+  // The diffuse (R) lit by a sun shining along `to`, and the run's counts.
+  std::vector<float> relit(const glm::vec3& to, relight::Counts& counts) {
+    setup.lights = relight::parseLights(json::array({{{"type", "distant"}, {"to", {to.x, to.y, to.z}}, {"intensity", 1}}}),
+                                        "test", "lights");
+    relight::Inputs in;
+    in.width = w;
+    in.height = h;
+    for (int c = 0; c < 3; ++c) in.N[size_t(c)] = N[c].data(), in.P[size_t(c)] = P[c].data(), in.albedo[size_t(c)] = albedo[c].data();
+    in.id = id.data();
+    return relitDiffuseR(setup, in, counts);
+  }
+};
+
+// The edge column of a silhouette is lit as its two surfaces are, each by its own normal and
+// colour in its share; lit by the mean normal instead (the crease's way, where one surface bends),
+// it is a third off or more. The shares come from the albedo where the two differ, else from the
+// normals. A plane in front seen almost edge-on (its normal 89 degrees from the view) holds the
+// point behind on its tangent plane: the surfaces are told apart by the pixel's own mean normal
+// as well.
+TEST(RelightEdges, ASilhouettePixelIsLitAsItsTwoSurfacesAndACreasePixelByItsMeanNormal) {
+  struct Case {
+    const char* name;
+    bool silhouette;
+    glm::vec3 tilt, toLight;
+    float tiltAlbedo;
+  };
+  for (const Case& k : {Case{"silhouette", true, {1, 0, 1}, {-1, 0, 1}, 0.9f},
+                        Case{"crease", false, {1, 0, 1}, {-1, 0, 1}, 0.9f},
+                        Case{"edge-on silhouette", true, {1, 0, 0.02f}, {0.3f, 0, 1}, 0.9f},
+                        Case{"silhouette of one colour", true, {1, 0, 1}, {-1, 0, 0.2f}, 0.5f}}) {
+    SCOPED_TRACE(k.name);
+    TwoPlaneEdge scene(k.silhouette, k.tilt, k.tiltAlbedo);
+    const glm::vec3 L = glm::normalize(k.toLight);
+    relight::Counts counts;
+    const std::vector<float> diffuse = scene.relit(-L, counts);
+    const float a = scene.tiltShare;
+    const float bySurfaces = (1.0f - a) * scene.wallAlbedo * glm::dot(scene.wallN, L) +
+                             a * scene.tiltAlbedo * std::max(0.0f, glm::dot(scene.tiltN, L));
+    const glm::vec3 mean = a * scene.tiltN + (1.0f - a) * scene.wallN;
+    const float byMean = (a * scene.tiltAlbedo + (1.0f - a) * scene.wallAlbedo) *
+                         std::max(0.0f, glm::dot(glm::normalize(mean), L));
+    ASSERT_GT(std::fabs(byMean - bySurfaces), 0.3f * bySurfaces);
+    for (int y = 0; y < TwoPlaneEdge::h; ++y) {
+      const float got = diffuse[size_t(y * TwoPlaneEdge::w + int(TwoPlaneEdge::edge))];
+      EXPECT_NEAR(got, k.silhouette ? bySurfaces : byMean, 1e-4f) << "row " << y;
+    }
+    EXPECT_EQ(counts.edgesSplit, k.silhouette ? size_t(TwoPlaneEdge::h) : 0u);
+  }
+}
+
+// A ball 1 m in front of a wall, its passes made here as Cycles makes them from 8 x 8 samples a
+// pixel: N and the albedo the samples' means, Position and the material the one sample's nearest
+// the pixel's centre, and the truth the mean of each sample's Lambert light. Its rim's pixels are
+// the silhouette's: their ball samples' normals lie near the view's perpendicular.
+struct BallBeforeWall {
+  static constexpr int w = 128, h = 128, kSide = 8;
+  const glm::vec3 centre{0.0f, 0.0f, -5.0f}, toLight = glm::normalize(glm::vec3(-1.0f, 0.4f, 0.8f));
+  static constexpr float radius = 0.3f, ballAlbedo = 0.9f, wallAlbedo = 0.5f;
+  relight::Setup setup;
+  std::vector<float> N[3], P[3], albedo[3], id, truth, byMean;
+  BallBeforeWall() {
+    setup.camera.position = {0.0f, 0.0f, 0.0f};
+    setup.camera.target = {0.0f, 0.0f, -1.0f};
+    setup.camera.fovY = 10.0f;  // the ball 88 pixels across
+    setup.camera.width = w;
+    setup.camera.height = h;
+    setup.perId = true;
+    const auto lambert = relight::parseMaterial({{"model", "lambert"}}, "test", "material", true).model;
+    setup.materials = {lambert, lambert};
+    setup.lights = relight::parseLights(
+        json::array({{{"type", "distant"}, {"to", {-toLight.x, -toLight.y, -toLight.z}}, {"intensity", 1}}}), "test", "lights");
+    const CameraFrame f = setup.camera.frame();
+    for (int c = 0; c < 3; ++c) N[c].assign(w * h, 0.0f), P[c].assign(w * h, 0.0f), albedo[c].assign(w * h, 0.0f);
+    id.assign(w * h, 0.0f);
+    truth.assign(w * h, 0.0f);
+    byMean.assign(w * h, 0.0f);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const size_t i = size_t(y * w + x);
+        glm::vec3 sumN(0.0f);
+        float sumAlbedo = 0.0f, sumLight = 0.0f;
+        for (int sy = 0; sy < kSide; ++sy)
+          for (int sx = 0; sx < kSide; ++sx) {
+            const Ray r = f.ray(float(x) + (float(sx) + 0.5f) / kSide, float(y) + (float(sy) + 0.5f) / kSide);
+            const glm::vec3 oc = r.origin - centre;
+            const float b = glm::dot(oc, r.direction), disc = b * b - (glm::dot(oc, oc) - radius * radius);
+            const bool ball = disc > 0.0f;
+            const glm::vec3 hit = ball ? r.origin + (-b - std::sqrt(disc)) * r.direction
+                                       : r.origin + r.direction * (-6.0f / r.direction.z);
+            const glm::vec3 n = ball ? (hit - centre) / radius : glm::vec3(0.0f, 0.0f, 1.0f);
+            const float a = ball ? ballAlbedo : wallAlbedo;
+            sumN += n;
+            sumAlbedo += a;
+            sumLight += a * std::max(0.0f, glm::dot(n, toLight));
+            if (sx == kSide / 2 && sy == kSide / 2) {
+              for (int c = 0; c < 3; ++c) P[c][i] = hit[c];
+              id[i] = ball ? 0.0f : 1.0f;
+            }
+          }
+        constexpr float samples = float(kSide * kSide);
+        const glm::vec3 mean = sumN / samples;
+        for (int c = 0; c < 3; ++c) {
+          N[c][i] = mean[c];
+          albedo[c][i] = sumAlbedo / samples;
+        }
+        truth[i] = sumLight / samples;
+        byMean[i] = sumAlbedo / samples * std::max(0.0f, glm::dot(glm::normalize(mean), toLight));
+      }
+  }
+  std::vector<float> relit(relight::Counts& counts) {
+    relight::Inputs in;
+    in.width = w;
+    in.height = h;
+    for (int c = 0; c < 3; ++c) in.N[size_t(c)] = N[c].data(), in.P[size_t(c)] = P[c].data(), in.albedo[size_t(c)] = albedo[c].data();
+    in.id = id.data();
+    return relitDiffuseR(setup, in, counts);
+  }
+};
+
+// On the ball's rim, where its samples' normals turn away from the view, a tangent plane holds the
+// rays behind it too: the wall's samples are told from the ball's by their distance from the
+// tangent planes of both the neighbour's normal and the pixel's own mean.
+TEST(RelightEdges, ABallsSilhouetteIsLitNearerItsSamplesThanByItsMeanNormal) {
+  BallBeforeWall scene;
+  relight::Counts counts;
+  const std::vector<float> diffuse = scene.relit(counts);
+  double relitSe = 0, meanSe = 0;
+  size_t edge = 0;
+  for (size_t i = 0; i < diffuse.size(); ++i) {
+    const glm::vec3 n(scene.N[0][i], scene.N[1][i], scene.N[2][i]);
+    if (glm::dot(n, n) >= relight::kEdgeNormal * relight::kEdgeNormal) continue;
+    ++edge;
+    relitSe += double(diffuse[i] - scene.truth[i]) * (diffuse[i] - scene.truth[i]);
+    meanSe += double(scene.byMean[i] - scene.truth[i]) * (scene.byMean[i] - scene.truth[i]);
+  }
+  const double relitRmse = std::sqrt(relitSe / double(edge)), meanRmse = std::sqrt(meanSe / double(edge));
+  std::printf("silhouette: %zu pixels, %zu split; RMSE against the samples %.4f, by the mean normal %.4f\n", edge,
+              counts.edgesSplit, relitRmse, meanRmse);
+  EXPECT_GT(edge, 60u);
+  EXPECT_EQ(counts.edgesSplit, edge);
+  EXPECT_LT(relitRmse, 0.1 * meanRmse);
 }
 
 // shadow_samples marches its grid only where a shadow's edge is near: where the pixel's centre

@@ -246,8 +246,9 @@ class Relighter {
       usesTangent_.push_back(m && m->usesTangent());
       usesLights_.push_back(m && m->usesLights());
     }
-    // A span holds kSpan shadings: one per pixel, or one per rank of a pixel by coverage.
-    pixelsPerSpan_ = kSpan / std::max<size_t>(1, in.ranks.size());
+    // A span holds kSpan shadings: one per pixel, or one per rank of a pixel by coverage, and one
+    // more where a silhouette pixel splits a material between its two surfaces.
+    pixelsPerSpan_ = kSpan / (std::max<size_t>(1, in.ranks.size()) + 1);
     const CameraFrame& f = view_.frame();
     forward_ = f.forward;
     if (s.pixelFilter > 0.0f) {
@@ -304,6 +305,9 @@ class Relighter {
     // An area light's corners so far, a bit each: which were marched and which reached the shading.
     std::array<uint8_t, kSpan> cornersKnown, cornersLit;
     std::array<glm::vec3, kSpan> dNdx, dNdy;  // the normal's change per pixel, where narrow
+    // 1 where the shading is of the other surface of a silhouette pixel (splitEdge): the pixel's
+    // own centre, marched or shared, is not its shadow.
+    std::array<uint8_t, kSpan> other;
   };
 
   // How the unit normal turns per pixel across x and y, from the neighbours on the same surface
@@ -320,7 +324,7 @@ class Relighter {
       return glm::dot(out, N) > 0.866f;
     };
     auto along = [&](long ax, long ay) {
-      glm::vec3 plus, minus;
+      glm::vec3 plus(0.0f), minus(0.0f);
       const bool p = unit(long(x) + ax, long(y) + ay, plus), m = unit(long(x) - ax, long(y) - ay, minus);
       if (p && m) return 0.5f * (plus - minus);
       if (p) return plus - N;
@@ -482,50 +486,213 @@ class Relighter {
         continue;
       }
       const glm::vec3 colour = coveredColour(Cs, covered);
-      shading::SurfacePoint sp;
+      // Each part of the pixel is shaded on a surface: the pixel's own (its P, the direction of its
+      // mean normal, widened by the normal's spread) or, on a silhouette where the pixel filter
+      // mixed two surfaces (edgeSurfaces), each on its own.
+      Surface surfaces[2];
+      Part parts[kMaxRanks + 1];
+      size_t partCount = 0;
+      Surface& own = surfaces[0];
       // A pixel-filtered normal is shorter than 1 where the pixel's samples saw different normals
       // (a crease, a bump): shaded with its direction, each lobe widened by the spread its length
       // implies (Toksvig), so a highlight that no sample's normal holds is not lined up on the mean.
-      sp.N = std::fabs(nl2 - 1.0f) < 1e-6f ? N : N / std::sqrt(nl2);
+      own.N = std::fabs(nl2 - 1.0f) < 1e-6f ? N : N / std::sqrt(nl2);
       const float length2 = coveredLength2(nl2, in_.ranks.empty() ? shadings[0].coverage : covered);
-      sp.spread = shading::normalSpread(length2);
+      own.spread = shading::normalSpread(length2);
+      own.P = position;
+      own.Cs = colour;
       if (length2 < kShortNormal * kShortNormal) ++c.shortNormals;
-      s.anySpread = s.anySpread || sp.spread > 0.0f;
-      sp.V = view_.at(filmX_[x], filmY, position);
-      sp.Cs = colour;
-      glm::vec3 dNdx(0.0f), dNdy(0.0f);
-      bool gradientDone = false;
-      for (size_t e = 0; e < count; ++e) {
-        const auto [k, coverage] = shadings[e];
+      const bool split = nl2 < kEdgeNormal * kEdgeNormal &&
+                         splitEdge(x, y, N, position, colour, shadings, count, surfaces, parts, partCount);
+      if (split) {
+        ++c.edgesSplit;
+      } else {
+        for (size_t e = 0; e < count; ++e) parts[partCount++] = {shadings[e].material, shadings[e].coverage, 0};
+      }
+      for (size_t on = 0; on < (split ? 2u : 1u); ++on)
+        surfaces[on].V = view_.at(filmX_[x], filmY, surfaces[on].P);
+      bool gradientDone[2] = {false, false};
+      glm::vec3 dNdx[2] = {glm::vec3(0.0f), glm::vec3(0.0f)}, dNdy[2] = {glm::vec3(0.0f), glm::vec3(0.0f)};
+      for (size_t e = 0; e < partCount; ++e) {
+        const auto [k, coverage, on] = parts[e];
+        const Surface& surface = surfaces[on];
         const size_t j = s.count++;
-        s.sp[j] = sp;
+        shading::SurfacePoint& sp = s.sp[j];
+        sp = shading::SurfacePoint{};
+        sp.N = surface.N;
+        sp.spread = surface.spread;
+        sp.V = surface.V;
+        sp.Cs = surface.Cs;
+        s.anySpread = s.anySpread || sp.spread > 0.0f;
         // The passes hold no tangent: the renderer's own fallback frame (anisotropic models differ).
-        s.sp[j].T = usesTangent_[k] ? shading::fallbackTangent(sp.N) : glm::vec3(1, 0, 0);
+        sp.T = usesTangent_[k] ? shading::fallbackTangent(sp.N) : glm::vec3(1, 0, 0);
         const float keep = k < s_.reflections.size() ? s_.reflections[k].keep(glm::dot(sp.N, sp.V)) : 1.0f;
         s.index[j] = i;
         s.material[j] = uint32_t(k);
         s.narrow[j] = 0;
+        s.other[j] = uint8_t(on);
         if (!lobeWidth_.empty() && lobeWidth_[k] > 0.0f) {
           // The reflection turns by the view's angle and twice the normal's across each pixel of
           // the filter's footprint ([-w, w]): a lobe narrower than that is averaged over it.
-          if (!gradientDone) {
-            normalGradient(x, y, sp.N, dNdx, dNdy);
-            gradientDone = true;
+          if (!gradientDone[on]) {
+            normalGradient(x, y, sp.N, dNdx[on], dNdy[on]);
+            gradientDone[on] = true;
           }
-          const float turn = pixelAngle_ + 2.0f * std::sqrt(std::max(glm::dot(dNdx, dNdx), glm::dot(dNdy, dNdy)));
+          const float turn =
+              pixelAngle_ + 2.0f * std::sqrt(std::max(glm::dot(dNdx[on], dNdx[on]), glm::dot(dNdy[on], dNdy[on])));
           if (lobeWidth_[k] < 2.0f * s_.pixelFilter * turn) {
             s.narrow[j] = 1;
-            s.dNdx[j] = dNdx;
-            s.dNdy[j] = dNdy;
+            s.dNdx[j] = dNdx[on];
+            s.dNdy[j] = dNdy[on];
             s.anyNarrow = true;
           }
         }
-        s.P[j] = position;
+        s.P[j] = surface.P;
         s.keep[j] = keep * coverage;
-        s.ambient[j] = wantAmbient_ && Ia_ != glm::vec3(0.0f) ? s_.materials[k]->ambient(s.sp[j], Ia_) : glm::vec3(0.0f);
+        s.ambient[j] = wantAmbient_ && Ia_ != glm::vec3(0.0f) ? s_.materials[k]->ambient(sp, Ia_) : glm::vec3(0.0f);
         s.sum[j] = shading::Response{};
       }
     }
+  }
+
+  // One surface a pixel's part is shaded on, and the part: a material's share of the pixel on
+  // surfaces[surface].
+  struct Surface {
+    glm::vec3 N{0.0f}, P{0.0f}, V{0.0f}, Cs{0.0f};
+    float spread = 0.0f;
+  };
+  struct Part {
+    size_t material;
+    float coverage;
+    uint8_t surface;
+  };
+
+  // A silhouette pixel: the pixel filter averaged Cycles' Normal over the samples of two surfaces,
+  // the one its single Position and Depth sample hit and one beyond or in front of it, so its
+  // mean normal points between them and is short. Shaded with that direction, a highlight lines
+  // up that neither surface has (a rim brighter than either side, or a highlight where the
+  // nearer half holds it lost). Where the eight neighbours show both surfaces with whole
+  // normals (|N| >= kEdgeNormal), each surface takes their mean normal, the other surface also
+  // their position and colour, and the pixel's normal says how much of it each covers: the share
+  // a of the pixel's own surface from N = a n0 + (1 - a) n1, where that explains N to within
+  // kEdgeResidual. Materials by coverage say the shares themselves where the two surfaces'
+  // materials differ. Fails (and the pixel is shaded as before) on a surface one pixel wide, where
+  // the two surfaces face alike, and where a third surface or a crease takes part.
+  bool splitEdge(size_t x, size_t y, const glm::vec3& N, const glm::vec3& P, const glm::vec3& Cs,
+                 const PixelShading* shadings, size_t count, Surface (&surfaces)[2], Part* parts,
+                 size_t& partCount) const {
+    const size_t w = size_t(in_.width), h = size_t(in_.height);
+    const float tolerance = sameSurfaceTolerance(P, view_.frame().position);
+    const glm::vec3 mean = glm::normalize(N);
+    glm::vec3 sumN[2] = {glm::vec3(0.0f), glm::vec3(0.0f)}, sumC[2] = {glm::vec3(0.0f), glm::vec3(0.0f)};
+    glm::vec3 sumP(0.0f);
+    int found[2] = {0, 0};
+    long nearest[2] = {-1, -1};  // a neighbour of each surface, the nearest ring's, one sharing a row or column first
+    int nearestRing[2] = {0, 0};
+    auto visit = [&](long dx, long dy, int ring) {
+      const long nx = long(x) + dx, ny = long(y) + dy;
+      if (nx < 0 || ny < 0 || nx >= long(w) || ny >= long(h)) return;
+      const size_t k = size_t(ny) * w + size_t(nx);
+      const glm::vec3 Nk = load(in_.N, k), Pk = load(in_.P, k);
+      const float l2 = glm::dot(Nk, Nk);
+      if (!(l2 >= kEdgeNormal * kEdgeNormal) || !finite3(Nk) || !finite3(Pk) || Pk == glm::vec3(0.0f)) return;
+      if (in_.id && !(in_.id[k] >= 0.0f)) return;
+      const glm::vec3 nk = Nk / std::sqrt(l2);
+      // Of the pixel's own surface where each lies on the other's tangent plane, the pixel's by
+      // its mean normal's direction: at the silhouette of a surface in front, the ray grazes it,
+      // so a point behind lies on its tangent plane too.
+      const glm::vec3 gap = P - Pk;
+      const int on = std::fabs(glm::dot(gap, nk)) <= tolerance && std::fabs(glm::dot(gap, mean)) <= tolerance ? 0 : 1;
+      sumN[on] += nk;
+      sumC[on] += load(in_.albedo, k);
+      if (on == 1) sumP += Pk;
+      ++found[on];
+      if (nearest[on] < 0 || (ring == nearestRing[on] && (dx == 0 || dy == 0))) {
+        nearest[on] = long(k);
+        nearestRing[on] = ring;
+      }
+    };
+    // The eight neighbours; where they lack one of the surfaces (a silhouette running diagonally,
+    // whose neighbours outside are edge pixels too), the ring of sixteen round them as well.
+    for (int ring = 1; ring <= 2 && (found[0] == 0 || found[1] == 0); ++ring)
+      for (long dy = -ring; dy <= ring; ++dy)
+        for (long dx = -ring; dx <= ring; ++dx)
+          if (std::max(std::labs(dx), std::labs(dy)) == ring) visit(dx, dy, ring);
+    if (found[0] == 0 || found[1] == 0) return false;
+    const glm::vec3 n0 = glm::normalize(sumN[0]), n1 = glm::normalize(sumN[1]);
+    const glm::vec3 d = n0 - n1;
+    const float d2 = glm::dot(d, d);
+    if (d2 < kEdgeTurn * kEdgeTurn) return false;
+    glm::vec3 colour[2] = {sumC[0] / float(found[0]), sumC[1] / float(found[1])};
+    // The share of the pixel's own surface, from what mixes linearly in the pixel: the normals
+    // (N = a n0 + (1 - a) n1), or where the two surfaces' colours differ, the albedo, which unlike
+    // the normals does not turn across a curved surface's part of the pixel.
+    float share = std::clamp(glm::dot(N - n1, d) / d2, 0.0f, 1.0f);
+    const glm::vec3 dc = colour[0] - colour[1];
+    if (glm::dot(dc, dc) > kEdgeColour * kEdgeColour)
+      share = std::clamp(glm::dot(Cs - colour[1], dc) / glm::dot(dc, dc), 0.0f, 1.0f);
+
+    // Each surface's material: its neighbour's (the top rank by coverage, or the id; the pixel's
+    // own id is its one sample's, which hit its own surface).
+    auto materialAt = [&](size_t k) -> long {
+      if (!in_.ranks.empty()) {
+        const float m = in_.ranks[0].material[k], cov = in_.ranks[0].coverage[k];
+        return cov > 0.0f && m >= 0.0f ? long(m + 0.5f) : -1;
+      }
+      return s_.perId ? long(in_.id[k] + 0.5f) : 0;
+    };
+    const size_t i = y * w + x;
+    const long material[2] = {in_.ranks.empty() ? materialAt(i) : materialAt(size_t(nearest[0])),
+                              materialAt(size_t(nearest[1]))};
+    if (material[1] < 0 || size_t(material[1]) >= s_.materials.size()) return false;
+    // Each part to its surface; a material both surfaces have is split between them by the share.
+    size_t n = 0;
+    if (in_.ranks.empty()) {
+      const float coverage = shadings[0].coverage;
+      parts[n++] = {shadings[0].material, coverage * share, 0};
+      parts[n++] = {size_t(material[1]), coverage * (1.0f - share), 1};
+    } else {
+      for (size_t e = 0; e < count; ++e) {
+        const long k = long(shadings[e].material);
+        const float coverage = shadings[e].coverage;
+        if (k == material[0] && k == material[1]) {
+          parts[n++] = {size_t(k), coverage * share, 0};
+          parts[n++] = {size_t(k), coverage * (1.0f - share), 1};
+        } else if (k == material[0] || k == material[1]) {
+          parts[n++] = {size_t(k), coverage, uint8_t(k == material[1])};
+        } else {
+          return false;  // a third material: a third surface
+        }
+      }
+      float byMaterial[2] = {0.0f, 0.0f};
+      for (size_t e = 0; e < n; ++e) byMaterial[parts[e].surface] += parts[e].coverage;
+      // The coverage by material says the share itself where the surfaces' materials differ.
+      if (byMaterial[0] + byMaterial[1] > 0.0f) share = byMaterial[0] / (byMaterial[0] + byMaterial[1]);
+    }
+    const glm::vec3 residual = N - (n1 + share * d);
+    if (glm::dot(residual, residual) > kEdgeResidual * kEdgeResidual) return false;
+    // The neighbours' normals are a pixel off the pixel's own samples: what of N the two means do
+    // not explain goes to the surface that turns more across its neighbours (on a ball before a
+    // wall, all of it to the ball's rim, whose part of the pixel faces further from the eye).
+    float turns[2];
+    for (int on = 0; on < 2; ++on) {
+      const glm::vec3 m = sumN[on] / float(found[on]);  // of unit normals: 1 - |m|^2 is their spread
+      turns[on] = std::max(0.0f, 1.0f - glm::dot(m, m)) + 1e-6f;
+    }
+    const float byShare = share * turns[0] + (1.0f - share) * turns[1];
+    const glm::vec3 own = glm::normalize(n0 + residual * (turns[0] / byShare)),
+                    other = glm::normalize(n1 + residual * (turns[1] / byShare));
+    // The colours: the neighbours', scaled per channel to the pixel's own mix of them.
+    const glm::vec3 mix = share * colour[0] + (1.0f - share) * colour[1];
+    for (int c = 0; c < 3; ++c) {
+      const float scale = mix[c] > 1e-6f ? Cs[c] / mix[c] : 1.0f;
+      colour[0][c] *= scale;
+      colour[1][c] *= scale;
+    }
+    surfaces[0] = {own, P, glm::vec3(0.0f), colour[0], 0.0f};
+    surfaces[1] = {other, sumP / float(found[1]), glm::vec3(0.0f), colour[1], 0.0f};
+    partCount = n;
+    return true;
   }
 
   // P for an edge pixel whose one Position sample missed (P = 0) while its normal, filtered over
@@ -633,13 +800,13 @@ class Relighter {
                                       (s.cornersLit[j] == 0 || s.cornersLit[j] == kAll);
             const bool gridCentres = s_.adaptiveShadows && lp.shadows.grid > 1;
             uint8_t uniform = cornersAgree ? (s.cornersLit[j] ? kLit : kShadowed) : kNoInfo;
-            if (uniform == kNoInfo && s_.shadowFactor > 1) {
+            if (uniform == kNoInfo && s_.shadowFactor > 1 && !s.other[j]) {
               uniform = fromMarchedCentres(l, i);
               c.shadowsShared += uniform != kNoInfo;
               // A marched pixel's own centre is its one march where it marches no grid.
               if (uniform == kNoInfo && !gridCentres && isMarchedCentre(i)) uniform = centre(l, i);
             }
-            if (uniform == kNoInfo && gridCentres) uniform = uniformCentres(l, i);
+            if (uniform == kNoInfo && gridCentres && !s.other[j]) uniform = uniformCentres(l, i);
             c.areaShared += cornersAgree;
             if (uniform == kNoInfo) {
               visible = shadowMap_->visibility(s.P[j], s.sp[j].N, s.sample[j].L, s.distance[j], lp.shadows);
@@ -828,7 +995,7 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
   if (in.ranks.size() > kMaxRanks) throw Error("internal: relight by coverage takes at most " + std::to_string(kMaxRanks) + " ranks");
   const Relighter relighter(setup, in, out);
   std::atomic<size_t> background{0}, nonFinite{0}, unknownId{0}, shadowed{0}, fromDepth{0}, fromNeighbour{0},
-      noPosition{0}, shortNormals{0}, bounded{0}, footprint{0}, shadowGrids{0}, areaShared{0},
+      noPosition{0}, shortNormals{0}, edgesSplit{0}, bounded{0}, footprint{0}, shadowGrids{0}, areaShared{0},
       shadowsShared{0};
   auto body = [&](const tbb::blocked_range<int>& r) {
     _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
@@ -844,6 +1011,7 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
     fromNeighbour += c.positionFromNeighbour;
     noPosition += c.noPosition;
     shortNormals += c.shortNormals;
+    edgesSplit += c.edgesSplit;
     bounded += c.bounded;
     footprint += c.footprint;
     shadowGrids += c.shadowGrids;
@@ -862,6 +1030,7 @@ Counts run(const Setup& setup, const Inputs& in, const Outputs& out, int threads
   c.positionFromNeighbour = fromNeighbour;
   c.noPosition = noPosition;
   c.shortNormals = shortNormals;
+  c.edgesSplit = edgesSplit;
   c.bounded = bounded;
   c.footprint = footprint;
   c.shadowGrids = shadowGrids;
