@@ -2352,6 +2352,106 @@ TEST(RelightFootprint, AHighlightNarrowerThanAPixelIsAveragedOverThePixelFilter)
   }
 }
 
+// The same on a curved surface: a glossy metal ball (roughness 0.1) 60 pixels across, its N the
+// window-weighted mean of its sub-pixel normals as Cycles' Normal pass is, so shorter than 1 by the
+// curvature across the footprint. The footprint's normals (the centre's carried along the
+// neighbours' gradient) hold that spread already: widening each of their lobes by the whole of it
+// as well counts the curvature twice, and the highlight comes out too low and too wide.
+TEST(RelightFootprint, OnACurvedSurfaceTheFootprintDoesNotWidenItsLobesByTheCurvatureTwice) {
+  constexpr int W = 64, H = 64, kSub = 32;
+  constexpr size_t n = size_t(W) * H;
+  relight::Setup setup;
+  setup.camera.position = {0.0f, 0.0f, 6.0f};
+  setup.camera.target = {0.0f, 0.0f, 0.0f};
+  setup.camera.fovY = 20.0f;
+  setup.camera.width = W;
+  setup.camera.height = H;
+  Light point;
+  point.type = LightType::Point;
+  point.from = {2.0f, 3.0f, 5.0f};
+  point.intensity = 20.0f;
+  setup.lights.push_back({point, {}});
+  const json metal = {{"model", "principled"}, {"base_color", {0.9, 0.9, 0.9}}, {"metallic", 1}, {"roughness", 0.1}};
+  JsonReader reader(metal, "test", "$");
+  const std::shared_ptr<const shading::Model> model = shading::createModel(reader);
+  setup.materials = {model};
+  setup.pixelFilter = 1.5f;
+  const CameraFrame f = setup.camera.frame();
+  auto hit = [&](float px, float py, glm::vec3& at, glm::vec3& dir) {
+    const Ray r = f.ray(px, py);
+    dir = r.direction;
+    const float b = glm::dot(r.origin, r.direction), disc = b * b - (glm::dot(r.origin, r.origin) - 1.0f);
+    if (!(disc > 0.0f)) return false;
+    at = r.origin + (-b - std::sqrt(disc)) * r.direction;
+    return true;
+  };
+  auto window = [](double u) {  // Blackman-Harris over [-1.5, 1.5] pixels, u in [0, 1]
+    const double v = 2 * 3.14159265358979 * u;
+    return 0.35875 - 0.48829 * std::cos(v) + 0.14128 * std::cos(2 * v) - 0.01168 * std::cos(3 * v);
+  };
+  std::vector<float> N[3], P[3], albedo[3];
+  for (int c = 0; c < 3; ++c) N[c].assign(n, 0.0f), P[c].assign(n, 0.0f), albedo[c].assign(n, 0.0f);
+  std::vector<double> reference(n, 0.0);
+  std::vector<bool> whole(n, false);  // every sub-pixel ray on the ball: no silhouette
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const size_t i = size_t(y) * W + size_t(x);
+      glm::vec3 at, dir;
+      if (!hit(float(x) + 0.5f, float(y) + 0.5f, at, dir)) continue;
+      for (int c = 0; c < 3; ++c) P[c][i] = at[c];
+      double sum = 0.0, weights = 0.0;
+      glm::dvec3 normal(0.0);
+      bool all = true;
+      for (int b = 0; b < kSub; ++b)
+        for (int a = 0; a < kSub; ++a) {
+          const double u = (a + 0.5) / kSub, v = (b + 0.5) / kSub, weight = window(u) * window(v);
+          weights += weight;
+          if (!hit(float(x) + 0.5f + float((u - 0.5) * 3.0), float(y) + 0.5f + float((v - 0.5) * 3.0), at, dir)) {
+            all = false;
+            continue;
+          }
+          normal += weight * glm::dvec3(at);
+          shading::SurfacePoint sp{at, -dir, glm::vec3(1, 0, 0), glm::vec3(0.0f)};
+          shading::LightSample ls;
+          float distance = 0.0f;
+          if (!point.illuminate(at, ls, distance) || glm::dot(ls.L, at) <= 0.0f) continue;
+          sum += weight * model->illuminate(sp, ls).specular.r;
+        }
+      for (int c = 0; c < 3; ++c) N[c][i] = float(normal[c] / weights);
+      reference[i] = sum / weights;
+      whole[i] = all;
+    }
+  relight::Inputs in;
+  in.width = W;
+  in.height = H;
+  for (int c = 0; c < 3; ++c) in.N[size_t(c)] = N[c].data(), in.P[size_t(c)] = P[c].data(), in.albedo[size_t(c)] = albedo[c].data();
+  std::vector<float> relit(n, 0.0f), g(n), b(n);
+  relight::Outputs o;
+  o.specular = {relit.data(), g.data(), b.data()};
+  const relight::Counts counts = relight::run(setup, in, o, 1);
+  size_t peak = 0;
+  for (size_t i = 0; i < n; ++i)
+    if (reference[i] > reference[peak]) peak = i;
+  double se = 0;
+  size_t pixels = 0;
+  float shortest = 1.0f;
+  for (size_t i = 0; i < n; ++i) {
+    if (!whole[i] || reference[i] < 0.05 * reference[peak]) continue;
+    ++pixels;
+    se += (relit[i] - reference[i]) * (relit[i] - reference[i]);
+    shortest = std::min(shortest, std::sqrt(N[0][i] * N[0][i] + N[1][i] * N[1][i] + N[2][i] * N[2][i]));
+  }
+  const double rmse = std::sqrt(se / double(pixels)) / reference[peak];
+  std::printf("[ figure ] curved highlight over %zu pixels (|N| down to %.5f), peak %.3g: relit %.3g there, RMSE %.3f of the peak\n",
+              pixels, shortest, reference[peak], relit[peak], rmse);
+  ASSERT_GE(pixels, 4u);
+  EXPECT_LT(shortest, 0.9999f) << "the curvature must shorten the normals for this to mean anything";
+  EXPECT_GT(counts.footprint, 0u);
+  // Measured 0.047 of the peak (the relit peak 0.0645 for 0.0671); widened by the whole spread,
+  // 0.085 (0.0565).
+  EXPECT_LT(rmse, 0.05);
+}
+
 namespace {
 
 // A floor (y = 0, Lambert, albedo 1) seen straight down from above, as N, P and albedo passes,

@@ -258,6 +258,7 @@ class Relighter {
       pixelAngle_ = 2.0f * s.camera.tanHalfFov() / float(s.camera.height);
       for (const auto& m : s.materials) lobeWidth_.push_back(m && m->usesLights() ? m->specularLobeWidth() : 0.0f);
       footprintOffsets_ = blackmanHarrisOffsets(s.pixelFilter, s.footprintStrata);
+      for (const glm::vec2& o : footprintOffsets_) offsetVariance_ += o.x * o.x / float(footprintOffsets_.size());
     }
   }
 
@@ -319,7 +320,7 @@ class Relighter {
       const size_t i = size_t(ny) * w + size_t(nx);
       const glm::vec3 n = load(in_.N, i);
       const float l2 = glm::dot(n, n);
-      if (!(l2 > 0.0f) || load(in_.P, i) == glm::vec3(0.0f)) return false;
+      if (!(l2 >= kEdgeNormal * kEdgeNormal) || load(in_.P, i) == glm::vec3(0.0f)) return false;
       out = n / std::sqrt(l2);
       return glm::dot(out, N) > 0.866f;
     };
@@ -373,6 +374,11 @@ class Relighter {
     const float reach = 4.0f * 2.0f * s_.pixelFilter * glm::length(P - f.position) * 2.0f * f.halfHeight /
                         float(s_.camera.height);
     shading::SurfacePoint sp = s.sp[j];
+    // The footprint's normals, the centre's carried along the gradient, hold the part of the
+    // pixel's spread that a normal turning linearly across it makes: only the rest widens the lobe.
+    const float explained =
+        0.5f * offsetVariance_ * (glm::dot(s.dNdx[j], s.dNdx[j]) + glm::dot(s.dNdy[j], s.dNdy[j]));
+    sp.spread = std::max(0.0f, sp.spread - explained);
     // Each sample stands for its stratum of the footprint, (2w / 6) pixels a side: the sample is a
     // source as wide as the half vector's turn across the stratum, for the lobe
     // (Model::specularFromAreas widens a microfacet lobe by a source's angular radius, normalised),
@@ -985,6 +991,7 @@ class Relighter {
   std::vector<float> lobeWidth_;  // per material, where there is a pixel filter (else empty)
   float pixelAngle_ = 0.0f;
   std::vector<glm::vec2> footprintOffsets_;
+  float offsetVariance_ = 0.0f;  // of the footprint's offsets along x (or y), pixels^2
 };
 
 }  // namespace
