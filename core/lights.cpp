@@ -10,6 +10,7 @@
 #include <glm/trigonometric.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cctype>
 #include <cmath>
 #include <limits>
@@ -95,9 +96,29 @@ void perpendicularBasis(const glm::vec3& w, glm::vec3& a, glm::vec3& b) {
 inline float spotFactor(const Light& light, const glm::vec3& axis, const glm::vec3& dir) {
   const float cosAngle = glm::dot(dir, axis);
   if (cosAngle < light.cosOutside) return 0.0f;
-  return std::pow(std::max(cosAngle, 0.0f), light.beamDistribution) *
-         smoothstepRi(light.cosOutside, light.cosInside, cosAngle);
+  // Blender's spot is the cosine (beam 1): no pow() for it, which cost a fifth of a spot's preview.
+  const float c = std::max(cosAngle, 0.0f);
+  const float beam = light.beamDistribution == 1.0f ? c : std::pow(c, light.beamDistribution);
+  if (cosAngle >= light.cosInside) return beam;
+  const float t = (cosAngle - light.cosOutside) / (light.cosInside - light.cosOutside);
+  return beam * (t * t * (3.0f - 2.0f * t));
 }
+
+// The 8 x 8 concentric points of the unit disc that spotFactorOverDisc averages the cone over.
+struct DiscPoints {
+  static constexpr int kSide = 8;
+  std::array<glm::vec2, kSide * kSide> at;
+  DiscPoints() {
+    for (int a = 0; a < kSide; ++a)
+      for (int b = 0; b < kSide; ++b) {
+        float r, phi;
+        concentricPolar(2.0f * (float(a) + 0.5f) / float(kSide) - 1.0f, 2.0f * (float(b) + 0.5f) / float(kSide) - 1.0f,
+                        r, phi);
+        at[size_t(a * kSide + b)] = {r * std::cos(phi), r * std::sin(phi)};
+      }
+  }
+};
+const DiscPoints kDiscPoints;
 
 // A spot of radius r is a disc facing P, and each point Q of it sends along its own ray Q -> P
 // (Cycles 3.4's spot_light_sample evaluates the cone per sample, for the direction from the
@@ -136,16 +157,9 @@ inline float spotFactorOverDisc(const Light& light, const glm::vec3& axis, const
     return 0.25f * (fromDisc(kSecondOrder, 0.0f) + fromDisc(0.0f, kSecondOrder) + fromDisc(-kSecondOrder, 0.0f) +
                     fromDisc(0.0f, -kSecondOrder));
   }
-  constexpr int kSide = 8;
   float sum = 0.0f;
-  for (int a = 0; a < kSide; ++a)
-    for (int b = 0; b < kSide; ++b) {
-      float r, phi;
-      concentricPolar(2.0f * (float(a) + 0.5f) / float(kSide) - 1.0f, 2.0f * (float(b) + 0.5f) / float(kSide) - 1.0f, r,
-                      phi);
-      sum += fromDisc(r * std::cos(phi), r * std::sin(phi));
-    }
-  return sum / float(kSide * kSide);
+  for (const glm::vec2& q : kDiscPoints.at) sum += fromDisc(q.x, q.y);
+  return sum / float(kDiscPoints.at.size());
 }
 
 // Direction, distance and falloff from a point or spot light at `from` to P, without a branch, so
