@@ -2292,15 +2292,17 @@ TEST(RelightFootprint, AHighlightNarrowerThanAPixelIsAveragedOverThePixelFilter)
   in.width = W;
   in.height = H;
   for (int c = 0; c < 3; ++c) in.N[size_t(c)] = N[c].data(), in.P[size_t(c)] = P[c].data(), in.albedo[size_t(c)] = albedo[c].data();
+  relight::Counts counts;
   auto relit = [&](float filter) {
     setup.pixelFilter = filter;
     std::vector<float> out(n, 0.0f), g(n), b(n);
     relight::Outputs o;
     o.specular = {out.data(), g.data(), b.data()};
-    relight::run(setup, in, o, 1);
+    counts = relight::run(setup, in, o, 1);
     return out;
   };
   const std::vector<float> centre = relit(0.0f), filtered = relit(1.5f);
+  const relight::Counts filteredCounts = counts;
   // The reference, per pixel: the window over [-1.5, 1.5] pixels (Cycles' width 1.5, doubled).
   auto window = [](double u) {  // u in [0, 1]
     const double v = 2 * 3.14159265358979 * u;
@@ -2348,6 +2350,21 @@ TEST(RelightFootprint, AHighlightNarrowerThanAPixelIsAveragedOverThePixelFilter)
   // each a source as wide as its spread of half vectors; the centres alone 0.32 and 0.05.
   EXPECT_NEAR(filteredSum / refSum, 1.0, 0.08);
   EXPECT_LT(worst, 0.25);
+  // Beyond the highlight the footprint is not averaged (its tail is the centre's, kTailReaches):
+  // only the pixels round the highlight take it. The tail's worst pixel, on the highlight's flank,
+  // is off by what the footprint's average leaves there (measured 0.055 and 0.079 of the peak,
+  // the same to the last figure with every pixel averaged).
+  double tailWorst = 0;
+  size_t plane = 0;
+  for (size_t i = 0; i < n; ++i) {
+    plane += P[0][i] != 0.0f || P[1][i] != 0.0f || P[2][i] != 0.0f;
+    if (reference[i] < 0.25 * reference[peak])
+      tailWorst = std::max(tailWorst, std::fabs(filtered[i] - reference[i]) / reference[peak]);
+  }
+  std::printf("[ figure ] the footprint averaged at %zu of %zu pixels; the tail's worst pixel off by %.4f of the peak\n",
+              filteredCounts.footprint, plane, tailWorst);
+  EXPECT_LT(filteredCounts.footprint, plane / 10);
+  EXPECT_LT(tailWorst, roughness > 0.08 ? 0.06 : 0.085);
   EXPECT_GT(std::fabs(centreSum / refSum - 1.0), 0.3) << "the centres alone must miss it, or the test shows nothing";
   }
 }

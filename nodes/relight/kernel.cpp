@@ -285,6 +285,10 @@ class Relighter {
   // Depths at or past this are the sky's (Cycles writes 1e10 where a sample missed).
   static constexpr float kFarDepth = 1e9f;
   static constexpr size_t kPrefetchAhead = 64;  // floats: four cache lines
+  // A narrow lobe is averaged over the footprint where its core, 4 alpha, comes within this many
+  // of the half vector's turns across the footprint of the centre's half vector (docs/relight.md,
+  // "Highlights narrower than a pixel").
+  static constexpr float kTailReaches = 3.0f;
   // The lit pixels of a span, one array per quantity.
   struct Span {
     size_t count = 0;
@@ -306,6 +310,7 @@ class Relighter {
     // An area light's corners so far, a bit each: which were marched and which reached the shading.
     std::array<uint8_t, kSpan> cornersKnown, cornersLit;
     std::array<glm::vec3, kSpan> dNdx, dNdy;  // the normal's change per pixel, where narrow
+    std::array<float, kSpan> reach;            // where narrow: how far the half vector turns over the footprint
     // 1 where the shading is of the other surface of a silhouette pixel (splitEdge): the pixel's
     // own centre, marched or shared, is not its shadow.
     std::array<uint8_t, kSpan> other;
@@ -548,6 +553,7 @@ class Relighter {
               pixelAngle_ + 2.0f * std::sqrt(std::max(glm::dot(dNdx[on], dNdx[on]), glm::dot(dNdy[on], dNdy[on])));
           if (lobeWidth_[k] < 2.0f * s_.pixelFilter * turn) {
             s.narrow[j] = 1;
+            s.reach[j] = s_.pixelFilter * turn;
             s.dNdx[j] = dNdx[on];
             s.dNdy[j] = dNdy[on];
             s.anyNarrow = true;
@@ -787,7 +793,12 @@ class Relighter {
             }
           } else if (s.narrow[j]) {
             // Averaged over the footprint, where a neighbour's highlight reaches this pixel too.
-            if (s.lit[j]) {
+            // Only where the lobe's core can reach into the footprint: beyond it, the centre's
+            // lobe is its tail, which varies across the footprint as smoothly as a wide lobe does.
+            const float farthest = lobeWidth_[s.material[j]] + kTailReaches * s.reach[j];
+            if (s.lit[j] && (farthest >= 1.5707963f ||
+                             glm::dot(shading::halfVector(s.sp[j].V, s.sample[j].L, s.sp[j].N), s.sp[j].N) >=
+                                 std::cos(farthest))) {
               unshadowed.specular = footprintSpecular(s, j, pointLights_[l], *s_.materials[s.material[j]]) *
                                     sizeRatio(pointLights_[l], s.P[j], s.sample[j].Cl);
               ++c.footprint;
