@@ -56,9 +56,10 @@ constexpr int kAreaSide = 4;
 // The lights as the kernel shades them: each AREA light replaced by side^2 spots over its surface
 // (areaSamples), each marching its own screen-space shadow once (together, a soft shadow of that
 // many samples), all adding to the area light's own passes; every light numbered by its place
-// among the direct lights (`group`). A drag's preview takes kPreviewAreaSide.
+// among the direct lights (`group`). A drag's preview takes kPreviewAreaSide: one spot at the
+// centre standing for the whole surface, one shadow march.
 std::vector<RelightLight> expandAreaLights(const std::vector<RelightLight>& lights, int side = kAreaSide);
-constexpr int kPreviewAreaSide = 2;
+constexpr int kPreviewAreaSide = 1;
 
 // The lights of a node's "lights" array, each read by the renderer's parseLight (the same JSON as a
 // scene's lights) after the screen-space keys are taken out. `where` and `path` name the source in

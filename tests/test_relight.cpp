@@ -2182,9 +2182,9 @@ TEST(RelightShadows, ShadowResolutionTwoMarchesOnePixelOfTwoByTwoAndZeroChoosesB
 }
 
 // An area light's samples: 4 x 4 in full, the four corners first (the others follow their shadows
-// where they agree), 2 x 2 for a drag's preview, each standing for its share of the light's power
-// and surface.
-TEST(RelightAreaLights, AnAreaLightIsItsCornersFirstAndAPreviewTakesTwoByTwo) {
+// where they agree), and one for a drag's preview (its one shadow march), each standing for its
+// share of the light's power and surface.
+TEST(RelightAreaLights, AnAreaLightIsItsCornersFirstAndAPreviewTakesOneSample) {
   const json panel = {{"name", "panel"},
                       {"blender",
                        {{"type", "AREA"}, {"shape", "SQUARE"}, {"size", 2.0}, {"energy", 100}, {"location", {0, 0, 3}}}}};
