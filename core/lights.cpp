@@ -95,7 +95,8 @@ void perpendicularBasis(const glm::vec3& w, glm::vec3& a, glm::vec3& b) {
 // cosangle between the axis and the ray.
 inline float spotFactor(const Light& light, const glm::vec3& axis, const glm::vec3& dir) {
   const float cosAngle = glm::dot(dir, axis);
-  if (cosAngle < light.cosOutside) return 0.0f;
+  // On the edge itself nothing, also where there is no blend (cosInside == cosOutside).
+  if (cosAngle <= light.cosOutside) return 0.0f;
   // Blender's spot is the cosine (beam 1): no pow() for it, which cost a fifth of a spot's preview.
   const float c = std::max(cosAngle, 0.0f);
   const float beam = light.beamDistribution == 1.0f ? c : std::pow(c, light.beamDistribution);
@@ -118,7 +119,11 @@ struct DiscPoints {
       }
   }
 };
-const DiscPoints kDiscPoints;
+// Made on first use, so that a light lit during another file's static initialisation sees it made.
+const DiscPoints& discPoints() {
+  static const DiscPoints points;
+  return points;
+}
 
 // A spot of radius r is a disc facing P, and each point Q of it sends along its own ray Q -> P
 // (Cycles 3.4's spot_light_sample evaluates the cone per sample, for the direction from the
@@ -158,8 +163,9 @@ inline float spotFactorOverDisc(const Light& light, const glm::vec3& axis, const
                     fromDisc(0.0f, -kSecondOrder));
   }
   float sum = 0.0f;
-  for (const glm::vec2& q : kDiscPoints.at) sum += fromDisc(q.x, q.y);
-  return sum / float(kDiscPoints.at.size());
+  const DiscPoints& disc = discPoints();
+  for (const glm::vec2& q : disc.at) sum += fromDisc(q.x, q.y);
+  return sum / float(disc.at.size());
 }
 
 // Direction, distance and falloff from a point or spot light at `from` to P, without a branch, so

@@ -1734,18 +1734,33 @@ TEST(RelightCrease, TheStabilityBoundClampsTheCreaseAndLeavesASmoothSphere) {
   EXPECT_EQ(p.over, 0u);
 }
 
+// Passes made here as planes, lit per material id: the diffuse's R, and the run's counts.
+struct PlanePasses {
+  relight::Setup setup;
+  std::vector<float> N[3], P[3], albedo[3], id;
+  // Materials by coverage instead of the id where given: per rank, each pixel's material and coverage.
+  std::vector<std::vector<float>> rankMaterial, rankCoverage;
+  std::vector<float> diffuseR(int w, int h, relight::Counts& counts) const {
+    relight::Inputs in;
+    in.width = w;
+    in.height = h;
+    for (int c = 0; c < 3; ++c) in.N[size_t(c)] = N[c].data(), in.P[size_t(c)] = P[c].data(), in.albedo[size_t(c)] = albedo[c].data();
+    if (rankMaterial.empty()) in.id = id.data();
+    for (size_t r = 0; r < rankMaterial.size(); ++r) in.ranks.push_back({rankMaterial[r].data(), rankCoverage[r].data()});
+    return relitDiffuseR(setup, in, counts);
+  }
+};
+
 // Passes of an edge between two planes as Cycles writes them: the frame's right part a wall
 // (z = -6, facing the camera), its left part a plane facing `tilt`, and in the column between
 // them, 30 % of the pixel the tilted plane's and 70 % the wall's (albedo 0.5): the mean of the two normals,
 // the mixed albedo, and the one sample's Position and material, the wall's. `silhouette`: the
 // tilted plane stands 3 m in front of the wall; else it meets the wall along the edge (a crease).
-struct TwoPlaneEdge {
+struct TwoPlaneEdge : PlanePasses {
   static constexpr int w = 32, h = 8;
   static constexpr float edge = 16.3f;  // the film x where the tilted plane ends
   const glm::vec3 wallN{0.0f, 0.0f, 1.0f}, tiltN;
   const float wallAlbedo = 0.5f, tiltAlbedo, tiltShare = edge - float(int(edge));
-  relight::Setup setup;
-  std::vector<float> N[3], P[3], albedo[3], id;
   TwoPlaneEdge(bool silhouette, const glm::vec3& tilt, float tiltAlbedo)
       : tiltN(glm::normalize(tilt)), tiltAlbedo(tiltAlbedo) {
     setup.camera.position = {0.0f, 0.0f, 0.0f};
@@ -1780,17 +1795,16 @@ struct TwoPlaneEdge {
         id[i] = share > 0.5f ? 0.0f : 1.0f;
       }
   }
-  // The diffuse (R) lit by a sun shining along `to`, and the run's counts.
-  std::vector<float> relit(const glm::vec3& to, relight::Counts& counts) {
-    setup.lights = relight::parseLights(json::array({{{"type", "distant"}, {"to", {to.x, to.y, to.z}}, {"intensity", 1}}}),
-                                        "test", "lights");
-    relight::Inputs in;
-    in.width = w;
-    in.height = h;
-    for (int c = 0; c < 3; ++c) in.N[size_t(c)] = N[c].data(), in.P[size_t(c)] = P[c].data(), in.albedo[size_t(c)] = albedo[c].data();
-    in.id = id.data();
-    return relitDiffuseR(setup, in, counts);
+  // The diffuse (R) lit by a sun shining along `to`, and the run's counts; `shadows`: its
+  // screen-space shadows marched, from one pixel of 2 x 2 where the others agree.
+  std::vector<float> relit(const glm::vec3& to, relight::Counts& counts, bool shadows = false) {
+    json sun = {{"type", "distant"}, {"to", {to.x, to.y, to.z}}, {"intensity", 1}};
+    if (shadows) sun.update({{"screen_space_shadows", true}, {"thickness", 5.0}, {"steps", 64}});
+    setup.lights = relight::parseLights(json::array({sun}), "test", "lights");
+    setup.shadowFactor = shadows ? 2 : 1;
+    return diffuseR(w, h, counts);
   }
+  size_t edgePixel(int y) const { return size_t(y * w + int(edge)); }
 };
 
 // The edge column of a silhouette is lit as its two surfaces are, each by its own normal and
@@ -1830,17 +1844,63 @@ TEST(RelightEdges, ASilhouettePixelIsLitAsItsTwoSurfacesAndACreasePixelByItsMean
   }
 }
 
+// The other surface of a silhouette is lit from its own place: a sun from the left grazes the
+// tilted plane in front and its shadow falls on the wall right of the edge, where the edge pixel's
+// one Position sample lies. The wall's 70 % is dark; the plane's 30 % is lit, marched from the
+// plane's own points, though every second row's pixel would take the marched centres' shadow
+// round it (shadowFactor 2), which are the wall's.
+TEST(RelightEdges, TheOtherSurfaceOfASilhouetteMarchesItsOwnShadow) {
+  TwoPlaneEdge scene(true, {-1, 0, 1}, 0.9f);
+  const glm::vec3 L = glm::normalize(glm::vec3(-1.0f, 0.0f, 0.3f));
+  relight::Counts counts;
+  const std::vector<float> diffuse = scene.relit(-L, counts, true);
+  const float plane = scene.tiltShare * scene.tiltAlbedo * glm::dot(scene.tiltN, L);
+  ASSERT_GT(plane, 0.2f);
+  // The wall beside the edge is in the plane's shadow, the plane lit, or this means nothing.
+  EXPECT_EQ(diffuse[scene.edgePixel(3) + 1], 0.0f);
+  EXPECT_NEAR(diffuse[scene.edgePixel(3) - 1], scene.tiltAlbedo * glm::dot(scene.tiltN, L), 1e-4f);
+  for (int y = 0; y < TwoPlaneEdge::h; ++y) EXPECT_NEAR(diffuse[scene.edgePixel(y)], plane, 1e-4f) << "row " << y;
+  EXPECT_EQ(counts.edgesSplit, size_t(TwoPlaneEdge::h));
+}
+
+// Where two ranks of a pixel name one material (a Cryptomatte that repeats an id), the pixel is
+// not split, since its parts would outgrow the span, and is lit by its mean normal; a neighbour
+// whose albedo is not finite is no neighbour, and the pixel is split by the others.
+TEST(RelightEdges, ARepeatedMaterialIsNotSplitAndANonFiniteNeighbourIsPassedOver) {
+  const glm::vec3 L = glm::normalize(glm::vec3(-1.0f, 0.0f, 1.0f));
+  TwoPlaneEdge scene(true, {1, 0, 1}, 0.9f);
+  const size_t n = size_t(TwoPlaneEdge::w * TwoPlaneEdge::h);
+  const float a = scene.tiltShare;
+  scene.albedo[0][scene.edgePixel(2) + 1] = std::numeric_limits<float>::quiet_NaN();
+  relight::Counts counts;
+  std::vector<float> diffuse = scene.relit(-L, counts);
+  EXPECT_NEAR(diffuse[scene.edgePixel(2)], (1.0f - a) * scene.wallAlbedo * glm::dot(scene.wallN, L), 1e-4f);
+  EXPECT_EQ(counts.edgesSplit, size_t(TwoPlaneEdge::h));
+  EXPECT_EQ(counts.nonFinite, 1u);
+
+  scene.rankMaterial.assign(2, std::vector<float>(n, 0.0f));  // every pixel's two ranks material 0
+  scene.rankCoverage.assign(2, std::vector<float>(n, 0.5f));
+  diffuse = scene.relit(-L, counts);
+  const glm::vec3 mean = a * scene.tiltN + (1.0f - a) * scene.wallN;
+  const float colour = a * scene.tiltAlbedo + (1.0f - a) * scene.wallAlbedo;
+  for (int y = 0; y < TwoPlaneEdge::h; ++y)
+    if (y != 2)
+      EXPECT_NEAR(diffuse[scene.edgePixel(y)], colour * std::max(0.0f, glm::dot(glm::normalize(mean), L)), 1e-4f)
+          << "row " << y;
+  EXPECT_EQ(counts.edgesSplit, 0u);
+}
+
 // A ball 1 m in front of a wall, its passes made here as Cycles makes them from 8 x 8 samples a
 // pixel: N and the albedo the samples' means, Position and the material the one sample's nearest
 // the pixel's centre, and the truth the mean of each sample's Lambert light. Its rim's pixels are
 // the silhouette's: their ball samples' normals lie near the view's perpendicular.
-struct BallBeforeWall {
+struct BallBeforeWall : PlanePasses {
   static constexpr int w = 128, h = 128, kSide = 8;
   const glm::vec3 centre{0.0f, 0.0f, -5.0f}, toLight = glm::normalize(glm::vec3(-1.0f, 0.4f, 0.8f));
-  static constexpr float radius = 0.3f, ballAlbedo = 0.9f, wallAlbedo = 0.5f;
-  relight::Setup setup;
-  std::vector<float> N[3], P[3], albedo[3], id, truth, byMean;
-  BallBeforeWall() {
+  static constexpr float radius = 0.3f, wallAlbedo = 0.5f;
+  const float ballAlbedo;
+  std::vector<float> truth, byMean, ballCoverage;
+  explicit BallBeforeWall(float ballAlbedo = 0.9f) : ballAlbedo(ballAlbedo) {
     setup.camera.position = {0.0f, 0.0f, 0.0f};
     setup.camera.target = {0.0f, 0.0f, -1.0f};
     setup.camera.fovY = 10.0f;  // the ball 88 pixels across
@@ -1856,6 +1916,7 @@ struct BallBeforeWall {
     id.assign(w * h, 0.0f);
     truth.assign(w * h, 0.0f);
     byMean.assign(w * h, 0.0f);
+    ballCoverage.assign(w * h, 0.0f);
     for (int y = 0; y < h; ++y)
       for (int x = 0; x < w; ++x) {
         const size_t i = size_t(y * w + x);
@@ -1873,6 +1934,7 @@ struct BallBeforeWall {
             const float a = ball ? ballAlbedo : wallAlbedo;
             sumN += n;
             sumAlbedo += a;
+            ballCoverage[i] += ball ? 1.0f / float(kSide * kSide) : 0.0f;
             sumLight += a * std::max(0.0f, glm::dot(n, toLight));
             if (sx == kSide / 2 && sy == kSide / 2) {
               for (int c = 0; c < 3; ++c) P[c][i] = hit[c];
@@ -1889,13 +1951,34 @@ struct BallBeforeWall {
         byMean[i] = sumAlbedo / samples * std::max(0.0f, glm::dot(glm::normalize(mean), toLight));
       }
   }
-  std::vector<float> relit(relight::Counts& counts) {
-    relight::Inputs in;
-    in.width = w;
-    in.height = h;
-    for (int c = 0; c < 3; ++c) in.N[size_t(c)] = N[c].data(), in.P[size_t(c)] = P[c].data(), in.albedo[size_t(c)] = albedo[c].data();
-    in.id = id.data();
-    return relitDiffuseR(setup, in, counts);
+  std::vector<float> relit(relight::Counts& counts) const { return diffuseR(w, h, counts); }
+  // The RMSE of `image` against the samples' light over the silhouette's pixels (a normal shorter
+  // than kEdgeNormal), and how many they are.
+  double silhouetteRmse(const std::vector<float>& image, size_t& pixels) const {
+    double se = 0;
+    pixels = 0;
+    for (size_t i = 0; i < image.size(); ++i) {
+      const glm::vec3 n(N[0][i], N[1][i], N[2][i]);
+      if (glm::dot(n, n) >= relight::kEdgeNormal * relight::kEdgeNormal) continue;
+      ++pixels;
+      se += double(image[i] - truth[i]) * (image[i] - truth[i]);
+    }
+    return std::sqrt(se / double(pixels));
+  }
+  // Materials by coverage, as a Cryptomatte gives them: the larger share first.
+  void byCoverage() {
+    rankMaterial.assign(2, std::vector<float>(w * h, -1.0f));
+    rankCoverage.assign(2, std::vector<float>(w * h, 0.0f));
+    for (size_t i = 0; i < size_t(w * h); ++i) {
+      const float ball = ballCoverage[i];
+      const int first = ball >= 0.5f ? 0 : 1;  // the ball is material 0
+      rankMaterial[0][i] = float(first);
+      rankCoverage[0][i] = first == 0 ? ball : 1.0f - ball;
+      if (ball > 0.0f && ball < 1.0f) {
+        rankMaterial[1][i] = float(1 - first);
+        rankCoverage[1][i] = 1.0f - rankCoverage[0][i];
+      }
+    }
   }
 };
 
@@ -1905,22 +1988,28 @@ struct BallBeforeWall {
 TEST(RelightEdges, ABallsSilhouetteIsLitNearerItsSamplesThanByItsMeanNormal) {
   BallBeforeWall scene;
   relight::Counts counts;
-  const std::vector<float> diffuse = scene.relit(counts);
-  double relitSe = 0, meanSe = 0;
   size_t edge = 0;
-  for (size_t i = 0; i < diffuse.size(); ++i) {
-    const glm::vec3 n(scene.N[0][i], scene.N[1][i], scene.N[2][i]);
-    if (glm::dot(n, n) >= relight::kEdgeNormal * relight::kEdgeNormal) continue;
-    ++edge;
-    relitSe += double(diffuse[i] - scene.truth[i]) * (diffuse[i] - scene.truth[i]);
-    meanSe += double(scene.byMean[i] - scene.truth[i]) * (scene.byMean[i] - scene.truth[i]);
-  }
-  const double relitRmse = std::sqrt(relitSe / double(edge)), meanRmse = std::sqrt(meanSe / double(edge));
+  const double relitRmse = scene.silhouetteRmse(scene.relit(counts), edge), meanRmse = scene.silhouetteRmse(scene.byMean, edge);
   std::printf("silhouette: %zu pixels, %zu split; RMSE against the samples %.4f, by the mean normal %.4f\n", edge,
               counts.edgesSplit, relitRmse, meanRmse);
   EXPECT_GT(edge, 60u);
   EXPECT_EQ(counts.edgesSplit, edge);
   EXPECT_LT(relitRmse, 0.1 * meanRmse);
+}
+
+// Where the ball and the wall have one colour, the albedo says nothing of their shares, and the
+// normals' least squares mistakes the rim's turn for share; a Cryptomatte's coverage by material
+// is the share the render counted.
+TEST(RelightEdges, CoverageByMaterialGivesASilhouettesSharesWhereTheColoursAgree) {
+  BallBeforeWall scene(BallBeforeWall::wallAlbedo);
+  relight::Counts counts;
+  size_t edge = 0;
+  const double byNormals = scene.silhouetteRmse(scene.relit(counts), edge);
+  scene.byCoverage();
+  const double byCoverage = scene.silhouetteRmse(scene.relit(counts), edge);
+  std::printf("[ figure ] a ball and a wall of one colour: silhouette RMSE %.4f with the shares from the normals, %.4f from the coverage\n",
+              byNormals, byCoverage);
+  EXPECT_LT(byCoverage, 0.2 * byNormals);  // measured 0.0011 against 0.0108
 }
 
 // shadow_samples marches its grid only where a shadow's edge is near: where the pixel's centre
@@ -2245,6 +2334,35 @@ TEST(RelightShadows, AnAreaLightsSamplesFollowItsCornersWhereTheyAgree) {
   EXPECT_LT(g.rmse, 0.002 * g.mean);            // measured 0.0009 of it
 }
 
+// A footprint test's scene: W x H seen from `eye` toward `target` over `fovY` degrees, a point
+// light of intensity 20 at `light`, and a principled metal (base colour 0.9) of `roughness`.
+struct MetalUnderPoint {
+  relight::Setup setup;
+  Light point;
+  std::shared_ptr<const shading::Model> model;
+  MetalUnderPoint(glm::vec3 eye, glm::vec3 target, float fovY, int W, int H, glm::vec3 light, double roughness) {
+    setup.camera.position = eye;
+    setup.camera.target = target;
+    setup.camera.fovY = fovY;
+    setup.camera.width = W;
+    setup.camera.height = H;
+    point.type = LightType::Point;
+    point.from = light;
+    point.intensity = 20.0f;
+    setup.lights.push_back({point, {}});
+    const json metal = {{"model", "principled"}, {"base_color", {0.9, 0.9, 0.9}}, {"metallic", 1}, {"roughness", roughness}};
+    JsonReader reader(metal, "test", "$");
+    model = shading::createModel(reader);
+    setup.materials = {model};
+  }
+};
+
+// Cycles' pixel filter, Blackman-Harris of width 1.5 doubled: over [-1.5, 1.5] pixels, u in [0, 1].
+double blackmanHarrisWindow(double u) {
+  const double v = 2 * 3.14159265358979 * u;
+  return 0.35875 - 0.48829 * std::cos(v) + 0.14128 * std::cos(2 * v) - 0.01168 * std::cos(3 * v);
+}
+
 // A point light in a glossy metal (roughness 0.1, then 0.06) seen at 64 x 48 over a 60-degree
 // field: its highlight is narrower than a pixel (0.6 and 0.2 pixels). A render with a Blackman-Harris pixel filter averages it
 // over the filter's footprint; with `pixelFilter` the relight does too. The reference here is an
@@ -2255,21 +2373,10 @@ TEST(RelightFootprint, AHighlightNarrowerThanAPixelIsAveragedOverThePixelFilter)
   SCOPED_TRACE(roughness);
   constexpr int W = 64, H = 48;
   constexpr size_t n = size_t(W) * H;
-  relight::Setup setup;
-  setup.camera.position = {0.0f, 3.0f, 6.0f};
-  setup.camera.target = {0.0f, 0.0f, 0.0f};
-  setup.camera.fovY = 60.0f;
-  setup.camera.width = W;
-  setup.camera.height = H;
-  Light point;
-  point.type = LightType::Point;
-  point.from = {0.3f, 2.0f, -3.3f};
-  point.intensity = 20.0f;
-  setup.lights.push_back({point, {}});
-  const json metal = {{"model", "principled"}, {"base_color", {0.9, 0.9, 0.9}}, {"metallic", 1}, {"roughness", roughness}};
-  JsonReader reader(metal, "test", "$");
-  const std::shared_ptr<const shading::Model> model = shading::createModel(reader);
-  setup.materials = {model};
+  MetalUnderPoint scene({0.0f, 3.0f, 6.0f}, {0.0f, 0.0f, 0.0f}, 60.0f, W, H, {0.3f, 2.0f, -3.3f}, roughness);
+  relight::Setup& setup = scene.setup;
+  const Light& point = scene.point;
+  const std::shared_ptr<const shading::Model> model = scene.model;
   const CameraFrame f = setup.camera.frame();
   std::vector<float> N[3], P[3], albedo[3];
   for (int c = 0; c < 3; ++c) N[c].assign(n, 0.0f), P[c].assign(n, 0.0f), albedo[c].assign(n, 0.0f);
@@ -2304,10 +2411,7 @@ TEST(RelightFootprint, AHighlightNarrowerThanAPixelIsAveragedOverThePixelFilter)
   const std::vector<float> centre = relit(0.0f), filtered = relit(1.5f);
   const relight::Counts filteredCounts = counts;
   // The reference, per pixel: the window over [-1.5, 1.5] pixels (Cycles' width 1.5, doubled).
-  auto window = [](double u) {  // u in [0, 1]
-    const double v = 2 * 3.14159265358979 * u;
-    return 0.35875 - 0.48829 * std::cos(v) + 0.14128 * std::cos(2 * v) - 0.01168 * std::cos(3 * v);
-  };
+  const auto window = blackmanHarrisWindow;
   std::vector<double> reference(n, 0.0);
   constexpr int kSub = 48;
   for (int y = 0; y < H; ++y)
@@ -2377,21 +2481,10 @@ TEST(RelightFootprint, AHighlightNarrowerThanAPixelIsAveragedOverThePixelFilter)
 TEST(RelightFootprint, OnACurvedSurfaceTheFootprintDoesNotWidenItsLobesByTheCurvatureTwice) {
   constexpr int W = 64, H = 64, kSub = 32;
   constexpr size_t n = size_t(W) * H;
-  relight::Setup setup;
-  setup.camera.position = {0.0f, 0.0f, 6.0f};
-  setup.camera.target = {0.0f, 0.0f, 0.0f};
-  setup.camera.fovY = 20.0f;
-  setup.camera.width = W;
-  setup.camera.height = H;
-  Light point;
-  point.type = LightType::Point;
-  point.from = {2.0f, 3.0f, 5.0f};
-  point.intensity = 20.0f;
-  setup.lights.push_back({point, {}});
-  const json metal = {{"model", "principled"}, {"base_color", {0.9, 0.9, 0.9}}, {"metallic", 1}, {"roughness", 0.1}};
-  JsonReader reader(metal, "test", "$");
-  const std::shared_ptr<const shading::Model> model = shading::createModel(reader);
-  setup.materials = {model};
+  MetalUnderPoint scene({0.0f, 0.0f, 6.0f}, {0.0f, 0.0f, 0.0f}, 20.0f, W, H, {2.0f, 3.0f, 5.0f}, 0.1);
+  relight::Setup& setup = scene.setup;
+  const Light& point = scene.point;
+  const std::shared_ptr<const shading::Model> model = scene.model;
   setup.pixelFilter = 1.5f;
   const CameraFrame f = setup.camera.frame();
   auto hit = [&](float px, float py, glm::vec3& at, glm::vec3& dir) {
@@ -2402,10 +2495,7 @@ TEST(RelightFootprint, OnACurvedSurfaceTheFootprintDoesNotWidenItsLobesByTheCurv
     at = r.origin + (-b - std::sqrt(disc)) * r.direction;
     return true;
   };
-  auto window = [](double u) {  // Blackman-Harris over [-1.5, 1.5] pixels, u in [0, 1]
-    const double v = 2 * 3.14159265358979 * u;
-    return 0.35875 - 0.48829 * std::cos(v) + 0.14128 * std::cos(2 * v) - 0.01168 * std::cos(3 * v);
-  };
+  const auto window = blackmanHarrisWindow;
   std::vector<float> N[3], P[3], albedo[3];
   for (int c = 0; c < 3; ++c) N[c].assign(n, 0.0f), P[c].assign(n, 0.0f), albedo[c].assign(n, 0.0f);
   std::vector<double> reference(n, 0.0);

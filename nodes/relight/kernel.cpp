@@ -607,8 +607,10 @@ class Relighter {
       const size_t k = size_t(ny) * w + size_t(nx);
       const glm::vec3 Nk = load(in_.N, k), Pk = load(in_.P, k);
       const float l2 = glm::dot(Nk, Nk);
-      if (!(l2 >= kEdgeNormal * kEdgeNormal) || !finite3(Nk) || !finite3(Pk) || Pk == glm::vec3(0.0f)) return;
-      if (in_.id && !(in_.id[k] >= 0.0f)) return;
+      const glm::vec3 Ck = load(in_.albedo, k);
+      if (!(l2 >= kEdgeNormal * kEdgeNormal) || !finite3(Nk) || !finite3(Pk) || !finite3(Ck) || Pk == glm::vec3(0.0f))
+        return;
+      if (in_.id && !(in_.id[k] >= 0.0f && (!s_.perId || in_.id[k] < float(s_.materials.size())))) return;
       const glm::vec3 nk = Nk / std::sqrt(l2);
       // Of the pixel's own surface where each lies on the other's tangent plane, the pixel's by
       // its mean normal's direction: at the silhouette of a surface in front, the ray grazes it,
@@ -616,7 +618,7 @@ class Relighter {
       const glm::vec3 gap = P - Pk;
       const int on = std::fabs(glm::dot(gap, nk)) <= tolerance && std::fabs(glm::dot(gap, mean)) <= tolerance ? 0 : 1;
       sumN[on] += nk;
-      sumC[on] += load(in_.albedo, k);
+      sumC[on] += Ck;
       if (on == 1) sumP += Pk;
       ++found[on];
       if (nearest[on] < 0 || (ring == nearestRing[on] && (dx == 0 || dy == 0))) {
@@ -631,10 +633,13 @@ class Relighter {
         for (long dx = -ring; dx <= ring; ++dx)
           if (std::max(std::labs(dx), std::labs(dy)) == ring) visit(dx, dy, ring);
     if (found[0] == 0 || found[1] == 0) return false;
+    // Neighbours of one surface facing opposite ways (a fin a pixel thick) have no mean direction.
+    for (const glm::vec3& sum : sumN)
+      if (!(glm::dot(sum, sum) > 1e-6f)) return false;
     const glm::vec3 n0 = glm::normalize(sumN[0]), n1 = glm::normalize(sumN[1]);
     const glm::vec3 d = n0 - n1;
     const float d2 = glm::dot(d, d);
-    if (d2 < kEdgeTurn * kEdgeTurn) return false;
+    if (!(d2 >= kEdgeTurn * kEdgeTurn)) return false;
     glm::vec3 colour[2] = {sumC[0] / float(found[0]), sumC[1] / float(found[1])};
     // The share of the pixel's own surface, from what mixes linearly in the pixel: the normals
     // (N = a n0 + (1 - a) n1), or where the two surfaces' colours differ, the albedo, which unlike
@@ -646,17 +651,18 @@ class Relighter {
 
     // Each surface's material: its neighbour's (the top rank by coverage, or the id; the pixel's
     // own id is its one sample's, which hit its own surface).
+    const float materials = float(s_.materials.size());
     auto materialAt = [&](size_t k) -> long {
       if (!in_.ranks.empty()) {
         const float m = in_.ranks[0].material[k], cov = in_.ranks[0].coverage[k];
-        return cov > 0.0f && m >= 0.0f ? long(m + 0.5f) : -1;
+        return cov > 0.0f && m >= 0.0f && m < materials ? long(m + 0.5f) : -1;
       }
-      return s_.perId ? long(in_.id[k] + 0.5f) : 0;
+      return s_.perId ? (in_.id[k] >= 0.0f && in_.id[k] < materials ? long(in_.id[k] + 0.5f) : -1) : 0;
     };
     const size_t i = y * w + x;
     const long material[2] = {in_.ranks.empty() ? materialAt(i) : materialAt(size_t(nearest[0])),
                               materialAt(size_t(nearest[1]))};
-    if (material[1] < 0 || size_t(material[1]) >= s_.materials.size()) return false;
+    if (material[0] < 0 || material[1] < 0 || size_t(material[1]) >= s_.materials.size()) return false;
     // Each part to its surface; a material both surfaces have is split between them by the share.
     size_t n = 0;
     if (in_.ranks.empty()) {
@@ -664,10 +670,13 @@ class Relighter {
       parts[n++] = {shadings[0].material, coverage * share, 0};
       parts[n++] = {size_t(material[1]), coverage * (1.0f - share), 1};
     } else {
+      bool splitOne = false;  // the span holds one part more than the pixel's ranks, no more
       for (size_t e = 0; e < count; ++e) {
         const long k = long(shadings[e].material);
         const float coverage = shadings[e].coverage;
         if (k == material[0] && k == material[1]) {
+          if (splitOne) return false;  // two ranks of one material: a Cryptomatte that repeats an id
+          splitOne = true;
           parts[n++] = {size_t(k), coverage * share, 0};
           parts[n++] = {size_t(k), coverage * (1.0f - share), 1};
         } else if (k == material[0] || k == material[1]) {
@@ -682,7 +691,7 @@ class Relighter {
       if (byMaterial[0] + byMaterial[1] > 0.0f) share = byMaterial[0] / (byMaterial[0] + byMaterial[1]);
     }
     const glm::vec3 residual = N - (n1 + share * d);
-    if (glm::dot(residual, residual) > kEdgeResidual * kEdgeResidual) return false;
+    if (!(glm::dot(residual, residual) <= kEdgeResidual * kEdgeResidual)) return false;
     // The neighbours' normals are a pixel off the pixel's own samples: what of N the two means do
     // not explain goes to the surface that turns more across its neighbours (on a ball before a
     // wall, all of it to the ball's rim, whose part of the pixel faces further from the eye).
@@ -782,6 +791,7 @@ class Relighter {
         glm::vec3 ld(0.0f), ls(0.0f);
         for (; j < n && s.index[j] == i; ++j) {  // a pixel's shadings, one per rank
           shading::Response& unshadowed = s.response[j];
+          bool averaged = false;  // over the footprint
           if (lp.sampleArea > 0.0f) {
             // A sample of an area light reflects as the patch of surface it stands for: its solid
             // angle from here, A_k cos(emission) / d^2, widens the lobe.
@@ -801,13 +811,14 @@ class Relighter {
                                  std::cos(farthest))) {
               unshadowed.specular = footprintSpecular(s, j, pointLights_[l], *s_.materials[s.material[j]]) *
                                     sizeRatio(pointLights_[l], s.P[j], s.sample[j].Cl);
+              averaged = true;
               ++c.footprint;
             }
           }
           if (!s.lit[j] || (unshadowed.diffuse == glm::vec3(0.0f) && unshadowed.specular == glm::vec3(0.0f))) continue;
           // The bound is of the centre's widened lobe; a footprint's average evaluates the
-          // footprint's own normals and is not held to it.
-          if (s.sp[j].spread > 0.0f && !s.narrow[j] &&
+          // footprint's own normals and is not held to it (a narrow lobe left to its centre is).
+          if (s.sp[j].spread > 0.0f && !averaged &&
               clampToBound(unshadowed, reflectableBound(*s_.materials[s.material[j]], s.sp[j], s.sample[j])))
             ++c.bounded;
           float visible = 1.0f;
