@@ -995,12 +995,17 @@ class Relighter {
   // over its disc costs 64 of its evaluations near the cone's edge, which varies across the pixel
   // filter's footprint as little as the light's falloff does.
   std::vector<Light> pointLights_;
+  // At most 1: where the disc reaches past the point's cone (a spot's blurred edge), the point's
+  // light at the centre goes to 0 while the disc's does not, and their ratio would scale the
+  // footprint's few points the point still lights without bound (family seed 4: 40,323 where
+  // Cycles has 0.8). There the footprint gives the point's light, less than the disc's.
   static glm::vec3 sizeRatio(const Light& point, const glm::vec3& P, const glm::vec3& Cl) {
     shading::LightSample sample;
     float distance = 0.0f;
     if (!point.illuminate(P, sample, distance)) return glm::vec3(0.0f);
     const glm::vec3 c = sample.Cl;
-    return {c.x != 0.0f ? Cl.x / c.x : 0.0f, c.y != 0.0f ? Cl.y / c.y : 0.0f, c.z != 0.0f ? Cl.z / c.z : 0.0f};
+    auto ratio = [](float disc, float centre) { return centre > 0.0f ? std::min(1.0f, disc / centre) : 0.0f; };
+    return {ratio(Cl.x, c.x), ratio(Cl.y, c.y), ratio(Cl.z, c.z)};
   }
   glm::vec3 Ia_{0.0f};
   bool anyShadows_ = false, wantAmbient_ = false, wantLights_ = false;
