@@ -583,13 +583,14 @@ class Relighter {
   // the one its single Position and Depth sample hit and one beyond or in front of it, so its
   // mean normal points between them and is short. Shaded with that direction, a highlight lines
   // up that neither surface has (a rim brighter than either side, or a highlight where the
-  // nearer half holds it lost). Where the eight neighbours show both surfaces with whole
-  // normals (|N| >= kEdgeNormal), each surface takes their mean normal, the other surface also
-  // their position and colour, and the pixel's normal says how much of it each covers: the share
-  // a of the pixel's own surface from N = a n0 + (1 - a) n1, where that explains N to within
-  // kEdgeResidual. Materials by coverage say the shares themselves where the two surfaces'
-  // materials differ. Fails (and the pixel is shaded as before) on a surface one pixel wide, where
-  // the two surfaces face alike, and where a third surface or a crease takes part.
+  // nearer half holds it lost). Where the neighbours (eight, then sixteen) show both surfaces with
+  // whole normals (|N| >= kEdgeNormal), each surface takes their mean normal and colour, the other
+  // surface also their position. The share a of the pixel's own surface comes from the coverage
+  // by material where the surfaces' materials differ, else from the albedo where their colours
+  // do, else from N = a n0 + (1 - a) n1; what of N that leaves (at most kEdgeResidual) turns the
+  // normal of the surface that turns more. Fails (and the pixel is shaded as before) on a surface
+  // one pixel wide, where the two surfaces face alike, and where a third surface, a crease or a
+  // repeated material takes part (docs/relight.md, "Silhouettes: two surfaces in one pixel").
   bool splitEdge(size_t x, size_t y, const glm::vec3& N, const glm::vec3& P, const glm::vec3& Cs,
                  const PixelShading* shadings, size_t count, Surface (&surfaces)[2], Part* parts,
                  size_t& partCount) const {
