@@ -248,7 +248,7 @@ class Relighter {
     }
     // A span holds kSpan shadings: one per pixel, or one per rank of a pixel by coverage, and one
     // more where a silhouette pixel splits a material between its two surfaces.
-    pixelsPerSpan_ = kSpan / (std::max<size_t>(1, in.ranks.size()) + 1);
+    shadingsPerPixel_ = std::max<size_t>(1, in.ranks.size()) + 1;
     const CameraFrame& f = view_.frame();
     forward_ = f.forward;
     if (s.pixelFilter > 0.0f) {
@@ -271,11 +271,11 @@ class Relighter {
     auto span = std::make_unique<Span>();
     for (int y = y0; y < y1; ++y) {
       const float filmY = view_.frame().filmY(float(y + in_.y0) + 0.5f);
-      for (size_t x0 = 0; x0 < w; x0 += pixelsPerSpan_) {
-        const size_t x1 = std::min(w, x0 + pixelsPerSpan_);
-        read(*span, x0, x1, size_t(y), filmY, c);
+      for (size_t x0 = 0; x0 < w;) {
+        const size_t x1 = read(*span, x0, w, size_t(y), filmY, c);
         if (wantLights_) light(*span, c);
         write(*span);
+        x0 = x1;
       }
     }
   }
@@ -440,7 +440,9 @@ class Relighter {
     return std::min(nl2, 1.0f);
   }
 
-  void read(Span& s, size_t x0, size_t x1, size_t y, float filmY, Counts& c) const {
+  // Reads pixels from x0 on while the span has room for a pixel's most shadings (its ranks, and
+  // one more where a silhouette splits a material between its surfaces); returns where it stopped.
+  size_t read(Span& s, size_t x0, size_t x1, size_t y, float filmY, Counts& c) const {
     s.count = 0;
     s.anySpread = false;
     s.anyNarrow = false;
@@ -451,7 +453,8 @@ class Relighter {
     const float* streams[] = {inN[0], inN[1], inN[2], inP[0], inP[1], inP[2], inAlbedo[0], inAlbedo[1], inAlbedo[2],
                               in_.id, in_.coverage};
     const size_t rowEnd = (y + 1) * size_t(in_.width);
-    for (size_t x = x0; x < x1; ++x) {
+    size_t x = x0;
+    for (; x < x1 && s.count + shadingsPerPixel_ <= kSpan; ++x) {
       const size_t i = y * size_t(in_.width) + x;
       if (i % 16 == 0 && i + kPrefetchAhead < rowEnd)
         for (const float* p : streams)
@@ -565,6 +568,7 @@ class Relighter {
         s.sum[j] = shading::Response{};
       }
     }
+    return x;
   }
 
   // One surface a pixel's part is shaded on, and the part: a material's share of the pixel on
@@ -1013,7 +1017,7 @@ class Relighter {
   std::optional<ScreenShadowMap> shadowMap_;  // only where a light asks for screen-space shadows
   mutable std::vector<std::vector<uint8_t>> centres_;  // per plan marching a grid: each pixel's centre()
   std::vector<float> filmX_;
-  size_t pixelsPerSpan_ = kSpan;
+  size_t shadingsPerPixel_ = 2;  // the most one pixel adds to a span
   glm::vec3 forward_{0.0f};
   std::vector<uint8_t> usesTangent_, usesLights_;
   std::vector<float> lobeWidth_;  // per material, where there is a pixel filter (else empty)
