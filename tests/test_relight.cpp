@@ -1890,6 +1890,25 @@ TEST(RelightEdges, ARepeatedMaterialIsNotSplitAndANonFiniteNeighbourIsPassedOver
   EXPECT_EQ(counts.edgesSplit, 0u);
 }
 
+// Neighbours of the other surface whose whole normals cancel (a fin a pixel thick, seen edge-on)
+// have no mean direction: the edge pixel between them is lit by its mean normal, not split with
+// a normal of NaN (which would leave it unlit).
+TEST(RelightEdges, NeighboursFacingOppositeWaysGiveNoSplit) {
+  const glm::vec3 L = glm::normalize(glm::vec3(-1.0f, 0.0f, 1.0f));
+  TwoPlaneEdge scene(true, {1, 0, 1}, 0.9f);
+  const int y = 4;
+  const size_t edge = scene.edgePixel(y);
+  const glm::vec3 normals[3] = {{1, 0, 0}, {0.3f, 0, 0.3f}, {-1, 0, 0}};  // the middle one short
+  for (int k = 0; k < 3; ++k)
+    for (int c = 0; c < 3; ++c) scene.N[c][edge - 1 + size_t((k - 1) * TwoPlaneEdge::w)] = normals[k][c];
+  relight::Counts counts;
+  const std::vector<float> diffuse = scene.relit(-L, counts);
+  const float a = scene.tiltShare;
+  const glm::vec3 mean = a * scene.tiltN + (1.0f - a) * scene.wallN;
+  const float colour = a * scene.tiltAlbedo + (1.0f - a) * scene.wallAlbedo;
+  EXPECT_NEAR(diffuse[edge], colour * std::max(0.0f, glm::dot(glm::normalize(mean), L)), 1e-4f);
+}
+
 // A ball 1 m in front of a wall, its passes made here as Cycles makes them from 8 x 8 samples a
 // pixel: N and the albedo the samples' means, Position and the material the one sample's nearest
 // the pixel's centre, and the truth the mean of each sample's Lambert light. Its rim's pixels are
