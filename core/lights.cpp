@@ -95,14 +95,11 @@ void perpendicularBasis(const glm::vec3& w, glm::vec3& a, glm::vec3& b) {
 // cosangle between the axis and the ray.
 inline float spotFactor(const Light& light, const glm::vec3& axis, const glm::vec3& dir) {
   const float cosAngle = glm::dot(dir, axis);
-  // On the edge itself nothing, also where there is no blend (cosInside == cosOutside).
-  if (cosAngle <= light.cosOutside) return 0.0f;
+  if (cosAngle < light.cosOutside) return 0.0f;
   // Blender's spot is the cosine (beam 1): no pow() for it, which cost a fifth of a spot's preview.
   const float c = std::max(cosAngle, 0.0f);
   const float beam = light.beamDistribution == 1.0f ? c : std::pow(c, light.beamDistribution);
-  if (cosAngle >= light.cosInside) return beam;
-  const float t = (cosAngle - light.cosOutside) / (light.cosInside - light.cosOutside);
-  return beam * (t * t * (3.0f - 2.0f * t));
+  return beam * smoothstepRi(light.cosOutside, light.cosInside, cosAngle);
 }
 
 // The 8 x 8 concentric points of the unit disc that spotFactorOverDisc averages the cone over.

@@ -945,9 +945,8 @@ class Relighter {
   // Between the marched centres: kLit or kShadowed where the marched centres round pixel i (the
   // two or four whose rows and columns bracket it, the one where it shares a row or a column) are
   // all on its surface, as the bounce's gathers are shared (onSameSurface), and agree; kNoInfo
-  // (march) otherwise, and on a
-  // marched pixel. A shadow narrower than the centres' spacing falling between them is lost
-  // (docs/relight.md, "Shadows at a reduced resolution").
+  // (march) otherwise, and on a marched pixel. A shadow narrower than the centres' spacing falling
+  // between them is lost (docs/relight.md, "Shadows at a reduced resolution").
   uint8_t fromMarchedCentres(size_t l, size_t i) const {
     const size_t w = size_t(in_.width), h = size_t(in_.height), f = size_t(s_.shadowFactor);
     const size_t x = i % w, y = i / w, x0 = x - x % f, y0 = y - y % f;
